@@ -1,0 +1,41 @@
+cmake_minimum_required(VERSION 3.25)
+project(visa VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(VISA_BUILD_TESTS "Build the tests" ON)
+option(VISA_BUILD_BENCH "Build the benchmarks" ON)
+option(VISA_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(VISA_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(VisaHelpers)
+
+find_package(Threads REQUIRED)
+find_package(Protobuf REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(CURL REQUIRED)
+find_package(Eigen3 REQUIRED NO_MODULE)
+find_package(nlohmann_json REQUIRED)
+find_package(OpenCVModules REQUIRED)  # cmake/FindOpenCVModules.cmake
+
+if(VISA_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+endif()
+
+add_subdirectory(proto)
+add_subdirectory(core)
+add_subdirectory(storage)
+add_subdirectory(server)
+add_subdirectory(client)
+add_subdirectory(trainer)
+add_subdirectory(tests)
+if(VISA_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

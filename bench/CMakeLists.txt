@@ -1,0 +1,1 @@
+# Benchmarks: run on demand (bench/run), never in ctest. Each prints its figures beside targets.

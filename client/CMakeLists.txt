@@ -1,0 +1,25 @@
+# visa::cli: flag parsing, progress display and interrupt handling shared by every subcommand.
+add_library(visa_cli flags.cc progress.cc interrupt.cc)
+add_library(visa::cli ALIAS visa_cli)
+target_include_directories(visa_cli PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(visa_cli PUBLIC visa::core)
+visa_strict(visa_cli)
+
+# visa::client: the C++ client library, nuScenes reading and crop extraction.
+add_library(visa_client version_command.cc)
+add_library(visa::client ALIAS visa_client)
+target_include_directories(visa_client PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(visa_client
+  PUBLIC visa::core visa::cli visa::proto gRPC::grpc++ Eigen3::Eigen ${OpenCV_LIBS}
+  PRIVATE visa::storage visa::server)
+target_compile_definitions(visa_client PRIVATE VISA_VERSION="${PROJECT_VERSION}")
+target_include_directories(visa_client PRIVATE ${VISA_GEN_DIR})
+add_dependencies(visa_client visa_git_revision)
+visa_strict(visa_client)
+
+# The `visa` binary: every subcommand.
+add_executable(visa main.cc)
+target_link_libraries(visa PRIVATE visa::client)
+visa_strict(visa)
+
+visa_test(NAME client_test SOURCES flags_test.cc LIBS visa::cli)

@@ -1,0 +1,50 @@
+// The `visa` command line: dispatches to the subcommands listed below.
+#include <cstring>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "client/command.h"
+#include "client/version_command.h"
+
+namespace {
+
+using visa::cli::Command;
+
+// One line per subcommand, in the order `visa --help` shows them.
+const Command kCommands[] = {
+    {"version", "print the version, git revision and library versions", visa::cli::RunVersion},
+};
+
+void PrintHelp(std::ostream& o) {
+  o << "visa: the VISA audit service (blind VLM audits of nuScenes objects for occupancy "
+       "training)\n\n"
+       "Usage: visa <command> [flags]    (visa <command> --help for its flags)\n\nCommands:\n";
+  for (const Command& c : kCommands) {
+    std::string name = c.name;
+    o << "  " << name << std::string(name.size() < 14 ? 14 - name.size() : 1, ' ') << c.summary
+      << "\n";
+  }
+  o << "\nExample:\n  visa version\n";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    PrintHelp(std::cerr);
+    return 2;
+  }
+  std::string cmd = argv[1];
+  if (cmd == "--help" || cmd == "-h" || cmd == "help") {
+    PrintHelp(std::cout);
+    return 0;
+  }
+  if (cmd == "--version") cmd = "version";
+  std::vector<std::string> args(argv + 2, argv + argc);
+  for (const Command& c : kCommands) {
+    if (cmd == c.name) return c.run(args);
+  }
+  std::cerr << "visa: unknown command '" << cmd << "' (see 'visa --help')\n";
+  return 2;
+}

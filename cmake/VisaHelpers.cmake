@@ -1,0 +1,48 @@
+# Project-wide helpers. Flags are usage requirements on targets, never global.
+
+# The git revision, regenerated at every build into gen/visa_git_revision.h (target
+# visa_git_revision), for `visa version`.
+set(VISA_GEN_DIR ${CMAKE_BINARY_DIR}/gen)
+add_custom_target(visa_git_revision
+  COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_SOURCE_DIR} -DOUT=${VISA_GEN_DIR}/visa_git_revision.h
+          -P ${CMAKE_SOURCE_DIR}/cmake/GitRevision.cmake
+  BYPRODUCTS ${VISA_GEN_DIR}/visa_git_revision.h)
+
+# An interface target that carries the sanitizer flags, linked by every project target.
+add_library(visa_build_flags INTERFACE)
+if(VISA_SANITIZE)
+  target_compile_options(visa_build_flags INTERFACE
+    -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  target_link_options(visa_build_flags INTERFACE -fsanitize=address,undefined)
+endif()
+
+# Warnings as errors on project code (not on generated code).
+function(visa_strict target)
+  # -Wno-restrict: GCC 12's false positive on std::string concatenation at -O3 (GCC bug 105329).
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Werror
+    $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+  target_link_libraries(${target} PRIVATE visa_build_flags)
+endfunction()
+
+# visa_test(NAME name SOURCES a.cc b.cc LIBS x y)
+# A GoogleTest executable whose cases each show by name in ctest.
+function(visa_test)
+  cmake_parse_arguments(T "" "NAME;TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  if(NOT VISA_BUILD_TESTS)
+    return()
+  endif()
+  add_executable(${T_NAME} ${T_SOURCES})
+  visa_strict(${T_NAME})
+  target_link_libraries(${T_NAME} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main GTest::gmock)
+  if(NOT T_LABELS)
+    set(T_LABELS unit)
+  endif()
+  if(NOT T_TIMEOUT)
+    set(T_TIMEOUT 120)
+  endif()
+  gtest_discover_tests(${T_NAME}
+    WORKING_DIRECTORY ${CMAKE_BINARY_DIR}
+    PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}"
+               ENVIRONMENT "VISA_SHARED_DIR=${CMAKE_SOURCE_DIR}/../shared;VISA_BUILD_DIR=${CMAKE_BINARY_DIR};VISA_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
+    DISCOVERY_TIMEOUT 60)
+endfunction()

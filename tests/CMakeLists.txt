@@ -1,0 +1,6 @@
+# End-to-end tests and test tooling (dataset generator, VLM simulator).
+add_subdirectory(tooling)
+
+visa_test(NAME cli_e2e_test SOURCES cli_e2e_test.cc LIBS visa::testing LABELS e2e)
+target_compile_definitions(cli_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
+add_dependencies(cli_e2e_test visa)
