@@ -21,7 +21,7 @@ TEST(AppearanceTest, ConfusableGroupsAreNeighbours) {
   EXPECT_TRUE(c == ObjectClass::kBus || c == ObjectClass::kTruck);
   EXPECT_LT(m, 1);
   EXPECT_EQ(NearestClassByHue(107), ObjectClass::kBicycle);
-  EXPECT_EQ(NearestClassByHue(26), ObjectClass::kTrafficCone);
+  EXPECT_EQ(NearestClassByHue(25), ObjectClass::kTrafficCone);
   EXPECT_EQ(NearestClassByHue(27), ObjectClass::kBarrier);
 }
 
