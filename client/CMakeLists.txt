@@ -6,7 +6,10 @@ target_link_libraries(visa_cli PUBLIC visa::core)
 visa_strict(visa_cli)
 
 # visa::client: the C++ client library, nuScenes reading and crop extraction.
-add_library(visa_client version_command.cc)
+add_library(visa_client
+  version_command.cc
+  gallery/gallery.cc
+)
 add_library(visa::client ALIAS visa_client)
 target_include_directories(visa_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_client
@@ -23,3 +26,4 @@ target_link_libraries(visa PRIVATE visa::client)
 visa_strict(visa)
 
 visa_test(NAME client_test SOURCES flags_test.cc LIBS visa::cli)
+visa_test(NAME gallery_test SOURCES gallery/gallery_test.cc LIBS visa::client visa::testing)
