@@ -21,6 +21,11 @@ find_package(SQLite3 REQUIRED)
 find_package(CURL REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(nlohmann_json REQUIRED)
+find_package(simdjson CONFIG REQUIRED)  # streaming parse of the nuScenes tables
+# libzip for Occ3D labels.npz. Debian's libzip CMake config needs the zip tools installed, so
+# pkg-config instead: the target is PkgConfig::LIBZIP.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET GLOBAL libzip)
 find_package(OpenCVModules REQUIRED)  # cmake/FindOpenCVModules.cmake
 
 if(VISA_BUILD_TESTS)

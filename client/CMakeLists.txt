@@ -5,6 +5,9 @@ target_include_directories(visa_cli PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_cli PUBLIC visa::core)
 visa_strict(visa_cli)
 
+# visa::nuscenes: the nuScenes reader and geometry (no OpenCV, no gRPC; the trainer links it).
+add_subdirectory(nuscenes)
+
 # visa::client: the C++ client library, nuScenes reading and crop extraction.
 add_library(visa_client
   version_command.cc

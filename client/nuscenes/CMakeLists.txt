@@ -1,0 +1,22 @@
+# visa::nuscenes: nuScenes v1.0 tables (streamed with simdjson), splits, devkit geometry,
+# occlusion and view selection. Deliberately free of OpenCV and gRPC so that the trainer can
+# link it; crop extraction (OpenCV) is in client/extract/.
+add_library(visa_nuscenes
+  token.cc
+  json_array_stream.cc
+  dataset.cc
+  reader.cc
+  splits.cc
+  geometry.cc
+  occlusion.cc
+  selection.cc
+)
+add_library(visa::nuscenes ALIAS visa_nuscenes)
+target_include_directories(visa_nuscenes PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(visa_nuscenes PUBLIC visa::core Eigen3::Eigen PRIVATE simdjson::simdjson)
+visa_strict(visa_nuscenes)
+
+visa_test(NAME nuscenes_test
+  SOURCES geometry_test.cc occlusion_test.cc splits_test.cc json_array_stream_test.cc
+          reader_test.cc selection_test.cc
+  LIBS visa::nuscenes visa::testing)
