@@ -1,10 +1,27 @@
 # visa::storage: the SQLite audit bank. The only target that includes sqlite3.h.
 add_library(visa_storage
   sqlite_info.cc
+  sqlite_db.cc
+  schema.cc
+  shard_files.cc
+  row_codec.cc
+  bank.cc
+  bank_reads.cc
+  bank_stats.cc
 )
 add_library(visa::storage ALIAS visa_storage)
 target_include_directories(visa_storage PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(visa_storage PUBLIC visa::core PRIVATE SQLite::SQLite3)
+target_link_libraries(visa_storage PUBLIC visa::core PRIVATE SQLite::SQLite3 Threads::Threads)
 visa_strict(visa_storage)
 
-visa_test(NAME storage_test SOURCES sqlite_info_test.cc LIBS visa::storage)
+# Realistic sample records for tests, benchmarks and crash-test children.
+add_library(visa_storage_testing sample_records.cc)
+add_library(visa::storage_testing ALIAS visa_storage_testing)
+target_include_directories(visa_storage_testing PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(visa_storage_testing PUBLIC visa::core)
+visa_strict(visa_storage_testing)
+
+visa_test(NAME storage_test
+  SOURCES sqlite_info_test.cc bank_test.cc bank_queue_test.cc bank_stats_test.cc
+          shard_files_test.cc
+  LIBS visa::storage visa::storage_testing visa::testing SQLite::SQLite3)

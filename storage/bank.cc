@@ -1,0 +1,715 @@
+#include "storage/bank.h"
+
+#include <algorithm>
+#include <filesystem>
+#include <map>
+#include <random>
+
+#include "core/record_json.h"
+#include "core/shard.h"
+#include "storage/bank_impl.h"
+#include "storage/row_codec.h"
+#include "storage/schema.h"
+#include "storage/shard_files.h"
+
+namespace visa::storage {
+
+using internal::Connection;
+using internal::OpenMode;
+using internal::StepResult;
+using internal::Stmt;
+using internal::WriteTxn;
+
+namespace {
+
+constexpr const char* kFormat = "visa-audit-bank";
+constexpr size_t kMaxIdleReaders = 8;
+
+int StatusRank(AuditStatus s) {
+  switch (s) {
+    case AuditStatus::kValid:
+    case AuditStatus::kRepaired:
+      return 2;
+    case AuditStatus::kInvalid:
+      return 1;
+    case AuditStatus::kFailed:
+      return 0;
+  }
+  return 0;
+}
+
+const std::string& UpsertAuditSql() {
+  using namespace internal;
+  static const std::string k =
+      "INSERT INTO items(audit_key, state, attempts, lease_expiry_ms, error, created_ms, " +
+      CropColumns() + ", " + AuditColumns() + ") VALUES(?1, 2, ?2, NULL, ?3, ?4, " +
+      Placeholders(5, kCropParams) + ", " + Placeholders(5 + kCropParams, kAuditParams) +
+      ") ON CONFLICT(audit_key) DO UPDATE SET state = 2, attempts = excluded.attempts, "
+      "lease_expiry_ms = NULL, error = excluded.error, created_ms = CASE WHEN "
+      "excluded.created_ms = 0 THEN items.created_ms ELSE excluded.created_ms END, " +
+      ExcludedAssignments(CropColumns()) + ", " + ExcludedAssignments(AuditColumns()) +
+      " RETURNING id";
+  return k;
+}
+
+const std::string& InsertCropSql() {
+  using namespace internal;
+  static const std::string k = "INSERT INTO items(audit_key, state, attempts, created_ms, " +
+                               CropColumns() + ") VALUES(?1, 0, 0, ?2, " +
+                               Placeholders(3, kCropParams) + ") RETURNING id";
+  return k;
+}
+
+const std::string& ReplaceCropSql() {
+  using namespace internal;
+  static const std::string k =
+      "UPDATE items SET state = 0, attempts = 0, lease_expiry_ms = NULL, error = NULL, "
+      "created_ms = ?2, " +
+      ParamAssignments(CropColumns(), 3) + ", " + NullAssignments(AuditColumns()) +
+      " WHERE id = ?1";
+  return k;
+}
+
+void BindOptError(Stmt& s, int i, std::string_view error) {
+  if (error.empty())
+    s.BindNull(i);
+  else
+    s.BindText(i, error);
+}
+
+bool LooksLikeJpeg(const std::string& b) {
+  return b.size() >= 4 && static_cast<unsigned char>(b[0]) == 0xFF &&
+         static_cast<unsigned char>(b[1]) == 0xD8;
+}
+
+Status CheckMeta(Connection& c, uint32_t index, uint32_t count) {
+  std::map<std::string, std::string> meta;
+  StatusOr<Stmt> s = c.TryPrepare("SELECT name, CAST(value AS TEXT) FROM meta");
+  if (!s.ok()) {
+    return Status::FailedPrecondition(c.path() + " is not an audit bank shard (" +
+                                      s.status().message() + ")");
+  }
+  StepResult r;
+  while ((r = s->Step()) == StepResult::kRow) meta[s->Text(0)] = s->Text(1);
+  if (r == StepResult::kError) return s->error("read meta");
+  if (meta["format"] != kFormat) {
+    return Status::FailedPrecondition(c.path() + " is not an audit bank shard (format '" +
+                                      meta["format"] + "')");
+  }
+  if (meta["shard_index"] != std::to_string(index) ||
+      meta["shard_count"] != std::to_string(count)) {
+    return Status::FailedPrecondition(c.path() + " records shard " + meta["shard_index"] + " of " +
+                                      meta["shard_count"] + ", but its name says " +
+                                      std::to_string(index) + " of " + std::to_string(count) +
+                                      " (shard files of different banks mixed?)");
+  }
+  return Status::Ok();
+}
+
+// A user_version 0 file with tables of its own is some other database: never migrate it.
+Status CheckNotForeign(Connection& c) {
+  StatusOr<int> v = internal::SchemaVersionOf(c);
+  if (!v.ok()) return v.status();
+  if (*v != 0) return Status::Ok();
+  StatusOr<int64_t> tables = c.QueryInt("SELECT count(*) FROM sqlite_master");
+  if (!tables.ok()) return tables.status();
+  if (*tables > 0) {
+    return Status::FailedPrecondition(c.path() + " is an SQLite file but not an audit bank shard");
+  }
+  return Status::Ok();
+}
+
+std::string NewRunId(int64_t now_ms) {
+  std::random_device rd;
+  uint64_t r = (uint64_t{rd()} << 32) ^ rd();
+  return "run-" + std::to_string(now_ms) + "-" + Hex64(r).substr(0, 8);
+}
+
+}  // namespace
+
+std::string_view CropStateName(CropState s) {
+  static constexpr std::string_view k[] = {"pending", "leased", "done", "failed"};
+  return k[static_cast<int>(s)];
+}
+
+std::string_view EnqueueOutcomeName(EnqueueOutcome o) {
+  static constexpr std::string_view k[] = {"accepted", "already_known", "replaced", "rejected"};
+  return k[static_cast<int>(o)];
+}
+
+bool BankExists(const std::string& dir) {
+  auto files = internal::ListShardFiles(dir);
+  return files.ok() && !files->empty();
+}
+
+// ---- Impl
+
+Bank::Impl::ReadConn::~ReadConn() {
+  if (conn_ == nullptr) return;
+  std::lock_guard lk(shard_->read_mu);
+  if (shard_->idle_readers.size() < kMaxIdleReaders) {
+    shard_->idle_readers.push_back(std::move(conn_));
+  }
+}
+
+int64_t Bank::Impl::Now() const {
+  if (opts.now_ms) return opts.now_ms();
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+Status Bank::Impl::CheckWritable() const {
+  if (opts.read_only) return Status::FailedPrecondition("bank " + dir + " is open read-only");
+  return Status::Ok();
+}
+
+StatusOr<Bank::Impl::ReadConn> Bank::Impl::Reader(uint32_t i) const {
+  ShardHandle* s = shards[i].get();
+  {
+    std::lock_guard lk(s->read_mu);
+    if (!s->idle_readers.empty()) {
+      std::unique_ptr<Connection> c = std::move(s->idle_readers.back());
+      s->idle_readers.pop_back();
+      return ReadConn(s, std::move(c));
+    }
+  }
+  auto c = Connection::Open(s->path, OpenMode::kReadOnly, opts.busy_timeout_ms);
+  if (!c.ok()) return c.status();
+  return ReadConn(s, std::move(c).value());
+}
+
+uint32_t Bank::Impl::ShardIndexOf(std::string_view key) const { return ShardOf(key, n); }
+
+ShardHandle& Bank::Impl::ShardOfKey(std::string_view key) const {
+  return *shards[ShardIndexOf(key)];
+}
+
+// ---- Open
+
+Bank::Bank(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Bank::~Bank() = default;
+
+uint32_t Bank::shard_count() const { return impl_->n; }
+const std::string& Bank::dir() const { return impl_->dir; }
+std::string Bank::ShardPath(uint32_t i) const {
+  return (std::filesystem::path(impl_->dir) / internal::ShardFileName(i, impl_->n)).string();
+}
+
+StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOptions& o) {
+  if (o.create_shards > internal::kMaxShards || o.expect_shards > internal::kMaxShards) {
+    return Status::InvalidArgument("shard count: at most " + std::to_string(internal::kMaxShards));
+  }
+  if (o.create_shards && o.expect_shards && o.create_shards != o.expect_shards) {
+    return Status::InvalidArgument("create_shards and expect_shards differ");
+  }
+  if (o.busy_timeout_ms < 0) return Status::InvalidArgument("busy_timeout_ms: negative");
+  bool may_create = o.create_shards > 0 && !o.read_only;
+  auto files = internal::ListShardFiles(dir);
+  if (!files.ok()) {
+    if (files.status().code() != StatusCode::kNotFound || !may_create) return files.status();
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    if (ec) return Status::FailedPrecondition("cannot create " + dir + ": " + ec.message());
+    files = std::vector<internal::ShardName>{};
+  }
+  auto impl = std::make_unique<Impl>();
+  impl->dir = dir;
+  impl->opts = o;
+  bool creating = files->empty();
+  if (creating) {
+    if (!may_create) return Status::NotFound("no audit bank in " + dir + " (no shard files)");
+    impl->n = o.create_shards;
+  } else {
+    StatusOr<uint32_t> n = internal::CheckShardSet(dir, *files);
+    if (!n.ok()) return n.status();
+    uint32_t want = o.expect_shards ? o.expect_shards : o.create_shards;
+    if (want && want != *n) {
+      return Status::FailedPrecondition(
+          "bank " + dir + " has " + std::to_string(*n) + " shards, not " + std::to_string(want) +
+          " (the shard count is fixed when a bank is created; `visa merge` reshards)");
+    }
+    impl->n = *n;
+  }
+  const char* sync =
+      o.durability == Durability::kFull ? "PRAGMA synchronous=FULL" : "PRAGMA synchronous=NORMAL";
+  for (uint32_t i = 0; i < impl->n; ++i) {
+    auto s = std::make_unique<ShardHandle>();
+    s->index = i;
+    s->path = (std::filesystem::path(dir) / internal::ShardFileName(i, impl->n)).string();
+    if (o.read_only) {
+      auto c = Connection::Open(s->path, OpenMode::kReadOnly, o.busy_timeout_ms);
+      if (!c.ok()) return c.status();
+      StatusOr<int> v = internal::SchemaVersionOf(**c);
+      if (!v.ok()) return v.status();
+      if (*v != internal::kSchemaVersion) {
+        return Status::FailedPrecondition(
+            s->path + " has schema version " + std::to_string(*v) + "; this program reads " +
+            std::to_string(internal::kSchemaVersion) +
+            (*v < internal::kSchemaVersion ? " (open it writable once to migrate)"
+                                           : " (upgrade visa)"));
+      }
+      VISA_RETURN_IF_ERROR(CheckMeta(**c, i, impl->n));
+      s->idle_readers.push_back(std::move(c).value());
+    } else {
+      auto c = Connection::Open(s->path, creating ? OpenMode::kCreate : OpenMode::kReadWrite,
+                                o.busy_timeout_ms);
+      if (!c.ok()) return c.status();
+      Connection& w = **c;
+      VISA_RETURN_IF_ERROR(w.Exec(sync));
+      VISA_RETURN_IF_ERROR(CheckNotForeign(w));
+      VISA_RETURN_IF_ERROR(internal::MigrateTo(w));
+      {
+        // Written at creation; a creation interrupted before this point is completed here.
+        Stmt m = w.Prepare(
+            "INSERT OR IGNORE INTO meta(name, value) VALUES('format', ?1), ('shard_index', ?2), "
+            "('shard_count', ?3), ('created_ms', ?4)");
+        m.BindText(1, kFormat);
+        m.BindInt(2, i);
+        m.BindInt(3, impl->n);
+        m.BindInt(4, impl->Now());
+        VISA_RETURN_IF_ERROR(m.Run("write meta"));
+      }
+      VISA_RETURN_IF_ERROR(CheckMeta(w, i, impl->n));
+      s->writer = std::move(c).value();
+    }
+    impl->shards.push_back(std::move(s));
+  }
+  std::unique_ptr<Bank> bank(new Bank(std::move(impl)));
+  if (!o.read_only) {
+    StatusOr<int64_t> expired = bank->ExpireLeases();
+    if (!expired.ok()) return expired.status();
+  }
+  return bank;
+}
+
+// ---- the queue
+
+StatusOr<std::vector<EnqueueResult>> Bank::Enqueue(const std::vector<CropToEnqueue>& crops,
+                                                   bool replace) {
+  VISA_RETURN_IF_ERROR(impl_->CheckWritable());
+  std::vector<EnqueueResult> results(crops.size());
+  std::vector<std::string> hashes(crops.size());
+  std::vector<std::vector<size_t>> by_shard(impl_->n);
+  for (size_t i = 0; i < crops.size(); ++i) {
+    const std::string where = "crops[" + std::to_string(i) + "]";
+    const CropToEnqueue& c = crops[i];
+    Status s = internal::ValidateCrop(c.crop, where);
+    if (s.ok() && c.jpeg.empty()) s = Status::InvalidArgument(where + ".jpeg: empty");
+    if (s.ok() && !LooksLikeJpeg(c.jpeg)) {
+      s = Status::InvalidArgument(where + ".jpeg: not a JPEG (no FF D8 start marker)");
+    }
+    if (s.ok()) {
+      hashes[i] = Hex64(Fnv1a64(c.jpeg));
+      if (!c.crop.image_hash.empty() && c.crop.image_hash != hashes[i]) {
+        s = Status::InvalidArgument(where + ".crop.image_hash: '" + c.crop.image_hash +
+                                    "' does not match the JPEG bytes (their hash is " + hashes[i] +
+                                    ")");
+      }
+    }
+    if (!s.ok()) {
+      results[i] = {EnqueueOutcome::kRejected, s};
+      continue;
+    }
+    by_shard[impl_->ShardIndexOf(c.crop.audit_key)].push_back(i);
+  }
+  const int64_t now = impl_->Now();
+  for (uint32_t sh = 0; sh < impl_->n; ++sh) {
+    if (by_shard[sh].empty()) continue;
+    ShardHandle& shard = *impl_->shards[sh];
+    std::lock_guard lk(shard.write_mu);
+    Connection& w = *shard.writer;
+    WriteTxn txn(w);
+    VISA_RETURN_IF_ERROR(txn.status());
+    for (size_t i : by_shard[sh]) {
+      CropRecord crop = crops[i].crop;
+      crop.image_hash = hashes[i];
+      std::optional<int64_t> id;
+      std::string old_hash;
+      {
+        Stmt q = w.Prepare("SELECT id, image_hash FROM items WHERE audit_key = ?1");
+        q.BindText(1, crop.audit_key);
+        StepResult r = q.Step();
+        if (r == StepResult::kError) return q.error("look up " + crop.audit_key);
+        if (r == StepResult::kRow) {
+          id = q.Int(0);
+          old_hash = q.Text(1);
+        }
+      }
+      if (id && old_hash == crop.image_hash) {
+        results[i] = {EnqueueOutcome::kAlreadyKnown, Status::Ok()};
+        continue;
+      }
+      if (id && !replace) {
+        results[i] = {EnqueueOutcome::kRejected,
+                      Status::AlreadyExists(
+                          "crops[" + std::to_string(i) + "]: key '" + crop.audit_key +
+                          "' is already in the bank with image " + old_hash + ", not " +
+                          crop.image_hash + " (enqueue with replace to audit the new image)")};
+        continue;
+      }
+      const bool existed = id.has_value();
+      if (existed) {
+        Stmt u = w.Prepare(ReplaceCropSql());
+        u.BindInt(1, *id);
+        u.BindInt(2, now);
+        internal::BindCrop(u, 3, crop);
+        VISA_RETURN_IF_ERROR(u.Run("replace " + crop.audit_key));
+      } else {
+        Stmt ins = w.Prepare(InsertCropSql());
+        ins.BindText(1, crop.audit_key);
+        ins.BindInt(2, now);
+        internal::BindCrop(ins, 3, crop);
+        if (ins.Step() != StepResult::kRow) return ins.error("enqueue " + crop.audit_key);
+        id = ins.Int(0);
+      }
+      Stmt img = w.Prepare("INSERT OR REPLACE INTO images(item_id, jpeg) VALUES(?1, ?2)");
+      img.BindInt(1, *id);
+      img.BindBlob(2, crops[i].jpeg);
+      VISA_RETURN_IF_ERROR(img.Run("store image of " + crop.audit_key));
+      results[i] = {existed ? EnqueueOutcome::kReplaced : EnqueueOutcome::kAccepted, Status::Ok()};
+    }
+    VISA_RETURN_IF_ERROR(txn.Commit());
+  }
+  return results;
+}
+
+namespace {
+
+StatusOr<std::vector<LeasedCrop>> LeaseFromShard(ShardHandle& shard, int k, int64_t expiry) {
+  std::vector<LeasedCrop> out;
+  std::lock_guard lk(shard.write_mu);
+  Connection& w = *shard.writer;
+  WriteTxn txn(w);
+  VISA_RETURN_IF_ERROR(txn.status());
+  std::vector<int64_t> ids;
+  {
+    Stmt q = w.Prepare("SELECT id FROM items WHERE state = 0 ORDER BY id LIMIT ?1");
+    q.BindInt(1, k);
+    StepResult r;
+    while ((r = q.Step()) == StepResult::kRow) ids.push_back(q.Int(0));
+    if (r == StepResult::kError) return q.error("find pending crops");
+  }
+  if (ids.empty()) return out;
+  static const std::string kRead = "SELECT audit_key, attempts, created_ms, " +
+                                   internal::CropColumns() +
+                                   ", (SELECT jpeg FROM images WHERE item_id = items.id) "
+                                   "FROM items WHERE id = ?1";
+  for (int64_t id : ids) {
+    Stmt u = w.Prepare(
+        "UPDATE items SET state = 1, attempts = attempts + 1, lease_expiry_ms = ?2 WHERE id = ?1");
+    u.BindInt(1, id);
+    u.BindInt(2, expiry);
+    VISA_RETURN_IF_ERROR(u.Run("lease"));
+    Stmt q = w.Prepare(kRead);
+    q.BindInt(1, id);
+    if (q.Step() != StepResult::kRow) return q.error("read leased crop");
+    LeasedCrop lc;
+    std::string key = q.Text(0);
+    lc.attempts = static_cast<int>(q.Int(1));
+    lc.created_unix_ms = q.Int(2);
+    StatusOr<CropRecord> crop = internal::ReadCrop(q, 3, key);
+    if (!crop.ok()) return crop.status();
+    lc.crop = std::move(crop).value();
+    lc.jpeg = q.Blob(3 + internal::kCropParams);
+    lc.lease_expiry_unix_ms = expiry;
+    out.push_back(std::move(lc));
+  }
+  VISA_RETURN_IF_ERROR(txn.Commit());
+  return out;
+}
+
+}  // namespace
+
+StatusOr<std::vector<LeasedCrop>> Bank::LeasePending(int max_n, std::chrono::milliseconds lease) {
+  VISA_RETURN_IF_ERROR(impl_->CheckWritable());
+  if (max_n < 1 || max_n > 100000) return Status::InvalidArgument("max_n: must be in [1, 100000]");
+  if (lease.count() <= 0) return Status::InvalidArgument("lease: must be positive");
+  const int64_t expiry = impl_->Now() + lease.count();
+  const uint32_t n = impl_->n;
+  const uint32_t first = impl_->lease_turn.fetch_add(1) % n;
+  std::vector<LeasedCrop> out;
+  std::vector<bool> drained(n, false);
+  // First pass: an equal share from every shard, starting at a rotating shard; then whatever
+  // is still wanted from shards that had more.
+  const int share = static_cast<int>((max_n + n - 1) / n);
+  for (int pass = 0; pass < 2 && static_cast<int>(out.size()) < max_n; ++pass) {
+    for (uint32_t j = 0; j < n && static_cast<int>(out.size()) < max_n; ++j) {
+      uint32_t i = (first + j) % n;
+      if (drained[i]) continue;
+      int want = max_n - static_cast<int>(out.size());
+      if (pass == 0) want = std::min(want, share);
+      auto got = LeaseFromShard(*impl_->shards[i], want, expiry);
+      if (!got.ok()) return got.status();
+      if (static_cast<int>(got->size()) < want) drained[i] = true;
+      for (LeasedCrop& c : *got) out.push_back(std::move(c));
+    }
+  }
+  return out;
+}
+
+namespace {
+
+// Why an UPDATE guarded by state matched nothing: NOT_FOUND or FAILED_PRECONDITION.
+Status ExplainNoChange(Connection& w, std::string_view key, std::string_view wanted) {
+  Stmt q = w.Prepare("SELECT state FROM items WHERE audit_key = ?1");
+  q.BindText(1, key);
+  StepResult r = q.Step();
+  if (r == StepResult::kError) return q.error("look up");
+  if (r == StepResult::kDone)
+    return Status::NotFound("no crop with key '" + std::string(key) + "'");
+  int64_t st = q.Int(0);
+  std::string name = st >= 0 && st <= 3 ? std::string(CropStateName(static_cast<CropState>(st)))
+                                        : std::to_string(st);
+  return Status::FailedPrecondition("crop '" + std::string(key) + "' is " + name + ", not " +
+                                    std::string(wanted));
+}
+
+}  // namespace
+
+Status Bank::ReleaseLease(std::string_view key, std::string_view error) {
+  VISA_RETURN_IF_ERROR(impl_->CheckWritable());
+  if (key.empty()) return Status::InvalidArgument("key: empty");
+  ShardHandle& shard = impl_->ShardOfKey(key);
+  std::lock_guard lk(shard.write_mu);
+  Connection& w = *shard.writer;
+  WriteTxn txn(w);
+  VISA_RETURN_IF_ERROR(txn.status());
+  Stmt u = w.Prepare(
+      "UPDATE items SET state = 0, lease_expiry_ms = NULL, error = ?2 WHERE audit_key = ?1 AND "
+      "state = 1");
+  u.BindText(1, key);
+  BindOptError(u, 2, error);
+  VISA_RETURN_IF_ERROR(u.Run("release lease"));
+  if (w.Changes() == 0) return ExplainNoChange(w, key, "leased");
+  return txn.Commit();
+}
+
+Status Bank::MarkFailed(std::string_view key, std::string_view error) {
+  VISA_RETURN_IF_ERROR(impl_->CheckWritable());
+  if (key.empty()) return Status::InvalidArgument("key: empty");
+  ShardHandle& shard = impl_->ShardOfKey(key);
+  std::lock_guard lk(shard.write_mu);
+  Connection& w = *shard.writer;
+  WriteTxn txn(w);
+  VISA_RETURN_IF_ERROR(txn.status());
+  Stmt u = w.Prepare(
+      "UPDATE items SET state = 3, lease_expiry_ms = NULL, error = ?2 WHERE audit_key = ?1 AND "
+      "state IN (0, 1, 3)");
+  u.BindText(1, key);
+  BindOptError(u, 2, error);
+  VISA_RETURN_IF_ERROR(u.Run("mark failed"));
+  if (w.Changes() == 0) return ExplainNoChange(w, key, "pending or leased");
+  return txn.Commit();
+}
+
+namespace {
+
+// Runs one constant UPDATE in every shard (with ?1 bound to `arg`), summing changed rows.
+StatusOr<int64_t> UpdateEveryShard(const std::vector<std::unique_ptr<ShardHandle>>& shards,
+                                   const char* sql, int64_t arg) {
+  int64_t total = 0;
+  for (const auto& sp : shards) {
+    std::lock_guard lk(sp->write_mu);
+    Connection& w = *sp->writer;
+    WriteTxn txn(w);
+    VISA_RETURN_IF_ERROR(txn.status());
+    Stmt u = w.Prepare(sql);
+    u.BindInt(1, arg);
+    VISA_RETURN_IF_ERROR(u.Run(sql));
+    total += w.Changes();
+    VISA_RETURN_IF_ERROR(txn.Commit());
+  }
+  return total;
+}
+
+}  // namespace
+
+StatusOr<int64_t> Bank::RetryFailed() {
+  VISA_RETURN_IF_ERROR(impl_->CheckWritable());
+  return UpdateEveryShard(impl_->shards,
+                          "UPDATE items SET state = 0, attempts = ?1 WHERE state = 3", 0);
+}
+
+StatusOr<int64_t> Bank::ExpireLeases() {
+  VISA_RETURN_IF_ERROR(impl_->CheckWritable());
+  return UpdateEveryShard(impl_->shards,
+                          "UPDATE items SET state = 0, lease_expiry_ms = NULL WHERE state = 1 AND "
+                          "lease_expiry_ms <= ?1",
+                          impl_->Now());
+}
+
+// ---- audits
+
+Status Bank::CommitAudits(const std::vector<AuditRecord>& audits) {
+  StatusOr<PutReport> r = PutAudits(audits, ConflictPolicy::kReplace);
+  return r.status();
+}
+
+StatusOr<PutReport> Bank::PutAudits(const std::vector<AuditRecord>& audits, ConflictPolicy policy) {
+  VISA_RETURN_IF_ERROR(impl_->CheckWritable());
+  std::vector<std::vector<size_t>> by_shard(impl_->n);
+  for (size_t i = 0; i < audits.size(); ++i) {
+    VISA_RETURN_IF_ERROR(
+        internal::ValidateForStorage(audits[i], "audits[" + std::to_string(i) + "]"));
+    by_shard[impl_->ShardIndexOf(audits[i].key())].push_back(i);
+  }
+  PutReport report;
+  for (uint32_t sh = 0; sh < impl_->n; ++sh) {
+    if (by_shard[sh].empty()) continue;
+    ShardHandle& shard = *impl_->shards[sh];
+    std::lock_guard lk(shard.write_mu);
+    Connection& w = *shard.writer;
+    WriteTxn txn(w);
+    VISA_RETURN_IF_ERROR(txn.status());
+    PutReport part;
+    for (size_t i : by_shard[sh]) {
+      const AuditRecord& r = audits[i];
+      {
+        Stmt q = w.Prepare("SELECT status, completed_ms FROM items WHERE audit_key = ?1");
+        q.BindText(1, r.key());
+        StepResult st = q.Step();
+        if (st == StepResult::kError) return q.error("look up " + r.key());
+        if (st == StepResult::kRow && !q.IsNull(0)) {
+          if (policy == ConflictPolicy::kPreferValidThenNewer) {
+            int old_rank =
+                StatusRank(static_cast<AuditStatus>(std::clamp<int64_t>(q.Int(0), 0, 3)));
+            int new_rank = StatusRank(r.status);
+            bool wins =
+                new_rank > old_rank || (new_rank == old_rank && r.completed_unix_ms > q.Int(1));
+            if (!wins) {
+              ++part.kept_existing;
+              continue;
+            }
+          }
+          ++part.replaced;
+        } else {
+          ++part.inserted;
+        }
+      }
+      Stmt up = w.Prepare(UpsertAuditSql());
+      up.BindText(1, r.key());
+      up.BindInt(2, r.attempts);
+      BindOptError(up, 3, r.error);
+      up.BindInt(4, r.created_unix_ms);
+      internal::BindCrop(up, 5, r.crop);
+      internal::BindAudit(up, 5 + internal::kCropParams, r);
+      if (up.Step() != StepResult::kRow) return up.error("store audit " + r.key());
+      int64_t id = up.Int(0);
+      up.Reset();
+      if (!impl_->opts.keep_images) {
+        Stmt del = w.Prepare("DELETE FROM images WHERE item_id = ?1");
+        del.BindInt(1, id);
+        VISA_RETURN_IF_ERROR(del.Run("drop image of " + r.key()));
+      }
+    }
+    VISA_RETURN_IF_ERROR(txn.Commit());
+    report.inserted += part.inserted;
+    report.replaced += part.replaced;
+    report.kept_existing += part.kept_existing;
+  }
+  return report;
+}
+
+// ---- runs
+
+StatusOr<std::string> Bank::BeginRun(const RunInfo& info) {
+  VISA_RETURN_IF_ERROR(impl_->CheckWritable());
+  RunInfo run = info;
+  if (run.started_unix_ms == 0) run.started_unix_ms = impl_->Now();
+  if (run.run_id.empty()) run.run_id = NewRunId(run.started_unix_ms);
+  for (const auto& sp : impl_->shards) {
+    std::lock_guard lk(sp->write_mu);
+    Connection& w = *sp->writer;
+    Stmt ins = w.Prepare(
+        "INSERT INTO runs(run_id, model, endpoint, prompt_version, started_ms) "
+        "VALUES(?1, ?2, ?3, ?4, ?5)");
+    ins.BindText(1, run.run_id);
+    ins.BindText(2, run.model);
+    ins.BindText(3, run.endpoint);
+    ins.BindText(4, run.prompt_version);
+    ins.BindInt(5, run.started_unix_ms);
+    Status s = ins.Run("begin run");
+    if (s.code() == StatusCode::kInvalidArgument) {
+      return Status::AlreadyExists("run '" + run.run_id + "' already exists");
+    }
+    VISA_RETURN_IF_ERROR(s);
+  }
+  return run.run_id;
+}
+
+Status Bank::EndRun(std::string_view run_id, int64_t enqueued, int64_t committed, int64_t failed) {
+  VISA_RETURN_IF_ERROR(impl_->CheckWritable());
+  const int64_t now = impl_->Now();
+  for (const auto& sp : impl_->shards) {
+    std::lock_guard lk(sp->write_mu);
+    Connection& w = *sp->writer;
+    Stmt u = w.Prepare(
+        "UPDATE runs SET ended_ms = ?2, enqueued = ?3, committed = ?4, failed = ?5 "
+        "WHERE run_id = ?1");
+    u.BindText(1, run_id);
+    u.BindInt(2, now);
+    u.BindInt(3, enqueued);
+    u.BindInt(4, committed);
+    u.BindInt(5, failed);
+    VISA_RETURN_IF_ERROR(u.Run("end run"));
+    if (w.Changes() == 0) return Status::NotFound("no run '" + std::string(run_id) + "'");
+  }
+  return Status::Ok();
+}
+
+Status Bank::PutRuns(const std::vector<RunInfo>& runs) {
+  VISA_RETURN_IF_ERROR(impl_->CheckWritable());
+  for (const auto& sp : impl_->shards) {
+    std::lock_guard lk(sp->write_mu);
+    Connection& w = *sp->writer;
+    WriteTxn txn(w);
+    VISA_RETURN_IF_ERROR(txn.status());
+    for (const RunInfo& r : runs) {
+      if (r.run_id.empty()) return Status::InvalidArgument("runs: empty run_id");
+      Stmt ins = w.Prepare(
+          "INSERT OR IGNORE INTO runs(run_id, model, endpoint, prompt_version, started_ms, "
+          "ended_ms, enqueued, committed, failed) VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)");
+      ins.BindText(1, r.run_id);
+      ins.BindText(2, r.model);
+      ins.BindText(3, r.endpoint);
+      ins.BindText(4, r.prompt_version);
+      ins.BindInt(5, r.started_unix_ms);
+      if (r.ended_unix_ms)
+        ins.BindInt(6, r.ended_unix_ms);
+      else
+        ins.BindNull(6);
+      ins.BindInt(7, r.enqueued);
+      ins.BindInt(8, r.committed);
+      ins.BindInt(9, r.failed);
+      VISA_RETURN_IF_ERROR(ins.Run("add run"));
+    }
+    VISA_RETURN_IF_ERROR(txn.Commit());
+  }
+  return Status::Ok();
+}
+
+// ---- maintenance
+
+Status Bank::Checkpoint() {
+  VISA_RETURN_IF_ERROR(impl_->CheckWritable());
+  for (const auto& sp : impl_->shards) {
+    std::lock_guard lk(sp->write_mu);
+    VISA_RETURN_IF_ERROR(sp->writer->Exec("PRAGMA wal_checkpoint(TRUNCATE)"));
+  }
+  return Status::Ok();
+}
+
+StatusOr<int64_t> Bank::DiskBytes() const {
+  int64_t total = 0;
+  for (const auto& sp : impl_->shards) {
+    for (const char* suffix : {"", "-wal"}) {
+      std::error_code ec;
+      auto size = std::filesystem::file_size(sp->path + suffix, ec);
+      if (!ec) total += static_cast<int64_t>(size);
+    }
+  }
+  return total;
+}
+
+}  // namespace visa::storage

@@ -1,0 +1,286 @@
+// The audit bank: a directory of N SQLite shard files holding the crop queue, the audits and
+// the run log. A key lives in shard ShardOf(key, N) (core/shard.h) forever; N is fixed when the
+// bank is created and recorded in every shard. docs/storage.md describes the files.
+//
+//   BankOptions o;
+//   o.create_shards = 4;                               // create with 4 shards if absent
+//   StatusOr<std::unique_ptr<Bank>> bank = Bank::Open("bank/", o);
+//   if (!bank.ok()) return bank.status();
+//   auto results = (*bank)->Enqueue({{crop, jpeg_bytes}}, /*replace=*/false);
+//   auto leased = (*bank)->LeasePending(32, std::chrono::minutes(10));
+//   ... audit each leased crop ...
+//   Status s = (*bank)->CommitAudits(records);         // stores audits, marks crops done
+//   StatusOr<AuditRecord> a = (*bank)->GetAudit(key); // NOT_FOUND when not audited
+//
+// The queue: a crop is pending -> leased (LeasePending) -> done (CommitAudits) or back to
+// pending (ReleaseLease, lease expiry) or failed (MarkFailed; RetryFailed makes failed crops
+// pending again). A lease that expires (the worker died) returns to pending when the bank is
+// opened and whenever ExpireLeases() is called. Every lease counts one attempt.
+//
+// Durability: every method that writes returns only after its transaction committed. With
+// Durability::kNormal (synchronous=NORMAL, the default) a committed transaction survives the
+// process being killed at any moment; after a power loss or OS crash the last transactions
+// may roll back, but the bank is never corrupt. Durability::kFull (synchronous=FULL) syncs the
+// log at every commit, so a committed transaction survives power loss too, at the cost of one
+// disk sync per write call. Writes to several shards commit one transaction per shard: a
+// batch spanning shards is atomic per shard, and retrying a failed batch is always safe (every
+// write here is idempotent).
+//
+// JPEG bytes: kept while the crop waits or is leased; deleted in the transaction that commits
+// its audit (unless BankOptions::keep_images), so a finished bank holds only audit rows.
+//
+// Errors (visa::Status): INVALID_ARGUMENT for bad input, naming the field ("audits[3].crop.
+// audit_key: empty"); FAILED_PRECONDITION for a shard-count or schema mismatch, a missing
+// shard, or a write to a read-only bank; ALREADY_EXISTS for the same key with another image;
+// NOT_FOUND for an absent key; UNAVAILABLE when another writer keeps the bank busy past the
+// busy timeout (retry); DATA_LOSS for a corrupt file.
+//
+// Thread safety: one Bank is safe for concurrent use from any number of threads without
+// external locking. Writes to one shard are serialized (a mutex per shard in this process,
+// SQLite's write lock across processes); reads use separate read-only connections in WAL
+// mode and never wait for a writer, in this process or another. Several processes may open
+// the same bank at once (one writing at a time per shard, any number reading); the bank must
+// be on a local filesystem (WAL does not work over NFS).
+#ifndef VISA_STORAGE_BANK_H_
+#define VISA_STORAGE_BANK_H_
+
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "core/records.h"
+#include "core/status.h"
+#include "storage/bank_stats.h"
+
+namespace visa::storage {
+
+enum class CropState : uint8_t { kPending = 0, kLeased = 1, kDone = 2, kFailed = 3 };
+std::string_view CropStateName(CropState s);  // "pending", "leased", "done", "failed"
+
+enum class Durability {
+  kNormal,  // synchronous=NORMAL: survives a process crash
+  kFull,    // synchronous=FULL: survives power loss
+};
+
+struct BankOptions {
+  // When the directory holds no bank: create one with this many shards (>= 1); 0 = do not
+  // create (opening a missing bank is NOT_FOUND). When a bank exists and this is non-zero, it
+  // must equal the recorded shard count (FAILED_PRECONDITION otherwise).
+  uint32_t create_shards = 0;
+  // When non-zero, the bank must have exactly this many shards (FAILED_PRECONDITION
+  // otherwise); 0 accepts whatever the bank records.
+  uint32_t expect_shards = 0;
+  // Open without ever writing: writes fail with FAILED_PRECONDITION; expired leases stay.
+  bool read_only = false;
+  Durability durability = Durability::kNormal;
+  // How long a write waits for another process's write lock before UNAVAILABLE.
+  int busy_timeout_ms = 10000;
+  // Keep JPEG bytes after a crop's audit is committed (default: drop them).
+  bool keep_images = false;
+  // Clock in Unix milliseconds (tests pass a fake one); null = the system clock.
+  std::function<int64_t()> now_ms;
+};
+
+// A crop to enqueue: its record and the JPEG file's bytes.
+struct CropToEnqueue {
+  CropRecord crop;
+  std::string jpeg;
+};
+
+enum class EnqueueOutcome : uint8_t {
+  kAccepted,      // new key: queued as pending
+  kAlreadyKnown,  // same key and same image hash already in the bank: nothing changed
+  kReplaced,      // same key, other image, replace asked: re-queued as pending, old audit gone
+  kRejected,      // not stored; `status` says why
+};
+std::string_view EnqueueOutcomeName(EnqueueOutcome o);
+
+struct EnqueueResult {
+  EnqueueOutcome outcome = EnqueueOutcome::kRejected;
+  // OK unless rejected: INVALID_ARGUMENT (bad record or JPEG, naming the field) or
+  // ALREADY_EXISTS (same key, different image hash, replace not asked).
+  Status status;
+};
+
+// A crop handed to a worker, with the bytes to send.
+struct LeasedCrop {
+  CropRecord crop;
+  std::string jpeg;
+  int attempts = 0;                  // leases so far, this one included
+  int64_t lease_expiry_unix_ms = 0;  // after this the crop may be leased again
+  int64_t created_unix_ms = 0;       // when first queued (put it in the AuditRecord)
+};
+
+struct StateCounts {
+  int64_t pending = 0, leased = 0, done = 0, failed = 0;
+  int64_t total() const { return pending + leased + done + failed; }
+  friend bool operator==(const StateCounts&, const StateCounts&) = default;
+};
+
+// Where a key stands in the bank (queue and audit), for diagnostics and the server's status.
+struct ItemInfo {
+  std::string audit_key;
+  CropState state = CropState::kPending;
+  int attempts = 0;
+  std::string last_error;
+  int64_t lease_expiry_unix_ms = 0;  // 0 unless leased
+  bool has_audit = false;
+  bool has_image = false;
+};
+
+struct BatchGetResult {
+  std::vector<AuditRecord> found;    // in the order of the request (duplicates kept)
+  std::vector<std::string> missing;  // keys with no audit, in the order of the request
+};
+
+// Filters for List; an empty/absent field matches everything. All given fields must match.
+struct ListFilter {
+  std::string scene_token;
+  std::string sample_token;
+  std::optional<AuditStatus> status;
+  std::optional<ObjectClass> audited_class;     // the audit's nuScenes_class
+  std::optional<ObjectClass> annotation_class;  // the dataset's class
+};
+
+struct ListPage {
+  std::vector<AuditRecord> records;  // ascending audit_key (bytewise)
+  std::string next_page_token;       // "" when there is nothing after this page
+};
+
+// How PutAudits resolves a key that already has an audit.
+enum class ConflictPolicy {
+  kReplace,               // the new record wins (what a worker's commit does)
+  kPreferValidThenNewer,  // merge/import: valid|repaired beat invalid beat failed; then the
+                          // newer completed_unix_ms; on a tie the stored record stays
+};
+
+struct PutReport {
+  int64_t inserted = 0;       // key had no audit
+  int64_t replaced = 0;       // an existing audit lost to the new one
+  int64_t kept_existing = 0;  // the existing audit won; the new one was dropped
+};
+
+// One `visa audit` or server run, logged in every shard.
+struct RunInfo {
+  std::string run_id;  // assigned by BeginRun when empty
+  std::string model, endpoint, prompt_version;
+  int64_t started_unix_ms = 0;  // BeginRun sets it to now when 0
+  int64_t ended_unix_ms = 0;    // 0 while running, or when the run died
+  int64_t enqueued = 0, committed = 0, failed = 0;
+  friend bool operator==(const RunInfo&, const RunInfo&) = default;
+};
+
+class Bank {
+ public:
+  // Opens (or, with create_shards, creates) the bank in `dir`. On a writable open, leases that
+  // have expired go back to pending. Errors: NOT_FOUND (no bank and create_shards == 0),
+  // FAILED_PRECONDITION (shard count differs, a shard is missing or recorded for another
+  // count or index, schema newer than this program), DATA_LOSS (not a bank file), and
+  // INVALID_ARGUMENT (bad options).
+  static StatusOr<std::unique_ptr<Bank>> Open(const std::string& dir, const BankOptions& options);
+  ~Bank();
+  Bank(const Bank&) = delete;
+  Bank& operator=(const Bank&) = delete;
+
+  uint32_t shard_count() const;
+  const std::string& dir() const;
+  // The file of shard i, e.g. "<dir>/shard-00003-of-00016.sqlite".
+  std::string ShardPath(uint32_t i) const;
+
+  // ---- the queue
+
+  // Queues crops as pending. One result per input, in order; the whole call fails only when
+  // the bank cannot be written (then nothing of the failing shard's crops is stored). A crop
+  // with an empty image_hash gets Hex64(Fnv1a64(jpeg)); a given hash must match the bytes.
+  StatusOr<std::vector<EnqueueResult>> Enqueue(const std::vector<CropToEnqueue>& crops,
+                                               bool replace);
+  // Leases up to max_n pending crops (oldest first within a shard, shards taken in turn so
+  // that every shard progresses), each for `lease`. Returns fewer (or none) when fewer are
+  // pending.
+  StatusOr<std::vector<LeasedCrop>> LeasePending(int max_n, std::chrono::milliseconds lease);
+  // A leased crop back to pending (the worker gives up on this attempt), recording `error`.
+  // NOT_FOUND for an unknown key; FAILED_PRECONDITION when the crop is not leased.
+  Status ReleaseLease(std::string_view key, std::string_view error);
+  // A pending or leased crop to failed, recording `error` (e.g. "attempts exhausted: HTTP
+  // 500"). NOT_FOUND for an unknown key; FAILED_PRECONDITION when it is done.
+  Status MarkFailed(std::string_view key, std::string_view error);
+  // Failed crops back to pending (attempts restart at 0); returns how many.
+  StatusOr<int64_t> RetryFailed();
+  // Leases past their expiry back to pending; returns how many.
+  StatusOr<int64_t> ExpireLeases();
+  StatusOr<StateCounts> CountsByState() const;
+  // Queue details of one key; NOT_FOUND when the bank does not know it.
+  StatusOr<ItemInfo> GetItem(std::string_view key) const;
+
+  // ---- audits
+
+  // Stores each audit and marks its crop done (a key not queued before is added as done), in
+  // one transaction per shard; the crop's JPEG is dropped in the same transaction. The stored
+  // CropRecord is the one in the AuditRecord. Validates the whole batch first: nothing is
+  // written when a record is invalid (INVALID_ARGUMENT naming "audits[i].field").
+  Status CommitAudits(const std::vector<AuditRecord>& audits);
+  // Like CommitAudits, with a conflict policy (import and merge use kPreferValidThenNewer).
+  StatusOr<PutReport> PutAudits(const std::vector<AuditRecord>& audits, ConflictPolicy policy);
+
+  // The audit of `key`; NOT_FOUND when the key is unknown or not audited yet.
+  StatusOr<AuditRecord> GetAudit(std::string_view key) const;
+  // The audits of many keys (any shards), grouped per shard internally.
+  StatusOr<BatchGetResult> BatchGet(const std::vector<std::string>& keys) const;
+  // One page of audits in ascending key order after `page_token` ("" = from the start).
+  // page_size in [1, 10000]; INVALID_ARGUMENT for a bad page size or token. A token stays valid
+  // across writes: the next page starts after the last key returned.
+  StatusOr<ListPage> List(const ListFilter& filter, std::string_view page_token,
+                          int page_size) const;
+  // Every audit of a sample / a scene (the trainer's lookups), in key order.
+  StatusOr<std::vector<AuditRecord>> AuditsOfSample(std::string_view sample_token) const;
+  StatusOr<std::vector<AuditRecord>> AuditsOfScene(std::string_view scene_token) const;
+  // Calls fn for every audit matching `filter` in key order, one page at a time (memory does
+  // not grow with the bank); stops at and returns the first non-OK status fn returns.
+  Status ForEachAudit(const ListFilter& filter,
+                      const std::function<Status(const AuditRecord&)>& fn) const;
+  // Number of stored audits.
+  StatusOr<int64_t> CountAudits() const;
+
+  // The paper's diagnostics (storage/bank_stats.h), computed over the whole bank.
+  StatusOr<BankStats> Stats() const;
+
+  // ---- runs
+
+  // Records a run in every shard; returns its id (info.run_id, or a new unique one).
+  StatusOr<std::string> BeginRun(const RunInfo& info);
+  // Sets the end time (now) and the counts of a run; NOT_FOUND for an unknown id.
+  Status EndRun(std::string_view run_id, int64_t enqueued, int64_t committed, int64_t failed);
+  // Every run, oldest first.
+  StatusOr<std::vector<RunInfo>> Runs() const;
+  // Adds runs (merge): a run id already present is left as it is.
+  Status PutRuns(const std::vector<RunInfo>& runs);
+
+  // ---- maintenance
+
+  // PRAGMA integrity_check on every shard: OK, or DATA_LOSS naming the shard and problem.
+  Status CheckIntegrity() const;
+  // Checkpoints the write-ahead logs into the shard files and truncates them (the files then
+  // hold everything; used before measuring or copying a bank).
+  Status Checkpoint();
+  // Total bytes of the shard files (and their logs) on disk.
+  StatusOr<int64_t> DiskBytes() const;
+
+  class Impl;
+
+ private:
+  explicit Bank(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// Whether `dir` holds at least one shard file.
+bool BankExists(const std::string& dir);
+
+}  // namespace visa::storage
+
+#endif  // VISA_STORAGE_BANK_H_

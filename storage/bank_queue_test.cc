@@ -1,0 +1,216 @@
+// The crop queue: enqueue outcomes, leases, expiry, release, failure, retry, resume.
+#include <gtest/gtest.h>
+
+#include <map>
+#include <set>
+
+#include "core/record_json.h"
+#include "core/shard.h"
+#include "storage/bank.h"
+#include "storage/sample_records.h"
+#include "tests/tooling/subprocess.h"
+
+namespace visa::storage {
+namespace {
+
+using visa::testing::MakeTempDir;
+
+struct FakeClock {
+  int64_t now = 1'700'000'000'000;
+};
+
+std::unique_ptr<Bank> OpenWithClock(const std::string& dir, uint32_t shards, FakeClock* clock) {
+  BankOptions o;
+  o.create_shards = shards;
+  o.now_ms = [clock] { return clock->now; };
+  auto b = Bank::Open(dir, o);
+  EXPECT_TRUE(b.ok()) << b.status().ToString();
+  return b.ok() ? std::move(b).value() : nullptr;
+}
+
+std::vector<CropToEnqueue> Crops(int first, int n, uint64_t seed = 1) {
+  std::vector<CropToEnqueue> v;
+  for (int i = first; i < first + n; ++i) v.push_back({SampleCrop(seed, i), SampleJpeg(seed, i)});
+  return v;
+}
+
+TEST(BankQueueTest, EnqueueOutcomes) {
+  FakeClock clock;
+  auto bank = OpenWithClock(MakeTempDir("queue_enqueue"), 3, &clock);
+  auto first = bank->Enqueue(Crops(0, 10), false);
+  ASSERT_TRUE(first.ok());
+  for (const auto& r : *first) EXPECT_EQ(r.outcome, EnqueueOutcome::kAccepted);
+
+  // The same crops again: no-ops.
+  auto again = bank->Enqueue(Crops(0, 10), false);
+  for (const auto& r : *again) EXPECT_EQ(r.outcome, EnqueueOutcome::kAlreadyKnown);
+
+  // Same key, different image: ALREADY_EXISTS unless replacing.
+  CropToEnqueue other = {SampleCrop(1, 4), SampleJpeg(99, 4)};
+  other.crop.image_hash = "";
+  auto clash = bank->Enqueue({other}, false);
+  ASSERT_EQ((*clash)[0].outcome, EnqueueOutcome::kRejected);
+  EXPECT_EQ((*clash)[0].status.code(), StatusCode::kAlreadyExists);
+  EXPECT_NE((*clash)[0].status.message().find("replace"), std::string::npos);
+  auto replaced = bank->Enqueue({other}, true);
+  EXPECT_EQ((*replaced)[0].outcome, EnqueueOutcome::kReplaced);
+
+  // Bad input, each naming the field; good crops in the same batch still go in.
+  std::vector<CropToEnqueue> bad = Crops(20, 5);
+  bad[0].crop.audit_key = "";
+  bad[1].jpeg = "";
+  bad[2].jpeg = "GIF89a....";
+  bad[3].crop.image_hash = "0000000000000000";
+  auto mixed = bank->Enqueue(bad, false);
+  ASSERT_TRUE(mixed.ok());
+  EXPECT_EQ((*mixed)[0].status.message(), "crops[0].crop.audit_key: empty");
+  EXPECT_EQ((*mixed)[1].status.message(), "crops[1].jpeg: empty");
+  EXPECT_NE((*mixed)[2].status.message().find("crops[2].jpeg: not a JPEG"), std::string::npos);
+  EXPECT_NE((*mixed)[3].status.message().find("crops[3].crop.image_hash"), std::string::npos);
+  for (int i = 0; i < 4; ++i) EXPECT_EQ((*mixed)[i].status.code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ((*mixed)[4].outcome, EnqueueOutcome::kAccepted);
+  EXPECT_EQ(bank->CountsByState()->pending, 11);
+}
+
+TEST(BankQueueTest, LeaseCommitAndTheJpegTravel) {
+  FakeClock clock;
+  auto bank = OpenWithClock(MakeTempDir("queue_lease"), 4, &clock);
+  ASSERT_TRUE(bank->Enqueue(Crops(0, 40), false).ok());
+  auto leased = bank->LeasePending(16, std::chrono::seconds(60));
+  ASSERT_TRUE(leased.ok());
+  ASSERT_EQ(leased->size(), 16u);
+  std::set<std::string> keys;
+  std::map<uint32_t, int> per_shard;
+  for (const LeasedCrop& c : *leased) {
+    keys.insert(c.crop.audit_key);
+    ++per_shard[ShardOf(c.crop.audit_key, 4)];
+    EXPECT_EQ(c.attempts, 1);
+    EXPECT_EQ(c.lease_expiry_unix_ms, clock.now + 60000);
+    EXPECT_EQ(c.created_unix_ms, clock.now);
+    EXPECT_EQ(Hex64(Fnv1a64(c.jpeg)), c.crop.image_hash);
+  }
+  EXPECT_EQ(keys.size(), 16u);
+  EXPECT_EQ(per_shard.size(), 4u) << "every shard must give crops";
+  auto counts = bank->CountsByState();
+  EXPECT_EQ(counts->leased, 16);
+  EXPECT_EQ(counts->pending, 24);
+
+  // A second lease never hands out the same crops.
+  auto more = bank->LeasePending(100, std::chrono::seconds(60));
+  ASSERT_EQ(more->size(), 24u);
+  for (const auto& c : *more) EXPECT_FALSE(keys.count(c.crop.audit_key));
+  EXPECT_TRUE(bank->LeasePending(5, std::chrono::seconds(60))->empty());
+
+  // Commit: the audit is stored and the crop is done, with its JPEG dropped.
+  std::vector<AuditRecord> audits;
+  for (const auto& c : *leased) {
+    AuditRecord r;
+    r.crop = c.crop;
+    r.status = AuditStatus::kValid;
+    r.audit.cls = ObjectClass::kCar;
+    r.attempts = c.attempts;
+    r.created_unix_ms = c.created_unix_ms;
+    audits.push_back(r);
+  }
+  ASSERT_TRUE(bank->CommitAudits(audits).ok());
+  counts = bank->CountsByState();
+  EXPECT_EQ(counts->done, 16);
+  EXPECT_EQ(counts->leased, 24);
+  EXPECT_EQ(*bank->GetAudit(audits[0].key()), audits[0]);
+  EXPECT_FALSE(bank->GetItem(audits[0].key())->has_image);
+
+  EXPECT_EQ(bank->LeasePending(0, std::chrono::seconds(1)).status().code(),
+            StatusCode::kInvalidArgument);
+  EXPECT_EQ(bank->LeasePending(1, std::chrono::milliseconds(0)).status().code(),
+            StatusCode::kInvalidArgument);
+}
+
+TEST(BankQueueTest, LeasesRotateAcrossShardsFairly) {
+  FakeClock clock;
+  auto bank = OpenWithClock(MakeTempDir("queue_fair"), 4, &clock);
+  ASSERT_TRUE(bank->Enqueue(Crops(0, 400), false).ok());
+  std::map<uint32_t, int> per_shard;
+  for (int round = 0; round < 20; ++round) {
+    auto got = bank->LeasePending(3, std::chrono::seconds(60));  // fewer than the shards
+    ASSERT_EQ(got->size(), 3u);
+    for (const auto& c : *got) ++per_shard[ShardOf(c.crop.audit_key, 4)];
+  }
+  ASSERT_EQ(per_shard.size(), 4u);
+  for (auto [shard, n] : per_shard) EXPECT_EQ(n, 15) << "shard " << shard;
+}
+
+TEST(BankQueueTest, ExpiredLeasesReturnOnOpenAndOnDemand) {
+  FakeClock clock;
+  std::string dir = MakeTempDir("queue_expire");
+  {
+    auto bank = OpenWithClock(dir, 2, &clock);
+    ASSERT_TRUE(bank->Enqueue(Crops(0, 10), false).ok());
+    ASSERT_EQ(bank->LeasePending(6, std::chrono::seconds(30))->size(), 6u);
+    clock.now += 10'000;
+    EXPECT_EQ(*bank->ExpireLeases(), 0);  // not yet
+    clock.now += 25'000;
+    EXPECT_EQ(*bank->ExpireLeases(), 6);
+    EXPECT_EQ(bank->CountsByState()->pending, 10);
+    ASSERT_EQ(bank->LeasePending(4, std::chrono::seconds(30))->size(), 4u);
+  }  // the "server" dies with 4 leases out
+  clock.now += 60'000;
+  auto bank = OpenWithClock(dir, 2, &clock);
+  auto counts = bank->CountsByState();
+  EXPECT_EQ(counts->pending, 10);
+  EXPECT_EQ(counts->leased, 0);
+  // Attempts count every lease.
+  auto again = bank->LeasePending(10, std::chrono::seconds(30));
+  int max_attempts = 0;
+  for (const auto& c : *again) max_attempts = std::max(max_attempts, c.attempts);
+  EXPECT_EQ(max_attempts, 3);
+}
+
+TEST(BankQueueTest, ReleaseFailAndRetry) {
+  FakeClock clock;
+  auto bank = OpenWithClock(MakeTempDir("queue_fail"), 2, &clock);
+  ASSERT_TRUE(bank->Enqueue(Crops(0, 3), false).ok());
+  auto leased = bank->LeasePending(3, std::chrono::seconds(30));
+  ASSERT_EQ(leased->size(), 3u);
+  const std::string a = (*leased)[0].crop.audit_key, b = (*leased)[1].crop.audit_key;
+  ASSERT_TRUE(bank->ReleaseLease(a, "HTTP 503").ok());
+  auto item = bank->GetItem(a);
+  EXPECT_EQ(item->state, CropState::kPending);
+  EXPECT_EQ(item->last_error, "HTTP 503");
+  EXPECT_EQ(item->attempts, 1);
+  EXPECT_EQ(bank->ReleaseLease(a, "").code(), StatusCode::kFailedPrecondition);  // not leased
+  EXPECT_EQ(bank->ReleaseLease("nope", "").code(), StatusCode::kNotFound);
+
+  ASSERT_TRUE(bank->MarkFailed(b, "attempts exhausted: HTTP 500").ok());
+  EXPECT_EQ(bank->GetItem(b)->state, CropState::kFailed);
+  EXPECT_EQ(bank->CountsByState()->failed, 1);
+  EXPECT_EQ(*bank->RetryFailed(), 1);
+  item = bank->GetItem(b);
+  EXPECT_EQ(item->state, CropState::kPending);
+  EXPECT_EQ(item->attempts, 0);
+  EXPECT_TRUE(item->has_image);
+
+  AuditRecord done;
+  done.crop = (*leased)[2].crop;
+  ASSERT_TRUE(bank->CommitAudits({done}).ok());
+  EXPECT_EQ(bank->MarkFailed(done.key(), "late").code(), StatusCode::kFailedPrecondition);
+  // A pending crop is NOT_FOUND as an audit.
+  EXPECT_EQ(bank->GetAudit(a).status().code(), StatusCode::kNotFound);
+}
+
+TEST(BankQueueTest, ReplacingADoneCropRequeuesItWithoutTheOldAudit) {
+  FakeClock clock;
+  auto bank = OpenWithClock(MakeTempDir("queue_replace"), 1, &clock);
+  ASSERT_TRUE(bank->Enqueue(Crops(0, 1), false).ok());
+  ASSERT_TRUE(bank->CommitAudits({SampleAudit(1, 0)}).ok());
+  CropToEnqueue fresh = {SampleCrop(1, 0), SampleJpeg(5, 0)};
+  fresh.crop.image_hash = "";
+  auto r = bank->Enqueue({fresh}, true);
+  EXPECT_EQ((*r)[0].outcome, EnqueueOutcome::kReplaced);
+  EXPECT_EQ(bank->GetAudit(fresh.crop.audit_key).status().code(), StatusCode::kNotFound);
+  auto leased = bank->LeasePending(1, std::chrono::seconds(1));
+  ASSERT_EQ(leased->size(), 1u);
+  EXPECT_EQ((*leased)[0].jpeg, fresh.jpeg);
+}
+
+}  // namespace
+}  // namespace visa::storage

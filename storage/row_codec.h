@@ -1,0 +1,55 @@
+// How a CropRecord and an AuditRecord map onto the columns of the `items` table (schema.h),
+// and the constant SQL built from those column lists. The codec is lossless: ReadRecord after
+// BindRecord gives back every field, including which optional fields were absent.
+//
+// Compact forms (docs/storage.md): instance_token NULL when equal to audit_key; confusions as
+// a blob of (class byte, little-endian double); attributes as a bit mask; repairs as a JSON
+// list, NULL when empty; error NULL when empty.
+//
+// Thread safety: pure functions over a statement the caller owns. Internal to storage/.
+#ifndef VISA_STORAGE_ROW_CODEC_H_
+#define VISA_STORAGE_ROW_CODEC_H_
+
+#include <string>
+
+#include "core/records.h"
+#include "core/status.h"
+#include "storage/sqlite_db.h"
+
+namespace visa::storage::internal {
+
+// Number of parameters BindCrop / BindAudit use.
+inline constexpr int kCropParams = 29;
+inline constexpr int kAuditParams = 21;
+
+// "instance_token, annotation_token, ..." and "status, cls, ...".
+const std::string& CropColumns();
+const std::string& AuditColumns();
+
+// SELECT of a full record: audit_key, attempts, error, created_ms, crop..., audit...
+// followed by " FROM items".
+const std::string& SelectRecordSql();
+// Reads a row of SelectRecordSql() (columns from 0). DATA_LOSS for an undecodable row.
+StatusOr<AuditRecord> ReadRecord(const Stmt& s);
+// Reads the crop columns starting at column `first` (audit_key given).
+StatusOr<CropRecord> ReadCrop(const Stmt& s, int first, const std::string& audit_key);
+
+// Binds the crop fields to parameters first .. first + kCropParams - 1.
+void BindCrop(Stmt& s, int first, const CropRecord& c);
+// Binds the audit fields (status .. completed_ms) to parameters first .. first+kAuditParams-1.
+void BindAudit(Stmt& s, int first, const AuditRecord& r);
+
+// "?a, ?a+1, ..., ?b" and "col1 = excluded.col1, ..." helpers for building constant SQL.
+std::string Placeholders(int first, int count);
+std::string ExcludedAssignments(const std::string& columns);
+std::string NullAssignments(const std::string& columns);
+std::string ParamAssignments(const std::string& columns, int first);
+
+// Checks what a bank needs of a record before it is written: a non-empty key, enum values in
+// range. INVALID_ARGUMENT naming the field, with `where` as prefix ("audits[2]").
+Status ValidateForStorage(const AuditRecord& r, const std::string& where);
+Status ValidateCrop(const CropRecord& c, const std::string& where);
+
+}  // namespace visa::storage::internal
+
+#endif  // VISA_STORAGE_ROW_CODEC_H_

@@ -1,0 +1,132 @@
+#include "storage/schema.h"
+
+#include <string>
+
+namespace visa::storage::internal {
+namespace {
+
+// Migration k (1-based) takes a shard from version k-1 to k. Never edit a released migration:
+// add a new one. docs/storage.md explains each column.
+constexpr const char* kMigrations[] = {
+    // v1: the queue, the crop metadata and the audit share one row per key (`items`), so a
+    // committed audit costs one row and one set of index entries; JPEG bytes live apart in
+    // `images` and are dropped once the audit is committed.
+    R"sql(
+CREATE TABLE meta(
+  name TEXT PRIMARY KEY,
+  value ANY NOT NULL
+) WITHOUT ROWID;
+
+CREATE TABLE items(
+  id INTEGER PRIMARY KEY,            -- enqueue order (FIFO leasing)
+  audit_key TEXT NOT NULL UNIQUE,
+  state INTEGER NOT NULL,            -- 0 pending, 1 leased, 2 done, 3 failed
+  attempts INTEGER NOT NULL DEFAULT 0,
+  lease_expiry_ms INTEGER,           -- set while leased
+  error TEXT,                        -- last error; NULL = ''
+  created_ms INTEGER NOT NULL,       -- when first queued
+  -- crop metadata (core/records.h CropRecord)
+  instance_token TEXT,               -- NULL = same as audit_key
+  annotation_token TEXT NOT NULL,
+  scene_token TEXT NOT NULL,
+  scene_name TEXT NOT NULL,
+  sample_token TEXT NOT NULL,
+  frame_index INTEGER NOT NULL,
+  box_index INTEGER NOT NULL,
+  camera TEXT NOT NULL,
+  category_name TEXT NOT NULL,
+  annotation_class INTEGER,          -- ObjectClass index, NULL = none
+  tight_x0 REAL, tight_y0 REAL, tight_x1 REAL, tight_y1 REAL,
+  padded_x0 REAL, padded_y0 REAL, padded_x1 REAL, padded_y1 REAL,
+  depth REAL NOT NULL,
+  visibility_ratio REAL NOT NULL,
+  occluded INTEGER NOT NULL,
+  lidar_points INTEGER NOT NULL,
+  visibility_token TEXT NOT NULL,
+  source_width INTEGER NOT NULL, source_height INTEGER NOT NULL,
+  crop_width INTEGER NOT NULL, crop_height INTEGER NOT NULL,
+  image_path TEXT NOT NULL,
+  image_hash TEXT NOT NULL,
+  -- the audit (core/records.h AuditRecord); status NULL = not audited yet
+  status INTEGER,                    -- AuditStatus
+  cls INTEGER,                       -- ObjectClass index; NULL = invalid
+  confidence REAL,
+  confusions BLOB,                   -- n x (1 class byte + 8-byte little-endian double)
+  confusion_mask INTEGER,            -- bit c set = class c among the confusions
+  subtype TEXT,
+  attributes INTEGER,                -- bit a = attribute a; NULL = invalid
+  motion REAL,
+  visibility INTEGER,                -- Visibility index
+  reliability REAL,
+  reason TEXT,
+  repairs TEXT,                      -- JSON list of strings; NULL = []
+  raw_response TEXT,
+  finish_reason TEXT,
+  model TEXT,
+  prompt_version TEXT,
+  endpoint TEXT,
+  latency_ms REAL,
+  prompt_tokens INTEGER,
+  completion_tokens INTEGER,
+  completed_ms INTEGER
+);
+CREATE INDEX items_by_state ON items(state);
+CREATE INDEX items_by_scene ON items(scene_token);
+CREATE INDEX items_by_sample ON items(sample_token);
+
+CREATE TABLE images(
+  item_id INTEGER PRIMARY KEY,       -- items.id
+  jpeg BLOB NOT NULL
+);
+)sql",
+    // v2: the run log (one row per `visa audit` / server run, written to every shard).
+    R"sql(
+CREATE TABLE runs(
+  run_id TEXT PRIMARY KEY,
+  model TEXT NOT NULL,
+  endpoint TEXT NOT NULL,
+  prompt_version TEXT NOT NULL,
+  started_ms INTEGER NOT NULL,
+  ended_ms INTEGER,                  -- NULL while running (or when the run died)
+  enqueued INTEGER NOT NULL DEFAULT 0,
+  committed INTEGER NOT NULL DEFAULT 0,
+  failed INTEGER NOT NULL DEFAULT 0
+) WITHOUT ROWID;
+)sql",
+};
+
+static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) == kSchemaVersion,
+              "one migration per schema version");
+
+}  // namespace
+
+StatusOr<int> SchemaVersionOf(Connection& c) {
+  StatusOr<int64_t> v = c.QueryInt("PRAGMA user_version");
+  if (!v.ok()) return v.status();
+  return static_cast<int>(*v);
+}
+
+Status MigrateTo(Connection& c, int target) {
+  StatusOr<int> v = SchemaVersionOf(c);
+  if (!v.ok()) return v.status();
+  if (*v > target) {
+    return Status::FailedPrecondition(c.path() + " has schema version " + std::to_string(*v) +
+                                      ", newer than this program's " + std::to_string(target) +
+                                      " (upgrade visa)");
+  }
+  for (int next = *v + 1; next <= target; ++next) {
+    WriteTxn txn(c);
+    VISA_RETURN_IF_ERROR(txn.status());
+    // Another process may have migrated between our read and BEGIN IMMEDIATE.
+    StatusOr<int> now = SchemaVersionOf(c);
+    if (!now.ok()) return now.status();
+    if (*now >= next) continue;
+    VISA_RETURN_IF_ERROR(c.Exec(kMigrations[next - 1]));
+    // PRAGMA takes no parameters; the value is a compile-time constant index, not input.
+    VISA_RETURN_IF_ERROR(c.Exec(("PRAGMA user_version = " + std::to_string(next)).c_str()));
+    VISA_RETURN_IF_ERROR(txn.Commit());
+  }
+  return Status::Ok();
+}
+
+}  // namespace visa::storage::internal

@@ -1,0 +1,32 @@
+// The on-disk schema of one shard file and its forward migrations (docs/storage.md describes
+// the tables). The schema version is SQLite's `PRAGMA user_version`; migration k takes a shard
+// from version k-1 to k, and every migration runs in its own write transaction, so a shard is
+// always at exactly one version.
+//
+//   Status s = MigrateToCurrent(conn);   // 0 (new file) or older -> kSchemaVersion
+//
+// A shard newer than this code (user_version > kSchemaVersion) is FAILED_PRECONDITION: an
+// old binary never writes a layout it does not know.
+//
+// Thread safety: functions of one connection. Internal to storage/.
+#ifndef VISA_STORAGE_SCHEMA_H_
+#define VISA_STORAGE_SCHEMA_H_
+
+#include "core/status.h"
+#include "storage/sqlite_db.h"
+
+namespace visa::storage::internal {
+
+// v1: meta, items (queue + crop + audit), images. v2: runs.
+inline constexpr int kSchemaVersion = 2;
+
+// Brings the shard to `target` (default: the current version). Versions above `target` are
+// an error. Test code passes a smaller target to build a shard as an older binary left it.
+Status MigrateTo(Connection& c, int target = kSchemaVersion);
+
+// The shard's user_version.
+StatusOr<int> SchemaVersionOf(Connection& c);
+
+}  // namespace visa::storage::internal
+
+#endif  // VISA_STORAGE_SCHEMA_H_

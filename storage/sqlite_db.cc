@@ -1,0 +1,236 @@
+#include "storage/sqlite_db.h"
+
+#include <sqlite3.h>
+
+#include <cstdio>
+#include <cstdlib>
+
+namespace visa::storage::internal {
+
+Status SqliteStatus(int rc, std::string_view message) {
+  std::string m(message);
+  switch (rc & 0xff) {
+    case SQLITE_OK:
+    case SQLITE_DONE:
+    case SQLITE_ROW:
+      return Status::Ok();
+    case SQLITE_BUSY:
+    case SQLITE_LOCKED:
+      return Status::Unavailable(m + " (the bank is busy: another writer holds it; retry)");
+    case SQLITE_CORRUPT:
+    case SQLITE_NOTADB:
+      return Status::DataLoss(m);
+    case SQLITE_READONLY:
+    case SQLITE_PERM:
+    case SQLITE_CANTOPEN:
+      return Status::FailedPrecondition(m);
+    case SQLITE_FULL:
+      return Status::ResourceExhausted(m);
+    case SQLITE_CONSTRAINT:
+    case SQLITE_MISMATCH:
+    case SQLITE_TOOBIG:
+    case SQLITE_RANGE:
+      return Status::InvalidArgument(m);
+    default:
+      return Status::Internal(m);
+  }
+}
+
+// ---- Stmt
+
+Stmt::~Stmt() {
+  if (s_ != nullptr) {
+    sqlite3_reset(s_);
+    sqlite3_clear_bindings(s_);
+  }
+}
+
+void Stmt::BindInt(int i, int64_t v) { sqlite3_bind_int64(s_, i, v); }
+void Stmt::BindDouble(int i, double v) { sqlite3_bind_double(s_, i, v); }
+void Stmt::BindText(int i, std::string_view v) {
+  // A non-null pointer even for "" so that SQLite stores '' rather than NULL.
+  sqlite3_bind_text(s_, i, v.empty() ? "" : v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+}
+void Stmt::BindBlob(int i, std::string_view v) {
+  if (v.empty()) {
+    sqlite3_bind_zeroblob(s_, i, 0);
+  } else {
+    sqlite3_bind_blob(s_, i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+  }
+}
+void Stmt::BindNull(int i) { sqlite3_bind_null(s_, i); }
+void Stmt::BindOptText(int i, const std::optional<std::string>& v) {
+  if (v)
+    BindText(i, *v);
+  else
+    BindNull(i);
+}
+void Stmt::BindOptDouble(int i, const std::optional<double>& v) {
+  if (v)
+    BindDouble(i, *v);
+  else
+    BindNull(i);
+}
+
+StepResult Stmt::Step() {
+  last_rc_ = sqlite3_step(s_);
+  if (last_rc_ == SQLITE_ROW) return StepResult::kRow;
+  if (last_rc_ == SQLITE_DONE) return StepResult::kDone;
+  return StepResult::kError;
+}
+
+Status Stmt::Run(std::string_view what) {
+  StepResult r = Step();
+  if (r == StepResult::kError) return error(what);
+  Reset();
+  return Status::Ok();
+}
+
+Status Stmt::error(std::string_view what) const {
+  std::string m = std::string(what) + ": " + sqlite3_errmsg(db_) + " (" +
+                  (sqlite3_db_filename(db_, "main") ? sqlite3_db_filename(db_, "main") : "?") + ")";
+  return SqliteStatus(last_rc_, m);
+}
+
+void Stmt::Reset() {
+  sqlite3_reset(s_);
+  sqlite3_clear_bindings(s_);
+}
+
+bool Stmt::IsNull(int col) const { return sqlite3_column_type(s_, col) == SQLITE_NULL; }
+int64_t Stmt::Int(int col) const { return sqlite3_column_int64(s_, col); }
+double Stmt::Double(int col) const { return sqlite3_column_double(s_, col); }
+std::string Stmt::Text(int col) const {
+  const unsigned char* p = sqlite3_column_text(s_, col);
+  if (p == nullptr) return "";
+  return std::string(reinterpret_cast<const char*>(p), sqlite3_column_bytes(s_, col));
+}
+std::optional<std::string> Stmt::OptText(int col) const {
+  if (IsNull(col)) return std::nullopt;
+  return Text(col);
+}
+std::optional<double> Stmt::OptDouble(int col) const {
+  if (IsNull(col)) return std::nullopt;
+  return Double(col);
+}
+std::optional<int64_t> Stmt::OptInt(int col) const {
+  if (IsNull(col)) return std::nullopt;
+  return Int(col);
+}
+std::string Stmt::Blob(int col) const {
+  const void* p = sqlite3_column_blob(s_, col);
+  if (p == nullptr) return "";
+  return std::string(static_cast<const char*>(p), sqlite3_column_bytes(s_, col));
+}
+
+// ---- Connection
+
+StatusOr<std::unique_ptr<Connection>> Connection::Open(const std::string& path, OpenMode mode,
+                                                       int busy_timeout_ms) {
+  int flags = SQLITE_OPEN_NOMUTEX;  // the bank serializes access to each connection
+  switch (mode) {
+    case OpenMode::kReadOnly:
+      flags |= SQLITE_OPEN_READONLY;
+      break;
+    case OpenMode::kReadWrite:
+      flags |= SQLITE_OPEN_READWRITE;
+      break;
+    case OpenMode::kCreate:
+      flags |= SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE;
+      break;
+  }
+  sqlite3* db = nullptr;
+  int rc = sqlite3_open_v2(path.c_str(), &db, flags, nullptr);
+  if (rc != SQLITE_OK) {
+    std::string m = "cannot open " + path + ": " + (db ? sqlite3_errmsg(db) : sqlite3_errstr(rc));
+    sqlite3_close(db);
+    return SqliteStatus(rc, m);
+  }
+  sqlite3_extended_result_codes(db, 1);
+  sqlite3_busy_timeout(db, busy_timeout_ms);
+  std::unique_ptr<Connection> c(new Connection(db, path));
+  if (mode != OpenMode::kReadOnly) {
+    StatusOr<Stmt> ps = c->TryPrepare("PRAGMA journal_mode=WAL");
+    if (!ps.ok()) return ps.status();
+    Stmt& s = *ps;
+    StepResult r = s.Step();
+    if (r == StepResult::kError) return s.error("set WAL mode");
+    if (r != StepResult::kRow || s.Text(0) != "wal") {
+      return Status::FailedPrecondition("cannot put " + path +
+                                        " in WAL mode (is it on a network filesystem?)");
+    }
+  }
+  return c;
+}
+
+Connection::~Connection() {
+  for (auto& [sql, s] : cache_) sqlite3_finalize(s);
+  sqlite3_close(db_);
+}
+
+Status Connection::LastError(std::string_view what) const {
+  return SqliteStatus(sqlite3_extended_errcode(db_),
+                      std::string(what) + ": " + sqlite3_errmsg(db_) + " (" + path_ + ")");
+}
+
+int64_t Connection::Changes() const { return sqlite3_changes64(db_); }
+
+Status Connection::Exec(const char* sql) {
+  char* err = nullptr;
+  int rc = sqlite3_exec(db_, sql, nullptr, nullptr, &err);
+  if (rc == SQLITE_OK) return Status::Ok();
+  std::string m = std::string(err ? err : sqlite3_errstr(rc)) + " (" + path_ + ")";
+  sqlite3_free(err);
+  return SqliteStatus(rc, m);
+}
+
+StatusOr<Stmt> Connection::TryPrepare(const std::string& sql) {
+  auto it = cache_.find(sql);
+  if (it != cache_.end()) return Stmt(it->second, db_);
+  sqlite3_stmt* s = nullptr;
+  int rc = sqlite3_prepare_v3(db_, sql.c_str(), static_cast<int>(sql.size()),
+                              SQLITE_PREPARE_PERSISTENT, &s, nullptr);
+  if (rc != SQLITE_OK) return LastError("prepare '" + sql + "'");
+  cache_.emplace(sql, s);
+  return Stmt(s, db_);
+}
+
+Stmt Connection::Prepare(const std::string& sql) {
+  StatusOr<Stmt> s = TryPrepare(sql);
+  if (!s.ok()) {
+    std::fprintf(stderr, "visa storage bug: %s\n", s.status().ToString().c_str());
+    std::abort();
+  }
+  return std::move(s).value();
+}
+
+StatusOr<int64_t> Connection::QueryInt(const std::string& sql) {
+  StatusOr<Stmt> s = TryPrepare(sql);
+  if (!s.ok()) return s.status();
+  StepResult r = s->Step();
+  if (r == StepResult::kError) return s->error(sql);
+  if (r == StepResult::kDone) return Status::Internal("no row from " + sql);
+  return s->Int(0);
+}
+
+// ---- WriteTxn
+
+WriteTxn::WriteTxn(Connection& c) : c_(c) {
+  status_ = c_.Exec("BEGIN IMMEDIATE");
+  if (!status_.ok()) status_ = status_.WithContext("begin write transaction");
+  open_ = status_.ok();
+}
+
+WriteTxn::~WriteTxn() {
+  if (open_) (void)c_.Exec("ROLLBACK");
+}
+
+Status WriteTxn::Commit() {
+  if (!open_) return status_;
+  Status s = c_.Exec("COMMIT");
+  if (!s.ok()) return s.WithContext("commit");
+  open_ = false;
+  return s;
+}
+
+}  // namespace visa::storage::internal
