@@ -467,40 +467,41 @@ Status ExplainNoChange(Connection& w, std::string_view key, std::string_view wan
 
 }  // namespace
 
-Status Bank::ReleaseLease(std::string_view key, std::string_view error) {
-  VISA_RETURN_IF_ERROR(impl_->CheckWritable());
+namespace {
+
+// Runs a constant UPDATE of one key's state (?1 key, ?2 error) in its own transaction;
+// `wanted` names the states it applies to, for the error when none matched.
+Status UpdateItemState(Bank::Impl& impl, std::string_view key, std::string_view error,
+                       const char* sql, std::string_view wanted) {
+  VISA_RETURN_IF_ERROR(impl.CheckWritable());
   if (key.empty()) return Status::InvalidArgument("key: empty");
-  ShardHandle& shard = impl_->ShardOfKey(key);
+  ShardHandle& shard = impl.ShardOfKey(key);
   std::lock_guard lk(shard.write_mu);
   Connection& w = *shard.writer;
   WriteTxn txn(w);
   VISA_RETURN_IF_ERROR(txn.status());
-  Stmt u = w.Prepare(
-      "UPDATE items SET state = 0, lease_expiry_ms = NULL, error = ?2 WHERE audit_key = ?1 AND "
-      "state = 1");
+  Stmt u = w.Prepare(sql);
   u.BindText(1, key);
   BindOptError(u, 2, error);
-  VISA_RETURN_IF_ERROR(u.Run("release lease"));
-  if (w.Changes() == 0) return ExplainNoChange(w, key, "leased");
+  VISA_RETURN_IF_ERROR(u.Run("update crop state"));
+  if (w.Changes() == 0) return ExplainNoChange(w, key, wanted);
   return txn.Commit();
 }
 
+}  // namespace
+
+Status Bank::ReleaseLease(std::string_view key, std::string_view error) {
+  return UpdateItemState(*impl_, key, error,
+                         "UPDATE items SET state = 0, lease_expiry_ms = NULL, error = ?2 "
+                         "WHERE audit_key = ?1 AND state = 1",
+                         "leased");
+}
+
 Status Bank::MarkFailed(std::string_view key, std::string_view error) {
-  VISA_RETURN_IF_ERROR(impl_->CheckWritable());
-  if (key.empty()) return Status::InvalidArgument("key: empty");
-  ShardHandle& shard = impl_->ShardOfKey(key);
-  std::lock_guard lk(shard.write_mu);
-  Connection& w = *shard.writer;
-  WriteTxn txn(w);
-  VISA_RETURN_IF_ERROR(txn.status());
-  Stmt u = w.Prepare(
-      "UPDATE items SET state = 3, lease_expiry_ms = NULL, error = ?2 WHERE audit_key = ?1 AND "
-      "state IN (0, 1, 3)");
-  u.BindText(1, key);
-  BindOptError(u, 2, error);
-  VISA_RETURN_IF_ERROR(u.Run("mark failed"));
-  if (w.Changes() == 0) return ExplainNoChange(w, key, "pending or leased");
-  return txn.Commit();
+  return UpdateItemState(*impl_, key, error,
+                         "UPDATE items SET state = 3, lease_expiry_ms = NULL, error = ?2 "
+                         "WHERE audit_key = ?1 AND state IN (0, 1, 3)",
+                         "pending or leased");
 }
 
 namespace {
@@ -618,23 +619,12 @@ StatusOr<std::string> Bank::BeginRun(const RunInfo& info) {
   RunInfo run = info;
   if (run.started_unix_ms == 0) run.started_unix_ms = impl_->Now();
   if (run.run_id.empty()) run.run_id = NewRunId(run.started_unix_ms);
-  for (const auto& sp : impl_->shards) {
-    std::lock_guard lk(sp->write_mu);
-    Connection& w = *sp->writer;
-    Stmt ins = w.Prepare(
-        "INSERT INTO runs(run_id, model, endpoint, prompt_version, started_ms) "
-        "VALUES(?1, ?2, ?3, ?4, ?5)");
-    ins.BindText(1, run.run_id);
-    ins.BindText(2, run.model);
-    ins.BindText(3, run.endpoint);
-    ins.BindText(4, run.prompt_version);
-    ins.BindInt(5, run.started_unix_ms);
-    Status s = ins.Run("begin run");
-    if (s.code() == StatusCode::kInvalidArgument) {
-      return Status::AlreadyExists("run '" + run.run_id + "' already exists");
-    }
-    VISA_RETURN_IF_ERROR(s);
+  StatusOr<std::vector<RunInfo>> existing = Runs();
+  if (!existing.ok()) return existing.status();
+  for (const RunInfo& r : *existing) {
+    if (r.run_id == run.run_id) return Status::AlreadyExists("run '" + run.run_id + "' exists");
   }
+  VISA_RETURN_IF_ERROR(PutRuns({run}));
   return run.run_id;
 }
 

@@ -201,28 +201,31 @@ Status Bank::ForEachAudit(const ListFilter& filter,
   return Status::Ok();
 }
 
-StatusOr<std::vector<AuditRecord>> Bank::AuditsOfSample(std::string_view sample_token) const {
-  if (sample_token.empty()) return Status::InvalidArgument("sample_token: empty");
-  ListFilter f;
-  f.sample_token = std::string(sample_token);
+namespace {
+
+StatusOr<std::vector<AuditRecord>> CollectAudits(const Bank& bank, const ListFilter& f) {
   std::vector<AuditRecord> out;
-  VISA_RETURN_IF_ERROR(ForEachAudit(f, [&out](const AuditRecord& r) {
+  VISA_RETURN_IF_ERROR(bank.ForEachAudit(f, [&out](const AuditRecord& r) {
     out.push_back(r);
     return Status::Ok();
   }));
   return out;
 }
 
+}  // namespace
+
+StatusOr<std::vector<AuditRecord>> Bank::AuditsOfSample(std::string_view sample_token) const {
+  if (sample_token.empty()) return Status::InvalidArgument("sample_token: empty");
+  ListFilter f;
+  f.sample_token = std::string(sample_token);
+  return CollectAudits(*this, f);
+}
+
 StatusOr<std::vector<AuditRecord>> Bank::AuditsOfScene(std::string_view scene_token) const {
   if (scene_token.empty()) return Status::InvalidArgument("scene_token: empty");
   ListFilter f;
   f.scene_token = std::string(scene_token);
-  std::vector<AuditRecord> out;
-  VISA_RETURN_IF_ERROR(ForEachAudit(f, [&out](const AuditRecord& r) {
-    out.push_back(r);
-    return Status::Ok();
-  }));
-  return out;
+  return CollectAudits(*this, f);
 }
 
 StatusOr<int64_t> Bank::CountAudits() const {
