@@ -12,12 +12,15 @@ add_subdirectory(nuscenes)
 add_library(visa_client
   version_command.cc
   gallery/gallery.cc
+  inspect/stats_report.cc
+  inspect/inspect_commands.cc
 )
 add_library(visa::client ALIAS visa_client)
 target_include_directories(visa_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_client
   PUBLIC visa::core visa::cli visa::proto gRPC::grpc++ Eigen3::Eigen ${OpenCV_LIBS}
-  PRIVATE visa::storage visa::server)
+  PUBLIC visa::storage
+  PRIVATE visa::server)
 target_compile_definitions(visa_client PRIVATE VISA_VERSION="${PROJECT_VERSION}")
 target_include_directories(visa_client PRIVATE ${VISA_GEN_DIR})
 add_dependencies(visa_client visa_git_revision)

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "client/command.h"
+#include "client/inspect/inspect_commands.h"
 #include "client/version_command.h"
 
 namespace {
@@ -13,6 +14,9 @@ using visa::cli::Command;
 
 // One line per subcommand, in the order `visa --help` shows them.
 const Command kCommands[] = {
+    {"stats", "the paper's diagnostic tables for a bank", visa::inspect::RunStats},
+    {"get", "one audit, readable", visa::inspect::RunGet},
+    {"gallery", "a static HTML page of crops and what the teacher said", visa::inspect::RunGallery},
     {"version", "print the version, git revision and library versions", visa::cli::RunVersion},
 };
 

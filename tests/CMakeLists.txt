@@ -4,3 +4,8 @@ add_subdirectory(tooling)
 visa_test(NAME cli_e2e_test SOURCES cli_e2e_test.cc LIBS visa::testing LABELS e2e)
 target_compile_definitions(cli_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
 add_dependencies(cli_e2e_test visa)
+
+visa_test(NAME inspect_e2e_test SOURCES inspect_e2e_test.cc
+  LIBS visa::testing visa::storage visa::storage_testing ${OpenCV_LIBS} LABELS e2e)
+target_compile_definitions(inspect_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
+add_dependencies(inspect_e2e_test visa)
