@@ -6,6 +6,13 @@ add_library(visa_core
   shard.cc
   records.cc
   record_json.cc
+  attribute_matrix_json.cc
+  utf8.cc
+  answer_vocabulary.cc
+  prompt.cc
+  extract_json.cc
+  canonical_values.cc
+  canonicalize.cc
 )
 add_library(visa::core ALIAS visa_core)
 target_include_directories(visa_core PUBLIC ${PROJECT_SOURCE_DIR})
@@ -15,3 +22,14 @@ visa_strict(visa_core)
 visa_test(NAME core_test
   SOURCES taxonomy_test.cc shard_test.cc record_json_test.cc status_test.cc
   LIBS visa::core)
+
+visa_test(NAME canonicalize_test
+  SOURCES canonicalize_test.cc canonicalize_cases_test.cc extract_json_test.cc utf8_test.cc
+          prompt_test.cc attribute_matrix_json_test.cc answer_vocabulary_test.cc
+  LIBS visa::core)
+# The docs test reads docs/canonicalization.md. (Only the first variable of visa_test's
+# ENVIRONMENT reaches the tests: gtest_discover_tests flattens the list; so pass the path here.)
+if(TARGET canonicalize_test)
+  target_compile_definitions(canonicalize_test PRIVATE
+    VISA_CANONICALIZATION_DOC="${PROJECT_SOURCE_DIR}/docs/canonicalization.md")
+endif()

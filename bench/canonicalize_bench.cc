@@ -1,0 +1,107 @@
+// Canonicalization throughput on one core: how many VLM answers per second core/canonicalize.h
+// turns into audits (extraction + strict parse + every field rule), beside the issue's target.
+//
+//   ./build/bench/canonicalize_bench [seconds per figure, default 1]
+//
+// Answers: a typical ~600-byte Qwen answer in a ```json fence (the common case), the same as
+// plain JSON, and a messy one that takes many repairs.
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+#include "core/canonicalize.h"
+
+namespace {
+
+constexpr double kTargetPerSecond = 50000;
+
+const char* const kTypical = R"(```json
+{
+  "nuScenes_class": "truck",
+  "class_confidence": 0.86,
+  "possible_confusions": [
+    {"class": "trailer", "confidence": 0.32},
+    {"class": "bus", "confidence": 0.08}
+  ],
+  "subtype": "box truck",
+  "attributes": {
+    "vehicle-like": true,
+    "large vehicle": true,
+    "long body": true,
+    "box-shaped object": true,
+    "two-wheeler": false,
+    "vulnerable road user": false,
+    "traffic-control object": false,
+    "construction-like object": false,
+    "static obstacle": false,
+    "thin vertical object": false
+  },
+  "motion_likelihood": 0.35,
+  "visibility": "partial",
+  "visual_reliability": 0.74,
+  "reason": "A large box-shaped cargo body on a truck chassis, partly cut by the crop edge."
+}
+```)";
+
+const char* const kMessy = R"(Sure! Here is the audit.
+```json
+{"class": "Lorry", "confidence": "86%", "possible_confusions": {"Trailer": 32, "bus": null},
+ "subtype": "box\ttruck", "attributes": ["Vehicle like", "LARGE VEHICLE", "long-body", "boxy"],
+ "motion_likelihood": "0.35", "visibility": "partially visible", "visual_reliability": 74,
+ "reason": "A large box-shaped cargo body on a truck chassis, partly cut by the crop edge."}
+```
+Let me know if you need anything else.)";
+
+// Runs Canonicalize on `answer` for about `seconds`; returns answers per second.
+double Measure(const std::string& answer, double seconds, size_t* checksum) {
+  using Clock = std::chrono::steady_clock;
+  const visa::CanonicalizeOptions options;
+  long n = 0;
+  const auto start = Clock::now();
+  const auto stop = start + std::chrono::duration<double>(seconds);
+  auto now = start;
+  while (now < stop) {
+    for (int i = 0; i < 256; ++i) {
+      visa::Canonicalized c = visa::Canonicalize(answer, "stop", options);
+      *checksum += c.repairs.size() + static_cast<size_t>(c.status);
+    }
+    n += 256;
+    now = Clock::now();
+  }
+  return n / std::chrono::duration<double>(now - start).count();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const double seconds = argc > 1 ? std::atof(argv[1]) : 1.0;
+  if (!(seconds > 0)) {
+    std::fprintf(stderr, "usage: canonicalize_bench [seconds per figure > 0]\n");
+    return 2;
+  }
+  const std::string typical = kTypical;
+  const std::string plain = typical.substr(8, typical.size() - 12);  // without the fence
+  const std::string messy = kMessy;
+  struct Row {
+    const char* name;
+    const std::string& answer;
+  } rows[] = {{"typical answer, ```json fence", typical},
+              {"same answer, plain JSON", plain},
+              {"messy answer, many repairs", messy}};
+  size_t checksum = 0;
+  std::printf("canonicalize: VLM answers per second on one core (target >= %.0f/s)\n",
+              kTargetPerSecond);
+  int below = 0;
+  for (const Row& r : rows) {
+    visa::Canonicalized c = visa::Canonicalize(r.answer, "stop");
+    const double rate = Measure(r.answer, seconds, &checksum);
+    const bool ok = rate >= kTargetPerSecond;
+    below += ok ? 0 : 1;
+    std::printf("  %-32s %5zu bytes  %9.0f /s   target >= %.0f /s  %s  (status %s, %zu repairs)\n",
+                r.name, r.answer.size(), rate, kTargetPerSecond, ok ? "MET" : "NOT MET",
+                std::string(visa::AuditStatusName(c.status)).c_str(), c.repairs.size());
+  }
+  std::printf("(checksum %zu)\n", checksum);
+  return below == 0 ? 0 : 1;
+}
