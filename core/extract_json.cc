@@ -63,26 +63,13 @@ Span ScanObject(std::string_view text, size_t begin) {
   return span;
 }
 
-// The span with raw control characters inside strings replaced by spaces.
+// The span with every control character replaced by a space: inside strings that is the repair;
+// outside them, JSON whitespace (tab, CR, LF) stays whitespace. Only called when a string holds
+// one, as ScanObject counted.
 std::string WithoutControlChars(std::string_view s) {
   std::string out(s);
-  bool in_string = false;
-  bool escaped = false;
   for (char& ch : out) {
-    const unsigned char c = static_cast<unsigned char>(ch);
-    if (!in_string) {
-      if (c == '"') in_string = true;
-      continue;
-    }
-    if (escaped) {
-      escaped = false;
-    } else if (c == '\\') {
-      escaped = true;
-    } else if (c == '"') {
-      in_string = false;
-    } else if (c < 0x20) {
-      ch = ' ';
-    }
+    if (static_cast<unsigned char>(ch) < 0x20) ch = ' ';
   }
   return out;
 }
