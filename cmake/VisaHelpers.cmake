@@ -24,6 +24,9 @@ function(visa_strict target)
   target_link_libraries(${target} PRIVATE visa_build_flags)
 endfunction()
 
+# Every unit-labelled test executable, so CI can build just those under the sanitizers.
+add_custom_target(visa_unit_tests)
+
 # visa_test(NAME name SOURCES a.cc b.cc LIBS x y)
 # A GoogleTest executable whose cases each show by name in ctest.
 function(visa_test)
@@ -32,6 +35,9 @@ function(visa_test)
     return()
   endif()
   add_executable(${T_NAME} ${T_SOURCES})
+  if("unit" IN_LIST T_LABELS)
+    add_dependencies(visa_unit_tests ${T_NAME})
+  endif()
   visa_strict(${T_NAME})
   target_link_libraries(${T_NAME} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main GTest::gmock)
   if(NOT T_LABELS)

@@ -19,7 +19,7 @@ jobs=$(nproc)
 
 step "build and unit tests under AddressSanitizer + UndefinedBehaviorSanitizer"
 cmake --preset asan > /dev/null
-cmake --build --preset asan -j "$jobs"
+cmake --build --preset asan -j "$jobs" --target visa_unit_tests
 ctest --preset asan -L unit
 
 step "build (Release)"
