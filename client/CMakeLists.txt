@@ -14,6 +14,7 @@ add_library(visa_client
   gallery/gallery.cc
   inspect/stats_report.cc
   inspect/inspect_commands.cc
+  demo/process.cc
 )
 add_library(visa::client ALIAS visa_client)
 target_include_directories(visa_client PUBLIC ${PROJECT_SOURCE_DIR})
@@ -33,3 +34,4 @@ visa_strict(visa)
 
 visa_test(NAME client_test SOURCES flags_test.cc LIBS visa::cli)
 visa_test(NAME gallery_test SOURCES gallery/gallery_test.cc LIBS visa::client visa::testing)
+visa_test(NAME demo_process_test SOURCES demo/process_test.cc LIBS visa::client)
