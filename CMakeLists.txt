@@ -11,6 +11,14 @@ option(VISA_BUILD_BENCH "Build the benchmarks" ON)
 option(VISA_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(VISA_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 
+# ccache, when installed, makes rebuilds across several work trees of the project cheap
+# (with base_dir set in its config, the same file compiles once for all of them).
+find_program(VISA_CCACHE ccache)
+if(VISA_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_C_COMPILER_LAUNCHER ${VISA_CCACHE})
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${VISA_CCACHE})
+endif()
+
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(VisaHelpers)
 
