@@ -1,11 +1,23 @@
 # visa::trainer: audit fetching, track-to-voxel grounding, the VISA losses and gradients,
-# occupancy label readers and metrics.
+# occupancy label readers and metrics. No gRPC here (the gRPC fetcher is its own target).
 add_library(visa_trainer
   grid.cc
+  oriented_box.cc
+  visa_options.cc
+  box_target.cc
+  priors.cc
+  visa_losses.cc
+  grounding.cc
+  audit_match.cc
+  visa_frame.cc
+  fast_exp.cc
 )
 add_library(visa::trainer ALIAS visa_trainer)
 target_include_directories(visa_trainer PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_trainer PUBLIC visa::core Eigen3::Eigen)
 visa_strict(visa_trainer)
 
-visa_test(NAME trainer_test SOURCES grid_test.cc LIBS visa::trainer)
+visa_test(NAME trainer_test
+  SOURCES grid_test.cc oriented_box_test.cc visa_losses_test.cc grounding_test.cc
+          audit_match_test.cc priors_test.cc visa_frame_test.cc fast_exp_test.cc
+  LIBS visa::trainer)

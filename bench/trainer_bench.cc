@@ -1,0 +1,124 @@
+// Trainer benchmark (issue 9): grounding plus the three VISA losses and their sparse gradient
+// for one Occ3D frame (200 x 200 x 16 voxels, 18 logit channels, float, channels last) with 60
+// audited boxes of realistic sizes, on one core. Prints each figure beside its target.
+//
+//   ./build/bench/trainer_bench
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <map>
+#include <random>
+#include <vector>
+
+#include "trainer/visa_frame.h"
+
+namespace {
+
+using visa::ObjectClass;
+using namespace visa::trainer;
+
+struct Shape {
+  ObjectClass cls;
+  double w, l, h;
+};
+
+}  // namespace
+
+int main() {
+  const GridSpec& grid = Occ3dGrid();
+  const int kClasses = 18, kBoxes = 60;
+  std::mt19937 gen(1);
+  std::uniform_real_distribution<double> pos(-36, 36), yaw(-3.14159, 3.14159);
+  std::normal_distribution<float> logit(0, 2);
+  std::vector<uint8_t> labels(grid.VoxelCount(), visa::kOccupancyFree);
+  // Ground everywhere at z index 1, objects above it.
+  for (int i = 0; i < 200; ++i)
+    for (int j = 0; j < 200; ++j) labels[grid.Flat(i, j, 1)] = 11;
+  const Shape shapes[] = {
+      {ObjectClass::kCar, 1.9, 4.6, 1.7},         {ObjectClass::kTruck, 2.5, 7.5, 3.0},
+      {ObjectClass::kBus, 2.9, 11.0, 3.4},        {ObjectClass::kPedestrian, 0.7, 0.7, 1.8},
+      {ObjectClass::kTrafficCone, 0.4, 0.4, 1.0}, {ObjectClass::kBarrier, 2.4, 0.6, 1.0}};
+  Frame frame;
+  frame.scene_token = "bench-scene";
+  frame.sample_token = "bench-sample";
+  frame.frame_index = 0;
+  std::map<std::string, visa::AuditRecord> bank;
+  for (int b = 0; b < kBoxes; ++b) {
+    const Shape& s = shapes[b % 6];
+    FrameBox fb;
+    fb.instance_token = "inst-" + std::to_string(b);
+    fb.box_index = b;
+    fb.cls = s.cls;
+    fb.box.center = {pos(gen), pos(gen), -0.2 + s.h / 2};
+    fb.box.size = {s.w, s.l, s.h};
+    fb.box.rotation = Eigen::AngleAxisd(yaw(gen), Eigen::Vector3d::UnitZ());
+    // Paint the object's voxels (the box itself, as a labeler would).
+    Eigen::Vector3d lo, hi;
+    fb.box.Bounds(&lo, &hi);
+    for (int i = 0; i < 200; ++i) {
+      double x = grid.VoxelCenter(i, 0, 0).x();
+      if (x < lo.x() || x > hi.x()) continue;
+      for (int j = 0; j < 200; ++j) {
+        double y = grid.VoxelCenter(0, j, 0).y();
+        if (y < lo.y() || y > hi.y()) continue;
+        for (int k = 0; k < 16; ++k) {
+          if (fb.box.Contains(grid.VoxelCenter(i, j, k))) {
+            labels[grid.Flat(i, j, k)] = visa::OccupancyLabel(s.cls);
+          }
+        }
+      }
+    }
+    visa::AuditRecord r;
+    r.crop.audit_key = fb.instance_token;
+    r.status = visa::AuditStatus::kValid;
+    r.audit.cls = s.cls;
+    r.audit.confidence = 0.8;
+    r.audit.reliability = 0.7;
+    r.audit.confusions = std::vector<visa::Confusion>{{ObjectClass::kTruck, 0.2}};
+    r.audit.attributes = visa::DefaultAttributeMatrix().Row(s.cls);
+    bank[r.key()] = r;
+    frame.boxes.push_back(fb);
+  }
+  std::vector<float> logits(grid.VoxelCount() * kClasses);
+  for (float& z : logits) z = logit(gen);
+  AuditLookup lookup = [&](const std::string& k) -> const visa::AuditRecord* {
+    auto it = bank.find(k);
+    return it == bank.end() ? nullptr : &it->second;
+  };
+  LogitsView view = LogitsView::ChannelsLast(logits.data(), grid.VoxelCount(), kClasses);
+  VisaOptions o;
+
+  std::vector<double> ms;
+  FrameResult last;
+  for (int it = 0; it < 60; ++it) {
+    auto t0 = std::chrono::steady_clock::now();
+    visa::StatusOr<FrameResult> r = ComputeVisaFrame(frame, grid, labels, view, lookup, o);
+    auto t1 = std::chrono::steady_clock::now();
+    if (!r.ok()) {
+      std::fprintf(stderr, "trainer_bench: %s\n", r.status().ToString().c_str());
+      return 1;
+    }
+    last = std::move(r).value();
+    ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+  }
+  std::sort(ms.begin(), ms.end());
+  size_t voxels = last.grad.voxels.size();
+  int grounded = 0;
+  for (const FrameBoxReport& b : last.boxes) grounded += b.n_inst > 0;
+  std::printf(
+      "trainer_bench: 200x200x16 frame, %d boxes (%d grounded; %d tax, %d attr, %d graph "
+      "nodes, %d edges), %zu voxels with gradient\n",
+      kBoxes, grounded, last.losses.tax_boxes, last.losses.attr_boxes, last.losses.graph_nodes,
+      last.losses.positive_edges + last.losses.negative_edges, voxels);
+  double best = ms.front(), p50 = ms[ms.size() / 2], p90 = ms[ms.size() * 9 / 10];
+  double load = 0;
+  if (std::FILE* f = std::fopen("/proc/loadavg", "r")) {
+    if (std::fscanf(f, "%lf", &load) != 1) load = 0;
+    std::fclose(f);
+  }
+  std::printf(
+      "grounding + 3 losses + gradient, one core: p50 %.3f ms (best %.3f, p90 %.3f)   "
+      "target <= 3 ms   %s   [load average %.2f]\n",
+      p50, best, p90, p50 <= 3.0 ? "OK" : "MISSED", load);
+  return 0;
+}

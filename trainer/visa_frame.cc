@@ -1,0 +1,136 @@
+#include "trainer/visa_frame.h"
+
+#include <algorithm>
+#include <memory>
+
+#include "core/shard.h"
+#include "trainer/det_random.h"
+#include "trainer/grounding.h"
+
+namespace visa::trainer {
+
+uint64_t FrameSeed(const Frame& frame, const VisaOptions& o) {
+  std::string key = !frame.sample_token.empty()
+                        ? frame.sample_token
+                        : frame.scene_token + "/" + std::to_string(frame.frame_index);
+  return MixSeed(o.seed, Fnv1a64(key));
+}
+
+uint64_t BoxSeed(uint64_t frame_seed, const std::string& audit_key) {
+  return MixSeed(frame_seed, Fnv1a64(audit_key));
+}
+
+StatusOr<FrameResult> ComputeVisaFrame(const Frame& frame, const GridSpec& grid,
+                                       std::span<const uint8_t> labels, const LogitsView& logits,
+                                       const AuditLookup& audits, const VisaOptions& o,
+                                       const DatasetConfusionPrior* dataset_prior) {
+  if (static_cast<int64_t>(labels.size()) != grid.VoxelCount()) {
+    return Status::InvalidArgument("labels: " + std::to_string(labels.size()) +
+                                   " values for a grid of " + std::to_string(grid.VoxelCount()));
+  }
+  if (logits.num_voxels() != grid.VoxelCount()) {
+    return Status::InvalidArgument("logits: " + std::to_string(logits.num_voxels()) +
+                                   " voxels for a grid of " + std::to_string(grid.VoxelCount()));
+  }
+  const int nc = logits.num_classes();
+  const uint64_t frame_seed = FrameSeed(frame, o);
+  FrameResult result;
+  result.boxes.resize(frame.boxes.size());
+
+  std::vector<LossBox> loss_boxes;
+  std::vector<int> loss_to_frame;
+  std::vector<std::vector<int64_t>> box_voxels;
+  std::vector<size_t> offsets;  // of each loss box's rows in `scratch`
+  // Gathered logits of every loss box, back to back; reused across calls (no page faults and
+  // no zero fill on the hot path).
+  thread_local std::unique_ptr<double[]> scratch;
+  thread_local size_t scratch_capacity = 0;
+  size_t scratch_used = 0;
+  for (size_t b = 0; b < frame.boxes.size(); ++b) {
+    const FrameBox& fb = frame.boxes[b];
+    FrameBoxReport& rep = result.boxes[b];
+    rep.audit_key = AuditKeyOf(frame, fb);
+    const uint64_t box_seed = BoxSeed(frame_seed, rep.audit_key);
+
+    std::optional<CanonicalAudit> audit;
+    if (o.prior == Prior::kVlmAudits) {
+      if (const AuditRecord* r = MatchAudit(frame, fb, audits, o)) audit = r->audit;
+    } else {
+      audit = PriorAudit(o.prior, fb.cls, o, dataset_prior, MixSeed(box_seed, kPriorStream));
+    }
+    if (!audit) continue;
+    rep.target = TargetFromAudit(fb.cls, *audit, o);
+    rep.audited = true;
+    if (!rep.target.tax && !rep.target.attr && !rep.target.graph) continue;
+
+    OrientedBox box =
+        o.jitter_boxes ? JitterBox(fb.box, o, MixSeed(box_seed, kJitterStream)) : fb.box;
+    GroundedBox g = GroundBox(grid, labels, box, fb.cls, o, MixSeed(box_seed, kVoxelStream));
+    rep.matched = g.matched;
+    rep.visited = g.visited;
+    if (!g.grounded) continue;
+    rep.n_inst = g.n_inst;
+    rep.n_graph = g.n_graph;
+
+    const size_t need = scratch_used + static_cast<size_t>(g.n_inst) * nc;
+    if (need > scratch_capacity) {
+      size_t cap = std::max(need, 2 * scratch_capacity);
+      auto bigger = std::make_unique_for_overwrite<double[]>(cap);
+      std::copy(scratch.get(), scratch.get() + scratch_used, bigger.get());
+      scratch = std::move(bigger);
+      scratch_capacity = cap;
+    }
+    offsets.push_back(scratch_used);
+    logits.Gather(g.voxels.data(), g.n_inst, scratch.get() + scratch_used);
+    scratch_used = need;
+    box_voxels.push_back(std::move(g.voxels));
+    LossBox lb;
+    lb.target = rep.target;
+    lb.n_inst = rep.n_inst;
+    lb.n_graph = rep.n_graph;
+    lb.priority = MixSeed(box_seed, kPriorityStream);
+    loss_boxes.push_back(std::move(lb));
+    loss_to_frame.push_back(static_cast<int>(b));
+  }
+  std::vector<double*> buffers(loss_boxes.size());
+  for (size_t i = 0; i < loss_boxes.size(); ++i) {
+    loss_boxes[i].logits = buffers[i] = scratch.get() + offsets[i];
+  }
+  VISA_RETURN_IF_ERROR(
+      internal::ComputeVisaLossesInPlace(loss_boxes, buffers, nc, o, frame_seed, &result.losses));
+
+  // Scatter: each touched voxel gets one row, in first-touch order; the rows of a voxel that
+  // several boxes share are summed. `slot` maps a voxel to its row and is reset afterwards.
+  thread_local std::vector<int32_t> slot;
+  if (static_cast<int64_t>(slot.size()) < grid.VoxelCount()) slot.assign(grid.VoxelCount(), -1);
+  SparseGradient& g = result.grad;
+  g.num_classes = nc;
+  g.voxels.reserve(scratch_used / std::max(nc, 1));
+  g.values.reserve(scratch_used);
+  for (size_t i = 0; i < loss_boxes.size(); ++i) {
+    const BoxLossInfo& info = result.losses.boxes[i];
+    result.boxes[loss_to_frame[i]].loss = info;
+    if (!(info.in_tax || info.in_attr || info.in_graph)) continue;
+    for (int v = 0; v < loss_boxes[i].n_inst; ++v) {
+      const int64_t voxel = box_voxels[i][v];
+      int32_t& row = slot[voxel];
+      const double* src = buffers[i] + static_cast<size_t>(v) * nc;
+      if (row < 0) {
+        row = static_cast<int32_t>(g.voxels.size());
+        g.voxels.push_back(voxel);
+        g.values.insert(g.values.end(), src, src + nc);
+      } else {
+        double* dst = g.values.data() + static_cast<size_t>(row) * nc;
+        for (int c = 0; c < nc; ++c) dst[c] += src[c];
+      }
+    }
+  }
+  for (int64_t v : g.voxels) slot[v] = -1;
+  for (GraphEdge& e : result.losses.edges) {  // report frame box indices
+    e.i = loss_to_frame[e.i];
+    e.j = loss_to_frame[e.j];
+  }
+  return result;
+}
+
+}  // namespace visa::trainer
