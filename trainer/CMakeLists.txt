@@ -11,13 +11,21 @@ add_library(visa_trainer
   audit_match.cc
   visa_frame.cc
   fast_exp.cc
+  npy.cc
+  occupancy_labels.cc
+  occupancy_metrics.cc
 )
 add_library(visa::trainer ALIAS visa_trainer)
 target_include_directories(visa_trainer PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(visa_trainer PUBLIC visa::core Eigen3::Eigen)
+# libzip for the Occ3D labels.npz reader, through pkg-config: Debian's libzip CMake config
+# requires the zipcmp/zipmerge tools of another package.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
+target_link_libraries(visa_trainer PUBLIC visa::core Eigen3::Eigen PRIVATE PkgConfig::LIBZIP)
 visa_strict(visa_trainer)
 
 visa_test(NAME trainer_test
   SOURCES grid_test.cc oriented_box_test.cc visa_losses_test.cc grounding_test.cc
           audit_match_test.cc priors_test.cc visa_frame_test.cc fast_exp_test.cc
+          occupancy_labels_test.cc occupancy_metrics_test.cc
   LIBS visa::trainer)
