@@ -7,6 +7,7 @@
 #include "client/command.h"
 #include "client/inspect/inspect_commands.h"
 #include "client/version_command.h"
+#include "trainer/commands.h"
 
 namespace {
 
@@ -18,6 +19,9 @@ const Command kCommands[] = {
     {"get", "one audit, readable", visa::inspect::RunGet},
     {"gallery", "a static HTML page of crops and what the teacher said", visa::inspect::RunGallery},
     {"version", "print the version, git revision and library versions", visa::cli::RunVersion},
+    {"loss", "one frame's VISA losses and gradient as JSON (debugging)", visa::trainer::RunLoss},
+    {"eval", "occupancy metrics of predictions vs ground truth (paper table)",
+     visa::trainer::RunEval},
 };
 
 void PrintHelp(std::ostream& o) {

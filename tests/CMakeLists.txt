@@ -9,3 +9,8 @@ visa_test(NAME inspect_e2e_test SOURCES inspect_e2e_test.cc
   LIBS visa::testing visa::storage visa::storage_testing ${OpenCV_LIBS} LABELS e2e)
 target_compile_definitions(inspect_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
 add_dependencies(inspect_e2e_test visa)
+
+visa_test(NAME trainer_cli_e2e_test SOURCES trainer_cli_e2e_test.cc
+  LIBS visa::testing visa::trainer LABELS e2e)
+target_compile_definitions(trainer_cli_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
+add_dependencies(trainer_cli_e2e_test visa)

@@ -14,6 +14,8 @@ add_library(visa_trainer
   npy.cc
   occupancy_labels.cc
   occupancy_metrics.cc
+  visa_options_json.cc
+  loss_json.cc
 )
 add_library(visa::trainer ALIAS visa_trainer)
 target_include_directories(visa_trainer PUBLIC ${PROJECT_SOURCE_DIR})
@@ -24,8 +26,14 @@ pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 target_link_libraries(visa_trainer PUBLIC visa::core Eigen3::Eigen PRIVATE PkgConfig::LIBZIP)
 visa_strict(visa_trainer)
 
+# visa::trainer_cli: the trainer's `visa` subcommands (loss, eval), linked into the binary.
+add_library(visa_trainer_cli loss_command.cc eval_command.cc)
+add_library(visa::trainer_cli ALIAS visa_trainer_cli)
+target_link_libraries(visa_trainer_cli PUBLIC visa::trainer visa::cli)
+visa_strict(visa_trainer_cli)
+
 visa_test(NAME trainer_test
   SOURCES grid_test.cc oriented_box_test.cc visa_losses_test.cc grounding_test.cc
           audit_match_test.cc priors_test.cc visa_frame_test.cc fast_exp_test.cc
-          occupancy_labels_test.cc occupancy_metrics_test.cc
+          occupancy_labels_test.cc occupancy_metrics_test.cc loss_json_test.cc
   LIBS visa::trainer)

@@ -1,0 +1,17 @@
+// The trainer's `visa` subcommands (registered in client/main.cc):
+//   visa loss --input FRAME.json    one frame's VISA losses and gradient as JSON
+//   visa eval --pred DIR --gt DIR --protocol surroundocc|occ3d    occupancy metrics table
+// Each returns the process exit status: 0 ok, 1 failure (message names the file), 2 usage.
+#ifndef VISA_TRAINER_COMMANDS_H_
+#define VISA_TRAINER_COMMANDS_H_
+
+#include "client/command.h"
+
+namespace visa::trainer {
+
+int RunLoss(const cli::Args& args);
+int RunEval(const cli::Args& args);
+
+}  // namespace visa::trainer
+
+#endif  // VISA_TRAINER_COMMANDS_H_
