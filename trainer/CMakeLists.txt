@@ -26,6 +26,19 @@ pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 target_link_libraries(visa_trainer PUBLIC visa::core Eigen3::Eigen PRIVATE PkgConfig::LIBZIP)
 visa_strict(visa_trainer)
 
+# visa::trainer_fetch: audits for training frames (LRU cache, prefetch) from a JSONL export or
+# a bank directory. The gRPC source, when it exists, gets a target of its own.
+add_library(visa_trainer_fetch audit_fetcher.cc jsonl_audit_source.cc bank_audit_source.cc)
+add_library(visa::trainer_fetch ALIAS visa_trainer_fetch)
+target_link_libraries(visa_trainer_fetch PUBLIC visa::trainer visa::storage Threads::Threads)
+visa_strict(visa_trainer_fetch)
+
+# visa::trainer_nuscenes: training frames (boxes in the occupancy frame) from nuScenes tables.
+add_library(visa_trainer_nuscenes nuscenes_frames.cc)
+add_library(visa::trainer_nuscenes ALIAS visa_trainer_nuscenes)
+target_link_libraries(visa_trainer_nuscenes PUBLIC visa::trainer visa::nuscenes)
+visa_strict(visa_trainer_nuscenes)
+
 # visa::trainer_cli: the trainer's `visa` subcommands (loss, eval), linked into the binary.
 add_library(visa_trainer_cli loss_command.cc eval_command.cc)
 add_library(visa::trainer_cli ALIAS visa_trainer_cli)
@@ -37,3 +50,7 @@ visa_test(NAME trainer_test
           audit_match_test.cc priors_test.cc visa_frame_test.cc fast_exp_test.cc
           occupancy_labels_test.cc occupancy_metrics_test.cc loss_json_test.cc
   LIBS visa::trainer)
+
+visa_test(NAME trainer_fetch_test SOURCES audit_fetcher_test.cc LIBS visa::trainer_fetch)
+visa_test(NAME trainer_nuscenes_test SOURCES nuscenes_frames_test.cc
+  LIBS visa::trainer_nuscenes visa::testing)

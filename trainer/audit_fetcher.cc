@@ -1,0 +1,144 @@
+#include "trainer/audit_fetcher.h"
+
+#include <algorithm>
+
+namespace visa::trainer {
+
+const AuditRecord* FrameAudits::Find(const std::string& key) const {
+  auto it = records_.find(key);
+  return it == records_.end() ? nullptr : it->second.get();
+}
+
+AuditLookup FrameAudits::Lookup() const {
+  return [this](const std::string& key) { return Find(key); };
+}
+
+AuditFetcher::AuditFetcher(std::unique_ptr<AuditSource> source, FetcherOptions options)
+    : source_(std::move(source)), options_(options) {
+  worker_ = std::thread([this] { Worker(); });
+}
+
+AuditFetcher::~AuditFetcher() {
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    stop_ = true;
+    queue_.clear();
+  }
+  cv_.notify_all();
+  worker_.join();
+}
+
+void AuditFetcher::Put(const std::string& key, Value v) {
+  auto it = cache_.find(key);
+  if (it != cache_.end()) {
+    it->second.value = std::move(v);
+    lru_.splice(lru_.begin(), lru_, it->second.lru);
+    return;
+  }
+  lru_.push_front(key);
+  cache_[key] = Entry{std::move(v), lru_.begin()};
+  while (cache_.size() > std::max<size_t>(options_.cache_capacity, 1)) {
+    cache_.erase(lru_.back());
+    lru_.pop_back();
+    ++stats_.evictions;
+  }
+}
+
+Status AuditFetcher::Load(const std::vector<std::string>& keys) {
+  for (size_t start = 0; start < keys.size(); start += std::max<size_t>(options_.max_batch, 1)) {
+    std::vector<std::string> batch(
+        keys.begin() + start,
+        keys.begin() + std::min(keys.size(), start + std::max<size_t>(options_.max_batch, 1)));
+    std::vector<AuditRecord> found;
+    Status s = source_->BatchGet(batch, &found);
+    std::lock_guard<std::mutex> l(mu_);
+    ++stats_.source_calls;
+    if (!s.ok()) return s;
+    std::unordered_map<std::string, Value> got;
+    for (AuditRecord& r : found) {
+      std::string k = r.key();
+      got[k] = std::make_shared<const AuditRecord>(std::move(r));
+    }
+    for (const std::string& k : batch) {
+      auto it = got.find(k);
+      Put(k, it == got.end() ? nullptr : it->second);
+    }
+  }
+  return Status::Ok();
+}
+
+StatusOr<FrameAudits> AuditFetcher::Fetch(const std::vector<std::string>& keys) {
+  FrameAudits out;
+  std::vector<std::string> missing;
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    for (const std::string& k : keys) {
+      auto it = cache_.find(k);
+      if (it == cache_.end()) {
+        ++stats_.misses;
+        missing.push_back(k);
+        continue;
+      }
+      ++stats_.hits;
+      lru_.splice(lru_.begin(), lru_, it->second.lru);
+      if (it->second.value) out.records_[k] = it->second.value;
+    }
+  }
+  if (missing.empty()) return out;
+  std::sort(missing.begin(), missing.end());
+  missing.erase(std::unique(missing.begin(), missing.end()), missing.end());
+  VISA_RETURN_IF_ERROR(Load(missing));
+  std::lock_guard<std::mutex> l(mu_);
+  for (const std::string& k : missing) {
+    auto it = cache_.find(k);
+    if (it != cache_.end() && it->second.value) out.records_[k] = it->second.value;
+  }
+  return out;
+}
+
+void AuditFetcher::Prefetch(std::vector<std::string> keys) {
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    if (stop_) return;
+    queue_.push_back(std::move(keys));
+    while (queue_.size() > std::max<size_t>(options_.max_queued_prefetches, 1)) {
+      queue_.pop_front();
+    }
+  }
+  cv_.notify_all();
+}
+
+void AuditFetcher::WaitForPrefetches() {
+  std::unique_lock<std::mutex> l(mu_);
+  cv_.wait(l, [this] { return stop_ || (queue_.empty() && !busy_); });
+}
+
+FetcherStats AuditFetcher::stats() const {
+  std::lock_guard<std::mutex> l(mu_);
+  return stats_;
+}
+
+void AuditFetcher::Worker() {
+  std::unique_lock<std::mutex> l(mu_);
+  while (true) {
+    cv_.wait(l, [this] { return stop_ || !queue_.empty(); });
+    if (stop_) return;
+    std::vector<std::string> keys = std::move(queue_.front());
+    queue_.pop_front();
+    busy_ = true;
+    std::vector<std::string> missing;
+    for (const std::string& k : keys) {
+      if (cache_.find(k) == cache_.end()) missing.push_back(k);
+    }
+    std::sort(missing.begin(), missing.end());
+    missing.erase(std::unique(missing.begin(), missing.end()), missing.end());
+    l.unlock();
+    Status s = missing.empty() ? Status::Ok() : Load(missing);
+    l.lock();
+    if (s.ok()) stats_.prefetched_keys += static_cast<int64_t>(missing.size());
+    busy_ = false;
+    cv_.notify_all();
+  }
+}
+
+}  // namespace visa::trainer

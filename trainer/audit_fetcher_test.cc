@@ -1,0 +1,165 @@
+#include "trainer/audit_fetcher.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <filesystem>
+#include <fstream>
+
+#include "core/record_json.h"
+#include "trainer/bank_audit_source.h"
+
+namespace visa::trainer {
+namespace {
+
+AuditRecord Rec(const std::string& key, ObjectClass cls) {
+  AuditRecord r;
+  r.crop.audit_key = key;
+  r.crop.instance_token = key;
+  r.crop.scene_token = "scene";
+  r.crop.sample_token = "sample";
+  r.status = AuditStatus::kValid;
+  r.audit.cls = cls;
+  r.audit.confidence = 0.9;
+  r.audit.reliability = 0.8;
+  r.model = "test";
+  return r;
+}
+
+std::string TempDir(const std::string& name) {
+  auto d = std::filesystem::temp_directory_path() /
+           ("visa_fetch_" + name + "_" + std::to_string(getpid()));
+  std::filesystem::remove_all(d);
+  std::filesystem::create_directories(d);
+  return d.string();
+}
+
+std::string WriteExport(const std::vector<AuditRecord>& recs) {
+  std::string path = TempDir("jsonl") + "/audits.jsonl";
+  std::ofstream f(path);
+  for (const AuditRecord& r : recs) f << AuditRecordToJsonLine(r) << "\n";
+  return path;
+}
+
+// Counts calls into a real source.
+class CountingSource final : public AuditSource {
+ public:
+  CountingSource(std::unique_ptr<AuditSource> inner, std::atomic<int>* calls)
+      : inner_(std::move(inner)), calls_(calls) {}
+  Status BatchGet(const std::vector<std::string>& keys, std::vector<AuditRecord>* found) override {
+    ++*calls_;
+    keys_ += keys.size();
+    return inner_->BatchGet(keys, found);
+  }
+  std::unique_ptr<AuditSource> inner_;
+  std::atomic<int>* calls_;
+  size_t keys_ = 0;
+};
+
+TEST(JsonlAuditSourceTest, IndexesAnExportAndReadsOnDemand) {
+  std::vector<AuditRecord> recs = {Rec("a", ObjectClass::kCar), Rec("b", ObjectClass::kBus),
+                                   Rec("a", ObjectClass::kTruck)};  // a later "a" wins
+  auto src = JsonlAuditSource::Open(WriteExport(recs));
+  ASSERT_TRUE(src.ok()) << src.status().ToString();
+  EXPECT_EQ((*src)->size(), 2u);
+  std::vector<AuditRecord> found;
+  ASSERT_TRUE((*src)->BatchGet({"a", "zzz", "b"}, &found).ok());
+  ASSERT_EQ(found.size(), 2u);
+  EXPECT_EQ(found[0], recs[2]);
+  EXPECT_EQ(found[1], recs[1]);
+}
+
+TEST(JsonlAuditSourceTest, BadLinesAndMissingFilesAreNamed) {
+  std::string path = TempDir("bad") + "/audits.jsonl";
+  std::ofstream(path) << AuditRecordToJsonLine(Rec("a", ObjectClass::kCar)) << "\n{nope\n";
+  auto src = JsonlAuditSource::Open(path);
+  EXPECT_EQ(src.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(src.status().message().find(":2"), std::string::npos) << src.status().message();
+  EXPECT_EQ(JsonlAuditSource::Open(path + ".absent").status().code(), StatusCode::kNotFound);
+}
+
+TEST(AuditFetcherTest, CachesFoundAndMissingKeys) {
+  std::atomic<int> calls{0};
+  auto src = JsonlAuditSource::Open(
+      WriteExport({Rec("a", ObjectClass::kCar), Rec("b", ObjectClass::kBus)}));
+  ASSERT_TRUE(src.ok());
+  AuditFetcher f(std::make_unique<CountingSource>(std::move(src).value(), &calls));
+  StatusOr<FrameAudits> one = f.Fetch({"a", "b", "none"});
+  ASSERT_TRUE(one.ok());
+  EXPECT_EQ(one->size(), 2u);
+  EXPECT_EQ(one->Find("b")->audit.cls, ObjectClass::kBus);
+  EXPECT_EQ(one->Find("none"), nullptr);
+  EXPECT_EQ(calls, 1);
+  StatusOr<FrameAudits> two = f.Fetch({"b", "none", "a"});
+  EXPECT_EQ(calls, 1);  // all from the cache, the absent key too
+  EXPECT_EQ(two->Lookup()("a")->audit.cls, ObjectClass::kCar);
+  FetcherStats s = f.stats();
+  EXPECT_EQ(s.misses, 3);
+  EXPECT_EQ(s.hits, 3);
+}
+
+TEST(AuditFetcherTest, EvictsTheLeastRecentlyUsed) {
+  std::vector<AuditRecord> recs;
+  for (int i = 0; i < 10; ++i) recs.push_back(Rec("k" + std::to_string(i), ObjectClass::kCar));
+  std::atomic<int> calls{0};
+  auto src = JsonlAuditSource::Open(WriteExport(recs));
+  ASSERT_TRUE(src.ok());
+  AuditFetcher f(std::make_unique<CountingSource>(std::move(src).value(), &calls),
+                 {.cache_capacity = 3});
+  ASSERT_TRUE(f.Fetch({"k0"}).ok());
+  ASSERT_TRUE(f.Fetch({"k1"}).ok());
+  ASSERT_TRUE(f.Fetch({"k2"}).ok());
+  ASSERT_TRUE(f.Fetch({"k0"}).ok());  // k0 most recent; k1 is now the oldest
+  ASSERT_TRUE(f.Fetch({"k3"}).ok());  // evicts k1
+  EXPECT_EQ(f.stats().evictions, 1);
+  int before = calls;
+  ASSERT_TRUE(f.Fetch({"k0", "k2", "k3"}).ok());
+  EXPECT_EQ(calls, before);
+  ASSERT_TRUE(f.Fetch({"k1"}).ok());
+  EXPECT_EQ(calls, before + 1);
+}
+
+TEST(AuditFetcherTest, PrefetchLoadsTheNextFramesInTheBackground) {
+  std::vector<AuditRecord> recs;
+  for (int i = 0; i < 40; ++i) recs.push_back(Rec("k" + std::to_string(i), ObjectClass::kCar));
+  std::atomic<int> calls{0};
+  auto src = JsonlAuditSource::Open(WriteExport(recs));
+  ASSERT_TRUE(src.ok());
+  AuditFetcher f(std::make_unique<CountingSource>(std::move(src).value(), &calls),
+                 {.max_batch = 8});
+  std::vector<std::string> next;
+  for (int i = 0; i < 20; ++i) next.push_back("k" + std::to_string(i));
+  f.Prefetch(next);
+  f.WaitForPrefetches();
+  EXPECT_EQ(f.stats().prefetched_keys, 20);
+  EXPECT_EQ(calls, 3);  // 20 keys in batches of 8
+  StatusOr<FrameAudits> a = f.Fetch(next);
+  ASSERT_TRUE(a.ok());
+  EXPECT_EQ(a->size(), 20u);
+  EXPECT_EQ(f.stats().hits, 20);
+  EXPECT_EQ(calls, 3);
+}
+
+TEST(BankAuditSourceTest, ReadsABankDirectory) {
+  std::string dir = TempDir("bank");
+  {
+    storage::BankOptions o;
+    o.create_shards = 3;
+    auto bank = storage::Bank::Open(dir, o);
+    ASSERT_TRUE(bank.ok()) << bank.status().ToString();
+    ASSERT_TRUE(
+        (*bank)->CommitAudits({Rec("x", ObjectClass::kBus), Rec("y", ObjectClass::kCar)}).ok());
+  }
+  auto src = BankAuditSource::Open(dir);
+  ASSERT_TRUE(src.ok()) << src.status().ToString();
+  AuditFetcher f(std::move(src).value());
+  StatusOr<FrameAudits> a = f.Fetch({"x", "y", "nope"});
+  ASSERT_TRUE(a.ok()) << a.status().ToString();
+  EXPECT_EQ(a->size(), 2u);
+  EXPECT_EQ(a->Find("x")->audit.cls, ObjectClass::kBus);
+  EXPECT_EQ(BankAuditSource::Open(dir + "/absent").status().code(), StatusCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace visa::trainer

@@ -1,0 +1,60 @@
+// Where a trainer's audits come from. An AuditSource answers batch lookups by audit key; the
+// AuditFetcher (trainer/audit_fetcher.h) puts an LRU cache and prefetching in front of it.
+// Implementations:
+//   JsonlAuditSource  a JSONL export (`visa export`; one AuditRecord per line), indexed once
+//   BankAuditSource   a bank directory opened read-only (trainer/bank_audit_source.h)
+//   (the gRPC BatchGetAudits source lives in its own target, the only one with grpcpp)
+//
+// Thread safety: implementations must allow concurrent BatchGet calls.
+#ifndef VISA_TRAINER_AUDIT_SOURCE_H_
+#define VISA_TRAINER_AUDIT_SOURCE_H_
+
+#include <memory>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "core/records.h"
+#include "core/status.h"
+
+namespace visa::trainer {
+
+class AuditSource {
+ public:
+  virtual ~AuditSource() = default;
+  // Appends the records of the keys that have one to *found (any order); keys without an
+  // audit are simply absent. Errors (UNAVAILABLE, DATA_LOSS, ...) fail the whole call.
+  virtual Status BatchGet(const std::vector<std::string>& keys,
+                          std::vector<AuditRecord>* found) = 0;
+};
+
+// A JSONL export, indexed by key at Open (byte offsets only: records are parsed on demand, so
+// memory stays small for a large export). A later line with the same key wins, as in an
+// import. Errors at Open: NOT_FOUND (no file), INVALID_ARGUMENT naming the line that is not
+// an audit record.
+class JsonlAuditSource final : public AuditSource {
+ public:
+  static StatusOr<std::unique_ptr<JsonlAuditSource>> Open(const std::string& path);
+  ~JsonlAuditSource() override;
+
+  Status BatchGet(const std::vector<std::string>& keys, std::vector<AuditRecord>* found) override;
+  size_t size() const { return index_.size(); }
+  // Every record of the file (for building the dataset confusion prior).
+  Status ReadAll(std::vector<AuditRecord>* out);
+
+ private:
+  struct Span {
+    int64_t offset = 0;
+    int64_t length = 0;
+  };
+  JsonlAuditSource(std::string path, int fd) : path_(std::move(path)), fd_(fd) {}
+  StatusOr<AuditRecord> ReadAt(const Span& s) const;
+
+  const std::string path_;
+  const int fd_;
+  std::unordered_map<std::string, Span> index_;  // immutable after Open
+};
+
+}  // namespace visa::trainer
+
+#endif  // VISA_TRAINER_AUDIT_SOURCE_H_

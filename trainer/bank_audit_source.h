@@ -1,0 +1,32 @@
+// An AuditSource over an audit bank directory (storage/bank.h), opened read-only: training
+// straight from the bank files, without a server.
+//
+//   StatusOr<std::unique_ptr<BankAuditSource>> s = BankAuditSource::Open("bank/");
+//   AuditFetcher fetcher(std::move(s).value());
+//
+// Errors at Open are the bank's (NOT_FOUND when the directory holds no bank). Thread safety:
+// as storage::Bank, safe for concurrent BatchGet calls.
+#ifndef VISA_TRAINER_BANK_AUDIT_SOURCE_H_
+#define VISA_TRAINER_BANK_AUDIT_SOURCE_H_
+
+#include <memory>
+#include <string>
+
+#include "storage/bank.h"
+#include "trainer/audit_source.h"
+
+namespace visa::trainer {
+
+class BankAuditSource final : public AuditSource {
+ public:
+  static StatusOr<std::unique_ptr<BankAuditSource>> Open(const std::string& dir);
+  Status BatchGet(const std::vector<std::string>& keys, std::vector<AuditRecord>* found) override;
+
+ private:
+  explicit BankAuditSource(std::unique_ptr<storage::Bank> bank) : bank_(std::move(bank)) {}
+  std::unique_ptr<storage::Bank> bank_;
+};
+
+}  // namespace visa::trainer
+
+#endif  // VISA_TRAINER_BANK_AUDIT_SOURCE_H_

@@ -1,0 +1,36 @@
+#include "trainer/nuscenes_frames.h"
+
+#include <string>
+
+namespace visa::trainer {
+
+StatusOr<Frame> FrameFromSample(const nuscenes::Dataset& ds, int sample, OccupancyFrame frame) {
+  if (sample < 0 || sample >= static_cast<int>(ds.samples().size())) {
+    return Status::InvalidArgument("sample index " + std::to_string(sample) + " out of range");
+  }
+  const nuscenes::Sample& s = ds.sample(sample);
+  if (s.lidar < 0) {
+    return Status::InvalidArgument("sample " + s.token.Hex() + " has no LIDAR_TOP key frame");
+  }
+  Frame f;
+  f.scene_token = ds.scene(s.scene).token.Hex();
+  f.sample_token = s.token.Hex();
+  f.frame_index = s.frame_index;
+  for (size_t pos = 0; pos < s.annotations.size(); ++pos) {
+    const int a = s.annotations[pos];
+    const std::optional<ObjectClass>& cls = ds.CategoryOf(a).object_class;
+    if (!cls) continue;
+    const nuscenes::Annotation& ann = ds.annotation(a);
+    nuscenes::Box3D b =
+        frame == OccupancyFrame::kEgo ? ds.BoxInEgo(a, s.lidar) : ds.BoxInSensor(a, s.lidar);
+    FrameBox fb;
+    fb.instance_token = ann.instance >= 0 ? ds.instance(ann.instance).token.Hex() : "";
+    fb.box_index = static_cast<int>(pos);
+    fb.cls = *cls;
+    fb.box = OrientedBox{b.center, b.size, b.orientation};
+    f.boxes.push_back(std::move(fb));
+  }
+  return f;
+}
+
+}  // namespace visa::trainer
