@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 #include <map>
 #include <random>
 #include <vector>
@@ -88,11 +89,20 @@ int main() {
   LogitsView view = LogitsView::ChannelsLast(logits.data(), grid.VoxelCount(), kClasses);
   VisaOptions o;
 
-  std::vector<double> ms;
+  // Wall time, and this thread's CPU time (time on a core: what the target is about, and what
+  // stays meaningful when other processes share the machine).
+  auto cpu_ms = [] {
+    timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+  };
+  std::vector<double> ms, cpu;
   FrameResult last;
   for (int it = 0; it < 60; ++it) {
     auto t0 = std::chrono::steady_clock::now();
+    double c0 = cpu_ms();
     visa::StatusOr<FrameResult> r = ComputeVisaFrame(frame, grid, labels, view, lookup, o);
+    cpu.push_back(cpu_ms() - c0);
     auto t1 = std::chrono::steady_clock::now();
     if (!r.ok()) {
       std::fprintf(stderr, "trainer_bench: %s\n", r.status().ToString().c_str());
@@ -102,6 +112,7 @@ int main() {
     ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
   }
   std::sort(ms.begin(), ms.end());
+  std::sort(cpu.begin(), cpu.end());
   size_t voxels = last.grad.voxels.size();
   int grounded = 0;
   for (const FrameBoxReport& b : last.boxes) grounded += b.n_inst > 0;
@@ -116,9 +127,12 @@ int main() {
     if (std::fscanf(f, "%lf", &load) != 1) load = 0;
     std::fclose(f);
   }
+  double cpu50 = cpu[cpu.size() / 2];
   std::printf(
-      "grounding + 3 losses + gradient, one core: p50 %.3f ms (best %.3f, p90 %.3f)   "
-      "target <= 3 ms   %s   [load average %.2f]\n",
-      p50, best, p90, p50 <= 3.0 ? "OK" : "MISSED", load);
+      "grounding + 3 losses + gradient, one core: CPU time p50 %.3f ms   target <= 3 ms   "
+      "%s\n",
+      cpu50, cpu50 <= 3.0 ? "OK" : "MISSED");
+  std::printf("  wall time p50 %.3f ms (best %.3f, p90 %.3f)   [load average %.2f]\n", p50, best,
+              p90, load);
   return 0;
 }

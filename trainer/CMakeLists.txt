@@ -39,6 +39,15 @@ add_library(visa::trainer_nuscenes ALIAS visa_trainer_nuscenes)
 target_link_libraries(visa_trainer_nuscenes PUBLIC visa::trainer visa::nuscenes)
 visa_strict(visa_trainer_nuscenes)
 
+# The trainer demo (train_demo.h) and its executable visa_train_demo.
+add_library(visa_trainer_demo train_demo.cc)
+add_library(visa::trainer_demo ALIAS visa_trainer_demo)
+target_link_libraries(visa_trainer_demo PUBLIC visa::trainer_nuscenes visa::trainer_fetch)
+visa_strict(visa_trainer_demo)
+add_executable(visa_train_demo train_demo_main.cc)
+target_link_libraries(visa_train_demo PRIVATE visa::trainer_demo visa::cli)
+visa_strict(visa_train_demo)
+
 # visa::trainer_cli: the trainer's `visa` subcommands (loss, eval), linked into the binary.
 add_library(visa_trainer_cli loss_command.cc eval_command.cc)
 add_library(visa::trainer_cli ALIAS visa_trainer_cli)
@@ -54,3 +63,5 @@ visa_test(NAME trainer_test
 visa_test(NAME trainer_fetch_test SOURCES audit_fetcher_test.cc LIBS visa::trainer_fetch)
 visa_test(NAME trainer_nuscenes_test SOURCES nuscenes_frames_test.cc
   LIBS visa::trainer_nuscenes visa::testing)
+visa_test(NAME trainer_demo_test SOURCES train_demo_test.cc
+  LIBS visa::trainer_demo visa::testing LABELS unit slow TIMEOUT 300)
