@@ -11,6 +11,7 @@ add_subdirectory(nuscenes)
 # visa::client: the C++ client library, nuScenes reading and crop extraction.
 add_library(visa_client
   version_command.cc
+  canonicalize_command.cc
   gallery/gallery.cc
   inspect/stats_report.cc
   inspect/inspect_commands.cc

@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "client/canonicalize_command.h"
 #include "client/command.h"
 #include "client/inspect/inspect_commands.h"
 #include "client/version_command.h"
@@ -22,6 +23,8 @@ const Command kCommands[] = {
     {"loss", "one frame's VISA losses and gradient as JSON (debugging)", visa::trainer::RunLoss},
     {"eval", "occupancy metrics of predictions vs ground truth (paper table)",
      visa::trainer::RunEval},
+    {"canonicalize", "canonicalize raw VLM answers from stdin into audits (JSON)",
+     visa::cli::RunCanonicalize},
 };
 
 void PrintHelp(std::ostream& o) {

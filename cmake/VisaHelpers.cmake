@@ -15,6 +15,16 @@ if(VISA_SANITIZE)
     -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
   target_link_options(visa_build_flags INTERFACE -fsanitize=address,undefined)
 endif()
+# The fuzz preset: every project target gets libFuzzer's coverage instrumentation and the
+# sanitizers, so a fuzz target finds bugs in the libraries it links, not only in itself.
+if(VISA_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "VISA_FUZZ needs clang (use the fuzz preset)")
+  endif()
+  target_compile_options(visa_build_flags INTERFACE
+    -fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  target_link_options(visa_build_flags INTERFACE -fsanitize=address,undefined)
+endif()
 
 # Warnings as errors on project code (not on generated code).
 function(visa_strict target)
@@ -52,4 +62,17 @@ function(visa_test)
     PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}"
                ENVIRONMENT "VISA_SHARED_DIR=${CMAKE_SOURCE_DIR}/../shared;VISA_BUILD_DIR=${CMAKE_BINARY_DIR};VISA_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
     DISCOVERY_TIMEOUT 60)
+endfunction()
+
+# visa_fuzzer(NAME name SOURCES a.cc LIBS x y)
+# A libFuzzer executable (only with VISA_FUZZ); deploy/run-tests.sh lists the targets it runs.
+function(visa_fuzzer)
+  cmake_parse_arguments(F "" "NAME" "SOURCES;LIBS" ${ARGN})
+  if(NOT VISA_FUZZ)
+    return()
+  endif()
+  add_executable(${F_NAME} ${F_SOURCES})
+  visa_strict(${F_NAME})
+  target_link_libraries(${F_NAME} PRIVATE ${F_LIBS})
+  target_link_options(${F_NAME} PRIVATE -fsanitize=fuzzer)
 endfunction()

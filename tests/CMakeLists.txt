@@ -1,6 +1,14 @@
 # End-to-end tests and test tooling (dataset generator, VLM simulator).
 add_subdirectory(tooling)
 
+if(VISA_FUZZ)
+  add_subdirectory(fuzz)
+endif()
+
+if(NOT VISA_BUILD_TESTS)
+  return()
+endif()
+
 visa_test(NAME cli_e2e_test SOURCES cli_e2e_test.cc LIBS visa::testing LABELS e2e)
 target_compile_definitions(cli_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
 add_dependencies(cli_e2e_test visa)
@@ -14,3 +22,8 @@ visa_test(NAME trainer_cli_e2e_test SOURCES trainer_cli_e2e_test.cc
   LIBS visa::testing visa::trainer LABELS e2e)
 target_compile_definitions(trainer_cli_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
 add_dependencies(trainer_cli_e2e_test visa)
+
+visa_test(NAME canonicalize_e2e_test SOURCES canonicalize_e2e_test.cc LIBS visa::testing
+  nlohmann_json::nlohmann_json LABELS e2e)
+target_compile_definitions(canonicalize_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
+add_dependencies(canonicalize_e2e_test visa)
