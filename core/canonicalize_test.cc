@@ -6,6 +6,7 @@
 
 #include <random>
 #include <string>
+#include <thread>
 
 #include "core/record_json.h"
 #include "core/utf8.h"
@@ -122,6 +123,27 @@ TEST(CanonicalizeTest, DefaultConfusionConfidenceIsKeptInUnitRange) {
   ASSERT_TRUE(c.audit.confusions.has_value());
   ASSERT_EQ(c.audit.confusions->size(), 1u);
   EXPECT_EQ((*c.audit.confusions)[0], (Confusion{ObjectClass::kTruck, 1.0}));
+}
+
+TEST(CanonicalizeTest, ConcurrentCallsAgreeWithASerialCall) {
+  // Pure functions over immutable tables (built on first use): threads racing on the first
+  // lookups must get what one thread gets.
+  const std::string answer =
+      R"({"class": "Lorries", "confidence": "85%", "possible_confusions": {"Trailer": 40},
+          "attributes": ["vehicle like"], "visibility": "partly visible"})";
+  std::vector<Canonicalized> got(4);
+  std::vector<std::thread> threads;
+  for (size_t t = 0; t < got.size(); ++t) {
+    threads.emplace_back([&, t] {
+      for (int i = 0; i < 200; ++i) got[t] = Canonicalize(answer, "stop");
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  const Canonicalized serial = Canonicalize(answer, "stop");
+  for (const Canonicalized& c : got) {
+    EXPECT_EQ(c.audit, serial.audit);
+    EXPECT_EQ(c.repairs, serial.repairs);
+  }
 }
 
 TEST(CanonicalizeTest, AnswerThatIsNotAnObject) {
