@@ -1,0 +1,21 @@
+# visa::vlm: the VLM client over libcurl's multi interface (OpenAI-compatible chat endpoints),
+# with its wire format, retry policy, circuit breaker and API-key loading. Part of server/;
+# linked into visa::server, and usable alone (the VLM simulator decodes with its base64).
+add_library(visa_vlm
+  api_key.cc
+  base64.cc
+  chat_json.cc
+  circuit_breaker.cc
+  retry_policy.cc
+  vlm_client.cc
+)
+add_library(visa::vlm ALIAS visa_vlm)
+target_include_directories(visa_vlm PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(visa_vlm PUBLIC visa::core nlohmann_json::nlohmann_json Threads::Threads
+                      PRIVATE CURL::libcurl)
+visa_strict(visa_vlm)
+
+visa_test(NAME vlm_test
+  SOURCES api_key_test.cc base64_test.cc chat_json_test.cc circuit_breaker_test.cc
+          retry_policy_test.cc
+  LIBS visa::vlm)
