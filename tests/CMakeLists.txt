@@ -27,3 +27,10 @@ visa_test(NAME canonicalize_e2e_test SOURCES canonicalize_e2e_test.cc LIBS visa:
   nlohmann_json::nlohmann_json LABELS e2e)
 target_compile_definitions(canonicalize_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
 add_dependencies(canonicalize_e2e_test visa)
+
+# The VLM client against the simulator process over loopback HTTP.
+visa_test(NAME vlm_client_e2e_test SOURCES vlm_client_e2e_test.cc
+          LIBS visa::vlm visa::vlm_sim LABELS e2e)
+target_compile_definitions(vlm_client_e2e_test PRIVATE
+                           VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
+add_dependencies(vlm_client_e2e_test visa_vlm_sim_bin)

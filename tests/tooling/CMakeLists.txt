@@ -8,3 +8,24 @@ visa_strict(visa_testing)
 
 visa_test(NAME testing_test SOURCES subprocess_test.cc appearance_test.cc html_check_test.cc
   LIBS visa::testing)
+
+# The OpenAI-compatible VLM simulator (visa_vlm_sim): pixels-only judge, fault injection, the
+# cpp-httplib server; and painted test crops in the appearance colours. cpp-httplib is Debian's
+# compiled build, so the same feature macros as its pkg-config file (ABI).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+add_library(visa_vlm_sim vlm_sim_judge.cc vlm_sim_faults.cc painted_crop.cc vlm_sim_server.cc
+            sim_process.cc)
+add_library(visa::vlm_sim ALIAS visa_vlm_sim)
+target_include_directories(visa_vlm_sim PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(visa_vlm_sim PUBLIC visa::core visa::vlm visa::testing ${OpenCV_LIBS}
+                      PRIVATE PkgConfig::CPP_HTTPLIB)
+visa_strict(visa_vlm_sim)
+
+add_executable(visa_vlm_sim_bin vlm_sim_main.cc)
+set_target_properties(visa_vlm_sim_bin PROPERTIES OUTPUT_NAME visa_vlm_sim)
+target_link_libraries(visa_vlm_sim_bin PRIVATE visa::vlm_sim visa::cli)
+visa_strict(visa_vlm_sim_bin)
+
+visa_test(NAME vlm_sim_test SOURCES vlm_sim_judge_test.cc vlm_sim_faults_test.cc
+          LIBS visa::vlm_sim)
