@@ -1,5 +1,7 @@
 #include "tests/tooling/vlm_sim_server.h"
 
+#include <netinet/in.h>
+#include <netinet/tcp.h>
 #include <sys/socket.h>
 
 #include <atomic>
@@ -98,6 +100,10 @@ class VlmSimulator::Impl {
     svr_.set_payload_max_length(64u << 20);
     svr_.set_socket_options([this](socket_t sock) {
       httplib::default_socket_options(sock);
+      // Inherited by accepted sockets on Linux: without it, headers and body leave in two
+      // segments and the client's delayed ACK adds ~40 ms to every answer (Nagle).
+      int one = 1;
+      ::setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
       listen_fd_ = sock;
     });
     svr_.Post("/v1/chat/completions",
