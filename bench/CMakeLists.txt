@@ -16,3 +16,8 @@ target_link_libraries(vlm_client_bench PRIVATE visa::vlm visa::vlm_sim)
 target_compile_definitions(vlm_client_bench PRIVATE VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(vlm_client_bench visa_vlm_sim_bin)
 visa_strict(vlm_client_bench)
+
+# The audit bank (issue 4): insert, lookups, batch get, bytes per record.
+add_executable(bank_bench bank_bench.cc)
+target_link_libraries(bank_bench PRIVATE visa::storage visa::storage_testing visa::cli)
+visa_strict(bank_bench)

@@ -4,6 +4,7 @@ add_library(visa_storage
   sqlite_db.cc
   schema.cc
   shard_files.cc
+  packed.cc
   row_codec.cc
   bank.cc
   bank_reads.cc

@@ -119,6 +119,14 @@ Status CheckNotForeign(Connection& c) {
   return Status::Ok();
 }
 
+// Read connections map the file (no read system call per page) and keep a larger cache.
+StatusOr<std::unique_ptr<Connection>> OpenReader(const std::string& path, int busy_timeout_ms) {
+  auto c = Connection::Open(path, OpenMode::kReadOnly, busy_timeout_ms);
+  if (!c.ok()) return c.status();
+  VISA_RETURN_IF_ERROR((*c)->Exec("PRAGMA mmap_size=1073741824; PRAGMA cache_size=-16384"));
+  return c;
+}
+
 std::string NewRunId(int64_t now_ms) {
   std::random_device rd;
   uint64_t r = (uint64_t{rd()} << 32) ^ rd();
@@ -145,10 +153,39 @@ bool BankExists(const std::string& dir) {
 // ---- Impl
 
 Bank::Impl::ReadConn::~ReadConn() {
-  if (conn_ == nullptr) return;
+  if (r_.conn == nullptr) return;
   std::lock_guard lk(shard_->read_mu);
   if (shard_->idle_readers.size() < kMaxIdleReaders) {
-    shard_->idle_readers.push_back(std::move(conn_));
+    shard_->idle_readers.push_back(std::move(r_));
+  }
+}
+
+Bank::Impl::~Impl() {
+  {
+    std::lock_guard lk(reaper_mu_);
+    stopping_ = true;
+  }
+  reaper_cv_.notify_all();
+  if (reaper_.joinable()) reaper_.join();
+}
+
+void Bank::Impl::StartReaper() {
+  reaper_ = std::thread([this] { ReapLoop(); });
+}
+
+void Bank::Impl::ReapLoop() {
+  std::unique_lock lk(reaper_mu_);
+  while (!reaper_cv_.wait_for(lk, kSnapshotMaxAge, [this] { return stopping_; })) {
+    const auto now = std::chrono::steady_clock::now();
+    for (const auto& sp : shards) {
+      std::lock_guard rl(sp->read_mu);
+      for (PooledReader& r : sp->idle_readers) {
+        if (r.in_snapshot && now - r.since >= kSnapshotMaxAge) {
+          (void)r.conn->Exec("COMMIT");
+          r.in_snapshot = false;
+        }
+      }
+    }
   }
 }
 
@@ -166,17 +203,32 @@ Status Bank::Impl::CheckWritable() const {
 
 StatusOr<Bank::Impl::ReadConn> Bank::Impl::Reader(uint32_t i) const {
   ShardHandle* s = shards[i].get();
+  PooledReader r;
   {
     std::lock_guard lk(s->read_mu);
     if (!s->idle_readers.empty()) {
-      std::unique_ptr<Connection> c = std::move(s->idle_readers.back());
+      r = std::move(s->idle_readers.back());
       s->idle_readers.pop_back();
-      return ReadConn(s, std::move(c));
     }
   }
-  auto c = Connection::Open(s->path, OpenMode::kReadOnly, opts.busy_timeout_ms);
-  if (!c.ok()) return c.status();
-  return ReadConn(s, std::move(c).value());
+  if (r.conn == nullptr) {
+    auto c = OpenReader(s->path, opts.busy_timeout_ms);
+    if (!c.ok()) return c.status();
+    r.conn = std::move(c).value();
+  }
+  const uint64_t gen = s->generation.load();
+  const auto now = std::chrono::steady_clock::now();
+  if (r.in_snapshot && (r.generation != gen || now - r.since >= kSnapshotMaxAge)) {
+    (void)r.conn->Exec("COMMIT");
+    r.in_snapshot = false;
+  }
+  if (!r.in_snapshot) {
+    VISA_RETURN_IF_ERROR(r.conn->Exec("BEGIN"));
+    r.in_snapshot = true;
+    r.since = now;
+    r.generation = gen;
+  }
+  return ReadConn(s, std::move(r));
 }
 
 uint32_t Bank::Impl::ShardIndexOf(std::string_view key) const { return ShardOf(key, n); }
@@ -238,7 +290,7 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
     s->index = i;
     s->path = (std::filesystem::path(dir) / internal::ShardFileName(i, impl->n)).string();
     if (o.read_only) {
-      auto c = Connection::Open(s->path, OpenMode::kReadOnly, o.busy_timeout_ms);
+      auto c = OpenReader(s->path, o.busy_timeout_ms);
       if (!c.ok()) return c.status();
       StatusOr<int> v = internal::SchemaVersionOf(**c);
       if (!v.ok()) return v.status();
@@ -250,13 +302,19 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
                                            : " (upgrade visa)"));
       }
       VISA_RETURN_IF_ERROR(CheckMeta(**c, i, impl->n));
-      s->idle_readers.push_back(std::move(c).value());
+      PooledReader pooled;
+      pooled.conn = std::move(c).value();
+      s->idle_readers.push_back(std::move(pooled));
     } else {
       auto c = Connection::Open(s->path, creating ? OpenMode::kCreate : OpenMode::kReadWrite,
                                 o.busy_timeout_ms);
       if (!c.ok()) return c.status();
       Connection& w = **c;
       VISA_RETURN_IF_ERROR(w.Exec(sync));
+      // A 64 MiB page cache keeps the index pages that random keys touch in memory.
+      VISA_RETURN_IF_ERROR(w.Exec(
+          "PRAGMA cache_size=-65536; PRAGMA mmap_size=1073741824; PRAGMA wal_autocheckpoint=8192; "
+          "PRAGMA journal_size_limit=67108864"));
       VISA_RETURN_IF_ERROR(CheckNotForeign(w));
       VISA_RETURN_IF_ERROR(internal::MigrateTo(w));
       {
@@ -275,6 +333,7 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
     }
     impl->shards.push_back(std::move(s));
   }
+  impl->StartReaper();
   std::unique_ptr<Bank> bank(new Bank(std::move(impl)));
   if (!o.read_only) {
     StatusOr<int64_t> expired = bank->ExpireLeases();
@@ -317,8 +376,8 @@ StatusOr<std::vector<EnqueueResult>> Bank::Enqueue(const std::vector<CropToEnque
   for (uint32_t sh = 0; sh < impl_->n; ++sh) {
     if (by_shard[sh].empty()) continue;
     ShardHandle& shard = *impl_->shards[sh];
-    std::lock_guard lk(shard.write_mu);
-    Connection& w = *shard.writer;
+    ShardWriter sw(shard);
+    Connection& w = sw.conn();
     WriteTxn txn(w);
     VISA_RETURN_IF_ERROR(txn.status());
     for (size_t i : by_shard[sh]) {
@@ -378,8 +437,8 @@ namespace {
 
 StatusOr<std::vector<LeasedCrop>> LeaseFromShard(ShardHandle& shard, int k, int64_t expiry) {
   std::vector<LeasedCrop> out;
-  std::lock_guard lk(shard.write_mu);
-  Connection& w = *shard.writer;
+  ShardWriter sw(shard);
+  Connection& w = sw.conn();
   WriteTxn txn(w);
   VISA_RETURN_IF_ERROR(txn.status());
   std::vector<int64_t> ids;
@@ -476,8 +535,8 @@ Status UpdateItemState(Bank::Impl& impl, std::string_view key, std::string_view 
   VISA_RETURN_IF_ERROR(impl.CheckWritable());
   if (key.empty()) return Status::InvalidArgument("key: empty");
   ShardHandle& shard = impl.ShardOfKey(key);
-  std::lock_guard lk(shard.write_mu);
-  Connection& w = *shard.writer;
+  ShardWriter sw(shard);
+  Connection& w = sw.conn();
   WriteTxn txn(w);
   VISA_RETURN_IF_ERROR(txn.status());
   Stmt u = w.Prepare(sql);
@@ -511,8 +570,8 @@ StatusOr<int64_t> UpdateEveryShard(const std::vector<std::unique_ptr<ShardHandle
                                    const char* sql, int64_t arg) {
   int64_t total = 0;
   for (const auto& sp : shards) {
-    std::lock_guard lk(sp->write_mu);
-    Connection& w = *sp->writer;
+    ShardWriter sw(*sp);
+    Connection& w = sw.conn();
     WriteTxn txn(w);
     VISA_RETURN_IF_ERROR(txn.status());
     Stmt u = w.Prepare(sql);
@@ -559,34 +618,33 @@ StatusOr<PutReport> Bank::PutAudits(const std::vector<AuditRecord>& audits, Conf
   for (uint32_t sh = 0; sh < impl_->n; ++sh) {
     if (by_shard[sh].empty()) continue;
     ShardHandle& shard = *impl_->shards[sh];
-    std::lock_guard lk(shard.write_mu);
-    Connection& w = *shard.writer;
+    ShardWriter sw(shard);
+    Connection& w = sw.conn();
     WriteTxn txn(w);
     VISA_RETURN_IF_ERROR(txn.status());
     PutReport part;
     for (size_t i : by_shard[sh]) {
       const AuditRecord& r = audits[i];
-      {
+      if (policy == ConflictPolicy::kPreferValidThenNewer) {
         Stmt q = w.Prepare("SELECT status, completed_ms FROM items WHERE audit_key = ?1");
         q.BindText(1, r.key());
         StepResult st = q.Step();
         if (st == StepResult::kError) return q.error("look up " + r.key());
         if (st == StepResult::kRow && !q.IsNull(0)) {
-          if (policy == ConflictPolicy::kPreferValidThenNewer) {
-            int old_rank =
-                StatusRank(static_cast<AuditStatus>(std::clamp<int64_t>(q.Int(0), 0, 3)));
-            int new_rank = StatusRank(r.status);
-            bool wins =
-                new_rank > old_rank || (new_rank == old_rank && r.completed_unix_ms > q.Int(1));
-            if (!wins) {
-              ++part.kept_existing;
-              continue;
-            }
+          int old_rank = StatusRank(static_cast<AuditStatus>(std::clamp<int64_t>(q.Int(0), 0, 3)));
+          int new_rank = StatusRank(r.status);
+          bool wins =
+              new_rank > old_rank || (new_rank == old_rank && r.completed_unix_ms > q.Int(1));
+          if (!wins) {
+            ++part.kept_existing;
+            continue;
           }
           ++part.replaced;
         } else {
           ++part.inserted;
         }
+      } else {
+        ++part.inserted;  // kReplace does not look first: `inserted` counts every record
       }
       Stmt up = w.Prepare(UpsertAuditSql());
       up.BindText(1, r.key());
@@ -632,8 +690,8 @@ Status Bank::EndRun(std::string_view run_id, int64_t enqueued, int64_t committed
   VISA_RETURN_IF_ERROR(impl_->CheckWritable());
   const int64_t now = impl_->Now();
   for (const auto& sp : impl_->shards) {
-    std::lock_guard lk(sp->write_mu);
-    Connection& w = *sp->writer;
+    ShardWriter sw(*sp);
+    Connection& w = sw.conn();
     Stmt u = w.Prepare(
         "UPDATE runs SET ended_ms = ?2, enqueued = ?3, committed = ?4, failed = ?5 "
         "WHERE run_id = ?1");
@@ -651,8 +709,8 @@ Status Bank::EndRun(std::string_view run_id, int64_t enqueued, int64_t committed
 Status Bank::PutRuns(const std::vector<RunInfo>& runs) {
   VISA_RETURN_IF_ERROR(impl_->CheckWritable());
   for (const auto& sp : impl_->shards) {
-    std::lock_guard lk(sp->write_mu);
-    Connection& w = *sp->writer;
+    ShardWriter sw(*sp);
+    Connection& w = sw.conn();
     WriteTxn txn(w);
     VISA_RETURN_IF_ERROR(txn.status());
     for (const RunInfo& r : runs) {
@@ -684,8 +742,8 @@ Status Bank::PutRuns(const std::vector<RunInfo>& runs) {
 Status Bank::Checkpoint() {
   VISA_RETURN_IF_ERROR(impl_->CheckWritable());
   for (const auto& sp : impl_->shards) {
-    std::lock_guard lk(sp->write_mu);
-    VISA_RETURN_IF_ERROR(sp->writer->Exec("PRAGMA wal_checkpoint(TRUNCATE)"));
+    ShardWriter sw(*sp);
+    VISA_RETURN_IF_ERROR(sw.conn().Exec("PRAGMA wal_checkpoint(TRUNCATE)"));
   }
   return Status::Ok();
 }

@@ -161,7 +161,7 @@ enum class ConflictPolicy {
 };
 
 struct PutReport {
-  int64_t inserted = 0;       // key had no audit
+  int64_t inserted = 0;       // key had no audit (kReplace: every record stored)
   int64_t replaced = 0;       // an existing audit lost to the new one
   int64_t kept_existing = 0;  // the existing audit won; the new one was dropped
 };

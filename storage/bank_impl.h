@@ -1,16 +1,28 @@
 // Internals of storage/bank.h shared by bank.cc (open, queue, writes) and bank_reads.cc
 // (reads, listing, diagnostics). Not part of the API.
 //
-// Locking: each shard has one writer connection, used only under `write_mu`, and a pool of
-// read-only connections handed out under `read_mu` (a connection belongs to one thread while
-// borrowed). A reader never takes `write_mu`, so reads never wait for writes (WAL mode).
+// Locking: each shard has one writer connection, used only through a ShardWriter (which holds
+// `write_mu`), and a pool of read-only connections handed out under `read_mu` (a connection
+// belongs to one thread while borrowed). A reader never takes `write_mu`, so reads never wait
+// for writes (WAL mode).
+//
+// Read snapshots: starting an SQLite read transaction costs two lock system calls on the -shm
+// file, more than a point lookup itself. So a pooled reader keeps its read transaction (its
+// snapshot) open for up to kSnapshotMaxAge and reuses it, unless a write through this Bank
+// has committed to the shard since (the shard's `generation` moved): reads therefore see every
+// write made through this Bank, and writes of other processes within kSnapshotMaxAge plus one
+// reaper period. The reaper thread ends snapshots of idle readers, so that a snapshot never
+// holds back the write-ahead log's checkpoint for long.
 #ifndef VISA_STORAGE_BANK_IMPL_H_
 #define VISA_STORAGE_BANK_IMPL_H_
 
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
 #include <memory>
 #include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "storage/bank.h"
@@ -18,32 +30,59 @@
 
 namespace visa::storage {
 
+inline constexpr std::chrono::milliseconds kSnapshotMaxAge{20};
+
+struct PooledReader {
+  std::unique_ptr<internal::Connection> conn;
+  bool in_snapshot = false;  // a read transaction is open
+  std::chrono::steady_clock::time_point since;
+  uint64_t generation = 0;  // the shard's generation when the snapshot began
+};
+
 struct ShardHandle {
   uint32_t index = 0;
   std::string path;
   std::mutex write_mu;
   std::unique_ptr<internal::Connection> writer;  // guarded by write_mu; null when read-only
+  std::atomic<uint64_t> generation{0};           // bumped after every write through writer
   std::mutex read_mu;
-  std::vector<std::unique_ptr<internal::Connection>> idle_readers;  // guarded by read_mu
+  std::vector<PooledReader> idle_readers;  // guarded by read_mu
+};
+
+// Exclusive use of a shard's writer; bumps the shard's generation when done (after the
+// caller's transaction, declared later, has committed or rolled back).
+class ShardWriter {
+ public:
+  explicit ShardWriter(ShardHandle& s) : shard_(s), lock_(s.write_mu) {}
+  ~ShardWriter() { shard_.generation.fetch_add(1); }
+  ShardWriter(const ShardWriter&) = delete;
+  ShardWriter& operator=(const ShardWriter&) = delete;
+  internal::Connection& conn() { return *shard_.writer; }
+
+ private:
+  ShardHandle& shard_;
+  std::lock_guard<std::mutex> lock_;
 };
 
 class Bank::Impl {
  public:
-  // A read-only connection borrowed from a shard's pool; returned on destruction.
+  // A read-only connection borrowed from a shard's pool, inside a current snapshot; returned
+  // to the pool on destruction.
   class ReadConn {
    public:
-    ReadConn(ShardHandle* s, std::unique_ptr<internal::Connection> c)
-        : shard_(s), conn_(std::move(c)) {}
-    ReadConn(ReadConn&&) = default;
+    ReadConn(ShardHandle* s, PooledReader r) : shard_(s), r_(std::move(r)) {}
+    ReadConn(ReadConn&& o) noexcept : shard_(o.shard_), r_(std::move(o.r_)) { o.r_.conn = nullptr; }
     ReadConn& operator=(ReadConn&&) = delete;
     ~ReadConn();
-    internal::Connection& operator*() { return *conn_; }
-    internal::Connection* operator->() { return conn_.get(); }
+    internal::Connection& operator*() { return *r_.conn; }
+    internal::Connection* operator->() { return r_.conn.get(); }
 
    private:
     ShardHandle* shard_;
-    std::unique_ptr<internal::Connection> conn_;
+    PooledReader r_;
   };
+
+  ~Impl();
 
   std::string dir;
   BankOptions opts;
@@ -58,6 +97,17 @@ class Bank::Impl {
   uint32_t ShardIndexOf(std::string_view key) const;
   // The full record of `key` through connection c; NOT_FOUND when not audited.
   static StatusOr<AuditRecord> Lookup(internal::Connection& c, std::string_view key);
+
+  // Starts the thread that ends idle snapshots; called once by Open.
+  void StartReaper();
+
+ private:
+  void ReapLoop();
+
+  std::mutex reaper_mu_;
+  std::condition_variable reaper_cv_;
+  bool stopping_ = false;  // guarded by reaper_mu_
+  std::thread reaper_;
 };
 
 // Page tokens of Bank::List: "v1:" + the last key returned.

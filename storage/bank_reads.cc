@@ -19,19 +19,6 @@ namespace {
 constexpr int kMaxPageSize = 10000;
 constexpr int kScanChunk = 256;  // records per shard per query when scanning
 
-// A deferred read transaction: one consistent snapshot for several statements.
-class ReadTxn {
- public:
-  explicit ReadTxn(Connection& c) : c_(c) { ok_ = c_.Exec("BEGIN").ok(); }
-  ~ReadTxn() {
-    if (ok_) (void)c_.Exec("COMMIT");
-  }
-
- private:
-  Connection& c_;
-  bool ok_ = false;
-};
-
 // SQL for audits matching `f` after key ?1, ordered by key, at most ?7. Built only from
 // constant fragments: every value is a bound parameter.
 std::string FilteredSql(const std::string& select, const ListFilter& f) {
@@ -97,7 +84,6 @@ StatusOr<BatchGetResult> Bank::BatchGet(const std::vector<std::string>& keys) co
     if (by_shard[sh].empty()) continue;
     auto c = impl_->Reader(sh);
     if (!c.ok()) return c.status();
-    ReadTxn snapshot(**c);
     for (size_t i : by_shard[sh]) {
       StatusOr<AuditRecord> r = Impl::Lookup(**c, keys[i]);
       if (r.ok()) {
@@ -308,7 +294,6 @@ StatusOr<BankStats> Bank::Stats() const {
   for (uint32_t sh = 0; sh < impl_->n; ++sh) {
     auto c = impl_->Reader(sh);
     if (!c.ok()) return c.status();
-    ReadTxn snapshot(**c);
     {
       Stmt s = (*c)->Prepare(
           "SELECT scene_token, max(status IS NOT NULL) FROM items GROUP BY scene_token");

@@ -1,10 +1,10 @@
 #include "storage/row_codec.h"
 
-#include <bit>
 #include <cmath>
-#include <nlohmann/json.hpp>
 #include <sstream>
 #include <vector>
+
+#include "storage/packed.h"
 
 namespace visa::storage::internal {
 namespace {
@@ -20,31 +20,6 @@ std::vector<std::string> Split(const std::string& columns) {
   return out;
 }
 
-std::string EncodeConfusions(const std::vector<Confusion>& list) {
-  std::string out;
-  out.reserve(list.size() * 9);
-  for (const Confusion& c : list) {
-    out.push_back(static_cast<char>(Index(c.cls)));
-    uint64_t bits = std::bit_cast<uint64_t>(c.confidence);
-    for (int i = 0; i < 8; ++i) out.push_back(static_cast<char>((bits >> (8 * i)) & 0xff));
-  }
-  return out;
-}
-
-bool DecodeConfusions(const std::string& blob, std::vector<Confusion>* out) {
-  if (blob.size() % 9 != 0) return false;
-  for (size_t p = 0; p < blob.size(); p += 9) {
-    int cls = static_cast<unsigned char>(blob[p]);
-    if (cls >= kNumObjectClasses) return false;
-    uint64_t bits = 0;
-    for (int i = 0; i < 8; ++i) {
-      bits |= uint64_t{static_cast<unsigned char>(blob[p + 1 + i])} << (8 * i);
-    }
-    out->push_back({ObjectClassAt(cls), std::bit_cast<double>(bits)});
-  }
-  return true;
-}
-
 Status Finite(double v, const std::string& field) {
   if (std::isfinite(v)) return Status::Ok();
   return Status::InvalidArgument(field + ": not a finite number");
@@ -57,20 +32,13 @@ Status Finite(const std::optional<double>& v, const std::string& field) {
 }  // namespace
 
 const std::string& CropColumns() {
-  static const std::string k =
-      "instance_token, annotation_token, scene_token, scene_name, sample_token, frame_index, "
-      "box_index, camera, category_name, annotation_class, tight_x0, tight_y0, tight_x1, "
-      "tight_y1, padded_x0, padded_y0, padded_x1, padded_y1, depth, visibility_ratio, occluded, "
-      "lidar_points, visibility_token, source_width, source_height, crop_width, crop_height, "
-      "image_path, image_hash";
+  static const std::string k = "scene_token, sample_token, annotation_class, image_hash, crop";
   return k;
 }
 
 const std::string& AuditColumns() {
   static const std::string k =
-      "status, cls, confidence, confusions, confusion_mask, subtype, attributes, motion, "
-      "visibility, reliability, reason, repairs, raw_response, finish_reason, model, "
-      "prompt_version, endpoint, latency_ms, prompt_tokens, completion_tokens, completed_ms";
+      "status, cls, confidence, confusion_mask, visibility, reliability, completed_ms, audit";
   return k;
 }
 
@@ -107,41 +75,161 @@ std::string ParamAssignments(const std::string& columns, int first) {
   return s;
 }
 
-void BindCrop(Stmt& s, int p, const CropRecord& c) {
-  if (c.instance_token == c.audit_key)
-    s.BindNull(p);
-  else
-    s.BindText(p, c.instance_token);
-  s.BindText(p + 1, c.annotation_token);
-  s.BindText(p + 2, c.scene_token);
-  s.BindText(p + 3, c.scene_name);
-  s.BindText(p + 4, c.sample_token);
-  s.BindInt(p + 5, c.frame_index);
-  s.BindInt(p + 6, c.box_index);
-  s.BindText(p + 7, c.camera);
-  s.BindText(p + 8, c.category_name);
-  if (c.annotation_class)
-    s.BindInt(p + 9, Index(*c.annotation_class));
-  else
-    s.BindNull(p + 9);
-  const Box2D* boxes[2] = {&c.tight_box, &c.padded_box};
-  for (int b = 0; b < 2; ++b) {
-    s.BindDouble(p + 10 + 4 * b, boxes[b]->x0);
-    s.BindDouble(p + 11 + 4 * b, boxes[b]->y0);
-    s.BindDouble(p + 12 + 4 * b, boxes[b]->x1);
-    s.BindDouble(p + 13 + 4 * b, boxes[b]->y1);
+namespace {
+
+// Packed crop blob, format 1: byte 1; flags (bit 0: instance_token equals audit_key, bit 1:
+// occluded); [instance_token]; annotation_token; scene_name; frame_index; box_index; camera;
+// category_name; tight box x0 y0 x1 y1; padded box; depth; visibility_ratio; lidar_points;
+// visibility_token; source width, height; crop width, height; image_path.
+constexpr uint8_t kCropFormat = 1;
+// Packed audit blob, format 1: byte 1; presence bits (0 confusions, 1 subtype, 2 attributes,
+// 3 motion_likelihood, 4 reason); [n, n x (class byte, confidence)]; [subtype]; [attribute
+// bits]; [motion]; [reason]; n repairs + strings; raw_response; finish_reason; model;
+// prompt_version; endpoint; latency_ms; prompt_tokens; completion_tokens.
+constexpr uint8_t kAuditFormat = 1;
+
+std::string PackCrop(const CropRecord& c) {
+  PackWriter w;
+  w.Byte(kCropFormat);
+  bool same = c.instance_token == c.audit_key;
+  w.Byte(static_cast<uint8_t>((same ? 1 : 0) | (c.occluded ? 2 : 0)));
+  if (!same) w.Str(c.instance_token);
+  w.Str(c.annotation_token);
+  w.Str(c.scene_name);
+  w.Int(c.frame_index);
+  w.Int(c.box_index);
+  w.Str(c.camera);
+  w.Str(c.category_name);
+  for (const Box2D* b : {&c.tight_box, &c.padded_box}) {
+    w.Double(b->x0);
+    w.Double(b->y0);
+    w.Double(b->x1);
+    w.Double(b->y1);
   }
-  s.BindDouble(p + 18, c.depth);
-  s.BindDouble(p + 19, c.visibility_ratio);
-  s.BindInt(p + 20, c.occluded ? 1 : 0);
-  s.BindInt(p + 21, c.lidar_points);
-  s.BindText(p + 22, c.visibility_token);
-  s.BindInt(p + 23, c.source_width);
-  s.BindInt(p + 24, c.source_height);
-  s.BindInt(p + 25, c.crop_width);
-  s.BindInt(p + 26, c.crop_height);
-  s.BindText(p + 27, c.image_path);
-  s.BindText(p + 28, c.image_hash);
+  w.Double(c.depth);
+  w.Double(c.visibility_ratio);
+  w.Int(c.lidar_points);
+  w.Str(c.visibility_token);
+  w.Int(c.source_width);
+  w.Int(c.source_height);
+  w.Int(c.crop_width);
+  w.Int(c.crop_height);
+  w.Str(c.image_path);
+  return w.bytes();
+}
+
+bool UnpackCrop(std::string_view blob, CropRecord* c) {
+  PackReader r(blob);
+  uint8_t format = 0, flags = 0;
+  if (!r.Byte(&format) || format != kCropFormat || !r.Byte(&flags)) return false;
+  if (flags & 1) {
+    c->instance_token = c->audit_key;
+  } else if (!r.Str(&c->instance_token)) {
+    return false;
+  }
+  c->occluded = (flags & 2) != 0;
+  bool ok = r.Str(&c->annotation_token) && r.Str(&c->scene_name) && r.Int(&c->frame_index) &&
+            r.Int(&c->box_index) && r.Str(&c->camera) && r.Str(&c->category_name);
+  for (Box2D* b : {&c->tight_box, &c->padded_box}) {
+    ok = ok && r.Double(&b->x0) && r.Double(&b->y0) && r.Double(&b->x1) && r.Double(&b->y1);
+  }
+  return ok && r.Double(&c->depth) && r.Double(&c->visibility_ratio) && r.Int(&c->lidar_points) &&
+         r.Str(&c->visibility_token) && r.Int(&c->source_width) && r.Int(&c->source_height) &&
+         r.Int(&c->crop_width) && r.Int(&c->crop_height) && r.Str(&c->image_path) && r.AtEnd();
+}
+
+std::string PackAudit(const AuditRecord& rec) {
+  const CanonicalAudit& a = rec.audit;
+  PackWriter w;
+  w.Byte(kAuditFormat);
+  w.Byte(static_cast<uint8_t>((a.confusions ? 1 : 0) | (a.subtype ? 2 : 0) |
+                              (a.attributes ? 4 : 0) | (a.motion_likelihood ? 8 : 0) |
+                              (a.reason ? 16 : 0)));
+  if (a.confusions) {
+    w.UInt(a.confusions->size());
+    for (const Confusion& c : *a.confusions) {
+      w.Byte(static_cast<uint8_t>(Index(c.cls)));
+      w.Double(c.confidence);
+    }
+  }
+  if (a.subtype) w.Str(*a.subtype);
+  if (a.attributes) {
+    uint64_t bits = 0;
+    for (int i = 0; i < kNumAttributes; ++i) bits |= uint64_t{(*a.attributes)[i]} << i;
+    w.UInt(bits);
+  }
+  if (a.motion_likelihood) w.Double(*a.motion_likelihood);
+  if (a.reason) w.Str(*a.reason);
+  w.UInt(rec.repairs.size());
+  for (const std::string& s : rec.repairs) w.Str(s);
+  w.Str(rec.raw_response);
+  w.Str(rec.finish_reason);
+  w.Str(rec.model);
+  w.Str(rec.prompt_version);
+  w.Str(rec.endpoint);
+  w.Double(rec.latency_ms);
+  w.Int(rec.prompt_tokens);
+  w.Int(rec.completion_tokens);
+  return w.bytes();
+}
+
+bool UnpackAudit(std::string_view blob, AuditRecord* rec) {
+  CanonicalAudit& a = rec->audit;
+  PackReader r(blob);
+  uint8_t format = 0, present = 0;
+  if (!r.Byte(&format) || format != kAuditFormat || !r.Byte(&present)) return false;
+  if (present & 1) {
+    uint64_t n = 0;
+    if (!r.UInt(&n) || n > 64) return false;
+    std::vector<Confusion> list(n);
+    for (Confusion& c : list) {
+      uint8_t cls = 0;
+      if (!r.Byte(&cls) || cls >= kNumObjectClasses || !r.Double(&c.confidence)) return false;
+      c.cls = ObjectClassAt(cls);
+    }
+    a.confusions = std::move(list);
+  }
+  if (present & 2) {
+    a.subtype.emplace();
+    if (!r.Str(&*a.subtype)) return false;
+  }
+  if (present & 4) {
+    uint64_t bits = 0;
+    if (!r.UInt(&bits)) return false;
+    std::array<bool, kNumAttributes> u{};
+    for (int i = 0; i < kNumAttributes; ++i) u[i] = (bits >> i) & 1;
+    a.attributes = u;
+  }
+  if (present & 8) {
+    a.motion_likelihood.emplace();
+    if (!r.Double(&*a.motion_likelihood)) return false;
+  }
+  if (present & 16) {
+    a.reason.emplace();
+    if (!r.Str(&*a.reason)) return false;
+  }
+  uint64_t n = 0;
+  if (!r.UInt(&n) || n > (1u << 20)) return false;
+  rec->repairs.resize(n);
+  for (std::string& s : rec->repairs) {
+    if (!r.Str(&s)) return false;
+  }
+  return r.Str(&rec->raw_response) && r.Str(&rec->finish_reason) && r.Str(&rec->model) &&
+         r.Str(&rec->prompt_version) && r.Str(&rec->endpoint) && r.Double(&rec->latency_ms) &&
+         r.Int(&rec->prompt_tokens) && r.Int(&rec->completion_tokens) && r.AtEnd();
+}
+
+}  // namespace
+
+void BindCrop(Stmt& s, int p, const CropRecord& c) {
+  s.BindText(p, c.scene_token);
+  s.BindText(p + 1, c.sample_token);
+  if (c.annotation_class)
+    s.BindInt(p + 2, Index(*c.annotation_class));
+  else
+    s.BindNull(p + 2);
+  s.BindText(p + 3, c.image_hash);
+  s.BindBlob(p + 4, PackCrop(c));
 }
 
 void BindAudit(Stmt& s, int p, const AuditRecord& r) {
@@ -153,78 +241,37 @@ void BindAudit(Stmt& s, int p, const AuditRecord& r) {
     s.BindNull(p + 1);
   s.BindOptDouble(p + 2, a.confidence);
   if (a.confusions) {
-    s.BindBlob(p + 3, EncodeConfusions(*a.confusions));
     int64_t mask = 0;
     for (const Confusion& c : *a.confusions) mask |= int64_t{1} << Index(c.cls);
-    s.BindInt(p + 4, mask);
+    s.BindInt(p + 3, mask);
   } else {
     s.BindNull(p + 3);
-    s.BindNull(p + 4);
   }
-  s.BindOptText(p + 5, a.subtype);
-  if (a.attributes) {
-    int64_t bits = 0;
-    for (int i = 0; i < kNumAttributes; ++i) bits |= int64_t{(*a.attributes)[i]} << i;
-    s.BindInt(p + 6, bits);
-  } else {
-    s.BindNull(p + 6);
-  }
-  s.BindOptDouble(p + 7, a.motion_likelihood);
   if (a.visibility)
-    s.BindInt(p + 8, static_cast<int>(*a.visibility));
+    s.BindInt(p + 4, static_cast<int>(*a.visibility));
   else
-    s.BindNull(p + 8);
-  s.BindOptDouble(p + 9, a.reliability);
-  s.BindOptText(p + 10, a.reason);
-  if (r.repairs.empty())
-    s.BindNull(p + 11);
-  else
-    s.BindText(p + 11, nlohmann::json(r.repairs).dump(-1, ' ', false,
-                                                      nlohmann::json::error_handler_t::replace));
-  s.BindText(p + 12, r.raw_response);
-  s.BindText(p + 13, r.finish_reason);
-  s.BindText(p + 14, r.model);
-  s.BindText(p + 15, r.prompt_version);
-  s.BindText(p + 16, r.endpoint);
-  s.BindDouble(p + 17, r.latency_ms);
-  s.BindInt(p + 18, r.prompt_tokens);
-  s.BindInt(p + 19, r.completion_tokens);
-  s.BindInt(p + 20, r.completed_unix_ms);
+    s.BindNull(p + 4);
+  s.BindOptDouble(p + 5, a.reliability);
+  s.BindInt(p + 6, r.completed_unix_ms);
+  s.BindBlob(p + 7, PackAudit(r));
 }
 
 StatusOr<CropRecord> ReadCrop(const Stmt& s, int p, const std::string& audit_key) {
   CropRecord c;
   c.audit_key = audit_key;
-  c.instance_token = s.IsNull(p) ? audit_key : s.Text(p);
-  c.annotation_token = s.Text(p + 1);
-  c.scene_token = s.Text(p + 2);
-  c.scene_name = s.Text(p + 3);
-  c.sample_token = s.Text(p + 4);
-  c.frame_index = static_cast<int>(s.Int(p + 5));
-  c.box_index = static_cast<int>(s.Int(p + 6));
-  c.camera = s.Text(p + 7);
-  c.category_name = s.Text(p + 8);
-  if (!s.IsNull(p + 9)) {
-    int64_t v = s.Int(p + 9);
+  c.scene_token = s.Text(p);
+  c.sample_token = s.Text(p + 1);
+  if (!s.IsNull(p + 2)) {
+    int64_t v = s.Int(p + 2);
     if (v < 0 || v >= kNumObjectClasses) {
-      return Status::DataLoss("item '" + audit_key + "': bad annotation_class " +
-                              std::to_string(v));
+      return Status::DataLoss("item '" + audit_key + "': bad annotation_class");
     }
     c.annotation_class = ObjectClassAt(static_cast<int>(v));
   }
-  c.tight_box = {s.Double(p + 10), s.Double(p + 11), s.Double(p + 12), s.Double(p + 13)};
-  c.padded_box = {s.Double(p + 14), s.Double(p + 15), s.Double(p + 16), s.Double(p + 17)};
-  c.depth = s.Double(p + 18);
-  c.visibility_ratio = s.Double(p + 19);
-  c.occluded = s.Int(p + 20) != 0;
-  c.lidar_points = static_cast<int>(s.Int(p + 21));
-  c.visibility_token = s.Text(p + 22);
-  c.source_width = static_cast<int>(s.Int(p + 23));
-  c.source_height = static_cast<int>(s.Int(p + 24));
-  c.crop_width = static_cast<int>(s.Int(p + 25));
-  c.crop_height = static_cast<int>(s.Int(p + 26));
-  c.image_path = s.Text(p + 27);
-  c.image_hash = s.Text(p + 28);
+  c.image_hash = s.Text(p + 3);
+  if (!UnpackCrop(s.BlobView(p + 4), &c)) {
+    return Status::DataLoss("item '" + audit_key + "': undecodable crop blob");
+  }
   return c;
 }
 
@@ -251,43 +298,14 @@ StatusOr<AuditRecord> ReadRecord(const Stmt& s) {
     a.cls = ObjectClassAt(static_cast<int>(v));
   }
   a.confidence = s.OptDouble(p + 2);
-  if (!s.IsNull(p + 3)) {
-    std::vector<Confusion> list;
-    if (!DecodeConfusions(s.Blob(p + 3), &list)) return bad("confusions");
-    a.confusions = std::move(list);
-  }
-  a.subtype = s.OptText(p + 5);
-  if (!s.IsNull(p + 6)) {
-    int64_t bits = s.Int(p + 6);
-    std::array<bool, kNumAttributes> u{};
-    for (int i = 0; i < kNumAttributes; ++i) u[i] = (bits >> i) & 1;
-    a.attributes = u;
-  }
-  a.motion_likelihood = s.OptDouble(p + 7);
-  if (!s.IsNull(p + 8)) {
-    int64_t v = s.Int(p + 8);
+  if (!s.IsNull(p + 4)) {
+    int64_t v = s.Int(p + 4);
     if (v < 0 || v > 2) return bad("visibility");
     a.visibility = static_cast<Visibility>(v);
   }
-  a.reliability = s.OptDouble(p + 9);
-  a.reason = s.OptText(p + 10);
-  if (!s.IsNull(p + 11)) {
-    nlohmann::json j = nlohmann::json::parse(s.Text(p + 11), nullptr, false);
-    if (!j.is_array()) return bad("repairs");
-    for (const auto& e : j) {
-      if (!e.is_string()) return bad("repairs");
-      r.repairs.push_back(e.get<std::string>());
-    }
-  }
-  r.raw_response = s.Text(p + 12);
-  r.finish_reason = s.Text(p + 13);
-  r.model = s.Text(p + 14);
-  r.prompt_version = s.Text(p + 15);
-  r.endpoint = s.Text(p + 16);
-  r.latency_ms = s.Double(p + 17);
-  r.prompt_tokens = static_cast<int>(s.Int(p + 18));
-  r.completion_tokens = static_cast<int>(s.Int(p + 19));
-  r.completed_unix_ms = s.Int(p + 20);
+  a.reliability = s.OptDouble(p + 5);
+  r.completed_unix_ms = s.Int(p + 6);
+  if (!UnpackAudit(s.BlobView(p + 7), &r)) return bad("audit blob");
   return r;
 }
 

@@ -1,10 +1,8 @@
-// How a CropRecord and an AuditRecord map onto the columns of the `items` table (schema.h),
-// and the constant SQL built from those column lists. The codec is lossless: ReadRecord after
-// BindRecord gives back every field, including which optional fields were absent.
-//
-// Compact forms (docs/storage.md): instance_token NULL when equal to audit_key; confusions as
-// a blob of (class byte, little-endian double); attributes as a bit mask; repairs as a JSON
-// list, NULL when empty; error NULL when empty.
+// How a CropRecord and an AuditRecord map onto the `items` table (schema.h), and the constant
+// SQL built from those column lists. Fields the bank filters, indexes or counts on are real
+// columns; the rest of each record is one packed blob (storage/packed.h) so that a row is
+// small and a lookup reads few columns. The codec is lossless: ReadRecord after binding gives
+// back every field, including which optional fields were absent.
 //
 // Thread safety: pure functions over a statement the caller owns. Internal to storage/.
 #ifndef VISA_STORAGE_ROW_CODEC_H_
@@ -18,11 +16,12 @@
 
 namespace visa::storage::internal {
 
-// Number of parameters BindCrop / BindAudit use.
-inline constexpr int kCropParams = 29;
-inline constexpr int kAuditParams = 21;
+// Number of parameters BindCrop / BindAudit use (= columns in CropColumns / AuditColumns).
+inline constexpr int kCropParams = 5;
+inline constexpr int kAuditParams = 8;
 
-// "instance_token, annotation_token, ..." and "status, cls, ...".
+// "scene_token, sample_token, annotation_class, image_hash, crop" and
+// "status, cls, confidence, confusion_mask, visibility, reliability, completed_ms, audit".
 const std::string& CropColumns();
 const std::string& AuditColumns();
 
@@ -36,7 +35,7 @@ StatusOr<CropRecord> ReadCrop(const Stmt& s, int first, const std::string& audit
 
 // Binds the crop fields to parameters first .. first + kCropParams - 1.
 void BindCrop(Stmt& s, int first, const CropRecord& c);
-// Binds the audit fields (status .. completed_ms) to parameters first .. first+kAuditParams-1.
+// Binds the audit fields to parameters first .. first + kAuditParams - 1.
 void BindAudit(Stmt& s, int first, const AuditRecord& r);
 
 // "?a, ?a+1, ..., ?b" and "col1 = excluded.col1, ..." helpers for building constant SQL.
@@ -46,7 +45,8 @@ std::string NullAssignments(const std::string& columns);
 std::string ParamAssignments(const std::string& columns, int first);
 
 // Checks what a bank needs of a record before it is written: a non-empty key, enum values in
-// range. INVALID_ARGUMENT naming the field, with `where` as prefix ("audits[2]").
+// range, finite numbers. INVALID_ARGUMENT naming the field, with `where` as prefix
+// ("audits[2]").
 Status ValidateForStorage(const AuditRecord& r, const std::string& where);
 Status ValidateCrop(const CropRecord& c, const std::string& where);
 

@@ -25,50 +25,21 @@ CREATE TABLE items(
   lease_expiry_ms INTEGER,           -- set while leased
   error TEXT,                        -- last error; NULL = ''
   created_ms INTEGER NOT NULL,       -- when first queued
-  -- crop metadata (core/records.h CropRecord)
-  instance_token TEXT,               -- NULL = same as audit_key
-  annotation_token TEXT NOT NULL,
+  -- the crop (core/records.h CropRecord): what is filtered on, then the rest packed
   scene_token TEXT NOT NULL,
-  scene_name TEXT NOT NULL,
   sample_token TEXT NOT NULL,
-  frame_index INTEGER NOT NULL,
-  box_index INTEGER NOT NULL,
-  camera TEXT NOT NULL,
-  category_name TEXT NOT NULL,
   annotation_class INTEGER,          -- ObjectClass index, NULL = none
-  tight_x0 REAL, tight_y0 REAL, tight_x1 REAL, tight_y1 REAL,
-  padded_x0 REAL, padded_y0 REAL, padded_x1 REAL, padded_y1 REAL,
-  depth REAL NOT NULL,
-  visibility_ratio REAL NOT NULL,
-  occluded INTEGER NOT NULL,
-  lidar_points INTEGER NOT NULL,
-  visibility_token TEXT NOT NULL,
-  source_width INTEGER NOT NULL, source_height INTEGER NOT NULL,
-  crop_width INTEGER NOT NULL, crop_height INTEGER NOT NULL,
-  image_path TEXT NOT NULL,
   image_hash TEXT NOT NULL,
+  crop BLOB NOT NULL,                -- packed crop fields (docs/storage.md)
   -- the audit (core/records.h AuditRecord); status NULL = not audited yet
   status INTEGER,                    -- AuditStatus
   cls INTEGER,                       -- ObjectClass index; NULL = invalid
-  confidence REAL,
-  confusions BLOB,                   -- n x (1 class byte + 8-byte little-endian double)
-  confusion_mask INTEGER,            -- bit c set = class c among the confusions
-  subtype TEXT,
-  attributes INTEGER,                -- bit a = attribute a; NULL = invalid
-  motion REAL,
-  visibility INTEGER,                -- Visibility index
-  reliability REAL,
-  reason TEXT,
-  repairs TEXT,                      -- JSON list of strings; NULL = []
-  raw_response TEXT,
-  finish_reason TEXT,
-  model TEXT,
-  prompt_version TEXT,
-  endpoint TEXT,
-  latency_ms REAL,
-  prompt_tokens INTEGER,
-  completion_tokens INTEGER,
-  completed_ms INTEGER
+  confidence REAL,                   -- NULL = invalid
+  confusion_mask INTEGER,            -- bit c = class c among the confusions; NULL = invalid
+  visibility INTEGER,                -- Visibility index; NULL = invalid
+  reliability REAL,                  -- NULL = invalid
+  completed_ms INTEGER,
+  audit BLOB                         -- packed audit fields (docs/storage.md)
 );
 CREATE INDEX items_by_state ON items(state);
 CREATE INDEX items_by_scene ON items(scene_token);

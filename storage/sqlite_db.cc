@@ -117,6 +117,12 @@ std::optional<int64_t> Stmt::OptInt(int col) const {
   if (IsNull(col)) return std::nullopt;
   return Int(col);
 }
+std::string_view Stmt::BlobView(int col) const {
+  const void* p = sqlite3_column_blob(s_, col);
+  if (p == nullptr) return {};
+  return std::string_view(static_cast<const char*>(p), sqlite3_column_bytes(s_, col));
+}
+
 std::string Stmt::Blob(int col) const {
   const void* p = sqlite3_column_blob(s_, col);
   if (p == nullptr) return "";

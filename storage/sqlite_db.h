@@ -70,6 +70,8 @@ class Stmt {
   std::optional<double> OptDouble(int col) const;
   std::optional<int64_t> OptInt(int col) const;
   std::string Blob(int col) const;  // raw bytes of a blob or text column
+  // The bytes of a blob column, valid until the next Step/Reset of this statement.
+  std::string_view BlobView(int col) const;
 
  private:
   sqlite3_stmt* s_;
