@@ -30,7 +30,7 @@ visa_strict(visa_client)
 
 # The `visa` binary: every subcommand.
 add_executable(visa main.cc)
-target_link_libraries(visa PRIVATE visa::client visa::trainer_cli)
+target_link_libraries(visa PRIVATE visa::client visa::trainer_cli visa::storage_cli)
 visa_strict(visa)
 
 visa_test(NAME client_test SOURCES flags_test.cc LIBS visa::cli)

@@ -8,6 +8,7 @@
 #include "client/command.h"
 #include "client/inspect/inspect_commands.h"
 #include "client/version_command.h"
+#include "storage/bank_commands.h"
 #include "trainer/commands.h"
 
 namespace {
@@ -19,6 +20,9 @@ const Command kCommands[] = {
     {"stats", "the paper's diagnostic tables for a bank", visa::inspect::RunStats},
     {"get", "one audit, readable", visa::inspect::RunGet},
     {"gallery", "a static HTML page of crops and what the teacher said", visa::inspect::RunGallery},
+    {"export", "write a bank's audits as JSONL (key order)", visa::storage::RunExport},
+    {"import", "add the audits of a JSONL export to a bank", visa::storage::RunImport},
+    {"merge", "merge banks (any shard counts) into one", visa::storage::RunMerge},
     {"version", "print the version, git revision and library versions", visa::cli::RunVersion},
     {"loss", "one frame's VISA losses and gradient as JSON (debugging)", visa::trainer::RunLoss},
     {"eval", "occupancy metrics of predictions vs ground truth (paper table)",

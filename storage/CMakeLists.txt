@@ -9,6 +9,8 @@ add_library(visa_storage
   bank.cc
   bank_reads.cc
   bank_stats.cc
+  bank_jsonl.cc
+  bank_merge.cc
 )
 add_library(visa::storage ALIAS visa_storage)
 target_include_directories(visa_storage PUBLIC ${PROJECT_SOURCE_DIR})
@@ -22,7 +24,14 @@ target_include_directories(visa_storage_testing PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_storage_testing PUBLIC visa::core)
 visa_strict(visa_storage_testing)
 
+# The `visa export`, `visa import` and `visa merge` subcommands.
+add_library(visa_storage_cli bank_commands.cc)
+add_library(visa::storage_cli ALIAS visa_storage_cli)
+target_include_directories(visa_storage_cli PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(visa_storage_cli PUBLIC visa::storage visa::cli)
+visa_strict(visa_storage_cli)
+
 visa_test(NAME storage_test
   SOURCES sqlite_info_test.cc bank_test.cc bank_queue_test.cc bank_stats_test.cc
-          shard_files_test.cc
+          shard_files_test.cc schema_test.cc bank_jsonl_test.cc packed_test.cc
   LIBS visa::storage visa::storage_testing visa::testing SQLite::SQLite3)

@@ -595,7 +595,7 @@ StatusOr<int64_t> Bank::ExpireLeases() {
   VISA_RETURN_IF_ERROR(impl_->CheckWritable());
   return UpdateEveryShard(impl_->shards,
                           "UPDATE items SET state = 0, lease_expiry_ms = NULL WHERE state = 1 AND "
-                          "lease_expiry_ms <= ?1",
+                          "(lease_expiry_ms IS NULL OR lease_expiry_ms <= ?1)",
                           impl_->Now());
 }
 

@@ -34,3 +34,18 @@ visa_test(NAME vlm_client_e2e_test SOURCES vlm_client_e2e_test.cc
 target_compile_definitions(vlm_client_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(vlm_client_e2e_test visa_vlm_sim_bin)
+
+# The audit bank under real processes (storage, issue 4): a child writer SIGKILLed at random
+# moments, and reader processes beside a writer.
+add_executable(bank_child bank_child.cc)
+target_link_libraries(bank_child PRIVATE visa::storage visa::storage_testing visa::cli)
+visa_strict(bank_child)
+visa_test(NAME bank_crash_test SOURCES bank_crash_test.cc
+  LIBS visa::testing visa::storage visa::storage_testing LABELS e2e TIMEOUT 300)
+target_compile_definitions(bank_crash_test PRIVATE VISA_BANK_CHILD="$<TARGET_FILE:bank_child>")
+add_dependencies(bank_crash_test bank_child)
+
+visa_test(NAME bank_cli_e2e_test SOURCES bank_cli_e2e_test.cc
+  LIBS visa::testing visa::storage visa::storage_testing LABELS e2e)
+target_compile_definitions(bank_cli_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
+add_dependencies(bank_cli_e2e_test visa)

@@ -1,0 +1,228 @@
+#include "storage/bank_commands.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+
+#include "client/flags.h"
+#include "client/interrupt.h"
+#include "client/progress.h"
+#include "storage/bank.h"
+#include "storage/bank_jsonl.h"
+#include "storage/bank_merge.h"
+
+namespace visa::storage {
+namespace {
+
+constexpr int kInterrupted = 130;
+
+int Fail(const char* cmd, const std::string& what) {
+  std::cerr << "visa " << cmd << ": " << what << "\n";
+  return 1;
+}
+
+int Usage(const char* cmd, const std::string& what) {
+  std::cerr << "visa " << cmd << ": " << what << " (see 'visa " << cmd << " --help')\n";
+  return 2;
+}
+
+// Parses the filter flags shared by export; returns "" or the usage error.
+std::string ParseFilter(const std::string& status, const std::string& cls, ListFilter* f) {
+  if (!status.empty()) {
+    f->status = AuditStatusFromName(status);
+    if (!f->status)
+      return "--status: '" + status + "' is not one of valid, repaired, invalid, failed";
+  }
+  if (!cls.empty()) {
+    f->audited_class = ObjectClassFromName(cls);
+    if (!f->audited_class) return "--class: '" + cls + "' is not an object class (e.g. car, bus)";
+  }
+  return "";
+}
+
+StatusOr<int64_t> CountLines(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Status::NotFound("cannot open " + path);
+  int64_t n = 0;
+  char buf[1 << 16];
+  while (in.read(buf, sizeof buf) || in.gcount() > 0) {
+    n += std::count(buf, buf + in.gcount(), '\n');
+  }
+  return n;
+}
+
+}  // namespace
+
+int RunExport(const cli::Args& args) {
+  cli::FlagSet flags("visa export",
+                     "Writes the audits of a bank as JSONL (one AuditRecord per line, key order).",
+                     "visa export --bank bank/ --out audits.jsonl --status valid");
+  std::string bank_dir, out_path, scene, sample, status, cls;
+  flags.String("bank", &bank_dir, "bank directory", /*required=*/true);
+  flags.String("out", &out_path, "output file ('-' for stdout)", /*required=*/true);
+  flags.String("scene", &scene, "only this scene token");
+  flags.String("sample", &sample, "only this sample token");
+  flags.String("status", &status, "only this status: valid, repaired, invalid or failed");
+  flags.String("class", &cls, "only audits whose audited class is this one");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  ExportOptions o;
+  o.filter.scene_token = scene;
+  o.filter.sample_token = sample;
+  if (std::string e = ParseFilter(status, cls, &o.filter); !e.empty()) return Usage("export", e);
+
+  BankOptions bo;
+  bo.read_only = true;
+  auto bank = Bank::Open(bank_dir, bo);
+  if (!bank.ok()) return Fail("export", "--bank " + bank_dir + ": " + bank.status().message());
+  const bool filtered =
+      !scene.empty() || !sample.empty() || o.filter.status || o.filter.audited_class;
+  int64_t total = 0;
+  if (!filtered) {
+    auto n = (*bank)->CountAudits();
+    if (!n.ok()) return Fail("export", n.status().ToString());
+    total = *n;
+  }
+  cli::InstallInterruptHandlers();
+  o.should_stop = [] { return cli::InterruptRequested(); };
+  const bool to_stdout = out_path == "-";
+  const std::string tmp = out_path + ".tmp-" + std::to_string(getpid());
+  std::ofstream file;
+  if (!to_stdout) {
+    file.open(tmp, std::ios::binary | std::ios::trunc);
+    if (!file) return Fail("export", "--out " + out_path + ": cannot create " + tmp);
+  }
+  std::ostream& out = to_stdout ? std::cout : file;
+  StatusOr<int64_t> n = Status::Internal("not run");
+  {
+    cli::Progress progress("export", total);
+    o.progress = [&progress](int64_t done) { progress.Set(done); };
+    n = ExportJsonl(**bank, out, o);
+  }
+  if (!to_stdout) file.close();
+  if (!n.ok()) {
+    if (!to_stdout) std::filesystem::remove(tmp);
+    if (n.status().code() == StatusCode::kCancelled) {
+      std::cerr << "visa export: interrupted; no file written\n";
+      return kInterrupted;
+    }
+    return Fail("export", n.status().ToString());
+  }
+  if (!to_stdout) {
+    std::error_code ec;
+    std::filesystem::rename(tmp, out_path, ec);
+    if (ec) return Fail("export", "--out " + out_path + ": " + ec.message());
+  }
+  std::cerr << "visa export: " << *n << " audits written to " << (to_stdout ? "stdout" : out_path)
+            << "\n";
+  return 0;
+}
+
+int RunImport(const cli::Args& args) {
+  cli::FlagSet flags("visa import",
+                     "Adds the audits of a JSONL export to a bank (created with --shards if "
+                     "absent). A key already in the bank keeps the better audit: valid over "
+                     "invalid, then the newer. Rerunning is safe.",
+                     "visa import --bank bank/ --in audits.jsonl --shards 16");
+  std::string bank_dir, in_path;
+  int64_t shards = 0, batch = 2000;
+  flags.String("bank", &bank_dir, "bank directory", /*required=*/true);
+  flags.String("in", &in_path, "JSONL file of audit records", /*required=*/true);
+  flags.Int("shards", &shards, "shard count when creating the bank (must match when it exists)");
+  flags.Int("batch", &batch, "records per transaction");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  if (shards < 0 || shards > 4096) return Usage("import", "--shards: must be in [1, 4096]");
+  if (batch < 1) return Usage("import", "--batch: must be >= 1");
+  if (!BankExists(bank_dir) && shards == 0) {
+    return Usage("import", "--bank " + bank_dir + ": no bank there; pass --shards N to create one");
+  }
+  auto lines = CountLines(in_path);
+  if (!lines.ok()) return Fail("import", "--in " + in_path + ": " + lines.status().message());
+  std::ifstream in(in_path, std::ios::binary);
+  if (!in) return Fail("import", "--in " + in_path + ": cannot open");
+  BankOptions bo;
+  bo.create_shards = static_cast<uint32_t>(shards);
+  auto bank = Bank::Open(bank_dir, bo);
+  if (!bank.ok()) return Fail("import", "--bank " + bank_dir + ": " + bank.status().message());
+  cli::InstallInterruptHandlers();
+  ImportOptions o;
+  o.source = in_path;
+  o.batch_size = static_cast<int>(batch);
+  o.should_stop = [] { return cli::InterruptRequested(); };
+  StatusOr<ImportReport> r = Status::Internal("not run");
+  {
+    cli::Progress progress("import", *lines);
+    o.progress = [&progress](int64_t done) { progress.Set(done); };
+    r = ImportJsonl(**bank, in, o);
+  }
+  if (!r.ok()) {
+    if (r.status().code() == StatusCode::kCancelled) {
+      std::cerr << "visa import: " << r.status().message() << "\n";
+      return kInterrupted;
+    }
+    return Fail("import", r.status().message());
+  }
+  std::cerr << "visa import: " << r->lines << " records: " << r->put.inserted << " new, "
+            << r->put.replaced << " replaced an older or invalid audit, " << r->put.kept_existing
+            << " kept the bank's better audit\n";
+  return 0;
+}
+
+int RunMerge(const cli::Args& args) {
+  cli::FlagSet flags("visa merge",
+                     "Merges audit banks (any shard counts) into one bank of --shards shards. A "
+                     "key present twice keeps valid over invalid, then the newer. Rerunning is "
+                     "safe.",
+                     "visa merge --out merged/ --shards 16 run-0/ run-1/");
+  std::string out_dir;
+  int64_t shards = 0, batch = 2000;
+  std::vector<std::string> inputs;
+  flags.String("out", &out_dir, "output bank directory (created when absent)", /*required=*/true);
+  flags.Int("shards", &shards, "shard count of the output (required to create it)");
+  flags.Int("batch", &batch, "records per transaction");
+  flags.Positional("BANK", &inputs, "input bank directories");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  if (inputs.empty()) return Usage("merge", "no input banks given");
+  if (shards < 0 || shards > 4096) return Usage("merge", "--shards: must be in [1, 4096]");
+  if (batch < 1) return Usage("merge", "--batch: must be >= 1");
+  if (!BankExists(out_dir) && shards == 0) {
+    return Usage("merge", "--shards: required to create the output bank " + out_dir);
+  }
+  auto total = CountAuditsIn(inputs);
+  if (!total.ok()) return Fail("merge", total.status().message());
+  BankOptions bo;
+  bo.create_shards = static_cast<uint32_t>(shards);
+  auto out = Bank::Open(out_dir, bo);
+  if (!out.ok()) return Fail("merge", "--out " + out_dir + ": " + out.status().message());
+  cli::InstallInterruptHandlers();
+  MergeOptions o;
+  o.batch_size = static_cast<int>(batch);
+  o.should_stop = [] { return cli::InterruptRequested(); };
+  StatusOr<MergeReport> r = Status::Internal("not run");
+  {
+    cli::Progress progress("merge", *total);
+    o.progress = [&progress](int64_t done) { progress.Set(done); };
+    r = MergeBanks(inputs, **out, o);
+  }
+  if (!r.ok()) {
+    if (r.status().code() == StatusCode::kCancelled) {
+      std::cerr << "visa merge: " << r.status().message() << "\n";
+      return kInterrupted;
+    }
+    return Fail("merge", r.status().message());
+  }
+  for (const MergeSourceReport& s : r->sources) {
+    std::cerr << "  " << s.dir << " (" << s.shards << " shards): " << s.read << " read, "
+              << s.inserted << " new, " << s.replaced << " won a conflict, " << s.kept_existing
+              << " lost a conflict, " << s.runs << " runs\n";
+  }
+  auto n = (*out)->CountAudits();
+  std::cerr << "visa merge: " << out_dir << " (" << (*out)->shard_count() << " shards) holds "
+            << (n.ok() ? *n : -1) << " audits\n";
+  return 0;
+}
+
+}  // namespace visa::storage

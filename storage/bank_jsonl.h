@@ -1,0 +1,58 @@
+// Streaming JSONL export and import of audit records (core/record_json.h), one line per audit,
+// in ascending key order. Memory stays flat however large the bank or the file: export reads
+// the bank a page at a time, import commits in batches.
+//
+//   std::ofstream out("audits.jsonl");
+//   StatusOr<int64_t> n = ExportJsonl(bank, out, {});
+//   std::ifstream in("audits.jsonl");
+//   StatusOr<ImportReport> r = ImportJsonl(bank, in, {.source = "audits.jsonl"});
+//
+// Round trip: exporting, importing into an empty bank and exporting again gives the same bytes.
+// Import resolves a key already in the bank like a merge (ConflictPolicy::
+// kPreferValidThenNewer), so importing the same file twice changes nothing.
+//
+// Errors: a bad line stops the import with INVALID_ARGUMENT "<source>:<line>: <field>: why";
+// the batches before it stay committed (rerunning after the fix is safe). Stream failures are
+// INTERNAL naming the source. A stop request (should_stop) ends at a batch boundary with
+// CANCELLED; what was committed stays.
+//
+// Thread safety: as the Bank; one call uses the streams it is given from one thread.
+#ifndef VISA_STORAGE_BANK_JSONL_H_
+#define VISA_STORAGE_BANK_JSONL_H_
+
+#include <cstdint>
+#include <functional>
+#include <istream>
+#include <ostream>
+#include <string>
+
+#include "storage/bank.h"
+
+namespace visa::storage {
+
+struct ExportOptions {
+  ListFilter filter;
+  std::function<void(int64_t records_done)> progress;  // called every few hundred records
+  std::function<bool()> should_stop;                   // checked between records
+};
+
+// Writes the audits matching options.filter; returns how many.
+StatusOr<int64_t> ExportJsonl(const Bank& bank, std::ostream& out, const ExportOptions& options);
+
+struct ImportOptions {
+  std::string source = "input";  // named in errors
+  int batch_size = 2000;
+  std::function<void(int64_t lines_done)> progress;  // after every committed batch
+  std::function<bool()> should_stop;                 // checked between batches
+};
+
+struct ImportReport {
+  int64_t lines = 0;  // records read (blank lines are skipped and not counted)
+  PutReport put;
+};
+
+StatusOr<ImportReport> ImportJsonl(Bank& bank, std::istream& in, const ImportOptions& options);
+
+}  // namespace visa::storage
+
+#endif  // VISA_STORAGE_BANK_JSONL_H_

@@ -1,0 +1,89 @@
+#include "storage/bank_merge.h"
+
+#include <filesystem>
+
+namespace visa::storage {
+namespace {
+
+StatusOr<std::unique_ptr<Bank>> OpenInput(const std::string& dir) {
+  BankOptions o;
+  o.read_only = true;
+  auto b = Bank::Open(dir, o);
+  if (!b.ok()) return b.status().WithContext("merge input " + dir);
+  return b;
+}
+
+bool SameDir(const std::string& a, const std::string& b) {
+  std::error_code ec;
+  return std::filesystem::equivalent(a, b, ec);
+}
+
+}  // namespace
+
+int64_t MergeReport::total_read() const {
+  int64_t n = 0;
+  for (const auto& s : sources) n += s.read;
+  return n;
+}
+
+StatusOr<int64_t> CountAuditsIn(const std::vector<std::string>& inputs) {
+  int64_t n = 0;
+  for (const std::string& dir : inputs) {
+    auto b = OpenInput(dir);
+    if (!b.ok()) return b.status();
+    StatusOr<int64_t> c = (*b)->CountAudits();
+    if (!c.ok()) return c.status();
+    n += *c;
+  }
+  return n;
+}
+
+StatusOr<MergeReport> MergeBanks(const std::vector<std::string>& inputs, Bank& out,
+                                 const MergeOptions& o) {
+  if (inputs.empty()) return Status::InvalidArgument("merge: no input banks");
+  if (o.batch_size < 1) return Status::InvalidArgument("batch_size: must be >= 1");
+  for (const std::string& dir : inputs) {
+    if (SameDir(dir, out.dir())) {
+      return Status::InvalidArgument("merge input " + dir + " is the output bank");
+    }
+  }
+  MergeReport report;
+  int64_t done = 0;
+  for (const std::string& dir : inputs) {
+    auto in = OpenInput(dir);
+    if (!in.ok()) return in.status();
+    MergeSourceReport src;
+    src.dir = dir;
+    src.shards = (*in)->shard_count();
+    StatusOr<std::vector<RunInfo>> runs = (*in)->Runs();
+    if (!runs.ok()) return runs.status();
+    VISA_RETURN_IF_ERROR(out.PutRuns(*runs));
+    src.runs = static_cast<int64_t>(runs->size());
+    std::vector<AuditRecord> batch;
+    auto flush = [&]() -> Status {
+      StatusOr<PutReport> put = out.PutAudits(batch, ConflictPolicy::kPreferValidThenNewer);
+      if (!put.ok()) return put.status();
+      src.inserted += put->inserted;
+      src.replaced += put->replaced;
+      src.kept_existing += put->kept_existing;
+      done += static_cast<int64_t>(batch.size());
+      batch.clear();
+      if (o.progress) o.progress(done);
+      if (o.should_stop && o.should_stop()) {
+        return Status::Cancelled("merge interrupted (rerun to continue; merged audits are kept)");
+      }
+      return Status::Ok();
+    };
+    Status s = (*in)->ForEachAudit(ListFilter{}, [&](const AuditRecord& r) -> Status {
+      ++src.read;
+      batch.push_back(r);
+      return static_cast<int>(batch.size()) >= o.batch_size ? flush() : Status::Ok();
+    });
+    if (s.ok() && !batch.empty()) s = flush();
+    if (!s.ok()) return s;
+    report.sources.push_back(std::move(src));
+  }
+  return report;
+}
+
+}  // namespace visa::storage

@@ -1,0 +1,60 @@
+// Merging audit banks: several banks (independent runs, possibly with other shard counts, e.g.
+// the `--shard i/N` runs of a cluster) into one bank of M shards.
+//
+//   auto out = Bank::Open("merged/", {.create_shards = 16});
+//   StatusOr<MergeReport> r = MergeBanks({"run-a/", "run-b/"}, **out, {});
+//
+// Every input is opened read-only and streamed in key order. A key present more than once keeps
+// the valid (or repaired) audit over an invalid one over a failed one, then the one completed
+// later; on a full tie the record already in the output stays (so earlier inputs win ties).
+// The runs of every input are copied. Crops still queued in an input (not audited) are not
+// copied: finish them there, or enqueue them again in the merged bank. Merging is idempotent:
+// rerunning after an interruption (or with the same inputs) gives the same bank.
+//
+// Errors: an input that is not a bank (NOT_FOUND / FAILED_PRECONDITION, naming it), an input
+// that is the output (INVALID_ARGUMENT), or any write error of the output. A stop request ends
+// at a batch boundary with CANCELLED; what was committed stays.
+//
+// Thread safety: as the output Bank.
+#ifndef VISA_STORAGE_BANK_MERGE_H_
+#define VISA_STORAGE_BANK_MERGE_H_
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "storage/bank.h"
+
+namespace visa::storage {
+
+struct MergeSourceReport {
+  std::string dir;
+  uint32_t shards = 0;
+  int64_t read = 0;           // audits read from this input
+  int64_t inserted = 0;       // new keys in the output
+  int64_t replaced = 0;       // won over an audit already in the output
+  int64_t kept_existing = 0;  // lost to an audit already in the output
+  int64_t runs = 0;
+};
+
+struct MergeReport {
+  std::vector<MergeSourceReport> sources;
+  int64_t total_read() const;
+};
+
+struct MergeOptions {
+  int batch_size = 2000;
+  std::function<void(int64_t audits_done)> progress;  // after every committed batch
+  std::function<bool()> should_stop;                  // checked between batches
+};
+
+// The number of audits in each input (for a progress total); opens them read-only.
+StatusOr<int64_t> CountAuditsIn(const std::vector<std::string>& inputs);
+
+StatusOr<MergeReport> MergeBanks(const std::vector<std::string>& inputs, Bank& out,
+                                 const MergeOptions& options);
+
+}  // namespace visa::storage
+
+#endif  // VISA_STORAGE_BANK_MERGE_H_

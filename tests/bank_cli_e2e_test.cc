@@ -1,0 +1,120 @@
+// `visa export`, `visa import` and `visa merge` as a user runs them.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+
+#include "storage/bank.h"
+#include "storage/sample_records.h"
+#include "tests/tooling/subprocess.h"
+
+namespace {
+
+using visa::storage::Bank;
+using visa::storage::BankOptions;
+using visa::testing::MakeTempDir;
+using visa::testing::ReadFile;
+using visa::testing::RunProcess;
+
+void MakeBank(const std::string& dir, uint32_t shards, int first, int n) {
+  BankOptions o;
+  o.create_shards = shards;
+  auto b = Bank::Open(dir, o);
+  ASSERT_TRUE(b.ok()) << b.status().ToString();
+  std::vector<visa::AuditRecord> recs;
+  for (int i = first; i < first + n; ++i) recs.push_back(visa::storage::SampleAudit(1, i));
+  ASSERT_TRUE((*b)->CommitAudits(recs).ok());
+}
+
+TEST(BankCliTest, ExportImportExportIsByteIdentical) {
+  std::string root = MakeTempDir("bank_cli_roundtrip");
+  MakeBank(root + "/a", 4, 0, 500);
+  auto e1 = RunProcess({VISA_BIN, "export", "--bank", root + "/a", "--out", root + "/one.jsonl"});
+  ASSERT_EQ(e1.exit_code, 0) << e1.err;
+  EXPECT_NE(e1.err.find("500 audits written"), std::string::npos) << e1.err;
+  EXPECT_NE(e1.err.find("export: 500/500"), std::string::npos) << e1.err;  // progress line
+  auto i1 = RunProcess({VISA_BIN, "import", "--bank", root + "/b", "--in", root + "/one.jsonl",
+                        "--shards", "2", "--batch", "64"});
+  ASSERT_EQ(i1.exit_code, 0) << i1.err;
+  EXPECT_NE(i1.err.find("500 records: 500 new"), std::string::npos) << i1.err;
+  auto e2 = RunProcess({VISA_BIN, "export", "--bank", root + "/b", "--out", "-"});
+  ASSERT_EQ(e2.exit_code, 0) << e2.err;
+  std::string one = ReadFile(root + "/one.jsonl");
+  EXPECT_EQ(e2.out, one);
+  EXPECT_EQ(std::count(one.begin(), one.end(), '\n'), 500);
+  // Importing the same file again is a no-op.
+  auto i2 = RunProcess({VISA_BIN, "import", "--bank", root + "/b", "--in", root + "/one.jsonl"});
+  ASSERT_EQ(i2.exit_code, 0) << i2.err;
+  EXPECT_NE(i2.err.find("0 new, 0 replaced an older or invalid audit, 500 kept"), std::string::npos)
+      << i2.err;
+  // A filtered export.
+  auto f = RunProcess({VISA_BIN, "export", "--bank", root + "/a", "--out", "-", "--class", "car"});
+  ASSERT_EQ(f.exit_code, 0) << f.err;
+  EXPECT_GT(f.out.size(), 0u);
+  EXPECT_LT(f.out.size(), one.size());
+}
+
+TEST(BankCliTest, MergeReportsWhereRecordsCameFrom) {
+  std::string root = MakeTempDir("bank_cli_merge");
+  MakeBank(root + "/a", 2, 0, 100);
+  MakeBank(root + "/b", 3, 50, 100);
+  auto m = RunProcess(
+      {VISA_BIN, "merge", "--out", root + "/m", "--shards", "5", root + "/a", root + "/b"});
+  ASSERT_EQ(m.exit_code, 0) << m.err;
+  EXPECT_NE(m.err.find(root + "/a (2 shards): 100 read, 100 new"), std::string::npos) << m.err;
+  EXPECT_NE(m.err.find(root + "/b (3 shards): 100 read, 50 new"), std::string::npos) << m.err;
+  EXPECT_NE(m.err.find("(5 shards) holds 150 audits"), std::string::npos) << m.err;
+  EXPECT_TRUE(std::filesystem::exists(root + "/m/shard-00004-of-00005.sqlite"));
+}
+
+TEST(BankCliTest, BadInputIsNamedAndExitsNonZero) {
+  std::string root = MakeTempDir("bank_cli_bad");
+  MakeBank(root + "/a", 2, 0, 10);
+  auto no_bank = RunProcess({VISA_BIN, "export", "--bank", root + "/none", "--out", "-"});
+  EXPECT_EQ(no_bank.exit_code, 1);
+  EXPECT_NE(no_bank.err.find("--bank " + root + "/none"), std::string::npos) << no_bank.err;
+  auto bad_status =
+      RunProcess({VISA_BIN, "export", "--bank", root + "/a", "--out", "-", "--status", "great"});
+  EXPECT_EQ(bad_status.exit_code, 2);
+  EXPECT_NE(bad_status.err.find("--status: 'great'"), std::string::npos) << bad_status.err;
+  auto no_out = RunProcess({VISA_BIN, "export", "--bank", root + "/a"});
+  EXPECT_EQ(no_out.exit_code, 2);
+  EXPECT_NE(no_out.err.find("--out"), std::string::npos) << no_out.err;
+
+  {
+    std::FILE* f = std::fopen((root + "/bad.jsonl").c_str(), "w");
+    std::fputs("{\"audit_key\": \"x\"}\n", f);
+    std::fclose(f);
+  }
+  auto bad_line =
+      RunProcess({VISA_BIN, "import", "--bank", root + "/a", "--in", root + "/bad.jsonl"});
+  EXPECT_EQ(bad_line.exit_code, 1);
+  EXPECT_NE(bad_line.err.find(root + "/bad.jsonl:1: crop: missing"), std::string::npos)
+      << bad_line.err;
+  auto missing_file =
+      RunProcess({VISA_BIN, "import", "--bank", root + "/a", "--in", root + "/nope.jsonl"});
+  EXPECT_EQ(missing_file.exit_code, 1);
+  EXPECT_NE(missing_file.err.find("--in " + root + "/nope.jsonl"), std::string::npos);
+  auto create_without_shards =
+      RunProcess({VISA_BIN, "import", "--bank", root + "/new", "--in", root + "/bad.jsonl"});
+  EXPECT_EQ(create_without_shards.exit_code, 2);
+  EXPECT_NE(create_without_shards.err.find("pass --shards N"), std::string::npos);
+  auto mismatch =
+      RunProcess({VISA_BIN, "merge", "--out", root + "/a", "--shards", "3", root + "/a"});
+  EXPECT_EQ(mismatch.exit_code, 1);
+  EXPECT_NE(mismatch.err.find("has 2 shards, not 3"), std::string::npos) << mismatch.err;
+  auto self = RunProcess({VISA_BIN, "merge", "--out", root + "/a", root + "/a"});
+  EXPECT_EQ(self.exit_code, 1);
+  EXPECT_NE(self.err.find("is the output bank"), std::string::npos) << self.err;
+  // Nothing stored was lost by any of this.
+  BankOptions ro;
+  ro.read_only = true;
+  EXPECT_EQ(*(*Bank::Open(root + "/a", ro))->CountAudits(), 10);
+  for (const char* cmd : {"export", "import", "merge"}) {
+    auto h = RunProcess({VISA_BIN, cmd, "--help"});
+    EXPECT_EQ(h.exit_code, 0);
+    EXPECT_NE(h.out.find("Example:"), std::string::npos) << cmd;
+  }
+}
+
+}  // namespace
