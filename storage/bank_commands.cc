@@ -44,6 +44,15 @@ std::string ParseFilter(const std::string& status, const std::string& cls, ListF
   return "";
 }
 
+// The exit status of a command that ended with `s`: 130 after Ctrl-C, 1 on an error.
+int Ended(const char* cmd, const Status& s) {
+  if (s.code() == StatusCode::kCancelled) {
+    std::cerr << "visa " << cmd << ": " << s.message() << "\n";
+    return kInterrupted;
+  }
+  return Fail(cmd, s.message());
+}
+
 StatusOr<int64_t> CountLines(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return Status::NotFound("cannot open " + path);
@@ -106,8 +115,7 @@ int RunExport(const cli::Args& args) {
   if (!n.ok()) {
     if (!to_stdout) std::filesystem::remove(tmp);
     if (n.status().code() == StatusCode::kCancelled) {
-      std::cerr << "visa export: interrupted; no file written\n";
-      return kInterrupted;
+      return Ended("export", Status::Cancelled("interrupted; no file written"));
     }
     return Fail("export", n.status().ToString());
   }
@@ -158,13 +166,7 @@ int RunImport(const cli::Args& args) {
     o.progress = [&progress](int64_t done) { progress.Set(done); };
     r = ImportJsonl(**bank, in, o);
   }
-  if (!r.ok()) {
-    if (r.status().code() == StatusCode::kCancelled) {
-      std::cerr << "visa import: " << r.status().message() << "\n";
-      return kInterrupted;
-    }
-    return Fail("import", r.status().message());
-  }
+  if (!r.ok()) return Ended("import", r.status());
   std::cerr << "visa import: " << r->lines << " records: " << r->put.inserted << " new, "
             << r->put.replaced << " replaced an older or invalid audit, " << r->put.kept_existing
             << " kept the bank's better audit\n";
@@ -207,13 +209,7 @@ int RunMerge(const cli::Args& args) {
     o.progress = [&progress](int64_t done) { progress.Set(done); };
     r = MergeBanks(inputs, **out, o);
   }
-  if (!r.ok()) {
-    if (r.status().code() == StatusCode::kCancelled) {
-      std::cerr << "visa merge: " << r.status().message() << "\n";
-      return kInterrupted;
-    }
-    return Fail("merge", r.status().message());
-  }
+  if (!r.ok()) return Ended("merge", r.status());
   for (const MergeSourceReport& s : r->sources) {
     std::cerr << "  " << s.dir << " (" << s.shards << " shards): " << s.read << " read, "
               << s.inserted << " new, " << s.replaced << " won a conflict, " << s.kept_existing

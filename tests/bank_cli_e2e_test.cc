@@ -2,8 +2,12 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
+#include <csignal>
 #include <filesystem>
+#include <thread>
 
+#include "core/record_json.h"
 #include "storage/bank.h"
 #include "storage/sample_records.h"
 #include "tests/tooling/subprocess.h"
@@ -65,6 +69,48 @@ TEST(BankCliTest, MergeReportsWhereRecordsCameFrom) {
   EXPECT_NE(m.err.find(root + "/b (3 shards): 100 read, 50 new"), std::string::npos) << m.err;
   EXPECT_NE(m.err.find("(5 shards) holds 150 audits"), std::string::npos) << m.err;
   EXPECT_TRUE(std::filesystem::exists(root + "/m/shard-00004-of-00005.sqlite"));
+}
+
+TEST(BankCliTest, InterruptedImportKeepsItsBatchesAndResumes) {
+  std::string root = MakeTempDir("bank_cli_interrupt");
+  const int n = 6000;
+  {
+    std::FILE* f = std::fopen((root + "/big.jsonl").c_str(), "w");
+    for (int i = 0; i < n; ++i) {
+      std::string line = visa::AuditRecordToJsonLine(visa::storage::SampleAudit(2, i)) + "\n";
+      std::fputs(line.c_str(), f);
+    }
+    std::fclose(f);
+  }
+  auto child = visa::testing::Child::Start({VISA_BIN, "import", "--bank", root + "/b", "--in",
+                                            root + "/big.jsonl", "--shards", "2", "--batch", "200"},
+                                           root + "/import.log");
+  // Interrupt once the first batches are in (the bank exists and holds audits).
+  BankOptions ro;
+  ro.read_only = true;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (std::chrono::steady_clock::now() < deadline && child.running()) {
+    if (visa::storage::BankExists(root + "/b")) {
+      auto b = Bank::Open(root + "/b", ro);
+      if (b.ok() && *(*b)->CountAudits() > 0) break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  child.Kill(SIGINT);
+  int rc = child.Wait();
+  int64_t after_interrupt = *(*Bank::Open(root + "/b", ro))->CountAudits();
+  if (rc == 130) {
+    EXPECT_NE(ReadFile(root + "/import.log").find("rerun to continue"), std::string::npos);
+    EXPECT_LT(after_interrupt, n);
+    EXPECT_EQ(after_interrupt % 200, 0) << "stopped between batches";
+  } else {
+    EXPECT_EQ(rc, 0) << ReadFile(root + "/import.log");  // finished before the signal came
+  }
+  auto rerun = RunProcess({VISA_BIN, "import", "--bank", root + "/b", "--in", root + "/big.jsonl"});
+  ASSERT_EQ(rerun.exit_code, 0) << rerun.err;
+  EXPECT_NE(rerun.err.find(std::to_string(n - after_interrupt) + " new"), std::string::npos)
+      << rerun.err;
+  EXPECT_EQ(*(*Bank::Open(root + "/b", ro))->CountAudits(), n);
 }
 
 TEST(BankCliTest, BadInputIsNamedAndExitsNonZero) {
