@@ -599,6 +599,14 @@ StatusOr<int64_t> Bank::ExpireLeases() {
                           impl_->Now());
 }
 
+StatusOr<int64_t> Bank::ReleaseAllLeases() {
+  VISA_RETURN_IF_ERROR(impl_->CheckWritable());
+  return UpdateEveryShard(impl_->shards,
+                          "UPDATE items SET state = 0, lease_expiry_ms = NULL WHERE state = 1 AND "
+                          "?1 = 0",
+                          0);
+}
+
 // ---- audits
 
 Status Bank::CommitAudits(const std::vector<AuditRecord>& audits) {

@@ -214,6 +214,10 @@ class Bank {
   StatusOr<int64_t> RetryFailed();
   // Leases past their expiry back to pending; returns how many.
   StatusOr<int64_t> ExpireLeases();
+  // Every lease back to pending, expired or not; returns how many. Only for a process that
+  // knows no other worker holds leases on this bank (`visa serve` at start, holding the bank's
+  // serve lock): the leases it finds belong to a process that died.
+  StatusOr<int64_t> ReleaseAllLeases();
   StatusOr<StateCounts> CountsByState() const;
   // Queue details of one key; NOT_FOUND when the bank does not know it.
   StatusOr<ItemInfo> GetItem(std::string_view key) const;

@@ -165,6 +165,23 @@ TEST(BankQueueTest, ExpiredLeasesReturnOnOpenAndOnDemand) {
   EXPECT_EQ(max_attempts, 3);
 }
 
+TEST(BankQueueTest, ReleaseAllLeasesReturnsUnexpiredLeasesToo) {
+  FakeClock clock;
+  std::string dir = MakeTempDir("queue_release_all");
+  {
+    auto bank = OpenWithClock(dir, 2, &clock);
+    ASSERT_TRUE(bank->Enqueue(Crops(0, 10), false).ok());
+    ASSERT_EQ(bank->LeasePending(7, std::chrono::minutes(5))->size(), 7u);
+  }  // killed with 7 leases that expire in 5 minutes
+  auto bank = OpenWithClock(dir, 2, &clock);
+  EXPECT_EQ(bank->CountsByState()->leased, 7);  // not expired: still leased on open
+  EXPECT_EQ(*bank->ReleaseAllLeases(), 7);
+  auto counts = bank->CountsByState();
+  EXPECT_EQ(counts->pending, 10);
+  EXPECT_EQ(counts->leased, 0);
+  EXPECT_EQ(*bank->ReleaseAllLeases(), 0);
+}
+
 TEST(BankQueueTest, ReleaseFailAndRetry) {
   FakeClock clock;
   auto bank = OpenWithClock(MakeTempDir("queue_fail"), 2, &clock);
