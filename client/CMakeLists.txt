@@ -10,12 +10,16 @@ add_subdirectory(nuscenes)
 
 # visa::client: the C++ client library, nuScenes reading and crop extraction.
 add_library(visa_client
-  version_command.cc
   canonicalize_command.cc
+  audit_client.cc
+  client_flags.cc
   gallery/gallery.cc
   inspect/stats_report.cc
   inspect/inspect_commands.cc
   demo/process.cc
+  progress_command.cc
+  submit_command.cc
+  version_command.cc
 )
 add_library(visa::client ALIAS visa_client)
 target_include_directories(visa_client PUBLIC ${PROJECT_SOURCE_DIR})

@@ -7,7 +7,10 @@
 #include "client/canonicalize_command.h"
 #include "client/command.h"
 #include "client/inspect/inspect_commands.h"
+#include "client/progress_command.h"
+#include "client/submit_command.h"
 #include "client/version_command.h"
+#include "server/serve_command.h"
 #include "storage/bank_commands.h"
 #include "trainer/commands.h"
 
@@ -29,6 +32,9 @@ const Command kCommands[] = {
      visa::trainer::RunEval},
     {"canonicalize", "canonicalize raw VLM answers from stdin into audits (JSON)",
      visa::cli::RunCanonicalize},
+    {"serve", "run the audit server (queue, VLM workers, gRPC queries)", visa::server::RunServe},
+    {"submit", "stream a manifest's crops to the audit server", visa::client::RunSubmit},
+    {"progress", "show the audit server's progress as a live bar", visa::client::RunProgress},
 };
 
 void PrintHelp(std::ostream& o) {

@@ -2,6 +2,8 @@
 # Add a .proto file to VISA_PROTOS to have it compiled.
 set(VISA_PROTOS
   visa/v1/version.proto
+  visa/v1/audit_service.proto
+  grpc/health/v1/health.proto
 )
 
 set(gen_dir ${CMAKE_CURRENT_BINARY_DIR}/gen)

@@ -1,13 +1,29 @@
 # visa::server: the gRPC audit service, the VLM client (libcurl), workers, retries, auth.
 add_subdirectory(vlm)  # visa::vlm, the VLM client
 
+find_package(tomlplusplus CONFIG REQUIRED)
 add_library(visa_server
+  audit_server.cc
+  audit_service.cc
+  auth.cc
+  crop_intake.cc
   curl_info.cc
+  grpc_edge.cc
+  limits.cc
+  log.cc
+  proto_convert.cc
+  serve_command.cc
+  serve_config.cc
+  ticker.cc
 )
 add_library(visa::server ALIAS visa_server)
 target_include_directories(visa_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_server PUBLIC visa::core visa::storage visa::proto visa::vlm gRPC::grpc++
-                      PRIVATE CURL::libcurl)
+                      visa::cli
+                      PRIVATE gRPC::grpc++_reflection CURL::libcurl OpenCV::imgcodecs tomlplusplus::tomlplusplus)
 visa_strict(visa_server)
 
 visa_test(NAME server_test SOURCES curl_info_test.cc LIBS visa::server)
+visa_test(NAME service_unit_test
+  SOURCES auth_test.cc limits_test.cc log_test.cc proto_convert_test.cc serve_config_test.cc
+  LIBS visa::server visa::testing OpenCV::imgcodecs)

@@ -49,3 +49,15 @@ visa_test(NAME bank_cli_e2e_test SOURCES bank_cli_e2e_test.cc
   LIBS visa::testing visa::storage visa::storage_testing LABELS e2e)
 target_compile_definitions(bank_cli_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
 add_dependencies(bank_cli_e2e_test visa)
+
+# The audit service end to end: a real `visa serve` process, real clients over loopback gRPC.
+add_library(visa_service_harness STATIC service_harness.cc)
+target_link_libraries(visa_service_harness PUBLIC visa::client visa::testing
+                      visa::storage visa::server GTest::gtest OpenCV::imgcodecs)
+target_compile_definitions(visa_service_harness PUBLIC VISA_BIN="$<TARGET_FILE:visa>")
+visa_strict(visa_service_harness)
+
+visa_test(NAME service_query_e2e_test SOURCES service_query_e2e_test.cc
+          LIBS visa_service_harness LABELS e2e)
+add_dependencies(service_query_e2e_test visa)
+

@@ -1,0 +1,278 @@
+#include "client/audit_client.h"
+
+#include <grpcpp/grpcpp.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "server/proto_convert.h"
+
+namespace visa::client {
+namespace {
+
+Status FromGrpc(const grpc::Status& s) {
+  if (s.ok()) return Status::Ok();
+  return Status(static_cast<StatusCode>(static_cast<int>(s.error_code())), s.error_message());
+}
+
+StatusOr<std::string> ReadWhole(const std::string& path, const char* what) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Status::InvalidArgument(std::string(what) + ": cannot read " + path);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+class StreamSubmitter final : public CropSubmitter {
+ public:
+  StreamSubmitter(const AuditClient& c, v1::AuditService::Stub* stub,
+                  std::chrono::milliseconds deadline) {
+    c.PrepareContext(&ctx_, deadline);
+    writer_ = stub->SubmitCrops(&ctx_, &summary_);
+  }
+  bool Write(const CropRecord& record, std::string image) override {
+    if (broken_) return false;
+    crop_.Clear();
+    server::ToProto(record, crop_.mutable_record());
+    crop_.set_image(std::move(image));
+    if (!writer_->Write(crop_)) broken_ = true;
+    return !broken_;
+  }
+  StatusOr<v1::SubmitSummary> Finish() override {
+    if (!broken_) writer_->WritesDone();
+    grpc::Status s = writer_->Finish();
+    if (!s.ok()) return FromGrpc(s);
+    return summary_;
+  }
+
+ private:
+  grpc::ClientContext ctx_;
+  v1::SubmitSummary summary_;
+  v1::Crop crop_;
+  std::unique_ptr<grpc::ClientWriter<v1::Crop>> writer_;
+  bool broken_ = false;
+};
+
+}  // namespace
+
+StatusOr<std::string> ReadToken(const std::string& path, const std::string& flag_name) {
+  std::string token;
+  if (!path.empty()) {
+    StatusOr<std::string> text = ReadWhole(path, flag_name.c_str());
+    if (!text.ok()) return text.status();
+    // The first line that is not blank or a '#' comment (a server token file works too).
+    std::istringstream in(*text);
+    for (std::string line; std::getline(in, line);) {
+      size_t a = line.find_first_not_of(" \t\r");
+      if (a == std::string::npos || line[a] == '#') continue;
+      token = line;
+      break;
+    }
+  } else if (const char* env = std::getenv("VISA_TOKEN")) {
+    token = env;
+  } else {
+    return std::string();
+  }
+  while (!token.empty() && (token.back() == '\r' || token.back() == ' ' || token.back() == '\t')) {
+    token.pop_back();
+  }
+  size_t start = token.find_first_not_of(" \t");
+  token = start == std::string::npos ? "" : token.substr(start);
+  if (token.empty()) {
+    return Status::InvalidArgument(path.empty() ? std::string("$VISA_TOKEN: empty")
+                                                : flag_name + ": " + path + " holds no token");
+  }
+  return token;
+}
+
+StatusOr<std::unique_ptr<AuditClient>> AuditClient::Connect(const ClientOptions& options) {
+  if (options.server.find(':') == std::string::npos) {
+    return Status::InvalidArgument("--server: expected host:port, got '" + options.server + "'");
+  }
+  std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials();
+  if (!options.tls_ca_file.empty()) {
+    grpc::SslCredentialsOptions ssl;
+    StatusOr<std::string> ca = ReadWhole(options.tls_ca_file, "--tls-ca");
+    if (!ca.ok()) return ca.status();
+    ssl.pem_root_certs = *ca;
+    if (!options.tls_cert_file.empty()) {
+      StatusOr<std::string> cert = ReadWhole(options.tls_cert_file, "--tls-cert");
+      if (!cert.ok()) return cert.status();
+      StatusOr<std::string> key = ReadWhole(options.tls_key_file, "--tls-key");
+      if (!key.ok()) return key.status();
+      ssl.pem_cert_chain = *cert;
+      ssl.pem_private_key = *key;
+    }
+    creds = grpc::SslCredentials(ssl);
+  }
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(static_cast<int>(options.max_message_bytes));
+  args.SetMaxSendMessageSize(static_cast<int>(options.max_message_bytes));
+  if (!options.tls_server_name.empty()) {
+    args.SetSslTargetNameOverride(options.tls_server_name);
+  }
+  std::unique_ptr<AuditClient> c(new AuditClient());
+  c->options_ = options;
+  c->channel_ = grpc::CreateCustomChannel(options.server, creds, args);
+  c->stub_ = v1::AuditService::NewStub(c->channel_);
+  return c;
+}
+
+void AuditClient::PrepareContext(grpc::ClientContext* ctx) const {
+  PrepareContext(ctx, options_.timeout);
+}
+
+void AuditClient::PrepareContext(grpc::ClientContext* ctx,
+                                 std::chrono::milliseconds deadline) const {
+  if (!options_.token.empty()) ctx->AddMetadata("authorization", "Bearer " + options_.token);
+  ctx->set_deadline(std::chrono::system_clock::now() + deadline);
+}
+
+StatusOr<AuditRecord> AuditClient::GetAudit(const std::string& key) {
+  grpc::ClientContext ctx;
+  PrepareContext(&ctx);
+  v1::GetAuditRequest req;
+  req.set_audit_key(key);
+  v1::AuditRecord resp;
+  grpc::Status s = stub_->GetAudit(&ctx, req, &resp);
+  if (!s.ok()) return FromGrpc(s);
+  return server::FromProto(resp);
+}
+
+Status AuditClient::BatchGetRaw(const std::vector<std::string>& keys,
+                                v1::BatchGetAuditsResponse* out) {
+  grpc::ClientContext ctx;
+  PrepareContext(&ctx);
+  v1::BatchGetAuditsRequest req;
+  req.mutable_audit_keys()->Reserve(static_cast<int>(keys.size()));
+  for (const std::string& k : keys) req.add_audit_keys(k);
+  return FromGrpc(stub_->BatchGetAudits(&ctx, req, out));
+}
+
+StatusOr<AuditBatch> AuditClient::BatchGetAudits(const std::vector<std::string>& keys) {
+  AuditBatch out;
+  size_t chunk = static_cast<size_t>(std::max(1, options_.batch_get_keys));
+  for (size_t i = 0; i < keys.size(); i += chunk) {
+    std::vector<std::string> part(
+        keys.begin() + static_cast<std::ptrdiff_t>(i),
+        keys.begin() + static_cast<std::ptrdiff_t>(std::min(keys.size(), i + chunk)));
+    v1::BatchGetAuditsResponse resp;
+    VISA_RETURN_IF_ERROR(BatchGetRaw(part, &resp));
+    for (const v1::AuditRecord& r : resp.records()) {
+      StatusOr<AuditRecord> a = server::FromProto(r);
+      if (!a.ok()) return a.status().WithContext("BatchGetAudits: server sent a bad record");
+      out.found.push_back(std::move(*a));
+    }
+    for (const std::string& k : resp.missing_keys()) out.missing.push_back(k);
+  }
+  return out;
+}
+
+Status AuditClient::ListAudits(const v1::ListAuditsRequest& request,
+                               const std::function<bool(const AuditRecord&)>& fn,
+                               std::string* next_page_token) {
+  grpc::ClientContext ctx;
+  PrepareContext(&ctx, std::chrono::hours(24));
+  std::unique_ptr<grpc::ClientReader<v1::ListAuditsPage>> reader = stub_->ListAudits(&ctx, request);
+  v1::ListAuditsPage page;
+  bool stopped = false;
+  while (!stopped && reader->Read(&page)) {
+    for (const v1::AuditRecord& r : page.records()) {
+      StatusOr<AuditRecord> a = server::FromProto(r);
+      if (!a.ok()) return a.status().WithContext("ListAudits: server sent a bad record");
+      if (!fn(*a)) {
+        stopped = true;
+        break;
+      }
+    }
+    if (next_page_token) *next_page_token = page.next_page_token();
+  }
+  if (stopped) {
+    ctx.TryCancel();
+    reader->Finish();
+    return Status::Ok();
+  }
+  return FromGrpc(reader->Finish());
+}
+
+StatusOr<v1::Progress> AuditClient::GetProgress() {
+  grpc::ClientContext ctx;
+  PrepareContext(&ctx);
+  v1::Progress p;
+  grpc::Status s = stub_->GetProgress(&ctx, v1::GetProgressRequest(), &p);
+  if (!s.ok()) return FromGrpc(s);
+  return p;
+}
+
+Status AuditClient::WatchProgress(std::chrono::milliseconds interval,
+                                  const std::function<bool(const v1::Progress&)>& fn,
+                                  std::chrono::milliseconds deadline) {
+  grpc::ClientContext ctx;
+  PrepareContext(&ctx, deadline);
+  v1::WatchProgressRequest req;
+  req.set_interval_ms(static_cast<int32_t>(interval.count()));
+  std::unique_ptr<grpc::ClientReader<v1::Progress>> reader = stub_->WatchProgress(&ctx, req);
+  v1::Progress p;
+  while (reader->Read(&p)) {
+    if (!fn(p)) {
+      ctx.TryCancel();
+      reader->Finish();
+      return Status::Ok();
+    }
+  }
+  grpc::Status s = reader->Finish();
+  if (s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) return Status::Ok();
+  return FromGrpc(s);
+}
+
+StatusOr<v1::Stats> AuditClient::GetStats() {
+  grpc::ClientContext ctx;
+  PrepareContext(&ctx);
+  v1::Stats out;
+  grpc::Status s = stub_->GetStats(&ctx, v1::GetStatsRequest(), &out);
+  if (!s.ok()) return FromGrpc(s);
+  return out;
+}
+
+Status AuditClient::Pause() {
+  grpc::ClientContext ctx;
+  PrepareContext(&ctx);
+  v1::AdminReply r;
+  return FromGrpc(stub_->Pause(&ctx, v1::PauseRequest(), &r));
+}
+
+Status AuditClient::Resume() {
+  grpc::ClientContext ctx;
+  PrepareContext(&ctx);
+  v1::AdminReply r;
+  return FromGrpc(stub_->Resume(&ctx, v1::ResumeRequest(), &r));
+}
+
+StatusOr<int64_t> AuditClient::RetryFailed() {
+  grpc::ClientContext ctx;
+  PrepareContext(&ctx);
+  v1::RetryFailedReply r;
+  grpc::Status s = stub_->RetryFailed(&ctx, v1::RetryFailedRequest(), &r);
+  if (!s.ok()) return FromGrpc(s);
+  return r.requeued();
+}
+
+StatusOr<std::string> AuditClient::HealthCheck(const std::string& service) {
+  auto stub = grpc::health::v1::Health::NewStub(channel_);
+  grpc::ClientContext ctx;
+  PrepareContext(&ctx);
+  grpc::health::v1::HealthCheckRequest req;
+  req.set_service(service);
+  grpc::health::v1::HealthCheckResponse resp;
+  grpc::Status s = stub->Check(&ctx, req, &resp);
+  if (!s.ok()) return FromGrpc(s);
+  return grpc::health::v1::HealthCheckResponse::ServingStatus_Name(resp.status());
+}
+
+std::unique_ptr<CropSubmitter> AuditClient::StartSubmit(std::chrono::milliseconds deadline) {
+  return std::make_unique<StreamSubmitter>(*this, stub_.get(), deadline);
+}
+
+}  // namespace visa::client

@@ -1,0 +1,535 @@
+#include "server/audit_service.h"
+
+#include <algorithm>
+#include <map>
+#include <mutex>
+
+#include "server/crop_intake.h"
+#include "server/grpc_edge.h"
+#include "server/log.h"
+#include "server/proto_convert.h"
+
+namespace visa::server {
+namespace {
+
+using grpc::CallbackServerContext;
+using Clock = std::chrono::steady_clock;
+
+constexpr size_t kSubmitBatchCrops = 64;
+constexpr size_t kSubmitBatchBytes = 8 << 20;
+constexpr int kMaxListedRejections = 1000;
+constexpr int kDefaultPageSize = 256;
+
+// Finishes a unary call with the error of `expr`, if any.
+#define VISA_RETURN_IF_ERROR_TO(ctx, expr)                  \
+  do {                                                      \
+    ::visa::Status visa_status_ = (expr);                   \
+    if (!visa_status_.ok()) return Done(ctx, visa_status_); \
+  } while (0)
+
+// Finishes a unary call with `s` (OK or not).
+grpc::ServerUnaryReactor* Done(CallbackServerContext* ctx, const Status& s) {
+  grpc::ServerUnaryReactor* r = ctx->DefaultReactor();
+  r->Finish(ToGrpcStatus(s));
+  return r;
+}
+
+// Auth and deadline checks every unary handler starts with.
+Status Admit(const CallbackServerContext& ctx, const TokenTable& tokens, std::string_view rpc) {
+  VISA_RETURN_IF_ERROR(AuthorizeCall(ctx, tokens, RequiredRole(rpc)));
+  if (DeadlinePassed(ctx)) return Status::DeadlineExceeded(std::string(rpc) + ": deadline passed");
+  return Status::Ok();
+}
+
+// A server stream with nothing to send: finishes at once with `s`.
+template <typename Msg>
+class FinishedWriter final : public grpc::ServerWriteReactor<Msg> {
+ public:
+  explicit FinishedWriter(const Status& s) { this->Finish(ToGrpcStatus(s)); }
+  void OnDone() override { delete this; }
+};
+
+// A server stream that sends `fill`'s message every `interval` (the first at once) until the
+// client cancels or its deadline passes. `fill` sets *send = false to skip a tick.
+template <typename Msg>
+class WatchWriter final : public grpc::ServerWriteReactor<Msg> {
+ public:
+  using Fill = std::function<Status(Msg*, bool* send)>;
+  WatchWriter(Ticker* ticker, std::chrono::milliseconds interval, Fill fill)
+      : ticker_(ticker), interval_(interval), fill_(std::move(fill)), next_(Clock::now()) {
+    id_ = ticker_->Add([this](Clock::time_point now) { Tick(now); });
+  }
+  void OnWriteDone(bool ok) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    writing_ = false;
+    if (!ok) FinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "write failed"));
+  }
+  void OnCancel() override {
+    std::lock_guard<std::mutex> lock(mu_);
+    FinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "cancelled"));
+  }
+  void OnDone() override {
+    ticker_->Remove(id_);
+    delete this;
+  }
+
+ private:
+  void Tick(Clock::time_point now) {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (finished_ || writing_ || now < next_) return;
+    next_ = now + interval_;
+    bool send = true;
+    Status s = fill_(&msg_, &send);
+    if (!s.ok()) {
+      FinishLocked(ToGrpcStatus(s));
+      return;
+    }
+    if (!send) return;
+    writing_ = true;
+    this->StartWrite(&msg_);
+  }
+  void FinishLocked(const grpc::Status& s) {
+    if (finished_) return;
+    finished_ = true;
+    this->Finish(s);
+  }
+
+  Ticker* const ticker_;
+  const std::chrono::milliseconds interval_;
+  const Fill fill_;
+  uint64_t id_ = 0;
+  std::mutex mu_;
+  Msg msg_;                 // guarded by mu_ (gRPC reads it while writing_)
+  Clock::time_point next_;  // guarded by mu_
+  bool writing_ = false;    // guarded by mu_
+  bool finished_ = false;   // guarded by mu_
+};
+
+void CellToProto(const storage::AgreementCell& c, v1::AgreementCell* out) {
+  out->set_audits(c.audits);
+  out->set_top1_agree(c.top1_agree);
+  out->set_in_confusion_agree(c.in_confusion_agree);
+  out->set_top1_rate(c.top1_rate());
+  out->set_in_confusion_rate(c.in_confusion_rate());
+  out->set_mean_confidence(c.mean_confidence());
+  out->set_mean_reliability(c.mean_reliability());
+}
+
+void StatsToProto(const storage::BankStats& s, v1::Stats* out) {
+  out->set_pending(s.pending);
+  out->set_leased(s.leased);
+  out->set_done(s.done);
+  out->set_failed(s.failed);
+  out->set_scenes_total(s.scenes_total);
+  out->set_scenes_audited(s.scenes_audited);
+  out->set_audited_instances(s.audited_instances);
+  out->set_evaluated_audits(s.evaluated_audits);
+  CellToProto(s.overall, out->mutable_overall());
+  for (int i = 0; i < 3; ++i) {
+    Visibility v = static_cast<Visibility>(i);
+    v1::VisibilityStats* vs = out->add_visibilities();
+    vs->set_visibility(ToProto(v));
+    vs->set_share(s.visibility_share(v));
+    CellToProto(s.by_visibility[i], vs->mutable_cell());
+  }
+  out->set_rare_class_audits(s.rare_class_audits);
+  out->set_rare_class_fraction(s.rare_class_fraction());
+  for (int i = 0; i < kNumObjectClasses; ++i) {
+    v1::ClassStats* cs = out->add_classes();
+    cs->set_object_class(ToProto(ObjectClassAt(i)));
+    CellToProto(s.by_class[i], cs->mutable_cell());
+  }
+  for (int i = 0; i < storage::kNumReliabilityBins; ++i) {
+    v1::ReliabilityBin* b = out->add_reliability_bins();
+    b->set_name(storage::ReliabilityBinName(i));
+    CellToProto(s.by_reliability[i], b->mutable_cell());
+  }
+  out->set_valid(s.by_status[0]);
+  out->set_repaired(s.by_status[1]);
+  out->set_invalid(s.by_status[2]);
+  out->set_failed_audits(s.by_status[3]);
+  out->set_parse_valid_rate(s.parse_valid_rate());
+  out->set_runs(s.runs);
+}
+
+}  // namespace
+
+Role RequiredRole(std::string_view method) {
+  if (method == "SubmitCrops") return Role::kWriter;
+  if (method == "Pause" || method == "Resume" || method == "RetryFailed") return Role::kAdmin;
+  return Role::kReader;
+}
+
+// ---- SubmitCrops: reads crops, checks each, enqueues them in batches.
+class SubmitReactor final : public grpc::ServerReadReactor<v1::Crop> {
+ public:
+  SubmitReactor(AuditServiceImpl* service, CallbackServerContext* ctx, v1::SubmitSummary* out)
+      : service_(service), ctx_(ctx), out_(out) {
+    Status s = AuthorizeCall(*ctx, *service->tokens_, Role::kWriter);
+    if (!s.ok()) {
+      Finish(ToGrpcStatus(s));
+      return;
+    }
+    StartRead(&crop_);
+  }
+
+  void OnReadDone(bool ok) override {
+    if (!ok) {  // end of the client's stream (or cancelled: then Finish is ignored)
+      Status s = Flush();
+      Finish(ToGrpcStatus(s));
+      return;
+    }
+    int64_t index = out_->received();
+    out_->set_received(index + 1);
+    StatusOr<CropRecord> rec = CheckSubmittedCrop(crop_, service_->limits_);
+    if (!rec.ok()) {
+      Reject(index, crop_.record().audit_key(), rec.status().message());
+    } else {
+      batch_bytes_ += crop_.image().size();
+      batch_.push_back(storage::CropToEnqueue{std::move(*rec), std::move(*crop_.mutable_image())});
+      batch_index_.push_back(index);
+    }
+    if (batch_.size() >= kSubmitBatchCrops || batch_bytes_ >= kSubmitBatchBytes) {
+      if (Status s = Flush(); !s.ok()) {
+        Finish(ToGrpcStatus(s));
+        return;
+      }
+    }
+    StartRead(&crop_);
+  }
+
+  void OnDone() override { delete this; }
+
+ private:
+  void Reject(int64_t index, const std::string& key, const std::string& reason) {
+    out_->set_rejected(out_->rejected() + 1);
+    if (out_->rejections_size() >= kMaxListedRejections) return;
+    v1::Rejection* r = out_->add_rejections();
+    r->set_index(index);
+    r->set_audit_key(key.substr(0, kMaxAuditKeyLength));
+    r->set_reason(reason);
+  }
+
+  Status Flush() {
+    if (batch_.empty()) return Status::Ok();
+    StatusOr<std::vector<storage::EnqueueResult>> res =
+        service_->bank_->Enqueue(batch_, /*replace=*/false);
+    if (!res.ok()) return res.status().WithContext("enqueue");
+    int64_t accepted = 0;
+    for (size_t i = 0; i < res->size(); ++i) {
+      const storage::EnqueueResult& r = (*res)[i];
+      switch (r.outcome) {
+        case storage::EnqueueOutcome::kAccepted:
+        case storage::EnqueueOutcome::kReplaced:
+          ++accepted;
+          break;
+        case storage::EnqueueOutcome::kAlreadyKnown:
+          out_->set_already_known(out_->already_known() + 1);
+          break;
+        case storage::EnqueueOutcome::kRejected:
+          Reject(batch_index_[i], batch_[i].crop.audit_key, r.status.message());
+          break;
+      }
+    }
+    out_->set_accepted(out_->accepted() + accepted);
+    if (accepted > 0 && service_->work_ != nullptr) service_->work_->Wake();
+    batch_.clear();
+    batch_index_.clear();
+    batch_bytes_ = 0;
+    return Status::Ok();
+  }
+
+  AuditServiceImpl* const service_;
+  CallbackServerContext* const ctx_;
+  v1::SubmitSummary* const out_;
+  v1::Crop crop_;
+  std::vector<storage::CropToEnqueue> batch_;
+  std::vector<int64_t> batch_index_;
+  size_t batch_bytes_ = 0;
+};
+
+// ---- ListAudits: one bank page per streamed message.
+class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
+ public:
+  ListReactor(AuditServiceImpl* service, CallbackServerContext* ctx, storage::ListFilter filter,
+              std::string token, int page_size, int64_t limit)
+      : service_(service),
+        ctx_(ctx),
+        filter_(std::move(filter)),
+        token_(std::move(token)),
+        page_size_(page_size),
+        remaining_(limit) {
+    std::lock_guard<std::mutex> lock(mu_);
+    NextLocked();
+  }
+  void OnWriteDone(bool ok) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (!ok) {
+      FinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "write failed"));
+      return;
+    }
+    if (last_) {
+      FinishLocked(grpc::Status::OK);
+      return;
+    }
+    NextLocked();
+  }
+  void OnCancel() override {
+    std::lock_guard<std::mutex> lock(mu_);
+    FinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "cancelled"));
+  }
+  void OnDone() override { delete this; }
+
+ private:
+  void NextLocked() {
+    if (finished_) return;
+    if (DeadlinePassed(*ctx_)) {
+      FinishLocked(grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED, "ListAudits: deadline"));
+      return;
+    }
+    int n = page_size_;
+    if (remaining_ > 0 && remaining_ < n) n = static_cast<int>(remaining_);
+    StatusOr<storage::ListPage> page = service_->bank_->List(filter_, token_, n);
+    if (!page.ok()) {
+      FinishLocked(ToGrpcStatus(page.status()));
+      return;
+    }
+    page_.Clear();
+    for (const AuditRecord& r : page->records) ToProto(r, page_.add_records());
+    token_ = page->next_page_token;
+    if (remaining_ > 0) {
+      remaining_ -= static_cast<int64_t>(page->records.size());
+      if (remaining_ <= 0) last_ = true;
+    }
+    if (token_.empty()) last_ = true;
+    page_.set_next_page_token(token_);
+    StartWrite(&page_);
+  }
+  void FinishLocked(const grpc::Status& s) {
+    if (finished_) return;
+    finished_ = true;
+    Finish(s);
+  }
+
+  AuditServiceImpl* const service_;
+  CallbackServerContext* const ctx_;
+  const storage::ListFilter filter_;
+  std::mutex mu_;
+  std::string token_;  // guarded by mu_
+  const int page_size_;
+  int64_t remaining_;        // guarded by mu_; 0 = no limit
+  v1::ListAuditsPage page_;  // guarded by mu_
+  bool last_ = false;        // guarded by mu_
+  bool finished_ = false;    // guarded by mu_
+};
+
+AuditServiceImpl::AuditServiceImpl(storage::Bank* bank, const TokenTable* tokens, Limits limits,
+                                   WorkControl* work)
+    : bank_(bank), tokens_(tokens), limits_(limits), work_(work) {}
+
+AuditServiceImpl::~AuditServiceImpl() = default;
+
+Status AuditServiceImpl::FillProgress(v1::Progress* p) const {
+  StatusOr<storage::StateCounts> c = bank_->CountsByState();
+  if (!c.ok()) return c.status();
+  p->Clear();
+  p->set_pending(c->pending);
+  p->set_leased(c->leased);
+  p->set_done(c->done);
+  p->set_failed(c->failed);
+  p->set_total(c->total());
+  p->set_eta_s(-1);
+  if (work_ != nullptr) work_->FillProgress(c->pending + c->leased, p);
+  p->set_draining(p->draining() || draining_);
+  return Status::Ok();
+}
+
+grpc::ServerReadReactor<v1::Crop>* AuditServiceImpl::SubmitCrops(CallbackServerContext* ctx,
+                                                                 v1::SubmitSummary* summary) {
+  return new SubmitReactor(this, ctx, summary);
+}
+
+grpc::ServerUnaryReactor* AuditServiceImpl::GetProgress(CallbackServerContext* ctx,
+                                                        const v1::GetProgressRequest*,
+                                                        v1::Progress* resp) {
+  VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "GetProgress"));
+  return Done(ctx, FillProgress(resp));
+}
+
+grpc::ServerWriteReactor<v1::Progress>* AuditServiceImpl::WatchProgress(
+    CallbackServerContext* ctx, const v1::WatchProgressRequest* req) {
+  Status s = AuthorizeCall(*ctx, *tokens_, Role::kReader);
+  if (s.ok() && req->interval_ms() != 0 && req->interval_ms() < 100) {
+    s = Status::InvalidArgument("interval_ms: at least 100 (or 0 for 1000)");
+  }
+  if (!s.ok()) return new FinishedWriter<v1::Progress>(s);
+  auto interval = std::chrono::milliseconds(req->interval_ms() == 0 ? 1000 : req->interval_ms());
+  return new WatchWriter<v1::Progress>(&ticker_, interval, [this](v1::Progress* p, bool* send) {
+    *send = true;
+    return FillProgress(p);
+  });
+}
+
+grpc::ServerUnaryReactor* AuditServiceImpl::GetAudit(CallbackServerContext* ctx,
+                                                     const v1::GetAuditRequest* req,
+                                                     v1::AuditRecord* resp) {
+  VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "GetAudit"));
+  VISA_RETURN_IF_ERROR_TO(ctx, ValidateAuditKey(req->audit_key(), "audit_key"));
+  StatusOr<AuditRecord> r = bank_->GetAudit(req->audit_key());
+  if (!r.ok()) return Done(ctx, r.status());
+  ToProto(*r, resp);
+  return Done(ctx, Status::Ok());
+}
+
+grpc::ServerUnaryReactor* AuditServiceImpl::BatchGetAudits(CallbackServerContext* ctx,
+                                                           const v1::BatchGetAuditsRequest* req,
+                                                           v1::BatchGetAuditsResponse* resp) {
+  VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "BatchGetAudits"));
+  if (req->audit_keys_size() > limits_.max_batch_keys) {
+    return Done(
+        ctx, Status::InvalidArgument("audit_keys: " + std::to_string(req->audit_keys_size()) +
+                                     " keys, at most " + std::to_string(limits_.max_batch_keys)));
+  }
+  std::vector<std::string> keys;
+  keys.reserve(req->audit_keys_size());
+  for (int i = 0; i < req->audit_keys_size(); ++i) {
+    VISA_RETURN_IF_ERROR_TO(
+        ctx, ValidateAuditKey(req->audit_keys(i), "audit_keys[" + std::to_string(i) + "]"));
+    keys.push_back(req->audit_keys(i));
+  }
+  StatusOr<storage::BatchGetResult> r = bank_->BatchGet(keys);
+  if (!r.ok()) return Done(ctx, r.status());
+  resp->mutable_records()->Reserve(static_cast<int>(r->found.size()));
+  for (const AuditRecord& a : r->found) ToProto(a, resp->add_records());
+  for (std::string& k : r->missing) resp->add_missing_keys(std::move(k));
+  return Done(ctx, Status::Ok());
+}
+
+grpc::ServerWriteReactor<v1::ListAuditsPage>* AuditServiceImpl::ListAudits(
+    CallbackServerContext* ctx, const v1::ListAuditsRequest* req) {
+  auto fail = [](const Status& s) { return new FinishedWriter<v1::ListAuditsPage>(s); };
+  if (Status s = AuthorizeCall(*ctx, *tokens_, Role::kReader); !s.ok()) return fail(s);
+  if (req->page_size() < 0 || req->page_size() > limits_.max_page_size) {
+    return fail(
+        Status::InvalidArgument("page_size: must be 0..." + std::to_string(limits_.max_page_size)));
+  }
+  if (req->limit() < 0) return fail(Status::InvalidArgument("limit: must be >= 0"));
+  storage::ListFilter f;
+  if (!req->scene_token().empty()) {
+    if (Status s = ValidateAuditKey(req->scene_token(), "scene_token"); !s.ok()) return fail(s);
+    f.scene_token = req->scene_token();
+  }
+  if (!req->sample_token().empty()) {
+    if (Status s = ValidateAuditKey(req->sample_token(), "sample_token"); !s.ok()) return fail(s);
+    f.sample_token = req->sample_token();
+  }
+  if (req->has_status()) {
+    f.status = FromProto(req->status());
+    if (!f.status) return fail(Status::InvalidArgument("status: unknown value"));
+  }
+  if (req->has_object_class()) {
+    f.audited_class = FromProto(req->object_class());
+    if (!f.audited_class) return fail(Status::InvalidArgument("object_class: unknown value"));
+  }
+  if (req->has_annotation_class()) {
+    f.annotation_class = FromProto(req->annotation_class());
+    if (!f.annotation_class) {
+      return fail(Status::InvalidArgument("annotation_class: unknown value"));
+    }
+  }
+  if (req->page_token().size() > 4096) {
+    return fail(Status::InvalidArgument("page_token: too long to be a page token"));
+  }
+  int page_size = req->page_size() == 0 ? std::min<int>(kDefaultPageSize, limits_.max_page_size)
+                                        : req->page_size();
+  return new ListReactor(this, ctx, std::move(f), req->page_token(), page_size, req->limit());
+}
+
+grpc::ServerUnaryReactor* AuditServiceImpl::GetStats(CallbackServerContext* ctx,
+                                                     const v1::GetStatsRequest*, v1::Stats* resp) {
+  VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "GetStats"));
+  StatusOr<storage::BankStats> s = bank_->Stats();
+  if (!s.ok()) return Done(ctx, s.status());
+  StatsToProto(*s, resp);
+  return Done(ctx, Status::Ok());
+}
+
+grpc::ServerUnaryReactor* AuditServiceImpl::Pause(CallbackServerContext* ctx,
+                                                  const v1::PauseRequest*, v1::AdminReply* resp) {
+  VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "Pause"));
+  if (work_ == nullptr) {
+    return Done(ctx, Status::FailedPrecondition("Pause: this server runs no workers"));
+  }
+  work_->SetPaused(true);
+  Log(LogLevel::kInfo, "admin.pause");
+  resp->set_paused(work_->paused());
+  return Done(ctx, Status::Ok());
+}
+
+grpc::ServerUnaryReactor* AuditServiceImpl::Resume(CallbackServerContext* ctx,
+                                                   const v1::ResumeRequest*, v1::AdminReply* resp) {
+  VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "Resume"));
+  if (work_ == nullptr) {
+    return Done(ctx, Status::FailedPrecondition("Resume: this server runs no workers"));
+  }
+  work_->SetPaused(false);
+  Log(LogLevel::kInfo, "admin.resume");
+  resp->set_paused(work_->paused());
+  return Done(ctx, Status::Ok());
+}
+
+grpc::ServerUnaryReactor* AuditServiceImpl::RetryFailed(CallbackServerContext* ctx,
+                                                        const v1::RetryFailedRequest*,
+                                                        v1::RetryFailedReply* resp) {
+  VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "RetryFailed"));
+  StatusOr<int64_t> n = bank_->RetryFailed();
+  if (!n.ok()) return Done(ctx, n.status());
+  resp->set_requeued(*n);
+  Log(LogLevel::kInfo, "admin.retry_failed", {{"requeued", std::to_string(*n)}});
+  if (*n > 0 && work_ != nullptr) work_->Wake();
+  return Done(ctx, Status::Ok());
+}
+
+// ---- Health
+
+namespace {
+
+using grpc::health::v1::HealthCheckResponse;
+
+std::optional<HealthCheckResponse::ServingStatus> HealthOf(const AuditServiceImpl& s,
+                                                           const std::string& service) {
+  if (!service.empty() && service != v1::AuditService::service_full_name()) return std::nullopt;
+  return s.draining() ? HealthCheckResponse::NOT_SERVING : HealthCheckResponse::SERVING;
+}
+
+}  // namespace
+
+grpc::ServerUnaryReactor* HealthServiceImpl::Check(CallbackServerContext* ctx,
+                                                   const grpc::health::v1::HealthCheckRequest* req,
+                                                   HealthCheckResponse* resp) {
+  VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, service_->tokens(), "Health.Check"));
+  auto h = HealthOf(*service_, req->service());
+  if (!h) return Done(ctx, Status::NotFound("service: unknown '" + req->service() + "'"));
+  resp->set_status(*h);
+  return Done(ctx, Status::Ok());
+}
+
+grpc::ServerWriteReactor<HealthCheckResponse>* HealthServiceImpl::Watch(
+    CallbackServerContext* ctx, const grpc::health::v1::HealthCheckRequest* req) {
+  if (Status s = AuthorizeCall(*ctx, service_->tokens(), Role::kReader); !s.ok()) {
+    return new FinishedWriter<HealthCheckResponse>(s);
+  }
+  std::string name = req->service();
+  return new WatchWriter<HealthCheckResponse>(
+      &service_->ticker(), std::chrono::milliseconds(100),
+      [this, name, last = -1](HealthCheckResponse* r, bool* send) mutable {
+        auto h = HealthOf(*service_, name);
+        HealthCheckResponse::ServingStatus st = h ? *h : HealthCheckResponse::SERVICE_UNKNOWN;
+        *send = static_cast<int>(st) != last;
+        last = static_cast<int>(st);
+        r->set_status(st);
+        return Status::Ok();
+      });
+}
+
+}  // namespace visa::server

@@ -1,0 +1,41 @@
+// Input limits of the audit service and the checks that enforce them. Every failure is
+// INVALID_ARGUMENT whose message starts with the field it is about ("audit_keys[3]: ...").
+//
+//   Limits lim;                        // the defaults of docs/service.md
+//   Status s = ValidateAuditKey(key, "audit_key");
+//   Status s = ValidateCropImage(bytes, lim.max_image_bytes, "image");
+//
+// Thread safety: pure functions (the image check decodes into a local buffer).
+#ifndef VISA_SERVER_LIMITS_H_
+#define VISA_SERVER_LIMITS_H_
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+#include "core/status.h"
+
+namespace visa::server {
+
+struct Limits {
+  int64_t max_message_bytes = 16 << 20;  // gRPC send and receive, per message
+  int64_t max_image_bytes = 8 << 20;     // one crop's encoded image
+  int64_t max_image_pixels = 4096 * 4096;
+  int64_t max_batch_keys = 1024;  // BatchGetAudits
+  int64_t max_page_size = 1000;   // ListAudits records per page
+};
+
+inline constexpr size_t kMaxAuditKeyLength = 256;
+
+// 1..256 characters from [A-Za-z0-9._:/-] (instance tokens and fallback keys
+// "<scene_token>/<frame_index>/<box_index>").
+Status ValidateAuditKey(std::string_view key, std::string_view field);
+
+// Non-empty, at most max_bytes, a JPEG or PNG by signature that decodes completely, with at
+// most max_pixels pixels. On success *width and *height (when given) are the decoded size.
+Status ValidateCropImage(std::string_view bytes, int64_t max_bytes, int64_t max_pixels,
+                         std::string_view field, int* width = nullptr, int* height = nullptr);
+
+}  // namespace visa::server
+
+#endif  // VISA_SERVER_LIMITS_H_

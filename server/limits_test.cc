@@ -1,0 +1,73 @@
+#include "server/limits.h"
+
+#include <gtest/gtest.h>
+
+#include <opencv2/imgcodecs.hpp>
+#include <vector>
+
+namespace visa::server {
+namespace {
+
+std::string Encode(const char* ext, int w, int h) {
+  cv::Mat m(h, w, CV_8UC3, cv::Scalar(30, 200, 90));
+  std::vector<unsigned char> buf;
+  EXPECT_TRUE(cv::imencode(ext, m, buf));
+  return std::string(buf.begin(), buf.end());
+}
+
+TEST(LimitsTest, AuditKeys) {
+  EXPECT_TRUE(ValidateAuditKey("e93e98b63d3b40209056d129dc53ceee", "k").ok());
+  EXPECT_TRUE(ValidateAuditKey("scene-1/12/3", "k").ok());
+  EXPECT_TRUE(ValidateAuditKey(std::string(256, 'a'), "k").ok());
+  for (std::string bad :
+       {std::string(), std::string(257, 'a'), std::string("a b"), std::string("a\nb"),
+        std::string("ключ"), std::string("a\0b", 3), std::string("a;DROP")}) {
+    Status s = ValidateAuditKey(bad, "audit_keys[2]");
+    EXPECT_EQ(s.code(), StatusCode::kInvalidArgument) << bad;
+    EXPECT_EQ(s.message().rfind("audit_keys[2]: ", 0), 0u) << s.message();
+  }
+}
+
+TEST(LimitsTest, RealJpegAndPngPassWithTheirSize) {
+  int w = 0, h = 0;
+  ASSERT_TRUE(ValidateCropImage(Encode(".jpg", 64, 48), 1 << 20, 1 << 20, "image", &w, &h).ok());
+  EXPECT_EQ(w, 64);
+  EXPECT_EQ(h, 48);
+  ASSERT_TRUE(ValidateCropImage(Encode(".png", 33, 17), 1 << 20, 1 << 20, "image", &w, &h).ok());
+  EXPECT_EQ(w, 33);
+  EXPECT_EQ(h, 17);
+}
+
+TEST(LimitsTest, BadImagesAreInvalidArgumentNamingTheField) {
+  std::string jpeg = Encode(".jpg", 64, 48);
+  std::string png = Encode(".png", 64, 48);
+  std::string bomb_header = png;  // claims 100000 x 100000 pixels
+  for (int i : {16, 20}) {
+    bomb_header[i] = 0;
+    bomb_header[i + 1] = 0x01;
+    bomb_header[i + 2] = static_cast<char>(0x86);
+    bomb_header[i + 3] = static_cast<char>(0xA0);
+  }
+  struct Case {
+    const char* name;
+    std::string bytes;
+    int64_t max_bytes;
+  };
+  const Case cases[] = {
+      {"empty", "", 1 << 20},
+      {"text", "hello, this is not an image", 1 << 20},
+      {"too large", jpeg, static_cast<int64_t>(jpeg.size()) - 1},
+      {"truncated jpeg", jpeg.substr(0, jpeg.size() / 2), 1 << 20},
+      {"truncated png", png.substr(0, png.size() / 2), 1 << 20},
+      {"jpeg signature then garbage", std::string("\xFF\xD8\xFF\xE0garbage\xFF\xD9", 13), 1 << 20},
+      {"png header claiming 10^10 pixels", bomb_header, 1 << 20},
+  };
+  for (const Case& c : cases) {
+    Status s = ValidateCropImage(c.bytes, c.max_bytes, 4096 * 4096, "crops[0].image");
+    EXPECT_EQ(s.code(), StatusCode::kInvalidArgument) << c.name;
+    EXPECT_EQ(s.message().rfind("crops[0].image: ", 0), 0u) << c.name << ": " << s.message();
+  }
+}
+
+}  // namespace
+}  // namespace visa::server

@@ -1,0 +1,37 @@
+// Structured log lines for the server: one line per event on stderr, logfmt style,
+//   ts=2026-12-14T18:30:00.123Z level=info event=serve.listening addr=127.0.0.1:50051
+// Values with spaces, quotes or '=' are quoted. Secrets (tokens, API keys) are never passed here.
+//
+//   SetLogLevel(LogLevel::kDebug);
+//   Log(LogLevel::kInfo, "worker.commit", {{"key", key}, {"status", "valid"}});
+//
+// Thread safety: safe from any thread; lines never interleave.
+#ifndef VISA_SERVER_LOG_H_
+#define VISA_SERVER_LOG_H_
+
+#include <optional>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+namespace visa::server {
+
+enum class LogLevel { kDebug = 0, kInfo = 1, kWarn = 2, kError = 3 };
+
+std::string_view LogLevelName(LogLevel l);  // "debug", "info", "warn", "error"
+std::optional<LogLevel> LogLevelFromName(std::string_view name);
+
+// Lines below the level are dropped. Default: kInfo.
+void SetLogLevel(LogLevel l);
+bool LogEnabled(LogLevel l);
+
+using LogFields = std::vector<std::pair<std::string_view, std::string>>;
+void Log(LogLevel level, std::string_view event, const LogFields& fields = {});
+
+// The line Log would write (without the timestamp), for tests.
+std::string FormatLogLine(LogLevel level, std::string_view event, const LogFields& fields);
+
+}  // namespace visa::server
+
+#endif  // VISA_SERVER_LOG_H_

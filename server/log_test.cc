@@ -1,0 +1,26 @@
+#include "server/log.h"
+
+#include <gtest/gtest.h>
+
+namespace visa::server {
+namespace {
+
+TEST(LogTest, FieldsAreLogfmtAndQuotedWhenNeeded) {
+  EXPECT_EQ(FormatLogLine(LogLevel::kWarn, "worker.failed",
+                          {{"key", "abc"}, {"reason", "HTTP 400: bad \"image\""}, {"n", "3"}}),
+            "level=warn event=worker.failed key=abc reason=\"HTTP 400: bad \\\"image\\\"\" n=3");
+  EXPECT_EQ(FormatLogLine(LogLevel::kInfo, "x", {{"empty", ""}, {"nl", "a\nb"}}),
+            "level=info event=x empty=\"\" nl=\"a\\nb\"");
+}
+
+TEST(LogTest, LevelFilters) {
+  SetLogLevel(LogLevel::kWarn);
+  EXPECT_FALSE(LogEnabled(LogLevel::kInfo));
+  EXPECT_TRUE(LogEnabled(LogLevel::kError));
+  SetLogLevel(LogLevel::kInfo);
+  EXPECT_EQ(LogLevelFromName("debug"), LogLevel::kDebug);
+  EXPECT_EQ(LogLevelFromName("verbose"), std::nullopt);
+}
+
+}  // namespace
+}  // namespace visa::server

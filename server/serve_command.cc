@@ -1,0 +1,228 @@
+#include "server/serve_command.h"
+
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <thread>
+
+#include "client/flags.h"
+#include "client/interrupt.h"
+#include "server/audit_server.h"
+#include "server/log.h"
+#include "server/serve_config.h"
+
+namespace visa::server {
+namespace {
+
+std::vector<std::string> SplitComma(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  for (std::string part; std::getline(in, part, ',');) {
+    size_t a = part.find_first_not_of(" \t"), b = part.find_last_not_of(" \t");
+    if (a != std::string::npos) out.push_back(part.substr(a, b - a + 1));
+  }
+  return out;
+}
+
+// Registers every option as a flag writing into *flag_cfg (vectors into *lists).
+void RegisterOptionFlags(cli::FlagSet* flags, ServeConfig* flag_cfg,
+                         std::map<std::string, std::string>* lists) {
+  for (const ServeOption& o : ServeOptions()) {
+    std::string name = FlagNameOf(o.key);
+    std::string help = std::string(o.help) + " [" + o.key + "]";
+    std::visit(
+        [&](auto m) {
+          using M = decltype(m);
+          if constexpr (std::is_same_v<M, std::string ServeConfig::*>) {
+            flags->String(name, &(flag_cfg->*m), help);
+          } else if constexpr (std::is_same_v<M, int64_t ServeConfig::*>) {
+            flags->Int(name, &(flag_cfg->*m), help);
+          } else if constexpr (std::is_same_v<M, int64_t Limits::*>) {
+            flags->Int(name, &(flag_cfg->limits.*m), help);
+          } else if constexpr (std::is_same_v<M, double ServeConfig::*>) {
+            flags->Double(name, &(flag_cfg->*m), help);
+          } else if constexpr (std::is_same_v<M, bool ServeConfig::*>) {
+            flags->Bool(name, &(flag_cfg->*m), help);
+          } else {
+            flags->String(name, &(*lists)[o.key], help + " (comma-separated)");
+          }
+        },
+        o.member);
+  }
+}
+
+// Copies the options given as flags from flag_cfg into *cfg.
+void ApplyGivenFlags(const cli::FlagSet& flags, const ServeConfig& flag_cfg,
+                     const std::map<std::string, std::string>& lists, ServeConfig* cfg) {
+  for (const ServeOption& o : ServeOptions()) {
+    if (!flags.Given(FlagNameOf(o.key))) continue;
+    std::visit(
+        [&](auto m) {
+          using M = decltype(m);
+          if constexpr (std::is_same_v<M, int64_t Limits::*>) {
+            cfg->limits.*m = flag_cfg.limits.*m;
+          } else if constexpr (std::is_same_v<M, std::vector<std::string> ServeConfig::*>) {
+            cfg->*m = SplitComma(lists.at(o.key));
+          } else {
+            cfg->*m = flag_cfg.*m;
+          }
+        },
+        o.member);
+  }
+}
+
+Status LoadTokens(const ServeConfig& c, TokenTable* t) {
+  t->set_allow_unauthenticated(c.allow_unauthenticated);
+  if (!c.reader_tokens_file.empty()) {
+    VISA_RETURN_IF_ERROR(
+        t->LoadFile(c.reader_tokens_file, Role::kReader).WithContext("auth.reader_tokens_file"));
+  }
+  if (!c.writer_tokens_file.empty()) {
+    VISA_RETURN_IF_ERROR(
+        t->LoadFile(c.writer_tokens_file, Role::kWriter).WithContext("auth.writer_tokens_file"));
+  }
+  if (!c.admin_tokens_file.empty()) {
+    VISA_RETURN_IF_ERROR(
+        t->LoadFile(c.admin_tokens_file, Role::kAdmin).WithContext("auth.admin_tokens_file"));
+  }
+  return Status::Ok();
+}
+
+// An exclusive lock on <bank>/serve.lock for the life of the process (released by the kernel
+// when the process dies, SIGKILL included): one server works a bank at a time, so the leases it
+// finds at start belong to a dead process.
+class ServeLock {
+ public:
+  static StatusOr<std::unique_ptr<ServeLock>> Acquire(const std::string& dir) {
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    std::string path = dir + "/serve.lock";
+    int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd < 0) return Status::FailedPrecondition("cannot open " + path);
+    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+      ::close(fd);
+      return Status::FailedPrecondition("another `visa serve` is working this bank (" + path +
+                                        " is locked)");
+    }
+    std::string pid = std::to_string(::getpid()) + "\n";
+    if (::ftruncate(fd, 0) == 0) (void)!::write(fd, pid.data(), pid.size());
+    return std::unique_ptr<ServeLock>(new ServeLock(fd));
+  }
+  ~ServeLock() { ::close(fd_); }
+  ServeLock(const ServeLock&) = delete;
+  ServeLock& operator=(const ServeLock&) = delete;
+
+ private:
+  explicit ServeLock(int fd) : fd_(fd) {}
+  int fd_;
+};
+
+int Fail(const Status& s) {
+  Log(LogLevel::kError, "serve.failed", {{"error", s.ToString()}});
+  std::cerr << "visa serve: " << s.message() << "\n";
+  return 1;
+}
+
+}  // namespace
+
+int RunServe(const cli::Args& args) {
+  cli::FlagSet flags(
+      "visa serve",
+      "Runs the audit server: queues submitted crops in the bank, audits them with the VLM "
+      "endpoints, and serves the audits over gRPC. Every option can be set in a TOML file "
+      "(--config; the key is shown in brackets) and overridden by its flag. SIGTERM drains.",
+      "visa serve --config visa.toml --bank-dir bank/ --vlm-endpoints http://127.0.0.1:8000/v1");
+  std::string config_path;
+  flags.String("config", &config_path, "TOML configuration file (docs/service.md)");
+  ServeConfig flag_cfg;
+  std::map<std::string, std::string> lists;
+  RegisterOptionFlags(&flags, &flag_cfg, &lists);
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+
+  ServeConfig cfg;
+  if (!config_path.empty()) {
+    Status s = LoadServeConfigFile(config_path, &cfg);
+    if (!s.ok()) {
+      std::cerr << "visa serve: --config: " << s.message() << "\n";
+      return 2;
+    }
+  }
+  ApplyGivenFlags(flags, flag_cfg, lists, &cfg);
+  if (Status s = ValidateServeConfig(cfg); !s.ok()) {
+    std::cerr << "visa serve: " << s.message() << "\n";
+    return 2;
+  }
+  std::optional<LogLevel> level = LogLevelFromName(cfg.log_level);
+  if (!level) {
+    std::cerr << "visa serve: server.log_level: expected debug, info, warn or error\n";
+    return 2;
+  }
+  SetLogLevel(*level);
+
+  TokenTable tokens;
+  if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return Fail(s);
+  if (tokens.allow_unauthenticated()) {
+    Log(LogLevel::kWarn, "serve.unauthenticated", {{"note", "every caller is admin"}});
+  }
+
+  StatusOr<std::unique_ptr<ServeLock>> lock = ServeLock::Acquire(cfg.bank_dir);
+  if (!lock.ok()) return Fail(lock.status().WithContext("bank.dir"));
+  storage::BankOptions bo;
+  bo.create_shards = static_cast<uint32_t>(cfg.shards == 0 ? 1 : cfg.shards);
+  if (cfg.shards == 0 && storage::BankExists(cfg.bank_dir)) bo.create_shards = 0;
+  bo.durability = cfg.synchronous_full ? storage::Durability::kFull : storage::Durability::kNormal;
+  StatusOr<std::unique_ptr<storage::Bank>> bank = storage::Bank::Open(cfg.bank_dir, bo);
+  if (!bank.ok()) return Fail(bank.status().WithContext("bank.dir " + cfg.bank_dir));
+  // Leases left by a process that died (SIGKILL, power loss) run again now, not at expiry.
+  StatusOr<int64_t> orphans = (*bank)->ReleaseAllLeases();
+  if (!orphans.ok()) return Fail(orphans.status().WithContext("bank.dir " + cfg.bank_dir));
+  StatusOr<storage::StateCounts> counts = (*bank)->CountsByState();
+  if (counts.ok()) {
+    Log(LogLevel::kInfo, "bank.open",
+        {{"dir", cfg.bank_dir},
+         {"shards", std::to_string((*bank)->shard_count())},
+         {"pending", std::to_string(counts->pending)},
+         {"done", std::to_string(counts->done)},
+         {"failed", std::to_string(counts->failed)},
+         {"orphan_leases_released", std::to_string(*orphans)}});
+  }
+
+  // Without endpoints the server queues and serves, but audits nothing (a read-only replica,
+  // or a queue filled before the GPUs are up).
+  if (!cfg.endpoints.empty()) {
+    return Fail(Status::Unimplemented("vlm.endpoints: this build has no VLM client yet"));
+  }
+  WorkControl* work = nullptr;
+
+  cli::InstallInterruptHandlers();
+  StatusOr<std::unique_ptr<AuditServer>> server =
+      AuditServer::Start(cfg, bank->get(), &tokens, work);
+  if (!server.ok()) return Fail(server.status());
+  Log(LogLevel::kInfo, "serve.listening",
+      {{"listen", cfg.listen},
+       {"port", std::to_string((*server)->port())},
+       {"tls", (*server)->tls() ? "on" : "off"},
+       {"mtls", cfg.tls_client_ca.empty() ? "off" : "on"},
+       {"reflection", cfg.reflection ? "on" : "off"},
+       {"workers", work ? "on" : "off"}});
+  if (!cfg.port_file.empty()) {
+    std::string tmp = cfg.port_file + ".tmp";
+    std::ofstream(tmp) << (*server)->port() << "\n";
+    std::rename(tmp.c_str(), cfg.port_file.c_str());
+  }
+
+  while (!cli::InterruptRequested()) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  Log(LogLevel::kInfo, "serve.draining", {{"drain_s", std::to_string(cfg.drain_s)}});
+  (*server)->SetDraining();
+  (*server)->Shutdown(std::chrono::seconds(2));
+  Log(LogLevel::kInfo, "serve.stopped");
+  return 0;
+}
+
+}  // namespace visa::server

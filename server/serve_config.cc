@@ -1,0 +1,203 @@
+#include "server/serve_config.h"
+
+#include <toml++/toml.h>
+
+#include <fstream>
+#include <set>
+#include <sstream>
+
+namespace visa::server {
+
+const std::vector<ServeOption>& ServeOptions() {
+  static const std::vector<ServeOption> kOptions = {
+      {"server.listen", &ServeConfig::listen, "address:port to listen on (loopback by default)"},
+      {"server.reflection", &ServeConfig::reflection, "serve gRPC server reflection"},
+      {"server.log_level", &ServeConfig::log_level, "debug, info, warn or error"},
+      {"server.port_file", &ServeConfig::port_file,
+       "write the bound port to this file once listening (for listen = \"127.0.0.1:0\")"},
+      {"limits.max_message_bytes", &Limits::max_message_bytes, "largest gRPC message, bytes"},
+      {"limits.max_image_bytes", &Limits::max_image_bytes, "largest crop image, bytes"},
+      {"limits.max_image_pixels", &Limits::max_image_pixels, "largest crop image, pixels"},
+      {"limits.max_batch_keys", &Limits::max_batch_keys, "most keys in one BatchGetAudits"},
+      {"limits.max_page_size", &Limits::max_page_size, "most records in one ListAudits page"},
+      {"tls.cert", &ServeConfig::tls_cert, "PEM certificate chain (TLS on with tls.key)"},
+      {"tls.key", &ServeConfig::tls_key, "PEM private key"},
+      {"tls.client_ca", &ServeConfig::tls_client_ca,
+       "PEM CA; when set, clients must present a certificate signed by it (mutual TLS)"},
+      {"auth.reader_tokens_file", &ServeConfig::reader_tokens_file,
+       "file of reader tokens, one per line"},
+      {"auth.writer_tokens_file", &ServeConfig::writer_tokens_file,
+       "file of writer tokens, one per line"},
+      {"auth.admin_tokens_file", &ServeConfig::admin_tokens_file,
+       "file of admin tokens, one per line"},
+      {"auth.allow_unauthenticated", &ServeConfig::allow_unauthenticated,
+       "every caller is admin without a token (local sandbox only)"},
+      {"bank.dir", &ServeConfig::bank_dir, "audit bank directory (created when absent)"},
+      {"bank.shards", &ServeConfig::shards,
+       "shard count of a new bank (0 = 1); when set, an existing bank must have as many"},
+      {"bank.synchronous_full", &ServeConfig::synchronous_full,
+       "fsync every commit (survives power loss; default survives a process crash)"},
+      {"vlm.endpoints", &ServeConfig::endpoints,
+       "OpenAI-compatible base URLs (TOML array; flag: comma-separated)"},
+      {"vlm.model", &ServeConfig::model, "model name the endpoints serve"},
+      {"vlm.api_key_env", &ServeConfig::api_key_env, "environment variable holding the API key"},
+      {"vlm.api_key_file", &ServeConfig::api_key_file, "file holding the API key"},
+      {"vlm.max_in_flight", &ServeConfig::max_in_flight, "requests in flight per endpoint"},
+      {"vlm.connect_timeout_s", &ServeConfig::connect_timeout_s, "connect timeout, seconds"},
+      {"vlm.request_timeout_s", &ServeConfig::request_timeout_s, "request timeout, seconds"},
+      {"vlm.max_attempts", &ServeConfig::max_attempts, "attempts per crop before it fails"},
+      {"vlm.structured_output", &ServeConfig::structured_output,
+       "send the answer's JSON schema as response_format"},
+      {"workers.lease_s", &ServeConfig::lease_s,
+       "seconds before a leased crop goes back to pending"},
+      {"workers.drain_s", &ServeConfig::drain_s,
+       "seconds SIGTERM waits for in-flight work before releasing it"},
+      {"workers.lease_batch", &ServeConfig::lease_batch, "most crops leased at once"},
+      {"workers.start_paused", &ServeConfig::start_paused, "start with the workers paused"},
+  };
+  return kOptions;
+}
+
+std::string FlagNameOf(const char* key) {
+  std::string s = key;
+  for (char& c : s) {
+    if (c == '.' || c == '_') c = '-';
+  }
+  return s;
+}
+
+namespace {
+
+std::string Where(const std::string& source, const toml::node& n, const std::string& key) {
+  std::ostringstream o;
+  o << source << ":" << n.source().begin.line << ": " << key;
+  return o.str();
+}
+
+Status SetFromNode(const ServeOption& opt, const toml::node& n, const std::string& where,
+                   ServeConfig* c) {
+  auto bad = [&](const char* want) {
+    return Status::InvalidArgument(where + ": expected " + std::string(want));
+  };
+  return std::visit(
+      [&](auto member) -> Status {
+        using M = decltype(member);
+        if constexpr (std::is_same_v<M, std::string ServeConfig::*>) {
+          auto v = n.value<std::string>();
+          if (!n.is_string() || !v) return bad("a string");
+          c->*member = *v;
+        } else if constexpr (std::is_same_v<M, int64_t ServeConfig::*> ||
+                             std::is_same_v<M, int64_t Limits::*>) {
+          if (!n.is_integer()) return bad("an integer");
+          int64_t v = *n.value<int64_t>();
+          if (v < 0) return bad("a non-negative integer");
+          if constexpr (std::is_same_v<M, int64_t Limits::*>) {
+            c->limits.*member = v;
+          } else {
+            c->*member = v;
+          }
+        } else if constexpr (std::is_same_v<M, double ServeConfig::*>) {
+          if (!n.is_number()) return bad("a number");
+          double v = *n.value<double>();
+          if (!(v >= 0)) return bad("a non-negative number");
+          c->*member = v;
+        } else if constexpr (std::is_same_v<M, bool ServeConfig::*>) {
+          if (!n.is_boolean()) return bad("true or false");
+          c->*member = *n.value<bool>();
+        } else {
+          const toml::array* arr = n.as_array();
+          if (arr == nullptr) return bad("an array of strings");
+          std::vector<std::string> out;
+          for (const toml::node& e : *arr) {
+            if (!e.is_string()) return bad("an array of strings");
+            out.push_back(*e.value<std::string>());
+          }
+          c->*member = std::move(out);
+        }
+        return Status::Ok();
+      },
+      opt.member);
+}
+
+}  // namespace
+
+Status LoadServeConfigString(std::string_view text, const std::string& source,
+                             ServeConfig* config) {
+  toml::table root;
+  try {
+    root = toml::parse(text, source);
+  } catch (const toml::parse_error& e) {
+    std::ostringstream o;
+    o << source << ":" << e.source().begin.line << ": " << e.description();
+    return Status::InvalidArgument(o.str());
+  }
+  std::set<std::string> known;
+  for (const ServeOption& o : ServeOptions()) known.insert(o.key);
+  ServeConfig c = *config;
+  for (const auto& [section_key, section_node] : root) {
+    std::string section(section_key.str());
+    const toml::table* section_table = section_node.as_table();
+    if (section_table == nullptr) {
+      return Status::InvalidArgument(Where(source, section_node, section) +
+                                     ": expected a [section] table");
+    }
+    for (const auto& [k, n] : *section_table) {
+      std::string key = section + "." + std::string(k.str());
+      if (known.count(key) == 0) {
+        return Status::InvalidArgument(Where(source, n, key) +
+                                       ": unknown option (see docs/service.md)");
+      }
+      for (const ServeOption& o : ServeOptions()) {
+        if (key == o.key) VISA_RETURN_IF_ERROR(SetFromNode(o, n, Where(source, n, key), &c));
+      }
+    }
+  }
+  *config = std::move(c);
+  return Status::Ok();
+}
+
+Status LoadServeConfigFile(const std::string& path, ServeConfig* config) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Status::NotFound("config file: cannot read " + path);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return LoadServeConfigString(s.str(), path, config);
+}
+
+Status ValidateServeConfig(const ServeConfig& c) {
+  if (c.tls_cert.empty() != c.tls_key.empty()) {
+    return Status::InvalidArgument("tls.cert and tls.key: give both or neither");
+  }
+  if (!c.tls_client_ca.empty() && c.tls_cert.empty()) {
+    return Status::InvalidArgument("tls.client_ca: needs tls.cert and tls.key");
+  }
+  if (c.bank_dir.empty()) return Status::InvalidArgument("bank.dir: required");
+  if (c.shards < 0 || c.shards > 4096) {
+    return Status::InvalidArgument("bank.shards: must be 0..4096");
+  }
+  if (c.listen.find(':') == std::string::npos) {
+    return Status::InvalidArgument("server.listen: expected host:port, got '" + c.listen + "'");
+  }
+  if (c.reader_tokens_file.empty() && c.writer_tokens_file.empty() && c.admin_tokens_file.empty() &&
+      !c.allow_unauthenticated) {
+    return Status::InvalidArgument(
+        "auth: no token file given (auth.reader_tokens_file, auth.writer_tokens_file, "
+        "auth.admin_tokens_file); set auth.allow_unauthenticated for a local sandbox");
+  }
+  if (c.limits.max_message_bytes < 1024) {
+    return Status::InvalidArgument("limits.max_message_bytes: at least 1024");
+  }
+  if (c.limits.max_image_bytes + 65536 > c.limits.max_message_bytes) {
+    return Status::InvalidArgument(
+        "limits.max_image_bytes: must leave 64 KiB below limits.max_message_bytes");
+  }
+  if (c.limits.max_batch_keys < 1) return Status::InvalidArgument("limits.max_batch_keys: >= 1");
+  if (c.limits.max_page_size < 1) return Status::InvalidArgument("limits.max_page_size: >= 1");
+  if (c.max_in_flight < 1) return Status::InvalidArgument("vlm.max_in_flight: >= 1");
+  if (c.max_attempts < 1) return Status::InvalidArgument("vlm.max_attempts: >= 1");
+  if (c.lease_batch < 1) return Status::InvalidArgument("workers.lease_batch: >= 1");
+  if (c.lease_s < 1) return Status::InvalidArgument("workers.lease_s: at least 1 second");
+  return Status::Ok();
+}
+
+}  // namespace visa::server

@@ -1,0 +1,92 @@
+// The configuration of `visa serve`: every option has a TOML key ("tls.cert") and a flag
+// ("--tls-cert"); a flag given on the command line overrides the file.
+//
+//   # visa.toml
+//   [server]
+//   listen = "127.0.0.1:50051"
+//   [auth]
+//   reader_tokens_file = "/etc/visa/reader.tokens"
+//
+//   ServeConfig c;
+//   VISA_RETURN_IF_ERROR(LoadServeConfigFile("visa.toml", &c));
+//
+// The table of options (ServeOptions()) is the one definition the loader, the flags and
+// docs/service.md follow. Errors: INVALID_ARGUMENT naming the file, line and key for a bad
+// value or an unknown key; NOT_FOUND for a missing file. Thread safety: plain values.
+#ifndef VISA_SERVER_SERVE_CONFIG_H_
+#define VISA_SERVER_SERVE_CONFIG_H_
+
+#include <cstdint>
+#include <string>
+#include <variant>
+#include <vector>
+
+#include "core/status.h"
+#include "server/limits.h"
+
+namespace visa::server {
+
+struct ServeConfig {
+  // [server]
+  std::string listen = "127.0.0.1:50051";
+  bool reflection = true;
+  std::string log_level = "info";
+  std::string port_file;  // when set, the bound port is written here once listening
+  // [limits]
+  Limits limits;
+  // [tls]
+  std::string tls_cert;       // PEM certificate chain; with tls_key turns TLS on
+  std::string tls_key;        // PEM private key
+  std::string tls_client_ca;  // PEM CA: clients must present a certificate it signed (mTLS)
+  // [auth]
+  std::string reader_tokens_file;
+  std::string writer_tokens_file;
+  std::string admin_tokens_file;
+  bool allow_unauthenticated = false;
+  // [bank]
+  std::string bank_dir;
+  int64_t shards = 0;  // of a new bank (0 = 1); when given, an existing bank must have as many
+  bool synchronous_full = false;
+  // [vlm]
+  std::vector<std::string> endpoints;  // base URLs, e.g. "http://127.0.0.1:8000/v1"
+  std::string model = "Qwen/Qwen3-VL-8B-Instruct";
+  std::string api_key_env;  // name of the variable holding the API key; "" = none
+  std::string api_key_file;
+  int64_t max_in_flight = 64;  // per endpoint
+  double connect_timeout_s = 5;
+  double request_timeout_s = 120;
+  int64_t max_attempts = 5;
+  bool structured_output = false;
+  // [workers]
+  double lease_s = 300;       // a leased crop returns to pending after this long
+  double drain_s = 30;        // SIGTERM: in-flight work is finished or released within this
+  int64_t lease_batch = 256;  // at most this many crops leased at once
+  bool start_paused = false;
+};
+
+using ServeMember =
+    std::variant<std::string ServeConfig::*, int64_t ServeConfig::*, double ServeConfig::*,
+                 bool ServeConfig::*, std::vector<std::string> ServeConfig::*, int64_t Limits::*>;
+
+struct ServeOption {
+  const char* key;  // "section.name"; the flag is the key with '.' and '_' as '-'
+  ServeMember member;
+  const char* help;
+};
+
+const std::vector<ServeOption>& ServeOptions();
+
+// "tls.client_ca" -> "tls-client-ca".
+std::string FlagNameOf(const char* key);
+
+// Reads a TOML file into *config (keys absent from the file keep their current values).
+Status LoadServeConfigFile(const std::string& path, ServeConfig* config);
+Status LoadServeConfigString(std::string_view toml, const std::string& source_name,
+                             ServeConfig* config);
+
+// Checks cross-option rules (tls_cert without tls_key, no bank, no endpoint, ...).
+Status ValidateServeConfig(const ServeConfig& c);
+
+}  // namespace visa::server
+
+#endif  // VISA_SERVER_SERVE_CONFIG_H_

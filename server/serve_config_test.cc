@@ -1,0 +1,96 @@
+#include "server/serve_config.h"
+
+#include <gtest/gtest.h>
+
+#include <set>
+
+namespace visa::server {
+namespace {
+
+TEST(ServeConfigTest, DefaultsListenOnLoopback) {
+  ServeConfig c;
+  EXPECT_EQ(c.listen.rfind("127.0.0.1:", 0), 0u);
+}
+
+TEST(ServeConfigTest, FileSetsEveryKind) {
+  ServeConfig c;
+  Status s = LoadServeConfigString(R"(
+[server]
+listen = "127.0.0.1:6000"
+reflection = false
+[limits]
+max_batch_keys = 64
+[tls]
+cert = "/c.pem"
+key = "/k.pem"
+[bank]
+dir = "/b"
+shards = 4
+[vlm]
+endpoints = ["http://127.0.0.1:1/v1", "http://127.0.0.1:2/v1"]
+request_timeout_s = 2.5
+)",
+                                   "visa.toml", &c);
+  ASSERT_TRUE(s.ok()) << s.ToString();
+  EXPECT_EQ(c.listen, "127.0.0.1:6000");
+  EXPECT_FALSE(c.reflection);
+  EXPECT_EQ(c.limits.max_batch_keys, 64);
+  EXPECT_EQ(c.tls_cert, "/c.pem");
+  EXPECT_EQ(c.shards, 4);
+  EXPECT_EQ(c.endpoints.size(), 2u);
+  EXPECT_DOUBLE_EQ(c.request_timeout_s, 2.5);
+  EXPECT_EQ(c.model, ServeConfig().model);  // untouched keys keep their value
+}
+
+TEST(ServeConfigTest, ErrorsNameFileLineAndKey) {
+  struct Case {
+    const char* toml;
+    const char* want;
+  };
+  const Case cases[] = {
+      {"[server]\nlisten = 5\n", "visa.toml:2: server.listen: expected a string"},
+      {"[server]\nlistne = \"x\"\n", "visa.toml:2: server.listne: unknown option"},
+      {"[bank]\nshards = -1\n", "visa.toml:2: bank.shards: expected a non-negative integer"},
+      {"[vlm]\nendpoints = \"http://x\"\n", "visa.toml:2: vlm.endpoints: expected an array"},
+      {"listen = \"x\"\n", "visa.toml:1: listen: expected a [section] table"},
+      {"[server\n", "visa.toml:1:"},
+  };
+  for (const Case& c : cases) {
+    ServeConfig cfg;
+    Status s = LoadServeConfigString(c.toml, "visa.toml", &cfg);
+    EXPECT_EQ(s.code(), StatusCode::kInvalidArgument) << c.toml;
+    EXPECT_EQ(s.message().rfind(c.want, 0), 0u) << s.message();
+  }
+  ServeConfig cfg;
+  EXPECT_EQ(LoadServeConfigFile("/nonexistent/visa.toml", &cfg).code(), StatusCode::kNotFound);
+}
+
+TEST(ServeConfigTest, EveryOptionHasADistinctFlag) {
+  std::set<std::string> flags;
+  for (const ServeOption& o : ServeOptions()) {
+    EXPECT_TRUE(flags.insert(FlagNameOf(o.key)).second) << o.key;
+  }
+  EXPECT_EQ(FlagNameOf("tls.client_ca"), "tls-client-ca");
+}
+
+TEST(ServeConfigTest, ValidationCatchesCrossOptionMistakes) {
+  ServeConfig ok;
+  ok.bank_dir = "/b";
+  ok.allow_unauthenticated = true;
+  ASSERT_TRUE(ValidateServeConfig(ok).ok());
+  ServeConfig c = ok;
+  c.tls_cert = "/c.pem";
+  EXPECT_EQ(ValidateServeConfig(c).message().rfind("tls.cert", 0), 0u);
+  c = ok;
+  c.allow_unauthenticated = false;
+  EXPECT_EQ(ValidateServeConfig(c).message().rfind("auth", 0), 0u);
+  c = ok;
+  c.bank_dir = "";
+  EXPECT_EQ(ValidateServeConfig(c).message().rfind("bank.dir", 0), 0u);
+  c = ok;
+  c.limits.max_image_bytes = c.limits.max_message_bytes;
+  EXPECT_EQ(ValidateServeConfig(c).message().rfind("limits.max_image_bytes", 0), 0u);
+}
+
+}  // namespace
+}  // namespace visa::server

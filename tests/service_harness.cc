@@ -1,0 +1,184 @@
+#include "tests/service_harness.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <thread>
+
+#include "core/record_json.h"
+#include "core/shard.h"
+#include "tests/tooling/appearance.h"
+
+namespace visa::testing {
+
+const char* TestRoleName(TestRole r) {
+  switch (r) {
+    case TestRole::kNone:
+      return "none";
+    case TestRole::kReader:
+      return "reader";
+    case TestRole::kWriter:
+      return "writer";
+    case TestRole::kAdmin:
+      return "admin";
+  }
+  return "?";
+}
+
+std::string TokenOf(TestRole r) {
+  switch (r) {
+    case TestRole::kNone:
+      return "";
+    case TestRole::kReader:
+      return "test-reader-token-6f1c2a9d";
+    case TestRole::kWriter:
+      return "test-writer-token-0b8e44f1";
+    case TestRole::kAdmin:
+      return "test-admin-token-93d7c5e2a";
+  }
+  return "";
+}
+
+void WriteTokenFiles(const std::string& dir) {
+  std::ofstream(dir + "/reader.tokens") << "# reader tokens\n"
+                                        << TokenOf(TestRole::kReader) << "\n";
+  std::ofstream(dir + "/writer.tokens") << TokenOf(TestRole::kWriter) << "\n";
+  std::ofstream(dir + "/admin.tokens") << TokenOf(TestRole::kAdmin) << "\n";
+}
+
+ServerProcess ServerProcess::Start(const std::string& dir, const std::vector<std::string>& extra) {
+  WriteTokenFiles(dir);
+  static int n = 0;
+  ServerProcess s;
+  std::string port_file = dir + "/port";
+  std::filesystem::remove(port_file);
+  s.log_path_ = dir + "/serve-" + std::to_string(getpid()) + "-" + std::to_string(n++) + ".log";
+  std::vector<std::string> argv = {VISA_BIN,
+                                   "serve",
+                                   "--server-listen",
+                                   "127.0.0.1:0",
+                                   "--server-port-file",
+                                   port_file,
+                                   "--bank-dir",
+                                   dir + "/bank",
+                                   "--auth-reader-tokens-file",
+                                   dir + "/reader.tokens",
+                                   "--auth-writer-tokens-file",
+                                   dir + "/writer.tokens",
+                                   "--auth-admin-tokens-file",
+                                   dir + "/admin.tokens"};
+  argv.insert(argv.end(), extra.begin(), extra.end());
+  s.child_ = Child::Start(argv, s.log_path_);
+  auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (std::chrono::steady_clock::now() < until) {
+    std::string p = ReadFile(port_file);
+    if (!p.empty()) {
+      s.port_ = std::stoi(p);
+      return s;
+    }
+    if (!s.child_.running()) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ADD_FAILURE() << "visa serve did not start:\n" << ReadFile(s.log_path_);
+  return s;
+}
+
+std::unique_ptr<client::AuditClient> ServerProcess::Client(TestRole role) const {
+  client::ClientOptions o;
+  o.server = address();
+  o.token = TokenOf(role);
+  o.timeout = std::chrono::seconds(20);
+  auto c = client::AuditClient::Connect(o);
+  EXPECT_TRUE(c.ok()) << c.status().ToString();
+  return c.ok() ? std::move(*c) : nullptr;
+}
+
+namespace {
+
+// A grey background with a box of the class's colour (tests/tooling/appearance.h).
+std::string PaintJpeg(ObjectClass c, int w, int h, double shade) {
+  cv::Mat img(h, w, CV_8UC3, cv::Scalar(110, 115, 120));
+  auto fg = ClassColor(c, shade);
+  cv::rectangle(img, cv::Point(w / 8, h / 8), cv::Point(w - w / 8, h - h / 8),
+                cv::Scalar(fg[2], fg[1], fg[0]), cv::FILLED);
+  std::vector<unsigned char> buf;
+  cv::imencode(".jpg", img, buf, {cv::IMWRITE_JPEG_QUALITY, 90});
+  return std::string(buf.begin(), buf.end());
+}
+
+}  // namespace
+
+std::vector<CropRecord> WriteCropDataset(const std::string& dir, int n, int seed) {
+  std::filesystem::create_directories(dir + "/crops");
+  std::ofstream manifest(dir + "/manifest.jsonl");
+  std::vector<CropRecord> out;
+  for (int i = 0; i < n; ++i) {
+    ObjectClass cls = ObjectClassAt((i * 7 + seed) % kNumObjectClasses);
+    CropRecord c;
+    char token[40];
+    std::snprintf(token, sizeof token, "%08x%08x%016x", seed, i, i * 2654435761u);
+    c.audit_key = token;
+    c.instance_token = token;
+    c.annotation_token = "ann" + std::to_string(i);
+    c.scene_token = "scene" + std::to_string(i % 3);
+    c.scene_name = "scene-000" + std::to_string(i % 3);
+    c.sample_token = "sample" + std::to_string(i % 7);
+    c.frame_index = i % 7;
+    c.box_index = i;
+    c.camera = "CAM_FRONT";
+    c.category_name = "test.category";
+    c.annotation_class = cls;
+    int w = 48 + (i * 13) % 64, h = 40 + (i * 29) % 72;
+    c.tight_box = {10, 10, 10.0 + w, 10.0 + h};
+    c.padded_box = {5, 5, 15.0 + w, 15.0 + h};
+    c.depth = 5 + i % 30;
+    c.visibility_ratio = 1;
+    c.lidar_points = 20 + i;
+    c.source_width = 1600;
+    c.source_height = 900;
+    std::string jpeg = PaintJpeg(cls, w, h, 0.55 + 0.04 * (i % 10));
+    c.crop_width = w;
+    c.crop_height = h;
+    c.image_path = "crops/" + c.audit_key + ".jpg";
+    c.image_hash = Hex64(Fnv1a64(jpeg));
+    std::ofstream(dir + "/" + c.image_path, std::ios::binary) << jpeg;
+    manifest << CropRecordToJsonLine(c) << "\n";
+    out.push_back(c);
+  }
+  return out;
+}
+
+AuditRecord SampleAudit(const CropRecord& crop, int i) {
+  AuditRecord r;
+  r.crop = crop;
+  r.audit.cls = crop.annotation_class;
+  r.audit.confidence = 0.5 + 0.01 * (i % 50);
+  r.audit.confusions = std::vector<Confusion>{};
+  r.audit.subtype = "sample";
+  r.audit.attributes = std::array<bool, kNumAttributes>{};
+  r.audit.motion_likelihood = 0.2;
+  r.audit.visibility = Visibility::kClear;
+  r.audit.reliability = 0.9;
+  r.audit.reason = "A test audit.";
+  r.status = i % 5 == 0 ? AuditStatus::kRepaired : AuditStatus::kValid;
+  if (r.status == AuditStatus::kRepaired) r.repairs = {"class_confidence 90 read as a percentage"};
+  r.raw_response = std::string(600, 'x');
+  r.finish_reason = "stop";
+  r.model = "test-model";
+  r.prompt_version = "test-prompt";
+  r.endpoint = "http://127.0.0.1:1/v1";
+  r.attempts = 1;
+  r.latency_ms = 12.5;
+  r.prompt_tokens = 900;
+  r.completion_tokens = 150;
+  r.created_unix_ms = 1765000000000 + i;
+  r.completed_unix_ms = 1765000100000 + i;
+  return r;
+}
+
+}  // namespace visa::testing
