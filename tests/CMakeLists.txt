@@ -59,5 +59,7 @@ visa_strict(visa_service_harness)
 
 visa_test(NAME service_query_e2e_test SOURCES service_query_e2e_test.cc
           LIBS visa_service_harness LABELS e2e)
+target_compile_definitions(service_query_e2e_test PRIVATE
+                           VISA_SERVICE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(service_query_e2e_test visa)
 

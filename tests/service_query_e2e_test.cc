@@ -568,8 +568,9 @@ TEST_F(ServiceQueryTest, ServeNamesTheBadOption) {
 TEST_F(ServiceQueryTest, PythonClientFindsTheServiceByReflectionAndFetchesAnAudit) {
   if (!std::filesystem::exists("/usr/bin/python3")) GTEST_SKIP() << "no /usr/bin/python3";
   const AuditRecord& a = (*audits_)[3];
+  // ctest's environment, else the tree this test was built from.
   const char* src = std::getenv("VISA_SOURCE_DIR");
-  ASSERT_NE(src, nullptr) << "VISA_SOURCE_DIR is not set (ctest sets it)";
+  if (src == nullptr) src = VISA_SERVICE_SOURCE_DIR;
   RunResult r =
       RunProcess({"/usr/bin/python3", std::string(src) + "/tests/service_python_client.py",
                   server_->address(), TokenOf(TestRole::kReader), a.key()});
