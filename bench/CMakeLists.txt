@@ -21,3 +21,9 @@ visa_strict(vlm_client_bench)
 add_executable(bank_bench bank_bench.cc)
 target_link_libraries(bank_bench PRIVATE visa::storage visa::storage_testing visa::cli)
 visa_strict(bank_bench)
+
+# The audit service: BatchGetAudits latency/throughput and end-to-end generation (issue 7).
+add_executable(service_bench service_bench.cc)
+target_link_libraries(service_bench PRIVATE visa::server visa::client visa_service_harness)
+visa_strict(service_bench)
+add_dependencies(service_bench visa_vlm_sim_bin)

@@ -5,6 +5,7 @@ find_package(tomlplusplus CONFIG REQUIRED)
 add_library(visa_server
   audit_server.cc
   audit_service.cc
+  audit_worker.cc
   auth.cc
   crop_intake.cc
   curl_info.cc

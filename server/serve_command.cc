@@ -13,9 +13,12 @@
 
 #include "client/flags.h"
 #include "client/interrupt.h"
+#include "core/prompt.h"
 #include "server/audit_server.h"
+#include "server/audit_worker.h"
 #include "server/log.h"
 #include "server/serve_config.h"
+#include "server/vlm/vlm_client.h"
 
 namespace visa::server {
 namespace {
@@ -92,6 +95,24 @@ Status LoadTokens(const ServeConfig& c, TokenTable* t) {
         t->LoadFile(c.admin_tokens_file, Role::kAdmin).WithContext("auth.admin_tokens_file"));
   }
   return Status::Ok();
+}
+
+vlm::VlmClientOptions VlmOptionsOf(const ServeConfig& c) {
+  vlm::VlmClientOptions o;
+  for (const std::string& url : c.endpoints) {
+    o.endpoints.push_back({url, static_cast<int>(c.max_in_flight)});
+  }
+  o.model = c.model;
+  o.api_key_env = c.api_key_env;
+  o.api_key_file = c.api_key_file;
+  if (c.structured_output) o.json_schema = AuditPrompt::Get().JsonSchema().dump();
+  o.connect_timeout_ms = static_cast<int>(c.connect_timeout_s * 1000);
+  o.request_timeout_ms = static_cast<int>(c.request_timeout_s * 1000);
+  o.max_attempts = static_cast<int>(c.max_attempts);
+  o.log = [](std::string_view line) {
+    Log(LogLevel::kWarn, "vlm.event", {{"message", std::string(line)}});
+  };
+  return o;
 }
 
 // An exclusive lock on <bank>/serve.lock for the life of the process (released by the kernel
@@ -195,10 +216,27 @@ int RunServe(const cli::Args& args) {
 
   // Without endpoints the server queues and serves, but audits nothing (a read-only replica,
   // or a queue filled before the GPUs are up).
+  std::unique_ptr<vlm::VlmClient> vlm;
+  std::unique_ptr<AuditWorker> worker;
   if (!cfg.endpoints.empty()) {
-    return Fail(Status::Unimplemented("vlm.endpoints: this build has no VLM client yet"));
+    StatusOr<std::unique_ptr<vlm::VlmClient>> c = vlm::VlmClient::Create(VlmOptionsOf(cfg));
+    if (!c.ok()) return Fail(c.status().WithContext("vlm.endpoints"));
+    vlm = std::move(*c);
+    WorkerOptions wo;
+    wo.lease = std::chrono::milliseconds(static_cast<int64_t>(cfg.lease_s * 1000));
+    wo.lease_batch = static_cast<int>(cfg.lease_batch);
+    wo.prompt = AuditPrompt::Get().text;
+    wo.prompt_version = AuditPrompt::Get().version;
+    wo.start_paused = cfg.start_paused;
+    worker = std::make_unique<AuditWorker>(bank->get(), vlm.get(), wo);
+    worker->Start();
+    Log(LogLevel::kInfo, "worker.started",
+        {{"endpoints", std::to_string(cfg.endpoints.size())},
+         {"max_in_flight", std::to_string(cfg.max_in_flight)},
+         {"prompt_version", wo.prompt_version},
+         {"paused", cfg.start_paused ? "true" : "false"}});
   }
-  WorkControl* work = nullptr;
+  WorkControl* work = worker.get();
 
   cli::InstallInterruptHandlers();
   StatusOr<std::unique_ptr<AuditServer>> server =
@@ -220,7 +258,12 @@ int RunServe(const cli::Args& args) {
   while (!cli::InterruptRequested()) std::this_thread::sleep_for(std::chrono::milliseconds(50));
   Log(LogLevel::kInfo, "serve.draining", {{"drain_s", std::to_string(cfg.drain_s)}});
   (*server)->SetDraining();
+  if (worker) {
+    worker->Drain(std::chrono::milliseconds(static_cast<int64_t>(cfg.drain_s * 1000)));
+  }
   (*server)->Shutdown(std::chrono::seconds(2));
+  worker.reset();
+  vlm.reset();
   Log(LogLevel::kInfo, "serve.stopped");
   return 0;
 }

@@ -52,7 +52,7 @@ add_dependencies(bank_cli_e2e_test visa)
 
 # The audit service end to end: a real `visa serve` process, real clients over loopback gRPC.
 add_library(visa_service_harness STATIC service_harness.cc)
-target_link_libraries(visa_service_harness PUBLIC visa::client visa::testing
+target_link_libraries(visa_service_harness PUBLIC visa::client visa::testing visa::vlm_sim
                       visa::storage visa::server GTest::gtest OpenCV::imgcodecs)
 target_compile_definitions(visa_service_harness PUBLIC VISA_BIN="$<TARGET_FILE:visa>")
 visa_strict(visa_service_harness)
@@ -63,3 +63,9 @@ target_compile_definitions(service_query_e2e_test PRIVATE
                            VISA_SERVICE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(service_query_e2e_test visa)
 
+
+visa_test(NAME service_pipeline_e2e_test SOURCES service_pipeline_e2e_test.cc
+          LIBS visa_service_harness LABELS e2e TIMEOUT 300)
+target_compile_definitions(service_pipeline_e2e_test PRIVATE
+                           VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
+add_dependencies(service_pipeline_e2e_test visa visa_vlm_sim_bin)

@@ -6,13 +6,11 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 #include <thread>
 
 #include "core/record_json.h"
 #include "core/shard.h"
-#include "tests/tooling/appearance.h"
+#include "tests/tooling/painted_crop.h"
 
 namespace visa::testing {
 
@@ -98,21 +96,6 @@ std::unique_ptr<client::AuditClient> ServerProcess::Client(TestRole role) const 
   return c.ok() ? std::move(*c) : nullptr;
 }
 
-namespace {
-
-// A grey background with a box of the class's colour (tests/tooling/appearance.h).
-std::string PaintJpeg(ObjectClass c, int w, int h, double shade) {
-  cv::Mat img(h, w, CV_8UC3, cv::Scalar(110, 115, 120));
-  auto fg = ClassColor(c, shade);
-  cv::rectangle(img, cv::Point(w / 8, h / 8), cv::Point(w - w / 8, h - h / 8),
-                cv::Scalar(fg[2], fg[1], fg[0]), cv::FILLED);
-  std::vector<unsigned char> buf;
-  cv::imencode(".jpg", img, buf, {cv::IMWRITE_JPEG_QUALITY, 90});
-  return std::string(buf.begin(), buf.end());
-}
-
-}  // namespace
-
 std::vector<CropRecord> WriteCropDataset(const std::string& dir, int n, int seed) {
   std::filesystem::create_directories(dir + "/crops");
   std::ofstream manifest(dir + "/manifest.jsonl");
@@ -141,7 +124,13 @@ std::vector<CropRecord> WriteCropDataset(const std::string& dir, int n, int seed
     c.lidar_points = 20 + i;
     c.source_width = 1600;
     c.source_height = 900;
-    std::string jpeg = PaintJpeg(cls, w, h, 0.55 + 0.04 * (i % 10));
+    CropSpec spec;
+    spec.cls = cls;
+    spec.width = w;
+    spec.height = h;
+    spec.shade = 0.55 + 0.04 * (i % 10);
+    spec.seed = static_cast<uint64_t>(seed * 100003 + i);
+    std::string jpeg = PaintCropJpeg(spec);
     c.crop_width = w;
     c.crop_height = h;
     c.image_path = "crops/" + c.audit_key + ".jpg";

@@ -1,0 +1,265 @@
+// The whole pipeline with real processes: `visa serve` against the VLM simulator, crops from a
+// manifest streamed by `visa submit`, audits read back over gRPC; then the same crops again,
+// a SIGKILL mid-run with a restart, a SIGTERM drain, pause/resume and retry-failed.
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <filesystem>
+#include <set>
+#include <thread>
+
+#include "core/prompt.h"
+#include "storage/bank.h"
+#include "tests/service_harness.h"
+#include "tests/tooling/sim_process.h"
+
+namespace visa::testing {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Waits until nothing is pending or leased (and at least `total` crops are known).
+v1::Progress WaitUntilDone(client::AuditClient* c, int64_t total,
+                           std::chrono::seconds timeout = std::chrono::seconds(60)) {
+  v1::Progress last;
+  auto until = Clock::now() + timeout;
+  while (Clock::now() < until) {
+    StatusOr<v1::Progress> p = c->GetProgress();
+    if (p.ok()) {
+      last = *p;
+      if (p->total() >= total && p->pending() == 0 && p->leased() == 0) return last;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ADD_FAILURE() << "not done in time: pending=" << last.pending() << " leased=" << last.leased()
+                << " done=" << last.done() << " failed=" << last.failed();
+  return last;
+}
+
+std::vector<std::string> KeysOf(const std::vector<CropRecord>& crops) {
+  std::vector<std::string> keys;
+  for (const CropRecord& c : crops) keys.push_back(c.audit_key);
+  return keys;
+}
+
+RunResult Submit(const ServerProcess& s, const std::string& dir) {
+  return RunProcess({VISA_BIN, "submit", "--server", s.address(), "--token-file",
+                     dir + "/writer.tokens", "--manifest", dir + "/manifest.jsonl", "--chunk",
+                     "50"});
+}
+
+std::vector<std::string> ServeArgs(const SimProcess& sim, int in_flight) {
+  return {"--vlm-endpoints",     sim.base_url(),
+          "--vlm-max-in-flight", std::to_string(in_flight),
+          "--bank-shards",       "3",
+          "--workers-drain-s",   "10"};
+}
+
+TEST(ServicePipelineTest, EveryCropEndsWithAnAuditAndSubmittingTwiceChangesNothing) {
+  std::string dir = MakeTempDir("pipeline");
+  std::vector<CropRecord> crops = WriteCropDataset(dir, 120);
+  SimProcess sim = SimProcess::Start(VISA_SIM_BIN, {}, 11);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  ServerProcess s = ServerProcess::Start(dir, ServeArgs(sim, 8));
+  ASSERT_GT(s.port(), 0);
+
+  RunResult sub = Submit(s, dir);
+  ASSERT_EQ(sub.exit_code, 0) << sub.err;
+  EXPECT_NE(sub.err.find("120 crops sent: 120 accepted, 0 already known, 0 rejected"),
+            std::string::npos)
+      << sub.err;
+
+  auto reader = s.Client(TestRole::kReader);
+  v1::Progress p = WaitUntilDone(reader.get(), 120);
+  EXPECT_EQ(p.done(), 120);
+  EXPECT_EQ(p.failed(), 0);
+  ASSERT_EQ(p.endpoints_size(), 1);
+  EXPECT_EQ(p.endpoints(0).successes(), 120);
+
+  StatusOr<client::AuditBatch> b = reader->BatchGetAudits(KeysOf(crops));
+  ASSERT_TRUE(b.ok()) << b.status().ToString();
+  EXPECT_TRUE(b->missing.empty());
+  ASSERT_EQ(b->found.size(), crops.size());
+  int agree = 0;
+  for (size_t i = 0; i < crops.size(); ++i) {
+    const AuditRecord& a = b->found[i];
+    EXPECT_EQ(a.crop, crops[i]) << "the stored crop record is the submitted one";
+    EXPECT_NE(a.status, AuditStatus::kFailed);
+    EXPECT_FALSE(a.raw_response.empty());
+    EXPECT_EQ(a.prompt_version, AuditPrompt::Get().version);
+    EXPECT_EQ(a.endpoint, sim.base_url());
+    EXPECT_GE(a.completed_unix_ms, a.created_unix_ms);
+    agree += a.audit.cls == crops[i].annotation_class;
+  }
+  // The simulator sees only pixels; the painted colours carry the class.
+  EXPECT_GT(agree, 100) << "of 120";
+
+  // The simulator was asked once per crop.
+  std::vector<nlohmann::json> log = sim.Log();
+  EXPECT_EQ(log.size(), 120u);
+  std::set<std::string> hashes;
+  for (const auto& line : log) hashes.insert(line["image_hash"].get<std::string>());
+  EXPECT_EQ(hashes.size(), 120u);
+
+  // Again: nothing accepted, nothing sent, nothing changed.
+  RunResult again = Submit(s, dir);
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_NE(again.err.find("0 accepted, 120 already known"), std::string::npos) << again.err;
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  EXPECT_EQ(sim.Log().size(), 120u);
+  StatusOr<client::AuditBatch> b2 = reader->BatchGetAudits(KeysOf(crops));
+  ASSERT_TRUE(b2.ok());
+  EXPECT_EQ(b2->found, b->found);
+
+  // `visa progress` on a finished queue prints the figures and exits 0.
+  RunResult prog = RunProcess(
+      {VISA_BIN, "progress", "--server", s.address(), "--token-file", dir + "/reader.tokens"});
+  EXPECT_EQ(prog.exit_code, 0) << prog.err;
+  EXPECT_NE(prog.out.find("pending=0 leased=0 done=120 failed=0 total=120"), std::string::npos)
+      << prog.out;
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ServicePipelineTest, SigkillMidRunThenRestartLosesNothingAndResendsNoDoneCrop) {
+  std::string dir = MakeTempDir("pipeline_kill");
+  constexpr int kN = 240;
+  std::vector<CropRecord> crops = WriteCropDataset(dir, kN, 5);
+  SimProcess sim = SimProcess::Start(VISA_SIM_BIN, {"--latency-ms", "15"}, 12);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  ServerProcess s = ServerProcess::Start(dir, ServeArgs(sim, 8));
+  ASSERT_EQ(Submit(s, dir).exit_code, 0);
+
+  auto reader = s.Client(TestRole::kReader);
+  auto until = Clock::now() + std::chrono::seconds(30);
+  int64_t done_seen = 0;
+  while (Clock::now() < until) {
+    StatusOr<v1::Progress> p = reader->GetProgress();
+    if (p.ok()) done_seen = p->done();
+    if (done_seen >= kN / 3) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_GE(done_seen, kN / 3);
+  ASSERT_LT(done_seen, kN) << "the run finished before the kill; make it slower";
+  s.child().Kill(SIGKILL);
+  EXPECT_EQ(s.child().Wait(), -SIGKILL);
+
+  // What the bank holds as done at the moment of the kill.
+  std::set<std::string> done_hashes;
+  int64_t leased_at_kill = 0;
+  {
+    storage::BankOptions o;
+    o.read_only = true;
+    auto bank = storage::Bank::Open(dir + "/bank", o);
+    ASSERT_TRUE(bank.ok()) << bank.status().ToString();
+    leased_at_kill = (*bank)->CountsByState()->leased;
+    ASSERT_TRUE((*bank)
+                    ->ForEachAudit({},
+                                   [&](const AuditRecord& r) {
+                                     done_hashes.insert(r.crop.image_hash);
+                                     return Status::Ok();
+                                   })
+                    .ok());
+  }
+  EXPECT_GE(static_cast<int64_t>(done_hashes.size()), done_seen);
+  EXPECT_GT(leased_at_kill, 0) << "nothing was in flight at the kill";
+  size_t log_before = sim.Log().size();
+
+  // Restart on the same bank: the leases of the killed process run again.
+  ServerProcess s2 = ServerProcess::Start(dir, ServeArgs(sim, 8));
+  auto reader2 = s2.Client(TestRole::kReader);
+  v1::Progress p = WaitUntilDone(reader2.get(), kN);
+  EXPECT_EQ(p.done(), kN);
+  EXPECT_EQ(p.failed(), 0);
+  StatusOr<client::AuditBatch> b = reader2->BatchGetAudits(KeysOf(crops));
+  ASSERT_TRUE(b.ok());
+  EXPECT_TRUE(b->missing.empty()) << b->missing.size() << " crops lost";
+
+  std::vector<nlohmann::json> log = sim.Log();
+  int resent_done = 0;
+  std::set<std::string> after;
+  for (size_t i = log_before; i < log.size(); ++i) {
+    std::string h = log[i]["image_hash"];
+    resent_done += done_hashes.count(h) > 0;
+    after.insert(h);
+  }
+  EXPECT_EQ(resent_done, 0) << "done crops were sent to the endpoint again";
+  EXPECT_EQ(after.size() + done_hashes.size(), static_cast<size_t>(kN));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ServicePipelineTest, SigtermDrainsAndLeavesNothingLeased) {
+  std::string dir = MakeTempDir("pipeline_term");
+  constexpr int kN = 150;
+  WriteCropDataset(dir, kN, 9);
+  SimProcess sim = SimProcess::Start(VISA_SIM_BIN, {"--latency-ms", "40"}, 13);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  ServerProcess s = ServerProcess::Start(dir, ServeArgs(sim, 8));
+  ASSERT_EQ(Submit(s, dir).exit_code, 0);
+  auto reader = s.Client(TestRole::kReader);
+  auto until = Clock::now() + std::chrono::seconds(30);
+  while (Clock::now() < until) {
+    StatusOr<v1::Progress> p = reader->GetProgress();
+    if (p.ok() && p->done() >= 20) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  auto t0 = Clock::now();
+  s.child().Kill(SIGTERM);
+  EXPECT_EQ(s.child().Wait(), 0) << s.log();
+  EXPECT_LT(Clock::now() - t0, std::chrono::seconds(12));
+  EXPECT_NE(s.log().find("event=worker.drained"), std::string::npos) << s.log();
+
+  storage::BankOptions o;
+  o.read_only = true;
+  auto bank = storage::Bank::Open(dir + "/bank", o);
+  ASSERT_TRUE(bank.ok());
+  StatusOr<storage::StateCounts> c = (*bank)->CountsByState();
+  ASSERT_TRUE(c.ok());
+  EXPECT_EQ(c->leased, 0) << "in-flight work was neither finished nor released";
+  EXPECT_EQ(c->total(), kN);
+  EXPECT_EQ(*(*bank)->CountAudits(), c->done);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ServicePipelineTest, PauseResumeAndRetryFailed) {
+  std::string dir = MakeTempDir("pipeline_admin");
+  constexpr int kN = 40;
+  std::vector<CropRecord> crops = WriteCropDataset(dir, kN, 21);
+  // Every request fails with 400 (permanent) until the simulator is replaced.
+  SimProcess bad = SimProcess::Start(VISA_SIM_BIN, {"--rate-400", "1"}, 14);
+  ASSERT_TRUE(bad.ok()) << bad.error();
+  ServerProcess s = ServerProcess::Start(dir, ServeArgs(bad, 4));
+  auto admin = s.Client(TestRole::kAdmin);
+  ASSERT_TRUE(admin->Pause().ok());
+  ASSERT_EQ(Submit(s, dir).exit_code, 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  StatusOr<v1::Progress> p = admin->GetProgress();
+  ASSERT_TRUE(p.ok());
+  EXPECT_TRUE(p->paused());
+  EXPECT_EQ(p->pending(), kN) << "paused workers leased crops";
+  EXPECT_TRUE(bad.Log().empty());
+  ASSERT_TRUE(admin->Resume().ok());
+  v1::Progress after = WaitUntilDone(admin.get(), kN);
+  EXPECT_EQ(after.failed(), kN);
+  EXPECT_EQ(after.done(), 0);
+  EXPECT_EQ(bad.Log().size(), static_cast<size_t>(kN)) << "a 400 is not retried";
+  StatusOr<AuditRecord> none = admin->GetAudit(crops[0].audit_key);
+  EXPECT_EQ(none.status().code(), StatusCode::kNotFound);
+
+  // Restart against a healthy endpoint, RetryFailed: all of them get audits.
+  s.child().Kill(SIGTERM);
+  EXPECT_EQ(s.child().Wait(), 0);
+  SimProcess good = SimProcess::Start(VISA_SIM_BIN, {}, 15);
+  ASSERT_TRUE(good.ok());
+  ServerProcess s2 = ServerProcess::Start(dir, ServeArgs(good, 4));
+  auto admin2 = s2.Client(TestRole::kAdmin);
+  StatusOr<int64_t> requeued = admin2->RetryFailed();
+  ASSERT_TRUE(requeued.ok()) << requeued.status().ToString();
+  EXPECT_EQ(*requeued, kN);
+  v1::Progress fin = WaitUntilDone(admin2.get(), kN);
+  EXPECT_EQ(fin.done(), kN);
+  EXPECT_EQ(fin.failed(), 0);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace visa::testing
