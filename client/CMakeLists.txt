@@ -17,6 +17,7 @@ add_library(visa_client
   inspect/stats_report.cc
   inspect/inspect_commands.cc
   demo/process.cc
+  demo/demo_command.cc
   progress_command.cc
   submit_command.cc
   version_command.cc

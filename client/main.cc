@@ -6,6 +6,7 @@
 
 #include "client/canonicalize_command.h"
 #include "client/command.h"
+#include "client/demo/demo_command.h"
 #include "client/inspect/inspect_commands.h"
 #include "client/progress_command.h"
 #include "client/submit_command.h"
@@ -20,6 +21,7 @@ using visa::cli::Command;
 
 // One line per subcommand, in the order `visa --help` shows them.
 const Command kCommands[] = {
+    {"demo", "the whole job end to end on generated data, in a few minutes", visa::demo::RunDemo},
     {"stats", "the paper's diagnostic tables for a bank", visa::inspect::RunStats},
     {"get", "one audit, readable", visa::inspect::RunGet},
     {"gallery", "a static HTML page of crops and what the teacher said", visa::inspect::RunGallery},

@@ -1,0 +1,190 @@
+#include "client/demo/demo_command.h"
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <random>
+
+#include "client/demo/process.h"
+#include "client/flags.h"
+#include "core/record_json.h"
+
+namespace visa::demo {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string SelfPath() {
+  std::error_code ec;
+  fs::path p = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? std::string("visa") : p.string();
+}
+
+// The test tooling (dataset generator, simulator) is built beside the visa binary:
+// build/client/visa and build/tests/tooling/.
+std::string DefaultToolsDir() {
+  return (fs::path(SelfPath()).parent_path().parent_path() / "tests" / "tooling").string();
+}
+
+std::string RandomToken() {
+  std::random_device rd;
+  std::string t;
+  static const char kHex[] = "0123456789abcdef";
+  for (int i = 0; i < 40; ++i) t += kHex[rd() % 16];
+  return t;
+}
+
+Status WriteFile(const fs::path& path, const std::string& text) {
+  std::ofstream f(path);
+  f << text;
+  if (!f) return Status::Unavailable("cannot write " + path.string());
+  return Status::Ok();
+}
+
+void Step(int n, int of, const std::string& what) {
+  std::cout << "\n[" << n << "/" << of << "] " << what << std::endl;
+}
+
+}  // namespace
+
+int RunDemo(const cli::Args& args) {
+  cli::FlagSet flags(
+      "visa demo",
+      "Runs the whole job end to end on generated data: dataset, crops, VLM simulator, audit "
+      "server, submit, progress, the paper's tables, the gallery. Reruns resume.",
+      "visa demo --out visa-demo --scenes 6");
+  std::string out = "visa-demo", tools = DefaultToolsDir();
+  int64_t scenes = 6, samples = 8, objects = 12, seed = 7;
+  flags.String("out", &out, "where everything goes");
+  flags.String("tools", &tools, "directory of visa_gen_dataset and visa_vlm_sim");
+  flags.Int("scenes", &scenes, "scenes to generate");
+  flags.Int("samples-per-scene", &samples, "key frames per scene");
+  flags.Int("objects-per-scene", &objects, "objects per scene");
+  flags.Int("seed", &seed, "seed of the dataset and the simulator");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  if (scenes < 1 || scenes > 200) {
+    std::cerr << "visa demo: --scenes: expected 1..200\n";
+    return 2;
+  }
+  const std::string self = SelfPath();
+  const std::string gen = tools + "/visa_gen_dataset", sim = tools + "/visa_vlm_sim";
+  for (const std::string& tool : {gen, sim}) {
+    if (access(tool.c_str(), X_OK) != 0) {
+      std::cerr << "visa demo: --tools: cannot run " << tool
+                << " (build the project first: cmake --build --preset default)\n";
+      return 2;
+    }
+  }
+  const fs::path root = fs::absolute(out);
+  const fs::path dataroot = root / "dataroot", crops = root / "crops", bank = root / "bank",
+                 logs = root / "logs", run = root / "run", gallery = root / "gallery";
+  std::error_code ec;
+  for (const fs::path& d : {root, logs, run}) fs::create_directories(d, ec);
+  if (ec) {
+    std::cerr << "visa demo: --out: cannot create " << root << ": " << ec.message() << "\n";
+    return 1;
+  }
+  auto fail = [](const Status& s) {
+    std::cerr << "visa demo: " << s.message() << "\n";
+    return 1;
+  };
+  const int kSteps = 7;
+
+  Step(1, kSteps, "generating a synthetic nuScenes dataset in " + dataroot.string());
+  if (fs::exists(dataroot / "v1.0-trainval" / "sample_annotation.json")) {
+    std::cout << "  already there (delete it to regenerate)\n";
+  } else {
+    Status s =
+        RunToCompletion({gen, "--out", dataroot.string(), "--scenes", std::to_string(scenes),
+                         "--samples-per-scene", std::to_string(samples), "--objects-per-scene",
+                         std::to_string(objects), "--seed", std::to_string(seed)});
+    if (!s.ok()) return fail(s);
+  }
+
+  Step(2, kSteps, "extracting one crop per object into " + crops.string());
+  if (Status s = RunToCompletion({self, "extract", "--dataroot", dataroot.string(), "--version",
+                                  "v1.0-trainval", "--split", "train", "--out", crops.string()});
+      !s.ok()) {
+    return fail(s);
+  }
+
+  Step(3, kSteps, "starting the VLM simulator (OpenAI-compatible, loopback)");
+  fs::remove(run / "sim.port", ec);
+  StatusOr<Process> simulator =
+      Process::Spawn({sim, "--port", "0", "--port-file", (run / "sim.port").string(), "--seed",
+                      std::to_string(seed), "--log", (logs / "sim_requests.jsonl").string(),
+                      "--prose-rate", "0.1", "--fenced-rate", "0.3"},
+                     (logs / "simulator.log").string());
+  if (!simulator.ok()) return fail(simulator.status());
+  StatusOr<int> sim_port =
+      WaitForPortFile((run / "sim.port").string(), std::chrono::seconds(30), &*simulator);
+  if (!sim_port.ok()) return fail(sim_port.status());
+  const std::string endpoint = "http://127.0.0.1:" + std::to_string(*sim_port) + "/v1";
+  std::cout << "  " << endpoint << "\n";
+
+  Step(4, kSteps, "starting the audit server (gRPC on loopback, bearer tokens)");
+  const std::string writer_token = RandomToken(), reader_token = RandomToken();
+  for (const auto& [name, text] :
+       std::vector<std::pair<std::string, std::string>>{{"writer.tokens", writer_token + "\n"},
+                                                        {"reader.tokens", reader_token + "\n"},
+                                                        {"admin.tokens", RandomToken() + "\n"},
+                                                        {"writer.token", writer_token + "\n"}}) {
+    if (Status s = WriteFile(run / name, text); !s.ok()) return fail(s);
+    fs::permissions(run / name, fs::perms::owner_read | fs::perms::owner_write, ec);
+  }
+  fs::remove(run / "server.port", ec);
+  StatusOr<Process> server = Process::Spawn(
+      {self, "serve", "--listen", "127.0.0.1:0", "--port-file", (run / "server.port").string(),
+       "--bank-dir", bank.string(), "--vlm-endpoints", endpoint, "--model",
+       "Qwen/Qwen3-VL-8B-Instruct", "--reader-tokens-file", (run / "reader.tokens").string(),
+       "--writer-tokens-file", (run / "writer.tokens").string(), "--admin-tokens-file",
+       (run / "admin.tokens").string()},
+      (logs / "server.log").string());
+  if (!server.ok()) return fail(server.status());
+  StatusOr<int> server_port =
+      WaitForPortFile((run / "server.port").string(), std::chrono::seconds(30), &*server);
+  if (!server_port.ok()) {
+    return fail(server_port.status().WithContext("see " + (logs / "server.log").string()));
+  }
+  const std::string address = "127.0.0.1:" + std::to_string(*server_port);
+  std::cout << "  " << address << "\n";
+
+  Step(5, kSteps, "submitting the crops and waiting for every audit");
+  const std::string token_file = (run / "writer.token").string();
+  if (Status s = RunToCompletion({self, "submit", "--server", address, "--token-file", token_file,
+                                  "--manifest", (crops / "manifest.jsonl").string()});
+      !s.ok()) {
+    return fail(s);
+  }
+  if (Status s =
+          RunToCompletion({self, "progress", "--server", address, "--token-file", token_file});
+      !s.ok()) {
+    return fail(s);
+  }
+  server->Terminate(std::chrono::seconds(30));
+  simulator->Terminate(std::chrono::seconds(5));
+
+  Step(6, kSteps, "the paper's diagnostic tables, from the bank");
+  if (Status s = RunToCompletion({self, "stats", "--bank", bank.string()}); !s.ok()) {
+    return fail(s);
+  }
+
+  Step(7, kSteps, "writing the gallery");
+  if (Status s = RunToCompletion({self, "gallery", "--bank", bank.string(), "--crops",
+                                  crops.string(), "--out", gallery.string()});
+      !s.ok()) {
+    return fail(s);
+  }
+
+  std::cout << "\nDone. Where everything is:\n"
+            << "  dataset   " << dataroot.string() << "\n"
+            << "  crops     " << (crops / "manifest.jsonl").string() << "\n"
+            << "  bank      " << bank.string() << "   (visa stats --bank " << bank.string() << ")\n"
+            << "  gallery   " << (gallery / "index.html").string() << "\n"
+            << "  logs      " << logs.string() << " (server, simulator, request log)\n";
+  return 0;
+}
+
+}  // namespace visa::demo
