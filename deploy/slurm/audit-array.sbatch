@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# One task of the audit array: starts its own vLLM server for Qwen3-VL-8B on its GPU, waits
+# for /health, audits its shard of the manifest into its own bank, and stops the server. Each
+# task is resumable on its own: a requeued task continues its bank. Submit with submit.sh.
+#
+# Environment (exported by submit.sh):
+#   VISA_BIN       the visa binary
+#   VISA_MANIFEST  the crop manifest (visa extract's manifest.jsonl), on a shared filesystem
+#   VISA_OUT       output directory: shard banks go to $VISA_OUT/shards/<i>
+#   VISA_MODEL     the served model (default Qwen/Qwen3-VL-8B-Instruct)
+#   VISA_INFLIGHT  requests in flight per endpoint (default 64)
+#   VISA_SIMULATE  1 = start the VLM simulator ($VISA_SIM_BIN) instead of vLLM (tests, dry runs)
+#SBATCH --job-name=visa-audit
+#SBATCH --output=%x-%A_%a.out
+#SBATCH --requeue
+set -euo pipefail
+
+i=${SLURM_ARRAY_TASK_ID:?run as a Slurm array task}
+n=${SLURM_ARRAY_TASK_COUNT:?run as a Slurm array task}
+model=${VISA_MODEL:-Qwen/Qwen3-VL-8B-Instruct}
+port=$(( 18000 + i % 20000 ))  # tasks sharing a node need distinct ports
+mkdir -p "$VISA_OUT/shards" "$VISA_OUT/logs"
+
+if [ "${VISA_SIMULATE:-0}" = 1 ]; then
+  "${VISA_SIM_BIN:?VISA_SIMULATE=1 needs VISA_SIM_BIN}" --port "$port" --seed "$i" --model "$model" \
+    > "$VISA_OUT/logs/endpoint-$i.log" 2>&1 &
+else
+  # The flags of shared/reference/vlm_endpoint.md: image-only, a context well below the 262K
+  # default, no multimodal cache (every crop is unique).
+  vllm serve "$model" --port "$port" --limit-mm-per-prompt.video 0 --max-model-len 8192 \
+    --mm-processor-cache-gb 0 --max-num-seqs 256 > "$VISA_OUT/logs/endpoint-$i.log" 2>&1 &
+fi
+endpoint_pid=$!
+trap 'kill "$endpoint_pid" 2>/dev/null || true; wait "$endpoint_pid" 2>/dev/null || true' EXIT
+
+for _ in $(seq 1 1800); do  # vLLM loads the weights first: up to 30 minutes
+  if curl -sf "http://127.0.0.1:$port/health" > /dev/null; then break; fi
+  if ! kill -0 "$endpoint_pid" 2>/dev/null; then
+    echo "audit-array: the endpoint exited; see $VISA_OUT/logs/endpoint-$i.log" >&2
+    exit 1
+  fi
+  sleep 1
+done
+curl -sf "http://127.0.0.1:$port/health" > /dev/null
+
+"$VISA_BIN" audit --manifest "$VISA_MANIFEST" --vlm "http://127.0.0.1:$port/v1" --model "$model" \
+  --bank "$VISA_OUT/shards/$i" --shard "$i/$n" --inflight "${VISA_INFLIGHT:-64}"
