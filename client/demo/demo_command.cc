@@ -70,7 +70,9 @@ int RunDemo(const cli::Args& args) {
   }
   const std::string self = SelfPath();
   const std::string gen = tools + "/visa_gen_dataset", sim = tools + "/visa_vlm_sim";
-  for (const std::string& tool : {gen, sim}) {
+  const std::string train_demo =
+      (fs::path(self).parent_path().parent_path() / "trainer" / "visa_train_demo").string();
+  for (const std::string& tool : {gen, sim, train_demo}) {
     if (access(tool.c_str(), X_OK) != 0) {
       std::cerr << "visa demo: --tools: cannot run " << tool
                 << " (build the project first: cmake --build --preset default)\n";
@@ -90,7 +92,7 @@ int RunDemo(const cli::Args& args) {
     std::cerr << "visa demo: " << s.message() << "\n";
     return 1;
   };
-  const int kSteps = 7;
+  const int kSteps = 8;
 
   Step(1, kSteps, "generating a synthetic nuScenes dataset in " + dataroot.string());
   if (fs::exists(dataroot / "v1.0-trainval" / "sample_annotation.json")) {
@@ -178,11 +180,24 @@ int RunDemo(const cli::Args& args) {
     return fail(s);
   }
 
+  Step(8, kSteps, "training a tiny occupancy head with and without VISA on these audits");
+  const std::string export_path = (root / "audits.jsonl").string();
+  if (Status s = RunToCompletion({self, "export", "--bank", bank.string(), "--out", export_path});
+      !s.ok()) {
+    return fail(s);
+  }
+  if (Status s = RunToCompletion({train_demo, "--dataroot", dataroot.string(), "--audits",
+                                  export_path, "--seed", std::to_string(seed)});
+      !s.ok()) {
+    return fail(s);
+  }
+
   std::cout << "\nDone. Where everything is:\n"
             << "  dataset   " << dataroot.string() << "\n"
             << "  crops     " << (crops / "manifest.jsonl").string() << "\n"
             << "  bank      " << bank.string() << "   (visa stats --bank " << bank.string() << ")\n"
             << "  gallery   " << (gallery / "index.html").string() << "\n"
+            << "  export    " << export_path << "\n"
             << "  logs      " << logs.string() << " (server, simulator, request log)\n";
   return 0;
 }
