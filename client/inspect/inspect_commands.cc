@@ -5,6 +5,8 @@
 #include <iostream>
 #include <sstream>
 
+#include "client/audit_client.h"
+#include "client/client_flags.h"
 #include "client/flags.h"
 #include "client/gallery/gallery.h"
 #include "client/inspect/stats_report.h"
@@ -92,32 +94,57 @@ int RunStats(const cli::Args& args) {
   cli::FlagSet flags("visa stats",
                      "Prints the paper's diagnostic tables for a bank: audit diagnostics, the "
                      "visibility breakdown, the per-class table, the reliability bins, the "
-                     "parse-valid rate and the generation cost.",
+                     "parse-valid rate and (with --bank) the generation cost. Give --bank DIR "
+                     "or --server ADDR.",
                      "visa stats --bank bank/ --json");
   std::string bank_dir;
   bool json = false;
-  flags.String("bank", &bank_dir, "bank directory", true);
+  client::ConnectionFlags conn;
+  flags.String("bank", &bank_dir, "bank directory");
+  conn.Register(&flags);
   flags.Bool("json", &json, "print JSON for scripts instead of aligned text");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
-  auto bank = OpenReadOnly(bank_dir);
-  if (!bank.ok()) return Fail("visa stats", bank.status());
-  StatusOr<StatsReport> report = BuildStatsReport(**bank);
-  if (!report.ok()) return Fail("visa stats", report.status());
-  if (json) {
-    std::cout << StatsReportToJson(*report).dump(2) << "\n";
+  if (bank_dir.empty() == !flags.Given("server")) {
+    std::cerr << "visa stats: give exactly one of --bank DIR and --server ADDR\n";
+    return 2;
+  }
+  StatsReport report;
+  bool with_cost = true;
+  if (!bank_dir.empty()) {
+    auto bank = OpenReadOnly(bank_dir);
+    if (!bank.ok()) return Fail("visa stats", bank.status());
+    StatusOr<StatsReport> r = BuildStatsReport(**bank);
+    if (!r.ok()) return Fail("visa stats", r.status());
+    report = *r;
   } else {
-    std::cout << FormatStatsReport(*report);
+    auto c = conn.Connect();
+    if (!c.ok()) return Fail("visa stats", c.status());
+    StatusOr<v1::Stats> p = (*c)->GetStats();
+    if (!p.ok()) return Fail("visa stats", p.status().WithContext("--server " + conn.server));
+    report.stats = StatsFromProto(*p);
+    with_cost = false;
+  }
+  if (json) {
+    nlohmann::json j = StatsReportToJson(report);
+    if (!with_cost) j.erase("generation_cost");
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << FormatStatsReport(report, with_cost);
   }
   return 0;
 }
 
 int RunGet(const cli::Args& args) {
-  cli::FlagSet flags("visa get", "Prints one audit, readable (or as its JSONL line with --json).",
+  cli::FlagSet flags("visa get",
+                     "Prints one audit, readable (or as its JSONL line with --json), from a bank "
+                     "(--bank DIR) or a running server (--server ADDR).",
                      "visa get 0a1b2c3d4e5f --bank bank/");
   std::string bank_dir;
   bool json = false;
   std::vector<std::string> keys;
-  flags.String("bank", &bank_dir, "bank directory", true);
+  client::ConnectionFlags conn;
+  flags.String("bank", &bank_dir, "bank directory");
+  conn.Register(&flags);
   flags.Bool("json", &json, "print the audit record as JSON");
   flags.Positional("KEY", &keys, "the audit key (the nuScenes instance token)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
@@ -125,9 +152,20 @@ int RunGet(const cli::Args& args) {
     std::cerr << "visa get: expected exactly one KEY, got " << keys.size() << "\n";
     return 2;
   }
-  auto bank = OpenReadOnly(bank_dir);
-  if (!bank.ok()) return Fail("visa get", bank.status());
-  StatusOr<AuditRecord> r = (*bank)->GetAudit(keys[0]);
+  if (bank_dir.empty() == !flags.Given("server")) {
+    std::cerr << "visa get: give exactly one of --bank DIR and --server ADDR\n";
+    return 2;
+  }
+  StatusOr<AuditRecord> r = Status::Internal("unset");
+  if (!bank_dir.empty()) {
+    auto bank = OpenReadOnly(bank_dir);
+    if (!bank.ok()) return Fail("visa get", bank.status());
+    r = (*bank)->GetAudit(keys[0]);
+  } else {
+    auto c = conn.Connect();
+    if (!c.ok()) return Fail("visa get", c.status());
+    r = (*c)->GetAudit(keys[0]);
+  }
   if (!r.ok()) return Fail("visa get", r.status());
   std::cout << (json ? AuditRecordToJsonLine(*r) + "\n" : Readable(*r));
   return 0;

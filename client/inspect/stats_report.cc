@@ -57,8 +57,48 @@ StatusOr<StatsReport> BuildStatsReport(const storage::Bank& bank) {
   return r;
 }
 
-std::string FormatStatsReport(const StatsReport& r) {
+storage::AgreementCell CellFromProto(const v1::AgreementCell& c) {
+  storage::AgreementCell a;
+  a.audits = c.audits();
+  a.top1_agree = c.top1_agree();
+  a.in_confusion_agree = c.in_confusion_agree();
+  a.confidence_count = a.reliability_count = c.audits();
+  a.confidence_sum = c.mean_confidence() * c.audits();
+  a.reliability_sum = c.mean_reliability() * c.audits();
+  return a;
+}
+
+storage::BankStats StatsFromProto(const v1::Stats& p) {
+  storage::BankStats s;
+  s.pending = p.pending();
+  s.leased = p.leased();
+  s.done = p.done();
+  s.failed = p.failed();
+  s.scenes_total = p.scenes_total();
+  s.scenes_audited = p.scenes_audited();
+  s.audited_instances = p.audited_instances();
+  s.evaluated_audits = p.evaluated_audits();
+  s.overall = CellFromProto(p.overall());
+  for (const v1::VisibilityStats& v : p.visibilities()) {
+    int i = static_cast<int>(v.visibility()) - 1;  // CLEAR = 1
+    if (i >= 0 && i < 3) s.by_visibility[i] = CellFromProto(v.cell());
+  }
+  s.rare_class_audits = p.rare_class_audits();
+  for (const v1::ClassStats& c : p.classes()) {
+    int i = static_cast<int>(c.object_class()) - 1;  // BARRIER = 1
+    if (i >= 0 && i < kNumObjectClasses) s.by_class[i] = CellFromProto(c.cell());
+  }
+  for (int i = 0; i < p.reliability_bins_size() && i < storage::kNumReliabilityBins; ++i) {
+    s.by_reliability[i] = CellFromProto(p.reliability_bins(i).cell());
+  }
+  s.by_status = {p.valid(), p.repaired(), p.invalid(), p.failed_audits()};
+  s.runs = p.runs();
+  return s;
+}
+
+std::string FormatStatsReport(const StatsReport& r, bool with_cost) {
   std::string o = storage::FormatStats(r.stats);
+  if (!with_cost) return o;
   const GenerationCost& c = r.cost;
   char b[256];
   o += "\nGeneration cost\n";

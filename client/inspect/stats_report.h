@@ -16,6 +16,7 @@
 #include "core/status.h"
 #include "storage/bank.h"
 #include "storage/bank_stats.h"
+#include "visa/v1/audit_service.pb.h"
 
 namespace visa::inspect {
 
@@ -40,7 +41,12 @@ struct StatsReport {
 StatusOr<StatsReport> BuildStatsReport(const storage::Bank& bank);
 GenerationCost CostFromRuns(const std::vector<storage::RunInfo>& runs);
 
-std::string FormatStatsReport(const StatsReport& r);
+// The server's GetStats answer as BankStats (means are kept; the sums behind them are rebuilt
+// from mean x count, so every figure prints the same).
+storage::BankStats StatsFromProto(const v1::Stats& p);
+
+// `with_cost` false: the generation-cost section is left out (not known over --server).
+std::string FormatStatsReport(const StatsReport& r, bool with_cost = true);
 nlohmann::json StatsReportToJson(const StatsReport& r);
 
 }  // namespace visa::inspect
