@@ -11,6 +11,7 @@
 #include "client/progress_command.h"
 #include "client/submit_command.h"
 #include "client/version_command.h"
+#include "server/audit_command.h"
 #include "server/serve_command.h"
 #include "storage/bank_commands.h"
 #include "trainer/commands.h"
@@ -34,6 +35,8 @@ const Command kCommands[] = {
      visa::trainer::RunEval},
     {"canonicalize", "canonicalize raw VLM answers from stdin into audits (JSON)",
      visa::cli::RunCanonicalize},
+    {"audit", "audit a manifest in one process (batch clusters; --shard i/N)",
+     visa::server::RunAudit},
     {"serve", "run the audit server (queue, VLM workers, gRPC queries)", visa::server::RunServe},
     {"submit", "stream a manifest's crops to the audit server", visa::client::RunSubmit},
     {"progress", "show the audit server's progress as a live bar", visa::client::RunProgress},

@@ -5,7 +5,9 @@ find_package(tomlplusplus CONFIG REQUIRED)
 add_library(visa_server
   audit_server.cc
   audit_service.cc
+  audit_command.cc
   audit_worker.cc
+  bank_lock.cc
   auth.cc
   crop_intake.cc
   curl_info.cc

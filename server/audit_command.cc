@@ -13,6 +13,7 @@
 #include "core/record_json.h"
 #include "core/shard.h"
 #include "server/audit_worker.h"
+#include "server/bank_lock.h"
 #include "server/vlm/vlm_client.h"
 #include "storage/bank.h"
 
@@ -161,6 +162,8 @@ int RunAudit(const cli::Args& args) {
   }
   cli::InstallInterruptHandlers();
 
+  StatusOr<std::unique_ptr<BankLock>> lock = BankLock::Acquire(bank_dir);
+  if (!lock.ok()) return Fail(lock.status().WithContext("--bank " + bank_dir));
   storage::BankOptions bo;
   bo.durability = full_sync ? storage::Durability::kFull : storage::Durability::kNormal;
   // An existing bank keeps its shard count (a rerun resumes it); a new one gets --bank-shards.
@@ -171,6 +174,10 @@ int RunAudit(const cli::Args& args) {
   }
   if (!bank.ok()) return Fail(bank.status().WithContext("--bank " + bank_dir));
 
+  // We hold the bank's lock: any lease in it belongs to a process that died.
+  if (StatusOr<int64_t> orphans = (*bank)->ReleaseAllLeases(); !orphans.ok()) {
+    return Fail(orphans.status());
+  }
   StatusOr<int64_t> ours = EnqueueManifest(manifest, index, count, bank->get());
   if (!ours.ok()) return Fail(ours.status());
 

@@ -16,6 +16,7 @@
 #include "core/prompt.h"
 #include "server/audit_server.h"
 #include "server/audit_worker.h"
+#include "server/bank_lock.h"
 #include "server/log.h"
 #include "server/serve_config.h"
 #include "server/vlm/vlm_client.h"
@@ -115,35 +116,6 @@ vlm::VlmClientOptions VlmOptionsOf(const ServeConfig& c) {
   return o;
 }
 
-// An exclusive lock on <bank>/serve.lock for the life of the process (released by the kernel
-// when the process dies, SIGKILL included): one server works a bank at a time, so the leases it
-// finds at start belong to a dead process.
-class ServeLock {
- public:
-  static StatusOr<std::unique_ptr<ServeLock>> Acquire(const std::string& dir) {
-    std::error_code ec;
-    std::filesystem::create_directories(dir, ec);
-    std::string path = dir + "/serve.lock";
-    int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    if (fd < 0) return Status::FailedPrecondition("cannot open " + path);
-    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
-      ::close(fd);
-      return Status::FailedPrecondition("another `visa serve` is working this bank (" + path +
-                                        " is locked)");
-    }
-    std::string pid = std::to_string(::getpid()) + "\n";
-    if (::ftruncate(fd, 0) == 0) (void)!::write(fd, pid.data(), pid.size());
-    return std::unique_ptr<ServeLock>(new ServeLock(fd));
-  }
-  ~ServeLock() { ::close(fd_); }
-  ServeLock(const ServeLock&) = delete;
-  ServeLock& operator=(const ServeLock&) = delete;
-
- private:
-  explicit ServeLock(int fd) : fd_(fd) {}
-  int fd_;
-};
-
 int Fail(const Status& s) {
   Log(LogLevel::kError, "serve.failed", {{"error", s.ToString()}});
   std::cerr << "visa serve: " << s.message() << "\n";
@@ -192,7 +164,7 @@ int RunServe(const cli::Args& args) {
     Log(LogLevel::kWarn, "serve.unauthenticated", {{"note", "every caller is admin"}});
   }
 
-  StatusOr<std::unique_ptr<ServeLock>> lock = ServeLock::Acquire(cfg.bank_dir);
+  StatusOr<std::unique_ptr<BankLock>> lock = BankLock::Acquire(cfg.bank_dir);
   if (!lock.ok()) return Fail(lock.status().WithContext("bank.dir"));
   storage::BankOptions bo;
   bo.create_shards = static_cast<uint32_t>(cfg.shards == 0 ? 1 : cfg.shards);

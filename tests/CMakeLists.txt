@@ -69,3 +69,9 @@ visa_test(NAME service_pipeline_e2e_test SOURCES service_pipeline_e2e_test.cc
 target_compile_definitions(service_pipeline_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(service_pipeline_e2e_test visa visa_vlm_sim_bin)
+
+visa_test(NAME audit_e2e_test SOURCES audit_e2e_test.cc
+  LIBS visa::testing visa::vlm_sim LABELS e2e TIMEOUT 300)
+target_compile_definitions(audit_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
+                           VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
+add_dependencies(audit_e2e_test visa visa_vlm_sim_bin)

@@ -1,0 +1,158 @@
+// `visa audit` through the real binary against the real simulator: one run audits every crop;
+// N shard runs merged give exactly the bank one run gives; SIGINT then a rerun finishes with
+// every crop audited once.
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <thread>
+
+#include "core/record_json.h"
+#include "core/shard.h"
+#include "tests/tooling/painted_crop.h"
+#include "tests/tooling/sim_process.h"
+#include "tests/tooling/subprocess.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using visa::testing::RunProcess;
+
+constexpr int kCrops = 90;
+
+class AuditTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = visa::testing::MakeTempDir("audit");
+    manifest_ = dir_ + "/crops/manifest.jsonl";
+    fs::create_directories(dir_ + "/crops/img");
+    std::ofstream m(manifest_);
+    for (int i = 0; i < kCrops; ++i) {
+      visa::ObjectClass cls = visa::ObjectClassAt(i % visa::kNumObjectClasses);
+      std::string jpeg = visa::testing::PaintCropJpeg(
+          {.cls = cls, .shade = 0.5 + 0.4 * (i % 3) / 2.0, .seed = static_cast<uint64_t>(i)});
+      visa::CropRecord c;
+      c.audit_key = "instance-" + std::to_string(i);
+      c.instance_token = c.audit_key;
+      c.scene_token = "scene-" + std::to_string(i % 4);
+      c.sample_token = "sample-" + std::to_string(i % 12);
+      c.annotation_class = cls;
+      c.image_path = "img/" + std::to_string(i) + ".jpg";
+      c.image_hash = visa::Hex64(visa::Fnv1a64(jpeg));
+      c.crop_width = c.crop_height = 96;
+      std::ofstream(dir_ + "/crops/" + c.image_path, std::ios::binary) << jpeg;
+      m << visa::CropRecordToJsonLine(c) << "\n";
+    }
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  visa::testing::RunResult Audit(const visa::testing::SimProcess& sim, const std::string& bank,
+                                 const std::string& shard = "0/1") {
+    return RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(),
+                       "--model", "Qwen/Qwen3-VL-8B-Instruct", "--bank", bank, "--shard", shard,
+                       "--inflight", "8"});
+  }
+
+  // audit_key -> canonical audit JSON, from `visa export`.
+  std::map<std::string, std::string> Export(const std::string& bank) {
+    std::string out = bank + ".jsonl";
+    auto r = RunProcess({VISA_BIN, "export", "--bank", bank, "--out", out});
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    std::map<std::string, std::string> audits;
+    std::ifstream in(out);
+    for (std::string line; std::getline(in, line);) {
+      auto rec = visa::AuditRecordFromJsonLine(line);
+      EXPECT_TRUE(rec.ok()) << rec.status().ToString();
+      if (!rec.ok()) continue;
+      EXPECT_EQ(audits.count(rec->key()), 0u) << "duplicate " << rec->key();
+      audits[rec->key()] = visa::CanonicalAuditToJson(rec->audit).dump() + " " +
+                           std::string(visa::AuditStatusName(rec->status));
+    }
+    return audits;
+  }
+
+  std::string dir_, manifest_;
+};
+
+TEST_F(AuditTest, OneRunAuditsEveryCropAndARerunChangesNothing) {
+  auto sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {}, 5);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  auto r = Audit(sim, dir_ + "/bank");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto audits = Export(dir_ + "/bank");
+  EXPECT_EQ(audits.size(), static_cast<size_t>(kCrops));
+  size_t requests = sim.Log().size();
+  EXPECT_EQ(requests, static_cast<size_t>(kCrops));  // no faults: one request per crop
+  auto again = Audit(sim, dir_ + "/bank");
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_EQ(sim.Log().size(), requests) << "a done crop was sent again";
+  EXPECT_EQ(Export(dir_ + "/bank"), audits);
+}
+
+TEST_F(AuditTest, ShardRunsMergedEqualOneRun) {
+  auto sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {}, 5);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  ASSERT_EQ(Audit(sim, dir_ + "/single").exit_code, 0);
+  std::vector<std::string> merge = {VISA_BIN, "merge", "--out", dir_ + "/merged", "--shards", "2"};
+  size_t total = 0;
+  for (int i = 0; i < 3; ++i) {
+    std::string bank = dir_ + "/shard" + std::to_string(i);
+    auto r = Audit(sim, bank, std::to_string(i) + "/3");
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    auto part = Export(bank);
+    for (const auto& [key, audit] : part) {
+      EXPECT_EQ(visa::ShardOf(key, 3), static_cast<uint32_t>(i)) << key << " in shard " << i;
+    }
+    total += part.size();
+    merge.push_back(bank);
+  }
+  EXPECT_EQ(total, static_cast<size_t>(kCrops));
+  auto m = RunProcess(merge);
+  ASSERT_EQ(m.exit_code, 0) << m.err;
+  EXPECT_EQ(Export(dir_ + "/merged"), Export(dir_ + "/single"));
+}
+
+TEST_F(AuditTest, InterruptedRunResumesAndAuditsEachCropOnce) {
+  auto sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {"--latency-ms", "60"}, 5);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  std::string bank = dir_ + "/bank";
+  visa::testing::Child c =
+      visa::testing::Child::Start({VISA_BIN, "audit", "--manifest", manifest_, "--vlm",
+                                   sim.base_url(), "--bank", bank, "--inflight", "4"},
+                                  dir_ + "/audit.log");
+  // Interrupt once some crops are done, well before all are.
+  for (int i = 0; i < 200 && sim.Log().size() < 12; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  c.Kill(SIGINT);
+  EXPECT_EQ(c.Wait(), 130) << visa::testing::ReadFile(dir_ + "/audit.log");
+  size_t first = Export(bank).size();
+  EXPECT_GT(first, 0u);
+  EXPECT_LT(first, static_cast<size_t>(kCrops));
+  auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(),
+                       "--bank", bank, "--inflight", "8"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(Export(bank).size(), static_cast<size_t>(kCrops));
+  // Each image was answered once: a drained run commits what came back, and nothing done is
+  // sent again (a request cancelled by the drain may be sent again; none were left here
+  // because the drain waits for in-flight answers).
+  std::map<std::string, int> per_image;
+  for (const auto& line : sim.Log()) ++per_image[line.value("image_hash", "")];
+  EXPECT_EQ(per_image.size(), static_cast<size_t>(kCrops));
+  for (const auto& [hash, n] : per_image) EXPECT_EQ(n, 1) << hash;
+}
+
+TEST_F(AuditTest, BadFlagsAreNamed) {
+  auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", "http://127.0.0.1:1/v1",
+                       "--bank", dir_ + "/b", "--shard", "3/3"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--shard"), std::string::npos) << r.err;
+  auto m = RunProcess({VISA_BIN, "audit", "--manifest", dir_ + "/none.jsonl", "--vlm",
+                       "http://127.0.0.1:1/v1", "--bank", dir_ + "/b"});
+  EXPECT_EQ(m.exit_code, 1);
+  EXPECT_NE(m.err.find("--manifest"), std::string::npos) << m.err;
+}
+
+}  // namespace
