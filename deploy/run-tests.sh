@@ -52,5 +52,10 @@ step "build (Release)"
 cmake --preset default > /dev/null
 cmake --build --preset default -j "$jobs"
 
+step "deploy recipes: yamllint, shell syntax, the image's runtime packages"
+yamllint -s deploy/k8s/
+for f in deploy/*.sh deploy/slurm/*.sh deploy/slurm/*.sbatch deploy/docker/*.sh; do bash -n "$f"; done
+bash deploy/docker/runtime-packages.sh build/client/visa | grep -q '^libgrpc++'
+
 step "all tests (Release)"
 ctest --preset default

@@ -21,6 +21,9 @@ packages=(
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-grpcio openssl
+  slurm-wlm munge      # the Slurm recipe's end-to-end test: a one-node cluster on localhost
+  yamllint             # lint of the Kubernetes manifests in deploy/k8s
+  curl                 # the Slurm task's /health wait
 )
 
 if [ "$(id -u)" -ne 0 ]; then

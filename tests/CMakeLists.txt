@@ -75,3 +75,10 @@ visa_test(NAME audit_e2e_test SOURCES audit_e2e_test.cc
 target_compile_definitions(audit_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(audit_e2e_test visa visa_vlm_sim_bin)
+
+visa_test(NAME slurm_e2e_test SOURCES slurm_e2e_test.cc
+  LIBS visa::testing visa::vlm_sim LABELS e2e TIMEOUT 300)
+target_compile_definitions(slurm_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
+                           VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>"
+                           VISA_SOURCE="${PROJECT_SOURCE_DIR}")
+add_dependencies(slurm_e2e_test visa visa_vlm_sim_bin)

@@ -11,7 +11,7 @@
 
 #include "core/record_json.h"
 #include "core/shard.h"
-#include "tests/tooling/painted_crop.h"
+#include "tests/tooling/painted_manifest.h"
 #include "tests/tooling/sim_process.h"
 #include "tests/tooling/subprocess.h"
 
@@ -26,25 +26,7 @@ class AuditTest : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = visa::testing::MakeTempDir("audit");
-    manifest_ = dir_ + "/crops/manifest.jsonl";
-    fs::create_directories(dir_ + "/crops/img");
-    std::ofstream m(manifest_);
-    for (int i = 0; i < kCrops; ++i) {
-      visa::ObjectClass cls = visa::ObjectClassAt(i % visa::kNumObjectClasses);
-      std::string jpeg = visa::testing::PaintCropJpeg(
-          {.cls = cls, .shade = 0.5 + 0.4 * (i % 3) / 2.0, .seed = static_cast<uint64_t>(i)});
-      visa::CropRecord c;
-      c.audit_key = "instance-" + std::to_string(i);
-      c.instance_token = c.audit_key;
-      c.scene_token = "scene-" + std::to_string(i % 4);
-      c.sample_token = "sample-" + std::to_string(i % 12);
-      c.annotation_class = cls;
-      c.image_path = "img/" + std::to_string(i) + ".jpg";
-      c.image_hash = visa::Hex64(visa::Fnv1a64(jpeg));
-      c.crop_width = c.crop_height = 96;
-      std::ofstream(dir_ + "/crops/" + c.image_path, std::ios::binary) << jpeg;
-      m << visa::CropRecordToJsonLine(c) << "\n";
-    }
+    manifest_ = visa::testing::WritePaintedManifest(dir_ + "/crops", kCrops);
   }
   void TearDown() override { fs::remove_all(dir_); }
 

@@ -22,7 +22,8 @@ port=$(( 18000 + i % 20000 ))  # tasks sharing a node need distinct ports
 mkdir -p "$VISA_OUT/shards" "$VISA_OUT/logs"
 
 if [ "${VISA_SIMULATE:-0}" = 1 ]; then
-  "${VISA_SIM_BIN:?VISA_SIMULATE=1 needs VISA_SIM_BIN}" --port "$port" --seed "$i" --model "$model" \
+  "${VISA_SIM_BIN:?VISA_SIMULATE=1 needs VISA_SIM_BIN}" --port "$port" --seed "${VISA_SIM_SEED:-0}" \
+    --model "$model" \
     > "$VISA_OUT/logs/endpoint-$i.log" 2>&1 &
 else
   # The flags of shared/reference/vlm_endpoint.md: image-only, a context well below the 262K

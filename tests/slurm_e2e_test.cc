@@ -1,0 +1,92 @@
+// The Slurm recipe for real: a one-node cluster on localhost (slurmctld, slurmd, a private
+// munged) started by the test, deploy/slurm/submit.sh submitting a 4-task audit array in which
+// the simulator stands in for vLLM, and a merge job that depends on it. The merged bank must
+// equal the bank one `visa audit` run makes.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <thread>
+
+#include "core/record_json.h"
+#include "tests/tooling/painted_manifest.h"
+#include "tests/tooling/sim_process.h"
+#include "tests/tooling/subprocess.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using visa::testing::RunProcess;
+
+std::map<std::string, std::string> Export(const std::string& bank) {
+  std::string out = bank + ".jsonl";
+  auto r = RunProcess({VISA_BIN, "export", "--bank", bank, "--out", out});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  std::map<std::string, std::string> audits;
+  std::ifstream in(out);
+  for (std::string line; std::getline(in, line);) {
+    auto rec = visa::AuditRecordFromJsonLine(line);
+    if (rec.ok()) audits[rec->key()] = visa::CanonicalAuditToJson(rec->audit).dump();
+  }
+  return audits;
+}
+
+TEST(SlurmTest, ArrayOfShardsThenMergeEqualsOneRun) {
+  if (access("/usr/sbin/slurmctld", X_OK) != 0 || access("/usr/sbin/munged", X_OK) != 0) {
+    GTEST_SKIP() << "slurm-wlm and munge are not installed (deploy/setup.sh installs them)";
+  }
+  std::string dir = visa::testing::MakeTempDir("slurm");
+  std::string manifest = visa::testing::WritePaintedManifest(dir + "/crops", 60);
+  std::string cluster = dir + "/cluster";
+  std::string script = std::string(VISA_SOURCE) + "/deploy/slurm/";
+  auto up = RunProcess({"/bin/bash", script + "local-cluster.sh", "start", cluster});
+  ASSERT_EQ(up.exit_code, 0) << up.out << up.err;
+  struct Down {
+    std::string script, cluster;
+    ~Down() { RunProcess({"/bin/bash", script + "local-cluster.sh", "stop", cluster}); }
+  } down{script, cluster};
+  std::string conf = "SLURM_CONF=" + cluster + "/slurm.conf";
+
+  auto submit = RunProcess({"/usr/bin/env", conf, std::string("VISA_BIN=") + VISA_BIN,
+                            std::string("VISA_SIM_BIN=") + VISA_SIM_BIN, "VISA_BANK_SHARDS=2",
+                            "/bin/bash", script + "submit.sh", "--manifest", manifest, "--out",
+                            dir + "/out", "--tasks", "4", "--simulate"});
+  ASSERT_EQ(submit.exit_code, 0) << submit.out << submit.err;
+  std::string merge_id = submit.out.substr(submit.out.find("merge ") + 6);
+  merge_id = merge_id.substr(0, merge_id.find('\n'));
+
+  // Wait for the merge job to leave the queue (scontrol forgets it after MinJobAge).
+  std::string state;
+  for (int i = 0; i < 240; ++i) {
+    auto q = RunProcess({"/usr/bin/env", conf, "/usr/bin/scontrol", "show", "job", merge_id});
+    size_t p = q.out.find("JobState=");
+    state = p == std::string::npos ? "" : q.out.substr(p + 9, q.out.find(' ', p) - p - 9);
+    if (state == "COMPLETED" || state == "FAILED" || state == "CANCELLED" || state == "TIMEOUT") {
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  }
+  ASSERT_EQ(state, "COMPLETED") << visa::testing::ReadFile(cluster + "/log/slurmctld.log");
+
+  auto sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {}, 0);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  // Every array task's simulator has seed 0 (VISA_SIM_SEED), as this one: a fault-free
+  // simulator's answer then depends on the image alone.
+  auto single = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm", sim.base_url(),
+                            "--bank", dir + "/single"});
+  ASSERT_EQ(single.exit_code, 0) << single.err;
+  auto merged = Export(dir + "/out/bank");
+  auto one = Export(dir + "/single");
+  EXPECT_EQ(merged.size(), 60u);
+  ASSERT_EQ(one.size(), 60u);
+  int differ = 0;
+  for (const auto& [key, audit] : one) {
+    auto it = merged.find(key);
+    if (it == merged.end() || it->second != audit) ++differ;
+  }
+  EXPECT_EQ(differ, 0) << "audits differ between the merged array and one run";
+  fs::remove_all(dir);
+}
+
+}  // namespace
