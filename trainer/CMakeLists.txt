@@ -65,3 +65,9 @@ visa_test(NAME trainer_nuscenes_test SOURCES nuscenes_frames_test.cc
   LIBS visa::trainer_nuscenes visa::testing)
 visa_test(NAME trainer_demo_test SOURCES train_demo_test.cc
   LIBS visa::trainer_demo visa::testing LABELS unit slow TIMEOUT 300)
+
+# visa::trainer_grpc: the AuditSource over a running audit server (BatchGetAudits).
+add_library(visa_trainer_grpc grpc_audit_source.cc)
+add_library(visa::trainer_grpc ALIAS visa_trainer_grpc)
+target_link_libraries(visa_trainer_grpc PUBLIC visa::trainer_fetch visa::client)
+visa_strict(visa_trainer_grpc)
