@@ -138,3 +138,32 @@ TEST_F(AuditTest, BadFlagsAreNamed) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST_F(AuditTest, ThreeEndpointsOneKilledMidRunLosesNothing) {
+  std::vector<visa::testing::SimProcess> sims;
+  for (int i = 0; i < 3; ++i) {
+    sims.push_back(visa::testing::SimProcess::Start(VISA_SIM_BIN, {"--latency-ms", "40"}, 5));
+    ASSERT_TRUE(sims.back().ok()) << sims.back().error();
+  }
+  std::string bank = dir_ + "/bank";
+  std::string vlm = sims[0].base_url() + "," + sims[1].base_url() + "," + sims[2].base_url();
+  visa::testing::Child c =
+      visa::testing::Child::Start({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", vlm,
+                                   "--bank", bank, "--inflight", "2", "--timeout-s", "5"},
+                                  dir_ + "/audit.log");
+  for (int i = 0; i < 200 && sims[1].Log().size() < 5; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  sims[1].child().Kill(SIGKILL);  // one endpoint dies mid-run
+  EXPECT_EQ(c.Wait(), 0) << visa::testing::ReadFile(dir_ + "/audit.log");
+  auto audits = Export(bank);
+  EXPECT_EQ(audits.size(), static_cast<size_t>(kCrops));
+  for (const auto& [key, audit] : audits) {
+    EXPECT_EQ(audit.find(" failed"), std::string::npos) << key << ": " << audit;
+  }
+  EXPECT_GT(sims[0].Log().size() + sims[2].Log().size(), sims[1].Log().size());
+}
+
+}  // namespace
