@@ -24,6 +24,10 @@ packages=(
   slurm-wlm munge      # the Slurm recipe's end-to-end test: a one-node cluster on localhost
   yamllint             # lint of the Kubernetes manifests in deploy/k8s
   curl                 # the Slurm task's /health wait
+  # the visa Python package (python/): the pybind11 extension over the trainer and its build
+  # headers, PyTorch for visa.torch.VisaLoss (1.13, ~520 MB installed), NumPy, pytest for its
+  # tests, and grpc_tools to generate the Python gRPC client from proto/
+  python3-dev pybind11-dev python3-torch python3-numpy python3-pytest python3-grpc-tools
 )
 
 if [ "$(id -u)" -ne 0 ]; then

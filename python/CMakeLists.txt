@@ -1,0 +1,114 @@
+# The `visa` Python package (python/visa): the pybind11 extension visa._core over the trainer,
+# the PyTorch loss (visa.torch), the audit fetchers and a gRPC client generated from proto/.
+# Assembled in ${CMAKE_BINARY_DIR}/python/visa (PYTHONPATH=build/python to use it in place);
+# `cmake --install build --component python` copies it into the system Python's dist-packages.
+#
+# The interpreter is /usr/bin/python3 (Debian's, which has python3-torch and the gRPC tools),
+# not whatever python3 is first on PATH; pass -DPython_EXECUTABLE=... to choose another.
+
+if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python_EXECUTABLE /usr/bin/python3)
+endif()
+find_package(Python 3 COMPONENTS Interpreter Development.Module QUIET)
+set(visa_python_default OFF)
+if(Python_FOUND)
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(pybind11 CONFIG QUIET)
+  if(pybind11_FOUND AND NOT VISA_SANITIZE)
+    set(visa_python_default ON)
+  endif()
+endif()
+# Off under the sanitizers: the interpreter does not load the ASan runtime.
+option(VISA_PYTHON "Build the visa Python package (needs pybind11-dev and python3-dev)"
+       ${visa_python_default})
+if(NOT VISA_PYTHON)
+  message(STATUS "visa Python package: off (pybind11 found: ${pybind11_FOUND}, "
+                 "Python dev headers found: ${Python_FOUND})")
+  return()
+endif()
+if(NOT pybind11_FOUND)
+  message(FATAL_ERROR "VISA_PYTHON is ON but pybind11 or the Python headers are missing "
+                      "(run deploy/setup.sh)")
+endif()
+execute_process(COMMAND ${Python_EXECUTABLE} -c "import grpc_tools.protoc"
+                RESULT_VARIABLE grpc_tools_missing OUTPUT_QUIET ERROR_QUIET)
+if(grpc_tools_missing)
+  message(FATAL_ERROR "${Python_EXECUTABLE} has no grpc_tools (python3-grpc-tools; run "
+                      "deploy/setup.sh), needed for the Python gRPC client")
+endif()
+message(STATUS "visa Python package: on, for ${Python_EXECUTABLE} (${Python_VERSION})")
+
+set(pkg_dir ${CMAKE_BINARY_DIR}/python/visa)
+
+# The extension links static project libraries, which must then be position independent.
+set_target_properties(visa_core visa_trainer visa_storage visa_nuscenes PROPERTIES POSITION_INDEPENDENT_CODE ON)
+pybind11_add_module(visa_python_core MODULE core_module.cc gathered_frame.cc audit_source.cc)
+set_target_properties(visa_python_core PROPERTIES OUTPUT_NAME _core LIBRARY_OUTPUT_DIRECTORY
+                                                                   ${pkg_dir})
+target_include_directories(visa_python_core PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(visa_python_core PRIVATE visa::trainer visa::storage visa::nuscenes visa::core)
+visa_strict(visa_python_core)
+
+# The pure Python sources, copied beside the extension.
+set(py_sources __init__.py torch.py fetch.py client.py)
+set(py_outputs)
+foreach(f ${py_sources})
+  add_custom_command(OUTPUT ${pkg_dir}/${f}
+    COMMAND ${CMAKE_COMMAND} -E copy_if_different ${CMAKE_CURRENT_SOURCE_DIR}/visa/${f}
+            ${pkg_dir}/${f}
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/visa/${f})
+  list(APPEND py_outputs ${pkg_dir}/${f})
+endforeach()
+
+# The gRPC client: protoc of grpc_tools over the same proto/ files as the C++ code. The proto
+# package visa.v1 lands in visa/v1/ of this package.
+file(GLOB proto_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/proto/visa/v1/*.proto)
+set(proto_outputs ${pkg_dir}/v1/__init__.py)
+foreach(p ${proto_files})
+  get_filename_component(stem ${p} NAME_WE)
+  list(APPEND proto_outputs ${pkg_dir}/v1/${stem}_pb2.py ${pkg_dir}/v1/${stem}_pb2_grpc.py)
+endforeach()
+add_custom_command(OUTPUT ${proto_outputs}
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${pkg_dir}/v1
+  COMMAND ${Python_EXECUTABLE} -m grpc_tools.protoc --proto_path=${PROJECT_SOURCE_DIR}/proto
+          --python_out=${CMAKE_BINARY_DIR}/python --grpc_python_out=${CMAKE_BINARY_DIR}/python
+          ${proto_files}
+  COMMAND ${CMAKE_COMMAND} -E touch ${pkg_dir}/v1/__init__.py
+  DEPENDS ${proto_files}
+  COMMENT "grpc_tools.protoc: the Python gRPC client")
+add_custom_target(visa_python ALL DEPENDS ${py_outputs} ${proto_outputs} visa_python_core)
+
+# Install into the interpreter's platform site directory (Debian: /usr/local/lib/python3.X/
+# dist-packages), or VISA_PYTHON_INSTALL_DIR.
+execute_process(COMMAND ${Python_EXECUTABLE} -c
+                        "import sysconfig; print(sysconfig.get_path('platlib'))"
+                OUTPUT_VARIABLE platlib OUTPUT_STRIP_TRAILING_WHITESPACE)
+set(VISA_PYTHON_INSTALL_DIR ${platlib} CACHE PATH "Where `cmake --install` puts the visa package")
+install(DIRECTORY ${pkg_dir} DESTINATION ${VISA_PYTHON_INSTALL_DIR} COMPONENT python
+        PATTERN __pycache__ EXCLUDE)
+
+# pytest from ctest, one test per file. A file that collects no test makes pytest exit 5 and a
+# skip prints "skipped": both fail the ctest test, so "nothing ran" never passes.
+function(visa_pytest name file label)
+  if(NOT VISA_BUILD_TESTS)
+    return()
+  endif()
+  add_test(NAME ${name}
+    COMMAND ${Python_EXECUTABLE} -m pytest -q -rs -p no:cacheprovider
+            ${CMAKE_CURRENT_SOURCE_DIR}/tests/${file}
+    WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+  set_tests_properties(${name} PROPERTIES LABELS ${label} TIMEOUT 300
+    FAIL_REGULAR_EXPRESSION "[0-9]+ skipped;no tests ran"
+    ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;PYTHONDONTWRITEBYTECODE=1;VISA_SHARED_DIR=${CMAKE_SOURCE_DIR}/../shared;VISA_BUILD_DIR=${CMAKE_BINARY_DIR};VISA_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+endfunction()
+visa_pytest(python_gradcheck test_gradcheck.py unit)
+visa_pytest(python_training_loop test_training_loop.py unit)
+visa_pytest(python_audit_sources test_audit_sources.py e2e)
+visa_pytest(python_grpc_client test_grpc_client.py unit)
+visa_pytest(python_matches_visa_loss test_matches_visa_loss.py e2e)
+if(VISA_BUILD_TESTS)
+  add_executable(visa_python_make_bank tests/make_bank.cc)
+  target_link_libraries(visa_python_make_bank PRIVATE visa::storage visa::core)
+  visa_strict(visa_python_make_bank)
+  add_dependencies(visa_python visa_python_make_bank)
+endif()

@@ -1,0 +1,334 @@
+// visa._core: the pybind11 extension behind the `visa` Python package. Everything here is a
+// thin binding over the C++ trainer (trainer/visa_frame.h and friends), the audit sources
+// (python/audit_source.h) and the two-pass gathered path (python/gathered_frame.h); the
+// Python side (visa/torch.py) only gathers and scatters tensors.
+//
+// Errors: a visa::Status that is not OK becomes ValueError (INVALID_ARGUMENT), LookupError
+// (NOT_FOUND) or RuntimeError (anything else), with the status message. The heavy calls
+// release the GIL.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <Eigen/Geometry>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <string>
+
+#include "client/nuscenes/dataset.h"
+#include "core/record_json.h"
+#include "python/audit_source.h"
+#include "python/gathered_frame.h"
+#include "trainer/grid.h"
+#include "trainer/grounding.h"
+#include "trainer/priors.h"
+#include "trainer/visa_options_json.h"
+
+namespace py = pybind11;
+
+namespace visa::python {
+namespace {
+
+using trainer::Frame;
+using trainer::FrameBox;
+using trainer::GridSpec;
+using trainer::VisaOptions;
+
+[[noreturn]] void Raise(const Status& s) {
+  if (s.code() == StatusCode::kInvalidArgument) throw py::value_error(s.message());
+  if (s.code() == StatusCode::kNotFound) throw py::key_error(s.message());
+  throw std::runtime_error(s.message());
+}
+
+template <typename T>
+T Unwrap(StatusOr<T> s) {
+  if (!s.ok()) Raise(s.status());
+  return *std::move(s);
+}
+
+const GridSpec& GridByName(const std::string& name) {
+  if (name == "occ3d") return trainer::Occ3dGrid();
+  if (name == "surroundocc") return trainer::SurroundOccGrid();
+  throw py::value_error("grid '" + name + "': expected 'occ3d' or 'surroundocc'");
+}
+
+std::span<const uint8_t> Labels(const py::array_t<uint8_t, py::array::c_style>& labels,
+                                const GridSpec& grid) {
+  if (labels.size() != grid.VoxelCount()) {
+    throw py::value_error("labels: " + std::to_string(labels.size()) + " values for the " +
+                          std::string(grid.name) + " grid of " + std::to_string(grid.VoxelCount()) +
+                          " voxels");
+  }
+  return {labels.data(), static_cast<size_t>(labels.size())};
+}
+
+FrameBox MakeBox(const std::string& instance_token, int box_index, const std::string& cls,
+                 const std::array<double, 3>& center, const std::array<double, 3>& size, double yaw,
+                 const std::optional<std::array<double, 4>>& rotation) {
+  FrameBox b;
+  b.instance_token = instance_token;
+  b.box_index = box_index;
+  std::optional<ObjectClass> c = ObjectClassFromName(cls);
+  if (!c) throw py::value_error("box class '" + cls + "': not one of the 10 object classes");
+  b.cls = *c;
+  b.box.center = Eigen::Vector3d(center[0], center[1], center[2]);
+  b.box.size = Eigen::Vector3d(size[0], size[1], size[2]);
+  if (!(b.box.size.array() > 0).all() || !b.box.size.allFinite() || !b.box.center.allFinite()) {
+    throw py::value_error("box " + std::to_string(box_index) +
+                          ": center must be finite and size (w, l, h) positive");
+  }
+  if (rotation) {
+    const auto& q = *rotation;
+    Eigen::Quaterniond r(q[0], q[1], q[2], q[3]);
+    if (!(r.norm() > 0)) throw py::value_error("box rotation: a zero quaternion");
+    b.box.rotation = r.normalized();
+  } else {
+    b.box.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()));
+  }
+  return b;
+}
+
+py::dict BoxReport(const trainer::FrameBoxReport& b) {
+  py::dict d;
+  d["audit_key"] = b.audit_key;
+  d["audited"] = b.audited;
+  d["matched"] = b.matched;
+  d["n_inst"] = b.n_inst;
+  d["n_graph"] = b.n_graph;
+  d["in_tax"] = b.loss.in_tax;
+  d["in_attr"] = b.loss.in_attr;
+  d["in_graph"] = b.loss.in_graph;
+  d["tax_term"] = b.loss.tax_term;
+  d["attr_term"] = b.loss.attr_term;
+  d["u_hat"] = std::vector<double>(b.loss.u_hat.begin(), b.loss.u_hat.end());
+  return d;
+}
+
+py::dict ResultDict(trainer::FrameResult&& r) {
+  py::dict d;
+  const trainer::LossOutput& l = r.losses;
+  d["tax"] = l.tax;
+  d["attr"] = l.attr;
+  d["graph"] = l.graph;
+  d["total"] = l.total;
+  py::dict counts;
+  counts["tax_boxes"] = l.tax_boxes;
+  counts["attr_boxes"] = l.attr_boxes;
+  counts["graph_nodes"] = l.graph_nodes;
+  counts["positive_edges"] = l.positive_edges;
+  counts["negative_edges"] = l.negative_edges;
+  counts["candidate_edges"] = l.candidate_edges;
+  counts["edge_weight"] = l.edge_weight;
+  d["counts"] = counts;
+  const int nc = r.grad.num_classes;
+  const py::ssize_t n = static_cast<py::ssize_t>(r.grad.voxels.size());
+  py::array_t<int64_t> voxels(n);
+  std::copy(r.grad.voxels.begin(), r.grad.voxels.end(), voxels.mutable_data());
+  py::array_t<double> grad({n, static_cast<py::ssize_t>(nc)});
+  std::copy(r.grad.values.begin(), r.grad.values.end(), grad.mutable_data());
+  d["voxels"] = voxels;
+  d["grad"] = grad;
+  py::list boxes;
+  for (const auto& b : r.boxes) boxes.append(BoxReport(b));
+  d["boxes"] = boxes;
+  return d;
+}
+
+const trainer::DatasetConfusionPrior* PriorOrNull(
+    const std::optional<trainer::DatasetConfusionPrior>& p) {
+  return p ? &*p : nullptr;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "The C++ core of the visa package (VISA losses, grounding, audit sources).";
+
+  py::class_<GridSpec>(m, "Grid")
+      .def_property_readonly("name", [](const GridSpec& g) { return std::string(g.name); })
+      .def_property_readonly(
+          "dims",
+          [](const GridSpec& g) { return py::make_tuple(g.dims.x(), g.dims.y(), g.dims.z()); })
+      .def_property_readonly("voxel_count", &GridSpec::VoxelCount)
+      .def_property_readonly(
+          "min", [](const GridSpec& g) { return py::make_tuple(g.min.x(), g.min.y(), g.min.z()); })
+      .def_property_readonly("voxel_size",
+                             [](const GridSpec& g) {
+                               return py::make_tuple(g.voxel_size.x(), g.voxel_size.y(),
+                                                     g.voxel_size.z());
+                             })
+      .def("__repr__", [](const GridSpec& g) { return "<visa grid " + std::string(g.name) + ">"; });
+  m.def(
+      "class_of_category",
+      [](const std::string& category) -> std::optional<std::string> {
+        std::optional<ObjectClass> c = nuscenes::ClassOfCategory(category);
+        if (!c) return std::nullopt;
+        return std::string(ObjectClassName(*c));
+      },
+      py::arg("category_name"),
+      "The object class of a nuScenes category ('vehicle.bus.rigid' -> 'bus'), or None for "
+      "the categories VISA does not audit (the devkit's detection mapping).");
+  m.def("grid", &GridByName, py::return_value_policy::reference, py::arg("name"),
+        "The grid spec by name: 'occ3d' (OccWorld) or 'surroundocc' (GaussianWorld).");
+
+  py::class_<VisaOptions>(m, "Options")
+      .def(py::init<>())
+      .def_static(
+          "from_json",
+          [](const std::string& text) {
+            nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+            if (j.is_discarded()) throw py::value_error("options: not valid JSON");
+            return Unwrap(trainer::VisaOptionsFromJson(j));
+          },
+          py::arg("text"))
+      .def("to_json", [](const VisaOptions& o) { return trainer::VisaOptionsToJson(o).dump(); })
+      .def_readwrite("seed", &VisaOptions::seed)
+      .def("copy", [](const VisaOptions& o) { return VisaOptions(o); });
+
+  py::class_<FrameBox>(m, "Box")
+      .def(py::init(&MakeBox), py::arg("instance_token") = "", py::arg("box_index") = -1,
+           py::arg("cls") = "car", py::arg("center"), py::arg("size"), py::arg("yaw") = 0.0,
+           py::arg("rotation") = py::none())
+      .def_readonly("instance_token", &FrameBox::instance_token)
+      .def_readonly("box_index", &FrameBox::box_index)
+      .def_property_readonly("cls",
+                             [](const FrameBox& b) { return std::string(ObjectClassName(b.cls)); });
+
+  py::class_<Frame>(m, "Frame")
+      .def(py::init([](std::string scene, std::string sample, int frame_index,
+                       std::vector<FrameBox> boxes) {
+             return Frame{std::move(scene), std::move(sample), frame_index, std::move(boxes)};
+           }),
+           py::arg("scene_token") = "", py::arg("sample_token") = "", py::arg("frame_index") = -1,
+           py::arg("boxes") = std::vector<FrameBox>())
+      .def_readonly("scene_token", &Frame::scene_token)
+      .def_readonly("sample_token", &Frame::sample_token)
+      .def_readonly("frame_index", &Frame::frame_index)
+      .def_readonly("boxes", &Frame::boxes)
+      .def("audit_keys", [](const Frame& f) {
+        std::vector<std::string> keys;
+        for (const FrameBox& b : f.boxes) keys.push_back(trainer::AuditKeyOf(f, b));
+        return keys;
+      });
+
+  py::class_<trainer::DatasetConfusionPrior>(m, "DatasetPrior");
+
+  py::class_<AuditSource>(m, "AuditSource")
+      .def_static(
+          "from_jsonl", [](const std::string& p) { return Unwrap(AuditSource::FromJsonl(p)); },
+          py::arg("path"))
+      .def_static(
+          "from_bank", [](const std::string& d) { return Unwrap(AuditSource::FromBank(d)); },
+          py::arg("dir"))
+      .def_static(
+          "from_json_records",
+          [](const std::vector<std::string>& lines) {
+            std::vector<AuditRecord> records;
+            for (size_t i = 0; i < lines.size(); ++i) {
+              StatusOr<AuditRecord> r = AuditRecordFromJsonLine(lines[i]);
+              if (!r.ok())
+                Raise(Status::InvalidArgument("records[" + std::to_string(i) +
+                                              "]: " + r.status().message()));
+              records.push_back(*std::move(r));
+            }
+            return AuditSource::FromRecords(std::move(records));
+          },
+          py::arg("lines"))
+      .def(
+          "prefetch",
+          [](AuditSource& s, const std::vector<std::string>& keys) {
+            Status st;
+            {
+              py::gil_scoped_release release;
+              st = s.Prefetch(keys);
+            }
+            if (!st.ok()) Raise(st);
+          },
+          py::arg("keys"))
+      .def(
+          "get",
+          [](const AuditSource& s, const std::string& key) -> std::optional<std::string> {
+            const AuditRecord* r = s.Find(key);
+            if (r == nullptr) return std::nullopt;
+            return AuditRecordToJsonLine(*r);
+          },
+          py::arg("key"))
+      .def("records_json",
+           [](const AuditSource& s) {
+             std::vector<std::string> out;
+             for (const AuditRecord* r : s.Records()) out.push_back(AuditRecordToJsonLine(*r));
+             return out;
+           })
+      .def(
+          "dataset_prior",
+          [](const AuditSource& s, const VisaOptions& o) {
+            std::vector<AuditRecord> all;
+            for (const AuditRecord* r : s.Records()) all.push_back(*r);
+            return trainer::BuildDatasetConfusionPrior(all, o);
+          },
+          py::arg("options"))
+      .def_property_readonly("cached", &AuditSource::cached)
+      .def_property_readonly("origin", &AuditSource::origin);
+
+  m.def(
+      "touched_voxels",
+      [](const Frame& f, const GridSpec& g, const py::array_t<uint8_t, py::array::c_style>& labels,
+         int num_classes, const AuditSource& audits, const VisaOptions& o,
+         const std::optional<trainer::DatasetConfusionPrior>& prior) {
+        std::span<const uint8_t> l = Labels(labels, g);
+        StatusOr<std::vector<int64_t>> v = [&] {
+          py::gil_scoped_release release;
+          return TouchedVoxels(f, g, l, num_classes, audits.Lookup(), o, PriorOrNull(prior));
+        }();
+        std::vector<int64_t> voxels = Unwrap(std::move(v));
+        py::array_t<int64_t> out(static_cast<py::ssize_t>(voxels.size()));
+        std::copy(voxels.begin(), voxels.end(), out.mutable_data());
+        return out;
+      },
+      py::arg("frame"), py::arg("grid"), py::arg("labels"), py::arg("num_classes"),
+      py::arg("audits"), py::arg("options"), py::arg("prior") = py::none(),
+      "The flat voxel indices whose logits the frame's losses read (first-touch order).");
+
+  m.def(
+      "frame_from_rows",
+      [](const Frame& f, const GridSpec& g, const py::array_t<uint8_t, py::array::c_style>& labels,
+         const py::array_t<int64_t, py::array::c_style | py::array::forcecast>& voxels,
+         const py::array_t<double, py::array::c_style | py::array::forcecast>& rows,
+         const AuditSource& audits, const VisaOptions& o,
+         const std::optional<trainer::DatasetConfusionPrior>& prior) {
+        std::span<const uint8_t> l = Labels(labels, g);
+        if (rows.ndim() != 2 || rows.shape(0) != voxels.size()) {
+          throw py::value_error("rows: expected shape (" + std::to_string(voxels.size()) +
+                                ", num_classes)");
+        }
+        StatusOr<trainer::FrameResult> r = [&] {
+          py::gil_scoped_release release;
+          return FrameFromRows(f, g, l, {voxels.data(), static_cast<size_t>(voxels.size())},
+                               rows.data(), static_cast<int>(rows.shape(1)), audits.Lookup(), o,
+                               PriorOrNull(prior));
+        }();
+        return ResultDict(Unwrap(std::move(r)));
+      },
+      py::arg("frame"), py::arg("grid"), py::arg("labels"), py::arg("voxels"), py::arg("rows"),
+      py::arg("audits"), py::arg("options"), py::arg("prior") = py::none(),
+      "The frame's losses, per-box report and sparse gradient from the gathered rows.");
+
+  m.def(
+      "matched_voxels",
+      [](const GridSpec& g, const py::array_t<uint8_t, py::array::c_style>& labels,
+         const FrameBox& box, const VisaOptions& o) {
+        VisaOptions uncapped = o;
+        uncapped.max_instance_voxels = uncapped.max_graph_voxels = std::numeric_limits<int>::max();
+        trainer::GroundedBox gb =
+            trainer::GroundBox(g, Labels(labels, g), box.box, box.cls, uncapped, 0);
+        py::array_t<int64_t> out(static_cast<py::ssize_t>(gb.voxels.size()));
+        std::copy(gb.voxels.begin(), gb.voxels.end(), out.mutable_data());
+        return out;
+      },
+      py::arg("grid"), py::arg("labels"), py::arg("box"), py::arg("options"),
+      "Every voxel matched to the box (in the enlarged box and of its class), ascending, before "
+      "the caps; empty when fewer than min_voxels match.");
+}
+
+}  // namespace visa::python

@@ -1,0 +1,41 @@
+"""A small CPU training loop: a model trained on the VISA loss alone lowers it, with a fresh
+voxel sample every step (seed=step), through the standard optimizer path."""
+
+import torch
+
+import synth
+import visa
+import visa.torch
+
+
+def test_loss_decreases_over_a_short_training_run():
+    torch.manual_seed(0)
+    frames, labels, records = synth.make_scene(n_frames=2)
+    loss_fn = visa.torch.VisaLoss(visa.AuditSource.from_records(records), grid="surroundocc")
+    features = torch.randn(2, 6, *synth.GRID.dims)
+    model = torch.nn.Conv3d(6, 18, kernel_size=1)
+    opt = torch.optim.Adam(model.parameters(), lr=0.05)
+    history = []
+    for step in range(20):
+        opt.zero_grad()
+        total, parts = loss_fn(model(features), frames, torch.from_numpy(labels), seed=step)
+        total.backward()
+        opt.step()
+        history.append((total.item(), {k: v.item() for k, v in parts.items()}))
+    first, last = history[0], history[-1]
+    assert first[0] > 0
+    assert last[0] < 0.6 * first[0], [h[0] for h in history]
+    assert last[1]["tax"] < first[1]["tax"]
+    assert last[1]["attr"] < first[1]["attr"]
+    assert all(p.grad is not None and torch.count_nonzero(p.grad) > 0 for p in model.parameters())
+
+
+def test_seed_changes_the_sample_and_the_same_seed_repeats_it():
+    frames, labels, records = synth.make_scene(n_frames=1)
+    loss_fn = visa.torch.VisaLoss(visa.AuditSource.from_records(records), grid="surroundocc",
+                                  options=visa.options(max_instance_voxels=50, max_graph_voxels=20))
+    a = loss_fn.touched_voxels(frames[0], labels[0], seed=1)
+    b = loss_fn.touched_voxels(frames[0], labels[0], seed=1)
+    c = loss_fn.touched_voxels(frames[0], labels[0], seed=2)
+    assert a.tolist() == b.tolist()
+    assert sorted(a.tolist()) != sorted(c.tolist())

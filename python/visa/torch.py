@@ -1,0 +1,193 @@
+"""`VisaLoss`: the VISA losses as a torch.nn.Module, the C++ core doing the work.
+
+    loss_fn = visa.torch.VisaLoss(audits, grid="surroundocc")      # paper defaults
+    total, parts = loss_fn(logits, frames, labels, seed=step)
+    # logits: (F, C, X, Y, Z) on any device (channels_last=True: (F, X, Y, Z, C)); any leading
+    # dims are flattened to the F frames. labels: (F, X, Y, Z) occupancy values, any device.
+    # total: 0-dim tensor on logits.device, differentiable; parts: {"tax", "attr", "graph"}
+    # (detached, same reduction), for logging.
+
+What happens per frame: the C++ core grounds the boxes and lists the voxels whose logits the
+losses read (a few thousand of the 640,000); only those rows are gathered on the logits'
+device and copied to the CPU; the core computes the losses and d(total)/d(logit) for each row;
+backward puts those rows back at their voxels (every other voxel gets zero gradient).
+Reduction over frames: "mean" (default) or "sum".
+"""
+
+import json
+
+import numpy as np
+import torch as _torch
+
+from visa import _core
+from visa import options as _make_options
+
+__all__ = ["VisaLoss"]
+
+
+class _Batch:
+    """What forward computed and backward needs (not tensors autograd tracks)."""
+
+    def __init__(self):
+        self.scatter = []  # (frame, x, y, z, grad rows (N, C) float64 CPU tensor)
+        self.reports = []
+        self.scale = 1.0
+        self.channels_last = False
+
+
+class _VisaFunction(_torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, logits, batch, plan):
+        flat = logits.detach().reshape(-1, *logits.shape[-4:])
+        parts = np.zeros(4)  # tax, attr, graph, total
+        for f, p in enumerate(plan):
+            voxels = p["voxels"]
+            idx = _torch.from_numpy(voxels).to(logits.device)
+            dims = p["dims"]
+            x = idx // (dims[1] * dims[2])
+            y = (idx // dims[2]) % dims[1]
+            z = idx % dims[2]
+            if batch.channels_last:
+                rows = flat[f, x, y, z, :]
+            else:
+                rows = flat[f, :, x, y, z].transpose(0, 1)
+            rows = np.ascontiguousarray(rows.to("cpu", _torch.float64).numpy())
+            r = _core.frame_from_rows(p["frame"], p["grid"], p["labels"], voxels, rows,
+                                      p["audits"], p["options"], p["prior"])
+            parts += [r["tax"], r["attr"], r["graph"], r["total"]]
+            batch.reports.append(r)
+            if len(r["voxels"]):
+                gi = _torch.from_numpy(r["voxels"]).to(logits.device)
+                batch.scatter.append((f, gi // (dims[1] * dims[2]), (gi // dims[2]) % dims[1],
+                                      gi % dims[2], _torch.from_numpy(r["grad"])))
+        parts *= batch.scale
+        ctx.batch = batch
+        ctx.logits_shape = logits.shape
+        ctx.logits_dtype = logits.dtype
+        ctx.logits_device = logits.device
+        out = _torch.tensor(parts, dtype=logits.dtype, device=logits.device)
+        total, rest = out[3].clone(), out[:3].clone()
+        ctx.mark_non_differentiable(rest)
+        return total, rest
+
+    @staticmethod
+    def backward(ctx, grad_total, grad_rest):
+        batch = ctx.batch
+        shape = ctx.logits_shape
+        grad = _torch.zeros(shape, dtype=ctx.logits_dtype, device=ctx.logits_device)
+        flat = grad.view(-1, *shape[-4:])
+        factor = grad_total * batch.scale
+        for f, x, y, z, g in batch.scatter:
+            rows = g.to(device=ctx.logits_device, dtype=ctx.logits_dtype) * factor
+            if batch.channels_last:
+                flat[f, x, y, z, :] = rows
+            else:
+                flat[f, :, x, y, z] = rows.transpose(0, 1)
+        return grad, None, None
+
+
+class VisaLoss(_torch.nn.Module):
+    """L_VISA = lambda_tax L_tax + lambda_attr L_attr + lambda_graph L_graph over a batch.
+
+    audits: a visa.AuditSource. grid: "surroundocc" (GaussianWorld, GaussianFormer; 200x200x16,
+    LIDAR_TOP frame) or "occ3d" (OccWorld; 200x200x16, ego frame). options: visa.options(...)
+    or a dict of its fields (default: the paper's). channels_last: logits are (..., X, Y, Z, C)
+    instead of (..., C, X, Y, Z). reduction: "mean" or "sum" over the frames.
+    """
+
+    def __init__(self, audits, grid="surroundocc", options=None, channels_last=False,
+                 reduction="mean"):
+        super().__init__()
+        if reduction not in ("mean", "sum"):
+            raise ValueError(f"reduction {reduction!r}: expected 'mean' or 'sum'")
+        if isinstance(options, dict):
+            options = _make_options(**options)
+        self.audits = audits
+        self.grid = _core.grid(grid) if isinstance(grid, str) else grid
+        self.options = options if options is not None else _core.Options()
+        self.channels_last = bool(channels_last)
+        self.reduction = reduction
+        self.last_reports = []  # per frame of the last call: losses, counts, per-box report
+        self._dataset_prior = json.loads(self.options.to_json()).get("prior") == "dataset_confusion"
+
+    def touched_voxels(self, frame, labels, num_classes=18, seed=None):
+        """The flat voxel indices ([x, y, z] C order) whose logits this frame's losses read."""
+        opts = self._options(seed)
+        self.audits.prefetch(frame.audit_keys())
+        return _core.touched_voxels(frame, self.grid, _labels_array(labels, self.grid), num_classes,
+                                    self.audits._impl, opts, self._prior(opts))
+
+    def forward(self, logits, frames, labels, seed=None):
+        """(total, {"tax", "attr", "graph"}) for the frames; see the module doc for shapes."""
+        if not isinstance(logits, _torch.Tensor) or logits.dim() < 5:
+            raise ValueError("logits: expected a tensor (frames..., C, X, Y, Z)")
+        if not logits.is_floating_point():
+            raise ValueError(f"logits: expected floating point, got {logits.dtype}")
+        dims = tuple(self.grid.dims)
+        spatial = tuple(logits.shape[-4:-1] if self.channels_last else logits.shape[-3:])
+        if spatial != dims:
+            layout = "(..., X, Y, Z, C)" if self.channels_last else "(..., C, X, Y, Z)"
+            raise ValueError(f"logits: spatial shape {spatial} in layout {layout} does not match "
+                             f"the {self.grid.name} grid {dims}")
+        num_classes = logits.shape[-1] if self.channels_last else logits.shape[-4]
+        n_frames = int(np.prod(logits.shape[:-4]))
+        frames = list(frames)
+        if len(frames) != n_frames:
+            raise ValueError(f"frames: {len(frames)} given for {n_frames} frames of logits")
+        label_list = _split_labels(labels, n_frames, self.grid)
+        opts = self._options(seed)
+        prior = self._prior(opts)
+        keys = [k for fr in frames for k in fr.audit_keys()]
+        self.audits.prefetch(keys)
+        plan = []
+        for fr, lab in zip(frames, label_list):
+            voxels = _core.touched_voxels(fr, self.grid, lab, num_classes, self.audits._impl, opts,
+                                          prior)
+            plan.append({"frame": fr, "grid": self.grid, "labels": lab, "voxels": voxels,
+                         "dims": dims, "audits": self.audits._impl, "options": opts,
+                         "prior": prior})
+        batch = _Batch()
+        batch.scale = 1.0 / max(n_frames, 1) if self.reduction == "mean" else 1.0
+        batch.channels_last = self.channels_last
+        total, rest = _VisaFunction.apply(logits, batch, plan)
+        self.last_reports = batch.reports
+        return total, {"tax": rest[0], "attr": rest[1], "graph": rest[2]}
+
+    def _options(self, seed):
+        if seed is None:
+            return self.options
+        o = self.options.copy()
+        o.seed = int(seed)
+        return o
+
+    def _prior(self, opts):
+        return self.audits.dataset_prior(self.options) if self._dataset_prior else None
+
+
+def _labels_array(labels, grid):
+    if isinstance(labels, _torch.Tensor):
+        labels = labels.detach().to("cpu")
+        if labels.is_floating_point():
+            raise ValueError("labels: expected integer occupancy values, got floating point")
+        labels = labels.numpy()
+    a = np.asarray(labels)
+    if a.size != grid.voxel_count:
+        raise ValueError(f"labels: {a.size} values for the {grid.name} grid of "
+                         f"{grid.voxel_count} voxels")
+    if a.dtype != np.uint8:
+        if a.size and (a.min() < 0 or a.max() > 255):
+            raise ValueError("labels: occupancy values must lie in [0, 255]")
+        a = a.astype(np.uint8)
+    return np.ascontiguousarray(a).reshape(-1)
+
+
+def _split_labels(labels, n_frames, grid):
+    if isinstance(labels, (list, tuple)):
+        if len(labels) != n_frames:
+            raise ValueError(f"labels: {len(labels)} given for {n_frames} frames")
+        return [_labels_array(lab, grid) for lab in labels]
+    count = labels.numel() if isinstance(labels, _torch.Tensor) else np.asarray(labels).size
+    if count != n_frames * grid.voxel_count:
+        raise ValueError(f"labels: {count} values for {n_frames} frames of the {grid.name} grid")
+    flat = labels.reshape(n_frames, -1)
+    return [_labels_array(flat[f], grid) for f in range(n_frames)]
