@@ -62,7 +62,7 @@ def test_fast_gradcheck_on_dense_logits_of_two_frames():
     logits = torch.randn((2, 18, *synth.GRID.dims), generator=gen, dtype=torch.float64,
                          requires_grad=True)
     assert torch.autograd.gradcheck(lambda t: loss_fn(t, frames, labels)[0], (logits,),
-                                    eps=1e-6, atol=1e-6, rtol=1e-3, fast_mode=True)
+                                    eps=1e-6, atol=1e-8, rtol=1e-5, fast_mode=True)
 
 
 def test_gradient_is_zero_off_the_touched_voxels_and_mean_over_frames():

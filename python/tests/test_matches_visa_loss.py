@@ -47,6 +47,7 @@ def test_values_and_gradient_equal_the_cli(tmp_path, opts):
     total.backward()
 
     cli_total = 0.0
+    used = 0
     for f, frame in enumerate(frames):
         boxes = []
         for b in frame.boxes:
@@ -65,10 +66,13 @@ def test_values_and_gradient_equal_the_cli(tmp_path, opts):
         for k, v in out["counts"].items():
             assert mine["counts"][k] == pytest.approx(v), k
         for mb, cb in zip(mine["boxes"], out["boxes"]):
-            assert (mb["audit_key"], mb["n_inst"], mb["n_graph"], mb["in_tax"], mb["in_attr"],
-                    mb["in_graph"]) == (cb["audit_key"], cb["n_inst"], cb["n_graph"],
-                                        cb["in_tax"], cb["in_attr"], cb["in_graph"])
-            assert mb["tax_term"] == pytest.approx(cb["tax_term"], rel=1e-9, abs=1e-12)
+            # The CLI reports sampling and loss fields only for boxes that reach the losses.
+            keys = ("n_inst", "n_graph", "in_tax", "in_attr", "in_graph", "tax_term",
+                    "attr_term")
+            assert (mb["audit_key"], mb["audited"]) == (cb["audit_key"], cb["audited"])
+            for k in keys:
+                assert mb[k] == pytest.approx(cb.get(k, 0), rel=1e-9, abs=1e-12), (cb, k)
+            used += mb["in_tax"] + mb["in_attr"] + mb["in_graph"]
         cli_grad = {int(g["voxel"]): g["grad"] for g in out.get("voxel_gradient", [])}
         assert set(cli_grad) == set(mine["voxels"].tolist())
         assert cli_grad, "the frame has gradient"
@@ -78,3 +82,4 @@ def test_values_and_gradient_equal_the_cli(tmp_path, opts):
         cli_total += out["losses"]["total"]
     assert total.item() == pytest.approx(cli_total, rel=1e-9)
     assert cli_total > 0
+    assert used >= 4, "several boxes reach the losses"
