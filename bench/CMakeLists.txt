@@ -27,3 +27,11 @@ add_executable(service_bench service_bench.cc)
 target_link_libraries(service_bench PRIVATE visa::server visa::client visa_service_harness)
 visa_strict(service_bench)
 add_dependencies(service_bench visa_vlm_sim_bin)
+
+# Issue 10: VisaLoss forward + backward on GaussianWorld's (2, 18, 200, 200, 16) ce_input.
+if(VISA_PYTHON)
+  add_custom_target(python_visa_loss_bench
+    COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${CMAKE_BINARY_DIR}/python
+            ${VISA_PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python_visa_loss_bench.py
+    DEPENDS visa_python USES_TERMINAL)
+endif()

@@ -37,6 +37,7 @@ if(grpc_tools_missing)
                       "deploy/setup.sh), needed for the Python gRPC client")
 endif()
 message(STATUS "visa Python package: on, for ${Python_EXECUTABLE} (${Python_VERSION})")
+set(VISA_PYTHON_EXECUTABLE ${Python_EXECUTABLE} CACHE INTERNAL "The interpreter of the visa package")
 
 set(pkg_dir ${CMAKE_BINARY_DIR}/python/visa)
 
