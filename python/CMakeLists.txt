@@ -42,12 +42,14 @@ set(VISA_PYTHON_EXECUTABLE ${Python_EXECUTABLE} CACHE INTERNAL "The interpreter 
 set(pkg_dir ${CMAKE_BINARY_DIR}/python/visa)
 
 # The extension links static project libraries, which must then be position independent.
-set_target_properties(visa_core visa_trainer visa_storage visa_nuscenes PROPERTIES POSITION_INDEPENDENT_CODE ON)
+set_target_properties(visa_core visa_trainer visa_trainer_fetch visa_storage visa_nuscenes
+                      PROPERTIES POSITION_INDEPENDENT_CODE ON)
 pybind11_add_module(visa_python_core MODULE core_module.cc gathered_frame.cc audit_source.cc)
 set_target_properties(visa_python_core PROPERTIES OUTPUT_NAME _core LIBRARY_OUTPUT_DIRECTORY
                                                                    ${pkg_dir})
 target_include_directories(visa_python_core PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(visa_python_core PRIVATE visa::trainer visa::storage visa::nuscenes visa::core)
+target_link_libraries(visa_python_core PRIVATE visa::trainer_fetch visa::trainer visa::storage
+                                               visa::nuscenes visa::core)
 visa_strict(visa_python_core)
 
 # The pure Python sources, copied beside the extension.

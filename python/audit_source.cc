@@ -1,80 +1,77 @@
 #include "python/audit_source.h"
 
-#include <algorithm>
-#include <fstream>
+#include <unordered_map>
 
-#include "core/record_json.h"
+#include "trainer/bank_audit_source.h"
 
 namespace visa::python {
+namespace {
 
-StatusOr<std::unique_ptr<AuditSource>> AuditSource::FromJsonl(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::InvalidArgument(path + ": cannot open");
-  std::unique_ptr<AuditSource> s(new AuditSource());
-  s->origin_ = path;
-  std::string line;
-  for (int n = 1; std::getline(in, line); ++n) {
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    StatusOr<AuditRecord> r = AuditRecordFromJsonLine(line);
-    if (!r.ok()) {
-      return Status::InvalidArgument(path + ":" + std::to_string(n) + ": " + r.status().message());
+// Records held in memory (tests, scripts); the last record of a key wins.
+class MemoryAuditSource final : public trainer::AuditSource {
+ public:
+  explicit MemoryAuditSource(const std::vector<AuditRecord>& records) {
+    for (const AuditRecord& r : records) by_key_.insert_or_assign(r.key(), r);
+  }
+  Status BatchGet(const std::vector<std::string>& keys, std::vector<AuditRecord>* found) override {
+    for (const std::string& k : keys) {
+      auto it = by_key_.find(k);
+      if (it != by_key_.end()) found->push_back(it->second);
     }
-    std::string key = r->key();
-    s->records_.insert_or_assign(std::move(key), *std::move(r));
+    return Status::Ok();
   }
+
+ private:
+  std::unordered_map<std::string, AuditRecord> by_key_;  // immutable after construction
+};
+
+}  // namespace
+
+StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromJsonl(const std::string& path) {
+  StatusOr<std::unique_ptr<trainer::JsonlAuditSource>> src = trainer::JsonlAuditSource::Open(path);
+  if (!src.ok()) return src.status();
+  std::unique_ptr<PyAuditSource> s(new PyAuditSource());
+  s->origin_ = path;
+  s->jsonl_ = src->get();
+  s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src));
   return s;
 }
 
-StatusOr<std::unique_ptr<AuditSource>> AuditSource::FromBank(const std::string& dir) {
-  storage::BankOptions o;
-  o.read_only = true;
-  StatusOr<std::unique_ptr<storage::Bank>> bank = storage::Bank::Open(dir, o);
-  if (!bank.ok()) return bank.status();
-  std::unique_ptr<AuditSource> s(new AuditSource());
+StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromBank(const std::string& dir) {
+  StatusOr<std::unique_ptr<trainer::BankAuditSource>> src = trainer::BankAuditSource::Open(dir);
+  if (!src.ok()) return src.status();
+  std::unique_ptr<PyAuditSource> s(new PyAuditSource());
   s->origin_ = dir;
-  s->bank_ = *std::move(bank);
+  s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src));
   return s;
 }
 
-std::unique_ptr<AuditSource> AuditSource::FromRecords(std::vector<AuditRecord> records) {
-  std::unique_ptr<AuditSource> s(new AuditSource());
+std::unique_ptr<PyAuditSource> PyAuditSource::FromRecords(std::vector<AuditRecord> records) {
+  std::unique_ptr<PyAuditSource> s(new PyAuditSource());
   s->origin_ = "<records>";
-  for (AuditRecord& r : records) {
-    std::string key = r.key();
-    s->records_.insert_or_assign(std::move(key), std::move(r));
-  }
+  s->fetcher_ =
+      std::make_unique<trainer::AuditFetcher>(std::make_unique<MemoryAuditSource>(records));
+  s->records_ = std::move(records);
   return s;
 }
 
-Status AuditSource::Prefetch(const std::vector<std::string>& keys) {
-  if (bank_ == nullptr) return Status::Ok();
-  std::vector<std::string> want;
-  for (const std::string& k : keys) {
-    if (!records_.contains(k) && !absent_.contains(k)) want.push_back(k);
-  }
-  if (want.empty()) return Status::Ok();
-  StatusOr<storage::BatchGetResult> got = bank_->BatchGet(want);
-  if (!got.ok()) return got.status();
-  for (AuditRecord& r : got->found) {
-    std::string key = r.key();
-    records_.insert_or_assign(std::move(key), std::move(r));
-  }
-  for (std::string& k : got->missing) absent_.insert(std::move(k));
+Status PyAuditSource::Fetch(const std::vector<std::string>& keys) {
+  StatusOr<trainer::FrameAudits> a = fetcher_->Fetch(keys);
+  if (!a.ok()) return a.status();
+  current_ = *std::move(a);
   return Status::Ok();
 }
 
-const AuditRecord* AuditSource::Find(const std::string& key) const {
-  auto it = records_.find(key);
-  return it == records_.end() ? nullptr : &it->second;
-}
-
-std::vector<const AuditRecord*> AuditSource::Records() const {
-  std::vector<const AuditRecord*> out;
-  out.reserve(records_.size());
-  for (const auto& [key, r] : records_) out.push_back(&r);
-  std::sort(out.begin(), out.end(),
-            [](const AuditRecord* a, const AuditRecord* b) { return a->key() < b->key(); });
-  return out;
+StatusOr<std::vector<AuditRecord>> PyAuditSource::AllRecords() {
+  if (records_) return *records_;
+  if (jsonl_ != nullptr) {
+    std::vector<AuditRecord> all;
+    VISA_RETURN_IF_ERROR(jsonl_->ReadAll(&all));
+    return all;
+  }
+  return Status::FailedPrecondition(origin_ +
+                                    ": the dataset confusion prior needs every audit; open "
+                                    "the bank's JSONL export (visa export) instead");
 }
 
 }  // namespace visa::python

@@ -1,56 +1,54 @@
-// The audits a Python training loop reads, from an export (JSONL of AuditRecord, as `visa
-// export` writes it) or from a bank directory (read-only, fetched per frame in one BatchGet and
-// cached). The Python fetcher (`visa.AuditSource`) is a thin wrapper of this class.
+// The audits a Python training loop reads: the trainer's AuditFetcher (LRU cache, negative
+// caching, background prefetch; trainer/audit_fetcher.h) over an export (JSONL of
+// AuditRecord), a bank directory (read-only) or records given in memory. `visa.AuditSource`
+// in Python is a thin wrapper of this class.
 //
-//   StatusOr<std::unique_ptr<AuditSource>> s = AuditSource::FromJsonl("audits.jsonl");
-//   VISA_RETURN_IF_ERROR((*s)->Prefetch(keys));   // one round trip for a bank; no-op for JSONL
-//   AuditLookup lookup = (*s)->Lookup();          // valid until the next Prefetch
+//   StatusOr<std::unique_ptr<PyAuditSource>> s = PyAuditSource::FromJsonl("audits.jsonl");
+//   VISA_RETURN_IF_ERROR((*s)->Fetch(keys));   // this batch's keys: one source call at most
+//   AuditLookup lookup = (*s)->Lookup();       // valid until the next Fetch
 //
-// Errors: INVALID_ARGUMENT naming the file and line of a bad JSONL record; the bank's own
-// errors (NOT_FOUND for a missing bank). Thread safety: not thread-safe; one per training
-// process (the Python wrapper holds the GIL around Prefetch).
+// Errors: the sources' (NOT_FOUND for a missing file or bank, INVALID_ARGUMENT naming the
+// line of a bad JSONL record). Thread safety: Fetch and Lookup from one thread (the Python
+// wrapper holds the GIL); PrefetchAsync from any.
 #ifndef VISA_PYTHON_AUDIT_SOURCE_H_
 #define VISA_PYTHON_AUDIT_SOURCE_H_
 
 #include <memory>
+#include <optional>
 #include <string>
-#include <unordered_map>
-#include <unordered_set>
 #include <vector>
 
 #include "core/records.h"
 #include "core/status.h"
-#include "storage/bank.h"
-#include "trainer/audit_match.h"
+#include "trainer/audit_fetcher.h"
 
 namespace visa::python {
 
-class AuditSource {
+class PyAuditSource {
  public:
-  static StatusOr<std::unique_ptr<AuditSource>> FromJsonl(const std::string& path);
-  static StatusOr<std::unique_ptr<AuditSource>> FromBank(const std::string& dir);
-  // Records given directly (tests, scripts).
-  static std::unique_ptr<AuditSource> FromRecords(std::vector<AuditRecord> records);
+  static StatusOr<std::unique_ptr<PyAuditSource>> FromJsonl(const std::string& path);
+  static StatusOr<std::unique_ptr<PyAuditSource>> FromBank(const std::string& dir);
+  static std::unique_ptr<PyAuditSource> FromRecords(std::vector<AuditRecord> records);
 
-  // Makes every key in `keys` answerable by Lookup (a bank fetches the keys it has not seen).
-  Status Prefetch(const std::vector<std::string>& keys);
-  // The record under a key, or nullptr (not found, or not yet prefetched from a bank).
-  const AuditRecord* Find(const std::string& key) const;
-  trainer::AuditLookup Lookup() const {
-    return [this](const std::string& key) { return Find(key); };
-  }
-  // Records held in memory (the whole export, or what a bank has fetched so far).
-  size_t cached() const { return records_.size(); }
-  // Every record held, in key order.
-  std::vector<const AuditRecord*> Records() const;
+  // Makes the records of `keys` the ones Lookup answers (cache first, then the source).
+  Status Fetch(const std::vector<std::string>& keys);
+  trainer::AuditLookup Lookup() const { return current_.Lookup(); }
+  // Loads `keys` into the cache in the background (the next batch's frames).
+  void PrefetchAsync(std::vector<std::string> keys) { fetcher_->Prefetch(std::move(keys)); }
+  void WaitForPrefetches() { fetcher_->WaitForPrefetches(); }
+  trainer::FetcherStats stats() const { return fetcher_->stats(); }
+  // Every record, for the dataset confusion prior: the export's or the given records;
+  // FAILED_PRECONDITION for a bank (read its export instead).
+  StatusOr<std::vector<AuditRecord>> AllRecords();
   const std::string& origin() const { return origin_; }
 
  private:
-  AuditSource() = default;
+  PyAuditSource() = default;
   std::string origin_;
-  std::unique_ptr<storage::Bank> bank_;  // null for JSONL and in-memory records
-  std::unordered_map<std::string, AuditRecord> records_;
-  std::unordered_set<std::string> absent_;  // keys a bank does not have
+  trainer::JsonlAuditSource* jsonl_ = nullptr;       // owned by fetcher_, when from JSONL
+  std::optional<std::vector<AuditRecord>> records_;  // when from records
+  std::unique_ptr<trainer::AuditFetcher> fetcher_;
+  trainer::FrameAudits current_;
 };
 
 }  // namespace visa::python

@@ -38,6 +38,7 @@ using trainer::VisaOptions;
 [[noreturn]] void Raise(const Status& s) {
   if (s.code() == StatusCode::kInvalidArgument) throw py::value_error(s.message());
   if (s.code() == StatusCode::kNotFound) throw py::key_error(s.message());
+  if (s.code() == StatusCode::kFailedPrecondition) throw py::value_error(s.message());
   throw std::runtime_error(s.message());
 }
 
@@ -214,12 +215,12 @@ PYBIND11_MODULE(_core, m) {
 
   py::class_<trainer::DatasetConfusionPrior>(m, "DatasetPrior");
 
-  py::class_<AuditSource>(m, "AuditSource")
+  py::class_<PyAuditSource>(m, "AuditSource")
       .def_static(
-          "from_jsonl", [](const std::string& p) { return Unwrap(AuditSource::FromJsonl(p)); },
+          "from_jsonl", [](const std::string& p) { return Unwrap(PyAuditSource::FromJsonl(p)); },
           py::arg("path"))
       .def_static(
-          "from_bank", [](const std::string& d) { return Unwrap(AuditSource::FromBank(d)); },
+          "from_bank", [](const std::string& d) { return Unwrap(PyAuditSource::FromBank(d)); },
           py::arg("dir"))
       .def_static(
           "from_json_records",
@@ -227,54 +228,67 @@ PYBIND11_MODULE(_core, m) {
             std::vector<AuditRecord> records;
             for (size_t i = 0; i < lines.size(); ++i) {
               StatusOr<AuditRecord> r = AuditRecordFromJsonLine(lines[i]);
-              if (!r.ok())
+              if (!r.ok()) {
                 Raise(Status::InvalidArgument("records[" + std::to_string(i) +
                                               "]: " + r.status().message()));
+              }
               records.push_back(*std::move(r));
             }
-            return AuditSource::FromRecords(std::move(records));
+            return PyAuditSource::FromRecords(std::move(records));
           },
           py::arg("lines"))
       .def(
-          "prefetch",
-          [](AuditSource& s, const std::vector<std::string>& keys) {
-            Status st;
-            {
+          "fetch",
+          [](PyAuditSource& s, const std::vector<std::string>& keys) {
+            Status st = [&] {
               py::gil_scoped_release release;
-              st = s.Prefetch(keys);
-            }
+              return s.Fetch(keys);
+            }();
             if (!st.ok()) Raise(st);
           },
           py::arg("keys"))
       .def(
+          "prefetch_async",
+          [](PyAuditSource& s, std::vector<std::string> keys) { s.PrefetchAsync(std::move(keys)); },
+          py::arg("keys"))
+      .def("wait_for_prefetches",
+           [](PyAuditSource& s) {
+             py::gil_scoped_release release;
+             s.WaitForPrefetches();
+           })
+      .def(
           "get",
-          [](const AuditSource& s, const std::string& key) -> std::optional<std::string> {
-            const AuditRecord* r = s.Find(key);
+          [](PyAuditSource& s, const std::string& key) -> std::optional<std::string> {
+            Status st = s.Fetch({key});
+            if (!st.ok()) Raise(st);
+            const AuditRecord* r = s.Lookup()(key);
             if (r == nullptr) return std::nullopt;
             return AuditRecordToJsonLine(*r);
           },
           py::arg("key"))
-      .def("records_json",
-           [](const AuditSource& s) {
-             std::vector<std::string> out;
-             for (const AuditRecord* r : s.Records()) out.push_back(AuditRecordToJsonLine(*r));
-             return out;
+      .def("stats",
+           [](const PyAuditSource& s) {
+             trainer::FetcherStats st = s.stats();
+             py::dict d;
+             d["hits"] = st.hits;
+             d["misses"] = st.misses;
+             d["source_calls"] = st.source_calls;
+             d["prefetched_keys"] = st.prefetched_keys;
+             d["evictions"] = st.evictions;
+             return d;
            })
       .def(
           "dataset_prior",
-          [](const AuditSource& s, const VisaOptions& o) {
-            std::vector<AuditRecord> all;
-            for (const AuditRecord* r : s.Records()) all.push_back(*r);
-            return trainer::BuildDatasetConfusionPrior(all, o);
+          [](PyAuditSource& s, const VisaOptions& o) {
+            return trainer::BuildDatasetConfusionPrior(Unwrap(s.AllRecords()), o);
           },
           py::arg("options"))
-      .def_property_readonly("cached", &AuditSource::cached)
-      .def_property_readonly("origin", &AuditSource::origin);
+      .def_property_readonly("origin", &PyAuditSource::origin);
 
   m.def(
       "touched_voxels",
       [](const Frame& f, const GridSpec& g, const py::array_t<uint8_t, py::array::c_style>& labels,
-         int num_classes, const AuditSource& audits, const VisaOptions& o,
+         int num_classes, const PyAuditSource& audits, const VisaOptions& o,
          const std::optional<trainer::DatasetConfusionPrior>& prior) {
         std::span<const uint8_t> l = Labels(labels, g);
         StatusOr<std::vector<int64_t>> v = [&] {
@@ -295,7 +309,7 @@ PYBIND11_MODULE(_core, m) {
       [](const Frame& f, const GridSpec& g, const py::array_t<uint8_t, py::array::c_style>& labels,
          const py::array_t<int64_t, py::array::c_style | py::array::forcecast>& voxels,
          const py::array_t<double, py::array::c_style | py::array::forcecast>& rows,
-         const AuditSource& audits, const VisaOptions& o,
+         const PyAuditSource& audits, const VisaOptions& o,
          const std::optional<trainer::DatasetConfusionPrior>& prior) {
         std::span<const uint8_t> l = Labels(labels, g);
         if (rows.ndim() != 2 || rows.shape(0) != voxels.size()) {

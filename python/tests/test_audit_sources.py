@@ -31,8 +31,6 @@ def test_export_and_bank_give_the_same_losses(tmp_path):
 
     from_file = visa.AuditSource.from_jsonl(export)
     from_bank = visa.AuditSource.from_bank(bank_dir)
-    assert len(from_file) == len(records)
-    assert len(from_bank) == 0  # nothing fetched yet
     assert from_file.get("bus0")["audit"]["nuScenes_class"] == "truck"
     assert from_file.get("no-such-key") is None
 
@@ -41,9 +39,20 @@ def test_export_and_bank_give_the_same_losses(tmp_path):
     b = visa.torch.VisaLoss(from_bank)(logits, frames, labels)
     assert a[0].item() > 0
     assert a[0].item() == pytest.approx(b[0].item(), rel=1e-12)
-    # The bank fetched exactly the frames' audited keys (and remembers the absent ones).
-    assert len(from_bank) == len(records)
+    # One batch read of the bank for both frames' keys; the second call is all cache hits.
+    assert from_bank.stats()["source_calls"] == 1
+    visa.torch.VisaLoss(from_bank)(logits, frames, labels)
+    assert from_bank.stats()["source_calls"] == 1 and from_bank.stats()["hits"] > 0
     assert from_bank.get("car0")["audit"]["visual_reliability"] == pytest.approx(0.9)
+    # Background prefetch of another frame's keys lands in the cache.
+    other = visa.AuditSource.from_bank(bank_dir)
+    loss_bank = visa.torch.VisaLoss(other)
+    loss_bank.prefetch(frames)
+    other.wait_for_prefetches()
+    assert other.stats()["prefetched_keys"] >= len(records)
+    calls = other.stats()["source_calls"]
+    assert loss_bank(logits, frames, labels)[0].item() == pytest.approx(a[0].item(), rel=1e-12)
+    assert other.stats()["source_calls"] == calls
     # Without audits nothing is learned: zero loss and no gradient.
     empty = visa.torch.VisaLoss(visa.AuditSource.from_records([]))
     t = logits.clone().requires_grad_(True)
@@ -60,6 +69,17 @@ def test_dataset_confusion_prior_from_the_export(tmp_path):
     prior = visa.torch.VisaLoss(audits, options={"prior": "dataset_confusion"})
     total = prior(logits, frames, labels)[0].item()
     assert total > 0 and total != pytest.approx(vlm)
+    bank = tmp_path / "bank"
+    export = tmp_path / "a.jsonl"
+    _write_jsonl(export, records)
+    subprocess.run([MAKE_BANK, str(bank), "1"], input=export.read_text(), check=True,
+                   capture_output=True, text=True, timeout=60)
+    from_export = visa.torch.VisaLoss(visa.AuditSource.from_jsonl(export),
+                                      options={"prior": "dataset_confusion"})
+    assert from_export(logits, frames, labels)[0].item() == pytest.approx(total, rel=1e-12)
+    with pytest.raises(ValueError, match="export"):
+        visa.torch.VisaLoss(visa.AuditSource.from_bank(bank),
+                            options={"prior": "dataset_confusion"})(logits, frames, labels)
 
 
 def test_bad_sources_fail_clearly(tmp_path):
@@ -68,7 +88,7 @@ def test_bad_sources_fail_clearly(tmp_path):
                                           0.9, 0.9)) + "\n{not json\n")
     with pytest.raises(ValueError, match=r"bad.jsonl:2"):
         visa.AuditSource.from_jsonl(bad)
-    with pytest.raises(ValueError, match="cannot open"):
+    with pytest.raises(KeyError, match="missing.jsonl"):
         visa.AuditSource.from_jsonl(tmp_path / "missing.jsonl")
     with pytest.raises(KeyError):
         visa.AuditSource.from_bank(tmp_path / "no-bank")

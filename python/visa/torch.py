@@ -113,7 +113,7 @@ class VisaLoss(_torch.nn.Module):
     def touched_voxels(self, frame, labels, num_classes=18, seed=None):
         """The flat voxel indices ([x, y, z] C order) whose logits this frame's losses read."""
         opts = self._options(seed)
-        self.audits.prefetch(frame.audit_keys())
+        self.audits.fetch(frame.audit_keys())
         return _core.touched_voxels(frame, self.grid, _labels_array(labels, self.grid), num_classes,
                                     self.audits._impl, opts, self._prior(opts))
 
@@ -138,7 +138,7 @@ class VisaLoss(_torch.nn.Module):
         opts = self._options(seed)
         prior = self._prior(opts)
         keys = [k for fr in frames for k in fr.audit_keys()]
-        self.audits.prefetch(keys)
+        self.audits.fetch(keys)
         plan = []
         for fr, lab in zip(frames, label_list):
             voxels = _core.touched_voxels(fr, self.grid, lab, num_classes, self.audits._impl, opts,
@@ -152,6 +152,10 @@ class VisaLoss(_torch.nn.Module):
         total, rest = _VisaFunction.apply(logits, batch, plan)
         self.last_reports = batch.reports
         return total, {"tax": rest[0], "attr": rest[1], "graph": rest[2]}
+
+    def prefetch(self, frames):
+        """Starts loading the audits of these frames (the next batch) in the background."""
+        self.audits.prefetch([k for fr in frames for k in fr.audit_keys()])
 
     def _options(self, seed):
         if seed is None:
