@@ -18,6 +18,14 @@ if(Python_FOUND)
     set(visa_python_default ON)
   endif()
 endif()
+# The C++ beside the bindings (two-pass gathered frames, audit sources), a library of its own so
+# that its unit test also runs under the sanitizers.
+add_library(visa_python_glue STATIC gathered_frame.cc audit_source.cc)
+target_include_directories(visa_python_glue PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(visa_python_glue PUBLIC visa::trainer_fetch visa::trainer visa::core)
+visa_strict(visa_python_glue)
+visa_test(NAME python_glue_test SOURCES gathered_frame_test.cc LIBS visa_python_glue)
+
 # Off under the sanitizers: the interpreter does not load the ASan runtime.
 option(VISA_PYTHON "Build the visa Python package (needs pybind11-dev and python3-dev)"
        ${visa_python_default})
@@ -43,13 +51,13 @@ set(pkg_dir ${CMAKE_BINARY_DIR}/python/visa)
 
 # The extension links static project libraries, which must then be position independent.
 set_target_properties(visa_core visa_trainer visa_trainer_fetch visa_storage visa_nuscenes
+                      visa_python_glue
                       PROPERTIES POSITION_INDEPENDENT_CODE ON)
-pybind11_add_module(visa_python_core MODULE core_module.cc gathered_frame.cc audit_source.cc)
+pybind11_add_module(visa_python_core MODULE core_module.cc)
 set_target_properties(visa_python_core PROPERTIES OUTPUT_NAME _core LIBRARY_OUTPUT_DIRECTORY
                                                                    ${pkg_dir})
 target_include_directories(visa_python_core PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(visa_python_core PRIVATE visa::trainer_fetch visa::trainer visa::storage
-                                               visa::nuscenes visa::core)
+target_link_libraries(visa_python_core PRIVATE visa_python_glue visa::storage visa::nuscenes)
 visa_strict(visa_python_core)
 
 # The pure Python sources, copied beside the extension.
