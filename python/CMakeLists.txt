@@ -38,12 +38,10 @@ if(NOT pybind11_FOUND)
   message(FATAL_ERROR "VISA_PYTHON is ON but pybind11 or the Python headers are missing "
                       "(run deploy/setup.sh)")
 endif()
-execute_process(COMMAND ${Python_EXECUTABLE} -c "import grpc_tools.protoc"
-                RESULT_VARIABLE grpc_tools_missing OUTPUT_QUIET ERROR_QUIET)
-if(grpc_tools_missing)
-  message(FATAL_ERROR "${Python_EXECUTABLE} has no grpc_tools (python3-grpc-tools; run "
-                      "deploy/setup.sh), needed for the Python gRPC client")
-endif()
+# The Python gRPC code comes from the project's protoc (3.21, which knows proto3 `optional`) and
+# protobuf-compiler-grpc's grpc_python_plugin: grpc_tools' bundled protoc in Debian 12 is 3.5.1
+# and rejects audit_service.proto.
+find_program(VISA_GRPC_PYTHON_PLUGIN grpc_python_plugin REQUIRED)
 message(STATUS "visa Python package: on, for ${Python_EXECUTABLE} (${Python_VERSION})")
 set(VISA_PYTHON_EXECUTABLE ${Python_EXECUTABLE} CACHE INTERNAL "The interpreter of the visa package")
 
@@ -71,8 +69,8 @@ foreach(f ${py_sources})
   list(APPEND py_outputs ${pkg_dir}/${f})
 endforeach()
 
-# The gRPC client: protoc of grpc_tools over the same proto/ files as the C++ code. The proto
-# package visa.v1 lands in visa/v1/ of this package.
+# The gRPC client: the same proto/ files as the C++ code. The proto package visa.v1 lands in
+# visa/v1/ of this package.
 file(GLOB proto_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/proto/visa/v1/*.proto)
 set(proto_outputs ${pkg_dir}/v1/__init__.py)
 foreach(p ${proto_files})
@@ -81,12 +79,13 @@ foreach(p ${proto_files})
 endforeach()
 add_custom_command(OUTPUT ${proto_outputs}
   COMMAND ${CMAKE_COMMAND} -E make_directory ${pkg_dir}/v1
-  COMMAND ${Python_EXECUTABLE} -m grpc_tools.protoc --proto_path=${PROJECT_SOURCE_DIR}/proto
+  COMMAND protobuf::protoc --plugin=protoc-gen-grpc_python=${VISA_GRPC_PYTHON_PLUGIN}
+          --proto_path=${PROJECT_SOURCE_DIR}/proto
           --python_out=${CMAKE_BINARY_DIR}/python --grpc_python_out=${CMAKE_BINARY_DIR}/python
           ${proto_files}
   COMMAND ${CMAKE_COMMAND} -E touch ${pkg_dir}/v1/__init__.py
-  DEPENDS ${proto_files}
-  COMMENT "grpc_tools.protoc: the Python gRPC client")
+  DEPENDS ${proto_files} protobuf::protoc
+  COMMENT "protoc: the Python gRPC client")
 add_custom_target(visa_python ALL DEPENDS ${py_outputs} ${proto_outputs} visa_python_core)
 
 # Install into the interpreter's platform site directory (Debian: /usr/local/lib/python3.X/

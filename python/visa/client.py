@@ -1,5 +1,5 @@
-"""A plain gRPC client of the audit server, over the modules that grpc_tools generates from
-proto/visa/v1/*.proto at build time (importable as visa.v1.<name>_pb2 / _pb2_grpc).
+"""A plain gRPC client of the audit server, over the modules that protoc (with grpc_python_plugin)
+generates from proto/visa/v1/*.proto at build time (importable as visa.v1.<name>_pb2 / _pb2_grpc).
 
     from visa.client import Client
     with Client("localhost:50051") as c:
