@@ -7,6 +7,8 @@ visa_strict(visa_cli)
 
 # visa::nuscenes: the nuScenes reader and geometry (no OpenCV, no gRPC; the trainer links it).
 add_subdirectory(nuscenes)
+# visa::extract: crop extraction (OpenCV) and `visa extract`.
+add_subdirectory(extract)
 
 # visa::client: the C++ client library, nuScenes reading and crop extraction.
 add_library(visa_client
@@ -25,7 +27,7 @@ add_library(visa_client
 add_library(visa::client ALIAS visa_client)
 target_include_directories(visa_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_client
-  PUBLIC visa::core visa::cli visa::proto gRPC::grpc++ Eigen3::Eigen ${OpenCV_LIBS}
+  PUBLIC visa::core visa::cli visa::proto gRPC::grpc++ Eigen3::Eigen ${OpenCV_LIBS} visa::extract
   PUBLIC visa::storage
   PRIVATE visa::server)
 target_compile_definitions(visa_client PRIVATE VISA_VERSION="${PROJECT_VERSION}")

@@ -7,6 +7,7 @@
 #include "client/canonicalize_command.h"
 #include "client/command.h"
 #include "client/demo/demo_command.h"
+#include "client/extract/extract_command.h"
 #include "client/inspect/inspect_commands.h"
 #include "client/progress_command.h"
 #include "client/submit_command.h"
@@ -40,6 +41,8 @@ const Command kCommands[] = {
     {"serve", "run the audit server (queue, VLM workers, gRPC queries)", visa::server::RunServe},
     {"submit", "stream a manifest's crops to the audit server", visa::client::RunSubmit},
     {"progress", "show the audit server's progress as a live bar", visa::client::RunProgress},
+    {"extract", "nuScenes split -> one JPEG crop per object + crop manifest (JSONL)",
+     visa::extract::RunExtract},
 };
 
 void PrintHelp(std::ostream& o) {

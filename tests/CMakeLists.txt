@@ -86,3 +86,9 @@ add_dependencies(slurm_e2e_test visa visa_vlm_sim_bin)
 visa_test(NAME trainer_grpc_e2e_test SOURCES trainer_grpc_e2e_test.cc
   LIBS visa_service_harness visa::trainer_grpc visa::storage LABELS e2e)
 add_dependencies(trainer_grpc_e2e_test visa)
+
+visa_test(NAME extract_e2e_test SOURCES extract_e2e_test.cc LIBS visa::testing visa::extract
+  LABELS e2e)
+target_compile_definitions(extract_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
+  GEN_BIN="$<TARGET_FILE:visa_gen_dataset>")
+add_dependencies(extract_e2e_test visa visa_gen_dataset)

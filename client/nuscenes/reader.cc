@@ -264,7 +264,7 @@ class DatasetBuilder {
           return Status::Ok();
         });
     VISA_RETURN_IF_ERROR(st);
-    if (!wanted.empty()) {
+    if (!wanted.empty() && !o_.skip_missing_scenes) {
       std::vector<std::string> missing(wanted.begin(), wanted.end());
       std::sort(missing.begin(), missing.end());
       std::string list;

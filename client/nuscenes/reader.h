@@ -31,8 +31,11 @@ struct LoadOptions {
 
   std::string dataroot;
   std::string version = "v1.0-trainval";
-  // Keep only these scenes (by name); nullopt = all. Unknown names are an error.
+  // Keep only these scenes (by name); nullopt = all. Names not in the tables are an error
+  // unless skip_missing_scenes (a split's list over a partial or generated dataset, as
+  // mmdetection3d's "available scenes" does).
   std::optional<std::vector<std::string>> scene_names;
+  bool skip_missing_scenes = false;
 };
 
 StatusOr<std::unique_ptr<Dataset>> LoadDataset(const LoadOptions& options);

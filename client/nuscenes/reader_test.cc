@@ -109,6 +109,10 @@ TEST(Reader, KeepsOnlyTheScenesAskedFor) {
   Status st = LoadDataset(o).status();
   EXPECT_EQ(st.code(), StatusCode::kInvalidArgument);
   EXPECT_NE(st.message().find("scene-0999"), std::string::npos) << st.ToString();
+  o.skip_missing_scenes = true;  // a split's list over a partial dataset
+  ds = LoadDataset(o);
+  ASSERT_TRUE(ds.ok()) << ds.status().ToString();
+  EXPECT_EQ((*ds)->scenes().size(), 1u);
 }
 
 TEST(Reader, BadTablesAreErrorsNamingTheFile) {

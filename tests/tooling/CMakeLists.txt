@@ -29,3 +29,20 @@ visa_strict(visa_vlm_sim_bin)
 
 visa_test(NAME vlm_sim_test SOURCES vlm_sim_judge_test.cc vlm_sim_faults_test.cc
           LIBS visa::vlm_sim)
+
+# The synthetic nuScenes-format dataset (tables, painted camera images, occupancy labels) and
+# its command line, visa_gen_dataset; the demo and the end-to-end tests use it.
+add_library(visa_synthetic npy.cc synthetic_world.cc synthetic_paint.cc synthetic_labels.cc
+  synthetic_dataset.cc)
+add_library(visa::synthetic ALIAS visa_synthetic)
+target_include_directories(visa_synthetic PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(visa_synthetic PUBLIC visa::testing visa::nuscenes
+  PRIVATE ${OpenCV_LIBS} PkgConfig::LIBZIP Threads::Threads)
+visa_strict(visa_synthetic)
+
+add_executable(visa_gen_dataset gen_dataset_main.cc)
+target_link_libraries(visa_gen_dataset PRIVATE visa::synthetic visa::cli)
+visa_strict(visa_gen_dataset)
+
+visa_test(NAME synthetic_test SOURCES synthetic_dataset_test.cc
+  LIBS visa::synthetic PkgConfig::LIBZIP ${OpenCV_LIBS})

@@ -168,6 +168,11 @@ const std::string& TablesBuilder::Filename(const std::string& sample, int channe
   return samples_[sample_index_.at(sample)].filenames[channel_index];
 }
 
+void TablesBuilder::SetFilename(const std::string& sample, int channel_index,
+                                const std::string& filename) {
+  samples_[sample_index_.at(sample)].filenames[channel_index] = filename;
+}
+
 int64_t TablesBuilder::SampleTimestamp(const std::string& sample) const {
   return samples_[sample_index_.at(sample)].timestamp;
 }

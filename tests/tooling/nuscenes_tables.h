@@ -58,7 +58,8 @@ class TablesBuilder {
 
   // The sample_data filename of a sample's channel ("samples/CAM_FRONT/<...>.jpg").
   const std::string& Filename(const std::string& sample, int channel_index) const;
-  // For LIDAR_TOP: channel_index 6.
+  // Replaces it (e.g. to point at a real image). channel_index 6 is LIDAR_TOP.
+  void SetFilename(const std::string& sample, int channel_index, const std::string& filename);
   int64_t SampleTimestamp(const std::string& sample) const;
 
   Status Write(const std::string& dataroot, const std::string& version) const;

@@ -1,0 +1,124 @@
+// `visa_gen_dataset` and `visa extract` as a user runs them, including a SIGKILL mid-run.
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <chrono>
+#include <filesystem>
+#include <set>
+#include <thread>
+
+#include "client/extract/crop_extractor.h"
+#include "tests/tooling/subprocess.h"
+
+namespace {
+
+using visa::testing::Child;
+using visa::testing::MakeTempDir;
+using visa::testing::ReadFile;
+using visa::testing::RunProcess;
+
+std::string Generate(int scenes, int samples) {
+  std::string root = MakeTempDir("e2e-nus");
+  auto r =
+      RunProcess({GEN_BIN, "--out", root, "--scenes", std::to_string(scenes), "--val-scenes", "1",
+                  "--samples-per-scene", std::to_string(samples), "--seed", "2", "--no-occupancy"});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  return root;
+}
+
+size_t Lines(const std::string& path) {
+  std::string t = ReadFile(path);
+  return static_cast<size_t>(std::count(t.begin(), t.end(), '\n'));
+}
+
+TEST(ExtractE2e, ExtractsTheTrainSplitAndResumes) {
+  const std::string root = Generate(3, 4);
+  const std::string out = MakeTempDir("e2e-out");
+  auto r = RunProcess({VISA_BIN, "extract", "--dataroot", root, "--version", "v1.0-trainval",
+                       "--split", "train", "--out", out, "--threads", "2"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("extract"), std::string::npos);  // progress on stderr
+  auto m = visa::extract::ReadManifest(out + "/manifest.jsonl");
+  ASSERT_TRUE(m.ok());
+  ASSERT_GT(m->size(), 10u);
+  std::set<std::string> scenes, keys;
+  for (const auto& c : *m) {
+    scenes.insert(c.scene_name);
+    keys.insert(c.audit_key);
+    EXPECT_TRUE(std::filesystem::exists(out + "/" + c.image_path));
+  }
+  EXPECT_EQ(scenes, (std::set<std::string>{"scene-0001", "scene-0002"}));  // scene-0003 is val
+  EXPECT_EQ(keys.size(), m->size());
+  auto again =
+      RunProcess({VISA_BIN, "extract", "--dataroot", root, "--split", "train", "--out", out});
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_NE(again.out.find("0 crops written, " + std::to_string(m->size()) + " already there"),
+            std::string::npos)
+      << again.out;
+  // Other selection settings into the same directory are refused.
+  auto other = RunProcess({VISA_BIN, "extract", "--dataroot", root, "--split", "train", "--out",
+                           out, "--select", "largest"});
+  EXPECT_EQ(other.exit_code, 1);
+  EXPECT_NE(other.err.find("other settings"), std::string::npos) << other.err;
+}
+
+TEST(ExtractE2e, SurvivesSigkill) {
+  const std::string root = Generate(5, 6);
+  const std::string out = MakeTempDir("e2e-kill");
+  const std::vector<std::string> cmd = {VISA_BIN, "extract", "--dataroot", root,        "--split",
+                                        "train",  "--out",   out,          "--threads", "1"};
+  Child c = Child::Start(cmd);
+  const std::string manifest = out + "/manifest.jsonl";
+  for (int i = 0; i < 2000 && Lines(manifest) < 3 && c.running(); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  c.Kill(SIGKILL);
+  c.Wait();
+  const size_t before = Lines(manifest);
+  auto r = RunProcess(cmd);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto m = visa::extract::ReadManifest(manifest);
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  std::set<std::string> keys;
+  for (const auto& rec : *m) keys.insert(rec.audit_key);
+  EXPECT_EQ(keys.size(), m->size());  // nothing twice
+  EXPECT_GE(m->size(), before);
+  // The same as a clean run.
+  const std::string clean = MakeTempDir("e2e-clean");
+  std::vector<std::string> cmd2 = cmd;
+  cmd2[7] = clean;
+  ASSERT_EQ(RunProcess(cmd2).exit_code, 0);
+  auto m2 = visa::extract::ReadManifest(clean + "/manifest.jsonl");
+  ASSERT_TRUE(m2.ok());
+  EXPECT_EQ(m2->size(), m->size());
+}
+
+TEST(ExtractE2e, BadFlagsNameTheFlag) {
+  const std::string root = Generate(2, 2);
+  const std::string out = MakeTempDir("e2e-bad");
+  auto sel = RunProcess({VISA_BIN, "extract", "--dataroot", root, "--out", out, "--select", "x"});
+  EXPECT_EQ(sel.exit_code, 2);
+  EXPECT_NE(sel.err.find("--select"), std::string::npos) << sel.err;
+  auto split = RunProcess({VISA_BIN, "extract", "--dataroot", root, "--out", out, "--split", "x"});
+  EXPECT_EQ(split.exit_code, 2);
+  EXPECT_NE(split.err.find("--split"), std::string::npos) << split.err;
+  auto dr = RunProcess({VISA_BIN, "extract", "--dataroot", root + "/nope", "--out", out});
+  EXPECT_EQ(dr.exit_code, 2);
+  EXPECT_NE(dr.err.find("--dataroot"), std::string::npos) << dr.err;
+  auto ver =
+      RunProcess({VISA_BIN, "extract", "--dataroot", root, "--version", "v1.0-mini", "--out", out});
+  EXPECT_EQ(ver.exit_code, 1);
+  EXPECT_NE(ver.err.find("v1.0-mini"), std::string::npos) << ver.err;
+  auto scenes = RunProcess(
+      {VISA_BIN, "extract", "--dataroot", root, "--scenes", out + "/none.txt", "--out", out});
+  EXPECT_EQ(scenes.exit_code, 2);
+  EXPECT_NE(scenes.err.find("--scenes"), std::string::npos) << scenes.err;
+  auto help = RunProcess({VISA_BIN, "extract", "--help"});
+  EXPECT_EQ(help.exit_code, 0);
+  EXPECT_NE(help.out.find("Example:"), std::string::npos);
+  auto gen = RunProcess({GEN_BIN, "--out", out + "/g", "--scenes", "0"});
+  EXPECT_EQ(gen.exit_code, 1);
+  EXPECT_NE(gen.err.find("scenes"), std::string::npos) << gen.err;
+}
+
+}  // namespace
