@@ -35,3 +35,7 @@ if(VISA_PYTHON)
             ${VISA_PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python_visa_loss_bench.py
     DEPENDS visa_python USES_TERMINAL)
 endif()
+# Issue 5: reader (load time, peak memory), geometry pass (<= 60 s), image pass (>= 60 img/s/core).
+add_executable(nuscenes_bench nuscenes_bench.cc)
+target_link_libraries(nuscenes_bench PRIVATE visa::extract visa::synthetic visa::cli)
+visa_strict(nuscenes_bench)
