@@ -7,9 +7,4 @@ cd "$(dirname "$0")/.."
 bash deploy/setup.sh
 cmake --preset default > /dev/null
 cmake --build --preset default -j "$(nproc)"
-if ./build/client/visa --help | grep -q '^  demo '; then
-  exec ./build/client/visa demo "$@"
-fi
-echo "run-demo: the pipeline is not wired yet: 'visa demo' arrives with the CLI issue." >&2
-echo "run-demo: built ./build/client/visa; try './build/client/visa --help'." >&2
-exit 1
+exec ./build/client/visa demo "$@"

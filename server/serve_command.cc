@@ -190,6 +190,7 @@ int RunServe(const cli::Args& args) {
   // or a queue filled before the GPUs are up).
   std::unique_ptr<vlm::VlmClient> vlm;
   std::unique_ptr<AuditWorker> worker;
+  std::string run_id;
   if (!cfg.endpoints.empty()) {
     StatusOr<std::unique_ptr<vlm::VlmClient>> c = vlm::VlmClient::Create(VlmOptionsOf(cfg));
     if (!c.ok()) return Fail(c.status().WithContext("vlm.endpoints"));
@@ -202,6 +203,13 @@ int RunServe(const cli::Args& args) {
     wo.start_paused = cfg.start_paused;
     worker = std::make_unique<AuditWorker>(bank->get(), vlm.get(), wo);
     worker->Start();
+    // The run is recorded in the bank so `visa stats` can report the generation cost.
+    storage::RunInfo run;
+    run.model = cfg.model;
+    for (const std::string& e : cfg.endpoints)
+      run.endpoint += (run.endpoint.empty() ? "" : ",") + e;
+    run.prompt_version = wo.prompt_version;
+    if (StatusOr<std::string> id = (*bank)->BeginRun(run); id.ok()) run_id = *id;
     Log(LogLevel::kInfo, "worker.started",
         {{"endpoints", std::to_string(cfg.endpoints.size())},
          {"max_in_flight", std::to_string(cfg.max_in_flight)},
@@ -232,6 +240,10 @@ int RunServe(const cli::Args& args) {
   (*server)->SetDraining();
   if (worker) {
     worker->Drain(std::chrono::milliseconds(static_cast<int64_t>(cfg.drain_s * 1000)));
+    if (!run_id.empty()) {
+      WorkerCounts wc = worker->counts();
+      (void)(*bank)->EndRun(run_id, wc.submitted, wc.committed, wc.failed);
+    }
   }
   (*server)->Shutdown(std::chrono::seconds(2));
   worker.reset();

@@ -14,7 +14,7 @@ data:
     writer_tokens_file = "/etc/visa/tokens/writer"
     admin_tokens_file = "/etc/visa/tokens/admin"
     [bank]
-    bank_dir = "/var/lib/visa/bank"
+    dir = "/var/lib/visa/bank"
     shards = 16
     [vlm]
     endpoints = ["http://vllm-qwen3-vl:8000/v1"]

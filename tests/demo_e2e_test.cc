@@ -1,0 +1,79 @@
+// The whole chain through the CLI, as `visa demo` runs it: generated dataset, `visa extract`,
+// the simulator, `visa serve` with tokens, `visa submit`, `visa progress`, `visa stats`,
+// `visa gallery`, `visa export` and the trainer demo. The stats are checked against a direct
+// count over the export, and the gallery page against the files it names.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "core/record_json.h"
+#include "tests/tooling/html_check.h"
+#include "tests/tooling/subprocess.h"
+
+namespace {
+
+using visa::testing::RunProcess;
+
+TEST(DemoTest, WholeChainRunsAndItsFiguresAgreeWithTheExport) {
+  std::string dir = visa::testing::MakeTempDir("demo");
+  auto r = RunProcess({VISA_BIN, "demo", "--out", dir, "--scenes", "3", "--samples-per-scene", "5",
+                       "--objects-per-scene", "10"});
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("Done. Where everything is"), std::string::npos);
+
+  // Every crop of the manifest has exactly one audit.
+  size_t crops = 0;
+  std::ifstream manifest(dir + "/crops/manifest.jsonl");
+  for (std::string line; std::getline(manifest, line);) crops += !line.empty();
+  ASSERT_GT(crops, 10u);
+  std::vector<visa::AuditRecord> audits;
+  std::ifstream exported(dir + "/audits.jsonl");
+  for (std::string line; std::getline(exported, line);) {
+    auto a = visa::AuditRecordFromJsonLine(line);
+    ASSERT_TRUE(a.ok()) << a.status().ToString();
+    audits.push_back(*a);
+  }
+  EXPECT_EQ(audits.size(), crops);
+
+  // visa stats --json against a direct count over the export.
+  auto s = RunProcess({VISA_BIN, "stats", "--bank", dir + "/bank", "--json"});
+  ASSERT_EQ(s.exit_code, 0) << s.err;
+  nlohmann::json j = nlohmann::json::parse(s.out);
+  int64_t evaluated = 0, agree = 0, parse_valid = 0, clear = 0, with_vis = 0;
+  for (const auto& a : audits) {
+    parse_valid +=
+        a.status == visa::AuditStatus::kValid || a.status == visa::AuditStatus::kRepaired;
+    if (!a.crop.annotation_class) continue;
+    ++evaluated;
+    agree += a.audit.cls == a.crop.annotation_class;
+    if (a.audit.visibility) {
+      ++with_vis;
+      clear += *a.audit.visibility == visa::Visibility::kClear;
+    }
+  }
+  EXPECT_EQ(j["diagnostics"]["audited_instances"].get<int64_t>(),
+            static_cast<int64_t>(audits.size()));
+  EXPECT_EQ(j["diagnostics"]["evaluated_audits"].get<int64_t>(), evaluated);
+  EXPECT_NEAR(j["diagnostics"]["closed_set_agreement"].get<double>(),
+              static_cast<double>(agree) / evaluated, 1e-9);
+  EXPECT_EQ(j["diagnostics"]["parse_valid"].get<int64_t>(), parse_valid);
+  EXPECT_NEAR(j["by_visibility"]["clear"]["share"].get<double>(),
+              static_cast<double>(clear) / with_vis, 1e-9);
+  EXPECT_EQ(j["generation_cost"]["runs"].get<int64_t>(), 1);
+
+  // The gallery is well formed and every image it names decodes.
+  auto check = visa::testing::CheckHtml(visa::testing::ReadFile(dir + "/gallery/index.html"));
+  ASSERT_TRUE(check.well_formed) << check.error;
+  ASSERT_GE(check.img_srcs.size(), 3u);
+  for (const std::string& src : check.img_srcs) {
+    EXPECT_FALSE(cv::imread(dir + "/gallery/" + src).empty()) << src;
+  }
+  // The trainer demo printed both metric tables.
+  EXPECT_NE(r.out.find("head + VISA"), std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
