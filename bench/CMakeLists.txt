@@ -7,7 +7,7 @@ visa_strict(canonicalize_bench)
 
 # Issue 9: grounding + the three VISA losses + gradient for a 200x200x16 frame with 60 boxes.
 add_executable(trainer_bench trainer_bench.cc)
-target_link_libraries(trainer_bench PRIVATE visa::trainer)
+target_link_libraries(trainer_bench PRIVATE visa::trainer visa::cli)
 visa_strict(trainer_bench)
 
 # VLM client throughput against the simulator (issue 6).
@@ -39,3 +39,23 @@ endif()
 add_executable(nuscenes_bench nuscenes_bench.cc)
 target_link_libraries(nuscenes_bench PRIVATE visa::extract visa::synthetic visa::cli)
 visa_strict(nuscenes_bench)
+
+# Issue 12: the pieces bench/run compares with the Python baselines (bench/baselines/).
+# The extraction geometry alone (projection, tight box, visible corners), pairs per CPU-second.
+add_executable(geometry_bench geometry_bench.cc)
+target_link_libraries(geometry_bench PRIVATE visa::extract visa::synthetic visa::cli)
+visa_strict(geometry_bench)
+# BatchGetAudits under 1..64 concurrent clients against a running `visa serve`.
+add_executable(query_bench query_bench.cc)
+target_link_libraries(query_bench PRIVATE visa::client visa::cli)
+visa_strict(query_bench)
+# The prompt and decoding settings of the audit server's VLM requests, as JSON.
+add_executable(print_audit_request print_audit_request.cc)
+target_link_libraries(print_audit_request PRIVATE visa::core visa::vlm)
+visa_strict(print_audit_request)
+
+# Everything bench/run needs, in one build command:
+#   cmake --build build -j2 --target bench_tools
+add_custom_target(bench_tools DEPENDS visa visa_vlm_sim_bin visa_gen_dataset canonicalize_bench
+  bank_bench service_bench vlm_client_bench trainer_bench nuscenes_bench geometry_bench
+  query_bench print_audit_request)

@@ -1,7 +1,7 @@
 // Canonicalization throughput on one core: how many VLM answers per second core/canonicalize.h
 // turns into audits (extraction + strict parse + every field rule), beside the target.
 //
-//   ./build/bench/canonicalize_bench [seconds per figure, default 1]
+//   ./build/bench/canonicalize_bench [seconds per figure, default 1] [--json FILE]
 //
 // Answers: a typical ~600-byte Qwen answer in a ```json fence (the common case), the same as
 // plain JSON, and a messy one that takes many repairs.
@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <string>
 
+#include "bench/figures_json.h"
 #include "core/canonicalize.h"
 
 namespace {
@@ -79,11 +80,25 @@ Rate Measure(const std::string& answer, double seconds, size_t* checksum) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const double seconds = argc > 1 ? std::atof(argv[1]) : 1.0;
+  double seconds = 1.0;
+  std::string json_path;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      std::printf("usage: canonicalize_bench [seconds per figure > 0] [--json FILE]\n");
+      return 0;
+    }
+    if (a == "--json" && i + 1 < argc) {
+      json_path = argv[++i];
+    } else {
+      seconds = std::atof(a.c_str());
+    }
+  }
   if (!(seconds > 0)) {
-    std::fprintf(stderr, "usage: canonicalize_bench [seconds per figure > 0]\n");
+    std::fprintf(stderr, "usage: canonicalize_bench [seconds per figure > 0] [--json FILE]\n");
     return 2;
   }
+  visa::bench::Figures figures("canonicalize_bench");
   const std::string typical = kTypical;
   const std::string plain = typical.substr(8, typical.size() - 12);  // without the fence
   const std::string messy = kMessy;
@@ -101,6 +116,8 @@ int main(int argc, char** argv) {
     const Rate rate = Measure(r.answer, seconds, &checksum);
     const bool ok = rate.per_cpu_second >= kTargetPerSecond;
     below += ok ? 0 : 1;
+    figures.Add(std::string(r.name) + ", answers per CPU-second", rate.per_cpu_second, "answers/s",
+                kTargetPerSecond, ">=");
     std::printf(
         "  %-30s %4zu bytes  %8.0f /s   target >= %.0f /s  %-7s  (wall %.0f /s; %s, %zu repairs)\n",
         r.name, r.answer.size(), rate.per_cpu_second, kTargetPerSecond, ok ? "MET" : "NOT MET",
@@ -108,5 +125,6 @@ int main(int argc, char** argv) {
         c.repairs.size());
   }
   std::printf("(checksum %zu)\n", checksum);
+  if (!json_path.empty() && !figures.Write(json_path)) return 2;
   return below == 0 ? 0 : 1;
 }

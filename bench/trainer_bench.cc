@@ -2,16 +2,26 @@
 // for one Occ3D frame (200 x 200 x 16 voxels, 18 logit channels, float, channels last) with 60
 // audited boxes of realistic sizes, on one core. Prints each figure beside its target.
 //
-//   ./build/bench/trainer_bench
+//   ./build/bench/trainer_bench [--boxes 60] [--iters 60] [--json FILE] [--dump DIR]
+//
+// --dump writes the frame (labels, logits, boxes, audits) and the C++ result (losses, sparse
+// gradient) to DIR, for bench/baselines/visa_numpy.py to recompute and compare.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <ctime>
+#include <filesystem>
+#include <fstream>
 #include <map>
 #include <random>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
+#include "bench/figures_json.h"
+#include "client/flags.h"
 #include "trainer/visa_frame.h"
+#include "trainer/visa_options_json.h"
 
 namespace {
 
@@ -23,11 +33,91 @@ struct Shape {
   double w, l, h;
 };
 
+template <typename T>
+bool WriteRaw(const std::string& path, const std::vector<T>& v) {
+  std::ofstream out(path, std::ios::binary);
+  out.write(reinterpret_cast<const char*>(v.data()),
+            static_cast<std::streamsize>(v.size() * sizeof(T)));
+  return static_cast<bool>(out);
+}
+
+// The frame and the C++ result, for the numpy baseline (bench/baselines/visa_numpy.py).
+bool Dump(const std::string& dir, const Frame& frame,
+          const std::map<std::string, visa::AuditRecord>& bank, const std::vector<uint8_t>& labels,
+          const std::vector<float>& logits, int classes, const FrameResult& r) {
+  std::filesystem::create_directories(dir);
+  nlohmann::json j;
+  j["grid"] = {
+      {"dims", {200, 200, 16}}, {"min", {-40.0, -40.0, -1.0}}, {"voxel_size", {0.4, 0.4, 0.4}}};
+  j["classes"] = classes;
+  const VisaOptions o;  // the bench runs the defaults
+  for (int c = 0; c < visa::kNumObjectClasses; ++c) {
+    const auto& row = o.matrix.Row(visa::ObjectClassAt(c));
+    j["matrix"].push_back(std::vector<int>(row.begin(), row.end()));
+  }
+  j["options"] = VisaOptionsToJson(o);
+  j["scene_token"] = frame.scene_token;
+  j["sample_token"] = frame.sample_token;
+  j["frame_index"] = frame.frame_index;
+  for (const FrameBox& b : frame.boxes) {
+    Eigen::Matrix3d rot = b.box.rotation.normalized().toRotationMatrix();
+    std::vector<double> rm(rot.data(), rot.data() + 9);  // column-major
+    const visa::AuditRecord& a = bank.at(b.instance_token);
+    nlohmann::json conf = nlohmann::json::array();
+    for (const visa::Confusion& c : a.audit.confusions.value_or(std::vector<visa::Confusion>{})) {
+      conf.push_back({visa::Index(c.cls), c.confidence});
+    }
+    std::vector<int> attrs(a.audit.attributes->begin(), a.audit.attributes->end());
+    j["boxes"].push_back({{"instance_token", b.instance_token},
+                          {"box_index", b.box_index},
+                          {"cls", visa::Index(b.cls)},
+                          {"center", {b.box.center.x(), b.box.center.y(), b.box.center.z()}},
+                          {"size", {b.box.size.x(), b.box.size.y(), b.box.size.z()}},
+                          {"rotation_colmajor", rm},
+                          {"audit",
+                           {{"cls", visa::Index(*a.audit.cls)},
+                            {"confidence", *a.audit.confidence},
+                            {"reliability", *a.audit.reliability},
+                            {"confusions", conf},
+                            {"attributes", attrs}}}});
+  }
+  j["result"] = {{"tax", r.losses.tax},
+                 {"attr", r.losses.attr},
+                 {"graph", r.losses.graph},
+                 {"total", r.losses.total},
+                 {"tax_boxes", r.losses.tax_boxes},
+                 {"attr_boxes", r.losses.attr_boxes},
+                 {"graph_nodes", r.losses.graph_nodes},
+                 {"positive_edges", r.losses.positive_edges},
+                 {"negative_edges", r.losses.negative_edges},
+                 {"grad_voxels", r.grad.voxels.size()}};
+  std::ofstream(dir + "/frame.json") << j.dump(1) << "\n";
+  return WriteRaw(dir + "/labels.u8", labels) && WriteRaw(dir + "/logits.f32", logits) &&
+         WriteRaw(dir + "/grad_voxels.i64", r.grad.voxels) &&
+         WriteRaw(dir + "/grad_values.f64", r.grad.values);
+}
+
 }  // namespace
 
-int main() {
+int main(int argc, char** argv) {
+  int64_t boxes = 60, iters = 60;
+  std::string json_path, dump_dir;
+  visa::cli::FlagSet flags("trainer_bench",
+                           "Grounding + the three VISA losses + gradient for one 200x200x16 frame.",
+                           "build/bench/trainer_bench --boxes 60 --json trainer.json");
+  flags.Int("boxes", &boxes, "audited boxes in the frame");
+  flags.Int("iters", &iters, "timed calls (the p50 is reported)");
+  flags.String("json", &json_path, "also write the figures here as JSON (bench/run's schema)");
+  flags.String("dump", &dump_dir, "write the frame and the C++ result here (numpy baseline)");
+  if (int rc = flags.ParseOrExit(std::vector<std::string>(argv + 1, argv + argc)); rc >= 0) {
+    return rc;
+  }
+  if (boxes < 1 || iters < 1) {
+    std::fprintf(stderr, "trainer_bench: --boxes and --iters must be >= 1\n");
+    return 2;
+  }
   const GridSpec& grid = Occ3dGrid();
-  const int kClasses = 18, kBoxes = 60;
+  const int kClasses = 18, kBoxes = static_cast<int>(boxes);
   std::mt19937 gen(1);
   std::uniform_real_distribution<double> pos(-36, 36), yaw(-3.14159, 3.14159);
   std::normal_distribution<float> logit(0, 2);
@@ -98,7 +188,7 @@ int main() {
   };
   std::vector<double> ms, cpu;
   FrameResult last;
-  for (int it = 0; it < 60; ++it) {
+  for (int64_t it = 0; it < iters; ++it) {
     auto t0 = std::chrono::steady_clock::now();
     double c0 = cpu_ms();
     visa::StatusOr<FrameResult> r = ComputeVisaFrame(frame, grid, labels, view, lookup, o);
@@ -134,5 +224,20 @@ int main() {
       cpu50, cpu50 <= 3.0 ? "OK" : "MISSED");
   std::printf("  wall time p50 %.3f ms (best %.3f, p90 %.3f)   [load average %.2f]\n", p50, best,
               p90, load);
+  if (!dump_dir.empty() && !Dump(dump_dir, frame, bank, labels, logits, kClasses, last)) {
+    std::fprintf(stderr, "trainer_bench: cannot write %s\n", dump_dir.c_str());
+    return 1;
+  }
+  if (!json_path.empty()) {
+    visa::bench::Figures f("trainer_bench");
+    f.Add("grounding + 3 losses + gradient, CPU time p50", cpu50, "ms", 3.0, "<=");
+    f.Add("grounding + 3 losses + gradient, wall time p50", p50, "ms");
+    f.Add("frames per CPU-second", 1000.0 / cpu50, "frames/s");
+    f.Param("boxes", kBoxes);
+    f.Param("grounded", grounded);
+    f.Param("grad_voxels", voxels);
+    f.Param("load_average", load);
+    if (!f.Write(json_path)) return 1;
+  }
   return 0;
 }

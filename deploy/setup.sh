@@ -21,6 +21,7 @@ packages=(
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-grpcio openssl
+  python3-aiohttp gnuplot-nox   # bench/run: the aiohttp generation baseline and the PNG plots
   slurm-wlm munge      # the Slurm recipe's end-to-end test: a one-node cluster on localhost
   yamllint             # lint of the Kubernetes manifests in deploy/k8s
   curl                 # the Slurm task's /health wait
