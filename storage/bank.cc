@@ -47,8 +47,7 @@ const std::string& UpsertAuditSql() {
       ") ON CONFLICT(audit_key) DO UPDATE SET state = 2, attempts = excluded.attempts, "
       "lease_expiry_ms = NULL, error = excluded.error, created_ms = CASE WHEN "
       "excluded.created_ms = 0 THEN items.created_ms ELSE excluded.created_ms END, " +
-      ExcludedAssignments(CropColumns()) + ", " + ExcludedAssignments(AuditColumns()) +
-      " RETURNING id";
+      ExcludedAssignments(CropColumns()) + ", " + ExcludedAssignments(AuditColumns());
   return k;
 }
 
@@ -56,7 +55,7 @@ const std::string& InsertCropSql() {
   using namespace internal;
   static const std::string k = "INSERT INTO items(audit_key, state, attempts, created_ms, " +
                                CropColumns() + ") VALUES(?1, 0, 0, ?2, " +
-                               Placeholders(3, kCropParams) + ") RETURNING id";
+                               Placeholders(3, kCropParams) + ")";
   return k;
 }
 
@@ -380,6 +379,7 @@ StatusOr<std::vector<EnqueueResult>> Bank::Enqueue(const std::vector<CropToEnque
     Connection& w = sw.conn();
     WriteTxn txn(w);
     VISA_RETURN_IF_ERROR(txn.status());
+    std::string packed;
     for (size_t i : by_shard[sh]) {
       CropRecord crop = crops[i].crop;
       crop.image_hash = hashes[i];
@@ -412,19 +412,19 @@ StatusOr<std::vector<EnqueueResult>> Bank::Enqueue(const std::vector<CropToEnque
         Stmt u = w.Prepare(ReplaceCropSql());
         u.BindInt(1, *id);
         u.BindInt(2, now);
-        internal::BindCrop(u, 3, crop);
+        internal::BindCrop(u, 3, crop, &packed);
         VISA_RETURN_IF_ERROR(u.Run("replace " + crop.audit_key));
       } else {
         Stmt ins = w.Prepare(InsertCropSql());
         ins.BindText(1, crop.audit_key);
         ins.BindInt(2, now);
-        internal::BindCrop(ins, 3, crop);
-        if (ins.Step() != StepResult::kRow) return ins.error("enqueue " + crop.audit_key);
-        id = ins.Int(0);
+        internal::BindCrop(ins, 3, crop, &packed);
+        VISA_RETURN_IF_ERROR(ins.Run("enqueue " + crop.audit_key));
+        id = w.LastInsertRowid();
       }
       Stmt img = w.Prepare("INSERT OR REPLACE INTO images(item_id, jpeg) VALUES(?1, ?2)");
       img.BindInt(1, *id);
-      img.BindBlob(2, crops[i].jpeg);
+      img.BindBlobRef(2, crops[i].jpeg);
       VISA_RETURN_IF_ERROR(img.Run("store image of " + crop.audit_key));
       results[i] = {existed ? EnqueueOutcome::kReplaced : EnqueueOutcome::kAccepted, Status::Ok()};
     }
@@ -618,8 +618,10 @@ StatusOr<PutReport> Bank::PutAudits(const std::vector<AuditRecord>& audits, Conf
   VISA_RETURN_IF_ERROR(impl_->CheckWritable());
   std::vector<std::vector<size_t>> by_shard(impl_->n);
   for (size_t i = 0; i < audits.size(); ++i) {
-    VISA_RETURN_IF_ERROR(
-        internal::ValidateForStorage(audits[i], "audits[" + std::to_string(i) + "]"));
+    if (Status v = internal::ValidateForStorage(audits[i], ""); !v.ok()) {
+      // Again with the record's place named (built only for the record at fault).
+      return internal::ValidateForStorage(audits[i], "audits[" + std::to_string(i) + "]");
+    }
     by_shard[impl_->ShardIndexOf(audits[i].key())].push_back(i);
   }
   PutReport report;
@@ -631,6 +633,7 @@ StatusOr<PutReport> Bank::PutAudits(const std::vector<AuditRecord>& audits, Conf
     WriteTxn txn(w);
     VISA_RETURN_IF_ERROR(txn.status());
     PutReport part;
+    std::string crop_blob, audit_blob;  // packed columns, reused row after row
     for (size_t i : by_shard[sh]) {
       const AuditRecord& r = audits[i];
       if (policy == ConflictPolicy::kPreferValidThenNewer) {
@@ -654,19 +657,22 @@ StatusOr<PutReport> Bank::PutAudits(const std::vector<AuditRecord>& audits, Conf
       } else {
         ++part.inserted;  // kReplace does not look first: `inserted` counts every record
       }
-      Stmt up = w.Prepare(UpsertAuditSql());
-      up.BindText(1, r.key());
-      up.BindInt(2, r.attempts);
-      BindOptError(up, 3, r.error);
-      up.BindInt(4, r.created_unix_ms);
-      internal::BindCrop(up, 5, r.crop);
-      internal::BindAudit(up, 5 + internal::kCropParams, r);
-      if (up.Step() != StepResult::kRow) return up.error("store audit " + r.key());
-      int64_t id = up.Int(0);
-      up.Reset();
+      {
+        // No RETURNING: SQLite runs it through a temporary table per execution, which cost
+        // more than the row itself. The image goes by key instead (the index page is hot).
+        Stmt up = w.Prepare(UpsertAuditSql());
+        up.BindTextRef(1, r.key());
+        up.BindInt(2, r.attempts);
+        BindOptError(up, 3, r.error);
+        up.BindInt(4, r.created_unix_ms);
+        internal::BindCrop(up, 5, r.crop, &crop_blob);
+        internal::BindAudit(up, 5 + internal::kCropParams, r, &audit_blob);
+        VISA_RETURN_IF_ERROR(up.Run("store audit " + r.key()));
+      }
       if (!impl_->opts.keep_images) {
-        Stmt del = w.Prepare("DELETE FROM images WHERE item_id = ?1");
-        del.BindInt(1, id);
+        Stmt del = w.Prepare(
+            "DELETE FROM images WHERE item_id = (SELECT id FROM items WHERE audit_key = ?1)");
+        del.BindTextRef(1, r.key());
         VISA_RETURN_IF_ERROR(del.Run("drop image of " + r.key()));
       }
     }

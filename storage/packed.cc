@@ -7,11 +7,14 @@
 namespace visa::storage::internal {
 
 void PackWriter::UInt(uint64_t v) {
+  char buf[10];
+  size_t n = 0;
   while (v >= 0x80) {
-    out_.push_back(static_cast<char>((v & 0x7f) | 0x80));
+    buf[n++] = static_cast<char>((v & 0x7f) | 0x80);
     v >>= 7;
   }
-  out_.push_back(static_cast<char>(v));
+  buf[n++] = static_cast<char>(v);
+  out_->append(buf, n);
 }
 
 void PackWriter::Int(int64_t v) {
@@ -20,12 +23,14 @@ void PackWriter::Int(int64_t v) {
 
 void PackWriter::Double(double v) {
   uint64_t bits = std::bit_cast<uint64_t>(v);
-  for (int i = 0; i < 8; ++i) out_.push_back(static_cast<char>((bits >> (8 * i)) & 0xff));
+  char buf[8];
+  for (int i = 0; i < 8; ++i) buf[i] = static_cast<char>((bits >> (8 * i)) & 0xff);
+  out_->append(buf, 8);
 }
 
 void PackWriter::Str(std::string_view s) {
   UInt(s.size());
-  out_.append(s.data(), s.size());
+  out_->append(s.data(), s.size());
 }
 
 bool PackReader::UInt(uint64_t* v) {

@@ -20,15 +20,23 @@ namespace visa::storage::internal {
 
 class PackWriter {
  public:
+  PackWriter() : out_(&own_) {}
+  // Writes into *out (cleared first, its capacity reused): packing many records through one
+  // buffer allocates only when a record is larger than every one before it.
+  explicit PackWriter(std::string* out) : out_(out) { out_->clear(); }
+  PackWriter(const PackWriter&) = delete;
+  PackWriter& operator=(const PackWriter&) = delete;
+
   void UInt(uint64_t v);
   void Int(int64_t v);  // zigzag
   void Double(double v);
   void Str(std::string_view s);
-  void Byte(uint8_t b) { out_.push_back(static_cast<char>(b)); }
-  const std::string& bytes() const { return out_; }
+  void Byte(uint8_t b) { out_->push_back(static_cast<char>(b)); }
+  const std::string& bytes() const { return *out_; }
 
  private:
-  std::string out_;
+  std::string own_;
+  std::string* out_;
 };
 
 class PackReader {

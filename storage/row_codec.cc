@@ -20,15 +20,6 @@ std::vector<std::string> Split(const std::string& columns) {
   return out;
 }
 
-Status Finite(double v, const std::string& field) {
-  if (std::isfinite(v)) return Status::Ok();
-  return Status::InvalidArgument(field + ": not a finite number");
-}
-
-Status Finite(const std::optional<double>& v, const std::string& field) {
-  return v ? Finite(*v, field) : Status::Ok();
-}
-
 }  // namespace
 
 const std::string& CropColumns() {
@@ -88,8 +79,8 @@ constexpr uint8_t kCropFormat = 1;
 // prompt_version; endpoint; latency_ms; prompt_tokens; completion_tokens.
 constexpr uint8_t kAuditFormat = 1;
 
-std::string PackCrop(const CropRecord& c) {
-  PackWriter w;
+void PackCrop(const CropRecord& c, std::string* out) {
+  PackWriter w(out);
   w.Byte(kCropFormat);
   bool same = c.instance_token == c.audit_key;
   w.Byte(static_cast<uint8_t>((same ? 1 : 0) | (c.occluded ? 2 : 0)));
@@ -115,7 +106,6 @@ std::string PackCrop(const CropRecord& c) {
   w.Int(c.crop_width);
   w.Int(c.crop_height);
   w.Str(c.image_path);
-  return w.bytes();
 }
 
 bool UnpackCrop(std::string_view blob, CropRecord* c) {
@@ -138,9 +128,9 @@ bool UnpackCrop(std::string_view blob, CropRecord* c) {
          r.Int(&c->crop_width) && r.Int(&c->crop_height) && r.Str(&c->image_path) && r.AtEnd();
 }
 
-std::string PackAudit(const AuditRecord& rec) {
+void PackAudit(const AuditRecord& rec, std::string* out) {
   const CanonicalAudit& a = rec.audit;
-  PackWriter w;
+  PackWriter w(out);
   w.Byte(kAuditFormat);
   w.Byte(static_cast<uint8_t>((a.confusions ? 1 : 0) | (a.subtype ? 2 : 0) |
                               (a.attributes ? 4 : 0) | (a.motion_likelihood ? 8 : 0) |
@@ -170,7 +160,6 @@ std::string PackAudit(const AuditRecord& rec) {
   w.Double(rec.latency_ms);
   w.Int(rec.prompt_tokens);
   w.Int(rec.completion_tokens);
-  return w.bytes();
 }
 
 bool UnpackAudit(std::string_view blob, AuditRecord* rec) {
@@ -221,18 +210,19 @@ bool UnpackAudit(std::string_view blob, AuditRecord* rec) {
 
 }  // namespace
 
-void BindCrop(Stmt& s, int p, const CropRecord& c) {
-  s.BindText(p, c.scene_token);
-  s.BindText(p + 1, c.sample_token);
+void BindCrop(Stmt& s, int p, const CropRecord& c, std::string* packed) {
+  s.BindTextRef(p, c.scene_token);
+  s.BindTextRef(p + 1, c.sample_token);
   if (c.annotation_class)
     s.BindInt(p + 2, Index(*c.annotation_class));
   else
     s.BindNull(p + 2);
-  s.BindText(p + 3, c.image_hash);
-  s.BindBlob(p + 4, PackCrop(c));
+  s.BindTextRef(p + 3, c.image_hash);
+  PackCrop(c, packed);
+  s.BindBlobRef(p + 4, *packed);
 }
 
-void BindAudit(Stmt& s, int p, const AuditRecord& r) {
+void BindAudit(Stmt& s, int p, const AuditRecord& r, std::string* packed) {
   const CanonicalAudit& a = r.audit;
   s.BindInt(p, static_cast<int>(r.status));
   if (a.cls)
@@ -253,7 +243,8 @@ void BindAudit(Stmt& s, int p, const AuditRecord& r) {
     s.BindNull(p + 4);
   s.BindOptDouble(p + 5, a.reliability);
   s.BindInt(p + 6, r.completed_unix_ms);
-  s.BindBlob(p + 7, PackAudit(r));
+  PackAudit(r, packed);
+  s.BindBlobRef(p + 7, *packed);
 }
 
 StatusOr<CropRecord> ReadCrop(const Stmt& s, int p, const std::string& audit_key) {
@@ -309,11 +300,16 @@ StatusOr<AuditRecord> ReadRecord(const Stmt& s) {
   return r;
 }
 
+// The checks below run for every record a bank writes: the field names of their messages are
+// built only when a check fails.
 Status ValidateCrop(const CropRecord& c, const std::string& where) {
-  const std::string f = where.empty() ? "crop" : where + ".crop";
-  if (c.audit_key.empty()) return Status::InvalidArgument(f + ".audit_key: empty");
+  auto bad = [&where](const char* field, const char* what) {
+    return Status::InvalidArgument((where.empty() ? "crop" : where + ".crop") + "." + field + ": " +
+                                   what);
+  };
+  if (c.audit_key.empty()) return bad("audit_key", "empty");
   if (c.annotation_class && Index(*c.annotation_class) >= kNumObjectClasses) {
-    return Status::InvalidArgument(f + ".annotation_class: out of range");
+    return bad("annotation_class", "out of range");
   }
   for (auto [v, name] : {std::pair{c.tight_box.x0, "tight_box"},
                          {c.tight_box.y0, "tight_box"},
@@ -325,39 +321,39 @@ Status ValidateCrop(const CropRecord& c, const std::string& where) {
                          {c.padded_box.y1, "padded_box"},
                          {c.depth, "depth"},
                          {c.visibility_ratio, "visibility_ratio"}}) {
-    VISA_RETURN_IF_ERROR(Finite(v, f + "." + name));
+    if (!std::isfinite(v)) return bad(name, "not a finite number");
   }
   return Status::Ok();
 }
 
 Status ValidateForStorage(const AuditRecord& r, const std::string& where) {
   VISA_RETURN_IF_ERROR(ValidateCrop(r.crop, where));
-  const std::string a = where.empty() ? "audit" : where + ".audit";
-  if (static_cast<int>(r.status) > 3) {
-    return Status::InvalidArgument((where.empty() ? "" : where + ".") + "status: out of range");
-  }
+  auto bad = [&where](const std::string& field, const char* what) {
+    return Status::InvalidArgument((where.empty() ? "" : where + ".") + field + ": " + what);
+  };
+  auto finite = [](const std::optional<double>& v) { return !v || std::isfinite(*v); };
+  if (static_cast<int>(r.status) > 3) return bad("status", "out of range");
   const CanonicalAudit& x = r.audit;
   if (x.cls && Index(*x.cls) >= kNumObjectClasses) {
-    return Status::InvalidArgument(a + ".nuScenes_class: out of range");
+    return bad("audit.nuScenes_class", "out of range");
   }
   if (x.visibility && static_cast<int>(*x.visibility) > 2) {
-    return Status::InvalidArgument(a + ".visibility: out of range");
+    return bad("audit.visibility", "out of range");
   }
-  VISA_RETURN_IF_ERROR(Finite(x.confidence, a + ".class_confidence"));
-  VISA_RETURN_IF_ERROR(Finite(x.motion_likelihood, a + ".motion_likelihood"));
-  VISA_RETURN_IF_ERROR(Finite(x.reliability, a + ".visual_reliability"));
+  if (!finite(x.confidence)) return bad("audit.class_confidence", "not a finite number");
+  if (!finite(x.motion_likelihood)) return bad("audit.motion_likelihood", "not a finite number");
+  if (!finite(x.reliability)) return bad("audit.visual_reliability", "not a finite number");
   if (x.confusions) {
     for (size_t i = 0; i < x.confusions->size(); ++i) {
       const Confusion& c = (*x.confusions)[i];
-      std::string f = a + ".possible_confusions[" + std::to_string(i) + "]";
-      if (Index(c.cls) >= kNumObjectClasses) {
-        return Status::InvalidArgument(f + ".class: out of range");
-      }
-      VISA_RETURN_IF_ERROR(Finite(c.confidence, f + ".confidence"));
+      auto field = [i](const char* f) {
+        return "audit.possible_confusions[" + std::to_string(i) + "]." + f;
+      };
+      if (Index(c.cls) >= kNumObjectClasses) return bad(field("class"), "out of range");
+      if (!std::isfinite(c.confidence)) return bad(field("confidence"), "not a finite number");
     }
   }
-  VISA_RETURN_IF_ERROR(
-      Finite(r.latency_ms, (where.empty() ? std::string() : where + ".") + "latency_ms"));
+  if (!std::isfinite(r.latency_ms)) return bad("latency_ms", "not a finite number");
   return Status::Ok();
 }
 

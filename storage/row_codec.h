@@ -33,10 +33,12 @@ StatusOr<AuditRecord> ReadRecord(const Stmt& s);
 // Reads the crop columns starting at column `first` (audit_key given).
 StatusOr<CropRecord> ReadCrop(const Stmt& s, int first, const std::string& audit_key);
 
-// Binds the crop fields to parameters first .. first + kCropParams - 1.
-void BindCrop(Stmt& s, int first, const CropRecord& c);
-// Binds the audit fields to parameters first .. first + kAuditParams - 1.
-void BindAudit(Stmt& s, int first, const AuditRecord& r);
+// Binds the crop fields to parameters first .. first + kCropParams - 1, packing the blob into
+// *packed. Nothing is copied: `c` and *packed must stay alive and unchanged until the statement
+// has been stepped (a writer packs every row of a batch through the same two buffers).
+void BindCrop(Stmt& s, int first, const CropRecord& c, std::string* packed);
+// Binds the audit fields to parameters first .. first + kAuditParams - 1; as BindCrop.
+void BindAudit(Stmt& s, int first, const AuditRecord& r, std::string* packed);
 
 // "?a, ?a+1, ..., ?b" and "col1 = excluded.col1, ..." helpers for building constant SQL.
 std::string Placeholders(int first, int count);

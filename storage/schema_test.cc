@@ -31,19 +31,20 @@ void WriteV1Bank(const std::string& dir, const std::vector<AuditRecord>& audits,
                           CropColumns() + ", " + AuditColumns() + ") VALUES(?1, 2, ?2, ?3, " +
                           Placeholders(4, kCropParams) + ", " +
                           Placeholders(4 + kCropParams, kAuditParams) + ")";
+  std::string crop_blob, audit_blob;
   for (const AuditRecord& r : audits) {
     Stmt s = w.Prepare(sql);
     s.BindText(1, r.key());
     s.BindInt(2, r.attempts);
     s.BindInt(3, r.created_unix_ms);
-    BindCrop(s, 4, r.crop);
-    BindAudit(s, 4 + kCropParams, r);
+    BindCrop(s, 4, r.crop, &crop_blob);
+    BindAudit(s, 4 + kCropParams, r, &audit_blob);
     ASSERT_TRUE(s.Run("insert v1 row").ok());
   }
   Stmt q = w.Prepare("INSERT INTO items(audit_key, state, attempts, created_ms, " + CropColumns() +
                      ") VALUES(?1, 1, 1, 5, " + Placeholders(2, kCropParams) + ")");
   q.BindText(1, pending.audit_key);
-  BindCrop(q, 2, pending);
+  BindCrop(q, 2, pending, &crop_blob);
   ASSERT_TRUE(q.Run("insert v1 leased crop").ok());
 }
 

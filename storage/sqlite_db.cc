@@ -4,6 +4,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <mutex>
 
 namespace visa::storage::internal {
 
@@ -47,17 +48,30 @@ Stmt::~Stmt() {
 
 void Stmt::BindInt(int i, int64_t v) { sqlite3_bind_int64(s_, i, v); }
 void Stmt::BindDouble(int i, double v) { sqlite3_bind_double(s_, i, v); }
-void Stmt::BindText(int i, std::string_view v) {
+namespace {
+
+// `copy`: SQLite copies the bytes (SQLITE_TRANSIENT), else it reads them in place until reset.
+void BindTextTo(sqlite3_stmt* s, int i, std::string_view v, bool copy) {
   // A non-null pointer even for "" so that SQLite stores '' rather than NULL.
-  sqlite3_bind_text(s_, i, v.empty() ? "" : v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+  sqlite3_bind_text(s, i, v.empty() ? "" : v.data(), static_cast<int>(v.size()),
+                    copy ? SQLITE_TRANSIENT : SQLITE_STATIC);
 }
-void Stmt::BindBlob(int i, std::string_view v) {
+
+void BindBlobTo(sqlite3_stmt* s, int i, std::string_view v, bool copy) {
   if (v.empty()) {
-    sqlite3_bind_zeroblob(s_, i, 0);
+    sqlite3_bind_zeroblob(s, i, 0);
   } else {
-    sqlite3_bind_blob(s_, i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+    sqlite3_bind_blob(s, i, v.data(), static_cast<int>(v.size()),
+                      copy ? SQLITE_TRANSIENT : SQLITE_STATIC);
   }
 }
+
+}  // namespace
+
+void Stmt::BindText(int i, std::string_view v) { BindTextTo(s_, i, v, true); }
+void Stmt::BindBlob(int i, std::string_view v) { BindBlobTo(s_, i, v, true); }
+void Stmt::BindTextRef(int i, std::string_view v) { BindTextTo(s_, i, v, false); }
+void Stmt::BindBlobRef(int i, std::string_view v) { BindBlobTo(s_, i, v, false); }
 void Stmt::BindNull(int i) { sqlite3_bind_null(s_, i); }
 void Stmt::BindOptText(int i, const std::optional<std::string>& v) {
   if (v)
@@ -133,6 +147,11 @@ std::string Stmt::Blob(int col) const {
 
 StatusOr<std::unique_ptr<Connection>> Connection::Open(const std::string& path, OpenMode mode,
                                                        int busy_timeout_ms) {
+  // SQLite's memory statistics take a global mutex on every allocation, which all connections
+  // of all threads then share; nothing here reads them. Only possible before SQLite's first
+  // use in the process (otherwise SQLITE_MISUSE, harmless: the statistics stay on).
+  static std::once_flag config_once;
+  std::call_once(config_once, [] { (void)sqlite3_config(SQLITE_CONFIG_MEMSTATUS, 0); });
   int flags = SQLITE_OPEN_NOMUTEX;  // the bank serializes access to each connection
   switch (mode) {
     case OpenMode::kReadOnly:
@@ -180,6 +199,7 @@ Status Connection::LastError(std::string_view what) const {
 }
 
 int64_t Connection::Changes() const { return sqlite3_changes64(db_); }
+int64_t Connection::LastInsertRowid() const { return sqlite3_last_insert_rowid(db_); }
 
 Status Connection::Exec(const char* sql) {
   char* err = nullptr;

@@ -51,6 +51,10 @@ class Stmt {
   void BindDouble(int i, double v);
   void BindText(int i, std::string_view v);  // "" binds an empty string, not NULL
   void BindBlob(int i, std::string_view v);  // "" binds an empty blob, not NULL
+  // As BindText / BindBlob without a copy: the bytes must stay valid and unchanged until the
+  // statement is reset (the end of the Stmt's scope, or Run/Reset).
+  void BindTextRef(int i, std::string_view v);
+  void BindBlobRef(int i, std::string_view v);
   void BindNull(int i);
   void BindOptText(int i, const std::optional<std::string>& v);
   void BindOptDouble(int i, const std::optional<double>& v);
@@ -100,6 +104,8 @@ class Connection {
 
   // Rows changed by the last INSERT, UPDATE or DELETE on this connection.
   int64_t Changes() const;
+  // The rowid of the last successful INSERT on this connection.
+  int64_t LastInsertRowid() const;
 
   sqlite3* db() const { return db_; }
   const std::string& path() const { return path_; }
