@@ -12,7 +12,7 @@ visa_strict(trainer_bench)
 
 # VLM client throughput against the simulator (issue 6).
 add_executable(vlm_client_bench vlm_client_bench.cc)
-target_link_libraries(vlm_client_bench PRIVATE visa::vlm visa::vlm_sim)
+target_link_libraries(vlm_client_bench PRIVATE visa::vlm visa::vlm_sim visa::cli)
 target_compile_definitions(vlm_client_bench PRIVATE VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(vlm_client_bench visa_vlm_sim_bin)
 visa_strict(vlm_client_bench)

@@ -1,6 +1,6 @@
 // Audit bank benchmark: batched insert, point lookups, batch get of 64 keys, bytes per record.
 // Prints each figure beside its target (issue 4). Run on demand:
-//   build/bench/bank_bench [--records 200000] [--shards 4] [--dir /tmp/x]
+//   build/bench/bank_bench [--records 200000] [--shards 4] [--dir /tmp/x] [--json FILE]
 // Uses a fresh bank in a temporary directory (removed at the end unless --dir is given).
 #include <sys/resource.h>
 #include <unistd.h>
@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/figures_json.h"
 #include "client/flags.h"
 #include "core/record_json.h"
 #include "storage/bank.h"
@@ -39,14 +40,21 @@ struct Timer {
   double CpuUsed() const { return CpuSeconds() - cpu; }
 };
 
+visa::bench::Figures* g_figures = nullptr;
+
 // One figure beside its target: the wall-clock rate, and the rate per CPU-second, which is
-// what an unloaded core would give when other processes compete for the machine.
+// what an unloaded core would give when other processes compete for the machine. Both go to
+// the JSON figures ("<what>" and "<what> per CPU-second").
 void Rate(const char* what, double n, const Timer& t, const char* unit, double target,
           const char* target_text) {
   double wall = n / t.WallSeconds(), cpu = n / t.CpuUsed();
   std::printf("%-34s %10.0f %s (%10.0f per CPU-second)  target %s  %s\n", what, wall, unit, cpu,
               target_text,
               wall >= target ? "ok" : (cpu >= target ? "ok per CPU-second" : "MISSED"));
+  std::string name(what);
+  name.erase(0, name.find_first_not_of(" ="));
+  g_figures->Add(name, wall, unit, target, ">=");
+  g_figures->Add(name + " per CPU-second", cpu, unit, target, ">=");
 }
 
 int Fail(const visa::Status& s) {
@@ -69,6 +77,8 @@ int main(int argc, char** argv) {
   flags.Int("lookups", &lookups, "point lookups to time");
   bool reuse = false;
   flags.Bool("reuse", &reuse, "reuse the bank in --dir as it is (skip the insert; for profiling)");
+  std::string json_path;
+  flags.String("json", &json_path, "also write the figures to this file as JSON");
   if (int rc = flags.ParseOrExit({argv + 1, argv + argc}); rc >= 0) return rc;
   bool temp = dir.empty();
   if (temp) {
@@ -87,6 +97,12 @@ int main(int argc, char** argv) {
   if (!bank.ok()) return Fail(bank.status());
   double load[1] = {0};
   getloadavg(load, 1);
+  visa::bench::Figures figures("bank_bench");
+  g_figures = &figures;
+  figures.Param("records", records);
+  figures.Param("shards", shards);
+  figures.Param("batch", batch);
+  figures.Param("load_average", load[0]);
   std::printf("load average %.1f on %ld cores (rates per CPU-second discount other processes)\n",
               load[0], sysconf(_SC_NPROCESSORS_ONLN));
   std::printf(
@@ -95,13 +111,17 @@ int main(int argc, char** argv) {
       static_cast<long long>(records), recs[0].raw_response.size(), static_cast<long long>(shards),
       static_cast<long long>(batch));
 
-  // Batched insert.
-  Timer t;
+  // Batched insert. The batches are cut before the clock starts: the figure is the bank's.
+  std::vector<std::vector<AuditRecord>> batches;
   for (int64_t i = 0; !reuse && i < records; i += batch) {
-    std::vector<AuditRecord> b(recs.begin() + i, recs.begin() + std::min(records, i + batch));
+    batches.emplace_back(recs.begin() + i, recs.begin() + std::min(records, i + batch));
+  }
+  Timer t;
+  for (const std::vector<AuditRecord>& b : batches) {
     if (auto s = (*bank)->CommitAudits(b); !s.ok()) return Fail(s);
   }
   Rate("batched insert (CommitAudits)", records, t, "records/s", 100000, ">= 100,000/s");
+  batches.clear();
 
   // Point lookups, random keys, one thread.
   std::mt19937_64 rng(7);
@@ -127,6 +147,7 @@ int main(int argc, char** argv) {
   std::printf("%-34s %10.0f us/call (%10.0f us per CPU)     target: reported (no figure set)\n",
               "batch get of 64 keys (BatchGet)", t.WallSeconds() / calls * 1e6,
               t.CpuUsed() / calls * 1e6);
+  figures.Add("batch get of 64 keys: time per call", t.WallSeconds() / calls * 1e6, "us");
   Rate("  = records through BatchGet", 64.0 * calls, t, "records/s", 200000, "as lookups");
 
   // Bytes per record on disk after a checkpoint.
@@ -138,7 +159,9 @@ int main(int argc, char** argv) {
               "bank bytes per record", per_record, per_record <= 1600 ? "ok" : "MISSED");
   std::printf("%-34s %10zu bytes (the paper's JSONL: about 2,200)\n", "  its JSONL line",
               visa::AuditRecordToJsonLine(recs[0]).size() + 1);
+  figures.Add("bank bytes per record", per_record, "bytes", 1600, "<=");
   bank->reset();
   if (temp) std::filesystem::remove_all(dir);
+  if (!json_path.empty() && !figures.Write(json_path)) return 1;
   return 0;
 }

@@ -5,8 +5,17 @@
 //      lease to the last audit committed in the bank.
 //
 //   build/bench/service_bench [--audits 50000] [--seconds 5] [--crops 4000] [--sim PATH]
+//                             [--json FILE]
+//
+// Both runs also print the CPU they used (this process: server and clients; and for the
+// generation the simulator), since on a shared machine the wall-clock figures depend on what
+// else runs. With 8 clients in a closed loop, latency and throughput are tied (Little's law:
+// mean latency = 8 / calls per second), so p99 <= 2 ms needs at least 4,000 calls/s =
+// 256,000 audits/s, i.e. at most 0.5 ms of CPU per 64-key call on 2 cores.
 //
 // Uses a temporary directory; the simulator binary is found beside this one unless --sim.
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -16,6 +25,8 @@
 #include <thread>
 #include <vector>
 
+#include "bench/cpu_time.h"
+#include "bench/figures_json.h"
 #include "client/audit_client.h"
 #include "client/flags.h"
 #include "core/prompt.h"
@@ -57,7 +68,7 @@ std::vector<CropRecord> Crops(int n, int seed) {
   return out;
 }
 
-int BenchBatchGet(const std::string& dir, int n_audits, double seconds) {
+int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bench::Figures* fig) {
   storage::BankOptions bo;
   bo.create_shards = 4;
   auto bank = storage::Bank::Open(dir + "/bank-query", bo);
@@ -81,7 +92,8 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds) {
 
   constexpr int kClients = 8, kKeys = 64;
   std::vector<std::vector<double>> lat(kClients);
-  std::atomic<int64_t> audits{0};
+  std::atomic<int64_t> audits{0}, calls{0};
+  bench::CpuClock cpu;
   std::atomic<bool> failed{false};
   auto until = Clock::now() + std::chrono::duration<double>(seconds);
   std::vector<std::thread> threads;
@@ -105,6 +117,7 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds) {
           failed = true;
           return;
         }
+        ++calls;
         if (warmup > 0) {
           --warmup;
           continue;
@@ -117,6 +130,7 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds) {
   auto t0 = Clock::now();
   for (auto& th : threads) th.join();
   double elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
+  const double cpu_s = cpu.SelfSeconds();
   if (failed) return std::fprintf(stderr, "BatchGetAudits failed\n"), 1;
   std::vector<double> all;
   for (auto& v : lat) all.insert(all.end(), v.begin(), v.end());
@@ -129,11 +143,23 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds) {
               p99 <= 2.0 ? "MET" : "MISSED");
   std::printf("  throughput    %8.0f audits/s   target >= 100,000/s   %s\n", rate,
               rate >= 100000 ? "MET" : "MISSED");
+  const double cpu_ms_per_call = 1000.0 * cpu_s / static_cast<double>(std::max<int64_t>(1, calls));
+  const double per_cpu = 64.0 * static_cast<double>(calls.load()) / cpu_s;
+  std::printf(
+      "  CPU per call  %8.3f ms (server + client, this process) = %.0f audits per CPU-second\n"
+      "                on 2 idle cores: at most %.0f audits/s, p99 <= 2 ms needs <= 0.5 ms  %s\n",
+      cpu_ms_per_call, per_cpu, 2 * per_cpu, cpu_ms_per_call <= 0.5 ? "MET" : "MISSED");
+  fig->Add("BatchGetAudits 64 keys, 8 clients: p50 latency", p50, "ms");
+  fig->Add("BatchGetAudits 64 keys, 8 clients: p99 latency", p99, "ms", 2.0, "<=");
+  fig->Add("BatchGetAudits 64 keys, 8 clients: audits/s", rate, "audits/s", 100000, ">=");
+  fig->Add("BatchGetAudits: CPU per call (server + client)", cpu_ms_per_call, "ms", 0.5, "<=");
+  fig->Add("BatchGetAudits: audits per CPU-second", per_cpu, "audits/s", 50000, ">=");
   (*srv)->Shutdown(std::chrono::milliseconds(100));
   return 0;
 }
 
-int BenchGeneration(const std::string& dir, int n_crops, const std::string& sim_bin) {
+int BenchGeneration(const std::string& dir, int n_crops, const std::string& sim_bin,
+                    bench::Figures* fig) {
   testing::SimProcess sim = testing::SimProcess::Start(sim_bin, {"--threads", "64"}, 3);
   if (!sim.ok()) return std::fprintf(stderr, "simulator: %s\n", sim.error().c_str()), 1;
   storage::BankOptions bo;
@@ -176,6 +202,8 @@ int BenchGeneration(const std::string& dir, int n_crops, const std::string& sim_
               n_crops);
   std::printf("  %8.0f crops/s including the bank commit   target >= 1,000/s   %s\n", rate,
               rate >= 1000 && done >= n_crops ? "MET" : "MISSED");
+  fig->Add("end-to-end generation (no latency): crops/s", done >= n_crops ? rate : 0, "crops/s",
+           1000, ">=");
   return done >= n_crops ? 0 : 1;
 }
 
@@ -193,13 +221,24 @@ int main(int argc, char** argv) {
   flags.Double("seconds", &seconds, "duration of the BatchGetAudits run");
   flags.Int("crops", &crops, "crops of the generation run");
   flags.String("sim", &sim, "the VLM simulator binary");
+  std::string json_path;
+  flags.String("json", &json_path, "also write the figures to this file as JSON");
   if (int rc = flags.ParseOrExit(std::vector<std::string>(argv + 1, argv + argc)); rc >= 0) {
     return rc;
   }
   server::SetLogLevel(server::LogLevel::kWarn);
   std::string dir = testing::MakeTempDir("service_bench");
-  int rc = BenchBatchGet(dir, static_cast<int>(audits), seconds);
-  rc |= BenchGeneration(dir, static_cast<int>(crops), sim);
+  double load[1] = {0};
+  getloadavg(load, 1);
+  std::printf("load average %.1f on %ld cores\n", load[0], sysconf(_SC_NPROCESSORS_ONLN));
+  bench::Figures fig("service_bench");
+  fig.Param("audits", audits);
+  fig.Param("seconds", seconds);
+  fig.Param("crops", crops);
+  fig.Param("load_average", load[0]);
+  int rc = BenchBatchGet(dir, static_cast<int>(audits), seconds, &fig);
+  rc |= BenchGeneration(dir, static_cast<int>(crops), sim, &fig);
   std::filesystem::remove_all(dir);
+  if (!json_path.empty() && !fig.Write(json_path)) return 1;
   return rc;
 }
