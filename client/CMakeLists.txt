@@ -10,10 +10,20 @@ add_subdirectory(nuscenes)
 # visa::extract: crop extraction (OpenCV) and `visa extract`.
 add_subdirectory(extract)
 
-# visa::client: the C++ client library, nuScenes reading and crop extraction.
+# visa::audit_client: the C++ client of the audit service (client/audit_client.h), on proto and
+# gRPC only, so that the trainer's gRPC fetcher and the Python extension link it without the
+# rest of the command line. Position independent: the extension is a shared object.
+add_library(visa_audit_client audit_client.cc)
+add_library(visa::audit_client ALIAS visa_audit_client)
+target_include_directories(visa_audit_client PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(visa_audit_client PUBLIC visa::core visa::proto gRPC::grpc++
+                      PRIVATE visa::proto_convert)
+set_target_properties(visa_audit_client PROPERTIES POSITION_INDEPENDENT_CODE ON)
+visa_strict(visa_audit_client)
+
+# visa::client: the command line's client side, nuScenes reading and crop extraction.
 add_library(visa_client
   canonicalize_command.cc
-  audit_client.cc
   client_flags.cc
   gallery/gallery.cc
   inspect/stats_report.cc
@@ -27,7 +37,7 @@ add_library(visa_client
 add_library(visa::client ALIAS visa_client)
 target_include_directories(visa_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_client
-  PUBLIC visa::core visa::cli visa::proto gRPC::grpc++ Eigen3::Eigen ${OpenCV_LIBS} visa::extract
+  PUBLIC visa::core visa::cli visa::audit_client visa::proto gRPC::grpc++ Eigen3::Eigen ${OpenCV_LIBS} visa::extract
   PUBLIC visa::storage
   PRIVATE visa::server)
 target_compile_definitions(visa_client PRIVATE VISA_VERSION="${PROJECT_VERSION}")

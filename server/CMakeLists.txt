@@ -1,6 +1,15 @@
 # visa::server: the gRPC audit service, the VLM client (libcurl), workers, retries, auth.
 add_subdirectory(vlm)  # visa::vlm, the VLM client
 
+# visa::proto_convert: core records <-> visa.v1 messages (core + proto only), shared by the
+# server and the small C++ client library. Position independent: the Python extension links it.
+add_library(visa_proto_convert proto_convert.cc)
+add_library(visa::proto_convert ALIAS visa_proto_convert)
+target_include_directories(visa_proto_convert PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(visa_proto_convert PUBLIC visa::core visa::proto)
+set_target_properties(visa_proto_convert PROPERTIES POSITION_INDEPENDENT_CODE ON)
+visa_strict(visa_proto_convert)
+
 find_package(tomlplusplus CONFIG REQUIRED)
 add_library(visa_server
   audit_server.cc
@@ -14,14 +23,14 @@ add_library(visa_server
   grpc_edge.cc
   limits.cc
   log.cc
-  proto_convert.cc
   serve_command.cc
   serve_config.cc
   ticker.cc
 )
 add_library(visa::server ALIAS visa_server)
 target_include_directories(visa_server PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(visa_server PUBLIC visa::core visa::storage visa::proto visa::vlm gRPC::grpc++
+target_link_libraries(visa_server PUBLIC visa::core visa::storage visa::proto visa::proto_convert
+                      visa::vlm gRPC::grpc++
                       visa::cli
                       PRIVATE gRPC::grpc++_reflection CURL::libcurl OpenCV::imgcodecs tomlplusplus::tomlplusplus)
 visa_strict(visa_server)

@@ -27,7 +27,7 @@ target_link_libraries(visa_trainer PUBLIC visa::core Eigen3::Eigen PRIVATE PkgCo
 visa_strict(visa_trainer)
 
 # visa::trainer_fetch: audits for training frames (LRU cache, prefetch) from a JSONL export or
-# a bank directory. The gRPC source, when it exists, gets a target of its own.
+# a bank directory. The gRPC source has a target of its own (visa::trainer_grpc, below).
 add_library(visa_trainer_fetch audit_fetcher.cc jsonl_audit_source.cc bank_audit_source.cc)
 add_library(visa::trainer_fetch ALIAS visa_trainer_fetch)
 target_link_libraries(visa_trainer_fetch PUBLIC visa::trainer visa::storage Threads::Threads)
@@ -66,8 +66,9 @@ visa_test(NAME trainer_nuscenes_test SOURCES nuscenes_frames_test.cc
 visa_test(NAME trainer_demo_test SOURCES train_demo_test.cc
   LIBS visa::trainer_demo visa::testing LABELS unit slow TIMEOUT 300)
 
-# visa::trainer_grpc: the AuditSource over a running audit server (BatchGetAudits).
+# visa::trainer_grpc: the AuditSource over a running audit server (BatchGetAudits), on the
+# small client library only (no command line, OpenCV or server), so the extension can link it.
 add_library(visa_trainer_grpc grpc_audit_source.cc)
 add_library(visa::trainer_grpc ALIAS visa_trainer_grpc)
-target_link_libraries(visa_trainer_grpc PUBLIC visa::trainer_fetch visa::client)
+target_link_libraries(visa_trainer_grpc PUBLIC visa::trainer_fetch visa::audit_client)
 visa_strict(visa_trainer_grpc)
