@@ -1,7 +1,9 @@
 // The trainer's audit fetcher against a real `visa serve` over gRPC: the records a trainer
-// gets are the records in the bank, missing keys are absent, and a bad token is refused.
+// gets are the records in the bank, missing keys are absent, a bad token is refused and the
+// health check at open tells a bad token from a server that cannot be reached.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <filesystem>
 
 #include "storage/bank.h"
@@ -32,6 +34,7 @@ TEST(TrainerGrpcTest, FetcherReadsTheServersAudits) {
   o.token = visa::testing::TokenOf(visa::testing::TestRole::kReader);
   auto source = visa::trainer::GrpcAuditSource::Connect(o);
   ASSERT_TRUE(source.ok()) << source.status().ToString();
+  EXPECT_TRUE((*source)->CheckServing().ok()) << (*source)->CheckServing().ToString();
   visa::trainer::AuditFetcher fetcher(std::move(source).value());
 
   std::vector<std::string> keys = {audits[3].key(), "no-such-instance", audits[17].key()};
@@ -46,12 +49,20 @@ TEST(TrainerGrpcTest, FetcherReadsTheServersAudits) {
   o.token = "not-a-token";
   auto bad = visa::trainer::GrpcAuditSource::Connect(o);
   ASSERT_TRUE(bad.ok());
+  EXPECT_EQ((*bad)->CheckServing().code(), visa::StatusCode::kUnauthenticated);
   std::vector<visa::AuditRecord> found;
   visa::Status s = (*bad)->BatchGet({audits[0].key()}, &found);
   EXPECT_TRUE(s.code() == visa::StatusCode::kUnauthenticated ||
               s.code() == visa::StatusCode::kPermissionDenied)
       << s.ToString();
   EXPECT_TRUE(found.empty());
+
+  o.server = "127.0.0.1:1";  // nothing listens there
+  o.token = visa::testing::TokenOf(visa::testing::TestRole::kReader);
+  o.timeout = std::chrono::seconds(3);
+  auto nowhere = visa::trainer::GrpcAuditSource::Connect(o);
+  ASSERT_TRUE(nowhere.ok());
+  EXPECT_EQ((*nowhere)->CheckServing().code(), visa::StatusCode::kUnavailable);
   std::filesystem::remove_all(dir);
 }
 

@@ -18,4 +18,11 @@ Status GrpcAuditSource::BatchGet(const std::vector<std::string>& keys,
   return Status::Ok();
 }
 
+Status GrpcAuditSource::CheckServing() {
+  StatusOr<std::string> h = client_->HealthCheck();
+  if (!h.ok()) return h.status();
+  if (*h != "SERVING") return Status::Unavailable("the audit server is " + *h);
+  return Status::Ok();
+}
+
 }  // namespace visa::trainer

@@ -9,7 +9,7 @@
 // Errors: the server's, as visa::Status (UNAVAILABLE when it cannot be reached: retry;
 // UNAUTHENTICATED / PERMISSION_DENIED for a bad token). Thread safety: as AuditClient, safe for
 // concurrent BatchGet calls. This is the only trainer file that includes gRPC code (through
-// the client library), in its own target visa::trainer_grpc.
+// the client library visa::audit_client), in its own target visa::trainer_grpc.
 #ifndef VISA_TRAINER_GRPC_AUDIT_SOURCE_H_
 #define VISA_TRAINER_GRPC_AUDIT_SOURCE_H_
 
@@ -24,6 +24,10 @@ class GrpcAuditSource final : public AuditSource {
  public:
   static StatusOr<std::unique_ptr<GrpcAuditSource>> Connect(const client::ClientOptions& o);
   Status BatchGet(const std::vector<std::string>& keys, std::vector<AuditRecord>* found) override;
+  // One Health.Check call with the token: OK when the server serves, UNAVAILABLE when it cannot
+  // be reached or is draining, UNAUTHENTICATED / PERMISSION_DENIED for a bad token. Connect
+  // itself never touches the network, so this is how a caller fails early and clearly.
+  Status CheckServing();
 
  private:
   explicit GrpcAuditSource(std::unique_ptr<client::AuditClient> c) : client_(std::move(c)) {}
