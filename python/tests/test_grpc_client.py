@@ -1,13 +1,15 @@
 """The Python gRPC client generated from proto/visa/v1 at build time: real gRPC over loopback
-against a server made from the same generated modules, and a clear error without a server."""
+against a server made from the same generated modules (the token in every call, batches split
+at the server's 1024-key limit, NOT_FOUND as None), and a clear error without a server. The
+client against a real `visa serve` is in test_from_server.py."""
 
 from concurrent import futures
 
 import grpc
 import pytest
 
-from visa.client import Client
-from visa.v1 import version_pb2, version_pb2_grpc
+from visa.client import Client, to_dict
+from visa.v1 import audit_service_pb2, audit_service_pb2_grpc, version_pb2, version_pb2_grpc
 
 
 class _Meta(version_pb2_grpc.MetaServicer):
@@ -34,3 +36,56 @@ def test_no_server_is_unavailable_and_unknown_service_is_named():
         assert e.value.code() == grpc.StatusCode.UNAVAILABLE
         with pytest.raises(ValueError, match="'Nope'"):
             c.stub("Nope")
+
+
+class _Audits(audit_service_pb2_grpc.AuditServiceServicer):
+    """Answers for keys starting with "k"; remembers each call's keys and authorization."""
+
+    def __init__(self):
+        self.calls = []
+
+    def _auth(self, context):
+        return dict(context.invocation_metadata()).get("authorization")
+
+    def GetAudit(self, request, context):
+        self.calls.append(([request.audit_key], self._auth(context)))
+        if not request.audit_key.startswith("k"):
+            context.abort(grpc.StatusCode.NOT_FOUND, f"no audit for {request.audit_key}")
+        return audit_service_pb2.AuditRecord(crop=audit_service_pb2.CropRecord(
+            audit_key=request.audit_key), raw_response="r-" + request.audit_key)
+
+    def BatchGetAudits(self, request, context):
+        self.calls.append((list(request.audit_keys), self._auth(context)))
+        reply = audit_service_pb2.BatchGetAuditsResponse()
+        for k in request.audit_keys:
+            if k.startswith("k"):
+                reply.records.add(crop=audit_service_pb2.CropRecord(audit_key=k))
+            else:
+                reply.missing_keys.append(k)
+        return reply
+
+    def GetStats(self, request, context):
+        self.calls.append(([], self._auth(context)))
+        return audit_service_pb2.Stats(done=7, audited_instances=7)
+
+
+def test_audit_rpcs_carry_the_token_and_batch_in_server_sized_calls():
+    servicer = _Audits()
+    server = grpc.server(futures.ThreadPoolExecutor(max_workers=2))
+    audit_service_pb2_grpc.add_AuditServiceServicer_to_server(servicer, server)
+    port = server.add_insecure_port("127.0.0.1:0")
+    server.start()
+    try:
+        with Client(f"127.0.0.1:{port}", token="tok-1") as c:
+            assert c.get_audit("k1").raw_response == "r-k1"
+            assert c.get_audit("x1") is None
+            keys = [f"k{i}" if i % 3 else f"x{i}" for i in range(2500)]
+            found, missing = c.batch_get_audits(keys)
+            assert [r.crop.audit_key for r in found] == [k for k in keys if k[0] == "k"]
+            assert missing == [k for k in keys if k[0] == "x"]
+            assert to_dict(c.stats()) == {"done": "7", "audited_instances": "7"}
+        sizes = [len(k) for k, _ in servicer.calls[2:5]]
+        assert sizes == [1024, 1024, 452]
+        assert {auth for _, auth in servicer.calls} == {"Bearer tok-1"}
+    finally:
+        server.stop(None)

@@ -1,12 +1,19 @@
 """A plain gRPC client of the audit server, over the modules that protoc (with grpc_python_plugin)
 generates from proto/visa/v1/*.proto at build time (importable as visa.v1.<name>_pb2 / _pb2_grpc).
+For scripts that inspect audits; a training loop reads them through visa.AuditSource.from_server
+(the C++ fetcher, with its cache and prefetch).
 
-    from visa.client import Client
-    with Client("localhost:50051") as c:
-        print(c.version())           # {"version": "0.1.0", "git_revision": ..., ...}
-    # Any RPC of the generated stubs: c.stub("Meta").GetVersion(visa.v1.version_pb2...)
+    from visa.client import Client, to_dict
+    with Client("localhost:50051", token=open("reader.token").read().strip()) as c:
+        r = c.get_audit("6dd2cbf4...")           # a visa.v1 AuditRecord message, or None
+        print(r.audit.object_class, r.audit.HasField("reliability") and r.audit.reliability)
+        found, missing = c.batch_get_audits(keys)   # any number of keys
+        print(to_dict(c.stats())["overall"])   # the paper's diagnostics (visa stats)
+    # Any RPC of the generated stubs: c.stub("AuditService").ListAudits(..., metadata=c.metadata)
 
-Errors: grpc.RpcError from the stubs (its code() and details() say what failed).
+The token goes in every call as "authorization: Bearer <token>". Errors: grpc.RpcError (its
+code() and details() say what failed: UNAUTHENTICATED for a bad token, UNAVAILABLE without a
+server, INVALID_ARGUMENT naming the field).
 """
 
 import importlib
@@ -17,7 +24,15 @@ from google.protobuf import json_format
 
 import visa.v1 as _v1
 
-__all__ = ["Client"]
+__all__ = ["Client", "to_dict"]
+
+BATCH_GET_MAX_KEYS = 1024  # the server's limit per BatchGetAudits call
+
+
+def to_dict(message):
+    """A message as a dict with the proto field names (enums by name; absent optional fields
+    stay absent; int64 values are strings, as in protobuf's JSON mapping)."""
+    return json_format.MessageToDict(message, preserving_proto_field_name=True)
 
 
 def _generated_modules():
@@ -29,9 +44,10 @@ def _generated_modules():
 class Client:
     """One channel to a server; `stub(service)` gives the generated stub of any visa.v1 service."""
 
-    def __init__(self, address, timeout=10.0, credentials=None):
+    def __init__(self, address, timeout=10.0, credentials=None, token=None):
         self.address = address
         self.timeout = timeout
+        self.metadata = (("authorization", f"Bearer {token}"),) if token else ()
         if credentials is None:
             self._channel = grpc.insecure_channel(address)
         else:
@@ -51,11 +67,54 @@ class Client:
         return self._stubs[service]
 
     def version(self):
-        """The server's VersionInfo as a dict."""
+        """The VersionInfo of a server that implements visa.v1.Meta, as a dict (`visa serve`
+        does not: UNIMPLEMENTED)."""
         from visa.v1 import version_pb2
 
-        reply = self.stub("Meta").GetVersion(version_pb2.GetVersionRequest(), timeout=self.timeout)
-        return json_format.MessageToDict(reply, preserving_proto_field_name=True)
+        reply = self.stub("Meta").GetVersion(version_pb2.GetVersionRequest(), timeout=self.timeout,
+                                             metadata=self.metadata)
+        return to_dict(reply)
+
+    def get_audit(self, key):
+        """The AuditRecord message of `key`, or None when the bank has no audit for it."""
+        from visa.v1 import audit_service_pb2 as pb
+
+        try:
+            return self.stub("AuditService").GetAudit(pb.GetAuditRequest(audit_key=key),
+                                                      timeout=self.timeout, metadata=self.metadata)
+        except grpc.RpcError as e:
+            if e.code() == grpc.StatusCode.NOT_FOUND:
+                return None
+            raise
+
+    def batch_get_audits(self, keys):
+        """(records, missing): the AuditRecord messages of the keys that have one and the keys
+        that have none, both in request order; in calls of at most 1024 keys."""
+        from visa.v1 import audit_service_pb2 as pb
+
+        keys = list(keys)
+        found, missing = [], []
+        for i in range(0, len(keys), BATCH_GET_MAX_KEYS):
+            reply = self.stub("AuditService").BatchGetAudits(
+                pb.BatchGetAuditsRequest(audit_keys=keys[i:i + BATCH_GET_MAX_KEYS]),
+                timeout=self.timeout, metadata=self.metadata)
+            found.extend(reply.records)
+            missing.extend(reply.missing_keys)
+        return found, missing
+
+    def stats(self):
+        """The server's Stats message: queue counts and the paper's diagnostic tables."""
+        from visa.v1 import audit_service_pb2 as pb
+
+        return self.stub("AuditService").GetStats(pb.GetStatsRequest(), timeout=self.timeout,
+                                                  metadata=self.metadata)
+
+    def progress(self):
+        """The server's Progress message (pending, leased, done, failed, rate, ETA)."""
+        from visa.v1 import audit_service_pb2 as pb
+
+        return self.stub("AuditService").GetProgress(pb.GetProgressRequest(),
+                                                     timeout=self.timeout, metadata=self.metadata)
 
     def close(self):
         self._channel.close()
