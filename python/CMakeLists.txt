@@ -22,9 +22,11 @@ endif()
 # that its unit test also runs under the sanitizers.
 add_library(visa_python_glue STATIC gathered_frame.cc audit_source.cc)
 target_include_directories(visa_python_glue PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(visa_python_glue PUBLIC visa::trainer_fetch visa::trainer visa::core)
+target_link_libraries(visa_python_glue PUBLIC visa::trainer_fetch visa::trainer_grpc visa::trainer
+                                               visa::core)
 visa_strict(visa_python_glue)
-visa_test(NAME python_glue_test SOURCES gathered_frame_test.cc LIBS visa_python_glue)
+visa_test(NAME python_glue_test SOURCES gathered_frame_test.cc audit_source_test.cc
+          LIBS visa_python_glue)
 
 # Off under the sanitizers: the interpreter does not load the ASan runtime.
 option(VISA_PYTHON "Build the visa Python package (needs pybind11-dev and python3-dev)"
@@ -47,9 +49,11 @@ set(VISA_PYTHON_EXECUTABLE ${Python_EXECUTABLE} CACHE INTERNAL "The interpreter 
 
 set(pkg_dir ${CMAKE_BINARY_DIR}/python/visa)
 
-# The extension links static project libraries, which must then be position independent.
-set_target_properties(visa_core visa_trainer visa_trainer_fetch visa_storage visa_nuscenes
-                      visa_python_glue
+# The extension links static project libraries, which must then be position independent
+# (visa_audit_client and visa_proto_convert are so always). The gRPC path is the small
+# visa::audit_client, not visa::client (OpenCV, the server, the command line).
+set_target_properties(visa_core visa_trainer visa_trainer_fetch visa_trainer_grpc visa_storage
+                      visa_nuscenes visa_proto visa_audit_client visa_proto_convert visa_python_glue
                       PROPERTIES POSITION_INDEPENDENT_CODE ON)
 pybind11_add_module(visa_python_core MODULE core_module.cc)
 set_target_properties(visa_python_core PROPERTIES OUTPUT_NAME _core LIBRARY_OUTPUT_DIRECTORY
@@ -117,9 +121,12 @@ visa_pytest(python_audit_sources test_audit_sources.py e2e)
 visa_pytest(python_grpc_client test_grpc_client.py unit)
 visa_pytest(python_install test_install.py e2e)
 visa_pytest(python_matches_visa_loss test_matches_visa_loss.py e2e)
+# A real `visa serve` (on a bank that `visa audit` filled from the simulator) read through
+# AuditSource.from_server and the Python gRPC client.
+visa_pytest(python_from_server test_from_server.py e2e)
 if(VISA_BUILD_TESTS)
   add_executable(visa_python_make_bank tests/make_bank.cc)
-  target_link_libraries(visa_python_make_bank PRIVATE visa::storage visa::core)
+  target_link_libraries(visa_python_make_bank PRIVATE visa::storage visa::vlm_sim visa::core)
   visa_strict(visa_python_make_bank)
   add_dependencies(visa_python visa_python_make_bank)
 endif()

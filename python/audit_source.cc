@@ -1,8 +1,11 @@
 #include "python/audit_source.h"
 
+#include <chrono>
 #include <unordered_map>
 
+#include "client/audit_client.h"
 #include "trainer/bank_audit_source.h"
+#include "trainer/grpc_audit_source.h"
 
 namespace visa::python {
 namespace {
@@ -25,6 +28,13 @@ class MemoryAuditSource final : public trainer::AuditSource {
   std::unordered_map<std::string, AuditRecord> by_key_;  // immutable after construction
 };
 
+// "audit server host:port: UNAUTHENTICATED: unknown token": where, and the server's code by name
+// (a Python user sees only the message).
+Status FromServerError(const std::string& where, const Status& s) {
+  return Status(s.code(),
+                where + ": " + std::string(StatusCodeName(s.code())) + ": " + s.message());
+}
+
 }  // namespace
 
 StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromJsonl(const std::string& path) {
@@ -46,6 +56,35 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromBank(const std::stri
   return s;
 }
 
+StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerOptions& options) {
+  const std::string where = "audit server " + options.address;
+  if (!(options.timeout_s > 0)) return Status::InvalidArgument("timeout: must be positive");
+  client::ClientOptions o;
+  o.server = options.address;
+  o.token = options.token;
+  if (o.token.empty()) {
+    StatusOr<std::string> t = client::ReadToken(options.token_file, "token_file");
+    if (!t.ok()) return t.status();
+    o.token = *t;
+  }
+  o.timeout = std::chrono::milliseconds(static_cast<int64_t>(options.timeout_s * 1000));
+  o.tls_ca_file = options.tls_ca_file;
+  o.tls_cert_file = options.tls_cert_file;
+  o.tls_key_file = options.tls_key_file;
+  o.tls_server_name = options.tls_server_name;
+  StatusOr<std::unique_ptr<trainer::GrpcAuditSource>> src = trainer::GrpcAuditSource::Connect(o);
+  if (!src.ok()) return src.status();  // INVALID_ARGUMENT: address, TLS files
+  if (options.check) {
+    Status st = (*src)->CheckServing();
+    if (!st.ok()) return FromServerError(where, st);
+  }
+  std::unique_ptr<PyAuditSource> s(new PyAuditSource());
+  s->origin_ = options.address;
+  s->error_context_ = where;
+  s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src));
+  return s;
+}
+
 std::unique_ptr<PyAuditSource> PyAuditSource::FromRecords(std::vector<AuditRecord> records) {
   std::unique_ptr<PyAuditSource> s(new PyAuditSource());
   s->origin_ = "<records>";
@@ -55,10 +94,18 @@ std::unique_ptr<PyAuditSource> PyAuditSource::FromRecords(std::vector<AuditRecor
   return s;
 }
 
-Status PyAuditSource::Fetch(const std::vector<std::string>& keys) {
+Status PyAuditSource::Fetch(const std::vector<std::string>& keys,
+                            std::vector<std::string>* missing) {
   StatusOr<trainer::FrameAudits> a = fetcher_->Fetch(keys);
-  if (!a.ok()) return a.status();
+  if (!a.ok()) {
+    return error_context_.empty() ? a.status() : FromServerError(error_context_, a.status());
+  }
   current_ = *std::move(a);
+  if (missing != nullptr) {
+    for (const std::string& k : keys) {
+      if (current_.Find(k) == nullptr) missing->push_back(k);
+    }
+  }
   return Status::Ok();
 }
 
@@ -71,7 +118,7 @@ StatusOr<std::vector<AuditRecord>> PyAuditSource::AllRecords() {
   }
   return Status::FailedPrecondition(origin_ +
                                     ": the dataset confusion prior needs every audit; open "
-                                    "the bank's JSONL export (visa export) instead");
+                                    "a JSONL export of the bank (visa export) instead");
 }
 
 }  // namespace visa::python

@@ -1,14 +1,17 @@
 // The audits a Python training loop reads: the trainer's AuditFetcher (LRU cache, negative
 // caching, background prefetch; trainer/audit_fetcher.h) over an export (JSONL of
-// AuditRecord), a bank directory (read-only) or records given in memory. `visa.AuditSource`
-// in Python is a thin wrapper of this class.
+// AuditRecord), a bank directory (read-only), a running audit server (BatchGetAudits through
+// trainer/grpc_audit_source.h) or records given in memory. `visa.AuditSource` in Python is a
+// thin wrapper of this class.
 //
 //   StatusOr<std::unique_ptr<PyAuditSource>> s = PyAuditSource::FromJsonl("audits.jsonl");
 //   VISA_RETURN_IF_ERROR((*s)->Fetch(keys));   // this batch's keys: one source call at most
 //   AuditLookup lookup = (*s)->Lookup();       // valid until the next Fetch
 //
 // Errors: the sources' (NOT_FOUND for a missing file or bank, INVALID_ARGUMENT naming the
-// line of a bad JSONL record). Thread safety: Fetch and Lookup from one thread (the Python
+// line of a bad JSONL record; from a server its gRPC code and message, prefixed with
+// "audit server <address>": UNAUTHENTICATED / PERMISSION_DENIED for a bad token, UNAVAILABLE
+// when it cannot be reached). Thread safety: Fetch and Lookup from one thread (the Python
 // wrapper holds the GIL); PrefetchAsync from any.
 #ifndef VISA_PYTHON_AUDIT_SOURCE_H_
 #define VISA_PYTHON_AUDIT_SOURCE_H_
@@ -24,27 +27,40 @@
 
 namespace visa::python {
 
+// How to reach a running audit server (the fields of client::ClientOptions a trainer sets).
+struct ServerOptions {
+  std::string address;     // host:port
+  std::string token;       // bearer token; "" = token_file, else $VISA_TOKEN, else none
+  std::string token_file;  // first non-comment line is the token
+  double timeout_s = 30;   // per RPC
+  std::string tls_ca_file, tls_cert_file, tls_key_file, tls_server_name;  // "" = plaintext
+  bool check = true;  // one Health.Check at open: a bad token or address fails there
+};
+
 class PyAuditSource {
  public:
   static StatusOr<std::unique_ptr<PyAuditSource>> FromJsonl(const std::string& path);
   static StatusOr<std::unique_ptr<PyAuditSource>> FromBank(const std::string& dir);
+  static StatusOr<std::unique_ptr<PyAuditSource>> FromServer(const ServerOptions& options);
   static std::unique_ptr<PyAuditSource> FromRecords(std::vector<AuditRecord> records);
 
-  // Makes the records of `keys` the ones Lookup answers (cache first, then the source).
-  Status Fetch(const std::vector<std::string>& keys);
+  // Makes the records of `keys` the ones Lookup answers (cache first, then the source). When
+  // `missing` is given, it receives the keys that have no audit, in request order.
+  Status Fetch(const std::vector<std::string>& keys, std::vector<std::string>* missing = nullptr);
   trainer::AuditLookup Lookup() const { return current_.Lookup(); }
   // Loads `keys` into the cache in the background (the next batch's frames).
   void PrefetchAsync(std::vector<std::string> keys) { fetcher_->Prefetch(std::move(keys)); }
   void WaitForPrefetches() { fetcher_->WaitForPrefetches(); }
   trainer::FetcherStats stats() const { return fetcher_->stats(); }
   // Every record, for the dataset confusion prior: the export's or the given records;
-  // FAILED_PRECONDITION for a bank (read its export instead).
+  // FAILED_PRECONDITION for a bank or a server (read an export instead).
   StatusOr<std::vector<AuditRecord>> AllRecords();
   const std::string& origin() const { return origin_; }
 
  private:
   PyAuditSource() = default;
   std::string origin_;
+  std::string error_context_;  // prefixed to the source's errors ("audit server host:port")
   trainer::JsonlAuditSource* jsonl_ = nullptr;       // owned by fetcher_, when from JSONL
   std::optional<std::vector<AuditRecord>> records_;  // when from records
   std::unique_ptr<trainer::AuditFetcher> fetcher_;

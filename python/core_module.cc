@@ -3,9 +3,11 @@
 // (python/audit_source.h) and the two-pass gathered path (python/gathered_frame.h); the
 // Python side (visa/torch.py) only gathers and scatters tensors.
 //
-// Errors: a visa::Status that is not OK becomes ValueError (INVALID_ARGUMENT), LookupError
-// (NOT_FOUND) or RuntimeError (anything else), with the status message. The heavy calls
-// release the GIL.
+// Errors: a visa::Status that is not OK becomes ValueError (INVALID_ARGUMENT,
+// FAILED_PRECONDITION), KeyError (NOT_FOUND), PermissionError (UNAUTHENTICATED,
+// PERMISSION_DENIED), ConnectionError (UNAVAILABLE, DEADLINE_EXCEEDED) or RuntimeError
+// (anything else, the code's name first), with the status message. The heavy calls, and every
+// call that may wait for a server, release the GIL.
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
@@ -35,11 +37,27 @@ using trainer::FrameBox;
 using trainer::GridSpec;
 using trainer::VisaOptions;
 
+[[noreturn]] void RaiseAs(PyObject* type, const std::string& message) {
+  PyErr_SetString(type, message.c_str());
+  throw py::error_already_set();
+}
+
 [[noreturn]] void Raise(const Status& s) {
-  if (s.code() == StatusCode::kInvalidArgument) throw py::value_error(s.message());
-  if (s.code() == StatusCode::kNotFound) throw py::key_error(s.message());
-  if (s.code() == StatusCode::kFailedPrecondition) throw py::value_error(s.message());
-  throw std::runtime_error(s.message());
+  switch (s.code()) {
+    case StatusCode::kInvalidArgument:
+    case StatusCode::kFailedPrecondition:
+      throw py::value_error(s.message());
+    case StatusCode::kNotFound:
+      throw py::key_error(s.message());
+    case StatusCode::kUnauthenticated:
+    case StatusCode::kPermissionDenied:
+      RaiseAs(PyExc_PermissionError, s.message());
+    case StatusCode::kUnavailable:
+    case StatusCode::kDeadlineExceeded:
+      RaiseAs(PyExc_ConnectionError, s.message());
+    default:
+      throw std::runtime_error(s.ToString());
+  }
 }
 
 template <typename T>
@@ -223,6 +241,30 @@ PYBIND11_MODULE(_core, m) {
           "from_bank", [](const std::string& d) { return Unwrap(PyAuditSource::FromBank(d)); },
           py::arg("dir"))
       .def_static(
+          "from_server",
+          [](const std::string& address, const std::string& token, const std::string& token_file,
+             double timeout_s, const std::string& tls_ca, const std::string& tls_cert,
+             const std::string& tls_key, const std::string& tls_server_name, bool check) {
+            ServerOptions o;
+            o.address = address;
+            o.token = token;
+            o.token_file = token_file;
+            o.timeout_s = timeout_s;
+            o.tls_ca_file = tls_ca;
+            o.tls_cert_file = tls_cert;
+            o.tls_key_file = tls_key;
+            o.tls_server_name = tls_server_name;
+            o.check = check;
+            StatusOr<std::unique_ptr<PyAuditSource>> s = [&] {
+              py::gil_scoped_release release;
+              return PyAuditSource::FromServer(o);
+            }();
+            return Unwrap(std::move(s));
+          },
+          py::arg("address"), py::arg("token") = "", py::arg("token_file") = "",
+          py::arg("timeout_s") = 30.0, py::arg("tls_ca") = "", py::arg("tls_cert") = "",
+          py::arg("tls_key") = "", py::arg("tls_server_name") = "", py::arg("check") = true)
+      .def_static(
           "from_json_records",
           [](const std::vector<std::string>& lines) {
             std::vector<AuditRecord> records;
@@ -240,13 +282,15 @@ PYBIND11_MODULE(_core, m) {
       .def(
           "fetch",
           [](PyAuditSource& s, const std::vector<std::string>& keys) {
+            std::vector<std::string> missing;
             Status st = [&] {
               py::gil_scoped_release release;
-              return s.Fetch(keys);
+              return s.Fetch(keys, &missing);
             }();
             if (!st.ok()) Raise(st);
+            return missing;
           },
-          py::arg("keys"))
+          py::arg("keys"), "Fetches the keys' records; returns the keys without an audit.")
       .def(
           "prefetch_async",
           [](PyAuditSource& s, std::vector<std::string> keys) { s.PrefetchAsync(std::move(keys)); },
@@ -259,7 +303,10 @@ PYBIND11_MODULE(_core, m) {
       .def(
           "get",
           [](PyAuditSource& s, const std::string& key) -> std::optional<std::string> {
-            Status st = s.Fetch({key});
+            Status st = [&] {
+              py::gil_scoped_release release;
+              return s.Fetch({key});
+            }();
             if (!st.ok()) Raise(st);
             const AuditRecord* r = s.Lookup()(key);
             if (r == nullptr) return std::nullopt;

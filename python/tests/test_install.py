@@ -24,7 +24,11 @@ def test_installed_package_imports_and_computes(tmp_path):
         "f = visa.Frame(sample_token='s', boxes=[visa.Box(instance_token='a', box_index=0,"
         " cls='car', center=(0.2, 0.3, -1.0), size=(1.9, 4.5, 1.6))])\n"
         "labels = torch.zeros(1, 200, 200, 16, dtype=torch.uint8)\n"
-        "print(len(visa.torch.VisaLoss(visa.AuditSource.from_records([])).touched_voxels(f, labels[0])))\n")
+        "print(len(visa.torch.VisaLoss(visa.AuditSource.from_records([])).touched_voxels(f, labels[0])))\n"
+        "try:\n"
+        "    visa.AuditSource.from_server('127.0.0.1:1', token='t', timeout=3)\n"
+        "except ConnectionError as e:\n"
+        "    print('UNAVAILABLE' in str(e))\n")
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     env["PYTHONPATH"] = site
     p = subprocess.run([sys.executable, "-c", script], env=env, cwd=tmp_path,
@@ -33,5 +37,6 @@ def test_installed_package_imports_and_computes(tmp_path):
     lines = p.stdout.split()
     assert lines[0].startswith(site), lines
     assert lines[1] == "0"  # no audits: nothing touched
+    assert lines[2] == "True"  # the gRPC source works from the installed extension
     # The default destination is the interpreter's own platform site directory.
     assert line.split("=", 1)[1] == sysconfig.get_path("platlib")

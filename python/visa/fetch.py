@@ -1,14 +1,20 @@
-"""Where the audits come from: an export (JSONL of audit records, `visa export`), a bank
-directory (read-only; each frame's keys fetched in one batch and cached), or records in memory.
+"""Where the audits come from: a running audit server (`visa serve`; BatchGetAudits over gRPC),
+an export (JSONL of audit records, `visa export`), a bank directory (read-only), or records in
+memory. Each batch's keys are fetched in one call and cached.
 
+    audits = visa.AuditSource.from_server("audit-host:50051", token_file="reader.token")
     audits = visa.AuditSource.from_bank("bank/")
-    audits.prefetch(next_frame.audit_keys())  # background load of the next batch's keys
-    audits.get("6dd2cbf4...")                 # the record as a dict, or None
+    missing = audits.fetch(frame.audit_keys())  # the keys without an audit
+    audits.prefetch(next_frame.audit_keys())    # background load of the next batch's keys
+    audits.get("6dd2cbf4...")                   # the record as a dict, or None
 
 This is the C++ trainer's AuditFetcher (LRU cache with negative caching, batched loads,
-background prefetch); VisaLoss fetches every batch's keys in one call.
+background prefetch) over its sources; from a server, the C++ gRPC source of the trainer
+(trainer/grpc_audit_source.h). VisaLoss fetches every batch's keys in one call.
 
-A running audit server is not a source yet: the C++ gRPC fetcher it needs does not exist.
+Errors from a server: PermissionError for a bad token (UNAUTHENTICATED, PERMISSION_DENIED),
+ConnectionError when it cannot be reached or is draining (UNAVAILABLE, DEADLINE_EXCEEDED),
+each with the server's address, the gRPC code's name and its message.
 """
 
 import json
@@ -35,14 +41,30 @@ class AuditSource:
         return cls(_core.AuditSource.from_bank(str(directory)))
 
     @classmethod
+    def from_server(cls, address, token=None, token_file=None, timeout=30.0, tls_ca=None,
+                    tls_cert=None, tls_key=None, tls_server_name=None, check=True):
+        """A running audit server at host:port, read with a reader token: `token`, else the
+        first non-comment line of `token_file`, else $VISA_TOKEN. TLS when `tls_ca` (PEM file)
+        is given, mutual TLS with `tls_cert` and `tls_key`. `timeout` (seconds) per RPC.
+
+        With check=True (default) one health check is made here, so that a bad token
+        (PermissionError) or an unreachable server (ConnectionError) fails at once rather than
+        at the first batch. ValueError for a malformed address or an empty token file."""
+        return cls(_core.AuditSource.from_server(
+            str(address), token=token or "", token_file=str(token_file or ""),
+            timeout_s=float(timeout), tls_ca=str(tls_ca or ""), tls_cert=str(tls_cert or ""),
+            tls_key=str(tls_key or ""), tls_server_name=tls_server_name or "", check=bool(check)))
+
+    @classmethod
     def from_records(cls, records):
         """Records given as dicts (the export's JSON form) or JSON strings."""
         lines = [r if isinstance(r, str) else json.dumps(r) for r in records]
         return cls(_core.AuditSource.from_json_records(lines))
 
     def fetch(self, keys):
-        """Makes these keys' records the current ones (cache first; one batch for the rest)."""
-        self._impl.fetch(list(keys))
+        """Makes these keys' records the current ones (cache first; one batch for the rest).
+        Returns the keys that have no audit, in the order given."""
+        return self._impl.fetch(list(keys))
 
     def prefetch(self, keys):
         """Loads these keys into the cache in the background (e.g. the next batch's frames)."""
@@ -63,7 +85,7 @@ class AuditSource:
     def dataset_prior(self, options):
         """The dataset confusion prior (Table 2b) from every record, cached per options.
 
-        Needs every audit: an export or records, not a bank (ValueError)."""
+        Needs every audit: an export or records, not a bank or a server (ValueError)."""
         key = options.to_json()
         if key not in self._prior:
             self._prior[key] = self._impl.dataset_prior(options)
