@@ -9,6 +9,7 @@
 #include "client/interrupt.h"
 #include "client/progress.h"
 #include "core/record_json.h"
+#include "core/relative_path.h"
 
 namespace visa::client {
 namespace {
@@ -110,9 +111,10 @@ int RunSubmit(const cli::Args& args) {
       bar.Add(1);
       continue;
     }
-    std::filesystem::path img = rec->image_path;
-    if (img.is_relative()) img = base / img;
-    StatusOr<std::string> bytes = ReadImage(img);
+    // image_path comes from the manifest: it must stay under the manifest's directory.
+    Status path_ok = CheckRelativePath(rec->image_path, "image_path");
+    StatusOr<std::string> bytes =
+        path_ok.ok() ? ReadImage(base / rec->image_path) : StatusOr<std::string>(path_ok);
     if (!bytes.ok()) {
       std::cerr << manifest << ":" << line_no << ": " << bytes.status().message() << "\n";
       ++t.bad_lines;

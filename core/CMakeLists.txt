@@ -13,6 +13,7 @@ add_library(visa_core
   extract_json.cc
   canonical_values.cc
   canonicalize.cc
+  relative_path.cc
 )
 add_library(visa::core ALIAS visa_core)
 target_include_directories(visa_core PUBLIC ${PROJECT_SOURCE_DIR})
@@ -20,7 +21,7 @@ target_link_libraries(visa_core PUBLIC nlohmann_json::nlohmann_json Eigen3::Eige
 visa_strict(visa_core)
 
 visa_test(NAME core_test
-  SOURCES taxonomy_test.cc shard_test.cc record_json_test.cc status_test.cc
+  SOURCES taxonomy_test.cc shard_test.cc record_json_test.cc status_test.cc relative_path_test.cc
   LIBS visa::core)
 
 visa_test(NAME canonicalize_test

@@ -11,6 +11,7 @@
 #include "client/progress.h"
 #include "core/prompt.h"
 #include "core/record_json.h"
+#include "core/relative_path.h"
 #include "core/shard.h"
 #include "server/audit_worker.h"
 #include "server/bank_lock.h"
@@ -80,6 +81,9 @@ StatusOr<int64_t> EnqueueManifest(const std::string& manifest, uint32_t index, u
     }
     if (ShardOf(crop->audit_key, count) != index) continue;
     ++ours;
+    // image_path comes from the manifest: it must stay under the manifest's directory.
+    Status path_ok = CheckRelativePath(crop->image_path, "image_path");
+    if (!path_ok.ok()) return path_ok.WithContext(manifest + ":" + std::to_string(line_no));
     StatusOr<std::string> jpeg = ReadBytes(dir / crop->image_path);
     if (!jpeg.ok()) return jpeg.status().WithContext(manifest + ":" + std::to_string(line_no));
     batch.push_back({std::move(crop).value(), std::move(jpeg).value()});

@@ -8,6 +8,7 @@
 #include <unordered_set>
 
 #include "client/nuscenes/json_array_stream.h"
+#include "core/relative_path.h"
 
 namespace visa::nuscenes {
 
@@ -251,6 +252,8 @@ class DatasetBuilder {
           if (k == "nbr_samples") return GetInt32(v, k, &s.nbr_samples);
           if (k == "name") {
             VISA_RETURN_IF_ERROR(GetString(v, k, &t));
+            // A scene name is a directory name of the label trees (gts/<scene>/...).
+            VISA_RETURN_IF_ERROR(CheckPathComponent(t, "name"));
             s.name = t;
           }
           return Status::Ok();
@@ -333,6 +336,8 @@ class DatasetBuilder {
   Status KeepSampleData(SampleData& d, const Token& sample, const Token& ego, const Token& calib,
                         std::string_view filename, bool key_frame) {
     if (!key_frame) return Status::Ok();
+    // Opened as <dataroot>/<filename> by extraction: it must stay under the dataroot.
+    VISA_RETURN_IF_ERROR(CheckRelativePath(filename, "filename"));
     auto cs = calibrated_index_.find(calib);
     if (cs == calibrated_index_.end()) {
       return Status::InvalidArgument("calibrated_sensor_token " + calib.Hex() +

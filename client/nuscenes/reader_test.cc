@@ -135,5 +135,37 @@ TEST(Reader, BadTablesAreErrorsNamingTheFile) {
   EXPECT_EQ(st.code(), StatusCode::kInvalidArgument) << st.ToString();
 }
 
+// Paths and directory names taken from the tables must stay under the dataroot: a key-frame
+// sample_data filename that climbs out or is absolute, and a scene name that is not a plain
+// directory name, are INVALID_ARGUMENT naming the file and the field.
+TEST(Reader, TablePathsThatLeaveTheDatarootAreRefused) {
+  struct Case {
+    const char* table;
+    std::string field, bad;
+  };
+  const Case cases[] = {
+      {"sample_data", "\"filename\": \"", "../../../etc/passwd#"},
+      {"sample_data", "\"filename\": \"", "/etc/passwd#"},
+      {"scene", "\"name\": \"", "../../x#"},
+  };
+  for (const Case& c : cases) {
+    Fixture f = Make();
+    const std::string path = f.root + "/v1.0-test/" + c.table + ".json";
+    std::string text = visa::testing::ReadFile(path);
+    size_t at = text.find(c.field);
+    ASSERT_NE(at, std::string::npos) << c.table;
+    at += c.field.size();
+    size_t end = text.find('"', at);
+    // The bad value replaces the whole field value ('#' keeps it a distinct name).
+    text.replace(at, end - at, c.bad);
+    std::ofstream(path) << text;
+    Status st = LoadDataset({f.root, "v1.0-test"}).status();
+    EXPECT_EQ(st.code(), StatusCode::kInvalidArgument) << c.bad;
+    EXPECT_NE(st.message().find(std::string(c.table) + ".json"), std::string::npos)
+        << st.ToString();
+    EXPECT_NE(st.message().find(c.bad.substr(0, 10)), std::string::npos) << st.ToString();
+  }
+}
+
 }  // namespace
 }  // namespace visa::nuscenes
