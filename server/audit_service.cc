@@ -164,7 +164,7 @@ Role RequiredRole(std::string_view method) {
 class SubmitReactor final : public grpc::ServerReadReactor<v1::Crop> {
  public:
   SubmitReactor(AuditServiceImpl* service, CallbackServerContext* ctx, v1::SubmitSummary* out)
-      : service_(service), ctx_(ctx), out_(out) {
+      : service_(service), out_(out) {
     Status s = AuthorizeCall(*ctx, *service->tokens_, Role::kWriter);
     if (!s.ok()) {
       Finish(ToGrpcStatus(s));
@@ -240,7 +240,6 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::Crop> {
   }
 
   AuditServiceImpl* const service_;
-  CallbackServerContext* const ctx_;
   v1::SubmitSummary* const out_;
   v1::Crop crop_;
   std::vector<storage::CropToEnqueue> batch_;

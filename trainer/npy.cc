@@ -124,9 +124,19 @@ StatusOr<NpyArray> ParseNpy(std::string_view bytes) {
   if (d[1] == 'b' && a.item_size != 1) return Status::InvalidArgument("npy: bad bool dtype " + d);
   a.is_signed = d[1] == 'i';
   const size_t data_begin = offset + header_len;
-  const int64_t count = a.size();
+  // The element count, refused before it can overflow (a header may claim any shape).
+  const size_t available = bytes.size() - data_begin;
+  uint64_t count = 1;
+  for (int64_t d : a.shape) {
+    if (d != 0 && count > available / static_cast<uint64_t>(d)) count = available + 1;
+    count *= static_cast<uint64_t>(d);
+  }
+  if (count > available) {
+    return Status::InvalidArgument("npy: data truncated: " + std::to_string(available) +
+                                   " bytes for more elements than that");
+  }
   const size_t need = static_cast<size_t>(count) * a.item_size;
-  if (bytes.size() - data_begin < need) {
+  if (available < need) {
     return Status::InvalidArgument(
         "npy: data truncated: " + std::to_string(bytes.size() - data_begin) + " bytes for " +
         std::to_string(need));

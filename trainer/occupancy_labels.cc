@@ -22,6 +22,8 @@ bool ShapeIs(const NpyArray& a, const GridSpec& g) {
          a.shape[2] == g.dims.z();
 }
 
+constexpr zip_uint64_t kMaxNpzMemberBytes = zip_uint64_t{64} << 20;
+
 }  // namespace
 
 StatusOr<std::vector<std::pair<std::string, NpyArray>>> ReadNpz(const std::string& path) {
@@ -42,8 +44,11 @@ StatusOr<std::vector<std::pair<std::string, NpyArray>>> ReadNpz(const std::strin
     if (zip_stat_index(z.get(), i, 0, &st) != 0) continue;
     std::string name = st.name ? st.name : "";
     if (name.size() < 4 || name.substr(name.size() - 4) != ".npy") continue;
-    if (!(st.valid & ZIP_STAT_SIZE) || st.size > (zip_uint64_t{1} << 32)) {
-      return Status::InvalidArgument(path + ": member " + name + " has no usable size");
+    // The size is the archive's claim: bounded before allocating (a dense int64 label grid is
+    // 5 MiB; 64 MiB is far above any label file).
+    if (!(st.valid & ZIP_STAT_SIZE) || st.size > kMaxNpzMemberBytes) {
+      return Status::InvalidArgument(path + ": member " + name + " has no usable size (at most " +
+                                     std::to_string(kMaxNpzMemberBytes) + " bytes)");
     }
     std::unique_ptr<zip_file_t, ZipFileCloser> f(zip_fopen_index(z.get(), i, 0));
     if (!f) return Status::InvalidArgument(path + ": cannot open member " + name);

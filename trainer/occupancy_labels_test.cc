@@ -65,6 +65,20 @@ TEST(OccupancyLabelsTest, NpyErrorsNameTheProblem) {
   std::string trunc = EncodeNpy("|u1", {10}, std::string(3, '\0'));
   EXPECT_NE(ParseNpy(trunc).status().message().find("truncated"), std::string::npos);
   EXPECT_EQ(ReadNpyFile("/nonexistent/x.npy").status().code(), StatusCode::kNotFound);
+  // A header may claim any shape: an element count that overflows 64 bits (2^40 x 2^40 x 16)
+  // or needs more bytes than the file holds is "truncated", never a wrapped-around size.
+  for (std::vector<int64_t> shape :
+       std::vector<std::vector<int64_t>>{{int64_t{1} << 40, int64_t{1} << 40, 16},
+                                         {int64_t{1} << 40, 0},
+                                         {0, int64_t{1} << 40, 3}}) {
+    StatusOr<NpyArray> a = ParseNpy(EncodeNpy("<i8", shape, std::string(64, '\1')));
+    if (shape[0] == 0 || shape[1] == 0) {
+      ASSERT_TRUE(a.ok()) << a.status().ToString();
+      EXPECT_EQ(a->size(), 0);
+    } else {
+      EXPECT_NE(a.status().message().find("truncated"), std::string::npos) << a.status().ToString();
+    }
+  }
 }
 
 TEST(OccupancyLabelsTest, SurroundOccSparseRowsBecomeDense) {
