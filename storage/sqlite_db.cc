@@ -7,6 +7,41 @@
 #include <mutex>
 
 namespace visa::storage::internal {
+namespace {
+
+std::mutex& ObserverMutex() {
+  static std::mutex* m = new std::mutex();
+  return *m;
+}
+std::function<void(std::string_view)>& Observer() {  // guarded by ObserverMutex()
+  static auto* f = new std::function<void(std::string_view)>();
+  return *f;
+}
+
+int TraceStatement(unsigned type, void*, void* stmt, void* text) {
+  if (type != SQLITE_TRACE_STMT) return 0;
+  (void)stmt;
+  const char* sql = static_cast<const char*>(text);  // unexpanded: '?N', never the values
+  std::function<void(std::string_view)> f;
+  {
+    std::lock_guard<std::mutex> lock(ObserverMutex());
+    f = Observer();
+  }
+  if (f && sql != nullptr) f(sql);
+  return 0;
+}
+
+bool ObserverSet() {
+  std::lock_guard<std::mutex> lock(ObserverMutex());
+  return static_cast<bool>(Observer());
+}
+
+}  // namespace
+
+void SetSqlObserverForTesting(std::function<void(std::string_view sql)> observer) {
+  std::lock_guard<std::mutex> lock(ObserverMutex());
+  Observer() = std::move(observer);
+}
 
 Status SqliteStatus(int rc, std::string_view message) {
   std::string m(message);
@@ -173,6 +208,7 @@ StatusOr<std::unique_ptr<Connection>> Connection::Open(const std::string& path, 
   }
   sqlite3_extended_result_codes(db, 1);
   sqlite3_busy_timeout(db, busy_timeout_ms);
+  if (ObserverSet()) sqlite3_trace_v2(db, SQLITE_TRACE_STMT, TraceStatement, nullptr);
   std::unique_ptr<Connection> c(new Connection(db, path));
   if (mode != OpenMode::kReadOnly) {
     StatusOr<Stmt> ps = c->TryPrepare("PRAGMA journal_mode=WAL");

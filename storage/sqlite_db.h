@@ -19,6 +19,7 @@
 #define VISA_STORAGE_SQLITE_DB_H_
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -139,6 +140,13 @@ class WriteTxn {
 
 // The Status for an SQLite result code.
 Status SqliteStatus(int rc, std::string_view message);
+
+// Testing: from now on, every connection opened passes the text of each SQL statement it runs
+// (SQLite's SQLITE_TRACE_STMT trace: the text as prepared, parameters unexpanded; statements of
+// triggers as "-- ..." comments) to `observer`; an empty function stops it for connections
+// opened later. Proves that no SQL text is built from input (storage/sql_text_test.cc). The
+// observer runs on the thread that steps the statement and must be thread safe.
+void SetSqlObserverForTesting(std::function<void(std::string_view sql)> observer);
 
 }  // namespace visa::storage::internal
 
