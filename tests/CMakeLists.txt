@@ -9,6 +9,13 @@ if(NOT VISA_BUILD_TESTS)
   return()
 endif()
 
+# The seed corpora of the fuzz targets (tests/fuzz/make_fuzz_seeds.cc), rerun by hand when a
+# format changes; not a test.
+add_executable(make_fuzz_seeds fuzz/make_fuzz_seeds.cc)
+target_link_libraries(make_fuzz_seeds PRIVATE visa::testing visa::vlm_sim visa::trainer
+                      visa::server visa::storage_testing)
+visa_strict(make_fuzz_seeds)
+
 visa_test(NAME cli_e2e_test SOURCES cli_e2e_test.cc LIBS visa::testing LABELS e2e)
 target_compile_definitions(cli_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
 add_dependencies(cli_e2e_test visa)
@@ -97,3 +104,11 @@ visa_test(NAME demo_e2e_test SOURCES demo_e2e_test.cc
   LIBS visa::testing visa::core ${OpenCV_LIBS} LABELS e2e TIMEOUT 600)
 target_compile_definitions(demo_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
 add_dependencies(demo_e2e_test visa visa_vlm_sim_bin visa_gen_dataset visa_train_demo)
+
+# Security with real processes: TLS / mutual TLS (openssl-made certificates), limits, input
+# paths, secrets in logs, the default bind.
+visa_test(NAME security_e2e_test SOURCES security_e2e_test.cc
+          LIBS visa_service_harness LABELS e2e TIMEOUT 180)
+target_compile_definitions(security_e2e_test PRIVATE
+                           VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
+add_dependencies(security_e2e_test visa visa_vlm_sim_bin)
