@@ -1,11 +1,12 @@
 #include "tests/tooling/vlm_sim_judge.h"
 
 #include <algorithm>
+#include <cfloat>
 #include <cmath>
 #include <cstdio>
 #include <random>
 
-#include <opencv2/imgproc.hpp>
+#include <opencv2/core.hpp>
 
 #include "tests/tooling/appearance.h"
 
@@ -64,35 +65,69 @@ std::string ColorWord(double hue) {
 
 }  // namespace
 
-CropFeatures MeasureCrop(const cv::Mat& bgr) {
+namespace {
+
+// cos and sin of a hue in degrees, from a table at 1/4 degree with linear interpolation
+// (error below 3e-6): the simulator measures every pixel of every crop it is sent, and two
+// libm calls per pixel were most of its cost.
+struct HueCircle {
+  static constexpr int kSteps = 4 * 360;
+  double c[kSteps + 1], s[kSteps + 1];
+  HueCircle() {
+    for (int i = 0; i <= kSteps; ++i) {
+      c[i] = std::cos(i * 2 * kPi / kSteps);
+      s[i] = std::sin(i * 2 * kPi / kSteps);
+    }
+  }
+  void At(double hue, double* cos_out, double* sin_out) const {
+    double x = std::clamp(hue, 0.0, 360.0) * (kSteps / 360.0);
+    int i = std::min(static_cast<int>(x), kSteps - 1);
+    double t = x - i;
+    *cos_out = c[i] + (c[i + 1] - c[i]) * t;
+    *sin_out = s[i] + (s[i + 1] - s[i]) * t;
+  }
+};
+
+}  // namespace
+
+CropFeatures MeasureCrop(const cv::Mat& image) {
   CropFeatures f;
-  f.width = bgr.cols;
-  f.height = bgr.rows;
-  if (bgr.empty()) return f;
-  cv::Mat fl, hsv;
-  bgr.convertTo(fl, CV_32FC3, 1.0 / 255.0);
-  cv::cvtColor(fl, hsv, cv::COLOR_BGR2HSV);  // H [0,360), S and V [0,1]
+  f.width = image.cols;
+  f.height = image.rows;
+  if (image.empty()) return f;
+  cv::Mat bgr = image;
+  if (image.type() != CV_8UC3) image.convertTo(bgr, CV_8UC3);
+  static const HueCircle circle;
   double sx = 0, sy = 0, sv = 0;
   int64_t count = 0, border = 0, border_hits = 0;
-  for (int y = 0; y < hsv.rows; ++y) {
-    const auto* row = hsv.ptr<cv::Vec3f>(y);
-    const bool edge_row = y == 0 || y == hsv.rows - 1;
-    for (int x = 0; x < hsv.cols; ++x) {
-      const cv::Vec3f& p = row[x];
-      const bool object = p[1] >= kSaturatedThreshold && p[2] >= kMinValue;
-      const bool on_border = edge_row || x == 0 || x == hsv.cols - 1;
+  for (int y = 0; y < bgr.rows; ++y) {
+    const uchar* row = bgr.ptr<uchar>(y);
+    const bool edge_row = y == 0 || y == bgr.rows - 1;
+    for (int x = 0; x < bgr.cols; ++x) {
+      // HSV as OpenCV's float conversion computes it (H in [0,360), S and V in [0,1]).
+      const float b = row[3 * x] / 255.f, g = row[3 * x + 1] / 255.f, r = row[3 * x + 2] / 255.f;
+      const float v = std::max({r, g, b});
+      const float diff = v - std::min({r, g, b});
+      const float sat = diff / (std::fabs(v) + FLT_EPSILON);
+      const bool object = sat >= kSaturatedThreshold && v >= kMinValue;
+      const bool on_border = edge_row || x == 0 || x == bgr.cols - 1;
       if (on_border) {
         ++border;
         border_hits += object;
       }
       if (!object) continue;
+      const float k = 60.f / (diff + FLT_EPSILON);
+      float h = v == r ? (g - b) * k : v == g ? (b - r) * k + 120.f : (r - g) * k + 240.f;
+      if (h < 0) h += 360.f;
+      double ch, sh;
+      circle.At(h, &ch, &sh);
       ++count;
-      sx += std::cos(p[0] * kPi / 180.0);
-      sy += std::sin(p[0] * kPi / 180.0);
-      sv += p[2];
+      sx += ch;
+      sy += sh;
+      sv += v;
     }
   }
-  const double n = static_cast<double>(hsv.rows) * hsv.cols;
+  const double n = static_cast<double>(bgr.rows) * bgr.cols;
   f.object_fraction = static_cast<double>(count) / n;
   f.edge_fraction = border > 0 ? static_cast<double>(border_hits) / static_cast<double>(border) : 0;
   if (count > 0) {

@@ -1,5 +1,6 @@
 // visa_vlm_sim: an OpenAI-compatible VLM simulator on loopback, for tests, benchmarks and the
 // demo. See vlm_sim_server.h for the routes and the request log, vlm_sim_faults.h for faults.
+#include <malloc.h>
 #include <signal.h>
 #include <unistd.h>
 
@@ -46,6 +47,11 @@ bool InUnit(double x) { return x >= 0 && x <= 1; }
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Every connection thread decodes crops into buffers it frees again: with glibc's default
+  // trimming, memory went back to the kernel (madvise, then a TLB shootdown on every core)
+  // after nearly every request, costing more than the request. Keep it instead.
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+  mallopt(M_MMAP_THRESHOLD, 16 << 20);
   visa::testing::SimOptions o;
   std::string port_file, api_key_file, latency_dist = "fixed", overload = "queue",
                                        error_shape = "new";

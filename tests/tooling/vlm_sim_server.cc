@@ -135,6 +135,11 @@ class VlmSimulator::Impl {
       stopping_ = true;
     }
     cv_.notify_all();
+    {
+      std::lock_guard<std::mutex> lock(sleep_mu_);
+      sleep_stop_ = true;
+    }
+    sleep_cv_.notify_all();
     svr_.stop();
     std::lock_guard<std::mutex> lock(log_mu_);
     if (log_ != nullptr) std::fflush(log_);
@@ -221,26 +226,35 @@ class VlmSimulator::Impl {
     Write(e);
   }
 
-  // Sleeps up to `ms`, waking early when the simulator stops. False when stopping.
+  // Sleeps until `until`, waking early when the simulator stops. False when stopping. On a
+  // mutex of its own, so that a wave of requests waking together does not queue behind the
+  // admission and occurrence bookkeeping.
+  bool SleepUntil(Clock::time_point until) {
+    if (until <= Clock::now()) return !stopping();
+    std::unique_lock<std::mutex> lock(sleep_mu_);
+    return !sleep_cv_.wait_until(lock, until, [this] { return sleep_stop_; });
+  }
   bool Sleep(double ms) {
-    if (ms <= 0) return true;
-    std::unique_lock<std::mutex> lock(mu_);
-    return !cv_.wait_for(lock, std::chrono::microseconds(static_cast<int64_t>(ms * 1000)),
-                         [this] { return stopping_; });
+    return SleepUntil(Clock::now() + std::chrono::microseconds(static_cast<int64_t>(ms * 1000)));
+  }
+  bool stopping() {
+    std::lock_guard<std::mutex> lock(sleep_mu_);
+    return sleep_stop_;
   }
 
   void Chat(const httplib::Request& q, httplib::Response& r) {
     const Clock::time_point t0 = Clock::now();
     LogEntry e = Entry(q);
     e.in_flight = ++in_flight_;
-    Handle(q, r, &e);
+    Handle(q, r, &e, t0);
     --in_flight_;
     e.handle_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
     e.status = r.status;
     Write(e);
   }
 
-  void Handle(const httplib::Request& q, httplib::Response& r, LogEntry* e) {
+  void Handle(const httplib::Request& q, httplib::Response& r, LogEntry* e,
+              Clock::time_point arrival) {
     if (!Authorized(q, r, e)) return;
     json body = json::parse(q.body, nullptr, false);
     if (body.is_discarded() || !body.is_object()) {
@@ -295,7 +309,7 @@ class VlmSimulator::Impl {
       cv_.wait(lock, [this] { return active_ < o_.max_concurrency || stopping_; });
       ++active_;
     }
-    Answer(r, e, hash, img);
+    Answer(r, e, hash, img, arrival);
     if (o_.max_concurrency > 0) {
       {
         std::lock_guard<std::mutex> lock(mu_);
@@ -305,11 +319,21 @@ class VlmSimulator::Impl {
     }
   }
 
-  void Answer(httplib::Response& r, LogEntry* e, uint64_t hash, const cv::Mat& img) {
+  // The added latency counts from the request's arrival and the judging happens within it,
+  // as an engine's decode time would: a wave of requests arriving together is answered
+  // `latency` after arrival, not `latency` plus the time the cores took to judge the wave.
+  void Answer(httplib::Response& r, LogEntry* e, uint64_t hash, const cv::Mat& img,
+              Clock::time_point arrival) {
     const Decision d = Decide(o_.faults, o_.seed, hash, e->occurrence);
     e->injected_latency_ms = d.latency_ms;
     e->outcome = std::string(FaultName(d.fault));
-    if (!Sleep(d.latency_ms)) return Error(r, 503, "ServiceUnavailableError", "shutting down");
+    const bool answers = d.fault != Fault::kHttp400 && d.fault != Fault::kHttp429 &&
+                         d.fault != Fault::kHttp500 && d.fault != Fault::kHttp503;
+    std::string content;
+    if (answers) content = AnswerBody(e, d, hash, img);
+    const auto until =
+        arrival + std::chrono::microseconds(static_cast<int64_t>(d.latency_ms * 1000));
+    if (!SleepUntil(until)) return Error(r, 503, "ServiceUnavailableError", "shutting down");
     switch (d.fault) {
       case Fault::kHttp400:
         return Error(r, 400, "BadRequestError",
@@ -329,6 +353,18 @@ class VlmSimulator::Impl {
       default:
         break;
     }
+    r.status = 200;
+    if (d.fault == Fault::kDrop) {
+      // Headers promise a body; the connection closes before any of it is sent.
+      r.set_content_provider(content.size(), "application/json",
+                             [](size_t, size_t, httplib::DataSink&) { return false; });
+      return;
+    }
+    r.set_content(std::move(content), "application/json");
+  }
+
+  // The chat completion body: the judge's answer in the form the fault asks for.
+  std::string AnswerBody(LogEntry* e, const Decision& d, uint64_t hash, const cv::Mat& img) {
     const uint64_t answer_seed = Mix64(o_.seed ^ hash);
     SimAnswer a = JudgeCrop(img, answer_seed);
     e->cls = std::string(ObjectClassName(a.cls));
@@ -352,15 +388,7 @@ class VlmSimulator::Impl {
                   {{"prompt_tokens", prompt_tokens},
                    {"completion_tokens", completion_tokens},
                    {"total_tokens", prompt_tokens + completion_tokens}}}};
-    r.status = 200;
-    if (d.fault == Fault::kDrop) {
-      // Headers promise a body; the connection closes before any of it is sent.
-      const size_t length = body.dump().size();
-      r.set_content_provider(length, "application/json",
-                             [](size_t, size_t, httplib::DataSink&) { return false; });
-      return;
-    }
-    r.set_content(body.dump(), "application/json");
+    return body.dump();
   }
 
   const SimOptions o_;
@@ -376,6 +404,9 @@ class VlmSimulator::Impl {
   bool stopping_ = false;                          // guarded by mu_
   int active_ = 0;                                 // guarded by mu_
   std::unordered_map<uint64_t, int> occurrences_;  // guarded by mu_
+  std::mutex sleep_mu_;
+  std::condition_variable sleep_cv_;
+  bool sleep_stop_ = false;  // guarded by sleep_mu_
 };
 
 VlmSimulator::VlmSimulator(SimOptions options)
