@@ -294,7 +294,7 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
       return;
     }
     page_.Clear();
-    for (const AuditRecord& r : page->records) ToProto(r, page_.add_records());
+    for (AuditRecord& r : page->records) ToProto(std::move(r), page_.add_records());
     token_ = page->next_page_token;
     if (remaining_ > 0) {
       remaining_ -= static_cast<int64_t>(page->records.size());
@@ -376,7 +376,7 @@ grpc::ServerUnaryReactor* AuditServiceImpl::GetAudit(CallbackServerContext* ctx,
   VISA_RETURN_IF_ERROR_TO(ctx, ValidateAuditKey(req->audit_key(), "audit_key"));
   StatusOr<AuditRecord> r = bank_->GetAudit(req->audit_key());
   if (!r.ok()) return Done(ctx, r.status());
-  ToProto(*r, resp);
+  ToProto(std::move(*r), resp);
   return Done(ctx, Status::Ok());
 }
 
@@ -399,7 +399,7 @@ grpc::ServerUnaryReactor* AuditServiceImpl::BatchGetAudits(CallbackServerContext
   StatusOr<storage::BatchGetResult> r = bank_->BatchGet(keys);
   if (!r.ok()) return Done(ctx, r.status());
   resp->mutable_records()->Reserve(static_cast<int>(r->found.size()));
-  for (const AuditRecord& a : r->found) ToProto(a, resp->add_records());
+  for (AuditRecord& a : r->found) ToProto(std::move(a), resp->add_records());
   for (std::string& k : r->missing) resp->add_missing_keys(std::move(k));
   return Done(ctx, Status::Ok());
 }

@@ -48,17 +48,30 @@ std::optional<AuditStatus> FromProto(v1::AuditStatus s) {
   return static_cast<AuditStatus>(i - 1);
 }
 
-void ToProto(const CropRecord& in, v1::CropRecord* out) {
-  out->set_audit_key(in.audit_key);
-  out->set_instance_token(in.instance_token);
-  out->set_annotation_token(in.annotation_token);
-  out->set_scene_token(in.scene_token);
-  out->set_scene_name(in.scene_name);
-  out->set_sample_token(in.sample_token);
+namespace {
+
+// The strings of `in` moved (kMove, `in` is a record the caller gives up) or copied.
+template <bool kMove, typename S>
+decltype(auto) Take(S& s) {
+  if constexpr (kMove) {
+    return std::move(s);
+  } else {
+    return static_cast<const S&>(s);
+  }
+}
+
+template <bool kMove, typename Crop>
+void CropToProto(Crop& in, v1::CropRecord* out) {
+  out->set_audit_key(Take<kMove>(in.audit_key));
+  out->set_instance_token(Take<kMove>(in.instance_token));
+  out->set_annotation_token(Take<kMove>(in.annotation_token));
+  out->set_scene_token(Take<kMove>(in.scene_token));
+  out->set_scene_name(Take<kMove>(in.scene_name));
+  out->set_sample_token(Take<kMove>(in.sample_token));
   out->set_frame_index(in.frame_index);
   out->set_box_index(in.box_index);
-  out->set_camera(in.camera);
-  out->set_category_name(in.category_name);
+  out->set_camera(Take<kMove>(in.camera));
+  out->set_category_name(Take<kMove>(in.category_name));
   if (in.annotation_class) {
     out->set_annotation_class(ToProto(*in.annotation_class));
   } else {
@@ -70,14 +83,18 @@ void ToProto(const CropRecord& in, v1::CropRecord* out) {
   out->set_visibility_ratio(in.visibility_ratio);
   out->set_occluded(in.occluded);
   out->set_lidar_points(in.lidar_points);
-  out->set_visibility_token(in.visibility_token);
+  out->set_visibility_token(Take<kMove>(in.visibility_token));
   out->set_source_width(in.source_width);
   out->set_source_height(in.source_height);
   out->set_crop_width(in.crop_width);
   out->set_crop_height(in.crop_height);
-  out->set_image_path(in.image_path);
-  out->set_image_hash(in.image_hash);
+  out->set_image_path(Take<kMove>(in.image_path));
+  out->set_image_hash(Take<kMove>(in.image_hash));
 }
+
+}  // namespace
+
+void ToProto(const CropRecord& in, v1::CropRecord* out) { CropToProto<false>(in, out); }
 
 StatusOr<CropRecord> FromProto(const v1::CropRecord& in) {
   CropRecord c;
@@ -179,18 +196,21 @@ StatusOr<CanonicalAudit> FromProto(const v1::CanonicalAudit& in) {
   return a;
 }
 
-void ToProto(const AuditRecord& in, v1::AuditRecord* out) {
-  ToProto(in.crop, out->mutable_crop());
+namespace {
+
+template <bool kMove, typename Record>
+void RecordToProto(Record& in, v1::AuditRecord* out) {
+  CropToProto<kMove>(in.crop, out->mutable_crop());
   ToProto(in.audit, out->mutable_audit());
   out->set_status(ToProto(in.status));
   out->clear_repairs();
-  for (const std::string& r : in.repairs) out->add_repairs(r);
-  out->set_error(in.error);
-  out->set_raw_response(in.raw_response);
-  out->set_finish_reason(in.finish_reason);
-  out->set_model(in.model);
-  out->set_prompt_version(in.prompt_version);
-  out->set_endpoint(in.endpoint);
+  for (auto& r : in.repairs) out->add_repairs(Take<kMove>(r));
+  out->set_error(Take<kMove>(in.error));
+  out->set_raw_response(Take<kMove>(in.raw_response));
+  out->set_finish_reason(Take<kMove>(in.finish_reason));
+  out->set_model(Take<kMove>(in.model));
+  out->set_prompt_version(Take<kMove>(in.prompt_version));
+  out->set_endpoint(Take<kMove>(in.endpoint));
   out->set_attempts(in.attempts);
   out->set_latency_ms(in.latency_ms);
   out->set_prompt_tokens(in.prompt_tokens);
@@ -198,6 +218,11 @@ void ToProto(const AuditRecord& in, v1::AuditRecord* out) {
   out->set_created_unix_ms(in.created_unix_ms);
   out->set_completed_unix_ms(in.completed_unix_ms);
 }
+
+}  // namespace
+
+void ToProto(const AuditRecord& in, v1::AuditRecord* out) { RecordToProto<false>(in, out); }
+void ToProto(AuditRecord&& in, v1::AuditRecord* out) { RecordToProto<true>(in, out); }
 
 StatusOr<AuditRecord> FromProto(const v1::AuditRecord& in) {
   AuditRecord r;

@@ -36,6 +36,9 @@ void ToProto(const CanonicalAudit& in, v1::CanonicalAudit* out);
 StatusOr<CanonicalAudit> FromProto(const v1::CanonicalAudit& in);
 
 void ToProto(const AuditRecord& in, v1::AuditRecord* out);
+// As above, moving the record's strings instead of copying them (`in` is left valid but
+// unspecified): what the query path uses for records it read only to send.
+void ToProto(AuditRecord&& in, v1::AuditRecord* out);
 StatusOr<AuditRecord> FromProto(const v1::AuditRecord& in);
 
 }  // namespace visa::server

@@ -30,15 +30,13 @@ std::string Snippet(std::string_view body) {
 
 std::string BuildChatBody(const ChatParams& params, std::string_view jpeg,
                           std::string_view prompt) {
-  std::string url = "data:image/jpeg;base64,";
-  url.reserve(url.size() + (jpeg.size() + 2) / 3 * 4);
-  Base64EncodeTo(jpeg, &url);
+  // The image, base64 (no character of it needs escaping), is spliced into the dumped JSON
+  // rather than escaped character by character: it is most of the body.
   json body = {
       {"model", params.model},
       {"messages",
        json::array({{{"role", "user"},
-                     {"content", json::array({{{"type", "image_url"},
-                                               {"image_url", {{"url", std::move(url)}}}},
+                     {"content", json::array({{{"type", "image_url"}, {"image_url", {{"url", ""}}}},
                                               {{"type", "text"}, {"text", prompt}}})}}})},
       {"temperature", params.temperature},
       {"max_tokens", params.max_tokens},
@@ -49,7 +47,20 @@ std::string BuildChatBody(const ChatParams& params, std::string_view jpeg,
         {"type", "json_schema"},
         {"json_schema", {{"name", params.schema_name}, {"schema", params.json_schema}}}};
   }
-  return body.dump();
+  const std::string text = body.dump();
+  // Keys are dumped in order ("max_tokens", "messages", ...; in a message "content" before
+  // "role", in a part "image_url" before "type"), so the first {"url":"" is the image's: no
+  // string value can contain it, since a quote inside a value is escaped.
+  constexpr std::string_view kSlot = R"({"url":"")";
+  const size_t at = text.find(kSlot) + kSlot.size() - 1;
+  constexpr std::string_view kPrefix = "data:image/jpeg;base64,";
+  std::string out;
+  out.reserve(text.size() + kPrefix.size() + (jpeg.size() + 2) / 3 * 4);
+  out.append(text, 0, at);
+  out.append(kPrefix);
+  Base64EncodeTo(jpeg, &out);
+  out.append(text, at, std::string::npos);
+  return out;
 }
 
 StatusOr<ChatCompletion> ParseChatCompletion(std::string_view body) {

@@ -74,7 +74,8 @@ int main(int argc, char** argv) {
   flags.String("log", &o.log_path, "JSONL request log (appended)");
   flags.String("model", &o.model, "the one model served");
   flags.String("api-key-file", &api_key_file, "require this bearer key (first line of the file)");
-  flags.Double("latency-ms", &latency_ms, "mean added latency per chat request");
+  flags.Double("latency-ms", &latency_ms,
+               "mean latency per chat request, from its arrival (judging included)");
   flags.String("latency-dist", &latency_dist, "fixed | uniform | exponential | lognormal");
   flags.Int("stall-ms", &stall_ms, "how long a stall fault holds the answer");
   flags.Int("retry-after-s", &retry_after_s, "Retry-After of 429 answers, seconds");
