@@ -1,9 +1,11 @@
 #include "storage/bank.h"
 
 #include <algorithm>
+#include <atomic>
 #include <filesystem>
 #include <map>
 #include <random>
+#include <thread>
 
 #include "core/record_json.h"
 #include "core/shard.h"
@@ -614,6 +616,69 @@ Status Bank::CommitAudits(const std::vector<AuditRecord>& audits) {
   return r.status();
 }
 
+namespace {
+
+// Rows of one shard's batch from which CommitAudits / PutAudits writes shards in parallel: a
+// shard's transaction then takes milliseconds, against some 50 us to start a thread.
+constexpr size_t kParallelShardRows = 128;
+
+// Writes audits[i] for every i of `rows` (all of one shard) in one transaction.
+StatusOr<PutReport> PutIntoShard(ShardHandle& shard, const std::vector<AuditRecord>& audits,
+                                 const std::vector<size_t>& rows, ConflictPolicy policy,
+                                 bool keep_images) {
+  ShardWriter sw(shard);
+  Connection& w = sw.conn();
+  WriteTxn txn(w);
+  VISA_RETURN_IF_ERROR(txn.status());
+  PutReport part;
+  std::string crop_blob, audit_blob;  // packed columns, reused row after row
+  for (size_t i : rows) {
+    const AuditRecord& r = audits[i];
+    if (policy == ConflictPolicy::kPreferValidThenNewer) {
+      Stmt q = w.Prepare("SELECT status, completed_ms FROM items WHERE audit_key = ?1");
+      q.BindText(1, r.key());
+      StepResult st = q.Step();
+      if (st == StepResult::kError) return q.error("look up " + r.key());
+      if (st == StepResult::kRow && !q.IsNull(0)) {
+        int old_rank = StatusRank(static_cast<AuditStatus>(std::clamp<int64_t>(q.Int(0), 0, 3)));
+        int new_rank = StatusRank(r.status);
+        bool wins = new_rank > old_rank || (new_rank == old_rank && r.completed_unix_ms > q.Int(1));
+        if (!wins) {
+          ++part.kept_existing;
+          continue;
+        }
+        ++part.replaced;
+      } else {
+        ++part.inserted;
+      }
+    } else {
+      ++part.inserted;  // kReplace does not look first: `inserted` counts every record
+    }
+    {
+      // No RETURNING: SQLite runs it through a temporary table per execution, which cost
+      // more than the row itself. The image goes by key instead (the index page is hot).
+      Stmt up = w.Prepare(UpsertAuditSql());
+      up.BindTextRef(1, r.key());
+      up.BindInt(2, r.attempts);
+      BindOptError(up, 3, r.error);
+      up.BindInt(4, r.created_unix_ms);
+      internal::BindCrop(up, 5, r.crop, &crop_blob);
+      internal::BindAudit(up, 5 + internal::kCropParams, r, &audit_blob);
+      VISA_RETURN_IF_ERROR(up.Run("store audit " + r.key()));
+    }
+    if (!keep_images) {
+      Stmt del = w.Prepare(
+          "DELETE FROM images WHERE item_id = (SELECT id FROM items WHERE audit_key = ?1)");
+      del.BindTextRef(1, r.key());
+      VISA_RETURN_IF_ERROR(del.Run("drop image of " + r.key()));
+    }
+  }
+  VISA_RETURN_IF_ERROR(txn.Commit());
+  return part;
+}
+
+}  // namespace
+
 StatusOr<PutReport> Bank::PutAudits(const std::vector<AuditRecord>& audits, ConflictPolicy policy) {
   VISA_RETURN_IF_ERROR(impl_->CheckWritable());
   std::vector<std::vector<size_t>> by_shard(impl_->n);
@@ -624,62 +689,42 @@ StatusOr<PutReport> Bank::PutAudits(const std::vector<AuditRecord>& audits, Conf
     }
     by_shard[impl_->ShardIndexOf(audits[i].key())].push_back(i);
   }
-  PutReport report;
+  std::vector<uint32_t> todo;
+  size_t large = 0;
   for (uint32_t sh = 0; sh < impl_->n; ++sh) {
     if (by_shard[sh].empty()) continue;
-    ShardHandle& shard = *impl_->shards[sh];
-    ShardWriter sw(shard);
-    Connection& w = sw.conn();
-    WriteTxn txn(w);
-    VISA_RETURN_IF_ERROR(txn.status());
-    PutReport part;
-    std::string crop_blob, audit_blob;  // packed columns, reused row after row
-    for (size_t i : by_shard[sh]) {
-      const AuditRecord& r = audits[i];
-      if (policy == ConflictPolicy::kPreferValidThenNewer) {
-        Stmt q = w.Prepare("SELECT status, completed_ms FROM items WHERE audit_key = ?1");
-        q.BindText(1, r.key());
-        StepResult st = q.Step();
-        if (st == StepResult::kError) return q.error("look up " + r.key());
-        if (st == StepResult::kRow && !q.IsNull(0)) {
-          int old_rank = StatusRank(static_cast<AuditStatus>(std::clamp<int64_t>(q.Int(0), 0, 3)));
-          int new_rank = StatusRank(r.status);
-          bool wins =
-              new_rank > old_rank || (new_rank == old_rank && r.completed_unix_ms > q.Int(1));
-          if (!wins) {
-            ++part.kept_existing;
-            continue;
-          }
-          ++part.replaced;
-        } else {
-          ++part.inserted;
-        }
-      } else {
-        ++part.inserted;  // kReplace does not look first: `inserted` counts every record
-      }
-      {
-        // No RETURNING: SQLite runs it through a temporary table per execution, which cost
-        // more than the row itself. The image goes by key instead (the index page is hot).
-        Stmt up = w.Prepare(UpsertAuditSql());
-        up.BindTextRef(1, r.key());
-        up.BindInt(2, r.attempts);
-        BindOptError(up, 3, r.error);
-        up.BindInt(4, r.created_unix_ms);
-        internal::BindCrop(up, 5, r.crop, &crop_blob);
-        internal::BindAudit(up, 5 + internal::kCropParams, r, &audit_blob);
-        VISA_RETURN_IF_ERROR(up.Run("store audit " + r.key()));
-      }
-      if (!impl_->opts.keep_images) {
-        Stmt del = w.Prepare(
-            "DELETE FROM images WHERE item_id = (SELECT id FROM items WHERE audit_key = ?1)");
-        del.BindTextRef(1, r.key());
-        VISA_RETURN_IF_ERROR(del.Run("drop image of " + r.key()));
-      }
+    todo.push_back(sh);
+    if (by_shard[sh].size() >= kParallelShardRows) ++large;
+  }
+  std::vector<StatusOr<PutReport>> parts(todo.size(), PutReport{});
+  auto put = [&](size_t k) {
+    parts[k] = PutIntoShard(*impl_->shards[todo[k]], audits, by_shard[todo[k]], policy,
+                            impl_->opts.keep_images);
+  };
+  // Shards are separate files with separate writers: big batches use the cores in parallel.
+  const size_t threads =
+      large >= 2 ? std::min<size_t>(todo.size(), std::thread::hardware_concurrency()) : 1;
+  if (threads > 1) {
+    std::atomic<size_t> next{0};
+    std::vector<std::thread> pool;
+    for (size_t t = 0; t < threads; ++t) {
+      pool.emplace_back([&] {
+        for (size_t k; (k = next.fetch_add(1)) < todo.size();) put(k);
+      });
     }
-    VISA_RETURN_IF_ERROR(txn.Commit());
-    report.inserted += part.inserted;
-    report.replaced += part.replaced;
-    report.kept_existing += part.kept_existing;
+    for (std::thread& t : pool) t.join();
+  } else {
+    for (size_t k = 0; k < todo.size(); ++k) {
+      put(k);
+      if (!parts[k].ok()) break;  // as before: the shards after a failure are not written
+    }
+  }
+  PutReport report;
+  for (const StatusOr<PutReport>& part : parts) {
+    if (!part.ok()) return part.status();
+    report.inserted += part->inserted;
+    report.replaced += part->replaced;
+    report.kept_existing += part->kept_existing;
   }
   return report;
 }
