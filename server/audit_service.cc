@@ -322,9 +322,49 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
   bool finished_ = false;    // guarded by mu_
 };
 
+namespace {
+
+// A BatchGetAudits response holds up to max_batch_keys records of some 25 fields each: on an
+// arena (one block, freed at once) instead of a heap allocation per message and string.
+class BatchArenaHolder final
+    : public grpc::MessageHolder<v1::BatchGetAuditsRequest, v1::BatchGetAuditsResponse> {
+ public:
+  BatchArenaHolder() : arena_(Options()) {
+    set_request(google::protobuf::Arena::CreateMessage<v1::BatchGetAuditsRequest>(&arena_));
+    set_response(google::protobuf::Arena::CreateMessage<v1::BatchGetAuditsResponse>(&arena_));
+  }
+  void Release() override { delete this; }
+
+ private:
+  static google::protobuf::ArenaOptions Options() {
+    google::protobuf::ArenaOptions o;
+    o.start_block_size = 64 << 10;
+    o.max_block_size = 1 << 20;
+    return o;
+  }
+  google::protobuf::Arena arena_;
+};
+
+class BatchArenaAllocator final
+    : public grpc::MessageAllocator<v1::BatchGetAuditsRequest, v1::BatchGetAuditsResponse> {
+ public:
+  grpc::MessageHolder<v1::BatchGetAuditsRequest, v1::BatchGetAuditsResponse>* AllocateMessages()
+      override {
+    return new BatchArenaHolder();
+  }
+};
+
+}  // namespace
+
 AuditServiceImpl::AuditServiceImpl(storage::Bank* bank, const TokenTable* tokens, Limits limits,
                                    WorkControl* work)
-    : bank_(bank), tokens_(tokens), limits_(limits), work_(work) {}
+    : bank_(bank),
+      tokens_(tokens),
+      limits_(limits),
+      work_(work),
+      batch_allocator_(std::make_unique<BatchArenaAllocator>()) {
+  SetMessageAllocatorFor_BatchGetAudits(batch_allocator_.get());
+}
 
 AuditServiceImpl::~AuditServiceImpl() = default;
 

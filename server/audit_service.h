@@ -16,6 +16,9 @@
 #define VISA_SERVER_AUDIT_SERVICE_H_
 
 #include <atomic>
+#include <memory>
+
+#include <grpcpp/support/message_allocator.h>
 
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/auth.h"
@@ -78,6 +81,9 @@ class AuditServiceImpl final : public v1::AuditService::CallbackService {
   const Limits limits_;
   WorkControl* const work_;
   std::atomic<bool> draining_{false};
+  // BatchGetAudits' request and response live on a protobuf arena per call (audit_service.cc).
+  std::unique_ptr<grpc::MessageAllocator<v1::BatchGetAuditsRequest, v1::BatchGetAuditsResponse>>
+      batch_allocator_;
   Ticker ticker_;
 };
 
