@@ -58,6 +58,9 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromBank(const std::stri
 
 StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerOptions& options) {
   const std::string where = "audit server " + options.address;
+  if (options.address.find(':') == std::string::npos) {
+    return Status::InvalidArgument("address: expected host:port, got '" + options.address + "'");
+  }
   if (!(options.timeout_s > 0)) return Status::InvalidArgument("timeout: must be positive");
   client::ClientOptions o;
   o.server = options.address;

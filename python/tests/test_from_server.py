@@ -151,7 +151,7 @@ def test_bad_token_or_address_fails_clearly(served, tmp_path, monkeypatch):
     empty.write_text("# no token here\n\n")
     with pytest.raises(ValueError, match="token_file: .*empty.tokens holds no token"):
         visa.AuditSource.from_server(addr, token_file=empty)
-    with pytest.raises(ValueError, match="host:port"):
+    with pytest.raises(ValueError, match="address: expected host:port, got 'localhost'"):
         visa.AuditSource.from_server("localhost", token=READER)
     with pytest.raises(ConnectionError, match="audit server 127.0.0.1:1: UNAVAILABLE"):
         visa.AuditSource.from_server("127.0.0.1:1", token=READER, timeout=3)
