@@ -6,15 +6,16 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 mapfile -t files < <(git ls-files --cached --others --exclude-standard -- '*.cc' '*.h' '*.cpp' '*.hpp' | while read -r f; do [ -f "$f" ] && echo "$f"; done)
 if [ "${1:-}" = "--check" ]; then
-  bad=0
-  for f in "${files[@]}"; do
-    if ! clang-format --style=file "$f" | cmp -s - "$f"; then
-      echo "not formatted: $f (run tools/format.sh)"
-      bad=1
-    fi
-  done
-  [ "$bad" -eq 0 ] && echo "format: ${#files[@]} files clean"
-  exit "$bad"
+  # --dry-run -Werror names each file that differs; files are checked in parallel.
+  bad=$(printf '%s\0' "${files[@]}" |
+    xargs -0 -P "$(nproc)" -n 16 clang-format --style=file --dry-run -Werror 2>&1 |
+    sed -nE 's/^([^ :][^:]*):[0-9]+:[0-9]+: error:.*/\1/p' | sort -u || true)
+  if [ -n "$bad" ]; then
+    sed 's/.*/not formatted: & (run tools\/format.sh)/' <<<"$bad"
+    exit 1
+  fi
+  echo "format: ${#files[@]} files clean"
+  exit 0
 fi
 clang-format --style=file -i "${files[@]}"
 echo "format: ${#files[@]} files formatted"
