@@ -9,7 +9,8 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(VISA_BUILD_TESTS "Build the tests" ON)
 option(VISA_BUILD_BENCH "Build the benchmarks" ON)
 option(VISA_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
-option(VISA_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+option(VISA_FUZZ "Build the libFuzzer targets (needs clang; implies VISA_SANITIZE)" OFF)
+option(VISA_TSAN "Build with ThreadSanitizer" OFF)
 
 # ccache, when installed, makes rebuilds across several work trees of the project cheap
 # (with base_dir set in its config, the same file compiles once for all of them).

@@ -9,21 +9,50 @@ add_custom_target(visa_git_revision
   BYPRODUCTS ${VISA_GEN_DIR}/visa_git_revision.h)
 
 # An interface target that carries the sanitizer flags, linked by every project target.
+#   VISA_SANITIZE  AddressSanitizer + UndefinedBehaviorSanitizer (the `asan` preset with gcc;
+#                  the `ci` preset with clang, together with VISA_FUZZ: every test and every
+#                  fuzz target in one tree)
+#   VISA_FUZZ      clang only: libFuzzer's coverage instrumentation on every project target, so a
+#                  fuzz target finds bugs in the libraries it links (the `fuzz` preset: only the
+#                  fuzz targets)
+#   VISA_TSAN      ThreadSanitizer (the `tsan` preset)
 add_library(visa_build_flags INTERFACE)
-if(VISA_SANITIZE)
+if(VISA_FUZZ AND NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "VISA_FUZZ needs clang (use the fuzz or ci preset)")
+endif()
+if(VISA_TSAN AND (VISA_SANITIZE OR VISA_FUZZ))
+  message(FATAL_ERROR "VISA_TSAN cannot be combined with VISA_SANITIZE or VISA_FUZZ")
+endif()
+if(VISA_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  # -O1 with line tables only: readable stacks at a fraction of the compile time of full debug
+  # information. vptr checks need the C++ part of the UBSan runtime, which a Python extension
+  # module cannot link; every other check stays on.
+  target_compile_options(visa_build_flags INTERFACE
+    -fsanitize=address,undefined -fno-sanitize=vptr -fno-omit-frame-pointer
+    -fno-sanitize-recover=all $<$<BOOL:${VISA_FUZZ}>:-fsanitize=fuzzer-no-link>
+    -O1 -gline-tables-only)
+  target_link_options(visa_build_flags INTERFACE -fsanitize=address,undefined -fno-sanitize=vptr)
+  # One shared ASan runtime for executables and the Python extension alike: the interpreter
+  # preloads it to import the extension (python/CMakeLists.txt), and the project's programs
+  # that a Python test starts inherit the preload without a second, conflicting runtime.
+  execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libclang_rt.asan-x86_64.so
+                  OUTPUT_VARIABLE VISA_ASAN_RUNTIME OUTPUT_STRIP_TRAILING_WHITESPACE)
+  set(VISA_ASAN_RUNTIME ${VISA_ASAN_RUNTIME} CACHE INTERNAL "The shared ASan runtime")
+  get_filename_component(visa_asan_dir ${VISA_ASAN_RUNTIME} DIRECTORY)
+  target_link_options(visa_build_flags INTERFACE -shared-libasan "LINKER:-rpath,${visa_asan_dir}")
+elseif(VISA_SANITIZE)
   target_compile_options(visa_build_flags INTERFACE
     -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
   target_link_options(visa_build_flags INTERFACE -fsanitize=address,undefined)
-endif()
-# The fuzz preset: every project target gets libFuzzer's coverage instrumentation and the
-# sanitizers, so a fuzz target finds bugs in the libraries it links, not only in itself.
-if(VISA_FUZZ)
-  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
-    message(FATAL_ERROR "VISA_FUZZ needs clang (use the fuzz preset)")
-  endif()
+elseif(VISA_FUZZ)
   target_compile_options(visa_build_flags INTERFACE
     -fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
   target_link_options(visa_build_flags INTERFACE -fsanitize=address,undefined)
+endif()
+if(VISA_TSAN)
+  target_compile_options(visa_build_flags INTERFACE -fsanitize=thread -fno-omit-frame-pointer
+                                                    -O1 -gline-tables-only)
+  target_link_options(visa_build_flags INTERFACE -fsanitize=thread)
 endif()
 
 # Warnings as errors on project code (not on generated code).
@@ -34,8 +63,11 @@ function(visa_strict target)
   target_link_libraries(${target} PRIVATE visa_build_flags)
 endfunction()
 
-# Every unit-labelled test executable, so CI can build just those under the sanitizers.
+# Every unit-labelled test executable, so CI can build just those under the sanitizers, and
+# every server-labelled one (the service, its workers and the VLM client), which CI builds and
+# runs under ThreadSanitizer.
 add_custom_target(visa_unit_tests)
+add_custom_target(visa_server_tests)
 
 # visa_test(NAME name SOURCES a.cc b.cc LIBS x y)
 # A GoogleTest executable whose cases each show by name in ctest.
@@ -51,6 +83,9 @@ function(visa_test)
   # After the default label: a test without LABELS is a unit test and must be built too.
   if("unit" IN_LIST T_LABELS)
     add_dependencies(visa_unit_tests ${T_NAME})
+  endif()
+  if("server" IN_LIST T_LABELS)
+    add_dependencies(visa_server_tests ${T_NAME})
   endif()
   visa_strict(${T_NAME})
   target_link_libraries(${T_NAME} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main GTest::gmock)

@@ -14,7 +14,9 @@ set(visa_python_default OFF)
 if(Python_FOUND)
   set(PYBIND11_FINDPYTHON ON)
   find_package(pybind11 CONFIG QUIET)
-  if(pybind11_FOUND AND NOT VISA_SANITIZE)
+  # Under ASan only with clang's shared runtime, which the interpreter preloads (below); never
+  # under ThreadSanitizer, which cannot be loaded into a running interpreter.
+  if(pybind11_FOUND AND NOT VISA_TSAN AND (VISA_ASAN_RUNTIME OR NOT (VISA_SANITIZE OR VISA_FUZZ)))
     set(visa_python_default ON)
   endif()
 endif()
@@ -28,7 +30,6 @@ visa_strict(visa_python_glue)
 visa_test(NAME python_glue_test SOURCES gathered_frame_test.cc audit_source_test.cc
           LIBS visa_python_glue)
 
-# Off under the sanitizers: the interpreter does not load the ASan runtime.
 option(VISA_PYTHON "Build the visa Python package (needs pybind11-dev and python3-dev)"
        ${visa_python_default})
 if(NOT VISA_PYTHON)
@@ -114,6 +115,12 @@ function(visa_pytest name file label)
   set_tests_properties(${name} PROPERTIES LABELS ${label} TIMEOUT 300
     FAIL_REGULAR_EXPRESSION "[0-9]+ skipped;no tests ran"
     ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;PYTHONDONTWRITEBYTECODE=1;VISA_SHARED_DIR=${CMAKE_SOURCE_DIR}/../shared;VISA_BUILD_DIR=${CMAKE_BINARY_DIR};VISA_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+  if(VISA_SANITIZE)
+    # The extension is instrumented; the interpreter is not, so it preloads the runtime. Leak
+    # checking is off: CPython and torch keep their allocations until exit by design.
+    set_property(TEST ${name} APPEND PROPERTY ENVIRONMENT
+                 "LD_PRELOAD=${VISA_ASAN_RUNTIME}" "ASAN_OPTIONS=detect_leaks=0")
+  endif()
 endfunction()
 visa_pytest(python_gradcheck test_gradcheck.py unit)
 visa_pytest(python_training_loop test_training_loop.py unit)

@@ -35,7 +35,7 @@ target_link_libraries(visa_server PUBLIC visa::core visa::storage visa::proto vi
                       PRIVATE gRPC::grpc++_reflection CURL::libcurl OpenCV::imgcodecs tomlplusplus::tomlplusplus)
 visa_strict(visa_server)
 
-visa_test(NAME server_test SOURCES curl_info_test.cc LIBS visa::server)
+visa_test(NAME server_test SOURCES curl_info_test.cc LIBS visa::server LABELS unit server)
 visa_test(NAME service_unit_test
   SOURCES auth_test.cc limits_test.cc log_test.cc proto_convert_test.cc serve_config_test.cc
-  LIBS visa::server visa::testing OpenCV::imgcodecs)
+  LIBS visa::server visa::testing OpenCV::imgcodecs LABELS unit server)

@@ -37,7 +37,7 @@ add_dependencies(canonicalize_e2e_test visa)
 
 # The VLM client against the simulator process over loopback HTTP.
 visa_test(NAME vlm_client_e2e_test SOURCES vlm_client_e2e_test.cc
-          LIBS visa::vlm visa::vlm_sim LABELS e2e)
+          LIBS visa::vlm visa::vlm_sim LABELS e2e server)
 target_compile_definitions(vlm_client_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(vlm_client_e2e_test visa_vlm_sim_bin)
@@ -65,20 +65,20 @@ target_compile_definitions(visa_service_harness PUBLIC VISA_BIN="$<TARGET_FILE:v
 visa_strict(visa_service_harness)
 
 visa_test(NAME service_query_e2e_test SOURCES service_query_e2e_test.cc
-          LIBS visa_service_harness LABELS e2e)
+          LIBS visa_service_harness LABELS e2e server)
 target_compile_definitions(service_query_e2e_test PRIVATE
                            VISA_SERVICE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(service_query_e2e_test visa)
 
 
 visa_test(NAME service_pipeline_e2e_test SOURCES service_pipeline_e2e_test.cc
-          LIBS visa_service_harness LABELS e2e TIMEOUT 300)
+          LIBS visa_service_harness LABELS e2e server TIMEOUT 300)
 target_compile_definitions(service_pipeline_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(service_pipeline_e2e_test visa visa_vlm_sim_bin)
 
 visa_test(NAME audit_e2e_test SOURCES audit_e2e_test.cc
-  LIBS visa::testing visa::vlm_sim LABELS e2e TIMEOUT 300)
+  LIBS visa::testing visa::vlm_sim LABELS e2e server TIMEOUT 300)
 target_compile_definitions(audit_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(audit_e2e_test visa visa_vlm_sim_bin)

@@ -18,4 +18,4 @@ visa_strict(visa_vlm)
 visa_test(NAME vlm_test
   SOURCES api_key_test.cc base64_test.cc chat_json_test.cc circuit_breaker_test.cc
           retry_policy_test.cc
-  LIBS visa::vlm)
+  LIBS visa::vlm LABELS unit server)
