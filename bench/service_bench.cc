@@ -134,6 +134,15 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bench::F
   if (failed) return std::fprintf(stderr, "BatchGetAudits failed\n"), 1;
   std::vector<double> all;
   for (auto& v : lat) all.insert(all.end(), v.begin(), v.end());
+  // A window the warm-up calls used up measures nothing: say so rather than report an empty
+  // percentile as a met target.
+  if (all.size() < 100) {
+    return std::fprintf(stderr,
+                        "BatchGetAudits: only %zu calls measured after warm-up in %.1f s; run "
+                        "longer (--seconds)\n",
+                        all.size(), elapsed),
+           1;
+  }
   double p50 = Percentile(all, 0.50), p99 = Percentile(all, 0.99);
   double rate = static_cast<double>(audits.load()) / elapsed;
   std::printf("BatchGetAudits, 64 keys, 8 clients, %d audits in the bank, %zu calls:\n", n_audits,
