@@ -25,8 +25,8 @@ ctest --preset asan -L unit
 # libFuzzer targets (tests/fuzz/): each runs for fuzz_seconds from its seed corpus
 # tests/fuzz/corpus/<name without _fuzzer>/; any crash, timeout or sanitizer report fails CI and
 # leaves the input that caused it in build-fuzz/artifacts/. Add a target by adding its name here.
-fuzz_targets=(canonicalize_fuzzer)
-fuzz_seconds=${VISA_FUZZ_SECONDS:-60}
+fuzz_targets=(canonicalize_fuzzer nuscenes_reader_fuzzer npy_fuzzer service_request_fuzzer)
+fuzz_seconds=${VISA_FUZZ_SECONDS:-40}
 step "fuzz: ${fuzz_targets[*]} (${fuzz_seconds}s each, clang + libFuzzer + ASan/UBSan)"
 cmake --preset fuzz > /dev/null
 cmake --build --preset fuzz -j "$jobs" --target "${fuzz_targets[@]}"
