@@ -108,7 +108,7 @@ add_dependencies(demo_e2e_test visa visa_vlm_sim_bin visa_gen_dataset visa_train
 # Security with real processes: TLS / mutual TLS (openssl-made certificates), limits, input
 # paths, secrets in logs, the default bind.
 visa_test(NAME security_e2e_test SOURCES security_e2e_test.cc
-          LIBS visa_service_harness LABELS e2e TIMEOUT 180)
+          LIBS visa_service_harness LABELS e2e server TIMEOUT 180)
 target_compile_definitions(security_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(security_e2e_test visa visa_vlm_sim_bin)
