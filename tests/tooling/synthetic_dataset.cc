@@ -54,7 +54,6 @@ const Kind kKinds[] = {
     {"static_object.bicycle_rack", {1.2, 3.0, 1.1}, 0, 0, Place::kSidewalk, 0.4},
     {"vehicle.emergency.police", {2.0, 5.0, 1.8}, 8, 0.5, Place::kLane, 0.3},
 };
-constexpr int kNumKinds = sizeof(kKinds) / sizeof(kKinds[0]);
 
 struct Object {
   int kind;
