@@ -155,7 +155,7 @@ TEST(GroundingTest, BoxesOutsideOrAcrossTheGridEdge) {
 TEST(GroundingTest, VoxelCapsSampleDeterministically) {
   Scene s;
   s.PaintBlock({0, 0, 0}, {199, 199, 15}, OccupancyLabel(C::kBus));
-  OrientedBox big{{0, 0, 2}, {12, 12, 6}, {}};  // ~30 x 30 x 15 voxels
+  OrientedBox big{{0, 0, 2}, {12, 12, 6}, Eigen::Quaterniond::Identity()};  // ~30 x 30 x 15 voxels
   VisaOptions o;
   GroundedBox a = GroundBox(s.grid, s.labels, big, C::kBus, o, 42);
   ASSERT_GT(a.matched, 4096);
@@ -182,7 +182,7 @@ TEST(GroundingTest, VoxelCapsSampleDeterministically) {
 }
 
 TEST(GroundingTest, JitterMovesBoxesOnlyWhenAsked) {
-  OrientedBox b{{5, 6, 1}, {2, 4.5, 1.6}, {}};
+  OrientedBox b{{5, 6, 1}, {2, 4.5, 1.6}, Eigen::Quaterniond::Identity()};
   VisaOptions o;
   OrientedBox j1 = JitterBox(b, o, 9), j2 = JitterBox(b, o, 9), j3 = JitterBox(b, o, 10);
   EXPECT_TRUE(j1.center.isApprox(j2.center));

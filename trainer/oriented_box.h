@@ -20,6 +20,8 @@ namespace visa::trainer {
 struct OrientedBox {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
   Eigen::Vector3d size = Eigen::Vector3d::Zero();  // w, l, h (metres)
+  // Spell it out in aggregate initialization: `{}` there is Eigen's default constructor, which
+  // leaves the coefficients uninitialized, not this default.
   Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();
 
   double width() const { return size.x(); }

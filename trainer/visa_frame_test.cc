@@ -67,7 +67,9 @@ World MakeWorld() {
   Paint(&w, {12, 2, 1}, {17, 6, 4}, OccupancyLabel(C::kBus));
   Paint(&w, {3, 14, 1}, {4, 15, 3}, OccupancyLabel(C::kTrafficCone));
   Paint(&w, {15, 15, 2}, {15, 15, 3}, OccupancyLabel(C::kCar));
-  auto box = [&](Eigen::Vector3d c, Eigen::Vector3d wlh) { return OrientedBox{c, wlh, {}}; };
+  auto box = [&](Eigen::Vector3d c, Eigen::Vector3d wlh) {
+    return OrientedBox{c, wlh, Eigen::Quaterniond::Identity()};
+  };
   w.frame.boxes = {
       {"truck-a", 0, C::kTruck, box({-2.75, -2.75, 0.5}, {2.5, 2.5, 2})},
       {"truck-b", 1, C::kTruck, box({-1.25, -2.75, 0.5}, {2.5, 2.5, 2})},
