@@ -187,7 +187,17 @@ void AuditWorker::HandleResults(std::deque<Done> results) {
       std::string why = r.permanent ? r.status.message()
                                     : "gave up after " + std::to_string(d.item.attempts) +
                                           " leases: " + r.status.message();
-      s = bank_->MarkFailed(key, why);
+      // The failure is the crop's record: the reason, and where and when it happened.
+      AuditRecord failure;
+      failure.crop = d.item.crop;
+      failure.status = AuditStatus::kFailed;
+      failure.error = why;
+      failure.prompt_version = options_.prompt_version;
+      failure.endpoint = r.endpoint;
+      failure.latency_ms = r.latency_ms;
+      failure.created_unix_ms = d.item.created_unix_ms;
+      failure.completed_unix_ms = NowUnixMs();
+      s = bank_->MarkFailed(failure);
       Log(LogLevel::kWarn, "worker.failed", {{"key", key}, {"reason", why}});
       ++failed;
     } else {

@@ -9,9 +9,11 @@
 //
 // Outcomes per crop:
 //   answer (any content)            -> audit committed (valid / repaired / invalid), crop done
-//   permanent endpoint failure      -> crop failed with the endpoint's reason
+//   permanent endpoint failure      -> crop failed, with a record of status failed holding
+//                                      the endpoint's reason (Bank::MarkFailed)
 //   retryable failure, attempts left -> lease released: the crop is pending again
 //   retryable failure, the crop's attempts (leases) reached options.max_leases -> failed
+//                                      likewise ("gave up after N leases: ...")
 //   cancelled by Drain              -> lease released (runs again after a restart)
 // After a crash (SIGKILL), leases not committed expire (the bank returns them to pending when
 // it is opened); a crop that is done is never leased, so never sent again.

@@ -562,10 +562,41 @@ Status Bank::ReleaseLease(std::string_view key, std::string_view error) {
 }
 
 Status Bank::MarkFailed(std::string_view key, std::string_view error) {
-  return UpdateItemState(*impl_, key, error,
-                         "UPDATE items SET state = 3, lease_expiry_ms = NULL, error = ?2 "
-                         "WHERE audit_key = ?1 AND state IN (0, 1, 3)",
-                         "pending or leased");
+  AuditRecord failure;
+  failure.crop.audit_key = std::string(key);
+  failure.status = AuditStatus::kFailed;
+  failure.error = std::string(error);
+  return MarkFailed(failure);
+}
+
+Status Bank::MarkFailed(const AuditRecord& failure) {
+  VISA_RETURN_IF_ERROR(impl_->CheckWritable());
+  VISA_RETURN_IF_ERROR(internal::ValidateForStorage(failure, "failure"));
+  if (failure.status != AuditStatus::kFailed) {
+    return Status::InvalidArgument("failure.status: must be failed, not " +
+                                   std::string(AuditStatusName(failure.status)));
+  }
+  AuditRecord r = failure;
+  if (r.completed_unix_ms == 0) r.completed_unix_ms = impl_->Now();
+  // The failure is the crop's audit record (status failed, reason in `error`); the crop, its
+  // attempts (leases) and its JPEG stay, so that RetryFailed can queue it again.
+  static const std::string kSql =
+      "UPDATE items SET state = 3, lease_expiry_ms = NULL, error = ?2, " +
+      internal::ParamAssignments(internal::AuditColumns(), 3) +
+      " WHERE audit_key = ?1 AND state IN (0, 1, 3)";
+  ShardHandle& shard = impl_->ShardOfKey(r.key());
+  ShardWriter sw(shard);
+  Connection& w = sw.conn();
+  WriteTxn txn(w);
+  VISA_RETURN_IF_ERROR(txn.status());
+  Stmt u = w.Prepare(kSql);
+  std::string packed;  // bound without a copy: lives until the statement has run
+  u.BindText(1, r.key());
+  BindOptError(u, 2, r.error);
+  internal::BindAudit(u, 3, r, &packed);
+  VISA_RETURN_IF_ERROR(u.Run("mark " + r.key() + " failed"));
+  if (w.Changes() == 0) return ExplainNoChange(w, r.key(), "pending or leased");
+  return txn.Commit();
 }
 
 namespace {
@@ -592,8 +623,11 @@ StatusOr<int64_t> UpdateEveryShard(const std::vector<std::unique_ptr<ShardHandle
 
 StatusOr<int64_t> Bank::RetryFailed() {
   VISA_RETURN_IF_ERROR(impl_->CheckWritable());
-  return UpdateEveryShard(impl_->shards,
-                          "UPDATE items SET state = 0, attempts = ?1 WHERE state = 3", 0);
+  // The failure records go with the failed state: a pending crop has no audit.
+  static const std::string kSql = "UPDATE items SET state = 0, attempts = ?1, " +
+                                  internal::NullAssignments(internal::AuditColumns()) +
+                                  " WHERE state = 3";
+  return UpdateEveryShard(impl_->shards, kSql.c_str(), 0);
 }
 
 StatusOr<int64_t> Bank::ExpireLeases() {

@@ -13,9 +13,10 @@
 //   StatusOr<AuditRecord> a = (*bank)->GetAudit(key); // NOT_FOUND when not audited
 //
 // The queue: a crop is pending -> leased (LeasePending) -> done (CommitAudits) or back to
-// pending (ReleaseLease, lease expiry) or failed (MarkFailed; RetryFailed makes failed crops
-// pending again). A lease that expires (the worker died) returns to pending when the bank is
-// opened and whenever ExpireLeases() is called. Every lease counts one attempt.
+// pending (ReleaseLease, lease expiry) or failed (MarkFailed, which stores a record of status
+// failed with the reason; RetryFailed makes failed crops pending again, without a record). A lease
+// that expires (the worker died) returns to pending when the bank is opened and whenever
+// ExpireLeases() is called. Every lease counts one attempt.
 //
 // Durability: every method that writes returns only after its transaction committed. With
 // Durability::kNormal (synchronous=NORMAL, the default) a committed transaction survives the
@@ -207,10 +208,17 @@ class Bank {
   // A leased crop back to pending (the worker gives up on this attempt), recording `error`.
   // NOT_FOUND for an unknown key; FAILED_PRECONDITION when the crop is not leased.
   Status ReleaseLease(std::string_view key, std::string_view error);
-  // A pending or leased crop to failed, recording `error` (e.g. "attempts exhausted: HTTP
-  // 500"). NOT_FOUND for an unknown key; FAILED_PRECONDITION when it is done.
+  // A pending or leased crop to failed, in one transaction with its audit record: status
+  // failed, `error` the reason (e.g. "gave up after 3 leases: HTTP 500 ..."), so that every
+  // crop that left the queue has exactly one record. The second form takes the record's
+  // status (must be failed), error, audit fields, model, prompt_version, endpoint, latency,
+  // tokens and completed time (0 = now); the crop, its attempts (leases) and created time are
+  // the row's, and its JPEG is kept for RetryFailed. NOT_FOUND for an unknown key;
+  // FAILED_PRECONDITION when it is done; INVALID_ARGUMENT for a record that is not a failure.
   Status MarkFailed(std::string_view key, std::string_view error);
-  // Failed crops back to pending (attempts restart at 0); returns how many.
+  Status MarkFailed(const AuditRecord& failure);
+  // Failed crops back to pending (attempts restart at 0, their failure records are dropped);
+  // returns how many.
   StatusOr<int64_t> RetryFailed();
   // Leases past their expiry back to pending; returns how many.
   StatusOr<int64_t> ExpireLeases();

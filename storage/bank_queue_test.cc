@@ -200,18 +200,52 @@ TEST(BankQueueTest, ReleaseFailAndRetry) {
   ASSERT_TRUE(bank->MarkFailed(b, "attempts exhausted: HTTP 500").ok());
   EXPECT_EQ(bank->GetItem(b)->state, CropState::kFailed);
   EXPECT_EQ(bank->CountsByState()->failed, 1);
+  // A failed crop has its record: status failed, the reason, the queued crop.
+  StatusOr<AuditRecord> failed = bank->GetAudit(b);
+  ASSERT_TRUE(failed.ok()) << failed.status().ToString();
+  EXPECT_EQ(failed->status, AuditStatus::kFailed);
+  EXPECT_EQ(failed->error, "attempts exhausted: HTTP 500");
+  EXPECT_EQ(failed->crop, (*leased)[1].crop);
+  EXPECT_EQ(failed->attempts, 1);
+  EXPECT_GT(failed->completed_unix_ms, 0);
+  EXPECT_EQ(*bank->CountAudits(), 1);
   EXPECT_EQ(*bank->RetryFailed(), 1);
   item = bank->GetItem(b);
   EXPECT_EQ(item->state, CropState::kPending);
   EXPECT_EQ(item->attempts, 0);
   EXPECT_TRUE(item->has_image);
+  EXPECT_FALSE(item->has_audit) << "a requeued crop keeps no failure record";
+  EXPECT_EQ(bank->GetAudit(b).status().code(), StatusCode::kNotFound);
+
+  // The worker's form carries what it knows of the failure; a non-failure is refused.
+  auto again = bank->LeasePending(1, std::chrono::seconds(1));
+  ASSERT_EQ(again->size(), 1u);
+  AuditRecord f;
+  f.crop = (*again)[0].crop;
+  f.status = AuditStatus::kFailed;
+  f.error = "HTTP 400 from http://127.0.0.1:1/v1: context too long";
+  f.endpoint = "http://127.0.0.1:1/v1";
+  f.model = "m";
+  f.completed_unix_ms = 1234;
+  AuditRecord not_failed = f;
+  not_failed.status = AuditStatus::kInvalid;
+  EXPECT_EQ(bank->MarkFailed(not_failed).code(), StatusCode::kInvalidArgument);
+  ASSERT_TRUE(bank->MarkFailed(f).ok());
+  StatusOr<AuditRecord> got = bank->GetAudit(f.key());
+  ASSERT_TRUE(got.ok());
+  EXPECT_EQ(got->endpoint, f.endpoint);
+  EXPECT_EQ(got->error, f.error);
+  EXPECT_EQ(got->completed_unix_ms, 1234);
+  EXPECT_EQ(bank->GetItem(f.key())->state, CropState::kFailed);
 
   AuditRecord done;
   done.crop = (*leased)[2].crop;
   ASSERT_TRUE(bank->CommitAudits({done}).ok());
   EXPECT_EQ(bank->MarkFailed(done.key(), "late").code(), StatusCode::kFailedPrecondition);
   // A pending crop is NOT_FOUND as an audit.
-  EXPECT_EQ(bank->GetAudit(a).status().code(), StatusCode::kNotFound);
+  const std::string pending = f.key() == a ? b : a;
+  EXPECT_EQ(bank->GetItem(pending)->state, CropState::kPending);
+  EXPECT_EQ(bank->GetAudit(pending).status().code(), StatusCode::kNotFound);
 }
 
 TEST(BankQueueTest, ReplacingADoneCropRequeuesItWithoutTheOldAudit) {

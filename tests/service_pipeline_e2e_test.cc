@@ -242,8 +242,15 @@ TEST(ServicePipelineTest, PauseResumeAndRetryFailed) {
   EXPECT_EQ(after.failed(), kN);
   EXPECT_EQ(after.done(), 0);
   EXPECT_EQ(bad.Log().size(), static_cast<size_t>(kN)) << "a 400 is not retried";
-  StatusOr<AuditRecord> none = admin->GetAudit(crops[0].audit_key);
-  EXPECT_EQ(none.status().code(), StatusCode::kNotFound);
+  // Each failed crop has its record: status failed, the endpoint's reason.
+  StatusOr<client::AuditBatch> failures = admin->BatchGetAudits(KeysOf(crops));
+  ASSERT_TRUE(failures.ok()) << failures.status().ToString();
+  EXPECT_TRUE(failures->missing.empty());
+  for (const AuditRecord& f : failures->found) {
+    EXPECT_EQ(f.status, AuditStatus::kFailed) << f.key();
+    EXPECT_NE(f.error.find("HTTP 400"), std::string::npos) << f.error;
+    EXPECT_EQ(f.endpoint, bad.base_url());
+  }
 
   // Restart against a healthy endpoint, RetryFailed: all of them get audits.
   s.child().Kill(SIGTERM);
@@ -258,6 +265,11 @@ TEST(ServicePipelineTest, PauseResumeAndRetryFailed) {
   v1::Progress fin = WaitUntilDone(admin2.get(), kN);
   EXPECT_EQ(fin.done(), kN);
   EXPECT_EQ(fin.failed(), 0);
+  StatusOr<client::AuditBatch> audited = admin2->BatchGetAudits(KeysOf(crops));
+  ASSERT_TRUE(audited.ok());
+  for (const AuditRecord& a : audited->found) {
+    EXPECT_NE(a.status, AuditStatus::kFailed) << "the failure record outlived the retry";
+  }
   std::filesystem::remove_all(dir);
 }
 
