@@ -44,13 +44,6 @@ namespace {
 using namespace visa;
 using Clock = std::chrono::steady_clock;
 
-double Percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  size_t i = static_cast<size_t>(q * static_cast<double>(v.size() - 1));
-  return v[i];
-}
-
 std::vector<CropRecord> Crops(int n, int seed) {
   std::vector<CropRecord> out;
   for (int i = 0; i < n; ++i) {
@@ -143,7 +136,7 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bench::F
                         all.size(), elapsed),
            1;
   }
-  double p50 = Percentile(all, 0.50), p99 = Percentile(all, 0.99);
+  double p50 = testing::Percentile(all, 0.50), p99 = testing::Percentile(all, 0.99);
   double rate = static_cast<double>(audits.load()) / elapsed;
   std::printf("BatchGetAudits, 64 keys, 8 clients, %d audits in the bank, %zu calls:\n", n_audits,
               all.size());

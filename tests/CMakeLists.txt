@@ -112,3 +112,22 @@ visa_test(NAME security_e2e_test SOURCES security_e2e_test.cc
 target_compile_definitions(security_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(security_e2e_test visa visa_vlm_sim_bin)
+
+# Issue 13: the fault campaign (every simulator fault at once, 10 SIGKILLs of `visa serve`) and
+# the trainer-side load beside a running generation.
+visa_test(NAME fault_campaign_e2e_test SOURCES fault_campaign_e2e_test.cc
+          LIBS visa_service_harness visa::extract LABELS e2e TIMEOUT 180)
+target_compile_definitions(fault_campaign_e2e_test PRIVATE
+                           VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>"
+                           GEN_BIN="$<TARGET_FILE:visa_gen_dataset>")
+add_dependencies(fault_campaign_e2e_test visa visa_vlm_sim_bin visa_gen_dataset)
+
+add_executable(visa_service_load service_load.cc)
+target_link_libraries(visa_service_load PRIVATE visa_service_harness visa::cli)
+target_compile_definitions(visa_service_load PRIVATE
+                           VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
+visa_strict(visa_service_load)
+add_dependencies(visa_service_load visa visa_vlm_sim_bin)
+# 60 s by default on demand (the issue's figure); 5 s in ctest, where it asserts no errors.
+add_test(NAME service_load_e2e_test COMMAND visa_service_load --duration-s 5)
+set_tests_properties(service_load_e2e_test PROPERTIES LABELS e2e TIMEOUT 120)

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -168,6 +169,12 @@ AuditRecord SampleAudit(const CropRecord& crop, int i) {
   r.created_unix_ms = 1765000000000 + i;
   r.completed_unix_ms = 1765000100000 + i;
   return r;
+}
+
+double Percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[static_cast<size_t>(q * static_cast<double>(v.size() - 1))];
 }
 
 }  // namespace visa::testing

@@ -56,6 +56,9 @@ std::vector<CropRecord> WriteCropDataset(const std::string& dir, int n, int seed
 // An audit record for a crop as a worker would store it (tests of the query side).
 AuditRecord SampleAudit(const CropRecord& crop, int i);
 
+// The q-quantile (0..1, nearest rank below) of latencies, 0 for none (benchmarks, load runs).
+double Percentile(std::vector<double> v, double q);
+
 }  // namespace visa::testing
 
 #endif  // VISA_TESTS_SERVICE_HARNESS_H_

@@ -1,0 +1,291 @@
+// The fault campaign (issue 13): generation over a generated nuScenes dataset (visa_gen_dataset
+// + visa extract) by the real `visa serve` against the VLM simulator with every fault kind on at
+// once, while the server is SIGKILLed at 10 random moments and restarted. At the end:
+//   - every crop has exactly one audit record: valid, repaired or invalid (raw answer kept), or
+//     failed with its reason;
+//   - the simulator's request log shows no crop sent after its audit was committed;
+//   - every shard passes PRAGMA integrity_check (after each kill, and at the end).
+// The kill moments come from a seed printed at the start; VISA_FAULT_SEED=<n> replays one.
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdint>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <optional>
+#include <random>
+#include <set>
+#include <thread>
+
+#include "client/extract/crop_extractor.h"
+#include "storage/bank.h"
+#include "tests/service_harness.h"
+#include "tests/tooling/sim_process.h"
+#include "tests/tooling/vlm_sim_faults.h"
+
+namespace visa::testing {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+constexpr int kKills = 10;
+// Twelve fault kinds at 7.5% each: 90% of the simulator's answers are faulty in some way
+// (12 kinds at 10% would exceed 100%).
+constexpr const char* kFaultRate = "0.075";
+constexpr int kStallMs = 1500;  // beyond the server's 1 s request timeout
+
+uint64_t CampaignSeed() {
+  if (const char* s = std::getenv("VISA_FAULT_SEED"); s != nullptr && *s != 0) {
+    return std::strtoull(s, nullptr, 10);
+  }
+  return std::random_device{}();
+}
+
+// Crops of a generated dataset, as a user makes them: the generator, then `visa extract`.
+std::vector<CropRecord> ExtractDataset(const std::string& dir) {
+  const std::string root = dir + "/nus";
+  RunResult gen = RunProcess({GEN_BIN, "--out", root, "--scenes", "5", "--val-scenes", "0",
+                              "--samples-per-scene", "2", "--seed", "13", "--no-occupancy"});
+  EXPECT_EQ(gen.exit_code, 0) << gen.err;
+  RunResult ex = RunProcess({VISA_BIN, "extract", "--dataroot", root, "--version", "v1.0-trainval",
+                             "--split", "train", "--out", dir + "/crops", "--threads", "2"});
+  EXPECT_EQ(ex.exit_code, 0) << ex.err;
+  StatusOr<std::vector<CropRecord>> m = extract::ReadManifest(dir + "/crops/manifest.jsonl");
+  EXPECT_TRUE(m.ok()) << m.status().ToString();
+  return m.ok() ? *m : std::vector<CropRecord>{};
+}
+
+std::vector<std::string> SimArgs() {
+  std::vector<std::string> args = {
+      "--stall-ms", std::to_string(kStallMs), "--retry-after-s", "1", "--latency-ms",
+      "20",         "--latency-dist",         "exponential"};
+  for (const char* f : {"400", "429", "500", "503", "stall", "drop", "truncated", "invalid-json",
+                        "wrong-types", "unknown-class", "out-of-range", "missing-fields"}) {
+    args.push_back(std::string("--rate-") + f);
+    args.push_back(kFaultRate);
+  }
+  return args;
+}
+
+std::vector<std::string> ServeArgs(const SimProcess& sim) {
+  return {"--vlm-endpoints",         sim.base_url(),
+          "--vlm-max-in-flight",     "24",
+          "--vlm-request-timeout-s", "1",
+          "--vlm-connect-timeout-s", "1",
+          "--bank-shards",           "4",
+          "--workers-drain-s",       "5",
+          "--server-log-level",      "info"};
+}
+
+Child StartSubmit(const ServerProcess& s, const std::string& dir, int life) {
+  return Child::Start(
+      {VISA_BIN, "submit", "--server", s.address(), "--token-file", dir + "/writer.tokens",
+       "--manifest", dir + "/crops/manifest.jsonl", "--chunk", "40"},
+      dir + "/submit-" + std::to_string(life) + ".log");
+}
+
+std::unique_ptr<storage::Bank> OpenReadOnly(const std::string& dir) {
+  storage::BankOptions o;
+  o.read_only = true;
+  StatusOr<std::unique_ptr<storage::Bank>> b = storage::Bank::Open(dir, o);
+  EXPECT_TRUE(b.ok()) << b.status().ToString();
+  return b.ok() ? std::move(*b) : nullptr;
+}
+
+TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothingCommitted) {
+  const uint64_t seed = CampaignSeed();
+  std::cout << "fault campaign seed " << seed << " (replay: VISA_FAULT_SEED=" << seed << ")\n";
+  SCOPED_TRACE("VISA_FAULT_SEED=" + std::to_string(seed));
+  std::mt19937_64 rng(seed);
+
+  const std::string dir = MakeTempDir("fault_campaign");
+  const auto t_dataset = Clock::now();
+  const std::vector<CropRecord> crops = ExtractDataset(dir);
+  const double dataset_s = std::chrono::duration<double>(Clock::now() - t_dataset).count();
+  ASSERT_GE(crops.size(), 150u) << "the generated dataset is too small for a campaign";
+  const auto n = static_cast<int64_t>(crops.size());
+  std::map<std::string, std::set<std::string>> keys_of_hash;
+  for (const CropRecord& c : crops) keys_of_hash[c.image_hash].insert(c.audit_key);
+
+  SimProcess sim = SimProcess::Start(VISA_SIM_BIN, SimArgs(), seed);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+
+  const std::string bank_dir = dir + "/bank";
+  bool submitted = false;
+  int kills_with_leases = 0, kills_mid_work = 0;  // with crops leased / leased or submitting
+  int64_t done_before = 0;
+  int progressed_lives = 0;
+  auto t_start = Clock::now();
+  double kills_s = 0;
+  for (int life = 0; life <= kKills; ++life) {
+    ServerProcess s = ServerProcess::Start(dir, ServeArgs(sim));
+    ASSERT_GT(s.port(), 0) << "life " << life;
+    std::optional<Child> submit;
+    if (!submitted) submit = StartSubmit(s, dir, life);
+    if (life == kKills) {
+      kills_s = std::chrono::duration<double>(Clock::now() - t_start).count();
+      // The last life runs to the end: submission finishes, then the queue empties.
+      if (submit) {
+        ASSERT_EQ(submit->Wait(), 0) << ReadFile(dir + "/submit-" + std::to_string(life) + ".log");
+        submitted = true;
+      }
+      auto reader = s.Client(TestRole::kReader);
+      ASSERT_NE(reader, nullptr);
+      auto until = Clock::now() + std::chrono::seconds(60);
+      v1::Progress p;
+      while (Clock::now() < until) {
+        StatusOr<v1::Progress> got = reader->GetProgress();
+        if (got.ok()) {
+          p = *got;
+          if (p.total() == n && p.pending() == 0 && p.leased() == 0) break;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      }
+      ASSERT_EQ(p.total(), n);
+      ASSERT_EQ(p.pending() + p.leased(), 0) << "not finished in time: " << p.ShortDebugString();
+      s.child().Kill(SIGTERM);
+      EXPECT_EQ(s.child().Wait(), 0) << s.log();
+      break;
+    }
+    // A random moment of this life: while submitting, leasing, waiting on the endpoint or
+    // committing.
+    std::this_thread::sleep_for(std::chrono::milliseconds(50 + rng() % 1000));
+    const bool submitting = submit && submit->running();
+    s.child().Kill(SIGKILL);
+    ASSERT_EQ(s.child().Wait(), -SIGKILL);
+    if (submit) submitted = submit->Wait() == 0;  // a broken submission is rerun next life
+
+    std::unique_ptr<storage::Bank> bank = OpenReadOnly(bank_dir);
+    ASSERT_NE(bank, nullptr) << "after kill " << life + 1;
+    Status integrity = bank->CheckIntegrity();
+    ASSERT_TRUE(integrity.ok()) << "after kill " << life + 1 << ": " << integrity.ToString();
+    StatusOr<storage::StateCounts> c = bank->CountsByState();
+    ASSERT_TRUE(c.ok()) << c.status().ToString();
+    kills_with_leases += c->leased > 0;
+    kills_mid_work += c->leased > 0 || submitting;
+    progressed_lives += c->done + c->failed > done_before;
+    done_before = c->done + c->failed;
+    std::cout << "kill " << life + 1 << ": pending=" << c->pending << " leased=" << c->leased
+              << " done=" << c->done << " failed=" << c->failed << "\n";
+  }
+  ASSERT_TRUE(submitted);
+  const double secs = std::chrono::duration<double>(Clock::now() - t_start).count();
+
+  // Stalled requests hold the simulator's answer (and its log line) for kStallMs after they
+  // arrived; wait them out so the log holds every request ever sent.
+  std::this_thread::sleep_for(std::chrono::milliseconds(kStallMs + 500));
+  const std::vector<nlohmann::json> log = sim.Log();
+
+  // ---- the bank
+  std::unique_ptr<storage::Bank> bank = OpenReadOnly(bank_dir);
+  ASSERT_NE(bank, nullptr);
+  Status integrity = bank->CheckIntegrity();
+  EXPECT_TRUE(integrity.ok()) << integrity.ToString();
+  StatusOr<storage::StateCounts> counts = bank->CountsByState();
+  ASSERT_TRUE(counts.ok());
+  EXPECT_EQ(counts->pending, 0);
+  EXPECT_EQ(counts->leased, 0);
+  EXPECT_EQ(counts->done + counts->failed, n);
+
+  // Every crop: exactly one record, with its commit time.
+  std::map<std::string, AuditRecord> records;
+  int duplicates = 0;
+  ASSERT_TRUE(bank->ForEachAudit({},
+                                 [&](const AuditRecord& r) {
+                                   duplicates += records.count(r.key()) > 0;
+                                   records[r.key()] = r;
+                                   return Status::Ok();
+                                 })
+                  .ok());
+  EXPECT_EQ(duplicates, 0);
+  std::map<std::string, int> by_status;
+  for (const CropRecord& c : crops) {
+    SCOPED_TRACE(c.audit_key);
+    auto it = records.find(c.audit_key);
+    ASSERT_NE(it, records.end()) << "a crop without an audit record";
+    const AuditRecord& r = it->second;
+    ++by_status[std::string(AuditStatusName(r.status))];
+    EXPECT_EQ(r.crop, c) << "the stored crop is the extracted one";
+    EXPECT_GE(r.completed_unix_ms, r.created_unix_ms);
+    if (r.status == AuditStatus::kFailed) {
+      // The only permanent fault is HTTP 400; retryable ones fail a crop only after 3 leases.
+      EXPECT_TRUE(r.error.find("HTTP 400") != std::string::npos ||
+                  r.error.find("gave up after") != std::string::npos)
+          << r.error;
+      EXPECT_EQ(bank->GetItem(c.audit_key)->state, storage::CropState::kFailed);
+    } else {
+      EXPECT_FALSE(r.raw_response.empty()) << "an answered crop keeps the raw answer";
+      EXPECT_EQ(r.endpoint, sim.base_url());
+      if (r.status == AuditStatus::kInvalid) {
+        EXPECT_FALSE(r.error.empty());
+      }
+      EXPECT_EQ(bank->GetItem(c.audit_key)->state, storage::CropState::kDone);
+    }
+  }
+  EXPECT_EQ(records.size(), crops.size()) << "records for keys that were never submitted";
+
+  // ---- the simulator's log: nothing sent for a crop after its audit was committed.
+  // The record's completed_unix_ms is read just before its commit transaction, on the same
+  // machine clock as the simulator's t_ms (arrival, when its handler starts), so the commit is
+  // at or after it. A request in flight when the commit happened arrived before it (a stalled
+  // request of a killed server is logged long after, but with its arrival time: lines are in
+  // order of completion, so compare times, not positions). A request that arrived after the
+  // commit was sent after it.
+  // Two crops may have the same bytes (the simulator only sees those): a request for such an
+  // image is late only when it arrived after the commits of all of them.
+  std::map<std::string, int64_t> committed_at;  // image hash -> last commit of its crops
+  for (const auto& [hash, keys] : keys_of_hash) {
+    int64_t last = 0;
+    for (const std::string& k : keys) {
+      auto r = records.find(k);
+      last = std::max(last, r == records.end() ? INT64_MAX : r->second.completed_unix_ms);
+    }
+    committed_at[hash] = last;
+  }
+  std::map<std::string, int> outcomes;
+  int resent = 0, unknown_images = 0;
+  for (const nlohmann::json& e : log) {
+    ++outcomes[e.value("outcome", "")];
+    const std::string hash = e.value("image_hash", "");
+    auto c = committed_at.find(hash);
+    if (c == committed_at.end()) {
+      ++unknown_images;
+      continue;
+    }
+    const int64_t t = e.value("t_ms", int64_t{0});
+    if (t > c->second && ++resent <= 10) {
+      ADD_FAILURE() << "image " << hash << " of crop " << *keys_of_hash[hash].begin() << " sent at "
+                    << t << " (" << e.value("outcome", "") << "), after its audit was committed at "
+                    << c->second;
+    }
+  }
+  EXPECT_EQ(resent, 0);
+  EXPECT_EQ(unknown_images, 0) << "the simulator saw images that are no crop of the dataset";
+
+  // The campaign exercised what it claims: every fault kind was injected, the kills hit work
+  // in flight, and generation moved on between kills.
+  for (int f = 1; f < kNumFaults; ++f) {
+    std::string name(FaultName(static_cast<Fault>(f)));
+    EXPECT_GT(outcomes[name], 0) << "fault " << name << " never injected";
+  }
+  EXPECT_GE(kills_mid_work, kKills / 2) << "most kills should land mid-submission or with crops "
+                                           "leased";
+  EXPECT_GE(progressed_lives, 3) << "generation hardly progressed between kills";
+
+  std::cout << "fault campaign: " << n << " crops, " << log.size() << " requests, " << kKills
+            << " SIGKILLs (" << kills_with_leases << " with crops leased, " << kills_mid_work
+            << " mid-work); dataset " << dataset_s << " s, lives with kills " << kills_s
+            << " s, to the end " << secs << " s; audits:";
+  for (const auto& [st, k] : by_status) std::cout << " " << st << "=" << k;
+  std::cout << "; outcomes:";
+  for (const auto& [o, k] : outcomes) std::cout << " " << o << "=" << k;
+  std::cout << "\n";
+  if (!HasFailure()) std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace visa::testing
