@@ -2,8 +2,10 @@
 # Sets up a fresh Debian 12 machine, builds, and runs every test (the README's test command;
 # .ci/run calls this script). Run from anywhere as root:
 #   sudo bash deploy/run-tests.sh
-# Steps: packages, format check, the unit tests under ASan+UBSan, the fuzz targets for a
-# bounded time, then the whole suite in Release. It ends with ctest's summary line.
+# Steps: packages, format check, one clang build of everything with AddressSanitizer +
+# UndefinedBehaviorSanitizer and libFuzzer's coverage (the ci preset), the fuzz targets for a
+# bounded time, the deploy recipes, then the whole suite under ASan + UBSan, the Python tests
+# included. It ends with ctest's summary line.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 start=$(date +%s)
@@ -17,45 +19,38 @@ bash tools/format.sh --check
 
 jobs=$(nproc)
 
-step "build and unit tests under AddressSanitizer + UndefinedBehaviorSanitizer"
-cmake --preset asan > /dev/null
-cmake --build --preset asan -j "$jobs" --target visa_unit_tests
-ctest --preset asan -L unit
+step "build (the ci preset: clang, ASan + UBSan + libFuzzer coverage, every target)"
+cmake --preset ci > /dev/null
+cmake --build --preset ci -j "$jobs"
 
 # libFuzzer targets (tests/fuzz/): each runs for fuzz_seconds from its seed corpus
 # tests/fuzz/corpus/<name without _fuzzer>/; any crash, timeout or sanitizer report fails CI and
-# leaves the input that caused it in build-fuzz/artifacts/. Add a target by adding its name here.
+# leaves the input that caused it in build-ci/artifacts/. Add a target by adding its name here.
 fuzz_targets=(canonicalize_fuzzer nuscenes_reader_fuzzer npy_fuzzer service_request_fuzzer)
 fuzz_seconds=${VISA_FUZZ_SECONDS:-40}
 step "fuzz: ${fuzz_targets[*]} (${fuzz_seconds}s each, clang + libFuzzer + ASan/UBSan)"
-cmake --preset fuzz > /dev/null
-cmake --build --preset fuzz -j "$jobs" --target "${fuzz_targets[@]}"
-mkdir -p build-fuzz/artifacts
+mkdir -p build-ci/artifacts
 for target in "${fuzz_targets[@]}"; do
   seeds="tests/fuzz/corpus/${target%_fuzzer}"
   work=$(mktemp -d)  # new inputs go here, never into the checked-in seeds
-  bin=$(find build-fuzz -type f -name "$target" -perm -u+x | head -n 1)
+  bin=$(find build-ci -type f -name "$target" -perm -u+x | head -n 1)
   [ -n "$bin" ] || { echo "fuzz: $target was not built" >&2; exit 1; }
   echo "fuzz: $target from $seeds"
   if ! "$bin" -max_total_time="$fuzz_seconds" -timeout=10 -rss_limit_mb=2048 \
-      -print_final_stats=1 -artifact_prefix="build-fuzz/artifacts/$target-" "$work" "$seeds" \
-      > "build-fuzz/$target.log" 2>&1; then
-    tail -n 60 "build-fuzz/$target.log"
-    echo "fuzz: $target FAILED; reproduce with: $bin build-fuzz/artifacts/$target-*" >&2
+      -print_final_stats=1 -artifact_prefix="build-ci/artifacts/$target-" "$work" "$seeds" \
+      > "build-ci/$target.log" 2>&1; then
+    tail -n 60 "build-ci/$target.log"
+    echo "fuzz: $target FAILED; reproduce with: $bin build-ci/artifacts/$target-*" >&2
     exit 1
   fi
-  grep -E "^stat::number_of_executed_units|^Done" "build-fuzz/$target.log" || true
+  grep -E "^stat::number_of_executed_units|^Done" "build-ci/$target.log" || true
   rm -rf "$work"
 done
-
-step "build (Release)"
-cmake --preset default > /dev/null
-cmake --build --preset default -j "$jobs"
 
 step "deploy recipes: yamllint, shell syntax, the image's runtime packages"
 yamllint -s deploy/k8s/
 for f in deploy/*.sh deploy/slurm/*.sh deploy/slurm/*.sbatch deploy/docker/*.sh; do bash -n "$f"; done
-bash deploy/docker/runtime-packages.sh build/client/visa | grep -q '^libgrpc++'
+bash deploy/docker/runtime-packages.sh build-ci/client/visa | grep -q '^libgrpc++'
 
-step "all tests (Release)"
-ctest --preset default
+step "all tests under ASan + UBSan"
+ctest --preset ci
