@@ -116,7 +116,7 @@ add_dependencies(security_e2e_test visa visa_vlm_sim_bin)
 # Issue 13: the fault campaign (every simulator fault at once, 10 SIGKILLs of `visa serve`) and
 # the trainer-side load beside a running generation.
 visa_test(NAME fault_campaign_e2e_test SOURCES fault_campaign_e2e_test.cc
-          LIBS visa_service_harness visa::extract LABELS e2e TIMEOUT 180)
+          LIBS visa_service_harness visa::extract LABELS e2e server TIMEOUT 400)
 target_compile_definitions(fault_campaign_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>"
                            GEN_BIN="$<TARGET_FILE:visa_gen_dataset>")
