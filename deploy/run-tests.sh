@@ -30,17 +30,20 @@ fuzz_targets=(canonicalize_fuzzer nuscenes_reader_fuzzer npy_fuzzer service_requ
 fuzz_seconds=${VISA_FUZZ_SECONDS:-40}
 step "fuzz: ${fuzz_targets[*]} (${fuzz_seconds}s each, clang + libFuzzer + ASan/UBSan)"
 mkdir -p build-ci/artifacts
+# libFuzzer's link puts libstdc++ before the shared ASan runtime, which ASan refuses; preloading
+# the runtime puts it first, as for the Python tests.
+asan_rt=$(clang++ -print-file-name=libclang_rt.asan-x86_64.so)
 for target in "${fuzz_targets[@]}"; do
   seeds="tests/fuzz/corpus/${target%_fuzzer}"
   work=$(mktemp -d)  # new inputs go here, never into the checked-in seeds
   bin=$(find build-ci -type f -name "$target" -perm -u+x | head -n 1)
   [ -n "$bin" ] || { echo "fuzz: $target was not built" >&2; exit 1; }
   echo "fuzz: $target from $seeds"
-  if ! "$bin" -max_total_time="$fuzz_seconds" -timeout=10 -rss_limit_mb=2048 \
+  if ! LD_PRELOAD="$asan_rt" "$bin" -max_total_time="$fuzz_seconds" -timeout=10 -rss_limit_mb=2048 \
       -print_final_stats=1 -artifact_prefix="build-ci/artifacts/$target-" "$work" "$seeds" \
       > "build-ci/$target.log" 2>&1; then
     tail -n 60 "build-ci/$target.log"
-    echo "fuzz: $target FAILED; reproduce with: $bin build-ci/artifacts/$target-*" >&2
+    echo "fuzz: $target FAILED; reproduce with: LD_PRELOAD=$asan_rt $bin build-ci/artifacts/$target-*" >&2
     exit 1
   fi
   grep -E "^stat::number_of_executed_units|^Done" "build-ci/$target.log" || true
