@@ -343,10 +343,13 @@ TEST(VlmClientE2E, InFlightLimitHoldsAndConnectionsAreReused) {
   EXPECT_EQ(client->FreeCapacity(), 4);
   Collector col;
   constexpr int kN = 60;
+  // Painted first: painting 60 JPEGs under a sanitizer outlasts the 300 ms the requests take,
+  // and the queue would be empty before the last Submit.
+  std::vector<VlmRequest> requests;
   for (int i = 0; i < kN; ++i) {
-    ASSERT_TRUE(
-        client->Submit(Crop(ObjectClassAt(i % 10), static_cast<uint64_t>(i)), col.Callback()).ok());
+    requests.push_back(Crop(ObjectClassAt(i % 10), static_cast<uint64_t>(i)));
   }
+  for (VlmRequest& r : requests) ASSERT_TRUE(client->Submit(std::move(r), col.Callback()).ok());
   EXPECT_EQ(client->FreeCapacity(), 0);
   std::vector<VlmResult> results = col.WaitFor(kN);
   ASSERT_EQ(results.size(), static_cast<size_t>(kN));
@@ -377,10 +380,10 @@ TEST(VlmClientE2E, EndpointsShareWorkByLeastInFlight) {
   EXPECT_EQ(client->FreeCapacity(), 5);
   Collector col;
   constexpr int kN = 80;
-  for (int i = 0; i < kN; ++i) {
-    ASSERT_TRUE(
-        client->Submit(Crop(ObjectClass::kCar, static_cast<uint64_t>(i)), col.Callback()).ok());
-  }
+  std::vector<VlmRequest> requests;  // painted first, as above
+  for (int i = 0; i < kN; ++i)
+    requests.push_back(Crop(ObjectClass::kCar, static_cast<uint64_t>(i)));
+  for (VlmRequest& r : requests) ASSERT_TRUE(client->Submit(std::move(r), col.Callback()).ok());
   std::vector<VlmResult> results = col.WaitFor(kN);
   std::map<std::string, int> by_endpoint;
   for (const VlmResult& r : results) {
@@ -421,10 +424,10 @@ TEST(VlmClientE2E, CircuitBreakerPausesAFailingEndpointAndProbesIt) {
   ASSERT_NE(client, nullptr);
   Collector col;
   constexpr int kN = 60;
-  for (int i = 0; i < kN; ++i) {
-    ASSERT_TRUE(
-        client->Submit(Crop(ObjectClass::kBus, static_cast<uint64_t>(i)), col.Callback()).ok());
-  }
+  std::vector<VlmRequest> requests;  // painted first, as above
+  for (int i = 0; i < kN; ++i)
+    requests.push_back(Crop(ObjectClass::kBus, static_cast<uint64_t>(i)));
+  for (VlmRequest& r : requests) ASSERT_TRUE(client->Submit(std::move(r), col.Callback()).ok());
   std::vector<VlmResult> results = col.WaitFor(kN);
   for (const VlmResult& r : results) {
     EXPECT_TRUE(r.status.ok()) << r.status.ToString();
