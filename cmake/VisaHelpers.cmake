@@ -23,14 +23,21 @@ endif()
 if(VISA_TSAN AND (VISA_SANITIZE OR VISA_FUZZ))
   message(FATAL_ERROR "VISA_TSAN cannot be combined with VISA_SANITIZE or VISA_FUZZ")
 endif()
+# libFuzzer's coverage instrumentation (every comparison traced) where a fuzz target can reach:
+# the libraries and the fuzz targets, not tests or tools, and not a library that sets
+# VISA_FUZZ_COVERAGE OFF (hot code no fuzz target links: it costs the tests minutes).
+set(visa_fuzz_coverage "$<AND:$<BOOL:${VISA_FUZZ}>,$<OR:$<STREQUAL:$<TARGET_PROPERTY:TYPE>,STATIC_LIBRARY>,$<BOOL:$<TARGET_PROPERTY:VISA_FUZZ_TARGET>>>,$<NOT:$<STREQUAL:$<TARGET_PROPERTY:VISA_FUZZ_COVERAGE>,OFF>>>")
 if(VISA_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   # -O1 with line tables only: readable stacks at a fraction of the compile time of full debug
-  # information. vptr checks need the C++ part of the UBSan runtime, which a Python extension
+  # information. A target's VISA_SANITIZED_OPT property overrides the level: visa_test() sets 0
+  # (a test's own code is not where the time goes at run time, and -O0 compiles it in 60% of the
+  # time), and code whose speed the tests feel sets 2 (the trainer's Eigen arithmetic). vptr checks need the C++ part of the UBSan runtime, which a Python extension
   # module cannot link; every other check stays on.
   target_compile_options(visa_build_flags INTERFACE
     -fsanitize=address,undefined -fno-sanitize=vptr -fno-omit-frame-pointer
-    -fno-sanitize-recover=all $<$<BOOL:${VISA_FUZZ}>:-fsanitize=fuzzer-no-link>
-    -O1 -gline-tables-only)
+    -fno-sanitize-recover=all $<${visa_fuzz_coverage}:-fsanitize=fuzzer-no-link>
+    -O$<IF:$<STREQUAL:$<TARGET_PROPERTY:VISA_SANITIZED_OPT>,>,1,$<TARGET_PROPERTY:VISA_SANITIZED_OPT>>
+    -gline-tables-only)
   target_link_options(visa_build_flags INTERFACE -fsanitize=address,undefined -fno-sanitize=vptr)
   # One shared ASan runtime for executables and the Python extension alike: the interpreter
   # preloads it to import the extension (python/CMakeLists.txt), and the project's programs
@@ -39,7 +46,10 @@ if(VISA_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
                   OUTPUT_VARIABLE VISA_ASAN_RUNTIME OUTPUT_STRIP_TRAILING_WHITESPACE)
   set(VISA_ASAN_RUNTIME ${VISA_ASAN_RUNTIME} CACHE INTERNAL "The shared ASan runtime")
   get_filename_component(visa_asan_dir ${VISA_ASAN_RUNTIME} DIRECTORY)
-  target_link_options(visa_build_flags INTERFACE -shared-libasan "LINKER:-rpath,${visa_asan_dir}")
+  # A libFuzzer target links the static runtime instead (VISA_STATIC_ASAN, set by visa_fuzzer()):
+  # libFuzzer's link puts libstdc++ ahead of a shared runtime, which ASan refuses at start-up.
+  target_link_options(visa_build_flags INTERFACE
+    "$<$<NOT:$<BOOL:$<TARGET_PROPERTY:VISA_STATIC_ASAN>>>:-shared-libasan;LINKER:-rpath,${visa_asan_dir}>")
 elseif(VISA_SANITIZE)
   target_compile_options(visa_build_flags INTERFACE
     -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
@@ -69,10 +79,11 @@ endfunction()
 add_custom_target(visa_unit_tests)
 add_custom_target(visa_server_tests)
 
-# visa_test(NAME name SOURCES a.cc b.cc LIBS x y)
-# A GoogleTest executable whose cases each show by name in ctest.
+# visa_test(NAME name SOURCES a.cc b.cc LIBS x y [LABELS l...] [TIMEOUT s] [OPT level])
+# A GoogleTest executable whose cases each show by name in ctest. LABELS default to unit; OPT is
+# the optimization level in the sanitizer builds (default 0, see visa_build_flags).
 function(visa_test)
-  cmake_parse_arguments(T "" "NAME;TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "" "NAME;TIMEOUT;OPT" "SOURCES;LIBS;LABELS" ${ARGN})
   if(NOT VISA_BUILD_TESTS)
     return()
   endif()
@@ -88,15 +99,31 @@ function(visa_test)
     add_dependencies(visa_server_tests ${T_NAME})
   endif()
   visa_strict(${T_NAME})
+  if(NOT DEFINED T_OPT)
+    set(T_OPT 0)
+  endif()
+  set_target_properties(${T_NAME} PROPERTIES VISA_SANITIZED_OPT ${T_OPT})
   target_link_libraries(${T_NAME} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main GTest::gmock)
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 120)
   endif()
   gtest_discover_tests(${T_NAME}
     WORKING_DIRECTORY ${CMAKE_BINARY_DIR}
-    PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}"
-               ENVIRONMENT "VISA_SHARED_DIR=${CMAKE_SOURCE_DIR}/../shared;VISA_BUILD_DIR=${CMAKE_BINARY_DIR};VISA_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
+    PROPERTIES TIMEOUT ${T_TIMEOUT}
     DISCOVERY_TIMEOUT 60)
+  # List-valued properties cannot go through gtest_discover_tests(PROPERTIES): it flattens them
+  # (CMake issue 17812), so only the first label and the first variable would arrive. ctest runs
+  # this file after the discovered tests' own, when ${T_NAME}_TESTS holds their names. COST (the
+  # timeout) makes a fresh ctest, with no timings of earlier runs, start the long tests first.
+  set(env "VISA_SHARED_DIR=${CMAKE_SOURCE_DIR}/../shared" "VISA_BUILD_DIR=${CMAKE_BINARY_DIR}"
+          "VISA_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+  set(props ${CMAKE_CURRENT_BINARY_DIR}/${T_NAME}_properties.cmake)
+  file(WRITE ${props}
+    "if(${T_NAME}_TESTS)\n"
+    "  set_tests_properties(\${${T_NAME}_TESTS} PROPERTIES\n"
+    "    LABELS [==[${T_LABELS}]==] ENVIRONMENT [==[${env}]==] COST ${T_TIMEOUT})\n"
+    "endif()\n")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${props})
 endfunction()
 
 # visa_fuzzer(NAME name SOURCES a.cc LIBS x y)
@@ -110,4 +137,5 @@ function(visa_fuzzer)
   visa_strict(${F_NAME})
   target_link_libraries(${F_NAME} PRIVATE ${F_LIBS})
   target_link_options(${F_NAME} PRIVATE -fsanitize=fuzzer)
+  set_target_properties(${F_NAME} PROPERTIES VISA_STATIC_ASAN ON VISA_FUZZ_TARGET ON)
 endfunction()

@@ -24,31 +24,38 @@ cmake --preset ci > /dev/null
 cmake --build --preset ci -j "$jobs"
 
 # libFuzzer targets (tests/fuzz/): each runs for fuzz_seconds from its seed corpus
-# tests/fuzz/corpus/<name without _fuzzer>/; any crash, timeout or sanitizer report fails CI and
-# leaves the input that caused it in build-ci/artifacts/. Add a target by adding its name here.
+# tests/fuzz/corpus/<name without _fuzzer>/, $jobs at a time (a fuzzer uses one core); any crash,
+# timeout or sanitizer report fails CI and leaves the input that caused it in build-ci/artifacts/.
+# Add a target by adding its name here.
 fuzz_targets=(canonicalize_fuzzer nuscenes_reader_fuzzer npy_fuzzer service_request_fuzzer)
 fuzz_seconds=${VISA_FUZZ_SECONDS:-40}
-step "fuzz: ${fuzz_targets[*]} (${fuzz_seconds}s each, clang + libFuzzer + ASan/UBSan)"
+step "fuzz: ${fuzz_targets[*]} (${fuzz_seconds}s each, $jobs at a time; libFuzzer + ASan/UBSan)"
 mkdir -p build-ci/artifacts
-# libFuzzer's link puts libstdc++ before the shared ASan runtime, which ASan refuses; preloading
-# the runtime puts it first, as for the Python tests.
-asan_rt=$(clang++ -print-file-name=libclang_rt.asan-x86_64.so)
-for target in "${fuzz_targets[@]}"; do
-  seeds="tests/fuzz/corpus/${target%_fuzzer}"
+fuzz() {
+  local target=$1 seeds="tests/fuzz/corpus/${1%_fuzzer}" work bin
   work=$(mktemp -d)  # new inputs go here, never into the checked-in seeds
   bin=$(find build-ci -type f -name "$target" -perm -u+x | head -n 1)
-  [ -n "$bin" ] || { echo "fuzz: $target was not built" >&2; exit 1; }
-  echo "fuzz: $target from $seeds"
-  if ! LD_PRELOAD="$asan_rt" "$bin" -max_total_time="$fuzz_seconds" -timeout=10 -rss_limit_mb=2048 \
+  [ -n "$bin" ] || { echo "fuzz: $target was not built" >&2; return 1; }
+  if ! "$bin" -max_total_time="$fuzz_seconds" -timeout=10 -rss_limit_mb=2048 \
       -print_final_stats=1 -artifact_prefix="build-ci/artifacts/$target-" "$work" "$seeds" \
       > "build-ci/$target.log" 2>&1; then
     tail -n 60 "build-ci/$target.log"
-    echo "fuzz: $target FAILED; reproduce with: LD_PRELOAD=$asan_rt $bin build-ci/artifacts/$target-*" >&2
-    exit 1
+    echo "fuzz: $target FAILED; reproduce with: $bin build-ci/artifacts/$target-*" >&2
+    return 1
   fi
-  grep -E "^stat::number_of_executed_units|^Done" "build-ci/$target.log" || true
+  echo "fuzz: $target from $seeds: $(grep -E '^stat::number_of_executed_units' "build-ci/$target.log")"
   rm -rf "$work"
+}
+running=() fuzz_failed=0
+for target in "${fuzz_targets[@]}"; do
+  fuzz "$target" & running+=($!)
+  if (( ${#running[@]} >= jobs )); then
+    wait "${running[0]}" || fuzz_failed=1
+    running=("${running[@]:1}")
+  fi
 done
+for pid in "${running[@]}"; do wait "$pid" || fuzz_failed=1; done
+(( fuzz_failed == 0 ))
 
 step "deploy recipes: yamllint, shell syntax, the image's runtime packages"
 yamllint -s deploy/k8s/

@@ -95,7 +95,7 @@ visa_test(NAME trainer_grpc_e2e_test SOURCES trainer_grpc_e2e_test.cc
 add_dependencies(trainer_grpc_e2e_test visa)
 
 visa_test(NAME extract_e2e_test SOURCES extract_e2e_test.cc LIBS visa::testing visa::extract
-  LABELS e2e)
+  LABELS e2e TIMEOUT 300)
 target_compile_definitions(extract_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
   GEN_BIN="$<TARGET_FILE:visa_gen_dataset>")
 add_dependencies(extract_e2e_test visa visa_gen_dataset)

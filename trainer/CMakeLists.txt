@@ -25,6 +25,8 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 target_link_libraries(visa_trainer PUBLIC visa::core Eigen3::Eigen PRIVATE PkgConfig::LIBZIP)
 visa_strict(visa_trainer)
+# Eigen arithmetic: -O2 under the sanitizers too, or the demo test takes ten minutes.
+set_target_properties(visa_trainer PROPERTIES VISA_SANITIZED_OPT 2)
 
 # visa::trainer_fetch: audits for training frames (LRU cache, prefetch) from a JSONL export or
 # a bank directory. The gRPC source has a target of its own (visa::trainer_grpc, below).
@@ -44,6 +46,7 @@ add_library(visa_trainer_demo train_demo.cc)
 add_library(visa::trainer_demo ALIAS visa_trainer_demo)
 target_link_libraries(visa_trainer_demo PUBLIC visa::trainer_nuscenes visa::trainer_fetch)
 visa_strict(visa_trainer_demo)
+set_target_properties(visa_trainer_demo PROPERTIES VISA_SANITIZED_OPT 2 VISA_FUZZ_COVERAGE OFF)
 add_executable(visa_train_demo train_demo_main.cc)
 target_link_libraries(visa_train_demo PRIVATE visa::trainer_demo visa::cli)
 visa_strict(visa_train_demo)

@@ -15,6 +15,7 @@ add_library(visa::nuscenes ALIAS visa_nuscenes)
 target_include_directories(visa_nuscenes PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_nuscenes PUBLIC visa::core Eigen3::Eigen PRIVATE simdjson::simdjson)
 visa_strict(visa_nuscenes)
+set_target_properties(visa_nuscenes PROPERTIES VISA_SANITIZED_OPT 2)  # Eigen geometry per box
 
 visa_test(NAME nuscenes_test
   SOURCES geometry_test.cc occlusion_test.cc splits_test.cc json_array_stream_test.cc

@@ -39,6 +39,8 @@ target_include_directories(visa_synthetic PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_synthetic PUBLIC visa::testing visa::nuscenes
   PRIVATE ${OpenCV_LIBS} PkgConfig::LIBZIP Threads::Threads)
 visa_strict(visa_synthetic)
+# Painting and labelling are per-pixel Eigen loops: -O2 under the sanitizers too.
+set_target_properties(visa_synthetic PROPERTIES VISA_SANITIZED_OPT 2 VISA_FUZZ_COVERAGE OFF)
 
 add_executable(visa_gen_dataset gen_dataset_main.cc)
 target_link_libraries(visa_gen_dataset PRIVATE visa::synthetic visa::cli)
