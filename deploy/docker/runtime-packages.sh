@@ -3,7 +3,12 @@
 # runtime image must install. Used by deploy/docker/Dockerfile; CI runs it on the built binary.
 set -euo pipefail
 bin=${1:?usage: runtime-packages.sh BINARY}
-ldd "$bin" | awk '/=> \// {print $3}' | while read -r lib; do
-  real=$(readlink -f "$lib")
-  dpkg -S "$lib" 2>/dev/null || dpkg -S "$real" 2>/dev/null || dpkg -S "${lib#/usr}" 2>/dev/null || true
-done | cut -d: -f1 | sort -u
+# One dpkg -S for every library (each call reads the whole package database: one per library
+# took 48 s in CI). Each library is asked under its path, its resolved path and its path
+# without /usr (Debian 12 merges /lib into /usr/lib; dpkg knows one of them).
+paths=()
+while read -r lib; do
+  paths+=("$lib" "$(readlink -f "$lib")" "${lib#/usr}")
+done < <(ldd "$bin" | awk '/=> \// {print $3}')
+(( ${#paths[@]} )) || exit 0
+{ dpkg -S "${paths[@]}" 2>/dev/null || true; } | cut -d: -f1 | sort -u
