@@ -26,17 +26,23 @@ endif()
 # libFuzzer's coverage instrumentation (every comparison traced) where a fuzz target can reach:
 # the libraries and the fuzz targets, not tests or tools, and not a library that sets
 # VISA_FUZZ_COVERAGE OFF (hot code no fuzz target links: it costs the tests minutes).
-set(visa_fuzz_coverage "$<AND:$<BOOL:${VISA_FUZZ}>,$<OR:$<STREQUAL:$<TARGET_PROPERTY:TYPE>,STATIC_LIBRARY>,$<BOOL:$<TARGET_PROPERTY:VISA_FUZZ_TARGET>>>,$<NOT:$<STREQUAL:$<TARGET_PROPERTY:VISA_FUZZ_COVERAGE>,OFF>>>")
+set(visa_fuzz_reaches "$<OR:$<STREQUAL:$<TARGET_PROPERTY:TYPE>,STATIC_LIBRARY>,\
+$<BOOL:$<TARGET_PROPERTY:VISA_FUZZ_TARGET>>>")
+set(visa_fuzz_opted_out "$<STREQUAL:$<TARGET_PROPERTY:VISA_FUZZ_COVERAGE>,OFF>")
+set(visa_fuzz_coverage
+    "$<AND:$<BOOL:${VISA_FUZZ}>,${visa_fuzz_reaches},$<NOT:${visa_fuzz_opted_out}>>")
+set(visa_opt "$<TARGET_PROPERTY:VISA_SANITIZED_OPT>")  # empty: the default, 1
 if(VISA_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   # -O1 with line tables only: readable stacks at a fraction of the compile time of full debug
   # information. A target's VISA_SANITIZED_OPT property overrides the level: visa_test() sets 0
   # (a test's own code is not where the time goes at run time, and -O0 compiles it in 60% of the
-  # time), and code whose speed the tests feel sets 2 (the trainer's Eigen arithmetic). vptr checks need the C++ part of the UBSan runtime, which a Python extension
-  # module cannot link; every other check stays on.
+  # time), and code whose speed the tests feel sets 2 (the trainer's Eigen arithmetic). vptr
+  # checks need the C++ part of the UBSan runtime, which a Python extension module cannot link;
+  # every other check stays on.
   target_compile_options(visa_build_flags INTERFACE
     -fsanitize=address,undefined -fno-sanitize=vptr -fno-omit-frame-pointer
     -fno-sanitize-recover=all $<${visa_fuzz_coverage}:-fsanitize=fuzzer-no-link>
-    -O$<IF:$<STREQUAL:$<TARGET_PROPERTY:VISA_SANITIZED_OPT>,>,1,$<TARGET_PROPERTY:VISA_SANITIZED_OPT>>
+    -O$<IF:$<STREQUAL:${visa_opt},>,1,${visa_opt}>
     -gline-tables-only)
   target_link_options(visa_build_flags INTERFACE -fsanitize=address,undefined -fno-sanitize=vptr)
   # One shared ASan runtime for executables and the Python extension alike: the interpreter
@@ -48,8 +54,9 @@ if(VISA_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   get_filename_component(visa_asan_dir ${VISA_ASAN_RUNTIME} DIRECTORY)
   # A libFuzzer target links the static runtime instead (VISA_STATIC_ASAN, set by visa_fuzzer()):
   # libFuzzer's link puts libstdc++ ahead of a shared runtime, which ASan refuses at start-up.
+  set(visa_shared_asan "-shared-libasan;LINKER:-rpath,${visa_asan_dir}")
   target_link_options(visa_build_flags INTERFACE
-    "$<$<NOT:$<BOOL:$<TARGET_PROPERTY:VISA_STATIC_ASAN>>>:-shared-libasan;LINKER:-rpath,${visa_asan_dir}>")
+    "$<$<NOT:$<BOOL:$<TARGET_PROPERTY:VISA_STATIC_ASAN>>>:${visa_shared_asan}>")
 elseif(VISA_SANITIZE)
   target_compile_options(visa_build_flags INTERFACE
     -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
@@ -79,11 +86,11 @@ endfunction()
 add_custom_target(visa_unit_tests)
 add_custom_target(visa_server_tests)
 
-# visa_test(NAME name SOURCES a.cc b.cc LIBS x y [LABELS l...] [TIMEOUT s] [OPT level])
-# A GoogleTest executable whose cases each show by name in ctest. LABELS default to unit; OPT is
-# the optimization level in the sanitizer builds (default 0, see visa_build_flags).
+# visa_test(NAME name SOURCES a.cc b.cc LIBS x y [LABELS l...] [TIMEOUT s])
+# A GoogleTest executable whose cases each show by name in ctest. LABELS default to unit. In
+# the sanitizer builds it compiles at -O0 (VISA_SANITIZED_OPT, see visa_build_flags).
 function(visa_test)
-  cmake_parse_arguments(T "" "NAME;TIMEOUT;OPT" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "" "NAME;TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
   if(NOT VISA_BUILD_TESTS)
     return()
   endif()
@@ -99,10 +106,7 @@ function(visa_test)
     add_dependencies(visa_server_tests ${T_NAME})
   endif()
   visa_strict(${T_NAME})
-  if(NOT DEFINED T_OPT)
-    set(T_OPT 0)
-  endif()
-  set_target_properties(${T_NAME} PROPERTIES VISA_SANITIZED_OPT ${T_OPT})
+  set_target_properties(${T_NAME} PROPERTIES VISA_SANITIZED_OPT 0)
   target_link_libraries(${T_NAME} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main GTest::gmock)
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 120)

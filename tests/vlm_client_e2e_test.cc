@@ -84,6 +84,14 @@ class Collector {
       cv_.notify_all();
     };
   }
+  // Submits every request, stopping at the first refusal. Paint them all before: painting JPEGs
+  // under a sanitizer outlasts the requests themselves, and the queue would drain as it filled.
+  Status SubmitAll(VlmClient& client, std::vector<VlmRequest> requests) {
+    for (VlmRequest& r : requests) {
+      if (Status s = client.Submit(std::move(r), Callback()); !s.ok()) return s;
+    }
+    return Status::Ok();
+  }
   std::vector<VlmResult> WaitFor(size_t n, std::chrono::seconds limit = std::chrono::seconds(30)) {
     std::unique_lock<std::mutex> lock(mu_);
     cv_.wait_for(lock, limit, [&] { return results_.size() >= n; });
@@ -343,13 +351,11 @@ TEST(VlmClientE2E, InFlightLimitHoldsAndConnectionsAreReused) {
   EXPECT_EQ(client->FreeCapacity(), 4);
   Collector col;
   constexpr int kN = 60;
-  // Painted first: painting 60 JPEGs under a sanitizer outlasts the 300 ms the requests take,
-  // and the queue would be empty before the last Submit.
   std::vector<VlmRequest> requests;
   for (int i = 0; i < kN; ++i) {
     requests.push_back(Crop(ObjectClassAt(i % 10), static_cast<uint64_t>(i)));
   }
-  for (VlmRequest& r : requests) ASSERT_TRUE(client->Submit(std::move(r), col.Callback()).ok());
+  ASSERT_TRUE(col.SubmitAll(*client, std::move(requests)).ok());
   EXPECT_EQ(client->FreeCapacity(), 0);
   std::vector<VlmResult> results = col.WaitFor(kN);
   ASSERT_EQ(results.size(), static_cast<size_t>(kN));
@@ -380,10 +386,10 @@ TEST(VlmClientE2E, EndpointsShareWorkByLeastInFlight) {
   EXPECT_EQ(client->FreeCapacity(), 5);
   Collector col;
   constexpr int kN = 80;
-  std::vector<VlmRequest> requests;  // painted first, as above
+  std::vector<VlmRequest> requests;
   for (int i = 0; i < kN; ++i)
     requests.push_back(Crop(ObjectClass::kCar, static_cast<uint64_t>(i)));
-  for (VlmRequest& r : requests) ASSERT_TRUE(client->Submit(std::move(r), col.Callback()).ok());
+  ASSERT_TRUE(col.SubmitAll(*client, std::move(requests)).ok());
   std::vector<VlmResult> results = col.WaitFor(kN);
   std::map<std::string, int> by_endpoint;
   for (const VlmResult& r : results) {
@@ -424,10 +430,10 @@ TEST(VlmClientE2E, CircuitBreakerPausesAFailingEndpointAndProbesIt) {
   ASSERT_NE(client, nullptr);
   Collector col;
   constexpr int kN = 60;
-  std::vector<VlmRequest> requests;  // painted first, as above
+  std::vector<VlmRequest> requests;
   for (int i = 0; i < kN; ++i)
     requests.push_back(Crop(ObjectClass::kBus, static_cast<uint64_t>(i)));
-  for (VlmRequest& r : requests) ASSERT_TRUE(client->Submit(std::move(r), col.Callback()).ok());
+  ASSERT_TRUE(col.SubmitAll(*client, std::move(requests)).ok());
   std::vector<VlmResult> results = col.WaitFor(kN);
   for (const VlmResult& r : results) {
     EXPECT_TRUE(r.status.ok()) << r.status.ToString();

@@ -10,5 +10,4 @@ paths=()
 while read -r lib; do
   paths+=("$lib" "$(readlink -f "$lib")" "${lib#/usr}")
 done < <(ldd "$bin" | awk '/=> \// {print $3}')
-(( ${#paths[@]} )) || exit 0
 { dpkg -S "${paths[@]}" 2>/dev/null || true; } | cut -d: -f1 | sort -u
