@@ -235,6 +235,7 @@ class DatasetBuilder {
           calibrated_index_[c.token] = static_cast<int>(ds_->calibrated_.size());
           ds_->calibrated_.push_back(c);
           c = CalibratedSensor();
+          sensor = Token();
           return Status::Ok();
         });
   }
@@ -300,6 +301,7 @@ class DatasetBuilder {
             return Status::InvalidArgument("scene_token " + scene.Hex() + " is not in scene");
           }
           s = Sample();
+          scene = Token();
           return Status::Ok();
         });
   }
@@ -327,7 +329,11 @@ class DatasetBuilder {
         },
         [&]() -> Status {
           Status st = KeepSampleData(d, sample, ego, calib, filename, key_frame);
+          // Nothing carries over to the next element: a field it lacks is absent, not the last
+          // one's (and `filename` points into the parser's buffer, reused by the next element).
           d = SampleData();
+          sample = ego = calib = Token();
+          filename = {};
           key_frame = false;
           return st;
         });
@@ -421,6 +427,7 @@ class DatasetBuilder {
           ds_->instance_index_[in.token] = static_cast<int>(ds_->instances_.size());
           ds_->instances_.push_back(std::move(in));
           in = Instance();
+          category = Token();
           return Status::Ok();
         });
   }
@@ -479,7 +486,8 @@ class DatasetBuilder {
             prev_next_.push_back({prev, next});
           }
           a = Annotation();
-          prev = next = Token();
+          sample = instance = prev = next = Token();
+          visibility = {};
           return Status::Ok();
         });
   }

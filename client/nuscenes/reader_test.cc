@@ -167,5 +167,38 @@ TEST(Reader, TablePathsThatLeaveTheDatarootAreRefused) {
   }
 }
 
+// A field an element lacks is absent, never the previous element's value: a later key frame
+// without its filename or its calibrated_sensor_token, a later annotation without its
+// sample_token, are INVALID_ARGUMENT naming the field. (Carrying the filename over once read
+// freed parser memory: found by nuscenes_reader_fuzzer.)
+TEST(Reader, AFieldAnElementLacksIsNotTakenFromThePreviousOne) {
+  struct Case {
+    const char* table;
+    const char* field;
+  };
+  const Case cases[] = {
+      {"sample_data", "filename"},           {"sample_data", "calibrated_sensor_token"},
+      {"sample_annotation", "sample_token"}, {"sample", "scene_token"},
+      {"instance", "category_token"},        {"calibrated_sensor", "sensor_token"},
+  };
+  for (const Case& c : cases) {
+    Fixture f = Make();
+    const std::string path = f.root + "/v1.0-test/" + c.table + ".json";
+    std::string text = visa::testing::ReadFile(path);
+    const std::string key = std::string("\"") + c.field + "\"";
+    size_t first = text.find(key);
+    ASSERT_NE(first, std::string::npos) << c.table;
+    size_t second = text.find(key, first + 1);
+    ASSERT_NE(second, std::string::npos) << c.table;
+    text[second + 1] = 'X';  // renamed: an unknown key, so the element has no such field
+    std::ofstream(path) << text;
+    Status st = LoadDataset({f.root, "v1.0-test"}).status();
+    EXPECT_EQ(st.code(), StatusCode::kInvalidArgument) << c.table << " " << c.field;
+    EXPECT_NE(st.message().find(std::string(c.table) + ".json"), std::string::npos)
+        << st.ToString();
+    EXPECT_NE(st.message().find(c.field), std::string::npos) << st.ToString();
+  }
+}
+
 }  // namespace
 }  // namespace visa::nuscenes
