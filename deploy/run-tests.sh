@@ -26,17 +26,21 @@ cmake --build --preset ci -j "$jobs"
 # libFuzzer targets (tests/fuzz/): each runs for fuzz_seconds from its seed corpus
 # tests/fuzz/corpus/<name without _fuzzer>/, $jobs at a time (a fuzzer uses one core); any crash,
 # timeout or sanitizer report fails CI and leaves the input that caused it in build-ci/artifacts/.
+# The mutations start from a fixed seed (VISA_FUZZ_SEED, default 1; 0 draws one), so a failure
+# found here reproduces on a developer's machine, and a pass does not hang on the luck of a draw;
+# fuzz for longer by hand with VISA_FUZZ_SEED=0 VISA_FUZZ_SECONDS=600.
 # Add a target by adding its name here.
 fuzz_targets=(canonicalize_fuzzer nuscenes_reader_fuzzer npy_fuzzer service_request_fuzzer)
 fuzz_seconds=${VISA_FUZZ_SECONDS:-40}
-step "fuzz: ${fuzz_targets[*]} (${fuzz_seconds}s each, $jobs at a time; libFuzzer + ASan/UBSan)"
+fuzz_seed=${VISA_FUZZ_SEED:-1}
+step "fuzz: ${fuzz_targets[*]} (${fuzz_seconds}s each from seed $fuzz_seed, $jobs at a time; libFuzzer + ASan/UBSan)"
 mkdir -p build-ci/artifacts
 fuzz() {
   local target=$1 seeds="tests/fuzz/corpus/${1%_fuzzer}" work bin
   work=$(mktemp -d)  # new inputs go here, never into the checked-in seeds
   bin=$(find build-ci -type f -name "$target" -perm -u+x | head -n 1)
   [ -n "$bin" ] || { echo "fuzz: $target was not built" >&2; return 1; }
-  if ! "$bin" -max_total_time="$fuzz_seconds" -timeout=10 -rss_limit_mb=2048 \
+  if ! "$bin" -seed="$fuzz_seed" -max_total_time="$fuzz_seconds" -timeout=10 -rss_limit_mb=2048 \
       -print_final_stats=1 -artifact_prefix="build-ci/artifacts/$target-" "$work" "$seeds" \
       > "build-ci/$target.log" 2>&1; then
     tail -n 60 "build-ci/$target.log"

@@ -134,6 +134,9 @@ int ServiceSeeds(const fs::path& out) {
   v1::GetAuditRequest get;
   get.set_audit_key(key);
   Request(out, "get_audit", 3, kReader, get);
+  // Found by CI's fuzz run: a key that spells another caller's token comes back in NOT_FOUND.
+  get.set_audit_key("0fuzz-writer-token-5a6b7c8d9c4d1");
+  Request(out, "get_audit_key_spells_token", 3, kReader, get);
   v1::BatchGetAuditsRequest batch;
   batch.add_audit_keys(key);
   batch.add_audit_keys(storage::SampleAudit(7, 9).crop.audit_key);

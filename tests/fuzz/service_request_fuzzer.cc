@@ -12,7 +12,7 @@
 //   - no call fails with UNKNOWN or INTERNAL (bad input is INVALID_ARGUMENT / NOT_FOUND ...);
 //   - a caller without a token is UNAUTHENTICATED, an unknown token UNAUTHENTICATED, a reader
 //     calling SubmitCrops or an admin RPC PERMISSION_DENIED;
-//   - every error has a message, and no message carries a token.
+//   - every error has a message, and no message carries a token the request did not spell.
 // Seeds: tests/fuzz/corpus/service_request/ (written by make_fuzz_seeds.cc).
 #include <grpcpp/grpcpp.h>
 
@@ -212,7 +212,12 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   Check(st.error_code() != grpc::StatusCode::UNKNOWN);
   Check(st.error_code() != grpc::StatusCode::INTERNAL);
   if (!st.ok()) Check(!st.error_message().empty());
-  for (int t = 1; t < 5; ++t) Check(st.error_message().find(kTokens[t]) == std::string::npos);
+  // A message may echo what the caller sent (a NOT_FOUND names the key asked for, and a key may
+  // spell a token), but never a token that is not in the request itself.
+  for (int t = 1; t < 5; ++t) {
+    if (body.find(kTokens[t]) == std::string::npos)
+      Check(st.error_message().find(kTokens[t]) == std::string::npos);
+  }
   if (caller == 0 || caller == 4) Check(st.error_code() == grpc::StatusCode::UNAUTHENTICATED);
   const bool needs_writer =
       rpc == kSubmitCrops || rpc == kPause || rpc == kResume || rpc == kRetryFailed;
