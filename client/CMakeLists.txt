@@ -40,9 +40,6 @@ target_link_libraries(visa_client
   PUBLIC visa::core visa::cli visa::audit_client visa::proto gRPC::grpc++ Eigen3::Eigen ${OpenCV_LIBS} visa::extract
   PUBLIC visa::storage
   PRIVATE visa::server)
-target_compile_definitions(visa_client PRIVATE VISA_VERSION="${PROJECT_VERSION}")
-target_include_directories(visa_client PRIVATE ${VISA_GEN_DIR})
-add_dependencies(visa_client visa_git_revision)
 visa_strict(visa_client)
 
 # The `visa` binary: every subcommand.

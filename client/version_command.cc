@@ -1,31 +1,13 @@
 #include "client/version_command.h"
 
-#include <grpcpp/grpcpp.h>
-
 #include <iostream>
-#include <opencv2/core/version.hpp>
-#include <sstream>
 
 #include "client/flags.h"
-#include "server/curl_info.h"
-#include "storage/sqlite_info.h"
-#include "visa_git_revision.h"  // generated at build time
-
-#ifndef VISA_VERSION
-#define VISA_VERSION "unknown"
-#endif
+#include "server/version_info.h"
 
 namespace visa::cli {
 
-std::string VersionText() {
-  std::ostringstream o;
-  o << "visa " << VISA_VERSION << " (git " << VISA_GIT_REVISION << ")\n"
-    << "  gRPC    " << grpc::Version() << "\n"
-    << "  SQLite  " << storage::SqliteVersion() << "\n"
-    << "  OpenCV  " << CV_VERSION << "\n"
-    << "  libcurl " << server::CurlVersion() << "\n";
-  return o.str();
-}
+std::string VersionText() { return server::VersionText(server::BuildVersionInfo()); }
 
 int RunVersion(const Args& args) {
   FlagSet flags("visa version", "Prints the version, the git revision and library versions.",

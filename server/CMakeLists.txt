@@ -23,9 +23,11 @@ add_library(visa_server
   grpc_edge.cc
   limits.cc
   log.cc
+  meta_service.cc
   serve_command.cc
   serve_config.cc
   ticker.cc
+  version_info.cc
 )
 add_library(visa::server ALIAS visa_server)
 target_include_directories(visa_server PUBLIC ${PROJECT_SOURCE_DIR})
@@ -33,6 +35,10 @@ target_link_libraries(visa_server PUBLIC visa::core visa::storage visa::proto vi
                       visa::vlm gRPC::grpc++
                       visa::cli
                       PRIVATE gRPC::grpc++_reflection CURL::libcurl OpenCV::imgcodecs tomlplusplus::tomlplusplus)
+# version_info.cc: the project version and the commit, for `visa version` and Meta/GetVersion.
+target_compile_definitions(visa_server PRIVATE VISA_VERSION="${PROJECT_VERSION}")
+target_include_directories(visa_server PRIVATE ${VISA_GEN_DIR})
+add_dependencies(visa_server visa_git_revision)
 visa_strict(visa_server)
 
 visa_test(NAME server_test SOURCES curl_info_test.cc LIBS visa::server LABELS unit server)

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "server/audit_service.h"
+#include "server/meta_service.h"
 
 namespace visa::server {
 namespace {
@@ -51,6 +52,7 @@ StatusOr<std::unique_ptr<AuditServer>> AuditServer::Start(const ServeConfig& con
   s->tls_ = tls;
   s->service_ = std::make_unique<AuditServiceImpl>(bank, tokens, config.limits, work);
   s->health_ = std::make_unique<HealthServiceImpl>(s->service_.get());
+  s->meta_ = std::make_unique<MetaServiceImpl>(tokens);
 
   if (config.reflection) grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder b;
@@ -59,6 +61,7 @@ StatusOr<std::unique_ptr<AuditServer>> AuditServer::Start(const ServeConfig& con
   b.SetMaxSendMessageSize(static_cast<int>(config.limits.max_message_bytes));
   b.RegisterService(s->service_.get());
   b.RegisterService(s->health_.get());
+  b.RegisterService(s->meta_.get());
   s->server_ = b.BuildAndStart();
   if (s->server_ == nullptr || s->port_ == 0) {
     return Status::Unavailable("server.listen: cannot listen on " + config.listen);

@@ -1,8 +1,8 @@
 // The gRPC server of `visa serve`: only the ServerBuilder wiring. It serves
-// visa.v1.AuditService, grpc.health.v1.Health and (unless turned off) server reflection, on
-// the configured address (loopback by default; port 0 picks a free one), with TLS when a
-// certificate and key are given and mutual TLS when a client CA is given too, and with an
-// explicit maximum message size both ways.
+// visa.v1.AuditService, visa.v1.Meta (GetVersion), grpc.health.v1.Health and (unless turned
+// off) server reflection, on the configured address (loopback by default; port 0 picks a free
+// one), with TLS when a certificate and key are given and mutual TLS when a client CA is given
+// too, and with an explicit maximum message size both ways.
 //
 //   StatusOr<std::unique_ptr<AuditServer>> s = AuditServer::Start(config, bank, &tokens, worker);
 //   Log(..., {{"port", std::to_string((*s)->port())}});
@@ -32,6 +32,7 @@ namespace visa::server {
 
 class AuditServiceImpl;
 class HealthServiceImpl;
+class MetaServiceImpl;
 
 class AuditServer {
  public:
@@ -53,6 +54,7 @@ class AuditServer {
   AuditServer() = default;
   std::unique_ptr<AuditServiceImpl> service_;
   std::unique_ptr<HealthServiceImpl> health_;
+  std::unique_ptr<MetaServiceImpl> meta_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;
   bool tls_ = false;

@@ -14,9 +14,11 @@
 
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/proto_convert.h"
+#include "server/version_info.h"
 #include "storage/bank.h"
 #include "tests/service_harness.h"
 #include "visa/v1/audit_service.grpc.pb.h"
+#include "visa/v1/version.grpc.pb.h"
 
 namespace visa::testing {
 namespace {
@@ -72,6 +74,27 @@ TEST_F(ServiceQueryTest, GetAuditReturnsTheStoredRecordExactly) {
   }
   StatusOr<AuditRecord> missing = c->GetAudit((*crops_)[kAudited].audit_key);
   EXPECT_EQ(missing.status().code(), StatusCode::kNotFound);
+}
+
+// Meta/GetVersion names the build serving: the same text `visa version` of that binary prints,
+// with a real revision and real library versions (this tree is a git checkout).
+TEST_F(ServiceQueryTest, GetVersionNamesTheServingBuild) {
+  auto channel = grpc::CreateChannel(server_->address(), grpc::InsecureChannelCredentials());
+  auto meta = v1::Meta::NewStub(channel);
+  grpc::ClientContext ctx;
+  ctx.AddMetadata("authorization", "Bearer " + TokenOf(TestRole::kReader));
+  v1::VersionInfo v;
+  grpc::Status s = meta->GetVersion(&ctx, v1::GetVersionRequest(), &v);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  RunResult printed = RunProcess({VISA_BIN, "version"});
+  ASSERT_EQ(printed.exit_code, 0) << printed.err;
+  EXPECT_EQ(server::VersionText(v), printed.out);
+  EXPECT_NE(v.git_revision(), "unknown");
+  EXPECT_EQ(v.git_revision().size(), 12u);
+  EXPECT_EQ(v.sqlite_version().substr(0, 2), "3.");
+  EXPECT_FALSE(v.grpc_version().empty());
+  EXPECT_FALSE(v.opencv_version().empty());
+  EXPECT_FALSE(v.curl_version().empty());
 }
 
 TEST_F(ServiceQueryTest, BatchGetKeepsRequestOrderAndNamesMissingKeys) {
@@ -229,8 +252,12 @@ TEST_F(ServiceQueryTest, DeadlinesAreHonoured) {
 
 // ---- the auth matrix: every RPC x no token / reader / writer / admin.
 
-using Call = std::function<grpc::Status(v1::AuditService::Stub*, grpc::health::v1::Health::Stub*,
-                                        grpc::ClientContext*)>;
+struct Stubs {
+  v1::AuditService::Stub* audit;
+  grpc::health::v1::Health::Stub* health;
+  v1::Meta::Stub* meta;
+};
+using Call = std::function<grpc::Status(const Stubs&, grpc::ClientContext*)>;
 
 struct RpcCase {
   const char* name;
@@ -249,9 +276,9 @@ std::vector<RpcCase> RpcCases(const std::string& dir, const std::vector<CropReco
   };
   return {
       {"SubmitCrops", TestRole::kWriter, grpc::StatusCode::OK,
-       [crop, image](auto* s, auto*, grpc::ClientContext* ctx) {
+       [crop, image](const Stubs& st, grpc::ClientContext* ctx) {
          v1::SubmitSummary sum;
-         auto w = s->SubmitCrops(ctx, &sum);
+         auto w = st.audit->SubmitCrops(ctx, &sum);
          v1::Crop c;
          server::ToProto(crop, c.mutable_record());
          c.set_image(image);
@@ -260,68 +287,73 @@ std::vector<RpcCase> RpcCases(const std::string& dir, const std::vector<CropReco
          return w->Finish();
        }},
       {"GetProgress", TestRole::kReader, grpc::StatusCode::OK,
-       [](auto* s, auto*, grpc::ClientContext* ctx) {
+       [](const Stubs& st, grpc::ClientContext* ctx) {
          v1::Progress p;
-         return s->GetProgress(ctx, v1::GetProgressRequest(), &p);
+         return st.audit->GetProgress(ctx, v1::GetProgressRequest(), &p);
        }},
       {"WatchProgress", TestRole::kReader, grpc::StatusCode::DEADLINE_EXCEEDED,
-       [finish_stream](auto* s, auto*, grpc::ClientContext* ctx) {
+       [finish_stream](const Stubs& st, grpc::ClientContext* ctx) {
          v1::Progress p;
-         return finish_stream(s->WatchProgress(ctx, v1::WatchProgressRequest()), &p);
+         return finish_stream(st.audit->WatchProgress(ctx, v1::WatchProgressRequest()), &p);
        }},
       {"GetAudit", TestRole::kReader, grpc::StatusCode::OK,
-       [key](auto* s, auto*, grpc::ClientContext* ctx) {
+       [key](const Stubs& st, grpc::ClientContext* ctx) {
          v1::GetAuditRequest r;
          r.set_audit_key(key);
          v1::AuditRecord out;
-         return s->GetAudit(ctx, r, &out);
+         return st.audit->GetAudit(ctx, r, &out);
        }},
       {"BatchGetAudits", TestRole::kReader, grpc::StatusCode::OK,
-       [key](auto* s, auto*, grpc::ClientContext* ctx) {
+       [key](const Stubs& st, grpc::ClientContext* ctx) {
          v1::BatchGetAuditsRequest r;
          r.add_audit_keys(key);
          v1::BatchGetAuditsResponse out;
-         return s->BatchGetAudits(ctx, r, &out);
+         return st.audit->BatchGetAudits(ctx, r, &out);
        }},
       {"ListAudits", TestRole::kReader, grpc::StatusCode::OK,
-       [](auto* s, auto*, grpc::ClientContext* ctx) {
+       [](const Stubs& st, grpc::ClientContext* ctx) {
          v1::ListAuditsRequest r;
          r.set_limit(1);
          v1::ListAuditsPage p;
-         auto reader = s->ListAudits(ctx, r);
+         auto reader = st.audit->ListAudits(ctx, r);
          while (reader->Read(&p)) {
          }
          return reader->Finish();
        }},
       {"GetStats", TestRole::kReader, grpc::StatusCode::OK,
-       [](auto* s, auto*, grpc::ClientContext* ctx) {
+       [](const Stubs& st, grpc::ClientContext* ctx) {
          v1::Stats out;
-         return s->GetStats(ctx, v1::GetStatsRequest(), &out);
+         return st.audit->GetStats(ctx, v1::GetStatsRequest(), &out);
        }},
       {"Pause", TestRole::kAdmin, grpc::StatusCode::FAILED_PRECONDITION,  // no workers here
-       [](auto* s, auto*, grpc::ClientContext* ctx) {
+       [](const Stubs& st, grpc::ClientContext* ctx) {
          v1::AdminReply out;
-         return s->Pause(ctx, v1::PauseRequest(), &out);
+         return st.audit->Pause(ctx, v1::PauseRequest(), &out);
        }},
       {"Resume", TestRole::kAdmin, grpc::StatusCode::FAILED_PRECONDITION,
-       [](auto* s, auto*, grpc::ClientContext* ctx) {
+       [](const Stubs& st, grpc::ClientContext* ctx) {
          v1::AdminReply out;
-         return s->Resume(ctx, v1::ResumeRequest(), &out);
+         return st.audit->Resume(ctx, v1::ResumeRequest(), &out);
        }},
       {"RetryFailed", TestRole::kAdmin, grpc::StatusCode::OK,
-       [](auto* s, auto*, grpc::ClientContext* ctx) {
+       [](const Stubs& st, grpc::ClientContext* ctx) {
          v1::RetryFailedReply out;
-         return s->RetryFailed(ctx, v1::RetryFailedRequest(), &out);
+         return st.audit->RetryFailed(ctx, v1::RetryFailedRequest(), &out);
        }},
       {"Health.Check", TestRole::kReader, grpc::StatusCode::OK,
-       [](auto*, auto* h, grpc::ClientContext* ctx) {
+       [](const Stubs& st, grpc::ClientContext* ctx) {
          grpc::health::v1::HealthCheckResponse out;
-         return h->Check(ctx, grpc::health::v1::HealthCheckRequest(), &out);
+         return st.health->Check(ctx, grpc::health::v1::HealthCheckRequest(), &out);
        }},
       {"Health.Watch", TestRole::kReader, grpc::StatusCode::DEADLINE_EXCEEDED,
-       [finish_stream](auto*, auto* h, grpc::ClientContext* ctx) {
+       [finish_stream](const Stubs& st, grpc::ClientContext* ctx) {
          grpc::health::v1::HealthCheckResponse out;
-         return finish_stream(h->Watch(ctx, grpc::health::v1::HealthCheckRequest()), &out);
+         return finish_stream(st.health->Watch(ctx, grpc::health::v1::HealthCheckRequest()), &out);
+       }},
+      {"Meta.GetVersion", TestRole::kReader, grpc::StatusCode::OK,
+       [](const Stubs& st, grpc::ClientContext* ctx) {
+         v1::VersionInfo out;
+         return st.meta->GetVersion(ctx, v1::GetVersionRequest(), &out);
        }},
   };
 }
@@ -330,6 +362,8 @@ TEST_F(ServiceQueryTest, AuthMatrix) {
   auto channel = grpc::CreateChannel(server_->address(), grpc::InsecureChannelCredentials());
   auto stub = v1::AuditService::NewStub(channel);
   auto health = grpc::health::v1::Health::NewStub(channel);
+  auto meta = v1::Meta::NewStub(channel);
+  const Stubs stubs{stub.get(), health.get(), meta.get()};
   int checked = 0;
   for (const RpcCase& rpc : RpcCases(*dir_, *crops_)) {
     for (TestRole role :
@@ -343,7 +377,7 @@ TEST_F(ServiceQueryTest, AuthMatrix) {
                          std::chrono::milliseconds(watch ? 300 : 10000));
         if (role != TestRole::kNone) ctx.AddMetadata("authorization", "Bearer " + TokenOf(role));
         if (wrong_token) ctx.AddMetadata("authorization", "Bearer not-a-known-token-123456");
-        grpc::Status s = rpc.call(stub.get(), health.get(), &ctx);
+        grpc::Status s = rpc.call(stubs, &ctx);
         grpc::StatusCode want;
         if (role == TestRole::kNone) {
           want = grpc::StatusCode::UNAUTHENTICATED;
@@ -362,7 +396,7 @@ TEST_F(ServiceQueryTest, AuthMatrix) {
       }
     }
   }
-  EXPECT_EQ(checked, 12 * 5);
+  EXPECT_EQ(checked, 13 * 5);
   std::string log = server_->log();
   for (TestRole t : {TestRole::kReader, TestRole::kWriter, TestRole::kAdmin}) {
     EXPECT_EQ(log.find(TokenOf(t)), std::string::npos) << "a token is in the server log";
@@ -579,7 +613,7 @@ TEST_F(ServiceQueryTest, PythonClientFindsTheServiceByReflectionAndFetchesAnAudi
   std::vector<std::string> services = out["services"];
   EXPECT_EQ(services, (std::vector<std::string>{"grpc.health.v1.Health",
                                                 "grpc.reflection.v1alpha.ServerReflection",
-                                                "visa.v1.AuditService"}));
+                                                "visa.v1.AuditService", "visa.v1.Meta"}));
   EXPECT_EQ(out["health"], "SERVING");
   EXPECT_EQ(out["audit"]["audit_key"], a.key());
   EXPECT_EQ(out["audit"]["scene_token"], a.crop.scene_token);

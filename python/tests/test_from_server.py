@@ -236,6 +236,10 @@ def test_python_grpc_client_reads_the_same_audits(served):
         assert stats.done == len(keys) and stats.pending == 0
         assert stats.audited_instances == len(keys)
         assert c.progress().done == len(keys)
+        version = c.version()
+        printed = subprocess.run([VISA, "version"], capture_output=True, text=True, check=True)
+        assert printed.stdout.startswith(f"visa {version['version']} (git {version['git_revision']})")
+        assert f"SQLite  {version['sqlite_version']}" in printed.stdout
     with Client(served["address"], token="not-a-token") as c:
         with pytest.raises(grpc.RpcError) as e:
             c.batch_get_audits(keys)

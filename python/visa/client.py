@@ -67,8 +67,8 @@ class Client:
         return self._stubs[service]
 
     def version(self):
-        """The VersionInfo of a server that implements visa.v1.Meta, as a dict (`visa serve`
-        does not: UNIMPLEMENTED)."""
+        """The server's VersionInfo (visa.v1.Meta/GetVersion) as a dict: the project version, the
+        git revision it was built from and its library versions (what `visa version` prints)."""
         from visa.v1 import version_pb2
 
         reply = self.stub("Meta").GetVersion(version_pb2.GetVersionRequest(), timeout=self.timeout,

@@ -21,6 +21,7 @@
 #include "trainer/npy.h"
 #include "trainer/occupancy_labels.h"
 #include "visa/v1/audit_service.pb.h"
+#include "visa/v1/version.pb.h"
 
 namespace fs = std::filesystem;
 using namespace visa;
@@ -155,6 +156,7 @@ int ServiceSeeds(const fs::path& out) {
   health.set_service("visa.v1.AuditService");
   Request(out, "health_check", 10, kReader, health);
   Request(out, "health_watch", 11, kReader, health);
+  Request(out, "get_version", 12, kReader, v1::GetVersionRequest());
   return 0;
 }
 

@@ -1,8 +1,9 @@
 // libFuzzer target over the audit service's request handling (server/audit_service.h): the real
-// AuditServiceImpl and HealthServiceImpl on a gRPC server in this process, over one real bank
-// (two shards, 64 stored audits) in a temporary directory, called through an in-process
-// channel. Each input is one call:
-//   byte 0, low 4 bits   the RPC (kRpcs below: every AuditService RPC and both health RPCs)
+// AuditServiceImpl, HealthServiceImpl and MetaServiceImpl on a gRPC server in this process, over
+// one real bank (two shards, 64 stored audits) in a temporary directory, called through an
+// in-process channel. Each input is one call:
+//   byte 0, low 4 bits   the RPC (Rpc below: every AuditService RPC, both health RPCs and
+//                        Meta.GetVersion)
 //   byte 0, bits 4..6    the caller: no token, reader, writer, admin, an unknown token
 //   the rest             the request message, protobuf wire format (SubmitCrops sends the
 //                        crop twice: the second is "already known" or rejected again)
@@ -27,9 +28,11 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/audit_service.h"
 #include "server/auth.h"
+#include "server/meta_service.h"
 #include "storage/bank.h"
 #include "storage/sample_records.h"
 #include "visa/v1/audit_service.grpc.pb.h"
+#include "visa/v1/version.grpc.pb.h"
 
 namespace {
 
@@ -53,6 +56,7 @@ enum Rpc {
   kRetryFailed,
   kHealthCheck,
   kHealthWatch,
+  kGetVersion,
   kNumRpcs
 };
 
@@ -62,9 +66,11 @@ struct Service {
   visa::server::TokenTable tokens;
   std::unique_ptr<visa::server::AuditServiceImpl> audit;
   std::unique_ptr<visa::server::HealthServiceImpl> health;
+  std::unique_ptr<visa::server::MetaServiceImpl> meta;
   std::unique_ptr<grpc::Server> server;
   std::unique_ptr<visa::v1::AuditService::Stub> stub;
   std::unique_ptr<grpc::health::v1::Health::Stub> health_stub;
+  std::unique_ptr<visa::v1::Meta::Stub> meta_stub;
 };
 
 Service& TheService() {
@@ -95,15 +101,18 @@ Service& TheService() {
     s->audit = std::make_unique<visa::server::AuditServiceImpl>(s->bank.get(), &s->tokens, limits,
                                                                 nullptr);
     s->health = std::make_unique<visa::server::HealthServiceImpl>(s->audit.get());
+    s->meta = std::make_unique<visa::server::MetaServiceImpl>(&s->tokens);
     grpc::ServerBuilder b;
     b.SetMaxReceiveMessageSize(static_cast<int>(limits.max_message_bytes));
     b.RegisterService(s->audit.get());
     b.RegisterService(s->health.get());
+    b.RegisterService(s->meta.get());
     s->server = b.BuildAndStart();
     if (s->server == nullptr) std::abort();
     auto channel = s->server->InProcessChannel(grpc::ChannelArguments());
     s->stub = visa::v1::AuditService::NewStub(channel);
     s->health_stub = grpc::health::v1::Health::NewStub(channel);
+    s->meta_stub = visa::v1::Meta::NewStub(channel);
     return s;
   }();
   return *s;
@@ -185,6 +194,12 @@ grpc::Status Call(Service& s, Rpc rpc, const std::string& body, grpc::ClientCont
     case kHealthWatch:
       return With<health::HealthCheckRequest, health::HealthCheckResponse>(
           body, [&](const auto& r, auto* out) { return Drain(s.health_stub->Watch(ctx, r), out); });
+    case kGetVersion:
+      return With<v1::GetVersionRequest, v1::VersionInfo>(body, [&](const auto& r, auto* out) {
+        grpc::Status st = s.meta_stub->GetVersion(ctx, r, out);
+        if (st.ok()) Check(!out->version().empty() && !out->git_revision().empty());
+        return st;
+      });
     case kNumRpcs:
       break;
   }

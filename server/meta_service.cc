@@ -1,0 +1,21 @@
+#include "server/meta_service.h"
+
+#include "server/grpc_edge.h"
+#include "server/version_info.h"
+
+namespace visa::server {
+
+MetaServiceImpl::MetaServiceImpl(const TokenTable* tokens)
+    : tokens_(tokens), version_(BuildVersionInfo()) {}
+
+grpc::ServerUnaryReactor* MetaServiceImpl::GetVersion(grpc::CallbackServerContext* ctx,
+                                                      const v1::GetVersionRequest* /*req*/,
+                                                      v1::VersionInfo* resp) {
+  grpc::ServerUnaryReactor* r = ctx->DefaultReactor();
+  Status s = AuthorizeCall(*ctx, *tokens_, Role::kReader);
+  if (s.ok()) *resp = version_;
+  r->Finish(ToGrpcStatus(s));
+  return r;
+}
+
+}  // namespace visa::server
