@@ -174,10 +174,24 @@ void Bank::Impl::StartReaper() {
   reaper_ = std::thread([this] { ReapLoop(); });
 }
 
+void Bank::Impl::WatchForeignCommits(ShardHandle& s) {
+  if (s.watcher == nullptr) {
+    auto c = OpenReader(s.path, opts.busy_timeout_ms);
+    if (!c.ok()) return;  // tried again next period; reads report their own errors
+    s.watcher = std::move(c).value();
+  }
+  StatusOr<int64_t> v = s.watcher->QueryInt("PRAGMA data_version");
+  if (!v.ok()) return;
+  if (s.data_version >= 0 && *v != s.data_version) s.generation.fetch_add(1);
+  s.data_version = *v;
+}
+
 void Bank::Impl::ReapLoop() {
   std::unique_lock lk(reaper_mu_);
+  for (const auto& sp : shards) WatchForeignCommits(*sp);  // the baseline
   while (!reaper_cv_.wait_for(lk, kSnapshotMaxAge, [this] { return stopping_; })) {
     const auto now = std::chrono::steady_clock::now();
+    for (const auto& sp : shards) WatchForeignCommits(*sp);
     for (const auto& sp : shards) {
       std::lock_guard rl(sp->read_mu);
       for (PooledReader& r : sp->idle_readers) {
@@ -244,6 +258,7 @@ Bank::Bank(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Bank::~Bank() = default;
 
 uint32_t Bank::shard_count() const { return impl_->n; }
+uint64_t Bank::ChangeStamp(uint32_t shard) const { return impl_->shards[shard]->generation.load(); }
 const std::string& Bank::dir() const { return impl_->dir; }
 std::string Bank::ShardPath(uint32_t i) const {
   return (std::filesystem::path(impl_->dir) / internal::ShardFileName(i, impl_->n)).string();

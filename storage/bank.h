@@ -64,6 +64,9 @@ namespace visa::storage {
 enum class CropState : uint8_t { kPending = 0, kLeased = 1, kDone = 2, kFailed = 3 };
 std::string_view CropStateName(CropState s);  // "pending", "leased", "done", "failed"
 
+// How often a Bank looks for commits made by other processes (Bank::ChangeStamp).
+inline constexpr std::chrono::milliseconds kChangeStampPeriod{20};
+
 enum class Durability {
   kNormal,  // synchronous=NORMAL: survives a process crash
   kFull,    // synchronous=FULL: survives power loss
@@ -190,6 +193,11 @@ class Bank {
   Bank& operator=(const Bank&) = delete;
 
   uint32_t shard_count() const;
+  // A number that moves after every commit to shard `shard` (< shard_count()): at once for
+  // writes through this Bank, within kChangeStampPeriod for other connections' and processes'.
+  // A read that starts after observing a stamp sees every commit that stamp reflects, so a
+  // cache of reads may keep an entry while the stamp it was read under has not moved.
+  uint64_t ChangeStamp(uint32_t shard) const;
   const std::string& dir() const;
   // The file of shard i, e.g. "<dir>/shard-00003-of-00016.sqlite".
   std::string ShardPath(uint32_t i) const;

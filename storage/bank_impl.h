@@ -10,9 +10,12 @@
 // file, more than a point lookup itself. So a pooled reader keeps its read transaction (its
 // snapshot) open for up to kSnapshotMaxAge and reuses it, unless a write through this Bank
 // has committed to the shard since (the shard's `generation` moved): reads therefore see every
-// write made through this Bank, and writes of other processes within kSnapshotMaxAge plus one
-// reaper period. The reaper thread ends snapshots of idle readers, so that a snapshot never
-// holds back the write-ahead log's checkpoint for long.
+// write made through this Bank at once. The reaper thread, every kSnapshotMaxAge, ends snapshots
+// of idle readers (so that a snapshot never holds back the write-ahead log's checkpoint for
+// long) and asks each shard's watcher connection for `PRAGMA data_version`, which moves when
+// any other connection (another process's included) has committed; when it moved, the reaper
+// bumps `generation` too. So `generation` (Bank::ChangeStamp) moves within one reaper period of
+// any commit, and a read that starts after it moved sees that commit.
 #ifndef VISA_STORAGE_BANK_IMPL_H_
 #define VISA_STORAGE_BANK_IMPL_H_
 
@@ -30,7 +33,7 @@
 
 namespace visa::storage {
 
-inline constexpr std::chrono::milliseconds kSnapshotMaxAge{20};
+inline constexpr std::chrono::milliseconds kSnapshotMaxAge = kChangeStampPeriod;
 
 struct PooledReader {
   std::unique_ptr<internal::Connection> conn;
@@ -45,6 +48,10 @@ struct ShardHandle {
   std::mutex write_mu;
   std::unique_ptr<internal::Connection> writer;  // guarded by write_mu; null when read-only
   std::atomic<uint64_t> generation{0};           // bumped after every write through writer
+                                                 // and by the reaper after a foreign commit
+  // The reaper's own read-only connection and the last data_version it read (reaper only).
+  std::unique_ptr<internal::Connection> watcher;
+  int64_t data_version = -1;
   std::mutex read_mu;
   std::vector<PooledReader> idle_readers;  // guarded by read_mu
 };
@@ -103,6 +110,8 @@ class Bank::Impl {
 
  private:
   void ReapLoop();
+  // Bumps s.generation when s's data_version moved since the last call (reaper thread only).
+  void WatchForeignCommits(ShardHandle& s);
 
   std::mutex reaper_mu_;
   std::condition_variable reaper_cv_;

@@ -112,6 +112,47 @@ TEST(BankTest, MissingOrForeignShardFilesAreRefused) {
   EXPECT_EQ(garbage.status().code(), StatusCode::kDataLoss) << garbage.status().ToString();
 }
 
+// ChangeStamp moves at once after a write through this Bank, within a few periods after a
+// write through another Bank on the same files (other connections, as another process's are),
+// and not at all while nobody writes.
+TEST(BankTest, ChangeStampMovesAfterEveryCommitAndOnlyThen) {
+  const std::string dir = MakeTempDir("bank_stamp");
+  auto bank = MustOpen(dir, 2);
+  ASSERT_NE(bank, nullptr);
+  std::vector<AuditRecord> recs = Samples(4);
+  ASSERT_TRUE(bank->CommitAudits(recs).ok());
+  const uint32_t sh = ShardOf(recs[0].key(), 2);
+  // Let the watcher see our own commit (it does: another connection) before taking a baseline.
+  std::this_thread::sleep_for(5 * kChangeStampPeriod);
+  const uint64_t quiet = bank->ChangeStamp(sh);
+  std::this_thread::sleep_for(5 * kChangeStampPeriod);
+  EXPECT_EQ(bank->ChangeStamp(sh), quiet) << "moved with no commit";
+
+  recs[0].raw_response = "changed through this bank";
+  ASSERT_TRUE(bank->PutAudits({recs[0]}, ConflictPolicy::kReplace).ok());
+  EXPECT_NE(bank->ChangeStamp(sh), quiet) << "a write through this Bank must show at once";
+
+  std::this_thread::sleep_for(5 * kChangeStampPeriod);
+  const uint64_t before = bank->ChangeStamp(sh);
+  {
+    BankOptions o;
+    auto other = Bank::Open(dir, o);
+    ASSERT_TRUE(other.ok()) << other.status().ToString();
+    recs[0].raw_response = "changed through another bank";
+    ASSERT_TRUE((*other)->PutAudits({recs[0]}, ConflictPolicy::kReplace).ok());
+  }
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  while (bank->ChangeStamp(sh) == before && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  EXPECT_NE(bank->ChangeStamp(sh), before) << "another connection's commit never showed";
+  // And a read after the stamp moved sees it (the pooled snapshot was not reused).
+  auto got = bank->GetAudit(recs[0].key());
+  ASSERT_TRUE(got.ok()) << got.status().ToString();
+  EXPECT_EQ(got->raw_response, "changed through another bank");
+  std::filesystem::remove_all(dir);
+}
+
 TEST(BankTest, CommittedAuditsReadBackIdentical) {
   auto bank = MustOpen(MakeTempDir("bank_roundtrip"), 3);
   ASSERT_NE(bank, nullptr);
