@@ -12,6 +12,7 @@ visa_strict(visa_proto_convert)
 
 find_package(tomlplusplus CONFIG REQUIRED)
 add_library(visa_server
+  audit_record_cache.cc
   audit_server.cc
   audit_service.cc
   audit_command.cc
@@ -43,5 +44,6 @@ visa_strict(visa_server)
 
 visa_test(NAME server_test SOURCES curl_info_test.cc LIBS visa::server LABELS unit server)
 visa_test(NAME service_unit_test
-  SOURCES auth_test.cc limits_test.cc log_test.cc proto_convert_test.cc serve_config_test.cc
-  LIBS visa::server visa::testing OpenCV::imgcodecs LABELS unit server)
+  SOURCES audit_record_cache_test.cc auth_test.cc limits_test.cc log_test.cc
+          proto_convert_test.cc serve_config_test.cc
+  LIBS visa::server visa::testing visa::storage_testing OpenCV::imgcodecs LABELS unit server)

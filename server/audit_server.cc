@@ -50,7 +50,8 @@ StatusOr<std::unique_ptr<AuditServer>> AuditServer::Start(const ServeConfig& con
 
   std::unique_ptr<AuditServer> s(new AuditServer());
   s->tls_ = tls;
-  s->service_ = std::make_unique<AuditServiceImpl>(bank, tokens, config.limits, work);
+  s->service_ =
+      std::make_unique<AuditServiceImpl>(bank, tokens, config.limits, work, config.cache_mb << 20);
   s->health_ = std::make_unique<HealthServiceImpl>(s->service_.get());
   s->meta_ = std::make_unique<MetaServiceImpl>(tokens);
 

@@ -322,49 +322,13 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
   bool finished_ = false;    // guarded by mu_
 };
 
-namespace {
-
-// A BatchGetAudits response holds up to max_batch_keys records of some 25 fields each: on an
-// arena (one block, freed at once) instead of a heap allocation per message and string.
-class BatchArenaHolder final
-    : public grpc::MessageHolder<v1::BatchGetAuditsRequest, v1::BatchGetAuditsResponse> {
- public:
-  BatchArenaHolder() : arena_(Options()) {
-    set_request(google::protobuf::Arena::CreateMessage<v1::BatchGetAuditsRequest>(&arena_));
-    set_response(google::protobuf::Arena::CreateMessage<v1::BatchGetAuditsResponse>(&arena_));
-  }
-  void Release() override { delete this; }
-
- private:
-  static google::protobuf::ArenaOptions Options() {
-    google::protobuf::ArenaOptions o;
-    o.start_block_size = 64 << 10;
-    o.max_block_size = 1 << 20;
-    return o;
-  }
-  google::protobuf::Arena arena_;
-};
-
-class BatchArenaAllocator final
-    : public grpc::MessageAllocator<v1::BatchGetAuditsRequest, v1::BatchGetAuditsResponse> {
- public:
-  grpc::MessageHolder<v1::BatchGetAuditsRequest, v1::BatchGetAuditsResponse>* AllocateMessages()
-      override {
-    return new BatchArenaHolder();
-  }
-};
-
-}  // namespace
-
 AuditServiceImpl::AuditServiceImpl(storage::Bank* bank, const TokenTable* tokens, Limits limits,
-                                   WorkControl* work)
+                                   WorkControl* work, int64_t cache_bytes)
     : bank_(bank),
       tokens_(tokens),
       limits_(limits),
       work_(work),
-      batch_allocator_(std::make_unique<BatchArenaAllocator>()) {
-  SetMessageAllocatorFor_BatchGetAudits(batch_allocator_.get());
-}
+      cache_(std::make_unique<AuditRecordCache>(bank, cache_bytes)) {}
 
 AuditServiceImpl::~AuditServiceImpl() = default;
 
@@ -420,27 +384,40 @@ grpc::ServerUnaryReactor* AuditServiceImpl::GetAudit(CallbackServerContext* ctx,
   return Done(ctx, Status::Ok());
 }
 
+// Raw on both sides: the request is parsed here, and the response is the cache's serialized
+// BatchGetAuditsResponse, handed to gRPC without being parsed or copied again.
 grpc::ServerUnaryReactor* AuditServiceImpl::BatchGetAudits(CallbackServerContext* ctx,
-                                                           const v1::BatchGetAuditsRequest* req,
-                                                           v1::BatchGetAuditsResponse* resp) {
+                                                           const grpc::ByteBuffer* request,
+                                                           grpc::ByteBuffer* response) {
   VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "BatchGetAudits"));
-  if (req->audit_keys_size() > limits_.max_batch_keys) {
+  v1::BatchGetAuditsRequest req;
+  grpc::ByteBuffer copy(*request);  // Deserialize consumes its buffer (the slices are shared)
+  if (!grpc::SerializationTraits<v1::BatchGetAuditsRequest>::Deserialize(&copy, &req).ok()) {
+    return Done(ctx, Status::InvalidArgument("request: not a visa.v1.BatchGetAuditsRequest"));
+  }
+  if (req.audit_keys_size() > limits_.max_batch_keys) {
     return Done(
-        ctx, Status::InvalidArgument("audit_keys: " + std::to_string(req->audit_keys_size()) +
+        ctx, Status::InvalidArgument("audit_keys: " + std::to_string(req.audit_keys_size()) +
                                      " keys, at most " + std::to_string(limits_.max_batch_keys)));
   }
   std::vector<std::string> keys;
-  keys.reserve(req->audit_keys_size());
-  for (int i = 0; i < req->audit_keys_size(); ++i) {
+  keys.reserve(req.audit_keys_size());
+  for (int i = 0; i < req.audit_keys_size(); ++i) {
     VISA_RETURN_IF_ERROR_TO(
-        ctx, ValidateAuditKey(req->audit_keys(i), "audit_keys[" + std::to_string(i) + "]"));
-    keys.push_back(req->audit_keys(i));
+        ctx, ValidateAuditKey(req.audit_keys(i), "audit_keys[" + std::to_string(i) + "]"));
+    keys.push_back(std::move(*req.mutable_audit_keys(i)));
   }
-  StatusOr<storage::BatchGetResult> r = bank_->BatchGet(keys);
-  if (!r.ok()) return Done(ctx, r.status());
-  resp->mutable_records()->Reserve(static_cast<int>(r->found.size()));
-  for (AuditRecord& a : r->found) ToProto(std::move(a), resp->add_records());
-  for (std::string& k : r->missing) resp->add_missing_keys(std::move(k));
+  StatusOr<std::string> wire = cache_->BatchGetResponse(keys);
+  if (!wire.ok()) return Done(ctx, wire.status());
+  if (static_cast<int64_t>(wire->size()) > limits_.max_message_bytes) {
+    return Done(ctx, Status::ResourceExhausted(
+                         "response: " + std::to_string(wire->size()) + " bytes, over " +
+                         "limits.max_message_bytes; ask for fewer keys per call"));
+  }
+  auto* owned = new std::string(std::move(wire).value());
+  grpc::Slice slice(
+      owned->data(), owned->size(), [](void* p) { delete static_cast<std::string*>(p); }, owned);
+  *response = grpc::ByteBuffer(&slice, 1);
   return Done(ctx, Status::Ok());
 }
 

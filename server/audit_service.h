@@ -18,9 +18,10 @@
 #include <atomic>
 #include <memory>
 
-#include <grpcpp/support/message_allocator.h>
+#include <grpcpp/support/byte_buffer.h>
 
 #include "grpc/health/v1/health.grpc.pb.h"
+#include "server/audit_record_cache.h"
 #include "server/auth.h"
 #include "server/limits.h"
 #include "server/ticker.h"
@@ -33,9 +34,15 @@ namespace visa::server {
 // The role each RPC needs (docs/service.md's table).
 Role RequiredRole(std::string_view method);  // e.g. "SubmitCrops" -> kWriter
 
-class AuditServiceImpl final : public v1::AuditService::CallbackService {
+// BatchGetAudits is a raw method (its request parsed in the handler, its response the
+// serialized bytes of AuditRecordCache); the wire format is visa.v1's as for every other RPC.
+class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_BatchGetAudits<
+                                   v1::AuditService::CallbackService> {
  public:
-  AuditServiceImpl(storage::Bank* bank, const TokenTable* tokens, Limits limits, WorkControl* work);
+  // cache_bytes: the most record bytes BatchGetAudits keeps in memory (0 = none; see
+  // server/audit_record_cache.h).
+  AuditServiceImpl(storage::Bank* bank, const TokenTable* tokens, Limits limits, WorkControl* work,
+                   int64_t cache_bytes = 0);
   ~AuditServiceImpl() override;
 
   // Once set, health reports NOT_SERVING and progress reports draining.
@@ -59,8 +66,8 @@ class AuditServiceImpl final : public v1::AuditService::CallbackService {
                                      const v1::GetAuditRequest* req,
                                      v1::AuditRecord* resp) override;
   grpc::ServerUnaryReactor* BatchGetAudits(grpc::CallbackServerContext* ctx,
-                                           const v1::BatchGetAuditsRequest* req,
-                                           v1::BatchGetAuditsResponse* resp) override;
+                                           const grpc::ByteBuffer* request,
+                                           grpc::ByteBuffer* response) override;
   grpc::ServerWriteReactor<v1::ListAuditsPage>* ListAudits(
       grpc::CallbackServerContext* ctx, const v1::ListAuditsRequest* req) override;
   grpc::ServerUnaryReactor* GetStats(grpc::CallbackServerContext* ctx,
@@ -81,9 +88,7 @@ class AuditServiceImpl final : public v1::AuditService::CallbackService {
   const Limits limits_;
   WorkControl* const work_;
   std::atomic<bool> draining_{false};
-  // BatchGetAudits' request and response live on a protobuf arena per call (audit_service.cc).
-  std::unique_ptr<grpc::MessageAllocator<v1::BatchGetAuditsRequest, v1::BatchGetAuditsResponse>>
-      batch_allocator_;
+  std::unique_ptr<AuditRecordCache> cache_;  // BatchGetAudits' read path
   Ticker ticker_;
 };
 

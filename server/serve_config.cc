@@ -15,6 +15,8 @@ const std::vector<ServeOption>& ServeOptions() {
       {"server.log_level", &ServeConfig::log_level, "debug, info, warn or error"},
       {"server.port_file", &ServeConfig::port_file,
        "write the bound port to this file once listening (for listen = \"127.0.0.1:0\")"},
+      {"server.cache_mb", &ServeConfig::cache_mb,
+       "MiB of serialized audits BatchGetAudits keeps in memory (0 = read the bank every call)"},
       {"limits.max_message_bytes", &Limits::max_message_bytes, "largest gRPC message, bytes"},
       {"limits.max_image_bytes", &Limits::max_image_bytes, "largest crop image, bytes"},
       {"limits.max_image_pixels", &Limits::max_image_pixels, "largest crop image, pixels"},
@@ -192,6 +194,9 @@ Status ValidateServeConfig(const ServeConfig& c) {
         "limits.max_image_bytes: must leave 64 KiB below limits.max_message_bytes");
   }
   if (c.limits.max_batch_keys < 1) return Status::InvalidArgument("limits.max_batch_keys: >= 1");
+  if (c.cache_mb < 0 || c.cache_mb > (1 << 20)) {
+    return Status::InvalidArgument("server.cache_mb: must be in [0, 1048576]");
+  }
   if (c.limits.max_page_size < 1) return Status::InvalidArgument("limits.max_page_size: >= 1");
   if (c.max_in_flight < 1) return Status::InvalidArgument("vlm.max_in_flight: >= 1");
   if (c.max_attempts < 1) return Status::InvalidArgument("vlm.max_attempts: >= 1");

@@ -31,7 +31,8 @@ struct ServeConfig {
   std::string listen = "127.0.0.1:50051";
   bool reflection = true;
   std::string log_level = "info";
-  std::string port_file;  // when set, the bound port is written here once listening
+  std::string port_file;   // when set, the bound port is written here once listening
+  int64_t cache_mb = 256;  // audit records BatchGetAudits keeps in memory (0 = none)
   // [limits]
   Limits limits;
   // [tls]

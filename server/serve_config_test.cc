@@ -18,6 +18,7 @@ TEST(ServeConfigTest, FileSetsEveryKind) {
 [server]
 listen = "127.0.0.1:6000"
 reflection = false
+cache_mb = 64
 [limits]
 max_batch_keys = 64
 [tls]
@@ -34,6 +35,7 @@ request_timeout_s = 2.5
   ASSERT_TRUE(s.ok()) << s.ToString();
   EXPECT_EQ(c.listen, "127.0.0.1:6000");
   EXPECT_FALSE(c.reflection);
+  EXPECT_EQ(c.cache_mb, 64);
   EXPECT_EQ(c.limits.max_batch_keys, 64);
   EXPECT_EQ(c.tls_cert, "/c.pem");
   EXPECT_EQ(c.shards, 4);

@@ -10,7 +10,9 @@
 #include <functional>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <optional>
 #include <random>
+#include <thread>
 
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/proto_convert.h"
@@ -114,6 +116,38 @@ TEST_F(ServiceQueryTest, BatchGetKeepsRequestOrderAndNamesMissingKeys) {
   ASSERT_EQ(b->found.size(), want_found.size());
   for (size_t i = 0; i < want_found.size(); ++i) EXPECT_EQ(b->found[i].key(), want_found[i]);
   EXPECT_EQ(b->missing, want_missing);
+}
+
+// The server's BatchGetAudits cache follows the bank: a record replaced by another process (this
+// test process, on the same bank files) is served within a few change-stamp periods, and the
+// same record stays exact through repeated (cached) calls.
+TEST_F(ServiceQueryTest, BatchGetFollowsAWriteByAnotherProcess) {
+  auto c = server_->Client(TestRole::kReader);
+  const AuditRecord original = (*audits_)[3];
+  auto served = [&]() -> std::optional<AuditRecord> {
+    StatusOr<client::AuditBatch> b = c->BatchGetAudits({original.key()});
+    if (!b.ok() || b->found.size() != 1) return std::nullopt;
+    return b->found[0];
+  };
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(served(), original);  // the first fills the cache
+  auto replace_and_wait = [&](const AuditRecord& r) {
+    {
+      auto bank = storage::Bank::Open(*dir_ + "/bank", storage::BankOptions());
+      ASSERT_TRUE(bank.ok()) << bank.status().ToString();
+      ASSERT_TRUE((*bank)->PutAudits({r}, storage::ConflictPolicy::kReplace).ok());
+    }
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+    std::optional<AuditRecord> got = served();
+    while (got != r && std::chrono::steady_clock::now() < deadline) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      got = served();
+    }
+    EXPECT_EQ(got, r);
+  };
+  AuditRecord changed = original;
+  changed.raw_response = "re-audited by another process";
+  replace_and_wait(changed);
+  replace_and_wait(original);  // the other tests expect the stored records
 }
 
 TEST_F(ServiceQueryTest, ListAuditsPagesFiltersAndResumes) {

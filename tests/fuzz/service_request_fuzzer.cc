@@ -98,8 +98,9 @@ Service& TheService() {
     limits.max_image_pixels = 1024 * 1024;
     limits.max_batch_keys = 64;
     limits.max_page_size = 100;
+    // A small cache (64 KiB: some 40 records), so that fuzzed batches also fill and drop it.
     s->audit = std::make_unique<visa::server::AuditServiceImpl>(s->bank.get(), &s->tokens, limits,
-                                                                nullptr);
+                                                                nullptr, 64 << 10);
     s->health = std::make_unique<visa::server::HealthServiceImpl>(s->audit.get());
     s->meta = std::make_unique<visa::server::MetaServiceImpl>(&s->tokens);
     grpc::ServerBuilder b;

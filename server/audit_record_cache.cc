@@ -1,0 +1,144 @@
+#include "server/audit_record_cache.h"
+
+#include "core/shard.h"
+#include "server/proto_convert.h"
+#include "visa/v1/audit_service.pb.h"
+
+namespace visa::server {
+namespace {
+
+// Wire tags of BatchGetAuditsResponse: field 1 (records) and 2 (missing_keys), both
+// length-delimited (wire type 2).
+constexpr char kRecordsTag = (1 << 3) | 2;
+constexpr char kMissingKeysTag = (2 << 3) | 2;
+
+void AppendVarint(uint64_t v, std::string* out) {
+  while (v >= 0x80) {
+    out->push_back(static_cast<char>((v & 0x7f) | 0x80));
+    v >>= 7;
+  }
+  out->push_back(static_cast<char>(v));
+}
+
+void AppendField(char tag, std::string_view bytes, std::string* out) {
+  out->push_back(tag);
+  AppendVarint(bytes.size(), out);
+  out->append(bytes);
+}
+
+}  // namespace
+
+struct AuditRecordCache::Shard {
+  std::mutex mu;
+  bool valid = false;  // the entries belong to `stamp`
+  uint64_t stamp = 0;
+  // audit key -> serialized record. Shared: a call still copying a record out keeps it alive
+  // after the shard drops it.
+  std::unordered_map<std::string, std::shared_ptr<const std::string>> records;
+  int64_t bytes = 0;  // sum of the records' sizes
+};
+
+AuditRecordCache::AuditRecordCache(const storage::Bank* bank, int64_t max_bytes)
+    : bank_(bank), max_bytes_per_shard_(max_bytes / std::max<int64_t>(1, bank->shard_count())) {
+  for (uint32_t i = 0; i < bank->shard_count(); ++i) shards_.push_back(std::make_unique<Shard>());
+}
+
+AuditRecordCache::~AuditRecordCache() = default;
+
+StatusOr<std::string> AuditRecordCache::BatchGetResponse(const std::vector<std::string>& keys) {
+  const uint32_t n_shards = bank_->shard_count();
+  std::vector<uint32_t> shard_of(keys.size());
+  std::vector<std::vector<size_t>> by_shard(n_shards);
+  for (size_t i = 0; i < keys.size(); ++i) {
+    shard_of[i] = ShardOf(keys[i], n_shards);
+    by_shard[shard_of[i]].push_back(i);
+  }
+  // The records found, by request index (null = not found (yet)).
+  std::vector<std::shared_ptr<const std::string>> found(keys.size());
+  std::vector<uint64_t> stamp_read(n_shards, 0);
+  std::vector<std::string> miss_keys;
+  std::vector<size_t> miss_index;
+  for (uint32_t sh = 0; sh < n_shards; ++sh) {
+    if (by_shard[sh].empty()) continue;
+    // The stamp is read before the bank is: whatever the bank returns is at least this new.
+    const uint64_t stamp = bank_->ChangeStamp(sh);
+    stamp_read[sh] = stamp;
+    Shard& s = *shards_[sh];
+    std::lock_guard lock(s.mu);
+    if (!s.valid || s.stamp != stamp) {
+      if (!s.records.empty()) ++dropped_;
+      s.records.clear();
+      s.bytes = 0;
+      s.stamp = stamp;
+      s.valid = true;
+    }
+    for (size_t i : by_shard[sh]) {
+      auto it = s.records.find(keys[i]);
+      if (it != s.records.end()) {
+        found[i] = it->second;
+      } else {
+        miss_keys.push_back(keys[i]);
+        miss_index.push_back(i);
+      }
+    }
+  }
+  hits_ += static_cast<int64_t>(keys.size() - miss_keys.size());
+  misses_ += static_cast<int64_t>(miss_keys.size());
+
+  if (!miss_keys.empty()) {
+    StatusOr<storage::BatchGetResult> r = bank_->BatchGet(miss_keys);
+    if (!r.ok()) return r.status();
+    // Bank::BatchGet returns the found records in request order: walk both in step.
+    size_t next = 0;
+    for (size_t m = 0; m < miss_keys.size(); ++m) {
+      if (next >= r->found.size() || r->found[next].key() != miss_keys[m]) continue;  // absent
+      v1::AuditRecord pb;
+      ToProto(std::move(r->found[next]), &pb);
+      ++next;
+      auto bytes = std::make_shared<std::string>();
+      pb.SerializeToString(bytes.get());
+      found[miss_index[m]] = bytes;
+      if (max_bytes_per_shard_ <= 0) continue;
+      const uint32_t sh = shard_of[miss_index[m]];
+      Shard& s = *shards_[sh];
+      std::lock_guard lock(s.mu);
+      // Kept only if no commit happened between the stamp and now, as far as we can tell.
+      if (!s.valid || s.stamp != stamp_read[sh] || bank_->ChangeStamp(sh) != s.stamp) continue;
+      const int64_t size = static_cast<int64_t>(bytes->size());
+      if (s.bytes + size > max_bytes_per_shard_) {
+        if (!s.records.empty()) ++dropped_;
+        s.records.clear();
+        s.bytes = 0;
+        if (size > max_bytes_per_shard_) continue;
+      }
+      if (s.records.emplace(miss_keys[m], std::move(bytes)).second) s.bytes += size;
+    }
+  }
+
+  size_t total = 0;
+  for (size_t i = 0; i < keys.size(); ++i)
+    total += 6 + (found[i] ? found[i]->size() : keys[i].size());
+  std::string wire;
+  wire.reserve(total);
+  for (const auto& bytes : found) {
+    if (bytes) AppendField(kRecordsTag, *bytes, &wire);
+  }
+  for (size_t i = 0; i < keys.size(); ++i) {
+    if (!found[i]) AppendField(kMissingKeysTag, keys[i], &wire);
+  }
+  return wire;
+}
+
+AuditRecordCache::Counters AuditRecordCache::counters() const {
+  Counters c;
+  c.hits = hits_.load();
+  c.misses = misses_.load();
+  c.dropped = dropped_.load();
+  for (const auto& s : shards_) {
+    std::lock_guard lock(s->mu);
+    c.bytes += s->bytes;
+  }
+  return c;
+}
+
+}  // namespace visa::server
