@@ -29,8 +29,10 @@ endforeach()
 
 add_library(visa_proto ${gen_srcs})
 add_library(visa::proto ALIAS visa_proto)
-# Generated code: no -Werror.
-target_include_directories(visa_proto PUBLIC ${gen_dir})
+# Generated code: no -Werror, and a system include for its users, so that warnings about the
+# generated headers (clang's -Woverloaded-virtual on WithRawCallbackMethod_*, which the audit
+# service uses) are not reported as ours.
+target_include_directories(visa_proto SYSTEM PUBLIC ${gen_dir})
 target_link_libraries(visa_proto PUBLIC protobuf::libprotobuf gRPC::grpc++ PRIVATE visa_build_flags)
 
 visa_test(NAME proto_test SOURCES proto_test.cc LIBS visa::proto)
