@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <opencv2/imgcodecs.hpp>
+#include <utility>
 #include <vector>
 
 namespace visa::server {
@@ -36,6 +37,13 @@ TEST(LimitsTest, RealJpegAndPngPassWithTheirSize) {
   ASSERT_TRUE(ValidateCropImage(Encode(".png", 33, 17), 1 << 20, 1 << 20, "image", &w, &h).ok());
   EXPECT_EQ(w, 33);
   EXPECT_EQ(h, 17);
+  // Sizes that are not multiples of the 1/8-scale decode's blocks.
+  for (auto [cw, ch] : {std::pair{333, 17}, std::pair{1, 1}, std::pair{9, 250}}) {
+    Status s = ValidateCropImage(Encode(".jpg", cw, ch), 1 << 20, 1 << 20, "image", &w, &h);
+    ASSERT_TRUE(s.ok()) << cw << "x" << ch << ": " << s.ToString();
+    EXPECT_EQ(w, cw);
+    EXPECT_EQ(h, ch);
+  }
 }
 
 TEST(LimitsTest, BadImagesAreInvalidArgumentNamingTheField) {
