@@ -31,6 +31,21 @@ class AuditRecordCacheTest : public ::testing::Test {
     bank_ = std::move(b).value();
     for (int i = 0; i < kStored; ++i) stored_.push_back(storage::SampleAudit(3, i));
     ASSERT_TRUE(bank_->CommitAudits(stored_).ok());
+    Settle();
+  }
+
+  // Waits until no shard's stamp moves for three periods: the reaper also sees this bank's own
+  // commits (through data_version) and bumps the stamp once more, up to a period later, which
+  // would empty the cache between two calls of a test that counts hits.
+  void Settle() {
+    std::vector<uint64_t> last;
+    for (int quiet = 0; quiet < 3;) {
+      std::vector<uint64_t> now;
+      for (uint32_t s = 0; s < bank_->shard_count(); ++s) now.push_back(bank_->ChangeStamp(s));
+      quiet = now == last ? quiet + 1 : 0;
+      last = now;
+      std::this_thread::sleep_for(storage::kChangeStampPeriod);
+    }
   }
   void TearDown() override {
     bank_.reset();
@@ -110,6 +125,8 @@ TEST_F(AuditRecordCacheTest, AWriteThroughAnotherBankIsSeenWithinAFewPeriods) {
   AuditRecordCache cache(bank_.get(), 64 << 20);
   const std::string key = stored_[42].key();
   EXPECT_EQ(RawResponseOf(cache, key), stored_[42].raw_response);
+  EXPECT_EQ(RawResponseOf(cache, key), stored_[42].raw_response);
+  ASSERT_EQ(cache.counters().hits, 1) << "the old record must be cached before the write";
   {
     auto other = storage::Bank::Open(dir_, storage::BankOptions());
     ASSERT_TRUE(other.ok()) << other.status().ToString();

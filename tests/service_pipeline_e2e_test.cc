@@ -220,6 +220,45 @@ TEST(ServicePipelineTest, SigtermDrainsAndLeavesNothingLeased) {
   std::filesystem::remove_all(dir);
 }
 
+// While SIGTERM's drain waits for the requests in flight, the server still answers, and says
+// so: health NOT_SERVING (for "" and for visa.v1.AuditService), progress `draining`. Before
+// the signal it was SERVING. The simulator's 3 s latency keeps the drain open long enough.
+TEST(ServicePipelineTest, HealthSaysNotServingWhileDraining) {
+  std::string dir = MakeTempDir("pipeline_health");
+  WriteCropDataset(dir, 12, 4);
+  SimProcess sim = SimProcess::Start(VISA_SIM_BIN, {"--latency-ms", "3000"}, 17);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  ServerProcess s = ServerProcess::Start(dir, ServeArgs(sim, 4));
+  ASSERT_EQ(Submit(s, dir).exit_code, 0);
+  auto reader = s.Client(TestRole::kReader);
+  auto health = [&](const std::string& service) {
+    StatusOr<std::string> h = reader->HealthCheck(service);
+    return h.ok() ? *h : h.status().ToString();
+  };
+  EXPECT_EQ(health(""), "SERVING");
+  auto until = Clock::now() + std::chrono::seconds(20);
+  while (Clock::now() < until) {  // until requests are in flight
+    StatusOr<v1::Progress> p = reader->GetProgress();
+    if (p.ok() && p->leased() > 0) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  s.child().Kill(SIGTERM);
+  bool not_serving = false, service_not_serving = false, draining = false;
+  until = Clock::now() + std::chrono::seconds(10);
+  while (Clock::now() < until && !(not_serving && service_not_serving && draining)) {
+    not_serving = not_serving || health("") == "NOT_SERVING";
+    service_not_serving = service_not_serving || health("visa.v1.AuditService") == "NOT_SERVING";
+    StatusOr<v1::Progress> p = reader->GetProgress();
+    draining = draining || (p.ok() && p->draining());
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_TRUE(not_serving) << s.log();
+  EXPECT_TRUE(service_not_serving);
+  EXPECT_TRUE(draining);
+  EXPECT_EQ(s.child().Wait(), 0) << s.log();
+  std::filesystem::remove_all(dir);
+}
+
 TEST(ServicePipelineTest, PauseResumeAndRetryFailed) {
   std::string dir = MakeTempDir("pipeline_admin");
   constexpr int kN = 40;
