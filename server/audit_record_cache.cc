@@ -30,12 +30,18 @@ void AppendField(char tag, std::string_view bytes, std::string* out) {
 
 struct AuditRecordCache::Shard {
   std::mutex mu;
-  bool valid = false;  // the entries belong to `stamp`
-  uint64_t stamp = 0;
+  uint64_t stamp = 0;  // the entries belong to this Bank::ChangeStamp (both start at 0)
   // audit key -> serialized record. Shared: a call still copying a record out keeps it alive
   // after the shard drops it.
   std::unordered_map<std::string, std::shared_ptr<const std::string>> records;
   int64_t bytes = 0;  // sum of the records' sizes
+
+  // Empties the shard; counts a drop when it held something. Caller holds mu.
+  void Drop(std::atomic<int64_t>* dropped) {
+    if (!records.empty()) ++*dropped;
+    records.clear();
+    bytes = 0;
+  }
 };
 
 AuditRecordCache::AuditRecordCache(const storage::Bank* bank, int64_t max_bytes)
@@ -65,12 +71,9 @@ StatusOr<std::string> AuditRecordCache::BatchGetResponse(const std::vector<std::
     stamp_read[sh] = stamp;
     Shard& s = *shards_[sh];
     std::lock_guard lock(s.mu);
-    if (!s.valid || s.stamp != stamp) {
-      if (!s.records.empty()) ++dropped_;
-      s.records.clear();
-      s.bytes = 0;
+    if (s.stamp != stamp) {
+      s.Drop(&dropped_);
       s.stamp = stamp;
-      s.valid = true;
     }
     for (size_t i : by_shard[sh]) {
       auto it = s.records.find(keys[i]);
@@ -103,12 +106,10 @@ StatusOr<std::string> AuditRecordCache::BatchGetResponse(const std::vector<std::
       Shard& s = *shards_[sh];
       std::lock_guard lock(s.mu);
       // Kept only if no commit happened between the stamp and now, as far as we can tell.
-      if (!s.valid || s.stamp != stamp_read[sh] || bank_->ChangeStamp(sh) != s.stamp) continue;
+      if (s.stamp != stamp_read[sh] || bank_->ChangeStamp(sh) != s.stamp) continue;
       const int64_t size = static_cast<int64_t>(bytes->size());
       if (s.bytes + size > max_bytes_per_shard_) {
-        if (!s.records.empty()) ++dropped_;
-        s.records.clear();
-        s.bytes = 0;
+        s.Drop(&dropped_);
         if (size > max_bytes_per_shard_) continue;
       }
       if (s.records.emplace(miss_keys[m], std::move(bytes)).second) s.bytes += size;
