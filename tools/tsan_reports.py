@@ -77,7 +77,12 @@ def classify(report, root):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="example:\n  TSAN_OPTIONS=\"halt_on_error=0 exitcode=0 log_path=/tmp/tsan/r "
+        "suppressions=$PWD/tests/tsan.supp\" ctest --preset tsan\n"
+        "  tools/tsan_reports.py /tmp/tsan --source-root .")
     ap.add_argument("dir", help="directory of TSan log files (log_path's directory)")
     ap.add_argument("--source-root", default=os.getcwd())
     args = ap.parse_args()
