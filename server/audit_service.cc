@@ -6,6 +6,7 @@
 
 #include "server/crop_intake.h"
 #include "server/grpc_edge.h"
+#include "server/grpc_handoff.h"
 #include "server/log.h"
 #include "server/proto_convert.h"
 
@@ -36,17 +37,21 @@ grpc::ServerUnaryReactor* Done(CallbackServerContext* ctx, const Status& s) {
 
 // Auth and deadline checks every unary handler starts with.
 Status Admit(const CallbackServerContext& ctx, const TokenTable& tokens, std::string_view rpc) {
-  VISA_RETURN_IF_ERROR(AuthorizeCall(ctx, tokens, RequiredRole(rpc)));
-  if (DeadlinePassed(ctx)) return Status::DeadlineExceeded(std::string(rpc) + ": deadline passed");
-  return Status::Ok();
+  return AdmitCall(ctx, tokens, RequiredRole(rpc), rpc);
 }
 
 // A server stream with nothing to send: finishes at once with `s`.
 template <typename Msg>
 class FinishedWriter final : public grpc::ServerWriteReactor<Msg> {
  public:
-  explicit FinishedWriter(const Status& s) { this->Finish(ToGrpcStatus(s)); }
-  void OnDone() override { delete this; }
+  explicit FinishedWriter(const Status& s) {
+    HandOffToGrpc(this);
+    this->Finish(ToGrpcStatus(s));
+  }
+  void OnDone() override {
+    TakeBackFromGrpc(this);
+    delete this;
+  }
 };
 
 // A server stream that sends `fill`'s message every `interval` (the first at once) until the
@@ -60,15 +65,18 @@ class WatchWriter final : public grpc::ServerWriteReactor<Msg> {
     id_ = ticker_->Add([this](Clock::time_point now) { Tick(now); });
   }
   void OnWriteDone(bool ok) override {
+    TakeBackFromGrpc(this);
     std::lock_guard<std::mutex> lock(mu_);
     writing_ = false;
     if (!ok) FinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "write failed"));
   }
   void OnCancel() override {
+    TakeBackFromGrpc(this);
     std::lock_guard<std::mutex> lock(mu_);
     FinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "cancelled"));
   }
   void OnDone() override {
+    TakeBackFromGrpc(this);
     ticker_->Remove(id_);
     delete this;
   }
@@ -86,11 +94,13 @@ class WatchWriter final : public grpc::ServerWriteReactor<Msg> {
     }
     if (!send) return;
     writing_ = true;
+    HandOffToGrpc(this);
     this->StartWrite(&msg_);
   }
   void FinishLocked(const grpc::Status& s) {
     if (finished_) return;
     finished_ = true;
+    HandOffToGrpc(this);
     this->Finish(s);
   }
 
@@ -167,15 +177,19 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::Crop> {
       : service_(service), out_(out) {
     Status s = AuthorizeCall(*ctx, *service->tokens_, Role::kWriter);
     if (!s.ok()) {
+      HandOffToGrpc(this);
       Finish(ToGrpcStatus(s));
       return;
     }
+    HandOffToGrpc(this);
     StartRead(&crop_);
   }
 
   void OnReadDone(bool ok) override {
+    TakeBackFromGrpc(this);
     if (!ok) {  // end of the client's stream (or cancelled: then Finish is ignored)
       Status s = Flush();
+      HandOffToGrpc(this);
       Finish(ToGrpcStatus(s));
       return;
     }
@@ -191,14 +205,19 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::Crop> {
     }
     if (batch_.size() >= kSubmitBatchCrops || batch_bytes_ >= kSubmitBatchBytes) {
       if (Status s = Flush(); !s.ok()) {
+        HandOffToGrpc(this);
         Finish(ToGrpcStatus(s));
         return;
       }
     }
+    HandOffToGrpc(this);
     StartRead(&crop_);
   }
 
-  void OnDone() override { delete this; }
+  void OnDone() override {
+    TakeBackFromGrpc(this);
+    delete this;
+  }
 
  private:
   void Reject(int64_t index, const std::string& key, const std::string& reason) {
@@ -262,6 +281,7 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
     NextLocked();
   }
   void OnWriteDone(bool ok) override {
+    TakeBackFromGrpc(this);
     std::lock_guard<std::mutex> lock(mu_);
     if (!ok) {
       FinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "write failed"));
@@ -274,10 +294,14 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
     NextLocked();
   }
   void OnCancel() override {
+    TakeBackFromGrpc(this);
     std::lock_guard<std::mutex> lock(mu_);
     FinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "cancelled"));
   }
-  void OnDone() override { delete this; }
+  void OnDone() override {
+    TakeBackFromGrpc(this);
+    delete this;
+  }
 
  private:
   void NextLocked() {
@@ -302,11 +326,13 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
     }
     if (token_.empty()) last_ = true;
     page_.set_next_page_token(token_);
+    HandOffToGrpc(this);
     StartWrite(&page_);
   }
   void FinishLocked(const grpc::Status& s) {
     if (finished_) return;
     finished_ = true;
+    HandOffToGrpc(this);
     Finish(s);
   }
 

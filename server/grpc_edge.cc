@@ -25,4 +25,11 @@ bool DeadlinePassed(const grpc::ServerContextBase& ctx) {
   return ctx.deadline() < std::chrono::system_clock::now();
 }
 
+Status AdmitCall(const grpc::ServerContextBase& ctx, const TokenTable& tokens, Role needed,
+                 std::string_view rpc) {
+  VISA_RETURN_IF_ERROR(AuthorizeCall(ctx, tokens, needed));
+  if (DeadlinePassed(ctx)) return Status::DeadlineExceeded(std::string(rpc) + ": deadline passed");
+  return Status::Ok();
+}
+
 }  // namespace visa::server

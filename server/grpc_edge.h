@@ -26,6 +26,12 @@ Status AuthorizeCall(const grpc::ServerContextBase& ctx, const TokenTable& token
 // check this between steps).
 bool DeadlinePassed(const grpc::ServerContextBase& ctx);
 
+// What every unary handler starts with: the call's token must hold `needed`
+// (UNAUTHENTICATED / PERMISSION_DENIED) and its deadline must not have passed
+// (DEADLINE_EXCEEDED, naming `rpc`).
+Status AdmitCall(const grpc::ServerContextBase& ctx, const TokenTable& tokens, Role needed,
+                 std::string_view rpc);
+
 }  // namespace visa::server
 
 #endif  // VISA_SERVER_GRPC_EDGE_H_

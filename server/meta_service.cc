@@ -12,7 +12,7 @@ grpc::ServerUnaryReactor* MetaServiceImpl::GetVersion(grpc::CallbackServerContex
                                                       const v1::GetVersionRequest* /*req*/,
                                                       v1::VersionInfo* resp) {
   grpc::ServerUnaryReactor* r = ctx->DefaultReactor();
-  Status s = AuthorizeCall(*ctx, *tokens_, Role::kReader);
+  Status s = AdmitCall(*ctx, *tokens_, Role::kReader, "GetVersion");
   if (s.ok()) *resp = version_;
   r->Finish(ToGrpcStatus(s));
   return r;
