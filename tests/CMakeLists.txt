@@ -16,6 +16,14 @@ target_link_libraries(make_fuzz_seeds PRIVATE visa::testing visa::vlm_sim visa::
                       visa::server visa::storage_testing)
 visa_strict(make_fuzz_seeds)
 
+# tools/tsan_reports.py decides which ThreadSanitizer reports fail CI (deploy/run-tests.sh).
+find_program(VISA_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(VISA_PYTHON3)
+  add_test(NAME tsan_reports_test
+           COMMAND ${VISA_PYTHON3} ${PROJECT_SOURCE_DIR}/tools/tsan_reports_test.py)
+  set_tests_properties(tsan_reports_test PROPERTIES LABELS unit TIMEOUT 60)
+endif()
+
 visa_test(NAME cli_e2e_test SOURCES cli_e2e_test.cc LIBS visa::testing LABELS e2e)
 target_compile_definitions(cli_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
 add_dependencies(cli_e2e_test visa)

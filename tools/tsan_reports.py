@@ -1,15 +1,26 @@
 #!/usr/bin/python3
-"""Sorts ThreadSanitizer reports into those in project code and those inside libraries we do not
-build (Debian's gRPC, abseil, OpenSSL are not instrumented, so their own locking is invisible to
-TSan and their internals report races that are not races).
+"""Sorts ThreadSanitizer reports into the project's, gRPC hand-overs and library internals; exits 1
+when one is the project's.
 
-    TSAN_OPTIONS="halt_on_error=0 log_path=$DIR/tsan suppressions=tests/tsan.supp" ctest ...
+    TSAN_OPTIONS="halt_on_error=0 exitcode=0 log_path=$DIR/r suppressions=tests/tsan.supp" ctest ...
     tools/tsan_reports.py $DIR [--source-root .]
 
-A report is the project's when, in any of its stacks, the innermost frame that is not a
-sanitizer interceptor (memcpy, free, pthread_mutex_lock, ...) is in a file under the source root
-(generated protobuf code under build*/ excluded). Prints a summary line per kind and every
-project report whole; exits 1 when there is one, 0 otherwise.
+Debian's gRPC, abseil, protobuf and OpenSSL are not built with ThreadSanitizer, so the locks and
+atomics inside them are invisible to it. Two kinds of report follow from that and are counted,
+not failed on:
+  - library internals: an access made by a library's own code (a std:: frame counts as its
+    caller's), such as gRPC's poller touching its own state from two threads;
+  - gRPC hand-overs: one access made by gRPC's inline code in /usr/include/grpcpp (or protobuf
+    code it called) on an object the project handed to it or got from it: deserializing into a
+    request, the virtual call into a reactor, the reactor's own atomics, a reactor deleted in
+    OnDone. gRPC orders these itself; server/grpc_handoff.h tells TSan about the orderings it
+    can (a reactor's callbacks), and these are the ones it cannot, since they happen inside gRPC
+    before control reaches the project.
+A report is the project's when every access in it (or, for a report that is not a data race,
+its first stack) was made by project code: the innermost frame that is not a sanitizer
+interceptor, a std:: template, protobuf's runtime or generated message code is in a file under
+the source root. Those are races between the project's own threads and handlers, which is what
+TSan can still judge here; they are printed whole.
 """
 
 import argparse
@@ -25,6 +36,10 @@ FRAME = re.compile(r"^\s+#\d+ (?P<func>.+?) (?P<file>\S+?)(?::\d+(?::\d+)?)? \((
 INTERCEPTORS = re.compile(
     r"^(__interceptor_|__tsan_|__sanitizer_|operator new|operator delete|(__)?mem(cpy|move|set|cmp)"
     r"|str(len|cmp|ncmp|chr|dup)|free|malloc|calloc|realloc|posix_memalign|pthread_|__libc_)")
+# A stack whose header says it is an access: "  Read of size 8 at ... by thread T2:",
+# "  Previous atomic write of size 4 ...".
+ACCESS = re.compile(r"^\s+(Previous )?(atomic )?(read|write) of size", re.IGNORECASE)
+GRPC_MODULE = re.compile(r"^lib(grpc|gpr|upb|address_sorting|absl)")
 
 
 def reports(text):
@@ -43,17 +58,19 @@ def reports(text):
 
 
 def stacks(report):
-    """The frames of each stack of a report, innermost first: [(func, file, module)]."""
-    out, cur = [], None
+    """Each stack of a report as (header line, frames innermost first: [(func, file, module)])."""
+    out, cur, header = [], None, ""
     for line in report:
         m = FRAME.match(line)
         if m:
             if cur is None:
                 cur = []
-                out.append(cur)
+                out.append((header, cur))
             cur.append((m.group("func"), m.group("file"), m.group("mod")))
         else:
             cur = None
+            if line.strip():
+                header = line
     return out
 
 
@@ -65,14 +82,39 @@ def is_ours(path, root):
     return not rel.startswith("build")
 
 
+def actor(frames, root):
+    """Who made an access: 'project', 'grpc' or 'library', by its innermost deciding frame."""
+    for func, where, mod in frames:
+        if INTERCEPTORS.match(func) or "libtsan" in mod:
+            continue
+        if "/include/c++/" in where or "/google/protobuf/" in where or "libprotobuf" in mod:
+            continue  # std:: and protobuf: their caller decides
+        if where.endswith(".grpc.pb.h") or where.endswith(".grpc.pb.cc"):
+            return "grpc"  # the generated service: gRPC's dispatch into a handler
+        if where.endswith(".pb.cc") or where.endswith(".pb.h"):
+            continue  # generated message code: its caller decides
+        if "/grpcpp/" in where or "/include/grpc/" in where or GRPC_MODULE.match(mod):
+            return "grpc"
+        if is_ours(where, root):
+            return "project"
+        return "library"
+    return "library"
+
+
 def classify(report, root):
-    for frames in stacks(report):
-        for func, where, mod in frames:
-            if INTERCEPTORS.match(func) or "libtsan" in mod:
-                continue
+    """'project', 'grpc hand-over' or 'library', and for the project's, where."""
+    all_stacks = stacks(report)
+    access = [frames for header, frames in all_stacks if ACCESS.match(header)]
+    if not access:  # not a data race (lock order, thread leak...): its first stack decides
+        access = [frames for _, frames in all_stacks[:1]]
+    actors = [actor(frames, root) for frames in access]
+    if actors and all(a == "project" for a in actors):
+        for func, where, mod in access[0]:
             if is_ours(where, root):
-                return "ours", f"{func} {os.path.relpath(where, root)}"
-            break  # the innermost real frame is a library's
+                return "project", f"{func} {os.path.relpath(where, root)}"
+        return "project", "?"
+    if "grpc" in actors:
+        return "grpc hand-over", None
     return "library", None
 
 
@@ -96,10 +138,10 @@ def main():
                 verdict, where = classify(r, root)
                 kind = r[0].split("ThreadSanitizer:")[1].split("(")[0].strip()
                 kinds[(verdict, kind)] += 1
-                if verdict == "ours":
+                if verdict == "project":
                     ours.append((name, where, r))
     for (verdict, kind), n in sorted(kinds.items()):
-        print(f"tsan: {n:5d} {kind} in {'project code' if verdict == 'ours' else 'libraries'}")
+        print(f"tsan: {n:5d} {kind}: {verdict}")
     for name, where, r in ours:
         print(f"\n--- {name}: {where}")
         print("\n".join(r))
