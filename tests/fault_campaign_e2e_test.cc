@@ -152,8 +152,8 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
       break;
     }
     // A random moment of this life: while submitting, leasing, waiting on the endpoint or
-    // committing.
-    std::this_thread::sleep_for(std::chrono::milliseconds(50 + rng() % 1000));
+    // committing (stretched in slow builds: TestTimeScale).
+    std::this_thread::sleep_for(std::chrono::milliseconds((50 + rng() % 1000) * TestTimeScale()));
     const bool submitting = submit && submit->running();
     s.child().Kill(SIGKILL);
     ASSERT_EQ(s.child().Wait(), -SIGKILL);

@@ -124,7 +124,7 @@ TEST(ServicePipelineTest, SigkillMidRunThenRestartLosesNothingAndResendsNoDoneCr
   std::string dir = MakeTempDir("pipeline_kill");
   constexpr int kN = 240;
   std::vector<CropRecord> crops = WriteCropDataset(dir, kN, 5);
-  SimProcess sim = SimProcess::Start(VISA_SIM_BIN, {"--latency-ms", "15"}, 12);
+  SimProcess sim = SimProcess::Start(VISA_SIM_BIN, {"--latency-ms", "100"}, 12);
   ASSERT_TRUE(sim.ok()) << sim.error();
   ServerProcess s = ServerProcess::Start(dir, ServeArgs(sim, 8));
   ASSERT_EQ(Submit(s, dir).exit_code, 0);

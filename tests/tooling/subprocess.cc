@@ -178,4 +178,12 @@ std::string MakeTempDir(const std::string& prefix) {
   return buf.data();
 }
 
+int TestTimeScale() {
+  const char* v = std::getenv("VISA_TEST_TIME_SCALE");
+  if (v == nullptr) return 1;
+  char* end = nullptr;
+  long n = std::strtol(v, &end, 10);
+  return end != v && *end == '\0' && n >= 1 && n <= 100 ? static_cast<int>(n) : 1;
+}
+
 }  // namespace visa::testing

@@ -54,6 +54,12 @@ std::string ReadFile(const std::string& path);
 // A fresh empty directory under $TMPDIR (or /tmp), named after `prefix`.
 std::string MakeTempDir(const std::string& prefix);
 
+// How many times slower than a plain build this test build runs: $VISA_TEST_TIME_SCALE (the
+// tsan test preset sets it), 1 when unset or not a number in 1..100. A test that picks moments
+// in real time (a SIGKILL after a random delay) stretches them by it, so that a sanitizer's
+// slowdown does not change what those moments hit.
+int TestTimeScale();
+
 }  // namespace visa::testing
 
 #endif  // VISA_TESTS_TOOLING_SUBPROCESS_H_
