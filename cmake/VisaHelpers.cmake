@@ -68,7 +68,7 @@ elseif(VISA_FUZZ)
 endif()
 if(VISA_TSAN)
   target_compile_options(visa_build_flags INTERFACE -fsanitize=thread -fno-omit-frame-pointer
-                                                    -O1 -gline-tables-only)
+    -O$<IF:$<STREQUAL:${visa_opt},>,1,${visa_opt}> -gline-tables-only)
   target_link_options(visa_build_flags INTERFACE -fsanitize=thread)
 endif()
 
@@ -81,10 +81,11 @@ function(visa_strict target)
 endfunction()
 
 # Every unit-labelled test executable, so CI can build just those under the sanitizers, and
-# every server-labelled one (the service, its workers and the VLM client), which CI builds and
-# runs under ThreadSanitizer.
+# every one labelled server (the service, its workers and the VLM client) or threads (other code
+# that runs on several threads: the bank's pools and watcher), which CI builds and runs under
+# ThreadSanitizer (the tsan preset).
 add_custom_target(visa_unit_tests)
-add_custom_target(visa_server_tests)
+add_custom_target(visa_tsan_tests)
 
 # visa_test(NAME name SOURCES a.cc b.cc LIBS x y [LABELS l...] [TIMEOUT s])
 # A GoogleTest executable whose cases each show by name in ctest. LABELS default to unit. In
@@ -102,8 +103,8 @@ function(visa_test)
   if("unit" IN_LIST T_LABELS)
     add_dependencies(visa_unit_tests ${T_NAME})
   endif()
-  if("server" IN_LIST T_LABELS)
-    add_dependencies(visa_server_tests ${T_NAME})
+  if("server" IN_LIST T_LABELS OR "threads" IN_LIST T_LABELS)
+    add_dependencies(visa_tsan_tests ${T_NAME})
   endif()
   visa_strict(${T_NAME})
   set_target_properties(${T_NAME} PROPERTIES VISA_SANITIZED_OPT 0)

@@ -4,8 +4,10 @@
 #   sudo bash deploy/run-tests.sh
 # Steps: packages, format check, one clang build of everything with AddressSanitizer +
 # UndefinedBehaviorSanitizer and libFuzzer's coverage (the ci preset), the fuzz targets for a
-# bounded time, the deploy recipes, then the whole suite under ASan + UBSan, the Python tests
-# included. It ends with ctest's summary line.
+# bounded time, the deploy recipes, the server tests under ThreadSanitizer (the tsan preset),
+# then the whole suite under ASan + UBSan, the Python tests included. It ends with ctest's
+# summary line. Both sanitizer trees build as unity sources (CMAKE_UNITY_BUILD in their
+# presets): half the compile time on CI's two cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 start=$(date +%s)
@@ -65,6 +67,25 @@ step "deploy recipes: yamllint, shell syntax, the image's runtime packages"
 yamllint -s deploy/k8s/
 for f in deploy/*.sh deploy/slurm/*.sh deploy/slurm/*.sbatch deploy/docker/*.sh; do bash -n "$f"; done
 bash deploy/docker/runtime-packages.sh build-ci/client/visa | grep -q '^libgrpc++'
+
+# The tests labelled server or threads (the service, its workers, the VLM client, the bank's
+# pools) again, built with ThreadSanitizer. Debian's gRPC is not instrumented, so its own
+# synchronization is invisible and TSan reports its hand-overs as races: every report is
+# logged, not fatal (halt_on_error=0 exitcode=0), and tools/tsan_reports.py fails the step on
+# any race between project code and project code, printing it whole (it explains the rule).
+step "server tests under ThreadSanitizer (the tsan preset)"
+cmake --preset tsan > /dev/null
+cmake --build --preset tsan --target visa_tsan_tests -j "$jobs"
+rm -rf build-tsan/tsan-logs && mkdir -p build-tsan/tsan-logs
+TSAN_OPTIONS="suppressions=$PWD/tests/tsan.supp halt_on_error=0 exitcode=0 \
+log_path=$PWD/build-tsan/tsan-logs/r" ctest --preset tsan
+if ! /usr/bin/python3 tools/tsan_reports.py build-tsan/tsan-logs --source-root . \
+    > build-tsan/tsan-reports.txt; then
+  cat build-tsan/tsan-reports.txt
+  echo "ThreadSanitizer: a data race in project code (above); the logs: build-tsan/tsan-logs" >&2
+  exit 1
+fi
+grep '^tsan:' build-tsan/tsan-reports.txt
 
 step "all tests under ASan + UBSan"
 ctest --preset ci

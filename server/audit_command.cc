@@ -23,12 +23,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
-int Fail(const Status& s) {
+int AuditFailed(const Status& s) {
   std::cerr << "visa audit: " << s.message() << "\n";
   return 1;
 }
 
-std::vector<std::string> SplitComma(const std::string& s) {
+std::vector<std::string> SplitUrlList(const std::string& s) {
   std::vector<std::string> out;
   std::stringstream in(s);
   for (std::string part; std::getline(in, part, ',');) {
@@ -159,7 +159,7 @@ int RunAudit(const cli::Args& args) {
     std::cerr << "visa audit: --bank-shards: expected 1..1024\n";
     return 2;
   }
-  std::vector<std::string> urls = SplitComma(vlm_urls);
+  std::vector<std::string> urls = SplitUrlList(vlm_urls);
   if (urls.empty()) {
     std::cerr << "visa audit: --vlm: no endpoint given\n";
     return 2;
@@ -167,7 +167,7 @@ int RunAudit(const cli::Args& args) {
   cli::InstallInterruptHandlers();
 
   StatusOr<std::unique_ptr<BankLock>> lock = BankLock::Acquire(bank_dir);
-  if (!lock.ok()) return Fail(lock.status().WithContext("--bank " + bank_dir));
+  if (!lock.ok()) return AuditFailed(lock.status().WithContext("--bank " + bank_dir));
   storage::BankOptions bo;
   bo.durability = full_sync ? storage::Durability::kFull : storage::Durability::kNormal;
   // An existing bank keeps its shard count (a rerun resumes it); a new one gets --bank-shards.
@@ -176,14 +176,14 @@ int RunAudit(const cli::Args& args) {
     bo.create_shards = static_cast<uint32_t>(bank_shards);
     bank = storage::Bank::Open(bank_dir, bo);
   }
-  if (!bank.ok()) return Fail(bank.status().WithContext("--bank " + bank_dir));
+  if (!bank.ok()) return AuditFailed(bank.status().WithContext("--bank " + bank_dir));
 
   // We hold the bank's lock: any lease in it belongs to a process that died.
   if (StatusOr<int64_t> orphans = (*bank)->ReleaseAllLeases(); !orphans.ok()) {
-    return Fail(orphans.status());
+    return AuditFailed(orphans.status());
   }
   StatusOr<int64_t> ours = EnqueueManifest(manifest, index, count, bank->get());
-  if (!ours.ok()) return Fail(ours.status());
+  if (!ours.ok()) return AuditFailed(ours.status());
 
   vlm::VlmClientOptions vo;
   for (const std::string& u : urls) vo.endpoints.push_back({u, static_cast<int>(inflight)});
@@ -195,17 +195,17 @@ int RunAudit(const cli::Args& args) {
   if (structured) vo.json_schema = AuditPrompt::Get().JsonSchema().dump();
   vo.log = [](std::string_view line) { std::cerr << "visa audit: " << line << "\n"; };
   StatusOr<std::unique_ptr<vlm::VlmClient>> client = vlm::VlmClient::Create(vo);
-  if (!client.ok()) return Fail(client.status().WithContext("--vlm"));
+  if (!client.ok()) return AuditFailed(client.status().WithContext("--vlm"));
 
   storage::RunInfo run;
   run.model = model;
   run.endpoint = vlm_urls;
   run.prompt_version = AuditPrompt::Get().version;
   StatusOr<std::string> run_id = (*bank)->BeginRun(run);
-  if (!run_id.ok()) return Fail(run_id.status());
+  if (!run_id.ok()) return AuditFailed(run_id.status());
 
   StatusOr<storage::StateCounts> before = (*bank)->CountsByState();
-  if (!before.ok()) return Fail(before.status());
+  if (!before.ok()) return AuditFailed(before.status());
   const int64_t done_before = before->done + before->failed;
 
   WorkerOptions wo;

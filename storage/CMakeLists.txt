@@ -34,7 +34,7 @@ visa_strict(visa_storage_cli)
 visa_test(NAME storage_test
   SOURCES sqlite_info_test.cc bank_test.cc bank_queue_test.cc bank_stats_test.cc
           shard_files_test.cc schema_test.cc bank_jsonl_test.cc packed_test.cc sql_text_test.cc
-  LIBS visa::storage visa::storage_testing visa::testing SQLite::SQLite3)
+  LIBS visa::storage visa::storage_testing visa::testing SQLite::SQLite3 LABELS unit threads)
 # sql_text_test scans the sources (only the first variable of visa_test's ENVIRONMENT reaches
 # the tests, see core/CMakeLists.txt).
 if(TARGET storage_test)
