@@ -69,7 +69,12 @@ RunFigures Run(const std::string& sim_bin, const std::vector<std::string>& sim_a
     };
     const auto t0 = Clock::now();
     int sent = 0;
-    while (true) {
+    std::unique_lock<std::mutex> lock(mu);
+    while (done < n) {
+      // Like the worker's loop, wait for a result that came after the capacity was read, not
+      // for a notification: one that arrived while this thread was submitting is not lost.
+      const int seen = done;
+      lock.unlock();
       int lease = std::min((*client)->FreeCapacity(), n - sent);
       for (int i = 0; i < lease; ++i, ++sent) {
         visa::vlm::VlmRequest req{std::to_string(sent),
@@ -77,10 +82,10 @@ RunFigures Run(const std::string& sim_bin, const std::vector<std::string>& sim_a
                                   "Audit the object in this crop; answer with one JSON object."};
         if (!(*client)->Submit(std::move(req), on_done).ok()) std::exit(1);
       }
-      std::unique_lock<std::mutex> lock(mu);
-      if (done >= n) break;
-      cv.wait_for(lock, std::chrono::milliseconds(50));
+      lock.lock();
+      cv.wait_for(lock, std::chrono::milliseconds(50), [&] { return done != seen; });
     }
+    lock.unlock();
     f.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
     (*client)->Shutdown(std::chrono::seconds(5));
   }  // the simulator exits here and is waited for, so its CPU time counts
