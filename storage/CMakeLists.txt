@@ -18,10 +18,10 @@ target_link_libraries(visa_storage PUBLIC visa::core PRIVATE SQLite::SQLite3 Thr
 visa_strict(visa_storage)
 
 # Realistic sample records for tests, benchmarks and crash-test children.
-add_library(visa_storage_testing sample_records.cc)
+add_library(visa_storage_testing sample_records.cc power_cut_vfs.cc)
 add_library(visa::storage_testing ALIAS visa_storage_testing)
 target_include_directories(visa_storage_testing PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(visa_storage_testing PUBLIC visa::core)
+target_link_libraries(visa_storage_testing PUBLIC visa::core PRIVATE SQLite::SQLite3)
 visa_strict(visa_storage_testing)
 
 # The `visa export`, `visa import` and `visa merge` subcommands.
@@ -34,6 +34,7 @@ visa_strict(visa_storage_cli)
 visa_test(NAME storage_test
   SOURCES sqlite_info_test.cc bank_test.cc bank_queue_test.cc bank_stats_test.cc
           shard_files_test.cc schema_test.cc bank_jsonl_test.cc packed_test.cc sql_text_test.cc
+          bank_power_cut_test.cc
   LIBS visa::storage visa::storage_testing visa::testing SQLite::SQLite3 LABELS unit threads)
 # sql_text_test scans the sources (only the first variable of visa_test's ENVIRONMENT reaches
 # the tests, see core/CMakeLists.txt).
