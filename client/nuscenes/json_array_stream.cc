@@ -1,5 +1,7 @@
 #include "client/nuscenes/json_array_stream.h"
 
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
@@ -22,6 +24,13 @@ Status StreamJsonArray(const std::string& path,
                        size_t chunk_bytes) {
   std::unique_ptr<FILE, FileCloser> f(std::fopen(path.c_str(), "rb"));
   if (!f) return Status::NotFound("cannot open " + path);
+  // A file smaller than a chunk gets a buffer of its size: most nuScenes tables are a few KB,
+  // and a zeroed 4 MiB buffer per table costs a thousand page faults.
+  struct stat st;
+  if (fstat(fileno(f.get()), &st) == 0 && S_ISREG(st.st_mode)) {
+    chunk_bytes = std::min(chunk_bytes, static_cast<size_t>(st.st_size) + 1);
+  }
+  chunk_bytes = std::max<size_t>(chunk_bytes, 1);
   std::vector<char> buf(chunk_bytes + kJsonElementPadding);
   size_t begin = 0, end = 0;  // unconsumed bytes are buf[begin, end)
   size_t consumed = 0;        // file offset of buf[0]
