@@ -22,6 +22,17 @@ if(VISA_PYTHON3)
   add_test(NAME tsan_reports_test
            COMMAND ${VISA_PYTHON3} ${PROJECT_SOURCE_DIR}/tools/tsan_reports_test.py)
   set_tests_properties(tsan_reports_test PROPERTIES LABELS unit TIMEOUT 60)
+  # In the tsan tree, the gate on real TSan logs: a racy probe must fail it, a locked one not.
+  if(VISA_TSAN)
+    add_executable(tsan_gate_probe tsan_gate_probe.cc)
+    visa_strict(tsan_gate_probe)
+    target_link_libraries(tsan_gate_probe PRIVATE Threads::Threads)
+    add_dependencies(visa_tsan_tests tsan_gate_probe)
+    add_test(NAME tsan_gate_live_test
+             COMMAND ${VISA_PYTHON3} ${PROJECT_SOURCE_DIR}/tools/tsan_reports_test.py LiveTest)
+    set_tests_properties(tsan_gate_live_test PROPERTIES LABELS threads TIMEOUT 120
+      ENVIRONMENT "VISA_TSAN_PROBE=$<TARGET_FILE:tsan_gate_probe>;VISA_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  endif()
 endif()
 
 visa_test(NAME cli_e2e_test SOURCES cli_e2e_test.cc LIBS visa::testing LABELS e2e)

@@ -97,5 +97,33 @@ class CommandTest(unittest.TestCase):
         self.assertEqual(self.run_on([]).returncode, 0)
 
 
+@unittest.skipUnless(os.environ.get("VISA_TSAN_PROBE"), "needs the tsan tree's tsan_gate_probe")
+class LiveTest(unittest.TestCase):
+    """The gate on real logs of a TSan-built program of this project (ctest tsan_gate_live_test
+    in the tsan tree): its own log directory, whatever TSAN_OPTIONS the caller has."""
+
+    def gate(self, mode):
+        with tempfile.TemporaryDirectory() as d:
+            env = dict(os.environ,
+                       TSAN_OPTIONS=f"halt_on_error=0 exitcode=0 log_path={d}/r")
+            probe = subprocess.run([os.environ["VISA_TSAN_PROBE"], mode], env=env,
+                                   capture_output=True, text=True)
+            self.assertEqual(probe.returncode, 0, probe.stderr)
+            root = os.environ.get("VISA_SOURCE_DIR", os.path.dirname(HERE))
+            return subprocess.run([sys.executable, os.path.join(HERE, "tsan_reports.py"), d,
+                                   "--source-root", root], capture_output=True, text=True)
+
+    def test_a_real_race_in_project_code_fails_the_gate(self):
+        out = self.gate("race")
+        self.assertEqual(out.returncode, 1, out.stdout)
+        self.assertIn("data race: project", out.stdout)
+        self.assertIn("tests/tsan_gate_probe.cc", out.stdout)
+
+    def test_the_same_counter_under_a_lock_passes(self):
+        out = self.gate("locked")
+        self.assertEqual(out.returncode, 0, out.stdout)
+        self.assertIn("0 in project code", out.stdout)
+
+
 if __name__ == "__main__":
     unittest.main()
