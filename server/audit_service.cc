@@ -177,20 +177,16 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::Crop> {
       : service_(service), out_(out) {
     Status s = AuthorizeCall(*ctx, *service->tokens_, Role::kWriter);
     if (!s.ok()) {
-      HandOffToGrpc(this);
-      Finish(ToGrpcStatus(s));
+      FinishWith(s);
       return;
     }
-    HandOffToGrpc(this);
-    StartRead(&crop_);
+    ReadNext();
   }
 
   void OnReadDone(bool ok) override {
     TakeBackFromGrpc(this);
     if (!ok) {  // end of the client's stream (or cancelled: then Finish is ignored)
-      Status s = Flush();
-      HandOffToGrpc(this);
-      Finish(ToGrpcStatus(s));
+      FinishWith(Flush());
       return;
     }
     int64_t index = out_->received();
@@ -205,13 +201,11 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::Crop> {
     }
     if (batch_.size() >= kSubmitBatchCrops || batch_bytes_ >= kSubmitBatchBytes) {
       if (Status s = Flush(); !s.ok()) {
-        HandOffToGrpc(this);
-        Finish(ToGrpcStatus(s));
+        FinishWith(s);
         return;
       }
     }
-    HandOffToGrpc(this);
-    StartRead(&crop_);
+    ReadNext();
   }
 
   void OnDone() override {
@@ -220,6 +214,16 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::Crop> {
   }
 
  private:
+  // Every hand-over to gRPC goes through these two (grpc_handoff.h).
+  void ReadNext() {
+    HandOffToGrpc(this);
+    StartRead(&crop_);
+  }
+  void FinishWith(const Status& s) {
+    HandOffToGrpc(this);
+    Finish(ToGrpcStatus(s));
+  }
+
   void Reject(int64_t index, const std::string& key, const std::string& reason) {
     out_->set_rejected(out_->rejected() + 1);
     if (out_->rejections_size() >= kMaxListedRejections) return;
