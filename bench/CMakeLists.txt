@@ -19,7 +19,8 @@ visa_strict(vlm_client_bench)
 
 # The audit bank (issue 4): insert, lookups, batch get, bytes per record.
 add_executable(bank_bench bank_bench.cc)
-target_link_libraries(bank_bench PRIVATE visa::storage visa::storage_testing visa::cli)
+target_link_libraries(bank_bench PRIVATE visa::storage visa::storage_testing visa::storage_floor
+                      visa::cli)
 visa_strict(bank_bench)
 
 # The audit service: BatchGetAudits latency/throughput and end-to-end generation (issue 7).

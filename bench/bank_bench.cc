@@ -16,6 +16,7 @@
 #include "client/flags.h"
 #include "core/record_json.h"
 #include "storage/bank.h"
+#include "storage/insert_floor.h"
 #include "storage/sample_records.h"
 
 namespace {
@@ -77,6 +78,9 @@ int main(int argc, char** argv) {
   flags.Int("lookups", &lookups, "point lookups to time");
   bool reuse = false;
   flags.Bool("reuse", &reuse, "reuse the bank in --dir as it is (skip the insert; for profiling)");
+  bool floor = true;
+  flags.Bool("floor", &floor,
+             "also measure SQLite's own floor for the insert (storage/insert_floor.h)");
   std::string json_path;
   flags.String("json", &json_path, "also write the figures to this file as JSON");
   if (int rc = flags.ParseOrExit({argv + 1, argv + argc}); rc >= 0) return rc;
@@ -116,13 +120,14 @@ int main(int argc, char** argv) {
   for (int64_t i = 0; !reuse && i < records; i += batch) {
     batches.emplace_back(recs.begin() + i, recs.begin() + std::min(records, i + batch));
   }
+  // Each insert run starts with no dirty pages of an earlier one still being written back.
+  sync();
   Timer t;
   for (const std::vector<AuditRecord>& b : batches) {
     if (auto s = (*bank)->CommitAudits(b); !s.ok()) return Fail(s);
   }
   Rate("batched insert (CommitAudits)", records, t, "records/s", 100000, ">= 100,000/s");
   batches.clear();
-
   // Point lookups, random keys, one thread.
   std::mt19937_64 rng(7);
   std::vector<std::string> keys;
@@ -160,6 +165,45 @@ int main(int argc, char** argv) {
   std::printf("%-34s %10zu bytes (the paper's JSONL: about 2,200)\n", "  its JSONL line",
               visa::AuditRecordToJsonLine(recs[0]).size() + 1);
   figures.Add("bank bytes per record", per_record, "bytes", 1600, "<=");
+
+  // Last, so that the floors' write-back cannot slow the bank's reads.
+  if (floor && !reuse) {
+    // The same rows, files, settings, transactions and threads without the bank: plain
+    // INSERTs into a bare table, then with the bank's four indexes (storage/insert_floor.h).
+    struct {
+      visa::storage::FloorIndexes indexes;
+      const char* what;
+      const char* figure;
+    } const kFloors[] = {
+        {visa::storage::FloorIndexes::kNone, "insert floor: SQLite, bare table", "bare table"},
+        {visa::storage::FloorIndexes::kBank, "insert floor: + the bank's indexes", "with indexes"},
+    };
+    double bare = 0;
+    for (const auto& f : kFloors) {
+      visa::storage::InsertFloorOptions fo;
+      fo.shards = static_cast<uint32_t>(shards);
+      fo.batch = batch;
+      fo.indexes = f.indexes;
+      sync();
+      auto m = visa::storage::MeasureInsertFloor(dir + "-floor", recs, fo);
+      std::filesystem::remove_all(dir + "-floor");
+      if (!m.ok()) return Fail(m.status());
+      const double wall = records / m->wall_seconds, cpu = records / m->cpu_seconds;
+      if (f.indexes == visa::storage::FloorIndexes::kNone) bare = wall;
+      std::printf("%-34s %10.0f records/s (%10.0f per CPU-second)  target >= 100,000/s  %s\n",
+                  f.what, wall, cpu, wall >= 100000 ? "ok" : "below the target too");
+      figures.Add(std::string("batched insert: SQLite floor, ") + f.figure, wall, "records/s",
+                  100000, ">=");
+    }
+    if (bare < 100000) {
+      std::printf(
+          "  (the same rows through plain INSERTs, the bank taken away: with no index at all "
+          "SQLite\n"
+          "   writes them slower than the target on this machine, so no bank over SQLite reaches\n"
+          "   it here; compare the bank's insert with the floor with its indexes)\n");
+    }
+  }
+
   bank->reset();
   if (temp) std::filesystem::remove_all(dir);
   if (!json_path.empty() && !figures.Write(json_path)) return 1;

@@ -21,8 +21,11 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
+#include <mutex>
 #include <random>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include "bench/cpu_time.h"
@@ -61,7 +64,94 @@ std::vector<CropRecord> Crops(int n, int seed) {
   return out;
 }
 
-int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bench::Figures* fig) {
+constexpr int kClients = 8, kKeys = 64;
+
+// A closed loop of kClients clients, each with its own channel and thread, calling `call` for
+// `seconds` (the first 50 calls of each are warm-up, not timed).
+struct Loop {
+  std::vector<double> latencies_ms;
+  int64_t calls = 0;   // including warm-up
+  int64_t audits = 0;  // records the timed calls returned
+  double elapsed = 0, cpu_s = 0;
+  Status status;
+
+  bool ok(const char* what) const {
+    if (!status.ok()) {
+      std::fprintf(stderr, "%s failed: %s\n", what, status.ToString().c_str());
+      return false;
+    }
+    // A window the warm-up calls used up measures nothing: say so rather than report an
+    // empty percentile as a met target.
+    if (latencies_ms.size() < 100) {
+      std::fprintf(stderr,
+                   "%s: only %zu calls measured after warm-up in %.1f s; run longer (--seconds)\n",
+                   what, latencies_ms.size(), elapsed);
+      return false;
+    }
+    return true;
+  }
+  double Percentile(double q) const { return testing::Percentile(latencies_ms, q); }
+  double CpuMsPerCall() const {
+    return 1000.0 * cpu_s / static_cast<double>(std::max<int64_t>(1, calls));
+  }
+};
+
+using Call = std::function<StatusOr<int64_t>(client::AuditClient&, std::mt19937&)>;
+
+Loop ClosedLoop(const std::string& server, double seconds, const Call& call) {
+  std::vector<std::vector<double>> lat(kClients);
+  std::atomic<int64_t> audits{0}, calls{0};
+  std::mutex mu;
+  Status failure;
+  bench::CpuClock cpu;
+  auto until = Clock::now() + std::chrono::duration<double>(seconds);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kClients; ++t) {
+    threads.emplace_back([&, t] {
+      client::ClientOptions o;
+      o.server = server;
+      o.token = testing::TokenOf(testing::TestRole::kReader);
+      auto c = client::AuditClient::Connect(o);
+      if (!c.ok()) {
+        std::lock_guard lock(mu);
+        failure = c.status();
+        return;
+      }
+      std::mt19937 rng(t + 1);
+      int warmup = 50;
+      while (Clock::now() < until) {
+        auto t0 = Clock::now();
+        StatusOr<int64_t> got = call(**c, rng);
+        double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+        if (!got.ok()) {
+          std::lock_guard lock(mu);
+          failure = got.status();
+          return;
+        }
+        ++calls;
+        if (warmup > 0) {
+          --warmup;
+          continue;
+        }
+        lat[t].push_back(ms);
+        audits += *got;
+      }
+    });
+  }
+  auto t0 = Clock::now();
+  for (auto& th : threads) th.join();
+  Loop out;
+  out.elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
+  out.cpu_s = cpu.SelfSeconds();
+  out.calls = calls.load();
+  out.audits = audits.load();
+  out.status = failure;
+  for (auto& v : lat) out.latencies_ms.insert(out.latencies_ms.end(), v.begin(), v.end());
+  return out;
+}
+
+int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bool floors,
+                  bench::Figures* fig) {
   storage::BankOptions bo;
   bo.create_shards = 4;
   auto bank = storage::Bank::Open(dir + "/bank-query", bo);
@@ -83,70 +173,67 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bench::F
   auto srv = server::AuditServer::Start(cfg, bank->get(), &tokens, nullptr);
   if (!srv.ok()) return std::fprintf(stderr, "%s\n", srv.status().ToString().c_str()), 1;
 
-  constexpr int kClients = 8, kKeys = 64;
-  std::vector<std::vector<double>> lat(kClients);
-  std::atomic<int64_t> audits{0}, calls{0};
-  bench::CpuClock cpu;
-  std::atomic<bool> failed{false};
-  auto until = Clock::now() + std::chrono::duration<double>(seconds);
-  std::vector<std::thread> threads;
-  for (int t = 0; t < kClients; ++t) {
-    threads.emplace_back([&, t] {
-      client::ClientOptions o;
-      o.server = "127.0.0.1:" + std::to_string((*srv)->port());
-      o.token = testing::TokenOf(testing::TestRole::kReader);
-      auto c = client::AuditClient::Connect(o);
-      std::mt19937 rng(t + 1);
-      std::vector<std::string> keys(kKeys);
-      v1::BatchGetAuditsResponse resp;
-      int warmup = 50;
-      while (Clock::now() < until) {
-        for (auto& k : keys) k = crops[rng() % crops.size()].audit_key;
-        resp.Clear();
-        auto t0 = Clock::now();
-        Status s = (*c)->BatchGetRaw(keys, &resp);
-        double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-        if (!s.ok() || resp.records_size() != kKeys) {
-          failed = true;
-          return;
-        }
-        ++calls;
-        if (warmup > 0) {
-          --warmup;
-          continue;
-        }
-        lat[t].push_back(ms);
-        audits += resp.records_size();
+  const std::string server = "127.0.0.1:" + std::to_string((*srv)->port());
+  auto random_keys = [&crops](std::mt19937& rng, std::vector<std::string>* keys) {
+    for (auto& k : *keys) k = crops[rng() % crops.size()].audit_key;
+  };
+  // The first epoch: one client reads every audit once, 64 keys a call, in a random order.
+  // A trainer asks for the same audits every epoch; from the second on they come from the
+  // server's cache (server/audit_record_cache.h), which is what the loop below measures.
+  {
+    client::ClientOptions o;
+    o.server = server;
+    o.token = testing::TokenOf(testing::TestRole::kReader);
+    auto c = client::AuditClient::Connect(o);
+    if (!c.ok()) return std::fprintf(stderr, "%s\n", c.status().ToString().c_str()), 1;
+    std::vector<size_t> order(crops.size());
+    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::shuffle(order.begin(), order.end(), std::mt19937(99));
+    std::vector<double> lat;
+    bench::CpuClock cold_cpu;
+    v1::BatchGetAuditsResponse resp;
+    for (size_t i = 0; i < order.size(); i += kKeys) {
+      std::vector<std::string> keys;
+      for (size_t j = i; j < std::min(order.size(), i + kKeys); ++j) {
+        keys.push_back(crops[order[j]].audit_key);
       }
-    });
+      auto t0 = Clock::now();
+      if (Status s = (*c)->BatchGetRaw(keys, &resp); !s.ok()) {
+        return std::fprintf(stderr, "first epoch: %s\n", s.ToString().c_str()), 1;
+      }
+      lat.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    }
+    const double cold_cpu_ms = 1000.0 * cold_cpu.SelfSeconds() / static_cast<double>(lat.size());
+    std::printf(
+        "first epoch (1 client, every audit read from the bank once): %zu calls of 64 keys, "
+        "p50 %.3f ms, CPU per call %.3f ms\n",
+        lat.size(), testing::Percentile(lat, 0.5), cold_cpu_ms);
+    fig->Add("BatchGetAudits 64 keys, first epoch (1 client, from the bank): p50 latency",
+             testing::Percentile(lat, 0.5), "ms");
+    fig->Add("BatchGetAudits 64 keys, first epoch: CPU per call", cold_cpu_ms, "ms");
   }
-  auto t0 = Clock::now();
-  for (auto& th : threads) th.join();
-  double elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
-  const double cpu_s = cpu.SelfSeconds();
-  if (failed) return std::fprintf(stderr, "BatchGetAudits failed\n"), 1;
-  std::vector<double> all;
-  for (auto& v : lat) all.insert(all.end(), v.begin(), v.end());
-  // A window the warm-up calls used up measures nothing: say so rather than report an empty
-  // percentile as a met target.
-  if (all.size() < 100) {
-    return std::fprintf(stderr,
-                        "BatchGetAudits: only %zu calls measured after warm-up in %.1f s; run "
-                        "longer (--seconds)\n",
-                        all.size(), elapsed),
-           1;
-  }
-  double p50 = testing::Percentile(all, 0.50), p99 = testing::Percentile(all, 0.99);
-  double rate = static_cast<double>(audits.load()) / elapsed;
-  std::printf("BatchGetAudits, 64 keys, 8 clients, %d audits in the bank, %zu calls:\n", n_audits,
-              all.size());
+  // The figure of the issue: full records, 64 keys a call, later epochs.
+  Loop batch = ClosedLoop(server, seconds, [&](client::AuditClient& c, std::mt19937& rng) {
+    std::vector<std::string> keys(kKeys);
+    random_keys(rng, &keys);
+    v1::BatchGetAuditsResponse resp;
+    Status s = c.BatchGetRaw(keys, &resp);
+    if (s.ok() && resp.records_size() != kKeys) s = Status::Internal("records missing");
+    return s.ok() ? StatusOr<int64_t>(resp.records_size()) : StatusOr<int64_t>(s);
+  });
+  if (!batch.ok("BatchGetAudits")) return 1;
+  const double p50 = batch.Percentile(0.50), p99 = batch.Percentile(0.99);
+  const double rate = static_cast<double>(batch.audits) / batch.elapsed;
+  std::printf(
+      "BatchGetAudits, 64 keys, %d clients, %d audits in the bank, later epochs, %zu calls:\n",
+      kClients, n_audits, batch.latencies_ms.size());
   std::printf("  p50 latency   %8.3f ms\n", p50);
   std::printf("  p99 latency   %8.3f ms   target <= 2 ms        %s\n", p99,
               p99 <= 2.0 ? "MET" : "MISSED");
   std::printf("  throughput    %8.0f audits/s   target >= 100,000/s   %s\n", rate,
               rate >= 100000 ? "MET" : "MISSED");
-  const double cpu_ms_per_call = 1000.0 * cpu_s / static_cast<double>(std::max<int64_t>(1, calls));
-  const double per_cpu = 64.0 * static_cast<double>(calls.load()) / cpu_s;
+  const double cpu_ms_per_call = batch.CpuMsPerCall();
+  const double per_cpu = 64.0 * static_cast<double>(batch.calls) / batch.cpu_s;
   std::printf(
       "  CPU per call  %8.3f ms (server + client, this process) = %.0f audits per CPU-second\n"
       "                on 2 idle cores: at most %.0f audits/s, p99 <= 2 ms needs <= 0.5 ms  %s\n",
@@ -156,6 +243,45 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bench::F
   fig->Add("BatchGetAudits 64 keys, 8 clients: audits/s", rate, "audits/s", 100000, ">=");
   fig->Add("BatchGetAudits: CPU per call (server + client)", cpu_ms_per_call, "ms", 0.5, "<=");
   fig->Add("BatchGetAudits: audits per CPU-second", per_cpu, "audits/s", 50000, ">=");
+
+  if (floors) {
+    // What the same 8 clients get from cheaper calls on the same cores: the least any call to
+    // this server costs (an empty health check), and BatchGetAudits of one key. A p99 target
+    // below these is below what gRPC does here, whatever BatchGetAudits does with its 64 keys.
+    const double floor_seconds = std::max(1.5, seconds / 2);
+    Loop health = ClosedLoop(server, floor_seconds, [](client::AuditClient& c, std::mt19937&) {
+      StatusOr<std::string> h = c.HealthCheck();
+      return h.ok() ? StatusOr<int64_t>(0) : StatusOr<int64_t>(h.status());
+    });
+    if (!health.ok("Health/Check")) return 1;
+    Loop one = ClosedLoop(server, floor_seconds, [&](client::AuditClient& c, std::mt19937& rng) {
+      std::vector<std::string> keys(1);
+      random_keys(rng, &keys);
+      v1::BatchGetAuditsResponse resp;
+      Status s = c.BatchGetRaw(keys, &resp);
+      return s.ok() ? StatusOr<int64_t>(resp.records_size()) : StatusOr<int64_t>(s);
+    });
+    if (!one.ok("BatchGetAudits of 1 key")) return 1;
+    std::printf(
+        "floors: the same %d clients, cheaper calls (p99 target of the 64-key call: 2 ms)\n",
+        kClients);
+    for (const auto& [what, name, loop] :
+         {std::tuple<const char*, const char*, const Loop*>{"Health/Check (empty answer)",
+                                                            "Health/Check", &health},
+          {"BatchGetAudits, 1 key", "BatchGetAudits 1 key", &one}}) {
+      const double f50 = loop->Percentile(0.50), f99 = loop->Percentile(0.99);
+      std::printf("  %-28s p50 %6.3f ms  p99 %6.3f ms  CPU per call %6.3f ms\n", what, f50, f99,
+                  loop->CpuMsPerCall());
+      fig->Add(std::string("floor, 8 clients: ") + name + " p50 latency", f50, "ms");
+      fig->Add(std::string("floor, 8 clients: ") + name + " p99 latency", f99, "ms", 2.0, "<=");
+      fig->Add(std::string("floor, 8 clients: ") + name + " CPU per call", loop->CpuMsPerCall(),
+               "ms");
+    }
+    std::printf(
+        "  a 64-key call costs %.3f ms of CPU more than the empty call, whose p99 is %.3f ms\n"
+        "  already (8 clients on 2 cores: a call waits on about 4 calls' CPU)\n",
+        cpu_ms_per_call - health.CpuMsPerCall(), health.Percentile(0.99));
+  }
   (*srv)->Shutdown(std::chrono::milliseconds(100));
   return 0;
 }
@@ -223,6 +349,8 @@ int main(int argc, char** argv) {
   flags.Double("seconds", &seconds, "duration of the BatchGetAudits run");
   flags.Int("crops", &crops, "crops of the generation run");
   flags.String("sim", &sim, "the VLM simulator binary");
+  bool floors = true;
+  flags.Bool("floors", &floors, "also time cheaper calls from the same clients (the floors)");
   std::string json_path;
   flags.String("json", &json_path, "also write the figures to this file as JSON");
   if (int rc = flags.ParseOrExit(std::vector<std::string>(argv + 1, argv + argc)); rc >= 0) {
@@ -238,7 +366,7 @@ int main(int argc, char** argv) {
   fig.Param("seconds", seconds);
   fig.Param("crops", crops);
   fig.Param("load_average", load[0]);
-  int rc = BenchBatchGet(dir, static_cast<int>(audits), seconds, &fig);
+  int rc = BenchBatchGet(dir, static_cast<int>(audits), seconds, floors, &fig);
   rc |= BenchGeneration(dir, static_cast<int>(crops), sim, &fig);
   std::filesystem::remove_all(dir);
   if (!json_path.empty() && !fig.Write(json_path)) return 1;

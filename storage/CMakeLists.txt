@@ -24,6 +24,14 @@ target_include_directories(visa_storage_testing PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_storage_testing PUBLIC visa::core PRIVATE SQLite::SQLite3)
 visa_strict(visa_storage_testing)
 
+# What SQLite alone does with the bank's batched insert (insert_floor.h): benchmarks only.
+add_library(visa_storage_floor insert_floor.cc)
+add_library(visa::storage_floor ALIAS visa_storage_floor)
+target_include_directories(visa_storage_floor PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(visa_storage_floor PUBLIC visa::core PRIVATE visa::storage SQLite::SQLite3
+                      Threads::Threads)
+visa_strict(visa_storage_floor)
+
 # The `visa export`, `visa import` and `visa merge` subcommands.
 add_library(visa_storage_cli bank_commands.cc)
 add_library(visa::storage_cli ALIAS visa_storage_cli)
@@ -34,8 +42,9 @@ visa_strict(visa_storage_cli)
 visa_test(NAME storage_test
   SOURCES sqlite_info_test.cc bank_test.cc bank_queue_test.cc bank_stats_test.cc
           shard_files_test.cc schema_test.cc bank_jsonl_test.cc packed_test.cc sql_text_test.cc
-          bank_power_cut_test.cc
-  LIBS visa::storage visa::storage_testing visa::testing SQLite::SQLite3 LABELS unit threads)
+          bank_power_cut_test.cc insert_floor_test.cc
+  LIBS visa::storage visa::storage_testing visa::storage_floor visa::testing SQLite::SQLite3
+  LABELS unit threads)
 # sql_text_test scans the sources (only the first variable of visa_test's ENVIRONMENT reaches
 # the tests, see core/CMakeLists.txt).
 if(TARGET storage_test)

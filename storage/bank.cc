@@ -13,6 +13,7 @@
 #include "storage/row_codec.h"
 #include "storage/schema.h"
 #include "storage/shard_files.h"
+#include "storage/shard_writers.h"
 
 namespace visa::storage {
 
@@ -327,13 +328,7 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
       if (!c.ok()) return c.status();
       Connection& w = **c;
       VISA_RETURN_IF_ERROR(w.Exec(sync));
-      // An 8 MiB page cache holds the key-index pages of some 100,000 keys per shard (the
-      // pages random keys touch); beyond it pages come back through the memory map without a
-      // system call. The former 64 MiB cost more than it saved: every fresh page buffer is a
-      // page fault, and bulk inserts spent a third of their time in the kernel.
-      VISA_RETURN_IF_ERROR(w.Exec(
-          "PRAGMA cache_size=-8192; PRAGMA mmap_size=1073741824; PRAGMA wal_autocheckpoint=8192; "
-          "PRAGMA journal_size_limit=67108864"));
+      VISA_RETURN_IF_ERROR(w.Exec(internal::kWriterPragmas));
       VISA_RETURN_IF_ERROR(CheckNotForeign(w));
       VISA_RETURN_IF_ERROR(internal::MigrateTo(w));
       {
@@ -670,10 +665,6 @@ Status Bank::CommitAudits(const std::vector<AuditRecord>& audits) {
 
 namespace {
 
-// Rows of one shard's batch from which CommitAudits / PutAudits writes shards in parallel: a
-// shard's transaction then takes milliseconds, against some 50 us to start a thread.
-constexpr size_t kParallelShardRows = 128;
-
 // Writes audits[i] for every i of `rows` (all of one shard) in one transaction.
 StatusOr<PutReport> PutIntoShard(ShardHandle& shard, const std::vector<AuditRecord>& audits,
                                  const std::vector<size_t>& rows, ConflictPolicy policy,
@@ -741,36 +732,13 @@ StatusOr<PutReport> Bank::PutAudits(const std::vector<AuditRecord>& audits, Conf
     }
     by_shard[impl_->ShardIndexOf(audits[i].key())].push_back(i);
   }
-  std::vector<uint32_t> todo;
-  size_t large = 0;
-  for (uint32_t sh = 0; sh < impl_->n; ++sh) {
-    if (by_shard[sh].empty()) continue;
-    todo.push_back(sh);
-    if (by_shard[sh].size() >= kParallelShardRows) ++large;
-  }
-  std::vector<StatusOr<PutReport>> parts(todo.size(), PutReport{});
-  auto put = [&](size_t k) {
-    parts[k] = PutIntoShard(*impl_->shards[todo[k]], audits, by_shard[todo[k]], policy,
+  const std::vector<StatusOr<PutReport>> parts = internal::WriteShards<StatusOr<PutReport>>(
+      by_shard,
+      [&](uint32_t sh) {
+        return PutIntoShard(*impl_->shards[sh], audits, by_shard[sh], policy,
                             impl_->opts.keep_images);
-  };
-  // Shards are separate files with separate writers: big batches use the cores in parallel.
-  const size_t threads =
-      large >= 2 ? std::min<size_t>(todo.size(), std::thread::hardware_concurrency()) : 1;
-  if (threads > 1) {
-    std::atomic<size_t> next{0};
-    std::vector<std::thread> pool;
-    for (size_t t = 0; t < threads; ++t) {
-      pool.emplace_back([&] {
-        for (size_t k; (k = next.fetch_add(1)) < todo.size();) put(k);
-      });
-    }
-    for (std::thread& t : pool) t.join();
-  } else {
-    for (size_t k = 0; k < todo.size(); ++k) {
-      put(k);
-      if (!parts[k].ok()) break;  // as before: the shards after a failure are not written
-    }
-  }
+      },
+      [](const StatusOr<PutReport>& p) { return p.ok(); }, PutReport{});
   PutReport report;
   for (const StatusOr<PutReport>& part : parts) {
     if (!part.ok()) return part.status();
