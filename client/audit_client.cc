@@ -130,11 +130,12 @@ void AuditClient::PrepareContext(grpc::ClientContext* ctx,
   ctx->set_deadline(std::chrono::system_clock::now() + deadline);
 }
 
-StatusOr<AuditRecord> AuditClient::GetAudit(const std::string& key) {
+StatusOr<AuditRecord> AuditClient::GetAudit(const std::string& key, v1::AuditView view) {
   grpc::ClientContext ctx;
   PrepareContext(&ctx);
   v1::GetAuditRequest req;
   req.set_audit_key(key);
+  req.set_view(view);
   v1::AuditRecord resp;
   grpc::Status s = stub_->GetAudit(&ctx, req, &resp);
   if (!s.ok()) return FromGrpc(s);
@@ -142,16 +143,18 @@ StatusOr<AuditRecord> AuditClient::GetAudit(const std::string& key) {
 }
 
 Status AuditClient::BatchGetRaw(const std::vector<std::string>& keys,
-                                v1::BatchGetAuditsResponse* out) {
+                                v1::BatchGetAuditsResponse* out, v1::AuditView view) {
   grpc::ClientContext ctx;
   PrepareContext(&ctx);
   v1::BatchGetAuditsRequest req;
+  req.set_view(view);
   req.mutable_audit_keys()->Reserve(static_cast<int>(keys.size()));
   for (const std::string& k : keys) req.add_audit_keys(k);
   return FromGrpc(stub_->BatchGetAudits(&ctx, req, out));
 }
 
-StatusOr<AuditBatch> AuditClient::BatchGetAudits(const std::vector<std::string>& keys) {
+StatusOr<AuditBatch> AuditClient::BatchGetAudits(const std::vector<std::string>& keys,
+                                                 v1::AuditView view) {
   AuditBatch out;
   size_t chunk = static_cast<size_t>(std::max(1, options_.batch_get_keys));
   for (size_t i = 0; i < keys.size(); i += chunk) {
@@ -159,7 +162,7 @@ StatusOr<AuditBatch> AuditClient::BatchGetAudits(const std::vector<std::string>&
         keys.begin() + static_cast<std::ptrdiff_t>(i),
         keys.begin() + static_cast<std::ptrdiff_t>(std::min(keys.size(), i + chunk)));
     v1::BatchGetAuditsResponse resp;
-    VISA_RETURN_IF_ERROR(BatchGetRaw(part, &resp));
+    VISA_RETURN_IF_ERROR(BatchGetRaw(part, &resp, view));
     for (const v1::AuditRecord& r : resp.records()) {
       StatusOr<AuditRecord> a = server::FromProto(r);
       if (!a.ok()) return a.status().WithContext("BatchGetAudits: server sent a bad record");

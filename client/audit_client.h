@@ -67,11 +67,15 @@ class AuditClient {
  public:
   static StatusOr<std::unique_ptr<AuditClient>> Connect(const ClientOptions& options);
 
-  StatusOr<AuditRecord> GetAudit(const std::string& key);
+  // `view` (visa.v1.AuditView, server/audit_view.h): every field, or AUDIT_VIEW_TRAINING's
+  // subset that trainers read (about a sixth of the bytes; the other fields come back empty).
+  StatusOr<AuditRecord> GetAudit(const std::string& key, v1::AuditView view = v1::AUDIT_VIEW_FULL);
   // Splits `keys` into chunks of options.batch_get_keys.
-  StatusOr<AuditBatch> BatchGetAudits(const std::vector<std::string>& keys);
+  StatusOr<AuditBatch> BatchGetAudits(const std::vector<std::string>& keys,
+                                      v1::AuditView view = v1::AUDIT_VIEW_FULL);
   // One BatchGetAudits RPC with the raw response (benchmarks; keys <= the server's maximum).
-  Status BatchGetRaw(const std::vector<std::string>& keys, v1::BatchGetAuditsResponse* out);
+  Status BatchGetRaw(const std::vector<std::string>& keys, v1::BatchGetAuditsResponse* out,
+                     v1::AuditView view = v1::AUDIT_VIEW_FULL);
   // Streams the matching audits; `fn` returning false stops early. *next_page_token (when given)
   // is where a later call may resume.
   Status ListAudits(const v1::ListAuditsRequest& request,

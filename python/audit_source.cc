@@ -75,7 +75,11 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerO
   o.tls_cert_file = options.tls_cert_file;
   o.tls_key_file = options.tls_key_file;
   o.tls_server_name = options.tls_server_name;
-  StatusOr<std::unique_ptr<trainer::GrpcAuditSource>> src = trainer::GrpcAuditSource::Connect(o);
+  if (options.view != "full" && options.view != "training") {
+    return Status::InvalidArgument("view: '" + options.view + "' is not 'full' or 'training'");
+  }
+  StatusOr<std::unique_ptr<trainer::GrpcAuditSource>> src = trainer::GrpcAuditSource::Connect(
+      o, options.view == "training" ? v1::AUDIT_VIEW_TRAINING : v1::AUDIT_VIEW_FULL);
   if (!src.ok()) return src.status();  // INVALID_ARGUMENT: address, TLS files
   if (options.check) {
     Status st = (*src)->CheckServing();

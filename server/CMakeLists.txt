@@ -3,7 +3,7 @@ add_subdirectory(vlm)  # visa::vlm, the VLM client
 
 # visa::proto_convert: core records <-> visa.v1 messages (core + proto only), shared by the
 # server and the small C++ client library. Position independent: the Python extension links it.
-add_library(visa_proto_convert proto_convert.cc)
+add_library(visa_proto_convert proto_convert.cc audit_view.cc)
 add_library(visa::proto_convert ALIAS visa_proto_convert)
 target_include_directories(visa_proto_convert PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_proto_convert PUBLIC visa::core visa::proto)
@@ -45,5 +45,5 @@ visa_strict(visa_server)
 visa_test(NAME server_test SOURCES curl_info_test.cc LIBS visa::server LABELS unit server)
 visa_test(NAME service_unit_test
   SOURCES audit_record_cache_test.cc auth_test.cc limits_test.cc log_test.cc
-          proto_convert_test.cc serve_config_test.cc
+          proto_convert_test.cc serve_config_test.cc audit_view_test.cc
   LIBS visa::server visa::testing visa::storage_testing OpenCV::imgcodecs LABELS unit server)

@@ -1,6 +1,7 @@
 #include "server/audit_record_cache.h"
 
 #include "core/shard.h"
+#include "server/audit_view.h"
 #include "server/proto_convert.h"
 #include "visa/v1/audit_service.pb.h"
 
@@ -28,13 +29,22 @@ void AppendField(char tag, std::string_view bytes, std::string* out) {
 
 }  // namespace
 
+// One record, serialized in each view.
+struct AuditRecordCache::Entry {
+  std::string full, training;
+  const std::string& In(v1::AuditView view) const {
+    return view == v1::AUDIT_VIEW_TRAINING ? training : full;
+  }
+  int64_t bytes() const { return static_cast<int64_t>(full.size() + training.size()); }
+};
+
 struct AuditRecordCache::Shard {
   std::mutex mu;
   uint64_t stamp = 0;  // the entries belong to this Bank::ChangeStamp (both start at 0)
   // audit key -> serialized record. Shared: a call still copying a record out keeps it alive
   // after the shard drops it.
-  std::unordered_map<std::string, std::shared_ptr<const std::string>> records;
-  int64_t bytes = 0;  // sum of the records' sizes
+  std::unordered_map<std::string, std::shared_ptr<const Entry>> records;
+  int64_t bytes = 0;  // sum of the entries' sizes
 
   // Empties the shard; counts a drop when it held something. Caller holds mu.
   void Drop(std::atomic<int64_t>* dropped) {
@@ -51,7 +61,8 @@ AuditRecordCache::AuditRecordCache(const storage::Bank* bank, int64_t max_bytes)
 
 AuditRecordCache::~AuditRecordCache() = default;
 
-StatusOr<std::string> AuditRecordCache::BatchGetResponse(const std::vector<std::string>& keys) {
+StatusOr<std::string> AuditRecordCache::BatchGetResponse(const std::vector<std::string>& keys,
+                                                         v1::AuditView view) {
   const uint32_t n_shards = bank_->shard_count();
   std::vector<uint32_t> shard_of(keys.size());
   std::vector<std::vector<size_t>> by_shard(n_shards);
@@ -60,7 +71,7 @@ StatusOr<std::string> AuditRecordCache::BatchGetResponse(const std::vector<std::
     by_shard[shard_of[i]].push_back(i);
   }
   // The records found, by request index (null = not found (yet)).
-  std::vector<std::shared_ptr<const std::string>> found(keys.size());
+  std::vector<std::shared_ptr<const Entry>> found(keys.size());
   std::vector<uint64_t> stamp_read(n_shards, 0);
   std::vector<std::string> miss_keys;
   std::vector<size_t> miss_index;
@@ -98,31 +109,32 @@ StatusOr<std::string> AuditRecordCache::BatchGetResponse(const std::vector<std::
       v1::AuditRecord pb;
       ToProto(std::move(r->found[next]), &pb);
       ++next;
-      auto bytes = std::make_shared<std::string>();
-      pb.SerializeToString(bytes.get());
-      found[miss_index[m]] = bytes;
+      auto entry = std::make_shared<Entry>();
+      pb.SerializeToString(&entry->full);
+      InView(pb, v1::AUDIT_VIEW_TRAINING).SerializeToString(&entry->training);
+      found[miss_index[m]] = entry;
       if (max_bytes_per_shard_ <= 0) continue;
       const uint32_t sh = shard_of[miss_index[m]];
       Shard& s = *shards_[sh];
       std::lock_guard lock(s.mu);
       // Kept only if no commit happened between the stamp and now, as far as we can tell.
       if (s.stamp != stamp_read[sh] || bank_->ChangeStamp(sh) != s.stamp) continue;
-      const int64_t size = static_cast<int64_t>(bytes->size());
+      const int64_t size = entry->bytes();
       if (s.bytes + size > max_bytes_per_shard_) {
         s.Drop(&dropped_);
         if (size > max_bytes_per_shard_) continue;
       }
-      if (s.records.emplace(miss_keys[m], std::move(bytes)).second) s.bytes += size;
+      if (s.records.emplace(miss_keys[m], std::move(entry)).second) s.bytes += size;
     }
   }
 
   size_t total = 0;
   for (size_t i = 0; i < keys.size(); ++i)
-    total += 6 + (found[i] ? found[i]->size() : keys[i].size());
+    total += 6 + (found[i] ? found[i]->In(view).size() : keys[i].size());
   std::string wire;
   wire.reserve(total);
-  for (const auto& bytes : found) {
-    if (bytes) AppendField(kRecordsTag, *bytes, &wire);
+  for (const auto& entry : found) {
+    if (entry) AppendField(kRecordsTag, entry->In(view), &wire);
   }
   for (size_t i = 0; i < keys.size(); ++i) {
     if (!found[i]) AppendField(kMissingKeysTag, keys[i], &wire);

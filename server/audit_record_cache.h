@@ -6,6 +6,7 @@
 //
 //   AuditRecordCache cache(bank, 256 << 20);
 //   StatusOr<std::string> wire = cache.BatchGetResponse(keys);  // a BatchGetAuditsResponse
+//   wire = cache.BatchGetResponse(keys, v1::AUDIT_VIEW_TRAINING);  // records in that view
 //
 // Freshness: each shard's entries belong to the shard's Bank::ChangeStamp when they were read;
 // when the stamp moves (any commit to the shard: at once for this process's writes, within
@@ -13,9 +14,12 @@
 // the next lookup. An answer is therefore never older than the bank's own reads. Entries read
 // while the stamp moved are not kept. Absent keys are never cached.
 //
-// Memory: at most max_bytes of record bytes in all (plus the keys and hash-table overhead,
-// about 100 bytes an entry); a shard over its share (max_bytes / shard count) is emptied and
-// refills. max_bytes = 0 keeps nothing (every call reads the bank).
+// Each entry holds the record serialized in both views (server/audit_view.h), the training
+// view about a sixth of the full one.
+//
+// Memory: at most max_bytes of record bytes (both views) in all (plus the keys and hash-table
+// overhead, about 100 bytes an entry); a shard over its share (max_bytes / shard count) is emptied
+// and refills. max_bytes = 0 keeps nothing (every call reads the bank).
 //
 // Errors: the bank's (UNAVAILABLE when busy, DATA_LOSS ...); keys are not validated here.
 // Ownership: borrows the bank, which must outlive the cache. Thread safety: safe from any
@@ -33,6 +37,7 @@
 
 #include "core/status.h"
 #include "storage/bank.h"
+#include "visa/v1/audit_service.pb.h"
 
 namespace visa::server {
 
@@ -45,8 +50,10 @@ class AuditRecordCache {
 
   // The serialized visa.v1.BatchGetAuditsResponse for `keys`: the records found in request
   // order (duplicates kept), then the keys without an audit, in request order: byte for byte
-  // what serializing Bank::BatchGet's answer through ToProto gives.
-  StatusOr<std::string> BatchGetResponse(const std::vector<std::string>& keys);
+  // what serializing Bank::BatchGet's answer through ToProto and InView(view) gives. `view`
+  // must be a known value (CheckView).
+  StatusOr<std::string> BatchGetResponse(const std::vector<std::string>& keys,
+                                         v1::AuditView view = v1::AUDIT_VIEW_FULL);
 
   struct Counters {
     int64_t hits = 0;
@@ -57,6 +64,7 @@ class AuditRecordCache {
   Counters counters() const;
 
  private:
+  struct Entry;
   struct Shard;
   const storage::Bank* const bank_;
   const int64_t max_bytes_per_shard_;

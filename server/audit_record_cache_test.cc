@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <thread>
 
+#include "server/audit_view.h"
 #include "server/proto_convert.h"
 #include "storage/sample_records.h"
 #include "tests/tooling/subprocess.h"
@@ -53,17 +54,23 @@ class AuditRecordCacheTest : public ::testing::Test {
   }
 
   // What BatchGetAudits answered before the cache: the bank's answer, ToProto, serialized.
-  std::string Direct(const std::vector<std::string>& keys) {
+  std::string Direct(const std::vector<std::string>& keys,
+                     v1::AuditView view = v1::AUDIT_VIEW_FULL) {
     auto r = bank_->BatchGet(keys);
     EXPECT_TRUE(r.ok()) << r.status().ToString();
     v1::BatchGetAuditsResponse resp;
-    for (const AuditRecord& a : r->found) ToProto(a, resp.add_records());
+    for (const AuditRecord& a : r->found) {
+      v1::AuditRecord pb;
+      ToProto(a, &pb);
+      *resp.add_records() = InView(pb, view);
+    }
     for (const std::string& k : r->missing) resp.add_missing_keys(k);
     return resp.SerializeAsString();
   }
 
-  std::string Cached(AuditRecordCache& cache, const std::vector<std::string>& keys) {
-    StatusOr<std::string> w = cache.BatchGetResponse(keys);
+  std::string Cached(AuditRecordCache& cache, const std::vector<std::string>& keys,
+                     v1::AuditView view = v1::AUDIT_VIEW_FULL) {
+    StatusOr<std::string> w = cache.BatchGetResponse(keys, view);
     EXPECT_TRUE(w.ok()) << w.status().ToString();
     return w.ok() ? *w : "";
   }
@@ -101,6 +108,24 @@ TEST_F(AuditRecordCacheTest, AnswersExactlyAsTheBankDoesHitOrMiss) {
   ASSERT_EQ(resp.missing_keys_size(), 1);
   EXPECT_EQ(resp.missing_keys(0), "x-absent");
   EXPECT_EQ(Cached(cache, {}), "");
+}
+
+TEST_F(AuditRecordCacheTest, TheTrainingViewIsTheFullAnswerInThatViewHitOrMiss) {
+  AuditRecordCache cache(bank_.get(), 64 << 20);
+  std::vector<std::string> keys = {stored_[9].key(), "no-such-key", stored_[150].key()};
+  for (int i = 30; i < 60; ++i) keys.push_back(stored_[i].key());
+  const std::string want = Direct(keys, v1::AUDIT_VIEW_TRAINING);
+  EXPECT_EQ(Cached(cache, keys, v1::AUDIT_VIEW_TRAINING), want);      // misses fill both views
+  EXPECT_EQ(Cached(cache, keys, v1::AUDIT_VIEW_FULL), Direct(keys));  // hits
+  EXPECT_EQ(Cached(cache, keys, v1::AUDIT_VIEW_TRAINING), want);      // hits
+  EXPECT_LT(want.size() * 4, Direct(keys).size());
+  v1::BatchGetAuditsResponse resp;
+  ASSERT_TRUE(resp.ParseFromString(want));
+  ASSERT_EQ(resp.records_size(), static_cast<int>(keys.size()) - 1);
+  EXPECT_EQ(resp.records(0).crop().audit_key(), stored_[9].key());
+  EXPECT_TRUE(resp.records(0).raw_response().empty());
+  ASSERT_EQ(resp.missing_keys_size(), 1);
+  EXPECT_EQ(resp.missing_keys(0), "no-such-key");
 }
 
 TEST_F(AuditRecordCacheTest, AWriteThroughThisBankIsSeenByTheNextCall) {

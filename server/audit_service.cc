@@ -4,6 +4,7 @@
 #include <map>
 #include <mutex>
 
+#include "server/audit_view.h"
 #include "server/crop_intake.h"
 #include "server/grpc_edge.h"
 #include "server/grpc_handoff.h"
@@ -274,13 +275,14 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::Crop> {
 class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
  public:
   ListReactor(AuditServiceImpl* service, CallbackServerContext* ctx, storage::ListFilter filter,
-              std::string token, int page_size, int64_t limit)
+              std::string token, int page_size, int64_t limit, v1::AuditView view)
       : service_(service),
         ctx_(ctx),
         filter_(std::move(filter)),
         token_(std::move(token)),
         page_size_(page_size),
-        remaining_(limit) {
+        remaining_(limit),
+        view_(view) {
     std::lock_guard<std::mutex> lock(mu_);
     NextLocked();
   }
@@ -322,7 +324,11 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
       return;
     }
     page_.Clear();
-    for (AuditRecord& r : page->records) ToProto(std::move(r), page_.add_records());
+    for (AuditRecord& r : page->records) {
+      v1::AuditRecord* out = page_.add_records();
+      ToProto(std::move(r), out);
+      if (view_ != v1::AUDIT_VIEW_FULL) *out = InView(*out, view_);
+    }
     token_ = page->next_page_token;
     if (remaining_ > 0) {
       remaining_ -= static_cast<int64_t>(page->records.size());
@@ -346,7 +352,8 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
   std::mutex mu_;
   std::string token_;  // guarded by mu_
   const int page_size_;
-  int64_t remaining_;        // guarded by mu_; 0 = no limit
+  int64_t remaining_;  // guarded by mu_; 0 = no limit
+  const v1::AuditView view_;
   v1::ListAuditsPage page_;  // guarded by mu_
   bool last_ = false;        // guarded by mu_
   bool finished_ = false;    // guarded by mu_
@@ -408,9 +415,11 @@ grpc::ServerUnaryReactor* AuditServiceImpl::GetAudit(CallbackServerContext* ctx,
                                                      v1::AuditRecord* resp) {
   VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "GetAudit"));
   VISA_RETURN_IF_ERROR_TO(ctx, ValidateAuditKey(req->audit_key(), "audit_key"));
+  VISA_RETURN_IF_ERROR_TO(ctx, CheckView(req->view(), "view"));
   StatusOr<AuditRecord> r = bank_->GetAudit(req->audit_key());
   if (!r.ok()) return Done(ctx, r.status());
   ToProto(std::move(*r), resp);
+  if (req->view() != v1::AUDIT_VIEW_FULL) *resp = InView(*resp, req->view());
   return Done(ctx, Status::Ok());
 }
 
@@ -437,7 +446,8 @@ grpc::ServerUnaryReactor* AuditServiceImpl::BatchGetAudits(CallbackServerContext
         ctx, ValidateAuditKey(req.audit_keys(i), "audit_keys[" + std::to_string(i) + "]"));
     keys.push_back(std::move(*req.mutable_audit_keys(i)));
   }
-  StatusOr<std::string> wire = cache_->BatchGetResponse(keys);
+  VISA_RETURN_IF_ERROR_TO(ctx, CheckView(req.view(), "view"));
+  StatusOr<std::string> wire = cache_->BatchGetResponse(keys, req.view());
   if (!wire.ok()) return Done(ctx, wire.status());
   if (static_cast<int64_t>(wire->size()) > limits_.max_message_bytes) {
     return Done(ctx, Status::ResourceExhausted(
@@ -488,7 +498,9 @@ grpc::ServerWriteReactor<v1::ListAuditsPage>* AuditServiceImpl::ListAudits(
   }
   int page_size = req->page_size() == 0 ? std::min<int>(kDefaultPageSize, limits_.max_page_size)
                                         : req->page_size();
-  return new ListReactor(this, ctx, std::move(f), req->page_token(), page_size, req->limit());
+  if (Status s = CheckView(req->view(), "view"); !s.ok()) return fail(s);
+  return new ListReactor(this, ctx, std::move(f), req->page_token(), page_size, req->limit(),
+                         req->view());
 }
 
 grpc::ServerUnaryReactor* AuditServiceImpl::GetStats(CallbackServerContext* ctx,

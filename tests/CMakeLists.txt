@@ -110,7 +110,7 @@ target_compile_definitions(slurm_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
 add_dependencies(slurm_e2e_test visa visa_vlm_sim_bin)
 
 visa_test(NAME trainer_grpc_e2e_test SOURCES trainer_grpc_e2e_test.cc
-  LIBS visa_service_harness visa::trainer_grpc visa::storage LABELS e2e)
+  LIBS visa_service_harness visa::trainer_grpc visa::trainer visa::storage LABELS e2e)
 add_dependencies(trainer_grpc_e2e_test visa)
 
 visa_test(NAME extract_e2e_test SOURCES extract_e2e_test.cc LIBS visa::testing visa::extract

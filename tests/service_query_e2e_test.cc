@@ -6,8 +6,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <optional>
@@ -15,6 +17,7 @@
 #include <thread>
 
 #include "grpc/health/v1/health.grpc.pb.h"
+#include "server/audit_view.h"
 #include "server/proto_convert.h"
 #include "server/version_info.h"
 #include "storage/bank.h"
@@ -116,6 +119,63 @@ TEST_F(ServiceQueryTest, BatchGetKeepsRequestOrderAndNamesMissingKeys) {
   ASSERT_EQ(b->found.size(), want_found.size());
   for (size_t i = 0; i < want_found.size(); ++i) EXPECT_EQ(b->found[i].key(), want_found[i]);
   EXPECT_EQ(b->missing, want_missing);
+}
+
+// The training view through every read RPC: each record is the stored one with only the
+// fields trainers read (server/audit_view.h), the same from BatchGetAudits (cache miss and
+// hit), GetAudit and ListAudits.
+TEST_F(ServiceQueryTest, TheTrainingViewCarriesWhatTrainersReadThroughEveryRead) {
+  auto c = server_->Client(TestRole::kReader);
+  auto in_view = [](const AuditRecord& r) {
+    v1::AuditRecord pb;
+    server::ToProto(r, &pb);
+    StatusOr<AuditRecord> back = server::FromProto(server::InView(pb, v1::AUDIT_VIEW_TRAINING));
+    EXPECT_TRUE(back.ok());
+    return back.ok() ? *back : AuditRecord();
+  };
+  std::map<std::string, AuditRecord> want;
+  std::vector<std::string> keys;
+  for (int i = 0; i < 20; ++i) {
+    const AuditRecord& r = (*audits_)[i];
+    keys.push_back(r.key());
+    want[r.key()] = in_view(r);
+    EXPECT_FALSE(r.raw_response.empty());
+    EXPECT_TRUE(want[r.key()].raw_response.empty());
+  }
+  for (int round = 0; round < 2; ++round) {
+    StatusOr<client::AuditBatch> b = c->BatchGetAudits(keys, v1::AUDIT_VIEW_TRAINING);
+    ASSERT_TRUE(b.ok()) << b.status().ToString();
+    ASSERT_EQ(b->found.size(), keys.size());
+    for (const AuditRecord& r : b->found) EXPECT_EQ(r, want[r.key()]) << r.key();
+  }
+  StatusOr<AuditRecord> one = c->GetAudit(keys[4], v1::AUDIT_VIEW_TRAINING);
+  ASSERT_TRUE(one.ok()) << one.status().ToString();
+  EXPECT_EQ(*one, want[keys[4]]);
+  // The full view is still the stored record.
+  StatusOr<client::AuditBatch> full = c->BatchGetAudits({keys[0]});
+  ASSERT_TRUE(full.ok());
+  ASSERT_EQ(full->found.size(), 1u);
+  EXPECT_EQ(full->found[0], (*audits_)[0]);
+  // ListAudits: the training view of each page is the full view's records in that view.
+  std::map<std::string, AuditRecord> listed_full;
+  v1::ListAuditsRequest req;
+  ASSERT_TRUE(c->ListAudits(req, [&](const AuditRecord& r) {
+                 listed_full[r.key()] = r;
+                 return true;
+               }).ok());
+  req.set_view(v1::AUDIT_VIEW_TRAINING);
+  size_t listed = 0;
+  ASSERT_TRUE(c->ListAudits(req, [&](const AuditRecord& r) {
+                 auto it = listed_full.find(r.key());
+                 EXPECT_NE(it, listed_full.end()) << r.key();
+                 if (it != listed_full.end()) {
+                   EXPECT_EQ(r, in_view(it->second)) << r.key();
+                 }
+                 ++listed;
+                 return true;
+               }).ok());
+  EXPECT_EQ(listed, listed_full.size());
+  EXPECT_GE(listed, keys.size());
 }
 
 // The server's BatchGetAudits cache follows the bank: a record replaced by another process (this
@@ -448,18 +508,20 @@ TEST_F(ServiceQueryTest, BadInputMatrix) {
     grpc::StatusCode want;
     const char* field;  // the message must start with it
   };
-  auto get = [stub](std::string key) {
-    return [stub, key](grpc::ClientContext* ctx) {
+  auto get = [stub](std::string key, int view = v1::AUDIT_VIEW_FULL) {
+    return [stub, key, view](grpc::ClientContext* ctx) {
       v1::GetAuditRequest r;
       r.set_audit_key(key);
+      r.set_view(static_cast<v1::AuditView>(view));
       v1::AuditRecord out;
       return stub->GetAudit(ctx, r, &out);
     };
   };
-  auto batch = [stub](std::vector<std::string> keys) {
-    return [stub, keys](grpc::ClientContext* ctx) {
+  auto batch = [stub](std::vector<std::string> keys, int view = v1::AUDIT_VIEW_FULL) {
+    return [stub, keys, view](grpc::ClientContext* ctx) {
       v1::BatchGetAuditsRequest r;
       for (auto& k : keys) r.add_audit_keys(k);
+      r.set_view(static_cast<v1::AuditView>(view));
       v1::BatchGetAuditsResponse out;
       return stub->BatchGetAudits(ctx, r, &out);
     };
@@ -484,6 +546,12 @@ TEST_F(ServiceQueryTest, BadInputMatrix) {
       {"GetAudit key with NUL", get(std::string("a\0b", 3)), grpc::StatusCode::INVALID_ARGUMENT,
        "audit_key"},
       {"GetAudit unknown key", get("unknown-key"), grpc::StatusCode::NOT_FOUND, ""},
+      {"GetAudit unknown view", get("some-key", 5), grpc::StatusCode::INVALID_ARGUMENT,
+       "view: unknown value 5"},
+      {"BatchGet unknown view", batch({"some-key"}, 2), grpc::StatusCode::INVALID_ARGUMENT,
+       "view: unknown value 2"},
+      {"List unknown view", list([](auto* r) { r->set_view(static_cast<v1::AuditView>(-3)); }),
+       grpc::StatusCode::INVALID_ARGUMENT, "view: unknown value -3"},
       {"BatchGet over the maximum", batch(std::vector<std::string>(101, "k")),
        grpc::StatusCode::INVALID_ARGUMENT, "audit_keys: 101 keys, at most 100"},
       {"BatchGet a bad key", batch({"good", "bad key"}), grpc::StatusCode::INVALID_ARGUMENT,

@@ -5,28 +5,46 @@
 
 #include <chrono>
 #include <filesystem>
+#include <map>
 
+#include "server/audit_view.h"
+#include "server/proto_convert.h"
 #include "storage/bank.h"
 #include "tests/service_harness.h"
 #include "trainer/audit_fetcher.h"
 #include "trainer/grpc_audit_source.h"
+#include "trainer/test_util.h"
+#include "trainer/visa_frame.h"
 
 namespace {
 
+// A bank of `n` audits of a generated crop dataset in dir/bank, for a ServerProcess on `dir`.
+void WriteBank(const std::string& dir, int n, uint32_t shards,
+               std::vector<visa::AuditRecord>* audits) {
+  std::vector<visa::CropRecord> crops = visa::testing::WriteCropDataset(dir, n);
+  visa::storage::BankOptions o;
+  o.create_shards = shards;
+  auto bank = visa::storage::Bank::Open(dir + "/bank", o);
+  ASSERT_TRUE(bank.ok()) << bank.status().ToString();
+  for (size_t i = 0; i < crops.size(); ++i) {
+    audits->push_back(visa::testing::SampleAudit(crops[i], static_cast<int>(i)));
+  }
+  ASSERT_TRUE((*bank)->PutAudits(*audits, visa::storage::ConflictPolicy::kReplace).ok());
+}
+
+visa::AuditRecord InTrainingView(const visa::AuditRecord& r) {
+  visa::v1::AuditRecord pb;
+  visa::server::ToProto(r, &pb);
+  visa::StatusOr<visa::AuditRecord> back =
+      visa::server::FromProto(visa::server::InView(pb, visa::v1::AUDIT_VIEW_TRAINING));
+  EXPECT_TRUE(back.ok());
+  return back.ok() ? *back : visa::AuditRecord();
+}
+
 TEST(TrainerGrpcTest, FetcherReadsTheServersAudits) {
   std::string dir = visa::testing::MakeTempDir("trainer-grpc");
-  std::vector<visa::CropRecord> crops = visa::testing::WriteCropDataset(dir, 40);
   std::vector<visa::AuditRecord> audits;
-  {
-    visa::storage::BankOptions o;
-    o.create_shards = 1;
-    auto bank = visa::storage::Bank::Open(dir + "/bank", o);
-    ASSERT_TRUE(bank.ok()) << bank.status().ToString();
-    for (size_t i = 0; i < crops.size(); ++i) {
-      audits.push_back(visa::testing::SampleAudit(crops[i], static_cast<int>(i)));
-    }
-    ASSERT_TRUE((*bank)->PutAudits(audits, visa::storage::ConflictPolicy::kReplace).ok());
-  }
+  ASSERT_NO_FATAL_FAILURE(WriteBank(dir, 40, 1, &audits));
   visa::testing::ServerProcess server = visa::testing::ServerProcess::Start(dir);
 
   visa::client::ClientOptions o;
@@ -41,10 +59,19 @@ TEST(TrainerGrpcTest, FetcherReadsTheServersAudits) {
   auto frame = fetcher.Fetch(keys);
   ASSERT_TRUE(frame.ok()) << frame.status().ToString();
   EXPECT_EQ(frame->size(), 2u);
+  // By default the training view: the stored records with only what trainers read.
   ASSERT_NE(frame->Find(audits[3].key()), nullptr);
-  EXPECT_EQ(*frame->Find(audits[3].key()), audits[3]);
-  EXPECT_EQ(*frame->Find(audits[17].key()), audits[17]);
+  EXPECT_EQ(*frame->Find(audits[3].key()), InTrainingView(audits[3]));
+  EXPECT_EQ(*frame->Find(audits[17].key()), InTrainingView(audits[17]));
+  EXPECT_TRUE(frame->Find(audits[3].key())->raw_response.empty());
   EXPECT_EQ(frame->Find("no-such-instance"), nullptr);
+  // Asked for, the full records.
+  auto full = visa::trainer::GrpcAuditSource::Connect(o, visa::v1::AUDIT_VIEW_FULL);
+  ASSERT_TRUE(full.ok());
+  std::vector<visa::AuditRecord> got;
+  ASSERT_TRUE((*full)->BatchGet({audits[3].key()}, &got).ok());
+  ASSERT_EQ(got.size(), 1u);
+  EXPECT_EQ(got[0], audits[3]);
 
   o.token = "not-a-token";
   auto bad = visa::trainer::GrpcAuditSource::Connect(o);
@@ -63,6 +90,81 @@ TEST(TrainerGrpcTest, FetcherReadsTheServersAudits) {
   auto nowhere = visa::trainer::GrpcAuditSource::Connect(o);
   ASSERT_TRUE(nowhere.ok());
   EXPECT_EQ((*nowhere)->CheckServing().code(), visa::StatusCode::kUnavailable);
+  std::filesystem::remove_all(dir);
+}
+
+// The training view carries everything grounding and the losses read: one frame's losses and
+// gradient from records fetched in the training view equal those from the full records.
+TEST(TrainerGrpcTest, TheTrainingViewGivesTheSameLossesAsFullRecords) {
+  namespace tr = visa::trainer;
+  using visa::ObjectClass;
+  std::string dir = visa::testing::MakeTempDir("trainer-grpc-view");
+  std::vector<visa::AuditRecord> audits;
+  ASSERT_NO_FATAL_FAILURE(WriteBank(dir, 6, 2, &audits));
+  visa::testing::ServerProcess server = visa::testing::ServerProcess::Start(dir);
+
+  // A small grid with one painted block per audited box.
+  const tr::GridSpec grid{
+      "small", {24, 24, 8}, {-6, -6, -2}, {0.5, 0.5, 0.5}, tr::OccupancyFrame::kEgo};
+  std::vector<uint8_t> labels(grid.VoxelCount(), visa::kOccupancyFree);
+  tr::Frame frame;
+  frame.scene_token = "scene";
+  frame.sample_token = "sample";
+  frame.frame_index = 0;
+  for (int b = 0; b < 4; ++b) {
+    const ObjectClass cls = audits[b].crop.annotation_class.value_or(ObjectClass::kCar);
+    const int x0 = 1 + 6 * b;
+    for (int i = x0; i < x0 + 4; ++i)
+      for (int j = 4; j < 9; ++j)
+        for (int k = 1; k < 5; ++k) labels[grid.Flat(i, j, k)] = visa::OccupancyLabel(cls);
+    const Eigen::Vector3d lo = grid.min + Eigen::Vector3d(x0, 4, 1).cwiseProduct(grid.voxel_size);
+    tr::FrameBox box;
+    box.instance_token = audits[b].key();
+    box.box_index = b;
+    box.cls = cls;
+    box.box = tr::OrientedBox{
+        lo + Eigen::Vector3d(1.0, 1.25, 1.0), {2.0, 2.5, 2.0}, Eigen::Quaterniond::Identity()};
+    frame.boxes.push_back(box);
+  }
+  std::vector<double> logits =
+      tr::testing::RandomLogits(static_cast<int>(grid.VoxelCount()), 18, /*seed=*/11, 1.5);
+  tr::VisaOptions options;
+  options.track_broadcast = true;  // the crops come from other samples than this frame
+
+  auto run = [&](visa::v1::AuditView view) {
+    visa::client::ClientOptions o;
+    o.server = server.address();
+    o.token = visa::testing::TokenOf(visa::testing::TestRole::kReader);
+    auto source = tr::GrpcAuditSource::Connect(o, view);
+    EXPECT_TRUE(source.ok());
+    std::vector<visa::AuditRecord> got;
+    std::vector<std::string> keys;
+    for (const tr::FrameBox& b : frame.boxes) keys.push_back(b.instance_token);
+    EXPECT_TRUE((*source)->BatchGet(keys, &got).ok());
+    EXPECT_EQ(got.size(), keys.size());
+    std::map<std::string, visa::AuditRecord> by_key;
+    for (visa::AuditRecord& r : got) by_key[r.key()] = std::move(r);
+    tr::AuditLookup lookup = [&by_key](const std::string& k) -> const visa::AuditRecord* {
+      auto it = by_key.find(k);
+      return it == by_key.end() ? nullptr : &it->second;
+    };
+    visa::StatusOr<tr::FrameResult> r = tr::ComputeVisaFrame(
+        frame, grid, labels, tr::LogitsView::ChannelsLast(logits.data(), grid.VoxelCount(), 18),
+        lookup, options);
+    EXPECT_TRUE(r.ok()) << r.status().ToString();
+    return r.ok() ? std::move(r).value() : tr::FrameResult();
+  };
+  const tr::FrameResult full = run(visa::v1::AUDIT_VIEW_FULL);
+  const tr::FrameResult slim = run(visa::v1::AUDIT_VIEW_TRAINING);
+  int audited = 0;
+  for (const tr::FrameBoxReport& b : full.boxes) audited += b.audited ? 1 : 0;
+  EXPECT_GE(audited, 3) << "the frame must exercise the audits";
+  EXPECT_GT(full.losses.total, 0);
+  EXPECT_EQ(slim.losses.total, full.losses.total);
+  EXPECT_EQ(slim.losses.tax_boxes, full.losses.tax_boxes);
+  EXPECT_EQ(slim.losses.graph_nodes, full.losses.graph_nodes);
+  EXPECT_EQ(slim.grad.voxels, full.grad.voxels);
+  EXPECT_EQ(slim.grad.values, full.grad.values);
   std::filesystem::remove_all(dir);
 }
 

@@ -2,17 +2,17 @@
 
 namespace visa::trainer {
 
-StatusOr<std::unique_ptr<GrpcAuditSource>> GrpcAuditSource::Connect(
-    const client::ClientOptions& o) {
+StatusOr<std::unique_ptr<GrpcAuditSource>> GrpcAuditSource::Connect(const client::ClientOptions& o,
+                                                                    v1::AuditView view) {
   StatusOr<std::unique_ptr<client::AuditClient>> c = client::AuditClient::Connect(o);
   if (!c.ok()) return c.status();
-  return std::unique_ptr<GrpcAuditSource>(new GrpcAuditSource(std::move(c).value()));
+  return std::unique_ptr<GrpcAuditSource>(new GrpcAuditSource(std::move(c).value(), view));
 }
 
 Status GrpcAuditSource::BatchGet(const std::vector<std::string>& keys,
                                  std::vector<AuditRecord>* found) {
   if (keys.empty()) return Status::Ok();
-  StatusOr<client::AuditBatch> b = client_->BatchGetAudits(keys);
+  StatusOr<client::AuditBatch> b = client_->BatchGetAudits(keys, view_);
   if (!b.ok()) return b.status();
   for (AuditRecord& r : b->found) found->push_back(std::move(r));
   return Status::Ok();

@@ -1,6 +1,9 @@
 // An AuditSource over a running audit server: BatchGetAudits through the C++ client
 // (client/audit_client.h), so a trainer on many GPUs fetches audits from one server. Put it
-// behind an AuditFetcher for the LRU cache and prefetch.
+// behind an AuditFetcher for the LRU cache and prefetch. By default it asks for the training
+// view (server/audit_view.h): the fields grounding, the losses and the priors read, about a
+// sixth of the bytes; the raw answer, provenance and most crop fields come back empty. Ask for
+// AUDIT_VIEW_FULL where a caller shows records to a person.
 //
 //   client::ClientOptions o;  o.server = "audit-host:50051";  o.token = reader_token;
 //   StatusOr<std::unique_ptr<GrpcAuditSource>> s = GrpcAuditSource::Connect(o);
@@ -22,7 +25,8 @@ namespace visa::trainer {
 
 class GrpcAuditSource final : public AuditSource {
  public:
-  static StatusOr<std::unique_ptr<GrpcAuditSource>> Connect(const client::ClientOptions& o);
+  static StatusOr<std::unique_ptr<GrpcAuditSource>> Connect(
+      const client::ClientOptions& o, v1::AuditView view = v1::AUDIT_VIEW_TRAINING);
   Status BatchGet(const std::vector<std::string>& keys, std::vector<AuditRecord>* found) override;
   // One Health.Check call with the token: OK when the server serves, UNAVAILABLE when it cannot
   // be reached or is draining, UNAUTHENTICATED / PERMISSION_DENIED for a bad token. Connect
@@ -30,8 +34,10 @@ class GrpcAuditSource final : public AuditSource {
   Status CheckServing();
 
  private:
-  explicit GrpcAuditSource(std::unique_ptr<client::AuditClient> c) : client_(std::move(c)) {}
+  GrpcAuditSource(std::unique_ptr<client::AuditClient> c, v1::AuditView view)
+      : client_(std::move(c)), view_(view) {}
   std::unique_ptr<client::AuditClient> client_;
+  const v1::AuditView view_;
 };
 
 }  // namespace visa::trainer

@@ -133,6 +133,34 @@ def test_records_equal_the_banks_and_missing_keys_are_reported(served, monkeypat
         env_source.dataset_prior(visa.options())
 
 
+def test_the_training_view_keeps_what_losses_read(served):
+    keys = served["keys"]
+    bank = visa.AuditSource.from_bank(served["bank"])
+    slim = visa.AuditSource.from_server(served["address"], token=READER, view="training")
+    assert slim.fetch(keys) == []
+    for k in keys:
+        got, want = slim.get(k), bank.get(k)
+        assert got["audit"]["nuScenes_class"] == want["audit"]["nuScenes_class"]
+        assert got["audit"]["class_confidence"] == want["audit"]["class_confidence"]
+        assert got["audit"]["visual_reliability"] == want["audit"]["visual_reliability"]
+        assert got["status"] == want["status"]
+        assert got["crop"]["audit_key"] == k
+        assert got["crop"]["sample_token"] == want["crop"]["sample_token"]
+        assert want["raw_response"] and not got["raw_response"], "the raw answer is left out"
+        assert got["model"] == "" and want["model"]
+    with pytest.raises(ValueError, match="view"):
+        visa.AuditSource.from_server(served["address"], token=READER, view="everything")
+    with Client(served["address"], token=READER) as c:
+        full, _ = c.batch_get_audits(keys)
+        training, missing = c.batch_get_audits(keys, view="training")
+        assert missing == []
+        assert [r.crop.audit_key for r in training] == keys
+        assert all(not r.raw_response and r.status == f.status for r, f in zip(training, full))
+        assert sum(r.ByteSize() for r in training) * 4 < sum(f.ByteSize() for f in full)
+        with pytest.raises(ValueError, match="view"):
+            c.batch_get_audits(keys, view="everything")
+
+
 def test_bad_token_or_address_fails_clearly(served, tmp_path, monkeypatch):
     addr = served["address"]
     monkeypatch.delenv("VISA_TOKEN", raising=False)

@@ -87,16 +87,22 @@ class Client:
                 return None
             raise
 
-    def batch_get_audits(self, keys):
+    def batch_get_audits(self, keys, view="full"):
         """(records, missing): the AuditRecord messages of the keys that have one and the keys
-        that have none, both in request order; in calls of at most 1024 keys."""
+        that have none, both in request order; in calls of at most 1024 keys. view="training"
+        asks for the fields trainers read only (visa.v1.AuditView, about a sixth of the
+        bytes)."""
         from visa.v1 import audit_service_pb2 as pb
 
+        views = {"full": pb.AUDIT_VIEW_FULL, "training": pb.AUDIT_VIEW_TRAINING}
+        if view not in views:
+            raise ValueError(f"view: {view!r} is not 'full' or 'training'")
         keys = list(keys)
         found, missing = [], []
         for i in range(0, len(keys), BATCH_GET_MAX_KEYS):
             reply = self.stub("AuditService").BatchGetAudits(
-                pb.BatchGetAuditsRequest(audit_keys=keys[i:i + BATCH_GET_MAX_KEYS]),
+                pb.BatchGetAuditsRequest(audit_keys=keys[i:i + BATCH_GET_MAX_KEYS],
+                                         view=views[view]),
                 timeout=self.timeout, metadata=self.metadata)
             found.extend(reply.records)
             missing.extend(reply.missing_keys)

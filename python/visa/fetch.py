@@ -42,18 +42,24 @@ class AuditSource:
 
     @classmethod
     def from_server(cls, address, token=None, token_file=None, timeout=30.0, tls_ca=None,
-                    tls_cert=None, tls_key=None, tls_server_name=None, check=True):
+                    tls_cert=None, tls_key=None, tls_server_name=None, check=True, view="full"):
         """A running audit server at host:port, read with a reader token: `token`, else the
         first non-comment line of `token_file`, else $VISA_TOKEN. TLS when `tls_ca` (PEM file)
         is given, mutual TLS with `tls_cert` and `tls_key`. `timeout` (seconds) per RPC.
 
         With check=True (default) one health check is made here, so that a bad token
         (PermissionError) or an unreachable server (ConnectionError) fails at once rather than
-        at the first batch. ValueError for a malformed address or an empty token file."""
+        at the first batch. ValueError for a malformed address or an empty token file.
+
+        view="training" asks the server for the fields grounding and the losses read (the audit
+        without its reason, the status, the crop's keys and tokens): about a sixth of the bytes
+        of view="full", for training loops; get() then returns records with the other fields
+        empty. ValueError for another view."""
         return cls(_core.AuditSource.from_server(
             str(address), token=token or "", token_file=str(token_file or ""),
             timeout_s=float(timeout), tls_ca=str(tls_ca or ""), tls_cert=str(tls_cert or ""),
-            tls_key=str(tls_key or ""), tls_server_name=tls_server_name or "", check=bool(check)))
+            tls_key=str(tls_key or ""), tls_server_name=tls_server_name or "", check=bool(check),
+            view=str(view)))
 
     @classmethod
     def from_records(cls, records):
