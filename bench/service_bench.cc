@@ -212,7 +212,8 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bool flo
              testing::Percentile(lat, 0.5), "ms");
     fig->Add("BatchGetAudits 64 keys, first epoch: CPU per call", cold_cpu_ms, "ms");
   }
-  // The figure of the issue: full records, 64 keys a call, later epochs.
+  // The figure of the issue: full records, 64 keys a call, later epochs (every record in the
+  // cache).
   Loop batch = ClosedLoop(server, seconds, [&](client::AuditClient& c, std::mt19937& rng) {
     std::vector<std::string> keys(kKeys);
     random_keys(rng, &keys);
@@ -243,6 +244,36 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bool flo
   fig->Add("BatchGetAudits 64 keys, 8 clients: audits/s", rate, "audits/s", 100000, ">=");
   fig->Add("BatchGetAudits: CPU per call (server + client)", cpu_ms_per_call, "ms", 0.5, "<=");
   fig->Add("BatchGetAudits: audits per CPU-second", per_cpu, "audits/s", 50000, ">=");
+
+  // The view the trainer asks for (trainer/grpc_audit_source.h): the same calls, a sixth of
+  // the bytes.
+  Loop slim = ClosedLoop(server, seconds, [&](client::AuditClient& c, std::mt19937& rng) {
+    std::vector<std::string> keys(kKeys);
+    random_keys(rng, &keys);
+    v1::BatchGetAuditsResponse resp;
+    Status s = c.BatchGetRaw(keys, &resp, v1::AUDIT_VIEW_TRAINING);
+    if (s.ok() && resp.records_size() != kKeys) s = Status::Internal("records missing");
+    return s.ok() ? StatusOr<int64_t>(resp.records_size()) : StatusOr<int64_t>(s);
+  });
+  if (!slim.ok("BatchGetAudits, training view")) return 1;
+  {
+    const double s50 = slim.Percentile(0.50), s99 = slim.Percentile(0.99);
+    const double s_rate = static_cast<double>(slim.audits) / slim.elapsed;
+    std::printf("BatchGetAudits in the training view (what the trainer fetches), %zu calls:\n",
+                slim.latencies_ms.size());
+    std::printf("  p50 latency   %8.3f ms\n", s50);
+    std::printf("  p99 latency   %8.3f ms   target <= 2 ms        %s\n", s99,
+                s99 <= 2.0 ? "MET" : "MISSED");
+    std::printf("  throughput    %8.0f audits/s   target >= 100,000/s   %s\n", s_rate,
+                s_rate >= 100000 ? "MET" : "MISSED");
+    std::printf("  CPU per call  %8.3f ms (server + client, this process)\n", slim.CpuMsPerCall());
+    fig->Add("BatchGetAudits 64 keys, 8 clients, training view: p50 latency", s50, "ms");
+    fig->Add("BatchGetAudits 64 keys, 8 clients, training view: p99 latency", s99, "ms", 2.0, "<=");
+    fig->Add("BatchGetAudits 64 keys, 8 clients, training view: audits/s", s_rate, "audits/s",
+             100000, ">=");
+    fig->Add("BatchGetAudits, training view: CPU per call (server + client)", slim.CpuMsPerCall(),
+             "ms", 0.5, "<=");
+  }
 
   if (floors) {
     // What the same 8 clients get from cheaper calls on the same cores: the least any call to
