@@ -1,11 +1,16 @@
 // The fault campaign (issue 13): generation over a generated nuScenes dataset (visa_gen_dataset
 // + visa extract) by the real `visa serve` against the VLM simulator with every fault kind on at
-// once, while the server is SIGKILLed at 10 random moments and restarted. At the end:
+// once, while the server is SIGKILLed 10 times at random moments of its work and restarted. At
+// the end:
 //   - every crop has exactly one audit record: valid, repaired or invalid (raw answer kept), or
 //     failed with its reason;
 //   - the simulator's request log shows no crop sent after its audit was committed;
 //   - every shard passes PRAGMA integrity_check (after each kill, and at the end).
-// The kill moments come from a seed printed at the start; VISA_FAULT_SEED=<n> replays one.
+// Each kill comes once a life has finished a random 1..8 more crops (and a random 0..40 ms
+// after), so it lands in the middle of work on any machine, fast or slow (TSan): never before
+// the first crop is queued, and early enough that crops are left for the last life (a commit
+// may finish a few more crops at once than asked for).
+// The offsets come from a seed printed at the start; VISA_FAULT_SEED=<n> replays one.
 #include <gtest/gtest.h>
 #include <signal.h>
 
@@ -151,9 +156,23 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
       EXPECT_EQ(s.child().Wait(), 0) << s.log();
       break;
     }
-    // A random moment of this life: while submitting, leasing, waiting on the endpoint or
-    // committing (stretched in slow builds: TestTimeScale).
-    std::this_thread::sleep_for(std::chrono::milliseconds((50 + rng() % 1000) * TestTimeScale()));
+    // A random moment of this life's work: once it has finished 1..8 more crops (audited or
+    // failed), 0..40 ms later, while others are being submitted, leased, sent or committed. A
+    // life that makes no progress in 30 s (x TestTimeScale) is killed anyway.
+    {
+      const int64_t target = done_before + 1 + static_cast<int64_t>(rng() % 8);
+      const auto give_up = Clock::now() + std::chrono::seconds(30 * TestTimeScale());
+      auto reader = s.Client(TestRole::kReader);
+      ASSERT_NE(reader, nullptr);
+      while (Clock::now() < give_up) {
+        StatusOr<v1::Progress> got = reader->GetProgress();
+        if (got.ok() && got->done() + got->failed() >= target) break;
+        // Nothing left to kill in the middle of (a slow build finished early): no waiting.
+        if (got.ok() && got->total() == n && got->pending() + got->leased() == 0) break;
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(rng() % 41));
+    }
     const bool submitting = submit && submit->running();
     s.child().Kill(SIGKILL);
     ASSERT_EQ(s.child().Wait(), -SIGKILL);
