@@ -16,8 +16,8 @@
 #include "client/flags.h"
 #include "core/record_json.h"
 #include "storage/bank.h"
-#include "storage/insert_floor.h"
 #include "storage/sample_records.h"
+#include "storage/sqlite_floor.h"
 
 namespace {
 
@@ -80,7 +80,7 @@ int main(int argc, char** argv) {
   flags.Bool("reuse", &reuse, "reuse the bank in --dir as it is (skip the insert; for profiling)");
   bool floor = true;
   flags.Bool("floor", &floor,
-             "also measure SQLite's own floor for the insert (storage/insert_floor.h)");
+             "also measure SQLite's own floor for the insert (storage/sqlite_floor.h)");
   std::string json_path;
   flags.String("json", &json_path, "also write the figures to this file as JSON");
   if (int rc = flags.ParseOrExit({argv + 1, argv + argc}); rc >= 0) return rc;
@@ -138,6 +138,17 @@ int main(int argc, char** argv) {
     if (!r.ok()) return Fail(r.status());
   }
   Rate("point lookups (GetAudit)", lookups, t, "lookups/s", 200000, ">= 200,000/s");
+  if (floor) {
+    // The bank's SELECT on the same files and keys, one snapshot, nothing decoded.
+    auto m = visa::storage::MeasureLookupFloor(dir, static_cast<uint32_t>(shards), keys);
+    if (!m.ok()) return Fail(m.status());
+    const double wall = lookups / m->wall_seconds, cpu = lookups / m->cpu_seconds;
+    std::printf("%-34s %10.0f lookups/s (%10.0f per CPU-second)  target >= 200,000/s  %s\n",
+                "lookup floor: SQLite, same SELECT", wall, cpu,
+                wall >= 200000 ? "ok" : "below the target too");
+    figures.Add("point lookups: SQLite floor, same SELECT, no decoding", wall, "lookups/s", 200000,
+                ">=");
+  }
 
   // Batch get of 64 random keys.
   const int calls = static_cast<int>(std::max<int64_t>(1, lookups / 100));
@@ -169,7 +180,7 @@ int main(int argc, char** argv) {
   // Last, so that the floors' write-back cannot slow the bank's reads.
   if (floor && !reuse) {
     // The same rows, files, settings, transactions and threads without the bank: plain
-    // INSERTs into a bare table, then with the bank's four indexes (storage/insert_floor.h).
+    // INSERTs into a bare table, then with the bank's four indexes (storage/sqlite_floor.h).
     struct {
       visa::storage::FloorIndexes indexes;
       const char* what;

@@ -24,8 +24,8 @@ target_include_directories(visa_storage_testing PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_storage_testing PUBLIC visa::core PRIVATE SQLite::SQLite3)
 visa_strict(visa_storage_testing)
 
-# What SQLite alone does with the bank's batched insert (insert_floor.h): benchmarks only.
-add_library(visa_storage_floor insert_floor.cc)
+# What SQLite alone does with the bank's batched insert (sqlite_floor.h): benchmarks only.
+add_library(visa_storage_floor sqlite_floor.cc)
 add_library(visa::storage_floor ALIAS visa_storage_floor)
 target_include_directories(visa_storage_floor PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_storage_floor PUBLIC visa::core PRIVATE visa::storage SQLite::SQLite3
@@ -42,7 +42,7 @@ visa_strict(visa_storage_cli)
 visa_test(NAME storage_test
   SOURCES sqlite_info_test.cc bank_test.cc bank_queue_test.cc bank_stats_test.cc
           shard_files_test.cc schema_test.cc bank_jsonl_test.cc packed_test.cc sql_text_test.cc
-          bank_power_cut_test.cc insert_floor_test.cc
+          bank_power_cut_test.cc sqlite_floor_test.cc
   LIBS visa::storage visa::storage_testing visa::storage_floor visa::testing SQLite::SQLite3
   LABELS unit threads)
 # sql_text_test scans the sources (only the first variable of visa_test's ENVIRONMENT reaches

@@ -121,11 +121,11 @@ Status CheckNotForeign(Connection& c) {
   return Status::Ok();
 }
 
-// Read connections map the file (no read system call per page) and keep a larger cache.
+// Read connections as schema.h's kReaderPragmas sets them.
 StatusOr<std::unique_ptr<Connection>> OpenReader(const std::string& path, int busy_timeout_ms) {
   auto c = Connection::Open(path, OpenMode::kReadOnly, busy_timeout_ms);
   if (!c.ok()) return c.status();
-  VISA_RETURN_IF_ERROR((*c)->Exec("PRAGMA mmap_size=1073741824; PRAGMA cache_size=-16384"));
+  VISA_RETURN_IF_ERROR((*c)->Exec(internal::kReaderPragmas));
   return c;
 }
 

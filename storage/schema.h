@@ -20,7 +20,7 @@ namespace visa::storage::internal {
 // v1: meta, items (queue + crop + audit), images. v2: runs.
 inline constexpr int kSchemaVersion = 2;
 
-// Settings of a shard's writer connection (the bank's, and insert_floor.h's which mirrors it).
+// Settings of a shard's writer connection (the bank's, and sqlite_floor.h's which mirrors it).
 // An 8 MiB page cache holds the key-index pages of some 100,000 keys per shard (the pages
 // random keys touch); beyond it pages come back through the memory map without a system call.
 // The former 64 MiB cost more than it saved: every fresh page buffer is a page fault, and bulk
@@ -28,6 +28,11 @@ inline constexpr int kSchemaVersion = 2;
 inline constexpr const char* kWriterPragmas =
     "PRAGMA cache_size=-8192; PRAGMA mmap_size=1073741824; PRAGMA wal_autocheckpoint=8192; "
     "PRAGMA journal_size_limit=67108864";
+
+// Settings of a read connection: the file is mapped (no read system call per page) and the
+// cache is larger.
+inline constexpr const char* kReaderPragmas =
+    "PRAGMA mmap_size=1073741824; PRAGMA cache_size=-16384";
 
 // Brings the shard to `target` (default: the current version). Versions above `target` are
 // an error. Test code passes a smaller target to build a shard as an older binary left it.

@@ -1,6 +1,6 @@
 // How a batch is written across shards: shards are separate files with separate writers, so a
 // big batch writes them on several threads at once. Shared by Bank::PutAudits and the insert
-// floor (insert_floor.h), which must write exactly as the bank does.
+// floor (sqlite_floor.h), which must write exactly as the bank does.
 //
 //   std::vector<std::vector<size_t>> rows_of_shard = ...;   // a batch split by shard
 //   std::vector<Status> r = WriteShards<Status>(

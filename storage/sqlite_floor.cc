@@ -1,4 +1,4 @@
-#include "storage/insert_floor.h"
+#include "storage/sqlite_floor.h"
 
 #include <time.h>
 
@@ -77,7 +77,7 @@ Status WriteShare(Connection& c, const std::vector<AuditRecord>& records,
 
 }  // namespace
 
-StatusOr<InsertFloor> MeasureInsertFloor(const std::string& dir,
+StatusOr<FloorTiming> MeasureInsertFloor(const std::string& dir,
                                          const std::vector<AuditRecord>& records,
                                          const InsertFloorOptions& o) {
   if (o.shards < 1) return Status::InvalidArgument("shards: must be >= 1");
@@ -114,9 +114,48 @@ StatusOr<InsertFloor> MeasureInsertFloor(const std::string& dir,
         [](const Status& st) { return st.ok(); }, Status::Ok());
     for (const Status& s : status) VISA_RETURN_IF_ERROR(s);
   }
-  InsertFloor f;
+  FloorTiming f;
   f.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   f.cpu_seconds = CpuSeconds() - cpu0;
+  return f;
+}
+
+StatusOr<FloorTiming> MeasureLookupFloor(const std::string& bank_dir, uint32_t shards,
+                                         const std::vector<std::string>& keys) {
+  if (shards < 1) return Status::InvalidArgument("shards: must be >= 1");
+  static const std::string kSql =
+      internal::SelectRecordSql() + " WHERE audit_key = ?1 AND status IS NOT NULL";
+  std::vector<std::unique_ptr<Connection>> conns;
+  for (uint32_t i = 0; i < shards; ++i) {
+    const std::string path =
+        (std::filesystem::path(bank_dir) / internal::ShardFileName(i, shards)).string();
+    auto c = Connection::Open(path, internal::OpenMode::kReadOnly, 5000);
+    if (!c.ok()) return c.status();
+    VISA_RETURN_IF_ERROR((*c)->Exec(internal::kReaderPragmas));
+    // One read transaction (a snapshot) for all the lookups, as the bank's readers hold one.
+    VISA_RETURN_IF_ERROR((*c)->Exec("BEGIN"));
+    StatusOr<int64_t> started = (*c)->QueryInt("SELECT count(*) FROM meta");
+    if (!started.ok()) return started.status();
+    conns.push_back(std::move(c).value());
+  }
+  size_t touched = 0;
+  const double cpu0 = CpuSeconds();
+  const auto t0 = std::chrono::steady_clock::now();
+  for (const std::string& key : keys) {
+    Stmt s = conns[ShardOf(key, shards)]->Prepare(kSql);
+    s.BindTextRef(1, key);
+    const internal::StepResult r = s.Step();
+    if (r == internal::StepResult::kError) return s.error("look up " + key);
+    if (r == internal::StepResult::kDone) return Status::NotFound("no audit for key '" + key + "'");
+    // Columns as SelectRecordSql lists them: text and blobs by their bytes, numbers by value.
+    for (int col : {0, 2, 4, 5, 7, 8, 16}) touched += s.BlobView(col).size();
+    for (int col : {1, 3, 6, 9, 10, 12, 13, 15}) touched += static_cast<size_t>(s.Int(col));
+    for (int col : {11, 14}) touched += s.Double(col) > 0.5;
+  }
+  FloorTiming f;
+  f.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  f.cpu_seconds = CpuSeconds() - cpu0;
+  if (touched == 0) return Status::Internal("lookup floor read nothing");
   return f;
 }
 

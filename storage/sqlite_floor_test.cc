@@ -1,6 +1,6 @@
 // The insert floor writes what it says: every record once, in the shard the bank would route
 // it to, with the bank's packed columns, and the indexes only when asked.
-#include "storage/insert_floor.h"
+#include "storage/sqlite_floor.h"
 
 #include <gtest/gtest.h>
 
@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/shard.h"
+#include "storage/bank.h"
 #include "storage/sample_records.h"
 #include "storage/shard_files.h"
 #include "storage/sqlite_db.h"
@@ -34,12 +35,12 @@ std::unique_ptr<Connection> OpenShard(const std::string& dir, uint32_t i, uint32
 }
 
 TEST(InsertFloorTest, WritesEveryRecordIntoItsShard) {
-  const std::string dir = testing::MakeTempDir("insert_floor") + "/floor";
+  const std::string dir = testing::MakeTempDir("sqlite_floor") + "/floor";
   const std::vector<AuditRecord> recs = Records(700);
   InsertFloorOptions o;
   o.shards = 3;
   o.batch = 500;  // two rounds; the first writes its shards in parallel (>= 128 rows each)
-  StatusOr<InsertFloor> f = MeasureInsertFloor(dir, recs, o);
+  StatusOr<FloorTiming> f = MeasureInsertFloor(dir, recs, o);
   ASSERT_TRUE(f.ok()) << f.status().ToString();
   EXPECT_GT(f->wall_seconds, 0);
   EXPECT_GT(f->cpu_seconds, 0);
@@ -61,7 +62,7 @@ TEST(InsertFloorTest, WritesEveryRecordIntoItsShard) {
 }
 
 TEST(InsertFloorTest, BankIndexesAndARerunStartsAfresh) {
-  const std::string dir = testing::MakeTempDir("insert_floor") + "/floor";
+  const std::string dir = testing::MakeTempDir("sqlite_floor") + "/floor";
   InsertFloorOptions o;
   o.shards = 2;
   o.indexes = FloorIndexes::kBank;
@@ -81,11 +82,35 @@ TEST(InsertFloorTest, BankIndexesAndARerunStartsAfresh) {
   EXPECT_EQ(total, 30);
 }
 
+TEST(LookupFloorTest, ReadsEveryKeyOfARealBankAndNamesAMissingOne) {
+  const std::string dir = testing::MakeTempDir("sqlite_floor") + "/bank";
+  const std::vector<AuditRecord> recs = Records(200);
+  {
+    BankOptions o;
+    o.create_shards = 3;
+    auto bank = Bank::Open(dir, o);
+    ASSERT_TRUE(bank.ok()) << bank.status().ToString();
+    ASSERT_TRUE((*bank)->CommitAudits(recs).ok());
+  }
+  std::vector<std::string> keys;
+  for (int i = 0; i < 500; ++i) keys.push_back(recs[(i * 37) % recs.size()].key());
+  StatusOr<FloorTiming> f = MeasureLookupFloor(dir, 3, keys);
+  ASSERT_TRUE(f.ok()) << f.status().ToString();
+  EXPECT_GT(f->wall_seconds, 0);
+  keys.push_back("never-stored");
+  f = MeasureLookupFloor(dir, 3, keys);
+  ASSERT_FALSE(f.ok());
+  EXPECT_EQ(f.status().code(), StatusCode::kNotFound);
+  EXPECT_NE(f.status().message().find("never-stored"), std::string::npos);
+  // Another shard count than the bank's: the files are not there.
+  EXPECT_FALSE(MeasureLookupFloor(dir, 2, {recs[0].key()}).ok());
+}
+
 TEST(InsertFloorTest, BadOptionsAreInvalidArgument) {
-  const std::string dir = testing::MakeTempDir("insert_floor") + "/floor";
+  const std::string dir = testing::MakeTempDir("sqlite_floor") + "/floor";
   InsertFloorOptions o;
   o.shards = 0;
-  StatusOr<InsertFloor> f = MeasureInsertFloor(dir, Records(1), o);
+  StatusOr<FloorTiming> f = MeasureInsertFloor(dir, Records(1), o);
   ASSERT_FALSE(f.ok());
   EXPECT_EQ(f.status().code(), StatusCode::kInvalidArgument);
   EXPECT_NE(f.status().message().find("shards"), std::string::npos);
