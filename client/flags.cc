@@ -168,4 +168,20 @@ std::string FlagSet::Usage() const {
   return o.str();
 }
 
+std::vector<std::string> SplitList(const std::string& value) {
+  std::vector<std::string> out;
+  size_t start = 0;
+  while (start <= value.size()) {
+    size_t end = value.find(',', start);
+    if (end == std::string::npos) end = value.size();
+    const size_t a = value.find_first_not_of(" \t", start);
+    if (a != std::string::npos && a < end) {
+      const size_t b = value.find_last_not_of(" \t", end - 1);
+      out.push_back(value.substr(a, b - a + 1));
+    }
+    start = end + 1;
+  }
+  return out;
+}
+
 }  // namespace visa::cli

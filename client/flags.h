@@ -66,6 +66,10 @@ class FlagSet {
   bool help_ = false;
 };
 
+// The items of a comma-separated flag value ("a, b,,c" -> {"a", "b", "c"}): each trimmed of
+// spaces and tabs, empty ones dropped. What every list flag (`--vlm-endpoints`, `--vlm`) reads.
+std::vector<std::string> SplitList(const std::string& value);
+
 }  // namespace visa::cli
 
 #endif  // VISA_CLIENT_FLAGS_H_

@@ -52,6 +52,15 @@ TEST(FlagsTest, HelpShowsFlagsAndExample) {
   EXPECT_NE(u.find("Example:\n  visa x --bank b"), std::string::npos);
 }
 
+TEST(FlagsTest, SplitListTrimsAndDropsEmptyItems) {
+  EXPECT_EQ(SplitList("http://a:8000/v1, http://b:8000/v1"),
+            (std::vector<std::string>{"http://a:8000/v1", "http://b:8000/v1"}));
+  EXPECT_EQ(SplitList(" a ,,\tb\t,  ,c"), (std::vector<std::string>{"a", "b", "c"}));
+  EXPECT_EQ(SplitList("one"), (std::vector<std::string>{"one"}));
+  EXPECT_TRUE(SplitList("").empty());
+  EXPECT_TRUE(SplitList(" , ,").empty());
+}
+
 TEST(ProgressTest, FormatsRateAndEta) {
   EXPECT_EQ(Progress::Format("export", 50, 100, 10, false), "export: 50/100 (50.0%) 10.0/s ETA 5s");
   EXPECT_EQ(Progress::Format("export", 50, 0, 10, false), "export: 50 done 10.0/s");

@@ -28,15 +28,6 @@ int AuditFailed(const Status& s) {
   return 1;
 }
 
-std::vector<std::string> SplitUrlList(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream in(s);
-  for (std::string part; std::getline(in, part, ',');) {
-    if (!part.empty()) out.push_back(part);
-  }
-  return out;
-}
-
 StatusOr<std::string> ReadBytes(const fs::path& p) {
   std::ifstream f(p, std::ios::binary);
   if (!f) return Status::NotFound("no crop file " + p.string());
@@ -159,7 +150,7 @@ int RunAudit(const cli::Args& args) {
     std::cerr << "visa audit: --bank-shards: expected 1..1024\n";
     return 2;
   }
-  std::vector<std::string> urls = SplitUrlList(vlm_urls);
+  std::vector<std::string> urls = cli::SplitList(vlm_urls);
   if (urls.empty()) {
     std::cerr << "visa audit: --vlm: no endpoint given\n";
     return 2;

@@ -24,16 +24,6 @@
 namespace visa::server {
 namespace {
 
-std::vector<std::string> SplitComma(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream in(s);
-  for (std::string part; std::getline(in, part, ',');) {
-    size_t a = part.find_first_not_of(" \t"), b = part.find_last_not_of(" \t");
-    if (a != std::string::npos) out.push_back(part.substr(a, b - a + 1));
-  }
-  return out;
-}
-
 // Registers every option as a flag writing into *flag_cfg (vectors into *lists).
 void RegisterOptionFlags(cli::FlagSet* flags, ServeConfig* flag_cfg,
                          std::map<std::string, std::string>* lists) {
@@ -72,7 +62,7 @@ void ApplyGivenFlags(const cli::FlagSet& flags, const ServeConfig& flag_cfg,
           if constexpr (std::is_same_v<M, int64_t Limits::*>) {
             cfg->limits.*m = flag_cfg.limits.*m;
           } else if constexpr (std::is_same_v<M, std::vector<std::string> ServeConfig::*>) {
-            cfg->*m = SplitComma(lists.at(o.key));
+            cfg->*m = cli::SplitList(lists.at(o.key));
           } else {
             cfg->*m = flag_cfg.*m;
           }
