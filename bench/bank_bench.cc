@@ -58,6 +58,16 @@ void Rate(const char* what, double n, const Timer& t, const char* unit, double t
   g_figures->Add(name + " per CPU-second", cpu, unit, target, ">=");
 }
 
+// A floor beside the bank figure's target (storage/sqlite_floor.h); returns its wall rate.
+double Floor(const char* what, double n, const visa::storage::FloorTiming& t, const char* unit,
+             double target, const char* target_text, const std::string& figure) {
+  const double wall = n / t.wall_seconds, cpu = n / t.cpu_seconds;
+  std::printf("%-34s %10.0f %s (%10.0f per CPU-second)  target %s  %s\n", what, wall, unit, cpu,
+              target_text, wall >= target ? "ok" : "below the target too");
+  g_figures->Add(figure, wall, unit, target, ">=");
+  return wall;
+}
+
 int Fail(const visa::Status& s) {
   std::fprintf(stderr, "bank_bench: %s\n", s.ToString().c_str());
   return 1;
@@ -80,7 +90,8 @@ int main(int argc, char** argv) {
   flags.Bool("reuse", &reuse, "reuse the bank in --dir as it is (skip the insert; for profiling)");
   bool floor = true;
   flags.Bool("floor", &floor,
-             "also measure SQLite's own floor for the insert (storage/sqlite_floor.h)");
+             "also measure SQLite's own floors for the insert and the lookup "
+             "(storage/sqlite_floor.h)");
   std::string json_path;
   flags.String("json", &json_path, "also write the figures to this file as JSON");
   if (int rc = flags.ParseOrExit({argv + 1, argv + argc}); rc >= 0) return rc;
@@ -142,12 +153,8 @@ int main(int argc, char** argv) {
     // The bank's SELECT on the same files and keys, one snapshot, nothing decoded.
     auto m = visa::storage::MeasureLookupFloor(dir, static_cast<uint32_t>(shards), keys);
     if (!m.ok()) return Fail(m.status());
-    const double wall = lookups / m->wall_seconds, cpu = lookups / m->cpu_seconds;
-    std::printf("%-34s %10.0f lookups/s (%10.0f per CPU-second)  target >= 200,000/s  %s\n",
-                "lookup floor: SQLite, same SELECT", wall, cpu,
-                wall >= 200000 ? "ok" : "below the target too");
-    figures.Add("point lookups: SQLite floor, same SELECT, no decoding", wall, "lookups/s", 200000,
-                ">=");
+    Floor("lookup floor: SQLite, same SELECT", lookups, *m, "lookups/s", 200000, ">= 200,000/s",
+          "point lookups: SQLite floor, same SELECT, no decoding");
   }
 
   // Batch get of 64 random keys.
@@ -199,12 +206,9 @@ int main(int argc, char** argv) {
       auto m = visa::storage::MeasureInsertFloor(dir + "-floor", recs, fo);
       std::filesystem::remove_all(dir + "-floor");
       if (!m.ok()) return Fail(m.status());
-      const double wall = records / m->wall_seconds, cpu = records / m->cpu_seconds;
+      const double wall = Floor(f.what, records, *m, "records/s", 100000, ">= 100,000/s",
+                                std::string("batched insert: SQLite floor, ") + f.figure);
       if (f.indexes == visa::storage::FloorIndexes::kNone) bare = wall;
-      std::printf("%-34s %10.0f records/s (%10.0f per CPU-second)  target >= 100,000/s  %s\n",
-                  f.what, wall, cpu, wall >= 100000 ? "ok" : "below the target too");
-      figures.Add(std::string("batched insert: SQLite floor, ") + f.figure, wall, "records/s",
-                  100000, ">=");
     }
     if (bare < 100000) {
       std::printf(

@@ -150,6 +150,21 @@ Loop ClosedLoop(const std::string& server, double seconds, const Call& call) {
   return out;
 }
 
+// Prints a loop's p50, p99 (target <= 2 ms) and audits/s (target >= 100,000/s) and records
+// them as "<name>: p50 latency", "<name>: p99 latency" and "<name>: audits/s".
+void ReportLatencyAndRate(const Loop& loop, const std::string& name, bench::Figures* fig) {
+  const double p50 = loop.Percentile(0.50), p99 = loop.Percentile(0.99);
+  const double rate = static_cast<double>(loop.audits) / loop.elapsed;
+  std::printf("  p50 latency   %8.3f ms\n", p50);
+  std::printf("  p99 latency   %8.3f ms   target <= 2 ms        %s\n", p99,
+              p99 <= 2.0 ? "MET" : "MISSED");
+  std::printf("  throughput    %8.0f audits/s   target >= 100,000/s   %s\n", rate,
+              rate >= 100000 ? "MET" : "MISSED");
+  fig->Add(name + ": p50 latency", p50, "ms");
+  fig->Add(name + ": p99 latency", p99, "ms", 2.0, "<=");
+  fig->Add(name + ": audits/s", rate, "audits/s", 100000, ">=");
+}
+
 int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bool floors,
                   bench::Figures* fig) {
   storage::BankOptions bo;
@@ -174,8 +189,17 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bool flo
   if (!srv.ok()) return std::fprintf(stderr, "%s\n", srv.status().ToString().c_str()), 1;
 
   const std::string server = "127.0.0.1:" + std::to_string((*srv)->port());
-  auto random_keys = [&crops](std::mt19937& rng, std::vector<std::string>* keys) {
-    for (auto& k : *keys) k = crops[rng() % crops.size()].audit_key;
+  // One BatchGetAudits of n random keys (all audited) in `view`: the records it returned.
+  auto batch_get = [&crops](int n, v1::AuditView view) -> Call {
+    return [&crops, n, view](client::AuditClient& c, std::mt19937& rng) -> StatusOr<int64_t> {
+      std::vector<std::string> keys(n);
+      for (auto& k : keys) k = crops[rng() % crops.size()].audit_key;
+      v1::BatchGetAuditsResponse resp;
+      Status s = c.BatchGetRaw(keys, &resp, view);
+      if (!s.ok()) return s;
+      if (resp.records_size() != n) return Status::Internal("records missing");
+      return resp.records_size();
+    };
   };
   // The first epoch: one client reads every audit once, 64 keys a call, in a random order.
   // A trainer asks for the same audits every epoch; from the second on they come from the
@@ -214,66 +238,31 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bool flo
   }
   // The figure of the issue: full records, 64 keys a call, later epochs (every record in the
   // cache).
-  Loop batch = ClosedLoop(server, seconds, [&](client::AuditClient& c, std::mt19937& rng) {
-    std::vector<std::string> keys(kKeys);
-    random_keys(rng, &keys);
-    v1::BatchGetAuditsResponse resp;
-    Status s = c.BatchGetRaw(keys, &resp);
-    if (s.ok() && resp.records_size() != kKeys) s = Status::Internal("records missing");
-    return s.ok() ? StatusOr<int64_t>(resp.records_size()) : StatusOr<int64_t>(s);
-  });
+  Loop batch = ClosedLoop(server, seconds, batch_get(kKeys, v1::AUDIT_VIEW_FULL));
   if (!batch.ok("BatchGetAudits")) return 1;
-  const double p50 = batch.Percentile(0.50), p99 = batch.Percentile(0.99);
-  const double rate = static_cast<double>(batch.audits) / batch.elapsed;
   std::printf(
       "BatchGetAudits, 64 keys, %d clients, %d audits in the bank, later epochs, %zu calls:\n",
       kClients, n_audits, batch.latencies_ms.size());
-  std::printf("  p50 latency   %8.3f ms\n", p50);
-  std::printf("  p99 latency   %8.3f ms   target <= 2 ms        %s\n", p99,
-              p99 <= 2.0 ? "MET" : "MISSED");
-  std::printf("  throughput    %8.0f audits/s   target >= 100,000/s   %s\n", rate,
-              rate >= 100000 ? "MET" : "MISSED");
+  ReportLatencyAndRate(batch, "BatchGetAudits 64 keys, 8 clients", fig);
   const double cpu_ms_per_call = batch.CpuMsPerCall();
   const double per_cpu = 64.0 * static_cast<double>(batch.calls) / batch.cpu_s;
   std::printf(
       "  CPU per call  %8.3f ms (server + client, this process) = %.0f audits per CPU-second\n"
       "                on 2 idle cores: at most %.0f audits/s, p99 <= 2 ms needs <= 0.5 ms  %s\n",
       cpu_ms_per_call, per_cpu, 2 * per_cpu, cpu_ms_per_call <= 0.5 ? "MET" : "MISSED");
-  fig->Add("BatchGetAudits 64 keys, 8 clients: p50 latency", p50, "ms");
-  fig->Add("BatchGetAudits 64 keys, 8 clients: p99 latency", p99, "ms", 2.0, "<=");
-  fig->Add("BatchGetAudits 64 keys, 8 clients: audits/s", rate, "audits/s", 100000, ">=");
   fig->Add("BatchGetAudits: CPU per call (server + client)", cpu_ms_per_call, "ms", 0.5, "<=");
   fig->Add("BatchGetAudits: audits per CPU-second", per_cpu, "audits/s", 50000, ">=");
 
   // The view the trainer asks for (trainer/grpc_audit_source.h): the same calls, a sixth of
   // the bytes.
-  Loop slim = ClosedLoop(server, seconds, [&](client::AuditClient& c, std::mt19937& rng) {
-    std::vector<std::string> keys(kKeys);
-    random_keys(rng, &keys);
-    v1::BatchGetAuditsResponse resp;
-    Status s = c.BatchGetRaw(keys, &resp, v1::AUDIT_VIEW_TRAINING);
-    if (s.ok() && resp.records_size() != kKeys) s = Status::Internal("records missing");
-    return s.ok() ? StatusOr<int64_t>(resp.records_size()) : StatusOr<int64_t>(s);
-  });
+  Loop slim = ClosedLoop(server, seconds, batch_get(kKeys, v1::AUDIT_VIEW_TRAINING));
   if (!slim.ok("BatchGetAudits, training view")) return 1;
-  {
-    const double s50 = slim.Percentile(0.50), s99 = slim.Percentile(0.99);
-    const double s_rate = static_cast<double>(slim.audits) / slim.elapsed;
-    std::printf("BatchGetAudits in the training view (what the trainer fetches), %zu calls:\n",
-                slim.latencies_ms.size());
-    std::printf("  p50 latency   %8.3f ms\n", s50);
-    std::printf("  p99 latency   %8.3f ms   target <= 2 ms        %s\n", s99,
-                s99 <= 2.0 ? "MET" : "MISSED");
-    std::printf("  throughput    %8.0f audits/s   target >= 100,000/s   %s\n", s_rate,
-                s_rate >= 100000 ? "MET" : "MISSED");
-    std::printf("  CPU per call  %8.3f ms (server + client, this process)\n", slim.CpuMsPerCall());
-    fig->Add("BatchGetAudits 64 keys, 8 clients, training view: p50 latency", s50, "ms");
-    fig->Add("BatchGetAudits 64 keys, 8 clients, training view: p99 latency", s99, "ms", 2.0, "<=");
-    fig->Add("BatchGetAudits 64 keys, 8 clients, training view: audits/s", s_rate, "audits/s",
-             100000, ">=");
-    fig->Add("BatchGetAudits, training view: CPU per call (server + client)", slim.CpuMsPerCall(),
-             "ms", 0.5, "<=");
-  }
+  std::printf("BatchGetAudits in the training view (what the trainer fetches), %zu calls:\n",
+              slim.latencies_ms.size());
+  ReportLatencyAndRate(slim, "BatchGetAudits 64 keys, 8 clients, training view", fig);
+  std::printf("  CPU per call  %8.3f ms (server + client, this process)\n", slim.CpuMsPerCall());
+  fig->Add("BatchGetAudits, training view: CPU per call (server + client)", slim.CpuMsPerCall(),
+           "ms", 0.5, "<=");
 
   if (floors) {
     // What the same 8 clients get from cheaper calls on the same cores: the least any call to
@@ -285,13 +274,7 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bool flo
       return h.ok() ? StatusOr<int64_t>(0) : StatusOr<int64_t>(h.status());
     });
     if (!health.ok("Health/Check")) return 1;
-    Loop one = ClosedLoop(server, floor_seconds, [&](client::AuditClient& c, std::mt19937& rng) {
-      std::vector<std::string> keys(1);
-      random_keys(rng, &keys);
-      v1::BatchGetAuditsResponse resp;
-      Status s = c.BatchGetRaw(keys, &resp);
-      return s.ok() ? StatusOr<int64_t>(resp.records_size()) : StatusOr<int64_t>(s);
-    });
+    Loop one = ClosedLoop(server, floor_seconds, batch_get(1, v1::AUDIT_VIEW_FULL));
     if (!one.ok("BatchGetAudits of 1 key")) return 1;
     std::printf(
         "floors: the same %d clients, cheaper calls (p99 target of the 64-key call: 2 ms)\n",

@@ -11,6 +11,8 @@
 
 #include "core/record_json.h"
 #include "core/shard.h"
+#include "server/audit_view.h"
+#include "server/proto_convert.h"
 #include "tests/tooling/painted_crop.h"
 
 namespace visa::testing {
@@ -141,6 +143,18 @@ std::vector<CropRecord> WriteCropDataset(const std::string& dir, int n, int seed
     out.push_back(c);
   }
   return out;
+}
+
+AuditRecord InView(const AuditRecord& r, v1::AuditView view) {
+  v1::AuditRecord pb;
+  server::ToProto(r, &pb);
+  StatusOr<AuditRecord> back = server::FromProto(server::InView(pb, view));
+  if (!back.ok()) {
+    ADD_FAILURE() << "the view of " << r.key()
+                  << " does not convert back: " << back.status().ToString();
+    return AuditRecord();
+  }
+  return std::move(back).value();
 }
 
 AuditRecord SampleAudit(const CropRecord& crop, int i) {

@@ -56,6 +56,9 @@ std::vector<CropRecord> WriteCropDataset(const std::string& dir, int n, int seed
 // An audit record for a crop as a worker would store it (tests of the query side).
 AuditRecord SampleAudit(const CropRecord& crop, int i);
 
+// `r` as a read in `view` returns it (server/audit_view.h: ToProto, InView, FromProto).
+AuditRecord InView(const AuditRecord& r, v1::AuditView view);
+
 // The q-quantile (0..1, nearest rank below) of latencies, 0 for none (benchmarks, load runs).
 double Percentile(std::vector<double> v, double q);
 

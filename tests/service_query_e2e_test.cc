@@ -17,7 +17,6 @@
 #include <thread>
 
 #include "grpc/health/v1/health.grpc.pb.h"
-#include "server/audit_view.h"
 #include "server/proto_convert.h"
 #include "server/version_info.h"
 #include "storage/bank.h"
@@ -126,13 +125,7 @@ TEST_F(ServiceQueryTest, BatchGetKeepsRequestOrderAndNamesMissingKeys) {
 // hit), GetAudit and ListAudits.
 TEST_F(ServiceQueryTest, TheTrainingViewCarriesWhatTrainersReadThroughEveryRead) {
   auto c = server_->Client(TestRole::kReader);
-  auto in_view = [](const AuditRecord& r) {
-    v1::AuditRecord pb;
-    server::ToProto(r, &pb);
-    StatusOr<AuditRecord> back = server::FromProto(server::InView(pb, v1::AUDIT_VIEW_TRAINING));
-    EXPECT_TRUE(back.ok());
-    return back.ok() ? *back : AuditRecord();
-  };
+  auto in_view = [](const AuditRecord& r) { return InView(r, v1::AUDIT_VIEW_TRAINING); };
   std::map<std::string, AuditRecord> want;
   std::vector<std::string> keys;
   for (int i = 0; i < 20; ++i) {

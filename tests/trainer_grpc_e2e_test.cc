@@ -7,8 +7,6 @@
 #include <filesystem>
 #include <map>
 
-#include "server/audit_view.h"
-#include "server/proto_convert.h"
 #include "storage/bank.h"
 #include "tests/service_harness.h"
 #include "trainer/audit_fetcher.h"
@@ -32,15 +30,6 @@ void WriteBank(const std::string& dir, int n, uint32_t shards,
   ASSERT_TRUE((*bank)->PutAudits(*audits, visa::storage::ConflictPolicy::kReplace).ok());
 }
 
-visa::AuditRecord InTrainingView(const visa::AuditRecord& r) {
-  visa::v1::AuditRecord pb;
-  visa::server::ToProto(r, &pb);
-  visa::StatusOr<visa::AuditRecord> back =
-      visa::server::FromProto(visa::server::InView(pb, visa::v1::AUDIT_VIEW_TRAINING));
-  EXPECT_TRUE(back.ok());
-  return back.ok() ? *back : visa::AuditRecord();
-}
-
 TEST(TrainerGrpcTest, FetcherReadsTheServersAudits) {
   std::string dir = visa::testing::MakeTempDir("trainer-grpc");
   std::vector<visa::AuditRecord> audits;
@@ -61,8 +50,10 @@ TEST(TrainerGrpcTest, FetcherReadsTheServersAudits) {
   EXPECT_EQ(frame->size(), 2u);
   // By default the training view: the stored records with only what trainers read.
   ASSERT_NE(frame->Find(audits[3].key()), nullptr);
-  EXPECT_EQ(*frame->Find(audits[3].key()), InTrainingView(audits[3]));
-  EXPECT_EQ(*frame->Find(audits[17].key()), InTrainingView(audits[17]));
+  EXPECT_EQ(*frame->Find(audits[3].key()),
+            visa::testing::InView(audits[3], visa::v1::AUDIT_VIEW_TRAINING));
+  EXPECT_EQ(*frame->Find(audits[17].key()),
+            visa::testing::InView(audits[17], visa::v1::AUDIT_VIEW_TRAINING));
   EXPECT_TRUE(frame->Find(audits[3].key())->raw_response.empty());
   EXPECT_EQ(frame->Find("no-such-instance"), nullptr);
   // Asked for, the full records.
