@@ -117,10 +117,11 @@ function(visa_test)
     PROPERTIES TIMEOUT ${T_TIMEOUT}
     DISCOVERY_TIMEOUT 60)
   # List-valued properties cannot go through gtest_discover_tests(PROPERTIES): it flattens them
-  # (CMake issue 17812), so only the first label and the first variable would arrive. ctest runs
-  # this file after the discovered tests' own, when ${T_NAME}_TESTS holds their names. COST (the
-  # timeout) makes a fresh ctest, with no timings of earlier runs, start the long tests first.
-  set(env "VISA_SHARED_DIR=${CMAKE_SOURCE_DIR}/../shared" "VISA_BUILD_DIR=${CMAKE_BINARY_DIR}"
+  # (gitlab.kitware.com/cmake/cmake/-/issues/17812), so only the first label and the first
+  # variable would arrive. ctest runs this file after the discovered tests' own, when
+  # ${T_NAME}_TESTS holds their names. COST (the timeout) makes a fresh ctest, with no timings of
+  # earlier runs, start the long tests first. VISA_TEST_DATA_DIR: the real data of tests/data.
+  set(env "VISA_TEST_DATA_DIR=${CMAKE_SOURCE_DIR}/tests/data" "VISA_BUILD_DIR=${CMAKE_BINARY_DIR}"
           "VISA_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
   set(props ${CMAKE_CURRENT_BINARY_DIR}/${T_NAME}_properties.cmake)
   file(WRITE ${props}

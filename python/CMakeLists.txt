@@ -114,7 +114,7 @@ function(visa_pytest name file label)
     WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
   set_tests_properties(${name} PROPERTIES LABELS ${label} TIMEOUT 300
     FAIL_REGULAR_EXPRESSION "[0-9]+ skipped;no tests ran"
-    ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;PYTHONDONTWRITEBYTECODE=1;VISA_SHARED_DIR=${CMAKE_SOURCE_DIR}/../shared;VISA_BUILD_DIR=${CMAKE_BINARY_DIR};VISA_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+    ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;PYTHONDONTWRITEBYTECODE=1;VISA_TEST_DATA_DIR=${CMAKE_SOURCE_DIR}/tests/data;VISA_BUILD_DIR=${CMAKE_BINARY_DIR};VISA_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
   if(VISA_SANITIZE)
     # The extension is instrumented; the interpreter is not, so it preloads the runtime. Leak
     # checking is off: CPython and torch keep their allocations until exit by design.

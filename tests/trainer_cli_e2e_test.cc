@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tests/tooling/subprocess.h"
+#include "tests/tooling/test_data.h"
 #include "trainer/npy.h"
 #include "trainer/occupancy_labels.h"
 
@@ -16,11 +17,6 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 using visa::testing::MakeTempDir;
 using visa::testing::RunProcess;
-
-std::string Shared() {
-  const char* d = std::getenv("VISA_SHARED_DIR");
-  return d ? d : "";
-}
 
 TEST(TrainerCliTest, LossPrintsLossesAndGradient) {
   std::string dir = MakeTempDir("visa_loss_e2e");
@@ -74,11 +70,11 @@ TEST(TrainerCliTest, LossPrintsLossesAndGradient) {
 }
 
 TEST(TrainerCliTest, EvalOnTheRealOcc3dLabelAndAnAlteredPrediction) {
-  ASSERT_FALSE(Shared().empty());
   std::string dir = MakeTempDir("visa_eval_e2e");
   fs::create_directories(dir + "/gt/scene-0001/tok");
   fs::create_directories(dir + "/pred/scene-0001/tok");
-  fs::copy_file(Shared() + "/data/occ3d_sample/labels.npz", dir + "/gt/scene-0001/tok/labels.npz");
+  fs::copy_file(visa::testing::TestDataPath("occ3d_sample/labels.npz"),
+                dir + "/gt/scene-0001/tok/labels.npz");
   auto gt = visa::trainer::ReadOcc3dLabels(dir + "/gt/scene-0001/tok/labels.npz");
   ASSERT_TRUE(gt.ok());
   // The prediction calls every car voxel a truck (saved as a dense .npy).
@@ -98,7 +94,8 @@ TEST(TrainerCliTest, EvalOnTheRealOcc3dLabelAndAnAlteredPrediction) {
   EXPECT_EQ(m["all"]["iou"], 100.0);  // geometry unchanged
   // A ground-truth frame without prediction is an error unless skipped.
   fs::create_directories(dir + "/gt/scene-0001/tok2");
-  fs::copy_file(Shared() + "/data/occ3d_sample/labels.npz", dir + "/gt/scene-0001/tok2/labels.npz");
+  fs::copy_file(visa::testing::TestDataPath("occ3d_sample/labels.npz"),
+                dir + "/gt/scene-0001/tok2/labels.npz");
   auto miss = RunProcess(
       {VISA_BIN, "eval", "--pred", dir + "/pred", "--gt", dir + "/gt", "--protocol", "occ3d"});
   EXPECT_EQ(miss.exit_code, 1);

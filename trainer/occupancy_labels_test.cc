@@ -8,13 +8,10 @@
 #include <filesystem>
 #include <fstream>
 
+#include "tests/tooling/test_data.h"
+
 namespace visa::trainer {
 namespace {
-
-std::string SharedDir() {
-  const char* d = std::getenv("VISA_SHARED_DIR");
-  return d ? d : "";
-}
 
 std::string TempPath(const std::string& name) {
   auto dir =
@@ -24,8 +21,7 @@ std::string TempPath(const std::string& name) {
 }
 
 TEST(OccupancyLabelsTest, RealOcc3dSampleHasTheDocumentedCounts) {
-  ASSERT_FALSE(SharedDir().empty()) << "VISA_SHARED_DIR is not set";
-  StatusOr<Occ3dLabels> l = ReadOcc3dLabels(SharedDir() + "/data/occ3d_sample/labels.npz");
+  StatusOr<Occ3dLabels> l = ReadOcc3dLabels(visa::testing::TestDataPath("occ3d_sample/labels.npz"));
   ASSERT_TRUE(l.ok()) << l.status().ToString();
   ASSERT_EQ(l->semantics.size(), 640000u);
   std::array<int, 18> counts{};

@@ -1,6 +1,6 @@
-// The real nuScenes sample of shared/data/nuscenes_mono3d_sample (see its README): nuScenes
-// tables are built from its camera-frame boxes, and the reader + geometry must reproduce every
-// devkit 2D box within 8 px; the CAM_BACK_LEFT crops must come out of the real image.
+// The real nuScenes sample of tests/data/nuscenes_mono3d_sample (see tests/data/README.md):
+// nuScenes tables are built from its camera-frame boxes, and the reader + geometry must reproduce
+// every devkit 2D box within 8 px; the CAM_BACK_LEFT crops must come out of the real image.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -16,6 +16,7 @@
 #include "core/shard.h"
 #include "tests/tooling/nuscenes_tables.h"
 #include "tests/tooling/subprocess.h"
+#include "tests/tooling/test_data.h"
 
 namespace visa::extract {
 namespace {
@@ -24,10 +25,7 @@ using nuscenes::Box3D;
 using nuscenes::Pose;
 
 std::string SampleDir() {
-  const char* shared = std::getenv("VISA_SHARED_DIR");
-  return std::filesystem::absolute(std::string(shared ? shared : "../shared") +
-                                   "/data/nuscenes_mono3d_sample")
-      .string();
+  return std::filesystem::absolute(visa::testing::TestDataPath("nuscenes_mono3d_sample")).string();
 }
 
 Eigen::Quaterniond Quat(const nlohmann::json& q) {

@@ -34,7 +34,7 @@ struct CameraSpec {
 };
 
 // The six cameras with the real calibration of log n015-2018-07-18 (reference doc; extrinsics
-// from shared/data/nuscenes_mono3d_sample), in devkit channel order.
+// from tests/data/nuscenes_mono3d_sample), in devkit channel order.
 std::vector<CameraSpec> RealCameraRig();
 // LIDAR_TOP of the same log (sensor -> ego).
 nuscenes::Pose RealLidarPose();
