@@ -1,47 +1,47 @@
 # Benchmarks: run on demand (bench/run), never in ctest. Each prints its figures beside targets.
 
-# Canonicalization of VLM answers (issue 3): answers/s on one core beside the 50,000/s target.
+# Canonicalization of VLM answers : answers/s on one core beside the 50,000/s target.
 add_executable(canonicalize_bench canonicalize_bench.cc)
 target_link_libraries(canonicalize_bench PRIVATE visa::core)
 visa_strict(canonicalize_bench)
 
-# Issue 9: grounding + the three VISA losses + gradient for a 200x200x16 frame with 60 boxes.
+# Grounding + the three VISA losses + gradient for a 200x200x16 frame with 60 boxes.
 add_executable(trainer_bench trainer_bench.cc)
 target_link_libraries(trainer_bench PRIVATE visa::trainer visa::cli)
 visa_strict(trainer_bench)
 
-# VLM client throughput against the simulator (issue 6).
+# VLM client throughput against the simulator.
 add_executable(vlm_client_bench vlm_client_bench.cc)
 target_link_libraries(vlm_client_bench PRIVATE visa::vlm visa::vlm_sim visa::cli)
 target_compile_definitions(vlm_client_bench PRIVATE VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(vlm_client_bench visa_vlm_sim_bin)
 visa_strict(vlm_client_bench)
 
-# The audit bank (issue 4): insert, lookups, batch get, bytes per record.
+# The audit bank: insert, lookups, batch get, bytes per record.
 add_executable(bank_bench bank_bench.cc)
 target_link_libraries(bank_bench PRIVATE visa::storage visa::storage_testing visa::storage_floor
                       visa::cli)
 visa_strict(bank_bench)
 
-# The audit service: BatchGetAudits latency/throughput and end-to-end generation (issue 7).
+# The audit service: BatchGetAudits latency/throughput and end-to-end generation.
 add_executable(service_bench service_bench.cc)
 target_link_libraries(service_bench PRIVATE visa::server visa::client visa_service_harness)
 visa_strict(service_bench)
 add_dependencies(service_bench visa_vlm_sim_bin)
 
-# Issue 10: VisaLoss forward + backward on GaussianWorld's (2, 18, 200, 200, 16) ce_input.
+# VisaLoss forward + backward on GaussianWorld's (2, 18, 200, 200, 16) ce_input.
 if(VISA_PYTHON)
   add_custom_target(python_visa_loss_bench
     COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${CMAKE_BINARY_DIR}/python
             ${VISA_PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python_visa_loss_bench.py
     DEPENDS visa_python USES_TERMINAL)
 endif()
-# Issue 5: reader (load time, peak memory), geometry pass (<= 60 s), image pass (>= 60 img/s/core).
+# nuScenes: reader (load time, peak memory), geometry pass (<= 60 s), image pass (>= 60 img/s/core).
 add_executable(nuscenes_bench nuscenes_bench.cc)
 target_link_libraries(nuscenes_bench PRIVATE visa::extract visa::synthetic visa::cli)
 visa_strict(nuscenes_bench)
 
-# Issue 12: the pieces bench/run compares with the Python baselines (bench/baselines/).
+# The pieces bench/run compares with the Python baselines (bench/baselines/).
 # The extraction geometry alone (projection, tight box, visible corners), pairs per CPU-second.
 add_executable(geometry_bench geometry_bench.cc)
 target_link_libraries(geometry_bench PRIVATE visa::extract visa::synthetic visa::cli)

@@ -1,5 +1,5 @@
 // Audit bank benchmark: batched insert, point lookups, batch get of 64 keys, bytes per record.
-// Prints each figure beside its target (issue 4). Run on demand:
+// Prints each figure beside its target. Run on demand:
 //   build/bench/bank_bench [--records 200000] [--shards 4] [--dir /tmp/x] [--json FILE]
 // Uses a fresh bank in a temporary directory (removed at the end unless --dir is given).
 #include <sys/resource.h>

@@ -1,7 +1,8 @@
-// The extraction geometry on its own (issue 12): for every box of every sample and each of the
-// six cameras, the devkit method of client/nuscenes/geometry.h (global -> ego -> camera,
-// corners, projection, tight box, visible corners), as `visa extract` runs it (selection.cc's
-// SampleViews), on a synthetic dataset's tables. Prints box-camera pairs per CPU-second.
+// The extraction geometry on its own (compared in bench/run): for every box of every sample and
+// each of the six cameras, the devkit method of client/nuscenes/geometry.h (global -> ego ->
+// camera, corners, projection, tight box, visible corners), as `visa extract` runs it
+// (selection.cc's SampleViews), on a synthetic dataset's tables. Prints box-camera pairs per
+// CPU-second.
 //
 //   build/bench/geometry_bench [--scenes 10] [--json FILE] [--dump DIR]
 //

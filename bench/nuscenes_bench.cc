@@ -1,4 +1,4 @@
-// Benchmark of issue 5: the nuScenes reader, the geometry pass and the image pass, each figure
+// nuScenes benchmark: the reader, the geometry pass and the image pass, each figure
 // printed beside its target.
 //   build/bench/nuscenes_bench [--data DIR] [--keep]
 // The tables of a training-split-sized synthetic dataset (700 scenes, 28,000 samples, about
@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
   std::string data;
   bool keep = false;
   visa::cli::FlagSet flags("nuscenes_bench",
-                           "Reader, geometry pass and image pass of issue 5, beside targets.",
+                           "Reader, geometry pass and image pass, beside targets.",
                            "build/bench/nuscenes_bench --data /tmp/nus-train-size");
   flags.String("data", &data, "where the generated training-split-sized tables go (reused)");
   flags.Bool("keep", &keep, "keep the generated data");
@@ -95,7 +95,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "generated in %.1f s\n", Seconds(t));
   }
   std::printf(
-      "nuScenes benchmark (issue 5). CPU figures are what one core spends (the fair measure on a "
+      "nuScenes benchmark. CPU figures are what one core spends (the fair measure on a "
       "shared machine); wall figures include waiting for the CPU.\n");
   // Reader.
   auto t0 = Clock::now();

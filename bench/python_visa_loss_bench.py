@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""VisaLoss benchmark (issue 10): the cost VISA adds to a PyTorch training step, forward and
+"""VisaLoss benchmark: the cost VISA adds to a PyTorch training step, forward and
 backward, on GaussianWorld's shape: ce_input (2, 18, 200, 200, 16) float32 on the CPU (two
 supervised layers of one sample), 60 audited boxes of realistic sizes. Prints each figure
 beside its target.

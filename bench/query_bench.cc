@@ -1,4 +1,4 @@
-// BatchGetAudits as a trainer uses it (issue 12): N concurrent clients, each with its own
+// BatchGetAudits as a trainer uses it: N concurrent clients, each with its own
 // channel, ask a running `visa serve` for batches of random keys from a key file and decode the
 // answers into AuditRecords (client/audit_client.h), for a fixed time. Prints the call latency
 // (p50, p99) and the audits/s of all clients together.

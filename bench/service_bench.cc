@@ -1,4 +1,4 @@
-// Benchmarks of the audit service (issue 7), each figure printed beside its target:
+// Benchmarks of the audit service, each figure printed beside its target:
 //   1. BatchGetAudits of 64 keys under 8 concurrent clients (each its own channel) against a
 //      real server over loopback: p50 and p99 latency, and audits/s.
 //   2. End-to-end generation against the VLM simulator with no latency: crops/s from the first

@@ -1,4 +1,4 @@
-// Trainer benchmark (issue 9): grounding plus the three VISA losses and their sparse gradient
+// Trainer benchmark: grounding plus the three VISA losses and their sparse gradient
 // for one Occ3D frame (200 x 200 x 16 voxels, 18 logit channels, float, channels last) with 60
 // audited boxes of realistic sizes, on one core. Prints each figure beside its target.
 //

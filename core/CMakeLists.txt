@@ -1,5 +1,5 @@
 # visa::core: taxonomy, records, prompt, JSON extraction and canonicalization, shard function.
-# No I/O here (design.md invariant): no files, sockets, or clocks beyond what callers pass in.
+# No I/O here (a module rule, docs/audit_model.md): no files, sockets, or clocks beyond what callers pass in.
 add_library(visa_core
   status.cc
   taxonomy.cc

@@ -10,11 +10,11 @@ using A = Attribute;
 using V = Visibility;
 using F = AnswerField;
 
-// Synonyms follow nuScenes' category definitions (../shared/reference/nuscenes_and_occupancy.md
-// and the devkit's category descriptions): vans, SUVs and jeeps are cars; pick-ups and lorries
-// are trucks; trucks hauling building material are trucks, not construction vehicles; scooters
-// and vespas are motorcycles; construction workers and police officers are pedestrians. The
-// nuScenes category names themselves ("vehicle.bus.rigid") are accepted too.
+// Synonyms follow nuScenes' category definitions (the nuScenes annotator instructions and the
+// devkit's category descriptions): vans, SUVs and jeeps are cars; pick-ups and lorries are
+// trucks; trucks hauling building material are trucks, not construction vehicles; scooters and
+// vespas are motorcycles; construction workers and police officers are pedestrians. The nuScenes
+// category names themselves ("vehicle.bus.rigid") are accepted too.
 constexpr ClassSynonym kClassSynonyms[] = {
     // barrier
     {"barrier", C::kBarrier},

@@ -1,5 +1,5 @@
-// The class->attribute matrix M as JSON, so a user can override design.md's default from a file
-// (core does no I/O: the caller reads the file and passes its text).
+// The class->attribute matrix M as JSON, so a user can override the default of core/taxonomy.h from
+// a file (core does no I/O: the caller reads the file and passes its text).
 //
 // The format: an object with each of the 10 object classes exactly once, each a list of the
 // canonical attribute keys that hold for it (the other attributes are false):

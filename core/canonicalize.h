@@ -1,4 +1,4 @@
-// Canonicalization of a VLM answer into the audit tuple (design.md, "The audit"; issue 3).
+// Canonicalization of a VLM answer into the audit tuple (docs/audit_model.md, "The audit").
 //
 //   Canonicalized c = Canonicalize(content, finish_reason, CanonicalizeOptions{});
 //   switch (c.status) {

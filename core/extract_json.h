@@ -1,4 +1,4 @@
-// Finding the answer's JSON object in a model's text (design.md, "The audit"; issue 3).
+// Finding the answer's JSON object in a model's text (docs/audit_model.md, "The audit").
 //
 // Accepted shapes, all without guessing:
 //   {"nuScenes_class": "car", ...}                       plain JSON

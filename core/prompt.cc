@@ -38,7 +38,7 @@ std::string BuildText() {
       "when the crop is too ambiguous to identify from visual evidence.\n"
       "Output only one JSON object with the required fields.\n"
       "\n"
-      // The exact field specification of design.md.
+      // The exact field specification (docs/audit_model.md, "The audit").
       "Required JSON fields (all of them, in one JSON object, no other text):\n"
       "- \"nuScenes_class\": one of " +
       classes +

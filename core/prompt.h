@@ -1,7 +1,7 @@
 // The blind audit prompt sent with every crop, its version, and the JSON Schema of the answer.
 //
 // The text is the paper's core prompt (Appendix, "Blind VLM audit prompt") followed by the exact
-// list of required JSON fields and attribute keys of design.md, so that a model can answer
+// list of required JSON fields and attribute keys (docs/audit_model.md), so that a model can answer
 // without guessing. The ground-truth class is never part of it (a blind audit).
 //
 //   const AuditPrompt& p = AuditPrompt::Get();

@@ -1,6 +1,6 @@
 // The records several components share: the crop record (what extraction produces and the
 // queue holds), the canonical audit (what canonicalization produces from a model answer), and
-// the audit record (a bank row and a JSONL line: the same fields). design.md, "The audit record".
+// the audit record (a bank row and a JSONL line: the same fields). Field list: docs/audit_model.md.
 //
 // A field that the model did not give usably is "unknown" (std::nullopt), never a default
 // value: a trainer must be able to tell "false" from "not said".

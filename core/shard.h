@@ -1,4 +1,4 @@
-// The shard function of design.md: FNV-1a 64-bit over the key's UTF-8 bytes, modulo the shard
+// The shard function of audit keys: FNV-1a 64-bit over the key's UTF-8 bytes, modulo the shard
 // count. Stable forever: banks on disk and `--shard i/N` runs depend on it (pinned by tests).
 //
 //   ShardOf("e93e98b63d3b40209056d129dc53ceee", 16) -> a value in [0, 16)

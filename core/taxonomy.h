@@ -1,5 +1,5 @@
 // The fixed VISA taxonomy: object classes, occupancy values, attribute keys and the default
-// class->attribute matrix M (design.md, "Taxonomy"). This is the one definition in the project.
+// class->attribute matrix M (docs/audit_model.md). This is the one definition in the project.
 //
 //   ObjectClass c = ObjectClass::kBus;
 //   ObjectClassName(c)        -> "bus"
@@ -24,7 +24,8 @@ inline constexpr int kNumAttributes = 10;
 inline constexpr int kNumOccupancyValues = 18;
 inline constexpr int kOccupancyFree = 17;
 
-// In the fixed order of design.md; the value is the index (occupancy label minus one).
+// In the fixed order barrier .. truck (docs/audit_model.md); the value is the index (occupancy
+// label minus one).
 enum class ObjectClass : uint8_t {
   kBarrier = 0,
   kBicycle,
@@ -38,7 +39,7 @@ enum class ObjectClass : uint8_t {
   kTruck,
 };
 
-// In the fixed order of design.md.
+// In the fixed order vehicle_like .. thin_vertical_object (docs/audit_model.md).
 enum class Attribute : uint8_t {
   kVehicleLike = 0,
   kLargeVehicle,
@@ -96,7 +97,7 @@ class AttributeMatrix {
   std::array<std::array<bool, kNumAttributes>, kNumObjectClasses> rows_{};
 };
 
-// The default M of design.md.
+// The default M (docs/audit_model.md has it as a table).
 const AttributeMatrix& DefaultAttributeMatrix();
 
 }  // namespace visa

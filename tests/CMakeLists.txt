@@ -22,6 +22,10 @@ if(VISA_PYTHON3)
   add_test(NAME tsan_reports_test
            COMMAND ${VISA_PYTHON3} ${PROJECT_SOURCE_DIR}/tools/tsan_reports_test.py)
   set_tests_properties(tsan_reports_test PROPERTIES LABELS unit TIMEOUT 60)
+  # The repository stands on its own: no tracked file points outside it (tests/repo_lint_test.py).
+  add_test(NAME repo_lint_test COMMAND ${VISA_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/repo_lint_test.py)
+  set_tests_properties(repo_lint_test PROPERTIES LABELS unit TIMEOUT 60
+                       ENVIRONMENT "VISA_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
   # In the tsan tree, the gate on real TSan logs: a racy probe must fail it, a locked one not.
   if(VISA_TSAN)
     add_executable(tsan_gate_probe tsan_gate_probe.cc)
@@ -61,7 +65,7 @@ target_compile_definitions(vlm_client_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(vlm_client_e2e_test visa_vlm_sim_bin)
 
-# The audit bank under real processes (storage, issue 4): a child writer SIGKILLed at random
+# The audit bank under real processes (storage): a child writer SIGKILLed at random
 # moments, and reader processes beside a writer.
 add_executable(bank_child bank_child.cc)
 target_link_libraries(bank_child PRIVATE visa::storage visa::storage_testing visa::cli)
@@ -132,7 +136,7 @@ target_compile_definitions(security_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(security_e2e_test visa visa_vlm_sim_bin)
 
-# Issue 13: the fault campaign (every simulator fault at once, 10 SIGKILLs of `visa serve`) and
+# The fault campaign (every simulator fault at once, 10 SIGKILLs of `visa serve`) and
 # the trainer-side load beside a running generation.
 visa_test(NAME fault_campaign_e2e_test SOURCES fault_campaign_e2e_test.cc
           LIBS visa_service_harness visa::extract LABELS e2e server TIMEOUT 400)

@@ -1,4 +1,4 @@
-// The fault campaign (issue 13): generation over a generated nuScenes dataset (visa_gen_dataset
+// The fault campaign: generation over a generated nuScenes dataset (visa_gen_dataset
 // + visa extract) by the real `visa serve` against the VLM simulator with every fault kind on at
 // once, while the server is SIGKILLed 10 times at random moments of its work and restarted. At
 // the end:

@@ -1,4 +1,4 @@
-// Security of the audit service with real processes (issue 13): TLS and mutual TLS with
+// Security of the audit service with real processes: TLS and mutual TLS with
 // certificates made by openssl in the test, oversize and undecodable input refused naming the
 // limit, input paths kept under their root, secrets never in any log, loopback as the default
 // bind. The auth matrix and the bad-input matrix are in service_query_e2e_test.cc; "no SQL from

@@ -1,4 +1,4 @@
-// visa_service_load (issue 13): trainer clients calling BatchGetAudits on a real `visa serve`
+// visa_service_load: trainer clients calling BatchGetAudits on a real `visa serve`
 // while it generates audits against the VLM simulator. Reports errors, latency (p50, p99,
 // max), calls/s and the server's peak resident memory; exits 1 on any error, or when the
 // generation did not run during the window. ctest runs it for 5 s (service_load_e2e_test); run

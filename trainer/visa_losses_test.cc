@@ -196,7 +196,7 @@ TEST(VisaLossesHandTest, AttributesOfAUniformPrediction) {
   o.use_tax = o.use_graph = false;
   // u = the car row {vehicle_like, box_shaped_object}; uniform p_obj gives u_hat_a = (classes
   // with a) / 10 = vl .6, large .4, long .3, box .4, two .2, vru .3, tco .2, constr .2,
-  // static .2, thin .3 (design.md's M).
+  // static .2, thin .3 (the default M of core/taxonomy.h).
   CanonicalAudit a =
       MakeAudit(C::kCar, 0.9, 0.7, {}, Attrs({A::kVehicleLike, A::kBoxShapedObject}));
   Scenario s = Uniform11(C::kCar, a, o);

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Baseline of issue 12: audit generation as a user's script would do it without the audit
+"""Baseline for bench/run: audit generation as a user's script would do it without the audit
 server: Python asyncio + aiohttp, at most --inflight requests at once, each crop of the
 manifest read from disk, base64-encoded and sent to the OpenAI-compatible endpoint with the
 same prompt and decoding settings as `visa serve` (bench/print_audit_request's JSON), each

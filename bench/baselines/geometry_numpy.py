@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Baseline of issue 12: the nuScenes devkit's per-box geometry in numpy, as the devkit and
+"""Baseline for bench/run: the nuScenes devkit's per-box geometry in numpy, as the devkit and
 the scripts built on it run it: for each (box, camera) the global box is moved into the ego
 frame and then the camera frame (Box.translate / Box.rotate), its 8 corners are computed
 (Box.corners), the ones in front are projected (view_points), the tight box is the bounds of

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Baselines of issue 12 for the trainer's audit queries, one process, one thread, asking for
+"""Baselines for bench/run of the trainer's audit queries, one process, one thread, asking for
 batches of random keys from the same key file as bench/query_bench:
   --mode dict    load the JSONL export (`visa export`) into a dict keyed by audit_key, as a
                  training script would; start-up time (and memory), then lookups/s

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Baseline of issue 12: VISA's grounding, three losses and sparse gradient for one dense frame
+"""Baseline for bench/run: VISA's grounding, three losses and sparse gradient for one dense frame
 in numpy, as a researcher would write it from the paper, on the frame trainer_bench dumps
 (trainer_bench --dump DIR). The same computation as trainer/visa_frame.cc (grounding, the same
 seeded samples and caps, L_tax, L_attr, L_graph, d(total)/d(logit)); before timing it checks

@@ -26,7 +26,7 @@ if [ "${VISA_SIMULATE:-0}" = 1 ]; then
     --model "$model" \
     > "$VISA_OUT/logs/endpoint-$i.log" 2>&1 &
 else
-  # The flags of shared/reference/vlm_endpoint.md: image-only, a context well below the 262K
+  # The endpoint's serving flags: image-only, a context well below the 262K
   # default, no multimodal cache (every crop is unique).
   vllm serve "$model" --port "$port" --limit-mm-per-prompt.video 0 --max-model-len 8192 \
     --mm-processor-cache-gb 0 --max-num-seqs 256 > "$VISA_OUT/logs/endpoint-$i.log" 2>&1 &

@@ -83,7 +83,7 @@ struct VlmClientOptions {
   std::string api_key_env;
   std::string api_key_file;
 
-  // Decoding (design.md: greedy, at most 340 new tokens, fixed seed).
+  // Decoding (docs/audit_model.md): greedy, at most 340 new tokens, fixed seed.
   double temperature = 0;
   int max_tokens = 340;
   int64_t seed = 0;
