@@ -81,7 +81,7 @@ class RepoLintTest(unittest.TestCase):
         self.assertEqual(found, [], "\n" + report(found))
 
     def test_a_planted_reference_of_each_kind_is_found(self):
-        planted = ["see ../" + "shared/reference/x.md", "getenv(\"VISA_" + "SHARED_DIR\")",
+        planted = ["see ../" + "shared/" + "reference/x.md", "getenv(\"VISA_" + "SHARED_DIR\")",
                    "as design" + ".md says", "fixed in Issue " + "12", "see issue #" + "4",
                    "(#" + "12)", "from shared/" + "data/x"]
         with tempfile.TemporaryDirectory() as root:
