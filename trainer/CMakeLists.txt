@@ -5,6 +5,8 @@ add_library(visa_trainer
   oriented_box.cc
   visa_options.cc
   box_target.cc
+  skip_reason.cc
+  box_usage.cc
   priors.cc
   visa_losses.cc
   grounding.cc
@@ -61,6 +63,7 @@ visa_test(NAME trainer_test
   SOURCES grid_test.cc oriented_box_test.cc visa_losses_test.cc grounding_test.cc
           audit_match_test.cc priors_test.cc visa_frame_test.cc fast_exp_test.cc
           occupancy_labels_test.cc occupancy_metrics_test.cc loss_json_test.cc
+          box_usage_test.cc
   LIBS visa::trainer)
 
 visa_test(NAME trainer_fetch_test SOURCES audit_fetcher_test.cc LIBS visa::trainer_fetch)

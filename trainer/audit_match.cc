@@ -16,15 +16,21 @@ bool AuditFromFrame(const AuditRecord& record, const Frame& frame) {
 }
 
 const AuditRecord* MatchAudit(const Frame& frame, const FrameBox& box, const AuditLookup& lookup,
-                              const VisaOptions& options) {
+                              const VisaOptions& options, SkipReason* why) {
+  SkipReason unused;
+  SkipReason& reason = why != nullptr ? *why : unused;
+  reason = SkipReason::kNoAudit;
   if (!lookup) return nullptr;
   const AuditRecord* r = lookup(AuditKeyOf(frame, box));
   if (r == nullptr) return nullptr;
+  reason = SkipReason::kAuditStatus;
   if (r->status != AuditStatus::kValid && r->status != AuditStatus::kRepaired) return nullptr;
   // A fallback key names one frame already; only an instance's audit is broadcast.
+  reason = SkipReason::kOtherFrame;
   if (!options.track_broadcast && !box.instance_token.empty() && !AuditFromFrame(*r, frame)) {
     return nullptr;
   }
+  reason = SkipReason::kUsed;
   return r;
 }
 

@@ -17,6 +17,7 @@
 
 #include "core/records.h"
 #include "trainer/frame.h"
+#include "trainer/skip_reason.h"
 #include "trainer/visa_options.h"
 
 namespace visa::trainer {
@@ -31,8 +32,10 @@ std::string AuditKeyOf(const Frame& frame, const FrameBox& box);
 // same scene and frame index).
 bool AuditFromFrame(const AuditRecord& record, const Frame& frame);
 
+// `why` (optional) receives kNoAudit, kAuditStatus or kOtherFrame when nullptr is returned,
+// else kUsed.
 const AuditRecord* MatchAudit(const Frame& frame, const FrameBox& box, const AuditLookup& lookup,
-                              const VisaOptions& options);
+                              const VisaOptions& options, SkipReason* why = nullptr);
 
 }  // namespace visa::trainer
 

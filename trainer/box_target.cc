@@ -4,6 +4,11 @@
 
 namespace visa::trainer {
 
+LossReasons ReasonsForAll(SkipReason r, const VisaOptions& o) {
+  return {o.use_tax ? r : SkipReason::kLossOff, o.use_attr ? r : SkipReason::kLossOff,
+          o.use_graph ? r : SkipReason::kLossOff};
+}
+
 BoxTarget TargetFromAudit(ObjectClass gt, const CanonicalAudit& a, const VisaOptions& o) {
   BoxTarget t;
   t.gt = gt;
@@ -40,6 +45,19 @@ BoxTarget TargetFromAudit(ObjectClass gt, const CanonicalAudit& a, const VisaOpt
       t.r_graph = o.reliability_weighting ? *r : 1.0;
     }
   }
+  // Why each loss cannot use the audit, in the order of the filters above.
+  const SkipReason rel = !r                         ? SkipReason::kNoReliability
+                         : (filter && *r < o.tau_r) ? SkipReason::kLowReliability
+                                                    : SkipReason::kUsed;
+  SkipReason tax = !(a.cls && a.confidence) ? SkipReason::kNoClass : rel;
+  if (tax == SkipReason::kUsed && filter && *a.confidence < o.tau_q) {
+    tax = SkipReason::kLowConfidence;
+  }
+  const SkipReason attr = !a.attributes ? SkipReason::kNoAttributes : rel;
+  const SkipReason graph =
+      attr == SkipReason::kUsed && !t.graph ? SkipReason::kEmptyAttributes : attr;
+  t.why = {o.use_tax ? tax : SkipReason::kLossOff, o.use_attr ? attr : SkipReason::kLossOff,
+           o.use_graph ? graph : SkipReason::kLossOff};
   t.vlm_class = a.cls;
   if (a.confusions) {
     for (const Confusion& c : *a.confusions) t.confusion_classes.push_back(c.cls);

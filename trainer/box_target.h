@@ -18,6 +18,7 @@
 
 #include "core/records.h"
 #include "core/taxonomy.h"
+#include "trainer/skip_reason.h"
 #include "trainer/visa_options.h"
 
 namespace visa::trainer {
@@ -42,7 +43,16 @@ struct BoxTarget {
   double r_graph = 0;
   std::optional<ObjectClass> vlm_class;
   std::vector<ObjectClass> confusion_classes;
+
+  // Per loss: kUsed when the audit passes that loss's switch and filters, else why not
+  // (loss_off, no_class, no_reliability, q_below_tau_q, r_below_tau_r, no_attributes,
+  // empty_attributes). Grounding and the caps may still drop the box later.
+  LossReasons why{};
 };
+
+// The reasons of a box without a usable audit: `r` for each loss, loss_off for a loss that is
+// switched off.
+LossReasons ReasonsForAll(SkipReason r, const VisaOptions& o);
 
 BoxTarget TargetFromAudit(ObjectClass gt, const CanonicalAudit& audit, const VisaOptions& o);
 

@@ -33,7 +33,28 @@ void Sample(std::vector<T>* v, const VisaOptions& o, uint64_t seed, int* n_inst,
   *n_graph = std::min(*n_inst, cap_graph);
 }
 
+// The index range [first, last] per axis of the voxel centres inside the bounds of `box`;
+// false when it is empty (also for NaN bounds).
+bool CenterRange(const GridSpec& grid, const OrientedBox& box, int first[3], int last[3]) {
+  Eigen::Vector3d lo, hi;
+  box.Bounds(&lo, &hi);
+  // Index range of the voxel centers inside [lo, hi]: center = (i + 0.5) * size + min.
+  for (int a = 0; a < 3; ++a) {
+    double f = std::ceil((lo[a] - grid.min[a]) / grid.voxel_size[a] - 0.5);
+    double l = std::floor((hi[a] - grid.min[a]) / grid.voxel_size[a] - 0.5);
+    first[a] = static_cast<int>(std::max(0.0, f));
+    last[a] = static_cast<int>(std::min<double>(grid.dims[a] - 1, l));
+    if (!(f <= l) || first[a] > last[a]) return false;
+  }
+  return true;
+}
+
 }  // namespace
+
+bool OutsideGrid(const GridSpec& grid, const OrientedBox& box, const VisaOptions& o) {
+  int first[3], last[3];
+  return !CenterRange(grid, box.Scaled(o.box_scale), first, last);
+}
 
 void SampleVoxels(std::vector<int64_t>* voxels, const VisaOptions& o, uint64_t seed, int* n_inst,
                   int* n_graph) {
@@ -53,16 +74,10 @@ GroundedBox GroundBox(const GridSpec& grid, std::span<const uint8_t> labels,
   GroundedBox g;
   if (static_cast<int64_t>(labels.size()) != grid.VoxelCount()) return g;
   const OrientedBox box = box_in.Scaled(o.box_scale);
-  Eigen::Vector3d lo, hi;
-  box.Bounds(&lo, &hi);
-  // Index range of the voxel centers inside [lo, hi]: center = (i + 0.5) * size + min.
   int first[3], last[3];
-  for (int a = 0; a < 3; ++a) {
-    double f = std::ceil((lo[a] - grid.min[a]) / grid.voxel_size[a] - 0.5);
-    double l = std::floor((hi[a] - grid.min[a]) / grid.voxel_size[a] - 0.5);
-    first[a] = static_cast<int>(std::max(0.0, f));
-    last[a] = static_cast<int>(std::min<double>(grid.dims[a] - 1, l));
-    if (!(f <= l) || first[a] > last[a]) return g;  // also catches NaN
+  if (!CenterRange(grid, box, first, last)) {
+    g.outside_grid = true;
+    return g;
   }
   // Box-frame coordinates of the voxel centers, stepped incrementally: local(i, j, k) =
   // R^T (center(i, j, k) - c) = base + i di + j dj + k dk.

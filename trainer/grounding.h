@@ -25,9 +25,10 @@
 namespace visa::trainer {
 
 struct GroundedBox {
-  bool grounded = false;  // matched >= min_voxels
-  int matched = 0;        // voxels passing the box and label tests, before the caps
-  int64_t visited = 0;    // voxels whose center was tested (the bounding range)
+  bool grounded = false;      // matched >= min_voxels
+  bool outside_grid = false;  // the enlarged box holds no voxel centre of the grid
+  int matched = 0;            // voxels passing the box and label tests, before the caps
+  int64_t visited = 0;        // voxels whose center was tested (the bounding range)
   // Flat voxel indices: all matched voxels in ascending order when there are at most
   // max_graph_voxels of them, else a seeded sample of n_inst in sampled order.
   std::vector<int64_t> voxels;
@@ -39,6 +40,10 @@ struct GroundedBox {
 // and is enlarged by options.box_scale here (jitter is applied by the caller, see JitterBox).
 GroundedBox GroundBox(const GridSpec& grid, std::span<const uint8_t> labels, const OrientedBox& box,
                       ObjectClass cls, const VisaOptions& options, uint64_t sample_seed);
+
+// Whether the box, enlarged by options.box_scale, holds no voxel centre of the grid (checked on
+// its axis-aligned bounds, as GroundBox visits them).
+bool OutsideGrid(const GridSpec& grid, const OrientedBox& box, const VisaOptions& options);
 
 // Keeps at most the caps of `voxels` (sampled without replacement from the seed) and sets
 // n_inst / n_graph. Shared by the dense path and `visa loss`.

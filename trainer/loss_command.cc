@@ -43,6 +43,10 @@ int RunLoss(const cli::Args& args) {
     std::cerr << "visa loss: " << input << ": " << out.status().message() << "\n";
     return 1;
   }
+  // A loss of 0 that used no box is said on stderr too, where a user running it will see it.
+  for (const auto& w : (*out)["warnings"]) {
+    std::cerr << "visa loss: warning: " << w.get<std::string>() << "\n";
+  }
   std::string dump = out->dump(pretty ? 2 : -1) + "\n";
   if (output.empty()) {
     std::cout << dump;

@@ -6,6 +6,7 @@
 
 #include "core/record_json.h"
 #include "trainer/audit_match.h"
+#include "trainer/box_usage.h"
 #include "trainer/det_random.h"
 #include "trainer/grounding.h"
 #include "trainer/priors.h"
@@ -37,6 +38,15 @@ struct InputBox {
 };
 
 json Num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+// {"tax": "few_voxels", ...}: the losses that did not use the box, each with its reason.
+json NotUsed(const LossReasons& why) {
+  json j = json::object();
+  for (int k = 0; k < 3; ++k) {
+    if (why[k] != SkipReason::kUsed) j[std::string(kLossNames[k])] = SkipReasonName(why[k]);
+  }
+  return j;
+}
 
 }  // namespace
 
@@ -154,14 +164,16 @@ StatusOr<json> ComputeLossJson(const json& in) {
   std::vector<std::vector<int>> kept_rows;
   std::vector<std::vector<double>> gathered;
   json box_reports = json::array();
+  std::vector<LossReasons> why(boxes.size());
   for (size_t b = 0; b < boxes.size(); ++b) {
     const InputBox& ib = boxes[b];
     frame.boxes.push_back(ib.box);
     const std::string key = AuditKeyOf(frame, ib.box);
     const uint64_t box_seed = BoxSeed(frame_seed, key);
     std::optional<CanonicalAudit> audit;
+    SkipReason match = SkipReason::kNoAudit;
     if (o.prior == Prior::kVlmAudits) {
-      if (const AuditRecord* r = MatchAudit(frame, ib.box, lookup, o)) audit = r->audit;
+      if (const AuditRecord* r = MatchAudit(frame, ib.box, lookup, o, &match)) audit = r->audit;
     } else {
       audit = PriorAudit(o.prior, ib.box.cls, o, &dataset, MixSeed(box_seed, kPriorStream));
     }
@@ -170,9 +182,17 @@ StatusOr<json> ComputeLossJson(const json& in) {
                 {"audited", audit.has_value()},
                 {"rows_given", ib.rows}};
     box_reports.push_back(rep);
-    if (!audit || ib.rows < o.min_voxels || ib.rows == 0) continue;
+    why[b] = ReasonsForAll(match, o);
+    if (!audit) continue;
     BoxTarget t = TargetFromAudit(ib.box.cls, *audit, o);
+    why[b] = t.why;
     if (!t.tax && !t.attr && !t.graph) continue;
+    if (ib.rows < o.min_voxels || ib.rows == 0) {
+      for (SkipReason& w : why[b]) {
+        if (w == SkipReason::kUsed) w = SkipReason::kFewVoxels;
+      }
+      continue;
+    }
     int n_inst = 0, n_graph = 0;
     std::vector<int> rows =
         SampleRows(ib.rows, o, MixSeed(box_seed, kVoxelStream), &n_inst, &n_graph);
@@ -211,6 +231,7 @@ StatusOr<json> ComputeLossJson(const json& in) {
     rep["attr_term"] = Num(info.attr_term);
     rep["u_hat"] = info.u_hat;
     rep["tax_weight"] = loss_boxes[i].target.w_tax;
+    MarkCapped(info, &why[b]);
     if (L.grads[i].empty()) continue;
     json rows = json::array(), grads = json::array();
     for (int v = 0; v < loss_boxes[i].n_inst; ++v) {
@@ -231,6 +252,20 @@ StatusOr<json> ComputeLossJson(const json& in) {
     }
     gradient.push_back({{"box_index", boxes[b].box.box_index}, {"rows", rows}, {"grad", grads}});
   }
+  BoxUsage usage;
+  for (size_t b = 0; b < boxes.size(); ++b) {
+    box_reports[b]["not_used"] = NotUsed(why[b]);
+    usage.AddBox(why[b], /*outside_grid=*/false);
+  }
+  json usage_json = {{"boxes", usage.boxes}, {"used", usage.used}, {"not_used", json::object()}};
+  for (int r = 0; r < kNumSkipReasons; ++r) {
+    if (usage.unused[r] > 0) {
+      usage_json["not_used"][std::string(SkipReasonName(static_cast<SkipReason>(r)))] =
+          usage.unused[r];
+    }
+  }
+  json warnings = json::array();
+  if (std::string w = usage.ZeroLossWarning(""); !w.empty()) warnings.push_back(w);
   json edges = json::array();
   for (const GraphEdge& e : L.edges) {
     edges.push_back({{"i", boxes[loss_to_input[e.i]].box.box_index},
@@ -252,6 +287,8 @@ StatusOr<json> ComputeLossJson(const json& in) {
         {"edge_weight", L.edge_weight}}},
       {"num_classes", nc},
       {"boxes", box_reports},
+      {"usage", usage_json},
+      {"warnings", warnings},
       {"edges", edges},
       {"gradient", gradient},
       {"options", VisaOptionsToJson(o)},

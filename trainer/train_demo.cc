@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <map>
 
 #include "client/nuscenes/reader.h"
@@ -205,8 +206,11 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
 
   auto train_run = [&](bool with_visa, DemoRun* run) -> Status {
     Head head(d);
+    // One "call" per epoch: its boxes no loss used, or mostly outside the grid, are said.
+    UsageMonitor monitor(grid, /*every_calls=*/1);
     for (int epoch = 0; epoch < o.epochs; ++epoch) {
       double occ_sum = 0, visa_sum = 0;
+      BoxUsage usage;
       for (size_t step = 0; step < train.size(); ++step) {
         const size_t fi = index_of(train[step]);
         const std::vector<uint8_t>& y = labels[fi].semantics;
@@ -268,6 +272,7 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
                                a->Lookup(), vo);
           if (!r.ok()) return r.status();
           visa_sum += r->losses.total;
+          usage.Merge(r->usage);
           for (size_t k = 0; k < r->grad.voxels.size(); ++k) {
             int32_t i = slot[r->grad.voxels[k]];
             if (i < 0) continue;  // not in the sampled set (only with label_filter none)
@@ -284,6 +289,11 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
           }
         }
         for (int64_t v : vox) slot[v] = -1;
+      }
+      if (with_visa) {
+        for (const std::string& w : monitor.Observe(usage)) {
+          std::cerr << "visa_train_demo: warning: epoch " << epoch + 1 << ": " << w << "\n";
+        }
       }
       run->occ_loss.push_back(occ_sum / train.size());
       run->visa_loss.push_back(visa_sum / train.size());

@@ -52,15 +52,22 @@ StatusOr<FrameResult> ComputeVisaFrame(const Frame& frame, const GridSpec& grid,
     rep.audit_key = AuditKeyOf(frame, fb);
     const uint64_t box_seed = BoxSeed(frame_seed, rep.audit_key);
 
+    rep.outside_grid = OutsideGrid(grid, fb.box, o);
+
     std::optional<CanonicalAudit> audit;
+    SkipReason match = SkipReason::kNoAudit;
     if (o.prior == Prior::kVlmAudits) {
-      if (const AuditRecord* r = MatchAudit(frame, fb, audits, o)) audit = r->audit;
+      if (const AuditRecord* r = MatchAudit(frame, fb, audits, o, &match)) audit = r->audit;
     } else {
       audit = PriorAudit(o.prior, fb.cls, o, dataset_prior, MixSeed(box_seed, kPriorStream));
     }
-    if (!audit) continue;
+    if (!audit) {
+      rep.why = ReasonsForAll(match, o);
+      continue;
+    }
     rep.target = TargetFromAudit(fb.cls, *audit, o);
     rep.audited = true;
+    rep.why = rep.target.why;
     if (!rep.target.tax && !rep.target.attr && !rep.target.graph) continue;
 
     OrientedBox box =
@@ -68,7 +75,15 @@ StatusOr<FrameResult> ComputeVisaFrame(const Frame& frame, const GridSpec& grid,
     GroundedBox g = GroundBox(grid, labels, box, fb.cls, o, MixSeed(box_seed, kVoxelStream));
     rep.matched = g.matched;
     rep.visited = g.visited;
-    if (!g.grounded) continue;
+    if (!g.grounded) {
+      const SkipReason why = g.outside_grid   ? SkipReason::kOutsideGrid
+                             : g.matched == 0 ? SkipReason::kNoClassVoxels
+                                              : SkipReason::kFewVoxels;
+      for (SkipReason& w : rep.why) {
+        if (w == SkipReason::kUsed) w = why;
+      }
+      continue;
+    }
     rep.n_inst = g.n_inst;
     rep.n_graph = g.n_graph;
 
@@ -109,7 +124,9 @@ StatusOr<FrameResult> ComputeVisaFrame(const Frame& frame, const GridSpec& grid,
   g.values.reserve(scratch_used);
   for (size_t i = 0; i < loss_boxes.size(); ++i) {
     const BoxLossInfo& info = result.losses.boxes[i];
-    result.boxes[loss_to_frame[i]].loss = info;
+    FrameBoxReport& rep = result.boxes[loss_to_frame[i]];
+    rep.loss = info;
+    MarkCapped(info, &rep.why);
     if (!(info.in_tax || info.in_attr || info.in_graph)) continue;
     for (int v = 0; v < loss_boxes[i].n_inst; ++v) {
       const int64_t voxel = box_voxels[i][v];
@@ -126,6 +143,7 @@ StatusOr<FrameResult> ComputeVisaFrame(const Frame& frame, const GridSpec& grid,
     }
   }
   for (int64_t v : g.voxels) slot[v] = -1;
+  for (const FrameBoxReport& rep : result.boxes) result.usage.AddBox(rep.why, rep.outside_grid);
   for (GraphEdge& e : result.losses.edges) {  // report frame box indices
     e.i = loss_to_frame[e.i];
     e.j = loss_to_frame[e.j];

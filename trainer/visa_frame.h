@@ -24,6 +24,7 @@
 
 #include "core/status.h"
 #include "trainer/audit_match.h"
+#include "trainer/box_usage.h"
 #include "trainer/frame.h"
 #include "trainer/grid.h"
 #include "trainer/priors.h"
@@ -101,6 +102,9 @@ struct FrameBoxReport {
   int matched = 0;       // matched voxels before the caps
   int64_t visited = 0;   // voxels tested
   int n_inst = 0, n_graph = 0;
+  // Per loss (tax, attr, graph): kUsed, or why the loss did not use the box.
+  LossReasons why{};
+  bool outside_grid = false;  // the enlarged box holds no voxel centre of the grid
   BoxTarget target;
   BoxLossInfo loss;
 };
@@ -109,6 +113,7 @@ struct FrameResult {
   LossOutput losses;  // per-box gradients moved into `grad`
   SparseGradient grad;
   std::vector<FrameBoxReport> boxes;  // one per frame box, in frame order
+  BoxUsage usage;                     // of these boxes (see trainer/box_usage.h for warnings)
 };
 
 // `labels`: grid.VoxelCount() occupancy values. `dataset_prior` is used by

@@ -382,6 +382,13 @@ Status ComputeVisaLossesInPlace(std::span<const LossBox> boxes, std::span<double
 
 }  // namespace internal
 
+void MarkCapped(const BoxLossInfo& info, LossReasons* why) {
+  const bool in[3] = {info.in_tax, info.in_attr, info.in_graph};
+  for (int k = 0; k < 3; ++k) {
+    if ((*why)[k] == SkipReason::kUsed && !in[k]) (*why)[k] = SkipReason::kCapped;
+  }
+}
+
 StatusOr<LossOutput> ComputeVisaLosses(std::span<const LossBox> boxes, int num_classes,
                                        const VisaOptions& o, uint64_t frame_seed) {
   VISA_RETURN_IF_ERROR(Validate(boxes, num_classes, o));

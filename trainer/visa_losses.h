@@ -37,6 +37,7 @@
 
 #include "core/status.h"
 #include "trainer/box_target.h"
+#include "trainer/skip_reason.h"
 #include "trainer/visa_options.h"
 
 namespace visa::trainer {
@@ -55,6 +56,9 @@ struct BoxLossInfo {
   double attr_term = 0;                        // BCE (before r and 1/|I|)
   std::array<double, kNumAttributes> u_hat{};  // from the instance voxels
 };
+
+// Sets kCapped for each loss whose reason is still kUsed but that did not use the box.
+void MarkCapped(const BoxLossInfo& info, LossReasons* why);
 
 struct GraphEdge {
   int i = 0, j = 0;  // box indices
