@@ -22,6 +22,7 @@
 #include "core/record_json.h"
 #include "python/audit_source.h"
 #include "python/gathered_frame.h"
+#include "trainer/box_usage.h"
 #include "trainer/grid.h"
 #include "trainer/grounding.h"
 #include "trainer/priors.h"
@@ -121,6 +122,15 @@ py::dict BoxReport(const trainer::FrameBoxReport& b) {
   d["tax_term"] = b.loss.tax_term;
   d["attr_term"] = b.loss.attr_term;
   d["u_hat"] = std::vector<double>(b.loss.u_hat.begin(), b.loss.u_hat.end());
+  py::dict not_used;  // {"tax": "few_voxels", ...}: each loss that did not use the box, and why
+  for (int k = 0; k < 3; ++k) {
+    if (b.why[k] != trainer::SkipReason::kUsed) {
+      not_used[py::str(std::string(trainer::kLossNames[k]))] =
+          std::string(trainer::SkipReasonName(b.why[k]));
+    }
+  }
+  d["not_used"] = not_used;
+  d["outside_grid"] = b.outside_grid;
   return d;
 }
 
@@ -151,6 +161,7 @@ py::dict ResultDict(trainer::FrameResult&& r) {
   py::list boxes;
   for (const auto& b : r.boxes) boxes.append(BoxReport(b));
   d["boxes"] = boxes;
+  d["usage"] = r.usage;
   return d;
 }
 
@@ -232,6 +243,28 @@ PYBIND11_MODULE(_core, m) {
       });
 
   py::class_<trainer::DatasetConfusionPrior>(m, "DatasetPrior");
+
+  py::class_<trainer::BoxUsage>(m, "BoxUsage")
+      .def(py::init<>())
+      .def("merge", &trainer::BoxUsage::Merge, py::arg("other"))
+      .def_readonly("boxes", &trainer::BoxUsage::boxes)
+      .def_readonly("used", &trainer::BoxUsage::used)
+      .def_readonly("outside_grid", &trainer::BoxUsage::outside_grid)
+      .def_property_readonly("not_used", [](const trainer::BoxUsage& u) {
+        py::dict d;  // reason name -> boxes no loss used, for that (primary) reason
+        for (int i = 0; i < trainer::kNumSkipReasons; ++i) {
+          if (u.unused[i] > 0) {
+            d[py::str(std::string(trainer::SkipReasonName(static_cast<trainer::SkipReason>(i))))] =
+                u.unused[i];
+          }
+        }
+        return d;
+      });
+  py::class_<trainer::UsageMonitor>(m, "UsageMonitor")
+      .def(py::init<const GridSpec&, int, double>(), py::arg("grid"), py::arg("every_calls"),
+           py::arg("low_share"), py::keep_alive<1, 2>())
+      .def("observe", &trainer::UsageMonitor::Observe, py::arg("usage"),
+           "The warnings of one call's box usage (see trainer/box_usage.h).");
 
   py::class_<PyAuditSource>(m, "AuditSource")
       .def_static(

@@ -32,7 +32,8 @@ set_target_properties(visa_trainer PROPERTIES VISA_SANITIZED_OPT 2)
 
 # visa::trainer_fetch: audits for training frames (LRU cache, prefetch) from a JSONL export or
 # a bank directory. The gRPC source has a target of its own (visa::trainer_grpc, below).
-add_library(visa_trainer_fetch audit_fetcher.cc jsonl_audit_source.cc bank_audit_source.cc)
+add_library(visa_trainer_fetch audit_fetcher.cc jsonl_audit_source.cc bank_audit_source.cc
+                              audit_path.cc)
 add_library(visa::trainer_fetch ALIAS visa_trainer_fetch)
 target_link_libraries(visa_trainer_fetch PUBLIC visa::trainer visa::storage Threads::Threads)
 visa_strict(visa_trainer_fetch)

@@ -1,8 +1,11 @@
 #include "trainer/bank_audit_source.h"
 
+#include "trainer/audit_path.h"
+
 namespace visa::trainer {
 
 StatusOr<std::unique_ptr<BankAuditSource>> BankAuditSource::Open(const std::string& dir) {
+  VISA_RETURN_IF_ERROR(CheckAuditPath(dir, AuditPathKind::kBankDirectory));
   storage::BankOptions o;
   o.read_only = true;
   StatusOr<std::unique_ptr<storage::Bank>> bank = storage::Bank::Open(dir, o);

@@ -4,7 +4,9 @@
 //   StatusOr<std::unique_ptr<BankAuditSource>> s = BankAuditSource::Open("bank/");
 //   AuditFetcher fetcher(std::move(s).value());
 //
-// Errors at Open are the bank's (NOT_FOUND when the directory holds no bank). Thread safety:
+// Errors at Open: NOT_FOUND when nothing is there; INVALID_ARGUMENT saying what the path is
+// when it is not a bank directory (an export, a crop manifest, one shard file:
+// trainer/audit_path.h); else the bank's. Thread safety:
 // as storage::Bank, safe for concurrent BatchGet calls.
 #ifndef VISA_TRAINER_BANK_AUDIT_SOURCE_H_
 #define VISA_TRAINER_BANK_AUDIT_SOURCE_H_

@@ -4,11 +4,13 @@
 #include <cstdio>
 
 #include "core/record_json.h"
+#include "trainer/audit_path.h"
 #include "trainer/audit_source.h"
 
 namespace visa::trainer {
 
 StatusOr<std::unique_ptr<JsonlAuditSource>> JsonlAuditSource::Open(const std::string& path) {
+  VISA_RETURN_IF_ERROR(CheckAuditPath(path, AuditPathKind::kAuditExport));
   int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) return Status::NotFound(path + ": cannot open the audit export");
   std::unique_ptr<JsonlAuditSource> src(new JsonlAuditSource(path, fd));

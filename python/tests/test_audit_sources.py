@@ -4,6 +4,7 @@ give VisaLoss the same audits, and hence the same losses; bad sources fail namin
 import json
 import os
 import subprocess
+import warnings
 
 import pytest
 import torch
@@ -53,12 +54,16 @@ def test_export_and_bank_give_the_same_losses(tmp_path):
     calls = other.stats()["source_calls"]
     assert loss_bank(logits, frames, labels)[0].item() == pytest.approx(a[0].item(), rel=1e-12)
     assert other.stats()["source_calls"] == calls
-    # Without audits nothing is learned: zero loss and no gradient.
+    # Without audits nothing is learned: zero loss and no gradient, and a warning that says so.
     empty = visa.torch.VisaLoss(visa.AuditSource.from_records([]))
     t = logits.clone().requires_grad_(True)
-    total, _ = empty(t, frames, labels)
+    with pytest.warns(visa.VisaZeroLossWarning,
+                      match=r"no VISA loss used any of the 12 boxes.*no_audit"):
+        total, _ = empty(t, frames, labels)
     total.backward()
     assert total.item() == 0 and torch.count_nonzero(t.grad) == 0
+    box = empty.last_reports[0]["boxes"][0]
+    assert box["not_used"] == {"tax": "no_audit", "attr": "no_audit", "graph": "no_audit"}
 
 
 def test_dataset_confusion_prior_from_the_export(tmp_path):
@@ -88,7 +93,79 @@ def test_bad_sources_fail_clearly(tmp_path):
                                           0.9, 0.9)) + "\n{not json\n")
     with pytest.raises(ValueError, match=r"bad.jsonl:2"):
         visa.AuditSource.from_jsonl(bad)
-    with pytest.raises(KeyError, match="missing.jsonl"):
+    with pytest.raises(FileNotFoundError, match="missing.jsonl"):
         visa.AuditSource.from_jsonl(tmp_path / "missing.jsonl")
-    with pytest.raises(KeyError):
+    with pytest.raises(FileNotFoundError, match="no-bank"):
         visa.AuditSource.from_bank(tmp_path / "no-bank")
+
+
+def test_the_wrong_kind_of_path_says_what_it_is_and_what_to_call(tmp_path):
+    _, _, records = synth.make_scene(n_frames=1)
+    export = tmp_path / "audits.jsonl"
+    _write_jsonl(export, records)
+    bank = tmp_path / "bank"
+    subprocess.run([MAKE_BANK, str(bank), "2"], input=export.read_text(), check=True,
+                   capture_output=True, text=True, timeout=60)
+    with pytest.raises(ValueError, match=r"bank.* is an audit bank directory.*from_bank"):
+        visa.AuditSource.from_jsonl(bank)
+    shard = next(bank.glob("shard-*.sqlite"))
+    with pytest.raises(ValueError, match=r"one shard file of an audit bank.*from_bank"):
+        visa.AuditSource.from_jsonl(shard)
+    with pytest.raises(ValueError, match=r"one shard file.*its directory"):
+        visa.AuditSource.from_bank(shard)
+    with pytest.raises(ValueError, match=r"audits.jsonl is a file \(an audit export\).*from_jsonl"):
+        visa.AuditSource.from_bank(export)
+    crops = tmp_path / "crops"
+    crops.mkdir()
+    crop = {"audit_key": "k", "image_path": "k.jpg", "scene_token": "s", "frame_index": 0}
+    (crops / "manifest.jsonl").write_text(json.dumps(crop) + "\n")
+    with pytest.raises(ValueError, match=r"is a crop manifest.*visa submit"):
+        visa.AuditSource.from_jsonl(crops / "manifest.jsonl")
+    with pytest.raises(ValueError, match=r"is a crop directory.*visa audit"):
+        visa.AuditSource.from_jsonl(crops)
+    with pytest.raises(ValueError, match=r"is a crop manifest"):
+        visa.AuditSource.from_bank(crops / "manifest.jsonl")
+    with pytest.raises(ValueError, match=r"crops is a crop directory.*not an audit bank"):
+        visa.AuditSource.from_bank(crops)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match=r"empty is a directory without bank shards"):
+        visa.AuditSource.from_bank(tmp_path / "empty")
+
+
+def test_zero_losses_warn_with_their_reason():
+    frames, labels, records = synth.make_scene(n_frames=1)
+    audits = visa.AuditSource.from_records(records)
+    logits = torch.randn(1, 18, *synth.GRID.dims, dtype=torch.float64)
+    # Labels and boxes of the SurroundOcc grid read as Occ3D (same 200x200x16 shape): no box
+    # finds a voxel of its class where the Occ3D grid puts it.
+    wrong = visa.torch.VisaLoss(audits, grid="occ3d")
+    with pytest.warns(visa.VisaZeroLossWarning, match=r"no_class_voxels.*occ3d grid"):
+        total, _ = wrong(logits, frames, labels)
+    assert total.item() == 0
+    # A user who wants it fatal makes it an error.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", visa.VisaZeroLossWarning)
+        with pytest.raises(visa.VisaZeroLossWarning):
+            wrong(logits, frames, labels)
+    assert issubclass(visa.VisaZeroLossWarning, UserWarning)
+    # Boxes far outside the grid: the share outside and the grid are named.
+    far, far_labels, far_records = synth.make_scene(n_frames=2, shift=100.0)
+    lost = visa.torch.VisaLoss(visa.AuditSource.from_records(far_records))
+    with pytest.warns(visa.VisaZeroLossWarning) as caught:
+        lost(logits, far[1:], far_labels[1:])
+    text = " | ".join(str(w.message) for w in caught)
+    assert "100% of the 6 boxes given lie outside the surroundocc grid" in text, text
+    assert "[-50, -50, -5] to [50, 50, 3] m, LIDAR_TOP frame" in text, text
+    assert "outside_grid" in text, text
+    assert lost.last_reports[0]["boxes"][0]["outside_grid"] is True
+    # A healthy call says nothing; a share of used boxes persistently below the bar does, once
+    # per `warn_every` calls.
+    healthy = visa.torch.VisaLoss(audits, warn_every=2, warn_below_share=0.9)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", visa.VisaZeroLossWarning)
+        healthy(logits, frames, labels)
+    with pytest.warns(visa.VisaZeroLossWarning, match=r"over the last 2 calls the VISA losses "
+                                                      r"used 10 of 12 boxes \(83%, below 90%\)"):
+        healthy(logits, frames, labels)
+    reasons = {r for b in healthy.last_reports[0]["boxes"] for r in b["not_used"].values()}
+    assert "no_audit" in reasons and "q_below_tau_q" in reasons, reasons

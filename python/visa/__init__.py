@@ -14,11 +14,20 @@ See docs/pytorch.md. `visa._core` is the C++ extension; `visa.v1` the generated 
 
 import json as _json
 
+
+class VisaZeroLossWarning(UserWarning):
+    """VisaLoss used none (or persistently few) of the boxes given, or most boxes lie outside
+    the grid: the VISA losses are 0 (or near it) for a reason the message names. Filter it with
+    warnings.filterwarnings("ignore", category=visa.VisaZeroLossWarning), or make it an error
+    with "error"."""
+
+
 from visa._core import Box, Frame, Grid, class_of_category, grid  # noqa: F401
 from visa._core import Options as _Options
 from visa.fetch import AuditSource  # noqa: F401
 
-__all__ = ["AuditSource", "Box", "Frame", "Grid", "class_of_category", "grid", "options"]
+__all__ = ["AuditSource", "Box", "Frame", "Grid", "VisaZeroLossWarning", "class_of_category", "grid",
+           "options"]
 
 
 def options(**fields):

@@ -17,9 +17,16 @@ ConnectionError when it cannot be reached or is draining (UNAVAILABLE, DEADLINE_
 each with the server's address, the gRPC code's name and its message.
 """
 
+import errno
 import json
+import os
 
 from visa import _core
+
+
+def _must_exist(path, what):
+    if not os.path.exists(str(path)):
+        raise FileNotFoundError(errno.ENOENT, f"no such {what}", str(path))
 
 
 class AuditSource:
@@ -31,13 +38,17 @@ class AuditSource:
 
     @classmethod
     def from_jsonl(cls, path):
-        """An export file, indexed at open. ValueError names the line of a bad record; KeyError
-        when there is no such file."""
+        """An export file (`visa export`), indexed at open. FileNotFoundError when there is no
+        such file; ValueError names the line of a bad record, or says what the path is instead
+        (a bank directory: use from_bank; a crop manifest: audit it first)."""
+        _must_exist(path, "audit export (a JSONL file from `visa export`)")
         return cls(_core.AuditSource.from_jsonl(str(path)))
 
     @classmethod
     def from_bank(cls, directory):
-        """A bank directory opened read-only. KeyError when no bank is there."""
+        """A bank directory opened read-only. FileNotFoundError when there is no such
+        directory; ValueError when the path is not a bank (an export file: use from_jsonl)."""
+        _must_exist(directory, "audit bank directory")
         return cls(_core.AuditSource.from_bank(str(directory)))
 
     @classmethod

@@ -15,11 +15,12 @@ Reduction over frames: "mean" (default) or "sum".
 """
 
 import json
+import warnings
 
 import numpy as np
 import torch as _torch
 
-from visa import _core
+from visa import VisaZeroLossWarning, _core
 from visa import options as _make_options
 
 __all__ = ["VisaLoss"]
@@ -31,6 +32,7 @@ class _Batch:
     def __init__(self):
         self.scatter = []  # (frame, x, y, z, grad rows (N, C) float64 CPU tensor)
         self.reports = []
+        self.usage = _core.BoxUsage()  # of every frame's boxes
         self.scale = 1.0
         self.channels_last = False
 
@@ -54,6 +56,7 @@ class _VisaFunction(_torch.autograd.Function):
             rows = np.ascontiguousarray(rows.to("cpu", _torch.float64).numpy())
             r = _core.frame_from_rows(p["frame"], p["grid"], p["labels"], voxels, rows,
                                       p["audits"], p["options"], p["prior"])
+            batch.usage.merge(r.pop("usage"))
             parts += [r["tax"], r["attr"], r["graph"], r["total"]]
             batch.reports.append(r)
             if len(r["voxels"]):
@@ -93,10 +96,15 @@ class VisaLoss(_torch.nn.Module):
     LIDAR_TOP frame) or "occ3d" (OccWorld; 200x200x16, ego frame). options: visa.options(...)
     or a dict of its fields (default: the paper's). channels_last: logits are (..., X, Y, Z, C)
     instead of (..., C, X, Y, Z). reduction: "mean" or "sum" over the frames.
+
+    A call whose boxes no loss used, boxes mostly outside the grid, and a share of used boxes
+    below `warn_below_share` over `warn_every` calls each raise a visa.VisaZeroLossWarning
+    naming the most common reason; last_reports says per box why each loss did not use it
+    (box["not_used"], e.g. {"tax": "few_voxels"}).
     """
 
     def __init__(self, audits, grid="surroundocc", options=None, channels_last=False,
-                 reduction="mean"):
+                 reduction="mean", warn_every=100, warn_below_share=0.1):
         super().__init__()
         if reduction not in ("mean", "sum"):
             raise ValueError(f"reduction {reduction!r}: expected 'mean' or 'sum'")
@@ -108,6 +116,7 @@ class VisaLoss(_torch.nn.Module):
         self.channels_last = bool(channels_last)
         self.reduction = reduction
         self.last_reports = []  # per frame of the last call: losses, counts, per-box report
+        self._monitor = _core.UsageMonitor(self.grid, int(warn_every), float(warn_below_share))
         self._dataset_prior = json.loads(self.options.to_json()).get("prior") == "dataset_confusion"
 
     def touched_voxels(self, frame, labels, num_classes=18, seed=None):
@@ -151,6 +160,8 @@ class VisaLoss(_torch.nn.Module):
         batch.channels_last = self.channels_last
         total, rest = _VisaFunction.apply(logits, batch, plan)
         self.last_reports = batch.reports
+        for message in self._monitor.observe(batch.usage):
+            warnings.warn(message, VisaZeroLossWarning, stacklevel=2)
         return total, {"tax": rest[0], "attr": rest[1], "graph": rest[2]}
 
     def prefetch(self, frames):
