@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <iostream>
 #include <optional>
 #include <sstream>
@@ -166,6 +167,22 @@ std::string FlagSet::Usage() const {
   o << "  --help                       this text\n";
   if (!example_.empty()) o << "\nExample:\n  " << example_ << "\n";
   return o.str();
+}
+
+bool ResolveManifestFlag(const std::string& command, std::string* manifest) {
+  std::error_code ec;
+  if (!std::filesystem::is_directory(*manifest, ec)) return true;
+  const std::string inside = (std::filesystem::path(*manifest) / "manifest.jsonl").string();
+  if (!std::filesystem::is_regular_file(inside, ec)) {
+    std::cerr << command << ": --manifest " << *manifest
+              << " is a directory without a manifest.jsonl: give the crop manifest (JSONL) that "
+                 "`visa extract` wrote\n";
+    return false;
+  }
+  std::cerr << command << ": --manifest " << *manifest << " is a directory: using " << inside
+            << "\n";
+  *manifest = inside;
+  return true;
 }
 
 std::vector<std::string> SplitList(const std::string& value) {

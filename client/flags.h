@@ -70,6 +70,11 @@ class FlagSet {
 // spaces and tabs, empty ones dropped. What every list flag (`--vlm-endpoints`, `--vlm`) reads.
 std::vector<std::string> SplitList(const std::string& value);
 
+// A --manifest flag given as a directory becomes <dir>/manifest.jsonl (what `visa extract`
+// writes), said on stderr as "<command>: --manifest <dir> is a directory: using ...". Returns
+// false, with the error on stderr, for a directory without one.
+bool ResolveManifestFlag(const std::string& command, std::string* manifest);
+
 }  // namespace visa::cli
 
 #endif  // VISA_CLIENT_FLAGS_H_

@@ -63,6 +63,7 @@ int RunSubmit(const cli::Args& args) {
     return 2;
   }
 
+  if (!cli::ResolveManifestFlag("visa submit", &manifest)) return 1;
   std::ifstream in(manifest);
   if (!in) {
     std::cerr << "visa submit: --manifest: cannot read " << manifest << "\n";

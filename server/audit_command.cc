@@ -137,6 +137,7 @@ int RunAudit(const cli::Args& args) {
   flags.Bool("structured-output", &structured, "send the answer's JSON schema (response_format)");
   flags.Bool("sync-full", &full_sync, "synchronous=FULL: commits survive power loss");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  if (!cli::ResolveManifestFlag("visa audit", &manifest)) return 1;
   uint32_t index = 0, count = 1;
   if (Status s = ParseShardSpec(shard, &index, &count); !s.ok()) {
     std::cerr << "visa audit: " << s.message() << "\n";

@@ -1,6 +1,9 @@
 // The `visa` binary as a user runs it.
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <fstream>
+
 #include "tests/tooling/subprocess.h"
 
 namespace {
@@ -35,6 +38,29 @@ TEST(CliTest, SubcommandHelpAndErrors) {
   EXPECT_NE(bad_flag.err.find("unknown flag --bogus"), std::string::npos);
   auto none = RunProcess({VISA_BIN});
   EXPECT_EQ(none.exit_code, 2);
+}
+
+TEST(CliTest, ManifestFlagGivenADirectory) {
+  const std::string dir = visa::testing::MakeTempDir("visa_manifest_dir");
+  // Without a manifest.jsonl inside: exit 1 saying what to give, for both commands.
+  for (const char* cmd : {"submit", "audit"}) {
+    std::vector<std::string> argv = {VISA_BIN, cmd, "--manifest", dir};
+    if (std::string(cmd) == "submit") {
+      argv.insert(argv.end(), {"--server", "127.0.0.1:1", "--token-file", dir + "/none.token"});
+    } else {
+      argv.insert(argv.end(), {"--vlm", "http://127.0.0.1:1/v1", "--bank", dir + "/bank"});
+    }
+    auto r = RunProcess(argv);
+    EXPECT_EQ(r.exit_code, 1) << cmd << ": " << r.err;
+    EXPECT_NE(r.err.find("is a directory without a manifest.jsonl"), std::string::npos) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(dir + "/bank")) << "nothing is created";
+  }
+  // With one: it is used, and said.
+  std::ofstream(dir + "/manifest.jsonl") << "";
+  auto r = RunProcess({VISA_BIN, "submit", "--manifest", dir, "--server", "127.0.0.1:1",
+                       "--token-file", dir + "/none.token", "--timeout-s", "2"});
+  EXPECT_NE(r.err.find("is a directory: using " + dir + "/manifest.jsonl"), std::string::npos)
+      << r.err;
 }
 
 }  // namespace

@@ -107,4 +107,16 @@ TEST_F(InspectTest, GalleryPageIsWellFormedAndEveryImageDecodes) {
   EXPECT_NE(bad.err.find("--class"), std::string::npos);
 }
 
+TEST_F(InspectTest, GalleryWithoutAnyCropImageFailsNamingWhereItLooked) {
+  const std::string empty = dir_ + "/not-the-crops";
+  std::filesystem::create_directories(empty);
+  auto r = RunProcess(
+      {VISA_BIN, "gallery", "--bank", bank_, "--crops", empty, "--out", dir_ + "/gallery-empty"});
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  EXPECT_NE(r.err.find("has an image under --crops " + empty), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("looked for " + std::filesystem::weakly_canonical(empty).string() + "/"),
+            std::string::npos)
+      << r.err;
+}
+
 }  // namespace

@@ -1,10 +1,13 @@
 // `visa loss` and `visa eval` as a user runs them: real processes, real files.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <regex>
+#include <sstream>
 
 #include "tests/tooling/subprocess.h"
 #include "tests/tooling/test_data.h"
@@ -105,6 +108,53 @@ TEST(TrainerCliTest, EvalOnTheRealOcc3dLabelAndAnAlteredPrediction) {
   EXPECT_EQ(skip.exit_code, 0) << skip.err;
   EXPECT_EQ(RunProcess({VISA_BIN, "eval", "--pred", dir, "--gt", dir, "--protocol", "x"}).exit_code,
             2);
+}
+
+TEST(TrainerCliTest, EvalOfZeroFramesFailsSayingWhy) {
+  std::string dir = MakeTempDir("visa_eval_zero");
+  fs::create_directories(dir + "/gt/scene-0001/tok");
+  fs::create_directories(dir + "/pred");
+  fs::copy_file(visa::testing::TestDataPath("occ3d_sample/labels.npz"),
+                dir + "/gt/scene-0001/tok/labels.npz");
+  auto r = RunProcess({VISA_BIN, "eval", "--pred", dir + "/pred", "--gt", dir + "/gt", "--protocol",
+                       "occ3d", "--allow-missing"});
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  EXPECT_NE(r.err.find("evaluated 0 frames"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("scene-0001/tok/labels.npz"), std::string::npos) << r.err;
+}
+
+// The example of docs/loss_input.md, run as the page says, gives the losses the page shows.
+TEST(TrainerCliTest, LossInputDocExampleGivesTheLossesItShows) {
+  const char* src = std::getenv("VISA_SOURCE_DIR");
+  ASSERT_NE(src, nullptr) << "VISA_SOURCE_DIR is not set (run through ctest)";
+  std::ifstream f(std::string(src) + "/docs/loss_input.md");
+  std::stringstream text;
+  text << f.rdbuf();
+  const std::string doc = text.str();
+  const size_t in_at = doc.find("```json\n{\n  \"scene_token\"");
+  ASSERT_NE(in_at, std::string::npos);
+  const size_t in_end = doc.find("```", in_at + 7);
+  const std::string input = doc.substr(in_at + 8, in_end - in_at - 8);
+  std::smatch m;
+  const std::regex shown(
+      R"re(\{"losses": \{"tax": ([0-9.]+), "attr": ([0-9.]+), "graph": ([0-9.]+), "total": ([0-9.]+)\})re");
+  ASSERT_TRUE(std::regex_search(doc, m, shown)) << "no losses line in the Output section";
+  std::string dir = MakeTempDir("visa_loss_doc");
+  std::ofstream(dir + "/frame.json") << input;
+  auto r = RunProcess({VISA_BIN, "loss", "--input", dir + "/frame.json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err, "") << "no warning for the doc's example";
+  json out = json::parse(r.out);
+  const char* names[] = {"tax", "attr", "graph", "total"};
+  for (int i = 0; i < 4; ++i) {
+    const std::string printed = m[i + 1].str();
+    const size_t dot = printed.find('.');
+    const int digits = dot == std::string::npos ? 0 : static_cast<int>(printed.size() - dot - 1);
+    const double got = out["losses"][names[i]].get<double>();
+    EXPECT_GT(got, 0) << names[i];
+    EXPECT_NEAR(got, std::stod(printed), 0.5 * std::pow(10.0, -digits) + 1e-12) << names[i];
+  }
+  for (const auto& b : out["boxes"]) EXPECT_TRUE(b["not_used"].empty()) << b.dump();
 }
 
 }  // namespace

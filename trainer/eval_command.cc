@@ -153,6 +153,16 @@ int RunEval(const cli::Args& args) {
   }
   progress.Finish();
   OccupancyMetrics m = eval.Result();
+  if (m.frames == 0) {  // metrics of nothing would print as zeros
+    std::cerr << "visa eval: evaluated 0 frames: "
+              << (interrupted ? std::string("interrupted before the first frame")
+                              : "none of the " + std::to_string(gts.size()) +
+                                    " ground-truth frames under --gt has a prediction under "
+                                    "--pred (--allow-missing skipped them all; first: " +
+                                    missing.front().string() + ")")
+              << "\n";
+    return 1;
+  }
   if (interrupted) {
     std::cout << "interrupted: metrics over the first " << m.frames << " of " << pairs.size()
               << " frames\n";

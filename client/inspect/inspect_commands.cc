@@ -223,7 +223,9 @@ int RunGallery(const cli::Args& args) {
   });
   if (!s.ok()) return Fail("visa gallery", s);
   const std::filesystem::path root = std::filesystem::weakly_canonical(crops_dir);
-  gallery::CropLoader loader = [&root](const AuditRecord& r) -> StatusOr<std::string> {
+  std::string first_missing;  // the first crop file looked for and not found
+  gallery::CropLoader loader = [&root,
+                                &first_missing](const AuditRecord& r) -> StatusOr<std::string> {
     std::filesystem::path p = std::filesystem::weakly_canonical(root / r.crop.image_path);
     // A path from the bank never leaves the crops directory.
     auto rel = p.lexically_relative(root);
@@ -231,13 +233,23 @@ int RunGallery(const cli::Args& args) {
       return Status::InvalidArgument("image path leaves --crops: " + r.crop.image_path);
     }
     std::ifstream f(p, std::ios::binary);
-    if (!f) return Status::NotFound("no crop file " + p.string());
+    if (!f) {
+      if (first_missing.empty()) first_missing = p.string();
+      return Status::NotFound("no crop file " + p.string());
+    }
     std::ostringstream bytes;
     bytes << f.rdbuf();
     return bytes.str();
   };
   StatusOr<gallery::GallerySummary> sum = gallery::WriteGallery(records, loader, out_dir, o);
   if (!sum.ok()) return Fail("visa gallery", sum.status());
+  if (sum->shown > 0 && sum->missing_images == sum->shown) {
+    std::cerr << "visa gallery: none of the " << sum->shown << " crops shown has an image under "
+              << "--crops " << crops_dir << " (looked for "
+              << (first_missing.empty() ? std::string("their image_path") : first_missing)
+              << " first): give the directory of the crop manifest that `visa extract` wrote\n";
+    return 1;
+  }
   std::cout << "gallery: " << sum->shown << " of " << sum->kept << " matching audits ("
             << sum->records << " in the bank) in " << sum->sheets << " sheets";
   if (sum->missing_images > 0)
