@@ -67,7 +67,8 @@ visa_test(NAME trainer_test
           box_usage_test.cc
   LIBS visa::trainer)
 
-visa_test(NAME trainer_fetch_test SOURCES audit_fetcher_test.cc LIBS visa::trainer_fetch)
+visa_test(NAME trainer_fetch_test SOURCES audit_fetcher_test.cc audit_path_test.cc
+  LIBS visa::trainer_fetch)
 visa_test(NAME trainer_nuscenes_test SOURCES nuscenes_frames_test.cc
   LIBS visa::trainer_nuscenes visa::testing)
 visa_test(NAME trainer_demo_test SOURCES train_demo_test.cc

@@ -1,0 +1,79 @@
+#include "trainer/audit_path.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "trainer/audit_source.h"
+
+namespace visa::trainer {
+namespace {
+
+namespace fs = std::filesystem;
+
+class AuditPathTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("visa_audit_path_" + std::to_string(::getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_ / "bank");
+    fs::create_directories(dir_ / "crops");
+    fs::create_directories(dir_ / "empty");
+    std::ofstream(dir_ / "bank" / "shard-00000-of-00001.sqlite", std::ios::binary)
+        << std::string("SQLite format 3\0", 16);
+    std::ofstream(dir_ / "crops" / "manifest.jsonl")
+        << "\n{\"audit_key\": \"k\", \"image_path\": \"k.jpg\"}\n";
+    std::ofstream(dir_ / "audits.jsonl") << "{\"crop\": {\"audit_key\": \"k\"}, \"status\": "
+                                            "\"valid\"}\n";
+    std::ofstream(dir_ / "notes.txt") << "hello\n";
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string P(const std::string& rel) const { return (dir_ / rel).string(); }
+  fs::path dir_;
+};
+
+TEST_F(AuditPathTest, ClassifiesEveryKind) {
+  EXPECT_EQ(ClassifyAuditPath(P("nothing")), AuditPathKind::kMissing);
+  EXPECT_EQ(ClassifyAuditPath(P("bank")), AuditPathKind::kBankDirectory);
+  EXPECT_EQ(ClassifyAuditPath(P("crops")), AuditPathKind::kCropDirectory);
+  EXPECT_EQ(ClassifyAuditPath(P("empty")), AuditPathKind::kOtherDirectory);
+  EXPECT_EQ(ClassifyAuditPath(P("bank/shard-00000-of-00001.sqlite")), AuditPathKind::kShardFile);
+  EXPECT_EQ(ClassifyAuditPath(P("crops/manifest.jsonl")), AuditPathKind::kCropManifest);
+  EXPECT_EQ(ClassifyAuditPath(P("audits.jsonl")), AuditPathKind::kAuditExport);
+  EXPECT_EQ(ClassifyAuditPath(P("notes.txt")), AuditPathKind::kOtherFile);
+}
+
+TEST_F(AuditPathTest, TheExportReaderRefusesABankAndSaysWhatToOpen) {
+  StatusOr<std::unique_ptr<JsonlAuditSource>> s = JsonlAuditSource::Open(P("bank"));
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(s.status().message().find("is an audit bank directory"), std::string::npos);
+  EXPECT_NE(s.status().message().find("from_bank"), std::string::npos);
+  s = JsonlAuditSource::Open(P("crops/manifest.jsonl"));
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.status().message().find("crop manifest"), std::string::npos);
+  EXPECT_EQ(JsonlAuditSource::Open(P("nothing")).status().code(), StatusCode::kNotFound);
+  EXPECT_TRUE(JsonlAuditSource::Open(P("audits.jsonl")).ok());
+  // A file of another kind reaches the reader, which names its bad line.
+  StatusOr<std::unique_ptr<JsonlAuditSource>> t = JsonlAuditSource::Open(P("notes.txt"));
+  ASSERT_FALSE(t.ok());
+  EXPECT_NE(t.status().message().find("notes.txt:1"), std::string::npos) << t.status().message();
+}
+
+TEST_F(AuditPathTest, CheckForABankNamesTheOtherKinds) {
+  EXPECT_TRUE(CheckAuditPath(P("bank"), AuditPathKind::kBankDirectory).ok());
+  Status s = CheckAuditPath(P("audits.jsonl"), AuditPathKind::kBankDirectory);
+  EXPECT_NE(s.message().find("an audit export"), std::string::npos);
+  EXPECT_NE(s.message().find("from_jsonl"), std::string::npos);
+  s = CheckAuditPath(P("bank/shard-00000-of-00001.sqlite"), AuditPathKind::kBankDirectory);
+  EXPECT_NE(s.message().find("open its directory"), std::string::npos);
+  s = CheckAuditPath(P("empty"), AuditPathKind::kBankDirectory);
+  EXPECT_NE(s.message().find("without bank shards"), std::string::npos);
+  EXPECT_EQ(CheckAuditPath(P("nothing"), AuditPathKind::kBankDirectory).code(),
+            StatusCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace visa::trainer
