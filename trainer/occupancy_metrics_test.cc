@@ -44,16 +44,19 @@ TEST(OccupancyMetricsTest, SurroundOccProtocolOnAKnownConfusion) {
   EXPECT_NEAR(m.all.class_iou[4], 100.0 * 3 / 7, 1e-9);
   EXPECT_NEAR(m.all.class_iou[10], 0.0, 1e-12);
   EXPECT_NEAR(m.all.class_iou[3], 50.0, 1e-9);
-  EXPECT_TRUE(std::isnan(m.all.class_iou[1]));
-  EXPECT_NEAR(m.all.miou, (100.0 * 3 / 7 + 0 + 50) / 3, 1e-9);
-  EXPECT_NEAR(m.all.object_miou, m.all.miou, 1e-9);
-  EXPECT_NEAR(m.all.rare_miou, 50.0, 1e-9);  // bus only
+  // GaussianFormer's MeanIoU: a class never in the ground truth counts as IoU 100. Of 1..16,
+  // 13 classes are absent here.
+  EXPECT_DOUBLE_EQ(m.all.class_iou[1], 100.0);
+  EXPECT_NEAR(m.all.miou, (100.0 * 3 / 7 + 0 + 50 + 13 * 100) / 16, 1e-9);
+  // Objects 1..10: barrier, bicycle, cv, moto, ped, cone, trailer absent (7 x 100).
+  EXPECT_NEAR(m.all.object_miou, (100.0 * 3 / 7 + 0 + 50 + 7 * 100) / 10, 1e-9);
+  EXPECT_NEAR(m.all.rare_miou, (50.0 + 5 * 100) / 6, 1e-9);  // bus 50, the rest absent
   // Geometry: occupied gt 3+1+2+4+4 = 14, predicted occupied among them 10, free -> car 1.
   EXPECT_NEAR(m.all.iou, 100.0 * 10 / (10 + 1 + 4), 1e-9);
-  // Near field: no bus.
+  // Near field: no bus in the ground truth there, so it counts 100 too.
   EXPECT_NEAR(m.near.class_iou[4], 100.0 * 3 / 7, 1e-9);
-  EXPECT_TRUE(std::isnan(m.near.class_iou[3]));
-  EXPECT_TRUE(std::isnan(m.near.rare_miou));
+  EXPECT_DOUBLE_EQ(m.near.class_iou[3], 100.0);
+  EXPECT_DOUBLE_EQ(m.near.rare_miou, 100.0);
   // Accumulated over frames, not averaged: a second identical frame changes no ratio.
   ASSERT_TRUE(e.Add(p.gt, p.pred).ok());
   EXPECT_NEAR(e.Result().all.class_iou[4], 100.0 * 3 / 7, 1e-9);
@@ -79,6 +82,116 @@ TEST(OccupancyMetricsTest, Occ3dProtocolCountsOnlyTheCameraMaskAndOthers) {
   EXPECT_EQ(m.all.voxels, 7);
   EXPECT_EQ(MiouClasses(Protocol::kOcc3d).size(), 17u);
   EXPECT_EQ(MiouClasses(Protocol::kSurroundOcc).size(), 16u);
+  EXPECT_EQ(MiouClasses(Protocol::kOccWorld).size(), 17u);
+}
+
+// One hand-made frame scored under all three protocols. Voxels (gt -> pred, mask_camera):
+//   others -> others x2 (in mask), others -> car x1 (out of mask)
+//   car -> car x4 (in), car -> free x2 (in), free -> car x1 (out)
+//   barrier -> barrier x3 (out of mask: only the unmasked protocols see a barrier)
+//   free -> bus x2 (in): bus predicted, never in the ground truth
+// Every other voxel is free -> free and out of the mask.
+struct ThreeProtocolFrame {
+  Pair p;
+  explicit ThreeProtocolFrame(const GridSpec& g) {
+    p.Put(g, 100, 100, 0, 0, 2, true);
+    p.Put(g, 100, 101, 0, 4, 1, false);
+    p.Put(g, 100, 102, 4, 4, 4, true);
+    p.Put(g, 100, 103, 4, 17, 2, true);
+    p.Put(g, 100, 104, 17, 4, 1, false);
+    p.Put(g, 100, 105, 1, 1, 3, false);
+    p.Put(g, 100, 106, 17, 3, 2, true);
+  }
+};
+
+TEST(OccupancyMetricsTest, OccWorldScoresEveryVoxelAndCountsAbsentClassesAsFull) {
+  const GridSpec& g = Occ3dGrid();
+  ThreeProtocolFrame f(g);
+  OccupancyEvaluator e(Protocol::kOccWorld, g);
+  ASSERT_TRUE(e.Add(f.p.gt, f.p.pred).ok());  // no mask needed
+  OccupancyMetrics m = e.Result();
+  EXPECT_EQ(m.all.voxels, 640000);  // every voxel of the grid
+  // others: TP 2, FN 1 (-> car) -> 2/3. car: TP 4, FP 1 (others) + 1 (free), FN 2 -> 4/8.
+  // barrier 3/3. bus: absent from the gt, predicted twice: OccWorld still counts 100.
+  EXPECT_NEAR(m.all.class_iou[0], 100.0 * 2 / 3, 1e-9);
+  EXPECT_NEAR(m.all.class_iou[4], 50.0, 1e-9);
+  EXPECT_NEAR(m.all.class_iou[1], 100.0, 1e-9);
+  EXPECT_DOUBLE_EQ(m.all.class_iou[3], 100.0);
+  // mIoU over 0..16: 0, 1, 4 computed; the 14 others absent -> 100.
+  EXPECT_NEAR(m.all.miou, (100.0 * 2 / 3 + 100 + 50 + 14 * 100) / 17, 1e-9);
+  // Occupied: gt occupied 2+1+4+2+3 = 12, of which predicted occupied 2+1+4+3 = 10;
+  // FP = free predicted occupied 1 + 2 = 3; FN 2.
+  EXPECT_NEAR(m.all.iou, 100.0 * 10 / (10 + 3 + 2), 1e-9);
+  EXPECT_EQ(m.spec.mask, EvalMask::kNone);
+}
+
+TEST(OccupancyMetricsTest, Occ3dMasksAndLeavesOutOnlyClassesAbsentFromBoth) {
+  const GridSpec& g = Occ3dGrid();
+  ThreeProtocolFrame f(g);
+  OccupancyEvaluator e(Protocol::kOcc3d, g);
+  ASSERT_TRUE(e.Add(f.p.gt, f.p.pred, f.p.mask).ok());
+  OccupancyMetrics m = e.Result();
+  EXPECT_EQ(m.all.voxels, 2 + 4 + 2 + 2);
+  EXPECT_NEAR(m.all.class_iou[0], 100.0, 1e-9);          // the others -> car voxel is unmasked
+  EXPECT_NEAR(m.all.class_iou[4], 100.0 * 4 / 6, 1e-9);  // TP 4, FN 2
+  EXPECT_DOUBLE_EQ(m.all.class_iou[3], 0.0);             // predicted, never in the gt: 0
+  EXPECT_TRUE(std::isnan(m.all.class_iou[1]));           // barrier only outside the mask
+  EXPECT_NEAR(m.all.miou, (100.0 + 100.0 * 4 / 6 + 0) / 3, 1e-9);
+  // Occupied: gt occupied 2 + 4 + 2 = 8, predicted occupied among them 6; FP 2 (free -> bus).
+  EXPECT_NEAR(m.all.iou, 100.0 * 6 / (6 + 2 + 2), 1e-9);
+}
+
+TEST(OccupancyMetricsTest, SurroundOccIgnoresNoiseAndCountsAbsentClassesAsFull) {
+  const GridSpec& g = SurroundOccGrid();
+  ThreeProtocolFrame f(g);
+  OccupancyEvaluator e(Protocol::kSurroundOcc, g);
+  ASSERT_TRUE(e.Add(f.p.gt, f.p.pred).ok());
+  OccupancyMetrics m = e.Result();
+  EXPECT_EQ(m.all.voxels, 640000 - 3);  // the three noise voxels
+  // car: TP 4, FP 1 (free; the noise -> car voxel is not scored), FN 2 -> 4/7.
+  EXPECT_NEAR(m.all.class_iou[4], 100.0 * 4 / 7, 1e-9);
+  EXPECT_DOUBLE_EQ(m.all.class_iou[3], 100.0);  // bus: absent from the gt
+  EXPECT_TRUE(std::isnan(m.all.class_iou[0]) || m.all.class_iou[0] == 100.0);  // not in mIoU
+  // mIoU over 1..16: barrier 100 (3/3), car 4/7, the 14 others absent -> 100.
+  EXPECT_NEAR(m.all.miou, (100.0 + 100.0 * 4 / 7 + 14 * 100) / 16, 1e-9);
+  // Occupied: gt occupied car 6 + barrier 3 = 9, predicted occupied among them 7; FP 3.
+  EXPECT_NEAR(m.all.iou, 100.0 * 7 / (7 + 3 + 2), 1e-9);
+}
+
+TEST(OccupancyMetricsTest, OverridesOfClassesMaskAndAbsentRule) {
+  const GridSpec& g = Occ3dGrid();
+  ThreeProtocolFrame f(g);
+  EvalSpec spec = SpecFor(Protocol::kOcc3d);
+  spec.miou_classes = *ParseClassList("1-16");
+  OccupancyEvaluator e(spec, g);
+  ASSERT_TRUE(e.Add(f.p.gt, f.p.pred, f.p.mask).ok());
+  // Classes 1..16 present in gt or prediction and in the mask: car and bus.
+  EXPECT_NEAR(e.Result().all.miou, (100.0 * 4 / 6 + 0) / 2, 1e-9);
+
+  spec = SpecFor(Protocol::kOccWorld);
+  spec.mask = EvalMask::kLidar;
+  spec.absent = AbsentClass::kSkip;
+  OccupancyEvaluator lidar(spec, g);
+  EXPECT_EQ(lidar.Add(f.p.gt, f.p.pred).code(), StatusCode::kInvalidArgument);  // mask needed
+  std::vector<uint8_t> lidar_mask(f.p.mask.size(), 0);
+  for (size_t v = 0; v < lidar_mask.size(); ++v) lidar_mask[v] = f.p.gt[v] == 1;  // barrier only
+  ASSERT_TRUE(lidar.Add(f.p.gt, f.p.pred, lidar_mask).ok());
+  OccupancyMetrics m = lidar.Result();
+  EXPECT_EQ(m.all.voxels, 3);
+  EXPECT_NEAR(m.all.miou, 100.0, 1e-9);  // only the barrier is defined
+  EXPECT_NE(m.spec.Describe().find("mask lidar"), std::string::npos);
+}
+
+TEST(OccupancyMetricsTest, ParsesClassLists) {
+  EXPECT_EQ(*ParseClassList("1-16"),
+            (std::vector<int>{1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16}));
+  EXPECT_EQ(*ParseClassList("8, 0,2-4,3"), (std::vector<int>{0, 2, 3, 4, 8}));
+  for (const char* bad : {"", "1-", "17", "4-2", "a", "1,,2", "-3", "100"}) {
+    StatusOr<std::vector<int>> r = ParseClassList(bad);
+    EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument) << bad;
+  }
+  EvalSpec s = SpecFor(Protocol::kSurroundOcc);
+  EXPECT_EQ(s.Describe().substr(0, 20), "classes 1-16 (16), m");
 }
 
 TEST(OccupancyMetricsTest, RejectsBadInputAndFormatsTheTable) {
