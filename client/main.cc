@@ -34,6 +34,8 @@ const Command kCommands[] = {
     {"loss", "one frame's VISA losses and gradient as JSON (debugging)", visa::trainer::RunLoss},
     {"eval", "occupancy metrics of predictions vs ground truth (paper table)",
      visa::trainer::RunEval},
+    {"report", "runs of `visa eval --json` into the paper's mean +- std tables",
+     visa::trainer::RunReport},
     {"canonicalize", "canonicalize raw VLM answers from stdin into audits (JSON)",
      visa::cli::RunCanonicalize},
     {"audit", "audit a manifest in one process (batch clusters; --shard i/N)",

@@ -24,6 +24,7 @@ packages=(
   python3-aiohttp gnuplot-nox   # bench/run: the aiohttp generation baseline and the PNG plots
   slurm-wlm munge      # the Slurm recipe's end-to-end test: a one-node cluster on localhost
   yamllint             # lint of the Kubernetes manifests in deploy/k8s
+  texlive-latex-base   # pdflatex: the test that `visa report --format latex` compiles in a paper
   curl                 # the Slurm task's /health wait
   # the visa Python package (python/): the pybind11 extension over the trainer and its build
   # headers, PyTorch for visa.torch.VisaLoss (1.13, ~520 MB installed), NumPy, pytest for its

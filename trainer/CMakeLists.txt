@@ -14,6 +14,8 @@ add_library(visa_trainer
   npy.cc
   occupancy_labels.cc
   occupancy_metrics.cc
+  rollout.cc
+  eval_json.cc
   visa_options_json.cc
   loss_json.cc
 )
@@ -51,10 +53,13 @@ add_executable(visa_train_demo train_demo_main.cc)
 target_link_libraries(visa_train_demo PRIVATE visa::trainer_demo visa::cli)
 visa_strict(visa_train_demo)
 
-# visa::trainer_cli: the trainer's `visa` subcommands (loss, eval), linked into the binary.
-add_library(visa_trainer_cli loss_command.cc eval_command.cc)
+# visa::trainer_cli: the trainer's `visa` subcommands (loss, eval, report), linked into the
+# binary; the rollout needs the nuScenes poses, its plot OpenCV's drawing.
+add_library(visa_trainer_cli loss_command.cc eval_command.cc line_plot.cc
+  report_command.cc run_report.cc)
 add_library(visa::trainer_cli ALIAS visa_trainer_cli)
-target_link_libraries(visa_trainer_cli PUBLIC visa::trainer visa::cli)
+target_link_libraries(visa_trainer_cli PUBLIC visa::trainer visa::trainer_nuscenes visa::cli
+  PRIVATE ${OpenCV_LIBS})
 visa_strict(visa_trainer_cli)
 
 visa_test(NAME trainer_test
@@ -64,8 +69,10 @@ visa_test(NAME trainer_test
   LIBS visa::trainer)
 
 visa_test(NAME trainer_fetch_test SOURCES audit_fetcher_test.cc LIBS visa::trainer_fetch)
-visa_test(NAME trainer_nuscenes_test SOURCES nuscenes_frames_test.cc
+visa_test(NAME trainer_nuscenes_test SOURCES nuscenes_frames_test.cc rollout_test.cc
   LIBS visa::trainer_nuscenes visa::testing)
+visa_test(NAME trainer_cli_test SOURCES run_report_test.cc line_plot_test.cc
+  LIBS visa::trainer_cli ${OpenCV_LIBS})
 visa_test(NAME trainer_demo_test SOURCES train_demo_test.cc
   LIBS visa::trainer_demo visa::testing LABELS unit slow TIMEOUT 300)
 

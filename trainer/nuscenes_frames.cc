@@ -33,4 +33,34 @@ StatusOr<Frame> FrameFromSample(const nuscenes::Dataset& ds, int sample, Occupan
   return f;
 }
 
+StatusOr<nuscenes::Pose> GridPoseAt(const nuscenes::Dataset& ds, int sample, OccupancyFrame frame) {
+  if (sample < 0 || sample >= static_cast<int>(ds.samples().size())) {
+    return Status::InvalidArgument("sample index " + std::to_string(sample) + " out of range");
+  }
+  const nuscenes::Sample& s = ds.sample(sample);
+  if (s.lidar < 0) {
+    return Status::InvalidArgument("sample " + s.token.Hex() + " has no LIDAR_TOP key frame");
+  }
+  const nuscenes::Pose& ego = ds.EgoPoseOf(s.lidar);
+  if (frame == OccupancyFrame::kEgo) return ego;
+  return ego.Then(ds.CalibrationOf(s.lidar).sensor_to_ego);
+}
+
+RigidTransform TargetToSource(const nuscenes::Pose& target_to_global,
+                              const nuscenes::Pose& source_to_global) {
+  const Eigen::Matrix3d rs_t = source_to_global.rotation.conjugate().toRotationMatrix();
+  RigidTransform t;
+  t.rotation = rs_t * target_to_global.rotation.toRotationMatrix();
+  t.translation = rs_t * (target_to_global.translation - source_to_global.translation);
+  return t;
+}
+
+int SampleAfter(const nuscenes::Dataset& ds, int sample, int k) {
+  if (sample < 0 || sample >= static_cast<int>(ds.samples().size()) || k < 0) return -1;
+  const nuscenes::Sample& s = ds.sample(sample);
+  const std::vector<int>& order = ds.scene(s.scene).samples;
+  const size_t at = static_cast<size_t>(s.frame_index) + static_cast<size_t>(k);
+  return at < order.size() ? order[at] : -1;
+}
+
 }  // namespace visa::trainer

@@ -15,11 +15,25 @@
 #include "client/nuscenes/dataset.h"
 #include "trainer/frame.h"
 #include "trainer/grid.h"
+#include "trainer/rollout.h"
 
 namespace visa::trainer {
 
 // INVALID_ARGUMENT when the sample index is out of range or the sample has no LIDAR_TOP.
 StatusOr<Frame> FrameFromSample(const nuscenes::Dataset& ds, int sample, OccupancyFrame frame);
+
+// The pose of the occupancy grid's frame at a sample, as grid frame -> global: the ego pose of
+// its LIDAR_TOP key frame (kEgo), times LIDAR_TOP's calibration (kLidarTop). INVALID_ARGUMENT
+// as FrameFromSample.
+StatusOr<nuscenes::Pose> GridPoseAt(const nuscenes::Dataset& ds, int sample, OccupancyFrame frame);
+
+// The transform that takes a point of the grid frame at `target` to the grid frame at `source`
+// (through the global frame), as WarpToFrame wants it to roll `source`'s prediction forward.
+RigidTransform TargetToSource(const nuscenes::Pose& target_to_global,
+                              const nuscenes::Pose& source_to_global);
+
+// The sample `k` key frames after `sample` in the same scene, or -1 past the scene's end.
+int SampleAfter(const nuscenes::Dataset& ds, int sample, int k);
 
 }  // namespace visa::trainer
 

@@ -1,0 +1,41 @@
+#include "trainer/eval_json.h"
+
+#include <cmath>
+
+namespace visa::trainer {
+namespace {
+
+nlohmann::json Num(double v) { return std::isnan(v) ? nlohmann::json(nullptr) : nlohmann::json(v); }
+
+}  // namespace
+
+nlohmann::json MetricSetToJson(const MetricSet& s, const EvalSpec& spec) {
+  nlohmann::json classes = nlohmann::json::object();
+  for (int c : spec.miou_classes) classes[std::string(OccupancyClassName(c))] = Num(s.class_iou[c]);
+  return {{"iou", Num(s.iou)},
+          {"miou", Num(s.miou)},
+          {"object_miou", Num(s.object_miou)},
+          {"rare_miou", Num(s.rare_miou)},
+          {"class_iou", classes},
+          {"voxels", s.voxels}};
+}
+
+nlohmann::json EvalSpecToJson(const EvalSpec& spec) {
+  return {{"classes", spec.miou_classes},
+          {"mask", EvalMaskName(spec.mask)},
+          {"ignore_gt_noise", spec.ignore_gt_noise},
+          {"absent", AbsentClassName(spec.absent)}};
+}
+
+nlohmann::json MetricsToJson(const OccupancyMetrics& m, const std::string& method,
+                             const std::string& run) {
+  return {{"method", method},
+          {"run", run},
+          {"protocol", ProtocolName(m.spec.protocol)},
+          {"spec", EvalSpecToJson(m.spec)},
+          {"frames", m.frames},
+          {"all", MetricSetToJson(m.all, m.spec)},
+          {"near_20m", MetricSetToJson(m.near, m.spec)}};
+}
+
+}  // namespace visa::trainer
