@@ -291,8 +291,9 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
       if (with_visa) log << "   L_VISA " << run->visa_loss.back();
       log << "\n";
     }
-    // Evaluate on the held-out frames, every voxel.
-    OccupancyEvaluator eval(Protocol::kOcc3d, grid);
+    // Evaluate on the held-out frames as OccWorld's code does on these Occ3D-grid labels:
+    // every voxel, classes 0..16.
+    OccupancyEvaluator eval(Protocol::kOccWorld, grid);
     const std::vector<const DemoFrame*>& eval_frames = val.empty() ? train : val;
     std::vector<uint8_t> pred(grid.VoxelCount());
     std::vector<float> f(d);
@@ -305,7 +306,7 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
         head.Logits(f.data(), zz);
         pred[v] = static_cast<uint8_t>(std::max_element(zz, zz + kC) - zz);
       }
-      VISA_RETURN_IF_ERROR(eval.Add(y, pred, labels[fi].mask_camera));
+      VISA_RETURN_IF_ERROR(eval.Add(y, pred));
     }
     run->metrics = eval.Result();
     return Status::Ok();

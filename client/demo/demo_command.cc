@@ -187,8 +187,17 @@ int RunDemo(const cli::Args& args) {
       !s.ok()) {
     return fail(s);
   }
-  if (Status s = RunToCompletion({train_demo, "--dataroot", dataroot.string(), "--audits",
-                                  export_path, "--seed", std::to_string(seed)});
+  const fs::path eval_dir = root / "eval";
+  if (Status s =
+          RunToCompletion({train_demo, "--dataroot", dataroot.string(), "--audits", export_path,
+                           "--seed", std::to_string(seed), "--json-dir", eval_dir.string()});
+      !s.ok()) {
+    return fail(s);
+  }
+  std::cout << "\nThe two rows as `visa report` prints a paper's table (one seed each here, so "
+               "no deviation, and the difference is not a measured improvement):\n";
+  if (Status s = RunToCompletion({self, "report", (eval_dir / "head.json").string(),
+                                  (eval_dir / "head_visa.json").string(), "--baseline", "head"});
       !s.ok()) {
     return fail(s);
   }
@@ -199,6 +208,8 @@ int RunDemo(const cli::Args& args) {
             << "  bank      " << bank.string() << "   (visa stats --bank " << bank.string() << ")\n"
             << "  gallery   " << (gallery / "index.html").string() << "\n"
             << "  export    " << export_path << "\n"
+            << "  eval      " << eval_dir.string() << "   (visa report " << eval_dir.string()
+            << "/*.json)\n"
             << "  logs      " << logs.string() << " (server, simulator, request log)\n";
   return 0;
 }
