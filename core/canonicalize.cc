@@ -59,8 +59,8 @@ bool IsConfusionConfidenceKey(std::string_view w) {
 
 class ConfusionReader {
  public:
-  ConfusionReader(std::optional<ObjectClass> self, double default_confidence, Notes& notes)
-      : self_(self), default_(default_confidence), notes_(notes) {}
+  ConfusionReader(double default_confidence, Notes& notes)
+      : default_(default_confidence), notes_(notes) {}
 
   // One entry: a class name and its confidence value (nullptr when none was given).
   void Add(std::string_view where, const Json& name, const Json* confidence) {
@@ -76,10 +76,8 @@ class ConfusionReader {
     }
     const std::string canonical(ObjectClassName(*c));
     if (canonical != s) notes_.push_back(std::string(where) + " " + Quote(s) + " -> " + canonical);
-    if (self_ && *c == *self_) {
-      notes_.push_back(std::string(where) + " " + canonical + " is the audited class: dropped");
-      return;
-    }
+    // The audited class itself is kept: the taxonomy target adds its confidence to that class
+    // (s_c ∝ q 1[c = c_vlm] + sum gamma 1[c = c']), as the paper's formula reads.
     double conf = default_;
     if (confidence == nullptr || confidence->is_null()) {
       notes_.push_back(std::string(where) + " " + canonical +
@@ -120,16 +118,15 @@ class ConfusionReader {
   }
 
  private:
-  std::optional<ObjectClass> self_;
   double default_;
   Notes& notes_;
   std::vector<Confusion> list_;
 };
 
-std::optional<std::vector<Confusion>> ReadConfusions(const Json& v, std::optional<ObjectClass> self,
-                                                     double default_confidence, Notes& notes) {
+std::optional<std::vector<Confusion>> ReadConfusions(const Json& v, double default_confidence,
+                                                     Notes& notes) {
   const std::string field = FieldName(AnswerField::kConfusions);
-  ConfusionReader reader(self, default_confidence, notes);
+  ConfusionReader reader(default_confidence, notes);
   if (v.is_array()) {
     for (size_t i = 0; i < v.size(); ++i) {
       const Json& e = v[i];
@@ -340,7 +337,7 @@ void CanonicalizeFields(const Json& answer, const CanonicalizeOptions& options,
   };
   unit(AnswerField::kClassConfidence, Scale::kConfidence, &a.confidence);
   if (const Json* v = get(AnswerField::kConfusions)) {
-    a.confusions = ReadConfusions(*v, a.cls, default_conf, notes);
+    a.confusions = ReadConfusions(*v, default_conf, notes);
   } else {
     missing(AnswerField::kConfusions);
   }

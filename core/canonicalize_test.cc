@@ -119,10 +119,12 @@ TEST(CanonicalizeTest, DefaultConfusionConfidenceIsKeptInUnitRange) {
   Canonicalized c = Canonicalize(R"({"nuScenes_class": "car", "possible_confusions": ["van",
       "truck"]})",
                                  "", o);
-  // "van" is a car: dropped as the audited class; truck gets the default, held to 1.
+  // "van" is a car, the audited class: kept, so that the taxonomy target adds its confidence to
+  // car; both get the default, held to 1.
   ASSERT_TRUE(c.audit.confusions.has_value());
-  ASSERT_EQ(c.audit.confusions->size(), 1u);
-  EXPECT_EQ((*c.audit.confusions)[0], (Confusion{ObjectClass::kTruck, 1.0}));
+  ASSERT_EQ(c.audit.confusions->size(), 2u);
+  EXPECT_EQ((*c.audit.confusions)[0], (Confusion{ObjectClass::kCar, 1.0}));
+  EXPECT_EQ((*c.audit.confusions)[1], (Confusion{ObjectClass::kTruck, 1.0}));
 }
 
 TEST(CanonicalizeTest, ConcurrentCallsAgreeWithASerialCall) {

@@ -1,7 +1,7 @@
 // libFuzzer target over extraction + canonicalization (core/canonicalize.h): any bytes as a model
 // answer. Beyond "no crash, no sanitizer report", it checks what every output must hold, and
 // traps when it does not:
-//   - numbers in [0, 1]; at most 3 confusions, distinct, never the audited class;
+//   - numbers in [0, 1]; at most 3 confusions, distinct (the audited class may be one);
 //   - subtype / reason valid UTF-8 within their limits;
 //   - status agrees with error and repairs;
 //   - idempotence: canonicalizing the canonical JSON gives the same audit;
@@ -32,7 +32,6 @@ void CheckCanonical(const visa::Canonicalized& c) {
     for (size_t i = 0; i < a.confusions->size(); ++i) {
       const visa::Confusion& k = (*a.confusions)[i];
       Check(k.confidence >= 0 && k.confidence <= 1);
-      Check(!a.cls || k.cls != *a.cls);
       for (size_t j = 0; j < i; ++j) Check((*a.confusions)[j].cls != k.cls);
     }
   }
