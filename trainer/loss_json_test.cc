@@ -1,4 +1,5 @@
 #include "trainer/loss_json.h"
+#include "trainer/visa_options_json.h"
 
 #include <gtest/gtest.h>
 
@@ -118,6 +119,16 @@ TEST(LossJsonTest, ErrorsNameTheField) {
             std::string::npos);
   EXPECT_NE(err({{"boxes", json::array()}, {"audits", {{{"crop", 1}}}}}).find("audits[0]"),
             std::string::npos);
+}
+
+TEST(LossJsonTest, AttributeProjectionIsAnOption) {
+  StatusOr<VisaOptions> raw = VisaOptionsFromJson({{"attribute_projection", "raw"}});
+  ASSERT_TRUE(raw.ok()) << raw.status().message();
+  EXPECT_EQ(raw->attribute_projection, AttributeProjection::kRaw);
+  EXPECT_EQ(VisaOptions().attribute_projection, AttributeProjection::kNormalized);
+  EXPECT_EQ(VisaOptionsToJson(*raw)["attribute_projection"], "raw");
+  StatusOr<VisaOptions> bad = VisaOptionsFromJson({{"attribute_projection", "softmax"}});
+  EXPECT_NE(bad.status().message().find("\"normalized\" or \"raw\""), std::string::npos);
 }
 
 TEST(LossJsonTest, PriorsNeedNoAuditsAndSwitchesApply) {

@@ -66,13 +66,32 @@ ClassVec ObjectProbs(const std::vector<double>& pbar, const VisaOptions& o, doub
   return p;
 }
 
-// u_hat = p^T M and 1 - u_hat = p^T (1 - M).
+// The p that is projected through M: ObjectProbs (normalized), or the object channels of the
+// pooled softmax as they are (raw; *s_out = 1, so the back pass adds dp unchanged).
+ClassVec ProjectedProbs(const std::vector<double>& pbar, const VisaOptions& o, double* s_out) {
+  if (o.attribute_projection == AttributeProjection::kNormalized)
+    return ObjectProbs(pbar, o, s_out);
+  ClassVec p;
+  for (int c = 0; c < kC; ++c) p[c] = pbar[o.object_channels[c]];
+  *s_out = 1;
+  return p;
+}
+
+// u_hat = p^T M and 1 - u_hat = p^T (1 - M) for a normalized p; for a raw one (summing to at
+// most 1) the complement is 1 - u_hat itself.
 void AttributeProbs(const ClassVec& p, const AttributeMatrix& m, AttrVec* on, AttrVec* off) {
   on->fill(0);
   off->fill(0);
   for (int c = 0; c < kC; ++c) {
     const auto& row = m.Row(ObjectClassAt(c));
     for (int a = 0; a < kA; ++a) (row[a] ? (*on)[a] : (*off)[a]) += p[c];
+  }
+}
+
+void ProjectedAttributes(const ClassVec& p, const VisaOptions& o, AttrVec* on, AttrVec* off) {
+  AttributeProbs(p, o.matrix, on, off);
+  if (o.attribute_projection == AttributeProjection::kRaw) {
+    for (int a = 0; a < kA; ++a) (*off)[a] = 1 - (*on)[a];
   }
 }
 
@@ -83,6 +102,16 @@ void BackRenorm(const ClassVec& dp, const ClassVec& p_obj, double s, double scal
   double dot = 0;
   for (int c = 0; c < kC; ++c) dot += dp[c] * p_obj[c];
   for (int c = 0; c < kC; ++c) (*g)[o.object_channels[c]] += scale * (dp[c] - dot) / s;
+}
+
+// BackRenorm for a normalized projection; the raw one adds dp to the object channels as it is.
+void BackProjection(const ClassVec& dp, const ClassVec& p, double s, double scale,
+                    const VisaOptions& o, std::vector<double>* g) {
+  if (o.attribute_projection == AttributeProjection::kNormalized) {
+    BackRenorm(dp, p, s, scale, o, g);
+    return;
+  }
+  for (int c = 0; c < kC; ++c) (*g)[o.object_channels[c]] += scale * dp[c];
 }
 
 // d/dp_obj from d/du_hat: M du.
@@ -225,9 +254,9 @@ Status ComputeVisaLossesInPlace(std::span<const LossBox> boxes, std::span<double
     const BoxTarget& t = boxes[i].target;
     BoxWork& w = work[i];
     double s = 0;
-    ClassVec p = ObjectProbs(w.pbar, o, &s);
+    ClassVec p = ProjectedProbs(w.pbar, o, &s);
     AttrVec on, off;
-    AttributeProbs(p, o.matrix, &on, &off);
+    ProjectedAttributes(p, o, &on, &off);
     double bce = 0;
     AttrVec d_on{}, d_off{};
     for (int a = 0; a < kA; ++a) {
@@ -241,14 +270,22 @@ Status ComputeVisaLossesInPlace(std::span<const LossBox> boxes, std::span<double
         d_off[a] = -1.0 / (kA * x);
       }
     }
-    // d BCE / d p_obj_c = sum_a M_ca d_on_a + (1 - M_ca) d_off_a.
+    // d BCE / d p_obj_c = sum_a M_ca d_on_a + (1 - M_ca) d_off_a (normalized), or
+    // sum_a M_ca (d_on_a - d_off_a) when off = 1 - on (raw).
+    const bool raw = o.attribute_projection == AttributeProjection::kRaw;
     ClassVec dp{};
     for (int c = 0; c < kC; ++c) {
       const auto& row = o.matrix.Row(ObjectClassAt(c));
-      for (int a = 0; a < kA; ++a) dp[c] += row[a] ? d_on[a] : d_off[a];
+      for (int a = 0; a < kA; ++a) {
+        if (raw) {
+          if (row[a]) dp[c] += d_on[a] - d_off[a];
+        } else {
+          dp[c] += row[a] ? d_on[a] : d_off[a];
+        }
+      }
     }
     const double scale = t.w_attr / out.attr_boxes;
-    BackRenorm(dp, p, s, o.lambda_attr * scale, o, &w.g_inst);
+    BackProjection(dp, p, s, o.lambda_attr * scale, o, &w.g_inst);
     out.boxes[i].in_attr = true;
     out.boxes[i].attr_term = bce;
     out.attr += scale * bce;
@@ -269,7 +306,7 @@ Status ComputeVisaLossesInPlace(std::span<const LossBox> boxes, std::span<double
     std::vector<NodeState> ns(nodes.size());
     for (size_t n = 0; n < nodes.size(); ++n) {
       prepare(nodes[n]);
-      ns[n].p = ObjectProbs(work[nodes[n]].pbar_g, o, &ns[n].s);
+      ns[n].p = ProjectedProbs(work[nodes[n]].pbar_g, o, &ns[n].s);
       AttrVec off;
       AttributeProbs(ns[n].p, o.matrix, &ns[n].u_hat, &off);
       double sq = 0;
@@ -340,7 +377,7 @@ Status ComputeVisaLossesInPlace(std::span<const LossBox> boxes, std::span<double
       }
       for (size_t n = 0; n < nodes.size(); ++n) {
         ClassVec dp = BackMatrix(ns[n].du, o.matrix);
-        BackRenorm(dp, ns[n].p, ns[n].s, o.lambda_graph, o, &work[nodes[n]].g_graph);
+        BackProjection(dp, ns[n].p, ns[n].s, o.lambda_graph, o, &work[nodes[n]].g_graph);
       }
     }
   }
@@ -349,7 +386,7 @@ Status ComputeVisaLossesInPlace(std::span<const LossBox> boxes, std::span<double
   for (int i = 0; i < nb; ++i) {
     if (!work[i].used) continue;
     double s = 0;
-    ClassVec p = ObjectProbs(work[i].pbar, o, &s);
+    ClassVec p = ProjectedProbs(work[i].pbar, o, &s);
     AttrVec off;
     AttributeProbs(p, o.matrix, &out.boxes[i].u_hat, &off);
   }

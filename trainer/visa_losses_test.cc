@@ -154,6 +154,14 @@ TEST(VisaLossesGradientTest, AblationsKeepExactGradients) {
   }
 }
 
+TEST(VisaLossesGradientTest, RawAttributeProjectionKeepsExactGradients) {
+  for (bool graph : {false, true}) {
+    VisaOptions o = Only(false, !graph, graph);
+    o.attribute_projection = AttributeProjection::kRaw;
+    ExpectGradientMatches(MixedScenario(o), o);
+  }
+}
+
 // ---- Small cases by hand.
 
 // Two voxels with zero logits over 11 channels: every pooled probability is 1/11.
@@ -191,6 +199,17 @@ TEST(VisaLossesHandTest, TaxonomyOfAUniformPrediction) {
   EXPECT_NEAR(r->grads[0][11 + 0], lw / 22, 1e-14);
 }
 
+TEST(VisaLossesHandTest, AConfusionNamingTheAuditedClassAddsToIt) {
+  VisaOptions o;
+  // truck q 0.6 with truck 0.3 and bus 0.1 as confusions: s = (0.9 truck, 0.1 bus) / 1.0.
+  CanonicalAudit a =
+      MakeAudit(C::kTruck, 0.6, 0.9, {{C::kTruck, 0.3}, {C::kBus, 0.1}}, Attrs({A::kVehicleLike}));
+  BoxTarget t = TargetFromAudit(C::kTruck, a, o);
+  ASSERT_TRUE(t.tax);
+  EXPECT_NEAR(t.s[Index(C::kTruck)], 0.9, 1e-12);
+  EXPECT_NEAR(t.s[Index(C::kBus)], 0.1, 1e-12);
+}
+
 TEST(VisaLossesHandTest, AttributesOfAUniformPrediction) {
   VisaOptions o;
   o.use_tax = o.use_graph = false;
@@ -209,6 +228,19 @@ TEST(VisaLossesHandTest, AttributesOfAUniformPrediction) {
   EXPECT_NEAR(r->attr, 0.7 * bce, 1e-12);
   EXPECT_NEAR(r->total, 0.02 * 0.7 * bce, 1e-12);
   EXPECT_NEAR(r->boxes[0].u_hat[Index(A::kLongBody)], 0.3, 1e-12);
+
+  // The raw projection: the object channels hold 10/11 of the mass, so u_hat_a = (classes with
+  // a) / 11 and the complement is 1 - u_hat_a (not p^T (1 - M) = 10/11 - u_hat_a).
+  o.attribute_projection = AttributeProjection::kRaw;
+  StatusOr<LossOutput> raw = ComputeVisaLosses(s.boxes, 11, o, 0);
+  ASSERT_TRUE(raw.ok());
+  const double k = 11;
+  double raw_bce = -(std::log(6 / k) + std::log(1 - 4 / k) + std::log(1 - 3 / k) + std::log(4 / k) +
+                     std::log(1 - 2 / k) + std::log(1 - 3 / k) + std::log(1 - 2 / k) +
+                     std::log(1 - 2 / k) + std::log(1 - 2 / k) + std::log(1 - 3 / k)) /
+                   10;
+  EXPECT_NEAR(raw->boxes[0].attr_term, raw_bce, 1e-12);
+  EXPECT_NEAR(raw->boxes[0].u_hat[Index(A::kLongBody)], 3 / k, 1e-12);
 }
 
 // Box logits that put (almost) all mass on one class: u_hat = that class's row of M.

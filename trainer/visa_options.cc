@@ -30,4 +30,14 @@ std::optional<Prior> PriorFromName(std::string_view name) {
   return std::nullopt;
 }
 
+std::string_view AttributeProjectionName(AttributeProjection p) {
+  return p == AttributeProjection::kNormalized ? "normalized" : "raw";
+}
+
+std::optional<AttributeProjection> AttributeProjectionFromName(std::string_view name) {
+  if (name == "normalized") return AttributeProjection::kNormalized;
+  if (name == "raw") return AttributeProjection::kRaw;
+  return std::nullopt;
+}
+
 }  // namespace visa::trainer

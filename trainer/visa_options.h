@@ -47,6 +47,10 @@ std::optional<LabelFilter> LabelFilterFromName(std::string_view name);
 std::string_view PriorName(Prior p);
 std::optional<Prior> PriorFromName(std::string_view name);
 
+enum class AttributeProjection : uint8_t { kNormalized = 0, kRaw };
+std::string_view AttributeProjectionName(AttributeProjection p);  // "normalized", "raw"
+std::optional<AttributeProjection> AttributeProjectionFromName(std::string_view name);
+
 struct VisaOptions {
   // The three losses and their weights.
   bool use_tax = true;
@@ -102,6 +106,13 @@ struct VisaOptions {
   std::array<int, kNumObjectClasses> object_channels = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10};
   // The class->attribute matrix M.
   AttributeMatrix matrix = DefaultAttributeMatrix();
+  // How the pooled prediction is projected through M into u_hat = p^T M (L_attr and L_graph).
+  // kNormalized (default): p is the pooled softmax over the 10 object channels renormalized to
+  // sum to 1, the paper's "pooled object-class probability distribution", so u_hat does not
+  // shrink when a box's voxels lean to stuff classes. kRaw: p is the pooled softmax of the
+  // object channels as it is (summing to at most 1), u_hat = p^T M and its complement 1 -
+  // u_hat; the other reading of the paper, kept for the ablation.
+  AttributeProjection attribute_projection = AttributeProjection::kNormalized;
 };
 
 }  // namespace visa::trainer

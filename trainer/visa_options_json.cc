@@ -98,6 +98,13 @@ const std::map<std::string, Setter>& Setters() {
          o->prior = *p;
          return Status::Ok();
        }},
+      {"attribute_projection",
+       [](const std::string& k, const json& v, VisaOptions* o) {
+         auto p = v.is_string() ? AttributeProjectionFromName(v.get<std::string>()) : std::nullopt;
+         if (!p) return Bad(k, "expected \"normalized\" or \"raw\"");
+         o->attribute_projection = *p;
+         return Status::Ok();
+       }},
       {"seed",
        [](const std::string& k, const json& v, VisaOptions* o) {
          if (!v.is_number_integer()) return Bad(k, "expected a non-negative integer");
@@ -195,6 +202,7 @@ json VisaOptionsToJson(const VisaOptions& o) {
       {"jitter_scale", o.jitter_scale},
       {"prior", PriorName(o.prior)},
       {"neighbour_mass", o.neighbour_mass},
+      {"attribute_projection", AttributeProjectionName(o.attribute_projection)},
       {"seed", o.seed},
       {"object_channels", o.object_channels},
       {"attribute_matrix", m},

@@ -39,3 +39,33 @@ def test_seed_changes_the_sample_and_the_same_seed_repeats_it():
     c = loss_fn.touched_voxels(frames[0], labels[0], seed=2)
     assert a.tolist() == b.tolist()
     assert sorted(a.tolist()) != sorted(c.tolist())
+
+
+def test_without_a_seed_every_call_draws_a_fresh_sample():
+    frames, labels, records = synth.make_scene(n_frames=1)
+    capped = visa.options(max_instance_voxels=50, max_graph_voxels=20)
+    loss_fn = visa.torch.VisaLoss(visa.AuditSource.from_records(records), grid="surroundocc",
+                                  options=capped)
+    draws = [loss_fn.touched_voxels(frames[0], labels[0]).tolist() for _ in range(4)]
+    seeds = set()
+    for _ in range(4):
+        loss_fn.touched_voxels(frames[0], labels[0])
+        seeds.add(loss_fn.last_seed)
+    assert len(seeds) == 4
+    assert len({tuple(d) for d in draws}) > 1, "the same voxels were drawn at every call"
+    # torch's generator decides the fresh seeds: a run repeats under torch.manual_seed.
+    torch.manual_seed(5)
+    a = loss_fn.touched_voxels(frames[0], labels[0]).tolist()
+    torch.manual_seed(5)
+    assert loss_fn.touched_voxels(frames[0], labels[0]).tolist() == a
+    # A seed for every call, here or in the options, fixes the sample.
+    fixed = visa.torch.VisaLoss(visa.AuditSource.from_records(records), grid="surroundocc",
+                                options=capped, seed=7)
+    assert (fixed.touched_voxels(frames[0], labels[0]).tolist()
+            == fixed.touched_voxels(frames[0], labels[0]).tolist())
+    assert fixed.last_seed == 7
+    in_options = visa.torch.VisaLoss(
+        visa.AuditSource.from_records(records), grid="surroundocc",
+        options=visa.options(max_instance_voxels=50, max_graph_voxels=20, seed=7))
+    assert (in_options.touched_voxels(frames[0], labels[0]).tolist()
+            == fixed.touched_voxels(frames[0], labels[0]).tolist())

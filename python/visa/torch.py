@@ -93,10 +93,17 @@ class VisaLoss(_torch.nn.Module):
     LIDAR_TOP frame) or "occ3d" (OccWorld; 200x200x16, ego frame). options: visa.options(...)
     or a dict of its fields (default: the paper's). channels_last: logits are (..., X, Y, Z, C)
     instead of (..., C, X, Y, Z). reduction: "mean" or "sum" over the frames.
+
+    Sampling (the voxel and box caps, the edge cap, jitter): each call draws a fresh sample
+    unless a seed is given, so that over epochs every object of a crowded frame gets its turn.
+    The fresh seed comes from torch's default generator (torch.manual_seed makes a run
+    repeat) and is kept in `last_seed`. A seed is given by forward(..., seed=s) for that call,
+    or for every call by seed=s here or a non-zero options seed; the same seed gives the same
+    sample.
     """
 
     def __init__(self, audits, grid="surroundocc", options=None, channels_last=False,
-                 reduction="mean"):
+                 reduction="mean", seed=None):
         super().__init__()
         if reduction not in ("mean", "sum"):
             raise ValueError(f"reduction {reduction!r}: expected 'mean' or 'sum'")
@@ -108,7 +115,12 @@ class VisaLoss(_torch.nn.Module):
         self.channels_last = bool(channels_last)
         self.reduction = reduction
         self.last_reports = []  # per frame of the last call: losses, counts, per-box report
-        self._dataset_prior = json.loads(self.options.to_json()).get("prior") == "dataset_confusion"
+        fields = json.loads(self.options.to_json())
+        self._dataset_prior = fields.get("prior") == "dataset_confusion"
+        if seed is None and fields.get("seed", 0) != 0:
+            seed = fields["seed"]
+        self.seed = None if seed is None else int(seed)
+        self.last_seed = None  # the seed of the last call's sample
 
     def touched_voxels(self, frame, labels, num_classes=18, seed=None):
         """The flat voxel indices ([x, y, z] C order) whose logits this frame's losses read."""
@@ -159,7 +171,10 @@ class VisaLoss(_torch.nn.Module):
 
     def _options(self, seed):
         if seed is None:
-            return self.options
+            seed = self.seed
+        if seed is None:
+            seed = int(_torch.randint(0, 2**62, (1,)).item())  # fresh, from torch's generator
+        self.last_seed = int(seed)
         o = self.options.copy()
         o.seed = int(seed)
         return o
