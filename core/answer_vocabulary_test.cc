@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
+#include <map>
 #include <set>
 #include <sstream>
 
@@ -87,6 +89,103 @@ TEST(AnswerVocabularyTest, DocumentationListsEveryWord) {
   for (const AttributeSpelling& s : AttributeSpellings()) EXPECT_TRUE(listed(s.word)) << s.word;
   for (const VisibilitySynonym& s : VisibilitySynonyms()) EXPECT_TRUE(listed(s.word)) << s.word;
   for (const FieldAlias& s : FieldAliases()) EXPECT_TRUE(listed(s.word)) << s.word;
+}
+
+// The doc's tables, parsed: for the table whose header row starts with `| <header> |`, each
+// row's first cell (the canonical name) -> the backticked words of its second cell.
+std::map<std::string, std::vector<std::string>> DocTable(const std::string& doc,
+                                                         const std::string& header) {
+  std::map<std::string, std::vector<std::string>> rows;
+  size_t at = doc.find("| " + header + " |");
+  if (at == std::string::npos) return rows;
+  std::istringstream lines(doc.substr(at));
+  std::string line;
+  std::getline(lines, line);  // header
+  std::getline(lines, line);  // | --- | --- |
+  while (std::getline(lines, line) && line.rfind("|", 0) == 0) {
+    const size_t a = line.find('|', 1);
+    std::string name = line.substr(1, a - 1);
+    name.erase(0, name.find_first_not_of(' '));
+    name.erase(name.find_last_not_of(' ') + 1);
+    if (!name.empty() && name.front() == '`') name = name.substr(1, name.size() - 2);
+    std::vector<std::string>& words = rows[name];
+    for (size_t p = line.find('`', a); p != std::string::npos; p = line.find('`', p + 1)) {
+      const size_t q = line.find('`', p + 1);
+      if (q == std::string::npos) break;
+      words.push_back(line.substr(p + 1, q - p - 1));
+      p = q;
+    }
+  }
+  return rows;
+}
+
+std::string ReadDoc() {
+  std::ifstream in(VISA_CANONICALIZATION_DOC);
+  std::stringstream buf;
+  buf << in.rdbuf();
+  return buf.str();
+}
+
+// Each word maps to the class (attribute, visibility) of its own row, and each word of the code
+// stands in the row of its class: a synonym moved to another class fails here.
+TEST(AnswerVocabularyTest, EveryDocumentedWordMapsToTheValueOfItsRow) {
+  const std::string doc = ReadDoc();
+  auto classes = DocTable(doc, "class | words (normalized)");
+  ASSERT_EQ(classes.size(), static_cast<size_t>(kNumObjectClasses));
+  size_t class_words = 0;
+  for (const auto& [name, words] : classes) {
+    std::optional<ObjectClass> row = ObjectClassFromName(name);
+    ASSERT_TRUE(row.has_value()) << name;
+    for (const std::string& w : words) {
+      EXPECT_EQ(ClassFromAnyName(w), row) << "'" << w << "' in the row of " << name;
+      ++class_words;
+    }
+  }
+  EXPECT_EQ(class_words, ClassSynonyms().size());
+  for (const ClassSynonym& s : ClassSynonyms()) {
+    const auto& words = classes[std::string(ObjectClassName(s.cls))];
+    EXPECT_NE(std::find(words.begin(), words.end(), s.word), words.end())
+        << s.word << " is not in the row of " << ObjectClassName(s.cls);
+  }
+
+  auto attributes = DocTable(doc, "attribute | words (normalized)");
+  ASSERT_EQ(attributes.size(), static_cast<size_t>(kNumAttributes));
+  for (const auto& [name, words] : attributes) {
+    for (const std::string& w : words) {
+      std::optional<Attribute> a = AttributeFromAnyName(w);
+      ASSERT_TRUE(a.has_value()) << w;
+      EXPECT_EQ(AttributeKey(*a), name) << "'" << w << "' in the row of " << name;
+    }
+  }
+  for (const AttributeSpelling& s : AttributeSpellings()) {
+    const auto& words = attributes[std::string(AttributeKey(s.attribute))];
+    EXPECT_NE(std::find(words.begin(), words.end(), s.word), words.end()) << s.word;
+  }
+
+  auto visibility = DocTable(doc, "visibility | words (normalized)");
+  ASSERT_EQ(visibility.size(), 3u);
+  for (const auto& [name, words] : visibility) {
+    for (const std::string& w : words) {
+      EXPECT_EQ(VisibilityFromAnyName(w), VisibilityFromName(name)) << "'" << w << "'";
+    }
+  }
+  for (const VisibilitySynonym& s : VisibilitySynonyms()) {
+    const auto& words = visibility[std::string(VisibilityName(s.visibility))];
+    EXPECT_NE(std::find(words.begin(), words.end(), s.word), words.end()) << s.word;
+  }
+
+  auto fields = DocTable(doc, "field | also read from (normalized)");
+  for (const auto& [name, words] : fields) {
+    for (const std::string& w : words) {
+      std::optional<AnswerField> f = AnswerFieldFromAnyName(w);
+      ASSERT_TRUE(f.has_value()) << w;
+      EXPECT_EQ(AnswerFieldName(*f), name) << "'" << w << "' in the row of " << name;
+    }
+  }
+  for (const FieldAlias& s : FieldAliases()) {
+    const auto& words = fields[std::string(AnswerFieldName(s.field))];
+    EXPECT_NE(std::find(words.begin(), words.end(), s.word), words.end()) << s.word;
+  }
 }
 
 }  // namespace

@@ -71,8 +71,12 @@ TEST(DemoTest, WholeChainRunsAndItsFiguresAgreeWithTheExport) {
   for (const std::string& src : check.img_srcs) {
     EXPECT_FALSE(cv::imread(dir + "/gallery/" + src).empty()) << src;
   }
-  // The trainer demo printed both metric tables.
+  // The trainer demo printed both metric tables, under OccWorld's protocol for its Occ3D grid,
+  // and `visa report` the two rows of the paper's table with their difference.
   EXPECT_NE(r.out.find("head + VISA"), std::string::npos);
+  EXPECT_NE(r.out.find("protocol occworld"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("| head + VISA | 1 |"), std::string::npos) << r.out;
+  EXPECT_TRUE(std::filesystem::exists(dir + "/eval/head_visa.json"));
   std::filesystem::remove_all(dir);
 }
 

@@ -65,7 +65,7 @@ visa_strict(visa_trainer_cli)
 visa_test(NAME trainer_test
   SOURCES grid_test.cc oriented_box_test.cc visa_losses_test.cc grounding_test.cc
           audit_match_test.cc priors_test.cc visa_frame_test.cc fast_exp_test.cc
-          occupancy_labels_test.cc occupancy_metrics_test.cc loss_json_test.cc
+          occupancy_labels_test.cc occupancy_metrics_test.cc loss_json_test.cc thresholds_test.cc
   LIBS visa::trainer)
 
 visa_test(NAME trainer_fetch_test SOURCES audit_fetcher_test.cc LIBS visa::trainer_fetch)

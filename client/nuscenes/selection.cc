@@ -81,7 +81,7 @@ std::vector<BoxView> SampleViews(const Dataset& ds, int sample, const ViewOption
     std::vector<double> r = VisibleRatios(boxes, depths);
     for (size_t i = first; i < out.size(); ++i) {
       out[i].visibility_ratio = r[i - first];
-      out[i].occluded = out[i].visibility_ratio < o.occlusion_threshold;
+      out[i].occluded = IsOccluded(out[i].visibility_ratio, o);
     }
   }
   return out;

@@ -63,7 +63,14 @@ struct BoxView {
 // all boxes of the sample in that camera (audited or not).
 std::vector<BoxView> SampleViews(const Dataset& ds, int sample, const ViewOptions& o);
 
-// Whether a view may be cropped: audited class, enough visible corners, big enough.
+// Occluded when less than the threshold (0.3) of the tight box is free of nearer boxes; a
+// ratio exactly at the threshold is not occluded (the paper: "below").
+inline bool IsOccluded(double visible_ratio, const ViewOptions& o) {
+  return visible_ratio < o.occlusion_threshold;
+}
+
+// Whether a view may be cropped: audited class, enough visible corners (at least 2, inclusive),
+// big enough (both sides at least 24 px, inclusive).
 bool IsCandidate(const Dataset& ds, const BoxView& v, const ViewOptions& o);
 
 // True when view a is better than view b under the paper's order (unoccluded, then larger

@@ -164,5 +164,58 @@ TEST_F(SelectionTest, CropRecordFieldsAndPadding) {
             (Box2D{0, 872, 48, 900}));  // clipped, rounded outwards
 }
 
+// ---- The lines the paper draws, on both sides and at them.
+
+TEST_F(SelectionTest, OcclusionAtExactlyPointThreeIsNotOccludedBelowIs) {
+  ViewOptions o;
+  ASSERT_DOUBLE_EQ(o.occlusion_threshold, 0.3);
+  EXPECT_TRUE(IsOccluded(0.29999, o));
+  EXPECT_FALSE(IsOccluded(0.3, o));
+  EXPECT_FALSE(IsOccluded(0.30001, o));
+  EXPECT_TRUE(IsOccluded(0.0, o));
+  EXPECT_FALSE(IsOccluded(1.0, o));
+}
+
+TEST_F(SelectionTest, TwoVisibleCornersAndTwentyFourPixelsAreEnoughInclusive) {
+  std::string scene = b_.AddScene("scene-0001");
+  std::string s = b_.AddSample(scene, 1000, ego_);
+  b_.AddAnnotation(s, b_.AddInstance("vehicle.car"), Upright(15, 0, 1.9, 4.5, 1.6), 50, "4");
+  b_.AddAnnotation(s, b_.AddInstance("animal"), Upright(12, 3, 0.5, 0.9, 0.6), 5, "4");
+  auto ds = Load();
+  ViewOptions o;
+  ASSERT_EQ(o.min_visible_corners, 2);
+  ASSERT_DOUBLE_EQ(o.min_box_side, 24);
+  BoxView v;
+  v.annotation = 0;  // the car
+  v.tight = Box2D{100, 100, 140, 140};
+  for (int corners : {0, 1, 2, 3, 8}) {
+    v.visible_corners = corners;
+    EXPECT_EQ(IsCandidate(*ds, v, o), corners >= 2) << corners << " visible corners";
+  }
+  v.visible_corners = 8;
+  for (double side : {23.999, 24.0, 24.001}) {
+    v.tight = Box2D{100, 100, 100 + side, 140};
+    EXPECT_EQ(IsCandidate(*ds, v, o), side >= 24) << "width " << side;
+    v.tight = Box2D{100, 100, 140, 100 + side};
+    EXPECT_EQ(IsCandidate(*ds, v, o), side >= 24) << "height " << side;
+  }
+  v.annotation = 1;  // an animal: not an audited class, never a candidate
+  v.tight = Box2D{100, 100, 140, 140};
+  EXPECT_FALSE(IsCandidate(*ds, v, o));
+}
+
+TEST_F(SelectionTest, PaddingIsTenPercentAndAtLeastEightPixels) {
+  ViewOptions o;
+  ASSERT_DOUBLE_EQ(o.pad_fraction, 0.10);
+  ASSERT_DOUBLE_EQ(o.min_pad, 8);
+  // 70 px wide: 7 < 8, so 8; 80 px: exactly 8 either way; 90 px: 9. Heights 200: 20.
+  EXPECT_EQ(PaddedBox({100, 100, 170, 300}, 1600, 900, o), (Box2D{92, 80, 178, 320}));
+  EXPECT_EQ(PaddedBox({100, 100, 180, 300}, 1600, 900, o), (Box2D{92, 80, 188, 320}));
+  EXPECT_EQ(PaddedBox({100, 100, 190, 300}, 1600, 900, o), (Box2D{91, 80, 199, 320}));
+  // Fractional edges round outwards, then the image clips.
+  EXPECT_EQ(PaddedBox({100.5, 100.5, 170.5, 300.5}, 1600, 900, o), (Box2D{92, 80, 179, 321}));
+  EXPECT_EQ(PaddedBox({3, 890, 1595, 899}, 1600, 900, o), (Box2D{0, 882, 1600, 900}));
+}
+
 }  // namespace
 }  // namespace visa::nuscenes

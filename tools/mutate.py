@@ -1,0 +1,157 @@
+#!/usr/bin/python3
+"""Mutation testing by hand: does the suite catch one-line bugs a real change could make?
+
+Each mutant in tools/mutants.json replaces one exact piece of text in one file (it must occur
+exactly once there) and names the ctest tests expected to catch it. For each mutant this script
+applies it, rebuilds the named targets incrementally, runs those tests, and restores the file
+(also on Ctrl-C or an error), then reports the mutant as
+
+  killed    a named test failed (or the mutant did not compile: reported apart as "no build")
+  survived  every named test passed: the suite is blind to that bug
+  error     the text was not found once, or a test could not be run
+
+and ends with one line:  mutate: N mutants, K killed, S survived, B no build, E errors
+Exit status 0 only when every mutant was killed.
+
+  tools/mutate.py                         # every mutant, build/ (the default preset)
+  tools/mutate.py --build-dir build --only occlusion,tau-r
+  tools/mutate.py --list                  # the mutants and what should kill each
+
+Run from anywhere; it changes files in the working tree only for the duration of one mutant.
+Not part of CI (each mutant is a rebuild); run it after changing tests or thresholds.
+"""
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def load(path):
+    with open(path) as f:
+        mutants = json.load(f)
+    ids = set()
+    for m in mutants:
+        for key in ("id", "file", "find", "replace", "targets", "tests", "why"):
+            if key not in m:
+                raise SystemExit(f"mutate: {path}: mutant {m.get('id', '?')} has no '{key}'")
+        if m["id"] in ids:
+            raise SystemExit(f"mutate: {path}: mutant id {m['id']} twice")
+        ids.add(m["id"])
+        if m["find"] == m["replace"]:
+            raise SystemExit(f"mutate: {path}: mutant {m['id']} changes nothing")
+    return mutants
+
+
+def run(cmd, timeout, log):
+    with open(log, "a") as out:
+        out.write(f"\n$ {' '.join(cmd)}\n")
+        out.flush()
+        try:
+            return subprocess.run(cmd, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT,
+                                  timeout=timeout).returncode
+        except subprocess.TimeoutExpired:
+            out.write(f"timed out after {timeout} s\n")
+            return None
+
+
+class Applied:
+    """The mutant in the file for the duration of a with-block; the original back after it."""
+
+    def __init__(self, path, find, replace):
+        self.path, self.find, self.replace = path, find, replace
+        self.original = None
+
+    def __enter__(self):
+        with open(self.path, encoding="utf-8") as f:
+            text = f.read()
+        count = text.count(self.find)
+        if count != 1:
+            raise LookupError(f"the text to mutate occurs {count} times in {self.path}")
+        self.original = text
+        with open(self.path, "w", encoding="utf-8") as f:
+            f.write(text.replace(self.find, self.replace))
+        return self
+
+    def __exit__(self, *exc):
+        if self.original is not None:
+            with open(self.path, "w", encoding="utf-8") as f:
+                f.write(self.original)
+        return False
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 epilog=__doc__.split("\n\n", 1)[1],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--mutants", default=os.path.join(ROOT, "tools", "mutants.json"))
+    ap.add_argument("--build-dir", default=os.path.join(ROOT, "build"))
+    ap.add_argument("--only", default="", help="comma-separated mutant ids")
+    ap.add_argument("--list", action="store_true", help="list the mutants and stop")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 2)
+    ap.add_argument("--log", default=os.path.join(ROOT, "build", "mutate.log"))
+    args = ap.parse_args()
+
+    mutants = load(args.mutants)
+    if args.only:
+        wanted = set(args.only.split(","))
+        unknown = wanted - {m["id"] for m in mutants}
+        if unknown:
+            raise SystemExit(f"mutate: --only: no mutant {', '.join(sorted(unknown))}")
+        mutants = [m for m in mutants if m["id"] in wanted]
+    if args.list:
+        for m in mutants:
+            print(f"{m['id']:32} {m['file']}\n    {m['why']}\n    caught by: {m['tests']}")
+        return 0
+    if not os.path.isdir(args.build_dir):
+        raise SystemExit(f"mutate: --build-dir {args.build_dir} does not exist; configure it "
+                         "first (cmake --preset default)")
+    os.makedirs(os.path.dirname(args.log), exist_ok=True)
+    open(args.log, "w").close()
+
+    # Ctrl-C restores the file of the mutant in progress (the with-block's exit runs).
+    def interrupted(*_):
+        raise KeyboardInterrupt()
+
+    signal.signal(signal.SIGTERM, interrupted)
+    counts = {"killed": 0, "survived": 0, "no build": 0, "error": 0}
+    started = time.time()
+    for i, m in enumerate(mutants, 1):
+        path = os.path.join(ROOT, m["file"])
+        t0 = time.time()
+        try:
+            with Applied(path, m["find"], m["replace"]):
+                rc = run(["cmake", "--build", args.build_dir, "-j", str(args.jobs), "--target",
+                          *m["targets"]], 1800, args.log)
+                if rc != 0:
+                    verdict = "no build"
+                else:
+                    rc = run(["ctest", "--test-dir", args.build_dir, "-R", m["tests"],
+                              "--no-tests=error", "--timeout", "600"], 3600, args.log)
+                    verdict = "survived" if rc == 0 else "killed" if rc is not None else "error"
+        except LookupError as e:
+            verdict = "error"
+            with open(args.log, "a") as out:
+                out.write(f"\n{m['id']}: {e}\n")
+        except KeyboardInterrupt:
+            print(f"\nmutate: interrupted at {m['id']}; {m['file']} restored", file=sys.stderr)
+            return 130
+        counts[verdict] += 1
+        print(f"[{i}/{len(mutants)}] {verdict:8} {m['id']} ({time.time() - t0:.0f} s)", flush=True)
+    # A final build of the same targets puts their binaries back to the unmutated sources.
+    targets = sorted({t for m in mutants for t in m["targets"]})
+    run(["cmake", "--build", args.build_dir, "-j", str(args.jobs), "--target", *targets], 3600,
+        args.log)
+    print(f"mutate: {len(mutants)} mutants, {counts['killed']} killed, {counts['survived']} "
+          f"survived, {counts['no build']} no build, {counts['error']} errors "
+          f"({time.time() - started:.0f} s; log {args.log})")
+    return 0 if counts["killed"] == len(mutants) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
