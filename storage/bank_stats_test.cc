@@ -84,6 +84,12 @@ TEST(BankStatsTest, FiguresOfAHandMadeSet) {
 
 TEST(BankStatsTest, BinEdges) {
   EXPECT_EQ(ReliabilityBin(0.0), 0);
+  // Each edge belongs to the bin above it ([a, b)), the last bin is closed ([0.8, 1.0]).
+  const double edges[] = {0.2, 0.4, 0.6, 0.8};
+  for (int b = 0; b < 4; ++b) {
+    EXPECT_EQ(ReliabilityBin(edges[b] - 1e-9), b) << edges[b];
+    EXPECT_EQ(ReliabilityBin(edges[b]), b + 1) << edges[b];
+  }
   EXPECT_EQ(ReliabilityBin(0.2), 1);
   EXPECT_EQ(ReliabilityBin(0.7999), 3);
   EXPECT_EQ(ReliabilityBin(0.8), 4);

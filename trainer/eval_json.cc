@@ -5,17 +5,20 @@
 namespace visa::trainer {
 namespace {
 
-nlohmann::json Num(double v) { return std::isnan(v) ? nlohmann::json(nullptr) : nlohmann::json(v); }
+nlohmann::json NullIfNan(double v) {
+  return std::isnan(v) ? nlohmann::json(nullptr) : nlohmann::json(v);
+}
 
 }  // namespace
 
 nlohmann::json MetricSetToJson(const MetricSet& s, const EvalSpec& spec) {
   nlohmann::json classes = nlohmann::json::object();
-  for (int c : spec.miou_classes) classes[std::string(OccupancyClassName(c))] = Num(s.class_iou[c]);
-  return {{"iou", Num(s.iou)},
-          {"miou", Num(s.miou)},
-          {"object_miou", Num(s.object_miou)},
-          {"rare_miou", Num(s.rare_miou)},
+  for (int c : spec.miou_classes)
+    classes[std::string(OccupancyClassName(c))] = NullIfNan(s.class_iou[c]);
+  return {{"iou", NullIfNan(s.iou)},
+          {"miou", NullIfNan(s.miou)},
+          {"object_miou", NullIfNan(s.object_miou)},
+          {"rare_miou", NullIfNan(s.rare_miou)},
           {"class_iou", classes},
           {"voxels", s.voxels}};
 }

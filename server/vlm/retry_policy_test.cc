@@ -27,6 +27,21 @@ TEST(RetryPolicy, PermanentStatusesAreNotRetried) {
   }
 }
 
+// The lines of the retry policy, on both sides: 5xx (but 501) is retried and counts for the
+// breaker, 499 and 600 are not; 429 is retried without counting (busy, not broken), its
+// neighbours are not retried.
+TEST(RetryPolicy, RetryBoundariesAt429And500And599) {
+  EXPECT_FALSE(ClassifyHttpStatus(499).retryable);
+  EXPECT_TRUE(ClassifyHttpStatus(500).retryable);
+  EXPECT_TRUE(ClassifyHttpStatus(599).retryable);
+  EXPECT_TRUE(ClassifyHttpStatus(599).counts_for_breaker);
+  EXPECT_FALSE(ClassifyHttpStatus(600).retryable);
+  EXPECT_FALSE(ClassifyHttpStatus(428).retryable);
+  EXPECT_TRUE(ClassifyHttpStatus(429).retryable);
+  EXPECT_FALSE(ClassifyHttpStatus(430).retryable);
+  EXPECT_FALSE(ClassifyHttpStatus(200 + 299).retryable);
+}
+
 TEST(RetryPolicy, TimeoutsAndConnectionErrorsAreRetried) {
   EXPECT_EQ(ClassifyTransportError(CURLE_OPERATION_TIMEDOUT).code, StatusCode::kDeadlineExceeded);
   for (CURLcode c : {CURLE_OPERATION_TIMEDOUT, CURLE_COULDNT_CONNECT, CURLE_GOT_NOTHING,
