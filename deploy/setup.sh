@@ -18,6 +18,7 @@ packages=(
   libsimdjson-dev      # streaming parse of the multi-hundred-MB nuScenes tables
   libzip-dev           # Occ3D labels.npz reader
   libtomlplusplus-dev  # server config file
+  libjpeg62-turbo-dev libpng-dev  # the intake's image check (libjpeg warnings, a scan limit)
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-grpcio openssl

@@ -11,6 +11,10 @@ set_target_properties(visa_proto_convert PROPERTIES POSITION_INDEPENDENT_CODE ON
 visa_strict(visa_proto_convert)
 
 find_package(tomlplusplus CONFIG REQUIRED)
+# libjpeg-turbo and libpng directly: the intake's image check needs their warnings and a scan
+# limit, which OpenCV's imdecode hides.
+find_package(JPEG REQUIRED)
+find_package(PNG REQUIRED)
 add_library(visa_server
   audit_record_cache.cc
   audit_server.cc
@@ -22,11 +26,13 @@ add_library(visa_server
   crop_intake.cc
   curl_info.cc
   grpc_edge.cc
+  image_check.cc
   limits.cc
   log.cc
   meta_service.cc
   serve_command.cc
   serve_config.cc
+  task_pool.cc
   ticker.cc
   version_info.cc
 )
@@ -35,7 +41,8 @@ target_include_directories(visa_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_server PUBLIC visa::core visa::storage visa::proto visa::proto_convert
                       visa::vlm gRPC::grpc++
                       visa::cli
-                      PRIVATE gRPC::grpc++_reflection CURL::libcurl OpenCV::imgcodecs tomlplusplus::tomlplusplus)
+                      PRIVATE gRPC::grpc++_reflection CURL::libcurl OpenCV::imgcodecs tomlplusplus::tomlplusplus
+                              JPEG::JPEG PNG::PNG)
 # version_info.cc: the project version and the commit, for `visa version` and Meta/GetVersion.
 target_compile_definitions(visa_server PRIVATE VISA_VERSION="${PROJECT_VERSION}")
 target_include_directories(visa_server PRIVATE ${VISA_GEN_DIR})
@@ -46,4 +53,6 @@ visa_test(NAME server_test SOURCES curl_info_test.cc LIBS visa::server LABELS un
 visa_test(NAME service_unit_test
   SOURCES audit_record_cache_test.cc auth_test.cc limits_test.cc log_test.cc
           proto_convert_test.cc serve_config_test.cc audit_view_test.cc
-  LIBS visa::server visa::testing visa::storage_testing OpenCV::imgcodecs LABELS unit server)
+          image_check_test.cc task_pool_test.cc
+  LIBS visa::server visa::testing visa::vlm_sim visa::storage_testing OpenCV::imgcodecs
+  LABELS unit server)

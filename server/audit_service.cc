@@ -192,7 +192,20 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::Crop> {
     }
     int64_t index = out_->received();
     out_->set_received(index + 1);
-    StatusOr<CropRecord> rec = CheckSubmittedCrop(crop_, service_->limits_);
+    // The image check decodes the image: on the pool, then the rest goes on from there (the
+    // next read starts once this crop is checked, so a stream has one crop in the pool).
+    service_->image_checks_->Run(
+        [this, index] { Checked(index, CheckSubmittedCrop(crop_, service_->limits_)); });
+  }
+
+  void OnDone() override {
+    TakeBackFromGrpc(this);
+    delete this;
+  }
+
+ private:
+  // On an image-check thread: queue the crop (or reject it), then read on.
+  void Checked(int64_t index, StatusOr<CropRecord> rec) {
     if (!rec.ok()) {
       Reject(index, crop_.record().audit_key(), rec.status().message());
     } else {
@@ -209,12 +222,6 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::Crop> {
     ReadNext();
   }
 
-  void OnDone() override {
-    TakeBackFromGrpc(this);
-    delete this;
-  }
-
- private:
   // Every hand-over to gRPC goes through these two (grpc_handoff.h).
   void ReadNext() {
     HandOffToGrpc(this);
@@ -365,7 +372,8 @@ AuditServiceImpl::AuditServiceImpl(storage::Bank* bank, const TokenTable* tokens
       tokens_(tokens),
       limits_(limits),
       work_(work),
-      cache_(std::make_unique<AuditRecordCache>(bank, cache_bytes)) {}
+      cache_(std::make_unique<AuditRecordCache>(bank, cache_bytes)),
+      image_checks_(std::make_unique<TaskPool>(static_cast<int>(limits.image_check_threads))) {}
 
 AuditServiceImpl::~AuditServiceImpl() = default;
 

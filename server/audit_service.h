@@ -1,6 +1,8 @@
 // The visa.v1.AuditService and grpc.health.v1.Health handlers, on gRPC's callback API: no
 // thread per call; unary calls run their (short) bank read on gRPC's callback threads, the
-// streams are reactors, and the watching streams are driven by one shared Ticker.
+// streams are reactors, and the watching streams are driven by one shared Ticker. SubmitCrops
+// checks each image (a decode) on a pool of its own (limits.image_check_threads), so costly
+// images never hold the threads the queries run on.
 //
 //   AuditServiceImpl service(bank, &tokens, limits, worker /*or nullptr*/);
 //   HealthServiceImpl health(&tokens, &service);
@@ -24,6 +26,7 @@
 #include "server/audit_record_cache.h"
 #include "server/auth.h"
 #include "server/limits.h"
+#include "server/task_pool.h"
 #include "server/ticker.h"
 #include "server/work_control.h"
 #include "storage/bank.h"
@@ -90,6 +93,9 @@ class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_Ba
   std::atomic<bool> draining_{false};
   std::unique_ptr<AuditRecordCache> cache_;  // BatchGetAudits' read path
   Ticker ticker_;
+  // SubmitCrops' image checks (limits.image_check_threads), off gRPC's threads. Last member:
+  // destroyed first, it finishes the checks still queued while the rest is alive.
+  std::unique_ptr<TaskPool> image_checks_;
 };
 
 class HealthServiceImpl final : public grpc::health::v1::Health::CallbackService {

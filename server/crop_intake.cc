@@ -12,8 +12,7 @@ StatusOr<CropRecord> CheckSubmittedCrop(const v1::Crop& crop, const Limits& limi
   StatusOr<CropRecord> rec = FromProto(crop.record());
   if (!rec.ok()) return rec.status().WithContext("record");
   int w = 0, h = 0;
-  VISA_RETURN_IF_ERROR(ValidateCropImage(crop.image(), limits.max_image_bytes,
-                                         limits.max_image_pixels, "image", &w, &h));
+  VISA_RETURN_IF_ERROR(ValidateCropImage(crop.image(), limits, "image", &w, &h));
   std::string hash = Hex64(Fnv1a64(crop.image()));
   if (rec->image_hash.empty()) {
     rec->image_hash = hash;

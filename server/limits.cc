@@ -1,7 +1,7 @@
 #include "server/limits.h"
 
-#include <opencv2/imgcodecs.hpp>
-#include <vector>
+#include "core/image_header.h"
+#include "server/image_check.h"
 
 namespace visa::server {
 namespace {
@@ -13,46 +13,6 @@ Status Bad(std::string_view field, const std::string& what) {
 bool KeyChar(char c) {
   return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' ||
          c == '_' || c == ':' || c == '/' || c == '-';
-}
-
-// Width and height from a PNG IHDR, or false.
-bool PngSize(std::string_view b, int64_t* w, int64_t* h) {
-  if (b.size() < 24) return false;
-  auto be32 = [&](size_t o) {
-    return (int64_t{static_cast<unsigned char>(b[o])} << 24) |
-           (int64_t{static_cast<unsigned char>(b[o + 1])} << 16) |
-           (int64_t{static_cast<unsigned char>(b[o + 2])} << 8) |
-           int64_t{static_cast<unsigned char>(b[o + 3])};
-  };
-  *w = be32(16);
-  *h = be32(20);
-  return true;
-}
-
-// Width and height from the first JPEG SOFn marker, or false.
-bool JpegSize(std::string_view b, int64_t* w, int64_t* h) {
-  size_t i = 2;
-  while (i + 9 < b.size()) {
-    if (static_cast<unsigned char>(b[i]) != 0xFF) return false;
-    unsigned char m = static_cast<unsigned char>(b[i + 1]);
-    if (m == 0xFF) {
-      ++i;
-      continue;
-    }
-    size_t len =
-        (size_t{static_cast<unsigned char>(b[i + 2])} << 8) | static_cast<unsigned char>(b[i + 3]);
-    bool sof = m >= 0xC0 && m <= 0xCF && m != 0xC4 && m != 0xC8 && m != 0xCC;
-    if (sof) {
-      *h = (int64_t{static_cast<unsigned char>(b[i + 5])} << 8) |
-           static_cast<unsigned char>(b[i + 6]);
-      *w = (int64_t{static_cast<unsigned char>(b[i + 7])} << 8) |
-           static_cast<unsigned char>(b[i + 8]);
-      return true;
-    }
-    if (len < 2) return false;
-    i += 2 + len;
-  }
-  return false;
 }
 
 }  // namespace
@@ -73,55 +33,31 @@ Status ValidateAuditKey(std::string_view key, std::string_view field) {
   return Status::Ok();
 }
 
-Status ValidateCropImage(std::string_view bytes, int64_t max_bytes, int64_t max_pixels,
-                         std::string_view field, int* width, int* height) {
+Status ValidateCropImage(std::string_view bytes, const Limits& limits, std::string_view field,
+                         int* width, int* height) {
   if (bytes.empty()) return Bad(field, "empty");
-  if (static_cast<int64_t>(bytes.size()) > max_bytes) {
-    return Bad(field,
-               std::to_string(bytes.size()) + " bytes, the limit is " + std::to_string(max_bytes));
+  if (static_cast<int64_t>(bytes.size()) > limits.max_image_bytes) {
+    return Bad(field, std::to_string(bytes.size()) + " bytes, the limit is " +
+                          std::to_string(limits.max_image_bytes) + " (limits.max_image_bytes)");
   }
-  static constexpr unsigned char kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
-  bool is_jpeg = bytes.size() > 3 && static_cast<unsigned char>(bytes[0]) == 0xFF &&
-                 static_cast<unsigned char>(bytes[1]) == 0xD8 &&
-                 static_cast<unsigned char>(bytes[2]) == 0xFF;
-  bool is_png =
-      bytes.size() > 8 && std::equal(kPng, kPng + 8, bytes.begin(), [](unsigned char a, char b) {
-        return a == static_cast<unsigned char>(b);
-      });
-  if (!is_jpeg && !is_png) return Bad(field, "neither a JPEG nor a PNG (by its first bytes)");
-  // libjpeg fills a truncated scan with grey and only warns: require the end-of-image marker.
-  if (is_jpeg) {
-    std::string_view tail = bytes.substr(bytes.size() > 16 ? bytes.size() - 16 : 0);
-    if (tail.find("\xFF\xD9") == std::string_view::npos) {
-      return Bad(field, "JPEG is truncated (no end-of-image marker)");
-    }
+  // Refuse a decompression bomb before decoding it: the size is the header's.
+  StatusOr<ImageHeader> h = ReadImageHeader(bytes);
+  if (!h.ok()) return Bad(field, h.status().message());
+  if (h->width > kMaxImageSide || h->height > kMaxImageSide) {
+    return Bad(field, std::to_string(h->width) + "x" + std::to_string(h->height) +
+                          " pixels: a side over " + std::to_string(kMaxImageSide));
   }
-  // Refuse a decompression bomb before decoding it.
-  int64_t w = 0, h = 0;
-  bool sized = is_png ? PngSize(bytes, &w, &h) : JpegSize(bytes, &w, &h);
-  if (!sized || w <= 0 || h <= 0) return Bad(field, "no image size in the header");
-  if (w * h > max_pixels) {
-    return Bad(field, std::to_string(w) + "x" + std::to_string(h) + " pixels, the limit is " +
-                          std::to_string(max_pixels));
+  if (h->width * h->height > limits.max_image_pixels) {
+    return Bad(field, std::to_string(h->width) + "x" + std::to_string(h->height) +
+                          " pixels, the limit is " + std::to_string(limits.max_image_pixels) +
+                          " (limits.max_image_pixels)");
   }
-  // A JPEG is decoded at 1/8 scale in grey: libjpeg still reads and entropy-decodes every scan
-  // (what can fail), but skips most of the inverse DCT and the colour conversion, 4-13x less
-  // CPU than a full colour decode for crops of 96-400 px. A PNG is decoded fully.
-  const cv::Mat encoded(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data()));
-  cv::Mat img;
-  try {
-    img = cv::imdecode(encoded, is_png ? cv::IMREAD_UNCHANGED : cv::IMREAD_REDUCED_GRAYSCALE_8);
-  } catch (const cv::Exception&) {
-    img = cv::Mat();
-  }
-  if (img.empty()) return Bad(field, std::string(is_png ? "PNG" : "JPEG") + " does not decode");
-  const int64_t scale = is_png ? 1 : 8;
-  if (img.cols != (w + scale - 1) / scale || img.rows != (h + scale - 1) / scale) {
-    return Bad(field, "decodes to another size than its header's " + std::to_string(w) + "x" +
-                          std::to_string(h));
-  }
-  if (width) *width = static_cast<int>(w);
-  if (height) *height = static_cast<int>(h);
+  Status decodes = h->format == ImageFormat::kJpeg
+                       ? CheckJpegDecodes(bytes, limits.max_jpeg_scans, h->width, h->height)
+                       : CheckPngDecodes(bytes, h->width, h->height);
+  if (!decodes.ok()) return Bad(field, decodes.message());
+  if (width) *width = static_cast<int>(h->width);
+  if (height) *height = static_cast<int>(h->height);
   return Status::Ok();
 }
 

@@ -3,9 +3,11 @@
 //
 //   Limits lim;                        // the defaults of docs/service.md
 //   Status s = ValidateAuditKey(key, "audit_key");
-//   Status s = ValidateCropImage(bytes, lim.max_image_bytes, "image");
+//   Status s = ValidateCropImage(bytes, lim, "image");
 //
-// Thread safety: pure functions (the image check decodes into a local buffer).
+// Thread safety: pure functions (the image check has its own decoder). The image check costs
+// CPU (up to ~0.3 s for a 4096x4096 JPEG at the scan limit, ~0.5 s for a 16-bit PNG of that
+// size, on an idle core): the server runs it on threads of its own (limits.image_check_threads).
 #ifndef VISA_SERVER_LIMITS_H_
 #define VISA_SERVER_LIMITS_H_
 
@@ -21,20 +23,25 @@ struct Limits {
   int64_t max_message_bytes = 16 << 20;  // gRPC send and receive, per message
   int64_t max_image_bytes = 8 << 20;     // one crop's encoded image
   int64_t max_image_pixels = 4096 * 4096;
-  int64_t max_batch_keys = 1024;  // BatchGetAudits
-  int64_t max_page_size = 1000;   // ListAudits records per page
+  int64_t max_jpeg_scans = 100;     // scans of one JPEG (a progressive one has about 10)
+  int64_t image_check_threads = 2;  // threads that decode submitted images, apart from gRPC's
+  int64_t max_batch_keys = 1024;    // BatchGetAudits
+  int64_t max_page_size = 1000;     // ListAudits records per page
 };
 
 inline constexpr size_t kMaxAuditKeyLength = 256;
+inline constexpr int64_t kMaxImageSide = 65535;  // JPEG's own maximum; bounds a PNG's rows
 
 // 1..256 characters from [A-Za-z0-9._:/-] (instance tokens and fallback keys
 // "<scene_token>/<frame_index>/<box_index>").
 Status ValidateAuditKey(std::string_view key, std::string_view field);
 
-// Non-empty, at most max_bytes, a JPEG or PNG by signature that decodes completely, with at
-// most max_pixels pixels. On success *width and *height (when given) are the decoded size.
-Status ValidateCropImage(std::string_view bytes, int64_t max_bytes, int64_t max_pixels,
-                         std::string_view field, int* width = nullptr, int* height = nullptr);
+// Non-empty, at most limits.max_image_bytes, a JPEG or PNG by signature whose header size is
+// at most limits.max_image_pixels (and kMaxImageSide a side), checked before any decoding,
+// and which then decodes completely and cleanly (server/image_check.h: no libjpeg warning, at
+// most limits.max_jpeg_scans scans). On success *width and *height (when given) are its size.
+Status ValidateCropImage(std::string_view bytes, const Limits& limits, std::string_view field,
+                         int* width = nullptr, int* height = nullptr);
 
 }  // namespace visa::server
 

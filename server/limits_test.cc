@@ -31,15 +31,17 @@ TEST(LimitsTest, AuditKeys) {
 
 TEST(LimitsTest, RealJpegAndPngPassWithTheirSize) {
   int w = 0, h = 0;
-  ASSERT_TRUE(ValidateCropImage(Encode(".jpg", 64, 48), 1 << 20, 1 << 20, "image", &w, &h).ok());
+  Limits lim;
+  lim.max_image_bytes = lim.max_image_pixels = 1 << 20;
+  ASSERT_TRUE(ValidateCropImage(Encode(".jpg", 64, 48), lim, "image", &w, &h).ok());
   EXPECT_EQ(w, 64);
   EXPECT_EQ(h, 48);
-  ASSERT_TRUE(ValidateCropImage(Encode(".png", 33, 17), 1 << 20, 1 << 20, "image", &w, &h).ok());
+  ASSERT_TRUE(ValidateCropImage(Encode(".png", 33, 17), lim, "image", &w, &h).ok());
   EXPECT_EQ(w, 33);
   EXPECT_EQ(h, 17);
   // Sizes that are not multiples of the 1/8-scale decode's blocks.
   for (auto [cw, ch] : {std::pair{333, 17}, std::pair{1, 1}, std::pair{9, 250}}) {
-    Status s = ValidateCropImage(Encode(".jpg", cw, ch), 1 << 20, 1 << 20, "image", &w, &h);
+    Status s = ValidateCropImage(Encode(".jpg", cw, ch), lim, "image", &w, &h);
     ASSERT_TRUE(s.ok()) << cw << "x" << ch << ": " << s.ToString();
     EXPECT_EQ(w, cw);
     EXPECT_EQ(h, ch);
@@ -71,7 +73,9 @@ TEST(LimitsTest, BadImagesAreInvalidArgumentNamingTheField) {
       {"png header claiming 10^10 pixels", bomb_header, 1 << 20},
   };
   for (const Case& c : cases) {
-    Status s = ValidateCropImage(c.bytes, c.max_bytes, 4096 * 4096, "crops[0].image");
+    Limits lim;
+    lim.max_image_bytes = c.max_bytes;
+    Status s = ValidateCropImage(c.bytes, lim, "crops[0].image");
     EXPECT_EQ(s.code(), StatusCode::kInvalidArgument) << c.name;
     EXPECT_EQ(s.message().rfind("crops[0].image: ", 0), 0u) << c.name << ": " << s.message();
   }

@@ -20,6 +20,10 @@ const std::vector<ServeOption>& ServeOptions() {
       {"limits.max_message_bytes", &Limits::max_message_bytes, "largest gRPC message, bytes"},
       {"limits.max_image_bytes", &Limits::max_image_bytes, "largest crop image, bytes"},
       {"limits.max_image_pixels", &Limits::max_image_pixels, "largest crop image, pixels"},
+      {"limits.max_jpeg_scans", &Limits::max_jpeg_scans,
+       "most scans in one JPEG crop (a progressive JPEG has about 10)"},
+      {"limits.image_check_threads", &Limits::image_check_threads,
+       "threads that decode submitted images, apart from the query path's"},
       {"limits.max_batch_keys", &Limits::max_batch_keys, "most keys in one BatchGetAudits"},
       {"limits.max_page_size", &Limits::max_page_size, "most records in one ListAudits page"},
       {"tls.cert", &ServeConfig::tls_cert, "PEM certificate chain (TLS on with tls.key)"},
@@ -194,6 +198,10 @@ Status ValidateServeConfig(const ServeConfig& c) {
         "limits.max_image_bytes: must leave 64 KiB below limits.max_message_bytes");
   }
   if (c.limits.max_batch_keys < 1) return Status::InvalidArgument("limits.max_batch_keys: >= 1");
+  if (c.limits.max_jpeg_scans < 1) return Status::InvalidArgument("limits.max_jpeg_scans: >= 1");
+  if (c.limits.image_check_threads < 1 || c.limits.image_check_threads > 64) {
+    return Status::InvalidArgument("limits.image_check_threads: must be in [1, 64]");
+  }
   if (c.cache_mb < 0 || c.cache_mb > (1 << 20)) {
     return Status::InvalidArgument("server.cache_mb: must be in [0, 1048576]");
   }

@@ -15,6 +15,7 @@ visa_test(NAME testing_test SOURCES subprocess_test.cc appearance_test.cc html_c
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 add_library(visa_vlm_sim vlm_sim_judge.cc vlm_sim_faults.cc painted_crop.cc painted_manifest.cc vlm_sim_server.cc
+            hostile_images.cc
             sim_process.cc)
 add_library(visa::vlm_sim ALIAS visa_vlm_sim)
 target_include_directories(visa_vlm_sim PUBLIC ${PROJECT_SOURCE_DIR})

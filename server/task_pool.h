@@ -1,0 +1,47 @@
+// A fixed number of threads that run queued tasks in order of arrival: the server's image
+// checks (a crop's decode costs up to a fraction of a second) run here instead of on gRPC's
+// callback threads, so that a flood of costly images delays other submissions, never the
+// query path.
+//
+//   TaskPool pool(2);
+//   pool.Run([&] { Check(crop); });   // returns at once; the task runs on one of the threads
+//
+// The queue holds what callers put in it: the SubmitCrops stream puts at most one crop of
+// each stream in it (it reads the next crop once the check of the last is done), so it is
+// bounded by the number of streams. The destructor runs every queued task, then joins.
+// Thread safety: Run may be called from any thread, including from a task.
+#ifndef VISA_SERVER_TASK_POOL_H_
+#define VISA_SERVER_TASK_POOL_H_
+
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace visa::server {
+
+class TaskPool {
+ public:
+  explicit TaskPool(int threads);  // at least 1
+  ~TaskPool();
+  TaskPool(const TaskPool&) = delete;
+  TaskPool& operator=(const TaskPool&) = delete;
+
+  void Run(std::function<void()> task);
+  int threads() const { return static_cast<int>(threads_.size()); }
+
+ private:
+  void Loop();
+
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::deque<std::function<void()>> queue_;  // guarded by mu_
+  bool stopping_ = false;                    // guarded by mu_
+  std::vector<std::thread> threads_;
+};
+
+}  // namespace visa::server
+
+#endif  // VISA_SERVER_TASK_POOL_H_
