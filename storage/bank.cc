@@ -7,6 +7,7 @@
 #include <random>
 #include <thread>
 
+#include "core/image_header.h"
 #include "core/record_json.h"
 #include "core/shard.h"
 #include "storage/bank_impl.h"
@@ -77,11 +78,6 @@ void BindOptError(Stmt& s, int i, std::string_view error) {
     s.BindNull(i);
   else
     s.BindText(i, error);
-}
-
-bool LooksLikeJpeg(const std::string& b) {
-  return b.size() >= 4 && static_cast<unsigned char>(b[0]) == 0xFF &&
-         static_cast<unsigned char>(b[1]) == 0xD8;
 }
 
 Status CheckMeta(Connection& c, uint32_t index, uint32_t count) {
@@ -369,14 +365,14 @@ StatusOr<std::vector<EnqueueResult>> Bank::Enqueue(const std::vector<CropToEnque
     const CropToEnqueue& c = crops[i];
     Status s = internal::ValidateCrop(c.crop, where);
     if (s.ok() && c.jpeg.empty()) s = Status::InvalidArgument(where + ".jpeg: empty");
-    if (s.ok() && !LooksLikeJpeg(c.jpeg)) {
-      s = Status::InvalidArgument(where + ".jpeg: not a JPEG (no FF D8 start marker)");
+    if (s.ok() && ImageFormatOf(c.jpeg) == ImageFormat::kUnknown) {
+      s = Status::InvalidArgument(where + ".jpeg: neither a JPEG nor a PNG (by its first bytes)");
     }
     if (s.ok()) {
       hashes[i] = Hex64(Fnv1a64(c.jpeg));
       if (!c.crop.image_hash.empty() && c.crop.image_hash != hashes[i]) {
         s = Status::InvalidArgument(where + ".crop.image_hash: '" + c.crop.image_hash +
-                                    "' does not match the JPEG bytes (their hash is " + hashes[i] +
+                                    "' does not match the image bytes (their hash is " + hashes[i] +
                                     ")");
       }
     }

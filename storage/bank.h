@@ -91,10 +91,11 @@ struct BankOptions {
   std::function<int64_t()> now_ms;
 };
 
-// A crop to enqueue: its record and the JPEG file's bytes.
+// A crop to enqueue: its record and the image file's bytes, a JPEG or a PNG (checked by
+// signature here; the server's intake has decoded it).
 struct CropToEnqueue {
   CropRecord crop;
-  std::string jpeg;
+  std::string jpeg;  // JPEG or PNG bytes (the name is older than PNG support)
 };
 
 enum class EnqueueOutcome : uint8_t {
@@ -107,7 +108,7 @@ std::string_view EnqueueOutcomeName(EnqueueOutcome o);
 
 struct EnqueueResult {
   EnqueueOutcome outcome = EnqueueOutcome::kRejected;
-  // OK unless rejected: INVALID_ARGUMENT (bad record or JPEG, naming the field) or
+  // OK unless rejected: INVALID_ARGUMENT (bad record or image, naming the field) or
   // ALREADY_EXISTS (same key, different image hash, replace not asked).
   Status status;
 };

@@ -65,11 +65,27 @@ TEST(BankQueueTest, EnqueueOutcomes) {
   ASSERT_TRUE(mixed.ok());
   EXPECT_EQ((*mixed)[0].status.message(), "crops[0].crop.audit_key: empty");
   EXPECT_EQ((*mixed)[1].status.message(), "crops[1].jpeg: empty");
-  EXPECT_NE((*mixed)[2].status.message().find("crops[2].jpeg: not a JPEG"), std::string::npos);
+  EXPECT_NE((*mixed)[2].status.message().find("crops[2].jpeg: neither a JPEG nor a PNG"),
+            std::string::npos);
   EXPECT_NE((*mixed)[3].status.message().find("crops[3].crop.image_hash"), std::string::npos);
   for (int i = 0; i < 4; ++i) EXPECT_EQ((*mixed)[i].status.code(), StatusCode::kInvalidArgument);
   EXPECT_EQ((*mixed)[4].outcome, EnqueueOutcome::kAccepted);
   EXPECT_EQ(bank->CountsByState()->pending, 11);
+}
+
+TEST(BankQueueTest, APngCropIsStoredAndLeasedBackByteForByte) {
+  FakeClock clock;
+  auto bank = OpenWithClock(MakeTempDir("queue_png"), 2, &clock);
+  const std::string png = std::string("\x89PNG\r\n\x1A\n", 8) + "rest of a PNG file";
+  CropToEnqueue c = {SampleCrop(3, 1), png};
+  c.crop.image_hash = "";
+  auto r = bank->Enqueue({c}, false);
+  ASSERT_TRUE(r.ok());
+  ASSERT_EQ((*r)[0].outcome, EnqueueOutcome::kAccepted) << (*r)[0].status.ToString();
+  auto leased = bank->LeasePending(4, std::chrono::seconds(60));
+  ASSERT_TRUE(leased.ok());
+  ASSERT_EQ(leased->size(), 1u);
+  EXPECT_EQ((*leased)[0].jpeg, png);
 }
 
 TEST(BankQueueTest, LeaseCommitAndTheJpegTravel) {

@@ -79,6 +79,7 @@ std::string SampleJpeg(uint64_t seed, int64_t i, size_t size) {
   }
   b[0] = static_cast<char>(0xFF);
   b[1] = static_cast<char>(0xD8);
+  b[2] = static_cast<char>(0xFF);  // SOI, then a marker: a JPEG by its signature
   b[b.size() - 2] = static_cast<char>(0xFF);
   b[b.size() - 1] = static_cast<char>(0xD9);
   return b;

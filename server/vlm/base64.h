@@ -1,5 +1,5 @@
 // Base64 (RFC 4648, standard alphabet, with padding): the crop travels to the VLM as a
-// `data:image/jpeg;base64,...` URL, and the simulator decodes it back.
+// `data:image/jpeg;base64,...` (or image/png) URL, and the simulator decodes it back.
 //
 //   std::string b = Base64Encode("hi");   // "aGk="
 //   StatusOr<std::string> s = Base64Decode(b);

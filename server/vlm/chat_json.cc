@@ -1,5 +1,6 @@
 #include "server/vlm/chat_json.h"
 
+#include "core/image_header.h"
 #include "server/vlm/base64.h"
 
 namespace visa::vlm {
@@ -53,11 +54,15 @@ std::string BuildChatBody(const ChatParams& params, std::string_view jpeg,
   // string value can contain it, since a quote inside a value is escaped.
   constexpr std::string_view kSlot = R"({"url":"")";
   const size_t at = text.find(kSlot) + kSlot.size() - 1;
-  constexpr std::string_view kPrefix = "data:image/jpeg;base64,";
+  // The media type is the image's own (a PNG crop is sent as image/png).
+  const ImageFormat format = ImageFormatOf(jpeg);
+  const std::string prefix =
+      std::string("data:") +
+      MediaTypeOf(format == ImageFormat::kUnknown ? ImageFormat::kJpeg : format) + ";base64,";
   std::string out;
-  out.reserve(text.size() + kPrefix.size() + (jpeg.size() + 2) / 3 * 4);
+  out.reserve(text.size() + prefix.size() + (jpeg.size() + 2) / 3 * 4);
   out.append(text, 0, at);
-  out.append(kPrefix);
+  out.append(prefix);
   Base64EncodeTo(jpeg, &out);
   out.append(text, at, std::string::npos);
   return out;

@@ -31,8 +31,9 @@ struct ChatParams {
   std::string schema_name = "visa_audit";
 };
 
-// {"model", "messages": [{"role": "user", "content": [image_url (data:image/jpeg;base64,...),
-// text]}], "temperature", "max_tokens", "seed"[, "response_format"]}.
+// {"model", "messages": [{"role": "user", "content": [image_url (data:image/jpeg;base64,... or
+// data:image/png;base64,..., by the image's signature), text]}], "temperature", "max_tokens",
+// "seed"[, "response_format"]}.
 std::string BuildChatBody(const ChatParams& params, std::string_view jpeg, std::string_view prompt);
 
 struct ChatCompletion {

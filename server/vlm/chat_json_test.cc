@@ -34,6 +34,19 @@ TEST(ChatJson, BodyCarriesImagePromptAndGreedyDecoding) {
   EXPECT_EQ(content[1]["text"], "Audit this \"crop\".");
 }
 
+TEST(ChatJson, APngIsSentAsImagePng) {
+  ChatParams p;
+  p.model = "m";
+  const std::string png("\x89PNG\r\n\x1A\n png bytes", 18);
+  json body = json::parse(BuildChatBody(p, png, "Audit."));
+  std::string url = body["messages"][0]["content"][0]["image_url"]["url"];
+  const std::string prefix = "data:image/png;base64,";
+  ASSERT_EQ(url.rfind(prefix, 0), 0u) << url;
+  StatusOr<std::string> decoded = Base64Decode(url.substr(prefix.size()));
+  ASSERT_TRUE(decoded.ok());
+  EXPECT_EQ(*decoded, png);
+}
+
 TEST(ChatJson, BodyCarriesTheSchemaAsResponseFormat) {
   ChatParams p;
   p.model = "m";

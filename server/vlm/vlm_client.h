@@ -2,9 +2,9 @@
 // Qwen3-VL) and hands back the answers, keeping every endpoint saturated and surviving what an
 // endpoint does under load (reference/vlm_endpoint.md).
 //
-// One request is `POST {base_url}/chat/completions` with the crop as a base64 JPEG data URL and
-// the prompt text, greedy decoding (temperature 0, max_tokens 340, a fixed seed) and, when a
-// JSON schema is configured, `response_format: {"type": "json_schema", ...}`.
+// One request is `POST {base_url}/chat/completions` with the crop as a base64 data URL (JPEG or
+// PNG) and the prompt text, greedy decoding (temperature 0, max_tokens 340, a fixed seed) and, when
+// a JSON schema is configured, `response_format: {"type": "json_schema", ...}`.
 //
 // Scheduling: each endpoint has its own in-flight limit; a request goes to the endpoint with
 // the fewest requests in flight among those whose circuit breaker is closed. Connections are
@@ -127,7 +127,7 @@ struct VlmClientOptions {
 // One crop to audit. The ground-truth class is deliberately not part of it (a blind audit).
 struct VlmRequest {
   std::string key;     // the audit key, echoed in the result (not sent to the endpoint)
-  std::string jpeg;    // the crop's JPEG bytes (non-empty)
+  std::string jpeg;    // the crop's JPEG or PNG bytes (non-empty; sent with its media type)
   std::string prompt;  // the prompt text (non-empty), e.g. from core/prompt.h
 };
 

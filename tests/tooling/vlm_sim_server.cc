@@ -42,6 +42,7 @@ struct LogEntry {
   int status = 0;
   std::string outcome;
   std::string image_hash;
+  std::string image_type;  // the data URL's media type, e.g. "image/png"
   int occurrence = -1;
   int in_flight = 0;
   double injected_latency_ms = 0;
@@ -161,6 +162,7 @@ class VlmSimulator::Impl {
               {"status", e.status},
               {"outcome", e.outcome},
               {"image_hash", e.image_hash},
+              {"image_type", e.image_type},
               {"occurrence", e.occurrence},
               {"in_flight", e.in_flight},
               {"injected_latency_ms", e.injected_latency_ms},
@@ -279,6 +281,7 @@ class VlmSimulator::Impl {
       return Error(r, 400, "BadRequestError",
                    "expected one image as a data:image/...;base64 URL in the user message");
     }
+    e->image_type = url.substr(5, comma - 7 - 5);  // "data:" <type> ";base64,"
     StatusOr<std::string> bytes = vlm::Base64Decode(std::string_view(url).substr(comma + 1));
     if (!bytes.ok()) {
       e->outcome = "bad_request";

@@ -1,5 +1,6 @@
 // The OpenAI-compatible VLM simulator's HTTP side (cpp-httplib, loopback by default):
-//   POST /v1/chat/completions  decodes the data-URL JPEG, judges its pixels (vlm_sim_judge.h),
+//   POST /v1/chat/completions  decodes the data-URL JPEG or PNG, judges its pixels
+//   (vlm_sim_judge.h),
 //                              injects faults (vlm_sim_faults.h), answers like vLLM
 //   GET  /v1/models            {"object":"list","data":[{"id": <model>}]}
 //   GET  /health               200
@@ -11,7 +12,8 @@
 //
 // Request log (JSONL, one line per request, flushed at once), fields:
 //   t_ms (unix ms at arrival), path, status, outcome ("ok", a fault name, "overload_503",
-//   "bad_request", "unauthorized", "unknown_model"), image_hash (Hex64(Fnv1a64(decoded JPEG))),
+//   "bad_request", "unauthorized", "unknown_model"), image_hash (Hex64(Fnv1a64(decoded image))),
+//   image_type (the data URL's media type: "image/jpeg", "image/png"),
 //   occurrence (arrivals of this image before), in_flight (chat requests in the simulator at
 //   arrival, this one included), injected_latency_ms, handle_ms, auth ("none", "ok", "missing",
 //   "wrong"), remote_port, model, temperature, max_tokens, seed, response_format (bool),
