@@ -1,5 +1,5 @@
 # visa::cli: flag parsing, progress display and interrupt handling shared by every subcommand.
-add_library(visa_cli flags.cc progress.cc interrupt.cc)
+add_library(visa_cli flags.cc progress.cc interrupt.cc regular_file.cc)
 add_library(visa::cli ALIAS visa_cli)
 target_include_directories(visa_cli PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_cli PUBLIC visa::core)
@@ -47,6 +47,6 @@ add_executable(visa main.cc)
 target_link_libraries(visa PRIVATE visa::client visa::trainer_cli visa::storage_cli)
 visa_strict(visa)
 
-visa_test(NAME client_test SOURCES flags_test.cc LIBS visa::cli)
+visa_test(NAME client_test SOURCES flags_test.cc regular_file_test.cc LIBS visa::cli visa::testing)
 visa_test(NAME gallery_test SOURCES gallery/gallery_test.cc LIBS visa::client visa::testing)
 visa_test(NAME demo_process_test SOURCES demo/process_test.cc LIBS visa::client)

@@ -8,14 +8,20 @@
 #include "client/client_flags.h"
 #include "client/interrupt.h"
 #include "client/progress.h"
+#include "client/regular_file.h"
 #include "core/record_json.h"
 #include "core/relative_path.h"
+#include "server/limits.h"
 
 namespace visa::client {
 namespace {
 
+// Room in a SubmitCrops message for the record beside its image.
+constexpr int64_t kRecordAllowance = 64 << 10;
+
 struct Totals {
   int64_t sent = 0, accepted = 0, known = 0, rejected = 0, bad_lines = 0;
+  int64_t refused = 0;  // images refused here, before sending (missing, not a file, too large)
 };
 
 // Adds a stream's summary; prints each rejection as manifest:line.
@@ -33,14 +39,6 @@ void AddSummary(const v1::SubmitSummary& s, const std::vector<int64_t>& lines,
   }
 }
 
-StatusOr<std::string> ReadImage(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::NotFound("image_path: cannot read " + path.string());
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 }  // namespace
 
 int RunSubmit(const cli::Args& args) {
@@ -54,12 +52,22 @@ int RunSubmit(const cli::Args& args) {
   conn.Register(&flags);
   std::string manifest;
   int64_t chunk = 1000;
+  int64_t max_image_bytes = server::Limits().max_image_bytes;
   flags.String("manifest", &manifest, "JSONL of crop records (image_path relative to it)",
                /*required=*/true);
   flags.Int("chunk", &chunk, "crops per SubmitCrops stream (each ends with a summary)");
+  flags.Int("max-image-bytes", &max_image_bytes,
+            "larger images are refused here, unread (the server's limits.max_image_bytes)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (chunk < 1) {
     std::cerr << "visa submit: --chunk: must be >= 1\n";
+    return 2;
+  }
+  // The image and its record travel in one message of at most max_message_bytes.
+  const int64_t max_bytes_here =
+      std::min<int64_t>(max_image_bytes, ClientOptions().max_message_bytes - kRecordAllowance);
+  if (max_image_bytes < 1) {
+    std::cerr << "visa submit: --max-image-bytes: must be >= 1\n";
     return 2;
   }
 
@@ -113,11 +121,25 @@ int RunSubmit(const cli::Args& args) {
     }
     // image_path comes from the manifest: it must stay under the manifest's directory.
     Status path_ok = CheckRelativePath(rec->image_path, "image_path");
-    StatusOr<std::string> bytes =
-        path_ok.ok() ? ReadImage(base / rec->image_path) : StatusOr<std::string>(path_ok);
-    if (!bytes.ok()) {
-      std::cerr << manifest << ":" << line_no << ": " << bytes.status().message() << "\n";
+    if (!path_ok.ok()) {
+      std::cerr << manifest << ":" << line_no << ": " << path_ok.message() << "\n";
       ++t.bad_lines;
+      bar.Add(1);
+      continue;
+    }
+    // Only a regular file of at most max_bytes_here is read: one bad file costs its own line,
+    // never the stream's (a message over the limit fails the whole stream).
+    StatusOr<std::string> bytes =
+        cli::ReadRegularFile((base / rec->image_path).string(), max_bytes_here);
+    if (!bytes.ok()) {
+      std::cerr << manifest << ":" << line_no << ": refused " << rec->audit_key
+                << ": image_path: " << bytes.status().message()
+                << (bytes.status().code() == StatusCode::kInvalidArgument &&
+                            bytes.status().message().find("over the limit") != std::string::npos
+                        ? " (--max-image-bytes; the server's limits.max_image_bytes)"
+                        : "")
+                << "\n";
+      ++t.refused;
       bar.Add(1);
       continue;
     }
@@ -135,8 +157,9 @@ int RunSubmit(const cli::Args& args) {
   if (failure.ok()) failure = finish_stream();
   bar.Finish();
   std::cerr << "submit: " << t.sent << " crops sent: " << t.accepted << " accepted, " << t.known
-            << " already known, " << t.rejected << " rejected; " << t.bad_lines
-            << " bad manifest lines\n";
+            << " already known, " << t.rejected << " rejected; " << t.refused
+            << " refused before sending (image missing, not a regular file or too large); "
+            << t.bad_lines << " bad manifest lines\n";
   if (!failure.ok()) {
     std::cerr << "visa submit: " << failure.ToString()
               << " (rerun the same command to resume; queued crops are skipped)\n";
@@ -146,7 +169,7 @@ int RunSubmit(const cli::Args& args) {
     std::cerr << "visa submit: interrupted; rerun the same command to resume\n";
     return 130;
   }
-  return t.rejected == 0 && t.bad_lines == 0 ? 0 : 1;
+  return t.rejected == 0 && t.bad_lines == 0 && t.refused == 0 ? 0 : 1;
 }
 
 }  // namespace visa::client
