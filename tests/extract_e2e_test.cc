@@ -1,13 +1,18 @@
 // `visa_gen_dataset` and `visa extract` as a user runs them, including a SIGKILL mid-run.
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sys/resource.h>
 
 #include <chrono>
 #include <filesystem>
+#include <fstream>
+#include <map>
 #include <set>
 #include <thread>
 
 #include "client/extract/crop_extractor.h"
+#include "client/nuscenes/reader.h"
+#include "tests/tooling/hostile_images.h"
 #include "tests/tooling/subprocess.h"
 
 namespace {
@@ -91,6 +96,81 @@ TEST(ExtractE2e, SurvivesSigkill) {
   auto m2 = visa::extract::ReadManifest(clean + "/manifest.jsonl");
   ASSERT_TRUE(m2.ok());
   EXPECT_EQ(m2->size(), m->size());
+}
+
+// The source images of two views of a clean run's manifest: one deleted, one whose header
+// says 30000x30000. Each view is skipped with a warning naming its file, counted in the
+// summary; every other crop is written; the lying header costs no decode (peak memory of the
+// run stays far below the 2.7 GB a 30000x30000 decode takes); a rerun resumes.
+TEST(ExtractE2e, AMissingOrLyingSourceImageSkipsItsViewWithAWarning) {
+  const std::string root = Generate(3, 4);
+  const std::string clean = MakeTempDir("e2e-clean-views");
+  const std::vector<std::string> args = {"extract", "--dataroot", root, "--split",
+                                         "train",   "--threads",  "2"};
+  auto run = [&](const std::string& out) {
+    std::vector<std::string> argv = {VISA_BIN};
+    argv.insert(argv.end(), args.begin(), args.end());
+    argv.insert(argv.end(), {"--out", out});
+    return RunProcess(argv);
+  };
+  ASSERT_EQ(run(clean).exit_code, 0);
+  auto all = visa::extract::ReadManifest(clean + "/manifest.jsonl");
+  ASSERT_TRUE(all.ok());
+  // The file of each (sample, camera) view, from the tables.
+  auto ds = visa::nuscenes::LoadDataset({root, "v1.0-trainval"});
+  ASSERT_TRUE(ds.ok()) << ds.status().ToString();
+  std::map<std::pair<std::string, std::string>, std::string> file_of;
+  for (const auto& sd : (*ds)->sample_data()) {
+    file_of[{(*ds)->samples()[sd.sample].token.Hex(), std::string(ChannelName(sd.channel))}] =
+        sd.filename;
+  }
+  std::map<std::string, int> crops_of_file;
+  for (const auto& c : *all) ++crops_of_file[file_of.at({c.sample_token, c.camera})];
+  ASSERT_GE(crops_of_file.size(), 3u);
+  const std::string missing = crops_of_file.begin()->first;
+  const std::string lying = std::next(crops_of_file.begin())->first;
+  const int skipped = crops_of_file[missing] + crops_of_file[lying];
+  const std::string missing_bytes = ReadFile(root + "/" + missing);
+  std::filesystem::remove(root + "/" + missing);
+  const std::string real = ReadFile(root + "/" + lying);
+  std::ofstream(root + "/" + lying, std::ios::binary | std::ios::trunc)
+      << visa::testing::JpegClaimingSize(real, 30000, 30000);
+
+  const std::string out = MakeTempDir("e2e-bad-views");
+  auto r = run(out);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("warning: skipped the view " + missing), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("no such file"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("warning: skipped the view " + lying), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("30000x30000 by its header, its sample_data says 1600x900"),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.out.find(std::to_string(all->size() - skipped) + " crops written"), std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("2 views skipped (" + std::to_string(skipped) + " crops"), std::string::npos)
+      << r.out;
+  rusage ru{};
+  getrusage(RUSAGE_CHILDREN, &ru);
+  EXPECT_LT(ru.ru_maxrss, 1 << 20) << "KiB: a child decoded the 30000x30000 header";
+  // A rerun: the written crops are there, the two views warned about again; once the files
+  // are back, the rest is written.
+  auto again = run(out);
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_NE(again.out.find("0 crops written, " + std::to_string(all->size() - skipped) +
+                           " already there"),
+            std::string::npos)
+      << again.out;
+  EXPECT_NE(again.out.find("2 views skipped"), std::string::npos) << again.out;
+  std::ofstream(root + "/" + lying, std::ios::binary | std::ios::trunc) << real;
+  std::ofstream(root + "/" + missing, std::ios::binary) << missing_bytes;
+  auto fixed = run(out);
+  ASSERT_EQ(fixed.exit_code, 0) << fixed.err;
+  EXPECT_NE(fixed.out.find(std::to_string(skipped) + " crops written"), std::string::npos)
+      << fixed.out;
+  EXPECT_EQ(fixed.out.find("skipped"), std::string::npos) << fixed.out;
+  auto m = visa::extract::ReadManifest(out + "/manifest.jsonl");
+  ASSERT_TRUE(m.ok());
+  EXPECT_EQ(m->size(), all->size());
 }
 
 TEST(ExtractE2e, BadFlagsNameTheFlag) {

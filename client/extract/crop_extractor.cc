@@ -11,6 +11,8 @@
 #include <set>
 #include <thread>
 
+#include "client/regular_file.h"
+#include "core/image_header.h"
 #include "core/record_json.h"
 #include "core/shard.h"
 
@@ -18,6 +20,35 @@ namespace visa::extract {
 namespace {
 
 namespace fs = std::filesystem;
+
+// A camera image of nuScenes is 1600x900, a few hundred KB.
+constexpr int64_t kMaxSourceImageBytes = 64 << 20;
+
+// The source image, decoded only once its header says the size its sample_data says (a
+// header claiming 30000x30000 is refused before a pixel is allocated). INVALID_ARGUMENT /
+// NOT_FOUND naming the file.
+StatusOr<cv::Mat> ReadSourceImage(const std::string& src, int width, int height) {
+  StatusOr<std::string> bytes = cli::ReadRegularFile(src, kMaxSourceImageBytes);
+  if (!bytes.ok()) return bytes.status();
+  StatusOr<ImageHeader> h = ReadImageHeader(*bytes);
+  if (!h.ok()) return Status::InvalidArgument(src + ": " + h.status().message());
+  if (h->width != width || h->height != height) {
+    return Status::InvalidArgument(src + " is " + std::to_string(h->width) + "x" +
+                                   std::to_string(h->height) +
+                                   " by its header, its sample_data "
+                                   "says " +
+                                   std::to_string(width) + "x" + std::to_string(height));
+  }
+  const cv::Mat raw(1, static_cast<int>(bytes->size()), CV_8U, bytes->data());
+  cv::Mat img = cv::imdecode(raw, cv::IMREAD_COLOR);
+  if (img.empty()) return Status::InvalidArgument("cannot decode image " + src);
+  if (img.cols != width || img.rows != height) {
+    return Status::InvalidArgument(src + " decodes to " + std::to_string(img.cols) + "x" +
+                                   std::to_string(img.rows) + ", its sample_data says " +
+                                   std::to_string(width) + "x" + std::to_string(height));
+  }
+  return img;
+}
 
 Status WriteAtomically(const std::string& path, const std::vector<uchar>& bytes) {
   const std::string tmp = path + ".tmp";
@@ -100,7 +131,9 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
   FILE* mf = std::fopen(manifest.c_str(), "ab");
   if (mf == nullptr) return Status::Internal("cannot write " + manifest);
   std::mutex mu;
-  Status first_error;  // guarded by mu
+  Status first_error;                                 // guarded by mu
+  int64_t skipped_views = 0, skipped_view_crops = 0;  // guarded by mu
+  std::vector<std::string> warnings;                  // guarded by mu
   std::atomic<size_t> next{0};
   std::atomic<bool> stop{false}, interrupted{false};
   std::atomic<int64_t> written{0}, images{0};
@@ -115,15 +148,19 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
       const nuscenes::SampleData& sd = ds.data(work[i].first);
       const std::string src = ds.dataroot() + "/" + sd.filename;
       Status err;
-      cv::Mat img = cv::imread(src, cv::IMREAD_COLOR);
-      if (img.empty()) {
-        err = fs::exists(src) ? Status::InvalidArgument("cannot decode image " + src)
-                              : Status::NotFound("missing image " + src);
-      } else if (img.cols != sd.width || img.rows != sd.height) {
-        err = Status::InvalidArgument("image " + src + " is " + std::to_string(img.cols) + "x" +
-                                      std::to_string(img.rows) + ", its sample_data says " +
-                                      std::to_string(sd.width) + "x" + std::to_string(sd.height));
+      StatusOr<cv::Mat> source = ReadSourceImage(src, sd.width, sd.height);
+      if (!source.ok()) {
+        // One bad or missing camera image costs its own view, never the run.
+        const int64_t n = static_cast<int64_t>(work[i].second.size());
+        std::lock_guard<std::mutex> lock(mu);
+        ++skipped_views;
+        skipped_view_crops += n;
+        warnings.push_back("skipped the view " + sd.filename + " (" + std::to_string(n) +
+                           " crops): " + source.status().message());
+        if (progress) progress->Add(n);
+        continue;
       }
+      const cv::Mat& img = *source;
       ++images;
       std::string lines;
       for (const nuscenes::PlannedCrop* p : work[i].second) {
@@ -172,6 +209,10 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
   stats.written = written;
   stats.images = images;
   stats.interrupted = interrupted;
+  stats.skipped_views = skipped_views;
+  stats.skipped_view_crops = skipped_view_crops;
+  std::sort(warnings.begin(), warnings.end());
+  stats.warnings = std::move(warnings);
   if (!first_error.ok()) return first_error;
   if (!closed) return Status::Internal("cannot write " + manifest);
   return stats;

@@ -12,9 +12,12 @@
 //   ExtractOptions o{.out = dir};
 //   StatusOr<ExtractStats> s = ExtractCrops(dataset, plan, o, &progress);
 //
-// Errors: NOT_FOUND / INVALID_ARGUMENT naming a source image that is missing, undecodable or
-// of the wrong size; DATA_LOSS naming a corrupt manifest line before the last; INTERNAL naming
-// a file that cannot be written. Work finished before an error stays recorded.
+// A source image that is missing, not a regular file, over 64 MiB, whose header says another
+// size than its sample_data (checked before decoding), or that does not decode is not an
+// error: its view is skipped (its crops are not written) with a warning in the stats, and the
+// run goes on; a rerun tries it again. Errors: DATA_LOSS naming a corrupt manifest line before
+// the last; INTERNAL naming a file that cannot be written. Work finished before an error stays
+// recorded.
 // Thread safety: one call at a time per output directory.
 #ifndef VISA_CLIENT_EXTRACT_CROP_EXTRACTOR_H_
 #define VISA_CLIENT_EXTRACT_CROP_EXTRACTOR_H_
@@ -40,10 +43,13 @@ struct ExtractOptions {
 };
 
 struct ExtractStats {
-  int64_t planned = 0;  // crops in the plan
-  int64_t skipped = 0;  // already written by an earlier run
-  int64_t written = 0;  // written now
-  int64_t images = 0;   // source images decoded now
+  int64_t planned = 0;                // crops in the plan
+  int64_t skipped = 0;                // already written by an earlier run
+  int64_t written = 0;                // written now
+  int64_t images = 0;                 // source images decoded now
+  int64_t skipped_views = 0;          // source images skipped (missing or bad), with their crops
+  int64_t skipped_view_crops = 0;     // planned crops of those views, not written
+  std::vector<std::string> warnings;  // one per skipped view: the file and why
   bool interrupted = false;
 };
 

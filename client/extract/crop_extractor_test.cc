@@ -127,20 +127,49 @@ TEST_F(CropExtractorTest, BadInputIsAClearError) {
   auto st = ExtractCrops(*ds_, plan_, o, nullptr);
   EXPECT_EQ(st.status().code(), StatusCode::kDataLoss);
   EXPECT_NE(st.status().message().find("manifest.jsonl:1"), std::string::npos);
-  // A missing source image names the file; work already done stays recorded.
+  // A missing, undecodable or lying source image skips its view with a warning naming the
+  // file; the other views are written, and a rerun once it is back writes the rest.
   const std::string img = *root_ + "/" + ds_->data(plan_[0].sample_data).filename;
+  int64_t in_view = 0;
+  for (const nuscenes::PlannedCrop& p : plan_) in_view += p.sample_data == plan_[0].sample_data;
   const std::string saved = visa::testing::ReadFile(img);
-  fs::remove(img);
-  ExtractOptions m = Options("missing", 1);
-  st = ExtractCrops(*ds_, plan_, m, nullptr);
-  EXPECT_EQ(st.status().code(), StatusCode::kNotFound);
-  EXPECT_NE(st.status().message().find(img), std::string::npos) << st.status().ToString();
-  std::ofstream(img, std::ios::binary) << "not a jpeg";
-  st = ExtractCrops(*ds_, plan_, m, nullptr);
-  EXPECT_EQ(st.status().code(), StatusCode::kInvalidArgument) << st.status().ToString();
+  std::string lying = saved;  // the frame header says 30000x30000
+  for (size_t i = 2; i + 9 < lying.size();
+       i += 2 + ((static_cast<unsigned char>(lying[i + 2]) << 8) |
+                 static_cast<unsigned char>(lying[i + 3]))) {
+    if (static_cast<unsigned char>(lying[i + 1]) == 0xC0) {
+      lying.replace(i + 5, 4, std::string("\x75\x30\x75\x30", 4));
+      break;
+    }
+  }
+  struct Bad {
+    const char* name;
+    std::string bytes;  // empty: no file
+    const char* says;
+  };
+  int run = 0;
+  for (const Bad& b : {Bad{"missing", "", "no such file"}, Bad{"not an image", "not a jpeg", ""},
+                       Bad{"lying header", lying, "30000x30000 by its header"}}) {
+    SCOPED_TRACE(b.name);
+    fs::remove(img);
+    if (!b.bytes.empty()) std::ofstream(img, std::ios::binary) << b.bytes;
+    ExtractOptions m = Options("bad" + std::to_string(run++), 1);
+    st = ExtractCrops(*ds_, plan_, m, nullptr);
+    ASSERT_TRUE(st.ok()) << st.status().ToString();
+    EXPECT_EQ(st->skipped_views, 1);
+    EXPECT_EQ(st->skipped_view_crops, in_view);
+    EXPECT_EQ(st->written, static_cast<int64_t>(plan_.size()) - in_view);
+    ASSERT_EQ(st->warnings.size(), 1u);
+    EXPECT_NE(st->warnings[0].find(ds_->data(plan_[0].sample_data).filename), std::string::npos)
+        << st->warnings[0];
+    EXPECT_NE(st->warnings[0].find(b.says), std::string::npos) << st->warnings[0];
+  }
   std::ofstream(img, std::ios::binary) << saved;
+  ExtractOptions m = Options("bad0", 1);
   st = ExtractCrops(*ds_, plan_, m, nullptr);
   ASSERT_TRUE(st.ok()) << st.status().ToString();
+  EXPECT_EQ(st->written, in_view);
+  EXPECT_EQ(st->skipped_views, 0);
   EXPECT_EQ(st->written + st->skipped, static_cast<int64_t>(plan_.size()));
   ExtractOptions q = Options("q");
   q.jpeg_quality = 0;

@@ -115,8 +115,15 @@ int RunExtract(const cli::Args& args) {
   StatusOr<ExtractStats> st = ExtractCrops(**ds, plan, eo, &progress);
   progress.Finish();
   if (!st.ok()) return fail(st.status().message() + " (rerun to resume)");
+  for (const std::string& w : st->warnings) std::cerr << "extract: warning: " << w << "\n";
   std::cout << "extract: " << st->written << " crops written, " << st->skipped << " already there, "
-            << st->planned << " objects; manifest " << out << "/manifest.jsonl\n";
+            << st->planned << " objects";
+  if (st->skipped_views > 0) {
+    std::cout << "; " << st->skipped_views << " views skipped (" << st->skipped_view_crops
+              << " crops; their source image is missing or bad, see the warnings; rerun once "
+                 "fixed)";
+  }
+  std::cout << "; manifest " << out << "/manifest.jsonl\n";
   if (st->interrupted) {
     std::cerr << "extract: interrupted; rerun the same command to resume\n";
     return 130;
