@@ -113,7 +113,8 @@ visa_test(NAME trainer_grpc_e2e_test SOURCES trainer_grpc_e2e_test.cc
   LIBS visa_service_harness visa::trainer_grpc visa::trainer visa::storage LABELS e2e)
 add_dependencies(trainer_grpc_e2e_test visa)
 
-visa_test(NAME extract_e2e_test SOURCES extract_e2e_test.cc LIBS visa::testing visa::extract
+visa_test(NAME extract_e2e_test SOURCES extract_e2e_test.cc
+  LIBS visa::testing visa::extract visa::vlm_sim
   LABELS e2e TIMEOUT 300)
 target_compile_definitions(extract_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
   GEN_BIN="$<TARGET_FILE:visa_gen_dataset>")
@@ -131,6 +132,14 @@ visa_test(NAME security_e2e_test SOURCES security_e2e_test.cc
 target_compile_definitions(security_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(security_e2e_test visa visa_vlm_sim_bin)
+
+# Hostile images and files from outside: scan bombs beside readers, JPEGs that do not cover
+# their header, PNG crops end to end, files `visa submit` must not read.
+visa_test(NAME intake_e2e_test SOURCES intake_e2e_test.cc
+          LIBS visa_service_harness ${OpenCV_LIBS} LABELS e2e server TIMEOUT 300)
+target_compile_definitions(intake_e2e_test PRIVATE
+                           VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
+add_dependencies(intake_e2e_test visa visa_vlm_sim_bin)
 
 # Issue 13: the fault campaign (every simulator fault at once, 10 SIGKILLs of `visa serve`) and
 # the trainer-side load beside a running generation.
