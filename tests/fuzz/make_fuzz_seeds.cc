@@ -15,6 +15,7 @@
 #include "grpc/health/v1/health.pb.h"
 #include "server/proto_convert.h"
 #include "storage/sample_records.h"
+#include "tests/tooling/hostile_images.h"
 #include "tests/tooling/nuscenes_tables.h"
 #include "tests/tooling/painted_crop.h"
 #include "tests/tooling/subprocess.h"
@@ -128,6 +129,33 @@ int ServiceSeeds(const fs::path& out) {
   server::ToProto(rec, crop.mutable_record());
   crop.set_image(jpeg);
   Request(out, "submit_crop", 0, kWriter, crop);
+  // Hostile images the intake refuses (tests/tooling/hostile_images.h): the scan bomb as found,
+  // well-formed scans past the scan limit, a header that claims more than its data.
+  const std::pair<const char*, std::string> hostile[] = {
+      {"submit_scan_bomb", testing::EmptyScanBomb(3000)},
+      {"submit_many_scans", testing::ManyScanJpeg(120, 1024)},
+      {"submit_claims_4096", testing::JpegClaimingSize(jpeg, 4096, 4096)},
+  };
+  for (const auto& [name, image] : hostile) {
+    v1::Crop bad = crop;
+    bad.mutable_record()->set_audit_key(std::string("fuzz-") + name);
+    bad.mutable_record()->set_image_hash("");
+    bad.mutable_record()->set_crop_width(0);
+    bad.mutable_record()->set_crop_height(0);
+    bad.set_image(image);
+    Request(out, name, 0, kWriter, bad);
+  }
+  // A PNG crop, accepted as a JPEG is.
+  {
+    v1::Crop png = crop;
+    std::string bytes = testing::Png16Rgba(40, 30);
+    png.mutable_record()->set_audit_key("fuzz-submit-png");
+    png.mutable_record()->set_image_hash(Hex64(Fnv1a64(bytes)));
+    png.mutable_record()->set_crop_width(40);
+    png.mutable_record()->set_crop_height(30);
+    png.set_image(bytes);
+    Request(out, "submit_png", 0, kWriter, png);
+  }
   Request(out, "get_progress", 1, kReader, v1::GetProgressRequest());
   v1::WatchProgressRequest watch;
   watch.set_interval_ms(100);
