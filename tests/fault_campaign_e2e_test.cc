@@ -5,7 +5,9 @@
 //   - every crop has exactly one audit record: valid, repaired or invalid (raw answer kept), or
 //     failed with its reason;
 //   - the simulator's request log shows no crop sent after its audit was committed;
-//   - every shard passes PRAGMA integrity_check (after each kill, and at the end).
+//   - every shard passes PRAGMA integrity_check (after each kill, and at the end);
+//   - the scan bombs among the submitted crops (tests/tooling/hostile_images.h) are refused by
+//     every submission, reach neither the bank nor the simulator, and change nothing else.
 // Each kill comes once a life has finished a random 1..8 more crops (and a random 0..40 ms
 // after), so it lands in the middle of work on any machine, fast or slow (TSan): never before
 // the first crop is queued, and early enough that crops are left for the last life (a commit
@@ -19,6 +21,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <map>
 #include <optional>
@@ -27,8 +30,10 @@
 #include <thread>
 
 #include "client/extract/crop_extractor.h"
+#include "core/record_json.h"
 #include "storage/bank.h"
 #include "tests/service_harness.h"
+#include "tests/tooling/hostile_images.h"
 #include "tests/tooling/sim_process.h"
 #include "tests/tooling/vlm_sim_faults.h"
 
@@ -62,6 +67,37 @@ std::vector<CropRecord> ExtractDataset(const std::string& dir) {
   StatusOr<std::vector<CropRecord>> m = extract::ReadManifest(dir + "/crops/manifest.jsonl");
   EXPECT_TRUE(m.ok()) << m.status().ToString();
   return m.ok() ? *m : std::vector<CropRecord>{};
+}
+
+// Scan bombs (and a JPEG whose header claims more than its data) appended to the manifest as
+// crops of their own keys; returns the keys. Each costs its check a few ms at most.
+std::vector<std::string> AddBombs(const std::string& dir, const CropRecord& like) {
+  const std::string real = ReadFile(dir + "/crops/" + like.image_path);
+  const std::pair<const char*, std::string> bombs[] = {
+      {"bomb-empty-scans", EmptyScanBomb(4000)},
+      {"bomb-many-scans", ManyScanJpeg(400, 1024)},
+      {"bomb-claims-4096", JpegClaimingSize(real, 4096, 4096)},
+  };
+  std::vector<std::string> keys;
+  std::ofstream m(dir + "/crops/manifest.jsonl", std::ios::app);
+  for (const auto& [key, bytes] : bombs) {
+    CropRecord c = like;
+    c.audit_key = c.instance_token = key;
+    c.image_path = std::string("crops/") + key + ".jpg";
+    c.image_hash = "";
+    c.crop_width = c.crop_height = 0;
+    std::ofstream(dir + "/crops/" + c.image_path, std::ios::binary) << bytes;
+    m << CropRecordToJsonLine(c) << "\n";
+    keys.push_back(key);
+  }
+  return keys;
+}
+
+// A `visa submit` run that got through its manifest: exit 0, or 1 for the bombs' rejections
+// alone (a broken stream says "rerun the same command" and is rerun next life).
+bool SubmitFinished(int rc, const std::string& log) {
+  return rc == 0 || (rc == 1 && log.find("rerun the same command") == std::string::npos &&
+                     log.find("0 bad manifest lines") != std::string::npos);
 }
 
 std::vector<std::string> SimArgs() {
@@ -113,6 +149,7 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
   const double dataset_s = std::chrono::duration<double>(Clock::now() - t_dataset).count();
   ASSERT_GE(crops.size(), 150u) << "the generated dataset is too small for a campaign";
   const auto n = static_cast<int64_t>(crops.size());
+  const std::vector<std::string> bombs = AddBombs(dir, crops[0]);
   std::map<std::string, std::set<std::string>> keys_of_hash;
   for (const CropRecord& c : crops) keys_of_hash[c.image_hash].insert(c.audit_key);
 
@@ -135,7 +172,16 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
       kills_s = std::chrono::duration<double>(Clock::now() - t_start).count();
       // The last life runs to the end: submission finishes, then the queue empties.
       if (submit) {
-        ASSERT_EQ(submit->Wait(), 0) << ReadFile(dir + "/submit-" + std::to_string(life) + ".log");
+        const int rc = submit->Wait();
+        const std::string log = ReadFile(dir + "/submit-" + std::to_string(life) + ".log");
+        ASSERT_TRUE(SubmitFinished(rc, log)) << log;
+        // Every bomb refused at intake, naming why.
+        for (const std::string& key : bombs) {
+          EXPECT_NE(log.find(": rejected " + key + ": image: JPEG"), std::string::npos)
+              << key << "\n"
+              << log;
+        }
+        EXPECT_NE(log.find(std::to_string(bombs.size()) + " rejected"), std::string::npos) << log;
         submitted = true;
       }
       auto reader = s.Client(TestRole::kReader);
@@ -176,7 +222,10 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
     const bool submitting = submit && submit->running();
     s.child().Kill(SIGKILL);
     ASSERT_EQ(s.child().Wait(), -SIGKILL);
-    if (submit) submitted = submit->Wait() == 0;  // a broken submission is rerun next life
+    if (submit) {  // a broken submission is rerun next life
+      const int rc = submit->Wait();
+      submitted = SubmitFinished(rc, ReadFile(dir + "/submit-" + std::to_string(life) + ".log"));
+    }
 
     std::unique_ptr<storage::Bank> bank = OpenReadOnly(bank_dir);
     ASSERT_NE(bank, nullptr) << "after kill " << life + 1;
@@ -246,6 +295,10 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
     }
   }
   EXPECT_EQ(records.size(), crops.size()) << "records for keys that were never submitted";
+  for (const std::string& key : bombs) {
+    EXPECT_EQ(records.count(key), 0u) << key;
+    EXPECT_EQ(bank->GetItem(key).status().code(), StatusCode::kNotFound) << key;
+  }
 
   // ---- the simulator's log: nothing sent for a crop after its audit was committed.
   // The record's completed_unix_ms is read just before its commit transaction, on the same
