@@ -618,7 +618,7 @@ TEST_F(ServiceQueryTest, SubmitRejectsBadCropsByReasonAndKeepsTheGoodOnes) {
       {[](CropRecord* c, std::string*) { c->audit_key = "key with spaces"; }, "record.audit_key"},
       {[](CropRecord*, std::string* img) { *img = "not an image"; }, "image: neither"},
       {[](CropRecord*, std::string* img) { *img = img->substr(0, img->size() / 2); },
-       "image: JPEG is truncated"},
+       "image: JPEG does not decode cleanly: Premature end of JPEG file"},
       {[&](CropRecord* c, std::string* img) {
          *img = png_noise;
          c->image_hash = "";
