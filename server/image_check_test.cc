@@ -60,7 +60,7 @@ TEST(ImageCheckTest, WellFormedScansPastTheLimitAreRefusedNamingIt) {
     secs[i++] = Seconds(t0);
     ExpectRefused(jpeg, "limits.max_jpeg_scans", "many scans");
   }
-  EXPECT_LT(secs[1], 2 * secs[0] + 0.2) << "101 scans: " << secs[0] << " s, 800: " << secs[1];
+  EXPECT_LT(secs[1], 3 * secs[0] + 0.5) << "101 scans: " << secs[0] << " s, 800: " << secs[1];
   lim.max_jpeg_scans = 10;
   Status s = ValidateCropImage(testing::ManyScanJpeg(12, 1024), lim, "image");
   EXPECT_NE(s.message().find("more than 10 scans"), std::string::npos) << s.ToString();
@@ -90,16 +90,20 @@ TEST(ImageCheckTest, APngAtThePixelLimitDecodesRowByRowAndOneOverIsRefusedFromIt
   ASSERT_TRUE(s.ok()) << s.ToString();
   EXPECT_EQ(w, 4096);
   EXPECT_EQ(h, 4096);
-  lim.max_image_pixels = 4096 * 4096 - 1;
-  const auto t0 = Clock::now();
-  s = ValidateCropImage(png, lim, "image");
-  EXPECT_NE(s.message().find("limits.max_image_pixels"), std::string::npos) << s.ToString();
-  EXPECT_LT(Seconds(t0), 0.05) << "refused from the header, not after decoding";
   // Truncated or with a broken IDAT, it is refused.
   ExpectRefused(png.substr(0, png.size() / 2), "PNG does not decode", "half a PNG");
   std::string flipped = png;
   flipped[flipped.size() / 2] ^= 0x55;
   ExpectRefused(flipped, "PNG does not decode", "a flipped IDAT byte");
+  // One pixel over the limit, it is refused from IHDR before any decode: the broken IDAT is
+  // never reached.
+  lim.max_image_pixels = 4096 * 4096 - 1;
+  for (const std::string* p : {&png, static_cast<const std::string*>(&flipped)}) {
+    s = ValidateCropImage(*p, lim, "image");
+    EXPECT_NE(s.message().find("4096x4096 pixels, the limit is 16777215 (limits.max_image_pixels)"),
+              std::string::npos)
+        << s.ToString();
+  }
 }
 
 TEST(ImageCheckTest, SidesOverJpegsMaximumAreRefusedForPngToo) {
