@@ -161,6 +161,24 @@ TEST(IntakeE2eTest, ReadersKeepAnsweringWhileScanBombsArrive) {
   // A stall holds few calls (p99 can miss it): no call may wait long either.
   EXPECT_LT(max_ms, 1000.0 * TestTimeScale()) << "a reader waited for the image checks";
   EXPECT_LT(bombs_ms, 10000.0 * TestTimeScale());
+
+  // SIGTERM while checks are queued and running: the server drains and exits cleanly.
+  std::vector<std::thread> late;
+  for (int b = 0; b < 4; ++b) {
+    late.emplace_back([&, b] {
+      auto w = s.Client(TestRole::kWriter);
+      auto sub = w->StartSubmit(std::chrono::seconds(60));
+      for (int k = 0; k < 3; ++k) {
+        sub->Write(Renamed(crops[0], "late-" + std::to_string(b) + "-" + std::to_string(k)),
+                   many_scans);
+      }
+      (void)sub->Finish();  // a summary, or the shutdown's status
+    });
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  s.child().Kill(SIGTERM);
+  EXPECT_EQ(s.child().Wait(), 0) << s.log();
+  for (std::thread& t : late) t.join();
   fs::remove_all(dir);
 }
 
