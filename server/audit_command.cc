@@ -3,18 +3,19 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <sstream>
 #include <thread>
 
 #include "client/flags.h"
 #include "client/interrupt.h"
 #include "client/progress.h"
+#include "client/regular_file.h"
 #include "core/prompt.h"
 #include "core/record_json.h"
 #include "core/relative_path.h"
 #include "core/shard.h"
 #include "server/audit_worker.h"
 #include "server/bank_lock.h"
+#include "server/limits.h"
 #include "server/vlm/vlm_client.h"
 #include "storage/bank.h"
 
@@ -28,14 +29,6 @@ int AuditFailed(const Status& s) {
   return 1;
 }
 
-StatusOr<std::string> ReadBytes(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  if (!f) return Status::NotFound("no crop file " + p.string());
-  std::ostringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
-
 // Enqueues the crops of the manifest that fall in our shard, in batches. Returns how many
 // crops are ours.
 StatusOr<int64_t> EnqueueManifest(const std::string& manifest, uint32_t index, uint32_t count,
@@ -46,6 +39,7 @@ StatusOr<int64_t> EnqueueManifest(const std::string& manifest, uint32_t index, u
   cli::Progress progress("enqueue", 0);
   std::vector<storage::CropToEnqueue> batch;
   int64_t ours = 0, line_no = 0, rejected = 0;
+  const Limits limits;
   auto flush = [&]() -> Status {
     if (batch.empty()) return Status::Ok();
     StatusOr<std::vector<storage::EnqueueResult>> r = bank->Enqueue(batch, /*replace=*/false);
@@ -75,8 +69,17 @@ StatusOr<int64_t> EnqueueManifest(const std::string& manifest, uint32_t index, u
     // image_path comes from the manifest: it must stay under the manifest's directory.
     Status path_ok = CheckRelativePath(crop->image_path, "image_path");
     if (!path_ok.ok()) return path_ok.WithContext(manifest + ":" + std::to_string(line_no));
-    StatusOr<std::string> jpeg = ReadBytes(dir / crop->image_path);
+    // Only a regular file within the image limit is read, and it is checked as `visa serve`
+    // checks a submitted one (server/limits.h) before it can reach the VLM.
+    StatusOr<std::string> jpeg =
+        cli::ReadRegularFile((dir / crop->image_path).string(), limits.max_image_bytes);
     if (!jpeg.ok()) return jpeg.status().WithContext(manifest + ":" + std::to_string(line_no));
+    if (Status img = ValidateCropImage(*jpeg, limits, "image"); !img.ok()) {
+      ++rejected;
+      std::cerr << "visa audit: " << manifest << ":" << line_no << ": crop " << crop->audit_key
+                << " rejected: " << img.message() << "\n";
+      continue;
+    }
     batch.push_back({std::move(crop).value(), std::move(jpeg).value()});
     if (batch.size() >= 256) VISA_RETURN_IF_ERROR(flush());
     if (cli::InterruptRequested()) return Status::Cancelled("interrupted while enqueueing");

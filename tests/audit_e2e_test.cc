@@ -9,8 +9,10 @@
 #include <map>
 #include <thread>
 
+#include "client/extract/crop_extractor.h"
 #include "core/record_json.h"
 #include "core/shard.h"
+#include "tests/tooling/hostile_images.h"
 #include "tests/tooling/painted_manifest.h"
 #include "tests/tooling/sim_process.h"
 #include "tests/tooling/subprocess.h"
@@ -124,6 +126,36 @@ TEST_F(AuditTest, InterruptedRunResumesAndAuditsEachCropOnce) {
   for (const auto& line : sim.Log()) ++per_image[line.value("image_hash", "")];
   EXPECT_EQ(per_image.size(), static_cast<size_t>(kCrops));
   for (const auto& [hash, n] : per_image) EXPECT_EQ(n, 1) << hash;
+}
+
+// The crop files of a manifest are checked as `visa serve` checks a submitted image: a scan
+// bomb is rejected before anything reaches the VLM, and a link to /dev/zero is refused unread.
+TEST_F(AuditTest, HostileCropFilesAreRefusedBeforeTheVlm) {
+  auto crops = visa::extract::ReadManifest(manifest_);
+  ASSERT_TRUE(crops.ok());
+  const std::string image = dir_ + "/crops/" + (*crops)[3].image_path;
+  const std::string bomb = visa::testing::EmptyScanBomb(4000);
+  std::ofstream(image, std::ios::binary | std::ios::trunc) << bomb;
+  (*crops)[3].image_hash = visa::Hex64(visa::Fnv1a64(bomb));  // the manifest agrees with it
+  std::ofstream m(manifest_, std::ios::trunc);
+  for (const visa::CropRecord& c : *crops) m << visa::CropRecordToJsonLine(c) << "\n";
+  m.close();
+  visa::testing::SimProcess sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {});
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  auto r = Audit(sim, dir_ + "/bank-bomb");
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  // ASSERT: code that reads crop files unbounded would read the link below forever.
+  ASSERT_NE(r.err.find("crop " + (*crops)[3].audit_key +
+                       " rejected: image: JPEG does not decode cleanly"),
+            std::string::npos)
+      << r.err;
+  EXPECT_TRUE(sim.Log().empty()) << "nothing is sent when a crop is rejected";
+  fs::remove(image);
+  fs::create_symlink("/dev/zero", image);
+  auto z = Audit(sim, dir_ + "/bank-zero");
+  EXPECT_EQ(z.exit_code, 1) << z.err;
+  EXPECT_NE(z.err.find(image + ": not a regular file (a character device)"), std::string::npos)
+      << z.err;
 }
 
 TEST_F(AuditTest, BadFlagsAreNamed) {
