@@ -25,6 +25,7 @@ std::string FormatProgress(const v1::Progress& p) {
       << e.max_in_flight() << " ok=" << e.successes() << " failed=" << e.failures()
       << " retried=" << e.retries() << " mean_latency=" << e.mean_latency_ms() << "ms"
       << (e.healthy() ? "" : " UNHEALTHY");
+    if (!e.last_error().empty()) o << " (" << e.last_error() << ")";
   }
   return o.str();
 }

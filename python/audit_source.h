@@ -34,7 +34,7 @@ struct ServerOptions {
   std::string token_file;  // first non-comment line is the token
   double timeout_s = 30;   // per RPC
   std::string tls_ca_file, tls_cert_file, tls_key_file, tls_server_name;  // "" = plaintext
-  bool check = true;  // one Health.Check at open: a bad token or address fails there
+  bool check = true;  // health and token checked at open: a bad token or address fails there
   // "full": every field of each record; "training": the fields grounding and the losses read,
   // about a sixth of the bytes (server/audit_view.h); anything else is INVALID_ARGUMENT.
   std::string view = "full";

@@ -3,6 +3,12 @@
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 
+#include <netdb.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 
@@ -21,6 +27,37 @@ StatusOr<std::string> ReadPem(const std::string& path, const std::string& option
     return Status::InvalidArgument(option + ": " + path + " is not a PEM file");
   }
   return s.str();
+}
+
+// Why `listen` ("host:port", "[v6]:port") cannot be bound: binds it once the way gRPC does
+// (SO_REUSEADDR, no SO_REUSEPORT) and returns the system's reason, or "" when it binds.
+std::string BindError(const std::string& listen) {
+  size_t colon = listen.rfind(':');
+  if (colon == std::string::npos) return "expected host:port";
+  std::string host = listen.substr(0, colon), port = listen.substr(colon + 1);
+  if (host.size() >= 2 && host.front() == '[' && host.back() == ']') {
+    host = host.substr(1, host.size() - 2);
+  }
+  addrinfo hints{};
+  hints.ai_family = AF_UNSPEC;
+  hints.ai_socktype = SOCK_STREAM;
+  hints.ai_flags = AI_PASSIVE;
+  addrinfo* res = nullptr;
+  if (int rc = getaddrinfo(host.empty() ? nullptr : host.c_str(), port.c_str(), &hints, &res);
+      rc != 0) {
+    return gai_strerror(rc);
+  }
+  std::string why;
+  for (addrinfo* a = res; a != nullptr; a = a->ai_next) {
+    int fd = socket(a->ai_family, a->ai_socktype, a->ai_protocol);
+    if (fd < 0) continue;
+    int one = 1;
+    setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+    if (bind(fd, a->ai_addr, a->ai_addrlen) != 0 && why.empty()) why = std::strerror(errno);
+    close(fd);
+  }
+  freeaddrinfo(res);
+  return why;
 }
 
 }  // namespace
@@ -58,6 +95,13 @@ StatusOr<std::unique_ptr<AuditServer>> AuditServer::Start(const ServeConfig& con
   if (config.reflection) grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder b;
   b.AddListeningPort(config.listen, creds, &s->port_);
+  // gRPC sets SO_REUSEPORT by default: a second server on a port in use would then start too,
+  // and clients would reach either at random. Binding a port in use must fail instead.
+  b.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  // Without BDP probing a stream's receive window stays at gRPC's initial 64 KiB (grown only to
+  // take the message being read): a SubmitCrops stream refused past limits.max_submit_streams
+  // whose client goes on sending cannot park megabytes in the server per stream.
+  b.AddChannelArgument(GRPC_ARG_HTTP2_BDP_PROBE, 0);
   b.SetMaxReceiveMessageSize(static_cast<int>(config.limits.max_message_bytes));
   b.SetMaxSendMessageSize(static_cast<int>(config.limits.max_message_bytes));
   b.RegisterService(s->service_.get());
@@ -65,7 +109,14 @@ StatusOr<std::unique_ptr<AuditServer>> AuditServer::Start(const ServeConfig& con
   b.RegisterService(s->meta_.get());
   s->server_ = b.BuildAndStart();
   if (s->server_ == nullptr || s->port_ == 0) {
-    return Status::Unavailable("server.listen: cannot listen on " + config.listen);
+    std::string why = BindError(config.listen);
+    if (why == std::strerror(EADDRINUSE)) {
+      why +=
+          " (another process, perhaps another `visa serve`, listens there: stop it or choose "
+          "another server.listen)";
+    }
+    return Status::Unavailable("server.listen: cannot listen on " + config.listen +
+                               (why.empty() ? "" : ": " + why));
   }
   return s;
 }

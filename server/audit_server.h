@@ -8,7 +8,8 @@
 //   Log(..., {{"port", std::to_string((*s)->port())}});
 //   (*s)->Shutdown(std::chrono::seconds(5));   // stop accepting; cancel calls after 5 s
 //
-// Errors: INVALID_ARGUMENT (unreadable TLS file), UNAVAILABLE (cannot bind the address).
+// Errors: INVALID_ARGUMENT (unreadable TLS file), UNAVAILABLE (cannot bind the address, naming
+// it and the system's reason; a port another process holds is refused: SO_REUSEPORT is off).
 // Ownership: borrows bank, tokens and work (may be null), which must outlive the server.
 // Thread safety: Shutdown and SetDraining are safe from any thread.
 #ifndef VISA_SERVER_AUDIT_SERVER_H_

@@ -18,7 +18,6 @@ using grpc::CallbackServerContext;
 using Clock = std::chrono::steady_clock;
 
 constexpr size_t kSubmitBatchCrops = 64;
-constexpr size_t kSubmitBatchBytes = 8 << 20;
 constexpr int kMaxListedRejections = 1000;
 constexpr int kDefaultPageSize = 256;
 
@@ -171,12 +170,23 @@ Role RequiredRole(std::string_view method) {
   return Role::kReader;
 }
 
-// ---- SubmitCrops: reads crops, checks each, enqueues them in batches.
-class SubmitReactor final : public grpc::ServerReadReactor<v1::Crop> {
+// ---- SubmitCrops: reads crops, checks each, enqueues them in batches. Raw: each message is
+// parsed here, so that one that is no visa.v1.Crop ends the stream with INVALID_ARGUMENT
+// (gRPC's own parse failure looks like the end of the stream).
+class SubmitReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
  public:
-  SubmitReactor(AuditServiceImpl* service, CallbackServerContext* ctx, v1::SubmitSummary* out)
-      : service_(service), out_(out) {
+  SubmitReactor(AuditServiceImpl* service, CallbackServerContext* ctx, grpc::ByteBuffer* response)
+      : service_(service), response_(response) {
     Status s = AuthorizeCall(*ctx, *service->tokens_, Role::kWriter);
+    if (s.ok()) {
+      counted_ = true;
+      const int64_t open = service->submit_streams_.fetch_add(1) + 1;
+      if (open > service->limits_.max_submit_streams) {
+        s = Status::ResourceExhausted(
+            "SubmitCrops: " + std::to_string(service->limits_.max_submit_streams) +
+            " streams are open already (limits.max_submit_streams); retry when one has finished");
+      }
+    }
     if (!s.ok()) {
       FinishWith(s);
       return;
@@ -190,27 +200,45 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::Crop> {
       FinishWith(Flush());
       return;
     }
-    int64_t index = out_->received();
-    out_->set_received(index + 1);
+    int64_t index = summary_.received();
+    summary_.set_received(index + 1);
+    if (!grpc::SerializationTraits<v1::Crop>::Deserialize(&message_, &crop_).ok()) {
+      Status flushed = Flush();
+      FinishWith(!flushed.ok()
+                     ? flushed
+                     : Status::InvalidArgument(
+                           "crops[" + std::to_string(index) +
+                           "]: not a visa.v1.Crop message; the stream ends here (" +
+                           std::to_string(summary_.accepted()) + " crops before it were queued)"));
+      return;
+    }
+    // The crops held (batch_) never exceed limits.max_stream_buffer_bytes: queue them first
+    // when this one would not fit (a crop alone always fits: the limit >= max_image_bytes).
+    const auto cap = static_cast<size_t>(service_->limits_.max_stream_buffer_bytes);
     StatusOr<CropRecord> rec = CheckSubmittedCrop(crop_, service_->limits_);
+    Status flushed;
     if (!rec.ok()) {
       Reject(index, crop_.record().audit_key(), rec.status().message());
     } else {
+      if (batch_bytes_ + crop_.image().size() > cap) flushed = Flush();
       batch_bytes_ += crop_.image().size();
       batch_.push_back(storage::CropToEnqueue{std::move(*rec), std::move(*crop_.mutable_image())});
       batch_index_.push_back(index);
     }
-    if (batch_.size() >= kSubmitBatchCrops || batch_bytes_ >= kSubmitBatchBytes) {
-      if (Status s = Flush(); !s.ok()) {
-        FinishWith(s);
-        return;
-      }
+    crop_.Clear();
+    if (flushed.ok() && (batch_.size() >= kSubmitBatchCrops || batch_bytes_ >= cap)) {
+      flushed = Flush();
+    }
+    if (!flushed.ok()) {
+      FinishWith(flushed);
+      return;
     }
     ReadNext();
   }
 
   void OnDone() override {
     TakeBackFromGrpc(this);
+    if (counted_) service_->submit_streams_.fetch_sub(1);
     delete this;
   }
 
@@ -218,17 +246,26 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::Crop> {
   // Every hand-over to gRPC goes through these two (grpc_handoff.h).
   void ReadNext() {
     HandOffToGrpc(this);
-    StartRead(&crop_);
+    StartRead(&message_);
   }
   void FinishWith(const Status& s) {
+    if (s.ok()) {
+      bool own = false;
+      if (!grpc::SerializationTraits<v1::SubmitSummary>::Serialize(summary_, response_, &own)
+               .ok()) {
+        HandOffToGrpc(this);
+        Finish(grpc::Status(grpc::StatusCode::INTERNAL, "SubmitCrops: summary not serialized"));
+        return;
+      }
+    }
     HandOffToGrpc(this);
     Finish(ToGrpcStatus(s));
   }
 
   void Reject(int64_t index, const std::string& key, const std::string& reason) {
-    out_->set_rejected(out_->rejected() + 1);
-    if (out_->rejections_size() >= kMaxListedRejections) return;
-    v1::Rejection* r = out_->add_rejections();
+    summary_.set_rejected(summary_.rejected() + 1);
+    if (summary_.rejections_size() >= kMaxListedRejections) return;
+    v1::Rejection* r = summary_.add_rejections();
     r->set_index(index);
     r->set_audit_key(key.substr(0, kMaxAuditKeyLength));
     r->set_reason(reason);
@@ -248,14 +285,15 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::Crop> {
           ++accepted;
           break;
         case storage::EnqueueOutcome::kAlreadyKnown:
-          out_->set_already_known(out_->already_known() + 1);
+          summary_.set_already_known(summary_.already_known() + 1);
           break;
         case storage::EnqueueOutcome::kRejected:
-          Reject(batch_index_[i], batch_[i].crop.audit_key, r.status.message());
+          Reject(batch_index_[i], batch_[i].crop.audit_key,
+                 InStreamTerms(r.status.message(), i, batch_index_[i]));
           break;
       }
     }
-    out_->set_accepted(out_->accepted() + accepted);
+    summary_.set_accepted(summary_.accepted() + accepted);
     if (accepted > 0 && service_->work_ != nullptr) service_->work_->Wake();
     batch_.clear();
     batch_index_.clear();
@@ -263,8 +301,19 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::Crop> {
     return Status::Ok();
   }
 
+  // The bank names a crop by its place in the batch ("crops[2].jpeg: ..."); the caller knows it
+  // by its place in the stream (the rejection's index): say that one.
+  static std::string InStreamTerms(const std::string& reason, size_t in_batch, int64_t in_stream) {
+    const std::string batch_name = "crops[" + std::to_string(in_batch) + "]";
+    if (reason.rfind(batch_name, 0) != 0) return reason;
+    return "crops[" + std::to_string(in_stream) + "]" + reason.substr(batch_name.size());
+  }
+
   AuditServiceImpl* const service_;
-  v1::SubmitSummary* const out_;
+  grpc::ByteBuffer* const response_;
+  bool counted_ = false;  // counted in service_->submit_streams_
+  v1::SubmitSummary summary_;
+  grpc::ByteBuffer message_;
   v1::Crop crop_;
   std::vector<storage::CropToEnqueue> batch_;
   std::vector<int64_t> batch_index_;
@@ -384,8 +433,8 @@ Status AuditServiceImpl::FillProgress(v1::Progress* p) const {
   return Status::Ok();
 }
 
-grpc::ServerReadReactor<v1::Crop>* AuditServiceImpl::SubmitCrops(CallbackServerContext* ctx,
-                                                                 v1::SubmitSummary* summary) {
+grpc::ServerReadReactor<grpc::ByteBuffer>* AuditServiceImpl::SubmitCrops(
+    CallbackServerContext* ctx, grpc::ByteBuffer* summary) {
   return new SubmitReactor(this, ctx, summary);
 }
 
@@ -556,6 +605,11 @@ using grpc::health::v1::HealthCheckResponse;
 
 std::optional<HealthCheckResponse::ServingStatus> HealthOf(const AuditServiceImpl& s,
                                                            const std::string& service) {
+  if (service == kWorkersHealthName) {
+    if (s.work() == nullptr) return std::nullopt;  // a server without workers
+    return s.draining() || !s.work()->Blocked().empty() ? HealthCheckResponse::NOT_SERVING
+                                                        : HealthCheckResponse::SERVING;
+  }
   if (!service.empty() && service != v1::AuditService::service_full_name()) return std::nullopt;
   return s.draining() ? HealthCheckResponse::NOT_SERVING : HealthCheckResponse::SERVING;
 }
@@ -565,7 +619,9 @@ std::optional<HealthCheckResponse::ServingStatus> HealthOf(const AuditServiceImp
 grpc::ServerUnaryReactor* HealthServiceImpl::Check(CallbackServerContext* ctx,
                                                    const grpc::health::v1::HealthCheckRequest* req,
                                                    HealthCheckResponse* resp) {
-  VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, service_->tokens(), "Health.Check"));
+  // No token: a readiness probe (Kubernetes' native grpc probe) sends no headers, and the
+  // answer says only SERVING or not.
+  if (DeadlinePassed(*ctx)) return Done(ctx, Status::DeadlineExceeded("Health.Check: deadline"));
   auto h = HealthOf(*service_, req->service());
   if (!h) return Done(ctx, Status::NotFound("service: unknown '" + req->service() + "'"));
   resp->set_status(*h);
@@ -573,10 +629,7 @@ grpc::ServerUnaryReactor* HealthServiceImpl::Check(CallbackServerContext* ctx,
 }
 
 grpc::ServerWriteReactor<HealthCheckResponse>* HealthServiceImpl::Watch(
-    CallbackServerContext* ctx, const grpc::health::v1::HealthCheckRequest* req) {
-  if (Status s = AuthorizeCall(*ctx, service_->tokens(), Role::kReader); !s.ok()) {
-    return new FinishedWriter<HealthCheckResponse>(s);
-  }
+    CallbackServerContext* /*ctx*/, const grpc::health::v1::HealthCheckRequest* req) {
   std::string name = req->service();
   return new WatchWriter<HealthCheckResponse>(
       &service_->ticker(), std::chrono::milliseconds(100),

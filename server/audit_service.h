@@ -3,10 +3,12 @@
 // streams are reactors, and the watching streams are driven by one shared Ticker.
 //
 //   AuditServiceImpl service(bank, &tokens, limits, worker /*or nullptr*/);
-//   HealthServiceImpl health(&tokens, &service);
+//   HealthServiceImpl health(&service);
 //   builder.RegisterService(&service); builder.RegisterService(&health);
 //
-// Every RPC first checks the caller's token for its role (server/auth.h). Bad input is
+// Every RPC first checks the caller's token for its role (server/auth.h), except
+// grpc.health.v1.Health's Check and Watch: they answer without a token (a Kubernetes grpc
+// readiness probe sends no headers) and say only SERVING, NOT_SERVING or unknown. Bad input is
 // INVALID_ARGUMENT naming the field; an absent audit is NOT_FOUND. Bank errors pass through
 // with their own codes (UNAVAILABLE when the bank is busy: the client may retry).
 //
@@ -31,13 +33,19 @@
 
 namespace visa::server {
 
+// The health service name of the workers (HealthServiceImpl).
+inline constexpr char kWorkersHealthName[] = "visa.workers";
+
 // The role each RPC needs (docs/service.md's table).
 Role RequiredRole(std::string_view method);  // e.g. "SubmitCrops" -> kWriter
 
 // BatchGetAudits is a raw method (its request parsed in the handler, its response the
-// serialized bytes of AuditRecordCache); the wire format is visa.v1's as for every other RPC.
-class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_BatchGetAudits<
-                                   v1::AuditService::CallbackService> {
+// serialized bytes of AuditRecordCache), and so is SubmitCrops (each crop parsed in the handler,
+// so that a message that is no Crop ends the stream with INVALID_ARGUMENT); the wire format is
+// visa.v1's as for every other RPC.
+class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_SubmitCrops<
+                                   v1::AuditService::WithRawCallbackMethod_BatchGetAudits<
+                                       v1::AuditService::CallbackService>> {
  public:
   // cache_bytes: the most record bytes BatchGetAudits keeps in memory (0 = none; see
   // server/audit_record_cache.h).
@@ -53,10 +61,11 @@ class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_Ba
   Status FillProgress(v1::Progress* p) const;
 
   const TokenTable& tokens() const { return *tokens_; }
+  const WorkControl* work() const { return work_; }  // nullptr without workers
   Ticker& ticker() { return ticker_; }
 
-  grpc::ServerReadReactor<v1::Crop>* SubmitCrops(grpc::CallbackServerContext* ctx,
-                                                 v1::SubmitSummary* summary) override;
+  grpc::ServerReadReactor<grpc::ByteBuffer>* SubmitCrops(grpc::CallbackServerContext* ctx,
+                                                         grpc::ByteBuffer* summary) override;
   grpc::ServerUnaryReactor* GetProgress(grpc::CallbackServerContext* ctx,
                                         const v1::GetProgressRequest* req,
                                         v1::Progress* resp) override;
@@ -88,14 +97,18 @@ class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_Ba
   const Limits limits_;
   WorkControl* const work_;
   std::atomic<bool> draining_{false};
+  std::atomic<int64_t> submit_streams_{0};   // SubmitCrops streams open (limits.max_submit_streams)
   std::unique_ptr<AuditRecordCache> cache_;  // BatchGetAudits' read path
   Ticker ticker_;
 };
 
+// Needs no token (see the top of this file).
 class HealthServiceImpl final : public grpc::health::v1::Health::CallbackService {
  public:
-  // Serves "" (the server) and "visa.v1.AuditService"; other names are NOT_FOUND (Check) or
-  // SERVICE_UNKNOWN (Watch), as the protocol says.
+  // Serves "" (the server) and "visa.v1.AuditService": SERVING unless draining, whatever the
+  // VLM endpoints do (queries are served without them); and, on a server with workers,
+  // kWorkersHealthName: NOT_SERVING also while no VLM endpoint answers. Other names are
+  // NOT_FOUND (Check) or SERVICE_UNKNOWN (Watch), as the protocol says.
   explicit HealthServiceImpl(AuditServiceImpl* service) : service_(service) {}
 
   grpc::ServerUnaryReactor* Check(grpc::CallbackServerContext* ctx,

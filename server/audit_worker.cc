@@ -96,6 +96,14 @@ void AuditWorker::Loop() {
       stop = stop_ && in_flight_.empty();
     }
     if (!got.empty()) HandleResults(std::move(got));
+    if (const bool blocked = !vlm_->AnyEndpointHealthy(); blocked != blocked_logged_) {
+      blocked_logged_ = blocked;
+      if (blocked) {
+        Log(LogLevel::kWarn, "worker.blocked", {{"reason", Blocked()}});
+      } else {
+        Log(LogLevel::kInfo, "worker.unblocked", {{"note", "a VLM endpoint answers again"}});
+      }
+    }
     if (stop) {
       std::lock_guard<std::mutex> lock(mu_);
       if (results_.empty()) break;
@@ -163,10 +171,17 @@ void AuditWorker::HandleResults(std::deque<Done> results) {
   for (Done& d : results) {
     const vlm::VlmResult& r = d.result;
     const std::string& key = d.item.crop.audit_key;
-    if (r.status.ok()) {
+    if (r.status.ok() || r.oversized) {
       AuditRecord rec;
       rec.crop = std::move(d.item.crop);
-      CanonicalizeInto(r.content, r.finish_reason, options_.canonicalize, &rec);
+      if (r.oversized) {
+        // An answer, but too long to read: invalid, with the start of what came (bounded).
+        rec.status = AuditStatus::kInvalid;
+        rec.error = r.status.message();
+        rec.raw_response = r.content;
+      } else {
+        CanonicalizeInto(r.content, r.finish_reason, options_.canonicalize, &rec);
+      }
       rec.model = r.model;
       rec.prompt_version = options_.prompt_version;
       rec.endpoint = r.endpoint;
@@ -286,7 +301,14 @@ void AuditWorker::FillProgress(int64_t remaining, v1::Progress* p) const {
     f->set_retries(e.retried);
     f->set_mean_latency_ms(e.mean_latency_ms);
     f->set_healthy(e.breaker == vlm::BreakerState::kClosed);
+    if (e.breaker != vlm::BreakerState::kClosed) f->set_last_error(e.last_error);
   }
+}
+
+std::string AuditWorker::Blocked() const {
+  if (vlm_->AnyEndpointHealthy()) return "";
+  return "no VLM endpoint answers (their circuit breakers are open and probe them); queries are "
+         "served, audits wait";
 }
 
 }  // namespace visa::server

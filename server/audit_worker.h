@@ -9,6 +9,8 @@
 //
 // Outcomes per crop:
 //   answer (any content)            -> audit committed (valid / repaired / invalid), crop done
+//   answer over the client's max_response_bytes -> invalid, error saying so, raw_response the
+//                                      first 4 KiB of the body; crop done
 //   permanent endpoint failure      -> crop failed, with a record of status failed holding
 //                                      the endpoint's reason (Bank::MarkFailed)
 //   retryable failure, attempts left -> lease released: the crop is pending again
@@ -72,6 +74,7 @@ class AuditWorker final : public WorkControl {
   bool paused() const override { return paused_; }
   void Wake() override;
   void FillProgress(int64_t remaining, v1::Progress* p) const override;
+  std::string Blocked() const override;
 
   WorkerCounts counts() const;
   // The last bank error the loop met ("" when none); the loop retries after a pause.
@@ -110,6 +113,8 @@ class AuditWorker final : public WorkControl {
   std::string last_error_;                     // guarded by mu_
   // (steady time, committed) samples for the rate, one per ~second; guarded by mu_.
   std::deque<std::pair<std::chrono::steady_clock::time_point, int64_t>> rate_samples_;
+
+  bool blocked_logged_ = false;  // loop thread only: the last Blocked() state logged
 
   std::thread thread_;
   std::atomic<bool> started_{false};

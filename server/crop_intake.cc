@@ -8,7 +8,25 @@ namespace visa::server {
 
 StatusOr<CropRecord> CheckSubmittedCrop(const v1::Crop& crop, const Limits& limits) {
   if (!crop.has_record()) return Status::InvalidArgument("record: missing");
-  VISA_RETURN_IF_ERROR(ValidateAuditKey(crop.record().audit_key(), "record.audit_key"));
+  const v1::CropRecord& r = crop.record();
+  VISA_RETURN_IF_ERROR(ValidateAuditKey(r.audit_key(), "record.audit_key"));
+  const struct {
+    const std::string& value;
+    size_t max;
+    const char* field;
+  } fields[] = {
+      {r.instance_token(), kMaxTokenFieldBytes, "record.instance_token"},
+      {r.annotation_token(), kMaxTokenFieldBytes, "record.annotation_token"},
+      {r.scene_token(), kMaxTokenFieldBytes, "record.scene_token"},
+      {r.sample_token(), kMaxTokenFieldBytes, "record.sample_token"},
+      {r.scene_name(), kMaxNameFieldBytes, "record.scene_name"},
+      {r.camera(), kMaxNameFieldBytes, "record.camera"},
+      {r.category_name(), kMaxNameFieldBytes, "record.category_name"},
+      {r.visibility_token(), kMaxNameFieldBytes, "record.visibility_token"},
+      {r.image_path(), kMaxImagePathBytes, "record.image_path"},
+      {r.image_hash(), kMaxImageHashBytes, "record.image_hash"},
+  };
+  for (const auto& f : fields) VISA_RETURN_IF_ERROR(ValidateFieldLength(f.value, f.max, f.field));
   StatusOr<CropRecord> rec = FromProto(crop.record());
   if (!rec.ok()) return rec.status().WithContext("record");
   int w = 0, h = 0;

@@ -1,6 +1,7 @@
-// The checks a crop streamed to SubmitCrops passes before it is queued: a valid audit key, an
-// image that decodes as JPEG or PNG within the limits, and a record that agrees with the image
-// (its hash and, when given, its size).
+// The checks a crop streamed to SubmitCrops passes before it is queued: a valid audit key,
+// string fields within their limits (server/limits.h), an image that decodes as JPEG or PNG
+// within the limits, and a record that agrees with the image (its hash and, when given, its
+// size).
 //
 //   StatusOr<CropRecord> r = CheckSubmittedCrop(crop, limits);
 //   // INVALID_ARGUMENT naming the field: "record.audit_key: empty", "image: ...",

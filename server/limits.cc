@@ -73,6 +73,12 @@ Status ValidateAuditKey(std::string_view key, std::string_view field) {
   return Status::Ok();
 }
 
+Status ValidateFieldLength(std::string_view value, size_t max_bytes, std::string_view field) {
+  if (value.size() <= max_bytes) return Status::Ok();
+  return Bad(field,
+             std::to_string(value.size()) + " bytes, the limit is " + std::to_string(max_bytes));
+}
+
 Status ValidateCropImage(std::string_view bytes, int64_t max_bytes, int64_t max_pixels,
                          std::string_view field, int* width, int* height) {
   if (bytes.empty()) return Bad(field, "empty");

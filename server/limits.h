@@ -23,9 +23,24 @@ struct Limits {
   int64_t max_image_pixels = 4096 * 4096;
   int64_t max_batch_keys = 1024;  // BatchGetAudits
   int64_t max_page_size = 1000;   // ListAudits records per page
+  // SubmitCrops streams open at once; one more is RESOURCE_EXHAUSTED.
+  int64_t max_submit_streams = 8;
+  // Bytes of checked crops a SubmitCrops stream holds before it queues them in the bank (at
+  // least max_image_bytes, so that any crop fits): the memory an unfinished stream can keep.
+  int64_t max_stream_buffer_bytes = 8 << 20;
 };
 
 inline constexpr size_t kMaxAuditKeyLength = 256;
+
+// Crop record string fields (bytes). nuScenes tokens are 32 hex digits and names are short: the
+// limits leave room for other datasets while keeping a record small.
+inline constexpr size_t kMaxTokenFieldBytes = 256;  // instance, annotation, scene, sample tokens
+inline constexpr size_t kMaxNameFieldBytes = 256;   // scene_name, camera, category_name, ...
+inline constexpr size_t kMaxImagePathBytes = 4096;  // image_path (PATH_MAX)
+inline constexpr size_t kMaxImageHashBytes = 64;    // image_hash (16 hex digits when valid)
+
+// At most max_bytes bytes: "<field>: 10485760 bytes, the limit is 256".
+Status ValidateFieldLength(std::string_view value, size_t max_bytes, std::string_view field);
 
 // 1..256 characters from [A-Za-z0-9._:/-] (instance tokens and fallback keys
 // "<scene_token>/<frame_index>/<box_index>").

@@ -100,6 +100,9 @@ vlm::VlmClientOptions VlmOptionsOf(const ServeConfig& c) {
   o.connect_timeout_ms = static_cast<int>(c.connect_timeout_s * 1000);
   o.request_timeout_ms = static_cast<int>(c.request_timeout_s * 1000);
   o.max_attempts = static_cast<int>(c.max_attempts);
+  // An endpoint down at start must not keep the queries down: it is probed until it answers.
+  o.open_unreachable_at_start = true;
+  o.max_response_bytes = c.max_response_bytes;
   o.log = [](std::string_view line) {
     Log(LogLevel::kWarn, "vlm.event", {{"message", std::string(line)}});
   };
@@ -192,22 +195,11 @@ int RunServe(const cli::Args& args) {
     wo.prompt_version = AuditPrompt::Get().version;
     wo.start_paused = cfg.start_paused;
     worker = std::make_unique<AuditWorker>(bank->get(), vlm.get(), wo);
-    worker->Start();
-    // The run is recorded in the bank so `visa stats` can report the generation cost.
-    storage::RunInfo run;
-    run.model = cfg.model;
-    for (const std::string& e : cfg.endpoints)
-      run.endpoint += (run.endpoint.empty() ? "" : ",") + e;
-    run.prompt_version = wo.prompt_version;
-    if (StatusOr<std::string> id = (*bank)->BeginRun(run); id.ok()) run_id = *id;
-    Log(LogLevel::kInfo, "worker.started",
-        {{"endpoints", std::to_string(cfg.endpoints.size())},
-         {"max_in_flight", std::to_string(cfg.max_in_flight)},
-         {"prompt_version", wo.prompt_version},
-         {"paused", cfg.start_paused ? "true" : "false"}});
   }
   WorkControl* work = worker.get();
 
+  // Listen before the workers lease anything: a server that cannot bind its address (a port in
+  // use) stops here without having sent a crop.
   cli::InstallInterruptHandlers();
   StatusOr<std::unique_ptr<AuditServer>> server =
       AuditServer::Start(cfg, bank->get(), &tokens, work);
@@ -219,6 +211,21 @@ int RunServe(const cli::Args& args) {
        {"mtls", cfg.tls_client_ca.empty() ? "off" : "on"},
        {"reflection", cfg.reflection ? "on" : "off"},
        {"workers", work ? "on" : "off"}});
+  if (worker) {
+    worker->Start();
+    // The run is recorded in the bank so `visa stats` can report the generation cost.
+    storage::RunInfo run;
+    run.model = cfg.model;
+    for (const std::string& e : cfg.endpoints)
+      run.endpoint += (run.endpoint.empty() ? "" : ",") + e;
+    run.prompt_version = AuditPrompt::Get().version;
+    if (StatusOr<std::string> id = (*bank)->BeginRun(run); id.ok()) run_id = *id;
+    Log(LogLevel::kInfo, "worker.started",
+        {{"endpoints", std::to_string(cfg.endpoints.size())},
+         {"max_in_flight", std::to_string(cfg.max_in_flight)},
+         {"prompt_version", run.prompt_version},
+         {"paused", cfg.start_paused ? "true" : "false"}});
+  }
   if (!cfg.port_file.empty()) {
     std::string tmp = cfg.port_file + ".tmp";
     std::ofstream(tmp) << (*server)->port() << "\n";

@@ -22,6 +22,10 @@ const std::vector<ServeOption>& ServeOptions() {
       {"limits.max_image_pixels", &Limits::max_image_pixels, "largest crop image, pixels"},
       {"limits.max_batch_keys", &Limits::max_batch_keys, "most keys in one BatchGetAudits"},
       {"limits.max_page_size", &Limits::max_page_size, "most records in one ListAudits page"},
+      {"limits.max_submit_streams", &Limits::max_submit_streams,
+       "SubmitCrops streams open at once (one more is RESOURCE_EXHAUSTED)"},
+      {"limits.max_stream_buffer_bytes", &Limits::max_stream_buffer_bytes,
+       "bytes of crops one SubmitCrops stream holds before queuing them (>= max_image_bytes)"},
       {"tls.cert", &ServeConfig::tls_cert, "PEM certificate chain (TLS on with tls.key)"},
       {"tls.key", &ServeConfig::tls_key, "PEM private key"},
       {"tls.client_ca", &ServeConfig::tls_client_ca,
@@ -48,6 +52,9 @@ const std::vector<ServeOption>& ServeOptions() {
       {"vlm.connect_timeout_s", &ServeConfig::connect_timeout_s, "connect timeout, seconds"},
       {"vlm.request_timeout_s", &ServeConfig::request_timeout_s, "request timeout, seconds"},
       {"vlm.max_attempts", &ServeConfig::max_attempts, "attempts per crop before it fails"},
+      {"vlm.max_response_bytes", &ServeConfig::max_response_bytes,
+       "largest answer body read from an endpoint; a longer answer is cut there and the crop "
+       "is invalid"},
       {"vlm.structured_output", &ServeConfig::structured_output,
        "send the answer's JSON schema as response_format"},
       {"workers.lease_s", &ServeConfig::lease_s,
@@ -198,6 +205,16 @@ Status ValidateServeConfig(const ServeConfig& c) {
     return Status::InvalidArgument("server.cache_mb: must be in [0, 1048576]");
   }
   if (c.limits.max_page_size < 1) return Status::InvalidArgument("limits.max_page_size: >= 1");
+  if (c.limits.max_submit_streams < 1) {
+    return Status::InvalidArgument("limits.max_submit_streams: >= 1");
+  }
+  if (c.limits.max_stream_buffer_bytes < c.limits.max_image_bytes) {
+    return Status::InvalidArgument(
+        "limits.max_stream_buffer_bytes: at least limits.max_image_bytes (a crop must fit)");
+  }
+  if (c.max_response_bytes < 1024) {
+    return Status::InvalidArgument("vlm.max_response_bytes: at least 1024");
+  }
   if (c.max_in_flight < 1) return Status::InvalidArgument("vlm.max_in_flight: >= 1");
   if (c.max_attempts < 1) return Status::InvalidArgument("vlm.max_attempts: >= 1");
   if (c.lease_batch < 1) return Status::InvalidArgument("workers.lease_batch: >= 1");

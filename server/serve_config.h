@@ -57,6 +57,9 @@ struct ServeConfig {
   double connect_timeout_s = 5;
   double request_timeout_s = 120;
   int64_t max_attempts = 5;
+  // An answer of 340 tokens is ~2 KB: past this many bytes the body is not read further and the
+  // crop is invalid (a runaway or hostile endpoint costs no more memory or bank space).
+  int64_t max_response_bytes = 64 << 10;
   bool structured_output = false;
   // [workers]
   double lease_s = 300;       // a leased crop returns to pending after this long

@@ -92,6 +92,29 @@ TEST(ServeConfigTest, ValidationCatchesCrossOptionMistakes) {
   c = ok;
   c.limits.max_image_bytes = c.limits.max_message_bytes;
   EXPECT_EQ(ValidateServeConfig(c).message().rfind("limits.max_image_bytes", 0), 0u);
+  c = ok;
+  c.limits.max_stream_buffer_bytes = c.limits.max_image_bytes - 1;
+  EXPECT_EQ(ValidateServeConfig(c).message().rfind("limits.max_stream_buffer_bytes", 0), 0u);
+  c = ok;
+  c.limits.max_submit_streams = 0;
+  EXPECT_EQ(ValidateServeConfig(c).message().rfind("limits.max_submit_streams", 0), 0u);
+  c = ok;
+  c.max_response_bytes = 100;
+  EXPECT_EQ(ValidateServeConfig(c).message().rfind("vlm.max_response_bytes", 0), 0u);
+}
+
+TEST(ServeConfigTest, EdgeLimitsHaveBoundedDefaultsAndKeys) {
+  ServeConfig c;
+  EXPECT_EQ(c.max_response_bytes, 64 << 10);  // a 340-token answer is ~2 KB
+  EXPECT_GE(c.limits.max_stream_buffer_bytes, c.limits.max_image_bytes);
+  Status s = LoadServeConfigString(
+      "[limits]\nmax_submit_streams = 3\nmax_stream_buffer_bytes = 9000000\n"
+      "[vlm]\nmax_response_bytes = 4096\n",
+      "visa.toml", &c);
+  ASSERT_TRUE(s.ok()) << s.ToString();
+  EXPECT_EQ(c.limits.max_submit_streams, 3);
+  EXPECT_EQ(c.limits.max_stream_buffer_bytes, 9000000);
+  EXPECT_EQ(c.max_response_bytes, 4096);
 }
 
 }  // namespace

@@ -6,6 +6,8 @@
 #ifndef VISA_SERVER_WORK_CONTROL_H_
 #define VISA_SERVER_WORK_CONTROL_H_
 
+#include <string>
+
 #include "visa/v1/audit_service.pb.h"
 
 namespace visa::server {
@@ -21,6 +23,8 @@ class WorkControl {
   // Rate, ETA, paused, draining and the per-endpoint figures (the counts are filled by the
   // caller from the bank; `remaining` is pending + leased).
   virtual void FillProgress(int64_t remaining, v1::Progress* p) const = 0;
+  // Why the workers cannot audit now, or "" when they can (e.g. no VLM endpoint answers).
+  virtual std::string Blocked() const = 0;
 };
 
 }  // namespace visa::server

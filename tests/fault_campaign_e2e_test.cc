@@ -1,4 +1,4 @@
-// The fault campaign (issue 13): generation over a generated nuScenes dataset (visa_gen_dataset
+// The fault campaign: generation over a generated nuScenes dataset (visa_gen_dataset
 // + visa extract) by the real `visa serve` against the VLM simulator with every fault kind on at
 // once, while the server is SIGKILLed 10 times at random moments of its work and restarted. At
 // the end:
@@ -38,9 +38,11 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 constexpr int kKills = 10;
-// Twelve fault kinds at 7.5% each: 90% of the simulator's answers are faulty in some way
-// (12 kinds at 10% would exceed 100%).
-constexpr const char* kFaultRate = "0.075";
+// Thirteen fault kinds at 7% each: 91% of the simulator's answers are faulty in some way
+// (13 kinds at 10% would exceed 100%).
+constexpr const char* kFaultRate = "0.07";
+// An oversized answer's content: far beyond the server's vlm.max_response_bytes (64 KiB).
+constexpr int64_t kOversizedBytes = int64_t{64} << 20;
 constexpr int kStallMs = 1500;  // beyond the server's 1 s request timeout
 
 uint64_t CampaignSeed() {
@@ -65,11 +67,14 @@ std::vector<CropRecord> ExtractDataset(const std::string& dir) {
 }
 
 std::vector<std::string> SimArgs() {
-  std::vector<std::string> args = {
-      "--stall-ms", std::to_string(kStallMs), "--retry-after-s", "1", "--latency-ms",
-      "20",         "--latency-dist",         "exponential"};
-  for (const char* f : {"400", "429", "500", "503", "stall", "drop", "truncated", "invalid-json",
-                        "wrong-types", "unknown-class", "out-of-range", "missing-fields"}) {
+  std::vector<std::string> args = {"--stall-ms",        std::to_string(kStallMs),
+                                   "--retry-after-s",   "1",
+                                   "--latency-ms",      "20",
+                                   "--latency-dist",    "exponential",
+                                   "--oversized-bytes", std::to_string(kOversizedBytes)};
+  for (const char* f :
+       {"400", "429", "500", "503", "stall", "drop", "truncated", "invalid-json", "wrong-types",
+        "unknown-class", "out-of-range", "missing-fields", "oversized"}) {
     args.push_back(std::string("--rate-") + f);
     args.push_back(kFaultRate);
   }
@@ -222,6 +227,7 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
                   .ok());
   EXPECT_EQ(duplicates, 0);
   std::map<std::string, int> by_status;
+  int oversized_records = 0;
   for (const CropRecord& c : crops) {
     SCOPED_TRACE(c.audit_key);
     auto it = records.find(c.audit_key);
@@ -238,14 +244,18 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
       EXPECT_EQ(bank->GetItem(c.audit_key)->state, storage::CropState::kFailed);
     } else {
       EXPECT_FALSE(r.raw_response.empty()) << "an answered crop keeps the raw answer";
+      // Bounded by vlm.max_response_bytes (an oversized answer keeps its first 4 KiB).
+      EXPECT_LE(r.raw_response.size(), size_t{64} << 10);
       EXPECT_EQ(r.endpoint, sim.base_url());
       if (r.status == AuditStatus::kInvalid) {
         EXPECT_FALSE(r.error.empty());
+        oversized_records += r.error.find("vlm.max_response_bytes") != std::string::npos;
       }
       EXPECT_EQ(bank->GetItem(c.audit_key)->state, storage::CropState::kDone);
     }
   }
   EXPECT_EQ(records.size(), crops.size()) << "records for keys that were never submitted";
+  EXPECT_GT(oversized_records, 0) << "no crop ended with an oversized answer";
 
   // ---- the simulator's log: nothing sent for a crop after its audit was committed.
   // The record's completed_unix_ms is read just before its commit transaction, on the same

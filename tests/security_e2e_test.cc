@@ -5,6 +5,7 @@
 // input" in storage/sql_text_test.cc.
 #include <arpa/inet.h>
 #include <dirent.h>
+#include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 #include <ifaddrs.h>
 #include <netinet/in.h>
@@ -18,7 +19,11 @@
 #include <sstream>
 #include <thread>
 
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
 #include "core/record_json.h"
+#include "server/proto_convert.h"
 #include "tests/service_harness.h"
 #include "tests/tooling/sim_process.h"
 
@@ -214,6 +219,176 @@ TEST_F(SecurityTest, OversizeAndUndecodableInputIsRefusedNamingTheLimit) {
       << refused.status().ToString();
   // The server is still serving.
   EXPECT_TRUE(s.Client(TestRole::kReader)->GetProgress().ok());
+  fs::remove_all(dir);
+}
+
+// ---- an endpoint's answer is read up to vlm.max_response_bytes, and no further.
+
+// Bytes of the files under `dir`.
+int64_t BytesUnder(const std::string& dir) {
+  int64_t n = 0;
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    if (e.is_regular_file()) n += static_cast<int64_t>(e.file_size());
+  }
+  return n;
+}
+
+// Every answer is a chat completion of 48 MiB (a model that never stops, or a hostile
+// endpoint), 4 in flight at a time. Before the cap each was buffered whole (memory grew by
+// hundreds of MiB), parsed and stored: the bank grew by 48 MiB a crop, and GetAudit of those
+// keys failed with RESOURCE_EXHAUSTED for ever. Now the body is cut at 64 KiB (the default of
+// vlm.max_response_bytes): the crop is invalid saying so, once (not retried), with at most the
+// first 4 KiB of what came as its raw answer.
+TEST_F(SecurityTest, OversizedAnswersAreCutAtTheLimitAndStoredBounded) {
+  const std::string dir = MakeTempDir("security_oversized");
+  constexpr int kCrops = 8;
+  std::vector<CropRecord> crops = WriteCropDataset(dir, kCrops);
+  SimProcess sim = SimProcess::Start(
+      VISA_SIM_BIN, {"--rate-oversized", "1", "--oversized-bytes", std::to_string(48 << 20)}, 9);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  ServerProcess s = ServerProcess::Start(
+      dir,
+      {"--vlm-endpoints", sim.base_url(), "--vlm-max-in-flight", "4", "--workers-drain-s", "5"});
+  ASSERT_GT(s.port(), 0);
+  const double rss_at_start = ProcessMemoryMib(s.child().pid(), "VmRSS");
+  auto w = s.Client(TestRole::kWriter);
+  auto sub = w->StartSubmit(std::chrono::seconds(30));
+  for (const CropRecord& c : crops) ASSERT_TRUE(sub->Write(c, ReadFile(dir + "/" + c.image_path)));
+  StatusOr<v1::SubmitSummary> sum = sub->Finish();
+  ASSERT_TRUE(sum.ok()) << sum.status().ToString();
+  ASSERT_EQ(sum->accepted(), kCrops);
+  auto reader = s.Client(TestRole::kReader);
+  int64_t done = 0;
+  for (auto until = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+       std::chrono::steady_clock::now() < until && done < kCrops;) {
+    StatusOr<v1::Progress> p = reader->GetProgress();
+    if (p.ok()) done = p->done() + p->failed();
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_EQ(done, kCrops) << s.log();
+  const double peak = ProcessMemoryMib(s.child().pid());  // VmHWM
+  std::cout << "server RSS at start " << rss_at_start << " MiB, peak " << peak << " MiB\n";
+  EXPECT_LT(peak - rss_at_start, 64) << "an oversized answer was buffered";
+  for (const CropRecord& c : crops) {
+    StatusOr<AuditRecord> r = reader->GetAudit(c.audit_key);
+    ASSERT_TRUE(r.ok()) << c.audit_key << ": " << r.status().ToString();
+    EXPECT_EQ(r->status, AuditStatus::kInvalid);
+    EXPECT_NE(r->error.find("longer than vlm.max_response_bytes (65536 bytes)"), std::string::npos)
+        << r->error;
+    EXPECT_FALSE(r->raw_response.empty());
+    EXPECT_LE(r->raw_response.size(), 4096u);
+    EXPECT_EQ(r->raw_response.rfind("{\"id\":\"chatcmpl-sim-", 0), 0u) << r->raw_response;
+  }
+  EXPECT_LT(BytesUnder(dir + "/bank"), int64_t{8} << 20) << "the bank holds oversized answers";
+  // One request per crop: an oversized answer is not retried (greedy decoding repeats it).
+  const std::vector<nlohmann::json> log = sim.Log();
+  EXPECT_EQ(log.size(), static_cast<size_t>(kCrops));
+  for (const nlohmann::json& e : log) EXPECT_EQ(e.value("outcome", ""), "oversized");
+  s.child().Kill(SIGTERM);
+  EXPECT_EQ(s.child().Wait(), 0) << s.log();
+  fs::remove_all(dir);
+}
+
+// ---- SubmitCrops streams: how many at once, and what an unfinished one may hold.
+
+// A JPEG of noise (incompressible): about `side` x `side` x 1.5 bytes at quality 90.
+std::string NoiseJpeg(int side, int seed) {
+  cv::Mat m(side, side, CV_8UC3);
+  cv::theRNG().state = static_cast<uint64_t>(seed);
+  cv::randu(m, 0, 255);
+  std::vector<unsigned char> buf;
+  cv::imencode(".jpg", m, buf, {cv::IMWRITE_JPEG_QUALITY, 90});
+  return std::string(buf.begin(), buf.end());
+}
+
+// 50 writers open SubmitCrops streams that never finish, each sending ~7 MB of valid crops.
+// Before: all were served, each holding its crops in memory until 8 MiB or the end (50 such
+// streams took the server from 62 to 475 MB). Now: past limits.max_submit_streams (4 here) a
+// stream is RESOURCE_EXHAUSTED naming the limit, and an open stream queues its crops whenever
+// limits.max_stream_buffer_bytes (2 MB here) would be exceeded, so it holds no more.
+TEST_F(SecurityTest, SubmitStreamsAreCappedAndAnUnfinishedStreamHoldsBoundedMemory) {
+  const std::string dir = MakeTempDir("security_streams");
+  std::vector<CropRecord> crops = WriteCropDataset(dir, 1);
+  ServerProcess s = ServerProcess::Start(
+      dir, {"--limits-max-submit-streams", "4", "--limits-max-stream-buffer-bytes", "2000000",
+            "--limits-max-image-bytes", "2000000"});
+  ASSERT_GT(s.port(), 0);
+  const std::string image = NoiseJpeg(700, 1);
+  ASSERT_GT(image.size(), 400000u);
+  ASSERT_LT(image.size(), 2000000u);
+  const int per_stream = static_cast<int>(7000000 / image.size());
+  CropRecord base = crops[0];
+  base.image_hash = "";
+  base.crop_width = base.crop_height = 0;
+  auto channel = grpc::CreateChannel(s.address(), grpc::InsecureChannelCredentials());
+  auto stub = v1::AuditService::NewStub(channel);
+  struct Stream {
+    std::unique_ptr<grpc::ClientContext> ctx = std::make_unique<grpc::ClientContext>();
+    v1::SubmitSummary sum;
+    std::unique_ptr<grpc::ClientWriter<v1::Crop>> w;
+  };
+  const double rss_at_start = ProcessMemoryMib(s.child().pid(), "VmRSS");
+  auto reader = s.Client(TestRole::kReader);
+  std::vector<Stream> streams(50);
+  for (size_t i = 0; i < streams.size(); ++i) {
+    Stream& st = streams[i];
+    st.ctx->AddMetadata("authorization", "Bearer " + TokenOf(TestRole::kWriter));
+    st.ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(120));
+    st.w = stub->SubmitCrops(st.ctx.get(), &st.sum);
+    for (int k = 0; k < per_stream; ++k) {
+      v1::Crop c;
+      CropRecord r = base;
+      r.audit_key = r.instance_token = "stream" + std::to_string(i) + "-crop" + std::to_string(k);
+      server::ToProto(r, c.mutable_record());
+      c.set_image(image);
+      if (!st.w->Write(c)) break;  // refused: the server has ended the stream
+    }
+    if (i == 3) {
+      // The four open streams, unfinished, hold at most a buffer each: the rest of what they
+      // sent is queued already (before, nothing was until 8 MiB or the end).
+      const int64_t held = 2000000 / static_cast<int64_t>(image.size());
+      int64_t queued = 0;
+      for (auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+           std::chrono::steady_clock::now() < until && queued < 4 * (per_stream - held);) {
+        StatusOr<v1::Progress> p = reader->GetProgress();
+        if (p.ok()) queued = p->total();
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      }
+      EXPECT_GE(queued, 4 * (per_stream - held)) << "unfinished streams hold their crops";
+    }
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // the server reads what came
+  // 50 streams of ~7 MB held whole would be 350 MB; a refused stream that goes on sending
+  // gets no more than gRPC's initial flow-control window into the server.
+  const double rss = ProcessMemoryMib(s.child().pid(), "VmRSS");
+  std::cout << "server RSS at start " << rss_at_start << " MiB, with 50 unfinished streams " << rss
+            << " MiB (" << per_stream << " crops of " << image.size() << " bytes each)\n";
+  EXPECT_LT(rss - rss_at_start, 64) << "unfinished streams hold their crops";
+  for (size_t i = 4; i < streams.size(); ++i) {
+    streams[i].w->WritesDone();
+    grpc::Status st = streams[i].w->Finish();
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED)
+        << i << ": " << st.error_message();
+    EXPECT_NE(st.error_message().find("limits.max_submit_streams"), std::string::npos)
+        << st.error_message();
+  }
+  for (size_t i = 0; i < 4; ++i) {
+    streams[i].w->WritesDone();
+    grpc::Status st = streams[i].w->Finish();
+    ASSERT_TRUE(st.ok()) << i << ": " << st.error_message();
+    EXPECT_EQ(streams[i].sum.accepted(), per_stream);
+  }
+  StatusOr<v1::Progress> p = reader->GetProgress();
+  ASSERT_TRUE(p.ok());
+  EXPECT_EQ(p->total(), 4 * per_stream);
+  // A slot is free again once a stream has finished.
+  auto w = s.Client(TestRole::kWriter)->StartSubmit(std::chrono::seconds(30));
+  CropRecord again = base;
+  again.audit_key = again.instance_token = "after-the-streams";
+  ASSERT_TRUE(w->Write(again, image));
+  StatusOr<v1::SubmitSummary> sum = w->Finish();
+  ASSERT_TRUE(sum.ok()) << sum.status().ToString();
+  EXPECT_EQ(sum->accepted(), 1);
   fs::remove_all(dir);
 }
 

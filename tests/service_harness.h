@@ -59,6 +59,10 @@ AuditRecord SampleAudit(const CropRecord& crop, int i);
 // `r` as a read in `view` returns it (server/audit_view.h: ToProto, InView, FromProto).
 AuditRecord InView(const AuditRecord& r, v1::AuditView view);
 
+// A figure of /proc/<pid>/status in MiB: "VmHWM" (peak resident set, the default) or "VmRSS";
+// -1 when unreadable.
+double ProcessMemoryMib(pid_t pid, const std::string& field = "VmHWM");
+
 // The q-quantile (0..1, nearest rank below) of latencies, 0 for none (benchmarks, load runs).
 double Percentile(std::vector<double> v, double q);
 

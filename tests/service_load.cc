@@ -33,15 +33,6 @@ namespace {
 using namespace visa;
 using Clock = std::chrono::steady_clock;
 
-// VmHWM (peak resident set) of a process, MiB; -1 when unreadable.
-double PeakRssMib(pid_t pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
-  for (std::string line; std::getline(in, line);) {
-    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
-  }
-  return -1;
-}
-
 struct ClientFigures {
   std::vector<double> latency_ms;
   int64_t found = 0, missing = 0, errors = 0;
@@ -149,7 +140,7 @@ int main(int argc, char** argv) {
   for (std::thread& t : threads) t.join();
   const double elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
   const int64_t finished_after = Finished(progress.get());
-  const double peak_rss = PeakRssMib(server.child().pid());
+  const double peak_rss = visa::testing::ProcessMemoryMib(server.child().pid());
 
   std::vector<double> all;
   int64_t errors = 0, found = 0, missing = 0;

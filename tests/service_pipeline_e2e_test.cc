@@ -220,6 +220,76 @@ TEST(ServicePipelineTest, SigtermDrainsAndLeavesNothingLeased) {
   std::filesystem::remove_all(dir);
 }
 
+// An endpoint down at start used to stop `visa serve` from starting, queries included. Now: with
+// one of two down it starts, serves queries and audits with the one that answers (the other
+// is unhealthy in progress, with its reason); with none it still starts and serves queries,
+// and says so (log, health "visa.workers" NOT_SERVING while "" stays SERVING, progress); when
+// the endpoint comes up on its address, the breaker's probe finds it and the crops are audited.
+TEST(ServicePipelineTest, EndpointsDownAtStartKeepQueriesUpAndAuditWithTheOthers) {
+  SimProcess live = SimProcess::Start(VISA_SIM_BIN, {}, 21);
+  SimProcess dead = SimProcess::Start(VISA_SIM_BIN, {}, 22);
+  ASSERT_TRUE(live.ok() && dead.ok()) << live.error() << dead.error();
+  const std::string dead_url = dead.base_url();
+  const int dead_port = dead.port();
+  dead.child().Kill(SIGKILL);
+  dead.child().Wait();
+  auto health = [](client::AuditClient* c, const std::string& service) {
+    StatusOr<std::string> h = c->HealthCheck(service);
+    return h.ok() ? *h : h.status().ToString();
+  };
+  {
+    std::string dir = MakeTempDir("pipeline_one_down");
+    WriteCropDataset(dir, 30, 6);
+    ServerProcess s =
+        ServerProcess::Start(dir, {"--vlm-endpoints", live.base_url() + "," + dead_url,
+                                   "--vlm-connect-timeout-s", "1", "--workers-drain-s", "5"});
+    ASSERT_GT(s.port(), 0) << "refused to start with one endpoint of two down";
+    ASSERT_EQ(Submit(s, dir).exit_code, 0);
+    auto reader = s.Client(TestRole::kReader);
+    v1::Progress p = WaitUntilDone(reader.get(), 30);
+    EXPECT_EQ(p.done(), 30);
+    ASSERT_EQ(p.endpoints_size(), 2);
+    EXPECT_TRUE(p.endpoints(0).healthy());
+    EXPECT_EQ(p.endpoints(0).successes(), 30);
+    EXPECT_FALSE(p.endpoints(1).healthy());
+    EXPECT_NE(p.endpoints(1).last_error().find("GET /models"), std::string::npos)
+        << p.endpoints(1).last_error();
+    EXPECT_EQ(health(reader.get(), ""), "SERVING");
+    EXPECT_EQ(health(reader.get(), "visa.workers"), "SERVING");
+    EXPECT_NE(s.log().find("unreachable at start"), std::string::npos) << s.log();
+    s.child().Kill(SIGTERM);
+    EXPECT_EQ(s.child().Wait(), 0) << s.log();
+    std::filesystem::remove_all(dir);
+  }
+  std::string dir = MakeTempDir("pipeline_all_down");
+  WriteCropDataset(dir, 10, 7);
+  ServerProcess s = ServerProcess::Start(
+      dir, {"--vlm-endpoints", dead_url, "--vlm-connect-timeout-s", "1", "--workers-drain-s", "5"});
+  ASSERT_GT(s.port(), 0) << "refused to start with its only endpoint down";
+  ASSERT_EQ(Submit(s, dir).exit_code, 0);
+  auto reader = s.Client(TestRole::kReader);
+  StatusOr<v1::Progress> p = reader->GetProgress();
+  ASSERT_TRUE(p.ok()) << p.status().ToString();
+  EXPECT_EQ(p->pending(), 10);
+  ASSERT_EQ(p->endpoints_size(), 1);
+  EXPECT_FALSE(p->endpoints(0).healthy());
+  EXPECT_FALSE(p->endpoints(0).last_error().empty());
+  EXPECT_TRUE(reader->GetStats().ok());
+  EXPECT_EQ(health(reader.get(), ""), "SERVING") << "queries are served";
+  EXPECT_EQ(health(reader.get(), "visa.workers"), "NOT_SERVING");
+  EXPECT_NE(s.log().find("event=worker.blocked"), std::string::npos) << s.log();
+  // The endpoint comes up where it was configured: probed, then audited.
+  SimProcess revived = SimProcess::Start(VISA_SIM_BIN, {"--port", std::to_string(dead_port)}, 23);
+  ASSERT_TRUE(revived.ok()) << revived.error();
+  v1::Progress done = WaitUntilDone(reader.get(), 10);
+  EXPECT_EQ(done.done(), 10);
+  EXPECT_EQ(health(reader.get(), "visa.workers"), "SERVING");
+  EXPECT_NE(s.log().find("event=worker.unblocked"), std::string::npos) << s.log();
+  s.child().Kill(SIGTERM);
+  EXPECT_EQ(s.child().Wait(), 0) << s.log();
+  std::filesystem::remove_all(dir);
+}
+
 // While SIGTERM's drain waits for the requests in flight, the server still answers, and says
 // so: health NOT_SERVING (for "" and for visa.v1.AuditService), progress `draining`. Before
 // the signal it was SERVING. The simulator's 3 s latency keeps the drain open long enough.

@@ -2,6 +2,7 @@
 // bank are read back through GetAudit, BatchGetAudits, ListAudits and GetStats; SubmitCrops
 // queues real JPEG crops; and the auth and bad-input matrices assert each status code.
 #include <grpcpp/grpcpp.h>
+#include <grpcpp/impl/rpc_method.h>
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
@@ -337,7 +338,9 @@ TEST_F(ServiceQueryTest, DeadlinesAreHonoured) {
   EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(3));
 }
 
-// ---- the auth matrix: every RPC x no token / reader / writer / admin.
+// ---- the auth matrix: every RPC x no token / reader / writer / admin. Health (Check, Watch)
+// needs no token (needed = kNone): a Kubernetes grpc readiness probe sends no headers; every
+// other RPC needs its role.
 
 struct Stubs {
   v1::AuditService::Stub* audit;
@@ -427,12 +430,12 @@ std::vector<RpcCase> RpcCases(const std::string& dir, const std::vector<CropReco
          v1::RetryFailedReply out;
          return st.audit->RetryFailed(ctx, v1::RetryFailedRequest(), &out);
        }},
-      {"Health.Check", TestRole::kReader, grpc::StatusCode::OK,
+      {"Health.Check", TestRole::kNone, grpc::StatusCode::OK,
        [](const Stubs& st, grpc::ClientContext* ctx) {
          grpc::health::v1::HealthCheckResponse out;
          return st.health->Check(ctx, grpc::health::v1::HealthCheckRequest(), &out);
        }},
-      {"Health.Watch", TestRole::kReader, grpc::StatusCode::DEADLINE_EXCEEDED,
+      {"Health.Watch", TestRole::kNone, grpc::StatusCode::DEADLINE_EXCEEDED,
        [finish_stream](const Stubs& st, grpc::ClientContext* ctx) {
          grpc::health::v1::HealthCheckResponse out;
          return finish_stream(st.health->Watch(ctx, grpc::health::v1::HealthCheckRequest()), &out);
@@ -466,7 +469,9 @@ TEST_F(ServiceQueryTest, AuthMatrix) {
         if (wrong_token) ctx.AddMetadata("authorization", "Bearer not-a-known-token-123456");
         grpc::Status s = rpc.call(stubs, &ctx);
         grpc::StatusCode want;
-        if (role == TestRole::kNone) {
+        if (rpc.needed == TestRole::kNone) {
+          want = rpc.when_allowed;  // health: a probe without headers must pass
+        } else if (role == TestRole::kNone) {
           want = grpc::StatusCode::UNAUTHENTICATED;
         } else if (static_cast<int>(role) < static_cast<int>(rpc.needed)) {
           want = grpc::StatusCode::PERMISSION_DENIED;
@@ -628,6 +633,12 @@ TEST_F(ServiceQueryTest, SubmitRejectsBadCropsByReasonAndKeepsTheGoodOnes) {
       {[](CropRecord* c, std::string*) { c->image_hash = "0000000000000000"; },
        "record.image_hash"},
       {[](CropRecord* c, std::string*) { c->crop_width += 1; }, "record.crop_width"},
+      {[](CropRecord* c, std::string*) { c->category_name = std::string(300000, 'c'); },
+       "record.category_name: 300000 bytes, the limit is 256"},
+      {[](CropRecord* c, std::string*) { c->scene_token = std::string(1000, 's'); },
+       "record.scene_token: 1000 bytes, the limit is 256"},
+      {[](CropRecord* c, std::string*) { c->image_path = std::string(5000, 'p'); },
+       "record.image_path: 5000 bytes, the limit is 4096"},
   };
   auto s = w->StartSubmit(std::chrono::seconds(30));
   int i = 0;
@@ -661,6 +672,32 @@ TEST_F(ServiceQueryTest, ASecondServerOnTheSameBankRefusesToStart) {
   EXPECT_NE(r.err.find("another `visa serve` is working this bank"), std::string::npos) << r.err;
 }
 
+// gRPC turns SO_REUSEPORT on by default: a second server on the port of a running one (another
+// bank) bound it too, logged serve.listening, and clients reached either at random. It must
+// refuse to start, naming the address, and leave the first one serving.
+TEST_F(ServiceQueryTest, ASecondServerOnAPortInUseRefusesToStart) {
+  const std::string dir = MakeTempDir("service_query_port");
+  WriteTokenFiles(dir);
+  const std::string address = server_->address();
+  // coreutils' timeout ends a second server that runs (exit 124) instead of hanging the test.
+  RunResult second = RunProcess({"/usr/bin/timeout", "20", VISA_BIN, "serve", "--server-listen",
+                                 address, "--bank-dir", dir + "/bank", "--auth-reader-tokens-file",
+                                 dir + "/reader.tokens"});
+  const std::string& log = second.err;
+  ASSERT_NE(second.exit_code, 124) << "a second server ran on " << address << ":\n" << log;
+  EXPECT_EQ(second.exit_code, 1) << log;
+  EXPECT_NE(log.find("server.listen: cannot listen on " + address), std::string::npos) << log;
+  EXPECT_NE(log.find("in use"), std::string::npos) << log;
+  EXPECT_EQ(log.find("serve.listening"), std::string::npos) << log;
+  // Every call still reaches the first server (its bank holds the audits).
+  auto c = server_->Client(TestRole::kReader);
+  for (int i = 0; i < 20; ++i) {
+    StatusOr<AuditRecord> r = c->GetAudit((*audits_)[0].key());
+    ASSERT_TRUE(r.ok()) << r.status().ToString();
+  }
+  std::filesystem::remove_all(dir);
+}
+
 TEST_F(ServiceQueryTest, ServeNamesTheBadOption) {
   struct Case {
     std::vector<std::string> args;
@@ -691,6 +728,99 @@ TEST_F(ServiceQueryTest, ServeNamesTheBadOption) {
     EXPECT_EQ(r.exit_code, c.exit_code) << c.message << ": " << r.err;
     EXPECT_NE(r.err.find(c.message), std::string::npos) << r.err;
   }
+}
+
+// A SubmitCrops stream whose client sends raw bytes: the messages of `frames`, each either a
+// serialized Crop or bytes that are none. Returns the call's status and fills *sum on OK.
+grpc::Status SubmitRaw(const std::string& address, const std::vector<std::string>& frames,
+                       v1::SubmitSummary* sum) {
+  auto channel = grpc::CreateChannel(address, grpc::InsecureChannelCredentials());
+  grpc::ClientContext ctx;
+  ctx.AddMetadata("authorization", "Bearer " + TokenOf(TestRole::kWriter));
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+  grpc::ByteBuffer response;
+  const grpc::internal::RpcMethod method("/visa.v1.AuditService/SubmitCrops",
+                                         grpc::internal::RpcMethod::CLIENT_STREAMING);
+  std::unique_ptr<grpc::ClientWriter<grpc::ByteBuffer>> w(
+      grpc::internal::ClientWriterFactory<grpc::ByteBuffer>::Create(channel.get(), method, &ctx,
+                                                                    &response));
+  for (const std::string& f : frames) {
+    grpc::Slice slice(f);
+    if (!w->Write(grpc::ByteBuffer(&slice, 1))) break;
+  }
+  w->WritesDone();
+  grpc::Status st = w->Finish();
+  if (st.ok()) {
+    EXPECT_TRUE(grpc::SerializationTraits<v1::SubmitSummary>::Deserialize(&response, sum).ok());
+  }
+  return st;
+}
+
+std::string CropFrame(const CropRecord& r, const std::string& image) {
+  v1::Crop c;
+  server::ToProto(r, c.mutable_record());
+  c.set_image(image);
+  return c.SerializeAsString();
+}
+
+// A message that is no Crop used to end the stream with OK, dropping it and every crop after
+// it without a word. Now the call ends with INVALID_ARGUMENT naming its place; the crops before
+// it are queued, the ones after it are not read.
+TEST_F(ServiceQueryTest, SubmitEndsWithInvalidArgumentAtAMessageThatIsNoCrop) {
+  CropRecord before = (*crops_)[kCrops - 2];
+  before.audit_key = before.instance_token = "before-the-garbage";
+  CropRecord after = before;
+  after.audit_key = after.instance_token = "after-the-garbage";
+  const std::string image = ImageOf(*dir_, (*crops_)[kCrops - 2]);
+  // Field 1 (record) holding bytes that are no CropRecord: a tag with field number 0.
+  const std::string garbage("\x0a\x02\x07\x07", 4);
+  v1::Crop probe;
+  ASSERT_FALSE(probe.ParseFromString(garbage));
+  v1::SubmitSummary sum;
+  grpc::Status st = SubmitRaw(server_->address(),
+                              {CropFrame(before, image), garbage, CropFrame(after, image)}, &sum);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << st.error_message();
+  EXPECT_EQ(st.error_message().rfind("crops[1]: not a visa.v1.Crop message", 0), 0u)
+      << st.error_message();
+  EXPECT_NE(st.error_message().find("1 crops before it were queued"), std::string::npos)
+      << st.error_message();
+  // The crop before it is queued (submitting it again finds it known), the one after it is not.
+  v1::SubmitSummary again;
+  ASSERT_TRUE(SubmitRaw(server_->address(), {CropFrame(before, image)}, &again).ok());
+  EXPECT_EQ(again.already_known(), 1);
+  v1::SubmitSummary later;
+  ASSERT_TRUE(SubmitRaw(server_->address(), {CropFrame(after, image)}, &later).ok());
+  EXPECT_EQ(later.accepted(), 1) << "the crop after the garbage was queued";
+}
+
+// The bank names a crop it refuses by its place in the batch; the server queues a stream in
+// batches of 64, so a refusal in the second batch said "crops[2]" with index 66. The reason now
+// names the crop as its index does.
+TEST_F(ServiceQueryTest, ARejectionInALaterBatchNamesItsPlaceInTheStream) {
+  const CropRecord& a = (*crops_)[kCrops - 3];
+  const CropRecord& b = (*crops_)[kCrops - 4];
+  const std::string image_a = ImageOf(*dir_, a), image_b = ImageOf(*dir_, b);
+  CropRecord conflict = a;
+  conflict.audit_key = conflict.instance_token = "queued-with-another-image";
+  v1::SubmitSummary first;
+  ASSERT_TRUE(SubmitRaw(server_->address(), {CropFrame(conflict, image_a)}, &first).ok());
+  ASSERT_EQ(first.accepted(), 1);
+  std::vector<std::string> frames;
+  for (int i = 0; i < 66; ++i) {
+    CropRecord fill = a;
+    fill.audit_key = fill.instance_token = "batch-filler-" + std::to_string(i);
+    frames.push_back(CropFrame(fill, image_a));
+  }
+  CropRecord other = b;  // the same key with another image: the bank refuses it
+  other.audit_key = other.instance_token = conflict.audit_key;
+  frames.push_back(CropFrame(other, image_b));
+  v1::SubmitSummary sum;
+  grpc::Status st = SubmitRaw(server_->address(), frames, &sum);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  EXPECT_EQ(sum.accepted(), 66);
+  ASSERT_EQ(sum.rejections_size(), 1);
+  EXPECT_EQ(sum.rejections(0).index(), 66);
+  EXPECT_EQ(sum.rejections(0).reason().rfind("crops[66]", 0), 0u) << sum.rejections(0).reason();
 }
 
 // An independent client: Python with Debian's python3-grpcio, discovering the API by reflection.

@@ -35,6 +35,15 @@ SimProcess StartSim(const std::vector<std::string>& args, uint64_t seed = 1) {
   return SimProcess::Start(VISA_SIM_BIN, args, seed);
 }
 
+// The base URL of a simulator that was started and killed: its port refuses connections.
+std::string DeadUrl() {
+  SimProcess dead = StartSim({});
+  EXPECT_TRUE(dead.ok()) << dead.error();
+  dead.child().Kill(SIGKILL);
+  dead.child().Wait();
+  return dead.base_url();
+}
+
 VlmClientOptions FastOptions(const SimProcess& sim, int limit = 4) {
   VlmClientOptions o;
   o.endpoints = {{sim.base_url(), limit}};
@@ -325,6 +334,63 @@ TEST(VlmClientE2E, ContentFaultsArriveAsAnswersForCanonicalization) {
   }
 }
 
+// A 200 answer of 32 MiB (sent chunked, as made) is read up to max_response_bytes and no
+// further: oversized, permanent, one attempt, the first 4 KiB kept; the endpoint stays healthy.
+TEST(VlmClientE2E, AnOversizedAnswerIsCutAtTheLimit) {
+  SimProcess sim = StartSim({"--rate-oversized", "1", "--oversized-bytes", "33554432"});
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  VlmClientOptions o = FastOptions(sim);
+  o.max_response_bytes = 16 << 10;
+  auto client = MustCreate(o);
+  ASSERT_NE(client, nullptr);
+  VlmResult r = client->Call(Crop(ObjectClass::kBus, 3));
+  EXPECT_TRUE(r.oversized);
+  EXPECT_TRUE(r.permanent);
+  EXPECT_EQ(r.status.code(), StatusCode::kResourceExhausted);
+  EXPECT_NE(r.status.message().find("longer than vlm.max_response_bytes (16384 bytes)"),
+            std::string::npos)
+      << r.status.ToString();
+  EXPECT_NE(r.status.message().find(sim.base_url()), std::string::npos);
+  EXPECT_EQ(r.attempts, 1);
+  EXPECT_EQ(r.http_status, 200);
+  EXPECT_EQ(r.content.size(), 4096u);
+  EXPECT_EQ(r.content.rfind("{\"id\":\"chatcmpl-sim-", 0), 0u) << r.content.substr(0, 80);
+  ClientStats st = client->Stats();
+  EXPECT_EQ(st.endpoints[0].breaker, BreakerState::kClosed);
+  EXPECT_EQ(st.failed_permanent, 1);
+}
+
+// Unreachable at start: Create fails, unless open_unreachable_at_start, when the endpoint starts
+// with its breaker open (no capacity while it is the only one) and the others get the work.
+TEST(VlmClientE2E, AnEndpointUnreachableAtStartCanStartOpen) {
+  SimProcess good = StartSim({});
+  ASSERT_TRUE(good.ok()) << good.error();
+  const std::string dead = DeadUrl();
+  VlmClientOptions o = FastOptions(good);
+  o.endpoints = {{dead, 4}, {good.base_url(), 4}};
+  EXPECT_EQ(VlmClient::Create(o).status().code(), StatusCode::kUnavailable);
+  o.open_unreachable_at_start = true;
+  auto client = MustCreate(o);
+  ASSERT_NE(client, nullptr);
+  EXPECT_TRUE(client->AnyEndpointHealthy());
+  EXPECT_EQ(client->FreeCapacity(), 4);
+  VlmResult r = client->Call(Crop(ObjectClass::kCar, 1));
+  EXPECT_TRUE(r.status.ok()) << r.status.ToString();
+  ClientStats st = client->Stats();
+  EXPECT_NE(st.endpoints[0].breaker, BreakerState::kClosed);
+  EXPECT_NE(st.endpoints[0].last_error.find("GET /models"), std::string::npos);
+  // Alone, it leaves the client without capacity; a wrong model still fails Create.
+  o.endpoints = {{dead, 4}};
+  auto alone = MustCreate(o);
+  ASSERT_NE(alone, nullptr);
+  EXPECT_FALSE(alone->AnyEndpointHealthy());
+  EXPECT_EQ(alone->FreeCapacity(), 0);
+  SimProcess other = StartSim({"--model", "llava-hf/llava-1.5-7b-hf"});
+  ASSERT_TRUE(other.ok());
+  o.endpoints = {{other.base_url(), 4}};
+  EXPECT_EQ(VlmClient::Create(o).status().code(), StatusCode::kFailedPrecondition);
+}
+
 TEST(VlmClientE2E, StartupNamesWhatTheEndpointServes) {
   SimProcess sim = StartSim({"--model", "llava-hf/llava-1.5-7b-hf"});
   ASSERT_TRUE(sim.ok()) << sim.error();
@@ -456,12 +522,9 @@ TEST(VlmClientE2E, CircuitBreakerPausesAFailingEndpointAndProbesIt) {
 
 TEST(VlmClientE2E, ADeadEndpointIsRoutedAround) {
   SimProcess good = StartSim({});
-  SimProcess dead = StartSim({});
-  ASSERT_TRUE(good.ok() && dead.ok());
-  dead.child().Kill(SIGKILL);
-  dead.child().Wait();
+  ASSERT_TRUE(good.ok()) << good.error();
   VlmClientOptions o = FastOptions(good);
-  o.endpoints = {{dead.base_url(), 4}, {good.base_url(), 4}};
+  o.endpoints = {{DeadUrl(), 4}, {good.base_url(), 4}};
   o.check_models_at_start = false;
   o.breaker_failure_threshold = 2;
   auto client = MustCreate(o);

@@ -22,7 +22,9 @@ Status GrpcAuditSource::CheckServing() {
   StatusOr<std::string> h = client_->HealthCheck();
   if (!h.ok()) return h.status();
   if (*h != "SERVING") return Status::Unavailable("the audit server is " + *h);
-  return Status::Ok();
+  // Health needs no token: an empty BatchGetAudits (a reader call that reads nothing) checks it.
+  v1::BatchGetAuditsResponse none;
+  return client_->BatchGetRaw({}, &none, view_);
 }
 
 }  // namespace visa::trainer

@@ -28,8 +28,9 @@ class GrpcAuditSource final : public AuditSource {
   static StatusOr<std::unique_ptr<GrpcAuditSource>> Connect(
       const client::ClientOptions& o, v1::AuditView view = v1::AUDIT_VIEW_TRAINING);
   Status BatchGet(const std::vector<std::string>& keys, std::vector<AuditRecord>* found) override;
-  // One Health.Check call with the token: OK when the server serves, UNAVAILABLE when it cannot
-  // be reached or is draining, UNAUTHENTICATED / PERMISSION_DENIED for a bad token. Connect
+  // One Health.Check call, then an empty BatchGetAudits with the token (health needs none): OK
+  // when the server serves, UNAVAILABLE when it cannot be reached or is draining,
+  // UNAUTHENTICATED / PERMISSION_DENIED for a bad token. Connect
   // itself never touches the network, so this is how a caller fails early and clearly.
   Status CheckServing();
 

@@ -42,6 +42,8 @@ spec:
           args: [serve, --config, /etc/visa/visa.toml]
           ports:
             - {name: grpc, containerPort: 50051}
+          # The native grpc probe sends no token: grpc.health.v1.Health answers without one
+          # (SERVING, or NOT_SERVING while draining); every other RPC needs a token.
           readinessProbe:
             grpc: {port: 50051}
             periodSeconds: 10

@@ -47,7 +47,7 @@ class AuditSource:
         first non-comment line of `token_file`, else $VISA_TOKEN. TLS when `tls_ca` (PEM file)
         is given, mutual TLS with `tls_cert` and `tls_key`. `timeout` (seconds) per RPC.
 
-        With check=True (default) one health check is made here, so that a bad token
+        With check=True (default) the health and the token are checked here, so that a bad token
         (PermissionError) or an unreachable server (ConnectionError) fails at once rather than
         at the first batch. ValueError for a malformed address or an empty token file.
 

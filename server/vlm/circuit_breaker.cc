@@ -49,6 +49,11 @@ void CircuitBreaker::OnProbeResult(bool ok, Clock::time_point now) {
   Open(now);
 }
 
+void CircuitBreaker::ForceOpen(Clock::time_point now) {
+  failures_ = threshold_;
+  Open(now);
+}
+
 void CircuitBreaker::Open(Clock::time_point now) {
   state_ = BreakerState::kOpen;
   ++opens_;

@@ -46,6 +46,9 @@ class CircuitBreaker {
   void OnProbeStarted();
   // ok: closes on trial. Otherwise re-opens with a doubled cool-down.
   void OnProbeResult(bool ok, Clock::time_point now);
+  // Opens now whatever the count (an endpoint found unreachable at start): probed when the
+  // cool-down ends, and closed on trial by a good probe as after any opening.
+  void ForceOpen(Clock::time_point now);
 
  private:
   void Open(Clock::time_point now);

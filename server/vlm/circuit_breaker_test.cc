@@ -51,6 +51,20 @@ TEST(CircuitBreaker, GoodProbeClosesOnTrialBadProbeDoublesTheCoolDown) {
   EXPECT_EQ(b.opens(), 4);
 }
 
+TEST(CircuitBreaker, ForceOpenPausesAtOnceAndAGoodProbeCloses) {
+  CircuitBreaker b(5, 100, 1000);
+  auto t = CircuitBreaker::Clock::now();
+  b.ForceOpen(t);
+  EXPECT_EQ(b.state(), BreakerState::kOpen);
+  EXPECT_FALSE(b.AllowsWork());
+  EXPECT_EQ(b.opens(), 1);
+  EXPECT_FALSE(b.ProbeDue(t + milliseconds(99)));
+  ASSERT_TRUE(b.ProbeDue(t + milliseconds(100)));
+  b.OnProbeStarted();
+  b.OnProbeResult(true, t);
+  EXPECT_TRUE(b.AllowsWork());
+}
+
 TEST(CircuitBreaker, Names) {
   EXPECT_EQ(BreakerStateName(BreakerState::kClosed), "closed");
   EXPECT_EQ(BreakerStateName(BreakerState::kOpen), "open");

@@ -14,6 +14,7 @@
 #include <unordered_map>
 #include <utility>
 
+#include "core/utf8.h"
 #include "server/vlm/api_key.h"
 #include "server/vlm/chat_json.h"
 #include "server/vlm/retry_policy.h"
@@ -27,10 +28,36 @@ double MsBetween(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double, std::milli>(b - a).count();
 }
 
+// A response body, read up to `limit` bytes: past it the write callback keeps the first
+// `limit` bytes, sets `over` and stops the transfer (libcurl ends it with CURLE_WRITE_ERROR),
+// so nothing larger is ever buffered.
+struct BodySink {
+  std::string data;
+  size_t limit = 0;
+  bool over = false;
+  void Reset(size_t max_bytes) {
+    data.clear();
+    limit = max_bytes;
+    over = false;
+  }
+};
+
 size_t AppendBody(char* data, size_t size, size_t n, void* out) {
-  static_cast<std::string*>(out)->append(data, size * n);
-  return size * n;
+  auto* sink = static_cast<BodySink*>(out);
+  const size_t len = size * n;
+  if (len > sink->limit - sink->data.size()) {
+    sink->data.append(data, sink->limit - sink->data.size());
+    sink->over = true;
+    return 0;
+  }
+  sink->data.append(data, len);
+  return len;
 }
+
+// A GET /models answer is a short list; a longer one is not read.
+constexpr size_t kMaxModelsBytes = 1 << 20;
+// What an oversized answer keeps of its body (VlmResult::content).
+constexpr size_t kOversizedPrefixBytes = 4096;
 
 // Keeps the value of a Retry-After header of the current answer.
 size_t ReadHeader(char* data, size_t size, size_t n, void* out) {
@@ -74,7 +101,7 @@ struct Job {
   int attempts = 0;
   int endpoint = -1;  // of the current or last attempt
   CURL* easy = nullptr;
-  std::string response;
+  BodySink response;
   std::string retry_after;
   char errbuf[CURL_ERROR_SIZE] = {};
   VlmResult result;  // the last attempt's outcome so far
@@ -89,7 +116,7 @@ struct Endpoint {
   int in_flight = 0;
   CircuitBreaker breaker{5, 1000, 60000};
   CURL* probe = nullptr;  // in flight when not null
-  std::string probe_body;
+  BodySink probe_body;
   char probe_errbuf[CURL_ERROR_SIZE] = {};
 };
 
@@ -115,12 +142,14 @@ Status FetchModels(const std::string& models_url, const std::string& display, cu
                    int connect_timeout_ms, int timeout_ms, std::vector<std::string>* ids) {
   CURL* e = curl_easy_init();
   if (e == nullptr) return Status::Internal("curl_easy_init failed");
-  std::string body;
+  BodySink sink;
+  sink.Reset(kMaxModelsBytes);
+  const std::string& body = sink.data;
   char errbuf[CURL_ERROR_SIZE] = {};
   curl_easy_setopt(e, CURLOPT_URL, models_url.c_str());
   curl_easy_setopt(e, CURLOPT_HTTPHEADER, headers);
   curl_easy_setopt(e, CURLOPT_WRITEFUNCTION, AppendBody);
-  curl_easy_setopt(e, CURLOPT_WRITEDATA, &body);
+  curl_easy_setopt(e, CURLOPT_WRITEDATA, &sink);
   curl_easy_setopt(e, CURLOPT_CONNECTTIMEOUT_MS, static_cast<long>(connect_timeout_ms));
   curl_easy_setopt(e, CURLOPT_TIMEOUT_MS, static_cast<long>(timeout_ms));
   curl_easy_setopt(e, CURLOPT_NOSIGNAL, 1L);
@@ -130,6 +159,10 @@ Status FetchModels(const std::string& models_url, const std::string& display, cu
   curl_easy_getinfo(e, CURLINFO_RESPONSE_CODE, &http);
   curl_easy_cleanup(e);
   const std::string where = "VLM endpoint " + display + ": GET /models";
+  if (sink.over) {
+    return Status::FailedPrecondition(where + " answered more than " +
+                                      std::to_string(kMaxModelsBytes) + " bytes");
+  }
   if (rc != CURLE_OK) {
     return Status::Unavailable(where +
                                " failed: " + (errbuf[0] != 0 ? errbuf : curl_easy_strerror(rc)));
@@ -190,19 +223,34 @@ class VlmClient::Loop {
     curl_slist_free_all(headers_);
   }
 
-  // Checks every endpoint's model list (blocking).
-  Status CheckModels() {
-    for (const auto& ep : endpoints_) {
+  // Checks every endpoint's model list (blocking). With open_unreachable, an endpoint that
+  // cannot be reached starts with its breaker open (probed by the loop) instead of failing.
+  Status CheckModels(bool open_unreachable) {
+    for (size_t i = 0; i < endpoints_.size(); ++i) {
+      Endpoint* ep = endpoints_[i].get();
       std::vector<std::string> ids;
-      VISA_RETURN_IF_ERROR(FetchModels(ep->models_url, ep->display, headers_,
-                                       options_.connect_timeout_ms,
-                                       std::max(options_.probe_timeout_ms, 1000), &ids));
+      Status got = FetchModels(ep->models_url, ep->display, headers_, options_.connect_timeout_ms,
+                               std::max(options_.probe_timeout_ms, 1000), &ids);
+      if (!got.ok() && open_unreachable && got.code() == StatusCode::kUnavailable) {
+        ep->breaker.ForceOpen(Clock::now());
+        SetBreakerFigures(i);
+        const std::string why = Redact(got.message());
+        {
+          std::lock_guard<std::mutex> lock(stats_mu_);
+          figures_[i].s.last_error = why;
+        }
+        Log("vlm: endpoint " + ep->display + ": unreachable at start (" + why +
+            "); circuit breaker open, probing GET /models until it answers");
+        continue;
+      }
+      VISA_RETURN_IF_ERROR(got);
       if (std::find(ids.begin(), ids.end(), options_.model) == ids.end()) {
         return Status::FailedPrecondition(
             "VLM endpoint " + ep->display + " does not serve model '" + options_.model +
             "'; it serves: " + (ids.empty() ? std::string("nothing") : JoinNames(ids)));
       }
     }
+    UpdateCapacity();
     return Status::Ok();
   }
 
@@ -236,6 +284,7 @@ class VlmClient::Loop {
   }
 
   int FreeCapacity() const { return std::max(0, capacity_.load() - outstanding_.load()); }
+  bool AnyEndpointHealthy() const { return capacity_.load() > 0; }
   int Outstanding() const { return outstanding_.load(); }
 
   ClientStats Stats() const {
@@ -383,7 +432,7 @@ class VlmClient::Loop {
     CURL* easy = TakeEasy();
     c->easy = easy;
     c->endpoint = e;
-    c->response.clear();
+    c->response.Reset(static_cast<size_t>(options_.max_response_bytes));
     c->retry_after.clear();
     c->attempt_start = now;
     ++c->attempts;
@@ -442,8 +491,33 @@ class VlmClient::Loop {
 
     FailureClass failure;
     std::string why;
+    const std::string& body = c->response.data;
+    if (c->response.over && http == 200) {
+      // Greedy decoding gives the same answer again: not retried, and the endpoint is alive.
+      ep.breaker.OnSuccess();
+      {
+        std::lock_guard<std::mutex> lock(stats_mu_);
+        fig.s.in_flight = ep.in_flight;
+        ++fig.s.succeeded;
+        fig.s.consecutive_failures = 0;
+      }
+      r.http_status = 200;
+      r.oversized = true;
+      r.permanent = true;
+      int replaced = 0;  // stored as text: valid UTF-8, cut at a character
+      r.content = RepairUtf8(Utf8Prefix(body, kOversizedPrefixBytes), &replaced);
+      r.status = Status::ResourceExhausted(
+          "answer from " + ep.display + " longer than vlm.max_response_bytes (" +
+          std::to_string(options_.max_response_bytes) + " bytes); not read further");
+      Finish(c, now);
+      return;
+    }
+    if (c->response.over && http != 0) {
+      rc = CURLE_OK;  // an error page cut at the limit: the status says enough
+      r.http_status = http;
+    }
     if (rc == CURLE_OK && http == 200) {
-      StatusOr<ChatCompletion> cc = ParseChatCompletion(c->response);
+      StatusOr<ChatCompletion> cc = ParseChatCompletion(body);
       if (cc.ok()) {
         ep.breaker.OnSuccess();
         {
@@ -480,7 +554,7 @@ class VlmClient::Loop {
             (c->errbuf[0] != 0 ? c->errbuf : curl_easy_strerror(rc));
     } else {
       failure = ClassifyHttpStatus(http);
-      r.server_message = Redact(ServerMessage(c->response));
+      r.server_message = Redact(ServerMessage(body));
       why = "HTTP " + std::to_string(http) + " from " + ep.display + ": " + r.server_message;
     }
     why = Redact(std::move(why));
@@ -634,7 +708,7 @@ class VlmClient::Loop {
       ep.breaker.OnProbeStarted();
       CURL* e = TakeEasy();
       ep.probe = e;
-      ep.probe_body.clear();
+      ep.probe_body.Reset(kMaxModelsBytes);
       SetCommon(e, ep.models_url, ep.probe_errbuf);
       curl_easy_setopt(e, CURLOPT_WRITEDATA, &ep.probe_body);
       curl_easy_setopt(e, CURLOPT_TIMEOUT_MS, static_cast<long>(options_.probe_timeout_ms));
@@ -646,12 +720,14 @@ class VlmClient::Loop {
   void OnProbeDone(int i, CURLcode rc, int http, Clock::time_point now) {
     Endpoint& ep = *endpoints_[i];
     std::string why;
-    if (rc != CURLE_OK) {
+    if (ep.probe_body.over) {
+      why = "answered more than " + std::to_string(kMaxModelsBytes) + " bytes";
+    } else if (rc != CURLE_OK) {
       why = ep.probe_errbuf[0] != 0 ? ep.probe_errbuf : curl_easy_strerror(rc);
     } else if (http != 200) {
-      why = "HTTP " + std::to_string(http) + ": " + ServerMessage(ep.probe_body);
+      why = "HTTP " + std::to_string(http) + ": " + ServerMessage(ep.probe_body.data);
     } else {
-      StatusOr<std::vector<std::string>> ids = ParseModelList(ep.probe_body);
+      StatusOr<std::vector<std::string>> ids = ParseModelList(ep.probe_body.data);
       if (!ids.ok()) {
         why = ids.status().message();
       } else if (std::find(ids->begin(), ids->end(), options_.model) == ids->end()) {
@@ -742,6 +818,9 @@ StatusOr<std::unique_ptr<VlmClient>> VlmClient::Create(VlmClientOptions o) {
   if (o.model.empty()) return Status::InvalidArgument("VLM client: model is empty");
   if (o.max_attempts < 1) return Status::InvalidArgument("VLM client: max_attempts must be >= 1");
   if (o.max_tokens < 1) return Status::InvalidArgument("VLM client: max_tokens must be >= 1");
+  if (o.max_response_bytes < 1024) {
+    return Status::InvalidArgument("VLM client: max_response_bytes must be >= 1024");
+  }
   if (o.connect_timeout_ms < 1 || o.request_timeout_ms < 1 || o.probe_timeout_ms < 1 ||
       o.queue_timeout_ms < 1) {
     return Status::InvalidArgument("VLM client: timeouts must be >= 1 ms");
@@ -764,8 +843,9 @@ StatusOr<std::unique_ptr<VlmClient>> VlmClient::Create(VlmClientOptions o) {
     }
   }
   const bool check = o.check_models_at_start;
+  const bool open_unreachable = o.open_unreachable_at_start;
   auto loop = std::make_unique<Loop>(std::move(o), std::move(*key), std::move(params));
-  if (check) VISA_RETURN_IF_ERROR(loop->CheckModels());
+  if (check) VISA_RETURN_IF_ERROR(loop->CheckModels(open_unreachable));
   VISA_RETURN_IF_ERROR(loop->Start());
   return std::unique_ptr<VlmClient>(new VlmClient(std::move(loop)));
 }
@@ -795,6 +875,7 @@ VlmResult VlmClient::Call(VlmRequest request) {
 }
 
 int VlmClient::FreeCapacity() const { return loop_->FreeCapacity(); }
+bool VlmClient::AnyEndpointHealthy() const { return loop_->AnyEndpointHealthy(); }
 int VlmClient::Outstanding() const { return loop_->Outstanding(); }
 ClientStats VlmClient::Stats() const { return loop_->Stats(); }
 void VlmClient::Shutdown(std::chrono::milliseconds deadline) { loop_->Shutdown(deadline); }

@@ -16,7 +16,8 @@
 // `max_attempts` attempts. 400, 401, 403, 404, 422 (and other 4xx, and 501) are permanent: no
 // retry, the server's message is kept. A 200 answer is a success whatever its content: a
 // truncated answer (finish_reason "length") or a malformed JSON is core's canonicalization's
-// business, not a transport error.
+// business, not a transport error. An answer body is read up to max_response_bytes and no
+// further (VlmResult::oversized).
 //
 // Circuit breaker: after `breaker_failure_threshold` consecutive retryable failures (not 429)
 // an endpoint is paused ("open") for a cool-down that doubles on each re-open; then it is probed
@@ -24,7 +25,8 @@
 // work again, on trial (one more failure re-opens it).
 //
 // At start (Create), `GET {base_url}/models` of every endpoint must list the configured model;
-// otherwise Create fails naming the endpoint and what it serves.
+// otherwise Create fails naming the endpoint and what it serves (an unreachable endpoint may
+// start with its breaker open instead: open_unreachable_at_start).
 //
 // Usage (the audit server's worker loop):
 //   VlmClientOptions o;
@@ -92,6 +94,12 @@ struct VlmClientOptions {
   std::string json_schema;
   std::string schema_name = "visa_audit";
 
+  // The most bytes of an answer's body read (any HTTP status). Past it the transfer is stopped
+  // and nothing more is buffered: a 200 answer is then `oversized` (below; not retried: greedy
+  // decoding answers the same again), an error page is classified by its status as usual. A
+  // 340-token answer is ~2 KB.
+  int64_t max_response_bytes = 64 << 10;
+
   // Per attempt.
   int connect_timeout_ms = 5000;
   int request_timeout_ms = 120000;  // total, connect included
@@ -115,6 +123,11 @@ struct VlmClientOptions {
 
   // GET /models at Create must list `model` (turn off only in tests of the breaker).
   bool check_models_at_start = true;
+  // An endpoint that cannot be reached at Create (connection refused, timeout, 5xx) starts
+  // with its circuit breaker open and is probed like any other, instead of failing Create; one
+  // that answers without the model, or refuses the key, still fails it. With every endpoint
+  // unreachable the client starts with no capacity (AnyEndpointHealthy() false).
+  bool open_unreachable_at_start = false;
 
   // Seed of the backoff jitter (0 = from the clock).
   uint64_t jitter_seed = 0;
@@ -139,10 +152,15 @@ struct VlmResult {
   //   UNAVAILABLE (5xx, connection errors, no healthy endpoint), RESOURCE_EXHAUSTED (429),
   //   DEADLINE_EXCEEDED (timeouts) after max_attempts -> permanent == false
   //   CANCELLED (shutdown)                              -> permanent == false
+  //   RESOURCE_EXHAUSTED with oversized (200 answer over max_response_bytes) -> permanent
   // The message names the endpoint, the HTTP status and the server's own message.
   Status status;
   bool permanent = false;      // retrying the same request will not help
   std::string server_message;  // the error body's "message", verbatim ("" when none)
+
+  // A 200 answer longer than max_response_bytes: status RESOURCE_EXHAUSTED saying so,
+  // permanent, and `content` holds the first 4 KiB of the body (not parsed).
+  bool oversized = false;
 
   std::string content;        // choices[0].message.content (the model's raw text)
   std::string finish_reason;  // "stop", "length", ...
@@ -215,6 +233,8 @@ class VlmClient {
   // of max_in_flight of endpoints whose breaker is not open, minus the requests outstanding
   // (queued, in flight or waiting to retry). Never negative. A worker loop leases this many.
   int FreeCapacity() const;
+  // Whether some endpoint's breaker lets work through (false: none answers; probes go on).
+  bool AnyEndpointHealthy() const;
   // Requests submitted whose done has not been called yet.
   int Outstanding() const;
 

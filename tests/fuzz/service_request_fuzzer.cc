@@ -2,8 +2,8 @@
 // AuditServiceImpl, HealthServiceImpl and MetaServiceImpl on a gRPC server in this process, over
 // one real bank (two shards, 64 stored audits) in a temporary directory, called through an
 // in-process channel. Each input is one call:
-//   byte 0, low 4 bits   the RPC (Rpc below: every AuditService RPC, both health RPCs and
-//                        Meta.GetVersion)
+//   byte 0, low 4 bits   the RPC (Rpc below: every AuditService RPC, both health RPCs,
+//                        Meta.GetVersion, and SubmitCrops with the rest sent unparsed)
 //   byte 0, bits 4..6    the caller: no token, reader, writer, admin, an unknown token
 //   the rest             the request message, protobuf wire format (SubmitCrops sends the
 //                        crop twice: the second is "already known" or rejected again)
@@ -12,10 +12,11 @@
 // crash, no sanitizer report", it checks, and traps when it does not hold:
 //   - no call fails with UNKNOWN or INTERNAL (bad input is INVALID_ARGUMENT / NOT_FOUND ...);
 //   - a caller without a token is UNAUTHENTICATED, an unknown token UNAUTHENTICATED, a reader
-//     calling SubmitCrops or an admin RPC PERMISSION_DENIED;
+//     calling SubmitCrops or an admin RPC PERMISSION_DENIED; health answers every caller;
 //   - every error has a message, and no message carries a token the request did not spell.
 // Seeds: tests/fuzz/corpus/service_request/ (written by make_fuzz_seeds.cc).
 #include <grpcpp/grpcpp.h>
+#include <grpcpp/impl/rpc_method.h>
 
 #include <cstddef>
 #include <cstdint>
@@ -57,6 +58,7 @@ enum Rpc {
   kHealthCheck,
   kHealthWatch,
   kGetVersion,
+  kSubmitRawBytes,  // SubmitCrops with the body as the message, parsed or not
   kNumRpcs
 };
 
@@ -68,6 +70,7 @@ struct Service {
   std::unique_ptr<visa::server::HealthServiceImpl> health;
   std::unique_ptr<visa::server::MetaServiceImpl> meta;
   std::unique_ptr<grpc::Server> server;
+  std::shared_ptr<grpc::Channel> channel;
   std::unique_ptr<visa::v1::AuditService::Stub> stub;
   std::unique_ptr<grpc::health::v1::Health::Stub> health_stub;
   std::unique_ptr<visa::v1::Meta::Stub> meta_stub;
@@ -110,10 +113,10 @@ Service& TheService() {
     b.RegisterService(s->meta.get());
     s->server = b.BuildAndStart();
     if (s->server == nullptr) std::abort();
-    auto channel = s->server->InProcessChannel(grpc::ChannelArguments());
-    s->stub = visa::v1::AuditService::NewStub(channel);
-    s->health_stub = grpc::health::v1::Health::NewStub(channel);
-    s->meta_stub = visa::v1::Meta::NewStub(channel);
+    s->channel = s->server->InProcessChannel(grpc::ChannelArguments());
+    s->stub = visa::v1::AuditService::NewStub(s->channel);
+    s->health_stub = grpc::health::v1::Health::NewStub(s->channel);
+    s->meta_stub = visa::v1::Meta::NewStub(s->channel);
     return s;
   }();
   return *s;
@@ -201,6 +204,26 @@ grpc::Status Call(Service& s, Rpc rpc, const std::string& body, grpc::ClientCont
         if (st.ok()) Check(!out->version().empty() && !out->git_revision().empty());
         return st;
       });
+    case kSubmitRawBytes: {
+      // The bytes as they came: a message that is no Crop must end the call with
+      // INVALID_ARGUMENT naming it, never OK.
+      grpc::ByteBuffer response;
+      const grpc::internal::RpcMethod method("/visa.v1.AuditService/SubmitCrops",
+                                             grpc::internal::RpcMethod::CLIENT_STREAMING);
+      std::unique_ptr<grpc::ClientWriter<grpc::ByteBuffer>> w(
+          grpc::internal::ClientWriterFactory<grpc::ByteBuffer>::Create(s.channel.get(), method,
+                                                                        ctx, &response));
+      grpc::Slice slice(body);
+      w->Write(grpc::ByteBuffer(&slice, 1));
+      w->WritesDone();
+      grpc::Status st = w->Finish();
+      v1::Crop crop;
+      if (st.ok()) Check(crop.ParseFromString(body));
+      if (st.error_code() == grpc::StatusCode::INVALID_ARGUMENT && !crop.ParseFromString(body)) {
+        Check(st.error_message().rfind("crops[0]: not a visa.v1.Crop message", 0) == 0);
+      }
+      return st;
+    }
     case kNumRpcs:
       break;
   }
@@ -234,9 +257,14 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (body.find(kTokens[t]) == std::string::npos)
       Check(st.error_message().find(kTokens[t]) == std::string::npos);
   }
-  if (caller == 0 || caller == 4) Check(st.error_code() == grpc::StatusCode::UNAUTHENTICATED);
-  const bool needs_writer =
-      rpc == kSubmitCrops || rpc == kPause || rpc == kResume || rpc == kRetryFailed;
+  // Health answers anyone (a readiness probe sends no token); every other RPC needs one.
+  const bool health = rpc == kHealthCheck || rpc == kHealthWatch;
+  if (health) Check(st.error_code() != grpc::StatusCode::UNAUTHENTICATED);
+  if (!health && (caller == 0 || caller == 4)) {
+    Check(st.error_code() == grpc::StatusCode::UNAUTHENTICATED);
+  }
+  const bool needs_writer = rpc == kSubmitCrops || rpc == kSubmitRawBytes || rpc == kPause ||
+                            rpc == kResume || rpc == kRetryFailed;
   if (caller == 1 && needs_writer) Check(st.error_code() == grpc::StatusCode::PERMISSION_DENIED);
   return 0;
 }

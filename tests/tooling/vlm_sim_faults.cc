@@ -18,7 +18,8 @@ constexpr std::string_view kNames[kNumFaults] = {"ok",
                                                  "wrong_types",
                                                  "unknown_class",
                                                  "out_of_range",
-                                                 "missing_fields"};
+                                                 "missing_fields",
+                                                 "oversized"};
 
 }  // namespace
 

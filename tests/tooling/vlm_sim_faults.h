@@ -36,11 +36,12 @@ enum class Fault : uint8_t {
   kUnknownClass,   // a class outside the taxonomy
   kOutOfRange,     // numbers outside [0,1]
   kMissingFields,  // required fields left out
+  kOversized,      // a 200 chat completion of SimOptions::oversized_bytes (chunked, sent as made)
 };
-inline constexpr int kNumFaults = 13;
+inline constexpr int kNumFaults = 14;
 inline constexpr int FaultIndex(Fault f) { return static_cast<int>(f); }
 // "ok", "http_400", "http_429", "http_500", "http_503", "stall", "drop", "truncated",
-// "invalid_json", "wrong_types", "unknown_class", "out_of_range", "missing_fields".
+// "invalid_json", "wrong_types", "unknown_class", "out_of_range", "missing_fields", "oversized".
 std::string_view FaultName(Fault f);
 std::optional<Fault> FaultFromName(std::string_view name);
 

@@ -35,6 +35,7 @@ constexpr RateFlag kRateFlags[] = {
     {"rate-unknown-class", Fault::kUnknownClass},
     {"rate-out-of-range", Fault::kOutOfRange},
     {"rate-missing-fields", Fault::kMissingFields},
+    {"rate-oversized", Fault::kOversized},
 };
 
 int Fail(const std::string& msg) {
@@ -56,7 +57,8 @@ int main(int argc, char** argv) {
   std::string port_file, api_key_file, latency_dist = "fixed", overload = "queue",
                                        error_shape = "new";
   int64_t port = 0, seed = 0, stall_ms = o.stall_ms, retry_after_s = o.retry_after_s,
-          max_concurrency = 0, threads = o.threads, max_faults = -1;
+          max_concurrency = 0, threads = o.threads, max_faults = -1,
+          oversized_bytes = o.oversized_bytes;
   double latency_ms = 0, fenced = o.faults.fenced_rate, prose = o.faults.prose_rate;
   double rates[std::size(kRateFlags)] = {};
 
@@ -78,6 +80,8 @@ int main(int argc, char** argv) {
                "mean latency per chat request, from its arrival (judging included)");
   flags.String("latency-dist", &latency_dist, "fixed | uniform | exponential | lognormal");
   flags.Int("stall-ms", &stall_ms, "how long a stall fault holds the answer");
+  flags.Int("oversized-bytes", &oversized_bytes,
+            "length of the message content of an oversized answer, bytes");
   flags.Int("retry-after-s", &retry_after_s, "Retry-After of 429 answers, seconds");
   flags.Int("max-concurrency", &max_concurrency, "chat requests served at once (0 = unlimited)");
   flags.String("overload", &overload, "beyond --max-concurrency: queue | reject (503)");
@@ -99,6 +103,8 @@ int main(int argc, char** argv) {
   o.port = static_cast<int>(port);
   o.seed = static_cast<uint64_t>(seed);
   o.stall_ms = static_cast<int>(stall_ms);
+  if (oversized_bytes < 0) return Fail("--oversized-bytes: must be >= 0");
+  o.oversized_bytes = oversized_bytes;
   o.retry_after_s = static_cast<int>(retry_after_s);
   o.max_concurrency = static_cast<int>(max_concurrency);
   o.threads = static_cast<int>(threads);

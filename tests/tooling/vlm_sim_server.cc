@@ -9,6 +9,7 @@
 #include <condition_variable>
 #include <cstdio>
 #include <ctime>
+#include <memory>
 #include <mutex>
 #include <unordered_map>
 #include <vector>
@@ -354,6 +355,7 @@ class VlmSimulator::Impl {
         break;
     }
     r.status = 200;
+    if (d.fault == Fault::kOversized) return Oversized(r, *e);
     if (d.fault == Fault::kDrop) {
       // Headers promise a body; the connection closes before any of it is sent.
       r.set_content_provider(content.size(), "application/json",
@@ -361,6 +363,35 @@ class VlmSimulator::Impl {
       return;
     }
     r.set_content(std::move(content), "application/json");
+  }
+
+  // A chat completion whose content is oversized_bytes of text: a model that never stops, or
+  // a hostile endpoint. Sent chunked as it is made, so the simulator holds 64 KiB of it; a
+  // client that stops reading ends it (the write fails).
+  void Oversized(httplib::Response& r, const LogEntry& e) {
+    const std::string head =
+        "{\"id\":\"chatcmpl-sim-" + e.image_hash +
+        "\",\"object\":\"chat.completion\",\"created\":" + std::to_string(UnixMs() / 1000) +
+        ",\"model\":" + json(o_.model).dump() +
+        ",\"choices\":[{\"index\":0,\"message\":{\"role\":\"assistant\","
+        "\"content\":\"";
+    const std::string tail =
+        "\"},\"finish_reason\":\"stop\"}],\"usage\":{\"prompt_tokens\":64,"
+        "\"completion_tokens\":1,\"total_tokens\":65}}";
+    const size_t body_end = head.size() + static_cast<size_t>(o_.oversized_bytes);
+    auto filler = std::make_shared<std::string>();
+    while (filler->size() < (64u << 10)) filler->append("The object is a car seen from behind. ");
+    r.set_chunked_content_provider("application/json", [this, head, tail, body_end, filler](
+                                                           size_t offset, httplib::DataSink& sink) {
+      if (stopping()) return false;
+      if (offset == 0) return sink.write(head.data(), head.size());
+      if (offset < body_end) {
+        return sink.write(filler->data(), std::min(filler->size(), body_end - offset));
+      }
+      if (!sink.write(tail.data(), tail.size())) return false;
+      sink.done();
+      return true;
+    });
   }
 
   // The chat completion body: the judge's answer in the form the fault asks for.

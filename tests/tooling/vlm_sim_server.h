@@ -39,6 +39,7 @@ struct SimOptions {
   std::string api_key;  // "" = no authorization required
   FaultConfig faults;
   int stall_ms = 30000;
+  int64_t oversized_bytes = int64_t{256} << 20;  // content of an oversized answer
   int retry_after_s = 1;
   int max_concurrency = 0;       // 0 = unlimited
   bool reject_overload = false;  // beyond max_concurrency: 503 instead of queueing
