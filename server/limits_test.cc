@@ -77,5 +77,15 @@ TEST(LimitsTest, BadImagesAreInvalidArgumentNamingTheField) {
   }
 }
 
+TEST(Limits, FieldLengthNamesTheFieldAndTheLimit) {
+  EXPECT_TRUE(ValidateFieldLength(std::string(kMaxNameFieldBytes, 'c'), kMaxNameFieldBytes,
+                                  "record.category_name")
+                  .ok());
+  Status s = ValidateFieldLength(std::string(kMaxNameFieldBytes + 1, 'c'), kMaxNameFieldBytes,
+                                 "record.category_name");
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(s.message(), "record.category_name: 257 bytes, the limit is 256");
+}
+
 }  // namespace
 }  // namespace visa::server
