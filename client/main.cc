@@ -30,6 +30,7 @@ const Command kCommands[] = {
     {"export", "write a bank's audits as JSONL (key order)", visa::storage::RunExport},
     {"import", "add the audits of a JSONL export to a bank", visa::storage::RunImport},
     {"merge", "merge banks (any shard counts) into one", visa::storage::RunMerge},
+    {"check", "check every shard file of a bank (integrity_check)", visa::storage::RunCheck},
     {"version", "print the version, git revision and library versions", visa::cli::RunVersion},
     {"loss", "one frame's VISA losses and gradient as JSON (debugging)", visa::trainer::RunLoss},
     {"eval", "occupancy metrics of predictions vs ground truth (paper table)",

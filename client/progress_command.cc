@@ -20,6 +20,10 @@ std::string FormatProgress(const v1::Progress& p) {
   if (p.eta_s() >= 0) o << " eta=" << std::lround(p.eta_s()) << "s";
   if (p.paused()) o << " paused";
   if (p.draining()) o << " draining";
+  if (!p.storage_error().empty()) {
+    o << "\n  STORAGE: the bank refuses writes, auditing stopped until a commit succeeds ("
+      << p.answers_held() << " answers held): " << p.storage_error();
+  }
   for (const v1::EndpointFigures& e : p.endpoints()) {
     o << "\n  endpoint " << e.base_url() << ": in_flight=" << e.in_flight() << "/"
       << e.max_in_flight() << " ok=" << e.successes() << " failed=" << e.failures()

@@ -116,19 +116,21 @@ int RunAudit(const cli::Args& args) {
       "endpoint(s), canonicalize, commit into the bank; exits when every crop of the shard is "
       "done or failed. Ctrl-C stops safely; rerun to resume.",
       "visa audit --manifest crops/manifest.jsonl --vlm http://127.0.0.1:8000/v1 "
-      "--model Qwen/Qwen3-VL-8B-Instruct --bank banks/3 --shard 3/16");
+      "--model Qwen/Qwen3-VL-8B-Instruct --bank banks/3 --bank-shards 1 --shard 3/16");
   std::string manifest, vlm_urls, model = "Qwen/Qwen3-VL-8B-Instruct", bank_dir, shard = "0/1";
   std::string api_key_env, api_key_file;
-  int64_t inflight = 64, bank_shards = 1, max_attempts = 5, lease_s = 300;
+  int64_t inflight = 64, bank_shards = 0, max_attempts = 5, lease_s = 300;
   double timeout_s = 120;
   bool structured = false, full_sync = false;
   flags.String("manifest", &manifest, "crop manifest (JSONL; image paths relative to it)", true);
   flags.String("vlm", &vlm_urls, "endpoint base URL(s), comma-separated", true);
   flags.String("model", &model, "the served model");
-  flags.String("bank", &bank_dir, "bank directory (created when absent)", true);
+  flags.String("bank", &bank_dir, "bank directory (created only with --bank-shards)", true);
   flags.String("shard", &shard, "take only the crops whose key falls in shard i of N");
   flags.Int("inflight", &inflight, "requests in flight per endpoint");
-  flags.Int("bank-shards", &bank_shards, "shard files of a new bank");
+  flags.Int("bank-shards", &bank_shards,
+            "create the bank with this many shard files when --bank holds none (an existing "
+            "bank must have as many; rerunning the same command resumes)");
   flags.String("api-key-env", &api_key_env, "environment variable holding the API key");
   flags.String("api-key-file", &api_key_file, "file holding the API key");
   flags.Int("max-attempts", &max_attempts, "HTTP attempts per request");
@@ -146,7 +148,7 @@ int RunAudit(const cli::Args& args) {
     std::cerr << "visa audit: --inflight: expected 1..4096\n";
     return 2;
   }
-  if (bank_shards < 1 || bank_shards > 1024) {
+  if (bank_shards < 0 || bank_shards > 1024) {
     std::cerr << "visa audit: --bank-shards: expected 1..1024\n";
     return 2;
   }
@@ -157,15 +159,17 @@ int RunAudit(const cli::Args& args) {
   }
   cli::InstallInterruptHandlers();
 
-  StatusOr<std::unique_ptr<BankLock>> lock = BankLock::Acquire(bank_dir);
+  StatusOr<std::unique_ptr<BankLock>> lock = BankLock::Acquire(bank_dir, bank_shards > 0);
   if (!lock.ok()) return AuditFailed(lock.status().WithContext("--bank " + bank_dir));
   storage::BankOptions bo;
   bo.durability = full_sync ? storage::Durability::kFull : storage::Durability::kNormal;
-  // An existing bank keeps its shard count (a rerun resumes it); a new one gets --bank-shards.
+  // Only --bank-shards creates a bank; an existing one keeps its shard count (a rerun resumes).
+  bo.create_shards = static_cast<uint32_t>(bank_shards);
   StatusOr<std::unique_ptr<storage::Bank>> bank = storage::Bank::Open(bank_dir, bo);
   if (!bank.ok() && bank.status().code() == StatusCode::kNotFound) {
-    bo.create_shards = static_cast<uint32_t>(bank_shards);
-    bank = storage::Bank::Open(bank_dir, bo);
+    std::cerr << "visa audit: --bank " << bank_dir
+              << ": no audit bank there; pass --bank-shards N to create one\n";
+    return 2;
   }
   if (!bank.ok()) return AuditFailed(bank.status().WithContext("--bank " + bank_dir));
 

@@ -369,6 +369,10 @@ AuditServiceImpl::AuditServiceImpl(storage::Bank* bank, const TokenTable* tokens
 
 AuditServiceImpl::~AuditServiceImpl() = default;
 
+bool AuditServiceImpl::bank_writes_ok() const {
+  return !draining_ && !bank_->read_only() && (work_ == nullptr || work_->storage_error().empty());
+}
+
 Status AuditServiceImpl::FillProgress(v1::Progress* p) const {
   StatusOr<storage::StateCounts> c = bank_->CountsByState();
   if (!c.ok()) return c.status();
@@ -554,8 +558,15 @@ namespace {
 
 using grpc::health::v1::HealthCheckResponse;
 
+// The health service that says whether the bank takes writes (a full disk turns it
+// NOT_SERVING while queries, and so "" and visa.v1.AuditService, keep SERVING).
+constexpr const char* kBankWritesHealthService = "visa.bank.writes";
+
 std::optional<HealthCheckResponse::ServingStatus> HealthOf(const AuditServiceImpl& s,
                                                            const std::string& service) {
+  if (service == kBankWritesHealthService) {
+    return s.bank_writes_ok() ? HealthCheckResponse::SERVING : HealthCheckResponse::NOT_SERVING;
+  }
   if (!service.empty() && service != v1::AuditService::service_full_name()) return std::nullopt;
   return s.draining() ? HealthCheckResponse::NOT_SERVING : HealthCheckResponse::SERVING;
 }

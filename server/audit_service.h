@@ -48,6 +48,9 @@ class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_Ba
   // Once set, health reports NOT_SERVING and progress reports draining.
   void SetDraining() { draining_ = true; }
   bool draining() const { return draining_; }
+  // Whether the bank takes the server's writes: not read-only, not draining, and the workers
+  // meet no storage fault (health service kBankWritesHealthService).
+  bool bank_writes_ok() const;
 
   // Fills the counts from the bank and the live figures from the workers.
   Status FillProgress(v1::Progress* p) const;

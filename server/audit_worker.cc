@@ -1,6 +1,7 @@
 #include "server/audit_worker.h"
 
 #include <algorithm>
+#include <set>
 
 #include "server/log.h"
 
@@ -16,6 +17,20 @@ int64_t NowUnixMs() {
 }
 
 constexpr int kCommitTries = 5;
+
+// Whether a bank write failed for the bank's sake (a full disk, an I/O error, a damaged file,
+// another writer holding it) rather than the record's or the crop's state.
+bool IsStorageFault(const Status& s) {
+  switch (s.code()) {
+    case StatusCode::kResourceExhausted:
+    case StatusCode::kInternal:
+    case StatusCode::kDataLoss:
+    case StatusCode::kUnavailable:
+      return true;
+    default:
+      return false;
+  }
+}
 
 }  // namespace
 
@@ -47,6 +62,16 @@ void AuditWorker::Wake() {
 WorkerCounts AuditWorker::counts() const {
   std::lock_guard<std::mutex> lock(mu_);
   return counts_;
+}
+
+std::string AuditWorker::storage_error() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return storage_error_;
+}
+
+bool AuditWorker::StorageDown() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return !storage_error_.empty();
 }
 
 std::string AuditWorker::last_error() const {
@@ -96,26 +121,160 @@ void AuditWorker::Loop() {
       stop = stop_ && in_flight_.empty();
     }
     if (!got.empty()) HandleResults(std::move(got));
+    const auto now = Clock::now();
+    if (!held_.empty() && (stop || now >= next_retry_)) RetryHeld();
     if (stop) {
       std::lock_guard<std::mutex> lock(mu_);
       if (results_.empty()) break;
       continue;
     }
-    if (!draining_ && !paused_) {
-      // Keep leasing while the client has room and the queue has crops.
-      while (!draining_ && !paused_ && LeaseAndSubmit() > 0) {
-        std::lock_guard<std::mutex> lock(mu_);
-        if (!results_.empty()) break;  // commit what came back first
-      }
+    if (now >= next_sweep_) SweepExpiredLeases();
+    if (draining_ || paused_) continue;
+    if (StorageDown()) {
+      // No new work while the bank refuses writes; with nothing held, one lease is the probe.
+      if (held_.empty() && now >= next_retry_) LeaseAndSubmit();
+      continue;
     }
+    // Keep leasing while the client has room and the queue has crops.
+    while (!draining_ && !paused_ && !StorageDown() && LeaseAndSubmit() > 0) {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (!results_.empty()) break;  // commit what came back first
+    }
+  }
+  // Drained: what the bank still would not take goes back to pending, its lease not counted
+  // (when even that fails, `visa serve` releases it at the next start).
+  for (const HeldWrite& w : held_) {
+    Status s = bank_->ReleaseLease(w.record.key(), "the bank refused the write: " + storage_error(),
+                                   /*refund_attempt=*/true);
+    Log(LogLevel::kWarn, "worker.held_dropped",
+        {{"key", w.record.key()}, {"released", s.ok() ? "true" : "false"}});
+  }
+  held_.clear();
+}
+
+void AuditWorker::NoteStorageFault(const Status& s) {
+  std::lock_guard<std::mutex> lock(mu_);
+  ++counts_.storage_faults;
+  retry_delay_ = retry_delay_.count() == 0 ? options_.storage_retry
+                                           : std::min(retry_delay_ * 2, options_.storage_retry_max);
+  next_retry_ = Clock::now() + retry_delay_;
+  if (storage_error_.empty()) {
+    Log(LogLevel::kError, "worker.storage_down",
+        {{"error", s.ToString()},
+         {"action",
+          "leasing stopped; answers kept and committed again when the bank takes "
+          "writes"}});
+  }
+  storage_error_ = s.ToString();
+}
+
+void AuditWorker::NoteStorageOk() {
+  std::lock_guard<std::mutex> lock(mu_);
+  retry_delay_ = std::chrono::milliseconds(0);
+  if (storage_error_.empty()) return;
+  Log(LogLevel::kInfo, "worker.storage_recovered", {{"was", storage_error_}});
+  storage_error_.clear();
+}
+
+Status AuditWorker::Write(const HeldWrite& w) {
+  Status s;
+  switch (w.kind) {
+    case HeldWrite::Kind::kCommit:
+      s = bank_->CommitAudits({w.record});
+      break;
+    case HeldWrite::Kind::kFail:
+      s = bank_->MarkFailed(w.record);
+      break;
+    case HeldWrite::Kind::kRelease:
+      s = bank_->ReleaseLease(w.record.key(), w.error);
+      break;
+  }
+  if (s.ok() || IsStorageFault(s) || w.kind == HeldWrite::Kind::kCommit) return s;
+  // The crop's state moved (e.g. it is done already): nothing to retry.
+  Log(LogLevel::kWarn, "worker.state_failed", {{"key", w.record.key()}, {"error", s.ToString()}});
+  return Status::Ok();
+}
+
+void AuditWorker::Hold(HeldWrite w, const Status& why) {
+  NoteStorageFault(why);
+  held_.push_back(std::move(w));
+  std::lock_guard<std::mutex> lock(mu_);
+  counts_.held = static_cast<int64_t>(held_.size());
+}
+
+void AuditWorker::RetryHeld() {
+  // Commits first, in one batch; the rest one by one. Stops at the first refusal.
+  std::vector<AuditRecord> commits;
+  for (const HeldWrite& w : held_) {
+    if (w.kind == HeldWrite::Kind::kCommit) commits.push_back(w.record);
+  }
+  int64_t committed = 0, failed = 0, released = 0;
+  Status s = commits.empty() ? Status::Ok() : bank_->CommitAudits(commits);
+  if (!s.ok()) {
+    NoteStorageFault(s);
+    return;
+  }
+  committed = static_cast<int64_t>(commits.size());
+  std::vector<HeldWrite> still;
+  for (HeldWrite& w : held_) {
+    if (w.kind == HeldWrite::Kind::kCommit) continue;
+    if (!still.empty()) {
+      still.push_back(std::move(w));
+      continue;
+    }
+    Status one = Write(w);
+    if (!one.ok()) {
+      NoteStorageFault(one);
+      still.push_back(std::move(w));
+    } else {
+      ++(w.kind == HeldWrite::Kind::kFail ? failed : released);
+    }
+  }
+  held_ = std::move(still);
+  if (held_.empty()) NoteStorageOk();
+  std::lock_guard<std::mutex> lock(mu_);
+  counts_.committed += committed;
+  counts_.failed += failed;
+  counts_.released += released;
+  counts_.held = static_cast<int64_t>(held_.size());
+  NoteRate(counts_.committed);
+  cv_.notify_all();
+}
+
+void AuditWorker::SweepExpiredLeases() {
+  auto every = options_.expire_every;
+  if (every.count() <= 0) {
+    every = std::clamp<std::chrono::milliseconds>(
+        options_.lease / 4, std::chrono::milliseconds(250), std::chrono::seconds(10));
+  }
+  next_sweep_ = Clock::now() + every;
+  std::set<std::string> mine;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    for (const auto& [key, item] : in_flight_) mine.insert(key);
+    for (const Done& d : results_) mine.insert(d.item.crop.audit_key);
+  }
+  for (const HeldWrite& w : held_) mine.insert(w.record.key());
+  StatusOr<int64_t> n = bank_->ExpireLeases(
+      [&mine](std::string_view key) { return mine.count(std::string(key)) > 0; });
+  if (!n.ok()) {
+    if (IsStorageFault(n.status())) NoteStorageFault(n.status());
+    return;
+  }
+  if (*n > 0) {
+    Log(LogLevel::kWarn, "worker.leases_expired", {{"count", std::to_string(*n)}});
+    std::lock_guard<std::mutex> lock(mu_);
+    counts_.expired += *n;
   }
 }
 
 int AuditWorker::LeaseAndSubmit() {
   int n = std::min(vlm_->FreeCapacity(), options_.lease_batch);
   if (n <= 0) return 0;
+  if (StorageDown()) n = 1;  // a probe
   StatusOr<std::vector<storage::LeasedCrop>> leased = bank_->LeasePending(n, options_.lease);
   if (!leased.ok()) {
+    if (IsStorageFault(leased.status())) NoteStorageFault(leased.status());
     std::lock_guard<std::mutex> lock(mu_);
     if (last_error_ != leased.status().ToString()) {
       last_error_ = leased.status().ToString();
@@ -123,11 +282,13 @@ int AuditWorker::LeaseAndSubmit() {
     }
     return 0;
   }
+  if (!leased->empty()) NoteStorageOk();  // the lease was a committed write
   int submitted = 0;
   for (storage::LeasedCrop& c : *leased) {
     std::string key = c.crop.audit_key;
     {
       std::lock_guard<std::mutex> lock(mu_);
+      if (in_flight_.count(key)) continue;  // still ours (its lease was taken again elsewhere)
       in_flight_[key] = InFlight{c.crop, c.attempts, c.created_unix_ms};
     }
     Status s = vlm_->Submit(vlm::VlmRequest{key, std::move(c.jpeg), options_.prompt},
@@ -145,8 +306,9 @@ int AuditWorker::LeaseAndSubmit() {
         in_flight_.erase(key);
         ++counts_.released;
       }
-      Status r = bank_->ReleaseLease(key, s.message());
-      if (!r.ok()) Log(LogLevel::kWarn, "worker.release_failed", {{"error", r.ToString()}});
+      HeldWrite release{HeldWrite::Kind::kRelease, {}, s.message()};
+      release.record.crop.audit_key = key;
+      if (Status r = Write(release); !r.ok()) Hold(std::move(release), r);
       continue;
     }
     ++submitted;
@@ -162,7 +324,7 @@ void AuditWorker::HandleResults(std::deque<Done> results) {
   int64_t failed = 0, released = 0;
   for (Done& d : results) {
     const vlm::VlmResult& r = d.result;
-    const std::string& key = d.item.crop.audit_key;
+    const std::string key = d.item.crop.audit_key;
     if (r.status.ok()) {
       AuditRecord rec;
       rec.crop = std::move(d.item.crop);
@@ -179,34 +341,37 @@ void AuditWorker::HandleResults(std::deque<Done> results) {
       commits.push_back(std::move(rec));
       continue;
     }
-    Status s;
+    HeldWrite w;
+    w.record.crop = d.item.crop;
     if (r.status.code() == StatusCode::kCancelled) {
-      s = bank_->ReleaseLease(key, "cancelled: the server was draining");
+      w.kind = HeldWrite::Kind::kRelease;
+      w.error = "cancelled: the server was draining";
       ++released;
     } else if (r.permanent || d.item.attempts >= options_.max_leases) {
       std::string why = r.permanent ? r.status.message()
                                     : "gave up after " + std::to_string(d.item.attempts) +
                                           " leases: " + r.status.message();
       // The failure is the crop's record: the reason, and where and when it happened.
-      AuditRecord failure;
-      failure.crop = d.item.crop;
-      failure.status = AuditStatus::kFailed;
-      failure.error = why;
-      failure.prompt_version = options_.prompt_version;
-      failure.endpoint = r.endpoint;
-      failure.latency_ms = r.latency_ms;
-      failure.created_unix_ms = d.item.created_unix_ms;
-      failure.completed_unix_ms = NowUnixMs();
-      s = bank_->MarkFailed(failure);
+      w.kind = HeldWrite::Kind::kFail;
+      w.record.status = AuditStatus::kFailed;
+      w.record.error = why;
+      w.record.prompt_version = options_.prompt_version;
+      w.record.endpoint = r.endpoint;
+      w.record.latency_ms = r.latency_ms;
+      w.record.created_unix_ms = d.item.created_unix_ms;
+      w.record.completed_unix_ms = NowUnixMs();
       Log(LogLevel::kWarn, "worker.failed", {{"key", key}, {"reason", why}});
       ++failed;
     } else {
-      s = bank_->ReleaseLease(key, r.status.message());
+      w.kind = HeldWrite::Kind::kRelease;
+      w.error = r.status.message();
       Log(LogLevel::kInfo, "worker.retry_later", {{"key", key}, {"reason", r.status.message()}});
       ++released;
     }
-    if (!s.ok())
-      Log(LogLevel::kWarn, "worker.state_failed", {{"key", key}, {"error", s.ToString()}});
+    if (Status s = Write(w); !s.ok()) {
+      --(w.kind == HeldWrite::Kind::kFail ? failed : released);  // counted when it is written
+      Hold(std::move(w), s);
+    }
   }
 
   int64_t committed = 0;
@@ -219,21 +384,36 @@ void AuditWorker::HandleResults(std::deque<Done> results) {
     }
     if (s.ok()) {
       committed = static_cast<int64_t>(commits.size());
+      NoteStorageOk();
+    } else if (s.code() != StatusCode::kInvalidArgument) {
+      // The bank could not store them (a full disk, an I/O error): not the crops' fault. The
+      // answers are kept and committed again once the bank takes writes.
+      Log(LogLevel::kWarn, "worker.commit_held",
+          {{"answers", std::to_string(commits.size())}, {"error", s.ToString()}});
+      for (AuditRecord& rec : commits) Hold({HeldWrite::Kind::kCommit, std::move(rec), ""}, s);
     } else {
-      // One record may be at fault (INVALID_ARGUMENT names it): commit one by one; a record
-      // the bank refuses marks its crop failed with the reason.
+      // One record is at fault (INVALID_ARGUMENT names it): commit one by one; a record the
+      // bank refuses marks its crop failed with the reason.
       Log(LogLevel::kWarn, "worker.batch_commit_failed", {{"error", s.ToString()}});
-      for (const AuditRecord& rec : commits) {
-        Status one = bank_->CommitAudits({rec});
+      for (AuditRecord& rec : commits) {
+        HeldWrite w{HeldWrite::Kind::kCommit, std::move(rec), ""};
+        Status one = Write(w);
         if (one.ok()) {
           ++committed;
-        } else if (one.code() == StatusCode::kUnavailable) {
-          Status rel = bank_->ReleaseLease(rec.key(), one.message());
-          (void)rel;
-          ++released;
+          continue;
+        }
+        if (one.code() != StatusCode::kInvalidArgument) {
+          Hold(std::move(w), one);
+          continue;
+        }
+        HeldWrite fail{HeldWrite::Kind::kFail, {}, ""};
+        fail.record.crop = w.record.crop;
+        fail.record.status = AuditStatus::kFailed;
+        fail.record.error = "commit refused: " + one.message();
+        fail.record.created_unix_ms = w.record.created_unix_ms;
+        if (Status mf = Write(fail); !mf.ok()) {
+          Hold(std::move(fail), mf);
         } else {
-          Status mf = bank_->MarkFailed(rec.key(), "commit refused: " + one.message());
-          (void)mf;
           ++failed;
         }
       }
@@ -274,6 +454,11 @@ void AuditWorker::FillProgress(int64_t remaining, v1::Progress* p) const {
   p->set_eta_s(remaining == 0 ? 0 : rate > 0 ? static_cast<double>(remaining) / rate : -1);
   p->set_paused(paused_);
   p->set_draining(draining_);
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    p->set_storage_error(storage_error_);
+    p->set_answers_held(counts_.held);
+  }
   vlm::ClientStats st = vlm_->Stats();
   for (const vlm::EndpointStats& e : st.endpoints) {
     v1::EndpointFigures* f = p->add_endpoints();

@@ -15,8 +15,19 @@
 //   retryable failure, the crop's attempts (leases) reached options.max_leases -> failed
 //                                      likewise ("gave up after N leases: ...")
 //   cancelled by Drain              -> lease released (runs again after a restart)
-// After a crash (SIGKILL), leases not committed expire (the bank returns them to pending when
-// it is opened); a crop that is done is never leased, so never sent again.
+//   the bank refuses the write (disk full, I/O error: not the crop's fault)
+//                                   -> the answer (or failure, or release) is held in memory
+//                                      and written again, first after options.storage_retry,
+//                                      doubling up to storage_retry_max, until it succeeds;
+//                                      meanwhile nothing new is leased, storage_error() says
+//                                      why (progress, health "visa.bank.writes", the log:
+//                                      worker.storage_down / worker.storage_recovered). What
+//                                      is still held when Drain ends goes back to pending
+//                                      without counting its lease, when the bank allows.
+// Leases past their expiry that this worker does not hold (in flight or held) return to
+// pending every options.expire_every while it runs. After a crash (SIGKILL), leases not
+// committed expire (`visa serve` releases them all at start); a crop that is done is never
+// leased, so never sent again.
 //
 // Thread safety: every public method is safe from any thread. Ownership: borrows the bank and
 // the VLM client, which must outlive the worker; Drain (or the destructor) must run before
@@ -49,11 +60,19 @@ struct WorkerOptions {
   std::string prompt_version;
   CanonicalizeOptions canonicalize;
   bool start_paused = false;
+  // Between sweeps of expired leases; 0 = lease / 4, within [250 ms, 10 s].
+  std::chrono::milliseconds expire_every{0};
+  // While the bank refuses writes: the first retry after storage_retry, then doubling.
+  std::chrono::milliseconds storage_retry{250};
+  std::chrono::milliseconds storage_retry_max{5000};
 };
 
 // Counters since start (progress reports, tests).
 struct WorkerCounts {
   int64_t submitted = 0, committed = 0, failed = 0, released = 0;
+  int64_t held = 0;            // writes waiting for the bank to accept them (now)
+  int64_t storage_faults = 0;  // bank writes refused for the bank's sake (disk full, I/O)
+  int64_t expired = 0;         // leases returned by the sweeps
 };
 
 class AuditWorker final : public WorkControl {
@@ -73,6 +92,7 @@ class AuditWorker final : public WorkControl {
   void Wake() override;
   void FillProgress(int64_t remaining, v1::Progress* p) const override;
 
+  std::string storage_error() const override;
   WorkerCounts counts() const;
   // The last bank error the loop met ("" when none); the loop retries after a pause.
   std::string last_error() const;
@@ -88,9 +108,25 @@ class AuditWorker final : public WorkControl {
     vlm::VlmResult result;
   };
 
+  // A bank write refused for the bank's sake, kept to be written again (loop thread only).
+  struct HeldWrite {
+    enum class Kind { kCommit, kFail, kRelease } kind;
+    AuditRecord record;  // the audit (kCommit), the failure (kFail); the key for kRelease
+    std::string error;   // kRelease: the reason recorded
+  };
+
   void Loop();
   int LeaseAndSubmit();  // returns how many were submitted
   void HandleResults(std::deque<Done> results);
+  // Writes w. Returns a commit's status as is; for a failure or release, a storage fault, or OK
+  // (also when the crop's state moved meanwhile, which is logged: nothing to retry).
+  Status Write(const HeldWrite& w);
+  void Hold(HeldWrite w, const Status& why);
+  void RetryHeld();
+  void NoteStorageFault(const Status& s);
+  void NoteStorageOk();
+  void SweepExpiredLeases();
+  bool StorageDown() const;
   void NoteRate(int64_t committed);
 
   storage::Bank* const bank_;
@@ -110,6 +146,12 @@ class AuditWorker final : public WorkControl {
   std::string last_error_;                     // guarded by mu_
   // (steady time, committed) samples for the rate, one per ~second; guarded by mu_.
   std::deque<std::pair<std::chrono::steady_clock::time_point, int64_t>> rate_samples_;
+
+  // Loop thread only.
+  std::vector<HeldWrite> held_;
+  std::chrono::milliseconds retry_delay_{0};
+  std::chrono::steady_clock::time_point next_retry_{}, next_sweep_{};
+  std::string storage_error_;  // guarded by mu_
 
   std::thread thread_;
   std::atomic<bool> started_{false};

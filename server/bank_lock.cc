@@ -4,23 +4,32 @@
 #include <sys/file.h>
 #include <unistd.h>
 
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 
 namespace visa::server {
 
-StatusOr<std::unique_ptr<BankLock>> BankLock::Acquire(const std::string& dir) {
-  std::error_code ec;
-  std::filesystem::create_directories(dir, ec);
-  std::string path = dir + "/serve.lock";
-  int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-  if (fd < 0) return Status::FailedPrecondition("cannot open " + path);
-  if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
-    ::close(fd);
-    return Status::FailedPrecondition("another `visa serve` is working this bank (" + path +
-                                      " is locked; `visa audit` takes the same lock)");
+StatusOr<std::unique_ptr<BankLock>> BankLock::Acquire(const std::string& dir, bool create_dir) {
+  if (create_dir) {
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
   }
-  std::string pid = std::to_string(::getpid()) + "\n";
-  if (::ftruncate(fd, 0) == 0) (void)!::write(fd, pid.data(), pid.size());
+  int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) {
+    return Status::FailedPrecondition("cannot open the bank directory " + dir + ": " +
+                                      std::strerror(errno));
+  }
+  if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+    const int err = errno;
+    ::close(fd);
+    if (err == EWOULDBLOCK) {
+      return Status::FailedPrecondition(
+          "another `visa serve` is working this bank (or a `visa audit`: " + dir +
+          " is locked by a live process; stop it first, or open the bank read-only)");
+    }
+    return Status::FailedPrecondition("cannot lock " + dir + ": " + std::strerror(err));
+  }
   return std::unique_ptr<BankLock>(new BankLock(fd));
 }
 

@@ -1,12 +1,20 @@
-// An exclusive lock on <bank>/serve.lock for the life of the process, released by the kernel
-// when the process dies (SIGKILL included). `visa serve` and `visa audit` both take it: one
-// worker process works a bank at a time, so the leases it finds at start belong to a dead
-// process and can be released at once (storage::Bank::ReleaseAllLeases) instead of waiting for
-// them to expire.
+// An exclusive lock on a bank for the life of the process, released by the kernel when the
+// process dies (SIGKILL included). `visa serve` and `visa audit` both take it: one worker process
+// works a bank at a time, so the leases it finds at start belong to a dead process and can be
+// released at once (storage::Bank::ReleaseAllLeases) instead of waiting for them to expire.
 //
-//   StatusOr<std::unique_ptr<BankLock>> lock = BankLock::Acquire(bank_dir);
+// The lock is a flock(2) on the bank directory itself, not on a file in it: a lock file can be
+// deleted (and recreated unlocked by the next process) while its holder lives, the directory
+// cannot be removed while it holds the shard files. A second process is refused whatever path
+// it names the directory by (a symlink, a bind mount: the lock is on the inode). flock locks
+// are apart from SQLite's fcntl locks on the shard files, so the two never interfere.
 //
-// Errors: FAILED_PRECONDITION when another process holds it or the file cannot be opened.
+//   StatusOr<std::unique_ptr<BankLock>> lock = BankLock::Acquire(bank_dir, /*create_dir=*/true);
+//
+// Errors: FAILED_PRECONDITION when another process holds it, or the directory is absent (and
+// not created) or cannot be opened.
+//
+// Thread safety: an immutable handle.
 #ifndef VISA_SERVER_BANK_LOCK_H_
 #define VISA_SERVER_BANK_LOCK_H_
 
@@ -19,7 +27,8 @@ namespace visa::server {
 
 class BankLock {
  public:
-  static StatusOr<std::unique_ptr<BankLock>> Acquire(const std::string& bank_dir);
+  // create_dir: make the directory first when absent (a bank about to be created).
+  static StatusOr<std::unique_ptr<BankLock>> Acquire(const std::string& bank_dir, bool create_dir);
   ~BankLock();
   BankLock(const BankLock&) = delete;
   BankLock& operator=(const BankLock&) = delete;

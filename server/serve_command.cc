@@ -154,26 +154,51 @@ int RunServe(const cli::Args& args) {
     Log(LogLevel::kWarn, "serve.unauthenticated", {{"note", "every caller is admin"}});
   }
 
-  StatusOr<std::unique_ptr<BankLock>> lock = BankLock::Acquire(cfg.bank_dir);
-  if (!lock.ok()) return Fail(lock.status().WithContext("bank.dir"));
+  // A writer holds the bank's lock for its life; a read-only server takes none.
+  std::unique_ptr<BankLock> lock;
+  if (!cfg.read_only) {
+    StatusOr<std::unique_ptr<BankLock>> l = BankLock::Acquire(cfg.bank_dir, cfg.shards > 0);
+    if (!l.ok()) return Fail(l.status().WithContext("bank.dir"));
+    lock = std::move(l).value();
+  }
   storage::BankOptions bo;
-  bo.create_shards = static_cast<uint32_t>(cfg.shards == 0 ? 1 : cfg.shards);
-  if (cfg.shards == 0 && storage::BankExists(cfg.bank_dir)) bo.create_shards = 0;
+  bo.read_only = cfg.read_only;
+  // Only a given shard count creates a bank; an existing one must then have as many.
+  bo.create_shards = cfg.read_only ? 0 : static_cast<uint32_t>(cfg.shards);
+  bo.expect_shards = cfg.read_only ? static_cast<uint32_t>(cfg.shards) : 0;
+  bo.quick_check = !cfg.skip_quick_check;
   bo.durability = cfg.synchronous_full ? storage::Durability::kFull : storage::Durability::kNormal;
+  const auto open_started = std::chrono::steady_clock::now();
   StatusOr<std::unique_ptr<storage::Bank>> bank = storage::Bank::Open(cfg.bank_dir, bo);
+  if (!bank.ok() && bank.status().code() == StatusCode::kNotFound) {
+    return Fail(Status::NotFound("bank.dir " + cfg.bank_dir +
+                                 ": no audit bank there; give bank.shards (--bank-shards N) to "
+                                 "create one"));
+  }
   if (!bank.ok()) return Fail(bank.status().WithContext("bank.dir " + cfg.bank_dir));
+  const int64_t open_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+                              std::chrono::steady_clock::now() - open_started)
+                              .count();
   // Leases left by a process that died (SIGKILL, power loss) run again now, not at expiry.
-  StatusOr<int64_t> orphans = (*bank)->ReleaseAllLeases();
-  if (!orphans.ok()) return Fail(orphans.status().WithContext("bank.dir " + cfg.bank_dir));
+  int64_t orphans = 0;
+  if (!cfg.read_only) {
+    StatusOr<int64_t> released = (*bank)->ReleaseAllLeases();
+    if (!released.ok()) return Fail(released.status().WithContext("bank.dir " + cfg.bank_dir));
+    orphans = *released;
+  }
   StatusOr<storage::StateCounts> counts = (*bank)->CountsByState();
   if (counts.ok()) {
     Log(LogLevel::kInfo, "bank.open",
         {{"dir", cfg.bank_dir},
          {"shards", std::to_string((*bank)->shard_count())},
+         {"bank_id", (*bank)->bank_id()},
+         {"read_only", cfg.read_only ? "true" : "false"},
+         {"quick_check", cfg.skip_quick_check ? "skipped" : "ok"},
+         {"open_ms", std::to_string(open_ms)},
          {"pending", std::to_string(counts->pending)},
          {"done", std::to_string(counts->done)},
          {"failed", std::to_string(counts->failed)},
-         {"orphan_leases_released", std::to_string(*orphans)}});
+         {"orphan_leases_released", std::to_string(orphans)}});
   }
 
   // Without endpoints the server queues and serves, but audits nothing (a read-only replica,

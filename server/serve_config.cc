@@ -34,9 +34,16 @@ const std::vector<ServeOption>& ServeOptions() {
        "file of admin tokens, one per line"},
       {"auth.allow_unauthenticated", &ServeConfig::allow_unauthenticated,
        "every caller is admin without a token (local sandbox only)"},
-      {"bank.dir", &ServeConfig::bank_dir, "audit bank directory (created when absent)"},
+      {"bank.dir", &ServeConfig::bank_dir, "audit bank directory"},
       {"bank.shards", &ServeConfig::shards,
-       "shard count of a new bank (0 = 1); when set, an existing bank must have as many"},
+       "create the bank with this many shards when the directory holds none (0 = the bank must "
+       "exist); an existing bank must have as many"},
+      {"bank.skip_quick_check", &ServeConfig::skip_quick_check,
+       "open without the quick_check of every shard (faster start of a large bank; a damaged "
+       "page then fails only the calls that read it)"},
+      {"bank.read_only", &ServeConfig::read_only,
+       "open the bank read-only (a read-only mount or files): queries only, no vlm.endpoints, "
+       "submissions refused"},
       {"bank.synchronous_full", &ServeConfig::synchronous_full,
        "fsync every commit (survives power loss; default survives a process crash)"},
       {"vlm.endpoints", &ServeConfig::endpoints,
@@ -176,6 +183,11 @@ Status ValidateServeConfig(const ServeConfig& c) {
   if (c.bank_dir.empty()) return Status::InvalidArgument("bank.dir: required");
   if (c.shards < 0 || c.shards > 4096) {
     return Status::InvalidArgument("bank.shards: must be 0..4096");
+  }
+  if (c.read_only && !c.endpoints.empty()) {
+    return Status::InvalidArgument(
+        "bank.read_only: a read-only server audits nothing; drop "
+        "vlm.endpoints");
   }
   if (c.listen.find(':') == std::string::npos) {
     return Status::InvalidArgument("server.listen: expected host:port, got '" + c.listen + "'");

@@ -46,8 +46,12 @@ struct ServeConfig {
   bool allow_unauthenticated = false;
   // [bank]
   std::string bank_dir;
-  int64_t shards = 0;  // of a new bank (0 = 1); when given, an existing bank must have as many
+  // Giving it creates the bank when the directory holds none (0 = never create: the bank must
+  // exist); an existing bank must have as many.
+  int64_t shards = 0;
   bool synchronous_full = false;
+  bool skip_quick_check = false;  // open without PRAGMA quick_check of every shard
+  bool read_only = false;         // serve queries only, never write (no vlm.endpoints)
   // [vlm]
   std::vector<std::string> endpoints;  // base URLs, e.g. "http://127.0.0.1:8000/v1"
   std::string model = "Qwen/Qwen3-VL-8B-Instruct";

@@ -6,6 +6,8 @@
 #ifndef VISA_SERVER_WORK_CONTROL_H_
 #define VISA_SERVER_WORK_CONTROL_H_
 
+#include <string>
+
 #include "visa/v1/audit_service.pb.h"
 
 namespace visa::server {
@@ -21,6 +23,9 @@ class WorkControl {
   // Rate, ETA, paused, draining and the per-endpoint figures (the counts are filled by the
   // caller from the bank; `remaining` is pending + leased).
   virtual void FillProgress(int64_t remaining, v1::Progress* p) const = 0;
+  // Why the bank refuses the workers' writes right now (a full disk, an I/O error); "" while
+  // writes succeed.
+  virtual std::string storage_error() const { return ""; }
 };
 
 }  // namespace visa::server

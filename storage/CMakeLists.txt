@@ -7,6 +7,7 @@ add_library(visa_storage
   packed.cc
   row_codec.cc
   bank.cc
+  bank_open.cc
   bank_reads.cc
   bank_stats.cc
   bank_jsonl.cc
@@ -42,7 +43,7 @@ visa_strict(visa_storage_cli)
 visa_test(NAME storage_test
   SOURCES sqlite_info_test.cc bank_test.cc bank_queue_test.cc bank_stats_test.cc
           shard_files_test.cc schema_test.cc bank_jsonl_test.cc packed_test.cc sql_text_test.cc
-          bank_power_cut_test.cc sqlite_floor_test.cc
+          bank_power_cut_test.cc sqlite_floor_test.cc bank_open_test.cc
   LIBS visa::storage visa::storage_testing visa::storage_floor visa::testing SQLite::SQLite3
   LABELS unit threads)
 # sql_text_test scans the sources (only the first variable of visa_test's ENVIRONMENT reaches

@@ -25,7 +25,6 @@ using internal::WriteTxn;
 
 namespace {
 
-constexpr const char* kFormat = "visa-audit-bank";
 constexpr size_t kMaxIdleReaders = 8;
 
 int StatusRank(AuditStatus s) {
@@ -84,51 +83,6 @@ bool LooksLikeJpeg(const std::string& b) {
          static_cast<unsigned char>(b[1]) == 0xD8;
 }
 
-Status CheckMeta(Connection& c, uint32_t index, uint32_t count) {
-  std::map<std::string, std::string> meta;
-  StatusOr<Stmt> s = c.TryPrepare("SELECT name, CAST(value AS TEXT) FROM meta");
-  if (!s.ok()) {
-    return Status::FailedPrecondition(c.path() + " is not an audit bank shard (" +
-                                      s.status().message() + ")");
-  }
-  StepResult r;
-  while ((r = s->Step()) == StepResult::kRow) meta[s->Text(0)] = s->Text(1);
-  if (r == StepResult::kError) return s->error("read meta");
-  if (meta["format"] != kFormat) {
-    return Status::FailedPrecondition(c.path() + " is not an audit bank shard (format '" +
-                                      meta["format"] + "')");
-  }
-  if (meta["shard_index"] != std::to_string(index) ||
-      meta["shard_count"] != std::to_string(count)) {
-    return Status::FailedPrecondition(c.path() + " records shard " + meta["shard_index"] + " of " +
-                                      meta["shard_count"] + ", but its name says " +
-                                      std::to_string(index) + " of " + std::to_string(count) +
-                                      " (shard files of different banks mixed?)");
-  }
-  return Status::Ok();
-}
-
-// A user_version 0 file with tables of its own is some other database: never migrate it.
-Status CheckNotForeign(Connection& c) {
-  StatusOr<int> v = internal::SchemaVersionOf(c);
-  if (!v.ok()) return v.status();
-  if (*v != 0) return Status::Ok();
-  StatusOr<int64_t> tables = c.QueryInt("SELECT count(*) FROM sqlite_master");
-  if (!tables.ok()) return tables.status();
-  if (*tables > 0) {
-    return Status::FailedPrecondition(c.path() + " is an SQLite file but not an audit bank shard");
-  }
-  return Status::Ok();
-}
-
-// Read connections as schema.h's kReaderPragmas sets them.
-StatusOr<std::unique_ptr<Connection>> OpenReader(const std::string& path, int busy_timeout_ms) {
-  auto c = Connection::Open(path, OpenMode::kReadOnly, busy_timeout_ms);
-  if (!c.ok()) return c.status();
-  VISA_RETURN_IF_ERROR((*c)->Exec(internal::kReaderPragmas));
-  return c;
-}
-
 std::string NewRunId(int64_t now_ms) {
   std::random_device rd;
   uint64_t r = (uint64_t{rd()} << 32) ^ rd();
@@ -136,6 +90,13 @@ std::string NewRunId(int64_t now_ms) {
 }
 
 }  // namespace
+
+StatusOr<std::unique_ptr<Connection>> OpenReader(const std::string& path, int busy_timeout_ms) {
+  auto c = Connection::Open(path, OpenMode::kReadOnly, busy_timeout_ms);
+  if (!c.ok()) return c.status();
+  VISA_RETURN_IF_ERROR((*c)->Exec(internal::kReaderPragmas));
+  return c;
+}
 
 std::string_view CropStateName(CropState s) {
   static constexpr std::string_view k[] = {"pending", "leased", "done", "failed"};
@@ -176,6 +137,7 @@ void Bank::Impl::StartReaper() {
 }
 
 void Bank::Impl::WatchForeignCommits(ShardHandle& s) {
+  if (!s.unusable.ok()) return;
   if (s.watcher == nullptr) {
     auto c = OpenReader(s.path, opts.busy_timeout_ms);
     if (!c.ok()) return;  // tried again next period; reads report their own errors
@@ -219,6 +181,7 @@ Status Bank::Impl::CheckWritable() const {
 
 StatusOr<Bank::Impl::ReadConn> Bank::Impl::Reader(uint32_t i) const {
   ShardHandle* s = shards[i].get();
+  if (!s->unusable.ok()) return s->unusable;
   PooledReader r;
   {
     std::lock_guard lk(s->read_mu);
@@ -259,101 +222,19 @@ Bank::Bank(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Bank::~Bank() = default;
 
 uint32_t Bank::shard_count() const { return impl_->n; }
+bool Bank::read_only() const { return impl_->opts.read_only; }
+const std::string& Bank::bank_id() const { return impl_->bank_id; }
+std::vector<std::string> Bank::unusable_shards() const {
+  std::vector<std::string> out;
+  for (const auto& s : impl_->shards) {
+    if (!s->unusable.ok()) out.push_back(s->unusable.message());
+  }
+  return out;
+}
 uint64_t Bank::ChangeStamp(uint32_t shard) const { return impl_->shards[shard]->generation.load(); }
 const std::string& Bank::dir() const { return impl_->dir; }
 std::string Bank::ShardPath(uint32_t i) const {
   return (std::filesystem::path(impl_->dir) / internal::ShardFileName(i, impl_->n)).string();
-}
-
-StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOptions& o) {
-  if (o.create_shards > internal::kMaxShards || o.expect_shards > internal::kMaxShards) {
-    return Status::InvalidArgument("shard count: at most " + std::to_string(internal::kMaxShards));
-  }
-  if (o.create_shards && o.expect_shards && o.create_shards != o.expect_shards) {
-    return Status::InvalidArgument("create_shards and expect_shards differ");
-  }
-  if (o.busy_timeout_ms < 0) return Status::InvalidArgument("busy_timeout_ms: negative");
-  bool may_create = o.create_shards > 0 && !o.read_only;
-  auto files = internal::ListShardFiles(dir);
-  if (!files.ok()) {
-    if (files.status().code() != StatusCode::kNotFound || !may_create) return files.status();
-    std::error_code ec;
-    std::filesystem::create_directories(dir, ec);
-    if (ec) return Status::FailedPrecondition("cannot create " + dir + ": " + ec.message());
-    files = std::vector<internal::ShardName>{};
-  }
-  auto impl = std::make_unique<Impl>();
-  impl->dir = dir;
-  impl->opts = o;
-  bool creating = files->empty();
-  if (creating) {
-    if (!may_create) return Status::NotFound("no audit bank in " + dir + " (no shard files)");
-    impl->n = o.create_shards;
-  } else {
-    StatusOr<uint32_t> n = internal::CheckShardSet(dir, *files);
-    if (!n.ok()) return n.status();
-    uint32_t want = o.expect_shards ? o.expect_shards : o.create_shards;
-    if (want && want != *n) {
-      return Status::FailedPrecondition(
-          "bank " + dir + " has " + std::to_string(*n) + " shards, not " + std::to_string(want) +
-          " (the shard count is fixed when a bank is created; `visa merge` reshards)");
-    }
-    impl->n = *n;
-  }
-  const char* sync =
-      o.durability == Durability::kFull ? "PRAGMA synchronous=FULL" : "PRAGMA synchronous=NORMAL";
-  for (uint32_t i = 0; i < impl->n; ++i) {
-    auto s = std::make_unique<ShardHandle>();
-    s->index = i;
-    s->path = (std::filesystem::path(dir) / internal::ShardFileName(i, impl->n)).string();
-    if (o.read_only) {
-      auto c = OpenReader(s->path, o.busy_timeout_ms);
-      if (!c.ok()) return c.status();
-      StatusOr<int> v = internal::SchemaVersionOf(**c);
-      if (!v.ok()) return v.status();
-      if (*v != internal::kSchemaVersion) {
-        return Status::FailedPrecondition(
-            s->path + " has schema version " + std::to_string(*v) + "; this program reads " +
-            std::to_string(internal::kSchemaVersion) +
-            (*v < internal::kSchemaVersion ? " (open it writable once to migrate)"
-                                           : " (upgrade visa)"));
-      }
-      VISA_RETURN_IF_ERROR(CheckMeta(**c, i, impl->n));
-      PooledReader pooled;
-      pooled.conn = std::move(c).value();
-      s->idle_readers.push_back(std::move(pooled));
-    } else {
-      auto c = Connection::Open(s->path, creating ? OpenMode::kCreate : OpenMode::kReadWrite,
-                                o.busy_timeout_ms);
-      if (!c.ok()) return c.status();
-      Connection& w = **c;
-      VISA_RETURN_IF_ERROR(w.Exec(sync));
-      VISA_RETURN_IF_ERROR(w.Exec(internal::kWriterPragmas));
-      VISA_RETURN_IF_ERROR(CheckNotForeign(w));
-      VISA_RETURN_IF_ERROR(internal::MigrateTo(w));
-      {
-        // Written at creation; a creation interrupted before this point is completed here.
-        Stmt m = w.Prepare(
-            "INSERT OR IGNORE INTO meta(name, value) VALUES('format', ?1), ('shard_index', ?2), "
-            "('shard_count', ?3), ('created_ms', ?4)");
-        m.BindText(1, kFormat);
-        m.BindInt(2, i);
-        m.BindInt(3, impl->n);
-        m.BindInt(4, impl->Now());
-        VISA_RETURN_IF_ERROR(m.Run("write meta"));
-      }
-      VISA_RETURN_IF_ERROR(CheckMeta(w, i, impl->n));
-      s->writer = std::move(c).value();
-    }
-    impl->shards.push_back(std::move(s));
-  }
-  impl->StartReaper();
-  std::unique_ptr<Bank> bank(new Bank(std::move(impl)));
-  if (!o.read_only) {
-    StatusOr<int64_t> expired = bank->ExpireLeases();
-    if (!expired.ok()) return expired.status();
-  }
-  return bank;
 }
 
 // ---- the queue
@@ -564,10 +445,13 @@ Status UpdateItemState(Bank::Impl& impl, std::string_view key, std::string_view 
 
 }  // namespace
 
-Status Bank::ReleaseLease(std::string_view key, std::string_view error) {
+Status Bank::ReleaseLease(std::string_view key, std::string_view error, bool refund_attempt) {
   return UpdateItemState(*impl_, key, error,
-                         "UPDATE items SET state = 0, lease_expiry_ms = NULL, error = ?2 "
-                         "WHERE audit_key = ?1 AND state = 1",
+                         refund_attempt
+                             ? "UPDATE items SET state = 0, lease_expiry_ms = NULL, error = ?2, "
+                               "attempts = max(attempts - 1, 0) WHERE audit_key = ?1 AND state = 1"
+                             : "UPDATE items SET state = 0, lease_expiry_ms = NULL, error = ?2 "
+                               "WHERE audit_key = ?1 AND state = 1",
                          "leased");
 }
 
@@ -646,6 +530,38 @@ StatusOr<int64_t> Bank::ExpireLeases() {
                           "UPDATE items SET state = 0, lease_expiry_ms = NULL WHERE state = 1 AND "
                           "(lease_expiry_ms IS NULL OR lease_expiry_ms <= ?1)",
                           impl_->Now());
+}
+
+StatusOr<int64_t> Bank::ExpireLeases(const std::function<bool(std::string_view key)>& keep) {
+  VISA_RETURN_IF_ERROR(impl_->CheckWritable());
+  const int64_t now = impl_->Now();
+  int64_t total = 0;
+  for (const auto& sp : impl_->shards) {
+    ShardWriter sw(*sp);
+    Connection& w = sw.conn();
+    WriteTxn txn(w);
+    VISA_RETURN_IF_ERROR(txn.status());
+    std::vector<std::string> expired;
+    {
+      Stmt q = w.Prepare(
+          "SELECT audit_key FROM items WHERE state = 1 AND (lease_expiry_ms IS NULL OR "
+          "lease_expiry_ms <= ?1)");
+      q.BindInt(1, now);
+      StepResult r;
+      while ((r = q.Step()) == StepResult::kRow) expired.push_back(q.Text(0));
+      if (r == StepResult::kError) return q.error("find expired leases");
+    }
+    for (const std::string& key : expired) {
+      if (keep && keep(key)) continue;
+      Stmt u = w.Prepare(
+          "UPDATE items SET state = 0, lease_expiry_ms = NULL WHERE audit_key = ?1 AND state = 1");
+      u.BindText(1, key);
+      VISA_RETURN_IF_ERROR(u.Run("expire lease"));
+      total += w.Changes();
+    }
+    VISA_RETURN_IF_ERROR(txn.Commit());
+  }
+  return total;
 }
 
 StatusOr<int64_t> Bank::ReleaseAllLeases() {

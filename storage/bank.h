@@ -30,11 +30,22 @@
 // JPEG bytes: kept while the crop waits or is leased; deleted in the transaction that commits
 // its audit (unless BankOptions::keep_images), so a finished bank holds only audit rows.
 //
+// Creation is explicit and whole: only Open with create_shards makes a bank, only in a directory
+// that holds no shard file, and it writes every shard (schema, meta, a random bank id shared by
+// all of them) under a staging name before linking them into place, so a bank is never seen
+// half made. Opening never creates, empties or migrates-from-nothing a shard of an existing
+// bank: a shard file that is missing, empty (0 bytes, or no bank data), another bank's (its
+// bank id differs) or not a database is refused with an error naming the file and the way out
+// (restore it from a backup, or `visa merge --salvage` the other shards into a new bank).
+//
 // Errors (visa::Status): INVALID_ARGUMENT for bad input, naming the field ("audits[3].crop.
-// audit_key: empty"); FAILED_PRECONDITION for a shard-count or schema mismatch, a missing
-// shard, or a write to a read-only bank; ALREADY_EXISTS for the same key with another image;
+// audit_key: empty"); FAILED_PRECONDITION for a shard-count or schema mismatch, a missing,
+// empty or foreign shard, or a write to a read-only bank; RESOURCE_EXHAUSTED when the disk is
+// full (SQLITE_FULL); ALREADY_EXISTS for the same key with another image;
 // NOT_FOUND for an absent key; UNAVAILABLE when another writer keeps the bank busy past the
-// busy timeout (retry); DATA_LOSS for a corrupt file.
+// busy timeout (retry); DATA_LOSS for a corrupt file (or a failed quick_check at open); INTERNAL
+// for another I/O error. A write that fails for the disk (RESOURCE_EXHAUSTED, INTERNAL,
+// DATA_LOSS, UNAVAILABLE) changed nothing: the transaction rolled back.
 //
 // Thread safety: one Bank is safe for concurrent use from any number of threads without
 // external locking. Writes to one shard are serialized (a mutex per shard in this process,
@@ -89,6 +100,13 @@ struct BankOptions {
   bool keep_images = false;
   // Clock in Unix milliseconds (tests pass a fake one); null = the system clock.
   std::function<int64_t()> now_ms;
+  // PRAGMA quick_check on every shard at open (reads every page: about a second per GB); a
+  // shard that fails it is refused (DATA_LOSS naming the file). `visa serve` sets it.
+  bool quick_check = false;
+  // Read-only opens only: leave out the shards that are missing, empty, foreign or corrupt
+  // instead of refusing the bank (Bank::unusable_shards lists them). Reads over the whole bank
+  // skip them; a key of such a shard is FAILED_PRECONDITION. For `visa merge --salvage`.
+  bool salvage = false;
 };
 
 // A crop to enqueue: its record and the JPEG file's bytes.
@@ -183,9 +201,10 @@ struct RunInfo {
 class Bank {
  public:
   // Opens (or, with create_shards, creates) the bank in `dir`. On a writable open, leases that
-  // have expired go back to pending. Errors: NOT_FOUND (no bank and create_shards == 0),
-  // FAILED_PRECONDITION (shard count differs, a shard is missing or recorded for another
-  // count or index, schema newer than this program), DATA_LOSS (not a bank file), and
+  // have expired go back to pending, and a bank made before bank ids gets one (written to every
+  // shard). Errors: NOT_FOUND (no bank and create_shards == 0), FAILED_PRECONDITION (shard count
+  // differs; a shard is missing, empty, another bank's, or recorded for another count or index;
+  // schema newer than this program), DATA_LOSS (not a database, or quick_check failed), and
   // INVALID_ARGUMENT (bad options).
   static StatusOr<std::unique_ptr<Bank>> Open(const std::string& dir, const BankOptions& options);
   ~Bank();
@@ -193,6 +212,13 @@ class Bank {
   Bank& operator=(const Bank&) = delete;
 
   uint32_t shard_count() const;
+  bool read_only() const;
+  // The random id written to every shard at creation (32 hex digits); "" for a bank made before
+  // bank ids and opened read-only since.
+  const std::string& bank_id() const;
+  // With BankOptions::salvage: why each left-out shard was left out (one message per shard,
+  // naming its file); empty otherwise.
+  std::vector<std::string> unusable_shards() const;
   // A number that moves after every commit to shard `shard` (< shard_count()): at once for
   // writes through this Bank, within kChangeStampPeriod for other connections' and processes'.
   // A read that starts after observing a stamp sees every commit that stamp reflects, so a
@@ -214,8 +240,10 @@ class Bank {
   // pending.
   StatusOr<std::vector<LeasedCrop>> LeasePending(int max_n, std::chrono::milliseconds lease);
   // A leased crop back to pending (the worker gives up on this attempt), recording `error`.
-  // NOT_FOUND for an unknown key; FAILED_PRECONDITION when the crop is not leased.
-  Status ReleaseLease(std::string_view key, std::string_view error);
+  // refund_attempt: the attempt was not the crop's fault (the bank could not store its answer),
+  // so the lease does not count. NOT_FOUND for an unknown key; FAILED_PRECONDITION when the
+  // crop is not leased.
+  Status ReleaseLease(std::string_view key, std::string_view error, bool refund_attempt = false);
   // A pending or leased crop to failed, in one transaction with its audit record: status
   // failed, `error` the reason (e.g. "gave up after 3 leases: HTTP 500 ..."), so that every
   // crop that left the queue has exactly one record. The second form takes the record's
@@ -230,6 +258,9 @@ class Bank {
   StatusOr<int64_t> RetryFailed();
   // Leases past their expiry back to pending; returns how many.
   StatusOr<int64_t> ExpireLeases();
+  // The same, leaving the expired leases `keep` says yes to (work a worker still has in hand:
+  // an answer on its way, or one waiting to be committed).
+  StatusOr<int64_t> ExpireLeases(const std::function<bool(std::string_view key)>& keep);
   // Every lease back to pending, expired or not; returns how many. Only for a process that
   // knows no other worker holds leases on this bank (`visa serve` at start, holding the bank's
   // serve lock): the leases it finds belong to a process that died.
@@ -285,6 +316,8 @@ class Bank {
 
   // PRAGMA integrity_check on every shard: OK, or DATA_LOSS naming the shard and problem.
   Status CheckIntegrity() const;
+  // integrity_check (quick = quick_check, which skips index-content checks) of shard i.
+  Status CheckShardIntegrity(uint32_t i, bool quick) const;
   // Checkpoints the write-ahead logs into the shard files and truncates them (the files then
   // hold everything; used before measuring or copying a bank).
   Status Checkpoint();

@@ -185,6 +185,10 @@ int RunMerge(const cli::Args& args) {
   flags.String("out", &out_dir, "output bank directory (created when absent)", /*required=*/true);
   flags.Int("shards", &shards, "shard count of the output (required to create it)");
   flags.Int("batch", &batch, "records per transaction");
+  bool salvage = false;
+  flags.Bool("salvage", &salvage,
+             "leave out an input's missing, empty, foreign or corrupt shards (and say which) "
+             "instead of stopping: saves the rest of a bank that lost a shard");
   flags.Positional("BANK", &inputs, "input bank directories");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (inputs.empty()) return Usage("merge", "no input banks given");
@@ -193,7 +197,7 @@ int RunMerge(const cli::Args& args) {
   if (!BankExists(out_dir) && shards == 0) {
     return Usage("merge", "--shards: required to create the output bank " + out_dir);
   }
-  auto total = CountAuditsIn(inputs);
+  auto total = CountAuditsIn(inputs, salvage);
   if (!total.ok()) return Fail("merge", total.status().message());
   BankOptions bo;
   bo.create_shards = static_cast<uint32_t>(shards);
@@ -202,6 +206,7 @@ int RunMerge(const cli::Args& args) {
   cli::InstallInterruptHandlers();
   MergeOptions o;
   o.batch_size = static_cast<int>(batch);
+  o.salvage = salvage;
   o.should_stop = [] { return cli::InterruptRequested(); };
   StatusOr<MergeReport> r = Status::Internal("not run");
   {
@@ -214,10 +219,64 @@ int RunMerge(const cli::Args& args) {
     std::cerr << "  " << s.dir << " (" << s.shards << " shards): " << s.read << " read, "
               << s.inserted << " new, " << s.replaced << " won a conflict, " << s.kept_existing
               << " lost a conflict, " << s.runs << " runs\n";
+    for (const std::string& skipped : s.skipped_shards) {
+      std::cerr << "  " << s.dir << ": left out: " << skipped << "\n";
+    }
   }
   auto n = (*out)->CountAudits();
   std::cerr << "visa merge: " << out_dir << " (" << (*out)->shard_count() << " shards) holds "
             << (n.ok() ? *n : -1) << " audits\n";
+  return 0;
+}
+
+int RunCheck(const cli::Args& args) {
+  cli::FlagSet flags("visa check",
+                     "Checks every shard file of a bank: that it is there, is a shard of this "
+                     "bank (shard index, count and bank id), and passes SQLite's "
+                     "integrity_check (every page and index read; about a second per GB). Never "
+                     "writes. Exit 0 when every shard is sound, 1 when one is not (each is "
+                     "named, with the way to recover), 2 on a usage error.",
+                     "visa check --bank bank/");
+  std::string bank_dir;
+  bool quick = false;
+  flags.String("bank", &bank_dir, "bank directory", /*required=*/true);
+  flags.Bool("quick", &quick, "quick_check instead (skips matching indexes to the tables)");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  BankOptions bo;
+  bo.read_only = true;
+  bo.salvage = true;  // open what can be opened, to check every shard and name every bad one
+  auto bank = Bank::Open(bank_dir, bo);
+  if (!bank.ok()) return Fail("check", "--bank " + bank_dir + ": " + bank.status().message());
+  cli::InstallInterruptHandlers();
+  const uint32_t n = (*bank)->shard_count();
+  std::vector<std::string> problems = (*bank)->unusable_shards();
+  const std::vector<std::string> unusable = problems;
+  {
+    cli::Progress progress("check", n);
+    for (uint32_t i = 0; i < n; ++i) {
+      if (cli::InterruptRequested()) {
+        return Ended("check", Status::Cancelled("interrupted after " + std::to_string(i) + " of " +
+                                                std::to_string(n) + " shards"));
+      }
+      const std::string path = (*bank)->ShardPath(i);
+      bool left_out = false;
+      for (const std::string& u : unusable)
+        left_out = left_out || u.find(path) != std::string::npos;
+      if (!left_out) {
+        Status s = (*bank)->CheckShardIntegrity(i, quick);
+        if (!s.ok()) problems.push_back(s.message());
+      }
+      progress.Set(i + 1);
+    }
+  }
+  if (!problems.empty()) {
+    for (const std::string& p : problems) std::cerr << "visa check: " << p << "\n";
+    std::cerr << "visa check: " << bank_dir << ": " << problems.size() << " of " << n
+              << " shards are not sound\n";
+    return 1;
+  }
+  std::cerr << "visa check: " << bank_dir << ": all " << n << " shards sound (bank id "
+            << ((*bank)->bank_id().empty() ? "not recorded yet" : (*bank)->bank_id()) << ")\n";
   return 0;
 }
 

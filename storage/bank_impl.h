@@ -45,6 +45,8 @@ struct PooledReader {
 struct ShardHandle {
   uint32_t index = 0;
   std::string path;
+  // Not OK: the shard was left out by a salvage open (why); it has no connections.
+  Status unusable;
   std::mutex write_mu;
   std::unique_ptr<internal::Connection> writer;  // guarded by write_mu; null when read-only
   std::atomic<uint64_t> generation{0};           // bumped after every write through writer
@@ -94,10 +96,13 @@ class Bank::Impl {
   std::string dir;
   BankOptions opts;
   uint32_t n = 0;
+  std::string bank_id;
   std::vector<std::unique_ptr<ShardHandle>> shards;
   std::atomic<uint32_t> lease_turn{0};
 
   int64_t Now() const;
+  // False for a shard a salvage open left out (whole-bank reads skip it).
+  bool Usable(uint32_t shard) const { return shards[shard]->unusable.ok(); }
   Status CheckWritable() const;
   StatusOr<ReadConn> Reader(uint32_t shard) const;
   ShardHandle& ShardOfKey(std::string_view key) const;
@@ -118,6 +123,10 @@ class Bank::Impl {
   bool stopping_ = false;  // guarded by reaper_mu_
   std::thread reaper_;
 };
+
+// A read-only connection with schema.h's kReaderPragmas.
+StatusOr<std::unique_ptr<internal::Connection>> OpenReader(const std::string& path,
+                                                           int busy_timeout_ms);
 
 // Page tokens of Bank::List: "v1:" + the last key returned.
 std::string EncodePageToken(const std::string& last_key);

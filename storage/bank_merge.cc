@@ -5,9 +5,10 @@
 namespace visa::storage {
 namespace {
 
-StatusOr<std::unique_ptr<Bank>> OpenInput(const std::string& dir) {
+StatusOr<std::unique_ptr<Bank>> OpenInput(const std::string& dir, bool salvage) {
   BankOptions o;
   o.read_only = true;
+  o.salvage = salvage;
   auto b = Bank::Open(dir, o);
   if (!b.ok()) return b.status().WithContext("merge input " + dir);
   return b;
@@ -26,10 +27,10 @@ int64_t MergeReport::total_read() const {
   return n;
 }
 
-StatusOr<int64_t> CountAuditsIn(const std::vector<std::string>& inputs) {
+StatusOr<int64_t> CountAuditsIn(const std::vector<std::string>& inputs, bool salvage) {
   int64_t n = 0;
   for (const std::string& dir : inputs) {
-    auto b = OpenInput(dir);
+    auto b = OpenInput(dir, salvage);
     if (!b.ok()) return b.status();
     StatusOr<int64_t> c = (*b)->CountAudits();
     if (!c.ok()) return c.status();
@@ -50,11 +51,12 @@ StatusOr<MergeReport> MergeBanks(const std::vector<std::string>& inputs, Bank& o
   MergeReport report;
   int64_t done = 0;
   for (const std::string& dir : inputs) {
-    auto in = OpenInput(dir);
+    auto in = OpenInput(dir, o.salvage);
     if (!in.ok()) return in.status();
     MergeSourceReport src;
     src.dir = dir;
     src.shards = (*in)->shard_count();
+    src.skipped_shards = (*in)->unusable_shards();
     StatusOr<std::vector<RunInfo>> runs = (*in)->Runs();
     if (!runs.ok()) return runs.status();
     VISA_RETURN_IF_ERROR(out.PutRuns(*runs));

@@ -11,9 +11,10 @@
 // copied: finish them there, or enqueue them again in the merged bank. Merging is idempotent:
 // rerunning after an interruption (or with the same inputs) gives the same bank.
 //
-// Errors: an input that is not a bank (NOT_FOUND / FAILED_PRECONDITION, naming it), an input
-// that is the output (INVALID_ARGUMENT), or any write error of the output. A stop request ends
-// at a batch boundary with CANCELLED; what was committed stays.
+// Errors: an input that is not a bank, or (without salvage) has a damaged shard (NOT_FOUND /
+// FAILED_PRECONDITION, naming it), an input that is the output (INVALID_ARGUMENT), or any write
+// error of the output. A stop request ends at a batch boundary with CANCELLED; what was committed
+// stays.
 //
 // Thread safety: as the output Bank.
 #ifndef VISA_STORAGE_BANK_MERGE_H_
@@ -36,6 +37,7 @@ struct MergeSourceReport {
   int64_t replaced = 0;       // won over an audit already in the output
   int64_t kept_existing = 0;  // lost to an audit already in the output
   int64_t runs = 0;
+  std::vector<std::string> skipped_shards;  // with salvage: why each left-out shard was
 };
 
 struct MergeReport {
@@ -47,10 +49,14 @@ struct MergeOptions {
   int batch_size = 2000;
   std::function<void(int64_t audits_done)> progress;  // after every committed batch
   std::function<bool()> should_stop;                  // checked between batches
+  // Open the inputs with BankOptions::salvage: a missing, empty, foreign or corrupt shard of
+  // an input is left out (and reported) instead of stopping the merge. The way to save the
+  // rest of a bank that lost a shard.
+  bool salvage = false;
 };
 
 // The number of audits in each input (for a progress total); opens them read-only.
-StatusOr<int64_t> CountAuditsIn(const std::vector<std::string>& inputs);
+StatusOr<int64_t> CountAuditsIn(const std::vector<std::string>& inputs, bool salvage = false);
 
 StatusOr<MergeReport> MergeBanks(const std::vector<std::string>& inputs, Bank& out,
                                  const MergeOptions& options);

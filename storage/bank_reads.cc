@@ -119,6 +119,7 @@ StatusOr<ListPage> Bank::List(const ListFilter& filter, std::string_view page_to
   const std::string sql = FilteredSql("SELECT audit_key FROM items", filter);
   std::vector<std::string> keys;
   for (uint32_t sh = 0; sh < impl_->n; ++sh) {
+    if (!impl_->Usable(sh)) continue;
     auto c = impl_->Reader(sh);
     if (!c.ok()) return c.status();
     Stmt s = (*c)->Prepare(sql);
@@ -170,6 +171,7 @@ Status Bank::ForEachAudit(const ListFilter& filter,
   using Entry = std::pair<std::string, uint32_t>;  // key at the head of a shard's buffer
   std::priority_queue<Entry, std::vector<Entry>, std::greater<>> heap;
   for (uint32_t sh = 0; sh < impl_->n; ++sh) {
+    if (!impl_->Usable(sh)) continue;
     VISA_RETURN_IF_ERROR(fill(sh));
     if (!cur[sh].buf.empty()) heap.push({cur[sh].buf[0].key(), sh});
   }
@@ -217,6 +219,7 @@ StatusOr<std::vector<AuditRecord>> Bank::AuditsOfScene(std::string_view scene_to
 StatusOr<int64_t> Bank::CountAudits() const {
   int64_t total = 0;
   for (uint32_t sh = 0; sh < impl_->n; ++sh) {
+    if (!impl_->Usable(sh)) continue;
     auto c = impl_->Reader(sh);
     if (!c.ok()) return c.status();
     StatusOr<int64_t> v = (*c)->QueryInt("SELECT count(*) FROM items WHERE status IS NOT NULL");
@@ -229,6 +232,7 @@ StatusOr<int64_t> Bank::CountAudits() const {
 StatusOr<StateCounts> Bank::CountsByState() const {
   StateCounts counts;
   for (uint32_t sh = 0; sh < impl_->n; ++sh) {
+    if (!impl_->Usable(sh)) continue;
     auto c = impl_->Reader(sh);
     if (!c.ok()) return c.status();
     Stmt s = (*c)->Prepare("SELECT state, count(*) FROM items GROUP BY state");
@@ -292,6 +296,7 @@ StatusOr<BankStats> Bank::Stats() const {
   stats.failed = counts->failed;
   std::set<std::string> scenes, audited_scenes;
   for (uint32_t sh = 0; sh < impl_->n; ++sh) {
+    if (!impl_->Usable(sh)) continue;
     auto c = impl_->Reader(sh);
     if (!c.ok()) return c.status();
     {
@@ -342,8 +347,10 @@ StatusOr<BankStats> Bank::Stats() const {
 }
 
 StatusOr<std::vector<RunInfo>> Bank::Runs() const {
-  // Every shard holds every run; shard 0 answers.
-  auto c = impl_->Reader(0);
+  // Every shard holds every run; the first usable one answers.
+  uint32_t first = 0;
+  while (first + 1 < impl_->n && !impl_->Usable(first)) ++first;
+  auto c = impl_->Reader(first);
   if (!c.ok()) return c.status();
   Stmt s = (*c)->Prepare(
       "SELECT run_id, model, endpoint, prompt_version, started_ms, ended_ms, enqueued, committed, "
@@ -367,19 +374,26 @@ StatusOr<std::vector<RunInfo>> Bank::Runs() const {
   return out;
 }
 
+Status Bank::CheckShardIntegrity(uint32_t sh, bool quick) const {
+  if (sh >= impl_->n) return Status::InvalidArgument("shard: out of range");
+  auto c = impl_->Reader(sh);
+  if (!c.ok()) return c.status();
+  Stmt s = (*c)->Prepare(quick ? "PRAGMA quick_check" : "PRAGMA integrity_check");
+  std::string problems;
+  StepResult r;
+  while ((r = s.Step()) == StepResult::kRow) {
+    std::string line = s.Text(0);
+    if (line != "ok" && problems.size() < 1000) problems += (problems.empty() ? "" : "; ") + line;
+  }
+  if (r == StepResult::kError) return s.error("integrity check");
+  if (!problems.empty()) return Status::DataLoss((*c)->path() + ": " + problems);
+  return Status::Ok();
+}
+
 Status Bank::CheckIntegrity() const {
   for (uint32_t sh = 0; sh < impl_->n; ++sh) {
-    auto c = impl_->Reader(sh);
-    if (!c.ok()) return c.status();
-    Stmt s = (*c)->Prepare("PRAGMA integrity_check");
-    std::string problems;
-    StepResult r;
-    while ((r = s.Step()) == StepResult::kRow) {
-      std::string line = s.Text(0);
-      if (line != "ok") problems += (problems.empty() ? "" : "; ") + line;
-    }
-    if (r == StepResult::kError) return s.error("integrity check");
-    if (!problems.empty()) return Status::DataLoss((*c)->path() + ": " + problems);
+    if (!impl_->Usable(sh)) continue;
+    VISA_RETURN_IF_ERROR(CheckShardIntegrity(sh, /*quick=*/false));
   }
   return Status::Ok();
 }

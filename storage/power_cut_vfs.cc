@@ -20,8 +20,10 @@ struct PowerCutVfs::State {
   sqlite3_vfs vfs;
   sqlite3_vfs* real = nullptr;
   std::mutex mu;
-  bool armed = false;  // guarded by mu
-  bool dead = false;   // guarded by mu
+  bool armed = false;   // guarded by mu
+  bool dead = false;    // guarded by mu
+  bool full = false;    // guarded by mu
+  int64_t refused = 0;  // guarded by mu
   // Path -> its content before its first change since Arm() or its last sync; nullopt: the
   // file did not exist then. Guarded by mu.
   std::map<std::string, std::optional<std::string>> unsynced;
@@ -82,6 +84,13 @@ int Read(sqlite3_file* sf, void* buf, int n, sqlite3_int64 off) {
 
 int Write(sqlite3_file* sf, const void* buf, int n, sqlite3_int64 off) {
   File* f = FileOf(sf);
+  {
+    std::lock_guard<std::mutex> lock(f->state->mu);
+    if (f->state->full && !f->state->dead) {
+      ++f->state->refused;
+      return SQLITE_FULL;
+    }
+  }
   if (!BeforeChange(f)) return SQLITE_OK;
   return f->real()->pMethods->xWrite(f->real(), buf, n, off);
 }
@@ -269,6 +278,16 @@ void PowerCutVfs::Arm() {
   state_->armed = true;
   state_->dead = false;
   state_->unsynced.clear();
+}
+
+void PowerCutVfs::SetDiskFull(bool full) {
+  std::lock_guard<std::mutex> lock(state_->mu);
+  state_->full = full;
+}
+
+int64_t PowerCutVfs::refused_writes() const {
+  std::lock_guard<std::mutex> lock(state_->mu);
+  return state_->refused;
 }
 
 void PowerCutVfs::CutPower() {

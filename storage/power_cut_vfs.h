@@ -16,11 +16,16 @@
 // every -shm file (the WAL index lives in memory; SQLite rebuilds it from the WAL), then passes
 // everything through again. No connection may be open during RestoreSyncedState().
 //
+// A full disk, too: SetDiskFull(true) makes every write to any file fail with SQLITE_FULL (what
+// SQLite sees when write(2) returns ENOSPC) until SetDiskFull(false); reads, syncs and
+// truncates go through. Arm() is not needed for it.
+//
 // Thread safety: SQLite may call the VFS from any thread; its state is behind a mutex. One
 // PowerCutVfs at a time per process. Test support only (library visa::storage_testing).
 #ifndef VISA_STORAGE_POWER_CUT_VFS_H_
 #define VISA_STORAGE_POWER_CUT_VFS_H_
 
+#include <cstdint>
 #include <memory>
 
 namespace visa::storage {
@@ -35,6 +40,9 @@ class PowerCutVfs {
 
   void Arm();
   void CutPower();
+  void SetDiskFull(bool full);
+  // Writes refused with SQLITE_FULL so far.
+  int64_t refused_writes() const;
   // Returns how many files were rolled back to their synced content or deleted.
   int RestoreSyncedState();
 

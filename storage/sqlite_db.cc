@@ -2,6 +2,8 @@
 
 #include <sqlite3.h>
 
+#include <unistd.h>
+
 #include <cstdio>
 #include <cstdlib>
 #include <mutex>
@@ -31,6 +33,32 @@ int TraceStatement(unsigned type, void*, void* stmt, void* text) {
   return 0;
 }
 
+// "file:<path>?immutable=1" with the characters a URI path cannot hold escaped.
+std::string ImmutableUri(const std::string& path) {
+  std::string uri = "file:";
+  for (unsigned char ch : path) {
+    if (ch == '%' || ch == '?' || ch == '#' || ch <= ' ' || ch >= 0x7f) {
+      char b[4];
+      std::snprintf(b, sizeof b, "%%%02X", ch);
+      uri += b;
+    } else {
+      uri += static_cast<char>(ch);
+    }
+  }
+  return uri + "?immutable=1";
+}
+
+// A read-only open of a WAL database needs its -shm file, which SQLite creates when missing. On
+// a read-only mount (or without write permission on the directory) it cannot, and the open
+// fails; when there is no -wal either, no writer is at work and the file holds everything, so
+// it is opened as immutable (no locks, no -shm).
+bool NeedsImmutable(const std::string& path) {
+  const size_t slash = path.rfind('/');
+  const std::string dir = slash == std::string::npos ? "." : path.substr(0, slash + 1);
+  return ::access(dir.c_str(), W_OK) != 0 && ::access((path + "-wal").c_str(), F_OK) != 0 &&
+         ::access((path + "-shm").c_str(), F_OK) != 0;
+}
+
 bool ObserverSet() {
   std::lock_guard<std::mutex> lock(ObserverMutex());
   return static_cast<bool>(Observer());
@@ -55,7 +83,10 @@ Status SqliteStatus(int rc, std::string_view message) {
       return Status::Unavailable(m + " (the bank is busy: another writer holds it; retry)");
     case SQLITE_CORRUPT:
     case SQLITE_NOTADB:
-      return Status::DataLoss(m);
+      return Status::DataLoss(m +
+                              " (the shard file is damaged: `visa check --bank DIR` lists the "
+                              "damage; restore the file from a backup, or save the other "
+                              "shards with `visa merge --salvage`)");
     case SQLITE_READONLY:
     case SQLITE_PERM:
     case SQLITE_CANTOPEN:
@@ -199,8 +230,13 @@ StatusOr<std::unique_ptr<Connection>> Connection::Open(const std::string& path, 
       flags |= SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE;
       break;
   }
+  std::string name = path;
+  if (mode == OpenMode::kReadOnly && NeedsImmutable(path)) {
+    name = ImmutableUri(path);
+    flags |= SQLITE_OPEN_URI;
+  }
   sqlite3* db = nullptr;
-  int rc = sqlite3_open_v2(path.c_str(), &db, flags, nullptr);
+  int rc = sqlite3_open_v2(name.c_str(), &db, flags, nullptr);
   if (rc != SQLITE_OK) {
     std::string m = "cannot open " + path + ": " + (db ? sqlite3_errmsg(db) : sqlite3_errstr(rc));
     sqlite3_close(db);

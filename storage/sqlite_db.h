@@ -87,7 +87,8 @@ class Stmt {
 class Connection {
  public:
   // Opens `path` (kCreate creates it), sets busy_timeout and, for writers, WAL. Read-only
-  // connections never write, not even the journal mode.
+  // connections never write, not even the journal mode; on a directory they cannot write
+  // (a read-only mount) and with no -wal or -shm beside the file, they open it immutable.
   static StatusOr<std::unique_ptr<Connection>> Open(const std::string& path, OpenMode mode,
                                                     int busy_timeout_ms);
   ~Connection();

@@ -83,6 +83,16 @@ target_link_libraries(visa_service_harness PUBLIC visa::client visa::testing vis
 target_compile_definitions(visa_service_harness PUBLIC VISA_BIN="$<TARGET_FILE:visa>")
 visa_strict(visa_service_harness)
 
+# The bank attacked from outside (emptied, foreign, corrupt or read-only shards, a deleted lock
+# file, a full disk) under real processes; mounts a tmpfs and a read-only bind mount where
+# permitted (skipped otherwise).
+visa_test(NAME storage_e2e_test SOURCES storage_e2e_test.cc
+  LIBS visa_service_harness visa::testing visa::server visa::storage visa::storage_testing
+  LABELS e2e server TIMEOUT 300)
+target_compile_definitions(storage_e2e_test PRIVATE
+                           VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
+add_dependencies(storage_e2e_test visa visa_vlm_sim_bin)
+
 visa_test(NAME service_query_e2e_test SOURCES service_query_e2e_test.cc
           LIBS visa_service_harness LABELS e2e server)
 target_compile_definitions(service_query_e2e_test PRIVATE

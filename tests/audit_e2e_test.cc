@@ -34,7 +34,7 @@ class AuditTest : public ::testing::Test {
                                  const std::string& shard = "0/1") {
     return RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(),
                        "--model", "Qwen/Qwen3-VL-8B-Instruct", "--bank", bank, "--shard", shard,
-                       "--inflight", "8"});
+                       "--inflight", "8", "--bank-shards", "1"});
   }
 
   // audit_key -> canonical audit JSON, from `visa export`.
@@ -100,10 +100,10 @@ TEST_F(AuditTest, InterruptedRunResumesAndAuditsEachCropOnce) {
   auto sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {"--latency-ms", "60"}, 5);
   ASSERT_TRUE(sim.ok()) << sim.error();
   std::string bank = dir_ + "/bank";
-  visa::testing::Child c =
-      visa::testing::Child::Start({VISA_BIN, "audit", "--manifest", manifest_, "--vlm",
-                                   sim.base_url(), "--bank", bank, "--inflight", "4"},
-                                  dir_ + "/audit.log");
+  visa::testing::Child c = visa::testing::Child::Start(
+      {VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(), "--bank", bank,
+       "--inflight", "4", "--bank-shards", "1"},
+      dir_ + "/audit.log");
   // Interrupt once some crops are done, well before all are.
   for (int i = 0; i < 200 && sim.Log().size() < 12; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
@@ -114,7 +114,7 @@ TEST_F(AuditTest, InterruptedRunResumesAndAuditsEachCropOnce) {
   EXPECT_GT(first, 0u);
   EXPECT_LT(first, static_cast<size_t>(kCrops));
   auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(),
-                       "--bank", bank, "--inflight", "8"});
+                       "--bank", bank, "--inflight", "8", "--bank-shards", "1"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(Export(bank).size(), static_cast<size_t>(kCrops));
   // Each image was answered once: a drained run commits what came back, and nothing done is
@@ -132,7 +132,7 @@ TEST_F(AuditTest, BadFlagsAreNamed) {
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("--shard"), std::string::npos) << r.err;
   auto m = RunProcess({VISA_BIN, "audit", "--manifest", dir_ + "/none.jsonl", "--vlm",
-                       "http://127.0.0.1:1/v1", "--bank", dir_ + "/b"});
+                       "http://127.0.0.1:1/v1", "--bank", dir_ + "/b", "--bank-shards", "1"});
   EXPECT_EQ(m.exit_code, 1);
   EXPECT_NE(m.err.find("--manifest"), std::string::npos) << m.err;
 }
@@ -149,10 +149,10 @@ TEST_F(AuditTest, ThreeEndpointsOneKilledMidRunLosesNothing) {
   }
   std::string bank = dir_ + "/bank";
   std::string vlm = sims[0].base_url() + "," + sims[1].base_url() + "," + sims[2].base_url();
-  visa::testing::Child c =
-      visa::testing::Child::Start({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", vlm,
-                                   "--bank", bank, "--inflight", "2", "--timeout-s", "5"},
-                                  dir_ + "/audit.log");
+  visa::testing::Child c = visa::testing::Child::Start(
+      {VISA_BIN, "audit", "--manifest", manifest_, "--vlm", vlm, "--bank", bank, "--inflight", "2",
+       "--timeout-s", "5", "--bank-shards", "1"},
+      dir_ + "/audit.log");
   for (int i = 0; i < 200 && sims[1].Log().size() < 5; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }

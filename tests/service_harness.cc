@@ -74,6 +74,15 @@ ServerProcess ServerProcess::Start(const std::string& dir, const std::vector<std
                                    "--auth-admin-tokens-file",
                                    dir + "/admin.tokens"};
   argv.insert(argv.end(), extra.begin(), extra.end());
+  // A bank is created only when asked: a first start without a shard count asks for one shard.
+  bool has_bank = false;
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator(dir + "/bank", ec)) {
+    has_bank = has_bank || e.path().filename().string().rfind("shard-", 0) == 0;
+  }
+  if (!has_bank && std::find(extra.begin(), extra.end(), "--bank-shards") == extra.end()) {
+    argv.insert(argv.end(), {"--bank-shards", "1"});
+  }
   s.child_ = Child::Start(argv, s.log_path_);
   auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
   while (std::chrono::steady_clock::now() < until) {

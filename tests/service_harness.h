@@ -27,7 +27,8 @@ std::string TokenOf(TestRole r);
 
 class ServerProcess {
  public:
-  // Starts `visa serve` with its bank in <dir>/bank, tokens in <dir>, logging to
+  // Starts `visa serve` with its bank in <dir>/bank (created with one shard when absent and
+  // `extra` gives no --bank-shards), tokens in <dir>, logging to
   // <dir>/serve-N.log, plus `extra` flags; waits until it listens (fails the test otherwise).
   static ServerProcess Start(const std::string& dir, const std::vector<std::string>& extra = {});
   ServerProcess() = default;

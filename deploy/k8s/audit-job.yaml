@@ -28,6 +28,7 @@ spec:
               --model Qwen/Qwen3-VL-8B-Instruct
               --bank /data/banks/shard-${JOB_COMPLETION_INDEX}
               --shard ${JOB_COMPLETION_INDEX}/16
+              --bank-shards 1
               --inflight 64
           volumeMounts:
             - {name: data, mountPath: /data}

@@ -45,4 +45,4 @@ done
 curl -sf "http://127.0.0.1:$port/health" > /dev/null
 
 "$VISA_BIN" audit --manifest "$VISA_MANIFEST" --vlm "http://127.0.0.1:$port/v1" --model "$model" \
-  --bank "$VISA_OUT/shards/$i" --shard "$i/$n" --inflight "${VISA_INFLIGHT:-64}"
+  --bank "$VISA_OUT/shards/$i" --shard "$i/$n" --bank-shards 1 --inflight "${VISA_INFLIGHT:-64}"

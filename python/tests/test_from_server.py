@@ -79,7 +79,7 @@ def served(tmp_path_factory):
         p = subprocess.run([VISA, "audit", "--manifest", manifest, "--vlm",
                             f"http://127.0.0.1:{sim_port}/v1", "--model",
                             "Qwen/Qwen3-VL-8B-Instruct", "--bank", str(d / "bank"),
-                            "--inflight", "8"], capture_output=True, text=True, timeout=120)
+                            "--inflight", "8", "--bank-shards", "1"], capture_output=True, text=True, timeout=120)
         assert p.returncode == 0, p.stderr
     finally:
         _stop(sim)
