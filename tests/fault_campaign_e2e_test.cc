@@ -11,6 +11,9 @@
 // the first crop is queued, and early enough that crops are left for the last life (a commit
 // may finish a few more crops at once than asked for).
 // The offsets come from a seed printed at the start; VISA_FAULT_SEED=<n> replays one.
+// Where the machine permits mounting, the bank lives on a tmpfs that one life fills up (a file
+// takes every free byte) until the server reports the bank refusing writes, then frees: no crop
+// may fail for it, and the life goes on to its kill. Elsewhere that life runs without it.
 #include <gtest/gtest.h>
 #include <signal.h>
 
@@ -19,6 +22,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <map>
 #include <optional>
@@ -42,6 +46,35 @@ constexpr int kKills = 10;
 // (12 kinds at 10% would exceed 100%).
 constexpr const char* kFaultRate = "0.075";
 constexpr int kStallMs = 1500;  // beyond the server's 1 s request timeout
+constexpr int kFullDiskLife = 2;
+
+// A tmpfs mounted at `dir` for the life of the object (mounted() false where not permitted).
+class Tmpfs {
+ public:
+  Tmpfs(const std::string& dir, const std::string& size) : dir_(dir) {
+    std::filesystem::create_directories(dir);
+    mounted_ = RunProcess({"/usr/bin/mount", "-t", "tmpfs", "-o", "size=" + size, "tmpfs", dir})
+                   .exit_code == 0;
+  }
+  ~Tmpfs() { Unmount(); }
+  void Unmount() {
+    if (mounted_) RunProcess({"/usr/bin/umount", "-l", dir_});
+    mounted_ = false;
+  }
+  bool mounted() const { return mounted_; }
+
+ private:
+  std::string dir_;
+  bool mounted_ = false;
+};
+
+// Writes `path` until the filesystem is full.
+void FillDisk(const std::string& path) {
+  std::ofstream filler(path, std::ios::binary);
+  const std::string chunk(1 << 16, 'f');
+  while (filler.write(chunk.data(), static_cast<std::streamsize>(chunk.size())) && filler.flush()) {
+  }
+}
 
 uint64_t CampaignSeed() {
   if (const char* s = std::getenv("VISA_FAULT_SEED"); s != nullptr && *s != 0) {
@@ -120,6 +153,14 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
   ASSERT_TRUE(sim.ok()) << sim.error();
 
   const std::string bank_dir = dir + "/bank";
+  Tmpfs tmpfs(dir + "/mnt", "64m");
+  if (tmpfs.mounted()) {
+    std::filesystem::create_directories(dir + "/mnt/bank");
+    std::filesystem::create_directory_symlink(dir + "/mnt/bank", bank_dir);
+  } else {
+    std::cout << "no tmpfs (mounting not permitted): the full-disk life is left out\n";
+  }
+  bool full_disk_seen = false;
   bool submitted = false;
   int kills_with_leases = 0, kills_mid_work = 0;  // with crops leased / leased or submitting
   int64_t done_before = 0;
@@ -155,6 +196,21 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
       s.child().Kill(SIGTERM);
       EXPECT_EQ(s.child().Wait(), 0) << s.log();
       break;
+    }
+    if (life == kFullDiskLife && tmpfs.mounted()) {
+      // The disk fills under the running server, which must say so; then space returns.
+      auto reader = s.Client(TestRole::kReader);
+      ASSERT_NE(reader, nullptr);
+      FillDisk(dir + "/mnt/filler");
+      const auto give_up = Clock::now() + std::chrono::seconds(20 * TestTimeScale());
+      while (Clock::now() < give_up && !full_disk_seen) {
+        StatusOr<v1::Progress> got = reader->GetProgress();
+        full_disk_seen = got.ok() && !got->storage_error().empty();
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(300));
+      std::filesystem::remove(dir + "/mnt/filler");
+      std::cout << "life " << life << ": disk full, then freed\n";
     }
     // A random moment of this life's work: once it has finished 1..8 more crops (audited or
     // failed), 0..40 ms later, while others are being submitted, leased, sent or committed. A
@@ -192,6 +248,9 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
               << " done=" << c->done << " failed=" << c->failed << "\n";
   }
   ASSERT_TRUE(submitted);
+  if (tmpfs.mounted()) {
+    EXPECT_TRUE(full_disk_seen) << "the server never reported the full disk";
+  }
   const double secs = std::chrono::duration<double>(Clock::now() - t_start).count();
 
   // Stalled requests hold the simulator's answer (and its log line) for kStallMs after they
@@ -231,7 +290,8 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
     EXPECT_EQ(r.crop, c) << "the stored crop is the extracted one";
     EXPECT_GE(r.completed_unix_ms, r.created_unix_ms);
     if (r.status == AuditStatus::kFailed) {
-      // The only permanent fault is HTTP 400; retryable ones fail a crop only after 3 leases.
+      // The only permanent fault is HTTP 400; retryable ones fail a crop only after 3 leases;
+      // a full disk fails none.
       EXPECT_TRUE(r.error.find("HTTP 400") != std::string::npos ||
                   r.error.find("gave up after") != std::string::npos)
           << r.error;
@@ -303,6 +363,7 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
   std::cout << "; outcomes:";
   for (const auto& [o, k] : outcomes) std::cout << " " << o << "=" << k;
   std::cout << "\n";
+  tmpfs.Unmount();
   if (!HasFailure()) std::filesystem::remove_all(dir);
 }
 

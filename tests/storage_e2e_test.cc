@@ -78,6 +78,12 @@ void CorruptMiddlePage(const std::string& path) {
   f << std::string(4096, '\x5a');
 }
 
+// The health of `service` as the server says it, or the error.
+std::string Health(client::AuditClient& c, const std::string& service = "") {
+  StatusOr<std::string> h = c.HealthCheck(service);
+  return h.ok() ? *h : h.status().ToString();
+}
+
 bool WaitFor(const std::function<bool()>& done, std::chrono::milliseconds limit) {
   const auto until = Clock::now() + limit;
   while (Clock::now() < until) {
@@ -195,9 +201,7 @@ TEST_F(StorageE2eTest, DeletingTheOldLockFileDoesNotLetASecondServerTakeTheBank)
   RunResult alias = RunBounded({VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank-dir",
                                 dir_ + "/alias", "--auth-allow-unauthenticated"});
   EXPECT_EQ(alias.exit_code, 1) << alias.err;
-  auto health = first.Client(TestRole::kReader)->HealthCheck();
-  ASSERT_TRUE(health.ok()) << health.status().ToString();
-  EXPECT_EQ(*health, "SERVING");
+  EXPECT_EQ(Health(*first.Client(TestRole::kReader)), "SERVING");
 }
 
 TEST_F(StorageE2eTest, AReadOnlyBankServesStatsGetExportAndAReadOnlyServer) {
@@ -236,9 +240,7 @@ TEST_F(StorageE2eTest, AReadOnlyBankServesStatsGetExportAndAReadOnlyServer) {
   auto got = s.Client(TestRole::kReader)->GetAudit(want.key());
   ASSERT_TRUE(got.ok()) << got.status().ToString();
   EXPECT_EQ(got->key(), want.key());
-  auto writes = s.Client(TestRole::kReader)->HealthCheck("visa.bank.writes");
-  ASSERT_TRUE(writes.ok());
-  EXPECT_EQ(*writes, "NOT_SERVING");
+  EXPECT_EQ(Health(*s.Client(TestRole::kReader), "visa.bank.writes"), "NOT_SERVING");
 }
 
 // The crops of a painted dataset, with their JPEG bytes.
@@ -356,10 +358,11 @@ TEST_F(StorageE2eTest, ARealFullTmpfsUnderVisaServeLosesNoAnswerAndRecoversWitho
     }
   }
   auto reader = s.Client(TestRole::kReader);
-  ASSERT_TRUE(WaitFor(
+  // The server notices (before this was fixed it failed crops for it, or left them leased).
+  EXPECT_TRUE(WaitFor(
       [&] {
         auto p = reader->GetProgress();
-        return p.ok() && !p->storage_error().empty();
+        return p.ok() && (!p->storage_error().empty() || p->failed() > 0);
       },
       std::chrono::seconds(30)))
       << s.log();
@@ -367,8 +370,8 @@ TEST_F(StorageE2eTest, ARealFullTmpfsUnderVisaServeLosesNoAnswerAndRecoversWitho
   ASSERT_TRUE(p.ok());
   EXPECT_EQ(p->failed(), 0) << "a full disk is not the crops' fault";
   EXPECT_NE(p->storage_error().find("full"), std::string::npos) << p->storage_error();
-  EXPECT_EQ(*reader->HealthCheck("visa.bank.writes"), "NOT_SERVING");
-  EXPECT_EQ(*reader->HealthCheck(), "SERVING") << "queries go on";
+  EXPECT_EQ(Health(*reader, "visa.bank.writes"), "NOT_SERVING");
+  EXPECT_EQ(Health(*reader), "SERVING") << "queries go on";
 
   fs::remove(mnt + "/filler");
   ASSERT_TRUE(WaitFor(
@@ -379,10 +382,11 @@ TEST_F(StorageE2eTest, ARealFullTmpfsUnderVisaServeLosesNoAnswerAndRecoversWitho
       std::chrono::seconds(60)))
       << s.log();
   p = reader->GetProgress();
+  ASSERT_TRUE(p.ok());
   EXPECT_EQ(p->failed(), 0);
-  EXPECT_EQ(p->leased(), 0);
+  EXPECT_EQ(p->leased(), 0) << "no crop is left leased";
   EXPECT_EQ(p->storage_error(), "");
-  EXPECT_EQ(*reader->HealthCheck("visa.bank.writes"), "SERVING");
+  EXPECT_EQ(Health(*reader, "visa.bank.writes"), "SERVING");
   const std::string log = s.log();
   EXPECT_NE(log.find("worker.storage_down"), std::string::npos);
   EXPECT_NE(log.find("worker.storage_recovered"), std::string::npos);
