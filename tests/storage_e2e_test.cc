@@ -293,9 +293,9 @@ TEST_F(StorageE2eTest, AFullDiskUnderTheWorkerHoldsTheAnswersAndResumesByItself)
       << worker.storage_error();
   ASSERT_TRUE(WaitFor([&] { return worker.counts().held > 0; }, std::chrono::seconds(20)));
   // Nothing new is leased while the disk is full: the requests stop once those in flight end.
-  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  std::this_thread::sleep_for(std::chrono::milliseconds(600 * TestTimeScale()));
   const size_t sent_while_full = sim.Log().size();
-  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  std::this_thread::sleep_for(std::chrono::milliseconds(800 * TestTimeScale()));
   EXPECT_EQ(sim.Log().size(), sent_while_full) << "leasing went on with the disk full";
   v1::Progress p;
   worker.FillProgress(1, &p);
