@@ -328,6 +328,41 @@ TEST_F(StorageE2eTest, AFullDiskUnderTheWorkerHoldsTheAnswersAndResumesByItself)
   }
 }
 
+TEST_F(StorageE2eTest, ARunningWorkerReleasesExpiredLeasesItDoesNotHold) {
+  constexpr int kCrops = 8;
+  auto sim = SimProcess::Start(VISA_SIM_BIN, {"--latency-ms", "20"}, 5);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  storage::BankOptions o;
+  o.create_shards = 2;
+  auto bank = storage::Bank::Open(bank_, o);
+  ASSERT_TRUE(bank.ok()) << bank.status().ToString();
+  ASSERT_TRUE((*bank)->Enqueue(PaintedCrops(dir_, kCrops), false).ok());
+  // Leases whose holder lost them (a write that failed before this fix, a dead process): they
+  // expire in 300 ms, long before anyone restarts the server.
+  auto lost = (*bank)->LeasePending(kCrops, std::chrono::milliseconds(300));
+  ASSERT_TRUE(lost.ok());
+  ASSERT_EQ(lost->size(), static_cast<size_t>(kCrops));
+  vlm::VlmClientOptions vo;
+  vo.endpoints.push_back({sim.base_url(), 4});
+  auto client = vlm::VlmClient::Create(vo);
+  ASSERT_TRUE(client.ok()) << client.status().ToString();
+  server::WorkerOptions wo;
+  wo.lease = std::chrono::seconds(60);
+  wo.expire_every = std::chrono::milliseconds(100);
+  wo.prompt = AuditPrompt::Get().text;
+  wo.prompt_version = AuditPrompt::Get().version;
+  server::AuditWorker worker(bank->get(), client->get(), wo);
+  worker.Start();
+  EXPECT_TRUE(WaitFor(
+      [&] {
+        auto c = (*bank)->CountsByState();
+        return c.ok() && c->done == kCrops;
+      },
+      std::chrono::seconds(30 * TestTimeScale())));
+  EXPECT_EQ(worker.counts().expired, kCrops);
+  worker.Drain(std::chrono::seconds(5));
+}
+
 TEST_F(StorageE2eTest, ARealFullTmpfsUnderVisaServeLosesNoAnswerAndRecoversWithoutARestart) {
   const std::string mnt = dir_ + "/mnt";
   fs::create_directories(mnt);
