@@ -25,6 +25,9 @@ class WorkControl {
   virtual void FillProgress(int64_t remaining, v1::Progress* p) const = 0;
   // Why the workers cannot audit now, or "" when they can (e.g. no VLM endpoint answers).
   virtual std::string Blocked() const = 0;
+  // Why the bank refuses the workers' writes right now (a full disk, an I/O error); "" while
+  // writes succeed.
+  virtual std::string storage_error() const { return ""; }
 };
 
 }  // namespace visa::server
