@@ -19,7 +19,9 @@
 #include "storage/shard_files.h"
 #include "tests/tooling/subprocess.h"
 
-namespace visa::storage {
+// Its own namespace: the sanitizer trees build storage_test as unity sources, where another
+// test file has helpers of the same names.
+namespace visa::storage::open_test {
 namespace {
 
 namespace fs = std::filesystem;
@@ -354,4 +356,4 @@ TEST(BankOpenTest, ExpireLeasesKeepsWhatTheWorkerStillHolds) {
 }
 
 }  // namespace
-}  // namespace visa::storage
+}  // namespace visa::storage::open_test
