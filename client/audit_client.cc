@@ -12,9 +12,36 @@
 namespace visa::client {
 namespace {
 
-Status FromGrpc(const grpc::Status& s) {
+bool Contains(const std::string& s, const char* part) { return s.find(part) != std::string::npos; }
+
+// The server's status with what to do next where the bare gRPC text does not say it: nothing
+// listening, a name that does not resolve, a token the server does not hold.
+Status FromGrpc(const grpc::Status& s, const ClientOptions& o) {
   if (s.ok()) return Status::Ok();
-  return Status(static_cast<StatusCode>(static_cast<int>(s.error_code())), s.error_message());
+  const StatusCode code = static_cast<StatusCode>(static_cast<int>(s.error_code()));
+  const std::string& m = s.error_message();
+  std::string hint;
+  if (code == StatusCode::kUnavailable) {
+    if (Contains(m, "DNS") || Contains(m, "resolve") || Contains(m, "C-ares")) {
+      hint =
+          "the host of '" + o.server + "' does not resolve; give host:port (e.g. 127.0.0.1:50051)";
+    } else if (Contains(m, "failed to connect") || Contains(m, "Connection refused") ||
+               Contains(m, "connections to all backends failing")) {
+      hint = "nothing answers at " + o.server + "; is `visa serve` running there?";
+    }
+  } else if (code == StatusCode::kUnauthenticated) {
+    // The server's words first ("unknown token", "missing 'authorization ...'"), then ours.
+    const std::string how = o.token_help.empty() ? "a token" : o.token_help;
+    if (o.token.empty()) return Status(code, m + "; no token was sent: give one with " + how);
+    return Status(code, m + "; the token from " +
+                            (o.token_origin.empty() ? std::string("the caller") : o.token_origin) +
+                            " is not in the server's tokens files: add it to the reader, writer "
+                            "or admin tokens file of `visa serve` (auth section of its config) "
+                            "and restart the server, or give another with " +
+                            how);
+  }
+  if (hint.empty()) return Status(code, m);
+  return Status(code, hint + " (" + m + ")");
 }
 
 StatusOr<std::string> ReadWhole(const std::string& path, const char* what) {
@@ -28,7 +55,8 @@ StatusOr<std::string> ReadWhole(const std::string& path, const char* what) {
 class StreamSubmitter final : public CropSubmitter {
  public:
   StreamSubmitter(const AuditClient& c, v1::AuditService::Stub* stub,
-                  std::chrono::milliseconds deadline) {
+                  std::chrono::milliseconds deadline)
+      : options_(c.options()) {
     c.PrepareContext(&ctx_, deadline);
     writer_ = stub->SubmitCrops(&ctx_, &summary_);
   }
@@ -43,11 +71,12 @@ class StreamSubmitter final : public CropSubmitter {
   StatusOr<v1::SubmitSummary> Finish() override {
     if (!broken_) writer_->WritesDone();
     grpc::Status s = writer_->Finish();
-    if (!s.ok()) return FromGrpc(s);
+    if (!s.ok()) return FromGrpc(s, options_);
     return summary_;
   }
 
  private:
+  const ClientOptions& options_;
   grpc::ClientContext ctx_;
   v1::SubmitSummary summary_;
   v1::Crop crop_;
@@ -88,6 +117,10 @@ StatusOr<std::string> ReadToken(const std::string& path, const std::string& flag
 }
 
 StatusOr<std::unique_ptr<AuditClient>> AuditClient::Connect(const ClientOptions& options) {
+  if (options.server.find("://") != std::string::npos) {
+    return Status::InvalidArgument("--server: give host:port (e.g. 127.0.0.1:50051), not a URL: '" +
+                                   options.server + "'");
+  }
   if (options.server.find(':') == std::string::npos) {
     return Status::InvalidArgument("--server: expected host:port, got '" + options.server + "'");
   }
@@ -138,7 +171,7 @@ StatusOr<AuditRecord> AuditClient::GetAudit(const std::string& key, v1::AuditVie
   req.set_view(view);
   v1::AuditRecord resp;
   grpc::Status s = stub_->GetAudit(&ctx, req, &resp);
-  if (!s.ok()) return FromGrpc(s);
+  if (!s.ok()) return FromGrpc(s, options_);
   return server::FromProto(resp);
 }
 
@@ -150,7 +183,7 @@ Status AuditClient::BatchGetRaw(const std::vector<std::string>& keys,
   req.set_view(view);
   req.mutable_audit_keys()->Reserve(static_cast<int>(keys.size()));
   for (const std::string& k : keys) req.add_audit_keys(k);
-  return FromGrpc(stub_->BatchGetAudits(&ctx, req, out));
+  return FromGrpc(stub_->BatchGetAudits(&ctx, req, out), options_);
 }
 
 StatusOr<AuditBatch> AuditClient::BatchGetAudits(const std::vector<std::string>& keys,
@@ -197,7 +230,7 @@ Status AuditClient::ListAudits(const v1::ListAuditsRequest& request,
     reader->Finish();
     return Status::Ok();
   }
-  return FromGrpc(reader->Finish());
+  return FromGrpc(reader->Finish(), options_);
 }
 
 StatusOr<v1::Progress> AuditClient::GetProgress() {
@@ -205,7 +238,7 @@ StatusOr<v1::Progress> AuditClient::GetProgress() {
   PrepareContext(&ctx);
   v1::Progress p;
   grpc::Status s = stub_->GetProgress(&ctx, v1::GetProgressRequest(), &p);
-  if (!s.ok()) return FromGrpc(s);
+  if (!s.ok()) return FromGrpc(s, options_);
   return p;
 }
 
@@ -227,7 +260,7 @@ Status AuditClient::WatchProgress(std::chrono::milliseconds interval,
   }
   grpc::Status s = reader->Finish();
   if (s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) return Status::Ok();
-  return FromGrpc(s);
+  return FromGrpc(s, options_);
 }
 
 StatusOr<v1::Stats> AuditClient::GetStats() {
@@ -235,7 +268,7 @@ StatusOr<v1::Stats> AuditClient::GetStats() {
   PrepareContext(&ctx);
   v1::Stats out;
   grpc::Status s = stub_->GetStats(&ctx, v1::GetStatsRequest(), &out);
-  if (!s.ok()) return FromGrpc(s);
+  if (!s.ok()) return FromGrpc(s, options_);
   return out;
 }
 
@@ -243,14 +276,14 @@ Status AuditClient::Pause() {
   grpc::ClientContext ctx;
   PrepareContext(&ctx);
   v1::AdminReply r;
-  return FromGrpc(stub_->Pause(&ctx, v1::PauseRequest(), &r));
+  return FromGrpc(stub_->Pause(&ctx, v1::PauseRequest(), &r), options_);
 }
 
 Status AuditClient::Resume() {
   grpc::ClientContext ctx;
   PrepareContext(&ctx);
   v1::AdminReply r;
-  return FromGrpc(stub_->Resume(&ctx, v1::ResumeRequest(), &r));
+  return FromGrpc(stub_->Resume(&ctx, v1::ResumeRequest(), &r), options_);
 }
 
 StatusOr<int64_t> AuditClient::RetryFailed() {
@@ -258,7 +291,7 @@ StatusOr<int64_t> AuditClient::RetryFailed() {
   PrepareContext(&ctx);
   v1::RetryFailedReply r;
   grpc::Status s = stub_->RetryFailed(&ctx, v1::RetryFailedRequest(), &r);
-  if (!s.ok()) return FromGrpc(s);
+  if (!s.ok()) return FromGrpc(s, options_);
   return r.requeued();
 }
 
@@ -270,7 +303,7 @@ StatusOr<std::string> AuditClient::HealthCheck(const std::string& service) {
   req.set_service(service);
   grpc::health::v1::HealthCheckResponse resp;
   grpc::Status s = stub->Check(&ctx, req, &resp);
-  if (!s.ok()) return FromGrpc(s);
+  if (!s.ok()) return FromGrpc(s, options_);
   return grpc::health::v1::HealthCheckResponse::ServingStatus_Name(resp.status());
 }
 

@@ -11,7 +11,9 @@
 // Every call carries the bearer token and a deadline (options.timeout, unless the call takes
 // its own). Errors are visa::Status with the server's gRPC code and message (UNAUTHENTICATED,
 // PERMISSION_DENIED, INVALID_ARGUMENT naming the field, NOT_FOUND, UNAVAILABLE when the server
-// cannot be reached: retry). The token is never part of a Status message.
+// cannot be reached: retry). Messages say what to do next where gRPC's do not: nothing answers
+// at host:port (is `visa serve` running?), a host that does not resolve, a token the server
+// does not hold (and where it came from). The token is never part of a Status message.
 //
 // Thread safety: an AuditClient may be used from many threads at once (one gRPC channel); a
 // CropSubmitter belongs to one thread.
@@ -33,6 +35,11 @@ namespace visa::client {
 struct ClientOptions {
   std::string server = "127.0.0.1:50051";  // host:port
   std::string token;                       // bearer token; "" = none
+  // Where the token came from ("--token-file reader.token", "$VISA_TOKEN"), named when the
+  // server does not know it.
+  std::string token_origin;
+  // How the caller gives a token ("--token-file FILE or $VISA_TOKEN"), for the same messages.
+  std::string token_help;
   // TLS: the CA that signed the server's certificate (PEM file); "" = plaintext.
   std::string tls_ca_file;
   // Mutual TLS: this client's certificate chain and key (PEM files).

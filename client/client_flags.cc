@@ -26,6 +26,8 @@ StatusOr<std::unique_ptr<AuditClient>> ConnectionFlags::Connect() const {
   ClientOptions o;
   o.server = server;
   o.token = *token;
+  o.token_origin = !token_file.empty() ? "--token-file " + token_file : "$VISA_TOKEN";
+  o.token_help = "--token-file FILE or $VISA_TOKEN";
   o.tls_ca_file = tls_ca;
   o.tls_cert_file = tls_cert;
   o.tls_key_file = tls_key;

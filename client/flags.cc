@@ -8,6 +8,8 @@
 #include <optional>
 #include <sstream>
 
+#include "core/suggest.h"
+
 namespace visa::cli {
 
 FlagSet::FlagSet(std::string command, std::string summary, std::string example)
@@ -114,7 +116,13 @@ Status FlagSet::Parse(const std::vector<std::string>& args) {
       name = name.substr(0, eq);
     }
     Flag* f = Find(name);
-    if (f == nullptr) return Status::InvalidArgument("unknown flag --" + name);
+    if (f == nullptr) {
+      std::vector<std::string> names;
+      for (const Flag& k : flags_) names.push_back(k.name);
+      std::string guess = Closest(name, names);
+      return Status::InvalidArgument("unknown flag --" + name +
+                                     (guess.empty() ? "" : " (did you mean --" + guess + "?)"));
+    }
     if (!value) {
       if (f->kind == Kind::kBool) {
         value = "true";

@@ -12,6 +12,7 @@
 #include "client/progress_command.h"
 #include "client/submit_command.h"
 #include "client/version_command.h"
+#include "core/suggest.h"
 #include "server/audit_command.h"
 #include "server/serve_command.h"
 #include "storage/bank_commands.h"
@@ -48,7 +49,8 @@ const Command kCommands[] = {
 void PrintHelp(std::ostream& o) {
   o << "visa: the VISA audit service (blind VLM audits of nuScenes objects for occupancy "
        "training)\n\n"
-       "Usage: visa <command> [flags]    (visa <command> --help for its flags)\n\nCommands:\n";
+       "Usage: visa <command> [flags]    (visa help <command> or visa <command> --help: its "
+       "flags)\n\nCommands:\n";
   for (const Command& c : kCommands) {
     std::string name = c.name;
     o << "  " << name << std::string(name.size() < 14 ? 14 - name.size() : 1, ' ') << c.summary
@@ -65,15 +67,22 @@ int main(int argc, char** argv) {
     return 2;
   }
   std::string cmd = argv[1];
+  std::vector<std::string> args(argv + 2, argv + argc);
   if (cmd == "--help" || cmd == "-h" || cmd == "help") {
-    PrintHelp(std::cout);
-    return 0;
+    if (cmd != "help" || args.empty()) {
+      PrintHelp(std::cout);
+      return 0;
+    }
+    cmd = args[0];  // `visa help CMD`: CMD's own help
+    args = {"--help"};
   }
   if (cmd == "--version") cmd = "version";
-  std::vector<std::string> args(argv + 2, argv + argc);
+  std::vector<std::string> names;
   for (const Command& c : kCommands) {
     if (cmd == c.name) return c.run(args);
+    names.emplace_back(c.name);
   }
-  std::cerr << "visa: unknown command '" << cmd << "' (see 'visa --help')\n";
+  std::cerr << "visa: unknown command '" << cmd << "'" << visa::DidYouMean(cmd, names)
+            << " (see 'visa --help')\n";
   return 2;
 }

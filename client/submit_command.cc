@@ -138,8 +138,17 @@ int RunSubmit(const cli::Args& args) {
             << " already known, " << t.rejected << " rejected; " << t.bad_lines
             << " bad manifest lines\n";
   if (!failure.ok()) {
-    std::cerr << "visa submit: " << failure.ToString()
-              << " (rerun the same command to resume; queued crops are skipped)\n";
+    std::cerr << "visa submit: " << failure.ToString();
+    // Only a broken connection or a deadline goes away by itself; a refused token or a bad
+    // request fails the same way again until it is fixed.
+    const StatusCode c = failure.code();
+    if (c == StatusCode::kUnavailable || c == StatusCode::kDeadlineExceeded ||
+        c == StatusCode::kAborted || c == StatusCode::kResourceExhausted) {
+      std::cerr << " (rerun the same command to resume; queued crops are skipped)";
+    } else if (c == StatusCode::kPermissionDenied) {
+      std::cerr << " (submitting needs a writer or admin token: give one with --token-file)";
+    }
+    std::cerr << "\n";
     return 1;
   }
   if (cli::InterruptRequested()) {

@@ -14,6 +14,7 @@ add_library(visa_core
   canonical_values.cc
   canonicalize.cc
   relative_path.cc
+  suggest.cc
 )
 add_library(visa::core ALIAS visa_core)
 target_include_directories(visa_core PUBLIC ${PROJECT_SOURCE_DIR})
@@ -22,6 +23,7 @@ visa_strict(visa_core)
 
 visa_test(NAME core_test
   SOURCES taxonomy_test.cc shard_test.cc record_json_test.cc status_test.cc relative_path_test.cc
+          suggest_test.cc
   LIBS visa::core)
 
 visa_test(NAME canonicalize_test

@@ -58,6 +58,10 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromBank(const std::stri
 
 StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerOptions& options) {
   const std::string where = "audit server " + options.address;
+  if (options.address.find("://") != std::string::npos) {
+    return Status::InvalidArgument("address: give host:port (e.g. 127.0.0.1:50051), not a URL: '" +
+                                   options.address + "'");
+  }
   if (options.address.find(':') == std::string::npos) {
     return Status::InvalidArgument("address: expected host:port, got '" + options.address + "'");
   }
@@ -65,10 +69,14 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerO
   client::ClientOptions o;
   o.server = options.address;
   o.token = options.token;
+  o.token_origin = "token=";
+  o.token_help = "token= or token_file= (or $VISA_TOKEN)";
   if (o.token.empty()) {
     StatusOr<std::string> t = client::ReadToken(options.token_file, "token_file");
     if (!t.ok()) return t.status();
     o.token = *t;
+    o.token_origin =
+        !options.token_file.empty() ? "token_file " + options.token_file : "$VISA_TOKEN";
   }
   o.timeout = std::chrono::milliseconds(static_cast<int64_t>(options.timeout_s * 1000));
   o.tls_ca_file = options.tls_ca_file;

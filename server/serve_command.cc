@@ -154,6 +154,16 @@ int RunServe(const cli::Args& args) {
     Log(LogLevel::kWarn, "serve.unauthenticated", {{"note", "every caller is admin"}});
   }
 
+  // The VLM endpoints are checked first (GET /models): a wrong URL leaves no bank behind.
+  // Without endpoints the server queues and serves, but audits nothing (a read-only replica,
+  // or a queue filled before the GPUs are up).
+  std::unique_ptr<vlm::VlmClient> vlm;
+  if (!cfg.endpoints.empty()) {
+    StatusOr<std::unique_ptr<vlm::VlmClient>> c = vlm::VlmClient::Create(VlmOptionsOf(cfg));
+    if (!c.ok()) return Fail(c.status().WithContext("vlm.endpoints"));
+    vlm = std::move(*c);
+  }
+
   StatusOr<std::unique_ptr<BankLock>> lock = BankLock::Acquire(cfg.bank_dir);
   if (!lock.ok()) return Fail(lock.status().WithContext("bank.dir"));
   storage::BankOptions bo;
@@ -176,15 +186,9 @@ int RunServe(const cli::Args& args) {
          {"orphan_leases_released", std::to_string(*orphans)}});
   }
 
-  // Without endpoints the server queues and serves, but audits nothing (a read-only replica,
-  // or a queue filled before the GPUs are up).
-  std::unique_ptr<vlm::VlmClient> vlm;
   std::unique_ptr<AuditWorker> worker;
   std::string run_id;
-  if (!cfg.endpoints.empty()) {
-    StatusOr<std::unique_ptr<vlm::VlmClient>> c = vlm::VlmClient::Create(VlmOptionsOf(cfg));
-    if (!c.ok()) return Fail(c.status().WithContext("vlm.endpoints"));
-    vlm = std::move(*c);
+  if (vlm) {
     WorkerOptions wo;
     wo.lease = std::chrono::milliseconds(static_cast<int64_t>(cfg.lease_s * 1000));
     wo.lease_batch = static_cast<int>(cfg.lease_batch);

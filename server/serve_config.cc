@@ -6,6 +6,8 @@
 #include <set>
 #include <sstream>
 
+#include "core/suggest.h"
+
 namespace visa::server {
 
 const std::vector<ServeOption>& ServeOptions() {
@@ -146,8 +148,10 @@ Status LoadServeConfigString(std::string_view text, const std::string& source,
     for (const auto& [k, n] : *section_table) {
       std::string key = section + "." + std::string(k.str());
       if (known.count(key) == 0) {
-        return Status::InvalidArgument(Where(source, n, key) +
-                                       ": unknown option (see docs/service.md)");
+        return Status::InvalidArgument(
+            Where(source, n, key) + ": unknown option" +
+            DidYouMean(key, std::vector<std::string>(known.begin(), known.end())) +
+            " (see docs/service.md)");
       }
       for (const ServeOption& o : ServeOptions()) {
         if (key == o.key) VISA_RETURN_IF_ERROR(SetFromNode(o, n, Where(source, n, key), &c));

@@ -11,6 +11,8 @@
 #include "client/flags.h"
 #include "client/interrupt.h"
 #include "client/progress.h"
+#include "core/record_json.h"
+#include "core/suggest.h"
 #include "storage/bank.h"
 #include "storage/bank_jsonl.h"
 #include "storage/bank_merge.h"
@@ -39,7 +41,7 @@ std::string ParseFilter(const std::string& status, const std::string& cls, ListF
   }
   if (!cls.empty()) {
     f->audited_class = ObjectClassFromName(cls);
-    if (!f->audited_class) return "--class: '" + cls + "' is not an object class (e.g. car, bus)";
+    if (!f->audited_class) return "--class: " + UnknownClassMessage(cls);
   }
   return "";
 }
@@ -62,6 +64,25 @@ StatusOr<int64_t> CountLines(const std::string& path) {
     n += std::count(buf, buf + in.gcount(), '\n');
   }
   return n;
+}
+
+// Why `path` is not an export of audit records, judged by its first non-blank line (before any
+// bank is created), or "". `in` is rewound.
+std::string NotAnExport(const std::string& path, std::istream& in) {
+  std::string line;
+  while (std::getline(in, line) && line.find_first_not_of(" \t\r") == std::string::npos) {
+  }
+  in.clear();
+  in.seekg(0);
+  if (line.empty() || AuditRecordFromJsonLine(line).ok()) return "";
+  if (CropRecordFromJsonLine(line).ok()) {
+    return "--in " + path +
+           " is a crop manifest (crops to audit), not an export of audits: audit it with `visa "
+           "audit --manifest " +
+           path + " --bank DIR --vlm URL`, or queue it on a server with `visa submit --manifest " +
+           path + "`";
+  }
+  return "";  // not a crop either: the import names the bad line
 }
 
 }  // namespace
@@ -101,6 +122,13 @@ int RunExport(const cli::Args& args) {
   const std::string tmp = out_path + ".tmp-" + std::to_string(getpid());
   std::ofstream file;
   if (!to_stdout) {
+    const std::filesystem::path dir = std::filesystem::path(out_path).parent_path();
+    std::error_code ec;
+    if (!dir.empty() && !std::filesystem::is_directory(dir, ec)) {
+      return Fail("export", "--out " + out_path + ": the directory " + dir.string() +
+                                " does not exist (create it first, e.g. mkdir -p " + dir.string() +
+                                ")");
+    }
     file.open(tmp, std::ios::binary | std::ios::trunc);
     if (!file) return Fail("export", "--out " + out_path + ": cannot create " + tmp);
   }
@@ -151,6 +179,7 @@ int RunImport(const cli::Args& args) {
   if (!lines.ok()) return Fail("import", "--in " + in_path + ": " + lines.status().message());
   std::ifstream in(in_path, std::ios::binary);
   if (!in) return Fail("import", "--in " + in_path + ": cannot open");
+  if (std::string why = NotAnExport(in_path, in); !why.empty()) return Fail("import", why);
   BankOptions bo;
   bo.create_shards = static_cast<uint32_t>(shards);
   auto bank = Bank::Open(bank_dir, bo);

@@ -96,6 +96,12 @@ target_compile_definitions(service_pipeline_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(service_pipeline_e2e_test visa visa_vlm_sim_bin)
 
+# The errors a user meets first, through the real binary: cause and next step in each.
+visa_test(NAME errors_e2e_test SOURCES errors_e2e_test.cc
+          LIBS visa_service_harness LABELS e2e server TIMEOUT 180)
+target_compile_definitions(errors_e2e_test PRIVATE VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
+add_dependencies(errors_e2e_test visa visa_vlm_sim_bin)
+
 visa_test(NAME audit_e2e_test SOURCES audit_e2e_test.cc
   LIBS visa::testing visa::vlm_sim LABELS e2e server TIMEOUT 300)
 target_compile_definitions(audit_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"

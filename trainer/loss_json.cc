@@ -5,6 +5,7 @@
 #include <string>
 
 #include "core/record_json.h"
+#include "core/suggest.h"
 #include "trainer/audit_match.h"
 #include "trainer/det_random.h"
 #include "trainer/grounding.h"
@@ -92,9 +93,7 @@ StatusOr<json> ComputeLossJson(const json& in) {
       return BadInput(f + ".class", "expected one of the 10 object class names");
     }
     std::optional<ObjectClass> cls = ObjectClassFromName(jb["class"].get<std::string>());
-    if (!cls)
-      return BadInput(f + ".class",
-                      "unknown object class '" + jb["class"].get<std::string>() + "'");
+    if (!cls) return BadInput(f + ".class", UnknownClassMessage(jb["class"].get<std::string>()));
     ib.box.cls = *cls;
     if (!jb.contains("logits") || !jb["logits"].is_array()) {
       return BadInput(f + ".logits", "expected a list of rows of logits");

@@ -5,6 +5,8 @@
 #include <map>
 #include <string>
 
+#include "core/suggest.h"
+
 namespace visa::trainer {
 namespace {
 
@@ -148,7 +150,11 @@ StatusOr<VisaOptions> VisaOptionsFromJson(const json& j, const VisaOptions& defa
   if (!j.is_object()) return Status::InvalidArgument("options: expected an object");
   for (auto it = j.begin(); it != j.end(); ++it) {
     auto s = Setters().find(it.key());
-    if (s == Setters().end()) return Bad(it.key(), "unknown option");
+    if (s == Setters().end()) {
+      std::vector<std::string> names;
+      for (const auto& [name, setter] : Setters()) names.push_back(name);
+      return Bad(it.key(), "unknown option" + DidYouMean(it.key(), names));
+    }
     VISA_RETURN_IF_ERROR(s->second(it.key(), it.value(), &o));
   }
   return o;

@@ -11,6 +11,7 @@
 #include "client/gallery/gallery.h"
 #include "client/inspect/stats_report.h"
 #include "core/record_json.h"
+#include "core/suggest.h"
 #include "storage/bank.h"
 
 namespace visa::inspect {
@@ -94,8 +95,8 @@ int RunStats(const cli::Args& args) {
   cli::FlagSet flags("visa stats",
                      "Prints the paper's diagnostic tables for a bank: audit diagnostics, the "
                      "visibility breakdown, the per-class table, the reliability bins, the "
-                     "parse-valid rate and (with --bank) the generation cost. Give --bank DIR "
-                     "or --server ADDR.",
+                     "parse-valid rate and (with --bank) the generation cost, of a bank (--bank "
+                     "DIR) or a running server (--server; without --bank the default server).",
                      "visa stats --bank bank/ --json");
   std::string bank_dir;
   bool json = false;
@@ -104,8 +105,8 @@ int RunStats(const cli::Args& args) {
   conn.Register(&flags);
   flags.Bool("json", &json, "print JSON for scripts instead of aligned text");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
-  if (bank_dir.empty() == !flags.Given("server")) {
-    std::cerr << "visa stats: give exactly one of --bank DIR and --server ADDR\n";
+  if (!bank_dir.empty() && flags.Given("server")) {
+    std::cerr << "visa stats: give --bank DIR or --server ADDR, not both\n";
     return 2;
   }
   StatsReport report;
@@ -137,7 +138,8 @@ int RunStats(const cli::Args& args) {
 int RunGet(const cli::Args& args) {
   cli::FlagSet flags("visa get",
                      "Prints one audit, readable (or as its JSONL line with --json), from a bank "
-                     "(--bank DIR) or a running server (--server ADDR).",
+                     "(--bank DIR) or a running server (--server; without --bank the default "
+                     "server).",
                      "visa get 0a1b2c3d4e5f --bank bank/");
   std::string bank_dir;
   bool json = false;
@@ -152,8 +154,8 @@ int RunGet(const cli::Args& args) {
     std::cerr << "visa get: expected exactly one KEY, got " << keys.size() << "\n";
     return 2;
   }
-  if (bank_dir.empty() == !flags.Given("server")) {
-    std::cerr << "visa get: give exactly one of --bank DIR and --server ADDR\n";
+  if (!bank_dir.empty() && flags.Given("server")) {
+    std::cerr << "visa get: give --bank DIR or --server ADDR, not both\n";
     return 2;
   }
   StatusOr<AuditRecord> r = Status::Internal("unset");
@@ -195,7 +197,7 @@ int RunGallery(const cli::Args& args) {
   if (!cls.empty()) {
     o.cls = ObjectClassFromName(cls);
     if (!o.cls) {
-      std::cerr << "visa gallery: --class: unknown class '" << cls << "'\n";
+      std::cerr << "visa gallery: --class: " << UnknownClassMessage(cls) << "\n";
       return 2;
     }
   }

@@ -137,6 +137,14 @@ Status FetchModels(const std::string& models_url, const std::string& display, cu
   if (http != 200) {
     FailureClass f = ClassifyHttpStatus(static_cast<int>(http));
     std::string hint = http == 401 || http == 403 ? " (check the API key)" : "";
+    // An OpenAI-compatible server serves its API under /v1: a base URL without it 404s here.
+    const bool ends_in_v1 =
+        display.size() >= 3 && display.compare(display.size() - 3, 3, "/v1") == 0;
+    if (http == 404 && !ends_in_v1) {
+      hint = " (does the URL end in /v1? e.g. http://host:8000/v1)";
+    } else if (http == 404) {
+      hint = " (no /models there: is this an OpenAI-compatible server?)";
+    }
     return Status(
         f.retryable ? StatusCode::kUnavailable : f.code,
         where + " answered HTTP " + std::to_string(http) + hint + ": " + ServerMessage(body));

@@ -1,0 +1,224 @@
+// Errors a user meets first, through the real `visa` binary: each names the cause and the next
+// step, exits non-zero, and never suggests a rerun that cannot help. Nothing listening at the
+// server address, a URL given as --server, a token the server does not hold, a refused
+// submission, typos in commands, flags and classes, `visa help CMD`, `visa get`/`visa stats`
+// without --bank or --server, a crop manifest given to `visa import`, `visa export` into a
+// missing directory, a VLM URL without /v1 (and no bank left behind).
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "core/record_json.h"
+#include "tests/service_harness.h"
+#include "tests/tooling/sim_process.h"
+
+namespace visa::testing {
+namespace {
+
+namespace fs = std::filesystem;
+
+bool Has(const std::string& text, const std::string& part) {
+  return text.find(part) != std::string::npos;
+}
+
+// A loopback port nothing listens on: bound, then closed again.
+int ClosedPort() {
+  int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  a.sin_port = 0;
+  socklen_t len = sizeof a;
+  if (bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 ||
+      getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) != 0) {
+    close(fd);
+    return 0;
+  }
+  close(fd);
+  return ntohs(a.sin_port);
+}
+
+class ErrorsTest : public ::testing::Test {
+ protected:
+  void SetUp() override { dir_ = MakeTempDir("errors"); }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string dir_;
+};
+
+TEST_F(ErrorsTest, NothingListeningNamesTheAddressAndVisaServe) {
+  const int port = ClosedPort();
+  ASSERT_GT(port, 0);
+  const std::string addr = "127.0.0.1:" + std::to_string(port);
+  for (std::vector<std::string> argv :
+       {std::vector<std::string>{VISA_BIN, "stats", "--server", addr},
+        std::vector<std::string>{VISA_BIN, "get", "somekey", "--server", addr},
+        std::vector<std::string>{VISA_BIN, "progress", "--once", "--server", addr}}) {
+    RunResult r = RunProcess(argv);
+    EXPECT_EQ(r.exit_code, 1) << argv[1] << ": " << r.err;
+    EXPECT_TRUE(Has(r.err, "nothing answers at " + addr + "; is `visa serve` running there?"))
+        << argv[1] << ": " << r.err;
+  }
+}
+
+TEST_F(ErrorsTest, AUrlAsServerSaysToGiveHostPort) {
+  RunResult r = RunProcess({VISA_BIN, "stats", "--server", "http://127.0.0.1:50051"});
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_TRUE(Has(r.err, "give host:port (e.g. 127.0.0.1:50051), not a URL")) << r.err;
+  EXPECT_FALSE(Has(r.err, "C-ares")) << r.err;
+  // A name that does not resolve (.invalid never does): said in words, C-ares' text after.
+  RunResult dns = RunProcess(
+      {VISA_BIN, "stats", "--server", "no-such-host.invalid:50051", "--timeout-s", "10"});
+  EXPECT_EQ(dns.exit_code, 1);
+  EXPECT_TRUE(Has(dns.err,
+                  "the host of 'no-such-host.invalid:50051' does not resolve; give "
+                  "host:port"))
+      << dns.err;
+}
+
+TEST_F(ErrorsTest, GetAndStatsWithoutBankOrServerUseTheDefaultServer) {
+  RunResult help = RunProcess({VISA_BIN, "get", "--help"});
+  ASSERT_EQ(help.exit_code, 0);
+  EXPECT_TRUE(Has(help.out, "(default 127.0.0.1:50051)")) << help.out;
+  for (const char* cmd : {"get", "stats"}) {
+    std::vector<std::string> argv = {VISA_BIN, cmd};
+    if (std::string(cmd) == "get") argv.push_back("somekey");
+    RunResult r = RunProcess(argv);
+    EXPECT_NE(r.exit_code, 0);
+    EXPECT_FALSE(Has(r.err, "give exactly one")) << r.err;
+    EXPECT_TRUE(Has(r.err, "127.0.0.1:50051")) << cmd << ": " << r.err;  // it tried the default
+  }
+  RunResult both = RunProcess({VISA_BIN, "stats", "--bank", dir_, "--server", "127.0.0.1:1"});
+  EXPECT_EQ(both.exit_code, 2);
+  EXPECT_TRUE(Has(both.err, "not both")) << both.err;
+}
+
+TEST_F(ErrorsTest, AnUnknownTokenNamesItsFileAndTheServersTokensFile) {
+  ServerProcess s = ServerProcess::Start(dir_);
+  ASSERT_GT(s.port(), 0);
+  const std::string token_file = dir_ + "/stale.token";
+  std::ofstream(token_file) << "a-token-the-server-never-had-4d2f\n";
+  RunResult r =
+      RunProcess({VISA_BIN, "stats", "--server", s.address(), "--token-file", token_file});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_TRUE(Has(r.err, "unknown token")) << r.err;
+  EXPECT_TRUE(Has(r.err, "the token from --token-file " + token_file)) << r.err;
+  EXPECT_TRUE(Has(r.err, "tokens file of `visa serve`")) << r.err;
+  EXPECT_FALSE(Has(r.err, "a-token-the-server-never-had")) << "the token is never echoed";
+
+  // No token at all: says how to give one.
+  RunResult none = RunProcess({VISA_BIN, "stats", "--server", s.address()});
+  EXPECT_EQ(none.exit_code, 1);
+  EXPECT_TRUE(Has(none.err, "no token was sent: give one with --token-file FILE or $VISA_TOKEN"))
+      << none.err;
+}
+
+TEST_F(ErrorsTest, ARefusedSubmissionDoesNotSuggestARerun) {
+  std::vector<CropRecord> crops = WriteCropDataset(dir_ + "/data", 3);
+  ServerProcess s = ServerProcess::Start(dir_);
+  ASSERT_GT(s.port(), 0);
+  const std::string manifest = dir_ + "/data/manifest.jsonl";
+  std::ofstream(dir_ + "/reader.token") << TokenOf(TestRole::kReader) << "\n";
+  std::ofstream(dir_ + "/stale.token") << "a-token-the-server-never-had-4d2f\n";
+  RunResult reader = RunProcess({VISA_BIN, "submit", "--server", s.address(), "--token-file",
+                                 dir_ + "/reader.token", "--manifest", manifest});
+  EXPECT_EQ(reader.exit_code, 1);
+  EXPECT_TRUE(Has(reader.err, "PERMISSION_DENIED")) << reader.err;
+  EXPECT_TRUE(Has(reader.err, "needs a writer or admin token")) << reader.err;
+  EXPECT_FALSE(Has(reader.err, "rerun")) << reader.err;
+  RunResult stale = RunProcess({VISA_BIN, "submit", "--server", s.address(), "--token-file",
+                                dir_ + "/stale.token", "--manifest", manifest});
+  EXPECT_EQ(stale.exit_code, 1);
+  EXPECT_TRUE(Has(stale.err, "UNAUTHENTICATED")) << stale.err;
+  EXPECT_FALSE(Has(stale.err, "rerun")) << stale.err;
+  // Nothing listening: a rerun once the server is up does help, and says so.
+  RunResult down =
+      RunProcess({VISA_BIN, "submit", "--server", "127.0.0.1:" + std::to_string(ClosedPort()),
+                  "--token-file", dir_ + "/reader.token", "--manifest", manifest});
+  EXPECT_EQ(down.exit_code, 1);
+  EXPECT_TRUE(Has(down.err, "is `visa serve` running there?")) << down.err;
+  EXPECT_TRUE(Has(down.err, "rerun the same command to resume")) << down.err;
+}
+
+TEST_F(ErrorsTest, TyposGetTheClosestName) {
+  RunResult cmd = RunProcess({VISA_BIN, "stast"});
+  EXPECT_EQ(cmd.exit_code, 2);
+  EXPECT_TRUE(Has(cmd.err, "unknown command 'stast' (did you mean 'stats'?)")) << cmd.err;
+  RunResult flag = RunProcess({VISA_BIN, "export", "--bnak", "b", "--out", "-"});
+  EXPECT_EQ(flag.exit_code, 2);
+  EXPECT_TRUE(Has(flag.err, "unknown flag --bnak (did you mean --bank?)")) << flag.err;
+  RunResult far = RunProcess({VISA_BIN, "export", "--zzzzzz"});
+  EXPECT_EQ(far.exit_code, 2);
+  EXPECT_TRUE(Has(far.err, "unknown flag --zzzzzz")) << far.err;
+  EXPECT_FALSE(Has(far.err, "did you mean")) << far.err;  // no wild guesses
+  RunResult cls =
+      RunProcess({VISA_BIN, "export", "--bank", dir_, "--out", "-", "--class", "trcuk"});
+  EXPECT_EQ(cls.exit_code, 2);
+  EXPECT_TRUE(Has(cls.err, "'trcuk' is not an object class (did you mean 'truck'?)")) << cls.err;
+  EXPECT_TRUE(Has(cls.err, "construction_vehicle")) << "the valid classes are listed";
+}
+
+TEST_F(ErrorsTest, HelpCmdPrintsThatCommandsHelp) {
+  RunResult r = RunProcess({VISA_BIN, "help", "export"});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(Has(r.out, "Usage: visa export")) << r.out;
+  EXPECT_TRUE(Has(r.out, "--bank")) << r.out;
+  RunResult unknown = RunProcess({VISA_BIN, "help", "exprot"});
+  EXPECT_EQ(unknown.exit_code, 2);
+  EXPECT_TRUE(Has(unknown.err, "did you mean 'export'?")) << unknown.err;
+}
+
+TEST_F(ErrorsTest, ImportOfACropManifestNamesSubmitAndAuditAndCreatesNoBank) {
+  WriteCropDataset(dir_ + "/data", 3);
+  const std::string manifest = dir_ + "/data/manifest.jsonl", bank = dir_ + "/bank";
+  RunResult r = RunProcess({VISA_BIN, "import", "--bank", bank, "--in", manifest, "--shards", "2"});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_TRUE(Has(r.err, "is a crop manifest")) << r.err;
+  EXPECT_TRUE(Has(r.err, "visa audit --manifest " + manifest)) << r.err;
+  EXPECT_TRUE(Has(r.err, "visa submit --manifest " + manifest)) << r.err;
+  EXPECT_FALSE(fs::exists(bank)) << "no empty bank left behind";
+}
+
+TEST_F(ErrorsTest, ExportIntoAMissingDirectorySaysSo) {
+  std::vector<CropRecord> crops = WriteCropDataset(dir_ + "/data", 2);
+  const std::string audits = dir_ + "/audits.jsonl", bank = dir_ + "/bank";
+  {
+    std::ofstream f(audits);
+    for (int i = 0; i < 2; ++i) f << AuditRecordToJsonLine(SampleAudit(crops[i], i)) << "\n";
+  }
+  RunResult in = RunProcess({VISA_BIN, "import", "--bank", bank, "--in", audits, "--shards", "2"});
+  ASSERT_EQ(in.exit_code, 0) << in.err;
+  const std::string missing = dir_ + "/no/such/dir";
+  RunResult r = RunProcess({VISA_BIN, "export", "--bank", bank, "--out", missing + "/a.jsonl"});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_TRUE(Has(r.err, "the directory " + missing + " does not exist")) << r.err;
+}
+
+TEST_F(ErrorsTest, AVlmUrlWithoutV1AsksAboutV1AndLeavesNoBank) {
+  SimProcess sim = SimProcess::Start(VISA_SIM_BIN, {});
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  WriteCropDataset(dir_ + "/data", 2);
+  const std::string bank = dir_ + "/bank";
+  const std::string no_v1 = "http://127.0.0.1:" + std::to_string(sim.port());
+  RunResult r =
+      RunProcess({VISA_BIN, "audit", "--manifest", dir_ + "/data/manifest.jsonl", "--bank", bank,
+                  "--vlm", no_v1, "--model", "Qwen/Qwen3-VL-8B-Instruct"});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_TRUE(Has(r.err, "answered HTTP 404 (does the URL end in /v1?")) << r.err;
+  EXPECT_FALSE(Has(r.err, "rerun")) << r.err;
+  EXPECT_FALSE(fs::exists(bank)) << "no empty bank left behind";
+  // visa serve checks the same way before it opens its bank.
+  WriteTokenFiles(dir_);
+  RunResult serve =
+      RunProcess({VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank-dir", bank,
+                  "--vlm-endpoints", no_v1, "--auth-reader-tokens-file", dir_ + "/reader.tokens"});
+  EXPECT_NE(serve.exit_code, 0);
+  EXPECT_TRUE(Has(serve.err, "does the URL end in /v1?")) << serve.err;
+  EXPECT_FALSE(fs::exists(bank)) << "no empty bank left behind";
+}
+
+}  // namespace
+}  // namespace visa::testing
