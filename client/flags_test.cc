@@ -69,5 +69,21 @@ TEST(ProgressTest, FormatsRateAndEta) {
   EXPECT_NE(tty.find("ETA ?"), std::string::npos);
 }
 
+TEST(ProgressTest, FinishedLineShowsTheOverallRateNotAnEta) {
+  EXPECT_EQ(Progress::FormatFinished("export", 100, 100, 100, 4, false),
+            "export: 100/100 (100.0%) in 4s, 25.0/s");
+  // Resumed: 60 were done before; the rate counts this run's 40.
+  EXPECT_EQ(Progress::FormatFinished("audit", 100, 100, 40, 8, false),
+            "audit: 100/100 (100.0%) in 8s, 5.0/s (40 this run)");
+  EXPECT_EQ(Progress::FormatFinished("audit", 48, 48, 0, 0.2, false),
+            "audit: 48/48 (100.0%), nothing left to do");
+  std::string tty = Progress::FormatFinished("submit", 48, 48, 48, 2, true);
+  EXPECT_NE(tty.find("[##############################] 48/48 100.0% in 2s, 24.0/s"),
+            std::string::npos)
+      << tty;
+  EXPECT_EQ(tty.find("ETA"), std::string::npos) << tty;
+  EXPECT_EQ(tty.find("0.0/s"), std::string::npos) << tty;
+}
+
 }  // namespace
 }  // namespace visa::cli

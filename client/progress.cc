@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -18,6 +19,28 @@ std::string Duration(double s) {
     std::snprintf(buf, sizeof buf, "%ldm%02lds", t / 60, t % 60);
   else
     std::snprintf(buf, sizeof buf, "%lds", t);
+  return buf;
+}
+
+// "label [#####.....] 50/100  50.0%" on a terminal, "label: 50/100 (50.0%)" elsewhere,
+// "label: 50 done" without a total: what every line starts with.
+std::string Head(const std::string& label, int64_t done, int64_t total, bool tty) {
+  char buf[256];
+  if (total <= 0) {
+    std::snprintf(buf, sizeof buf, "%s: %lld done", label.c_str(), static_cast<long long>(done));
+    return buf;
+  }
+  const double frac = std::min(1.0, static_cast<double>(done) / static_cast<double>(total));
+  if (tty) {
+    constexpr int kWidth = 30;
+    const int fill = static_cast<int>(frac * kWidth);
+    const std::string bar = std::string(fill, '#') + std::string(kWidth - fill, '.');
+    std::snprintf(buf, sizeof buf, "%s [%s] %lld/%lld %5.1f%%", label.c_str(), bar.c_str(),
+                  static_cast<long long>(done), static_cast<long long>(total), 100 * frac);
+  } else {
+    std::snprintf(buf, sizeof buf, "%s: %lld/%lld (%.1f%%)", label.c_str(),
+                  static_cast<long long>(done), static_cast<long long>(total), 100 * frac);
+  }
   return buf;
 }
 
@@ -48,29 +71,27 @@ void Progress::SetTotal(int64_t total) { total_ = total; }
 
 std::string Progress::Format(const std::string& label, int64_t done, int64_t total, double rate,
                              bool tty) {
-  char buf[256];
-  std::string eta = "?";
-  if (total > 0 && rate > 0) eta = Duration(static_cast<double>(total - done) / rate);
+  char buf[96];
   if (total > 0) {
-    double frac = std::min(1.0, static_cast<double>(done) / static_cast<double>(total));
-    if (tty) {
-      constexpr int kWidth = 30;
-      int fill = static_cast<int>(frac * kWidth);
-      std::string bar(fill, '#');
-      bar += std::string(kWidth - fill, '.');
-      std::snprintf(buf, sizeof buf, "%s [%s] %lld/%lld %5.1f%% %.1f/s ETA %s", label.c_str(),
-                    bar.c_str(), static_cast<long long>(done), static_cast<long long>(total),
-                    100 * frac, rate, eta.c_str());
-    } else {
-      std::snprintf(buf, sizeof buf, "%s: %lld/%lld (%.1f%%) %.1f/s ETA %s", label.c_str(),
-                    static_cast<long long>(done), static_cast<long long>(total), 100 * frac, rate,
-                    eta.c_str());
-    }
+    std::string eta = "?";
+    if (rate > 0) eta = Duration(static_cast<double>(total - done) / rate);
+    std::snprintf(buf, sizeof buf, " %.1f/s ETA %s", rate, eta.c_str());
   } else {
-    std::snprintf(buf, sizeof buf, "%s: %lld done %.1f/s", label.c_str(),
-                  static_cast<long long>(done), rate);
+    std::snprintf(buf, sizeof buf, " %.1f/s", rate);
   }
-  return buf;
+  return Head(label, done, total, tty) + buf;
+}
+
+std::string Progress::FormatFinished(const std::string& label, int64_t done, int64_t total,
+                                     int64_t new_items, double elapsed_s, bool tty) {
+  const std::string head = Head(label, done, total, tty);
+  if (new_items <= 0) return head + (done > 0 ? ", nothing left to do" : "");
+  char buf[96];
+  std::snprintf(buf, sizeof buf, " in %s, %.1f/s", Duration(elapsed_s).c_str(),
+                static_cast<double>(new_items) / std::max(elapsed_s, 1e-3));
+  std::string tail = buf;
+  if (new_items != done) tail += " (" + std::to_string(new_items) + " this run)";
+  return head + tail;
 }
 
 void Progress::MaybeDraw(bool force) {
@@ -91,11 +112,17 @@ void Progress::MaybeDraw(bool force) {
 }
 
 void Progress::Finish() {
-  MaybeDraw(true);
   std::lock_guard<std::mutex> lock(mu_);
   if (finished_) return;
   finished_ = true;
-  if (tty_) std::fprintf(stderr, "\n");
+  const double secs =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - began_).count();
+  std::string line = FormatFinished(label_, done_, total_, done_ - start_, secs, tty_);
+  if (tty_)
+    std::fprintf(stderr, "\r%s\033[K\n", line.c_str());
+  else
+    std::fprintf(stderr, "%s\n", line.c_str());
+  std::fflush(stderr);
 }
 
 }  // namespace visa::cli

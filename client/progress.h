@@ -3,7 +3,7 @@
 //
 //   Progress p("export", total);          // total 0 = unknown
 //   for (...) { ...; p.Add(1); }
-//   p.Finish();                           // final line with the totals
+//   p.Finish();                           // final line: totals, time taken, overall rate
 //
 // Writes to stderr only. Thread safe: Add may be called from several threads.
 #ifndef VISA_CLIENT_PROGRESS_H_
@@ -34,6 +34,10 @@ class Progress {
   // For tests: the line that would be printed for these figures.
   static std::string Format(const std::string& label, int64_t done, int64_t total,
                             double rate_per_s, bool tty);
+  // The last line, at Finish: the overall rate of what this run did and how long it took, no
+  // ETA ("export: 5000/5000 (100.0%) in 16s, 312.5/s"); `new_items` 0 says nothing was left.
+  static std::string FormatFinished(const std::string& label, int64_t done, int64_t total,
+                                    int64_t new_items, double elapsed_s, bool tty);
 
  private:
   void MaybeDraw(bool force);

@@ -16,8 +16,12 @@ std::string FormatProgress(const v1::Progress& p) {
     << " failed=" << p.failed() << " total=" << p.total();
   o.setf(std::ios::fixed);
   o.precision(1);
-  o << " rate=" << p.rate_per_s() << "/s";
-  if (p.eta_s() >= 0) o << " eta=" << std::lround(p.eta_s()) << "s";
+  if (p.total() > 0 && p.pending() + p.leased() == 0) {
+    o << " all finished";  // the recent rate of an idle queue (0.0/s) says nothing
+  } else {
+    o << " rate=" << p.rate_per_s() << "/s";
+    if (p.eta_s() >= 0) o << " eta=" << std::lround(p.eta_s()) << "s";
+  }
   if (p.paused()) o << " paused";
   if (p.draining()) o << " draining";
   for (const v1::EndpointFigures& e : p.endpoints()) {

@@ -115,6 +115,15 @@ std::string_view OccupancyClassName(int label) {
   return kOccupancyNames[label];
 }
 
+std::string_view OccupancyShortName(int label) {
+  static constexpr std::string_view kShortNames[kNumOccupancyValues] = {
+      "others",     "barrier",  "bicycle", "bus",     "car",        "const.veh",
+      "motorcycle", "pedestr.", "tr.cone", "trailer", "truck",      "drive.suf",
+      "other.flat", "sidewalk", "terrain", "manmade", "vegetation", "free"};
+  assert(label >= 0 && label < kNumOccupancyValues);
+  return kShortNames[label];
+}
+
 std::string_view VisibilityName(Visibility v) { return kVisibilityNames[static_cast<int>(v)]; }
 
 std::optional<Visibility> VisibilityFromName(std::string_view name) {

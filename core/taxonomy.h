@@ -79,6 +79,9 @@ std::optional<Attribute> AttributeFromKey(std::string_view key);
 // "others", "barrier", ..., "truck", "driveable_surface", "other_flat", "sidewalk", "terrain",
 // "manmade", "vegetation", "free". Label must be in [0, 18).
 std::string_view OccupancyClassName(int label);
+// At most 10 characters, for table columns and captions: "const.veh", "pedestr.", "tr.cone",
+// "drive.suf", "other.flat"; the other names as they are. Label must be in [0, 18).
+std::string_view OccupancyShortName(int label);
 
 std::string_view VisibilityName(Visibility v);                        // "clear", "partial", "poor"
 std::optional<Visibility> VisibilityFromName(std::string_view name);  // exact only

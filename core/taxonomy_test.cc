@@ -68,5 +68,13 @@ TEST(TaxonomyTest, DefaultMatrixMatchesDesign) {
   EXPECT_NE(m.Row(ObjectClass::kTruck), m.Row(ObjectClass::kConstructionVehicle));
 }
 
+TEST(TaxonomyTest, ShortNamesFitTableColumns) {
+  for (int l = 0; l < kNumOccupancyValues; ++l) {
+    EXPECT_LE(OccupancyShortName(l).size(), 10u) << OccupancyClassName(l);
+  }
+  EXPECT_EQ(OccupancyShortName(OccupancyLabel(ObjectClass::kConstructionVehicle)), "const.veh");
+  EXPECT_EQ(OccupancyShortName(OccupancyLabel(ObjectClass::kBus)), "bus");
+}
+
 }  // namespace
 }  // namespace visa

@@ -31,12 +31,15 @@ std::string Num(double v) {
   return b;
 }
 
+// A group without audits has no rate: "-", never a 0.0% that reads as total disagreement.
 std::string Row(const std::string& name, const AgreementCell& c) {
   char b[160];
+  const bool any = c.audits > 0;
   std::snprintf(b, sizeof b, "  %-22s %8lld %8s %9s %6s %6s\n", name.c_str(),
-                static_cast<long long>(c.audits), Pct(c.top1_rate()).c_str(),
-                Pct(c.in_confusion_rate()).c_str(), Num(c.mean_confidence()).c_str(),
-                Num(c.mean_reliability()).c_str());
+                static_cast<long long>(c.audits), any ? Pct(c.top1_rate()).c_str() : "-",
+                any ? Pct(c.in_confusion_rate()).c_str() : "-",
+                c.confidence_count > 0 ? Num(c.mean_confidence()).c_str() : "-",
+                c.reliability_count > 0 ? Num(c.mean_reliability()).c_str() : "-");
   return b;
 }
 
@@ -102,7 +105,8 @@ std::string FormatStats(const BankStats& s) {
   std::snprintf(b, sizeof b, "  evaluated object-class      %lld\n",
                 static_cast<long long>(s.evaluated_audits));
   o += b;
-  o += "  closed-set agreement        " + Pct(s.overall.top1_rate()) + "\n";
+  o += "  closed-set agreement        " +
+       (s.overall.audits > 0 ? Pct(s.overall.top1_rate()) : std::string("-")) + "\n";
   o += "  clear / partial / poor      " + Pct(s.visibility_share(Visibility::kClear)) + " / " +
        Pct(s.visibility_share(Visibility::kPartial)) + " / " +
        Pct(s.visibility_share(Visibility::kPoor)) + "\n";

@@ -43,6 +43,13 @@ visa_test(NAME inspect_e2e_test SOURCES inspect_e2e_test.cc
   LIBS visa::testing visa::storage visa::storage_testing ${OpenCV_LIBS} LABELS e2e)
 target_compile_definitions(inspect_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
 add_dependencies(inspect_e2e_test visa)
+# The gallery is looked at in a real browser: headless Chromium (deploy/setup.sh installs it;
+# without it the test fails saying so, it does not skip).
+find_program(VISA_CHROMIUM NAMES chromium chromium-browser)
+if(NOT VISA_CHROMIUM)
+  set(VISA_CHROMIUM /usr/bin/chromium)
+endif()
+target_compile_definitions(inspect_e2e_test PRIVATE VISA_CHROMIUM="${VISA_CHROMIUM}")
 
 visa_test(NAME trainer_cli_e2e_test SOURCES trainer_cli_e2e_test.cc
   LIBS visa::testing visa::trainer LABELS e2e)

@@ -73,6 +73,38 @@ TEST_F(InspectTest, StatsJsonMatchesADirectCount) {
   }
 }
 
+// A class without audits has no agreement: '-' in the table and null in JSON, never 0.0%.
+TEST_F(InspectTest, StatsShowADashForGroupsWithoutAudits) {
+  const std::string bank = dir_ + "/one-class";
+  visa::storage::BankOptions o;
+  o.create_shards = 1;
+  auto b = visa::storage::Bank::Open(bank, o);
+  ASSERT_TRUE(b.ok()) << b.status().ToString();
+  AuditRecord r = records_[0];
+  r.crop.annotation_class = visa::ObjectClass::kCar;
+  r.audit.cls = visa::ObjectClass::kCar;
+  r.status = visa::AuditStatus::kValid;
+  ASSERT_TRUE((*b)->PutAudits({r}, visa::storage::ConflictPolicy::kReplace).ok());
+  b->reset();
+  auto j = RunProcess({VISA_BIN, "stats", "--bank", bank, "--json"});
+  ASSERT_EQ(j.exit_code, 0) << j.err;
+  nlohmann::json s = nlohmann::json::parse(j.out);
+  EXPECT_EQ(s["by_class"]["car"]["top1_agreement"], 1.0);
+  EXPECT_TRUE(s["by_class"]["bus"]["top1_agreement"].is_null()) << s["by_class"]["bus"];
+  EXPECT_TRUE(s["by_class"]["bus"]["mean_confidence"].is_null());
+  EXPECT_EQ(s["by_class"]["bus"]["audits"], 0);
+  auto text = RunProcess({VISA_BIN, "stats", "--bank", bank});
+  ASSERT_EQ(text.exit_code, 0) << text.err;
+  const size_t bus = text.out.find("\n  bus ");
+  ASSERT_NE(bus, std::string::npos) << text.out;
+  const std::string row = text.out.substr(bus + 1, text.out.find('\n', bus + 1) - bus - 1);
+  EXPECT_EQ(row.find('%'), std::string::npos) << row;
+  EXPECT_NE(row.find(" - "), std::string::npos) << row;
+  const size_t car = text.out.find("\n  car ");
+  ASSERT_NE(car, std::string::npos);
+  EXPECT_NE(text.out.substr(car, 60).find("100.0%"), std::string::npos) << text.out.substr(car, 60);
+}
+
 TEST_F(InspectTest, GetPrintsOneAuditAndNamesAMissingKey) {
   const AuditRecord& want = records_[7];
   auto r = RunProcess({VISA_BIN, "get", want.key(), "--bank", bank_, "--json"});
@@ -97,7 +129,7 @@ TEST_F(InspectTest, GalleryPageIsWellFormedAndEveryImageDecodes) {
   EXPECT_EQ(r.out.find("without an image"), std::string::npos) << r.out;
   auto check = visa::testing::CheckHtml(visa::testing::ReadFile(out + "/index.html"));
   ASSERT_TRUE(check.well_formed) << check.error;
-  ASSERT_GE(check.img_srcs.size(), 4u);  // plots + 120 crops in 48-crop sheets
+  ASSERT_GE(check.img_srcs.size(), 122u);  // 120 thumbnails + 2 plots
   for (const std::string& src : check.img_srcs) {
     EXPECT_FALSE(cv::imread(out + "/" + src).empty()) << src;
   }
@@ -105,6 +137,73 @@ TEST_F(InspectTest, GalleryPageIsWellFormedAndEveryImageDecodes) {
                          "--class", "spaceship"});
   EXPECT_EQ(bad.exit_code, 2);
   EXPECT_NE(bad.err.find("--class"), std::string::npos);
+  auto typo = RunProcess({VISA_BIN, "gallery", "--bank", bank_, "--crops", crops_, "--out", out,
+                          "--class", "pedestrain"});
+  EXPECT_EQ(typo.exit_code, 2);
+  EXPECT_NE(typo.err.find("did you mean 'pedestrian'?"), std::string::npos) << typo.err;
+  EXPECT_NE(typo.err.find("traffic_cone"), std::string::npos) << typo.err;
+}
+
+// The page as a researcher first sees it, rendered by headless Chromium: the first screen
+// (1280 x 800) shows crops (the crops' orange fills part of it), the disagreements' crops are
+// above the agreements', and the DOM holds the sections in that order.
+TEST_F(InspectTest, GalleryFirstScreenShowsCropsInABrowser) {
+  ASSERT_TRUE(std::filesystem::exists(VISA_CHROMIUM))
+      << VISA_CHROMIUM << " is missing: run deploy/setup.sh (it installs chromium)";
+  // The disagreements blue, the rest orange, so the screenshot tells which section is where.
+  for (const AuditRecord& r : records_) {
+    const bool disagrees =
+        r.audit.cls && r.crop.annotation_class && *r.audit.cls != *r.crop.annotation_class &&
+        r.status != visa::AuditStatus::kInvalid && r.status != visa::AuditStatus::kFailed;
+    cv::Mat img(40, 60, CV_8UC3, disagrees ? cv::Scalar(220, 60, 20) : cv::Scalar(30, 140, 220));
+    ASSERT_TRUE(cv::imwrite(crops_ + "/" + r.crop.image_path, img));
+  }
+  const std::string out = dir_ + "/gallery";
+  auto r = RunProcess({VISA_BIN, "gallery", "--bank", bank_, "--crops", crops_, "--out", out});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string shot = dir_ + "/shot.png", profile = dir_ + "/chromium-profile";
+  const std::string url = "file://" + out + "/index.html";
+  auto c = RunProcess({VISA_CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
+                       "--hide-scrollbars", "--user-data-dir=" + profile, "--window-size=1280,800",
+                       "--screenshot=" + shot, url});
+  ASSERT_EQ(c.exit_code, 0) << c.err;
+  cv::Mat png = cv::imread(shot);
+  ASSERT_FALSE(png.empty()) << c.err;
+  ASSERT_EQ(png.rows, 800);
+  auto near = [](const cv::Vec3b& p, const cv::Scalar& want) {
+    return std::abs(p[0] - want[0]) < 40 && std::abs(p[1] - want[1]) < 40 &&
+           std::abs(p[2] - want[2]) < 40;
+  };
+  int64_t blue = 0, orange = 0;
+  int first_blue = -1, first_orange = -1;
+  for (int y = 0; y < png.rows; ++y) {
+    for (int x = 0; x < png.cols; ++x) {
+      const cv::Vec3b& p = png.at<cv::Vec3b>(y, x);
+      if (near(p, cv::Scalar(220, 60, 20))) {
+        ++blue;
+        if (first_blue < 0) first_blue = y;
+      } else if (near(p, cv::Scalar(30, 140, 220))) {
+        ++orange;
+        if (first_orange < 0) first_orange = y;
+      }
+    }
+  }
+  // At least a row of thumbnails' worth of crop pixels on the first screen.
+  EXPECT_GT(blue + orange, 8 * 128 * 60) << "blue " << blue << ", orange " << orange;
+  ASSERT_GT(blue, 0) << "no disagreement crop on the first screen";
+  EXPECT_LT(first_blue, 250) << "the first crop starts below the fold's top third";
+  if (first_orange >= 0) {
+    EXPECT_LT(first_blue, first_orange);
+  }
+
+  auto dom = RunProcess({VISA_CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
+                         "--user-data-dir=" + profile, "--dump-dom", url});
+  ASSERT_EQ(dom.exit_code, 0) << dom.err;
+  const size_t dis = dom.out.find("id=\"disagree\""), inv = dom.out.find("id=\"invalid\""),
+               agr = dom.out.find("id=\"agree\"");
+  ASSERT_NE(dis, std::string::npos) << dom.out.substr(0, 2000);
+  EXPECT_TRUE(inv == std::string::npos || dis < inv);
+  EXPECT_TRUE(agr == std::string::npos || dis < agr);
 }
 
 }  // namespace

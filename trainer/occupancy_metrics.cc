@@ -150,11 +150,6 @@ std::string Cell(double v, int width) {
   return buf;
 }
 
-constexpr std::string_view kShortNames[kNumOccupancyValues] = {
-    "others",     "barrier",  "bicycle", "bus",     "car",        "const.veh",
-    "motorcycle", "pedestr.", "tr.cone", "trailer", "truck",      "drive.suf",
-    "other.flat", "sidewalk", "terrain", "manmade", "vegetation", "free"};
-
 }  // namespace
 
 std::string FormatMetricsTable(const OccupancyMetrics& m, std::string_view method) {
@@ -178,7 +173,7 @@ std::string FormatMetricsTable(const OccupancyMetrics& m, std::string_view metho
   };
   col("IoU", m.all.iou);
   col("mIoU", m.all.miou);
-  for (int c : classes) col(kShortNames[c], m.all.class_iou[c]);
+  for (int c : classes) col(OccupancyShortName(c), m.all.class_iou[c]);
   out += header + "\n" + row + "\n";
   std::snprintf(line, sizeof line, "object mIoU %s   rare mIoU %s\n",
                 Cell(m.all.object_miou, 0).c_str(), Cell(m.all.rare_miou, 0).c_str());

@@ -11,11 +11,6 @@
 namespace visa::gallery {
 namespace {
 
-constexpr int kLabelHeight = 34;           // two text lines under each thumbnail
-const cv::Scalar kAgree(60, 170, 60);      // BGR green
-const cv::Scalar kDisagree(40, 40, 210);   // BGR red
-const cv::Scalar kUnknown(140, 140, 140);  // grey
-
 std::string HtmlEscape(std::string_view s) {
   std::string out;
   out.reserve(s.size());
@@ -49,8 +44,10 @@ std::string Fixed(double v, int digits) {
   return buf;
 }
 
-std::string ClassOr(const std::optional<ObjectClass>& c, const char* unknown) {
-  return c ? std::string(ObjectClassName(*c)) : unknown;
+// The class name a crop's caption shows: the short names of the metrics table ("const.veh",
+// "pedestr.", "tr.cone"), so that a caption line fits under a thumbnail; the full name on hover.
+std::string AbbreviatedClassName(ObjectClass c) {
+  return std::string(OccupancyShortName(OccupancyLabel(c)));
 }
 
 Status WritePng(const std::filesystem::path& path, const cv::Mat& img) {
@@ -65,36 +62,6 @@ Status WritePng(const std::filesystem::path& path, const cv::Mat& img) {
 void Text(cv::Mat& img, const std::string& s, cv::Point at, double scale, cv::Scalar color,
           int thickness = 1) {
   cv::putText(img, s, at, cv::FONT_HERSHEY_SIMPLEX, scale, color, thickness, cv::LINE_AA);
-}
-
-// One cell: the crop letterboxed into a square, a coloured frame, two label lines.
-void DrawCell(cv::Mat& sheet, cv::Rect cell, const AuditRecord& r, const cv::Mat& crop) {
-  const int side = cell.width;
-  cv::Mat area = sheet(cell);
-  area.setTo(cv::Scalar(250, 250, 250));
-  cv::Rect img_rect(0, 0, side, side);
-  if (crop.empty()) {
-    Text(area, "no image", {side / 2 - 30, side / 2}, 0.4, kUnknown);
-  } else {
-    double s = std::min(static_cast<double>(side - 4) / crop.cols,
-                        static_cast<double>(side - 4) / crop.rows);
-    cv::Size sz(std::max(1, static_cast<int>(crop.cols * s)),
-                std::max(1, static_cast<int>(crop.rows * s)));
-    cv::Mat resized;
-    cv::resize(crop, resized, sz, 0, 0, cv::INTER_AREA);
-    resized.copyTo(
-        area(cv::Rect((side - sz.width) / 2, (side - sz.height) / 2, sz.width, sz.height)));
-  }
-  std::optional<bool> agree = Agrees(r);
-  cv::Scalar frame = !agree ? kUnknown : (*agree ? kAgree : kDisagree);
-  cv::rectangle(area, img_rect, frame, 2);
-  std::string l1 = "T " + ClassOr(r.audit.cls, "?") + " " +
-                   (r.audit.confidence ? Fixed(*r.audit.confidence, 2) : "-") + " r" +
-                   (r.audit.reliability ? Fixed(*r.audit.reliability, 2) : "-");
-  std::string l2 = "A " + ClassOr(r.crop.annotation_class, "?") + " " +
-                   (!agree ? "?" : (*agree ? "agree" : "DISAGREE"));
-  Text(area, l1, {3, side + 13}, 0.36, cv::Scalar(20, 20, 20));
-  Text(area, l2, {3, side + 28}, 0.36, frame);
 }
 
 cv::Mat DecodeCrop(const CropLoader& loader, const AuditRecord& r, int* missing) {
@@ -186,6 +153,79 @@ cv::Mat DrawReliability(const std::vector<AuditRecord>& records) {
   return img;
 }
 
+// The crop letterboxed into a square thumbnail.
+cv::Mat Thumbnail(const cv::Mat& crop, int side) {
+  cv::Mat out(side, side, CV_8UC3, cv::Scalar(250, 250, 250));
+  double s = std::min(static_cast<double>(side) / crop.cols, static_cast<double>(side) / crop.rows);
+  cv::Size sz(std::max(1, static_cast<int>(crop.cols * s)),
+              std::max(1, static_cast<int>(crop.rows * s)));
+  cv::Mat resized;
+  cv::resize(crop, resized, sz, 0, 0, cv::INTER_AREA);
+  resized.copyTo(out(cv::Rect((side - sz.width) / 2, (side - sz.height) / 2, sz.width, sz.height)));
+  return out;
+}
+
+enum class Section { kDisagree, kInvalid, kAgree, kUnknown };
+
+Section SectionOf(const AuditRecord& r) {
+  if (r.status == AuditStatus::kInvalid || r.status == AuditStatus::kFailed) {
+    return Section::kInvalid;
+  }
+  std::optional<bool> a = Agrees(r);
+  if (!a) return Section::kUnknown;
+  return *a ? Section::kAgree : Section::kDisagree;
+}
+
+struct SectionInfo {
+  const char* id;
+  const char* title;
+  const char* what;
+};
+
+constexpr SectionInfo kSections[] = {
+    {"disagree", "Disagreements",
+     "the teacher's class differs from the annotation; the teacher's reason under each crop"},
+    {"invalid", "Invalid audits", "no usable audit (invalid or failed); the error under each crop"},
+    {"agree", "Agreements", "the teacher's class equals the annotation"},
+    {"unknown", "Not comparable",
+     "an audit without a class, or a crop without an annotation class"},
+};
+
+std::string ClassCell(const std::optional<ObjectClass>& c, const char* unknown) {
+  if (!c) return unknown;
+  const std::string full(ObjectClassName(*c));
+  const std::string shown = AbbreviatedClassName(*c);
+  if (shown == full) return HtmlEscape(full);
+  return "<abbr title=\"" + full + "\">" + HtmlEscape(shown) + "</abbr>";
+}
+
+// One crop: the thumbnail (or "no image"), then in text, always visible: T and A lines, the
+// key and the command that prints the audit; the reason (or error) when `why` is set.
+void WriteCell(std::ostream& html, const AuditRecord& r, const std::string& thumb_src,
+               const std::string& get_command, bool why) {
+  const Section sec = SectionOf(r);
+  html << "<figure class=\"cell " << kSections[static_cast<int>(sec)].id << "\">";
+  if (thumb_src.empty()) {
+    html << "<div class=\"noimg\">no image</div>";
+  } else {
+    html << "<img src=\"" << HtmlEscape(thumb_src) << "\" alt=\"crop " << HtmlEscape(r.key())
+         << "\">";
+  }
+  html << "<figcaption><div class=\"t\">T " << ClassCell(r.audit.cls, "-") << " c "
+       << (r.audit.confidence ? Fixed(*r.audit.confidence, 2) : "-") << " r "
+       << (r.audit.reliability ? Fixed(*r.audit.reliability, 2) : "-") << "</div>"
+       << "<div class=\"a\">A " << ClassCell(r.crop.annotation_class, "?") << " &middot; "
+       << AuditStatusName(r.status) << "</div>";
+  if (why) {
+    const std::string text = r.audit.reason ? *r.audit.reason : r.error;
+    if (!text.empty()) html << "<p class=\"why\">" << HtmlEscape(text) << "</p>";
+  }
+  html << "<code class=\"key\">" << HtmlEscape(r.key()) << "</code>"
+       << "<code class=\"cmd\">visa get " << HtmlEscape(r.key());
+  if (!get_command.empty()) html << " " << HtmlEscape(get_command);
+  html << "</code></figcaption></figure>\n";
+}
+
 }  // namespace
 
 std::optional<bool> Agrees(const AuditRecord& r) {
@@ -207,9 +247,6 @@ StatusOr<GallerySummary> WriteGallery(const std::vector<AuditRecord>& records,
     return Status::InvalidArgument("thumbnail size must be in [48, 512], got " +
                                    std::to_string(o.thumb));
   }
-  if (o.columns < 1 || o.columns > 32 || o.rows_per_sheet < 1 || o.rows_per_sheet > 64) {
-    return Status::InvalidArgument("sheet shape must be 1..32 columns and 1..64 rows");
-  }
   if (o.max_crops < 0) return Status::InvalidArgument("max_crops must be >= 0");
   namespace fs = std::filesystem;
   std::error_code ec;
@@ -218,16 +255,31 @@ StatusOr<GallerySummary> WriteGallery(const std::vector<AuditRecord>& records,
 
   GallerySummary sum;
   sum.records = static_cast<int>(records.size());
-  std::vector<const AuditRecord*> kept;
+  // The kept records by section, in the order given; at most max_crops shown, disagreements
+  // and invalid audits first.
+  constexpr int kNumSections = 4;
+  std::array<std::vector<const AuditRecord*>, kNumSections> by_section;
+  std::array<int, kNumSections> section_total{};
   for (const AuditRecord& r : records) {
     if (!Keeps(r, o)) continue;
     ++sum.kept;
-    if (static_cast<int>(kept.size()) < o.max_crops) kept.push_back(&r);
+    const int sec = static_cast<int>(SectionOf(r));
+    ++section_total[sec];
+    by_section[sec].push_back(&r);
+  }
+  int budget = o.max_crops;
+  for (auto& list : by_section) {
+    if (static_cast<int>(list.size()) > budget) list.resize(static_cast<size_t>(budget));
+    budget -= static_cast<int>(list.size());
   }
 
   VISA_RETURN_IF_ERROR(WritePng(fs::path(out_dir) / "confusion.png", DrawConfusion(records)));
   VISA_RETURN_IF_ERROR(WritePng(fs::path(out_dir) / "reliability.png", DrawReliability(records)));
   sum.files = {"confusion.png", "reliability.png"};
+  if (sum.kept > 0) {
+    fs::create_directories(fs::path(out_dir) / "crops", ec);
+    if (ec) return Status::Unavailable("cannot create " + out_dir + "/crops: " + ec.message());
+  }
 
   int agree = 0, known = 0;
   for (const AuditRecord& r : records) {
@@ -239,52 +291,86 @@ StatusOr<GallerySummary> WriteGallery(const std::vector<AuditRecord>& records,
 
   std::ostringstream html;
   html << "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
-       << "<title>VISA audit gallery</title>\n<style>body{font-family:sans-serif;margin:20px}"
-          "img{border:1px solid #ccc;margin:6px 0}table{border-collapse:collapse}"
-          "td{padding:2px 10px}</style>\n</head>\n<body>\n<h1>VISA audit gallery</h1>\n"
-       << "<table>\n<tr><td>audits</td><td>" << sum.records << "</td></tr>\n"
-       << "<tr><td>kept by the filters</td><td>" << sum.kept << "</td></tr>\n"
-       << "<tr><td>top-1 agreement</td><td>"
-       << (known > 0 ? Fixed(100.0 * agree / known, 1) + "%" : std::string("n/a")) << " of "
-       << known << "</td></tr>\n</table>\n"
-       << "<p>Frame colour: green = teacher agrees with the annotation, red = disagrees, grey = "
-          "unknown. Hover a crop for the teacher's reason.</p>\n"
-       << "<h2>Confusion matrix</h2>\n<img src=\"confusion.png\" alt=\"confusion matrix\">\n"
-       << "<h2>Reliability vs agreement</h2>\n"
-       << "<img src=\"reliability.png\" alt=\"reliability vs agreement\">\n"
-       << "<h2>Crops</h2>\n";
+       << "<title>VISA audit gallery</title>\n<style>"
+          "body{font-family:sans-serif;margin:12px}h1{font-size:20px;margin:0 0 4px}"
+          "h2{font-size:17px;margin:14px 0 4px}p{margin:2px 0}"
+          ".legend{font-size:13px;color:#333}"
+          ".grid{display:flex;flex-wrap:wrap;gap:8px}"
+          ".cell{margin:0;width:"
+       << o.thumb + 8
+       << "px;font-size:12px;border:3px solid #999;padding:1px}"
+          ".cell.agree{border-color:#3a3}.cell.disagree{border-color:#d22}"
+          ".cell.invalid{border-color:#e90}"
+          ".cell img{display:block;width:"
+       << o.thumb << "px;height:" << o.thumb << "px}.noimg{width:" << o.thumb
+       << "px;height:" << o.thumb
+       << "px;background:#eee;color:#777;text-align:center;line-height:" << o.thumb
+       << "px}figcaption div{overflow-wrap:anywhere}"
+          ".why{color:#900;font-size:11px}"
+          "code{display:block;font-size:10px;overflow-wrap:anywhere;user-select:all;"
+          "background:#f4f4f4;margin-top:1px}"
+          "table{border-collapse:collapse}td{padding:1px 10px}img.plot{border:1px solid #ccc}"
+          "</style>\n</head>\n<body>\n<h1>VISA audit gallery</h1>\n"
+       << "<p>" << sum.records << " audits, " << sum.kept << " kept by the filters; top-1 "
+       << "agreement " << (known > 0 ? Fixed(100.0 * agree / known, 1) + "%" : std::string("n/a"))
+       << " of " << known << ". ";
+  for (int i = 0; i < kNumSections; ++i) {
+    html << (i ? ", " : "");
+    if (section_total[i] == 0) {
+      html << kSections[i].title << " 0";  // no section to link to
+    } else {
+      html << "<a href=\"#" << kSections[i].id << "\">" << kSections[i].title << " "
+           << section_total[i] << "</a>";
+    }
+  }
+  html << "; <a href=\"#plots\">plots</a>.</p>\n"
+       << "<p class=\"legend\"><b>T</b> = the teacher (the VLM's blind audit): its class, "
+          "confidence c and visual reliability r. <b>A</b> = the annotation: the nuScenes class "
+          "and the audit's status. Frame: red = they disagree, orange = no usable audit, green "
+          "= they agree, grey = not comparable. Under each crop: its audit key and the command "
+          "that prints the whole audit.</p>\n";
 
-  const int cell_w = o.thumb, cell_h = o.thumb + kLabelHeight;
-  const int per_sheet = o.columns * o.rows_per_sheet;
-  for (size_t start = 0; start < kept.size(); start += per_sheet) {
-    size_t n = std::min<size_t>(per_sheet, kept.size() - start);
-    int rows = static_cast<int>((n + o.columns - 1) / o.columns);
-    cv::Mat sheet(rows * cell_h, o.columns * cell_w, CV_8UC3, cv::Scalar(255, 255, 255));
-    char name[32];
-    std::snprintf(name, sizeof name, "sheet_%03d.png", sum.sheets);
-    html << "<map name=\"" << name << "\">\n";
-    for (size_t i = 0; i < n; ++i) {
-      const AuditRecord& r = *kept[start + i];
-      int col = static_cast<int>(i) % o.columns, row = static_cast<int>(i) / o.columns;
-      cv::Rect cell(col * cell_w, row * cell_h, cell_w, cell_h);
-      DrawCell(sheet, cell, r, DecodeCrop(loader, r, &sum.missing_images));
-      std::string title = r.key() + " | teacher " + ClassOr(r.audit.cls, "invalid") +
-                          " | annotation " + ClassOr(r.crop.annotation_class, "unknown") + " | " +
-                          std::string(AuditStatusName(r.status)) + " | " +
-                          r.audit.reason.value_or(r.error);
-      html << "<area shape=\"rect\" coords=\"" << cell.x << "," << cell.y << ","
-           << cell.x + cell.width << "," << cell.y + cell.height << "\" title=\""
-           << HtmlEscape(title) << "\" alt=\"" << HtmlEscape(r.key()) << "\">\n";
+  int thumbs = 0;
+  for (int i = 0; i < kNumSections; ++i) {
+    const std::vector<const AuditRecord*>& list = by_section[i];
+    if (section_total[i] == 0) continue;
+    html << "<h2 id=\"" << kSections[i].id << "\">" << kSections[i].title << " ("
+         << section_total[i];
+    if (static_cast<int>(list.size()) < section_total[i]) html << ", " << list.size() << " shown";
+    html << ")</h2>\n<p class=\"legend\">" << kSections[i].what << "</p>\n";
+    if (list.empty()) continue;
+    html << "<div class=\"grid\">\n";
+    for (const AuditRecord* r : list) {
+      cv::Mat crop = DecodeCrop(loader, *r, &sum.missing_images);
+      std::string src;
+      if (!crop.empty()) {
+        char name[32];
+        std::snprintf(name, sizeof name, "crops/%05d.jpg", thumbs++);
+        std::vector<uchar> jpg;
+        if (!cv::imencode(".jpg", Thumbnail(crop, o.thumb), jpg)) {
+          return Status::Internal("cannot encode a thumbnail");
+        }
+        std::ofstream f(fs::path(out_dir) / name, std::ios::binary);
+        f.write(reinterpret_cast<const char*>(jpg.data()),
+                static_cast<std::streamsize>(jpg.size()));
+        if (!f) return Status::Unavailable("cannot write " + out_dir + "/" + name);
+        sum.files.emplace_back(name);
+        src = name;
+      }
+      WriteCell(
+          html, *r, src, o.get_command,
+          i == static_cast<int>(Section::kDisagree) || i == static_cast<int>(Section::kInvalid));
       ++sum.shown;
     }
-    html << "</map>\n<img src=\"" << name << "\" usemap=\"#" << name << "\" alt=\"contact sheet "
-         << sum.sheets << "\">\n";
-    VISA_RETURN_IF_ERROR(WritePng(fs::path(out_dir) / name, sheet));
-    sum.files.emplace_back(name);
+    html << "</div>\n";
     ++sum.sheets;
   }
-  if (kept.empty()) html << "<p>No audit matches the filters.</p>\n";
-  html << "</body>\n</html>\n";
+  if (sum.kept == 0) html << "<p>No audit matches the filters.</p>\n";
+  html << "<h2 id=\"plots\">Confusion matrix</h2>\n"
+       << "<img class=\"plot\" src=\"confusion.png\" alt=\"confusion matrix\">\n"
+       << "<h2>Reliability vs agreement</h2>\n"
+       << "<img class=\"plot\" src=\"reliability.png\" alt=\"reliability vs agreement\">\n"
+       << "</body>\n</html>\n";
   std::ofstream f(fs::path(out_dir) / "index.html");
   f << html.str();
   if (!f) return Status::Unavailable("cannot write " + out_dir + "/index.html");

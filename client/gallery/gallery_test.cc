@@ -60,19 +60,18 @@ TEST_F(GalleryTest, WritesAWellFormedPageWhoseImagesAllDecode) {
     return Jpeg({40, 90, 200});
   };
   GalleryOptions o;
-  o.columns = 3;
-  o.rows_per_sheet = 1;
+  o.get_command = "--bank bank/";
   StatusOr<GallerySummary> s = WriteGallery(records_, loader, dir_, o);
   ASSERT_TRUE(s.ok()) << s.status().ToString();
   EXPECT_EQ(s->records, 4);
   EXPECT_EQ(s->shown, 4);
-  EXPECT_EQ(s->sheets, 2);          // 3 per sheet
+  EXPECT_EQ(s->sheets, 3);          // disagreements, invalid, agreements
   EXPECT_EQ(s->missing_images, 1);  // "c" not found
 
   std::string html = visa::testing::ReadFile(dir_ + "/index.html");
   visa::testing::HtmlCheck check = visa::testing::CheckHtml(html);
   ASSERT_TRUE(check.well_formed) << check.error;
-  ASSERT_EQ(check.img_srcs.size(), 4u);  // confusion, reliability, two sheets
+  ASSERT_EQ(check.img_srcs.size(), 5u);  // three thumbnails, confusion, reliability
   for (const std::string& src : check.img_srcs) {
     cv::Mat img = cv::imread(dir_ + "/" + src);
     EXPECT_FALSE(img.empty()) << src;
@@ -81,6 +80,66 @@ TEST_F(GalleryTest, WritesAWellFormedPageWhoseImagesAllDecode) {
   EXPECT_NE(html.find("a &lt;long&gt; &quot;body&quot; &amp; windows"), std::string::npos);
   EXPECT_EQ(html.find("<long>"), std::string::npos);
   EXPECT_NE(html.find("66.7% of 3"), std::string::npos);  // a and c agree, b does not
+}
+
+TEST_F(GalleryTest, DisagreementsAndInvalidAuditsComeFirstWithCountsKeysAndReasons) {
+  CropLoader loader = [](const AuditRecord&) -> StatusOr<std::string> {
+    return Jpeg({40, 90, 200});
+  };
+  records_.push_back(Record("e", ObjectClass::kConstructionVehicle, ObjectClass::kTruck, 0.7));
+  records_.back().audit.reason = "a tracked excavator arm";
+  GalleryOptions o;
+  o.get_command = "--bank bank/";
+  ASSERT_TRUE(WriteGallery(records_, loader, dir_, o).ok());
+  const std::string html = visa::testing::ReadFile(dir_ + "/index.html");
+  const size_t dis = html.find("<h2 id=\"disagree\">Disagreements (2)</h2>");
+  const size_t inv = html.find("<h2 id=\"invalid\">Invalid audits (1)</h2>");
+  const size_t agr = html.find("<h2 id=\"agree\">Agreements (2)</h2>");
+  const size_t plots = html.find("id=\"plots\"");
+  ASSERT_NE(dis, std::string::npos) << html;
+  ASSERT_NE(inv, std::string::npos);
+  ASSERT_NE(agr, std::string::npos);
+  EXPECT_LT(dis, inv);
+  EXPECT_LT(inv, agr);
+  EXPECT_LT(agr, plots);
+  // The legend says what T and A are.
+  EXPECT_NE(html.find("<b>T</b> = the teacher"), std::string::npos);
+  EXPECT_NE(html.find("<b>A</b> = the annotation"), std::string::npos);
+  // Numbers as text, a long class shortened as in the metrics table (full name on hover), key
+  // and command as copyable text.
+  const size_t cell_e = html.find("crop e");
+  ASSERT_NE(cell_e, std::string::npos);
+  EXPECT_LT(cell_e, inv);  // e is a disagreement
+  EXPECT_NE(
+      html.find("T <abbr title=\"construction_vehicle\">const.veh</abbr> c 0.80 r 0.70", cell_e),
+      std::string::npos);
+  EXPECT_NE(html.find("<code class=\"key\">e</code><code class=\"cmd\">visa get e --bank "
+                      "bank/</code>",
+                      cell_e),
+            std::string::npos);
+  // The reason is on the page in the disagreement section, not only in a tooltip.
+  const size_t why = html.find("<p class=\"why\">a tracked excavator arm</p>");
+  EXPECT_NE(why, std::string::npos);
+  EXPECT_LT(why, inv);
+  // The invalid audit's error shows in its section.
+  const size_t err = html.find("<p class=\"why\">no JSON object</p>");
+  EXPECT_GT(err, inv);
+  EXPECT_LT(err, agr);
+  EXPECT_EQ(html.find("title=\"a "), std::string::npos);  // no reason hidden in a title
+}
+
+TEST_F(GalleryTest, MaxCropsKeepsTheDisagreementsFirst) {
+  CropLoader loader = [](const AuditRecord&) -> StatusOr<std::string> {
+    return Jpeg({40, 90, 200});
+  };
+  GalleryOptions o;
+  o.max_crops = 1;
+  StatusOr<GallerySummary> s = WriteGallery(records_, loader, dir_, o);
+  ASSERT_TRUE(s.ok());
+  EXPECT_EQ(s->shown, 1);
+  const std::string html = visa::testing::ReadFile(dir_ + "/index.html");
+  EXPECT_NE(html.find("alt=\"crop b\""), std::string::npos);  // b is the disagreement
+  EXPECT_NE(html.find("Agreements (2, 0 shown)"), std::string::npos);
 }
 
 TEST_F(GalleryTest, FiltersKeepWhatTheyName) {

@@ -175,7 +175,8 @@ int RunGet(const cli::Args& args) {
 
 int RunGallery(const cli::Args& args) {
   cli::FlagSet flags("visa gallery",
-                     "Writes a static HTML page (index.html, contact sheets, a confusion matrix "
+                     "Writes a static HTML page (index.html: disagreements, invalid audits, then "
+                     "the rest, each crop with its numbers, key and reason; a confusion matrix "
                      "and a reliability plot) to look at what the teacher said. Open "
                      "OUT/index.html from the file system.",
                      "visa gallery --bank bank/ --crops crops/ --out gallery/ --disagree");
@@ -189,9 +190,10 @@ int RunGallery(const cli::Args& args) {
   flags.String("class", &cls, "only audits whose teacher or annotation class is this");
   flags.String("status", &status, "only audits with this status (valid|repaired|invalid|failed)");
   flags.Bool("disagree", &disagree, "only audits whose teacher class differs from the annotation");
-  flags.Int("max", &max_crops, "at most this many crops in the sheets");
+  flags.Int("max", &max_crops, "at most this many crops (disagreements and invalid first)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   gallery::GalleryOptions o;
+  o.get_command = "--bank " + bank_dir;
   o.disagree_only = disagree;
   o.max_crops = static_cast<int>(std::min<int64_t>(max_crops, 100000));
   if (!cls.empty()) {
@@ -241,7 +243,7 @@ int RunGallery(const cli::Args& args) {
   StatusOr<gallery::GallerySummary> sum = gallery::WriteGallery(records, loader, out_dir, o);
   if (!sum.ok()) return Fail("visa gallery", sum.status());
   std::cout << "gallery: " << sum->shown << " of " << sum->kept << " matching audits ("
-            << sum->records << " in the bank) in " << sum->sheets << " sheets";
+            << sum->records << " in the bank) in " << sum->sheets << " sections";
   if (sum->missing_images > 0)
     std::cout << ", " << sum->missing_images << " crops without an image";
   std::cout << "\nopen " << (std::filesystem::path(out_dir) / "index.html").string() << "\n";

@@ -7,12 +7,14 @@ namespace {
 
 using nlohmann::json;
 
+// A rate of no audits is null, not 0 (which would read as total disagreement).
 json CellToJson(const storage::AgreementCell& c) {
+  auto rate = [](bool any, double v) { return any ? json(v) : json(nullptr); };
   return json{{"audits", c.audits},
-              {"top1_agreement", c.top1_rate()},
-              {"in_confusion_agreement", c.in_confusion_rate()},
-              {"mean_confidence", c.mean_confidence()},
-              {"mean_reliability", c.mean_reliability()}};
+              {"top1_agreement", rate(c.audits > 0, c.top1_rate())},
+              {"in_confusion_agreement", rate(c.audits > 0, c.in_confusion_rate())},
+              {"mean_confidence", rate(c.confidence_count > 0, c.mean_confidence())},
+              {"mean_reliability", rate(c.reliability_count > 0, c.mean_reliability())}};
 }
 
 }  // namespace
@@ -157,7 +159,8 @@ json StatsReportToJson(const StatsReport& r) {
         {"scenes_audited", s.scenes_audited},
         {"audited_instances", s.audited_instances},
         {"evaluated_audits", s.evaluated_audits},
-        {"closed_set_agreement", s.overall.top1_rate()},
+        {"closed_set_agreement",
+         s.overall.audits > 0 ? json(s.overall.top1_rate()) : json(nullptr)},
         {"overall", CellToJson(s.overall)},
         {"rare_class_audits", s.rare_class_audits},
         {"rare_class_fraction", s.rare_class_fraction()},
