@@ -54,13 +54,14 @@ set(pkg_dir ${CMAKE_BINARY_DIR}/python/visa)
 # (visa_audit_client and visa_proto_convert are so always). The gRPC path is the small
 # visa::audit_client, not visa::client (OpenCV, the server, the command line).
 set_target_properties(visa_core visa_trainer visa_trainer_fetch visa_trainer_grpc visa_storage
-                      visa_nuscenes visa_proto visa_audit_client visa_proto_convert visa_python_glue
+                      visa_nuscenes visa_trainer_nuscenes visa_proto visa_audit_client visa_proto_convert visa_python_glue
                       PROPERTIES POSITION_INDEPENDENT_CODE ON)
 pybind11_add_module(visa_python_core MODULE core_module.cc)
 set_target_properties(visa_python_core PROPERTIES OUTPUT_NAME _core LIBRARY_OUTPUT_DIRECTORY
                                                                    ${pkg_dir})
 target_include_directories(visa_python_core PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(visa_python_core PRIVATE visa_python_glue visa::storage visa::nuscenes)
+target_link_libraries(visa_python_core PRIVATE visa_python_glue visa::storage visa::nuscenes
+                                               visa::trainer_nuscenes)
 visa_strict(visa_python_core)
 
 # The pure Python sources, copied beside the extension.
@@ -128,6 +129,8 @@ visa_pytest(python_audit_sources test_audit_sources.py e2e)
 visa_pytest(python_grpc_client test_grpc_client.py unit)
 visa_pytest(python_install test_install.py e2e)
 visa_pytest(python_matches_visa_loss test_matches_visa_loss.py e2e)
+# frames_from_nuscenes on a generated dataset against the devkit's construction in numpy.
+visa_pytest(python_nuscenes_frames test_nuscenes_frames.py e2e)
 # A real `visa serve` (on a bank that `visa audit` filled from the simulator) read through
 # AuditSource.from_server and the Python gRPC client.
 visa_pytest(python_from_server test_from_server.py e2e)
@@ -135,5 +138,5 @@ if(VISA_BUILD_TESTS)
   add_executable(visa_python_make_bank tests/make_bank.cc)
   target_link_libraries(visa_python_make_bank PRIVATE visa::storage visa::vlm_sim visa::core)
   visa_strict(visa_python_make_bank)
-  add_dependencies(visa_python visa_python_make_bank)
+  add_dependencies(visa_python visa_python_make_bank visa_gen_dataset)
 endif()

@@ -6,7 +6,8 @@
 // Errors: a visa::Status that is not OK becomes ValueError (INVALID_ARGUMENT,
 // FAILED_PRECONDITION), KeyError (NOT_FOUND), PermissionError (UNAUTHENTICATED,
 // PERMISSION_DENIED), ConnectionError (UNAVAILABLE, DEADLINE_EXCEEDED) or RuntimeError
-// (anything else, the code's name first), with the status message. The heavy calls, and every
+// (anything else, the code's name first), with the status message; frames_from_nuscenes raises
+// FileNotFoundError for a missing dataroot or table. The heavy calls, and every
 // call that may wait for a server, release the GIL.
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -18,12 +19,20 @@
 #include <stdexcept>
 #include <string>
 
+#include <filesystem>
+#include <iomanip>
+#include <sstream>
+
 #include "client/nuscenes/dataset.h"
+#include "client/nuscenes/reader.h"
+#include "client/nuscenes/splits.h"
 #include "core/record_json.h"
+#include "core/suggest.h"
 #include "python/audit_source.h"
 #include "python/gathered_frame.h"
 #include "trainer/grid.h"
 #include "trainer/grounding.h"
+#include "trainer/nuscenes_frames.h"
 #include "trainer/priors.h"
 #include "trainer/visa_options_json.h"
 
@@ -89,7 +98,7 @@ FrameBox MakeBox(const std::string& instance_token, int box_index, const std::st
   b.instance_token = instance_token;
   b.box_index = box_index;
   std::optional<ObjectClass> c = ObjectClassFromName(cls);
-  if (!c) throw py::value_error("box class '" + cls + "': not one of the 10 object classes");
+  if (!c) throw py::value_error("box class " + UnknownClassMessage(cls));
   b.cls = *c;
   b.box.center = Eigen::Vector3d(center[0], center[1], center[2]);
   b.box.size = Eigen::Vector3d(size[0], size[1], size[2]);
@@ -106,6 +115,94 @@ FrameBox MakeBox(const std::string& instance_token, int box_index, const std::st
     b.box.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()));
   }
   return b;
+}
+
+std::string Fixed(double v) {
+  std::ostringstream o;
+  o << std::fixed << std::setprecision(2) << v;
+  return o.str();
+}
+
+std::string Triple(const Eigen::Vector3d& v) {
+  return "(" + Fixed(v.x()) + ", " + Fixed(v.y()) + ", " + Fixed(v.z()) + ")";
+}
+
+std::string PyQuote(const std::string& s) { return py::repr(py::str(s)).cast<std::string>(); }
+
+// Box(cls='bus', instance_token='6dd2...', box_index=0, center=(10.00, 0.00, 1.70),
+//     size=(2.90, 11.00, 3.40), yaw=0.00): the yaw is the heading about z (the box's x axis
+// projected on the ground plane), what a reader checks first.
+std::string BoxRepr(const FrameBox& b) {
+  const Eigen::Vector3d x = b.box.rotation * Eigen::Vector3d::UnitX();
+  return "Box(cls=" + PyQuote(std::string(ObjectClassName(b.cls))) +
+         ", instance_token=" + PyQuote(b.instance_token) +
+         ", box_index=" + std::to_string(b.box_index) + ", center=" + Triple(b.box.center) +
+         ", size=" + Triple(b.box.size) + ", yaw=" + Fixed(std::atan2(x.y(), x.x())) + ")";
+}
+
+// Frame(sample_token='...', scene_token='...', frame_index=3, boxes=4: 3 car, 1 bus)
+std::string FrameRepr(const Frame& f) {
+  std::array<int, kNumObjectClasses> n{};
+  for (const FrameBox& b : f.boxes) ++n[static_cast<int>(b.cls)];
+  std::string classes;
+  for (int i = 0; i < kNumObjectClasses; ++i) {
+    if (n[i] == 0) continue;
+    classes += (classes.empty() ? ": " : ", ") + std::to_string(n[i]) + " " +
+               std::string(ObjectClassName(static_cast<ObjectClass>(i)));
+  }
+  return "Frame(sample_token=" + PyQuote(f.sample_token) +
+         ", scene_token=" + PyQuote(f.scene_token) +
+         ", frame_index=" + std::to_string(f.frame_index) +
+         ", boxes=" + std::to_string(f.boxes.size()) + classes + ")";
+}
+
+// The frames of a nuScenes split (see visa.frames_from_nuscenes), as a dict sample token ->
+// Frame in scene order. The GIL is released while the tables load.
+py::dict FramesFromNuscenes(const std::string& dataroot, const std::string& version,
+                            const std::optional<std::string>& split, const std::string& grid) {
+  const GridSpec& g = GridByName(grid);
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::is_directory(dataroot, ec)) {
+    RaiseAs(PyExc_FileNotFoundError, "dataroot '" + dataroot +
+                                         "': no such directory (the directory holding " + version +
+                                         "/, samples/, sweeps/)");
+  }
+  if (!fs::is_directory(fs::path(dataroot) / version, ec)) {
+    RaiseAs(PyExc_FileNotFoundError, "dataroot '" + dataroot + "' has no " + version +
+                                         "/ table directory (pass version='v1.0-mini' or the "
+                                         "name of the directory that holds sample.json)");
+  }
+  nuscenes::LoadOptions lo(dataroot, version);
+  if (split) {
+    StatusOr<std::vector<std::string>> scenes = nuscenes::SplitScenes(*split, version);
+    if (!scenes.ok()) throw py::value_error("split '" + *split + "': " + scenes.status().message());
+    lo.scene_names = *std::move(scenes);
+    lo.skip_missing_scenes = true;  // a split over a partial dataset: the scenes that are there
+  }
+  StatusOr<std::unique_ptr<nuscenes::Dataset>> ds = [&] {
+    py::gil_scoped_release release;
+    return nuscenes::LoadDataset(lo);
+  }();
+  if (!ds.ok() && ds.status().code() == StatusCode::kNotFound) {
+    RaiseAs(PyExc_FileNotFoundError, ds.status().message());
+  }
+  const std::unique_ptr<nuscenes::Dataset> owned = Unwrap(std::move(ds));
+  const nuscenes::Dataset& d = *owned;
+  if (split && d.scenes().empty()) {
+    throw py::value_error("split '" + *split + "': none of its " +
+                          std::to_string(lo.scene_names->size()) + " scenes is in " + dataroot +
+                          "/" + version + " (split=None takes every scene)");
+  }
+  py::dict out;
+  for (const nuscenes::Scene& scene : d.scenes()) {
+    for (int s : scene.samples) {
+      Frame f = Unwrap(trainer::FrameFromSample(d, s, g.frame));
+      std::string token = f.sample_token;
+      out[py::str(token)] = py::cast(std::move(f));
+    }
+  }
+  return out;
 }
 
 py::dict BoxReport(const trainer::FrameBoxReport& b) {
@@ -188,6 +285,9 @@ PYBIND11_MODULE(_core, m) {
       py::arg("category_name"),
       "The object class of a nuScenes category ('vehicle.bus.rigid' -> 'bus'), or None for "
       "the categories VISA does not audit (the devkit's detection mapping).");
+  m.def("frames_from_nuscenes", &FramesFromNuscenes, py::arg("dataroot"),
+        py::arg("version") = "v1.0-trainval", py::arg("split") = "train", py::arg("grid") = "occ3d",
+        "The training frames of a nuScenes split (see visa.frames_from_nuscenes).");
   m.def("grid", &GridByName, py::return_value_policy::reference, py::arg("name"),
         "The grid spec by name: 'occ3d' (OccWorld) or 'surroundocc' (GaussianWorld).");
 
@@ -207,12 +307,28 @@ PYBIND11_MODULE(_core, m) {
 
   py::class_<FrameBox>(m, "Box")
       .def(py::init(&MakeBox), py::arg("instance_token") = "", py::arg("box_index") = -1,
-           py::arg("cls") = "car", py::arg("center"), py::arg("size"), py::arg("yaw") = 0.0,
+           py::arg("cls"), py::arg("center"), py::arg("size"), py::arg("yaw") = 0.0,
            py::arg("rotation") = py::none())
       .def_readonly("instance_token", &FrameBox::instance_token)
       .def_readonly("box_index", &FrameBox::box_index)
       .def_property_readonly("cls",
-                             [](const FrameBox& b) { return std::string(ObjectClassName(b.cls)); });
+                             [](const FrameBox& b) { return std::string(ObjectClassName(b.cls)); })
+      .def_property_readonly("center",
+                             [](const FrameBox& b) {
+                               const Eigen::Vector3d& c = b.box.center;
+                               return py::make_tuple(c.x(), c.y(), c.z());
+                             })
+      .def_property_readonly("size",
+                             [](const FrameBox& b) {
+                               const Eigen::Vector3d& v = b.box.size;
+                               return py::make_tuple(v.x(), v.y(), v.z());
+                             })
+      .def_property_readonly("rotation",
+                             [](const FrameBox& b) {
+                               const Eigen::Quaterniond& q = b.box.rotation;
+                               return py::make_tuple(q.w(), q.x(), q.y(), q.z());
+                             })
+      .def("__repr__", &BoxRepr);
 
   py::class_<Frame>(m, "Frame")
       .def(py::init([](std::string scene, std::string sample, int frame_index,
@@ -225,6 +341,7 @@ PYBIND11_MODULE(_core, m) {
       .def_readonly("sample_token", &Frame::sample_token)
       .def_readonly("frame_index", &Frame::frame_index)
       .def_readonly("boxes", &Frame::boxes)
+      .def("__repr__", &FrameRepr)
       .def("audit_keys", [](const Frame& f) {
         std::vector<std::string> keys;
         for (const FrameBox& b : f.boxes) keys.push_back(trainer::AuditKeyOf(f, b));

@@ -88,7 +88,8 @@ def test_gradient_is_zero_off_the_touched_voxels_and_mean_over_frames():
 def test_bad_inputs_raise_naming_the_problem():
     frames, labels, records = synth.make_scene(n_frames=1)
     loss_fn = _loss(records)
-    with pytest.raises(ValueError, match="spatial shape"):
+    with pytest.raises(ValueError, match=r"got shape \(1, 18, 200, 200, 8\); expected "
+                                         r"\(frames\.\.\., C, X, Y, Z\) = \(F, C, 200, 200, 16\)"):
         loss_fn(torch.zeros(1, 18, 200, 200, 8), frames, labels)
     with pytest.raises(ValueError, match="frames: 2 given for 1"):
         loss_fn(torch.zeros(1, 18, 200, 200, 16), frames * 2, labels)
@@ -104,3 +105,17 @@ def test_bad_inputs_raise_naming_the_problem():
         visa.options(lambda_tax="big")
     with pytest.raises(ValueError, match="box class 'lorry'"):
         visa.Box(cls="lorry", center=(0, 0, 0), size=(1, 1, 1))
+    # Shape errors show the shape given and the layout expected (and the likely fix); unknown
+    # names the closest known one.
+    with pytest.raises(ValueError, match=r"got shape \(1, 200, 200, 16, 18\).*pass "
+                                         r"channels_last=True"):
+        loss_fn(torch.zeros(1, 200, 200, 16, 18), frames, labels)
+    with pytest.raises(ValueError, match=r"got shape \(18, 200, 200, 16\).*leading 1"):
+        loss_fn(torch.zeros(18, 200, 200, 16), frames, labels)
+    with pytest.raises(ValueError, match=r"labels: got shape \(1, 200, 100, 16\); expected "
+                                         r"\(frames\.\.\., X, Y, Z\) = \(1, 200, 200, 16\)"):
+        loss_fn(torch.zeros(1, 18, 200, 200, 16), frames, labels[:, :, :100])
+    with pytest.raises(ValueError, match="lamda_tax: unknown option \\(did you mean 'lambda_tax'"):
+        visa.options(lamda_tax=0.1)
+    with pytest.raises(ValueError, match="did you mean 'truck'.*the classes are barrier"):
+        visa.Box(cls="truk", center=(0, 0, 0), size=(1, 1, 1))

@@ -3,10 +3,8 @@
     import visa, visa.torch
     audits = visa.AuditSource.from_jsonl("audits.jsonl")        # or .from_bank("bank/")
     loss_fn = visa.torch.VisaLoss(audits, grid="surroundocc")
-    frame = visa.Frame(scene_token=..., sample_token=..., frame_index=3, boxes=[
-        visa.Box(instance_token="6dd2...", box_index=0, cls="bus",
-                 center=(x, y, z), size=(w, l, h), yaw=yaw)])    # boxes in the grid's frame
-    total, parts = loss_fn(logits, [frame], labels)             # logits (F, 18, X, Y, Z)
+    frames = visa.frames_from_nuscenes("data/nuscenes", grid="surroundocc")  # token -> Frame
+    total, parts = loss_fn(logits, [frames[sample_token]], labels)  # logits (F, 18, X, Y, Z)
     (main_loss + total).backward()
 
 See docs/pytorch.md. `visa._core` is the C++ extension; `visa.v1` the generated gRPC modules.
@@ -16,9 +14,29 @@ import json as _json
 
 from visa._core import Box, Frame, Grid, class_of_category, grid  # noqa: F401
 from visa._core import Options as _Options
+from visa._core import frames_from_nuscenes as _frames_from_nuscenes
 from visa.fetch import AuditSource  # noqa: F401
 
-__all__ = ["AuditSource", "Box", "Frame", "Grid", "class_of_category", "grid", "options"]
+__all__ = ["AuditSource", "Box", "Frame", "Grid", "class_of_category", "frames_from_nuscenes",
+           "grid", "options"]
+
+
+def frames_from_nuscenes(dataroot, version="v1.0-trainval", split="train", grid="occ3d"):
+    """The training frames of a nuScenes split, read by the C++ reader (no devkit needed).
+
+    Returns a dict sample token -> visa.Frame, in scene order: the split's scenes as they come in
+    the scene table, each scene's samples in time order (so `frames.values()` walks the split the
+    way a sequential loader does, and `frames[metas["sample_token"]]` looks one up). Each frame
+    holds the sample's boxes of the 10 object classes in the grid's frame ("occ3d": the ego frame
+    at the LIDAR_TOP key frame; "surroundocc": the LIDAR_TOP frame), in `sample['anns']` order,
+    with their instance tokens; `box_index` is the annotation's position in `sample['anns']`.
+
+    `split`: "train", "val" (v1.0-mini: its mini splits), "test", "mini_train", "mini_val", or
+    None for every scene; the split's scenes missing from the tables are skipped. Raises
+    FileNotFoundError for a missing dataroot or table, ValueError for a bad split or grid.
+    Reading v1.0-trainval's tables takes seconds; do it once at start-up.
+    """
+    return _frames_from_nuscenes(dataroot, version, split, grid)
 
 
 def options(**fields):

@@ -119,16 +119,28 @@ class VisaLoss(_torch.nn.Module):
 
     def forward(self, logits, frames, labels, seed=None):
         """(total, {"tax", "attr", "graph"}) for the frames; see the module doc for shapes."""
-        if not isinstance(logits, _torch.Tensor) or logits.dim() < 5:
-            raise ValueError("logits: expected a tensor (frames..., C, X, Y, Z)")
+        dims = tuple(self.grid.dims)
+        layout = (f"(frames..., X, Y, Z, C) = (F, {dims[0]}, {dims[1]}, {dims[2]}, C)"
+                  if self.channels_last else
+                  f"(frames..., C, X, Y, Z) = (F, C, {dims[0]}, {dims[1]}, {dims[2]})")
+        if not isinstance(logits, _torch.Tensor):
+            raise ValueError(f"logits: expected a torch.Tensor {layout}, got "
+                             f"{type(logits).__name__}")
+        if logits.dim() < 5:
+            raise ValueError(f"logits: got shape {tuple(logits.shape)}; expected {layout} for "
+                             f"the {self.grid.name} grid (a single frame needs a leading 1)")
         if not logits.is_floating_point():
             raise ValueError(f"logits: expected floating point, got {logits.dtype}")
-        dims = tuple(self.grid.dims)
         spatial = tuple(logits.shape[-4:-1] if self.channels_last else logits.shape[-3:])
         if spatial != dims:
-            layout = "(..., X, Y, Z, C)" if self.channels_last else "(..., C, X, Y, Z)"
-            raise ValueError(f"logits: spatial shape {spatial} in layout {layout} does not match "
-                             f"the {self.grid.name} grid {dims}")
+            other = tuple(logits.shape[-3:] if self.channels_last else logits.shape[-4:-1])
+            hint = ""
+            if other == dims:
+                hint = (" (the logits look channels first: drop channels_last=True)"
+                        if self.channels_last else
+                        " (the logits look channels last: pass channels_last=True)")
+            raise ValueError(f"logits: got shape {tuple(logits.shape)}; expected {layout} for "
+                             f"the {self.grid.name} grid{hint}")
         num_classes = logits.shape[-1] if self.channels_last else logits.shape[-4]
         n_frames = int(np.prod(logits.shape[:-4]))
         frames = list(frames)
@@ -176,8 +188,8 @@ def _labels_array(labels, grid):
         labels = labels.numpy()
     a = np.asarray(labels)
     if a.size != grid.voxel_count:
-        raise ValueError(f"labels: {a.size} values for the {grid.name} grid of "
-                         f"{grid.voxel_count} voxels")
+        raise ValueError(f"labels: got shape {a.shape} ({a.size} values); expected one frame of "
+                         f"the {grid.name} grid, (X, Y, Z) = {tuple(grid.dims)}")
     if a.dtype != np.uint8:
         if a.size and (a.min() < 0 or a.max() > 255):
             raise ValueError("labels: occupancy values must lie in [0, 255]")
@@ -190,8 +202,13 @@ def _split_labels(labels, n_frames, grid):
         if len(labels) != n_frames:
             raise ValueError(f"labels: {len(labels)} given for {n_frames} frames")
         return [_labels_array(lab, grid) for lab in labels]
-    count = labels.numel() if isinstance(labels, _torch.Tensor) else np.asarray(labels).size
+    arr = labels if isinstance(labels, _torch.Tensor) else np.asarray(labels)
+    count = arr.numel() if isinstance(arr, _torch.Tensor) else arr.size
     if count != n_frames * grid.voxel_count:
-        raise ValueError(f"labels: {count} values for {n_frames} frames of the {grid.name} grid")
+        d = tuple(grid.dims)
+        raise ValueError(f"labels: got shape {tuple(arr.shape)}; expected (frames..., X, Y, Z) = "
+                         f"({n_frames}, {d[0]}, {d[1]}, {d[2]}) for {n_frames} frames of the "
+                         f"{grid.name} grid, or a list of {n_frames} arrays {d}")
+    labels = arr
     flat = labels.reshape(n_frames, -1)
     return [_labels_array(flat[f], grid) for f in range(n_frames)]
