@@ -22,7 +22,20 @@ TEST(DemoTest, WholeChainRunsAndItsFiguresAgreeWithTheExport) {
   auto r = RunProcess({VISA_BIN, "demo", "--out", dir, "--scenes", "3", "--samples-per-scene", "5",
                        "--objects-per-scene", "10"});
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
-  EXPECT_NE(r.out.find("Done. Where everything is"), std::string::npos);
+  EXPECT_NE(r.out.find(". Where everything is"), std::string::npos);
+  // Each of the 8 steps says how long it took, and the run its total.
+  size_t took = 0;
+  for (size_t at = r.out.find("  took "); at != std::string::npos;
+       at = r.out.find("  took ", at + 1)) {
+    ++took;
+  }
+  EXPECT_EQ(took, 8u) << r.out;
+  EXPECT_NE(r.out.find("Done in "), std::string::npos) << r.out;
+  // Finished bars and figures show the overall rate, never an idle queue's "0.0/s ETA ?".
+  for (const char* idle : {" 0.0/s", "=0.0/s", "ETA ?"}) {
+    EXPECT_EQ(r.out.find(idle), std::string::npos) << idle << " in:\n" << r.out;
+    EXPECT_EQ(r.err.find(idle), std::string::npos) << idle << " in:\n" << r.err;
+  }
 
   // Every crop of the manifest has exactly one audit.
   size_t crops = 0;

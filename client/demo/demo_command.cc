@@ -2,6 +2,8 @@
 
 #include <unistd.h>
 
+#include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -43,9 +45,40 @@ Status WriteFile(const fs::path& path, const std::string& text) {
   return Status::Ok();
 }
 
-void Step(int n, int of, const std::string& what) {
-  std::cout << "\n[" << n << "/" << of << "] " << what << std::endl;
-}
+// The numbered steps, each ended with the time it took ("  took 12.3 s"), and the total.
+class Steps {
+ public:
+  explicit Steps(int of) : of_(of), began_(Clock::now()), step_began_(began_) {}
+  void Begin(int n, const std::string& what) {
+    EndStep();
+    std::cout << "\n[" << n << "/" << of_ << "] " << what << std::endl;
+    step_began_ = Clock::now();
+    open_ = true;
+  }
+  // Ends the last step; returns the whole run's time in seconds.
+  double Finish() {
+    EndStep();
+    return Seconds(began_);
+  }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  static double Seconds(Clock::time_point since) {
+    return std::chrono::duration<double>(Clock::now() - since).count();
+  }
+  void EndStep() {
+    if (!open_) return;
+    char b[64];
+    std::snprintf(b, sizeof b, "  took %.1f s", Seconds(step_began_));
+    std::cout << b << std::endl;
+    open_ = false;
+  }
+
+  const int of_;
+  const Clock::time_point began_;
+  Clock::time_point step_began_;
+  bool open_ = false;
+};
 
 }  // namespace
 
@@ -93,8 +126,9 @@ int RunDemo(const cli::Args& args) {
     return 1;
   };
   const int kSteps = 8;
+  Steps steps(kSteps);
 
-  Step(1, kSteps, "generating a synthetic nuScenes dataset in " + dataroot.string());
+  steps.Begin(1, "generating a synthetic nuScenes dataset in " + dataroot.string());
   if (fs::exists(dataroot / "v1.0-trainval" / "sample_annotation.json")) {
     std::cout << "  already there (delete it to regenerate)\n";
   } else {
@@ -105,14 +139,14 @@ int RunDemo(const cli::Args& args) {
     if (!s.ok()) return fail(s);
   }
 
-  Step(2, kSteps, "extracting one crop per object into " + crops.string());
+  steps.Begin(2, "extracting one crop per object into " + crops.string());
   if (Status s = RunToCompletion({self, "extract", "--dataroot", dataroot.string(), "--version",
                                   "v1.0-trainval", "--split", "train", "--out", crops.string()});
       !s.ok()) {
     return fail(s);
   }
 
-  Step(3, kSteps, "starting the VLM simulator (OpenAI-compatible, loopback)");
+  steps.Begin(3, "starting the VLM simulator (OpenAI-compatible, loopback)");
   fs::remove(run / "sim.port", ec);
   StatusOr<Process> simulator =
       Process::Spawn({sim, "--port", "0", "--port-file", (run / "sim.port").string(), "--seed",
@@ -126,7 +160,7 @@ int RunDemo(const cli::Args& args) {
   const std::string endpoint = "http://127.0.0.1:" + std::to_string(*sim_port) + "/v1";
   std::cout << "  " << endpoint << "\n";
 
-  Step(4, kSteps, "starting the audit server (gRPC on loopback, bearer tokens)");
+  steps.Begin(4, "starting the audit server (gRPC on loopback, bearer tokens)");
   const std::string writer_token = RandomToken(), reader_token = RandomToken();
   for (const auto& [name, text] :
        std::vector<std::pair<std::string, std::string>>{{"writer.tokens", writer_token + "\n"},
@@ -154,7 +188,7 @@ int RunDemo(const cli::Args& args) {
   const std::string address = "127.0.0.1:" + std::to_string(*server_port);
   std::cout << "  " << address << "\n";
 
-  Step(5, kSteps, "submitting the crops and waiting for every audit");
+  steps.Begin(5, "submitting the crops and waiting for every audit");
   const std::string token_file = (run / "writer.token").string();
   if (Status s = RunToCompletion({self, "submit", "--server", address, "--token-file", token_file,
                                   "--manifest", (crops / "manifest.jsonl").string()});
@@ -169,19 +203,19 @@ int RunDemo(const cli::Args& args) {
   server->Terminate(std::chrono::seconds(30));
   simulator->Terminate(std::chrono::seconds(5));
 
-  Step(6, kSteps, "the paper's diagnostic tables, from the bank");
+  steps.Begin(6, "the paper's diagnostic tables, from the bank");
   if (Status s = RunToCompletion({self, "stats", "--bank", bank.string()}); !s.ok()) {
     return fail(s);
   }
 
-  Step(7, kSteps, "writing the gallery");
+  steps.Begin(7, "writing the gallery");
   if (Status s = RunToCompletion({self, "gallery", "--bank", bank.string(), "--crops",
                                   crops.string(), "--out", gallery.string()});
       !s.ok()) {
     return fail(s);
   }
 
-  Step(8, kSteps, "training a tiny occupancy head with and without VISA on these audits");
+  steps.Begin(8, "training a tiny occupancy head with and without VISA on these audits");
   const std::string export_path = (root / "audits.jsonl").string();
   if (Status s = RunToCompletion({self, "export", "--bank", bank.string(), "--out", export_path});
       !s.ok()) {
@@ -193,7 +227,9 @@ int RunDemo(const cli::Args& args) {
     return fail(s);
   }
 
-  std::cout << "\nDone. Where everything is:\n"
+  char total[64];
+  std::snprintf(total, sizeof total, "%.1f s", steps.Finish());
+  std::cout << "\nDone in " << total << ". Where everything is:\n"
             << "  dataset   " << dataroot.string() << "\n"
             << "  crops     " << (crops / "manifest.jsonl").string() << "\n"
             << "  bank      " << bank.string() << "   (visa stats --bank " << bank.string() << ")\n"
