@@ -157,19 +157,8 @@ int RunAudit(const cli::Args& args) {
   }
   cli::InstallInterruptHandlers();
 
-  // The VLM first: an endpoint that does not answer (or lacks the model) leaves no bank behind.
-  vlm::VlmClientOptions vo;
-  for (const std::string& u : urls) vo.endpoints.push_back({u, static_cast<int>(inflight)});
-  vo.model = model;
-  vo.api_key_env = api_key_env;
-  vo.api_key_file = api_key_file;
-  vo.max_attempts = static_cast<int>(max_attempts);
-  vo.request_timeout_ms = static_cast<int>(timeout_s * 1000);
-  if (structured) vo.json_schema = AuditPrompt::Get().JsonSchema().dump();
-  vo.log = [](std::string_view line) { std::cerr << "visa audit: " << line << "\n"; };
-  StatusOr<std::unique_ptr<vlm::VlmClient>> client = vlm::VlmClient::Create(vo);
-  if (!client.ok()) return AuditFailed(client.status().WithContext("--vlm"));
-
+  std::error_code ec;
+  const bool existed = fs::exists(bank_dir, ec);
   StatusOr<std::unique_ptr<BankLock>> lock = BankLock::Acquire(bank_dir);
   if (!lock.ok()) return AuditFailed(lock.status().WithContext("--bank " + bank_dir));
   storage::BankOptions bo;
@@ -186,8 +175,35 @@ int RunAudit(const cli::Args& args) {
   if (StatusOr<int64_t> orphans = (*bank)->ReleaseAllLeases(); !orphans.ok()) {
     return AuditFailed(orphans.status());
   }
+  // A bank this run created holds only the queue it just filled: when the run cannot go on
+  // (bad manifest, unreachable VLM), it is removed rather than left behind looking like a bank
+  // to resume.
+  auto discard_new_bank = [&] {
+    if (existed) return;
+    bank->reset();
+    lock->reset();
+    fs::remove_all(bank_dir, ec);
+  };
   StatusOr<int64_t> ours = EnqueueManifest(manifest, index, count, bank->get());
-  if (!ours.ok()) return AuditFailed(ours.status());
+  if (!ours.ok()) {
+    discard_new_bank();
+    return AuditFailed(ours.status());
+  }
+
+  vlm::VlmClientOptions vo;
+  for (const std::string& u : urls) vo.endpoints.push_back({u, static_cast<int>(inflight)});
+  vo.model = model;
+  vo.api_key_env = api_key_env;
+  vo.api_key_file = api_key_file;
+  vo.max_attempts = static_cast<int>(max_attempts);
+  vo.request_timeout_ms = static_cast<int>(timeout_s * 1000);
+  if (structured) vo.json_schema = AuditPrompt::Get().JsonSchema().dump();
+  vo.log = [](std::string_view line) { std::cerr << "visa audit: " << line << "\n"; };
+  StatusOr<std::unique_ptr<vlm::VlmClient>> client = vlm::VlmClient::Create(vo);
+  if (!client.ok()) {
+    discard_new_bank();
+    return AuditFailed(client.status().WithContext("--vlm"));
+  }
 
   storage::RunInfo run;
   run.model = model;

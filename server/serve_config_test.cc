@@ -51,7 +51,8 @@ TEST(ServeConfigTest, ErrorsNameFileLineAndKey) {
   };
   const Case cases[] = {
       {"[server]\nlisten = 5\n", "visa.toml:2: server.listen: expected a string"},
-      {"[server]\nlistne = \"x\"\n", "visa.toml:2: server.listne: unknown option"},
+      {"[server]\nlistne = \"x\"\n",
+       "visa.toml:2: server.listne: unknown option (did you mean 'server.listen'?)"},
       {"[bank]\nshards = -1\n", "visa.toml:2: bank.shards: expected a non-negative integer"},
       {"[vlm]\nendpoints = \"http://x\"\n", "visa.toml:2: vlm.endpoints: expected an array"},
       {"listen = \"x\"\n", "visa.toml:1: listen: expected a [section] table"},

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <nlohmann/json.hpp>
 
 #include "client/flags.h"
 #include "client/interrupt.h"
@@ -75,7 +76,11 @@ std::string NotAnExport(const std::string& path, std::istream& in) {
   in.clear();
   in.seekg(0);
   if (line.empty() || AuditRecordFromJsonLine(line).ok()) return "";
-  if (CropRecordFromJsonLine(line).ok()) {
+  // A manifest line is a crop record itself (image_path at the top); an audit record nests
+  // its crop under "crop".
+  const nlohmann::json j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
+  if (j.is_object() && j.contains("image_path") && !j.contains("crop") &&
+      CropRecordFromJsonLine(line).ok()) {
     return "--in " + path +
            " is a crop manifest (crops to audit), not an export of audits: audit it with `visa "
            "audit --manifest " +
