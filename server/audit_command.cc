@@ -163,6 +163,8 @@ int RunAudit(const cli::Args& args) {
   }
   cli::InstallInterruptHandlers();
 
+  std::error_code ec;
+  const bool existed = fs::exists(bank_dir, ec);
   StatusOr<std::unique_ptr<BankLock>> lock = BankLock::Acquire(bank_dir, bank_shards > 0);
   if (!lock.ok()) return AuditFailed(lock.status().WithContext("--bank " + bank_dir));
   storage::BankOptions bo;
@@ -181,8 +183,20 @@ int RunAudit(const cli::Args& args) {
   if (StatusOr<int64_t> orphans = (*bank)->ReleaseAllLeases(); !orphans.ok()) {
     return AuditFailed(orphans.status());
   }
+  // A bank this run created holds only the queue it just filled: when the run cannot go on
+  // (bad manifest, unreachable VLM), it is removed rather than left behind looking like a bank
+  // to resume.
+  auto discard_new_bank = [&] {
+    if (existed) return;
+    bank->reset();
+    lock->reset();
+    fs::remove_all(bank_dir, ec);
+  };
   StatusOr<int64_t> ours = EnqueueManifest(manifest, index, count, bank->get());
-  if (!ours.ok()) return AuditFailed(ours.status());
+  if (!ours.ok()) {
+    discard_new_bank();
+    return AuditFailed(ours.status());
+  }
 
   vlm::VlmClientOptions vo;
   for (const std::string& u : urls) vo.endpoints.push_back({u, static_cast<int>(inflight)});
@@ -194,7 +208,10 @@ int RunAudit(const cli::Args& args) {
   if (structured) vo.json_schema = AuditPrompt::Get().JsonSchema().dump();
   vo.log = [](std::string_view line) { std::cerr << "visa audit: " << line << "\n"; };
   StatusOr<std::unique_ptr<vlm::VlmClient>> client = vlm::VlmClient::Create(vo);
-  if (!client.ok()) return AuditFailed(client.status().WithContext("--vlm"));
+  if (!client.ok()) {
+    discard_new_bank();
+    return AuditFailed(client.status().WithContext("--vlm"));
+  }
 
   storage::RunInfo run;
   run.model = model;

@@ -47,6 +47,13 @@ visa_test(NAME inspect_e2e_test SOURCES inspect_e2e_test.cc
   LIBS visa::testing visa::storage visa::storage_testing ${OpenCV_LIBS} LABELS e2e)
 target_compile_definitions(inspect_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
 add_dependencies(inspect_e2e_test visa)
+# The gallery is looked at in a real browser: headless Chromium (deploy/setup.sh installs it;
+# without it the test fails saying so, it does not skip).
+find_program(VISA_CHROMIUM NAMES chromium chromium-browser)
+if(NOT VISA_CHROMIUM)
+  set(VISA_CHROMIUM /usr/bin/chromium)
+endif()
+target_compile_definitions(inspect_e2e_test PRIVATE VISA_CHROMIUM="${VISA_CHROMIUM}")
 
 visa_test(NAME trainer_cli_e2e_test SOURCES trainer_cli_e2e_test.cc
   LIBS visa::testing visa::trainer LABELS e2e)
@@ -114,6 +121,12 @@ visa_test(NAME service_pipeline_e2e_test SOURCES service_pipeline_e2e_test.cc
 target_compile_definitions(service_pipeline_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(service_pipeline_e2e_test visa visa_vlm_sim_bin)
+
+# The errors a user meets first, through the real binary: cause and next step in each.
+visa_test(NAME errors_e2e_test SOURCES errors_e2e_test.cc
+          LIBS visa_service_harness LABELS e2e server TIMEOUT 180)
+target_compile_definitions(errors_e2e_test PRIVATE VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
+add_dependencies(errors_e2e_test visa visa_vlm_sim_bin)
 
 visa_test(NAME audit_e2e_test SOURCES audit_e2e_test.cc
   LIBS visa::testing visa::vlm_sim visa::extract LABELS e2e server TIMEOUT 300)

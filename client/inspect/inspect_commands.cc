@@ -11,6 +11,7 @@
 #include "client/gallery/gallery.h"
 #include "client/inspect/stats_report.h"
 #include "core/record_json.h"
+#include "core/suggest.h"
 #include "storage/bank.h"
 
 namespace visa::inspect {
@@ -94,8 +95,8 @@ int RunStats(const cli::Args& args) {
   cli::FlagSet flags("visa stats",
                      "Prints the paper's diagnostic tables for a bank: audit diagnostics, the "
                      "visibility breakdown, the per-class table, the reliability bins, the "
-                     "parse-valid rate and (with --bank) the generation cost. Give --bank DIR "
-                     "or --server ADDR.",
+                     "parse-valid rate and (with --bank) the generation cost, of a bank (--bank "
+                     "DIR) or a running server (--server; without --bank the default server).",
                      "visa stats --bank bank/ --json");
   std::string bank_dir;
   bool json = false;
@@ -104,8 +105,8 @@ int RunStats(const cli::Args& args) {
   conn.Register(&flags);
   flags.Bool("json", &json, "print JSON for scripts instead of aligned text");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
-  if (bank_dir.empty() == !flags.Given("server")) {
-    std::cerr << "visa stats: give exactly one of --bank DIR and --server ADDR\n";
+  if (!bank_dir.empty() && flags.Given("server")) {
+    std::cerr << "visa stats: give --bank DIR or --server ADDR, not both\n";
     return 2;
   }
   StatsReport report;
@@ -137,7 +138,8 @@ int RunStats(const cli::Args& args) {
 int RunGet(const cli::Args& args) {
   cli::FlagSet flags("visa get",
                      "Prints one audit, readable (or as its JSONL line with --json), from a bank "
-                     "(--bank DIR) or a running server (--server ADDR).",
+                     "(--bank DIR) or a running server (--server; without --bank the default "
+                     "server).",
                      "visa get 0a1b2c3d4e5f --bank bank/");
   std::string bank_dir;
   bool json = false;
@@ -152,8 +154,8 @@ int RunGet(const cli::Args& args) {
     std::cerr << "visa get: expected exactly one KEY, got " << keys.size() << "\n";
     return 2;
   }
-  if (bank_dir.empty() == !flags.Given("server")) {
-    std::cerr << "visa get: give exactly one of --bank DIR and --server ADDR\n";
+  if (!bank_dir.empty() && flags.Given("server")) {
+    std::cerr << "visa get: give --bank DIR or --server ADDR, not both\n";
     return 2;
   }
   StatusOr<AuditRecord> r = Status::Internal("unset");
@@ -173,7 +175,8 @@ int RunGet(const cli::Args& args) {
 
 int RunGallery(const cli::Args& args) {
   cli::FlagSet flags("visa gallery",
-                     "Writes a static HTML page (index.html, contact sheets, a confusion matrix "
+                     "Writes a static HTML page (index.html: disagreements, invalid audits, then "
+                     "the rest, each crop with its numbers, key and reason; a confusion matrix "
                      "and a reliability plot) to look at what the teacher said. Open "
                      "OUT/index.html from the file system.",
                      "visa gallery --bank bank/ --crops crops/ --out gallery/ --disagree");
@@ -187,15 +190,16 @@ int RunGallery(const cli::Args& args) {
   flags.String("class", &cls, "only audits whose teacher or annotation class is this");
   flags.String("status", &status, "only audits with this status (valid|repaired|invalid|failed)");
   flags.Bool("disagree", &disagree, "only audits whose teacher class differs from the annotation");
-  flags.Int("max", &max_crops, "at most this many crops in the sheets");
+  flags.Int("max", &max_crops, "at most this many crops (disagreements and invalid first)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   gallery::GalleryOptions o;
+  o.get_command = "--bank " + bank_dir;
   o.disagree_only = disagree;
   o.max_crops = static_cast<int>(std::min<int64_t>(max_crops, 100000));
   if (!cls.empty()) {
     o.cls = ObjectClassFromName(cls);
     if (!o.cls) {
-      std::cerr << "visa gallery: --class: unknown class '" << cls << "'\n";
+      std::cerr << "visa gallery: --class: " << UnknownClassMessage(cls) << "\n";
       return 2;
     }
   }
@@ -251,7 +255,7 @@ int RunGallery(const cli::Args& args) {
     return 1;
   }
   std::cout << "gallery: " << sum->shown << " of " << sum->kept << " matching audits ("
-            << sum->records << " in the bank) in " << sum->sheets << " sheets";
+            << sum->records << " in the bank) in " << sum->sheets << " sections";
   if (sum->missing_images > 0)
     std::cout << ", " << sum->missing_images << " crops without an image";
   std::cout << "\nopen " << (std::filesystem::path(out_dir) / "index.html").string() << "\n";
