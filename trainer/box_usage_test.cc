@@ -10,7 +10,9 @@
 #include "trainer/test_util.h"
 #include "trainer/visa_frame.h"
 
-namespace visa::trainer {
+// Its own namespace: the sanitizer trees build trainer_test as unity sources, where
+// visa_frame_test.cc has a SmallGrid and a Scene too.
+namespace visa::trainer::box_usage_test {
 namespace {
 
 using C = ObjectClass;
@@ -254,4 +256,4 @@ TEST(BoxUsageTest, LossJsonSaysWhyEachBoxWasNotUsed) {
 }
 
 }  // namespace
-}  // namespace visa::trainer
+}  // namespace visa::trainer::box_usage_test
