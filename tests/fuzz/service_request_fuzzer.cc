@@ -5,6 +5,8 @@
 //   byte 0, low 4 bits   the RPC (Rpc below: every AuditService RPC, both health RPCs,
 //                        Meta.GetVersion, and SubmitCrops with the rest sent unparsed)
 //   byte 0, bits 4..6    the caller: no token, reader, writer, admin, an unknown token
+//   byte 0, bit 7        a full disk during the call: every write of the bank fails with
+//                        SQLITE_FULL (storage/power_cut_vfs.h), as on a filled file system
 //   the rest             the request message, protobuf wire format (SubmitCrops sends the
 //                        crop twice: the second is "already known" or rejected again)
 // so the mutations reach intake validation (keys, images, records), the bank's read path
@@ -31,6 +33,7 @@
 #include "server/auth.h"
 #include "server/meta_service.h"
 #include "storage/bank.h"
+#include "storage/power_cut_vfs.h"
 #include "storage/sample_records.h"
 #include "visa/v1/audit_service.grpc.pb.h"
 #include "visa/v1/version.grpc.pb.h"
@@ -67,6 +70,7 @@ struct Service {
   std::unique_ptr<visa::storage::Bank> bank;
   visa::server::TokenTable tokens;
   std::unique_ptr<visa::server::AuditServiceImpl> audit;
+  std::unique_ptr<visa::storage::PowerCutVfs> vfs;
   std::unique_ptr<visa::server::HealthServiceImpl> health;
   std::unique_ptr<visa::server::MetaServiceImpl> meta;
   std::unique_ptr<grpc::Server> server;
@@ -82,6 +86,8 @@ Service& TheService() {
     std::string t = (std::filesystem::temp_directory_path() / "visa-fuzz-service-XXXXXX").string();
     if (mkdtemp(t.data()) == nullptr) std::abort();
     s->dir = t;
+    // Every bank file goes through it; it passes writes through until SetDiskFull(true).
+    s->vfs = std::make_unique<visa::storage::PowerCutVfs>();
     visa::storage::BankOptions o;
     o.create_shards = 2;
     auto bank = visa::storage::Bank::Open(t + "/bank", o);
@@ -245,7 +251,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       std::chrono::system_clock::now() +
       std::chrono::milliseconds(rpc == kWatchProgress || rpc == kHealthWatch ? 20 : 5000));
   if (caller != 0) ctx.AddMetadata("authorization", std::string("Bearer ") + kTokens[caller]);
+  const bool disk_full = (data[0] & 0x80) != 0;
+  s.vfs->SetDiskFull(disk_full);
   const grpc::Status st = Call(s, rpc, body, &ctx);
+  s.vfs->SetDiskFull(false);
   if (st.error_code() == grpc::StatusCode::CANCELLED && st.error_message() == "parse") return 0;
 
   Check(st.error_code() != grpc::StatusCode::UNKNOWN);
