@@ -205,7 +205,7 @@ TEST_F(ErrorsTest, AVlmUrlWithoutV1AsksAboutV1AndLeavesNoBank) {
   const std::string no_v1 = "http://127.0.0.1:" + std::to_string(sim.port());
   RunResult r =
       RunProcess({VISA_BIN, "audit", "--manifest", dir_ + "/data/manifest.jsonl", "--bank", bank,
-                  "--vlm", no_v1, "--model", "Qwen/Qwen3-VL-8B-Instruct"});
+                  "--bank-shards", "1", "--vlm", no_v1, "--model", "Qwen/Qwen3-VL-8B-Instruct"});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_TRUE(Has(r.err, "answered HTTP 404 (does the URL end in /v1?")) << r.err;
   EXPECT_FALSE(Has(r.err, "rerun")) << r.err;

@@ -681,8 +681,8 @@ TEST_F(ServiceQueryTest, ASecondServerOnAPortInUseRefusesToStart) {
   const std::string address = server_->address();
   // coreutils' timeout ends a second server that runs (exit 124) instead of hanging the test.
   RunResult second = RunProcess({"/usr/bin/timeout", "20", VISA_BIN, "serve", "--server-listen",
-                                 address, "--bank-dir", dir + "/bank", "--auth-reader-tokens-file",
-                                 dir + "/reader.tokens"});
+                                 address, "--bank-dir", dir + "/bank", "--bank-shards", "1",
+                                 "--auth-reader-tokens-file", dir + "/reader.tokens"});
   const std::string& log = second.err;
   ASSERT_NE(second.exit_code, 124) << "a second server ran on " << address << ":\n" << log;
   EXPECT_EQ(second.exit_code, 1) << log;

@@ -171,14 +171,27 @@ int RunDemo(const cli::Args& args) {
     fs::permissions(run / name, fs::perms::owner_read | fs::perms::owner_write, ec);
   }
   fs::remove(run / "server.port", ec);
-  StatusOr<Process> server =
-      Process::Spawn({self, "serve", "--server-listen", "127.0.0.1:0", "--server-port-file",
-                      (run / "server.port").string(), "--bank-dir", bank.string(),
-                      "--vlm-endpoints", endpoint, "--vlm-model", "Qwen/Qwen3-VL-8B-Instruct",
-                      "--auth-reader-tokens-file", (run / "reader.tokens").string(),
-                      "--auth-writer-tokens-file", (run / "writer.tokens").string(),
-                      "--auth-admin-tokens-file", (run / "admin.tokens").string()},
-                     (logs / "server.log").string());
+  StatusOr<Process> server = Process::Spawn({self,
+                                             "serve",
+                                             "--server-listen",
+                                             "127.0.0.1:0",
+                                             "--server-port-file",
+                                             (run / "server.port").string(),
+                                             "--bank-dir",
+                                             bank.string(),
+                                             "--bank-shards",
+                                             "1",
+                                             "--vlm-endpoints",
+                                             endpoint,
+                                             "--vlm-model",
+                                             "Qwen/Qwen3-VL-8B-Instruct",
+                                             "--auth-reader-tokens-file",
+                                             (run / "reader.tokens").string(),
+                                             "--auth-writer-tokens-file",
+                                             (run / "writer.tokens").string(),
+                                             "--auth-admin-tokens-file",
+                                             (run / "admin.tokens").string()},
+                                            (logs / "server.log").string());
   if (!server.ok()) return fail(server.status());
   StatusOr<int> server_port =
       WaitForPortFile((run / "server.port").string(), std::chrono::seconds(30), &*server);
