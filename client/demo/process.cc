@@ -6,8 +6,10 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <iostream>
 #include <thread>
 
 namespace visa::demo {
@@ -35,6 +37,10 @@ StatusOr<Process> Process::Spawn(const std::vector<std::string>& argv,
   std::vector<char*> a;
   for (const std::string& s : argv) a.push_back(const_cast<char*>(s.c_str()));
   a.push_back(nullptr);
+  // What this process printed so far comes before what the child prints (same terminal).
+  std::cout.flush();
+  std::cerr.flush();
+  std::fflush(nullptr);
   pid_t pid = fork();
   if (pid < 0) return Status::Unavailable("fork failed");
   if (pid == 0) {
