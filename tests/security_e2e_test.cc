@@ -30,6 +30,23 @@
 namespace visa::testing {
 namespace {
 
+// Memory bounds on a `visa serve` of this build: a sanitizer adds its own memory to every
+// allocation (shadow, redzones, ASan's quarantine), so the bound grows by this factor there. It
+// stays below what the unbounded code took (+357 MiB for the streams, +504 MiB for the answers).
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+#define VISA_SANITIZED_BUILD 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define VISA_SANITIZED_BUILD 1
+#endif
+#ifdef VISA_SANITIZED_BUILD
+constexpr double kMemoryBoundMib = 3 * 64;
+#else
+constexpr double kMemoryBoundMib = 64;
+#endif
+
 namespace fs = std::filesystem;
 
 void Openssl(const std::vector<std::string>& args) {
@@ -268,7 +285,7 @@ TEST_F(SecurityTest, OversizedAnswersAreCutAtTheLimitAndStoredBounded) {
   ASSERT_EQ(done, kCrops) << s.log();
   const double peak = ProcessMemoryMib(s.child().pid());  // VmHWM
   std::cout << "server RSS at start " << rss_at_start << " MiB, peak " << peak << " MiB\n";
-  EXPECT_LT(peak - rss_at_start, 64) << "an oversized answer was buffered";
+  EXPECT_LT(peak - rss_at_start, kMemoryBoundMib) << "an oversized answer was buffered";
   for (const CropRecord& c : crops) {
     StatusOr<AuditRecord> r = reader->GetAudit(c.audit_key);
     ASSERT_TRUE(r.ok()) << c.audit_key << ": " << r.status().ToString();
@@ -363,7 +380,7 @@ TEST_F(SecurityTest, SubmitStreamsAreCappedAndAnUnfinishedStreamHoldsBoundedMemo
   const double rss = ProcessMemoryMib(s.child().pid(), "VmRSS");
   std::cout << "server RSS at start " << rss_at_start << " MiB, with 50 unfinished streams " << rss
             << " MiB (" << per_stream << " crops of " << image.size() << " bytes each)\n";
-  EXPECT_LT(rss - rss_at_start, 64) << "unfinished streams hold their crops";
+  EXPECT_LT(rss - rss_at_start, kMemoryBoundMib) << "unfinished streams hold their crops";
   for (size_t i = 4; i < streams.size(); ++i) {
     streams[i].w->WritesDone();
     grpc::Status st = streams[i].w->Finish();
