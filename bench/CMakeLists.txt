@@ -1,31 +1,37 @@
 # Benchmarks: run on demand (bench/run), never in ctest. Each prints its figures beside targets.
 
+# The include root of the benchmarks' shared headers ("bench/cpu_time.h", ...), and the
+# link every benchmark main makes (flags and progress from cli/).
+add_library(visa_bench_support INTERFACE)
+visa_include_root(visa_bench_support INTERFACE)
+target_link_libraries(visa_bench_support INTERFACE visa::cli)
+
 # Canonicalization of VLM answers : answers/s on one core beside the 50,000/s target.
 add_executable(canonicalize_bench canonicalize_bench.cc)
-target_link_libraries(canonicalize_bench PRIVATE visa::core)
+target_link_libraries(canonicalize_bench PRIVATE visa_bench_support visa::core)
 visa_strict(canonicalize_bench)
 
 # Grounding + the three VISA losses + gradient for a 200x200x16 frame with 60 boxes.
 add_executable(trainer_bench trainer_bench.cc)
-target_link_libraries(trainer_bench PRIVATE visa::trainer visa::cli)
+target_link_libraries(trainer_bench PRIVATE visa_bench_support visa::trainer visa::cli)
 visa_strict(trainer_bench)
 
 # VLM client throughput against the simulator.
 add_executable(vlm_client_bench vlm_client_bench.cc)
-target_link_libraries(vlm_client_bench PRIVATE visa::vlm visa::vlm_sim visa::cli)
+target_link_libraries(vlm_client_bench PRIVATE visa_bench_support visa::vlm visa::sim visa::cli)
 target_compile_definitions(vlm_client_bench PRIVATE VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(vlm_client_bench visa_vlm_sim_bin)
 visa_strict(vlm_client_bench)
 
 # The audit bank: insert, lookups, batch get, bytes per record.
 add_executable(bank_bench bank_bench.cc)
-target_link_libraries(bank_bench PRIVATE visa::storage visa::storage_testing visa::storage_floor
+target_link_libraries(bank_bench PRIVATE visa_bench_support visa::storage visa::storage_testing visa::storage_floor
                       visa::cli)
 visa_strict(bank_bench)
 
 # The audit service: BatchGetAudits latency/throughput and end-to-end generation.
 add_executable(service_bench service_bench.cc)
-target_link_libraries(service_bench PRIVATE visa::server visa::client visa_service_harness)
+target_link_libraries(service_bench PRIVATE visa_bench_support visa::server visa::client visa_service_harness)
 visa_strict(service_bench)
 add_dependencies(service_bench visa_vlm_sim_bin)
 
@@ -38,21 +44,21 @@ if(VISA_PYTHON)
 endif()
 # nuScenes: reader (load time, peak memory), geometry pass (<= 60 s), image pass (>= 60 img/s/core).
 add_executable(nuscenes_bench nuscenes_bench.cc)
-target_link_libraries(nuscenes_bench PRIVATE visa::extract visa::synthetic visa::cli)
+target_link_libraries(nuscenes_bench PRIVATE visa_bench_support visa::extract visa::sim visa::cli)
 visa_strict(nuscenes_bench)
 
 # The pieces bench/run compares with the Python baselines (bench/baselines/).
 # The extraction geometry alone (projection, tight box, visible corners), pairs per CPU-second.
 add_executable(geometry_bench geometry_bench.cc)
-target_link_libraries(geometry_bench PRIVATE visa::extract visa::synthetic visa::cli)
+target_link_libraries(geometry_bench PRIVATE visa_bench_support visa::extract visa::sim visa::cli)
 visa_strict(geometry_bench)
 # BatchGetAudits under 1..64 concurrent clients against a running `visa serve`.
 add_executable(query_bench query_bench.cc)
-target_link_libraries(query_bench PRIVATE visa::client visa::cli)
+target_link_libraries(query_bench PRIVATE visa_bench_support visa::client visa::cli)
 visa_strict(query_bench)
 # The prompt and decoding settings of the audit server's VLM requests, as JSON.
 add_executable(print_audit_request print_audit_request.cc)
-target_link_libraries(print_audit_request PRIVATE visa::core visa::vlm)
+target_link_libraries(print_audit_request PRIVATE visa_bench_support visa::core visa::vlm)
 visa_strict(print_audit_request)
 
 # Everything bench/run needs, in one build command:

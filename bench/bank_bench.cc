@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "bench/figures_json.h"
-#include "client/flags.h"
+#include "cli/flags.h"
 #include "core/record_json.h"
 #include "storage/bank.h"
 #include "storage/sample_records.h"

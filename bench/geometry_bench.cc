@@ -1,5 +1,5 @@
 // The extraction geometry on its own (compared in bench/run): for every box of every sample and
-// each of the six cameras, the devkit method of client/nuscenes/geometry.h (global -> ego ->
+// each of the six cameras, the devkit method of nuscenes/geometry.h (global -> ego ->
 // camera, corners, projection, tight box, visible corners), as `visa extract` runs it
 // (selection.cc's SampleViews), on a synthetic dataset's tables. Prints box-camera pairs per
 // CPU-second.
@@ -21,11 +21,11 @@
 #include <nlohmann/json.hpp>
 
 #include "bench/figures_json.h"
-#include "client/flags.h"
-#include "client/nuscenes/geometry.h"
-#include "client/nuscenes/reader.h"
+#include "cli/flags.h"
+#include "nuscenes/geometry.h"
+#include "nuscenes/reader.h"
 #include "tests/tooling/subprocess.h"
-#include "tests/tooling/synthetic_dataset.h"
+#include "sim/synthetic_dataset.h"
 
 namespace {
 

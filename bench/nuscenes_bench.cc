@@ -15,13 +15,13 @@
 #include <set>
 #include <string>
 
-#include "client/extract/crop_extractor.h"
-#include "client/flags.h"
-#include "client/nuscenes/reader.h"
-#include "client/nuscenes/selection.h"
-#include "client/nuscenes/splits.h"
+#include "extract/crop_extractor.h"
+#include "cli/flags.h"
+#include "nuscenes/reader.h"
+#include "nuscenes/selection.h"
+#include "nuscenes/splits.h"
 #include "tests/tooling/subprocess.h"
-#include "tests/tooling/synthetic_dataset.h"
+#include "sim/synthetic_dataset.h"
 
 namespace {
 

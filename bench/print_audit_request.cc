@@ -2,7 +2,7 @@
 // generation baseline (bench/baselines/generate_aiohttp.py) to send the same requests:
 //   {"model": ..., "prompt": ..., "prompt_version": ..., "temperature": 0, "max_tokens": 340,
 //    "seed": 0}
-// The values are the defaults of `visa serve` (server/vlm/vlm_client.h, core/prompt.h).
+// The values are the defaults of `visa serve` (vlm/vlm_client.h, core/prompt.h).
 //
 //   build/bench/print_audit_request > request.json
 #include <iostream>
@@ -10,7 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/prompt.h"
-#include "server/vlm/vlm_client.h"
+#include "vlm/vlm_client.h"
 
 int main() {
   const visa::vlm::VlmClientOptions o;

@@ -19,7 +19,7 @@
 
 #include "bench/figures_json.h"
 #include "client/audit_client.h"
-#include "client/flags.h"
+#include "cli/flags.h"
 
 namespace {
 

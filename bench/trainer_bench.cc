@@ -19,7 +19,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bench/figures_json.h"
-#include "client/flags.h"
+#include "cli/flags.h"
 #include "trainer/visa_frame.h"
 #include "trainer/visa_options_json.h"
 

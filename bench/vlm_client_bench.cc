@@ -19,9 +19,9 @@
 
 #include "bench/cpu_time.h"
 #include "bench/figures_json.h"
-#include "client/flags.h"
-#include "server/vlm/vlm_client.h"
-#include "tests/tooling/painted_crop.h"
+#include "cli/flags.h"
+#include "vlm/vlm_client.h"
+#include "sim/painted_crop.h"
 #include "tests/tooling/sim_process.h"
 
 namespace {

@@ -7,7 +7,7 @@
 #include <sstream>
 
 #include "grpc/health/v1/health.grpc.pb.h"
-#include "server/proto_convert.h"
+#include "proto_convert/proto_convert.h"
 
 namespace visa::client {
 namespace {

@@ -74,7 +74,7 @@ class AuditClient {
  public:
   static StatusOr<std::unique_ptr<AuditClient>> Connect(const ClientOptions& options);
 
-  // `view` (visa.v1.AuditView, server/audit_view.h): every field, or AUDIT_VIEW_TRAINING's
+  // `view` (visa.v1.AuditView, proto_convert/audit_view.h): every field, or AUDIT_VIEW_TRAINING's
   // subset that trainers read (about a sixth of the bytes; the other fields come back empty).
   StatusOr<AuditRecord> GetAudit(const std::string& key, v1::AuditView view = v1::AUDIT_VIEW_FULL);
   // Splits `keys` into chunks of options.batch_get_keys.

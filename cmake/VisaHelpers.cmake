@@ -145,3 +145,59 @@ function(visa_fuzzer)
   target_link_options(${F_NAME} PRIVATE -fsanitize=fuzzer)
   set_target_properties(${F_NAME} PROPERTIES VISA_STATIC_ASAN ON VISA_FUZZ_TARGET ON)
 endfunction()
+
+# visa_include_root(target [INTERFACE])
+# Gives `target` an include root of its own: ${CMAKE_BINARY_DIR}/include/<target>/ holding one
+# symbolic link, <folder> -> the source folder of the calling CMakeLists.txt. So
+# `#include "storage/bank.h"` compiles only in code that links visa::storage: the repository
+# root is on no include path, and a header of a component a target does not link is not found.
+function(visa_include_root target)
+  cmake_parse_arguments(R "INTERFACE" "" "" ${ARGN})
+  file(RELATIVE_PATH rel ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
+  set(root ${CMAKE_BINARY_DIR}/include/${target})
+  get_filename_component(parent ${root}/${rel} DIRECTORY)
+  file(MAKE_DIRECTORY ${parent})
+  if(IS_SYMLINK ${root}/${rel})
+    file(READ_SYMLINK ${root}/${rel} current)
+  endif()
+  if(NOT "${current}" STREQUAL "${CMAKE_CURRENT_SOURCE_DIR}")
+    file(REMOVE ${root}/${rel})
+    file(CREATE_LINK ${CMAKE_CURRENT_SOURCE_DIR} ${root}/${rel} SYMBOLIC)
+  endif()
+  if(R_INTERFACE)
+    target_include_directories(${target} INTERFACE ${root})
+  else()
+    target_include_directories(${target} PUBLIC ${root})
+  endif()
+endfunction()
+
+# visa_library(NAME visa_x ALIAS x SOURCES a.cc b.cc [PUBLIC deps...] [PRIVATE deps...])
+# A component's static library, visa::x: its own include root (visa_include_root), its
+# dependencies, and the project's warnings and sanitizer flags (visa_strict).
+function(visa_library)
+  cmake_parse_arguments(L "" "NAME;ALIAS" "SOURCES;PUBLIC;PRIVATE" ${ARGN})
+  add_library(${L_NAME} STATIC ${L_SOURCES})
+  add_library(visa::${L_ALIAS} ALIAS ${L_NAME})
+  visa_include_root(${L_NAME})
+  target_link_libraries(${L_NAME} PUBLIC ${L_PUBLIC} PRIVATE ${L_PRIVATE})
+  visa_strict(${L_NAME})
+endfunction()
+
+# Where the product's executables land (build/bin/visa, visa_vlm_sim, visa_gen_dataset,
+# visa_train_demo), as `cmake --install` puts them side by side in <prefix>/bin: `visa demo`
+# finds its tools beside itself in either.
+set(VISA_BIN_DIR ${CMAKE_BINARY_DIR}/bin)
+
+# visa_tool(NAME name SOURCES main.cc LIBS x y [OUTPUT_NAME n])
+# An installed executable of the product, in VISA_BIN_DIR.
+function(visa_tool)
+  cmake_parse_arguments(T "" "NAME;OUTPUT_NAME" "SOURCES;LIBS" ${ARGN})
+  add_executable(${T_NAME} ${T_SOURCES})
+  target_link_libraries(${T_NAME} PRIVATE ${T_LIBS})
+  set_target_properties(${T_NAME} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${VISA_BIN_DIR})
+  if(T_OUTPUT_NAME)
+    set_target_properties(${T_NAME} PROPERTIES OUTPUT_NAME ${T_OUTPUT_NAME})
+  endif()
+  visa_strict(${T_NAME})
+  install(TARGETS ${T_NAME} RUNTIME DESTINATION bin COMPONENT tools)
+endfunction()

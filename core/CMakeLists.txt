@@ -1,6 +1,6 @@
 # visa::core: taxonomy, records, prompt, JSON extraction and canonicalization, shard function.
 # No I/O here (a module rule, docs/audit_model.md): no files, sockets, or clocks beyond what callers pass in.
-add_library(visa_core
+visa_library(NAME visa_core ALIAS core SOURCES
   status.cc
   taxonomy.cc
   shard.cc
@@ -16,11 +16,7 @@ add_library(visa_core
   relative_path.cc
   image_header.cc
   suggest.cc
-)
-add_library(visa::core ALIAS visa_core)
-target_include_directories(visa_core PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(visa_core PUBLIC nlohmann_json::nlohmann_json Eigen3::Eigen)
-visa_strict(visa_core)
+  PUBLIC nlohmann_json::nlohmann_json Eigen3::Eigen)
 
 visa_test(NAME core_test
   SOURCES taxonomy_test.cc shard_test.cc record_json_test.cc status_test.cc relative_path_test.cc

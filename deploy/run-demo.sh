@@ -8,10 +8,10 @@ cd "$(dirname "$0")/.."
 bash deploy/setup.sh
 cmake --preset default > /dev/null
 # The binaries the demo runs: visa itself, the dataset generator, the VLM simulator and the
-# trainer demo (client/demo/demo_command.cc names them). Building every test would take most
+# trainer demo (app/demo_command.cc names them). Building every test would take most
 # of the time on a small machine; deploy/run-tests.sh builds those.
 SECONDS=0
 cmake --build --preset default -j "$(nproc)" \
   --target visa visa_gen_dataset visa_vlm_sim_bin visa_train_demo
 echo "run-demo: built in ${SECONDS} s"
-exec ./build/client/visa demo "$@"
+exec ./build/bin/visa demo "$@"

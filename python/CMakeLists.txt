@@ -22,13 +22,10 @@ if(Python_FOUND)
 endif()
 # The C++ beside the bindings (two-pass gathered frames, audit sources), a library of its own so
 # that its unit test also runs under the sanitizers.
-add_library(visa_python_glue STATIC gathered_frame.cc audit_source.cc)
-target_include_directories(visa_python_glue PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(visa_python_glue PUBLIC visa::trainer_fetch visa::trainer_grpc visa::trainer
-                                               visa::core)
-visa_strict(visa_python_glue)
+visa_library(NAME visa_python_glue ALIAS python_glue SOURCES gathered_frame.cc audit_source.cc
+  PUBLIC visa::trainer visa::core)
 visa_test(NAME python_glue_test SOURCES gathered_frame_test.cc audit_source_test.cc
-          LIBS visa_python_glue)
+          LIBS visa::python_glue)
 
 option(VISA_PYTHON "Build the visa Python package (needs pybind11-dev and python3-dev)"
        ${visa_python_default})
@@ -51,17 +48,16 @@ set(VISA_PYTHON_EXECUTABLE ${Python_EXECUTABLE} CACHE INTERNAL "The interpreter 
 set(pkg_dir ${CMAKE_BINARY_DIR}/python/visa)
 
 # The extension links static project libraries, which must then be position independent
-# (visa_audit_client and visa_proto_convert are so always). The gRPC path is the small
-# visa::audit_client, not visa::client (OpenCV, the server, the command line).
-set_target_properties(visa_core visa_trainer visa_trainer_fetch visa_trainer_grpc visa_storage
-                      visa_nuscenes visa_trainer_nuscenes visa_proto visa_audit_client visa_proto_convert visa_python_glue
+# (visa_client and visa_proto_convert are so always). The gRPC path is the small visa::client,
+# not the command line (visa::app: OpenCV, the server).
+set_target_properties(visa_core visa_fileio visa_trainer visa_storage visa_nuscenes visa_proto
+                      visa_client visa_proto_convert visa_python_glue
                       PROPERTIES POSITION_INDEPENDENT_CODE ON)
 pybind11_add_module(visa_python_core MODULE core_module.cc)
 set_target_properties(visa_python_core PROPERTIES OUTPUT_NAME _core LIBRARY_OUTPUT_DIRECTORY
                                                                    ${pkg_dir})
-target_include_directories(visa_python_core PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(visa_python_core PRIVATE visa_python_glue visa::storage visa::nuscenes
-                                               visa::trainer_nuscenes)
+target_link_libraries(visa_python_core PRIVATE visa::python_glue visa::storage visa::nuscenes
+                                               visa::trainer)
 visa_strict(visa_python_core)
 
 # The pure Python sources, copied beside the extension.
@@ -136,7 +132,7 @@ visa_pytest(python_nuscenes_frames test_nuscenes_frames.py e2e)
 visa_pytest(python_from_server test_from_server.py e2e)
 if(VISA_BUILD_TESTS)
   add_executable(visa_python_make_bank tests/make_bank.cc)
-  target_link_libraries(visa_python_make_bank PRIVATE visa::storage visa::vlm_sim visa::core)
+  target_link_libraries(visa_python_make_bank PRIVATE visa::storage visa::sim visa::core)
   visa_strict(visa_python_make_bank)
   add_dependencies(visa_python visa_python_make_bank visa_gen_dataset)
 endif()

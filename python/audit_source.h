@@ -36,7 +36,7 @@ struct ServerOptions {
   std::string tls_ca_file, tls_cert_file, tls_key_file, tls_server_name;  // "" = plaintext
   bool check = true;  // health and token checked at open: a bad token or address fails there
   // "full": every field of each record; "training": the fields grounding and the losses read,
-  // about a sixth of the bytes (server/audit_view.h); anything else is INVALID_ARGUMENT.
+  // about a sixth of the bytes (proto_convert/audit_view.h); anything else is INVALID_ARGUMENT.
   std::string view = "full";
 };
 

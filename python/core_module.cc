@@ -23,9 +23,9 @@
 #include <iomanip>
 #include <sstream>
 
-#include "client/nuscenes/dataset.h"
-#include "client/nuscenes/reader.h"
-#include "client/nuscenes/splits.h"
+#include "nuscenes/dataset.h"
+#include "nuscenes/reader.h"
+#include "nuscenes/splits.h"
 #include "core/record_json.h"
 #include "core/suggest.h"
 #include "python/audit_source.h"

@@ -1,8 +1,8 @@
 #include "server/audit_record_cache.h"
 
 #include "core/shard.h"
-#include "server/audit_view.h"
-#include "server/proto_convert.h"
+#include "proto_convert/audit_view.h"
+#include "proto_convert/proto_convert.h"
 #include "visa/v1/audit_service.pb.h"
 
 namespace visa::server {

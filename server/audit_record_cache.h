@@ -14,7 +14,7 @@
 // the next lookup. An answer is therefore never older than the bank's own reads. Entries read
 // while the stamp moved are not kept. Absent keys are never cached.
 //
-// Each entry holds the record serialized in both views (server/audit_view.h), the training
+// Each entry holds the record serialized in both views (proto_convert/audit_view.h), the training
 // view about a sixth of the full one.
 //
 // Memory: at most max_bytes of record bytes (both views) in all (plus the keys and hash-table

@@ -10,8 +10,8 @@
 #include <filesystem>
 #include <thread>
 
-#include "server/audit_view.h"
-#include "server/proto_convert.h"
+#include "proto_convert/audit_view.h"
+#include "proto_convert/proto_convert.h"
 #include "storage/sample_records.h"
 #include "tests/tooling/subprocess.h"
 #include "visa/v1/audit_service.pb.h"

@@ -4,12 +4,12 @@
 #include <map>
 #include <mutex>
 
-#include "server/audit_view.h"
+#include "proto_convert/audit_view.h"
 #include "server/crop_intake.h"
 #include "server/grpc_edge.h"
 #include "server/grpc_handoff.h"
 #include "server/log.h"
-#include "server/proto_convert.h"
+#include "proto_convert/proto_convert.h"
 
 namespace visa::server {
 namespace {

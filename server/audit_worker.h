@@ -48,7 +48,7 @@
 #include <vector>
 
 #include "core/canonicalize.h"
-#include "server/vlm/vlm_client.h"
+#include "vlm/vlm_client.h"
 #include "server/work_control.h"
 #include "storage/bank.h"
 

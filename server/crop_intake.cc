@@ -2,7 +2,7 @@
 
 #include "core/record_json.h"
 #include "core/shard.h"
-#include "server/proto_convert.h"
+#include "proto_convert/proto_convert.h"
 
 namespace visa::server {
 

@@ -8,7 +8,7 @@
 
 #include "server/limits.h"
 #include "tests/tooling/hostile_images.h"
-#include "tests/tooling/painted_crop.h"
+#include "sim/painted_crop.h"
 
 namespace visa::server {
 namespace {

@@ -1,5 +1,5 @@
-# visa::storage: the SQLite audit bank. The only target that includes sqlite3.h.
-add_library(visa_storage
+# visa::storage: the SQLite audit bank. The only component that includes sqlite3.h.
+visa_library(NAME visa_storage ALIAS storage SOURCES
   sqlite_info.cc
   sqlite_db.cc
   schema.cc
@@ -12,33 +12,17 @@ add_library(visa_storage
   bank_stats.cc
   bank_jsonl.cc
   bank_merge.cc
-)
-add_library(visa::storage ALIAS visa_storage)
-target_include_directories(visa_storage PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(visa_storage PUBLIC visa::core PRIVATE SQLite::SQLite3 Threads::Threads)
-visa_strict(visa_storage)
+  PUBLIC visa::core
+  PRIVATE SQLite::SQLite3 Threads::Threads)
 
-# Realistic sample records for tests, benchmarks and crash-test children.
-add_library(visa_storage_testing sample_records.cc power_cut_vfs.cc)
-add_library(visa::storage_testing ALIAS visa_storage_testing)
-target_include_directories(visa_storage_testing PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(visa_storage_testing PUBLIC visa::core PRIVATE SQLite::SQLite3)
-visa_strict(visa_storage_testing)
-
-# What SQLite alone does with the bank's batched insert (sqlite_floor.h): benchmarks only.
-add_library(visa_storage_floor sqlite_floor.cc)
-add_library(visa::storage_floor ALIAS visa_storage_floor)
-target_include_directories(visa_storage_floor PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(visa_storage_floor PUBLIC visa::core PRIVATE visa::storage SQLite::SQLite3
-                      Threads::Threads)
-visa_strict(visa_storage_floor)
-
-# The `visa export`, `visa import` and `visa merge` subcommands.
-add_library(visa_storage_cli bank_commands.cc)
-add_library(visa::storage_cli ALIAS visa_storage_cli)
-target_include_directories(visa_storage_cli PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(visa_storage_cli PUBLIC visa::storage visa::cli)
-visa_strict(visa_storage_cli)
+# Test and benchmark support, not part of the product: realistic sample records and a
+# power-cut VFS (visa::storage_testing); what SQLite alone does with the bank's batched insert
+# (visa::storage_floor, sqlite_floor.h).
+visa_library(NAME visa_storage_testing ALIAS storage_testing
+  SOURCES sample_records.cc power_cut_vfs.cc
+  PUBLIC visa::core PRIVATE SQLite::SQLite3)
+visa_library(NAME visa_storage_floor ALIAS storage_floor SOURCES sqlite_floor.cc
+  PUBLIC visa::core PRIVATE visa::storage SQLite::SQLite3 Threads::Threads)
 
 visa_test(NAME storage_test
   SOURCES sqlite_info_test.cc bank_test.cc bank_queue_test.cc bank_stats_test.cc

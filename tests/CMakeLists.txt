@@ -1,5 +1,9 @@
-# End-to-end tests and test tooling (dataset generator, VLM simulator).
+# End-to-end tests and the tests' tooling (tooling/: process runner, hostile images, ...).
 add_subdirectory(tooling)
+
+# The include root of the end-to-end tests' own headers ("tests/service_harness.h", ...).
+add_library(visa_tests_root INTERFACE)
+visa_include_root(visa_tests_root INTERFACE)
 
 if(VISA_FUZZ)
   add_subdirectory(fuzz)
@@ -12,7 +16,7 @@ endif()
 # The seed corpora of the fuzz targets (tests/fuzz/make_fuzz_seeds.cc), rerun by hand when a
 # format changes; not a test.
 add_executable(make_fuzz_seeds fuzz/make_fuzz_seeds.cc)
-target_link_libraries(make_fuzz_seeds PRIVATE visa::testing visa::vlm_sim visa::trainer
+target_link_libraries(make_fuzz_seeds PRIVATE visa::testing visa::sim visa::trainer
                       visa::server visa::storage_testing)
 visa_strict(make_fuzz_seeds)
 
@@ -61,7 +65,7 @@ target_compile_definitions(trainer_cli_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:
 add_dependencies(trainer_cli_e2e_test visa)
 
 visa_test(NAME eval_e2e_test SOURCES eval_e2e_test.cc
-  LIBS visa::testing visa::synthetic ${OpenCV_LIBS} LABELS e2e)
+  LIBS visa::testing visa::sim ${OpenCV_LIBS} LABELS e2e)
 target_compile_definitions(eval_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
 add_dependencies(eval_e2e_test visa)
 
@@ -72,7 +76,7 @@ add_dependencies(canonicalize_e2e_test visa)
 
 # The VLM client against the simulator process over loopback HTTP.
 visa_test(NAME vlm_client_e2e_test SOURCES vlm_client_e2e_test.cc
-          LIBS visa::vlm visa::vlm_sim LABELS e2e server)
+          LIBS visa::vlm visa::sim LABELS e2e server)
 target_compile_definitions(vlm_client_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(vlm_client_e2e_test visa_vlm_sim_bin)
@@ -80,10 +84,11 @@ add_dependencies(vlm_client_e2e_test visa_vlm_sim_bin)
 # The audit bank under real processes (storage): a child writer SIGKILLed at random
 # moments, and reader processes beside a writer.
 add_executable(bank_child bank_child.cc)
-target_link_libraries(bank_child PRIVATE visa::storage visa::storage_testing visa::cli)
+target_link_libraries(bank_child PRIVATE visa::storage visa::storage_testing visa::cli
+                      visa_tests_root)
 visa_strict(bank_child)
 visa_test(NAME bank_crash_test SOURCES bank_crash_test.cc
-  LIBS visa::testing visa::storage visa::storage_testing LABELS e2e TIMEOUT 300)
+  LIBS visa::testing visa::storage visa::storage_testing visa_tests_root LABELS e2e TIMEOUT 300)
 target_compile_definitions(bank_crash_test PRIVATE VISA_BANK_CHILD="$<TARGET_FILE:bank_child>")
 add_dependencies(bank_crash_test bank_child)
 
@@ -94,8 +99,8 @@ add_dependencies(bank_cli_e2e_test visa)
 
 # The audit service end to end: a real `visa serve` process, real clients over loopback gRPC.
 add_library(visa_service_harness STATIC service_harness.cc)
-target_link_libraries(visa_service_harness PUBLIC visa::client visa::testing visa::vlm_sim
-                      visa::storage visa::server GTest::gtest OpenCV::imgcodecs)
+target_link_libraries(visa_service_harness PUBLIC visa_tests_root visa::client visa::testing
+                      visa::sim visa::storage visa::server GTest::gtest OpenCV::imgcodecs)
 target_compile_definitions(visa_service_harness PUBLIC VISA_BIN="$<TARGET_FILE:visa>")
 visa_strict(visa_service_harness)
 
@@ -129,24 +134,24 @@ target_compile_definitions(errors_e2e_test PRIVATE VISA_SIM_BIN="$<TARGET_FILE:v
 add_dependencies(errors_e2e_test visa visa_vlm_sim_bin)
 
 visa_test(NAME audit_e2e_test SOURCES audit_e2e_test.cc
-  LIBS visa::testing visa::vlm_sim visa::extract LABELS e2e server TIMEOUT 300)
+  LIBS visa::testing visa::sim visa::extract LABELS e2e server TIMEOUT 300)
 target_compile_definitions(audit_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(audit_e2e_test visa visa_vlm_sim_bin)
 
 visa_test(NAME slurm_e2e_test SOURCES slurm_e2e_test.cc
-  LIBS visa::testing visa::vlm_sim LABELS e2e TIMEOUT 300)
+  LIBS visa::testing visa::sim LABELS e2e TIMEOUT 300)
 target_compile_definitions(slurm_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>"
                            VISA_SOURCE="${PROJECT_SOURCE_DIR}")
 add_dependencies(slurm_e2e_test visa visa_vlm_sim_bin)
 
 visa_test(NAME trainer_grpc_e2e_test SOURCES trainer_grpc_e2e_test.cc
-  LIBS visa_service_harness visa::trainer_grpc visa::trainer visa::storage LABELS e2e)
+  LIBS visa_service_harness visa::trainer visa::trainer visa::storage LABELS e2e)
 add_dependencies(trainer_grpc_e2e_test visa)
 
 visa_test(NAME extract_e2e_test SOURCES extract_e2e_test.cc
-  LIBS visa::testing visa::extract visa::vlm_sim
+  LIBS visa::testing visa::extract visa::sim
   LABELS e2e TIMEOUT 300)
 target_compile_definitions(extract_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
   GEN_BIN="$<TARGET_FILE:visa_gen_dataset>")

@@ -9,11 +9,11 @@
 #include <map>
 #include <thread>
 
-#include "client/extract/crop_extractor.h"
+#include "extract/crop_extractor.h"
 #include "core/record_json.h"
 #include "core/shard.h"
 #include "tests/tooling/hostile_images.h"
-#include "tests/tooling/painted_manifest.h"
+#include "sim/painted_manifest.h"
 #include "tests/tooling/sim_process.h"
 #include "tests/tooling/subprocess.h"
 

@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-#include "client/flags.h"
+#include "cli/flags.h"
 #include "storage/bank.h"
 #include "storage/sample_records.h"
 #include "tests/bank_child_keys.h"

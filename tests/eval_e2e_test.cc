@@ -8,9 +8,9 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "client/nuscenes/geometry.h"
-#include "tests/tooling/npy.h"
-#include "tests/tooling/nuscenes_tables.h"
+#include "nuscenes/geometry.h"
+#include "sim/npy_writer.h"
+#include "sim/nuscenes_tables.h"
 #include "tests/tooling/subprocess.h"
 
 namespace {

@@ -10,8 +10,8 @@
 #include <set>
 #include <thread>
 
-#include "client/extract/crop_extractor.h"
-#include "client/nuscenes/reader.h"
+#include "extract/crop_extractor.h"
+#include "nuscenes/reader.h"
 #include "tests/tooling/hostile_images.h"
 #include "tests/tooling/subprocess.h"
 

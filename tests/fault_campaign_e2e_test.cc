@@ -32,13 +32,13 @@
 #include <set>
 #include <thread>
 
-#include "client/extract/crop_extractor.h"
+#include "extract/crop_extractor.h"
 #include "core/record_json.h"
 #include "storage/bank.h"
 #include "tests/service_harness.h"
 #include "tests/tooling/hostile_images.h"
 #include "tests/tooling/sim_process.h"
-#include "tests/tooling/vlm_sim_faults.h"
+#include "sim/vlm_sim_faults.h"
 
 namespace visa::testing {
 namespace {

@@ -26,7 +26,7 @@
 #include "core/shard.h"
 #include "tests/service_harness.h"
 #include "tests/tooling/hostile_images.h"
-#include "tests/tooling/painted_crop.h"
+#include "sim/painted_crop.h"
 #include "tests/tooling/sim_process.h"
 
 namespace visa::testing {

@@ -23,7 +23,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/record_json.h"
-#include "server/proto_convert.h"
+#include "proto_convert/proto_convert.h"
 #include "tests/service_harness.h"
 #include "tests/tooling/sim_process.h"
 

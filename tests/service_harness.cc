@@ -11,9 +11,9 @@
 
 #include "core/record_json.h"
 #include "core/shard.h"
-#include "server/audit_view.h"
-#include "server/proto_convert.h"
-#include "tests/tooling/painted_crop.h"
+#include "proto_convert/audit_view.h"
+#include "proto_convert/proto_convert.h"
+#include "sim/painted_crop.h"
 
 namespace visa::testing {
 

@@ -1,6 +1,6 @@
 // Test harness for the audit service end-to-end tests: a real `visa serve` process on a
 // loopback port chosen by the kernel, with reader/writer/admin token files, and crop datasets
-// painted as real JPEG files (tests/tooling/painted_crop.h) with a manifest.
+// painted as real JPEG files (sim/painted_crop.h) with a manifest.
 //
 //   ServerProcess s = ServerProcess::Start(dir, {"--bank-shards", "2"});
 //   auto c = s.Client(Role::kReader);               // an AuditClient with the reader token
@@ -57,7 +57,7 @@ std::vector<CropRecord> WriteCropDataset(const std::string& dir, int n, int seed
 // An audit record for a crop as a worker would store it (tests of the query side).
 AuditRecord SampleAudit(const CropRecord& crop, int i);
 
-// `r` as a read in `view` returns it (server/audit_view.h: ToProto, InView, FromProto).
+// `r` as a read in `view` returns it (proto_convert/audit_view.h: ToProto, InView, FromProto).
 AuditRecord InView(const AuditRecord& r, v1::AuditView view);
 
 // A figure of /proc/<pid>/status in MiB: "VmHWM" (peak resident set, the default) or "VmRSS";

@@ -24,7 +24,7 @@
 #include <vector>
 
 #include "client/audit_client.h"
-#include "client/flags.h"
+#include "cli/flags.h"
 #include "tests/service_harness.h"
 #include "tests/tooling/sim_process.h"
 

@@ -18,7 +18,7 @@
 #include <thread>
 
 #include "grpc/health/v1/health.grpc.pb.h"
-#include "server/proto_convert.h"
+#include "proto_convert/proto_convert.h"
 #include "server/version_info.h"
 #include "storage/bank.h"
 #include "tests/service_harness.h"
@@ -122,7 +122,7 @@ TEST_F(ServiceQueryTest, BatchGetKeepsRequestOrderAndNamesMissingKeys) {
 }
 
 // The training view through every read RPC: each record is the stored one with only the
-// fields trainers read (server/audit_view.h), the same from BatchGetAudits (cache miss and
+// fields trainers read (proto_convert/audit_view.h), the same from BatchGetAudits (cache miss and
 // hit), GetAudit and ListAudits.
 TEST_F(ServiceQueryTest, TheTrainingViewCarriesWhatTrainersReadThroughEveryRead) {
   auto c = server_->Client(TestRole::kReader);

@@ -10,7 +10,7 @@
 #include <thread>
 
 #include "core/record_json.h"
-#include "tests/tooling/painted_manifest.h"
+#include "sim/painted_manifest.h"
 #include "tests/tooling/sim_process.h"
 #include "tests/tooling/subprocess.h"
 

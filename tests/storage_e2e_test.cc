@@ -22,7 +22,7 @@
 #include "core/prompt.h"
 #include "core/shard.h"
 #include "server/audit_worker.h"
-#include "server/vlm/vlm_client.h"
+#include "vlm/vlm_client.h"
 #include "storage/bank.h"
 #include "storage/power_cut_vfs.h"
 #include "storage/sample_records.h"

@@ -16,8 +16,8 @@
 
 #include "core/record_json.h"
 #include "core/shard.h"
-#include "server/vlm/vlm_client.h"
-#include "tests/tooling/painted_crop.h"
+#include "vlm/vlm_client.h"
+#include "sim/painted_crop.h"
 #include "tests/tooling/sim_process.h"
 
 namespace visa::vlm {

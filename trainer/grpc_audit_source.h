@@ -1,7 +1,7 @@
 // An AuditSource over a running audit server: BatchGetAudits through the C++ client
 // (client/audit_client.h), so a trainer on many GPUs fetches audits from one server. Put it
 // behind an AuditFetcher for the LRU cache and prefetch. By default it asks for the training
-// view (server/audit_view.h): the fields grounding, the losses and the priors read, about a
+// view (proto_convert/audit_view.h): the fields grounding, the losses and the priors read, about a
 // sixth of the bytes; the raw answer, provenance and most crop fields come back empty. Ask for
 // AUDIT_VIEW_FULL where a caller shows records to a person.
 //

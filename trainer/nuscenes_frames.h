@@ -12,7 +12,7 @@
 #ifndef VISA_TRAINER_NUSCENES_FRAMES_H_
 #define VISA_TRAINER_NUSCENES_FRAMES_H_
 
-#include "client/nuscenes/dataset.h"
+#include "nuscenes/dataset.h"
 #include "trainer/frame.h"
 #include "trainer/grid.h"
 #include "trainer/rollout.h"

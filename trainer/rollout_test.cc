@@ -5,8 +5,8 @@
 
 #include <filesystem>
 
-#include "client/nuscenes/reader.h"
-#include "tests/tooling/nuscenes_tables.h"
+#include "nuscenes/reader.h"
+#include "sim/nuscenes_tables.h"
 #include "trainer/nuscenes_frames.h"
 #include "trainer/occupancy_metrics.h"
 

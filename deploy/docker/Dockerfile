@@ -14,7 +14,7 @@ RUN bash deploy/setup.sh && rm -rf /var/lib/apt/lists/*
 COPY . .
 RUN cmake --preset default -DVISA_BUILD_TESTS=OFF -DVISA_BUILD_BENCH=OFF \
  && cmake --build --preset default --target visa \
- && bash deploy/docker/runtime-packages.sh build/client/visa > /runtime-packages.txt
+ && bash deploy/docker/runtime-packages.sh build/bin/visa > /runtime-packages.txt
 
 FROM debian:bookworm-slim
 COPY --from=build /runtime-packages.txt /tmp/runtime-packages.txt
@@ -23,7 +23,7 @@ RUN apt-get update \
       ca-certificates $(cat /tmp/runtime-packages.txt) \
  && rm -rf /var/lib/apt/lists/* /tmp/runtime-packages.txt \
  && useradd --system --uid 10001 --home-dir /var/lib/visa --create-home visa
-COPY --from=build /src/build/client/visa /usr/local/bin/visa
+COPY --from=build /src/build/bin/visa /usr/local/bin/visa
 USER 10001:10001
 WORKDIR /var/lib/visa
 ENTRYPOINT ["/usr/local/bin/visa"]

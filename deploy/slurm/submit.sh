@@ -9,7 +9,7 @@
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 tasks=16 simulate=0 manifest="" out="" extra=()
-VISA_BIN=${VISA_BIN:-$(command -v visa || echo "$here/../../build/client/visa")}
+VISA_BIN=${VISA_BIN:-$(command -v visa || echo "$here/../../build/bin/visa")}
 while [ $# -gt 0 ]; do
   case "$1" in
     --manifest) manifest=$2; shift 2 ;;
@@ -29,7 +29,7 @@ export VISA_BIN VISA_MANIFEST=$(cd "$(dirname "$manifest")" && pwd)/$(basename "
 export VISA_OUT=$(cd "$out" && pwd) VISA_SIMULATE=$simulate
 gres=(--gres=gpu:1 --cpus-per-task=8)
 if [ "$simulate" = 1 ]; then
-  export VISA_SIM_BIN=${VISA_SIM_BIN:-$(dirname "$VISA_BIN")/../tests/tooling/visa_vlm_sim}
+  export VISA_SIM_BIN=${VISA_SIM_BIN:-$(dirname "$VISA_BIN")/visa_vlm_sim}
   gres=(--cpus-per-task=1)
 fi
 array=$(sbatch --parsable --export=ALL "${gres[@]}" --array="0-$((tasks - 1))" \

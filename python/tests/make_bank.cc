@@ -1,6 +1,6 @@
 // Test tooling for the Python audit-source tests: stores the audit records of a JSONL export
 // in a new bank through the storage API (what an import would do), or writes a manifest of
-// painted crops (tests/tooling/painted_manifest.h) for `visa audit` against the simulator.
+// painted crops (sim/painted_manifest.h) for `visa audit` against the simulator.
 //   visa_python_make_bank DIR SHARDS < audits.jsonl
 //   visa_python_make_bank --painted-manifest DIR CROPS      (prints the manifest's path)
 #include <cstdlib>
@@ -10,7 +10,7 @@
 
 #include "core/record_json.h"
 #include "storage/bank.h"
-#include "tests/tooling/painted_manifest.h"
+#include "sim/painted_manifest.h"
 
 int main(int argc, char** argv) {
   if (argc == 4 && std::string(argv[1]) == "--painted-manifest") {

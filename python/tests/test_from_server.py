@@ -22,8 +22,8 @@ import visa.torch
 from visa.client import Client, to_dict
 
 BUILD = os.environ["VISA_BUILD_DIR"]
-VISA = os.path.join(BUILD, "client", "visa")
-SIM = os.path.join(BUILD, "tests", "tooling", "visa_vlm_sim")
+VISA = os.path.join(BUILD, "bin", "visa")
+SIM = os.path.join(BUILD, "bin", "visa_vlm_sim")
 MAKE_BANK = os.path.join(BUILD, "python", "visa_python_make_bank")
 CROPS = 12
 READER = "py-reader-token-4c1e9b"

@@ -14,7 +14,7 @@ import synth
 import visa
 import visa.torch
 
-VISA = os.path.join(os.environ["VISA_BUILD_DIR"], "client", "visa")
+VISA = os.path.join(os.environ["VISA_BUILD_DIR"], "bin", "visa")
 
 OPTIONS = [
     {"seed": 11},

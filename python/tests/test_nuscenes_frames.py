@@ -16,7 +16,7 @@ import pytest
 
 import visa
 
-GEN = os.path.join(os.environ["VISA_BUILD_DIR"], "tests", "tooling", "visa_gen_dataset")
+GEN = os.path.join(os.environ["VISA_BUILD_DIR"], "bin", "visa_gen_dataset")
 VERSION = "v1.0-trainval"
 
 

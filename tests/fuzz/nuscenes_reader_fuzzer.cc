@@ -1,4 +1,4 @@
-// libFuzzer target over the nuScenes v1.0 reader (client/nuscenes/reader.h) and the streaming
+// libFuzzer target over the nuScenes v1.0 reader (nuscenes/reader.h) and the streaming
 // table splitter under it (json_array_stream.h). The input is the tables of a dataset, one after
 // another, separated by NUL bytes, in the order the reader reads them (kTables below); a
 // missing table is absent from the directory. Each run writes them as files into this process's
@@ -19,8 +19,8 @@
 #include <string_view>
 #include <vector>
 
-#include "client/nuscenes/json_array_stream.h"
-#include "client/nuscenes/reader.h"
+#include "nuscenes/json_array_stream.h"
+#include "nuscenes/reader.h"
 
 namespace {
 

@@ -1,0 +1,32 @@
+# The application layer: the `visa` binary's subcommands (one file per subcommand or group) over
+# the components' libraries, and the trainer demo. The only library that includes cli/ (tool and
+# benchmark mains aside); nothing includes app/.
+visa_library(NAME visa_app ALIAS app SOURCES
+  connection_flags.cc
+  audit_command.cc
+  serve_command.cc
+  submit_command.cc
+  progress_command.cc
+  inspect_commands.cc
+  bank_commands.cc
+  extract_command.cc
+  canonicalize_command.cc
+  version_command.cc
+  loss_command.cc
+  eval_command.cc
+  report_command.cc
+  demo_command.cc
+  process.cc
+  train_demo.cc
+  PUBLIC visa::cli visa::core visa::fileio visa::storage visa::server visa::client visa::extract
+         visa::nuscenes visa::trainer visa::report gRPC::grpc++
+  PRIVATE ${OpenCV_LIBS})
+# The trainer demo's Eigen arithmetic: -O2 under the sanitizers too; no fuzz target reaches here.
+set_target_properties(visa_app PROPERTIES VISA_SANITIZED_OPT 2 VISA_FUZZ_COVERAGE OFF)
+
+visa_tool(NAME visa SOURCES main.cc LIBS visa::app)
+visa_tool(NAME visa_train_demo SOURCES train_demo_main.cc LIBS visa::app)
+
+visa_test(NAME demo_process_test SOURCES process_test.cc LIBS visa::app)
+visa_test(NAME trainer_demo_test SOURCES train_demo_test.cc
+  LIBS visa::app visa::testing visa::sim LABELS unit slow TIMEOUT 300)

@@ -1,0 +1,25 @@
+// `visa audit`: the whole generation in one process, no long-lived server, for batch clusters.
+// The same bank, queue and worker loop as `visa serve` (server/audit_worker.h): it enqueues the
+// manifest's crops (only those whose key falls in shard i of N with --shard i/N), runs the
+// worker until no crop is pending or leased, and exits. Resumable after any interruption:
+// Ctrl-C drains (in-flight answers are committed or their leases released); a SIGKILL leaves
+// leases that expire; a rerun enqueues nothing twice and audits only what is not done.
+#ifndef VISA_APP_AUDIT_COMMAND_H_
+#define VISA_APP_AUDIT_COMMAND_H_
+
+#include <cstdint>
+#include <string>
+
+#include "cli/command.h"
+#include "core/status.h"
+
+namespace visa::server {
+
+int RunAudit(const cli::Args& args);
+
+// "3/16" -> {3, 16}; INVALID_ARGUMENT unless 0 <= i < N.
+Status ParseShardSpec(const std::string& spec, uint32_t* index, uint32_t* count);
+
+}  // namespace visa::server
+
+#endif  // VISA_APP_AUDIT_COMMAND_H_

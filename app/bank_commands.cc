@@ -1,0 +1,317 @@
+#include "app/bank_commands.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "cli/flags.h"
+#include "cli/interrupt.h"
+#include "cli/progress_bar.h"
+#include "core/record_json.h"
+#include "core/suggest.h"
+#include "storage/bank.h"
+#include "storage/bank_jsonl.h"
+#include "storage/bank_merge.h"
+
+namespace visa::storage {
+namespace {
+
+constexpr int kInterrupted = 130;
+
+int Fail(const char* cmd, const std::string& what) {
+  std::cerr << "visa " << cmd << ": " << what << "\n";
+  return 1;
+}
+
+int Usage(const char* cmd, const std::string& what) {
+  std::cerr << "visa " << cmd << ": " << what << " (see 'visa " << cmd << " --help')\n";
+  return 2;
+}
+
+// Parses the filter flags shared by export; returns "" or the usage error.
+std::string ParseFilter(const std::string& status, const std::string& cls, ListFilter* f) {
+  if (!status.empty()) {
+    f->status = AuditStatusFromName(status);
+    if (!f->status)
+      return "--status: '" + status + "' is not one of valid, repaired, invalid, failed";
+  }
+  if (!cls.empty()) {
+    f->audited_class = ObjectClassFromName(cls);
+    if (!f->audited_class) return "--class: " + UnknownClassMessage(cls);
+  }
+  return "";
+}
+
+// The exit status of a command that ended with `s`: 130 after Ctrl-C, 1 on an error.
+int Ended(const char* cmd, const Status& s) {
+  if (s.code() == StatusCode::kCancelled) {
+    std::cerr << "visa " << cmd << ": " << s.message() << "\n";
+    return kInterrupted;
+  }
+  return Fail(cmd, s.message());
+}
+
+StatusOr<int64_t> CountLines(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Status::NotFound("cannot open " + path);
+  int64_t n = 0;
+  char buf[1 << 16];
+  while (in.read(buf, sizeof buf) || in.gcount() > 0) {
+    n += std::count(buf, buf + in.gcount(), '\n');
+  }
+  return n;
+}
+
+// Why `path` is not an export of audit records, judged by its first non-blank line (before any
+// bank is created), or "". `in` is rewound.
+std::string NotAnExport(const std::string& path, std::istream& in) {
+  std::string line;
+  while (std::getline(in, line) && line.find_first_not_of(" \t\r") == std::string::npos) {
+  }
+  in.clear();
+  in.seekg(0);
+  if (line.empty() || AuditRecordFromJsonLine(line).ok()) return "";
+  // A manifest line is a crop record itself (image_path at the top); an audit record nests
+  // its crop under "crop".
+  const nlohmann::json j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
+  if (j.is_object() && j.contains("image_path") && !j.contains("crop") &&
+      CropRecordFromJsonLine(line).ok()) {
+    return "--in " + path +
+           " is a crop manifest (crops to audit), not an export of audits: audit it with `visa "
+           "audit --manifest " +
+           path + " --bank DIR --vlm URL`, or queue it on a server with `visa submit --manifest " +
+           path + "`";
+  }
+  return "";  // not a crop either: the import names the bad line
+}
+
+}  // namespace
+
+int RunExport(const cli::Args& args) {
+  cli::FlagSet flags("visa export",
+                     "Writes the audits of a bank as JSONL (one AuditRecord per line, key order).",
+                     "visa export --bank bank/ --out audits.jsonl --status valid");
+  std::string bank_dir, out_path, scene, sample, status, cls;
+  flags.String("bank", &bank_dir, "bank directory", /*required=*/true);
+  flags.String("out", &out_path, "output file ('-' for stdout)", /*required=*/true);
+  flags.String("scene", &scene, "only this scene token");
+  flags.String("sample", &sample, "only this sample token");
+  flags.String("status", &status, "only this status: valid, repaired, invalid or failed");
+  flags.String("class", &cls, "only audits whose audited class is this one");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  ExportOptions o;
+  o.filter.scene_token = scene;
+  o.filter.sample_token = sample;
+  if (std::string e = ParseFilter(status, cls, &o.filter); !e.empty()) return Usage("export", e);
+
+  BankOptions bo;
+  bo.read_only = true;
+  auto bank = Bank::Open(bank_dir, bo);
+  if (!bank.ok()) return Fail("export", "--bank " + bank_dir + ": " + bank.status().message());
+  const bool filtered =
+      !scene.empty() || !sample.empty() || o.filter.status || o.filter.audited_class;
+  int64_t total = 0;
+  if (!filtered) {
+    auto n = (*bank)->CountAudits();
+    if (!n.ok()) return Fail("export", n.status().ToString());
+    total = *n;
+  }
+  cli::InstallInterruptHandlers();
+  o.should_stop = [] { return cli::InterruptRequested(); };
+  const bool to_stdout = out_path == "-";
+  const std::string tmp = out_path + ".tmp-" + std::to_string(getpid());
+  std::ofstream file;
+  if (!to_stdout) {
+    const std::filesystem::path dir = std::filesystem::path(out_path).parent_path();
+    std::error_code ec;
+    if (!dir.empty() && !std::filesystem::is_directory(dir, ec)) {
+      return Fail("export", "--out " + out_path + ": the directory " + dir.string() +
+                                " does not exist (create it first, e.g. mkdir -p " + dir.string() +
+                                ")");
+    }
+    file.open(tmp, std::ios::binary | std::ios::trunc);
+    if (!file) return Fail("export", "--out " + out_path + ": cannot create " + tmp);
+  }
+  std::ostream& out = to_stdout ? std::cout : file;
+  StatusOr<int64_t> n = Status::Internal("not run");
+  {
+    cli::Progress progress("export", total);
+    o.progress = [&progress](int64_t done) { progress.Set(done); };
+    n = ExportJsonl(**bank, out, o);
+  }
+  if (!to_stdout) file.close();
+  if (!n.ok()) {
+    if (!to_stdout) std::filesystem::remove(tmp);
+    if (n.status().code() == StatusCode::kCancelled) {
+      return Ended("export", Status::Cancelled("interrupted; no file written"));
+    }
+    return Fail("export", n.status().ToString());
+  }
+  if (!to_stdout) {
+    std::error_code ec;
+    std::filesystem::rename(tmp, out_path, ec);
+    if (ec) return Fail("export", "--out " + out_path + ": " + ec.message());
+  }
+  std::cerr << "visa export: " << *n << " audits written to " << (to_stdout ? "stdout" : out_path)
+            << "\n";
+  return 0;
+}
+
+int RunImport(const cli::Args& args) {
+  cli::FlagSet flags("visa import",
+                     "Adds the audits of a JSONL export to a bank (created with --shards if "
+                     "absent). A key already in the bank keeps the better audit: valid over "
+                     "invalid, then the newer. Rerunning is safe.",
+                     "visa import --bank bank/ --in audits.jsonl --shards 16");
+  std::string bank_dir, in_path;
+  int64_t shards = 0, batch = 2000;
+  flags.String("bank", &bank_dir, "bank directory", /*required=*/true);
+  flags.String("in", &in_path, "JSONL file of audit records", /*required=*/true);
+  flags.Int("shards", &shards, "shard count when creating the bank (must match when it exists)");
+  flags.Int("batch", &batch, "records per transaction");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  if (shards < 0 || shards > 4096) return Usage("import", "--shards: must be in [1, 4096]");
+  if (batch < 1) return Usage("import", "--batch: must be >= 1");
+  if (!BankExists(bank_dir) && shards == 0) {
+    return Usage("import", "--bank " + bank_dir + ": no bank there; pass --shards N to create one");
+  }
+  auto lines = CountLines(in_path);
+  if (!lines.ok()) return Fail("import", "--in " + in_path + ": " + lines.status().message());
+  std::ifstream in(in_path, std::ios::binary);
+  if (!in) return Fail("import", "--in " + in_path + ": cannot open");
+  if (std::string why = NotAnExport(in_path, in); !why.empty()) return Fail("import", why);
+  BankOptions bo;
+  bo.create_shards = static_cast<uint32_t>(shards);
+  auto bank = Bank::Open(bank_dir, bo);
+  if (!bank.ok()) return Fail("import", "--bank " + bank_dir + ": " + bank.status().message());
+  cli::InstallInterruptHandlers();
+  ImportOptions o;
+  o.source = in_path;
+  o.batch_size = static_cast<int>(batch);
+  o.should_stop = [] { return cli::InterruptRequested(); };
+  StatusOr<ImportReport> r = Status::Internal("not run");
+  {
+    cli::Progress progress("import", *lines);
+    o.progress = [&progress](int64_t done) { progress.Set(done); };
+    r = ImportJsonl(**bank, in, o);
+  }
+  if (!r.ok()) return Ended("import", r.status());
+  std::cerr << "visa import: " << r->lines << " records: " << r->put.inserted << " new, "
+            << r->put.replaced << " replaced an older or invalid audit, " << r->put.kept_existing
+            << " kept the bank's better audit\n";
+  return 0;
+}
+
+int RunMerge(const cli::Args& args) {
+  cli::FlagSet flags("visa merge",
+                     "Merges audit banks (any shard counts) into one bank of --shards shards. A "
+                     "key present twice keeps valid over invalid, then the newer. Rerunning is "
+                     "safe.",
+                     "visa merge --out merged/ --shards 16 run-0/ run-1/");
+  std::string out_dir;
+  int64_t shards = 0, batch = 2000;
+  std::vector<std::string> inputs;
+  flags.String("out", &out_dir, "output bank directory (created when absent)", /*required=*/true);
+  flags.Int("shards", &shards, "shard count of the output (required to create it)");
+  flags.Int("batch", &batch, "records per transaction");
+  bool salvage = false;
+  flags.Bool("salvage", &salvage,
+             "leave out an input's missing, empty, foreign or corrupt shards (and say which) "
+             "instead of stopping: saves the rest of a bank that lost a shard");
+  flags.Positional("BANK", &inputs, "input bank directories");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  if (inputs.empty()) return Usage("merge", "no input banks given");
+  if (shards < 0 || shards > 4096) return Usage("merge", "--shards: must be in [1, 4096]");
+  if (batch < 1) return Usage("merge", "--batch: must be >= 1");
+  if (!BankExists(out_dir) && shards == 0) {
+    return Usage("merge", "--shards: required to create the output bank " + out_dir);
+  }
+  auto total = CountAuditsIn(inputs, salvage);
+  if (!total.ok()) return Fail("merge", total.status().message());
+  BankOptions bo;
+  bo.create_shards = static_cast<uint32_t>(shards);
+  auto out = Bank::Open(out_dir, bo);
+  if (!out.ok()) return Fail("merge", "--out " + out_dir + ": " + out.status().message());
+  cli::InstallInterruptHandlers();
+  MergeOptions o;
+  o.batch_size = static_cast<int>(batch);
+  o.salvage = salvage;
+  o.should_stop = [] { return cli::InterruptRequested(); };
+  StatusOr<MergeReport> r = Status::Internal("not run");
+  {
+    cli::Progress progress("merge", *total);
+    o.progress = [&progress](int64_t done) { progress.Set(done); };
+    r = MergeBanks(inputs, **out, o);
+  }
+  if (!r.ok()) return Ended("merge", r.status());
+  for (const MergeSourceReport& s : r->sources) {
+    std::cerr << "  " << s.dir << " (" << s.shards << " shards): " << s.read << " read, "
+              << s.inserted << " new, " << s.replaced << " won a conflict, " << s.kept_existing
+              << " lost a conflict, " << s.runs << " runs\n";
+    for (const std::string& skipped : s.skipped_shards) {
+      std::cerr << "  " << s.dir << ": left out: " << skipped << "\n";
+    }
+  }
+  auto n = (*out)->CountAudits();
+  std::cerr << "visa merge: " << out_dir << " (" << (*out)->shard_count() << " shards) holds "
+            << (n.ok() ? *n : -1) << " audits\n";
+  return 0;
+}
+
+int RunCheck(const cli::Args& args) {
+  cli::FlagSet flags("visa check",
+                     "Checks every shard file of a bank: that it is there, is a shard of this "
+                     "bank (shard index, count and bank id), and passes SQLite's "
+                     "integrity_check (every page and index read; about a second per GB). Never "
+                     "writes. Exit 0 when every shard is sound, 1 when one is not (each is "
+                     "named, with the way to recover), 2 on a usage error.",
+                     "visa check --bank bank/");
+  std::string bank_dir;
+  bool quick = false;
+  flags.String("bank", &bank_dir, "bank directory", /*required=*/true);
+  flags.Bool("quick", &quick, "quick_check instead (skips matching indexes to the tables)");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  BankOptions bo;
+  bo.read_only = true;
+  bo.salvage = true;  // open what can be opened, to check every shard and name every bad one
+  auto bank = Bank::Open(bank_dir, bo);
+  if (!bank.ok()) return Fail("check", "--bank " + bank_dir + ": " + bank.status().message());
+  cli::InstallInterruptHandlers();
+  const uint32_t n = (*bank)->shard_count();
+  std::vector<std::string> problems = (*bank)->unusable_shards();
+  const std::vector<std::string> unusable = problems;
+  {
+    cli::Progress progress("check", n);
+    for (uint32_t i = 0; i < n; ++i) {
+      if (cli::InterruptRequested()) {
+        return Ended("check", Status::Cancelled("interrupted after " + std::to_string(i) + " of " +
+                                                std::to_string(n) + " shards"));
+      }
+      const std::string path = (*bank)->ShardPath(i);
+      bool left_out = false;
+      for (const std::string& u : unusable)
+        left_out = left_out || u.find(path) != std::string::npos;
+      if (!left_out) {
+        Status s = (*bank)->CheckShardIntegrity(i, quick);
+        if (!s.ok()) problems.push_back(s.message());
+      }
+      progress.Set(i + 1);
+    }
+  }
+  if (!problems.empty()) {
+    for (const std::string& p : problems) std::cerr << "visa check: " << p << "\n";
+    std::cerr << "visa check: " << bank_dir << ": " << problems.size() << " of " << n
+              << " shards are not sound\n";
+    return 1;
+  }
+  std::cerr << "visa check: " << bank_dir << ": all " << n << " shards sound (bank id "
+            << ((*bank)->bank_id().empty() ? "not recorded yet" : (*bank)->bank_id()) << ")\n";
+  return 0;
+}
+
+}  // namespace visa::storage

@@ -1,0 +1,134 @@
+#include "app/extract_command.h"
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "extract/crop_extractor.h"
+#include "cli/flags.h"
+#include "cli/interrupt.h"
+#include "nuscenes/reader.h"
+#include "nuscenes/splits.h"
+
+namespace visa::extract {
+namespace {
+
+namespace fs = std::filesystem;
+
+// The settings a resumed run must share with the first one.
+Status CheckSettings(const std::string& out, const nlohmann::json& settings) {
+  const std::string path = out + "/extract.json";
+  std::ifstream in(path);
+  if (in) {
+    nlohmann::json old = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+    if (old.is_discarded()) return Status::DataLoss(path + " is not JSON");
+    if (old != settings) {
+      return Status::FailedPrecondition(out + " holds crops made with other settings (" +
+                                        old.dump() + "); use a new --out");
+    }
+    return Status::Ok();
+  }
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  std::ofstream o(path);
+  o << settings.dump(2) << "\n";
+  if (!o) return Status::Internal("cannot write " + path);
+  return Status::Ok();
+}
+
+}  // namespace
+
+int RunExtract(const cli::Args& args) {
+  std::string dataroot, version = "v1.0-trainval", split = "train", scenes_file, out,
+                        select = "best";
+  int64_t threads = 2, quality = 90, seed = 0;
+  double occlusion = 0.3;
+  cli::FlagSet flags(
+      "visa extract",
+      "Projects every annotated box of a nuScenes split into the six cameras, picks one crop per "
+      "object over its track (paper, Appendix: best view, 10% / 8 px padding, 24 px minimum), "
+      "and writes the crops as JPEG files with a manifest (JSONL of crop records). Resumable: "
+      "crops already written are skipped.",
+      "visa extract --dataroot /data/nuscenes --version v1.0-trainval --split train --out crops/");
+  flags.String("dataroot", &dataroot, "nuScenes dataroot (holds <version>/ and samples/)", true);
+  flags.String("version", &version, "table version: v1.0-trainval, v1.0-mini, ...");
+  flags.String("split", &split, "train, val, test, mini_train or mini_val (devkit lists)");
+  flags.String("scenes", &scenes_file, "file of scene names, one per line (instead of --split)");
+  flags.String("out", &out, "output directory (crops/ and manifest.jsonl)", true);
+  flags.String("select", &select, "view selection: best (the paper), random or largest");
+  flags.Int("seed", &seed, "seed of --select random");
+  flags.Double("occlusion-threshold", &occlusion, "occluded below this visible ratio");
+  flags.Int("threads", &threads, "worker threads (each decodes whole images)");
+  flags.Int("jpeg-quality", &quality, "JPEG quality of the crops (1..100)");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  auto fail = [](const std::string& m, int rc = 1) {
+    std::cerr << "visa extract: " << m << "\n";
+    return rc;
+  };
+  StatusOr<nuscenes::SelectMode> mode = nuscenes::SelectModeFromName(select);
+  if (!mode.ok()) return fail("--select: " + mode.status().message(), 2);
+  if (threads < 1 || threads > 256) return fail("--threads must be in 1..256", 2);
+  if (quality < 1 || quality > 100) return fail("--jpeg-quality must be in 1..100", 2);
+  if (!(occlusion >= 0 && occlusion <= 1))
+    return fail("--occlusion-threshold must be in [0, 1]", 2);
+  if (!fs::is_directory(dataroot)) return fail("--dataroot: no directory " + dataroot, 2);
+  StatusOr<std::vector<std::string>> scenes = scenes_file.empty()
+                                                  ? nuscenes::SplitScenes(split, version)
+                                                  : nuscenes::ReadSceneList(scenes_file);
+  if (!scenes.ok()) {
+    return fail((scenes_file.empty() ? "--split: " : "--scenes: ") + scenes.status().message(), 2);
+  }
+  nlohmann::json settings = {{"version", version},
+                             {"scenes", scenes_file.empty() ? split : "file:" + scenes_file},
+                             {"select", select},
+                             {"seed", seed},
+                             {"occlusion_threshold", occlusion}};
+  if (Status s = CheckSettings(out, settings); !s.ok()) return fail(s.message());
+
+  cli::InstallInterruptHandlers();
+  std::cerr << "extract: reading " << version << " tables (" << scenes->size() << " scenes)\n";
+  nuscenes::LoadOptions lo(dataroot, version);
+  lo.scene_names = *scenes;
+  lo.skip_missing_scenes = scenes_file.empty();  // a split over a partial dataset: what is there
+  auto ds = nuscenes::LoadDataset(lo);
+  if (!ds.ok()) return fail((scenes_file.empty() ? "" : "--scenes: ") + ds.status().message());
+  if ((*ds)->scenes().size() < scenes->size()) {
+    std::cerr << "extract: " << scenes->size() - (*ds)->scenes().size() << " of the "
+              << scenes->size() << " scenes of split " << split << " are not in the tables\n";
+  }
+  if ((*ds)->scenes().empty()) return fail("no scene of split " + split + " is in the tables");
+  std::cerr << "extract: " << (*ds)->samples().size() << " samples, " << (*ds)->annotations().size()
+            << " boxes; selecting views\n";
+  nuscenes::SelectOptions so;
+  so.mode = *mode;
+  so.seed = static_cast<uint64_t>(seed);
+  so.view.occlusion_threshold = occlusion;
+  std::vector<nuscenes::PlannedCrop> plan = nuscenes::PlanCrops(**ds, so);
+
+  ExtractOptions eo;
+  eo.out = out;
+  eo.threads = static_cast<int>(threads);
+  eo.jpeg_quality = static_cast<int>(quality);
+  eo.interrupted = [] { return cli::InterruptRequested(); };
+  cli::Progress progress("extract", static_cast<int64_t>(plan.size()));
+  StatusOr<ExtractStats> st = ExtractCrops(**ds, plan, eo, &progress);
+  progress.Finish();
+  if (!st.ok()) return fail(st.status().message() + " (rerun to resume)");
+  for (const std::string& w : st->warnings) std::cerr << "extract: warning: " << w << "\n";
+  std::cout << "extract: " << st->written << " crops written, " << st->skipped << " already there, "
+            << st->planned << " objects";
+  if (st->skipped_views > 0) {
+    std::cout << "; " << st->skipped_views << " views skipped (" << st->skipped_view_crops
+              << " crops; their source image is missing or bad, see the warnings; rerun once "
+                 "fixed)";
+  }
+  std::cout << "; manifest " << out << "/manifest.jsonl\n";
+  if (st->interrupted) {
+    std::cerr << "extract: interrupted; rerun the same command to resume\n";
+    return 130;
+  }
+  return 0;
+}
+
+}  // namespace visa::extract

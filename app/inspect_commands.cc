@@ -1,0 +1,265 @@
+#include "app/inspect_commands.h"
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "client/audit_client.h"
+#include "app/connection_flags.h"
+#include "cli/flags.h"
+#include "report/gallery.h"
+#include "report/stats_report.h"
+#include "core/record_json.h"
+#include "core/suggest.h"
+#include "storage/bank.h"
+
+namespace visa::inspect {
+namespace {
+
+StatusOr<std::unique_ptr<storage::Bank>> OpenReadOnly(const std::string& dir) {
+  storage::BankOptions o;
+  o.read_only = true;
+  StatusOr<std::unique_ptr<storage::Bank>> bank = storage::Bank::Open(dir, o);
+  if (!bank.ok()) return bank.status().WithContext("--bank " + dir);
+  return bank;
+}
+
+int Fail(const std::string& cmd, const Status& s) {
+  std::cerr << cmd << ": " << s.message() << "\n";
+  return 1;
+}
+
+std::string Opt(const std::optional<double>& v) {
+  if (!v) return "unknown";
+  std::ostringstream o;
+  o << *v;
+  return o.str();
+}
+
+std::string Readable(const AuditRecord& r) {
+  std::ostringstream o;
+  const CanonicalAudit& a = r.audit;
+  o << "audit_key        " << r.key() << "\n"
+    << "status           " << AuditStatusName(r.status)
+    << (r.error.empty() ? "" : " (" + r.error + ")") << "\n"
+    << "scene / sample   " << r.crop.scene_token << " / " << r.crop.sample_token << " (frame "
+    << r.crop.frame_index << ", box " << r.crop.box_index << ")\n"
+    << "camera           " << r.crop.camera << "\n"
+    << "annotation class "
+    << (r.crop.annotation_class ? ObjectClassName(*r.crop.annotation_class) : "unknown") << " ("
+    << r.crop.category_name << ")\n"
+    << "teacher class    " << (a.cls ? ObjectClassName(*a.cls) : "invalid") << "\n"
+    << "confidence       " << Opt(a.confidence) << "\n"
+    << "confusions       ";
+  if (!a.confusions) {
+    o << "invalid";
+  } else if (a.confusions->empty()) {
+    o << "none";
+  } else {
+    for (const Confusion& c : *a.confusions)
+      o << ObjectClassName(c.cls) << " " << c.confidence << "  ";
+  }
+  o << "\nattributes       ";
+  if (!a.attributes) {
+    o << "invalid";
+  } else {
+    bool any = false;
+    for (int i = 0; i < kNumAttributes; ++i) {
+      if ((*a.attributes)[i]) {
+        o << AttributeKey(AttributeAt(i)) << " ";
+        any = true;
+      }
+    }
+    if (!any) o << "none";
+  }
+  o << "\nvisibility       " << (a.visibility ? VisibilityName(*a.visibility) : "unknown") << "\n"
+    << "reliability      " << Opt(a.reliability) << "\n"
+    << "motion           " << Opt(a.motion_likelihood) << "\n"
+    << "subtype          " << a.subtype.value_or("unknown") << "\n"
+    << "reason           " << a.reason.value_or("unknown") << "\n";
+  if (!r.repairs.empty()) {
+    o << "repairs\n";
+    for (const std::string& s : r.repairs) o << "  - " << s << "\n";
+  }
+  o << "model            " << r.model << " (prompt " << r.prompt_version << ")\n"
+    << "endpoint         " << r.endpoint << ", " << r.attempts << " attempt(s), " << r.latency_ms
+    << " ms, tokens " << r.prompt_tokens << "+" << r.completion_tokens << "\n"
+    << "raw response     " << r.raw_response << "\n";
+  return o.str();
+}
+
+}  // namespace
+
+int RunStats(const cli::Args& args) {
+  cli::FlagSet flags("visa stats",
+                     "Prints the paper's diagnostic tables for a bank: audit diagnostics, the "
+                     "visibility breakdown, the per-class table, the reliability bins, the "
+                     "parse-valid rate and (with --bank) the generation cost, of a bank (--bank "
+                     "DIR) or a running server (--server; without --bank the default server).",
+                     "visa stats --bank bank/ --json");
+  std::string bank_dir;
+  bool json = false;
+  client::ConnectionFlags conn;
+  flags.String("bank", &bank_dir, "bank directory");
+  conn.Register(&flags);
+  flags.Bool("json", &json, "print JSON for scripts instead of aligned text");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  if (!bank_dir.empty() && flags.Given("server")) {
+    std::cerr << "visa stats: give --bank DIR or --server ADDR, not both\n";
+    return 2;
+  }
+  StatsReport report;
+  bool with_cost = true;
+  if (!bank_dir.empty()) {
+    auto bank = OpenReadOnly(bank_dir);
+    if (!bank.ok()) return Fail("visa stats", bank.status());
+    StatusOr<StatsReport> r = BuildStatsReport(**bank);
+    if (!r.ok()) return Fail("visa stats", r.status());
+    report = *r;
+  } else {
+    auto c = conn.Connect();
+    if (!c.ok()) return Fail("visa stats", c.status());
+    StatusOr<v1::Stats> p = (*c)->GetStats();
+    if (!p.ok()) return Fail("visa stats", p.status().WithContext("--server " + conn.server));
+    report.stats = StatsFromProto(*p);
+    with_cost = false;
+  }
+  if (json) {
+    nlohmann::json j = StatsReportToJson(report);
+    if (!with_cost) j.erase("generation_cost");
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << FormatStatsReport(report, with_cost);
+  }
+  return 0;
+}
+
+int RunGet(const cli::Args& args) {
+  cli::FlagSet flags("visa get",
+                     "Prints one audit, readable (or as its JSONL line with --json), from a bank "
+                     "(--bank DIR) or a running server (--server; without --bank the default "
+                     "server).",
+                     "visa get 0a1b2c3d4e5f --bank bank/");
+  std::string bank_dir;
+  bool json = false;
+  std::vector<std::string> keys;
+  client::ConnectionFlags conn;
+  flags.String("bank", &bank_dir, "bank directory");
+  conn.Register(&flags);
+  flags.Bool("json", &json, "print the audit record as JSON");
+  flags.Positional("KEY", &keys, "the audit key (the nuScenes instance token)");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  if (keys.size() != 1) {
+    std::cerr << "visa get: expected exactly one KEY, got " << keys.size() << "\n";
+    return 2;
+  }
+  if (!bank_dir.empty() && flags.Given("server")) {
+    std::cerr << "visa get: give --bank DIR or --server ADDR, not both\n";
+    return 2;
+  }
+  StatusOr<AuditRecord> r = Status::Internal("unset");
+  if (!bank_dir.empty()) {
+    auto bank = OpenReadOnly(bank_dir);
+    if (!bank.ok()) return Fail("visa get", bank.status());
+    r = (*bank)->GetAudit(keys[0]);
+  } else {
+    auto c = conn.Connect();
+    if (!c.ok()) return Fail("visa get", c.status());
+    r = (*c)->GetAudit(keys[0]);
+  }
+  if (!r.ok()) return Fail("visa get", r.status());
+  std::cout << (json ? AuditRecordToJsonLine(*r) + "\n" : Readable(*r));
+  return 0;
+}
+
+int RunGallery(const cli::Args& args) {
+  cli::FlagSet flags("visa gallery",
+                     "Writes a static HTML page (index.html: disagreements, invalid audits, then "
+                     "the rest, each crop with its numbers, key and reason; a confusion matrix "
+                     "and a reliability plot) to look at what the teacher said. Open "
+                     "OUT/index.html from the file system.",
+                     "visa gallery --bank bank/ --crops crops/ --out gallery/ --disagree");
+  std::string bank_dir, crops_dir, out_dir, cls, status;
+  bool disagree = false;
+  int64_t max_crops = 480;
+  flags.String("bank", &bank_dir, "bank directory", true);
+  flags.String("crops", &crops_dir,
+               "directory of the crop manifest (image paths are relative to it)", true);
+  flags.String("out", &out_dir, "output directory", true);
+  flags.String("class", &cls, "only audits whose teacher or annotation class is this");
+  flags.String("status", &status, "only audits with this status (valid|repaired|invalid|failed)");
+  flags.Bool("disagree", &disagree, "only audits whose teacher class differs from the annotation");
+  flags.Int("max", &max_crops, "at most this many crops (disagreements and invalid first)");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  gallery::GalleryOptions o;
+  o.get_command = "--bank " + bank_dir;
+  o.disagree_only = disagree;
+  o.max_crops = static_cast<int>(std::min<int64_t>(max_crops, 100000));
+  if (!cls.empty()) {
+    o.cls = ObjectClassFromName(cls);
+    if (!o.cls) {
+      std::cerr << "visa gallery: --class: " << UnknownClassMessage(cls) << "\n";
+      return 2;
+    }
+  }
+  if (!status.empty()) {
+    o.status = AuditStatusFromName(status);
+    if (!o.status) {
+      std::cerr << "visa gallery: --status: expected valid, repaired, invalid or failed\n";
+      return 2;
+    }
+  }
+  if (max_crops < 0) {
+    std::cerr << "visa gallery: --max: must be >= 0\n";
+    return 2;
+  }
+  if (!std::filesystem::is_directory(crops_dir)) {
+    std::cerr << "visa gallery: --crops: no directory " << crops_dir << "\n";
+    return 2;
+  }
+  auto bank = OpenReadOnly(bank_dir);
+  if (!bank.ok()) return Fail("visa gallery", bank.status());
+  std::vector<AuditRecord> records;
+  Status s = (*bank)->ForEachAudit({}, [&records](const AuditRecord& r) {
+    records.push_back(r);
+    return Status::Ok();
+  });
+  if (!s.ok()) return Fail("visa gallery", s);
+  const std::filesystem::path root = std::filesystem::weakly_canonical(crops_dir);
+  std::string first_missing;  // the first crop file looked for and not found
+  gallery::CropLoader loader = [&root,
+                                &first_missing](const AuditRecord& r) -> StatusOr<std::string> {
+    std::filesystem::path p = std::filesystem::weakly_canonical(root / r.crop.image_path);
+    // A path from the bank never leaves the crops directory.
+    auto rel = p.lexically_relative(root);
+    if (r.crop.image_path.empty() || rel.empty() || *rel.begin() == "..") {
+      return Status::InvalidArgument("image path leaves --crops: " + r.crop.image_path);
+    }
+    std::ifstream f(p, std::ios::binary);
+    if (!f) {
+      if (first_missing.empty()) first_missing = p.string();
+      return Status::NotFound("no crop file " + p.string());
+    }
+    std::ostringstream bytes;
+    bytes << f.rdbuf();
+    return bytes.str();
+  };
+  StatusOr<gallery::GallerySummary> sum = gallery::WriteGallery(records, loader, out_dir, o);
+  if (!sum.ok()) return Fail("visa gallery", sum.status());
+  if (sum->shown > 0 && sum->missing_images == sum->shown) {
+    std::cerr << "visa gallery: none of the " << sum->shown << " crops shown has an image under "
+              << "--crops " << crops_dir << " (looked for "
+              << (first_missing.empty() ? std::string("their image_path") : first_missing)
+              << " first): give the directory of the crop manifest that `visa extract` wrote\n";
+    return 1;
+  }
+  std::cout << "gallery: " << sum->shown << " of " << sum->kept << " matching audits ("
+            << sum->records << " in the bank) in " << sum->sheets << " sections";
+  if (sum->missing_images > 0)
+    std::cout << ", " << sum->missing_images << " crops without an image";
+  std::cout << "\nopen " << (std::filesystem::path(out_dir) / "index.html").string() << "\n";
+  return 0;
+}
+
+}  // namespace visa::inspect

@@ -1,0 +1,64 @@
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "cli/flags.h"
+#include "app/trainer_commands.h"
+#include "trainer/loss_json.h"
+
+namespace visa::trainer {
+
+int RunLoss(const cli::Args& args) {
+  cli::FlagSet flags("visa loss",
+                     "Computes the VISA losses (L_tax, L_attr, L_graph, total) of one frame and "
+                     "d(total)/d(logit)\nfor every row of logits used, from a JSON frame (the "
+                     "gathered logits of each box, the\naudits and the options; format in "
+                     "docs/loss_input.md). Prints JSON.",
+                     "visa loss --input frame.json --pretty");
+  std::string input, output;
+  bool pretty = false;
+  flags.String("input", &input, "the frame as JSON ('-' for stdin)", /*required=*/true);
+  flags.String("output", &output, "write the JSON here instead of stdout");
+  flags.Bool("pretty", &pretty, "indent the JSON");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+
+  std::stringstream text;
+  if (input == "-") {
+    text << std::cin.rdbuf();
+  } else {
+    std::ifstream f(input, std::ios::binary);
+    if (!f) {
+      std::cerr << "visa loss: --input " << input << ": cannot open\n";
+      return 1;
+    }
+    text << f.rdbuf();
+  }
+  nlohmann::json j = nlohmann::json::parse(text.str(), nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded()) {
+    std::cerr << "visa loss: --input " << input << ": not valid JSON\n";
+    return 1;
+  }
+  StatusOr<nlohmann::json> out = ComputeLossJson(j);
+  if (!out.ok()) {
+    std::cerr << "visa loss: " << input << ": " << out.status().message() << "\n";
+    return 1;
+  }
+  // A loss of 0 that used no box is said on stderr too, where a user running it will see it.
+  for (const auto& w : (*out)["warnings"]) {
+    std::cerr << "visa loss: warning: " << w.get<std::string>() << "\n";
+  }
+  std::string dump = out->dump(pretty ? 2 : -1) + "\n";
+  if (output.empty()) {
+    std::cout << dump;
+    return 0;
+  }
+  std::ofstream f(output, std::ios::binary | std::ios::trunc);
+  f << dump;
+  if (!f) {
+    std::cerr << "visa loss: --output " << output << ": cannot write\n";
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace visa::trainer

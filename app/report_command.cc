@@ -1,0 +1,84 @@
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "cli/flags.h"
+#include "app/trainer_commands.h"
+#include "report/run_report.h"
+
+namespace visa::trainer {
+
+int RunReport(const cli::Args& args) {
+  cli::FlagSet flags(
+      "visa report",
+      "Turns runs of `visa eval --json` (one file per run, each carrying its --method and --run)\n"
+      "into the paper's tables: one row per method with the mean +- sample standard deviation\n"
+      "over its runs of IoU, mIoU, object mIoU, rare mIoU and near-field object mIoU, and the\n"
+      "difference of each mean from the baseline row; per-class IoU (mean over runs) as a second\n"
+      "table; the rollout horizons as a third when every run has them. All runs must share one\n"
+      "protocol and spec. --format latex writes tabular bodies for \\input in a paper.",
+      "visa report runs/*.json --baseline OccWorld --format md\n"
+      "  visa report runs/occworld_*.json runs/occworld_visa_*.json --format latex --out "
+      "tables.tex");
+  std::vector<std::string> files;
+  std::string baseline, format_name = "md", out;
+  flags.Positional("RUN.json", &files, "outputs of `visa eval --json`, one per run");
+  flags.String("baseline", &baseline,
+               "the method the differences are taken from (default: the "
+               "first method read)");
+  flags.String("format", &format_name, "md, latex or csv");
+  flags.String("out", &out, "write to this file instead of standard output");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  std::optional<ReportFormat> format = ReportFormatFromName(format_name);
+  if (!format) {
+    std::cerr << "visa report: --format: expected md, latex or csv, got '" << format_name << "'\n";
+    return 2;
+  }
+  if (files.empty()) {
+    std::cerr << "visa report: no run files given; pass the --json outputs of `visa eval`, e.g. "
+                 "visa report runs/*.json\n";
+    return 2;
+  }
+  std::vector<RunFigures> runs;
+  for (const std::string& f : files) {
+    std::ifstream in(f);
+    if (!in) {
+      std::cerr << "visa report: " << f << ": cannot open (does it exist?)\n";
+      return 1;
+    }
+    nlohmann::json j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+    if (j.is_discarded()) {
+      std::cerr << "visa report: " << f << ": not JSON (expected the output of `visa eval "
+                << "--json`)\n";
+      return 1;
+    }
+    StatusOr<RunFigures> r = RunFromJson(j, f);
+    if (!r.ok()) {
+      std::cerr << "visa report: " << r.status().message() << "\n";
+      return 1;
+    }
+    runs.push_back(std::move(r).value());
+  }
+  StatusOr<Report> rep = BuildReport(runs, baseline);
+  if (!rep.ok()) {
+    std::cerr << "visa report: " << rep.status().message() << "\n";
+    return 1;
+  }
+  const std::string text = FormatReport(*rep, *format);
+  if (out.empty()) {
+    std::cout << text;
+    return 0;
+  }
+  std::ofstream o(out, std::ios::trunc);
+  o << text;
+  if (!o) {
+    std::cerr << "visa report: --out " << out << ": cannot write (does its directory exist?)\n";
+    return 1;
+  }
+  std::cerr << "visa report: " << rep->rows.size() << " methods, " << runs.size() << " runs -> "
+            << out << "\n";
+  return 0;
+}
+
+}  // namespace visa::trainer

@@ -1,0 +1,281 @@
+#include "app/serve_command.h"
+
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <thread>
+
+#include "cli/flags.h"
+#include "cli/interrupt.h"
+#include "core/prompt.h"
+#include "server/audit_server.h"
+#include "server/audit_worker.h"
+#include "server/bank_lock.h"
+#include "server/log.h"
+#include "server/serve_config.h"
+#include "vlm/vlm_client.h"
+
+namespace visa::server {
+namespace {
+
+// Registers every option as a flag writing into *flag_cfg (vectors into *lists).
+void RegisterOptionFlags(cli::FlagSet* flags, ServeConfig* flag_cfg,
+                         std::map<std::string, std::string>* lists) {
+  for (const ServeOption& o : ServeOptions()) {
+    std::string name = FlagNameOf(o.key);
+    std::string help = std::string(o.help) + " [" + o.key + "]";
+    std::visit(
+        [&](auto m) {
+          using M = decltype(m);
+          if constexpr (std::is_same_v<M, std::string ServeConfig::*>) {
+            flags->String(name, &(flag_cfg->*m), help);
+          } else if constexpr (std::is_same_v<M, int64_t ServeConfig::*>) {
+            flags->Int(name, &(flag_cfg->*m), help);
+          } else if constexpr (std::is_same_v<M, int64_t Limits::*>) {
+            flags->Int(name, &(flag_cfg->limits.*m), help);
+          } else if constexpr (std::is_same_v<M, double ServeConfig::*>) {
+            flags->Double(name, &(flag_cfg->*m), help);
+          } else if constexpr (std::is_same_v<M, bool ServeConfig::*>) {
+            flags->Bool(name, &(flag_cfg->*m), help);
+          } else {
+            flags->String(name, &(*lists)[o.key], help + " (comma-separated)");
+          }
+        },
+        o.member);
+  }
+}
+
+// Copies the options given as flags from flag_cfg into *cfg.
+void ApplyGivenFlags(const cli::FlagSet& flags, const ServeConfig& flag_cfg,
+                     const std::map<std::string, std::string>& lists, ServeConfig* cfg) {
+  for (const ServeOption& o : ServeOptions()) {
+    if (!flags.Given(FlagNameOf(o.key))) continue;
+    std::visit(
+        [&](auto m) {
+          using M = decltype(m);
+          if constexpr (std::is_same_v<M, int64_t Limits::*>) {
+            cfg->limits.*m = flag_cfg.limits.*m;
+          } else if constexpr (std::is_same_v<M, std::vector<std::string> ServeConfig::*>) {
+            cfg->*m = cli::SplitList(lists.at(o.key));
+          } else {
+            cfg->*m = flag_cfg.*m;
+          }
+        },
+        o.member);
+  }
+}
+
+Status LoadTokens(const ServeConfig& c, TokenTable* t) {
+  t->set_allow_unauthenticated(c.allow_unauthenticated);
+  if (!c.reader_tokens_file.empty()) {
+    VISA_RETURN_IF_ERROR(
+        t->LoadFile(c.reader_tokens_file, Role::kReader).WithContext("auth.reader_tokens_file"));
+  }
+  if (!c.writer_tokens_file.empty()) {
+    VISA_RETURN_IF_ERROR(
+        t->LoadFile(c.writer_tokens_file, Role::kWriter).WithContext("auth.writer_tokens_file"));
+  }
+  if (!c.admin_tokens_file.empty()) {
+    VISA_RETURN_IF_ERROR(
+        t->LoadFile(c.admin_tokens_file, Role::kAdmin).WithContext("auth.admin_tokens_file"));
+  }
+  return Status::Ok();
+}
+
+vlm::VlmClientOptions VlmOptionsOf(const ServeConfig& c) {
+  vlm::VlmClientOptions o;
+  for (const std::string& url : c.endpoints) {
+    o.endpoints.push_back({url, static_cast<int>(c.max_in_flight)});
+  }
+  o.model = c.model;
+  o.api_key_env = c.api_key_env;
+  o.api_key_file = c.api_key_file;
+  if (c.structured_output) o.json_schema = AuditPrompt::Get().JsonSchema().dump();
+  o.connect_timeout_ms = static_cast<int>(c.connect_timeout_s * 1000);
+  o.request_timeout_ms = static_cast<int>(c.request_timeout_s * 1000);
+  o.max_attempts = static_cast<int>(c.max_attempts);
+  // An endpoint down at start must not keep the queries down: it is probed until it answers.
+  o.open_unreachable_at_start = true;
+  o.max_response_bytes = c.max_response_bytes;
+  o.log = [](std::string_view line) {
+    Log(LogLevel::kWarn, "vlm.event", {{"message", std::string(line)}});
+  };
+  return o;
+}
+
+int Fail(const Status& s) {
+  Log(LogLevel::kError, "serve.failed", {{"error", s.ToString()}});
+  std::cerr << "visa serve: " << s.message() << "\n";
+  return 1;
+}
+
+}  // namespace
+
+int RunServe(const cli::Args& args) {
+  cli::FlagSet flags(
+      "visa serve",
+      "Runs the audit server: queues submitted crops in the bank, audits them with the VLM "
+      "endpoints, and serves the audits over gRPC. Every option can be set in a TOML file "
+      "(--config; the key is shown in brackets) and overridden by its flag. SIGTERM drains.",
+      "visa serve --config visa.toml --bank-dir bank/ --vlm-endpoints http://127.0.0.1:8000/v1");
+  std::string config_path;
+  flags.String("config", &config_path, "TOML configuration file (docs/service.md)");
+  ServeConfig flag_cfg;
+  std::map<std::string, std::string> lists;
+  RegisterOptionFlags(&flags, &flag_cfg, &lists);
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+
+  ServeConfig cfg;
+  if (!config_path.empty()) {
+    Status s = LoadServeConfigFile(config_path, &cfg);
+    if (!s.ok()) {
+      std::cerr << "visa serve: --config: " << s.message() << "\n";
+      return 2;
+    }
+  }
+  ApplyGivenFlags(flags, flag_cfg, lists, &cfg);
+  if (Status s = ValidateServeConfig(cfg); !s.ok()) {
+    std::cerr << "visa serve: " << s.message() << "\n";
+    return 2;
+  }
+  std::optional<LogLevel> level = LogLevelFromName(cfg.log_level);
+  if (!level) {
+    std::cerr << "visa serve: server.log_level: expected debug, info, warn or error\n";
+    return 2;
+  }
+  SetLogLevel(*level);
+
+  TokenTable tokens;
+  if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return Fail(s);
+  if (tokens.allow_unauthenticated()) {
+    Log(LogLevel::kWarn, "serve.unauthenticated", {{"note", "every caller is admin"}});
+  }
+
+  // The VLM endpoints are checked first (GET /models): a wrong URL leaves no bank behind.
+  // Without endpoints the server queues and serves, but audits nothing (a read-only replica,
+  // or a queue filled before the GPUs are up).
+  std::unique_ptr<vlm::VlmClient> vlm;
+  if (!cfg.endpoints.empty()) {
+    StatusOr<std::unique_ptr<vlm::VlmClient>> c = vlm::VlmClient::Create(VlmOptionsOf(cfg));
+    if (!c.ok()) return Fail(c.status().WithContext("vlm.endpoints"));
+    vlm = std::move(*c);
+  }
+
+  // A writer holds the bank's lock for its life; a read-only server takes none.
+  std::unique_ptr<BankLock> lock;
+  if (!cfg.read_only) {
+    StatusOr<std::unique_ptr<BankLock>> l = BankLock::Acquire(cfg.bank_dir, cfg.shards > 0);
+    if (!l.ok()) return Fail(l.status().WithContext("bank.dir"));
+    lock = std::move(l).value();
+  }
+  storage::BankOptions bo;
+  bo.read_only = cfg.read_only;
+  // Only a given shard count creates a bank; an existing one must then have as many.
+  bo.create_shards = cfg.read_only ? 0 : static_cast<uint32_t>(cfg.shards);
+  bo.expect_shards = cfg.read_only ? static_cast<uint32_t>(cfg.shards) : 0;
+  bo.quick_check = !cfg.skip_quick_check;
+  bo.durability = cfg.synchronous_full ? storage::Durability::kFull : storage::Durability::kNormal;
+  const auto open_started = std::chrono::steady_clock::now();
+  StatusOr<std::unique_ptr<storage::Bank>> bank = storage::Bank::Open(cfg.bank_dir, bo);
+  if (!bank.ok() && bank.status().code() == StatusCode::kNotFound) {
+    return Fail(Status::NotFound("bank.dir " + cfg.bank_dir +
+                                 ": no audit bank there; give bank.shards (--bank-shards N) to "
+                                 "create one"));
+  }
+  if (!bank.ok()) return Fail(bank.status().WithContext("bank.dir " + cfg.bank_dir));
+  const int64_t open_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+                              std::chrono::steady_clock::now() - open_started)
+                              .count();
+  // Leases left by a process that died (SIGKILL, power loss) run again now, not at expiry.
+  int64_t orphans = 0;
+  if (!cfg.read_only) {
+    StatusOr<int64_t> released = (*bank)->ReleaseAllLeases();
+    if (!released.ok()) return Fail(released.status().WithContext("bank.dir " + cfg.bank_dir));
+    orphans = *released;
+  }
+  StatusOr<storage::StateCounts> counts = (*bank)->CountsByState();
+  if (counts.ok()) {
+    Log(LogLevel::kInfo, "bank.open",
+        {{"dir", cfg.bank_dir},
+         {"shards", std::to_string((*bank)->shard_count())},
+         {"bank_id", (*bank)->bank_id()},
+         {"read_only", cfg.read_only ? "true" : "false"},
+         {"quick_check", cfg.skip_quick_check ? "skipped" : "ok"},
+         {"open_ms", std::to_string(open_ms)},
+         {"pending", std::to_string(counts->pending)},
+         {"done", std::to_string(counts->done)},
+         {"failed", std::to_string(counts->failed)},
+         {"orphan_leases_released", std::to_string(orphans)}});
+  }
+
+  std::unique_ptr<AuditWorker> worker;
+  std::string run_id;
+  if (vlm) {
+    WorkerOptions wo;
+    wo.lease = std::chrono::milliseconds(static_cast<int64_t>(cfg.lease_s * 1000));
+    wo.lease_batch = static_cast<int>(cfg.lease_batch);
+    wo.prompt = AuditPrompt::Get().text;
+    wo.prompt_version = AuditPrompt::Get().version;
+    wo.start_paused = cfg.start_paused;
+    worker = std::make_unique<AuditWorker>(bank->get(), vlm.get(), wo);
+  }
+  WorkControl* work = worker.get();
+
+  // Listen before the workers lease anything: a server that cannot bind its address (a port in
+  // use) stops here without having sent a crop.
+  cli::InstallInterruptHandlers();
+  StatusOr<std::unique_ptr<AuditServer>> server =
+      AuditServer::Start(cfg, bank->get(), &tokens, work);
+  if (!server.ok()) return Fail(server.status());
+  Log(LogLevel::kInfo, "serve.listening",
+      {{"listen", cfg.listen},
+       {"port", std::to_string((*server)->port())},
+       {"tls", (*server)->tls() ? "on" : "off"},
+       {"mtls", cfg.tls_client_ca.empty() ? "off" : "on"},
+       {"reflection", cfg.reflection ? "on" : "off"},
+       {"workers", work ? "on" : "off"}});
+  if (worker) {
+    worker->Start();
+    // The run is recorded in the bank so `visa stats` can report the generation cost.
+    storage::RunInfo run;
+    run.model = cfg.model;
+    for (const std::string& e : cfg.endpoints)
+      run.endpoint += (run.endpoint.empty() ? "" : ",") + e;
+    run.prompt_version = AuditPrompt::Get().version;
+    if (StatusOr<std::string> id = (*bank)->BeginRun(run); id.ok()) run_id = *id;
+    Log(LogLevel::kInfo, "worker.started",
+        {{"endpoints", std::to_string(cfg.endpoints.size())},
+         {"max_in_flight", std::to_string(cfg.max_in_flight)},
+         {"prompt_version", run.prompt_version},
+         {"paused", cfg.start_paused ? "true" : "false"}});
+  }
+  if (!cfg.port_file.empty()) {
+    std::string tmp = cfg.port_file + ".tmp";
+    std::ofstream(tmp) << (*server)->port() << "\n";
+    std::rename(tmp.c_str(), cfg.port_file.c_str());
+  }
+
+  while (!cli::InterruptRequested()) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  Log(LogLevel::kInfo, "serve.draining", {{"drain_s", std::to_string(cfg.drain_s)}});
+  (*server)->SetDraining();
+  if (worker) {
+    worker->Drain(std::chrono::milliseconds(static_cast<int64_t>(cfg.drain_s * 1000)));
+    if (!run_id.empty()) {
+      WorkerCounts wc = worker->counts();
+      (void)(*bank)->EndRun(run_id, wc.submitted, wc.committed, wc.failed);
+    }
+  }
+  (*server)->Shutdown(std::chrono::seconds(2));
+  worker.reset();
+  vlm.reset();
+  Log(LogLevel::kInfo, "serve.stopped");
+  return 0;
+}
+
+}  // namespace visa::server

@@ -1,0 +1,185 @@
+#include "app/submit_command.h"
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "app/connection_flags.h"
+#include "cli/interrupt.h"
+#include "cli/progress_bar.h"
+#include "fileio/regular_file.h"
+#include "core/record_json.h"
+#include "core/relative_path.h"
+#include "server/limits.h"
+
+namespace visa::client {
+namespace {
+
+// Room in a SubmitCrops message for the record beside its image.
+constexpr int64_t kRecordAllowance = 64 << 10;
+
+struct Totals {
+  int64_t sent = 0, accepted = 0, known = 0, rejected = 0, bad_lines = 0;
+  int64_t refused = 0;  // images refused here, before sending (missing, not a file, too large)
+};
+
+// Adds a stream's summary; prints each rejection as manifest:line.
+void AddSummary(const v1::SubmitSummary& s, const std::vector<int64_t>& lines,
+                const std::string& manifest, Totals* t) {
+  t->accepted += s.accepted();
+  t->known += s.already_known();
+  t->rejected += s.rejected();
+  for (const v1::Rejection& r : s.rejections()) {
+    int64_t line = r.index() >= 0 && r.index() < static_cast<int64_t>(lines.size())
+                       ? lines[static_cast<size_t>(r.index())]
+                       : -1;
+    std::cerr << manifest << ":" << line << ": rejected " << r.audit_key() << ": " << r.reason()
+              << "\n";
+  }
+}
+
+}  // namespace
+
+int RunSubmit(const cli::Args& args) {
+  cli::FlagSet flags("visa submit",
+                     "Streams the crops of a manifest to the audit server, which queues them "
+                     "for auditing. Resumable: rerun the same command and crops already queued "
+                     "or audited are skipped.",
+                     "visa submit --server 127.0.0.1:50051 --token-file writer.token "
+                     "--manifest crops/manifest.jsonl");
+  ConnectionFlags conn;
+  conn.Register(&flags);
+  std::string manifest;
+  int64_t chunk = 1000;
+  int64_t max_image_bytes = server::Limits().max_image_bytes;
+  flags.String("manifest", &manifest, "JSONL of crop records (image_path relative to it)",
+               /*required=*/true);
+  flags.Int("chunk", &chunk, "crops per SubmitCrops stream (each ends with a summary)");
+  flags.Int("max-image-bytes", &max_image_bytes,
+            "larger images are refused here, unread (the server's limits.max_image_bytes)");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  if (chunk < 1) {
+    std::cerr << "visa submit: --chunk: must be >= 1\n";
+    return 2;
+  }
+  // The image and its record travel in one message of at most max_message_bytes.
+  const int64_t max_bytes_here =
+      std::min<int64_t>(max_image_bytes, ClientOptions().max_message_bytes - kRecordAllowance);
+  if (max_image_bytes < 1) {
+    std::cerr << "visa submit: --max-image-bytes: must be >= 1\n";
+    return 2;
+  }
+
+  if (!cli::ResolveManifestFlag("visa submit", &manifest)) return 1;
+  std::ifstream in(manifest);
+  if (!in) {
+    std::cerr << "visa submit: --manifest: cannot read " << manifest << "\n";
+    return 1;
+  }
+  int64_t total = 0;
+  for (std::string line; std::getline(in, line);) {
+    if (line.find_first_not_of(" \t\r") != std::string::npos) ++total;
+  }
+  in.clear();
+  in.seekg(0);
+  std::filesystem::path base = std::filesystem::path(manifest).parent_path();
+
+  StatusOr<std::unique_ptr<AuditClient>> client = conn.Connect();
+  if (!client.ok()) {
+    std::cerr << "visa submit: " << client.status().message() << "\n";
+    return 2;
+  }
+  cli::InstallInterruptHandlers();
+  const auto stream_deadline = std::chrono::hours(1);
+
+  Totals t;
+  cli::Progress bar("submit", total);
+  std::unique_ptr<CropSubmitter> stream;
+  std::vector<int64_t> lines;  // manifest line of each crop in the current stream
+  auto finish_stream = [&]() -> Status {
+    if (!stream) return Status::Ok();
+    StatusOr<v1::SubmitSummary> s = stream->Finish();
+    stream.reset();
+    if (!s.ok()) return s.status();
+    AddSummary(*s, lines, manifest, &t);
+    lines.clear();
+    return Status::Ok();
+  };
+
+  int64_t line_no = 0;
+  Status failure;
+  for (std::string line; failure.ok() && std::getline(in, line);) {
+    ++line_no;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    if (cli::InterruptRequested()) break;
+    StatusOr<CropRecord> rec = CropRecordFromJsonLine(line);
+    if (!rec.ok()) {
+      std::cerr << manifest << ":" << line_no << ": " << rec.status().message() << "\n";
+      ++t.bad_lines;
+      bar.Add(1);
+      continue;
+    }
+    // image_path comes from the manifest: it must stay under the manifest's directory.
+    Status path_ok = CheckRelativePath(rec->image_path, "image_path");
+    if (!path_ok.ok()) {
+      std::cerr << manifest << ":" << line_no << ": " << path_ok.message() << "\n";
+      ++t.bad_lines;
+      bar.Add(1);
+      continue;
+    }
+    // Only a regular file of at most max_bytes_here is read: one bad file costs its own line,
+    // never the stream's (a message over the limit fails the whole stream).
+    StatusOr<std::string> bytes =
+        cli::ReadRegularFile((base / rec->image_path).string(), max_bytes_here);
+    if (!bytes.ok()) {
+      std::cerr << manifest << ":" << line_no << ": refused " << rec->audit_key
+                << ": image_path: " << bytes.status().message()
+                << (bytes.status().code() == StatusCode::kInvalidArgument &&
+                            bytes.status().message().find("over the limit") != std::string::npos
+                        ? " (--max-image-bytes; the server's limits.max_image_bytes)"
+                        : "")
+                << "\n";
+      ++t.refused;
+      bar.Add(1);
+      continue;
+    }
+    if (!stream) stream = (*client)->StartSubmit(stream_deadline);
+    lines.push_back(line_no);
+    if (!stream->Write(*rec, std::move(*bytes))) {
+      failure = finish_stream();
+      if (failure.ok()) failure = Status::Unavailable("the stream broke");
+      break;
+    }
+    ++t.sent;
+    bar.Add(1);
+    if (static_cast<int64_t>(lines.size()) >= chunk) failure = finish_stream();
+  }
+  if (failure.ok()) failure = finish_stream();
+  bar.Finish();
+  std::cerr << "submit: " << t.sent << " crops sent: " << t.accepted << " accepted, " << t.known
+            << " already known, " << t.rejected << " rejected; " << t.refused
+            << " refused before sending (image missing, not a regular file or too large); "
+            << t.bad_lines << " bad manifest lines\n";
+  if (!failure.ok()) {
+    std::cerr << "visa submit: " << failure.ToString();
+    // Only a broken connection or a deadline goes away by itself; a refused token or a bad
+    // request fails the same way again until it is fixed.
+    const StatusCode c = failure.code();
+    if (c == StatusCode::kUnavailable || c == StatusCode::kDeadlineExceeded ||
+        c == StatusCode::kAborted || c == StatusCode::kResourceExhausted) {
+      std::cerr << " (rerun the same command to resume; queued crops are skipped)";
+    } else if (c == StatusCode::kPermissionDenied) {
+      std::cerr << " (submitting needs a writer or admin token: give one with --token-file)";
+    }
+    std::cerr << "\n";
+    return 1;
+  }
+  if (cli::InterruptRequested()) {
+    std::cerr << "visa submit: interrupted; rerun the same command to resume\n";
+    return 130;
+  }
+  return t.rejected == 0 && t.bad_lines == 0 && t.refused == 0 ? 0 : 1;
+}
+
+}  // namespace visa::client

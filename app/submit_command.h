@@ -1,0 +1,18 @@
+#ifndef VISA_APP_SUBMIT_COMMAND_H_
+#define VISA_APP_SUBMIT_COMMAND_H_
+
+#include "cli/command.h"
+
+namespace visa::client {
+
+// `visa submit --server ADDR --manifest FILE`: streams the crops of a manifest (JSONL of
+// CropRecord; image_path relative to the manifest's directory) to the audit server, with a
+// progress bar. Resumable: crops the server already knows are counted "already known" and
+// change nothing, so rerunning after Ctrl-C or a failure continues where it stopped.
+// Exit 0 when every crop is accepted or known, 1 when any line or crop was bad (each named by
+// file:line), 2 on a usage error, 130 when interrupted.
+int RunSubmit(const cli::Args& args);
+
+}  // namespace visa::client
+
+#endif  // VISA_APP_SUBMIT_COMMAND_H_

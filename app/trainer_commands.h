@@ -1,0 +1,19 @@
+// The trainer's `visa` subcommands (registered in app/main.cc):
+//   visa loss --input FRAME.json    one frame's VISA losses and gradient as JSON
+//   visa eval --pred DIR --gt DIR --protocol occworld|occ3d|surroundocc   occupancy metrics
+//   visa report RUN.json...          runs of `visa eval --json` -> mean +- std tables
+// Each returns the process exit status: 0 ok, 1 failure (message names the file), 2 usage.
+#ifndef VISA_APP_TRAINER_COMMANDS_H_
+#define VISA_APP_TRAINER_COMMANDS_H_
+
+#include "cli/command.h"
+
+namespace visa::trainer {
+
+int RunLoss(const cli::Args& args);
+int RunEval(const cli::Args& args);
+int RunReport(const cli::Args& args);
+
+}  // namespace visa::trainer
+
+#endif  // VISA_APP_TRAINER_COMMANDS_H_

@@ -1,0 +1,58 @@
+// A progress display for long commands: a bar with count, rate and ETA on a terminal, plain
+// periodic lines ("export: 1200/5000 (24.0%) 310.2/s ETA 12s") when stderr is not a terminal.
+//
+//   Progress p("export", total);          // total 0 = unknown
+//   for (...) { ...; p.Add(1); }
+//   p.Finish();                           // final line: totals, time taken, overall rate
+//
+// Writes to stderr only. Thread safe: Add may be called from several threads.
+#ifndef VISA_CLI_PROGRESS_BAR_H_
+#define VISA_CLI_PROGRESS_BAR_H_
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <mutex>
+#include <string>
+
+namespace visa::cli {
+
+class Progress {
+ public:
+  // `start` is what was already done before this run (resume): it counts toward the bar but
+  // not toward the rate.
+  Progress(std::string label, int64_t total, int64_t start = 0);
+  ~Progress();
+  Progress(const Progress&) = delete;
+  Progress& operator=(const Progress&) = delete;
+
+  void Add(int64_t n);
+  void Set(int64_t done);
+  void SetTotal(int64_t total);
+  void Finish();
+
+  // For tests: the line that would be printed for these figures.
+  static std::string Format(const std::string& label, int64_t done, int64_t total,
+                            double rate_per_s, bool tty);
+  // The last line, at Finish: the overall rate of what this run did and how long it took, no
+  // ETA ("export: 5000/5000 (100.0%) in 16s, 312.5/s"); `new_items` 0 says nothing was left.
+  static std::string FormatFinished(const std::string& label, int64_t done, int64_t total,
+                                    int64_t new_items, double elapsed_s, bool tty);
+
+ private:
+  void MaybeDraw(bool force);
+
+  const std::string label_;
+  std::atomic<int64_t> total_;
+  std::atomic<int64_t> done_;
+  const int64_t start_;
+  const bool tty_;
+  const std::chrono::steady_clock::time_point began_;
+  std::mutex mu_;
+  std::chrono::steady_clock::time_point last_draw_;  // guarded by mu_
+  bool finished_ = false;                            // guarded by mu_
+};
+
+}  // namespace visa::cli
+
+#endif  // VISA_CLI_PROGRESS_BAR_H_

@@ -1,0 +1,70 @@
+// Writes the planned crops (nuscenes/selection.h) as JPEG files and a manifest: one
+// CropRecord JSON line per crop (core/record_json.h), in <out>/manifest.jsonl, with image files
+// <out>/crops/<audit key>.jpg ('/' in a key becomes '_'). image_hash = Hex64(Fnv1a64(bytes of
+// the JPEG file)).
+//
+// Each source image is decoded once: the crops are grouped by image and the groups are spread
+// over `threads` threads. Resumable: crops already in the manifest whose file exists are
+// skipped; a torn last manifest line (a crash mid-write) is dropped; a crop file is written to
+// a temporary name and renamed before its manifest line is appended, so the manifest never
+// names a missing or partial file.
+//
+//   ExtractOptions o{.out = dir};
+//   StatusOr<ExtractStats> s = ExtractCrops(dataset, plan, o, &progress);
+//
+// A source image that is missing, not a regular file, over 64 MiB, whose header says another
+// size than its sample_data (checked before decoding), or that does not decode is not an
+// error: its view is skipped (its crops are not written) with a warning in the stats, and the
+// run goes on; a rerun tries it again. Errors: DATA_LOSS naming a corrupt manifest line before
+// the last; INTERNAL naming a file that cannot be written. Work finished before an error stays
+// recorded.
+// Thread safety: one call at a time per output directory.
+#ifndef VISA_EXTRACT_CROP_EXTRACTOR_H_
+#define VISA_EXTRACT_CROP_EXTRACTOR_H_
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "nuscenes/dataset.h"
+#include "nuscenes/selection.h"
+#include "cli/progress_bar.h"
+#include "core/status.h"
+
+namespace visa::extract {
+
+struct ExtractOptions {
+  std::string out;
+  int threads = 2;
+  int jpeg_quality = 90;
+  // Polled between images; true stops the run at that point (the manifest stays consistent).
+  std::function<bool()> interrupted = [] { return false; };
+};
+
+struct ExtractStats {
+  int64_t planned = 0;                // crops in the plan
+  int64_t skipped = 0;                // already written by an earlier run
+  int64_t written = 0;                // written now
+  int64_t images = 0;                 // source images decoded now
+  int64_t skipped_views = 0;          // source images skipped (missing or bad), with their crops
+  int64_t skipped_view_crops = 0;     // planned crops of those views, not written
+  std::vector<std::string> warnings;  // one per skipped view: the file and why
+  bool interrupted = false;
+};
+
+// The crop file name of an audit key, relative to the output directory.
+std::string CropPath(const std::string& audit_key);
+
+// Reads a manifest (JSONL of CropRecord). A torn last line is dropped; `*valid_bytes` (if
+// given) is the length of the good prefix.
+StatusOr<std::vector<CropRecord>> ReadManifest(const std::string& path,
+                                               size_t* valid_bytes = nullptr);
+
+StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
+                                    const std::vector<nuscenes::PlannedCrop>& plan,
+                                    const ExtractOptions& o, cli::Progress* progress);
+
+}  // namespace visa::extract
+
+#endif  // VISA_EXTRACT_CROP_EXTRACTOR_H_

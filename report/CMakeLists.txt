@@ -1,0 +1,12 @@
+# visa::report: what people read: `visa stats` tables, the HTML gallery of audited crops, the
+# run report (Markdown, LaTeX, CSV) and the rollout's line plot (OpenCV drawing).
+visa_library(NAME visa_report ALIAS report SOURCES
+  stats_report.cc
+  gallery.cc
+  run_report.cc
+  line_plot.cc
+  PUBLIC visa::core visa::storage visa::proto
+  PRIVATE ${OpenCV_LIBS})
+
+visa_test(NAME report_test SOURCES gallery_test.cc run_report_test.cc line_plot_test.cc
+  LIBS visa::report visa::testing ${OpenCV_LIBS})

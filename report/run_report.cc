@@ -1,0 +1,389 @@
+#include "report/run_report.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <iterator>
+#include <limits>
+#include <map>
+#include <set>
+
+#include "core/taxonomy.h"
+
+namespace visa::trainer {
+namespace {
+
+using nlohmann::json;
+
+constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
+
+Status Bad(const std::string& file, const std::string& what) {
+  return Status::InvalidArgument(file + ": " + what +
+                                 " (expected the output of `visa eval --json`)");
+}
+
+// A percentage or null; anything else is an error.
+StatusOr<double> Percent(const json& obj, const char* key, const std::string& file,
+                         const std::string& where) {
+  auto it = obj.find(key);
+  if (it == obj.end()) return Bad(file, where + "." + key + " is missing");
+  if (it->is_null()) return kNan;
+  if (!it->is_number()) return Bad(file, where + "." + key + " is not a number");
+  return it->get<double>();
+}
+
+// all + near_20m of one evaluation into RunMetrics over `classes`.
+StatusOr<RunMetrics> MetricsFrom(const json& all, const json& near,
+                                 const std::vector<std::string>& classes, const std::string& file,
+                                 const std::string& where) {
+  if (!all.is_object() || !near.is_object()) {
+    return Bad(file, where + ": 'all' and 'near_20m' must be objects");
+  }
+  RunMetrics m;
+  const char* keys[4] = {"iou", "miou", "object_miou", "rare_miou"};
+  for (int i = 0; i < 4; ++i) {
+    StatusOr<double> v = Percent(all, keys[i], file, where + ".all");
+    if (!v.ok()) return v.status();
+    m.headline[i] = *v;
+  }
+  StatusOr<double> near_obj = Percent(near, "object_miou", file, where + ".near_20m");
+  if (!near_obj.ok()) return near_obj.status();
+  m.headline[4] = *near_obj;
+  auto ci = all.find("class_iou");
+  if (ci == all.end() || !ci->is_object()) return Bad(file, where + ".all.class_iou is missing");
+  for (const std::string& c : classes) {
+    StatusOr<double> v = Percent(*ci, c.c_str(), file, where + ".all.class_iou");
+    if (!v.ok()) return v.status();
+    m.class_iou.push_back(*v);
+  }
+  return m;
+}
+
+Stat StatOf(const std::vector<double>& values) {
+  Stat s;
+  double sum = 0;
+  for (double v : values) {
+    if (std::isnan(v)) continue;
+    sum += v;
+    ++s.n;
+  }
+  if (s.n == 0) return {kNan, kNan, 0};
+  s.mean = sum / s.n;
+  if (s.n < 2) {
+    s.std = kNan;
+    return s;
+  }
+  double ss = 0;
+  for (double v : values)
+    if (!std::isnan(v)) ss += (v - s.mean) * (v - s.mean);
+  s.std = std::sqrt(ss / (s.n - 1));
+  return s;
+}
+
+std::string Num(double v, const char* fmt = "%.2f") {
+  if (std::isnan(v)) return "-";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, fmt, v);
+  return buf;
+}
+
+std::string Signed(double v) { return std::isnan(v) ? "-" : Num(v, "%+.2f"); }
+
+std::string LatexEscape(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    switch (c) {
+      case '&':
+      case '%':
+      case '$':
+      case '#':
+      case '_':
+      case '{':
+      case '}':
+        out += '\\';
+        out += c;
+        break;
+      case '~':
+        out += "\\textasciitilde{}";
+        break;
+      case '^':
+        out += "\\textasciicircum{}";
+        break;
+      case '\\':
+        out += "\\textbackslash{}";
+        break;
+      default:
+        out += c;
+    }
+  }
+  return out;
+}
+
+std::string CsvField(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"') out += '"';
+    out += c;
+  }
+  return out + "\"";
+}
+
+// "mean ± std" in the format's spelling; the std left out with one run.
+std::string MeanStd(const Stat& s, ReportFormat f) {
+  if (s.n == 0) return "-";
+  std::string out = Num(s.mean);
+  if (!std::isnan(s.std)) out += (f == ReportFormat::kLatex ? " $\\pm$ " : " ± ") + Num(s.std);
+  return out;
+}
+
+// A table as header + rows of cells, rendered in each format.
+struct Table {
+  std::string title;
+  std::vector<std::string> header;
+  std::vector<std::vector<std::string>> rows;
+};
+
+std::string Render(const Table& t, ReportFormat f) {
+  std::string out;
+  if (f == ReportFormat::kMarkdown) {
+    out += "### " + t.title + "\n\n|";
+    for (const std::string& h : t.header) out += " " + h + " |";
+    out += "\n|";
+    for (size_t i = 0; i < t.header.size(); ++i) out += i == 0 ? " --- |" : " ---: |";
+    out += "\n";
+    for (const auto& row : t.rows) {
+      out += "|";
+      for (const std::string& c : row) out += " " + c + " |";
+      out += "\n";
+    }
+    return out + "\n";
+  }
+  // LaTeX.
+  out += "% " + t.title + "\n\\begin{tabular}{l" + std::string(t.header.size() - 1, 'r') +
+         "}\n\\hline\n";
+  for (size_t i = 0; i < t.header.size(); ++i) out += (i ? " & " : "") + t.header[i];
+  out += " \\\\\n\\hline\n";
+  for (const auto& row : t.rows) {
+    for (size_t i = 0; i < row.size(); ++i) out += (i ? " & " : "") + row[i];
+    out += " \\\\\n";
+  }
+  return out + "\\hline\n\\end{tabular}\n\n";
+}
+
+}  // namespace
+
+StatusOr<RunFigures> RunFromJson(const json& j, const std::string& file) {
+  if (!j.is_object()) return Bad(file, "not a JSON object");
+  RunFigures r;
+  r.file = file;
+  for (const char* key : {"method", "protocol"}) {
+    auto it = j.find(key);
+    if (it == j.end() || !it->is_string())
+      return Bad(file, std::string("'") + key + "' is missing");
+  }
+  r.method = j["method"].get<std::string>();
+  r.protocol = j["protocol"].get<std::string>();
+  if (auto it = j.find("run"); it != j.end() && it->is_string()) r.run = it->get<std::string>();
+  auto spec = j.find("spec");
+  if (spec == j.end() || !spec->is_object()) return Bad(file, "'spec' is missing");
+  r.spec = *spec;
+  auto all = j.find("all");
+  if (all == j.end() || !all->is_object() || !all->contains("class_iou") ||
+      !(*all)["class_iou"].is_object()) {
+    return Bad(file, "'all.class_iou' is missing");
+  }
+  for (const auto& [name, v] : (*all)["class_iou"].items()) r.classes.push_back(name);
+  // nlohmann orders object keys alphabetically; the spec lists the classes in label order.
+  if (auto cls = r.spec.find("classes"); cls != r.spec.end() && cls->is_array()) {
+    std::vector<std::string> ordered;
+    for (const json& c : *cls) {
+      if (!c.is_number_integer() || c.get<int>() < 0 || c.get<int>() > 16) {
+        return Bad(file, "spec.classes holds a value that is not a class 0..16");
+      }
+      ordered.emplace_back(OccupancyClassName(c.get<int>()));
+    }
+    std::set<std::string> a(ordered.begin(), ordered.end()), b(r.classes.begin(), r.classes.end());
+    if (a != b) return Bad(file, "spec.classes and all.class_iou name different classes");
+    r.classes = ordered;
+  }
+  json near = j.value("near_20m", json::object());
+  StatusOr<RunMetrics> m = MetricsFrom(*all, near, r.classes, file, "");
+  if (!m.ok()) return m.status();
+  r.all = std::move(m).value();
+  if (auto ro = j.find("rollout"); ro != j.end()) {
+    if (!ro->is_array()) return Bad(file, "'rollout' is not an array");
+    for (const json& h : *ro) {
+      if (!h.is_object() || !h.contains("horizon") || !h["horizon"].is_number_integer()) {
+        return Bad(file, "a rollout entry has no integer 'horizon'");
+      }
+      const int k = h["horizon"].get<int>();
+      StatusOr<RunMetrics> hm = MetricsFrom(h.value("all", json()), h.value("near_20m", json()),
+                                            r.classes, file, "rollout[+" + std::to_string(k) + "]");
+      if (!hm.ok()) return hm.status();
+      r.horizons.push_back(k);
+      r.rollout.push_back(std::move(hm).value());
+    }
+  }
+  return r;
+}
+
+StatusOr<Report> BuildReport(const std::vector<RunFigures>& runs, const std::string& baseline) {
+  if (runs.empty()) return Status::InvalidArgument("no runs given");
+  Report rep;
+  rep.protocol = runs.front().protocol;
+  rep.classes = runs.front().classes;
+  rep.spec_text = runs.front().spec.dump();
+  std::set<std::pair<std::string, std::string>> seen;
+  std::vector<std::string> order;
+  std::map<std::string, std::vector<const RunFigures*>> by_method;
+  std::set<int> common(runs.front().horizons.begin(), runs.front().horizons.end());
+  for (const RunFigures& r : runs) {
+    if (r.protocol != rep.protocol || r.spec.dump() != rep.spec_text) {
+      return Status::InvalidArgument(
+          r.file + ": evaluated under protocol " + r.protocol + " " + r.spec.dump() + ", but " +
+          runs.front().file + " under " + rep.protocol + " " + rep.spec_text +
+          "; runs in one table must share the protocol, classes, mask and absent rule");
+    }
+    if (!r.run.empty() && !seen.insert({r.method, r.run}).second) {
+      return Status::InvalidArgument(r.file + ": method '" + r.method + "' run '" + r.run +
+                                     "' is given twice; each run counts once");
+    }
+    if (!by_method.count(r.method)) order.push_back(r.method);
+    by_method[r.method].push_back(&r);
+    std::set<int> h(r.horizons.begin(), r.horizons.end()), keep;
+    std::set_intersection(common.begin(), common.end(), h.begin(), h.end(),
+                          std::inserter(keep, keep.begin()));
+    common = keep;
+  }
+  rep.baseline = baseline.empty() ? order.front() : baseline;
+  if (!by_method.count(rep.baseline)) {
+    std::string names;
+    for (const std::string& m : order) names += (names.empty() ? "" : ", ") + ("'" + m + "'");
+    return Status::InvalidArgument("--baseline '" + baseline + "' names no method; the runs have " +
+                                   names);
+  }
+  rep.horizons.assign(common.begin(), common.end());
+  for (const std::string& method : order) {
+    MethodRow row;
+    row.method = method;
+    const auto& rs = by_method[method];
+    for (const RunFigures* r : rs) row.runs.push_back(r->run.empty() ? r->file : r->run);
+    for (int k = 0; k < kNumHeadline; ++k) {
+      std::vector<double> v;
+      for (const RunFigures* r : rs) v.push_back(r->all.headline[k]);
+      row.headline[k] = StatOf(v);
+    }
+    for (size_t c = 0; c < rep.classes.size(); ++c) {
+      std::vector<double> v;
+      for (const RunFigures* r : rs) v.push_back(r->all.class_iou[c]);
+      row.class_iou.push_back(StatOf(v));
+    }
+    for (int h : rep.horizons) {
+      std::vector<Stat> per(kNumHeadline);
+      for (int k = 0; k < kNumHeadline; ++k) {
+        std::vector<double> v;
+        for (const RunFigures* r : rs) {
+          size_t at = std::find(r->horizons.begin(), r->horizons.end(), h) - r->horizons.begin();
+          v.push_back(r->rollout[at].headline[k]);
+        }
+        per[k] = StatOf(v);
+      }
+      row.rollout.push_back(per);
+    }
+    rep.rows.push_back(std::move(row));
+  }
+  const MethodRow& base = *std::find_if(rep.rows.begin(), rep.rows.end(), [&](const MethodRow& r) {
+    return r.method == rep.baseline;
+  });
+  for (MethodRow& row : rep.rows) {
+    for (int k = 0; k < kNumHeadline; ++k) {
+      row.delta[k] =
+          row.method == rep.baseline ? kNan : row.headline[k].mean - base.headline[k].mean;
+    }
+  }
+  return rep;
+}
+
+std::optional<ReportFormat> ReportFormatFromName(const std::string& name) {
+  if (name == "md" || name == "markdown") return ReportFormat::kMarkdown;
+  if (name == "latex" || name == "tex") return ReportFormat::kLatex;
+  if (name == "csv") return ReportFormat::kCsv;
+  return std::nullopt;
+}
+
+std::string FormatReport(const Report& r, ReportFormat f) {
+  if (f == ReportFormat::kCsv) {
+    std::string out = "table,method,metric,runs,mean,std,delta\n";
+    auto line = [&](const std::string& table, const std::string& method, const std::string& metric,
+                    const Stat& s, double delta) {
+      out += CsvField(table) + "," + CsvField(method) + "," + CsvField(metric) + "," +
+             std::to_string(s.n) + "," + (s.n ? Num(s.mean, "%.4f") : "") + "," +
+             (std::isnan(s.std) ? "" : Num(s.std, "%.4f")) + "," +
+             (std::isnan(delta) ? "" : Num(delta, "%.4f")) + "\n";
+    };
+    for (const MethodRow& row : r.rows) {
+      for (int k = 0; k < kNumHeadline; ++k) {
+        line("main", row.method, kHeadlineNames[k], row.headline[k], row.delta[k]);
+      }
+      for (size_t c = 0; c < r.classes.size(); ++c) {
+        line("per_class", row.method, r.classes[c], row.class_iou[c], kNan);
+      }
+      for (size_t h = 0; h < r.horizons.size(); ++h) {
+        for (int k = 0; k < 4; ++k) {
+          line("rollout+" + std::to_string(r.horizons[h]), row.method, kHeadlineNames[k],
+               row.rollout[h][k], kNan);
+        }
+      }
+    }
+    return out;
+  }
+  const bool tex = f == ReportFormat::kLatex;
+  auto name = [&](const std::string& m) { return tex ? LatexEscape(m) : m; };
+  std::string out;
+  if (!tex) {
+    out += "Protocol " + r.protocol + " " + r.spec_text +
+           "; mean ± sample std over runs; Δ = " + "difference of the means from " + r.baseline +
+           ".\n\n";
+  } else {
+    out += "% visa report: protocol " + r.protocol + " " + r.spec_text +
+           "; mean $\\pm$ sample std "
+           "over runs; differences from " +
+           LatexEscape(r.baseline) + "\n";
+  }
+  Table main{"Main results", {"Method", "Runs"}, {}};
+  for (int k = 0; k < kNumHeadline; ++k) main.header.push_back(kHeadlineNames[k]);
+  for (int k = 0; k < kNumHeadline; ++k) {
+    main.header.push_back((tex ? "$\\Delta$ " : "Δ ") + std::string(kHeadlineNames[k]));
+  }
+  for (const MethodRow& row : r.rows) {
+    std::vector<std::string> cells = {name(row.method), std::to_string(row.runs.size())};
+    for (int k = 0; k < kNumHeadline; ++k) cells.push_back(MeanStd(row.headline[k], f));
+    for (int k = 0; k < kNumHeadline; ++k) cells.push_back(Signed(row.delta[k]));
+    main.rows.push_back(cells);
+  }
+  Table per_class{"Per-class IoU (mean over runs)", {"Method"}, {}};
+  for (const std::string& c : r.classes) per_class.header.push_back(name(c));
+  for (const MethodRow& row : r.rows) {
+    std::vector<std::string> cells = {name(row.method)};
+    for (const Stat& s : row.class_iou) cells.push_back(Num(s.mean));
+    per_class.rows.push_back(cells);
+  }
+  out += Render(main, f) + Render(per_class, f);
+  if (!r.horizons.empty()) {
+    Table roll{"World-state rollout", {"Horizon", "Method"}, {}};
+    for (int k = 0; k < 4; ++k) roll.header.push_back(kHeadlineNames[k]);
+    for (size_t h = 0; h < r.horizons.size(); ++h) {
+      for (const MethodRow& row : r.rows) {
+        std::vector<std::string> cells = {Num(0.5 * r.horizons[h], "%.1f") + " s",
+                                          name(row.method)};
+        for (int k = 0; k < 4; ++k) cells.push_back(MeanStd(row.rollout[h][k], f));
+        roll.rows.push_back(cells);
+      }
+    }
+    out += Render(roll, f);
+  }
+  return out;
+}
+
+}  // namespace visa::trainer

@@ -1,0 +1,54 @@
+// The report of `visa stats`: the paper's diagnostic tables (storage/bank_stats.h) plus the
+// generation cost (crops/s, wall time, tokens, bank size), as aligned text or as JSON.
+//
+//   StatsReport r;  r.stats = bank.Stats().value();  ...
+//   std::cout << FormatStatsReport(r);          // for people
+//   std::cout << StatsReportToJson(r).dump(2);  // for scripts
+//
+// Thread safety: pure functions of plain values.
+#ifndef VISA_REPORT_STATS_REPORT_H_
+#define VISA_REPORT_STATS_REPORT_H_
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "core/status.h"
+#include "storage/bank.h"
+#include "storage/bank_stats.h"
+#include "visa/v1/audit_service.pb.h"
+
+namespace visa::inspect {
+
+struct GenerationCost {
+  int64_t runs = 0;
+  double wall_s = 0;          // sum over finished runs of (end - start)
+  int64_t committed = 0;      // audits committed by those runs
+  double crops_per_s = 0;     // committed / wall_s
+  int64_t prompt_tokens = 0;  // over every stored audit
+  int64_t completion_tokens = 0;
+  double mean_latency_ms = 0;  // over audits with a latency
+  int64_t bank_bytes = 0;
+  int64_t audits = 0;
+};
+
+struct StatsReport {
+  storage::BankStats stats;
+  GenerationCost cost;
+};
+
+// Reads everything a report needs from an open bank (one pass over the audits for tokens).
+StatusOr<StatsReport> BuildStatsReport(const storage::Bank& bank);
+GenerationCost CostFromRuns(const std::vector<storage::RunInfo>& runs);
+
+// The server's GetStats answer as BankStats (means are kept; the sums behind them are rebuilt
+// from mean x count, so every figure prints the same).
+storage::BankStats StatsFromProto(const v1::Stats& p);
+
+// `with_cost` false: the generation-cost section is left out (not known over --server).
+std::string FormatStatsReport(const StatsReport& r, bool with_cost = true);
+nlohmann::json StatsReportToJson(const StatsReport& r);
+
+}  // namespace visa::inspect
+
+#endif  // VISA_REPORT_STATS_REPORT_H_
