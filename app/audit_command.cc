@@ -19,7 +19,7 @@
 #include "vlm/vlm_client.h"
 #include "storage/bank.h"
 
-namespace visa::server {
+namespace visa::app {
 namespace {
 
 namespace fs = std::filesystem;
@@ -39,7 +39,7 @@ StatusOr<int64_t> EnqueueManifest(const std::string& manifest, uint32_t index, u
   cli::Progress progress("enqueue", 0);
   std::vector<storage::CropToEnqueue> batch;
   int64_t ours = 0, line_no = 0, rejected = 0;
-  const Limits limits;
+  const server::Limits limits;
   auto flush = [&]() -> Status {
     if (batch.empty()) return Status::Ok();
     StatusOr<std::vector<storage::EnqueueResult>> r = bank->Enqueue(batch, /*replace=*/false);
@@ -72,9 +72,9 @@ StatusOr<int64_t> EnqueueManifest(const std::string& manifest, uint32_t index, u
     // Only a regular file within the image limit is read, and it is checked as `visa serve`
     // checks a submitted one (server/limits.h) before it can reach the VLM.
     StatusOr<std::string> jpeg =
-        cli::ReadRegularFile((dir / crop->image_path).string(), limits.max_image_bytes);
+        fileio::ReadRegularFile((dir / crop->image_path).string(), limits.max_image_bytes);
     if (!jpeg.ok()) return jpeg.status().WithContext(manifest + ":" + std::to_string(line_no));
-    if (Status img = ValidateCropImage(*jpeg, limits, "image"); !img.ok()) {
+    if (Status img = server::ValidateCropImage(*jpeg, limits, "image"); !img.ok()) {
       ++rejected;
       std::cerr << "visa audit: " << manifest << ":" << line_no << ": crop " << crop->audit_key
                 << " rejected: " << img.message() << "\n";
@@ -165,7 +165,7 @@ int RunAudit(const cli::Args& args) {
 
   std::error_code ec;
   const bool existed = fs::exists(bank_dir, ec);
-  StatusOr<std::unique_ptr<BankLock>> lock = BankLock::Acquire(bank_dir, bank_shards > 0);
+  StatusOr<std::unique_ptr<server::BankLock>> lock = server::BankLock::Acquire(bank_dir, bank_shards > 0);
   if (!lock.ok()) return AuditFailed(lock.status().WithContext("--bank " + bank_dir));
   storage::BankOptions bo;
   bo.durability = full_sync ? storage::Durability::kFull : storage::Durability::kNormal;
@@ -224,11 +224,11 @@ int RunAudit(const cli::Args& args) {
   if (!before.ok()) return AuditFailed(before.status());
   const int64_t done_before = before->done + before->failed;
 
-  WorkerOptions wo;
+  server::WorkerOptions wo;
   wo.lease = std::chrono::seconds(lease_s);
   wo.prompt = AuditPrompt::Get().text;
   wo.prompt_version = AuditPrompt::Get().version;
-  AuditWorker worker(bank->get(), client->get(), wo);
+  server::AuditWorker worker(bank->get(), client->get(), wo);
   worker.Start();
   cli::Progress progress("audit", before->total(), done_before);
   bool interrupted = false;
@@ -250,7 +250,7 @@ int RunAudit(const cli::Args& args) {
   worker.Drain(std::chrono::seconds(30));
   (*client)->Shutdown(std::chrono::seconds(5));
   progress.Finish();
-  WorkerCounts wc = worker.counts();
+  server::WorkerCounts wc = worker.counts();
   (void)(*bank)->EndRun(*run_id, *ours, wc.committed, wc.failed);
   StatusOr<storage::StateCounts> end = (*bank)->CountsByState();
   if (end.ok()) now = *end;
@@ -264,4 +264,4 @@ int RunAudit(const cli::Args& args) {
   return 0;
 }
 
-}  // namespace visa::server
+}  // namespace visa::app

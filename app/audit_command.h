@@ -13,13 +13,13 @@
 #include "cli/command.h"
 #include "core/status.h"
 
-namespace visa::server {
+namespace visa::app {
 
 int RunAudit(const cli::Args& args);
 
 // "3/16" -> {3, 16}; INVALID_ARGUMENT unless 0 <= i < N.
 Status ParseShardSpec(const std::string& spec, uint32_t* index, uint32_t* count);
 
-}  // namespace visa::server
+}  // namespace visa::app
 
 #endif  // VISA_APP_AUDIT_COMMAND_H_

@@ -18,7 +18,7 @@
 #include "storage/bank_jsonl.h"
 #include "storage/bank_merge.h"
 
-namespace visa::storage {
+namespace visa::app {
 namespace {
 
 constexpr int kInterrupted = 130;
@@ -34,7 +34,7 @@ int Usage(const char* cmd, const std::string& what) {
 }
 
 // Parses the filter flags shared by export; returns "" or the usage error.
-std::string ParseFilter(const std::string& status, const std::string& cls, ListFilter* f) {
+std::string ParseFilter(const std::string& status, const std::string& cls, storage::ListFilter* f) {
   if (!status.empty()) {
     f->status = AuditStatusFromName(status);
     if (!f->status)
@@ -104,14 +104,14 @@ int RunExport(const cli::Args& args) {
   flags.String("status", &status, "only this status: valid, repaired, invalid or failed");
   flags.String("class", &cls, "only audits whose audited class is this one");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
-  ExportOptions o;
+  storage::ExportOptions o;
   o.filter.scene_token = scene;
   o.filter.sample_token = sample;
   if (std::string e = ParseFilter(status, cls, &o.filter); !e.empty()) return Usage("export", e);
 
-  BankOptions bo;
+  storage::BankOptions bo;
   bo.read_only = true;
-  auto bank = Bank::Open(bank_dir, bo);
+  auto bank = storage::Bank::Open(bank_dir, bo);
   if (!bank.ok()) return Fail("export", "--bank " + bank_dir + ": " + bank.status().message());
   const bool filtered =
       !scene.empty() || !sample.empty() || o.filter.status || o.filter.audited_class;
@@ -142,7 +142,7 @@ int RunExport(const cli::Args& args) {
   {
     cli::Progress progress("export", total);
     o.progress = [&progress](int64_t done) { progress.Set(done); };
-    n = ExportJsonl(**bank, out, o);
+    n = storage::ExportJsonl(**bank, out, o);
   }
   if (!to_stdout) file.close();
   if (!n.ok()) {
@@ -177,7 +177,7 @@ int RunImport(const cli::Args& args) {
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (shards < 0 || shards > 4096) return Usage("import", "--shards: must be in [1, 4096]");
   if (batch < 1) return Usage("import", "--batch: must be >= 1");
-  if (!BankExists(bank_dir) && shards == 0) {
+  if (!storage::BankExists(bank_dir) && shards == 0) {
     return Usage("import", "--bank " + bank_dir + ": no bank there; pass --shards N to create one");
   }
   auto lines = CountLines(in_path);
@@ -185,20 +185,20 @@ int RunImport(const cli::Args& args) {
   std::ifstream in(in_path, std::ios::binary);
   if (!in) return Fail("import", "--in " + in_path + ": cannot open");
   if (std::string why = NotAnExport(in_path, in); !why.empty()) return Fail("import", why);
-  BankOptions bo;
+  storage::BankOptions bo;
   bo.create_shards = static_cast<uint32_t>(shards);
-  auto bank = Bank::Open(bank_dir, bo);
+  auto bank = storage::Bank::Open(bank_dir, bo);
   if (!bank.ok()) return Fail("import", "--bank " + bank_dir + ": " + bank.status().message());
   cli::InstallInterruptHandlers();
-  ImportOptions o;
+  storage::ImportOptions o;
   o.source = in_path;
   o.batch_size = static_cast<int>(batch);
   o.should_stop = [] { return cli::InterruptRequested(); };
-  StatusOr<ImportReport> r = Status::Internal("not run");
+  StatusOr<storage::ImportReport> r = Status::Internal("not run");
   {
     cli::Progress progress("import", *lines);
     o.progress = [&progress](int64_t done) { progress.Set(done); };
-    r = ImportJsonl(**bank, in, o);
+    r = storage::ImportJsonl(**bank, in, o);
   }
   if (!r.ok()) return Ended("import", r.status());
   std::cerr << "visa import: " << r->lines << " records: " << r->put.inserted << " new, "
@@ -228,28 +228,28 @@ int RunMerge(const cli::Args& args) {
   if (inputs.empty()) return Usage("merge", "no input banks given");
   if (shards < 0 || shards > 4096) return Usage("merge", "--shards: must be in [1, 4096]");
   if (batch < 1) return Usage("merge", "--batch: must be >= 1");
-  if (!BankExists(out_dir) && shards == 0) {
+  if (!storage::BankExists(out_dir) && shards == 0) {
     return Usage("merge", "--shards: required to create the output bank " + out_dir);
   }
-  auto total = CountAuditsIn(inputs, salvage);
+  auto total = storage::CountAuditsIn(inputs, salvage);
   if (!total.ok()) return Fail("merge", total.status().message());
-  BankOptions bo;
+  storage::BankOptions bo;
   bo.create_shards = static_cast<uint32_t>(shards);
-  auto out = Bank::Open(out_dir, bo);
+  auto out = storage::Bank::Open(out_dir, bo);
   if (!out.ok()) return Fail("merge", "--out " + out_dir + ": " + out.status().message());
   cli::InstallInterruptHandlers();
-  MergeOptions o;
+  storage::MergeOptions o;
   o.batch_size = static_cast<int>(batch);
   o.salvage = salvage;
   o.should_stop = [] { return cli::InterruptRequested(); };
-  StatusOr<MergeReport> r = Status::Internal("not run");
+  StatusOr<storage::MergeReport> r = Status::Internal("not run");
   {
     cli::Progress progress("merge", *total);
     o.progress = [&progress](int64_t done) { progress.Set(done); };
-    r = MergeBanks(inputs, **out, o);
+    r = storage::MergeBanks(inputs, **out, o);
   }
   if (!r.ok()) return Ended("merge", r.status());
-  for (const MergeSourceReport& s : r->sources) {
+  for (const storage::MergeSourceReport& s : r->sources) {
     std::cerr << "  " << s.dir << " (" << s.shards << " shards): " << s.read << " read, "
               << s.inserted << " new, " << s.replaced << " won a conflict, " << s.kept_existing
               << " lost a conflict, " << s.runs << " runs\n";
@@ -276,10 +276,10 @@ int RunCheck(const cli::Args& args) {
   flags.String("bank", &bank_dir, "bank directory", /*required=*/true);
   flags.Bool("quick", &quick, "quick_check instead (skips matching indexes to the tables)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
-  BankOptions bo;
+  storage::BankOptions bo;
   bo.read_only = true;
   bo.salvage = true;  // open what can be opened, to check every shard and name every bad one
-  auto bank = Bank::Open(bank_dir, bo);
+  auto bank = storage::Bank::Open(bank_dir, bo);
   if (!bank.ok()) return Fail("check", "--bank " + bank_dir + ": " + bank.status().message());
   cli::InstallInterruptHandlers();
   const uint32_t n = (*bank)->shard_count();
@@ -314,4 +314,4 @@ int RunCheck(const cli::Args& args) {
   return 0;
 }
 
-}  // namespace visa::storage
+}  // namespace visa::app

@@ -15,13 +15,13 @@
 
 #include "cli/command.h"
 
-namespace visa::storage {
+namespace visa::app {
 
 int RunExport(const cli::Args& args);
 int RunImport(const cli::Args& args);
 int RunMerge(const cli::Args& args);
 int RunCheck(const cli::Args& args);
 
-}  // namespace visa::storage
+}  // namespace visa::app
 
 #endif  // VISA_APP_BANK_COMMANDS_H_

@@ -11,7 +11,7 @@
 #include "core/prompt.h"
 #include "core/record_json.h"
 
-namespace visa::cli {
+namespace visa::app {
 namespace {
 
 using nlohmann::json;
@@ -78,7 +78,7 @@ Status ParseLine(const std::string& line, const std::string& default_finish, Inp
 }  // namespace
 
 int RunCanonicalize(const Args& args) {
-  FlagSet flags(
+  cli::FlagSet flags(
       "visa canonicalize",
       "Reads a raw VLM answer on stdin and prints its canonical audit, status, repairs and error "
       "as JSON (the rules of docs/canonicalization.md). With --jsonl, reads one JSON object per "
@@ -146,4 +146,4 @@ int RunCanonicalize(const Args& args) {
   return bad > 0 ? 1 : 0;
 }
 
-}  // namespace visa::cli
+}  // namespace visa::app

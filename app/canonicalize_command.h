@@ -15,10 +15,10 @@
 
 #include "cli/command.h"
 
-namespace visa::cli {
+namespace visa::app {
 
-int RunCanonicalize(const Args& args);
+int RunCanonicalize(const cli::Args& args);
 
-}  // namespace visa::cli
+}  // namespace visa::app
 
 #endif  // VISA_APP_CANONICALIZE_COMMAND_H_

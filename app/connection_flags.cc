@@ -1,6 +1,6 @@
 #include "app/connection_flags.h"
 
-namespace visa::client {
+namespace visa::app {
 
 void ConnectionFlags::Register(cli::FlagSet* flags) {
   flags->String("server", &server, "audit server host:port");
@@ -36,4 +36,4 @@ StatusOr<std::unique_ptr<AuditClient>> ConnectionFlags::Connect() const {
   return AuditClient::Connect(o);
 }
 
-}  // namespace visa::client
+}  // namespace visa::app

@@ -16,7 +16,7 @@
 #include "client/audit_client.h"
 #include "cli/flags.h"
 
-namespace visa::client {
+namespace visa::app {
 
 struct ConnectionFlags {
   std::string server = "127.0.0.1:50051";
@@ -25,9 +25,9 @@ struct ConnectionFlags {
   double timeout_s = 30;
 
   void Register(cli::FlagSet* flags);
-  StatusOr<std::unique_ptr<AuditClient>> Connect() const;
+  StatusOr<std::unique_ptr<client::AuditClient>> Connect() const;
 };
 
-}  // namespace visa::client
+}  // namespace visa::app
 
 #endif  // VISA_APP_CONNECTION_FLAGS_H_

@@ -13,7 +13,7 @@
 #include "cli/flags.h"
 #include "core/record_json.h"
 
-namespace visa::demo {
+namespace visa::app {
 namespace {
 
 namespace fs = std::filesystem;
@@ -261,4 +261,4 @@ int RunDemo(const cli::Args& args) {
   return 0;
 }
 
-}  // namespace visa::demo
+}  // namespace visa::app

@@ -10,10 +10,10 @@
 
 #include "cli/command.h"
 
-namespace visa::demo {
+namespace visa::app {
 
 int RunDemo(const cli::Args& args);
 
-}  // namespace visa::demo
+}  // namespace visa::app
 
 #endif  // VISA_APP_DEMO_COMMAND_H_

@@ -19,23 +19,23 @@
 #include "trainer/occupancy_metrics.h"
 #include "trainer/rollout.h"
 
-namespace visa::trainer {
+namespace visa::app {
 namespace {
 
 namespace fs = std::filesystem;
 
 // Ground truth in Occ3D's layout (gts/<scene>/<sample token>/labels.npz, with masks) for the
 // occworld and occ3d protocols; SurroundOcc's (<LIDAR_TOP file>.npy, no masks) otherwise.
-bool Occ3dLayout(Protocol p) { return p != Protocol::kSurroundOcc; }
+bool Occ3dLayout(trainer::Protocol p) { return p != trainer::Protocol::kSurroundOcc; }
 
 // A prediction: .npz with 'semantics', or .npy dense (200,200,16) or sparse (N,4).
 StatusOr<std::vector<uint8_t>> ReadPrediction(const fs::path& path, const GridSpec& grid) {
   if (path.extension() == ".npz") {
-    StatusOr<Occ3dLabels> l = ReadOcc3dLabels(path.string(), /*require_masks=*/false);
+    StatusOr<trainer::Occ3dLabels> l = trainer::ReadOcc3dLabels(path.string(), /*require_masks=*/false);
     if (!l.ok()) return l.status();
     return std::move(l->semantics);
   }
-  return ReadSurroundOccLabels(path.string(), grid);
+  return trainer::ReadSurroundOccLabels(path.string(), grid);
 }
 
 // The prediction file for a ground-truth file: the same relative path, or the same with the
@@ -54,18 +54,18 @@ struct GroundTruth {
   std::vector<uint8_t> labels, mask;
 };
 
-StatusOr<GroundTruth> ReadGroundTruth(const fs::path& path, const EvalSpec& spec,
+StatusOr<GroundTruth> ReadGroundTruth(const fs::path& path, const trainer::EvalSpec& spec,
                                       const GridSpec& grid) {
   GroundTruth g;
   if (Occ3dLayout(spec.protocol)) {
-    StatusOr<Occ3dLabels> l = ReadOcc3dLabels(path.string());
+    StatusOr<trainer::Occ3dLabels> l = trainer::ReadOcc3dLabels(path.string());
     if (!l.ok()) return l.status();
     g.labels = std::move(l->semantics);
-    if (spec.mask == EvalMask::kCamera) g.mask = std::move(l->mask_camera);
-    if (spec.mask == EvalMask::kLidar) g.mask = std::move(l->mask_lidar);
+    if (spec.mask == trainer::EvalMask::kCamera) g.mask = std::move(l->mask_camera);
+    if (spec.mask == trainer::EvalMask::kLidar) g.mask = std::move(l->mask_lidar);
     return g;
   }
-  StatusOr<std::vector<uint8_t>> l = ReadSurroundOccLabels(path.string(), grid);
+  StatusOr<std::vector<uint8_t>> l = trainer::ReadSurroundOccLabels(path.string(), grid);
   if (!l.ok()) return l.status();
   g.labels = std::move(l).value();
   return g;
@@ -77,7 +77,7 @@ class GroundTruthCache {
  public:
   explicit GroundTruthCache(size_t capacity) : capacity_(capacity) {}
 
-  StatusOr<const GroundTruth*> Get(const fs::path& path, const EvalSpec& spec,
+  StatusOr<const GroundTruth*> Get(const fs::path& path, const trainer::EvalSpec& spec,
                                    const GridSpec& grid) {
     for (const auto& [p, g] : entries_) {
       if (p == path) return g.get();
@@ -103,7 +103,7 @@ struct FramePair {
 // Rollout results of one horizon.
 struct HorizonResult {
   int horizon = 0;
-  OccupancyMetrics metrics;
+  trainer::OccupancyMetrics metrics;
   int64_t skipped_end = 0;       // no sample t+k in the scene
   int64_t skipped_no_label = 0;  // sample t+k has no ground-truth file under --gt
 };
@@ -194,15 +194,15 @@ int RunEval(const cli::Args& args) {
                "(default: next to --json, else rollout.png)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
 
-  std::optional<Protocol> protocol = ProtocolFromName(protocol_name);
+  std::optional<trainer::Protocol> protocol = trainer::ProtocolFromName(protocol_name);
   if (!protocol) {
     std::cerr << "visa eval: --protocol: expected occworld, occ3d or surroundocc, got '"
               << protocol_name << "'\n";
     return 2;
   }
-  EvalSpec spec = SpecFor(*protocol);
+  trainer::EvalSpec spec = trainer::SpecFor(*protocol);
   if (!classes_text.empty()) {
-    StatusOr<std::vector<int>> c = ParseClassList(classes_text);
+    StatusOr<std::vector<int>> c = trainer::ParseClassList(classes_text);
     if (!c.ok()) {
       std::cerr << "visa eval: --classes: " << c.status().message() << "\n";
       return 2;
@@ -210,7 +210,7 @@ int RunEval(const cli::Args& args) {
     spec.miou_classes = std::move(c).value();
   }
   if (!mask_name.empty()) {
-    std::optional<EvalMask> m = EvalMaskFromName(mask_name);
+    std::optional<trainer::EvalMask> m = trainer::EvalMaskFromName(mask_name);
     if (!m) {
       std::cerr << "visa eval: --mask: expected none, camera or lidar, got '" << mask_name << "'\n";
       return 2;
@@ -218,15 +218,15 @@ int RunEval(const cli::Args& args) {
     spec.mask = *m;
   }
   if (!absent_name.empty()) {
-    std::optional<AbsentClass> a = AbsentClassFromName(absent_name);
+    std::optional<trainer::AbsentClass> a = trainer::AbsentClassFromName(absent_name);
     if (!a) {
       std::cerr << "visa eval: --absent: expected skip or full, got '" << absent_name << "'\n";
       return 2;
     }
     spec.absent = *a;
   }
-  if (!Occ3dLayout(*protocol) && spec.mask != EvalMask::kNone) {
-    std::cerr << "visa eval: --mask " << EvalMaskName(spec.mask)
+  if (!Occ3dLayout(*protocol) && spec.mask != trainer::EvalMask::kNone) {
+    std::cerr << "visa eval: --mask " << trainer::EvalMaskName(spec.mask)
               << ": SurroundOcc labels carry no camera or lidar mask; use --mask none, or an "
                  "Occ3D protocol (occworld, occ3d) for Occ3D labels\n";
     return 2;
@@ -270,7 +270,7 @@ int RunEval(const cli::Args& args) {
   if (gts.empty()) {
     std::cerr << "visa eval: --gt " << gt << ": no "
               << (Occ3dLayout(*protocol) ? "labels.npz" : ".npy") << " files found (protocol "
-              << ProtocolName(*protocol) << " reads "
+              << trainer::ProtocolName(*protocol) << " reads "
               << (Occ3dLayout(*protocol) ? "Occ3D gts/<scene>/<sample>/labels.npz"
                                          : "SurroundOcc <LIDAR_TOP file>.npy")
               << ")\n";
@@ -337,9 +337,9 @@ int RunEval(const cli::Args& args) {
   for (const auto& [rel, s] : sample_of) gt_of_sample[s] = rel;
 
   cli::InstallInterruptHandlers();
-  OccupancyEvaluator eval(spec, grid);
+  trainer::OccupancyEvaluator eval(spec, grid);
   std::vector<HorizonResult> rollout(horizons.size());
-  std::vector<OccupancyEvaluator> rollout_eval;
+  std::vector<trainer::OccupancyEvaluator> rollout_eval;
   for (size_t h = 0; h < horizons.size(); ++h) {
     rollout[h].horizon = horizons[h];
     rollout_eval.emplace_back(spec, grid);
@@ -364,7 +364,7 @@ int RunEval(const cli::Args& args) {
       return fail(pair.pred.string() + ": ", s);
     }
     for (size_t h = 0; h < horizons.size() && pair.sample >= 0; ++h) {
-      const int target = SampleAfter(*dataset, pair.sample, horizons[h]);
+      const int target = trainer::SampleAfter(*dataset, pair.sample, horizons[h]);
       if (target < 0) {
         ++rollout[h].skipped_end;
         continue;
@@ -374,13 +374,13 @@ int RunEval(const cli::Args& args) {
         ++rollout[h].skipped_no_label;
         continue;
       }
-      StatusOr<nuscenes::Pose> from = GridPoseAt(*dataset, pair.sample, grid.frame);
-      StatusOr<nuscenes::Pose> to = GridPoseAt(*dataset, target, grid.frame);
+      StatusOr<nuscenes::Pose> from = trainer::GridPoseAt(*dataset, pair.sample, grid.frame);
+      StatusOr<nuscenes::Pose> to = trainer::GridPoseAt(*dataset, target, grid.frame);
       if (!from.ok()) return fail("--rollout: ", from.status());
       if (!to.ok()) return fail("--rollout: ", to.status());
       StatusOr<const GroundTruth*> future = cache.Get(fs::path(gt) / it->second, spec, grid);
       if (!future.ok()) return fail("", future.status());
-      WarpedGrid w = WarpToFrame(*p, grid, TargetToSource(*to, *from));
+      trainer::WarpedGrid w = trainer::WarpToFrame(*p, grid, trainer::TargetToSource(*to, *from));
       if (Status s = rollout_eval[h].Add((*future)->labels, w.labels, (*future)->mask, w.scored);
           !s.ok()) {
         return fail(pair.pred.string() + ": ", s);
@@ -389,7 +389,7 @@ int RunEval(const cli::Args& args) {
     progress.Add(1);
   }
   progress.Finish();
-  OccupancyMetrics m = eval.Result();
+  trainer::OccupancyMetrics m = eval.Result();
   if (interrupted) {
     std::cout << "interrupted: metrics over the first " << m.frames << " of " << pairs.size()
               << " frames\n";
@@ -400,7 +400,7 @@ int RunEval(const cli::Args& args) {
     return 1;
   }
   if (!missing.empty()) std::cout << "skipped " << missing.size() << " frames without prediction\n";
-  std::cout << FormatMetricsTable(m, method);
+  std::cout << trainer::FormatMetricsTable(m, method);
 
   nlohmann::json rollout_json = nlohmann::json::array();
   for (size_t h = 0; h < horizons.size(); ++h) {
@@ -416,8 +416,8 @@ int RunEval(const cli::Args& args) {
                 << " key frames of its scene's end, or t+" << r.horizon << " has no labels)\n";
       continue;
     }
-    std::cout << FormatMetricsTable(r.metrics, method);
-    nlohmann::json j = MetricsToJson(r.metrics, method, run);
+    std::cout << trainer::FormatMetricsTable(r.metrics, method);
+    nlohmann::json j = trainer::MetricsToJson(r.metrics, method, run);
     rollout_json.push_back({{"horizon", r.horizon},
                             {"seconds", 0.5 * r.horizon},
                             {"frames", r.metrics.frames},
@@ -428,7 +428,7 @@ int RunEval(const cli::Args& args) {
   }
   if (!horizons.empty()) {
     std::vector<double> x;
-    std::vector<PlotPanel> panels = {{"IoU (%)", {{method, {}}}},
+    std::vector<report::PlotPanel> panels = {{"IoU (%)", {{method, {}}}},
                                      {"mIoU (%)", {{method, {}}}},
                                      {"object mIoU (%)", {{method, {}}}},
                                      {"rare mIoU (%)", {{method, {}}}}};
@@ -445,13 +445,13 @@ int RunEval(const cli::Args& args) {
       plot_out = json_out.empty() ? "rollout.png"
                                   : fs::path(json_out).replace_extension(".rollout.png").string();
     }
-    if (Status s = WriteLinePlots(plot_out, "horizon (s)", x, panels); !s.ok()) {
+    if (Status s = report::WriteLinePlots(plot_out, "horizon (s)", x, panels); !s.ok()) {
       return fail("--plot: ", s);
     }
     std::cout << "rollout plot: " << plot_out << "\n";
   }
   if (!json_out.empty()) {
-    nlohmann::json j = MetricsToJson(m, method, run);
+    nlohmann::json j = trainer::MetricsToJson(m, method, run);
     if (!horizons.empty()) j["rollout"] = rollout_json;
     std::ofstream f(json_out, std::ios::trunc);
     f << j.dump(2) << "\n";
@@ -464,4 +464,4 @@ int RunEval(const cli::Args& args) {
   return interrupted ? 130 : 0;
 }
 
-}  // namespace visa::trainer
+}  // namespace visa::app

@@ -11,7 +11,7 @@
 #include "nuscenes/reader.h"
 #include "nuscenes/splits.h"
 
-namespace visa::extract {
+namespace visa::app {
 namespace {
 
 namespace fs = std::filesystem;
@@ -106,13 +106,13 @@ int RunExtract(const cli::Args& args) {
   so.view.occlusion_threshold = occlusion;
   std::vector<nuscenes::PlannedCrop> plan = nuscenes::PlanCrops(**ds, so);
 
-  ExtractOptions eo;
+  extract::ExtractOptions eo;
   eo.out = out;
   eo.threads = static_cast<int>(threads);
   eo.jpeg_quality = static_cast<int>(quality);
   eo.interrupted = [] { return cli::InterruptRequested(); };
   cli::Progress progress("extract", static_cast<int64_t>(plan.size()));
-  StatusOr<ExtractStats> st = ExtractCrops(**ds, plan, eo, &progress);
+  StatusOr<extract::ExtractStats> st = extract::ExtractCrops(**ds, plan, eo, &progress);
   progress.Finish();
   if (!st.ok()) return fail(st.status().message() + " (rerun to resume)");
   for (const std::string& w : st->warnings) std::cerr << "extract: warning: " << w << "\n";
@@ -131,4 +131,4 @@ int RunExtract(const cli::Args& args) {
   return 0;
 }
 
-}  // namespace visa::extract
+}  // namespace visa::app

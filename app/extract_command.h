@@ -11,10 +11,10 @@
 
 #include "cli/command.h"
 
-namespace visa::extract {
+namespace visa::app {
 
 int RunExtract(const cli::Args& args);
 
-}  // namespace visa::extract
+}  // namespace visa::app
 
 #endif  // VISA_APP_EXTRACT_COMMAND_H_

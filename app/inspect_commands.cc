@@ -14,7 +14,7 @@
 #include "core/suggest.h"
 #include "storage/bank.h"
 
-namespace visa::inspect {
+namespace visa::app {
 namespace {
 
 StatusOr<std::unique_ptr<storage::Bank>> OpenReadOnly(const std::string& dir) {
@@ -100,7 +100,7 @@ int RunStats(const cli::Args& args) {
                      "visa stats --bank bank/ --json");
   std::string bank_dir;
   bool json = false;
-  client::ConnectionFlags conn;
+  app::ConnectionFlags conn;
   flags.String("bank", &bank_dir, "bank directory");
   conn.Register(&flags);
   flags.Bool("json", &json, "print JSON for scripts instead of aligned text");
@@ -109,12 +109,12 @@ int RunStats(const cli::Args& args) {
     std::cerr << "visa stats: give --bank DIR or --server ADDR, not both\n";
     return 2;
   }
-  StatsReport report;
+  report::StatsReport report;
   bool with_cost = true;
   if (!bank_dir.empty()) {
     auto bank = OpenReadOnly(bank_dir);
     if (!bank.ok()) return Fail("visa stats", bank.status());
-    StatusOr<StatsReport> r = BuildStatsReport(**bank);
+    StatusOr<report::StatsReport> r = report::BuildStatsReport(**bank);
     if (!r.ok()) return Fail("visa stats", r.status());
     report = *r;
   } else {
@@ -122,15 +122,15 @@ int RunStats(const cli::Args& args) {
     if (!c.ok()) return Fail("visa stats", c.status());
     StatusOr<v1::Stats> p = (*c)->GetStats();
     if (!p.ok()) return Fail("visa stats", p.status().WithContext("--server " + conn.server));
-    report.stats = StatsFromProto(*p);
+    report.stats = report::StatsFromProto(*p);
     with_cost = false;
   }
   if (json) {
-    nlohmann::json j = StatsReportToJson(report);
+    nlohmann::json j = report::StatsReportToJson(report);
     if (!with_cost) j.erase("generation_cost");
     std::cout << j.dump(2) << "\n";
   } else {
-    std::cout << FormatStatsReport(report, with_cost);
+    std::cout << report::FormatStatsReport(report, with_cost);
   }
   return 0;
 }
@@ -144,7 +144,7 @@ int RunGet(const cli::Args& args) {
   std::string bank_dir;
   bool json = false;
   std::vector<std::string> keys;
-  client::ConnectionFlags conn;
+  app::ConnectionFlags conn;
   flags.String("bank", &bank_dir, "bank directory");
   conn.Register(&flags);
   flags.Bool("json", &json, "print the audit record as JSON");
@@ -192,7 +192,7 @@ int RunGallery(const cli::Args& args) {
   flags.Bool("disagree", &disagree, "only audits whose teacher class differs from the annotation");
   flags.Int("max", &max_crops, "at most this many crops (disagreements and invalid first)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
-  gallery::GalleryOptions o;
+  report::GalleryOptions o;
   o.get_command = "--bank " + bank_dir;
   o.disagree_only = disagree;
   o.max_crops = static_cast<int>(std::min<int64_t>(max_crops, 100000));
@@ -228,7 +228,7 @@ int RunGallery(const cli::Args& args) {
   if (!s.ok()) return Fail("visa gallery", s);
   const std::filesystem::path root = std::filesystem::weakly_canonical(crops_dir);
   std::string first_missing;  // the first crop file looked for and not found
-  gallery::CropLoader loader = [&root,
+  report::CropLoader loader = [&root,
                                 &first_missing](const AuditRecord& r) -> StatusOr<std::string> {
     std::filesystem::path p = std::filesystem::weakly_canonical(root / r.crop.image_path);
     // A path from the bank never leaves the crops directory.
@@ -245,7 +245,7 @@ int RunGallery(const cli::Args& args) {
     bytes << f.rdbuf();
     return bytes.str();
   };
-  StatusOr<gallery::GallerySummary> sum = gallery::WriteGallery(records, loader, out_dir, o);
+  StatusOr<report::GallerySummary> sum = report::WriteGallery(records, loader, out_dir, o);
   if (!sum.ok()) return Fail("visa gallery", sum.status());
   if (sum->shown > 0 && sum->missing_images == sum->shown) {
     std::cerr << "visa gallery: none of the " << sum->shown << " crops shown has an image under "
@@ -262,4 +262,4 @@ int RunGallery(const cli::Args& args) {
   return 0;
 }
 
-}  // namespace visa::inspect
+}  // namespace visa::app

@@ -5,12 +5,12 @@
 
 #include "cli/command.h"
 
-namespace visa::inspect {
+namespace visa::app {
 
 int RunStats(const cli::Args& args);
 int RunGet(const cli::Args& args);
 int RunGallery(const cli::Args& args);
 
-}  // namespace visa::inspect
+}  // namespace visa::app
 
 #endif  // VISA_APP_INSPECT_COMMANDS_H_

@@ -6,7 +6,7 @@
 #include "app/trainer_commands.h"
 #include "trainer/loss_json.h"
 
-namespace visa::trainer {
+namespace visa::app {
 
 int RunLoss(const cli::Args& args) {
   cli::FlagSet flags("visa loss",
@@ -38,7 +38,7 @@ int RunLoss(const cli::Args& args) {
     std::cerr << "visa loss: --input " << input << ": not valid JSON\n";
     return 1;
   }
-  StatusOr<nlohmann::json> out = ComputeLossJson(j);
+  StatusOr<nlohmann::json> out = trainer::ComputeLossJson(j);
   if (!out.ok()) {
     std::cerr << "visa loss: " << input << ": " << out.status().message() << "\n";
     return 1;
@@ -61,4 +61,4 @@ int RunLoss(const cli::Args& args) {
   return 0;
 }
 
-}  // namespace visa::trainer
+}  // namespace visa::app

@@ -12,7 +12,7 @@
 #include <iostream>
 #include <thread>
 
-namespace visa::demo {
+namespace visa::app {
 namespace {
 
 int DecodeStatus(int status) {
@@ -136,4 +136,4 @@ StatusOr<int> WaitForPortFile(const std::string& path, std::chrono::milliseconds
                                   std::to_string(timeout.count()) + " ms");
 }
 
-}  // namespace visa::demo
+}  // namespace visa::app

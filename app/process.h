@@ -17,7 +17,7 @@
 
 #include "core/status.h"
 
-namespace visa::demo {
+namespace visa::app {
 
 class Process {
  public:
@@ -52,6 +52,6 @@ Status RunToCompletion(const std::vector<std::string>& argv);
 StatusOr<int> WaitForPortFile(const std::string& path, std::chrono::milliseconds timeout,
                               Process* process);
 
-}  // namespace visa::demo
+}  // namespace visa::app
 
 #endif  // VISA_APP_PROCESS_H_

@@ -6,7 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 
-namespace visa::demo {
+namespace visa::app {
 namespace {
 
 TEST(ProcessTest, PortFileIsReadAndTerminateEndsTheChild) {
@@ -38,4 +38,4 @@ TEST(ProcessTest, DeadChildAndMissingBinaryAreReported) {
 }
 
 }  // namespace
-}  // namespace visa::demo
+}  // namespace visa::app

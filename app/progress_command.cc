@@ -8,7 +8,7 @@
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
 
-namespace visa::client {
+namespace visa::app {
 
 std::string FormatProgress(const v1::Progress& p) {
   std::ostringstream o;
@@ -91,4 +91,4 @@ int RunProgress(const cli::Args& args) {
   return cli::InterruptRequested() ? 130 : 0;
 }
 
-}  // namespace visa::client
+}  // namespace visa::app

@@ -6,7 +6,7 @@
 #include "cli/command.h"
 #include "visa/v1/audit_service.pb.h"
 
-namespace visa::client {
+namespace visa::app {
 
 // `visa progress --server ADDR`: a live bar of the server's queue (done + failed of all crops,
 // rate, ETA) until nothing is pending or leased (or Ctrl-C); --once prints the figures once.
@@ -15,6 +15,6 @@ int RunProgress(const cli::Args& args);
 // One line of figures, for --once and the final line.
 std::string FormatProgress(const v1::Progress& p);
 
-}  // namespace visa::client
+}  // namespace visa::app
 
 #endif  // VISA_APP_PROGRESS_COMMAND_H_

@@ -7,7 +7,7 @@
 #include "app/trainer_commands.h"
 #include "report/run_report.h"
 
-namespace visa::trainer {
+namespace visa::app {
 
 int RunReport(const cli::Args& args) {
   cli::FlagSet flags(
@@ -30,7 +30,7 @@ int RunReport(const cli::Args& args) {
   flags.String("format", &format_name, "md, latex or csv");
   flags.String("out", &out, "write to this file instead of standard output");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
-  std::optional<ReportFormat> format = ReportFormatFromName(format_name);
+  std::optional<report::ReportFormat> format = report::ReportFormatFromName(format_name);
   if (!format) {
     std::cerr << "visa report: --format: expected md, latex or csv, got '" << format_name << "'\n";
     return 2;
@@ -40,7 +40,7 @@ int RunReport(const cli::Args& args) {
                  "visa report runs/*.json\n";
     return 2;
   }
-  std::vector<RunFigures> runs;
+  std::vector<report::RunFigures> runs;
   for (const std::string& f : files) {
     std::ifstream in(f);
     if (!in) {
@@ -53,19 +53,19 @@ int RunReport(const cli::Args& args) {
                 << "--json`)\n";
       return 1;
     }
-    StatusOr<RunFigures> r = RunFromJson(j, f);
+    StatusOr<report::RunFigures> r = report::RunFromJson(j, f);
     if (!r.ok()) {
       std::cerr << "visa report: " << r.status().message() << "\n";
       return 1;
     }
     runs.push_back(std::move(r).value());
   }
-  StatusOr<Report> rep = BuildReport(runs, baseline);
+  StatusOr<report::Report> rep = report::BuildReport(runs, baseline);
   if (!rep.ok()) {
     std::cerr << "visa report: " << rep.status().message() << "\n";
     return 1;
   }
-  const std::string text = FormatReport(*rep, *format);
+  const std::string text = report::FormatReport(*rep, *format);
   if (out.empty()) {
     std::cout << text;
     return 0;
@@ -81,4 +81,4 @@ int RunReport(const cli::Args& args) {
   return 0;
 }
 
-}  // namespace visa::trainer
+}  // namespace visa::app

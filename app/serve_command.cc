@@ -21,27 +21,27 @@
 #include "server/serve_config.h"
 #include "vlm/vlm_client.h"
 
-namespace visa::server {
+namespace visa::app {
 namespace {
 
 // Registers every option as a flag writing into *flag_cfg (vectors into *lists).
-void RegisterOptionFlags(cli::FlagSet* flags, ServeConfig* flag_cfg,
+void RegisterOptionFlags(cli::FlagSet* flags, server::ServeConfig* flag_cfg,
                          std::map<std::string, std::string>* lists) {
-  for (const ServeOption& o : ServeOptions()) {
-    std::string name = FlagNameOf(o.key);
+  for (const server::ServeOption& o : server::ServeOptions()) {
+    std::string name = server::FlagNameOf(o.key);
     std::string help = std::string(o.help) + " [" + o.key + "]";
     std::visit(
         [&](auto m) {
           using M = decltype(m);
-          if constexpr (std::is_same_v<M, std::string ServeConfig::*>) {
+          if constexpr (std::is_same_v<M, std::string server::ServeConfig::*>) {
             flags->String(name, &(flag_cfg->*m), help);
-          } else if constexpr (std::is_same_v<M, int64_t ServeConfig::*>) {
+          } else if constexpr (std::is_same_v<M, int64_t server::ServeConfig::*>) {
             flags->Int(name, &(flag_cfg->*m), help);
           } else if constexpr (std::is_same_v<M, int64_t Limits::*>) {
             flags->Int(name, &(flag_cfg->limits.*m), help);
-          } else if constexpr (std::is_same_v<M, double ServeConfig::*>) {
+          } else if constexpr (std::is_same_v<M, double server::ServeConfig::*>) {
             flags->Double(name, &(flag_cfg->*m), help);
-          } else if constexpr (std::is_same_v<M, bool ServeConfig::*>) {
+          } else if constexpr (std::is_same_v<M, bool server::ServeConfig::*>) {
             flags->Bool(name, &(flag_cfg->*m), help);
           } else {
             flags->String(name, &(*lists)[o.key], help + " (comma-separated)");
@@ -52,16 +52,16 @@ void RegisterOptionFlags(cli::FlagSet* flags, ServeConfig* flag_cfg,
 }
 
 // Copies the options given as flags from flag_cfg into *cfg.
-void ApplyGivenFlags(const cli::FlagSet& flags, const ServeConfig& flag_cfg,
-                     const std::map<std::string, std::string>& lists, ServeConfig* cfg) {
-  for (const ServeOption& o : ServeOptions()) {
-    if (!flags.Given(FlagNameOf(o.key))) continue;
+void ApplyGivenFlags(const cli::FlagSet& flags, const server::ServeConfig& flag_cfg,
+                     const std::map<std::string, std::string>& lists, server::ServeConfig* cfg) {
+  for (const server::ServeOption& o : server::ServeOptions()) {
+    if (!flags.Given(server::FlagNameOf(o.key))) continue;
     std::visit(
         [&](auto m) {
           using M = decltype(m);
           if constexpr (std::is_same_v<M, int64_t Limits::*>) {
             cfg->limits.*m = flag_cfg.limits.*m;
-          } else if constexpr (std::is_same_v<M, std::vector<std::string> ServeConfig::*>) {
+          } else if constexpr (std::is_same_v<M, std::vector<std::string> server::ServeConfig::*>) {
             cfg->*m = cli::SplitList(lists.at(o.key));
           } else {
             cfg->*m = flag_cfg.*m;
@@ -71,7 +71,7 @@ void ApplyGivenFlags(const cli::FlagSet& flags, const ServeConfig& flag_cfg,
   }
 }
 
-Status LoadTokens(const ServeConfig& c, TokenTable* t) {
+Status LoadTokens(const server::ServeConfig& c, TokenTable* t) {
   t->set_allow_unauthenticated(c.allow_unauthenticated);
   if (!c.reader_tokens_file.empty()) {
     VISA_RETURN_IF_ERROR(
@@ -88,7 +88,7 @@ Status LoadTokens(const ServeConfig& c, TokenTable* t) {
   return Status::Ok();
 }
 
-vlm::VlmClientOptions VlmOptionsOf(const ServeConfig& c) {
+vlm::VlmClientOptions VlmOptionsOf(const server::ServeConfig& c) {
   vlm::VlmClientOptions o;
   for (const std::string& url : c.endpoints) {
     o.endpoints.push_back({url, static_cast<int>(c.max_in_flight)});
@@ -104,13 +104,13 @@ vlm::VlmClientOptions VlmOptionsOf(const ServeConfig& c) {
   o.open_unreachable_at_start = true;
   o.max_response_bytes = c.max_response_bytes;
   o.log = [](std::string_view line) {
-    Log(LogLevel::kWarn, "vlm.event", {{"message", std::string(line)}});
+    server::Log(server::LogLevel::kWarn, "vlm.event", {{"message", std::string(line)}});
   };
   return o;
 }
 
 int Fail(const Status& s) {
-  Log(LogLevel::kError, "serve.failed", {{"error", s.ToString()}});
+  server::Log(server::LogLevel::kError, "serve.failed", {{"error", s.ToString()}});
   std::cerr << "visa serve: " << s.message() << "\n";
   return 1;
 }
@@ -126,35 +126,35 @@ int RunServe(const cli::Args& args) {
       "visa serve --config visa.toml --bank-dir bank/ --vlm-endpoints http://127.0.0.1:8000/v1");
   std::string config_path;
   flags.String("config", &config_path, "TOML configuration file (docs/service.md)");
-  ServeConfig flag_cfg;
+  server::ServeConfig flag_cfg;
   std::map<std::string, std::string> lists;
   RegisterOptionFlags(&flags, &flag_cfg, &lists);
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
 
-  ServeConfig cfg;
+  server::ServeConfig cfg;
   if (!config_path.empty()) {
-    Status s = LoadServeConfigFile(config_path, &cfg);
+    Status s = server::LoadServeConfigFile(config_path, &cfg);
     if (!s.ok()) {
       std::cerr << "visa serve: --config: " << s.message() << "\n";
       return 2;
     }
   }
   ApplyGivenFlags(flags, flag_cfg, lists, &cfg);
-  if (Status s = ValidateServeConfig(cfg); !s.ok()) {
+  if (Status s = server::ValidateServeConfig(cfg); !s.ok()) {
     std::cerr << "visa serve: " << s.message() << "\n";
     return 2;
   }
-  std::optional<LogLevel> level = LogLevelFromName(cfg.log_level);
+  std::optional<server::LogLevel> level = server::LogLevelFromName(cfg.log_level);
   if (!level) {
     std::cerr << "visa serve: server.log_level: expected debug, info, warn or error\n";
     return 2;
   }
-  SetLogLevel(*level);
+  server::SetLogLevel(*level);
 
   TokenTable tokens;
   if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return Fail(s);
   if (tokens.allow_unauthenticated()) {
-    Log(LogLevel::kWarn, "serve.unauthenticated", {{"note", "every caller is admin"}});
+    server::Log(server::LogLevel::kWarn, "serve.unauthenticated", {{"note", "every caller is admin"}});
   }
 
   // The VLM endpoints are checked first (GET /models): a wrong URL leaves no bank behind.
@@ -168,9 +168,9 @@ int RunServe(const cli::Args& args) {
   }
 
   // A writer holds the bank's lock for its life; a read-only server takes none.
-  std::unique_ptr<BankLock> lock;
+  std::unique_ptr<server::BankLock> lock;
   if (!cfg.read_only) {
-    StatusOr<std::unique_ptr<BankLock>> l = BankLock::Acquire(cfg.bank_dir, cfg.shards > 0);
+    StatusOr<std::unique_ptr<server::BankLock>> l = server::BankLock::Acquire(cfg.bank_dir, cfg.shards > 0);
     if (!l.ok()) return Fail(l.status().WithContext("bank.dir"));
     lock = std::move(l).value();
   }
@@ -201,7 +201,7 @@ int RunServe(const cli::Args& args) {
   }
   StatusOr<storage::StateCounts> counts = (*bank)->CountsByState();
   if (counts.ok()) {
-    Log(LogLevel::kInfo, "bank.open",
+    server::Log(server::LogLevel::kInfo, "bank.open",
         {{"dir", cfg.bank_dir},
          {"shards", std::to_string((*bank)->shard_count())},
          {"bank_id", (*bank)->bank_id()},
@@ -214,26 +214,26 @@ int RunServe(const cli::Args& args) {
          {"orphan_leases_released", std::to_string(orphans)}});
   }
 
-  std::unique_ptr<AuditWorker> worker;
+  std::unique_ptr<server::AuditWorker> worker;
   std::string run_id;
   if (vlm) {
-    WorkerOptions wo;
+    server::WorkerOptions wo;
     wo.lease = std::chrono::milliseconds(static_cast<int64_t>(cfg.lease_s * 1000));
     wo.lease_batch = static_cast<int>(cfg.lease_batch);
     wo.prompt = AuditPrompt::Get().text;
     wo.prompt_version = AuditPrompt::Get().version;
     wo.start_paused = cfg.start_paused;
-    worker = std::make_unique<AuditWorker>(bank->get(), vlm.get(), wo);
+    worker = std::make_unique<server::AuditWorker>(bank->get(), vlm.get(), wo);
   }
   WorkControl* work = worker.get();
 
   // Listen before the workers lease anything: a server that cannot bind its address (a port in
   // use) stops here without having sent a crop.
   cli::InstallInterruptHandlers();
-  StatusOr<std::unique_ptr<AuditServer>> server =
-      AuditServer::Start(cfg, bank->get(), &tokens, work);
+  StatusOr<std::unique_ptr<server::AuditServer>> server =
+      server::AuditServer::Start(cfg, bank->get(), &tokens, work);
   if (!server.ok()) return Fail(server.status());
-  Log(LogLevel::kInfo, "serve.listening",
+  server::Log(server::LogLevel::kInfo, "serve.listening",
       {{"listen", cfg.listen},
        {"port", std::to_string((*server)->port())},
        {"tls", (*server)->tls() ? "on" : "off"},
@@ -249,7 +249,7 @@ int RunServe(const cli::Args& args) {
       run.endpoint += (run.endpoint.empty() ? "" : ",") + e;
     run.prompt_version = AuditPrompt::Get().version;
     if (StatusOr<std::string> id = (*bank)->BeginRun(run); id.ok()) run_id = *id;
-    Log(LogLevel::kInfo, "worker.started",
+    server::Log(server::LogLevel::kInfo, "worker.started",
         {{"endpoints", std::to_string(cfg.endpoints.size())},
          {"max_in_flight", std::to_string(cfg.max_in_flight)},
          {"prompt_version", run.prompt_version},
@@ -262,20 +262,20 @@ int RunServe(const cli::Args& args) {
   }
 
   while (!cli::InterruptRequested()) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  Log(LogLevel::kInfo, "serve.draining", {{"drain_s", std::to_string(cfg.drain_s)}});
+  server::Log(server::LogLevel::kInfo, "serve.draining", {{"drain_s", std::to_string(cfg.drain_s)}});
   (*server)->SetDraining();
   if (worker) {
     worker->Drain(std::chrono::milliseconds(static_cast<int64_t>(cfg.drain_s * 1000)));
     if (!run_id.empty()) {
-      WorkerCounts wc = worker->counts();
+      server::WorkerCounts wc = worker->counts();
       (void)(*bank)->EndRun(run_id, wc.submitted, wc.committed, wc.failed);
     }
   }
   (*server)->Shutdown(std::chrono::seconds(2));
   worker.reset();
   vlm.reset();
-  Log(LogLevel::kInfo, "serve.stopped");
+  server::Log(server::LogLevel::kInfo, "serve.stopped");
   return 0;
 }
 
-}  // namespace visa::server
+}  // namespace visa::app

@@ -3,7 +3,7 @@
 
 #include "cli/command.h"
 
-namespace visa::server {
+namespace visa::app {
 
 // `visa serve`: the audit server. Options from --config FILE (TOML) and flags (a flag overrides
 // the file); see docs/service.md. Runs until SIGTERM or Ctrl-C, then drains: no new leases,
@@ -12,6 +12,6 @@ namespace visa::server {
 // usage error.
 int RunServe(const cli::Args& args);
 
-}  // namespace visa::server
+}  // namespace visa::app
 
 #endif  // VISA_APP_SERVE_COMMAND_H_

@@ -13,7 +13,7 @@
 #include "core/relative_path.h"
 #include "server/limits.h"
 
-namespace visa::client {
+namespace visa::app {
 namespace {
 
 // Room in a SubmitCrops message for the record beside its image.
@@ -131,7 +131,7 @@ int RunSubmit(const cli::Args& args) {
     // Only a regular file of at most max_bytes_here is read: one bad file costs its own line,
     // never the stream's (a message over the limit fails the whole stream).
     StatusOr<std::string> bytes =
-        cli::ReadRegularFile((base / rec->image_path).string(), max_bytes_here);
+        fileio::ReadRegularFile((base / rec->image_path).string(), max_bytes_here);
     if (!bytes.ok()) {
       std::cerr << manifest << ":" << line_no << ": refused " << rec->audit_key
                 << ": image_path: " << bytes.status().message()
@@ -182,4 +182,4 @@ int RunSubmit(const cli::Args& args) {
   return t.rejected == 0 && t.bad_lines == 0 && t.refused == 0 ? 0 : 1;
 }
 
-}  // namespace visa::client
+}  // namespace visa::app

@@ -3,7 +3,7 @@
 
 #include "cli/command.h"
 
-namespace visa::client {
+namespace visa::app {
 
 // `visa submit --server ADDR --manifest FILE`: streams the crops of a manifest (JSONL of
 // CropRecord; image_path relative to the manifest's directory) to the audit server, with a
@@ -13,6 +13,6 @@ namespace visa::client {
 // file:line), 2 on a usage error, 130 when interrupted.
 int RunSubmit(const cli::Args& args);
 
-}  // namespace visa::client
+}  // namespace visa::app
 
 #endif  // VISA_APP_SUBMIT_COMMAND_H_

@@ -18,7 +18,7 @@
 #include "trainer/priors.h"
 #include "trainer/visa_frame.h"
 
-namespace visa::trainer {
+namespace visa::app {
 namespace {
 
 namespace fs = std::filesystem;
@@ -39,8 +39,8 @@ Status WriteTeacherAudits(const nuscenes::Dataset& ds, const DemoOptions& o,
   for (const nuscenes::Instance& inst : ds.instances()) {
     const std::optional<ObjectClass>& gt = ds.categories()[inst.category].object_class;
     if (!gt || inst.annotations.empty()) continue;
-    DetRandom rng(MixSeed(o.seed, Fnv1a64(inst.token.Hex())));
-    const auto& neighbours = HandCraftedNeighbours(*gt);
+    trainer::DetRandom rng(trainer::MixSeed(o.seed, Fnv1a64(inst.token.Hex())));
+    const auto& neighbours = trainer::HandCraftedNeighbours(*gt);
     const bool right = rng.Uniform() < o.teacher_accuracy;
     ObjectClass said = right ? *gt : neighbours[rng.Below(neighbours.size())];
     AuditRecord r;
@@ -75,7 +75,7 @@ Status WriteTeacherAudits(const nuscenes::Dataset& ds, const DemoOptions& o,
 
 // Label embeddings: confusable classes share most of their direction.
 std::vector<float> Embeddings(int d, uint64_t seed) {
-  DetRandom rng(MixSeed(seed, 0xe11b));
+  trainer::DetRandom rng(trainer::MixSeed(seed, 0xe11b));
   std::vector<float> own(kC * d), group(5 * d);
   for (float& x : own) x = static_cast<float>(rng.Normal());
   for (float& x : group) x = static_cast<float>(rng.Normal());
@@ -111,7 +111,7 @@ std::vector<float> Embeddings(int d, uint64_t seed) {
 // The feature of voxel v in frame t: embedding + uniform noise of standard deviation sigma.
 void Feature(const std::vector<float>& emb, int label, int d, double sigma, uint64_t seed,
              float* out) {
-  DetRandom rng(seed);
+  trainer::DetRandom rng(seed);
   const double a = sigma * std::sqrt(3.0);
   for (int k = 0; k < d; ++k) {
     out[k] = emb[label * d + k] + static_cast<float>(a * (2 * rng.Uniform() - 1));
@@ -147,7 +147,7 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
     for (int s : scene.samples) {
       std::string path = gts + "/" + scene.name + "/" + ds.sample(s).token.Hex() + "/labels.npz";
       if (!fs::exists(path)) continue;
-      StatusOr<Frame> f = FrameFromSample(ds, s, grid.frame);
+      StatusOr<Frame> f = trainer::FrameFromSample(ds, s, grid.frame);
       if (!f.ok()) return f.status();
       frames.push_back({std::move(f).value(), path, static_cast<int>(sc)});
     }
@@ -181,16 +181,16 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
   StatusOr<std::unique_ptr<JsonlAuditSource>> src = JsonlAuditSource::Open(audits);
   if (!src.ok()) return src.status();
   if (!o.audits_jsonl.empty()) report.audits = static_cast<int>((*src)->size());
-  AuditFetcher fetcher(std::move(src).value());
+  trainer::AuditFetcher fetcher(std::move(src).value());
   log << "demo: " << train.size() << " training and " << val.size() << " validation frames, "
       << report.audits << " audits (" << (o.audits_jsonl.empty() ? "synthetic teacher" : audits)
       << ")\n"
       << "demo: the head's input is simulated (label embedding + noise, no camera backbone)\n";
 
   // Labels of every frame, read once.
-  std::vector<Occ3dLabels> labels(frames.size());
+  std::vector<trainer::Occ3dLabels> labels(frames.size());
   for (size_t i = 0; i < frames.size(); ++i) {
-    StatusOr<Occ3dLabels> l = ReadOcc3dLabels(frames[i].labels_path);
+    StatusOr<trainer::Occ3dLabels> l = trainer::ReadOcc3dLabels(frames[i].labels_path);
     if (!l.ok()) return l.status();
     labels[i] = std::move(l).value();
   }
@@ -198,7 +198,7 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
   const int d = o.feature_dim;
   const std::vector<float> emb = Embeddings(d, o.seed);
   auto voxel_seed = [&](size_t frame, int64_t v) {
-    return MixSeed(o.seed, frame * 1000003ULL + static_cast<uint64_t>(v));
+    return trainer::MixSeed(o.seed, frame * 1000003ULL + static_cast<uint64_t>(v));
   };
 
   std::vector<float> dense_logits(static_cast<size_t>(grid.VoxelCount()) * kC, 0.0f);
@@ -226,7 +226,7 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
         for (int64_t v = 0; v < grid.VoxelCount(); ++v) {
           if (y[v] != kOccupancyFree) vox.push_back(v);
         }
-        DetRandom pick(MixSeed(o.seed, fi * 131 + epoch));
+        trainer::DetRandom pick(trainer::MixSeed(o.seed, fi * 131 + epoch));
         for (int k = 0; k < o.free_voxels_per_frame; ++k) {
           int64_t v = static_cast<int64_t>(pick.Below(grid.VoxelCount()));
           if (y[v] == kOccupancyFree && slot[v] < 0) {
@@ -262,13 +262,13 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
           for (const FrameBox& b : train[step]->frame.boxes) {
             keys.push_back(AuditKeyOf(train[step]->frame, b));
           }
-          StatusOr<FrameAudits> a = fetcher.Fetch(keys);
+          StatusOr<trainer::FrameAudits> a = fetcher.Fetch(keys);
           if (!a.ok()) return a.status();
           VisaOptions vo = o.visa;
-          vo.seed = MixSeed(o.visa.seed, epoch);
-          StatusOr<FrameResult> r =
-              ComputeVisaFrame(train[step]->frame, grid, y,
-                               LogitsView::ChannelsLast(dense_logits.data(), grid.VoxelCount(), kC),
+          vo.seed = trainer::MixSeed(o.visa.seed, epoch);
+          StatusOr<trainer::FrameResult> r =
+              trainer::ComputeVisaFrame(train[step]->frame, grid, y,
+                               trainer::LogitsView::ChannelsLast(dense_logits.data(), grid.VoxelCount(), kC),
                                a->Lookup(), vo);
           if (!r.ok()) return r.status();
           visa_sum += r->losses.total;
@@ -335,4 +335,4 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
   return report;
 }
 
-}  // namespace visa::trainer
+}  // namespace visa::app

@@ -27,7 +27,7 @@
 #include "trainer/occupancy_metrics.h"
 #include "trainer/visa_options.h"
 
-namespace visa::trainer {
+namespace visa::app {
 
 struct DemoOptions {
   std::string dataroot;  // nuScenes tables in <dataroot>/<version>/
@@ -43,14 +43,14 @@ struct DemoOptions {
   int free_voxels_per_frame = 20000;  // sampled free voxels in the occupancy loss
   double teacher_accuracy = 0.85;
   uint64_t seed = 1;
-  VisaOptions visa;  // the VISA run's options
+  trainer::VisaOptions visa;  // the VISA run's options
 };
 
 struct DemoRun {
   std::string name;
   std::vector<double> occ_loss;   // per epoch, mean over frames
   std::vector<double> visa_loss;  // per epoch (0 for the baseline)
-  OccupancyMetrics metrics;
+  trainer::OccupancyMetrics metrics;
 };
 
 struct DemoReport {
@@ -60,6 +60,6 @@ struct DemoReport {
 
 StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log);
 
-}  // namespace visa::trainer
+}  // namespace visa::app
 
 #endif  // VISA_APP_TRAIN_DEMO_H_

@@ -13,7 +13,7 @@
 #include "trainer/nuscenes_frames.h"
 #include "trainer/occupancy_labels.h"
 
-namespace visa::trainer {
+namespace visa::app {
 namespace {
 
 nuscenes::Box3D Upright(double x, double y, double w, double l, double h) {
@@ -29,8 +29,8 @@ std::string MakeDataset() {
       (std::filesystem::temp_directory_path() / ("visa_demo_test_" + std::to_string(getpid())))
           .string();
   std::filesystem::remove_all(root);
-  testing::TablesBuilder b(5);
-  b.SetRig(testing::RealCameraRig(), testing::RealLidarPose());
+  sim::TablesBuilder b(5);
+  b.SetRig(sim::RealCameraRig(), sim::RealLidarPose());
   const char* cats[] = {"vehicle.car",
                         "vehicle.bus.rigid",
                         "vehicle.truck",
@@ -58,7 +58,7 @@ std::string MakeDataset() {
   EXPECT_TRUE(ds.ok());
   const GridSpec& g = Occ3dGrid();
   for (size_t s = 0; s < (*ds)->samples().size(); ++s) {
-    Frame f = *FrameFromSample(**ds, static_cast<int>(s), g.frame);
+    Frame f = *trainer::FrameFromSample(**ds, static_cast<int>(s), g.frame);
     std::string sem(g.VoxelCount(), static_cast<char>(kOccupancyFree));
     for (int i = 0; i < 200; ++i)
       for (int j = 0; j < 200; ++j) sem[g.Flat(i, j, 2)] = 11;  // road at z = 0
@@ -74,9 +74,9 @@ std::string MakeDataset() {
     std::string dir = root + "/gts/" + (*ds)->scene(smp.scene).name + "/" + smp.token.Hex();
     std::filesystem::create_directories(dir);
     EXPECT_TRUE(
-        WriteNpz(dir + "/labels.npz", {{"semantics", EncodeNpy("|u1", {200, 200, 16}, sem)},
-                                       {"mask_lidar", EncodeNpy("|u1", {200, 200, 16}, mask)},
-                                       {"mask_camera", EncodeNpy("|u1", {200, 200, 16}, mask)}})
+        trainer::WriteNpz(dir + "/labels.npz", {{"semantics", trainer::EncodeNpy("|u1", {200, 200, 16}, sem)},
+                                       {"mask_lidar", trainer::EncodeNpy("|u1", {200, 200, 16}, mask)},
+                                       {"mask_camera", trainer::EncodeNpy("|u1", {200, 200, 16}, mask)}})
             .ok());
   }
   return root;
@@ -114,4 +114,4 @@ TEST(TrainDemoTest, NamesAMissingDataset) {
 }
 
 }  // namespace
-}  // namespace visa::trainer
+}  // namespace visa::app

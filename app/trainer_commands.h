@@ -8,12 +8,12 @@
 
 #include "cli/command.h"
 
-namespace visa::trainer {
+namespace visa::app {
 
 int RunLoss(const cli::Args& args);
 int RunEval(const cli::Args& args);
 int RunReport(const cli::Args& args);
 
-}  // namespace visa::trainer
+}  // namespace visa::app
 
 #endif  // VISA_APP_TRAINER_COMMANDS_H_

@@ -5,13 +5,13 @@
 
 #include "cli/command.h"
 
-namespace visa::cli {
+namespace visa::app {
 
 // `visa version`: the version, git revision and the versions of the libraries linked.
-int RunVersion(const Args& args);
+int RunVersion(const cli::Args& args);
 // The text `visa version` prints.
 std::string VersionText();
 
-}  // namespace visa::cli
+}  // namespace visa::app
 
 #endif  // VISA_APP_VERSION_COMMAND_H_

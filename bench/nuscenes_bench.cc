@@ -48,10 +48,10 @@ double CpuSeconds() {
          u.ru_stime.tv_usec / 1e6;
 }
 
-bool GenerateInChild(const visa::testing::GeneratorOptions& o) {
+bool GenerateInChild(const sim::GeneratorOptions& o) {
   pid_t pid = fork();
   if (pid == 0) {
-    auto s = visa::testing::GenerateDataset(o);
+    auto s = sim::GenerateDataset(o);
     if (!s.ok()) std::fprintf(stderr, "generate: %s\n", s.status().ToString().c_str());
     _exit(s.ok() ? 0 : 1);
   }
@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
   const bool temp = data.empty();
   if (temp) data = visa::testing::MakeTempDir("nuscenes-bench");
   if (!std::filesystem::exists(data + "/v1.0-trainval/sample_annotation.json")) {
-    visa::testing::GeneratorOptions g;
+    sim::GeneratorOptions g;
     g.out = data;
     g.scenes = 700;
     g.samples_per_scene = 40;
@@ -135,7 +135,7 @@ int main(int argc, char** argv) {
 
   // Image pass: a small dataset with images, one extraction thread.
   const std::string img_root = visa::testing::MakeTempDir("nuscenes-bench-img");
-  visa::testing::GeneratorOptions g;
+  sim::GeneratorOptions g;
   g.out = img_root;
   g.scenes = 2;
   g.samples_per_scene = 12;

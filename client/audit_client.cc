@@ -63,7 +63,7 @@ class StreamSubmitter final : public CropSubmitter {
   bool Write(const CropRecord& record, std::string image) override {
     if (broken_) return false;
     crop_.Clear();
-    server::ToProto(record, crop_.mutable_record());
+    proto_convert::ToProto(record, crop_.mutable_record());
     crop_.set_image(std::move(image));
     if (!writer_->Write(crop_)) broken_ = true;
     return !broken_;
@@ -172,7 +172,7 @@ StatusOr<AuditRecord> AuditClient::GetAudit(const std::string& key, v1::AuditVie
   v1::AuditRecord resp;
   grpc::Status s = stub_->GetAudit(&ctx, req, &resp);
   if (!s.ok()) return FromGrpc(s, options_);
-  return server::FromProto(resp);
+  return proto_convert::FromProto(resp);
 }
 
 Status AuditClient::BatchGetRaw(const std::vector<std::string>& keys,
@@ -197,7 +197,7 @@ StatusOr<AuditBatch> AuditClient::BatchGetAudits(const std::vector<std::string>&
     v1::BatchGetAuditsResponse resp;
     VISA_RETURN_IF_ERROR(BatchGetRaw(part, &resp, view));
     for (const v1::AuditRecord& r : resp.records()) {
-      StatusOr<AuditRecord> a = server::FromProto(r);
+      StatusOr<AuditRecord> a = proto_convert::FromProto(r);
       if (!a.ok()) return a.status().WithContext("BatchGetAudits: server sent a bad record");
       out.found.push_back(std::move(*a));
     }
@@ -216,7 +216,7 @@ Status AuditClient::ListAudits(const v1::ListAuditsRequest& request,
   bool stopped = false;
   while (!stopped && reader->Read(&page)) {
     for (const v1::AuditRecord& r : page.records()) {
-      StatusOr<AuditRecord> a = server::FromProto(r);
+      StatusOr<AuditRecord> a = proto_convert::FromProto(r);
       if (!a.ok()) return a.status().WithContext("ListAudits: server sent a bad record");
       if (!fn(*a)) {
         stopped = true;

@@ -28,7 +28,7 @@ constexpr int64_t kMaxSourceImageBytes = 64 << 20;
 // header claiming 30000x30000 is refused before a pixel is allocated). INVALID_ARGUMENT /
 // NOT_FOUND naming the file.
 StatusOr<cv::Mat> ReadSourceImage(const std::string& src, int width, int height) {
-  StatusOr<std::string> bytes = cli::ReadRegularFile(src, kMaxSourceImageBytes);
+  StatusOr<std::string> bytes = fileio::ReadRegularFile(src, kMaxSourceImageBytes);
   if (!bytes.ok()) return bytes.status();
   StatusOr<ImageHeader> h = ReadImageHeader(*bytes);
   if (!h.ok()) return Status::InvalidArgument(src + ": " + h.status().message());

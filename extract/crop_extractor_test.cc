@@ -21,14 +21,14 @@ class CropExtractorTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     root_ = new std::string(visa::testing::MakeTempDir("extract"));
-    visa::testing::GeneratorOptions g;
+    sim::GeneratorOptions g;
     g.out = *root_;
     g.scenes = 1;
     g.samples_per_scene = 3;
     g.objects_per_scene = 30;
     g.seed = 9;
     g.occupancy = false;
-    ASSERT_TRUE(visa::testing::GenerateDataset(g).ok());
+    ASSERT_TRUE(sim::GenerateDataset(g).ok());
   }
   void SetUp() override {
     auto ds = nuscenes::LoadDataset({*root_, "v1.0-trainval"});

@@ -80,7 +80,7 @@ RealSample Build() {
   std::ifstream in(SampleDir() + "/nus_infos_mono3d.coco.json");
   EXPECT_TRUE(in.good()) << SampleDir();
   r.coco = nlohmann::json::parse(in);
-  std::vector<visa::testing::CameraSpec> rig = visa::testing::RealCameraRig();
+  std::vector<sim::CameraSpec> rig = sim::RealCameraRig();
   Pose ego;
   std::map<std::string, std::string> file_of_channel;
   for (const auto& im : r.coco["images"]) {
@@ -99,8 +99,8 @@ RealSample Build() {
     file_of_channel[channel] = file;
   }
   EXPECT_EQ(r.channel_of_image.size(), 6u);
-  visa::testing::TablesBuilder b(1);
-  b.SetRig(rig, visa::testing::RealLidarPose());
+  sim::TablesBuilder b(1);
+  b.SetRig(rig, sim::RealLidarPose());
   const std::string scene = b.AddScene("scene-0001");
   const std::string sample = b.AddSample(scene, 1531883530447423, ego);
   for (size_t c = 0; c < rig.size(); ++c) b.SetFilename(sample, c, file_of_channel[rig[c].channel]);

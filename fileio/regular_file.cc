@@ -8,7 +8,7 @@
 #include <cerrno>
 #include <cstring>
 
-namespace visa::cli {
+namespace visa::fileio {
 namespace {
 
 const char* KindOf(mode_t m) {
@@ -68,4 +68,4 @@ StatusOr<std::string> ReadRegularFile(const std::string& path, int64_t max_bytes
   return out;
 }
 
-}  // namespace visa::cli
+}  // namespace visa::fileio

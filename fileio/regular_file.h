@@ -16,10 +16,10 @@
 
 #include "core/status.h"
 
-namespace visa::cli {
+namespace visa::fileio {
 
 StatusOr<std::string> ReadRegularFile(const std::string& path, int64_t max_bytes);
 
-}  // namespace visa::cli
+}  // namespace visa::fileio
 
 #endif  // VISA_FILEIO_REGULAR_FILE_H_

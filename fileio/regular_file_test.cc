@@ -8,7 +8,7 @@
 
 #include "tests/tooling/subprocess.h"
 
-namespace visa::cli {
+namespace visa::fileio {
 namespace {
 
 namespace fs = std::filesystem;
@@ -53,4 +53,4 @@ TEST(RegularFileTest, RefusesWhatIsNotARegularFileOrIsTooLargeWithoutReadingIt) 
 }
 
 }  // namespace
-}  // namespace visa::cli
+}  // namespace visa::fileio

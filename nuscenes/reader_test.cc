@@ -11,7 +11,7 @@
 namespace visa::nuscenes {
 namespace {
 
-using visa::testing::TablesBuilder;
+using sim::TablesBuilder;
 
 struct Fixture {
   std::string root;
@@ -22,7 +22,7 @@ Fixture Make() {
   Fixture f;
   f.root = visa::testing::MakeTempDir("reader");
   TablesBuilder b(3);
-  b.SetRig(visa::testing::RealCameraRig(), visa::testing::RealLidarPose());
+  b.SetRig(sim::RealCameraRig(), sim::RealLidarPose());
   f.scene_a = b.AddScene("scene-0001");
   f.scene_b = b.AddScene("scene-0002");
   f.car = b.AddInstance("vehicle.car");

@@ -12,12 +12,12 @@
 namespace visa::nuscenes {
 namespace {
 
-using visa::testing::TablesBuilder;
+using sim::TablesBuilder;
 
 class SelectionTest : public ::testing::Test {
  protected:
   SelectionTest() : b_(11) {
-    b_.SetRig(visa::testing::RealCameraRig(), visa::testing::RealLidarPose());
+    b_.SetRig(sim::RealCameraRig(), sim::RealLidarPose());
   }
 
   std::unique_ptr<Dataset> Load() {

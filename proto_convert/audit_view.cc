@@ -1,6 +1,6 @@
 #include "proto_convert/audit_view.h"
 
-namespace visa::server {
+namespace visa::proto_convert {
 
 Status CheckView(int view, const std::string& field) {
   if (v1::AuditView_IsValid(view)) return Status::Ok();
@@ -28,4 +28,4 @@ v1::AuditRecord InView(const v1::AuditRecord& full, v1::AuditView view) {
   return out;
 }
 
-}  // namespace visa::server
+}  // namespace visa::proto_convert

@@ -19,7 +19,7 @@
 #include "core/status.h"
 #include "visa/v1/audit_service.pb.h"
 
-namespace visa::server {
+namespace visa::proto_convert {
 
 // INVALID_ARGUMENT "<field>: unknown value N (0 = AUDIT_VIEW_FULL, 1 = AUDIT_VIEW_TRAINING)"
 // for a value this build does not know.
@@ -28,6 +28,6 @@ Status CheckView(int view, const std::string& field);
 // `full` as `view` shows it (a copy of `full` for AUDIT_VIEW_FULL). `view` must be known.
 v1::AuditRecord InView(const v1::AuditRecord& full, v1::AuditView view);
 
-}  // namespace visa::server
+}  // namespace visa::proto_convert
 
 #endif  // VISA_PROTO_CONVERT_AUDIT_VIEW_H_

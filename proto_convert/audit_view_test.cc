@@ -11,7 +11,7 @@
 #include "proto_convert/proto_convert.h"
 #include "storage/sample_records.h"
 
-namespace visa::server {
+namespace visa::proto_convert {
 namespace {
 
 namespace pb = google::protobuf;
@@ -96,4 +96,4 @@ TEST(AuditViewTest, UnknownViewsAreInvalidArgumentNamingTheField) {
 }
 
 }  // namespace
-}  // namespace visa::server
+}  // namespace visa::proto_convert

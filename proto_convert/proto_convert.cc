@@ -2,7 +2,7 @@
 
 #include <string>
 
-namespace visa::server {
+namespace visa::proto_convert {
 namespace {
 
 void BoxToProto(const Box2D& b, v1::Box2D* out) {
@@ -251,4 +251,4 @@ StatusOr<AuditRecord> FromProto(const v1::AuditRecord& in) {
   return r;
 }
 
-}  // namespace visa::server
+}  // namespace visa::proto_convert

@@ -19,7 +19,7 @@
 #include "core/status.h"
 #include "visa/v1/audit_service.pb.h"
 
-namespace visa::server {
+namespace visa::proto_convert {
 
 // Enum mappings. The proto's UNSPECIFIED values have no core counterpart (nullopt).
 v1::ObjectClass ToProto(ObjectClass c);
@@ -41,6 +41,6 @@ void ToProto(const AuditRecord& in, v1::AuditRecord* out);
 void ToProto(AuditRecord&& in, v1::AuditRecord* out);
 StatusOr<AuditRecord> FromProto(const v1::AuditRecord& in);
 
-}  // namespace visa::server
+}  // namespace visa::proto_convert
 
 #endif  // VISA_PROTO_CONVERT_PROTO_CONVERT_H_

@@ -2,7 +2,7 @@
 
 #include <gtest/gtest.h>
 
-namespace visa::server {
+namespace visa::proto_convert {
 namespace {
 
 AuditRecord FullRecord() {
@@ -183,4 +183,4 @@ TEST(ProtoConvertTest, BadWireValuesAreInvalidArgumentNamingTheField) {
 }
 
 }  // namespace
-}  // namespace visa::server
+}  // namespace visa::proto_convert

@@ -8,7 +8,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
-namespace visa::gallery {
+namespace visa::report {
 namespace {
 
 std::string HtmlEscape(std::string_view s) {
@@ -378,4 +378,4 @@ StatusOr<GallerySummary> WriteGallery(const std::vector<AuditRecord>& records,
   return sum;
 }
 
-}  // namespace visa::gallery
+}  // namespace visa::report

@@ -29,7 +29,7 @@
 #include "core/records.h"
 #include "core/status.h"
 
-namespace visa::gallery {
+namespace visa::report {
 
 struct GalleryOptions {
   std::optional<ObjectClass> cls;     // keep audits whose teacher or annotation class is this
@@ -61,6 +61,6 @@ StatusOr<GallerySummary> WriteGallery(const std::vector<AuditRecord>& records,
                                       const CropLoader& loader, const std::string& out_dir,
                                       const GalleryOptions& options);
 
-}  // namespace visa::gallery
+}  // namespace visa::report
 
 #endif  // VISA_REPORT_GALLERY_H_

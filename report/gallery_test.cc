@@ -55,13 +55,13 @@ class GalleryTest : public ::testing::Test {
 };
 
 TEST_F(GalleryTest, WritesAWellFormedPageWhoseImagesAllDecode) {
-  CropLoader loader = [](const AuditRecord& r) -> StatusOr<std::string> {
+  report::CropLoader loader = [](const AuditRecord& r) -> StatusOr<std::string> {
     if (r.key() == "c") return Status::NotFound("crop c");
     return Jpeg({40, 90, 200});
   };
-  GalleryOptions o;
+  report::GalleryOptions o;
   o.get_command = "--bank bank/";
-  StatusOr<GallerySummary> s = WriteGallery(records_, loader, dir_, o);
+  StatusOr<report::GallerySummary> s = report::WriteGallery(records_, loader, dir_, o);
   ASSERT_TRUE(s.ok()) << s.status().ToString();
   EXPECT_EQ(s->records, 4);
   EXPECT_EQ(s->shown, 4);
@@ -83,14 +83,14 @@ TEST_F(GalleryTest, WritesAWellFormedPageWhoseImagesAllDecode) {
 }
 
 TEST_F(GalleryTest, DisagreementsAndInvalidAuditsComeFirstWithCountsKeysAndReasons) {
-  CropLoader loader = [](const AuditRecord&) -> StatusOr<std::string> {
+  report::CropLoader loader = [](const AuditRecord&) -> StatusOr<std::string> {
     return Jpeg({40, 90, 200});
   };
   records_.push_back(Record("e", ObjectClass::kConstructionVehicle, ObjectClass::kTruck, 0.7));
   records_.back().audit.reason = "a tracked excavator arm";
-  GalleryOptions o;
+  report::GalleryOptions o;
   o.get_command = "--bank bank/";
-  ASSERT_TRUE(WriteGallery(records_, loader, dir_, o).ok());
+  ASSERT_TRUE(report::WriteGallery(records_, loader, dir_, o).ok());
   const std::string html = visa::testing::ReadFile(dir_ + "/index.html");
   const size_t dis = html.find("<h2 id=\"disagree\">Disagreements (2)</h2>");
   const size_t inv = html.find("<h2 id=\"invalid\">Invalid audits (1)</h2>");
@@ -129,12 +129,12 @@ TEST_F(GalleryTest, DisagreementsAndInvalidAuditsComeFirstWithCountsKeysAndReaso
 }
 
 TEST_F(GalleryTest, MaxCropsKeepsTheDisagreementsFirst) {
-  CropLoader loader = [](const AuditRecord&) -> StatusOr<std::string> {
+  report::CropLoader loader = [](const AuditRecord&) -> StatusOr<std::string> {
     return Jpeg({40, 90, 200});
   };
-  GalleryOptions o;
+  report::GalleryOptions o;
   o.max_crops = 1;
-  StatusOr<GallerySummary> s = WriteGallery(records_, loader, dir_, o);
+  StatusOr<report::GallerySummary> s = report::WriteGallery(records_, loader, dir_, o);
   ASSERT_TRUE(s.ok());
   EXPECT_EQ(s->shown, 1);
   const std::string html = visa::testing::ReadFile(dir_ + "/index.html");
@@ -143,31 +143,31 @@ TEST_F(GalleryTest, MaxCropsKeepsTheDisagreementsFirst) {
 }
 
 TEST_F(GalleryTest, FiltersKeepWhatTheyName) {
-  GalleryOptions o;
+  report::GalleryOptions o;
   o.disagree_only = true;
-  EXPECT_FALSE(Keeps(records_[0], o));
-  EXPECT_TRUE(Keeps(records_[1], o));
-  EXPECT_FALSE(Keeps(records_[3], o));  // unknown teacher class is not a disagreement
-  GalleryOptions by_class;
+  EXPECT_FALSE(report::Keeps(records_[0], o));
+  EXPECT_TRUE(report::Keeps(records_[1], o));
+  EXPECT_FALSE(report::Keeps(records_[3], o));  // unknown teacher class is not a disagreement
+  report::GalleryOptions by_class;
   by_class.cls = ObjectClass::kTruck;
-  EXPECT_TRUE(Keeps(records_[1], by_class));
-  EXPECT_FALSE(Keeps(records_[2], by_class));
-  GalleryOptions by_status;
+  EXPECT_TRUE(report::Keeps(records_[1], by_class));
+  EXPECT_FALSE(report::Keeps(records_[2], by_class));
+  report::GalleryOptions by_status;
   by_status.status = AuditStatus::kInvalid;
-  EXPECT_TRUE(Keeps(records_[3], by_status));
-  EXPECT_FALSE(Keeps(records_[0], by_status));
-  CropLoader loader = [](const AuditRecord&) -> StatusOr<std::string> { return Jpeg({0, 0, 0}); };
-  StatusOr<GallerySummary> s = WriteGallery(records_, loader, dir_, o);
+  EXPECT_TRUE(report::Keeps(records_[3], by_status));
+  EXPECT_FALSE(report::Keeps(records_[0], by_status));
+  report::CropLoader loader = [](const AuditRecord&) -> StatusOr<std::string> { return Jpeg({0, 0, 0}); };
+  StatusOr<report::GallerySummary> s = report::WriteGallery(records_, loader, dir_, o);
   ASSERT_TRUE(s.ok());
   EXPECT_EQ(s->kept, 1);
   EXPECT_EQ(s->shown, 1);
 }
 
 TEST_F(GalleryTest, BadOptionsAreRefused) {
-  CropLoader loader = [](const AuditRecord&) -> StatusOr<std::string> { return std::string(); };
-  GalleryOptions o;
+  report::CropLoader loader = [](const AuditRecord&) -> StatusOr<std::string> { return std::string(); };
+  report::GalleryOptions o;
   o.thumb = 4;
-  EXPECT_EQ(WriteGallery(records_, loader, dir_, o).status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(report::WriteGallery(records_, loader, dir_, o).status().code(), StatusCode::kInvalidArgument);
 }
 
 }  // namespace

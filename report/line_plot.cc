@@ -6,7 +6,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-namespace visa::trainer {
+namespace visa::report {
 namespace {
 
 constexpr int kPanelW = 420, kPanelH = 300, kMarginL = 56, kMarginR = 16, kMarginT = 34,
@@ -102,4 +102,4 @@ Status WriteLinePlots(const std::string& path, const std::string& x_label,
   return Status::Ok();
 }
 
-}  // namespace visa::trainer
+}  // namespace visa::report

@@ -15,7 +15,7 @@
 
 #include "core/status.h"
 
-namespace visa::trainer {
+namespace visa::report {
 
 struct PlotSeries {
   std::string name;
@@ -30,6 +30,6 @@ struct PlotPanel {
 Status WriteLinePlots(const std::string& path, const std::string& x_label,
                       const std::vector<double>& x, const std::vector<PlotPanel>& panels);
 
-}  // namespace visa::trainer
+}  // namespace visa::report
 
 #endif  // VISA_REPORT_LINE_PLOT_H_

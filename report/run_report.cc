@@ -10,7 +10,7 @@
 
 #include "core/taxonomy.h"
 
-namespace visa::trainer {
+namespace visa::report {
 namespace {
 
 using nlohmann::json;
@@ -386,4 +386,4 @@ std::string FormatReport(const Report& r, ReportFormat f) {
   return out;
 }
 
-}  // namespace visa::trainer
+}  // namespace visa::report

@@ -28,7 +28,7 @@
 
 #include "core/status.h"
 
-namespace visa::trainer {
+namespace visa::report {
 
 // The headline metrics, in table order.
 inline constexpr int kNumHeadline = 5;
@@ -84,6 +84,6 @@ std::optional<ReportFormat> ReportFormatFromName(const std::string& name);  // m
 // line per figure: table,method,metric,runs,mean,std,delta.
 std::string FormatReport(const Report& r, ReportFormat format);
 
-}  // namespace visa::trainer
+}  // namespace visa::report
 
 #endif  // VISA_REPORT_RUN_REPORT_H_

@@ -33,29 +33,29 @@ json RunJson(const std::string& method, const std::string& run, double miou, dou
   return j;
 }
 
-std::vector<RunFigures> ThreeAndThree() {
-  std::vector<RunFigures> runs;
+std::vector<report::RunFigures> ThreeAndThree() {
+  std::vector<report::RunFigures> runs;
   // Baseline mIoU 19, 19.5, 18.5 (mean 19, std 0.5); VISA 20, 20.5, 19.5 (mean 20, std 0.5).
   const double base[3] = {19, 19.5, 18.5}, visa[3] = {20, 20.5, 19.5};
   for (int i = 0; i < 3; ++i) {
-    runs.push_back(*RunFromJson(RunJson("OccWorld", "s" + std::to_string(i), base[i], 10 + i, 40),
+    runs.push_back(*report::RunFromJson(RunJson("OccWorld", "s" + std::to_string(i), base[i], 10 + i, 40),
                                 "b" + std::to_string(i) + ".json"));
   }
   for (int i = 0; i < 3; ++i) {
     runs.push_back(
-        *RunFromJson(RunJson("OccWorld + VISA", "s" + std::to_string(i), visa[i], 12, 42),
+        *report::RunFromJson(RunJson("OccWorld + VISA", "s" + std::to_string(i), visa[i], 12, 42),
                      "v" + std::to_string(i) + ".json"));
   }
   return runs;
 }
 
 TEST(RunReportTest, MeanSampleStdAndDeltaAgainstTheBaseline) {
-  StatusOr<Report> r = BuildReport(ThreeAndThree(), "");
+  StatusOr<report::Report> r = report::BuildReport(ThreeAndThree(), "");
   ASSERT_TRUE(r.ok()) << r.status().message();
   ASSERT_EQ(r->rows.size(), 2u);
   EXPECT_EQ(r->baseline, "OccWorld");
-  const MethodRow& b = r->rows[0];
-  const MethodRow& v = r->rows[1];
+  const report::MethodRow& b = r->rows[0];
+  const report::MethodRow& v = r->rows[1];
   EXPECT_EQ(b.runs.size(), 3u);
   EXPECT_NEAR(b.headline[1].mean, 19.0, 1e-12);
   EXPECT_NEAR(b.headline[1].std, 0.5, 1e-12);  // sample std: sqrt((0 + .25 + .25) / 2)
@@ -72,21 +72,21 @@ TEST(RunReportTest, MeanSampleStdAndDeltaAgainstTheBaseline) {
   EXPECT_NEAR(v.class_iou[1].mean, 42.0, 1e-12);
   EXPECT_NEAR(v.class_iou[1].std, 0.0, 1e-12);
 
-  std::string md = FormatReport(*r, ReportFormat::kMarkdown);
+  std::string md = report::FormatReport(*r, report::ReportFormat::kMarkdown);
   EXPECT_NE(md.find("| OccWorld + VISA | 3 | 30.00 ± 0.00 | 20.00 ± 0.50 |"), std::string::npos)
       << md;
   EXPECT_NE(md.find("+1.00"), std::string::npos);
-  std::string csv = FormatReport(*r, ReportFormat::kCsv);
+  std::string csv = report::FormatReport(*r, report::ReportFormat::kCsv);
   EXPECT_NE(csv.find("main,OccWorld,mIoU,3,19.0000,0.5000,\n"), std::string::npos) << csv;
   EXPECT_NE(csv.find("main,OccWorld + VISA,mIoU,3,20.0000,0.5000,1.0000\n"), std::string::npos);
   EXPECT_NE(csv.find("per_class,OccWorld,bus,0,,,\n"), std::string::npos);
 }
 
 TEST(RunReportTest, LatexEscapesNamesAndUsesPlainTabular) {
-  std::vector<RunFigures> runs = {*RunFromJson(RunJson("Ours_v2 & 50%", "1", 20, 1, 2), "a.json")};
-  StatusOr<Report> r = BuildReport(runs, "");
+  std::vector<report::RunFigures> runs = {*report::RunFromJson(RunJson("Ours_v2 & 50%", "1", 20, 1, 2), "a.json")};
+  StatusOr<report::Report> r = report::BuildReport(runs, "");
   ASSERT_TRUE(r.ok());
-  std::string tex = FormatReport(*r, ReportFormat::kLatex);
+  std::string tex = report::FormatReport(*r, report::ReportFormat::kLatex);
   EXPECT_NE(tex.find("Ours\\_v2 \\& 50\\%"), std::string::npos) << tex;
   EXPECT_NE(tex.find("\\begin{tabular}{lrrrrrrrrrrr}"), std::string::npos) << tex;
   EXPECT_NE(tex.find("$\\Delta$ mIoU"), std::string::npos);
@@ -101,32 +101,32 @@ TEST(RunReportTest, RolloutTableFromRunsThatAllHaveTheHorizons) {
       {{"horizon", 2}, {"all", Metrics(28, 16, 1, 1, 2)}, {"near_20m", Metrics(1, 1, 1, 1, 2)}}};
   b["rollout"] = {
       {{"horizon", 1}, {"all", Metrics(30, 20, 1, 1, 2)}, {"near_20m", Metrics(1, 1, 1, 1, 2)}}};
-  StatusOr<Report> r = BuildReport({*RunFromJson(a, "a"), *RunFromJson(b, "b")}, "");
+  StatusOr<report::Report> r = report::BuildReport({*report::RunFromJson(a, "a"), *report::RunFromJson(b, "b")}, "");
   ASSERT_TRUE(r.ok());
   EXPECT_EQ(r->horizons, std::vector<int>{1});  // +2 only in one run
   EXPECT_NEAR(r->rows[0].rollout[0][1].mean, 19.0, 1e-12);
-  std::string md = FormatReport(*r, ReportFormat::kMarkdown);
+  std::string md = report::FormatReport(*r, report::ReportFormat::kMarkdown);
   EXPECT_NE(md.find("| 0.5 s | A | 30.00 ± 0.00 | 19.00 ± 1.41 |"), std::string::npos) << md;
 }
 
 TEST(RunReportTest, RefusesWhatCannotShareATable) {
   json other = RunJson("B", "1", 20, 1, 2);
   other["protocol"] = "occworld";
-  StatusOr<Report> mixed = BuildReport(
-      {*RunFromJson(RunJson("A", "1", 20, 1, 2), "a.json"), *RunFromJson(other, "b.json")}, "");
+  StatusOr<report::Report> mixed = report::BuildReport(
+      {*report::RunFromJson(RunJson("A", "1", 20, 1, 2), "a.json"), *report::RunFromJson(other, "b.json")}, "");
   EXPECT_EQ(mixed.status().code(), StatusCode::kInvalidArgument);
   EXPECT_NE(mixed.status().message().find("b.json"), std::string::npos);
-  StatusOr<Report> twice = BuildReport({*RunFromJson(RunJson("A", "1", 20, 1, 2), "a.json"),
-                                        *RunFromJson(RunJson("A", "1", 21, 1, 2), "c.json")},
+  StatusOr<report::Report> twice = report::BuildReport({*report::RunFromJson(RunJson("A", "1", 20, 1, 2), "a.json"),
+                                        *report::RunFromJson(RunJson("A", "1", 21, 1, 2), "c.json")},
                                        "");
   EXPECT_NE(twice.status().message().find("given twice"), std::string::npos);
-  StatusOr<Report> base = BuildReport({*RunFromJson(RunJson("A", "1", 20, 1, 2), "a.json")}, "Z");
+  StatusOr<report::Report> base = report::BuildReport({*report::RunFromJson(RunJson("A", "1", 20, 1, 2), "a.json")}, "Z");
   EXPECT_NE(base.status().message().find("'A'"), std::string::npos);
-  EXPECT_EQ(RunFromJson(json{{"method", "x"}}, "x.json").status().code(),
+  EXPECT_EQ(report::RunFromJson(json{{"method", "x"}}, "x.json").status().code(),
             StatusCode::kInvalidArgument);
   json bad = RunJson("A", "1", 20, 1, 2);
   bad["all"]["miou"] = "high";
-  EXPECT_NE(RunFromJson(bad, "d.json").status().message().find("all.miou"), std::string::npos);
+  EXPECT_NE(report::RunFromJson(bad, "d.json").status().message().find("all.miou"), std::string::npos);
 }
 
 }  // namespace

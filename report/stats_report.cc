@@ -2,7 +2,7 @@
 
 #include <cstdio>
 
-namespace visa::inspect {
+namespace visa::report {
 namespace {
 
 using nlohmann::json;
@@ -183,4 +183,4 @@ json StatsReportToJson(const StatsReport& r) {
   };
 }
 
-}  // namespace visa::inspect
+}  // namespace visa::report

@@ -18,7 +18,7 @@
 #include "storage/bank_stats.h"
 #include "visa/v1/audit_service.pb.h"
 
-namespace visa::inspect {
+namespace visa::report {
 
 struct GenerationCost {
   int64_t runs = 0;
@@ -49,6 +49,6 @@ storage::BankStats StatsFromProto(const v1::Stats& p);
 std::string FormatStatsReport(const StatsReport& r, bool with_cost = true);
 nlohmann::json StatsReportToJson(const StatsReport& r);
 
-}  // namespace visa::inspect
+}  // namespace visa::report
 
 #endif  // VISA_REPORT_STATS_REPORT_H_

@@ -107,11 +107,11 @@ StatusOr<std::string> AuditRecordCache::BatchGetResponse(const std::vector<std::
     for (size_t m = 0; m < miss_keys.size(); ++m) {
       if (next >= r->found.size() || r->found[next].key() != miss_keys[m]) continue;  // absent
       v1::AuditRecord pb;
-      ToProto(std::move(r->found[next]), &pb);
+      proto_convert::ToProto(std::move(r->found[next]), &pb);
       ++next;
       auto entry = std::make_shared<Entry>();
       pb.SerializeToString(&entry->full);
-      InView(pb, v1::AUDIT_VIEW_TRAINING).SerializeToString(&entry->training);
+      proto_convert::InView(pb, v1::AUDIT_VIEW_TRAINING).SerializeToString(&entry->training);
       found[miss_index[m]] = entry;
       if (max_bytes_per_shard_ <= 0) continue;
       const uint32_t sh = shard_of[miss_index[m]];

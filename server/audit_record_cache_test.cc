@@ -61,8 +61,8 @@ class AuditRecordCacheTest : public ::testing::Test {
     v1::BatchGetAuditsResponse resp;
     for (const AuditRecord& a : r->found) {
       v1::AuditRecord pb;
-      ToProto(a, &pb);
-      *resp.add_records() = InView(pb, view);
+      proto_convert::ToProto(a, &pb);
+      *resp.add_records() = proto_convert::InView(pb, view);
     }
     for (const std::string& k : r->missing) resp.add_missing_keys(k);
     return resp.SerializeAsString();

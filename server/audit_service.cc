@@ -138,7 +138,7 @@ void StatsToProto(const storage::BankStats& s, v1::Stats* out) {
   for (int i = 0; i < 3; ++i) {
     Visibility v = static_cast<Visibility>(i);
     v1::VisibilityStats* vs = out->add_visibilities();
-    vs->set_visibility(ToProto(v));
+    vs->set_visibility(proto_convert::ToProto(v));
     vs->set_share(s.visibility_share(v));
     CellToProto(s.by_visibility[i], vs->mutable_cell());
   }
@@ -146,7 +146,7 @@ void StatsToProto(const storage::BankStats& s, v1::Stats* out) {
   out->set_rare_class_fraction(s.rare_class_fraction());
   for (int i = 0; i < kNumObjectClasses; ++i) {
     v1::ClassStats* cs = out->add_classes();
-    cs->set_object_class(ToProto(ObjectClassAt(i)));
+    cs->set_object_class(proto_convert::ToProto(ObjectClassAt(i)));
     CellToProto(s.by_class[i], cs->mutable_cell());
   }
   for (int i = 0; i < storage::kNumReliabilityBins; ++i) {
@@ -382,8 +382,8 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
     page_.Clear();
     for (AuditRecord& r : page->records) {
       v1::AuditRecord* out = page_.add_records();
-      ToProto(std::move(r), out);
-      if (view_ != v1::AUDIT_VIEW_FULL) *out = InView(*out, view_);
+      proto_convert::ToProto(std::move(r), out);
+      if (view_ != v1::AUDIT_VIEW_FULL) *out = proto_convert::InView(*out, view_);
     }
     token_ = page->next_page_token;
     if (remaining_ > 0) {
@@ -476,11 +476,11 @@ grpc::ServerUnaryReactor* AuditServiceImpl::GetAudit(CallbackServerContext* ctx,
                                                      v1::AuditRecord* resp) {
   VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "GetAudit"));
   VISA_RETURN_IF_ERROR_TO(ctx, ValidateAuditKey(req->audit_key(), "audit_key"));
-  VISA_RETURN_IF_ERROR_TO(ctx, CheckView(req->view(), "view"));
+  VISA_RETURN_IF_ERROR_TO(ctx, proto_convert::CheckView(req->view(), "view"));
   StatusOr<AuditRecord> r = bank_->GetAudit(req->audit_key());
   if (!r.ok()) return Done(ctx, r.status());
-  ToProto(std::move(*r), resp);
-  if (req->view() != v1::AUDIT_VIEW_FULL) *resp = InView(*resp, req->view());
+  proto_convert::ToProto(std::move(*r), resp);
+  if (req->view() != v1::AUDIT_VIEW_FULL) *resp = proto_convert::InView(*resp, req->view());
   return Done(ctx, Status::Ok());
 }
 
@@ -507,7 +507,7 @@ grpc::ServerUnaryReactor* AuditServiceImpl::BatchGetAudits(CallbackServerContext
         ctx, ValidateAuditKey(req.audit_keys(i), "audit_keys[" + std::to_string(i) + "]"));
     keys.push_back(std::move(*req.mutable_audit_keys(i)));
   }
-  VISA_RETURN_IF_ERROR_TO(ctx, CheckView(req.view(), "view"));
+  VISA_RETURN_IF_ERROR_TO(ctx, proto_convert::CheckView(req.view(), "view"));
   StatusOr<std::string> wire = cache_->BatchGetResponse(keys, req.view());
   if (!wire.ok()) return Done(ctx, wire.status());
   if (static_cast<int64_t>(wire->size()) > limits_.max_message_bytes) {
@@ -541,15 +541,15 @@ grpc::ServerWriteReactor<v1::ListAuditsPage>* AuditServiceImpl::ListAudits(
     f.sample_token = req->sample_token();
   }
   if (req->has_status()) {
-    f.status = FromProto(req->status());
+    f.status = proto_convert::FromProto(req->status());
     if (!f.status) return fail(Status::InvalidArgument("status: unknown value"));
   }
   if (req->has_object_class()) {
-    f.audited_class = FromProto(req->object_class());
+    f.audited_class = proto_convert::FromProto(req->object_class());
     if (!f.audited_class) return fail(Status::InvalidArgument("object_class: unknown value"));
   }
   if (req->has_annotation_class()) {
-    f.annotation_class = FromProto(req->annotation_class());
+    f.annotation_class = proto_convert::FromProto(req->annotation_class());
     if (!f.annotation_class) {
       return fail(Status::InvalidArgument("annotation_class: unknown value"));
     }
@@ -559,7 +559,7 @@ grpc::ServerWriteReactor<v1::ListAuditsPage>* AuditServiceImpl::ListAudits(
   }
   int page_size = req->page_size() == 0 ? std::min<int>(kDefaultPageSize, limits_.max_page_size)
                                         : req->page_size();
-  if (Status s = CheckView(req->view(), "view"); !s.ok()) return fail(s);
+  if (Status s = proto_convert::CheckView(req->view(), "view"); !s.ok()) return fail(s);
   return new ListReactor(this, ctx, std::move(f), req->page_token(), page_size, req->limit(),
                          req->view());
 }

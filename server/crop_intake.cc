@@ -27,7 +27,7 @@ StatusOr<CropRecord> CheckSubmittedCrop(const v1::Crop& crop, const Limits& limi
       {r.image_hash(), kMaxImageHashBytes, "record.image_hash"},
   };
   for (const auto& f : fields) VISA_RETURN_IF_ERROR(ValidateFieldLength(f.value, f.max, f.field));
-  StatusOr<CropRecord> rec = FromProto(crop.record());
+  StatusOr<CropRecord> rec = proto_convert::FromProto(crop.record());
   if (!rec.ok()) return rec.status().WithContext("record");
   int w = 0, h = 0;
   VISA_RETURN_IF_ERROR(ValidateCropImage(crop.image(), limits, "image", &w, &h));

@@ -14,13 +14,13 @@ namespace visa::server {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-using testing::CropSpec;
+using sim::CropSpec;
 
 double Seconds(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-std::string Crop183x112() { return testing::PaintCropJpeg({.width = 183, .height = 112}); }
+std::string Crop183x112() { return sim::PaintCropJpeg({.width = 183, .height = 112}); }
 
 void ExpectRefused(const std::string& image, const std::string& what, const char* name) {
   Status s = ValidateCropImage(image, Limits{}, "image");

@@ -22,7 +22,7 @@
 
 #include "core/taxonomy.h"
 
-namespace visa::testing {
+namespace visa::sim {
 
 inline constexpr double kObjectSaturation = 0.85;
 inline constexpr double kMinShade = 0.35;
@@ -96,6 +96,6 @@ inline ObjectClass NearestClassByHue(double hue, double* margin = nullptr) {
   return ObjectClassAt(best);
 }
 
-}  // namespace visa::testing
+}  // namespace visa::sim
 
 #endif  // VISA_SIM_APPEARANCE_H_

@@ -2,7 +2,7 @@
 
 #include <gtest/gtest.h>
 
-namespace visa::testing {
+namespace visa::sim {
 namespace {
 
 TEST(AppearanceTest, EveryClassHueMapsBackToItsClass) {
@@ -33,4 +33,4 @@ TEST(AppearanceTest, HsvToRgbHitsPrimaries) {
 }
 
 }  // namespace
-}  // namespace visa::testing
+}  // namespace visa::sim

@@ -6,7 +6,7 @@
 #include <cstring>
 #include <filesystem>
 
-namespace visa::testing {
+namespace visa::sim {
 
 std::string NpyBytes(const std::string& descr, const std::vector<int64_t>& shape, const void* bytes,
                      size_t size) {
@@ -65,4 +65,4 @@ Status WriteNpz(const std::string& path,
   return Status::Ok();
 }
 
-}  // namespace visa::testing
+}  // namespace visa::sim

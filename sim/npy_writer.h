@@ -19,7 +19,7 @@
 
 #include "core/status.h"
 
-namespace visa::testing {
+namespace visa::sim {
 
 // descr: "|u1" (uint8) or "<i8" (int64); `bytes` raw little-endian elements in C order.
 std::string NpyBytes(const std::string& descr, const std::vector<int64_t>& shape, const void* bytes,
@@ -30,6 +30,6 @@ Status WriteFile(const std::string& path, const std::string& bytes);
 Status WriteNpz(const std::string& path,
                 const std::vector<std::pair<std::string, std::string>>& members);
 
-}  // namespace visa::testing
+}  // namespace visa::sim
 
 #endif  // VISA_SIM_NPY_WRITER_H_

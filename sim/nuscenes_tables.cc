@@ -7,7 +7,7 @@
 #include "core/record_json.h"
 #include "core/shard.h"
 
-namespace visa::testing {
+namespace visa::sim {
 namespace {
 
 using nuscenes::Pose;
@@ -364,4 +364,4 @@ Status TablesBuilder::Write(const std::string& dataroot, const std::string& vers
   return Status::Ok();
 }
 
-}  // namespace visa::testing
+}  // namespace visa::sim

@@ -24,7 +24,7 @@
 #include "nuscenes/geometry.h"
 #include "core/status.h"
 
-namespace visa::testing {
+namespace visa::sim {
 
 struct CameraSpec {
   std::string channel;  // "CAM_FRONT", ...
@@ -88,6 +88,6 @@ class TablesBuilder {
   std::vector<AnnRow> anns_;
 };
 
-}  // namespace visa::testing
+}  // namespace visa::sim
 
 #endif  // VISA_SIM_NUSCENES_TABLES_H_

@@ -9,7 +9,7 @@
 
 #include "sim/appearance.h"
 
-namespace visa::testing {
+namespace visa::sim {
 namespace {
 
 cv::Scalar Bgr(const std::array<uint8_t, 3>& rgb) { return cv::Scalar(rgb[2], rgb[1], rgb[0]); }
@@ -51,4 +51,4 @@ std::string PaintCropJpeg(const CropSpec& spec, int quality) {
   return std::string(buf.begin(), buf.end());
 }
 
-}  // namespace visa::testing
+}  // namespace visa::sim

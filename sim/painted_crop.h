@@ -16,7 +16,7 @@
 
 #include "core/taxonomy.h"
 
-namespace visa::testing {
+namespace visa::sim {
 
 struct CropSpec {
   ObjectClass cls = ObjectClass::kCar;
@@ -32,6 +32,6 @@ struct CropSpec {
 cv::Mat PaintCrop(const CropSpec& spec);  // BGR, 8 bits
 std::string PaintCropJpeg(const CropSpec& spec, int quality = 90);
 
-}  // namespace visa::testing
+}  // namespace visa::sim
 
 #endif  // VISA_SIM_PAINTED_CROP_H_

@@ -7,7 +7,7 @@
 #include "core/shard.h"
 #include "sim/painted_crop.h"
 
-namespace visa::testing {
+namespace visa::sim {
 
 std::string WritePaintedManifest(const std::string& dir, int crops) {
   std::filesystem::create_directories(dir + "/img");
@@ -32,4 +32,4 @@ std::string WritePaintedManifest(const std::string& dir, int crops) {
   return path;
 }
 
-}  // namespace visa::testing
+}  // namespace visa::sim

@@ -8,11 +8,11 @@
 
 #include <string>
 
-namespace visa::testing {
+namespace visa::sim {
 
 // Returns the manifest's path.
 std::string WritePaintedManifest(const std::string& dir, int crops);
 
-}  // namespace visa::testing
+}  // namespace visa::sim
 
 #endif  // VISA_SIM_PAINTED_MANIFEST_H_

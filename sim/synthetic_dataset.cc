@@ -16,7 +16,7 @@
 #include "sim/synthetic_paint.h"
 #include "sim/synthetic_world.h"
 
-namespace visa::testing {
+namespace visa::sim {
 namespace {
 
 using nuscenes::Box3D;
@@ -263,4 +263,4 @@ StatusOr<GeneratedStats> GenerateDataset(const GeneratorOptions& o) {
   return stats;
 }
 
-}  // namespace visa::testing
+}  // namespace visa::sim

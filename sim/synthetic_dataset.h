@@ -28,7 +28,7 @@
 
 #include "core/status.h"
 
-namespace visa::testing {
+namespace visa::sim {
 
 struct GeneratorOptions {
   std::string out;
@@ -50,6 +50,6 @@ struct GeneratedStats {
 
 StatusOr<GeneratedStats> GenerateDataset(const GeneratorOptions& o);
 
-}  // namespace visa::testing
+}  // namespace visa::sim
 
 #endif  // VISA_SIM_SYNTHETIC_DATASET_H_

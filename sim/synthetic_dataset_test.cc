@@ -14,7 +14,7 @@
 #include "tests/tooling/subprocess.h"
 #include "sim/synthetic_paint.h"
 
-namespace visa::testing {
+namespace visa::sim {
 namespace {
 
 using nuscenes::Dataset;
@@ -69,7 +69,7 @@ std::string ZipMember(const std::string& path, const std::string& name) {
 class SyntheticTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    root_ = new std::string(MakeTempDir("synthetic"));
+    root_ = new std::string(testing::MakeTempDir("synthetic"));
     GeneratorOptions o;
     o.out = *root_;
     o.scenes = 2;
@@ -117,7 +117,7 @@ TEST_F(SyntheticTest, ReaderReadsBackWhatWasGenerated) {
     }
   }
   // Deterministic by seed.
-  std::string again = MakeTempDir("synthetic-again");
+  std::string again = testing::MakeTempDir("synthetic-again");
   GeneratorOptions o;
   o.out = again;
   o.scenes = 2;
@@ -127,12 +127,12 @@ TEST_F(SyntheticTest, ReaderReadsBackWhatWasGenerated) {
   o.seed = 5;
   o.images = o.occupancy = false;
   ASSERT_TRUE(GenerateDataset(o).ok());
-  EXPECT_EQ(ReadFile(again + "/v1.0-trainval/sample_annotation.json"),
-            ReadFile(*root_ + "/v1.0-trainval/sample_annotation.json"));
+  EXPECT_EQ(testing::ReadFile(again + "/v1.0-trainval/sample_annotation.json"),
+            testing::ReadFile(*root_ + "/v1.0-trainval/sample_annotation.json"));
   o.seed = 6;
   ASSERT_TRUE(GenerateDataset(o).ok());
-  EXPECT_NE(ReadFile(again + "/v1.0-trainval/sample_annotation.json"),
-            ReadFile(*root_ + "/v1.0-trainval/sample_annotation.json"));
+  EXPECT_NE(testing::ReadFile(again + "/v1.0-trainval/sample_annotation.json"),
+            testing::ReadFile(*root_ + "/v1.0-trainval/sample_annotation.json"));
 }
 
 TEST_F(SyntheticTest, ImagesShowEachBoxInItsClassHueOnADullBackground) {
@@ -163,7 +163,7 @@ TEST(SyntheticPaint, BackgroundStaysBelowTheSaturationLimit) {
   // With no objects, every pixel of every camera is background (road, sidewalk, terrain, sky).
   SampleToRender s;
   s.ego.translation = {40, RoadCenter(40) - 1.75, 0};
-  const std::string dir = MakeTempDir("paint");
+  const std::string dir = testing::MakeTempDir("paint");
   for (const CameraSpec& cam : RealCameraRig()) {
     const std::string path = dir + "/" + cam.channel + ".jpg";
     ASSERT_TRUE(PaintCamera(s, cam, path, 90).ok());
@@ -219,7 +219,7 @@ TEST_F(SyntheticTest, OccupancyLabelsReadBackInBothFormats) {
                             std::filesystem::path(d.data(s.lidar).filename).filename().string() +
                             ".npy";
     Npy so;
-    ASSERT_TRUE(ParseNpy(ReadFile(npy), &so)) << npy;
+    ASSERT_TRUE(ParseNpy(testing::ReadFile(npy), &so)) << npy;
     EXPECT_EQ(so.descr, "<i8");
     ASSERT_EQ(so.shape.size(), 2u);
     EXPECT_EQ(so.shape[1], 4);
@@ -239,4 +239,4 @@ TEST_F(SyntheticTest, OccupancyLabelsReadBackInBothFormats) {
 }
 
 }  // namespace
-}  // namespace visa::testing
+}  // namespace visa::sim

@@ -7,7 +7,7 @@
 #include "sim/npy_writer.h"
 #include "sim/nuscenes_tables.h"
 
-namespace visa::testing {
+namespace visa::sim {
 namespace {
 
 int64_t Flat(const LabelGrid& g, int i, int j, int k) {
@@ -122,4 +122,4 @@ Status WriteOccupancyLabels(const SampleToRender& s, const nuscenes::Pose& lidar
                             rows.size() * sizeof(int64_t)));
 }
 
-}  // namespace visa::testing
+}  // namespace visa::sim

@@ -17,7 +17,7 @@
 #include "core/status.h"
 #include "sim/synthetic_world.h"
 
-namespace visa::testing {
+namespace visa::sim {
 
 struct LabelGrid {
   Eigen::Vector3d min, voxel;  // metres
@@ -33,6 +33,6 @@ std::vector<uint8_t> LabelVoxels(const SampleToRender& s, const LabelGrid& g,
 Status WriteOccupancyLabels(const SampleToRender& s, const nuscenes::Pose& lidar_to_ego,
                             const std::string& out_dir);
 
-}  // namespace visa::testing
+}  // namespace visa::sim
 
 #endif  // VISA_SIM_SYNTHETIC_LABELS_H_

@@ -8,7 +8,7 @@
 
 #include "sim/appearance.h"
 
-namespace visa::testing {
+namespace visa::sim {
 namespace {
 
 using nuscenes::Box3D;
@@ -134,4 +134,4 @@ Status PaintCamera(const SampleToRender& sample, const CameraSpec& camera, const
   return ok ? Status::Ok() : Status::Internal("cannot write " + path);
 }
 
-}  // namespace visa::testing
+}  // namespace visa::sim

@@ -10,11 +10,11 @@
 #include "sim/nuscenes_tables.h"
 #include "sim/synthetic_world.h"
 
-namespace visa::testing {
+namespace visa::sim {
 
 Status PaintCamera(const SampleToRender& sample, const CameraSpec& camera, const std::string& path,
                    int jpeg_quality);
 
-}  // namespace visa::testing
+}  // namespace visa::sim
 
 #endif  // VISA_SIM_SYNTHETIC_PAINT_H_

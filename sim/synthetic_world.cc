@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-namespace visa::testing {
+namespace visa::sim {
 
 double RoadCenter(double x) { return 6.0 * std::sin(x / 120.0); }
 double RoadHeading(double x) { return std::atan(6.0 / 120.0 * std::cos(x / 120.0)); }
@@ -28,4 +28,4 @@ int StuffLabel(double x, double y, double z, double dz) {
   return d < 7 ? 11 : 13;
 }
 
-}  // namespace visa::testing
+}  // namespace visa::sim

@@ -12,7 +12,7 @@
 #include "nuscenes/geometry.h"
 #include "core/taxonomy.h"
 
-namespace visa::testing {
+namespace visa::sim {
 
 // Road centre line y = RoadCenter(x) in the global frame; the road is 14 m wide, then 3 m of
 // sidewalk, 10 m of terrain (with trees), then buildings.
@@ -39,6 +39,6 @@ struct SampleToRender {
   std::vector<PlacedBox> boxes;        // every annotated box of the sample
 };
 
-}  // namespace visa::testing
+}  // namespace visa::sim
 
 #endif  // VISA_SIM_SYNTHETIC_WORLD_H_

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <random>
 
-namespace visa::testing {
+namespace visa::sim {
 namespace {
 
 constexpr std::string_view kNames[kNumFaults] = {"ok",
@@ -139,4 +139,4 @@ std::string WriteAnswer(const nlohmann::json& answer, Fault fault, const FaultCo
   return text;
 }
 
-}  // namespace visa::testing
+}  // namespace visa::sim

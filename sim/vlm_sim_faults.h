@@ -20,7 +20,7 @@
 
 #include <nlohmann/json.hpp>
 
-namespace visa::testing {
+namespace visa::sim {
 
 enum class Fault : uint8_t {
   kNone = 0,
@@ -73,6 +73,6 @@ std::string WriteAnswer(const nlohmann::json& answer, Fault fault, const FaultCo
 // SplitMix64 finalizer: mixes seeds.
 uint64_t Mix64(uint64_t x);
 
-}  // namespace visa::testing
+}  // namespace visa::sim
 
 #endif  // VISA_SIM_VLM_SIM_FAULTS_H_

@@ -2,7 +2,7 @@
 
 #include <gtest/gtest.h>
 
-namespace visa::testing {
+namespace visa::sim {
 namespace {
 
 nlohmann::json SampleAnswer() {
@@ -118,4 +118,4 @@ TEST(VlmSimFaults, AnswersComeInEveryFormat) {
 }
 
 }  // namespace
-}  // namespace visa::testing
+}  // namespace visa::sim

@@ -10,7 +10,7 @@
 
 #include "sim/appearance.h"
 
-namespace visa::testing {
+namespace visa::sim {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
@@ -235,4 +235,4 @@ nlohmann::json SimAnswerToJson(const SimAnswer& a, bool prompt_spelling) {
                         {"reason", a.reason}};
 }
 
-}  // namespace visa::testing
+}  // namespace visa::sim

@@ -24,7 +24,7 @@
 #include "core/records.h"
 #include "core/taxonomy.h"
 
-namespace visa::testing {
+namespace visa::sim {
 
 // The pixel measurements behind an answer (exposed for tests and the reason text).
 struct CropFeatures {
@@ -55,6 +55,6 @@ SimAnswer JudgeCrop(const cv::Mat& bgr, uint64_t seed);
 // keys as the prompt spells them ("vehicle-like") instead of the canonical keys.
 nlohmann::json SimAnswerToJson(const SimAnswer& a, bool prompt_spelling);
 
-}  // namespace visa::testing
+}  // namespace visa::sim
 
 #endif  // VISA_SIM_VLM_SIM_JUDGE_H_

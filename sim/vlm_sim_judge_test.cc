@@ -9,7 +9,7 @@
 #include "sim/appearance.h"
 #include "sim/painted_crop.h"
 
-namespace visa::testing {
+namespace visa::sim {
 namespace {
 
 cv::Mat ThroughJpeg(const CropSpec& spec) {
@@ -94,4 +94,4 @@ TEST(VlmSimJudge, ABlankCropGetsAPoorGuess) {
 }
 
 }  // namespace
-}  // namespace visa::testing
+}  // namespace visa::sim

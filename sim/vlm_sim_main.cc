@@ -53,7 +53,7 @@ int main(int argc, char** argv) {
   // after nearly every request, costing more than the request. Keep it instead.
   mallopt(M_TRIM_THRESHOLD, 256 << 20);
   mallopt(M_MMAP_THRESHOLD, 16 << 20);
-  visa::testing::SimOptions o;
+  sim::SimOptions o;
   std::string port_file, api_key_file, latency_dist = "fixed", overload = "queue",
                                        error_shape = "new";
   int64_t port = 0, seed = 0, stall_ms = o.stall_ms, retry_after_s = o.retry_after_s,
@@ -150,7 +150,7 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &set, nullptr);
   signal(SIGPIPE, SIG_IGN);
 
-  visa::testing::VlmSimulator sim(o);
+  sim::VlmSimulator sim(o);
   visa::StatusOr<int> bound = sim.Bind();
   if (!bound.ok()) return Fail(bound.status().message());
   if (!port_file.empty()) {

@@ -24,7 +24,7 @@
 #include "vlm/base64.h"
 #include "sim/vlm_sim_judge.h"
 
-namespace visa::testing {
+namespace visa::sim {
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -450,4 +450,4 @@ StatusOr<int> VlmSimulator::Bind() { return impl_->Bind(); }
 void VlmSimulator::Serve() { impl_->Serve(); }
 void VlmSimulator::Stop() { impl_->Stop(); }
 
-}  // namespace visa::testing
+}  // namespace visa::sim

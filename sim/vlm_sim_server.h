@@ -30,7 +30,7 @@
 #include "core/status.h"
 #include "sim/vlm_sim_faults.h"
 
-namespace visa::testing {
+namespace visa::sim {
 
 struct SimOptions {
   std::string host = "127.0.0.1";
@@ -68,6 +68,6 @@ class VlmSimulator {
   std::unique_ptr<Impl> impl_;
 };
 
-}  // namespace visa::testing
+}  // namespace visa::sim
 
 #endif  // VISA_SIM_VLM_SIM_SERVER_H_

@@ -409,8 +409,8 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
 
   // The campaign exercised what it claims: every fault kind was injected, the kills hit work
   // in flight, and generation moved on between kills.
-  for (int f = 1; f < kNumFaults; ++f) {
-    std::string name(FaultName(static_cast<Fault>(f)));
+  for (int f = 1; f < sim::kNumFaults; ++f) {
+    std::string name(sim::FaultName(static_cast<sim::Fault>(f)));
     EXPECT_GT(outcomes[name], 0) << "fault " << name << " never injected";
   }
   EXPECT_GE(kills_mid_work, kKills / 2) << "most kills should land mid-submission or with crops "

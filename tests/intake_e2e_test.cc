@@ -189,7 +189,7 @@ TEST(IntakeE2eTest, JpegsWhoseDataDoesNotCoverTheHeaderAreRefusedAndNeverReachTh
   ASSERT_TRUE(sim.ok()) << sim.error();
   ServerProcess s = ServerProcess::Start(dir, {"--vlm-endpoints", sim.base_url()});
   ASSERT_GT(s.port(), 0);
-  const std::string real = PaintCropJpeg({.width = 183, .height = 112});
+  const std::string real = sim::PaintCropJpeg({.width = 183, .height = 112});
   struct Bad {
     const char* key;
     std::string image;

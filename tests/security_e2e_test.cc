@@ -356,7 +356,7 @@ TEST_F(SecurityTest, SubmitStreamsAreCappedAndAnUnfinishedStreamHoldsBoundedMemo
       v1::Crop c;
       CropRecord r = base;
       r.audit_key = r.instance_token = "stream" + std::to_string(i) + "-crop" + std::to_string(k);
-      server::ToProto(r, c.mutable_record());
+      proto_convert::ToProto(r, c.mutable_record());
       c.set_image(image);
       if (!st.w->Write(c)) break;  // refused: the server has ended the stream
     }

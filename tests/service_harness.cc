@@ -136,13 +136,13 @@ std::vector<CropRecord> WriteCropDataset(const std::string& dir, int n, int seed
     c.lidar_points = 20 + i;
     c.source_width = 1600;
     c.source_height = 900;
-    CropSpec spec;
+    sim::CropSpec spec;
     spec.cls = cls;
     spec.width = w;
     spec.height = h;
     spec.shade = 0.55 + 0.04 * (i % 10);
     spec.seed = static_cast<uint64_t>(seed * 100003 + i);
-    std::string jpeg = PaintCropJpeg(spec);
+    std::string jpeg = sim::PaintCropJpeg(spec);
     c.crop_width = w;
     c.crop_height = h;
     c.image_path = "crops/" + c.audit_key + ".jpg";
@@ -156,8 +156,8 @@ std::vector<CropRecord> WriteCropDataset(const std::string& dir, int n, int seed
 
 AuditRecord InView(const AuditRecord& r, v1::AuditView view) {
   v1::AuditRecord pb;
-  server::ToProto(r, &pb);
-  StatusOr<AuditRecord> back = server::FromProto(server::InView(pb, view));
+  proto_convert::ToProto(r, &pb);
+  StatusOr<AuditRecord> back = proto_convert::FromProto(proto_convert::InView(pb, view));
   if (!back.ok()) {
     ADD_FAILURE() << "the view of " << r.key()
                   << " does not convert back: " << back.status().ToString();

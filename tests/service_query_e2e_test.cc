@@ -370,7 +370,7 @@ std::vector<RpcCase> RpcCases(const std::string& dir, const std::vector<CropReco
          v1::SubmitSummary sum;
          auto w = st.audit->SubmitCrops(ctx, &sum);
          v1::Crop c;
-         server::ToProto(crop, c.mutable_record());
+         proto_convert::ToProto(crop, c.mutable_record());
          c.set_image(image);
          w->Write(c);
          w->WritesDone();
@@ -758,7 +758,7 @@ grpc::Status SubmitRaw(const std::string& address, const std::vector<std::string
 
 std::string CropFrame(const CropRecord& r, const std::string& image) {
   v1::Crop c;
-  server::ToProto(r, c.mutable_record());
+  proto_convert::ToProto(r, c.mutable_record());
   c.set_image(image);
   return c.SerializeAsString();
 }

@@ -24,8 +24,8 @@ namespace visa::vlm {
 namespace {
 
 using nlohmann::json;
-using testing::CropSpec;
-using testing::PaintCropJpeg;
+using sim::CropSpec;
+using sim::PaintCropJpeg;
 using testing::SimProcess;
 using Clock = std::chrono::steady_clock;
 

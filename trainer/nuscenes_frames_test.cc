@@ -25,8 +25,8 @@ TEST(NuscenesFramesTest, BoxesInTheEgoAndLidarFramesOfTheSample) {
       (std::filesystem::temp_directory_path() / ("visa_nusc_frames_" + std::to_string(getpid())))
           .string();
   std::filesystem::remove_all(root);
-  testing::TablesBuilder b(3);
-  b.SetRig(testing::RealCameraRig(), testing::RealLidarPose());
+  sim::TablesBuilder b(3);
+  b.SetRig(sim::RealCameraRig(), sim::RealLidarPose());
   std::string scene = b.AddScene("scene-0001");
   // The ego at (100, 200) heading 90 degrees (facing global +y).
   nuscenes::Pose ego;
@@ -65,7 +65,7 @@ TEST(NuscenesFramesTest, BoxesInTheEgoAndLidarFramesOfTheSample) {
   // LIDAR_TOP frame: the same boxes relative to the lidar's mounting.
   StatusOr<Frame> lf = FrameFromSample(**ds, 0, OccupancyFrame::kLidarTop);
   ASSERT_TRUE(lf.ok());
-  nuscenes::Pose lidar = testing::RealLidarPose();
+  nuscenes::Pose lidar = sim::RealLidarPose();
   EXPECT_TRUE(lf->boxes[0].box.center.isApprox(lidar.ToChild(fb.box.center), 1e-9));
   EXPECT_EQ(FrameFromSample(**ds, 5, OccupancyFrame::kEgo).status().code(),
             StatusCode::kInvalidArgument);

@@ -92,8 +92,8 @@ TEST(RolloutTest, PosesAndFutureSamplesFromTheTables) {
       (std::filesystem::temp_directory_path() / ("visa_rollout_" + std::to_string(getpid())))
           .string();
   std::filesystem::remove_all(root);
-  testing::TablesBuilder b(5);
-  b.SetRig(testing::RealCameraRig(), testing::RealLidarPose());
+  sim::TablesBuilder b(5);
+  b.SetRig(sim::RealCameraRig(), sim::RealLidarPose());
   std::string scene = b.AddScene("scene-0001");
   b.AddSample(scene, 1000000, PoseAt(0, 0, 0));
   b.AddSample(scene, 1500000, PoseAt(0.8, 0, 0));
@@ -114,7 +114,7 @@ TEST(RolloutTest, PosesAndFutureSamplesFromTheTables) {
   // The LIDAR_TOP grid frame adds the sensor's calibration.
   StatusOr<nuscenes::Pose> lidar = GridPoseAt(d, order[1], OccupancyFrame::kLidarTop);
   ASSERT_TRUE(lidar.ok());
-  const nuscenes::Pose cal = testing::RealLidarPose();
+  const nuscenes::Pose cal = sim::RealLidarPose();
   EXPECT_NEAR((lidar->translation - (cal.translation + Eigen::Vector3d(0.8, 0, 0))).norm(), 0,
               1e-6);
   EXPECT_EQ(GridPoseAt(d, 99, OccupancyFrame::kEgo).status().code(), StatusCode::kInvalidArgument);
