@@ -15,9 +15,11 @@
 #include <mutex>
 #include <string>
 
+#include "core/progress_sink.h"
+
 namespace visa::cli {
 
-class Progress {
+class Progress : public ProgressSink {
  public:
   // `start` is what was already done before this run (resume): it counts toward the bar but
   // not toward the rate.
@@ -26,9 +28,9 @@ class Progress {
   Progress(const Progress&) = delete;
   Progress& operator=(const Progress&) = delete;
 
-  void Add(int64_t n);
-  void Set(int64_t done);
-  void SetTotal(int64_t total);
+  void Add(int64_t n) override;
+  void Set(int64_t done) override;
+  void SetTotal(int64_t total) override;
   void Finish();
 
   // For tests: the line that would be printed for these figures.

@@ -75,8 +75,10 @@ endif()
 # Warnings as errors on project code (not on generated code).
 function(visa_strict target)
   # -Wno-restrict: GCC 12's false positive on std::string concatenation at -O3 (GCC bug 105329).
+  # -Wthread-safety (clang): members marked VISA_GUARDED_BY are only touched under their
+  # visa::Mutex (core/mutex.h); the ci and tsan presets build with clang, so CI checks it.
   target_compile_options(${target} PRIVATE -Wall -Wextra -Werror
-    $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+    $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict> $<$<CXX_COMPILER_ID:Clang>:-Wthread-safety>)
   target_link_libraries(${target} PRIVATE visa_build_flags)
 endfunction()
 

@@ -20,8 +20,8 @@ visa_library(NAME visa_core ALIAS core SOURCES
 
 visa_test(NAME core_test
   SOURCES taxonomy_test.cc shard_test.cc record_json_test.cc status_test.cc relative_path_test.cc
-          image_header_test.cc suggest_test.cc
-  LIBS visa::core)
+          image_header_test.cc suggest_test.cc mutex_test.cc
+  LIBS visa::core Threads::Threads)
 
 visa_test(NAME canonicalize_test
   SOURCES canonicalize_test.cc canonicalize_cases_test.cc extract_json_test.cc utf8_test.cc

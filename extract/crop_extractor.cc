@@ -96,7 +96,7 @@ StatusOr<std::vector<CropRecord>> ReadManifest(const std::string& path, size_t* 
 
 StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
                                     const std::vector<nuscenes::PlannedCrop>& plan,
-                                    const ExtractOptions& o, cli::Progress* progress) {
+                                    const ExtractOptions& o, ProgressSink* progress) {
   if (o.threads < 1) return Status::InvalidArgument("--threads must be at least 1");
   if (o.jpeg_quality < 1 || o.jpeg_quality > 100) {
     return Status::InvalidArgument("--jpeg-quality must be in 1..100");

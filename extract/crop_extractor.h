@@ -29,7 +29,7 @@
 
 #include "nuscenes/dataset.h"
 #include "nuscenes/selection.h"
-#include "cli/progress_bar.h"
+#include "core/progress_sink.h"
 #include "core/status.h"
 
 namespace visa::extract {
@@ -63,7 +63,7 @@ StatusOr<std::vector<CropRecord>> ReadManifest(const std::string& path,
 
 StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
                                     const std::vector<nuscenes::PlannedCrop>& plan,
-                                    const ExtractOptions& o, cli::Progress* progress);
+                                    const ExtractOptions& o, ProgressSink* progress);
 
 }  // namespace visa::extract
 

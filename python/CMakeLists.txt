@@ -22,9 +22,9 @@ if(Python_FOUND)
 endif()
 # The C++ beside the bindings (two-pass gathered frames, audit sources), a library of its own so
 # that its unit test also runs under the sanitizers.
-visa_library(NAME visa_python_glue ALIAS python_glue SOURCES gathered_frame.cc audit_source.cc
+visa_library(NAME visa_python_glue ALIAS python_glue SOURCES gathered_frame.cc py_audit_source.cc
   PUBLIC visa::trainer visa::core)
-visa_test(NAME python_glue_test SOURCES gathered_frame_test.cc audit_source_test.cc
+visa_test(NAME python_glue_test SOURCES gathered_frame_test.cc py_audit_source_test.cc
           LIBS visa::python_glue)
 
 option(VISA_PYTHON "Build the visa Python package (needs pybind11-dev and python3-dev)"

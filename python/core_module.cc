@@ -1,6 +1,6 @@
 // visa._core: the pybind11 extension behind the `visa` Python package. Everything here is a
 // thin binding over the C++ trainer (trainer/visa_frame.h and friends), the audit sources
-// (python/audit_source.h) and the two-pass gathered path (python/gathered_frame.h); the
+// (python/py_audit_source.h) and the two-pass gathered path (python/gathered_frame.h); the
 // Python side (visa/torch.py) only gathers and scatters tensors.
 //
 // Errors: a visa::Status that is not OK becomes ValueError (INVALID_ARGUMENT,
@@ -28,7 +28,7 @@
 #include "nuscenes/splits.h"
 #include "core/record_json.h"
 #include "core/suggest.h"
-#include "python/audit_source.h"
+#include "python/py_audit_source.h"
 #include "python/gathered_frame.h"
 #include "trainer/box_usage.h"
 #include "trainer/grid.h"

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <map>
 
-#include "python/audit_source.h"
+#include "python/py_audit_source.h"
 #include "trainer/test_util.h"
 
 namespace visa::python {

@@ -30,6 +30,12 @@ if(VISA_PYTHON3)
   add_test(NAME repo_lint_test COMMAND ${VISA_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/repo_lint_test.py)
   set_tests_properties(repo_lint_test PROPERTIES LABELS unit TIMEOUT 60
                        ENVIRONMENT "VISA_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  # The layer order and the include invariants of ARCHITECTURE.md (tests/layering_test.py);
+  # --self-test: planted back-edges, a cycle and an I/O include in core are each reported.
+  add_test(NAME layering_test
+           COMMAND ${VISA_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/layering_test.py --self-test)
+  set_tests_properties(layering_test PROPERTIES LABELS unit TIMEOUT 60
+                       ENVIRONMENT "VISA_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
   # In the tsan tree, the gate on real TSan logs: a racy probe must fail it, a locked one not.
   if(VISA_TSAN)
     add_executable(tsan_gate_probe tsan_gate_probe.cc)

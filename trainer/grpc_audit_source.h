@@ -12,7 +12,7 @@
 // Errors: the server's, as visa::Status (UNAVAILABLE when it cannot be reached: retry;
 // UNAUTHENTICATED / PERMISSION_DENIED for a bad token). Thread safety: as AuditClient, safe for
 // concurrent BatchGet calls. This is the only trainer file that includes gRPC code (through
-// the client library visa::audit_client), in its own target visa::trainer_grpc.
+// the client library visa::client).
 #ifndef VISA_TRAINER_GRPC_AUDIT_SOURCE_H_
 #define VISA_TRAINER_GRPC_AUDIT_SOURCE_H_
 

@@ -1,4 +1,4 @@
-// Training frames from the nuScenes tables (client/nuscenes): a sample's annotated boxes of the
+// Training frames from the nuScenes tables (nuscenes/): a sample's annotated boxes of the
 // 10 object classes, transformed into the occupancy frame at that sample (reference doc,
 // "Occupancy labels"):
 //   OccupancyFrame::kEgo       the ego frame at the LIDAR_TOP key frame's ego pose (Occ3D)

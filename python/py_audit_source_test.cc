@@ -1,4 +1,4 @@
-#include "python/audit_source.h"
+#include "python/py_audit_source.h"
 
 #include <gtest/gtest.h>
 

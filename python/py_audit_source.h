@@ -13,8 +13,8 @@
 // "audit server <address>": UNAUTHENTICATED / PERMISSION_DENIED for a bad token, UNAVAILABLE
 // when it cannot be reached). Thread safety: Fetch and Lookup from one thread (the Python
 // wrapper holds the GIL); PrefetchAsync from any.
-#ifndef VISA_PYTHON_AUDIT_SOURCE_H_
-#define VISA_PYTHON_AUDIT_SOURCE_H_
+#ifndef VISA_PYTHON_PY_AUDIT_SOURCE_H_
+#define VISA_PYTHON_PY_AUDIT_SOURCE_H_
 
 #include <memory>
 #include <optional>
@@ -72,4 +72,4 @@ class PyAuditSource {
 
 }  // namespace visa::python
 
-#endif  // VISA_PYTHON_AUDIT_SOURCE_H_
+#endif  // VISA_PYTHON_PY_AUDIT_SOURCE_H_

@@ -1,0 +1,212 @@
+#!/usr/bin/python3
+"""The layer order of ARCHITECTURE.md, enforced on every `#include` of the tracked sources.
+
+Each folder is a component. A component may include its own headers and those of the
+components its entry in DEPS lists, nothing else; DEPS is a DAG, so no folder-level cycle can
+form. No source file outside the tests is over MAX_LINES lines. Beside the order, the invariants of ARCHITECTURE.md: only storage/ includes sqlite3.h,
+core/ does no I/O, gRPC, libcurl and OpenCV only where EXTERNAL allows them.
+
+Tests (`*_test.cc`) of a component may also include the test tooling (tests/tooling/, sim/, and
+the storage test support); tool and benchmark mains (`*_main.cc`, bench/) may include cli/.
+
+    layering_test.py              check the tree (VISA_SOURCE_DIR or this file's repository)
+    layering_test.py --self-test  also check that planted violations are caught
+Exit 0 when clean; otherwise each violation on a line of its own, and exit 1.
+"""
+import os
+import re
+import subprocess
+import sys
+
+# component -> the components it may include (besides itself). The order, bottom up:
+#   core < fileio, cli < proto < proto_convert < storage, nuscenes, vlm
+#        < server, client, extract, trainer, report, sim < app
+DEPS = {
+    "core": [],
+    "fileio": ["core"],
+    "cli": ["core"],
+    "proto": [],
+    "proto_convert": ["core", "proto"],
+    "storage": ["core", "fileio"],
+    "nuscenes": ["core", "fileio"],
+    "vlm": ["core", "fileio"],
+    "server": ["core", "fileio", "proto", "proto_convert", "storage", "vlm"],
+    "client": ["core", "proto", "proto_convert"],
+    "extract": ["core", "fileio", "nuscenes"],
+    "trainer": ["core", "fileio", "proto", "storage", "nuscenes", "client"],
+    "report": ["core", "fileio", "proto", "storage"],
+    "sim": ["core", "fileio", "vlm", "nuscenes"],
+    "app": ["core", "fileio", "cli", "proto", "proto_convert", "storage", "nuscenes", "vlm",
+            "server", "client", "extract", "trainer", "report"],
+    "python": ["core", "fileio", "proto", "proto_convert", "storage", "nuscenes", "client",
+               "trainer"],
+    "testing": ["core", "fileio"],
+    # End-to-end tests and benchmarks drive the product from outside: every library, the test
+    # tooling, never app/ (they run the `visa` binary instead).
+    "tests": ["core", "fileio", "cli", "proto", "proto_convert", "storage", "nuscenes", "vlm",
+              "server", "client", "extract", "trainer", "report", "sim", "testing", "tests"],
+    "bench": ["core", "fileio", "cli", "proto", "proto_convert", "storage", "nuscenes", "vlm",
+              "server", "client", "extract", "trainer", "report", "sim", "testing", "tests"],
+}
+MAX_LINES = 600  # a source file outside the tests; above it, a file has several jobs
+TEST_EXTRA = ["testing", "sim"]  # what a component's *_test.cc may include besides DEPS
+MAIN_EXTRA = ["cli"]  # what a tool's *_main.cc may include besides DEPS
+
+# External headers: a pattern and the components allowed to include it (tests and benchmarks
+# of those components alike). Everything not listed is free (the standard library, Eigen,
+# nlohmann-json, ...).
+EXTERNAL = [
+    (r"sqlite3\.h$", ["storage"]),
+    (r"^(grpcpp|grpc)/", ["proto", "proto_convert", "server", "client", "trainer", "app",
+                          "python", "tests", "bench"]),
+    (r"^curl/", ["vlm", "server"]),
+    (r"^opencv2/", ["extract", "report", "sim", "server", "app", "testing", "tests", "bench"]),
+    (r"^(jpeglib|png)\.h$", ["server"]),
+    (r"^httplib\.h$", ["sim"]),
+    (r"^pybind11/", ["python"]),
+]
+# core/ does no I/O: no files, sockets, processes or terminals (callers pass bytes in).
+CORE_NO_IO = re.compile(r"^(fstream|filesystem|unistd\.h|fcntl\.h|sys/.*|iostream|netinet/.*|"
+                        r"arpa/.*|dirent\.h)$")
+
+
+# Test support that lives beside its component (it needs the component's internals) and that
+# other components' tests include as test tooling.
+TEST_SUPPORT = {"storage/sample_records", "storage/power_cut_vfs", "storage/sqlite_floor"}
+
+
+def is_test(path):
+    return os.path.basename(path).endswith("_test.cc") or "/tests/" in path
+
+
+def component_of(path):
+    """The component of a tracked file, by folder; None for files outside any component."""
+    parts = path.split("/")
+    if parts[0] == "tests":
+        return "testing" if len(parts) > 2 and parts[1] == "tooling" else "tests"
+    if parts[0] in ("visa", "grpc"):  # generated headers, included by their proto path
+        return "proto"
+    if parts[0] in DEPS:
+        return parts[0]
+    return None
+
+
+def allowed(comp, path):
+    deps = set(DEPS[comp]) | {comp}
+    base = os.path.basename(path)
+    if is_test(path):
+        deps |= set(TEST_EXTRA)
+    if base.endswith("_main.cc") or comp == "bench":
+        deps |= set(MAIN_EXTRA)
+    return deps
+
+
+def check(sources):
+    """sources: {path: text}. Returns the violations, one string each."""
+    bad = []
+    edges = set()
+    for path, text in sorted(sources.items()):
+        comp = component_of(path)
+        if comp is None:
+            continue
+        ok = allowed(comp, path)
+        for n, line in enumerate(text.split("\n"), 1):
+            m = re.match(r'\s*#\s*include\s+([<"])([^>"]+)[>"]', line)
+            if not m:
+                continue
+            kind, inc = m.groups()
+            if kind == '"':
+                target = component_of(inc)
+                if os.path.splitext(inc)[0] in TEST_SUPPORT and target != comp:
+                    target = "testing"  # storage's test support, for the tests of others
+                if target is None:
+                    if inc != "visa_git_revision.h":  # generated into the build tree
+                        bad.append(f"{path}:{n}: includes \"{inc}\", which is in no component")
+                    continue
+                if target != comp and not is_test(path) and comp not in ("tests", "bench"):
+                    edges.add((comp, target))
+                if target not in ok:
+                    bad.append(f"{path}:{n}: {comp}/ may not include {target}/ (\"{inc}\"): "
+                               f"{comp} depends only on {', '.join(sorted(ok - {comp})) or 'nothing'}")
+                continue
+            for pattern, comps in EXTERNAL:
+                if re.search(pattern, inc) and comp not in comps:
+                    bad.append(f"{path}:{n}: <{inc}> is only for {', '.join(comps)}, not {comp}/")
+            if comp == "core" and CORE_NO_IO.match(inc) and not path.endswith("_test.cc"):
+                bad.append(f"{path}:{n}: core/ does no I/O, but includes <{inc}>")
+        if not is_test(path) and comp not in ("tests", "testing"):
+            lines = text.count("\n")
+            if lines > MAX_LINES:
+                bad.append(f"{path}: {lines} lines, over the {MAX_LINES} a source file may have "
+                           "(split it along its seams)")
+    # The allowed graph is a DAG; report any cycle among the edges actually taken anyway.
+    graph = {}
+    for a, b in edges:
+        graph.setdefault(a, set()).add(b)
+    state = {}
+
+    def visit(node, stack):
+        state[node] = 1
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == 1:
+                cyc = stack[stack.index(nxt):] + [nxt] if nxt in stack else [node, nxt]
+                bad.append("folder-level include cycle: " + " -> ".join(cyc))
+            elif nxt not in state:
+                visit(nxt, stack + [nxt])
+        state[node] = 2
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [node])
+    return bad
+
+
+def tracked_sources(root):
+    files = subprocess.check_output(["git", "-C", root, "ls-files", "*.cc", "*.h"], text=True)
+    out = {}
+    for f in files.split():
+        with open(os.path.join(root, f), encoding="utf-8", errors="replace") as fh:
+            out[f] = fh.read()
+    return out
+
+
+def self_test(sources):
+    """Planted violations must each be reported."""
+    plants = {
+        "core/planted.cc": '#include "storage/bank.h"\n',  # a back-edge
+        "storage/planted.cc": '#include "cli/flags.h"\n',  # a library on the command line
+        "server/planted.cc": '#include <sqlite3.h>\n',  # SQLite outside storage/
+        "core/planted_io.cc": '#include <fstream>\n',  # I/O in core
+        "nuscenes/planted.cc": '#include "app/main.h"\n',  # nothing includes app/
+    }
+    failures = []
+    for path, text in plants.items():
+        found = [v for v in check(dict(sources, **{path: text})) if v.startswith(path)]
+        if not found:
+            failures.append(f"self-test: the planted {path} ({text.strip()}) was not reported")
+    cyc = check({"trainer/a.cc": '#include "report/x.h"\n', "report/b.cc": '#include "trainer/y.h"\n'})
+    if not any("cycle" in v for v in cyc):
+        failures.append("self-test: a trainer <-> report cycle was not reported")
+    return failures
+
+
+def main():
+    root = os.environ.get("VISA_SOURCE_DIR") or os.path.dirname(os.path.dirname(
+        os.path.abspath(__file__)))
+    sources = tracked_sources(root)
+    bad = check(sources)
+    if "--self-test" in sys.argv:
+        bad += self_test(sources)
+    for b in bad:
+        print(b)
+    if bad:
+        print(f"{len(bad)} layering violation(s); the order and the rules are in "
+              "tests/layering_test.py and ARCHITECTURE.md")
+        return 1
+    n = sum(1 for f in sources if component_of(f))
+    print(f"layering: {n} files, {len(DEPS)} components, no violation")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
