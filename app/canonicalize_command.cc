@@ -77,7 +77,7 @@ Status ParseLine(const std::string& line, const std::string& default_finish, Inp
 
 }  // namespace
 
-int RunCanonicalize(const Args& args) {
+int RunCanonicalize(const cli::Args& args) {
   cli::FlagSet flags(
       "visa canonicalize",
       "Reads a raw VLM answer on stdin and prints its canonical audit, status, repairs and error "

@@ -13,7 +13,7 @@ void ConnectionFlags::Register(cli::FlagSet* flags) {
   flags->Double("timeout-s", &timeout_s, "deadline of each call, seconds");
 }
 
-StatusOr<std::unique_ptr<AuditClient>> ConnectionFlags::Connect() const {
+StatusOr<std::unique_ptr<client::AuditClient>> ConnectionFlags::Connect() const {
   if (tls_cert.empty() != tls_key.empty()) {
     return Status::InvalidArgument("--tls-cert and --tls-key: give both or neither");
   }
@@ -21,9 +21,9 @@ StatusOr<std::unique_ptr<AuditClient>> ConnectionFlags::Connect() const {
     return Status::InvalidArgument("--tls-cert: needs --tls-ca");
   }
   if (!(timeout_s > 0)) return Status::InvalidArgument("--timeout-s: must be > 0");
-  StatusOr<std::string> token = ReadToken(token_file, "--token-file");
+  StatusOr<std::string> token = client::ReadToken(token_file, "--token-file");
   if (!token.ok()) return token.status();
-  ClientOptions o;
+  client::ClientOptions o;
   o.server = server;
   o.token = *token;
   o.token_origin = !token_file.empty() ? "--token-file " + token_file : "$VISA_TOKEN";
@@ -33,7 +33,7 @@ StatusOr<std::unique_ptr<AuditClient>> ConnectionFlags::Connect() const {
   o.tls_key_file = tls_key;
   o.tls_server_name = tls_server_name;
   o.timeout = std::chrono::milliseconds(static_cast<int64_t>(timeout_s * 1000));
-  return AuditClient::Connect(o);
+  return client::AuditClient::Connect(o);
 }
 
 }  // namespace visa::app

@@ -29,7 +29,7 @@ namespace fs = std::filesystem;
 bool Occ3dLayout(trainer::Protocol p) { return p != trainer::Protocol::kSurroundOcc; }
 
 // A prediction: .npz with 'semantics', or .npy dense (200,200,16) or sparse (N,4).
-StatusOr<std::vector<uint8_t>> ReadPrediction(const fs::path& path, const GridSpec& grid) {
+StatusOr<std::vector<uint8_t>> ReadPrediction(const fs::path& path, const trainer::GridSpec& grid) {
   if (path.extension() == ".npz") {
     StatusOr<trainer::Occ3dLabels> l = trainer::ReadOcc3dLabels(path.string(), /*require_masks=*/false);
     if (!l.ok()) return l.status();
@@ -55,7 +55,7 @@ struct GroundTruth {
 };
 
 StatusOr<GroundTruth> ReadGroundTruth(const fs::path& path, const trainer::EvalSpec& spec,
-                                      const GridSpec& grid) {
+                                      const trainer::GridSpec& grid) {
   GroundTruth g;
   if (Occ3dLayout(spec.protocol)) {
     StatusOr<trainer::Occ3dLabels> l = trainer::ReadOcc3dLabels(path.string());
@@ -78,7 +78,7 @@ class GroundTruthCache {
   explicit GroundTruthCache(size_t capacity) : capacity_(capacity) {}
 
   StatusOr<const GroundTruth*> Get(const fs::path& path, const trainer::EvalSpec& spec,
-                                   const GridSpec& grid) {
+                                   const trainer::GridSpec& grid) {
     for (const auto& [p, g] : entries_) {
       if (p == path) return g.get();
     }
@@ -257,7 +257,7 @@ int RunEval(const cli::Args& args) {
       return 1;
     }
   }
-  const GridSpec& grid = Occ3dLayout(*protocol) ? Occ3dGrid() : SurroundOccGrid();
+  const trainer::GridSpec& grid = Occ3dLayout(*protocol) ? trainer::Occ3dGrid() : trainer::SurroundOccGrid();
 
   std::vector<fs::path> gts;
   for (const auto& e : fs::recursive_directory_iterator(gt)) {

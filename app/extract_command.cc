@@ -8,6 +8,7 @@
 #include "extract/crop_extractor.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
+#include "cli/progress_bar.h"
 #include "nuscenes/reader.h"
 #include "nuscenes/splits.h"
 

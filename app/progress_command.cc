@@ -55,7 +55,7 @@ int RunProgress(const cli::Args& args) {
     std::cerr << "visa progress: --interval-ms: at least 100\n";
     return 2;
   }
-  StatusOr<std::unique_ptr<AuditClient>> client = conn.Connect();
+  StatusOr<std::unique_ptr<client::AuditClient>> client = conn.Connect();
   if (!client.ok()) {
     std::cerr << "visa progress: " << client.status().message() << "\n";
     return 2;

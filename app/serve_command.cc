@@ -37,7 +37,7 @@ void RegisterOptionFlags(cli::FlagSet* flags, server::ServeConfig* flag_cfg,
             flags->String(name, &(flag_cfg->*m), help);
           } else if constexpr (std::is_same_v<M, int64_t server::ServeConfig::*>) {
             flags->Int(name, &(flag_cfg->*m), help);
-          } else if constexpr (std::is_same_v<M, int64_t Limits::*>) {
+          } else if constexpr (std::is_same_v<M, int64_t server::Limits::*>) {
             flags->Int(name, &(flag_cfg->limits.*m), help);
           } else if constexpr (std::is_same_v<M, double server::ServeConfig::*>) {
             flags->Double(name, &(flag_cfg->*m), help);
@@ -59,7 +59,7 @@ void ApplyGivenFlags(const cli::FlagSet& flags, const server::ServeConfig& flag_
     std::visit(
         [&](auto m) {
           using M = decltype(m);
-          if constexpr (std::is_same_v<M, int64_t Limits::*>) {
+          if constexpr (std::is_same_v<M, int64_t server::Limits::*>) {
             cfg->limits.*m = flag_cfg.limits.*m;
           } else if constexpr (std::is_same_v<M, std::vector<std::string> server::ServeConfig::*>) {
             cfg->*m = cli::SplitList(lists.at(o.key));
@@ -71,19 +71,19 @@ void ApplyGivenFlags(const cli::FlagSet& flags, const server::ServeConfig& flag_
   }
 }
 
-Status LoadTokens(const server::ServeConfig& c, TokenTable* t) {
+Status LoadTokens(const server::ServeConfig& c, server::TokenTable* t) {
   t->set_allow_unauthenticated(c.allow_unauthenticated);
   if (!c.reader_tokens_file.empty()) {
     VISA_RETURN_IF_ERROR(
-        t->LoadFile(c.reader_tokens_file, Role::kReader).WithContext("auth.reader_tokens_file"));
+        t->LoadFile(c.reader_tokens_file, server::Role::kReader).WithContext("auth.reader_tokens_file"));
   }
   if (!c.writer_tokens_file.empty()) {
     VISA_RETURN_IF_ERROR(
-        t->LoadFile(c.writer_tokens_file, Role::kWriter).WithContext("auth.writer_tokens_file"));
+        t->LoadFile(c.writer_tokens_file, server::Role::kWriter).WithContext("auth.writer_tokens_file"));
   }
   if (!c.admin_tokens_file.empty()) {
     VISA_RETURN_IF_ERROR(
-        t->LoadFile(c.admin_tokens_file, Role::kAdmin).WithContext("auth.admin_tokens_file"));
+        t->LoadFile(c.admin_tokens_file, server::Role::kAdmin).WithContext("auth.admin_tokens_file"));
   }
   return Status::Ok();
 }
@@ -151,7 +151,7 @@ int RunServe(const cli::Args& args) {
   }
   server::SetLogLevel(*level);
 
-  TokenTable tokens;
+  server::TokenTable tokens;
   if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return Fail(s);
   if (tokens.allow_unauthenticated()) {
     server::Log(server::LogLevel::kWarn, "serve.unauthenticated", {{"note", "every caller is admin"}});
@@ -225,7 +225,7 @@ int RunServe(const cli::Args& args) {
     wo.start_paused = cfg.start_paused;
     worker = std::make_unique<server::AuditWorker>(bank->get(), vlm.get(), wo);
   }
-  WorkControl* work = worker.get();
+  server::WorkControl* work = worker.get();
 
   // Listen before the workers lease anything: a server that cannot bind its address (a port in
   // use) stops here without having sent a crop.

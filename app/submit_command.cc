@@ -65,7 +65,7 @@ int RunSubmit(const cli::Args& args) {
   }
   // The image and its record travel in one message of at most max_message_bytes.
   const int64_t max_bytes_here =
-      std::min<int64_t>(max_image_bytes, ClientOptions().max_message_bytes - kRecordAllowance);
+      std::min<int64_t>(max_image_bytes, client::ClientOptions().max_message_bytes - kRecordAllowance);
   if (max_image_bytes < 1) {
     std::cerr << "visa submit: --max-image-bytes: must be >= 1\n";
     return 2;
@@ -85,7 +85,7 @@ int RunSubmit(const cli::Args& args) {
   in.seekg(0);
   std::filesystem::path base = std::filesystem::path(manifest).parent_path();
 
-  StatusOr<std::unique_ptr<AuditClient>> client = conn.Connect();
+  StatusOr<std::unique_ptr<client::AuditClient>> client = conn.Connect();
   if (!client.ok()) {
     std::cerr << "visa submit: " << client.status().message() << "\n";
     return 2;
@@ -95,7 +95,7 @@ int RunSubmit(const cli::Args& args) {
 
   Totals t;
   cli::Progress bar("submit", total);
-  std::unique_ptr<CropSubmitter> stream;
+  std::unique_ptr<client::CropSubmitter> stream;
   std::vector<int64_t> lines;  // manifest line of each crop in the current stream
   auto finish_stream = [&]() -> Status {
     if (!stream) return Status::Ok();

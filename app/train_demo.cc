@@ -25,7 +25,7 @@ namespace fs = std::filesystem;
 constexpr int kC = kNumOccupancyValues;
 
 struct DemoFrame {
-  Frame frame;
+  trainer::Frame frame;
   std::string labels_path;
   int scene = 0;
 };
@@ -35,7 +35,7 @@ Status WriteTeacherAudits(const nuscenes::Dataset& ds, const DemoOptions& o,
                           const std::string& path, int* count) {
   std::ofstream out(path, std::ios::trunc);
   if (!out) return Status::Unavailable(path + ": cannot create");
-  const VisaOptions defaults;
+  const trainer::VisaOptions defaults;
   for (const nuscenes::Instance& inst : ds.instances()) {
     const std::optional<ObjectClass>& gt = ds.categories()[inst.category].object_class;
     if (!gt || inst.annotations.empty()) continue;
@@ -139,7 +139,7 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
   if (!dsr.ok()) return dsr.status();
   const nuscenes::Dataset& ds = **dsr;
   const std::string gts = o.gts.empty() ? o.dataroot + "/gts" : o.gts;
-  const GridSpec& grid = Occ3dGrid();
+  const trainer::GridSpec& grid = trainer::Occ3dGrid();
 
   std::vector<DemoFrame> frames;
   for (size_t sc = 0; sc < ds.scenes().size(); ++sc) {
@@ -147,7 +147,7 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
     for (int s : scene.samples) {
       std::string path = gts + "/" + scene.name + "/" + ds.sample(s).token.Hex() + "/labels.npz";
       if (!fs::exists(path)) continue;
-      StatusOr<Frame> f = trainer::FrameFromSample(ds, s, grid.frame);
+      StatusOr<trainer::Frame> f = trainer::FrameFromSample(ds, s, grid.frame);
       if (!f.ok()) return f.status();
       frames.push_back({std::move(f).value(), path, static_cast<int>(sc)});
     }
@@ -178,7 +178,7 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
     audits = dir + "/teacher_audits.jsonl";
     VISA_RETURN_IF_ERROR(WriteTeacherAudits(ds, o, audits, &report.audits));
   }
-  StatusOr<std::unique_ptr<JsonlAuditSource>> src = JsonlAuditSource::Open(audits);
+  StatusOr<std::unique_ptr<trainer::JsonlAuditSource>> src = trainer::JsonlAuditSource::Open(audits);
   if (!src.ok()) return src.status();
   if (!o.audits_jsonl.empty()) report.audits = static_cast<int>((*src)->size());
   trainer::AuditFetcher fetcher(std::move(src).value());
@@ -207,16 +207,16 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
   auto train_run = [&](bool with_visa, DemoRun* run) -> Status {
     Head head(d);
     // One "call" per epoch: its boxes no loss used, or mostly outside the grid, are said.
-    UsageMonitor monitor(grid, /*every_calls=*/1);
+    trainer::UsageMonitor monitor(grid, /*every_calls=*/1);
     for (int epoch = 0; epoch < o.epochs; ++epoch) {
       double occ_sum = 0, visa_sum = 0;
-      BoxUsage usage;
+      trainer::BoxUsage usage;
       for (size_t step = 0; step < train.size(); ++step) {
         const size_t fi = index_of(train[step]);
         const std::vector<uint8_t>& y = labels[fi].semantics;
         if (step + 1 < train.size()) {  // prefetch the next frame's audits
           std::vector<std::string> keys;
-          for (const FrameBox& b : train[step + 1]->frame.boxes) {
+          for (const trainer::FrameBox& b : train[step + 1]->frame.boxes) {
             keys.push_back(AuditKeyOf(train[step + 1]->frame, b));
           }
           fetcher.Prefetch(std::move(keys));
@@ -259,12 +259,12 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
             }
           }
           std::vector<std::string> keys;
-          for (const FrameBox& b : train[step]->frame.boxes) {
+          for (const trainer::FrameBox& b : train[step]->frame.boxes) {
             keys.push_back(AuditKeyOf(train[step]->frame, b));
           }
           StatusOr<trainer::FrameAudits> a = fetcher.Fetch(keys);
           if (!a.ok()) return a.status();
-          VisaOptions vo = o.visa;
+          trainer::VisaOptions vo = o.visa;
           vo.seed = trainer::MixSeed(o.visa.seed, epoch);
           StatusOr<trainer::FrameResult> r =
               trainer::ComputeVisaFrame(train[step]->frame, grid, y,
@@ -303,7 +303,7 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
     }
     // Evaluate on the held-out frames as OccWorld's code does on these Occ3D-grid labels:
     // every voxel, classes 0..16.
-    OccupancyEvaluator eval(Protocol::kOccWorld, grid);
+    trainer::OccupancyEvaluator eval(trainer::Protocol::kOccWorld, grid);
     const std::vector<const DemoFrame*>& eval_frames = val.empty() ? train : val;
     std::vector<uint8_t> pred(grid.VoxelCount());
     std::vector<float> f(d);

@@ -17,7 +17,7 @@ int main(int argc, char** argv) {
       "head's input is simulated (label embedding + noise); audits are a JSONL export or a\n"
       "synthetic teacher.",
       "visa_train_demo --dataroot /tmp/synth --epochs 4");
-  app::DemoOptions o;
+  visa::app::DemoOptions o;
   int64_t epochs = o.epochs, seed = static_cast<int64_t>(o.seed);
   flags.String("dataroot", &o.dataroot, "nuScenes dataroot (tables in <dataroot>/<version>)", true);
   flags.String("version", &o.version, "table version folder");
@@ -39,7 +39,7 @@ int main(int argc, char** argv) {
   }
   o.epochs = static_cast<int>(epochs);
   o.seed = static_cast<uint64_t>(seed);
-  visa::StatusOr<app::DemoReport> r = app::RunTrainDemo(o, std::cout);
+  visa::StatusOr<visa::app::DemoReport> r = visa::app::RunTrainDemo(o, std::cout);
   if (!r.ok()) {
     std::cerr << "visa_train_demo: " << r.status().message() << "\n";
     return 1;

@@ -9,7 +9,7 @@ namespace visa::app {
 
 std::string VersionText() { return server::VersionText(server::BuildVersionInfo()); }
 
-int RunVersion(const Args& args) {
+int RunVersion(const cli::Args& args) {
   cli::FlagSet flags("visa version", "Prints the version, the git revision and library versions.",
                 "visa version");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;

@@ -5,7 +5,7 @@
 #include "sim/synthetic_dataset.h"
 
 int main(int argc, char** argv) {
-  sim::GeneratorOptions o;
+  visa::sim::GeneratorOptions o;
   int64_t scenes = o.scenes, val = o.val_scenes, samples = o.samples_per_scene,
           objects = o.objects_per_scene, seed = static_cast<int64_t>(o.seed),
           quality = o.jpeg_quality, threads = o.threads;
@@ -37,7 +37,7 @@ int main(int argc, char** argv) {
   o.threads = static_cast<int>(threads);
   o.images = !no_images;
   o.occupancy = !no_occupancy;
-  auto stats = sim::GenerateDataset(o);
+  auto stats = visa::sim::GenerateDataset(o);
   if (!stats.ok()) {
     std::cerr << "visa_gen_dataset: " << stats.status().message() << "\n";
     return 1;

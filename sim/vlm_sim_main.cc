@@ -15,7 +15,7 @@
 
 namespace {
 
-using visa::testing::Fault;
+using visa::sim::Fault;
 
 struct RateFlag {
   const char* flag;
@@ -53,7 +53,7 @@ int main(int argc, char** argv) {
   // after nearly every request, costing more than the request. Keep it instead.
   mallopt(M_TRIM_THRESHOLD, 256 << 20);
   mallopt(M_MMAP_THRESHOLD, 16 << 20);
-  sim::SimOptions o;
+  visa::sim::SimOptions o;
   std::string port_file, api_key_file, latency_dist = "fixed", overload = "queue",
                                        error_shape = "new";
   int64_t port = 0, seed = 0, stall_ms = o.stall_ms, retry_after_s = o.retry_after_s,
@@ -94,7 +94,7 @@ int main(int argc, char** argv) {
   for (size_t i = 0; i < std::size(kRateFlags); ++i) {
     flags.Double(kRateFlags[i].flag, &rates[i],
                  std::string("rate of the '") +
-                     std::string(visa::testing::FaultName(kRateFlags[i].fault)) + "' fault");
+                     std::string(visa::sim::FaultName(kRateFlags[i].fault)) + "' fault");
   }
   std::vector<std::string> args(argv + 1, argv + argc);
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
@@ -111,7 +111,7 @@ int main(int argc, char** argv) {
   o.faults.max_faults_per_image = static_cast<int>(max_faults);
   if (latency_ms < 0) return Fail("--latency-ms: must be >= 0");
   o.faults.latency_ms = latency_ms;
-  auto dist = visa::testing::LatencyDistFromName(latency_dist);
+  auto dist = visa::sim::LatencyDistFromName(latency_dist);
   if (!dist) return Fail("--latency-dist: expected fixed, uniform, exponential or lognormal");
   o.faults.latency_dist = *dist;
   if (overload != "queue" && overload != "reject")
@@ -129,7 +129,7 @@ int main(int argc, char** argv) {
   for (size_t i = 0; i < std::size(kRateFlags); ++i) {
     if (!InUnit(rates[i]))
       return Fail(std::string("--") + kRateFlags[i].flag + ": must be in [0,1]");
-    o.faults.rate[static_cast<size_t>(visa::testing::FaultIndex(kRateFlags[i].fault))] = rates[i];
+    o.faults.rate[static_cast<size_t>(visa::sim::FaultIndex(kRateFlags[i].fault))] = rates[i];
     sum += rates[i];
   }
   if (sum > 1 + 1e-9) return Fail("the --rate-* flags sum to more than 1");
@@ -150,7 +150,7 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &set, nullptr);
   signal(SIGPIPE, SIG_IGN);
 
-  sim::VlmSimulator sim(o);
+  visa::sim::VlmSimulator sim(o);
   visa::StatusOr<int> bound = sim.Bind();
   if (!bound.ok()) return Fail(bound.status().message());
   if (!port_file.empty()) {
