@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <vector>
 
 #include "trainer/box_target.h"
@@ -216,8 +217,76 @@ TEST(ThresholdsTest, JaccardEdgesArePositiveFromHalfAndNegativeUpToFivePercentIn
   // 1/3: neither.
   EXPECT_EQ(edge({A::kVehicleLike, A::kLargeVehicle}, {A::kVehicleLike, A::kLongBody}),
             std::make_pair(0, 0));
-  // 0: negative (0 <= 0.05).
+  // 0: negative (0 <= 0.05). With ten attributes the smallest Jaccard above 0 is 1/10, which
+  // is above 0.05: neither.
   EXPECT_EQ(edge({A::kVehicleLike}, {A::kThinVerticalObject}), std::make_pair(0, 1));
+  EXPECT_EQ(edge({A::kVehicleLike, A::kLargeVehicle, A::kLongBody, A::kBoxShapedObject,
+                  A::kTwoWheeler, A::kVulnerableRoadUser, A::kTrafficControlObject,
+                  A::kConstructionLikeObject, A::kStaticObstacle, A::kThinVerticalObject},
+                 {A::kVehicleLike}),
+            std::make_pair(0, 0));
+}
+
+// A negative edge between a predicted car and a predicted bus: their audits share no attribute
+// (Jaccard 0, incompatible classes), while their predictions (most mass on one class) project
+// near the car and bus rows of M, whose cosine is 2 / (sqrt 2 * 2) = 0.707.
+LossOutput NegativeCarBus(const VisaOptions& o, std::vector<std::vector<double>>* z) {
+  z->assign(2, std::vector<double>(3 * 18, 0.0));
+  LossBox boxes[2];
+  const C cls[2] = {C::kCar, C::kBus};
+  boxes[0].target =
+      TargetFromAudit(C::kCar, MakeAudit(C::kCar, 0.9, 0.9, {}, Attrs({A::kVehicleLike})), o);
+  boxes[1].target = TargetFromAudit(
+      C::kBus, MakeAudit(C::kBus, 0.9, 0.6, {}, Attrs({A::kTrafficControlObject})), o);
+  for (int i = 0; i < 2; ++i) {
+    for (int v = 0; v < 3; ++v) (*z)[i][v * 18 + OccupancyLabel(cls[i])] = 6;
+    boxes[i].logits = (*z)[i].data();
+    boxes[i].n_inst = boxes[i].n_graph = 3;
+    boxes[i].priority = i;
+  }
+  StatusOr<LossOutput> r = ComputeVisaLosses(std::span<const LossBox>(boxes, 2), 18, o, 0);
+  EXPECT_TRUE(r.ok());
+  return r.ok() ? *r : LossOutput{};
+}
+
+bool AnyGradient(const LossOutput& out) {
+  for (const std::vector<double>& g : out.grads) {
+    for (double x : g) {
+      if (x != 0) return true;
+    }
+  }
+  return false;
+}
+
+// The hinge max(0, rho - margin): the paper does not say which side of the kink rho == margin
+// is on; the loss is 0 there either way, and the code takes the flat side (no gradient).
+TEST(ThresholdsTest, TheNegativeHingeStartsAboveTheMarginOfPointTwoExclusive) {
+  VisaOptions o;
+  ASSERT_DOUBLE_EQ(o.margin, 0.20);
+  o.use_tax = o.use_attr = false;
+  std::vector<std::vector<double>> z;
+  LossOutput out = NegativeCarBus(o, &z);
+  ASSERT_EQ(out.negative_edges, 1);
+  ASSERT_EQ(out.positive_edges, 0);
+  ASSERT_EQ(out.edges.size(), 1u);
+  const double rho = out.edges[0].rho;
+  EXPECT_NEAR(rho, 1 / std::sqrt(2.0), 0.05);
+  // w = min(0.9, 0.6) = Z: the graph term is rho - 0.20 itself.
+  EXPECT_NEAR(out.graph, rho - 0.20, 1e-12);
+  EXPECT_TRUE(AnyGradient(out));
+  // The margin moved onto rho: just below it the hinge is active, at it and above it flat.
+  o.margin = std::nextafter(rho, 0.0);
+  out = NegativeCarBus(o, &z);
+  EXPECT_GT(out.graph, 0);
+  EXPECT_TRUE(AnyGradient(out)) << "margin just below rho";
+  o.margin = rho;
+  out = NegativeCarBus(o, &z);
+  EXPECT_EQ(out.graph, 0);
+  EXPECT_FALSE(AnyGradient(out)) << "margin at rho";
+  o.margin = std::nextafter(rho, 1.0);
+  out = NegativeCarBus(o, &z);
+  EXPECT_EQ(out.graph, 0);
+  EXPECT_FALSE(AnyGradient(out)) << "margin just above rho";
 }
 
 }  // namespace
