@@ -74,6 +74,18 @@ TEST(AuthTest, BadTokensAreRejectedWithoutEchoingThem) {
   EXPECT_EQ(s.message().find("space in it"), std::string::npos);
 }
 
+TEST(AuthTest, TokensOfSixteenTo512CharactersInclusive) {
+  TokenTable t;
+  for (size_t n : {15, 16, 17, 511, 512, 513}) {
+    const bool ok = n >= 16 && n <= 512;
+    EXPECT_EQ(t.Add(std::string(n, 'k'), Role::kReader).ok(), ok) << n << " characters";
+  }
+  EXPECT_EQ(t.size(), 4u);
+  EXPECT_TRUE(t.Authorize(Bearer(std::string(16, 'k')), Role::kReader).ok());
+  EXPECT_EQ(t.Authorize(Bearer(std::string(15, 'k')), Role::kReader).code(),
+            StatusCode::kUnauthenticated);
+}
+
 TEST(AuthTest, SameTokenTwiceKeepsTheHigherRole) {
   TokenTable t;
   ASSERT_TRUE(t.Add(kReader, Role::kReader).ok());

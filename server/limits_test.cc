@@ -81,6 +81,23 @@ TEST(LimitsTest, BadImagesAreInvalidArgumentNamingTheField) {
   }
 }
 
+TEST(LimitsTest, ImageBytesAndPixelLimitsAreInclusive) {
+  const std::string jpeg = Encode(".jpg", 64, 48);
+  const int64_t size = static_cast<int64_t>(jpeg.size());
+  for (int64_t max_bytes : {size - 1, size, size + 1}) {
+    Limits lim;
+    lim.max_image_bytes = max_bytes;
+    EXPECT_EQ(ValidateCropImage(jpeg, lim, "image").ok(), max_bytes >= size)
+        << "limit " << max_bytes << " for " << size << " bytes";
+  }
+  for (int64_t max_pixels : {64 * 48 - 1, 64 * 48, 64 * 48 + 1}) {
+    Limits lim;
+    lim.max_image_pixels = max_pixels;
+    Status s = ValidateCropImage(jpeg, lim, "image");
+    EXPECT_EQ(s.ok(), max_pixels >= 64 * 48) << "limit " << max_pixels << ": " << s.ToString();
+  }
+}
+
 TEST(Limits, FieldLengthNamesTheFieldAndTheLimit) {
   EXPECT_TRUE(ValidateFieldLength(std::string(kMaxNameFieldBytes, 'c'), kMaxNameFieldBytes,
                                   "record.category_name")
