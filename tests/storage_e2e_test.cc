@@ -252,6 +252,15 @@ std::vector<storage::CropToEnqueue> PaintedCrops(const std::string& dir, int n) 
   return out;
 }
 
+// A worker's options with the audit prompt and a lease of a minute.
+server::WorkerOptions PromptedWorker() {
+  server::WorkerOptions wo;
+  wo.lease = std::chrono::seconds(60);
+  wo.prompt = AuditPrompt::Get().text;
+  wo.prompt_version = AuditPrompt::Get().version;
+  return wo;
+}
+
 std::map<std::string, int> RequestsPerImage(const SimProcess& sim) {
   std::map<std::string, int> n;
   for (const auto& line : sim.Log()) ++n[line.value("image_hash", "")];
@@ -277,10 +286,7 @@ TEST_F(StorageE2eTest, AFullDiskUnderTheWorkerHoldsTheAnswersAndResumesByItself)
   vo.request_timeout_ms = 10000;
   auto client = vlm::VlmClient::Create(vo);
   ASSERT_TRUE(client.ok()) << client.status().ToString();
-  server::WorkerOptions wo;
-  wo.lease = std::chrono::seconds(60);
-  wo.prompt = AuditPrompt::Get().text;
-  wo.prompt_version = AuditPrompt::Get().version;
+  server::WorkerOptions wo = PromptedWorker();
   wo.storage_retry = std::chrono::milliseconds(50);
   wo.storage_retry_max = std::chrono::milliseconds(200);
   server::AuditWorker worker(bank->get(), client->get(), wo);
@@ -346,11 +352,8 @@ TEST_F(StorageE2eTest, ARunningWorkerReleasesExpiredLeasesItDoesNotHold) {
   vo.endpoints.push_back({sim.base_url(), 4});
   auto client = vlm::VlmClient::Create(vo);
   ASSERT_TRUE(client.ok()) << client.status().ToString();
-  server::WorkerOptions wo;
-  wo.lease = std::chrono::seconds(60);
+  server::WorkerOptions wo = PromptedWorker();
   wo.expire_every = std::chrono::milliseconds(100);
-  wo.prompt = AuditPrompt::Get().text;
-  wo.prompt_version = AuditPrompt::Get().version;
   server::AuditWorker worker(bank->get(), client->get(), wo);
   worker.Start();
   EXPECT_TRUE(WaitFor(
@@ -361,6 +364,82 @@ TEST_F(StorageE2eTest, ARunningWorkerReleasesExpiredLeasesItDoesNotHold) {
       std::chrono::seconds(30 * TestTimeScale())));
   EXPECT_EQ(worker.counts().expired, kCrops);
   worker.Drain(std::chrono::seconds(5));
+}
+
+// The lease limit at its line: a crop whose first `faults` requests meet an HTTP 500 (one
+// attempt per lease), under a worker with the default limit of 3 leases. Returns the crops'
+// counts when every crop is done or failed, and the requests each image got.
+struct LeaseOutcome {
+  storage::StateCounts counts;
+  std::map<std::string, int> requests;
+  std::vector<AuditRecord> records;
+};
+
+LeaseOutcome RunWithRetryableFaults(const std::string& dir, const std::string& bank_dir,
+                                    int faults) {
+  constexpr int kCrops = 3;
+  LeaseOutcome out;
+  fs::create_directories(dir);
+  auto sim = SimProcess::Start(
+      VISA_SIM_BIN,
+      {"--rate-500", "1", "--max-faults-per-image", std::to_string(faults), "--latency-ms", "5"},
+      5);
+  EXPECT_TRUE(sim.ok()) << sim.error();
+  if (!sim.ok()) return out;
+  storage::BankOptions o;
+  o.create_shards = 2;
+  auto bank = storage::Bank::Open(bank_dir, o);
+  EXPECT_TRUE(bank.ok()) << bank.status().ToString();
+  if (!bank.ok()) return out;
+  const std::vector<storage::CropToEnqueue> crops = PaintedCrops(dir, kCrops);
+  EXPECT_TRUE((*bank)->Enqueue(crops, false).ok());
+  vlm::VlmClientOptions vo;
+  vo.endpoints.push_back({sim.base_url(), 4});
+  vo.max_attempts = 1;                  // one request per lease
+  vo.breaker_failure_threshold = 1000;  // the endpoint is never paused
+  auto client = vlm::VlmClient::Create(vo);
+  EXPECT_TRUE(client.ok()) << client.status().ToString();
+  if (!client.ok()) return out;
+  server::WorkerOptions wo = PromptedWorker();
+  EXPECT_EQ(wo.max_leases, 3);
+  server::AuditWorker worker(bank->get(), client->get(), wo);
+  worker.Start();
+  EXPECT_TRUE(WaitFor(
+      [&] {
+        auto c = (*bank)->CountsByState();
+        return c.ok() && c->done + c->failed == kCrops;
+      },
+      std::chrono::seconds(30 * TestTimeScale())));
+  worker.Drain(std::chrono::seconds(5));
+  out.counts = *(*bank)->CountsByState();
+  out.requests = RequestsPerImage(sim);
+  for (const auto& c : crops) {
+    auto a = (*bank)->GetAudit(c.crop.audit_key);
+    EXPECT_TRUE(a.ok()) << a.status().ToString();
+    if (a.ok()) out.records.push_back(*a);
+  }
+  return out;
+}
+
+TEST_F(StorageE2eTest, ACropIsFailedAtItsThirdRetryableFailureAndDoneWhenTheThirdLeaseAnswers) {
+  // Two failures: the third lease is still allowed and answers.
+  LeaseOutcome two = RunWithRetryableFaults(dir_ + "/two", dir_ + "/two/bank", 2);
+  EXPECT_EQ(two.counts.done, 3);
+  EXPECT_EQ(two.counts.failed, 0);
+  ASSERT_EQ(two.requests.size(), 3u);
+  for (const auto& [hash, n] : two.requests) EXPECT_EQ(n, 3) << hash;
+  for (const AuditRecord& r : two.records) EXPECT_NE(r.status, AuditStatus::kFailed) << r.error;
+
+  // Three failures: the third is the last; no fourth lease.
+  LeaseOutcome three = RunWithRetryableFaults(dir_ + "/three", dir_ + "/three/bank", 3);
+  EXPECT_EQ(three.counts.done, 0);
+  EXPECT_EQ(three.counts.failed, 3);
+  ASSERT_EQ(three.requests.size(), 3u);
+  for (const auto& [hash, n] : three.requests) EXPECT_EQ(n, 3) << hash;
+  for (const AuditRecord& r : three.records) {
+    EXPECT_EQ(r.status, AuditStatus::kFailed);
+    EXPECT_NE(r.error.find("gave up after 3 leases"), std::string::npos) << r.error;
+  }
 }
 
 TEST_F(StorageE2eTest, ARealFullTmpfsUnderVisaServeLosesNoAnswerAndRecoversWithoutARestart) {
