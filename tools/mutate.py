@@ -17,6 +17,8 @@ Exit status 0 only when every mutant was killed.
   tools/mutate.py --build-dir build --only occlusion,tau-r
   tools/mutate.py --list                  # the mutants and what should kill each
 
+First it builds the named targets and runs every named test on the unmutated tree: a test that
+already fails would "kill" any mutant, so the run stops there (--no-baseline skips this).
 Run from anywhere; it changes files in the working tree only for the duration of one mutant.
 Not part of CI (each mutant is a rebuild); run it after changing tests or thresholds.
 """
@@ -95,6 +97,8 @@ def main():
     ap.add_argument("--list", action="store_true", help="list the mutants and stop")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 2)
     ap.add_argument("--log", default=os.path.join(ROOT, "build", "mutate.log"))
+    ap.add_argument("--no-baseline", action="store_true",
+                    help="skip checking that the named tests pass before mutating")
     args = ap.parse_args()
 
     mutants = load(args.mutants)
@@ -119,8 +123,22 @@ def main():
         raise KeyboardInterrupt()
 
     signal.signal(signal.SIGTERM, interrupted)
-    counts = {"killed": 0, "survived": 0, "no build": 0, "error": 0}
     started = time.time()
+    targets = sorted({t for m in mutants for t in m["targets"]})
+    if not args.no_baseline:
+        # A test that fails without any mutant says nothing about one: the named tests must pass
+        # on the tree as it is first.
+        if run(["cmake", "--build", args.build_dir, "-j", str(args.jobs), "--target", *targets],
+               3600, args.log) != 0:
+            raise SystemExit(f"mutate: the unmutated tree does not build; see {args.log}")
+        union = "|".join(f"({m['tests']})" for m in mutants)
+        if run(["ctest", "--test-dir", args.build_dir, "-R", union, "--no-tests=error",
+                "--timeout", "600"], 7200, args.log) != 0:
+            raise SystemExit("mutate: the named tests fail on the unmutated tree, so no mutant "
+                             f"can be judged; see {args.log} (or pass --no-baseline)")
+        print(f"mutate: baseline: the named tests pass unmutated ({time.time() - started:.0f} s)",
+              flush=True)
+    counts = {"killed": 0, "survived": 0, "no build": 0, "error": 0}
     for i, m in enumerate(mutants, 1):
         path = os.path.join(ROOT, m["file"])
         t0 = time.time()
@@ -144,7 +162,6 @@ def main():
         counts[verdict] += 1
         print(f"[{i}/{len(mutants)}] {verdict:8} {m['id']} ({time.time() - t0:.0f} s)", flush=True)
     # A final build of the same targets puts their binaries back to the unmutated sources.
-    targets = sorted({t for m in mutants for t in m["targets"]})
     run(["cmake", "--build", args.build_dir, "-j", str(args.jobs), "--target", *targets], 3600,
         args.log)
     print(f"mutate: {len(mutants)} mutants, {counts['killed']} killed, {counts['survived']} "
