@@ -92,6 +92,11 @@ TEST(AuthTest, SameTokenTwiceKeepsTheHigherRole) {
   ASSERT_TRUE(t.Add(kReader, Role::kAdmin).ok());
   EXPECT_EQ(t.size(), 1u);
   EXPECT_TRUE(t.Authorize(Bearer(kReader), Role::kAdmin).ok());
+  // In the other order too: a lower role listed later does not demote the token.
+  ASSERT_TRUE(t.Add(kWriter, Role::kWriter).ok());
+  ASSERT_TRUE(t.Add(kWriter, Role::kReader).ok());
+  EXPECT_EQ(t.size(), 2u);
+  EXPECT_TRUE(t.Authorize(Bearer(kWriter), Role::kWriter).ok());
 }
 
 TEST(AuthTest, LoadFileSkipsCommentsAndNamesTheBadLine) {

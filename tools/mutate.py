@@ -131,11 +131,13 @@ def main():
         if run(["cmake", "--build", args.build_dir, "-j", str(args.jobs), "--target", *targets],
                3600, args.log) != 0:
             raise SystemExit(f"mutate: the unmutated tree does not build; see {args.log}")
-        union = "|".join(f"({m['tests']})" for m in mutants)
-        if run(["ctest", "--test-dir", args.build_dir, "-R", union, "--no-tests=error",
-                "--timeout", "600"], 7200, args.log) != 0:
-            raise SystemExit("mutate: the named tests fail on the unmutated tree, so no mutant "
-                             f"can be judged; see {args.log} (or pass --no-baseline)")
+        # One ctest per distinct pattern (CMake's regular expressions allow few groups).
+        for tests in sorted({m["tests"] for m in mutants}):
+            if run(["ctest", "--test-dir", args.build_dir, "-R", tests, "--no-tests=error",
+                    "--timeout", "600"], 3600, args.log) != 0:
+                raise SystemExit(f"mutate: the tests {tests} fail on the unmutated tree, so no "
+                                 f"mutant can be judged by them; see {args.log} (or pass "
+                                 "--no-baseline)")
         print(f"mutate: baseline: the named tests pass unmutated ({time.time() - started:.0f} s)",
               flush=True)
     counts = {"killed": 0, "survived": 0, "no build": 0, "error": 0}
