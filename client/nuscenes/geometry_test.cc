@@ -114,6 +114,17 @@ TEST(Geometry, BoxStraddlingTheCameraPlaneUsesOnlyCornersInFront) {
   EXPECT_DOUBLE_EQ(v.tight->y1, 850);
 }
 
+TEST(Geometry, ACornerInTheImageCountsAsVisibleOnlyBeyondOneMetre) {
+  // Near face 0.95 m or 1.05 m away, far face 2 m further; every corner projects inside the
+  // image (0.3 m off the axis at 0.95 m is 316 px). Corners nearer than 1 m are not counted.
+  CameraView nearer = ProjectBox(BoxAhead(0, 0, 1.95, 0.6, 2, 0.6), K(), 1600, 900);
+  ASSERT_TRUE(nearer.tight.has_value());
+  EXPECT_EQ(nearer.visible_corners, 4);  // the far face only
+  CameraView beyond = ProjectBox(BoxAhead(0, 0, 2.05, 0.6, 2, 0.6), K(), 1600, 900);
+  ASSERT_TRUE(beyond.tight.has_value());
+  EXPECT_EQ(beyond.visible_corners, 8);
+}
+
 TEST(Geometry, TinyFarBoxIsSmall) {
   CameraView v = ProjectBox(BoxAhead(0, 0, 200, 0.4, 0.4, 1), K(), 1600, 900);
   ASSERT_TRUE(v.tight.has_value());
