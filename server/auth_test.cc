@@ -74,12 +74,29 @@ TEST(AuthTest, BadTokensAreRejectedWithoutEchoingThem) {
   EXPECT_EQ(s.message().find("space in it"), std::string::npos);
 }
 
+TEST(AuthTest, TokensOfSixteenTo512CharactersInclusive) {
+  TokenTable t;
+  for (size_t n : {15, 16, 17, 511, 512, 513}) {
+    const bool ok = n >= 16 && n <= 512;
+    EXPECT_EQ(t.Add(std::string(n, 'k'), Role::kReader).ok(), ok) << n << " characters";
+  }
+  EXPECT_EQ(t.size(), 4u);
+  EXPECT_TRUE(t.Authorize(Bearer(std::string(16, 'k')), Role::kReader).ok());
+  EXPECT_EQ(t.Authorize(Bearer(std::string(15, 'k')), Role::kReader).code(),
+            StatusCode::kUnauthenticated);
+}
+
 TEST(AuthTest, SameTokenTwiceKeepsTheHigherRole) {
   TokenTable t;
   ASSERT_TRUE(t.Add(kReader, Role::kReader).ok());
   ASSERT_TRUE(t.Add(kReader, Role::kAdmin).ok());
   EXPECT_EQ(t.size(), 1u);
   EXPECT_TRUE(t.Authorize(Bearer(kReader), Role::kAdmin).ok());
+  // In the other order too: a lower role listed later does not demote the token.
+  ASSERT_TRUE(t.Add(kWriter, Role::kWriter).ok());
+  ASSERT_TRUE(t.Add(kWriter, Role::kReader).ok());
+  EXPECT_EQ(t.size(), 2u);
+  EXPECT_TRUE(t.Authorize(Bearer(kWriter), Role::kWriter).ok());
 }
 
 TEST(AuthTest, LoadFileSkipsCommentsAndNamesTheBadLine) {
