@@ -56,13 +56,13 @@ std::string MakeDataset() {
   EXPECT_TRUE(b.Write(root, "v1.0-mini").ok());
   auto ds = nuscenes::LoadDataset({root, "v1.0-mini"});
   EXPECT_TRUE(ds.ok());
-  const GridSpec& g = Occ3dGrid();
+  const trainer::GridSpec& g = trainer::Occ3dGrid();
   for (size_t s = 0; s < (*ds)->samples().size(); ++s) {
-    Frame f = *trainer::FrameFromSample(**ds, static_cast<int>(s), g.frame);
+    trainer::Frame f = *trainer::FrameFromSample(**ds, static_cast<int>(s), g.frame);
     std::string sem(g.VoxelCount(), static_cast<char>(kOccupancyFree));
     for (int i = 0; i < 200; ++i)
       for (int j = 0; j < 200; ++j) sem[g.Flat(i, j, 2)] = 11;  // road at z = 0
-    for (const FrameBox& fb : f.boxes) {
+    for (const trainer::FrameBox& fb : f.boxes) {
       for (int i = 0; i < 200; ++i)
         for (int j = 0; j < 200; ++j)
           for (int k = 3; k < 16; ++k)
