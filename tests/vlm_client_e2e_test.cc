@@ -144,6 +144,45 @@ TEST(VlmClientE2E, AuditsCropsFromPixelsWithGreedyDecoding) {
   }
 }
 
+TEST(VlmClientE2E, HashAnswerModeAnswersWithoutDecodingTheImage) {
+  // Bytes no decoder accepts: the decoding simulator rejects them, the hashing one answers, the
+  // same answer for the same bytes, a valid audit whichever the bytes.
+  const std::string not_an_image = "these bytes are not a JPEG";
+  SimProcess decoding = StartSim({});
+  ASSERT_TRUE(decoding.ok()) << decoding.error();
+  auto d = MustCreate(FastOptions(decoding));
+  ASSERT_NE(d, nullptr);
+  EXPECT_EQ(d->Call({"k", not_an_image, kPrompt}).http_status, 400);
+
+  SimProcess sim = StartSim({"--answer-mode", "hash"});
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  auto client = MustCreate(FastOptions(sim));
+  ASSERT_NE(client, nullptr);
+  std::set<std::string> classes;
+  std::string first;
+  for (int i = 0; i < 40; ++i) {
+    const std::string bytes = i == 39 ? not_an_image : not_an_image + std::to_string(i % 20);
+    VlmResult r = client->Call({"k" + std::to_string(i), bytes, kPrompt});
+    ASSERT_TRUE(r.status.ok()) << r.status.ToString();
+    json answer = InnerJson(r.content);
+    ASSERT_TRUE(answer.is_object()) << r.content;
+    ASSERT_TRUE(ObjectClassFromName(answer["nuScenes_class"].get<std::string>()).has_value())
+        << r.content;
+    EXPECT_GE(answer["class_confidence"].get<double>(), 0.0);
+    EXPECT_LE(answer["class_confidence"].get<double>(), 1.0);
+    classes.insert(answer["nuScenes_class"].get<std::string>());
+    if (i == 0) first = r.content;
+    if (i == 20) {
+      EXPECT_EQ(r.content, first) << "the same bytes, another answer";
+    }
+  }
+  EXPECT_GE(classes.size(), 5u) << "hashed answers should spread over the classes";
+  std::vector<json> lines = LinesOf(sim, not_an_image);
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0]["status"], 200);
+  EXPECT_EQ(sim.Log().size(), 40u);
+}
+
 TEST(VlmClientE2E, SendsTheJsonSchemaAsResponseFormat) {
   SimProcess sim = StartSim({});
   ASSERT_TRUE(sim.ok()) << sim.error();

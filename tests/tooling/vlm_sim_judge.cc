@@ -9,6 +9,7 @@
 #include <opencv2/core.hpp>
 
 #include "tests/tooling/appearance.h"
+#include "tests/tooling/vlm_sim_faults.h"  // Mix64
 
 namespace visa::testing {
 namespace {
@@ -209,6 +210,23 @@ SimAnswer JudgeCrop(const cv::Mat& bgr, uint64_t seed) {
   if (q_occ < 0.7) notes.push_back("most of the object is hidden");
   for (size_t i = 0; i < notes.size(); ++i) a.reason += (i == 0 ? "; " : ", ") + notes[i];
   a.reason += ".";
+  return a;
+}
+
+SimAnswer HashedAnswer(uint64_t seed) {
+  SimAnswer a;
+  const uint64_t h = Mix64(seed);
+  a.cls = ObjectClassAt(static_cast<int>(h % kNumObjectClasses));
+  a.reliability = Round2(0.5 + 0.49 * static_cast<double>((h >> 8) % 100) / 99.0);
+  a.visibility = a.reliability >= 0.65 ? Visibility::kClear : Visibility::kPartial;
+  a.confidence = Round2(0.4 + 0.55 * static_cast<double>((h >> 16) % 100) / 99.0);
+  const ObjectClass other = ObjectClassAt(static_cast<int>(
+      (Index(a.cls) + 1 + (h >> 24) % (kNumObjectClasses - 1)) % kNumObjectClasses));
+  const double c = Round2((1.0 - a.confidence) * 0.6);
+  if (c >= 0.01) a.confusions.push_back({other, c});
+  a.subtype = std::string(Subtype(a.cls));
+  a.motion_likelihood = Round2(MotionPrior(a.cls));
+  a.reason = "Answered from the image's hash; no pixel was read.";
   return a;
 }
 

@@ -50,6 +50,10 @@ struct SimAnswer {
 CropFeatures MeasureCrop(const cv::Mat& bgr);
 // `seed` drives the hue noise; equal pixels and seed give an equal answer.
 SimAnswer JudgeCrop(const cv::Mat& bgr, uint64_t seed);
+// An answer drawn from `seed` alone (the simulator's seed mixed with the image's hash), no pixel
+// read: the cheap answer of `--answer-mode hash`, for benchmarks of the clients. Always a valid
+// answer (a class, its confidence, one confusion, the class's default attributes); features zero.
+SimAnswer HashedAnswer(uint64_t seed);
 
 // The answer as the model's JSON object (the prompt's field names). prompt_spelling: attribute
 // keys as the prompt spells them ("vehicle-like") instead of the canonical keys.

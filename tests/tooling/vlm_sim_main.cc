@@ -55,7 +55,7 @@ int main(int argc, char** argv) {
   mallopt(M_MMAP_THRESHOLD, 16 << 20);
   visa::testing::SimOptions o;
   std::string port_file, api_key_file, latency_dist = "fixed", overload = "queue",
-                                       error_shape = "new";
+                                       error_shape = "new", answer_mode = "decode";
   int64_t port = 0, seed = 0, stall_ms = o.stall_ms, retry_after_s = o.retry_after_s,
           max_concurrency = 0, threads = o.threads, max_faults = -1,
           oversized_bytes = o.oversized_bytes;
@@ -65,7 +65,8 @@ int main(int argc, char** argv) {
   visa::cli::FlagSet flags(
       "visa_vlm_sim",
       "An OpenAI-compatible VLM simulator (POST /v1/chat/completions, GET /v1/models, GET "
-      "/health) that judges crops from their pixels alone, with fault injection by rate.\n"
+      "/health) that judges crops from their pixels alone (--answer-mode hash: from their bytes' "
+      "hash, without decoding), with fault injection by rate.\n"
       "Draws depend only on --seed, the image bytes and how often that image arrived before.",
       "visa_vlm_sim --port 0 --port-file /tmp/sim.port --seed 7 --log /tmp/sim.jsonl "
       "--latency-ms 100 --rate-503 0.05 --rate-429 0.02");
@@ -87,6 +88,9 @@ int main(int argc, char** argv) {
   flags.String("overload", &overload, "beyond --max-concurrency: queue | reject (503)");
   flags.Int("threads", &threads, "connection threads (one per open connection)");
   flags.String("error-shape", &error_shape, "new ({\"error\":{...}}) | old (flat, vLLM < 0.10.1)");
+  flags.String("answer-mode", &answer_mode,
+               "decode (judge the decoded pixels) | hash (answer from the image bytes' hash, no "
+               "decoding: a cheap simulator for benchmarks of the clients)");
   flags.Double("fenced-rate", &fenced, "share of answers in ```json fences");
   flags.Double("prose-rate", &prose, "share of answers with prose around the JSON");
   flags.Int("max-faults-per-image", &max_faults,
@@ -120,6 +124,9 @@ int main(int argc, char** argv) {
   if (error_shape != "new" && error_shape != "old")
     return Fail("--error-shape: expected new or old");
   o.old_error_shape = error_shape == "old";
+  if (answer_mode != "decode" && answer_mode != "hash")
+    return Fail("--answer-mode: expected decode or hash");
+  o.hash_answers = answer_mode == "hash";
   if (!InUnit(fenced) || !InUnit(prose) || fenced + prose > 1) {
     return Fail("--fenced-rate, --prose-rate: each in [0,1], sum at most 1");
   }

@@ -294,11 +294,15 @@ class VlmSimulator::Impl {
       std::lock_guard<std::mutex> lock(mu_);
       e->occurrence = occurrences_[hash]++;
     }
-    const std::vector<uchar> raw(bytes->begin(), bytes->end());
-    cv::Mat img = cv::imdecode(raw, cv::IMREAD_COLOR);
-    if (img.empty()) {
-      e->outcome = "bad_request";
-      return Error(r, 400, "BadRequestError", "the image could not be decoded");
+    cv::Mat img;
+    if (!o_.hash_answers) {
+      img = cv::imdecode(cv::_InputArray(reinterpret_cast<const uchar*>(bytes->data()),
+                                         static_cast<int>(bytes->size())),
+                         cv::IMREAD_COLOR);
+      if (img.empty()) {
+        e->outcome = "bad_request";
+        return Error(r, 400, "BadRequestError", "the image could not be decoded");
+      }
     }
 
     // Admission: beyond the concurrency limit, queue (vLLM) or reject (admission control).
@@ -400,7 +404,7 @@ class VlmSimulator::Impl {
   // The chat completion body: the judge's answer in the form the fault asks for.
   std::string AnswerBody(LogEntry* e, const Decision& d, uint64_t hash, const cv::Mat& img) {
     const uint64_t answer_seed = Mix64(o_.seed ^ hash);
-    SimAnswer a = JudgeCrop(img, answer_seed);
+    SimAnswer a = o_.hash_answers ? HashedAnswer(answer_seed) : JudgeCrop(img, answer_seed);
     e->cls = std::string(ObjectClassName(a.cls));
     std::string finish;
     const bool prompt_spelling = (answer_seed >> 7) % 5 == 0;
@@ -408,7 +412,8 @@ class VlmSimulator::Impl {
         WriteAnswer(SimAnswerToJson(a, prompt_spelling), d.fault, o_.faults, answer_seed, &finish);
     e->finish_reason = finish;
     const int max_tokens = e->max_tokens.is_number_integer() ? e->max_tokens.get<int>() : 340;
-    const int prompt_tokens = 64 + img.cols * img.rows / (28 * 28);
+    // Hashed answers: the image tokens of a typical 128x128 crop.
+    const int prompt_tokens = 64 + (o_.hash_answers ? 20 : img.cols * img.rows / (28 * 28));
     const int completion_tokens =
         finish == "length" ? max_tokens : static_cast<int>(text.size() / 4 + 1);
     json body = {{"id", "chatcmpl-sim-" + e->image_hash + "-" + std::to_string(e->occurrence)},

@@ -5,6 +5,9 @@
 //   GET  /v1/models            {"object":"list","data":[{"id": <model>}]}
 //   GET  /health               200
 // It never receives a label: only the image and the prompt reach it, and it ignores the prompt.
+// With hash_answers (`--answer-mode hash`) it does not decode the image either: the answer is
+// drawn from the image bytes' hash (HashedAnswer), so that a benchmark measures its clients and
+// not the simulator's JPEG decoding; any bytes are accepted as the image then.
 //
 // A concurrency limit (max_concurrency) either queues requests beyond it (as vLLM does) or
 // answers 503 (as vLLM with admission control does). With an API key, /v1 routes need
@@ -47,6 +50,7 @@ struct SimOptions {
   bool reject_overload = false;  // beyond max_concurrency: 503 instead of queueing
   int threads = 256;             // connection threads (one per open connection)
   bool old_error_shape = false;  // flat {"object":"error",...} instead of {"error":{...}}
+  bool hash_answers = false;     // answer from the image's hash, without decoding it
 };
 
 class VlmSimulator {
