@@ -185,24 +185,17 @@ Status Validate(std::span<const LossBox> boxes, int num_classes, const VisaOptio
   return Status::Ok();
 }
 
-}  // namespace
+// What the sections of ComputeVisaLossesInPlace share: the boxes, their buffers and the
+// per-box work, prepared (softmax, pooling) on a box's first use.
+struct LossState {
+  LossState(std::span<const LossBox> b, std::span<double* const> buf, int num_classes,
+            const VisaOptions& opts)
+      : boxes(b), buffers(buf), nc(num_classes), o(opts), work(b.size()) {}
 
-namespace internal {
-
-Status ComputeVisaLossesInPlace(std::span<const LossBox> boxes, std::span<double* const> buffers,
-                                int num_classes, const VisaOptions& o, uint64_t frame_seed,
-                                LossOutput* out_ptr) {
-  VISA_RETURN_IF_ERROR(Validate(boxes, num_classes, o));
-  if (buffers.size() != boxes.size()) return Status::Internal("one buffer per box expected");
-  LossOutput& out = *out_ptr;
-  out = LossOutput();
-  const int nc = num_classes;
-  const int nb = static_cast<int>(boxes.size());
-  out.boxes.resize(nb);
-  std::vector<BoxWork> work(nb);
-  auto prepare = [&](int i) {
+  // Softmax of box i's rows in place, their pooled distributions, zero gradient accumulators.
+  BoxWork& Prepare(int i) {
     BoxWork& w = work[i];
-    if (w.used) return;
+    if (w.used) return w;
     const LossBox& b = boxes[i];
     w.used = true;
     w.p = buffers[i];
@@ -215,24 +208,23 @@ Status ComputeVisaLossesInPlace(std::span<const LossBox> boxes, std::span<double
     }
     w.g_inst.assign(nc, 0.0);
     w.g_graph.assign(nc, 0.0);
-  };
-
-  // ---- Instance losses: one capped set of boxes serving L_tax and L_attr.
-  const bool tax_on = o.use_tax, attr_on = o.use_attr;
-  std::vector<int> inst = Select(boxes, o.max_instance_boxes, [&](const LossBox& b) {
-    return (tax_on && b.target.tax) || (attr_on && b.target.attr);
-  });
-  std::vector<int> tax_set, attr_set;
-  for (int i : inst) {
-    if (tax_on && boxes[i].target.tax) tax_set.push_back(i);
-    if (attr_on && boxes[i].target.attr) attr_set.push_back(i);
+    return w;
   }
 
+  const std::span<const LossBox> boxes;
+  const std::span<double* const> buffers;
+  const int nc;
+  const VisaOptions& o;
+  std::vector<BoxWork> work;
+};
+
+// L_tax over its boxes: cross-entropy of the pooled softmax against the smoothed target.
+void TaxLoss(const std::vector<int>& tax_set, LossState& st, LossOutput& out) {
+  const VisaOptions& o = st.o;
   out.tax_boxes = static_cast<int>(tax_set.size());
   for (int i : tax_set) {
-    prepare(i);
-    const BoxTarget& t = boxes[i].target;
-    BoxWork& w = work[i];
+    BoxWork& w = st.Prepare(i);
+    const BoxTarget& t = st.boxes[i].target;
     const double scale = t.w_tax / out.tax_boxes;
     double term = 0;
     for (int c = 0; c < kC; ++c) {
@@ -247,12 +239,15 @@ Status ComputeVisaLossesInPlace(std::span<const LossBox> boxes, std::span<double
     out.boxes[i].tax_term = term;
     out.tax += scale * term;
   }
+}
 
+// L_attr over its boxes: binary cross-entropy of the projected attributes against the audit's.
+void AttrLoss(const std::vector<int>& attr_set, LossState& st, LossOutput& out) {
+  const VisaOptions& o = st.o;
   out.attr_boxes = static_cast<int>(attr_set.size());
   for (int i : attr_set) {
-    prepare(i);
-    const BoxTarget& t = boxes[i].target;
-    BoxWork& w = work[i];
+    BoxWork& w = st.Prepare(i);
+    const BoxTarget& t = st.boxes[i].target;
     double s = 0;
     ClassVec p = ProjectedProbs(w.pbar, o, &s);
     AttrVec on, off;
@@ -290,118 +285,133 @@ Status ComputeVisaLossesInPlace(std::span<const LossBox> boxes, std::span<double
     out.boxes[i].attr_term = bce;
     out.attr += scale * bce;
   }
+}
 
-  // ---- Scene graph over the capped reliable nodes.
-  if (o.use_graph) {
-    std::vector<int> nodes =
-        Select(boxes, o.max_graph_boxes, [](const LossBox& b) { return b.target.graph; });
-    out.graph_nodes = static_cast<int>(nodes.size());
-    struct NodeState {
-      ClassVec p;
-      double s = 0;
-      AttrVec u_hat{};
-      double norm = 0;
-      AttrVec du{};
-    };
-    std::vector<NodeState> ns(nodes.size());
-    for (size_t n = 0; n < nodes.size(); ++n) {
-      prepare(nodes[n]);
-      ns[n].p = ProjectedProbs(work[nodes[n]].pbar_g, o, &ns[n].s);
-      AttrVec off;
-      AttributeProbs(ns[n].p, o.matrix, &ns[n].u_hat, &off);
-      double sq = 0;
-      for (double x : ns[n].u_hat) sq += x * x;
-      ns[n].norm = std::max(std::sqrt(sq), kTiny);
-      out.boxes[nodes[n]].in_graph = true;
-    }
-    struct Cand {
-      int a, b;
-      bool positive;
-      double jaccard;
-      uint64_t prio;
-    };
-    std::vector<Cand> cands;
-    for (size_t a = 0; a < nodes.size(); ++a) {
-      for (size_t b = a + 1; b < nodes.size(); ++b) {
-        const BoxTarget& ta = boxes[nodes[a]].target;
-        const BoxTarget& tb = boxes[nodes[b]].target;
-        double jac = Jaccard(ta.u, tb.u);
-        bool compat = Compatible(ta, tb);
-        bool pos = jac >= o.jaccard_pos || compat;
-        bool neg = !pos && jac <= o.jaccard_neg && !compat;
-        if (!pos && !neg) continue;
-        uint64_t pa = boxes[nodes[a]].priority, pb = boxes[nodes[b]].priority;
-        uint64_t prio = MixSeed(frame_seed, MixSeed(std::min(pa, pb), std::max(pa, pb)));
-        cands.push_back({static_cast<int>(a), static_cast<int>(b), pos, jac, prio});
-      }
-    }
-    out.candidate_edges = static_cast<int>(cands.size());
-    if (static_cast<int>(cands.size()) > std::max(o.max_graph_pairs, 0)) {
-      std::stable_sort(cands.begin(), cands.end(),
-                       [](const Cand& x, const Cand& y) { return x.prio < y.prio; });
-      cands.resize(std::max(o.max_graph_pairs, 0));
-    }
-    double z = 0;
-    for (const Cand& e : cands) {
-      z += std::min(boxes[nodes[e.a]].target.r_graph, boxes[nodes[e.b]].target.r_graph);
-    }
-    out.edge_weight = z;
-    if (z > 0) {
-      for (const Cand& e : cands) {
-        NodeState& x = ns[e.a];
-        NodeState& y = ns[e.b];
-        double w = std::min(boxes[nodes[e.a]].target.r_graph, boxes[nodes[e.b]].target.r_graph);
-        double dot = 0;
-        for (int a = 0; a < kA; ++a) dot += x.u_hat[a] * y.u_hat[a];
-        double rho = dot / (x.norm * y.norm);
-        double d_rho = 0;
-        if (e.positive) {
-          out.graph += w * (1 - rho) / z;
-          d_rho = -w / z;
-          ++out.positive_edges;
-        } else {
-          ++out.negative_edges;
-          if (rho > o.margin) {
-            out.graph += w * (rho - o.margin) / z;
-            d_rho = w / z;
-          }
-        }
-        out.edges.push_back({nodes[e.a], nodes[e.b], e.positive, e.jaccard, w, rho});
-        if (d_rho == 0) continue;
-        for (int a = 0; a < kA; ++a) {
-          x.du[a] +=
-              d_rho * (y.u_hat[a] / (x.norm * y.norm) - rho * x.u_hat[a] / (x.norm * x.norm));
-          y.du[a] +=
-              d_rho * (x.u_hat[a] / (x.norm * y.norm) - rho * y.u_hat[a] / (y.norm * y.norm));
-        }
-      }
-      for (size_t n = 0; n < nodes.size(); ++n) {
-        ClassVec dp = BackMatrix(ns[n].du, o.matrix);
-        BackProjection(dp, ns[n].p, ns[n].s, o.lambda_graph, o, &work[nodes[n]].g_graph);
-      }
-    }
-  }
+// A graph node's projected distribution, attributes and their gradient.
+struct NodeState {
+  ClassVec p;
+  double s = 0;
+  AttrVec u_hat{};
+  double norm = 0;
+  AttrVec du{};
+};
 
-  // u_hat of every used box, for inspection.
-  for (int i = 0; i < nb; ++i) {
-    if (!work[i].used) continue;
-    double s = 0;
-    ClassVec p = ProjectedProbs(work[i].pbar, o, &s);
+// A candidate edge between graph nodes a < b (indices into the node list).
+struct Cand {
+  int a, b;
+  bool positive;
+  double jaccard;
+  uint64_t prio;
+};
+
+// The nodes' projected attributes u_hat and their norms; marks the boxes as in the graph.
+std::vector<NodeState> GraphNodes(const std::vector<int>& nodes, LossState& st, LossOutput& out) {
+  std::vector<NodeState> ns(nodes.size());
+  for (size_t n = 0; n < nodes.size(); ++n) {
+    ns[n].p = ProjectedProbs(st.Prepare(nodes[n]).pbar_g, st.o, &ns[n].s);
     AttrVec off;
-    AttributeProbs(p, o.matrix, &out.boxes[i].u_hat, &off);
+    AttributeProbs(ns[n].p, st.o.matrix, &ns[n].u_hat, &off);
+    double sq = 0;
+    for (double x : ns[n].u_hat) sq += x * x;
+    ns[n].norm = std::max(std::sqrt(sq), kTiny);
+    out.boxes[nodes[n]].in_graph = true;
   }
+  return ns;
+}
 
-  out.total = (o.use_tax ? o.lambda_tax * out.tax : 0) +
-              (o.use_attr ? o.lambda_attr * out.attr : 0) +
-              (o.use_graph ? o.lambda_graph * out.graph : 0);
+// The positive (similar attributes or compatible classes) and negative (dissimilar) pairs,
+// capped at max_graph_pairs by a seeded priority.
+std::vector<Cand> GraphEdges(const std::vector<int>& nodes, const LossState& st,
+                             uint64_t frame_seed, LossOutput& out) {
+  const VisaOptions& o = st.o;
+  std::vector<Cand> cands;
+  for (size_t a = 0; a < nodes.size(); ++a) {
+    for (size_t b = a + 1; b < nodes.size(); ++b) {
+      const BoxTarget& ta = st.boxes[nodes[a]].target;
+      const BoxTarget& tb = st.boxes[nodes[b]].target;
+      double jac = Jaccard(ta.u, tb.u);
+      bool compat = Compatible(ta, tb);
+      bool pos = jac >= o.jaccard_pos || compat;
+      bool neg = !pos && jac <= o.jaccard_neg && !compat;
+      if (!pos && !neg) continue;
+      uint64_t pa = st.boxes[nodes[a]].priority, pb = st.boxes[nodes[b]].priority;
+      uint64_t prio = MixSeed(frame_seed, MixSeed(std::min(pa, pb), std::max(pa, pb)));
+      cands.push_back({static_cast<int>(a), static_cast<int>(b), pos, jac, prio});
+    }
+  }
+  out.candidate_edges = static_cast<int>(cands.size());
+  if (static_cast<int>(cands.size()) > std::max(o.max_graph_pairs, 0)) {
+    std::stable_sort(cands.begin(), cands.end(),
+                     [](const Cand& x, const Cand& y) { return x.prio < y.prio; });
+    cands.resize(std::max(o.max_graph_pairs, 0));
+  }
+  return cands;
+}
 
-  // ---- Back through the pooling and the softmax: for row v,
-  // h = g_inst / n_inst + [v < n_graph] g_graph / n_graph,  dz_vk = p_vk (h_k - <h, p_v>).
+// The edge terms of L_graph (cosine similarity of u_hat, pulled together on positive edges,
+// pushed below the margin on negative ones, weighted by the lower reliability) and their
+// gradient into the nodes' g_graph.
+void GraphTerms(const std::vector<int>& nodes, const std::vector<Cand>& cands,
+                std::vector<NodeState>& ns, LossState& st, LossOutput& out) {
+  const VisaOptions& o = st.o;
+  auto weight = [&](const Cand& e) {
+    return std::min(st.boxes[nodes[e.a]].target.r_graph, st.boxes[nodes[e.b]].target.r_graph);
+  };
+  double z = 0;
+  for (const Cand& e : cands) z += weight(e);
+  out.edge_weight = z;
+  if (!(z > 0)) return;
+  for (const Cand& e : cands) {
+    NodeState& x = ns[e.a];
+    NodeState& y = ns[e.b];
+    double w = weight(e);
+    double dot = 0;
+    for (int a = 0; a < kA; ++a) dot += x.u_hat[a] * y.u_hat[a];
+    double rho = dot / (x.norm * y.norm);
+    double d_rho = 0;
+    if (e.positive) {
+      out.graph += w * (1 - rho) / z;
+      d_rho = -w / z;
+      ++out.positive_edges;
+    } else {
+      ++out.negative_edges;
+      if (rho > o.margin) {
+        out.graph += w * (rho - o.margin) / z;
+        d_rho = w / z;
+      }
+    }
+    out.edges.push_back({nodes[e.a], nodes[e.b], e.positive, e.jaccard, w, rho});
+    if (d_rho == 0) continue;
+    for (int a = 0; a < kA; ++a) {
+      x.du[a] += d_rho * (y.u_hat[a] / (x.norm * y.norm) - rho * x.u_hat[a] / (x.norm * x.norm));
+      y.du[a] += d_rho * (x.u_hat[a] / (x.norm * y.norm) - rho * y.u_hat[a] / (y.norm * y.norm));
+    }
+  }
+  for (size_t n = 0; n < nodes.size(); ++n) {
+    ClassVec dp = BackMatrix(ns[n].du, o.matrix);
+    BackProjection(dp, ns[n].p, ns[n].s, o.lambda_graph, o, &st.work[nodes[n]].g_graph);
+  }
+}
+
+// L_graph over the capped reliable nodes.
+void GraphLoss(LossState& st, uint64_t frame_seed, LossOutput& out) {
+  std::vector<int> nodes =
+      Select(st.boxes, st.o.max_graph_boxes, [](const LossBox& b) { return b.target.graph; });
+  out.graph_nodes = static_cast<int>(nodes.size());
+  std::vector<NodeState> ns = GraphNodes(nodes, st, out);
+  std::vector<Cand> cands = GraphEdges(nodes, st, frame_seed, out);
+  GraphTerms(nodes, cands, ns, st, out);
+}
+
+// Back through the pooling and the softmax, in place: for row v,
+// h = g_inst / n_inst + [v < n_graph] g_graph / n_graph,  dz_vk = p_vk (h_k - <h, p_v>).
+void BackThroughSoftmax(LossState& st) {
+  const int nc = st.nc;
   std::vector<double> h_inst(nc), h_both(nc);
-  for (int i = 0; i < nb; ++i) {
-    BoxWork& w = work[i];
+  for (size_t i = 0; i < st.work.size(); ++i) {
+    BoxWork& w = st.work[i];
     if (!w.used) continue;
-    const LossBox& b = boxes[i];
+    const LossBox& b = st.boxes[i];
     for (int k = 0; k < nc; ++k) {
       h_inst[k] = w.g_inst[k] / b.n_inst;
       h_both[k] = h_inst[k] + w.g_graph[k] / b.n_graph;
@@ -414,6 +424,49 @@ Status ComputeVisaLossesInPlace(std::span<const LossBox> boxes, std::span<double
       for (int k = 0; k < nc; ++k) pr[k] = pr[k] * (h[k] - dot);
     }
   }
+}
+
+}  // namespace
+
+namespace internal {
+
+Status ComputeVisaLossesInPlace(std::span<const LossBox> boxes, std::span<double* const> buffers,
+                                int num_classes, const VisaOptions& o, uint64_t frame_seed,
+                                LossOutput* out_ptr) {
+  VISA_RETURN_IF_ERROR(Validate(boxes, num_classes, o));
+  if (buffers.size() != boxes.size()) return Status::Internal("one buffer per box expected");
+  LossOutput& out = *out_ptr;
+  out = LossOutput();
+  out.boxes.resize(boxes.size());
+  LossState st(boxes, buffers, num_classes, o);
+
+  // Instance losses: one capped set of boxes serving L_tax and L_attr.
+  const bool tax_on = o.use_tax, attr_on = o.use_attr;
+  std::vector<int> inst = Select(boxes, o.max_instance_boxes, [&](const LossBox& b) {
+    return (tax_on && b.target.tax) || (attr_on && b.target.attr);
+  });
+  std::vector<int> tax_set, attr_set;
+  for (int i : inst) {
+    if (tax_on && boxes[i].target.tax) tax_set.push_back(i);
+    if (attr_on && boxes[i].target.attr) attr_set.push_back(i);
+  }
+  TaxLoss(tax_set, st, out);
+  AttrLoss(attr_set, st, out);
+  if (o.use_graph) GraphLoss(st, frame_seed, out);
+
+  // u_hat of every used box, for inspection.
+  for (size_t i = 0; i < boxes.size(); ++i) {
+    if (!st.work[i].used) continue;
+    double s = 0;
+    ClassVec p = ProjectedProbs(st.work[i].pbar, o, &s);
+    AttrVec off;
+    AttributeProbs(p, o.matrix, &out.boxes[i].u_hat, &off);
+  }
+
+  out.total = (o.use_tax ? o.lambda_tax * out.tax : 0) +
+              (o.use_attr ? o.lambda_attr * out.attr : 0) +
+              (o.use_graph ? o.lambda_graph * out.graph : 0);
+  BackThroughSoftmax(st);
   return Status::Ok();
 }
 
