@@ -9,6 +9,9 @@ visa_strict(canonicalize_bench)
 add_executable(trainer_bench trainer_bench.cc)
 target_link_libraries(trainer_bench PRIVATE visa::trainer visa::cli)
 visa_strict(trainer_bench)
+if(TARGET visa_python AND VISA_BUILD_TESTS)
+  add_dependencies(visa_python trainer_bench)  # the frames of python_torch_peer
+endif()
 
 # VLM client throughput against the simulator.
 add_executable(vlm_client_bench vlm_client_bench.cc)

@@ -2,10 +2,24 @@
 """VisaLoss benchmark: the cost VISA adds to a PyTorch training step, forward and
 backward, on GaussianWorld's shape: ce_input (2, 18, 200, 200, 16) float32 on the CPU (two
 supervised layers of one sample), 60 audited boxes of realistic sizes. Prints each figure
-beside its target.
+beside its target and its floor:
+
+  - the dense gradient: every loss on these logits returns a dense (2, 18, 200, 200, 16)
+    gradient; its floor is torch.zeros_like plus one index_put_ of the same values into it,
+    measured here on the same tensor beside VisaLoss's backward;
+  - VISA's own cost per frame: forward + backward less that floor (paired step by step), per
+    frame; its target is at
+    most 2x the C++ core's own time per frame (trainer_bench, the same frame shape and boxes),
+    given with --core-ms (bench/run passes the figure of the same run).
+
+Labels: a uint8 CPU tensor (as here) reaches the C++ core without any copy; other dtypes or
+devices are converted once per call (the conversion serves both passes of each frame).
 
     cmake --build build --target python_visa_loss_bench
+    PYTHONPATH=build/python python3 bench/python_visa_loss_bench.py [--core-ms 3.7] [--json F]
 """
+
+import argparse
 
 import math
 import os
@@ -24,12 +38,20 @@ import synth  # noqa: E402
 import visa  # noqa: E402
 import visa.torch  # noqa: E402
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "baselines"))
+import figures  # noqa: E402
+
 SHAPES = [("car", 1.9, 4.6, 1.7), ("truck", 2.5, 7.5, 3.0), ("bus", 2.9, 11.0, 3.4),
           ("pedestrian", 0.7, 0.7, 1.8), ("traffic_cone", 0.4, 0.4, 1.0),
           ("barrier", 2.4, 0.6, 1.0)]
 
 
 def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--core-ms", type=float, help="the C++ core's time per frame (trainer_bench)")
+    ap.add_argument("--steps", type=int, default=30)
+    ap.add_argument("--json", help="write the figures here (bench/run's schema)")
+    a = ap.parse_args()
     torch.set_num_threads(1)
     rng = random.Random(1)
     labels = np.zeros(synth.GRID.dims, dtype=np.uint8)
@@ -51,32 +73,67 @@ def main():
     loss_fn = visa.torch.VisaLoss(visa.AuditSource.from_records(records), grid="surroundocc")
     logits = torch.randn(2, 18, *synth.GRID.dims).requires_grad_(True)
     label_t = torch.from_numpy(labels).expand(2, *synth.GRID.dims)
-    ms, zero_ms = [], []
-    for step in range(30):
+    ms, fwd_ms, bwd_ms, floor_ms = [], [], [], []
+    for step in range(a.steps):
         logits.grad = None
         t0 = time.perf_counter()
         total, parts = loss_fn(logits, [frame, frame], label_t, seed=step)
+        t1 = time.perf_counter()
         total.backward()
-        ms.append((time.perf_counter() - t0) * 1e3)
-        # What any loss on these logits pays too (cross-entropy included): the dense gradient.
+        t2 = time.perf_counter()
+        ms.append((t2 - t0) * 1e3)
+        fwd_ms.append((t1 - t0) * 1e3)
+        bwd_ms.append((t2 - t1) * 1e3)
+        # The floor of the dense gradient, on the same tensor: zeros_like and one index_put_ of
+        # as many values as VisaLoss's backward puts (the voxels of both frames, every channel).
+        index, values = floor_inputs(loss_fn.last_reports, logits)
         t0 = time.perf_counter()
-        torch.zeros_like(logits)
-        zero_ms.append((time.perf_counter() - t0) * 1e3)
-    ms.sort()
+        g = torch.zeros_like(logits)
+        g.view(logits.shape[0], logits.shape[1], -1).index_put_(index, values)
+        floor_ms.append((time.perf_counter() - t0) * 1e3)
+        del g
     rep = loss_fn.last_reports[0]
     print(f"python_visa_loss_bench: ce_input (2, 18, 200, 200, 16) float32 CPU, 60 boxes "
           f"({rep['counts']['tax_boxes']} tax, {rep['counts']['graph_nodes']} graph nodes), "
-          f"{len(rep['voxels'])} voxels with gradient per frame")
-    p50 = statistics.median(ms)
-    dense = statistics.median(zero_ms)
-    visa_per_frame = (p50 - dense) / 2
+          f"{len(rep['voxels'])} voxels with gradient per frame, {a.steps} steps")
+    p50, fwd, bwd, floor = (statistics.median(x) for x in (ms, fwd_ms, bwd_ms, floor_ms))
+    # Paired per step (the floor measured right after that step's call), then the median: the
+    # dense gradient's noise (page faults on a shared machine) would swamp a difference of p50s.
+    visa_per_frame = statistics.median((t - z) / 2 for t, z in zip(ms, floor_ms))
     load = os.getloadavg()[0]
     print(f"VisaLoss forward + backward, one thread: p50 {p50:.1f} ms per call of 2 frames "
-          f"(best {ms[0]:.1f}, p90 {ms[int(len(ms) * 0.9)]:.1f}), of which the dense zero "
-          f"gradient {dense:.1f} ms (no target: every loss on these logits pays it)")
-    print(f"VISA's own cost per frame (grounding, 2 passes of the C++ core, gather, scatter): "
-          f"{visa_per_frame:.1f} ms   target <= 20 ms   "
-          f"{'OK' if visa_per_frame <= 20 else 'MISSED'}   [load average {load:.2f}]")
+          f"(best {min(ms):.1f}, p90 {sorted(ms)[int(len(ms) * 0.9)]:.1f}); forward {fwd:.1f} ms, "
+          f"backward {bwd:.1f} ms")
+    print(f"dense gradient (VisaLoss backward): {bwd:.1f} ms   floor (torch.zeros_like + one "
+          f"index_put_, same tensor) {floor:.1f} ms   target: no slower than the floor   "
+          f"{'OK' if bwd <= floor * 1.1 + 0.5 else 'MISSED'} (within 10% + 0.5 ms of noise)")
+    line = (f"VISA's own cost per frame (forward + backward less the floor, per frame): "
+            f"{visa_per_frame:.2f} ms")
+    if a.core_ms:
+        line += (f"   target <= 2x the C++ core's {a.core_ms:.2f} ms = {2 * a.core_ms:.2f} ms   "
+                 f"{'OK' if visa_per_frame <= 2 * a.core_ms else 'MISSED'}")
+    print(line + f"   [load average {load:.2f}]")
+    if a.json:
+        fig = figures.Figures("python_visa_loss_bench")
+        fig.add("VisaLoss forward + backward per call of 2 frames, p50", p50, "ms")
+        fig.add("VisaLoss forward, p50", fwd, "ms")
+        fig.add("VisaLoss backward (dense gradient), p50", bwd, "ms")
+        fig.add("dense gradient floor: zeros_like + one index_put_, p50", floor, "ms")
+        fig.add("VISA's own cost per frame", visa_per_frame, "ms")
+        fig.param("voxels_per_frame", len(rep["voxels"]))
+        fig.param("load_average", load)
+        fig.write(a.json)
+
+
+def floor_inputs(reports, logits):
+    """The index of every row VisaLoss's backward writes into the (frames, classes, voxels)
+    view, (frame (M, 1), class (1, C), voxel (M, 1)), the cheapest form of one index_put_ (no
+    (M, C) index), and as many values."""
+    frame = torch.cat([torch.full((len(r["voxels"]), 1), f, dtype=torch.int64)
+                       for f, r in enumerate(reports)])
+    voxel = torch.from_numpy(np.concatenate([r["voxels"] for r in reports])).view(-1, 1)
+    classes = torch.arange(logits.shape[1]).view(1, -1)
+    return (frame, classes, voxel), torch.ones(len(voxel), logits.shape[1], dtype=logits.dtype)
 
 
 if __name__ == "__main__":

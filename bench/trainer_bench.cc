@@ -20,6 +20,7 @@
 
 #include "bench/figures_json.h"
 #include "client/flags.h"
+#include "trainer/fast_exp.h"
 #include "trainer/visa_frame.h"
 #include "trainer/visa_options_json.h"
 
@@ -218,10 +219,28 @@ int main(int argc, char** argv) {
     std::fclose(f);
   }
   double cpu50 = cpu[cpu.size() / 2];
+  // The floor under the frame: what any implementation of these losses does with the same
+  // voxels, without grounding or any loss: gather the logits of every voxel with gradient
+  // (random reads of 18 floats), one exp each (the softmax), and write a fresh gradient of the
+  // same size (new memory, as each frame's result is).
+  std::vector<double> floor_cpu;
+  {
+    std::vector<double> rows(voxels * kClasses);
+    for (int64_t it = 0; it < iters; ++it) {
+      double c0 = cpu_ms();
+      view.Gather(last.grad.voxels.data(), static_cast<int>(voxels), rows.data());
+      ExpInPlace(rows.data(), rows.size());
+      std::vector<double> out(rows.begin(), rows.end());
+      floor_cpu.push_back(cpu_ms() - c0);
+      if (out[out.size() / 2] < 0) std::printf("?");  // keeps `out` from being optimized away
+    }
+    std::sort(floor_cpu.begin(), floor_cpu.end());
+  }
+  const double floor50 = floor_cpu[floor_cpu.size() / 2];
   std::printf(
       "grounding + 3 losses + gradient, one core: CPU time p50 %.3f ms   target <= 3 ms   "
-      "%s\n",
-      cpu50, cpu50 <= 3.0 ? "OK" : "MISSED");
+      "%s   floor %.3f ms (gather the %zu voxels' logits, one exp each, write the gradient)\n",
+      cpu50, cpu50 <= 3.0 ? "OK" : "MISSED", floor50, voxels);
   std::printf("  wall time p50 %.3f ms (best %.3f, p90 %.3f)   [load average %.2f]\n", p50, best,
               p90, load);
   if (!dump_dir.empty() && !Dump(dump_dir, frame, bank, labels, logits, kClasses, last)) {
@@ -233,6 +252,8 @@ int main(int argc, char** argv) {
     f.Add("grounding + 3 losses + gradient, CPU time p50", cpu50, "ms", 3.0, "<=");
     f.Add("grounding + 3 losses + gradient, wall time p50", p50, "ms");
     f.Add("frames per CPU-second", 1000.0 / cpu50, "frames/s");
+    f.Add("floor: gather the touched logits, one exp each, write the gradient, CPU time p50",
+          floor50, "ms");
     f.Param("boxes", kBoxes);
     f.Param("grounded", grounded);
     f.Param("grad_voxels", voxels);

@@ -129,6 +129,8 @@ visa_pytest(python_audit_sources test_audit_sources.py e2e)
 visa_pytest(python_grpc_client test_grpc_client.py unit)
 visa_pytest(python_install test_install.py e2e)
 visa_pytest(python_matches_visa_loss test_matches_visa_loss.py e2e)
+# The PyTorch peer of bench/run (bench/baselines/visa_torch.py) equals the C++ core first.
+visa_pytest(python_torch_peer test_torch_peer.py unit)
 # frames_from_nuscenes on a generated dataset against the devkit's construction in numpy.
 visa_pytest(python_nuscenes_frames test_nuscenes_frames.py e2e)
 # A real `visa serve` (on a bank that `visa audit` filled from the simulator) read through

@@ -98,9 +98,15 @@ def ground(f, b, seed):
     keep = inside & (sub == b["cls"] + 1)
     i, j, k = np.nonzero(keep)
     vox = ((i + first[0]) * f.dims[1] + (j + first[1])) * f.dims[2] + (k + first[2])
-    n = len(vox)
-    if n < o["min_voxels"] or n == 0:
+    if len(vox) < o["min_voxels"] or len(vox) == 0:
         return None
+    return sample_voxels(vox, o, seed)
+
+
+def sample_voxels(vox, o, seed):
+    """The matched voxels (ascending) capped as trainer/grounding.cc caps them: a seeded partial
+    shuffle when there are more than the graph cap. (voxels, n_inst, n_graph)."""
+    n = len(vox)
     cap_inst = max(o["max_instance_voxels"], 1)
     cap_graph = max(min(o["max_graph_voxels"], cap_inst), 1)
     if n > cap_graph:
@@ -113,6 +119,46 @@ def ground(f, b, seed):
             vox[a], vox[s] = vox[s], vox[a]
         vox = np.array(vox[:cap_inst], dtype=np.int64)
     return vox, len(vox), min(len(vox), cap_graph)
+
+
+def select(boxes, cap, eligible):
+    """Indices of the boxes whose target is eligible, the cap lowest priorities, in order."""
+    idx = [i for i, b in enumerate(boxes) if eligible(b["t"])]
+    idx.sort(key=lambda i: boxes[i]["prio"])  # stable, like std::stable_sort
+    return idx[:max(cap, 0)]
+
+
+def graph_edges(o, targets, prio, frame_seed):
+    """The scene graph's edges between nodes with these targets and priorities: (a, b, positive,
+    weight) arrays, after the pair cap; which pairs are edges never depends on the logits."""
+    n = len(targets)
+    U = np.array([t["u"] for t in targets], dtype=np.float64)
+    r = np.array([t["r_graph"] for t in targets])
+    inter = U @ U.T
+    card = U.sum(axis=1)
+    uni = card[:, None] + card[None, :] - inter
+    jac = np.where(uni == 0, 0.0, inter / np.where(uni == 0, 1, uni))
+    vlm = np.array([t["vlm"] for t in targets])
+    conf = np.zeros((n, NC_OBJ), dtype=bool)
+    for k, t in enumerate(targets):
+        conf[k, t["conf"]] = True
+    compat = (vlm[:, None] == vlm[None, :]) | conf[np.arange(n)[None, :], vlm[:, None]] \
+        | conf[np.arange(n)[:, None], vlm[None, :]]
+    a_idx, b_idx = np.triu_indices(n, k=1)
+    ja, co = jac[a_idx, b_idx], compat[a_idx, b_idx]
+    pos = (ja >= o["jaccard_pos"]) | co
+    neg = ~pos & (ja <= o["jaccard_neg"]) & ~co
+    valid = pos | neg
+    a_idx, b_idx, pos = a_idx[valid], b_idx[valid], pos[valid]
+    prio = np.array(prio, dtype=np.uint64)
+    pa, pb = prio[a_idx], prio[b_idx]
+    lo, hi = np.minimum(pa, pb), np.maximum(pa, pb)
+    inner = mix64_array(lo ^ mix64_array(hi))  # MixSeed(min, max)
+    epr = mix64_array(np.uint64(frame_seed) ^ mix64_array(inner))
+    if len(epr) > max(o["max_graph_pairs"], 0):
+        keep = np.argsort(epr, kind="stable")[:max(o["max_graph_pairs"], 0)]
+        a_idx, b_idx, pos = a_idx[keep], b_idx[keep], pos[keep]
+    return a_idx, b_idx, pos, np.minimum(r[a_idx], r[b_idx])
 
 
 def compute(f):
@@ -140,17 +186,12 @@ def compute(f):
                       "pbar": p.mean(axis=0), "pbar_g": p[:n_graph].mean(axis=0),
                       "g_inst": np.zeros(f.nc), "g_graph": np.zeros(f.nc), "used": False})
 
-    def select(cap, eligible):
-        idx = [i for i, b in enumerate(boxes) if eligible(b["t"])]
-        idx.sort(key=lambda i: boxes[i]["prio"])  # stable, like std::stable_sort
-        return idx[:max(cap, 0)]
-
     def obj_probs(pbar):
         s = max(pbar[ch].sum(), TINY)
         return pbar[ch] / s, s
 
     out = {"tax": 0.0, "attr": 0.0, "graph": 0.0}
-    inst = select(o["max_instance_boxes"], lambda t: t["tax"] or t["attr"])
+    inst = select(boxes, o["max_instance_boxes"], lambda t: t["tax"] or t["attr"])
     tax_set = [i for i in inst if boxes[i]["t"]["tax"]]
     attr_set = [i for i in inst if boxes[i]["t"]["attr"]]
     for i in tax_set:
@@ -175,7 +216,7 @@ def compute(f):
         scale = o["lambda_attr"] * t["w_attr"] / len(attr_set)
         b["g_inst"][ch] += scale * (dp - dp @ p) / s
 
-    nodes = select(o["max_graph_boxes"], lambda t: t["graph"])
+    nodes = select(boxes, o["max_graph_boxes"], lambda t: t["graph"])
     counts = {"pos": 0, "neg": 0}
     if nodes:
         for i in nodes:
@@ -184,33 +225,8 @@ def compute(f):
         S = np.array([obj_probs(boxes[i]["pbar_g"])[1] for i in nodes])
         U_hat = P @ M
         norm = np.maximum(np.sqrt((U_hat ** 2).sum(axis=1)), TINY)
-        U = np.array([boxes[i]["t"]["u"] for i in nodes], dtype=np.float64)
-        r = np.array([boxes[i]["t"]["r_graph"] for i in nodes])
-        inter = U @ U.T
-        card = U.sum(axis=1)
-        uni = card[:, None] + card[None, :] - inter
-        jac = np.where(uni == 0, 0.0, inter / np.where(uni == 0, 1, uni))
-        vlm = np.array([boxes[i]["t"]["vlm"] for i in nodes])
-        conf = np.zeros((len(nodes), NC_OBJ), dtype=bool)
-        for n, i in enumerate(nodes):
-            conf[n, boxes[i]["t"]["conf"]] = True
-        compat = (vlm[:, None] == vlm[None, :]) | conf[np.arange(len(nodes))[None, :], vlm[:, None]] \
-            | conf[np.arange(len(nodes))[:, None], vlm[None, :]]
-        a_idx, b_idx = np.triu_indices(len(nodes), k=1)
-        ja, co = jac[a_idx, b_idx], compat[a_idx, b_idx]
-        pos = (ja >= o["jaccard_pos"]) | co
-        neg = ~pos & (ja <= o["jaccard_neg"]) & ~co
-        valid = pos | neg
-        a_idx, b_idx, pos = a_idx[valid], b_idx[valid], pos[valid]
-        prio = np.array([boxes[i]["prio"] for i in nodes], dtype=np.uint64)
-        pa, pb = prio[a_idx], prio[b_idx]
-        lo, hi = np.minimum(pa, pb), np.maximum(pa, pb)
-        inner = mix64_array(lo ^ mix64_array(hi))  # MixSeed(min, max)
-        epr = mix64_array(np.uint64(frame_seed) ^ mix64_array(inner))
-        if len(epr) > max(o["max_graph_pairs"], 0):
-            keep = np.argsort(epr, kind="stable")[:max(o["max_graph_pairs"], 0)]
-            a_idx, b_idx, pos = a_idx[keep], b_idx[keep], pos[keep]
-        w = np.minimum(r[a_idx], r[b_idx])
+        a_idx, b_idx, pos, w = graph_edges(o, [boxes[i]["t"] for i in nodes],
+                                           [boxes[i]["prio"] for i in nodes], frame_seed)
         z = w.sum()
         if z > 0:
             rho = (U_hat[a_idx] * U_hat[b_idx]).sum(axis=1) / (norm[a_idx] * norm[b_idx])

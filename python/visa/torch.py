@@ -30,7 +30,12 @@ class _Batch:
     """What forward computed and backward needs (not tensors autograd tracks)."""
 
     def __init__(self):
-        self.scatter = []  # (frame, x, y, z, grad rows (N, C) float64 CPU tensor)
+        # Every gradient row of every frame: its frame, its voxel ((M, 1) each, on the logits'
+        # device) and its values ((M, C), times the reduction's scale, in the logits' dtype):
+        # backward is zeros and one index_put_ with these (the classes broadcast), nothing else.
+        self.scatter_frame = None
+        self.scatter_voxel = None
+        self.scatter_values = None
         self.reports = []
         self.usage = _core.BoxUsage()  # of every frame's boxes
         self.scale = 1.0
@@ -40,34 +45,49 @@ class _Batch:
 class _VisaFunction(_torch.autograd.Function):
     @staticmethod
     def forward(ctx, logits, batch, plan):
-        flat = logits.detach().reshape(-1, *logits.shape[-4:])
+        # Fresh memory is what costs here (page faults: a 92 MB dense gradient takes longer than
+        # VISA's work): each row set is allocated once, in its final dtype and layout.
+        shape = logits.shape[-4:]
+        n_classes = shape[-1] if batch.channels_last else shape[0]
+        n_voxels = logits.shape[-4:].numel() // n_classes
+        # (frames, voxels, classes) or (frames, classes, voxels): a view when logits allow one.
+        flat = logits.detach().reshape(-1, n_voxels, n_classes) if batch.channels_last else \
+            logits.detach().reshape(-1, n_classes, n_voxels)
         parts = np.zeros(4)  # tax, attr, graph, total
+        grads = []  # (frame, voxels, rows) of each frame with gradient
         for f, p in enumerate(plan):
             voxels = p["voxels"]
             idx = _torch.from_numpy(voxels).to(logits.device)
-            dims = p["dims"]
-            x = idx // (dims[1] * dims[2])
-            y = (idx // dims[2]) % dims[1]
-            z = idx % dims[2]
-            if batch.channels_last:
-                rows = flat[f, x, y, z, :]
-            else:
-                rows = flat[f, :, x, y, z].transpose(0, 1)
-            rows = np.ascontiguousarray(rows.to("cpu", _torch.float64).numpy())
+            rows = (flat[f] if batch.channels_last else flat[f].t()).index_select(0, idx)
+            rows = rows.to("cpu", _torch.float64).numpy()  # (N, C), C order
             r = _core.frame_from_rows(p["frame"], p["grid"], p["labels"], voxels, rows,
                                       p["audits"], p["options"], p["prior"])
             batch.usage.merge(r.pop("usage"))
             parts += [r["tax"], r["attr"], r["graph"], r["total"]]
             batch.reports.append(r)
             if len(r["voxels"]):
-                gi = _torch.from_numpy(r["voxels"]).to(logits.device)
-                batch.scatter.append((f, gi // (dims[1] * dims[2]), (gi // dims[2]) % dims[1],
-                                      gi % dims[2], _torch.from_numpy(r["grad"])))
+                grads.append((f, r["voxels"], r["grad"]))
+        if grads:
+            m = sum(len(v) for _, v, _ in grads)
+            values = _torch.empty((m, n_classes), dtype=logits.dtype)
+            frame_of = _torch.empty((m, 1), dtype=_torch.int64)
+            at = 0
+            for f, v, g in grads:
+                values[at:at + len(v)].copy_(_torch.from_numpy(g))
+                frame_of[at:at + len(v)] = f
+                at += len(v)
+            if batch.scale != 1.0:
+                values.mul_(batch.scale)
+            voxel_of = _torch.from_numpy(np.concatenate([v for _, v, _ in grads])).view(m, 1)
+            batch.scatter_values = values.to(logits.device)
+            batch.scatter_frame = frame_of.to(logits.device)
+            batch.scatter_voxel = voxel_of.to(logits.device)
         parts *= batch.scale
         ctx.batch = batch
         ctx.logits_shape = logits.shape
         ctx.logits_dtype = logits.dtype
         ctx.logits_device = logits.device
+        ctx.n_classes = n_classes
         out = _torch.tensor(parts, dtype=logits.dtype, device=logits.device)
         total, rest = out[3].clone(), out[:3].clone()
         ctx.mark_non_differentiable(rest)
@@ -75,18 +95,31 @@ class _VisaFunction(_torch.autograd.Function):
 
     @staticmethod
     def backward(ctx, grad_total, grad_rest):
+        # The dense gradient: zeros, then every frame's rows in one index_put_ (the floor any
+        # sparse gradient of these logits pays; python_visa_loss_bench measures it beside this).
         batch = ctx.batch
-        shape = ctx.logits_shape
-        grad = _torch.zeros(shape, dtype=ctx.logits_dtype, device=ctx.logits_device)
-        flat = grad.view(-1, *shape[-4:])
-        factor = grad_total * batch.scale
-        for f, x, y, z, g in batch.scatter:
-            rows = g.to(device=ctx.logits_device, dtype=ctx.logits_dtype) * factor
-            if batch.channels_last:
-                flat[f, x, y, z, :] = rows
-            else:
-                flat[f, :, x, y, z] = rows.transpose(0, 1)
+        grad = _torch.zeros(ctx.logits_shape, dtype=ctx.logits_dtype, device=ctx.logits_device)
+        if batch.scatter_values is not None:
+            values = batch.scatter_values
+            # loss.backward() seeds 1: no multiply then (checked on the CPU only, where it
+            # costs no device synchronization).
+            if grad_total.device.type != "cpu" or float(grad_total) != 1.0:
+                values = values * grad_total.to(ctx.logits_dtype)
+            _put_rows(grad, ctx.n_classes, batch.channels_last, batch.scatter_frame,
+                      batch.scatter_voxel, values)
         return grad, None, None
+
+
+def _put_rows(grad, n_classes, channels_last, frame_of, voxel_of, values):
+    """grad[frame, :, voxel] = values row by row (channels first; [frame, voxel, :] channels
+    last), as one index_put_ whose class index broadcasts: no (M, C) index is made."""
+    n_voxels = grad.shape[-4:].numel() // n_classes
+    classes = _torch.arange(n_classes, device=grad.device).view(1, n_classes)
+    if channels_last:
+        view, index = grad.view(-1, n_voxels, n_classes), (frame_of, voxel_of, classes)
+    else:
+        view, index = grad.view(-1, n_classes, n_voxels), (frame_of, classes, voxel_of)
+    view.index_put_(index, values)
 
 
 class VisaLoss(_torch.nn.Module):
