@@ -15,6 +15,7 @@ add_library(visa_core
   canonicalize.cc
   relative_path.cc
   image_header.cc
+  pixel_budget.cc
   suggest.cc
 )
 add_library(visa::core ALIAS visa_core)
@@ -24,7 +25,7 @@ visa_strict(visa_core)
 
 visa_test(NAME core_test
   SOURCES taxonomy_test.cc shard_test.cc record_json_test.cc status_test.cc relative_path_test.cc
-          image_header_test.cc suggest_test.cc
+          image_header_test.cc suggest_test.cc pixel_budget_test.cc
   LIBS visa::core)
 
 visa_test(NAME canonicalize_test

@@ -24,6 +24,7 @@ add_library(visa_server
   bank_lock.cc
   auth.cc
   crop_intake.cc
+  crop_resize.cc
   curl_info.cc
   grpc_edge.cc
   image_check.cc
@@ -41,7 +42,7 @@ target_include_directories(visa_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(visa_server PUBLIC visa::core visa::storage visa::proto visa::proto_convert
                       visa::vlm gRPC::grpc++
                       visa::cli
-                      PRIVATE gRPC::grpc++_reflection CURL::libcurl OpenCV::imgcodecs tomlplusplus::tomlplusplus
+                      PRIVATE gRPC::grpc++_reflection CURL::libcurl OpenCV::imgcodecs OpenCV::imgproc tomlplusplus::tomlplusplus
                               JPEG::JPEG PNG::PNG)
 # version_info.cc: the project version and the commit, for `visa version` and Meta/GetVersion.
 target_compile_definitions(visa_server PRIVATE VISA_VERSION="${PROJECT_VERSION}")
@@ -53,6 +54,6 @@ visa_test(NAME server_test SOURCES curl_info_test.cc LIBS visa::server LABELS un
 visa_test(NAME service_unit_test
   SOURCES audit_record_cache_test.cc auth_test.cc limits_test.cc log_test.cc
           proto_convert_test.cc serve_config_test.cc audit_view_test.cc
-          image_check_test.cc task_pool_test.cc
+          image_check_test.cc task_pool_test.cc crop_resize_test.cc
   LIBS visa::server visa::testing visa::vlm_sim visa::storage_testing OpenCV::imgcodecs
   LABELS unit server)

@@ -122,7 +122,7 @@ int RunAudit(const cli::Args& args) {
       "--model Qwen/Qwen3-VL-8B-Instruct --bank banks/3 --bank-shards 1 --shard 3/16");
   std::string manifest, vlm_urls, model = "Qwen/Qwen3-VL-8B-Instruct", bank_dir, shard = "0/1";
   std::string api_key_env, api_key_file;
-  int64_t inflight = 64, bank_shards = 0, max_attempts = 5, lease_s = 300;
+  int64_t inflight = 64, bank_shards = 0, max_attempts = 5, lease_s = 300, max_crop_pixels = 0;
   double timeout_s = 120;
   bool structured = false, full_sync = false;
   flags.String("manifest", &manifest, "crop manifest (JSONL; image paths relative to it)", true);
@@ -141,7 +141,14 @@ int RunAudit(const cli::Args& args) {
   flags.Int("lease-s", &lease_s, "a crop leased by a process that died returns after this");
   flags.Bool("structured-output", &structured, "send the answer's JSON schema (response_format)");
   flags.Bool("sync-full", &full_sync, "synchronous=FULL: commits survive power loss");
+  flags.Int("max-crop-pixels", &max_crop_pixels,
+            "resize a crop with more pixels than this (same aspect ratio) before sending it; the "
+            "bank keeps the original (0 = off)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  if (max_crop_pixels < 0) {
+    std::cerr << "visa audit: --max-crop-pixels must be >= 0 (0 = off)\n";
+    return 2;
+  }
   if (!cli::ResolveManifestFlag("visa audit", &manifest)) return 1;
   uint32_t index = 0, count = 1;
   if (Status s = ParseShardSpec(shard, &index, &count); !s.ok()) {
@@ -228,6 +235,7 @@ int RunAudit(const cli::Args& args) {
   wo.lease = std::chrono::seconds(lease_s);
   wo.prompt = AuditPrompt::Get().text;
   wo.prompt_version = AuditPrompt::Get().version;
+  wo.max_crop_pixels = max_crop_pixels;
   AuditWorker worker(bank->get(), client->get(), wo);
   worker.Start();
   cli::Progress progress("audit", before->total(), done_before);

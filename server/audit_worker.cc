@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <set>
 
+#include "server/crop_resize.h"
 #include "server/log.h"
 
 namespace visa::server {
@@ -298,6 +299,10 @@ int AuditWorker::LeaseAndSubmit() {
       std::lock_guard<std::mutex> lock(mu_);
       if (in_flight_.count(key)) continue;  // still ours (its lease was taken again elsewhere)
       in_flight_[key] = InFlight{c.crop, c.attempts, c.created_unix_ms};
+    }
+    if (Status r = ResizeToPixelBudget(options_.max_crop_pixels, &c.jpeg); !r.ok()) {
+      // Sent as stored: the VLM judges what it can (the intake checked the image).
+      Log(LogLevel::kWarn, "worker.resize_failed", {{"key", key}, {"error", r.message()}});
     }
     Status s = vlm_->Submit(vlm::VlmRequest{key, std::move(c.jpeg), options_.prompt},
                             [this](vlm::VlmResult r) {

@@ -61,6 +61,9 @@ struct WorkerOptions {
   std::string prompt;  // the prompt text (core/prompt.h)
   std::string prompt_version;
   CanonicalizeOptions canonicalize;
+  // Crops with more pixels than this are resized before they are sent (server/crop_resize.h);
+  // 0 = sent as stored.
+  int64_t max_crop_pixels = 0;
   bool start_paused = false;
   // Between sweeps of expired leases; 0 = lease / 4, within [250 ms, 10 s].
   std::chrono::milliseconds expire_every{0};

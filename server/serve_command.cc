@@ -223,6 +223,7 @@ int RunServe(const cli::Args& args) {
     wo.prompt = AuditPrompt::Get().text;
     wo.prompt_version = AuditPrompt::Get().version;
     wo.start_paused = cfg.start_paused;
+    wo.max_crop_pixels = cfg.max_crop_pixels;
     worker = std::make_unique<AuditWorker>(bank->get(), vlm.get(), wo);
   }
   WorkControl* work = worker.get();

@@ -70,6 +70,9 @@ const std::vector<ServeOption>& ServeOptions() {
        "is invalid"},
       {"vlm.structured_output", &ServeConfig::structured_output,
        "send the answer's JSON schema as response_format"},
+      {"vlm.max_crop_pixels", &ServeConfig::max_crop_pixels,
+       "resize a crop with more pixels than this (same aspect ratio) before sending it; the "
+       "bank keeps the original (0 = off)"},
       {"workers.lease_s", &ServeConfig::lease_s,
        "seconds before a leased crop goes back to pending"},
       {"workers.drain_s", &ServeConfig::drain_s,

@@ -65,6 +65,7 @@ struct ServeConfig {
   // crop is invalid (a runaway or hostile endpoint costs no more memory or bank space).
   int64_t max_response_bytes = 64 << 10;
   bool structured_output = false;
+  int64_t max_crop_pixels = 0;  // crops over this many pixels are resized before sending; 0 = off
   // [workers]
   double lease_s = 300;       // a leased crop returns to pending after this long
   double drain_s = 30;        // SIGTERM: in-flight work is finished or released within this

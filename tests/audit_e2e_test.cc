@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <thread>
 
 #include "client/extract/crop_extractor.h"
@@ -73,6 +74,44 @@ TEST_F(AuditTest, OneRunAuditsEveryCropAndARerunChangesNothing) {
   ASSERT_EQ(again.exit_code, 0) << again.err;
   EXPECT_EQ(sim.Log().size(), requests) << "a done crop was sent again";
   EXPECT_EQ(Export(dir_ + "/bank"), audits);
+}
+
+TEST_F(AuditTest, MaxCropPixelsSendsCropsOverTheBudgetResizedAndStoresThemAsTheyWere) {
+  auto crops = visa::extract::ReadManifest(manifest_);
+  ASSERT_TRUE(crops.ok()) << crops.status().ToString();
+  std::set<std::string> stored;
+  int64_t smallest = INT64_MAX, largest = 0;
+  for (const visa::CropRecord& c : *crops) {
+    stored.insert(c.image_hash);
+    smallest = std::min<int64_t>(smallest, static_cast<int64_t>(c.crop_width) * c.crop_height);
+    largest = std::max<int64_t>(largest, static_cast<int64_t>(c.crop_width) * c.crop_height);
+  }
+  auto sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {}, 5);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  // The image hashes the simulator received in one run with this budget.
+  auto sent_with = [&](int64_t budget, const std::string& bank) {
+    const size_t before = sim.Log().size();
+    auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(),
+                         "--bank", bank, "--inflight", "8", "--bank-shards", "1",
+                         "--max-crop-pixels", std::to_string(budget)});
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    std::set<std::string> sent;
+    std::vector<nlohmann::json> log = sim.Log();
+    for (size_t i = before; i < log.size(); ++i)
+      sent.insert(log[i]["image_hash"].get<std::string>());
+    return sent;
+  };
+  // Every crop within the budget: sent byte for byte as stored.
+  EXPECT_EQ(sent_with(largest, dir_ + "/bank-within"), stored);
+  // Every crop over it: none is sent as stored, and the bank keeps the crops' own records.
+  std::set<std::string> resized = sent_with(smallest - 1, dir_ + "/bank-over");
+  EXPECT_EQ(resized.size(), stored.size());
+  for (const std::string& h : resized) EXPECT_EQ(stored.count(h), 0u) << h << " sent unresized";
+  EXPECT_EQ(Export(dir_ + "/bank-over").size(), crops->size());
+  auto bad = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(),
+                         "--bank", dir_ + "/bank-over", "--max-crop-pixels", "-5"});
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.err.find("--max-crop-pixels"), std::string::npos) << bad.err;
 }
 
 TEST_F(AuditTest, ShardRunsMergedEqualOneRun) {

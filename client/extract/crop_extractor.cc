@@ -8,11 +8,13 @@
 #include <map>
 #include <mutex>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <set>
 #include <thread>
 
 #include "client/regular_file.h"
 #include "core/image_header.h"
+#include "core/pixel_budget.h"
 #include "core/record_json.h"
 #include "core/shard.h"
 
@@ -101,6 +103,7 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
   if (o.jpeg_quality < 1 || o.jpeg_quality > 100) {
     return Status::InvalidArgument("--jpeg-quality must be in 1..100");
   }
+  if (o.max_crop_pixels < 0) return Status::InvalidArgument("--max-crop-pixels must be >= 0");
   std::error_code ec;
   fs::create_directories(fs::path(o.out) / "crops", ec);
   if (ec) return Status::Internal("cannot create " + o.out + "/crops: " + ec.message());
@@ -139,6 +142,7 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
   std::atomic<int64_t> written{0}, images{0};
   auto worker = [&]() {
     std::vector<uchar> jpeg;
+    cv::Mat resized;
     for (size_t i; !stop && (i = next++) < work.size();) {
       if (o.interrupted()) {
         interrupted = true;
@@ -169,13 +173,22 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
         const Box2D& b = r.padded_box;
         cv::Rect roi(static_cast<int>(b.x0), static_cast<int>(b.y0), r.crop_width, r.crop_height);
         roi &= cv::Rect(0, 0, img.cols, img.rows);
-        if (roi.width <= 0 || roi.height <= 0 ||
-            !cv::imencode(".jpg", img(roi), jpeg, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality})) {
+        if (roi.width <= 0 || roi.height <= 0) {
           err = Status::Internal("cannot encode the crop of " + r.audit_key);
           break;
         }
-        r.crop_width = roi.width;
-        r.crop_height = roi.height;
+        cv::Mat crop = img(roi);
+        const PixelSize fit = FitPixelBudget(roi.width, roi.height, o.max_crop_pixels);
+        if (fit.width != roi.width || fit.height != roi.height) {
+          cv::resize(img(roi), resized, cv::Size(fit.width, fit.height), 0, 0, cv::INTER_AREA);
+          crop = resized;
+        }
+        if (!cv::imencode(".jpg", crop, jpeg, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality})) {
+          err = Status::Internal("cannot encode the crop of " + r.audit_key);
+          break;
+        }
+        r.crop_width = crop.cols;
+        r.crop_height = crop.rows;
         r.image_path = CropPath(r.audit_key);
         r.image_hash = Hex64(
             Fnv1a64(std::string_view(reinterpret_cast<const char*>(jpeg.data()), jpeg.size())));

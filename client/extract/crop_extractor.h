@@ -38,6 +38,9 @@ struct ExtractOptions {
   std::string out;
   int threads = 2;
   int jpeg_quality = 90;
+  // A crop with more pixels than this is resized (same aspect ratio, core/pixel_budget.h)
+  // before it is encoded; crop_width / crop_height are then the resized size. 0 = off.
+  int64_t max_crop_pixels = 0;
   // Polled between images; true stops the run at that point (the manifest stays consistent).
   std::function<bool()> interrupted = [] { return false; };
 };

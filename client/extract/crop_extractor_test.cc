@@ -85,6 +85,54 @@ TEST_F(CropExtractorTest, WritesOneJpegAndOneManifestLinePerPlannedCrop) {
   for (const CropRecord& r : *m1) EXPECT_EQ(r, by_key[r.audit_key]);
 }
 
+TEST_F(CropExtractorTest, MaxCropPixelsResizesOnlyTheCropsOverTheBudget) {
+  // The budget: the median crop's area, so that some crops are over it and some under.
+  std::vector<int64_t> areas;
+  for (const auto& p : plan_) {
+    areas.push_back(static_cast<int64_t>(p.record.crop_width) * p.record.crop_height);
+  }
+  std::sort(areas.begin(), areas.end());
+  const int64_t budget = areas[areas.size() / 2];
+  ExtractOptions full = Options("budget-off");
+  ASSERT_TRUE(ExtractCrops(*ds_, plan_, full, nullptr).ok());
+  ExtractOptions o = Options("budget");
+  o.max_crop_pixels = budget;
+  ASSERT_TRUE(ExtractCrops(*ds_, plan_, o, nullptr).ok());
+  auto before = ReadManifest(full.out + "/manifest.jsonl");
+  auto after = ReadManifest(o.out + "/manifest.jsonl");
+  ASSERT_TRUE(before.ok() && after.ok());
+  std::map<std::string, CropRecord> orig;
+  for (const CropRecord& r : *before) orig[r.audit_key] = r;
+  int resized = 0, untouched = 0;
+  for (const CropRecord& r : *after) {
+    const CropRecord& b = orig.at(r.audit_key);
+    cv::Mat crop = cv::imread(o.out + "/" + r.image_path);
+    ASSERT_FALSE(crop.empty());
+    EXPECT_EQ(crop.cols, r.crop_width);
+    EXPECT_EQ(crop.rows, r.crop_height);
+    if (static_cast<int64_t>(b.crop_width) * b.crop_height <= budget) {
+      ++untouched;  // the same file, byte for byte
+      EXPECT_EQ(r.crop_width, b.crop_width);
+      EXPECT_EQ(r.crop_height, b.crop_height);
+      EXPECT_EQ(r.image_hash, b.image_hash);
+    } else {
+      ++resized;
+      EXPECT_LE(static_cast<int64_t>(r.crop_width) * r.crop_height, budget) << r.audit_key;
+      EXPECT_LT(r.crop_width, b.crop_width);
+      const double ratio = static_cast<double>(b.crop_width) / b.crop_height;
+      EXPECT_NEAR(static_cast<double>(r.crop_width) / r.crop_height, ratio,
+                  ratio * (1.0 / r.crop_width + 1.0 / r.crop_height))
+          << r.audit_key << ": aspect ratio";
+      EXPECT_EQ(r.padded_box, b.padded_box);  // the box in the source image stays
+    }
+  }
+  EXPECT_GT(resized, 0);
+  EXPECT_GT(untouched, 0);
+  o.max_crop_pixels = -1;
+  o.out += "-bad";
+  EXPECT_EQ(ExtractCrops(*ds_, plan_, o, nullptr).status().code(), StatusCode::kInvalidArgument);
+}
+
 TEST_F(CropExtractorTest, ResumesAfterACrashAndAnInterrupt) {
   ExtractOptions o = Options("resume", 1);
   int polls = 0;

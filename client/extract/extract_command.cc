@@ -42,7 +42,7 @@ Status CheckSettings(const std::string& out, const nlohmann::json& settings) {
 int RunExtract(const cli::Args& args) {
   std::string dataroot, version = "v1.0-trainval", split = "train", scenes_file, out,
                         select = "best";
-  int64_t threads = 2, quality = 90, seed = 0;
+  int64_t threads = 2, quality = 90, seed = 0, max_crop_pixels = 0;
   double occlusion = 0.3;
   cli::FlagSet flags(
       "visa extract",
@@ -61,6 +61,9 @@ int RunExtract(const cli::Args& args) {
   flags.Double("occlusion-threshold", &occlusion, "occluded below this visible ratio");
   flags.Int("threads", &threads, "worker threads (each decodes whole images)");
   flags.Int("jpeg-quality", &quality, "JPEG quality of the crops (1..100)");
+  flags.Int("max-crop-pixels", &max_crop_pixels,
+            "resize a crop with more pixels than this, keeping its aspect ratio (0 = off, as in "
+            "the paper)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   auto fail = [](const std::string& m, int rc = 1) {
     std::cerr << "visa extract: " << m << "\n";
@@ -70,6 +73,7 @@ int RunExtract(const cli::Args& args) {
   if (!mode.ok()) return fail("--select: " + mode.status().message(), 2);
   if (threads < 1 || threads > 256) return fail("--threads must be in 1..256", 2);
   if (quality < 1 || quality > 100) return fail("--jpeg-quality must be in 1..100", 2);
+  if (max_crop_pixels < 0) return fail("--max-crop-pixels must be >= 0 (0 = off)", 2);
   if (!(occlusion >= 0 && occlusion <= 1))
     return fail("--occlusion-threshold must be in [0, 1]", 2);
   if (!fs::is_directory(dataroot)) return fail("--dataroot: no directory " + dataroot, 2);
@@ -84,6 +88,8 @@ int RunExtract(const cli::Args& args) {
                              {"select", select},
                              {"seed", seed},
                              {"occlusion_threshold", occlusion}};
+  // Only when set, so that a directory extracted before the option existed still resumes.
+  if (max_crop_pixels > 0) settings["max_crop_pixels"] = max_crop_pixels;
   if (Status s = CheckSettings(out, settings); !s.ok()) return fail(s.message());
 
   cli::InstallInterruptHandlers();
@@ -110,6 +116,7 @@ int RunExtract(const cli::Args& args) {
   eo.out = out;
   eo.threads = static_cast<int>(threads);
   eo.jpeg_quality = static_cast<int>(quality);
+  eo.max_crop_pixels = max_crop_pixels;
   eo.interrupted = [] { return cli::InterruptRequested(); };
   cli::Progress progress("extract", static_cast<int64_t>(plan.size()));
   StatusOr<ExtractStats> st = ExtractCrops(**ds, plan, eo, &progress);
