@@ -29,10 +29,27 @@ std::string Snippet(std::string_view body) {
 
 }  // namespace
 
-std::string BuildChatBody(const ChatParams& params, std::string_view jpeg,
-                          std::string_view prompt) {
-  // The image, base64 (no character of it needs escaping), is spliced into the dumped JSON
-  // rather than escaped character by character: it is most of the body.
+namespace {
+
+// The body without the image: the text before and after the data URL's base64. Every request
+// of a client has the same parameters and prompt, so the last one's is kept per thread (the
+// JSON dump with the prompt's escaping cost more than the base64 of a crop).
+struct BodyTemplate {
+  ChatParams params;
+  std::string prompt;
+  std::string head;  // up to the url's opening quote (the media type follows)
+  std::string tail;  // from the url's closing quote on
+  bool valid = false;
+};
+
+bool SameParams(const ChatParams& a, const ChatParams& b) {
+  return a.model == b.model && a.temperature == b.temperature && a.max_tokens == b.max_tokens &&
+         a.seed == b.seed && a.schema_name == b.schema_name && a.json_schema == b.json_schema;
+}
+
+const BodyTemplate& TemplateFor(const ChatParams& params, std::string_view prompt) {
+  thread_local BodyTemplate t;
+  if (t.valid && t.prompt == prompt && SameParams(t.params, params)) return t;
   json body = {
       {"model", params.model},
       {"messages",
@@ -54,17 +71,30 @@ std::string BuildChatBody(const ChatParams& params, std::string_view jpeg,
   // string value can contain it, since a quote inside a value is escaped.
   constexpr std::string_view kSlot = R"({"url":"")";
   const size_t at = text.find(kSlot) + kSlot.size() - 1;
+  t.params = params;
+  t.prompt.assign(prompt);
+  t.head.assign(text, 0, at);
+  t.tail.assign(text, at, std::string::npos);
+  t.valid = true;
+  return t;
+}
+
+}  // namespace
+
+std::string BuildChatBody(const ChatParams& params, std::string_view jpeg,
+                          std::string_view prompt) {
+  // The image, base64 (no character of it needs escaping), is spliced into the dumped JSON
+  // rather than escaped character by character: it is most of the body.
+  const BodyTemplate& t = TemplateFor(params, prompt);
   // The media type is the image's own (a PNG crop is sent as image/png).
   const ImageFormat format = ImageFormatOf(jpeg);
-  const std::string prefix =
-      std::string("data:") +
-      MediaTypeOf(format == ImageFormat::kUnknown ? ImageFormat::kJpeg : format) + ";base64,";
+  const char* media = MediaTypeOf(format == ImageFormat::kUnknown ? ImageFormat::kJpeg : format);
   std::string out;
-  out.reserve(text.size() + prefix.size() + (jpeg.size() + 2) / 3 * 4);
-  out.append(text, 0, at);
-  out.append(prefix);
+  out.reserve(t.head.size() + t.tail.size() + 32 + (jpeg.size() + 2) / 3 * 4);
+  out.append(t.head);
+  out.append("data:").append(media).append(";base64,");
   Base64EncodeTo(jpeg, &out);
-  out.append(text, at, std::string::npos);
+  out.append(t.tail);
   return out;
 }
 

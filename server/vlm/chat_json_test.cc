@@ -57,6 +57,30 @@ TEST(ChatJson, BodyCarriesTheSchemaAsResponseFormat) {
   EXPECT_EQ(body["response_format"]["json_schema"]["schema"]["required"][0], "nuScenes_class");
 }
 
+TEST(ChatJson, EachBodyHasItsOwnParametersAndPromptWhenTheyChange) {
+  // The body's text is kept between calls for the same parameters and prompt: a change of
+  // either, in any order, must show in the next body.
+  ChatParams a, b;
+  a.model = b.model = "m";
+  a.seed = 1;
+  b.seed = 2;
+  ChatParams c = a;
+  c.json_schema = json::parse(R"({"type":"object"})");
+  struct Case {
+    const ChatParams* p;
+    const char* prompt;
+  };
+  for (const Case& k : {Case{&a, "first"}, Case{&a, "first"}, Case{&b, "first"}, Case{&b, "second"},
+                        Case{&a, "second"}, Case{&c, "second"}, Case{&a, "second"}}) {
+    json body = json::parse(BuildChatBody(*k.p, "\xff\xd8\xff jpeg", k.prompt));
+    EXPECT_EQ(body["seed"], k.p->seed);
+    EXPECT_EQ(body["messages"][0]["content"][1]["text"], k.prompt);
+    EXPECT_EQ(body.contains("response_format"), !k.p->json_schema.is_null());
+    EXPECT_EQ(body["messages"][0]["content"][0]["image_url"]["url"],
+              "data:image/jpeg;base64,/9j/IGpwZWc=");
+  }
+}
+
 TEST(ChatJson, ReadsContentFinishReasonAndUsage) {
   StatusOr<ChatCompletion> c = ParseChatCompletion(R"({"id":"chatcmpl-1","model":"qwen",
     "choices":[{"index":0,"message":{"role":"assistant","content":"{\"a\":1}"},
