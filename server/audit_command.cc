@@ -241,8 +241,19 @@ int RunAudit(const cli::Args& args) {
   cli::Progress progress("audit", before->total(), done_before);
   bool interrupted = false;
   storage::StateCounts now = *before;
+  // The bank is asked every 200 ms (progress), and as soon as this run's worker has finished as
+  // many crops as were waiting: the run then ends within 20 ms of its last commit, not 200.
+  const int64_t waiting = before->pending + before->leased;
+  auto asked = std::chrono::steady_clock::now();
   while (true) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    const WorkerCounts wc = worker.counts();
+    const auto t = std::chrono::steady_clock::now();
+    if (wc.committed + wc.failed < waiting && t - asked < std::chrono::milliseconds(200) &&
+        !cli::InterruptRequested()) {
+      continue;
+    }
+    asked = t;
     StatusOr<storage::StateCounts> c = (*bank)->CountsByState();
     if (c.ok()) {
       now = *c;
