@@ -231,6 +231,14 @@ py::dict BoxReport(const trainer::FrameBoxReport& b) {
   return d;
 }
 
+// A NumPy array owning `v` (moved, not copied), of this shape (C order).
+template <typename T>
+py::array_t<T> VectorToArray(std::vector<T>&& v, std::vector<py::ssize_t> shape) {
+  auto* owned = new std::vector<T>(std::move(v));
+  py::capsule free_when_done(owned, [](void* p) { delete static_cast<std::vector<T>*>(p); });
+  return py::array_t<T>(std::move(shape), owned->data(), free_when_done);
+}
+
 py::dict ResultDict(trainer::FrameResult&& r) {
   py::dict d;
   const trainer::LossOutput& l = r.losses;
@@ -249,12 +257,10 @@ py::dict ResultDict(trainer::FrameResult&& r) {
   d["counts"] = counts;
   const int nc = r.grad.num_classes;
   const py::ssize_t n = static_cast<py::ssize_t>(r.grad.voxels.size());
-  py::array_t<int64_t> voxels(n);
-  std::copy(r.grad.voxels.begin(), r.grad.voxels.end(), voxels.mutable_data());
-  py::array_t<double> grad({n, static_cast<py::ssize_t>(nc)});
-  std::copy(r.grad.values.begin(), r.grad.values.end(), grad.mutable_data());
-  d["voxels"] = voxels;
-  d["grad"] = grad;
+  // The arrays take the vectors over (no copy: fresh memory costs page faults, which on a
+  // loaded machine cost more than the losses).
+  d["voxels"] = VectorToArray(std::move(r.grad.voxels), {n});
+  d["grad"] = VectorToArray(std::move(r.grad.values), {n, static_cast<py::ssize_t>(nc)});
   py::list boxes;
   for (const auto& b : r.boxes) boxes.append(BoxReport(b));
   d["boxes"] = boxes;
@@ -496,9 +502,8 @@ PYBIND11_MODULE(_core, m) {
           return TouchedVoxels(f, g, l, num_classes, audits.Lookup(), o, PriorOrNull(prior));
         }();
         std::vector<int64_t> voxels = Unwrap(std::move(v));
-        py::array_t<int64_t> out(static_cast<py::ssize_t>(voxels.size()));
-        std::copy(voxels.begin(), voxels.end(), out.mutable_data());
-        return out;
+        const py::ssize_t n = static_cast<py::ssize_t>(voxels.size());
+        return VectorToArray(std::move(voxels), {n});
       },
       py::arg("frame"), py::arg("grid"), py::arg("labels"), py::arg("num_classes"),
       py::arg("audits"), py::arg("options"), py::arg("prior") = py::none(),

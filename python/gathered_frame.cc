@@ -1,5 +1,6 @@
 #include "python/gathered_frame.h"
 
+#include <climits>
 #include <cmath>
 #include <memory>
 #include <string>
@@ -32,22 +33,19 @@ StatusOr<FrameResult> FrameFromRows(const trainer::Frame& frame, const trainer::
                                     const trainer::DatasetConfusionPrior* prior) {
   if (num_classes <= 0) return Status::InvalidArgument("num_classes must be positive");
   const int64_t n_vox = grid.VoxelCount();
-  const size_t need = static_cast<size_t>(n_vox) * num_classes;
-  // The dense buffer and a mark per voxel (given in this call), reused across calls.
-  thread_local std::unique_ptr<double[]> dense;
-  thread_local size_t dense_size = 0;
-  thread_local std::vector<uint8_t> given;
-  if (dense_size < need) {
-    dense = std::make_unique<double[]>(need);  // zeroed once
-    dense_size = need;
+  if (voxels.size() > static_cast<size_t>(INT32_MAX)) {
+    return Status::InvalidArgument("more than 2^31 voxels given");
   }
-  if (static_cast<int64_t>(given.size()) < n_vox) given.assign(n_vox, 0);
+  // The row of each voxel given in this call (-1: none), reused across calls and reset on
+  // return: the rows stay where the caller put them (no dense copy of the grid's logits).
+  thread_local std::vector<int32_t> row_of;
+  if (static_cast<int64_t>(row_of.size()) < n_vox) row_of.assign(n_vox, -1);
   struct Unmark {
     std::span<const int64_t> v;
     int64_t n;
     ~Unmark() {
       for (int64_t x : v)
-        if (x >= 0 && x < n) given[x] = 0;
+        if (x >= 0 && x < n) row_of[x] = -1;
     }
   } unmark{voxels, n_vox};
 
@@ -64,15 +62,14 @@ StatusOr<FrameResult> FrameFromRows(const trainer::Frame& frame, const trainer::
                                        std::to_string(c) + " is not finite");
       }
     }
-    std::copy(src, src + num_classes, dense.get() + static_cast<size_t>(v) * num_classes);
-    given[v] = 1;
+    row_of[v] = static_cast<int32_t>(n);  // a voxel listed twice: its last row
   }
-  LogitsView view = LogitsView::ChannelsLast(dense.get(), n_vox, num_classes);
+  LogitsView view = LogitsView::Rows(rows, row_of.data(), n_vox, num_classes);
   StatusOr<FrameResult> r =
       trainer::ComputeVisaFrame(frame, grid, labels, view, audits, options, prior);
   if (!r.ok()) return r.status();
   for (int64_t v : r->grad.voxels) {
-    if (!given[v]) {
+    if (row_of[v] < 0) {
       return Status::InvalidArgument("the losses read voxel " + std::to_string(v) +
                                      ", whose logits were not given (gather the voxels that "
                                      "TouchedVoxels returns for the same frame and options)");

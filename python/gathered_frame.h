@@ -8,13 +8,13 @@
 //
 // Pass 1 runs ComputeVisaFrame over a constant view (stride 0: no dense buffer). Which voxels
 // the losses read depends only on the boxes, labels, audits, options and seed, never on the
-// logit values, so its gradient's voxel list is exactly the set pass 2 needs. Pass 2 places the
-// rows in a per-thread dense buffer and runs ComputeVisaFrame again; it fails if the losses read
-// a voxel whose row was not given.
+// logit values, so its gradient's voxel list is exactly the set pass 2 needs. Pass 2 reads the
+// rows where they are, through a per-thread map from voxel to row (LogitsView::Rows), and runs
+// ComputeVisaFrame again; it fails if the losses read a voxel whose row was not given.
 //
 // Errors: those of ComputeVisaFrame; INVALID_ARGUMENT for a voxel out of the grid, a
-// non-finite logit, or a missing row. Thread safety: safe on different threads (the buffer
-// is per thread: grid.VoxelCount() * num_classes doubles, kept for the thread's life).
+// non-finite logit, or a missing row. Thread safety: safe on different threads (the map is
+// per thread: grid.VoxelCount() int32s, kept for the thread's life).
 #ifndef VISA_PYTHON_GATHERED_FRAME_H_
 #define VISA_PYTHON_GATHERED_FRAME_H_
 

@@ -17,6 +17,7 @@
 #ifndef VISA_TRAINER_VISA_FRAME_H_
 #define VISA_TRAINER_VISA_FRAME_H_
 
+#include <algorithm>
 #include <cstdint>
 #include <span>
 #include <string>
@@ -59,15 +60,38 @@ class LogitsView {
   static LogitsView ChannelsFirst(const T* data, int64_t num_voxels, int num_classes) {
     return LogitsView(data, num_voxels, num_classes, 1, num_voxels);
   }
+  // Logits given for some voxels only, as rows: logit(v, c) = rows[row_of[v] * num_classes + c]
+  // when row_of[v] >= 0, else 0 (a voxel without a row reads as zeros; the caller checks that
+  // none was needed). row_of has num_voxels entries. Does not own either array.
+  static LogitsView Rows(const double* rows, const int32_t* row_of, int64_t num_voxels,
+                         int num_classes) {
+    LogitsView v(rows, num_voxels, num_classes, num_classes, 1);
+    v.row_of_ = row_of;
+    return v;
+  }
 
   int64_t num_voxels() const { return voxels_; }
   int num_classes() const { return classes_; }
   double At(int64_t v, int c) const {
+    if (row_of_ != nullptr) {
+      return row_of_[v] < 0 ? 0.0 : d_[static_cast<int64_t>(row_of_[v]) * classes_ + c];
+    }
     int64_t i = v * vs_ + c * cs_;
     return f_ != nullptr ? static_cast<double>(f_[i]) : d_[i];
   }
   // out[n * num_classes + c] = At(voxels[n], c) for n in [0, count).
   void Gather(const int64_t* voxels, int count, double* out) const {
+    if (row_of_ != nullptr) {
+      for (int n = 0; n < count; ++n, out += classes_) {
+        const int32_t r = row_of_[voxels[n]];
+        if (r < 0) {
+          std::fill(out, out + classes_, 0.0);
+        } else {
+          std::copy(d_ + static_cast<int64_t>(r) * classes_, d_ + (r + int64_t{1}) * classes_, out);
+        }
+      }
+      return;
+    }
     for (int n = 0; n < count; ++n, out += classes_) {
       const int64_t base = voxels[n] * vs_;
       if (f_ != nullptr) {
@@ -81,6 +105,7 @@ class LogitsView {
  private:
   const float* f_ = nullptr;
   const double* d_ = nullptr;
+  const int32_t* row_of_ = nullptr;  // Rows(): the row of each voxel, -1 for none
   int64_t voxels_;
   int classes_;
   int64_t vs_, cs_;

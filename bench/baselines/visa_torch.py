@@ -202,18 +202,30 @@ def main():
     f = Frame(a.dump)
     loss_rel, grad_rel = check(f)
     logits = torch.from_numpy(f.logits).requires_grad_(True)  # float32, as in training
-    wall = []
+    voxels = torch.from_numpy(f.grad_voxels)
+    ones = torch.ones(len(voxels), f.nc)
+    wall, less_floor = [], []
     for _ in range(a.iters + 1):
         t0 = time.perf_counter()
         step(f, logits)
-        wall.append((time.perf_counter() - t0) * 1e3)
-    ms = statistics.median(wall[1:])
+        t1 = time.perf_counter()
+        # The dense gradient's floor on the same tensor (as python_visa_loss_bench measures it):
+        # zeros_like and one index_put_ of the touched rows.
+        g = torch.zeros_like(logits)
+        g.index_put_((voxels,), ones)
+        t2 = time.perf_counter()
+        wall.append((t1 - t0) * 1e3)
+        less_floor.append((t1 - t0 - (t2 - t1)) * 1e3)
+        del g
+    ms, own = statistics.median(wall[1:]), statistics.median(less_floor[1:])
     print(f"visa_torch: {len(f.boxes)} boxes, equal to C++ (losses rel {loss_rel:.1e}, gradient "
           f"rel {grad_rel:.1e}); forward + backward p50 {ms:.2f} ms per frame (float32, one "
-          f"thread, grounding and the dense gradient included)")
+          f"thread, grounding and the dense gradient included), {own:.2f} ms less the dense "
+          f"gradient's floor")
     if a.json:
         fig = figures.Figures("visa_torch")
         fig.add("forward + backward per frame, p50", ms, "ms")
+        fig.add("forward + backward per frame less the dense-gradient floor, p50", own, "ms")
         fig.param("boxes", len(f.boxes))
         fig.param("max_rel_diff_losses", loss_rel)
         fig.param("max_rel_diff_gradient", grad_rel)

@@ -69,3 +69,32 @@ def test_without_a_seed_every_call_draws_a_fresh_sample():
         options=visa.options(max_instance_voxels=50, max_graph_voxels=20, seed=7))
     assert (in_options.touched_voxels(frames[0], labels[0]).tolist()
             == fixed.touched_voxels(frames[0], labels[0]).tolist())
+
+
+def test_graphs_alive_at_once_keep_their_own_gradients():
+    # VisaLoss reuses its buffers from call to call; two calls whose graphs are both alive (a
+    # second forward before the first backward, or a retained graph) must not share them.
+    frames, labels, records = synth.make_scene(n_frames=2)
+    loss_fn = visa.torch.VisaLoss(visa.AuditSource.from_records(records), grid="surroundocc")
+    lab = torch.from_numpy(labels)
+
+    def grad_of(logits, seed):
+        x = logits.clone().requires_grad_(True)
+        loss_fn(x, frames, lab, seed=seed)[0].backward()
+        return x.grad
+
+    torch.manual_seed(3)
+    a = torch.randn(2, 18, *synth.GRID.dims)
+    b = torch.randn(2, 18, *synth.GRID.dims)
+    alone_a, alone_b = grad_of(a, 1), grad_of(b, 2)
+    xa, xb = a.clone().requires_grad_(True), b.clone().requires_grad_(True)
+    ta = loss_fn(xa, frames, lab, seed=1)[0]
+    tb = loss_fn(xb, frames, lab, seed=2)[0]  # before ta's backward
+    (2 * ta).backward(retain_graph=True)
+    tb.backward()
+    assert torch.equal(xa.grad, 2 * alone_a)
+    assert torch.equal(xb.grad, alone_b)
+    xa.grad = None
+    ta.backward()  # the retained graph, after another call used the buffers
+    assert torch.equal(xa.grad, alone_a)
+    assert torch.count_nonzero(alone_a) > 0 and not torch.equal(alone_a, alone_b)

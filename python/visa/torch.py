@@ -16,6 +16,7 @@ Reduction over frames: "mean" (default) or "sum".
 
 import json
 import warnings
+import weakref
 
 import numpy as np
 import torch as _torch
@@ -40,6 +41,32 @@ class _Batch:
         self.usage = _core.BoxUsage()  # of every frame's boxes
         self.scale = 1.0
         self.channels_last = False
+        self.scratch = None  # the VisaLoss's _Scratch
+
+
+class _Scratch:
+    """Buffers a VisaLoss reuses from call to call: fresh memory costs page faults, which cost
+    more than VISA's own work on a loaded machine. The gathered rows are scratch within one
+    forward; the gradient values are reused only once the batch that held them is gone (its
+    backward has run and the graph is freed), so that two graphs alive at once never share."""
+
+    def __init__(self):
+        self.bufs = {}
+        self.values_owner = None  # weakref to the _Batch holding the pooled values
+
+    def get(self, key, shape, dtype, device):
+        n = int(np.prod(shape))
+        t = self.bufs.get(key)
+        if t is None or t.numel() < n or t.dtype != dtype or t.device != device:
+            t = _torch.empty(max(n, 1), dtype=dtype, device=device)
+            self.bufs[key] = t
+        return t[:n].view(*shape)
+
+    def values_for(self, batch, shape, dtype, device):
+        if self.values_owner is not None and self.values_owner() is not None:
+            return _torch.empty(shape, dtype=dtype, device=device)  # still in use
+        self.values_owner = weakref.ref(batch)
+        return self.get("values", shape, dtype, device)
 
 
 class _VisaFunction(_torch.autograd.Function):
@@ -58,8 +85,14 @@ class _VisaFunction(_torch.autograd.Function):
         for f, p in enumerate(plan):
             voxels = p["voxels"]
             idx = _torch.from_numpy(voxels).to(logits.device)
-            rows = (flat[f] if batch.channels_last else flat[f].t()).index_select(0, idx)
-            rows = rows.to("cpu", _torch.float64).numpy()  # (N, C), C order
+            src = flat[f] if batch.channels_last else flat[f].t()
+            gathered = batch.scratch.get("gathered", (len(voxels), n_classes), logits.dtype,
+                                         logits.device)
+            _torch.index_select(src, 0, idx, out=gathered)
+            rows = batch.scratch.get("rows", (len(voxels), n_classes), _torch.float64,
+                                     _torch.device("cpu"))
+            rows.copy_(gathered)
+            rows = rows.numpy()  # (N, C), C order
             r = _core.frame_from_rows(p["frame"], p["grid"], p["labels"], voxels, rows,
                                       p["audits"], p["options"], p["prior"])
             batch.usage.merge(r.pop("usage"))
@@ -69,7 +102,10 @@ class _VisaFunction(_torch.autograd.Function):
                 grads.append((f, r["voxels"], r["grad"]))
         if grads:
             m = sum(len(v) for _, v, _ in grads)
-            values = _torch.empty((m, n_classes), dtype=logits.dtype)
+            on_cpu = logits.device.type == "cpu"
+            values = batch.scratch.values_for(batch, (m, n_classes), logits.dtype,
+                                              logits.device) if on_cpu else \
+                _torch.empty((m, n_classes), dtype=logits.dtype)
             frame_of = _torch.empty((m, 1), dtype=_torch.int64)
             at = 0
             for f, v, g in grads:
@@ -163,6 +199,7 @@ class VisaLoss(_torch.nn.Module):
             seed = fields["seed"]
         self.seed = None if seed is None else int(seed)
         self.last_seed = None  # the seed of the last call's sample
+        self._scratch = _Scratch()
 
     def touched_voxels(self, frame, labels, num_classes=18, seed=None):
         """The flat voxel indices ([x, y, z] C order) whose logits this frame's losses read."""
@@ -213,6 +250,7 @@ class VisaLoss(_torch.nn.Module):
                          "dims": dims, "audits": self.audits._impl, "options": opts,
                          "prior": prior})
         batch = _Batch()
+        batch.scratch = self._scratch
         batch.scale = 1.0 / max(n_frames, 1) if self.reduction == "mean" else 1.0
         batch.channels_last = self.channels_last
         total, rest = _VisaFunction.apply(logits, batch, plan)
