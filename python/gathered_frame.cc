@@ -19,8 +19,8 @@ StatusOr<std::vector<int64_t>> TouchedVoxels(const trainer::Frame& frame,
   static const double kZero = 0;
   LogitsView constant(&kZero, grid.VoxelCount(), num_classes, /*voxel_stride=*/0,
                       /*class_stride=*/0);
-  StatusOr<FrameResult> r =
-      trainer::ComputeVisaFrame(frame, grid, labels, constant, audits, options, prior);
+  StatusOr<FrameResult> r = trainer::ComputeVisaFrame(frame, grid, labels, constant, audits,
+                                                      options, prior, /*gradient_values=*/false);
   if (!r.ok()) return r.status();
   return std::move(r->grad.voxels);
 }

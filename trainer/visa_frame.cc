@@ -23,7 +23,8 @@ uint64_t BoxSeed(uint64_t frame_seed, const std::string& audit_key) {
 StatusOr<FrameResult> ComputeVisaFrame(const Frame& frame, const GridSpec& grid,
                                        std::span<const uint8_t> labels, const LogitsView& logits,
                                        const AuditLookup& audits, const VisaOptions& o,
-                                       const DatasetConfusionPrior* dataset_prior) {
+                                       const DatasetConfusionPrior* dataset_prior,
+                                       bool gradient_values) {
   if (static_cast<int64_t>(labels.size()) != grid.VoxelCount()) {
     return Status::InvalidArgument("labels: " + std::to_string(labels.size()) +
                                    " values for a grid of " + std::to_string(grid.VoxelCount()));
@@ -121,7 +122,7 @@ StatusOr<FrameResult> ComputeVisaFrame(const Frame& frame, const GridSpec& grid,
   SparseGradient& g = result.grad;
   g.num_classes = nc;
   g.voxels.reserve(scratch_used / std::max(nc, 1));
-  g.values.reserve(scratch_used);
+  if (gradient_values) g.values.reserve(scratch_used);
   for (size_t i = 0; i < loss_boxes.size(); ++i) {
     const BoxLossInfo& info = result.losses.boxes[i];
     FrameBoxReport& rep = result.boxes[loss_to_frame[i]];
@@ -135,8 +136,8 @@ StatusOr<FrameResult> ComputeVisaFrame(const Frame& frame, const GridSpec& grid,
       if (row < 0) {
         row = static_cast<int32_t>(g.voxels.size());
         g.voxels.push_back(voxel);
-        g.values.insert(g.values.end(), src, src + nc);
-      } else {
+        if (gradient_values) g.values.insert(g.values.end(), src, src + nc);
+      } else if (gradient_values) {
         double* dst = g.values.data() + static_cast<size_t>(row) * nc;
         for (int c = 0; c < nc; ++c) dst[c] += src[c];
       }

@@ -142,11 +142,13 @@ struct FrameResult {
 };
 
 // `labels`: grid.VoxelCount() occupancy values. `dataset_prior` is used by
-// Prior::kDatasetConfusion only.
+// Prior::kDatasetConfusion only. gradient_values = false: grad.voxels only, grad.values stays
+// empty (which voxels the losses read, for a caller that gathers their logits first).
 StatusOr<FrameResult> ComputeVisaFrame(const Frame& frame, const GridSpec& grid,
                                        std::span<const uint8_t> labels, const LogitsView& logits,
                                        const AuditLookup& audits, const VisaOptions& options,
-                                       const DatasetConfusionPrior* dataset_prior = nullptr);
+                                       const DatasetConfusionPrior* dataset_prior = nullptr,
+                                       bool gradient_values = true);
 
 // The seeds of ComputeVisaFrame, exposed so that `visa loss` and tests sample identically.
 uint64_t FrameSeed(const Frame& frame, const VisaOptions& options);

@@ -162,6 +162,50 @@ TEST(VisaFrameTest, ChannelsFirstLayoutGivesTheSameResult) {
   EXPECT_EQ(a->grad.values, b->grad.values);
 }
 
+TEST(VisaFrameTest, WithoutGradientValuesTheVoxelsAndLossesStayTheSame) {
+  World w = MakeWorld();
+  VisaOptions o;
+  StatusOr<FrameResult> full = w.Run(o);
+  StatusOr<FrameResult> voxels_only =
+      ComputeVisaFrame(w.frame, SmallGrid(), w.labels,
+                       LogitsView::ChannelsLast(w.logits.data(), SmallGrid().VoxelCount(), 18),
+                       w.Lookup(), o, nullptr, /*gradient_values=*/false);
+  ASSERT_TRUE(full.ok() && voxels_only.ok());
+  ASSERT_FALSE(full->grad.voxels.empty());
+  EXPECT_EQ(voxels_only->grad.voxels, full->grad.voxels);
+  EXPECT_TRUE(voxels_only->grad.values.empty());
+  EXPECT_EQ(voxels_only->losses.total, full->losses.total);
+}
+
+// A view of rows for some voxels only (LogitsView::Rows): the same frame as the dense view when
+// every touched voxel has its row, in any order.
+TEST(VisaFrameTest, RowsViewGivesTheDenseResult) {
+  World w = MakeWorld();
+  VisaOptions o;
+  StatusOr<FrameResult> dense = w.Run(o);
+  ASSERT_TRUE(dense.ok());
+  std::vector<int64_t> given = dense->grad.voxels;
+  std::reverse(given.begin(), given.end());
+  std::vector<int32_t> row_of(SmallGrid().VoxelCount(), -1);
+  std::vector<double> rows;
+  for (size_t n = 0; n < given.size(); ++n) {
+    row_of[given[n]] = static_cast<int32_t>(n);
+    rows.insert(rows.end(), w.logits.begin() + given[n] * 18,
+                w.logits.begin() + given[n] * 18 + 18);
+  }
+  StatusOr<FrameResult> r = ComputeVisaFrame(
+      w.frame, SmallGrid(), w.labels,
+      LogitsView::Rows(rows.data(), row_of.data(), SmallGrid().VoxelCount(), 18), w.Lookup(), o);
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->losses.total, dense->losses.total);
+  EXPECT_EQ(r->grad.voxels, dense->grad.voxels);
+  EXPECT_EQ(r->grad.values, dense->grad.values);
+  const LogitsView v = LogitsView::Rows(rows.data(), row_of.data(), SmallGrid().VoxelCount(), 18);
+  EXPECT_EQ(v.At(given[0], 5), w.logits[given[0] * 18 + 5]);
+  const int64_t none = std::find(row_of.begin(), row_of.end(), -1) - row_of.begin();
+  EXPECT_EQ(v.At(none, 5), 0.0);  // a voxel without a row reads as zeros
+}
+
 TEST(VisaFrameTest, GroundingSwitches) {
   World w = MakeWorld();
   VisaOptions o;
