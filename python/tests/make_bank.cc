@@ -14,7 +14,7 @@
 
 int main(int argc, char** argv) {
   if (argc == 4 && std::string(argv[1]) == "--painted-manifest") {
-    std::cout << sim::WritePaintedManifest(argv[2], std::atoi(argv[3])) << "\n";
+    std::cout << visa::sim::WritePaintedManifest(argv[2], std::atoi(argv[3])) << "\n";
     return 0;
   }
   if (argc != 3) {
