@@ -139,13 +139,13 @@ int main(int argc, char** argv) {
     return 2;
   }
   const std::string root = visa::testing::MakeTempDir("geometry-bench");
-  sim::GeneratorOptions g;
+  visa::sim::GeneratorOptions g;
   g.out = root;
   g.scenes = static_cast<int>(scenes);
   g.samples_per_scene = 40;
   g.objects_per_scene = 80;
   g.images = g.occupancy = false;
-  auto gen = sim::GenerateDataset(g);
+  auto gen = visa::sim::GenerateDataset(g);
   if (!gen.ok()) {
     std::fprintf(stderr, "geometry_bench: %s\n", gen.status().ToString().c_str());
     return 1;

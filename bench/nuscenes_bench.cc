@@ -48,10 +48,10 @@ double CpuSeconds() {
          u.ru_stime.tv_usec / 1e6;
 }
 
-bool GenerateInChild(const sim::GeneratorOptions& o) {
+bool GenerateInChild(const visa::sim::GeneratorOptions& o) {
   pid_t pid = fork();
   if (pid == 0) {
-    auto s = sim::GenerateDataset(o);
+    auto s = visa::sim::GenerateDataset(o);
     if (!s.ok()) std::fprintf(stderr, "generate: %s\n", s.status().ToString().c_str());
     _exit(s.ok() ? 0 : 1);
   }
@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
   const bool temp = data.empty();
   if (temp) data = visa::testing::MakeTempDir("nuscenes-bench");
   if (!std::filesystem::exists(data + "/v1.0-trainval/sample_annotation.json")) {
-    sim::GeneratorOptions g;
+    visa::sim::GeneratorOptions g;
     g.out = data;
     g.scenes = 700;
     g.samples_per_scene = 40;
@@ -135,7 +135,7 @@ int main(int argc, char** argv) {
 
   // Image pass: a small dataset with images, one extraction thread.
   const std::string img_root = visa::testing::MakeTempDir("nuscenes-bench-img");
-  sim::GeneratorOptions g;
+  visa::sim::GeneratorOptions g;
   g.out = img_root;
   g.scenes = 2;
   g.samples_per_scene = 12;

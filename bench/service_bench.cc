@@ -311,11 +311,11 @@ int BenchGeneration(const std::string& dir, int n_crops, const std::string& sim_
   std::vector<CropRecord> crops = Crops(n_crops, 2);
   std::vector<storage::CropToEnqueue> q;
   for (int i = 0; i < n_crops; ++i) {
-    sim::CropSpec spec;
+    visa::sim::CropSpec spec;
     spec.cls = *crops[i].annotation_class;
     spec.width = spec.height = 64;
     spec.seed = static_cast<uint64_t>(i + 1);
-    q.push_back({crops[i], sim::PaintCropJpeg(spec)});
+    q.push_back({crops[i], visa::sim::PaintCropJpeg(spec)});
   }
   auto enq = (*bank)->Enqueue(q, false);
   if (!enq.ok()) return std::fprintf(stderr, "%s\n", enq.status().ToString().c_str()), 1;

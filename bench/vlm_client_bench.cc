@@ -110,7 +110,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> crops;
   for (int i = 0; i < 256; ++i) {
     crops.push_back(
-        sim::PaintCropJpeg({.cls = visa::ObjectClassAt(i % visa::kNumObjectClasses),
+        visa::sim::PaintCropJpeg({.cls = visa::ObjectClassAt(i % visa::kNumObjectClasses),
                                       .seed = static_cast<uint64_t>(i)}));
   }
   double load[1] = {0};

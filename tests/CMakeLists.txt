@@ -82,7 +82,7 @@ add_dependencies(canonicalize_e2e_test visa)
 
 # The VLM client against the simulator process over loopback HTTP.
 visa_test(NAME vlm_client_e2e_test SOURCES vlm_client_e2e_test.cc
-          LIBS visa::vlm visa::sim LABELS e2e server)
+          LIBS visa::vlm visa::sim visa::testing LABELS e2e server)
 target_compile_definitions(vlm_client_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(vlm_client_e2e_test visa_vlm_sim_bin)

@@ -29,7 +29,7 @@ class AuditTest : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = visa::testing::MakeTempDir("audit");
-    manifest_ = sim::WritePaintedManifest(dir_ + "/crops", kCrops);
+    manifest_ = visa::sim::WritePaintedManifest(dir_ + "/crops", kCrops);
   }
   void TearDown() override { fs::remove_all(dir_); }
 

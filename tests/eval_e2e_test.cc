@@ -34,12 +34,12 @@ void WriteLabels(const std::string& path, const std::vector<uint8_t>& sem,
   fs::create_directories(fs::path(path).parent_path());
   const std::vector<int64_t> shape = {kNx, kNy, kNz};
   ASSERT_TRUE(
-      sim::WriteNpz(
-          path, {{"semantics", sim::NpyBytes("|u1", shape, sem.data(), sem.size())},
+      visa::sim::WriteNpz(
+          path, {{"semantics", visa::sim::NpyBytes("|u1", shape, sem.data(), sem.size())},
                  {"mask_lidar",
-                  sim::NpyBytes("|u1", shape, mask_lidar.data(), mask_lidar.size())},
+                  visa::sim::NpyBytes("|u1", shape, mask_lidar.data(), mask_lidar.size())},
                  {"mask_camera",
-                  sim::NpyBytes("|u1", shape, mask_camera.data(), mask_camera.size())}})
+                  visa::sim::NpyBytes("|u1", shape, mask_camera.data(), mask_camera.size())}})
           .ok());
 }
 
@@ -125,8 +125,8 @@ int WorldLabel(const Eigen::Vector3d& g) {
 
 TEST(EvalE2eTest, RolloutOfAPerfectStaticPredictionScoresFullAtEveryHorizon) {
   std::string dir = MakeTempDir("visa_eval_rollout");
-  sim::TablesBuilder b(11);
-  b.SetRig(sim::RealCameraRig(), sim::RealLidarPose());
+  visa::sim::TablesBuilder b(11);
+  b.SetRig(visa::sim::RealCameraRig(), visa::sim::RealLidarPose());
   std::string scene = b.AddScene("scene-0001");
   std::vector<visa::nuscenes::Pose> poses(3);
   poses[1].translation = {0.8, 0, 0};

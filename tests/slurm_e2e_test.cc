@@ -37,7 +37,7 @@ TEST(SlurmTest, ArrayOfShardsThenMergeEqualsOneRun) {
     GTEST_SKIP() << "slurm-wlm and munge are not installed (deploy/setup.sh installs them)";
   }
   std::string dir = visa::testing::MakeTempDir("slurm");
-  std::string manifest = sim::WritePaintedManifest(dir + "/crops", 60);
+  std::string manifest = visa::sim::WritePaintedManifest(dir + "/crops", 60);
   std::string cluster = dir + "/cluster";
   std::string script = std::string(VISA_SOURCE) + "/deploy/slurm/";
   auto up = RunProcess({"/bin/bash", script + "local-cluster.sh", "start", cluster});

@@ -36,8 +36,8 @@ void Write(const fs::path& p, const std::string& bytes) {
 
 int NuscenesSeeds(const fs::path& out) {
   const std::string root = testing::MakeTempDir("fuzz_seeds");
-  sim::TablesBuilder b(11);
-  b.SetRig(sim::RealCameraRig(), sim::RealLidarPose());
+  visa::sim::TablesBuilder b(11);
+  b.SetRig(visa::sim::RealCameraRig(), visa::sim::RealLidarPose());
   std::string scene = b.AddScene("scene-0061");
   std::string car = b.AddInstance("vehicle.car");
   std::string ped = b.AddInstance("human.pedestrian.adult");
@@ -117,12 +117,12 @@ int ServiceSeeds(const fs::path& out) {
   const std::string key = storage::SampleAudit(7, 3).crop.audit_key;  // stored in the fuzz bank
   v1::Crop crop;
   CropRecord rec = storage::SampleCrop(9, 1);
-  sim::CropSpec spec;
+  visa::sim::CropSpec spec;
   spec.cls = rec.annotation_class.value_or(ObjectClass::kCar);
   spec.width = 48;
   spec.height = 40;
   spec.seed = 5;
-  std::string jpeg = sim::PaintCropJpeg(spec);
+  std::string jpeg = visa::sim::PaintCropJpeg(spec);
   rec.image_hash = Hex64(Fnv1a64(jpeg));
   rec.crop_width = 48;
   rec.crop_height = 40;
