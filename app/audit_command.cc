@@ -247,7 +247,7 @@ int RunAudit(const cli::Args& args) {
   auto asked = std::chrono::steady_clock::now();
   while (true) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    const WorkerCounts wc = worker.counts();
+    const server::WorkerCounts wc = worker.counts();
     const auto t = std::chrono::steady_clock::now();
     if (wc.committed + wc.failed < waiting && t - asked < std::chrono::milliseconds(200) &&
         !cli::InterruptRequested()) {
