@@ -21,7 +21,8 @@ endif()
 
 # VLM client throughput against the simulator.
 add_executable(vlm_client_bench vlm_client_bench.cc)
-target_link_libraries(vlm_client_bench PRIVATE visa_bench_support visa::vlm visa::sim visa::cli)
+target_link_libraries(vlm_client_bench PRIVATE visa_bench_support visa::vlm visa::sim visa::testing
+                      visa::cli)
 target_compile_definitions(vlm_client_bench PRIVATE VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(vlm_client_bench visa_vlm_sim_bin)
 visa_strict(vlm_client_bench)
@@ -47,13 +48,15 @@ if(VISA_PYTHON)
 endif()
 # nuScenes: reader (load time, peak memory), geometry pass (<= 60 s), image pass (>= 60 img/s/core).
 add_executable(nuscenes_bench nuscenes_bench.cc)
-target_link_libraries(nuscenes_bench PRIVATE visa_bench_support visa::extract visa::sim visa::cli)
+target_link_libraries(nuscenes_bench PRIVATE visa_bench_support visa::extract visa::sim visa::testing
+                      visa::cli)
 visa_strict(nuscenes_bench)
 
 # The pieces bench/run compares with the Python baselines (bench/baselines/).
 # The extraction geometry alone (projection, tight box, visible corners), pairs per CPU-second.
 add_executable(geometry_bench geometry_bench.cc)
-target_link_libraries(geometry_bench PRIVATE visa_bench_support visa::extract visa::sim visa::cli)
+target_link_libraries(geometry_bench PRIVATE visa_bench_support visa::extract visa::sim visa::testing
+                      visa::cli)
 visa_strict(geometry_bench)
 # BatchGetAudits under 1..64 concurrent clients against a running `visa serve`.
 add_executable(query_bench query_bench.cc)
