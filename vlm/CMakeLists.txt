@@ -6,8 +6,11 @@ visa_library(NAME visa_vlm ALIAS vlm SOURCES
   base64.cc
   chat_json.cc
   circuit_breaker.cc
+  endpoint_pool.cc
   retry_policy.cc
+  transfer.cc
   vlm_client.cc
+  vlm_stats.cc
   PUBLIC visa::core visa::fileio nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE CURL::libcurl)
 

@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <atomic>
-#include <cctype>
 #include <ctime>
 #include <deque>
 #include <future>
@@ -14,81 +13,17 @@
 #include <unordered_map>
 #include <utility>
 
+#include "core/mutex.h"
 #include "core/utf8.h"
 #include "vlm/api_key.h"
 #include "vlm/chat_json.h"
+#include "vlm/endpoint_pool.h"
 #include "vlm/retry_policy.h"
+#include "vlm/transfer.h"
+#include "vlm/vlm_stats.h"
 
 namespace visa::vlm {
 namespace {
-
-using Clock = std::chrono::steady_clock;
-
-double MsBetween(Clock::time_point a, Clock::time_point b) {
-  return std::chrono::duration<double, std::milli>(b - a).count();
-}
-
-// A response body, read up to `limit` bytes: past it the write callback keeps the first
-// `limit` bytes, sets `over` and stops the transfer (libcurl ends it with CURLE_WRITE_ERROR),
-// so nothing larger is ever buffered.
-struct BodySink {
-  std::string data;
-  size_t limit = 0;
-  bool over = false;
-  void Reset(size_t max_bytes) {
-    data.clear();
-    limit = max_bytes;
-    over = false;
-  }
-};
-
-size_t AppendBody(char* data, size_t size, size_t n, void* out) {
-  auto* sink = static_cast<BodySink*>(out);
-  const size_t len = size * n;
-  if (len > sink->limit - sink->data.size()) {
-    sink->data.append(data, sink->limit - sink->data.size());
-    sink->over = true;
-    return 0;
-  }
-  sink->data.append(data, len);
-  return len;
-}
-
-// A GET /models answer is a short list; a longer one is not read.
-constexpr size_t kMaxModelsBytes = 1 << 20;
-// What an oversized answer keeps of its body (VlmResult::content).
-constexpr size_t kOversizedPrefixBytes = 4096;
-
-// Keeps the value of a Retry-After header of the current answer.
-size_t ReadHeader(char* data, size_t size, size_t n, void* out) {
-  std::string_view line(data, size * n);
-  constexpr std::string_view kName = "retry-after:";
-  if (line.size() > kName.size()) {
-    bool match = true;
-    for (size_t i = 0; i < kName.size() && match; ++i) {
-      match = std::tolower(static_cast<unsigned char>(line[i])) == kName[i];
-    }
-    if (match) *static_cast<std::string*>(out) = std::string(line.substr(kName.size()));
-  }
-  return size * n;
-}
-
-std::string StripSlash(std::string url) {
-  while (!url.empty() && url.back() == '/') url.pop_back();
-  return url;
-}
-
-// The server's message of a failed answer: the error object's message, else the start of the
-// body (a proxy's HTML page, a plain-text 503).
-std::string ServerMessage(const std::string& body) {
-  std::string m = ErrorMessageOf(body);
-  if (!m.empty()) return m;
-  std::string s = body.substr(0, 200);
-  for (char& c : s) {
-    if (c == '\n' || c == '\r') c = ' ';
-  }
-  return s;
-}
 
 // One submitted request and its current attempt.
 struct Job {
@@ -107,171 +42,44 @@ struct Job {
   VlmResult result;  // the last attempt's outcome so far
 };
 
-struct Endpoint {
-  std::string base;        // as configured, without trailing '/'
-  std::string display;     // credentials removed
-  std::string chat_url;    // base + "/chat/completions"
-  std::string models_url;  // base + "/models"
-  int limit = 1;
-  int in_flight = 0;
-  CircuitBreaker breaker{5, 1000, 60000};
-  CURL* probe = nullptr;  // in flight when not null
-  BodySink probe_body;
-  char probe_errbuf[CURL_ERROR_SIZE] = {};
-};
-
-// The figures Stats() reports for one endpoint, kept under the stats mutex.
-struct Figures {
-  EndpointStats s;
-  double latency_sum = 0;
-  std::vector<double> ring;  // last successful latencies
-  size_t ring_next = 0;
-};
-
-constexpr size_t kLatencyRing = 1024;
-
-double Percentile(std::vector<double> v, double p) {
-  if (v.empty()) return 0;
-  size_t k = static_cast<size_t>(p * static_cast<double>(v.size() - 1) + 0.5);
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
-  return v[k];
-}
-
-// GET {base}/models synchronously (at Create). Fills *ids or returns why not.
-Status FetchModels(const std::string& models_url, const std::string& display, curl_slist* headers,
-                   int connect_timeout_ms, int timeout_ms, std::vector<std::string>* ids) {
-  CURL* e = curl_easy_init();
-  if (e == nullptr) return Status::Internal("curl_easy_init failed");
-  BodySink sink;
-  sink.Reset(kMaxModelsBytes);
-  const std::string& body = sink.data;
-  char errbuf[CURL_ERROR_SIZE] = {};
-  curl_easy_setopt(e, CURLOPT_URL, models_url.c_str());
-  curl_easy_setopt(e, CURLOPT_HTTPHEADER, headers);
-  curl_easy_setopt(e, CURLOPT_WRITEFUNCTION, AppendBody);
-  curl_easy_setopt(e, CURLOPT_WRITEDATA, &sink);
-  curl_easy_setopt(e, CURLOPT_CONNECTTIMEOUT_MS, static_cast<long>(connect_timeout_ms));
-  curl_easy_setopt(e, CURLOPT_TIMEOUT_MS, static_cast<long>(timeout_ms));
-  curl_easy_setopt(e, CURLOPT_NOSIGNAL, 1L);
-  curl_easy_setopt(e, CURLOPT_ERRORBUFFER, errbuf);
-  CURLcode rc = curl_easy_perform(e);
-  long http = 0;
-  curl_easy_getinfo(e, CURLINFO_RESPONSE_CODE, &http);
-  curl_easy_cleanup(e);
-  const std::string where = "VLM endpoint " + display + ": GET /models";
-  if (sink.over) {
-    return Status::FailedPrecondition(where + " answered more than " +
-                                      std::to_string(kMaxModelsBytes) + " bytes");
-  }
-  if (rc != CURLE_OK) {
-    return Status::Unavailable(where +
-                               " failed: " + (errbuf[0] != 0 ? errbuf : curl_easy_strerror(rc)));
-  }
-  if (http != 200) {
-    FailureClass f = ClassifyHttpStatus(static_cast<int>(http));
-    std::string hint = http == 401 || http == 403 ? " (check the API key)" : "";
-    // An OpenAI-compatible server serves its API under /v1: a base URL without it 404s here.
-    const bool ends_in_v1 =
-        display.size() >= 3 && display.compare(display.size() - 3, 3, "/v1") == 0;
-    if (http == 404 && !ends_in_v1) {
-      hint = " (does the URL end in /v1? e.g. http://host:8000/v1)";
-    } else if (http == 404) {
-      hint = " (no /models there: is this an OpenAI-compatible server?)";
-    }
-    return Status(
-        f.retryable ? StatusCode::kUnavailable : f.code,
-        where + " answered HTTP " + std::to_string(http) + hint + ": " + ServerMessage(body));
-  }
-  StatusOr<std::vector<std::string>> list = ParseModelList(body);
-  if (!list.ok()) return list.status().WithContext(where);
-  *ids = std::move(*list);
-  return Status::Ok();
-}
-
 }  // namespace
 
+// The client's event loop and its requests (the transfers): submitted requests wait in the
+// inbox (shared with submitting threads, under mu_), then in the loop's queue, in flight on
+// an endpoint of the pool, or waiting to retry; the endpoints (endpoint_pool.h) and the
+// figures (vlm_stats.h) are the two other parts.
 class VlmClient::Loop {
  public:
   Loop(VlmClientOptions options, std::string api_key, ChatParams params)
       : options_(std::move(options)),
         api_key_(std::move(api_key)),
         params_(std::move(params)),
+        log_(options_.log, api_key_),
+        headers_(MakeHeaders(api_key_)),
+        pool_(options_, headers_, &stats_, &log_),
         backoff_(options_.backoff_initial_ms, options_.backoff_max_ms,
                  options_.jitter_seed != 0
                      ? options_.jitter_seed
-                     : static_cast<uint64_t>(Clock::now().time_since_epoch().count())) {
-    headers_ = curl_slist_append(headers_, "Content-Type: application/json");
-    headers_ = curl_slist_append(headers_, "Expect:");
-    if (!api_key_.empty()) {
-      headers_ = curl_slist_append(headers_, ("Authorization: Bearer " + api_key_).c_str());
-    }
-    int total = 0;
-    for (const EndpointOptions& eo : options_.endpoints) {
-      auto ep = std::make_unique<Endpoint>();
-      ep->base = StripSlash(eo.base_url);
-      ep->display = RedactUrl(ep->base);
-      ep->chat_url = ep->base + "/chat/completions";
-      ep->models_url = ep->base + "/models";
-      ep->limit = eo.max_in_flight;
-      ep->breaker = CircuitBreaker(options_.breaker_failure_threshold, options_.breaker_open_ms,
-                                   options_.breaker_max_open_ms);
-      total += ep->limit;
-      Figures f;
-      f.s.base_url = ep->display;
-      f.s.max_in_flight = ep->limit;
-      figures_.push_back(std::move(f));
-      endpoints_.push_back(std::move(ep));
-    }
-    capacity_ = total;
-  }
+                     : static_cast<uint64_t>(Clock::now().time_since_epoch().count())) {}
 
   ~Loop() {
-    for (CURL* e : free_easy_) curl_easy_cleanup(e);
     if (multi_ != nullptr) curl_multi_cleanup(multi_);
     curl_slist_free_all(headers_);
   }
 
-  // Checks every endpoint's model list (blocking). With open_unreachable, an endpoint that
-  // cannot be reached starts with its breaker open (probed by the loop) instead of failing.
-  Status CheckModels(bool open_unreachable) {
-    for (size_t i = 0; i < endpoints_.size(); ++i) {
-      Endpoint* ep = endpoints_[i].get();
-      std::vector<std::string> ids;
-      Status got = FetchModels(ep->models_url, ep->display, headers_, options_.connect_timeout_ms,
-                               std::max(options_.probe_timeout_ms, 1000), &ids);
-      if (!got.ok() && open_unreachable && got.code() == StatusCode::kUnavailable) {
-        ep->breaker.ForceOpen(Clock::now());
-        SetBreakerFigures(i);
-        const std::string why = Redact(got.message());
-        {
-          std::lock_guard<std::mutex> lock(stats_mu_);
-          figures_[i].s.last_error = why;
-        }
-        Log("vlm: endpoint " + ep->display + ": unreachable at start (" + why +
-            "); circuit breaker open, probing GET /models until it answers");
-        continue;
-      }
-      VISA_RETURN_IF_ERROR(got);
-      if (std::find(ids.begin(), ids.end(), options_.model) == ids.end()) {
-        return Status::FailedPrecondition(
-            "VLM endpoint " + ep->display + " does not serve model '" + options_.model +
-            "'; it serves: " + (ids.empty() ? std::string("nothing") : JoinNames(ids)));
-      }
-    }
-    UpdateCapacity();
-    return Status::Ok();
-  }
+  Status CheckModels(bool open_unreachable) { return pool_.CheckModels(open_unreachable); }
 
   Status Start() {
     multi_ = curl_multi_init();
     if (multi_ == nullptr) return Status::Internal("curl_multi_init failed");
-    long max_conn = capacity_.load() + static_cast<long>(endpoints_.size()) + 8;
+    long max_conn = pool_.Capacity() + static_cast<long>(pool_.size()) + 8;
     curl_multi_setopt(multi_, CURLMOPT_MAXCONNECTS, max_conn);
+    MutexLock lock(&join_mu_);
     thread_ = std::thread([this] { Run(); });
     return Status::Ok();
   }
 
-  Status Submit(VlmRequest request, DoneCallback done) {
+  Status Submit(VlmRequest request, DoneCallback done) VISA_EXCLUDES(mu_) {
     if (request.jpeg.empty()) return Status::InvalidArgument("VLM request: jpeg is empty");
     if (request.prompt.empty()) return Status::InvalidArgument("VLM request: prompt is empty");
     if (!done) return Status::InvalidArgument("VLM request: no done callback");
@@ -281,7 +89,7 @@ class VlmClient::Loop {
     call->done = std::move(done);
     call->submitted = Clock::now();
     {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       if (stopping_) return Status::FailedPrecondition("VLM client is shutting down");
       inbox_.push_back(std::move(call));
       ++outstanding_;
@@ -291,52 +99,37 @@ class VlmClient::Loop {
     return Status::Ok();
   }
 
-  int FreeCapacity() const { return std::max(0, capacity_.load() - outstanding_.load()); }
-  bool AnyEndpointHealthy() const { return capacity_.load() > 0; }
+  int FreeCapacity() const { return std::max(0, pool_.Capacity() - outstanding_.load()); }
+  bool AnyEndpointHealthy() const { return pool_.Capacity() > 0; }
   int Outstanding() const { return outstanding_.load(); }
 
   ClientStats Stats() const {
-    ClientStats out;
-    std::lock_guard<std::mutex> lock(stats_mu_);
-    out = totals_;
-    out.submitted = submitted_total_.load();
-    out.outstanding = outstanding_.load();
-    for (const Figures& f : figures_) {
-      EndpointStats s = f.s;
-      s.mean_latency_ms = s.succeeded > 0 ? f.latency_sum / static_cast<double>(s.succeeded) : 0;
-      s.p50_latency_ms = Percentile(f.ring, 0.5);
-      s.p95_latency_ms = Percentile(f.ring, 0.95);
-      out.endpoints.push_back(std::move(s));
-    }
-    return out;
+    return stats_.Snapshot(submitted_total_.load(), outstanding_.load());
   }
 
-  void Shutdown(std::chrono::milliseconds deadline) {
+  void Shutdown(std::chrono::milliseconds deadline) VISA_EXCLUDES(mu_, join_mu_) {
     {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       if (!stopping_) {
         stopping_ = true;
         stop_deadline_ = Clock::now() + deadline;
       }
     }
     if (multi_ != nullptr) curl_multi_wakeup(multi_);
-    std::lock_guard<std::mutex> join_lock(join_mu_);
+    MutexLock join_lock(&join_mu_);
     if (thread_.joinable()) thread_.join();
   }
 
  private:
-  void Log(const std::string& line) {
-    if (options_.log) options_.log(Redact(line));
+  static curl_slist* MakeHeaders(const std::string& api_key) {
+    curl_slist* h = curl_slist_append(nullptr, "Content-Type: application/json");
+    h = curl_slist_append(h, "Expect:");
+    if (!api_key.empty()) h = curl_slist_append(h, ("Authorization: Bearer " + api_key).c_str());
+    return h;
   }
 
-  // Removes the API key from text that came from elsewhere (a server echoing it back).
-  std::string Redact(std::string s) const {
-    if (api_key_.empty()) return s;
-    for (size_t p = s.find(api_key_); p != std::string::npos; p = s.find(api_key_, p)) {
-      s.replace(p, api_key_.size(), "<redacted>");
-    }
-    return s;
-  }
+  void Log(const std::string& line) { log_.Log(line); }
+  std::string Redact(std::string s) const { return log_.Redact(std::move(s)); }
 
   void Run() {
     while (true) {
@@ -347,27 +140,29 @@ class VlmClient::Loop {
       const bool stopping = TakeInbox();
       if (stopping) {
         CancelWaiting();
-        CancelProbes();
-        if (now >= stop_deadline_) CancelInFlight(now);
+        pool_.CancelProbes(multi_, &easy_);
+        if (now >= stop_deadline_seen_) CancelInFlight(now);
         if (calls_.empty()) break;
       } else {
         FireRetries(now);
         ExpireQueued(now);
-        StartProbes(now);
+        pool_.StartProbes(now, multi_, &easy_);
         Dispatch(now);
       }
       curl_multi_poll(multi_, nullptr, 0, PollTimeoutMs(now, stopping), nullptr);
     }
   }
 
-  // Moves submitted calls into the queue; returns whether Shutdown has begun.
-  bool TakeInbox() {
+  // Moves submitted calls into the queue; returns whether Shutdown has begun (and then takes
+  // its deadline).
+  bool TakeInbox() VISA_EXCLUDES(mu_) {
     std::vector<std::unique_ptr<Job>> in;
     bool stopping;
     {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       in.swap(inbox_);
       stopping = stopping_;
+      if (stopping) stop_deadline_seen_ = stop_deadline_;
     }
     const Clock::time_point now = Clock::now();
     for (auto& c : in) {
@@ -380,34 +175,17 @@ class VlmClient::Loop {
 
   int PollTimeoutMs(Clock::time_point now, bool stopping) const {
     Clock::time_point next = now + std::chrono::milliseconds(1000);
-    if (stopping) next = std::min(next, stop_deadline_);
+    if (stopping) next = std::min(next, stop_deadline_seen_);
     if (!retries_.empty()) next = std::min(next, retries_.top().first);
     if (!pending_.empty()) next = std::min(next, now + std::chrono::milliseconds(100));
-    for (const auto& ep : endpoints_) {
-      if (ep->breaker.state() == BreakerState::kOpen) {
-        next = std::min(next, ep->breaker.open_until());
-      }
-    }
+    next = pool_.NextCoolDownEnd(next);
     auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(next - now).count();
     return static_cast<int>(std::clamp<int64_t>(ms + 1, 0, 1000));
   }
 
-  int PickEndpoint() {
-    int best = -1;
-    const int n = static_cast<int>(endpoints_.size());
-    for (int k = 0; k < n; ++k) {
-      const int i = (rotate_ + k) % n;
-      const Endpoint& ep = *endpoints_[i];
-      if (!ep.breaker.AllowsWork() || ep.in_flight >= ep.limit) continue;
-      if (best < 0 || ep.in_flight < endpoints_[best]->in_flight) best = i;
-    }
-    if (best >= 0) rotate_ = (best + 1) % n;
-    return best;
-  }
-
   void Dispatch(Clock::time_point now) {
     while (!pending_.empty()) {
-      const int e = PickEndpoint();
+      const int e = pool_.Pick();
       if (e < 0) return;
       Job* c = pending_.front();
       pending_.pop_front();
@@ -415,48 +193,27 @@ class VlmClient::Loop {
     }
   }
 
-  CURL* TakeEasy() {
-    if (free_easy_.empty()) return curl_easy_init();
-    CURL* e = free_easy_.back();
-    free_easy_.pop_back();
-    curl_easy_reset(e);
-    return e;
-  }
-
-  void SetCommon(CURL* e, const std::string& url, char* errbuf) {
-    curl_easy_setopt(e, CURLOPT_URL, url.c_str());
-    curl_easy_setopt(e, CURLOPT_HTTPHEADER, headers_);
-    curl_easy_setopt(e, CURLOPT_WRITEFUNCTION, AppendBody);
-    curl_easy_setopt(e, CURLOPT_CONNECTTIMEOUT_MS, static_cast<long>(options_.connect_timeout_ms));
-    curl_easy_setopt(e, CURLOPT_NOSIGNAL, 1L);
-    curl_easy_setopt(e, CURLOPT_HTTP_VERSION, static_cast<long>(CURL_HTTP_VERSION_1_1));
-    curl_easy_setopt(e, CURLOPT_TCP_KEEPALIVE, 1L);
-    curl_easy_setopt(e, CURLOPT_ERRORBUFFER, errbuf);
-    errbuf[0] = 0;
-  }
-
   void StartAttempt(Job* c, int e, Clock::time_point now) {
-    Endpoint& ep = *endpoints_[e];
-    CURL* easy = TakeEasy();
+    Endpoint& ep = pool_.at(e);
+    CURL* easy = easy_.Take();
     c->easy = easy;
     c->endpoint = e;
     c->response.Reset(static_cast<size_t>(options_.max_response_bytes));
     c->retry_after.clear();
     c->attempt_start = now;
     ++c->attempts;
-    SetCommon(easy, ep.chat_url, c->errbuf);
+    SetCommonOptions(easy, ep.chat_url, headers_, options_.connect_timeout_ms, c->errbuf);
     curl_easy_setopt(easy, CURLOPT_POST, 1L);
     curl_easy_setopt(easy, CURLOPT_POSTFIELDS, c->body.data());
     curl_easy_setopt(easy, CURLOPT_POSTFIELDSIZE_LARGE, static_cast<curl_off_t>(c->body.size()));
     curl_easy_setopt(easy, CURLOPT_WRITEDATA, &c->response);
-    curl_easy_setopt(easy, CURLOPT_HEADERFUNCTION, ReadHeader);
+    curl_easy_setopt(easy, CURLOPT_HEADERFUNCTION, ReadRetryAfter);
     curl_easy_setopt(easy, CURLOPT_HEADERDATA, &c->retry_after);
     curl_easy_setopt(easy, CURLOPT_TIMEOUT_MS, static_cast<long>(options_.request_timeout_ms));
     curl_easy_setopt(easy, CURLOPT_PRIVATE, c);
     curl_multi_add_handle(multi_, easy);
     ++ep.in_flight;
-    std::lock_guard<std::mutex> lock(stats_mu_);
-    figures_[e].s.in_flight = ep.in_flight;
+    stats_.SetInFlight(static_cast<size_t>(e), ep.in_flight);
   }
 
   void HandleFinished() {
@@ -468,18 +225,12 @@ class VlmClient::Loop {
       long http = 0;
       curl_easy_getinfo(easy, CURLINFO_RESPONSE_CODE, &http);
       curl_multi_remove_handle(multi_, easy);
-      free_easy_.push_back(easy);
+      easy_.Give(easy);
       const Clock::time_point now = Clock::now();
-      bool probe = false;
-      for (size_t i = 0; i < endpoints_.size(); ++i) {
-        if (endpoints_[i]->probe == easy) {
-          endpoints_[i]->probe = nullptr;
-          OnProbeDone(static_cast<int>(i), rc, static_cast<int>(http), now);
-          probe = true;
-          break;
-        }
+      if (const int i = pool_.TakeProbe(easy); i >= 0) {
+        pool_.OnProbeDone(i, rc, static_cast<int>(http), now);
+        continue;
       }
-      if (probe) continue;
       char* priv = nullptr;
       curl_easy_getinfo(easy, CURLINFO_PRIVATE, &priv);
       OnAttemptDone(reinterpret_cast<Job*>(priv), rc, static_cast<int>(http), now);
@@ -487,8 +238,8 @@ class VlmClient::Loop {
   }
 
   void OnAttemptDone(Job* c, CURLcode rc, int http, Clock::time_point now) {
-    Endpoint& ep = *endpoints_[c->endpoint];
-    Figures& fig = figures_[c->endpoint];
+    Endpoint& ep = pool_.at(c->endpoint);
+    const auto e = static_cast<size_t>(c->endpoint);
     --ep.in_flight;
     c->easy = nullptr;
     VlmResult& r = c->result;
@@ -503,12 +254,7 @@ class VlmClient::Loop {
     if (c->response.over && http == 200) {
       // Greedy decoding gives the same answer again: not retried, and the endpoint is alive.
       ep.breaker.OnSuccess();
-      {
-        std::lock_guard<std::mutex> lock(stats_mu_);
-        fig.s.in_flight = ep.in_flight;
-        ++fig.s.succeeded;
-        fig.s.consecutive_failures = 0;
-      }
+      stats_.OnSucceeded(e, ep.in_flight, std::nullopt);
       r.http_status = 200;
       r.oversized = true;
       r.permanent = true;
@@ -528,19 +274,7 @@ class VlmClient::Loop {
       StatusOr<ChatCompletion> cc = ParseChatCompletion(body);
       if (cc.ok()) {
         ep.breaker.OnSuccess();
-        {
-          std::lock_guard<std::mutex> lock(stats_mu_);
-          fig.s.in_flight = ep.in_flight;
-          ++fig.s.succeeded;
-          fig.s.consecutive_failures = 0;
-          fig.latency_sum += r.latency_ms;
-          if (fig.ring.size() < kLatencyRing) {
-            fig.ring.push_back(r.latency_ms);
-          } else {
-            fig.ring[fig.ring_next] = r.latency_ms;
-            fig.ring_next = (fig.ring_next + 1) % kLatencyRing;
-          }
-        }
+        stats_.OnSucceeded(e, ep.in_flight, r.latency_ms);
         r.status = Status::Ok();
         r.permanent = false;
         r.content = std::move(cc->content);
@@ -570,19 +304,9 @@ class VlmClient::Loop {
     bool opened = false;
     if (failure.counts_for_breaker) opened = ep.breaker.OnFailure(now);
     const bool retry = failure.retryable && c->attempts < options_.max_attempts && !Stopping();
-    {
-      std::lock_guard<std::mutex> lock(stats_mu_);
-      fig.s.in_flight = ep.in_flight;
-      ++fig.s.failed_attempts;
-      if (retry) ++fig.s.retried;
-      if (!failure.retryable) ++fig.s.permanent_failures;
-      fig.s.consecutive_failures = ep.breaker.consecutive_failures();
-      fig.s.breaker = ep.breaker.state();
-      fig.s.breaker_opens = ep.breaker.opens();
-      fig.s.last_error = why;
-    }
+    stats_.OnFailedAttempt(e, ep.in_flight, retry, !failure.retryable, ep.breaker, why);
     if (opened) {
-      UpdateCapacity();
+      pool_.UpdateCapacity();
       Log("vlm: endpoint " + ep.display + ": circuit breaker open after " +
           std::to_string(ep.breaker.consecutive_failures()) +
           " consecutive failures; last: " + why);
@@ -602,8 +326,8 @@ class VlmClient::Loop {
     Finish(c, now);
   }
 
-  bool Stopping() {
-    std::lock_guard<std::mutex> lock(mu_);
+  bool Stopping() VISA_EXCLUDES(mu_) {
+    MutexLock lock(&mu_);
     return stopping_;
   }
 
@@ -616,18 +340,7 @@ class VlmClient::Loop {
     r.key = std::move(c->key);
     r.attempts = c->attempts;
     r.total_ms = MsBetween(c->submitted, now);
-    {
-      std::lock_guard<std::mutex> lock(stats_mu_);
-      if (r.status.ok()) {
-        ++totals_.succeeded;
-      } else if (r.status.code() == StatusCode::kCancelled) {
-        ++totals_.cancelled;
-      } else if (r.permanent) {
-        ++totals_.failed_permanent;
-      } else {
-        ++totals_.failed_retryable;
-      }
-    }
+    stats_.OnFinished(r);
     --outstanding_;
     DoneCallback done = std::move(c->done);
     owned.reset();
@@ -691,14 +404,11 @@ class VlmClient::Loop {
     }
     for (Job* c : flying) {
       curl_multi_remove_handle(multi_, c->easy);
-      free_easy_.push_back(c->easy);
+      easy_.Give(c->easy);
       c->easy = nullptr;
-      Endpoint& ep = *endpoints_[c->endpoint];
+      Endpoint& ep = pool_.at(c->endpoint);
       --ep.in_flight;
-      {
-        std::lock_guard<std::mutex> lock(stats_mu_);
-        figures_[c->endpoint].s.in_flight = ep.in_flight;
-      }
+      stats_.SetInFlight(static_cast<size_t>(c->endpoint), ep.in_flight);
       c->result.endpoint = ep.display;
       c->result.http_status = 0;
       c->result.latency_ms = MsBetween(c->attempt_start, now);
@@ -709,105 +419,33 @@ class VlmClient::Loop {
     }
   }
 
-  void StartProbes(Clock::time_point now) {
-    for (size_t i = 0; i < endpoints_.size(); ++i) {
-      Endpoint& ep = *endpoints_[i];
-      if (!ep.breaker.ProbeDue(now)) continue;
-      ep.breaker.OnProbeStarted();
-      CURL* e = TakeEasy();
-      ep.probe = e;
-      ep.probe_body.Reset(kMaxModelsBytes);
-      SetCommon(e, ep.models_url, ep.probe_errbuf);
-      curl_easy_setopt(e, CURLOPT_WRITEDATA, &ep.probe_body);
-      curl_easy_setopt(e, CURLOPT_TIMEOUT_MS, static_cast<long>(options_.probe_timeout_ms));
-      curl_multi_add_handle(multi_, e);
-      SetBreakerFigures(i);
-    }
-  }
-
-  void OnProbeDone(int i, CURLcode rc, int http, Clock::time_point now) {
-    Endpoint& ep = *endpoints_[i];
-    std::string why;
-    if (ep.probe_body.over) {
-      why = "answered more than " + std::to_string(kMaxModelsBytes) + " bytes";
-    } else if (rc != CURLE_OK) {
-      why = ep.probe_errbuf[0] != 0 ? ep.probe_errbuf : curl_easy_strerror(rc);
-    } else if (http != 200) {
-      why = "HTTP " + std::to_string(http) + ": " + ServerMessage(ep.probe_body.data);
-    } else {
-      StatusOr<std::vector<std::string>> ids = ParseModelList(ep.probe_body.data);
-      if (!ids.ok()) {
-        why = ids.status().message();
-      } else if (std::find(ids->begin(), ids->end(), options_.model) == ids->end()) {
-        why = "model '" + options_.model + "' not served; it serves: " + JoinNames(*ids);
-      }
-    }
-    ep.breaker.OnProbeResult(why.empty(), now);
-    SetBreakerFigures(static_cast<size_t>(i));
-    UpdateCapacity();
-    if (why.empty()) {
-      Log("vlm: endpoint " + ep.display + ": probe GET /models ok; back on trial");
-    } else {
-      Log("vlm: endpoint " + ep.display + ": probe GET /models failed: " + Redact(why));
-    }
-  }
-
-  void CancelProbes() {
-    for (size_t i = 0; i < endpoints_.size(); ++i) {
-      Endpoint& ep = *endpoints_[i];
-      if (ep.probe == nullptr) continue;
-      curl_multi_remove_handle(multi_, ep.probe);
-      free_easy_.push_back(ep.probe);
-      ep.probe = nullptr;
-    }
-  }
-
-  void SetBreakerFigures(size_t i) {
-    std::lock_guard<std::mutex> lock(stats_mu_);
-    figures_[i].s.breaker = endpoints_[i]->breaker.state();
-    figures_[i].s.breaker_opens = endpoints_[i]->breaker.opens();
-    figures_[i].s.consecutive_failures = endpoints_[i]->breaker.consecutive_failures();
-  }
-
-  void UpdateCapacity() {
-    int total = 0;
-    for (const auto& ep : endpoints_) {
-      if (ep->breaker.AllowsWork()) total += ep->limit;
-    }
-    capacity_ = total;
-  }
-
   const VlmClientOptions options_;
   const std::string api_key_;
   const ChatParams params_;
-  curl_slist* headers_ = nullptr;  // shared by every transfer; immutable after construction
-  CURLM* multi_ = nullptr;         // used by the loop thread; curl_multi_wakeup from any
-  std::thread thread_;
-  std::mutex join_mu_;  // serializes concurrent Shutdown calls
+  const ClientLog log_;
+  curl_slist* const headers_;  // shared by every transfer; immutable after construction
+  StatsBook stats_;            // Stats() from any thread; its own mutex
+  EndpointPool pool_;          // event-loop thread only (Capacity(): any thread)
+  CURLM* multi_ = nullptr;     // used by the loop thread; curl_multi_wakeup from any
+  Mutex join_mu_;              // serializes concurrent Shutdown calls
+  std::thread thread_ VISA_GUARDED_BY(join_mu_);
 
   // Shared with submitting threads.
-  std::mutex mu_;
-  std::vector<std::unique_ptr<Job>> inbox_;  // guarded by mu_
-  bool stopping_ = false;                    // guarded by mu_
-  Clock::time_point stop_deadline_{};        // written under mu_ before stopping_ is read
+  Mutex mu_;
+  std::vector<std::unique_ptr<Job>> inbox_ VISA_GUARDED_BY(mu_);
+  bool stopping_ VISA_GUARDED_BY(mu_) = false;
+  Clock::time_point stop_deadline_ VISA_GUARDED_BY(mu_){};
   std::atomic<int> outstanding_{0};
-  std::atomic<int> capacity_{0};
   std::atomic<int64_t> submitted_total_{0};
 
-  // Figures, read by Stats() from any thread.
-  mutable std::mutex stats_mu_;
-  std::vector<Figures> figures_;  // guarded by stats_mu_
-  ClientStats totals_;            // guarded by stats_mu_ (counters only)
-
   // Event-loop thread only.
-  std::vector<std::unique_ptr<Endpoint>> endpoints_;
+  Clock::time_point stop_deadline_seen_{};  // stop_deadline_, taken with stopping_
+  EasyPool easy_;
   std::unordered_map<Job*, std::unique_ptr<Job>> calls_;
   std::deque<Job*> pending_;
   using Timed = std::pair<Clock::time_point, Job*>;
   std::priority_queue<Timed, std::vector<Timed>, std::greater<Timed>> retries_;
-  std::vector<CURL*> free_easy_;
   Backoff backoff_;
-  int rotate_ = 0;
   Clock::time_point last_expiry_scan_{};
 };
 
