@@ -12,6 +12,7 @@
 #include "report/stats_report.h"
 #include "core/record_json.h"
 #include "core/suggest.h"
+#include "proto_convert/stats_convert.h"
 #include "storage/bank.h"
 
 namespace visa::app {
@@ -122,7 +123,7 @@ int RunStats(const cli::Args& args) {
     if (!c.ok()) return Fail("visa stats", c.status());
     StatusOr<v1::Stats> p = (*c)->GetStats();
     if (!p.ok()) return Fail("visa stats", p.status().WithContext("--server " + conn.server));
-    report.stats = report::StatsFromProto(*p);
+    report.stats = proto_convert::StatsFromProto(*p);
     with_cost = false;
   }
   if (json) {

@@ -2,6 +2,7 @@
 # No I/O here (a module rule, docs/audit_model.md): no files, sockets, or clocks beyond what callers pass in.
 visa_library(NAME visa_core ALIAS core SOURCES
   status.cc
+  bank_stats.cc
   taxonomy.cc
   shard.cc
   records.cc

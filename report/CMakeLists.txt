@@ -5,7 +5,7 @@ visa_library(NAME visa_report ALIAS report SOURCES
   gallery.cc
   run_report.cc
   line_plot.cc
-  PUBLIC visa::core visa::storage visa::proto
+  PUBLIC visa::core visa::storage
   PRIVATE ${OpenCV_LIBS})
 
 visa_test(NAME report_test SOURCES gallery_test.cc run_report_test.cc line_plot_test.cc

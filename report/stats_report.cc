@@ -2,13 +2,15 @@
 
 #include <cstdio>
 
+#include "storage/bank_stats.h"
+
 namespace visa::report {
 namespace {
 
 using nlohmann::json;
 
 // A rate of no audits is null, not 0 (which would read as total disagreement).
-json CellToJson(const storage::AgreementCell& c) {
+json CellToJson(const AgreementCell& c) {
   auto rate = [](bool any, double v) { return any ? json(v) : json(nullptr); };
   return json{{"audits", c.audits},
               {"top1_agreement", rate(c.audits > 0, c.top1_rate())},
@@ -33,7 +35,7 @@ GenerationCost CostFromRuns(const std::vector<storage::RunInfo>& runs) {
 
 StatusOr<StatsReport> BuildStatsReport(const storage::Bank& bank) {
   StatsReport r;
-  StatusOr<storage::BankStats> stats = bank.Stats();
+  StatusOr<BankStats> stats = bank.Stats();
   if (!stats.ok()) return stats.status();
   r.stats = *stats;
   StatusOr<std::vector<storage::RunInfo>> runs = bank.Runs();
@@ -57,45 +59,6 @@ StatusOr<StatsReport> BuildStatsReport(const storage::Bank& bank) {
   if (!bytes.ok()) return bytes.status();
   r.cost.bank_bytes = *bytes;
   return r;
-}
-
-storage::AgreementCell CellFromProto(const v1::AgreementCell& c) {
-  storage::AgreementCell a;
-  a.audits = c.audits();
-  a.top1_agree = c.top1_agree();
-  a.in_confusion_agree = c.in_confusion_agree();
-  a.confidence_count = a.reliability_count = c.audits();
-  a.confidence_sum = c.mean_confidence() * c.audits();
-  a.reliability_sum = c.mean_reliability() * c.audits();
-  return a;
-}
-
-storage::BankStats StatsFromProto(const v1::Stats& p) {
-  storage::BankStats s;
-  s.pending = p.pending();
-  s.leased = p.leased();
-  s.done = p.done();
-  s.failed = p.failed();
-  s.scenes_total = p.scenes_total();
-  s.scenes_audited = p.scenes_audited();
-  s.audited_instances = p.audited_instances();
-  s.evaluated_audits = p.evaluated_audits();
-  s.overall = CellFromProto(p.overall());
-  for (const v1::VisibilityStats& v : p.visibilities()) {
-    int i = static_cast<int>(v.visibility()) - 1;  // CLEAR = 1
-    if (i >= 0 && i < 3) s.by_visibility[i] = CellFromProto(v.cell());
-  }
-  s.rare_class_audits = p.rare_class_audits();
-  for (const v1::ClassStats& c : p.classes()) {
-    int i = static_cast<int>(c.object_class()) - 1;  // BARRIER = 1
-    if (i >= 0 && i < kNumObjectClasses) s.by_class[i] = CellFromProto(c.cell());
-  }
-  for (int i = 0; i < p.reliability_bins_size() && i < storage::kNumReliabilityBins; ++i) {
-    s.by_reliability[i] = CellFromProto(p.reliability_bins(i).cell());
-  }
-  s.by_status = {p.valid(), p.repaired(), p.invalid(), p.failed_audits()};
-  s.runs = p.runs();
-  return s;
 }
 
 std::string FormatStatsReport(const StatsReport& r, bool with_cost) {
@@ -126,7 +89,7 @@ std::string FormatStatsReport(const StatsReport& r, bool with_cost) {
 }
 
 json StatsReportToJson(const StatsReport& r) {
-  const storage::BankStats& s = r.stats;
+  const BankStats& s = r.stats;
   json by_visibility = json::object();
   for (int v = 0; v < 3; ++v) {
     Visibility vis = static_cast<Visibility>(v);
@@ -141,9 +104,9 @@ json StatsReportToJson(const StatsReport& r) {
     by_class[std::string(ObjectClassName(ObjectClassAt(c)))] = cell;
   }
   json by_reliability = json::array();
-  for (int i = 0; i < storage::kNumReliabilityBins; ++i) {
+  for (int i = 0; i < kNumReliabilityBins; ++i) {
     json cell = CellToJson(s.by_reliability[i]);
-    cell["bin"] = storage::ReliabilityBinName(i);
+    cell["bin"] = ReliabilityBinName(i);
     by_reliability.push_back(cell);
   }
   json by_status = json::object();

@@ -1,4 +1,4 @@
-// The report of `visa stats`: the paper's diagnostic tables (storage/bank_stats.h) plus the
+// The report of `visa stats`: the paper's diagnostic tables (core/bank_stats.h) plus the
 // generation cost (crops/s, wall time, tokens, bank size), as aligned text or as JSON.
 //
 //   StatsReport r;  r.stats = bank.Stats().value();  ...
@@ -13,10 +13,9 @@
 #include <string>
 #include <vector>
 
+#include "core/bank_stats.h"
 #include "core/status.h"
 #include "storage/bank.h"
-#include "storage/bank_stats.h"
-#include "visa/v1/audit_service.pb.h"
 
 namespace visa::report {
 
@@ -33,17 +32,13 @@ struct GenerationCost {
 };
 
 struct StatsReport {
-  storage::BankStats stats;
+  BankStats stats;
   GenerationCost cost;
 };
 
 // Reads everything a report needs from an open bank (one pass over the audits for tokens).
 StatusOr<StatsReport> BuildStatsReport(const storage::Bank& bank);
 GenerationCost CostFromRuns(const std::vector<storage::RunInfo>& runs);
-
-// The server's GetStats answer as BankStats (means are kept; the sums behind them are rebuilt
-// from mean x count, so every figure prints the same).
-storage::BankStats StatsFromProto(const v1::Stats& p);
 
 // `with_cost` false: the generation-cost section is left out (not known over --server).
 std::string FormatStatsReport(const StatsReport& r, bool with_cost = true);

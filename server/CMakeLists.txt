@@ -14,6 +14,7 @@ visa_library(NAME visa_server ALIAS server SOURCES
   crop_intake.cc
   curl_info.cc
   grpc_edge.cc
+  health_service.cc
   image_check.cc
   limits.cc
   log.cc

@@ -2,14 +2,16 @@
 
 #include <algorithm>
 #include <map>
-#include <mutex>
 
+#include "core/mutex.h"
 #include "proto_convert/audit_view.h"
+#include "proto_convert/proto_convert.h"
+#include "proto_convert/stats_convert.h"
 #include "server/crop_intake.h"
 #include "server/grpc_edge.h"
 #include "server/grpc_handoff.h"
 #include "server/log.h"
-#include "proto_convert/proto_convert.h"
+#include "server/stream_reactors.h"
 
 namespace visa::server {
 namespace {
@@ -22,144 +24,15 @@ constexpr int kMaxListedRejections = 1000;
 constexpr int kDefaultPageSize = 256;
 
 // Finishes a unary call with the error of `expr`, if any.
-#define VISA_RETURN_IF_ERROR_TO(ctx, expr)                  \
-  do {                                                      \
-    ::visa::Status visa_status_ = (expr);                   \
-    if (!visa_status_.ok()) return Done(ctx, visa_status_); \
+#define VISA_RETURN_IF_ERROR_TO(ctx, expr)                         \
+  do {                                                             \
+    ::visa::Status visa_status_ = (expr);                          \
+    if (!visa_status_.ok()) return FinishUnary(ctx, visa_status_); \
   } while (0)
-
-// Finishes a unary call with `s` (OK or not).
-grpc::ServerUnaryReactor* Done(CallbackServerContext* ctx, const Status& s) {
-  grpc::ServerUnaryReactor* r = ctx->DefaultReactor();
-  r->Finish(ToGrpcStatus(s));
-  return r;
-}
 
 // Auth and deadline checks every unary handler starts with.
 Status Admit(const CallbackServerContext& ctx, const TokenTable& tokens, std::string_view rpc) {
   return AdmitCall(ctx, tokens, RequiredRole(rpc), rpc);
-}
-
-// A server stream with nothing to send: finishes at once with `s`.
-template <typename Msg>
-class FinishedWriter final : public grpc::ServerWriteReactor<Msg> {
- public:
-  explicit FinishedWriter(const Status& s) {
-    HandOffToGrpc(this);
-    this->Finish(ToGrpcStatus(s));
-  }
-  void OnDone() override {
-    TakeBackFromGrpc(this);
-    delete this;
-  }
-};
-
-// A server stream that sends `fill`'s message every `interval` (the first at once) until the
-// client cancels or its deadline passes. `fill` sets *send = false to skip a tick.
-template <typename Msg>
-class WatchWriter final : public grpc::ServerWriteReactor<Msg> {
- public:
-  using Fill = std::function<Status(Msg*, bool* send)>;
-  WatchWriter(Ticker* ticker, std::chrono::milliseconds interval, Fill fill)
-      : ticker_(ticker), interval_(interval), fill_(std::move(fill)), next_(Clock::now()) {
-    id_ = ticker_->Add([this](Clock::time_point now) { Tick(now); });
-  }
-  void OnWriteDone(bool ok) override {
-    TakeBackFromGrpc(this);
-    std::lock_guard<std::mutex> lock(mu_);
-    writing_ = false;
-    if (!ok) FinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "write failed"));
-  }
-  void OnCancel() override {
-    TakeBackFromGrpc(this);
-    std::lock_guard<std::mutex> lock(mu_);
-    FinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "cancelled"));
-  }
-  void OnDone() override {
-    TakeBackFromGrpc(this);
-    ticker_->Remove(id_);
-    delete this;
-  }
-
- private:
-  void Tick(Clock::time_point now) {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (finished_ || writing_ || now < next_) return;
-    next_ = now + interval_;
-    bool send = true;
-    Status s = fill_(&msg_, &send);
-    if (!s.ok()) {
-      FinishLocked(ToGrpcStatus(s));
-      return;
-    }
-    if (!send) return;
-    writing_ = true;
-    HandOffToGrpc(this);
-    this->StartWrite(&msg_);
-  }
-  void FinishLocked(const grpc::Status& s) {
-    if (finished_) return;
-    finished_ = true;
-    HandOffToGrpc(this);
-    this->Finish(s);
-  }
-
-  Ticker* const ticker_;
-  const std::chrono::milliseconds interval_;
-  const Fill fill_;
-  uint64_t id_ = 0;
-  std::mutex mu_;
-  Msg msg_;                 // guarded by mu_ (gRPC reads it while writing_)
-  Clock::time_point next_;  // guarded by mu_
-  bool writing_ = false;    // guarded by mu_
-  bool finished_ = false;   // guarded by mu_
-};
-
-void CellToProto(const storage::AgreementCell& c, v1::AgreementCell* out) {
-  out->set_audits(c.audits);
-  out->set_top1_agree(c.top1_agree);
-  out->set_in_confusion_agree(c.in_confusion_agree);
-  out->set_top1_rate(c.top1_rate());
-  out->set_in_confusion_rate(c.in_confusion_rate());
-  out->set_mean_confidence(c.mean_confidence());
-  out->set_mean_reliability(c.mean_reliability());
-}
-
-void StatsToProto(const storage::BankStats& s, v1::Stats* out) {
-  out->set_pending(s.pending);
-  out->set_leased(s.leased);
-  out->set_done(s.done);
-  out->set_failed(s.failed);
-  out->set_scenes_total(s.scenes_total);
-  out->set_scenes_audited(s.scenes_audited);
-  out->set_audited_instances(s.audited_instances);
-  out->set_evaluated_audits(s.evaluated_audits);
-  CellToProto(s.overall, out->mutable_overall());
-  for (int i = 0; i < 3; ++i) {
-    Visibility v = static_cast<Visibility>(i);
-    v1::VisibilityStats* vs = out->add_visibilities();
-    vs->set_visibility(proto_convert::ToProto(v));
-    vs->set_share(s.visibility_share(v));
-    CellToProto(s.by_visibility[i], vs->mutable_cell());
-  }
-  out->set_rare_class_audits(s.rare_class_audits);
-  out->set_rare_class_fraction(s.rare_class_fraction());
-  for (int i = 0; i < kNumObjectClasses; ++i) {
-    v1::ClassStats* cs = out->add_classes();
-    cs->set_object_class(proto_convert::ToProto(ObjectClassAt(i)));
-    CellToProto(s.by_class[i], cs->mutable_cell());
-  }
-  for (int i = 0; i < storage::kNumReliabilityBins; ++i) {
-    v1::ReliabilityBin* b = out->add_reliability_bins();
-    b->set_name(storage::ReliabilityBinName(i));
-    CellToProto(s.by_reliability[i], b->mutable_cell());
-  }
-  out->set_valid(s.by_status[0]);
-  out->set_repaired(s.by_status[1]);
-  out->set_invalid(s.by_status[2]);
-  out->set_failed_audits(s.by_status[3]);
-  out->set_parse_valid_rate(s.parse_valid_rate());
-  out->set_runs(s.runs);
 }
 
 }  // namespace
@@ -339,12 +212,12 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
         page_size_(page_size),
         remaining_(limit),
         view_(view) {
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     NextLocked();
   }
-  void OnWriteDone(bool ok) override {
+  void OnWriteDone(bool ok) override VISA_EXCLUDES(mu_) {
     TakeBackFromGrpc(this);
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     if (!ok) {
       FinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "write failed"));
       return;
@@ -355,9 +228,9 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
     }
     NextLocked();
   }
-  void OnCancel() override {
+  void OnCancel() override VISA_EXCLUDES(mu_) {
     TakeBackFromGrpc(this);
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     FinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "cancelled"));
   }
   void OnDone() override {
@@ -366,7 +239,7 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
   }
 
  private:
-  void NextLocked() {
+  void NextLocked() VISA_REQUIRES(mu_) {
     if (finished_) return;
     if (DeadlinePassed(*ctx_)) {
       FinishLocked(grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED, "ListAudits: deadline"));
@@ -395,7 +268,7 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
     HandOffToGrpc(this);
     StartWrite(&page_);
   }
-  void FinishLocked(const grpc::Status& s) {
+  void FinishLocked(const grpc::Status& s) VISA_REQUIRES(mu_) {
     if (finished_) return;
     finished_ = true;
     HandOffToGrpc(this);
@@ -405,14 +278,14 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
   AuditServiceImpl* const service_;
   CallbackServerContext* const ctx_;
   const storage::ListFilter filter_;
-  std::mutex mu_;
-  std::string token_;  // guarded by mu_
+  Mutex mu_;
+  std::string token_ VISA_GUARDED_BY(mu_);
   const int page_size_;
-  int64_t remaining_;  // guarded by mu_; 0 = no limit
+  int64_t remaining_ VISA_GUARDED_BY(mu_);  // 0 = no limit
   const v1::AuditView view_;
-  v1::ListAuditsPage page_;  // guarded by mu_
-  bool last_ = false;        // guarded by mu_
-  bool finished_ = false;    // guarded by mu_
+  v1::ListAuditsPage page_ VISA_GUARDED_BY(mu_);
+  bool last_ VISA_GUARDED_BY(mu_) = false;
+  bool finished_ VISA_GUARDED_BY(mu_) = false;
 };
 
 AuditServiceImpl::AuditServiceImpl(storage::Bank* bank, const TokenTable* tokens, Limits limits,
@@ -454,7 +327,7 @@ grpc::ServerUnaryReactor* AuditServiceImpl::GetProgress(CallbackServerContext* c
                                                         const v1::GetProgressRequest*,
                                                         v1::Progress* resp) {
   VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "GetProgress"));
-  return Done(ctx, FillProgress(resp));
+  return FinishUnary(ctx, FillProgress(resp));
 }
 
 grpc::ServerWriteReactor<v1::Progress>* AuditServiceImpl::WatchProgress(
@@ -478,10 +351,10 @@ grpc::ServerUnaryReactor* AuditServiceImpl::GetAudit(CallbackServerContext* ctx,
   VISA_RETURN_IF_ERROR_TO(ctx, ValidateAuditKey(req->audit_key(), "audit_key"));
   VISA_RETURN_IF_ERROR_TO(ctx, proto_convert::CheckView(req->view(), "view"));
   StatusOr<AuditRecord> r = bank_->GetAudit(req->audit_key());
-  if (!r.ok()) return Done(ctx, r.status());
+  if (!r.ok()) return FinishUnary(ctx, r.status());
   proto_convert::ToProto(std::move(*r), resp);
   if (req->view() != v1::AUDIT_VIEW_FULL) *resp = proto_convert::InView(*resp, req->view());
-  return Done(ctx, Status::Ok());
+  return FinishUnary(ctx, Status::Ok());
 }
 
 // Raw on both sides: the request is parsed here, and the response is the cache's serialized
@@ -493,10 +366,11 @@ grpc::ServerUnaryReactor* AuditServiceImpl::BatchGetAudits(CallbackServerContext
   v1::BatchGetAuditsRequest req;
   grpc::ByteBuffer copy(*request);  // Deserialize consumes its buffer (the slices are shared)
   if (!grpc::SerializationTraits<v1::BatchGetAuditsRequest>::Deserialize(&copy, &req).ok()) {
-    return Done(ctx, Status::InvalidArgument("request: not a visa.v1.BatchGetAuditsRequest"));
+    return FinishUnary(ctx,
+                       Status::InvalidArgument("request: not a visa.v1.BatchGetAuditsRequest"));
   }
   if (req.audit_keys_size() > limits_.max_batch_keys) {
-    return Done(
+    return FinishUnary(
         ctx, Status::InvalidArgument("audit_keys: " + std::to_string(req.audit_keys_size()) +
                                      " keys, at most " + std::to_string(limits_.max_batch_keys)));
   }
@@ -509,17 +383,17 @@ grpc::ServerUnaryReactor* AuditServiceImpl::BatchGetAudits(CallbackServerContext
   }
   VISA_RETURN_IF_ERROR_TO(ctx, proto_convert::CheckView(req.view(), "view"));
   StatusOr<std::string> wire = cache_->BatchGetResponse(keys, req.view());
-  if (!wire.ok()) return Done(ctx, wire.status());
+  if (!wire.ok()) return FinishUnary(ctx, wire.status());
   if (static_cast<int64_t>(wire->size()) > limits_.max_message_bytes) {
-    return Done(ctx, Status::ResourceExhausted(
-                         "response: " + std::to_string(wire->size()) + " bytes, over " +
-                         "limits.max_message_bytes; ask for fewer keys per call"));
+    return FinishUnary(ctx, Status::ResourceExhausted(
+                                "response: " + std::to_string(wire->size()) + " bytes, over " +
+                                "limits.max_message_bytes; ask for fewer keys per call"));
   }
   auto* owned = new std::string(std::move(wire).value());
   grpc::Slice slice(
       owned->data(), owned->size(), [](void* p) { delete static_cast<std::string*>(p); }, owned);
   *response = grpc::ByteBuffer(&slice, 1);
-  return Done(ctx, Status::Ok());
+  return FinishUnary(ctx, Status::Ok());
 }
 
 grpc::ServerWriteReactor<v1::ListAuditsPage>* AuditServiceImpl::ListAudits(
@@ -567,34 +441,34 @@ grpc::ServerWriteReactor<v1::ListAuditsPage>* AuditServiceImpl::ListAudits(
 grpc::ServerUnaryReactor* AuditServiceImpl::GetStats(CallbackServerContext* ctx,
                                                      const v1::GetStatsRequest*, v1::Stats* resp) {
   VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "GetStats"));
-  StatusOr<storage::BankStats> s = bank_->Stats();
-  if (!s.ok()) return Done(ctx, s.status());
-  StatsToProto(*s, resp);
-  return Done(ctx, Status::Ok());
+  StatusOr<BankStats> s = bank_->Stats();
+  if (!s.ok()) return FinishUnary(ctx, s.status());
+  proto_convert::ToProto(*s, resp);
+  return FinishUnary(ctx, Status::Ok());
 }
 
 grpc::ServerUnaryReactor* AuditServiceImpl::Pause(CallbackServerContext* ctx,
                                                   const v1::PauseRequest*, v1::AdminReply* resp) {
   VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "Pause"));
   if (work_ == nullptr) {
-    return Done(ctx, Status::FailedPrecondition("Pause: this server runs no workers"));
+    return FinishUnary(ctx, Status::FailedPrecondition("Pause: this server runs no workers"));
   }
   work_->SetPaused(true);
   Log(LogLevel::kInfo, "admin.pause");
   resp->set_paused(work_->paused());
-  return Done(ctx, Status::Ok());
+  return FinishUnary(ctx, Status::Ok());
 }
 
 grpc::ServerUnaryReactor* AuditServiceImpl::Resume(CallbackServerContext* ctx,
                                                    const v1::ResumeRequest*, v1::AdminReply* resp) {
   VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "Resume"));
   if (work_ == nullptr) {
-    return Done(ctx, Status::FailedPrecondition("Resume: this server runs no workers"));
+    return FinishUnary(ctx, Status::FailedPrecondition("Resume: this server runs no workers"));
   }
   work_->SetPaused(false);
   Log(LogLevel::kInfo, "admin.resume");
   resp->set_paused(work_->paused());
-  return Done(ctx, Status::Ok());
+  return FinishUnary(ctx, Status::Ok());
 }
 
 grpc::ServerUnaryReactor* AuditServiceImpl::RetryFailed(CallbackServerContext* ctx,
@@ -602,64 +476,11 @@ grpc::ServerUnaryReactor* AuditServiceImpl::RetryFailed(CallbackServerContext* c
                                                         v1::RetryFailedReply* resp) {
   VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "RetryFailed"));
   StatusOr<int64_t> n = bank_->RetryFailed();
-  if (!n.ok()) return Done(ctx, n.status());
+  if (!n.ok()) return FinishUnary(ctx, n.status());
   resp->set_requeued(*n);
   Log(LogLevel::kInfo, "admin.retry_failed", {{"requeued", std::to_string(*n)}});
   if (*n > 0 && work_ != nullptr) work_->Wake();
-  return Done(ctx, Status::Ok());
-}
-
-// ---- Health
-
-namespace {
-
-using grpc::health::v1::HealthCheckResponse;
-
-// The health service that says whether the bank takes writes (a full disk turns it
-// NOT_SERVING while queries, and so "" and visa.v1.AuditService, keep SERVING).
-constexpr const char* kBankWritesHealthService = "visa.bank.writes";
-
-std::optional<HealthCheckResponse::ServingStatus> HealthOf(const AuditServiceImpl& s,
-                                                           const std::string& service) {
-  if (service == kWorkersHealthName) {
-    if (s.work() == nullptr) return std::nullopt;  // a server without workers
-    return s.draining() || !s.work()->Blocked().empty() ? HealthCheckResponse::NOT_SERVING
-                                                        : HealthCheckResponse::SERVING;
-  }
-  if (service == kBankWritesHealthService) {
-    return s.bank_writes_ok() ? HealthCheckResponse::SERVING : HealthCheckResponse::NOT_SERVING;
-  }
-  if (!service.empty() && service != v1::AuditService::service_full_name()) return std::nullopt;
-  return s.draining() ? HealthCheckResponse::NOT_SERVING : HealthCheckResponse::SERVING;
-}
-
-}  // namespace
-
-grpc::ServerUnaryReactor* HealthServiceImpl::Check(CallbackServerContext* ctx,
-                                                   const grpc::health::v1::HealthCheckRequest* req,
-                                                   HealthCheckResponse* resp) {
-  // No token: a readiness probe (Kubernetes' native grpc probe) sends no headers, and the
-  // answer says only SERVING or not.
-  if (DeadlinePassed(*ctx)) return Done(ctx, Status::DeadlineExceeded("Health.Check: deadline"));
-  auto h = HealthOf(*service_, req->service());
-  if (!h) return Done(ctx, Status::NotFound("service: unknown '" + req->service() + "'"));
-  resp->set_status(*h);
-  return Done(ctx, Status::Ok());
-}
-
-grpc::ServerWriteReactor<HealthCheckResponse>* HealthServiceImpl::Watch(
-    CallbackServerContext* /*ctx*/, const grpc::health::v1::HealthCheckRequest* req) {
-  std::string name = req->service();
-  return new WatchWriter<HealthCheckResponse>(
-      &service_->ticker(), std::chrono::milliseconds(100),
-      [this, name, last = -1](HealthCheckResponse* r, bool* send) mutable {
-        auto h = HealthOf(*service_, name);
-        HealthCheckResponse::ServingStatus st = h ? *h : HealthCheckResponse::SERVICE_UNKNOWN;
-        *send = static_cast<int>(st) != last;
-        last = static_cast<int>(st);
-        r->set_status(st);
-        return Status::Ok();
-      });
+  return FinishUnary(ctx, Status::Ok());
 }
 
 }  // namespace visa::server

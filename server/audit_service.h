@@ -1,6 +1,7 @@
-// The visa.v1.AuditService and grpc.health.v1.Health handlers, on gRPC's callback API: no
-// thread per call; unary calls run their (short) bank read on gRPC's callback threads, the
-// streams are reactors, and the watching streams are driven by one shared Ticker. SubmitCrops
+// The visa.v1.AuditService handlers (and, in health_service.h, grpc.health.v1.Health's), on
+// gRPC's callback API: no thread per call; unary calls run their (short) bank read on gRPC's
+// callback threads, the streams are reactors (the generic ones in stream_reactors.h), and the
+// watching streams are driven by one shared Ticker. SubmitCrops
 // checks each image (a decode) on a pool of its own (limits.image_check_threads), so costly
 // images never hold the threads the queries run on.
 //
@@ -24,9 +25,9 @@
 
 #include <grpcpp/support/byte_buffer.h>
 
-#include "grpc/health/v1/health.grpc.pb.h"
 #include "server/audit_record_cache.h"
 #include "server/auth.h"
+#include "server/health_service.h"
 #include "server/limits.h"
 #include "server/task_pool.h"
 #include "server/ticker.h"
@@ -35,9 +36,6 @@
 #include "visa/v1/audit_service.grpc.pb.h"
 
 namespace visa::server {
-
-// The health service name of the workers (HealthServiceImpl).
-inline constexpr char kWorkersHealthName[] = "visa.workers";
 
 // The role each RPC needs (docs/service.md's table).
 Role RequiredRole(std::string_view method);  // e.g. "SubmitCrops" -> kWriter
@@ -60,7 +58,7 @@ class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_Su
   void SetDraining() { draining_ = true; }
   bool draining() const { return draining_; }
   // Whether the bank takes the server's writes: not read-only, not draining, and the workers
-  // meet no storage fault (health service kBankWritesHealthService).
+  // meet no storage fault (health service kBankWritesHealthName).
   bool bank_writes_ok() const;
 
   // Fills the counts from the bank and the live figures from the workers.
@@ -109,25 +107,6 @@ class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_Su
   // SubmitCrops' image checks (limits.image_check_threads), off gRPC's threads. Last member:
   // destroyed first, it finishes the checks still queued while the rest is alive.
   std::unique_ptr<TaskPool> image_checks_;
-};
-
-// Needs no token (see the top of this file).
-class HealthServiceImpl final : public grpc::health::v1::Health::CallbackService {
- public:
-  // Serves "" (the server) and "visa.v1.AuditService": SERVING unless draining, whatever the
-  // VLM endpoints do (queries are served without them); and, on a server with workers,
-  // kWorkersHealthName: NOT_SERVING also while no VLM endpoint answers. Other names are
-  // NOT_FOUND (Check) or SERVICE_UNKNOWN (Watch), as the protocol says.
-  explicit HealthServiceImpl(AuditServiceImpl* service) : service_(service) {}
-
-  grpc::ServerUnaryReactor* Check(grpc::CallbackServerContext* ctx,
-                                  const grpc::health::v1::HealthCheckRequest* req,
-                                  grpc::health::v1::HealthCheckResponse* resp) override;
-  grpc::ServerWriteReactor<grpc::health::v1::HealthCheckResponse>* Watch(
-      grpc::CallbackServerContext* ctx, const grpc::health::v1::HealthCheckRequest* req) override;
-
- private:
-  AuditServiceImpl* const service_;
 };
 
 }  // namespace visa::server
