@@ -95,7 +95,7 @@ std::string Progress::FormatFinished(const std::string& label, int64_t done, int
 }
 
 void Progress::MaybeDraw(bool force) {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   if (finished_) return;
   auto now = std::chrono::steady_clock::now();
   auto interval = tty_ ? std::chrono::milliseconds(200) : std::chrono::milliseconds(5000);
@@ -112,7 +112,7 @@ void Progress::MaybeDraw(bool force) {
 }
 
 void Progress::Finish() {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   if (finished_) return;
   finished_ = true;
   const double secs =

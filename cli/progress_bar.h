@@ -12,9 +12,9 @@
 #include <atomic>
 #include <chrono>
 #include <cstdint>
-#include <mutex>
 #include <string>
 
+#include "core/mutex.h"
 #include "core/progress_sink.h"
 
 namespace visa::cli {
@@ -31,7 +31,7 @@ class Progress : public ProgressSink {
   void Add(int64_t n) override;
   void Set(int64_t done) override;
   void SetTotal(int64_t total) override;
-  void Finish();
+  void Finish() VISA_EXCLUDES(mu_);
 
   // For tests: the line that would be printed for these figures.
   static std::string Format(const std::string& label, int64_t done, int64_t total,
@@ -42,7 +42,7 @@ class Progress : public ProgressSink {
                                     int64_t new_items, double elapsed_s, bool tty);
 
  private:
-  void MaybeDraw(bool force);
+  void MaybeDraw(bool force) VISA_EXCLUDES(mu_);
 
   const std::string label_;
   std::atomic<int64_t> total_;
@@ -50,9 +50,9 @@ class Progress : public ProgressSink {
   const int64_t start_;
   const bool tty_;
   const std::chrono::steady_clock::time_point began_;
-  std::mutex mu_;
-  std::chrono::steady_clock::time_point last_draw_;  // guarded by mu_
-  bool finished_ = false;                            // guarded by mu_
+  Mutex mu_;
+  std::chrono::steady_clock::time_point last_draw_ VISA_GUARDED_BY(mu_);
+  bool finished_ VISA_GUARDED_BY(mu_) = false;
 };
 
 }  // namespace visa::cli

@@ -6,15 +6,15 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <mutex>
 #include <opencv2/imgcodecs.hpp>
 #include <set>
 #include <thread>
 
-#include "fileio/regular_file.h"
 #include "core/image_header.h"
+#include "core/mutex.h"
 #include "core/record_json.h"
 #include "core/shard.h"
+#include "fileio/regular_file.h"
 
 namespace visa::extract {
 namespace {
@@ -130,10 +130,14 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
                                                                               groups.end());
   FILE* mf = std::fopen(manifest.c_str(), "ab");
   if (mf == nullptr) return Status::Internal("cannot write " + manifest);
-  std::mutex mu;
-  Status first_error;                                 // guarded by mu
-  int64_t skipped_views = 0, skipped_view_crops = 0;  // guarded by mu
-  std::vector<std::string> warnings;                  // guarded by mu
+  // What the workers share (beside the atomics): the manifest file's appends and these.
+  struct Shared {
+    Mutex mu;
+    Status first_error VISA_GUARDED_BY(mu);
+    int64_t skipped_views VISA_GUARDED_BY(mu) = 0;
+    int64_t skipped_view_crops VISA_GUARDED_BY(mu) = 0;
+    std::vector<std::string> warnings VISA_GUARDED_BY(mu);
+  } shared;
   std::atomic<size_t> next{0};
   std::atomic<bool> stop{false}, interrupted{false};
   std::atomic<int64_t> written{0}, images{0};
@@ -152,11 +156,11 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
       if (!source.ok()) {
         // One bad or missing camera image costs its own view, never the run.
         const int64_t n = static_cast<int64_t>(work[i].second.size());
-        std::lock_guard<std::mutex> lock(mu);
-        ++skipped_views;
-        skipped_view_crops += n;
-        warnings.push_back("skipped the view " + sd.filename + " (" + std::to_string(n) +
-                           " crops): " + source.status().message());
+        MutexLock lock(&shared.mu);
+        ++shared.skipped_views;
+        shared.skipped_view_crops += n;
+        shared.warnings.push_back("skipped the view " + sd.filename + " (" + std::to_string(n) +
+                                  " crops): " + source.status().message());
         if (progress) progress->Add(n);
         continue;
       }
@@ -184,7 +188,7 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
         lines += CropRecordToJsonLine(r);
         lines += '\n';
       }
-      std::lock_guard<std::mutex> lock(mu);
+      MutexLock lock(&shared.mu);
       if (!lines.empty()) {
         const size_t n = std::count(lines.begin(), lines.end(), '\n');
         if (std::fwrite(lines.data(), 1, lines.size(), mf) != lines.size() ||
@@ -196,7 +200,7 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
         }
       }
       if (!err.ok()) {
-        if (first_error.ok()) first_error = err;
+        if (shared.first_error.ok()) shared.first_error = err;
         stop = true;
       }
     }
@@ -209,11 +213,12 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
   stats.written = written;
   stats.images = images;
   stats.interrupted = interrupted;
-  stats.skipped_views = skipped_views;
-  stats.skipped_view_crops = skipped_view_crops;
-  std::sort(warnings.begin(), warnings.end());
-  stats.warnings = std::move(warnings);
-  if (!first_error.ok()) return first_error;
+  MutexLock lock(&shared.mu);  // the workers have ended: for the analysis, not for them
+  stats.skipped_views = shared.skipped_views;
+  stats.skipped_view_crops = shared.skipped_view_crops;
+  std::sort(shared.warnings.begin(), shared.warnings.end());
+  stats.warnings = std::move(shared.warnings);
+  if (!shared.first_error.ok()) return shared.first_error;
   if (!closed) return Status::Internal("cannot write " + manifest);
   return stats;
 }

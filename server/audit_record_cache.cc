@@ -1,5 +1,6 @@
 #include "server/audit_record_cache.h"
 
+#include "core/mutex.h"
 #include "core/shard.h"
 #include "proto_convert/audit_view.h"
 #include "proto_convert/proto_convert.h"
@@ -39,15 +40,16 @@ struct AuditRecordCache::Entry {
 };
 
 struct AuditRecordCache::Shard {
-  std::mutex mu;
-  uint64_t stamp = 0;  // the entries belong to this Bank::ChangeStamp (both start at 0)
+  Mutex mu;
+  // The entries belong to this Bank::ChangeStamp (both start at 0).
+  uint64_t stamp VISA_GUARDED_BY(mu) = 0;
   // audit key -> serialized record. Shared: a call still copying a record out keeps it alive
   // after the shard drops it.
-  std::unordered_map<std::string, std::shared_ptr<const Entry>> records;
-  int64_t bytes = 0;  // sum of the entries' sizes
+  std::unordered_map<std::string, std::shared_ptr<const Entry>> records VISA_GUARDED_BY(mu);
+  int64_t bytes VISA_GUARDED_BY(mu) = 0;  // sum of the entries' sizes
 
-  // Empties the shard; counts a drop when it held something. Caller holds mu.
-  void Drop(std::atomic<int64_t>* dropped) {
+  // Empties the shard; counts a drop when it held something.
+  void Drop(std::atomic<int64_t>* dropped) VISA_REQUIRES(mu) {
     if (!records.empty()) ++*dropped;
     records.clear();
     bytes = 0;
@@ -81,7 +83,7 @@ StatusOr<std::string> AuditRecordCache::BatchGetResponse(const std::vector<std::
     const uint64_t stamp = bank_->ChangeStamp(sh);
     stamp_read[sh] = stamp;
     Shard& s = *shards_[sh];
-    std::lock_guard lock(s.mu);
+    MutexLock lock(&s.mu);
     if (s.stamp != stamp) {
       s.Drop(&dropped_);
       s.stamp = stamp;
@@ -116,7 +118,7 @@ StatusOr<std::string> AuditRecordCache::BatchGetResponse(const std::vector<std::
       if (max_bytes_per_shard_ <= 0) continue;
       const uint32_t sh = shard_of[miss_index[m]];
       Shard& s = *shards_[sh];
-      std::lock_guard lock(s.mu);
+      MutexLock lock(&s.mu);
       // Kept only if no commit happened between the stamp and now, as far as we can tell.
       if (s.stamp != stamp_read[sh] || bank_->ChangeStamp(sh) != s.stamp) continue;
       const int64_t size = entry->bytes();
@@ -148,7 +150,7 @@ AuditRecordCache::Counters AuditRecordCache::counters() const {
   c.misses = misses_.load();
   c.dropped = dropped_.load();
   for (const auto& s : shards_) {
-    std::lock_guard lock(s->mu);
+    MutexLock lock(&s->mu);
     c.bytes += s->bytes;
   }
   return c;

@@ -53,29 +53,29 @@ void AuditWorker::SetPaused(bool paused) {
 
 void AuditWorker::Wake() {
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     wake_ = true;
   }
-  cv_.notify_all();
+  cv_.NotifyAll();
 }
 
 WorkerCounts AuditWorker::counts() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   return counts_;
 }
 
 std::string AuditWorker::storage_error() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   return storage_error_;
 }
 
 bool AuditWorker::StorageDown() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   return !storage_error_.empty();
 }
 
 std::string AuditWorker::last_error() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   return last_error_;
 }
 
@@ -86,7 +86,7 @@ void AuditWorker::Drain(std::chrono::milliseconds deadline) {
   auto until = Clock::now() + deadline;
   for (;;) {
     {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       if (in_flight_.empty()) break;
     }
     if (Clock::now() >= until) break;
@@ -96,10 +96,10 @@ void AuditWorker::Drain(std::chrono::milliseconds deadline) {
   // the loop releases those leases.
   vlm_->Shutdown(std::chrono::milliseconds(0));
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     stop_ = true;
   }
-  cv_.notify_all();
+  cv_.NotifyAll();
   thread_.join();
   WorkerCounts c = counts();
   Log(LogLevel::kInfo, "worker.drained",
@@ -113,9 +113,10 @@ void AuditWorker::Loop() {
     std::deque<Done> got;
     bool stop = false;
     {
-      std::unique_lock<std::mutex> lock(mu_);
-      cv_.wait_for(lock, std::chrono::milliseconds(100),
-                   [this] { return stop_ || wake_ || !results_.empty(); });
+      MutexLock lock(&mu_);
+      const auto until = Clock::now() + std::chrono::milliseconds(100);
+      while (!stop_ && !wake_ && results_.empty() && cv_.WaitUntil(&mu_, until)) {
+      }
       wake_ = false;
       got.swap(results_);
       stop = stop_ && in_flight_.empty();
@@ -132,7 +133,7 @@ void AuditWorker::Loop() {
     const auto now = Clock::now();
     if (!held_.empty() && (stop || now >= next_retry_)) RetryHeld();
     if (stop) {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       if (results_.empty()) break;
       continue;
     }
@@ -145,7 +146,7 @@ void AuditWorker::Loop() {
     }
     // Keep leasing while the client has room and the queue has crops.
     while (!draining_ && !paused_ && !StorageDown() && LeaseAndSubmit() > 0) {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       if (!results_.empty()) break;  // commit what came back first
     }
   }
@@ -161,7 +162,7 @@ void AuditWorker::Loop() {
 }
 
 void AuditWorker::NoteStorageFault(const Status& s) {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   ++counts_.storage_faults;
   retry_delay_ = retry_delay_.count() == 0 ? options_.storage_retry
                                            : std::min(retry_delay_ * 2, options_.storage_retry_max);
@@ -177,7 +178,7 @@ void AuditWorker::NoteStorageFault(const Status& s) {
 }
 
 void AuditWorker::NoteStorageOk() {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   retry_delay_ = std::chrono::milliseconds(0);
   if (storage_error_.empty()) return;
   Log(LogLevel::kInfo, "worker.storage_recovered", {{"was", storage_error_}});
@@ -206,7 +207,7 @@ Status AuditWorker::Write(const HeldWrite& w) {
 void AuditWorker::Hold(HeldWrite w, const Status& why) {
   NoteStorageFault(why);
   held_.push_back(std::move(w));
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   counts_.held = static_cast<int64_t>(held_.size());
 }
 
@@ -240,13 +241,13 @@ void AuditWorker::RetryHeld() {
   }
   held_ = std::move(still);
   if (held_.empty()) NoteStorageOk();
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   counts_.committed += committed;
   counts_.failed += failed;
   counts_.released += released;
   counts_.held = static_cast<int64_t>(held_.size());
   NoteRate(counts_.committed);
-  cv_.notify_all();
+  cv_.NotifyAll();
 }
 
 void AuditWorker::SweepExpiredLeases() {
@@ -258,7 +259,7 @@ void AuditWorker::SweepExpiredLeases() {
   next_sweep_ = Clock::now() + every;
   std::set<std::string> mine;
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     for (const auto& [key, item] : in_flight_) mine.insert(key);
     for (const Done& d : results_) mine.insert(d.item.crop.audit_key);
   }
@@ -271,7 +272,7 @@ void AuditWorker::SweepExpiredLeases() {
   }
   if (*n > 0) {
     Log(LogLevel::kWarn, "worker.leases_expired", {{"count", std::to_string(*n)}});
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     counts_.expired += *n;
   }
 }
@@ -283,7 +284,7 @@ int AuditWorker::LeaseAndSubmit() {
   StatusOr<std::vector<storage::LeasedCrop>> leased = bank_->LeasePending(n, options_.lease);
   if (!leased.ok()) {
     if (IsStorageFault(leased.status())) NoteStorageFault(leased.status());
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     if (last_error_ != leased.status().ToString()) {
       last_error_ = leased.status().ToString();
       Log(LogLevel::kError, "worker.lease_failed", {{"error", last_error_}});
@@ -295,22 +296,22 @@ int AuditWorker::LeaseAndSubmit() {
   for (storage::LeasedCrop& c : *leased) {
     std::string key = c.crop.audit_key;
     {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       if (in_flight_.count(key)) continue;  // still ours (its lease was taken again elsewhere)
       in_flight_[key] = InFlight{c.crop, c.attempts, c.created_unix_ms};
     }
     Status s = vlm_->Submit(vlm::VlmRequest{key, std::move(c.jpeg), options_.prompt},
                             [this](vlm::VlmResult r) {
-                              std::lock_guard<std::mutex> lock(mu_);
+                              MutexLock lock(&mu_);
                               auto it = in_flight_.find(r.key);
                               if (it == in_flight_.end()) return;  // cannot happen
                               results_.push_back(Done{std::move(it->second), std::move(r)});
                               in_flight_.erase(it);
-                              cv_.notify_all();
+                              cv_.NotifyAll();
                             });
     if (!s.ok()) {
       {
-        std::lock_guard<std::mutex> lock(mu_);
+        MutexLock lock(&mu_);
         in_flight_.erase(key);
         ++counts_.released;
       }
@@ -321,7 +322,7 @@ int AuditWorker::LeaseAndSubmit() {
     }
     ++submitted;
   }
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   counts_.submitted += submitted;
   return submitted;
 }
@@ -434,7 +435,7 @@ void AuditWorker::HandleResults(std::deque<Done> results) {
       }
     }
   }
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   counts_.committed += committed;
   counts_.failed += failed;
   counts_.released += released;
@@ -456,7 +457,7 @@ void AuditWorker::NoteRate(int64_t committed) {
 void AuditWorker::FillProgress(int64_t remaining, v1::Progress* p) const {
   double rate = 0;
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     if (rate_samples_.size() >= 2) {
       auto now = Clock::now();
       double dt = std::chrono::duration<double>(now - rate_samples_.front().first).count();
@@ -470,7 +471,7 @@ void AuditWorker::FillProgress(int64_t remaining, v1::Progress* p) const {
   p->set_paused(paused_);
   p->set_draining(draining_);
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     p->set_storage_error(storage_error_);
     p->set_answers_held(counts_.held);
   }

@@ -39,18 +39,17 @@
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <deque>
 #include <map>
-#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "core/canonicalize.h"
-#include "vlm/vlm_client.h"
+#include "core/mutex.h"
 #include "server/work_control.h"
 #include "storage/bank.h"
+#include "vlm/vlm_client.h"
 
 namespace visa::server {
 
@@ -87,18 +86,18 @@ class AuditWorker final : public WorkControl {
   void Start();
   // Stops leasing; waits up to `deadline` for the requests in flight; cancels the rest (their
   // leases are released); commits what came back. Returns when the loop has ended. Idempotent.
-  void Drain(std::chrono::milliseconds deadline);
+  void Drain(std::chrono::milliseconds deadline) VISA_EXCLUDES(mu_);
 
   void SetPaused(bool paused) override;
   bool paused() const override { return paused_; }
-  void Wake() override;
-  void FillProgress(int64_t remaining, v1::Progress* p) const override;
+  void Wake() override VISA_EXCLUDES(mu_);
+  void FillProgress(int64_t remaining, v1::Progress* p) const override VISA_EXCLUDES(mu_);
   std::string Blocked() const override;
 
-  std::string storage_error() const override;
-  WorkerCounts counts() const;
+  std::string storage_error() const override VISA_EXCLUDES(mu_);
+  WorkerCounts counts() const VISA_EXCLUDES(mu_);
   // The last bank error the loop met ("" when none); the loop retries after a pause.
-  std::string last_error() const;
+  std::string last_error() const VISA_EXCLUDES(mu_);
 
  private:
   struct InFlight {
@@ -118,19 +117,19 @@ class AuditWorker final : public WorkControl {
     std::string error;   // kRelease: the reason recorded
   };
 
-  void Loop();
-  int LeaseAndSubmit();  // returns how many were submitted
-  void HandleResults(std::deque<Done> results);
+  void Loop() VISA_EXCLUDES(mu_);
+  int LeaseAndSubmit() VISA_EXCLUDES(mu_);  // returns how many were submitted
+  void HandleResults(std::deque<Done> results) VISA_EXCLUDES(mu_);
   // Writes w. Returns a commit's status as is; for a failure or release, a storage fault, or OK
   // (also when the crop's state moved meanwhile, which is logged: nothing to retry).
   Status Write(const HeldWrite& w);
-  void Hold(HeldWrite w, const Status& why);
-  void RetryHeld();
-  void NoteStorageFault(const Status& s);
-  void NoteStorageOk();
-  void SweepExpiredLeases();
-  bool StorageDown() const;
-  void NoteRate(int64_t committed);
+  void Hold(HeldWrite w, const Status& why) VISA_EXCLUDES(mu_);
+  void RetryHeld() VISA_EXCLUDES(mu_);
+  void NoteStorageFault(const Status& s) VISA_EXCLUDES(mu_);
+  void NoteStorageOk() VISA_EXCLUDES(mu_);
+  void SweepExpiredLeases() VISA_EXCLUDES(mu_);
+  bool StorageDown() const VISA_EXCLUDES(mu_);
+  void NoteRate(int64_t committed) VISA_REQUIRES(mu_);
 
   storage::Bank* const bank_;
   vlm::VlmClient* const vlm_;
@@ -139,23 +138,25 @@ class AuditWorker final : public WorkControl {
   std::atomic<bool> paused_{false};
   std::atomic<bool> draining_{false};
 
-  mutable std::mutex mu_;
-  std::condition_variable cv_;
-  std::deque<Done> results_;  // guarded by mu_; filled by the VLM client's done callbacks
-  bool wake_ = false;         // guarded by mu_
-  bool stop_ = false;         // guarded by mu_
-  std::map<std::string, InFlight> in_flight_;  // guarded by mu_
-  WorkerCounts counts_;                        // guarded by mu_
-  std::string last_error_;                     // guarded by mu_
-  // (steady time, committed) samples for the rate, one per ~second; guarded by mu_.
-  std::deque<std::pair<std::chrono::steady_clock::time_point, int64_t>> rate_samples_;
+  mutable Mutex mu_;
+  CondVar cv_;
+  // Filled by the VLM client's done callbacks.
+  std::deque<Done> results_ VISA_GUARDED_BY(mu_);
+  bool wake_ VISA_GUARDED_BY(mu_) = false;
+  bool stop_ VISA_GUARDED_BY(mu_) = false;
+  std::map<std::string, InFlight> in_flight_ VISA_GUARDED_BY(mu_);
+  WorkerCounts counts_ VISA_GUARDED_BY(mu_);
+  std::string last_error_ VISA_GUARDED_BY(mu_);
+  // (steady time, committed) samples for the rate, one per ~second.
+  std::deque<std::pair<std::chrono::steady_clock::time_point, int64_t>> rate_samples_
+      VISA_GUARDED_BY(mu_);
 
   bool blocked_logged_ = false;  // loop thread only: the last Blocked() state logged
   // Loop thread only.
   std::vector<HeldWrite> held_;
   std::chrono::milliseconds retry_delay_{0};
   std::chrono::steady_clock::time_point next_retry_{}, next_sweep_{};
-  std::string storage_error_;  // guarded by mu_
+  std::string storage_error_ VISA_GUARDED_BY(mu_);
 
   std::thread thread_;
   std::atomic<bool> started_{false};

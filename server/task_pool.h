@@ -13,12 +13,12 @@
 #ifndef VISA_SERVER_TASK_POOL_H_
 #define VISA_SERVER_TASK_POOL_H_
 
-#include <condition_variable>
 #include <deque>
 #include <functional>
-#include <mutex>
 #include <thread>
 #include <vector>
+
+#include "core/mutex.h"
 
 namespace visa::server {
 
@@ -29,16 +29,16 @@ class TaskPool {
   TaskPool(const TaskPool&) = delete;
   TaskPool& operator=(const TaskPool&) = delete;
 
-  void Run(std::function<void()> task);
+  void Run(std::function<void()> task) VISA_EXCLUDES(mu_);
   int threads() const { return static_cast<int>(threads_.size()); }
 
  private:
-  void Loop();
+  void Loop() VISA_EXCLUDES(mu_);
 
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::deque<std::function<void()>> queue_;  // guarded by mu_
-  bool stopping_ = false;                    // guarded by mu_
+  Mutex mu_;
+  CondVar cv_;
+  std::deque<std::function<void()>> queue_ VISA_GUARDED_BY(mu_);
+  bool stopping_ VISA_GUARDED_BY(mu_) = false;
   std::vector<std::thread> threads_;
 };
 

@@ -6,7 +6,7 @@ Ticker::Ticker(std::chrono::milliseconds period) : period_(period), thread_([thi
 
 Ticker::~Ticker() {
   {
-    std::lock_guard<std::recursive_mutex> lock(mu_);
+    Hold lock(&mu_);
     stop_ = true;
   }
   cv_.notify_all();
@@ -14,23 +14,25 @@ Ticker::~Ticker() {
 }
 
 uint64_t Ticker::Add(Fn fn) {
-  std::lock_guard<std::recursive_mutex> lock(mu_);
+  Hold lock(&mu_);
   uint64_t id = next_id_++;
   fns_.emplace(id, std::move(fn));
   return id;
 }
 
 void Ticker::Remove(uint64_t id) {
-  std::lock_guard<std::recursive_mutex> lock(mu_);
+  Hold lock(&mu_);
   auto it = fns_.find(id);
   if (it != fns_.end()) it->second = nullptr;  // erased after the current tick, if any
   if (!ticking_) fns_.erase(id);
 }
 
 void Ticker::Run() {
-  std::unique_lock<std::recursive_mutex> lock(mu_);
+  Hold lock(&mu_);
   while (!stop_) {
-    cv_.wait_for(lock, period_, [this] { return stop_; });
+    const auto until = std::chrono::steady_clock::now() + period_;
+    while (!stop_ && cv_.wait_until(mu_, until) == std::cv_status::no_timeout) {
+    }
     if (stop_) break;
     auto now = std::chrono::steady_clock::now();
     ticking_ = true;

@@ -19,6 +19,8 @@
 #include <mutex>
 #include <thread>
 
+#include "core/thread_annotations.h"
+
 namespace visa::server {
 
 class Ticker {
@@ -29,18 +31,41 @@ class Ticker {
   Ticker(const Ticker&) = delete;
   Ticker& operator=(const Ticker&) = delete;
 
-  uint64_t Add(Fn fn);
-  void Remove(uint64_t id);
+  uint64_t Add(Fn fn) VISA_EXCLUDES(mu_);
+  void Remove(uint64_t id);  // also from a ticked function, with mu_ held (recursive)
 
  private:
-  void Run();
+  // std::recursive_mutex as a capability of the thread-safety analysis (which does not follow
+  // a re-entry: Remove from a ticked function is a call through a std::function). lock() and
+  // unlock() for std::condition_variable_any.
+  class VISA_CAPABILITY("mutex") RecursiveMutex {
+   public:
+    void lock() VISA_ACQUIRE() { mu_.lock(); }
+    void unlock() VISA_RELEASE() { mu_.unlock(); }
+
+   private:
+    std::recursive_mutex mu_;
+  };
+  // Holds a RecursiveMutex for its scope.
+  class VISA_SCOPED_CAPABILITY Hold {
+   public:
+    explicit Hold(RecursiveMutex* mu) VISA_ACQUIRE(mu) : mu_(mu) { mu_->lock(); }
+    ~Hold() VISA_RELEASE() { mu_->unlock(); }
+    Hold(const Hold&) = delete;
+    Hold& operator=(const Hold&) = delete;
+
+   private:
+    RecursiveMutex* const mu_;
+  };
+
+  void Run() VISA_EXCLUDES(mu_);
   const std::chrono::milliseconds period_;
-  std::recursive_mutex mu_;  // held while the functions run (recursive: a Remove from a tick)
+  RecursiveMutex mu_;  // held while the functions run (recursive: a Remove from a tick)
   std::condition_variable_any cv_;
-  std::map<uint64_t, Fn> fns_;  // guarded by mu_; an empty Fn is removed after the tick
-  uint64_t next_id_ = 1;        // guarded by mu_
-  bool stop_ = false;           // guarded by mu_
-  bool ticking_ = false;        // guarded by mu_
+  std::map<uint64_t, Fn> fns_ VISA_GUARDED_BY(mu_);  // an empty Fn is removed after the tick
+  uint64_t next_id_ VISA_GUARDED_BY(mu_) = 1;
+  bool stop_ VISA_GUARDED_BY(mu_) = false;
+  bool ticking_ VISA_GUARDED_BY(mu_) = false;
   std::thread thread_;
 };
 

@@ -6,11 +6,9 @@
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <cstdio>
 #include <ctime>
 #include <memory>
-#include <mutex>
 #include <unordered_map>
 #include <vector>
 
@@ -19,10 +17,11 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "core/mutex.h"
 #include "core/record_json.h"  // Hex64
 #include "core/shard.h"        // Fnv1a64
-#include "vlm/base64.h"
 #include "sim/vlm_sim_judge.h"
+#include "vlm/base64.h"
 
 namespace visa::sim {
 namespace {
@@ -131,19 +130,19 @@ class VlmSimulator::Impl {
 
   void Serve() { svr_.listen_after_bind(); }
 
-  void Stop() {
+  void Stop() VISA_EXCLUDES(mu_, sleep_mu_, log_mu_) {
     {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       stopping_ = true;
     }
-    cv_.notify_all();
+    cv_.NotifyAll();
     {
-      std::lock_guard<std::mutex> lock(sleep_mu_);
+      MutexLock lock(&sleep_mu_);
       sleep_stop_ = true;
     }
-    sleep_cv_.notify_all();
+    sleep_cv_.NotifyAll();
     svr_.stop();
-    std::lock_guard<std::mutex> lock(log_mu_);
+    MutexLock lock(&log_mu_);
     if (log_ != nullptr) std::fflush(log_);
   }
 
@@ -179,7 +178,7 @@ class VlmSimulator::Impl {
               {"finish_reason", e.finish_reason}};
     std::string line = j.dump();
     line.push_back('\n');
-    std::lock_guard<std::mutex> lock(log_mu_);
+    MutexLock lock(&log_mu_);
     std::fwrite(line.data(), 1, line.size(), log_);
     std::fflush(log_);
   }
@@ -232,16 +231,18 @@ class VlmSimulator::Impl {
   // Sleeps until `until`, waking early when the simulator stops. False when stopping. On a
   // mutex of its own, so that a wave of requests waking together does not queue behind the
   // admission and occurrence bookkeeping.
-  bool SleepUntil(Clock::time_point until) {
+  bool SleepUntil(Clock::time_point until) VISA_EXCLUDES(sleep_mu_) {
     if (until <= Clock::now()) return !stopping();
-    std::unique_lock<std::mutex> lock(sleep_mu_);
-    return !sleep_cv_.wait_until(lock, until, [this] { return sleep_stop_; });
+    MutexLock lock(&sleep_mu_);
+    while (!sleep_stop_ && sleep_cv_.WaitUntil(&sleep_mu_, until)) {
+    }
+    return !sleep_stop_;
   }
   bool Sleep(double ms) {
     return SleepUntil(Clock::now() + std::chrono::microseconds(static_cast<int64_t>(ms * 1000)));
   }
-  bool stopping() {
-    std::lock_guard<std::mutex> lock(sleep_mu_);
+  bool stopping() VISA_EXCLUDES(sleep_mu_) {
+    MutexLock lock(&sleep_mu_);
     return sleep_stop_;
   }
 
@@ -291,7 +292,7 @@ class VlmSimulator::Impl {
     const uint64_t hash = Fnv1a64(*bytes);
     e->image_hash = Hex64(hash);
     {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       e->occurrence = occurrences_[hash]++;
     }
     const std::vector<uchar> raw(bytes->begin(), bytes->end());
@@ -303,23 +304,29 @@ class VlmSimulator::Impl {
 
     // Admission: beyond the concurrency limit, queue (vLLM) or reject (admission control).
     if (o_.max_concurrency > 0) {
-      std::unique_lock<std::mutex> lock(mu_);
-      if (active_ >= o_.max_concurrency && o_.reject_overload) {
-        lock.unlock();
+      bool rejected = false;
+      {
+        MutexLock lock(&mu_);
+        if (active_ >= o_.max_concurrency && o_.reject_overload) {
+          rejected = true;
+        } else {
+          while (active_ >= o_.max_concurrency && !stopping_) cv_.Wait(&mu_);
+          ++active_;
+        }
+      }
+      if (rejected) {
         e->outcome = "overload_503";
         return Error(r, 503, "ServiceUnavailableError",
                      "Service Unavailable: the request queue is full");
       }
-      cv_.wait(lock, [this] { return active_ < o_.max_concurrency || stopping_; });
-      ++active_;
     }
     Answer(r, e, hash, img, arrival);
     if (o_.max_concurrency > 0) {
       {
-        std::lock_guard<std::mutex> lock(mu_);
+        MutexLock lock(&mu_);
         --active_;
       }
-      cv_.notify_all();
+      cv_.NotifyAll();
     }
   }
 
@@ -429,18 +436,18 @@ class VlmSimulator::Impl {
   httplib::Server svr_;
   socket_t listen_fd_ = -1;
 
-  std::mutex log_mu_;
-  std::FILE* log_ = nullptr;  // writes guarded by log_mu_
+  Mutex log_mu_;
+  std::FILE* log_ VISA_PT_GUARDED_BY(log_mu_) = nullptr;  // set by Bind, before serving
 
   std::atomic<int> in_flight_{0};
-  std::mutex mu_;
-  std::condition_variable cv_;
-  bool stopping_ = false;                          // guarded by mu_
-  int active_ = 0;                                 // guarded by mu_
-  std::unordered_map<uint64_t, int> occurrences_;  // guarded by mu_
-  std::mutex sleep_mu_;
-  std::condition_variable sleep_cv_;
-  bool sleep_stop_ = false;  // guarded by sleep_mu_
+  Mutex mu_;
+  CondVar cv_;
+  bool stopping_ VISA_GUARDED_BY(mu_) = false;
+  int active_ VISA_GUARDED_BY(mu_) = 0;
+  std::unordered_map<uint64_t, int> occurrences_ VISA_GUARDED_BY(mu_);
+  Mutex sleep_mu_;
+  CondVar sleep_cv_;
+  bool sleep_stop_ VISA_GUARDED_BY(sleep_mu_) = false;
 };
 
 VlmSimulator::VlmSimulator(SimOptions options)

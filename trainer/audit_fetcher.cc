@@ -20,11 +20,11 @@ AuditFetcher::AuditFetcher(std::unique_ptr<AuditSource> source, FetcherOptions o
 
 AuditFetcher::~AuditFetcher() {
   {
-    std::lock_guard<std::mutex> l(mu_);
+    MutexLock l(&mu_);
     stop_ = true;
     queue_.clear();
   }
-  cv_.notify_all();
+  cv_.NotifyAll();
   worker_.join();
 }
 
@@ -51,7 +51,7 @@ Status AuditFetcher::Load(const std::vector<std::string>& keys) {
         keys.begin() + std::min(keys.size(), start + std::max<size_t>(options_.max_batch, 1)));
     std::vector<AuditRecord> found;
     Status s = source_->BatchGet(batch, &found);
-    std::lock_guard<std::mutex> l(mu_);
+    MutexLock l(&mu_);
     ++stats_.source_calls;
     if (!s.ok()) return s;
     std::unordered_map<std::string, Value> got;
@@ -71,7 +71,7 @@ StatusOr<FrameAudits> AuditFetcher::Fetch(const std::vector<std::string>& keys) 
   FrameAudits out;
   std::vector<std::string> missing;
   {
-    std::lock_guard<std::mutex> l(mu_);
+    MutexLock l(&mu_);
     for (const std::string& k : keys) {
       auto it = cache_.find(k);
       if (it == cache_.end()) {
@@ -88,7 +88,7 @@ StatusOr<FrameAudits> AuditFetcher::Fetch(const std::vector<std::string>& keys) 
   std::sort(missing.begin(), missing.end());
   missing.erase(std::unique(missing.begin(), missing.end()), missing.end());
   VISA_RETURN_IF_ERROR(Load(missing));
-  std::lock_guard<std::mutex> l(mu_);
+  MutexLock l(&mu_);
   for (const std::string& k : missing) {
     auto it = cache_.find(k);
     if (it != cache_.end() && it->second.value) out.records_[k] = it->second.value;
@@ -98,46 +98,47 @@ StatusOr<FrameAudits> AuditFetcher::Fetch(const std::vector<std::string>& keys) 
 
 void AuditFetcher::Prefetch(std::vector<std::string> keys) {
   {
-    std::lock_guard<std::mutex> l(mu_);
+    MutexLock l(&mu_);
     if (stop_) return;
     queue_.push_back(std::move(keys));
     while (queue_.size() > std::max<size_t>(options_.max_queued_prefetches, 1)) {
       queue_.pop_front();
     }
   }
-  cv_.notify_all();
+  cv_.NotifyAll();
 }
 
 void AuditFetcher::WaitForPrefetches() {
-  std::unique_lock<std::mutex> l(mu_);
-  cv_.wait(l, [this] { return stop_ || (queue_.empty() && !busy_); });
+  MutexLock l(&mu_);
+  while (!stop_ && (!queue_.empty() || busy_)) cv_.Wait(&mu_);
 }
 
 FetcherStats AuditFetcher::stats() const {
-  std::lock_guard<std::mutex> l(mu_);
+  MutexLock l(&mu_);
   return stats_;
 }
 
 void AuditFetcher::Worker() {
-  std::unique_lock<std::mutex> l(mu_);
   while (true) {
-    cv_.wait(l, [this] { return stop_ || !queue_.empty(); });
-    if (stop_) return;
-    std::vector<std::string> keys = std::move(queue_.front());
-    queue_.pop_front();
-    busy_ = true;
     std::vector<std::string> missing;
-    for (const std::string& k : keys) {
-      if (cache_.find(k) == cache_.end()) missing.push_back(k);
+    {
+      MutexLock l(&mu_);
+      while (!stop_ && queue_.empty()) cv_.Wait(&mu_);
+      if (stop_) return;
+      std::vector<std::string> keys = std::move(queue_.front());
+      queue_.pop_front();
+      busy_ = true;
+      for (const std::string& k : keys) {
+        if (cache_.find(k) == cache_.end()) missing.push_back(k);
+      }
     }
     std::sort(missing.begin(), missing.end());
     missing.erase(std::unique(missing.begin(), missing.end()), missing.end());
-    l.unlock();
     Status s = missing.empty() ? Status::Ok() : Load(missing);
-    l.lock();
+    MutexLock l(&mu_);
     if (s.ok()) stats_.prefetched_keys += static_cast<int64_t>(missing.size());
     busy_ = false;
-    cv_.notify_all();
+    cv_.NotifyAll();
   }
 }
 

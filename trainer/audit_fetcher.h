@@ -12,17 +12,16 @@
 #ifndef VISA_TRAINER_AUDIT_FETCHER_H_
 #define VISA_TRAINER_AUDIT_FETCHER_H_
 
-#include <condition_variable>
 #include <cstdint>
 #include <deque>
 #include <list>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <thread>
 #include <unordered_map>
 #include <vector>
 
+#include "core/mutex.h"
 #include "trainer/audit_match.h"
 #include "trainer/audit_source.h"
 
@@ -63,13 +62,13 @@ class AuditFetcher {
 
   // The audits of `keys`, from the cache or the source (missing keys loaded in batches).
   // Errors are the source's; the cache keeps what was loaded.
-  StatusOr<FrameAudits> Fetch(const std::vector<std::string>& keys);
+  StatusOr<FrameAudits> Fetch(const std::vector<std::string>& keys) VISA_EXCLUDES(mu_);
   // Loads the keys not cached yet in the background; errors there are counted, not raised
   // (the next Fetch of those keys retries them).
-  void Prefetch(std::vector<std::string> keys);
+  void Prefetch(std::vector<std::string> keys) VISA_EXCLUDES(mu_);
   // Blocks until every queued prefetch has run (for tests and epoch boundaries).
-  void WaitForPrefetches();
-  FetcherStats stats() const;
+  void WaitForPrefetches() VISA_EXCLUDES(mu_);
+  FetcherStats stats() const VISA_EXCLUDES(mu_);
 
  private:
   using Value = std::shared_ptr<const AuditRecord>;  // null: known to have no audit
@@ -77,21 +76,21 @@ class AuditFetcher {
     Value value;
     std::list<std::string>::iterator lru;
   };
-  // Loads `keys` from the source into the cache. Not called with mu_ held.
-  Status Load(const std::vector<std::string>& keys);
-  void Put(const std::string& key, Value v);  // mu_ held
-  void Worker();
+  // Loads `keys` from the source into the cache.
+  Status Load(const std::vector<std::string>& keys) VISA_EXCLUDES(mu_);
+  void Put(const std::string& key, Value v) VISA_REQUIRES(mu_);
+  void Worker() VISA_EXCLUDES(mu_);
 
   std::unique_ptr<AuditSource> source_;
   const FetcherOptions options_;
-  mutable std::mutex mu_;
-  std::unordered_map<std::string, Entry> cache_;  // guarded by mu_
-  std::list<std::string> lru_;                    // guarded by mu_; front = most recent
-  FetcherStats stats_;                            // guarded by mu_
-  std::deque<std::vector<std::string>> queue_;    // guarded by mu_
-  bool busy_ = false;                             // guarded by mu_
-  bool stop_ = false;                             // guarded by mu_
-  std::condition_variable cv_;
+  mutable Mutex mu_;
+  std::unordered_map<std::string, Entry> cache_ VISA_GUARDED_BY(mu_);
+  std::list<std::string> lru_ VISA_GUARDED_BY(mu_);  // front = most recent
+  FetcherStats stats_ VISA_GUARDED_BY(mu_);
+  std::deque<std::vector<std::string>> queue_ VISA_GUARDED_BY(mu_);
+  bool busy_ VISA_GUARDED_BY(mu_) = false;
+  bool stop_ VISA_GUARDED_BY(mu_) = false;
+  CondVar cv_;
   std::thread worker_;
 };
 
