@@ -441,10 +441,28 @@ TEST(VlmClientE2E, InFlightLimitHoldsAndConnectionsAreReused) {
   EXPECT_LE(ports.size(), 6u) << "connections are not reused";
 }
 
+// Sends `n` crops at once to `sim` through a client of its own and waits for the answers.
+// A simulator's first answers cost it a one-time start-up (about 40 ms in Release, 0.5 to 1 s
+// under a sanitizer, against 15 ms per answer after): in a run shorter than that, an endpoint
+// still starting while the other is warm gets almost nothing, whatever the client does.
+void WarmUp(const SimProcess& sim, int n) {
+  auto client = MustCreate(FastOptions(sim, n));
+  ASSERT_NE(client, nullptr);
+  Collector col;
+  std::vector<VlmRequest> requests;
+  for (int i = 0; i < n; ++i) requests.push_back(Crop(ObjectClass::kBus, 1000u + i));
+  ASSERT_TRUE(col.SubmitAll(*client, std::move(requests)).ok());
+  ASSERT_EQ(col.WaitFor(n).size(), static_cast<size_t>(n));
+}
+
 TEST(VlmClientE2E, EndpointsShareWorkByLeastInFlight) {
   SimProcess a = StartSim({"--latency-ms", "15"});
   SimProcess b = StartSim({"--latency-ms", "15"});
   ASSERT_TRUE(a.ok() && b.ok());
+  // Both warm before the run: the shares below measure the client's choice, not which
+  // simulator process started faster.
+  WarmUp(a, 3);
+  WarmUp(b, 2);
   VlmClientOptions o = FastOptions(a);
   o.endpoints = {{a.base_url(), 3}, {b.base_url(), 2}};
   auto client = MustCreate(o);
