@@ -15,6 +15,7 @@ visa_library(NAME visa_server ALIAS server SOURCES
   crop_resize.cc
   curl_info.cc
   grpc_edge.cc
+  health_service.cc
   image_check.cc
   limits.cc
   log.cc
