@@ -5,13 +5,13 @@
 #include <iostream>
 #include <sstream>
 
-#include "client/audit_client.h"
 #include "app/connection_flags.h"
 #include "cli/flags.h"
-#include "report/gallery.h"
-#include "report/stats_report.h"
+#include "client/audit_client.h"
 #include "core/record_json.h"
 #include "core/suggest.h"
+#include "report/gallery.h"
+#include "report/stats_report.h"
 #include "storage/bank.h"
 
 namespace visa::app {
@@ -120,7 +120,7 @@ int RunStats(const cli::Args& args) {
   } else {
     auto c = conn.Connect();
     if (!c.ok()) return Fail("visa stats", c.status());
-    StatusOr<v1::Stats> p = (*c)->GetStats();
+    StatusOr<v1::GetStatsResponse> p = (*c)->GetStats();
     if (!p.ok()) return Fail("visa stats", p.status().WithContext("--server " + conn.server));
     report.stats = report::StatsFromProto(*p);
     with_cost = false;
@@ -229,7 +229,7 @@ int RunGallery(const cli::Args& args) {
   const std::filesystem::path root = std::filesystem::weakly_canonical(crops_dir);
   std::string first_missing;  // the first crop file looked for and not found
   report::CropLoader loader = [&root,
-                                &first_missing](const AuditRecord& r) -> StatusOr<std::string> {
+                               &first_missing](const AuditRecord& r) -> StatusOr<std::string> {
     std::filesystem::path p = std::filesystem::weakly_canonical(root / r.crop.image_path);
     // A path from the bank never leaves the crops directory.
     auto rel = p.lexically_relative(root);

@@ -8,9 +8,9 @@
 #include "app/connection_flags.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
-#include "fileio/regular_file.h"
 #include "core/record_json.h"
 #include "core/relative_path.h"
+#include "fileio/regular_file.h"
 #include "server/limits.h"
 
 namespace visa::app {
@@ -25,7 +25,7 @@ struct Totals {
 };
 
 // Adds a stream's summary; prints each rejection as manifest:line.
-void AddSummary(const v1::SubmitSummary& s, const std::vector<int64_t>& lines,
+void AddSummary(const v1::SubmitCropsResponse& s, const std::vector<int64_t>& lines,
                 const std::string& manifest, Totals* t) {
   t->accepted += s.accepted();
   t->known += s.already_known();
@@ -99,7 +99,7 @@ int RunSubmit(const cli::Args& args) {
   std::vector<int64_t> lines;  // manifest line of each crop in the current stream
   auto finish_stream = [&]() -> Status {
     if (!stream) return Status::Ok();
-    StatusOr<v1::SubmitSummary> s = stream->Finish();
+    StatusOr<v1::SubmitCropsResponse> s = stream->Finish();
     stream.reset();
     if (!s.ok()) return s.status();
     AddSummary(*s, lines, manifest, &t);

@@ -60,15 +60,16 @@ class StreamSubmitter final : public CropSubmitter {
     c.PrepareContext(&ctx_, deadline);
     writer_ = stub->SubmitCrops(&ctx_, &summary_);
   }
-  bool Write(const CropRecord& record, std::string image) override {
+  bool Write(const CropRecord& record, std::string image, bool replace) override {
     if (broken_) return false;
     crop_.Clear();
     proto_convert::ToProto(record, crop_.mutable_record());
     crop_.set_image(std::move(image));
+    crop_.set_replace(replace);
     if (!writer_->Write(crop_)) broken_ = true;
     return !broken_;
   }
-  StatusOr<v1::SubmitSummary> Finish() override {
+  StatusOr<v1::SubmitCropsResponse> Finish() override {
     if (!broken_) writer_->WritesDone();
     grpc::Status s = writer_->Finish();
     if (!s.ok()) return FromGrpc(s, options_);
@@ -78,9 +79,9 @@ class StreamSubmitter final : public CropSubmitter {
  private:
   const ClientOptions& options_;
   grpc::ClientContext ctx_;
-  v1::SubmitSummary summary_;
-  v1::Crop crop_;
-  std::unique_ptr<grpc::ClientWriter<v1::Crop>> writer_;
+  v1::SubmitCropsResponse summary_;
+  v1::SubmitCropsRequest crop_;
+  std::unique_ptr<grpc::ClientWriter<v1::SubmitCropsRequest>> writer_;
   bool broken_ = false;
 };
 
@@ -169,10 +170,10 @@ StatusOr<AuditRecord> AuditClient::GetAudit(const std::string& key, v1::AuditVie
   v1::GetAuditRequest req;
   req.set_audit_key(key);
   req.set_view(view);
-  v1::AuditRecord resp;
+  v1::GetAuditResponse resp;
   grpc::Status s = stub_->GetAudit(&ctx, req, &resp);
   if (!s.ok()) return FromGrpc(s, options_);
-  return proto_convert::FromProto(resp);
+  return proto_convert::FromProto(resp.record());
 }
 
 Status AuditClient::BatchGetRaw(const std::vector<std::string>& keys,
@@ -211,8 +212,9 @@ Status AuditClient::ListAudits(const v1::ListAuditsRequest& request,
                                std::string* next_page_token) {
   grpc::ClientContext ctx;
   PrepareContext(&ctx, std::chrono::hours(24));
-  std::unique_ptr<grpc::ClientReader<v1::ListAuditsPage>> reader = stub_->ListAudits(&ctx, request);
-  v1::ListAuditsPage page;
+  std::unique_ptr<grpc::ClientReader<v1::ListAuditsResponse>> reader =
+      stub_->ListAudits(&ctx, request);
+  v1::ListAuditsResponse page;
   bool stopped = false;
   while (!stopped && reader->Read(&page)) {
     for (const v1::AuditRecord& r : page.records()) {
@@ -236,10 +238,10 @@ Status AuditClient::ListAudits(const v1::ListAuditsRequest& request,
 StatusOr<v1::Progress> AuditClient::GetProgress() {
   grpc::ClientContext ctx;
   PrepareContext(&ctx);
-  v1::Progress p;
+  v1::GetProgressResponse p;
   grpc::Status s = stub_->GetProgress(&ctx, v1::GetProgressRequest(), &p);
   if (!s.ok()) return FromGrpc(s, options_);
-  return p;
+  return std::move(*p.mutable_progress());
 }
 
 Status AuditClient::WatchProgress(std::chrono::milliseconds interval,
@@ -249,10 +251,11 @@ Status AuditClient::WatchProgress(std::chrono::milliseconds interval,
   PrepareContext(&ctx, deadline);
   v1::WatchProgressRequest req;
   req.set_interval_ms(static_cast<int32_t>(interval.count()));
-  std::unique_ptr<grpc::ClientReader<v1::Progress>> reader = stub_->WatchProgress(&ctx, req);
-  v1::Progress p;
+  std::unique_ptr<grpc::ClientReader<v1::WatchProgressResponse>> reader =
+      stub_->WatchProgress(&ctx, req);
+  v1::WatchProgressResponse p;
   while (reader->Read(&p)) {
-    if (!fn(p)) {
+    if (!fn(p.progress())) {
       ctx.TryCancel();
       reader->Finish();
       return Status::Ok();
@@ -263,10 +266,10 @@ Status AuditClient::WatchProgress(std::chrono::milliseconds interval,
   return FromGrpc(s, options_);
 }
 
-StatusOr<v1::Stats> AuditClient::GetStats() {
+StatusOr<v1::GetStatsResponse> AuditClient::GetStats() {
   grpc::ClientContext ctx;
   PrepareContext(&ctx);
-  v1::Stats out;
+  v1::GetStatsResponse out;
   grpc::Status s = stub_->GetStats(&ctx, v1::GetStatsRequest(), &out);
   if (!s.ok()) return FromGrpc(s, options_);
   return out;
@@ -275,21 +278,21 @@ StatusOr<v1::Stats> AuditClient::GetStats() {
 Status AuditClient::Pause() {
   grpc::ClientContext ctx;
   PrepareContext(&ctx);
-  v1::AdminReply r;
+  v1::PauseResponse r;
   return FromGrpc(stub_->Pause(&ctx, v1::PauseRequest(), &r), options_);
 }
 
 Status AuditClient::Resume() {
   grpc::ClientContext ctx;
   PrepareContext(&ctx);
-  v1::AdminReply r;
+  v1::ResumeResponse r;
   return FromGrpc(stub_->Resume(&ctx, v1::ResumeRequest(), &r), options_);
 }
 
 StatusOr<int64_t> AuditClient::RetryFailed() {
   grpc::ClientContext ctx;
   PrepareContext(&ctx);
-  v1::RetryFailedReply r;
+  v1::RetryFailedResponse r;
   grpc::Status s = stub_->RetryFailed(&ctx, v1::RetryFailedRequest(), &r);
   if (!s.ok()) return FromGrpc(s, options_);
   return r.requeued();

@@ -65,9 +65,11 @@ struct AuditBatch {
 class CropSubmitter {
  public:
   virtual ~CropSubmitter() = default;
-  // False when the stream broke (Finish then tells why).
-  virtual bool Write(const CropRecord& record, std::string image) = 0;
-  virtual StatusOr<v1::SubmitSummary> Finish() = 0;
+  // False when the stream broke (Finish then tells why). `replace` (an admin token only) asks
+  // that a key already queued or audited with another image take this one and be audited again
+  // (visa.v1.SubmitCropsRequest.replace).
+  virtual bool Write(const CropRecord& record, std::string image, bool replace = false) = 0;
+  virtual StatusOr<v1::SubmitCropsResponse> Finish() = 0;
 };
 
 class AuditClient {
@@ -94,7 +96,7 @@ class AuditClient {
   Status WatchProgress(std::chrono::milliseconds interval,
                        const std::function<bool(const v1::Progress&)>& fn,
                        std::chrono::milliseconds deadline = std::chrono::hours(24 * 365));
-  StatusOr<v1::Stats> GetStats();
+  StatusOr<v1::GetStatsResponse> GetStats();
   Status Pause();
   Status Resume();
   StatusOr<int64_t> RetryFailed();

@@ -4,8 +4,10 @@ namespace visa::proto_convert {
 
 Status CheckView(int view, const std::string& field) {
   if (v1::AuditView_IsValid(view)) return Status::Ok();
-  return Status::InvalidArgument(field + ": unknown value " + std::to_string(view) +
-                                 " (0 = AUDIT_VIEW_FULL, 1 = AUDIT_VIEW_TRAINING)");
+  return Status::InvalidArgument(
+      field + ": unknown value " + std::to_string(view) +
+      " (0 = AUDIT_VIEW_UNSPECIFIED, the full view; 1 = AUDIT_VIEW_FULL; "
+      "2 = AUDIT_VIEW_TRAINING)");
 }
 
 v1::AuditRecord InView(const v1::AuditRecord& full, v1::AuditView view) {

@@ -21,11 +21,12 @@
 
 namespace visa::proto_convert {
 
-// INVALID_ARGUMENT "<field>: unknown value N (0 = AUDIT_VIEW_FULL, 1 = AUDIT_VIEW_TRAINING)"
+// INVALID_ARGUMENT "<field>: unknown value N (0 = AUDIT_VIEW_UNSPECIFIED, the full view; ...)"
 // for a value this build does not know.
 Status CheckView(int view, const std::string& field);
 
-// `full` as `view` shows it (a copy of `full` for AUDIT_VIEW_FULL). `view` must be known.
+// `full` as `view` shows it (a copy of `full` for AUDIT_VIEW_FULL and AUDIT_VIEW_UNSPECIFIED).
+// `view` must be known.
 v1::AuditRecord InView(const v1::AuditRecord& full, v1::AuditView view);
 
 }  // namespace visa::proto_convert

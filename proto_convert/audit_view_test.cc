@@ -85,9 +85,10 @@ TEST(AuditViewTest, TrainingIsAboutASixthOfTheBytes) {
 }
 
 TEST(AuditViewTest, UnknownViewsAreInvalidArgumentNamingTheField) {
+  EXPECT_TRUE(CheckView(v1::AUDIT_VIEW_UNSPECIFIED, "view").ok());
   EXPECT_TRUE(CheckView(v1::AUDIT_VIEW_FULL, "view").ok());
   EXPECT_TRUE(CheckView(v1::AUDIT_VIEW_TRAINING, "view").ok());
-  for (int bad : {2, 7, -1}) {
+  for (int bad : {3, 7, -1}) {
     Status s = CheckView(bad, "view");
     EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
     EXPECT_NE(s.message().find("view: unknown value " + std::to_string(bad)), std::string::npos)

@@ -14,6 +14,36 @@ void BoxToProto(const Box2D& b, v1::Box2D* out) {
 
 Box2D BoxFromProto(const v1::Box2D& b) { return Box2D{b.x0(), b.y0(), b.x1(), b.y1()}; }
 
+// The fields of v1::Attributes in the order of core/taxonomy.h's Attribute.
+struct AttributeField {
+  const char* name;
+  bool (v1::Attributes::*has)() const;
+  bool (v1::Attributes::*get)() const;
+  void (v1::Attributes::*set)(bool);
+};
+constexpr AttributeField kAttributeFields[kNumAttributes] = {
+    {"vehicle_like", &v1::Attributes::has_vehicle_like, &v1::Attributes::vehicle_like,
+     &v1::Attributes::set_vehicle_like},
+    {"large_vehicle", &v1::Attributes::has_large_vehicle, &v1::Attributes::large_vehicle,
+     &v1::Attributes::set_large_vehicle},
+    {"long_body", &v1::Attributes::has_long_body, &v1::Attributes::long_body,
+     &v1::Attributes::set_long_body},
+    {"box_shaped_object", &v1::Attributes::has_box_shaped_object,
+     &v1::Attributes::box_shaped_object, &v1::Attributes::set_box_shaped_object},
+    {"two_wheeler", &v1::Attributes::has_two_wheeler, &v1::Attributes::two_wheeler,
+     &v1::Attributes::set_two_wheeler},
+    {"vulnerable_road_user", &v1::Attributes::has_vulnerable_road_user,
+     &v1::Attributes::vulnerable_road_user, &v1::Attributes::set_vulnerable_road_user},
+    {"traffic_control_object", &v1::Attributes::has_traffic_control_object,
+     &v1::Attributes::traffic_control_object, &v1::Attributes::set_traffic_control_object},
+    {"construction_like_object", &v1::Attributes::has_construction_like_object,
+     &v1::Attributes::construction_like_object, &v1::Attributes::set_construction_like_object},
+    {"static_obstacle", &v1::Attributes::has_static_obstacle, &v1::Attributes::static_obstacle,
+     &v1::Attributes::set_static_obstacle},
+    {"thin_vertical_object", &v1::Attributes::has_thin_vertical_object,
+     &v1::Attributes::thin_vertical_object, &v1::Attributes::set_thin_vertical_object},
+};
+
 Status BadEnum(const std::string& field, int value) {
   return Status::InvalidArgument(field + ": unknown value " + std::to_string(value));
 }
@@ -142,8 +172,8 @@ void ToProto(const CanonicalAudit& in, v1::CanonicalAudit* out) {
   }
   if (in.subtype) out->set_subtype(*in.subtype);
   if (in.attributes) {
-    v1::AttributeVector* v = out->mutable_attributes();
-    for (bool b : *in.attributes) v->add_values(b);
+    v1::Attributes* v = out->mutable_attributes();
+    for (int i = 0; i < kNumAttributes; ++i) (v->*kAttributeFields[i].set)((*in.attributes)[i]);
   }
   if (in.motion_likelihood) out->set_motion_likelihood(*in.motion_likelihood);
   if (in.visibility) out->set_visibility(ToProto(*in.visibility));
@@ -177,13 +207,17 @@ StatusOr<CanonicalAudit> FromProto(const v1::CanonicalAudit& in) {
   }
   if (in.has_subtype()) a.subtype = in.subtype();
   if (in.has_attributes()) {
-    const auto& values = in.attributes().values();
-    if (values.size() != kNumAttributes) {
-      return Status::InvalidArgument("audit.attributes: " + std::to_string(values.size()) +
-                                     " values, expected " + std::to_string(kNumAttributes));
-    }
+    const v1::Attributes& v = in.attributes();
     std::array<bool, kNumAttributes> u{};
-    for (int i = 0; i < kNumAttributes; ++i) u[i] = values[i];
+    for (int i = 0; i < kNumAttributes; ++i) {
+      const AttributeField& f = kAttributeFields[i];
+      if (!(v.*f.has)()) {
+        return Status::InvalidArgument(std::string("audit.attributes.") + f.name +
+                                       ": absent; give all " + std::to_string(kNumAttributes) +
+                                       " attributes, or leave audit.attributes unset");
+      }
+      u[i] = (v.*f.get)();
+    }
     a.attributes = u;
   }
   if (in.has_motion_likelihood()) a.motion_likelihood = in.motion_likelihood();

@@ -5,8 +5,8 @@
 //   StatusOr<AuditRecord> back = FromProto(pb);  // == record
 //
 // ToProto writes every field; a field of the canonical audit that is std::nullopt is left
-// absent. FromProto checks what the wire format cannot: enum values in range, exactly 10
-// attributes, at most 3 confusions; errors are INVALID_ARGUMENT naming the field
+// absent. FromProto checks what the wire format cannot: enum values in range, all 10
+// attributes present (or none), at most 3 confusions; errors are INVALID_ARGUMENT naming the field
 // ("crop.annotation_class: unknown value 42"). A round trip ToProto -> FromProto is lossless.
 //
 // Thread safety: pure functions.

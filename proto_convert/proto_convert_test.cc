@@ -147,14 +147,14 @@ TEST(ProtoConvertTest, BadWireValuesAreInvalidArgumentNamingTheField) {
        "audit.object_class"},
       {"nine attributes",
        [](v1::AuditRecord* p) {
-         p->mutable_audit()->mutable_attributes()->mutable_values()->RemoveLast();
+         p->mutable_audit()->mutable_attributes()->clear_thin_vertical_object();
        },
        "audit.attributes"},
       {"four confusions",
        [](v1::AuditRecord* p) {
          auto* l = p->mutable_audit()->mutable_confusions();
-         l->add_confusions()->set_object_class(v1::CAR);
-         l->add_confusions()->set_object_class(v1::BARRIER);
+         l->add_confusions()->set_object_class(v1::OBJECT_CLASS_CAR);
+         l->add_confusions()->set_object_class(v1::OBJECT_CLASS_BARRIER);
        },
        "audit.confusions"},
       {"confusion class unspecified",
@@ -179,6 +179,31 @@ TEST(ProtoConvertTest, BadWireValuesAreInvalidArgumentNamingTheField) {
     ASSERT_FALSE(r.ok()) << c.name;
     EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument) << c.name;
     EXPECT_EQ(r.status().message().rfind(c.field, 0), 0u) << c.name << ": " << r.status().message();
+  }
+}
+
+// Each attribute travels in the field of its name: the one set in the core record (by its
+// taxonomy index) is the one set on the wire, for every one of the ten.
+TEST(ProtoConvertTest, EachAttributeTravelsInTheFieldOfItsName) {
+  const google::protobuf::Descriptor* d = v1::Attributes::descriptor();
+  ASSERT_EQ(d->field_count(), kNumAttributes);
+  for (int i = 0; i < kNumAttributes; ++i) {
+    AuditRecord r = FullRecord();
+    std::array<bool, kNumAttributes> only{};
+    only[i] = true;
+    r.audit.attributes = only;
+    v1::AuditRecord pb;
+    ToProto(r, &pb);
+    const v1::Attributes& a = pb.audit().attributes();
+    for (int j = 0; j < kNumAttributes; ++j) {
+      const google::protobuf::FieldDescriptor* f = d->field(j);
+      EXPECT_TRUE(a.GetReflection()->HasField(a, f)) << f->name();
+      EXPECT_EQ(a.GetReflection()->GetBool(a, f), i == j) << i << " " << f->name();
+    }
+    EXPECT_EQ(d->field(i)->name(), AttributeKey(static_cast<Attribute>(i)));
+    StatusOr<AuditRecord> back = FromProto(pb);
+    ASSERT_TRUE(back.ok()) << back.status().message();
+    EXPECT_EQ(back->audit.attributes, only);
   }
 }
 

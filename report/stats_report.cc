@@ -70,7 +70,7 @@ storage::AgreementCell CellFromProto(const v1::AgreementCell& c) {
   return a;
 }
 
-storage::BankStats StatsFromProto(const v1::Stats& p) {
+storage::BankStats StatsFromProto(const v1::GetStatsResponse& p) {
   storage::BankStats s;
   s.pending = p.pending();
   s.leased = p.leased();

@@ -43,7 +43,7 @@ GenerationCost CostFromRuns(const std::vector<storage::RunInfo>& runs);
 
 // The server's GetStats answer as BankStats (means are kept; the sums behind them are rebuilt
 // from mean x count, so every figure prints the same).
-storage::BankStats StatsFromProto(const v1::Stats& p);
+storage::BankStats StatsFromProto(const v1::GetStatsResponse& p);
 
 // `with_cost` false: the generation-cost section is left out (not known over --server).
 std::string FormatStatsReport(const StatsReport& r, bool with_cost = true);

@@ -26,7 +26,7 @@ visa_library(NAME visa_server ALIAS server SOURCES
          gRPC::grpc++
   PRIVATE gRPC::grpc++_reflection CURL::libcurl OpenCV::imgcodecs tomlplusplus::tomlplusplus
           JPEG::JPEG PNG::PNG)
-# version_info.cc: the project version and the commit, for `visa version` and Meta/GetVersion.
+# version_info.cc: the project version and the commit, for `visa version` and MetaService/GetVersion.
 target_compile_definitions(visa_server PRIVATE VISA_VERSION="${PROJECT_VERSION}")
 target_include_directories(visa_server PRIVATE ${VISA_GEN_DIR})
 add_dependencies(visa_server visa_git_revision)

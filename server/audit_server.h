@@ -1,5 +1,5 @@
 // The gRPC server of `visa serve`: only the ServerBuilder wiring. It serves
-// visa.v1.AuditService, visa.v1.Meta (GetVersion), grpc.health.v1.Health and (unless turned
+// visa.v1.AuditService, visa.v1.MetaService (GetVersion), grpc.health.v1.Health and (unless turned
 // off) server reflection, on the configured address (loopback by default; port 0 picks a free
 // one), with TLS when a certificate and key are given and mutual TLS when a client CA is given
 // too, and with an explicit maximum message size both ways.

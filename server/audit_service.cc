@@ -5,11 +5,11 @@
 #include <mutex>
 
 #include "proto_convert/audit_view.h"
+#include "proto_convert/proto_convert.h"
 #include "server/crop_intake.h"
 #include "server/grpc_edge.h"
 #include "server/grpc_handoff.h"
 #include "server/log.h"
-#include "proto_convert/proto_convert.h"
 
 namespace visa::server {
 namespace {
@@ -125,7 +125,7 @@ void CellToProto(const storage::AgreementCell& c, v1::AgreementCell* out) {
   out->set_mean_reliability(c.mean_reliability());
 }
 
-void StatsToProto(const storage::BankStats& s, v1::Stats* out) {
+void StatsToProto(const storage::BankStats& s, v1::GetStatsResponse* out) {
   out->set_pending(s.pending);
   out->set_leased(s.leased);
   out->set_done(s.done);
@@ -171,14 +171,16 @@ Role RequiredRole(std::string_view method) {
 }
 
 // ---- SubmitCrops: reads crops, checks each, enqueues them in batches. Raw: each message is
-// parsed here, so that one that is no visa.v1.Crop ends the stream with INVALID_ARGUMENT
-// (gRPC's own parse failure looks like the end of the stream).
+// parsed here, so that one that is no visa.v1.SubmitCropsRequest ends the stream with
+// INVALID_ARGUMENT (gRPC's own parse failure looks like the end of the stream).
 class SubmitReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
  public:
   SubmitReactor(AuditServiceImpl* service, CallbackServerContext* ctx, grpc::ByteBuffer* response)
       : service_(service), response_(response) {
     Status s = AuthorizeCall(*ctx, *service->tokens_, Role::kWriter);
     if (s.ok()) {
+      // Replacing a stored image discards its audit: an admin's call only (per crop).
+      may_replace_ = AuthorizeCall(*ctx, *service->tokens_, Role::kAdmin).ok();
       counted_ = true;
       const int64_t open = service->submit_streams_.fetch_add(1) + 1;
       if (open > service->limits_.max_submit_streams) {
@@ -202,13 +204,13 @@ class SubmitReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
     }
     int64_t index = summary_.received();
     summary_.set_received(index + 1);
-    if (!grpc::SerializationTraits<v1::Crop>::Deserialize(&message_, &crop_).ok()) {
+    if (!grpc::SerializationTraits<v1::SubmitCropsRequest>::Deserialize(&message_, &crop_).ok()) {
       Status flushed = Flush();
       FinishWith(!flushed.ok()
                      ? flushed
                      : Status::InvalidArgument(
                            "crops[" + std::to_string(index) +
-                           "]: not a visa.v1.Crop message; the stream ends here (" +
+                           "]: not a visa.v1.SubmitCropsRequest message; the stream ends here (" +
                            std::to_string(summary_.accepted()) + " crops before it were queued)"));
       return;
     }
@@ -233,8 +235,17 @@ class SubmitReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
     Status flushed;
     if (!rec.ok()) {
       Reject(index, crop_.record().audit_key(), rec.status().message());
+    } else if (crop_.replace() && !may_replace_) {
+      Reject(index, crop_.record().audit_key(),
+             "replace: needs the admin role (it discards the audit of the stored image); submit "
+             "it without replace, or with an admin token");
     } else {
-      if (batch_bytes_ + crop_.image().size() > cap) flushed = Flush();
+      // One Enqueue call takes one replace flag: a crop that asks otherwise starts a new batch.
+      if (batch_bytes_ + crop_.image().size() > cap ||
+          (!batch_.empty() && crop_.replace() != batch_replace_)) {
+        flushed = Flush();
+      }
+      batch_replace_ = crop_.replace();
       batch_bytes_ += crop_.image().size();
       batch_.push_back(storage::CropToEnqueue{std::move(*rec), std::move(*crop_.mutable_image())});
       batch_index_.push_back(index);
@@ -258,7 +269,7 @@ class SubmitReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
   void FinishWith(const Status& s) {
     if (s.ok()) {
       bool own = false;
-      if (!grpc::SerializationTraits<v1::SubmitSummary>::Serialize(summary_, response_, &own)
+      if (!grpc::SerializationTraits<v1::SubmitCropsResponse>::Serialize(summary_, response_, &own)
                .ok()) {
         HandOffToGrpc(this);
         Finish(grpc::Status(grpc::StatusCode::INTERNAL, "SubmitCrops: summary not serialized"));
@@ -281,22 +292,25 @@ class SubmitReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
   Status Flush() {
     if (batch_.empty()) return Status::Ok();
     StatusOr<std::vector<storage::EnqueueResult>> res =
-        service_->bank_->Enqueue(batch_, /*replace=*/false);
+        service_->bank_->Enqueue(batch_, batch_replace_);
     if (!res.ok()) return res.status().WithContext("enqueue");
     int64_t accepted = 0;
     for (size_t i = 0; i < res->size(); ++i) {
       const storage::EnqueueResult& r = (*res)[i];
       switch (r.outcome) {
         case storage::EnqueueOutcome::kAccepted:
+          ++accepted;
+          break;
         case storage::EnqueueOutcome::kReplaced:
           ++accepted;
+          summary_.set_replaced(summary_.replaced() + 1);
           break;
         case storage::EnqueueOutcome::kAlreadyKnown:
           summary_.set_already_known(summary_.already_known() + 1);
           break;
         case storage::EnqueueOutcome::kRejected:
           Reject(batch_index_[i], batch_[i].crop.audit_key,
-                 InStreamTerms(r.status.message(), i, batch_index_[i]));
+                 WithSubmitAdvice(r.status, InStreamTerms(r.status.message(), i, batch_index_[i])));
           break;
       }
     }
@@ -316,19 +330,31 @@ class SubmitReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
     return "crops[" + std::to_string(in_stream) + "]" + reason.substr(batch_name.size());
   }
 
+  // A key stored with another image (ALREADY_EXISTS): the bank's advice names its own API; say
+  // what a SubmitCrops caller does instead.
+  static std::string WithSubmitAdvice(const Status& status, std::string reason) {
+    if (status.code() != StatusCode::kAlreadyExists) return reason;
+    const size_t advice = reason.rfind(" (");
+    if (advice != std::string::npos) reason.resize(advice);
+    return reason +
+           " (submit it again with replace set, with an admin token, to audit the new image)";
+  }
+
   AuditServiceImpl* const service_;
   grpc::ByteBuffer* const response_;
-  bool counted_ = false;  // counted in service_->submit_streams_
-  v1::SubmitSummary summary_;
+  bool counted_ = false;        // counted in service_->submit_streams_
+  bool may_replace_ = false;    // the caller is an admin
+  bool batch_replace_ = false;  // the replace flag of every crop in batch_
+  v1::SubmitCropsResponse summary_;
   grpc::ByteBuffer message_;
-  v1::Crop crop_;
+  v1::SubmitCropsRequest crop_;
   std::vector<storage::CropToEnqueue> batch_;
   std::vector<int64_t> batch_index_;
   size_t batch_bytes_ = 0;
 };
 
 // ---- ListAudits: one bank page per streamed message.
-class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
+class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsResponse> {
  public:
   ListReactor(AuditServiceImpl* service, CallbackServerContext* ctx, storage::ListFilter filter,
               std::string token, int page_size, int64_t limit, v1::AuditView view)
@@ -383,7 +409,7 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
     for (AuditRecord& r : page->records) {
       v1::AuditRecord* out = page_.add_records();
       proto_convert::ToProto(std::move(r), out);
-      if (view_ != v1::AUDIT_VIEW_FULL) *out = proto_convert::InView(*out, view_);
+      if (view_ == v1::AUDIT_VIEW_TRAINING) *out = proto_convert::InView(*out, view_);
     }
     token_ = page->next_page_token;
     if (remaining_ > 0) {
@@ -410,9 +436,9 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsPage> {
   const int page_size_;
   int64_t remaining_;  // guarded by mu_; 0 = no limit
   const v1::AuditView view_;
-  v1::ListAuditsPage page_;  // guarded by mu_
-  bool last_ = false;        // guarded by mu_
-  bool finished_ = false;    // guarded by mu_
+  v1::ListAuditsResponse page_;  // guarded by mu_
+  bool last_ = false;            // guarded by mu_
+  bool finished_ = false;        // guarded by mu_
 };
 
 AuditServiceImpl::AuditServiceImpl(storage::Bank* bank, const TokenTable* tokens, Limits limits,
@@ -452,35 +478,37 @@ grpc::ServerReadReactor<grpc::ByteBuffer>* AuditServiceImpl::SubmitCrops(
 
 grpc::ServerUnaryReactor* AuditServiceImpl::GetProgress(CallbackServerContext* ctx,
                                                         const v1::GetProgressRequest*,
-                                                        v1::Progress* resp) {
+                                                        v1::GetProgressResponse* resp) {
   VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "GetProgress"));
-  return Done(ctx, FillProgress(resp));
+  return Done(ctx, FillProgress(resp->mutable_progress()));
 }
 
-grpc::ServerWriteReactor<v1::Progress>* AuditServiceImpl::WatchProgress(
+grpc::ServerWriteReactor<v1::WatchProgressResponse>* AuditServiceImpl::WatchProgress(
     CallbackServerContext* ctx, const v1::WatchProgressRequest* req) {
   Status s = AuthorizeCall(*ctx, *tokens_, Role::kReader);
   if (s.ok() && req->interval_ms() != 0 && req->interval_ms() < 100) {
     s = Status::InvalidArgument("interval_ms: at least 100 (or 0 for 1000)");
   }
-  if (!s.ok()) return new FinishedWriter<v1::Progress>(s);
+  if (!s.ok()) return new FinishedWriter<v1::WatchProgressResponse>(s);
   auto interval = std::chrono::milliseconds(req->interval_ms() == 0 ? 1000 : req->interval_ms());
-  return new WatchWriter<v1::Progress>(&ticker_, interval, [this](v1::Progress* p, bool* send) {
-    *send = true;
-    return FillProgress(p);
-  });
+  return new WatchWriter<v1::WatchProgressResponse>(
+      &ticker_, interval, [this](v1::WatchProgressResponse* p, bool* send) {
+        *send = true;
+        return FillProgress(p->mutable_progress());
+      });
 }
 
 grpc::ServerUnaryReactor* AuditServiceImpl::GetAudit(CallbackServerContext* ctx,
                                                      const v1::GetAuditRequest* req,
-                                                     v1::AuditRecord* resp) {
+                                                     v1::GetAuditResponse* resp) {
   VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "GetAudit"));
   VISA_RETURN_IF_ERROR_TO(ctx, ValidateAuditKey(req->audit_key(), "audit_key"));
   VISA_RETURN_IF_ERROR_TO(ctx, proto_convert::CheckView(req->view(), "view"));
   StatusOr<AuditRecord> r = bank_->GetAudit(req->audit_key());
   if (!r.ok()) return Done(ctx, r.status());
-  proto_convert::ToProto(std::move(*r), resp);
-  if (req->view() != v1::AUDIT_VIEW_FULL) *resp = proto_convert::InView(*resp, req->view());
+  v1::AuditRecord* out = resp->mutable_record();
+  proto_convert::ToProto(std::move(*r), out);
+  if (req->view() == v1::AUDIT_VIEW_TRAINING) *out = proto_convert::InView(*out, req->view());
   return Done(ctx, Status::Ok());
 }
 
@@ -522,9 +550,9 @@ grpc::ServerUnaryReactor* AuditServiceImpl::BatchGetAudits(CallbackServerContext
   return Done(ctx, Status::Ok());
 }
 
-grpc::ServerWriteReactor<v1::ListAuditsPage>* AuditServiceImpl::ListAudits(
+grpc::ServerWriteReactor<v1::ListAuditsResponse>* AuditServiceImpl::ListAudits(
     CallbackServerContext* ctx, const v1::ListAuditsRequest* req) {
-  auto fail = [](const Status& s) { return new FinishedWriter<v1::ListAuditsPage>(s); };
+  auto fail = [](const Status& s) { return new FinishedWriter<v1::ListAuditsResponse>(s); };
   if (Status s = AuthorizeCall(*ctx, *tokens_, Role::kReader); !s.ok()) return fail(s);
   if (req->page_size() < 0 || req->page_size() > limits_.max_page_size) {
     return fail(
@@ -565,7 +593,8 @@ grpc::ServerWriteReactor<v1::ListAuditsPage>* AuditServiceImpl::ListAudits(
 }
 
 grpc::ServerUnaryReactor* AuditServiceImpl::GetStats(CallbackServerContext* ctx,
-                                                     const v1::GetStatsRequest*, v1::Stats* resp) {
+                                                     const v1::GetStatsRequest*,
+                                                     v1::GetStatsResponse* resp) {
   VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "GetStats"));
   StatusOr<storage::BankStats> s = bank_->Stats();
   if (!s.ok()) return Done(ctx, s.status());
@@ -574,7 +603,8 @@ grpc::ServerUnaryReactor* AuditServiceImpl::GetStats(CallbackServerContext* ctx,
 }
 
 grpc::ServerUnaryReactor* AuditServiceImpl::Pause(CallbackServerContext* ctx,
-                                                  const v1::PauseRequest*, v1::AdminReply* resp) {
+                                                  const v1::PauseRequest*,
+                                                  v1::PauseResponse* resp) {
   VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "Pause"));
   if (work_ == nullptr) {
     return Done(ctx, Status::FailedPrecondition("Pause: this server runs no workers"));
@@ -586,7 +616,8 @@ grpc::ServerUnaryReactor* AuditServiceImpl::Pause(CallbackServerContext* ctx,
 }
 
 grpc::ServerUnaryReactor* AuditServiceImpl::Resume(CallbackServerContext* ctx,
-                                                   const v1::ResumeRequest*, v1::AdminReply* resp) {
+                                                   const v1::ResumeRequest*,
+                                                   v1::ResumeResponse* resp) {
   VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "Resume"));
   if (work_ == nullptr) {
     return Done(ctx, Status::FailedPrecondition("Resume: this server runs no workers"));
@@ -599,7 +630,7 @@ grpc::ServerUnaryReactor* AuditServiceImpl::Resume(CallbackServerContext* ctx,
 
 grpc::ServerUnaryReactor* AuditServiceImpl::RetryFailed(CallbackServerContext* ctx,
                                                         const v1::RetryFailedRequest*,
-                                                        v1::RetryFailedReply* resp) {
+                                                        v1::RetryFailedResponse* resp) {
   VISA_RETURN_IF_ERROR_TO(ctx, Admit(*ctx, *tokens_, "RetryFailed"));
   StatusOr<int64_t> n = bank_->RetryFailed();
   if (!n.ok()) return Done(ctx, n.status());

@@ -74,26 +74,27 @@ class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_Su
                                                          grpc::ByteBuffer* summary) override;
   grpc::ServerUnaryReactor* GetProgress(grpc::CallbackServerContext* ctx,
                                         const v1::GetProgressRequest* req,
-                                        v1::Progress* resp) override;
-  grpc::ServerWriteReactor<v1::Progress>* WatchProgress(
+                                        v1::GetProgressResponse* resp) override;
+  grpc::ServerWriteReactor<v1::WatchProgressResponse>* WatchProgress(
       grpc::CallbackServerContext* ctx, const v1::WatchProgressRequest* req) override;
   grpc::ServerUnaryReactor* GetAudit(grpc::CallbackServerContext* ctx,
                                      const v1::GetAuditRequest* req,
-                                     v1::AuditRecord* resp) override;
+                                     v1::GetAuditResponse* resp) override;
   grpc::ServerUnaryReactor* BatchGetAudits(grpc::CallbackServerContext* ctx,
                                            const grpc::ByteBuffer* request,
                                            grpc::ByteBuffer* response) override;
-  grpc::ServerWriteReactor<v1::ListAuditsPage>* ListAudits(
+  grpc::ServerWriteReactor<v1::ListAuditsResponse>* ListAudits(
       grpc::CallbackServerContext* ctx, const v1::ListAuditsRequest* req) override;
   grpc::ServerUnaryReactor* GetStats(grpc::CallbackServerContext* ctx,
-                                     const v1::GetStatsRequest* req, v1::Stats* resp) override;
+                                     const v1::GetStatsRequest* req,
+                                     v1::GetStatsResponse* resp) override;
   grpc::ServerUnaryReactor* Pause(grpc::CallbackServerContext* ctx, const v1::PauseRequest* req,
-                                  v1::AdminReply* resp) override;
+                                  v1::PauseResponse* resp) override;
   grpc::ServerUnaryReactor* Resume(grpc::CallbackServerContext* ctx, const v1::ResumeRequest* req,
-                                   v1::AdminReply* resp) override;
+                                   v1::ResumeResponse* resp) override;
   grpc::ServerUnaryReactor* RetryFailed(grpc::CallbackServerContext* ctx,
                                         const v1::RetryFailedRequest* req,
-                                        v1::RetryFailedReply* resp) override;
+                                        v1::RetryFailedResponse* resp) override;
 
  private:
   friend class SubmitReactor;

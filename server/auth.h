@@ -1,7 +1,7 @@
 // Bearer-token authorization with three roles. Every RPC of the audit service names the role it
 // needs; a caller's token must be known and its role at least that one:
 //   reader  GetAudit, BatchGetAudits, ListAudits, GetStats, GetProgress, WatchProgress,
-//           Meta.GetVersion
+//           MetaService.GetVersion
 //   writer  reader + SubmitCrops
 //   admin   writer + Pause, Resume, RetryFailed
 // (grpc.health.v1 Check and Watch need no token: server/audit_service.h.)

@@ -6,7 +6,7 @@
 
 namespace visa::server {
 
-StatusOr<CropRecord> CheckSubmittedCrop(const v1::Crop& crop, const Limits& limits) {
+StatusOr<CropRecord> CheckSubmittedCrop(const v1::SubmitCropsRequest& crop, const Limits& limits) {
   if (!crop.has_record()) return Status::InvalidArgument("record: missing");
   const v1::CropRecord& r = crop.record();
   VISA_RETURN_IF_ERROR(ValidateAuditKey(r.audit_key(), "record.audit_key"));

@@ -19,7 +19,7 @@
 
 namespace visa::server {
 
-StatusOr<CropRecord> CheckSubmittedCrop(const v1::Crop& crop, const Limits& limits);
+StatusOr<CropRecord> CheckSubmittedCrop(const v1::SubmitCropsRequest& crop, const Limits& limits);
 
 }  // namespace visa::server
 

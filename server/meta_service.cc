@@ -10,10 +10,10 @@ MetaServiceImpl::MetaServiceImpl(const TokenTable* tokens)
 
 grpc::ServerUnaryReactor* MetaServiceImpl::GetVersion(grpc::CallbackServerContext* ctx,
                                                       const v1::GetVersionRequest* /*req*/,
-                                                      v1::VersionInfo* resp) {
+                                                      v1::GetVersionResponse* resp) {
   grpc::ServerUnaryReactor* r = ctx->DefaultReactor();
   Status s = AdmitCall(*ctx, *tokens_, Role::kReader, "GetVersion");
-  if (s.ok()) *resp = version_;
+  if (s.ok()) *resp->mutable_version_info() = version_;
   r->Finish(ToGrpcStatus(s));
   return r;
 }

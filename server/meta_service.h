@@ -1,5 +1,5 @@
-// The visa.v1.Meta handler (proto/visa/v1/version.proto): GetVersion returns what the serving
-// binary is made of (server/version_info.h), so a client can tell which build it talks to.
+// The visa.v1.MetaService handler (proto/visa/v1/version.proto): GetVersion returns what the
+// serving binary is made of (server/version_info.h), so a client can tell which build it talks to.
 // A reader's token is enough; no token is UNAUTHENTICATED, as for every other RPC.
 //
 //   MetaServiceImpl meta(&tokens);
@@ -15,13 +15,13 @@
 
 namespace visa::server {
 
-class MetaServiceImpl final : public v1::Meta::CallbackService {
+class MetaServiceImpl final : public v1::MetaService::CallbackService {
  public:
   explicit MetaServiceImpl(const TokenTable* tokens);
 
   grpc::ServerUnaryReactor* GetVersion(grpc::CallbackServerContext* ctx,
                                        const v1::GetVersionRequest* req,
-                                       v1::VersionInfo* resp) override;
+                                       v1::GetVersionResponse* resp) override;
 
  private:
   const TokenTable* const tokens_;

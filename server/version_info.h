@@ -1,5 +1,5 @@
 // What this build is made of: the project version, the commit it was built from and the versions
-// of the libraries it links. `visa version` prints it; visa.v1.Meta/GetVersion returns it.
+// of the libraries it links. `visa version` prints it; visa.v1.MetaService/GetVersion returns it.
 //
 // Thread safety: safe from any thread (reads constants and the libraries' version calls).
 #ifndef VISA_SERVER_VERSION_INFO_H_

@@ -126,6 +126,18 @@ target_compile_definitions(service_query_e2e_test PRIVATE
                            VISA_SERVICE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(service_query_e2e_test visa)
 
+# SubmitCrops' replace: the rejection's advice, the admin role, a mixed stream.
+visa_test(NAME submit_replace_e2e_test SOURCES submit_replace_e2e_test.cc
+          LIBS visa_service_harness LABELS e2e server)
+add_dependencies(submit_replace_e2e_test visa)
+
+# The `buf curl` commands of docs/service.md, run as written against a real `visa serve`.
+visa_test(NAME buf_curl_e2e_test SOURCES buf_curl_e2e_test.cc
+          LIBS visa_service_harness LABELS e2e server)
+target_compile_definitions(buf_curl_e2e_test PRIVATE
+                           VISA_SERVICE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(buf_curl_e2e_test visa)
+
 
 visa_test(NAME service_pipeline_e2e_test SOURCES service_pipeline_e2e_test.cc
           LIBS visa_service_harness LABELS e2e server TIMEOUT 300)

@@ -24,9 +24,9 @@
 
 #include "core/record_json.h"
 #include "core/shard.h"
+#include "sim/painted_crop.h"
 #include "tests/service_harness.h"
 #include "tests/tooling/hostile_images.h"
-#include "sim/painted_crop.h"
 #include "tests/tooling/sim_process.h"
 
 namespace visa::testing {
@@ -96,7 +96,7 @@ TEST(IntakeE2eTest, ReadersKeepAnsweringWhileScanBombsArrive) {
     auto sub = w->StartSubmit(std::chrono::seconds(30));
     for (const CropRecord& c : crops)
       ASSERT_TRUE(sub->Write(c, ReadFile(dir + "/" + c.image_path)));
-    StatusOr<v1::SubmitSummary> sum = sub->Finish();
+    StatusOr<v1::SubmitCropsResponse> sum = sub->Finish();
     ASSERT_TRUE(sum.ok()) << sum.status().ToString();
     ASSERT_EQ(sum->accepted(), 20);
   }
@@ -127,7 +127,7 @@ TEST(IntakeE2eTest, ReadersKeepAnsweringWhileScanBombsArrive) {
       auto sub = w->StartSubmit(std::chrono::seconds(120));
       sub->Write(Renamed(crops[0], "bomb-empty-" + std::to_string(b)), empty_scans);
       sub->Write(Renamed(crops[0], "bomb-many-" + std::to_string(b)), many_scans);
-      StatusOr<v1::SubmitSummary> sum = sub->Finish();
+      StatusOr<v1::SubmitCropsResponse> sum = sub->Finish();
       if (!sum.ok()) return;
       accepted[b] = sum->accepted();
       for (int k = 0; k < sum->rejections_size() && k < 2; ++k) {
@@ -209,7 +209,7 @@ TEST(IntakeE2eTest, JpegsWhoseDataDoesNotCoverTheHeaderAreRefusedAndNeverReachTh
     ASSERT_TRUE(sub->Write(c, ReadFile(dir + "/" + c.image_path)));
   }
   for (const Bad& b : bad) ASSERT_TRUE(sub->Write(Renamed(crops[0], b.key), b.image));
-  StatusOr<v1::SubmitSummary> sum = sub->Finish();
+  StatusOr<v1::SubmitCropsResponse> sum = sub->Finish();
   ASSERT_TRUE(sum.ok()) << sum.status().ToString();
   EXPECT_EQ(sum->accepted(), 3);
   ASSERT_EQ(sum->rejections_size(), static_cast<int>(std::size(bad)));

@@ -109,7 +109,7 @@ grpc::StatusCode Probe(client::ClientOptions o, const ServerProcess& s, std::str
   }
   grpc::ClientContext ctx;
   (*c)->PrepareContext(&ctx, std::chrono::seconds(5));
-  v1::Progress p;
+  v1::GetProgressResponse p;
   grpc::Status st = (*c)->stub()->GetProgress(&ctx, v1::GetProgressRequest(), &p);
   *msg = st.error_message();
   return st.error_code();
@@ -213,7 +213,7 @@ TEST_F(SecurityTest, OversizeAndUndecodableInputIsRefusedNamingTheLimit) {
     c.crop_width = c.crop_height = 0;
     ASSERT_TRUE(sub->Write(c, b.image)) << b.name;
   }
-  StatusOr<v1::SubmitSummary> sum = sub->Finish();
+  StatusOr<v1::SubmitCropsResponse> sum = sub->Finish();
   ASSERT_TRUE(sum.ok()) << sum.status().ToString();
   ASSERT_EQ(sum->rejections_size(), static_cast<int>(std::size(bad)));
   for (int k = 0; k < sum->rejections_size(); ++k) {
@@ -230,7 +230,7 @@ TEST_F(SecurityTest, OversizeAndUndecodableInputIsRefusedNamingTheLimit) {
   CropRecord c = crops[0];
   c.audit_key = "limit-message";
   big->Write(c, std::string(400000, 'x'));
-  StatusOr<v1::SubmitSummary> refused = big->Finish();
+  StatusOr<v1::SubmitCropsResponse> refused = big->Finish();
   EXPECT_EQ(refused.status().code(), StatusCode::kResourceExhausted) << refused.status().ToString();
   EXPECT_NE(refused.status().message().find("300000"), std::string::npos)
       << refused.status().ToString();
@@ -271,7 +271,7 @@ TEST_F(SecurityTest, OversizedAnswersAreCutAtTheLimitAndStoredBounded) {
   auto w = s.Client(TestRole::kWriter);
   auto sub = w->StartSubmit(std::chrono::seconds(30));
   for (const CropRecord& c : crops) ASSERT_TRUE(sub->Write(c, ReadFile(dir + "/" + c.image_path)));
-  StatusOr<v1::SubmitSummary> sum = sub->Finish();
+  StatusOr<v1::SubmitCropsResponse> sum = sub->Finish();
   ASSERT_TRUE(sum.ok()) << sum.status().ToString();
   ASSERT_EQ(sum->accepted(), kCrops);
   auto reader = s.Client(TestRole::kReader);
@@ -341,8 +341,8 @@ TEST_F(SecurityTest, SubmitStreamsAreCappedAndAnUnfinishedStreamHoldsBoundedMemo
   auto stub = v1::AuditService::NewStub(channel);
   struct Stream {
     std::unique_ptr<grpc::ClientContext> ctx = std::make_unique<grpc::ClientContext>();
-    v1::SubmitSummary sum;
-    std::unique_ptr<grpc::ClientWriter<v1::Crop>> w;
+    v1::SubmitCropsResponse sum;
+    std::unique_ptr<grpc::ClientWriter<v1::SubmitCropsRequest>> w;
   };
   const double rss_at_start = ProcessMemoryMib(s.child().pid(), "VmRSS");
   auto reader = s.Client(TestRole::kReader);
@@ -353,7 +353,7 @@ TEST_F(SecurityTest, SubmitStreamsAreCappedAndAnUnfinishedStreamHoldsBoundedMemo
     st.ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(120));
     st.w = stub->SubmitCrops(st.ctx.get(), &st.sum);
     for (int k = 0; k < per_stream; ++k) {
-      v1::Crop c;
+      v1::SubmitCropsRequest c;
       CropRecord r = base;
       r.audit_key = r.instance_token = "stream" + std::to_string(i) + "-crop" + std::to_string(k);
       proto_convert::ToProto(r, c.mutable_record());
@@ -403,7 +403,7 @@ TEST_F(SecurityTest, SubmitStreamsAreCappedAndAnUnfinishedStreamHoldsBoundedMemo
   CropRecord again = base;
   again.audit_key = again.instance_token = "after-the-streams";
   ASSERT_TRUE(w->Write(again, image));
-  StatusOr<v1::SubmitSummary> sum = w->Finish();
+  StatusOr<v1::SubmitCropsResponse> sum = w->Finish();
   ASSERT_TRUE(sum.ok()) << sum.status().ToString();
   EXPECT_EQ(sum->accepted(), 1);
   fs::remove_all(dir);

@@ -123,10 +123,10 @@ def main():
             .values_by_number[h.status].name
 
         GReq = message_class(pool, "visa.v1.GetAuditRequest")
-        Rec = message_class(pool, "visa.v1.AuditRecord")
-        rec = unary(channel, "/visa.v1.AuditService/GetAudit", GReq, Rec,
-                    GReq(audit_key=key), token)
-        cls = Rec.DESCRIPTOR.fields_by_name["audit"].message_type \
+        Resp = message_class(pool, "visa.v1.GetAuditResponse")
+        rec = unary(channel, "/visa.v1.AuditService/GetAudit", GReq, Resp,
+                    GReq(audit_key=key), token).record
+        cls = rec.DESCRIPTOR.fields_by_name["audit"].message_type \
             .fields_by_name["object_class"].enum_type
         out["audit"] = {
             "audit_key": rec.crop.audit_key,
@@ -138,7 +138,7 @@ def main():
             .values_by_number[rec.status].name,
         }
         try:
-            unary(channel, "/visa.v1.AuditService/GetAudit", GReq, Rec, GReq(audit_key=key), "")
+            unary(channel, "/visa.v1.AuditService/GetAudit", GReq, Resp, GReq(audit_key=key), "")
             out["no_token"] = "OK"
         except grpc.RpcError as e:
             out["no_token"] = e.code().name

@@ -81,16 +81,17 @@ TEST_F(ServiceQueryTest, GetAuditReturnsTheStoredRecordExactly) {
   EXPECT_EQ(missing.status().code(), StatusCode::kNotFound);
 }
 
-// Meta/GetVersion names the build serving: the same text `visa version` of that binary prints,
-// with a real revision and real library versions (this tree is a git checkout).
+// MetaService/GetVersion names the build serving: the same text `visa version` of that binary
+// prints, with a real revision and real library versions (this tree is a git checkout).
 TEST_F(ServiceQueryTest, GetVersionNamesTheServingBuild) {
   auto channel = grpc::CreateChannel(server_->address(), grpc::InsecureChannelCredentials());
-  auto meta = v1::Meta::NewStub(channel);
+  auto meta = v1::MetaService::NewStub(channel);
   grpc::ClientContext ctx;
   ctx.AddMetadata("authorization", "Bearer " + TokenOf(TestRole::kReader));
-  v1::VersionInfo v;
-  grpc::Status s = meta->GetVersion(&ctx, v1::GetVersionRequest(), &v);
+  v1::GetVersionResponse resp;
+  grpc::Status s = meta->GetVersion(&ctx, v1::GetVersionRequest(), &resp);
   ASSERT_TRUE(s.ok()) << s.error_message();
+  const v1::VersionInfo& v = resp.version_info();
   RunResult printed = RunProcess({VISA_BIN, "version"});
   ASSERT_EQ(printed.exit_code, 0) << printed.err;
   EXPECT_EQ(server::VersionText(v), printed.out);
@@ -257,17 +258,17 @@ TEST_F(ServiceQueryTest, ListAuditsPagesFiltersAndResumes) {
   f.set_scene_token("scene0");
   EXPECT_EQ(count(f), scene0);
   f.Clear();
-  f.set_status(v1::REPAIRED);
+  f.set_status(v1::AUDIT_STATUS_REPAIRED);
   EXPECT_EQ(count(f), repaired);
   f.Clear();
-  f.set_object_class(v1::CAR);
+  f.set_object_class(v1::OBJECT_CLASS_CAR);
   EXPECT_EQ(count(f), cars);
   ASSERT_GT(cars, 0);
 }
 
 TEST_F(ServiceQueryTest, StatsCountTheBank) {
   auto c = server_->Client(TestRole::kReader);
-  StatusOr<v1::Stats> s = c->GetStats();
+  StatusOr<v1::GetStatsResponse> s = c->GetStats();
   ASSERT_TRUE(s.ok()) << s.status().ToString();
   EXPECT_EQ(s->audited_instances(), kAudited);
   int repaired = 0;
@@ -290,17 +291,17 @@ TEST_F(ServiceQueryTest, SubmitQueuesOnceAndResubmittingChangesNothing) {
   };
   StatusOr<v1::Progress> before = w->GetProgress();
   ASSERT_TRUE(before.ok());
-  StatusOr<v1::SubmitSummary> first = submit(kAudited, kCrops);
+  StatusOr<v1::SubmitCropsResponse> first = submit(kAudited, kCrops);
   ASSERT_TRUE(first.ok()) << first.status().ToString();
   EXPECT_EQ(first->received(), kCrops - kAudited);
   EXPECT_EQ(first->accepted() + first->already_known(), kCrops - kAudited);
   EXPECT_EQ(first->rejected(), 0);
-  StatusOr<v1::SubmitSummary> again = submit(kAudited, kCrops);
+  StatusOr<v1::SubmitCropsResponse> again = submit(kAudited, kCrops);
   ASSERT_TRUE(again.ok());
   EXPECT_EQ(again->accepted(), 0);
   EXPECT_EQ(again->already_known(), kCrops - kAudited);
   // Audited crops are known too: nothing is queued again.
-  StatusOr<v1::SubmitSummary> done = submit(0, 5);
+  StatusOr<v1::SubmitCropsResponse> done = submit(0, 5);
   ASSERT_TRUE(done.ok());
   EXPECT_EQ(done->already_known(), 5);
   StatusOr<v1::Progress> p = w->GetProgress();
@@ -328,7 +329,7 @@ TEST_F(ServiceQueryTest, DeadlinesAreHonoured) {
   v1::WatchProgressRequest req;
   req.set_interval_ms(100);
   auto reader = c->stub()->WatchProgress(&ctx, req);
-  v1::Progress p;
+  v1::WatchProgressResponse p;
   int n = 0;
   auto start = std::chrono::steady_clock::now();
   while (reader->Read(&p)) ++n;
@@ -345,7 +346,7 @@ TEST_F(ServiceQueryTest, DeadlinesAreHonoured) {
 struct Stubs {
   v1::AuditService::Stub* audit;
   grpc::health::v1::Health::Stub* health;
-  v1::Meta::Stub* meta;
+  v1::MetaService::Stub* meta;
 };
 using Call = std::function<grpc::Status(const Stubs&, grpc::ClientContext*)>;
 
@@ -367,9 +368,9 @@ std::vector<RpcCase> RpcCases(const std::string& dir, const std::vector<CropReco
   return {
       {"SubmitCrops", TestRole::kWriter, grpc::StatusCode::OK,
        [crop, image](const Stubs& st, grpc::ClientContext* ctx) {
-         v1::SubmitSummary sum;
+         v1::SubmitCropsResponse sum;
          auto w = st.audit->SubmitCrops(ctx, &sum);
-         v1::Crop c;
+         v1::SubmitCropsRequest c;
          proto_convert::ToProto(crop, c.mutable_record());
          c.set_image(image);
          w->Write(c);
@@ -378,19 +379,19 @@ std::vector<RpcCase> RpcCases(const std::string& dir, const std::vector<CropReco
        }},
       {"GetProgress", TestRole::kReader, grpc::StatusCode::OK,
        [](const Stubs& st, grpc::ClientContext* ctx) {
-         v1::Progress p;
+         v1::GetProgressResponse p;
          return st.audit->GetProgress(ctx, v1::GetProgressRequest(), &p);
        }},
       {"WatchProgress", TestRole::kReader, grpc::StatusCode::DEADLINE_EXCEEDED,
        [finish_stream](const Stubs& st, grpc::ClientContext* ctx) {
-         v1::Progress p;
+         v1::WatchProgressResponse p;
          return finish_stream(st.audit->WatchProgress(ctx, v1::WatchProgressRequest()), &p);
        }},
       {"GetAudit", TestRole::kReader, grpc::StatusCode::OK,
        [key](const Stubs& st, grpc::ClientContext* ctx) {
          v1::GetAuditRequest r;
          r.set_audit_key(key);
-         v1::AuditRecord out;
+         v1::GetAuditResponse out;
          return st.audit->GetAudit(ctx, r, &out);
        }},
       {"BatchGetAudits", TestRole::kReader, grpc::StatusCode::OK,
@@ -404,7 +405,7 @@ std::vector<RpcCase> RpcCases(const std::string& dir, const std::vector<CropReco
        [](const Stubs& st, grpc::ClientContext* ctx) {
          v1::ListAuditsRequest r;
          r.set_limit(1);
-         v1::ListAuditsPage p;
+         v1::ListAuditsResponse p;
          auto reader = st.audit->ListAudits(ctx, r);
          while (reader->Read(&p)) {
          }
@@ -412,22 +413,22 @@ std::vector<RpcCase> RpcCases(const std::string& dir, const std::vector<CropReco
        }},
       {"GetStats", TestRole::kReader, grpc::StatusCode::OK,
        [](const Stubs& st, grpc::ClientContext* ctx) {
-         v1::Stats out;
+         v1::GetStatsResponse out;
          return st.audit->GetStats(ctx, v1::GetStatsRequest(), &out);
        }},
       {"Pause", TestRole::kAdmin, grpc::StatusCode::FAILED_PRECONDITION,  // no workers here
        [](const Stubs& st, grpc::ClientContext* ctx) {
-         v1::AdminReply out;
+         v1::PauseResponse out;
          return st.audit->Pause(ctx, v1::PauseRequest(), &out);
        }},
       {"Resume", TestRole::kAdmin, grpc::StatusCode::FAILED_PRECONDITION,
        [](const Stubs& st, grpc::ClientContext* ctx) {
-         v1::AdminReply out;
+         v1::ResumeResponse out;
          return st.audit->Resume(ctx, v1::ResumeRequest(), &out);
        }},
       {"RetryFailed", TestRole::kAdmin, grpc::StatusCode::OK,
        [](const Stubs& st, grpc::ClientContext* ctx) {
-         v1::RetryFailedReply out;
+         v1::RetryFailedResponse out;
          return st.audit->RetryFailed(ctx, v1::RetryFailedRequest(), &out);
        }},
       {"Health.Check", TestRole::kNone, grpc::StatusCode::OK,
@@ -440,9 +441,9 @@ std::vector<RpcCase> RpcCases(const std::string& dir, const std::vector<CropReco
          grpc::health::v1::HealthCheckResponse out;
          return finish_stream(st.health->Watch(ctx, grpc::health::v1::HealthCheckRequest()), &out);
        }},
-      {"Meta.GetVersion", TestRole::kReader, grpc::StatusCode::OK,
+      {"MetaService.GetVersion", TestRole::kReader, grpc::StatusCode::OK,
        [](const Stubs& st, grpc::ClientContext* ctx) {
-         v1::VersionInfo out;
+         v1::GetVersionResponse out;
          return st.meta->GetVersion(ctx, v1::GetVersionRequest(), &out);
        }},
   };
@@ -452,7 +453,7 @@ TEST_F(ServiceQueryTest, AuthMatrix) {
   auto channel = grpc::CreateChannel(server_->address(), grpc::InsecureChannelCredentials());
   auto stub = v1::AuditService::NewStub(channel);
   auto health = grpc::health::v1::Health::NewStub(channel);
-  auto meta = v1::Meta::NewStub(channel);
+  auto meta = v1::MetaService::NewStub(channel);
   const Stubs stubs{stub.get(), health.get(), meta.get()};
   int checked = 0;
   for (const RpcCase& rpc : RpcCases(*dir_, *crops_)) {
@@ -511,7 +512,7 @@ TEST_F(ServiceQueryTest, BadInputMatrix) {
       v1::GetAuditRequest r;
       r.set_audit_key(key);
       r.set_view(static_cast<v1::AuditView>(view));
-      v1::AuditRecord out;
+      v1::GetAuditResponse out;
       return stub->GetAudit(ctx, r, &out);
     };
   };
@@ -529,7 +530,7 @@ TEST_F(ServiceQueryTest, BadInputMatrix) {
       v1::ListAuditsRequest r;
       set(&r);
       auto reader = stub->ListAudits(ctx, r);
-      v1::ListAuditsPage p;
+      v1::ListAuditsResponse p;
       while (reader->Read(&p)) {
       }
       return reader->Finish();
@@ -546,7 +547,7 @@ TEST_F(ServiceQueryTest, BadInputMatrix) {
       {"GetAudit unknown key", get("unknown-key"), grpc::StatusCode::NOT_FOUND, ""},
       {"GetAudit unknown view", get("some-key", 5), grpc::StatusCode::INVALID_ARGUMENT,
        "view: unknown value 5"},
-      {"BatchGet unknown view", batch({"some-key"}, 2), grpc::StatusCode::INVALID_ARGUMENT,
+      {"BatchGet unknown view", batch({"some-key"}, 3), grpc::StatusCode::INVALID_ARGUMENT,
        "view: unknown value 2"},
       {"List unknown view", list([](auto* r) { r->set_view(static_cast<v1::AuditView>(-3)); }),
        grpc::StatusCode::INVALID_ARGUMENT, "view: unknown value -3"},
@@ -572,16 +573,16 @@ TEST_F(ServiceQueryTest, BadInputMatrix) {
          v1::WatchProgressRequest r;
          r.set_interval_ms(5);
          auto reader = stub->WatchProgress(ctx, r);
-         v1::Progress p;
+         v1::WatchProgressResponse p;
          reader->Read(&p);
          return reader->Finish();
        },
        grpc::StatusCode::INVALID_ARGUMENT, "interval_ms"},
       {"Submit a message over the maximum size",
        [stub, big_image](grpc::ClientContext* ctx) {
-         v1::SubmitSummary sum;
+         v1::SubmitCropsResponse sum;
          auto w = stub->SubmitCrops(ctx, &sum);
-         v1::Crop crop;
+         v1::SubmitCropsRequest crop;
          crop.mutable_record()->set_audit_key("big");
          crop.set_image(big_image);
          w->Write(crop);
@@ -653,7 +654,7 @@ TEST_F(ServiceQueryTest, SubmitRejectsBadCropsByReasonAndKeepsTheGoodOnes) {
   fresh.audit_key = "fresh-good-crop";
   fresh.instance_token = fresh.audit_key;
   ASSERT_TRUE(s->Write(fresh, good_image));
-  StatusOr<v1::SubmitSummary> sum = s->Finish();
+  StatusOr<v1::SubmitCropsResponse> sum = s->Finish();
   ASSERT_TRUE(sum.ok()) << sum.status().ToString();
   EXPECT_EQ(sum->rejected(), static_cast<int64_t>(std::size(bad)));
   EXPECT_EQ(sum->accepted() + sum->already_known(), 1);
@@ -733,7 +734,7 @@ TEST_F(ServiceQueryTest, ServeNamesTheBadOption) {
 // A SubmitCrops stream whose client sends raw bytes: the messages of `frames`, each either a
 // serialized Crop or bytes that are none. Returns the call's status and fills *sum on OK.
 grpc::Status SubmitRaw(const std::string& address, const std::vector<std::string>& frames,
-                       v1::SubmitSummary* sum) {
+                       v1::SubmitCropsResponse* sum) {
   auto channel = grpc::CreateChannel(address, grpc::InsecureChannelCredentials());
   grpc::ClientContext ctx;
   ctx.AddMetadata("authorization", "Bearer " + TokenOf(TestRole::kWriter));
@@ -751,13 +752,14 @@ grpc::Status SubmitRaw(const std::string& address, const std::vector<std::string
   w->WritesDone();
   grpc::Status st = w->Finish();
   if (st.ok()) {
-    EXPECT_TRUE(grpc::SerializationTraits<v1::SubmitSummary>::Deserialize(&response, sum).ok());
+    EXPECT_TRUE(
+        grpc::SerializationTraits<v1::SubmitCropsResponse>::Deserialize(&response, sum).ok());
   }
   return st;
 }
 
 std::string CropFrame(const CropRecord& r, const std::string& image) {
-  v1::Crop c;
+  v1::SubmitCropsRequest c;
   proto_convert::ToProto(r, c.mutable_record());
   c.set_image(image);
   return c.SerializeAsString();
@@ -774,21 +776,21 @@ TEST_F(ServiceQueryTest, SubmitEndsWithInvalidArgumentAtAMessageThatIsNoCrop) {
   const std::string image = ImageOf(*dir_, (*crops_)[kCrops - 2]);
   // Field 1 (record) holding bytes that are no CropRecord: a tag with field number 0.
   const std::string garbage("\x0a\x02\x07\x07", 4);
-  v1::Crop probe;
+  v1::SubmitCropsRequest probe;
   ASSERT_FALSE(probe.ParseFromString(garbage));
-  v1::SubmitSummary sum;
+  v1::SubmitCropsResponse sum;
   grpc::Status st = SubmitRaw(server_->address(),
                               {CropFrame(before, image), garbage, CropFrame(after, image)}, &sum);
   EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << st.error_message();
-  EXPECT_EQ(st.error_message().rfind("crops[1]: not a visa.v1.Crop message", 0), 0u)
+  EXPECT_EQ(st.error_message().rfind("crops[1]: not a visa.v1.SubmitCropsRequest message", 0), 0u)
       << st.error_message();
   EXPECT_NE(st.error_message().find("1 crops before it were queued"), std::string::npos)
       << st.error_message();
   // The crop before it is queued (submitting it again finds it known), the one after it is not.
-  v1::SubmitSummary again;
+  v1::SubmitCropsResponse again;
   ASSERT_TRUE(SubmitRaw(server_->address(), {CropFrame(before, image)}, &again).ok());
   EXPECT_EQ(again.already_known(), 1);
-  v1::SubmitSummary later;
+  v1::SubmitCropsResponse later;
   ASSERT_TRUE(SubmitRaw(server_->address(), {CropFrame(after, image)}, &later).ok());
   EXPECT_EQ(later.accepted(), 1) << "the crop after the garbage was queued";
 }
@@ -802,7 +804,7 @@ TEST_F(ServiceQueryTest, ARejectionInALaterBatchNamesItsPlaceInTheStream) {
   const std::string image_a = ImageOf(*dir_, a), image_b = ImageOf(*dir_, b);
   CropRecord conflict = a;
   conflict.audit_key = conflict.instance_token = "queued-with-another-image";
-  v1::SubmitSummary first;
+  v1::SubmitCropsResponse first;
   ASSERT_TRUE(SubmitRaw(server_->address(), {CropFrame(conflict, image_a)}, &first).ok());
   ASSERT_EQ(first.accepted(), 1);
   std::vector<std::string> frames;
@@ -814,7 +816,7 @@ TEST_F(ServiceQueryTest, ARejectionInALaterBatchNamesItsPlaceInTheStream) {
   CropRecord other = b;  // the same key with another image: the bank refuses it
   other.audit_key = other.instance_token = conflict.audit_key;
   frames.push_back(CropFrame(other, image_b));
-  v1::SubmitSummary sum;
+  v1::SubmitCropsResponse sum;
   grpc::Status st = SubmitRaw(server_->address(), frames, &sum);
   ASSERT_TRUE(st.ok()) << st.error_message();
   EXPECT_EQ(sum.accepted(), 66);
@@ -838,15 +840,16 @@ TEST_F(ServiceQueryTest, PythonClientFindsTheServiceByReflectionAndFetchesAnAudi
   std::vector<std::string> services = out["services"];
   EXPECT_EQ(services, (std::vector<std::string>{"grpc.health.v1.Health",
                                                 "grpc.reflection.v1alpha.ServerReflection",
-                                                "visa.v1.AuditService", "visa.v1.Meta"}));
+                                                "visa.v1.AuditService", "visa.v1.MetaService"}));
   EXPECT_EQ(out["health"], "SERVING");
   EXPECT_EQ(out["audit"]["audit_key"], a.key());
   EXPECT_EQ(out["audit"]["scene_token"], a.crop.scene_token);
-  std::string want_class(ObjectClassName(*a.audit.cls));
+  std::string want_class = "OBJECT_CLASS_" + std::string(ObjectClassName(*a.audit.cls));
   for (char& ch : want_class) ch = static_cast<char>(std::toupper(ch));
   EXPECT_EQ(out["audit"]["object_class"], want_class);
   EXPECT_DOUBLE_EQ(out["audit"]["confidence"].get<double>(), *a.audit.confidence);
-  EXPECT_EQ(out["audit"]["status"], a.status == AuditStatus::kValid ? "VALID" : "REPAIRED");
+  EXPECT_EQ(out["audit"]["status"],
+            a.status == AuditStatus::kValid ? "AUDIT_STATUS_VALID" : "AUDIT_STATUS_REPAIRED");
   EXPECT_EQ(out["no_token"], "UNAUTHENTICATED");
 }
 

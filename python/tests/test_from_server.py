@@ -250,9 +250,10 @@ def test_python_grpc_client_reads_the_same_audits(served):
         want = bank.get(keys[2])
         assert r.crop.audit_key == keys[2]
         assert r.raw_response == want["raw_response"]
-        assert to_dict(r)["status"].lower() == want["status"]
+        assert to_dict(r)["status"] == "AUDIT_STATUS_" + want["status"].upper()
         if want["audit"]["nuScenes_class"] is not None:
-            assert to_dict(r.audit)["object_class"].lower() == want["audit"]["nuScenes_class"]
+            assert (to_dict(r.audit)["object_class"] ==
+                    "OBJECT_CLASS_" + want["audit"]["nuScenes_class"].upper())
         assert r.audit.HasField("confidence") == (want["audit"]["class_confidence"] is not None)
         assert c.get_audit("no-such-instance") is None
         found, missing = c.batch_get_audits(["no-such-instance"] + keys[::-1])

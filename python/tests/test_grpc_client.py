@@ -12,14 +12,15 @@ from visa.client import Client, to_dict
 from visa.v1 import audit_service_pb2, audit_service_pb2_grpc, version_pb2, version_pb2_grpc
 
 
-class _Meta(version_pb2_grpc.MetaServicer):
+class _Meta(version_pb2_grpc.MetaServiceServicer):
     def GetVersion(self, request, context):
-        return version_pb2.VersionInfo(version="9.8.7", git_revision="abc123")
+        return version_pb2.GetVersionResponse(
+            version_info=version_pb2.VersionInfo(version="9.8.7", git_revision="abc123"))
 
 
 def test_version_over_loopback():
     server = grpc.server(futures.ThreadPoolExecutor(max_workers=1))
-    version_pb2_grpc.add_MetaServicer_to_server(_Meta(), server)
+    version_pb2_grpc.add_MetaServiceServicer_to_server(_Meta(), server)
     port = server.add_insecure_port("127.0.0.1:0")
     server.start()
     try:
@@ -51,8 +52,9 @@ class _Audits(audit_service_pb2_grpc.AuditServiceServicer):
         self.calls.append(([request.audit_key], self._auth(context)))
         if not request.audit_key.startswith("k"):
             context.abort(grpc.StatusCode.NOT_FOUND, f"no audit for {request.audit_key}")
-        return audit_service_pb2.AuditRecord(crop=audit_service_pb2.CropRecord(
-            audit_key=request.audit_key), raw_response="r-" + request.audit_key)
+        return audit_service_pb2.GetAuditResponse(record=audit_service_pb2.AuditRecord(
+            crop=audit_service_pb2.CropRecord(audit_key=request.audit_key),
+            raw_response="r-" + request.audit_key))
 
     def BatchGetAudits(self, request, context):
         self.calls.append((list(request.audit_keys), self._auth(context)))
@@ -66,7 +68,7 @@ class _Audits(audit_service_pb2_grpc.AuditServiceServicer):
 
     def GetStats(self, request, context):
         self.calls.append(([], self._auth(context)))
-        return audit_service_pb2.Stats(done=7, audited_instances=7)
+        return audit_service_pb2.GetStatsResponse(done=7, audited_instances=7)
 
 
 def test_audit_rpcs_carry_the_token_and_batch_in_server_sized_calls():

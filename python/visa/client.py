@@ -67,13 +67,13 @@ class Client:
         return self._stubs[service]
 
     def version(self):
-        """The server's VersionInfo (visa.v1.Meta/GetVersion) as a dict: the project version, the
+        """The server's VersionInfo (visa.v1.MetaService/GetVersion) as a dict: the project version, the
         git revision it was built from and its library versions (what `visa version` prints)."""
         from visa.v1 import version_pb2
 
-        reply = self.stub("Meta").GetVersion(version_pb2.GetVersionRequest(), timeout=self.timeout,
-                                             metadata=self.metadata)
-        return to_dict(reply)
+        reply = self.stub("MetaService").GetVersion(version_pb2.GetVersionRequest(),
+                                                    timeout=self.timeout, metadata=self.metadata)
+        return to_dict(reply.version_info)
 
     def get_audit(self, key):
         """The AuditRecord message of `key`, or None when the bank has no audit for it."""
@@ -81,7 +81,8 @@ class Client:
 
         try:
             return self.stub("AuditService").GetAudit(pb.GetAuditRequest(audit_key=key),
-                                                      timeout=self.timeout, metadata=self.metadata)
+                                                      timeout=self.timeout,
+                                                      metadata=self.metadata).record
         except grpc.RpcError as e:
             if e.code() == grpc.StatusCode.NOT_FOUND:
                 return None
@@ -109,7 +110,8 @@ class Client:
         return found, missing
 
     def stats(self):
-        """The server's Stats message: queue counts and the paper's diagnostic tables."""
+        """The server's GetStatsResponse message: queue counts and the paper's diagnostic
+        tables."""
         from visa.v1 import audit_service_pb2 as pb
 
         return self.stub("AuditService").GetStats(pb.GetStatsRequest(), timeout=self.timeout,
@@ -120,7 +122,8 @@ class Client:
         from visa.v1 import audit_service_pb2 as pb
 
         return self.stub("AuditService").GetProgress(pb.GetProgressRequest(),
-                                                     timeout=self.timeout, metadata=self.metadata)
+                                                     timeout=self.timeout,
+                                                     metadata=self.metadata).progress
 
     def close(self):
         self._channel.close()

@@ -14,10 +14,10 @@
 #include "core/shard.h"
 #include "grpc/health/v1/health.pb.h"
 #include "proto_convert/proto_convert.h"
-#include "storage/sample_records.h"
-#include "tests/tooling/hostile_images.h"
 #include "sim/nuscenes_tables.h"
 #include "sim/painted_crop.h"
+#include "storage/sample_records.h"
+#include "tests/tooling/hostile_images.h"
 #include "tests/tooling/subprocess.h"
 #include "trainer/npy.h"
 #include "trainer/occupancy_labels.h"
@@ -115,7 +115,7 @@ void Request(const fs::path& out, const char* name, int rpc, int caller,
 int ServiceSeeds(const fs::path& out) {
   enum { kReader = 1, kWriter = 2, kAdmin = 3 };
   const std::string key = storage::SampleAudit(7, 3).crop.audit_key;  // stored in the fuzz bank
-  v1::Crop crop;
+  v1::SubmitCropsRequest crop;
   CropRecord rec = storage::SampleCrop(9, 1);
   sim::CropSpec spec;
   spec.cls = rec.annotation_class.value_or(ObjectClass::kCar);
@@ -137,7 +137,7 @@ int ServiceSeeds(const fs::path& out) {
       {"submit_claims_4096", testing::JpegClaimingSize(jpeg, 4096, 4096)},
   };
   for (const auto& [name, image] : hostile) {
-    v1::Crop bad = crop;
+    v1::SubmitCropsRequest bad = crop;
     bad.mutable_record()->set_audit_key(std::string("fuzz-") + name);
     bad.mutable_record()->set_image_hash("");
     bad.mutable_record()->set_crop_width(0);
@@ -147,7 +147,7 @@ int ServiceSeeds(const fs::path& out) {
   }
   // A PNG crop, accepted as a JPEG is.
   {
-    v1::Crop png = crop;
+    v1::SubmitCropsRequest png = crop;
     std::string bytes = testing::Png16Rgba(40, 30);
     png.mutable_record()->set_audit_key("fuzz-submit-png");
     png.mutable_record()->set_image_hash(Hex64(Fnv1a64(bytes)));

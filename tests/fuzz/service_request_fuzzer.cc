@@ -3,7 +3,7 @@
 // one real bank (two shards, 64 stored audits) in a temporary directory, called through an
 // in-process channel. Each input is one call:
 //   byte 0, low 4 bits   the RPC (Rpc below: every AuditService RPC, both health RPCs,
-//                        Meta.GetVersion, and SubmitCrops with the rest sent unparsed)
+//                        MetaService.GetVersion, and SubmitCrops with the rest sent unparsed)
 //   byte 0, bits 4..6    the caller: no token, reader, writer, admin, an unknown token
 //   byte 0, bit 7        a full disk during the call: every write of the bank fails with
 //                        SQLITE_FULL (storage/power_cut_vfs.h), as on a filled file system
@@ -77,7 +77,7 @@ struct Service {
   std::shared_ptr<grpc::Channel> channel;
   std::unique_ptr<visa::v1::AuditService::Stub> stub;
   std::unique_ptr<grpc::health::v1::Health::Stub> health_stub;
-  std::unique_ptr<visa::v1::Meta::Stub> meta_stub;
+  std::unique_ptr<visa::v1::MetaService::Stub> meta_stub;
 };
 
 Service& TheService() {
@@ -122,7 +122,7 @@ Service& TheService() {
     s->channel = s->server->InProcessChannel(grpc::ChannelArguments());
     s->stub = visa::v1::AuditService::NewStub(s->channel);
     s->health_stub = grpc::health::v1::Health::NewStub(s->channel);
-    s->meta_stub = visa::v1::Meta::NewStub(s->channel);
+    s->meta_stub = visa::v1::MetaService::NewStub(s->channel);
     return s;
   }();
   return *s;
@@ -154,25 +154,26 @@ grpc::Status Call(Service& s, Rpc rpc, const std::string& body, grpc::ClientCont
   auto* stub = s.stub.get();
   switch (rpc) {
     case kSubmitCrops:
-      return With<v1::Crop, v1::SubmitSummary>(body, [&](const v1::Crop& crop, auto* sum) {
-        auto w = stub->SubmitCrops(ctx, sum);
-        w->Write(crop);
-        w->Write(crop);
-        w->WritesDone();
-        grpc::Status st = w->Finish();
-        if (st.ok()) Check(sum->accepted() + sum->already_known() + sum->rejected() == 2);
-        return st;
-      });
+      return With<v1::SubmitCropsRequest, v1::SubmitCropsResponse>(
+          body, [&](const v1::SubmitCropsRequest& crop, auto* sum) {
+            auto w = stub->SubmitCrops(ctx, sum);
+            w->Write(crop);
+            w->Write(crop);
+            w->WritesDone();
+            grpc::Status st = w->Finish();
+            if (st.ok()) Check(sum->accepted() + sum->already_known() + sum->rejected() == 2);
+            return st;
+          });
     case kGetProgress:
-      return With<v1::GetProgressRequest, v1::Progress>(
+      return With<v1::GetProgressRequest, v1::GetProgressResponse>(
           body, [&](const auto& r, auto* out) { return stub->GetProgress(ctx, r, out); });
     case kWatchProgress:
-      return With<v1::WatchProgressRequest, v1::Progress>(
+      return With<v1::WatchProgressRequest, v1::WatchProgressResponse>(
           body, [&](const auto& r, auto* out) { return Drain(stub->WatchProgress(ctx, r), out); });
     case kGetAudit:
-      return With<v1::GetAuditRequest, v1::AuditRecord>(body, [&](const auto& r, auto* out) {
+      return With<v1::GetAuditRequest, v1::GetAuditResponse>(body, [&](const auto& r, auto* out) {
         grpc::Status st = stub->GetAudit(ctx, r, out);
-        if (st.ok()) Check(out->crop().audit_key() == r.audit_key());
+        if (st.ok()) Check(out->record().crop().audit_key() == r.audit_key());
         return st;
       });
     case kBatchGetAudits:
@@ -184,19 +185,19 @@ grpc::Status Call(Service& s, Rpc rpc, const std::string& body, grpc::ClientCont
             return st;
           });
     case kListAudits:
-      return With<v1::ListAuditsRequest, v1::ListAuditsPage>(
+      return With<v1::ListAuditsRequest, v1::ListAuditsResponse>(
           body, [&](const auto& r, auto* out) { return Drain(stub->ListAudits(ctx, r), out); });
     case kGetStats:
-      return With<v1::GetStatsRequest, v1::Stats>(
+      return With<v1::GetStatsRequest, v1::GetStatsResponse>(
           body, [&](const auto& r, auto* out) { return stub->GetStats(ctx, r, out); });
     case kPause:
-      return With<v1::PauseRequest, v1::AdminReply>(
+      return With<v1::PauseRequest, v1::PauseResponse>(
           body, [&](const auto& r, auto* out) { return stub->Pause(ctx, r, out); });
     case kResume:
-      return With<v1::ResumeRequest, v1::AdminReply>(
+      return With<v1::ResumeRequest, v1::ResumeResponse>(
           body, [&](const auto& r, auto* out) { return stub->Resume(ctx, r, out); });
     case kRetryFailed:
-      return With<v1::RetryFailedRequest, v1::RetryFailedReply>(
+      return With<v1::RetryFailedRequest, v1::RetryFailedResponse>(
           body, [&](const auto& r, auto* out) { return stub->RetryFailed(ctx, r, out); });
     case kHealthCheck:
       return With<health::HealthCheckRequest, health::HealthCheckResponse>(
@@ -205,11 +206,14 @@ grpc::Status Call(Service& s, Rpc rpc, const std::string& body, grpc::ClientCont
       return With<health::HealthCheckRequest, health::HealthCheckResponse>(
           body, [&](const auto& r, auto* out) { return Drain(s.health_stub->Watch(ctx, r), out); });
     case kGetVersion:
-      return With<v1::GetVersionRequest, v1::VersionInfo>(body, [&](const auto& r, auto* out) {
-        grpc::Status st = s.meta_stub->GetVersion(ctx, r, out);
-        if (st.ok()) Check(!out->version().empty() && !out->git_revision().empty());
-        return st;
-      });
+      return With<v1::GetVersionRequest, v1::GetVersionResponse>(
+          body, [&](const auto& r, auto* out) {
+            grpc::Status st = s.meta_stub->GetVersion(ctx, r, out);
+            if (st.ok())
+              Check(!out->version_info().version().empty() &&
+                    !out->version_info().git_revision().empty());
+            return st;
+          });
     case kSubmitRawBytes: {
       // The bytes as they came: a message that is no Crop must end the call with
       // INVALID_ARGUMENT naming it, never OK.
@@ -223,10 +227,11 @@ grpc::Status Call(Service& s, Rpc rpc, const std::string& body, grpc::ClientCont
       w->Write(grpc::ByteBuffer(&slice, 1));
       w->WritesDone();
       grpc::Status st = w->Finish();
-      v1::Crop crop;
+      v1::SubmitCropsRequest crop;
       if (st.ok()) Check(crop.ParseFromString(body));
       if (st.error_code() == grpc::StatusCode::INVALID_ARGUMENT && !crop.ParseFromString(body)) {
-        Check(st.error_message().rfind("crops[0]: not a visa.v1.Crop message", 0) == 0);
+        Check(st.error_message().rfind("crops[0]: not a visa.v1.SubmitCropsRequest message", 0) ==
+              0);
       }
       return st;
     }
