@@ -2,7 +2,7 @@
 # Sets up a fresh Debian 12 machine, builds, and runs every test (the README's test command;
 # .ci/run calls this script). Run from anywhere as root:
 #   sudo bash deploy/run-tests.sh
-# Steps: packages, format check, one clang build of everything with AddressSanitizer +
+# Steps: packages, format check, the API's buf lint and breaking check, one clang build of everything with AddressSanitizer +
 # UndefinedBehaviorSanitizer and libFuzzer's coverage (the ci preset), the fuzz targets for a
 # bounded time, the deploy recipes, the server tests under ThreadSanitizer (the tsan preset),
 # then the whole suite under ASan + UBSan, the Python tests included. It ends with ctest's
@@ -18,6 +18,12 @@ bash deploy/setup.sh
 
 step "format check"
 bash tools/format.sh --check
+
+# The public API: buf's STANDARD lint rules, and no wire- or JSON-breaking change against the
+# committed image of the released API (proto/buf.yaml says how to update it deliberately).
+step "API: buf lint, buf breaking against proto/visa_v1_image.binpb"
+buf lint proto
+buf breaking proto --against proto/visa_v1_image.binpb
 
 jobs=$(nproc)
 

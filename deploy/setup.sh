@@ -34,6 +34,22 @@ packages=(
   python3-dev pybind11-dev python3-torch python3-numpy python3-pytest
 )
 
+# buf: lint and breaking-change checks of proto/ in CI, and `buf curl`, the documented command
+# line client (tests/buf_curl_e2e_test.cc runs the documented calls). npm's package ships the
+# binary; pinned, so that CI's lint and breaking rules change only when this line does. npm is
+# Debian's package unless a Node.js that brings its own npm is installed (NodeSource's nodejs
+# conflicts with Debian's npm).
+buf_version=1.76.0
+install_buf() {
+  if [ "$(buf --version 2>/dev/null)" = "$buf_version" ]; then return; fi
+  if ! command -v npm > /dev/null; then
+    apt-get update -q
+    apt-get install -y -q --no-install-recommends npm
+  fi
+  echo "setup.sh: installing buf $buf_version from npm (@bufbuild/buf)"
+  npm install -g --no-fund --no-audit "@bufbuild/buf@$buf_version"
+}
+
 if [ "$(id -u)" -ne 0 ]; then
   echo "setup.sh: must run as root (it calls apt-get install)" >&2
   exit 1
@@ -46,6 +62,7 @@ done
 
 if [ "${#missing[@]}" -eq 0 ]; then
   echo "setup.sh: all ${#packages[@]} packages already installed"
+  install_buf
   exit 0
 fi
 
@@ -53,4 +70,5 @@ echo "setup.sh: installing ${#missing[@]} packages: ${missing[*]}"
 export DEBIAN_FRONTEND=noninteractive
 apt-get update -q
 apt-get install -y -q --no-install-recommends "${missing[@]}"
+install_buf
 echo "setup.sh: done"
