@@ -86,7 +86,9 @@ TEST(BufCurlTest, TheDocumentedCommandsWorkAgainstARealServer) {
   std::vector<AuditRecord> audits;
   for (int i = 0; i < 3; ++i) audits.push_back(SampleAudit(crops[i], i));
   {
-    auto bank = storage::Bank::Open(dir + "/bank", storage::BankOptions());
+    storage::BankOptions o;
+    o.create_shards = 1;
+    auto bank = storage::Bank::Open(dir + "/bank", o);
     ASSERT_TRUE(bank.ok()) << bank.status().ToString();
     ASSERT_TRUE((*bank)->CommitAudits(audits).ok());
   }

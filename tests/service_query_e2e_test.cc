@@ -548,7 +548,7 @@ TEST_F(ServiceQueryTest, BadInputMatrix) {
       {"GetAudit unknown view", get("some-key", 5), grpc::StatusCode::INVALID_ARGUMENT,
        "view: unknown value 5"},
       {"BatchGet unknown view", batch({"some-key"}, 3), grpc::StatusCode::INVALID_ARGUMENT,
-       "view: unknown value 2"},
+       "view: unknown value 3"},
       {"List unknown view", list([](auto* r) { r->set_view(static_cast<v1::AuditView>(-3)); }),
        grpc::StatusCode::INVALID_ARGUMENT, "view: unknown value -3"},
       {"BatchGet over the maximum", batch(std::vector<std::string>(101, "k")),

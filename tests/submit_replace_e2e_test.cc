@@ -34,7 +34,9 @@ TEST(SubmitReplaceTest, OnlyAnAdminReplacesAStoredImageAndTheAdviceSaysHow) {
   std::vector<CropRecord> crops = WriteCropDataset(dir, 4);
   const AuditRecord audited = SampleAudit(crops[0], 0);
   {
-    auto bank = storage::Bank::Open(dir + "/bank", storage::BankOptions());
+    storage::BankOptions o;
+    o.create_shards = 1;
+    auto bank = storage::Bank::Open(dir + "/bank", o);
     ASSERT_TRUE(bank.ok()) << bank.status().ToString();
     ASSERT_TRUE((*bank)->CommitAudits({audited}).ok());
   }
