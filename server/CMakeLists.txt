@@ -12,6 +12,7 @@ visa_library(NAME visa_server ALIAS server SOURCES
   bank_lock.cc
   auth.cc
   crop_intake.cc
+  crop_resize.cc
   curl_info.cc
   grpc_edge.cc
   image_check.cc
@@ -24,8 +25,8 @@ visa_library(NAME visa_server ALIAS server SOURCES
   version_info.cc
   PUBLIC visa::core visa::fileio visa::storage visa::proto visa::proto_convert visa::vlm
          gRPC::grpc++
-  PRIVATE gRPC::grpc++_reflection CURL::libcurl OpenCV::imgcodecs tomlplusplus::tomlplusplus
-          JPEG::JPEG PNG::PNG)
+  PRIVATE gRPC::grpc++_reflection CURL::libcurl OpenCV::imgcodecs OpenCV::imgproc
+          tomlplusplus::tomlplusplus JPEG::JPEG PNG::PNG)
 # version_info.cc: the project version and the commit, for `visa version` and MetaService/GetVersion.
 target_compile_definitions(visa_server PRIVATE VISA_VERSION="${PROJECT_VERSION}")
 target_include_directories(visa_server PRIVATE ${VISA_GEN_DIR})
@@ -35,6 +36,6 @@ visa_test(NAME server_test SOURCES curl_info_test.cc LIBS visa::server LABELS un
 visa_test(NAME service_unit_test
   SOURCES audit_record_cache_test.cc auth_test.cc limits_test.cc log_test.cc
           serve_config_test.cc
-          image_check_test.cc task_pool_test.cc
+          image_check_test.cc task_pool_test.cc crop_resize_test.cc
   LIBS visa::server visa::testing visa::sim visa::storage_testing OpenCV::imgcodecs
   LABELS unit server)

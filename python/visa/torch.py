@@ -16,6 +16,7 @@ Reduction over frames: "mean" (default) or "sum".
 
 import json
 import warnings
+import weakref
 
 import numpy as np
 import torch as _torch
@@ -30,44 +31,99 @@ class _Batch:
     """What forward computed and backward needs (not tensors autograd tracks)."""
 
     def __init__(self):
-        self.scatter = []  # (frame, x, y, z, grad rows (N, C) float64 CPU tensor)
+        # Every gradient row of every frame: its frame, its voxel ((M, 1) each, on the logits'
+        # device) and its values ((M, C), times the reduction's scale, in the logits' dtype):
+        # backward is zeros and one index_put_ with these (the classes broadcast), nothing else.
+        self.scatter_frame = None
+        self.scatter_voxel = None
+        self.scatter_values = None
         self.reports = []
         self.usage = _core.BoxUsage()  # of every frame's boxes
         self.scale = 1.0
         self.channels_last = False
+        self.scratch = None  # the VisaLoss's _Scratch
+
+
+class _Scratch:
+    """Buffers a VisaLoss reuses from call to call: fresh memory costs page faults, which cost
+    more than VISA's own work on a loaded machine. The gathered rows are scratch within one
+    forward; the gradient values are reused only once the batch that held them is gone (its
+    backward has run and the graph is freed), so that two graphs alive at once never share."""
+
+    def __init__(self):
+        self.bufs = {}
+        self.values_owner = None  # weakref to the _Batch holding the pooled values
+
+    def get(self, key, shape, dtype, device):
+        n = int(np.prod(shape))
+        t = self.bufs.get(key)
+        if t is None or t.numel() < n or t.dtype != dtype or t.device != device:
+            t = _torch.empty(max(n, 1), dtype=dtype, device=device)
+            self.bufs[key] = t
+        return t[:n].view(*shape)
+
+    def values_for(self, batch, shape, dtype, device):
+        if self.values_owner is not None and self.values_owner() is not None:
+            return _torch.empty(shape, dtype=dtype, device=device)  # still in use
+        self.values_owner = weakref.ref(batch)
+        return self.get("values", shape, dtype, device)
 
 
 class _VisaFunction(_torch.autograd.Function):
     @staticmethod
     def forward(ctx, logits, batch, plan):
-        flat = logits.detach().reshape(-1, *logits.shape[-4:])
+        # Fresh memory is what costs here (page faults: a 92 MB dense gradient takes longer than
+        # VISA's work): each row set is allocated once, in its final dtype and layout.
+        shape = logits.shape[-4:]
+        n_classes = shape[-1] if batch.channels_last else shape[0]
+        n_voxels = logits.shape[-4:].numel() // n_classes
+        # (frames, voxels, classes) or (frames, classes, voxels): a view when logits allow one.
+        flat = logits.detach().reshape(-1, n_voxels, n_classes) if batch.channels_last else \
+            logits.detach().reshape(-1, n_classes, n_voxels)
         parts = np.zeros(4)  # tax, attr, graph, total
+        grads = []  # (frame, voxels, rows) of each frame with gradient
         for f, p in enumerate(plan):
             voxels = p["voxels"]
             idx = _torch.from_numpy(voxels).to(logits.device)
-            dims = p["dims"]
-            x = idx // (dims[1] * dims[2])
-            y = (idx // dims[2]) % dims[1]
-            z = idx % dims[2]
-            if batch.channels_last:
-                rows = flat[f, x, y, z, :]
-            else:
-                rows = flat[f, :, x, y, z].transpose(0, 1)
-            rows = np.ascontiguousarray(rows.to("cpu", _torch.float64).numpy())
+            src = flat[f] if batch.channels_last else flat[f].t()
+            gathered = batch.scratch.get("gathered", (len(voxels), n_classes), logits.dtype,
+                                         logits.device)
+            _torch.index_select(src, 0, idx, out=gathered)
+            rows = batch.scratch.get("rows", (len(voxels), n_classes), _torch.float64,
+                                     _torch.device("cpu"))
+            rows.copy_(gathered)
+            rows = rows.numpy()  # (N, C), C order
             r = _core.frame_from_rows(p["frame"], p["grid"], p["labels"], voxels, rows,
                                       p["audits"], p["options"], p["prior"])
             batch.usage.merge(r.pop("usage"))
             parts += [r["tax"], r["attr"], r["graph"], r["total"]]
             batch.reports.append(r)
             if len(r["voxels"]):
-                gi = _torch.from_numpy(r["voxels"]).to(logits.device)
-                batch.scatter.append((f, gi // (dims[1] * dims[2]), (gi // dims[2]) % dims[1],
-                                      gi % dims[2], _torch.from_numpy(r["grad"])))
+                grads.append((f, r["voxels"], r["grad"]))
+        if grads:
+            m = sum(len(v) for _, v, _ in grads)
+            on_cpu = logits.device.type == "cpu"
+            values = batch.scratch.values_for(batch, (m, n_classes), logits.dtype,
+                                              logits.device) if on_cpu else \
+                _torch.empty((m, n_classes), dtype=logits.dtype)
+            frame_of = _torch.empty((m, 1), dtype=_torch.int64)
+            at = 0
+            for f, v, g in grads:
+                values[at:at + len(v)].copy_(_torch.from_numpy(g))
+                frame_of[at:at + len(v)] = f
+                at += len(v)
+            if batch.scale != 1.0:
+                values.mul_(batch.scale)
+            voxel_of = _torch.from_numpy(np.concatenate([v for _, v, _ in grads])).view(m, 1)
+            batch.scatter_values = values.to(logits.device)
+            batch.scatter_frame = frame_of.to(logits.device)
+            batch.scatter_voxel = voxel_of.to(logits.device)
         parts *= batch.scale
         ctx.batch = batch
         ctx.logits_shape = logits.shape
         ctx.logits_dtype = logits.dtype
         ctx.logits_device = logits.device
+        ctx.n_classes = n_classes
         out = _torch.tensor(parts, dtype=logits.dtype, device=logits.device)
         total, rest = out[3].clone(), out[:3].clone()
         ctx.mark_non_differentiable(rest)
@@ -75,18 +131,31 @@ class _VisaFunction(_torch.autograd.Function):
 
     @staticmethod
     def backward(ctx, grad_total, grad_rest):
+        # The dense gradient: zeros, then every frame's rows in one index_put_ (the floor any
+        # sparse gradient of these logits pays; python_visa_loss_bench measures it beside this).
         batch = ctx.batch
-        shape = ctx.logits_shape
-        grad = _torch.zeros(shape, dtype=ctx.logits_dtype, device=ctx.logits_device)
-        flat = grad.view(-1, *shape[-4:])
-        factor = grad_total * batch.scale
-        for f, x, y, z, g in batch.scatter:
-            rows = g.to(device=ctx.logits_device, dtype=ctx.logits_dtype) * factor
-            if batch.channels_last:
-                flat[f, x, y, z, :] = rows
-            else:
-                flat[f, :, x, y, z] = rows.transpose(0, 1)
+        grad = _torch.zeros(ctx.logits_shape, dtype=ctx.logits_dtype, device=ctx.logits_device)
+        if batch.scatter_values is not None:
+            values = batch.scatter_values
+            # loss.backward() seeds 1: no multiply then (checked on the CPU only, where it
+            # costs no device synchronization).
+            if grad_total.device.type != "cpu" or float(grad_total) != 1.0:
+                values = values * grad_total.to(ctx.logits_dtype)
+            _put_rows(grad, ctx.n_classes, batch.channels_last, batch.scatter_frame,
+                      batch.scatter_voxel, values)
         return grad, None, None
+
+
+def _put_rows(grad, n_classes, channels_last, frame_of, voxel_of, values):
+    """grad[frame, :, voxel] = values row by row (channels first; [frame, voxel, :] channels
+    last), as one index_put_ whose class index broadcasts: no (M, C) index is made."""
+    n_voxels = grad.shape[-4:].numel() // n_classes
+    classes = _torch.arange(n_classes, device=grad.device).view(1, n_classes)
+    if channels_last:
+        view, index = grad.view(-1, n_voxels, n_classes), (frame_of, voxel_of, classes)
+    else:
+        view, index = grad.view(-1, n_classes, n_voxels), (frame_of, classes, voxel_of)
+    view.index_put_(index, values)
 
 
 class VisaLoss(_torch.nn.Module):
@@ -130,6 +199,7 @@ class VisaLoss(_torch.nn.Module):
             seed = fields["seed"]
         self.seed = None if seed is None else int(seed)
         self.last_seed = None  # the seed of the last call's sample
+        self._scratch = _Scratch()
 
     def touched_voxels(self, frame, labels, num_classes=18, seed=None):
         """The flat voxel indices ([x, y, z] C order) whose logits this frame's losses read."""
@@ -180,6 +250,7 @@ class VisaLoss(_torch.nn.Module):
                          "dims": dims, "audits": self.audits._impl, "options": opts,
                          "prior": prior})
         batch = _Batch()
+        batch.scratch = self._scratch
         batch.scale = 1.0 / max(n_frames, 1) if self.reduction == "mean" else 1.0
         batch.channels_last = self.channels_last
         total, rest = _VisaFunction.apply(logits, batch, plan)
