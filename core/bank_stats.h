@@ -1,7 +1,7 @@
 // The figures of an audit bank as plain data: the paper's Table 3 (audit diagnostics), Table 7
 // (per-class audit quality), Table 8 (reliability bins) and the parse-valid rate of its cost
 // table. storage/ computes them over every stored audit (storage/bank_stats.h: AccumulateAudit,
-// FormatStats); proto_convert/ maps them to visa.v1.Stats and back; report/ prints them.
+// FormatStats); proto_convert/ maps them to visa.v1.GetStatsResponse and back; report/ prints them.
 //
 //   BankStats s = bank->Stats().value();
 //   double agree = s.overall.top1_rate();

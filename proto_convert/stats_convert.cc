@@ -28,7 +28,7 @@ AgreementCell CellFromProto(const v1::AgreementCell& c) {
 
 }  // namespace
 
-void ToProto(const BankStats& s, v1::Stats* out) {
+void ToProto(const BankStats& s, v1::GetStatsResponse* out) {
   out->set_pending(s.pending);
   out->set_leased(s.leased);
   out->set_done(s.done);
@@ -65,7 +65,7 @@ void ToProto(const BankStats& s, v1::Stats* out) {
   out->set_runs(s.runs);
 }
 
-BankStats StatsFromProto(const v1::Stats& p) {
+BankStats StatsFromProto(const v1::GetStatsResponse& p) {
   BankStats s;
   s.pending = p.pending();
   s.leased = p.leased();

@@ -1,7 +1,7 @@
-// The bank's figures (core/bank_stats.h) as visa.v1.Stats, GetStats' answer, and back: the one
+// The bank's figures (core/bank_stats.h) as visa.v1.GetStatsResponse, GetStats' answer, and back: the one
 // mapping, used by the server (ToProto) and by `visa stats --server` (StatsFromProto).
 //
-//   v1::Stats pb;
+//   v1::GetStatsResponse pb;
 //   ToProto(bank_stats, &pb);              // every figure, rates and means included
 //   BankStats back = StatsFromProto(pb);   // prints as bank_stats does
 //
@@ -18,8 +18,8 @@
 
 namespace visa::proto_convert {
 
-void ToProto(const BankStats& in, v1::Stats* out);
-BankStats StatsFromProto(const v1::Stats& in);
+void ToProto(const BankStats& in, v1::GetStatsResponse* out);
+BankStats StatsFromProto(const v1::GetStatsResponse& in);
 
 }  // namespace visa::proto_convert
 

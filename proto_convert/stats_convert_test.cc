@@ -53,7 +53,7 @@ void ExpectSameFigures(const AgreementCell& a, const AgreementCell& b) {
 
 TEST(StatsConvertTest, EveryFigureReachesTheMessage) {
   const BankStats s = Figures();
-  v1::Stats p;
+  v1::GetStatsResponse p;
   ToProto(s, &p);
   EXPECT_EQ(p.pending(), 7);
   EXPECT_EQ(p.leased(), 2);
@@ -65,12 +65,12 @@ TEST(StatsConvertTest, EveryFigureReachesTheMessage) {
   EXPECT_DOUBLE_EQ(p.overall().top1_rate(), 0.75);
   EXPECT_DOUBLE_EQ(p.overall().mean_confidence(), 0.8);
   ASSERT_EQ(p.visibilities_size(), 3);
-  EXPECT_EQ(p.visibilities(0).visibility(), v1::CLEAR);
+  EXPECT_EQ(p.visibilities(0).visibility(), v1::VISIBILITY_CLEAR);
   EXPECT_DOUBLE_EQ(p.visibilities(0).share(), 0.5);
   EXPECT_EQ(p.visibilities(2).cell().audits(), 5);
   EXPECT_DOUBLE_EQ(p.rare_class_fraction(), 6.0 / 40);
   ASSERT_EQ(p.classes_size(), kNumObjectClasses);
-  EXPECT_EQ(p.classes(0).object_class(), v1::BARRIER);
+  EXPECT_EQ(p.classes(0).object_class(), v1::OBJECT_CLASS_BARRIER);
   EXPECT_EQ(p.classes(3).cell().audits(), 4);
   ASSERT_EQ(p.reliability_bins_size(), kNumReliabilityBins);
   EXPECT_EQ(p.reliability_bins(4).name(), "[0.8, 1.0]");
@@ -84,7 +84,7 @@ TEST(StatsConvertTest, EveryFigureReachesTheMessage) {
 
 TEST(StatsConvertTest, AMessageReadsBackAsTheSameFigures) {
   const BankStats s = Figures();
-  v1::Stats p;
+  v1::GetStatsResponse p;
   ToProto(s, &p);
   const BankStats back = StatsFromProto(p);
   EXPECT_EQ(back.pending, s.pending);
@@ -108,7 +108,7 @@ TEST(StatsConvertTest, AMessageReadsBackAsTheSameFigures) {
 }
 
 TEST(StatsConvertTest, UnknownEnumValuesAndExtraBinsAreIgnored) {
-  v1::Stats p;
+  v1::GetStatsResponse p;
   v1::VisibilityStats* v = p.add_visibilities();
   v->set_visibility(static_cast<v1::Visibility>(42));
   v->mutable_cell()->set_audits(5);

@@ -2,8 +2,8 @@
 // server stream that ends at once with a Status (a refused stream), and a server stream that
 // sends a message at an interval, driven by the shared Ticker (WatchProgress, Health.Watch).
 //
-//   if (!s.ok()) return new FinishedWriter<v1::Progress>(s);
-//   return new WatchWriter<v1::Progress>(&ticker, interval, [this](v1::Progress* p, bool* send) {
+//   if (!s.ok()) return new FinishedWriter<v1::WatchProgressResponse>(s);
+//   return new WatchWriter<v1::WatchProgressResponse>(&ticker, interval, [this](v1::Progress* p, bool* send) {
 //     *send = true;
 //     return FillProgress(p);
 //   });
