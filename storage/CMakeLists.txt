@@ -7,6 +7,9 @@ visa_library(NAME visa_storage ALIAS storage SOURCES
   packed.cc
   row_codec.cc
   bank.cc
+  bank_queue.cc
+  bank_writes.cc
+  bank_runs.cc
   bank_open.cc
   bank_reads.cc
   bank_stats.cc

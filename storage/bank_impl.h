@@ -1,10 +1,12 @@
-// Internals of storage/bank.h shared by bank.cc (open, queue, writes) and bank_reads.cc
-// (reads, listing, diagnostics). Not part of the API.
+// Internals of storage/bank.h shared by its implementation files: bank.cc (the reader pool,
+// accessors, maintenance), bank_open.cc, bank_queue.cc, bank_writes.cc, bank_runs.cc and
+// bank_reads.cc (reads, listing, diagnostics). Not part of the API.
 //
 // Locking: each shard has one writer connection, used only through a ShardWriter (which holds
 // `write_mu`), and a pool of read-only connections handed out under `read_mu` (a connection
 // belongs to one thread while borrowed). A reader never takes `write_mu`, so reads never wait
-// for writes (WAL mode).
+// for writes (WAL mode). The locked members carry clang's thread-safety annotations
+// (core/mutex.h), checked by -Wthread-safety in the clang builds.
 //
 // Read snapshots: starting an SQLite read transaction costs two lock system calls on the -shm
 // file, more than a point lookup itself. So a pooled reader keeps its read transaction (its
@@ -21,17 +23,25 @@
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <memory>
-#include <mutex>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
+#include "core/mutex.h"
+#include "core/thread_annotations.h"
 #include "storage/bank.h"
 #include "storage/sqlite_db.h"
 
 namespace visa::storage {
+
+// The implementation files name sqlite_db.h's types unqualified.
+using internal::Connection;
+using internal::OpenMode;
+using internal::StepResult;
+using internal::Stmt;
+using internal::WriteTxn;
 
 inline constexpr std::chrono::milliseconds kSnapshotMaxAge = kChangeStampPeriod;
 
@@ -47,30 +57,37 @@ struct ShardHandle {
   std::string path;
   // Not OK: the shard was left out by a salvage open (why); it has no connections.
   Status unusable;
-  std::mutex write_mu;
-  std::unique_ptr<internal::Connection> writer;  // guarded by write_mu; null when read-only
-  std::atomic<uint64_t> generation{0};           // bumped after every write through writer
-                                                 // and by the reaper after a foreign commit
+  Mutex write_mu;
+  // Null when read-only.
+  std::unique_ptr<internal::Connection> writer VISA_GUARDED_BY(write_mu);
+  std::atomic<uint64_t> generation{0};  // bumped after every write through writer
+                                        // and by the reaper after a foreign commit
   // The reaper's own read-only connection and the last data_version it read (reaper only).
   std::unique_ptr<internal::Connection> watcher;
   int64_t data_version = -1;
-  std::mutex read_mu;
-  std::vector<PooledReader> idle_readers;  // guarded by read_mu
+  Mutex read_mu;
+  std::vector<PooledReader> idle_readers VISA_GUARDED_BY(read_mu);
 };
 
-// Exclusive use of a shard's writer; bumps the shard's generation when done (after the
-// caller's transaction, declared later, has committed or rolled back).
-class ShardWriter {
+// Exclusive use of a shard's writer: holds its write_mu for its scope; bumps the shard's
+// generation when done (after the caller's transaction, declared later, has committed or
+// rolled back).
+class VISA_SCOPED_CAPABILITY ShardWriter {
  public:
-  explicit ShardWriter(ShardHandle& s) : shard_(s), lock_(s.write_mu) {}
-  ~ShardWriter() { shard_.generation.fetch_add(1); }
+  explicit ShardWriter(ShardHandle& s) VISA_ACQUIRE(s.write_mu) : shard_(s) {
+    shard_.write_mu.Lock();
+  }
+  ~ShardWriter() VISA_RELEASE() {
+    shard_.write_mu.Unlock();
+    shard_.generation.fetch_add(1);
+  }
   ShardWriter(const ShardWriter&) = delete;
   ShardWriter& operator=(const ShardWriter&) = delete;
-  internal::Connection& conn() { return *shard_.writer; }
+  // write_mu is held for this object's life, which the analysis cannot follow into a member.
+  internal::Connection& conn() VISA_NO_THREAD_SAFETY_ANALYSIS { return *shard_.writer; }
 
  private:
   ShardHandle& shard_;
-  std::lock_guard<std::mutex> lock_;
 };
 
 class Bank::Impl {
@@ -114,15 +131,18 @@ class Bank::Impl {
   void StartReaper();
 
  private:
-  void ReapLoop();
+  void ReapLoop() VISA_EXCLUDES(reaper_mu_);
   // Bumps s.generation when s's data_version moved since the last call (reaper thread only).
   void WatchForeignCommits(ShardHandle& s);
 
-  std::mutex reaper_mu_;
-  std::condition_variable reaper_cv_;
-  bool stopping_ = false;  // guarded by reaper_mu_
+  Mutex reaper_mu_;
+  CondVar reaper_cv_;
+  bool stopping_ VISA_GUARDED_BY(reaper_mu_) = false;
   std::thread reaper_;
 };
+
+// Binds `error` to parameter i, NULL when empty (the items.error column).
+void BindOptError(internal::Stmt& s, int i, std::string_view error);
 
 // A read-only connection with schema.h's kReaderPragmas.
 StatusOr<std::unique_ptr<internal::Connection>> OpenReader(const std::string& path,

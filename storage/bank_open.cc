@@ -17,11 +17,6 @@
 
 namespace visa::storage {
 
-using internal::Connection;
-using internal::OpenMode;
-using internal::StepResult;
-using internal::Stmt;
-
 namespace {
 
 namespace fs = std::filesystem;
@@ -317,11 +312,13 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
     if (o.read_only) {
       PooledReader pooled;
       pooled.conn = std::move(conn);
+      MutexLock lock(&s->read_mu);
       s->idle_readers.push_back(std::move(pooled));
     } else {
       VISA_RETURN_IF_ERROR(conn->Exec(sync));
       VISA_RETURN_IF_ERROR(conn->Exec(internal::kWriterPragmas));
       VISA_RETURN_IF_ERROR(internal::MigrateTo(*conn));
+      MutexLock lock(&s->write_mu);
       s->writer = std::move(conn);
     }
     impl->shards.push_back(std::move(s));
@@ -347,8 +344,10 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
                      "belongs to another bank (bank id " + ids[i] +
                          "; this bank's other shards record " + id + ")");
     if (!o.salvage) return foreign;
-    impl->shards[i]->unusable = foreign;
-    impl->shards[i]->idle_readers.clear();
+    ShardHandle& s = *impl->shards[i];
+    s.unusable = foreign;
+    MutexLock lock(&s.read_mu);
+    s.idle_readers.clear();
   }
   if (!o.read_only) {
     // A bank made before bank ids gets one now (a migration interrupted half-way is finished
@@ -356,8 +355,9 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
     if (id.empty()) id = NewBankId();
     for (uint32_t i = 0; i < impl->n; ++i) {
       if (!ids[i].empty()) continue;
-      Stmt m = impl->shards[i]->writer->Prepare(
-          "INSERT OR IGNORE INTO meta(name, value) VALUES('bank_id', ?1)");
+      ShardHandle& s = *impl->shards[i];
+      MutexLock lock(&s.write_mu);
+      Stmt m = s.writer->Prepare("INSERT OR IGNORE INTO meta(name, value) VALUES('bank_id', ?1)");
       m.BindText(1, id);
       VISA_RETURN_IF_ERROR(m.Run("record the bank id"));
     }

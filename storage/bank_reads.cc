@@ -10,10 +10,6 @@
 
 namespace visa::storage {
 
-using internal::Connection;
-using internal::StepResult;
-using internal::Stmt;
-
 namespace {
 
 constexpr int kMaxPageSize = 10000;

@@ -7,27 +7,29 @@
 #include <cstring>
 #include <fstream>
 #include <map>
-#include <mutex>
 #include <new>
 #include <optional>
 #include <set>
 #include <sstream>
 #include <string>
 
+#include "core/mutex.h"
+#include "core/thread_annotations.h"
+
 namespace visa::storage {
 
 struct PowerCutVfs::State {
   sqlite3_vfs vfs;
   sqlite3_vfs* real = nullptr;
-  std::mutex mu;
-  bool armed = false;   // guarded by mu
-  bool dead = false;    // guarded by mu
-  bool full = false;    // guarded by mu
-  int64_t refused = 0;  // guarded by mu
+  Mutex mu;
+  bool armed VISA_GUARDED_BY(mu) = false;
+  bool dead VISA_GUARDED_BY(mu) = false;
+  bool full VISA_GUARDED_BY(mu) = false;
+  int64_t refused VISA_GUARDED_BY(mu) = 0;
   // Path -> its content before its first change since Arm() or its last sync; nullopt: the
-  // file did not exist then. Guarded by mu.
-  std::map<std::string, std::optional<std::string>> unsynced;
-  std::set<std::string> databases;  // main database files opened; guarded by mu
+  // file did not exist then.
+  std::map<std::string, std::optional<std::string>> unsynced VISA_GUARDED_BY(mu);
+  std::set<std::string> databases VISA_GUARDED_BY(mu);  // main database files opened
 };
 
 namespace {
@@ -63,7 +65,7 @@ std::optional<std::string> ContentOf(const std::string& path) {
 // Before a change to `f`: remembers its synced content, the first time since the last sync.
 // Returns false when the power is cut (the change must not happen).
 bool BeforeChange(File* f) {
-  std::lock_guard<std::mutex> lock(f->state->mu);
+  MutexLock lock(&f->state->mu);
   if (f->state->dead) return false;
   if (f->state->armed && !f->path.empty() && !f->state->unsynced.count(f->path)) {
     f->state->unsynced[f->path] = ContentOf(f->path);
@@ -85,7 +87,7 @@ int Read(sqlite3_file* sf, void* buf, int n, sqlite3_int64 off) {
 int Write(sqlite3_file* sf, const void* buf, int n, sqlite3_int64 off) {
   File* f = FileOf(sf);
   {
-    std::lock_guard<std::mutex> lock(f->state->mu);
+    MutexLock lock(&f->state->mu);
     if (f->state->full && !f->state->dead) {
       ++f->state->refused;
       return SQLITE_FULL;
@@ -104,12 +106,12 @@ int Truncate(sqlite3_file* sf, sqlite3_int64 size) {
 int Sync(sqlite3_file* sf, int flags) {
   File* f = FileOf(sf);
   {
-    std::lock_guard<std::mutex> lock(f->state->mu);
+    MutexLock lock(&f->state->mu);
     if (f->state->dead) return SQLITE_OK;
   }
   int rc = f->real()->pMethods->xSync(f->real(), flags);
   if (rc == SQLITE_OK) {
-    std::lock_guard<std::mutex> lock(f->state->mu);
+    MutexLock lock(&f->state->mu);
     f->state->unsynced.erase(f->path);
   }
   return rc;
@@ -181,7 +183,7 @@ int Open(sqlite3_vfs* vfs, sqlite3_filename name, sqlite3_file* sf, int flags, i
   if (name != nullptr) f->path = name;
   f->real()->pMethods = nullptr;
   if (!f->path.empty()) {
-    std::lock_guard<std::mutex> lock(st->mu);
+    MutexLock lock(&st->mu);
     if (flags & SQLITE_OPEN_MAIN_DB) st->databases.insert(f->path);
     if (st->armed && !st->dead && (flags & SQLITE_OPEN_CREATE) && !st->unsynced.count(f->path) &&
         !Exists(f->path)) {
@@ -201,7 +203,7 @@ int Open(sqlite3_vfs* vfs, sqlite3_filename name, sqlite3_file* sf, int flags, i
 int Delete(sqlite3_vfs* vfs, const char* name, int sync_dir) {
   State* st = StateOf(vfs);
   {
-    std::lock_guard<std::mutex> lock(st->mu);
+    MutexLock lock(&st->mu);
     if (st->dead) return SQLITE_OK;
     st->unsynced.erase(name);
   }
@@ -274,29 +276,29 @@ PowerCutVfs::~PowerCutVfs() {
 }
 
 void PowerCutVfs::Arm() {
-  std::lock_guard<std::mutex> lock(state_->mu);
+  MutexLock lock(&state_->mu);
   state_->armed = true;
   state_->dead = false;
   state_->unsynced.clear();
 }
 
 void PowerCutVfs::SetDiskFull(bool full) {
-  std::lock_guard<std::mutex> lock(state_->mu);
+  MutexLock lock(&state_->mu);
   state_->full = full;
 }
 
 int64_t PowerCutVfs::refused_writes() const {
-  std::lock_guard<std::mutex> lock(state_->mu);
+  MutexLock lock(&state_->mu);
   return state_->refused;
 }
 
 void PowerCutVfs::CutPower() {
-  std::lock_guard<std::mutex> lock(state_->mu);
+  MutexLock lock(&state_->mu);
   state_->dead = true;
 }
 
 int PowerCutVfs::RestoreSyncedState() {
-  std::lock_guard<std::mutex> lock(state_->mu);
+  MutexLock lock(&state_->mu);
   int n = 0;
   for (const auto& [path, content] : state_->unsynced) {
     ++n;

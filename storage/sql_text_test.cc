@@ -8,10 +8,11 @@
 
 #include <filesystem>
 #include <fstream>
-#include <mutex>
 #include <set>
 #include <sstream>
 
+#include "core/mutex.h"
+#include "core/thread_annotations.h"
 #include "storage/bank.h"
 #include "storage/sample_records.h"
 #include "storage/sqlite_db.h"
@@ -21,8 +22,8 @@ namespace visa::storage {
 namespace {
 
 struct Recorder {
-  std::mutex mu;
-  std::set<std::string> texts;
+  Mutex mu;
+  std::set<std::string> texts VISA_GUARDED_BY(mu);
 };
 
 // The values a workload uses; `v` makes each distinct.
@@ -114,12 +115,12 @@ void Workload(const std::string& dir, const std::string& base) {
 std::set<std::string> TracedWorkload(const std::string& dir, const std::string& base) {
   auto rec = std::make_shared<Recorder>();
   internal::SetSqlObserverForTesting([rec](std::string_view sql) {
-    std::lock_guard<std::mutex> lock(rec->mu);
+    MutexLock lock(&rec->mu);
     rec->texts.emplace(sql);
   });
   Workload(dir, base);
   internal::SetSqlObserverForTesting(nullptr);
-  std::lock_guard<std::mutex> lock(rec->mu);
+  MutexLock lock(&rec->mu);
   return rec->texts;
 }
 

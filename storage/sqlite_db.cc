@@ -6,18 +6,22 @@
 
 #include <cstdio>
 #include <cstdlib>
-#include <mutex>
+
+#include "core/mutex.h"
+#include "core/thread_annotations.h"
 
 namespace visa::storage::internal {
 namespace {
 
-std::mutex& ObserverMutex() {
-  static std::mutex* m = new std::mutex();
-  return *m;
-}
-std::function<void(std::string_view)>& Observer() {  // guarded by ObserverMutex()
-  static auto* f = new std::function<void(std::string_view)>();
-  return *f;
+// The SQL observer (SetSqlObserverForTesting); never destroyed, so that a statement traced
+// during exit finds it.
+struct ObserverSlot {
+  Mutex mu;
+  std::function<void(std::string_view)> observer VISA_GUARDED_BY(mu);
+};
+ObserverSlot& Observer() {
+  static auto* slot = new ObserverSlot();
+  return *slot;
 }
 
 int TraceStatement(unsigned type, void*, void* stmt, void* text) {
@@ -26,8 +30,9 @@ int TraceStatement(unsigned type, void*, void* stmt, void* text) {
   const char* sql = static_cast<const char*>(text);  // unexpanded: '?N', never the values
   std::function<void(std::string_view)> f;
   {
-    std::lock_guard<std::mutex> lock(ObserverMutex());
-    f = Observer();
+    ObserverSlot& slot = Observer();
+    MutexLock lock(&slot.mu);
+    f = slot.observer;
   }
   if (f && sql != nullptr) f(sql);
   return 0;
@@ -60,15 +65,17 @@ bool NeedsImmutable(const std::string& path) {
 }
 
 bool ObserverSet() {
-  std::lock_guard<std::mutex> lock(ObserverMutex());
-  return static_cast<bool>(Observer());
+  ObserverSlot& slot = Observer();
+  MutexLock lock(&slot.mu);
+  return static_cast<bool>(slot.observer);
 }
 
 }  // namespace
 
 void SetSqlObserverForTesting(std::function<void(std::string_view sql)> observer) {
-  std::lock_guard<std::mutex> lock(ObserverMutex());
-  Observer() = std::move(observer);
+  ObserverSlot& slot = Observer();
+  MutexLock lock(&slot.mu);
+  slot.observer = std::move(observer);
 }
 
 Status SqliteStatus(int rc, std::string_view message) {
