@@ -9,20 +9,13 @@
 #include "core/record_json.h"
 #include "storage/bank_merge.h"
 #include "storage/sample_records.h"
+#include "storage/test_bank.h"
 #include "tests/tooling/subprocess.h"
 
 namespace visa::storage {
 namespace {
 
 using visa::testing::MakeTempDir;
-
-std::unique_ptr<Bank> Create(const std::string& dir, uint32_t shards) {
-  BankOptions o;
-  o.create_shards = shards;
-  auto b = Bank::Open(dir, o);
-  EXPECT_TRUE(b.ok()) << b.status().ToString();
-  return b.ok() ? std::move(b).value() : nullptr;
-}
 
 std::string Export(const Bank& b) {
   std::ostringstream out;
@@ -39,7 +32,7 @@ std::vector<AuditRecord> Samples(int first, int n, uint64_t seed = 1) {
 
 TEST(BankJsonlTest, ExportImportExportIsIdenticalAcrossShardCounts) {
   std::string root = MakeTempDir("jsonl_roundtrip");
-  auto a = Create(root + "/a", 3);
+  auto a = OpenTestBank(root + "/a", 3);
   std::vector<AuditRecord> recs = Samples(0, 700);
   recs[1].audit = CanonicalAudit{};  // every field invalid
   recs[2].raw_response = "line\nbreaks\tand \"quotes\" \xc3\xa9";
@@ -47,7 +40,7 @@ TEST(BankJsonlTest, ExportImportExportIsIdenticalAcrossShardCounts) {
   std::string first = Export(*a);
   EXPECT_EQ(std::count(first.begin(), first.end(), '\n'), 700);
 
-  auto b = Create(root + "/b", 7);
+  auto b = OpenTestBank(root + "/b", 7);
   std::istringstream in(first);
   auto rep = ImportJsonl(*b, in, {});
   ASSERT_TRUE(rep.ok()) << rep.status().ToString();
@@ -65,7 +58,7 @@ TEST(BankJsonlTest, ExportImportExportIsIdenticalAcrossShardCounts) {
 }
 
 TEST(BankJsonlTest, ExportIsInKeyOrderAndFilters) {
-  auto a = Create(MakeTempDir("jsonl_order"), 4);
+  auto a = OpenTestBank(MakeTempDir("jsonl_order"), 4);
   ASSERT_TRUE(a->CommitAudits(Samples(0, 300)).ok());
   std::istringstream lines(Export(*a));
   std::string line, last;
@@ -87,7 +80,7 @@ TEST(BankJsonlTest, ExportIsInKeyOrderAndFilters) {
 }
 
 TEST(BankJsonlTest, BadLineNamesTheLineAndKeepsWhatCameBefore) {
-  auto a = Create(MakeTempDir("jsonl_bad"), 2);
+  auto a = OpenTestBank(MakeTempDir("jsonl_bad"), 2);
   std::string text;
   for (const auto& r : Samples(0, 5)) text += AuditRecordToJsonLine(r) + "\n";
   text += "\n";  // blank lines are fine
@@ -108,8 +101,8 @@ TEST(BankJsonlTest, BadLineNamesTheLineAndKeepsWhatCameBefore) {
 
 TEST(BankMergeTest, MergesBanksOfOtherShardCountsAndResolvesConflicts) {
   std::string root = MakeTempDir("merge");
-  auto a = Create(root + "/a", 2);
-  auto b = Create(root + "/b", 5);
+  auto a = OpenTestBank(root + "/a", 2);
+  auto b = OpenTestBank(root + "/b", 5);
   // a: keys 0..99; b: keys 50..149. On the overlap:
   //   50..59  a valid, b invalid and newer      -> a (valid beats invalid)
   //   60..69  a invalid, b valid and older      -> b
@@ -146,7 +139,7 @@ TEST(BankMergeTest, MergesBanksOfOtherShardCountsAndResolvesConflicts) {
   a.reset();
   b.reset();
 
-  auto out = Create(root + "/out", 3);
+  auto out = OpenTestBank(root + "/out", 3);
   auto rep = MergeBanks({root + "/a", root + "/b"}, *out, {});
   ASSERT_TRUE(rep.ok()) << rep.status().ToString();
   ASSERT_EQ(rep->sources.size(), 2u);

@@ -8,6 +8,7 @@
 #include "core/shard.h"
 #include "storage/bank.h"
 #include "storage/sample_records.h"
+#include "storage/test_bank.h"
 #include "tests/tooling/subprocess.h"
 
 namespace visa::storage {
@@ -23,9 +24,7 @@ std::unique_ptr<Bank> OpenWithClock(const std::string& dir, uint32_t shards, Fak
   BankOptions o;
   o.create_shards = shards;
   o.now_ms = [clock] { return clock->now; };
-  auto b = Bank::Open(dir, o);
-  EXPECT_TRUE(b.ok()) << b.status().ToString();
-  return b.ok() ? std::move(b).value() : nullptr;
+  return OpenTestBank(dir, o);
 }
 
 std::vector<CropToEnqueue> Crops(int first, int n, uint64_t seed = 1) {

@@ -13,20 +13,13 @@
 
 #include "core/shard.h"
 #include "storage/sample_records.h"
+#include "storage/test_bank.h"
 #include "tests/tooling/subprocess.h"
 
 namespace visa::storage {
 namespace {
 
 using visa::testing::MakeTempDir;
-
-std::unique_ptr<Bank> MustOpen(const std::string& dir, uint32_t shards) {
-  BankOptions o;
-  o.create_shards = shards;
-  auto b = Bank::Open(dir, o);
-  EXPECT_TRUE(b.ok()) << b.status().ToString();
-  return b.ok() ? std::move(b).value() : nullptr;
-}
 
 std::vector<AuditRecord> Samples(int n, uint64_t seed = 1) {
   std::vector<AuditRecord> v;
@@ -37,7 +30,7 @@ std::vector<AuditRecord> Samples(int n, uint64_t seed = 1) {
 TEST(BankTest, CreatesShardFilesAndReopensWithTheRecordedCount) {
   std::string dir = MakeTempDir("bank_create") + "/bank";
   {
-    auto bank = MustOpen(dir, 4);
+    auto bank = OpenTestBank(dir, 4);
     ASSERT_NE(bank, nullptr);
     EXPECT_EQ(bank->shard_count(), 4u);
     EXPECT_EQ(bank->ShardPath(3), dir + "/shard-00003-of-00004.sqlite");
@@ -61,7 +54,7 @@ TEST(BankTest, MissingBankIsNotFoundUnlessCreating) {
 
 TEST(BankTest, ShardCountMismatchIsFailedPrecondition) {
   std::string dir = MakeTempDir("bank_mismatch");
-  ASSERT_NE(MustOpen(dir, 4), nullptr);
+  ASSERT_NE(OpenTestBank(dir, 4), nullptr);
   BankOptions o;
   o.expect_shards = 8;
   auto b = Bank::Open(dir, o);
@@ -76,8 +69,8 @@ TEST(BankTest, ShardCountMismatchIsFailedPrecondition) {
 TEST(BankTest, MissingOrForeignShardFilesAreRefused) {
   std::string root = MakeTempDir("bank_foreign");
   std::string a = root + "/a", b = root + "/b";
-  ASSERT_NE(MustOpen(a, 2), nullptr);
-  ASSERT_NE(MustOpen(b, 3), nullptr);
+  ASSERT_NE(OpenTestBank(a, 2), nullptr);
+  ASSERT_NE(OpenTestBank(b, 3), nullptr);
   // A shard of a 3-shard bank copied into a 2-shard bank.
   std::filesystem::copy_file(b + "/shard-00000-of-00003.sqlite",
                              a + "/shard-00000-of-00003.sqlite");
@@ -117,7 +110,7 @@ TEST(BankTest, MissingOrForeignShardFilesAreRefused) {
 // and not at all while nobody writes.
 TEST(BankTest, ChangeStampMovesAfterEveryCommitAndOnlyThen) {
   const std::string dir = MakeTempDir("bank_stamp");
-  auto bank = MustOpen(dir, 2);
+  auto bank = OpenTestBank(dir, 2);
   ASSERT_NE(bank, nullptr);
   std::vector<AuditRecord> recs = Samples(4);
   ASSERT_TRUE(bank->CommitAudits(recs).ok());
@@ -154,7 +147,7 @@ TEST(BankTest, ChangeStampMovesAfterEveryCommitAndOnlyThen) {
 }
 
 TEST(BankTest, CommittedAuditsReadBackIdentical) {
-  auto bank = MustOpen(MakeTempDir("bank_roundtrip"), 3);
+  auto bank = OpenTestBank(MakeTempDir("bank_roundtrip"), 3);
   ASSERT_NE(bank, nullptr);
   std::vector<AuditRecord> recs = Samples(300);
   // Edge cases the codec must keep apart: empty vs absent strings, empty confusion list,
@@ -180,7 +173,7 @@ TEST(BankTest, CommittedAuditsReadBackIdentical) {
 }
 
 TEST(BankTest, InvalidRecordsAreRejectedNamingTheFieldAndNothingIsWritten) {
-  auto bank = MustOpen(MakeTempDir("bank_invalid"), 2);
+  auto bank = OpenTestBank(MakeTempDir("bank_invalid"), 2);
   std::vector<AuditRecord> recs = Samples(5);
   recs[3].audit.confidence = std::nan("");
   Status s = bank->CommitAudits(recs);
@@ -194,7 +187,7 @@ TEST(BankTest, InvalidRecordsAreRejectedNamingTheFieldAndNothingIsWritten) {
 }
 
 TEST(BankTest, BatchGetReturnsFoundInOrderAndMissing) {
-  auto bank = MustOpen(MakeTempDir("bank_batch"), 4);
+  auto bank = OpenTestBank(MakeTempDir("bank_batch"), 4);
   std::vector<AuditRecord> recs = Samples(100);
   ASSERT_TRUE(bank->CommitAudits(recs).ok());
   std::vector<std::string> keys;
@@ -216,7 +209,7 @@ TEST(BankTest, BatchGetReturnsFoundInOrderAndMissing) {
 }
 
 TEST(BankTest, ListPagesInKeyOrderAcrossShardsWithFilters) {
-  auto bank = MustOpen(MakeTempDir("bank_list"), 5);
+  auto bank = OpenTestBank(MakeTempDir("bank_list"), 5);
   std::vector<AuditRecord> recs = Samples(1000);
   ASSERT_TRUE(bank->CommitAudits(recs).ok());
   std::vector<std::string> want;
@@ -274,7 +267,7 @@ TEST(BankTest, ListPagesInKeyOrderAcrossShardsWithFilters) {
 }
 
 TEST(BankTest, ForEachAuditVisitsEveryAuditOnceInKeyOrder) {
-  auto bank = MustOpen(MakeTempDir("bank_scan"), 3);
+  auto bank = OpenTestBank(MakeTempDir("bank_scan"), 3);
   ASSERT_TRUE(bank->CommitAudits(Samples(2000)).ok());
   std::string last;
   int n = 0;
@@ -296,7 +289,7 @@ TEST(BankTest, ForEachAuditVisitsEveryAuditOnceInKeyOrder) {
 }
 
 TEST(BankTest, ConflictPolicyPrefersValidThenNewer) {
-  auto bank = MustOpen(MakeTempDir("bank_conflict"), 2);
+  auto bank = OpenTestBank(MakeTempDir("bank_conflict"), 2);
   AuditRecord valid = SampleAudit(3, 1);
   valid.status = AuditStatus::kValid;
   valid.completed_unix_ms = 1000;
@@ -325,7 +318,7 @@ TEST(BankTest, ConflictPolicyPrefersValidThenNewer) {
 TEST(BankTest, ReadOnlyBankReadsAndRefusesWrites) {
   std::string dir = MakeTempDir("bank_ro");
   {
-    auto bank = MustOpen(dir, 2);
+    auto bank = OpenTestBank(dir, 2);
     ASSERT_TRUE(bank->CommitAudits(Samples(10)).ok());
   }
   BankOptions o;
@@ -374,7 +367,7 @@ TEST(BankTest, ReadsGoOnWhileAnotherWriterHoldsTheLockAndWritesReportUnavailable
 }
 
 TEST(BankTest, OneBankIsSafeFromManyThreads) {
-  auto bank = MustOpen(MakeTempDir("bank_threads"), 3);
+  auto bank = OpenTestBank(MakeTempDir("bank_threads"), 3);
   std::vector<std::thread> threads;
   for (int t = 0; t < 4; ++t) {
     threads.emplace_back([&, t] {
@@ -413,7 +406,7 @@ TEST(BankTest, ImagesAreDroppedOnCommitUnlessKept) {
 
 TEST(BankTest, RunsAreLoggedInEveryShard) {
   std::string dir = MakeTempDir("bank_runs");
-  auto bank = MustOpen(dir, 3);
+  auto bank = OpenTestBank(dir, 3);
   RunInfo info;
   info.model = "Qwen3-VL-8B";
   info.endpoint = "http://h:8000/v1";

@@ -13,6 +13,7 @@
 
 #include "core/shard.h"
 #include "storage/bank.h"
+#include "storage/test_bank.h"
 #include "tests/bank_child_keys.h"
 #include "tests/tooling/subprocess.h"
 
@@ -20,6 +21,7 @@ namespace {
 
 using visa::storage::Bank;
 using visa::storage::BankOptions;
+using visa::storage::OpenTestBank;
 using visa::testing::Child;
 using visa::testing::ChildKey;
 using visa::testing::MakeTempDir;
@@ -27,12 +29,6 @@ using visa::testing::ReadFile;
 
 constexpr uint32_t kShards = 3;
 constexpr int kBatch = 60;
-
-std::unique_ptr<Bank> OpenOrDie(const std::string& dir, BankOptions o = {}) {
-  auto b = Bank::Open(dir, o);
-  EXPECT_TRUE(b.ok()) << b.status().ToString();
-  return b.ok() ? std::move(b).value() : nullptr;
-}
 
 // The batches a child's log says were committed.
 std::set<int64_t> CommittedBatches(const std::string& log) {
@@ -52,7 +48,7 @@ TEST(BankCrashTest, SigkilledWriterLosesNoCommittedBatchAndLeavesNoPartialOne) {
   {
     BankOptions o;
     o.create_shards = kShards;
-    ASSERT_NE(OpenOrDie(dir, o), nullptr);
+    ASSERT_NE(OpenTestBank(dir, o), nullptr);
   }
   const unsigned seed = static_cast<unsigned>(std::random_device{}());
   std::mt19937 rng(seed);
@@ -68,7 +64,7 @@ TEST(BankCrashTest, SigkilledWriterLosesNoCommittedBatchAndLeavesNoPartialOne) {
     child.Kill(SIGKILL);
     EXPECT_EQ(child.Wait(), -SIGKILL) << ReadFile(log);
 
-    auto bank = OpenOrDie(dir);
+    auto bank = OpenTestBank(dir);
     ASSERT_NE(bank, nullptr);
     ASSERT_TRUE(bank->CheckIntegrity().ok()) << "run " << run;
     std::set<int64_t> committed = CommittedBatches(log);
@@ -125,7 +121,7 @@ TEST(BankCrashTest, ReaderProcessesReadConsistentlyBesideOneWriter) {
   {
     BankOptions o;
     o.create_shards = kShards;
-    auto bank = OpenOrDie(dir, o);
+    auto bank = OpenTestBank(dir, o);
     ASSERT_NE(bank, nullptr);
     std::vector<visa::AuditRecord> first;
     for (int i = 0; i < kBatch; ++i) first.push_back(visa::testing::ChildAudit("seed", 0, i));
@@ -145,7 +141,7 @@ TEST(BankCrashTest, ReaderProcessesReadConsistentlyBesideOneWriter) {
   ASSERT_EQ(writer.Wait(), 0) << ReadFile(root + "/writer.log");
   BankOptions ro;
   ro.read_only = true;
-  auto bank = OpenOrDie(dir, ro);
+  auto bank = OpenTestBank(dir, ro);
   EXPECT_EQ(*bank->CountAudits(), kBatch + 150 * 40);
   EXPECT_TRUE(bank->CheckIntegrity().ok());
 }

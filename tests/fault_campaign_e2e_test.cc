@@ -35,6 +35,7 @@
 #include "extract/crop_extractor.h"
 #include "core/record_json.h"
 #include "storage/bank.h"
+#include "storage/test_bank.h"
 #include "tests/service_harness.h"
 #include "tests/tooling/hostile_images.h"
 #include "tests/tooling/sim_process.h"
@@ -169,9 +170,7 @@ Child StartSubmit(const ServerProcess& s, const std::string& dir, int life) {
 std::unique_ptr<storage::Bank> OpenReadOnly(const std::string& dir) {
   storage::BankOptions o;
   o.read_only = true;
-  StatusOr<std::unique_ptr<storage::Bank>> b = storage::Bank::Open(dir, o);
-  EXPECT_TRUE(b.ok()) << b.status().ToString();
-  return b.ok() ? std::move(*b) : nullptr;
+  return storage::OpenTestBank(dir, o);
 }
 
 TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothingCommitted) {
