@@ -1,7 +1,11 @@
 #include "storage/row_codec.h"
 
+#include <array>
 #include <cmath>
+#include <optional>
 #include <sstream>
+#include <string_view>
+#include <tuple>
 #include <vector>
 
 #include "storage/packed.h"
@@ -68,144 +72,189 @@ std::string ParamAssignments(const std::string& columns, int first) {
 
 namespace {
 
+// The two directions of a blob: Packer writes a field, Unpacker reads it back into the same
+// place (false when the blob is truncated or corrupt). CropBlob and AuditBlob below name each
+// blob's fields once, in order, for both: a field cannot be written without being read.
+class Packer {
+ public:
+  static constexpr bool kReads = false;
+  explicit Packer(std::string* out) : w_(out) {}
+  bool Byte(uint8_t b) {
+    w_.Byte(b);
+    return true;
+  }
+  bool Field(const std::string& v) {
+    w_.Str(v);
+    return true;
+  }
+  bool Field(int v) {
+    w_.Int(v);
+    return true;
+  }
+  bool Field(double v) {
+    w_.Double(v);
+    return true;
+  }
+  bool Field(const Box2D& b) {
+    for (double v : {b.x0, b.y0, b.x1, b.y1}) w_.Double(v);
+    return true;
+  }
+  bool Field(const std::vector<Confusion>& list) {
+    w_.UInt(list.size());
+    for (const Confusion& c : list) {
+      w_.Byte(static_cast<uint8_t>(Index(c.cls)));
+      w_.Double(c.confidence);
+    }
+    return true;
+  }
+  bool Field(const std::array<bool, kNumAttributes>& u) {
+    uint64_t bits = 0;
+    for (int i = 0; i < kNumAttributes; ++i) bits |= uint64_t{u[i]} << i;
+    w_.UInt(bits);
+    return true;
+  }
+  bool Field(const std::vector<std::string>& list) {
+    w_.UInt(list.size());
+    for (const std::string& s : list) w_.Str(s);
+    return true;
+  }
+  // An optional field whose presence bit is set when it has a value.
+  template <typename T>
+  bool Optional(const std::optional<T>& v) {
+    return !v || Field(*v);
+  }
+  bool End() const { return true; }
+
+ private:
+  PackWriter w_;
+};
+
+class Unpacker {
+ public:
+  static constexpr bool kReads = true;
+  explicit Unpacker(std::string_view blob) : r_(blob) {}
+  bool Byte(uint8_t& b) { return r_.Byte(&b); }
+  bool Field(std::string& v) { return r_.Str(&v); }
+  bool Field(int& v) { return r_.Int(&v); }
+  bool Field(double& v) { return r_.Double(&v); }
+  bool Field(Box2D& b) {
+    return r_.Double(&b.x0) && r_.Double(&b.y0) && r_.Double(&b.x1) && r_.Double(&b.y1);
+  }
+  bool Field(std::vector<Confusion>& list) {
+    uint64_t n = 0;
+    if (!r_.UInt(&n) || n > 64) return false;
+    list.assign(n, Confusion{});
+    for (Confusion& c : list) {
+      uint8_t cls = 0;
+      if (!r_.Byte(&cls) || cls >= kNumObjectClasses || !r_.Double(&c.confidence)) return false;
+      c.cls = ObjectClassAt(cls);
+    }
+    return true;
+  }
+  bool Field(std::array<bool, kNumAttributes>& u) {
+    uint64_t bits = 0;
+    if (!r_.UInt(&bits)) return false;
+    for (int i = 0; i < kNumAttributes; ++i) u[i] = (bits >> i) & 1;
+    return true;
+  }
+  bool Field(std::vector<std::string>& list) {
+    uint64_t n = 0;
+    if (!r_.UInt(&n) || n > (1u << 20)) return false;
+    list.resize(n);
+    for (std::string& s : list) {
+      if (!r_.Str(&s)) return false;
+    }
+    return true;
+  }
+  // Called only for a field whose presence bit is set: the field gets a value.
+  template <typename T>
+  bool Optional(std::optional<T>& v) {
+    return Field(v.emplace());
+  }
+  bool End() const { return r_.AtEnd(); }
+
+ private:
+  PackReader r_;
+};
+
 // Packed crop blob, format 1: byte 1; flags (bit 0: instance_token equals audit_key, bit 1:
 // occluded); [instance_token]; annotation_token; scene_name; frame_index; box_index; camera;
 // category_name; tight box x0 y0 x1 y1; padded box; depth; visibility_ratio; lidar_points;
 // visibility_token; source width, height; crop width, height; image_path.
+// Reading needs c.audit_key set.
 constexpr uint8_t kCropFormat = 1;
+
+template <typename Io, typename Crop>
+bool CropBlob(Io& io, Crop& c) {
+  uint8_t format = kCropFormat;
+  if (!io.Byte(format) || format != kCropFormat) return false;
+  const bool same_key = c.instance_token == c.audit_key;
+  uint8_t flags = static_cast<uint8_t>((same_key ? 1 : 0) | (c.occluded ? 2 : 0));
+  if (!io.Byte(flags)) return false;
+  if constexpr (Io::kReads) {
+    c.occluded = (flags & 2) != 0;
+    if (flags & 1) c.instance_token = c.audit_key;
+  }
+  if (!(flags & 1) && !io.Field(c.instance_token)) return false;
+  return io.Field(c.annotation_token) && io.Field(c.scene_name) && io.Field(c.frame_index) &&
+         io.Field(c.box_index) && io.Field(c.camera) && io.Field(c.category_name) &&
+         io.Field(c.tight_box) && io.Field(c.padded_box) && io.Field(c.depth) &&
+         io.Field(c.visibility_ratio) && io.Field(c.lidar_points) && io.Field(c.visibility_token) &&
+         io.Field(c.source_width) && io.Field(c.source_height) && io.Field(c.crop_width) &&
+         io.Field(c.crop_height) && io.Field(c.image_path) && io.End();
+}
+
 // Packed audit blob, format 1: byte 1; presence bits (0 confusions, 1 subtype, 2 attributes,
 // 3 motion_likelihood, 4 reason); [n, n x (class byte, confidence)]; [subtype]; [attribute
 // bits]; [motion]; [reason]; n repairs + strings; raw_response; finish_reason; model;
 // prompt_version; endpoint; latency_ms; prompt_tokens; completion_tokens.
 constexpr uint8_t kAuditFormat = 1;
 
+template <typename Io, typename Record>
+bool AuditBlob(Io& io, Record& rec) {
+  auto& a = rec.audit;
+  uint8_t format = kAuditFormat;
+  if (!io.Byte(format) || format != kAuditFormat) return false;
+  // The optional fields in presence-bit order, which is also their order in the blob.
+  auto optionals = std::tie(a.confusions, a.subtype, a.attributes, a.motion_likelihood, a.reason);
+  uint8_t present = 0;
+  std::apply(
+      [&present](const auto&... o) {
+        int bit = 0;
+        ((present |= static_cast<uint8_t>((o.has_value() ? 1 : 0) << bit++)), ...);
+      },
+      optionals);
+  if (!io.Byte(present)) return false;
+  const bool ok = std::apply(
+      [&io, present](auto&... o) {
+        int bit = 0;
+        return ((((present >> bit++) & 1) == 0 || io.Optional(o)) && ...);
+      },
+      optionals);
+  return ok && io.Field(rec.repairs) && io.Field(rec.raw_response) && io.Field(rec.finish_reason) &&
+         io.Field(rec.model) && io.Field(rec.prompt_version) && io.Field(rec.endpoint) &&
+         io.Field(rec.latency_ms) && io.Field(rec.prompt_tokens) &&
+         io.Field(rec.completion_tokens) && io.End();
+}
+
 void PackCrop(const CropRecord& c, std::string* out) {
-  PackWriter w(out);
-  w.Byte(kCropFormat);
-  bool same = c.instance_token == c.audit_key;
-  w.Byte(static_cast<uint8_t>((same ? 1 : 0) | (c.occluded ? 2 : 0)));
-  if (!same) w.Str(c.instance_token);
-  w.Str(c.annotation_token);
-  w.Str(c.scene_name);
-  w.Int(c.frame_index);
-  w.Int(c.box_index);
-  w.Str(c.camera);
-  w.Str(c.category_name);
-  for (const Box2D* b : {&c.tight_box, &c.padded_box}) {
-    w.Double(b->x0);
-    w.Double(b->y0);
-    w.Double(b->x1);
-    w.Double(b->y1);
-  }
-  w.Double(c.depth);
-  w.Double(c.visibility_ratio);
-  w.Int(c.lidar_points);
-  w.Str(c.visibility_token);
-  w.Int(c.source_width);
-  w.Int(c.source_height);
-  w.Int(c.crop_width);
-  w.Int(c.crop_height);
-  w.Str(c.image_path);
+  Packer p(out);
+  CropBlob(p, c);
 }
 
 bool UnpackCrop(std::string_view blob, CropRecord* c) {
-  PackReader r(blob);
-  uint8_t format = 0, flags = 0;
-  if (!r.Byte(&format) || format != kCropFormat || !r.Byte(&flags)) return false;
-  if (flags & 1) {
-    c->instance_token = c->audit_key;
-  } else if (!r.Str(&c->instance_token)) {
-    return false;
-  }
-  c->occluded = (flags & 2) != 0;
-  bool ok = r.Str(&c->annotation_token) && r.Str(&c->scene_name) && r.Int(&c->frame_index) &&
-            r.Int(&c->box_index) && r.Str(&c->camera) && r.Str(&c->category_name);
-  for (Box2D* b : {&c->tight_box, &c->padded_box}) {
-    ok = ok && r.Double(&b->x0) && r.Double(&b->y0) && r.Double(&b->x1) && r.Double(&b->y1);
-  }
-  return ok && r.Double(&c->depth) && r.Double(&c->visibility_ratio) && r.Int(&c->lidar_points) &&
-         r.Str(&c->visibility_token) && r.Int(&c->source_width) && r.Int(&c->source_height) &&
-         r.Int(&c->crop_width) && r.Int(&c->crop_height) && r.Str(&c->image_path) && r.AtEnd();
+  Unpacker u(blob);
+  return CropBlob(u, *c);
 }
 
 void PackAudit(const AuditRecord& rec, std::string* out) {
-  const CanonicalAudit& a = rec.audit;
-  PackWriter w(out);
-  w.Byte(kAuditFormat);
-  w.Byte(static_cast<uint8_t>((a.confusions ? 1 : 0) | (a.subtype ? 2 : 0) |
-                              (a.attributes ? 4 : 0) | (a.motion_likelihood ? 8 : 0) |
-                              (a.reason ? 16 : 0)));
-  if (a.confusions) {
-    w.UInt(a.confusions->size());
-    for (const Confusion& c : *a.confusions) {
-      w.Byte(static_cast<uint8_t>(Index(c.cls)));
-      w.Double(c.confidence);
-    }
-  }
-  if (a.subtype) w.Str(*a.subtype);
-  if (a.attributes) {
-    uint64_t bits = 0;
-    for (int i = 0; i < kNumAttributes; ++i) bits |= uint64_t{(*a.attributes)[i]} << i;
-    w.UInt(bits);
-  }
-  if (a.motion_likelihood) w.Double(*a.motion_likelihood);
-  if (a.reason) w.Str(*a.reason);
-  w.UInt(rec.repairs.size());
-  for (const std::string& s : rec.repairs) w.Str(s);
-  w.Str(rec.raw_response);
-  w.Str(rec.finish_reason);
-  w.Str(rec.model);
-  w.Str(rec.prompt_version);
-  w.Str(rec.endpoint);
-  w.Double(rec.latency_ms);
-  w.Int(rec.prompt_tokens);
-  w.Int(rec.completion_tokens);
+  Packer p(out);
+  AuditBlob(p, rec);
 }
 
 bool UnpackAudit(std::string_view blob, AuditRecord* rec) {
-  CanonicalAudit& a = rec->audit;
-  PackReader r(blob);
-  uint8_t format = 0, present = 0;
-  if (!r.Byte(&format) || format != kAuditFormat || !r.Byte(&present)) return false;
-  if (present & 1) {
-    uint64_t n = 0;
-    if (!r.UInt(&n) || n > 64) return false;
-    std::vector<Confusion> list(n);
-    for (Confusion& c : list) {
-      uint8_t cls = 0;
-      if (!r.Byte(&cls) || cls >= kNumObjectClasses || !r.Double(&c.confidence)) return false;
-      c.cls = ObjectClassAt(cls);
-    }
-    a.confusions = std::move(list);
-  }
-  if (present & 2) {
-    a.subtype.emplace();
-    if (!r.Str(&*a.subtype)) return false;
-  }
-  if (present & 4) {
-    uint64_t bits = 0;
-    if (!r.UInt(&bits)) return false;
-    std::array<bool, kNumAttributes> u{};
-    for (int i = 0; i < kNumAttributes; ++i) u[i] = (bits >> i) & 1;
-    a.attributes = u;
-  }
-  if (present & 8) {
-    a.motion_likelihood.emplace();
-    if (!r.Double(&*a.motion_likelihood)) return false;
-  }
-  if (present & 16) {
-    a.reason.emplace();
-    if (!r.Str(&*a.reason)) return false;
-  }
-  uint64_t n = 0;
-  if (!r.UInt(&n) || n > (1u << 20)) return false;
-  rec->repairs.resize(n);
-  for (std::string& s : rec->repairs) {
-    if (!r.Str(&s)) return false;
-  }
-  return r.Str(&rec->raw_response) && r.Str(&rec->finish_reason) && r.Str(&rec->model) &&
-         r.Str(&rec->prompt_version) && r.Str(&rec->endpoint) && r.Double(&rec->latency_ms) &&
-         r.Int(&rec->prompt_tokens) && r.Int(&rec->completion_tokens) && r.AtEnd();
+  Unpacker u(blob);
+  return AuditBlob(u, *rec);
 }
 
 }  // namespace
