@@ -38,6 +38,7 @@
 #include "server/log.h"
 #include "vlm/vlm_client.h"
 #include "storage/bank.h"
+#include "storage/sample_records.h"
 #include "tests/service_harness.h"
 #include "sim/painted_crop.h"
 #include "tests/tooling/sim_process.h"
@@ -175,7 +176,7 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bool flo
   for (int i = 0; i < n_audits; i += 5000) {
     std::vector<AuditRecord> batch;
     for (int j = i; j < std::min(n_audits, i + 5000); ++j) {
-      batch.push_back(testing::SampleAudit(crops[j], j));
+      batch.push_back(storage::SampleAudit(crops[j], j));
     }
     if (Status s = (*bank)->CommitAudits(batch); !s.ok()) {
       return std::fprintf(stderr, "%s\n", s.ToString().c_str()), 1;

@@ -85,13 +85,18 @@ std::string SampleJpeg(uint64_t seed, int64_t i, size_t size) {
   return b;
 }
 
-AuditRecord SampleAudit(uint64_t seed, int64_t i) {
+namespace {
+
+// The audit of `crop`, object `i`. `realistic`: the class agrees with the annotation about 85%
+// of the time and about one answer in 41 is invalid; else the class always agrees and every
+// answer parses.
+AuditRecord MakeAudit(const CropRecord& crop, uint64_t seed, int64_t i, bool realistic) {
   const uint64_t h = Mix(seed * 7919 + static_cast<uint64_t>(i) * 31 + 1);
   AuditRecord r;
-  r.crop = SampleCrop(seed, i);
+  r.crop = crop;
   ObjectClass gt = r.crop.annotation_class.value_or(ObjectClass::kCar);
-  // Agree with the annotation about 85% of the time.
-  ObjectClass cls = (h % 100) < 85 ? gt : ObjectClassAt(static_cast<int>((h >> 8) % 10));
+  ObjectClass cls =
+      !realistic || (h % 100) < 85 ? gt : ObjectClassAt(static_cast<int>((h >> 8) % 10));
   CanonicalAudit& a = r.audit;
   a.cls = cls;
   a.confidence = 0.05 + 0.9 * Unit(h >> 3);
@@ -111,7 +116,7 @@ AuditRecord SampleAudit(uint64_t seed, int64_t i) {
   a.visibility = static_cast<Visibility>((h >> 17) % 3);
   a.reliability = Unit(h >> 23);
   a.reason = "Boxy body with four wheels and a windshield visible in the crop.";
-  bool invalid = h % 41 == 0;
+  bool invalid = realistic && h % 41 == 0;
   r.status = invalid ? AuditStatus::kInvalid
                      : ((h % 7 == 0) ? AuditStatus::kRepaired : AuditStatus::kValid);
   if (r.status == AuditStatus::kRepaired) r.repairs = {"class_confidence 1.3 clipped"};
@@ -142,6 +147,16 @@ AuditRecord SampleAudit(uint64_t seed, int64_t i) {
   r.created_unix_ms = 1765000000000 + i * 10;
   r.completed_unix_ms = r.created_unix_ms + 5000 + static_cast<int64_t>(h % 1000);
   return r;
+}
+
+}  // namespace
+
+AuditRecord SampleAudit(uint64_t seed, int64_t i) {
+  return MakeAudit(SampleCrop(seed, i), seed, i, /*realistic=*/true);
+}
+
+AuditRecord SampleAudit(const CropRecord& crop, int64_t i) {
+  return MakeAudit(crop, /*seed=*/0, i, /*realistic=*/false);
 }
 
 }  // namespace visa::storage

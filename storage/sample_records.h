@@ -3,6 +3,7 @@
 // exercised (some invalid). Deterministic for a given seed and index.
 //
 //   AuditRecord r = SampleAudit(/*seed=*/7, /*i=*/42);
+//   AuditRecord mine = SampleAudit(my_crops[3], /*i=*/3);  // audits of a test's own crops
 //   std::string jpeg = SampleJpeg(/*i=*/42);      // bytes with a JPEG start marker
 //
 // Thread safety: pure functions. Test/benchmark support only (library visa::storage_testing).
@@ -19,6 +20,9 @@ namespace visa::storage {
 // The record of object `i`: key = a 32-hex token derived from (seed, i); about 20 objects per
 // sample and 40 samples per scene.
 AuditRecord SampleAudit(uint64_t seed, int64_t i);
+// The audit of a test's own crop (object `i` of its data set) by a model that agrees with the
+// annotation: the class is the crop's annotation_class, valid or repaired, never invalid.
+AuditRecord SampleAudit(const CropRecord& crop, int64_t i);
 // The crop of object `i` (same key and tokens as SampleAudit), image_hash of SampleJpeg(i).
 CropRecord SampleCrop(uint64_t seed, int64_t i);
 // A small fake JPEG (FF D8 ... FF D9) unique to (seed, i), `size` bytes.

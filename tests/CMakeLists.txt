@@ -106,7 +106,8 @@ add_dependencies(bank_cli_e2e_test visa)
 # The audit service end to end: a real `visa serve` process, real clients over loopback gRPC.
 add_library(visa_service_harness STATIC service_harness.cc)
 target_link_libraries(visa_service_harness PUBLIC visa_tests_root visa::client visa::testing
-                      visa::sim visa::storage visa::server GTest::gtest OpenCV::imgcodecs)
+                      visa::sim visa::storage visa::storage_testing visa::server GTest::gtest
+                      OpenCV::imgcodecs)
 target_compile_definitions(visa_service_harness PUBLIC VISA_BIN="$<TARGET_FILE:visa>")
 visa_strict(visa_service_harness)
 

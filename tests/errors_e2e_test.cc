@@ -13,6 +13,7 @@
 #include <fstream>
 
 #include "core/record_json.h"
+#include "storage/sample_records.h"
 #include "tests/service_harness.h"
 #include "tests/tooling/sim_process.h"
 
@@ -187,7 +188,8 @@ TEST_F(ErrorsTest, ExportIntoAMissingDirectorySaysSo) {
   const std::string audits = dir_ + "/audits.jsonl", bank = dir_ + "/bank";
   {
     std::ofstream f(audits);
-    for (int i = 0; i < 2; ++i) f << AuditRecordToJsonLine(SampleAudit(crops[i], i)) << "\n";
+    for (int i = 0; i < 2; ++i)
+      f << AuditRecordToJsonLine(storage::SampleAudit(crops[i], i)) << "\n";
   }
   RunResult in = RunProcess({VISA_BIN, "import", "--bank", bank, "--in", audits, "--shards", "2"});
   ASSERT_EQ(in.exit_code, 0) << in.err;

@@ -166,34 +166,6 @@ AuditRecord InView(const AuditRecord& r, v1::AuditView view) {
   return std::move(back).value();
 }
 
-AuditRecord SampleAudit(const CropRecord& crop, int i) {
-  AuditRecord r;
-  r.crop = crop;
-  r.audit.cls = crop.annotation_class;
-  r.audit.confidence = 0.5 + 0.01 * (i % 50);
-  r.audit.confusions = std::vector<Confusion>{};
-  r.audit.subtype = "sample";
-  r.audit.attributes = std::array<bool, kNumAttributes>{};
-  r.audit.motion_likelihood = 0.2;
-  r.audit.visibility = Visibility::kClear;
-  r.audit.reliability = 0.9;
-  r.audit.reason = "A test audit.";
-  r.status = i % 5 == 0 ? AuditStatus::kRepaired : AuditStatus::kValid;
-  if (r.status == AuditStatus::kRepaired) r.repairs = {"class_confidence 90 read as a percentage"};
-  r.raw_response = std::string(600, 'x');
-  r.finish_reason = "stop";
-  r.model = "test-model";
-  r.prompt_version = "test-prompt";
-  r.endpoint = "http://127.0.0.1:1/v1";
-  r.attempts = 1;
-  r.latency_ms = 12.5;
-  r.prompt_tokens = 900;
-  r.completion_tokens = 150;
-  r.created_unix_ms = 1765000000000 + i;
-  r.completed_unix_ms = 1765000100000 + i;
-  return r;
-}
-
 double Percentile(std::vector<double> v, double q) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());

@@ -54,9 +54,6 @@ void WriteTokenFiles(const std::string& dir);
 // Returns the records (image_hash filled).
 std::vector<CropRecord> WriteCropDataset(const std::string& dir, int n, int seed = 1);
 
-// An audit record for a crop as a worker would store it (tests of the query side).
-AuditRecord SampleAudit(const CropRecord& crop, int i);
-
 // `r` as a read in `view` returns it (proto_convert/audit_view.h: ToProto, InView, FromProto).
 AuditRecord InView(const AuditRecord& r, v1::AuditView view);
 

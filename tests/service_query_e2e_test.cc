@@ -21,6 +21,7 @@
 #include "proto_convert/proto_convert.h"
 #include "server/version_info.h"
 #include "storage/bank.h"
+#include "storage/sample_records.h"
 #include "tests/service_harness.h"
 #include "visa/v1/audit_service.grpc.pb.h"
 #include "visa/v1/version.grpc.pb.h"
@@ -42,7 +43,7 @@ class ServiceQueryTest : public ::testing::Test {
       o.create_shards = 2;
       auto bank = storage::Bank::Open(*dir_ + "/bank", o);
       ASSERT_TRUE(bank.ok()) << bank.status().ToString();
-      for (int i = 0; i < kAudited; ++i) audits_->push_back(SampleAudit((*crops_)[i], i));
+      for (int i = 0; i < kAudited; ++i) audits_->push_back(storage::SampleAudit((*crops_)[i], i));
       ASSERT_TRUE((*bank)->CommitAudits(*audits_).ok());
     }
     server_ = new ServerProcess(ServerProcess::Start(

@@ -8,6 +8,7 @@
 #include <map>
 
 #include "storage/bank.h"
+#include "storage/sample_records.h"
 #include "tests/service_harness.h"
 #include "trainer/audit_fetcher.h"
 #include "trainer/grpc_audit_source.h"
@@ -25,7 +26,7 @@ void WriteBank(const std::string& dir, int n, uint32_t shards,
   auto bank = visa::storage::Bank::Open(dir + "/bank", o);
   ASSERT_TRUE(bank.ok()) << bank.status().ToString();
   for (size_t i = 0; i < crops.size(); ++i) {
-    audits->push_back(visa::testing::SampleAudit(crops[i], static_cast<int>(i)));
+    audits->push_back(visa::storage::SampleAudit(crops[i], static_cast<int64_t>(i)));
   }
   ASSERT_TRUE((*bank)->PutAudits(*audits, visa::storage::ConflictPolicy::kReplace).ok());
 }
