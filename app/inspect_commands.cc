@@ -1,7 +1,6 @@
 #include "app/inspect_commands.h"
 
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <sstream>
 
@@ -12,6 +11,7 @@
 #include "report/stats_report.h"
 #include "core/record_json.h"
 #include "core/suggest.h"
+#include "fileio/regular_file.h"
 #include "storage/bank.h"
 
 namespace visa::app {
@@ -236,14 +236,12 @@ int RunGallery(const cli::Args& args) {
     if (r.crop.image_path.empty() || rel.empty() || *rel.begin() == "..") {
       return Status::InvalidArgument("image path leaves --crops: " + r.crop.image_path);
     }
-    std::ifstream f(p, std::ios::binary);
-    if (!f) {
+    StatusOr<std::string> bytes = fileio::ReadFileToString(p.string());
+    if (!bytes.ok()) {
       if (first_missing.empty()) first_missing = p.string();
       return Status::NotFound("no crop file " + p.string());
     }
-    std::ostringstream bytes;
-    bytes << f.rdbuf();
-    return bytes.str();
+    return bytes;
   };
   StatusOr<report::GallerySummary> sum = report::WriteGallery(records, loader, out_dir, o);
   if (!sum.ok()) return Fail("visa gallery", sum.status());

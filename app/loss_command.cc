@@ -3,6 +3,7 @@
 #include <sstream>
 
 #include "cli/flags.h"
+#include "fileio/regular_file.h"
 #include "app/trainer_commands.h"
 #include "trainer/loss_json.h"
 
@@ -22,18 +23,20 @@ int RunLoss(const cli::Args& args) {
   flags.Bool("pretty", &pretty, "indent the JSON");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
 
-  std::stringstream text;
+  std::string text;
   if (input == "-") {
-    text << std::cin.rdbuf();
+    std::stringstream in;
+    in << std::cin.rdbuf();
+    text = in.str();
   } else {
-    std::ifstream f(input, std::ios::binary);
-    if (!f) {
+    StatusOr<std::string> file = fileio::ReadFileToString(input);
+    if (!file.ok()) {
       std::cerr << "visa loss: --input " << input << ": cannot open\n";
       return 1;
     }
-    text << f.rdbuf();
+    text = std::move(file).value();
   }
-  nlohmann::json j = nlohmann::json::parse(text.str(), nullptr, /*allow_exceptions=*/false);
+  nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
   if (j.is_discarded()) {
     std::cerr << "visa loss: --input " << input << ": not valid JSON\n";
     return 1;

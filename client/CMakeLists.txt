@@ -3,5 +3,5 @@
 # line. Position independent: the extension is a shared object.
 visa_library(NAME visa_client ALIAS client SOURCES audit_client.cc
   PUBLIC visa::core visa::proto gRPC::grpc++
-  PRIVATE visa::proto_convert)
+  PRIVATE visa::proto_convert visa::fileio)
 set_target_properties(visa_client PROPERTIES POSITION_INDEPENDENT_CODE ON)

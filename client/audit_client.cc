@@ -3,9 +3,9 @@
 #include <grpcpp/grpcpp.h>
 
 #include <cstdlib>
-#include <fstream>
 #include <sstream>
 
+#include "fileio/regular_file.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "proto_convert/proto_convert.h"
 
@@ -45,11 +45,9 @@ Status FromGrpc(const grpc::Status& s, const ClientOptions& o) {
 }
 
 StatusOr<std::string> ReadWhole(const std::string& path, const char* what) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::InvalidArgument(std::string(what) + ": cannot read " + path);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
+  StatusOr<std::string> text = fileio::ReadFileToString(path);
+  if (!text.ok()) return Status::InvalidArgument(std::string(what) + ": cannot read " + path);
+  return text;
 }
 
 class StreamSubmitter final : public CropSubmitter {

@@ -26,7 +26,7 @@ visa_test(NAME core_test
 visa_test(NAME canonicalize_test
   SOURCES canonicalize_test.cc canonicalize_cases_test.cc extract_json_test.cc utf8_test.cc
           prompt_test.cc attribute_matrix_json_test.cc answer_vocabulary_test.cc
-  LIBS visa::core Threads::Threads)
+  LIBS visa::core visa::testing Threads::Threads)
 # The docs test reads docs/canonicalization.md. (Only the first variable of visa_test's
 # ENVIRONMENT reaches the tests: gtest_discover_tests flattens the list; so pass the path here.)
 if(TARGET canonicalize_test)

@@ -3,10 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <fstream>
 #include <map>
 #include <set>
 #include <sstream>
+
+#include "tests/tooling/subprocess.h"
 
 namespace visa {
 namespace {
@@ -77,11 +78,8 @@ TEST(AnswerVocabularyTest, PluralsAndNonWords) {
 
 // docs/canonicalization.md lists every word of every table (so the documentation is the code).
 TEST(AnswerVocabularyTest, DocumentationListsEveryWord) {
-  std::ifstream in(VISA_CANONICALIZATION_DOC);
-  ASSERT_TRUE(in) << VISA_CANONICALIZATION_DOC << " missing";
-  std::stringstream buf;
-  buf << in.rdbuf();
-  const std::string doc = buf.str();
+  const std::string doc = visa::testing::ReadFile(VISA_CANONICALIZATION_DOC);
+  ASSERT_FALSE(doc.empty()) << VISA_CANONICALIZATION_DOC << " missing";
   auto listed = [&doc](std::string_view w) {
     return doc.find("`" + std::string(w) + "`") != std::string::npos;
   };
@@ -119,12 +117,7 @@ std::map<std::string, std::vector<std::string>> DocTable(const std::string& doc,
   return rows;
 }
 
-std::string ReadDoc() {
-  std::ifstream in(VISA_CANONICALIZATION_DOC);
-  std::stringstream buf;
-  buf << in.rdbuf();
-  return buf.str();
-}
+std::string ReadDoc() { return visa::testing::ReadFile(VISA_CANONICALIZATION_DOC); }
 
 // Each word maps to the class (attribute, visibility) of its own row, and each word of the code
 // stands in the row of its class: a synonym moved to another class fails here.

@@ -4,7 +4,6 @@
 #include <atomic>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <mutex>
 #include <opencv2/imgcodecs.hpp>
@@ -75,9 +74,9 @@ std::string CropPath(const std::string& audit_key) {
 StatusOr<std::vector<CropRecord>> ReadManifest(const std::string& path, size_t* valid_bytes) {
   std::vector<CropRecord> out;
   if (valid_bytes) *valid_bytes = 0;
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return out;  // no manifest yet
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  StatusOr<std::string> content = fileio::ReadFileToString(path);
+  if (!content.ok()) return out;  // no manifest yet
+  const std::string& text = *content;
   size_t pos = 0;
   for (int line = 1; pos < text.size(); ++line) {
     size_t nl = text.find('\n', pos);

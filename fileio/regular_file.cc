@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <fstream>
+#include <sstream>
 
 namespace visa::fileio {
 namespace {
@@ -66,6 +68,14 @@ StatusOr<std::string> ReadRegularFile(const std::string& path, int64_t max_bytes
   ::close(fd);
   if (!s.ok()) return s;
   return out;
+}
+
+StatusOr<std::string> ReadFileToString(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Status::NotFound(path + ": cannot open");
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
 }
 
 }  // namespace visa::fileio

@@ -52,5 +52,20 @@ TEST(RegularFileTest, RefusesWhatIsNotARegularFileOrIsTooLargeWithoutReadingIt) 
   fs::remove_all(dir);
 }
 
+TEST(RegularFileTest, ReadFileToStringReadsAnyFileWholeAndNamesAMissingOne) {
+  const std::string dir = testing::MakeTempDir("read_file_to_string");
+  const std::string bytes = std::string("a\0b", 3) + std::string(100000, 'x');
+  std::ofstream(dir + "/key.pem", std::ios::binary) << bytes;
+  StatusOr<std::string> b = ReadFileToString(dir + "/key.pem");
+  ASSERT_TRUE(b.ok()) << b.status().ToString();
+  EXPECT_EQ(*b, bytes);
+  std::ofstream(dir + "/empty");
+  EXPECT_EQ(ReadFileToString(dir + "/empty").value(), "");
+  StatusOr<std::string> none = ReadFileToString(dir + "/none");
+  EXPECT_EQ(none.status().code(), StatusCode::kNotFound);
+  EXPECT_NE(none.status().message().find(dir + "/none"), std::string::npos);
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace visa::fileio

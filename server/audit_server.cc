@@ -9,9 +9,8 @@
 
 #include <cerrno>
 #include <cstring>
-#include <fstream>
-#include <sstream>
 
+#include "fileio/regular_file.h"
 #include "server/audit_service.h"
 #include "server/meta_service.h"
 
@@ -19,14 +18,12 @@ namespace visa::server {
 namespace {
 
 StatusOr<std::string> ReadPem(const std::string& path, const std::string& option) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::InvalidArgument(option + ": cannot read " + path);
-  std::ostringstream s;
-  s << in.rdbuf();
-  if (s.str().find("-----BEGIN") == std::string::npos) {
+  StatusOr<std::string> pem = fileio::ReadFileToString(path);
+  if (!pem.ok()) return Status::InvalidArgument(option + ": cannot read " + path);
+  if (pem->find("-----BEGIN") == std::string::npos) {
     return Status::InvalidArgument(option + ": " + path + " is not a PEM file");
   }
-  return s.str();
+  return pem;
 }
 
 // Why `listen` ("host:port", "[v6]:port") cannot be bound: binds it once the way gRPC does

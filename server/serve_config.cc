@@ -2,11 +2,11 @@
 
 #include <toml++/toml.h>
 
-#include <fstream>
 #include <set>
 #include <sstream>
 
 #include "core/suggest.h"
+#include "fileio/regular_file.h"
 
 namespace visa::server {
 
@@ -181,11 +181,9 @@ Status LoadServeConfigString(std::string_view text, const std::string& source,
 }
 
 Status LoadServeConfigFile(const std::string& path, ServeConfig* config) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::NotFound("config file: cannot read " + path);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return LoadServeConfigString(s.str(), path, config);
+  StatusOr<std::string> text = fileio::ReadFileToString(path);
+  if (!text.ok()) return Status::NotFound("config file: cannot read " + path);
+  return LoadServeConfigString(*text, path, config);
 }
 
 Status ValidateServeConfig(const ServeConfig& c) {

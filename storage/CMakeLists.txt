@@ -23,7 +23,7 @@ visa_library(NAME visa_storage ALIAS storage SOURCES
 # (visa::storage_floor, sqlite_floor.h).
 visa_library(NAME visa_storage_testing ALIAS storage_testing
   SOURCES sample_records.cc power_cut_vfs.cc
-  PUBLIC visa::core PRIVATE SQLite::SQLite3)
+  PUBLIC visa::core PRIVATE visa::fileio SQLite::SQLite3)
 visa_library(NAME visa_storage_floor ALIAS storage_floor SOURCES sqlite_floor.cc
   PUBLIC visa::core PRIVATE visa::storage SQLite::SQLite3 Threads::Threads)
 

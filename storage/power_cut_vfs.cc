@@ -10,11 +10,12 @@
 #include <new>
 #include <optional>
 #include <set>
-#include <sstream>
 #include <string>
 
 #include "core/mutex.h"
+#include "core/status.h"
 #include "core/thread_annotations.h"
+#include "fileio/regular_file.h"
 
 namespace visa::storage {
 
@@ -55,11 +56,9 @@ bool Exists(const std::string& path) {
 }
 
 std::optional<std::string> ContentOf(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return std::nullopt;
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
+  StatusOr<std::string> content = fileio::ReadFileToString(path);
+  if (!content.ok()) return std::nullopt;
+  return std::move(content).value();
 }
 
 // Before a change to `f`: remembers its synced content, the first time since the last sync.

@@ -7,9 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
-#include <fstream>
 #include <set>
-#include <sstream>
 
 #include "core/mutex.h"
 #include "core/thread_annotations.h"
@@ -160,10 +158,7 @@ TEST(SqlText, OnlySqliteDbCallsTheSqliteSqlEntryPoints) {
     const std::string ext = e.path().extension().string();
     if (ext != ".cc" && ext != ".h") continue;
     if (e.path().filename().string().find("_test.cc") != std::string::npos) continue;
-    std::ifstream in(p);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    const std::string text = ss.str();
+    const std::string text = visa::testing::ReadFile(p);
     ++scanned;
     for (const char* fn : {"sqlite3_prepare", "sqlite3_exec("}) {
       if (text.find(fn) != std::string::npos) {

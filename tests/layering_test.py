@@ -31,7 +31,7 @@ DEPS = {
     "nuscenes": ["core", "fileio"],
     "vlm": ["core", "fileio"],
     "server": ["core", "fileio", "proto", "proto_convert", "storage", "vlm"],
-    "client": ["core", "proto", "proto_convert"],
+    "client": ["core", "fileio", "proto", "proto_convert"],
     "extract": ["core", "fileio", "nuscenes"],
     "trainer": ["core", "fileio", "proto", "storage", "nuscenes", "client"],
     "report": ["core", "fileio", "proto", "storage"],

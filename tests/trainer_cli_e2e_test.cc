@@ -7,7 +7,6 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <regex>
-#include <sstream>
 
 #include "tests/tooling/subprocess.h"
 #include "tests/tooling/test_data.h"
@@ -127,10 +126,7 @@ TEST(TrainerCliTest, EvalOfZeroFramesFailsSayingWhy) {
 TEST(TrainerCliTest, LossInputDocExampleGivesTheLossesItShows) {
   const char* src = std::getenv("VISA_SOURCE_DIR");
   ASSERT_NE(src, nullptr) << "VISA_SOURCE_DIR is not set (run through ctest)";
-  std::ifstream f(std::string(src) + "/docs/loss_input.md");
-  std::stringstream text;
-  text << f.rdbuf();
-  const std::string doc = text.str();
+  const std::string doc = visa::testing::ReadFile(std::string(src) + "/docs/loss_input.md");
   const size_t in_at = doc.find("```json\n{\n  \"scene_token\"");
   ASSERT_NE(in_at, std::string::npos);
   const size_t in_end = doc.find("```", in_at + 7);

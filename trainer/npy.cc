@@ -3,7 +3,8 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
-#include <sstream>
+
+#include "fileio/regular_file.h"
 
 namespace visa::trainer {
 namespace {
@@ -182,11 +183,9 @@ Status WriteNpyFile(const std::string& path, std::string_view descr,
 }
 
 StatusOr<NpyArray> ReadNpyFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::NotFound(path + ": cannot open");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  StatusOr<NpyArray> a = ParseNpy(ss.str());
+  StatusOr<std::string> bytes = fileio::ReadFileToString(path);
+  if (!bytes.ok()) return Status::NotFound(path + ": cannot open");
+  StatusOr<NpyArray> a = ParseNpy(*bytes);
   if (!a.ok()) return a.status().WithContext(path);
   return a;
 }
