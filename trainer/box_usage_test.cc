@@ -10,28 +10,17 @@
 #include "trainer/test_util.h"
 #include "trainer/visa_frame.h"
 
-// Its own namespace: the sanitizer trees build trainer_test as unity sources, where
-// visa_frame_test.cc has a SmallGrid and a Scene too.
-namespace visa::trainer::box_usage_test {
+namespace visa::trainer {
 namespace {
 
 using C = ObjectClass;
 using R = SkipReason;
 using testing::MakeAudit;
-
-const GridSpec& SmallGrid() {
-  static const GridSpec g{
-      "small", {20, 20, 8}, {-5, -5, -2}, {0.5, 0.5, 0.5}, OccupancyFrame::kEgo};
-  return g;
-}
+using testing::SmallGrid;
 
 // A car painted at voxels [2, 6] x [2, 6] x [1, 4] (centres -3.75 .. -1.75 in x and y), two
 // car voxels at (15, 15, 2..3), everything else free.
-struct Scene {
-  std::vector<uint8_t> labels;
-  std::vector<double> logits;
-  std::map<std::string, AuditRecord> bank;
-  Frame frame;
+struct Scene : testing::SmallWorld {
   Scene() {
     const GridSpec& g = SmallGrid();
     labels.assign(g.VoxelCount(), kOccupancyFree);
@@ -50,21 +39,11 @@ struct Scene {
   }
   void AddCarBox(const std::string& key) { AddBox(key, {-2.75, -2.75, 0.25}, {2.5, 2.5, 2}); }
   CanonicalAudit& Audit(const std::string& key, const std::string& sample = "sample-1") {
-    AuditRecord& r = bank[key];
-    r.crop.audit_key = key;
-    r.crop.sample_token = sample;
-    r.status = AuditStatus::kValid;
-    r.audit = MakeAudit(C::kCar, 0.9, 0.8, {}, DefaultAttributeMatrix().Row(C::kCar));
-    return r.audit;
+    return AddAudit(key, MakeAudit(C::kCar, 0.9, 0.8, {}, DefaultAttributeMatrix().Row(C::kCar)),
+                    sample);
   }
   FrameResult Run(const VisaOptions& o = VisaOptions()) const {
-    AuditLookup lookup = [this](const std::string& k) -> const AuditRecord* {
-      auto it = bank.find(k);
-      return it == bank.end() ? nullptr : &it->second;
-    };
-    StatusOr<FrameResult> r = ComputeVisaFrame(
-        frame, SmallGrid(), labels,
-        LogitsView::ChannelsLast(logits.data(), SmallGrid().VoxelCount(), 18), lookup, o);
+    StatusOr<FrameResult> r = SmallWorld::Run(o);
     EXPECT_TRUE(r.ok()) << r.status().ToString();
     return *std::move(r);
   }
@@ -256,4 +235,4 @@ TEST(BoxUsageTest, LossJsonSaysWhyEachBoxWasNotUsed) {
 }
 
 }  // namespace
-}  // namespace visa::trainer::box_usage_test
+}  // namespace visa::trainer

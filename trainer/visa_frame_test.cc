@@ -12,45 +12,13 @@ namespace {
 
 using C = ObjectClass;
 using testing::MakeAudit;
-
-// A small grid keeps the finite-difference sweep cheap.
-const GridSpec& SmallGrid() {
-  static const GridSpec g{
-      "small", {20, 20, 8}, {-5, -5, -2}, {0.5, 0.5, 0.5}, OccupancyFrame::kEgo};
-  return g;
-}
-
-struct World {
-  Frame frame;
-  std::vector<uint8_t> labels;
-  std::vector<double> logits;
-  std::map<std::string, AuditRecord> bank;
-  AuditLookup Lookup() const {
-    return [this](const std::string& k) -> const AuditRecord* {
-      auto it = bank.find(k);
-      return it == bank.end() ? nullptr : &it->second;
-    };
-  }
-  StatusOr<FrameResult> Run(const VisaOptions& o) const {
-    return ComputeVisaFrame(frame, SmallGrid(), labels,
-                            LogitsView::ChannelsLast(logits.data(), SmallGrid().VoxelCount(), 18),
-                            Lookup(), o);
-  }
-};
+using testing::SmallGrid;
+using World = testing::SmallWorld;
 
 void Paint(World* w, Eigen::Vector3i lo, Eigen::Vector3i hi, int label) {
   for (int i = lo.x(); i <= hi.x(); ++i)
     for (int j = lo.y(); j <= hi.y(); ++j)
       for (int k = lo.z(); k <= hi.z(); ++k) w->labels[SmallGrid().Flat(i, j, k)] = label;
-}
-
-void AddAudit(World* w, const std::string& key, CanonicalAudit a, const std::string& sample) {
-  AuditRecord r;
-  r.crop.audit_key = key;
-  r.crop.sample_token = sample;
-  r.status = AuditStatus::kValid;
-  r.audit = std::move(a);
-  w->bank[key] = r;
 }
 
 World MakeWorld() {
@@ -78,12 +46,12 @@ World MakeWorld() {
       {"car", 4, C::kCar, box({2.75, 2.75, -0.5}, {1, 1, 1})},
   };
   const auto& m = DefaultAttributeMatrix();
-  AddAudit(&w, "truck-a", MakeAudit(C::kTruck, 0.8, 0.9, {{C::kBus, 0.2}}, m.Row(C::kTruck)),
-           "sample-0");
-  AddAudit(&w, "truck-b", MakeAudit(C::kTrailer, 0.6, 0.7, {{C::kTruck, 0.4}}, m.Row(C::kTrailer)),
-           "sample-2");
-  AddAudit(&w, "bus", MakeAudit(C::kBus, 0.9, 0.8, {}, m.Row(C::kBus)), "sample-1");
-  AddAudit(&w, "car", MakeAudit(C::kCar, 0.9, 0.8, {}, m.Row(C::kCar)), "sample-2");
+  w.AddAudit("truck-a", MakeAudit(C::kTruck, 0.8, 0.9, {{C::kBus, 0.2}}, m.Row(C::kTruck)),
+             "sample-0");
+  w.AddAudit("truck-b", MakeAudit(C::kTrailer, 0.6, 0.7, {{C::kTruck, 0.4}}, m.Row(C::kTrailer)),
+             "sample-2");
+  w.AddAudit("bus", MakeAudit(C::kBus, 0.9, 0.8, {}, m.Row(C::kBus)), "sample-1");
+  w.AddAudit("car", MakeAudit(C::kCar, 0.9, 0.8, {}, m.Row(C::kCar)), "sample-2");
   return w;
 }
 
