@@ -10,6 +10,7 @@
 #include <filesystem>
 
 #include "storage/bank.h"
+#include "storage/sample_records.h"
 #include "storage/test_bank.h"
 #include "tests/tooling/subprocess.h"
 
@@ -17,50 +18,32 @@ namespace visa::storage {
 namespace {
 
 // Every field of each record, for the checks below.
-#define VISA_CROP_FIELDS(X)                                                                     \
-  X(audit_key)                                                                                  \
-  X(instance_token) X(annotation_token) X(scene_token) X(scene_name) X(sample_token)            \
-      X(frame_index) X(box_index) X(camera) X(category_name) X(annotation_class) X(tight_box)   \
-          X(padded_box) X(depth) X(visibility_ratio) X(occluded) X(lidar_points)                \
-              X(visibility_token) X(source_width) X(source_height) X(crop_width) X(crop_height) \
-                  X(image_path) X(image_hash)
-#define VISA_AUDIT_FIELDS(X)                                                              \
-  X(cls)                                                                                  \
-  X(confidence) X(confusions) X(subtype) X(attributes) X(motion_likelihood) X(visibility) \
-      X(reliability) X(reason)
-#define VISA_RECORD_FIELDS(X)                                                                 \
-  X(status)                                                                                   \
-  X(repairs) X(error) X(raw_response) X(finish_reason) X(model) X(prompt_version) X(endpoint) \
-      X(attempts) X(latency_ms) X(prompt_tokens) X(completion_tokens) X(created_unix_ms)      \
-          X(completed_unix_ms)
+#define VISA_CROP_FIELDS(X)                                                                    \
+  X(audit_key)                                                                                 \
+  X(instance_token)                                                                            \
+  X(annotation_token) X(scene_token) X(scene_name) X(sample_token) X(frame_index) X(box_index) \
+      X(camera) X(category_name) X(annotation_class) X(tight_box) X(padded_box) X(depth)       \
+          X(visibility_ratio) X(occluded) X(lidar_points) X(visibility_token) X(source_width)  \
+              X(source_height) X(crop_width) X(crop_height) X(image_path) X(image_hash)
+#define VISA_AUDIT_FIELDS(X)                                                               \
+  X(cls)                                                                                   \
+  X(confidence)                                                                            \
+  X(confusions) X(subtype) X(attributes) X(motion_likelihood) X(visibility) X(reliability) \
+      X(reason)
+#define VISA_RECORD_FIELDS(X)                                                                  \
+  X(status)                                                                                    \
+  X(repairs)                                                                                   \
+  X(error) X(raw_response) X(finish_reason) X(model) X(prompt_version) X(endpoint) X(attempts) \
+      X(latency_ms) X(prompt_tokens) X(completion_tokens) X(created_unix_ms) X(completed_unix_ms)
 
+// A realistic record (sample_records.h) with what SampleAudit may leave at its default set too;
+// TheRecordOfTheTestSetsEveryField checks that nothing is left at its default.
 AuditRecord EveryFieldSet() {
-  AuditRecord r;
-  CropRecord& c = r.crop;
-  c.audit_key = "0123456789abcdef0123456789abcdef";
-  c.instance_token = "fedcba9876543210fedcba9876543210";  // not the key: stored in the blob
-  c.annotation_token = "annotation";
-  c.scene_token = "scene";
-  c.scene_name = "scene-0061";
-  c.sample_token = "sample";
-  c.frame_index = 7;
-  c.box_index = 3;
-  c.camera = "CAM_BACK";
-  c.category_name = "vehicle.truck";
-  c.annotation_class = ObjectClass::kTruck;
-  c.tight_box = {1.5, 2.25, 30.75, 40.125};
-  c.padded_box = {0.5, 1.25, 31.75, 41.125};
-  c.depth = 12.5;
-  c.visibility_ratio = 0.25;
-  c.occluded = true;
-  c.lidar_points = 42;
-  c.visibility_token = "2";
-  c.source_width = 1600;
-  c.source_height = 900;
-  c.crop_width = 64;
-  c.crop_height = 48;
-  c.image_path = "crops/scene/annotation.jpg";
-  c.image_hash = "00112233445566ff";
+  AuditRecord r = SampleAudit(/*seed=*/9, /*i=*/2);
+  r.crop.instance_token = "fedcba9876543210fedcba9876543210";  // not the key: in the blob
+  r.crop.annotation_class = ObjectClass::kTruck;
+  r.crop.occluded = true;
+  r.crop.lidar_points = 42;
   CanonicalAudit& a = r.audit;
   a.cls = ObjectClass::kBus;
   a.confidence = 0.75;
@@ -74,17 +57,7 @@ AuditRecord EveryFieldSet() {
   r.status = AuditStatus::kRepaired;
   r.repairs = {"class 'Bus' -> bus", "class_confidence 75 read as a percentage"};
   r.error = "a note";
-  r.raw_response = "{\"nuScenes_class\": \"Bus\"}";
-  r.finish_reason = "length";
-  r.model = "model";
-  r.prompt_version = "prompt";
-  r.endpoint = "http://127.0.0.1:9/v1";
   r.attempts = 2;
-  r.latency_ms = 123.25;
-  r.prompt_tokens = 800;
-  r.completion_tokens = 150;
-  r.created_unix_ms = 1765000000123;
-  r.completed_unix_ms = 1765000005123;
   return r;
 }
 
@@ -155,6 +128,10 @@ TEST(RowCodecTest, EveryFieldSurvivesTheBankFieldByField) {
   bank.reset();
   std::filesystem::remove_all(dir);
 }
+
+#undef VISA_CROP_FIELDS
+#undef VISA_AUDIT_FIELDS
+#undef VISA_RECORD_FIELDS
 
 }  // namespace
 }  // namespace visa::storage
