@@ -78,8 +78,8 @@ class VISA_SCOPED_CAPABILITY ShardWriter {
     shard_.write_mu.Lock();
   }
   ~ShardWriter() VISA_RELEASE() {
+    shard_.generation.fetch_add(1);  // still under write_mu
     shard_.write_mu.Unlock();
-    shard_.generation.fetch_add(1);
   }
   ShardWriter(const ShardWriter&) = delete;
   ShardWriter& operator=(const ShardWriter&) = delete;
