@@ -20,8 +20,8 @@ using testing::SmallGrid;
 
 // A car painted at voxels [2, 6] x [2, 6] x [1, 4] (centres -3.75 .. -1.75 in x and y), two
 // car voxels at (15, 15, 2..3), everything else free.
-struct Scene : testing::SmallWorld {
-  Scene() {
+struct CarScene : testing::SmallWorld {
+  CarScene() {
     const GridSpec& g = SmallGrid();
     labels.assign(g.VoxelCount(), kOccupancyFree);
     for (int i = 2; i <= 6; ++i)
@@ -65,7 +65,7 @@ TEST(SkipReasonTest, NamesAreStableAndRoundTrip) {
 }
 
 TEST(SkipReasonTest, AGroundedAuditedBoxIsUsedByEveryLoss) {
-  Scene s;
+  CarScene s;
   s.AddCarBox("car");
   s.Audit("car");
   FrameResult r = s.Run();
@@ -75,7 +75,7 @@ TEST(SkipReasonTest, AGroundedAuditedBoxIsUsedByEveryLoss) {
 }
 
 TEST(SkipReasonTest, NoAuditAuditStatusAndOtherFrame) {
-  Scene s;
+  CarScene s;
   s.AddCarBox("none");
   s.AddCarBox("invalid");
   s.Audit("invalid");
@@ -94,7 +94,7 @@ TEST(SkipReasonTest, NoAuditAuditStatusAndOtherFrame) {
 }
 
 TEST(SkipReasonTest, TheFiltersOfEachLoss) {
-  Scene s;
+  CarScene s;
   s.AddCarBox("low-q");
   s.Audit("low-q").confidence = 0.1;
   s.AddCarBox("low-r");
@@ -117,7 +117,7 @@ TEST(SkipReasonTest, TheFiltersOfEachLoss) {
 }
 
 TEST(SkipReasonTest, GroundingOutsideTheGridNoClassVoxelAndFewVoxels) {
-  Scene s;
+  CarScene s;
   s.AddBox("outside", {40, 40, 0}, {2, 2, 2});
   s.AddBox("free", {2.5, -2.5, 0}, {2, 2, 2});         // inside the grid, only free voxels
   s.AddBox("few", {2.75, 2.75, -0.5}, {0.5, 0.5, 1});  // the two car voxels
@@ -133,7 +133,7 @@ TEST(SkipReasonTest, GroundingOutsideTheGridNoClassVoxelAndFewVoxels) {
 }
 
 TEST(SkipReasonTest, CappedAndLossOff) {
-  Scene s;
+  CarScene s;
   s.AddCarBox("a");
   s.AddCarBox("b");
   s.Audit("a");
@@ -155,7 +155,7 @@ TEST(SkipReasonTest, CappedAndLossOff) {
 }
 
 TEST(BoxUsageTest, ZeroLossWarningNamesTheMostCommonReason) {
-  Scene s;
+  CarScene s;
   s.AddBox("free-1", {2.5, -2.5, 0}, {2, 2, 2});
   s.AddBox("free-2", {2.5, -2.5, 0}, {2, 2, 2});
   s.AddCarBox("none");
