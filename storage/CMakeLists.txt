@@ -7,6 +7,9 @@ visa_library(NAME visa_storage ALIAS storage SOURCES
   packed.cc
   row_codec.cc
   bank.cc
+  bank_queue.cc
+  bank_writes.cc
+  bank_runs.cc
   bank_open.cc
   bank_reads.cc
   bank_stats.cc
@@ -20,13 +23,14 @@ visa_library(NAME visa_storage ALIAS storage SOURCES
 # (visa::storage_floor, sqlite_floor.h).
 visa_library(NAME visa_storage_testing ALIAS storage_testing
   SOURCES sample_records.cc power_cut_vfs.cc
-  PUBLIC visa::core PRIVATE SQLite::SQLite3)
+  PUBLIC visa::core PRIVATE visa::fileio SQLite::SQLite3)
 visa_library(NAME visa_storage_floor ALIAS storage_floor SOURCES sqlite_floor.cc
   PUBLIC visa::core PRIVATE visa::storage SQLite::SQLite3 Threads::Threads)
 
 visa_test(NAME storage_test
   SOURCES sqlite_info_test.cc bank_test.cc bank_queue_test.cc bank_stats_test.cc
           shard_files_test.cc schema_test.cc bank_jsonl_test.cc packed_test.cc sql_text_test.cc
+          row_codec_test.cc
           bank_power_cut_test.cc sqlite_floor_test.cc bank_open_test.cc
   LIBS visa::storage visa::storage_testing visa::storage_floor visa::testing SQLite::SQLite3
   LABELS unit threads)

@@ -31,7 +31,7 @@ DEPS = {
     "nuscenes": ["core", "fileio"],
     "vlm": ["core", "fileio"],
     "server": ["core", "fileio", "proto", "proto_convert", "storage", "vlm"],
-    "client": ["core", "proto", "proto_convert"],
+    "client": ["core", "fileio", "proto", "proto_convert"],
     "extract": ["core", "fileio", "nuscenes"],
     "trainer": ["core", "fileio", "proto", "storage", "nuscenes", "client"],
     "report": ["core", "fileio", "proto", "storage"],
@@ -72,7 +72,8 @@ CORE_NO_IO = re.compile(r"^(fstream|filesystem|unistd\.h|fcntl\.h|sys/.*|iostrea
 
 # Test support that lives beside its component (it needs the component's internals) and that
 # other components' tests include as test tooling.
-TEST_SUPPORT = {"storage/sample_records", "storage/power_cut_vfs", "storage/sqlite_floor"}
+TEST_SUPPORT = {"storage/sample_records", "storage/power_cut_vfs", "storage/sqlite_floor",
+                "storage/test_bank"}
 
 
 def is_test(path):
