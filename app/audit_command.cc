@@ -8,16 +8,16 @@
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
-#include "fileio/regular_file.h"
 #include "core/prompt.h"
 #include "core/record_json.h"
 #include "core/relative_path.h"
 #include "core/shard.h"
+#include "fileio/regular_file.h"
 #include "server/audit_worker.h"
 #include "server/bank_lock.h"
 #include "server/limits.h"
-#include "vlm/vlm_client.h"
 #include "storage/bank.h"
+#include "vlm/vlm_client.h"
 
 namespace visa::app {
 namespace {
@@ -172,7 +172,8 @@ int RunAudit(const cli::Args& args) {
 
   std::error_code ec;
   const bool existed = fs::exists(bank_dir, ec);
-  StatusOr<std::unique_ptr<server::BankLock>> lock = server::BankLock::Acquire(bank_dir, bank_shards > 0);
+  StatusOr<std::unique_ptr<server::BankLock>> lock =
+      server::BankLock::Acquire(bank_dir, bank_shards > 0);
   if (!lock.ok()) return AuditFailed(lock.status().WithContext("--bank " + bank_dir));
   storage::BankOptions bo;
   bo.durability = full_sync ? storage::Durability::kFull : storage::Durability::kNormal;

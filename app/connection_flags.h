@@ -13,8 +13,8 @@
 #include <memory>
 #include <string>
 
-#include "client/audit_client.h"
 #include "cli/flags.h"
+#include "client/audit_client.h"
 
 namespace visa::app {
 

@@ -7,13 +7,13 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "app/trainer_commands.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
-#include "nuscenes/reader.h"
 #include "cli/progress_bar.h"
-#include "app/trainer_commands.h"
-#include "trainer/eval_json.h"
+#include "nuscenes/reader.h"
 #include "report/line_plot.h"
+#include "trainer/eval_json.h"
 #include "trainer/nuscenes_frames.h"
 #include "trainer/occupancy_labels.h"
 #include "trainer/occupancy_metrics.h"
@@ -31,7 +31,8 @@ bool Occ3dLayout(trainer::Protocol p) { return p != trainer::Protocol::kSurround
 // A prediction: .npz with 'semantics', or .npy dense (200,200,16) or sparse (N,4).
 StatusOr<std::vector<uint8_t>> ReadPrediction(const fs::path& path, const trainer::GridSpec& grid) {
   if (path.extension() == ".npz") {
-    StatusOr<trainer::Occ3dLabels> l = trainer::ReadOcc3dLabels(path.string(), /*require_masks=*/false);
+    StatusOr<trainer::Occ3dLabels> l =
+        trainer::ReadOcc3dLabels(path.string(), /*require_masks=*/false);
     if (!l.ok()) return l.status();
     return std::move(l->semantics);
   }
@@ -257,7 +258,8 @@ int RunEval(const cli::Args& args) {
       return 1;
     }
   }
-  const trainer::GridSpec& grid = Occ3dLayout(*protocol) ? trainer::Occ3dGrid() : trainer::SurroundOccGrid();
+  const trainer::GridSpec& grid =
+      Occ3dLayout(*protocol) ? trainer::Occ3dGrid() : trainer::SurroundOccGrid();
 
   std::vector<fs::path> gts;
   for (const auto& e : fs::recursive_directory_iterator(gt)) {
@@ -429,9 +431,9 @@ int RunEval(const cli::Args& args) {
   if (!horizons.empty()) {
     std::vector<double> x;
     std::vector<report::PlotPanel> panels = {{"IoU (%)", {{method, {}}}},
-                                     {"mIoU (%)", {{method, {}}}},
-                                     {"object mIoU (%)", {{method, {}}}},
-                                     {"rare mIoU (%)", {{method, {}}}}};
+                                             {"mIoU (%)", {{method, {}}}},
+                                             {"object mIoU (%)", {{method, {}}}},
+                                             {"rare mIoU (%)", {{method, {}}}}};
     for (const HorizonResult& r : rollout) {
       x.push_back(0.5 * r.horizon);
       const bool none = r.metrics.frames == 0;

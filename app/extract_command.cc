@@ -5,10 +5,10 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
-#include "extract/crop_extractor.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
+#include "extract/crop_extractor.h"
 #include "nuscenes/reader.h"
 #include "nuscenes/splits.h"
 

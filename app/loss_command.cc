@@ -2,9 +2,9 @@
 #include <iostream>
 #include <sstream>
 
+#include "app/trainer_commands.h"
 #include "cli/flags.h"
 #include "fileio/regular_file.h"
-#include "app/trainer_commands.h"
 #include "trainer/loss_json.h"
 
 namespace visa::app {

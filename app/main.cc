@@ -4,19 +4,19 @@
 #include <string>
 #include <vector>
 
+#include "app/audit_command.h"
+#include "app/bank_commands.h"
 #include "app/canonicalize_command.h"
-#include "cli/command.h"
 #include "app/demo_command.h"
 #include "app/extract_command.h"
 #include "app/inspect_commands.h"
 #include "app/progress_command.h"
-#include "app/submit_command.h"
-#include "app/version_command.h"
-#include "core/suggest.h"
-#include "app/audit_command.h"
 #include "app/serve_command.h"
-#include "app/bank_commands.h"
+#include "app/submit_command.h"
 #include "app/trainer_commands.h"
+#include "app/version_command.h"
+#include "cli/command.h"
+#include "core/suggest.h"
 
 namespace {
 
@@ -34,14 +34,12 @@ const Command kCommands[] = {
     {"check", "check every shard file of a bank (integrity_check)", visa::app::RunCheck},
     {"version", "print the version, git revision and library versions", visa::app::RunVersion},
     {"loss", "one frame's VISA losses and gradient as JSON (debugging)", visa::app::RunLoss},
-    {"eval", "occupancy metrics of predictions vs ground truth (paper table)",
-     visa::app::RunEval},
+    {"eval", "occupancy metrics of predictions vs ground truth (paper table)", visa::app::RunEval},
     {"report", "runs of `visa eval --json` into the paper's mean +- std tables",
      visa::app::RunReport},
     {"canonicalize", "canonicalize raw VLM answers from stdin into audits (JSON)",
      visa::app::RunCanonicalize},
-    {"audit", "audit a manifest in one process (batch clusters; --shard i/N)",
-     visa::app::RunAudit},
+    {"audit", "audit a manifest in one process (batch clusters; --shard i/N)", visa::app::RunAudit},
     {"serve", "run the audit server (queue, VLM workers, gRPC queries)", visa::app::RunServe},
     {"submit", "stream a manifest's crops to the audit server", visa::app::RunSubmit},
     {"progress", "show the audit server's progress as a live bar", visa::app::RunProgress},

@@ -3,8 +3,8 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
-#include "cli/flags.h"
 #include "app/trainer_commands.h"
+#include "cli/flags.h"
 #include "report/run_report.h"
 
 namespace visa::app {

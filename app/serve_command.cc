@@ -74,16 +74,16 @@ void ApplyGivenFlags(const cli::FlagSet& flags, const server::ServeConfig& flag_
 Status LoadTokens(const server::ServeConfig& c, server::TokenTable* t) {
   t->set_allow_unauthenticated(c.allow_unauthenticated);
   if (!c.reader_tokens_file.empty()) {
-    VISA_RETURN_IF_ERROR(
-        t->LoadFile(c.reader_tokens_file, server::Role::kReader).WithContext("auth.reader_tokens_file"));
+    VISA_RETURN_IF_ERROR(t->LoadFile(c.reader_tokens_file, server::Role::kReader)
+                             .WithContext("auth.reader_tokens_file"));
   }
   if (!c.writer_tokens_file.empty()) {
-    VISA_RETURN_IF_ERROR(
-        t->LoadFile(c.writer_tokens_file, server::Role::kWriter).WithContext("auth.writer_tokens_file"));
+    VISA_RETURN_IF_ERROR(t->LoadFile(c.writer_tokens_file, server::Role::kWriter)
+                             .WithContext("auth.writer_tokens_file"));
   }
   if (!c.admin_tokens_file.empty()) {
-    VISA_RETURN_IF_ERROR(
-        t->LoadFile(c.admin_tokens_file, server::Role::kAdmin).WithContext("auth.admin_tokens_file"));
+    VISA_RETURN_IF_ERROR(t->LoadFile(c.admin_tokens_file, server::Role::kAdmin)
+                             .WithContext("auth.admin_tokens_file"));
   }
   return Status::Ok();
 }
@@ -154,7 +154,8 @@ int RunServe(const cli::Args& args) {
   server::TokenTable tokens;
   if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return Fail(s);
   if (tokens.allow_unauthenticated()) {
-    server::Log(server::LogLevel::kWarn, "serve.unauthenticated", {{"note", "every caller is admin"}});
+    server::Log(server::LogLevel::kWarn, "serve.unauthenticated",
+                {{"note", "every caller is admin"}});
   }
 
   // The VLM endpoints are checked first (GET /models): a wrong URL leaves no bank behind.
@@ -170,7 +171,8 @@ int RunServe(const cli::Args& args) {
   // A writer holds the bank's lock for its life; a read-only server takes none.
   std::unique_ptr<server::BankLock> lock;
   if (!cfg.read_only) {
-    StatusOr<std::unique_ptr<server::BankLock>> l = server::BankLock::Acquire(cfg.bank_dir, cfg.shards > 0);
+    StatusOr<std::unique_ptr<server::BankLock>> l =
+        server::BankLock::Acquire(cfg.bank_dir, cfg.shards > 0);
     if (!l.ok()) return Fail(l.status().WithContext("bank.dir"));
     lock = std::move(l).value();
   }
@@ -202,16 +204,16 @@ int RunServe(const cli::Args& args) {
   StatusOr<storage::StateCounts> counts = (*bank)->CountsByState();
   if (counts.ok()) {
     server::Log(server::LogLevel::kInfo, "bank.open",
-        {{"dir", cfg.bank_dir},
-         {"shards", std::to_string((*bank)->shard_count())},
-         {"bank_id", (*bank)->bank_id()},
-         {"read_only", cfg.read_only ? "true" : "false"},
-         {"quick_check", cfg.skip_quick_check ? "skipped" : "ok"},
-         {"open_ms", std::to_string(open_ms)},
-         {"pending", std::to_string(counts->pending)},
-         {"done", std::to_string(counts->done)},
-         {"failed", std::to_string(counts->failed)},
-         {"orphan_leases_released", std::to_string(orphans)}});
+                {{"dir", cfg.bank_dir},
+                 {"shards", std::to_string((*bank)->shard_count())},
+                 {"bank_id", (*bank)->bank_id()},
+                 {"read_only", cfg.read_only ? "true" : "false"},
+                 {"quick_check", cfg.skip_quick_check ? "skipped" : "ok"},
+                 {"open_ms", std::to_string(open_ms)},
+                 {"pending", std::to_string(counts->pending)},
+                 {"done", std::to_string(counts->done)},
+                 {"failed", std::to_string(counts->failed)},
+                 {"orphan_leases_released", std::to_string(orphans)}});
   }
 
   std::unique_ptr<server::AuditWorker> worker;
@@ -235,12 +237,12 @@ int RunServe(const cli::Args& args) {
       server::AuditServer::Start(cfg, bank->get(), &tokens, work);
   if (!server.ok()) return Fail(server.status());
   server::Log(server::LogLevel::kInfo, "serve.listening",
-      {{"listen", cfg.listen},
-       {"port", std::to_string((*server)->port())},
-       {"tls", (*server)->tls() ? "on" : "off"},
-       {"mtls", cfg.tls_client_ca.empty() ? "off" : "on"},
-       {"reflection", cfg.reflection ? "on" : "off"},
-       {"workers", work ? "on" : "off"}});
+              {{"listen", cfg.listen},
+               {"port", std::to_string((*server)->port())},
+               {"tls", (*server)->tls() ? "on" : "off"},
+               {"mtls", cfg.tls_client_ca.empty() ? "off" : "on"},
+               {"reflection", cfg.reflection ? "on" : "off"},
+               {"workers", work ? "on" : "off"}});
   if (worker) {
     worker->Start();
     // The run is recorded in the bank so `visa stats` can report the generation cost.
@@ -251,10 +253,10 @@ int RunServe(const cli::Args& args) {
     run.prompt_version = AuditPrompt::Get().version;
     if (StatusOr<std::string> id = (*bank)->BeginRun(run); id.ok()) run_id = *id;
     server::Log(server::LogLevel::kInfo, "worker.started",
-        {{"endpoints", std::to_string(cfg.endpoints.size())},
-         {"max_in_flight", std::to_string(cfg.max_in_flight)},
-         {"prompt_version", run.prompt_version},
-         {"paused", cfg.start_paused ? "true" : "false"}});
+                {{"endpoints", std::to_string(cfg.endpoints.size())},
+                 {"max_in_flight", std::to_string(cfg.max_in_flight)},
+                 {"prompt_version", run.prompt_version},
+                 {"paused", cfg.start_paused ? "true" : "false"}});
   }
   if (!cfg.port_file.empty()) {
     std::string tmp = cfg.port_file + ".tmp";
@@ -263,7 +265,8 @@ int RunServe(const cli::Args& args) {
   }
 
   while (!cli::InterruptRequested()) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  server::Log(server::LogLevel::kInfo, "serve.draining", {{"drain_s", std::to_string(cfg.drain_s)}});
+  server::Log(server::LogLevel::kInfo, "serve.draining",
+              {{"drain_s", std::to_string(cfg.drain_s)}});
   (*server)->SetDraining();
   if (worker) {
     worker->Drain(std::chrono::milliseconds(static_cast<int64_t>(cfg.drain_s * 1000)));

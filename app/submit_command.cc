@@ -64,8 +64,8 @@ int RunSubmit(const cli::Args& args) {
     return 2;
   }
   // The image and its record travel in one message of at most max_message_bytes.
-  const int64_t max_bytes_here =
-      std::min<int64_t>(max_image_bytes, client::ClientOptions().max_message_bytes - kRecordAllowance);
+  const int64_t max_bytes_here = std::min<int64_t>(
+      max_image_bytes, client::ClientOptions().max_message_bytes - kRecordAllowance);
   if (max_image_bytes < 1) {
     std::cerr << "visa submit: --max-image-bytes: must be >= 1\n";
     return 2;

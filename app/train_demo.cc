@@ -8,9 +8,9 @@
 #include <iostream>
 #include <map>
 
-#include "nuscenes/reader.h"
 #include "core/record_json.h"
 #include "core/shard.h"
+#include "nuscenes/reader.h"
 #include "trainer/audit_fetcher.h"
 #include "trainer/det_random.h"
 #include "trainer/nuscenes_frames.h"
@@ -178,7 +178,8 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
     audits = dir + "/teacher_audits.jsonl";
     VISA_RETURN_IF_ERROR(WriteTeacherAudits(ds, o, audits, &report.audits));
   }
-  StatusOr<std::unique_ptr<trainer::JsonlAuditSource>> src = trainer::JsonlAuditSource::Open(audits);
+  StatusOr<std::unique_ptr<trainer::JsonlAuditSource>> src =
+      trainer::JsonlAuditSource::Open(audits);
   if (!src.ok()) return src.status();
   if (!o.audits_jsonl.empty()) report.audits = static_cast<int>((*src)->size());
   trainer::AuditFetcher fetcher(std::move(src).value());
@@ -266,10 +267,10 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
           if (!a.ok()) return a.status();
           trainer::VisaOptions vo = o.visa;
           vo.seed = trainer::MixSeed(o.visa.seed, epoch);
-          StatusOr<trainer::FrameResult> r =
-              trainer::ComputeVisaFrame(train[step]->frame, grid, y,
-                               trainer::LogitsView::ChannelsLast(dense_logits.data(), grid.VoxelCount(), kC),
-                               a->Lookup(), vo);
+          StatusOr<trainer::FrameResult> r = trainer::ComputeVisaFrame(
+              train[step]->frame, grid, y,
+              trainer::LogitsView::ChannelsLast(dense_logits.data(), grid.VoxelCount(), kC),
+              a->Lookup(), vo);
           if (!r.ok()) return r.status();
           visa_sum += r->losses.total;
           usage.Merge(r->usage);

@@ -5,9 +5,9 @@
 #include <fstream>
 #include <iostream>
 
+#include "app/train_demo.h"
 #include "cli/flags.h"
 #include "trainer/eval_json.h"
-#include "app/train_demo.h"
 
 int main(int argc, char** argv) {
   visa::cli::FlagSet flags(

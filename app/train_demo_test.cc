@@ -74,9 +74,10 @@ std::string MakeDataset() {
     std::string dir = root + "/gts/" + (*ds)->scene(smp.scene).name + "/" + smp.token.Hex();
     std::filesystem::create_directories(dir);
     EXPECT_TRUE(
-        trainer::WriteNpz(dir + "/labels.npz", {{"semantics", trainer::EncodeNpy("|u1", {200, 200, 16}, sem)},
-                                       {"mask_lidar", trainer::EncodeNpy("|u1", {200, 200, 16}, mask)},
-                                       {"mask_camera", trainer::EncodeNpy("|u1", {200, 200, 16}, mask)}})
+        trainer::WriteNpz(dir + "/labels.npz",
+                          {{"semantics", trainer::EncodeNpy("|u1", {200, 200, 16}, sem)},
+                           {"mask_lidar", trainer::EncodeNpy("|u1", {200, 200, 16}, mask)},
+                           {"mask_camera", trainer::EncodeNpy("|u1", {200, 200, 16}, mask)}})
             .ok());
   }
   return root;

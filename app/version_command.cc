@@ -11,7 +11,7 @@ std::string VersionText() { return server::VersionText(server::BuildVersionInfo(
 
 int RunVersion(const cli::Args& args) {
   cli::FlagSet flags("visa version", "Prints the version, the git revision and library versions.",
-                "visa version");
+                     "visa version");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   std::cout << VersionText();
   return 0;

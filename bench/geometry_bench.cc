@@ -24,8 +24,8 @@
 #include "cli/flags.h"
 #include "nuscenes/geometry.h"
 #include "nuscenes/reader.h"
-#include "tests/tooling/subprocess.h"
 #include "sim/synthetic_dataset.h"
+#include "tests/tooling/subprocess.h"
 
 namespace {
 

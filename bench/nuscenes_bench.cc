@@ -15,13 +15,13 @@
 #include <set>
 #include <string>
 
-#include "extract/crop_extractor.h"
 #include "cli/flags.h"
+#include "extract/crop_extractor.h"
 #include "nuscenes/reader.h"
 #include "nuscenes/selection.h"
 #include "nuscenes/splits.h"
-#include "tests/tooling/subprocess.h"
 #include "sim/synthetic_dataset.h"
+#include "tests/tooling/subprocess.h"
 
 namespace {
 

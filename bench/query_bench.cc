@@ -18,8 +18,8 @@
 #include <vector>
 
 #include "bench/figures_json.h"
-#include "client/audit_client.h"
 #include "cli/flags.h"
+#include "client/audit_client.h"
 
 namespace {
 

@@ -30,18 +30,18 @@
 
 #include "bench/cpu_time.h"
 #include "bench/figures_json.h"
-#include "client/audit_client.h"
 #include "cli/flags.h"
+#include "client/audit_client.h"
 #include "core/prompt.h"
 #include "server/audit_server.h"
 #include "server/audit_worker.h"
 #include "server/log.h"
-#include "vlm/vlm_client.h"
+#include "sim/painted_crop.h"
 #include "storage/bank.h"
 #include "storage/sample_records.h"
 #include "tests/service_harness.h"
-#include "sim/painted_crop.h"
 #include "tests/tooling/sim_process.h"
+#include "vlm/vlm_client.h"
 
 namespace {
 
@@ -357,9 +357,9 @@ int main(int argc, char** argv) {
                      "build/bench/service_bench --seconds 5");
   int64_t audits = 50000, crops = 4000;
   double seconds = 5;
-  std::string sim = (std::filesystem::path(argv[0]).parent_path().parent_path() / "bin" /
-                     "visa_vlm_sim")
-                        .string();
+  std::string sim =
+      (std::filesystem::path(argv[0]).parent_path().parent_path() / "bin" / "visa_vlm_sim")
+          .string();
   flags.Int("audits", &audits, "audits in the bank for the BatchGetAudits run");
   flags.Double("seconds", &seconds, "duration of the BatchGetAudits run");
   flags.Int("crops", &crops, "crops of the generation run");

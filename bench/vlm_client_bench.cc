@@ -20,9 +20,9 @@
 #include "bench/cpu_time.h"
 #include "bench/figures_json.h"
 #include "cli/flags.h"
-#include "vlm/vlm_client.h"
 #include "sim/painted_crop.h"
 #include "tests/tooling/sim_process.h"
+#include "vlm/vlm_client.h"
 
 namespace {
 
@@ -111,7 +111,7 @@ int main(int argc, char** argv) {
   for (int i = 0; i < 256; ++i) {
     crops.push_back(
         visa::sim::PaintCropJpeg({.cls = visa::ObjectClassAt(i % visa::kNumObjectClasses),
-                                      .seed = static_cast<uint64_t>(i)}));
+                                  .seed = static_cast<uint64_t>(i)}));
   }
   double load[1] = {0};
   getloadavg(load, 1);

@@ -27,10 +27,10 @@
 #include <string>
 #include <vector>
 
-#include "nuscenes/dataset.h"
-#include "nuscenes/selection.h"
 #include "core/progress_sink.h"
 #include "core/status.h"
+#include "nuscenes/dataset.h"
+#include "nuscenes/selection.h"
 
 namespace visa::extract {
 

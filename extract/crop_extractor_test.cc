@@ -6,11 +6,11 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 
-#include "nuscenes/reader.h"
 #include "core/record_json.h"
 #include "core/shard.h"
-#include "tests/tooling/subprocess.h"
+#include "nuscenes/reader.h"
 #include "sim/synthetic_dataset.h"
+#include "tests/tooling/subprocess.h"
 
 namespace visa::extract {
 namespace {

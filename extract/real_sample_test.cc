@@ -9,11 +9,11 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "core/record_json.h"
+#include "core/shard.h"
 #include "extract/crop_extractor.h"
 #include "nuscenes/reader.h"
 #include "nuscenes/selection.h"
-#include "core/record_json.h"
-#include "core/shard.h"
 #include "sim/nuscenes_tables.h"
 #include "tests/tooling/subprocess.h"
 #include "tests/tooling/test_data.h"

@@ -26,9 +26,9 @@
 #include <unordered_map>
 #include <vector>
 
+#include "core/taxonomy.h"
 #include "nuscenes/geometry.h"
 #include "nuscenes/token.h"
-#include "core/taxonomy.h"
 
 namespace visa::nuscenes {
 

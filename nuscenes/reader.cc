@@ -7,8 +7,8 @@
 #include <functional>
 #include <unordered_set>
 
-#include "nuscenes/json_array_stream.h"
 #include "core/relative_path.h"
+#include "nuscenes/json_array_stream.h"
 
 namespace visa::nuscenes {
 

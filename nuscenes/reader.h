@@ -19,8 +19,8 @@
 #include <utility>
 #include <vector>
 
-#include "nuscenes/dataset.h"
 #include "core/status.h"
+#include "nuscenes/dataset.h"
 
 namespace visa::nuscenes {
 

@@ -4,8 +4,8 @@
 #include <cmath>
 #include <unordered_map>
 
-#include "nuscenes/occlusion.h"
 #include "core/shard.h"
+#include "nuscenes/occlusion.h"
 
 namespace visa::nuscenes {
 namespace {

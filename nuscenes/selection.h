@@ -23,9 +23,9 @@
 #include <string_view>
 #include <vector>
 
-#include "nuscenes/dataset.h"
 #include "core/records.h"
 #include "core/status.h"
+#include "nuscenes/dataset.h"
 
 namespace visa::nuscenes {
 

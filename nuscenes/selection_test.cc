@@ -16,9 +16,7 @@ using sim::TablesBuilder;
 
 class SelectionTest : public ::testing::Test {
  protected:
-  SelectionTest() : b_(11) {
-    b_.SetRig(sim::RealCameraRig(), sim::RealLidarPose());
-  }
+  SelectionTest() : b_(11) { b_.SetRig(sim::RealCameraRig(), sim::RealLidarPose()); }
 
   std::unique_ptr<Dataset> Load() {
     std::string root = visa::testing::MakeTempDir("selection");

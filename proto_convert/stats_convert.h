@@ -1,5 +1,5 @@
-// The bank's figures (core/bank_stats.h) as visa.v1.GetStatsResponse, GetStats' answer, and back: the one
-// mapping, used by the server (ToProto) and by `visa stats --server` (StatsFromProto).
+// The bank's figures (core/bank_stats.h) as visa.v1.GetStatsResponse, GetStats' answer, and back:
+// the one mapping, used by the server (ToProto) and by `visa stats --server` (StatsFromProto).
 //
 //   v1::GetStatsResponse pb;
 //   ToProto(bank_stats, &pb);              // every figure, rates and means included

@@ -23,13 +23,13 @@
 #include <iomanip>
 #include <sstream>
 
+#include "core/record_json.h"
+#include "core/suggest.h"
 #include "nuscenes/dataset.h"
 #include "nuscenes/reader.h"
 #include "nuscenes/splits.h"
-#include "core/record_json.h"
-#include "core/suggest.h"
-#include "python/py_audit_source.h"
 #include "python/gathered_frame.h"
+#include "python/py_audit_source.h"
 #include "trainer/box_usage.h"
 #include "trainer/grid.h"
 #include "trainer/grounding.h"

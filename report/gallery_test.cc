@@ -156,7 +156,9 @@ TEST_F(GalleryTest, FiltersKeepWhatTheyName) {
   by_status.status = AuditStatus::kInvalid;
   EXPECT_TRUE(report::Keeps(records_[3], by_status));
   EXPECT_FALSE(report::Keeps(records_[0], by_status));
-  report::CropLoader loader = [](const AuditRecord&) -> StatusOr<std::string> { return Jpeg({0, 0, 0}); };
+  report::CropLoader loader = [](const AuditRecord&) -> StatusOr<std::string> {
+    return Jpeg({0, 0, 0});
+  };
   StatusOr<report::GallerySummary> s = report::WriteGallery(records_, loader, dir_, o);
   ASSERT_TRUE(s.ok());
   EXPECT_EQ(s->kept, 1);
@@ -164,10 +166,13 @@ TEST_F(GalleryTest, FiltersKeepWhatTheyName) {
 }
 
 TEST_F(GalleryTest, BadOptionsAreRefused) {
-  report::CropLoader loader = [](const AuditRecord&) -> StatusOr<std::string> { return std::string(); };
+  report::CropLoader loader = [](const AuditRecord&) -> StatusOr<std::string> {
+    return std::string();
+  };
   report::GalleryOptions o;
   o.thumb = 4;
-  EXPECT_EQ(report::WriteGallery(records_, loader, dir_, o).status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(report::WriteGallery(records_, loader, dir_, o).status().code(),
+            StatusCode::kInvalidArgument);
 }
 
 }  // namespace

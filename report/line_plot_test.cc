@@ -14,9 +14,10 @@ TEST(LinePlotTest, WritesOnePanelPerMetric) {
   const std::string path =
       (std::filesystem::temp_directory_path() / ("visa_plot_" + std::to_string(getpid()) + ".png"))
           .string();
-  std::vector<report::PlotPanel> panels = {{"IoU", {{"a", {30, 28, 25}}, {"b", {31, 29, std::nan("")}}}},
-                                   {"mIoU", {{"a", {20, 18, 15}}}},
-                                   {"object mIoU", {{"a", {10, 9, 8}}}}};
+  std::vector<report::PlotPanel> panels = {
+      {"IoU", {{"a", {30, 28, 25}}, {"b", {31, 29, std::nan("")}}}},
+      {"mIoU", {{"a", {20, 18, 15}}}},
+      {"object mIoU", {{"a", {10, 9, 8}}}}};
   ASSERT_TRUE(report::WriteLinePlots(path, "horizon (s)", {0.5, 1.0, 1.5}, panels).ok());
   cv::Mat img = cv::imread(path, cv::IMREAD_COLOR);
   ASSERT_FALSE(img.empty());
@@ -37,9 +38,11 @@ TEST(LinePlotTest, RefusesSeriesOfAnotherLength) {
   Status s = report::WriteLinePlots("/tmp/never.png", "x", {1, 2}, {{"m", {{"a", {1}}}}});
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
   EXPECT_NE(s.message().find("'a'"), std::string::npos);
-  EXPECT_EQ(report::WriteLinePlots("/tmp/never.png", "x", {}, {}).code(), StatusCode::kInvalidArgument);
-  EXPECT_EQ(report::WriteLinePlots("/nonexistent-dir/p.png", "x", {1}, {{"m", {{"a", {1}}}}}).code(),
-            StatusCode::kInternal);
+  EXPECT_EQ(report::WriteLinePlots("/tmp/never.png", "x", {}, {}).code(),
+            StatusCode::kInvalidArgument);
+  EXPECT_EQ(
+      report::WriteLinePlots("/nonexistent-dir/p.png", "x", {1}, {{"m", {{"a", {1}}}}}).code(),
+      StatusCode::kInternal);
 }
 
 }  // namespace

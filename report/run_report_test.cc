@@ -38,13 +38,14 @@ std::vector<report::RunFigures> ThreeAndThree() {
   // Baseline mIoU 19, 19.5, 18.5 (mean 19, std 0.5); VISA 20, 20.5, 19.5 (mean 20, std 0.5).
   const double base[3] = {19, 19.5, 18.5}, visa[3] = {20, 20.5, 19.5};
   for (int i = 0; i < 3; ++i) {
-    runs.push_back(*report::RunFromJson(RunJson("OccWorld", "s" + std::to_string(i), base[i], 10 + i, 40),
-                                "b" + std::to_string(i) + ".json"));
+    runs.push_back(
+        *report::RunFromJson(RunJson("OccWorld", "s" + std::to_string(i), base[i], 10 + i, 40),
+                             "b" + std::to_string(i) + ".json"));
   }
   for (int i = 0; i < 3; ++i) {
     runs.push_back(
         *report::RunFromJson(RunJson("OccWorld + VISA", "s" + std::to_string(i), visa[i], 12, 42),
-                     "v" + std::to_string(i) + ".json"));
+                             "v" + std::to_string(i) + ".json"));
   }
   return runs;
 }
@@ -83,7 +84,8 @@ TEST(RunReportTest, MeanSampleStdAndDeltaAgainstTheBaseline) {
 }
 
 TEST(RunReportTest, LatexEscapesNamesAndUsesPlainTabular) {
-  std::vector<report::RunFigures> runs = {*report::RunFromJson(RunJson("Ours_v2 & 50%", "1", 20, 1, 2), "a.json")};
+  std::vector<report::RunFigures> runs = {
+      *report::RunFromJson(RunJson("Ours_v2 & 50%", "1", 20, 1, 2), "a.json")};
   StatusOr<report::Report> r = report::BuildReport(runs, "");
   ASSERT_TRUE(r.ok());
   std::string tex = report::FormatReport(*r, report::ReportFormat::kLatex);
@@ -101,7 +103,8 @@ TEST(RunReportTest, RolloutTableFromRunsThatAllHaveTheHorizons) {
       {{"horizon", 2}, {"all", Metrics(28, 16, 1, 1, 2)}, {"near_20m", Metrics(1, 1, 1, 1, 2)}}};
   b["rollout"] = {
       {{"horizon", 1}, {"all", Metrics(30, 20, 1, 1, 2)}, {"near_20m", Metrics(1, 1, 1, 1, 2)}}};
-  StatusOr<report::Report> r = report::BuildReport({*report::RunFromJson(a, "a"), *report::RunFromJson(b, "b")}, "");
+  StatusOr<report::Report> r =
+      report::BuildReport({*report::RunFromJson(a, "a"), *report::RunFromJson(b, "b")}, "");
   ASSERT_TRUE(r.ok());
   EXPECT_EQ(r->horizons, std::vector<int>{1});  // +2 only in one run
   EXPECT_NEAR(r->rows[0].rollout[0][1].mean, 19.0, 1e-12);
@@ -112,21 +115,26 @@ TEST(RunReportTest, RolloutTableFromRunsThatAllHaveTheHorizons) {
 TEST(RunReportTest, RefusesWhatCannotShareATable) {
   json other = RunJson("B", "1", 20, 1, 2);
   other["protocol"] = "occworld";
-  StatusOr<report::Report> mixed = report::BuildReport(
-      {*report::RunFromJson(RunJson("A", "1", 20, 1, 2), "a.json"), *report::RunFromJson(other, "b.json")}, "");
+  StatusOr<report::Report> mixed =
+      report::BuildReport({*report::RunFromJson(RunJson("A", "1", 20, 1, 2), "a.json"),
+                           *report::RunFromJson(other, "b.json")},
+                          "");
   EXPECT_EQ(mixed.status().code(), StatusCode::kInvalidArgument);
   EXPECT_NE(mixed.status().message().find("b.json"), std::string::npos);
-  StatusOr<report::Report> twice = report::BuildReport({*report::RunFromJson(RunJson("A", "1", 20, 1, 2), "a.json"),
-                                        *report::RunFromJson(RunJson("A", "1", 21, 1, 2), "c.json")},
-                                       "");
+  StatusOr<report::Report> twice =
+      report::BuildReport({*report::RunFromJson(RunJson("A", "1", 20, 1, 2), "a.json"),
+                           *report::RunFromJson(RunJson("A", "1", 21, 1, 2), "c.json")},
+                          "");
   EXPECT_NE(twice.status().message().find("given twice"), std::string::npos);
-  StatusOr<report::Report> base = report::BuildReport({*report::RunFromJson(RunJson("A", "1", 20, 1, 2), "a.json")}, "Z");
+  StatusOr<report::Report> base =
+      report::BuildReport({*report::RunFromJson(RunJson("A", "1", 20, 1, 2), "a.json")}, "Z");
   EXPECT_NE(base.status().message().find("'A'"), std::string::npos);
   EXPECT_EQ(report::RunFromJson(json{{"method", "x"}}, "x.json").status().code(),
             StatusCode::kInvalidArgument);
   json bad = RunJson("A", "1", 20, 1, 2);
   bad["all"]["miou"] = "high";
-  EXPECT_NE(report::RunFromJson(bad, "d.json").status().message().find("all.miou"), std::string::npos);
+  EXPECT_NE(report::RunFromJson(bad, "d.json").status().message().find("all.miou"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -7,8 +7,8 @@
 #include <chrono>
 
 #include "server/limits.h"
-#include "tests/tooling/hostile_images.h"
 #include "sim/painted_crop.h"
+#include "tests/tooling/hostile_images.h"
 
 namespace visa::server {
 namespace {

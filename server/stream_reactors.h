@@ -3,7 +3,8 @@
 // sends a message at an interval, driven by the shared Ticker (WatchProgress, Health.Watch).
 //
 //   if (!s.ok()) return new FinishedWriter<v1::WatchProgressResponse>(s);
-//   return new WatchWriter<v1::WatchProgressResponse>(&ticker, interval, [this](v1::Progress* p, bool* send) {
+//   return new WatchWriter<v1::WatchProgressResponse>(&ticker, interval, [this](v1::Progress* p,
+//   bool* send) {
 //     *send = true;
 //     return FillProgress(p);
 //   });

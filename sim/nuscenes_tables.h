@@ -21,8 +21,8 @@
 #include <unordered_map>
 #include <vector>
 
-#include "nuscenes/geometry.h"
 #include "core/status.h"
+#include "nuscenes/geometry.h"
 
 namespace visa::sim {
 

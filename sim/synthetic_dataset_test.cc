@@ -11,8 +11,8 @@
 #include "nuscenes/reader.h"
 #include "nuscenes/selection.h"
 #include "sim/appearance.h"
-#include "tests/tooling/subprocess.h"
 #include "sim/synthetic_paint.h"
+#include "tests/tooling/subprocess.h"
 
 namespace visa::sim {
 namespace {

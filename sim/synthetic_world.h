@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "nuscenes/geometry.h"
 #include "core/taxonomy.h"
+#include "nuscenes/geometry.h"
 
 namespace visa::sim {
 

@@ -10,11 +10,11 @@
 #include <set>
 #include <thread>
 
-#include "extract/crop_extractor.h"
 #include "core/record_json.h"
 #include "core/shard.h"
-#include "tests/tooling/hostile_images.h"
+#include "extract/crop_extractor.h"
 #include "sim/painted_manifest.h"
+#include "tests/tooling/hostile_images.h"
 #include "tests/tooling/sim_process.h"
 #include "tests/tooling/subprocess.h"
 

@@ -33,14 +33,13 @@ void WriteLabels(const std::string& path, const std::vector<uint8_t>& sem,
                  const std::vector<uint8_t>& mask_lidar, const std::vector<uint8_t>& mask_camera) {
   fs::create_directories(fs::path(path).parent_path());
   const std::vector<int64_t> shape = {kNx, kNy, kNz};
-  ASSERT_TRUE(
-      visa::sim::WriteNpz(
-          path, {{"semantics", visa::sim::NpyBytes("|u1", shape, sem.data(), sem.size())},
-                 {"mask_lidar",
-                  visa::sim::NpyBytes("|u1", shape, mask_lidar.data(), mask_lidar.size())},
-                 {"mask_camera",
-                  visa::sim::NpyBytes("|u1", shape, mask_camera.data(), mask_camera.size())}})
-          .ok());
+  ASSERT_TRUE(visa::sim::WriteNpz(
+                  path, {{"semantics", visa::sim::NpyBytes("|u1", shape, sem.data(), sem.size())},
+                         {"mask_lidar",
+                          visa::sim::NpyBytes("|u1", shape, mask_lidar.data(), mask_lidar.size())},
+                         {"mask_camera", visa::sim::NpyBytes("|u1", shape, mask_camera.data(),
+                                                             mask_camera.size())}})
+                  .ok());
 }
 
 json ReadJson(const std::string& path) { return json::parse(ReadFile(path)); }

@@ -32,14 +32,14 @@
 #include <set>
 #include <thread>
 
-#include "extract/crop_extractor.h"
 #include "core/record_json.h"
+#include "extract/crop_extractor.h"
+#include "sim/vlm_sim_faults.h"
 #include "storage/bank.h"
 #include "storage/test_bank.h"
 #include "tests/service_harness.h"
 #include "tests/tooling/hostile_images.h"
 #include "tests/tooling/sim_process.h"
-#include "sim/vlm_sim_faults.h"
 
 namespace visa::testing {
 namespace {

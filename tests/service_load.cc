@@ -23,8 +23,8 @@
 #include <thread>
 #include <vector>
 
-#include "client/audit_client.h"
 #include "cli/flags.h"
+#include "client/audit_client.h"
 #include "tests/service_harness.h"
 #include "tests/tooling/sim_process.h"
 

@@ -22,13 +22,13 @@
 #include "core/prompt.h"
 #include "core/shard.h"
 #include "server/audit_worker.h"
-#include "vlm/vlm_client.h"
 #include "storage/bank.h"
 #include "storage/power_cut_vfs.h"
 #include "storage/sample_records.h"
 #include "storage/shard_files.h"
 #include "tests/service_harness.h"
 #include "tests/tooling/sim_process.h"
+#include "vlm/vlm_client.h"
 
 namespace visa::testing {
 namespace {

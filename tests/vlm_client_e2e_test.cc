@@ -16,9 +16,9 @@
 
 #include "core/record_json.h"
 #include "core/shard.h"
-#include "vlm/vlm_client.h"
 #include "sim/painted_crop.h"
 #include "tests/tooling/sim_process.h"
+#include "vlm/vlm_client.h"
 
 namespace visa::vlm {
 namespace {

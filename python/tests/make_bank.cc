@@ -9,8 +9,8 @@
 #include <vector>
 
 #include "core/record_json.h"
-#include "storage/bank.h"
 #include "sim/painted_manifest.h"
+#include "storage/bank.h"
 
 int main(int argc, char** argv) {
   if (argc == 4 && std::string(argv[1]) == "--painted-manifest") {
