@@ -18,26 +18,59 @@ namespace visa::storage {
 namespace {
 
 // Every field of each record, for the checks below.
-#define VISA_CROP_FIELDS(X)                                                                   \
-  X(audit_key)                                                                                \
-  X(instance_token)                                                                           \
-  X(annotation_token)                                                                         \
-  X(scene_token)                                                                              \
-  X(scene_name) X(sample_token) X(frame_index) X(box_index) X(camera) X(category_name)        \
-      X(annotation_class) X(tight_box) X(padded_box) X(depth) X(visibility_ratio) X(occluded) \
-          X(lidar_points) X(visibility_token) X(source_width) X(source_height) X(crop_width)  \
-              X(crop_height) X(image_path) X(image_hash)
+// One field per line (clang-format would rewrap these lists differently on each run).
+// clang-format off
+#define VISA_CROP_FIELDS(X) \
+  X(audit_key)              \
+  X(instance_token)         \
+  X(annotation_token)       \
+  X(scene_token)            \
+  X(scene_name)             \
+  X(sample_token)           \
+  X(frame_index)            \
+  X(box_index)              \
+  X(camera)                 \
+  X(category_name)          \
+  X(annotation_class)       \
+  X(tight_box)              \
+  X(padded_box)             \
+  X(depth)                  \
+  X(visibility_ratio)       \
+  X(occluded)               \
+  X(lidar_points)           \
+  X(visibility_token)       \
+  X(source_width)           \
+  X(source_height)          \
+  X(crop_width)             \
+  X(crop_height)            \
+  X(image_path)             \
+  X(image_hash)
 #define VISA_AUDIT_FIELDS(X) \
   X(cls)                     \
   X(confidence)              \
-  X(confusions) X(subtype) X(attributes) X(motion_likelihood) X(visibility) X(reliability) X(reason)
-#define VISA_RECORD_FIELDS(X)                                                       \
-  X(status)                                                                         \
-  X(repairs)                                                                        \
-  X(error)                                                                          \
-  X(raw_response)                                                                   \
-  X(finish_reason) X(model) X(prompt_version) X(endpoint) X(attempts) X(latency_ms) \
-      X(prompt_tokens) X(completion_tokens) X(created_unix_ms) X(completed_unix_ms)
+  X(confusions)              \
+  X(subtype)                 \
+  X(attributes)              \
+  X(motion_likelihood)       \
+  X(visibility)              \
+  X(reliability)             \
+  X(reason)
+#define VISA_RECORD_FIELDS(X) \
+  X(status)                   \
+  X(repairs)                  \
+  X(error)                    \
+  X(raw_response)             \
+  X(finish_reason)            \
+  X(model)                    \
+  X(prompt_version)           \
+  X(endpoint)                 \
+  X(attempts)                 \
+  X(latency_ms)               \
+  X(prompt_tokens)            \
+  X(completion_tokens)        \
+  X(created_unix_ms)          \
+  X(completed_unix_ms)
+// clang-format on
 
 // A realistic record (sample_records.h) with what SampleAudit may leave at its default set too;
 // TheRecordOfTheTestSetsEveryField checks that nothing is left at its default.
