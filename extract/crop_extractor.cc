@@ -11,10 +11,10 @@
 #include <set>
 #include <thread>
 
-#include "fileio/regular_file.h"
 #include "core/image_header.h"
 #include "core/record_json.h"
 #include "core/shard.h"
+#include "fileio/regular_file.h"
 
 namespace visa::extract {
 namespace {
@@ -72,28 +72,6 @@ std::string CropPath(const std::string& audit_key) {
   return "crops/" + name + ".jpg";
 }
 
-StatusOr<std::vector<CropRecord>> ReadManifest(const std::string& path, size_t* valid_bytes) {
-  std::vector<CropRecord> out;
-  if (valid_bytes) *valid_bytes = 0;
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return out;  // no manifest yet
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  size_t pos = 0;
-  for (int line = 1; pos < text.size(); ++line) {
-    size_t nl = text.find('\n', pos);
-    if (nl == std::string::npos) break;  // torn last line: no newline yet
-    StatusOr<CropRecord> r = CropRecordFromJsonLine(std::string_view(text).substr(pos, nl - pos));
-    if (!r.ok()) {
-      if (nl + 1 >= text.size()) break;  // the last line: torn
-      return Status::DataLoss(path + ":" + std::to_string(line) + ": " + r.status().message());
-    }
-    out.push_back(std::move(*r));
-    pos = nl + 1;
-    if (valid_bytes) *valid_bytes = pos;
-  }
-  return out;
-}
-
 StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
                                     const std::vector<nuscenes::PlannedCrop>& plan,
                                     const ExtractOptions& o, ProgressSink* progress) {
@@ -109,6 +87,14 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
   StatusOr<std::vector<CropRecord>> done = ReadManifest(manifest, &good);
   if (!done.ok()) return done.status();
   if (fs::exists(manifest) && fs::file_size(manifest) != good) fs::resize_file(manifest, good);
+  // A last record written without its newline (by hand, or cut short right after its '}') is
+  // kept: it gets its newline before anything is appended.
+  bool needs_newline = false;
+  if (good > 0) {
+    std::ifstream last(manifest, std::ios::binary);
+    last.seekg(static_cast<std::streamoff>(good) - 1);
+    needs_newline = last.get() != '\n';
+  }
   std::set<std::string> have;
   for (const CropRecord& r : *done) {
     if (fs::exists(fs::path(o.out) / r.image_path)) have.insert(r.audit_key);
@@ -130,6 +116,10 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
                                                                               groups.end());
   FILE* mf = std::fopen(manifest.c_str(), "ab");
   if (mf == nullptr) return Status::Internal("cannot write " + manifest);
+  if (needs_newline && std::fputc('\n', mf) == EOF) {
+    std::fclose(mf);
+    return Status::Internal("cannot write " + manifest);
+  }
   std::mutex mu;
   Status first_error;                                 // guarded by mu
   int64_t skipped_views = 0, skipped_view_crops = 0;  // guarded by mu

@@ -27,10 +27,11 @@
 #include <string>
 #include <vector>
 
-#include "nuscenes/dataset.h"
-#include "nuscenes/selection.h"
 #include "core/progress_sink.h"
 #include "core/status.h"
+#include "extract/manifest.h"  // ReadManifest: the one manifest reader
+#include "nuscenes/dataset.h"
+#include "nuscenes/selection.h"
 
 namespace visa::extract {
 
@@ -55,11 +56,6 @@ struct ExtractStats {
 
 // The crop file name of an audit key, relative to the output directory.
 std::string CropPath(const std::string& audit_key);
-
-// Reads a manifest (JSONL of CropRecord). A torn last line is dropped; `*valid_bytes` (if
-// given) is the length of the good prefix.
-StatusOr<std::vector<CropRecord>> ReadManifest(const std::string& path,
-                                               size_t* valid_bytes = nullptr);
 
 StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
                                     const std::vector<nuscenes::PlannedCrop>& plan,
