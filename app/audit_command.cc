@@ -1,94 +1,60 @@
 #include "app/audit_command.h"
 
-#include <filesystem>
-#include <fstream>
 #include <iostream>
-#include <thread>
 
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
-#include "fileio/regular_file.h"
 #include "core/prompt.h"
-#include "core/record_json.h"
-#include "core/relative_path.h"
-#include "core/shard.h"
-#include "server/audit_worker.h"
-#include "server/bank_lock.h"
-#include "server/limits.h"
-#include "vlm/vlm_client.h"
+#include "extract/manifest.h"
+#include "server/audit_pipeline.h"
+#include "server/manifest_enqueuer.h"
 #include "storage/bank.h"
 
 namespace visa::app {
 namespace {
-
-namespace fs = std::filesystem;
 
 int AuditFailed(const Status& s) {
   std::cerr << "visa audit: " << s.message() << "\n";
   return 1;
 }
 
-// Enqueues the crops of the manifest that fall in our shard, in batches. Returns how many
-// crops are ours.
+// Queues the crops of the manifest that fall in our shard: every bad line is reported and
+// skipped (the run then stops before the VLM), a torn last line is dropped with a warning.
+// Returns how many crops are ours.
 StatusOr<int64_t> EnqueueManifest(const std::string& manifest, uint32_t index, uint32_t count,
                                   storage::Bank* bank) {
-  std::ifstream in(manifest);
-  if (!in) return Status::NotFound("--manifest: cannot open " + manifest);
-  const fs::path dir = fs::path(manifest).parent_path();
+  const auto warn = [](std::string_view line) { std::cerr << "visa audit: " << line << "\n"; };
   cli::Progress progress("enqueue", 0);
-  std::vector<storage::CropToEnqueue> batch;
-  int64_t ours = 0, line_no = 0, rejected = 0;
-  const server::Limits limits;
-  auto flush = [&]() -> Status {
-    if (batch.empty()) return Status::Ok();
-    StatusOr<std::vector<storage::EnqueueResult>> r = bank->Enqueue(batch, /*replace=*/false);
-    if (!r.ok()) return r.status();
-    for (size_t i = 0; i < r->size(); ++i) {
-      if ((*r)[i].outcome == storage::EnqueueOutcome::kRejected) {
-        ++rejected;
-        std::cerr << "visa audit: crop " << batch[i].crop.audit_key
-                  << " rejected: " << (*r)[i].status.message() << "\n";
-      }
-    }
-    progress.Add(static_cast<int64_t>(batch.size()));
-    batch.clear();
-    return Status::Ok();
-  };
-  for (std::string line; std::getline(in, line);) {
-    ++line_no;
-    if (line.empty()) continue;
-    StatusOr<CropRecord> crop = CropRecordFromJsonLine(line);
-    if (!crop.ok()) {
-      // A torn last line (extraction interrupted mid-write) is not an error; others are.
-      if (in.peek() == EOF) break;
-      return crop.status().WithContext(manifest + ":" + std::to_string(line_no));
-    }
-    if (ShardOf(crop->audit_key, count) != index) continue;
-    ++ours;
-    // image_path comes from the manifest: it must stay under the manifest's directory.
-    Status path_ok = CheckRelativePath(crop->image_path, "image_path");
-    if (!path_ok.ok()) return path_ok.WithContext(manifest + ":" + std::to_string(line_no));
-    // Only a regular file within the image limit is read, and it is checked as `visa serve`
-    // checks a submitted one (server/limits.h) before it can reach the VLM.
-    StatusOr<std::string> jpeg =
-        fileio::ReadRegularFile((dir / crop->image_path).string(), limits.max_image_bytes);
-    if (!jpeg.ok()) return jpeg.status().WithContext(manifest + ":" + std::to_string(line_no));
-    if (Status img = server::ValidateCropImage(*jpeg, limits, "image"); !img.ok()) {
-      ++rejected;
-      std::cerr << "visa audit: " << manifest << ":" << line_no << ": crop " << crop->audit_key
-                << " rejected: " << img.message() << "\n";
-      continue;
-    }
-    batch.push_back({std::move(crop).value(), std::move(jpeg).value()});
-    if (batch.size() >= 256) VISA_RETURN_IF_ERROR(flush());
-    if (cli::InterruptRequested()) return Status::Cancelled("interrupted while enqueueing");
+  server::EnqueueOptions eo;
+  eo.shard_index = index;
+  eo.shard_count = count;
+  server::ManifestEnqueuer queue(bank, manifest, eo, &progress, warn);
+  int64_t bad_lines = 0;
+  extract::ManifestEnd end;
+  Status read = extract::ReadManifest(
+      manifest,
+      [&](CropRecord crop, int64_t line) -> Status {
+        VISA_RETURN_IF_ERROR(queue.Add(std::move(crop), line));
+        if (cli::InterruptRequested()) return Status::Cancelled("interrupted while enqueueing");
+        return Status::Ok();
+      },
+      [&](const Status& bad) {
+        ++bad_lines;
+        warn(bad.message());
+        return Status::Ok();
+      },
+      &end);
+  if (read.code() == StatusCode::kNotFound) {
+    return Status::NotFound("--manifest: cannot open " + manifest);
   }
-  VISA_RETURN_IF_ERROR(flush());
+  VISA_RETURN_IF_ERROR(read);
+  if (!end.torn.empty()) warn(end.torn);
+  StatusOr<int64_t> ours = queue.Finish();
   progress.Finish();
-  if (rejected > 0) {
-    return Status::InvalidArgument(std::to_string(rejected) +
-                                   " crops rejected (see above); nothing else was changed");
+  if (bad_lines > 0) {
+    return Status::DataLoss(std::to_string(bad_lines) +
+                            " bad manifest lines (see above): fix or delete them and rerun");
   }
   return ours;
 }
@@ -163,41 +129,19 @@ int RunAudit(const cli::Args& args) {
   }
   cli::InstallInterruptHandlers();
 
-  std::error_code ec;
-  const bool existed = fs::exists(bank_dir, ec);
-  StatusOr<std::unique_ptr<server::BankLock>> lock = server::BankLock::Acquire(bank_dir, bank_shards > 0);
-  if (!lock.ok()) return AuditFailed(lock.status().WithContext("--bank " + bank_dir));
-  storage::BankOptions bo;
-  bo.durability = full_sync ? storage::Durability::kFull : storage::Durability::kNormal;
+  server::PipelineOptions po;
+  po.bank_dir = bank_dir;
+  po.bank_name = "--bank";
+  po.bank.durability = full_sync ? storage::Durability::kFull : storage::Durability::kNormal;
   // Only --bank-shards creates a bank; an existing one keeps its shard count (a rerun resumes).
-  bo.create_shards = static_cast<uint32_t>(bank_shards);
-  StatusOr<std::unique_ptr<storage::Bank>> bank = storage::Bank::Open(bank_dir, bo);
-  if (!bank.ok() && bank.status().code() == StatusCode::kNotFound) {
-    std::cerr << "visa audit: --bank " << bank_dir
-              << ": no audit bank there; pass --bank-shards N to create one\n";
-    return 2;
-  }
-  if (!bank.ok()) return AuditFailed(bank.status().WithContext("--bank " + bank_dir));
-
-  // We hold the bank's lock: any lease in it belongs to a process that died.
-  if (StatusOr<int64_t> orphans = (*bank)->ReleaseAllLeases(); !orphans.ok()) {
-    return AuditFailed(orphans.status());
-  }
-  // A bank this run created holds only the queue it just filled: when the run cannot go on
-  // (bad manifest, unreachable VLM), it is removed rather than left behind looking like a bank
-  // to resume.
-  auto discard_new_bank = [&] {
-    if (existed) return;
-    bank->reset();
-    lock->reset();
-    fs::remove_all(bank_dir, ec);
+  po.bank.create_shards = static_cast<uint32_t>(bank_shards);
+  int64_t ours = 0;
+  po.fill = [&](storage::Bank* bank) -> Status {
+    StatusOr<int64_t> n = EnqueueManifest(manifest, index, count, bank);
+    if (!n.ok()) return n.status();
+    ours = *n;
+    return Status::Ok();
   };
-  StatusOr<int64_t> ours = EnqueueManifest(manifest, index, count, bank->get());
-  if (!ours.ok()) {
-    discard_new_bank();
-    return AuditFailed(ours.status());
-  }
-
   vlm::VlmClientOptions vo;
   for (const std::string& u : urls) vo.endpoints.push_back({u, static_cast<int>(inflight)});
   vo.model = model;
@@ -207,59 +151,46 @@ int RunAudit(const cli::Args& args) {
   vo.request_timeout_ms = static_cast<int>(timeout_s * 1000);
   if (structured) vo.json_schema = AuditPrompt::Get().JsonSchema().dump();
   vo.log = [](std::string_view line) { std::cerr << "visa audit: " << line << "\n"; };
-  StatusOr<std::unique_ptr<vlm::VlmClient>> client = vlm::VlmClient::Create(vo);
-  if (!client.ok()) {
-    discard_new_bank();
-    return AuditFailed(client.status().WithContext("--vlm"));
+  po.vlm = std::move(vo);
+  po.vlm_name = "--vlm";
+  // The manifest is read first: its errors show without a VLM.
+  po.vlm_check = server::VlmCheck::kAfterFill;
+  po.worker.lease = std::chrono::seconds(lease_s);
+  po.worker.prompt = AuditPrompt::Get().text;
+  po.worker.prompt_version = AuditPrompt::Get().version;
+  po.run.model = model;
+  po.run.endpoint = vlm_urls;
+  po.run.prompt_version = AuditPrompt::Get().version;
+  po.run_record_required = true;
+
+  server::AuditPipeline::Step step;
+  StatusOr<std::unique_ptr<server::AuditPipeline>> pipeline =
+      server::AuditPipeline::Open(std::move(po), &step);
+  if (!pipeline.ok() && step == server::AuditPipeline::Step::kBank &&
+      pipeline.status().code() == StatusCode::kNotFound) {
+    std::cerr << "visa audit: --bank " << bank_dir
+              << ": no audit bank there; pass --bank-shards N to create one\n";
+    return 2;
   }
+  if (!pipeline.ok()) return AuditFailed(pipeline.status());
+  server::AuditPipeline& p = **pipeline;
 
-  storage::RunInfo run;
-  run.model = model;
-  run.endpoint = vlm_urls;
-  run.prompt_version = AuditPrompt::Get().version;
-  StatusOr<std::string> run_id = (*bank)->BeginRun(run);
-  if (!run_id.ok()) return AuditFailed(run_id.status());
-
-  StatusOr<storage::StateCounts> before = (*bank)->CountsByState();
+  StatusOr<storage::StateCounts> before = p.bank()->CountsByState();
   if (!before.ok()) return AuditFailed(before.status());
-  const int64_t done_before = before->done + before->failed;
-
-  server::WorkerOptions wo;
-  wo.lease = std::chrono::seconds(lease_s);
-  wo.prompt = AuditPrompt::Get().text;
-  wo.prompt_version = AuditPrompt::Get().version;
-  server::AuditWorker worker(bank->get(), client->get(), wo);
-  worker.Start();
-  cli::Progress progress("audit", before->total(), done_before);
-  bool interrupted = false;
-  storage::StateCounts now = *before;
-  while (true) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(200));
-    StatusOr<storage::StateCounts> c = (*bank)->CountsByState();
-    if (c.ok()) {
-      now = *c;
-      progress.SetTotal(now.total());
-      progress.Set(now.done + now.failed);
-      if (now.pending + now.leased == 0) break;
-    }
-    if (cli::InterruptRequested()) {
-      interrupted = true;
-      break;
-    }
-  }
-  worker.Drain(std::chrono::seconds(30));
-  (*client)->Shutdown(std::chrono::seconds(5));
+  if (Status s = p.Start(); !s.ok()) return AuditFailed(s);
+  cli::Progress progress("audit", before->total(), before->done + before->failed);
+  const bool interrupted = p.Wait(cli::InterruptRequested, /*until_idle=*/true, &progress);
+  p.Finish(std::chrono::seconds(30), std::chrono::seconds(5));
   progress.Finish();
-  server::WorkerCounts wc = worker.counts();
-  (void)(*bank)->EndRun(*run_id, *ours, wc.committed, wc.failed);
-  StatusOr<storage::StateCounts> end = (*bank)->CountsByState();
-  if (end.ok()) now = *end;
-  std::cout << "audit: shard " << index << "/" << count << ": " << *ours << " crops; done "
+  const server::WorkerCounts wc = p.counts();
+  storage::StateCounts now = *before;
+  if (StatusOr<storage::StateCounts> end = p.bank()->CountsByState(); end.ok()) now = *end;
+  std::cout << "audit: shard " << index << "/" << count << ": " << ours << " crops; done "
             << now.done << ", failed " << now.failed << ", pending " << now.pending + now.leased
             << " (this run committed " << wc.committed << ")\n";
   if (interrupted) {
     std::cerr << "visa audit: interrupted; rerun the same command to resume\n";
-    return 130;
+    return cli::kExitInterrupted;
   }
   return 0;
 }

@@ -4,6 +4,11 @@
 // worker until no crop is pending or leased, and exits. Resumable after any interruption:
 // Ctrl-C drains (in-flight answers are committed or their leases released); a SIGKILL leaves
 // leases that expire; a rerun enqueues nothing twice and audits only what is not done.
+// The wiring is server/audit_pipeline.h's, shared with `visa serve`; the manifest is read by
+// extract/manifest.h's rule, as `visa submit` reads it: each bad line is reported (file:line)
+// and skipped, and the run then stops before the VLM (exit 1); a torn last line is dropped
+// with a warning. Exit 0 when the shard is done, 1 on failure, 2 on a usage error or when
+// --bank holds no bank and --bank-shards is not given, cli::kExitInterrupted (130) on Ctrl-C.
 #ifndef VISA_APP_AUDIT_COMMAND_H_
 #define VISA_APP_AUDIT_COMMAND_H_
 

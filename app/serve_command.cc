@@ -1,22 +1,15 @@
 #include "app/serve_command.h"
 
-#include <fcntl.h>
-#include <sys/file.h>
-#include <unistd.h>
-
-#include <filesystem>
+#include <cstdio>
 #include <fstream>
 #include <iostream>
 #include <map>
-#include <sstream>
-#include <thread>
 
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "core/prompt.h"
+#include "server/audit_pipeline.h"
 #include "server/audit_server.h"
-#include "server/audit_worker.h"
-#include "server/bank_lock.h"
 #include "server/log.h"
 #include "server/serve_config.h"
 #include "vlm/vlm_client.h"
@@ -154,106 +147,87 @@ int RunServe(const cli::Args& args) {
   TokenTable tokens;
   if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return Fail(s);
   if (tokens.allow_unauthenticated()) {
-    server::Log(server::LogLevel::kWarn, "serve.unauthenticated", {{"note", "every caller is admin"}});
+    server::Log(server::LogLevel::kWarn, "serve.unauthenticated",
+                {{"note", "every caller is admin"}});
   }
 
+  server::PipelineOptions po;
+  po.bank_dir = cfg.bank_dir;
+  po.bank_name = "bank.dir";
+  po.bank.read_only = cfg.read_only;
+  // Only a given shard count creates a bank; an existing one must then have as many.
+  po.bank.create_shards = cfg.read_only ? 0 : static_cast<uint32_t>(cfg.shards);
+  po.bank.expect_shards = cfg.read_only ? static_cast<uint32_t>(cfg.shards) : 0;
+  po.bank.quick_check = !cfg.skip_quick_check;
+  po.bank.durability =
+      cfg.synchronous_full ? storage::Durability::kFull : storage::Durability::kNormal;
   // The VLM endpoints are checked first (GET /models): a wrong URL leaves no bank behind.
   // Without endpoints the server queues and serves, but audits nothing (a read-only replica,
   // or a queue filled before the GPUs are up).
-  std::unique_ptr<vlm::VlmClient> vlm;
-  if (!cfg.endpoints.empty()) {
-    StatusOr<std::unique_ptr<vlm::VlmClient>> c = vlm::VlmClient::Create(VlmOptionsOf(cfg));
-    if (!c.ok()) return Fail(c.status().WithContext("vlm.endpoints"));
-    vlm = std::move(*c);
-  }
+  if (!cfg.endpoints.empty()) po.vlm = VlmOptionsOf(cfg);
+  po.vlm_name = "vlm.endpoints";
+  po.vlm_check = server::VlmCheck::kBeforeBank;
+  po.worker.lease = std::chrono::milliseconds(static_cast<int64_t>(cfg.lease_s * 1000));
+  po.worker.lease_batch = static_cast<int>(cfg.lease_batch);
+  po.worker.prompt = AuditPrompt::Get().text;
+  po.worker.prompt_version = AuditPrompt::Get().version;
+  po.worker.start_paused = cfg.start_paused;
+  // The run is recorded in the bank so `visa stats` can report the generation cost; a bank
+  // that refuses the record (a full disk) is still served.
+  po.run.model = cfg.model;
+  for (const std::string& e : cfg.endpoints)
+    po.run.endpoint += (po.run.endpoint.empty() ? "" : ",") + e;
+  po.run.prompt_version = AuditPrompt::Get().version;
+  po.run_record_required = false;
 
-  // A writer holds the bank's lock for its life; a read-only server takes none.
-  std::unique_ptr<server::BankLock> lock;
-  if (!cfg.read_only) {
-    StatusOr<std::unique_ptr<server::BankLock>> l = server::BankLock::Acquire(cfg.bank_dir, cfg.shards > 0);
-    if (!l.ok()) return Fail(l.status().WithContext("bank.dir"));
-    lock = std::move(l).value();
-  }
-  storage::BankOptions bo;
-  bo.read_only = cfg.read_only;
-  // Only a given shard count creates a bank; an existing one must then have as many.
-  bo.create_shards = cfg.read_only ? 0 : static_cast<uint32_t>(cfg.shards);
-  bo.expect_shards = cfg.read_only ? static_cast<uint32_t>(cfg.shards) : 0;
-  bo.quick_check = !cfg.skip_quick_check;
-  bo.durability = cfg.synchronous_full ? storage::Durability::kFull : storage::Durability::kNormal;
-  const auto open_started = std::chrono::steady_clock::now();
-  StatusOr<std::unique_ptr<storage::Bank>> bank = storage::Bank::Open(cfg.bank_dir, bo);
-  if (!bank.ok() && bank.status().code() == StatusCode::kNotFound) {
+  server::AuditPipeline::Step step;
+  StatusOr<std::unique_ptr<server::AuditPipeline>> pipeline =
+      server::AuditPipeline::Open(std::move(po), &step);
+  if (!pipeline.ok() && step == server::AuditPipeline::Step::kBank &&
+      pipeline.status().code() == StatusCode::kNotFound) {
     return Fail(Status::NotFound("bank.dir " + cfg.bank_dir +
                                  ": no audit bank there; give bank.shards (--bank-shards N) to "
                                  "create one"));
   }
-  if (!bank.ok()) return Fail(bank.status().WithContext("bank.dir " + cfg.bank_dir));
-  const int64_t open_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
-                              std::chrono::steady_clock::now() - open_started)
-                              .count();
-  // Leases left by a process that died (SIGKILL, power loss) run again now, not at expiry.
-  int64_t orphans = 0;
-  if (!cfg.read_only) {
-    StatusOr<int64_t> released = (*bank)->ReleaseAllLeases();
-    if (!released.ok()) return Fail(released.status().WithContext("bank.dir " + cfg.bank_dir));
-    orphans = *released;
-  }
-  StatusOr<storage::StateCounts> counts = (*bank)->CountsByState();
+  if (!pipeline.ok()) return Fail(pipeline.status());
+  server::AuditPipeline& p = **pipeline;
+  storage::Bank* bank = p.bank();
+  StatusOr<storage::StateCounts> counts = bank->CountsByState();
   if (counts.ok()) {
     server::Log(server::LogLevel::kInfo, "bank.open",
-        {{"dir", cfg.bank_dir},
-         {"shards", std::to_string((*bank)->shard_count())},
-         {"bank_id", (*bank)->bank_id()},
-         {"read_only", cfg.read_only ? "true" : "false"},
-         {"quick_check", cfg.skip_quick_check ? "skipped" : "ok"},
-         {"open_ms", std::to_string(open_ms)},
-         {"pending", std::to_string(counts->pending)},
-         {"done", std::to_string(counts->done)},
-         {"failed", std::to_string(counts->failed)},
-         {"orphan_leases_released", std::to_string(orphans)}});
+                {{"dir", cfg.bank_dir},
+                 {"shards", std::to_string(bank->shard_count())},
+                 {"bank_id", bank->bank_id()},
+                 {"read_only", cfg.read_only ? "true" : "false"},
+                 {"quick_check", cfg.skip_quick_check ? "skipped" : "ok"},
+                 {"open_ms", std::to_string(p.open_ms())},
+                 {"pending", std::to_string(counts->pending)},
+                 {"done", std::to_string(counts->done)},
+                 {"failed", std::to_string(counts->failed)},
+                 {"orphan_leases_released", std::to_string(p.orphan_leases_released())}});
   }
-
-  std::unique_ptr<server::AuditWorker> worker;
-  std::string run_id;
-  if (vlm) {
-    server::WorkerOptions wo;
-    wo.lease = std::chrono::milliseconds(static_cast<int64_t>(cfg.lease_s * 1000));
-    wo.lease_batch = static_cast<int>(cfg.lease_batch);
-    wo.prompt = AuditPrompt::Get().text;
-    wo.prompt_version = AuditPrompt::Get().version;
-    wo.start_paused = cfg.start_paused;
-    worker = std::make_unique<server::AuditWorker>(bank->get(), vlm.get(), wo);
-  }
-  WorkControl* work = worker.get();
+  server::WorkControl* work = p.work();
 
   // Listen before the workers lease anything: a server that cannot bind its address (a port in
   // use) stops here without having sent a crop.
   cli::InstallInterruptHandlers();
   StatusOr<std::unique_ptr<server::AuditServer>> server =
-      server::AuditServer::Start(cfg, bank->get(), &tokens, work);
+      server::AuditServer::Start(cfg, bank, &tokens, work);
   if (!server.ok()) return Fail(server.status());
   server::Log(server::LogLevel::kInfo, "serve.listening",
-      {{"listen", cfg.listen},
-       {"port", std::to_string((*server)->port())},
-       {"tls", (*server)->tls() ? "on" : "off"},
-       {"mtls", cfg.tls_client_ca.empty() ? "off" : "on"},
-       {"reflection", cfg.reflection ? "on" : "off"},
-       {"workers", work ? "on" : "off"}});
-  if (worker) {
-    worker->Start();
-    // The run is recorded in the bank so `visa stats` can report the generation cost.
-    storage::RunInfo run;
-    run.model = cfg.model;
-    for (const std::string& e : cfg.endpoints)
-      run.endpoint += (run.endpoint.empty() ? "" : ",") + e;
-    run.prompt_version = AuditPrompt::Get().version;
-    if (StatusOr<std::string> id = (*bank)->BeginRun(run); id.ok()) run_id = *id;
+              {{"listen", cfg.listen},
+               {"port", std::to_string((*server)->port())},
+               {"tls", (*server)->tls() ? "on" : "off"},
+               {"mtls", cfg.tls_client_ca.empty() ? "off" : "on"},
+               {"reflection", cfg.reflection ? "on" : "off"},
+               {"workers", work ? "on" : "off"}});
+  if (work) {
+    (void)p.Start();  // an unrecorded run still audits (run_record_required is false)
     server::Log(server::LogLevel::kInfo, "worker.started",
-        {{"endpoints", std::to_string(cfg.endpoints.size())},
-         {"max_in_flight", std::to_string(cfg.max_in_flight)},
-         {"prompt_version", run.prompt_version},
-         {"paused", cfg.start_paused ? "true" : "false"}});
+                {{"endpoints", std::to_string(cfg.endpoints.size())},
+                 {"max_in_flight", std::to_string(cfg.max_in_flight)},
+                 {"prompt_version", AuditPrompt::Get().version},
+                 {"paused", cfg.start_paused ? "true" : "false"}});
   }
   if (!cfg.port_file.empty()) {
     std::string tmp = cfg.port_file + ".tmp";
@@ -261,19 +235,15 @@ int RunServe(const cli::Args& args) {
     std::rename(tmp.c_str(), cfg.port_file.c_str());
   }
 
-  while (!cli::InterruptRequested()) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  server::Log(server::LogLevel::kInfo, "serve.draining", {{"drain_s", std::to_string(cfg.drain_s)}});
+  p.Wait(cli::InterruptRequested, /*until_idle=*/false, /*progress=*/nullptr);
+  server::Log(server::LogLevel::kInfo, "serve.draining",
+              {{"drain_s", std::to_string(cfg.drain_s)}});
   (*server)->SetDraining();
-  if (worker) {
-    worker->Drain(std::chrono::milliseconds(static_cast<int64_t>(cfg.drain_s * 1000)));
-    if (!run_id.empty()) {
-      server::WorkerCounts wc = worker->counts();
-      (void)(*bank)->EndRun(run_id, wc.submitted, wc.committed, wc.failed);
-    }
-  }
+  // In-flight requests the drain leaves are cancelled when the pipeline goes, after the server.
+  p.Finish(std::chrono::milliseconds(static_cast<int64_t>(cfg.drain_s * 1000)),
+           /*vlm_grace=*/std::chrono::milliseconds(0));
   (*server)->Shutdown(std::chrono::seconds(2));
-  worker.reset();
-  vlm.reset();
+  pipeline->reset();
   server::Log(server::LogLevel::kInfo, "serve.stopped");
   return 0;
 }

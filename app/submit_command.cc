@@ -1,16 +1,13 @@
 #include "app/submit_command.h"
 
 #include <filesystem>
-#include <fstream>
 #include <iostream>
-#include <sstream>
 
 #include "app/connection_flags.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
+#include "extract/manifest.h"
 #include "fileio/regular_file.h"
-#include "core/record_json.h"
-#include "core/relative_path.h"
 #include "server/limits.h"
 
 namespace visa::app {
@@ -72,17 +69,20 @@ int RunSubmit(const cli::Args& args) {
   }
 
   if (!cli::ResolveManifestFlag("visa submit", &manifest)) return 1;
-  std::ifstream in(manifest);
-  if (!in) {
-    std::cerr << "visa submit: --manifest: cannot read " << manifest << "\n";
+  // A first read counts the lines for the bar (and finds a missing manifest before connecting).
+  int64_t total = 0;
+  const auto count = [&total](auto&&...) {
+    ++total;
+    return Status::Ok();
+  };
+  if (Status s = extract::ReadManifest(manifest, count, count); !s.ok()) {
+    if (s.code() == StatusCode::kNotFound) {
+      std::cerr << "visa submit: --manifest: cannot read " << manifest << "\n";
+    } else {
+      std::cerr << "visa submit: --manifest: " << s.message() << "\n";
+    }
     return 1;
   }
-  int64_t total = 0;
-  for (std::string line; std::getline(in, line);) {
-    if (line.find_first_not_of(" \t\r") != std::string::npos) ++total;
-  }
-  in.clear();
-  in.seekg(0);
   std::filesystem::path base = std::filesystem::path(manifest).parent_path();
 
   StatusOr<std::unique_ptr<AuditClient>> client = conn.Connect();
@@ -107,33 +107,16 @@ int RunSubmit(const cli::Args& args) {
     return Status::Ok();
   };
 
-  int64_t line_no = 0;
   Status failure;
-  for (std::string line; failure.ok() && std::getline(in, line);) {
-    ++line_no;
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    if (cli::InterruptRequested()) break;
-    StatusOr<CropRecord> rec = CropRecordFromJsonLine(line);
-    if (!rec.ok()) {
-      std::cerr << manifest << ":" << line_no << ": " << rec.status().message() << "\n";
-      ++t.bad_lines;
-      bar.Add(1);
-      continue;
-    }
-    // image_path comes from the manifest: it must stay under the manifest's directory.
-    Status path_ok = CheckRelativePath(rec->image_path, "image_path");
-    if (!path_ok.ok()) {
-      std::cerr << manifest << ":" << line_no << ": " << path_ok.message() << "\n";
-      ++t.bad_lines;
-      bar.Add(1);
-      continue;
-    }
+  extract::ManifestEnd end;
+  const auto send = [&](CropRecord rec, int64_t line_no) -> Status {
+    if (cli::InterruptRequested()) return Status::Cancelled("interrupted");
     // Only a regular file of at most max_bytes_here is read: one bad file costs its own line,
     // never the stream's (a message over the limit fails the whole stream).
     StatusOr<std::string> bytes =
-        fileio::ReadRegularFile((base / rec->image_path).string(), max_bytes_here);
+        fileio::ReadRegularFile((base / rec.image_path).string(), max_bytes_here);
     if (!bytes.ok()) {
-      std::cerr << manifest << ":" << line_no << ": refused " << rec->audit_key
+      std::cerr << manifest << ":" << line_no << ": refused " << rec.audit_key
                 << ": image_path: " << bytes.status().message()
                 << (bytes.status().code() == StatusCode::kInvalidArgument &&
                             bytes.status().message().find("over the limit") != std::string::npos
@@ -142,19 +125,30 @@ int RunSubmit(const cli::Args& args) {
                 << "\n";
       ++t.refused;
       bar.Add(1);
-      continue;
+      return Status::Ok();
     }
     if (!stream) stream = (*client)->StartSubmit(stream_deadline);
     lines.push_back(line_no);
-    if (!stream->Write(*rec, std::move(*bytes))) {
+    if (!stream->Write(rec, std::move(*bytes))) {
       failure = finish_stream();
       if (failure.ok()) failure = Status::Unavailable("the stream broke");
-      break;
+      return failure;
     }
     ++t.sent;
     bar.Add(1);
     if (static_cast<int64_t>(lines.size()) >= chunk) failure = finish_stream();
-  }
+    return failure;
+  };
+  // Each bad line is reported and skipped (the command then fails); see extract/manifest.h.
+  const auto bad_line = [&](const Status& bad) {
+    std::cerr << "visa submit: " << bad.message() << "\n";
+    ++t.bad_lines;
+    bar.Add(1);
+    return Status::Ok();
+  };
+  Status read = extract::ReadManifest(manifest, send, bad_line, &end);
+  if (failure.ok() && !read.ok() && read.code() != StatusCode::kCancelled) failure = read;
+  if (!end.torn.empty()) std::cerr << "visa submit: " << end.torn << "\n";
   if (failure.ok()) failure = finish_stream();
   bar.Finish();
   std::cerr << "submit: " << t.sent << " crops sent: " << t.accepted << " accepted, " << t.known
@@ -177,7 +171,7 @@ int RunSubmit(const cli::Args& args) {
   }
   if (cli::InterruptRequested()) {
     std::cerr << "visa submit: interrupted; rerun the same command to resume\n";
-    return 130;
+    return cli::kExitInterrupted;
   }
   return t.rejected == 0 && t.bad_lines == 0 && t.refused == 0 ? 0 : 1;
 }

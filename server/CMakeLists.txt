@@ -5,6 +5,7 @@ find_package(tomlplusplus CONFIG REQUIRED)
 find_package(JPEG REQUIRED)
 find_package(PNG REQUIRED)
 visa_library(NAME visa_server ALIAS server SOURCES
+  audit_pipeline.cc
   audit_record_cache.cc
   audit_server.cc
   audit_service.cc
@@ -17,6 +18,7 @@ visa_library(NAME visa_server ALIAS server SOURCES
   image_check.cc
   limits.cc
   log.cc
+  manifest_enqueuer.cc
   meta_service.cc
   serve_config.cc
   task_pool.cc
@@ -32,6 +34,8 @@ target_include_directories(visa_server PRIVATE ${VISA_GEN_DIR})
 add_dependencies(visa_server visa_git_revision)
 
 visa_test(NAME server_test SOURCES curl_info_test.cc LIBS visa::server LABELS unit server)
+visa_test(NAME audit_pipeline_test SOURCES audit_pipeline_test.cc
+  LIBS visa::server visa::testing visa::sim LABELS unit server)
 visa_test(NAME service_unit_test
   SOURCES audit_record_cache_test.cc auth_test.cc limits_test.cc log_test.cc
           serve_config_test.cc

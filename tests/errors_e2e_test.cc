@@ -3,7 +3,8 @@
 // server address, a URL given as --server, a token the server does not hold, a refused
 // submission, typos in commands, flags and classes, `visa help CMD`, `visa get`/`visa stats`
 // without --bank or --server, a crop manifest given to `visa import`, `visa export` into a
-// missing directory, a VLM URL without /v1 (and no bank left behind).
+// missing directory, a VLM URL without /v1 (and no bank left behind), and a manifest with a
+// bad line or a torn last line, which `visa audit` and `visa submit` read by the same rule.
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
@@ -11,6 +12,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include "core/record_json.h"
 #include "tests/service_harness.h"
@@ -218,6 +220,82 @@ TEST_F(ErrorsTest, AVlmUrlWithoutV1AsksAboutV1AndLeavesNoBank) {
   EXPECT_NE(serve.exit_code, 0);
   EXPECT_TRUE(Has(serve.err, "does the URL end in /v1?")) << serve.err;
   EXPECT_FALSE(fs::exists(bank)) << "no empty bank left behind";
+}
+
+// The lines of `err` that name `where` ("manifest.jsonl:2: "), each without its
+// "visa <command>: " prefix.
+std::vector<std::string> LinesNaming(const std::string& err, const std::string& where) {
+  std::vector<std::string> out;
+  std::istringstream in(err);
+  for (std::string line; std::getline(in, line);) {
+    const size_t at = line.find(where);
+    if (at == std::string::npos) continue;
+    out.push_back(line.substr(line.find(": ") + 2));
+  }
+  return out;
+}
+
+// One manifest rule for both commands (docs/service.md, "Crop manifests"): a bad line is
+// named file:line with what to do, skipped, and fails the command; a torn last line (a write
+// cut short) is dropped with a warning and fails nothing.
+TEST_F(ErrorsTest, AuditAndSubmitReadABadManifestByTheSameRule) {
+  std::vector<CropRecord> crops = WriteCropDataset(dir_ + "/data", 3);
+  const std::string manifest = dir_ + "/data/manifest.jsonl";
+  const std::string torn = CropRecordToJsonLine(crops[2]).substr(0, 40);  // no newline
+  {
+    std::ofstream m(manifest, std::ios::trunc);
+    m << CropRecordToJsonLine(crops[0]) << "\n"
+      << "{\"audit_key\": \"half a record\"\n"
+      << CropRecordToJsonLine(crops[1]) << "\n"
+      << CropRecordToJsonLine(crops[2]) << "\n"
+      << torn;
+  }
+  SimProcess sim = SimProcess::Start(VISA_SIM_BIN, {});
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  const std::string bank = dir_ + "/audit-bank";
+  RunResult audit =
+      RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--bank", bank, "--bank-shards", "1",
+                  "--vlm", sim.base_url(), "--model", "Qwen/Qwen3-VL-8B-Instruct"});
+  ServerProcess s = ServerProcess::Start(dir_);
+  ASSERT_GT(s.port(), 0);
+  std::ofstream(dir_ + "/writer.token") << TokenOf(TestRole::kWriter) << "\n";
+  RunResult submit = RunProcess({VISA_BIN, "submit", "--server", s.address(), "--token-file",
+                                 dir_ + "/writer.token", "--manifest", manifest});
+  for (const RunResult* r : {&audit, &submit}) {
+    EXPECT_EQ(r->exit_code, 1) << r->err;
+    const std::vector<std::string> bad = LinesNaming(r->err, "manifest.jsonl:2: ");
+    ASSERT_EQ(bad.size(), 1u) << r->err;
+    EXPECT_TRUE(Has(bad[0], "fix or delete this line and rerun the command")) << bad[0];
+    const std::vector<std::string> cut = LinesNaming(r->err, "manifest.jsonl:5: ");
+    ASSERT_EQ(cut.size(), 1u) << r->err;
+    EXPECT_TRUE(Has(cut[0], "the last line is cut short")) << cut[0];
+  }
+  EXPECT_EQ(LinesNaming(audit.err, "manifest.jsonl:2: "),
+            LinesNaming(submit.err, "manifest.jsonl:2: "));
+  EXPECT_EQ(LinesNaming(audit.err, "manifest.jsonl:5: "),
+            LinesNaming(submit.err, "manifest.jsonl:5: "));
+  EXPECT_TRUE(sim.Log().empty()) << "audit sends nothing while its manifest has a bad line";
+  EXPECT_FALSE(fs::exists(bank)) << "the bank created for the run is removed";
+  StatusOr<v1::Progress> queued = s.Client(TestRole::kReader)->GetProgress();
+  ASSERT_TRUE(queued.ok()) << queued.status().ToString();
+  EXPECT_EQ(queued->total(), 3) << "submit sends the good lines";
+
+  // Only the torn last line left: both drop it, warn, and succeed.
+  {
+    std::ofstream m(manifest, std::ios::trunc);
+    for (const CropRecord& c : crops) m << CropRecordToJsonLine(c) << "\n";
+    m << torn;
+  }
+  audit = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--bank", bank, "--bank-shards",
+                      "1", "--vlm", sim.base_url(), "--model", "Qwen/Qwen3-VL-8B-Instruct"});
+  submit = RunProcess({VISA_BIN, "submit", "--server", s.address(), "--token-file",
+                       dir_ + "/writer.token", "--manifest", manifest});
+  for (const RunResult* r : {&audit, &submit}) {
+    EXPECT_EQ(r->exit_code, 0) << r->err;
+    EXPECT_EQ(LinesNaming(r->err, "manifest.jsonl:4: ").size(), 1u) << r->err;
+  }
+  EXPECT_TRUE(Has(audit.out, ": 3 crops; done 3, failed 0, pending 0")) << audit.out;
+  EXPECT_TRUE(Has(submit.err, "0 bad manifest lines")) << submit.err;
 }
 
 }  // namespace

@@ -1,0 +1,67 @@
+// `visa audit`'s way into the queue: the crops of a manifest (read by the caller, record by
+// record) whose key falls in shard i of N are queued in the bank in batches, each image read
+// from the manifest's directory (a regular file of at most limits.max_image_bytes,
+// fileio/regular_file.h) and checked as `visa serve` checks a submitted one (server/limits.h)
+// before it can reach the VLM.
+//
+//   ManifestEnqueuer q(bank, manifest_path, {.shard_index = 3, .shard_count = 16}, &progress,
+//   warn); for each record r at line n: VISA_RETURN_IF_ERROR(q.Add(std::move(r), n));
+//   StatusOr<int64_t> ours = q.Finish();  // crops of the shard
+//
+// A crop whose image fails the check, or that the bank rejects (a key queued with another
+// image), is reported through `warn` ("crop <key> rejected: <why>") and counted; Finish then
+// fails with INVALID_ARGUMENT saying how many. An image that cannot be read is an error naming
+// manifest:line; bank errors pass through.
+//
+// Ownership: borrows the bank and the progress sink (may be null). Thread safety: one thread.
+#ifndef VISA_SERVER_MANIFEST_ENQUEUER_H_
+#define VISA_SERVER_MANIFEST_ENQUEUER_H_
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "core/progress_sink.h"
+#include "core/records.h"
+#include "core/status.h"
+#include "server/limits.h"
+#include "storage/bank.h"
+
+namespace visa::server {
+
+struct EnqueueOptions {
+  uint32_t shard_index = 0, shard_count = 1;  // only the crops whose key falls in this shard
+  Limits limits;
+  size_t batch = 256;  // crops per bank transaction
+};
+
+class ManifestEnqueuer {
+ public:
+  ManifestEnqueuer(storage::Bank* bank, std::string manifest_path, EnqueueOptions options,
+                   ProgressSink* progress, std::function<void(std::string_view)> warn);
+  ManifestEnqueuer(const ManifestEnqueuer&) = delete;
+  ManifestEnqueuer& operator=(const ManifestEnqueuer&) = delete;
+
+  // One record of the manifest, `line` its line number (for messages).
+  Status Add(CropRecord crop, int64_t line);
+  // Queues what is left; returns how many crops of the manifest fall in the shard.
+  StatusOr<int64_t> Finish();
+
+ private:
+  Status Flush();
+
+  storage::Bank* const bank_;
+  const std::string manifest_;
+  const std::string dir_;  // the manifest's directory: image paths are relative to it
+  const EnqueueOptions options_;
+  ProgressSink* const progress_;
+  const std::function<void(std::string_view)> warn_;
+  std::vector<storage::CropToEnqueue> batch_;
+  int64_t ours_ = 0, rejected_ = 0;
+};
+
+}  // namespace visa::server
+
+#endif  // VISA_SERVER_MANIFEST_ENQUEUER_H_
