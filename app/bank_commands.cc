@@ -21,8 +21,6 @@
 namespace visa::app {
 namespace {
 
-constexpr int kInterrupted = 130;
-
 int Fail(const char* cmd, const std::string& what) {
   std::cerr << "visa " << cmd << ": " << what << "\n";
   return 1;
@@ -47,11 +45,12 @@ std::string ParseFilter(const std::string& status, const std::string& cls, stora
   return "";
 }
 
-// The exit status of a command that ended with `s`: 130 after Ctrl-C, 1 on an error.
+// The exit status of a command that ended with `s`: cli::kExitInterrupted after Ctrl-C, 1 on
+// an error.
 int Ended(const char* cmd, const Status& s) {
   if (s.code() == StatusCode::kCancelled) {
     std::cerr << "visa " << cmd << ": " << s.message() << "\n";
-    return kInterrupted;
+    return cli::kExitInterrupted;
   }
   return Fail(cmd, s.message());
 }

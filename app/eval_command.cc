@@ -461,7 +461,7 @@ int RunEval(const cli::Args& args) {
       return 1;
     }
   }
-  return interrupted ? 130 : 0;
+  return interrupted ? cli::kExitInterrupted : 0;
 }
 
 }  // namespace visa::app

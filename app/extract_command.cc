@@ -126,7 +126,7 @@ int RunExtract(const cli::Args& args) {
   std::cout << "; manifest " << out << "/manifest.jsonl\n";
   if (st->interrupted) {
     std::cerr << "extract: interrupted; rerun the same command to resume\n";
-    return 130;
+    return cli::kExitInterrupted;
   }
   return 0;
 }

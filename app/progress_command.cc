@@ -88,7 +88,7 @@ int RunProgress(const cli::Args& args) {
     return 1;
   }
   std::cout << FormatProgress(last) << "\n";
-  return cli::InterruptRequested() ? 130 : 0;
+  return cli::InterruptRequested() ? cli::kExitInterrupted : 0;
 }
 
 }  // namespace visa::app

@@ -5,13 +5,15 @@
 #include <atomic>
 #include <csignal>
 
+#include "cli/command.h"
+
 namespace visa::cli {
 namespace {
 
 std::atomic<int> g_signals{0};
 
 void OnSignal(int) {
-  if (g_signals.fetch_add(1) >= 1) _exit(130);
+  if (g_signals.fetch_add(1) >= 1) _exit(kExitInterrupted);
   const char msg[] = "\ninterrupted: finishing the current batch (press again to quit now)\n";
   (void)!write(STDERR_FILENO, msg, sizeof msg - 1);
 }

@@ -1,6 +1,6 @@
 // Ctrl-C and SIGTERM handling for long commands: the first signal asks the command to stop at
 // the next safe point (work done so far stays committed, a rerun resumes); a second one exits
-// at once with status 130.
+// at once with status kExitInterrupted (130, cli/command.h).
 //
 //   InstallInterruptHandlers();
 //   while (!InterruptRequested()) { ...one committed batch... }
