@@ -4,9 +4,11 @@
 // checks each image (a decode) on a pool of its own (limits.image_check_threads), so costly
 // images never hold the threads the queries run on.
 //
-//   AuditServiceImpl service(bank, &tokens, limits, worker /*or nullptr*/);
+//   AuditServiceImpl service(bank, &tokens, config.limits, worker /*WorkControl*, or nullptr*/,
+//                            config.cache_mb << 20 /*BatchGetAudits' cache; 0 = none*/);
 //   HealthServiceImpl health(&service);
 //   builder.RegisterService(&service); builder.RegisterService(&health);
+// (AuditServer::Start, server/audit_server.h, does this; `visa serve` goes through it.)
 //
 // Every RPC first checks the caller's token for its role (server/auth.h), except
 // grpc.health.v1.Health's Check and Watch: they answer without a token (a Kubernetes grpc
