@@ -140,7 +140,7 @@ target_compile_definitions(errors_e2e_test PRIVATE VISA_SIM_BIN="$<TARGET_FILE:v
 add_dependencies(errors_e2e_test visa visa_vlm_sim_bin)
 
 visa_test(NAME audit_e2e_test SOURCES audit_e2e_test.cc
-  LIBS visa::testing visa::sim visa::extract LABELS e2e server TIMEOUT 300)
+  LIBS visa::testing visa::sim visa::extract visa::storage LABELS e2e server TIMEOUT 300)
 target_compile_definitions(audit_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(audit_e2e_test visa visa_vlm_sim_bin)

@@ -1,6 +1,6 @@
 // `visa audit` through the real binary against the real simulator: one run audits every crop;
 // N shard runs merged give exactly the bank one run gives; SIGINT then a rerun finishes with
-// every crop audited once.
+// every crop audited once; a run records the crops it added to the queue (a rerun: none).
 #include <gtest/gtest.h>
 #include <signal.h>
 
@@ -12,6 +12,7 @@
 #include "extract/crop_extractor.h"
 #include "core/record_json.h"
 #include "core/shard.h"
+#include "storage/bank.h"
 #include "tests/tooling/hostile_images.h"
 #include "sim/painted_manifest.h"
 #include "tests/tooling/sim_process.h"
@@ -96,6 +97,32 @@ TEST_F(AuditTest, ShardRunsMergedEqualOneRun) {
   auto m = RunProcess(merge);
   ASSERT_EQ(m.exit_code, 0) << m.err;
   EXPECT_EQ(Export(dir_ + "/merged"), Export(dir_ + "/single"));
+}
+
+// The runs table's "enqueued" is what the run added to the queue, as for `visa serve`: the
+// first run queues every crop, a rerun of the same manifest none (they are all known).
+TEST_F(AuditTest, ARunRecordsTheCropsItAddedToTheQueue) {
+  auto sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {});
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  const std::string bank = dir_ + "/bank";
+  for (int run = 0; run < 2; ++run) {
+    auto r = Audit(sim, bank);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.out.find(std::to_string(kCrops) + " crops; done " + std::to_string(kCrops)),
+              std::string::npos)
+        << r.out;
+  }
+  visa::storage::BankOptions ro;
+  ro.read_only = true;
+  auto b = visa::storage::Bank::Open(bank, ro);
+  ASSERT_TRUE(b.ok()) << b.status().ToString();
+  auto runs = (*b)->Runs();
+  ASSERT_TRUE(runs.ok()) << runs.status().ToString();
+  ASSERT_EQ(runs->size(), 2u);
+  EXPECT_EQ((*runs)[0].enqueued, kCrops);
+  EXPECT_EQ((*runs)[0].committed, kCrops);
+  EXPECT_EQ((*runs)[1].enqueued, 0) << "a rerun queues nothing new";
+  EXPECT_EQ((*runs)[1].committed, 0);
 }
 
 TEST_F(AuditTest, InterruptedRunResumesAndAuditsEachCropOnce) {
