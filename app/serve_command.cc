@@ -172,6 +172,7 @@ int RunServe(const cli::Args& args) {
   po.worker.prompt = AuditPrompt::Get().text;
   po.worker.prompt_version = AuditPrompt::Get().version;
   po.worker.start_paused = cfg.start_paused;
+  po.worker.max_crop_pixels = cfg.max_crop_pixels;
   // The run is recorded in the bank so `visa stats` can report the generation cost; a bank
   // that refuses the record (a full disk) is still served.
   po.run.model = cfg.model;

@@ -86,6 +86,9 @@ AuditPipeline::~AuditPipeline() {
 
 Status AuditPipeline::Start() {
   if (!worker_) return Status::Ok();
+  if (StatusOr<storage::StateCounts> c = bank_->CountsByState(); c.ok()) {
+    waiting_at_start_ = c->pending + c->leased;
+  }
   StatusOr<std::string> id = bank_->BeginRun(options_.run);
   if (id.ok()) run_id_ = *id;
   if (!id.ok() && options_.run_record_required) return id.status();
@@ -95,20 +98,30 @@ Status AuditPipeline::Start() {
 
 bool AuditPipeline::Wait(const std::function<bool()>& stop, bool until_idle,
                          ProgressSink* progress) {
-  constexpr auto kTick = std::chrono::milliseconds(50);
-  constexpr int kTicksPerCount = 4;  // the bank is counted every 200 ms
-  for (int tick = 1;; ++tick) {
+  // The bank is asked every 200 ms, and as soon as the worker has finished as many crops as
+  // were waiting at Start: a run then ends within a tick of its last commit, not 200 ms.
+  constexpr auto kTick = std::chrono::milliseconds(20);
+  constexpr auto kAskEvery = std::chrono::milliseconds(200);
+  auto asked = std::chrono::steady_clock::now();
+  while (true) {
     std::this_thread::sleep_for(kTick);
-    if ((until_idle || progress) && tick % kTicksPerCount == 0) {
-      if (StatusOr<storage::StateCounts> c = bank_->CountsByState(); c.ok()) {
-        if (progress) {
-          progress->SetTotal(c->total());
-          progress->Set(c->done + c->failed);
+    const bool stopping = stop();
+    if (until_idle || progress) {
+      const WorkerCounts wc = counts();
+      const auto now = std::chrono::steady_clock::now();
+      const bool caught_up = until_idle && wc.committed + wc.failed >= waiting_at_start_;
+      if (stopping || caught_up || now - asked >= kAskEvery) {
+        asked = now;
+        if (StatusOr<storage::StateCounts> c = bank_->CountsByState(); c.ok()) {
+          if (progress) {
+            progress->SetTotal(c->total());
+            progress->Set(c->done + c->failed);
+          }
+          if (until_idle && c->pending + c->leased == 0) return false;
         }
-        if (until_idle && c->pending + c->leased == 0) return false;
       }
     }
-    if (stop()) return true;
+    if (stopping) return true;
   }
 }
 

@@ -85,9 +85,10 @@ class AuditPipeline {
   // Returns BeginRun's status (see run_record_required).
   Status Start();
 
-  // Returns once `stop()` is true (polled every 50 ms; returns true) or, with until_idle, once
-  // no crop is pending or leased (returns false). Reports the bank's done + failed crops to
-  // `progress` (when given) every 200 ms, with the total as it grows.
+  // Returns once `stop()` is true (polled every 20 ms; returns true) or, with until_idle, once
+  // no crop is pending or leased (returns false: asked of the bank every 200 ms, and at once
+  // when the worker has finished as many crops as were waiting at Start). Reports the bank's
+  // done + failed crops to `progress` (when given) at each ask, with the total as it grows.
   bool Wait(const std::function<bool()>& stop, bool until_idle, ProgressSink* progress);
 
   // Drains the worker within `drain`, shuts the VLM client down within `vlm_grace` (0: later,
@@ -109,7 +110,8 @@ class AuditPipeline {
   std::unique_ptr<AuditWorker> worker_;
   int64_t orphans_ = 0, open_ms_ = 0;
   int64_t crops_at_open_ = 0;
-  std::string run_id_;  // "" while no run is recorded
+  int64_t waiting_at_start_ = 0;  // pending + leased when the worker started
+  std::string run_id_;            // "" while no run is recorded
   bool finished_ = false;
 };
 
