@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <filesystem>
 #include <sstream>
 #include <thread>
@@ -33,10 +34,18 @@ class AuditPipelineTest : public ::testing::Test {
     StatusOr<int> port = sim_->Bind();
     ASSERT_TRUE(port.ok()) << port.status().ToString();
     url_ = "http://127.0.0.1:" + std::to_string(*port) + "/v1";
-    serving_ = std::thread([this] { sim_->Serve(); });
+    serving_ = std::thread([this] {
+      sim_->Serve();
+      served_ = true;
+    });
   }
   void TearDown() override {
-    sim_->Stop();
+    // A Stop before the listener runs is lost (a test that never calls the simulator gets
+    // here that fast): stop until Serve has returned.
+    while (!served_) {
+      sim_->Stop();
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
     serving_.join();
     fs::remove_all(dir_);
   }
@@ -85,6 +94,7 @@ class AuditPipelineTest : public ::testing::Test {
   std::string dir_, manifest_, url_;
   std::unique_ptr<sim::VlmSimulator> sim_;
   std::thread serving_;
+  std::atomic<bool> served_{false};
 };
 
 TEST_F(AuditPipelineTest, ARunRecordsTheCropsItAddedToTheQueue) {
