@@ -7,9 +7,9 @@
 //   visa check --bank bank/                                  (integrity_check of every shard)
 //
 // Each shows a progress bar (plain lines when stderr is not a terminal), stops at a safe point
-// on Ctrl-C (exit cli::kExitInterrupted, 130; import and merge keep what was committed and resume when rerun; export
-// leaves no partial file), and exits 0 on success, 1 on failure, 2 on a usage error, with a
-// message naming the flag or file at fault.
+// on Ctrl-C (exit cli::kExitInterrupted, 130; import and merge keep what was committed and resume
+// when rerun; export leaves no partial file), and exits 0 on success, 1 on failure, 2 on a usage
+// error, with a message naming the flag or file at fault.
 #ifndef VISA_APP_BANK_COMMANDS_H_
 #define VISA_APP_BANK_COMMANDS_H_
 
