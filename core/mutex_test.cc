@@ -46,8 +46,12 @@ TEST(MutexTest, CondVarWakesAWaiterAndTimesOut) {
     c.value = 8;
   }
   producer.join();
-  EXPECT_TRUE(c.mu.TryLock());
-  c.mu.Unlock();
+  // Every lock was released: the mutex is free again.
+  if (c.mu.TryLock()) {
+    c.mu.Unlock();
+  } else {
+    ADD_FAILURE() << "the mutex is still held";
+  }
 }
 
 }  // namespace
