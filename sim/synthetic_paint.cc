@@ -15,17 +15,17 @@ using nuscenes::Box3D;
 
 constexpr double kNear = 0.1;
 
-cv::Vec3b Bgr(const std::array<uint8_t, 3>& rgb) { return {rgb[2], rgb[1], rgb[0]}; }
+cv::Vec3b BgrPixel(const std::array<uint8_t, 3>& rgb) { return {rgb[2], rgb[1], rgb[0]}; }
 
 // Ground colour at a global point: road dark, sidewalk light, terrain greyish green; all below
 // the background saturation limit.
 cv::Vec3b GroundColor(double x, double y) {
   const double d = std::fabs(y - RoadCenter(x));
   const double stripe = std::fmod(std::fabs(x), 6.0) < 3 && std::fabs(d - 0.0) < 0.12 ? 1 : 0;
-  if (d < 7) return Bgr(HsvToRgb(220, 0.05, stripe ? 0.85 : 0.33));
-  if (d < 10) return Bgr(HsvToRgb(40, 0.08, 0.62));
-  if (d < 27) return Bgr(HsvToRgb(90, 0.2, 0.45));
-  return Bgr(HsvToRgb(30, 0.12, 0.55));
+  if (d < 7) return BgrPixel(HsvToRgb(220, 0.05, stripe ? 0.85 : 0.33));
+  if (d < 10) return BgrPixel(HsvToRgb(40, 0.08, 0.62));
+  if (d < 27) return BgrPixel(HsvToRgb(90, 0.2, 0.45));
+  return BgrPixel(HsvToRgb(30, 0.12, 0.55));
 }
 
 // Clips a 3D polygon (camera frame) to z >= kNear.
@@ -52,7 +52,7 @@ Status PaintCamera(const SampleToRender& sample, const CameraSpec& camera, const
   const Eigen::Matrix3d r = cam_to_global.rotation.toRotationMatrix();
   const Eigen::Vector3d origin = cam_to_global.translation;
   const Eigen::Matrix3d kinv = camera.intrinsic.inverse();
-  const cv::Vec3b sky = Bgr(HsvToRgb(210, 0.15, 0.85));
+  const cv::Vec3b sky = BgrPixel(HsvToRgb(210, 0.15, 0.85));
   for (int v = 0; v < H; ++v) {
     cv::Vec3b* row = img.ptr<cv::Vec3b>(v);
     const Eigen::Vector3d d0 = r * (kinv * Eigen::Vector3d(0.5, v + 0.5, 1));
