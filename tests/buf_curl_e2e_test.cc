@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "storage/bank.h"
+#include "storage/sample_records.h"
 #include "tests/service_harness.h"
 
 namespace visa::testing {
@@ -84,7 +85,7 @@ TEST(BufCurlTest, TheDocumentedCommandsWorkAgainstARealServer) {
   std::vector<CropRecord> crops = WriteCropDataset(dir, 3);
   crops[0].audit_key = crops[0].instance_token = kDocumentedKey;
   std::vector<AuditRecord> audits;
-  for (int i = 0; i < 3; ++i) audits.push_back(SampleAudit(crops[i], i));
+  for (int i = 0; i < 3; ++i) audits.push_back(storage::SampleAudit(crops[i], i));
   {
     storage::BankOptions o;
     o.create_shards = 1;

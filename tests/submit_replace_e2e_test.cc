@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "storage/bank.h"
+#include "storage/sample_records.h"
 #include "tests/service_harness.h"
 
 namespace visa::testing {
@@ -32,7 +33,7 @@ StatusOr<v1::SubmitCropsResponse> Submit(client::AuditClient* c,
 TEST(SubmitReplaceTest, OnlyAnAdminReplacesAStoredImageAndTheAdviceSaysHow) {
   const std::string dir = MakeTempDir("submit_replace");
   std::vector<CropRecord> crops = WriteCropDataset(dir, 4);
-  const AuditRecord audited = SampleAudit(crops[0], 0);
+  const AuditRecord audited = storage::SampleAudit(crops[0], 0);
   {
     storage::BankOptions o;
     o.create_shards = 1;
