@@ -101,8 +101,8 @@ int RunDemo(const cli::Args& args) {
   }
   const std::string self = SelfPath();
   const std::string gen = tools + "/visa_gen_dataset", sim = tools + "/visa_vlm_sim";
-  const std::string train_demo =
-      (fs::path(self).parent_path().parent_path() / "trainer" / "visa_train_demo").string();
+  // visa_train_demo is a tool of this binary's own, installed beside it (build/bin/).
+  const std::string train_demo = (fs::path(self).parent_path() / "visa_train_demo").string();
   for (const std::string& tool : {gen, sim, train_demo}) {
     if (access(tool.c_str(), X_OK) != 0) {
       std::cerr << "visa demo: --tools: cannot run " << tool
