@@ -61,6 +61,6 @@ add_subdirectory(sim)
 add_subdirectory(app)
 add_subdirectory(python)
 add_subdirectory(tests)
-if(VISA_BUILD_BENCH)
-  add_subdirectory(bench)
-endif()
+# bench/ always: with VISA_BUILD_BENCH off it defines only trainer_bench, whose --dump gives the
+# frames the python_torch_peer test checks the PyTorch peer on (so CI's trees run that test).
+add_subdirectory(bench)

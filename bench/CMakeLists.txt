@@ -6,11 +6,6 @@ add_library(visa_bench_support INTERFACE)
 visa_include_root(visa_bench_support INTERFACE)
 target_link_libraries(visa_bench_support INTERFACE visa::cli)
 
-# Canonicalization of VLM answers : answers/s on one core beside the 50,000/s target.
-add_executable(canonicalize_bench canonicalize_bench.cc)
-target_link_libraries(canonicalize_bench PRIVATE visa_bench_support visa::core)
-visa_strict(canonicalize_bench)
-
 # Grounding + the three VISA losses + gradient for a 200x200x16 frame with 60 boxes.
 add_executable(trainer_bench trainer_bench.cc)
 target_link_libraries(trainer_bench PRIVATE visa_bench_support visa::trainer visa::cli)
@@ -18,6 +13,14 @@ visa_strict(trainer_bench)
 if(TARGET visa_python AND VISA_BUILD_TESTS)
   add_dependencies(visa_python trainer_bench)  # the frames of python_torch_peer
 endif()
+if(NOT VISA_BUILD_BENCH)
+  return()  # the rest is built on demand only (the default preset builds it)
+endif()
+
+# Canonicalization of VLM answers : answers/s on one core beside the 50,000/s target.
+add_executable(canonicalize_bench canonicalize_bench.cc)
+target_link_libraries(canonicalize_bench PRIVATE visa_bench_support visa::core)
+visa_strict(canonicalize_bench)
 
 # VLM client throughput against the simulator.
 add_executable(vlm_client_bench vlm_client_bench.cc)
