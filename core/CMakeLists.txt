@@ -5,6 +5,7 @@ visa_library(NAME visa_core ALIAS core SOURCES
   bank_stats.cc
   taxonomy.cc
   shard.cc
+  view_key.cc
   records.cc
   record_json.cc
   attribute_matrix_json.cc
@@ -23,6 +24,7 @@ visa_library(NAME visa_core ALIAS core SOURCES
 visa_test(NAME core_test
   SOURCES taxonomy_test.cc shard_test.cc record_json_test.cc status_test.cc relative_path_test.cc
           image_header_test.cc suggest_test.cc mutex_test.cc pixel_budget_test.cc
+          view_key_test.cc
   LIBS visa::core Threads::Threads)
 
 visa_test(NAME canonicalize_test

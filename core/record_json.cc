@@ -2,6 +2,8 @@
 
 #include <cstdio>
 
+#include "core/view_key.h"
+
 namespace visa {
 namespace {
 
@@ -116,7 +118,7 @@ std::string Hex64(uint64_t v) {
 }
 
 json CropRecordToJson(const CropRecord& c) {
-  return json{
+  json j{
       {"audit_key", c.audit_key},
       {"instance_token", c.instance_token},
       {"annotation_token", c.annotation_token},
@@ -143,6 +145,13 @@ json CropRecordToJson(const CropRecord& c) {
       {"image_path", c.image_path},
       {"image_hash", c.image_hash},
   };
+  // Written only when set, so that a manifest of first views reads as before.
+  if (c.view_rank != 0) {
+    j["view_rank"] = c.view_rank;
+    j["instance_key"] = c.instance_key;
+  }
+  if (c.priority != 0) j["priority"] = c.priority;
+  return j;
 }
 
 StatusOr<CropRecord> CropRecordFromJson(const json& j) {
@@ -173,7 +182,11 @@ StatusOr<CropRecord> CropRecordFromJson(const json& j) {
   r.Int("crop_height", &c.crop_height);
   r.Str("image_path", &c.image_path);
   r.Str("image_hash", &c.image_hash);
+  r.Int("view_rank", &c.view_rank);
+  r.Str("instance_key", &c.instance_key);
+  r.Int("priority", &c.priority);
   if (!r.ok()) return r.status();
+  VISA_RETURN_IF_ERROR(CheckViewFields(c));
   return c;
 }
 

@@ -83,5 +83,45 @@ TEST(RecordJsonTest, CropRecordRoundTrips) {
   EXPECT_EQ(*out, c);
 }
 
+TEST(RecordJsonTest, ViewAndPriorityFieldsRoundTripAndAreWrittenOnlyWhenSet) {
+  CropRecord first = SampleRecord().crop;
+  nlohmann::json j = CropRecordToJson(first);
+  EXPECT_FALSE(j.contains("view_rank"));
+  EXPECT_FALSE(j.contains("instance_key"));
+  EXPECT_FALSE(j.contains("priority"));
+
+  CropRecord view = first;
+  view.audit_key = "0a1b2c#v2";
+  view.view_rank = 2;
+  view.instance_key = "0a1b2c";
+  view.priority = 1;
+  j = CropRecordToJson(view);
+  EXPECT_EQ(j["view_rank"], 2);
+  EXPECT_EQ(j["instance_key"], "0a1b2c");
+  EXPECT_EQ(j["priority"], 1);
+  StatusOr<CropRecord> out = CropRecordFromJsonLine(CropRecordToJsonLine(view));
+  ASSERT_TRUE(out.ok()) << out.status().ToString();
+  EXPECT_EQ(*out, view);
+
+  AuditRecord rec = SampleRecord();
+  rec.crop = view;
+  StatusOr<AuditRecord> back = AuditRecordFromJsonLine(AuditRecordToJsonLine(rec));
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(*back, rec);
+}
+
+TEST(RecordJsonTest, InconsistentViewFieldsAreRefusedNamingTheField) {
+  nlohmann::json j = CropRecordToJson(SampleRecord().crop);
+  j["view_rank"] = 1;  // a further view without its instance
+  EXPECT_EQ(CropRecordFromJson(j).status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(CropRecordFromJson(j).status().message().rfind("instance_key:", 0), 0u);
+  j["instance_key"] = "0a1b2c";  // but the key is not ViewKey(instance, 1)
+  EXPECT_EQ(CropRecordFromJson(j).status().message().rfind("audit_key:", 0), 0u);
+  j["audit_key"] = "0a1b2c#v1";
+  EXPECT_TRUE(CropRecordFromJson(j).ok());
+  j["view_rank"] = "1";
+  EXPECT_EQ(CropRecordFromJson(j).status().message(), "view_rank: expected an integer");
+}
+
 }  // namespace
 }  // namespace visa

@@ -53,6 +53,12 @@ struct CropRecord {
   int crop_width = 0, crop_height = 0;      // the saved crop
   std::string image_path;                   // crop file, relative to the manifest's directory
   std::string image_hash;                   // 16 hex digits: Fnv1a64 of the JPEG bytes
+  // Views (core/view_key.h): 0 = the track's first view (the paper's crop, keyed by the
+  // instance); k >= 1 = its k-th next-best view, keyed ViewKey(instance_key, k).
+  int view_rank = 0;
+  std::string instance_key;  // "" for view 0; the instance's audit key for a view k >= 1
+  // Queue order: larger is leased first; equal priorities in enqueue order.
+  int priority = 0;
   friend bool operator==(const CropRecord&, const CropRecord&) = default;
 };
 

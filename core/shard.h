@@ -10,6 +10,8 @@
 #include <cstdint>
 #include <string_view>
 
+#include "core/view_key.h"
+
 namespace visa {
 
 // FNV-1a 64-bit: offset basis 0xcbf29ce484222325, prime 0x100000001b3.
@@ -18,6 +20,12 @@ uint64_t Fnv1a64(std::string_view bytes);
 // The shard of `key` among `shard_count` shards. shard_count must be >= 1.
 inline uint32_t ShardOf(std::string_view key, uint32_t shard_count) {
   return static_cast<uint32_t>(Fnv1a64(key) % shard_count);
+}
+
+// The shard of an audit key: the shard of its instance (InstanceKeyOfKey), so that every view
+// of an instance lives with it. The same as ShardOf for a key without a view suffix.
+inline uint32_t ShardOfAuditKey(std::string_view key, uint32_t shard_count) {
+  return ShardOf(InstanceKeyOfKey(key), shard_count);
 }
 
 }  // namespace visa

@@ -2,6 +2,8 @@
 
 #include <string>
 
+#include "core/view_key.h"
+
 namespace visa::proto_convert {
 namespace {
 
@@ -120,6 +122,9 @@ void CropToProto(Crop& in, v1::CropRecord* out) {
   out->set_crop_height(in.crop_height);
   out->set_image_path(Take<kMove>(in.image_path));
   out->set_image_hash(Take<kMove>(in.image_hash));
+  out->set_view_rank(in.view_rank);
+  out->set_instance_key(Take<kMove>(in.instance_key));
+  out->set_priority(in.priority);
 }
 
 }  // namespace
@@ -155,6 +160,10 @@ StatusOr<CropRecord> FromProto(const v1::CropRecord& in) {
   c.crop_height = in.crop_height();
   c.image_path = in.image_path();
   c.image_hash = in.image_hash();
+  c.view_rank = in.view_rank();
+  c.instance_key = in.instance_key();
+  c.priority = in.priority();
+  VISA_RETURN_IF_ERROR(CheckViewFields(c));
   return c;
 }
 

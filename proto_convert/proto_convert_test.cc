@@ -77,6 +77,25 @@ TEST(ProtoConvertTest, FullRecordRoundTripsThroughTheWire) {
   EXPECT_EQ(*back, r);
 }
 
+TEST(ProtoConvertTest, ViewAndPriorityFieldsRoundTrip) {
+  AuditRecord r = FullRecord();
+  r.crop.audit_key += "#v3";
+  r.crop.view_rank = 3;
+  r.crop.instance_key = "e93e98b63d3b40209056d129dc53ceee";
+  r.crop.priority = 1;
+  StatusOr<AuditRecord> back = ThroughTheWire(r);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(*back, r);
+
+  v1::CropRecord pb;
+  ToProto(r.crop, &pb);
+  pb.set_view_rank(2);  // the key says view 3
+  StatusOr<CropRecord> bad = FromProto(pb);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(bad.status().message().rfind("audit_key:", 0), 0u) << bad.status().message();
+}
+
 TEST(ProtoConvertTest, UnknownFieldsStayUnknownNotDefault) {
   AuditRecord r = FullRecord();
   r.crop.annotation_class.reset();

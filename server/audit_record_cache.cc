@@ -69,7 +69,7 @@ StatusOr<std::string> AuditRecordCache::BatchGetResponse(const std::vector<std::
   std::vector<uint32_t> shard_of(keys.size());
   std::vector<std::vector<size_t>> by_shard(n_shards);
   for (size_t i = 0; i < keys.size(); ++i) {
-    shard_of[i] = ShardOf(keys[i], n_shards);
+    shard_of[i] = ShardOfAuditKey(keys[i], n_shards);
     by_shard[shard_of[i]].push_back(i);
   }
   // The records found, by request index (null = not found (yet)).

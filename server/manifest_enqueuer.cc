@@ -18,7 +18,8 @@ ManifestEnqueuer::ManifestEnqueuer(storage::Bank* bank, std::string manifest_pat
       warn_(std::move(warn)) {}
 
 Status ManifestEnqueuer::Add(CropRecord crop, int64_t line) {
-  if (ShardOf(crop.audit_key, options_.shard_count) != options_.shard_index) return Status::Ok();
+  if (ShardOfAuditKey(crop.audit_key, options_.shard_count) != options_.shard_index)
+    return Status::Ok();
   ++ours_;
   const std::string at = manifest_ + ":" + std::to_string(line);
   // Only a regular file within the image limit is read (image_path is relative: the manifest

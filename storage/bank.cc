@@ -150,7 +150,7 @@ StatusOr<Bank::Impl::ReadConn> Bank::Impl::Reader(uint32_t i) const {
   return ReadConn(s, std::move(r));
 }
 
-uint32_t Bank::Impl::ShardIndexOf(std::string_view key) const { return ShardOf(key, n); }
+uint32_t Bank::Impl::ShardIndexOf(std::string_view key) const { return ShardOfAuditKey(key, n); }
 
 ShardHandle& Bank::Impl::ShardOfKey(std::string_view key) const {
   return *shards[ShardIndexOf(key)];

@@ -134,7 +134,7 @@ StatusOr<std::vector<LeasedCrop>> LeaseFromShard(ShardHandle& shard, int k, int6
   VISA_RETURN_IF_ERROR(txn.status());
   std::vector<int64_t> ids;
   {
-    Stmt q = w.Prepare("SELECT id FROM items WHERE state = 0 ORDER BY id LIMIT ?1");
+    Stmt q = w.Prepare("SELECT id FROM items WHERE state = 0 ORDER BY priority DESC, id LIMIT ?1");
     q.BindInt(1, k);
     StepResult r;
     while ((r = q.Step()) == StepResult::kRow) ids.push_back(q.Int(0));

@@ -72,6 +72,58 @@ TEST(BankQueueTest, EnqueueOutcomes) {
   EXPECT_EQ(bank->CountsByState()->pending, 11);
 }
 
+TEST(BankQueueTest, HigherPriorityIsLeasedFirstThenEnqueueOrder) {
+  FakeClock clock;
+  auto bank = OpenWithClock(MakeTempDir("queue_priority"), 1, &clock);
+  std::vector<CropToEnqueue> crops = Crops(0, 9);
+  for (int i = 0; i < 9; ++i) crops[i].crop.priority = i % 3 == 2 ? 5 : (i % 3 == 1 ? 1 : 0);
+  ASSERT_TRUE(bank->Enqueue(crops, false).ok());
+  std::vector<std::string> order;
+  for (int round = 0; round < 3; ++round) {
+    auto leased = bank->LeasePending(3, std::chrono::seconds(60));
+    ASSERT_TRUE(leased.ok()) << leased.status().ToString();
+    for (const LeasedCrop& c : *leased) order.push_back(c.crop.audit_key);
+  }
+  std::vector<std::string> want;
+  for (int p : {5, 1, 0}) {
+    for (int i = 0; i < 9; ++i) {
+      if (crops[i].crop.priority == p) want.push_back(crops[i].crop.audit_key);
+    }
+  }
+  EXPECT_EQ(order, want);
+}
+
+TEST(BankQueueTest, AViewIsStoredInItsInstancesShardWithItsFields) {
+  FakeClock clock;
+  auto bank = OpenWithClock(MakeTempDir("queue_views"), 7, &clock);
+  std::vector<CropToEnqueue> crops = Crops(0, 1);
+  CropToEnqueue view = Crops(1, 1)[0];
+  view.crop.view_rank = 2;
+  view.crop.instance_key = crops[0].crop.audit_key;
+  view.crop.audit_key = crops[0].crop.audit_key + "#v2";
+  crops.push_back(view);
+  CropToEnqueue bad = Crops(2, 1)[0];
+  bad.crop.view_rank = 1;  // no instance named
+  crops.push_back(bad);
+  auto r = bank->Enqueue(crops, false);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_EQ((*r)[0].outcome, EnqueueOutcome::kAccepted);
+  EXPECT_EQ((*r)[1].outcome, EnqueueOutcome::kAccepted);
+  EXPECT_EQ((*r)[2].outcome, EnqueueOutcome::kRejected);
+  EXPECT_NE((*r)[2].status.message().find("instance_key"), std::string::npos)
+      << (*r)[2].status.message();
+  EXPECT_EQ(ShardOfAuditKey(view.crop.audit_key, 7), ShardOf(crops[0].crop.audit_key, 7));
+  auto leased = bank->LeasePending(10, std::chrono::seconds(60));
+  ASSERT_TRUE(leased.ok());
+  ASSERT_EQ(leased->size(), 2u);
+  for (const LeasedCrop& c : *leased) {
+    if (c.crop.view_rank == 2) {
+      EXPECT_EQ(c.crop, view.crop);
+      EXPECT_EQ(c.jpeg, view.jpeg);
+    }
+  }
+}
+
 TEST(BankQueueTest, APngCropIsStoredAndLeasedBackByteForByte) {
   FakeClock clock;
   auto bank = OpenWithClock(MakeTempDir("queue_png"), 2, &clock);

@@ -8,6 +8,7 @@
 #include <tuple>
 #include <vector>
 
+#include "core/view_key.h"
 #include "storage/packed.h"
 
 namespace visa::storage::internal {
@@ -27,7 +28,9 @@ std::vector<std::string> Split(const std::string& columns) {
 }  // namespace
 
 const std::string& CropColumns() {
-  static const std::string k = "scene_token, sample_token, annotation_class, image_hash, crop";
+  static const std::string k =
+      "scene_token, sample_token, annotation_class, image_hash, crop, instance_key, view_rank, "
+      "priority";
   return k;
 }
 
@@ -269,6 +272,12 @@ void BindCrop(Stmt& s, int p, const CropRecord& c, std::string* packed) {
   s.BindTextRef(p + 3, c.image_hash);
   PackCrop(c, packed);
   s.BindBlobRef(p + 4, *packed);
+  if (c.instance_key.empty())
+    s.BindNull(p + 5);
+  else
+    s.BindTextRef(p + 5, c.instance_key);
+  s.BindInt(p + 6, c.view_rank);
+  s.BindInt(p + 7, c.priority);
 }
 
 void BindAudit(Stmt& s, int p, const AuditRecord& r, std::string* packed) {
@@ -311,6 +320,12 @@ StatusOr<CropRecord> ReadCrop(const Stmt& s, int p, const std::string& audit_key
   c.image_hash = s.Text(p + 3);
   if (!UnpackCrop(s.BlobView(p + 4), &c)) {
     return Status::DataLoss("item '" + audit_key + "': undecodable crop blob");
+  }
+  if (!s.IsNull(p + 5)) c.instance_key = s.Text(p + 5);
+  c.view_rank = static_cast<int>(s.Int(p + 6));
+  c.priority = static_cast<int>(s.Int(p + 7));
+  if (Status v = CheckViewFields(c); !v.ok()) {
+    return Status::DataLoss("item '" + audit_key + "': " + v.message());
   }
   return c;
 }
@@ -357,6 +372,7 @@ Status ValidateCrop(const CropRecord& c, const std::string& where) {
                                    what);
   };
   if (c.audit_key.empty()) return bad("audit_key", "empty");
+  if (Status v = CheckViewFields(c, where.empty() ? "crop." : where + ".crop."); !v.ok()) return v;
   if (c.annotation_class && Index(*c.annotation_class) >= kNumObjectClasses) {
     return bad("annotation_class", "out of range");
   }

@@ -17,10 +17,11 @@
 namespace visa::storage::internal {
 
 // Number of parameters BindCrop / BindAudit use (= columns in CropColumns / AuditColumns).
-inline constexpr int kCropParams = 5;
+inline constexpr int kCropParams = 8;
 inline constexpr int kAuditParams = 8;
 
-// "scene_token, sample_token, annotation_class, image_hash, crop" and
+// "scene_token, sample_token, annotation_class, image_hash, crop, instance_key, view_rank,
+// priority" and
 // "status, cls, confidence, confusion_mask, visibility, reliability, completed_ms, audit".
 const std::string& CropColumns();
 const std::string& AuditColumns();

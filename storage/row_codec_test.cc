@@ -44,7 +44,10 @@ namespace {
   X(crop_width)             \
   X(crop_height)            \
   X(image_path)             \
-  X(image_hash)
+  X(image_hash)             \
+  X(view_rank)              \
+  X(instance_key)           \
+  X(priority)
 #define VISA_AUDIT_FIELDS(X) \
   X(cls)                     \
   X(confidence)              \
@@ -80,6 +83,10 @@ AuditRecord EveryFieldSet() {
   r.crop.annotation_class = ObjectClass::kTruck;
   r.crop.occluded = true;
   r.crop.lidar_points = 42;
+  r.crop.instance_key = r.crop.audit_key;  // a further view of that instance
+  r.crop.audit_key += "#v3";
+  r.crop.view_rank = 3;
+  r.crop.priority = -2;
   CanonicalAudit& a = r.audit;
   a.cls = ObjectClass::kBus;
   a.confidence = 0.75;
@@ -118,7 +125,8 @@ TEST(RowCodecTest, TheListsNameEveryFieldOfTheRecords) {
   auto& [audit_key, instance_token, annotation_token, scene_token, scene_name, sample_token,
          frame_index, box_index, camera, category_name, annotation_class, tight_box, padded_box,
          depth, visibility_ratio, occluded, lidar_points, visibility_token, source_width,
-         source_height, crop_width, crop_height, image_path, image_hash] = r.crop;
+         source_height, crop_width, crop_height, image_path, image_hash, view_rank, instance_key,
+         priority] = r.crop;
   auto& [cls, confidence, confusions, subtype, attributes, motion_likelihood, visibility,
          reliability, reason] = r.audit;
   auto& [crop, audit, status, repairs, error, raw_response, finish_reason, model, prompt_version,
@@ -144,6 +152,8 @@ TEST(RowCodecTest, EveryFieldSurvivesTheBankFieldByField) {
   ASSERT_NE(bank, nullptr);
   AuditRecord same_key = EveryFieldSet();  // the other form of the crop blob
   same_key.crop.audit_key = "11112222333344445555666677778888";
+  same_key.crop.instance_key.clear();
+  same_key.crop.view_rank = 0;
   same_key.crop.instance_token = same_key.crop.audit_key;
   same_key.crop.occluded = false;
   for (const AuditRecord& want : {EveryFieldSet(), same_key}) {

@@ -64,6 +64,17 @@ CREATE TABLE runs(
   failed INTEGER NOT NULL DEFAULT 0
 ) WITHOUT ROWID;
 )sql",
+    // v3: views and priorities. A crop may be a further view of an instance (view_rank >= 1,
+    // instance_key = the instance's audit key, NULL for view 0); the queue leases the highest
+    // priority first, equal priorities in enqueue order (items_lease serves that order).
+    R"sql(
+ALTER TABLE items ADD COLUMN instance_key TEXT;
+ALTER TABLE items ADD COLUMN view_rank INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE items ADD COLUMN priority INTEGER NOT NULL DEFAULT 0;
+CREATE INDEX items_lease ON items(state, priority DESC, id);
+DROP INDEX items_by_state;         -- items_lease's first column serves it
+CREATE INDEX items_by_instance ON items(instance_key) WHERE instance_key IS NOT NULL;
+)sql",
 };
 
 static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) == kSchemaVersion,

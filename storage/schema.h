@@ -18,7 +18,7 @@
 namespace visa::storage::internal {
 
 // v1: meta, items (queue + crop + audit), images. v2: runs.
-inline constexpr int kSchemaVersion = 2;
+inline constexpr int kSchemaVersion = 3;
 
 // Settings of a shard's writer connection (the bank's, and sqlite_floor.h's which mirrors it).
 // An 8 MiB page cache holds the key-index pages of some 100,000 keys per shard (the pages

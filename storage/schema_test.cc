@@ -15,10 +15,39 @@ namespace visa::storage::internal {
 namespace {
 
 // Writes a one-shard bank exactly as a version-1 program left it: schema v1, its meta rows and
-// a few audits and crops.
+// a few audits and crops. The rows are encoded by today's codec into a scratch shard of the
+// current schema, then the columns version 1 has are copied over (table_info of the v1 file),
+// so the test keeps working as later versions add columns.
 void WriteV1Bank(const std::string& dir, const std::vector<AuditRecord>& audits,
                  const CropRecord& pending) {
   std::filesystem::create_directories(dir);
+  const std::string scratch = dir + "/../v1-scratch.sqlite";
+  {
+    auto c = Connection::Open(scratch, OpenMode::kCreate, 1000);
+    ASSERT_TRUE(c.ok()) << c.status().ToString();
+    Connection& w = **c;
+    ASSERT_TRUE(MigrateTo(w).ok());
+    const std::string sql = "INSERT INTO items(audit_key, state, attempts, created_ms, " +
+                            CropColumns() + ", " + AuditColumns() + ") VALUES(?1, 2, ?2, ?3, " +
+                            Placeholders(4, kCropParams) + ", " +
+                            Placeholders(4 + kCropParams, kAuditParams) + ")";
+    std::string crop_blob, audit_blob;
+    for (const AuditRecord& r : audits) {
+      Stmt s = w.Prepare(sql);
+      s.BindText(1, r.key());
+      s.BindInt(2, r.attempts);
+      s.BindInt(3, r.created_unix_ms);
+      BindCrop(s, 4, r.crop, &crop_blob);
+      BindAudit(s, 4 + kCropParams, r, &audit_blob);
+      ASSERT_TRUE(s.Run("insert row").ok());
+    }
+    Stmt q =
+        w.Prepare("INSERT INTO items(audit_key, state, attempts, created_ms, " + CropColumns() +
+                  ") VALUES(?1, 1, 1, 5, " + Placeholders(2, kCropParams) + ")");
+    q.BindText(1, pending.audit_key);
+    BindCrop(q, 2, pending, &crop_blob);
+    ASSERT_TRUE(q.Run("insert leased crop").ok());
+  }
   auto c = Connection::Open(dir + "/" + ShardFileName(0, 1), OpenMode::kCreate, 1000);
   ASSERT_TRUE(c.ok()) << c.status().ToString();
   Connection& w = **c;
@@ -27,25 +56,19 @@ void WriteV1Bank(const std::string& dir, const std::vector<AuditRecord>& audits,
   ASSERT_TRUE(w.Exec("INSERT INTO meta VALUES('format', 'visa-audit-bank'), ('shard_index', 0), "
                      "('shard_count', 1), ('created_ms', 1)")
                   .ok());
-  const std::string sql = "INSERT INTO items(audit_key, state, attempts, created_ms, " +
-                          CropColumns() + ", " + AuditColumns() + ") VALUES(?1, 2, ?2, ?3, " +
-                          Placeholders(4, kCropParams) + ", " +
-                          Placeholders(4 + kCropParams, kAuditParams) + ")";
-  std::string crop_blob, audit_blob;
-  for (const AuditRecord& r : audits) {
-    Stmt s = w.Prepare(sql);
-    s.BindText(1, r.key());
-    s.BindInt(2, r.attempts);
-    s.BindInt(3, r.created_unix_ms);
-    BindCrop(s, 4, r.crop, &crop_blob);
-    BindAudit(s, 4 + kCropParams, r, &audit_blob);
-    ASSERT_TRUE(s.Run("insert v1 row").ok());
+  std::string columns;
+  {
+    Stmt t = w.Prepare("SELECT name FROM pragma_table_info('items') ORDER BY cid");
+    while (t.Step() == StepResult::kRow) columns += (columns.empty() ? "" : ", ") + t.Text(0);
   }
-  Stmt q = w.Prepare("INSERT INTO items(audit_key, state, attempts, created_ms, " + CropColumns() +
-                     ") VALUES(?1, 1, 1, 5, " + Placeholders(2, kCropParams) + ")");
-  q.BindText(1, pending.audit_key);
-  BindCrop(q, 2, pending, &crop_blob);
-  ASSERT_TRUE(q.Run("insert v1 leased crop").ok());
+  ASSERT_EQ(columns.find("view_rank"), std::string::npos) << "not a v1 table: " << columns;
+  Stmt attach = w.Prepare("ATTACH DATABASE ?1 AS cur");
+  attach.BindText(1, scratch);
+  ASSERT_TRUE(attach.Run("attach").ok());
+  ASSERT_TRUE(
+      w.Exec(("INSERT INTO items(" + columns + ") SELECT " + columns + " FROM cur.items").c_str())
+          .ok());
+  ASSERT_TRUE(w.Exec("DETACH DATABASE cur").ok());
 }
 
 TEST(SchemaTest, AVersionOneBankMigratesAndKeepsEverything) {

@@ -20,18 +20,20 @@ namespace {
 using internal::Connection;
 using internal::Stmt;
 
-// The columns of the bank's `items` (schema.cc, v1), without a constraint beyond NOT NULL.
+// The columns of the bank's `items` (schema.cc, v3), without a constraint beyond NOT NULL.
 constexpr const char* kTable = R"sql(
 CREATE TABLE items(
   id INTEGER PRIMARY KEY, audit_key TEXT NOT NULL, state INTEGER NOT NULL,
   attempts INTEGER NOT NULL, lease_expiry_ms INTEGER, error TEXT, created_ms INTEGER NOT NULL,
   scene_token TEXT NOT NULL, sample_token TEXT NOT NULL, annotation_class INTEGER,
   image_hash TEXT NOT NULL, crop BLOB NOT NULL, status INTEGER, cls INTEGER, confidence REAL,
-  confusion_mask INTEGER, visibility INTEGER, reliability REAL, completed_ms INTEGER, audit BLOB);
+  confusion_mask INTEGER, visibility INTEGER, reliability REAL, completed_ms INTEGER, audit BLOB,
+  instance_key TEXT, view_rank INTEGER NOT NULL DEFAULT 0, priority INTEGER NOT NULL DEFAULT 0);
 )sql";
 constexpr const char* kBankIndexes = R"sql(
 CREATE UNIQUE INDEX items_by_key ON items(audit_key);
-CREATE INDEX items_by_state ON items(state);
+CREATE INDEX items_lease ON items(state, priority DESC, id);
+CREATE INDEX items_by_instance ON items(instance_key) WHERE instance_key IS NOT NULL;
 CREATE INDEX items_by_scene ON items(scene_token);
 CREATE INDEX items_by_sample ON items(sample_token);
 )sql";
