@@ -8,6 +8,7 @@ visa_library(NAME visa_app ALIAS app SOURCES
   submit_command.cc
   progress_command.cc
   inspect_commands.cc
+  compare_command.cc
   bank_commands.cc
   extract_command.cc
   canonicalize_command.cc

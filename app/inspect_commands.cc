@@ -9,8 +9,8 @@
 #include "client/audit_client.h"
 #include "core/record_json.h"
 #include "core/suggest.h"
-#include "fileio/regular_file.h"
 #include "proto_convert/stats_convert.h"
+#include "report/crop_files.h"
 #include "report/gallery.h"
 #include "report/stats_report.h"
 #include "storage/bank.h"
@@ -227,29 +227,15 @@ int RunGallery(const cli::Args& args) {
     return Status::Ok();
   });
   if (!s.ok()) return Fail("visa gallery", s);
-  const std::filesystem::path root = std::filesystem::weakly_canonical(crops_dir);
-  std::string first_missing;  // the first crop file looked for and not found
-  report::CropLoader loader = [&root,
-                               &first_missing](const AuditRecord& r) -> StatusOr<std::string> {
-    std::filesystem::path p = std::filesystem::weakly_canonical(root / r.crop.image_path);
-    // A path from the bank never leaves the crops directory.
-    auto rel = p.lexically_relative(root);
-    if (r.crop.image_path.empty() || rel.empty() || *rel.begin() == "..") {
-      return Status::InvalidArgument("image path leaves --crops: " + r.crop.image_path);
-    }
-    StatusOr<std::string> bytes = fileio::ReadFileToString(p.string());
-    if (!bytes.ok()) {
-      if (first_missing.empty()) first_missing = p.string();
-      return Status::NotFound("no crop file " + p.string());
-    }
-    return bytes;
-  };
+  report::CropFiles files(crops_dir);
+  report::CropLoader loader = files.Loader();
   StatusOr<report::GallerySummary> sum = report::WriteGallery(records, loader, out_dir, o);
   if (!sum.ok()) return Fail("visa gallery", sum.status());
   if (sum->shown > 0 && sum->missing_images == sum->shown) {
     std::cerr << "visa gallery: none of the " << sum->shown << " crops shown has an image under "
               << "--crops " << crops_dir << " (looked for "
-              << (first_missing.empty() ? std::string("their image_path") : first_missing)
+              << (files.first_missing().empty() ? std::string("their image_path")
+                                                : files.first_missing())
               << " first): give the directory of the crop manifest that `visa extract` wrote\n";
     return 1;
   }

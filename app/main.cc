@@ -7,6 +7,7 @@
 #include "app/audit_command.h"
 #include "app/bank_commands.h"
 #include "app/canonicalize_command.h"
+#include "app/compare_command.h"
 #include "app/demo_command.h"
 #include "app/extract_command.h"
 #include "app/inspect_commands.h"
@@ -28,6 +29,8 @@ const Command kCommands[] = {
     {"stats", "the paper's diagnostic tables for a bank", visa::app::RunStats},
     {"get", "one audit, readable", visa::app::RunGet},
     {"gallery", "a static HTML page of crops and what the teacher said", visa::app::RunGallery},
+    {"compare", "compare two teachers' banks of the same crops (agreement, calibration)",
+     visa::app::RunCompare},
     {"export", "write a bank's audits as JSONL (key order)", visa::app::RunExport},
     {"import", "add the audits of a JSONL export to a bank", visa::app::RunImport},
     {"merge", "merge banks (any shard counts) into one", visa::app::RunMerge},

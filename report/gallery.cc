@@ -1,5 +1,7 @@
 #include "report/gallery.h"
 
+#include "report/gallery_html.h"
+
 #include <array>
 #include <cstdio>
 #include <filesystem>
@@ -11,44 +13,10 @@
 namespace visa::report {
 namespace {
 
-std::string HtmlEscape(std::string_view s) {
-  std::string out;
-  out.reserve(s.size());
-  for (char c : s) {
-    switch (c) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      case '\'':
-        out += "&#39;";
-        break;
-      default:
-        out += c;
-    }
-  }
-  return out;
-}
-
-std::string Fixed(double v, int digits) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
-  return buf;
-}
-
-// The class name a crop's caption shows: the short names of the metrics table ("const.veh",
-// "pedestr.", "tr.cone"), so that a caption line fits under a thumbnail; the full name on hover.
-std::string AbbreviatedClassName(ObjectClass c) {
-  return std::string(OccupancyShortName(OccupancyLabel(c)));
-}
+using gallery_html::ClassCell;
+using gallery_html::Fixed;
+using gallery_html::HtmlEscape;
+using gallery_html::WriteCropThumbnail;
 
 Status WritePng(const std::filesystem::path& path, const cv::Mat& img) {
   std::vector<uchar> buf;
@@ -62,18 +30,6 @@ Status WritePng(const std::filesystem::path& path, const cv::Mat& img) {
 void Text(cv::Mat& img, const std::string& s, cv::Point at, double scale, cv::Scalar color,
           int thickness = 1) {
   cv::putText(img, s, at, cv::FONT_HERSHEY_SIMPLEX, scale, color, thickness, cv::LINE_AA);
-}
-
-cv::Mat DecodeCrop(const CropLoader& loader, const AuditRecord& r, int* missing) {
-  StatusOr<std::string> bytes = loader(r);
-  if (!bytes.ok() || bytes->empty()) {
-    ++*missing;
-    return {};
-  }
-  cv::Mat raw(1, static_cast<int>(bytes->size()), CV_8U, bytes->data());
-  cv::Mat img = cv::imdecode(raw, cv::IMREAD_COLOR);
-  if (img.empty()) ++*missing;
-  return img;
 }
 
 // Rows: annotation class (10); columns: teacher class (10) + invalid.
@@ -153,18 +109,6 @@ cv::Mat DrawReliability(const std::vector<AuditRecord>& records) {
   return img;
 }
 
-// The crop letterboxed into a square thumbnail.
-cv::Mat Thumbnail(const cv::Mat& crop, int side) {
-  cv::Mat out(side, side, CV_8UC3, cv::Scalar(250, 250, 250));
-  double s = std::min(static_cast<double>(side) / crop.cols, static_cast<double>(side) / crop.rows);
-  cv::Size sz(std::max(1, static_cast<int>(crop.cols * s)),
-              std::max(1, static_cast<int>(crop.rows * s)));
-  cv::Mat resized;
-  cv::resize(crop, resized, sz, 0, 0, cv::INTER_AREA);
-  resized.copyTo(out(cv::Rect((side - sz.width) / 2, (side - sz.height) / 2, sz.width, sz.height)));
-  return out;
-}
-
 enum class Section { kDisagree, kInvalid, kAgree, kUnknown };
 
 Section SectionOf(const AuditRecord& r) {
@@ -190,14 +134,6 @@ constexpr SectionInfo kSections[] = {
     {"unknown", "Not comparable",
      "an audit without a class, or a crop without an annotation class"},
 };
-
-std::string ClassCell(const std::optional<ObjectClass>& c, const char* unknown) {
-  if (!c) return unknown;
-  const std::string full(ObjectClassName(*c));
-  const std::string shown = AbbreviatedClassName(*c);
-  if (shown == full) return HtmlEscape(full);
-  return "<abbr title=\"" + full + "\">" + HtmlEscape(shown) + "</abbr>";
-}
 
 // One crop: the thumbnail (or "no image"), then in text, always visible: T and A lines, the
 // key and the command that prints the audit; the reason (or error) when `why` is set.
@@ -341,24 +277,12 @@ StatusOr<GallerySummary> WriteGallery(const std::vector<AuditRecord>& records,
     if (list.empty()) continue;
     html << "<div class=\"grid\">\n";
     for (const AuditRecord* r : list) {
-      cv::Mat crop = DecodeCrop(loader, *r, &sum.missing_images);
-      std::string src;
-      if (!crop.empty()) {
-        char name[32];
-        std::snprintf(name, sizeof name, "crops/%05d.jpg", thumbs++);
-        std::vector<uchar> jpg;
-        if (!cv::imencode(".jpg", Thumbnail(crop, o.thumb), jpg)) {
-          return Status::Internal("cannot encode a thumbnail");
-        }
-        std::ofstream f(fs::path(out_dir) / name, std::ios::binary);
-        f.write(reinterpret_cast<const char*>(jpg.data()),
-                static_cast<std::streamsize>(jpg.size()));
-        if (!f) return Status::Unavailable("cannot write " + out_dir + "/" + name);
-        sum.files.emplace_back(name);
-        src = name;
-      }
+      StatusOr<std::string> src =
+          WriteCropThumbnail(loader, *r, o.thumb, out_dir, &thumbs, &sum.missing_images);
+      if (!src.ok()) return src.status();
+      if (!src->empty()) sum.files.push_back(*src);
       WriteCell(
-          html, *r, src, o.get_command,
+          html, *r, *src, o.get_command,
           i == static_cast<int>(Section::kDisagree) || i == static_cast<int>(Section::kInvalid));
       ++sum.shown;
     }
@@ -371,9 +295,7 @@ StatusOr<GallerySummary> WriteGallery(const std::vector<AuditRecord>& records,
        << "<h2>Reliability vs agreement</h2>\n"
        << "<img class=\"plot\" src=\"reliability.png\" alt=\"reliability vs agreement\">\n"
        << "</body>\n</html>\n";
-  std::ofstream f(fs::path(out_dir) / "index.html");
-  f << html.str();
-  if (!f) return Status::Unavailable("cannot write " + out_dir + "/index.html");
+  VISA_RETURN_IF_ERROR(gallery_html::WriteIndexHtml(out_dir, html.str()));
   sum.files.emplace_back("index.html");
   return sum;
 }

@@ -158,6 +158,12 @@ target_compile_definitions(audit_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(audit_e2e_test visa visa_vlm_sim_bin)
 
+visa_test(NAME compare_e2e_test SOURCES compare_e2e_test.cc
+  LIBS visa::testing visa::sim ${OpenCV_LIBS} LABELS e2e TIMEOUT 300)
+target_compile_definitions(compare_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
+                           VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
+add_dependencies(compare_e2e_test visa visa_vlm_sim_bin)
+
 visa_test(NAME slurm_e2e_test SOURCES slurm_e2e_test.cc
   LIBS visa::testing visa::sim LABELS e2e TIMEOUT 300)
 target_compile_definitions(slurm_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"

@@ -1,0 +1,117 @@
+#include "app/compare_command.h"
+
+#include <filesystem>
+#include <iostream>
+#include <memory>
+
+#include "cli/flags.h"
+#include "report/compare.h"
+#include "report/compare_gallery.h"
+#include "report/crop_files.h"
+#include "storage/bank.h"
+
+namespace visa::app {
+namespace {
+
+constexpr char kCmd[] = "visa compare";
+
+int Fail(const Status& s) {
+  std::cerr << kCmd << ": " << s.message() << "\n";
+  return 1;
+}
+
+StatusOr<std::unique_ptr<storage::Bank>> OpenReadOnly(const std::string& dir, const char* which) {
+  storage::BankOptions o;
+  o.read_only = true;
+  StatusOr<std::unique_ptr<storage::Bank>> bank = storage::Bank::Open(dir, o);
+  if (!bank.ok()) return bank.status().WithContext(std::string(which) + " " + dir);
+  return bank;
+}
+
+}  // namespace
+
+int RunCompare(const cli::Args& args) {
+  cli::FlagSet flags(
+      kCmd,
+      "Compares two audit banks of the same crops made by different teachers (VLM model or "
+      "prompt version): the teachers each bank records, the keys in both / only in one, the "
+      "agreement between the two teachers' classes (overall and per annotation class), each "
+      "teacher's closed-set agreement with the annotation and its reliability calibration (the "
+      "bins of `visa stats`, paper Table 8), attribute agreement per key, and the crops where "
+      "they disagree. Invalid and failed audits are counted apart, never as agreement. A "
+      "trainer uses a teacher by serving its bank (`visa serve --bank DIR`).",
+      "visa compare bank-qwen/ bank-other/ --gallery cmp/ --crops crops/");
+  std::vector<std::string> banks;
+  std::string gallery_dir, crops_dir;
+  bool json = false;
+  int64_t max_listed = 480;
+  flags.Positional("BANK", &banks, "the two bank directories, A then B");
+  flags.Bool("json", &json, "print JSON for scripts instead of aligned text (docs/compare.md)");
+  flags.String("gallery", &gallery_dir,
+               "also write an HTML page of the disagreements, side by side, to this directory");
+  flags.String("crops", &crops_dir,
+               "directory of the crop manifest, for the gallery's images (banks drop images once "
+               "audited)");
+  flags.Int("max", &max_listed, "disagreements listed (and shown in the gallery), at most");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  if (banks.size() != 2) {
+    std::cerr << kCmd << ": expected two bank directories (BANK_A BANK_B), got " << banks.size()
+              << "; e.g. visa compare bank-a/ bank-b/\n";
+    return 2;
+  }
+  if (max_listed < 0 || max_listed > 100000) {
+    std::cerr << kCmd << ": --max: must be in [0, 100000], got " << max_listed << "\n";
+    return 2;
+  }
+  if (!crops_dir.empty() && gallery_dir.empty()) {
+    std::cerr << kCmd << ": --crops is for the gallery's images: give --gallery DIR too\n";
+    return 2;
+  }
+  if (!crops_dir.empty() && !std::filesystem::is_directory(crops_dir)) {
+    std::cerr << kCmd << ": --crops: no directory " << crops_dir
+              << " (give the directory of the crop manifest `visa extract` wrote)\n";
+    return 2;
+  }
+  auto a = OpenReadOnly(banks[0], "bank A");
+  if (!a.ok()) return Fail(a.status());
+  auto b = OpenReadOnly(banks[1], "bank B");
+  if (!b.ok()) return Fail(b.status());
+  report::CompareOptions o;
+  o.max_listed = static_cast<int>(max_listed);
+  StatusOr<report::TeacherComparison> c = report::CompareBanks(**a, **b, o);
+  if (!c.ok()) return Fail(c.status());
+
+  if (!gallery_dir.empty()) {
+    std::unique_ptr<report::CropFiles> files;
+    report::CropLoader loader;
+    if (!crops_dir.empty()) {
+      files = std::make_unique<report::CropFiles>(crops_dir);
+      loader = files->Loader();
+    }
+    StatusOr<report::CompareGallerySummary> g =
+        report::WriteCompareGallery(*c, files ? &loader : nullptr, gallery_dir, {});
+    if (!g.ok()) return Fail(g.status().WithContext("--gallery " + gallery_dir));
+    std::cerr << kCmd << ": gallery of " << g->shown << " disagreements: open "
+              << (std::filesystem::path(gallery_dir) / "index.html").string() << "\n";
+    if (!files) {
+      std::cerr << kCmd
+                << ": no crop images (a bank drops them once a crop is audited): pass "
+                   "--crops DIR, the directory of the crop manifest, to show them\n";
+    } else if (g->missing_images > 0) {
+      std::cerr << kCmd << ": " << g->missing_images << " of " << g->shown
+                << " crops have no image under --crops " << crops_dir;
+      if (!files->first_missing().empty()) {
+        std::cerr << " (first looked for: " << files->first_missing() << ")";
+      }
+      std::cerr << "\n";
+    }
+  }
+  if (json) {
+    std::cout << report::ComparisonToJson(*c).dump(2) << "\n";
+  } else {
+    std::cout << report::FormatComparison(*c);
+  }
+  return 0;
+}
+
+}  // namespace visa::app

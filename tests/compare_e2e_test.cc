@@ -1,0 +1,241 @@
+// `visa compare` through the real binary on two real banks: one painted manifest audited by two
+// teachers (two simulator processes with other models, seeds and answer modes, one with invalid
+// answers), the second over half the crops. Every figure of --json is checked against a count
+// made here from the banks' `visa export` lines; the gallery's images come from the manifest.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "core/record_json.h"
+#include "sim/painted_manifest.h"
+#include "tests/tooling/html_check.h"
+#include "tests/tooling/sim_process.h"
+#include "tests/tooling/subprocess.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using visa::AuditRecord;
+using visa::testing::RunProcess;
+
+constexpr int kCrops = 80;
+
+class CompareE2eTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = visa::testing::MakeTempDir("compare_e2e");
+    manifest_ = visa::sim::WritePaintedManifest(dir_ + "/crops", kCrops);
+  }
+  void TearDown() override {
+    if (std::getenv("VISA_KEEP_COMPARE") == nullptr) fs::remove_all(dir_);  // kept: to look at
+  }
+
+  void Audit(const visa::testing::SimProcess& sim, const std::string& model,
+             const std::string& bank, const std::string& shard, const std::string& bank_shards) {
+    auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(),
+                         "--model", model, "--bank", bank, "--shard", shard, "--inflight", "8",
+                         "--bank-shards", bank_shards});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+  }
+
+  // audit_key -> record, from `visa export`.
+  std::map<std::string, AuditRecord> Export(const std::string& bank) {
+    const std::string out = bank + ".jsonl";
+    auto r = RunProcess({VISA_BIN, "export", "--bank", bank, "--out", out});
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    std::map<std::string, AuditRecord> audits;
+    std::ifstream in(out);
+    for (std::string line; std::getline(in, line);) {
+      auto rec = visa::AuditRecordFromJsonLine(line);
+      EXPECT_TRUE(rec.ok()) << rec.status().ToString();
+      if (rec.ok()) audits[rec->key()] = *rec;
+    }
+    return audits;
+  }
+
+  std::string dir_, manifest_;
+};
+
+bool Classified(const AuditRecord& r) {
+  return (r.status == visa::AuditStatus::kValid || r.status == visa::AuditStatus::kRepaired) &&
+         r.audit.cls.has_value();
+}
+
+TEST_F(CompareE2eTest, FiguresMatchACountOverBothExportsAndTheGalleryShowsTheDisagreements) {
+  auto sim_a = visa::testing::SimProcess::Start(VISA_SIM_BIN, {"--model", "teacher-a"}, 5);
+  ASSERT_TRUE(sim_a.ok()) << sim_a.error();
+  auto sim_b = visa::testing::SimProcess::Start(
+      VISA_SIM_BIN, {"--model", "teacher-b", "--answer-mode", "hash", "--rate-invalid-json", "0.3"},
+      9);
+  ASSERT_TRUE(sim_b.ok()) << sim_b.error();
+  const std::string bank_a = dir_ + "/bank-a", bank_b = dir_ + "/bank-b";
+  Audit(sim_a, "teacher-a", bank_a, "0/1", "2");
+  Audit(sim_b, "teacher-b", bank_b, "0/2", "3");  // half the crops
+  std::map<std::string, AuditRecord> as = Export(bank_a), bs = Export(bank_b);
+  ASSERT_EQ(as.size(), static_cast<size_t>(kCrops));
+  ASSERT_GT(bs.size(), 10u);
+  ASSERT_LT(bs.size(), as.size());
+
+  // The figures, counted here.
+  int64_t both = 0, both_cls = 0, agree = 0, only_a_cls = 0, only_b_cls = 0, neither = 0;
+  int64_t b_invalid = 0, a_top1 = 0, a_evaluated = 0;
+  std::array<int64_t, 5> a_bin{}, a_bin_agree{};
+  std::map<std::string, std::pair<int64_t, int64_t>> by_class;  // annotation -> compared, agree
+  std::vector<std::string> disagreeing;
+  int64_t attr_n = 0;
+  double jaccard = 0;
+  for (const auto& [key, a] : as) {
+    auto it = bs.find(key);
+    if (it == bs.end()) continue;
+    const AuditRecord& b = it->second;
+    ++both;
+    b_invalid += b.status == visa::AuditStatus::kInvalid;
+    if (a.crop.annotation_class) {
+      ++a_evaluated;
+      a_top1 += a.audit.cls == a.crop.annotation_class;
+      if (a.audit.reliability) {
+        const double rel = *a.audit.reliability;  // Table 8's bins, written out
+        const int bin = rel < 0.2 ? 0 : rel < 0.4 ? 1 : rel < 0.6 ? 2 : rel < 0.8 ? 3 : 4;
+        ++a_bin[bin];
+        a_bin_agree[bin] += a.audit.cls == a.crop.annotation_class;
+      }
+    }
+    if (Classified(a) && Classified(b)) {
+      ++both_cls;
+      const bool same = *a.audit.cls == *b.audit.cls;
+      agree += same;
+      if (!same) disagreeing.push_back(key);
+      if (a.crop.annotation_class) {
+        auto& cell = by_class[std::string(visa::ObjectClassName(*a.crop.annotation_class))];
+        ++cell.first;
+        cell.second += same;
+      }
+      if (a.audit.attributes && b.audit.attributes) {
+        ++attr_n;
+        int inter = 0, uni = 0;
+        for (int k = 0; k < visa::kNumAttributes; ++k) {
+          inter += (*a.audit.attributes)[k] && (*b.audit.attributes)[k];
+          uni += (*a.audit.attributes)[k] || (*b.audit.attributes)[k];
+        }
+        jaccard += uni ? static_cast<double>(inter) / uni : 1.0;
+      }
+    } else if (Classified(a)) {
+      ++only_a_cls;
+    } else if (Classified(b)) {
+      ++only_b_cls;
+    } else {
+      ++neither;
+    }
+  }
+  ASSERT_EQ(both, static_cast<int64_t>(bs.size()));
+  ASSERT_GT(b_invalid, 0) << "teacher B gave no invalid answer: the test proves less";
+  ASSERT_FALSE(disagreeing.empty()) << "the teachers agree everywhere: the test proves less";
+
+  auto r = RunProcess({VISA_BIN, "compare", bank_a, bank_b, "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  json j = json::parse(r.out);
+  EXPECT_EQ(j["a"]["audits"], kCrops);
+  EXPECT_EQ(j["b"]["audits"], bs.size());
+  EXPECT_EQ(j["a"]["audit_teachers"][0]["model"], "teacher-a");
+  EXPECT_EQ(j["b"]["audit_teachers"][0]["model"], "teacher-b");
+  EXPECT_EQ(j["b"]["runs"][0]["model"], "teacher-b");
+  EXPECT_EQ(j["b"]["runs"][0]["runs"], 1);
+  EXPECT_EQ(j["keys"]["in_both"], both);
+  EXPECT_EQ(j["keys"]["only_in_a"], kCrops - both);
+  EXPECT_EQ(j["keys"]["only_in_b"], 0);
+  EXPECT_EQ(j["classified"]["both"], both_cls);
+  EXPECT_EQ(j["classified"]["only_a"], only_a_cls);
+  EXPECT_EQ(j["classified"]["only_b"], only_b_cls);
+  EXPECT_EQ(j["classified"]["neither"], neither);
+  EXPECT_EQ(j["class_agreement"]["overall"]["compared"], both_cls);
+  EXPECT_EQ(j["class_agreement"]["overall"]["agree"], agree);
+  for (const auto& [name, cell] : by_class) {
+    EXPECT_EQ(j["class_agreement"]["by_annotation_class"][name]["compared"], cell.first) << name;
+    EXPECT_EQ(j["class_agreement"]["by_annotation_class"][name]["agree"], cell.second) << name;
+  }
+  EXPECT_EQ(j["a"]["vs_annotation"]["diagnostics"]["overall"]["audits"], a_evaluated);
+  EXPECT_NEAR(j["a"]["vs_annotation"]["diagnostics"]["overall"]["top1_agreement"].get<double>(),
+              static_cast<double>(a_top1) / a_evaluated, 1e-12);
+  for (int k = 0; k < 5; ++k) {
+    EXPECT_EQ(j["a"]["vs_annotation"]["by_reliability"][k]["audits"], a_bin[k]) << k;
+    if (a_bin[k] > 0) {
+      EXPECT_NEAR(j["a"]["vs_annotation"]["by_reliability"][k]["top1_agreement"].get<double>(),
+                  static_cast<double>(a_bin_agree[k]) / a_bin[k], 1e-12);
+    }
+  }
+  EXPECT_EQ(j["b"]["vs_annotation"]["by_status"]["invalid"], b_invalid);
+  EXPECT_EQ(j["attributes"]["compared"], attr_n);
+  if (attr_n > 0) {
+    EXPECT_NEAR(j["attributes"]["mean_jaccard"].get<double>(), jaccard / attr_n, 1e-12);
+  }
+  EXPECT_EQ(j["disagreements"]["total"], disagreeing.size());
+  ASSERT_EQ(j["disagreements"]["listed"].size(), disagreeing.size());
+  for (size_t k = 0; k < disagreeing.size(); ++k) {
+    const json& d = j["disagreements"]["listed"][k];
+    EXPECT_EQ(d["key"], disagreeing[k]);
+    EXPECT_EQ(d["a"]["class"], visa::ObjectClassName(*as[disagreeing[k]].audit.cls));
+    EXPECT_EQ(d["b"]["class"], visa::ObjectClassName(*bs[disagreeing[k]].audit.cls));
+  }
+
+  // Text: readable, with the same figures.
+  auto text = RunProcess({VISA_BIN, "compare", bank_a, bank_b});
+  ASSERT_EQ(text.exit_code, 0) << text.err;
+  EXPECT_NE(text.out.find("teacher-a, prompt"), std::string::npos) << text.out;
+  EXPECT_NE(text.out.find("(" + std::to_string(agree) + " / " + std::to_string(both_cls) + ")"),
+            std::string::npos)
+      << text.out;
+  EXPECT_NE(text.out.find("paper Table 8"), std::string::npos);
+  EXPECT_NE(text.out.find(disagreeing[0]), std::string::npos);
+
+  // The gallery: one row per disagreement, each with its crop from the manifest's directory.
+  const std::string gallery = dir_ + "/gallery";
+  auto g = RunProcess(
+      {VISA_BIN, "compare", bank_a, bank_b, "--gallery", gallery, "--crops", dir_ + "/crops"});
+  ASSERT_EQ(g.exit_code, 0) << g.err;
+  const std::string html = visa::testing::ReadFile(gallery + "/index.html");
+  visa::testing::HtmlCheck check = visa::testing::CheckHtml(html);
+  ASSERT_TRUE(check.well_formed) << check.error;
+  EXPECT_EQ(check.img_srcs.size(), disagreeing.size());
+  for (const std::string& src : check.img_srcs) {
+    EXPECT_FALSE(cv::imread(gallery + "/" + src).empty()) << src;
+  }
+  for (const std::string& key : disagreeing) EXPECT_NE(html.find(key), std::string::npos);
+  // Without --crops: the page and stderr say there are no images, and how to get them.
+  auto bare = RunProcess({VISA_BIN, "compare", bank_a, bank_b, "--gallery", dir_ + "/g2"});
+  ASSERT_EQ(bare.exit_code, 0) << bare.err;
+  EXPECT_NE(bare.err.find("no crop images"), std::string::npos) << bare.err;
+  EXPECT_NE(visa::testing::ReadFile(dir_ + "/g2/index.html").find("No crop images"),
+            std::string::npos);
+}
+
+TEST_F(CompareE2eTest, BanksWithNoKeyInCommonAreAnErrorAndUsageErrorsSayWhatToGive) {
+  auto sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {"--answer-mode", "hash"}, 3);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  const std::string left = dir_ + "/left", right = dir_ + "/right";
+  Audit(sim, "Qwen/Qwen3-VL-8B-Instruct", left, "0/2", "1");
+  Audit(sim, "Qwen/Qwen3-VL-8B-Instruct", right, "1/2", "1");
+  auto r = RunProcess({VISA_BIN, "compare", left, right});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_TRUE(r.out.empty()) << r.out;
+  EXPECT_NE(r.err.find("no audit key is in both banks"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("same manifest"), std::string::npos) << r.err;
+
+  auto one = RunProcess({VISA_BIN, "compare", left});
+  EXPECT_EQ(one.exit_code, 2);
+  EXPECT_NE(one.err.find("expected two bank directories"), std::string::npos) << one.err;
+  auto missing = RunProcess({VISA_BIN, "compare", left, dir_ + "/nothing"});
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_NE(missing.err.find("bank B " + dir_ + "/nothing"), std::string::npos) << missing.err;
+  auto crops_alone = RunProcess({VISA_BIN, "compare", left, right, "--crops", dir_ + "/crops"});
+  EXPECT_EQ(crops_alone.exit_code, 2);
+  EXPECT_NE(crops_alone.err.find("--gallery"), std::string::npos) << crops_alone.err;
+  auto help = RunProcess({VISA_BIN, "--help"});
+  EXPECT_NE(help.out.find("compare"), std::string::npos);
+}
+
+}  // namespace
