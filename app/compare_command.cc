@@ -59,8 +59,8 @@ int RunCompare(const cli::Args& args) {
               << "; e.g. visa compare bank-a/ bank-b/\n";
     return 2;
   }
-  if (max_listed < 0 || max_listed > 100000) {
-    std::cerr << kCmd << ": --max: must be in [0, 100000], got " << max_listed << "\n";
+  if (max_listed < 0 || max_listed > 10000) {
+    std::cerr << kCmd << ": --max: must be in [0, 10000], got " << max_listed << "\n";
     return 2;
   }
   if (!crops_dir.empty() && gallery_dir.empty()) {

@@ -120,7 +120,10 @@ class PairAccumulator {
     ++c_.class_matrix[Index(*a.audit.cls)][Index(*b.audit.cls)];
     if (agree) return;
     ++c_.disagreements;
-    if (static_cast<int>(c_.listed.size()) < max_listed_) c_.listed.push_back({a, b});
+    if (static_cast<int>(c_.listed.size()) >= max_listed_) return;
+    c_.listed.push_back({a, b});
+    c_.listed.back().a.raw_response.clear();  // not shown; kept out to bound memory
+    c_.listed.back().b.raw_response.clear();
   }
 
   void AddAttributes(const std::array<bool, kNumAttributes>& x,

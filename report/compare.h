@@ -82,7 +82,8 @@ struct PairCell {
   friend bool operator==(const PairCell&, const PairCell&) = default;
 };
 
-// A same-crop key where the teachers' classes differ: both audits, whole.
+// A same-crop key where the teachers' classes differ: both audits, without their raw answers
+// (`visa get KEY --bank DIR` prints those).
 struct Disagreement {
   AuditRecord a, b;
 };
@@ -121,7 +122,7 @@ struct TeacherComparison {
 };
 
 struct CompareOptions {
-  int max_listed = 480;  // disagreements kept whole (>= 0)
+  int max_listed = 480;  // disagreements kept (>= 0); each costs about 2 KB
 };
 
 // Compares bank `a` with bank `b` (each opened read-only or not; only read). The sides' dir

@@ -186,6 +186,7 @@ TEST_F(CompareTest, CountsEveryFigureAsADirectCountDoes) {
   for (size_t k = 0; k < c->listed.size(); ++k) {
     EXPECT_EQ(c->listed[k].a.key(), c->listed[k].b.key());
     EXPECT_NE(c->listed[k].a.audit.cls, c->listed[k].b.audit.cls);
+    EXPECT_TRUE(c->listed[k].a.raw_response.empty() && c->listed[k].b.raw_response.empty());
     if (k > 0) {
       EXPECT_LT(c->listed[k - 1].a.key(), c->listed[k].a.key());
     }

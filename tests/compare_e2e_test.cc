@@ -234,6 +234,9 @@ TEST_F(CompareE2eTest, BanksWithNoKeyInCommonAreAnErrorAndUsageErrorsSayWhatToGi
   auto crops_alone = RunProcess({VISA_BIN, "compare", left, right, "--crops", dir_ + "/crops"});
   EXPECT_EQ(crops_alone.exit_code, 2);
   EXPECT_NE(crops_alone.err.find("--gallery"), std::string::npos) << crops_alone.err;
+  auto bad_max = RunProcess({VISA_BIN, "compare", left, right, "--max", "-1"});
+  EXPECT_EQ(bad_max.exit_code, 2);
+  EXPECT_NE(bad_max.err.find("--max"), std::string::npos) << bad_max.err;
   auto help = RunProcess({VISA_BIN, "--help"});
   EXPECT_NE(help.out.find("compare"), std::string::npos);
 }
