@@ -78,6 +78,19 @@ std::string SideText(const char* name, const CompareSide& s) {
   return o + "\n";
 }
 
+// Whether the two banks' audits carry the same (model, prompt version) pairs.
+bool SameTeachers(const CompareSide& a, const CompareSide& b) {
+  if (a.audit_tags.size() != b.audit_tags.size() || a.audit_tags.empty()) return false;
+  for (const TeacherTag& t : a.audit_tags) {
+    bool found = false;
+    for (const TeacherTag& u : b.audit_tags) {
+      found = found || (t.model == u.model && t.prompt_version == u.prompt_version);
+    }
+    if (!found) return false;
+  }
+  return true;
+}
+
 json TagsJson(const std::vector<TeacherTag>& tags, const char* unit) {
   json a = json::array();
   for (const TeacherTag& t : tags) {
@@ -130,6 +143,10 @@ json VerdictJson(const AuditRecord& r) {
 
 std::string FormatComparison(const TeacherComparison& c) {
   std::string o = "Teachers\n" + SideText("A", c.a) + SideText("B", c.b);
+  if (SameTeachers(c.a, c.b)) {
+    o += "  note: both banks record the same teachers (model and prompt version): is this the "
+         "comparison meant?\n";
+  }
   o += "\nKeys (audit keys with a stored audit)\n";
   o += Line("  in both                %8lld  (same crop %lld, different crop %lld)\n",
             static_cast<long long>(c.keys_in_both), static_cast<long long>(c.same_crop),

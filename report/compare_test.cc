@@ -294,6 +294,8 @@ TEST_F(CompareTest, TeachersComeFromTheRunLogAndTheAudits) {
   EXPECT_EQ(c->a.runs[1], (TeacherTag{"m1", "p2", 1}));
   EXPECT_TRUE(c->b.runs.empty());
   EXPECT_NE(FormatComparison(*c).find("m1, prompt p1 (2 runs)"), std::string::npos);
+  EXPECT_NE(FormatComparison(*c).find("note: both banks record the same teachers"),
+            std::string::npos);
   nlohmann::json j = ComparisonToJson(*c);
   EXPECT_EQ(j["a"]["runs"][1]["prompt_version"], "p2");
   EXPECT_EQ(j["a"]["runs"][1]["runs"], 1);

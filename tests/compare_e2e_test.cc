@@ -190,6 +190,7 @@ TEST_F(CompareE2eTest, FiguresMatchACountOverBothExportsAndTheGalleryShowsTheDis
             std::string::npos)
       << text.out;
   EXPECT_NE(text.out.find("paper Table 8"), std::string::npos);
+  EXPECT_EQ(text.out.find("note: both banks record the same teachers"), std::string::npos);
   EXPECT_NE(text.out.find(disagreeing[0]), std::string::npos);
 
   // The gallery: one row per disagreement, each with its crop from the manifest's directory.
