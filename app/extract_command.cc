@@ -1,5 +1,6 @@
 #include "app/extract_command.h"
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -8,6 +9,7 @@
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
+#include "core/view_key.h"
 #include "extract/crop_extractor.h"
 #include "nuscenes/reader.h"
 #include "nuscenes/splits.h"
@@ -17,40 +19,68 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// The settings a resumed run must share with the first one.
+// The settings a resumed run must share with the first one. "views" may grow: a rerun with a
+// larger --views adds the further views of every track (the first ones are the same crops);
+// a smaller one is refused (it cannot take back crops already in the manifest).
 Status CheckSettings(const std::string& out, const nlohmann::json& settings) {
   const std::string path = out + "/extract.json";
+  const auto views_of = [](const nlohmann::json& j) {
+    return j.contains("views") && j["views"].is_number_integer() ? j["views"].get<int64_t>() : 1;
+  };
   std::ifstream in(path);
   if (in) {
     nlohmann::json old = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
-    if (old.is_discarded()) return Status::DataLoss(path + " is not JSON");
-    if (old != settings) {
+    if (old.is_discarded() || !old.is_object()) return Status::DataLoss(path + " is not JSON");
+    nlohmann::json old_rest = old, rest = settings;
+    old_rest.erase("views");
+    rest.erase("views");
+    if (old_rest != rest) {
       return Status::FailedPrecondition(out + " holds crops made with other settings (" +
                                         old.dump() + "); use a new --out");
     }
-    return Status::Ok();
+    const int64_t had = views_of(old), want = views_of(settings);
+    if (want < had) {
+      return Status::FailedPrecondition(out + " holds up to " + std::to_string(had) +
+                                        " views per track; --views " + std::to_string(want) +
+                                        " cannot remove them: rerun with --views " +
+                                        std::to_string(had) + " or more, or use a new --out");
+    }
+    if (want == had) return Status::Ok();
   }
   std::error_code ec;
   fs::create_directories(out, ec);
-  std::ofstream o(path);
-  o << settings.dump(2) << "\n";
-  if (!o) return Status::Internal("cannot write " + path);
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream o(tmp);
+    o << settings.dump(2) << "\n";
+    if (!o.flush()) return Status::Internal("cannot write " + tmp);
+  }
+  fs::rename(tmp, path, ec);
+  if (ec) return Status::Internal("cannot write " + path + ": " + ec.message());
   return Status::Ok();
+}
+
+// Objects in a plan: its crops of view rank 0.
+int64_t Objects(const std::vector<nuscenes::PlannedCrop>& plan) {
+  return std::count_if(plan.begin(), plan.end(),
+                       [](const nuscenes::PlannedCrop& p) { return p.record.view_rank == 0; });
 }
 
 }  // namespace
 
 int RunExtract(const cli::Args& args) {
   std::string dataroot, version = "v1.0-trainval", split = "train", scenes_file, out,
-                        select = "best";
-  int64_t threads = 2, quality = 90, seed = 0, max_crop_pixels = 0;
+                        select = "best", priority = "none";
+  int64_t threads = 2, quality = 90, seed = 0, max_crop_pixels = 0, views = 1;
   double occlusion = 0.3;
   cli::FlagSet flags(
       "visa extract",
       "Projects every annotated box of a nuScenes split into the six cameras, picks one crop per "
       "object over its track (paper, Appendix: best view, 10% / 8 px padding, 24 px minimum), "
-      "and writes the crops as JPEG files with a manifest (JSONL of crop records). Resumable: "
-      "crops already written are skipped.",
+      "and writes the crops as JPEG files with a manifest (JSONL of crop records). With --views "
+      "K, each track also gets its next-best views (for re-audits), ranked the same way, each "
+      "from another sample or camera. Resumable: crops already written are skipped; a rerun "
+      "with a larger --views adds the further views.",
       "visa extract --dataroot /data/nuscenes --version v1.0-trainval --split train --out crops/");
   flags.String("dataroot", &dataroot, "nuScenes dataroot (holds <version>/ and samples/)", true);
   flags.String("version", &version, "table version: v1.0-trainval, v1.0-mini, ...");
@@ -59,6 +89,14 @@ int RunExtract(const cli::Args& args) {
   flags.String("out", &out, "output directory (crops/ and manifest.jsonl)", true);
   flags.String("select", &select, "view selection: best (the paper), random or largest");
   flags.Int("seed", &seed, "seed of --select random");
+  flags.Int("views", &views,
+            "views per track, 1..8: the best (the paper) and up to K-1 next-best ones, each with "
+            "its view_rank and instance_key in the manifest (a box without an instance token "
+            "has one)");
+  flags.String("priority", &priority,
+               "queue priority in the manifest: none, or rare-first (bicycle, bus, "
+               "construction_vehicle, motorcycle, traffic_cone and trailer get priority 1, so "
+               "an interrupted or budgeted audit has covered them first)");
   flags.Double("occlusion-threshold", &occlusion, "occluded below this visible ratio");
   flags.Int("threads", &threads, "worker threads (each decodes whole images)");
   flags.Int("jpeg-quality", &quality, "JPEG quality of the crops (1..100)");
@@ -72,6 +110,11 @@ int RunExtract(const cli::Args& args) {
   };
   StatusOr<nuscenes::SelectMode> mode = nuscenes::SelectModeFromName(select);
   if (!mode.ok()) return fail("--select: " + mode.status().message(), 2);
+  StatusOr<nuscenes::PriorityRule> rule = nuscenes::PriorityRuleFromName(priority);
+  if (!rule.ok()) return fail("--priority: " + rule.status().message(), 2);
+  if (views < 1 || views > kMaxViews) {
+    return fail("--views must be in 1.." + std::to_string(kMaxViews), 2);
+  }
   if (threads < 1 || threads > 256) return fail("--threads must be in 1..256", 2);
   if (quality < 1 || quality > 100) return fail("--jpeg-quality must be in 1..100", 2);
   if (max_crop_pixels < 0) return fail("--max-crop-pixels must be >= 0 (0 = off)", 2);
@@ -91,6 +134,8 @@ int RunExtract(const cli::Args& args) {
                              {"occlusion_threshold", occlusion}};
   // Only when set, so that a directory extracted before the option existed still resumes.
   if (max_crop_pixels > 0) settings["max_crop_pixels"] = max_crop_pixels;
+  if (views > 1) settings["views"] = views;
+  if (*rule != nuscenes::PriorityRule::kNone) settings["priority"] = priority;
   if (Status s = CheckSettings(out, settings); !s.ok()) return fail(s.message());
 
   cli::InstallInterruptHandlers();
@@ -111,6 +156,8 @@ int RunExtract(const cli::Args& args) {
   so.mode = *mode;
   so.seed = static_cast<uint64_t>(seed);
   so.view.occlusion_threshold = occlusion;
+  so.views = static_cast<int>(views);
+  so.priority = *rule;
   std::vector<nuscenes::PlannedCrop> plan = nuscenes::PlanCrops(**ds, so);
 
   extract::ExtractOptions eo;
@@ -125,7 +172,8 @@ int RunExtract(const cli::Args& args) {
   if (!st.ok()) return fail(st.status().message() + " (rerun to resume)");
   for (const std::string& w : st->warnings) std::cerr << "extract: warning: " << w << "\n";
   std::cout << "extract: " << st->written << " crops written, " << st->skipped << " already there, "
-            << st->planned << " objects";
+            << st->planned << (views > 1 ? " crops of " + std::to_string(Objects(plan)) : "")
+            << " objects";
   if (st->skipped_views > 0) {
     std::cout << "; " << st->skipped_views << " views skipped (" << st->skipped_view_crops
               << " crops; their source image is missing or bad, see the warnings; rerun once "

@@ -69,7 +69,7 @@ Status WriteAtomically(const std::string& path, const std::vector<uchar>& bytes)
 std::string CropPath(const std::string& audit_key) {
   std::string name = audit_key;
   for (char& c : name) {
-    if (c == '/' || c == '\\') c = '_';
+    if (c == '/' || c == '\\' || c == '#') c = '_';
   }
   return "crops/" + name + ".jpg";
 }

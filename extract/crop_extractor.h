@@ -1,7 +1,7 @@
 // Writes the planned crops (nuscenes/selection.h) as JPEG files and a manifest: one
 // CropRecord JSON line per crop (core/record_json.h), in <out>/manifest.jsonl, with image files
-// <out>/crops/<audit key>.jpg ('/' in a key becomes '_'). image_hash = Hex64(Fnv1a64(bytes of
-// the JPEG file)).
+// <out>/crops/<audit key>.jpg ('/' and the '#' of a view key become '_': "<token>_v1.jpg").
+// image_hash = Hex64(Fnv1a64(bytes of the JPEG file)).
 //
 // Each source image is decoded once: the crops are grouped by image and the groups are spread
 // over `threads` threads. Resumable: crops already in the manifest whose file exists are

@@ -8,9 +8,11 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <set>
 
 #include "core/record_json.h"
 #include "core/shard.h"
+#include "core/view_key.h"
 #include "extract/crop_extractor.h"
 #include "nuscenes/reader.h"
 #include "nuscenes/selection.h"
@@ -195,6 +197,61 @@ TEST(RealSample, BackLeftCropsComeOutOfTheRealImage) {
     EXPECT_TRUE(c.annotation_class == ObjectClass::kTrafficCone ||
                 c.annotation_class == ObjectClass::kPedestrian);
   }
+}
+
+// The truck seen by CAM_FRONT and CAM_FRONT_LEFT gets a second view (the other camera) with
+// --views 2, its tight box the devkit's box of that camera within 8 px; every other box is seen
+// by one camera and keeps its one view. (Only CAM_BACK_LEFT's image is kept, so the truck's
+// crops are not cut here; the synthetic dataset's end-to-end tests cut views.)
+TEST(RealSample, TheTruckSeenByTwoCamerasGetsTwoViews) {
+  RealSample r = Build();
+  auto ds = nuscenes::LoadDataset({r.root, "v1.0-trainval"});
+  ASSERT_TRUE(ds.ok()) << ds.status().ToString();
+  const std::vector<nuscenes::PlannedCrop> one = nuscenes::PlanCrops(**ds, {});
+  nuscenes::SelectOptions so;
+  so.views = 2;
+  const std::vector<nuscenes::PlannedCrop> plan = nuscenes::PlanCrops(**ds, so);
+  ASSERT_EQ(plan.size(), one.size() + 1);
+  std::vector<CropRecord> truck;
+  for (const auto& p : plan) {
+    if (p.record.view_rank != 1) continue;
+    for (const auto& q : plan) {
+      if (q.record.audit_key == p.record.instance_key) truck.push_back(q.record);
+    }
+    truck.push_back(p.record);
+  }
+  ASSERT_EQ(truck.size(), 2u);
+  EXPECT_EQ(truck[0].category_name, "vehicle.truck");
+  EXPECT_EQ((std::set<std::string>{truck[0].camera, truck[1].camera}),
+            (std::set<std::string>{"CAM_FRONT", "CAM_FRONT_LEFT"}));
+  EXPECT_EQ(truck[1].audit_key, ViewKey(truck[0].audit_key, 1));
+  EXPECT_EQ(truck[1].instance_key, truck[0].audit_key);
+  EXPECT_EQ(truck[1].annotation_token, truck[0].annotation_token);  // one box, two cameras
+  // Ranked by the paper's order: the first view is not worse than the second.
+  auto view = [](const CropRecord& c) {
+    return nuscenes::BoxView{
+        .tight = c.tight_box, .visibility_ratio = c.visibility_ratio, .occluded = c.occluded};
+  };
+  EXPECT_FALSE(nuscenes::BetterView(view(truck[1]), view(truck[0])));
+  // Each view's box is the devkit's box of its camera.
+  for (const CropRecord& c : truck) {
+    int matched = 0;
+    for (size_t i = 0; i < r.coco["annotations"].size(); ++i) {
+      const auto& a = r.coco["annotations"][i];
+      if (r.box_of_annotation[i] != c.box_index) continue;
+      const int cam = r.channel_of_image.at(a["image_id"]);
+      if (sim::RealCameraRig()[cam].channel != c.camera) continue;
+      const double x = a["bbox"][0], y = a["bbox"][1], w = a["bbox"][2], h = a["bbox"][3];
+      EXPECT_NEAR(c.tight_box.x0, x, 8) << c.camera;
+      EXPECT_NEAR(c.tight_box.y0, y, 8) << c.camera;
+      EXPECT_NEAR(c.tight_box.x1, x + w, 8) << c.camera;
+      EXPECT_NEAR(c.tight_box.y1, y + h, 8) << c.camera;
+      ++matched;
+    }
+    EXPECT_EQ(matched, 1) << c.camera;
+  }
+  EXPECT_NE(CropPath(truck[1].audit_key), CropPath(truck[0].audit_key));
+  EXPECT_EQ(CropPath(truck[1].audit_key).find('#'), std::string::npos);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <unordered_map>
 
 #include "core/shard.h"
+#include "core/view_key.h"
 #include "nuscenes/occlusion.h"
 
 namespace visa::nuscenes {
@@ -21,11 +22,7 @@ uint64_t Mix(uint64_t x) {  // splitmix64 finalizer
   return x ^ (x >> 31);
 }
 
-struct Choice {
-  BoxView view;
-  uint64_t draw = 0;  // random mode: the smallest draw wins
-  bool set = false;
-};
+double TightArea(const BoxView& v) { return v.tight.width() * v.tight.height(); }
 
 }  // namespace
 
@@ -47,6 +44,22 @@ StatusOr<SelectMode> SelectModeFromName(std::string_view name) {
   }
   return Status::InvalidArgument("unknown selection mode '" + std::string(name) +
                                  "' (best, random, largest)");
+}
+
+std::string_view PriorityRuleName(PriorityRule r) {
+  return r == PriorityRule::kRareFirst ? "rare-first" : "none";
+}
+
+StatusOr<PriorityRule> PriorityRuleFromName(std::string_view name) {
+  for (PriorityRule r : {PriorityRule::kNone, PriorityRule::kRareFirst}) {
+    if (PriorityRuleName(r) == name) return r;
+  }
+  return Status::InvalidArgument("unknown priority rule '" + std::string(name) +
+                                 "' (none, rare-first)");
+}
+
+int CropPriority(std::optional<ObjectClass> annotation_class, PriorityRule r) {
+  return r == PriorityRule::kRareFirst && annotation_class && IsRare(*annotation_class) ? 1 : 0;
 }
 
 std::vector<BoxView> SampleViews(const Dataset& ds, int sample, const ViewOptions& o) {
@@ -98,6 +111,34 @@ bool BetterView(const BoxView& a, const BoxView& b) {
   return VisibleArea(a) > VisibleArea(b);
 }
 
+bool ViewRanking::Before(const Entry& a, const Entry& b) const {
+  switch (mode_) {
+    case SelectMode::kBest:
+      return BetterView(a.view, b.view);
+    case SelectMode::kLargest:
+      return TightArea(a.view) > TightArea(b.view);
+    case SelectMode::kRandom:
+      return a.draw < b.draw;
+  }
+  return false;
+}
+
+void ViewRanking::Offer(const BoxView& v, uint64_t draw) {
+  const Entry e{v, draw};
+  // One view per camera image: a second view of a held image replaces it only when better.
+  auto same = std::find_if(held_.begin(), held_.end(),
+                           [&](const Entry& h) { return h.view.sample_data == v.sample_data; });
+  if (same != held_.end()) {
+    if (!Before(e, *same)) return;
+    held_.erase(same);
+  }
+  // After every held view that is not worse (ties: the earlier offer first).
+  auto at = std::find_if(held_.begin(), held_.end(), [&](const Entry& h) { return Before(e, h); });
+  if (static_cast<size_t>(at - held_.begin()) >= k_) return;
+  held_.insert(at, e);
+  if (held_.size() > k_) held_.pop_back();
+}
+
 Box2D PaddedBox(const Box2D& t, int width, int height, const ViewOptions& o) {
   const double px = std::max(o.pad_fraction * t.width(), o.min_pad);
   const double py = std::max(o.pad_fraction * t.height(), o.min_pad);
@@ -110,31 +151,21 @@ Box2D PaddedBox(const Box2D& t, int width, int height, const ViewOptions& o) {
 }
 
 std::vector<PlannedCrop> PlanCrops(const Dataset& ds, const SelectOptions& o) {
-  // One choice per object: instances by index, instance-less boxes by annotation index.
-  std::vector<Choice> by_instance(ds.instances().size());
-  std::unordered_map<int, Choice> by_box;
-  auto consider = [&](Choice& c, const BoxView& v, const std::string& key) {
-    switch (o.mode) {
-      case SelectMode::kBest:
-        if (!c.set || BetterView(v, c.view)) c = {v, 0, true};
-        break;
-      case SelectMode::kLargest:
-        if (!c.set ||
-            v.tight.width() * v.tight.height() > c.view.tight.width() * c.view.tight.height()) {
-          c = {v, 0, true};
-        }
-        break;
-      case SelectMode::kRandom: {
-        // Order-independent: every candidate gets a draw from (seed, key, frame, camera).
-        const Annotation& a = ds.annotation(v.annotation);
-        uint64_t d =
-            Mix(o.seed ^
-                Mix(Fnv1a64(key) ^ Mix(static_cast<uint64_t>(ds.sample(a.sample).frame_index) * 8 +
-                                       static_cast<uint64_t>(v.camera))));
-        if (!c.set || d < c.draw) c = {v, d, true};
-        break;
-      }
+  // The views of each object: instances by index, instance-less boxes (one view) by
+  // annotation index.
+  const int k = std::clamp(o.views, 1, kMaxViews);
+  std::vector<ViewRanking> by_instance(ds.instances().size(), ViewRanking(o.mode, k));
+  std::unordered_map<int, ViewRanking> by_box;
+  auto consider = [&](ViewRanking& c, const BoxView& v, const std::string& key) {
+    uint64_t d = 0;
+    if (o.mode == SelectMode::kRandom) {
+      // Order-independent: every candidate gets a draw from (seed, key, frame, camera).
+      const Annotation& a = ds.annotation(v.annotation);
+      d = Mix(o.seed ^
+              Mix(Fnv1a64(key) ^ Mix(static_cast<uint64_t>(ds.sample(a.sample).frame_index) * 8 +
+                                     static_cast<uint64_t>(v.camera))));
     }
+    c.Offer(v, d);
   };
   for (const Scene& scene : ds.scenes()) {
     for (int s : scene.samples) {
@@ -145,14 +176,14 @@ std::vector<PlannedCrop> PlanCrops(const Dataset& ds, const SelectOptions& o) {
           consider(by_instance[a.instance], v, ds.instance(a.instance).token.Hex());
         } else {
           const Sample& smp = ds.sample(a.sample);
-          consider(by_box[v.annotation], v,
+          consider(by_box.try_emplace(v.annotation, o.mode, 1).first->second, v,
                    FallbackAuditKey(scene.token.Hex(), smp.frame_index, a.box_index));
         }
       }
     }
   }
   std::vector<PlannedCrop> plan;
-  auto emit = [&](const BoxView& v) {
+  auto emit = [&](const BoxView& v, int rank) {
     const Annotation& a = ds.annotation(v.annotation);
     const Sample& s = ds.sample(a.sample);
     const Scene& scene = ds.scene(s.scene);
@@ -168,9 +199,13 @@ std::vector<PlannedCrop> PlanCrops(const Dataset& ds, const SelectOptions& o) {
     r.sample_token = s.token.Hex();
     r.frame_index = s.frame_index;
     r.box_index = a.box_index;
-    r.audit_key = !r.instance_token.empty()
-                      ? r.instance_token
-                      : FallbackAuditKey(r.scene_token, r.frame_index, r.box_index);
+    const std::string key = !r.instance_token.empty()
+                                ? r.instance_token
+                                : FallbackAuditKey(r.scene_token, r.frame_index, r.box_index);
+    r.audit_key = ViewKey(key, rank);
+    r.view_rank = rank;
+    if (rank > 0) r.instance_key = key;
+    r.priority = CropPriority(cat.object_class, o.priority);
     r.camera = std::string(ChannelName(CameraAt(v.camera)));
     r.category_name = cat.name;
     r.annotation_class = cat.object_class;
@@ -188,10 +223,12 @@ std::vector<PlannedCrop> PlanCrops(const Dataset& ds, const SelectOptions& o) {
     r.crop_height = static_cast<int>(r.padded_box.height());
     plan.push_back(std::move(p));
   };
-  for (const Choice& c : by_instance) {
-    if (c.set) emit(c.view);
+  for (const ViewRanking& c : by_instance) {
+    for (size_t rank = 0; rank < c.size(); ++rank) emit(c.at(rank), static_cast<int>(rank));
   }
-  for (const auto& [index, c] : by_box) emit(c.view);
+  for (const auto& [index, c] : by_box) {
+    if (c.size() > 0) emit(c.at(0), 0);
+  }
   std::sort(plan.begin(), plan.end(), [](const PlannedCrop& a, const PlannedCrop& b) {
     return a.record.audit_key < b.record.audit_key;
   });

@@ -2,8 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <set>
 
+#include "core/view_key.h"
 #include "nuscenes/reader.h"
 #include "nuscenes/test_scenes.h"
 #include "sim/nuscenes_tables.h"
@@ -40,6 +42,22 @@ class SelectionTest : public ::testing::Test {
       if (ds.annotation(v.annotation).box_index == box_index) out.push_back(v);
     }
     return out;
+  }
+
+  // A car over four frames at 40, 12, 20 and 30 m ahead: frame 1 is nearest but hidden behind
+  // a truck. Returns the car's instance token; *first_sample (if given) the first sample.
+  std::string AddCarTrackBehindATruck(std::string* first_sample) {
+    std::string scene = b_.AddScene("scene-0001");
+    std::string car = b_.AddInstance("vehicle.car");
+    std::string wall = b_.AddInstance("vehicle.truck");
+    const double xs[] = {40, 12, 20, 30};
+    for (int i = 0; i < 4; ++i) {
+      std::string s = b_.AddSample(scene, 1000 + i * 500000, ego_);
+      if (i == 0 && first_sample) *first_sample = s;
+      b_.AddAnnotation(s, car, Upright(xs[i], 0, 1.9, 4.5, 1.6), 30, "4");
+      if (i == 1) b_.AddAnnotation(s, wall, Upright(6, 0, 2.5, 10, 4, M_PI / 2), 900, "4");
+    }
+    return car;
   }
 
   TablesBuilder b_;
@@ -115,15 +133,7 @@ TEST_F(SelectionTest, BoxSeenByTwoCamerasPicksTheLargerVisibleView) {
 }
 
 TEST_F(SelectionTest, TrackPicksItsBestFrameAndSkipsAnOccludedOne) {
-  std::string scene = b_.AddScene("scene-0001");
-  std::string car = b_.AddInstance("vehicle.car");
-  std::string wall = b_.AddInstance("vehicle.truck");
-  const double xs[] = {40, 12, 20, 30};  // frame 1 is nearest but hidden behind a truck
-  for (int i = 0; i < 4; ++i) {
-    std::string s = b_.AddSample(scene, 1000 + i * 500000, ego_);
-    b_.AddAnnotation(s, car, Upright(xs[i], 0, 1.9, 4.5, 1.6), 30, "4");
-    if (i == 1) b_.AddAnnotation(s, wall, Upright(6, 0, 2.5, 10, 4, M_PI / 2), 900, "4");
-  }
+  const std::string car = AddCarTrackBehindATruck(nullptr);
   auto ds = Load();
   auto plan = PlanCrops(*ds, SelectOptions());
   const PlannedCrop* c = Find(plan, car);
@@ -146,6 +156,155 @@ TEST_F(SelectionTest, TrackPicksItsBestFrameAndSkipsAnOccludedOne) {
     frames.insert(f);
   }
   EXPECT_GE(frames.size(), 3u);
+}
+
+// ---- Views: the same order, K deep, one per camera image.
+
+BoxView View(int sample_data, double side, bool occluded, double ratio = 1) {
+  BoxView v;
+  v.sample_data = sample_data;
+  v.tight = Box2D{0, 0, side, side};
+  v.visibility_ratio = ratio;
+  v.occluded = occluded;
+  return v;
+}
+
+std::vector<int> Images(const ViewRanking& r) {
+  std::vector<int> out;
+  for (size_t i = 0; i < r.size(); ++i) out.push_back(r.at(i).sample_data);
+  return out;
+}
+
+TEST(ViewRankingTest, UnoccludedFirstThenLargerVisibleAreaKDeep) {
+  ViewRanking r(SelectMode::kBest, 3);
+  r.Offer(View(0, 100, /*occluded=*/true));  // the largest, but occluded: last
+  r.Offer(View(1, 40, false));
+  r.Offer(View(2, 60, false, 0.5));  // visible area 1800 > 1600
+  r.Offer(View(3, 30, false));       // fourth: dropped at K = 3
+  r.Offer(View(4, 50, false));       // 2500: first
+  EXPECT_EQ(Images(r), (std::vector<int>{4, 2, 1}));
+  ViewRanking all(SelectMode::kBest, 8);  // K larger than the track: every view, in order
+  for (int sd : {0, 1, 2, 3, 4}) {
+    all.Offer(View(sd, std::vector<double>{100, 40, 60, 30, 50}[sd], sd == 0, sd == 2 ? 0.5 : 1));
+  }
+  EXPECT_EQ(Images(all), (std::vector<int>{4, 2, 1, 3, 0}));
+  // Any K gives the first K of that order.
+  for (int k = 1; k <= 5; ++k) {
+    ViewRanking some(SelectMode::kBest, k);
+    for (int sd : {0, 1, 2, 3, 4}) {
+      some.Offer(
+          View(sd, std::vector<double>{100, 40, 60, 30, 50}[sd], sd == 0, sd == 2 ? 0.5 : 1));
+    }
+    std::vector<int> want = Images(all);
+    want.resize(static_cast<size_t>(k));
+    EXPECT_EQ(Images(some), want) << "K = " << k;
+  }
+}
+
+TEST(ViewRankingTest, ExactTiesKeepTheFirstOffered) {
+  ViewRanking r(SelectMode::kBest, 3);
+  r.Offer(View(7, 40, false));
+  r.Offer(View(5, 40, false));
+  r.Offer(View(9, 40, false));
+  r.Offer(View(1, 40, false));  // ties the third: not better, not kept
+  EXPECT_EQ(Images(r), (std::vector<int>{7, 5, 9}));
+  ViewRanking one(SelectMode::kBest, 1);
+  one.Offer(View(3, 40, true));
+  one.Offer(View(2, 40, true));
+  EXPECT_EQ(Images(one), (std::vector<int>{3}));
+  // The ablations rank the same way by their own order.
+  ViewRanking largest(SelectMode::kLargest, 2);
+  largest.Offer(View(0, 30, false));
+  largest.Offer(View(1, 90, true));
+  largest.Offer(View(2, 30, false));
+  EXPECT_EQ(Images(largest), (std::vector<int>{1, 0}));
+  ViewRanking random(SelectMode::kRandom, 2);
+  random.Offer(View(0, 30, false), 50);
+  random.Offer(View(1, 30, false), 10);
+  random.Offer(View(2, 30, false), 50);
+  EXPECT_EQ(Images(random), (std::vector<int>{1, 0}));
+}
+
+TEST(ViewRankingTest, OneViewPerCameraImage) {
+  ViewRanking r(SelectMode::kBest, 3);
+  r.Offer(View(1, 40, false));
+  r.Offer(View(2, 30, false));
+  r.Offer(View(1, 20, false));  // a worse second view of image 1: ignored
+  EXPECT_EQ(Images(r), (std::vector<int>{1, 2}));
+  EXPECT_DOUBLE_EQ(r.at(0).tight.width(), 40);
+  r.Offer(View(2, 50, false));  // a better view of image 2 replaces its first one
+  EXPECT_EQ(Images(r), (std::vector<int>{2, 1}));
+  EXPECT_DOUBLE_EQ(r.at(0).tight.width(), 50);
+  EXPECT_EQ(r.size(), 2u);
+}
+
+TEST_F(SelectionTest, ViewsOfATrackCarryTheirRankAndTheInstanceKey) {
+  std::string first_sample;
+  const std::string car = AddCarTrackBehindATruck(&first_sample);
+  const std::string bus = b_.AddInstance("vehicle.bus.rigid");
+  b_.AddAnnotation(first_sample, bus, Upright(-20, 0, 2.9, 11, 3.4), 500, "4");  // one frame
+  auto ds = Load();
+  const std::vector<PlannedCrop> one = PlanCrops(*ds, SelectOptions());
+  SelectOptions o;
+  o.views = 8;
+  o.priority = PriorityRule::kRareFirst;
+  const std::vector<PlannedCrop> plan = PlanCrops(*ds, o);
+  // The car: frames 2, 3, 0 (unoccluded, nearer first), then the occluded frame 1.
+  std::vector<int> frames;
+  for (int k = 0; k < 4; ++k) {
+    const PlannedCrop* c = Find(plan, ViewKey(car, k));
+    ASSERT_NE(c, nullptr) << k;
+    EXPECT_EQ(c->record.view_rank, k);
+    EXPECT_EQ(c->record.instance_key, k == 0 ? "" : car);
+    EXPECT_EQ(c->record.instance_token, car);
+    EXPECT_EQ(c->record.priority, 0);  // a car is not rare
+    EXPECT_TRUE(CheckViewFields(c->record).ok()) << CheckViewFields(c->record).ToString();
+    frames.push_back(c->record.frame_index);
+  }
+  EXPECT_EQ(frames, (std::vector<int>{2, 3, 0, 1}));
+  EXPECT_EQ(Find(plan, ViewKey(car, 4)), nullptr);  // K larger than the track
+  EXPECT_TRUE(Find(plan, ViewKey(car, 3))->record.occluded);
+  // The bus is seen in one frame by one camera: one view; rare: priority 1.
+  ASSERT_NE(Find(plan, bus), nullptr);
+  EXPECT_EQ(Find(plan, ViewKey(bus, 1)), nullptr);
+  EXPECT_EQ(Find(plan, bus)->record.priority, 1);
+  // View 0 of any K is today's crop; views 0..K-1 are the first K of a larger K.
+  ASSERT_EQ(one.size(), 3u);  // car, bus, the truck (seen in frame 1)
+  for (const PlannedCrop& p : one) {
+    const PlannedCrop* same = Find(plan, p.record.audit_key);
+    ASSERT_NE(same, nullptr);
+    CropRecord r = same->record;
+    r.priority = 0;
+    EXPECT_EQ(r, p.record);
+  }
+  SelectOptions two;
+  two.views = 2;
+  for (const PlannedCrop& p : PlanCrops(*ds, two)) {
+    ASSERT_LT(p.record.view_rank, 2);
+    const PlannedCrop* same = Find(plan, p.record.audit_key);
+    ASSERT_NE(same, nullptr) << p.record.audit_key;
+    EXPECT_EQ(same->record.frame_index, p.record.frame_index);
+    EXPECT_EQ(same->record.camera, p.record.camera);
+  }
+  EXPECT_TRUE(std::is_sorted(plan.begin(), plan.end(), [](const auto& a, const auto& b) {
+    return a.record.audit_key < b.record.audit_key;
+  }));
+}
+
+TEST(PriorityRuleTest, RareFirstGivesThePapersRareClassesPriorityOne) {
+  for (int i = 0; i < kNumObjectClasses; ++i) {
+    const ObjectClass c = ObjectClassAt(i);
+    EXPECT_EQ(CropPriority(c, PriorityRule::kRareFirst), IsRare(c) ? 1 : 0) << i;
+    EXPECT_EQ(CropPriority(c, PriorityRule::kNone), 0);
+  }
+  EXPECT_EQ(CropPriority(std::nullopt, PriorityRule::kRareFirst), 0);
+  EXPECT_EQ(CropPriority(ObjectClass::kTrailer, PriorityRule::kRareFirst), 1);
+  EXPECT_EQ(CropPriority(ObjectClass::kCar, PriorityRule::kRareFirst), 0);
+  EXPECT_EQ(*PriorityRuleFromName("rare-first"), PriorityRule::kRareFirst);
+  EXPECT_EQ(*PriorityRuleFromName("none"), PriorityRule::kNone);
+  StatusOr<PriorityRule> bad = PriorityRuleFromName("rare");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("rare-first"), std::string::npos);
 }
 
 TEST_F(SelectionTest, CropRecordFieldsAndPadding) {

@@ -10,6 +10,8 @@
 #include <set>
 #include <thread>
 
+#include "core/taxonomy.h"
+#include "core/view_key.h"
 #include "extract/crop_extractor.h"
 #include "nuscenes/reader.h"
 #include "tests/tooling/hostile_images.h"
@@ -171,6 +173,124 @@ TEST(ExtractE2e, AMissingOrLyingSourceImageSkipsItsViewWithAWarning) {
   auto m = visa::extract::ReadManifest(out + "/manifest.jsonl");
   ASSERT_TRUE(m.ok());
   EXPECT_EQ(m->size(), all->size());
+}
+
+// --views K: view 0 of every track is the default run's crop (same record, same file bytes);
+// views 1..K-1 follow the track's order, each from another camera image, each with its own
+// file; a rerun with the same K writes nothing, a rerun of a K = 1 directory with a larger K
+// adds only the further views, a smaller K is refused.
+TEST(ExtractE2e, ViewsAddTheNextBestViewsOfEachTrack) {
+  const std::string root = Generate(3, 4);
+  const std::string one = MakeTempDir("e2e-views1"), three = MakeTempDir("e2e-views3");
+  auto extract = [&](const std::string& out, std::vector<std::string> extra) {
+    std::vector<std::string> argv = {VISA_BIN,  "extract", "--dataroot", root,
+                                     "--split", "train",   "--out",      out};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    return RunProcess(argv);
+  };
+  ASSERT_EQ(extract(one, {}).exit_code, 0);
+  auto r3 = extract(three, {"--views", "3"});
+  ASSERT_EQ(r3.exit_code, 0) << r3.err;
+  const std::string text1 = ReadFile(one + "/manifest.jsonl");
+  EXPECT_EQ(text1.find("view_rank"), std::string::npos);  // K = 1 writes today's records
+  EXPECT_EQ(text1.find("priority"), std::string::npos);
+  EXPECT_EQ(ReadFile(one + "/extract.json").find("views"), std::string::npos);
+  auto m1 = visa::extract::ReadManifest(one + "/manifest.jsonl");
+  auto m3 = visa::extract::ReadManifest(three + "/manifest.jsonl");
+  ASSERT_TRUE(m1.ok() && m3.ok());
+  std::map<std::string, visa::CropRecord> first;
+  for (const auto& c : *m1) first[c.audit_key] = c;
+  std::map<std::string, std::vector<visa::CropRecord>> views;  // instance key -> by rank
+  for (const auto& c : *m3) {
+    ASSERT_TRUE(visa::CheckViewFields(c).ok()) << visa::CheckViewFields(c).ToString();
+    auto& v = views[visa::InstanceKeyOf(c)];
+    if (v.size() <= static_cast<size_t>(c.view_rank)) v.resize(c.view_rank + 1);
+    v[c.view_rank] = c;
+    EXPECT_TRUE(std::filesystem::exists(three + "/" + c.image_path)) << c.image_path;
+  }
+  ASSERT_EQ(views.size(), first.size());
+  size_t deeper = 0;
+  for (const auto& [key, v] : views) {
+    ASSERT_TRUE(first.count(key)) << key;
+    ASSERT_LE(v.size(), 3u);
+    EXPECT_EQ(v[0], first[key]) << "view 0 differs from the K = 1 crop of " << key;
+    EXPECT_EQ(ReadFile(three + "/" + v[0].image_path), ReadFile(one + "/" + v[0].image_path));
+    std::set<std::pair<std::string, std::string>> images;
+    std::set<std::string> files;
+    for (size_t k = 0; k < v.size(); ++k) {
+      ASSERT_EQ(v[k].view_rank, static_cast<int>(k)) << key << ": a rank is missing";
+      EXPECT_EQ(v[k].audit_key, visa::ViewKey(key, static_cast<int>(k)));
+      EXPECT_EQ(v[k].instance_token, key);
+      EXPECT_TRUE(images.insert({v[k].sample_token, v[k].camera}).second)
+          << key << ": two views of one camera image";
+      EXPECT_TRUE(files.insert(v[k].image_path).second);
+      // Ranked: an unoccluded view never follows an occluded one.
+      if (k > 0) {
+        EXPECT_LE(v[k - 1].occluded, v[k].occluded) << key;
+      }
+    }
+    if (v.size() > 1) ++deeper;
+  }
+  EXPECT_GT(deeper, first.size() / 2) << "most tracks of 4 frames have a second view";
+  // The same K again: nothing to do.
+  auto again = extract(three, {"--views", "3"});
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_NE(again.out.find("0 crops written, " + std::to_string(m3->size()) + " already there, " +
+                           std::to_string(m3->size()) + " crops of " +
+                           std::to_string(first.size()) + " objects"),
+            std::string::npos)
+      << again.out;
+  // A larger K over the K = 1 directory: only the further views, the same as a fresh run.
+  auto grow = extract(one, {"--views", "3"});
+  ASSERT_EQ(grow.exit_code, 0) << grow.err;
+  EXPECT_NE(grow.out.find(std::to_string(m3->size() - m1->size()) + " crops written, " +
+                          std::to_string(m1->size()) + " already there"),
+            std::string::npos)
+      << grow.out;
+  auto grown = visa::extract::ReadManifest(one + "/manifest.jsonl");
+  ASSERT_TRUE(grown.ok());
+  std::map<std::string, visa::CropRecord> a, b;
+  for (const auto& c : *grown) a[c.audit_key] = c;
+  for (const auto& c : *m3) b[c.audit_key] = c;
+  EXPECT_EQ(a, b);
+  // A smaller K cannot take views back; bad values name the flag.
+  auto shrink = extract(three, {"--views", "2"});
+  EXPECT_EQ(shrink.exit_code, 1);
+  EXPECT_NE(shrink.err.find("holds up to 3 views per track"), std::string::npos) << shrink.err;
+  for (const char* bad : {"0", "9"}) {
+    auto r = extract(MakeTempDir("e2e-views-bad"), {"--views", bad});
+    EXPECT_EQ(r.exit_code, 2) << bad;
+    EXPECT_NE(r.err.find("--views must be in 1..8"), std::string::npos) << r.err;
+  }
+}
+
+// --priority rare-first: the crops of the paper's six rare classes carry priority 1, every
+// other crop none; the choice is a setting of the directory.
+TEST(ExtractE2e, RareFirstGivesTheRareClassesPriority) {
+  const std::string root = Generate(3, 4);
+  const std::string out = MakeTempDir("e2e-rare");
+  auto r = RunProcess({VISA_BIN, "extract", "--dataroot", root, "--split", "train", "--out", out,
+                       "--priority", "rare-first", "--views", "2"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto m = visa::extract::ReadManifest(out + "/manifest.jsonl");
+  ASSERT_TRUE(m.ok());
+  size_t rare = 0;
+  for (const auto& c : *m) {
+    ASSERT_TRUE(c.annotation_class.has_value());
+    const bool is_rare = visa::IsRare(*c.annotation_class);
+    EXPECT_EQ(c.priority, is_rare ? 1 : 0) << c.audit_key;
+    rare += is_rare;
+  }
+  EXPECT_GT(rare, 0u);
+  EXPECT_LT(rare, m->size());
+  auto other = RunProcess(
+      {VISA_BIN, "extract", "--dataroot", root, "--split", "train", "--out", out, "--views", "2"});
+  EXPECT_EQ(other.exit_code, 1);
+  EXPECT_NE(other.err.find("other settings"), std::string::npos) << other.err;
+  auto bad = RunProcess({VISA_BIN, "extract", "--dataroot", root, "--out", MakeTempDir("e2e-rb"),
+                         "--priority", "rare"});
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.err.find("--priority"), std::string::npos) << bad.err;
 }
 
 TEST(ExtractE2e, BadFlagsNameTheFlag) {
