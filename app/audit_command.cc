@@ -6,6 +6,7 @@
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
 #include "core/prompt.h"
+#include "core/view_key.h"
 #include "extract/manifest.h"
 #include "server/audit_pipeline.h"
 #include "server/manifest_enqueuer.h"
@@ -111,7 +112,29 @@ int RunAudit(const cli::Args& args) {
   flags.Int("max-crop-pixels", &max_crop_pixels,
             "resize a crop with more pixels than this (same aspect ratio) before sending it; the "
             "bank keeps the original (0 = off)");
+  double reaudit_below = 0;
+  int64_t reaudit_max_views = kMaxViews;
+  flags.Double("reaudit-below", &reaudit_below,
+               "re-audit policy on: an instance whose audits are invalid, failed or below this "
+               "reliability ([0, 1]) is audited again from its next view (off when not given)");
+  flags.Int("reaudit-max-views", &reaudit_max_views,
+            "views per instance the re-audit policy may audit, view 0 included ([1, 8]; "
+            "default all)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  storage::ReauditPolicy reaudit;
+  reaudit.enabled = flags.Given("reaudit-below");
+  reaudit.below_reliability = reaudit_below;
+  reaudit.max_views = static_cast<int>(reaudit_max_views);
+  if (flags.Given("reaudit-max-views") && !reaudit.enabled) {
+    std::cerr << "visa audit: --reaudit-max-views: needs --reaudit-below (the re-audit policy "
+                 "is off without it)\n";
+    return 2;
+  }
+  if (Status s = storage::ValidateReauditPolicy(reaudit, "--reaudit-below", "--reaudit-max-views");
+      !s.ok()) {
+    std::cerr << "visa audit: " << s.message() << "\n";
+    return 2;
+  }
   if (max_crop_pixels < 0) {
     std::cerr << "visa audit: --max-crop-pixels must be >= 0 (0 = off)\n";
     return 2;
@@ -167,6 +190,7 @@ int RunAudit(const cli::Args& args) {
   po.worker.prompt = AuditPrompt::Get().text;
   po.worker.prompt_version = AuditPrompt::Get().version;
   po.worker.max_crop_pixels = max_crop_pixels;
+  po.reaudit = reaudit;
   po.run.model = model;
   po.run.endpoint = vlm_urls;
   po.run.prompt_version = AuditPrompt::Get().version;

@@ -136,6 +136,37 @@ int RunStats(const cli::Args& args) {
   return 0;
 }
 
+// `visa get KEY --views`: every audited view of the instance, the chosen one marked.
+static int PrintViews(const std::string& bank_dir, app::ConnectionFlags& conn,
+                      const std::string& key, bool json) {
+  StatusOr<std::vector<AuditRecord>> views = Status::Internal("unset");
+  size_t chosen = 0;
+  if (!bank_dir.empty()) {
+    auto bank = OpenReadOnly(bank_dir);
+    if (!bank.ok()) return Fail("visa get", bank.status());
+    views = (*bank)->AuditsOfInstance(key, &chosen);
+  } else {
+    auto c = conn.Connect();
+    if (!c.ok()) return Fail("visa get", c.status());
+    views = (*c)->GetAuditViews(key, &chosen);
+  }
+  if (!views.ok()) return Fail("visa get", views.status());
+  for (size_t i = 0; i < views->size(); ++i) {
+    const AuditRecord& v = (*views)[i];
+    if (json) {
+      // The record's JSON object with "chosen" first.
+      const std::string line = AuditRecordToJsonLine(v);
+      std::cout << "{\"chosen\":" << (i == chosen ? "true" : "false") << "," << line.substr(1)
+                << "\n";
+      continue;
+    }
+    std::cout << "== view " << v.crop.view_rank << " (" << v.key() << ")"
+              << (i == chosen ? "  [chosen]" : "") << "\n"
+              << Readable(v) << (i + 1 < views->size() ? "\n" : "");
+  }
+  return 0;
+}
+
 int RunGet(const cli::Args& args) {
   cli::FlagSet flags("visa get",
                      "Prints one audit, readable (or as its JSONL line with --json), from a bank "
@@ -148,7 +179,11 @@ int RunGet(const cli::Args& args) {
   app::ConnectionFlags conn;
   flags.String("bank", &bank_dir, "bank directory");
   conn.Register(&flags);
+  bool views = false;
   flags.Bool("json", &json, "print the audit record as JSON");
+  flags.Bool("views", &views,
+             "print every audited view of the key's instance, marking the chosen one (with "
+             "--json: one line per view, \"chosen\": true on the chosen one)");
   flags.Positional("KEY", &keys, "the audit key (the nuScenes instance token)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (keys.size() != 1) {
@@ -159,6 +194,7 @@ int RunGet(const cli::Args& args) {
     std::cerr << "visa get: give --bank DIR or --server ADDR, not both\n";
     return 2;
   }
+  if (views) return PrintViews(bank_dir, conn, keys[0], json);
   StatusOr<AuditRecord> r = Status::Internal("unset");
   if (!bank_dir.empty()) {
     auto bank = OpenReadOnly(bank_dir);

@@ -14,6 +14,7 @@ std::string FormatProgress(const v1::Progress& p) {
   std::ostringstream o;
   o << "pending=" << p.pending() << " leased=" << p.leased() << " done=" << p.done()
     << " failed=" << p.failed() << " total=" << p.total();
+  if (p.held() > 0) o << " held=" << p.held();  // views the re-audit policy has not released
   o.setf(std::ios::fixed);
   o.precision(1);
   if (p.total() > 0 && p.pending() + p.leased() == 0) {

@@ -133,6 +133,10 @@ int RunServe(const cli::Args& args) {
     }
   }
   ApplyGivenFlags(flags, flag_cfg, lists, &cfg);
+  if (flags.Given("reaudit-below") && cfg.reaudit_below < 0) {
+    std::cerr << "visa serve: --reaudit-below: must be a reliability in [0, 1]\n";
+    return 2;
+  }
   if (Status s = server::ValidateServeConfig(cfg); !s.ok()) {
     std::cerr << "visa serve: " << s.message() << "\n";
     return 2;
@@ -173,6 +177,8 @@ int RunServe(const cli::Args& args) {
   po.worker.prompt_version = AuditPrompt::Get().version;
   po.worker.start_paused = cfg.start_paused;
   po.worker.max_crop_pixels = cfg.max_crop_pixels;
+  const server::ReauditSettings reaudit = server::ReauditSettingsOf(cfg);
+  po.reaudit = {reaudit.enabled, reaudit.below_reliability, reaudit.max_views};
   // The run is recorded in the bank so `visa stats` can report the generation cost; a bank
   // that refuses the record (a full disk) is still served.
   po.run.model = cfg.model;

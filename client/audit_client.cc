@@ -174,6 +174,32 @@ StatusOr<AuditRecord> AuditClient::GetAudit(const std::string& key, v1::AuditVie
   return proto_convert::FromProto(resp.record());
 }
 
+StatusOr<std::vector<AuditRecord>> AuditClient::GetAuditViews(const std::string& key,
+                                                              size_t* chosen, v1::AuditView view) {
+  grpc::ClientContext ctx;
+  PrepareContext(&ctx);
+  v1::GetAuditRequest req;
+  req.set_audit_key(key);
+  req.set_view(view);
+  req.set_include_views(true);
+  v1::GetAuditResponse resp;
+  grpc::Status s = stub_->GetAudit(&ctx, req, &resp);
+  if (!s.ok()) return FromGrpc(s, options_);
+  std::vector<AuditRecord> out;
+  for (const v1::AuditRecord& v : resp.views()) {
+    StatusOr<AuditRecord> a = proto_convert::FromProto(v);
+    if (!a.ok()) return a.status().WithContext("GetAudit: server sent a bad view");
+    out.push_back(std::move(a).value());
+  }
+  const int32_t c = resp.chosen_view_index();
+  if (c < 0 || (!out.empty() && static_cast<size_t>(c) >= out.size())) {
+    return Status::Internal("GetAudit: server sent chosen_view_index " + std::to_string(c) +
+                            " for " + std::to_string(out.size()) + " views");
+  }
+  if (chosen) *chosen = static_cast<size_t>(c);
+  return out;
+}
+
 Status AuditClient::BatchGetRaw(const std::vector<std::string>& keys,
                                 v1::BatchGetAuditsResponse* out, v1::AuditView view) {
   grpc::ClientContext ctx;

@@ -79,6 +79,10 @@ class AuditClient {
   // `view` (visa.v1.AuditView, proto_convert/audit_view.h): every field, or AUDIT_VIEW_TRAINING's
   // subset that trainers read (about a sixth of the bytes; the other fields come back empty).
   StatusOr<AuditRecord> GetAudit(const std::string& key, v1::AuditView view = v1::AUDIT_VIEW_FULL);
+  // Every audited view of the instance of `key` (an instance or a view key), by view rank;
+  // *chosen receives the index of the instance's chosen audit.
+  StatusOr<std::vector<AuditRecord>> GetAuditViews(const std::string& key, size_t* chosen,
+                                                   v1::AuditView view = v1::AUDIT_VIEW_FULL);
   // Splits `keys` into chunks of options.batch_get_keys.
   StatusOr<AuditBatch> BatchGetAudits(const std::vector<std::string>& keys,
                                       v1::AuditView view = v1::AUDIT_VIEW_FULL);

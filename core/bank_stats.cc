@@ -2,6 +2,12 @@
 
 namespace visa {
 
+bool UsableForLosses(const AuditRecord& r) {
+  if (r.status != AuditStatus::kValid && r.status != AuditStatus::kRepaired) return false;
+  return r.audit.confidence && *r.audit.confidence >= kUsableTauQ && r.audit.reliability &&
+         *r.audit.reliability >= kUsableTauR;
+}
+
 int ReliabilityBin(double r) {
   if (r < 0.2) return 0;
   if (r < 0.4) return 1;

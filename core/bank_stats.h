@@ -8,7 +8,8 @@
 //
 // Definitions (the audited class is the VLM's nuScenes_class; the annotation class is the
 // dataset's, kept for diagnostics only):
-//   audited instances       every stored audit, whatever its status
+//   audited instances       one audit per instance, its chosen one (storage/reaudit.h),
+//                           whatever its status; every figure below counts that record
 //   evaluated audits        audits whose annotation class is one of the 10 object classes
 //   top-1 agreement         evaluated, and the audited class equals the annotation class (an
 //                           invalid audited class counts as disagreement)
@@ -52,6 +53,27 @@ struct AgreementCell {
   friend bool operator==(const AgreementCell&, const AgreementCell&) = default;
 };
 
+// The losses' default filters (trainer/visa_options.h tau_q, tau_r): an audit is usable when
+// its status is valid or repaired, its confidence >= kUsableTauQ and reliability >= kUsableTauR.
+inline constexpr double kUsableTauQ = 0.20;
+inline constexpr double kUsableTauR = 0.20;
+bool UsableForLosses(const AuditRecord& r);
+
+// Re-audits from the next-best view (storage/reaudit.h). "Before" is each instance's view-0
+// audit, "after" its chosen audit; an instance never re-audited counts the same in both.
+struct ReauditStats {
+  int64_t held = 0;              // views k >= 1 never released (the queue's held count)
+  int64_t reaudited = 0;         // instances with an audited view k >= 1
+  int64_t extra_audits = 0;      // audits of views k >= 1: one VLM answer each
+  int64_t chosen_not_view0 = 0;  // instances whose chosen audit is a view k >= 1
+  int64_t became_usable = 0;     // re-audited, view 0 not usable, the chosen audit usable
+  int64_t usable_before = 0;     // instances whose view-0 audit is usable
+  int64_t usable_after = 0;      // instances whose chosen audit is usable
+  AgreementCell before, after;   // closed-set agreement over the evaluated instances
+  AgreementCell usable_before_cell, usable_after_cell;  // the same over the usable audits only
+  friend bool operator==(const ReauditStats&, const ReauditStats&) = default;
+};
+
 inline constexpr int kNumReliabilityBins = 5;
 // The bins of Table 8: [0,0.2), [0.2,0.4), [0.4,0.6), [0.6,0.8), [0.8,1.0].
 int ReliabilityBin(double reliability);
@@ -75,6 +97,7 @@ struct BankStats {
   // Parse validity, over all stored audits.
   std::array<int64_t, 4> by_status{};  // AuditStatus order: valid, repaired, invalid, failed
   int64_t runs = 0;
+  ReauditStats reaudits;
 
   double rare_class_fraction() const {
     return evaluated_audits ? double(rare_class_audits) / evaluated_audits : 0;

@@ -63,6 +63,19 @@ void ToProto(const BankStats& s, v1::GetStatsResponse* out) {
   out->set_failed_audits(s.by_status[3]);
   out->set_parse_valid_rate(s.parse_valid_rate());
   out->set_runs(s.runs);
+  out->set_held(s.reaudits.held);
+  const ReauditStats& r = s.reaudits;
+  v1::ReauditStats* ro = out->mutable_reaudits();
+  ro->set_reaudited_instances(r.reaudited);
+  ro->set_extra_audits(r.extra_audits);
+  ro->set_chosen_not_view0(r.chosen_not_view0);
+  ro->set_became_usable(r.became_usable);
+  ro->set_usable_before(r.usable_before);
+  ro->set_usable_after(r.usable_after);
+  CellToProto(r.before, ro->mutable_before());
+  CellToProto(r.after, ro->mutable_after());
+  CellToProto(r.usable_before_cell, ro->mutable_usable_before_cell());
+  CellToProto(r.usable_after_cell, ro->mutable_usable_after_cell());
 }
 
 BankStats StatsFromProto(const v1::GetStatsResponse& p) {
@@ -90,6 +103,19 @@ BankStats StatsFromProto(const v1::GetStatsResponse& p) {
   }
   s.by_status = {p.valid(), p.repaired(), p.invalid(), p.failed_audits()};
   s.runs = p.runs();
+  ReauditStats& r = s.reaudits;
+  const v1::ReauditStats& rp = p.reaudits();
+  r.held = p.held();
+  r.reaudited = rp.reaudited_instances();
+  r.extra_audits = rp.extra_audits();
+  r.chosen_not_view0 = rp.chosen_not_view0();
+  r.became_usable = rp.became_usable();
+  r.usable_before = rp.usable_before();
+  r.usable_after = rp.usable_after();
+  r.before = CellFromProto(rp.before());
+  r.after = CellFromProto(rp.after());
+  r.usable_before_cell = CellFromProto(rp.usable_before_cell());
+  r.usable_after_cell = CellFromProto(rp.usable_after_cell());
   return s;
 }
 

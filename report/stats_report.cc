@@ -43,7 +43,9 @@ StatusOr<StatsReport> BuildStatsReport(const storage::Bank& bank) {
   r.cost = CostFromRuns(*runs);
   double latency_sum = 0;
   int64_t latency_n = 0;
-  Status s = bank.ForEachAudit({}, [&](const AuditRecord& a) {
+  storage::ListFilter every_view;  // the cost of every VLM answer, re-audits included
+  every_view.all_views = true;
+  Status s = bank.ForEachAudit(every_view, [&](const AuditRecord& a) {
     ++r.cost.audits;
     r.cost.prompt_tokens += a.prompt_tokens;
     r.cost.completion_tokens += a.completion_tokens;
@@ -88,6 +90,31 @@ std::string FormatStatsReport(const StatsReport& r, bool with_cost) {
   return o;
 }
 
+namespace {
+
+json ReauditsToJson(const ReauditStats& r) {
+  const auto rate = [](const AgreementCell& c) {
+    return c.audits > 0 ? json(c.top1_rate()) : json(nullptr);
+  };
+  return json{{"held_views", r.held},
+              {"reaudited_instances", r.reaudited},
+              {"extra_vlm_calls", r.extra_audits},
+              {"chosen_not_view0", r.chosen_not_view0},
+              {"became_usable", r.became_usable},
+              {"usable_before", r.usable_before},
+              {"usable_after", r.usable_after},
+              {"usable_tau_q", kUsableTauQ},
+              {"usable_tau_r", kUsableTauR},
+              {"closed_set_agreement_before", rate(r.before)},
+              {"closed_set_agreement_after", rate(r.after)},
+              {"usable_agreement_before", rate(r.usable_before_cell)},
+              {"usable_agreement_after", rate(r.usable_after_cell)},
+              {"before", CellToJson(r.before)},
+              {"after", CellToJson(r.after)}};
+}
+
+}  // namespace
+
 json StatsReportToJson(const StatsReport& r) {
   const BankStats& s = r.stats;
   json by_visibility = json::object();
@@ -116,7 +143,12 @@ json StatsReportToJson(const StatsReport& r) {
   const GenerationCost& c = r.cost;
   return json{
       {"queue",
-       {{"pending", s.pending}, {"leased", s.leased}, {"done", s.done}, {"failed", s.failed}}},
+       {{"pending", s.pending},
+        {"leased", s.leased},
+        {"done", s.done},
+        {"failed", s.failed},
+        {"held", s.reaudits.held}}},
+      {"reaudits", ReauditsToJson(s.reaudits)},
       {"diagnostics",
        {{"scenes_total", s.scenes_total},
         {"scenes_audited", s.scenes_audited},

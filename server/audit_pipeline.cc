@@ -50,6 +50,10 @@ StatusOr<std::unique_ptr<AuditPipeline>> AuditPipeline::Open(PipelineOptions opt
     StatusOr<int64_t> released = p->bank_->ReleaseAllLeases();
     if (!released.ok()) return fail(Step::kLeases, released.status().WithContext(bank_context));
     p->orphans_ = *released;
+    // Views held or released as this run's policy says, whatever an earlier run's said.
+    if (Status s = p->bank_->SetReauditPolicy(o.reaudit); !s.ok()) {
+      return fail(Step::kReaudit, s.WithContext(bank_context));
+    }
   }
   if (StatusOr<storage::StateCounts> c = p->bank_->CountsByState(); c.ok()) {
     p->crops_at_open_ = c->total();
@@ -114,7 +118,7 @@ bool AuditPipeline::Wait(const std::function<bool()>& stop, bool until_idle,
         asked = now;
         if (StatusOr<storage::StateCounts> c = bank_->CountsByState(); c.ok()) {
           if (progress) {
-            progress->SetTotal(c->total());
+            progress->SetTotal(c->total() - c->held);  // held views wait for no one
             progress->Set(c->done + c->failed);
           }
           if (until_idle && c->pending + c->leased == 0) return false;

@@ -61,6 +61,9 @@ struct PipelineOptions {
   VlmCheck vlm_check = VlmCheck::kBeforeBank;
   WorkerOptions worker;
   storage::RunInfo run;  // model, endpoint, prompt version (BeginRun fills the rest)
+  // Set on a writable bank after its orphan leases are released, before the fill
+  // (Bank::SetReauditPolicy: the bank is reconciled with it). Off by default.
+  storage::ReauditPolicy reaudit;
   // Start fails, starting nothing, when the run cannot be recorded; otherwise the worker starts
   // anyway and the run goes unrecorded (a server keeps serving through a full disk).
   bool run_record_required = false;
@@ -68,7 +71,7 @@ struct PipelineOptions {
 
 class AuditPipeline {
  public:
-  enum class Step { kNone, kVlm, kLock, kBank, kLeases, kFill };
+  enum class Step { kNone, kVlm, kLock, kBank, kLeases, kFill, kReaudit };
 
   static StatusOr<std::unique_ptr<AuditPipeline>> Open(PipelineOptions options,
                                                        Step* failed_step = nullptr);

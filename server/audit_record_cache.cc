@@ -2,6 +2,7 @@
 
 #include "core/mutex.h"
 #include "core/shard.h"
+#include "core/view_key.h"
 #include "proto_convert/audit_view.h"
 #include "proto_convert/proto_convert.h"
 #include "visa/v1/audit_service.pb.h"
@@ -107,7 +108,11 @@ StatusOr<std::string> AuditRecordCache::BatchGetResponse(const std::vector<std::
     // Bank::BatchGet returns the found records in request order: walk both in step.
     size_t next = 0;
     for (size_t m = 0; m < miss_keys.size(); ++m) {
-      if (next >= r->found.size() || r->found[next].key() != miss_keys[m]) continue;  // absent
+      // An instance key's record may be its chosen view's ("X#v2").
+      if (next >= r->found.size() || (r->found[next].key() != miss_keys[m] &&
+                                      InstanceKeyOfKey(r->found[next].key()) != miss_keys[m])) {
+        continue;  // absent
+      }
       v1::AuditRecord pb;
       proto_convert::ToProto(std::move(r->found[next]), &pb);
       ++next;

@@ -337,7 +337,8 @@ Status AuditServiceImpl::FillProgress(v1::Progress* p) const {
   p->set_leased(c->leased);
   p->set_done(c->done);
   p->set_failed(c->failed);
-  p->set_total(c->total());
+  p->set_total(c->total() - c->held);
+  p->set_held(c->held);
   p->set_eta_s(-1);
   if (work_ != nullptr) work_->FillProgress(c->pending + c->leased, p);
   p->set_draining(p->draining() || draining_);
@@ -382,6 +383,17 @@ grpc::ServerUnaryReactor* AuditServiceImpl::GetAudit(CallbackServerContext* ctx,
   v1::AuditRecord* out = resp->mutable_record();
   proto_convert::ToProto(std::move(*r), out);
   if (req->view() == v1::AUDIT_VIEW_TRAINING) *out = proto_convert::InView(*out, req->view());
+  if (req->include_views()) {
+    size_t chosen = 0;
+    StatusOr<std::vector<AuditRecord>> views = bank_->AuditsOfInstance(req->audit_key(), &chosen);
+    if (!views.ok()) return FinishUnary(ctx, views.status());
+    for (AuditRecord& v : *views) {
+      v1::AuditRecord* p = resp->add_views();
+      proto_convert::ToProto(std::move(v), p);
+      if (req->view() == v1::AUDIT_VIEW_TRAINING) *p = proto_convert::InView(*p, req->view());
+    }
+    resp->set_chosen_view_index(static_cast<int32_t>(chosen));
+  }
   return FinishUnary(ctx, Status::Ok());
 }
 

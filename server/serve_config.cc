@@ -79,11 +79,18 @@ const std::vector<ServeOption>& ServeOptions() {
        "seconds SIGTERM waits for in-flight work before releasing it"},
       {"workers.lease_batch", &ServeConfig::lease_batch, "most crops leased at once"},
       {"workers.start_paused", &ServeConfig::start_paused, "start with the workers paused"},
+      {"reaudit.below_reliability", &ServeConfig::reaudit_below,
+       "re-audit policy on: an instance whose audits are invalid, failed or below this "
+       "reliability ([0, 1]) is audited again from its next view (off when not given)"},
+      {"reaudit.max_views", &ServeConfig::reaudit_max_views,
+       "views per instance the re-audit policy may audit, view 0 included ([1, 8]; default all)"},
   };
   return kOptions;
 }
 
 std::string FlagNameOf(const char* key) {
+  // The one flag shorter than its key: `visa audit` names the policy the same way.
+  if (std::string_view(key) == "reaudit.below_reliability") return "reaudit-below";
   std::string s = key;
   for (char& c : s) {
     if (c == '.' || c == '_') c = '-';
@@ -230,6 +237,19 @@ Status ValidateServeConfig(const ServeConfig& c) {
     return Status::InvalidArgument("server.cache_mb: must be in [0, 1048576]");
   }
   if (c.limits.max_page_size < 1) return Status::InvalidArgument("limits.max_page_size: >= 1");
+  if (c.reaudit_below >= 0 && !(c.reaudit_below <= 1)) {
+    return Status::InvalidArgument(
+        "reaudit.below_reliability: must be a reliability in [0, 1], got " +
+        std::to_string(c.reaudit_below));
+  }
+  if (c.reaudit_max_views != 0 && (c.reaudit_max_views < 1 || c.reaudit_max_views > 8)) {
+    return Status::InvalidArgument("reaudit.max_views: must be in [1, 8], got " +
+                                   std::to_string(c.reaudit_max_views));
+  }
+  if (c.reaudit_max_views != 0 && c.reaudit_below < 0) {
+    return Status::InvalidArgument(
+        "reaudit.max_views: needs reaudit.below_reliability (the policy is off without it)");
+  }
   if (c.limits.max_submit_streams < 1) {
     return Status::InvalidArgument("limits.max_submit_streams: >= 1");
   }
@@ -245,6 +265,14 @@ Status ValidateServeConfig(const ServeConfig& c) {
   if (c.lease_batch < 1) return Status::InvalidArgument("workers.lease_batch: >= 1");
   if (c.lease_s < 1) return Status::InvalidArgument("workers.lease_s: at least 1 second");
   return Status::Ok();
+}
+
+ReauditSettings ReauditSettingsOf(const ServeConfig& c) {
+  ReauditSettings r;
+  r.enabled = c.reaudit_below >= 0;
+  r.below_reliability = r.enabled ? c.reaudit_below : 0;
+  r.max_views = c.reaudit_max_views > 0 ? static_cast<int>(c.reaudit_max_views) : 8;
+  return r;
 }
 
 }  // namespace visa::server

@@ -71,7 +71,18 @@ struct ServeConfig {
   double drain_s = 30;        // SIGTERM: in-flight work is finished or released within this
   int64_t lease_batch = 256;  // at most this many crops leased at once
   bool start_paused = false;
+  // [reaudit] (off unless below_reliability is given; storage/reaudit.h)
+  double reaudit_below = -1;      // reaudit.below_reliability in [0, 1]; < 0 = not given (off)
+  int64_t reaudit_max_views = 0;  // reaudit.max_views in [1, 8]; 0 = every view (8)
 };
+
+// The re-audit policy the config asks for (off when reaudit.below_reliability is not given).
+struct ReauditSettings {
+  bool enabled = false;
+  double below_reliability = 0;
+  int max_views = 8;
+};
+ReauditSettings ReauditSettingsOf(const ServeConfig& c);
 
 using ServeMember =
     std::variant<std::string ServeConfig::*, int64_t ServeConfig::*, double ServeConfig::*,
@@ -85,7 +96,7 @@ struct ServeOption {
 
 const std::vector<ServeOption>& ServeOptions();
 
-// "tls.client_ca" -> "tls-client-ca".
+// "tls.client_ca" -> "tls-client-ca"; "reaudit.below_reliability" -> "reaudit-below".
 std::string FlagNameOf(const char* key);
 
 // Reads a TOML file into *config (keys absent from the file keep their current values).

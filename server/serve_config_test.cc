@@ -120,3 +120,44 @@ TEST(ServeConfigTest, EdgeLimitsHaveBoundedDefaultsAndKeys) {
 
 }  // namespace
 }  // namespace visa::server
+
+namespace visa::server {
+namespace {
+
+TEST(ServeConfigTest, ReauditPolicyIsOffByDefaultAndBadValuesAreNamed) {
+  ServeConfig c;
+  c.bank_dir = "/b";
+  c.allow_unauthenticated = true;
+  EXPECT_FALSE(ReauditSettingsOf(c).enabled);
+  ASSERT_TRUE(
+      LoadServeConfigString("[reaudit]\nbelow_reliability = 0.4\nmax_views = 3\n", "visa.toml", &c)
+          .ok());
+  EXPECT_TRUE(ValidateServeConfig(c).ok());
+  ReauditSettings r = ReauditSettingsOf(c);
+  EXPECT_TRUE(r.enabled);
+  EXPECT_DOUBLE_EQ(r.below_reliability, 0.4);
+  EXPECT_EQ(r.max_views, 3);
+  EXPECT_EQ(FlagNameOf("reaudit.below_reliability"), "reaudit-below");
+  EXPECT_EQ(FlagNameOf("reaudit.max_views"), "reaudit-max-views");
+
+  ServeConfig bad = c;
+  bad.reaudit_below = 1.5;
+  EXPECT_NE(ValidateServeConfig(bad).message().find("reaudit.below_reliability"),
+            std::string::npos);
+  bad = c;
+  bad.reaudit_max_views = 9;
+  EXPECT_NE(ValidateServeConfig(bad).message().find("reaudit.max_views: must be in [1, 8]"),
+            std::string::npos);
+  bad = c;
+  bad.reaudit_below = -1;  // not given
+  EXPECT_NE(ValidateServeConfig(bad).message().find("needs reaudit.below_reliability"),
+            std::string::npos);
+  ServeConfig f;
+  Status s = LoadServeConfigString("[reaudit]\nbelow_reliability = -0.5\n", "visa.toml", &f);
+  EXPECT_NE(s.message().find("reaudit.below_reliability: expected a non-negative number"),
+            std::string::npos)
+      << s.ToString();
+}
+
+}  // namespace
+}  // namespace visa::server

@@ -15,6 +15,8 @@ visa_library(NAME visa_storage ALIAS storage SOURCES
   bank_stats.cc
   bank_jsonl.cc
   bank_merge.cc
+  bank_views.cc
+  reaudit.cc
   PUBLIC visa::core
   PRIVATE SQLite::SQLite3 Threads::Threads)
 
@@ -30,7 +32,7 @@ visa_library(NAME visa_storage_floor ALIAS storage_floor SOURCES sqlite_floor.cc
 visa_test(NAME storage_test
   SOURCES sqlite_info_test.cc bank_test.cc bank_queue_test.cc bank_stats_test.cc
           shard_files_test.cc schema_test.cc bank_jsonl_test.cc packed_test.cc sql_text_test.cc
-          row_codec_test.cc
+          row_codec_test.cc bank_views_test.cc
           bank_power_cut_test.cc sqlite_floor_test.cc bank_open_test.cc
   LIBS visa::storage visa::storage_testing visa::storage_floor visa::testing SQLite::SQLite3
   LABELS unit threads)

@@ -34,7 +34,7 @@ StatusOr<std::unique_ptr<Connection>> OpenReader(const std::string& path, int bu
 }
 
 std::string_view CropStateName(CropState s) {
-  static constexpr std::string_view k[] = {"pending", "leased", "done", "failed"};
+  static constexpr std::string_view k[] = {"pending", "leased", "done", "failed", "held"};
   return k[static_cast<int>(s)];
 }
 

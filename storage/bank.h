@@ -12,7 +12,8 @@
 //   Status s = (*bank)->CommitAudits(records);         // stores audits, marks crops done
 //   StatusOr<AuditRecord> a = (*bank)->GetAudit(key); // NOT_FOUND when not audited
 //
-// The queue: a crop is pending -> leased (LeasePending) -> done (CommitAudits) or back to
+// The queue: a view k >= 1 of an instance starts held (storage/reaudit.h releases it to pending);
+// a crop is pending -> leased (LeasePending) -> done (CommitAudits) or back to
 // pending (ReleaseLease, lease expiry) or failed (MarkFailed, which stores a record of status
 // failed with the reason; RetryFailed makes failed crops pending again, without a record). A lease
 // that expires (the worker died) returns to pending when the bank is opened and whenever
@@ -69,11 +70,15 @@
 #include "core/records.h"
 #include "core/status.h"
 #include "storage/bank_stats.h"
+#include "storage/reaudit.h"
 
 namespace visa::storage {
 
-enum class CropState : uint8_t { kPending = 0, kLeased = 1, kDone = 2, kFailed = 3 };
-std::string_view CropStateName(CropState s);  // "pending", "leased", "done", "failed"
+// kHeld: a view k >= 1 of an instance (core/view_key.h), stored but never leased until the
+// re-audit policy (storage/reaudit.h, SetReauditPolicy) releases it to pending.
+enum class CropState : uint8_t { kPending = 0, kLeased = 1, kDone = 2, kFailed = 3, kHeld = 4 };
+// "pending", "leased", "done", "failed", "held"
+std::string_view CropStateName(CropState s);
 
 // How often a Bank looks for commits made by other processes (Bank::ChangeStamp).
 inline constexpr std::chrono::milliseconds kChangeStampPeriod{20};
@@ -142,7 +147,8 @@ struct LeasedCrop {
 
 struct StateCounts {
   int64_t pending = 0, leased = 0, done = 0, failed = 0;
-  int64_t total() const { return pending + leased + done + failed; }
+  int64_t held = 0;  // views k >= 1 the re-audit policy has not released (maybe never will)
+  int64_t total() const { return pending + leased + done + failed + held; }
   friend bool operator==(const StateCounts&, const StateCounts&) = default;
 };
 
@@ -169,6 +175,10 @@ struct ListFilter {
   std::optional<AuditStatus> status;
   std::optional<ObjectClass> audited_class;     // the audit's nuScenes_class
   std::optional<ObjectClass> annotation_class;  // the dataset's class
+  // false: one record per instance, its chosen audit (what trainers see), in instance-key
+  // order, filters applied to that record. true: every audited view, in audit-key order
+  // (merge, which must copy every view). ForEachAudit only: List refuses it.
+  bool all_views = false;
 };
 
 struct ListPage {
@@ -280,8 +290,14 @@ class Bank {
   // Like CommitAudits, with a conflict policy (import and merge use kPreferValidThenNewer).
   StatusOr<PutReport> PutAudits(const std::vector<AuditRecord>& audits, ConflictPolicy policy);
 
-  // The audit of `key`; NOT_FOUND when the key is unknown or not audited yet.
+  // The audit of `key`; NOT_FOUND when the key is unknown or not audited yet. An instance key
+  // gives the instance's chosen audit (storage/reaudit.h), whose audit_key may be a view key
+  // ("X#v2"); a view key gives that view's audit.
   StatusOr<AuditRecord> GetAudit(std::string_view key) const;
+  // Every audited view of the instance of `key` (an instance or a view key), by view rank;
+  // *chosen (optional) receives the index of the chosen one. NOT_FOUND when none is audited.
+  StatusOr<std::vector<AuditRecord>> AuditsOfInstance(std::string_view key,
+                                                      size_t* chosen = nullptr) const;
   // The audits of many keys (any shards), grouped per shard internally.
   StatusOr<BatchGetResult> BatchGet(const std::vector<std::string>& keys) const;
   // One page of audits in ascending key order after `page_token` ("" = from the start).
@@ -296,8 +312,19 @@ class Bank {
   // not grow with the bank); stops at and returns the first non-OK status fn returns.
   Status ForEachAudit(const ListFilter& filter,
                       const std::function<Status(const AuditRecord&)>& fn) const;
-  // Number of stored audits.
+  // Number of stored audits (every view's).
   StatusOr<int64_t> CountAudits() const;
+
+  // ---- re-audits
+
+  // Sets the re-audit policy this Bank applies in every later write transaction (a commit or
+  // failure of a view releases the instance's next held view when the policy says so), and
+  // reconciles the whole bank with it at once: releases the next held view of every instance
+  // that qualifies and holds again the pending views k >= 1 it would not have released, so a
+  // resume or a changed policy ends as one uninterrupted run would. Audits already made are
+  // kept. INVALID_ARGUMENT for a bad policy; FAILED_PRECONDITION when read-only.
+  Status SetReauditPolicy(const ReauditPolicy& policy);
+  ReauditPolicy reaudit_policy() const;
 
   // The paper's diagnostics (storage/bank_stats.h), computed over the whole bank.
   StatusOr<BankStats> Stats() const;

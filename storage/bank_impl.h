@@ -116,6 +116,10 @@ class Bank::Impl {
   std::string bank_id;
   std::vector<std::unique_ptr<ShardHandle>> shards;
   std::atomic<uint32_t> lease_turn{0};
+  mutable Mutex policy_mu;
+  ReauditPolicy policy VISA_GUARDED_BY(policy_mu);
+
+  ReauditPolicy Policy() const VISA_EXCLUDES(policy_mu);
 
   int64_t Now() const;
   // False for a shard a salvage open left out (whole-bank reads skip it).
@@ -140,6 +144,12 @@ class Bank::Impl {
   bool stopping_ VISA_GUARDED_BY(reaper_mu_) = false;
   std::thread reaper_;
 };
+
+// Recomputes the chosen audit of `instance_key` (items.chosen_of) and applies `policy`: releases
+// the view it says to release; with `reconcile`, first holds again the pending views it would not
+// have released. Through the shard's writer, inside the caller's transaction (bank_views.cc).
+Status SettleInstance(internal::Connection& w, std::string_view instance_key,
+                      const ReauditPolicy& policy, bool reconcile);
 
 // Binds `error` to parameter i, NULL when empty (the items.error column).
 void BindOptError(internal::Stmt& s, int i, std::string_view error);

@@ -76,7 +76,9 @@ StatusOr<MergeReport> MergeBanks(const std::vector<std::string>& inputs, Bank& o
       }
       return Status::Ok();
     };
-    Status s = (*in)->ForEachAudit(ListFilter{}, [&](const AuditRecord& r) -> Status {
+    ListFilter every_view;  // each view's audit is copied, not only the chosen ones
+    every_view.all_views = true;
+    Status s = (*in)->ForEachAudit(every_view, [&](const AuditRecord& r) -> Status {
       ++src.read;
       batch.push_back(r);
       return static_cast<int>(batch.size()) >= o.batch_size ? flush() : Status::Ok();

@@ -5,6 +5,7 @@
 #include "core/image_header.h"
 #include "core/record_json.h"
 #include "core/shard.h"
+#include "core/view_key.h"
 #include "storage/bank.h"
 #include "storage/bank_impl.h"
 #include "storage/row_codec.h"
@@ -13,10 +14,20 @@ namespace visa::storage {
 
 namespace {
 
+// The parameter of the new row's state: pending, or held for a view k >= 1.
+const std::string& StateParam() {
+  static const std::string k = "?" + std::to_string(3 + internal::kCropParams);
+  return k;
+}
+
+CropState InitialState(const CropRecord& c) {
+  return c.view_rank >= 1 ? CropState::kHeld : CropState::kPending;
+}
+
 const std::string& InsertCropSql() {
   using namespace internal;
   static const std::string k = "INSERT INTO items(audit_key, state, attempts, created_ms, " +
-                               CropColumns() + ") VALUES(?1, 0, 0, ?2, " +
+                               CropColumns() + ") VALUES(?1, " + StateParam() + ", 0, ?2, " +
                                Placeholders(3, kCropParams) + ")";
   return k;
 }
@@ -24,8 +35,8 @@ const std::string& InsertCropSql() {
 const std::string& ReplaceCropSql() {
   using namespace internal;
   static const std::string k =
-      "UPDATE items SET state = 0, attempts = 0, lease_expiry_ms = NULL, error = NULL, "
-      "created_ms = ?2, " +
+      "UPDATE items SET state = " + StateParam() +
+      ", attempts = 0, lease_expiry_ms = NULL, error = NULL, chosen_of = NULL, created_ms = ?2, " +
       ParamAssignments(CropColumns(), 3) + ", " + NullAssignments(AuditColumns()) +
       " WHERE id = ?1";
   return k;
@@ -63,6 +74,7 @@ StatusOr<std::vector<EnqueueResult>> Bank::Enqueue(const std::vector<CropToEnque
     by_shard[impl_->ShardIndexOf(c.crop.audit_key)].push_back(i);
   }
   const int64_t now = impl_->Now();
+  const ReauditPolicy policy = impl_->Policy();
   for (uint32_t sh = 0; sh < impl_->n; ++sh) {
     if (by_shard[sh].empty()) continue;
     ShardHandle& shard = *impl_->shards[sh];
@@ -104,12 +116,14 @@ StatusOr<std::vector<EnqueueResult>> Bank::Enqueue(const std::vector<CropToEnque
         u.BindInt(1, *id);
         u.BindInt(2, now);
         internal::BindCrop(u, 3, crop, &packed);
+        u.BindInt(3 + internal::kCropParams, static_cast<int>(InitialState(crop)));
         VISA_RETURN_IF_ERROR(u.Run("replace " + crop.audit_key));
       } else {
         Stmt ins = w.Prepare(InsertCropSql());
         ins.BindText(1, crop.audit_key);
         ins.BindInt(2, now);
         internal::BindCrop(ins, 3, crop, &packed);
+        ins.BindInt(3 + internal::kCropParams, static_cast<int>(InitialState(crop)));
         VISA_RETURN_IF_ERROR(ins.Run("enqueue " + crop.audit_key));
         id = w.LastInsertRowid();
       }
@@ -117,6 +131,10 @@ StatusOr<std::vector<EnqueueResult>> Bank::Enqueue(const std::vector<CropToEnque
       img.BindInt(1, *id);
       img.BindBlobRef(2, crops[i].jpeg);
       VISA_RETURN_IF_ERROR(img.Run("store image of " + crop.audit_key));
+      // A replaced audit may have been the instance's chosen one; a new view may be due now.
+      if (existed || crop.view_rank >= 1) {
+        VISA_RETURN_IF_ERROR(SettleInstance(w, InstanceKeyOf(crop), policy, /*reconcile=*/false));
+      }
       results[i] = {existed ? EnqueueOutcome::kReplaced : EnqueueOutcome::kAccepted, Status::Ok()};
     }
     VISA_RETURN_IF_ERROR(txn.Commit());
@@ -209,7 +227,7 @@ Status ExplainNoChange(Connection& w, std::string_view key, std::string_view wan
   if (r == StepResult::kDone)
     return Status::NotFound("no crop with key '" + std::string(key) + "'");
   int64_t st = q.Int(0);
-  std::string name = st >= 0 && st <= 3 ? std::string(CropStateName(static_cast<CropState>(st)))
+  std::string name = st >= 0 && st <= 4 ? std::string(CropStateName(static_cast<CropState>(st)))
                                         : std::to_string(st);
   return Status::FailedPrecondition("crop '" + std::string(key) + "' is " + name + ", not " +
                                     std::string(wanted));
@@ -285,6 +303,9 @@ Status Bank::MarkFailed(const AuditRecord& failure) {
   internal::BindAudit(u, 3, r, &packed);
   VISA_RETURN_IF_ERROR(u.Run("mark " + r.key() + " failed"));
   if (w.Changes() == 0) return ExplainNoChange(w, r.key(), "pending or leased");
+  // The failure may be the instance's audit for now, and makes its next view due.
+  VISA_RETURN_IF_ERROR(SettleInstance(w, InstanceKeyOfKey(r.key()), impl_->Policy(),
+                                      /*reconcile=*/false));
   return txn.Commit();
 }
 
@@ -312,11 +333,37 @@ StatusOr<int64_t> UpdateEveryShard(const std::vector<std::unique_ptr<ShardHandle
 
 StatusOr<int64_t> Bank::RetryFailed() {
   VISA_RETURN_IF_ERROR(impl_->CheckWritable());
-  // The failure records go with the failed state: a pending crop has no audit.
-  static const std::string kSql = "UPDATE items SET state = 0, attempts = ?1, " +
-                                  internal::NullAssignments(internal::AuditColumns()) +
-                                  " WHERE state = 3";
-  return UpdateEveryShard(impl_->shards, kSql.c_str(), 0);
+  // The failure records go with the failed state: a pending crop has no audit (so is no
+  // instance's chosen one: each instance's choice is made again).
+  // A view k >= 1 goes back to held: the policy releases it again when it is due.
+  static const std::string kSql =
+      "UPDATE items SET state = CASE WHEN view_rank >= 1 THEN 4 ELSE 0 END, attempts = 0, "
+      "chosen_of = NULL, " +
+      internal::NullAssignments(internal::AuditColumns()) + " WHERE state = 3";
+  const ReauditPolicy policy = impl_->Policy();
+  int64_t total = 0;
+  for (const auto& sp : impl_->shards) {
+    ShardWriter sw(*sp);
+    Connection& w = sw.conn();
+    WriteTxn txn(w);
+    VISA_RETURN_IF_ERROR(txn.status());
+    std::vector<std::string> instances;
+    {
+      Stmt q =
+          w.Prepare("SELECT DISTINCT coalesce(instance_key, audit_key) FROM items WHERE state = 3");
+      StepResult r;
+      while ((r = q.Step()) == StepResult::kRow) instances.push_back(q.Text(0));
+      if (r == StepResult::kError) return q.error("find failed crops");
+    }
+    Stmt u = w.Prepare(kSql);
+    VISA_RETURN_IF_ERROR(u.Run("retry failed crops"));
+    total += w.Changes();
+    for (const std::string& key : instances) {
+      VISA_RETURN_IF_ERROR(SettleInstance(w, key, policy, /*reconcile=*/false));
+    }
+    VISA_RETURN_IF_ERROR(txn.Commit());
+  }
+  return total;
 }
 
 StatusOr<int64_t> Bank::ExpireLeases() {

@@ -1,9 +1,11 @@
 // Bank reads: point and batch lookups, listing in key order across shards, counts, the
 // diagnostics, runs and integrity checks. Every read uses a pooled read-only connection.
 #include <algorithm>
+#include <map>
 #include <queue>
 #include <set>
 
+#include "core/view_key.h"
 #include "storage/bank.h"
 #include "storage/bank_impl.h"
 #include "storage/row_codec.h"
@@ -17,14 +19,18 @@ constexpr int kScanChunk = 256;  // records per shard per query when scanning
 
 // SQL for audits matching `f` after key ?1, ordered by key, at most ?7. Built only from
 // constant fragments: every value is a bound parameter.
+// One record per instance: the chosen audit's row, ordered by its instance key (chosen_of); with
+// all_views every audited row by audit key.
 std::string FilteredSql(const std::string& select, const ListFilter& f) {
-  std::string sql = select + " WHERE status IS NOT NULL AND audit_key > ?1";
+  const char* order = f.all_views ? "audit_key" : "chosen_of";
+  std::string sql = select + (f.all_views ? " WHERE status IS NOT NULL AND audit_key > ?1"
+                                          : " WHERE chosen_of > ?1 AND status IS NOT NULL");
   if (!f.scene_token.empty()) sql += " AND scene_token = ?2";
   if (!f.sample_token.empty()) sql += " AND sample_token = ?3";
   if (f.status) sql += " AND status = ?4";
   if (f.audited_class) sql += " AND cls = ?5";
   if (f.annotation_class) sql += " AND annotation_class = ?6";
-  return sql + " ORDER BY audit_key LIMIT ?7";
+  return sql + " ORDER BY " + order + " LIMIT ?7";
 }
 
 void BindFiltered(Stmt& s, const ListFilter& f, const std::string& after, int limit) {
@@ -49,9 +55,12 @@ StatusOr<std::string> DecodePageToken(std::string_view token) {
 }
 
 StatusOr<AuditRecord> Bank::Impl::Lookup(Connection& c, std::string_view key) {
-  static const std::string kSql =
+  // A view key names its row; an instance key its chosen audit (bank_views.cc).
+  static const std::string kView =
       internal::SelectRecordSql() + " WHERE audit_key = ?1 AND status IS NOT NULL";
-  Stmt s = c.Prepare(kSql);
+  static const std::string kInstance =
+      internal::SelectRecordSql() + " WHERE chosen_of = ?1 AND status IS NOT NULL";
+  Stmt s = c.Prepare(InstanceKeyOfKey(key).size() != key.size() ? kView : kInstance);
   s.BindText(1, key);
   StepResult r = s.Step();
   if (r == StepResult::kError) return s.error("get audit");
@@ -105,6 +114,9 @@ StatusOr<ListPage> Bank::List(const ListFilter& filter, std::string_view page_to
     return Status::InvalidArgument("page_size: must be in [1, " + std::to_string(kMaxPageSize) +
                                    "]");
   }
+  if (filter.all_views) {
+    return Status::InvalidArgument("filter.all_views: List pages instances; use ForEachAudit");
+  }
   std::string after;
   if (!page_token.empty()) {
     StatusOr<std::string> k = DecodePageToken(page_token);
@@ -112,7 +124,8 @@ StatusOr<ListPage> Bank::List(const ListFilter& filter, std::string_view page_to
     after = std::move(k).value();
   }
   // Keys first (index only), merged across shards; then the records of the page.
-  const std::string sql = FilteredSql("SELECT audit_key FROM items", filter);
+  const std::string sql = FilteredSql(
+      filter.all_views ? "SELECT audit_key FROM items" : "SELECT chosen_of FROM items", filter);
   std::vector<std::string> keys;
   for (uint32_t sh = 0; sh < impl_->n; ++sh) {
     if (!impl_->Usable(sh)) continue;
@@ -138,6 +151,11 @@ StatusOr<ListPage> Bank::List(const ListFilter& filter, std::string_view page_to
 Status Bank::ForEachAudit(const ListFilter& filter,
                           const std::function<Status(const AuditRecord&)>& fn) const {
   const std::string sql = FilteredSql(internal::SelectRecordSql(), filter);
+  // The key the scan is ordered by: the instance key of a chosen record (its audit key may be a
+  // view key), or the audit key with all_views.
+  const auto OrderKey = [&filter](const AuditRecord& r) {
+    return filter.all_views ? r.key() : std::string(InstanceKeyOfKey(r.key()));
+  };
   struct Cursor {
     std::vector<AuditRecord> buf;
     size_t pos = 0;
@@ -161,7 +179,7 @@ Status Bank::ForEachAudit(const ListFilter& filter,
     }
     if (r == StepResult::kError) return s.error("scan");
     if (static_cast<int>(c.buf.size()) < kScanChunk) c.exhausted = true;
-    if (!c.buf.empty()) c.last = c.buf.back().key();
+    if (!c.buf.empty()) c.last = OrderKey(c.buf.back());
     return Status::Ok();
   };
   using Entry = std::pair<std::string, uint32_t>;  // key at the head of a shard's buffer
@@ -169,7 +187,7 @@ Status Bank::ForEachAudit(const ListFilter& filter,
   for (uint32_t sh = 0; sh < impl_->n; ++sh) {
     if (!impl_->Usable(sh)) continue;
     VISA_RETURN_IF_ERROR(fill(sh));
-    if (!cur[sh].buf.empty()) heap.push({cur[sh].buf[0].key(), sh});
+    if (!cur[sh].buf.empty()) heap.push({OrderKey(cur[sh].buf[0]), sh});
   }
   while (!heap.empty()) {
     uint32_t sh = heap.top().second;
@@ -180,7 +198,7 @@ Status Bank::ForEachAudit(const ListFilter& filter,
       if (c.exhausted) continue;
       VISA_RETURN_IF_ERROR(fill(sh));
     }
-    if (c.pos < c.buf.size()) heap.push({c.buf[c.pos].key(), sh});
+    if (c.pos < c.buf.size()) heap.push({OrderKey(c.buf[c.pos]), sh});
   }
   return Status::Ok();
 }
@@ -248,6 +266,9 @@ StatusOr<StateCounts> Bank::CountsByState() const {
         case 3:
           counts.failed += n;
           break;
+        case 4:
+          counts.held += n;
+          break;
         default:
           return Status::DataLoss("unknown crop state in " + (*c)->path());
       }
@@ -270,7 +291,7 @@ StatusOr<ItemInfo> Bank::GetItem(std::string_view key) const {
   if (r == StepResult::kDone)
     return Status::NotFound("no crop with key '" + std::string(key) + "'");
   int64_t st = s.Int(0);
-  if (st < 0 || st > 3) return Status::DataLoss("bad state of '" + std::string(key) + "'");
+  if (st < 0 || st > 4) return Status::DataLoss("bad state of '" + std::string(key) + "'");
   ItemInfo info;
   info.audit_key = std::string(key);
   info.state = static_cast<CropState>(st);
@@ -282,6 +303,36 @@ StatusOr<ItemInfo> Bank::GetItem(std::string_view key) const {
   return info;
 }
 
+namespace {
+
+// The figures' columns of a row (status, annotation_class, cls, confidence, confusion_mask,
+// visibility, reliability from column 0) as a record holding only what AccumulateAudit reads.
+StatusOr<AuditRecord> DecodeStatsRow(const Stmt& s, const std::string& path) {
+  AuditRecord a;
+  int64_t status = s.Int(0), ann = s.Int(1), cls = s.Int(2), vis = s.Int(5);
+  if (status < 0 || status > 3) return Status::DataLoss("bad status in " + path);
+  a.status = static_cast<AuditStatus>(status);
+  if (!s.IsNull(1) && ann >= 0 && ann < kNumObjectClasses) {
+    a.crop.annotation_class = ObjectClassAt(static_cast<int>(ann));
+  }
+  if (!s.IsNull(2) && cls >= 0 && cls < kNumObjectClasses) {
+    a.audit.cls = ObjectClassAt(static_cast<int>(cls));
+  }
+  a.audit.confidence = s.OptDouble(3);
+  if (!s.IsNull(4)) {
+    std::vector<Confusion> list;
+    for (int k = 0; k < kNumObjectClasses; ++k) {
+      if ((s.Int(4) >> k) & 1) list.push_back({ObjectClassAt(k), 0});
+    }
+    a.audit.confusions = std::move(list);
+  }
+  if (!s.IsNull(5) && vis >= 0 && vis <= 2) a.audit.visibility = static_cast<Visibility>(vis);
+  a.audit.reliability = s.OptDouble(6);
+  return a;
+}
+
+}  // namespace
+
 StatusOr<BankStats> Bank::Stats() const {
   BankStats stats;
   StatusOr<StateCounts> counts = CountsByState();
@@ -290,6 +341,7 @@ StatusOr<BankStats> Bank::Stats() const {
   stats.leased = counts->leased;
   stats.done = counts->done;
   stats.failed = counts->failed;
+  stats.reaudits.held = counts->held;
   std::set<std::string> scenes, audited_scenes;
   for (uint32_t sh = 0; sh < impl_->n; ++sh) {
     if (!impl_->Usable(sh)) continue;
@@ -305,32 +357,50 @@ StatusOr<BankStats> Bank::Stats() const {
       }
       if (r == StepResult::kError) return s.error("count scenes");
     }
-    Stmt s = (*c)->Prepare(
-        "SELECT status, annotation_class, cls, confidence, confusion_mask, visibility, "
-        "reliability FROM items WHERE status IS NOT NULL");
+    // Instances with an audited view k >= 1, and how many such audits (the extra VLM calls).
+    std::map<std::string, int64_t> reaudited;
+    {
+      Stmt q = (*c)->Prepare(
+          "SELECT instance_key, count(*) FROM items WHERE view_rank >= 1 AND status IS NOT NULL "
+          "AND instance_key IS NOT NULL GROUP BY instance_key");
+      StepResult r;
+      while ((r = q.Step()) == StepResult::kRow) reaudited[q.Text(0)] = q.Int(1);
+      if (r == StepResult::kError) return q.error("count re-audits");
+    }
+    for (const auto& [key, n] : reaudited) {
+      ++stats.reaudits.reaudited;
+      stats.reaudits.extra_audits += n;
+    }
+    static const std::string kColumns =
+        "status, annotation_class, cls, confidence, confusion_mask, visibility, reliability";
+    static const std::string kChosen =
+        "SELECT " + kColumns + ", chosen_of, view_rank FROM items WHERE chosen_of IS NOT NULL";
+    static const std::string kView0 =
+        "SELECT " + kColumns + " FROM items WHERE audit_key = ?1 AND status IS NOT NULL";
+    Stmt s = (*c)->Prepare(kChosen);
     StepResult r;
     while ((r = s.Step()) == StepResult::kRow) {
-      AuditRecord a;  // only what AccumulateAudit reads
-      int64_t status = s.Int(0), ann = s.Int(1), cls = s.Int(2), vis = s.Int(5);
-      if (status < 0 || status > 3) return Status::DataLoss("bad status in " + (*c)->path());
-      a.status = static_cast<AuditStatus>(status);
-      if (!s.IsNull(1) && ann >= 0 && ann < kNumObjectClasses) {
-        a.crop.annotation_class = ObjectClassAt(static_cast<int>(ann));
+      StatusOr<AuditRecord> a = DecodeStatsRow(s, (*c)->path());
+      if (!a.ok()) return a.status();
+      AccumulateAudit(*a, &stats);
+      const std::string instance = s.Text(7);
+      const int rank = static_cast<int>(s.Int(8));
+      if (reaudited.count(instance) == 0 && rank == 0) {
+        AccumulateReaudit(*a, &*a, /*reaudited=*/false, rank, &stats.reaudits);
+        continue;
       }
-      if (!s.IsNull(2) && cls >= 0 && cls < kNumObjectClasses) {
-        a.audit.cls = ObjectClassAt(static_cast<int>(cls));
+      Stmt q = (*c)->Prepare(kView0);
+      q.BindText(1, instance);
+      StepResult qr = q.Step();
+      if (qr == StepResult::kError) return q.error("read view 0 for stats");
+      std::optional<AuditRecord> before;
+      if (qr == StepResult::kRow) {
+        StatusOr<AuditRecord> b = DecodeStatsRow(q, (*c)->path());
+        if (!b.ok()) return b.status();
+        before = std::move(b).value();
       }
-      a.audit.confidence = s.OptDouble(3);
-      if (!s.IsNull(4)) {
-        std::vector<Confusion> list;
-        for (int k = 0; k < kNumObjectClasses; ++k) {
-          if ((s.Int(4) >> k) & 1) list.push_back({ObjectClassAt(k), 0});
-        }
-        a.audit.confusions = std::move(list);
-      }
-      if (!s.IsNull(5) && vis >= 0 && vis <= 2) a.audit.visibility = static_cast<Visibility>(vis);
-      a.audit.reliability = s.OptDouble(6);
-      AccumulateAudit(a, &stats);
+      AccumulateReaudit(*a, before ? &*before : nullptr, reaudited.count(instance) > 0, rank,
+                        &stats.reaudits);
     }
     if (r == StepResult::kError) return s.error("read audits for stats");
   }

@@ -47,6 +47,43 @@ const char* kHeader = "  group                    audits    top-1  in-conf.  con
 
 }  // namespace
 
+namespace {
+
+// Closed-set agreement of one audit with its annotation (top-1, in the confusions).
+bool Evaluate(const AuditRecord& r, bool* top1, bool* in_conf) {
+  if (!r.crop.annotation_class) return false;
+  ObjectClass gt = *r.crop.annotation_class;
+  const CanonicalAudit& a = r.audit;
+  *top1 = a.cls && *a.cls == gt;
+  *in_conf = *top1;
+  if (!*in_conf && a.confusions) {
+    for (const Confusion& c : *a.confusions) *in_conf = *in_conf || c.cls == gt;
+  }
+  return true;
+}
+
+void AddEvaluated(const AuditRecord& r, AgreementCell* all, AgreementCell* usable) {
+  bool top1 = false, in_conf = false;
+  if (!Evaluate(r, &top1, &in_conf)) return;
+  AddTo(*all, top1, in_conf, r.audit);
+  if (UsableForLosses(r)) AddTo(*usable, top1, in_conf, r.audit);
+}
+
+}  // namespace
+
+void AccumulateReaudit(const AuditRecord& after, const AuditRecord* before, bool reaudited,
+                       int chosen_rank, ReauditStats* s) {
+  const AuditRecord& b = before ? *before : after;
+  const bool usable_before = before != nullptr && UsableForLosses(b);
+  const bool usable_after = UsableForLosses(after);
+  s->usable_before += usable_before;
+  s->usable_after += usable_after;
+  s->chosen_not_view0 += chosen_rank >= 1;
+  if (reaudited && !usable_before && usable_after) ++s->became_usable;
+  if (before != nullptr) AddEvaluated(b, &s->before, &s->usable_before_cell);
+  AddEvaluated(after, &s->after, &s->usable_after_cell);
+}
+
 void AccumulateAudit(const AuditRecord& r, BankStats* s) {
   ++s->audited_instances;
   ++s->by_status[static_cast<int>(r.status)];
@@ -70,10 +107,11 @@ std::string FormatStats(const BankStats& s) {
   std::string o;
   char b[200];
   o += "Queue\n";
-  std::snprintf(b, sizeof b, "  pending %lld, leased %lld, done %lld, failed %lld; runs %lld\n",
+  std::snprintf(b, sizeof b,
+                "  pending %lld, leased %lld, done %lld, failed %lld, held %lld; runs %lld\n",
                 static_cast<long long>(s.pending), static_cast<long long>(s.leased),
                 static_cast<long long>(s.done), static_cast<long long>(s.failed),
-                static_cast<long long>(s.runs));
+                static_cast<long long>(s.reaudits.held), static_cast<long long>(s.runs));
   o += b;
   o += "\nAudit diagnostics (paper Table 3)\n";
   std::snprintf(b, sizeof b, "  scene coverage              %lld / %lld\n",
@@ -95,6 +133,25 @@ std::string FormatStats(const BankStats& s) {
                 Pct(s.parse_valid_rate()).c_str(), static_cast<long long>(s.parse_valid()),
                 static_cast<long long>(s.audited_instances));
   o += b;
+  const ReauditStats& r = s.reaudits;
+  const auto rate = [](const AgreementCell& c) {
+    return c.audits > 0 ? Pct(c.top1_rate()) : std::string("-");
+  };
+  o += "\nRe-audits (next-best view; before = view 0, after = the chosen audit)\n";
+  std::snprintf(b, sizeof b,
+                "  held views                  %lld\n"
+                "  instances re-audited        %lld\n"
+                "  extra VLM calls             %lld\n"
+                "  chosen audit not view 0     %lld\n"
+                "  became usable               %lld (usable instances %lld -> %lld)\n",
+                static_cast<long long>(r.held), static_cast<long long>(r.reaudited),
+                static_cast<long long>(r.extra_audits), static_cast<long long>(r.chosen_not_view0),
+                static_cast<long long>(r.became_usable), static_cast<long long>(r.usable_before),
+                static_cast<long long>(r.usable_after));
+  o += b;
+  o += "  closed-set agreement        " + rate(r.before) + " -> " + rate(r.after) + "\n";
+  o += "  ... of usable audits        " + rate(r.usable_before_cell) + " -> " +
+       rate(r.usable_after_cell) + "\n";
   o += "\nBy visibility\n";
   o += kHeader;
   for (int v = 0; v < 3; ++v) {

@@ -19,6 +19,12 @@ namespace visa::storage {
 // hand-made records). Does not touch scenes or queue counts.
 void AccumulateAudit(const AuditRecord& r, BankStats* stats);
 
+// Adds one instance to the re-audit figures: `after` its chosen audit, `before` its view-0
+// audit (null when view 0 has none), `reaudited` whether a view k >= 1 was audited, `chosen_rank`
+// the chosen audit's view rank. (The bank counts reaudited instances and extra audits itself.)
+void AccumulateReaudit(const AuditRecord& after, const AuditRecord* before, bool reaudited,
+                       int chosen_rank, ReauditStats* s);
+
 // The tables as text, one per block, for `visa stats` and logs.
 std::string FormatStats(const BankStats& s);
 

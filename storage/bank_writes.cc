@@ -2,6 +2,7 @@
 // (shard_writers.h).
 #include <algorithm>
 
+#include "core/view_key.h"
 #include "storage/bank.h"
 #include "storage/bank_impl.h"
 #include "storage/row_codec.h"
@@ -50,8 +51,8 @@ namespace {
 
 // Writes audits[i] for every i of `rows` (all of one shard) in one transaction.
 StatusOr<PutReport> PutIntoShard(ShardHandle& shard, const std::vector<AuditRecord>& audits,
-                                 const std::vector<size_t>& rows, ConflictPolicy policy,
-                                 bool keep_images) {
+                                 const std::vector<size_t>& rows, ConflictPolicy conflicts,
+                                 const ReauditPolicy& policy, bool keep_images) {
   ShardWriter sw(shard);
   Connection& w = sw.conn();
   WriteTxn txn(w);
@@ -60,7 +61,7 @@ StatusOr<PutReport> PutIntoShard(ShardHandle& shard, const std::vector<AuditReco
   std::string crop_blob, audit_blob;  // packed columns, reused row after row
   for (size_t i : rows) {
     const AuditRecord& r = audits[i];
-    if (policy == ConflictPolicy::kPreferValidThenNewer) {
+    if (conflicts == ConflictPolicy::kPreferValidThenNewer) {
       Stmt q = w.Prepare("SELECT status, completed_ms FROM items WHERE audit_key = ?1");
       q.BindText(1, r.key());
       StepResult st = q.Step();
@@ -92,6 +93,8 @@ StatusOr<PutReport> PutIntoShard(ShardHandle& shard, const std::vector<AuditReco
       internal::BindAudit(up, 5 + internal::kCropParams, r, &audit_blob);
       VISA_RETURN_IF_ERROR(up.Run("store audit " + r.key()));
     }
+    // The instance's chosen audit, and the next view when the policy re-audits this one.
+    VISA_RETURN_IF_ERROR(SettleInstance(w, InstanceKeyOf(r.crop), policy, /*reconcile=*/false));
     if (!keep_images) {
       Stmt del = w.Prepare(
           "DELETE FROM images WHERE item_id = (SELECT id FROM items WHERE audit_key = ?1)");
@@ -115,10 +118,11 @@ StatusOr<PutReport> Bank::PutAudits(const std::vector<AuditRecord>& audits, Conf
     }
     by_shard[impl_->ShardIndexOf(audits[i].key())].push_back(i);
   }
+  const ReauditPolicy reaudit = impl_->Policy();
   const std::vector<StatusOr<PutReport>> parts = internal::WriteShards<StatusOr<PutReport>>(
       by_shard,
       [&](uint32_t sh) {
-        return PutIntoShard(*impl_->shards[sh], audits, by_shard[sh], policy,
+        return PutIntoShard(*impl_->shards[sh], audits, by_shard[sh], policy, reaudit,
                             impl_->opts.keep_images);
       },
       [](const StatusOr<PutReport>& p) { return p.ok(); }, PutReport{});

@@ -206,6 +206,13 @@ target_compile_definitions(fault_campaign_e2e_test PRIVATE
                            GEN_BIN="$<TARGET_FILE:visa_gen_dataset>")
 add_dependencies(fault_campaign_e2e_test visa visa_vlm_sim_bin visa_gen_dataset)
 
+# Re-audits from the next-best view: `visa audit` and `visa serve` (SIGKILLed mid-run) with the
+# re-audit policy against the simulator.
+visa_test(NAME reaudit_e2e_test SOURCES reaudit_e2e_test.cc
+          LIBS visa_service_harness LABELS e2e server TIMEOUT 400)
+target_compile_definitions(reaudit_e2e_test PRIVATE VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
+add_dependencies(reaudit_e2e_test visa visa_vlm_sim_bin)
+
 add_executable(visa_service_load service_load.cc)
 target_link_libraries(visa_service_load PRIVATE visa_service_harness visa::cli)
 target_compile_definitions(visa_service_load PRIVATE

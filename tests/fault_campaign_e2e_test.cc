@@ -6,6 +6,8 @@
 //     failed with its reason;
 //   - the simulator's request log shows no crop sent after its audit was committed;
 //   - every shard passes PRAGMA integrity_check (after each kill, and at the end);
+//   - with the re-audit policy on (R = kReauditBelow), the next views of instances whose audits
+//     are unusable were audited, one at a time, and no held view was ever sent;
 //   - the scan bombs among the submitted crops (tests/tooling/hostile_images.h) are refused by
 //     every submission, reach neither the bank nor the simulator, and change nothing else.
 // Each kill comes once a life has finished a random 1..8 more crops (and a random 0..40 ms
@@ -33,7 +35,9 @@
 #include <thread>
 
 #include "core/record_json.h"
+#include "core/view_key.h"
 #include "extract/crop_extractor.h"
+#include "sim/painted_crop.h"
 #include "sim/vlm_sim_faults.h"
 #include "storage/bank.h"
 #include "storage/test_bank.h"
@@ -54,6 +58,9 @@ constexpr const char* kFaultRate = "0.07";
 constexpr int64_t kOversizedBytes = int64_t{64} << 20;
 constexpr int kStallMs = 1500;  // beyond the server's 1 s request timeout
 constexpr int kFullDiskLife = 2;
+// Instances given two more views (painted crops), audited when the earlier ones are unusable.
+constexpr int kInstancesWithViews = 40;
+constexpr double kReauditBelow = 0.5;
 
 // A tmpfs mounted at `dir` for the life of the object (mounted() false where not permitted).
 class Tmpfs {
@@ -128,6 +135,37 @@ std::vector<std::string> AddBombs(const std::string& dir, const CropRecord& like
   return keys;
 }
 
+// Views 1 and 2 of the first kInstancesWithViews instances, appended to the manifest (each its
+// own painted image); returns them.
+std::vector<CropRecord> AddViews(const std::string& dir, const std::vector<CropRecord>& crops) {
+  std::vector<CropRecord> views;
+  std::ofstream m(dir + "/crops/manifest.jsonl", std::ios::app);
+  for (int i = 0; i < kInstancesWithViews && i < static_cast<int>(crops.size()); ++i) {
+    for (int k = 1; k <= 2; ++k) {
+      CropRecord c = crops[i];
+      const std::string jpeg = sim::PaintCropJpeg(
+          {.cls = c.annotation_class.value_or(ObjectClass::kCar), .width = 64 + 32 * k,
+           .height = 64 + 32 * k, .seed = static_cast<uint64_t>(9000 + 3 * i + k)});
+      c.instance_key = crops[i].audit_key;
+      c.view_rank = k;
+      c.audit_key = ViewKey(c.instance_key, k);
+      c.image_path = "views/" + std::to_string(i) + "_" + std::to_string(k) + ".jpg";
+      c.image_hash = Hex64(Fnv1a64(jpeg));
+      c.crop_width = c.crop_height = 64 + 32 * k;
+      std::filesystem::create_directories(dir + "/crops/views");
+      std::ofstream(dir + "/crops/" + c.image_path, std::ios::binary) << jpeg;
+      m << CropRecordToJsonLine(c) << "\n";
+      views.push_back(c);
+    }
+  }
+  return views;
+}
+
+bool UsableForPolicy(const AuditRecord& r) {
+  return (r.status == AuditStatus::kValid || r.status == AuditStatus::kRepaired) &&
+         r.audit.reliability && *r.audit.reliability >= kReauditBelow;
+}
+
 // A `visa submit` run that got through its manifest: exit 0, or 1 for the bombs' rejections
 // alone (a broken stream says "rerun the same command" and is rerun next life).
 bool SubmitFinished(int rc, const std::string& log) {
@@ -157,6 +195,7 @@ std::vector<std::string> ServeArgs(const SimProcess& sim) {
           "--vlm-connect-timeout-s", "1",
           "--bank-shards",           "4",
           "--workers-drain-s",       "5",
+          "--reaudit-below",         std::to_string(kReauditBelow),
           "--server-log-level",      "info"};
 }
 
@@ -186,8 +225,11 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
   ASSERT_GE(crops.size(), 150u) << "the generated dataset is too small for a campaign";
   const auto n = static_cast<int64_t>(crops.size());
   const std::vector<std::string> bombs = AddBombs(dir, crops[0]);
+  const std::vector<CropRecord> views = AddViews(dir, crops);
+  const auto n_all = static_cast<int64_t>(crops.size() + views.size());  // views included
   std::map<std::string, std::set<std::string>> keys_of_hash;
   for (const CropRecord& c : crops) keys_of_hash[c.image_hash].insert(c.audit_key);
+  for (const CropRecord& c : views) keys_of_hash[c.image_hash].insert(c.audit_key);
 
   SimProcess sim = SimProcess::Start(VISA_SIM_BIN, SimArgs(), seed);
   ASSERT_TRUE(sim.ok()) << sim.error();
@@ -236,11 +278,11 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
         StatusOr<v1::Progress> got = reader->GetProgress();
         if (got.ok()) {
           p = *got;
-          if (p.total() == n && p.pending() == 0 && p.leased() == 0) break;
+          if (p.total() + p.held() == n_all && p.pending() == 0 && p.leased() == 0) break;
         }
         std::this_thread::sleep_for(std::chrono::milliseconds(50));
       }
-      ASSERT_EQ(p.total(), n);
+      ASSERT_EQ(p.total() + p.held(), n_all);
       ASSERT_EQ(p.pending() + p.leased(), 0) << "not finished in time: " << p.ShortDebugString();
       s.child().Kill(SIGTERM);
       EXPECT_EQ(s.child().Wait(), 0) << s.log();
@@ -273,7 +315,10 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
         StatusOr<v1::Progress> got = reader->GetProgress();
         if (got.ok() && got->done() + got->failed() >= target) break;
         // Nothing left to kill in the middle of (a slow build finished early): no waiting.
-        if (got.ok() && got->total() == n && got->pending() + got->leased() == 0) break;
+        if (got.ok() && got->total() + got->held() == n_all &&
+            got->pending() + got->leased() == 0) {
+          break;
+        }
         std::this_thread::sleep_for(std::chrono::milliseconds(5));
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(rng() % 41));
@@ -319,12 +364,14 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
   ASSERT_TRUE(counts.ok());
   EXPECT_EQ(counts->pending, 0);
   EXPECT_EQ(counts->leased, 0);
-  EXPECT_EQ(counts->done + counts->failed, n);
+  EXPECT_EQ(counts->done + counts->failed + counts->held, n_all);
 
-  // Every crop: exactly one record, with its commit time.
+  // Every crop (every view's, all_views): exactly one record, with its commit time.
   std::map<std::string, AuditRecord> records;
   int duplicates = 0;
-  ASSERT_TRUE(bank->ForEachAudit({},
+  storage::ListFilter every_view;
+  every_view.all_views = true;
+  ASSERT_TRUE(bank->ForEachAudit(every_view,
                                  [&](const AuditRecord& r) {
                                    duplicates += records.count(r.key()) > 0;
                                    records[r.key()] = r;
@@ -361,7 +408,31 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
       EXPECT_EQ(bank->GetItem(c.audit_key)->state, storage::CropState::kDone);
     }
   }
-  EXPECT_EQ(records.size(), crops.size()) << "records for keys that were never submitted";
+  // Views: audited one at a time while the instance's audits were unusable; the rest held.
+  int audited_views = 0, reaudited = 0;
+  for (const CropRecord& v : views) {
+    SCOPED_TRACE(v.audit_key);
+    bool earlier_usable = false;
+    for (int k = 0; k < v.view_rank; ++k) {
+      auto e = records.find(ViewKey(v.instance_key, k));
+      ASSERT_NE(e, records.end()) << "view " << k << " has no record, view " << v.view_rank
+                                  << " was due only after it";
+      earlier_usable = earlier_usable || UsableForPolicy(e->second);
+    }
+    auto it = records.find(v.audit_key);
+    if (it == records.end()) {
+      EXPECT_TRUE(earlier_usable) << "held although every earlier view is unusable (lost)";
+      EXPECT_EQ(bank->GetItem(v.audit_key)->state, storage::CropState::kHeld);
+    } else {
+      EXPECT_FALSE(earlier_usable) << "audited although an earlier view was usable";
+      EXPECT_EQ(it->second.crop, v);
+      ++audited_views;
+      reaudited += v.view_rank == 1;
+    }
+  }
+  EXPECT_GT(reaudited, 0) << "no instance was re-audited";
+  EXPECT_EQ(records.size(), crops.size() + audited_views)
+      << "records for keys that were never submitted";
   for (const std::string& key : bombs) {
     EXPECT_EQ(records.count(key), 0u) << key;
     EXPECT_EQ(bank->GetItem(key).status().code(), StatusCode::kNotFound) << key;
@@ -396,6 +467,10 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
       ++unknown_images;
       continue;
     }
+    if (c->second == INT64_MAX && ++resent <= 10) {
+      ADD_FAILURE() << "image " << hash << " of " << *keys_of_hash[hash].begin()
+                    << " sent although it has no audit (a held view)";
+    }
     const int64_t t = e.value("t_ms", int64_t{0});
     if (t > c->second && ++resent <= 10) {
       ADD_FAILURE() << "image " << hash << " of crop " << *keys_of_hash[hash].begin() << " sent at "
@@ -416,7 +491,8 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
                                            "leased";
   EXPECT_GE(progressed_lives, 3) << "generation hardly progressed between kills";
 
-  std::cout << "fault campaign: " << n << " crops, " << log.size() << " requests, " << kKills
+  std::cout << "fault campaign: " << n << " crops + " << views.size() << " views ("
+            << audited_views << " audited), " << log.size() << " requests, " << kKills
             << " SIGKILLs (" << kills_with_leases << " with crops leased, " << kills_mid_work
             << " mid-work); dataset " << dataset_s << " s, lives with kills " << kills_s
             << " s, to the end " << secs << " s; audits:";

@@ -1,4 +1,5 @@
 #include "trainer/audit_fetcher.h"
+#include "core/view_key.h"
 
 #include <algorithm>
 
@@ -56,7 +57,8 @@ Status AuditFetcher::Load(const std::vector<std::string>& keys) {
     if (!s.ok()) return s;
     std::unordered_map<std::string, Value> got;
     for (AuditRecord& r : found) {
-      std::string k = r.key();
+      // By instance: an instance's chosen audit may be one of its views ("X#v2").
+      std::string k(InstanceKeyOfKey(r.key()));
       got[k] = std::make_shared<const AuditRecord>(std::move(r));
     }
     for (const std::string& k : batch) {

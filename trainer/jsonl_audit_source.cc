@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "core/record_json.h"
+#include "core/view_key.h"
 #include "trainer/audit_path.h"
 #include "trainer/audit_source.h"
 
@@ -31,7 +32,8 @@ StatusOr<std::unique_ptr<JsonlAuditSource>> JsonlAuditSource::Open(const std::st
         status = r.status().WithContext(path + ":" + std::to_string(line_no));
         return false;
       }
-      src->index_[r->key()] = Span{offset, static_cast<int64_t>(n)};
+      // By instance: an export holds each instance's chosen audit, maybe a view ("X#v2").
+      src->index_[std::string(InstanceKeyOfKey(r->key()))] = Span{offset, static_cast<int64_t>(n)};
     }
     line.clear();
     offset = end;

@@ -1,4 +1,5 @@
 #include "trainer/loss_json.h"
+#include "core/view_key.h"
 
 #include <cmath>
 #include <map>
@@ -147,7 +148,7 @@ StatusOr<json> ComputeLossJson(const json& in) {
       StatusOr<AuditRecord> r = AuditRecordFromJson(in["audits"][a]);
       if (!r.ok()) return r.status().WithContext("audits[" + std::to_string(a) + "]");
       all_audits.push_back(*r);
-      bank[r->key()] = std::move(r).value();
+      bank[std::string(InstanceKeyOfKey(r->key()))] = std::move(r).value();
     }
   }
   AuditLookup lookup = [&bank](const std::string& k) -> const AuditRecord* {
