@@ -141,3 +141,37 @@ TEST(BankStatsTest, TheBankComputesTheSameFiguresAndScenesAndQueue) {
 
 }  // namespace
 }  // namespace visa::storage
+
+namespace visa::storage {
+namespace {
+
+TEST(BankStatsTest, ReauditFiguresCountBeforeAndAfterPerInstance) {
+  using C = ObjectClass;
+  using V = Visibility;
+  ReauditStats s;
+  // Re-audited: view 0 wrong and below tau_r, the chosen view right and usable.
+  const AuditRecord v0 = Make("x", "s", C::kBus, C::kTruck, {}, V::kPoor, 0.5, 0.1);
+  const AuditRecord v1 = Make("x#v1", "s", C::kBus, C::kBus, {}, V::kClear, 0.9, 0.8);
+  AccumulateReaudit(v1, &v0, /*reaudited=*/true, /*chosen_rank=*/1, &s);
+  // Never re-audited: counts the same before and after.
+  const AuditRecord y = Make("y", "s", C::kCar, C::kCar, {}, V::kClear, 0.9, 0.9);
+  AccumulateReaudit(y, &y, false, 0, &s);
+  EXPECT_EQ(s.became_usable, 1);
+  EXPECT_EQ(s.usable_before, 1);
+  EXPECT_EQ(s.usable_after, 2);
+  EXPECT_EQ(s.chosen_not_view0, 1);
+  EXPECT_EQ(s.before.audits, 2);
+  EXPECT_EQ(s.before.top1_agree, 1);
+  EXPECT_EQ(s.after.top1_agree, 2);
+  EXPECT_EQ(s.usable_before_cell.audits, 1);
+  BankStats b;
+  b.reaudits = s;
+  b.reaudits.reaudited = 1;
+  b.reaudits.extra_audits = 1;
+  const std::string text = FormatStats(b);
+  EXPECT_NE(text.find("instances re-audited        1"), std::string::npos) << text;
+  EXPECT_NE(text.find("closed-set agreement        50.0% -> 100.0%"), std::string::npos) << text;
+}
+
+}  // namespace
+}  // namespace visa::storage

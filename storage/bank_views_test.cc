@@ -166,7 +166,7 @@ TEST(BankViewsTest, CommitReleasesTheNextViewUntilOnePasses) {
   EXPECT_EQ(st->reaudits.reaudited, 1);
   EXPECT_EQ(st->reaudits.extra_audits, 2);
   EXPECT_EQ(st->reaudits.chosen_not_view0, 1);
-  EXPECT_EQ(st->reaudits.held, 1);
+  EXPECT_EQ(st->reaudits.held, 2);  // x#v3 and y#v1
 }
 
 TEST(BankViewsTest, ReconcileOnPolicyChangeMatchesAnUninterruptedRun) {

@@ -315,10 +315,11 @@ TEST(ReauditTest, SigkillsWhileReauditingLoseNothingAndResendNoCommittedView) {
     }
     // Kill once a few more crops are done and re-audits are in the queue.
     const auto give_up = Clock::now() + std::chrono::seconds(30 * TestTimeScale());
-    int64_t target = 8 + 20 * life;
+    const int64_t target = 6 + 12 * life;
     while (Clock::now() < give_up) {
       auto got = reader->GetProgress();
       if (got.ok() && got->done() + got->failed() >= target) break;
+      if (got.ok() && got->total() > 0 && got->pending() + got->leased() == 0) break;
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
     s.child().Kill(SIGKILL);

@@ -70,6 +70,23 @@ TEST(JsonlAuditSourceTest, IndexesAnExportAndReadsOnDemand) {
   EXPECT_EQ(found[1], recs[1]);
 }
 
+// An instance's chosen audit may be one of its views: its key is "X#v2", asked for as "X".
+TEST(AuditFetcherTest, AChosenViewIsFoundByItsInstanceKey) {
+  AuditRecord view = Rec("inst#v2", ObjectClass::kBus);
+  view.crop.instance_token = "inst";
+  view.crop.instance_key = "inst";
+  view.crop.view_rank = 2;
+  auto src = JsonlAuditSource::Open(WriteExport({view, Rec("other", ObjectClass::kCar)}));
+  ASSERT_TRUE(src.ok()) << src.status().ToString();
+  AuditFetcher f(std::move(src).value());
+  auto got = f.Fetch({"inst", "other", "absent"});
+  ASSERT_TRUE(got.ok()) << got.status().ToString();
+  ASSERT_NE(got->Find("inst"), nullptr);
+  EXPECT_EQ(got->Find("inst")->key(), "inst#v2");
+  EXPECT_NE(got->Find("other"), nullptr);
+  EXPECT_EQ(got->Find("absent"), nullptr);
+}
+
 TEST(JsonlAuditSourceTest, BadLinesAndMissingFilesAreNamed) {
   std::string path = TempDir("bad") + "/audits.jsonl";
   std::ofstream(path) << AuditRecordToJsonLine(Rec("a", ObjectClass::kCar)) << "\n{nope\n";
