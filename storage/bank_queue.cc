@@ -271,6 +271,8 @@ Status Bank::ReleaseLease(std::string_view key, std::string_view error, bool ref
 Status Bank::MarkFailed(std::string_view key, std::string_view error) {
   AuditRecord failure;
   failure.crop.audit_key = std::string(key);
+  failure.crop.view_rank = ViewRankOfKey(key);  // a view's key names its rank and instance
+  if (failure.crop.view_rank >= 1) failure.crop.instance_key = std::string(InstanceKeyOfKey(key));
   failure.status = AuditStatus::kFailed;
   failure.error = std::string(error);
   return MarkFailed(failure);

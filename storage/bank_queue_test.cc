@@ -113,15 +113,19 @@ TEST(BankQueueTest, AViewIsStoredInItsInstancesShardWithItsFields) {
   EXPECT_NE((*r)[2].status.message().find("instance_key"), std::string::npos)
       << (*r)[2].status.message();
   EXPECT_EQ(ShardOfAuditKey(view.crop.audit_key, 7), ShardOf(crops[0].crop.audit_key, 7));
+  // The view is held (the re-audit policy is off): only view 0 leases.
   auto leased = bank->LeasePending(10, std::chrono::seconds(60));
   ASSERT_TRUE(leased.ok());
-  ASSERT_EQ(leased->size(), 2u);
-  for (const LeasedCrop& c : *leased) {
-    if (c.crop.view_rank == 2) {
-      EXPECT_EQ(c.crop, view.crop);
-      EXPECT_EQ(c.jpeg, view.jpeg);
-    }
-  }
+  ASSERT_EQ(leased->size(), 1u);
+  EXPECT_EQ((*leased)[0].crop.view_rank, 0);
+  EXPECT_EQ(bank->GetItem(view.crop.audit_key)->state, CropState::kHeld);
+  // With the policy on, view 0's failure releases it, and it leases with its fields.
+  ASSERT_TRUE(bank->SetReauditPolicy({true, 0.5, 8}).ok());
+  ASSERT_TRUE(bank->MarkFailed(crops[0].crop.audit_key, "HTTP 400").ok());
+  leased = bank->LeasePending(10, std::chrono::seconds(60));
+  ASSERT_EQ(leased->size(), 1u);
+  EXPECT_EQ((*leased)[0].crop, view.crop);
+  EXPECT_EQ((*leased)[0].jpeg, view.jpeg);
 }
 
 TEST(BankQueueTest, APngCropIsStoredAndLeasedBackByteForByte) {
