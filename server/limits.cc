@@ -1,6 +1,7 @@
 #include "server/limits.h"
 
 #include "core/image_header.h"
+#include "core/view_key.h"
 #include "server/image_check.h"
 
 namespace visa::server {
@@ -23,11 +24,15 @@ Status ValidateAuditKey(std::string_view key, std::string_view field) {
     return Bad(field, "longer than " + std::to_string(kMaxAuditKeyLength) + " characters (" +
                           std::to_string(key.size()) + ")");
   }
-  for (size_t i = 0; i < key.size(); ++i) {
-    if (!KeyChar(key[i])) {
+  // A further view's key is its instance's key and "#v<k>" (core/view_key.h).
+  const std::string_view base = InstanceKeyOfKey(key);
+  if (base.empty()) return Bad(field, "a view suffix without an instance key");
+  for (size_t i = 0; i < base.size(); ++i) {
+    if (!KeyChar(base[i])) {
       return Bad(field, "character " + std::to_string(i) +
                             " is not one of A-Z a-z 0-9 . _ : / - (keys are instance tokens or "
-                            "<scene_token>/<frame_index>/<box_index>)");
+                            "<scene_token>/<frame_index>/<box_index>, a further view's with "
+                            "#v1 .. #v7)");
     }
   }
   return Status::Ok();

@@ -20,6 +20,11 @@ TEST(LimitsTest, AuditKeys) {
   EXPECT_TRUE(ValidateAuditKey("e93e98b63d3b40209056d129dc53ceee", "k").ok());
   EXPECT_TRUE(ValidateAuditKey("scene-1/12/3", "k").ok());
   EXPECT_TRUE(ValidateAuditKey(std::string(256, 'a'), "k").ok());
+  // A further view: the instance's key and "#v1" .. "#v7"; nothing else with '#'.
+  EXPECT_TRUE(ValidateAuditKey("e93e98b63d3b40209056d129dc53ceee#v2", "k").ok());
+  EXPECT_FALSE(ValidateAuditKey("e93e#v0", "k").ok());
+  EXPECT_FALSE(ValidateAuditKey("e93e#v8", "k").ok());
+  EXPECT_FALSE(ValidateAuditKey("#v1", "k").ok());
   for (std::string bad :
        {std::string(), std::string(257, 'a'), std::string("a b"), std::string("a\nb"),
         std::string("ключ"), std::string("a\0b", 3), std::string("a;DROP")}) {

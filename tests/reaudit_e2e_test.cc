@@ -44,14 +44,17 @@ sim::CropSpec SpecOf(int i, int rank) {
   sim::CropSpec s;
   s.cls = ObjectClassAt(i % kNumObjectClasses);
   s.seed = static_cast<uint64_t>(1000 * rank + i);
-  const int kind = (i + rank) % 4;
+  const int kind = i % 4;
   const bool hopeless = i % 6 == 5;
-  if (rank == 0 || hopeless) {
-    if (kind == 0) s.width = s.height = 20;                           // small
-    if (kind == 1) s.shade = 0.12;                                    // dark
-    if (kind == 2) s.occlusion = 0.8;                                 // occluded
-    if (kind == 3) s.cut = 0.7;                                       // cut off
-    if (i % 6 == 0 && rank == 0) s = {.cls = s.cls, .seed = s.seed};  // an easy view 0
+  if (hopeless) {  // small and dark in every view: below tau_r (0.2) whatever is tried
+    s.width = s.height = 20;
+    s.shade = 0.12;
+  } else if (rank == 0) {
+    if (kind == 0) s.width = s.height = 20, s.shade = 0.12;  // small and dark
+    if (kind == 1) s.shade = 0.12, s.occlusion = 0.6;        // dark and occluded
+    if (kind == 2) s.width = s.height = 20;                  // small
+    if (kind == 3) s.cut = 0.7;                              // cut off (still usable)
+    if (i % 6 == 0) s = {.cls = s.cls, .seed = s.seed};      // an easy view 0
   } else {
     s.width = s.height = 96 + 16 * rank;
     s.shade = 0.85;
@@ -119,7 +122,9 @@ std::map<std::string, InstanceOutcome> CheckPolicyHeld(storage::Bank& bank, int 
       o.ranks.push_back(v.crop.view_rank);
       EXPECT_EQ(v.crop.view_rank, static_cast<int>(k)) << "views audited out of rank order";
       // A view after this one was audited only because this one was not usable.
-      if (k + 1 < views->size()) EXPECT_FALSE(Usable(v)) << v.key() << " was usable";
+      if (k + 1 < views->size()) {
+        EXPECT_FALSE(Usable(v)) << v.key() << " was usable";
+      }
     }
     const AuditRecord& last = views->back();
     EXPECT_TRUE(Usable(last) || static_cast<int>(views->size()) == max_views)
@@ -138,7 +143,9 @@ std::map<std::string, InstanceOutcome> CheckPolicyHeld(storage::Bank& bank, int 
     o.chosen = (*views)[want].key();
     auto got = bank.GetAudit(key);
     EXPECT_TRUE(got.ok());
-    if (got.ok()) EXPECT_EQ(got->key(), o.chosen);
+    if (got.ok()) {
+      EXPECT_EQ(got->key(), o.chosen);
+    }
     out[key] = o;
   }
   return out;
