@@ -223,10 +223,10 @@ add_dependencies(visa_service_load visa visa_vlm_sim_bin)
 add_test(NAME service_load_e2e_test COMMAND visa_service_load --duration-s 5)
 set_tests_properties(service_load_e2e_test PROPERTIES LABELS e2e TIMEOUT 120)
 
-# `visa extract --priority rare-first` into `visa audit` (interrupted) and `visa submit`.
-visa_test(NAME priority_e2e_test SOURCES priority_e2e_test.cc
+# `visa extract` (--priority rare-first, --views K) into `visa audit` and `visa submit`.
+visa_test(NAME extract_audit_e2e_test SOURCES extract_audit_e2e_test.cc
           LIBS visa_service_harness visa::extract LABELS e2e server TIMEOUT 300)
-target_compile_definitions(priority_e2e_test PRIVATE
+target_compile_definitions(extract_audit_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>"
                            GEN_BIN="$<TARGET_FILE:visa_gen_dataset>")
-add_dependencies(priority_e2e_test visa visa_vlm_sim_bin visa_gen_dataset)
+add_dependencies(extract_audit_e2e_test visa visa_vlm_sim_bin visa_gen_dataset)

@@ -1,6 +1,10 @@
-// `visa extract --priority rare-first` through the real binaries: the priority reaches the bank
-// through `visa audit` (the manifest enqueuer) and through `visa submit` (SubmitCrops), and an
-// audit run interrupted part way has audited the paper's rare classes first.
+// `visa extract` into the audit through the real binaries:
+//   - --priority rare-first: the priority reaches the bank through `visa audit` (the manifest
+//     enqueuer) and through `visa submit` (SubmitCrops), and an audit run interrupted part way
+//     has audited the paper's rare classes first;
+//   - --views K: `visa audit` with the re-audit policy audits the extracted views of a track in
+//     rank order, only while the earlier ones are not usable, and the instance's audit is one
+//     of its own views, its crop the extracted record.
 #include <gtest/gtest.h>
 #include <signal.h>
 
@@ -12,7 +16,9 @@
 
 #include "core/record_json.h"
 #include "core/taxonomy.h"
+#include "core/view_key.h"
 #include "extract/manifest.h"
+#include "storage/bank.h"
 #include "tests/service_harness.h"
 #include "tests/tooling/sim_process.h"
 #include "tests/tooling/subprocess.h"
@@ -26,15 +32,21 @@ using visa::testing::ReadFile;
 using visa::testing::RunProcess;
 using visa::testing::SimProcess;
 
-// A synthetic dataset extracted with rare-first: <dir>/crops/manifest.jsonl.
-std::string ExtractRareFirst(const std::string& dir) {
+// A synthetic dataset extracted with `flags`: <dir>/crops/manifest.jsonl.
+std::string Extract(const std::string& dir, const std::vector<std::string>& flags) {
   auto g = RunProcess({GEN_BIN, "--out", dir + "/nus", "--scenes", "2", "--samples-per-scene", "3",
                        "--seed", "4", "--no-occupancy"});
   EXPECT_EQ(g.exit_code, 0) << g.err;
-  auto e = RunProcess({VISA_BIN, "extract", "--dataroot", dir + "/nus", "--split", "train", "--out",
-                       dir + "/crops", "--priority", "rare-first"});
+  std::vector<std::string> argv = {VISA_BIN,  "extract", "--dataroot", dir + "/nus",
+                                   "--split", "train",   "--out",      dir + "/crops"};
+  argv.insert(argv.end(), flags.begin(), flags.end());
+  auto e = RunProcess(argv);
   EXPECT_EQ(e.exit_code, 0) << e.err;
   return dir + "/crops/manifest.jsonl";
+}
+
+std::string ExtractRareFirst(const std::string& dir) {
+  return Extract(dir, {"--priority", "rare-first"});
 }
 
 // audit_key -> the exported record, from `visa export`.
@@ -52,7 +64,7 @@ std::map<std::string, visa::AuditRecord> Export(const std::string& bank) {
   return audits;
 }
 
-TEST(PriorityE2e, AnInterruptedAuditHasAuditedTheRareClassesFirst) {
+TEST(ExtractAuditE2e, AnInterruptedAuditHasAuditedTheRareClassesFirst) {
   const std::string dir = MakeTempDir("prio");
   const std::string manifest = ExtractRareFirst(dir);
   auto crops = visa::extract::ReadManifest(manifest);
@@ -111,7 +123,7 @@ TEST(PriorityE2e, AnInterruptedAuditHasAuditedTheRareClassesFirst) {
   fs::remove_all(dir);
 }
 
-TEST(PriorityE2e, SubmitCarriesThePriorityIntoTheBank) {
+TEST(ExtractAuditE2e, SubmitCarriesThePriorityIntoTheBank) {
   const std::string dir = MakeTempDir("prio-submit");
   const std::string manifest = ExtractRareFirst(dir);
   auto crops = visa::extract::ReadManifest(manifest);
@@ -140,6 +152,65 @@ TEST(PriorityE2e, SubmitCarriesThePriorityIntoTheBank) {
   EXPECT_GT(rare, 0u);
   s.child().Kill(SIGTERM);
   EXPECT_EQ(s.child().Wait(), 0);
+  fs::remove_all(dir);
+}
+
+TEST(ExtractAuditE2e, ExtractedViewsAreReauditedInRankOrder) {
+  const std::string dir = MakeTempDir("views-audit");
+  const std::string manifest = Extract(dir, {"--views", "3"});
+  auto crops = visa::extract::ReadManifest(manifest);
+  ASSERT_TRUE(crops.ok()) << crops.status().ToString();
+  std::map<std::string, visa::CropRecord> crop_of;  // audit key -> extracted record
+  std::map<std::string, int> views_of;              // instance key -> views extracted
+  for (const visa::CropRecord& c : *crops) {
+    crop_of[c.audit_key] = c;
+    ++views_of[visa::InstanceKeyOf(c)];
+  }
+  ASSERT_LT(views_of.size(), crops->size()) << "no track has a second view";
+  auto sim = SimProcess::Start(VISA_SIM_BIN, {}, 3);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  const std::string bank_dir = dir + "/bank";
+  const std::vector<std::string> audit = {
+      VISA_BIN,          "audit",  "--manifest",          manifest, "--vlm",      sim.base_url(),
+      "--bank",          bank_dir, "--bank-shards",       "2",      "--inflight", "4",
+      "--reaudit-below", "0.4",    "--reaudit-max-views", "3"};
+  auto r = RunProcess(audit);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  visa::storage::BankOptions ro;
+  ro.read_only = true;
+  auto bank = visa::storage::Bank::Open(bank_dir, ro);
+  ASSERT_TRUE(bank.ok()) << bank.status().ToString();
+  size_t audited = 0, reaudited = 0;
+  for (const auto& [key, n] : views_of) {
+    SCOPED_TRACE(key);
+    size_t chosen = 99;
+    auto views = (*bank)->AuditsOfInstance(key, &chosen);
+    ASSERT_TRUE(views.ok()) << views.status().ToString();
+    ASSERT_LE(views->size(), static_cast<size_t>(n));
+    for (size_t k = 0; k < views->size(); ++k) {
+      const visa::AuditRecord& v = (*views)[k];
+      EXPECT_EQ(v.crop.view_rank, static_cast<int>(k)) << "views audited out of rank order";
+      EXPECT_EQ(v.crop, crop_of.at(v.key())) << "the bank's crop is not the extracted one";
+      if (k + 1 < views->size()) {  // a later view only when this one was not usable
+        const bool usable =
+            (v.status == visa::AuditStatus::kValid || v.status == visa::AuditStatus::kRepaired) &&
+            v.audit.reliability.value_or(0) >= 0.4;
+        EXPECT_FALSE(usable) << v.key();
+      }
+    }
+    ASSERT_LT(chosen, views->size());
+    auto got = (*bank)->GetAudit(key);
+    ASSERT_TRUE(got.ok()) << got.status().ToString();
+    EXPECT_EQ(got->key(), (*views)[chosen].key());
+    audited += views->size();
+    reaudited += views->size() > 1;
+  }
+  EXPECT_GT(reaudited, 0u) << "no extracted crop of the synthetic scenes was unreliable";
+  // One VLM call per audited view, none for a view left held; a rerun sends nothing.
+  EXPECT_EQ(sim.Log().size(), audited);
+  auto again = RunProcess(audit);
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_EQ(sim.Log().size(), audited);
   fs::remove_all(dir);
 }
 
