@@ -74,6 +74,12 @@ ALTER TABLE items ADD COLUMN priority INTEGER NOT NULL DEFAULT 0;
 CREATE INDEX items_lease ON items(state, priority DESC, id);
 DROP INDEX items_by_state;         -- items_lease's first column serves it
 CREATE INDEX items_by_instance ON items(instance_key) WHERE instance_key IS NOT NULL;
+-- state 4 = held: a view k >= 1 not (yet) released by the re-audit policy (storage/reaudit.h).
+-- chosen_of: the instance's key on the row holding the instance's chosen audit, NULL elsewhere
+-- (reads by instance key read that row). A v2 bank has one view per instance: each audit is it.
+ALTER TABLE items ADD COLUMN chosen_of TEXT;
+UPDATE items SET chosen_of = audit_key WHERE status IS NOT NULL;
+CREATE UNIQUE INDEX items_chosen ON items(chosen_of) WHERE chosen_of IS NOT NULL;
 )sql",
 };
 

@@ -212,6 +212,13 @@ target_compile_definitions(fault_campaign_e2e_test PRIVATE
                            GEN_BIN="$<TARGET_FILE:visa_gen_dataset>")
 add_dependencies(fault_campaign_e2e_test visa visa_vlm_sim_bin visa_gen_dataset)
 
+# Re-audits from the next-best view: `visa audit` and `visa serve` (SIGKILLed mid-run) with the
+# re-audit policy against the simulator.
+visa_test(NAME reaudit_e2e_test SOURCES reaudit_e2e_test.cc
+          LIBS visa_service_harness LABELS e2e server TIMEOUT 400)
+target_compile_definitions(reaudit_e2e_test PRIVATE VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
+add_dependencies(reaudit_e2e_test visa visa_vlm_sim_bin)
+
 add_executable(visa_service_load service_load.cc)
 target_link_libraries(visa_service_load PRIVATE visa_service_harness visa::cli)
 target_compile_definitions(visa_service_load PRIVATE
@@ -221,3 +228,11 @@ add_dependencies(visa_service_load visa visa_vlm_sim_bin)
 # 60 s by default on demand (the issue's figure); 5 s in ctest, where it asserts no errors.
 add_test(NAME service_load_e2e_test COMMAND visa_service_load --duration-s 5)
 set_tests_properties(service_load_e2e_test PROPERTIES LABELS e2e TIMEOUT 120)
+
+# `visa extract` (--priority rare-first, --views K) into `visa audit` and `visa submit`.
+visa_test(NAME extract_audit_e2e_test SOURCES extract_audit_e2e_test.cc
+          LIBS visa_service_harness visa::extract LABELS e2e server TIMEOUT 300)
+target_compile_definitions(extract_audit_e2e_test PRIVATE
+                           VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>"
+                           GEN_BIN="$<TARGET_FILE:visa_gen_dataset>")
+add_dependencies(extract_audit_e2e_test visa visa_vlm_sim_bin visa_gen_dataset)
