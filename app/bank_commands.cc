@@ -102,8 +102,13 @@ int RunExport(const cli::Args& args) {
   flags.String("sample", &sample, "only this sample token");
   flags.String("status", &status, "only this status: valid, repaired, invalid or failed");
   flags.String("class", &cls, "only audits whose audited class is this one");
+  bool all_views = false;
+  flags.Bool("all-views", &all_views,
+             "every view's audit (audit-key order), not one per instance (its chosen audit, "
+             "what trainers read)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   storage::ExportOptions o;
+  o.filter.all_views = all_views;
   o.filter.scene_token = scene;
   o.filter.sample_token = sample;
   if (std::string e = ParseFilter(status, cls, &o.filter); !e.empty()) return Usage("export", e);

@@ -38,6 +38,18 @@ BankStats Figures() {
     s.by_reliability[i] = Cell(8, 8 - i, 8, 0.9, 0.2 * i);
   s.by_status = {30, 5, 4, 2};
   s.runs = 3;
+  ReauditStats& r = s.reaudits;
+  r.held = 11;
+  r.reaudited = 5;
+  r.extra_audits = 8;
+  r.chosen_not_view0 = 4;
+  r.became_usable = 3;
+  r.usable_before = 20;
+  r.usable_after = 23;
+  r.before = Cell(40, 28, 30, 0.7, 0.5);
+  r.after = Cell(40, 31, 33, 0.8, 0.6);
+  r.usable_before_cell = Cell(20, 18, 19, 0.9, 0.7);
+  r.usable_after_cell = Cell(23, 21, 22, 0.9, 0.7);
   return s;
 }
 
@@ -105,6 +117,19 @@ TEST(StatsConvertTest, AMessageReadsBackAsTheSameFigures) {
     ExpectSameFigures(back.by_reliability[i], s.by_reliability[i]);
   }
   EXPECT_DOUBLE_EQ(back.visibility_share(Visibility::kPartial), 15.0 / 40);
+  const ReauditStats& r = back.reaudits;
+  EXPECT_EQ(p.held(), 11);
+  EXPECT_EQ(r.held, 11);
+  EXPECT_EQ(r.reaudited, 5);
+  EXPECT_EQ(r.extra_audits, 8);
+  EXPECT_EQ(r.chosen_not_view0, 4);
+  EXPECT_EQ(r.became_usable, 3);
+  EXPECT_EQ(r.usable_before, 20);
+  EXPECT_EQ(r.usable_after, 23);
+  ExpectSameFigures(r.before, s.reaudits.before);
+  ExpectSameFigures(r.after, s.reaudits.after);
+  ExpectSameFigures(r.usable_before_cell, s.reaudits.usable_before_cell);
+  ExpectSameFigures(r.usable_after_cell, s.reaudits.usable_after_cell);
 }
 
 TEST(StatsConvertTest, UnknownEnumValuesAndExtraBinsAreIgnored) {

@@ -35,6 +35,7 @@
 #include <thread>
 
 #include "core/record_json.h"
+#include "core/shard.h"
 #include "core/view_key.h"
 #include "extract/crop_extractor.h"
 #include "sim/painted_crop.h"
@@ -143,9 +144,11 @@ std::vector<CropRecord> AddViews(const std::string& dir, const std::vector<CropR
   for (int i = 0; i < kInstancesWithViews && i < static_cast<int>(crops.size()); ++i) {
     for (int k = 1; k <= 2; ++k) {
       CropRecord c = crops[i];
-      const std::string jpeg = sim::PaintCropJpeg(
-          {.cls = c.annotation_class.value_or(ObjectClass::kCar), .width = 64 + 32 * k,
-           .height = 64 + 32 * k, .seed = static_cast<uint64_t>(9000 + 3 * i + k)});
+      const std::string jpeg =
+          sim::PaintCropJpeg({.cls = c.annotation_class.value_or(ObjectClass::kCar),
+                              .width = 64 + 32 * k,
+                              .height = 64 + 32 * k,
+                              .seed = static_cast<uint64_t>(9000 + 3 * i + k)});
       c.instance_key = crops[i].audit_key;
       c.view_rank = k;
       c.audit_key = ViewKey(c.instance_key, k);
@@ -412,14 +415,17 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
   int audited_views = 0, reaudited = 0;
   for (const CropRecord& v : views) {
     SCOPED_TRACE(v.audit_key);
+    auto it = records.find(v.audit_key);
     bool earlier_usable = false;
     for (int k = 0; k < v.view_rank; ++k) {
       auto e = records.find(ViewKey(v.instance_key, k));
-      ASSERT_NE(e, records.end()) << "view " << k << " has no record, view " << v.view_rank
-                                  << " was due only after it";
+      if (e == records.end()) {  // held: so are the later views
+        EXPECT_EQ(it, records.end())
+            << "view " << k << " has no record, view " << v.view_rank << " was due only after it";
+        continue;
+      }
       earlier_usable = earlier_usable || UsableForPolicy(e->second);
     }
-    auto it = records.find(v.audit_key);
     if (it == records.end()) {
       EXPECT_TRUE(earlier_usable) << "held although every earlier view is unusable (lost)";
       EXPECT_EQ(bank->GetItem(v.audit_key)->state, storage::CropState::kHeld);
@@ -491,9 +497,9 @@ TEST(FaultCampaignTest, EveryFaultAtOnceAndTenSigkillsLoseNothingAndResendNothin
                                            "leased";
   EXPECT_GE(progressed_lives, 3) << "generation hardly progressed between kills";
 
-  std::cout << "fault campaign: " << n << " crops + " << views.size() << " views ("
-            << audited_views << " audited), " << log.size() << " requests, " << kKills
-            << " SIGKILLs (" << kills_with_leases << " with crops leased, " << kills_mid_work
+  std::cout << "fault campaign: " << n << " crops + " << views.size() << " views (" << audited_views
+            << " audited), " << log.size() << " requests, " << kKills << " SIGKILLs ("
+            << kills_with_leases << " with crops leased, " << kills_mid_work
             << " mid-work); dataset " << dataset_s << " s, lives with kills " << kills_s
             << " s, to the end " << secs << " s; audits:";
   for (const auto& [st, k] : by_status) std::cout << " " << st << "=" << k;
