@@ -211,6 +211,7 @@ int RunServe(const cli::Args& args) {
                  {"pending", std::to_string(counts->pending)},
                  {"done", std::to_string(counts->done)},
                  {"failed", std::to_string(counts->failed)},
+                 {"held", std::to_string(counts->held)},
                  {"orphan_leases_released", std::to_string(p.orphan_leases_released())}});
   }
   server::WorkControl* work = p.work();
@@ -234,7 +235,9 @@ int RunServe(const cli::Args& args) {
                 {{"endpoints", std::to_string(cfg.endpoints.size())},
                  {"max_in_flight", std::to_string(cfg.max_in_flight)},
                  {"prompt_version", AuditPrompt::Get().version},
-                 {"paused", cfg.start_paused ? "true" : "false"}});
+                 {"paused", cfg.start_paused ? "true" : "false"},
+                 {"reaudit_below", reaudit.enabled ? std::to_string(reaudit.below_reliability)
+                                                   : std::string("off")}});
   }
   if (!cfg.port_file.empty()) {
     std::string tmp = cfg.port_file + ".tmp";
