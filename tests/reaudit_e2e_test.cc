@@ -244,6 +244,45 @@ TEST(ReauditTest, AuditReauditsUnusableInstancesFromTheNextViewAndRecordsTheChos
   if (!HasFailure()) fs::remove_all(dir);
 }
 
+// Off first (views held, never sent), then the policy on a resume: the bank ends as one run
+// with the policy gives, and the first run's audits are not sent again.
+TEST(ReauditTest, APolicyGivenOnAResumeEndsAsOneRunWithIt) {
+  const std::string dir = MakeTempDir("reaudit_resume");
+  const std::vector<CropRecord> crops = WriteViewsManifest(dir + "/crops");
+  const std::string manifest = dir + "/crops/manifest.jsonl";
+  SimProcess sim = SimProcess::Start(VISA_SIM_BIN, {}, 3);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  RunResult off = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm", sim.base_url(),
+                              "--bank", dir + "/bank", "--bank-shards", "2"});
+  ASSERT_EQ(off.exit_code, 0) << off.err;
+  EXPECT_EQ(sim.Log().size(), static_cast<size_t>(kInstances)) << "a held view was sent";
+  {
+    auto bank = OpenReadOnly(dir + "/bank");
+    ASSERT_NE(bank, nullptr);
+    EXPECT_EQ(bank->CountsByState()->held, static_cast<int64_t>(crops.size()) - kInstances);
+    RunResult st = RunProcess({VISA_BIN, "stats", "--bank", dir + "/bank", "--json"});
+    ASSERT_EQ(st.exit_code, 0) << st.err;
+    EXPECT_EQ(nlohmann::json::parse(st.out)["queue"]["held"],
+              static_cast<int64_t>(crops.size()) - kInstances);
+  }
+  RunResult on = Audit(sim, manifest, dir + "/bank");
+  ASSERT_EQ(on.exit_code, 0) << on.err;
+  std::map<std::string, int> requests;
+  for (const nlohmann::json& e : sim.Log()) ++requests[e.value("image_hash", "")];
+  for (const auto& [hash, n] : requests) EXPECT_EQ(n, 1) << "image " << hash << " sent twice";
+
+  SimProcess sim2 = SimProcess::Start(VISA_SIM_BIN, {}, 3);
+  ASSERT_TRUE(sim2.ok()) << sim2.error();
+  RunResult once = Audit(sim2, manifest, dir + "/bank-once");
+  ASSERT_EQ(once.exit_code, 0) << once.err;
+  auto resumed = OpenReadOnly(dir + "/bank");
+  auto one_run = OpenReadOnly(dir + "/bank-once");
+  ASSERT_NE(resumed, nullptr);
+  ASSERT_NE(one_run, nullptr);
+  EXPECT_EQ(CheckPolicyHeld(*resumed, kViews), CheckPolicyHeld(*one_run, kViews));
+  if (!HasFailure()) fs::remove_all(dir);
+}
+
 std::vector<std::string> ServeArgs(const SimProcess& sim) {
   return {"--vlm-endpoints",     sim.base_url(),
           "--vlm-max-in-flight", "4",
