@@ -28,7 +28,8 @@ CREATE TABLE items(
   scene_token TEXT NOT NULL, sample_token TEXT NOT NULL, annotation_class INTEGER,
   image_hash TEXT NOT NULL, crop BLOB NOT NULL, status INTEGER, cls INTEGER, confidence REAL,
   confusion_mask INTEGER, visibility INTEGER, reliability REAL, completed_ms INTEGER, audit BLOB,
-  instance_key TEXT, view_rank INTEGER NOT NULL DEFAULT 0, priority INTEGER NOT NULL DEFAULT 0);
+  instance_key TEXT, view_rank INTEGER NOT NULL DEFAULT 0, priority INTEGER NOT NULL DEFAULT 0,
+  chosen_of TEXT);
 )sql";
 constexpr const char* kBankIndexes = R"sql(
 CREATE UNIQUE INDEX items_by_key ON items(audit_key);
@@ -36,6 +37,7 @@ CREATE INDEX items_lease ON items(state, priority DESC, id);
 CREATE INDEX items_by_instance ON items(instance_key) WHERE instance_key IS NOT NULL;
 CREATE INDEX items_by_scene ON items(scene_token);
 CREATE INDEX items_by_sample ON items(sample_token);
+CREATE UNIQUE INDEX items_chosen ON items(chosen_of) WHERE chosen_of IS NOT NULL;
 )sql";
 
 double CpuSeconds() {
@@ -46,9 +48,10 @@ double CpuSeconds() {
 
 const std::string& InsertSql() {
   static const std::string k =
-      "INSERT INTO items(audit_key, state, attempts, lease_expiry_ms, error, created_ms, " +
+      "INSERT INTO items(audit_key, chosen_of, state, attempts, lease_expiry_ms, error, "
+      "created_ms, " +
       internal::CropColumns() + ", " + internal::AuditColumns() +
-      ") VALUES(?1, 2, ?2, NULL, ?3, ?4, " + internal::Placeholders(5, internal::kCropParams) +
+      ") VALUES(?1, ?1, 2, ?2, NULL, ?3, ?4, " + internal::Placeholders(5, internal::kCropParams) +
       ", " + internal::Placeholders(5 + internal::kCropParams, internal::kAuditParams) + ")";
   return k;
 }

@@ -77,7 +77,7 @@ TEST(InsertFloorTest, BankIndexesAndARerunStartsAfresh) {
     total += *n;
     StatusOr<int64_t> idx = c->QueryInt("SELECT count(*) FROM sqlite_master WHERE type = 'index'");
     ASSERT_TRUE(idx.ok());
-    EXPECT_EQ(*idx, 5);  // the bank's: lease order, instance, scene, sample, chosen audit
+    EXPECT_EQ(*idx, 6);  // the bank's: key, lease order, instance, scene, sample, chosen audit
   }
   EXPECT_EQ(total, 30);
 }
