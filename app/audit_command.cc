@@ -1,5 +1,6 @@
 #include "app/audit_command.h"
 
+#include <filesystem>
 #include <iostream>
 
 #include "cli/flags.h"
@@ -89,9 +90,10 @@ int RunAudit(const cli::Args& args) {
       "--model Qwen/Qwen3-VL-8B-Instruct --bank banks/3 --bank-shards 1 --shard 3/16");
   std::string manifest, vlm_urls, model = "Qwen/Qwen3-VL-8B-Instruct", bank_dir, shard = "0/1";
   std::string api_key_env, api_key_file;
-  int64_t inflight = 64, bank_shards = 0, max_attempts = 5, lease_s = 300, max_crop_pixels = 0;
+  int64_t max_crops = 0, inflight = 64, bank_shards = 0, max_attempts = 5, lease_s = 300,
+          max_crop_pixels = 0;
   double timeout_s = 120;
-  bool structured = false, full_sync = false;
+  bool structured = false, full_sync = false, retry_failed = false;
   flags.String("manifest", &manifest, "crop manifest (JSONL; image paths relative to it)", true);
   flags.String("vlm", &vlm_urls, "endpoint base URL(s), comma-separated", true);
   flags.String("model", &model, "the served model");
@@ -111,9 +113,19 @@ int RunAudit(const cli::Args& args) {
   flags.Int("max-crop-pixels", &max_crop_pixels,
             "resize a crop with more pixels than this (same aspect ratio) before sending it; the "
             "bank keeps the original (0 = off)");
+  flags.Int("max-crops", &max_crops,
+            "a budget: stop once this run has committed this many audits (0 = all); the rest "
+            "stay queued and a rerun continues");
+  flags.Bool("retry-failed", &retry_failed,
+             "queue the bank's failed crops again before this run (e.g. after restoring a "
+             "missing crop file)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (max_crop_pixels < 0) {
     std::cerr << "visa audit: --max-crop-pixels must be >= 0 (0 = off)\n";
+    return 2;
+  }
+  if (max_crops < 0) {
+    std::cerr << "visa audit: --max-crops must be >= 0 (0 = no budget)\n";
     return 2;
   }
   if (!cli::ResolveManifestFlag("visa audit", &manifest)) return 1;
@@ -145,6 +157,11 @@ int RunAudit(const cli::Args& args) {
   po.bank.create_shards = static_cast<uint32_t>(bank_shards);
   int64_t ours = 0;
   po.fill = [&](storage::Bank* bank) -> Status {
+    if (retry_failed) {
+      StatusOr<int64_t> again = bank->RetryFailed();
+      if (!again.ok()) return again.status();
+      if (*again > 0) std::cerr << "visa audit: " << *again << " failed crops queued again\n";
+    }
     StatusOr<int64_t> n = EnqueueManifest(manifest, index, count, bank);
     if (!n.ok()) return n.status();
     ours = *n;
@@ -167,6 +184,13 @@ int RunAudit(const cli::Args& args) {
   po.worker.prompt = AuditPrompt::Get().text;
   po.worker.prompt_version = AuditPrompt::Get().version;
   po.worker.max_crop_pixels = max_crop_pixels;
+  po.worker.max_commits = max_crops;
+  // The queue holds the crops' records, not their bytes: each file is read again when its crop
+  // is sent, and a file that is gone or changed since it was queued fails that crop.
+  po.worker.read_image =
+      [dir = std::filesystem::path(manifest).parent_path().string()](const CropRecord& crop) {
+        return server::ReadQueuedCropFile(dir, crop, server::Limits().max_image_bytes);
+      };
   po.run.model = model;
   po.run.endpoint = vlm_urls;
   po.run.prompt_version = AuditPrompt::Get().version;
@@ -194,9 +218,15 @@ int RunAudit(const cli::Args& args) {
   const server::WorkerCounts wc = p.counts();
   storage::StateCounts now = *before;
   if (StatusOr<storage::StateCounts> end = p.bank()->CountsByState(); end.ok()) now = *end;
+  const int64_t remaining = now.pending + now.leased;
   std::cout << "audit: shard " << index << "/" << count << ": " << ours << " crops; done "
-            << now.done << ", failed " << now.failed << ", pending " << now.pending + now.leased
+            << now.done << ", failed " << now.failed << ", pending " << remaining
             << " (this run committed " << wc.committed << ")\n";
+  if (!interrupted && max_crops > 0 && wc.committed >= max_crops && remaining > 0) {
+    std::cout << "audit: budget reached: this run committed " << wc.committed
+              << " crops (--max-crops " << max_crops << "); " << remaining
+              << " remain: rerun the same command to continue\n";
+  }
   if (interrupted) {
     std::cerr << "visa audit: interrupted; rerun the same command to resume\n";
     return cli::kExitInterrupted;

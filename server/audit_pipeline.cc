@@ -106,6 +106,15 @@ bool AuditPipeline::Wait(const std::function<bool()>& stop, bool until_idle,
   while (true) {
     std::this_thread::sleep_for(kTick);
     const bool stopping = stop();
+    if (until_idle && worker_ && worker_->budget_spent()) {
+      if (progress) {
+        if (StatusOr<storage::StateCounts> c = bank_->CountsByState(); c.ok()) {
+          progress->SetTotal(c->total());
+          progress->Set(c->done + c->failed);
+        }
+      }
+      return false;
+    }
     if (until_idle || progress) {
       const WorkerCounts wc = counts();
       const auto now = std::chrono::steady_clock::now();

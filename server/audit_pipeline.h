@@ -87,7 +87,8 @@ class AuditPipeline {
 
   // Returns once `stop()` is true (polled every 20 ms; returns true) or, with until_idle, once
   // no crop is pending or leased (returns false: asked of the bank every 200 ms, and at once
-  // when the worker has finished as many crops as were waiting at Start). Reports the bank's
+  // when the worker has finished as many crops as were waiting at Start) or the worker's
+  // budget (WorkerOptions::max_commits) is spent (returns false). Reports the bank's
   // done + failed crops to `progress` (when given) at each ask, with the total as it grows.
   bool Wait(const std::function<bool()>& stop, bool until_idle, ProgressSink* progress);
 

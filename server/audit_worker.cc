@@ -122,7 +122,14 @@ void AuditWorker::Loop() {
       got.swap(results_);
       stop = stop_ && in_flight_.empty();
     }
-    if (!got.empty()) HandleResults(std::move(got));
+    if (!got.empty()) {
+      // The capacity these answers freed is refilled first, so that the new requests travel
+      // while this batch is committed (otherwise each round trip also waits for the commit).
+      handling_ = static_cast<int64_t>(got.size());
+      if (!draining_ && !paused_ && !StorageDown() && held_.empty()) LeaseAndSubmit();
+      HandleResults(std::move(got));
+      handling_ = 0;
+    }
     if (const bool blocked = !vlm_->AnyEndpointHealthy(); blocked != blocked_logged_) {
       blocked_logged_ = blocked;
       if (blocked) {
@@ -278,8 +285,22 @@ void AuditWorker::SweepExpiredLeases() {
   }
 }
 
+bool AuditWorker::budget_spent() const {
+  MutexLock lock(&mu_);
+  return options_.max_commits > 0 && counts_.committed >= options_.max_commits;
+}
+
 int AuditWorker::LeaseAndSubmit() {
   int n = std::min(vlm_->FreeCapacity(), options_.lease_batch);
+  if (options_.max_commits > 0) {
+    // Within the budget: what is committed, in flight, back and not yet committed, or held.
+    MutexLock lock(&mu_);
+    const int64_t in_hand = counts_.committed + static_cast<int64_t>(in_flight_.size()) +
+                            static_cast<int64_t>(results_.size()) + handling_ +
+                            static_cast<int64_t>(held_.size());
+    n = static_cast<int>(
+        std::min<int64_t>(n, std::max<int64_t>(0, options_.max_commits - in_hand)));
+  }
   if (n <= 0) return 0;
   if (StorageDown()) n = 1;  // a probe
   StatusOr<std::vector<storage::LeasedCrop>> leased = bank_->LeasePending(n, options_.lease);
@@ -299,6 +320,23 @@ int AuditWorker::LeaseAndSubmit() {
     {
       MutexLock lock(&mu_);
       if (in_flight_.count(key)) continue;  // still ours (its lease was taken again elsewhere)
+    }
+    if (c.jpeg.empty()) {  // file-backed: its bytes are in its file
+      StatusOr<std::string> bytes =
+          options_.read_image
+              ? options_.read_image(c.crop)
+              : Status::FailedPrecondition(
+                    "crop " + key +
+                    ": its image is not in the bank (`visa audit` queued it from its file): "
+                    "audit it with `visa audit` and its manifest");
+      if (!bytes.ok()) {
+        FailUnsent(c, bytes.status().message());
+        continue;
+      }
+      c.jpeg = std::move(bytes).value();
+    }
+    {
+      MutexLock lock(&mu_);
       in_flight_[key] = InFlight{c.crop, c.attempts, c.created_unix_ms};
     }
     if (Status r = ResizeToPixelBudget(options_.max_crop_pixels, &c.jpeg); !r.ok()) {
@@ -330,6 +368,23 @@ int AuditWorker::LeaseAndSubmit() {
   MutexLock lock(&mu_);
   counts_.submitted += submitted;
   return submitted;
+}
+
+void AuditWorker::FailUnsent(const storage::LeasedCrop& c, const std::string& why) {
+  HeldWrite w{HeldWrite::Kind::kFail, {}, ""};
+  w.record.crop = c.crop;
+  w.record.status = AuditStatus::kFailed;
+  w.record.error = why;
+  w.record.prompt_version = options_.prompt_version;
+  w.record.created_unix_ms = c.created_unix_ms;
+  w.record.completed_unix_ms = NowUnixMs();
+  Log(LogLevel::kWarn, "worker.failed", {{"key", c.crop.audit_key}, {"reason", why}});
+  if (Status s = Write(w); !s.ok()) {
+    Hold(std::move(w), s);
+    return;
+  }
+  MutexLock lock(&mu_);
+  ++counts_.failed;
 }
 
 void AuditWorker::HandleResults(std::deque<Done> results) {

@@ -17,6 +17,8 @@
 //   retryable failure, the crop's attempts (leases) reached options.max_leases -> failed
 //                                      likewise ("gave up after N leases: ...")
 //   cancelled by Drain              -> lease released (runs again after a restart)
+//   a file-backed crop whose file is missing or changed (WorkerOptions::read_image)
+//                                   -> crop failed with that reason, never sent
 //   the bank refuses the write (disk full, I/O error: not the crop's fault)
 //                                   -> the answer (or failure, or release) is held in memory
 //                                      and written again, first after options.storage_retry,
@@ -40,6 +42,7 @@
 #include <atomic>
 #include <chrono>
 #include <deque>
+#include <functional>
 #include <map>
 #include <string>
 #include <thread>
@@ -63,6 +66,13 @@ struct WorkerOptions {
   // Crops with more pixels than this are resized before they are sent (server/crop_resize.h);
   // 0 = sent as stored.
   int64_t max_crop_pixels = 0;
+  // The bytes of a file-backed crop (leased with none: storage::CropToEnqueue::store_image
+  // false), read when it is sent; an error fails that crop with its message. Unset: such a
+  // crop fails saying that only `visa audit` with its manifest can send it.
+  std::function<StatusOr<std::string>(const CropRecord&)> read_image;
+  // A budget: at most this many audits committed by this worker (0 = none). Crops are leased
+  // only while committed + in hand stays within it; budget_spent() says when it is reached.
+  int64_t max_commits = 0;
   bool start_paused = false;
   // Between sweeps of expired leases; 0 = lease / 4, within [250 ms, 10 s].
   std::chrono::milliseconds expire_every{0};
@@ -99,6 +109,8 @@ class AuditWorker final : public WorkControl {
 
   std::string storage_error() const override VISA_EXCLUDES(mu_);
   WorkerCounts counts() const VISA_EXCLUDES(mu_);
+  // With options.max_commits: whether that many audits are committed.
+  bool budget_spent() const VISA_EXCLUDES(mu_);
   // The last bank error the loop met ("" when none); the loop retries after a pause.
   std::string last_error() const VISA_EXCLUDES(mu_);
 
@@ -123,6 +135,8 @@ class AuditWorker final : public WorkControl {
   void Loop() VISA_EXCLUDES(mu_);
   int LeaseAndSubmit() VISA_EXCLUDES(mu_);  // returns how many were submitted
   void HandleResults(std::deque<Done> results) VISA_EXCLUDES(mu_);
+  // Fails a leased crop that cannot be sent (its file-backed bytes are unreadable).
+  void FailUnsent(const storage::LeasedCrop& c, const std::string& why) VISA_EXCLUDES(mu_);
   // Writes w. Returns a commit's status as is; for a failure or release, a storage fault, or OK
   // (also when the crop's state moved meanwhile, which is logged: nothing to retry).
   Status Write(const HeldWrite& w);
@@ -157,6 +171,7 @@ class AuditWorker final : public WorkControl {
   bool blocked_logged_ = false;  // loop thread only: the last Blocked() state logged
   // Loop thread only.
   std::vector<HeldWrite> held_;
+  int64_t handling_ = 0;  // answers taken from results_ and not yet written
   std::chrono::milliseconds retry_delay_{0};
   std::chrono::steady_clock::time_point next_retry_{}, next_sweep_{};
   std::string storage_error_ VISA_GUARDED_BY(mu_);

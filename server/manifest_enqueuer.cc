@@ -2,10 +2,35 @@
 
 #include <filesystem>
 
+#include "core/record_json.h"
 #include "core/shard.h"
 #include "fileio/regular_file.h"
 
 namespace visa::server {
+
+StatusOr<std::string> ReadQueuedCropFile(const std::string& dir, const CropRecord& crop,
+                                         int64_t max_bytes) {
+  const std::string path = (std::filesystem::path(dir) / crop.image_path).string();
+  const std::string what = "crop " + crop.audit_key + ": image file " + path;
+  StatusOr<std::string> bytes = fileio::ReadRegularFile(path, max_bytes);
+  if (!bytes.ok()) {
+    if (bytes.status().code() == StatusCode::kNotFound) {
+      return Status::FailedPrecondition(what +
+                                        " is missing (it was queued from it): restore it and rerun "
+                                        "with --retry-failed");
+    }
+    return Status::FailedPrecondition(what + " cannot be read (" + bytes.status().message() +
+                                      "): restore it and rerun with --retry-failed");
+  }
+  if (const std::string hash = Hex64(Fnv1a64(*bytes)); hash != crop.image_hash) {
+    return Status::FailedPrecondition(
+        what + " changed since it was queued (its hash is now " + hash + ", queued " +
+        crop.image_hash +
+        "): restore it and rerun with --retry-failed, or re-extract and "
+        "audit into a new bank");
+  }
+  return bytes;
+}
 
 ManifestEnqueuer::ManifestEnqueuer(storage::Bank* bank, std::string manifest_path,
                                    EnqueueOptions options, ProgressSink* progress,
@@ -31,7 +56,7 @@ Status ManifestEnqueuer::Add(CropRecord crop, int64_t line) {
     warn_(at + ": crop " + crop.audit_key + " rejected: " + img.message());
     return Status::Ok();
   }
-  batch_.push_back({std::move(crop), std::move(jpeg).value()});
+  batch_.push_back({std::move(crop), std::move(jpeg).value(), /*store_image=*/false});
   if (batch_.size() >= options_.batch) return Flush();
   return Status::Ok();
 }

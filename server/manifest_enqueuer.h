@@ -2,7 +2,9 @@
 // record) whose key falls in shard i of N are queued in the bank in batches, each image read
 // from the manifest's directory (a regular file of at most limits.max_image_bytes,
 // fileio/regular_file.h) and checked as `visa serve` checks a submitted one (server/limits.h)
-// before it can reach the VLM.
+// before it can reach the VLM. The crops are file-backed (storage::CropToEnqueue::store_image
+// false): the bank keeps their records and hashes, not their bytes; the worker reads each file
+// again when it sends the crop (ReadQueuedCropFile, through WorkerOptions::read_image).
 //
 //   ManifestEnqueuer q(bank, manifest_path, {.shard_index = 3, .shard_count = 16}, &progress,
 //   warn); for each record r at line n: VISA_RETURN_IF_ERROR(q.Add(std::move(r), n));
@@ -30,6 +32,13 @@
 #include "storage/bank.h"
 
 namespace visa::server {
+
+// The bytes of a file-backed crop, read again from `dir`/crop.image_path when it is sent:
+// a regular file of at most max_bytes whose hash is still the crop's image_hash (the bytes
+// the intake checked). FAILED_PRECONDITION naming the key and the file when it is missing,
+// unreadable or changed since it was queued, saying what to do. A function of its arguments.
+StatusOr<std::string> ReadQueuedCropFile(const std::string& dir, const CropRecord& crop,
+                                         int64_t max_bytes);
 
 struct EnqueueOptions {
   uint32_t shard_index = 0, shard_count = 1;  // only the crops whose key falls in this shard

@@ -28,7 +28,8 @@
 // write here is idempotent).
 //
 // JPEG bytes: kept while the crop waits or is leased; deleted in the transaction that commits
-// its audit (unless BankOptions::keep_images), so a finished bank holds only audit rows.
+// its audit (unless BankOptions::keep_images), so a finished bank holds only audit rows. A
+// file-backed crop (CropToEnqueue::store_image false) has none: its bytes stay in its file.
 //
 // Creation is explicit and whole: only Open with create_shards makes a bank, only in a directory
 // that holds no shard file, and it writes every shard (schema, meta, a random bank id shared by
@@ -110,10 +111,14 @@ struct BankOptions {
 };
 
 // A crop to enqueue: its record and the image file's bytes, a JPEG or a PNG (checked by
-// signature here; the server's intake has decoded it).
+// signature and hash here; the server's intake has decoded it).
 struct CropToEnqueue {
   CropRecord crop;
   std::string jpeg;  // JPEG or PNG bytes (the name is older than PNG support)
+  // false: the bytes are checked as above but not stored (no images row): the crop is
+  // file-backed, and whoever leases it reads them again from the crop's file (`visa audit`
+  // reads image_path under its manifest's directory and checks them against image_hash).
+  bool store_image = true;
 };
 
 enum class EnqueueOutcome : uint8_t {
@@ -134,8 +139,8 @@ struct EnqueueResult {
 // A crop handed to a worker, with the bytes to send.
 struct LeasedCrop {
   CropRecord crop;
-  std::string jpeg;
-  int attempts = 0;                  // leases so far, this one included
+  std::string jpeg;  // empty for a file-backed crop (CropToEnqueue::store_image false)
+  int attempts = 0;  // leases so far, this one included
   int64_t lease_expiry_unix_ms = 0;  // after this the crop may be leased again
   int64_t created_unix_ms = 0;       // when first queued (put it in the AuditRecord)
 };

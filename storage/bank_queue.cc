@@ -113,10 +113,16 @@ StatusOr<std::vector<EnqueueResult>> Bank::Enqueue(const std::vector<CropToEnque
         VISA_RETURN_IF_ERROR(ins.Run("enqueue " + crop.audit_key));
         id = w.LastInsertRowid();
       }
-      Stmt img = w.Prepare("INSERT OR REPLACE INTO images(item_id, jpeg) VALUES(?1, ?2)");
-      img.BindInt(1, *id);
-      img.BindBlobRef(2, crops[i].jpeg);
-      VISA_RETURN_IF_ERROR(img.Run("store image of " + crop.audit_key));
+      if (crops[i].store_image) {
+        Stmt img = w.Prepare("INSERT OR REPLACE INTO images(item_id, jpeg) VALUES(?1, ?2)");
+        img.BindInt(1, *id);
+        img.BindBlobRef(2, crops[i].jpeg);
+        VISA_RETURN_IF_ERROR(img.Run("store image of " + crop.audit_key));
+      } else if (existed) {  // file-backed now: the replaced crop's bytes go
+        Stmt del = w.Prepare("DELETE FROM images WHERE item_id = ?1");
+        del.BindInt(1, *id);
+        VISA_RETURN_IF_ERROR(del.Run("drop image of " + crop.audit_key));
+      }
       results[i] = {existed ? EnqueueOutcome::kReplaced : EnqueueOutcome::kAccepted, Status::Ok()};
     }
     VISA_RETURN_IF_ERROR(txn.Commit());

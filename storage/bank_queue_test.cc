@@ -278,5 +278,48 @@ TEST(BankQueueTest, ReplacingADoneCropRequeuesItWithoutTheOldAudit) {
   EXPECT_EQ((*leased)[0].jpeg, fresh.jpeg);
 }
 
+// A file-backed crop (store_image false): its bytes are checked as any crop's, its record is
+// queued, and no image row is written, so it leases with no bytes; a replace that makes a
+// stored crop file-backed drops the old bytes.
+TEST(BankQueueTest, AFileBackedCropIsQueuedAndLeasedWithoutItsBytes) {
+  FakeClock clock;
+  auto bank = OpenWithClock(MakeTempDir("queue_file_backed"), 2, &clock);
+  std::vector<CropToEnqueue> crops = Crops(0, 3);
+  for (CropToEnqueue& c : crops) c.store_image = false;
+  crops[2].crop.image_hash = "0000000000000000";  // still checked against the bytes
+  auto r = bank->Enqueue(crops, false);
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ((*r)[0].outcome, EnqueueOutcome::kAccepted);
+  EXPECT_EQ((*r)[1].outcome, EnqueueOutcome::kAccepted);
+  EXPECT_NE((*r)[2].status.message().find("crops[2].crop.image_hash"), std::string::npos);
+  EXPECT_FALSE(bank->GetItem(crops[0].crop.audit_key)->has_image);
+  auto leased = bank->LeasePending(8, std::chrono::seconds(60));
+  ASSERT_TRUE(leased.ok());
+  ASSERT_EQ(leased->size(), 2u);
+  std::map<std::string, std::string> hashes = {
+      {crops[0].crop.audit_key, Hex64(Fnv1a64(crops[0].jpeg))},
+      {crops[1].crop.audit_key, Hex64(Fnv1a64(crops[1].jpeg))}};
+  for (const LeasedCrop& c : *leased) {
+    EXPECT_TRUE(c.jpeg.empty()) << c.crop.audit_key;
+    EXPECT_EQ(c.crop.image_hash, hashes[c.crop.audit_key]);
+  }
+  ASSERT_TRUE(bank->CommitAudits({SampleAudit(1, 0)}).ok());
+  EXPECT_EQ(bank->GetItem(crops[0].crop.audit_key)->state, CropState::kDone);
+
+  // A stored crop replaced by a file-backed one loses its stored bytes.
+  ASSERT_TRUE(bank->Enqueue(Crops(5, 1), false).ok());
+  EXPECT_TRUE(bank->GetItem(SampleCrop(1, 5).audit_key)->has_image);
+  CropToEnqueue fresh = {SampleCrop(1, 5), SampleJpeg(7, 5), false};
+  fresh.crop.image_hash = "";
+  auto re = bank->Enqueue({fresh}, true);
+  ASSERT_TRUE(re.ok());
+  EXPECT_EQ((*re)[0].outcome, EnqueueOutcome::kReplaced);
+  EXPECT_FALSE(bank->GetItem(fresh.crop.audit_key)->has_image);
+  auto again = bank->LeasePending(8, std::chrono::seconds(60));
+  ASSERT_EQ(again->size(), 1u);
+  EXPECT_TRUE((*again)[0].jpeg.empty());
+  EXPECT_EQ((*again)[0].crop.image_hash, Hex64(Fnv1a64(fresh.jpeg)));
+}
+
 }  // namespace
 }  // namespace visa::storage

@@ -224,6 +224,120 @@ TEST_F(AuditTest, HostileCropFilesAreRefusedBeforeTheVlm) {
       << z.err;
 }
 
+// The queue holds no crop bytes: each file is read when its crop is sent and checked against
+// the hash it was queued with. A file deleted or changed mid-run fails only its own crop, with
+// the reason; every other crop is audited, and after the files are restored a rerun with
+// --retry-failed audits the two.
+TEST_F(AuditTest, CropFilesAreReadWhenSentAndAMissingOrChangedOneFailsOnlyItsCrop) {
+  auto crops = visa::extract::ReadManifest(manifest_);
+  ASSERT_TRUE(crops.ok()) << crops.status().ToString();
+  auto sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {"--latency-ms", "50"}, 5);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  const std::string bank = dir_ + "/bank";
+  visa::testing::Child c = visa::testing::Child::Start(
+      {VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(), "--bank", bank,
+       "--inflight", "2", "--bank-shards", "1"},
+      dir_ + "/audit.log");
+  // Once the run sends (every crop is queued by then), the last two crops' files go: one is
+  // deleted, the other overwritten with another crop's (valid) image.
+  for (int i = 0; i < 400 && sim.Log().empty(); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_FALSE(sim.Log().empty());
+  const visa::CropRecord& gone = (*crops)[kCrops - 1];
+  const visa::CropRecord& changed = (*crops)[kCrops - 2];
+  const std::string gone_path = dir_ + "/crops/" + gone.image_path;
+  const std::string changed_path = dir_ + "/crops/" + changed.image_path;
+  fs::rename(gone_path, dir_ + "/gone.jpg");
+  fs::rename(changed_path, dir_ + "/changed.jpg");
+  fs::copy_file(dir_ + "/crops/" + (*crops)[0].image_path, changed_path);
+  const std::string log_path = dir_ + "/audit.log";
+  ASSERT_EQ(c.Wait(), 0) << visa::testing::ReadFile(log_path);
+  const std::string log = visa::testing::ReadFile(log_path);
+  EXPECT_NE(log.find("crop " + gone.audit_key + ": image file " + gone_path + " is missing"),
+            std::string::npos)
+      << log;
+  EXPECT_NE(log.find("crop " + changed.audit_key + ": image file " + changed_path +
+                     " changed since it was queued"),
+            std::string::npos)
+      << log;
+  auto audits = Export(bank);
+  ASSERT_EQ(audits.size(), static_cast<size_t>(kCrops));
+  for (const auto& [key, audit] : audits) {
+    const bool ours = key == gone.audit_key || key == changed.audit_key;
+    EXPECT_EQ(audit.find(" failed") != std::string::npos, ours) << key << ": " << audit;
+  }
+  std::set<std::string> sent;
+  for (const auto& line : sim.Log()) sent.insert(line.value("image_hash", ""));
+  EXPECT_EQ(sent.count(gone.image_hash), 0u) << "the missing crop was sent";
+  EXPECT_EQ(sent.count(changed.image_hash), 0u) << "the changed crop was sent";
+  EXPECT_EQ(sim.Log().size(), static_cast<size_t>(kCrops - 2)) << "one request per other crop";
+
+  fs::remove(changed_path);
+  fs::rename(dir_ + "/gone.jpg", gone_path);
+  fs::rename(dir_ + "/changed.jpg", changed_path);
+  auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(),
+                       "--bank", bank, "--inflight", "8", "--retry-failed"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("2 failed crops queued again"), std::string::npos) << r.err;
+  audits = Export(bank);
+  ASSERT_EQ(audits.size(), static_cast<size_t>(kCrops));
+  for (const auto& [key, audit] : audits) {
+    EXPECT_EQ(audit.find(" failed"), std::string::npos) << key << ": " << audit;
+  }
+  EXPECT_EQ(sim.Log().size(), static_cast<size_t>(kCrops));
+  // The bank never held the crops' bytes.
+  visa::storage::BankOptions ro;
+  ro.read_only = true;
+  auto b = visa::storage::Bank::Open(bank, ro);
+  ASSERT_TRUE(b.ok()) << b.status().ToString();
+  for (const visa::CropRecord& crop : *crops) {
+    EXPECT_FALSE((*b)->GetItem(crop.audit_key)->has_image) << crop.audit_key;
+  }
+}
+
+// --max-crops is a budget: a run stops once it has committed that many audits, says so and
+// how many remain, and exits 0; reruns continue where it stopped, and no crop is sent twice.
+TEST_F(AuditTest, MaxCropsStopsAtTheBudgetAndARerunContinues) {
+  auto sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {}, 5);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  const std::string bank = dir_ + "/bank";
+  const auto audit = [&](const std::string& budget) {
+    return RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(),
+                       "--bank", bank, "--inflight", "8", "--bank-shards", "1", "--max-crops",
+                       budget});
+  };
+  auto first = audit("35");
+  ASSERT_EQ(first.exit_code, 0) << first.err;
+  EXPECT_NE(first.out.find("budget reached: this run committed 35 crops (--max-crops 35); " +
+                           std::to_string(kCrops - 35) + " remain"),
+            std::string::npos)
+      << first.out;
+  EXPECT_EQ(Export(bank).size(), 35u);
+  EXPECT_EQ(sim.Log().size(), 35u) << "nothing past the budget is sent";
+  auto second = audit("35");
+  ASSERT_EQ(second.exit_code, 0) << second.err;
+  EXPECT_EQ(Export(bank).size(), 70u);
+  // The last run's budget exceeds what is left: it audits the rest and says nothing of one.
+  auto last = audit("35");
+  ASSERT_EQ(last.exit_code, 0) << last.err;
+  EXPECT_EQ(last.out.find("budget reached"), std::string::npos) << last.out;
+  EXPECT_NE(last.out.find("this run committed 20"), std::string::npos) << last.out;
+  EXPECT_EQ(Export(bank).size(), static_cast<size_t>(kCrops));
+  std::map<std::string, int> per_image;
+  for (const auto& line : sim.Log()) ++per_image[line.value("image_hash", "")];
+  EXPECT_EQ(per_image.size(), static_cast<size_t>(kCrops));
+  for (const auto& [hash, n] : per_image) EXPECT_EQ(n, 1) << hash;
+  visa::storage::BankOptions ro;
+  ro.read_only = true;
+  auto b = visa::storage::Bank::Open(bank, ro);
+  ASSERT_TRUE(b.ok()) << b.status().ToString();
+  EXPECT_TRUE((*b)->CheckIntegrity().ok());
+  auto bad = audit("-1");
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.err.find("--max-crops"), std::string::npos) << bad.err;
+}
+
 TEST_F(AuditTest, BadFlagsAreNamed) {
   auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", "http://127.0.0.1:1/v1",
                        "--bank", dir_ + "/b", "--shard", "3/3"});
