@@ -46,6 +46,7 @@ endif()
 # One folder a component, in layer order (ARCHITECTURE.md; tests/layering_test.py enforces it).
 add_subdirectory(core)
 add_subdirectory(fileio)
+add_subdirectory(imaging)
 add_subdirectory(cli)
 add_subdirectory(proto)
 add_subdirectory(proto_convert)

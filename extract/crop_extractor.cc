@@ -6,7 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgcodecs.hpp>  // the flags; the codecs through imaging/image_codec.h
 #include <opencv2/imgproc.hpp>
 #include <set>
 #include <thread>
@@ -17,6 +17,7 @@
 #include "core/record_json.h"
 #include "core/shard.h"
 #include "fileio/regular_file.h"
+#include "imaging/image_codec.h"
 
 namespace visa::extract {
 namespace {
@@ -42,7 +43,7 @@ StatusOr<cv::Mat> ReadSourceImage(const std::string& src, int width, int height)
                                    std::to_string(width) + "x" + std::to_string(height));
   }
   const cv::Mat raw(1, static_cast<int>(bytes->size()), CV_8U, bytes->data());
-  cv::Mat img = cv::imdecode(raw, cv::IMREAD_COLOR);
+  cv::Mat img = imaging::Decode(raw, cv::IMREAD_COLOR);
   if (img.empty()) return Status::InvalidArgument("cannot decode image " + src);
   if (img.cols != width || img.rows != height) {
     return Status::InvalidArgument(src + " decodes to " + std::to_string(img.cols) + "x" +
@@ -177,7 +178,7 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
           cv::resize(img(roi), resized, cv::Size(fit.width, fit.height), 0, 0, cv::INTER_AREA);
           crop = resized;
         }
-        if (!cv::imencode(".jpg", crop, jpeg, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality})) {
+        if (!imaging::Encode(".jpg", crop, jpeg, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality})) {
           err = Status::Internal("cannot encode the crop of " + r.audit_key);
           break;
         }

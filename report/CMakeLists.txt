@@ -6,7 +6,7 @@ visa_library(NAME visa_report ALIAS report SOURCES
   run_report.cc
   line_plot.cc
   PUBLIC visa::core visa::storage
-  PRIVATE ${OpenCV_LIBS})
+  PRIVATE visa::imaging OpenCV::imgproc)
 
 visa_test(NAME report_test SOURCES gallery_test.cc run_report_test.cc line_plot_test.cc
   LIBS visa::report visa::testing ${OpenCV_LIBS})

@@ -4,9 +4,11 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgcodecs.hpp>  // the flags; the codecs through imaging/image_codec.h
 #include <opencv2/imgproc.hpp>
 #include <sstream>
+
+#include "imaging/image_codec.h"
 
 namespace visa::report {
 namespace {
@@ -52,7 +54,7 @@ std::string AbbreviatedClassName(ObjectClass c) {
 
 Status WritePng(const std::filesystem::path& path, const cv::Mat& img) {
   std::vector<uchar> buf;
-  if (!cv::imencode(".png", img, buf)) return Status::Internal("cannot encode " + path.string());
+  if (!imaging::Encode(".png", img, buf)) return Status::Internal("cannot encode " + path.string());
   std::ofstream f(path, std::ios::binary);
   f.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
   if (!f) return Status::Unavailable("cannot write " + path.string());
@@ -71,7 +73,7 @@ cv::Mat DecodeCrop(const CropLoader& loader, const AuditRecord& r, int* missing)
     return {};
   }
   cv::Mat raw(1, static_cast<int>(bytes->size()), CV_8U, bytes->data());
-  cv::Mat img = cv::imdecode(raw, cv::IMREAD_COLOR);
+  cv::Mat img = imaging::Decode(raw, cv::IMREAD_COLOR);
   if (img.empty()) ++*missing;
   return img;
 }
@@ -347,7 +349,7 @@ StatusOr<GallerySummary> WriteGallery(const std::vector<AuditRecord>& records,
         char name[32];
         std::snprintf(name, sizeof name, "crops/%05d.jpg", thumbs++);
         std::vector<uchar> jpg;
-        if (!cv::imencode(".jpg", Thumbnail(crop, o.thumb), jpg)) {
+        if (!imaging::Encode(".jpg", Thumbnail(crop, o.thumb), jpg)) {
           return Status::Internal("cannot encode a thumbnail");
         }
         std::ofstream f(fs::path(out_dir) / name, std::ios::binary);

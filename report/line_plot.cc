@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgcodecs.hpp>  // the flags; the codecs through imaging/image_codec.h
 #include <opencv2/imgproc.hpp>
+
+#include "imaging/image_codec.h"
 
 namespace visa::report {
 namespace {
@@ -94,7 +96,7 @@ Status WriteLinePlots(const std::string& path, const std::string& x_label,
   }
   bool ok = false;
   try {
-    ok = cv::imwrite(path, img);
+    ok = imaging::Write(path, img);
   } catch (const cv::Exception& e) {
     return Status::Internal("plot " + path + ": " + e.what());
   }

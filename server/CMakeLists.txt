@@ -28,7 +28,7 @@ visa_library(NAME visa_server ALIAS server SOURCES
   version_info.cc
   PUBLIC visa::core visa::fileio visa::storage visa::proto visa::proto_convert visa::vlm
          gRPC::grpc++
-  PRIVATE gRPC::grpc++_reflection CURL::libcurl OpenCV::imgcodecs OpenCV::imgproc
+  PRIVATE gRPC::grpc++_reflection CURL::libcurl visa::imaging OpenCV::imgproc
           tomlplusplus::tomlplusplus JPEG::JPEG PNG::PNG)
 # version_info.cc: the project version and the commit, for `visa version` and MetaService/GetVersion.
 target_compile_definitions(visa_server PRIVATE VISA_VERSION="${PROJECT_VERSION}")

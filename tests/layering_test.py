@@ -19,34 +19,35 @@ import subprocess
 import sys
 
 # component -> the components it may include (besides itself). The order, bottom up:
-#   core < fileio, cli < proto < proto_convert < storage, nuscenes, vlm
+#   core < fileio, imaging, cli < proto < proto_convert < storage, nuscenes, vlm
 #        < server, client, extract, trainer, report, sim < app
 DEPS = {
     "core": [],
     "fileio": ["core"],
+    "imaging": ["core"],
     "cli": ["core"],
     "proto": [],
     "proto_convert": ["core", "proto"],
     "storage": ["core", "fileio"],
     "nuscenes": ["core", "fileio"],
     "vlm": ["core", "fileio"],
-    "server": ["core", "fileio", "proto", "proto_convert", "storage", "vlm"],
+    "server": ["core", "fileio", "imaging", "proto", "proto_convert", "storage", "vlm"],
     "client": ["core", "fileio", "proto", "proto_convert"],
-    "extract": ["core", "fileio", "nuscenes"],
+    "extract": ["core", "fileio", "imaging", "nuscenes"],
     "trainer": ["core", "fileio", "proto", "storage", "nuscenes", "client"],
-    "report": ["core", "fileio", "proto", "storage"],
+    "report": ["core", "fileio", "imaging", "proto", "storage"],
     "sim": ["core", "fileio", "vlm", "nuscenes"],
-    "app": ["core", "fileio", "cli", "proto", "proto_convert", "storage", "nuscenes", "vlm",
-            "server", "client", "extract", "trainer", "report"],
+    "app": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
+            "vlm", "server", "client", "extract", "trainer", "report"],
     "python": ["core", "fileio", "proto", "proto_convert", "storage", "nuscenes", "client",
                "trainer"],
     "testing": ["core", "fileio"],
     # End-to-end tests and benchmarks drive the product from outside: every library, the test
     # tooling, never app/ (they run the `visa` binary instead).
-    "tests": ["core", "fileio", "cli", "proto", "proto_convert", "storage", "nuscenes", "vlm",
-              "server", "client", "extract", "trainer", "report", "sim", "testing", "tests"],
-    "bench": ["core", "fileio", "cli", "proto", "proto_convert", "storage", "nuscenes", "vlm",
-              "server", "client", "extract", "trainer", "report", "sim", "testing", "tests"],
+    "tests": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
+              "vlm", "server", "client", "extract", "trainer", "report", "sim", "testing", "tests"],
+    "bench": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
+              "vlm", "server", "client", "extract", "trainer", "report", "sim", "testing", "tests"],
 }
 MAX_LINES = 600  # a source file outside the tests; above it, a file has several jobs
 TEST_EXTRA = ["testing", "sim"]  # what a component's *_test.cc may include besides DEPS
@@ -60,7 +61,8 @@ EXTERNAL = [
     (r"^(grpcpp|grpc)/", ["proto", "proto_convert", "server", "client", "trainer", "app",
                           "python", "tests", "bench"]),
     (r"^curl/", ["vlm", "server"]),
-    (r"^opencv2/", ["extract", "report", "sim", "server", "app", "testing", "tests", "bench"]),
+    (r"^opencv2/", ["imaging", "extract", "report", "sim", "server", "app", "testing", "tests",
+                    "bench"]),
     (r"^(jpeglib|png)\.h$", ["server"]),
     (r"^httplib\.h$", ["sim"]),
     (r"^pybind11/", ["python"]),

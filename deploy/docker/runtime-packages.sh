@@ -10,4 +10,13 @@ paths=()
 while read -r lib; do
   paths+=("$lib" "$(readlink -f "$lib")" "${lib#/usr}")
 done < <(ldd "$bin" | awk '/=> \// {print $3}')
+# The libraries it opens at run time (imaging/image_codec.h opens OpenCV's image codecs by
+# soname, so ldd does not list them), and what they link.
+while read -r soname; do
+  lib=$(ldconfig -p | awk -v n="$soname" '$1 == n {print $NF; exit}')
+  [ -n "$lib" ] || continue
+  while read -r dep; do
+    paths+=("$dep" "$(readlink -f "$dep")" "${dep#/usr}")
+  done < <({ echo "$lib"; ldd "$lib" | awk '/=> \// {print $3}'; })
+done < <(grep -aoE 'libopencv_imgcodecs\.so\.[0-9]+' "$bin" | sort -u)
 { dpkg -S "${paths[@]}" 2>/dev/null || true; } | cut -d: -f1 | sort -u
