@@ -1,6 +1,5 @@
 #include "app/audit_command.h"
 
-#include <filesystem>
 #include <iostream>
 
 #include "cli/flags.h"
@@ -187,10 +186,7 @@ int RunAudit(const cli::Args& args) {
   po.worker.max_commits = max_crops;
   // The queue holds the crops' records, not their bytes: each file is read again when its crop
   // is sent, and a file that is gone or changed since it was queued fails that crop.
-  po.worker.read_image =
-      [dir = std::filesystem::path(manifest).parent_path().string()](const CropRecord& crop) {
-        return server::ReadQueuedCropFile(dir, crop, server::Limits().max_image_bytes);
-      };
+  po.worker.read_image = server::QueuedCropReader(manifest);
   po.run.model = model;
   po.run.endpoint = vlm_urls;
   po.run.prompt_version = AuditPrompt::Get().version;

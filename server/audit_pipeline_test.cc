@@ -73,6 +73,7 @@ class AuditPipelineTest : public ::testing::Test {
     o.vlm_check = VlmCheck::kAfterFill;
     o.worker.prompt = AuditPrompt::Get().text;
     o.worker.prompt_version = AuditPrompt::Get().version;
+    o.worker.read_image = QueuedCropReader(manifest_);
     o.run.model = v.model;
     o.run_record_required = true;
     return o;
@@ -96,6 +97,28 @@ class AuditPipelineTest : public ::testing::Test {
   std::thread serving_;
   std::atomic<bool> served_{false};
 };
+
+// The enqueuer queues file-backed crops; a worker that cannot read their files (a server's:
+// no read_image) fails each, saying what can send it, and sends nothing.
+TEST_F(AuditPipelineTest, FileBackedCropsFailClearlyWhereNoReaderCanSendThem) {
+  PipelineOptions o = Options(url_);
+  o.worker.read_image = nullptr;
+  StatusOr<std::unique_ptr<AuditPipeline>> p = AuditPipeline::Open(std::move(o));
+  ASSERT_TRUE(p.ok()) << p.status().ToString();
+  ASSERT_TRUE((*p)->Start().ok());
+  EXPECT_FALSE((*p)->Wait([] { return false; }, /*until_idle=*/true, nullptr));
+  (*p)->Finish(std::chrono::seconds(10), std::chrono::seconds(1));
+  EXPECT_EQ((*p)->counts().submitted, 0);
+  EXPECT_EQ((*p)->bank()->CountsByState()->failed, kCrops);
+  StatusOr<storage::ListPage> page = (*p)->bank()->List({}, "", 10);
+  ASSERT_TRUE(page.ok());
+  ASSERT_EQ(page->records.size(), static_cast<size_t>(kCrops));
+  for (const AuditRecord& r : page->records) {
+    EXPECT_NE(r.error.find("its image is not in the bank (`visa audit` queued it from its file)"),
+              std::string::npos)
+        << r.error;
+  }
+}
 
 TEST_F(AuditPipelineTest, ARunRecordsTheCropsItAddedToTheQueue) {
   std::vector<storage::RunInfo> runs = RunOnce();

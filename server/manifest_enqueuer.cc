@@ -32,6 +32,14 @@ StatusOr<std::string> ReadQueuedCropFile(const std::string& dir, const CropRecor
   return bytes;
 }
 
+std::function<StatusOr<std::string>(const CropRecord&)> QueuedCropReader(
+    const std::string& manifest_path, const Limits& limits) {
+  return [dir = std::filesystem::path(manifest_path).parent_path().string(),
+          max_bytes = limits.max_image_bytes](const CropRecord& crop) {
+    return ReadQueuedCropFile(dir, crop, max_bytes);
+  };
+}
+
 ManifestEnqueuer::ManifestEnqueuer(storage::Bank* bank, std::string manifest_path,
                                    EnqueueOptions options, ProgressSink* progress,
                                    std::function<void(std::string_view)> warn)

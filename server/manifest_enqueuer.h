@@ -39,6 +39,10 @@ namespace visa::server {
 // unreadable or changed since it was queued, saying what to do. A function of its arguments.
 StatusOr<std::string> ReadQueuedCropFile(const std::string& dir, const CropRecord& crop,
                                          int64_t max_bytes);
+// The reader of the crops a ManifestEnqueuer of `manifest_path` queued, for
+// WorkerOptions::read_image: ReadQueuedCropFile under the manifest's directory.
+std::function<StatusOr<std::string>(const CropRecord&)> QueuedCropReader(
+    const std::string& manifest_path, const Limits& limits = {});
 
 struct EnqueueOptions {
   uint32_t shard_index = 0, shard_count = 1;  // only the crops whose key falls in this shard
