@@ -88,14 +88,19 @@ class VlmClient::Loop {
     call->body = BuildChatBody(params_, request.jpeg, request.prompt);
     call->done = std::move(done);
     call->submitted = Clock::now();
+    bool wake;
     {
       MutexLock lock(&mu_);
       if (stopping_) return Status::FailedPrecondition("VLM client is shutting down");
+      // One wakeup per batch: a non-empty inbox has one pending already (the loop empties the
+      // inbox under mu_ after it wakes). A wakeup per request cost the loop a poll and a
+      // multi_perform over every transfer for each request submitted.
+      wake = inbox_.empty();
       inbox_.push_back(std::move(call));
       ++outstanding_;
       submitted_total_.fetch_add(1, std::memory_order_relaxed);
     }
-    curl_multi_wakeup(multi_);
+    if (wake) curl_multi_wakeup(multi_);
     return Status::Ok();
   }
 
