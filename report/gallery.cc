@@ -6,9 +6,11 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgcodecs.hpp>  // the flags; the codecs through imaging/image_codec.h
 #include <opencv2/imgproc.hpp>
 #include <sstream>
+
+#include "imaging/image_codec.h"
 
 namespace visa::report {
 namespace {
@@ -20,7 +22,7 @@ using gallery_html::WriteCropThumbnail;
 
 Status WritePng(const std::filesystem::path& path, const cv::Mat& img) {
   std::vector<uchar> buf;
-  if (!cv::imencode(".png", img, buf)) return Status::Internal("cannot encode " + path.string());
+  if (!imaging::Encode(".png", img, buf)) return Status::Internal("cannot encode " + path.string());
   std::ofstream f(path, std::ios::binary);
   f.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
   if (!f) return Status::Unavailable("cannot write " + path.string());

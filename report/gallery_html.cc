@@ -4,9 +4,11 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgcodecs.hpp>  // the flags; the codecs through imaging/image_codec.h
 #include <opencv2/imgproc.hpp>
 #include <vector>
+
+#include "imaging/image_codec.h"
 
 namespace visa::report::gallery_html {
 namespace {
@@ -24,7 +26,7 @@ cv::Mat DecodeCrop(const CropLoader& loader, const AuditRecord& r, int* missing)
     return {};
   }
   cv::Mat raw(1, static_cast<int>(bytes->size()), CV_8U, bytes->data());
-  cv::Mat img = cv::imdecode(raw, cv::IMREAD_COLOR);
+  cv::Mat img = imaging::Decode(raw, cv::IMREAD_COLOR);
   if (img.empty()) ++*missing;
   return img;
 }
@@ -100,7 +102,7 @@ StatusOr<std::string> WriteCropThumbnail(const CropLoader& loader, const AuditRe
   char name[32];
   std::snprintf(name, sizeof name, "crops/%05d.jpg", (*next_index)++);
   std::vector<uchar> jpg;
-  if (!cv::imencode(".jpg", Thumbnail(crop, side), jpg)) {
+  if (!imaging::Encode(".jpg", Thumbnail(crop, side), jpg)) {
     return Status::Internal("cannot encode a thumbnail");
   }
   std::ofstream f(std::filesystem::path(out_dir) / name, std::ios::binary);
