@@ -12,6 +12,9 @@ beside its target and its floor:
     most 2x the C++ core's own time per frame (trainer_bench, the same frame shape and boxes),
     given with --core-ms (bench/run passes the figure of the same run).
 
+Times are this thread's CPU time (torch on one thread), as trainer_bench's; the wall time of a
+call is printed beside them.
+
 Labels: a uint8 CPU tensor (as here) reaches the C++ core without any copy; other dtypes or
 devices are converted once per call (the conversion serves both passes of each frame).
 
@@ -73,24 +76,29 @@ def main():
     loss_fn = visa.torch.VisaLoss(visa.AuditSource.from_records(records), grid="surroundocc")
     logits = torch.randn(2, 18, *synth.GRID.dims).requires_grad_(True)
     label_t = torch.from_numpy(labels).expand(2, *synth.GRID.dims)
-    ms, fwd_ms, bwd_ms, floor_ms = [], [], [], []
+    # This thread's CPU time (torch runs on one thread here), as trainer_bench measures the C++
+    # core: on a shared machine wall time also counts the time spent waiting for a core.
+    cpu = time.thread_time
+    ms, fwd_ms, bwd_ms, floor_ms, wall_ms = [], [], [], [], []
     for step in range(a.steps):
         logits.grad = None
-        t0 = time.perf_counter()
+        w0 = time.perf_counter()
+        t0 = cpu()
         total, parts = loss_fn(logits, [frame, frame], label_t, seed=step)
-        t1 = time.perf_counter()
+        t1 = cpu()
         total.backward()
-        t2 = time.perf_counter()
+        t2 = cpu()
+        wall_ms.append((time.perf_counter() - w0) * 1e3)
         ms.append((t2 - t0) * 1e3)
         fwd_ms.append((t1 - t0) * 1e3)
         bwd_ms.append((t2 - t1) * 1e3)
         # The floor of the dense gradient, on the same tensor: zeros_like and one index_put_ of
         # as many values as VisaLoss's backward puts (the voxels of both frames, every channel).
         index, values = floor_inputs(loss_fn.last_reports, logits)
-        t0 = time.perf_counter()
+        t0 = cpu()
         g = torch.zeros_like(logits)
         g.view(logits.shape[0], logits.shape[1], -1).index_put_(index, values)
-        floor_ms.append((time.perf_counter() - t0) * 1e3)
+        floor_ms.append((cpu() - t0) * 1e3)
         del g
     rep = loss_fn.last_reports[0]
     print(f"python_visa_loss_bench: ce_input (2, 18, 200, 200, 16) float32 CPU, 60 boxes "
@@ -101,14 +109,14 @@ def main():
     # dense gradient's noise (page faults on a shared machine) would swamp a difference of p50s.
     visa_per_frame = statistics.median((t - z) / 2 for t, z in zip(ms, floor_ms))
     load = os.getloadavg()[0]
-    print(f"VisaLoss forward + backward, one thread: p50 {p50:.1f} ms per call of 2 frames "
-          f"(best {min(ms):.1f}, p90 {sorted(ms)[int(len(ms) * 0.9)]:.1f}); forward {fwd:.1f} ms, "
-          f"backward {bwd:.1f} ms")
+    print(f"VisaLoss forward + backward, one thread, CPU time: p50 {p50:.1f} ms per call of 2 "
+          f"frames (best {min(ms):.1f}, p90 {sorted(ms)[int(len(ms) * 0.9)]:.1f}); forward "
+          f"{fwd:.1f} ms, backward {bwd:.1f} ms; wall time p50 {statistics.median(wall_ms):.1f} ms")
     print(f"dense gradient (VisaLoss backward): {bwd:.1f} ms   floor (torch.zeros_like + one "
           f"index_put_, same tensor) {floor:.1f} ms   target: no slower than the floor   "
           f"{'OK' if bwd <= floor * 1.1 + 0.5 else 'MISSED'} (within 10% + 0.5 ms of noise)")
-    line = (f"VISA's own cost per frame (forward + backward less the floor, per frame): "
-            f"{visa_per_frame:.2f} ms")
+    line = (f"VISA's own cost per frame (forward + backward less the floor, per frame, CPU "
+            f"time): {visa_per_frame:.2f} ms")
     if a.core_ms:
         line += (f"   target <= 2x the C++ core's {a.core_ms:.2f} ms = {2 * a.core_ms:.2f} ms   "
                  f"{'OK' if visa_per_frame <= 2 * a.core_ms else 'MISSED'}")
@@ -117,6 +125,8 @@ def main():
         fig = figures.Figures("python_visa_loss_bench")
         fig.add("VisaLoss forward + backward per call of 2 frames, p50", p50, "ms")
         fig.add("VisaLoss forward, p50", fwd, "ms")
+        fig.add("VisaLoss forward + backward per call of 2 frames, wall time p50",
+                statistics.median(wall_ms), "ms")
         fig.add("VisaLoss backward (dense gradient), p50", bwd, "ms")
         fig.add("dense gradient floor: zeros_like + one index_put_, p50", floor, "ms")
         fig.add("VISA's own cost per frame", visa_per_frame, "ms")

@@ -268,6 +268,27 @@ py::dict ResultDict(trainer::FrameResult&& r) {
   return d;
 }
 
+// A view of a (voxels, classes) float32 or float64 array through its strides (the caller keeps
+// the array alive while the view is used).
+trainer::LogitsView InPlaceView(const py::array& a, const GridSpec& g) {
+  const bool f32 = py::isinstance<py::array_t<float>>(a);
+  if (!f32 && !py::isinstance<py::array_t<double>>(a)) {
+    throw py::value_error("logits: expected float32 or float64 values");
+  }
+  if (a.ndim() != 2 || a.shape(0) != g.VoxelCount() || a.shape(1) < 1) {
+    throw py::value_error("logits: expected shape (" + std::to_string(g.VoxelCount()) +
+                          ", num_classes)");
+  }
+  const py::ssize_t item = a.itemsize();
+  if (a.strides(0) < 0 || a.strides(1) < 0 || a.strides(0) % item || a.strides(1) % item) {
+    throw py::value_error("logits: strides must be non-negative multiples of the value size");
+  }
+  const int64_t vs = a.strides(0) / item, cs = a.strides(1) / item;
+  const int nc = static_cast<int>(a.shape(1));
+  if (f32) return {static_cast<const float*>(a.data()), g.VoxelCount(), nc, vs, cs};
+  return {static_cast<const double*>(a.data()), g.VoxelCount(), nc, vs, cs};
+}
+
 const trainer::DatasetConfusionPrior* PriorOrNull(
     const std::optional<trainer::DatasetConfusionPrior>& p) {
   return p ? &*p : nullptr;
@@ -532,6 +553,24 @@ PYBIND11_MODULE(_core, m) {
       py::arg("frame"), py::arg("grid"), py::arg("labels"), py::arg("voxels"), py::arg("rows"),
       py::arg("audits"), py::arg("options"), py::arg("prior") = py::none(),
       "The frame's losses, per-box report and sparse gradient from the gathered rows.");
+
+  m.def(
+      "frame_from_logits",
+      [](const Frame& f, const GridSpec& g, const py::array_t<uint8_t, py::array::c_style>& labels,
+         const py::array& logits, const PyAuditSource& audits, const VisaOptions& o,
+         const std::optional<trainer::DatasetConfusionPrior>& prior) {
+        std::span<const uint8_t> l = Labels(labels, g);
+        const trainer::LogitsView view = InPlaceView(logits, g);
+        StatusOr<trainer::FrameResult> r = [&] {
+          py::gil_scoped_release release;
+          return FrameFromLogits(f, g, l, view, audits.Lookup(), o, PriorOrNull(prior));
+        }();
+        return ResultDict(Unwrap(std::move(r)));
+      },
+      py::arg("frame"), py::arg("grid"), py::arg("labels"), py::arg("logits"), py::arg("audits"),
+      py::arg("options"), py::arg("prior") = py::none(),
+      "The frame's losses, per-box report and sparse gradient in one pass, reading `logits` "
+      "(voxels, classes), float32 or float64, any strides, where they are (no copy).");
 
   m.def(
       "matched_voxels",

@@ -10,6 +10,15 @@ namespace visa::python {
 using trainer::FrameResult;
 using trainer::LogitsView;
 
+namespace {
+
+Status NotFinite(int64_t voxel, int cls) {
+  return Status::InvalidArgument("logit of voxel " + std::to_string(voxel) + ", class " +
+                                 std::to_string(cls) + " is not finite");
+}
+
+}  // namespace
+
 StatusOr<std::vector<int64_t>> TouchedVoxels(const trainer::Frame& frame,
                                              const trainer::GridSpec& grid,
                                              std::span<const uint8_t> labels, int num_classes,
@@ -57,10 +66,7 @@ StatusOr<FrameResult> FrameFromRows(const trainer::Frame& frame, const trainer::
     }
     const double* src = rows + n * num_classes;
     for (int c = 0; c < num_classes; ++c) {
-      if (!std::isfinite(src[c])) {
-        return Status::InvalidArgument("logit of voxel " + std::to_string(v) + ", class " +
-                                       std::to_string(c) + " is not finite");
-      }
+      if (!std::isfinite(src[c])) return NotFinite(v, c);
     }
     row_of[v] = static_cast<int32_t>(n);  // a voxel listed twice: its last row
   }
@@ -73,6 +79,25 @@ StatusOr<FrameResult> FrameFromRows(const trainer::Frame& frame, const trainer::
       return Status::InvalidArgument("the losses read voxel " + std::to_string(v) +
                                      ", whose logits were not given (gather the voxels that "
                                      "TouchedVoxels returns for the same frame and options)");
+    }
+  }
+  return r;
+}
+
+StatusOr<FrameResult> FrameFromLogits(const trainer::Frame& frame, const trainer::GridSpec& grid,
+                                      std::span<const uint8_t> labels, const LogitsView& logits,
+                                      const trainer::AuditLookup& audits,
+                                      const trainer::VisaOptions& options,
+                                      const trainer::DatasetConfusionPrior* prior) {
+  StatusOr<FrameResult> r =
+      trainer::ComputeVisaFrame(frame, grid, labels, logits, audits, options, prior);
+  if (!r.ok()) return r.status();
+  // The voxels the losses read are exactly those with gradient (TouchedVoxels' list): a
+  // non-finite logit among them fails the frame, whatever the losses made of it.
+  const int nc = logits.num_classes();
+  for (int64_t v : r->grad.voxels) {
+    for (int c = 0; c < nc; ++c) {
+      if (!std::isfinite(logits.At(v, c))) return NotFinite(v, c);
     }
   }
   return r;

@@ -12,6 +12,10 @@
 // rows where they are, through a per-thread map from voxel to row (LogitsView::Rows), and runs
 // ComputeVisaFrame again; it fails if the losses read a voxel whose row was not given.
 //
+// Logits the core can read where they are (a CPU tensor of any strides) need one pass only:
+// FrameFromLogits is ComputeVisaFrame on them plus the finiteness check of FrameFromRows, with
+// the same result as the two passes on the same logits.
+//
 // Errors: those of ComputeVisaFrame; INVALID_ARGUMENT for a voxel out of the grid, a
 // non-finite logit, or a missing row. Thread safety: safe on different threads (the map is
 // per thread: grid.VoxelCount() int32s, kept for the thread's life).
@@ -42,6 +46,16 @@ StatusOr<trainer::FrameResult> FrameFromRows(const trainer::Frame& frame,
                                              int num_classes, const trainer::AuditLookup& audits,
                                              const trainer::VisaOptions& options,
                                              const trainer::DatasetConfusionPrior* prior = nullptr);
+
+// One pass over logits read in place; INVALID_ARGUMENT naming the first non-finite logit the
+// losses read (in gradient-voxel order, then class order, as FrameFromRows checks them).
+StatusOr<trainer::FrameResult> FrameFromLogits(const trainer::Frame& frame,
+                                               const trainer::GridSpec& grid,
+                                               std::span<const uint8_t> labels,
+                                               const trainer::LogitsView& logits,
+                                               const trainer::AuditLookup& audits,
+                                               const trainer::VisaOptions& options,
+                                               const trainer::DatasetConfusionPrior* prior = nullptr);
 
 }  // namespace visa::python
 

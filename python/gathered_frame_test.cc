@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <map>
 
 #include "python/py_audit_source.h"
@@ -132,6 +133,64 @@ TEST(GatheredFrame, MissingRowsBadVoxelsAndNonFiniteLogitsAreErrors) {
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("not finite"), std::string::npos);
   EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
+}
+
+TEST(GatheredFrame, OnePassOnLogitsInPlaceGivesTheTwoPassesExactly) {
+  World w = MakeWorld();
+  VisaOptions o;
+  o.seed = 4;
+  o.max_instance_voxels = 20;
+  o.max_graph_voxels = 8;
+  const int64_t n_vox = SmallGrid().VoxelCount();
+  StatusOr<std::vector<int64_t>> touched =
+      TouchedVoxels(w.frame, SmallGrid(), w.labels, 18, w.audits->Lookup(), o);
+  ASSERT_TRUE(touched.ok());
+  std::vector<double> rows;
+  for (int64_t v : *touched) rows.insert(rows.end(), &w.logits[v * 18], &w.logits[v * 18 + 18]);
+  StatusOr<FrameResult> want = FrameFromRows(w.frame, SmallGrid(), w.labels, *touched, rows.data(),
+                                             18, w.audits->Lookup(), o);
+  ASSERT_TRUE(want.ok()) << want.status().message();
+  // Channels first, as float: the layout and dtype of a PyTorch CPU tensor (C, X, Y, Z), read
+  // through its strides; float to double is exact, so the values must match bit for bit.
+  std::vector<float> first(18 * n_vox);
+  for (int64_t v = 0; v < n_vox; ++v)
+    for (int c = 0; c < 18; ++c) first[c * n_vox + v] = static_cast<float>(w.logits[v * 18 + c]);
+  std::vector<double> rows_f;
+  for (int64_t v : *touched)
+    for (int c = 0; c < 18; ++c) rows_f.push_back(first[c * n_vox + v]);
+  want = FrameFromRows(w.frame, SmallGrid(), w.labels, *touched, rows_f.data(), 18,
+                       w.audits->Lookup(), o);
+  ASSERT_TRUE(want.ok());
+  StatusOr<FrameResult> got =
+      FrameFromLogits(w.frame, SmallGrid(), w.labels, LogitsView::ChannelsFirst(first.data(),
+                                                                                n_vox, 18),
+                      w.audits->Lookup(), o);
+  ASSERT_TRUE(got.ok()) << got.status().message();
+  EXPECT_EQ(got->losses.total, want->losses.total);
+  EXPECT_GT(got->losses.tax, 0);
+  EXPECT_EQ(got->grad.voxels, want->grad.voxels);
+  EXPECT_EQ(got->grad.values, want->grad.values);
+
+  // A non-finite logit the losses read fails the frame; one they do not read does not.
+  const int64_t read = (*touched)[touched->size() / 2];
+  std::vector<bool> is_touched(n_vox);
+  for (int64_t v : *touched) is_touched[v] = true;
+  int64_t unread = 0;
+  while (is_touched[unread]) ++unread;
+  first[5 * n_vox + unread] = std::nanf("");
+  EXPECT_TRUE(FrameFromLogits(w.frame, SmallGrid(), w.labels,
+                              LogitsView::ChannelsFirst(first.data(), n_vox, 18),
+                              w.audits->Lookup(), o)
+                  .ok());
+  first[3 * n_vox + read] = std::numeric_limits<float>::infinity();
+  got = FrameFromLogits(w.frame, SmallGrid(), w.labels,
+                        LogitsView::ChannelsFirst(first.data(), n_vox, 18), w.audits->Lookup(), o);
+  ASSERT_FALSE(got.ok());
+  EXPECT_EQ(got.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(got.status().message().find("logit of voxel " + std::to_string(read) +
+                                        ", class 3 is not finite"),
+            std::string::npos)
+      << got.status().message();
 }
 
 TEST(PyAuditSource, RecordsAreFetchedAndTheBankLessPriorNeedsEveryRecord) {

@@ -204,23 +204,25 @@ def main():
     logits = torch.from_numpy(f.logits).requires_grad_(True)  # float32, as in training
     voxels = torch.from_numpy(f.grad_voxels)
     ones = torch.ones(len(voxels), f.nc)
-    wall, less_floor = [], []
+    # This thread's CPU time (torch on one thread), as the C++ core's and VisaLoss's are timed.
+    cpu = time.thread_time
+    total_ms, less_floor = [], []
     for _ in range(a.iters + 1):
-        t0 = time.perf_counter()
+        t0 = cpu()
         step(f, logits)
-        t1 = time.perf_counter()
+        t1 = cpu()
         # The dense gradient's floor on the same tensor (as python_visa_loss_bench measures it):
         # zeros_like and one index_put_ of the touched rows.
         g = torch.zeros_like(logits)
         g.index_put_((voxels,), ones)
-        t2 = time.perf_counter()
-        wall.append((t1 - t0) * 1e3)
+        t2 = cpu()
+        total_ms.append((t1 - t0) * 1e3)
         less_floor.append((t1 - t0 - (t2 - t1)) * 1e3)
         del g
-    ms, own = statistics.median(wall[1:]), statistics.median(less_floor[1:])
+    ms, own = statistics.median(total_ms[1:]), statistics.median(less_floor[1:])
     print(f"visa_torch: {len(f.boxes)} boxes, equal to C++ (losses rel {loss_rel:.1e}, gradient "
-          f"rel {grad_rel:.1e}); forward + backward p50 {ms:.2f} ms per frame (float32, one "
-          f"thread, grounding and the dense gradient included), {own:.2f} ms less the dense "
+          f"rel {grad_rel:.1e}); forward + backward p50 {ms:.2f} ms CPU time per frame (float32, "
+          f"one thread, grounding and the dense gradient included), {own:.2f} ms less the dense "
           f"gradient's floor")
     if a.json:
         fig = figures.Figures("visa_torch")

@@ -85,6 +85,40 @@ def test_gradient_is_zero_off_the_touched_voxels_and_mean_over_frames():
     assert not parts["tax"].requires_grad
 
 
+@pytest.mark.parametrize("dtype,channels_last,strided", [
+    (torch.float32, False, False), (torch.float32, True, False), (torch.float64, False, False),
+    (torch.float32, False, True)])
+def test_one_pass_on_cpu_logits_equals_the_two_pass_path_exactly(dtype, channels_last,
+                                                                 strided, monkeypatch):
+    """CPU logits are read in place in one pass; the two-pass path (gather the touched rows,
+    then the losses; what a GPU tensor takes) must give the same losses, reports and gradient
+    bit for bit."""
+    frames, labels, records = synth.make_scene(n_frames=2)
+    loss_fn = _loss(records, options={"max_instance_voxels": 300, "max_graph_voxels": 100},
+                    channels_last=channels_last)
+    gen = torch.Generator().manual_seed(7)
+    shape = (2, *synth.GRID.dims, 18) if channels_last else (2, 18, *synth.GRID.dims)
+    logits = torch.randn(shape, generator=gen, dtype=dtype)
+    if strided:  # channels first values in a channels-last buffer: a view with odd strides
+        logits = logits.permute(0, 2, 3, 4, 1).contiguous().permute(0, 4, 1, 2, 3)
+        assert not logits.is_contiguous()
+    runs = []
+    for one_pass in (True, False):
+        monkeypatch.setattr(visa.torch, "_ONE_PASS", one_pass)
+        x = logits.detach().clone() if not strided else logits.detach()
+        x.requires_grad_(True)
+        total, parts = loss_fn(x, frames, labels, seed=11)
+        total.backward()
+        runs.append((total.item(), {k: v.item() for k, v in parts.items()}, x.grad,
+                     loss_fn.last_reports))
+    (t1, p1, g1, r1), (t2, p2, g2, r2) = runs
+    assert t1 == t2 and p1 == p2 and t1 > 0
+    assert torch.equal(g1, g2) and torch.count_nonzero(g1) > 0
+    for a, b in zip(r1, r2):
+        assert np.array_equal(a["voxels"], b["voxels"]) and np.array_equal(a["grad"], b["grad"])
+        assert a["boxes"] == b["boxes"] and a["counts"] == b["counts"]
+
+
 def test_bad_inputs_raise_naming_the_problem():
     frames, labels, records = synth.make_scene(n_frames=1)
     loss_fn = _loss(records)

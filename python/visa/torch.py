@@ -7,10 +7,11 @@
     # total: 0-dim tensor on logits.device, differentiable; parts: {"tax", "attr", "graph"}
     # (detached, same reduction), for logging.
 
-What happens per frame: the C++ core grounds the boxes and lists the voxels whose logits the
-losses read (a few thousand of the 640,000); only those rows are gathered on the logits'
-device and copied to the CPU; the core computes the losses and d(total)/d(logit) for each row;
-backward puts those rows back at their voxels (every other voxel gets zero gradient).
+What happens per frame: the C++ core grounds the boxes, computes the losses and d(total)/d(logit)
+for each voxel they read (a few thousand of the 640,000), reading CPU logits where they are;
+for logits on another device (or in half precision) it first lists those voxels, and only their
+rows are gathered on the logits' device and copied to the CPU. Backward puts the rows back at
+their voxels (every other voxel gets zero gradient).
 Reduction over frames: "mean" (default) or "sum".
 """
 
@@ -25,6 +26,9 @@ from visa import VisaZeroLossWarning, _core
 from visa import options as _make_options
 
 __all__ = ["VisaLoss"]
+
+# False: every call takes the two-pass path (tests compare the two paths on the CPU).
+_ONE_PASS = True
 
 
 class _Batch:
@@ -83,18 +87,22 @@ class _VisaFunction(_torch.autograd.Function):
         parts = np.zeros(4)  # tax, attr, graph, total
         grads = []  # (frame, voxels, rows) of each frame with gradient
         for f, p in enumerate(plan):
+            src = flat[f] if batch.channels_last else flat[f].t()  # (voxels, classes)
             voxels = p["voxels"]
-            idx = _torch.from_numpy(voxels).to(logits.device)
-            src = flat[f] if batch.channels_last else flat[f].t()
-            gathered = batch.scratch.get("gathered", (len(voxels), n_classes), logits.dtype,
-                                         logits.device)
-            _torch.index_select(src, 0, idx, out=gathered)
-            rows = batch.scratch.get("rows", (len(voxels), n_classes), _torch.float64,
-                                     _torch.device("cpu"))
-            rows.copy_(gathered)
-            rows = rows.numpy()  # (N, C), C order
-            r = _core.frame_from_rows(p["frame"], p["grid"], p["labels"], voxels, rows,
-                                      p["audits"], p["options"], p["prior"])
+            if voxels is None:  # one pass: the core reads the CPU logits where they are
+                r = _core.frame_from_logits(p["frame"], p["grid"], p["labels"], src.numpy(),
+                                            p["audits"], p["options"], p["prior"])
+            else:  # two passes: only the touched voxels' rows cross to the CPU
+                idx = _torch.from_numpy(voxels).to(logits.device)
+                gathered = batch.scratch.get("gathered", (len(voxels), n_classes),
+                                             logits.dtype, logits.device)
+                _torch.index_select(src, 0, idx, out=gathered)
+                rows = batch.scratch.get("rows", (len(voxels), n_classes), _torch.float64,
+                                         _torch.device("cpu"))
+                rows.copy_(gathered)
+                rows = rows.numpy()  # (N, C), C order
+                r = _core.frame_from_rows(p["frame"], p["grid"], p["labels"], voxels, rows,
+                                          p["audits"], p["options"], p["prior"])
             batch.usage.merge(r.pop("usage"))
             parts += [r["tax"], r["attr"], r["graph"], r["total"]]
             batch.reports.append(r)
@@ -242,10 +250,15 @@ class VisaLoss(_torch.nn.Module):
         prior = self._prior(opts)
         keys = [k for fr in frames for k in fr.audit_keys()]
         self.audits.fetch(keys)
+        # CPU logits of a dtype the core reads (float32, float64) take one pass over the logits
+        # in place; others (a GPU, half precision) first list the voxels the losses read, so
+        # that only those rows are gathered and converted. Both give the same result.
+        one_pass = _ONE_PASS and logits.device.type == "cpu" and \
+            logits.dtype in (_torch.float32, _torch.float64)
         plan = []
         for fr, lab in zip(frames, label_list):
-            voxels = _core.touched_voxels(fr, self.grid, lab, num_classes, self.audits._impl, opts,
-                                          prior)
+            voxels = None if one_pass else _core.touched_voxels(
+                fr, self.grid, lab, num_classes, self.audits._impl, opts, prior)
             plan.append({"frame": fr, "grid": self.grid, "labels": lab, "voxels": voxels,
                          "dims": dims, "audits": self.audits._impl, "options": opts,
                          "prior": prior})
