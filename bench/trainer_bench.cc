@@ -16,6 +16,8 @@
 #include <random>
 #include <vector>
 
+#include <sys/resource.h>
+
 #include <nlohmann/json.hpp>
 
 #include "bench/figures_json.h"
@@ -187,23 +189,32 @@ int main(int argc, char** argv) {
     clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
     return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
   };
-  std::vector<double> ms, cpu;
+  // Minor page faults of this thread: fresh memory costs ~10 us a page on a virtual machine.
+  auto faults = [] {
+    rusage u;
+    getrusage(RUSAGE_THREAD, &u);
+    return static_cast<double>(u.ru_minflt);
+  };
+  std::vector<double> ms, cpu, fault_count;
+  // One result reused from call to call, as a training loop (and VisaLoss) keeps it.
   FrameResult last;
   for (int64_t it = 0; it < iters; ++it) {
     auto t0 = std::chrono::steady_clock::now();
-    double c0 = cpu_ms();
-    visa::StatusOr<FrameResult> r = ComputeVisaFrame(frame, grid, labels, view, lookup, o);
+    double c0 = cpu_ms(), f0 = faults();
+    visa::Status st = ComputeVisaFrameInto(frame, grid, labels, view, lookup, o, nullptr,
+                                           /*gradient_values=*/true, &last);
     cpu.push_back(cpu_ms() - c0);
+    fault_count.push_back(faults() - f0);
     auto t1 = std::chrono::steady_clock::now();
-    if (!r.ok()) {
-      std::fprintf(stderr, "trainer_bench: %s\n", r.status().ToString().c_str());
+    if (!st.ok()) {
+      std::fprintf(stderr, "trainer_bench: %s\n", st.ToString().c_str());
       return 1;
     }
-    last = std::move(r).value();
     ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
   }
   std::sort(ms.begin(), ms.end());
   std::sort(cpu.begin(), cpu.end());
+  std::sort(fault_count.begin(), fault_count.end());
   size_t voxels = last.grad.voxels.size();
   int grounded = 0;
   for (const FrameBoxReport& b : last.boxes) grounded += b.n_inst > 0;
@@ -241,8 +252,10 @@ int main(int argc, char** argv) {
       "grounding + 3 losses + gradient, one core: CPU time p50 %.3f ms   target <= 3 ms   "
       "%s   floor %.3f ms (gather the %zu voxels' logits, one exp each, write the gradient)\n",
       cpu50, cpu50 <= 3.0 ? "OK" : "MISSED", floor50, voxels);
-  std::printf("  wall time p50 %.3f ms (best %.3f, p90 %.3f)   [load average %.2f]\n", p50, best,
-              p90, load);
+  std::printf(
+      "  wall time p50 %.3f ms (best %.3f, p90 %.3f); page faults per call p50 %.0f   [load "
+      "average %.2f]\n",
+      p50, best, p90, fault_count[fault_count.size() / 2], load);
   if (!dump_dir.empty() && !Dump(dump_dir, frame, bank, labels, logits, kClasses, last)) {
     std::fprintf(stderr, "trainer_bench: cannot write %s\n", dump_dir.c_str());
     return 1;

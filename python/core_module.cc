@@ -15,6 +15,7 @@
 
 #include <Eigen/Geometry>
 #include <limits>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
@@ -29,6 +30,7 @@
 #include "nuscenes/reader.h"
 #include "nuscenes/splits.h"
 #include "python/gathered_frame.h"
+#include "python/numpy_arrays.h"
 #include "python/py_audit_source.h"
 #include "trainer/box_usage.h"
 #include "trainer/grid.h"
@@ -231,14 +233,6 @@ py::dict BoxReport(const trainer::FrameBoxReport& b) {
   return d;
 }
 
-// A NumPy array owning `v` (moved, not copied), of this shape (C order).
-template <typename T>
-py::array_t<T> VectorToArray(std::vector<T>&& v, std::vector<py::ssize_t> shape) {
-  auto* owned = new std::vector<T>(std::move(v));
-  py::capsule free_when_done(owned, [](void* p) { delete static_cast<std::vector<T>*>(p); });
-  return py::array_t<T>(std::move(shape), owned->data(), free_when_done);
-}
-
 py::dict ResultDict(trainer::FrameResult&& r) {
   py::dict d;
   const trainer::LossOutput& l = r.losses;
@@ -266,27 +260,6 @@ py::dict ResultDict(trainer::FrameResult&& r) {
   d["boxes"] = boxes;
   d["usage"] = r.usage;
   return d;
-}
-
-// A view of a (voxels, classes) float32 or float64 array through its strides (the caller keeps
-// the array alive while the view is used).
-trainer::LogitsView InPlaceView(const py::array& a, const GridSpec& g) {
-  const bool f32 = py::isinstance<py::array_t<float>>(a);
-  if (!f32 && !py::isinstance<py::array_t<double>>(a)) {
-    throw py::value_error("logits: expected float32 or float64 values");
-  }
-  if (a.ndim() != 2 || a.shape(0) != g.VoxelCount() || a.shape(1) < 1) {
-    throw py::value_error("logits: expected shape (" + std::to_string(g.VoxelCount()) +
-                          ", num_classes)");
-  }
-  const py::ssize_t item = a.itemsize();
-  if (a.strides(0) < 0 || a.strides(1) < 0 || a.strides(0) % item || a.strides(1) % item) {
-    throw py::value_error("logits: strides must be non-negative multiples of the value size");
-  }
-  const int64_t vs = a.strides(0) / item, cs = a.strides(1) / item;
-  const int nc = static_cast<int>(a.shape(1));
-  if (f32) return {static_cast<const float*>(a.data()), g.VoxelCount(), nc, vs, cs};
-  return {static_cast<const double*>(a.data()), g.VoxelCount(), nc, vs, cs};
 }
 
 const trainer::DatasetConfusionPrior* PriorOrNull(
@@ -561,11 +534,16 @@ PYBIND11_MODULE(_core, m) {
          const std::optional<trainer::DatasetConfusionPrior>& prior) {
         std::span<const uint8_t> l = Labels(labels, g);
         const trainer::LogitsView view = InPlaceView(logits, g);
-        StatusOr<trainer::FrameResult> r = [&] {
+        trainer::FrameResult r;
+        r.grad.voxels = TakePooled<int64_t>();
+        r.grad.values = TakePooled<double>();
+        Status st = [&] {
           py::gil_scoped_release release;
-          return FrameFromLogits(f, g, l, view, audits.Lookup(), o, PriorOrNull(prior));
+          return trainer::ComputeVisaFrameInto(f, g, l, view, audits.Lookup(), o,
+                                               PriorOrNull(prior), /*gradient_values=*/true, &r);
         }();
-        return ResultDict(Unwrap(std::move(r)));
+        if (!st.ok()) Raise(st);
+        return ResultDict(std::move(r));
       },
       py::arg("frame"), py::arg("grid"), py::arg("labels"), py::arg("logits"), py::arg("audits"),
       py::arg("options"), py::arg("prior") = py::none(),

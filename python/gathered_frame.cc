@@ -84,23 +84,4 @@ StatusOr<FrameResult> FrameFromRows(const trainer::Frame& frame, const trainer::
   return r;
 }
 
-StatusOr<FrameResult> FrameFromLogits(const trainer::Frame& frame, const trainer::GridSpec& grid,
-                                      std::span<const uint8_t> labels, const LogitsView& logits,
-                                      const trainer::AuditLookup& audits,
-                                      const trainer::VisaOptions& options,
-                                      const trainer::DatasetConfusionPrior* prior) {
-  StatusOr<FrameResult> r =
-      trainer::ComputeVisaFrame(frame, grid, labels, logits, audits, options, prior);
-  if (!r.ok()) return r.status();
-  // The voxels the losses read are exactly those with gradient (TouchedVoxels' list): a
-  // non-finite logit among them fails the frame, whatever the losses made of it.
-  const int nc = logits.num_classes();
-  for (int64_t v : r->grad.voxels) {
-    for (int c = 0; c < nc; ++c) {
-      if (!std::isfinite(logits.At(v, c))) return NotFinite(v, c);
-    }
-  }
-  return r;
-}
-
 }  // namespace visa::python

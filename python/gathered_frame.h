@@ -13,8 +13,7 @@
 // ComputeVisaFrame again; it fails if the losses read a voxel whose row was not given.
 //
 // Logits the core can read where they are (a CPU tensor of any strides) need one pass only:
-// FrameFromLogits is ComputeVisaFrame on them plus the finiteness check of FrameFromRows, with
-// the same result as the two passes on the same logits.
+// ComputeVisaFrame on a strided LogitsView gives the same result as these two passes.
 //
 // Errors: those of ComputeVisaFrame; INVALID_ARGUMENT for a voxel out of the grid, a
 // non-finite logit, or a missing row. Thread safety: safe on different threads (the map is
@@ -46,16 +45,6 @@ StatusOr<trainer::FrameResult> FrameFromRows(const trainer::Frame& frame,
                                              int num_classes, const trainer::AuditLookup& audits,
                                              const trainer::VisaOptions& options,
                                              const trainer::DatasetConfusionPrior* prior = nullptr);
-
-// One pass over logits read in place; INVALID_ARGUMENT naming the first non-finite logit the
-// losses read (in gradient-voxel order, then class order, as FrameFromRows checks them).
-StatusOr<trainer::FrameResult> FrameFromLogits(const trainer::Frame& frame,
-                                               const trainer::GridSpec& grid,
-                                               std::span<const uint8_t> labels,
-                                               const trainer::LogitsView& logits,
-                                               const trainer::AuditLookup& audits,
-                                               const trainer::VisaOptions& options,
-                                               const trainer::DatasetConfusionPrior* prior = nullptr);
 
 }  // namespace visa::python
 

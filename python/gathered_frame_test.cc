@@ -135,7 +135,7 @@ TEST(GatheredFrame, MissingRowsBadVoxelsAndNonFiniteLogitsAreErrors) {
   EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
 }
 
-TEST(GatheredFrame, OnePassOnLogitsInPlaceGivesTheTwoPassesExactly) {
+TEST(GatheredFrame, OnePassOnStridedLogitsGivesTheTwoPassesExactly) {
   World w = MakeWorld();
   VisaOptions o;
   o.seed = 4;
@@ -161,10 +161,9 @@ TEST(GatheredFrame, OnePassOnLogitsInPlaceGivesTheTwoPassesExactly) {
   want = FrameFromRows(w.frame, SmallGrid(), w.labels, *touched, rows_f.data(), 18,
                        w.audits->Lookup(), o);
   ASSERT_TRUE(want.ok());
-  StatusOr<FrameResult> got =
-      FrameFromLogits(w.frame, SmallGrid(), w.labels, LogitsView::ChannelsFirst(first.data(),
-                                                                                n_vox, 18),
-                      w.audits->Lookup(), o);
+  StatusOr<FrameResult> got = trainer::ComputeVisaFrame(
+      w.frame, SmallGrid(), w.labels, LogitsView::ChannelsFirst(first.data(), n_vox, 18),
+      w.audits->Lookup(), o);
   ASSERT_TRUE(got.ok()) << got.status().message();
   EXPECT_EQ(got->losses.total, want->losses.total);
   EXPECT_GT(got->losses.tax, 0);
@@ -178,13 +177,14 @@ TEST(GatheredFrame, OnePassOnLogitsInPlaceGivesTheTwoPassesExactly) {
   int64_t unread = 0;
   while (is_touched[unread]) ++unread;
   first[5 * n_vox + unread] = std::nanf("");
-  EXPECT_TRUE(FrameFromLogits(w.frame, SmallGrid(), w.labels,
-                              LogitsView::ChannelsFirst(first.data(), n_vox, 18),
-                              w.audits->Lookup(), o)
+  EXPECT_TRUE(trainer::ComputeVisaFrame(w.frame, SmallGrid(), w.labels,
+                                        LogitsView::ChannelsFirst(first.data(), n_vox, 18),
+                                        w.audits->Lookup(), o)
                   .ok());
   first[3 * n_vox + read] = std::numeric_limits<float>::infinity();
-  got = FrameFromLogits(w.frame, SmallGrid(), w.labels,
-                        LogitsView::ChannelsFirst(first.data(), n_vox, 18), w.audits->Lookup(), o);
+  got = trainer::ComputeVisaFrame(w.frame, SmallGrid(), w.labels,
+                                  LogitsView::ChannelsFirst(first.data(), n_vox, 18),
+                                  w.audits->Lookup(), o);
   ASSERT_FALSE(got.ok());
   EXPECT_EQ(got.status().code(), StatusCode::kInvalidArgument);
   EXPECT_NE(got.status().message().find("logit of voxel " + std::to_string(read) +

@@ -1,6 +1,7 @@
 #include "trainer/visa_frame.h"
 
 #include <algorithm>
+#include <cmath>
 #include <memory>
 
 #include "core/shard.h"
@@ -8,6 +9,22 @@
 #include "trainer/grounding.h"
 
 namespace visa::trainer {
+
+namespace {
+
+// Whether all n values are finite: x * 0 is 0 for a finite x and NaN otherwise; four sums keep
+// the adds independent (the rows are in cache right after their gather).
+bool AllFinite(const double* x, size_t n) {
+  double acc[4] = {0, 0, 0, 0};
+  size_t i = 0;
+  for (; i + 4 <= n; i += 4) {
+    for (int k = 0; k < 4; ++k) acc[k] += x[i + k] * 0.0;
+  }
+  for (; i < n; ++i) acc[0] += x[i] * 0.0;
+  return acc[0] + acc[1] + acc[2] + acc[3] == 0.0;
+}
+
+}  // namespace
 
 uint64_t FrameSeed(const Frame& frame, const VisaOptions& o) {
   std::string key = !frame.sample_token.empty()
@@ -25,6 +42,17 @@ StatusOr<FrameResult> ComputeVisaFrame(const Frame& frame, const GridSpec& grid,
                                        const AuditLookup& audits, const VisaOptions& o,
                                        const DatasetConfusionPrior* dataset_prior,
                                        bool gradient_values) {
+  FrameResult result;
+  VISA_RETURN_IF_ERROR(ComputeVisaFrameInto(frame, grid, labels, logits, audits, o, dataset_prior,
+                                            gradient_values, &result));
+  return result;
+}
+
+Status ComputeVisaFrameInto(const Frame& frame, const GridSpec& grid,
+                            std::span<const uint8_t> labels, const LogitsView& logits,
+                            const AuditLookup& audits, const VisaOptions& o,
+                            const DatasetConfusionPrior* dataset_prior, bool gradient_values,
+                            FrameResult* out) {
   if (static_cast<int64_t>(labels.size()) != grid.VoxelCount()) {
     return Status::InvalidArgument("labels: " + std::to_string(labels.size()) +
                                    " values for a grid of " + std::to_string(grid.VoxelCount()));
@@ -35,13 +63,18 @@ StatusOr<FrameResult> ComputeVisaFrame(const Frame& frame, const GridSpec& grid,
   }
   const int nc = logits.num_classes();
   const uint64_t frame_seed = FrameSeed(frame, o);
-  FrameResult result;
-  result.boxes.resize(frame.boxes.size());
+  FrameResult& result = *out;
+  result.losses = LossOutput();
+  result.grad.voxels.clear();  // the vectors keep their capacity
+  result.grad.values.clear();
+  result.boxes.assign(frame.boxes.size(), FrameBoxReport());
+  result.usage = BoxUsage();
 
   std::vector<LossBox> loss_boxes;
   std::vector<int> loss_to_frame;
   std::vector<std::vector<int64_t>> box_voxels;
   std::vector<size_t> offsets;  // of each loss box's rows in `scratch`
+  std::vector<bool> finite;     // of each loss box's gathered logits
   // Gathered logits of every loss box, back to back; reused across calls (no page faults and
   // no zero fill on the hot path).
   thread_local std::unique_ptr<double[]> scratch;
@@ -98,6 +131,7 @@ StatusOr<FrameResult> ComputeVisaFrame(const Frame& frame, const GridSpec& grid,
     }
     offsets.push_back(scratch_used);
     logits.Gather(g.voxels.data(), g.n_inst, scratch.get() + scratch_used);
+    finite.push_back(AllFinite(scratch.get() + scratch_used, need - scratch_used));
     scratch_used = need;
     box_voxels.push_back(std::move(g.voxels));
     LossBox lb;
@@ -112,8 +146,28 @@ StatusOr<FrameResult> ComputeVisaFrame(const Frame& frame, const GridSpec& grid,
   for (size_t i = 0; i < loss_boxes.size(); ++i) {
     loss_boxes[i].logits = buffers[i] = scratch.get() + offsets[i];
   }
+  // Where a box's first non-finite logit is (row * nc + class), found before the losses
+  // overwrite the rows with their gradient; -1 for none.
+  std::vector<int64_t> bad_at(loss_boxes.size(), -1);
+  for (size_t i = 0; i < loss_boxes.size(); ++i) {
+    if (finite[i]) continue;
+    const int64_t count = static_cast<int64_t>(loss_boxes[i].n_inst) * nc;
+    for (int64_t k = 0; k < count && bad_at[i] < 0; ++k) {
+      if (!std::isfinite(buffers[i][k])) bad_at[i] = k;
+    }
+  }
   VISA_RETURN_IF_ERROR(
       internal::ComputeVisaLossesInPlace(loss_boxes, buffers, nc, o, frame_seed, &result.losses));
+
+  // A non-finite logit fails the frame when a loss reads it, i.e. when its box is in a loss;
+  // the first such box holds the first such voxel in gradient order.
+  for (size_t i = 0; i < loss_boxes.size(); ++i) {
+    const BoxLossInfo& info = result.losses.boxes[i];
+    if (bad_at[i] < 0 || !(info.in_tax || info.in_attr || info.in_graph)) continue;
+    return Status::InvalidArgument("logit of voxel " +
+                                   std::to_string(box_voxels[i][bad_at[i] / nc]) + ", class " +
+                                   std::to_string(bad_at[i] % nc) + " is not finite");
+  }
 
   // Scatter: each touched voxel gets one row, in first-touch order; the rows of a voxel that
   // several boxes share are summed. `slot` maps a voxel to its row and is reset afterwards.
@@ -149,7 +203,7 @@ StatusOr<FrameResult> ComputeVisaFrame(const Frame& frame, const GridSpec& grid,
     e.i = loss_to_frame[e.i];
     e.j = loss_to_frame[e.j];
   }
-  return result;
+  return Status::Ok();
 }
 
 }  // namespace visa::trainer

@@ -12,8 +12,10 @@
 // each box's seed mixes the frame seed with its audit key. Change options.seed per step for
 // fresh samples; the same seed gives the same samples.
 //
-// Errors: INVALID_ARGUMENT when labels or logits do not cover the grid, or the channel layout
-// does not fit. Thread safety: pure function; safe to call concurrently on different frames.
+// Errors: INVALID_ARGUMENT when labels or logits do not cover the grid, the channel layout
+// does not fit, or a logit the losses read is not finite (named by voxel and class: the first
+// in gradient-voxel order, then class order). Thread safety: pure function; safe to call
+// concurrently on different frames.
 #ifndef VISA_TRAINER_VISA_FRAME_H_
 #define VISA_TRAINER_VISA_FRAME_H_
 
@@ -149,6 +151,15 @@ StatusOr<FrameResult> ComputeVisaFrame(const Frame& frame, const GridSpec& grid,
                                        const AuditLookup& audits, const VisaOptions& options,
                                        const DatasetConfusionPrior* dataset_prior = nullptr,
                                        bool gradient_values = true);
+
+// The same into `result`, reusing the capacity of its vectors: a caller that keeps its results
+// allocates no gradient memory in steady state (fresh megabytes cost page faults). `result` is
+// overwritten; on an error its contents are unspecified.
+Status ComputeVisaFrameInto(const Frame& frame, const GridSpec& grid,
+                            std::span<const uint8_t> labels, const LogitsView& logits,
+                            const AuditLookup& audits, const VisaOptions& options,
+                            const DatasetConfusionPrior* dataset_prior, bool gradient_values,
+                            FrameResult* result);
 
 // The seeds of ComputeVisaFrame, exposed so that `visa loss` and tests sample identically.
 uint64_t FrameSeed(const Frame& frame, const VisaOptions& options);

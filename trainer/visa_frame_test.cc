@@ -3,8 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <map>
 
+#include "trainer/grounding.h"
 #include "trainer/test_util.h"
 
 namespace visa::trainer {
@@ -128,6 +130,44 @@ TEST(VisaFrameTest, ChannelsFirstLayoutGivesTheSameResult) {
   ASSERT_TRUE(a.ok() && b.ok());
   EXPECT_EQ(a->losses.total, b->losses.total);
   EXPECT_EQ(a->grad.values, b->grad.values);
+}
+
+TEST(VisaFrameTest, ANonFiniteLogitFailsTheFrameOnlyWhereALossReadsIt) {
+  World w = MakeWorld();
+  VisaOptions o;
+  o.max_instance_boxes = 1;
+  o.max_graph_boxes = 1;
+  StatusOr<FrameResult> base = w.Run(o);
+  ASSERT_TRUE(base.ok()) << base.status().message();
+  // A grounded box the caps left out: its logits are gathered, but no loss reads them.
+  int capped = -1;
+  for (size_t b = 0; b < base->boxes.size(); ++b) {
+    const FrameBoxReport& r = base->boxes[b];
+    if (r.n_inst > 0 && !r.loss.in_tax && !r.loss.in_attr && !r.loss.in_graph) capped = b;
+  }
+  ASSERT_GE(capped, 0);
+  const FrameBox& fb = w.frame.boxes[capped];
+  GroundedBox g = GroundBox(SmallGrid(), w.labels, fb.box, fb.cls, o, 0);
+  std::vector<bool> read(SmallGrid().VoxelCount());
+  for (int64_t v : base->grad.voxels) read[v] = true;
+  int64_t unread = -1;
+  for (int64_t v : g.voxels) {
+    if (!read[v]) unread = v;
+  }
+  ASSERT_GE(unread, 0);
+  w.logits[unread * 18 + 5] = std::nan("");
+  StatusOr<FrameResult> same = w.Run(o);
+  ASSERT_TRUE(same.ok()) << same.status().message();
+  EXPECT_EQ(same->losses.total, base->losses.total);
+  EXPECT_EQ(same->grad.values, base->grad.values);
+
+  const int64_t v = base->grad.voxels[base->grad.voxels.size() / 2];
+  w.logits[v * 18 + 7] = -std::numeric_limits<double>::infinity();
+  StatusOr<FrameResult> bad = w.Run(o);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(bad.status().message(),
+            "logit of voxel " + std::to_string(v) + ", class 7 is not finite");
 }
 
 TEST(VisaFrameTest, WithoutGradientValuesTheVoxelsAndLossesStayTheSame) {

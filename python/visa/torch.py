@@ -52,11 +52,15 @@ class _Scratch:
     """Buffers a VisaLoss reuses from call to call: fresh memory costs page faults, which cost
     more than VISA's own work on a loaded machine. The gathered rows are scratch within one
     forward; the gradient values are reused only once the batch that held them is gone (its
-    backward has run and the graph is freed), so that two graphs alive at once never share."""
+    backward has run and the graph is freed), so that two graphs alive at once never share.
+    A training loop keeps the last step's loss (and so its graph) alive while the next forward
+    runs: a few value buffers take turns."""
+
+    MAX_VALUE_BUFFERS = 3
 
     def __init__(self):
         self.bufs = {}
-        self.values_owner = None  # weakref to the _Batch holding the pooled values
+        self.values_owners = []  # per pooled value buffer: weakref to the _Batch holding it
 
     def get(self, key, shape, dtype, device):
         n = int(np.prod(shape))
@@ -67,10 +71,16 @@ class _Scratch:
         return t[:n].view(*shape)
 
     def values_for(self, batch, shape, dtype, device):
-        if self.values_owner is not None and self.values_owner() is not None:
-            return _torch.empty(shape, dtype=dtype, device=device)  # still in use
-        self.values_owner = weakref.ref(batch)
-        return self.get("values", shape, dtype, device)
+        free = [k for k, owner in enumerate(self.values_owners) if owner() is None]
+        if free:
+            k = free[0]
+        elif len(self.values_owners) < self.MAX_VALUE_BUFFERS:
+            k = len(self.values_owners)
+            self.values_owners.append(None)
+        else:
+            return _torch.empty(shape, dtype=dtype, device=device)  # all in use
+        self.values_owners[k] = weakref.ref(batch)
+        return self.get(("values", k), shape, dtype, device)
 
 
 class _VisaFunction(_torch.autograd.Function):
