@@ -1,6 +1,7 @@
 """A small CPU training loop: a model trained on the VISA loss alone lowers it, with a fresh
 voxel sample every step (seed=step), through the standard optimizer path."""
 
+import numpy as np
 import torch
 
 import synth
@@ -98,3 +99,40 @@ def test_graphs_alive_at_once_keep_their_own_gradients():
     ta.backward()  # the retained graph, after another call used the buffers
     assert torch.equal(xa.grad, alone_a)
     assert torch.count_nonzero(alone_a) > 0 and not torch.equal(alone_a, alone_b)
+
+
+def test_steady_state_forward_takes_no_fresh_memory():
+    # Fresh megabytes cost page faults (~10 us a page on a virtual machine: more than the losses
+    # of a frame). A training loop keeps the last step's loss alive while the next forward runs;
+    # the gradient rows of each frame (megabytes here) must still come from reused buffers.
+    import math
+    import random
+    import resource
+
+    rng = random.Random(2)
+    labels = np.zeros((2, *synth.GRID.dims), dtype=np.uint8)
+    boxes, records = [], []
+    meta = {"scene": "s", "sample": "big", "index": 0}
+    for b in range(24):
+        center = (rng.uniform(-40, 40), rng.uniform(-40, 40), -3.3)
+        yaw = rng.uniform(-math.pi, math.pi)
+        for f in range(2):
+            synth.fill_box(labels[f], center, (2.9, 11.0, 3.4), yaw, synth.label_of("bus"))
+        boxes.append(visa.Box(instance_token=f"bus-{b}", box_index=b, cls="bus", center=center,
+                              size=(2.9, 11.0, 3.4), yaw=yaw))
+        records.append(synth.audit(f"bus-{b}", meta, "bus", 0.8, 0.7, [("truck", 0.2)],
+                                   ["vehicle_like"]))
+    frame = visa.Frame(scene_token="s", sample_token="big", frame_index=0, boxes=boxes)
+    loss_fn = visa.torch.VisaLoss(visa.AuditSource.from_records(records), grid="surroundocc")
+    logits = torch.randn(2, 18, *synth.GRID.dims, requires_grad=True)
+    lab = torch.from_numpy(labels)
+    faults = []
+    for step in range(8):
+        logits.grad = None
+        before = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
+        total, _ = loss_fn(logits, [frame, frame], lab, seed=step)
+        faults.append(resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - before)
+        total.backward()
+    rows = sum(len(r["voxels"]) for r in loss_fn.last_reports)
+    assert rows * 18 * 8 > 2_000_000, "megabytes of gradient rows per step"
+    assert max(faults[4:]) < 50, faults  # pages of 4 KB; the rows alone are ~500
