@@ -80,8 +80,21 @@ def main():
     # core: on a shared machine wall time also counts the time spent waiting for a core.
     cpu = time.thread_time
     ms, fwd_ms, bwd_ms, floor_ms, wall_ms = [], [], [], [], []
+    # Untimed: the rows of the first floor.
+    total, _ = loss_fn(logits, [frame, frame], label_t, seed=a.steps)
+    total.backward()
     for step in range(a.steps):
         logits.grad = None
+        # The floor of the dense gradient, on the same tensor and in the same memory state as
+        # the backward below (the last gradient just freed): zeros_like and one index_put_ of as
+        # many values as VisaLoss's backward puts (the voxels of both frames of the last call,
+        # every channel). Measured while a gradient is still held, it comes out a few ms cheaper.
+        index, values = floor_inputs(loss_fn.last_reports, logits)
+        t0 = cpu()
+        g = torch.zeros_like(logits)
+        g.view(logits.shape[0], logits.shape[1], -1).index_put_(index, values)
+        floor_ms.append((cpu() - t0) * 1e3)
+        del g
         w0 = time.perf_counter()
         t0 = cpu()
         total, parts = loss_fn(logits, [frame, frame], label_t, seed=step)
@@ -92,20 +105,12 @@ def main():
         ms.append((t2 - t0) * 1e3)
         fwd_ms.append((t1 - t0) * 1e3)
         bwd_ms.append((t2 - t1) * 1e3)
-        # The floor of the dense gradient, on the same tensor: zeros_like and one index_put_ of
-        # as many values as VisaLoss's backward puts (the voxels of both frames, every channel).
-        index, values = floor_inputs(loss_fn.last_reports, logits)
-        t0 = cpu()
-        g = torch.zeros_like(logits)
-        g.view(logits.shape[0], logits.shape[1], -1).index_put_(index, values)
-        floor_ms.append((cpu() - t0) * 1e3)
-        del g
     rep = loss_fn.last_reports[0]
     print(f"python_visa_loss_bench: ce_input (2, 18, 200, 200, 16) float32 CPU, 60 boxes "
           f"({rep['counts']['tax_boxes']} tax, {rep['counts']['graph_nodes']} graph nodes), "
           f"{len(rep['voxels'])} voxels with gradient per frame, {a.steps} steps")
     p50, fwd, bwd, floor = (statistics.median(x) for x in (ms, fwd_ms, bwd_ms, floor_ms))
-    # Paired per step (the floor measured right after that step's call), then the median: the
+    # Paired per step (the floor measured right before that step's call), then the median: the
     # dense gradient's noise (page faults on a shared machine) would swamp a difference of p50s.
     visa_per_frame = statistics.median((t - z) / 2 for t, z in zip(ms, floor_ms))
     load = os.getloadavg()[0]

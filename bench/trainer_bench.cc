@@ -2,7 +2,11 @@
 // for one Occ3D frame (200 x 200 x 16 voxels, 18 logit channels, float, channels last) with 60
 // audited boxes of realistic sizes, on one core. Prints each figure beside its target.
 //
-//   ./build/bench/trainer_bench [--boxes 60] [--iters 60] [--json FILE] [--dump DIR]
+//   ./build/bench/trainer_bench [--boxes 60] [--iters 60] [--channels-first] [--json FILE]
+//                               [--dump DIR]
+//
+// --channels-first reads the same logits laid out (C, X, Y, Z), as a PyTorch ce_input is (the
+// layout python_visa_loss_bench passes): each voxel's 18 logits then lie 18 cache lines apart.
 //
 // --dump writes the frame (labels, logits, boxes, audits) and the C++ result (losses, sparse
 // gradient) to DIR, for bench/baselines/visa_numpy.py to recompute and compare.
@@ -104,12 +108,14 @@ bool Dump(const std::string& dir, const Frame& frame,
 
 int main(int argc, char** argv) {
   int64_t boxes = 60, iters = 60;
+  bool channels_first = false;
   std::string json_path, dump_dir;
   visa::cli::FlagSet flags("trainer_bench",
                            "Grounding + the three VISA losses + gradient for one 200x200x16 frame.",
                            "build/bench/trainer_bench --boxes 60 --json trainer.json");
   flags.Int("boxes", &boxes, "audited boxes in the frame");
   flags.Int("iters", &iters, "timed calls (the p50 is reported)");
+  flags.Bool("channels-first", &channels_first, "read the logits laid out (C, X, Y, Z)");
   flags.String("json", &json_path, "also write the figures here as JSON (bench/run's schema)");
   flags.String("dump", &dump_dir, "write the frame and the C++ result here (numpy baseline)");
   if (int rc = flags.ParseOrExit(std::vector<std::string>(argv + 1, argv + argc)); rc >= 0) {
@@ -179,7 +185,16 @@ int main(int argc, char** argv) {
     auto it = bank.find(k);
     return it == bank.end() ? nullptr : &it->second;
   };
-  LogitsView view = LogitsView::ChannelsLast(logits.data(), grid.VoxelCount(), kClasses);
+  std::vector<float> first;  // the same values, (C, X, Y, Z)
+  if (channels_first) {
+    first.resize(logits.size());
+    const int64_t nv = grid.VoxelCount();
+    for (int64_t v = 0; v < nv; ++v)
+      for (int c = 0; c < kClasses; ++c) first[c * nv + v] = logits[v * kClasses + c];
+  }
+  LogitsView view = channels_first
+                        ? LogitsView::ChannelsFirst(first.data(), grid.VoxelCount(), kClasses)
+                        : LogitsView::ChannelsLast(logits.data(), grid.VoxelCount(), kClasses);
   VisaOptions o;
 
   // Wall time, and this thread's CPU time (time on a core: what the target is about, and what
@@ -219,9 +234,10 @@ int main(int argc, char** argv) {
   int grounded = 0;
   for (const FrameBoxReport& b : last.boxes) grounded += b.n_inst > 0;
   std::printf(
-      "trainer_bench: 200x200x16 frame, %d boxes (%d grounded; %d tax, %d attr, %d graph "
-      "nodes, %d edges), %zu voxels with gradient\n",
-      kBoxes, grounded, last.losses.tax_boxes, last.losses.attr_boxes, last.losses.graph_nodes,
+      "trainer_bench: 200x200x16 frame, logits %s, %d boxes (%d grounded; %d tax, %d attr, %d "
+      "graph nodes, %d edges), %zu voxels with gradient\n",
+      channels_first ? "(C, X, Y, Z)" : "(X, Y, Z, C)", kBoxes, grounded, last.losses.tax_boxes,
+      last.losses.attr_boxes, last.losses.graph_nodes,
       last.losses.positive_edges + last.losses.negative_edges, voxels);
   double best = ms.front(), p50 = ms[ms.size() / 2], p90 = ms[ms.size() * 9 / 10];
   double load = 0;
@@ -268,6 +284,7 @@ int main(int argc, char** argv) {
     f.Add("floor: gather the touched logits, one exp each, write the gradient, CPU time p50",
           floor50, "ms");
     f.Param("boxes", kBoxes);
+    f.Param("channels_first", channels_first ? 1 : 0);
     f.Param("grounded", grounded);
     f.Param("grad_voxels", voxels);
     f.Param("load_average", load);

@@ -208,17 +208,20 @@ def main():
     cpu = time.thread_time
     total_ms, less_floor = [], []
     for _ in range(a.iters + 1):
-        t0 = cpu()
-        step(f, logits)
-        t1 = cpu()
-        # The dense gradient's floor on the same tensor (as python_visa_loss_bench measures it):
+        # The dense gradient's floor on the same tensor, in the same memory state as the step's
+        # backward (the last gradient just freed), as python_visa_loss_bench measures it:
         # zeros_like and one index_put_ of the touched rows.
+        logits.grad = None
+        t0 = cpu()
         g = torch.zeros_like(logits)
         g.index_put_((voxels,), ones)
-        t2 = cpu()
-        total_ms.append((t1 - t0) * 1e3)
-        less_floor.append((t1 - t0 - (t2 - t1)) * 1e3)
+        t1 = cpu()
         del g
+        t2 = cpu()
+        step(f, logits)
+        t3 = cpu()
+        total_ms.append((t3 - t2) * 1e3)
+        less_floor.append((t3 - t2 - (t1 - t0)) * 1e3)
     ms, own = statistics.median(total_ms[1:]), statistics.median(less_floor[1:])
     print(f"visa_torch: {len(f.boxes)} boxes, equal to C++ (losses rel {loss_rel:.1e}, gradient "
           f"rel {grad_rel:.1e}); forward + backward p50 {ms:.2f} ms CPU time per frame (float32, "
