@@ -2,7 +2,11 @@
 // for one Occ3D frame (200 x 200 x 16 voxels, 18 logit channels, float, channels last) with 60
 // audited boxes of realistic sizes, on one core. Prints each figure beside its target.
 //
-//   ./build/bench/trainer_bench [--boxes 60] [--iters 60] [--json FILE] [--dump DIR]
+//   ./build/bench/trainer_bench [--boxes 60] [--iters 60] [--channels-first] [--json FILE]
+//                               [--dump DIR]
+//
+// --channels-first reads the same logits laid out (C, X, Y, Z), as a PyTorch ce_input is (the
+// layout python_visa_loss_bench passes): each voxel's 18 logits then lie 18 cache lines apart.
 //
 // --dump writes the frame (labels, logits, boxes, audits) and the C++ result (losses, sparse
 // gradient) to DIR, for bench/baselines/visa_numpy.py to recompute and compare.
@@ -15,6 +19,8 @@
 #include <map>
 #include <random>
 #include <vector>
+
+#include <sys/resource.h>
 
 #include <nlohmann/json.hpp>
 
@@ -102,12 +108,14 @@ bool Dump(const std::string& dir, const Frame& frame,
 
 int main(int argc, char** argv) {
   int64_t boxes = 60, iters = 60;
+  bool channels_first = false;
   std::string json_path, dump_dir;
   visa::cli::FlagSet flags("trainer_bench",
                            "Grounding + the three VISA losses + gradient for one 200x200x16 frame.",
                            "build/bench/trainer_bench --boxes 60 --json trainer.json");
   flags.Int("boxes", &boxes, "audited boxes in the frame");
   flags.Int("iters", &iters, "timed calls (the p50 is reported)");
+  flags.Bool("channels-first", &channels_first, "read the logits laid out (C, X, Y, Z)");
   flags.String("json", &json_path, "also write the figures here as JSON (bench/run's schema)");
   flags.String("dump", &dump_dir, "write the frame and the C++ result here (numpy baseline)");
   if (int rc = flags.ParseOrExit(std::vector<std::string>(argv + 1, argv + argc)); rc >= 0) {
@@ -177,7 +185,16 @@ int main(int argc, char** argv) {
     auto it = bank.find(k);
     return it == bank.end() ? nullptr : &it->second;
   };
-  LogitsView view = LogitsView::ChannelsLast(logits.data(), grid.VoxelCount(), kClasses);
+  std::vector<float> first;  // the same values, (C, X, Y, Z)
+  if (channels_first) {
+    first.resize(logits.size());
+    const int64_t nv = grid.VoxelCount();
+    for (int64_t v = 0; v < nv; ++v)
+      for (int c = 0; c < kClasses; ++c) first[c * nv + v] = logits[v * kClasses + c];
+  }
+  LogitsView view = channels_first
+                        ? LogitsView::ChannelsFirst(first.data(), grid.VoxelCount(), kClasses)
+                        : LogitsView::ChannelsLast(logits.data(), grid.VoxelCount(), kClasses);
   VisaOptions o;
 
   // Wall time, and this thread's CPU time (time on a core: what the target is about, and what
@@ -187,30 +204,40 @@ int main(int argc, char** argv) {
     clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
     return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
   };
-  std::vector<double> ms, cpu;
+  // Minor page faults of this thread: fresh memory costs ~10 us a page on a virtual machine.
+  auto faults = [] {
+    rusage u;
+    getrusage(RUSAGE_THREAD, &u);
+    return static_cast<double>(u.ru_minflt);
+  };
+  std::vector<double> ms, cpu, fault_count;
+  // One result reused from call to call, as a training loop (and VisaLoss) keeps it.
   FrameResult last;
   for (int64_t it = 0; it < iters; ++it) {
     auto t0 = std::chrono::steady_clock::now();
-    double c0 = cpu_ms();
-    visa::StatusOr<FrameResult> r = ComputeVisaFrame(frame, grid, labels, view, lookup, o);
+    double c0 = cpu_ms(), f0 = faults();
+    visa::Status st = ComputeVisaFrameInto(frame, grid, labels, view, lookup, o, nullptr,
+                                           /*gradient_values=*/true, &last);
     cpu.push_back(cpu_ms() - c0);
+    fault_count.push_back(faults() - f0);
     auto t1 = std::chrono::steady_clock::now();
-    if (!r.ok()) {
-      std::fprintf(stderr, "trainer_bench: %s\n", r.status().ToString().c_str());
+    if (!st.ok()) {
+      std::fprintf(stderr, "trainer_bench: %s\n", st.ToString().c_str());
       return 1;
     }
-    last = std::move(r).value();
     ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
   }
   std::sort(ms.begin(), ms.end());
   std::sort(cpu.begin(), cpu.end());
+  std::sort(fault_count.begin(), fault_count.end());
   size_t voxels = last.grad.voxels.size();
   int grounded = 0;
   for (const FrameBoxReport& b : last.boxes) grounded += b.n_inst > 0;
   std::printf(
-      "trainer_bench: 200x200x16 frame, %d boxes (%d grounded; %d tax, %d attr, %d graph "
-      "nodes, %d edges), %zu voxels with gradient\n",
-      kBoxes, grounded, last.losses.tax_boxes, last.losses.attr_boxes, last.losses.graph_nodes,
+      "trainer_bench: 200x200x16 frame, logits %s, %d boxes (%d grounded; %d tax, %d attr, %d "
+      "graph nodes, %d edges), %zu voxels with gradient\n",
+      channels_first ? "(C, X, Y, Z)" : "(X, Y, Z, C)", kBoxes, grounded, last.losses.tax_boxes,
+      last.losses.attr_boxes, last.losses.graph_nodes,
       last.losses.positive_edges + last.losses.negative_edges, voxels);
   double best = ms.front(), p50 = ms[ms.size() / 2], p90 = ms[ms.size() * 9 / 10];
   double load = 0;
@@ -241,8 +268,10 @@ int main(int argc, char** argv) {
       "grounding + 3 losses + gradient, one core: CPU time p50 %.3f ms   target <= 3 ms   "
       "%s   floor %.3f ms (gather the %zu voxels' logits, one exp each, write the gradient)\n",
       cpu50, cpu50 <= 3.0 ? "OK" : "MISSED", floor50, voxels);
-  std::printf("  wall time p50 %.3f ms (best %.3f, p90 %.3f)   [load average %.2f]\n", p50, best,
-              p90, load);
+  std::printf(
+      "  wall time p50 %.3f ms (best %.3f, p90 %.3f); page faults per call p50 %.0f   [load "
+      "average %.2f]\n",
+      p50, best, p90, fault_count[fault_count.size() / 2], load);
   if (!dump_dir.empty() && !Dump(dump_dir, frame, bank, labels, logits, kClasses, last)) {
     std::fprintf(stderr, "trainer_bench: cannot write %s\n", dump_dir.c_str());
     return 1;
@@ -255,6 +284,7 @@ int main(int argc, char** argv) {
     f.Add("floor: gather the touched logits, one exp each, write the gradient, CPU time p50",
           floor50, "ms");
     f.Param("boxes", kBoxes);
+    f.Param("channels_first", channels_first ? 1 : 0);
     f.Param("grounded", grounded);
     f.Param("grad_voxels", voxels);
     f.Param("load_average", load);

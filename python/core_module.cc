@@ -15,6 +15,7 @@
 
 #include <Eigen/Geometry>
 #include <limits>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
@@ -29,6 +30,7 @@
 #include "nuscenes/reader.h"
 #include "nuscenes/splits.h"
 #include "python/gathered_frame.h"
+#include "python/numpy_arrays.h"
 #include "python/py_audit_source.h"
 #include "trainer/box_usage.h"
 #include "trainer/grid.h"
@@ -229,14 +231,6 @@ py::dict BoxReport(const trainer::FrameBoxReport& b) {
   d["not_used"] = not_used;
   d["outside_grid"] = b.outside_grid;
   return d;
-}
-
-// A NumPy array owning `v` (moved, not copied), of this shape (C order).
-template <typename T>
-py::array_t<T> VectorToArray(std::vector<T>&& v, std::vector<py::ssize_t> shape) {
-  auto* owned = new std::vector<T>(std::move(v));
-  py::capsule free_when_done(owned, [](void* p) { delete static_cast<std::vector<T>*>(p); });
-  return py::array_t<T>(std::move(shape), owned->data(), free_when_done);
 }
 
 py::dict ResultDict(trainer::FrameResult&& r) {
@@ -532,6 +526,29 @@ PYBIND11_MODULE(_core, m) {
       py::arg("frame"), py::arg("grid"), py::arg("labels"), py::arg("voxels"), py::arg("rows"),
       py::arg("audits"), py::arg("options"), py::arg("prior") = py::none(),
       "The frame's losses, per-box report and sparse gradient from the gathered rows.");
+
+  m.def(
+      "frame_from_logits",
+      [](const Frame& f, const GridSpec& g, const py::array_t<uint8_t, py::array::c_style>& labels,
+         const py::array& logits, const PyAuditSource& audits, const VisaOptions& o,
+         const std::optional<trainer::DatasetConfusionPrior>& prior) {
+        std::span<const uint8_t> l = Labels(labels, g);
+        const trainer::LogitsView view = InPlaceView(logits, g);
+        trainer::FrameResult r;
+        r.grad.voxels = TakePooled<int64_t>();
+        r.grad.values = TakePooled<double>();
+        Status st = [&] {
+          py::gil_scoped_release release;
+          return trainer::ComputeVisaFrameInto(f, g, l, view, audits.Lookup(), o,
+                                               PriorOrNull(prior), /*gradient_values=*/true, &r);
+        }();
+        if (!st.ok()) Raise(st);
+        return ResultDict(std::move(r));
+      },
+      py::arg("frame"), py::arg("grid"), py::arg("labels"), py::arg("logits"), py::arg("audits"),
+      py::arg("options"), py::arg("prior") = py::none(),
+      "The frame's losses, per-box report and sparse gradient in one pass, reading `logits` "
+      "(voxels, classes), float32 or float64, any strides, where they are (no copy).");
 
   m.def(
       "matched_voxels",

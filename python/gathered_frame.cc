@@ -10,6 +10,15 @@ namespace visa::python {
 using trainer::FrameResult;
 using trainer::LogitsView;
 
+namespace {
+
+Status NotFinite(int64_t voxel, int cls) {
+  return Status::InvalidArgument("logit of voxel " + std::to_string(voxel) + ", class " +
+                                 std::to_string(cls) + " is not finite");
+}
+
+}  // namespace
+
 StatusOr<std::vector<int64_t>> TouchedVoxels(const trainer::Frame& frame,
                                              const trainer::GridSpec& grid,
                                              std::span<const uint8_t> labels, int num_classes,
@@ -57,10 +66,7 @@ StatusOr<FrameResult> FrameFromRows(const trainer::Frame& frame, const trainer::
     }
     const double* src = rows + n * num_classes;
     for (int c = 0; c < num_classes; ++c) {
-      if (!std::isfinite(src[c])) {
-        return Status::InvalidArgument("logit of voxel " + std::to_string(v) + ", class " +
-                                       std::to_string(c) + " is not finite");
-      }
+      if (!std::isfinite(src[c])) return NotFinite(v, c);
     }
     row_of[v] = static_cast<int32_t>(n);  // a voxel listed twice: its last row
   }

@@ -12,6 +12,9 @@
 // rows where they are, through a per-thread map from voxel to row (LogitsView::Rows), and runs
 // ComputeVisaFrame again; it fails if the losses read a voxel whose row was not given.
 //
+// Logits the core can read where they are (a CPU tensor of any strides) need one pass only:
+// ComputeVisaFrame on a strided LogitsView gives the same result as these two passes.
+//
 // Errors: those of ComputeVisaFrame; INVALID_ARGUMENT for a voxel out of the grid, a
 // non-finite logit, or a missing row. Thread safety: safe on different threads (the map is
 // per thread: grid.VoxelCount() int32s, kept for the thread's life).

@@ -7,10 +7,11 @@
     # total: 0-dim tensor on logits.device, differentiable; parts: {"tax", "attr", "graph"}
     # (detached, same reduction), for logging.
 
-What happens per frame: the C++ core grounds the boxes and lists the voxels whose logits the
-losses read (a few thousand of the 640,000); only those rows are gathered on the logits'
-device and copied to the CPU; the core computes the losses and d(total)/d(logit) for each row;
-backward puts those rows back at their voxels (every other voxel gets zero gradient).
+What happens per frame: the C++ core grounds the boxes, computes the losses and d(total)/d(logit)
+for each voxel they read (a few thousand of the 640,000), reading CPU logits where they are;
+for logits on another device (or in half precision) it first lists those voxels, and only their
+rows are gathered on the logits' device and copied to the CPU. Backward puts the rows back at
+their voxels (every other voxel gets zero gradient).
 Reduction over frames: "mean" (default) or "sum".
 """
 
@@ -25,6 +26,9 @@ from visa import VisaZeroLossWarning, _core
 from visa import options as _make_options
 
 __all__ = ["VisaLoss"]
+
+# False: every call takes the two-pass path (tests compare the two paths on the CPU).
+_ONE_PASS = True
 
 
 class _Batch:
@@ -48,11 +52,15 @@ class _Scratch:
     """Buffers a VisaLoss reuses from call to call: fresh memory costs page faults, which cost
     more than VISA's own work on a loaded machine. The gathered rows are scratch within one
     forward; the gradient values are reused only once the batch that held them is gone (its
-    backward has run and the graph is freed), so that two graphs alive at once never share."""
+    backward has run and the graph is freed), so that two graphs alive at once never share.
+    A training loop keeps the last step's loss (and so its graph) alive while the next forward
+    runs: a few value buffers take turns."""
+
+    MAX_VALUE_BUFFERS = 3
 
     def __init__(self):
         self.bufs = {}
-        self.values_owner = None  # weakref to the _Batch holding the pooled values
+        self.values_owners = []  # per pooled value buffer: weakref to the _Batch holding it
 
     def get(self, key, shape, dtype, device):
         n = int(np.prod(shape))
@@ -63,10 +71,16 @@ class _Scratch:
         return t[:n].view(*shape)
 
     def values_for(self, batch, shape, dtype, device):
-        if self.values_owner is not None and self.values_owner() is not None:
-            return _torch.empty(shape, dtype=dtype, device=device)  # still in use
-        self.values_owner = weakref.ref(batch)
-        return self.get("values", shape, dtype, device)
+        free = [k for k, owner in enumerate(self.values_owners) if owner() is None]
+        if free:
+            k = free[0]
+        elif len(self.values_owners) < self.MAX_VALUE_BUFFERS:
+            k = len(self.values_owners)
+            self.values_owners.append(None)
+        else:
+            return _torch.empty(shape, dtype=dtype, device=device)  # all in use
+        self.values_owners[k] = weakref.ref(batch)
+        return self.get(("values", k), shape, dtype, device)
 
 
 class _VisaFunction(_torch.autograd.Function):
@@ -83,18 +97,22 @@ class _VisaFunction(_torch.autograd.Function):
         parts = np.zeros(4)  # tax, attr, graph, total
         grads = []  # (frame, voxels, rows) of each frame with gradient
         for f, p in enumerate(plan):
+            src = flat[f] if batch.channels_last else flat[f].t()  # (voxels, classes)
             voxels = p["voxels"]
-            idx = _torch.from_numpy(voxels).to(logits.device)
-            src = flat[f] if batch.channels_last else flat[f].t()
-            gathered = batch.scratch.get("gathered", (len(voxels), n_classes), logits.dtype,
-                                         logits.device)
-            _torch.index_select(src, 0, idx, out=gathered)
-            rows = batch.scratch.get("rows", (len(voxels), n_classes), _torch.float64,
-                                     _torch.device("cpu"))
-            rows.copy_(gathered)
-            rows = rows.numpy()  # (N, C), C order
-            r = _core.frame_from_rows(p["frame"], p["grid"], p["labels"], voxels, rows,
-                                      p["audits"], p["options"], p["prior"])
+            if voxels is None:  # one pass: the core reads the CPU logits where they are
+                r = _core.frame_from_logits(p["frame"], p["grid"], p["labels"], src.numpy(),
+                                            p["audits"], p["options"], p["prior"])
+            else:  # two passes: only the touched voxels' rows cross to the CPU
+                idx = _torch.from_numpy(voxels).to(logits.device)
+                gathered = batch.scratch.get("gathered", (len(voxels), n_classes),
+                                             logits.dtype, logits.device)
+                _torch.index_select(src, 0, idx, out=gathered)
+                rows = batch.scratch.get("rows", (len(voxels), n_classes), _torch.float64,
+                                         _torch.device("cpu"))
+                rows.copy_(gathered)
+                rows = rows.numpy()  # (N, C), C order
+                r = _core.frame_from_rows(p["frame"], p["grid"], p["labels"], voxels, rows,
+                                          p["audits"], p["options"], p["prior"])
             batch.usage.merge(r.pop("usage"))
             parts += [r["tax"], r["attr"], r["graph"], r["total"]]
             batch.reports.append(r)
@@ -242,10 +260,15 @@ class VisaLoss(_torch.nn.Module):
         prior = self._prior(opts)
         keys = [k for fr in frames for k in fr.audit_keys()]
         self.audits.fetch(keys)
+        # CPU logits of a dtype the core reads (float32, float64) take one pass over the logits
+        # in place; others (a GPU, half precision) first list the voxels the losses read, so
+        # that only those rows are gathered and converted. Both give the same result.
+        one_pass = _ONE_PASS and logits.device.type == "cpu" and \
+            logits.dtype in (_torch.float32, _torch.float64)
         plan = []
         for fr, lab in zip(frames, label_list):
-            voxels = _core.touched_voxels(fr, self.grid, lab, num_classes, self.audits._impl, opts,
-                                          prior)
+            voxels = None if one_pass else _core.touched_voxels(
+                fr, self.grid, lab, num_classes, self.audits._impl, opts, prior)
             plan.append({"frame": fr, "grid": self.grid, "labels": lab, "voxels": voxels,
                          "dims": dims, "audits": self.audits._impl, "options": opts,
                          "prior": prior})
