@@ -13,14 +13,15 @@
 namespace visa::app {
 namespace {
 
-constexpr char kCmd[] = "visa compare";
+constexpr char kCompareCmd[] = "visa compare";
 
-int Fail(const Status& s) {
-  std::cerr << kCmd << ": " << s.message() << "\n";
+int CompareFailed(const Status& s) {
+  std::cerr << kCompareCmd << ": " << s.message() << "\n";
   return 1;
 }
 
-StatusOr<std::unique_ptr<storage::Bank>> OpenReadOnly(const std::string& dir, const char* which) {
+StatusOr<std::unique_ptr<storage::Bank>> OpenBankToCompare(const std::string& dir,
+                                                           const char* which) {
   storage::BankOptions o;
   o.read_only = true;
   StatusOr<std::unique_ptr<storage::Bank>> bank = storage::Bank::Open(dir, o);
@@ -32,7 +33,7 @@ StatusOr<std::unique_ptr<storage::Bank>> OpenReadOnly(const std::string& dir, co
 
 int RunCompare(const cli::Args& args) {
   cli::FlagSet flags(
-      kCmd,
+      kCompareCmd,
       "Compares two audit banks of the same crops made by different teachers (VLM model or "
       "prompt version): the teachers each bank records, the keys in both / only in one, the "
       "agreement between the two teachers' classes (overall and per annotation class), each "
@@ -55,31 +56,31 @@ int RunCompare(const cli::Args& args) {
   flags.Int("max", &max_listed, "disagreements listed (and shown in the gallery), at most");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (banks.size() != 2) {
-    std::cerr << kCmd << ": expected two bank directories (BANK_A BANK_B), got " << banks.size()
-              << "; e.g. visa compare bank-a/ bank-b/\n";
+    std::cerr << kCompareCmd << ": expected two bank directories (BANK_A BANK_B), got "
+              << banks.size() << "; e.g. visa compare bank-a/ bank-b/\n";
     return 2;
   }
   if (max_listed < 0 || max_listed > 10000) {
-    std::cerr << kCmd << ": --max: must be in [0, 10000], got " << max_listed << "\n";
+    std::cerr << kCompareCmd << ": --max: must be in [0, 10000], got " << max_listed << "\n";
     return 2;
   }
   if (!crops_dir.empty() && gallery_dir.empty()) {
-    std::cerr << kCmd << ": --crops is for the gallery's images: give --gallery DIR too\n";
+    std::cerr << kCompareCmd << ": --crops is for the gallery's images: give --gallery DIR too\n";
     return 2;
   }
   if (!crops_dir.empty() && !std::filesystem::is_directory(crops_dir)) {
-    std::cerr << kCmd << ": --crops: no directory " << crops_dir
+    std::cerr << kCompareCmd << ": --crops: no directory " << crops_dir
               << " (give the directory of the crop manifest `visa extract` wrote)\n";
     return 2;
   }
-  auto a = OpenReadOnly(banks[0], "bank A");
-  if (!a.ok()) return Fail(a.status());
-  auto b = OpenReadOnly(banks[1], "bank B");
-  if (!b.ok()) return Fail(b.status());
+  auto a = OpenBankToCompare(banks[0], "bank A");
+  if (!a.ok()) return CompareFailed(a.status());
+  auto b = OpenBankToCompare(banks[1], "bank B");
+  if (!b.ok()) return CompareFailed(b.status());
   report::CompareOptions o;
   o.max_listed = static_cast<int>(max_listed);
   StatusOr<report::TeacherComparison> c = report::CompareBanks(**a, **b, o);
-  if (!c.ok()) return Fail(c.status());
+  if (!c.ok()) return CompareFailed(c.status());
 
   if (!gallery_dir.empty()) {
     std::unique_ptr<report::CropFiles> files;
@@ -90,15 +91,15 @@ int RunCompare(const cli::Args& args) {
     }
     StatusOr<report::CompareGallerySummary> g =
         report::WriteCompareGallery(*c, files ? &loader : nullptr, gallery_dir, {});
-    if (!g.ok()) return Fail(g.status().WithContext("--gallery " + gallery_dir));
-    std::cerr << kCmd << ": gallery of " << g->shown << " disagreements: open "
+    if (!g.ok()) return CompareFailed(g.status().WithContext("--gallery " + gallery_dir));
+    std::cerr << kCompareCmd << ": gallery of " << g->shown << " disagreements: open "
               << (std::filesystem::path(gallery_dir) / "index.html").string() << "\n";
     if (!files) {
-      std::cerr << kCmd
+      std::cerr << kCompareCmd
                 << ": no crop images (a bank drops them once a crop is audited): pass "
                    "--crops DIR, the directory of the crop manifest, to show them\n";
     } else if (g->missing_images > 0) {
-      std::cerr << kCmd << ": " << g->missing_images << " of " << g->shown
+      std::cerr << kCompareCmd << ": " << g->missing_images << " of " << g->shown
                 << " crops have no image under --crops " << crops_dir;
       if (!files->first_missing().empty()) {
         std::cerr << " (first looked for: " << files->first_missing() << ")";
