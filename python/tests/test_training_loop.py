@@ -1,6 +1,8 @@
 """A small CPU training loop: a model trained on the VISA loss alone lowers it, with a fresh
 voxel sample every step (seed=step), through the standard optimizer path."""
 
+import os
+
 import numpy as np
 import torch
 
@@ -135,4 +137,8 @@ def test_steady_state_forward_takes_no_fresh_memory():
         total.backward()
     rows = sum(len(r["voxels"]) for r in loss_fn.last_reports)
     assert rows * 18 * 8 > 2_000_000, "megabytes of gradient rows per step"
-    assert max(faults[4:]) < 50, faults  # pages of 4 KB; the rows alone are ~500
+    # Pages of 4 KB; the rows alone are ~500, and without the pools a step takes ~2,000. Under
+    # AddressSanitizer (the CI tree preloads its runtime) freed memory sits in a quarantine
+    # before reuse, so a steady step still touches ~180 fresh pages there.
+    asan = "libasan" in os.environ.get("LD_PRELOAD", "")
+    assert max(faults[4:]) < (400 if asan else 50), faults
