@@ -140,5 +140,5 @@ def test_steady_state_forward_takes_no_fresh_memory():
     # Pages of 4 KB; the rows alone are ~500, and without the pools a step takes ~2,000. Under
     # AddressSanitizer (the CI tree preloads its runtime) freed memory sits in a quarantine
     # before reuse, so a steady step still touches ~180 fresh pages there.
-    asan = "libasan" in os.environ.get("LD_PRELOAD", "")
+    asan = "asan" in os.path.basename(os.environ.get("LD_PRELOAD", ""))
     assert max(faults[4:]) < (400 if asan else 50), faults
