@@ -355,18 +355,14 @@ StatusOr<int64_t> Bank::RetryFailed() {
     Connection& w = sw.conn();
     WriteTxn txn(w);
     VISA_RETURN_IF_ERROR(txn.status());
-    std::vector<std::string> instances;
-    {
-      Stmt q =
-          w.Prepare("SELECT DISTINCT coalesce(instance_key, audit_key) FROM items WHERE state = 3");
-      StepResult r;
-      while ((r = q.Step()) == StepResult::kRow) instances.push_back(q.Text(0));
-      if (r == StepResult::kError) return q.error("find failed crops");
-    }
+    Stmt q =
+        w.Prepare("SELECT DISTINCT coalesce(instance_key, audit_key) FROM items WHERE state = 3");
+    StatusOr<std::vector<std::string>> instances = q.ColumnTexts("find failed crops");
+    if (!instances.ok()) return instances.status();
     Stmt u = w.Prepare(kSql);
     VISA_RETURN_IF_ERROR(u.Run("retry failed crops"));
     total += w.Changes();
-    for (const std::string& key : instances) {
+    for (const std::string& key : *instances) {
       VISA_RETURN_IF_ERROR(SettleInstance(w, key, policy, /*reconcile=*/false));
     }
     VISA_RETURN_IF_ERROR(txn.Commit());
@@ -391,17 +387,13 @@ StatusOr<int64_t> Bank::ExpireLeases(const std::function<bool(std::string_view k
     Connection& w = sw.conn();
     WriteTxn txn(w);
     VISA_RETURN_IF_ERROR(txn.status());
-    std::vector<std::string> expired;
-    {
-      Stmt q = w.Prepare(
-          "SELECT audit_key FROM items WHERE state = 1 AND (lease_expiry_ms IS NULL OR "
-          "lease_expiry_ms <= ?1)");
-      q.BindInt(1, now);
-      StepResult r;
-      while ((r = q.Step()) == StepResult::kRow) expired.push_back(q.Text(0));
-      if (r == StepResult::kError) return q.error("find expired leases");
-    }
-    for (const std::string& key : expired) {
+    Stmt q = w.Prepare(
+        "SELECT audit_key FROM items WHERE state = 1 AND (lease_expiry_ms IS NULL OR "
+        "lease_expiry_ms <= ?1)");
+    q.BindInt(1, now);
+    StatusOr<std::vector<std::string>> expired = q.ColumnTexts("find expired leases");
+    if (!expired.ok()) return expired.status();
+    for (const std::string& key : *expired) {
       if (keep && keep(key)) continue;
       Stmt u = w.Prepare(
           "UPDATE items SET state = 0, lease_expiry_ms = NULL WHERE audit_key = ?1 AND state = 1");

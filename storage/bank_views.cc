@@ -99,16 +99,12 @@ Status Bank::SetReauditPolicy(const ReauditPolicy& policy) {
     Connection& w = sw.conn();
     WriteTxn txn(w);
     VISA_RETURN_IF_ERROR(txn.status());
-    std::vector<std::string> instances;
-    {
-      Stmt q = w.Prepare(
-          "SELECT DISTINCT instance_key FROM items WHERE view_rank >= 1 AND state IN (0, 4) AND "
-          "instance_key IS NOT NULL");
-      StepResult r;
-      while ((r = q.Step()) == StepResult::kRow) instances.push_back(q.Text(0));
-      if (r == StepResult::kError) return q.error("find held views");
-    }
-    for (const std::string& key : instances) {
+    Stmt q = w.Prepare(
+        "SELECT DISTINCT instance_key FROM items WHERE view_rank >= 1 AND state IN (0, 4) AND "
+        "instance_key IS NOT NULL");
+    StatusOr<std::vector<std::string>> instances = q.ColumnTexts("find held views");
+    if (!instances.ok()) return instances.status();
+    for (const std::string& key : *instances) {
       VISA_RETURN_IF_ERROR(SettleInstance(w, key, policy, /*reconcile=*/true));
     }
     VISA_RETURN_IF_ERROR(txn.Commit());

@@ -173,6 +173,14 @@ Status Stmt::Run(std::string_view what) {
   return Status::Ok();
 }
 
+StatusOr<std::vector<std::string>> Stmt::ColumnTexts(std::string_view what) {
+  std::vector<std::string> out;
+  StepResult r;
+  while ((r = Step()) == StepResult::kRow) out.push_back(Text(0));
+  if (r == StepResult::kError) return error(what);
+  return out;
+}
+
 Status Stmt::error(std::string_view what) const {
   std::string m = std::string(what) + ": " + sqlite3_errmsg(db_) + " (" +
                   (sqlite3_db_filename(db_, "main") ? sqlite3_db_filename(db_, "main") : "?") + ")";

@@ -25,6 +25,7 @@
 #include <string>
 #include <string_view>
 #include <unordered_map>
+#include <vector>
 
 #include "core/status.h"
 
@@ -64,6 +65,8 @@ class Stmt {
   StepResult Step();
   // Steps once, expecting SQLITE_DONE; the Status names `what`.
   Status Run(std::string_view what);
+  // Steps to the end, returning column 0 of every row as text; the Status names `what`.
+  StatusOr<std::vector<std::string>> ColumnTexts(std::string_view what);
   Status error(std::string_view what) const;
   void Reset();
 
