@@ -6,6 +6,7 @@ visa_library(NAME visa_vlm ALIAS vlm SOURCES
   base64.cc
   chat_json.cc
   circuit_breaker.cc
+  curl_events.cc
   endpoint_pool.cc
   retry_policy.cc
   transfer.cc

@@ -17,6 +17,7 @@
 #include "core/utf8.h"
 #include "vlm/api_key.h"
 #include "vlm/chat_json.h"
+#include "vlm/curl_events.h"
 #include "vlm/endpoint_pool.h"
 #include "vlm/retry_policy.h"
 #include "vlm/transfer.h"
@@ -62,16 +63,13 @@ class VlmClient::Loop {
                      ? options_.jitter_seed
                      : static_cast<uint64_t>(Clock::now().time_since_epoch().count())) {}
 
-  ~Loop() {
-    if (multi_ != nullptr) curl_multi_cleanup(multi_);
-    curl_slist_free_all(headers_);
-  }
+  ~Loop() { curl_slist_free_all(headers_); }
 
   Status CheckModels(bool open_unreachable) { return pool_.CheckModels(open_unreachable); }
 
   Status Start() {
-    multi_ = curl_multi_init();
-    if (multi_ == nullptr) return Status::Internal("curl_multi_init failed");
+    VISA_RETURN_IF_ERROR(events_.Open());
+    multi_ = events_.multi();
     long max_conn = pool_.Capacity() + static_cast<long>(pool_.size()) + 8;
     curl_multi_setopt(multi_, CURLMOPT_MAXCONNECTS, max_conn);
     MutexLock lock(&join_mu_);
@@ -93,14 +91,14 @@ class VlmClient::Loop {
       MutexLock lock(&mu_);
       if (stopping_) return Status::FailedPrecondition("VLM client is shutting down");
       // One wakeup per batch: a non-empty inbox has one pending already (the loop empties the
-      // inbox under mu_ after it wakes). A wakeup per request cost the loop a poll and a
-      // multi_perform over every transfer for each request submitted.
+      // inbox under mu_ after it wakes). A wakeup per request cost the loop an extra turn for
+      // each request submitted.
       wake = inbox_.empty();
       inbox_.push_back(std::move(call));
       ++outstanding_;
       submitted_total_.fetch_add(1, std::memory_order_relaxed);
     }
-    if (wake) curl_multi_wakeup(multi_);
+    if (wake) events_.Wake();
     return Status::Ok();
   }
 
@@ -120,7 +118,7 @@ class VlmClient::Loop {
         stop_deadline_ = Clock::now() + deadline;
       }
     }
-    if (multi_ != nullptr) curl_multi_wakeup(multi_);
+    events_.Wake();
     MutexLock join_lock(&join_mu_);
     if (thread_.joinable()) thread_.join();
   }
@@ -138,8 +136,6 @@ class VlmClient::Loop {
 
   void Run() {
     while (true) {
-      int running = 0;
-      curl_multi_perform(multi_, &running);
       HandleFinished();
       const Clock::time_point now = Clock::now();
       const bool stopping = TakeInbox();
@@ -154,7 +150,7 @@ class VlmClient::Loop {
         pool_.StartProbes(now, multi_, &easy_);
         Dispatch(now);
       }
-      curl_multi_poll(multi_, nullptr, 0, PollTimeoutMs(now, stopping), nullptr);
+      events_.Wait(PollTimeoutMs(now, stopping));
     }
   }
 
@@ -431,8 +427,10 @@ class VlmClient::Loop {
   curl_slist* const headers_;  // shared by every transfer; immutable after construction
   StatsBook stats_;            // Stats() from any thread; its own mutex
   EndpointPool pool_;          // event-loop thread only (Capacity(): any thread)
-  CURLM* multi_ = nullptr;     // used by the loop thread; curl_multi_wakeup from any
-  Mutex join_mu_;              // serializes concurrent Shutdown calls
+  // Declared before the transfers' easy handles (easy_), so cleaned up after them.
+  CurlEvents events_;       // the multi handle: loop thread only; Wake() from any
+  CURLM* multi_ = nullptr;  // events_.multi(), set by Start
+  Mutex join_mu_;           // serializes concurrent Shutdown calls
   std::thread thread_ VISA_GUARDED_BY(join_mu_);
 
   // Shared with submitting threads.
