@@ -36,8 +36,8 @@ target_include_directories(visa_server PRIVATE ${VISA_GEN_DIR})
 add_dependencies(visa_server visa_git_revision)
 
 visa_test(NAME server_test SOURCES curl_info_test.cc LIBS visa::server LABELS unit server)
-visa_test(NAME audit_pipeline_test SOURCES audit_pipeline_test.cc
-  LIBS visa::server visa::testing visa::sim LABELS unit server)
+visa_test(NAME audit_pipeline_test SOURCES audit_pipeline_test.cc manifest_enqueuer_test.cc
+  LIBS visa::server visa::testing visa::sim visa::storage_testing LABELS unit server)
 visa_test(NAME service_unit_test
   SOURCES audit_record_cache_test.cc auth_test.cc limits_test.cc log_test.cc
           serve_config_test.cc

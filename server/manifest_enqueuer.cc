@@ -1,6 +1,9 @@
 #include "server/manifest_enqueuer.h"
 
+#include <algorithm>
+#include <atomic>
 #include <filesystem>
+#include <thread>
 
 #include "core/record_json.h"
 #include "core/shard.h"
@@ -54,34 +57,82 @@ Status ManifestEnqueuer::Add(CropRecord crop, int64_t line) {
   if (ShardOfAuditKey(crop.audit_key, options_.shard_count) != options_.shard_index)
     return Status::Ok();
   ++ours_;
-  const std::string at = manifest_ + ":" + std::to_string(line);
-  // Only a regular file within the image limit is read (image_path is relative: the manifest
-  // reader checked it), and it is checked before it can reach the VLM.
-  StatusOr<std::string> jpeg = fileio::ReadRegularFile(
-      (std::filesystem::path(dir_) / crop.image_path).string(), options_.limits.max_image_bytes);
-  if (!jpeg.ok()) return jpeg.status().WithContext(at);
-  if (Status img = ValidateCropImage(*jpeg, options_.limits, "image"); !img.ok()) {
-    ++rejected_;
-    warn_(at + ": crop " + crop.audit_key + " rejected: " + img.message());
-    return Status::Ok();
-  }
-  batch_.push_back({std::move(crop), std::move(jpeg).value(), /*store_image=*/false});
-  if (batch_.size() >= options_.batch) return Flush();
+  pending_.push_back({std::move(crop), line});
+  if (pending_.size() >= options_.batch) return Flush();
   return Status::Ok();
 }
 
+namespace {
+
+// What reading and checking one crop's file gave: its bytes, or why it cannot be read (an
+// error of the run), or why its image is refused (a rejected crop).
+struct Checked {
+  StatusOr<std::string> jpeg = std::string();
+  Status image;
+};
+
+int CheckThreads(int asked, size_t n) {
+  int t = asked > 0 ? asked : static_cast<int>(std::min(8u, std::thread::hardware_concurrency()));
+  // A thread is worth starting for a few dozen checks, not for one.
+  return std::clamp(static_cast<int>(n / 32), 1, std::max(t, 1));
+}
+
+}  // namespace
+
 Status ManifestEnqueuer::Flush() {
-  if (batch_.empty()) return Status::Ok();
-  StatusOr<std::vector<storage::EnqueueResult>> r = bank_->Enqueue(batch_, /*replace=*/false);
-  if (!r.ok()) return r.status();
-  for (size_t i = 0; i < r->size(); ++i) {
-    if ((*r)[i].outcome == storage::EnqueueOutcome::kRejected) {
-      ++rejected_;
-      warn_("crop " + batch_[i].crop.audit_key + " rejected: " + (*r)[i].status.message());
+  if (pending_.empty()) return Status::Ok();
+  std::vector<Checked> checked(pending_.size());
+  // Only a regular file within the image limit is read (image_path is relative: the manifest
+  // reader checked it), and it is checked before it can reach the VLM.
+  auto check = [&](size_t i) {
+    const CropRecord& crop = pending_[i].crop;
+    checked[i].jpeg = fileio::ReadRegularFile(
+        (std::filesystem::path(dir_) / crop.image_path).string(), options_.limits.max_image_bytes);
+    if (checked[i].jpeg.ok()) {
+      checked[i].image = ValidateCropImage(*checked[i].jpeg, options_.limits, "image");
     }
+  };
+  const int threads = CheckThreads(options_.check_threads, pending_.size());
+  std::atomic<size_t> next{0};
+  auto work = [&] {
+    for (size_t i; (i = next.fetch_add(1)) < pending_.size();) check(i);
+  };
+  std::vector<std::thread> helpers;
+  for (int t = 1; t < threads; ++t) helpers.emplace_back(work);
+  work();
+  for (std::thread& t : helpers) t.join();
+
+  for (size_t i = 0; i < pending_.size(); ++i) {
+    Pending& p = pending_[i];
+    if (!checked[i].jpeg.ok()) {
+      Status s = checked[i].jpeg.status().WithContext(manifest_ + ":" + std::to_string(p.line));
+      pending_.clear();
+      batch_.clear();
+      return s;
+    }
+    if (!checked[i].image.ok()) {
+      ++rejected_;
+      warn_(manifest_ + ":" + std::to_string(p.line) + ": crop " + p.crop.audit_key +
+            " rejected: " + checked[i].image.message());
+      continue;
+    }
+    batch_.push_back({std::move(p.crop), std::move(checked[i].jpeg).value(),
+                      /*store_image=*/false});
   }
-  if (progress_) progress_->Add(static_cast<int64_t>(batch_.size()));
-  batch_.clear();
+  const auto queued = static_cast<int64_t>(pending_.size());
+  pending_.clear();
+  if (!batch_.empty()) {
+    StatusOr<std::vector<storage::EnqueueResult>> r = bank_->Enqueue(batch_, /*replace=*/false);
+    if (!r.ok()) return r.status();
+    for (size_t i = 0; i < r->size(); ++i) {
+      if ((*r)[i].outcome == storage::EnqueueOutcome::kRejected) {
+        ++rejected_;
+        warn_("crop " + batch_[i].crop.audit_key + " rejected: " + (*r)[i].status.message());
+      }
+    }
+    batch_.clear();
+  }
+  if (progress_) progress_->Add(queued);
   return Status::Ok();
 }
 

@@ -10,12 +10,18 @@
 //   warn); for each record r at line n: VISA_RETURN_IF_ERROR(q.Add(std::move(r), n));
 //   StatusOr<int64_t> ours = q.Finish();  // crops of the shard
 //
+// The files of a batch are read and checked on EnqueueOptions::check_threads threads (the
+// check, a full entropy decode, is most of the intake's CPU); the outcomes are reported and
+// queued in manifest order, so the output does not depend on the thread count.
+//
 // A crop whose image fails the check, or that the bank rejects (a key queued with another
 // image), is reported through `warn` ("crop <key> rejected: <why>") and counted; Finish then
 // fails with INVALID_ARGUMENT saying how many. An image that cannot be read is an error naming
-// manifest:line; bank errors pass through.
+// manifest:line (the first such line of its batch; nothing of that batch is queued); bank
+// errors pass through.
 //
-// Ownership: borrows the bank and the progress sink (may be null). Thread safety: one thread.
+// Ownership: borrows the bank and the progress sink (may be null). Thread safety: one thread
+// calls Add and Finish (the check threads are internal, joined before each batch is queued).
 #ifndef VISA_SERVER_MANIFEST_ENQUEUER_H_
 #define VISA_SERVER_MANIFEST_ENQUEUER_H_
 
@@ -48,6 +54,8 @@ struct EnqueueOptions {
   uint32_t shard_index = 0, shard_count = 1;  // only the crops whose key falls in this shard
   Limits limits;
   size_t batch = 256;  // crops per bank transaction
+  // Threads that read and check a batch's files; 0 = the machine's cores (at most 8).
+  int check_threads = 0;
 };
 
 class ManifestEnqueuer {
@@ -63,6 +71,10 @@ class ManifestEnqueuer {
   StatusOr<int64_t> Finish();
 
  private:
+  struct Pending {
+    CropRecord crop;
+    int64_t line;
+  };
   Status Flush();
 
   storage::Bank* const bank_;
@@ -71,6 +83,7 @@ class ManifestEnqueuer {
   const EnqueueOptions options_;
   ProgressSink* const progress_;
   const std::function<void(std::string_view)> warn_;
+  std::vector<Pending> pending_;  // read and checked at the next Flush
   std::vector<storage::CropToEnqueue> batch_;
   int64_t ours_ = 0, rejected_ = 0;
 };
