@@ -44,6 +44,9 @@ AuditWorker::~AuditWorker() { Drain(std::chrono::milliseconds(0)); }
 
 void AuditWorker::Start() {
   if (started_.exchange(true)) return;
+  // The first turn leases at once: the loop otherwise waits up to its 100 ms tick for a wake,
+  // and a run whose crops were queued before Start sent nothing for that long.
+  Wake();
   thread_ = std::thread([this] { Loop(); });
 }
 
