@@ -3,6 +3,8 @@
 // bank_runs.cc, reads in bank_reads.cc, Open itself in bank_open.cc.
 #include "storage/bank.h"
 
+#include <algorithm>
+#include <atomic>
 #include <filesystem>
 #include <thread>
 
@@ -65,6 +67,27 @@ Bank::Impl::~Impl() {
   }
   reaper_cv_.NotifyAll();
   if (reaper_.joinable()) reaper_.join();
+  // Closing a shard's last connection checkpoints its WAL into the shard file (a copy and an
+  // fsync: about 60 ms a shard after a run here, 5% of a 5 s `visa audit`), so the shards are
+  // closed at once, a few threads taking them in turn, rather than one after another.
+  if (shards.size() < 2) return;
+  std::atomic<size_t> next{0};
+  auto close = [this, &next] {
+    for (size_t i; (i = next.fetch_add(1)) < shards.size();) {
+      // The writer last: only the last connection to close checkpoints, and only a writer can.
+      ShardHandle& s = *shards[i];
+      s.watcher.reset();
+      {
+        MutexLock r(&s.read_mu);
+        s.idle_readers.clear();
+      }
+      MutexLock w(&s.write_mu);
+      s.writer.reset();
+    }
+  };
+  std::vector<std::thread> closers;
+  for (size_t t = 0; t < std::min<size_t>(shards.size(), 8); ++t) closers.emplace_back(close);
+  for (std::thread& t : closers) t.join();
 }
 
 void Bank::Impl::StartReaper() {

@@ -355,5 +355,31 @@ TEST(BankOpenTest, ExpireLeasesKeepsWhatTheWorkerStillHolds) {
   EXPECT_EQ((*bank)->GetItem(other)->state, CropState::kPending);
 }
 
+// Closing a bank checkpoints every shard into its file: nothing the bank wrote is left in a
+// -wal file beside it, so a shard file copied on its own holds all its rows. (The shards close
+// in parallel; the writer, the only connection that can checkpoint, must close last.)
+TEST(BankOpenTest, ClosingCheckpointsEveryShardIntoItsFile) {
+  const std::string dir = MakeTempDir("bank_close");
+  {
+    BankOptions o;
+    o.create_shards = kShards;
+    auto bank = Bank::Open(dir, o);
+    ASSERT_TRUE(bank.ok()) << bank.status().ToString();
+    const std::vector<AuditRecord> audits = Audits(3, kAudits);
+    ASSERT_TRUE((*bank)->CommitAudits(audits).ok());
+    // Readers and watchers open too: a reader closed after the writer could not checkpoint.
+    for (int i = 0; i < kAudits; i += 37) ASSERT_TRUE((*bank)->GetAudit(audits[i].key()).ok());
+  }
+  int64_t rows = 0;
+  for (uint32_t i = 0; i < kShards; ++i) {
+    EXPECT_FALSE(fs::exists(Shard(dir, i) + "-wal")) << Shard(dir, i);
+    EXPECT_FALSE(fs::exists(Shard(dir, i) + "-shm")) << Shard(dir, i);
+    const std::string alone = MakeTempDir("bank_close_copy") + "/shard.sqlite";
+    fs::copy_file(Shard(dir, i), alone);
+    rows += SqliteInt(alone, "SELECT count(*) FROM items");
+  }
+  EXPECT_EQ(rows, kAudits);
+}
+
 }  // namespace
 }  // namespace visa::storage::open_test
