@@ -30,6 +30,13 @@ target_compile_definitions(vlm_client_bench PRIVATE VISA_SIM_BIN="$<TARGET_FILE:
 add_dependencies(vlm_client_bench visa_vlm_sim_bin)
 visa_strict(vlm_client_bench)
 
+# The least CPU of audit generation with the libraries alone (image check, libcurl, SQLite),
+# the floor bench/run prints beside the generation rows.
+add_executable(generation_floor generation_floor.cc)
+target_link_libraries(generation_floor PRIVATE visa_bench_support visa::server visa::vlm
+                      visa::extract visa::storage_testing visa::storage_floor CURL::libcurl)
+visa_strict(generation_floor)
+
 # The audit bank: insert, lookups, batch get, bytes per record.
 add_executable(bank_bench bank_bench.cc)
 target_link_libraries(bank_bench PRIVATE visa_bench_support visa::storage visa::storage_testing visa::storage_floor
@@ -74,4 +81,4 @@ visa_strict(print_audit_request)
 #   cmake --build build -j2 --target bench_tools
 add_custom_target(bench_tools DEPENDS visa visa_vlm_sim_bin visa_gen_dataset canonicalize_bench
   bank_bench service_bench vlm_client_bench trainer_bench nuscenes_bench geometry_bench
-  query_bench print_audit_request)
+  query_bench print_audit_request generation_floor)

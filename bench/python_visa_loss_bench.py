@@ -135,6 +135,12 @@ def main():
         fig.add("VisaLoss backward (dense gradient), p50", bwd, "ms")
         fig.add("dense gradient floor: zeros_like + one index_put_, p50", floor, "ms")
         fig.add("VISA's own cost per frame", visa_per_frame, "ms")
+        # How far apart two measurements of the same floor are from step to step: a backward
+        # within that of the floor is no slower than it (bench/run's tolerance for the row).
+        q = statistics.quantiles(floor_ms, n=4)
+        fig.add("dense gradient floor, half the interquartile range", (q[2] - q[0]) / 2, "ms")
+        fig.add("dense gradient minus floor, paired per step, median",
+                statistics.median(b - z for b, z in zip(bwd_ms, floor_ms)), "ms")
         fig.param("voxels_per_frame", len(rep["voxels"]))
         fig.param("load_average", load)
         fig.write(a.json)
