@@ -46,7 +46,7 @@ int RunCompare(const cli::Args& args) {
   std::string gallery_dir, crops_dir;
   bool json = false;
   int64_t max_listed = 480;
-  flags.Positional("BANK", &banks, "the two bank directories, A then B");
+  flags.Positionals({"A", "B"}, &banks, "the two bank directories, A then B");
   flags.Bool("json", &json, "print JSON for scripts instead of aligned text (docs/compare.md)");
   flags.String("gallery", &gallery_dir,
                "also write an HTML page of the disagreements, side by side, to this directory");
@@ -56,8 +56,8 @@ int RunCompare(const cli::Args& args) {
   flags.Int("max", &max_listed, "disagreements listed (and shown in the gallery), at most");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (banks.size() != 2) {
-    std::cerr << kCompareCmd << ": expected two bank directories (BANK_A BANK_B), got "
-              << banks.size() << "; e.g. visa compare bank-a/ bank-b/\n";
+    std::cerr << kCompareCmd << ": expected two bank directories (A B), got " << banks.size()
+              << "; e.g. visa compare bank-a/ bank-b/\n";
     return 2;
   }
   if (max_listed < 0 || max_listed > 10000) {

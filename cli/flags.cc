@@ -37,8 +37,13 @@ void FlagSet::Bool(const std::string& name, bool* out, const std::string& help) 
 
 void FlagSet::Positional(const std::string& name, std::vector<std::string>* out,
                          const std::string& help) {
+  Positionals({name}, out, help);
+}
+
+void FlagSet::Positionals(const std::vector<std::string>& names, std::vector<std::string>* out,
+                          const std::string& help) {
   positional_ = out;
-  positional_name_ = name;
+  positional_names_ = names;
   positional_help_ = help;
 }
 
@@ -157,7 +162,7 @@ int FlagSet::ParseOrExit(const std::vector<std::string>& args) {
 std::string FlagSet::Usage() const {
   std::ostringstream o;
   o << "Usage: " << command_ << " [flags]";
-  if (positional_ != nullptr) o << " " << positional_name_;
+  for (const std::string& name : positional_names_) o << " " << name;
   o << "\n\n" << summary_ << "\n\nFlags:\n";
   for (const Flag& f : flags_) {
     std::string left = "  --" + f.name;
@@ -171,7 +176,13 @@ std::string FlagSet::Usage() const {
       o << " (default " << f.default_text << ")";
     o << "\n";
   }
-  if (positional_ != nullptr) o << "  " << positional_name_ << ": " << positional_help_ << "\n";
+  if (positional_ != nullptr) {
+    o << " ";
+    for (size_t i = 0; i < positional_names_.size(); ++i) {
+      o << (i == 0 ? " " : ", ") << positional_names_[i];
+    }
+    o << ": " << positional_help_ << "\n";
+  }
   o << "  --help                       this text\n";
   if (!example_.empty()) o << "\nExample:\n  " << example_ << "\n";
   return o.str();

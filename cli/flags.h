@@ -31,8 +31,13 @@ class FlagSet {
   void Double(const std::string& name, double* out, const std::string& help, bool required = false);
   void Bool(const std::string& name, bool* out, const std::string& help);
   // Positional arguments (after the flags or between them) go to *out; without this call a
-  // positional argument is an error.
+  // positional argument is an error. The usage line shows `name` once ("[flags] KEY").
   void Positional(const std::string& name, std::vector<std::string>* out, const std::string& help);
+  // Positional for a command that takes a fixed list of positionals: the usage line names each,
+  // in order ("[flags] A B"), and so does the help line ("A, B: ..."). The count is the
+  // command's to check (its error can say what each one is).
+  void Positionals(const std::vector<std::string>& names, std::vector<std::string>* out,
+                   const std::string& help);
 
   // Parses; OK with help_requested() true when --help or -h was given.
   Status Parse(const std::vector<std::string>& args);
@@ -62,7 +67,8 @@ class FlagSet {
   std::string command_, summary_, example_;
   std::vector<Flag> flags_;
   std::vector<std::string>* positional_ = nullptr;
-  std::string positional_name_, positional_help_;
+  std::vector<std::string> positional_names_;
+  std::string positional_help_;
   bool help_ = false;
 };
 

@@ -52,6 +52,24 @@ TEST(FlagsTest, HelpShowsFlagsAndExample) {
   EXPECT_NE(u.find("Example:\n  visa x --bank b"), std::string::npos);
 }
 
+TEST(FlagsTest, HelpNamesEachOfAFixedListOfPositionals) {
+  std::vector<std::string> banks;
+  FlagSet f("visa x", "Does x.", "");
+  f.Positionals({"A", "B"}, &banks, "the two banks, A then B");
+  std::string u = f.Usage();
+  EXPECT_EQ(u.rfind("Usage: visa x [flags] A B\n", 0), 0u) << u;
+  EXPECT_NE(u.find("\n  A, B: the two banks, A then B\n"), std::string::npos) << u;
+  ASSERT_TRUE(f.Parse({"a/", "b/"}).ok());
+  EXPECT_EQ(banks, (std::vector<std::string>{"a/", "b/"}));
+
+  std::vector<std::string> keys;
+  FlagSet g("visa y", "Does y.", "");
+  g.Positional("KEY", &keys, "the audit key");
+  u = g.Usage();
+  EXPECT_EQ(u.rfind("Usage: visa y [flags] KEY\n", 0), 0u) << u;
+  EXPECT_NE(u.find("\n  KEY: the audit key\n"), std::string::npos) << u;
+}
+
 TEST(FlagsTest, SplitListTrimsAndDropsEmptyItems) {
   EXPECT_EQ(SplitList("http://a:8000/v1, http://b:8000/v1"),
             (std::vector<std::string>{"http://a:8000/v1", "http://b:8000/v1"}));

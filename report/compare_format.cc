@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "report/compare.h"
+#include "report/gallery_html.h"
 #include "report/stats_report.h"
 
 namespace visa::report {
@@ -17,13 +18,7 @@ std::string Pct(double share) {
   return b;
 }
 
-std::string Decimals(double v, int digits = 2) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.*f", digits, v);
-  return b;
-}
-
-std::string OptNum(const std::optional<double>& v) { return v ? Decimals(*v) : "-"; }
+std::string OptNum(const std::optional<double>& v) { return v ? gallery_html::Fixed(*v, 2) : "-"; }
 
 std::string ClassName(const std::optional<ObjectClass>& c, const char* none) {
   return c ? std::string(ObjectClassName(*c)) : std::string(none);
@@ -213,8 +208,9 @@ std::string FormatComparison(const TeacherComparison& c) {
     o += "  none compared\n";
   } else {
     o += Line("  compared %lld, mean Jaccard %s, mean share equal %s, all 10 equal %s\n",
-              static_cast<long long>(c.attributes_compared), Decimals(c.mean_jaccard(), 3).c_str(),
-              Decimals(c.mean_equal_share(), 3).c_str(),
+              static_cast<long long>(c.attributes_compared),
+              gallery_html::Fixed(c.mean_jaccard(), 3).c_str(),
+              gallery_html::Fixed(c.mean_equal_share(), 3).c_str(),
               Pct(static_cast<double>(c.attributes_all_equal) / c.attributes_compared).c_str());
     o += "  equal per attribute:\n";
     for (int i = 0; i < kNumAttributes; ++i) {

@@ -240,6 +240,12 @@ TEST_F(CompareE2eTest, BanksWithNoKeyInCommonAreAnErrorAndUsageErrorsSayWhatToGi
   EXPECT_NE(bad_max.err.find("--max"), std::string::npos) << bad_max.err;
   auto help = RunProcess({VISA_BIN, "--help"});
   EXPECT_NE(help.out.find("compare"), std::string::npos);
+  // The usage line names the two banks as the text below it and the report call them.
+  auto own_help = RunProcess({VISA_BIN, "compare", "--help"});
+  EXPECT_EQ(own_help.exit_code, 0);
+  EXPECT_EQ(own_help.out.rfind("Usage: visa compare [flags] A B\n", 0), 0u) << own_help.out;
+  EXPECT_NE(own_help.out.find("\n  A, B: the two bank directories, A then B\n"), std::string::npos)
+      << own_help.out;
 }
 
 }  // namespace
