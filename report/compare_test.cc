@@ -289,16 +289,19 @@ TEST_F(CompareTest, TeachersComeFromTheRunLogAndTheAudits) {
   ASSERT_TRUE(a->BeginRun(run).ok());
   StatusOr<TeacherComparison> c = CompareBanks(*a, *b, {});
   ASSERT_TRUE(c.ok());
+  // Runs begun in the same millisecond come in run-id order (random ids): the tags' order is
+  // not part of the contract.
   ASSERT_EQ(c->a.runs.size(), 2u);
-  EXPECT_EQ(c->a.runs[0], (TeacherTag{"m1", "p1", 2}));
-  EXPECT_EQ(c->a.runs[1], (TeacherTag{"m1", "p2", 1}));
+  const size_t p2 = c->a.runs[0].prompt_version == "p2" ? 0 : 1;
+  EXPECT_EQ(c->a.runs[1 - p2], (TeacherTag{"m1", "p1", 2}));
+  EXPECT_EQ(c->a.runs[p2], (TeacherTag{"m1", "p2", 1}));
   EXPECT_TRUE(c->b.runs.empty());
   EXPECT_NE(FormatComparison(*c).find("m1, prompt p1 (2 runs)"), std::string::npos);
   EXPECT_NE(FormatComparison(*c).find("note: both banks record the same teachers"),
             std::string::npos);
   nlohmann::json j = ComparisonToJson(*c);
-  EXPECT_EQ(j["a"]["runs"][1]["prompt_version"], "p2");
-  EXPECT_EQ(j["a"]["runs"][1]["runs"], 1);
+  EXPECT_EQ(j["a"]["runs"][p2]["prompt_version"], "p2");
+  EXPECT_EQ(j["a"]["runs"][p2]["runs"], 1);
 }
 
 TEST_F(CompareTest, EmptyGroupsHaveNoRateInTheJson) {
