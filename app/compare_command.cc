@@ -54,6 +54,10 @@ int RunCompare(const cli::Args& args) {
                "directory of the crop manifest, for the gallery's images (banks drop images once "
                "audited)");
   flags.Int("max", &max_listed, "disagreements listed (and shown in the gallery), at most");
+  bool by_instance = false;
+  flags.Bool("by-instance", &by_instance,
+             "compare each instance's chosen audit (what trainers read), matched on the instance "
+             "key, instead of every view's audit key by key (views <instance>#v<k> apart)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (banks.size() != 2) {
     std::cerr << kCompareCmd << ": expected two bank directories (A B), got " << banks.size()
@@ -79,6 +83,7 @@ int RunCompare(const cli::Args& args) {
   if (!b.ok()) return CompareFailed(b.status());
   report::CompareOptions o;
   o.max_listed = static_cast<int>(max_listed);
+  o.by_instance = by_instance;
   StatusOr<report::TeacherComparison> c = report::CompareBanks(**a, **b, o);
   if (!c.ok()) return CompareFailed(c.status());
 

@@ -1,11 +1,14 @@
 // CompareBanks: the two banks merged in key order. Bank A is streamed with ForEachAudit; bank B
-// is read beside it a page at a time (Bank::List), so both advance together and nothing but one
-// page of B and one chunk per shard of A is held.
+// is read beside it a page at a time (Bank::List, same filter), so both advance together and
+// nothing but one page of B and one chunk per shard of A is held. Per audit key both read every
+// view (ListFilter::all_views); by instance both read one chosen audit per instance, in
+// instance-key order, matched on that key.
 #include "report/compare.h"
 
 #include <optional>
 #include <utility>
 
+#include "core/view_key.h"
 #include "storage/bank_stats.h"
 
 namespace visa::report {
@@ -16,12 +19,13 @@ constexpr int kPageSize = 256;
 // Bank B in key order, one List page at a time.
 class PageCursor {
  public:
-  explicit PageCursor(const storage::Bank& bank) : bank_(bank) {}
+  PageCursor(const storage::Bank& bank, const storage::ListFilter& filter)
+      : bank_(bank), filter_(filter) {}
 
   // The record at the cursor; nullptr at the end.
   StatusOr<const AuditRecord*> Peek() {
     while (pos_ == page_.size() && !done_) {
-      StatusOr<storage::ListPage> p = bank_.List({}, token_, kPageSize);
+      StatusOr<storage::ListPage> p = bank_.List(filter_, token_, kPageSize);
       if (!p.ok()) return p.status().WithContext("bank " + bank_.dir());
       page_ = std::move(p->records);
       pos_ = 0;
@@ -34,6 +38,7 @@ class PageCursor {
 
  private:
   const storage::Bank& bank_;
+  const storage::ListFilter filter_;
   std::vector<AuditRecord> page_;
   size_t pos_ = 0;
   std::string token_;
@@ -68,6 +73,11 @@ bool Usable(const AuditRecord& r) {
   return r.status == AuditStatus::kValid || r.status == AuditStatus::kRepaired;
 }
 
+// The key the two banks are matched on: the audit key, or with by_instance the instance's key.
+std::string MatchKey(const AuditRecord& r, bool by_instance) {
+  return std::string(by_instance ? InstanceKeyOfKey(r.key()) : std::string_view(r.key()));
+}
+
 bool SameCrop(const AuditRecord& a, const AuditRecord& b) {
   const std::string& ha = a.crop.image_hash;
   const std::string& hb = b.crop.image_hash;
@@ -81,7 +91,10 @@ class PairAccumulator {
 
   void Add(const AuditRecord& a, const AuditRecord& b) {
     ++c_.keys_in_both;
-    if (!SameCrop(a, b)) {
+    if (a.key() != b.key()) {  // by instance: each bank chose another view (another image)
+      ++c_.different_view;
+      AddExample(c_.different_view_examples, std::string(InstanceKeyOfKey(a.key())));
+    } else if (!SameCrop(a, b)) {
       ++c_.different_crop;
       AddExample(c_.different_crop_examples, a.key());
       return;
@@ -155,9 +168,9 @@ Status ReadRuns(const storage::Bank& bank, CompareSide* side) {
 }
 
 Status NoCommonKeys(const TeacherComparison& c) {
-  std::string why = "no audit key is in both banks (A " + c.a.dir + ": " +
-                    std::to_string(c.a.audits) + " audits, B " + c.b.dir + ": " +
-                    std::to_string(c.b.audits) + " audits)";
+  std::string why = std::string(c.by_instance ? "no instance" : "no audit key") +
+                    " is in both banks (A " + c.a.dir + ": " + std::to_string(c.a.audits) +
+                    " audits, B " + c.b.dir + ": " + std::to_string(c.b.audits) + " audits)";
   if (c.a.audits == 0 || c.b.audits == 0) {
     why += ": bank " + std::string(c.a.audits == 0 ? "A" : "B") +
            " holds no audit yet; audit the crops into it first (`visa audit --manifest ... "
@@ -193,35 +206,41 @@ StatusOr<TeacherComparison> CompareBanks(const storage::Bank& a, const storage::
   VISA_RETURN_IF_ERROR(ReadRuns(a, &c.a));
   VISA_RETURN_IF_ERROR(ReadRuns(b, &c.b));
 
+  c.by_instance = options.by_instance;
+  storage::ListFilter filter;
+  filter.all_views = !options.by_instance;
+  const auto key_of = [&options](const AuditRecord& r) { return MatchKey(r, options.by_instance); };
   PairAccumulator pairs(&c, options.max_listed);
-  PageCursor cursor_b(b);
+  PageCursor cursor_b(b, filter);
   auto count_b = [&c](const AuditRecord& r) {
     ++c.b.audits;
     AddTag(c.b.audit_tags, &c.b.other_audits, r.model, r.prompt_version, 1);
   };
   Status b_error;  // a read of B that failed inside A's scan
-  Status s = a.ForEachAudit({}, [&](const AuditRecord& ra) -> Status {
+  Status s = a.ForEachAudit(filter, [&](const AuditRecord& ra) -> Status {
     ++c.a.audits;
     AddTag(c.a.audit_tags, &c.a.other_audits, ra.model, ra.prompt_version, 1);
+    const std::string ka = key_of(ra);
     for (;;) {
       StatusOr<const AuditRecord*> rb = cursor_b.Peek();
       if (!rb.ok()) {
         b_error = rb.status();
         return b_error;
       }
-      if (*rb == nullptr || (*rb)->key() > ra.key()) {
+      const std::string kb = *rb == nullptr ? std::string() : key_of(**rb);
+      if (*rb == nullptr || kb > ka) {
         ++c.only_in_a;
-        AddExample(c.only_in_a_examples, ra.key());
+        AddExample(c.only_in_a_examples, ka);
         return Status::Ok();
       }
       count_b(**rb);
-      if ((*rb)->key() == ra.key()) {
+      if (kb == ka) {
         pairs.Add(ra, **rb);
         cursor_b.Next();
         return Status::Ok();
       }
       ++c.only_in_b;
-      AddExample(c.only_in_b_examples, (*rb)->key());
+      AddExample(c.only_in_b_examples, kb);
       cursor_b.Next();
     }
   });
@@ -233,7 +252,7 @@ StatusOr<TeacherComparison> CompareBanks(const storage::Bank& a, const storage::
     if (*rb == nullptr) break;
     count_b(**rb);
     ++c.only_in_b;
-    AddExample(c.only_in_b_examples, (*rb)->key());
+    AddExample(c.only_in_b_examples, key_of(**rb));
     cursor_b.Next();
   }
   if (c.keys_in_both == 0) return NoCommonKeys(c);

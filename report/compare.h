@@ -1,6 +1,8 @@
 // `visa compare`: two audit banks of the same crops made by different teachers (VLM model and
-// prompt version), compared key by key. Both banks are read in key order at the same time, a
-// page at a time, so memory does not grow with the banks (only the listed disagreements, at
+// prompt version), compared key by key (every view's audit, matched on its audit key) or, with
+// CompareOptions::by_instance, instance by instance (each instance's chosen audit, what trainers
+// read, matched on the instance key: core/view_key.h). Both banks are read in key order at the same
+// time, a page at a time, so memory does not grow with the banks (only the listed disagreements, at
 // most CompareOptions::max_listed pairs, and a few example keys are kept).
 //
 //   CompareOptions o;  o.max_listed = 100;
@@ -9,10 +11,13 @@
 //   std::cout << FormatComparison(*c);       // for people
 //   std::cout << ComparisonToJson(*c).dump(2);  // for scripts (fields: docs/compare.md)
 //
-// Definitions (a "key" is an audit key with a stored audit, whatever its status):
+// Definitions (a "key" is an audit key with a stored audit, whatever its status; by instance,
+// an instance key with a chosen audit):
 //   same crop     a key in both banks whose crops have the same image hash (or either hash is
 //                 unknown). A key in both with different hashes is counted in different_crop
 //                 and left out of every figure below: the teachers did not see the same image.
+//                 By instance, an instance whose chosen audits are of different views is
+//                 counted in different_view and compared (the instance is what trainers read).
 //   classified    a teacher's audit of status valid or repaired with a class. Invalid and
 //                 failed audits (and an audit without a class) are never agreement: they are
 //                 counted in the usable table, per teacher, and left out of the pair figures.
@@ -66,7 +71,7 @@ inline constexpr int kMaxExampleKeys = 10;
 struct CompareSide {
   std::string dir;
   std::string bank_id;
-  int64_t audits = 0;                  // every stored audit of the bank
+  int64_t audits = 0;                  // every stored audit (by instance: chosen audits)
   std::vector<TeacherTag> runs;        // from the run log (Bank::Runs), count = runs
   std::vector<TeacherTag> audit_tags;  // from the audits themselves, count = audits
   int64_t other_audits = 0;            // audits of teachers beyond kMaxTeacherTags
@@ -90,10 +95,13 @@ struct Disagreement {
 
 struct TeacherComparison {
   CompareSide a, b;
+  bool by_instance = false;  // keys below are instance keys (CompareOptions::by_instance)
   // Keys.
   int64_t keys_in_both = 0, only_in_a = 0, only_in_b = 0;
   int64_t different_crop = 0;  // in both, other image hash: left out of everything below
+  int64_t different_view = 0;  // by instance: chosen audits of different views (compared)
   std::vector<std::string> only_in_a_examples, only_in_b_examples, different_crop_examples;
+  std::vector<std::string> different_view_examples;
   // Usable audits over the same-crop keys (keys_in_both - different_crop of them).
   int64_t same_crop = 0;
   int64_t both_classified = 0, only_a_classified = 0, only_b_classified = 0, neither = 0;
@@ -122,7 +130,8 @@ struct TeacherComparison {
 };
 
 struct CompareOptions {
-  int max_listed = 480;  // disagreements kept (>= 0); each costs about 2 KB
+  int max_listed = 480;      // disagreements kept (>= 0); each costs about 2 KB
+  bool by_instance = false;  // each instance's chosen audit, matched on the instance key
 };
 
 // Compares bank `a` with bank `b` (each opened read-only or not; only read). The sides' dir

@@ -3,6 +3,7 @@
 #include <cstdarg>
 #include <cstdio>
 
+#include "core/view_key.h"
 #include "report/compare.h"
 #include "report/gallery_html.h"
 #include "report/stats_report.h"
@@ -131,7 +132,13 @@ json VerdictJson(const AuditRecord& r) {
               {"reliability", opt(r.audit.reliability)},
               {"status", AuditStatusName(r.status)},
               {"reason", r.audit.reason ? json(*r.audit.reason) : json(nullptr)},
-              {"model", r.model}};
+              {"model", r.model},
+              {"audit_key", r.key()}};
+}
+
+// A listed disagreement's key: the audit key, or by instance the instance key.
+std::string ListedKey(const TeacherComparison& c, const Disagreement& d) {
+  return c.by_instance ? std::string(InstanceKeyOfKey(d.a.key())) : d.a.key();
 }
 
 }  // namespace
@@ -142,7 +149,8 @@ std::string FormatComparison(const TeacherComparison& c) {
     o += "  note: both banks record the same teachers (model and prompt version): is this the "
          "comparison meant?\n";
   }
-  o += "\nKeys (audit keys with a stored audit)\n";
+  o += c.by_instance ? "\nInstances (each instance's chosen audit, matched on the instance key)\n"
+                     : "\nKeys (audit keys with a stored audit)\n";
   o += Line("  in both                %8lld  (same crop %lld, different crop %lld)\n",
             static_cast<long long>(c.keys_in_both), static_cast<long long>(c.same_crop),
             static_cast<long long>(c.different_crop));
@@ -150,6 +158,11 @@ std::string FormatComparison(const TeacherComparison& c) {
        Examples(c.only_in_a_examples, c.only_in_a) + "\n";
   o += Line("  only in B              %8lld", static_cast<long long>(c.only_in_b)) +
        Examples(c.only_in_b_examples, c.only_in_b) + "\n";
+  if (c.different_view > 0) {
+    o += Line("  different view         %8lld  (each bank chose another view: compared)\n",
+              static_cast<long long>(c.different_view));
+    o += "  " + Examples(c.different_view_examples, c.different_view) + "\n";
+  }
   if (c.different_crop > 0) {
     o += Line("  different crop         %8lld  (another image in each bank: left out below)\n",
               static_cast<long long>(c.different_crop));
@@ -234,7 +247,7 @@ std::string FormatComparison(const TeacherComparison& c) {
         ClassName(d.a.audit.cls, "-") + " (" + OptNum(d.a.audit.reliability) + ")";
     const std::string kb =
         ClassName(d.b.audit.cls, "-") + " (" + OptNum(d.b.audit.reliability) + ")";
-    o += Line("  %-32s %-21s %-28s %s\n", d.a.key().c_str(),
+    o += Line("  %-32s %-21s %-28s %s\n", ListedKey(c, d).c_str(),
               ClassName(d.a.crop.annotation_class, "?").c_str(), ka.c_str(), kb.c_str());
   }
   return o;
@@ -258,7 +271,7 @@ json ComparisonToJson(const TeacherComparison& c) {
   const bool any_attr = c.attributes_compared > 0;
   json listed = json::array();
   for (const Disagreement& d : c.listed) {
-    listed.push_back({{"key", d.a.key()},
+    listed.push_back({{"key", ListedKey(c, d)},
                       {"annotation_class", d.a.crop.annotation_class
                                                ? json(ObjectClassName(*d.a.crop.annotation_class))
                                                : json(nullptr)},
@@ -266,6 +279,7 @@ json ComparisonToJson(const TeacherComparison& c) {
                       {"b", VerdictJson(d.b)}});
   }
   return json{
+      {"by_instance", c.by_instance},
       {"a", SideJson(c.a)},
       {"b", SideJson(c.b)},
       {"keys",
@@ -276,7 +290,9 @@ json ComparisonToJson(const TeacherComparison& c) {
         {"only_in_b", c.only_in_b},
         {"only_in_a_examples", c.only_in_a_examples},
         {"only_in_b_examples", c.only_in_b_examples},
-        {"different_crop_examples", c.different_crop_examples}}},
+        {"different_crop_examples", c.different_crop_examples},
+        {"different_view", c.different_view},
+        {"different_view_examples", c.different_view_examples}}},
       {"classified",
        {{"both", c.both_classified},
         {"only_a", c.only_a_classified},

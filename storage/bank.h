@@ -181,8 +181,8 @@ struct ListFilter {
   std::optional<ObjectClass> audited_class;     // the audit's nuScenes_class
   std::optional<ObjectClass> annotation_class;  // the dataset's class
   // false: one record per instance, its chosen audit (what trainers see), in instance-key
-  // order, filters applied to that record. true: every audited view, in audit-key order
-  // (merge, which must copy every view). ForEachAudit only: List refuses it.
+  // order, filters applied to that record. true: every audited view, in audit-key order, each
+  // key its own row (merge, which must copy every view; `visa compare` per audit key).
   bool all_views = false;
 };
 

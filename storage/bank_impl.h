@@ -128,8 +128,13 @@ class Bank::Impl {
   StatusOr<ReadConn> Reader(uint32_t shard) const;
   ShardHandle& ShardOfKey(std::string_view key) const;
   uint32_t ShardIndexOf(std::string_view key) const;
-  // The full record of `key` through connection c; NOT_FOUND when not audited.
-  static StatusOr<AuditRecord> Lookup(internal::Connection& c, std::string_view key);
+  // The full record of `key` through connection c; NOT_FOUND when not audited. An instance key
+  // gives the instance's chosen audit; with `row_of_key`, the audit of the key's own row (view
+  // 0's, for an instance key: what an all-views page lists).
+  static StatusOr<AuditRecord> Lookup(internal::Connection& c, std::string_view key,
+                                      bool row_of_key = false);
+  // The records of `keys` (any shards, Lookup each), grouped per shard: BatchGet, and List.
+  StatusOr<BatchGetResult> LookupMany(const std::vector<std::string>& keys, bool row_of_key) const;
 
   // Starts the thread that ends idle snapshots; called once by Open.
   void StartReaper();

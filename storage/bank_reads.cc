@@ -54,13 +54,14 @@ StatusOr<std::string> DecodePageToken(std::string_view token) {
   return std::string(token.substr(3));
 }
 
-StatusOr<AuditRecord> Bank::Impl::Lookup(Connection& c, std::string_view key) {
-  // A view key names its row; an instance key its chosen audit (bank_views.cc).
+StatusOr<AuditRecord> Bank::Impl::Lookup(Connection& c, std::string_view key, bool row_of_key) {
+  // A view key names its row; an instance key its chosen audit (bank_views.cc), or its own row
+  // with row_of_key.
   static const std::string kView =
       internal::SelectRecordSql() + " WHERE audit_key = ?1 AND status IS NOT NULL";
   static const std::string kInstance =
       internal::SelectRecordSql() + " WHERE chosen_of = ?1 AND status IS NOT NULL";
-  Stmt s = c.Prepare(InstanceKeyOfKey(key).size() != key.size() ? kView : kInstance);
+  Stmt s = c.Prepare(row_of_key || InstanceKeyOfKey(key).size() != key.size() ? kView : kInstance);
   s.BindText(1, key);
   StepResult r = s.Step();
   if (r == StepResult::kError) return s.error("get audit");
@@ -77,20 +78,25 @@ StatusOr<AuditRecord> Bank::GetAudit(std::string_view key) const {
 }
 
 StatusOr<BatchGetResult> Bank::BatchGet(const std::vector<std::string>& keys) const {
-  std::vector<std::vector<size_t>> by_shard(impl_->n);
+  return impl_->LookupMany(keys, /*row_of_key=*/false);
+}
+
+StatusOr<BatchGetResult> Bank::Impl::LookupMany(const std::vector<std::string>& keys,
+                                                bool row_of_key) const {
+  std::vector<std::vector<size_t>> by_shard(n);
   for (size_t i = 0; i < keys.size(); ++i) {
     if (keys[i].empty()) {
       return Status::InvalidArgument("keys[" + std::to_string(i) + "]: empty");
     }
-    by_shard[impl_->ShardIndexOf(keys[i])].push_back(i);
+    by_shard[ShardIndexOf(keys[i])].push_back(i);
   }
   std::vector<std::optional<AuditRecord>> got(keys.size());
-  for (uint32_t sh = 0; sh < impl_->n; ++sh) {
+  for (uint32_t sh = 0; sh < n; ++sh) {
     if (by_shard[sh].empty()) continue;
-    auto c = impl_->Reader(sh);
+    auto c = Reader(sh);
     if (!c.ok()) return c.status();
     for (size_t i : by_shard[sh]) {
-      StatusOr<AuditRecord> r = Impl::Lookup(**c, keys[i]);
+      StatusOr<AuditRecord> r = Lookup(**c, keys[i], row_of_key);
       if (r.ok()) {
         got[i] = std::move(r).value();
       } else if (r.status().code() != StatusCode::kNotFound) {
@@ -113,9 +119,6 @@ StatusOr<ListPage> Bank::List(const ListFilter& filter, std::string_view page_to
   if (page_size < 1 || page_size > kMaxPageSize) {
     return Status::InvalidArgument("page_size: must be in [1, " + std::to_string(kMaxPageSize) +
                                    "]");
-  }
-  if (filter.all_views) {
-    return Status::InvalidArgument("filter.all_views: List pages instances; use ForEachAudit");
   }
   std::string after;
   if (!page_token.empty()) {
@@ -140,7 +143,7 @@ StatusOr<ListPage> Bank::List(const ListFilter& filter, std::string_view page_to
   std::sort(keys.begin(), keys.end());
   bool more = static_cast<int>(keys.size()) > page_size;
   if (more) keys.resize(page_size);
-  StatusOr<BatchGetResult> recs = BatchGet(keys);
+  StatusOr<BatchGetResult> recs = impl_->LookupMany(keys, /*row_of_key=*/filter.all_views);
   if (!recs.ok()) return recs.status();
   ListPage page;
   page.records = std::move(recs->found);  // a key deleted meanwhile is simply skipped

@@ -158,6 +158,32 @@ TEST(BankViewsTest, CommitReleasesTheNextViewUntilOnePasses) {
                   .ok());
   EXPECT_EQ(n, 4);
   EXPECT_EQ(*bank->CountAudits(), 4);
+  // List pages every view too, a page at a time, each key its own row: x is view 0's audit
+  // (not the instance's chosen view 2), as ForEachAudit gives it.
+  std::vector<AuditRecord> scanned, paged;
+  ASSERT_TRUE(bank->ForEachAudit(every,
+                                 [&](const AuditRecord& r) {
+                                   scanned.push_back(r);
+                                   return Status::Ok();
+                                 })
+                  .ok());
+  std::string token;
+  do {
+    auto p = bank->List(every, token, 1);
+    ASSERT_TRUE(p.ok()) << p.status().ToString();
+    ASSERT_LE(p->records.size(), 1u);
+    for (const AuditRecord& r : p->records) paged.push_back(r);
+    token = p->next_page_token;
+  } while (!token.empty());
+  ASSERT_EQ(paged.size(), scanned.size());
+  for (size_t k = 0; k < paged.size(); ++k) {
+    EXPECT_EQ(paged[k].key(), scanned[k].key()) << k;
+    EXPECT_EQ(paged[k].status, scanned[k].status) << k;
+  }
+  auto x_row =
+      std::find_if(paged.begin(), paged.end(), [&](const AuditRecord& r) { return r.key() == x; });
+  ASSERT_NE(x_row, paged.end());
+  EXPECT_EQ(x_row->crop.view_rank, 0);
 
   // Stats count the chosen one per instance, and the re-audits.
   auto st = bank->Stats();

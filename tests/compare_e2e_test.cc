@@ -2,6 +2,8 @@
 // teachers (two simulator processes with other models, seeds and answer modes, one with invalid
 // answers), the second over half the crops. Every figure of --json is checked against a count
 // made here from the banks' `visa export` lines; the gallery's images come from the manifest.
+// A manifest with two views per instance, re-audited in one bank only, is compared per audit key
+// and --by-instance, each against its own export.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -11,6 +13,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/record_json.h"
+#include "core/view_key.h"
 #include "sim/painted_manifest.h"
 #include "tests/tooling/html_check.h"
 #include "tests/tooling/sim_process.h"
@@ -43,17 +46,25 @@ class CompareE2eTest : public ::testing::Test {
     ASSERT_EQ(r.exit_code, 0) << r.err;
   }
 
-  // audit_key -> record, from `visa export`.
-  std::map<std::string, AuditRecord> Export(const std::string& bank) {
-    const std::string out = bank + ".jsonl";
-    auto r = RunProcess({VISA_BIN, "export", "--bank", bank, "--out", out});
+  // audit_key -> record, from `visa export` (with all_views, `--all-views`: every view's audit;
+  // else one chosen audit per instance, keyed by its instance key with by_instance).
+  std::map<std::string, AuditRecord> Export(const std::string& bank, bool all_views = false,
+                                            bool by_instance = false) {
+    const std::string out = bank + (all_views ? ".all.jsonl" : ".jsonl");
+    std::vector<std::string> argv = {VISA_BIN, "export", "--bank", bank, "--out", out};
+    if (all_views) argv.push_back("--all-views");
+    auto r = RunProcess(argv);
     EXPECT_EQ(r.exit_code, 0) << r.err;
     std::map<std::string, AuditRecord> audits;
     std::ifstream in(out);
     for (std::string line; std::getline(in, line);) {
       auto rec = visa::AuditRecordFromJsonLine(line);
       EXPECT_TRUE(rec.ok()) << rec.status().ToString();
-      if (rec.ok()) audits[rec->key()] = *rec;
+      if (!rec.ok()) continue;
+      const std::string key =
+          by_instance ? std::string(visa::InstanceKeyOfKey(rec->key())) : rec->key();
+      EXPECT_EQ(audits.count(key), 0u) << key << " exported twice";
+      audits[key] = *rec;
     }
     return audits;
   }
@@ -212,6 +223,122 @@ TEST_F(CompareE2eTest, FiguresMatchACountOverBothExportsAndTheGalleryShowsTheDis
   EXPECT_NE(bare.err.find("no crop images"), std::string::npos) << bare.err;
   EXPECT_NE(visa::testing::ReadFile(dir_ + "/g2/index.html").find("No crop images"),
             std::string::npos);
+}
+
+// The pair figures of two exports matched on their map keys, counted here.
+struct PairCount {
+  int64_t in_both = 0, only_a = 0, only_b = 0, different_view = 0, both_cls = 0, agree = 0;
+  std::vector<std::string> disagreeing;
+};
+
+PairCount CountPairs(const std::map<std::string, AuditRecord>& as,
+                     const std::map<std::string, AuditRecord>& bs) {
+  PairCount n;
+  for (const auto& [key, a] : as) {
+    auto it = bs.find(key);
+    if (it == bs.end()) {
+      ++n.only_a;
+      continue;
+    }
+    const AuditRecord& b = it->second;
+    ++n.in_both;
+    n.different_view += a.key() != b.key();
+    if (Classified(a) && Classified(b)) {
+      ++n.both_cls;
+      n.agree += *a.audit.cls == *b.audit.cls;
+      if (*a.audit.cls != *b.audit.cls) n.disagreeing.push_back(key);
+    }
+  }
+  for (const auto& [key, b] : bs) n.only_b += as.count(key) == 0;
+  return n;
+}
+
+void ExpectFigures(const json& j, const std::map<std::string, AuditRecord>& as,
+                   const std::map<std::string, AuditRecord>& bs) {
+  const PairCount n = CountPairs(as, bs);
+  EXPECT_EQ(j["a"]["audits"], as.size());
+  EXPECT_EQ(j["b"]["audits"], bs.size());
+  EXPECT_EQ(j["keys"]["in_both"], n.in_both);
+  EXPECT_EQ(j["keys"]["only_in_a"], n.only_a);
+  EXPECT_EQ(j["keys"]["only_in_b"], n.only_b);
+  EXPECT_EQ(j["keys"]["different_view"], n.different_view);
+  EXPECT_EQ(j["keys"]["different_crop"], 0);
+  EXPECT_EQ(j["classified"]["both"], n.both_cls);
+  EXPECT_EQ(j["class_agreement"]["overall"]["compared"], n.both_cls);
+  EXPECT_EQ(j["class_agreement"]["overall"]["agree"], n.agree);
+  EXPECT_EQ(j["disagreements"]["total"], n.disagreeing.size());
+  ASSERT_EQ(j["disagreements"]["listed"].size(), n.disagreeing.size());
+  for (size_t k = 0; k < n.disagreeing.size(); ++k) {
+    const json& d = j["disagreements"]["listed"][k];
+    EXPECT_EQ(d["key"], n.disagreeing[k]);
+    EXPECT_EQ(d["a"]["audit_key"], as.at(n.disagreeing[k]).key());
+    EXPECT_EQ(d["b"]["audit_key"], bs.at(n.disagreeing[k]).key());
+  }
+}
+
+TEST_F(CompareE2eTest, ViewsCountApartPerAuditKeyAndOnceByInstance) {
+  constexpr int kInstances = 24;
+  // View 0 of every other instance dark, its view 1 lit: the simulator (a pixels-only judge)
+  // finds view 1 more reliable there.
+  visa::sim::WritePaintedViewsManifest(
+      dir_ + "/views", kInstances, 2,
+      [](int i, int k) {
+        visa::sim::CropSpec s;
+        s.cls = visa::ObjectClassAt(i % visa::kNumObjectClasses);
+        s.seed = static_cast<uint64_t>(1000 * k + i);
+        s.shade = i % 2 == 0 ? 0.7 : k == 0 ? 0.12 : 0.85;
+        return s;
+      },
+      "instance-");
+  const std::string manifest = dir_ + "/views/manifest.jsonl";
+  auto sim_a = visa::testing::SimProcess::Start(VISA_SIM_BIN, {"--model", "teacher-a"}, 5);
+  ASSERT_TRUE(sim_a.ok()) << sim_a.error();
+  auto sim_b = visa::testing::SimProcess::Start(
+      VISA_SIM_BIN, {"--model", "teacher-b", "--answer-mode", "hash"}, 9);
+  ASSERT_TRUE(sim_b.ok()) << sim_b.error();
+  const std::string bank_a = dir_ + "/views-a", bank_b = dir_ + "/views-b";
+  // A audits both views of every instance (no reliability reaches 1) and chooses the more
+  // reliable; B audits view 0 only (its views 1 stay held).
+  auto ra = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm", sim_a.base_url(),
+                        "--model", "teacher-a", "--bank", bank_a, "--bank-shards", "2",
+                        "--reaudit-below", "1", "--reaudit-max-views", "2"});
+  ASSERT_EQ(ra.exit_code, 0) << ra.err;
+  auto rb = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm", sim_b.base_url(),
+                        "--model", "teacher-b", "--bank", bank_b, "--bank-shards", "3"});
+  ASSERT_EQ(rb.exit_code, 0) << rb.err;
+
+  const auto a_keys = Export(bank_a, /*all_views=*/true), b_keys = Export(bank_b, true);
+  const auto a_inst = Export(bank_a, false, /*by_instance=*/true),
+             b_inst = Export(bank_b, false, true);
+  ASSERT_EQ(a_keys.size(), 2u * kInstances);
+  ASSERT_EQ(b_keys.size(), static_cast<size_t>(kInstances));
+  ASSERT_EQ(a_inst.size(), static_cast<size_t>(kInstances));
+  ASSERT_EQ(b_inst.size(), static_cast<size_t>(kInstances));
+  const PairCount per_key = CountPairs(a_keys, b_keys), per_inst = CountPairs(a_inst, b_inst);
+  ASSERT_GT(per_inst.different_view, 0) << "A chose view 0 everywhere: the test proves less";
+  ASSERT_NE(per_key.in_both + per_key.only_a, per_inst.in_both + per_inst.only_a);
+  ASSERT_NE(per_key.only_a, per_inst.only_a);  // A's views 1 are keys of their own
+
+  auto keyed = RunProcess({VISA_BIN, "compare", bank_a, bank_b, "--json"});
+  ASSERT_EQ(keyed.exit_code, 0) << keyed.err;
+  const json jk = json::parse(keyed.out);
+  EXPECT_EQ(jk["by_instance"], false);
+  ExpectFigures(jk, a_keys, b_keys);
+
+  auto by_inst = RunProcess({VISA_BIN, "compare", bank_a, bank_b, "--json", "--by-instance"});
+  ASSERT_EQ(by_inst.exit_code, 0) << by_inst.err;
+  const json ji = json::parse(by_inst.out);
+  EXPECT_EQ(ji["by_instance"], true);
+  ExpectFigures(ji, a_inst, b_inst);
+  for (const json& k : ji["keys"]["different_view_examples"]) {
+    EXPECT_EQ(a_inst.at(k.get<std::string>()).crop.view_rank, 1) << k;
+  }
+
+  auto text = RunProcess({VISA_BIN, "compare", bank_a, bank_b, "--by-instance"});
+  ASSERT_EQ(text.exit_code, 0) << text.err;
+  EXPECT_NE(text.out.find("Instances (each instance's chosen audit"), std::string::npos)
+      << text.out;
+  EXPECT_NE(text.out.find("different view"), std::string::npos) << text.out;
 }
 
 TEST_F(CompareE2eTest, BanksWithNoKeyInCommonAreAnErrorAndUsageErrorsSayWhatToGive) {

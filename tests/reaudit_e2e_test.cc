@@ -21,7 +21,7 @@
 #include "core/record_json.h"
 #include "core/shard.h"
 #include "core/view_key.h"
-#include "sim/painted_crop.h"
+#include "sim/painted_manifest.h"
 #include "storage/bank.h"
 #include "storage/test_bank.h"
 #include "tests/service_harness.h"
@@ -65,32 +65,7 @@ sim::CropSpec SpecOf(int i, int rank) {
 // A manifest of kInstances instances with kViews views each (keys "inst-<i>", "inst-<i>#v<k>"),
 // every view its own image.
 std::vector<CropRecord> WriteViewsManifest(const std::string& dir) {
-  fs::create_directories(dir + "/img");
-  std::ofstream m(dir + "/manifest.jsonl");
-  std::vector<CropRecord> out;
-  for (int i = 0; i < kInstances; ++i) {
-    for (int k = 0; k < kViews; ++k) {
-      const sim::CropSpec spec = SpecOf(i, k);
-      const std::string jpeg = sim::PaintCropJpeg(spec);
-      CropRecord c;
-      const std::string instance = "inst-" + std::to_string(i);
-      c.audit_key = ViewKey(instance, k);
-      c.view_rank = k;
-      if (k >= 1) c.instance_key = instance;
-      c.instance_token = instance;
-      c.scene_token = "scene-" + std::to_string(i % 3);
-      c.sample_token = "sample-" + std::to_string((i + k) % 9);
-      c.annotation_class = spec.cls;
-      c.image_path = "img/" + std::to_string(i) + "_" + std::to_string(k) + ".jpg";
-      c.image_hash = Hex64(Fnv1a64(jpeg));
-      c.crop_width = spec.width;
-      c.crop_height = spec.height;
-      std::ofstream(dir + "/" + c.image_path, std::ios::binary) << jpeg;
-      m << CropRecordToJsonLine(c) << "\n";
-      out.push_back(c);
-    }
-  }
-  return out;
+  return sim::WritePaintedViewsManifest(dir, kInstances, kViews, SpecOf, "inst-");
 }
 
 bool Usable(const AuditRecord& a) {
