@@ -257,15 +257,14 @@ int RunGallery(const cli::Args& args) {
   }
   auto bank = OpenReadOnly(bank_dir);
   if (!bank.ok()) return Fail("visa gallery", bank.status());
-  std::vector<AuditRecord> records;
-  Status s = (*bank)->ForEachAudit({}, [&records](const AuditRecord& r) {
-    records.push_back(r);
-    return Status::Ok();
-  });
-  if (!s.ok()) return Fail("visa gallery", s);
   report::CropFiles files(crops_dir);
   report::CropLoader loader = files.Loader();
-  StatusOr<report::GallerySummary> sum = report::WriteGallery(records, loader, out_dir, o);
+  // The bank a page at a time (each instance's chosen audit), never all of it in memory.
+  const storage::Bank& b = **bank;
+  const report::RecordScan scan = [&b](const std::function<Status(const AuditRecord&)>& fn) {
+    return b.ForEachAudit({}, fn);
+  };
+  StatusOr<report::GallerySummary> sum = report::WriteGallery(scan, loader, out_dir, o);
   if (!sum.ok()) return Fail("visa gallery", sum.status());
   if (sum->shown > 0 && sum->missing_images == sum->shown) {
     std::cerr << "visa gallery: none of the " << sum->shown << " crops shown has an image under "

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "imaging/image_codec.h"
+#include "storage/bank_stats.h"
 
 namespace visa::report {
 namespace {
@@ -35,15 +36,20 @@ void Text(cv::Mat& img, const std::string& s, cv::Point at, double scale, cv::Sc
 }
 
 // Rows: annotation class (10); columns: teacher class (10) + invalid.
-cv::Mat DrawConfusion(const std::vector<AuditRecord>& records) {
-  constexpr int kCols = kNumObjectClasses + 1;
-  std::array<std::array<int, kCols>, kNumObjectClasses> m{};
+constexpr int kConfusionCols = kNumObjectClasses + 1;
+using ConfusionCounts = std::array<std::array<int, kConfusionCols>, kNumObjectClasses>;
+
+void AddToConfusion(const AuditRecord& r, ConfusionCounts* m) {
+  if (!r.crop.annotation_class) return;
+  int col = r.audit.cls ? Index(*r.audit.cls) : kNumObjectClasses;
+  ++(*m)[Index(*r.crop.annotation_class)][col];
+}
+
+cv::Mat DrawConfusion(const ConfusionCounts& m) {
+  constexpr int kCols = kConfusionCols;
   int max_count = 1;
-  for (const AuditRecord& r : records) {
-    if (!r.crop.annotation_class) continue;
-    int col = r.audit.cls ? Index(*r.audit.cls) : kNumObjectClasses;
-    int& v = m[Index(*r.crop.annotation_class)][col];
-    max_count = std::max(max_count, ++v);
+  for (const auto& row : m) {
+    for (int v : row) max_count = std::max(max_count, v);
   }
   const int cell = 46, left = 150, top = 190;
   cv::Mat img(top + cell * kNumObjectClasses + 40, left + cell * kCols + 20, CV_8UC3,
@@ -76,16 +82,8 @@ cv::Mat DrawConfusion(const std::vector<AuditRecord>& records) {
   return img;
 }
 
-// Bars: agreement per reliability bin; the count under each bar.
-cv::Mat DrawReliability(const std::vector<AuditRecord>& records) {
-  std::array<int, 5> n{}, agree{};
-  for (const AuditRecord& r : records) {
-    std::optional<bool> a = Agrees(r);
-    if (!a || !r.audit.reliability) continue;
-    int bin = std::min(4, static_cast<int>(*r.audit.reliability * 5));
-    ++n[bin];
-    agree[bin] += *a;
-  }
+// Bars: agreement per reliability bin (the cells of `visa stats`); the count under each bar.
+cv::Mat DrawReliability(const std::array<AgreementCell, kNumReliabilityBins>& bins) {
   const int w = 560, h = 360, left = 60, bottom = 300, plot_h = 240, bar = 80;
   cv::Mat img(h, w, CV_8UC3, cv::Scalar(255, 255, 255));
   Text(img, "top-1 agreement per reliability bin", {10, 22}, 0.5, {0, 0, 0});
@@ -96,17 +94,20 @@ cv::Mat DrawReliability(const std::vector<AuditRecord>& records) {
     Text(img, Fixed(t * 0.25, 2), {10, y + 4}, 0.38, {0, 0, 0});
     cv::line(img, {left - 3, y}, {left, y}, {0, 0, 0});
   }
-  static const char* kBins[5] = {"[0,.2)", "[.2,.4)", "[.4,.6)", "[.6,.8)", "[.8,1]"};
-  for (int b = 0; b < 5; ++b) {
+  // ReliabilityBinName's bins, shortened to fit under a bar.
+  static const char* kBins[kNumReliabilityBins] = {"[0,.2)", "[.2,.4)", "[.4,.6)", "[.6,.8)",
+                                                   "[.8,1]"};
+  for (int b = 0; b < kNumReliabilityBins; ++b) {
     int x = left + 10 + b * (bar + 10);
-    double share = n[b] > 0 ? static_cast<double>(agree[b]) / n[b] : 0;
+    const int64_t n = bins[b].audits;
+    double share = bins[b].top1_rate();
     int bh = static_cast<int>(share * plot_h);
-    if (n[b] > 0) {
+    if (n > 0) {
       cv::rectangle(img, cv::Rect(x, bottom - bh, bar, bh), cv::Scalar(200, 130, 40), cv::FILLED);
       Text(img, Fixed(100 * share, 1) + "%", {x + 12, bottom - bh - 6}, 0.42, {0, 0, 0});
     }
     Text(img, kBins[b], {x + 10, bottom + 18}, 0.42, {0, 0, 0});
-    Text(img, "n=" + std::to_string(n[b]), {x + 10, bottom + 38}, 0.42, {90, 90, 90});
+    Text(img, "n=" + std::to_string(n), {x + 10, bottom + 38}, 0.42, {90, 90, 90});
   }
   return img;
 }
@@ -181,6 +182,15 @@ bool Keeps(const AuditRecord& r, const GalleryOptions& o) {
 StatusOr<GallerySummary> WriteGallery(const std::vector<AuditRecord>& records,
                                       const CropLoader& loader, const std::string& out_dir,
                                       const GalleryOptions& o) {
+  const RecordScan scan = [&records](const std::function<Status(const AuditRecord&)>& fn) {
+    for (const AuditRecord& r : records) VISA_RETURN_IF_ERROR(fn(r));
+    return Status::Ok();
+  };
+  return WriteGallery(scan, loader, out_dir, o);
+}
+
+StatusOr<GallerySummary> WriteGallery(const RecordScan& scan, const CropLoader& loader,
+                                      const std::string& out_dir, const GalleryOptions& o) {
   if (o.thumb < 48 || o.thumb > 512) {
     return Status::InvalidArgument("thumbnail size must be in [48, 512], got " +
                                    std::to_string(o.thumb));
@@ -191,40 +201,49 @@ StatusOr<GallerySummary> WriteGallery(const std::vector<AuditRecord>& records,
   fs::create_directories(out_dir, ec);
   if (ec) return Status::Unavailable("cannot create " + out_dir + ": " + ec.message());
 
+  // One pass: the plots' counts over every record, and per section the first max_crops kept
+  // records (without their raw answers, which no cell shows), so memory does not grow with the
+  // records. The budget below then takes disagreements and invalid audits first.
   GallerySummary sum;
-  sum.records = static_cast<int>(records.size());
-  // The kept records by section, in the order given; at most max_crops shown, disagreements
-  // and invalid audits first.
   constexpr int kNumSections = 4;
-  std::array<std::vector<const AuditRecord*>, kNumSections> by_section;
+  std::array<std::vector<AuditRecord>, kNumSections> by_section;
   std::array<int, kNumSections> section_total{};
-  for (const AuditRecord& r : records) {
-    if (!Keeps(r, o)) continue;
+  ConfusionCounts confusion{};
+  BankStats as_stats;  // the figures of `visa stats` (its reliability bins), over every record
+  int agree = 0, known = 0;
+  Status scanned = scan([&](const AuditRecord& r) {
+    ++sum.records;
+    AddToConfusion(r, &confusion);
+    storage::AccumulateAudit(r, &as_stats);
+    if (std::optional<bool> a = Agrees(r)) {
+      ++known;
+      agree += *a;
+    }
+    if (!Keeps(r, o)) return Status::Ok();
     ++sum.kept;
     const int sec = static_cast<int>(SectionOf(r));
     ++section_total[sec];
-    by_section[sec].push_back(&r);
-  }
+    if (static_cast<int>(by_section[sec].size()) < o.max_crops) {
+      by_section[sec].push_back(r);
+      by_section[sec].back().raw_response.clear();
+    }
+    return Status::Ok();
+  });
+  VISA_RETURN_IF_ERROR(scanned);
+  sum.by_reliability = as_stats.by_reliability;
   int budget = o.max_crops;
   for (auto& list : by_section) {
     if (static_cast<int>(list.size()) > budget) list.resize(static_cast<size_t>(budget));
     budget -= static_cast<int>(list.size());
   }
 
-  VISA_RETURN_IF_ERROR(WritePng(fs::path(out_dir) / "confusion.png", DrawConfusion(records)));
-  VISA_RETURN_IF_ERROR(WritePng(fs::path(out_dir) / "reliability.png", DrawReliability(records)));
+  VISA_RETURN_IF_ERROR(WritePng(fs::path(out_dir) / "confusion.png", DrawConfusion(confusion)));
+  VISA_RETURN_IF_ERROR(
+      WritePng(fs::path(out_dir) / "reliability.png", DrawReliability(sum.by_reliability)));
   sum.files = {"confusion.png", "reliability.png"};
   if (sum.kept > 0) {
     fs::create_directories(fs::path(out_dir) / "crops", ec);
     if (ec) return Status::Unavailable("cannot create " + out_dir + "/crops: " + ec.message());
-  }
-
-  int agree = 0, known = 0;
-  for (const AuditRecord& r : records) {
-    if (std::optional<bool> a = Agrees(r)) {
-      ++known;
-      agree += *a;
-    }
   }
 
   std::ostringstream html;
@@ -270,7 +289,7 @@ StatusOr<GallerySummary> WriteGallery(const std::vector<AuditRecord>& records,
 
   int thumbs = 0;
   for (int i = 0; i < kNumSections; ++i) {
-    const std::vector<const AuditRecord*>& list = by_section[i];
+    const std::vector<AuditRecord>& list = by_section[i];
     if (section_total[i] == 0) continue;
     html << "<h2 id=\"" << kSections[i].id << "\">" << kSections[i].title << " ("
          << section_total[i];
@@ -278,13 +297,13 @@ StatusOr<GallerySummary> WriteGallery(const std::vector<AuditRecord>& records,
     html << ")</h2>\n<p class=\"legend\">" << kSections[i].what << "</p>\n";
     if (list.empty()) continue;
     html << "<div class=\"grid\">\n";
-    for (const AuditRecord* r : list) {
+    for (const AuditRecord& r : list) {
       StatusOr<std::string> src =
-          WriteCropThumbnail(loader, *r, o.thumb, out_dir, &thumbs, &sum.missing_images);
+          WriteCropThumbnail(loader, r, o.thumb, out_dir, &thumbs, &sum.missing_images);
       if (!src.ok()) return src.status();
       if (!src->empty()) sum.files.push_back(*src);
       WriteCell(
-          html, *r, *src, o.get_command,
+          html, r, *src, o.get_command,
           i == static_cast<int>(Section::kDisagree) || i == static_cast<int>(Section::kInvalid));
       ++sum.shown;
     }

@@ -8,24 +8,31 @@
 //                     (the teacher), "A class · status" (the annotation), the audit key and the
 //                     `visa get KEY ...` command that prints the whole audit
 //   confusion.png     teacher class (columns, plus "invalid") vs annotation class (rows)
-//   reliability.png   agreement and count per reliability bin [0,.2) .. [.8,1]
+//   reliability.png   top-1 agreement and count per reliability bin [0,.2) .. [.8,1]: the cells
+//                     of `visa stats` (storage::AccumulateAudit, ReliabilityBin), so an audit
+//                     with a reliability but no class counts there as a disagreement
 //
 //   GalleryOptions o;  o.disagree_only = true;  o.get_command = "--bank bank/";
-//   StatusOr<GallerySummary> s = WriteGallery(records, loader, "out/gallery", o);
+//   StatusOr<GallerySummary> s = WriteGallery(
+//       [&bank](const auto& fn) { return bank.ForEachAudit({}, fn); }, loader, "out/gallery", o);
 //
-// The plots use every record given; the sections only those the filters keep (at most
-// max_crops, taken section by section in the order above). Errors: INVALID_ARGUMENT for bad
+// The records are read in one pass (a scan, e.g. a bank's ForEachAudit a page at a time): memory
+// holds the plots' counts and at most max_crops records per section, not the records. The plots
+// use every record; the sections only those the filters keep (at most max_crops, taken section
+// by section in the order above). Errors: a scan's error is returned; INVALID_ARGUMENT for bad
 // options, the loader's error for a crop that cannot be read is not fatal (the cell says "no
 // image"), an unwritable out_dir is returned.
 // Thread safety: a function of its arguments; the loader is called from the calling thread.
 #ifndef VISA_REPORT_GALLERY_H_
 #define VISA_REPORT_GALLERY_H_
 
+#include <array>
 #include <functional>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "core/bank_stats.h"
 #include "core/records.h"
 #include "core/status.h"
 
@@ -48,6 +55,8 @@ struct GallerySummary {
   int sheets = 0;   // sections with crops
   int missing_images = 0;
   std::vector<std::string> files;  // every file written, relative to out_dir
+  // What reliability.png plots: BankStats::by_reliability over every record.
+  std::array<AgreementCell, kNumReliabilityBins> by_reliability{};
 };
 
 // Whether the teacher's class equals the annotation class; nullopt when either is unknown.
@@ -57,6 +66,12 @@ bool Keeps(const AuditRecord& r, const GalleryOptions& o);
 // Returns the JPEG (or PNG) bytes of a record's crop.
 using CropLoader = std::function<StatusOr<std::string>(const AuditRecord&)>;
 
+// Calls fn for every record, in order; returns fn's first error (and stops there) or its own.
+using RecordScan = std::function<Status(const std::function<Status(const AuditRecord&)>& fn)>;
+
+StatusOr<GallerySummary> WriteGallery(const RecordScan& scan, const CropLoader& loader,
+                                      const std::string& out_dir, const GalleryOptions& options);
+// The same over records in memory.
 StatusOr<GallerySummary> WriteGallery(const std::vector<AuditRecord>& records,
                                       const CropLoader& loader, const std::string& out_dir,
                                       const GalleryOptions& options);

@@ -6,6 +6,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "storage/sample_records.h"
+#include "storage/test_bank.h"
 #include "tests/tooling/html_check.h"
 #include "tests/tooling/subprocess.h"
 
@@ -173,6 +175,67 @@ TEST_F(GalleryTest, BadOptionsAreRefused) {
   o.thumb = 4;
   EXPECT_EQ(report::WriteGallery(records_, loader, dir_, o).status().code(),
             StatusCode::kInvalidArgument);
+}
+
+// A bank of more records than one scan chunk per shard, some with a reliability on a bin's edge
+// and some with a reliability but no class (what the plot once left out): the gallery, reading
+// the bank a page at a time, plots exactly the reliability cells of `visa stats` (Bank::Stats).
+TEST_F(GalleryTest, ReliabilityPlotHasTheCellsOfVisaStatsOverABankReadAPageAtATime) {
+  auto bank = storage::OpenTestBank(dir_ + "/bank", /*create_shards=*/2);
+  ASSERT_NE(bank, nullptr);
+  std::vector<AuditRecord> audits;
+  int classless_with_reliability = 0;
+  for (int64_t i = 0; i < 700; ++i) {
+    AuditRecord r = storage::SampleAudit(/*seed=*/5, i);
+    if (r.status == AuditStatus::kInvalid || r.status == AuditStatus::kFailed) {
+      audits.push_back(r);
+      continue;
+    }
+    if (i % 11 == 0) r.audit.reliability = 0.2 * static_cast<double>(i % 6);  // 0, .2, .., 1
+    if (i % 7 == 0 && r.audit.reliability && r.crop.annotation_class) {
+      r.audit.cls.reset();  // repaired, no class: `visa stats` counts a disagreement
+      r.status = AuditStatus::kRepaired;
+      ++classless_with_reliability;
+    }
+    audits.push_back(r);
+  }
+  ASSERT_GT(classless_with_reliability, 0);
+  ASSERT_TRUE(bank->CommitAudits(audits).ok());
+  StatusOr<BankStats> stats = bank->Stats();
+  ASSERT_TRUE(stats.ok()) << stats.status().ToString();
+
+  int scanned = 0;
+  const report::RecordScan scan = [&](const std::function<Status(const AuditRecord&)>& fn) {
+    return bank->ForEachAudit({}, [&](const AuditRecord& r) {
+      ++scanned;
+      return fn(r);
+    });
+  };
+  report::CropLoader loader = [](const AuditRecord&) -> StatusOr<std::string> {
+    return Jpeg({90, 90, 90});
+  };
+  report::GalleryOptions o;
+  o.max_crops = 12;
+  StatusOr<report::GallerySummary> s = report::WriteGallery(scan, loader, dir_ + "/g", o);
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_EQ(scanned, 700);
+  EXPECT_EQ(s->records, 700);
+  EXPECT_EQ(s->shown, 12);
+  int64_t plotted = 0;
+  for (int b = 0; b < kNumReliabilityBins; ++b) {
+    SCOPED_TRACE(ReliabilityBinName(b));
+    storage::ExpectSameCell(s->by_reliability[b], stats->by_reliability[b]);
+    plotted += s->by_reliability[b].audits;
+  }
+  EXPECT_GT(plotted, 0);
+  EXPECT_FALSE(cv::imread(dir_ + "/g/reliability.png").empty());
+
+  // A scan's error stops the gallery and is returned as it is.
+  const report::RecordScan broken = [](const std::function<Status(const AuditRecord&)>&) {
+    return Status::Unavailable("shard 1 is gone");
+  };
+  EXPECT_EQ(report::WriteGallery(broken, loader, dir_ + "/g2", o).status().message(),
+            "shard 1 is gone");
 }
 
 }  // namespace

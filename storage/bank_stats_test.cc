@@ -5,6 +5,7 @@
 
 #include "storage/bank.h"
 #include "storage/sample_records.h"
+#include "storage/test_bank.h"
 #include "tests/tooling/subprocess.h"
 
 namespace visa::storage {
@@ -95,17 +96,6 @@ TEST(BankStatsTest, BinEdges) {
   EXPECT_EQ(ReliabilityBin(0.8), 4);
   EXPECT_EQ(ReliabilityBin(1.0), 4);
   EXPECT_EQ(ReliabilityBinName(4), "[0.8, 1.0]");
-}
-
-// Sums of doubles may differ in the last bit with the order the shards add them in.
-void ExpectSameCell(const AgreementCell& a, const AgreementCell& b) {
-  EXPECT_EQ(a.audits, b.audits);
-  EXPECT_EQ(a.top1_agree, b.top1_agree);
-  EXPECT_EQ(a.in_confusion_agree, b.in_confusion_agree);
-  EXPECT_EQ(a.confidence_count, b.confidence_count);
-  EXPECT_EQ(a.reliability_count, b.reliability_count);
-  EXPECT_NEAR(a.confidence_sum, b.confidence_sum, 1e-9);
-  EXPECT_NEAR(a.reliability_sum, b.reliability_sum, 1e-9);
 }
 
 TEST(BankStatsTest, TheBankComputesTheSameFiguresAndScenesAndQueue) {

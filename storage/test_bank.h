@@ -1,6 +1,6 @@
 // Opening a bank in a test: Bank::Open with a non-fatal gtest failure (naming the directory and
 // the error) instead of a status, so that a test reads `auto bank = OpenTestBank(dir, 3);
-// ASSERT_NE(bank, nullptr);`.
+// ASSERT_NE(bank, nullptr);`; and ExpectSameCell for the figures of two stats.
 //
 //   std::unique_ptr<Bank> bank = OpenTestBank(MakeTempDir("bank"), /*create_shards=*/3);
 //   BankOptions o;  o.read_only = true;
@@ -17,6 +17,7 @@
 #include <memory>
 #include <string>
 
+#include "core/bank_stats.h"
 #include "storage/bank.h"
 
 namespace visa::storage {
@@ -33,6 +34,18 @@ inline std::unique_ptr<Bank> OpenTestBank(const std::string& dir, uint32_t creat
   BankOptions o;
   o.create_shards = create_shards;
   return OpenTestBank(dir, o);
+}
+
+// Expects two BankStats cells equal: counts exactly, sums of doubles within 1e-9 (they may
+// differ in the last bit with the order the records are added in, e.g. shard by shard).
+inline void ExpectSameCell(const AgreementCell& a, const AgreementCell& b) {
+  EXPECT_EQ(a.audits, b.audits);
+  EXPECT_EQ(a.top1_agree, b.top1_agree);
+  EXPECT_EQ(a.in_confusion_agree, b.in_confusion_agree);
+  EXPECT_EQ(a.confidence_count, b.confidence_count);
+  EXPECT_EQ(a.reliability_count, b.reliability_count);
+  EXPECT_NEAR(a.confidence_sum, b.confidence_sum, 1e-9);
+  EXPECT_NEAR(a.reliability_sum, b.reliability_sum, 1e-9);
 }
 
 }  // namespace visa::storage
