@@ -2,6 +2,7 @@
 
 #include <iostream>
 
+#include "app/reaudit_flags.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
@@ -115,12 +116,7 @@ int RunAudit(const cli::Args& args) {
             "bank keeps the original (0 = off)");
   double reaudit_below = 0;
   int64_t reaudit_max_views = kMaxViews;
-  flags.Double("reaudit-below", &reaudit_below,
-               "re-audit policy on: an instance whose audits are invalid, failed or below this "
-               "reliability ([0, 1]) is audited again from its next view (off when not given)");
-  flags.Int("reaudit-max-views", &reaudit_max_views,
-            "views per instance the re-audit policy may audit, view 0 included ([1, 8]; "
-            "default all)");
+  DeclareReauditFlags(&flags, &reaudit_below, &reaudit_max_views, /*with_config_keys=*/false);
   flags.Int("max-crops", &max_crops,
             "a budget: stop once this run has committed this many audits (0 = all); the rest "
             "stay queued and a rerun continues");

@@ -5,6 +5,7 @@
 #include <iostream>
 #include <map>
 
+#include "app/reaudit_flags.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "core/prompt.h"
@@ -17,10 +18,20 @@
 namespace visa::app {
 namespace {
 
-// Registers every option as a flag writing into *flag_cfg (vectors into *lists).
+// Registers every option as a flag writing into *flag_cfg (vectors into *lists); the re-audit
+// options as `visa audit` declares them, in their place.
 void RegisterOptionFlags(cli::FlagSet* flags, server::ServeConfig* flag_cfg,
                          std::map<std::string, std::string>* lists) {
+  bool reaudit_declared = false;
   for (const server::ServeOption& o : server::ServeOptions()) {
+    if (IsReauditOption(o.key)) {
+      if (!reaudit_declared) {
+        DeclareReauditFlags(flags, &flag_cfg->reaudit_below, &flag_cfg->reaudit_max_views,
+                            /*with_config_keys=*/true);
+      }
+      reaudit_declared = true;
+      continue;
+    }
     std::string name = server::FlagNameOf(o.key);
     std::string help = std::string(o.help) + " [" + o.key + "]";
     std::visit(
