@@ -26,6 +26,7 @@
 
 #include "core/record_json.h"
 #include "core/suggest.h"
+#include "core/view_key.h"
 #include "nuscenes/dataset.h"
 #include "nuscenes/reader.h"
 #include "nuscenes/splits.h"
@@ -296,6 +297,12 @@ PYBIND11_MODULE(_core, m) {
       py::arg("category_name"),
       "The object class of a nuScenes category ('vehicle.bus.rigid' -> 'bus'), or None for "
       "the categories VISA does not audit (the devkit's detection mapping).");
+  m.def(
+      "instance_key",
+      [](const std::string& audit_key) { return std::string(InstanceKeyOfKey(audit_key)); },
+      py::arg("audit_key"),
+      "The instance's key of an audit key: the key without its view suffix ('X#v2' -> 'X'; "
+      "core/view_key.h); any other key as it is.");
   m.def("frames_from_nuscenes", &FramesFromNuscenes, py::arg("dataroot"),
         py::arg("version") = "v1.0-trainval", py::arg("split") = "train", py::arg("grid") = "occ3d",
         "The training frames of a nuScenes split (see visa.frames_from_nuscenes).");

@@ -1,14 +1,15 @@
 """The Python gRPC client generated from proto/visa/v1 at build time: real gRPC over loopback
 against a server made from the same generated modules (the token in every call, batches split
-at the server's 1024-key limit, NOT_FOUND as None), and a clear error without a server. The
-client against a real `visa serve` is in test_from_server.py."""
+at the server's 1024-key limit, NOT_FOUND as None, records matched to instance keys when the
+server answers with a chosen view), and a clear error without a server. The client against a
+real `visa serve` is in test_from_server.py."""
 
 from concurrent import futures
 
 import grpc
 import pytest
 
-from visa.client import Client, to_dict
+from visa.client import Client, instance_key, to_dict
 from visa.v1 import audit_service_pb2, audit_service_pb2_grpc, version_pb2, version_pb2_grpc
 
 
@@ -89,5 +90,49 @@ def test_audit_rpcs_carry_the_token_and_batch_in_server_sized_calls():
         sizes = [len(k) for k, _ in servicer.calls[2:5]]
         assert sizes == [1024, 1024, 452]
         assert {auth for _, auth in servicer.calls} == {"Bearer tok-1"}
+    finally:
+        server.stop(None)
+
+
+def test_instance_key_strips_only_a_view_suffix():
+    assert instance_key("e93e98b6#v2") == "e93e98b6"
+    assert instance_key("e93e98b6#v7") == "e93e98b6"
+    assert instance_key("e93e98b6") == "e93e98b6"
+    for not_a_view in ["e93e98b6#v0", "e93e98b6#v8", "e93e98b6#v12", "#v1", "a#x1", ""]:
+        assert instance_key(not_a_view) == not_a_view
+
+
+class _ChosenViews(audit_service_pb2_grpc.AuditServiceServicer):
+    """A bank whose instances "i<n>" were re-audited: an instance key gives its chosen audit,
+    view 1 for odd n ("i<n>#v1"); a view key gives that view; keys starting with "x" have none."""
+
+    def BatchGetAudits(self, request, context):
+        reply = audit_service_pb2.BatchGetAuditsResponse()
+        for k in request.audit_keys:
+            if k.startswith("x"):
+                reply.missing_keys.append(k)
+                continue
+            chosen = k if "#" in k or int(k[1:]) % 2 == 0 else k + "#v1"
+            reply.records.add(crop=audit_service_pb2.CropRecord(audit_key=chosen))
+        return reply
+
+
+def test_get_audits_matches_chosen_views_to_the_instance_keys_asked_for():
+    server = grpc.server(futures.ThreadPoolExecutor(max_workers=1))
+    audit_service_pb2_grpc.add_AuditServiceServicer_to_server(_ChosenViews(), server)
+    port = server.add_insecure_port("127.0.0.1:0")
+    server.start()
+    try:
+        with Client(f"127.0.0.1:{port}") as c:
+            keys = ["i0", "i1", "x1", "i2#v1", "i3", "i3", "x2"] + [f"i{n}" for n in range(4, 1500)]
+            got = c.get_audits(keys)
+            assert set(got) == set(keys)
+            assert got["i0"].crop.audit_key == "i0"
+            assert got["i1"].crop.audit_key == "i1#v1"  # the chosen view of instance i1
+            assert got["i3"].crop.audit_key == "i3#v1"
+            assert got["i2#v1"].crop.audit_key == "i2#v1"  # a view asked for by its own key
+            assert got["x1"] is None and got["x2"] is None
+            for n in range(4, 1500):  # past one call's 1024 keys
+                assert instance_key(got[f"i{n}"].crop.audit_key) == f"i{n}"
     finally:
         server.stop(None)

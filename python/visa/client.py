@@ -8,8 +8,14 @@ For scripts that inspect audits; a training loop reads them through visa.AuditSo
         r = c.get_audit("6dd2cbf4...")           # a visa.v1 AuditRecord message, or None
         print(r.audit.object_class, r.audit.HasField("reliability") and r.audit.reliability)
         found, missing = c.batch_get_audits(keys)   # any number of keys
+        by_key = c.get_audits(keys)             # {key: record or None}, matched by instance
         print(to_dict(c.stats())["overall"])   # the paper's diagnostics (visa stats)
     # Any RPC of the generated stubs: c.stub("AuditService").ListAudits(..., metadata=c.metadata)
+
+A read by instance key returns the instance's chosen audit, whose crop.audit_key may name one of
+its views ("X#v2" for instance "X", re-audited from its next view): match returned records to
+the keys asked for with instance_key(record.crop.audit_key), or let get_audits do it (what the
+C++ trainer's fetcher does).
 
 The token goes in every call as "authorization: Bearer <token>". Errors: grpc.RpcError (its
 code() and details() say what failed: UNAUTHENTICATED for a bad token, UNAVAILABLE without a
@@ -23,8 +29,9 @@ import grpc
 from google.protobuf import json_format
 
 import visa.v1 as _v1
+from visa import _core
 
-__all__ = ["Client", "to_dict"]
+__all__ = ["Client", "instance_key", "to_dict"]
 
 BATCH_GET_MAX_KEYS = 1024  # the server's limit per BatchGetAudits call
 
@@ -33,6 +40,12 @@ def to_dict(message):
     """A message as a dict with the proto field names (enums by name; absent optional fields
     stay absent; int64 values are strings, as in protobuf's JSON mapping)."""
     return json_format.MessageToDict(message, preserving_proto_field_name=True)
+
+
+def instance_key(audit_key):
+    """The instance's key of an audit key: the key without its view suffix "#v<k>" (k in 1..7;
+    "X#v2" -> "X"), any other key as it is. The C++ function itself (core/view_key.h)."""
+    return _core.instance_key(audit_key)
 
 
 def _generated_modules():
@@ -108,6 +121,24 @@ class Client:
             found.extend(reply.records)
             missing.extend(reply.missing_keys)
         return found, missing
+
+    def get_audits(self, keys, view="full"):
+        """{key: record or None} for the keys asked for (batch_get_audits underneath). A record
+        is matched to the key it answers: its crop.audit_key, or that key's instance_key (an
+        instance key gives the instance's chosen audit, which may be one of its views)."""
+        keys = list(keys)
+        found, _ = self.batch_get_audits(keys, view=view)
+        out = {}
+        records = iter(found)  # the found ones, in request order
+        pending = next(records, None)
+        for key in keys:
+            if pending is not None and key in (pending.crop.audit_key,
+                                               instance_key(pending.crop.audit_key)):
+                out[key] = pending
+                pending = next(records, None)
+            else:
+                out.setdefault(key, None)
+        return out
 
     def stats(self):
         """The server's GetStatsResponse message: queue counts and the paper's diagnostic
