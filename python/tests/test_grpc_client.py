@@ -4,6 +4,7 @@ at the server's 1024-key limit, NOT_FOUND as None, records matched to instance k
 server answers with a chosen view), and a clear error without a server. The client against a
 real `visa serve` is in test_from_server.py."""
 
+import contextlib
 from concurrent import futures
 
 import grpc
@@ -13,6 +14,19 @@ from visa.client import Client, instance_key, to_dict
 from visa.v1 import audit_service_pb2, audit_service_pb2_grpc, version_pb2, version_pb2_grpc
 
 
+@contextlib.contextmanager
+def _serving(add_servicer, servicer, workers=1):
+    """A real gRPC server on a loopback port with `servicer`; yields its address."""
+    server = grpc.server(futures.ThreadPoolExecutor(max_workers=workers))
+    add_servicer(servicer, server)
+    port = server.add_insecure_port("127.0.0.1:0")
+    server.start()
+    try:
+        yield f"127.0.0.1:{port}"
+    finally:
+        server.stop(None)
+
+
 class _Meta(version_pb2_grpc.MetaServiceServicer):
     def GetVersion(self, request, context):
         return version_pb2.GetVersionResponse(
@@ -20,15 +34,9 @@ class _Meta(version_pb2_grpc.MetaServiceServicer):
 
 
 def test_version_over_loopback():
-    server = grpc.server(futures.ThreadPoolExecutor(max_workers=1))
-    version_pb2_grpc.add_MetaServiceServicer_to_server(_Meta(), server)
-    port = server.add_insecure_port("127.0.0.1:0")
-    server.start()
-    try:
-        with Client(f"127.0.0.1:{port}") as c:
+    with _serving(version_pb2_grpc.add_MetaServiceServicer_to_server, _Meta()) as address:
+        with Client(address) as c:
             assert c.version() == {"version": "9.8.7", "git_revision": "abc123"}
-    finally:
-        server.stop(None)
 
 
 def test_no_server_is_unavailable_and_unknown_service_is_named():
@@ -74,12 +82,9 @@ class _Audits(audit_service_pb2_grpc.AuditServiceServicer):
 
 def test_audit_rpcs_carry_the_token_and_batch_in_server_sized_calls():
     servicer = _Audits()
-    server = grpc.server(futures.ThreadPoolExecutor(max_workers=2))
-    audit_service_pb2_grpc.add_AuditServiceServicer_to_server(servicer, server)
-    port = server.add_insecure_port("127.0.0.1:0")
-    server.start()
-    try:
-        with Client(f"127.0.0.1:{port}", token="tok-1") as c:
+    with _serving(audit_service_pb2_grpc.add_AuditServiceServicer_to_server, servicer,
+                  workers=2) as address:
+        with Client(address, token="tok-1") as c:
             assert c.get_audit("k1").raw_response == "r-k1"
             assert c.get_audit("x1") is None
             keys = [f"k{i}" if i % 3 else f"x{i}" for i in range(2500)]
@@ -90,8 +95,6 @@ def test_audit_rpcs_carry_the_token_and_batch_in_server_sized_calls():
         sizes = [len(k) for k, _ in servicer.calls[2:5]]
         assert sizes == [1024, 1024, 452]
         assert {auth for _, auth in servicer.calls} == {"Bearer tok-1"}
-    finally:
-        server.stop(None)
 
 
 def test_instance_key_strips_only_a_view_suffix():
@@ -118,12 +121,9 @@ class _ChosenViews(audit_service_pb2_grpc.AuditServiceServicer):
 
 
 def test_get_audits_matches_chosen_views_to_the_instance_keys_asked_for():
-    server = grpc.server(futures.ThreadPoolExecutor(max_workers=1))
-    audit_service_pb2_grpc.add_AuditServiceServicer_to_server(_ChosenViews(), server)
-    port = server.add_insecure_port("127.0.0.1:0")
-    server.start()
-    try:
-        with Client(f"127.0.0.1:{port}") as c:
+    with _serving(audit_service_pb2_grpc.add_AuditServiceServicer_to_server,
+                  _ChosenViews()) as address:
+        with Client(address) as c:
             keys = ["i0", "i1", "x1", "i2#v1", "i3", "i3", "x2"] + [f"i{n}" for n in range(4, 1500)]
             got = c.get_audits(keys)
             assert set(got) == set(keys)
@@ -134,5 +134,3 @@ def test_get_audits_matches_chosen_views_to_the_instance_keys_asked_for():
             assert got["x1"] is None and got["x2"] is None
             for n in range(4, 1500):  # past one call's 1024 keys
                 assert instance_key(got[f"i{n}"].crop.audit_key) == f"i{n}"
-    finally:
-        server.stop(None)
