@@ -34,7 +34,7 @@ visa_strict(vlm_client_bench)
 # the floor bench/run prints beside the generation rows.
 add_executable(generation_floor generation_floor.cc)
 target_link_libraries(generation_floor PRIVATE visa_bench_support visa::server visa::vlm
-                      visa::extract visa::storage_testing visa::storage_floor CURL::libcurl)
+                      visa::vlm_floor visa::extract visa::storage_testing visa::storage_floor)
 visa_strict(generation_floor)
 
 # The audit bank: insert, lookups, batch get, bytes per record.

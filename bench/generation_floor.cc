@@ -7,9 +7,9 @@
 //      libjpeg's full entropy decode, which is what catches corrupt data), and hashed twice
 //      (FNV-1a: when queued, and when sent to see the file is unchanged);
 //   2. HTTP: the same request bodies (vlm::BuildChatBody: base64 and JSON, the fields the
-//      aiohttp baseline sends) POSTed to the simulator through libcurl's event API
-//      (vlm::CurlEvents: epoll and curl_multi_socket_action), --inflight at once, each answer
-//      read and not parsed;
+//      aiohttp baseline sends) POSTed to the simulator by libcurl alone
+//      (vlm::MeasureHttpFloor: its event API, --inflight at once, each answer read and not
+//      parsed);
 //   3. storage: SQLite alone inserting one audit row per crop into shard files with the bank's
 //      indexes, in transactions of 64 (storage::MeasureInsertFloor). A lower bound: the bank
 //      writes each crop three times (queued, leased, committed).
@@ -20,7 +20,6 @@
 //       --url http://127.0.0.1:8000/v1 [--inflight 64] [--crops N] [--json FILE]
 //
 // --request is bench/print_audit_request's JSON (model, prompt, temperature, max_tokens, seed).
-#include <curl/curl.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -41,89 +40,7 @@
 #include "storage/sample_records.h"
 #include "storage/sqlite_floor.h"
 #include "vlm/chat_json.h"
-#include "vlm/curl_events.h"
-
-namespace {
-
-using Clock = std::chrono::steady_clock;
-
-size_t Append(char* data, size_t size, size_t n, void* out) {
-  static_cast<std::string*>(out)->append(data, size * n);
-  return size * n;
-}
-
-struct HttpFigures {
-  double cpu_s = 0, wall_s = 0;
-  int ok = 0, failed = 0;
-};
-
-// Part 2: `total` requests, `inflight` at once, bodies built from jpegs[i % n].
-HttpFigures PostAll(const std::string& url, const visa::vlm::ChatParams& params,
-                    const std::string& prompt, const std::vector<std::string>& jpegs, int total,
-                    int inflight) {
-  visa::vlm::CurlEvents ev;
-  if (visa::Status s = ev.Open(); !s.ok()) {
-    std::fprintf(stderr, "generation_floor: %s\n", s.ToString().c_str());
-    return {};
-  }
-  curl_slist* headers = curl_slist_append(nullptr, "Content-Type: application/json");
-  headers = curl_slist_append(headers, "Expect:");
-  struct Slot {
-    CURL* easy = nullptr;
-    std::string body, answer;
-  };
-  std::vector<Slot> slots(static_cast<size_t>(inflight));
-  const std::string chat = url + "/chat/completions";
-  HttpFigures f;
-  int next = 0, done = 0;
-  auto start = [&](Slot& s) {
-    s.body =
-        visa::vlm::BuildChatBody(params, jpegs[static_cast<size_t>(next) % jpegs.size()], prompt);
-    ++next;
-    s.answer.clear();
-    if (s.easy == nullptr) {
-      s.easy = curl_easy_init();
-      curl_easy_setopt(s.easy, CURLOPT_URL, chat.c_str());
-      curl_easy_setopt(s.easy, CURLOPT_HTTPHEADER, headers);
-      curl_easy_setopt(s.easy, CURLOPT_WRITEFUNCTION, Append);
-      curl_easy_setopt(s.easy, CURLOPT_NOSIGNAL, 1L);
-      curl_easy_setopt(s.easy, CURLOPT_PRIVATE, &s);
-    }
-    curl_easy_setopt(s.easy, CURLOPT_POSTFIELDS, s.body.data());
-    curl_easy_setopt(s.easy, CURLOPT_POSTFIELDSIZE_LARGE, static_cast<curl_off_t>(s.body.size()));
-    curl_easy_setopt(s.easy, CURLOPT_WRITEDATA, &s.answer);
-    curl_multi_add_handle(ev.multi(), s.easy);
-  };
-  visa::bench::CpuClock cpu;
-  const auto t0 = Clock::now();
-  for (Slot& s : slots) {
-    if (next < total) start(s);
-  }
-  while (done < total) {
-    ev.Wait(100);
-    int left = 0;
-    while (CURLMsg* m = curl_multi_info_read(ev.multi(), &left)) {
-      if (m->msg != CURLMSG_DONE) continue;
-      long http = 0;
-      curl_easy_getinfo(m->easy_handle, CURLINFO_RESPONSE_CODE, &http);
-      ++(m->data.result == CURLE_OK && http == 200 ? f.ok : f.failed);
-      ++done;
-      char* priv = nullptr;
-      curl_easy_getinfo(m->easy_handle, CURLINFO_PRIVATE, &priv);
-      curl_multi_remove_handle(ev.multi(), m->easy_handle);
-      if (next < total) start(*reinterpret_cast<Slot*>(priv));
-    }
-  }
-  f.wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
-  f.cpu_s = cpu.SelfSeconds();
-  for (Slot& s : slots) {
-    if (s.easy != nullptr) curl_easy_cleanup(s.easy);
-  }
-  curl_slist_free_all(headers);
-  return f;
-}
-
-}  // namespace
+#include "vlm/http_floor.h"
 
 int main(int argc, char** argv) {
   std::string manifest, request, url, json_path;
@@ -159,7 +76,6 @@ int main(int argc, char** argv) {
   const std::string prompt = req.value("prompt", "");
   const std::string dir = std::filesystem::path(manifest).parent_path().string();
   const visa::server::Limits limits;
-  curl_global_init(CURL_GLOBAL_DEFAULT);
 
   // 1. intake
   std::vector<std::string> jpegs;
@@ -184,12 +100,14 @@ int main(int argc, char** argv) {
 
   // 2. HTTP
   const int total = crops > 0 ? static_cast<int>(crops) : static_cast<int>(jpegs.size());
-  const HttpFigures http = PostAll(url, params, prompt, jpegs, total, static_cast<int>(inflight));
-  if (http.ok != total) {
-    std::fprintf(stderr, "generation_floor: %d of %d requests failed\n", http.failed, total);
+  auto http = visa::vlm::MeasureHttpFloor(url, total, static_cast<int>(inflight), [&](int i) {
+    return visa::vlm::BuildChatBody(params, jpegs[static_cast<size_t>(i) % jpegs.size()], prompt);
+  });
+  if (!http.ok()) {
+    std::fprintf(stderr, "generation_floor: %s\n", http.status().ToString().c_str());
     return 1;
   }
-  const double http_per_1000 = 1000 * http.cpu_s / total;
+  const double http_per_1000 = 1000 * http->cpu_seconds / total;
 
   // 3. storage
   std::vector<visa::AuditRecord> rows;
@@ -222,19 +140,18 @@ int main(int argc, char** argv) {
   std::printf("  intake (read, image check, 2 hashes): %.3f CPU s per 1,000 crops\n",
               intake_per_1000);
   std::printf("  HTTP (libcurl, body built):           %.3f CPU s per 1,000 crops, %.0f crops/s\n",
-              http_per_1000, total / http.wall_s);
+              http_per_1000, total / http->wall_seconds);
   std::printf("  storage (SQLite, one row per crop):   %.3f CPU s per 1,000 crops\n", sql_per_1000);
   std::printf("  sum:                                  %.3f CPU s per 1,000 crops\n", sum);
   visa::bench::Figures f("generation_floor");
   f.Add("intake CPU s per 1,000 crops", intake_per_1000, "s");
   f.Add("HTTP CPU s per 1,000 crops", http_per_1000, "s");
-  f.Add("HTTP crops/s", total / http.wall_s, "crops/s");
+  f.Add("HTTP crops/s", total / http->wall_seconds, "crops/s");
   f.Add("storage CPU s per 1,000 crops", sql_per_1000, "s");
   f.Add("floor CPU s per 1,000 crops", sum, "s");
   f.Param("crops", static_cast<int64_t>(jpegs.size()));
   f.Param("requests", static_cast<int64_t>(total));
   f.Param("inflight", static_cast<int64_t>(inflight));
   if (!json_path.empty() && !f.Write(json_path)) return 1;
-  curl_global_cleanup();
   return 0;
 }

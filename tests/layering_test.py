@@ -75,6 +75,7 @@ CORE_NO_IO = re.compile(r"^(fstream|filesystem|unistd\.h|fcntl\.h|sys/.*|iostrea
 # Test support that lives beside its component (it needs the component's internals) and that
 # other components' tests include as test tooling.
 TEST_SUPPORT = {"storage/sample_records", "storage/power_cut_vfs", "storage/sqlite_floor",
+                "vlm/http_floor",
                 "storage/test_bank"}
 
 

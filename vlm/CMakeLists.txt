@@ -15,6 +15,10 @@ visa_library(NAME visa_vlm ALIAS vlm SOURCES
   PUBLIC visa::core visa::fileio nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE CURL::libcurl)
 
+# What libcurl alone does with the client's traffic (bench/generation_floor's HTTP part).
+visa_library(NAME visa_vlm_floor ALIAS vlm_floor SOURCES http_floor.cc
+  PUBLIC visa::core PRIVATE visa::vlm CURL::libcurl)
+
 visa_test(NAME vlm_test
   SOURCES api_key_test.cc base64_test.cc chat_json_test.cc circuit_breaker_test.cc
           retry_policy_test.cc
