@@ -64,7 +64,11 @@ class StreamSubmitter final : public CropSubmitter {
     proto_convert::ToProto(record, crop_.mutable_record());
     crop_.set_image(std::move(image));
     crop_.set_replace(replace);
-    if (!writer_->Write(crop_)) broken_ = true;
+    // Most writes may wait in gRPC's buffer to go out with the next ones (fewer frames and
+    // system calls per crop); every kFlushEvery-th goes out at once with what is buffered.
+    grpc::WriteOptions wo;
+    if (++written_ % kFlushEvery != 0) wo.set_buffer_hint();
+    if (!writer_->Write(crop_, wo)) broken_ = true;
     return !broken_;
   }
   StatusOr<v1::SubmitCropsResponse> Finish() override {
@@ -77,8 +81,10 @@ class StreamSubmitter final : public CropSubmitter {
  private:
   const ClientOptions& options_;
   grpc::ClientContext ctx_;
+  static constexpr int64_t kFlushEvery = 8;
   v1::SubmitCropsResponse summary_;
   v1::SubmitCropsRequest crop_;
+  int64_t written_ = 0;
   std::unique_ptr<grpc::ClientWriter<v1::SubmitCropsRequest>> writer_;
   bool broken_ = false;
 };
