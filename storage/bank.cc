@@ -3,6 +3,8 @@
 // bank_runs.cc, reads in bank_reads.cc, Open itself in bank_open.cc.
 #include "storage/bank.h"
 
+#include <sqlite3.h>
+
 #include <algorithm>
 #include <atomic>
 #include <filesystem>
@@ -76,6 +78,7 @@ Bank::Impl::~Impl() {
     for (size_t i; (i = next.fetch_add(1)) < shards.size();) {
       // The writer last: only the last connection to close checkpoints, and only a writer can.
       ShardHandle& s = *shards[i];
+      s.checkpointer.reset();
       s.watcher.reset();
       {
         MutexLock r(&s.read_mu);
@@ -92,6 +95,53 @@ Bank::Impl::~Impl() {
 
 void Bank::Impl::StartReaper() {
   reaper_ = std::thread([this] { ReapLoop(); });
+}
+
+namespace {
+
+int WalHook(void* shard, sqlite3* db, const char* name, int frames) {
+  static_cast<ShardHandle*>(shard)->wal_frames.store(frames, std::memory_order_relaxed);
+  // What SQLite's auto-checkpoint would do, now only when the reaper has fallen behind.
+  if (frames >= kInlineCheckpointFrames) {
+    sqlite3_wal_checkpoint_v2(db, name, SQLITE_CHECKPOINT_PASSIVE, nullptr, nullptr);
+  }
+  return SQLITE_OK;
+}
+
+}  // namespace
+
+void Bank::Impl::InstallWalHook(ShardHandle& s) {
+  MutexLock w(&s.write_mu);
+  if (s.writer != nullptr) sqlite3_wal_hook(s.writer->db(), WalHook, &s);
+}
+
+void Bank::Impl::MaybeCheckpoint(ShardHandle& s, std::chrono::steady_clock::time_point now) {
+  if (opts.read_only || !s.unusable.ok()) return;
+  const uint64_t gen = s.generation.load();
+  if (gen != s.seen_generation) {
+    s.seen_generation = gen;
+    s.seen_since = now;
+  }
+  int frames = s.wal_frames.load(std::memory_order_relaxed);
+  // Once per state of the shard: a checkpoint that readers kept from finishing is tried again
+  // after the next write, not every period.
+  if (frames == 0 || gen == s.checkpointed_generation) return;
+  if (frames < kBackgroundCheckpointFrames && now - s.seen_since < kIdleCheckpointAfter) return;
+  if (s.checkpointer == nullptr) {
+    auto c =
+        internal::Connection::Open(s.path, internal::OpenMode::kReadWrite, opts.busy_timeout_ms);
+    if (!c.ok()) return;  // tried again next period; the writer checkpoints inline meanwhile
+    const char* sync = opts.durability == Durability::kFull ? "PRAGMA synchronous=FULL"
+                                                            : "PRAGMA synchronous=NORMAL";
+    if (!(*c)->Exec(sync).ok()) return;
+    s.checkpointer = std::move(c).value();
+  }
+  int log = 0, copied = 0;
+  const int rc = sqlite3_wal_checkpoint_v2(s.checkpointer->db(), nullptr, SQLITE_CHECKPOINT_PASSIVE,
+                                           &log, &copied);
+  s.checkpointed_generation = gen;
+  // All of it copied: nothing to do until the next commit (whose hook sets the count again).
+  if (rc == SQLITE_OK && copied >= log) s.wal_frames.compare_exchange_strong(frames, 0);
 }
 
 void Bank::Impl::WatchForeignCommits(ShardHandle& s) {
@@ -118,6 +168,7 @@ void Bank::Impl::ReapLoop() {
     if (stopping_) return;
     const auto now = std::chrono::steady_clock::now();
     for (const auto& sp : shards) WatchForeignCommits(*sp);
+    for (const auto& sp : shards) MaybeCheckpoint(*sp, now);
     for (const auto& sp : shards) {
       MutexLock rl(&sp->read_mu);
       for (PooledReader& r : sp->idle_readers) {

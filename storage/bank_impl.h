@@ -45,6 +45,16 @@ using internal::WriteTxn;
 
 inline constexpr std::chrono::milliseconds kSnapshotMaxAge = kChangeStampPeriod;
 
+// WAL checkpoints (copying the WAL's pages into the shard file, with an fsync of each) run on
+// the reaper, on a connection of their own, off the writers' path: a commit checkpointed
+// inline only past kInlineCheckpointFrames (when the reaper falls behind), so a commit seldom
+// stalls on a checkpoint's I/O, and the WAL stays small (a close, which checkpoints what is
+// left, is quick). The reaper checkpoints a shard once its WAL holds
+// kBackgroundCheckpointFrames, or once it has had no write for kIdleCheckpointAfter.
+inline constexpr int kBackgroundCheckpointFrames = 1024;  // 4 MiB of 4 KiB pages
+inline constexpr int kInlineCheckpointFrames = 8192;
+inline constexpr std::chrono::milliseconds kIdleCheckpointAfter{500};
+
 struct PooledReader {
   std::unique_ptr<internal::Connection> conn;
   bool in_snapshot = false;  // a read transaction is open
@@ -65,6 +75,16 @@ struct ShardHandle {
   // The reaper's own read-only connection and the last data_version it read (reaper only).
   std::unique_ptr<internal::Connection> watcher;
   int64_t data_version = -1;
+  // Frames in the WAL after the writer's last commit (set by its WAL hook, InstallWalHook);
+  // 0 once the reaper has checkpointed them all.
+  std::atomic<int> wal_frames{0};
+  // The reaper's read-write connection for background checkpoints, opened when first needed,
+  // and the shard's generation at its last checkpoint and when it last saw it move (reaper
+  // only). Closed before the writer (declared after it), which must close last.
+  std::unique_ptr<internal::Connection> checkpointer;
+  uint64_t checkpointed_generation = 0;
+  uint64_t seen_generation = 0;
+  std::chrono::steady_clock::time_point seen_since{};
   Mutex read_mu;
   std::vector<PooledReader> idle_readers VISA_GUARDED_BY(read_mu);
 };
@@ -136,13 +156,19 @@ class Bank::Impl {
   // The records of `keys` (any shards, Lookup each), grouped per shard: BatchGet, and List.
   StatusOr<BatchGetResult> LookupMany(const std::vector<std::string>& keys, bool row_of_key) const;
 
-  // Starts the thread that ends idle snapshots; called once by Open.
+  // Starts the thread that ends idle snapshots and checkpoints in the background; called once
+  // by Open.
   void StartReaper();
+  // Makes s's writer record its WAL size in s.wal_frames after each commit, checkpointing
+  // inline only past kInlineCheckpointFrames (it replaces SQLite's auto-checkpoint).
+  static void InstallWalHook(ShardHandle& s);
 
  private:
   void ReapLoop() VISA_EXCLUDES(reaper_mu_);
   // Bumps s.generation when s's data_version moved since the last call (reaper thread only).
   void WatchForeignCommits(ShardHandle& s);
+  // A PASSIVE checkpoint of s when its WAL is large or the shard is idle (reaper thread only).
+  void MaybeCheckpoint(ShardHandle& s, std::chrono::steady_clock::time_point now);
 
   Mutex reaper_mu_;
   CondVar reaper_cv_;

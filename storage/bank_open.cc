@@ -318,8 +318,11 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
       VISA_RETURN_IF_ERROR(conn->Exec(sync));
       VISA_RETURN_IF_ERROR(conn->Exec(internal::kWriterPragmas));
       VISA_RETURN_IF_ERROR(internal::MigrateTo(*conn));
-      MutexLock lock(&s->write_mu);
-      s->writer = std::move(conn);
+      {
+        MutexLock lock(&s->write_mu);
+        s->writer = std::move(conn);
+      }
+      Bank::Impl::InstallWalHook(*s);
     }
     impl->shards.push_back(std::move(s));
   }

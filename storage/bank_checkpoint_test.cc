@@ -1,0 +1,88 @@
+// Background checkpoints, on real shard files: the reaper copies the WAL into the shard file
+// while the bank is open, off the writers' path. A shard that has gone quiet has its audits in
+// its file (a copy of the file alone holds them) within a second; a shard written one small
+// transaction at a time keeps a WAL of a few MiB, not the 32 MiB the writer would let grow
+// before checkpointing inline.
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+
+#include <chrono>
+#include <filesystem>
+#include <thread>
+
+#include "storage/bank.h"
+#include "storage/sample_records.h"
+#include "storage/shard_files.h"
+#include "tests/tooling/subprocess.h"
+
+namespace visa::storage {
+namespace {
+
+namespace fs = std::filesystem;
+using visa::testing::MakeTempDir;
+
+constexpr uint32_t kShards = 2;
+
+std::string Shard(const std::string& dir, uint32_t i) {
+  return (fs::path(dir) / internal::ShardFileName(i, kShards)).string();
+}
+
+// Rows of `items` in a copy of the shard file alone (no WAL beside it): what is checkpointed.
+int64_t RowsInFileAlone(const std::string& shard) {
+  const std::string copy = MakeTempDir("checkpoint_copy") + "/shard.sqlite";
+  fs::copy_file(shard, copy);
+  sqlite3* db = nullptr;
+  int64_t n = -1;
+  if (sqlite3_open_v2(copy.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) == SQLITE_OK) {
+    sqlite3_stmt* s = nullptr;
+    if (sqlite3_prepare_v2(db, "SELECT count(*) FROM items", -1, &s, nullptr) == SQLITE_OK &&
+        sqlite3_step(s) == SQLITE_ROW) {
+      n = sqlite3_column_int64(s, 0);
+    }
+    sqlite3_finalize(s);
+  }
+  sqlite3_close(db);
+  fs::remove_all(fs::path(copy).parent_path());
+  return n;
+}
+
+TEST(BankCheckpointTest, AQuietShardIsCheckpointedIntoItsFileWhileTheBankIsOpen) {
+  const std::string dir = MakeTempDir("bank_checkpoint_idle");
+  BankOptions o;
+  o.create_shards = kShards;
+  auto bank = Bank::Open(dir, o);
+  ASSERT_TRUE(bank.ok()) << bank.status().ToString();
+  std::vector<AuditRecord> audits;
+  for (int i = 0; i < 40; ++i) audits.push_back(SampleAudit(5, i));
+  ASSERT_TRUE((*bank)->CommitAudits(audits).ok());
+  // The WAL holds them at first; the reaper checkpoints a shard quiet for half a second.
+  int64_t rows = 0;
+  for (int tries = 0; tries < 100 && rows != 40; ++tries) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    rows = RowsInFileAlone(Shard(dir, 0)) + RowsInFileAlone(Shard(dir, 1));
+  }
+  EXPECT_EQ(rows, 40) << "the shard files alone, with the bank still open";
+}
+
+TEST(BankCheckpointTest, SmallCommitsKeepTheWalSmall) {
+  const std::string dir = MakeTempDir("bank_checkpoint_busy");
+  BankOptions o;
+  o.create_shards = 1;
+  auto bank = Bank::Open(dir, o);
+  ASSERT_TRUE(bank.ok()) << bank.status().ToString();
+  const std::string wal = (fs::path(dir) / internal::ShardFileName(0, 1)).string() + "-wal";
+  uintmax_t largest = 0;
+  // Each commit rewrites a handful of pages: 3,000 of them are some 15,000 WAL frames.
+  for (int i = 0; i < 3000; ++i) {
+    ASSERT_TRUE((*bank)->CommitAudits({SampleAudit(6, i)}).ok());
+    if (i % 100 == 99) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(30));  // a reaper period
+      largest = std::max(largest, fs::file_size(wal));
+    }
+  }
+  // The writer alone would let it grow to 8,192 frames (32 MiB) before checkpointing.
+  EXPECT_LT(largest, uintmax_t{16} << 20) << "largest WAL seen, bytes";
+}
+
+}  // namespace
+}  // namespace visa::storage
