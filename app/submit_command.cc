@@ -71,17 +71,14 @@ int RunSubmit(const cli::Args& args) {
   }
 
   if (!cli::ResolveManifestFlag("visa submit", &manifest)) return 1;
-  // A first read counts the lines for the bar (and finds a missing manifest before connecting).
-  int64_t total = 0;
-  const auto count = [&total](auto&&...) {
-    ++total;
-    return Status::Ok();
-  };
-  if (Status s = extract::ReadManifest(manifest, count, count); !s.ok()) {
-    if (s.code() == StatusCode::kNotFound) {
+  // A first pass counts the lines for the bar, without parsing them (a parse of every line took
+  // longer than sending the first crops), and finds a missing manifest before connecting.
+  StatusOr<int64_t> total = extract::CountManifestLines(manifest);
+  if (!total.ok()) {
+    if (total.status().code() == StatusCode::kNotFound) {
       std::cerr << "visa submit: --manifest: cannot read " << manifest << "\n";
     } else {
-      std::cerr << "visa submit: --manifest: " << s.message() << "\n";
+      std::cerr << "visa submit: --manifest: " << total.status().message() << "\n";
     }
     return 1;
   }
@@ -96,7 +93,7 @@ int RunSubmit(const cli::Args& args) {
   const auto stream_deadline = std::chrono::hours(1);
 
   Totals t;
-  cli::Progress bar("submit", total);
+  cli::Progress bar("submit", *total);
   std::unique_ptr<client::CropSubmitter> stream;
   std::vector<int64_t> lines;  // manifest line of each crop in the current stream
   auto finish_stream = [&]() -> Status {
@@ -150,7 +147,10 @@ int RunSubmit(const cli::Args& args) {
   };
   Status read = extract::ReadManifest(manifest, send, bad_line, &end);
   if (failure.ok() && !read.ok() && read.code() != StatusCode::kCancelled) failure = read;
-  if (!end.torn.empty()) std::cerr << "visa submit: " << end.torn << "\n";
+  if (!end.torn.empty()) {
+    std::cerr << "visa submit: " << end.torn << "\n";
+    bar.SetTotal(*total - 1);  // the torn line was counted, and is no crop
+  }
   if (failure.ok()) failure = finish_stream();
   bar.Finish();
   std::cerr << "submit: " << t.sent << " crops sent: " << t.accepted << " accepted, " << t.known

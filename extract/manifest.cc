@@ -23,6 +23,30 @@ struct FileCloser {
 
 }  // namespace
 
+StatusOr<int64_t> CountManifestLines(const std::string& path) {
+  std::unique_ptr<std::FILE, FileCloser> f(std::fopen(path.c_str(), "rb"));
+  if (!f) {
+    if (errno == ENOENT) return Status::NotFound(path + ": no such file");
+    return Status::Internal("cannot read " + path + ": " + std::strerror(errno));
+  }
+  int64_t lines = 0;
+  bool filled = false;  // the current line has a character other than " \t\r"
+  char buf[1 << 16];
+  for (size_t n; (n = std::fread(buf, 1, sizeof buf, f.get())) > 0;) {
+    for (size_t i = 0; i < n; ++i) {
+      const char c = buf[i];
+      if (c == '\n') {
+        lines += filled ? 1 : 0;
+        filled = false;
+      } else if (c != ' ' && c != '\t' && c != '\r') {
+        filled = true;
+      }
+    }
+  }
+  if (std::ferror(f.get())) return Status::Internal("cannot read " + path);
+  return lines + (filled ? 1 : 0);
+}
+
 Status ReadManifest(const std::string& path,
                     const std::function<Status(CropRecord record, int64_t line)>& each,
                     const std::function<Status(const Status& bad_line)>& bad, ManifestEnd* end) {

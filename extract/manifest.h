@@ -47,6 +47,12 @@ Status ReadManifest(const std::string& path,
                     const std::function<Status(const Status& bad_line)>& bad,
                     ManifestEnd* end = nullptr);
 
+// How many lines of the manifest are not blank, without parsing them: at most one more than
+// the records and bad lines ReadManifest gives (a torn last line counts here), for a progress
+// bar's total before the read. Reads in fixed-size chunks (bounded memory, any line length).
+// NOT_FOUND when the file does not exist; INTERNAL when it cannot be read.
+StatusOr<int64_t> CountManifestLines(const std::string& path);
+
 // The whole manifest in memory, for resuming an extraction and for tests: a missing file is an
 // empty manifest (none written yet), a bad line is its error; `*valid_bytes` (if given) is the
 // length of the good prefix.

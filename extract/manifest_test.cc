@@ -81,6 +81,27 @@ TEST_F(ManifestTest, BadLinesAreNamedAndSkippedATornLastLineIsDropped) {
   EXPECT_NE(all.status().message().find(":3: "), std::string::npos);
 }
 
+// The bar's count: every non-blank line (records, bad lines and a torn last line), none
+// parsed; one more than ReadManifest's records and bad lines exactly when a line is torn.
+TEST_F(ManifestTest, CountManifestLinesCountsTheNonBlankLinesUnparsed) {
+  const std::string torn = CropRecordToJsonLine(Crop(3)).substr(0, 30);
+  const std::string body = CropRecordToJsonLine(Crop(0)) + "\n" + " \t\r\n" + "{not json}\n" +
+                           CropRecordToJsonLine(Crop(1)) + "\n\n" + CropRecordToJsonLine(Crop(2)) +
+                           "\n";
+  Write(body + torn);
+  StatusOr<int64_t> n = CountManifestLines(path_);
+  ASSERT_TRUE(n.ok()) << n.status().ToString();
+  Read r = ReadAll(path_);
+  EXPECT_EQ(*n, 5);
+  EXPECT_EQ(*n, static_cast<int64_t>(r.records.size() + r.bad.size()) + 1);
+  Write(body);  // no torn line: the counts agree
+  EXPECT_EQ(*CountManifestLines(path_), 4);
+  // A line longer than the read buffer counts once.
+  Write(std::string(200000, 'x') + "\n" + body);
+  EXPECT_EQ(*CountManifestLines(path_), 5);
+  EXPECT_EQ(CountManifestLines(dir_ + "/none.jsonl").status().code(), StatusCode::kNotFound);
+}
+
 TEST_F(ManifestTest, ABadLastLineThatParsesIsBadNotTorn) {
   CropRecord out = Crop(1);
   out.image_path = "../outside.jpg";
