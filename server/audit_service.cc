@@ -20,6 +20,9 @@ using grpc::CallbackServerContext;
 using Clock = std::chrono::steady_clock;
 
 constexpr size_t kSubmitBatchCrops = 64;
+// A stream's first batch is queued at this size: an idle server starts auditing while the rest
+// of the batch arrives (64 crops checked one after another took some 10 ms).
+constexpr size_t kFirstSubmitBatchCrops = 4;
 constexpr int kMaxListedRejections = 1000;
 constexpr int kDefaultPageSize = 256;
 
@@ -124,7 +127,8 @@ class SubmitReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
       batch_index_.push_back(index);
     }
     crop_.Clear();
-    if (flushed.ok() && (batch_.size() >= kSubmitBatchCrops || batch_bytes_ >= cap)) {
+    const size_t full = flushes_ == 0 ? kFirstSubmitBatchCrops : kSubmitBatchCrops;
+    if (flushed.ok() && (batch_.size() >= full || batch_bytes_ >= cap)) {
       flushed = Flush();
     }
     if (!flushed.ok()) {
@@ -192,6 +196,7 @@ class SubmitReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
     batch_.clear();
     batch_index_.clear();
     batch_bytes_ = 0;
+    ++flushes_;
     return Status::Ok();
   }
 
@@ -224,6 +229,7 @@ class SubmitReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
   std::vector<storage::CropToEnqueue> batch_;
   std::vector<int64_t> batch_index_;
   size_t batch_bytes_ = 0;
+  int64_t flushes_ = 0;  // batches queued so far
 };
 
 // ---- ListAudits: one bank page per streamed message.
