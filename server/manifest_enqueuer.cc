@@ -66,7 +66,7 @@ namespace {
 
 // What reading and checking one crop's file gave: its bytes, or why it cannot be read (an
 // error of the run), or why its image is refused (a rejected crop).
-struct Checked {
+struct CheckedCrop {
   StatusOr<std::string> jpeg = std::string();
   Status image;
 };
@@ -81,7 +81,7 @@ int CheckThreads(int asked, size_t n) {
 
 Status ManifestEnqueuer::Flush() {
   if (pending_.empty()) return Status::Ok();
-  std::vector<Checked> checked(pending_.size());
+  std::vector<CheckedCrop> checked(pending_.size());
   // Only a regular file within the image limit is read (image_path is relative: the manifest
   // reader checked it), and it is checked before it can reach the VLM.
   auto check = [&](size_t i) {
