@@ -142,29 +142,3 @@ def test_steady_state_forward_takes_no_fresh_memory():
     # before reuse, so a steady step still touches ~180 fresh pages there.
     asan = "asan" in os.path.basename(os.environ.get("LD_PRELOAD", ""))
     assert max(faults[4:]) < (400 if asan else 50), faults
-
-
-def test_the_same_labels_tensor_is_converted_once_until_it_changes(monkeypatch):
-    # int64 labels (torch's default) cost a copy, a range check and a conversion per frame;
-    # passing the same tensor again reuses them, and an in-place write is seen.
-    frames, labels, records = synth.make_scene(n_frames=2)
-    loss_fn = visa.torch.VisaLoss(visa.AuditSource.from_records(records), grid="surroundocc")
-    calls = []
-    real = visa.torch._split_labels
-    monkeypatch.setattr(visa.torch, "_split_labels",
-                        lambda *a: calls.append(1) or real(*a))
-    torch.manual_seed(1)
-    logits = torch.randn(2, 18, *synth.GRID.dims)
-    lab = torch.from_numpy(labels).long()
-    first, _ = loss_fn(logits, frames, lab, seed=0)
-    again, _ = loss_fn(logits, frames, lab, seed=0)
-    assert len(calls) == 1
-    assert torch.equal(first, again)
-    # An equal tensor that is another object is converted (it may be changed independently).
-    loss_fn(logits, frames, lab.clone(), seed=0)
-    assert len(calls) == 2
-    # An in-place write to the cached tensor is seen: its voxels no longer carry their class.
-    lab.zero_()
-    changed, _ = loss_fn(logits, frames, lab, seed=0)
-    assert len(calls) == 3
-    assert not torch.equal(changed, first)

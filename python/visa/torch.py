@@ -218,8 +218,6 @@ class VisaLoss(_torch.nn.Module):
         self.seed = None if seed is None else int(seed)
         self.last_seed = None  # the seed of the last call's sample
         self._scratch = _Scratch()
-        # The last labels tensor's conversion: (weakref to it, its key, the per-frame arrays).
-        self._last_labels = None
 
     def touched_voxels(self, frame, labels, num_classes=18, seed=None):
         """The flat voxel indices ([x, y, z] C order) whose logits this frame's losses read."""
@@ -227,23 +225,6 @@ class VisaLoss(_torch.nn.Module):
         self.audits.fetch(frame.audit_keys())
         return _core.touched_voxels(frame, self.grid, _labels_array(labels, self.grid), num_classes,
                                     self.audits._impl, opts, self._prior(opts))
-
-    def _labels_of(self, labels, n_frames):
-        """The per-frame uint8 label arrays. A tensor passed again unchanged (the same object,
-        with the same storage, layout and _version: an in-place write bumps the version) reuses
-        the last call's arrays instead of copying and converting it again; int64 labels cost a
-        copy to the CPU, a range check and a conversion per frame. A NumPy array is converted
-        every call (it has no version to tell an in-place write); a uint8 one costs no copy."""
-        if not isinstance(labels, _torch.Tensor):
-            return _split_labels(labels, n_frames, self.grid)
-        key = (labels.data_ptr(), labels._version, tuple(labels.shape), labels.stride(),
-               labels.dtype, labels.device, n_frames)
-        last = self._last_labels
-        if last is not None and last[0]() is labels and last[1] == key:
-            return last[2]
-        out = _split_labels(labels, n_frames, self.grid)
-        self._last_labels = (weakref.ref(labels), key, out)
-        return out
 
     def forward(self, logits, frames, labels, seed=None):
         """(total, {"tax", "attr", "graph"}) for the frames; see the module doc for shapes."""
@@ -274,7 +255,7 @@ class VisaLoss(_torch.nn.Module):
         frames = list(frames)
         if len(frames) != n_frames:
             raise ValueError(f"frames: {len(frames)} given for {n_frames} frames of logits")
-        label_list = self._labels_of(labels, n_frames)
+        label_list = _split_labels(labels, n_frames, self.grid)
         opts = self._options(seed)
         prior = self._prior(opts)
         keys = [k for fr in frames for k in fr.audit_keys()]
