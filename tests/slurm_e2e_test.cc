@@ -42,10 +42,15 @@ TEST(SlurmTest, ArrayOfShardsThenMergeEqualsOneRun) {
   std::string script = std::string(VISA_SOURCE) + "/deploy/slurm/";
   auto up = RunProcess({"/bin/bash", script + "local-cluster.sh", "start", cluster});
   ASSERT_EQ(up.exit_code, 0) << up.out << up.err;
+  // Stops the daemons (by the pid files in the cluster directory), then removes the test's
+  // directory: removing it first left slurmctld and slurmd running after every run.
   struct Down {
-    std::string script, cluster;
-    ~Down() { RunProcess({"/bin/bash", script + "local-cluster.sh", "stop", cluster}); }
-  } down{script, cluster};
+    std::string script, cluster, dir;
+    ~Down() {
+      RunProcess({"/bin/bash", script + "local-cluster.sh", "stop", cluster});
+      fs::remove_all(dir);
+    }
+  } down{script, cluster, dir};
   std::string conf = "SLURM_CONF=" + cluster + "/slurm.conf";
 
   auto submit = RunProcess({"/usr/bin/env", conf, std::string("VISA_BIN=") + VISA_BIN,
@@ -86,7 +91,6 @@ TEST(SlurmTest, ArrayOfShardsThenMergeEqualsOneRun) {
     if (it == merged.end() || it->second != audit) ++differ;
   }
   EXPECT_EQ(differ, 0) << "audits differ between the merged array and one run";
-  fs::remove_all(dir);
 }
 
 }  // namespace
