@@ -15,7 +15,7 @@
 #include "storage/shard_files.h"
 #include "tests/tooling/subprocess.h"
 
-namespace visa::storage {
+namespace visa::storage::checkpoint_test {
 namespace {
 
 namespace fs = std::filesystem;
@@ -85,4 +85,4 @@ TEST(BankCheckpointTest, SmallCommitsKeepTheWalSmall) {
 }
 
 }  // namespace
-}  // namespace visa::storage
+}  // namespace visa::storage::checkpoint_test
