@@ -15,7 +15,7 @@
 #include "storage/test_bank.h"
 #include "tests/tooling/subprocess.h"
 
-namespace visa::server {
+namespace visa::server::enqueuer_test {
 namespace {
 
 namespace fs = std::filesystem;
@@ -106,4 +106,4 @@ TEST(ManifestEnqueuerTest, AnUnreadableFileStopsAtItsLineWithNothingOfItsBatchQu
 }
 
 }  // namespace
-}  // namespace visa::server
+}  // namespace visa::server::enqueuer_test
