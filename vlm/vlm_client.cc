@@ -69,9 +69,8 @@ class VlmClient::Loop {
 
   Status Start() {
     VISA_RETURN_IF_ERROR(events_.Open());
-    multi_ = events_.multi();
     long max_conn = pool_.Capacity() + static_cast<long>(pool_.size()) + 8;
-    curl_multi_setopt(multi_, CURLMOPT_MAXCONNECTS, max_conn);
+    curl_multi_setopt(events_.multi(), CURLMOPT_MAXCONNECTS, max_conn);
     MutexLock lock(&join_mu_);
     thread_ = std::thread([this] { Run(); });
     return Status::Ok();
@@ -141,13 +140,13 @@ class VlmClient::Loop {
       const bool stopping = TakeInbox();
       if (stopping) {
         CancelWaiting();
-        pool_.CancelProbes(multi_, &easy_);
+        pool_.CancelProbes(events_.multi(), &easy_);
         if (now >= stop_deadline_seen_) CancelInFlight(now);
         if (calls_.empty()) break;
       } else {
         FireRetries(now);
         ExpireQueued(now);
-        pool_.StartProbes(now, multi_, &easy_);
+        pool_.StartProbes(now, events_.multi(), &easy_);
         Dispatch(now);
       }
       events_.Wait(PollTimeoutMs(now, stopping));
@@ -212,20 +211,20 @@ class VlmClient::Loop {
     curl_easy_setopt(easy, CURLOPT_HEADERDATA, &c->retry_after);
     curl_easy_setopt(easy, CURLOPT_TIMEOUT_MS, static_cast<long>(options_.request_timeout_ms));
     curl_easy_setopt(easy, CURLOPT_PRIVATE, c);
-    curl_multi_add_handle(multi_, easy);
+    curl_multi_add_handle(events_.multi(), easy);
     ++ep.in_flight;
     stats_.SetInFlight(static_cast<size_t>(e), ep.in_flight);
   }
 
   void HandleFinished() {
     int left = 0;
-    while (CURLMsg* m = curl_multi_info_read(multi_, &left)) {
+    while (CURLMsg* m = curl_multi_info_read(events_.multi(), &left)) {
       if (m->msg != CURLMSG_DONE) continue;
       CURL* easy = m->easy_handle;
       const CURLcode rc = m->data.result;
       long http = 0;
       curl_easy_getinfo(easy, CURLINFO_RESPONSE_CODE, &http);
-      curl_multi_remove_handle(multi_, easy);
+      curl_multi_remove_handle(events_.multi(), easy);
       easy_.Give(easy);
       const Clock::time_point now = Clock::now();
       if (const int i = pool_.TakeProbe(easy); i >= 0) {
@@ -404,7 +403,7 @@ class VlmClient::Loop {
       if (c->easy != nullptr) flying.push_back(c);
     }
     for (Job* c : flying) {
-      curl_multi_remove_handle(multi_, c->easy);
+      curl_multi_remove_handle(events_.multi(), c->easy);
       easy_.Give(c->easy);
       c->easy = nullptr;
       Endpoint& ep = pool_.at(c->endpoint);
@@ -428,9 +427,8 @@ class VlmClient::Loop {
   StatsBook stats_;            // Stats() from any thread; its own mutex
   EndpointPool pool_;          // event-loop thread only (Capacity(): any thread)
   // Declared before the transfers' easy handles (easy_), so cleaned up after them.
-  CurlEvents events_;       // the multi handle: loop thread only; Wake() from any
-  CURLM* multi_ = nullptr;  // events_.multi(), set by Start
-  Mutex join_mu_;           // serializes concurrent Shutdown calls
+  CurlEvents events_;  // the multi handle: loop thread only; Wake() from any
+  Mutex join_mu_;      // serializes concurrent Shutdown calls
   std::thread thread_ VISA_GUARDED_BY(join_mu_);
 
   // Shared with submitting threads.
