@@ -102,12 +102,12 @@ Status ManifestEnqueuer::Flush() {
   work();
   for (std::thread& t : helpers) t.join();
 
+  std::vector<storage::CropToEnqueue> batch;
   for (size_t i = 0; i < pending_.size(); ++i) {
     Pending& p = pending_[i];
     if (!checked[i].jpeg.ok()) {
       Status s = checked[i].jpeg.status().WithContext(manifest_ + ":" + std::to_string(p.line));
       pending_.clear();
-      batch_.clear();
       return s;
     }
     if (!checked[i].image.ok()) {
@@ -116,21 +116,20 @@ Status ManifestEnqueuer::Flush() {
             " rejected: " + checked[i].image.message());
       continue;
     }
-    batch_.push_back({std::move(p.crop), std::move(checked[i].jpeg).value(),
-                      /*store_image=*/false});
+    batch.push_back({std::move(p.crop), std::move(checked[i].jpeg).value(),
+                     /*store_image=*/false});
   }
   const auto queued = static_cast<int64_t>(pending_.size());
   pending_.clear();
-  if (!batch_.empty()) {
-    StatusOr<std::vector<storage::EnqueueResult>> r = bank_->Enqueue(batch_, /*replace=*/false);
+  if (!batch.empty()) {
+    StatusOr<std::vector<storage::EnqueueResult>> r = bank_->Enqueue(batch, /*replace=*/false);
     if (!r.ok()) return r.status();
     for (size_t i = 0; i < r->size(); ++i) {
       if ((*r)[i].outcome == storage::EnqueueOutcome::kRejected) {
         ++rejected_;
-        warn_("crop " + batch_[i].crop.audit_key + " rejected: " + (*r)[i].status.message());
+        warn_("crop " + batch[i].crop.audit_key + " rejected: " + (*r)[i].status.message());
       }
     }
-    batch_.clear();
   }
   if (progress_) progress_->Add(queued);
   return Status::Ok();

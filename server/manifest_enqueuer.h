@@ -84,7 +84,6 @@ class ManifestEnqueuer {
   ProgressSink* const progress_;
   const std::function<void(std::string_view)> warn_;
   std::vector<Pending> pending_;  // read and checked at the next Flush
-  std::vector<storage::CropToEnqueue> batch_;
   int64_t ours_ = 0, rejected_ = 0;
 };
 
