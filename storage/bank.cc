@@ -131,9 +131,7 @@ void Bank::Impl::MaybeCheckpoint(ShardHandle& s, std::chrono::steady_clock::time
     auto c =
         internal::Connection::Open(s.path, internal::OpenMode::kReadWrite, opts.busy_timeout_ms);
     if (!c.ok()) return;  // tried again next period; the writer checkpoints inline meanwhile
-    const char* sync = opts.durability == Durability::kFull ? "PRAGMA synchronous=FULL"
-                                                            : "PRAGMA synchronous=NORMAL";
-    if (!(*c)->Exec(sync).ok()) return;
+    if (!(*c)->Exec(SyncPragma(opts.durability)).ok()) return;
     s.checkpointer = std::move(c).value();
   }
   int log = 0, copied = 0;

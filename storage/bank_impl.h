@@ -51,6 +51,12 @@ inline constexpr std::chrono::milliseconds kSnapshotMaxAge = kChangeStampPeriod;
 // stalls on a checkpoint's I/O, and the WAL stays small (a close, which checkpoints what is
 // left, is quick). The reaper checkpoints a shard once its WAL holds
 // kBackgroundCheckpointFrames, or once it has had no write for kIdleCheckpointAfter.
+// The synchronous setting of a shard's writing connections (the writer's and the reaper's
+// checkpointer, whose checkpoint syncs as the setting says).
+inline const char* SyncPragma(Durability d) {
+  return d == Durability::kFull ? "PRAGMA synchronous=FULL" : "PRAGMA synchronous=NORMAL";
+}
+
 inline constexpr int kBackgroundCheckpointFrames = 1024;  // 4 MiB of 4 KiB pages
 inline constexpr int kInlineCheckpointFrames = 8192;
 inline constexpr std::chrono::milliseconds kIdleCheckpointAfter{500};

@@ -262,8 +262,6 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
       }
     }
   }
-  const char* sync =
-      o.durability == Durability::kFull ? "PRAGMA synchronous=FULL" : "PRAGMA synchronous=NORMAL";
   std::vector<std::string> ids(impl->n);
   for (uint32_t i = 0; i < impl->n; ++i) {
     auto s = std::make_unique<ShardHandle>();
@@ -315,7 +313,7 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
       MutexLock lock(&s->read_mu);
       s->idle_readers.push_back(std::move(pooled));
     } else {
-      VISA_RETURN_IF_ERROR(conn->Exec(sync));
+      VISA_RETURN_IF_ERROR(conn->Exec(SyncPragma(o.durability)));
       VISA_RETURN_IF_ERROR(conn->Exec(internal::kWriterPragmas));
       VISA_RETURN_IF_ERROR(internal::MigrateTo(*conn));
       {
