@@ -15,7 +15,11 @@ namespace {
 
 constexpr char kWhatToDo[] = "; fix or delete this line and rerun the command";
 
-bool Blank(std::string_view line) { return line.find_first_not_of(" \t\r") == std::string::npos; }
+// What a blank line may hold.
+constexpr std::string_view kBlankChars = " \t\r";
+bool Blank(std::string_view line) {
+  return line.find_first_not_of(kBlankChars) == std::string::npos;
+}
 
 struct FileCloser {
   void operator()(std::FILE* f) const { std::fclose(f); }
@@ -30,7 +34,7 @@ StatusOr<int64_t> CountManifestLines(const std::string& path) {
     return Status::Internal("cannot read " + path + ": " + std::strerror(errno));
   }
   int64_t lines = 0;
-  bool filled = false;  // the current line has a character other than " \t\r"
+  bool filled = false;  // the current line is not Blank
   char buf[1 << 16];
   for (size_t n; (n = std::fread(buf, 1, sizeof buf, f.get())) > 0;) {
     for (size_t i = 0; i < n; ++i) {
@@ -38,7 +42,7 @@ StatusOr<int64_t> CountManifestLines(const std::string& path) {
       if (c == '\n') {
         lines += filled ? 1 : 0;
         filled = false;
-      } else if (c != ' ' && c != '\t' && c != '\r') {
+      } else if (kBlankChars.find(c) == std::string_view::npos) {
         filled = true;
       }
     }
