@@ -24,7 +24,6 @@
 
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -50,15 +49,15 @@ int main(int argc, char** argv) {
                            "alone.",
                            "build/bench/generation_floor --manifest crops/manifest.jsonl "
                            "--request request.json --url http://127.0.0.1:8000/v1");
-  flags.String("manifest", &manifest, "the crops (a visa extract manifest)");
-  flags.String("request", &request, "bench/print_audit_request's JSON");
-  flags.String("url", &url, "the simulator's base URL (http://host:port/v1)");
+  flags.String("manifest", &manifest, "the crops (a visa extract manifest)", true);
+  flags.String("request", &request, "bench/print_audit_request's JSON", true);
+  flags.String("url", &url, "the simulator's base URL (http://host:port/v1)", true);
   flags.Int("inflight", &inflight, "requests at once");
   flags.Int("crops", &crops, "requests to send (default: the manifest's crops)");
   flags.String("json", &json_path, "also write the figures to this file as JSON");
   if (int rc = flags.ParseOrExit({argv + 1, argv + argc}); rc >= 0) return rc;
-  if (manifest.empty() || request.empty() || url.empty() || inflight < 1) {
-    std::fprintf(stderr, "generation_floor: --manifest, --request and --url are required\n");
+  if (inflight < 1) {
+    std::fprintf(stderr, "generation_floor: --inflight: must be >= 1\n");
     return 2;
   }
   auto records = visa::extract::ReadManifest(manifest);
@@ -66,8 +65,16 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "generation_floor: %s: no crops\n", manifest.c_str());
     return 1;
   }
-  nlohmann::json req;
-  std::ifstream(request) >> req;
+  auto request_text = visa::fileio::ReadFileToString(request);
+  const nlohmann::json req =
+      request_text.ok() ? nlohmann::json::parse(*request_text, nullptr, false) : nlohmann::json();
+  if (!req.is_object()) {
+    std::fprintf(stderr,
+                 "generation_floor: --request %s: not a JSON object (write it with "
+                 "bench/print_audit_request)\n",
+                 request.c_str());
+    return 1;
+  }
   visa::vlm::ChatParams params;
   params.model = req.value("model", "");
   params.temperature = req.value("temperature", 0.0);

@@ -117,7 +117,8 @@ def classify(script_out):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--path", choices=["audit", "serve"], default="audit")
     ap.add_argument("--crops", type=int, default=6000)
     ap.add_argument("--latency-ms", type=int, default=0)
