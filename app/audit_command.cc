@@ -6,6 +6,7 @@
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
+#include "core/checked_number.h"
 #include "core/prompt.h"
 #include "core/view_key.h"
 #include "extract/manifest.h"
@@ -127,7 +128,7 @@ int RunAudit(const cli::Args& args) {
   storage::ReauditPolicy reaudit;
   reaudit.enabled = flags.Given("reaudit-below");
   reaudit.below_reliability = reaudit_below;
-  reaudit.max_views = static_cast<int>(reaudit_max_views);
+  reaudit.max_views = NarrowInt<int>(reaudit_max_views).value_or(0);  // 0: refused below
   if (flags.Given("reaudit-max-views") && !reaudit.enabled) {
     std::cerr << "visa audit: --reaudit-max-views: needs --reaudit-below (the re-audit policy "
                  "is off without it)\n";
@@ -158,6 +159,19 @@ int RunAudit(const cli::Args& args) {
   }
   if (bank_shards < 0 || bank_shards > 1024) {
     std::cerr << "visa audit: --bank-shards: expected 1..1024\n";
+    return 2;
+  }
+  // Bounded so that none wraps into an int or overflows in milliseconds.
+  if (max_attempts < 1 || max_attempts > 1000) {
+    std::cerr << "visa audit: --max-attempts: expected 1..1000\n";
+    return 2;
+  }
+  if (!(timeout_s > 0) || !MillisOfSeconds(timeout_s)) {
+    std::cerr << "visa audit: --timeout-s: expected seconds in (0, 2147483]\n";
+    return 2;
+  }
+  if (lease_s < 1 || lease_s > 2147483) {
+    std::cerr << "visa audit: --lease-s: expected seconds in [1, 2147483]\n";
     return 2;
   }
   std::vector<std::string> urls = cli::SplitList(vlm_urls);
@@ -191,7 +205,7 @@ int RunAudit(const cli::Args& args) {
   vo.api_key_env = api_key_env;
   vo.api_key_file = api_key_file;
   vo.max_attempts = static_cast<int>(max_attempts);
-  vo.request_timeout_ms = static_cast<int>(timeout_s * 1000);
+  vo.request_timeout_ms = static_cast<int>(*MillisOfSeconds(timeout_s));
   if (structured) vo.json_schema = AuditPrompt::Get().JsonSchema().dump();
   vo.log = [](std::string_view line) { std::cerr << "visa audit: " << line << "\n"; };
   po.vlm = std::move(vo);

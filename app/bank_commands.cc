@@ -180,7 +180,7 @@ int RunImport(const cli::Args& args) {
   flags.Int("batch", &batch, "records per transaction");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (shards < 0 || shards > 4096) return Usage("import", "--shards: must be in [1, 4096]");
-  if (batch < 1) return Usage("import", "--batch: must be >= 1");
+  if (batch < 1 || batch > 1000000) return Usage("import", "--batch: must be in [1, 1000000]");
   if (!storage::BankExists(bank_dir) && shards == 0) {
     return Usage("import", "--bank " + bank_dir + ": no bank there; pass --shards N to create one");
   }
@@ -231,7 +231,7 @@ int RunMerge(const cli::Args& args) {
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (inputs.empty()) return Usage("merge", "no input banks given");
   if (shards < 0 || shards > 4096) return Usage("merge", "--shards: must be in [1, 4096]");
-  if (batch < 1) return Usage("merge", "--batch: must be >= 1");
+  if (batch < 1 || batch > 1000000) return Usage("merge", "--batch: must be in [1, 1000000]");
   if (!storage::BankExists(out_dir) && shards == 0) {
     return Usage("merge", "--shards: required to create the output bank " + out_dir);
   }

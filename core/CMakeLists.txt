@@ -19,12 +19,13 @@ visa_library(NAME visa_core ALIAS core SOURCES
   image_header.cc
   pixel_budget.cc
   suggest.cc
+  checked_number.cc
   PUBLIC nlohmann_json::nlohmann_json Eigen3::Eigen)
 
 visa_test(NAME core_test
   SOURCES taxonomy_test.cc shard_test.cc record_json_test.cc status_test.cc relative_path_test.cc
           image_header_test.cc suggest_test.cc mutex_test.cc pixel_budget_test.cc
-          view_key_test.cc
+          view_key_test.cc checked_number_test.cc
   LIBS visa::core Threads::Threads)
 
 visa_test(NAME canonicalize_test

@@ -2,6 +2,7 @@
 
 #include <cstdio>
 
+#include "core/checked_number.h"
 #include "core/view_key.h"
 
 namespace visa {
@@ -28,14 +29,18 @@ class Reader {
   void Int(const char* key, int* out) {
     int64_t v = *out;
     Int64(key, &v);
-    if (ok() && (v < INT32_MIN || v > INT32_MAX)) return Fail(key, "out of range");
-    *out = static_cast<int>(v);
+    if (!ok()) return;
+    std::optional<int> n = NarrowInt<int>(v);
+    if (!n) return Fail(key, OutsideRangeText(std::to_string(v), INT32_MIN, INT32_MAX));
+    *out = *n;
   }
   void Int64(const char* key, int64_t* out) {
     const json* v = Find(key);
     if (v == nullptr) return;
     if (!v->is_number_integer()) return Fail(key, "expected an integer");
-    *out = v->get<int64_t>();
+    std::optional<int64_t> x = Int64OfJson(*v);  // an unsigned above INT64_MAX would wrap
+    if (!x) return Fail(key, v->dump() + " is outside the 64-bit integer range");
+    *out = *x;
   }
   void Double(const char* key, double* out) {
     const json* v = Find(key);

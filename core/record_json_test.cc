@@ -76,6 +76,33 @@ TEST(RecordJsonTest, ErrorsNameTheField) {
   EXPECT_EQ(CropRecordFromJsonLine("{}").status().message(), "audit_key: missing or empty");
 }
 
+// Integers from a line a user hands over (an export, a manifest) must fit the field: an int field
+// given 2^32 + 3 would have wrapped to 3, an int64 one given 2^64 - 1 to -1.
+TEST(RecordJsonTest, IntegersOutsideTheirFieldsRangeAreRefusedNamingTheField) {
+  nlohmann::json j = AuditRecordToJson(SampleRecord());
+  j["crop"]["box_index"] = (int64_t{1} << 32) + 3;
+  Status st = AuditRecordFromJson(j).status();
+  EXPECT_EQ(st.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(st.message().find("box_index"), std::string::npos) << st.ToString();
+  EXPECT_NE(st.message().find("4294967299 is outside"), std::string::npos) << st.ToString();
+
+  j = AuditRecordToJson(SampleRecord());
+  j["created_unix_ms"] = nlohmann::json::parse("18446744073709551615");
+  st = AuditRecordFromJson(j).status();
+  EXPECT_EQ(st.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(st.message().find("created_unix_ms"), std::string::npos) << st.ToString();
+
+  j = AuditRecordToJson(SampleRecord());
+  j["crop"]["source_width"] = -(int64_t{1} << 40);
+  EXPECT_EQ(AuditRecordFromJson(j).status().code(), StatusCode::kInvalidArgument);
+
+  j = AuditRecordToJson(SampleRecord());
+  j["created_unix_ms"] = nlohmann::json::parse("9223372036854775807");
+  StatusOr<AuditRecord> max = AuditRecordFromJson(j);
+  ASSERT_TRUE(max.ok()) << max.status().ToString();
+  EXPECT_EQ(max->created_unix_ms, INT64_MAX);
+}
+
 TEST(RecordJsonTest, CropRecordRoundTrips) {
   CropRecord c = SampleRecord().crop;
   StatusOr<CropRecord> out = CropRecordFromJsonLine(CropRecordToJsonLine(c));

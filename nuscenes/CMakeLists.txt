@@ -18,3 +18,6 @@ visa_test(NAME nuscenes_test
   SOURCES geometry_test.cc occlusion_test.cc splits_test.cc json_array_stream_test.cc
           reader_test.cc selection_test.cc
   LIBS visa::nuscenes visa::testing visa::sim)
+# reader_test replays the reader fuzzer's regression inputs from the source tree.
+target_compile_definitions(nuscenes_test PRIVATE
+  VISA_READER_CORPUS_DIR="${PROJECT_SOURCE_DIR}/tests/fuzz/corpus/nuscenes_reader")

@@ -7,6 +7,7 @@
 #include <functional>
 #include <unordered_set>
 
+#include "core/checked_number.h"
 #include "core/relative_path.h"
 #include "nuscenes/json_array_stream.h"
 
@@ -34,21 +35,32 @@ Status GetToken(value& v, std::string_view key, Token* out) {
   return Status::Ok();
 }
 
+// An integer field. Some writers store integers as 12.0, so an integral double is taken too;
+// a double that int64 cannot hold (1.5e47) or that has a fraction is refused, naming the field.
 Status GetInt(value& v, std::string_view key, int64_t* out) {
   if (auto e = v.get_int64().get(*out); e) {
-    double d;  // some writers store integers as 12.0
-    if (v.get_double().get(d) || d != static_cast<double>(static_cast<int64_t>(d))) {
-      return JsonError(key, e);
+    double d;
+    if (v.get_double().get(d)) return JsonError(key, e);
+    std::optional<int64_t> x = Int64OfDouble(d);
+    if (!x) {
+      return Status::InvalidArgument(std::string(key) + ": " + std::to_string(d) +
+                                     " is not an integer that fits in 64 bits");
     }
-    *out = static_cast<int64_t>(d);
+    *out = *x;
   }
   return Status::Ok();
 }
 
+// A count or a size: an integer that fits in an int.
 Status GetInt32(value& v, std::string_view key, int* out) {
   int64_t x;
   VISA_RETURN_IF_ERROR(GetInt(v, key, &x));
-  *out = static_cast<int>(x);
+  std::optional<int> n = NarrowInt<int>(x);
+  if (!n) {
+    return Status::InvalidArgument(std::string(key) + ": " +
+                                   OutsideRangeText(std::to_string(x), INT32_MIN, INT32_MAX));
+  }
+  *out = *n;
   return Status::Ok();
 }
 

@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
+#include <string_view>
 
 #include "nuscenes/test_scenes.h"
 #include "sim/nuscenes_tables.h"
@@ -164,6 +166,92 @@ TEST(Reader, TablePathsThatLeaveTheDatarootAreRefused) {
     EXPECT_NE(st.message().find(std::string(c.table) + ".json"), std::string::npos)
         << st.ToString();
     EXPECT_NE(st.message().find(c.bad.substr(0, 10)), std::string::npos) << st.ToString();
+  }
+}
+
+// A number field holding what its type cannot: a double int64 cannot hold (1.5e47, which a
+// static_cast made undefined behaviour), an integer past int's range in an int field (2^32 + 1
+// would have wrapped to 1), a fraction where an integer belongs. Each is INVALID_ARGUMENT naming
+// the table and the field; an integral double (12.0, as some writers store integers) is taken.
+TEST(Reader, NumbersOutsideTheirFieldsRangeAreRefusedNamingTheField) {
+  struct Case {
+    const char* table;
+    const char* field;
+    const char* value;
+  };
+  const Case cases[] = {
+      {"sample", "timestamp", "153240294444444444444444444444444444444427647951"},
+      {"sample", "timestamp", "1.5324e47"},
+      {"sample", "timestamp", "-1e300"},
+      {"sample", "timestamp", "1000000.5"},
+      {"sample_data", "width", "4294967297"},
+      {"sample_data", "height", "1e300"},
+      {"sample_data", "timestamp", "9.3e18"},
+      {"ego_pose", "timestamp", "1e19"},
+      {"sample_annotation", "num_lidar_pts", "3000000000"},
+      {"sample_annotation", "num_radar_pts", "-2147483649"},
+      {"scene", "nbr_samples", "2147483648.0"},
+      {"instance", "nbr_annotations", "5e9"},
+  };
+  for (const Case& c : cases) {
+    Fixture f = Make();
+    const std::string path = f.root + "/v1.0-test/" + c.table + ".json";
+    std::string text = visa::testing::ReadFile(path);
+    const std::string key = std::string("\"") + c.field + "\": ";
+    size_t at = text.find(key);
+    ASSERT_NE(at, std::string::npos) << c.table << " " << c.field;
+    at += key.size();
+    const size_t end = text.find_first_of(",}", at);
+    text.replace(at, end - at, c.value);
+    std::ofstream(path) << text;
+    Status st = LoadDataset({f.root, "v1.0-test"}).status();
+    EXPECT_EQ(st.code(), StatusCode::kInvalidArgument)
+        << c.table << " " << c.field << " " << c.value;
+    EXPECT_NE(st.message().find(std::string(c.table) + ".json"), std::string::npos)
+        << st.ToString();
+    EXPECT_NE(st.message().find(c.field), std::string::npos) << st.ToString();
+  }
+}
+
+TEST(Reader, AnIntegralDoubleIsTakenAsAnInteger) {
+  Fixture f = Make();
+  const std::string path = f.root + "/v1.0-test/sample_data.json";
+  std::string text = visa::testing::ReadFile(path);
+  const std::string key = "\"width\": ";
+  size_t at = text.find(key) + key.size();
+  text.replace(at, text.find_first_of(",}", at) - at, "1600.0");
+  std::ofstream(path) << text;
+  auto ds = LoadDataset({f.root, "v1.0-test"});
+  ASSERT_TRUE(ds.ok()) << ds.status().ToString();
+  EXPECT_EQ((*ds)->sample_data().front().width, 1600);
+}
+
+// The reader fuzzer's regression inputs (its input format: the nine tables, NUL-separated, in
+// the reader's order) replayed as a unit test: the crash a fuzzing run found (a sample
+// timestamp of 1.5e47 in sample_data) and a minimal version of it.
+TEST(Reader, FuzzerRegressionInputsAreRefusedNamingTheField) {
+  constexpr const char* kTables[] = {"category", "sensor",   "calibrated_sensor",
+                                     "scene",    "sample",   "sample_data",
+                                     "ego_pose", "instance", "sample_annotation"};
+  for (const char* name : {"crash-timestamp-1.5e47", "minimal-timestamp-1.5e47"}) {
+    const std::string input =
+        visa::testing::ReadFile(std::string(VISA_READER_CORPUS_DIR) + "/" + name);
+    ASSERT_FALSE(input.empty()) << name;
+    const std::string root = visa::testing::MakeTempDir("reader-regression");
+    std::filesystem::create_directories(root + "/v1.0-fuzz");
+    size_t pos = 0;
+    for (const char* table : kTables) {
+      if (pos > input.size()) break;
+      size_t nul = input.find('\0', pos);
+      if (nul == std::string::npos) nul = input.size();
+      std::ofstream(root + "/v1.0-fuzz/" + table + ".json", std::ios::binary)
+          << std::string_view(input).substr(pos, nul - pos);
+      pos = nul + 1;
+    }
+    Status st = LoadDataset({root, "v1.0-fuzz"}).status();
+    EXPECT_EQ(st.code(), StatusCode::kInvalidArgument) << name << ": " << st.ToString();
+    EXPECT_NE(st.message().find("sample_data.json"), std::string::npos) << st.ToString();
+    EXPECT_NE(st.message().find("timestamp"), std::string::npos) << st.ToString();
   }
 }
 

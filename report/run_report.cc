@@ -8,6 +8,7 @@
 #include <map>
 #include <set>
 
+#include "core/checked_number.h"
 #include "core/taxonomy.h"
 
 namespace visa::report {
@@ -198,10 +199,11 @@ StatusOr<RunFigures> RunFromJson(const json& j, const std::string& file) {
   if (auto cls = r.spec.find("classes"); cls != r.spec.end() && cls->is_array()) {
     std::vector<std::string> ordered;
     for (const json& c : *cls) {
-      if (!c.is_number_integer() || c.get<int>() < 0 || c.get<int>() > 16) {
+      std::optional<int64_t> label = Int64OfJson(c);  // get<int> would wrap 2^32 + 3 to 3
+      if (!label || *label < 0 || *label > 16) {
         return Bad(file, "spec.classes holds a value that is not a class 0..16");
       }
-      ordered.emplace_back(OccupancyClassName(c.get<int>()));
+      ordered.emplace_back(OccupancyClassName(static_cast<int>(*label)));
     }
     std::set<std::string> a(ordered.begin(), ordered.end()), b(r.classes.begin(), r.classes.end());
     if (a != b) return Bad(file, "spec.classes and all.class_iou name different classes");
@@ -214,10 +216,12 @@ StatusOr<RunFigures> RunFromJson(const json& j, const std::string& file) {
   if (auto ro = j.find("rollout"); ro != j.end()) {
     if (!ro->is_array()) return Bad(file, "'rollout' is not an array");
     for (const json& h : *ro) {
-      if (!h.is_object() || !h.contains("horizon") || !h["horizon"].is_number_integer()) {
-        return Bad(file, "a rollout entry has no integer 'horizon'");
+      std::optional<int64_t> horizon =
+          h.is_object() && h.contains("horizon") ? Int64OfJson(h["horizon"]) : std::nullopt;
+      if (!horizon || *horizon < 1 || *horizon > 1000) {
+        return Bad(file, "a rollout entry has no 'horizon' in key frames (1..1000)");
       }
-      const int k = h["horizon"].get<int>();
+      const int k = static_cast<int>(*horizon);
       StatusOr<RunMetrics> hm = MetricsFrom(h.value("all", json()), h.value("near_20m", json()),
                                             r.classes, file, "rollout[+" + std::to_string(k) + "]");
       if (!hm.ok()) return hm.status();

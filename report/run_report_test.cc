@@ -137,5 +137,22 @@ TEST(RunReportTest, RefusesWhatCannotShareATable) {
             std::string::npos);
 }
 
+// Integers of a run file that a cast would have wrapped: class 2^32 + 3 became class 3, a
+// horizon 2^32 + 1 became horizon 1 (another row of the rollout table).
+TEST(RunReportTest, IntegersThatWouldWrapAreRefused) {
+  json cls = RunJson("A", "1", 20, 1, 2);
+  cls["spec"]["classes"] = {(int64_t{1} << 32) + 3, 4};
+  EXPECT_NE(report::RunFromJson(cls, "e.json").status().message().find("spec.classes"),
+            std::string::npos);
+  json ro = RunJson("A", "1", 20, 1, 2);
+  ro["rollout"] = {{{"horizon", (int64_t{1} << 32) + 1},
+                    {"all", Metrics(30, 20, 20, 10, 40)},
+                    {"near_20m", Metrics(40, 35, 1, 12, 40)}}};
+  EXPECT_NE(report::RunFromJson(ro, "f.json").status().message().find("horizon"),
+            std::string::npos);
+  ro["rollout"][0]["horizon"] = 2;
+  EXPECT_TRUE(report::RunFromJson(ro, "f.json").ok());
+}
+
 }  // namespace
 }  // namespace visa::trainer

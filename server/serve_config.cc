@@ -2,9 +2,11 @@
 
 #include <toml++/toml.h>
 
+#include <limits>
 #include <set>
 #include <sstream>
 
+#include "core/checked_number.h"
 #include "core/suggest.h"
 #include "fileio/regular_file.h"
 
@@ -224,7 +226,11 @@ Status ValidateServeConfig(const ServeConfig& c) {
   if (c.limits.max_message_bytes < 1024) {
     return Status::InvalidArgument("limits.max_message_bytes: at least 1024");
   }
-  if (c.limits.max_image_bytes + 65536 > c.limits.max_message_bytes) {
+  if (c.limits.max_message_bytes > std::numeric_limits<int32_t>::max()) {
+    return Status::InvalidArgument(
+        "limits.max_message_bytes: at most 2147483647 (gRPC's message sizes are an int)");
+  }
+  if (c.limits.max_image_bytes > c.limits.max_message_bytes - 65536) {
     return Status::InvalidArgument(
         "limits.max_image_bytes: must leave 64 KiB below limits.max_message_bytes");
   }
@@ -260,10 +266,37 @@ Status ValidateServeConfig(const ServeConfig& c) {
   if (c.max_response_bytes < 1024) {
     return Status::InvalidArgument("vlm.max_response_bytes: at least 1024");
   }
-  if (c.max_in_flight < 1) return Status::InvalidArgument("vlm.max_in_flight: >= 1");
-  if (c.max_attempts < 1) return Status::InvalidArgument("vlm.max_attempts: >= 1");
-  if (c.lease_batch < 1) return Status::InvalidArgument("workers.lease_batch: >= 1");
+  // Counts that become an int and durations that become whole milliseconds are bounded here,
+  // so that no value a config or a flag gives wraps or overflows on the way (1e300 seconds
+  // in milliseconds is undefined behaviour; 2^32 + 1 in flight would be 1).
+  struct Count {
+    const char* key;
+    int64_t value, lo, hi;
+  };
+  for (const Count& n : {Count{"vlm.max_in_flight", c.max_in_flight, 1, 4096},
+                         Count{"vlm.max_attempts", c.max_attempts, 1, 1000},
+                         Count{"workers.lease_batch", c.lease_batch, 1, 1 << 20},
+                         Count{"limits.max_page_size", c.limits.max_page_size, 1, 1 << 20},
+                         Count{"limits.max_batch_keys", c.limits.max_batch_keys, 1, 1 << 20}}) {
+    if (n.value < n.lo || n.value > n.hi) {
+      return Status::InvalidArgument(std::string(n.key) + ": " +
+                                     OutsideRangeText(std::to_string(n.value), n.lo, n.hi));
+    }
+  }
   if (c.lease_s < 1) return Status::InvalidArgument("workers.lease_s: at least 1 second");
+  struct Seconds {
+    const char* key;
+    double value;
+  };
+  for (const Seconds& d :
+       {Seconds{"vlm.connect_timeout_s", c.connect_timeout_s},
+        Seconds{"vlm.request_timeout_s", c.request_timeout_s},
+        Seconds{"workers.lease_s", c.lease_s}, Seconds{"workers.drain_s", c.drain_s}}) {
+    if (!MillisOfSeconds(d.value)) {
+      return Status::InvalidArgument(std::string(d.key) + ": " + std::to_string(d.value) +
+                                     " is not a duration in [0, 2147483.647] seconds");
+    }
+  }
   return Status::Ok();
 }
 

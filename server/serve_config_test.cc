@@ -104,6 +104,42 @@ TEST(ServeConfigTest, ValidationCatchesCrossOptionMistakes) {
   EXPECT_EQ(ValidateServeConfig(c).message().rfind("vlm.max_response_bytes", 0), 0u);
 }
 
+// Values a TOML file or a flag may give that the server would have narrowed: each is refused
+// naming its key (1e300 seconds in milliseconds was undefined behaviour, 2^32 + 1 in flight
+// became 1, a max_image_bytes near INT64_MAX overflowed the check meant to bound it).
+TEST(ServeConfigTest, ValuesThatWouldWrapOrOverflowAreRefusedNamingTheKey) {
+  const std::string base = "[bank]\ndir = \"/b\"\n[auth]\nallow_unauthenticated = true\n";
+  struct Case {
+    const char* toml;
+    const char* key;
+  };
+  const Case cases[] = {
+      {"[vlm]\nmax_in_flight = 4294967297\n", "vlm.max_in_flight"},
+      {"[vlm]\nmax_attempts = 9223372036854775807\n", "vlm.max_attempts"},
+      {"[vlm]\nrequest_timeout_s = 1e300\n", "vlm.request_timeout_s"},
+      {"[vlm]\nconnect_timeout_s = inf\n", "vlm.connect_timeout_s"},
+      {"[workers]\nlease_s = 1e300\n", "workers.lease_s"},
+      {"[workers]\ndrain_s = 1e12\n", "workers.drain_s"},
+      {"[workers]\nlease_batch = 4294967297\n", "workers.lease_batch"},
+      {"[limits]\nmax_message_bytes = 4294967296\n", "limits.max_message_bytes"},
+      {"[limits]\nmax_image_bytes = 9223372036854775807\n", "limits.max_image_bytes"},
+      {"[limits]\nmax_page_size = 2147483648\n", "limits.max_page_size"},
+      {"[limits]\nmax_batch_keys = 4294967297\n", "limits.max_batch_keys"},
+  };
+  for (const Case& k : cases) {
+    ServeConfig c;
+    Status s = LoadServeConfigString(base + k.toml, "visa.toml", &c);
+    if (s.ok()) s = ValidateServeConfig(c);
+    EXPECT_EQ(s.code(), StatusCode::kInvalidArgument) << k.toml;
+    EXPECT_NE(s.message().find(k.key), std::string::npos) << k.toml << ": " << s.ToString();
+  }
+  ServeConfig c;
+  ASSERT_TRUE(LoadServeConfigString(base + "[vlm]\nmax_in_flight = 4096\nrequest_timeout_s = 600\n",
+                                    "visa.toml", &c)
+                  .ok());
+  EXPECT_TRUE(ValidateServeConfig(c).ok()) << ValidateServeConfig(c).ToString();
+}
+
 TEST(ServeConfigTest, EdgeLimitsHaveBoundedDefaultsAndKeys) {
   ServeConfig c;
   EXPECT_EQ(c.max_response_bytes, 64 << 10);  // a 340-token answer is ~2 KB

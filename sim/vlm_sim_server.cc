@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "core/checked_number.h"
 #include "core/mutex.h"
 #include "core/record_json.h"  // Hex64
 #include "core/shard.h"        // Fnv1a64
@@ -418,7 +419,9 @@ class VlmSimulator::Impl {
     std::string text =
         WriteAnswer(SimAnswerToJson(a, prompt_spelling), d.fault, o_.faults, answer_seed, &finish);
     e->finish_reason = finish;
-    const int max_tokens = e->max_tokens.is_number_integer() ? e->max_tokens.get<int>() : 340;
+    // A request's max_tokens is any JSON integer; one an int cannot hold counts as the default.
+    std::optional<int64_t> asked = Int64OfJson(e->max_tokens);
+    const int max_tokens = asked ? NarrowInt<int>(*asked).value_or(340) : 340;
     // Hashed answers: the image tokens of a typical 128x128 crop.
     const int prompt_tokens = 64 + (o_.hash_answers ? 20 : img.cols * img.rows / (28 * 28));
     const int completion_tokens =

@@ -40,6 +40,41 @@ TEST(CliTest, SubcommandHelpAndErrors) {
   EXPECT_EQ(none.exit_code, 2);
 }
 
+// Numbers a flag can hold (int64, double) that the command would have narrowed: a timeout of
+// 1e300 s in milliseconds was undefined behaviour, 2^32 + 1 views wrapped to 1 and passed the
+// [1, 8] check. Each is exit 2 naming the flag, before anything is opened.
+TEST(CliTest, FlagValuesThatWouldWrapOrOverflowAreRefusedNamingTheFlag) {
+  const std::string dir = visa::testing::MakeTempDir("visa_flag_range");
+  const std::vector<std::string> base = {
+      VISA_BIN, "audit",       "--manifest", dir + "/none.jsonl",
+      "--bank", dir + "/bank", "--vlm",      "http://127.0.0.1:1"};
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
+      {{"--timeout-s", "1e300"}, "--timeout-s"},
+      {{"--timeout-s", "nan"}, "--timeout-s"},
+      {{"--max-attempts", "4294967297"}, "--max-attempts"},
+      {{"--lease-s", "9223372036854775807"}, "--lease-s"},
+      {{"--reaudit-below", "0.5", "--reaudit-max-views", "4294967297"}, "--reaudit-max-views"},
+  };
+  for (const auto& [extra, flag] : cases) {
+    std::vector<std::string> argv = base;
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    auto r = RunProcess(argv);
+    EXPECT_EQ(r.exit_code, 2) << flag << ": " << r.err;
+    EXPECT_NE(r.err.find(flag), std::string::npos) << r.err;
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir + "/bank"));
+  const std::vector<std::vector<std::string>> batch_cases = {
+      {VISA_BIN, "import", "--bank", dir + "/b", "--in", dir + "/x.jsonl", "--shards", "1",
+       "--batch", "4294967297"},
+      {VISA_BIN, "merge", "--out", dir + "/m", "--shards", "1", "--batch", "4294967297",
+       dir + "/b"}};
+  for (const auto& argv : batch_cases) {
+    auto r = RunProcess(argv);
+    EXPECT_EQ(r.exit_code, 2) << argv[1] << ": " << r.err;
+    EXPECT_NE(r.err.find("--batch"), std::string::npos) << argv[1] << ": " << r.err;
+  }
+}
+
 TEST(CliTest, ManifestFlagGivenADirectory) {
   const std::string dir = visa::testing::MakeTempDir("visa_manifest_dir");
   // Without a manifest.jsonl inside: exit 1 saying what to give, for both commands.

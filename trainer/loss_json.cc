@@ -5,6 +5,7 @@
 #include <map>
 #include <string>
 
+#include "core/checked_number.h"
 #include "core/record_json.h"
 #include "core/suggest.h"
 #include "trainer/audit_match.h"
@@ -68,9 +69,10 @@ StatusOr<json> ComputeLossJson(const json& in) {
     frame.sample_token = in["sample_token"].get<std::string>();
   }
   if (in.contains("frame_index")) {
-    if (!in["frame_index"].is_number_integer())
-      return BadInput("frame_index", "expected an integer");
-    frame.frame_index = in["frame_index"].get<int>();
+    std::optional<int64_t> v = Int64OfJson(in["frame_index"]);
+    std::optional<int> n = v ? NarrowInt<int>(*v) : std::nullopt;
+    if (!n) return BadInput("frame_index", "expected an integer that fits in 32 bits");
+    frame.frame_index = *n;
   }
 
   int nc = 0;
@@ -91,9 +93,10 @@ StatusOr<json> ComputeLossJson(const json& in) {
     InputBox ib;
     ib.box.box_index = static_cast<int>(b);
     if (jb.contains("box_index")) {
-      if (!jb["box_index"].is_number_integer())
-        return BadInput(f + ".box_index", "expected an integer");
-      ib.box.box_index = jb["box_index"].get<int>();
+      std::optional<int64_t> v = Int64OfJson(jb["box_index"]);
+      std::optional<int> n = v ? NarrowInt<int>(*v) : std::nullopt;
+      if (!n) return BadInput(f + ".box_index", "expected an integer that fits in 32 bits");
+      ib.box.box_index = *n;
     }
     if (jb.contains("instance_token")) {
       if (!jb["instance_token"].is_string())

@@ -121,6 +121,40 @@ TEST(LossJsonTest, ErrorsNameTheField) {
             std::string::npos);
 }
 
+// Integers of `visa loss` input and its options that a field cannot hold are refused naming
+// the field, never wrapped: frame_index 2^32 + 3 would have become 3 (another frame's sampling
+// seed and fallback key), an unsigned min_voxels of 2^64 - 1 would have become -1, a seed of -1
+// the seed 2^64 - 1.
+TEST(LossJsonTest, IntegersOutsideTheirRangeAreRefusedNotWrapped) {
+  auto err = [](const json& in) { return ComputeLossJson(in).status().message(); };
+  const json box = {{"class", "bus"}, {"logits", {{0, 1, 2}}}};
+  EXPECT_NE(err({{"frame_index", (int64_t{1} << 32) + 3}, {"boxes", {box}}}).find("frame_index"),
+            std::string::npos);
+  EXPECT_NE(err({{"frame_index", 1.5e47}, {"boxes", {box}}}).find("frame_index"),
+            std::string::npos);
+  json far = box;
+  far["box_index"] = -(int64_t{1} << 40);
+  EXPECT_NE(err({{"boxes", {far}}}).find("boxes[0].box_index"), std::string::npos);
+
+  StatusOr<VisaOptions> huge =
+      VisaOptionsFromJson(json::parse(R"({"min_voxels": 18446744073709551615})"));
+  ASSERT_FALSE(huge.ok());
+  EXPECT_NE(huge.status().message().find("min_voxels"), std::string::npos);
+  EXPECT_NE(huge.status().message().find("18446744073709551615"), std::string::npos)
+      << huge.status().message();
+  StatusOr<VisaOptions> negative_seed = VisaOptionsFromJson(json::parse(R"({"seed": -1})"));
+  ASSERT_FALSE(negative_seed.ok());
+  EXPECT_NE(negative_seed.status().message().find("seed"), std::string::npos);
+  StatusOr<VisaOptions> big_seed =
+      VisaOptionsFromJson(json::parse(R"({"seed": 18446744073709551615})"));
+  ASSERT_TRUE(big_seed.ok()) << big_seed.status().message();
+  EXPECT_EQ(big_seed->seed, UINT64_MAX);
+  StatusOr<VisaOptions> channel = VisaOptionsFromJson(
+      json::parse(R"({"object_channels": [1, 2, 3, 4, 5, 6, 7, 8, 9, 18446744073709551615]})"));
+  ASSERT_FALSE(channel.ok());
+  EXPECT_NE(channel.status().message().find("entry 9"), std::string::npos);
+}
+
 TEST(LossJsonTest, AttributeProjectionIsAnOption) {
   StatusOr<VisaOptions> raw = VisaOptionsFromJson({{"attribute_projection", "raw"}});
   ASSERT_TRUE(raw.ok()) << raw.status().message();

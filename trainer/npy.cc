@@ -1,5 +1,6 @@
 #include "trainer/npy.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -68,6 +69,9 @@ Status ParseShape(std::string_view v, std::vector<int64_t>* shape) {
 }  // namespace
 
 int64_t NpyArray::size() const {
+  // ParseNpy bounds the product by the data's size, except that a zero dimension makes any
+  // others legal: (2^40, 2^40, 0) is empty, and multiplying in order would overflow first.
+  if (std::find(shape.begin(), shape.end(), 0) != shape.end()) return 0;
   int64_t n = 1;
   for (int64_t d : shape) n *= d;
   return n;

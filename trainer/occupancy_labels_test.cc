@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <unistd.h>
+
+#include <algorithm>
 #include <array>
 #include <cstdlib>
 #include <filesystem>
@@ -66,9 +68,11 @@ TEST(OccupancyLabelsTest, NpyErrorsNameTheProblem) {
   for (std::vector<int64_t> shape :
        std::vector<std::vector<int64_t>>{{int64_t{1} << 40, int64_t{1} << 40, 16},
                                          {int64_t{1} << 40, 0},
-                                         {0, int64_t{1} << 40, 3}}) {
+                                         {0, int64_t{1} << 40, 3},
+                                         // empty, but 2^40 x 2^40 overflowed size() first
+                                         {int64_t{1} << 40, int64_t{1} << 40, 0}}) {
     StatusOr<NpyArray> a = ParseNpy(EncodeNpy("<i8", shape, std::string(64, '\1')));
-    if (shape[0] == 0 || shape[1] == 0) {
+    if (std::find(shape.begin(), shape.end(), 0) != shape.end()) {
       ASSERT_TRUE(a.ok()) << a.status().ToString();
       EXPECT_EQ(a->size(), 0);
     } else {

@@ -5,6 +5,7 @@
 #include <map>
 #include <string>
 
+#include "core/checked_number.h"
 #include "core/suggest.h"
 
 namespace visa::trainer {
@@ -42,7 +43,9 @@ Setter Number(double VisaOptions::*f, double lo, double hi) {
 Setter Int(int VisaOptions::*f, int lo, int hi) {
   return [f, lo, hi](const std::string& k, const json& v, VisaOptions* o) {
     if (!v.is_number_integer()) return Bad(k, "expected an integer");
-    int64_t x = v.get<int64_t>();
+    std::optional<int64_t> big = Int64OfJson(v);  // an unsigned above INT64_MAX would wrap
+    if (!big) return Bad(k, OutsideRangeText(v.dump(), lo, hi));
+    int64_t x = *big;
     if (x < lo || x > hi) {
       return Bad(k, std::to_string(x) + " is outside [" + std::to_string(lo) + ", " +
                         std::to_string(hi) + "]");
@@ -109,7 +112,10 @@ const std::map<std::string, Setter>& Setters() {
        }},
       {"seed",
        [](const std::string& k, const json& v, VisaOptions* o) {
-         if (!v.is_number_integer()) return Bad(k, "expected a non-negative integer");
+         // Any 64-bit seed; a negative one is refused (a cast would give another seed).
+         if (!v.is_number_integer() || (!v.is_number_unsigned() && v.get<int64_t>() < 0)) {
+           return Bad(k, "expected a non-negative integer");
+         }
          o->seed =
              v.is_number_unsigned() ? v.get<uint64_t>() : static_cast<uint64_t>(v.get<int64_t>());
          return Status::Ok();
@@ -120,10 +126,11 @@ const std::map<std::string, Setter>& Setters() {
            return Bad(k, "expected 10 channel indices (barrier ... truck)");
          }
          for (int c = 0; c < kNumObjectClasses; ++c) {
-           if (!v[c].is_number_integer() || v[c].get<int64_t>() < 0 || v[c].get<int64_t>() > 4096) {
-             return Bad(k, "entry " + std::to_string(c) + " is not a channel index");
+           std::optional<int64_t> ch = Int64OfJson(v[c]);
+           if (!ch || *ch < 0 || *ch > 4096) {
+             return Bad(k, "entry " + std::to_string(c) + " is not a channel index (0..4096)");
            }
-           o->object_channels[c] = v[c].get<int>();
+           o->object_channels[c] = static_cast<int>(*ch);
          }
          return Status::Ok();
        }},

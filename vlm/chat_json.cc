@@ -1,5 +1,6 @@
 #include "vlm/chat_json.h"
 
+#include "core/checked_number.h"
 #include "core/image_header.h"
 #include "vlm/base64.h"
 
@@ -14,10 +15,15 @@ std::optional<json> ParseJson(std::string_view body) {
   return j;
 }
 
+// A token count of the answer's usage; 0 (unknown) unless it is a whole number an int holds
+// (a server may send 1e300 or 3.5: get<int> of those is undefined behaviour or a wrong count).
 int IntOr0(const json& obj, const char* name) {
   auto it = obj.find(name);
   if (it == obj.end() || !it->is_number()) return 0;
-  return it->get<int>();
+  std::optional<int64_t> v =
+      it->is_number_float() ? Int64OfDouble(it->get<double>()) : Int64OfJson(*it);
+  std::optional<int> n = v ? NarrowInt<int>(*v) : std::nullopt;
+  return n && *n >= 0 ? *n : 0;
 }
 
 std::string Snippet(std::string_view body) {

@@ -111,6 +111,26 @@ TEST(ChatJson, RejectsAnswersThatAreNoCompletion) {
   }
 }
 
+// Token counts a server may send that an int cannot hold: 1e300 made get<int> undefined, 2^32 + 5
+// wrapped to 5. They read as 0 (unknown), like a missing count; the completion is kept.
+TEST(ChatJson, TokenCountsAnIntCannotHoldReadAsUnknown) {
+  for (const char* usage :
+       {R"({"prompt_tokens": 1e300, "completion_tokens": 4294967301})",
+        R"({"prompt_tokens": -3, "completion_tokens": 3.5})",
+        R"({"prompt_tokens": 18446744073709551615, "completion_tokens": -1e300})"}) {
+    const std::string body = std::string(R"({"choices":[{"message":{"content":"{}"},)") +
+                             R"("finish_reason":"stop"}], "usage":)" + usage + "}";
+    StatusOr<ChatCompletion> c = ParseChatCompletion(body);
+    ASSERT_TRUE(c.ok()) << c.status().ToString();
+    EXPECT_EQ(c->prompt_tokens, 0) << usage;
+    EXPECT_EQ(c->completion_tokens, 0) << usage;
+  }
+  StatusOr<ChatCompletion> whole = ParseChatCompletion(
+      R"({"choices":[{"message":{"content":"{}"}}],"usage":{"prompt_tokens":512.0}})");
+  ASSERT_TRUE(whole.ok());
+  EXPECT_EQ(whole->prompt_tokens, 512);
+}
+
 TEST(ChatJson, ReadsBothVllmErrorShapes) {
   EXPECT_EQ(ErrorMessageOf(R"({"error":{"message":"This model's maximum context length is 8192",
       "type":"BadRequestError","param":null,"code":400}})"),

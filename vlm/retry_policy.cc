@@ -61,14 +61,18 @@ std::optional<int64_t> ParseRetryAfterMs(std::string_view value, std::time_t now
   if (value.empty()) return std::nullopt;
   int64_t seconds = 0;
   auto [end, ec] = std::from_chars(value.data(), value.data() + value.size(), seconds);
+  // A server may ask for any number of seconds; past kMaxRetryAfterS the product would overflow,
+  // so the wait is held there (callers cap it far lower).
+  constexpr int64_t kMaxRetryAfterS = int64_t{1} << 40;
   if (ec == std::errc() && end == value.data() + value.size()) {
     if (seconds < 0) return std::nullopt;
-    return seconds * 1000;
+    return std::min(seconds, kMaxRetryAfterS) * 1000;
   }
   std::string date(value);
   std::time_t when = curl_getdate(date.c_str(), nullptr);
   if (when < 0) return std::nullopt;
-  return std::max<int64_t>(0, (static_cast<int64_t>(when) - now_unix) * 1000);
+  const int64_t ahead = static_cast<int64_t>(when) - static_cast<int64_t>(now_unix);
+  return std::clamp<int64_t>(ahead, 0, kMaxRetryAfterS) * 1000;
 }
 
 Backoff::Backoff(int initial_ms, int max_ms, uint64_t seed)

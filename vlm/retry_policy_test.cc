@@ -59,6 +59,9 @@ TEST(RetryPolicy, ReadsRetryAfterSecondsAndDates) {
   EXPECT_EQ(ParseRetryAfterMs("", 0), std::nullopt);
   EXPECT_EQ(ParseRetryAfterMs("soon", 0), std::nullopt);
   EXPECT_EQ(ParseRetryAfterMs("-1", 0), std::nullopt);
+  // Seconds whose milliseconds overflow int64 are held at 2^40 s (the product was undefined).
+  EXPECT_EQ(ParseRetryAfterMs("9223372036854775807", 0), (int64_t{1} << 40) * 1000);
+  EXPECT_EQ(ParseRetryAfterMs("9223372036854775808", 0), std::nullopt);  // not an int64 at all
   // Wed, 21 Oct 2015 07:28:00 GMT = 1445412480.
   EXPECT_EQ(ParseRetryAfterMs("Wed, 21 Oct 2015 07:28:00 GMT", 1445412470), 10000);
   EXPECT_EQ(ParseRetryAfterMs("Wed, 21 Oct 2015 07:28:00 GMT", 1445412490), 0);
