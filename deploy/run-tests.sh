@@ -3,8 +3,8 @@
 # .ci/run calls this script). Run from anywhere as root:
 #   sudo bash deploy/run-tests.sh
 # Steps: packages, format check, the API's buf lint and breaking check, one clang build of everything with AddressSanitizer +
-# UndefinedBehaviorSanitizer and libFuzzer's coverage (the ci preset), the fuzz targets for a
-# bounded time, the deploy recipes, the server tests under ThreadSanitizer (the tsan preset),
+# UndefinedBehaviorSanitizer and libFuzzer's coverage (the ci preset), the fuzz targets (each
+# corpus input, then a fixed number of inputs from a fixed seed), the deploy recipes, the server tests under ThreadSanitizer (the tsan preset),
 # then the whole suite under ASan + UBSan, the Python tests included. It ends with ctest's
 # summary line. Both sanitizer trees build as unity sources (CMAKE_UNITY_BUILD in their
 # presets): half the compile time on CI's two cores.
@@ -31,43 +31,15 @@ step "build (the ci preset: clang, ASan + UBSan + libFuzzer coverage, every targ
 cmake --preset ci > /dev/null
 cmake --build --preset ci -j "$jobs"
 
-# libFuzzer targets (tests/fuzz/): each runs for fuzz_seconds from its seed corpus
-# tests/fuzz/corpus/<name without _fuzzer>/, $jobs at a time (a fuzzer uses one core); any crash,
-# timeout or sanitizer report fails CI and leaves the input that caused it in build-ci/artifacts/.
-# The mutations start from a fixed seed (VISA_FUZZ_SEED, default 1; 0 draws one), so a failure
-# found here reproduces on a developer's machine, and a pass does not hang on the luck of a draw;
-# fuzz for longer by hand with VISA_FUZZ_SEED=0 VISA_FUZZ_SECONDS=600.
-# Add a target by adding its name here.
-fuzz_targets=(canonicalize_fuzzer nuscenes_reader_fuzzer npy_fuzzer service_request_fuzzer)
-fuzz_seconds=${VISA_FUZZ_SECONDS:-40}
-fuzz_seed=${VISA_FUZZ_SEED:-1}
-step "fuzz: ${fuzz_targets[*]} (${fuzz_seconds}s each from seed $fuzz_seed, $jobs at a time; libFuzzer + ASan/UBSan)"
-mkdir -p build-ci/artifacts
-fuzz() {
-  local target=$1 seeds="tests/fuzz/corpus/${1%_fuzzer}" work bin
-  work=$(mktemp -d)  # new inputs go here, never into the checked-in seeds
-  bin=$(find build-ci -type f -name "$target" -perm -u+x | head -n 1)
-  [ -n "$bin" ] || { echo "fuzz: $target was not built" >&2; return 1; }
-  if ! "$bin" -seed="$fuzz_seed" -max_total_time="$fuzz_seconds" -timeout=10 -rss_limit_mb=2048 \
-      -print_final_stats=1 -artifact_prefix="build-ci/artifacts/$target-" "$work" "$seeds" \
-      > "build-ci/$target.log" 2>&1; then
-    tail -n 60 "build-ci/$target.log"
-    echo "fuzz: $target FAILED; reproduce with: $bin build-ci/artifacts/$target-*" >&2
-    return 1
-  fi
-  echo "fuzz: $target from $seeds: $(grep -E '^stat::number_of_executed_units' "build-ci/$target.log")"
-  rm -rf "$work"
-}
-running=() fuzz_failed=0
-for target in "${fuzz_targets[@]}"; do
-  fuzz "$target" & running+=($!)
-  if (( ${#running[@]} >= jobs )); then
-    wait "${running[0]}" || fuzz_failed=1
-    running=("${running[@]:1}")
-  fi
-done
-for pid in "${running[@]}"; do wait "$pid" || fuzz_failed=1; done
-(( fuzz_failed == 0 ))
+# libFuzzer targets (tests/fuzz/), through tests/fuzz/run_fuzzers.sh: every corpus input of each
+# target runs once as a regression input, then each target runs a fixed number of mutated inputs
+# from seed 1 ($jobs targets at a time), so that every machine runs the same inputs and reaches
+# the same verdict, however fast or loaded it is. Any crash, timeout or sanitizer report fails
+# CI and leaves the input in build-ci/artifacts/. Time-bounded exploratory fuzzing is opt-in, by
+# hand (VISA_FUZZ_SECONDS; the script's header says how to keep what it finds); it is never
+# part of this command's verdict.
+step "fuzz: each corpus input once, then a fixed number of inputs per target (libFuzzer + ASan/UBSan)"
+env -u VISA_FUZZ_SECONDS -u VISA_FUZZ_MERGE VISA_FUZZ_SEED=1 bash tests/fuzz/run_fuzzers.sh build-ci
 
 step "deploy recipes: yamllint, shell syntax, the image's runtime packages"
 yamllint -s deploy/k8s/
