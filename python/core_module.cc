@@ -3,33 +3,28 @@
 // (python/py_audit_source.h) and the two-pass gathered path (python/gathered_frame.h); the
 // Python side (visa/torch.py) only gathers and scatters tensors.
 //
-// Errors: a visa::Status that is not OK becomes ValueError (INVALID_ARGUMENT,
-// FAILED_PRECONDITION), KeyError (NOT_FOUND), PermissionError (UNAUTHENTICATED,
-// PERMISSION_DENIED), ConnectionError (UNAVAILABLE, DEADLINE_EXCEEDED) or RuntimeError
-// (anything else, the code's name first), with the status message; frames_from_nuscenes raises
-// FileNotFoundError for a missing dataroot or table. The heavy calls, and every
-// call that may wait for a server, release the GIL.
+// The value types (Grid, Options, Box, Frame) are bound in python/core_types.cc.
+//
+// Errors: a visa::Status that is not OK becomes the visa.Error subclass of its code
+// (python/core_types.h: InvalidArgument, NotFound, Unauthenticated, Unavailable, ...; each also
+// the builtin ValueError, KeyError, PermissionError or ConnectionError), with the status
+// message; frames_from_nuscenes raises FileNotFoundError for a missing dataroot or table. The
+// heavy calls, and every call that may wait for a server, release the GIL.
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
-#include <Eigen/Geometry>
+#include <filesystem>
 #include <limits>
 #include <memory>
-#include <nlohmann/json.hpp>
-#include <stdexcept>
 #include <string>
 
-#include <filesystem>
-#include <iomanip>
-#include <sstream>
-
 #include "core/record_json.h"
-#include "core/suggest.h"
 #include "core/view_key.h"
 #include "nuscenes/dataset.h"
 #include "nuscenes/reader.h"
 #include "nuscenes/splits.h"
+#include "python/core_types.h"
 #include "python/gathered_frame.h"
 #include "python/numpy_arrays.h"
 #include "python/py_audit_source.h"
@@ -38,7 +33,6 @@
 #include "trainer/grounding.h"
 #include "trainer/nuscenes_frames.h"
 #include "trainer/priors.h"
-#include "trainer/visa_options_json.h"
 
 namespace py = pybind11;
 
@@ -49,35 +43,6 @@ using trainer::Frame;
 using trainer::FrameBox;
 using trainer::GridSpec;
 using trainer::VisaOptions;
-
-[[noreturn]] void RaiseAs(PyObject* type, const std::string& message) {
-  PyErr_SetString(type, message.c_str());
-  throw py::error_already_set();
-}
-
-[[noreturn]] void Raise(const Status& s) {
-  switch (s.code()) {
-    case StatusCode::kInvalidArgument:
-    case StatusCode::kFailedPrecondition:
-      throw py::value_error(s.message());
-    case StatusCode::kNotFound:
-      throw py::key_error(s.message());
-    case StatusCode::kUnauthenticated:
-    case StatusCode::kPermissionDenied:
-      RaiseAs(PyExc_PermissionError, s.message());
-    case StatusCode::kUnavailable:
-    case StatusCode::kDeadlineExceeded:
-      RaiseAs(PyExc_ConnectionError, s.message());
-    default:
-      throw std::runtime_error(s.ToString());
-  }
-}
-
-template <typename T>
-T Unwrap(StatusOr<T> s) {
-  if (!s.ok()) Raise(s.status());
-  return *std::move(s);
-}
 
 const GridSpec& GridByName(const std::string& name) {
   if (name == "occ3d") return trainer::Occ3dGrid();
@@ -93,71 +58,6 @@ std::span<const uint8_t> Labels(const py::array_t<uint8_t, py::array::c_style>& 
                           " voxels");
   }
   return {labels.data(), static_cast<size_t>(labels.size())};
-}
-
-FrameBox MakeBox(const std::string& instance_token, int box_index, const std::string& cls,
-                 const std::array<double, 3>& center, const std::array<double, 3>& size, double yaw,
-                 const std::optional<std::array<double, 4>>& rotation) {
-  FrameBox b;
-  b.instance_token = instance_token;
-  b.box_index = box_index;
-  std::optional<ObjectClass> c = ObjectClassFromName(cls);
-  if (!c) throw py::value_error("box class " + UnknownClassMessage(cls));
-  b.cls = *c;
-  b.box.center = Eigen::Vector3d(center[0], center[1], center[2]);
-  b.box.size = Eigen::Vector3d(size[0], size[1], size[2]);
-  if (!(b.box.size.array() > 0).all() || !b.box.size.allFinite() || !b.box.center.allFinite()) {
-    throw py::value_error("box " + std::to_string(box_index) +
-                          ": center must be finite and size (w, l, h) positive");
-  }
-  if (rotation) {
-    const auto& q = *rotation;
-    Eigen::Quaterniond r(q[0], q[1], q[2], q[3]);
-    if (!(r.norm() > 0)) throw py::value_error("box rotation: a zero quaternion");
-    b.box.rotation = r.normalized();
-  } else {
-    b.box.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()));
-  }
-  return b;
-}
-
-std::string Fixed(double v) {
-  std::ostringstream o;
-  o << std::fixed << std::setprecision(2) << v;
-  return o.str();
-}
-
-std::string Triple(const Eigen::Vector3d& v) {
-  return "(" + Fixed(v.x()) + ", " + Fixed(v.y()) + ", " + Fixed(v.z()) + ")";
-}
-
-std::string PyQuote(const std::string& s) { return py::repr(py::str(s)).cast<std::string>(); }
-
-// Box(cls='bus', instance_token='6dd2...', box_index=0, center=(10.00, 0.00, 1.70),
-//     size=(2.90, 11.00, 3.40), yaw=0.00): the yaw is the heading about z (the box's x axis
-// projected on the ground plane), what a reader checks first.
-std::string BoxRepr(const FrameBox& b) {
-  const Eigen::Vector3d x = b.box.rotation * Eigen::Vector3d::UnitX();
-  return "Box(cls=" + PyQuote(std::string(ObjectClassName(b.cls))) +
-         ", instance_token=" + PyQuote(b.instance_token) +
-         ", box_index=" + std::to_string(b.box_index) + ", center=" + Triple(b.box.center) +
-         ", size=" + Triple(b.box.size) + ", yaw=" + Fixed(std::atan2(x.y(), x.x())) + ")";
-}
-
-// Frame(sample_token='...', scene_token='...', frame_index=3, boxes=4: 3 car, 1 bus)
-std::string FrameRepr(const Frame& f) {
-  std::array<int, kNumObjectClasses> n{};
-  for (const FrameBox& b : f.boxes) ++n[static_cast<int>(b.cls)];
-  std::string classes;
-  for (int i = 0; i < kNumObjectClasses; ++i) {
-    if (n[i] == 0) continue;
-    classes += (classes.empty() ? ": " : ", ") + std::to_string(n[i]) + " " +
-               std::string(ObjectClassName(static_cast<ObjectClass>(i)));
-  }
-  return "Frame(sample_token=" + PyQuote(f.sample_token) +
-         ", scene_token=" + PyQuote(f.scene_token) +
-         ", frame_index=" + std::to_string(f.frame_index) +
-         ", boxes=" + std::to_string(f.boxes.size()) + classes + ")";
 }
 
 // The frames of a nuScenes split (see visa.frames_from_nuscenes), as a dict sample token ->
@@ -272,21 +172,8 @@ const trainer::DatasetConfusionPrior* PriorOrNull(
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "The C++ core of the visa package (VISA losses, grounding, audit sources).";
+  BindTypes(m);
 
-  py::class_<GridSpec>(m, "Grid")
-      .def_property_readonly("name", [](const GridSpec& g) { return std::string(g.name); })
-      .def_property_readonly(
-          "dims",
-          [](const GridSpec& g) { return py::make_tuple(g.dims.x(), g.dims.y(), g.dims.z()); })
-      .def_property_readonly("voxel_count", &GridSpec::VoxelCount)
-      .def_property_readonly(
-          "min", [](const GridSpec& g) { return py::make_tuple(g.min.x(), g.min.y(), g.min.z()); })
-      .def_property_readonly("voxel_size",
-                             [](const GridSpec& g) {
-                               return py::make_tuple(g.voxel_size.x(), g.voxel_size.y(),
-                                                     g.voxel_size.z());
-                             })
-      .def("__repr__", [](const GridSpec& g) { return "<visa grid " + std::string(g.name) + ">"; });
   m.def(
       "class_of_category",
       [](const std::string& category) -> std::optional<std::string> {
@@ -308,63 +195,6 @@ PYBIND11_MODULE(_core, m) {
         "The training frames of a nuScenes split (see visa.frames_from_nuscenes).");
   m.def("grid", &GridByName, py::return_value_policy::reference, py::arg("name"),
         "The grid spec by name: 'occ3d' (OccWorld) or 'surroundocc' (GaussianWorld).");
-
-  py::class_<VisaOptions>(m, "Options")
-      .def(py::init<>())
-      .def_static(
-          "from_json",
-          [](const std::string& text) {
-            nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
-            if (j.is_discarded()) throw py::value_error("options: not valid JSON");
-            return Unwrap(trainer::VisaOptionsFromJson(j));
-          },
-          py::arg("text"))
-      .def("to_json", [](const VisaOptions& o) { return trainer::VisaOptionsToJson(o).dump(); })
-      .def_readwrite("seed", &VisaOptions::seed)
-      .def("copy", [](const VisaOptions& o) { return VisaOptions(o); });
-
-  py::class_<FrameBox>(m, "Box")
-      .def(py::init(&MakeBox), py::arg("instance_token") = "", py::arg("box_index") = -1,
-           py::arg("cls"), py::arg("center"), py::arg("size"), py::arg("yaw") = 0.0,
-           py::arg("rotation") = py::none())
-      .def_readonly("instance_token", &FrameBox::instance_token)
-      .def_readonly("box_index", &FrameBox::box_index)
-      .def_property_readonly("cls",
-                             [](const FrameBox& b) { return std::string(ObjectClassName(b.cls)); })
-      .def_property_readonly("center",
-                             [](const FrameBox& b) {
-                               const Eigen::Vector3d& c = b.box.center;
-                               return py::make_tuple(c.x(), c.y(), c.z());
-                             })
-      .def_property_readonly("size",
-                             [](const FrameBox& b) {
-                               const Eigen::Vector3d& v = b.box.size;
-                               return py::make_tuple(v.x(), v.y(), v.z());
-                             })
-      .def_property_readonly("rotation",
-                             [](const FrameBox& b) {
-                               const Eigen::Quaterniond& q = b.box.rotation;
-                               return py::make_tuple(q.w(), q.x(), q.y(), q.z());
-                             })
-      .def("__repr__", &BoxRepr);
-
-  py::class_<Frame>(m, "Frame")
-      .def(py::init([](std::string scene, std::string sample, int frame_index,
-                       std::vector<FrameBox> boxes) {
-             return Frame{std::move(scene), std::move(sample), frame_index, std::move(boxes)};
-           }),
-           py::arg("scene_token") = "", py::arg("sample_token") = "", py::arg("frame_index") = -1,
-           py::arg("boxes") = std::vector<FrameBox>())
-      .def_readonly("scene_token", &Frame::scene_token)
-      .def_readonly("sample_token", &Frame::sample_token)
-      .def_readonly("frame_index", &Frame::frame_index)
-      .def_readonly("boxes", &Frame::boxes)
-      .def("__repr__", &FrameRepr)
-      .def("audit_keys", [](const Frame& f) {
-        std::vector<std::string> keys;
-        for (const FrameBox& b : f.boxes) keys.push_back(trainer::AuditKeyOf(f, b));
-        return keys;
-      });
 
   py::class_<trainer::DatasetConfusionPrior>(m, "DatasetPrior");
 

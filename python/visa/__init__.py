@@ -7,10 +7,23 @@
     total, parts = loss_fn(logits, [frames[sample_token]], labels)  # logits (F, 18, X, Y, Z)
     (main_loss + total).backward()
 
-See docs/pytorch.md. `visa._core` is the C++ extension; `visa.v1` the generated gRPC modules.
+See docs/pytorch.md. `visa._core` is the C++ extension; `visa.v1` the generated gRPC modules;
+`visa.client` the gRPC client (grpcio only); `visa.errors` the errors (visa.Error and its
+subclasses, also here). `import visa` does not import torch: `visa.torch` does, when used.
 """
 
 import json as _json
+from typing import Any as _Any
+from typing import Dict as _Dict
+from typing import Optional as _Optional
+
+from visa.errors import (Error, FailedPrecondition, InvalidArgument, NotFound,  # noqa: F401
+                         PermissionDenied, Unauthenticated, Unavailable)
+
+try:
+    from visa._version import __version__  # written by the build (python/CMakeLists.txt)
+except ImportError:  # the sources themselves, not a build
+    __version__ = "0+unknown"
 
 
 class VisaZeroLossWarning(UserWarning):
@@ -20,16 +33,33 @@ class VisaZeroLossWarning(UserWarning):
     with "error"."""
 
 
-from visa._core import Box, Frame, Grid, class_of_category, grid  # noqa: F401
-from visa._core import Options as _Options
-from visa._core import frames_from_nuscenes as _frames_from_nuscenes
-from visa.fetch import AuditSource  # noqa: F401
+# The C++ extension. Without it (a checkout without a build, a platform it was not built for)
+# visa.client and visa.errors still work; the names that need it raise ImportError saying so.
+try:
+    from visa._core import Box, Frame, Grid, class_of_category, grid  # noqa: F401
+    from visa._core import Options as _Options
+    from visa._core import frames_from_nuscenes as _frames_from_nuscenes
+    from visa.fetch import AuditSource  # noqa: F401
+    _core_error = None
+except ImportError as _e:
+    _core_error = _e
 
-__all__ = ["AuditSource", "Box", "Frame", "Grid", "VisaZeroLossWarning", "class_of_category",
-           "frames_from_nuscenes", "grid", "options"]
+    def __getattr__(name: str) -> _Any:
+        if name in ("AuditSource", "Box", "Frame", "Grid", "class_of_category", "grid"):
+            raise ImportError(
+                f"visa.{name} needs the C++ extension visa._core, which did not import "
+                f"({_core_error}); install the package with `pip install ./python` (it builds "
+                "the extension), or use visa.client, which needs only grpcio") from _core_error
+        raise AttributeError(f"module 'visa' has no attribute {name!r}")
+
+__all__ = ["AuditSource", "Box", "Error", "FailedPrecondition", "Frame", "Grid",
+           "InvalidArgument", "NotFound", "PermissionDenied", "Unauthenticated", "Unavailable",
+           "VisaZeroLossWarning", "__version__", "class_of_category", "frames_from_nuscenes",
+           "grid", "options"]
 
 
-def frames_from_nuscenes(dataroot, version="v1.0-trainval", split="train", grid="occ3d"):
+def frames_from_nuscenes(dataroot: str, version: str = "v1.0-trainval",
+                         split: _Optional[str] = "train", grid: str = "occ3d") -> _Dict[str, "Frame"]:
     """The training frames of a nuScenes split, read by the C++ reader (no devkit needed).
 
     Returns a dict sample token -> visa.Frame, in scene order: the split's scenes as they come in
@@ -44,14 +74,18 @@ def frames_from_nuscenes(dataroot, version="v1.0-trainval", split="train", grid=
     FileNotFoundError for a missing dataroot or table, ValueError for a bad split or grid.
     Reading v1.0-trainval's tables takes seconds; do it once at start-up.
     """
-    return _frames_from_nuscenes(dataroot, version, split, grid)
+    if _core_error is not None:
+        __getattr__("Frame")
+    return _frames_from_nuscenes(str(dataroot), version, split, grid)
 
 
-def options(**fields):
+def options(**fields: _Any) -> "_Options":
     """VisaOptions with the given fields changed from the paper's defaults.
 
     The names are those of trainer/visa_options.h (lambda_tax, use_graph, label_filter="same_class",
     prior="dataset_confusion", seed, object_channels=[...], ...); an unknown name or a bad value
     raises ValueError naming it.
     """
+    if _core_error is not None:
+        __getattr__("Frame")
     return _Options.from_json(_json.dumps(fields))

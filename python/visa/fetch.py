@@ -12,14 +12,17 @@ This is the C++ trainer's AuditFetcher (LRU cache with negative caching, batched
 background prefetch) over its sources; from a server, the C++ gRPC source of the trainer
 (trainer/grpc_audit_source.h). VisaLoss fetches every batch's keys in one call.
 
-Errors from a server: PermissionError for a bad token (UNAUTHENTICATED, PERMISSION_DENIED),
-ConnectionError when it cannot be reached or is draining (UNAVAILABLE, DEADLINE_EXCEEDED),
-each with the server's address, the gRPC code's name and its message.
+Errors from a server are those of visa.client.Client (visa/errors.py): visa.Unauthenticated or
+visa.PermissionDenied for a bad token (both PermissionErrors), visa.Unavailable when it cannot be
+reached or is draining (UNAVAILABLE, DEADLINE_EXCEEDED; a ConnectionError), each with the
+server's address, the gRPC code's name, the server's message and what to do next
+(e.server_message, e.next_step).
 """
 
 import errno
 import json
 import os
+from typing import Iterable, List, Optional, Union
 
 from visa import _core
 
@@ -37,7 +40,7 @@ class AuditSource:
         self._prior = {}
 
     @classmethod
-    def from_jsonl(cls, path):
+    def from_jsonl(cls, path: Union[str, os.PathLike]) -> "AuditSource":
         """An export file (`visa export`), indexed at open. FileNotFoundError when there is no
         such file; ValueError names the line of a bad record, or says what the path is instead
         (a bank directory: use from_bank; a crop manifest: audit it first)."""
@@ -45,22 +48,26 @@ class AuditSource:
         return cls(_core.AuditSource.from_jsonl(str(path)))
 
     @classmethod
-    def from_bank(cls, directory):
+    def from_bank(cls, directory: Union[str, os.PathLike]) -> "AuditSource":
         """A bank directory opened read-only. FileNotFoundError when there is no such
         directory; ValueError when the path is not a bank (an export file: use from_jsonl)."""
         _must_exist(directory, "audit bank directory")
         return cls(_core.AuditSource.from_bank(str(directory)))
 
     @classmethod
-    def from_server(cls, address, token=None, token_file=None, timeout=30.0, tls_ca=None,
-                    tls_cert=None, tls_key=None, tls_server_name=None, check=True, view="full"):
+    def from_server(cls, address: str, token: Optional[str] = None,
+                    token_file: Optional[Union[str, os.PathLike]] = None, timeout: float = 30.0,
+                    tls_ca: Optional[str] = None, tls_cert: Optional[str] = None,
+                    tls_key: Optional[str] = None, tls_server_name: Optional[str] = None,
+                    check: bool = True, view: str = "full") -> "AuditSource":
         """A running audit server at host:port, read with a reader token: `token`, else the
         first non-comment line of `token_file`, else $VISA_TOKEN. TLS when `tls_ca` (PEM file)
         is given, mutual TLS with `tls_cert` and `tls_key`. `timeout` (seconds) per RPC.
 
         With check=True (default) the health and the token are checked here, so that a bad token
-        (PermissionError) or an unreachable server (ConnectionError) fails at once rather than
-        at the first batch. ValueError for a malformed address or an empty token file.
+        (visa.Unauthenticated) or an unreachable server (visa.Unavailable) fails at once rather
+        than at the first batch. visa.InvalidArgument (a ValueError) for a malformed address or
+        an empty token file. Open it in the process that trains, after any fork.
 
         view="training" asks the server for the fields grounding and the losses read (the audit
         without its reason, the status, the crop's keys and tokens): about a sixth of the bytes
@@ -73,29 +80,29 @@ class AuditSource:
             view=str(view)))
 
     @classmethod
-    def from_records(cls, records):
+    def from_records(cls, records: Iterable[Union[dict, str]]) -> "AuditSource":
         """Records given as dicts (the export's JSON form) or JSON strings."""
         lines = [r if isinstance(r, str) else json.dumps(r) for r in records]
         return cls(_core.AuditSource.from_json_records(lines))
 
-    def fetch(self, keys):
+    def fetch(self, keys: Iterable[str]) -> List[str]:
         """Makes these keys' records the current ones (cache first; one batch for the rest).
         Returns the keys that have no audit, in the order given."""
         return self._impl.fetch(list(keys))
 
-    def prefetch(self, keys):
+    def prefetch(self, keys: Iterable[str]) -> None:
         """Loads these keys into the cache in the background (e.g. the next batch's frames)."""
         self._impl.prefetch_async(list(keys))
 
-    def wait_for_prefetches(self):
+    def wait_for_prefetches(self) -> None:
         self._impl.wait_for_prefetches()
 
-    def get(self, key):
+    def get(self, key: str) -> Optional[dict]:
         """The record under `key` as a dict, or None."""
         line = self._impl.get(key)
         return None if line is None else json.loads(line)
 
-    def stats(self):
+    def stats(self) -> dict:
         """The cache's counters: hits, misses, source_calls, prefetched_keys, evictions."""
         return self._impl.stats()
 
@@ -109,8 +116,8 @@ class AuditSource:
         return self._prior[key]
 
     @property
-    def origin(self):
+    def origin(self) -> str:
         return self._impl.origin
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"<visa.AuditSource {self.origin!r}>"

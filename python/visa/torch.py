@@ -18,9 +18,16 @@ Reduction over frames: "mean" (default) or "sum".
 import json
 import warnings
 import weakref
+from typing import Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
-import torch as _torch
+
+try:
+    import torch as _torch
+except ImportError as _e:  # visa itself works without torch; this module is the loss
+    raise ImportError("visa.torch needs PyTorch (torch >= 1.13; any CUDA build, since the "
+                      "extension visa._core does not link torch): install torch in this "
+                      f"environment ({_e})") from _e
 
 from visa import VisaZeroLossWarning, _core
 from visa import options as _make_options
@@ -197,8 +204,10 @@ class VisaLoss(_torch.nn.Module):
     sample.
     """
 
-    def __init__(self, audits, grid="surroundocc", options=None, channels_last=False,
-                 reduction="mean", warn_every=100, warn_below_share=0.1, seed=None):
+    def __init__(self, audits, grid: Union[str, "_core.Grid"] = "surroundocc",
+                 options: Union[None, dict, "_core.Options"] = None, channels_last: bool = False,
+                 reduction: str = "mean", warn_every: int = 100, warn_below_share: float = 0.1,
+                 seed: Optional[int] = None) -> None:
         super().__init__()
         if reduction not in ("mean", "sum"):
             raise ValueError(f"reduction {reduction!r}: expected 'mean' or 'sum'")
@@ -219,14 +228,27 @@ class VisaLoss(_torch.nn.Module):
         self.last_seed = None  # the seed of the last call's sample
         self._scratch = _Scratch()
 
-    def touched_voxels(self, frame, labels, num_classes=18, seed=None):
+    def extra_repr(self) -> str:
+        """What print(model) shows: the grid, the layout, the reduction, the seed, the options
+        that differ from the paper's, and the audits' origin."""
+        changed = _changed_options(self.options)
+        parts = [f"grid={self.grid.name!r}", f"channels_last={self.channels_last}",
+                 f"reduction={self.reduction!r}",
+                 f"seed={self.seed}" if self.seed is not None else "seed=fresh per call",
+                 f"options={changed}" if changed else "options=paper defaults",
+                 f"audits={getattr(self.audits, 'origin', self.audits)!r}"]
+        return ", ".join(parts)
+
+    def touched_voxels(self, frame: "_core.Frame", labels, num_classes: int = 18,
+                       seed: Optional[int] = None) -> np.ndarray:
         """The flat voxel indices ([x, y, z] C order) whose logits this frame's losses read."""
         opts = self._options(seed)
         self.audits.fetch(frame.audit_keys())
         return _core.touched_voxels(frame, self.grid, _labels_array(labels, self.grid), num_classes,
                                     self.audits._impl, opts, self._prior(opts))
 
-    def forward(self, logits, frames, labels, seed=None):
+    def forward(self, logits: "_torch.Tensor", frames: Sequence["_core.Frame"], labels,
+                seed: Optional[int] = None) -> Tuple["_torch.Tensor", Dict[str, "_torch.Tensor"]]:
         """(total, {"tax", "attr", "graph"}) for the frames; see the module doc for shapes."""
         dims = tuple(self.grid.dims)
         layout = (f"(frames..., X, Y, Z, C) = (F, {dims[0]}, {dims[1]}, {dims[2]}, C)"
@@ -282,7 +304,7 @@ class VisaLoss(_torch.nn.Module):
             warnings.warn(message, VisaZeroLossWarning, stacklevel=2)
         return total, {"tax": rest[0], "attr": rest[1], "graph": rest[2]}
 
-    def prefetch(self, frames):
+    def prefetch(self, frames: Sequence["_core.Frame"]) -> None:
         """Starts loading the audits of these frames (the next batch) in the background."""
         self.audits.prefetch([k for fr in frames for k in fr.audit_keys()])
 
@@ -298,6 +320,12 @@ class VisaLoss(_torch.nn.Module):
 
     def _prior(self, opts):
         return self.audits.dataset_prior(self.options) if self._dataset_prior else None
+
+
+def _changed_options(options) -> Dict[str, object]:
+    """The fields of `options` that differ from the paper's defaults (the seed aside)."""
+    mine, paper = json.loads(options.to_json()), json.loads(_core.Options().to_json())
+    return {k: v for k, v in mine.items() if k != "seed" and paper.get(k) != v}
 
 
 def _labels_array(labels, grid):
