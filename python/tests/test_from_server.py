@@ -6,97 +6,23 @@ reported, a bad token or address fails with a clear exception, and VisaLoss comp
 served audits equals VisaLoss on the bank's."""
 
 import json
-import os
-import signal
 import subprocess
-import time
 
-import grpc
-import numpy as np
 import pytest
 import torch
 
+import serving
 import synth
 import visa
 import visa.torch
+from serving import READER, VISA
 from visa.client import Client, to_dict
-
-BUILD = os.environ["VISA_BUILD_DIR"]
-VISA = os.path.join(BUILD, "bin", "visa")
-SIM = os.path.join(BUILD, "bin", "visa_vlm_sim")
-MAKE_BANK = os.path.join(BUILD, "python", "visa_python_make_bank")
-CROPS = 12
-READER = "py-reader-token-4c1e9b"
-WRITER = "py-writer-token-77ad02"
-
-# Box sizes (w, l, h) per class, about nuScenes' means.
-SIZES = {"barrier": (2.5, 0.6, 1.0), "bicycle": (0.6, 1.8, 1.3), "bus": (2.9, 11.0, 3.5),
-         "car": (1.9, 4.6, 1.7), "construction_vehicle": (2.8, 6.4, 3.2),
-         "motorcycle": (0.8, 2.1, 1.5), "pedestrian": (0.7, 0.7, 1.8),
-         "traffic_cone": (0.5, 0.5, 1.1), "trailer": (2.9, 12.0, 3.9), "truck": (2.5, 7.0, 2.9)}
-
-
-def _start(argv, log_path):
-    return subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=open(log_path, "w"))
-
-
-def _wait_port(proc, port_file, log_path, what):
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        if os.path.exists(port_file) and open(port_file).read().strip():
-            return int(open(port_file).read())
-        if proc.poll() is not None:
-            break
-        time.sleep(0.02)
-    raise AssertionError(f"{what} did not start:\n{open(log_path).read()}")
-
-
-def _stop(proc):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 @pytest.fixture(scope="module")
 def served(tmp_path_factory):
-    d = tmp_path_factory.mktemp("from-server")
-    p = subprocess.run([MAKE_BANK, "--painted-manifest", str(d / "crops"), str(CROPS)],
-                       capture_output=True, text=True, timeout=60)
-    assert p.returncode == 0, p.stderr
-    manifest = p.stdout.strip()
-    crops = [json.loads(line) for line in open(manifest)]
-
-    # The bank, generated for real: `visa audit` against the simulator over loopback HTTP.
-    sim_log = str(d / "sim.stderr")
-    sim = _start([SIM, "--port", "0", "--port-file", str(d / "sim.port"), "--seed", "3",
-                  "--log", str(d / "sim.jsonl")], sim_log)
-    try:
-        sim_port = _wait_port(sim, str(d / "sim.port"), sim_log, "visa_vlm_sim")
-        p = subprocess.run([VISA, "audit", "--manifest", manifest, "--vlm",
-                            f"http://127.0.0.1:{sim_port}/v1", "--model",
-                            "Qwen/Qwen3-VL-8B-Instruct", "--bank", str(d / "bank"),
-                            "--inflight", "8", "--bank-shards", "1"], capture_output=True, text=True, timeout=120)
-        assert p.returncode == 0, p.stderr
-    finally:
-        _stop(sim)
-
-    (d / "reader.tokens").write_text(f"# reader tokens\n{READER}\n")
-    (d / "writer.tokens").write_text(f"{WRITER}\n")
-    serve_log = str(d / "serve.log")
-    server = _start([VISA, "serve", "--server-listen", "127.0.0.1:0", "--server-port-file",
-                     str(d / "serve.port"), "--bank-dir", str(d / "bank"),
-                     "--auth-reader-tokens-file", str(d / "reader.tokens"),
-                     "--auth-writer-tokens-file", str(d / "writer.tokens")], serve_log)
-    try:
-        port = _wait_port(server, str(d / "serve.port"), serve_log, "visa serve")
-        yield {"dir": d, "address": f"127.0.0.1:{port}", "crops": crops,
-               "keys": [c["audit_key"] for c in crops], "bank": str(d / "bank")}
-    finally:
-        _stop(server)
+    with serving.served_bank(tmp_path_factory.mktemp("from-server")) as s:
+        yield s
 
 
 def _visa_get(bank, key):
@@ -188,23 +114,7 @@ def test_bad_token_or_address_fails_clearly(served, tmp_path, monkeypatch):
 
 
 def _frames(crops):
-    """Two frames whose boxes are the audited crops' instances (class = annotation class), each
-    filled with its class in the labels, plus one box without an audit."""
-    per_frame = (len(crops) + 1) // 2
-    frames, labels = [], np.zeros((2, *synth.GRID.dims), dtype=np.uint8)
-    for f in range(2):
-        boxes = []
-        chosen = crops[f * per_frame:(f + 1) * per_frame] + [
-            {"instance_token": f"unaudited-{f}", "annotation_class": "car"}]
-        for b, c in enumerate(chosen):
-            cls = c["annotation_class"]
-            center = (-36.0 + 12.0 * (b % 7), -30.0 + 20.0 * (b // 7) + 5 * f, -0.5)
-            synth.fill_box(labels[f], center, SIZES[cls], 0.4 * b, synth.label_of(cls))
-            boxes.append(visa.Box(instance_token=c["instance_token"], box_index=b, cls=cls,
-                                  center=center, size=SIZES[cls], yaw=0.4 * b))
-        frames.append(visa.Frame(scene_token="scene-py", sample_token=f"sample-{f}",
-                                 frame_index=f, boxes=boxes))
-    return frames, labels
+    return serving.frames_of(crops, visa, synth)
 
 
 def test_visa_loss_on_served_audits_equals_the_banks(served):
@@ -270,6 +180,6 @@ def test_python_grpc_client_reads_the_same_audits(served):
         assert printed.stdout.startswith(f"visa {version['version']} (git {version['git_revision']})")
         assert f"SQLite  {version['sqlite_version']}" in printed.stdout
     with Client(served["address"], token="not-a-token") as c:
-        with pytest.raises(grpc.RpcError) as e:
+        with pytest.raises(visa.Unauthenticated) as e:
             c.batch_get_audits(keys)
-        assert e.value.code() == grpc.StatusCode.UNAUTHENTICATED
+        assert e.value.code == "UNAUTHENTICATED" and e.value.server_message == "unknown token"

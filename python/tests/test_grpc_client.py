@@ -1,7 +1,7 @@
 """The Python gRPC client generated from proto/visa/v1 at build time: real gRPC over loopback
 against a server made from the same generated modules (the token in every call, batches split
 at the server's 1024-key limit, NOT_FOUND as None, records matched to instance keys when the
-server answers with a chosen view), and a clear error without a server. The client against a
+server answers with a chosen view), and a clear error (visa.Unavailable) without a server. The client against a
 real `visa serve` is in test_from_server.py."""
 
 import contextlib
@@ -9,6 +9,8 @@ from concurrent import futures
 
 import grpc
 import pytest
+
+import visa
 
 from visa.client import Client, instance_key, to_dict
 from visa.v1 import audit_service_pb2, audit_service_pb2_grpc, version_pb2, version_pb2_grpc
@@ -41,9 +43,9 @@ def test_version_over_loopback():
 
 def test_no_server_is_unavailable_and_unknown_service_is_named():
     with Client("127.0.0.1:1", timeout=2) as c:
-        with pytest.raises(grpc.RpcError) as e:
+        with pytest.raises(visa.Unavailable) as e:
             c.version()
-        assert e.value.code() == grpc.StatusCode.UNAVAILABLE
+        assert e.value.code == "UNAVAILABLE"
         with pytest.raises(ValueError, match="'Nope'"):
             c.stub("Nope")
 
