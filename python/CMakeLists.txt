@@ -53,15 +53,18 @@ set(pkg_dir ${CMAKE_BINARY_DIR}/python/visa)
 set_target_properties(visa_core visa_fileio visa_trainer visa_storage visa_nuscenes visa_proto
                       visa_client visa_proto_convert visa_python_glue
                       PROPERTIES POSITION_INDEPENDENT_CODE ON)
-pybind11_add_module(visa_python_core MODULE core_module.cc)
+pybind11_add_module(visa_python_core MODULE core_module.cc core_types.cc)
 set_target_properties(visa_python_core PROPERTIES OUTPUT_NAME _core LIBRARY_OUTPUT_DIRECTORY
                                                                    ${pkg_dir})
 target_link_libraries(visa_python_core PRIVATE visa::python_glue visa::storage visa::nuscenes
                                                visa::trainer)
 visa_strict(visa_python_core)
 
-# The pure Python sources, copied beside the extension.
-set(py_sources __init__.py torch.py fetch.py client.py)
+# The pure Python sources, copied beside the extension, with the type stubs of the extension
+# (_core.pyi) and the PEP 561 marker (py.typed); _version.py holds the project's version.
+set(py_sources __init__.py torch.py fetch.py client.py errors.py _core.pyi py.typed)
+file(CONFIGURE OUTPUT ${pkg_dir}/_version.py
+     CONTENT "__version__ = \"${PROJECT_VERSION}\"  # the CMake project's version (visa version)\n")
 set(py_outputs)
 foreach(f ${py_sources})
   add_custom_command(OUTPUT ${pkg_dir}/${f}
@@ -132,6 +135,23 @@ visa_pytest(python_nuscenes_frames test_nuscenes_frames.py e2e)
 # A real `visa serve` (on a bank that `visa audit` filled from the simulator) read through
 # AuditSource.from_server and the Python gRPC client.
 visa_pytest(python_from_server test_from_server.py e2e)
+# visa.client against a real `visa serve` and TLS / size-limit servers of its own, with the
+# extension made unimportable; its instance_key against the C++ one.
+visa_pytest(python_client test_client.py e2e)
+# Frame, Box, Options: pickling (DataLoader workers, mp.spawn), reprs; no torch in `import visa`
+# nor in the extension's dynamic dependencies.
+visa_pytest(python_types test_types.py unit)
+# The DDP recipe (python/examples/ddp_train.py): torchrun, 2 ranks on gloo against one server.
+visa_pytest(python_ddp test_ddp.py e2e)
+# docs/pytorch.md's OccWorld and GaussianWorld snippets, run on tensors of those codebases.
+visa_pytest(python_codebase_snippets test_codebase_snippets.py unit)
+# `pip install --no-build-isolation ./python` into a fresh venv, reusing this build tree; the
+# installed package from outside the repository: audits from `visa serve`, VisaLoss, the DDP
+# recipe; then `pip uninstall`.
+visa_pytest(python_pip_install test_pip_install.py e2e)
+if(VISA_BUILD_TESTS)
+  set_tests_properties(python_ddp python_pip_install PROPERTIES TIMEOUT 900)
+endif()
 if(VISA_BUILD_TESTS)
   add_executable(visa_python_make_bank tests/make_bank.cc)
   target_link_libraries(visa_python_make_bank PRIVATE visa::storage visa::sim visa::core)
