@@ -69,22 +69,22 @@ def _scene_boxes(small):
     ]
 
 
-def make_scene(n_frames=2, small=False, shift=0.6):
+def make_scene(n_frames=2, small=False, shift=0.6, grid=GRID):
     """(frames, labels uint8 (F, X, Y, Z), audit records). Boxes move by `shift` m per frame.
 
     small=True gives a few voxels per box (for the full-Jacobian gradcheck)."""
     frames, records = [], []
-    labels = np.zeros((n_frames, *GRID.dims), dtype=np.uint8)
+    labels = np.zeros((n_frames, *grid.dims), dtype=np.uint8)
     seen = set()
     for f in range(n_frames):
         meta = {"scene": "scene-synth", "sample": f"sample-{f}", "index": f}
         boxes = []
         for b, (tok, cls, center, size, yaw, aud) in enumerate(_scene_boxes(small)):
             c = (center[0] + shift * f, center[1], center[2])
-            fill_box(labels[f], c, size, yaw, label_of(cls))
+            fill_box(labels[f], c, size, yaw, label_of(cls), grid)
             # A few voxels of another class inside the box: the same-class filter drops them.
             fill_box(labels[f], (c[0], c[1], c[2] - size[2] / 2 + 0.25),
-                     (size[0] / 2, size[1] / 2, 0.5), yaw, 11)
+                     (size[0] / 2, size[1] / 2, 0.5), yaw, 11, grid)
             boxes.append(visa.Box(instance_token=tok, box_index=b, cls=cls, center=c, size=size,
                                   yaw=yaw))
             key = tok or f"scene-synth/{f}/{b}"
