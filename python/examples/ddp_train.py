@@ -6,6 +6,9 @@ channel does not survive a fork) and reads the audits of its own share of the gl
     torchrun --standalone --nproc_per_node 2 python/examples/ddp_train.py \
         --server audit-host:50051 --token-file reader.token --batch batch.pt --out grads.pt
 
+(torch 1.13 under Python 3.11, Debian 12's: add --redirects 1 --tee 2, since that torchrun
+cannot parse its default --redirects 0 there.)
+
 --batch: a torch.save'd dict {"features": (N, C_in, X, Y, Z), "labels": (N, X, Y, Z),
 "frames": [N visa.Frame]} (visa.Frame pickles); rank r takes frames r*N/W .. (r+1)*N/W - 1.
 --out: rank 0 writes the parameters' gradients after DDP's all-reduce (they equal one process's
