@@ -8,7 +8,6 @@ venv's interpreter; `pip uninstall visa` leaves nothing behind."""
 import glob
 import os
 import subprocess
-import sys
 import textwrap
 
 import pytest
@@ -92,6 +91,15 @@ def test_installed_package_serves_a_training_step(venv, served, tmp_path):
 def test_ddp_recipe_in_the_venv(venv, served, tmp_path):
     env = dict(venv["env"], VISA_SOURCE_DIR=SOURCE)
     ddp_check.check_ddp_equals_one_process(venv["python"], served, tmp_path, env)
+
+
+def test_a_build_dir_that_is_no_cmake_tree_is_refused(venv, tmp_path):
+    env = dict(venv["env"], VISA_CMAKE_BUILD_DIR=str(tmp_path))
+    p = subprocess.run([venv["python"], "-m", "pip", "install", "--no-build-isolation",
+                        os.path.join(SOURCE, "python")], env=env, capture_output=True, text=True,
+                       timeout=300, cwd=str(tmp_path))
+    assert p.returncode != 0
+    assert f"VISA_CMAKE_BUILD_DIR={tmp_path} is not a CMake build tree" in p.stdout + p.stderr
 
 
 def test_uninstall_leaves_nothing(venv):
