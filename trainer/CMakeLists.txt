@@ -23,6 +23,9 @@ visa_library(NAME visa_trainer ALIAS trainer SOURCES
   occupancy_metrics.cc
   rollout.cc
   eval_json.cc
+  eval_inputs.cc
+  forecast.cc
+  rollout_scorer.cc
   visa_options_json.cc
   loss_json.cc
   audit_fetcher.cc
@@ -40,10 +43,12 @@ set_target_properties(visa_trainer PROPERTIES VISA_SANITIZED_OPT 2)
 visa_test(NAME trainer_test
   SOURCES grid_test.cc oriented_box_test.cc visa_losses_test.cc grounding_test.cc
           audit_match_test.cc priors_test.cc visa_frame_test.cc fast_exp_test.cc
-          occupancy_labels_test.cc occupancy_metrics_test.cc loss_json_test.cc
+          occupancy_labels_test.cc occupancy_metrics_test.cc occupancy_protocols_test.cc
+          eval_inputs_test.cc
+          loss_json_test.cc
           box_usage_test.cc thresholds_test.cc
   LIBS visa::trainer visa::testing)
 visa_test(NAME trainer_fetch_test SOURCES audit_fetcher_test.cc audit_path_test.cc
   LIBS visa::trainer)
-visa_test(NAME trainer_nuscenes_test SOURCES nuscenes_frames_test.cc rollout_test.cc
+visa_test(NAME trainer_nuscenes_test SOURCES nuscenes_frames_test.cc rollout_test.cc forecast_test.cc
   LIBS visa::trainer visa::testing visa::sim)

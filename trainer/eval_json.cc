@@ -27,6 +27,9 @@ nlohmann::json EvalSpecToJson(const EvalSpec& spec) {
   return {{"classes", spec.miou_classes},
           {"mask", EvalMaskName(spec.mask)},
           {"ignore_gt_noise", spec.ignore_gt_noise},
+          {"ignore_label0", spec.ignore_label0},
+          {"zero_is_empty", spec.zero_is_empty},
+          {"geometry", GeometryName(spec.geometry)},
           {"absent", AbsentClassName(spec.absent)}};
 }
 
@@ -39,6 +42,28 @@ nlohmann::json MetricsToJson(const OccupancyMetrics& m, const std::string& metho
           {"frames", m.frames},
           {"all", MetricSetToJson(m.all, m.spec)},
           {"near_20m", MetricSetToJson(m.near, m.spec)}};
+}
+
+nlohmann::json HorizonToJson(const HorizonMetrics& h) {
+  const bool none = h.metrics.frames == 0;
+  return {{"horizon", h.horizon},
+          {"seconds", 0.5 * h.horizon},
+          {"frames", h.metrics.frames},
+          {"skipped_end_of_scene", h.skipped_end},
+          {"skipped_no_label", h.skipped_no_label},
+          {"skipped_no_prediction", h.skipped_no_prediction},
+          {"all", none ? nlohmann::json(nullptr) : MetricSetToJson(h.metrics.all, h.metrics.spec)},
+          {"near_20m",
+           none ? nlohmann::json(nullptr) : MetricSetToJson(h.metrics.near, h.metrics.spec)}};
+}
+
+nlohmann::json ForecastSummaryToJson(const ForecastSummary& s) {
+  return {{"horizons", {2, 4, 6}},
+          {"seconds", {1.0, 2.0, 3.0}},
+          {"iou", NullIfNan(s.iou)},
+          {"miou", NullIfNan(s.miou)},
+          {"object_miou", NullIfNan(s.object_miou)},
+          {"rare_miou", NullIfNan(s.rare_miou)}};
 }
 
 }  // namespace visa::trainer

@@ -1,19 +1,33 @@
 // The JSON form of `visa eval --json`, which `visa report` reads back: one file per run.
 //
 //   {"method": "OccWorld + VISA", "run": "seed1", "protocol": "occ3d",
-//    "spec": {"classes": [0, ...], "mask": "camera", "ignore_gt_noise": false, "absent": "skip"},
+//    "spec": {"classes": [0, ...], "mask": "camera", "ignore_gt_noise": false,
+//             "ignore_label0": false, "zero_is_empty": false, "geometry": "not_free",
+//             "absent": "skip"},
 //    "frames": 6019, "all": {METRICS}, "near_20m": {METRICS},
-//    "rollout": [{"horizon": 1, "seconds": 0.5, "frames": N, "skipped": M,
-//                 "all": {METRICS}, "near_20m": {METRICS}}, ...]}      (only with --rollout)
+//    "rollout": [HORIZON, ...],                                    (only with --rollout)
+//    "forecast": [HORIZON, ...],                                   (only with --forecast)
+//    "forecast_summary": {"horizons": [2, 4, 6], "iou", "miou", "object_miou",
+//                         "rare_miou"}}       (with --forecast, when 2, 4 and 6 were scored)
+//   HORIZON = {"horizon": 1, "seconds": 0.5, "frames": N, "skipped_end_of_scene": N,
+//              "skipped_no_label": N, "skipped_no_prediction": N,
+//              "all": {METRICS} or null, "near_20m": {METRICS} or null}
+//              (every horizon asked for; null metrics when it has 0 frames)
 //   METRICS = {"iou", "miou", "object_miou", "rare_miou": percent or null,
 //              "class_iou": {"barrier": percent or null, ...} (the spec's classes), "voxels"}
+// A forecast run has no per-frame evaluation: its "frames" counts the start frames scored and
+// its "all" and "near_20m" are null.
 //
 // Thread safety: pure functions.
 #ifndef VISA_TRAINER_EVAL_JSON_H_
 #define VISA_TRAINER_EVAL_JSON_H_
 
 #include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
 
+#include "trainer/forecast.h"
 #include "trainer/occupancy_metrics.h"
 
 namespace visa::trainer {
@@ -23,6 +37,9 @@ nlohmann::json EvalSpecToJson(const EvalSpec& spec);
 // The head of a run's file: method, run, protocol, spec, frames, all, near_20m.
 nlohmann::json MetricsToJson(const OccupancyMetrics& m, const std::string& method,
                              const std::string& run);
+// One HORIZON entry.
+nlohmann::json HorizonToJson(const HorizonMetrics& h);
+nlohmann::json ForecastSummaryToJson(const ForecastSummary& s);
 
 }  // namespace visa::trainer
 

@@ -119,12 +119,12 @@ StatusOr<std::vector<uint8_t>> DenseLabelsFromArray(const NpyArray& a, const Gri
 }
 
 StatusOr<std::vector<uint8_t>> SparseLabelsToDense(const NpyArray& a, const GridSpec& g,
-                                                   const std::string& what) {
+                                                   const std::string& what, uint8_t absent) {
   if (a.shape.size() != 2 || a.shape[1] != 4) {
     return Status::InvalidArgument(what + ": expected an (N, 4) array of x, y, z, label");
   }
   if (a.fortran_order) return Status::InvalidArgument(what + ": Fortran order is not supported");
-  std::vector<uint8_t> out(g.VoxelCount(), kOccupancyFree);
+  std::vector<uint8_t> out(g.VoxelCount(), absent);
   for (int64_t r = 0; r < a.shape[0]; ++r) {
     int64_t x = a.IntAt(4 * r), y = a.IntAt(4 * r + 1), z = a.IntAt(4 * r + 2),
             l = a.IntAt(4 * r + 3);
@@ -172,11 +172,11 @@ StatusOr<Occ3dLabels> ReadOcc3dLabels(const std::string& path, bool require_mask
   return out;
 }
 
-StatusOr<std::vector<uint8_t>> ReadSurroundOccLabels(const std::string& path,
-                                                     const GridSpec& grid) {
+StatusOr<std::vector<uint8_t>> ReadSurroundOccLabels(const std::string& path, const GridSpec& grid,
+                                                     uint8_t absent) {
   StatusOr<NpyArray> a = ReadNpyFile(path);
   if (!a.ok()) return a.status();
-  if (a->shape.size() == 2) return SparseLabelsToDense(*a, grid, path);
+  if (a->shape.size() == 2) return SparseLabelsToDense(*a, grid, path, absent);
   return DenseLabelsFromArray(*a, grid, path);
 }
 

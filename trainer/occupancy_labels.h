@@ -46,12 +46,14 @@ StatusOr<Occ3dLabels> ReadOcc3dLabels(const std::string& path, bool require_mask
 // A dense (200, 200, 16) array of labels from any integer array of that shape.
 StatusOr<std::vector<uint8_t>> DenseLabelsFromArray(const NpyArray& a, const GridSpec& grid,
                                                     const std::string& what);
-// SurroundOcc (N, 4) rows -> dense, absent voxels empty (17).
+// SurroundOcc (N, 4) rows -> dense, absent voxels `absent` (17, free; 0 where 0 is empty).
 StatusOr<std::vector<uint8_t>> SparseLabelsToDense(const NpyArray& a, const GridSpec& grid,
-                                                   const std::string& what);
-// A SurroundOcc .npy file: (N, 4) sparse rows, or (200, 200, 16) dense.
+                                                   const std::string& what,
+                                                   uint8_t absent = kOccupancyFree);
+// A SurroundOcc .npy file: (N, 4) sparse rows (absent voxels `absent`), or (200, 200, 16) dense.
 StatusOr<std::vector<uint8_t>> ReadSurroundOccLabels(const std::string& path,
-                                                     const GridSpec& grid = SurroundOccGrid());
+                                                     const GridSpec& grid = SurroundOccGrid(),
+                                                     uint8_t absent = kOccupancyFree);
 
 }  // namespace visa::trainer
 

@@ -3,27 +3,52 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <iterator>
 
 namespace visa::trainer {
 
+namespace {
+
+constexpr Protocol kAllProtocols[] = {Protocol::kOccWorld, Protocol::kOcc3d,
+                                      Protocol::kGaussianFormer, Protocol::kGaussianWorld,
+                                      Protocol::kSurroundOcc};
+
+}  // namespace
+
 std::string_view ProtocolName(Protocol p) {
   switch (p) {
-    case Protocol::kSurroundOcc:
-      return "surroundocc";
+    case Protocol::kGaussianFormer:
+      return "gaussianformer";
     case Protocol::kOcc3d:
       return "occ3d";
     case Protocol::kOccWorld:
       return "occworld";
+    case Protocol::kGaussianWorld:
+      return "gaussianworld";
+    case Protocol::kSurroundOcc:
+      return "surroundocc";
   }
   return "?";
 }
 
 std::optional<Protocol> ProtocolFromName(std::string_view name) {
-  for (Protocol p : {Protocol::kSurroundOcc, Protocol::kOcc3d, Protocol::kOccWorld}) {
+  for (Protocol p : kAllProtocols) {
     if (name == ProtocolName(p)) return p;
   }
   return std::nullopt;
 }
+
+std::string ProtocolNames() {
+  std::string out;
+  const size_t n = std::size(kAllProtocols);
+  for (size_t i = 0; i < n; ++i) {
+    if (i > 0) out += i + 1 == n ? " or " : ", ";
+    out += ProtocolName(kAllProtocols[i]);
+  }
+  return out;
+}
+
+bool ReadsOcc3dLabels(Protocol p) { return p == Protocol::kOccWorld || p == Protocol::kOcc3d; }
 
 std::string_view EvalMaskName(EvalMask m) {
   return m == EvalMask::kNone ? "none" : m == EvalMask::kCamera ? "camera" : "lidar";
@@ -37,18 +62,34 @@ std::optional<EvalMask> EvalMaskFromName(std::string_view name) {
 }
 
 std::string_view AbsentClassName(AbsentClass a) {
-  return a == AbsentClass::kSkip ? "skip" : "full";
+  switch (a) {
+    case AbsentClass::kSkip:
+      return "skip";
+    case AbsentClass::kFull:
+      return "full";
+    case AbsentClass::kZero:
+      return "zero";
+    case AbsentClass::kNan:
+      return "nan";
+  }
+  return "?";
 }
 
 std::optional<AbsentClass> AbsentClassFromName(std::string_view name) {
-  if (name == "skip") return AbsentClass::kSkip;
-  if (name == "full") return AbsentClass::kFull;
+  for (AbsentClass a :
+       {AbsentClass::kSkip, AbsentClass::kFull, AbsentClass::kZero, AbsentClass::kNan}) {
+    if (name == AbsentClassName(a)) return a;
+  }
   return std::nullopt;
+}
+
+std::string_view GeometryName(Geometry g) {
+  return g == Geometry::kNotFree ? "not_free" : "classes_1_16";
 }
 
 std::vector<int> MiouClasses(Protocol p) {
   std::vector<int> c;
-  for (int k = p == Protocol::kSurroundOcc ? 1 : 0; k <= 16; ++k) c.push_back(k);
+  for (int k = ReadsOcc3dLabels(p) ? 0 : 1; k <= 16; ++k) c.push_back(k);
   return c;
 }
 
@@ -57,7 +98,7 @@ EvalSpec SpecFor(Protocol p) {
   s.protocol = p;
   s.miou_classes = MiouClasses(p);
   switch (p) {
-    case Protocol::kSurroundOcc:
+    case Protocol::kGaussianFormer:  // misc/metric_util.py + dataset/transform_3d.py: gt != 0
       s.ignore_gt_noise = true;
       s.absent = AbsentClass::kFull;
       break;
@@ -67,6 +108,15 @@ EvalSpec SpecFor(Protocol p) {
       break;
     case Protocol::kOccWorld:
       s.absent = AbsentClass::kFull;
+      break;
+    case Protocol::kGaussianWorld:  // utils/iou_eval.py IOUEvalBatch, eval.py
+      s.ignore_label0 = true;
+      s.geometry = Geometry::kClasses1To16;
+      s.absent = AbsentClass::kZero;
+      break;
+    case Protocol::kSurroundOcc:  // datasets/evaluation_metrics.py evaluation_semantic
+      s.zero_is_empty = true;
+      s.absent = AbsentClass::kNan;
       break;
   }
   return s;
@@ -114,14 +164,36 @@ std::string EvalSpec::Describe() const {
   std::string out = "classes " + ClassListText(miou_classes) + " (" +
                     std::to_string(miou_classes.size()) + "), mask " +
                     std::string(EvalMaskName(mask));
-  out += ignore_gt_noise ? ", ground-truth noise (0) not scored" : ", every label scored";
-  out += absent == AbsentClass::kFull ? ", a class absent from the ground truth counts 100"
-                                      : ", a class absent from gt and prediction left out";
+  if (zero_is_empty) {
+    out += ", 0 is empty (ground-truth noise merged into empty)";
+  } else if (ignore_gt_noise) {
+    out += ", ground-truth noise (0) not scored";
+  } else if (ignore_label0) {
+    out += ", label 0 (gt noise, predicted 0) out of the class IoUs";
+  } else {
+    out += ", every label scored";
+  }
+  switch (absent) {
+    case AbsentClass::kSkip:
+      out += ", a class absent from gt and prediction left out";
+      break;
+    case AbsentClass::kFull:
+      out += ", a class absent from the ground truth counts 100";
+      break;
+    case AbsentClass::kZero:
+      out += ", a class absent from gt and prediction scores 0";
+      break;
+    case AbsentClass::kNan:
+      out += ", a class absent from gt and prediction makes the mean NaN";
+      break;
+  }
+  out += geometry == Geometry::kNotFree ? ", geometry: not free (17)"
+                                        : ", geometry: classes 1-16 (0 and 17 empty)";
   return out;
 }
 
-StatusOr<std::vector<int>> ParseClassList(std::string_view text) {
-  std::vector<int> out;
+std::vector<std::string_view> CommaParts(std::string_view text) {
+  std::vector<std::string_view> parts;
   size_t pos = 0;
   while (pos <= text.size()) {
     size_t comma = text.find(',', pos);
@@ -129,6 +201,16 @@ StatusOr<std::vector<int>> ParseClassList(std::string_view text) {
         text.substr(pos, comma == std::string_view::npos ? std::string_view::npos : comma - pos);
     while (!part.empty() && part.front() == ' ') part.remove_prefix(1);
     while (!part.empty() && part.back() == ' ') part.remove_suffix(1);
+    parts.push_back(part);
+    if (comma == std::string_view::npos) break;
+    pos = comma + 1;
+  }
+  return parts;
+}
+
+StatusOr<std::vector<int>> ParseClassList(std::string_view text) {
+  std::vector<int> out;
+  for (std::string_view part : CommaParts(text)) {
     size_t dash = part.find('-');
     StatusOr<int> lo = ParseClassValue(part.substr(0, dash), part);
     if (!lo.ok()) return lo.status();
@@ -143,8 +225,6 @@ StatusOr<std::vector<int>> ParseClassList(std::string_view text) {
       hi_value = *hi;
     }
     for (int v = *lo; v <= hi_value; ++v) out.push_back(v);
-    if (comma == std::string_view::npos) break;
-    pos = comma + 1;
   }
   std::sort(out.begin(), out.end());
   out.erase(std::unique(out.begin(), out.end()), out.end());
@@ -165,15 +245,40 @@ int64_t ConfusionMatrix::Total() const {
 
 namespace {
 
-double Mean(const MetricSet& s, const std::vector<int>& classes) {
+// The mean of the classes' IoUs under the absent rule: NaN entries are left out (skip), or make
+// the mean NaN (nan: numpy's np.mean); the other rules have none.
+double Mean(const MetricSet& s, const std::vector<int>& classes, AbsentClass absent) {
   double sum = 0;
   int n = 0;
   for (int c : classes) {
-    if (std::isnan(s.class_iou[c])) continue;
+    if (std::isnan(s.class_iou[c])) {
+      if (absent == AbsentClass::kNan) return std::nan("");
+      continue;
+    }
     sum += s.class_iou[c];
     ++n;
   }
   return n == 0 ? std::nan("") : sum / n;
+}
+
+// IoU in percent of the counts, under the absent rule (`seen` = TP + FN).
+double IouOf(int64_t tp, int64_t fp, int64_t fn, AbsentClass absent) {
+  const int64_t seen = tp + fn, den = tp + fp + fn;
+  switch (absent) {
+    case AbsentClass::kFull:
+      if (seen == 0) return 100.0;  // OccWorld / GaussianFormer: total_seen == 0 -> IoU 1
+      break;
+    case AbsentClass::kZero:  // GaussianWorld's iou_eval.py: union = tp + fp + fn + 1e-15
+      return 100.0 * (static_cast<double>(tp) / (static_cast<double>(den) + 1e-15));
+    case AbsentClass::kSkip:
+    case AbsentClass::kNan:
+      break;
+  }
+  return den == 0 ? std::nan("") : 100.0 * tp / den;
+}
+
+bool Occupied(int label, Geometry g) {
+  return g == Geometry::kNotFree ? label != kOccupancyFree : label > 0 && label < kOccupancyFree;
 }
 
 }  // namespace
@@ -181,41 +286,73 @@ double Mean(const MetricSet& s, const std::vector<int>& classes) {
 MetricSet MetricsFromConfusion(const ConfusionMatrix& m, const EvalSpec& spec) {
   MetricSet s;
   s.voxels = m.Total();
+  // GaussianWorld's getStats: conf[:, ignore] = 0 and conf[:, :, ignore] = 0, the predicted
+  // and the ground-truth 0 alike, before TP, FP and FN are read.
+  const int skip = spec.ignore_label0 ? 0 : -1;
   for (int c = 0; c < kNumOccupancyValues; ++c) {
-    int64_t tp = m.counts[c][c], fp = 0, fn = 0;
-    for (int k = 0; k < kNumOccupancyValues; ++k) {
-      if (k == c) continue;
+    int64_t tp = c == skip ? 0 : m.counts[c][c], fp = 0, fn = 0;
+    for (int k = 0; k < kNumOccupancyValues && c != skip; ++k) {
+      if (k == c || k == skip) continue;
       fp += m.counts[k][c];
       fn += m.counts[c][k];
     }
-    const int64_t seen = tp + fn, den = tp + fp + fn;
-    if (spec.absent == AbsentClass::kFull && seen == 0) {
-      s.class_iou[c] = 100.0;  // OccWorld / GaussianFormer: total_seen == 0 -> IoU 1
-    } else {
-      s.class_iou[c] = den == 0 ? std::nan("") : 100.0 * tp / den;
-    }
+    s.class_iou[c] = IouOf(tp, fp, fn, spec.absent);
   }
-  // Geometry: occupied = not free (17), in the prediction too (a predicted 0 is occupied).
-  // Ground-truth rows left out by the spec (noise, masked voxels) were never added.
+  // Geometry over every voxel of the confusion (its rows are the scored voxels only).
   int64_t tp = 0, fp = 0, fn = 0;
   for (int g = 0; g < kNumOccupancyValues; ++g) {
     for (int q = 0; q < kNumOccupancyValues; ++q) {
-      bool go = g != kOccupancyFree, po = q != kOccupancyFree;
+      const bool go = Occupied(g, spec.geometry), po = Occupied(q, spec.geometry);
       if (go && po) tp += m.counts[g][q];
       if (!go && po) fp += m.counts[g][q];
       if (go && !po) fn += m.counts[g][q];
     }
   }
-  s.iou = tp + fp + fn == 0 ? std::nan("") : 100.0 * tp / (tp + fp + fn);
-  s.miou = Mean(s, spec.miou_classes);
+  if (spec.absent == AbsentClass::kZero) {  // the geometry IOUEvalBatch has the same 1e-15
+    s.iou = IouOf(tp, fp, fn, AbsentClass::kZero);
+  } else {
+    s.iou = tp + fp + fn == 0 ? std::nan("") : 100.0 * tp / (tp + fp + fn);
+  }
+  s.miou = Mean(s, spec.miou_classes, spec.absent);
   std::vector<int> objects, rare;
   for (int c = 0; c < kNumObjectClasses; ++c) {
     objects.push_back(OccupancyLabel(ObjectClassAt(c)));
     if (IsRare(ObjectClassAt(c))) rare.push_back(OccupancyLabel(ObjectClassAt(c)));
   }
-  s.object_miou = Mean(s, objects);
-  s.rare_miou = Mean(s, rare);
+  s.object_miou = Mean(s, objects, spec.absent);
+  s.rare_miou = Mean(s, rare, spec.absent);
   return s;
+}
+
+Status CheckEmptyLabelConvention(std::span<const uint8_t> pred, const EvalSpec& spec,
+                                 const std::string& what) {
+  int64_t zeros = 0, free = 0, first_free = -1;
+  for (size_t v = 0; v < pred.size(); ++v) {
+    zeros += pred[v] == 0;
+    if (pred[v] == kOccupancyFree && free++ == 0) first_free = static_cast<int64_t>(v);
+  }
+  if (spec.zero_is_empty) {
+    if (free == 0) return Status::Ok();
+    return Status::InvalidArgument(
+        what + ": " + std::to_string(free) + " voxels hold 17 (the first at voxel " +
+        std::to_string(first_free) +
+        "), a value SurroundOcc's predictions never hold (0 is empty there, 1..16 the "
+        "classes): this file uses 17 for empty, as GaussianFormer and GaussianWorld do. "
+        "--protocol surroundocc is SurroundOcc's own evaluation; GaussianFormer's metric, "
+        "which this name used to mean, is --protocol gaussianformer, and GaussianWorld's own "
+        "is --protocol gaussianworld");
+  }
+  if (free > 0 || pred.empty() || 2 * zeros < static_cast<int64_t>(pred.size())) {
+    return Status::Ok();
+  }
+  char share[16];
+  std::snprintf(share, sizeof share, "%.1f%%", 100.0 * zeros / pred.size());
+  return Status::InvalidArgument(
+      what + ": no voxel is 17 (free) and " + share +
+      " are 0: a SurroundOcc-style prediction, whose empty label is 0; --protocol " +
+      std::string(ProtocolName(spec.protocol)) +
+      " reads 0 as noise (occupied) and would score it as almost entirely occupied. Score "
+      "it with --protocol surroundocc (SurroundOcc's own evaluation), or write 17 for empty");
 }
 
 OccupancyEvaluator::OccupancyEvaluator(EvalSpec spec, const GridSpec& grid, double near_radius_m)
@@ -257,8 +394,11 @@ Status OccupancyEvaluator::Add(std::span<const uint8_t> gt, std::span<const uint
     if (masked && mask[v] == 0) continue;
     if (spec_.ignore_gt_noise && g == 0) continue;
     if (!scored.empty() && scored[v] == 0) continue;
-    all.Add(g, p);
-    if (is_near_[v]) near.Add(g, p);
+    // SurroundOcc's gt_to_voxel fills an np.zeros grid: noise and absent voxels are both 0.
+    const int gs = spec_.zero_is_empty && g == 0 ? kOccupancyFree : g;
+    const int ps = spec_.zero_is_empty && p == 0 ? kOccupancyFree : p;
+    all.Add(gs, ps);
+    if (is_near_[v]) near.Add(gs, ps);
   }
   all_.Merge(all);
   near_.Merge(near);

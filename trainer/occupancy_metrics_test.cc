@@ -23,7 +23,7 @@ struct Pair {
   }
 };
 
-TEST(OccupancyMetricsTest, SurroundOccProtocolOnAKnownConfusion) {
+TEST(OccupancyMetricsTest, GaussianFormerProtocolOnAKnownConfusion) {
   const GridSpec& g = SurroundOccGrid();
   Pair p;
   // Near the ego (voxel 100,100 is at (0.25, 0.25) m):
@@ -35,7 +35,7 @@ TEST(OccupancyMetricsTest, SurroundOccProtocolOnAKnownConfusion) {
   // Far (x = 40 m): bus -> bus, bus -> free.
   p.Put(g, 180, 100, 3, 3, 4, true);
   p.Put(g, 181, 100, 3, 17, 4, true);
-  OccupancyEvaluator e(Protocol::kSurroundOcc, g);
+  OccupancyEvaluator e(Protocol::kGaussianFormer, g);
   ASSERT_TRUE(e.Add(p.gt, p.pred).ok());
   OccupancyMetrics m = e.Result();
   EXPECT_EQ(m.frames, 1);
@@ -81,11 +81,12 @@ TEST(OccupancyMetricsTest, Occ3dProtocolCountsOnlyTheCameraMaskAndOthers) {
   EXPECT_NEAR(m.all.miou, (50.0 + 0 + 100) / 3, 1e-9);
   EXPECT_EQ(m.all.voxels, 7);
   EXPECT_EQ(MiouClasses(Protocol::kOcc3d).size(), 17u);
-  EXPECT_EQ(MiouClasses(Protocol::kSurroundOcc).size(), 16u);
+  EXPECT_EQ(MiouClasses(Protocol::kGaussianFormer).size(), 16u);
   EXPECT_EQ(MiouClasses(Protocol::kOccWorld).size(), 17u);
 }
 
-// One hand-made frame scored under all three protocols. Voxels (gt -> pred, mask_camera):
+// One hand-made frame scored under the occworld, occ3d and gaussianformer protocols. Voxels (gt ->
+// pred, mask_camera):
 //   others -> others x2 (in mask), others -> car x1 (out of mask)
 //   car -> car x4 (in), car -> free x2 (in), free -> car x1 (out)
 //   barrier -> barrier x3 (out of mask: only the unmasked protocols see a barrier)
@@ -141,10 +142,10 @@ TEST(OccupancyMetricsTest, Occ3dMasksAndLeavesOutOnlyClassesAbsentFromBoth) {
   EXPECT_NEAR(m.all.iou, 100.0 * 6 / (6 + 2 + 2), 1e-9);
 }
 
-TEST(OccupancyMetricsTest, SurroundOccIgnoresNoiseAndCountsAbsentClassesAsFull) {
+TEST(OccupancyMetricsTest, GaussianFormerIgnoresNoiseAndCountsAbsentClassesAsFull) {
   const GridSpec& g = SurroundOccGrid();
   ThreeProtocolFrame f(g);
-  OccupancyEvaluator e(Protocol::kSurroundOcc, g);
+  OccupancyEvaluator e(Protocol::kGaussianFormer, g);
   ASSERT_TRUE(e.Add(f.p.gt, f.p.pred).ok());
   OccupancyMetrics m = e.Result();
   EXPECT_EQ(m.all.voxels, 640000 - 3);  // the three noise voxels
@@ -190,12 +191,12 @@ TEST(OccupancyMetricsTest, ParsesClassLists) {
     StatusOr<std::vector<int>> r = ParseClassList(bad);
     EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument) << bad;
   }
-  EvalSpec s = SpecFor(Protocol::kSurroundOcc);
+  EvalSpec s = SpecFor(Protocol::kGaussianFormer);
   EXPECT_EQ(s.Describe().substr(0, 20), "classes 1-16 (16), m");
 }
 
 TEST(OccupancyMetricsTest, RejectsBadInputAndFormatsTheTable) {
-  OccupancyEvaluator e(Protocol::kSurroundOcc, SurroundOccGrid());
+  OccupancyEvaluator e(Protocol::kGaussianFormer, SurroundOccGrid());
   std::vector<uint8_t> small(10, 1), gt(640000, 17), bad(640000, 17);
   EXPECT_EQ(e.Add(small, small).code(), StatusCode::kInvalidArgument);
   bad[7] = 18;
