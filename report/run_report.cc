@@ -36,10 +36,15 @@ StatusOr<double> Percent(const json& obj, const char* key, const std::string& fi
 StatusOr<RunMetrics> MetricsFrom(const json& all, const json& near,
                                  const std::vector<std::string>& classes, const std::string& file,
                                  const std::string& where) {
+  RunMetrics m;
+  if (all.is_null()) {  // a horizon with 0 frames
+    for (double& v : m.headline) v = kNan;
+    m.class_iou.assign(classes.size(), kNan);
+    return m;
+  }
   if (!all.is_object() || !near.is_object()) {
     return Bad(file, where + ": 'all' and 'near_20m' must be objects");
   }
-  RunMetrics m;
   const char* keys[4] = {"iou", "miou", "object_miou", "rare_miou"};
   for (int i = 0; i < 4; ++i) {
     StatusOr<double> v = Percent(all, keys[i], file, where + ".all");
@@ -171,6 +176,41 @@ std::string Render(const Table& t, ReportFormat f) {
   return out + "\\hline\n\\end{tabular}\n\n";
 }
 
+// The horizons every run has, of its rollout or its forecast.
+std::vector<int> CommonHorizons(const std::vector<RunFigures>& runs,
+                                std::vector<int> RunFigures::*horizons) {
+  std::set<int> common(((&runs.front())->*horizons).begin(), ((&runs.front())->*horizons).end());
+  for (const RunFigures& r : runs) {
+    std::set<int> h((r.*horizons).begin(), (r.*horizons).end()), keep;
+    std::set_intersection(common.begin(), common.end(), h.begin(), h.end(),
+                          std::inserter(keep, keep.begin()));
+    common = keep;
+  }
+  return {common.begin(), common.end()};
+}
+
+// [horizon][headline] over a method's runs.
+std::vector<std::vector<Stat>> HorizonStats(const std::vector<const RunFigures*>& rs,
+                                            const std::vector<int>& horizons,
+                                            std::vector<int> RunFigures::*of,
+                                            std::vector<RunMetrics> RunFigures::*metrics) {
+  std::vector<std::vector<Stat>> out;
+  for (int h : horizons) {
+    std::vector<Stat> per(kNumHeadline);
+    for (int k = 0; k < kNumHeadline; ++k) {
+      std::vector<double> v;
+      for (const RunFigures* r : rs) {
+        const std::vector<int>& hs = r->*of;
+        size_t at = std::find(hs.begin(), hs.end(), h) - hs.begin();
+        v.push_back((r->*metrics)[at].headline[k]);
+      }
+      per[k] = StatOf(v);
+    }
+    out.push_back(per);
+  }
+  return out;
+}
+
 }  // namespace
 
 StatusOr<RunFigures> RunFromJson(const json& j, const std::string& file) {
@@ -188,12 +228,22 @@ StatusOr<RunFigures> RunFromJson(const json& j, const std::string& file) {
   auto spec = j.find("spec");
   if (spec == j.end() || !spec->is_object()) return Bad(file, "'spec' is missing");
   r.spec = *spec;
+  if (r.protocol == "surroundocc" && !r.spec.contains("geometry")) {
+    return Status::InvalidArgument(
+        file +
+        ": written by an older visa eval, whose protocol 'surroundocc' was GaussianFormer's "
+        "metric; that protocol is now 'gaussianformer' ('surroundocc' is SurroundOcc's own "
+        "evaluation, 0 = empty): re-run visa eval --protocol gaussianformer");
+  }
   auto all = j.find("all");
-  if (all == j.end() || !all->is_object() || !all->contains("class_iou") ||
-      !(*all)["class_iou"].is_object()) {
+  r.has_all = !(all != j.end() && all->is_null() && j.contains("forecast"));
+  if (r.has_all && (all == j.end() || !all->is_object() || !all->contains("class_iou") ||
+                    !(*all)["class_iou"].is_object())) {
     return Bad(file, "'all.class_iou' is missing");
   }
-  for (const auto& [name, v] : (*all)["class_iou"].items()) r.classes.push_back(name);
+  if (r.has_all) {
+    for (const auto& [name, v] : (*all)["class_iou"].items()) r.classes.push_back(name);
+  }
   // nlohmann orders object keys alphabetically; the spec lists the classes in label order.
   if (auto cls = r.spec.find("classes"); cls != r.spec.end() && cls->is_array()) {
     std::vector<std::string> ordered;
@@ -204,26 +254,42 @@ StatusOr<RunFigures> RunFromJson(const json& j, const std::string& file) {
       ordered.emplace_back(OccupancyClassName(c.get<int>()));
     }
     std::set<std::string> a(ordered.begin(), ordered.end()), b(r.classes.begin(), r.classes.end());
-    if (a != b) return Bad(file, "spec.classes and all.class_iou name different classes");
+    if (r.has_all && a != b)
+      return Bad(file, "spec.classes and all.class_iou name different classes");
     r.classes = ordered;
   }
-  json near = j.value("near_20m", json::object());
-  StatusOr<RunMetrics> m = MetricsFrom(*all, near, r.classes, file, "");
-  if (!m.ok()) return m.status();
-  r.all = std::move(m).value();
-  if (auto ro = j.find("rollout"); ro != j.end()) {
-    if (!ro->is_array()) return Bad(file, "'rollout' is not an array");
+  if (r.has_all) {
+    json near = j.value("near_20m", json::object());
+    StatusOr<RunMetrics> m = MetricsFrom(*all, near, r.classes, file, "");
+    if (!m.ok()) return m.status();
+    r.all = std::move(m).value();
+  }
+  for (const char* key : {"rollout", "forecast"}) {
+    auto ro = j.find(key);
+    if (ro == j.end()) continue;
+    const bool fc = std::string(key) == "forecast";
+    if (!ro->is_array()) return Bad(file, std::string("'") + key + "' is not an array");
     for (const json& h : *ro) {
       if (!h.is_object() || !h.contains("horizon") || !h["horizon"].is_number_integer()) {
-        return Bad(file, "a rollout entry has no integer 'horizon'");
+        return Bad(file, std::string("a ") + key + " entry has no integer 'horizon'");
       }
       const int k = h["horizon"].get<int>();
-      StatusOr<RunMetrics> hm = MetricsFrom(h.value("all", json()), h.value("near_20m", json()),
-                                            r.classes, file, "rollout[+" + std::to_string(k) + "]");
+      StatusOr<RunMetrics> hm =
+          MetricsFrom(h.value("all", json()), h.value("near_20m", json()), r.classes, file,
+                      std::string(key) + "[+" + std::to_string(k) + "]");
       if (!hm.ok()) return hm.status();
-      r.horizons.push_back(k);
-      r.rollout.push_back(std::move(hm).value());
+      (fc ? r.forecast_horizons : r.horizons).push_back(k);
+      (fc ? r.forecast : r.rollout).push_back(std::move(hm).value());
     }
+  }
+  if (auto su = j.find("forecast_summary"); su != j.end() && su->is_object()) {
+    const char* keys[4] = {"iou", "miou", "object_miou", "rare_miou"};
+    for (int i = 0; i < 4; ++i) {
+      StatusOr<double> v = Percent(*su, keys[i], file, "forecast_summary");
+      if (!v.ok()) return v.status();
+      r.summary[i] = *v;
+    }
+    r.has_summary = true;
   }
   return r;
 }
@@ -237,8 +303,15 @@ StatusOr<Report> BuildReport(const std::vector<RunFigures>& runs, const std::str
   std::set<std::pair<std::string, std::string>> seen;
   std::vector<std::string> order;
   std::map<std::string, std::vector<const RunFigures*>> by_method;
-  std::set<int> common(runs.front().horizons.begin(), runs.front().horizons.end());
+  rep.has_all = runs.front().has_all;
   for (const RunFigures& r : runs) {
+    if (r.has_all != rep.has_all) {
+      return Status::InvalidArgument(
+          r.file + ": " +
+          (r.has_all ? "a per-frame run" : "a forecast run (visa eval --forecast)") + ", but " +
+          runs.front().file + " is " + (rep.has_all ? "a per-frame run" : "a forecast run") +
+          "; forecast runs go in a report of their own");
+    }
     if (r.protocol != rep.protocol || r.spec.dump() != rep.spec_text) {
       return Status::InvalidArgument(
           r.file + ": evaluated under protocol " + r.protocol + " " + r.spec.dump() + ", but " +
@@ -251,10 +324,6 @@ StatusOr<Report> BuildReport(const std::vector<RunFigures>& runs, const std::str
     }
     if (!by_method.count(r.method)) order.push_back(r.method);
     by_method[r.method].push_back(&r);
-    std::set<int> h(r.horizons.begin(), r.horizons.end()), keep;
-    std::set_intersection(common.begin(), common.end(), h.begin(), h.end(),
-                          std::inserter(keep, keep.begin()));
-    common = keep;
   }
   rep.baseline = baseline.empty() ? order.front() : baseline;
   if (!by_method.count(rep.baseline)) {
@@ -263,7 +332,8 @@ StatusOr<Report> BuildReport(const std::vector<RunFigures>& runs, const std::str
     return Status::InvalidArgument("--baseline '" + baseline + "' names no method; the runs have " +
                                    names);
   }
-  rep.horizons.assign(common.begin(), common.end());
+  rep.horizons = CommonHorizons(runs, &RunFigures::horizons);
+  rep.forecast_horizons = CommonHorizons(runs, &RunFigures::forecast_horizons);
   for (const std::string& method : order) {
     MethodRow row;
     row.method = method;
@@ -271,25 +341,21 @@ StatusOr<Report> BuildReport(const std::vector<RunFigures>& runs, const std::str
     for (const RunFigures* r : rs) row.runs.push_back(r->run.empty() ? r->file : r->run);
     for (int k = 0; k < kNumHeadline; ++k) {
       std::vector<double> v;
-      for (const RunFigures* r : rs) v.push_back(r->all.headline[k]);
+      for (const RunFigures* r : rs) v.push_back(r->has_all ? r->all.headline[k] : kNan);
       row.headline[k] = StatOf(v);
     }
-    for (size_t c = 0; c < rep.classes.size(); ++c) {
+    for (size_t c = 0; c < rep.classes.size() && rep.has_all; ++c) {
       std::vector<double> v;
       for (const RunFigures* r : rs) v.push_back(r->all.class_iou[c]);
       row.class_iou.push_back(StatOf(v));
     }
-    for (int h : rep.horizons) {
-      std::vector<Stat> per(kNumHeadline);
-      for (int k = 0; k < kNumHeadline; ++k) {
-        std::vector<double> v;
-        for (const RunFigures* r : rs) {
-          size_t at = std::find(r->horizons.begin(), r->horizons.end(), h) - r->horizons.begin();
-          v.push_back(r->rollout[at].headline[k]);
-        }
-        per[k] = StatOf(v);
-      }
-      row.rollout.push_back(per);
+    row.rollout = HorizonStats(rs, rep.horizons, &RunFigures::horizons, &RunFigures::rollout);
+    row.forecast = HorizonStats(rs, rep.forecast_horizons, &RunFigures::forecast_horizons,
+                                &RunFigures::forecast);
+    for (int k = 0; k < 4; ++k) {
+      std::vector<double> v;
+      for (const RunFigures* r : rs) v.push_back(r->has_summary ? r->summary[k] : kNan);
+      row.summary[k] = StatOf(v);
     }
     rep.rows.push_back(std::move(row));
   }
@@ -323,10 +389,10 @@ std::string FormatReport(const Report& r, ReportFormat f) {
              (std::isnan(delta) ? "" : Num(delta, "%.4f")) + "\n";
     };
     for (const MethodRow& row : r.rows) {
-      for (int k = 0; k < kNumHeadline; ++k) {
+      for (int k = 0; k < kNumHeadline && r.has_all; ++k) {
         line("main", row.method, kHeadlineNames[k], row.headline[k], row.delta[k]);
       }
-      for (size_t c = 0; c < r.classes.size(); ++c) {
+      for (size_t c = 0; c < r.classes.size() && r.has_all; ++c) {
         line("per_class", row.method, r.classes[c], row.class_iou[c], kNan);
       }
       for (size_t h = 0; h < r.horizons.size(); ++h) {
@@ -334,6 +400,15 @@ std::string FormatReport(const Report& r, ReportFormat f) {
           line("rollout+" + std::to_string(r.horizons[h]), row.method, kHeadlineNames[k],
                row.rollout[h][k], kNan);
         }
+      }
+      for (size_t h = 0; h < r.forecast_horizons.size(); ++h) {
+        for (int k = 0; k < 4; ++k) {
+          line("forecast+" + std::to_string(r.forecast_horizons[h]), row.method, kHeadlineNames[k],
+               row.forecast[h][k], kNan);
+        }
+      }
+      for (int k = 0; k < 4 && row.summary[0].n > 0; ++k) {
+        line("forecast_mean_1_3s", row.method, kHeadlineNames[k], row.summary[k], kNan);
       }
     }
     return out;
@@ -369,19 +444,33 @@ std::string FormatReport(const Report& r, ReportFormat f) {
     for (const Stat& s : row.class_iou) cells.push_back(Num(s.mean));
     per_class.rows.push_back(cells);
   }
-  out += Render(main, f) + Render(per_class, f);
-  if (!r.horizons.empty()) {
-    Table roll{"World-state rollout", {"Horizon", "Method"}, {}};
-    for (int k = 0; k < 4; ++k) roll.header.push_back(kHeadlineNames[k]);
-    for (size_t h = 0; h < r.horizons.size(); ++h) {
+  if (r.has_all) out += Render(main, f) + Render(per_class, f);
+  auto horizon_table = [&](const std::string& title, const std::vector<int>& horizons,
+                           std::vector<std::vector<Stat>> MethodRow::*stats, bool summary) {
+    Table t{title, {"Horizon", "Method"}, {}};
+    for (int k = 0; k < 4; ++k) t.header.push_back(kHeadlineNames[k]);
+    for (size_t h = 0; h < horizons.size(); ++h) {
       for (const MethodRow& row : r.rows) {
-        std::vector<std::string> cells = {Num(0.5 * r.horizons[h], "%.1f") + " s",
-                                          name(row.method)};
-        for (int k = 0; k < 4; ++k) cells.push_back(MeanStd(row.rollout[h][k], f));
-        roll.rows.push_back(cells);
+        std::vector<std::string> cells = {Num(0.5 * horizons[h], "%.1f") + " s", name(row.method)};
+        for (int k = 0; k < 4; ++k) cells.push_back(MeanStd((row.*stats)[h][k], f));
+        t.rows.push_back(cells);
       }
     }
-    out += Render(roll, f);
+    for (const MethodRow& row : r.rows) {
+      if (!summary || row.summary[0].n == 0) continue;
+      std::vector<std::string> cells = {"mean 1-3 s", name(row.method)};
+      for (int k = 0; k < 4; ++k) cells.push_back(MeanStd(row.summary[k], f));
+      t.rows.push_back(cells);
+    }
+    out += Render(t, f);
+  };
+  if (!r.horizons.empty()) {
+    horizon_table("Ego-motion-compensated static-world rollout", r.horizons, &MethodRow::rollout,
+                  false);
+  }
+  if (!r.forecast_horizons.empty()) {
+    horizon_table("OccWorld-style forecast (mean 1-3 s: OccWorld's summary)", r.forecast_horizons,
+                  &MethodRow::forecast, true);
   }
   return out;
 }

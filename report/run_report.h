@@ -1,7 +1,9 @@
 // Several runs of `visa eval --json` turned into the paper's tables: one row per method with the
 // mean and standard deviation over its runs (seeds) of IoU, mIoU, object mIoU, rare mIoU and
 // near-field object mIoU, and each mean's difference from the baseline row; per-class IoU (mean
-// over the runs) as a second table; the rollout horizons as a third when the runs have them.
+// over the runs) as a second table; the rollout horizons as a third when the runs have them, and
+// for forecast runs (`visa eval --forecast`, which have no per-frame table) the forecast horizons
+// with OccWorld's summary row (the mean of 1 s, 2 s and 3 s).
 //
 //   std::vector<RunFigures> runs;                      // one per file
 //   runs.push_back(*RunFromJson(json, "runs/occworld_1.json"));
@@ -16,7 +18,9 @@
 //
 // Errors (INVALID_ARGUMENT, naming the file): a file that is not `visa eval --json` output;
 // runs evaluated under different protocols or specs (classes, mask, absent rule), which cannot
-// share a table; the same (method, run) twice; a --baseline that names no method.
+// share a table; forecast runs mixed with per-frame runs; a file of an older `visa eval` whose
+// protocol "surroundocc" meant GaussianFormer's metric (now "gaussianformer"); the same
+// (method, run) twice; a --baseline that names no method.
 // Thread safety: pure functions.
 #ifndef VISA_REPORT_RUN_REPORT_H_
 #define VISA_REPORT_RUN_REPORT_H_
@@ -44,9 +48,14 @@ struct RunFigures {
   std::string file, method, run, protocol;
   nlohmann::json spec;
   std::vector<std::string> classes;  // class names, in the spec's order
+  bool has_all = true;               // false for a forecast run (its "all" is null)
   RunMetrics all;
   std::vector<int> horizons;        // rollout, ascending
   std::vector<RunMetrics> rollout;  // per horizon (its headline[4] is the near object mIoU)
+  std::vector<int> forecast_horizons;
+  std::vector<RunMetrics> forecast;  // per forecast horizon; NaN where it had 0 frames
+  double summary[4];                 // OccWorld's mean of 1, 2, 3 s (IoU, mIoU, object, rare)
+  bool has_summary = false;
 };
 
 StatusOr<RunFigures> RunFromJson(const nlohmann::json& j, const std::string& file);
@@ -63,13 +72,17 @@ struct MethodRow {
   Stat headline[kNumHeadline];
   double delta[kNumHeadline];  // mean minus the baseline's mean; NaN for the baseline itself
   std::vector<Stat> class_iou;
-  std::vector<std::vector<Stat>> rollout;  // [horizon][headline]
+  std::vector<std::vector<Stat>> rollout;   // [horizon][headline]
+  std::vector<std::vector<Stat>> forecast;  // [forecast horizon][headline]
+  Stat summary[4];                          // over the runs that have OccWorld's summary
 };
 
 struct Report {
   std::string protocol, spec_text, baseline;
   std::vector<std::string> classes;
-  std::vector<int> horizons;  // those every run has
+  std::vector<int> horizons;           // those every run has
+  std::vector<int> forecast_horizons;  // those every run has
+  bool has_all = true;                 // per-frame runs (main and per-class tables)
   std::vector<MethodRow> rows;
 };
 

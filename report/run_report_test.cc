@@ -137,5 +137,61 @@ TEST(RunReportTest, RefusesWhatCannotShareATable) {
             std::string::npos);
 }
 
+TEST(RunReportTest, ForecastRunsTabulateTheirHorizonsAndOccWorldsSummary) {
+  std::vector<report::RunFigures> runs;
+  for (int seed = 1; seed <= 2; ++seed) {
+    json j = RunJson("OccWorld", std::to_string(seed), 0, 0, 0);
+    j["all"] = nullptr;
+    j["near_20m"] = nullptr;
+    j["forecast"] = json::array();
+    for (int k = 1; k <= 6; ++k) {
+      json h = {{"horizon", k},
+                {"seconds", 0.5 * k},
+                {"frames", 4},
+                {"all", Metrics(40 - k, 20 - k + seed, 10, 5, 30)},
+                {"near_20m", Metrics(1, 1, 1, 1, 1)}};
+      j["forecast"].push_back(h);
+    }
+    j["forecast_summary"] = {
+        {"iou", 36.0}, {"miou", 16.0 + seed}, {"object_miou", 10.0}, {"rare_miou", 5.0}};
+    StatusOr<report::RunFigures> r = report::RunFromJson(j, "f" + std::to_string(seed) + ".json");
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    EXPECT_FALSE(r->has_all);
+    runs.push_back(*r);
+  }
+  StatusOr<report::Report> rep = report::BuildReport(runs, "");
+  ASSERT_TRUE(rep.ok()) << rep.status().message();
+  EXPECT_EQ(rep->forecast_horizons.size(), 6u);
+  EXPECT_DOUBLE_EQ(rep->rows[0].forecast[1][1].mean, 19.5);  // +2: 19 and 20
+  EXPECT_DOUBLE_EQ(rep->rows[0].summary[1].mean, 17.5);
+  std::string md = report::FormatReport(*rep, report::ReportFormat::kMarkdown);
+  EXPECT_NE(md.find("| mean 1-3 s | OccWorld | 36.00 ± 0.00 | 17.50 ± 0.71 |"), std::string::npos)
+      << md;
+  EXPECT_EQ(md.find("Main results"), std::string::npos) << md;
+  EXPECT_NE(report::FormatReport(*rep, report::ReportFormat::kCsv).find("forecast_mean_1_3s"),
+            std::string::npos);
+  // A per-frame run does not share a report with forecast runs.
+  runs.push_back(*report::RunFromJson(RunJson("OccWorld", "9", 1, 1, 1), "p.json"));
+  StatusOr<report::Report> mixed = report::BuildReport(runs, "");
+  ASSERT_FALSE(mixed.ok());
+  EXPECT_NE(mixed.status().message().find("p.json"), std::string::npos);
+}
+
+TEST(RunReportTest, AnOldSurroundOccFileNamesTheRenamedProtocol) {
+  json j = RunJson("GaussianFormer", "1", 20, 10, 30);
+  j["protocol"] = "surroundocc";  // an older visa eval: GaussianFormer's metric by that name
+  StatusOr<report::RunFigures> r = report::RunFromJson(j, "old.json");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("'gaussianformer'"), std::string::npos)
+      << r.status().message();
+  j["spec"]["geometry"] = "not_free";  // written by this version: SurroundOcc's own
+  EXPECT_TRUE(report::RunFromJson(j, "new.json").ok());
+  // A rollout horizon of 0 frames (null figures) reads as undefined.
+  j["rollout"] = {{{"horizon", 9}, {"frames", 0}, {"all", nullptr}, {"near_20m", nullptr}}};
+  r = report::RunFromJson(j, "new.json");
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_TRUE(std::isnan(r->rollout[0].headline[1]));
+}
+
 }  // namespace
 }  // namespace visa::trainer

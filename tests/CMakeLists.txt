@@ -70,10 +70,11 @@ visa_test(NAME trainer_cli_e2e_test SOURCES trainer_cli_e2e_test.cc
 target_compile_definitions(trainer_cli_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
 add_dependencies(trainer_cli_e2e_test visa)
 
-visa_test(NAME eval_e2e_test SOURCES eval_e2e_test.cc
-  LIBS visa::testing visa::sim ${OpenCV_LIBS} LABELS e2e)
-target_compile_definitions(eval_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
-add_dependencies(eval_e2e_test visa)
+visa_test(NAME eval_e2e_test SOURCES eval_e2e_test.cc eval_forecast_e2e_test.cc
+  LIBS visa::testing visa::sim ${OpenCV_LIBS} LABELS e2e TIMEOUT 300)
+target_compile_definitions(eval_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
+  GEN_BIN="$<TARGET_FILE:visa_gen_dataset>")
+add_dependencies(eval_e2e_test visa visa_gen_dataset)
 
 visa_test(NAME canonicalize_e2e_test SOURCES canonicalize_e2e_test.cc LIBS visa::testing
   nlohmann_json::nlohmann_json LABELS e2e)

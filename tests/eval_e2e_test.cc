@@ -103,7 +103,7 @@ TEST(EvalE2eTest, EachProtocolScoresAsItsCodebaseAndFlagsOverride) {
   EXPECT_EQ(bad.exit_code, 2);
   EXPECT_NE(bad.err.find("--classes"), std::string::npos);
   auto nomask = RunProcess({VISA_BIN, "eval", "--pred", dir + "/pred", "--gt", dir + "/gt",
-                            "--protocol", "surroundocc", "--mask", "camera"});
+                            "--protocol", "gaussianformer", "--mask", "camera"});
   EXPECT_EQ(nomask.exit_code, 2);
   EXPECT_NE(nomask.err.find("no camera or lidar mask"), std::string::npos) << nomask.err;
   // Nothing to evaluate is an error, not an empty table.
@@ -147,11 +147,11 @@ TEST(EvalE2eTest, RolloutOfAPerfectStaticPredictionScoresFullAtEveryHorizon) {
   }
   auto r = RunProcess({VISA_BIN,     "eval",       "--pred",    dir + "/pred", "--gt",
                        dir + "/gt",  "--protocol", "occ3d",     "--method",    "perfect",
-                       "--run",      "1",          "--rollout", "2,1",         "--dataroot",
+                       "--run",      "1",          "--rollout", "3,2,1",       "--dataroot",
                        dir + "/nus", "--version",  "v1.0-mini", "--json",      dir + "/run1.json"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   json j = ReadJson(dir + "/run1.json");
-  ASSERT_EQ(j["rollout"].size(), 2u);
+  ASSERT_EQ(j["rollout"].size(), 3u);
   const json& h1 = j["rollout"][0];
   EXPECT_EQ(h1["horizon"], 1);
   EXPECT_EQ(h1["frames"], 2);
@@ -166,6 +166,13 @@ TEST(EvalE2eTest, RolloutOfAPerfectStaticPredictionScoresFullAtEveryHorizon) {
   EXPECT_NE(r.out.find("rollout +2 (1.00 s): 1 frames; skipped 2 at the end of a scene"),
             std::string::npos)
       << r.out;
+  // A horizon with no frames is still in the JSON, with its skip counts and null figures.
+  const json& h3 = j["rollout"][2];
+  EXPECT_EQ(h3["horizon"], 3);
+  EXPECT_EQ(h3["frames"], 0);
+  EXPECT_EQ(h3["skipped_end_of_scene"], 3);
+  EXPECT_TRUE(h3["all"].is_null());
+  EXPECT_NE(r.err.find("rollout +3: 0 frames evaluated"), std::string::npos) << r.err;
   // The figure: a PNG of the four metrics against the horizon, beside the JSON.
   cv::Mat png = cv::imread(dir + "/run1.rollout.png");
   ASSERT_FALSE(png.empty());
@@ -194,7 +201,7 @@ TEST(EvalE2eTest, RolloutOfAPerfectStaticPredictionScoresFullAtEveryHorizon) {
   EXPECT_NE(md.out.find("| perfect | 2 |"), std::string::npos) << md.out;
   EXPECT_NE(md.out.find("51.50 ± 0.71"), std::string::npos) << md.out;
   EXPECT_NE(md.out.find("+11.50"), std::string::npos) << md.out;  // 51.5 - 40
-  EXPECT_NE(md.out.find("World-state rollout"), std::string::npos);
+  EXPECT_NE(md.out.find("Ego-motion-compensated static-world rollout"), std::string::npos);
   EXPECT_NE(md.out.find("| 0.5 s | shifted |"), std::string::npos);
 
   // The LaTeX output compiles as a table body of a paper.
