@@ -457,6 +457,16 @@ std::string FormatMetricsTable(const OccupancyMetrics& m, std::string_view metho
   col("mIoU", m.all.miou);
   for (int c : classes) col(OccupancyShortName(c), m.all.class_iou[c]);
   out += header + "\n" + row + "\n";
+  if (m.spec.absent == AbsentClass::kNan && std::isnan(m.all.miou)) {
+    std::string absent;
+    for (int c : classes) {
+      if (std::isnan(m.all.class_iou[c])) absent += " " + std::string(OccupancyShortName(c));
+    }
+    out +=
+        "mIoU undefined: absent from ground truth and prediction (0/0, and np.mean of a NaN "
+        "is NaN):" +
+        absent + "; --classes can leave them out\n";
+  }
   std::snprintf(line, sizeof line, "object mIoU %s   rare mIoU %s\n",
                 Cell(m.all.object_miou, 0).c_str(), Cell(m.all.rare_miou, 0).c_str());
   out += line;

@@ -88,6 +88,10 @@ TEST(OccupancyProtocolsTest, SurroundOccReadsZeroAsEmptyAndItsMeanOverAnAbsentCl
   // nuscenes_occupancy_dataset.py:215 np.mean(mean_ious[1:]): a NaN makes the mean NaN.
   EXPECT_TRUE(std::isnan(m.all.miou));
   EXPECT_TRUE(std::isnan(m.all.object_miou));
+  const std::string table = FormatMetricsTable(m, "surroundocc");
+  EXPECT_NE(table.find("mIoU undefined: absent from ground truth and prediction"),
+            std::string::npos)
+      << table;
   // evaluation_metrics.py:62-65: class 0 is the geometry, gt != 0 vs pred != 0. gt occupied c,
   // d, e, g = 10; predicted b, c, f, g, h = 11; TP 7.
   EXPECT_NEAR(m.all.iou, 100.0 * 7 / (7 + 4 + 3), 1e-9);
