@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <optional>
 
 namespace visa::trainer {
 namespace {
@@ -180,6 +181,69 @@ TEST(OccupancyMetricsTest, OverridesOfClassesMaskAndAbsentRule) {
   EXPECT_EQ(m.all.voxels, 3);
   EXPECT_NEAR(m.all.miou, 100.0, 1e-9);  // only the barrier is defined
   EXPECT_NE(m.spec.Describe().find("mask lidar"), std::string::npos);
+}
+
+// The voxel holding the column at horizontal (x, y) m, in the layer farthest from the origin in
+// z (so that a distance that took z in would put it beyond 20 m).
+Eigen::Vector3i FarLayerVoxel(const GridSpec& g, double x, double y) {
+  std::optional<Eigen::Vector3i> v = g.VoxelOf({x, y, g.VoxelCenter(0, 0, 0).z()});
+  EXPECT_TRUE(v.has_value()) << x << ", " << y;
+  if (!v) return {0, 0, 0};
+  const int top = g.dims.z() - 1;
+  (*v)[2] = std::abs(g.VoxelCenter(0, 0, top).z()) > std::abs(g.VoxelCenter(0, 0, 0).z()) ? top : 0;
+  return *v;
+}
+
+// Near-field membership is the horizontal distance from the grid origin, sqrt(x^2 + y^2) <= 20
+// m, whatever the height: on each protocol's grid, one voxel per case with a class of its own.
+TEST(OccupancyMetricsTest, TheNearFieldIsHorizontalOnEveryProtocolsGrid) {
+  struct Case {
+    const char* what;
+    double x, y;
+    int label;
+    bool near;
+  };
+  const Case cases[] = {
+      {"19.8 m along y, far in z", 0.1, 19.8, 4, true},         // car
+      {"21 m along y", 0.1, 21.0, 3, false},                    // bus
+      {"19.8 m along x, far in z", 19.8, 0.1, 10, true},        // truck
+      {"21 m along x", 21.0, 0.1, 9, false},                    // trailer
+      {"14.5 m along x and y (20.5 m)", 14.5, 14.5, 2, false},  // bicycle
+  };
+  for (Protocol protocol : {Protocol::kSurroundOcc, Protocol::kOcc3d, Protocol::kOccWorld}) {
+    SCOPED_TRACE(std::string(ProtocolName(protocol)));
+    const GridSpec& g = protocol == Protocol::kSurroundOcc ? SurroundOccGrid() : Occ3dGrid();
+    const size_t n = static_cast<size_t>(g.VoxelCount());
+    std::vector<uint8_t> labels(n, kOccupancyFree), mask(n, 1);
+    int misjudged_by_xz = 0, misjudged_in_3d = 0;
+    for (const Case& c : cases) {
+      const Eigen::Vector3i v = FarLayerVoxel(g, c.x, c.y);
+      const Eigen::Vector3d centre = g.VoxelCenter(v.x(), v.y(), v.z());
+      ASSERT_EQ(std::hypot(centre.x(), centre.y()) <= 20, c.near) << c.what;
+      misjudged_by_xz += (std::hypot(centre.x(), centre.z()) <= 20) != c.near;
+      misjudged_in_3d += (centre.norm() <= 20) != c.near;
+      labels[g.Flat(v.x(), v.y(), v.z())] = static_cast<uint8_t>(c.label);
+    }
+    // The grid tells the axes apart here: a distance from x and z, or one taking z in, would
+    // decide otherwise for some case.
+    ASSERT_GE(misjudged_by_xz, 2);
+    ASSERT_GE(misjudged_in_3d, 2);
+    OccupancyEvaluator e(protocol, g);
+    ASSERT_TRUE(e.Add(labels, labels, mask).ok());
+    for (const Case& c : cases) {
+      EXPECT_EQ(e.confusion().counts[c.label][c.label], 1) << c.what;
+      EXPECT_EQ(e.near_confusion().counts[c.label][c.label], c.near ? 1 : 0) << c.what;
+    }
+    // Every column within 20 m counts all its layers: the near field's voxel count is the
+    // number of such columns times the layers.
+    int64_t columns = 0;
+    for (int i = 0; i < g.dims.x(); ++i)
+      for (int j = 0; j < g.dims.y(); ++j) {
+        const Eigen::Vector3d c = g.VoxelCenter(i, j, 0);
+        columns += std::hypot(c.x(), c.y()) <= 20;
+      }
+    EXPECT_EQ(e.Result().near.voxels, columns * g.dims.z());
+  }
 }
 
 TEST(OccupancyMetricsTest, ParsesClassLists) {
