@@ -13,6 +13,7 @@
 #include <mutex>
 #include <set>
 #include <thread>
+#include <utility>
 
 #include "core/record_json.h"
 #include "core/shard.h"
@@ -494,17 +495,27 @@ void WarmUp(const SimProcess& sim, int n) {
   ASSERT_EQ(col.WaitFor(n).size(), static_cast<size_t>(n));
 }
 
+// A client of the two endpoints `a` and `b` (in that order) with in-flight limits `limit_a` and
+// `limit_b`; with `warm_up`, each simulator first answers as many requests as its limit (see
+// WarmUp), so that shares measure the client's choice, not which process started faster.
+std::unique_ptr<VlmClient> TwoEndpointClient(const SimProcess& a, int limit_a, const SimProcess& b,
+                                             int limit_b, bool warm_up,
+                                             int request_timeout_ms = 3000) {
+  if (warm_up) {
+    WarmUp(a, limit_a);
+    WarmUp(b, limit_b);
+  }
+  VlmClientOptions o = FastOptions(a);
+  o.endpoints = {{a.base_url(), limit_a}, {b.base_url(), limit_b}};
+  o.request_timeout_ms = request_timeout_ms;
+  return MustCreate(o);
+}
+
 TEST(VlmClientE2E, EndpointsShareWorkByLeastInFlight) {
   SimProcess a = StartSim({"--latency-ms", "15"});
   SimProcess b = StartSim({"--latency-ms", "15"});
   ASSERT_TRUE(a.ok() && b.ok());
-  // Both warm before the run: the shares below measure the client's choice, not which
-  // simulator process started faster.
-  WarmUp(a, 3);
-  WarmUp(b, 2);
-  VlmClientOptions o = FastOptions(a);
-  o.endpoints = {{a.base_url(), 3}, {b.base_url(), 2}};
-  auto client = MustCreate(o);
+  auto client = TwoEndpointClient(a, 3, b, 2, /*warm_up=*/true);
   ASSERT_NE(client, nullptr);
   EXPECT_EQ(client->FreeCapacity(), 5);
   Collector col;
@@ -532,6 +543,80 @@ TEST(VlmClientE2E, EndpointsShareWorkByLeastInFlight) {
   ASSERT_EQ(s.endpoints.size(), 2u);
   EXPECT_EQ(s.endpoints[0].succeeded + s.endpoints[1].succeeded, kN);
   EXPECT_GT(s.endpoints[0].p50_latency_ms, 10);
+}
+
+// The choice itself: with unequal in-flight counts the next request goes to the endpoint with
+// fewer. Endpoint 0 holds its answers for a minute, endpoint 1 answers in a second: four
+// requests at once go 0, 1, 0, 1 (fewest in flight, ties to the one after the last picked);
+// once 1's two are answered, 0 has two in flight and 1 none, so the next two both go to 1.
+TEST(VlmClientE2E, TheNextRequestGoesToTheEndpointWithFewestInFlight) {
+  SimProcess held = StartSim({"--latency-ms", "60000"});
+  SimProcess quick = StartSim({"--latency-ms", "1000"});
+  ASSERT_TRUE(held.ok() && quick.ok());
+  Collector col;  // outlives the client, whose shutdown answers what is still in flight
+  // Nothing on endpoint 0 times out (and goes elsewhere).
+  auto client = TwoEndpointClient(held, 4, quick, 4, /*warm_up=*/false, 120000);
+  ASSERT_NE(client, nullptr);
+  auto in_flight = [&] {
+    ClientStats s = client->Stats();
+    return std::make_pair(s.endpoints[0].in_flight, s.endpoints[1].in_flight);
+  };
+  std::vector<VlmRequest> first, second;
+  for (int i = 0; i < 4; ++i) first.push_back(Crop(ObjectClass::kCar, 300u + i));
+  for (int i = 0; i < 2; ++i) second.push_back(Crop(ObjectClass::kCar, 400u + i));
+  ASSERT_TRUE(col.SubmitAll(*client, std::move(first)).ok());
+  std::vector<VlmResult> results = col.WaitFor(2, std::chrono::seconds(30));
+  ASSERT_EQ(results.size(), 2u) << "endpoint 1 got none of the first four";
+  for (const VlmResult& r : results) EXPECT_EQ(r.endpoint, quick.base_url());
+  for (int i = 0; i < 500 && in_flight() != std::make_pair(2, 0); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_EQ(in_flight(), std::make_pair(2, 0));
+  ASSERT_TRUE(col.SubmitAll(*client, std::move(second)).ok());
+  results = col.WaitFor(4, std::chrono::seconds(30));
+  ASSERT_EQ(results.size(), 4u) << "a request went to the endpoint with more in flight";
+  for (size_t i = 2; i < 4; ++i) EXPECT_EQ(results[i].endpoint, quick.base_url());
+  EXPECT_EQ(in_flight(), std::make_pair(2, 0));
+  client->Shutdown(std::chrono::milliseconds(100));
+}
+
+// Below capacity (four requests outstanding at a time, eight allowed per endpoint), work goes
+// where fewer are in flight, so a faster endpoint, emptying sooner, completes more requests, in
+// proportion to its speed: with equal in-flight counts the shares would be 80 : 10 ms = 8 : 1.
+// The slower endpoint is listed first: sending work where more are in flight would keep it all
+// there.
+TEST(VlmClientE2E, AFasterEndpointCompletesMoreInProportion) {
+  SimProcess slow = StartSim({"--latency-ms", "80"});
+  SimProcess fast = StartSim({"--latency-ms", "10"});
+  ASSERT_TRUE(slow.ok() && fast.ok());
+  Collector col;
+  auto client = TwoEndpointClient(slow, 8, fast, 8, /*warm_up=*/true);
+  ASSERT_NE(client, nullptr);
+  constexpr size_t kN = 160, kOutstanding = 4;
+  std::vector<VlmRequest> requests;
+  for (size_t i = 0; i < kN; ++i) requests.push_back(Crop(ObjectClass::kTruck, 2000u + i));
+  for (size_t i = 0; i < kN; ++i) {
+    if (i >= kOutstanding) {
+      ASSERT_GE(col.WaitFor(i + 1 - kOutstanding).size(), i + 1 - kOutstanding);
+    }
+    ASSERT_TRUE(client->Submit(std::move(requests[i]), col.Callback()).ok());
+  }
+  std::vector<VlmResult> results = col.WaitFor(kN);
+  ASSERT_EQ(results.size(), kN);
+  std::map<std::string, int> by_endpoint;
+  for (const VlmResult& r : results) {
+    EXPECT_TRUE(r.status.ok()) << r.status.ToString();
+    ++by_endpoint[r.endpoint];
+  }
+  const int n_slow = by_endpoint[slow.base_url()], n_fast = by_endpoint[fast.base_url()];
+  EXPECT_GE(n_slow, 1) << "the slower endpoint got no work";
+  EXPECT_GE(n_fast, 2 * n_slow) << "slow " << n_slow << ", fast " << n_fast;
+  // In proportion to the latencies measured (overheads included), with a wide margin.
+  ClientStats s = client->Stats();
+  ASSERT_GT(s.endpoints[1].p50_latency_ms, 0);
+  const double speed_ratio = s.endpoints[0].p50_latency_ms / s.endpoints[1].p50_latency_ms;
+  EXPECT_GE(n_fast, 0.25 * speed_ratio * n_slow)
+      << "slow " << n_slow << ", fast " << n_fast << ", latency ratio " << speed_ratio;
 }
 
 TEST(VlmClientE2E, CircuitBreakerPausesAFailingEndpointAndProbesIt) {
