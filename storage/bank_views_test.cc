@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 
 #include "core/view_key.h"
 #include "storage/bank.h"
@@ -79,6 +80,40 @@ TEST(ReauditRulesTest, ChooseAndRelease) {
       ValidateReauditPolicy({true, 1.5, 3}, "--reaudit-below", "--reaudit-max-views").ok());
   Status s = ValidateReauditPolicy({true, 0.5, 9}, "--reaudit-below", "--reaudit-max-views");
   EXPECT_NE(s.message().find("--reaudit-max-views"), std::string::npos) << s.ToString();
+}
+
+// A valid audit whose reliability equals R exactly is usable: no re-audit at R, nor above it;
+// just below R the next view is released.
+TEST(ReauditRulesTest, AReliabilityExactlyAtTheThresholdIsUsable) {
+  constexpr double kR = 0.4;
+  const double below = std::nextafter(kR, 0.0), above = std::nextafter(kR, 1.0);
+  for (AuditStatus st : {AuditStatus::kValid, AuditStatus::kRepaired}) {
+    EXPECT_TRUE(UsableForPolicy(st, kR, kR));
+    EXPECT_TRUE(UsableForPolicy(st, above, kR));
+    EXPECT_FALSE(UsableForPolicy(st, below, kR));
+  }
+  EXPECT_FALSE(UsableForPolicy(AuditStatus::kInvalid, kR, kR));
+  EXPECT_FALSE(UsableForPolicy(AuditStatus::kValid, std::nullopt, kR));
+  // Edges of the range: R = 0 makes every valid audit usable, R = 1 only a reliability of 1.
+  EXPECT_TRUE(UsableForPolicy(AuditStatus::kValid, 0.0, 0.0));
+  EXPECT_TRUE(UsableForPolicy(AuditStatus::kValid, 1.0, 1.0));
+
+  const ReauditPolicy p{true, kR, 8};
+  auto rows_with = [](double view0_reliability) {
+    constexpr int kDone = static_cast<int>(CropState::kDone);
+    constexpr int kHeld = static_cast<int>(CropState::kHeld);
+    return std::vector<ViewRow>{{1, 0, kDone, AuditStatus::kValid, view0_reliability, false},
+                                {2, 1, kHeld, std::nullopt, std::nullopt, false}};
+  };
+  EXPECT_EQ(ViewToRelease(rows_with(kR), p), std::nullopt) << "re-audited at R exactly";
+  EXPECT_EQ(ViewToRelease(rows_with(above), p), std::nullopt);
+  EXPECT_EQ(ViewToRelease(rows_with(below), p), 1u);
+  // A pending view k >= 1 of an instance usable at R exactly is held again.
+  std::vector<ViewRow> pending = rows_with(kR);
+  pending[1].state = static_cast<int>(CropState::kPending);
+  EXPECT_EQ(ViewsToHold(pending, p), std::vector<size_t>{1});
+  pending[0].reliability = below;
+  EXPECT_TRUE(ViewsToHold(pending, p).empty());
 }
 
 TEST(BankViewsTest, ViewsAreHeldWithThePolicyOff) {

@@ -12,6 +12,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -255,6 +257,86 @@ TEST(ReauditTest, APolicyGivenOnAResumeEndsAsOneRunWithIt) {
   ASSERT_NE(resumed, nullptr);
   ASSERT_NE(one_run, nullptr);
   EXPECT_EQ(CheckPolicyHeld(*resumed, kViews), CheckPolicyHeld(*one_run, kViews));
+  if (!HasFailure()) fs::remove_all(dir);
+}
+
+// The reliabilities `visa audit --reaudit-below R` recorded for the view 0s of the instances
+// "at-<i>", and how many views of each it audited.
+struct ThresholdRun {
+  std::vector<double> view0_reliability;
+  std::vector<int> audited_views;
+};
+
+ThresholdRun AuditAtThreshold(const SimProcess& sim, const std::string& manifest,
+                              const std::string& bank_dir, int instances, double below) {
+  char r[32];
+  std::snprintf(r, sizeof r, "%.17g", below);  // the exact double on the command line
+  ThresholdRun out;
+  RunResult run = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm", sim.base_url(),
+                              "--bank", bank_dir, "--bank-shards", "1", "--inflight", "2",
+                              "--reaudit-below", r, "--reaudit-max-views", "2"});
+  EXPECT_EQ(run.exit_code, 0) << run.err;
+  auto bank = OpenReadOnly(bank_dir);
+  if (bank == nullptr) {
+    ADD_FAILURE() << "cannot open " << bank_dir;
+    return out;
+  }
+  for (int i = 0; i < instances; ++i) {
+    size_t chosen = 0;
+    auto views = bank->AuditsOfInstance("at-" + std::to_string(i), &chosen);
+    if (!views.ok() || views->empty()) {
+      ADD_FAILURE() << "at-" << i << ": no audit";
+      out.view0_reliability.push_back(-1);
+      out.audited_views.push_back(0);
+      continue;
+    }
+    const AuditRecord& v0 = views->front();
+    EXPECT_TRUE(v0.status == AuditStatus::kValid || v0.status == AuditStatus::kRepaired)
+        << v0.key() << " is not valid";
+    out.view0_reliability.push_back(v0.audit.reliability.value_or(-1));
+    out.audited_views.push_back(static_cast<int>(views->size()));
+  }
+  return out;
+}
+
+// An instance whose view 0 has reliability exactly R is usable: `--reaudit-below R` sends no
+// second view for it; just above R it does, just below it does not.
+TEST(ReauditTest, AReliabilityExactlyAtTheThresholdSendsNoSecondView) {
+  constexpr int kAt = 3;
+  const std::string dir = MakeTempDir("reaudit_at");
+  // View 0 a small crop (a middling reliability), view 1 an easy one.
+  auto spec = [](int i, int rank) {
+    sim::CropSpec s;
+    s.cls = ObjectClassAt(i % kNumObjectClasses);
+    s.seed = static_cast<uint64_t>(500 + 10 * rank + i);
+    if (rank == 0) s.width = s.height = 24 + 8 * i;
+    return s;
+  };
+  sim::WritePaintedViewsManifest(dir + "/crops", kAt, 2, spec, "at-");
+  const std::string manifest = dir + "/crops/manifest.jsonl";
+  SimProcess sim = SimProcess::Start(VISA_SIM_BIN, {}, 3);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  // R = 0: every valid view 0 is usable; this run tells each view 0's reliability.
+  const ThresholdRun first = AuditAtThreshold(sim, manifest, dir + "/bank-0", kAt, 0);
+  ASSERT_EQ(first.audited_views, std::vector<int>(kAt, 1));
+  const double r = first.view0_reliability[0];
+  ASSERT_GT(r, 0);
+  ASSERT_LT(r, 1);
+  struct Case {
+    const char* name;  // R's place against at-0's view 0 reliability; the bank's name
+    double below;
+  };
+  for (const Case& c : {Case{"at", r}, Case{"just-below", std::nextafter(r, 0.0)},
+                        Case{"just-above", std::nextafter(r, 1.0)}}) {
+    SCOPED_TRACE(std::string("R ") + c.name + " at-0's view 0 reliability");
+    const ThresholdRun run = AuditAtThreshold(sim, manifest, dir + "/bank-" + c.name, kAt, c.below);
+    // The simulator answers by pixels and seed: the same reliabilities as the first run.
+    EXPECT_EQ(run.view0_reliability, first.view0_reliability);
+    for (int i = 0; i < kAt; ++i) {
+      EXPECT_EQ(run.audited_views[i], first.view0_reliability[i] < c.below ? 2 : 1)
+          << "at-" << i << " (view 0 reliability " << first.view0_reliability[i] << ")";
+    }
+  }
   if (!HasFailure()) fs::remove_all(dir);
 }
 
