@@ -30,6 +30,10 @@ if(VISA_PYTHON3)
   add_test(NAME repo_lint_test COMMAND ${VISA_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/repo_lint_test.py)
   set_tests_properties(repo_lint_test PROPERTIES LABELS unit TIMEOUT 60
                        ENVIRONMENT "VISA_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  # Every mutant of tools/mutants.json still finds its text once in its file (no build).
+  add_test(NAME mutants_check_test
+           COMMAND ${VISA_PYTHON3} ${PROJECT_SOURCE_DIR}/tools/mutate.py --check)
+  set_tests_properties(mutants_check_test PROPERTIES LABELS unit TIMEOUT 60)
   # The layer order and the include invariants of ARCHITECTURE.md (tests/layering_test.py);
   # --self-test: planted back-edges, a cycle and an I/O include in core are each reported.
   add_test(NAME layering_test

@@ -16,11 +16,15 @@ Exit status 0 only when every mutant was killed.
   tools/mutate.py                         # every mutant, build/ (the default preset)
   tools/mutate.py --build-dir build --only occlusion,tau-r
   tools/mutate.py --list                  # the mutants and what should kill each
+  tools/mutate.py --check                 # each mutant's text occurs once in its file (no build)
 
 First it builds the named targets and runs every named test on the unmutated tree: a test that
 already fails would "kill" any mutant, so the run stops there (--no-baseline skips this).
 Run from anywhere; it changes files in the working tree only for the duration of one mutant.
-Not part of CI (each mutant is a rebuild); run it after changing tests or thresholds.
+Not part of CI (each mutant is a rebuild); run it after changing tests or thresholds. --check
+is in the suite (ctest mutants_check_test): a file split or a line reworded leaves a mutant that
+can only end as an error, and --check names it and what to do (while a run has a mutant
+applied, that mutant's text is not found either).
 """
 
 import argparse
@@ -48,6 +52,25 @@ def load(path):
         if m["find"] == m["replace"]:
             raise SystemExit(f"mutate: {path}: mutant {m['id']} changes nothing")
     return mutants
+
+
+def check(mutants):
+    """The mutants whose text does not occur exactly once in their file, as messages."""
+    problems = []
+    for m in mutants:
+        path = os.path.join(ROOT, m["file"])
+        try:
+            with open(path, encoding="utf-8") as f:
+                count = f.read().count(m["find"])
+        except OSError as e:
+            problems.append(f"{m['id']}: cannot read {m['file']} ({e.strerror}); point 'file' "
+                            "at the file that now holds the text")
+            continue
+        if count != 1:
+            problems.append(f"{m['id']}: its 'find' text occurs {count} times in {m['file']} "
+                            "(must be once): point 'file' at where the code moved, or update "
+                            "'find' and 'replace' to the code as it reads now")
+    return problems
 
 
 def run(cmd, timeout, log):
@@ -95,6 +118,8 @@ def main():
     ap.add_argument("--build-dir", default=os.path.join(ROOT, "build"))
     ap.add_argument("--only", default="", help="comma-separated mutant ids")
     ap.add_argument("--list", action="store_true", help="list the mutants and stop")
+    ap.add_argument("--check", action="store_true",
+                    help="check that each mutant's text occurs once in its file, and stop")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 2)
     ap.add_argument("--log", default=os.path.join(ROOT, "build", "mutate.log"))
     ap.add_argument("--no-baseline", action="store_true",
@@ -108,6 +133,14 @@ def main():
         if unknown:
             raise SystemExit(f"mutate: --only: no mutant {', '.join(sorted(unknown))}")
         mutants = [m for m in mutants if m["id"] in wanted]
+    if args.check:
+        problems = check(mutants)
+        for p in problems:
+            print(f"mutate: --check: {p}", file=sys.stderr)
+        if problems:
+            return 1
+        print(f"mutate: --check: {len(mutants)} mutants, each text found once in its file")
+        return 0
     if args.list:
         for m in mutants:
             print(f"{m['id']:32} {m['file']}\n    {m['why']}\n    caught by: {m['tests']}")
