@@ -60,6 +60,8 @@ add_subdirectory(trainer)
 add_subdirectory(report)
 add_subdirectory(sim)
 add_subdirectory(app)
+# The cluster recipes' publish step (a bank written locally, checked, copied to shared storage).
+install(PROGRAMS deploy/publish-bank.sh DESTINATION bin RENAME visa-publish-bank COMPONENT tools)
 add_subdirectory(python)
 add_subdirectory(tests)
 # bench/ always: with VISA_BUILD_BENCH off it defines only trainer_bench, whose --dump gives the

@@ -53,8 +53,9 @@
 // external locking. Writes to one shard are serialized (a mutex per shard in this process,
 // SQLite's write lock across processes); reads use separate read-only connections in WAL
 // mode and never wait for a writer, in this process or another. Several processes may open
-// the same bank at once (one writing at a time per shard, any number reading); the bank must
-// be on a local filesystem (WAL does not work over NFS).
+// the same bank at once (one writing at a time per shard, any number reading); a writable open
+// is refused (FAILED_PRECONDITION) on a network or FUSE filesystem (storage/filesystem_kind.h:
+// WAL does not work over NFS), a read-only one there opens the shards immutable.
 #ifndef VISA_STORAGE_BANK_H_
 #define VISA_STORAGE_BANK_H_
 

@@ -12,6 +12,7 @@
 #include "core/record_json.h"
 #include "storage/bank.h"
 #include "storage/bank_impl.h"
+#include "storage/filesystem_kind.h"
 #include "storage/schema.h"
 #include "storage/shard_files.h"
 
@@ -211,6 +212,8 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
   }
   if (o.busy_timeout_ms < 0) return Status::InvalidArgument("busy_timeout_ms: negative");
   if (o.salvage && !o.read_only) return Status::InvalidArgument("salvage: read-only opens only");
+  // A writer only on a local disk (storage/filesystem_kind.h); readers anywhere.
+  if (!o.read_only) VISA_RETURN_IF_ERROR(CheckWritableFilesystem(dir));
   const bool may_create = o.create_shards > 0 && !o.read_only;
   auto impl = std::make_unique<Impl>();
   impl->dir = dir;

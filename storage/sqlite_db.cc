@@ -9,6 +9,7 @@
 
 #include "core/mutex.h"
 #include "core/thread_annotations.h"
+#include "storage/filesystem_kind.h"
 
 namespace visa::storage::internal {
 namespace {
@@ -55,13 +56,17 @@ std::string ImmutableUri(const std::string& path) {
 
 // A read-only open of a WAL database needs its -shm file, which SQLite creates when missing. On
 // a read-only mount (or without write permission on the directory) it cannot, and the open
-// fails; when there is no -wal either, no writer is at work and the file holds everything, so
-// it is opened as immutable (no locks, no -shm).
+// fails; on a network or FUSE filesystem the mapped -shm is not shared memory at all. When
+// there is no -wal either, no writer is at work and the file holds everything, so it is opened
+// as immutable (no locks, no -shm): a bank copied to shared storage is read that way.
 bool NeedsImmutable(const std::string& path) {
   const size_t slash = path.rfind('/');
   const std::string dir = slash == std::string::npos ? "." : path.substr(0, slash + 1);
-  return ::access(dir.c_str(), W_OK) != 0 && ::access((path + "-wal").c_str(), F_OK) != 0 &&
-         ::access((path + "-shm").c_str(), F_OK) != 0;
+  if (::access((path + "-wal").c_str(), F_OK) == 0 ||
+      ::access((path + "-shm").c_str(), F_OK) == 0) {
+    return false;
+  }
+  return ::access(dir.c_str(), W_OK) != 0 || OnNetworkFilesystem(dir);
 }
 
 bool ObserverSet() {

@@ -1,13 +1,16 @@
 // The Slurm recipe for real: a one-node cluster on localhost (slurmctld, slurmd, a private
 // munged) started by the test, deploy/slurm/submit.sh submitting a 4-task audit array in which
-// the simulator stands in for vLLM, and a merge job that depends on it. The merged bank must
-// equal the bank one `visa audit` run makes.
+// the simulator stands in for vLLM, and a merge job that depends on it. Each task writes its
+// bank on node-local storage (VISA_LOCAL_DIR), checks it and publishes it to the shared output
+// (deploy/publish-bank.sh); the merge reads those copies and publishes its own bank the same
+// way. The merged bank must equal the bank one `visa audit` run makes.
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <thread>
+#include <vector>
 
 #include "core/record_json.h"
 #include "sim/painted_manifest.h"
@@ -52,14 +55,17 @@ TEST(SlurmTest, ArrayOfShardsThenMergeEqualsOneRun) {
     }
   } down{script, cluster, dir};
   std::string conf = "SLURM_CONF=" + cluster + "/slurm.conf";
+  const std::string local = dir + "/node-local", out = dir + "/out";
 
   auto submit = RunProcess({"/usr/bin/env", conf, std::string("VISA_BIN=") + VISA_BIN,
                             std::string("VISA_SIM_BIN=") + VISA_SIM_BIN, "VISA_BANK_SHARDS=2",
-                            "/bin/bash", script + "submit.sh", "--manifest", manifest, "--out",
-                            dir + "/out", "--tasks", "4", "--simulate"});
+                            "VISA_LOCAL_DIR=" + local, "/bin/bash", script + "submit.sh",
+                            "--manifest", manifest, "--out", out, "--tasks", "4", "--simulate"});
   ASSERT_EQ(submit.exit_code, 0) << submit.out << submit.err;
   std::string merge_id = submit.out.substr(submit.out.find("merge ") + 6);
   merge_id = merge_id.substr(0, merge_id.find('\n'));
+  std::string array_id = submit.out.substr(submit.out.find("array ") + 6);
+  array_id = array_id.substr(0, array_id.find('\n'));
 
   // Wait for the merge job to leave the queue (scontrol forgets it after MinJobAge).
   std::string state;
@@ -74,6 +80,34 @@ TEST(SlurmTest, ArrayOfShardsThenMergeEqualsOneRun) {
   }
   ASSERT_EQ(state, "COMPLETED") << visa::testing::ReadFile(cluster + "/log/slurmctld.log");
 
+  // Written locally, published whole: each task's log names its node-local bank and the
+  // shared copy; the shared output holds the checked copies (shard files only, no log of a
+  // writer beside them, no temporary name left), node-local storage no bank.
+  for (int i = 0; i < 4; ++i) {
+    const std::string log =
+        visa::testing::ReadFile(out + "/visa-audit-" + array_id + "_" + std::to_string(i) + ".out");
+    const std::string line = "publish-bank: " + local + "/visa-" + array_id + "/shard-" +
+                             std::to_string(i) + " checked and published to " + out + "/shards/" +
+                             std::to_string(i);
+    EXPECT_NE(log.find(line), std::string::npos) << log;
+    std::vector<std::string> files;
+    for (const auto& e : fs::directory_iterator(out + "/shards/" + std::to_string(i))) {
+      files.push_back(e.path().filename().string());
+    }
+    EXPECT_EQ(files, std::vector<std::string>{"shard-0-of-1.sqlite"});
+  }
+  EXPECT_NE(visa::testing::ReadFile(out + "/visa-merge-" + merge_id + ".out")
+                .find("checked and published to " + out + "/bank"),
+            std::string::npos);
+  for (const std::string& shared : {out, out + "/shards"}) {
+    for (const auto& e : fs::directory_iterator(shared)) {
+      EXPECT_NE(e.path().filename().string()[0], '.') << "left behind: " << e.path();
+    }
+  }
+  for (const auto& e : fs::recursive_directory_iterator(local)) {
+    EXPECT_FALSE(e.is_regular_file()) << "left on node-local storage: " << e.path();
+  }
+
   auto sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {}, 0);
   ASSERT_TRUE(sim.ok()) << sim.error();
   // Every array task's simulator has seed 0 (VISA_SIM_SEED), as this one: a fault-free
@@ -81,7 +115,7 @@ TEST(SlurmTest, ArrayOfShardsThenMergeEqualsOneRun) {
   auto single = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm", sim.base_url(),
                             "--bank", dir + "/single", "--bank-shards", "1"});
   ASSERT_EQ(single.exit_code, 0) << single.err;
-  auto merged = Export(dir + "/out/bank");
+  auto merged = Export(out + "/bank");
   auto one = Export(dir + "/single");
   EXPECT_EQ(merged.size(), 60u);
   ASSERT_EQ(one.size(), 60u);

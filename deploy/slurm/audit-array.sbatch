@@ -1,14 +1,22 @@
 #!/usr/bin/env bash
 # One task of the audit array: starts its own vLLM server for Qwen3-VL-8B on its GPU, waits
-# for /health, audits its shard of the manifest into its own bank, and stops the server. Each
-# task is resumable on its own: a requeued task continues its bank. Submit with submit.sh.
+# for /health, audits its shard of the manifest into its own bank on node-local storage, stops
+# the server, then publishes the bank to shared storage (deploy/publish-bank.sh: `visa check`,
+# a copy under a temporary name, a rename into place). A bank is written only on a local disk
+# (SQLite over NFS can corrupt it; `visa audit` refuses a network filesystem). Each task is
+# resumable on its own: a task requeued onto the same node continues its local bank, one that
+# lands elsewhere starts from its published copy if there is one, else from scratch. Submit
+# with submit.sh.
 #
 # Environment (exported by submit.sh):
 #   VISA_BIN       the visa binary
+#   VISA_PUBLISH   deploy/publish-bank.sh (default: visa-publish-bank on PATH)
 #   VISA_MANIFEST  the crop manifest (visa extract's manifest.jsonl), on a shared filesystem
-#   VISA_OUT       output directory: shard banks go to $VISA_OUT/shards/<i>
+#   VISA_OUT       output directory (shared): shard banks are published to $VISA_OUT/shards/<i>
+#   VISA_LOCAL_DIR node-local scratch for the banks being written (default: $TMPDIR, else /tmp)
 #   VISA_MODEL     the served model (default Qwen/Qwen3-VL-8B-Instruct)
-#   VISA_INFLIGHT  requests in flight per endpoint (default 64)
+#   VISA_INFLIGHT  requests in flight per endpoint (default 256, vLLM's --max-num-seqs: the
+#                  task is its endpoint's only client)
 #   VISA_SIMULATE  1 = start the VLM simulator ($VISA_SIM_BIN) instead of vLLM (tests, dry runs)
 #SBATCH --job-name=visa-audit
 #SBATCH --output=%x-%A_%a.out
@@ -26,10 +34,11 @@ if [ "${VISA_SIMULATE:-0}" = 1 ]; then
     --model "$model" \
     > "$VISA_OUT/logs/endpoint-$i.log" 2>&1 &
 else
-  # The endpoint's serving flags: image-only, a context well below the 262K
-  # default, no multimodal cache (every crop is unique).
-  vllm serve "$model" --port "$port" --limit-mm-per-prompt.video 0 --max-model-len 8192 \
-    --mm-processor-cache-gb 0 --max-num-seqs 256 > "$VISA_OUT/logs/endpoint-$i.log" 2>&1 &
+  # The endpoint's serving flags (docs/gpu.md): one image and no video per prompt, a context
+  # well below the 262K default, no multimodal cache (every crop is unique).
+  vllm serve "$model" --port "$port" --limit-mm-per-prompt.image 1 \
+    --limit-mm-per-prompt.video 0 --max-model-len 8192 --mm-processor-cache-gb 0 \
+    --max-num-seqs 256 > "$VISA_OUT/logs/endpoint-$i.log" 2>&1 &
 fi
 endpoint_pid=$!
 trap 'kill "$endpoint_pid" 2>/dev/null || true; wait "$endpoint_pid" 2>/dev/null || true' EXIT
@@ -44,5 +53,15 @@ for _ in $(seq 1 1800); do  # vLLM loads the weights first: up to 30 minutes
 done
 curl -sf "http://127.0.0.1:$port/health" > /dev/null
 
+# The bank being written: on this node's own disk, one directory per array job and task.
+local_bank=${VISA_LOCAL_DIR:-${TMPDIR:-/tmp}}/visa-${SLURM_ARRAY_JOB_ID:-$SLURM_JOB_ID}/shard-$i
+shared_bank=$VISA_OUT/shards/$i
+if [ ! -d "$local_bank" ] && [ -d "$shared_bank" ]; then
+  mkdir -p "$(dirname "$local_bank")"
+  cp -rp "$shared_bank" "$local_bank"  # requeued on another node: continue the published copy
+fi
 "$VISA_BIN" audit --manifest "$VISA_MANIFEST" --vlm "http://127.0.0.1:$port/v1" --model "$model" \
-  --bank "$VISA_OUT/shards/$i" --shard "$i/$n" --bank-shards 1 --inflight "${VISA_INFLIGHT:-64}"
+  --bank "$local_bank" --shard "$i/$n" --bank-shards 1 --inflight "${VISA_INFLIGHT:-256}"
+kill "$endpoint_pid" 2>/dev/null || true
+VISA_BIN=$VISA_BIN "${VISA_PUBLISH:-visa-publish-bank}" "$local_bank" "$shared_bank"
+rm -rf "$local_bank"

@@ -10,6 +10,7 @@ set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 tasks=16 simulate=0 manifest="" out="" extra=()
 VISA_BIN=${VISA_BIN:-$(command -v visa || echo "$here/../../build/bin/visa")}
+VISA_PUBLISH=${VISA_PUBLISH:-$(command -v visa-publish-bank || echo "$here/../publish-bank.sh")}
 while [ $# -gt 0 ]; do
   case "$1" in
     --manifest) manifest=$2; shift 2 ;;
@@ -25,7 +26,7 @@ done
 [ -n "$out" ] || { echo "submit.sh: --out is required" >&2; exit 2; }
 [[ "$tasks" =~ ^[1-9][0-9]*$ ]] || { echo "submit.sh: --tasks: expected a positive integer" >&2; exit 2; }
 mkdir -p "$out"
-export VISA_BIN VISA_MANIFEST=$(cd "$(dirname "$manifest")" && pwd)/$(basename "$manifest")
+export VISA_BIN VISA_PUBLISH VISA_MANIFEST=$(cd "$(dirname "$manifest")" && pwd)/$(basename "$manifest")
 export VISA_OUT=$(cd "$out" && pwd) VISA_SIMULATE=$simulate
 gres=(--gres=gpu:1 --cpus-per-task=8)
 if [ "$simulate" = 1 ]; then
