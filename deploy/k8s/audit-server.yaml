@@ -1,6 +1,14 @@
-# The audit server: one replica owning the bank on its volume (SQLite wants one writer and a
-# local disk, not a network filesystem). Tokens come from the Secret `visa-tokens`
-# (keys reader, writer, admin: one token per line), the config from the ConfigMap below.
+# The audit server: one replica owning the bank on its own volume (SQLite wants one writer and a
+# local disk: `visa serve` refuses a network filesystem), behind a headless Service (the
+# StatefulSet's serviceName). Each vLLM replica of vllm.yaml is an endpoint of its own, with
+# max_in_flight = vLLM's --max-num-seqs (256): the server is each replica's only client, so its
+# batches stay full, and one bad replica is isolated by its circuit breaker.
+# Secrets, created by the operator (docs/distributed.md):
+#   visa-tokens            keys reader, writer, admin: one token per line
+#   visa-audit-server-tls  a kubernetes.io/tls Secret (tls.crt, tls.key) whose certificate names
+#                          visa-audit-server (and visa-audit-server.<namespace>.svc)
+# Clients connect with TLS (`--tls-ca`, the CA that signed tls.crt). The probes are TCP: the
+# kubelet's gRPC probe speaks no TLS.
 apiVersion: v1
 kind: ConfigMap
 metadata:
@@ -9,6 +17,9 @@ data:
   visa.toml: |
     [server]
     listen = "0.0.0.0:50051"
+    [tls]
+    cert = "/etc/visa/tls/tls.crt"
+    key = "/etc/visa/tls/tls.key"
     [auth]
     reader_tokens_file = "/etc/visa/tokens/reader"
     writer_tokens_file = "/etc/visa/tokens/writer"
@@ -17,9 +28,24 @@ data:
     dir = "/var/lib/visa/bank"
     shards = 16
     [vlm]
-    endpoints = ["http://vllm-qwen3-vl:8000/v1"]
+    endpoints = [
+      "http://vllm-qwen3-vl-0.vllm-qwen3-vl:8000/v1",
+      "http://vllm-qwen3-vl-1.vllm-qwen3-vl:8000/v1",
+      "http://vllm-qwen3-vl-2.vllm-qwen3-vl:8000/v1",
+      "http://vllm-qwen3-vl-3.vllm-qwen3-vl:8000/v1",
+    ]
     model = "Qwen/Qwen3-VL-8B-Instruct"
     max_in_flight = 256
+---
+apiVersion: v1
+kind: Service
+metadata:
+  name: visa-audit-server
+spec:
+  clusterIP: None
+  selector: {app: visa-audit-server}
+  ports:
+    - {name: grpc, port: 50051, targetPort: grpc}
 ---
 apiVersion: apps/v1
 kind: StatefulSet
@@ -38,24 +64,37 @@ spec:
       terminationGracePeriodSeconds: 60
       containers:
         - name: server
-          image: visa:latest
+          image: visa:0.1.0
           args: [serve, --config, /etc/visa/visa.toml]
           ports:
             - {name: grpc, containerPort: 50051}
-          # The native grpc probe sends no token: grpc.health.v1.Health answers without one
-          # (SERVING, or NOT_SERVING while draining); every other RPC needs a token.
+          resources:
+            requests: {cpu: "2", memory: 2Gi}
+            limits: {memory: 8Gi}
+          # The bank's quick_check runs before the port opens: about a second per GB.
+          startupProbe:
+            tcpSocket: {port: grpc}
+            periodSeconds: 5
+            failureThreshold: 120
           readinessProbe:
-            grpc: {port: 50051}
+            tcpSocket: {port: grpc}
             periodSeconds: 10
+          livenessProbe:
+            tcpSocket: {port: grpc}
+            periodSeconds: 20
+            failureThreshold: 3
           volumeMounts:
             - {name: bank, mountPath: /var/lib/visa}
             - {name: config, mountPath: /etc/visa/visa.toml, subPath: visa.toml}
             - {name: tokens, mountPath: /etc/visa/tokens, readOnly: true}
+            - {name: tls, mountPath: /etc/visa/tls, readOnly: true}
       volumes:
         - name: config
           configMap: {name: visa-server-config}
         - name: tokens
           secret: {secretName: visa-tokens, defaultMode: 0400}
+        - name: tls
+          secret: {secretName: visa-audit-server-tls, defaultMode: 0400}
   volumeClaimTemplates:
     - metadata:
         name: bank
@@ -64,11 +103,19 @@ spec:
         resources:
           requests: {storage: 20Gi}
 ---
-apiVersion: v1
-kind: Service
+# Only trainer pods (label role: visa-trainer) reach the audit server. Pods that submit crops
+# need the label too, or a rule of their own.
+apiVersion: networking.k8s.io/v1
+kind: NetworkPolicy
 metadata:
   name: visa-audit-server
 spec:
-  selector: {app: visa-audit-server}
-  ports:
-    - {name: grpc, port: 50051, targetPort: grpc}
+  podSelector:
+    matchLabels: {app: visa-audit-server}
+  policyTypes: [Ingress]
+  ingress:
+    - from:
+        - podSelector:
+            matchLabels: {role: visa-trainer}
+      ports:
+        - {protocol: TCP, port: 50051}
