@@ -40,14 +40,35 @@ packages=(
 # Debian's package unless a Node.js that brings its own npm is installed (NodeSource's nodejs
 # conflicts with Debian's npm).
 buf_version=1.76.0
-install_buf() {
-  if [ "$(buf --version 2>/dev/null)" = "$buf_version" ]; then return; fi
+ensure_npm() {
   if ! command -v npm > /dev/null; then
     apt-get update -q
     apt-get install -y -q --no-install-recommends npm
   fi
+}
+install_buf() {
+  if [ "$(buf --version 2>/dev/null)" = "$buf_version" ]; then return; fi
+  ensure_npm
   echo "setup.sh: installing buf $buf_version from npm (@bufbuild/buf)"
   npm install -g --no-fund --no-audit "@bufbuild/buf@$buf_version"
+}
+
+# The offline check of deploy/k8s (tools/k8s_check, ctest's k8s_manifest_test): the npm
+# packages of its package-lock.json (kubernetes-models: the Kubernetes OpenAPI schema as
+# validators and type declarations; yaml), installed once into a fixed directory, so that the
+# test runs from any checkout without the network. Reinstalled when the lock file changes.
+k8s_check_dir=/usr/local/lib/visa-k8s-check
+install_k8s_check() {
+  local src
+  src=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)/tools/k8s_check
+  if [ ! -f "$src/package-lock.json" ]; then return; fi  # setup.sh copied alone (an image)
+  if cmp -s "$src/package-lock.json" "$k8s_check_dir/package-lock.json" \
+      && [ -d "$k8s_check_dir/node_modules" ]; then return; fi
+  echo "setup.sh: installing the manifest checker's npm packages into $k8s_check_dir"
+  ensure_npm
+  mkdir -p "$k8s_check_dir"
+  cp "$src/package.json" "$src/package-lock.json" "$k8s_check_dir/"
+  (cd "$k8s_check_dir" && npm ci --omit=dev --no-fund --no-audit)
 }
 
 if [ "$(id -u)" -ne 0 ]; then
@@ -63,6 +84,7 @@ done
 if [ "${#missing[@]}" -eq 0 ]; then
   echo "setup.sh: all ${#packages[@]} packages already installed"
   install_buf
+  install_k8s_check
   exit 0
 fi
 
@@ -71,4 +93,5 @@ export DEBIAN_FRONTEND=noninteractive
 apt-get update -q
 apt-get install -y -q --no-install-recommends "${missing[@]}"
 install_buf
+install_k8s_check
 echo "setup.sh: done"

@@ -36,6 +36,19 @@ if(VISA_PYTHON3)
            COMMAND ${VISA_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/layering_test.py --self-test)
   set_tests_properties(layering_test PROPERTIES LABELS unit TIMEOUT 60
                        ENVIRONMENT "VISA_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  # The Kubernetes manifests as an API server would take them, offline: the OpenAPI schema and
+  # the cross-field rules (tools/k8s_check); --self-test: each rule's broken fixture must fail.
+  find_program(VISA_NODE node)
+  if(VISA_NODE)
+    add_test(NAME k8s_manifest_test
+             COMMAND ${VISA_NODE} ${PROJECT_SOURCE_DIR}/tools/k8s_check/check.js
+                     --self-test ${PROJECT_SOURCE_DIR}/tools/k8s_check/fixtures
+                     --docs ${PROJECT_SOURCE_DIR}/docs/distributed.md
+                     ${PROJECT_SOURCE_DIR}/deploy/k8s)
+    set_tests_properties(k8s_manifest_test PROPERTIES LABELS unit TIMEOUT 60)
+  else()
+    message(STATUS "node not found: k8s_manifest_test left out (deploy/setup.sh installs it)")
+  endif()
   # In the tsan tree, the gate on real TSan logs: a racy probe must fail it, a locked one not.
   if(VISA_TSAN)
     add_executable(tsan_gate_probe tsan_gate_probe.cc)
