@@ -25,7 +25,22 @@ mkdir -p "$parent"
 tmp=$(mktemp -d "$parent/.$name.publishing-XXXXXX")
 old=""
 trap 'rm -rf "$tmp" ${old:+"$old"}' EXIT
-cp -p "$src"/* "$tmp"/
+# The shard files alone. A log (-wal) with frames in it means the writer did not close the bank
+# (killed): its rerun finishes and closes it. An empty one, and the -shm, are what any reader
+# (visa check too) leaves beside a closed bank: not copied, so that readers of the copy open
+# it immutable.
+shards=()
+for f in "$src"/shard-*-of-*.sqlite; do
+  [ -e "$f" ] || continue
+  if [ -s "$f-wal" ]; then
+    echo "publish-bank: $f-wal holds transactions not yet in $f: the bank's writer did not" \
+      "close it (killed?); rerun its visa audit (or merge), which finishes and closes it" >&2
+    exit 1
+  fi
+  shards+=("$f")
+done
+[ "${#shards[@]}" -gt 0 ] || { echo "publish-bank: no shard file in $src" >&2; exit 1; }
+cp -p "${shards[@]}" "$tmp"/
 sync "$tmp"/* "$tmp"
 if [ -e "$dest" ]; then
   old=$(mktemp -d "$parent/.$name.replaced-XXXXXX")

@@ -177,6 +177,11 @@ target_compile_definitions(compare_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(compare_e2e_test visa visa_vlm_sim_bin)
 
+# deploy/publish-bank.sh, the cluster recipes' step from node-local disk to shared storage.
+add_test(NAME publish_bank_test
+         COMMAND bash ${PROJECT_SOURCE_DIR}/tests/publish_bank_test.sh $<TARGET_FILE:visa>)
+set_tests_properties(publish_bank_test PROPERTIES LABELS e2e TIMEOUT 60)
+
 visa_test(NAME slurm_e2e_test SOURCES slurm_e2e_test.cc
   LIBS visa::testing visa::sim LABELS e2e TIMEOUT 300)
 target_compile_definitions(slurm_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"

@@ -90,11 +90,13 @@ TEST(SlurmTest, ArrayOfShardsThenMergeEqualsOneRun) {
                              std::to_string(i) + " checked and published to " + out + "/shards/" +
                              std::to_string(i);
     EXPECT_NE(log.find(line), std::string::npos) << log;
-    std::vector<std::string> files;
-    for (const auto& e : fs::directory_iterator(out + "/shards/" + std::to_string(i))) {
-      files.push_back(e.path().filename().string());
-    }
-    EXPECT_EQ(files, std::vector<std::string>{"shard-0-of-1.sqlite"});
+    // Published: the shard file alone (tests/publish_bank_test.sh); the merge, reading it on
+    // this local disk, may leave an empty log and a -shm beside it, never a transaction.
+    const std::string shard = out + "/shards/" + std::to_string(i) + "/shard-00000-of-00001.sqlite";
+    EXPECT_TRUE(fs::is_regular_file(shard)) << shard;
+    std::error_code ec;
+    const uintmax_t wal = fs::file_size(shard + "-wal", ec);
+    EXPECT_TRUE(ec || wal == 0) << "a writer wrote to the published copy " << shard;
   }
   EXPECT_NE(visa::testing::ReadFile(out + "/visa-merge-" + merge_id + ".out")
                 .find("checked and published to " + out + "/bank"),
