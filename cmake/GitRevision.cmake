@@ -5,6 +5,9 @@ execute_process(
   WORKING_DIRECTORY ${SRC}
   OUTPUT_VARIABLE rev
   OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT rev AND DEFINED ENV{VISA_GIT_REVISION})
+  set(rev "$ENV{VISA_GIT_REVISION}")  # a build without .git (the image's) is told the revision
+endif()
 if(NOT rev)
   set(rev "unknown")
 endif()

@@ -72,7 +72,8 @@ for pid in "${running[@]}"; do wait "$pid" || fuzz_failed=1; done
 step "deploy recipes: yamllint, shell syntax, the image's runtime packages"
 yamllint -s deploy/k8s/
 for f in deploy/*.sh deploy/slurm/*.sh deploy/slurm/*.sbatch deploy/docker/*.sh; do bash -n "$f"; done
-bash deploy/docker/runtime-packages.sh build-ci/bin/visa | grep -q '^libgrpc++'
+bash deploy/docker/check-runtime-group.sh build-ci/bin/visa build-ci/bin/visa_vlm_sim \
+  build-ci/bin/visa_gen_dataset
 
 # The tests labelled server or threads (the service, its workers, the VLM client, the bank's
 # pools) again, built with ThreadSanitizer. Debian's gRPC is not instrumented, so its own
