@@ -9,16 +9,19 @@
 #     port published, and the gRPC health check from outside it (buf curl, by reflection).
 # Prints the image's size. Run as root, by hand (CI does not: a cold run compiles everything):
 #   sudo bash deploy/docker/test-image.sh [--rebuild-base] [--tag visa:0.1.0]
+#   sudo bash deploy/docker/test-image.sh --prebuilt build/bin   # the final stage alone, over
+#                                        # binaries built on this Debian 12 host (a quick run)
 # It installs what it needs from Debian (mmdebstrap, podman, buildah) when missing.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/../.." && pwd)
-tag=localhost/visa:0.1.0 base=localhost/visa-base:bookworm rebuild_base=0
+tag=localhost/visa:0.1.0 base=localhost/visa-base:bookworm rebuild_base=0 prebuilt=""
 mirror=${VISA_APT_MIRROR:-http://deb.debian.org/debian}
 while [ $# -gt 0 ]; do
   case "$1" in
     --rebuild-base) rebuild_base=1; shift ;;
     --tag) tag=$2; shift 2 ;;
-    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    --prebuilt) prebuilt=$(cd "$2" && pwd); shift 2 ;;
+    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
     *) echo "test-image.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -62,15 +65,32 @@ if ! podman run --rm "${ul[@]}" "$base" /bin/true 2> "$work/crun.err"; then
   podman run --rm "${rt[@]}" "${ul[@]}" "$base" /bin/true
 fi
 
-step "image: podman build $tag"
-cache=()
-if command -v ccache > /dev/null; then
-  cache=(-v "$(ccache -k cache_dir):/ccache")
-fi
-revision=$(git -C "$here" rev-parse --short=12 HEAD 2>/dev/null || echo unknown)
+step "image: podman build $tag${prebuilt:+ (final stage over $prebuilt)}"
 started=$(date +%s)
-podman build "${rt[@]}" "${ul[@]}" -f "$here/deploy/docker/Dockerfile" --build-arg "BASE=$base" \
-  --build-arg "VISA_GIT_REVISION=$revision" "${cache[@]}" -t "$tag" "$here"
+binaries=(visa visa_vlm_sim visa_gen_dataset visa_train_demo visa-publish-bank)
+if [ -n "$prebuilt" ]; then
+  # The Dockerfile's final stage alone, the binaries from a context of their own.
+  ctx=$work/context
+  mkdir -p "$ctx/bin" "$ctx/deploy"
+  for bin in visa visa_vlm_sim visa_gen_dataset visa_train_demo; do
+    [ -x "$prebuilt/$bin" ] || { echo "test-image: no $prebuilt/$bin (build it)" >&2; exit 2; }
+    strip -o "$ctx/bin/$bin" "$prebuilt/$bin"
+  done
+  cp "$here/deploy/publish-bank.sh" "$ctx/bin/visa-publish-bank"
+  cp "$here/deploy/setup.sh" "$ctx/deploy/setup.sh"
+  { echo 'ARG BASE'; sed -n '/^FROM ${BASE}$/,$p' "$here/deploy/docker/Dockerfile" \
+      | sed 's|^COPY --from=build /opt/visa/bin/ |COPY bin/ |'; } > "$ctx/Dockerfile"
+  podman build "${rt[@]}" "${ul[@]}" -f "$ctx/Dockerfile" --build-arg "BASE=$base" -t "$tag" \
+    "$ctx"
+else
+  cache=()
+  if command -v ccache > /dev/null; then
+    cache=(-v "$(ccache -k cache_dir):/ccache")
+  fi
+  revision=$(git -C "$here" rev-parse --short=12 HEAD 2>/dev/null || echo unknown)
+  podman build "${rt[@]}" "${ul[@]}" -f "$here/deploy/docker/Dockerfile" --build-arg "BASE=$base" \
+    --build-arg "VISA_GIT_REVISION=$revision" "${cache[@]}" -t "$tag" "$here"
+fi
 echo "built in $(( $(date +%s) - started )) s"
 size=$(podman image inspect --format '{{.Size}}' "$tag")
 echo "image size: $size bytes ($(( size / 1000000 )) MB); base: $(podman image inspect \
@@ -78,7 +98,7 @@ echo "image size: $size bytes ($(( size / 1000000 )) MB); base: $(podman image i
 
 step "filesystem: the binaries and the libraries they link"
 mnt=$(podman image mount "$tag")
-for bin in visa visa_vlm_sim visa_gen_dataset visa_train_demo visa-publish-bank; do
+for bin in "${binaries[@]}"; do
   [ -x "$mnt/usr/local/bin/$bin" ] || { echo "missing /usr/local/bin/$bin" >&2; exit 1; }
 done
 for bin in visa visa_vlm_sim visa_gen_dataset; do
