@@ -46,7 +46,14 @@ fi
 
 if [ "$rebuild_base" = 1 ] || ! podman image exists "$base"; then
   step "base: mmdebstrap bookworm minbase from $mirror"
-  mmdebstrap --variant=minbase --include=ca-certificates --format=tar bookworm \
+  # No documentation, manual pages or translations, here or in what the image installs later
+  # (the options stay in the image's dpkg configuration), copyright files kept; no apt lists
+  # (each stage that installs runs apt-get update).
+  mmdebstrap --variant=minbase --include=ca-certificates --format=tar \
+    --dpkgopt='path-exclude=/usr/share/doc/*' --dpkgopt='path-include=/usr/share/doc/*/copyright' \
+    --dpkgopt='path-exclude=/usr/share/man/*' --dpkgopt='path-exclude=/usr/share/info/*' \
+    --dpkgopt='path-exclude=/usr/share/locale/*' \
+    --customize-hook='rm -rf "$1"/var/lib/apt/lists/* "$1"/var/cache/apt/*.bin' bookworm \
     "$work/rootfs.tar" "deb $mirror bookworm main" "deb $mirror bookworm-updates main" \
     "deb ${mirror%/debian}/debian-security bookworm-security main"
   podman import --change 'CMD ["/bin/bash"]' "$work/rootfs.tar" "$base" > /dev/null
