@@ -1,25 +1,47 @@
 #!/usr/bin/env bash
-# Installs every Debian 12 package that the build, the tests, the benchmarks and the demo need.
-# Non-interactive and idempotent; run as root on a fresh machine:
-#   sudo bash deploy/setup.sh
-# Only the OpenCV modules the code uses are installed (libopencv-dev pulls in GTK and Qt).
+# Installs the Debian 12 packages the project needs, by group. Non-interactive and idempotent;
+# run as root on a fresh machine:
+#   sudo bash deploy/setup.sh          # everything: the build, the tests, the benchmarks, the demo
+#   sudo bash deploy/setup.sh runtime  # what visa and its tools need to run (the image's last stage)
+#   sudo bash deploy/setup.sh build    # what compiling visa and its tools needs (its build stage)
+#   sudo bash deploy/setup.sh test     # the tests, benchmarks, the Python package, CI's linters
+#   bash deploy/setup.sh --list GROUP   # print a group's packages, one a line (no root needed)
+# Groups combine (`setup.sh runtime build`). Only the OpenCV modules the code uses are installed
+# (libopencv-dev pulls in GTK and Qt).
 set -euo pipefail
 
-packages=(
+# The shared libraries that visa, visa_vlm_sim and visa_gen_dataset link or open (the image
+# codecs; deploy/docker/runtime-packages.sh lists them from the binaries, and CI checks that
+# every package it names is here), and the certificates of TLS endpoints.
+runtime=(
+  libgrpc++1.51 libgrpc29 libprotobuf32 libsqlite3-0 libcurl4 libsimdjson14 libzip4
+  libopencv-core406 libopencv-imgproc406 libopencv-imgcodecs406
+  libjpeg62-turbo libpng16-16 libstdc++6 libgcc-s1 libc6 zlib1g libssl3 libc-ares2 libre2-9
+  libabsl20220623 libtomlplusplus3
+  libcpp-httplib0.11   # the VLM simulator (visa demo)
+  ca-certificates
+)
+
+build=(
   # toolchain
-  build-essential cmake ninja-build pkg-config git clang clang-format
-  libclang-rt-14-dev   # libFuzzer's runtime for the fuzz preset (clang-14 does not pull it in)
+  build-essential cmake ninja-build pkg-config git
+  ccache               # used when present: builds in other trees (and the image's) reuse objects
   # libraries
   libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc
-  libsqlite3-dev sqlite3
+  libsqlite3-dev
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
   libcurl4-openssl-dev nlohmann-json3-dev libeigen3-dev
-  libcpp-httplib-dev   # HTTP server of the VLM simulator (tests tooling)
+  libcpp-httplib-dev   # HTTP server of the VLM simulator (visa demo's stand-in for vLLM)
   libsimdjson-dev      # streaming parse of the multi-hundred-MB nuScenes tables
   libzip-dev           # Occ3D labels.npz reader
   libtomlplusplus-dev  # server config file
   libjpeg62-turbo-dev libpng-dev  # the intake's image check (libjpeg warnings, a scan limit)
-  # tests and benchmarks
+)
+
+test=(
+  clang clang-format   # the sanitizer and fuzz presets; the C++ style check
+  libclang-rt-14-dev   # libFuzzer's runtime for the fuzz preset (clang-14 does not pull it in)
+  sqlite3
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-grpcio openssl
   python3-aiohttp gnuplot-nox   # bench/run: the aiohttp generation baseline and the PNG plots
@@ -37,20 +59,69 @@ packages=(
   python3-venv python3-pip python3-setuptools python3-wheel binutils
 )
 
+groups=()
+list=""
+while [ $# -gt 0 ]; do
+  case "$1" in
+    runtime|build|test) groups+=("$1"); shift ;;
+    --list) list=${2:?--list needs a group: runtime, build or test}; shift 2 ;;
+    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
+    *) echo "setup.sh: unknown group '$1' (runtime, build, test; none = all)" >&2; exit 2 ;;
+  esac
+done
+if [ -n "$list" ]; then
+  case "$list" in
+    runtime|build|test) ;;
+    *) echo "setup.sh: --list: unknown group '$list' (runtime, build, test)" >&2; exit 2 ;;
+  esac
+  declare -n chosen=$list
+  printf '%s\n' "${chosen[@]}"
+  exit 0
+fi
+[ "${#groups[@]}" -gt 0 ] || groups=(runtime build test)
+packages=()
+for g in "${groups[@]}"; do
+  declare -n chosen=$g
+  packages+=("${chosen[@]}")
+done
+want_test=0
+for g in "${groups[@]}"; do [ "$g" = test ] && want_test=1; done
+
 # buf: lint and breaking-change checks of proto/ in CI, and `buf curl`, the documented command
 # line client (tests/buf_curl_e2e_test.cc runs the documented calls). npm's package ships the
 # binary; pinned, so that CI's lint and breaking rules change only when this line does. npm is
 # Debian's package unless a Node.js that brings its own npm is installed (NodeSource's nodejs
 # conflicts with Debian's npm).
 buf_version=1.76.0
-install_buf() {
-  if [ "$(buf --version 2>/dev/null)" = "$buf_version" ]; then return; fi
+ensure_npm() {
   if ! command -v npm > /dev/null; then
     apt-get update -q
     apt-get install -y -q --no-install-recommends npm
   fi
+}
+install_buf() {
+  if [ "$(buf --version 2>/dev/null)" = "$buf_version" ]; then return; fi
+  ensure_npm
   echo "setup.sh: installing buf $buf_version from npm (@bufbuild/buf)"
   npm install -g --no-fund --no-audit "@bufbuild/buf@$buf_version"
+}
+
+# The offline check of deploy/k8s (tools/k8s_check, ctest's k8s_manifest_test): the npm
+# packages of its package-lock.json (kubernetes-models: the Kubernetes OpenAPI schema as
+# validators and type declarations; yaml), installed once into a fixed directory, so that the
+# test runs from any checkout without the network. Reinstalled when the lock file changes.
+k8s_check_dir=/usr/local/lib/visa-k8s-check
+install_k8s_check() {
+  local src
+  src=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)/tools/k8s_check
+  if [ ! -f "$src/package-lock.json" ]; then return; fi  # setup.sh copied alone (an image)
+  if cmp -s "$src/package-lock.json" "$k8s_check_dir/package-lock.json" \
+      && [ -d "$k8s_check_dir/node_modules" ]; then return; fi
+  echo "setup.sh: installing the manifest checker's npm packages into $k8s_check_dir"
+  ensure_npm
+  mkdir -p "$k8s_check_dir"
+  cp "$src/package.json" "$src/package-lock.json" "$k8s_check_dir/"
+  (cd "$k8s_check_dir" && npm ci --omit=dev --no-fund --no-audit)
 }
 
 if [ "$(id -u)" -ne 0 ]; then
@@ -65,7 +136,7 @@ done
 
 if [ "${#missing[@]}" -eq 0 ]; then
   echo "setup.sh: all ${#packages[@]} packages already installed"
-  install_buf
+  if [ "$want_test" = 1 ]; then install_buf; install_k8s_check; fi
   exit 0
 fi
 
@@ -73,5 +144,5 @@ echo "setup.sh: installing ${#missing[@]} packages: ${missing[*]}"
 export DEBIAN_FRONTEND=noninteractive
 apt-get update -q
 apt-get install -y -q --no-install-recommends "${missing[@]}"
-install_buf
+if [ "$want_test" = 1 ]; then install_buf; install_k8s_check; fi
 echo "setup.sh: done"

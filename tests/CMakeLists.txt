@@ -40,6 +40,19 @@ if(VISA_PYTHON3)
            COMMAND ${VISA_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/layering_test.py --self-test)
   set_tests_properties(layering_test PROPERTIES LABELS unit TIMEOUT 60
                        ENVIRONMENT "VISA_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  # The Kubernetes manifests as an API server would take them, offline: the OpenAPI schema and
+  # the cross-field rules (tools/k8s_check); --self-test: each rule's broken fixture must fail.
+  find_program(VISA_NODE node)
+  if(VISA_NODE)
+    add_test(NAME k8s_manifest_test
+             COMMAND ${VISA_NODE} ${PROJECT_SOURCE_DIR}/tools/k8s_check/check.js
+                     --self-test ${PROJECT_SOURCE_DIR}/tools/k8s_check/fixtures
+                     --docs ${PROJECT_SOURCE_DIR}/docs/distributed.md
+                     ${PROJECT_SOURCE_DIR}/deploy/k8s)
+    set_tests_properties(k8s_manifest_test PROPERTIES LABELS unit TIMEOUT 60)
+  else()
+    message(STATUS "node not found: k8s_manifest_test left out (deploy/setup.sh installs it)")
+  endif()
   # In the tsan tree, the gate on real TSan logs: a racy probe must fail it, a locked one not.
   if(VISA_TSAN)
     add_executable(tsan_gate_probe tsan_gate_probe.cc)
@@ -168,6 +181,11 @@ visa_test(NAME compare_e2e_test SOURCES compare_e2e_test.cc
 target_compile_definitions(compare_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(compare_e2e_test visa visa_vlm_sim_bin)
+
+# deploy/publish-bank.sh, the cluster recipes' step from node-local disk to shared storage.
+add_test(NAME publish_bank_test
+         COMMAND bash ${PROJECT_SOURCE_DIR}/tests/publish_bank_test.sh $<TARGET_FILE:visa>)
+set_tests_properties(publish_bank_test PROPERTIES LABELS e2e TIMEOUT 60)
 
 visa_test(NAME slurm_e2e_test SOURCES slurm_e2e_test.cc
   LIBS visa::testing visa::sim LABELS e2e TIMEOUT 300)
