@@ -10,6 +10,7 @@ visa_library(NAME visa_server ALIAS server SOURCES
   audit_server.cc
   audit_service.cc
   audit_worker.cc
+  audit_worker_writes.cc
   bank_lock.cc
   auth.cc
   crop_intake.cc

@@ -1,7 +1,6 @@
 #include "server/audit_worker.h"
 
 #include <algorithm>
-#include <set>
 
 #include "server/crop_resize.h"
 #include "server/log.h"
@@ -18,20 +17,6 @@ int64_t NowUnixMs() {
 }
 
 constexpr int kCommitTries = 5;
-
-// Whether a bank write failed for the bank's sake (a full disk, an I/O error, a damaged file,
-// another writer holding it) rather than the record's or the crop's state.
-bool IsStorageFault(const Status& s) {
-  switch (s.code()) {
-    case StatusCode::kResourceExhausted:
-    case StatusCode::kInternal:
-    case StatusCode::kDataLoss:
-    case StatusCode::kUnavailable:
-      return true;
-    default:
-      return false;
-  }
-}
 
 }  // namespace
 
@@ -165,127 +150,17 @@ void AuditWorker::Loop() {
   // (when even that fails, `visa serve` releases it at the next start).
   for (const HeldWrite& w : held_) {
     Status s = bank_->ReleaseLease(w.record.key(), "the bank refused the write: " + storage_error(),
-                                   /*refund_attempt=*/true);
+                                   /*refund_attempt=*/true, w.record.crop.image_hash);
     Log(LogLevel::kWarn, "worker.held_dropped",
         {{"key", w.record.key()}, {"released", s.ok() ? "true" : "false"}});
   }
   held_.clear();
-}
-
-void AuditWorker::NoteStorageFault(const Status& s) {
-  MutexLock lock(&mu_);
-  ++counts_.storage_faults;
-  retry_delay_ = retry_delay_.count() == 0 ? options_.storage_retry
-                                           : std::min(retry_delay_ * 2, options_.storage_retry_max);
-  next_retry_ = Clock::now() + retry_delay_;
-  if (storage_error_.empty()) {
-    Log(LogLevel::kError, "worker.storage_down",
-        {{"error", s.ToString()},
-         {"action",
-          "leasing stopped; answers kept and committed again when the bank takes "
-          "writes"}});
+  // Leases never sent (their key's earlier answer was still out): back to pending, not counted.
+  for (const storage::LeasedCrop& c : deferred_) {
+    (void)bank_->ReleaseLease(c.crop.audit_key, "cancelled: the server was draining",
+                              /*refund_attempt=*/true, c.crop.image_hash);
   }
-  storage_error_ = s.ToString();
-}
-
-void AuditWorker::NoteStorageOk() {
-  MutexLock lock(&mu_);
-  retry_delay_ = std::chrono::milliseconds(0);
-  if (storage_error_.empty()) return;
-  Log(LogLevel::kInfo, "worker.storage_recovered", {{"was", storage_error_}});
-  storage_error_.clear();
-}
-
-Status AuditWorker::Write(const HeldWrite& w) {
-  Status s;
-  switch (w.kind) {
-    case HeldWrite::Kind::kCommit:
-      s = bank_->CommitAudits({w.record});
-      break;
-    case HeldWrite::Kind::kFail:
-      s = bank_->MarkFailed(w.record);
-      break;
-    case HeldWrite::Kind::kRelease:
-      s = bank_->ReleaseLease(w.record.key(), w.error);
-      break;
-  }
-  if (s.ok() || IsStorageFault(s) || w.kind == HeldWrite::Kind::kCommit) return s;
-  // The crop's state moved (e.g. it is done already): nothing to retry.
-  Log(LogLevel::kWarn, "worker.state_failed", {{"key", w.record.key()}, {"error", s.ToString()}});
-  return Status::Ok();
-}
-
-void AuditWorker::Hold(HeldWrite w, const Status& why) {
-  NoteStorageFault(why);
-  held_.push_back(std::move(w));
-  MutexLock lock(&mu_);
-  counts_.held = static_cast<int64_t>(held_.size());
-}
-
-void AuditWorker::RetryHeld() {
-  // Commits first, in one batch; the rest one by one. Stops at the first refusal.
-  std::vector<AuditRecord> commits;
-  for (const HeldWrite& w : held_) {
-    if (w.kind == HeldWrite::Kind::kCommit) commits.push_back(w.record);
-  }
-  int64_t committed = 0, failed = 0, released = 0;
-  Status s = commits.empty() ? Status::Ok() : bank_->CommitAudits(commits);
-  if (!s.ok()) {
-    NoteStorageFault(s);
-    return;
-  }
-  committed = static_cast<int64_t>(commits.size());
-  std::vector<HeldWrite> still;
-  for (HeldWrite& w : held_) {
-    if (w.kind == HeldWrite::Kind::kCommit) continue;
-    if (!still.empty()) {
-      still.push_back(std::move(w));
-      continue;
-    }
-    Status one = Write(w);
-    if (!one.ok()) {
-      NoteStorageFault(one);
-      still.push_back(std::move(w));
-    } else {
-      ++(w.kind == HeldWrite::Kind::kFail ? failed : released);
-    }
-  }
-  held_ = std::move(still);
-  if (held_.empty()) NoteStorageOk();
-  MutexLock lock(&mu_);
-  counts_.committed += committed;
-  counts_.failed += failed;
-  counts_.released += released;
-  counts_.held = static_cast<int64_t>(held_.size());
-  NoteRate(counts_.committed);
-  cv_.NotifyAll();
-}
-
-void AuditWorker::SweepExpiredLeases() {
-  auto every = options_.expire_every;
-  if (every.count() <= 0) {
-    every = std::clamp<std::chrono::milliseconds>(
-        options_.lease / 4, std::chrono::milliseconds(250), std::chrono::seconds(10));
-  }
-  next_sweep_ = Clock::now() + every;
-  std::set<std::string> mine;
-  {
-    MutexLock lock(&mu_);
-    for (const auto& [key, item] : in_flight_) mine.insert(key);
-    for (const Done& d : results_) mine.insert(d.item.crop.audit_key);
-  }
-  for (const HeldWrite& w : held_) mine.insert(w.record.key());
-  StatusOr<int64_t> n = bank_->ExpireLeases(
-      [&mine](std::string_view key) { return mine.count(std::string(key)) > 0; });
-  if (!n.ok()) {
-    if (IsStorageFault(n.status())) NoteStorageFault(n.status());
-    return;
-  }
-  if (*n > 0) {
-    Log(LogLevel::kWarn, "worker.leases_expired", {{"count", std::to_string(*n)}});
-    MutexLock lock(&mu_);
-    counts_.expired += *n;
-  }
+  deferred_.clear();
 }
 
 bool AuditWorker::budget_spent() const {
@@ -300,7 +175,8 @@ int AuditWorker::LeaseAndSubmit() {
     MutexLock lock(&mu_);
     const int64_t in_hand = counts_.committed + static_cast<int64_t>(in_flight_.size()) +
                             static_cast<int64_t>(results_.size()) + handling_ +
-                            static_cast<int64_t>(held_.size());
+                            static_cast<int64_t>(held_.size()) +
+                            static_cast<int64_t>(deferred_.size());
     n = static_cast<int>(
         std::min<int64_t>(n, std::max<int64_t>(0, options_.max_commits - in_hand)));
   }
@@ -317,12 +193,32 @@ int AuditWorker::LeaseAndSubmit() {
     return 0;
   }
   if (!leased->empty()) NoteStorageOk();  // the lease was a committed write
+  return SubmitLeased(std::move(leased).value());
+}
+
+int AuditWorker::SubmitLeased(std::vector<storage::LeasedCrop> leased) {
+  // The deferred crops whose key has no request out any more go first.
+  std::vector<storage::LeasedCrop> ready, waiting;
+  {
+    MutexLock lock(&mu_);
+    for (storage::LeasedCrop& c : deferred_) {
+      (in_flight_.count(c.crop.audit_key) ? waiting : ready).push_back(std::move(c));
+    }
+  }
+  deferred_ = std::move(waiting);
+  for (storage::LeasedCrop& c : leased) ready.push_back(std::move(c));
   int submitted = 0;
-  for (storage::LeasedCrop& c : *leased) {
+  for (storage::LeasedCrop& c : ready) {
     std::string key = c.crop.audit_key;
     {
       MutexLock lock(&mu_);
-      if (in_flight_.count(key)) continue;  // still ours (its lease was taken again elsewhere)
+      auto out = in_flight_.find(key);
+      if (out != in_flight_.end()) {
+        // Another image under a key whose earlier request is out: the crop was replaced
+        // meanwhile. It waits for that answer (dropped as stale at its commit).
+        if (out->second.crop.image_hash != c.crop.image_hash) deferred_.push_back(std::move(c));
+        continue;  // the same image: still ours (its lease was taken again elsewhere)
+      }
     }
     if (c.jpeg.empty()) {  // file-backed: its bytes are in its file
       StatusOr<std::string> bytes =
@@ -362,7 +258,7 @@ int AuditWorker::LeaseAndSubmit() {
         ++counts_.released;
       }
       HeldWrite release{HeldWrite::Kind::kRelease, {}, s.message()};
-      release.record.crop.audit_key = key;
+      release.record.crop = c.crop;
       if (Status r = Write(release); !r.ok()) Hold(std::move(release), r);
       continue;
     }
@@ -455,14 +351,15 @@ void AuditWorker::HandleResults(std::deque<Done> results) {
 
   int64_t committed = 0;
   if (!commits.empty()) {
-    Status s;
+    StatusOr<int64_t> stored = Status::Unavailable("not tried");
     for (int attempt = 0; attempt < kCommitTries; ++attempt) {
-      s = bank_->CommitAudits(commits);
-      if (s.ok() || s.code() != StatusCode::kUnavailable) break;
+      stored = CommitFenced(commits);
+      if (stored.ok() || stored.status().code() != StatusCode::kUnavailable) break;
       std::this_thread::sleep_for(std::chrono::milliseconds(50 << attempt));
     }
+    const Status s = stored.status();
     if (s.ok()) {
-      committed = static_cast<int64_t>(commits.size());
+      committed = *stored;
       NoteStorageOk();
     } else if (s.code() != StatusCode::kInvalidArgument) {
       // The bank could not store them (a full disk, an I/O error): not the crops' fault. The
@@ -476,9 +373,10 @@ void AuditWorker::HandleResults(std::deque<Done> results) {
       Log(LogLevel::kWarn, "worker.batch_commit_failed", {{"error", s.ToString()}});
       for (AuditRecord& rec : commits) {
         HeldWrite w{HeldWrite::Kind::kCommit, std::move(rec), ""};
-        Status one = Write(w);
+        bool stale = false;
+        Status one = Write(w, &stale);
         if (one.ok()) {
-          ++committed;
+          committed += stale ? 0 : 1;
           continue;
         }
         if (one.code() != StatusCode::kInvalidArgument) {

@@ -19,6 +19,11 @@
 //   cancelled by Drain              -> lease released (runs again after a restart)
 //   a file-backed crop whose file is missing or changed (WorkerOptions::read_image)
 //                                   -> crop failed with that reason, never sent
+//   the crop was replaced while leased (SubmitCrops with replace: another image under its key)
+//                                   -> the answer is stale: dropped, counted (stale_answers) and
+//                                      logged (worker.stale_answer); the commit is fenced by the
+//                                      lease (Bank::CommitLeased), so the bank keeps the new
+//                                      image queued, which is leased and sent in its turn
 //   the bank refuses the write (disk full, I/O error: not the crop's fault)
 //                                   -> the answer (or failure, or release) is held in memory
 //                                      and written again, first after options.storage_retry,
@@ -87,6 +92,7 @@ struct WorkerCounts {
   int64_t held = 0;            // writes waiting for the bank to accept them (now)
   int64_t storage_faults = 0;  // bank writes refused for the bank's sake (disk full, I/O)
   int64_t expired = 0;         // leases returned by the sweeps
+  int64_t stale_answers = 0;   // answers dropped: their crop was replaced while leased
 };
 
 class AuditWorker final : public WorkControl {
@@ -132,14 +138,23 @@ class AuditWorker final : public WorkControl {
     std::string error;   // kRelease: the reason recorded
   };
 
+  // Whether a bank write failed for the bank's sake (a full disk, an I/O error, a damaged
+  // file, another writer holding it) rather than the record's or the crop's state.
+  static bool IsStorageFault(const Status& s);
   void Loop() VISA_EXCLUDES(mu_);
   int LeaseAndSubmit() VISA_EXCLUDES(mu_);  // returns how many were submitted
   void HandleResults(std::deque<Done> results) VISA_EXCLUDES(mu_);
   // Fails a leased crop that cannot be sent (its file-backed bytes are unreadable).
   void FailUnsent(const storage::LeasedCrop& c, const std::string& why) VISA_EXCLUDES(mu_);
-  // Writes w. Returns a commit's status as is; for a failure or release, a storage fault, or OK
-  // (also when the crop's state moved meanwhile, which is logged: nothing to retry).
-  Status Write(const HeldWrite& w);
+  // Writes w. Returns a commit's status as is (*stale, when given, says whether the commit was
+  // dropped by the lease's fence); for a failure or release, a storage fault, or OK (also when
+  // the crop's state moved meanwhile, which is logged: nothing to retry).
+  Status Write(const HeldWrite& w, bool* stale = nullptr);
+  // Commits answers through the lease's fence; the stale ones are counted and logged. Returns
+  // how many were stored, or the bank's error (nothing stored).
+  StatusOr<int64_t> CommitFenced(const std::vector<AuditRecord>& commits) VISA_EXCLUDES(mu_);
+  // Sends leased crops to the VLM client; returns how many were submitted.
+  int SubmitLeased(std::vector<storage::LeasedCrop> leased) VISA_EXCLUDES(mu_);
   void Hold(HeldWrite w, const Status& why) VISA_EXCLUDES(mu_);
   void RetryHeld() VISA_EXCLUDES(mu_);
   void NoteStorageFault(const Status& s) VISA_EXCLUDES(mu_);
@@ -171,6 +186,9 @@ class AuditWorker final : public WorkControl {
   bool blocked_logged_ = false;  // loop thread only: the last Blocked() state logged
   // Loop thread only.
   std::vector<HeldWrite> held_;
+  // Crops leased while an earlier lease of their key (another image: the crop was replaced) is
+  // still in flight; submitted once that answer is back (one request per key at a time).
+  std::vector<storage::LeasedCrop> deferred_;
   int64_t handling_ = 0;  // answers taken from results_ and not yet written
   std::chrono::milliseconds retry_delay_{0};
   std::chrono::steady_clock::time_point next_retry_{}, next_sweep_{};

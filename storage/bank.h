@@ -193,7 +193,9 @@ struct ListPage {
 
 // How PutAudits resolves a key that already has an audit.
 enum class ConflictPolicy {
-  kReplace,               // the new record wins (what a worker's commit does)
+  kReplace,               // the new record wins
+  kOnlyWhileLeased,       // a worker's commit (CommitLeased): stored only while the key is
+                          // leased with the record's image; otherwise dropped as stale
   kPreferValidThenNewer,  // merge/import: valid|repaired beat invalid beat failed; then the
                           // newer completed_unix_ms; on a tie the stored record stays
 };
@@ -202,6 +204,9 @@ struct PutReport {
   int64_t inserted = 0;       // key had no audit (kReplace: every record stored)
   int64_t replaced = 0;       // an existing audit lost to the new one
   int64_t kept_existing = 0;  // the existing audit won; the new one was dropped
+  // kOnlyWhileLeased: the keys whose record was dropped because the key was no longer leased
+  // with the record's image (replaced, released or committed meanwhile), shard by shard.
+  std::vector<std::string> stale;
 };
 
 // One `visa audit` or server run, logged in every shard.
@@ -257,16 +262,20 @@ class Bank {
   StatusOr<std::vector<LeasedCrop>> LeasePending(int max_n, std::chrono::milliseconds lease);
   // A leased crop back to pending (the worker gives up on this attempt), recording `error`.
   // refund_attempt: the attempt was not the crop's fault (the bank could not store its answer),
-  // so the lease does not count. NOT_FOUND for an unknown key; FAILED_PRECONDITION when the
-  // crop is not leased.
-  Status ReleaseLease(std::string_view key, std::string_view error, bool refund_attempt = false);
+  // so the lease does not count. image_hash (when not empty) fences the release to the lease
+  // of that image: a crop replaced meanwhile (Enqueue with replace) is left as it is. NOT_FOUND
+  // for an unknown key; FAILED_PRECONDITION when the crop is not leased (with that image).
+  Status ReleaseLease(std::string_view key, std::string_view error, bool refund_attempt = false,
+                      std::string_view image_hash = {});
   // A pending or leased crop to failed, in one transaction with its audit record: status
   // failed, `error` the reason (e.g. "gave up after 3 leases: HTTP 500 ..."), so that every
   // crop that left the queue has exactly one record. The second form takes the record's
   // status (must be failed), error, audit fields, model, prompt_version, endpoint, latency,
   // tokens and completed time (0 = now); the crop, its attempts (leases) and created time are
-  // the row's, and its JPEG is kept for RetryFailed. NOT_FOUND for an unknown key;
-  // FAILED_PRECONDITION when it is done; INVALID_ARGUMENT for a record that is not a failure.
+  // the row's, and its JPEG is kept for RetryFailed. A non-empty failure.crop.image_hash fences
+  // it to that image: a crop replaced meanwhile is left as it is. NOT_FOUND for an unknown key;
+  // FAILED_PRECONDITION when it is done (or holds another image); INVALID_ARGUMENT for a
+  // record that is not a failure.
   Status MarkFailed(std::string_view key, std::string_view error);
   Status MarkFailed(const AuditRecord& failure);
   // Failed crops back to pending (attempts restart at 0, their failure records are dropped);
@@ -292,6 +301,12 @@ class Bank {
   // CropRecord is the one in the AuditRecord. Validates the whole batch first: nothing is
   // written when a record is invalid (INVALID_ARGUMENT naming "audits[i].field").
   Status CommitAudits(const std::vector<AuditRecord>& audits);
+  // A worker's commit: CommitAudits fenced by the lease. A record is stored only while its key
+  // is leased with the record's image (crop.image_hash); a key replaced while its lease was out
+  // (its row pending with the new image, queued again), released, expired and re-leased with
+  // another image, or already done keeps what it holds, and the record is dropped and listed in
+  // PutReport::stale (`inserted` counts the stored ones).
+  StatusOr<PutReport> CommitLeased(const std::vector<AuditRecord>& audits);
   // Like CommitAudits, with a conflict policy (import and merge use kPreferValidThenNewer).
   StatusOr<PutReport> PutAudits(const std::vector<AuditRecord>& audits, ConflictPolicy policy);
 

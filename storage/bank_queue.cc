@@ -224,14 +224,21 @@ StatusOr<std::vector<LeasedCrop>> Bank::LeasePending(int max_n, std::chrono::mil
 
 namespace {
 
-// Why an UPDATE guarded by state matched nothing: NOT_FOUND or FAILED_PRECONDITION.
-Status ExplainNoChange(Connection& w, std::string_view key, std::string_view wanted) {
-  Stmt q = w.Prepare("SELECT state FROM items WHERE audit_key = ?1");
+// Why an UPDATE guarded by state (and, when image_hash is not empty, by the image) matched
+// nothing: NOT_FOUND or FAILED_PRECONDITION.
+Status ExplainNoChange(Connection& w, std::string_view key, std::string_view wanted,
+                       std::string_view image_hash = {}) {
+  Stmt q = w.Prepare("SELECT state, image_hash FROM items WHERE audit_key = ?1");
   q.BindText(1, key);
   StepResult r = q.Step();
   if (r == StepResult::kError) return q.error("look up");
   if (r == StepResult::kDone)
     return Status::NotFound("no crop with key '" + std::string(key) + "'");
+  if (!image_hash.empty() && q.Text(1) != image_hash) {
+    return Status::FailedPrecondition("crop '" + std::string(key) + "' now holds image " +
+                                      q.Text(1) + ", not " + std::string(image_hash) +
+                                      " (it was replaced meanwhile)");
+  }
   int64_t st = q.Int(0);
   std::string name = st >= 0 && st <= 4 ? std::string(CropStateName(static_cast<CropState>(st)))
                                         : std::to_string(st);
@@ -243,10 +250,11 @@ Status ExplainNoChange(Connection& w, std::string_view key, std::string_view wan
 
 namespace {
 
-// Runs a constant UPDATE of one key's state (?1 key, ?2 error) in its own transaction;
-// `wanted` names the states it applies to, for the error when none matched.
+// Runs a constant UPDATE of one key's state (?1 key, ?2 error, ?3 the image hash fencing it or
+// "") in its own transaction; `wanted` names the states it applies to, for the error when none
+// matched.
 Status UpdateItemState(Bank::Impl& impl, std::string_view key, std::string_view error,
-                       const char* sql, std::string_view wanted) {
+                       std::string_view image_hash, const char* sql, std::string_view wanted) {
   VISA_RETURN_IF_ERROR(impl.CheckWritable());
   if (key.empty()) return Status::InvalidArgument("key: empty");
   ShardHandle& shard = impl.ShardOfKey(key);
@@ -257,21 +265,24 @@ Status UpdateItemState(Bank::Impl& impl, std::string_view key, std::string_view 
   Stmt u = w.Prepare(sql);
   u.BindText(1, key);
   BindOptError(u, 2, error);
+  u.BindText(3, image_hash);
   VISA_RETURN_IF_ERROR(u.Run("update crop state"));
-  if (w.Changes() == 0) return ExplainNoChange(w, key, wanted);
+  if (w.Changes() == 0) return ExplainNoChange(w, key, wanted, image_hash);
   return txn.Commit();
 }
 
 }  // namespace
 
-Status Bank::ReleaseLease(std::string_view key, std::string_view error, bool refund_attempt) {
-  return UpdateItemState(*impl_, key, error,
-                         refund_attempt
-                             ? "UPDATE items SET state = 0, lease_expiry_ms = NULL, error = ?2, "
-                               "attempts = max(attempts - 1, 0) WHERE audit_key = ?1 AND state = 1"
-                             : "UPDATE items SET state = 0, lease_expiry_ms = NULL, error = ?2 "
-                               "WHERE audit_key = ?1 AND state = 1",
-                         "leased");
+Status Bank::ReleaseLease(std::string_view key, std::string_view error, bool refund_attempt,
+                          std::string_view image_hash) {
+  return UpdateItemState(
+      *impl_, key, error, image_hash,
+      refund_attempt ? "UPDATE items SET state = 0, lease_expiry_ms = NULL, error = ?2, "
+                       "attempts = max(attempts - 1, 0) WHERE audit_key = ?1 AND state = 1 "
+                       "AND (?3 = '' OR image_hash = ?3)"
+                     : "UPDATE items SET state = 0, lease_expiry_ms = NULL, error = ?2 "
+                       "WHERE audit_key = ?1 AND state = 1 AND (?3 = '' OR image_hash = ?3)",
+      "leased");
 }
 
 Status Bank::MarkFailed(std::string_view key, std::string_view error) {
@@ -295,10 +306,12 @@ Status Bank::MarkFailed(const AuditRecord& failure) {
   if (r.completed_unix_ms == 0) r.completed_unix_ms = impl_->Now();
   // The failure is the crop's audit record (status failed, reason in `error`); the crop, its
   // attempts (leases) and its JPEG stay, so that RetryFailed can queue it again.
+  static const std::string kFence = "?" + std::to_string(3 + internal::kAuditParams);
   static const std::string kSql =
       "UPDATE items SET state = 3, lease_expiry_ms = NULL, error = ?2, " +
       internal::ParamAssignments(internal::AuditColumns(), 3) +
-      " WHERE audit_key = ?1 AND state IN (0, 1, 3)";
+      " WHERE audit_key = ?1 AND state IN (0, 1, 3) AND (" + kFence +
+      " = '' OR image_hash = " + kFence + ")";
   ShardHandle& shard = impl_->ShardOfKey(r.key());
   ShardWriter sw(shard);
   Connection& w = sw.conn();
@@ -309,8 +322,9 @@ Status Bank::MarkFailed(const AuditRecord& failure) {
   u.BindText(1, r.key());
   BindOptError(u, 2, r.error);
   internal::BindAudit(u, 3, r, &packed);
+  u.BindText(3 + internal::kAuditParams, r.crop.image_hash);
   VISA_RETURN_IF_ERROR(u.Run("mark " + r.key() + " failed"));
-  if (w.Changes() == 0) return ExplainNoChange(w, r.key(), "pending or leased");
+  if (w.Changes() == 0) return ExplainNoChange(w, r.key(), "pending or leased", r.crop.image_hash);
   // The failure may be the instance's audit for now, and makes its next view due.
   VISA_RETURN_IF_ERROR(SettleInstance(w, InstanceKeyOfKey(r.key()), impl_->Policy(),
                                       /*reconcile=*/false));

@@ -33,6 +33,15 @@ std::vector<CropToEnqueue> Crops(int first, int n, uint64_t seed = 1) {
   return v;
 }
 
+// View `rank` of `instance`'s instance: crop `i`'s record and image under the view's key.
+CropToEnqueue ViewOf(const CropToEnqueue& instance, int i, int rank) {
+  CropToEnqueue view = Crops(i, 1)[0];
+  view.crop.view_rank = rank;
+  view.crop.instance_key = instance.crop.audit_key;
+  view.crop.audit_key = instance.crop.audit_key + "#v" + std::to_string(rank);
+  return view;
+}
+
 TEST(BankQueueTest, EnqueueOutcomes) {
   FakeClock clock;
   auto bank = OpenWithClock(MakeTempDir("queue_enqueue"), 3, &clock);
@@ -97,10 +106,7 @@ TEST(BankQueueTest, AViewIsStoredInItsInstancesShardWithItsFields) {
   FakeClock clock;
   auto bank = OpenWithClock(MakeTempDir("queue_views"), 7, &clock);
   std::vector<CropToEnqueue> crops = Crops(0, 1);
-  CropToEnqueue view = Crops(1, 1)[0];
-  view.crop.view_rank = 2;
-  view.crop.instance_key = crops[0].crop.audit_key;
-  view.crop.audit_key = crops[0].crop.audit_key + "#v2";
+  CropToEnqueue view = ViewOf(crops[0], 1, 2);
   crops.push_back(view);
   CropToEnqueue bad = Crops(2, 1)[0];
   bad.crop.view_rank = 1;  // no instance named
@@ -332,6 +338,73 @@ TEST(BankQueueTest, ReplacingADoneCropRequeuesItWithoutTheOldAudit) {
   auto leased = bank->LeasePending(1, std::chrono::seconds(1));
   ASSERT_EQ(leased->size(), 1u);
   EXPECT_EQ((*leased)[0].jpeg, fresh.jpeg);
+}
+
+// A replace while the key is leased (an admin's SubmitCrops with replace during the request):
+// the worker's commit of the old image's answer is fenced by the lease, so it is dropped as
+// stale and the bank keeps the new image queued; a release or failure of the old lease leaves
+// the new one alone. The same for a view of an instance being re-audited.
+TEST(BankQueueTest, ACommitFencedByTheLeaseDropsTheAnswerOfACropReplacedMeanwhile) {
+  FakeClock clock;
+  auto bank = OpenWithClock(MakeTempDir("queue_fence"), 2, &clock);
+  std::vector<CropToEnqueue> crops = Crops(0, 1);
+  const CropToEnqueue view = ViewOf(crops[0], 1, 1);
+  crops.push_back(view);
+  ASSERT_TRUE(bank->Enqueue(crops, false).ok());
+  ASSERT_TRUE(bank->SetReauditPolicy({true, 0.5, 8}).ok());
+  auto first = bank->LeasePending(1, std::chrono::seconds(60));
+  ASSERT_EQ(first->size(), 1u);
+  ASSERT_TRUE(bank->MarkFailed((*first)[0].crop.audit_key, "HTTP 400").ok());
+
+  for (const CropToEnqueue& old : {crops[0], view}) {
+    const std::string& key = old.crop.audit_key;
+    SCOPED_TRACE(key);
+    if (old.crop.view_rank == 0) {
+      ASSERT_EQ(*bank->RetryFailed(), 1);  // leasable again
+    }
+    auto leased = bank->LeasePending(1, std::chrono::seconds(60));
+    ASSERT_EQ(leased->size(), 1u);
+    ASSERT_EQ((*leased)[0].crop.audit_key, key);
+    AuditRecord stale_answer = SampleAudit((*leased)[0].crop, 0);
+    AuditRecord stale_failure = stale_answer;
+    stale_failure.status = AuditStatus::kFailed;
+    stale_failure.error = "HTTP 400";
+
+    CropToEnqueue fresh = old;
+    fresh.jpeg = SampleJpeg(77, old.crop.view_rank);
+    fresh.crop.image_hash = "";
+    auto r = bank->Enqueue({fresh}, /*replace=*/true);
+    ASSERT_EQ((*r)[0].outcome, EnqueueOutcome::kReplaced) << (*r)[0].status.ToString();
+    const std::string fresh_hash = Hex64(Fnv1a64(fresh.jpeg));
+
+    StatusOr<PutReport> dropped = bank->CommitLeased({stale_answer});
+    ASSERT_TRUE(dropped.ok()) << dropped.status().ToString();
+    EXPECT_EQ(dropped->inserted, 0);
+    EXPECT_EQ(dropped->stale, std::vector<std::string>{key});
+    EXPECT_EQ(bank->GetItem(key)->has_audit, false);
+    EXPECT_EQ(bank->GetItem(key)->state, CropState::kPending) << "queued again";
+
+    auto again = bank->LeasePending(1, std::chrono::seconds(60));
+    ASSERT_EQ(again->size(), 1u);
+    EXPECT_EQ((*again)[0].jpeg, fresh.jpeg);
+    EXPECT_EQ((*again)[0].crop.image_hash, fresh_hash);
+    Status release = bank->ReleaseLease(key, "HTTP 500", false, old.crop.image_hash);
+    EXPECT_EQ(release.code(), StatusCode::kFailedPrecondition);
+    EXPECT_NE(release.message().find("replaced"), std::string::npos) << release.message();
+    EXPECT_EQ(bank->MarkFailed(stale_failure).code(), StatusCode::kFailedPrecondition);
+    EXPECT_EQ(bank->GetItem(key)->state, CropState::kLeased) << "the new lease is left alone";
+
+    AuditRecord answer = SampleAudit((*again)[0].crop, 0);
+    answer.audit.reliability = 0.1;  // view 0 below the policy's 0.5: view 1 is due
+    StatusOr<PutReport> stored = bank->CommitLeased({answer});
+    ASSERT_TRUE(stored.ok()) << stored.status().ToString();
+    EXPECT_EQ(stored->inserted, 1);
+    EXPECT_TRUE(stored->stale.empty());
+    EXPECT_EQ(bank->GetAudit(key)->crop.image_hash, fresh_hash);
+    // Done now: a second answer for the same lease is stale too, and changes nothing.
+    EXPECT_EQ(bank->CommitLeased({stale_answer})->stale.size(), 1u);
+    EXPECT_EQ(bank->GetAudit(key)->crop.image_hash, fresh_hash);
+  }
 }
 
 // A file-backed crop (store_image false): its bytes are checked as any crop's, its record is

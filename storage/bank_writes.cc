@@ -47,6 +47,10 @@ Status Bank::CommitAudits(const std::vector<AuditRecord>& audits) {
   return r.status();
 }
 
+StatusOr<PutReport> Bank::CommitLeased(const std::vector<AuditRecord>& audits) {
+  return PutAudits(audits, ConflictPolicy::kOnlyWhileLeased);
+}
+
 namespace {
 
 // Writes audits[i] for every i of `rows` (all of one shard) in one transaction.
@@ -78,6 +82,19 @@ StatusOr<PutReport> PutIntoShard(ShardHandle& shard, const std::vector<AuditReco
       } else {
         ++part.inserted;
       }
+    } else if (conflicts == ConflictPolicy::kOnlyWhileLeased) {
+      // The fence: the answer is for the image the key was leased with, and the key is still
+      // leased with it. A replace meanwhile re-queued the key with another image: keep that.
+      Stmt q = w.Prepare("SELECT state = 1 AND image_hash = ?2 FROM items WHERE audit_key = ?1");
+      q.BindText(1, r.key());
+      q.BindText(2, r.crop.image_hash);
+      StepResult st = q.Step();
+      if (st == StepResult::kError) return q.error("look up " + r.key());
+      if (st != StepResult::kRow || q.Int(0) == 0) {
+        part.stale.push_back(r.key());
+        continue;
+      }
+      ++part.inserted;
     } else {
       ++part.inserted;  // kReplace does not look first: `inserted` counts every record
     }
@@ -132,6 +149,7 @@ StatusOr<PutReport> Bank::PutAudits(const std::vector<AuditRecord>& audits, Conf
     report.inserted += part->inserted;
     report.replaced += part->replaced;
     report.kept_existing += part->kept_existing;
+    report.stale.insert(report.stale.end(), part->stale.begin(), part->stale.end());
   }
   return report;
 }

@@ -127,10 +127,13 @@ target_compile_definitions(service_query_e2e_test PRIVATE
                            VISA_SERVICE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(service_query_e2e_test visa)
 
-# SubmitCrops' replace: the rejection's advice, the admin role, a mixed stream.
+# SubmitCrops' replace: the rejection's advice, the admin role, a mixed stream, and a replace
+# racing the lease of the old image (the simulator holds its request).
 visa_test(NAME submit_replace_e2e_test SOURCES submit_replace_e2e_test.cc
-          LIBS visa_service_harness LABELS e2e server)
-add_dependencies(submit_replace_e2e_test visa)
+          LIBS visa_service_harness visa::testing LABELS e2e server)
+target_compile_definitions(submit_replace_e2e_test PRIVATE
+                           VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
+add_dependencies(submit_replace_e2e_test visa visa_vlm_sim_bin)
 
 # The `buf curl` commands of docs/service.md, run as written against a real `visa serve`.
 visa_test(NAME buf_curl_e2e_test SOURCES buf_curl_e2e_test.cc

@@ -1,16 +1,19 @@
 // SubmitCrops' replace (visa.v1.SubmitCropsRequest.replace) against a real `visa serve`: a key
 // stored with another image is rejected with advice a gRPC caller can follow; a writer may not
 // replace (it would discard an audit); an admin's replace re-queues the key with the new image
-// and drops the old audit; replace and plain crops mix in one stream.
+// and drops the old audit; replace and plain crops mix in one stream; a replace while the old
+// image's request is out is not undone by that request's answer.
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "storage/bank.h"
 #include "storage/sample_records.h"
 #include "tests/service_harness.h"
+#include "tests/tooling/sim_process.h"
 
 namespace visa::testing {
 namespace {
@@ -92,6 +95,62 @@ TEST(SubmitReplaceTest, OnlyAnAdminReplacesAStoredImageAndTheAdviceSaysHow) {
   ASSERT_TRUE(again.ok()) << again.status().ToString();
   EXPECT_EQ(again->already_known(), 1);
   EXPECT_EQ(again->replaced(), 0);
+  std::filesystem::remove_all(dir);
+}
+
+// The race: K is leased with image I1 and its request is out (the simulator answers after
+// 1.5 s); an admin replaces K with I2. The answer for I1 arrives after the replace; its commit
+// is fenced by the lease, so it is dropped and counted (worker.stale_answer), and I2, queued by
+// the replace, is sent and stored: the bank ends with I2's audit, and the simulator saw both.
+TEST(SubmitReplaceTest, AReplaceWhileTheOldImageIsLeasedIsNotUndoneByItsAnswer) {
+  const std::string dir = MakeTempDir("submit_replace_race");
+  std::vector<CropRecord> crops = WriteCropDataset(dir, 2);
+  SimProcess sim = SimProcess::Start(VISA_SIM_BIN, {"--latency-ms", "1500"}, 31);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  ServerProcess server =
+      ServerProcess::Start(dir, {"--vlm-endpoints", sim.base_url(), "--workers-drain-s", "10"});
+  ASSERT_GT(server.port(), 0);
+  auto admin = server.Client(TestRole::kAdmin);
+  using Clock = std::chrono::steady_clock;
+
+  StatusOr<v1::SubmitCropsResponse> first =
+      Submit(admin.get(), {crops[0]}, {ImageOf(dir, crops[0])}, {false});
+  ASSERT_TRUE(first.ok()) << first.status().ToString();
+  ASSERT_EQ(first->accepted(), 1);
+  auto until = Clock::now() + std::chrono::seconds(20);
+  bool leased = false;
+  while (!leased && Clock::now() < until) {
+    StatusOr<v1::Progress> p = admin->GetProgress();
+    leased = p.ok() && p->leased() == 1;
+    if (!leased) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_TRUE(leased) << server.log();
+
+  CropRecord replacement = crops[1];
+  replacement.audit_key = replacement.instance_token = crops[0].audit_key;
+  StatusOr<v1::SubmitCropsResponse> replaced =
+      Submit(admin.get(), {replacement}, {ImageOf(dir, crops[1])}, {true});
+  ASSERT_TRUE(replaced.ok()) << replaced.status().ToString();
+  ASSERT_EQ(replaced->replaced(), 1) << replaced->DebugString();
+  ASSERT_TRUE(sim.Log().empty()) << "the first request must still be out at the replace";
+
+  // Until the key holds an audit made after the replace, and nothing is queued or leased.
+  StatusOr<AuditRecord> a = Status::NotFound("not yet");
+  until = Clock::now() + std::chrono::seconds(30);
+  for (;;) {
+    StatusOr<v1::Progress> p = admin->GetProgress();
+    a = admin->GetAudit(crops[0].audit_key);
+    if (p.ok() && p->pending() == 0 && p->leased() == 0 && a.ok() && sim.Log().size() >= 2) break;
+    ASSERT_LT(Clock::now(), until) << server.log();
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  EXPECT_EQ(a->crop.image_hash, crops[1].image_hash) << "the replace was undone";
+  EXPECT_EQ(a->crop, replacement);
+  std::vector<std::string> sent;
+  for (const nlohmann::json& line : sim.Log()) sent.push_back(line["image_hash"]);
+  EXPECT_EQ(sent, (std::vector<std::string>{crops[0].image_hash, crops[1].image_hash}))
+      << "I1 once (the request out at the replace), then I2";
+  EXPECT_NE(server.log().find("worker.stale_answer"), std::string::npos) << server.log();
   std::filesystem::remove_all(dir);
 }
 
