@@ -260,6 +260,9 @@ int RunMerge(const cli::Args& args) {
     for (const std::string& skipped : s.skipped_shards) {
       std::cerr << "  " << s.dir << ": left out: " << skipped << "\n";
     }
+    for (const std::string& lost : s.left_out_records) {
+      std::cerr << "  " << s.dir << ": left out: " << lost << "\n";
+    }
   }
   auto n = (*out)->CountAudits();
   std::cerr << "visa merge: " << out_dir << " (" << (*out)->shard_count() << " shards) holds "
@@ -267,13 +270,17 @@ int RunMerge(const cli::Args& args) {
   return 0;
 }
 
+// Records named one by one by `visa check`; the rest are counted.
+constexpr int64_t kMaxRecordProblemsShown = 20;
+
 int RunCheck(const cli::Args& args) {
   cli::FlagSet flags("visa check",
                      "Checks every shard file of a bank: that it is there, is a shard of this "
                      "bank (shard index, count and bank id), and passes SQLite's "
-                     "integrity_check (every page and index read; about a second per GB). Never "
-                     "writes. Exit 0 when every shard is sound, 1 when one is not (each is "
-                     "named, with the way to recover), 2 on a usage error.",
+                     "integrity_check (every page and index read; about a second per GB); then "
+                     "decodes every audit record and checks it against the bank's limits. Never "
+                     "writes. Exit 0 when every shard and record is sound, 1 when one is not "
+                     "(each is named, with the way to recover), 2 on a usage error.",
                      "visa check --bank bank/");
   std::string bank_dir;
   bool quick = false;
@@ -307,13 +314,46 @@ int RunCheck(const cli::Args& args) {
       progress.Set(i + 1);
     }
   }
+  const size_t bad_shards = problems.size();
+  // Every record: a page may be sound while a record on it is not (written by an older version
+  // past the limits that the readers enforce).
+  int64_t records = 0, bad_records = 0;
+  auto note_record = [&](const std::string& what) {
+    if (++bad_records <= kMaxRecordProblemsShown) problems.push_back(what);
+    return Status::Ok();
+  };
+  storage::ListFilter every_view;
+  every_view.all_views = true;
+  Status scan = (*bank)->ForEachAudit(
+      every_view,
+      [&](const AuditRecord& r) {
+        if (cli::InterruptRequested())
+          return Status::Cancelled("interrupted while reading records");
+        ++records;
+        Status v = storage::ValidateAuditRecord(r, "");
+        return v.ok() ? v : note_record("audit '" + r.key() + "': " + v.message());
+      },
+      [&](const storage::UnreadableRecord& u) { return note_record(u.status.message()); });
+  if (scan.code() == StatusCode::kCancelled) return Ended("check", scan);
+  if (!scan.ok()) problems.push_back("reading the records: " + scan.message());
   if (!problems.empty()) {
     for (const std::string& p : problems) std::cerr << "visa check: " << p << "\n";
-    std::cerr << "visa check: " << bank_dir << ": " << problems.size() << " of " << n
-              << " shards are not sound\n";
+    if (bad_records > kMaxRecordProblemsShown) {
+      std::cerr << "visa check: ... and " << bad_records - kMaxRecordProblemsShown
+                << " more records\n";
+    }
+    std::cerr << "visa check: " << bank_dir << ": " << bad_shards << " of " << n
+              << " shards are not sound, " << bad_records << " of " << records + bad_records
+              << " records are not";
+    if (bad_records > 0) {
+      std::cerr << " (`visa merge --salvage --out NEW --shards " << n << " " << bank_dir
+                << "` copies the rest)";
+    }
+    std::cerr << "\n";
     return 1;
   }
-  std::cerr << "visa check: " << bank_dir << ": all " << n << " shards sound (bank id "
+  std::cerr << "visa check: " << bank_dir << ": all " << n << " shards sound, all " << records
+            << " records read back (bank id "
             << ((*bank)->bank_id().empty() ? "not recorded yet" : (*bank)->bank_id()) << ")\n";
   return 0;
 }

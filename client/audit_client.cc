@@ -233,6 +233,9 @@ StatusOr<AuditBatch> AuditClient::BatchGetAudits(const std::vector<std::string>&
       out.found.push_back(std::move(*a));
     }
     for (const std::string& k : resp.missing_keys()) out.missing.push_back(k);
+    for (const v1::UnreadableAudit& u : resp.unreadable()) {
+      out.unreadable.emplace_back(u.audit_key(), u.error());
+    }
   }
   return out;
 }

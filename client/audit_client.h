@@ -59,6 +59,8 @@ StatusOr<std::string> ReadToken(const std::string& path, const std::string& flag
 struct AuditBatch {
   std::vector<AuditRecord> found;    // in request order
   std::vector<std::string> missing;  // keys without an audit, in request order
+  // Keys whose stored audit the server cannot read back (key, the server's reason), in order.
+  std::vector<std::pair<std::string, std::string>> unreadable;
 };
 
 // One SubmitCrops stream. Write crops, then Finish for the summary.

@@ -7,6 +7,7 @@ visa_library(NAME visa_core ALIAS core SOURCES
   shard.cc
   view_key.cc
   records.cc
+  record_limits.cc
   record_json.cc
   attribute_matrix_json.cc
   utf8.cc

@@ -14,6 +14,7 @@ namespace {
 // length-delimited (wire type 2).
 constexpr char kRecordsTag = (1 << 3) | 2;
 constexpr char kMissingKeysTag = (2 << 3) | 2;
+constexpr char kUnreadableTag = (3 << 3) | 2;
 
 void AppendVarint(uint64_t v, std::string* out) {
   while (v >= 0x80) {
@@ -76,8 +77,10 @@ StatusOr<std::string> AuditRecordCache::BatchGetResponse(const std::vector<std::
   // The records found, by request index (null = not found (yet)).
   std::vector<std::shared_ptr<const Entry>> found(keys.size());
   std::vector<uint64_t> stamp_read(n_shards, 0);
+  std::vector<bool> unreadable_at(keys.size(), false);
   std::vector<std::string> miss_keys;
   std::vector<size_t> miss_index;
+  std::vector<std::string> unreadable;  // serialized visa.v1.UnreadableAudit, in request order
   for (uint32_t sh = 0; sh < n_shards; ++sh) {
     if (by_shard[sh].empty()) continue;
     // The stamp is read before the bank is: whatever the bank returns is at least this new.
@@ -106,8 +109,18 @@ StatusOr<std::string> AuditRecordCache::BatchGetResponse(const std::vector<std::
     StatusOr<storage::BatchGetResult> r = bank_->BatchGet(miss_keys);
     if (!r.ok()) return r.status();
     // Bank::BatchGet returns the found records in request order: walk both in step.
-    size_t next = 0;
+    size_t next = 0, next_unreadable = 0;
     for (size_t m = 0; m < miss_keys.size(); ++m) {
+      if (next_unreadable < r->unreadable.size() &&
+          r->unreadable[next_unreadable].audit_key == miss_keys[m]) {
+        v1::UnreadableAudit u;
+        u.set_audit_key(miss_keys[m]);
+        u.set_error(r->unreadable[next_unreadable].status.message());
+        ++next_unreadable;
+        unreadable_at[miss_index[m]] = true;
+        unreadable.push_back(u.SerializeAsString());
+        continue;
+      }
       // An instance key's record may be its chosen view's ("X#v2").
       if (next >= r->found.size() || (r->found[next].key() != miss_keys[m] &&
                                       InstanceKeyOfKey(r->found[next].key()) != miss_keys[m])) {
@@ -144,8 +157,9 @@ StatusOr<std::string> AuditRecordCache::BatchGetResponse(const std::vector<std::
     if (entry) AppendField(kRecordsTag, entry->In(view), &wire);
   }
   for (size_t i = 0; i < keys.size(); ++i) {
-    if (!found[i]) AppendField(kMissingKeysTag, keys[i], &wire);
+    if (!found[i] && !unreadable_at[i]) AppendField(kMissingKeysTag, keys[i], &wire);
   }
+  for (const std::string& u : unreadable) AppendField(kUnreadableTag, u, &wire);
   return wire;
 }
 

@@ -48,7 +48,8 @@ class AuditRecordCache {
   AuditRecordCache& operator=(const AuditRecordCache&) = delete;
 
   // The serialized visa.v1.BatchGetAuditsResponse for `keys`: the records found in request
-  // order (duplicates kept), then the keys without an audit, in request order: byte for byte
+  // order (duplicates kept), then the keys without an audit, then the keys whose audit does not
+  // decode (never cached), in request order: byte for byte
   // what serializing Bank::BatchGet's answer through ToProto and InView(view) gives. `view`
   // must be a known value (CheckView).
   StatusOr<std::string> BatchGetResponse(const std::vector<std::string>& keys,

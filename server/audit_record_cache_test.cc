@@ -13,6 +13,7 @@
 #include "proto_convert/audit_view.h"
 #include "proto_convert/proto_convert.h"
 #include "storage/sample_records.h"
+#include "storage/spoiled_record.h"
 #include "tests/tooling/subprocess.h"
 #include "visa/v1/audit_service.pb.h"
 
@@ -65,6 +66,11 @@ class AuditRecordCacheTest : public ::testing::Test {
       *resp.add_records() = proto_convert::InView(pb, view);
     }
     for (const std::string& k : r->missing) resp.add_missing_keys(k);
+    for (const storage::UnreadableRecord& u : r->unreadable) {
+      v1::UnreadableAudit* out = resp.add_unreadable();
+      out->set_audit_key(u.audit_key);
+      out->set_error(u.status.message());
+    }
     return resp.SerializeAsString();
   }
 
@@ -108,6 +114,34 @@ TEST_F(AuditRecordCacheTest, AnswersExactlyAsTheBankDoesHitOrMiss) {
   ASSERT_EQ(resp.missing_keys_size(), 1);
   EXPECT_EQ(resp.missing_keys(0), "x-absent");
   EXPECT_EQ(Cached(cache, {}), "");
+}
+
+// A stored record that does not decode fails no batch: the others are answered, it is named in
+// `unreadable` (not in missing_keys), and it is never cached.
+TEST_F(AuditRecordCacheTest, AnUndecodableRecordIsNamedAndTheRestAnswered) {
+  const std::string bad = stored_[9].key();
+  bank_.reset();
+  Status spoiled = storage::SpoilStoredAudit(dir_, 3, bad);
+  ASSERT_TRUE(spoiled.ok()) << spoiled.ToString();
+  auto b = storage::Bank::Open(dir_, {});
+  ASSERT_TRUE(b.ok()) << b.status().ToString();
+  bank_ = std::move(b).value();
+  AuditRecordCache cache(bank_.get(), 64 << 20);
+  const std::vector<std::string> keys = {stored_[8].key(), bad, "no-such-key", stored_[10].key()};
+  for (int round = 0; round < 2; ++round) {
+    const std::string wire = Cached(cache, keys);
+    EXPECT_EQ(wire, Direct(keys));
+    v1::BatchGetAuditsResponse resp;
+    ASSERT_TRUE(resp.ParseFromString(wire));
+    ASSERT_EQ(resp.records_size(), 2);
+    EXPECT_EQ(resp.records(0).crop().audit_key(), stored_[8].key());
+    EXPECT_EQ(resp.records(1).crop().audit_key(), stored_[10].key());
+    ASSERT_EQ(resp.missing_keys_size(), 1);
+    EXPECT_EQ(resp.missing_keys(0), "no-such-key");
+    ASSERT_EQ(resp.unreadable_size(), 1);
+    EXPECT_EQ(resp.unreadable(0).audit_key(), bad);
+    EXPECT_NE(resp.unreadable(0).error().find("undecodable"), std::string::npos);
+  }
 }
 
 TEST_F(AuditRecordCacheTest, TheTrainingViewIsTheFullAnswerInThatViewHitOrMiss) {

@@ -290,6 +290,11 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsResponse
       proto_convert::ToProto(std::move(r), out);
       if (view_ == v1::AUDIT_VIEW_TRAINING) *out = proto_convert::InView(*out, view_);
     }
+    for (const storage::UnreadableRecord& u : page->unreadable) {
+      v1::UnreadableAudit* out = page_.add_unreadable();
+      out->set_audit_key(u.audit_key);
+      out->set_error(u.status.message());
+    }
     token_ = page->next_page_token;
     if (remaining_ > 0) {
       remaining_ -= static_cast<int64_t>(page->records.size());

@@ -15,6 +15,7 @@
 #include <string>
 #include <string_view>
 
+#include "core/record_limits.h"
 #include "core/status.h"
 
 namespace visa::server {
@@ -34,22 +35,10 @@ struct Limits {
   int64_t max_stream_buffer_bytes = 8 << 20;
 };
 
-inline constexpr size_t kMaxAuditKeyLength = 256;
 inline constexpr int64_t kMaxImageSide = 65535;  // JPEG's own maximum; bounds a PNG's rows
 
-// Crop record string fields (bytes). nuScenes tokens are 32 hex digits and names are short: the
-// limits leave room for other datasets while keeping a record small.
-inline constexpr size_t kMaxTokenFieldBytes = 256;  // instance, annotation, scene, sample tokens
-inline constexpr size_t kMaxNameFieldBytes = 256;   // scene_name, camera, category_name, ...
-inline constexpr size_t kMaxImagePathBytes = 4096;  // image_path (PATH_MAX)
-inline constexpr size_t kMaxImageHashBytes = 64;    // image_hash (16 hex digits when valid)
-
-// At most max_bytes bytes: "<field>: 10485760 bytes, the limit is 256".
-Status ValidateFieldLength(std::string_view value, size_t max_bytes, std::string_view field);
-
-// 1..256 characters from [A-Za-z0-9._:/-] (instance tokens and fallback keys
-// "<scene_token>/<frame_index>/<box_index>").
-Status ValidateAuditKey(std::string_view key, std::string_view field);
+// The record limits (kMaxAuditKeyLength, kMaxTokenFieldBytes, ... and ValidateAuditKey,
+// ValidateFieldLength) are core/record_limits.h's: the same table the bank enforces.
 
 // Non-empty, at most limits.max_image_bytes, a JPEG or PNG by signature whose header size is
 // at most limits.max_image_pixels (and kMaxImageSide a side), checked before any decoding,

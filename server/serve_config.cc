@@ -5,6 +5,7 @@
 #include <set>
 #include <sstream>
 
+#include "core/record_limits.h"
 #include "core/suggest.h"
 #include "fileio/regular_file.h"
 
@@ -257,8 +258,11 @@ Status ValidateServeConfig(const ServeConfig& c) {
     return Status::InvalidArgument(
         "limits.max_stream_buffer_bytes: at least limits.max_image_bytes (a crop must fit)");
   }
-  if (c.max_response_bytes < 1024) {
-    return Status::InvalidArgument("vlm.max_response_bytes: at least 1024");
+  if (c.max_response_bytes < 1024 ||
+      c.max_response_bytes > static_cast<int64_t>(kMaxRawResponseBytes)) {
+    return Status::InvalidArgument("vlm.max_response_bytes: must be in [1024, " +
+                                   std::to_string(kMaxRawResponseBytes) +
+                                   "] (an answer is stored whole as the audit's raw_response)");
   }
   if (c.max_in_flight < 1) return Status::InvalidArgument("vlm.max_in_flight: >= 1");
   if (c.max_attempts < 1) return Status::InvalidArgument("vlm.max_attempts: >= 1");

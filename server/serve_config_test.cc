@@ -102,6 +102,12 @@ TEST(ServeConfigTest, ValidationCatchesCrossOptionMistakes) {
   c = ok;
   c.max_response_bytes = 100;
   EXPECT_EQ(ValidateServeConfig(c).message().rfind("vlm.max_response_bytes", 0), 0u);
+  // An answer is stored whole as raw_response: no more than the bank takes back.
+  c.max_response_bytes = static_cast<int64_t>(kMaxRawResponseBytes) + 1;
+  EXPECT_EQ(ValidateServeConfig(c).message().rfind("vlm.max_response_bytes: must be in [1024, ", 0),
+            0u);
+  c.max_response_bytes = static_cast<int64_t>(kMaxRawResponseBytes);
+  EXPECT_TRUE(ValidateServeConfig(c).ok());
 }
 
 TEST(ServeConfigTest, EdgeLimitsHaveBoundedDefaultsAndKeys) {

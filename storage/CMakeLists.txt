@@ -21,11 +21,11 @@ visa_library(NAME visa_storage ALIAS storage SOURCES
   PRIVATE SQLite::SQLite3 Threads::Threads)
 
 # Test and benchmark support, not part of the product: realistic sample records and a
-# power-cut VFS (visa::storage_testing); what SQLite alone does with the bank's batched insert
+# power-cut VFS and a spoiled record (visa::storage_testing); what SQLite alone does with the bank's batched insert
 # (visa::storage_floor, sqlite_floor.h).
 visa_library(NAME visa_storage_testing ALIAS storage_testing
-  SOURCES sample_records.cc power_cut_vfs.cc
-  PUBLIC visa::core PRIVATE visa::fileio SQLite::SQLite3)
+  SOURCES sample_records.cc power_cut_vfs.cc spoiled_record.cc
+  PUBLIC visa::core PRIVATE visa::storage visa::fileio SQLite::SQLite3)
 visa_library(NAME visa_storage_floor ALIAS storage_floor SOURCES sqlite_floor.cc
   PUBLIC visa::core PRIVATE visa::storage SQLite::SQLite3 Threads::Threads)
 

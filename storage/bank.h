@@ -168,9 +168,18 @@ struct ItemInfo {
   bool has_image = false;
 };
 
+// A stored audit that does not decode (a damaged row, or a record written before the bank
+// enforced core/record_limits.h): reported with its key instead of failing the whole read.
+struct UnreadableRecord {
+  std::string audit_key;
+  Status status;  // DATA_LOSS naming the key and what does not decode
+  friend bool operator==(const UnreadableRecord&, const UnreadableRecord&) = default;
+};
+
 struct BatchGetResult {
-  std::vector<AuditRecord> found;    // in the order of the request (duplicates kept)
-  std::vector<std::string> missing;  // keys with no audit, in the order of the request
+  std::vector<AuditRecord> found;            // in the order of the request (duplicates kept)
+  std::vector<std::string> missing;          // keys with no audit, in the order of the request
+  std::vector<UnreadableRecord> unreadable;  // keys whose audit does not decode, in order
 };
 
 // Filters for List; an empty/absent field matches everything. All given fields must match.
@@ -187,8 +196,9 @@ struct ListFilter {
 };
 
 struct ListPage {
-  std::vector<AuditRecord> records;  // ascending audit_key (bytewise)
-  std::string next_page_token;       // "" when there is nothing after this page
+  std::vector<AuditRecord> records;          // ascending audit_key (bytewise)
+  std::string next_page_token;               // "" when there is nothing after this page
+  std::vector<UnreadableRecord> unreadable;  // this page's keys whose audit does not decode
 };
 
 // How PutAudits resolves a key that already has an audit.
@@ -308,6 +318,7 @@ class Bank {
   // PutReport::stale (`inserted` counts the stored ones).
   StatusOr<PutReport> CommitLeased(const std::vector<AuditRecord>& audits);
   // Like CommitAudits, with a conflict policy (import and merge use kPreferValidThenNewer).
+  // Every write checks each record with ValidateAuditRecord first.
   StatusOr<PutReport> PutAudits(const std::vector<AuditRecord>& audits, ConflictPolicy policy);
 
   // The audit of `key`; NOT_FOUND when the key is unknown or not audited yet. An instance key
@@ -329,9 +340,12 @@ class Bank {
   StatusOr<std::vector<AuditRecord>> AuditsOfSample(std::string_view sample_token) const;
   StatusOr<std::vector<AuditRecord>> AuditsOfScene(std::string_view scene_token) const;
   // Calls fn for every audit matching `filter` in key order, one page at a time (memory does
-  // not grow with the bank); stops at and returns the first non-OK status fn returns.
-  Status ForEachAudit(const ListFilter& filter,
-                      const std::function<Status(const AuditRecord&)>& fn) const;
+  // not grow with the bank); stops at and returns the first non-OK status fn returns. A record
+  // that does not decode goes to `unreadable` when given (and the scan goes on); without it,
+  // the scan stops with its DATA_LOSS, which names the key.
+  Status ForEachAudit(
+      const ListFilter& filter, const std::function<Status(const AuditRecord&)>& fn,
+      const std::function<Status(const UnreadableRecord&)>& unreadable = nullptr) const;
   // Number of stored audits (every view's).
   StatusOr<int64_t> CountAudits() const;
 
@@ -378,6 +392,11 @@ class Bank {
   explicit Bank(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
+
+// What every write of an audit checks (CommitAudits, CommitLeased, PutAudits, MarkFailed):
+// the record's fields are well formed and within core/record_limits.h, so that every reader
+// can read it back. INVALID_ARGUMENT naming `where` and the field.
+Status ValidateAuditRecord(const AuditRecord& r, const std::string& where);
 
 // Whether `dir` holds at least one shard file.
 bool BankExists(const std::string& dir);

@@ -41,6 +41,10 @@ StatusOr<ImportReport> ImportJsonl(Bank& bank, std::istream& in, const ImportOpt
     ++line_no;
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
     StatusOr<AuditRecord> r = AuditRecordFromJsonLine(line);
+    if (r.ok()) {
+      // What the bank would refuse in its batch, refused here with its line named.
+      if (Status v = ValidateAuditRecord(*r, ""); !v.ok()) r = v;
+    }
     if (!r.ok()) {
       VISA_RETURN_IF_ERROR(flush());
       return r.status().WithContext(o.source + ":" + std::to_string(line_no));

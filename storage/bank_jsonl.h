@@ -11,7 +11,9 @@
 // Import resolves a key already in the bank like a merge (ConflictPolicy::
 // kPreferValidThenNewer), so importing the same file twice changes nothing.
 //
-// Errors: a bad line stops the import with INVALID_ARGUMENT "<source>:<line>: <field>: why";
+// Errors: a bad line (not a record, or one the bank would refuse: Bank's ValidateAuditRecord,
+// the limits of core/record_limits.h) stops the import with INVALID_ARGUMENT
+// "<source>:<line>: <field>: why";
 // the batches before it stay committed (rerunning after the fix is safe). Stream failures are
 // INTERNAL naming the source. A stop request (should_stop) ends at a batch boundary with
 // CANCELLED; what was committed stays.

@@ -9,6 +9,7 @@
 #include "core/record_json.h"
 #include "storage/bank_merge.h"
 #include "storage/sample_records.h"
+#include "storage/spoiled_record.h"
 #include "storage/test_bank.h"
 #include "tests/tooling/subprocess.h"
 
@@ -97,6 +98,115 @@ TEST(BankJsonlTest, BadLineNamesTheLineAndKeepsWhatCameBefore) {
   EXPECT_EQ(*a->CountAudits(), 5);  // the five good lines before it are stored
   std::istringstream garbage("not json\n");
   EXPECT_EQ(ImportJsonl(*a, garbage, o).status().message(), "audits.jsonl:1: not a JSON object");
+}
+
+// Every writer keeps the limits the readers enforce (core/record_limits.h): a record with 65
+// possible_confusions (the decoder reads at most 64) or a 20 MiB raw_response (its full view
+// would not fit a gRPC message) is refused at its line, naming the field; nothing of it is
+// stored and what came before stays.
+TEST(BankJsonlTest, ImportRefusesARecordPastTheLimitsNamingItsLineAndField) {
+  auto a = OpenTestBank(MakeTempDir("jsonl_limits"), 2);
+  ImportOptions o;
+  o.source = "audits.jsonl";
+  AuditRecord confused = SampleAudit(1, 50);
+  confused.audit.confusions = std::vector<Confusion>(65, Confusion{ObjectClass::kCar, 0.01});
+  AuditRecord talkative = SampleAudit(1, 51);
+  talkative.raw_response.assign(20 << 20, 'x');
+  const struct {
+    AuditRecord record;
+    std::string message;
+  } cases[] = {
+      {confused, "audits.jsonl:3: audit.possible_confusions: 65 entries, the limit is 64"},
+      {talkative, "audits.jsonl:3: raw_response: 20971520 bytes, the limit is 1048576"},
+  };
+  for (const auto& c : cases) {
+    std::string text;
+    for (const auto& r : Samples(0, 2)) text += AuditRecordToJsonLine(r) + "\n";
+    text += AuditRecordToJsonLine(c.record) + "\n";
+    std::istringstream in(text);
+    auto rep = ImportJsonl(*a, in, o);
+    ASSERT_FALSE(rep.ok());
+    EXPECT_EQ(rep.status().code(), StatusCode::kInvalidArgument);
+    EXPECT_EQ(rep.status().message(), c.message);
+    EXPECT_EQ(a->GetAudit(c.record.key()).status().code(), StatusCode::kNotFound);
+    EXPECT_EQ(*a->CountAudits(), 2);
+  }
+  // The bank's own writes refuse them too (merge and the worker write through these).
+  EXPECT_EQ(a->CommitAudits({confused}).code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(a->PutAudits({talkative}, ConflictPolicy::kPreferValidThenNewer).status().code(),
+            StatusCode::kInvalidArgument);
+  Status ok = a->CommitAudits(Samples(0, 2));
+  EXPECT_TRUE(ok.ok()) << ok.ToString();
+}
+
+// One record that does not decode takes down no batch, page or salvage: it is reported with its
+// key, and the others are read; a plain merge stops naming it and --salvage.
+TEST(BankMergeTest, AnUndecodableRecordIsReportedWithItsKeyAndTheRestIsRead) {
+  const std::string root = MakeTempDir("merge_undecodable");
+  std::vector<AuditRecord> recs = Samples(0, 10);
+  std::vector<std::string> keys;
+  for (const AuditRecord& r : recs) keys.push_back(r.key());
+  const std::string bad = keys[4];
+  {
+    auto a = OpenTestBank(root + "/a", 2);
+    ASSERT_TRUE(a->CommitAudits(recs).ok());
+    Status spoiled = SpoilStoredAudit(root + "/a", 2, bad);
+    ASSERT_TRUE(spoiled.ok()) << spoiled.ToString();
+  }
+  BankOptions ro;
+  ro.read_only = true;
+  auto a = OpenTestBank(root + "/a", ro);
+  Status one = a->GetAudit(bad).status();
+  EXPECT_EQ(one.code(), StatusCode::kDataLoss);
+  EXPECT_NE(one.message().find(bad), std::string::npos) << one.message();
+
+  StatusOr<BatchGetResult> batch = a->BatchGet(keys);
+  ASSERT_TRUE(batch.ok()) << batch.status().ToString();
+  EXPECT_EQ(batch->found.size(), 9u);
+  EXPECT_TRUE(batch->missing.empty());
+  ASSERT_EQ(batch->unreadable.size(), 1u);
+  EXPECT_EQ(batch->unreadable[0].audit_key, bad);
+  EXPECT_EQ(batch->unreadable[0].status.code(), StatusCode::kDataLoss);
+
+  StatusOr<ListPage> page = a->List({}, "", 100);
+  ASSERT_TRUE(page.ok()) << page.status().ToString();
+  EXPECT_EQ(page->records.size(), 9u);
+  ASSERT_EQ(page->unreadable.size(), 1u);
+  EXPECT_EQ(page->unreadable[0].audit_key, bad);
+
+  for (bool all_views : {false, true}) {
+    ListFilter f;
+    f.all_views = all_views;
+    int read = 0;
+    std::vector<std::string> lost;
+    Status scan = a->ForEachAudit(
+        f,
+        [&read](const AuditRecord&) {
+          ++read;
+          return Status::Ok();
+        },
+        [&lost](const UnreadableRecord& u) {
+          lost.push_back(u.audit_key);
+          return Status::Ok();
+        });
+    EXPECT_TRUE(scan.ok()) << scan.ToString();
+    EXPECT_EQ(read, 9);
+    EXPECT_EQ(lost, std::vector<std::string>{bad});
+  }
+
+  auto out = OpenTestBank(root + "/out", 3);
+  StatusOr<MergeReport> plain = MergeBanks({root + "/a"}, *out, {});
+  ASSERT_FALSE(plain.ok());
+  EXPECT_EQ(plain.status().code(), StatusCode::kDataLoss);
+  EXPECT_NE(plain.status().message().find(bad), std::string::npos) << plain.status().message();
+  EXPECT_NE(plain.status().message().find("--salvage"), std::string::npos);
+  MergeOptions salvage;
+  salvage.salvage = true;
+  StatusOr<MergeReport> saved = MergeBanks({root + "/a"}, *out, salvage);
+  ASSERT_TRUE(saved.ok()) << saved.status().ToString();
+  ASSERT_EQ(saved->sources[0].left_out_records.size(), 1u);
+  EXPECT_NE(saved->sources[0].left_out_records[0].find(bad), std::string::npos);
+  EXPECT_EQ(*out->CountAudits(), 9);
 }
 
 TEST(BankMergeTest, MergesBanksOfOtherShardCountsAndResolvesConflicts) {

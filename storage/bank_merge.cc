@@ -78,11 +78,29 @@ StatusOr<MergeReport> MergeBanks(const std::vector<std::string>& inputs, Bank& o
     };
     ListFilter every_view;  // each view's audit is copied, not only the chosen ones
     every_view.all_views = true;
-    Status s = (*in)->ForEachAudit(every_view, [&](const AuditRecord& r) -> Status {
-      ++src.read;
-      batch.push_back(r);
-      return static_cast<int>(batch.size()) >= o.batch_size ? flush() : Status::Ok();
-    });
+    auto with_hint = [&dir](const Status& s) {
+      return Status(s.code(), "merge input " + dir + ": " + s.message() +
+                                  " (visa merge --salvage leaves it out)");
+    };
+    auto unreadable = [&](const UnreadableRecord& u) -> Status {
+      if (!o.salvage) return with_hint(u.status);
+      src.left_out_records.push_back(u.status.message());
+      return Status::Ok();
+    };
+    Status s = (*in)->ForEachAudit(
+        every_view,
+        [&](const AuditRecord& r) -> Status {
+          ++src.read;
+          if (Status v = ValidateAuditRecord(r, ""); !v.ok()) {
+            v = Status(v.code(), "audit '" + r.key() + "': " + v.message());
+            if (!o.salvage) return with_hint(v);
+            src.left_out_records.push_back(v.message());
+            return Status::Ok();
+          }
+          batch.push_back(r);
+          return static_cast<int>(batch.size()) >= o.batch_size ? flush() : Status::Ok();
+        },
+        unreadable);
     if (s.ok() && !batch.empty()) s = flush();
     if (!s.ok()) return s;
     report.sources.push_back(std::move(src));

@@ -12,9 +12,10 @@
 // rerunning after an interruption (or with the same inputs) gives the same bank.
 //
 // Errors: an input that is not a bank, or (without salvage) has a damaged shard (NOT_FOUND /
-// FAILED_PRECONDITION, naming it), an input that is the output (INVALID_ARGUMENT), or any write
-// error of the output. A stop request ends at a batch boundary with CANCELLED; what was committed
-// stays.
+// FAILED_PRECONDITION, naming it) or a record that does not decode (DATA_LOSS) or that the
+// output refuses (INVALID_ARGUMENT), each naming the key and --salvage; an input that is the
+// output (INVALID_ARGUMENT), or any write error of the output. A stop request ends at a batch
+// boundary with CANCELLED; what was committed stays.
 //
 // Thread safety: as the output Bank.
 #ifndef VISA_STORAGE_BANK_MERGE_H_
@@ -38,6 +39,10 @@ struct MergeSourceReport {
   int64_t kept_existing = 0;  // lost to an audit already in the output
   int64_t runs = 0;
   std::vector<std::string> skipped_shards;  // with salvage: why each left-out shard was
+  // With salvage: the records left out, one message each naming the key: a record that does
+  // not decode, or one the output refuses (ValidateAuditRecord: e.g. over the limits of
+  // core/record_limits.h, written by an older version).
+  std::vector<std::string> left_out_records;
 };
 
 struct MergeReport {
@@ -51,7 +56,8 @@ struct MergeOptions {
   std::function<bool()> should_stop;                  // checked between batches
   // Open the inputs with BankOptions::salvage: a missing, empty, foreign or corrupt shard of
   // an input is left out (and reported) instead of stopping the merge. The way to save the
-  // rest of a bank that lost a shard.
+  // rest of a bank that lost a shard. Records that do not decode or that the output refuses
+  // are left out too (MergeSourceReport::left_out_records).
   bool salvage = false;
 };
 

@@ -91,6 +91,7 @@ StatusOr<BatchGetResult> Bank::Impl::LookupMany(const std::vector<std::string>& 
     by_shard[ShardIndexOf(keys[i])].push_back(i);
   }
   std::vector<std::optional<AuditRecord>> got(keys.size());
+  std::vector<Status> unreadable(keys.size());
   for (uint32_t sh = 0; sh < n; ++sh) {
     if (by_shard[sh].empty()) continue;
     auto c = Reader(sh);
@@ -99,6 +100,8 @@ StatusOr<BatchGetResult> Bank::Impl::LookupMany(const std::vector<std::string>& 
       StatusOr<AuditRecord> r = Lookup(**c, keys[i], row_of_key);
       if (r.ok()) {
         got[i] = std::move(r).value();
+      } else if (r.status().code() == StatusCode::kDataLoss) {
+        unreadable[i] = r.status();  // this key's row: the others are read
       } else if (r.status().code() != StatusCode::kNotFound) {
         return r.status();
       }
@@ -106,10 +109,13 @@ StatusOr<BatchGetResult> Bank::Impl::LookupMany(const std::vector<std::string>& 
   }
   BatchGetResult out;
   for (size_t i = 0; i < keys.size(); ++i) {
-    if (got[i])
+    if (got[i]) {
       out.found.push_back(std::move(*got[i]));
-    else
+    } else if (!unreadable[i].ok()) {
+      out.unreadable.push_back({keys[i], std::move(unreadable[i])});
+    } else {
       out.missing.push_back(keys[i]);
+    }
   }
   return out;
 }
@@ -147,17 +153,19 @@ StatusOr<ListPage> Bank::List(const ListFilter& filter, std::string_view page_to
   if (!recs.ok()) return recs.status();
   ListPage page;
   page.records = std::move(recs->found);  // a key deleted meanwhile is simply skipped
+  page.unreadable = std::move(recs->unreadable);
   if (more && !keys.empty()) page.next_page_token = EncodePageToken(keys.back());
   return page;
 }
 
 Status Bank::ForEachAudit(const ListFilter& filter,
-                          const std::function<Status(const AuditRecord&)>& fn) const {
+                          const std::function<Status(const AuditRecord&)>& fn,
+                          const std::function<Status(const UnreadableRecord&)>& unreadable) const {
   const std::string sql = FilteredSql(internal::SelectRecordSql(), filter);
   // The key the scan is ordered by: the instance key of a chosen record (its audit key may be a
   // view key), or the audit key with all_views.
-  const auto OrderKey = [&filter](const AuditRecord& r) {
-    return filter.all_views ? r.key() : std::string(InstanceKeyOfKey(r.key()));
+  const auto OrderKey = [&filter](const std::string& audit_key) {
+    return filter.all_views ? audit_key : std::string(InstanceKeyOfKey(audit_key));
   };
   struct Cursor {
     std::vector<AuditRecord> buf;
@@ -166,23 +174,34 @@ Status Bank::ForEachAudit(const ListFilter& filter,
     bool exhausted = false;
   };
   std::vector<Cursor> cur(impl_->n);
+  // The shard's next chunk; a chunk of only unreadable records reads on to the next one.
   auto fill = [&](uint32_t sh) -> Status {
     Cursor& c = cur[sh];
     c.buf.clear();
     c.pos = 0;
     auto conn = impl_->Reader(sh);
     if (!conn.ok()) return conn.status();
-    Stmt s = (*conn)->Prepare(sql);
-    BindFiltered(s, filter, c.last, kScanChunk);
-    StepResult r;
-    while ((r = s.Step()) == StepResult::kRow) {
-      StatusOr<AuditRecord> rec = internal::ReadRecord(s);
-      if (!rec.ok()) return rec.status();
-      c.buf.push_back(std::move(rec).value());
+    while (c.buf.empty() && !c.exhausted) {
+      Stmt s = (*conn)->Prepare(sql);
+      BindFiltered(s, filter, c.last, kScanChunk);
+      StepResult r;
+      int rows = 0;
+      while ((r = s.Step()) == StepResult::kRow) {
+        ++rows;
+        std::string key = s.Text(0);
+        StatusOr<AuditRecord> rec = internal::ReadRecord(s);
+        c.last = OrderKey(key);
+        if (rec.ok()) {
+          c.buf.push_back(std::move(rec).value());
+        } else if (!unreadable || rec.status().code() != StatusCode::kDataLoss) {
+          return rec.status();
+        } else {
+          VISA_RETURN_IF_ERROR(unreadable({std::move(key), rec.status()}));
+        }
+      }
+      if (r == StepResult::kError) return s.error("scan");
+      if (rows < kScanChunk) c.exhausted = true;
     }
-    if (r == StepResult::kError) return s.error("scan");
-    if (static_cast<int>(c.buf.size()) < kScanChunk) c.exhausted = true;
-    if (!c.buf.empty()) c.last = OrderKey(c.buf.back());
     return Status::Ok();
   };
   using Entry = std::pair<std::string, uint32_t>;  // key at the head of a shard's buffer
@@ -190,7 +209,7 @@ Status Bank::ForEachAudit(const ListFilter& filter,
   for (uint32_t sh = 0; sh < impl_->n; ++sh) {
     if (!impl_->Usable(sh)) continue;
     VISA_RETURN_IF_ERROR(fill(sh));
-    if (!cur[sh].buf.empty()) heap.push({OrderKey(cur[sh].buf[0]), sh});
+    if (!cur[sh].buf.empty()) heap.push({OrderKey(cur[sh].buf[0].key()), sh});
   }
   while (!heap.empty()) {
     uint32_t sh = heap.top().second;
@@ -201,7 +220,7 @@ Status Bank::ForEachAudit(const ListFilter& filter,
       if (c.exhausted) continue;
       VISA_RETURN_IF_ERROR(fill(sh));
     }
-    if (c.pos < c.buf.size()) heap.push({OrderKey(c.buf[c.pos]), sh});
+    if (c.pos < c.buf.size()) heap.push({OrderKey(c.buf[c.pos].key()), sh});
   }
   return Status::Ok();
 }

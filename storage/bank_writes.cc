@@ -42,6 +42,10 @@ const std::string& UpsertAuditSql() {
 
 // ---- audits
 
+Status ValidateAuditRecord(const AuditRecord& r, const std::string& where) {
+  return internal::ValidateForStorage(r, where);
+}
+
 Status Bank::CommitAudits(const std::vector<AuditRecord>& audits) {
   StatusOr<PutReport> r = PutAudits(audits, ConflictPolicy::kReplace);
   return r.status();

@@ -8,6 +8,7 @@
 #include <tuple>
 #include <vector>
 
+#include "core/record_limits.h"
 #include "core/view_key.h"
 #include "storage/packed.h"
 
@@ -145,7 +146,7 @@ class Unpacker {
   }
   bool Field(std::vector<Confusion>& list) {
     uint64_t n = 0;
-    if (!r_.UInt(&n) || n > 64) return false;
+    if (!r_.UInt(&n) || n > kMaxConfusions) return false;
     list.assign(n, Confusion{});
     for (Confusion& c : list) {
       uint8_t cls = 0;
@@ -372,6 +373,7 @@ Status ValidateCrop(const CropRecord& c, const std::string& where) {
                                    what);
   };
   if (c.audit_key.empty()) return bad("audit_key", "empty");
+  VISA_RETURN_IF_ERROR(CheckCropLimits(c, where.empty() ? "crop" : where + ".crop"));
   if (Status v = CheckViewFields(c, where.empty() ? "crop." : where + ".crop."); !v.ok()) return v;
   if (c.annotation_class && Index(*c.annotation_class) >= kNumObjectClasses) {
     return bad("annotation_class", "out of range");
@@ -393,6 +395,7 @@ Status ValidateCrop(const CropRecord& c, const std::string& where) {
 
 Status ValidateForStorage(const AuditRecord& r, const std::string& where) {
   VISA_RETURN_IF_ERROR(ValidateCrop(r.crop, where));
+  VISA_RETURN_IF_ERROR(CheckRecordLimits(r, where));
   auto bad = [&where](const std::string& field, const char* what) {
     return Status::InvalidArgument((where.empty() ? "" : where + ".") + field + ": " + what);
   };

@@ -1,4 +1,4 @@
-// `visa export`, `visa import` and `visa merge` as a user runs them.
+// `visa export`, `visa import`, `visa merge` and `visa check` as a user runs them.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -10,6 +10,7 @@
 #include "core/record_json.h"
 #include "storage/bank.h"
 #include "storage/sample_records.h"
+#include "storage/spoiled_record.h"
 #include "tests/tooling/subprocess.h"
 
 namespace {
@@ -56,6 +57,49 @@ TEST(BankCliTest, ExportImportExportIsByteIdentical) {
   ASSERT_EQ(f.exit_code, 0) << f.err;
   EXPECT_GT(f.out.size(), 0u);
   EXPECT_LT(f.out.size(), one.size());
+}
+
+// A record past the readers' limits is refused by `visa import` (nothing else can read it
+// back); one that does not decode (a damaged row, an older version's record) is found by
+// `visa check`, named with its key, and `visa merge --salvage` copies the rest.
+TEST(BankCliTest, ImportRefusesWhatNoReaderTakesAndCheckNamesAnUndecodableRecord) {
+  std::string root = MakeTempDir("bank_cli_limits");
+  MakeBank(root + "/a", 2, 0, 10);
+  visa::AuditRecord confused = visa::storage::SampleAudit(1, 20);
+  confused.audit.confusions =
+      std::vector<visa::Confusion>(65, visa::Confusion{visa::ObjectClass::kCar, 0.01});
+  {
+    std::FILE* f = std::fopen((root + "/confused.jsonl").c_str(), "w");
+    std::fputs((visa::AuditRecordToJsonLine(confused) + "\n").c_str(), f);
+    std::fclose(f);
+  }
+  auto imp =
+      RunProcess({VISA_BIN, "import", "--bank", root + "/a", "--in", root + "/confused.jsonl"});
+  EXPECT_EQ(imp.exit_code, 1);
+  EXPECT_NE(
+      imp.err.find("confused.jsonl:1: audit.possible_confusions: 65 entries, the limit is 64"),
+      std::string::npos)
+      << imp.err;
+  auto sound = RunProcess({VISA_BIN, "check", "--bank", root + "/a"});
+  EXPECT_EQ(sound.exit_code, 0) << sound.err;
+  EXPECT_NE(sound.err.find("all 2 shards sound, all 10 records read back"), std::string::npos)
+      << sound.err;
+
+  const std::string bad = visa::storage::SampleAudit(1, 3).key();
+  visa::Status spoiled = visa::storage::SpoilStoredAudit(root + "/a", 2, bad);
+  ASSERT_TRUE(spoiled.ok()) << spoiled.ToString();
+  auto check = RunProcess({VISA_BIN, "check", "--bank", root + "/a"});
+  EXPECT_EQ(check.exit_code, 1) << check.err;
+  EXPECT_NE(check.err.find("audit '" + bad + "': undecodable"), std::string::npos) << check.err;
+  EXPECT_NE(check.err.find("0 of 2 shards are not sound, 1 of 10 records are not"),
+            std::string::npos)
+      << check.err;
+  EXPECT_NE(check.err.find("visa merge --salvage"), std::string::npos) << check.err;
+  auto merged = RunProcess(
+      {VISA_BIN, "merge", "--salvage", "--out", root + "/m", "--shards", "1", root + "/a"});
+  EXPECT_EQ(merged.exit_code, 0) << merged.err;
+  EXPECT_NE(merged.err.find("left out: audit '" + bad + "'"), std::string::npos) << merged.err;
+  EXPECT_NE(merged.err.find("holds 9 audits"), std::string::npos) << merged.err;
 }
 
 TEST(BankCliTest, MergeReportsWhereRecordsCameFrom) {
