@@ -178,6 +178,10 @@ int RunImport(const cli::Args& args) {
   flags.String("in", &in_path, "JSONL file of audit records", /*required=*/true);
   flags.Int("shards", &shards, "shard count when creating the bank (must match when it exists)");
   flags.Int("batch", &batch, "records per transaction");
+  bool replace_images = false;
+  flags.Bool("replace-images", &replace_images,
+             "take a record whose key the bank holds with another image (its crop and audit "
+             "replace the stored ones when they win); without it such a record is refused");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (shards < 0 || shards > 4096) return Usage("import", "--shards: must be in [1, 4096]");
   if (batch < 1) return Usage("import", "--batch: must be >= 1");
@@ -197,6 +201,7 @@ int RunImport(const cli::Args& args) {
   storage::ImportOptions o;
   o.source = in_path;
   o.batch_size = static_cast<int>(batch);
+  o.replace_images = replace_images;
   o.should_stop = [] { return cli::InterruptRequested(); };
   StatusOr<storage::ImportReport> r = Status::Internal("not run");
   {

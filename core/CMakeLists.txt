@@ -8,6 +8,7 @@ visa_library(NAME visa_core ALIAS core SOURCES
   view_key.cc
   records.cc
   record_limits.cc
+  audit_ranges.cc
   record_json.cc
   attribute_matrix_json.cc
   utf8.cc

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "core/audit_ranges.h"
 #include "core/canonicalize.h"
 #include "core/record_json.h"
 
@@ -825,6 +826,9 @@ TEST_P(CanonicalizeCaseTest, ExactCanonicalOutput) {
   EXPECT_EQ(got.repairs, c.repairs) << c.content;
   json expected = ExpectedAudit(c);
   EXPECT_EQ(CanonicalAuditToJson(got.audit).dump(), expected.dump()) << c.content;
+  // Every output is within the documented ranges the bank and the losses check.
+  Status ranges = CheckAuditRanges(got.audit, "audit");
+  EXPECT_TRUE(ranges.ok()) << ranges.ToString() << " for " << c.content;
 }
 
 INSTANTIATE_TEST_SUITE_P(Rules, CanonicalizeCaseTest, ::testing::ValuesIn(Cases()),

@@ -208,6 +208,10 @@ enum class ConflictPolicy {
                           // leased with the record's image; otherwise dropped as stale
   kPreferValidThenNewer,  // merge/import: valid|repaired beat invalid beat failed; then the
                           // newer completed_unix_ms; on a tie the stored record stays
+  kPreferValidThenNewerSameImage,  // import: as above, and a record whose crop has another
+                                   // image_hash than the stored crop's is refused
+                                   // (ALREADY_EXISTS naming the key): nothing of its shard's
+                                   // batch is written
 };
 
 struct PutReport {
@@ -397,6 +401,11 @@ class Bank {
 // the record's fields are well formed and within core/record_limits.h, so that every reader
 // can read it back. INVALID_ARGUMENT naming `where` and the field.
 Status ValidateAuditRecord(const AuditRecord& r, const std::string& where);
+
+// What import and merge check of a record from outside: ValidateAuditRecord, and its keys
+// (crop.audit_key, crop.instance_key) well formed (core/record_limits.h ValidateAuditKey: no
+// newline, NUL or other character a key never holds).
+Status ValidateImportedRecord(const AuditRecord& r, const std::string& where);
 
 // Whether `dir` holds at least one shard file.
 bool BankExists(const std::string& dir);

@@ -26,7 +26,9 @@ StatusOr<ImportReport> ImportJsonl(Bank& bank, std::istream& in, const ImportOpt
   std::vector<AuditRecord> batch;
   auto flush = [&]() -> Status {
     if (batch.empty()) return Status::Ok();
-    StatusOr<PutReport> put = bank.PutAudits(batch, ConflictPolicy::kPreferValidThenNewer);
+    StatusOr<PutReport> put =
+        bank.PutAudits(batch, o.replace_images ? ConflictPolicy::kPreferValidThenNewer
+                                               : ConflictPolicy::kPreferValidThenNewerSameImage);
     if (!put.ok()) return put.status().WithContext(o.source);
     report.put.inserted += put->inserted;
     report.put.replaced += put->replaced;
@@ -43,7 +45,7 @@ StatusOr<ImportReport> ImportJsonl(Bank& bank, std::istream& in, const ImportOpt
     StatusOr<AuditRecord> r = AuditRecordFromJsonLine(line);
     if (r.ok()) {
       // What the bank would refuse in its batch, refused here with its line named.
-      if (Status v = ValidateAuditRecord(*r, ""); !v.ok()) r = v;
+      if (Status v = ValidateImportedRecord(*r, ""); !v.ok()) r = v;
     }
     if (!r.ok()) {
       VISA_RETURN_IF_ERROR(flush());

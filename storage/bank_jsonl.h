@@ -11,8 +11,9 @@
 // Import resolves a key already in the bank like a merge (ConflictPolicy::
 // kPreferValidThenNewer), so importing the same file twice changes nothing.
 //
-// Errors: a bad line (not a record, or one the bank would refuse: Bank's ValidateAuditRecord,
-// the limits of core/record_limits.h) stops the import with INVALID_ARGUMENT
+// Errors: a bad line (not a record, or one the bank would refuse: ValidateImportedRecord, the
+// limits of core/record_limits.h and ranges of core/audit_ranges.h) stops the import with
+// INVALID_ARGUMENT
 // "<source>:<line>: <field>: why";
 // the batches before it stay committed (rerunning after the fix is safe). Stream failures are
 // INTERNAL naming the source. A stop request (should_stop) ends at a batch boundary with
@@ -46,6 +47,10 @@ struct ImportOptions {
   int batch_size = 2000;
   std::function<void(int64_t lines_done)> progress;  // after every committed batch
   std::function<bool()> should_stop;                 // checked between batches
+  // A key whose stored crop has another image hash than the record's: false refuses the
+  // record (ALREADY_EXISTS naming the key; the batch is not written), true takes the record's
+  // crop and audit (by the usual conflict rule).
+  bool replace_images = false;
 };
 
 struct ImportReport {

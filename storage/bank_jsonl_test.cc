@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <functional>
 #include <sstream>
 
 #include "core/record_json.h"
@@ -137,6 +138,78 @@ TEST(BankJsonlTest, ImportRefusesARecordPastTheLimitsNamingItsLineAndField) {
             StatusCode::kInvalidArgument);
   Status ok = a->CommitAudits(Samples(0, 2));
   EXPECT_TRUE(ok.ok()) << ok.ToString();
+}
+
+// Import checks every field against its documented range (core/audit_ranges.h, the check the
+// canonicalizer's output keeps) and its keys' characters, naming the line and the field.
+TEST(BankJsonlTest, ImportRefusesImpossibleAuditsNamingTheField) {
+  auto a = OpenTestBank(MakeTempDir("jsonl_ranges"), 2);
+  ImportOptions o;
+  o.source = "in.jsonl";
+  auto with = [](const std::function<void(AuditRecord&)>& change) {
+    AuditRecord r = SampleAudit(1, 60);
+    change(r);
+    return r;
+  };
+  const struct {
+    AuditRecord record;
+    std::string message;
+  } cases[] = {
+      {with([](AuditRecord& r) { r.audit.reliability = 1e308; }),
+       "in.jsonl:1: audit.visual_reliability: 1e+308 is outside [0, 1]"},
+      {with([](AuditRecord& r) { r.audit.confidence = 1e308; }),
+       "in.jsonl:1: audit.class_confidence: 1e+308 is outside [0, 1]"},
+      {with([](AuditRecord& r) { r.audit.motion_likelihood = 7; }),
+       "in.jsonl:1: audit.motion_likelihood: 7 is outside [0, 1]"},
+      {with([](AuditRecord& r) {
+         r.crop.audit_key = r.crop.instance_token = std::string(100 << 10, 'k');
+       }),
+       "in.jsonl:1: crop.audit_key: 102400 bytes, the limit is 256"},
+      {with([](AuditRecord& r) { r.crop.audit_key = r.crop.instance_token = "abc\ndef"; }),
+       "in.jsonl:1: crop.audit_key: character 3 is not one of A-Z a-z 0-9 . _ : / -"},
+      {with([](AuditRecord& r) {
+         r.crop.audit_key = r.crop.instance_token = std::string("abc\0def", 7);
+       }),
+       "in.jsonl:1: crop.audit_key: character 3 is not one of A-Z a-z 0-9 . _ : / -"},
+  };
+  for (const auto& c : cases) {
+    std::istringstream in(AuditRecordToJsonLine(c.record) + "\n");
+    auto rep = ImportJsonl(*a, in, o);
+    ASSERT_FALSE(rep.ok()) << c.message;
+    EXPECT_EQ(rep.status().code(), StatusCode::kInvalidArgument);
+    EXPECT_EQ(rep.status().message().rfind(c.message, 0), 0u) << rep.status().message();
+  }
+  EXPECT_EQ(*a->CountAudits(), 0);
+}
+
+// A key whose stored crop has another image: importing would replace the crop silently; it is
+// refused naming the key and the way to ask for it, and taken when asked.
+TEST(BankJsonlTest, ImportOfAnotherImageUnderAStoredKeyIsRefusedUnlessAsked) {
+  auto a = OpenTestBank(MakeTempDir("jsonl_images"), 2);
+  AuditRecord stored = SampleAudit(1, 70);
+  ASSERT_TRUE(a->CommitAudits({stored}).ok());
+  AuditRecord other = stored;
+  other.crop.image_hash = "0123456789abcdef";
+  other.completed_unix_ms = stored.completed_unix_ms + 1000;  // would win the conflict
+  other.raw_response = "another image";
+  ImportOptions o;
+  o.source = "in.jsonl";
+  std::istringstream in(AuditRecordToJsonLine(other) + "\n");
+  auto refused = ImportJsonl(*a, in, o);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), StatusCode::kAlreadyExists);
+  EXPECT_NE(refused.status().message().find("key '" + stored.key() + "' is stored with image " +
+                                            stored.crop.image_hash),
+            std::string::npos)
+      << refused.status().message();
+  EXPECT_NE(refused.status().message().find("--replace-images"), std::string::npos);
+  EXPECT_EQ(*a->GetAudit(stored.key()), stored);
+  o.replace_images = true;
+  std::istringstream again(AuditRecordToJsonLine(other) + "\n");
+  auto taken = ImportJsonl(*a, again, o);
+  ASSERT_TRUE(taken.ok()) << taken.status().ToString();
+  EXPECT_EQ(taken->put.replaced, 1);
+  EXPECT_EQ(a->GetAudit(stored.key())->crop.image_hash, "0123456789abcdef");
 }
 
 // One record that does not decode takes down no batch, page or salvage: it is reported with its

@@ -91,7 +91,7 @@ StatusOr<MergeReport> MergeBanks(const std::vector<std::string>& inputs, Bank& o
         every_view,
         [&](const AuditRecord& r) -> Status {
           ++src.read;
-          if (Status v = ValidateAuditRecord(r, ""); !v.ok()) {
+          if (Status v = ValidateImportedRecord(r, ""); !v.ok()) {
             v = Status(v.code(), "audit '" + r.key() + "': " + v.message());
             if (!o.salvage) return with_hint(v);
             src.left_out_records.push_back(v.message());

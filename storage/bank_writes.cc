@@ -2,6 +2,7 @@
 // (shard_writers.h).
 #include <algorithm>
 
+#include "core/record_limits.h"
 #include "core/view_key.h"
 #include "storage/bank.h"
 #include "storage/bank_impl.h"
@@ -46,6 +47,16 @@ Status ValidateAuditRecord(const AuditRecord& r, const std::string& where) {
   return internal::ValidateForStorage(r, where);
 }
 
+Status ValidateImportedRecord(const AuditRecord& r, const std::string& where) {
+  VISA_RETURN_IF_ERROR(ValidateAuditRecord(r, where));
+  const std::string crop = where.empty() ? "crop." : where + ".crop.";
+  VISA_RETURN_IF_ERROR(ValidateAuditKey(r.crop.audit_key, crop + "audit_key"));
+  if (!r.crop.instance_key.empty()) {
+    VISA_RETURN_IF_ERROR(ValidateAuditKey(r.crop.instance_key, crop + "instance_key"));
+  }
+  return Status::Ok();
+}
+
 Status Bank::CommitAudits(const std::vector<AuditRecord>& audits) {
   StatusOr<PutReport> r = PutAudits(audits, ConflictPolicy::kReplace);
   return r.status();
@@ -69,11 +80,19 @@ StatusOr<PutReport> PutIntoShard(ShardHandle& shard, const std::vector<AuditReco
   std::string crop_blob, audit_blob;  // packed columns, reused row after row
   for (size_t i : rows) {
     const AuditRecord& r = audits[i];
-    if (conflicts == ConflictPolicy::kPreferValidThenNewer) {
-      Stmt q = w.Prepare("SELECT status, completed_ms FROM items WHERE audit_key = ?1");
+    if (conflicts == ConflictPolicy::kPreferValidThenNewer ||
+        conflicts == ConflictPolicy::kPreferValidThenNewerSameImage) {
+      Stmt q = w.Prepare("SELECT status, completed_ms, image_hash FROM items WHERE audit_key = ?1");
       q.BindText(1, r.key());
       StepResult st = q.Step();
       if (st == StepResult::kError) return q.error("look up " + r.key());
+      if (st == StepResult::kRow && conflicts == ConflictPolicy::kPreferValidThenNewerSameImage &&
+          !q.IsNull(2) && !q.Text(2).empty() && q.Text(2) != r.crop.image_hash) {
+        return Status::AlreadyExists("key '" + r.key() + "' is stored with image " + q.Text(2) +
+                                     ", the record's crop has image " + r.crop.image_hash +
+                                     ": importing it would replace the stored crop (import with "
+                                     "--replace-images to take the record's)");
+      }
       if (st == StepResult::kRow && !q.IsNull(0)) {
         int old_rank = StatusRank(static_cast<AuditStatus>(std::clamp<int64_t>(q.Int(0), 0, 3)));
         int new_rank = StatusRank(r.status);

@@ -8,6 +8,7 @@
 #include <tuple>
 #include <vector>
 
+#include "core/audit_ranges.h"
 #include "core/record_limits.h"
 #include "core/view_key.h"
 #include "storage/packed.h"
@@ -422,7 +423,7 @@ Status ValidateForStorage(const AuditRecord& r, const std::string& where) {
     }
   }
   if (!std::isfinite(r.latency_ms)) return bad("latency_ms", "not a finite number");
-  return Status::Ok();
+  return CheckAuditRanges(x, where.empty() ? "audit" : where + ".audit");
 }
 
 }  // namespace visa::storage::internal

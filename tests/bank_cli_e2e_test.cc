@@ -31,6 +31,14 @@ void MakeBank(const std::string& dir, uint32_t shards, int first, int n) {
   ASSERT_TRUE((*b)->CommitAudits(recs).ok());
 }
 
+// A JSONL file of one record.
+void WriteRecordFile(const std::string& path, const visa::AuditRecord& r) {
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  ASSERT_NE(f, nullptr) << path;
+  std::fputs((visa::AuditRecordToJsonLine(r) + "\n").c_str(), f);
+  std::fclose(f);
+}
+
 TEST(BankCliTest, ExportImportExportIsByteIdentical) {
   std::string root = MakeTempDir("bank_cli_roundtrip");
   MakeBank(root + "/a", 4, 0, 500);
@@ -60,7 +68,8 @@ TEST(BankCliTest, ExportImportExportIsByteIdentical) {
 }
 
 // A record past the readers' limits is refused by `visa import` (nothing else can read it
-// back); one that does not decode (a damaged row, an older version's record) is found by
+// back), and so is another image under a stored key unless --replace-images; one that does not
+// decode (a damaged row, an older version's record) is found by
 // `visa check`, named with its key, and `visa merge --salvage` copies the rest.
 TEST(BankCliTest, ImportRefusesWhatNoReaderTakesAndCheckNamesAnUndecodableRecord) {
   std::string root = MakeTempDir("bank_cli_limits");
@@ -68,11 +77,7 @@ TEST(BankCliTest, ImportRefusesWhatNoReaderTakesAndCheckNamesAnUndecodableRecord
   visa::AuditRecord confused = visa::storage::SampleAudit(1, 20);
   confused.audit.confusions =
       std::vector<visa::Confusion>(65, visa::Confusion{visa::ObjectClass::kCar, 0.01});
-  {
-    std::FILE* f = std::fopen((root + "/confused.jsonl").c_str(), "w");
-    std::fputs((visa::AuditRecordToJsonLine(confused) + "\n").c_str(), f);
-    std::fclose(f);
-  }
+  WriteRecordFile(root + "/confused.jsonl", confused);
   auto imp =
       RunProcess({VISA_BIN, "import", "--bank", root + "/a", "--in", root + "/confused.jsonl"});
   EXPECT_EQ(imp.exit_code, 1);
@@ -80,6 +85,23 @@ TEST(BankCliTest, ImportRefusesWhatNoReaderTakesAndCheckNamesAnUndecodableRecord
       imp.err.find("confused.jsonl:1: audit.possible_confusions: 65 entries, the limit is 64"),
       std::string::npos)
       << imp.err;
+  // Another image under a stored key: refused unless asked.
+  visa::AuditRecord moved = visa::storage::SampleAudit(1, 5);
+  moved.crop.image_hash = "0123456789abcdef";
+  moved.completed_unix_ms += 1000;
+  WriteRecordFile(root + "/moved.jsonl", moved);
+  auto moved_refused =
+      RunProcess({VISA_BIN, "import", "--bank", root + "/a", "--in", root + "/moved.jsonl"});
+  EXPECT_EQ(moved_refused.exit_code, 1);
+  EXPECT_NE(moved_refused.err.find("key '" + moved.key() + "' is stored with image"),
+            std::string::npos)
+      << moved_refused.err;
+  EXPECT_NE(moved_refused.err.find("--replace-images"), std::string::npos) << moved_refused.err;
+  auto moved_taken = RunProcess({VISA_BIN, "import", "--bank", root + "/a", "--in",
+                                 root + "/moved.jsonl", "--replace-images"});
+  EXPECT_EQ(moved_taken.exit_code, 0) << moved_taken.err;
+  EXPECT_NE(moved_taken.err.find("1 replaced"), std::string::npos) << moved_taken.err;
+
   auto sound = RunProcess({VISA_BIN, "check", "--bank", root + "/a"});
   EXPECT_EQ(sound.exit_code, 0) << sound.err;
   EXPECT_NE(sound.err.find("all 2 shards sound, all 10 records read back"), std::string::npos)

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <memory>
 
+#include "core/audit_ranges.h"
 #include "core/shard.h"
 #include "trainer/det_random.h"
 #include "trainer/grounding.h"
@@ -91,7 +92,18 @@ Status ComputeVisaFrameInto(const Frame& frame, const GridSpec& grid,
     std::optional<CanonicalAudit> audit;
     SkipReason match = SkipReason::kNoAudit;
     if (o.prior == Prior::kVlmAudits) {
-      if (const AuditRecord* r = MatchAudit(frame, fb, audits, o, &match)) audit = r->audit;
+      if (const AuditRecord* r = MatchAudit(frame, fb, audits, o, &match)) {
+        // A number outside its range would scale the loss without bound (a reliability of 50
+        // multiplies it 55-fold; 1e308 makes it infinite): refused, naming the audit.
+        if (Status v = CheckAuditRanges(r->audit, ""); !v.ok()) {
+          return Status::InvalidArgument("audit '" + r->key() + "' (box " + std::to_string(b) +
+                                         " of frame " + std::to_string(frame.frame_index) +
+                                         "): " + v.message() +
+                                         "; the losses take audits in their documented ranges "
+                                         "only (fix or drop that record)");
+        }
+        audit = r->audit;
+      }
     } else {
       audit = PriorAudit(o.prior, fb.cls, o, dataset_prior, MixSeed(box_seed, kPriorStream));
     }

@@ -259,6 +259,25 @@ TEST(VisaFrameTest, PriorsReplaceTheAudits) {
   EXPECT_NE(a.losses.tax, b.losses.tax);
 }
 
+// A reliability of 50 multiplied the loss 55-fold, 1e308 made it infinite with a NaN gradient:
+// an audit outside its documented ranges fails the frame, naming the audit and the field.
+TEST(VisaFrameTest, AnAuditOutsideItsRangesFailsTheFrameNamingIt) {
+  for (auto [reliability, confidence] : {std::pair{50.0, 0.9}, {1e308, 0.9}, {0.8, -0.5}}) {
+    World w = MakeWorld();
+    w.bank["bus"].audit.reliability = reliability;
+    w.bank["bus"].audit.confidence = confidence;
+    StatusOr<FrameResult> r = w.Run(VisaOptions());
+    ASSERT_FALSE(r.ok()) << reliability;
+    EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
+    const std::string& m = r.status().message();
+    EXPECT_EQ(m.rfind("audit 'bus' (box 2 of frame 2): ", 0), 0u) << m;
+    EXPECT_NE(m.find(reliability > 1 ? "visual_reliability" : "class_confidence"),
+              std::string::npos)
+        << m;
+    EXPECT_NE(m.find("outside [0, 1]"), std::string::npos) << m;
+  }
+}
+
 TEST(VisaFrameTest, RejectsMismatchedInputs) {
   World w = MakeWorld();
   w.labels.pop_back();

@@ -2,6 +2,8 @@
 scatters equals the numerical derivative of the C++ losses, and voxels the losses do not read
 get exactly zero gradient."""
 
+import re
+
 import numpy as np
 import pytest
 import torch
@@ -153,3 +155,14 @@ def test_bad_inputs_raise_naming_the_problem():
         visa.options(lamda_tax=0.1)
     with pytest.raises(ValueError, match="did you mean 'truck'.*the classes are barrier"):
         visa.Box(cls="truk", center=(0, 0, 0), size=(1, 1, 1))
+
+
+def test_an_audit_outside_its_ranges_raises_naming_its_key():
+    # A reliability of 50 multiplied the loss 55-fold, 1e308 made it infinite: refused instead.
+    for field, value in [("visual_reliability", 50.0), ("class_confidence", 1e308)]:
+        frames, labels, records = synth.make_scene(n_frames=1)
+        records[0]["audit"][field] = value
+        key = records[0]["crop"]["audit_key"]
+        with pytest.raises(ValueError, match=rf"audit '{re.escape(key)}' .*{field}: .* is "
+                                             r"outside \[0, 1\]"):
+            _loss(records)(torch.zeros(1, 18, 200, 200, 16), frames, labels)

@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <string_view>
 
+#include "core/audit_ranges.h"
 #include "core/canonicalize.h"
 #include "core/record_json.h"
 #include "core/utf8.h"
@@ -22,19 +23,10 @@ void Check(bool ok) {
   if (!ok) __builtin_trap();
 }
 
-bool Unit(const std::optional<double>& x) { return !x || (*x >= 0 && *x <= 1); }
-
 void CheckCanonical(const visa::Canonicalized& c) {
   const visa::CanonicalAudit& a = c.audit;
-  Check(Unit(a.confidence) && Unit(a.motion_likelihood) && Unit(a.reliability));
-  if (a.confusions) {
-    Check(a.confusions->size() <= 3);
-    for (size_t i = 0; i < a.confusions->size(); ++i) {
-      const visa::Confusion& k = (*a.confusions)[i];
-      Check(k.confidence >= 0 && k.confidence <= 1);
-      for (size_t j = 0; j < i; ++j) Check((*a.confusions)[j].cls != k.cls);
-    }
-  }
+  // The documented ranges: the same check the bank and the losses apply (core/audit_ranges.h).
+  Check(visa::CheckAuditRanges(a, "audit").ok());
   if (a.subtype) Check(visa::IsValidUtf8(*a.subtype) && a.subtype->size() <= 64);
   if (a.reason) Check(visa::IsValidUtf8(*a.reason) && a.reason->size() <= 300);
   Check((c.status == visa::AuditStatus::kInvalid) == !c.error.empty());
