@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "core/checked_number.h"
+#include "core/record_limits.h"
 #include "core/suggest.h"
 #include "fileio/regular_file.h"
 
@@ -263,8 +264,11 @@ Status ValidateServeConfig(const ServeConfig& c) {
     return Status::InvalidArgument(
         "limits.max_stream_buffer_bytes: at least limits.max_image_bytes (a crop must fit)");
   }
-  if (c.max_response_bytes < 1024) {
-    return Status::InvalidArgument("vlm.max_response_bytes: at least 1024");
+  if (c.max_response_bytes < 1024 ||
+      c.max_response_bytes > static_cast<int64_t>(kMaxRawResponseBytes)) {
+    return Status::InvalidArgument("vlm.max_response_bytes: must be in [1024, " +
+                                   std::to_string(kMaxRawResponseBytes) +
+                                   "] (an answer is stored whole as the audit's raw_response)");
   }
   // Counts that become an int and durations that become whole milliseconds are bounded here,
   // so that no value a config or a flag gives wraps or overflows on the way (1e300 seconds

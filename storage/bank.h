@@ -169,9 +169,18 @@ struct ItemInfo {
   bool has_image = false;
 };
 
+// A stored audit that does not decode (a damaged row, or a record written before the bank
+// enforced core/record_limits.h): reported with its key instead of failing the whole read.
+struct UnreadableRecord {
+  std::string audit_key;
+  Status status;  // DATA_LOSS naming the key and what does not decode
+  friend bool operator==(const UnreadableRecord&, const UnreadableRecord&) = default;
+};
+
 struct BatchGetResult {
-  std::vector<AuditRecord> found;    // in the order of the request (duplicates kept)
-  std::vector<std::string> missing;  // keys with no audit, in the order of the request
+  std::vector<AuditRecord> found;            // in the order of the request (duplicates kept)
+  std::vector<std::string> missing;          // keys with no audit, in the order of the request
+  std::vector<UnreadableRecord> unreadable;  // keys whose audit does not decode, in order
 };
 
 // Filters for List; an empty/absent field matches everything. All given fields must match.
@@ -188,21 +197,31 @@ struct ListFilter {
 };
 
 struct ListPage {
-  std::vector<AuditRecord> records;  // ascending audit_key (bytewise)
-  std::string next_page_token;       // "" when there is nothing after this page
+  std::vector<AuditRecord> records;          // ascending audit_key (bytewise)
+  std::string next_page_token;               // "" when there is nothing after this page
+  std::vector<UnreadableRecord> unreadable;  // this page's keys whose audit does not decode
 };
 
 // How PutAudits resolves a key that already has an audit.
 enum class ConflictPolicy {
-  kReplace,               // the new record wins (what a worker's commit does)
+  kReplace,               // the new record wins
+  kOnlyWhileLeased,       // a worker's commit (CommitLeased): stored only while the key is
+                          // leased with the record's image; otherwise dropped as stale
   kPreferValidThenNewer,  // merge/import: valid|repaired beat invalid beat failed; then the
                           // newer completed_unix_ms; on a tie the stored record stays
+  kPreferValidThenNewerSameImage,  // import: as above, and a record whose crop has another
+                                   // image_hash than the stored crop's is refused
+                                   // (ALREADY_EXISTS naming the key): nothing of its shard's
+                                   // batch is written
 };
 
 struct PutReport {
   int64_t inserted = 0;       // key had no audit (kReplace: every record stored)
   int64_t replaced = 0;       // an existing audit lost to the new one
   int64_t kept_existing = 0;  // the existing audit won; the new one was dropped
+  // kOnlyWhileLeased: the keys whose record was dropped because the key was no longer leased
+  // with the record's image (replaced, released or committed meanwhile), shard by shard.
+  std::vector<std::string> stale;
 };
 
 // One `visa audit` or server run, logged in every shard.
@@ -258,16 +277,20 @@ class Bank {
   StatusOr<std::vector<LeasedCrop>> LeasePending(int max_n, std::chrono::milliseconds lease);
   // A leased crop back to pending (the worker gives up on this attempt), recording `error`.
   // refund_attempt: the attempt was not the crop's fault (the bank could not store its answer),
-  // so the lease does not count. NOT_FOUND for an unknown key; FAILED_PRECONDITION when the
-  // crop is not leased.
-  Status ReleaseLease(std::string_view key, std::string_view error, bool refund_attempt = false);
+  // so the lease does not count. image_hash (when not empty) fences the release to the lease
+  // of that image: a crop replaced meanwhile (Enqueue with replace) is left as it is. NOT_FOUND
+  // for an unknown key; FAILED_PRECONDITION when the crop is not leased (with that image).
+  Status ReleaseLease(std::string_view key, std::string_view error, bool refund_attempt = false,
+                      std::string_view image_hash = {});
   // A pending or leased crop to failed, in one transaction with its audit record: status
   // failed, `error` the reason (e.g. "gave up after 3 leases: HTTP 500 ..."), so that every
   // crop that left the queue has exactly one record. The second form takes the record's
   // status (must be failed), error, audit fields, model, prompt_version, endpoint, latency,
   // tokens and completed time (0 = now); the crop, its attempts (leases) and created time are
-  // the row's, and its JPEG is kept for RetryFailed. NOT_FOUND for an unknown key;
-  // FAILED_PRECONDITION when it is done; INVALID_ARGUMENT for a record that is not a failure.
+  // the row's, and its JPEG is kept for RetryFailed. A non-empty failure.crop.image_hash fences
+  // it to that image: a crop replaced meanwhile is left as it is. NOT_FOUND for an unknown key;
+  // FAILED_PRECONDITION when it is done (or holds another image); INVALID_ARGUMENT for a
+  // record that is not a failure.
   Status MarkFailed(std::string_view key, std::string_view error);
   Status MarkFailed(const AuditRecord& failure);
   // Failed crops back to pending (attempts restart at 0, their failure records are dropped);
@@ -293,7 +316,14 @@ class Bank {
   // CropRecord is the one in the AuditRecord. Validates the whole batch first: nothing is
   // written when a record is invalid (INVALID_ARGUMENT naming "audits[i].field").
   Status CommitAudits(const std::vector<AuditRecord>& audits);
+  // A worker's commit: CommitAudits fenced by the lease. A record is stored only while its key
+  // is leased with the record's image (crop.image_hash); a key replaced while its lease was out
+  // (its row pending with the new image, queued again), released, expired and re-leased with
+  // another image, or already done keeps what it holds, and the record is dropped and listed in
+  // PutReport::stale (`inserted` counts the stored ones).
+  StatusOr<PutReport> CommitLeased(const std::vector<AuditRecord>& audits);
   // Like CommitAudits, with a conflict policy (import and merge use kPreferValidThenNewer).
+  // Every write checks each record with ValidateAuditRecord first.
   StatusOr<PutReport> PutAudits(const std::vector<AuditRecord>& audits, ConflictPolicy policy);
 
   // The audit of `key`; NOT_FOUND when the key is unknown or not audited yet. An instance key
@@ -315,9 +345,12 @@ class Bank {
   StatusOr<std::vector<AuditRecord>> AuditsOfSample(std::string_view sample_token) const;
   StatusOr<std::vector<AuditRecord>> AuditsOfScene(std::string_view scene_token) const;
   // Calls fn for every audit matching `filter` in key order, one page at a time (memory does
-  // not grow with the bank); stops at and returns the first non-OK status fn returns.
-  Status ForEachAudit(const ListFilter& filter,
-                      const std::function<Status(const AuditRecord&)>& fn) const;
+  // not grow with the bank); stops at and returns the first non-OK status fn returns. A record
+  // that does not decode goes to `unreadable` when given (and the scan goes on); without it,
+  // the scan stops with its DATA_LOSS, which names the key.
+  Status ForEachAudit(
+      const ListFilter& filter, const std::function<Status(const AuditRecord&)>& fn,
+      const std::function<Status(const UnreadableRecord&)>& unreadable = nullptr) const;
   // Number of stored audits (every view's).
   StatusOr<int64_t> CountAudits() const;
 
@@ -364,6 +397,16 @@ class Bank {
   explicit Bank(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
+
+// What every write of an audit checks (CommitAudits, CommitLeased, PutAudits, MarkFailed):
+// the record's fields are well formed and within core/record_limits.h, so that every reader
+// can read it back. INVALID_ARGUMENT naming `where` and the field.
+Status ValidateAuditRecord(const AuditRecord& r, const std::string& where);
+
+// What import and merge check of a record from outside: ValidateAuditRecord, and its keys
+// (crop.audit_key, crop.instance_key) well formed (core/record_limits.h ValidateAuditKey: no
+// newline, NUL or other character a key never holds).
+Status ValidateImportedRecord(const AuditRecord& r, const std::string& where);
 
 // Whether `dir` holds at least one shard file.
 bool BankExists(const std::string& dir);

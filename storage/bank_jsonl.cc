@@ -26,7 +26,9 @@ StatusOr<ImportReport> ImportJsonl(Bank& bank, std::istream& in, const ImportOpt
   std::vector<AuditRecord> batch;
   auto flush = [&]() -> Status {
     if (batch.empty()) return Status::Ok();
-    StatusOr<PutReport> put = bank.PutAudits(batch, ConflictPolicy::kPreferValidThenNewer);
+    StatusOr<PutReport> put =
+        bank.PutAudits(batch, o.replace_images ? ConflictPolicy::kPreferValidThenNewer
+                                               : ConflictPolicy::kPreferValidThenNewerSameImage);
     if (!put.ok()) return put.status().WithContext(o.source);
     report.put.inserted += put->inserted;
     report.put.replaced += put->replaced;
@@ -41,6 +43,10 @@ StatusOr<ImportReport> ImportJsonl(Bank& bank, std::istream& in, const ImportOpt
     ++line_no;
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
     StatusOr<AuditRecord> r = AuditRecordFromJsonLine(line);
+    if (r.ok()) {
+      // What the bank would refuse in its batch, refused here with its line named.
+      if (Status v = ValidateImportedRecord(*r, ""); !v.ok()) r = v;
+    }
     if (!r.ok()) {
       VISA_RETURN_IF_ERROR(flush());
       return r.status().WithContext(o.source + ":" + std::to_string(line_no));

@@ -2,6 +2,7 @@
 // (shard_writers.h).
 #include <algorithm>
 
+#include "core/record_limits.h"
 #include "core/view_key.h"
 #include "storage/bank.h"
 #include "storage/bank_impl.h"
@@ -42,9 +43,27 @@ const std::string& UpsertAuditSql() {
 
 // ---- audits
 
+Status ValidateAuditRecord(const AuditRecord& r, const std::string& where) {
+  return internal::ValidateForStorage(r, where);
+}
+
+Status ValidateImportedRecord(const AuditRecord& r, const std::string& where) {
+  VISA_RETURN_IF_ERROR(ValidateAuditRecord(r, where));
+  const std::string crop = where.empty() ? "crop." : where + ".crop.";
+  VISA_RETURN_IF_ERROR(ValidateAuditKey(r.crop.audit_key, crop + "audit_key"));
+  if (!r.crop.instance_key.empty()) {
+    VISA_RETURN_IF_ERROR(ValidateAuditKey(r.crop.instance_key, crop + "instance_key"));
+  }
+  return Status::Ok();
+}
+
 Status Bank::CommitAudits(const std::vector<AuditRecord>& audits) {
   StatusOr<PutReport> r = PutAudits(audits, ConflictPolicy::kReplace);
   return r.status();
+}
+
+StatusOr<PutReport> Bank::CommitLeased(const std::vector<AuditRecord>& audits) {
+  return PutAudits(audits, ConflictPolicy::kOnlyWhileLeased);
 }
 
 namespace {
@@ -61,11 +80,19 @@ StatusOr<PutReport> PutIntoShard(ShardHandle& shard, const std::vector<AuditReco
   std::string crop_blob, audit_blob;  // packed columns, reused row after row
   for (size_t i : rows) {
     const AuditRecord& r = audits[i];
-    if (conflicts == ConflictPolicy::kPreferValidThenNewer) {
-      Stmt q = w.Prepare("SELECT status, completed_ms FROM items WHERE audit_key = ?1");
+    if (conflicts == ConflictPolicy::kPreferValidThenNewer ||
+        conflicts == ConflictPolicy::kPreferValidThenNewerSameImage) {
+      Stmt q = w.Prepare("SELECT status, completed_ms, image_hash FROM items WHERE audit_key = ?1");
       q.BindText(1, r.key());
       StepResult st = q.Step();
       if (st == StepResult::kError) return q.error("look up " + r.key());
+      if (st == StepResult::kRow && conflicts == ConflictPolicy::kPreferValidThenNewerSameImage &&
+          !q.IsNull(2) && !q.Text(2).empty() && q.Text(2) != r.crop.image_hash) {
+        return Status::AlreadyExists("key '" + r.key() + "' is stored with image " + q.Text(2) +
+                                     ", the record's crop has image " + r.crop.image_hash +
+                                     ": importing it would replace the stored crop (import with "
+                                     "--replace-images to take the record's)");
+      }
       if (st == StepResult::kRow && !q.IsNull(0)) {
         int old_rank = StatusRank(static_cast<AuditStatus>(std::clamp<int64_t>(q.Int(0), 0, 3)));
         int new_rank = StatusRank(r.status);
@@ -78,6 +105,19 @@ StatusOr<PutReport> PutIntoShard(ShardHandle& shard, const std::vector<AuditReco
       } else {
         ++part.inserted;
       }
+    } else if (conflicts == ConflictPolicy::kOnlyWhileLeased) {
+      // The fence: the answer is for the image the key was leased with, and the key is still
+      // leased with it. A replace meanwhile re-queued the key with another image: keep that.
+      Stmt q = w.Prepare("SELECT state = 1 AND image_hash = ?2 FROM items WHERE audit_key = ?1");
+      q.BindText(1, r.key());
+      q.BindText(2, r.crop.image_hash);
+      StepResult st = q.Step();
+      if (st == StepResult::kError) return q.error("look up " + r.key());
+      if (st != StepResult::kRow || q.Int(0) == 0) {
+        part.stale.push_back(r.key());
+        continue;
+      }
+      ++part.inserted;
     } else {
       ++part.inserted;  // kReplace does not look first: `inserted` counts every record
     }
@@ -132,6 +172,7 @@ StatusOr<PutReport> Bank::PutAudits(const std::vector<AuditRecord>& audits, Conf
     report.inserted += part->inserted;
     report.replaced += part->replaced;
     report.kept_existing += part->kept_existing;
+    report.stale.insert(report.stale.end(), part->stale.begin(), part->stale.end());
   }
   return report;
 }

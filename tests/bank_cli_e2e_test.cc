@@ -1,4 +1,4 @@
-// `visa export`, `visa import` and `visa merge` as a user runs them.
+// `visa export`, `visa import`, `visa merge` and `visa check` as a user runs them.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -10,6 +10,7 @@
 #include "core/record_json.h"
 #include "storage/bank.h"
 #include "storage/sample_records.h"
+#include "storage/spoiled_record.h"
 #include "tests/tooling/subprocess.h"
 
 namespace {
@@ -28,6 +29,14 @@ void MakeBank(const std::string& dir, uint32_t shards, int first, int n) {
   std::vector<visa::AuditRecord> recs;
   for (int i = first; i < first + n; ++i) recs.push_back(visa::storage::SampleAudit(1, i));
   ASSERT_TRUE((*b)->CommitAudits(recs).ok());
+}
+
+// A JSONL file of one record.
+void WriteRecordFile(const std::string& path, const visa::AuditRecord& r) {
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  ASSERT_NE(f, nullptr) << path;
+  std::fputs((visa::AuditRecordToJsonLine(r) + "\n").c_str(), f);
+  std::fclose(f);
 }
 
 TEST(BankCliTest, ExportImportExportIsByteIdentical) {
@@ -56,6 +65,63 @@ TEST(BankCliTest, ExportImportExportIsByteIdentical) {
   ASSERT_EQ(f.exit_code, 0) << f.err;
   EXPECT_GT(f.out.size(), 0u);
   EXPECT_LT(f.out.size(), one.size());
+}
+
+// A record past the readers' limits is refused by `visa import` (nothing else can read it
+// back), and so is another image under a stored key unless --replace-images; one that does not
+// decode (a damaged row, an older version's record) is found by
+// `visa check`, named with its key, and `visa merge --salvage` copies the rest.
+TEST(BankCliTest, ImportRefusesWhatNoReaderTakesAndCheckNamesAnUndecodableRecord) {
+  std::string root = MakeTempDir("bank_cli_limits");
+  MakeBank(root + "/a", 2, 0, 10);
+  visa::AuditRecord confused = visa::storage::SampleAudit(1, 20);
+  confused.audit.confusions =
+      std::vector<visa::Confusion>(65, visa::Confusion{visa::ObjectClass::kCar, 0.01});
+  WriteRecordFile(root + "/confused.jsonl", confused);
+  auto imp =
+      RunProcess({VISA_BIN, "import", "--bank", root + "/a", "--in", root + "/confused.jsonl"});
+  EXPECT_EQ(imp.exit_code, 1);
+  EXPECT_NE(
+      imp.err.find("confused.jsonl:1: audit.possible_confusions: 65 entries, the limit is 64"),
+      std::string::npos)
+      << imp.err;
+  // Another image under a stored key: refused unless asked.
+  visa::AuditRecord moved = visa::storage::SampleAudit(1, 5);
+  moved.crop.image_hash = "0123456789abcdef";
+  moved.completed_unix_ms += 1000;
+  WriteRecordFile(root + "/moved.jsonl", moved);
+  auto moved_refused =
+      RunProcess({VISA_BIN, "import", "--bank", root + "/a", "--in", root + "/moved.jsonl"});
+  EXPECT_EQ(moved_refused.exit_code, 1);
+  EXPECT_NE(moved_refused.err.find("key '" + moved.key() + "' is stored with image"),
+            std::string::npos)
+      << moved_refused.err;
+  EXPECT_NE(moved_refused.err.find("--replace-images"), std::string::npos) << moved_refused.err;
+  auto moved_taken = RunProcess({VISA_BIN, "import", "--bank", root + "/a", "--in",
+                                 root + "/moved.jsonl", "--replace-images"});
+  EXPECT_EQ(moved_taken.exit_code, 0) << moved_taken.err;
+  EXPECT_NE(moved_taken.err.find("1 replaced"), std::string::npos) << moved_taken.err;
+
+  auto sound = RunProcess({VISA_BIN, "check", "--bank", root + "/a"});
+  EXPECT_EQ(sound.exit_code, 0) << sound.err;
+  EXPECT_NE(sound.err.find("all 2 shards sound, all 10 records read back"), std::string::npos)
+      << sound.err;
+
+  const std::string bad = visa::storage::SampleAudit(1, 3).key();
+  visa::Status spoiled = visa::storage::SpoilStoredAudit(root + "/a", 2, bad);
+  ASSERT_TRUE(spoiled.ok()) << spoiled.ToString();
+  auto check = RunProcess({VISA_BIN, "check", "--bank", root + "/a"});
+  EXPECT_EQ(check.exit_code, 1) << check.err;
+  EXPECT_NE(check.err.find("audit '" + bad + "': undecodable"), std::string::npos) << check.err;
+  EXPECT_NE(check.err.find("0 of 2 shards are not sound, 1 of 10 records are not"),
+            std::string::npos)
+      << check.err;
+  EXPECT_NE(check.err.find("visa merge --salvage"), std::string::npos) << check.err;
+  auto merged = RunProcess(
+      {VISA_BIN, "merge", "--salvage", "--out", root + "/m", "--shards", "1", root + "/a"});
+  EXPECT_EQ(merged.exit_code, 0) << merged.err;
+  EXPECT_NE(merged.err.find("left out: audit '" + bad + "'"), std::string::npos) << merged.err;
+  EXPECT_NE(merged.err.find("holds 9 audits"), std::string::npos) << merged.err;
 }
 
 TEST(BankCliTest, MergeReportsWhereRecordsCameFrom) {
