@@ -232,7 +232,7 @@ PYBIND11_MODULE(_core, m) {
           [](const std::string& address, const std::string& token, const std::string& token_file,
              double timeout_s, const std::string& tls_ca, const std::string& tls_cert,
              const std::string& tls_key, const std::string& tls_server_name, bool check,
-             const std::string& view) {
+             const std::string& view, double retry_timeout_s) {
             ServerOptions o;
             o.address = address;
             o.token = token;
@@ -244,6 +244,7 @@ PYBIND11_MODULE(_core, m) {
             o.tls_server_name = tls_server_name;
             o.check = check;
             o.view = view;
+            o.retry_timeout_s = retry_timeout_s;
             StatusOr<std::unique_ptr<PyAuditSource>> s = [&] {
               py::gil_scoped_release release;
               return PyAuditSource::FromServer(o);
@@ -253,7 +254,7 @@ PYBIND11_MODULE(_core, m) {
           py::arg("address"), py::arg("token") = "", py::arg("token_file") = "",
           py::arg("timeout_s") = 30.0, py::arg("tls_ca") = "", py::arg("tls_cert") = "",
           py::arg("tls_key") = "", py::arg("tls_server_name") = "", py::arg("check") = true,
-          py::arg("view") = "full")
+          py::arg("view") = "full", py::arg("retry_timeout_s") = 120.0)
       .def_static(
           "from_json_records",
           [](const std::vector<std::string>& lines) {

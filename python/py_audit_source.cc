@@ -66,6 +66,10 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerO
     return Status::InvalidArgument("address: expected host:port, got '" + options.address + "'");
   }
   if (!(options.timeout_s > 0)) return Status::InvalidArgument("timeout: must be positive");
+  if (!(options.retry_timeout_s >= 0) || options.retry_timeout_s > 86400 * 7) {
+    return Status::InvalidArgument(
+        "retry_timeout: seconds to wait through a server outage, from 0 (no retry) to 604800");
+  }
   client::ClientOptions o;
   o.server = options.address;
   o.token = options.token;
@@ -86,8 +90,10 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerO
   if (options.view != "full" && options.view != "training") {
     return Status::InvalidArgument("view: '" + options.view + "' is not 'full' or 'training'");
   }
+  trainer::RetryOptions retry;
+  retry.retry_for = std::chrono::milliseconds(static_cast<int64_t>(options.retry_timeout_s * 1000));
   StatusOr<std::unique_ptr<trainer::GrpcAuditSource>> src = trainer::GrpcAuditSource::Connect(
-      o, options.view == "training" ? v1::AUDIT_VIEW_TRAINING : v1::AUDIT_VIEW_FULL);
+      o, options.view == "training" ? v1::AUDIT_VIEW_TRAINING : v1::AUDIT_VIEW_FULL, retry);
   if (!src.ok()) return src.status();  // INVALID_ARGUMENT: address, TLS files
   if (options.check) {
     Status st = (*src)->CheckServing();

@@ -38,6 +38,9 @@ struct ServerOptions {
   // "full": every field of each record; "training": the fields grounding and the losses read,
   // about a sixth of the bytes (proto_convert/audit_view.h); anything else is INVALID_ARGUMENT.
   std::string view = "full";
+  // How long a fetch waits through an outage (a server restart): UNAVAILABLE and
+  // DEADLINE_EXCEEDED retried with backoff, one line on stderr per outage; 0 = no retry.
+  double retry_timeout_s = 120;
 };
 
 class PyAuditSource {

@@ -43,8 +43,13 @@ TEST(PyAuditSourceTest, ServerErrorsNameTheServerAndTheCode) {
   o.timeout_s = 0;
   EXPECT_EQ(PyAuditSource::FromServer(o).status().code(), StatusCode::kInvalidArgument);
 
-  // Without the check at open, the error comes with the first fetch, named the same way.
   o.timeout_s = 3;
+  o.retry_timeout_s = -1;
+  EXPECT_EQ(PyAuditSource::FromServer(o).status().code(), StatusCode::kInvalidArgument);
+
+  // Without the check at open, the error comes with the first fetch, named the same way (here
+  // at once: no retries through the outage).
+  o.retry_timeout_s = 0;
   o.check = false;
   auto unchecked = PyAuditSource::FromServer(o);
   ASSERT_TRUE(unchecked.ok()) << unchecked.status().ToString();

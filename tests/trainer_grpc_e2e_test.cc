@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <future>
 #include <map>
 
 #include "storage/bank.h"
@@ -83,6 +84,38 @@ TEST(TrainerGrpcTest, FetcherReadsTheServersAudits) {
   ASSERT_TRUE(nowhere.ok());
   EXPECT_EQ((*nowhere)->CheckServing().code(), visa::StatusCode::kUnavailable);
   std::filesystem::remove_all(dir);
+}
+
+// A fetch from a server that cannot be reached waits (retries) rather than failing, says so in
+// one line, and ends when the fetcher is shut down: a fetcher's destructor never waits out
+// retry_for.
+TEST(TrainerGrpcTest, AnOutageIsLoggedOnceAndItsRetriesEndOnCancel) {
+  visa::client::ClientOptions o;
+  o.server = "127.0.0.1:1";  // nothing listens there
+  o.token = visa::testing::TokenOf(visa::testing::TestRole::kReader);
+  std::promise<void> logged;
+  std::vector<std::string> lines;
+  visa::trainer::RetryOptions retry;
+  retry.retry_for = std::chrono::hours(1);
+  retry.log = [&](const std::string& line) {
+    lines.push_back(line);
+    if (lines.size() == 1) logged.set_value();
+  };
+  auto source = visa::trainer::GrpcAuditSource::Connect(o, visa::v1::AUDIT_VIEW_TRAINING, retry);
+  ASSERT_TRUE(source.ok());
+  std::future<visa::Status> fetch = std::async(std::launch::async, [&] {
+    std::vector<visa::AuditRecord> found;
+    return (*source)->BatchGet({"k"}, &found);
+  });
+  logged.get_future().wait();
+  (*source)->Cancel();
+  visa::Status s = fetch.get();
+  EXPECT_EQ(s.code(), visa::StatusCode::kUnavailable);
+  EXPECT_NE(s.message().find("retries cancelled"), std::string::npos) << s.ToString();
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_NE(lines[0].find("audit server 127.0.0.1:1 unreachable (UNAVAILABLE"), std::string::npos)
+      << lines[0];
+  EXPECT_NE(lines[0].find("retrying for up to 3600.0 s"), std::string::npos) << lines[0];
 }
 
 // The training view carries everything grounding and the losses read: one frame's losses and

@@ -26,6 +26,7 @@ AuditFetcher::~AuditFetcher() {
     queue_.clear();
   }
   cv_.NotifyAll();
+  source_->Cancel();  // a prefetch retrying through an outage ends now
   worker_.join();
 }
 

@@ -26,6 +26,9 @@ class AuditSource {
   // audit are simply absent. Errors (UNAVAILABLE, DATA_LOSS, ...) fail the whole call.
   virtual Status BatchGet(const std::vector<std::string>& keys,
                           std::vector<AuditRecord>* found) = 0;
+  // Ends waits inside BatchGet (a retry's backoff) so that the owner can shut down; later
+  // retries end at once. From any thread; the default has nothing to end.
+  virtual void Cancel() {}
 };
 
 // A JSONL export, indexed by key at Open (byte offsets only: records are parsed on demand, so

@@ -82,30 +82,51 @@ def served_bank(d, crops=12):
     (d / "reader.tokens").write_text(f"# reader tokens\n{READER}\n")
     (d / "writer.tokens").write_text(f"{WRITER}\n")
     (d / "admin.tokens").write_text(f"{ADMIN}\n")
+    s = {"dir": d, "crops": records, "keys": [c["audit_key"] for c in records],
+         "bank": str(d / "bank"), "reader_tokens": str(d / "reader.tokens")}
+    s["server"], port = _serve(d, "127.0.0.1:0")
+    try:
+        s["address"] = f"127.0.0.1:{port}"
+        yield s
+    finally:
+        stop(s["server"])
+
+
+def _serve(d, listen):
+    """`visa serve` of d's bank listening on `listen`: (the process, its port)."""
     serve_log = str(d / "serve.log")
-    server = start([VISA, "serve", "--server-listen", "127.0.0.1:0", "--server-port-file",
-                    str(d / "serve.port"), "--bank-dir", str(d / "bank"),
+    port_file = d / "serve.port"
+    if port_file.exists():
+        port_file.unlink()
+    server = start([VISA, "serve", "--server-listen", listen, "--server-port-file",
+                    str(port_file), "--bank-dir", str(d / "bank"),
                     "--auth-reader-tokens-file", str(d / "reader.tokens"),
                     "--auth-writer-tokens-file", str(d / "writer.tokens"),
                     "--auth-admin-tokens-file", str(d / "admin.tokens")], serve_log)
-    try:
-        port = wait_port(server, str(d / "serve.port"), serve_log, "visa serve")
-        yield {"dir": d, "address": f"127.0.0.1:{port}", "crops": records,
-               "keys": [c["audit_key"] for c in records], "bank": str(d / "bank"),
-               "reader_tokens": str(d / "reader.tokens")}
-    finally:
-        stop(server)
+    return server, wait_port(server, str(port_file), serve_log, "visa serve")
 
 
-def frames_of(crops, visa, synth):
+def stop_server(s):
+    """SIGTERMs the server of served_bank's `s` and waits until it has exited."""
+    stop(s["server"])
+    assert s["server"].returncode == 0, open(s["dir"] / "serve.log").read()
+
+
+def restart_server(s):
+    """A new `visa serve` of the same bank on the same address, after stop_server(s)."""
+    s["server"], _ = _serve(s["dir"], s["address"])
+
+
+def frames_of(crops, visa, synth, unaudited="unaudited"):
     """Two frames whose boxes are the audited crops' instances (class = annotation class), each
-    filled with its class in the labels, plus one box without an audit."""
+    filled with its class in the labels, plus one box without an audit (instance token
+    f"{unaudited}-{frame}")."""
     per_frame = (len(crops) + 1) // 2
     frames, labels = [], np.zeros((2, *synth.GRID.dims), dtype=np.uint8)
     for f in range(2):
         boxes = []
         chosen = crops[f * per_frame:(f + 1) * per_frame] + [
-            {"instance_token": f"unaudited-{f}", "annotation_class": "car"}]
+            {"instance_token": f"{unaudited}-{f}", "annotation_class": "car"}]
         for b, c in enumerate(chosen):
             cls = c["annotation_class"]
             center = (-36.0 + 12.0 * (b % 7), -30.0 + 20.0 * (b // 7) + 5 * f, -0.5)

@@ -7,6 +7,8 @@ served audits equals VisaLoss on the bank's."""
 
 import json
 import subprocess
+import threading
+import time
 
 import pytest
 import torch
@@ -111,6 +113,77 @@ def test_bad_token_or_address_fails_clearly(served, tmp_path, monkeypatch):
         visa.AuditSource.from_server("127.0.0.1:1", token=READER, timeout=3)
     with pytest.raises(ValueError, match="timeout"):
         visa.AuditSource.from_server(addr, token=READER, timeout=0)
+
+
+def _losses(source, crops, steps, before_step=lambda step: None):
+    """A loss loop of `steps` batches; each batch has boxes of its own without an audit, so that
+    each one asks the server (the audited instances are cached after the first)."""
+    loss = visa.torch.VisaLoss(source, grid="surroundocc")
+    out = []
+    for step in range(steps):
+        before_step(step)
+        frames, labels = serving.frames_of(crops, visa, synth, unaudited=f"step{step}")
+        gen = torch.Generator().manual_seed(step)
+        logits = torch.randn((2, 18, *synth.GRID.dims), generator=gen, dtype=torch.float64)
+        total, parts = loss(logits, frames, labels, seed=step)
+        out.append((total.item(), parts["tax"].item(), parts["attr"].item(),
+                    parts["graph"].item()))
+    return out
+
+
+def test_a_server_restart_under_a_loss_loop_leaves_its_losses_unchanged(tmp_path, capfd):
+    with serving.served_bank(tmp_path) as s:
+        want = _losses(visa.AuditSource.from_server(s["address"], token=READER), s["crops"], 6)
+        assert want[0][0] > 0
+        reached, down, result = threading.Event(), threading.Event(), {}
+
+        def before_step(step):
+            if step == 3:  # the server goes away between batches 2 and 3
+                reached.set()
+                assert down.wait(120)
+
+        def loop():
+            try:
+                source = visa.AuditSource.from_server(s["address"], token=READER)
+                result["losses"] = _losses(source, s["crops"], 6, before_step)
+            except BaseException as e:  # handed to the test's thread
+                result["error"] = e
+
+        t = threading.Thread(target=loop)
+        t.start()
+        assert reached.wait(120), result
+        serving.stop_server(s)  # SIGTERM: drains and exits
+        capfd.readouterr()
+        down.set()
+        # Batch 3's fetch finds no server: it says so once, and waits.
+        err, deadline = "", time.monotonic() + 60
+        while "unreachable" not in err and t.is_alive() and time.monotonic() < deadline:
+            time.sleep(0.05)
+            err += capfd.readouterr().err
+        assert "unreachable" in err, (err, result)
+        serving.restart_server(s)
+        t.join(180)
+        assert not t.is_alive()
+        assert "error" not in result, result["error"]
+        assert result["losses"] == want
+        err += capfd.readouterr().err
+        assert err.count(f"audit server {s['address']} unreachable (UNAVAILABLE") == 1, err
+        assert "retrying for up to 120.0 s" in err
+        assert err.count(f"audit server {s['address']} reachable again after") == 1, err
+
+
+def test_retries_end_after_retry_timeout(monkeypatch):
+    monkeypatch.setenv("VISA_TOKEN", READER)
+    gone = visa.AuditSource.from_server("127.0.0.1:1", check=False, retry_timeout=0.3)
+    with pytest.raises(ConnectionError, match=r"UNAVAILABLE: still unreachable after 0.3 s of "
+                                              r"retries \(raise retry_timeout"):
+        gone.fetch(["k"])
+    at_once = visa.AuditSource.from_server("127.0.0.1:1", check=False, retry_timeout=0)
+    with pytest.raises(ConnectionError, match="UNAVAILABLE") as e:
+        at_once.fetch(["k"])
+    assert "retries" not in str(e.value)
+    with pytest.raises(ValueError, match="retry_timeout"):
+        visa.AuditSource.from_server("127.0.0.1:1", check=False, retry_timeout=-1)
 
 
 def _frames(crops):

@@ -59,7 +59,8 @@ class AuditSource:
                     token_file: Optional[Union[str, os.PathLike]] = None, timeout: float = 30.0,
                     tls_ca: Optional[str] = None, tls_cert: Optional[str] = None,
                     tls_key: Optional[str] = None, tls_server_name: Optional[str] = None,
-                    check: bool = True, view: str = "full") -> "AuditSource":
+                    check: bool = True, view: str = "full",
+                    retry_timeout: float = 120.0) -> "AuditSource":
         """A running audit server at host:port, read with a reader token: `token`, else the
         first non-comment line of `token_file`, else $VISA_TOKEN. TLS when `tls_ca` (PEM file)
         is given, mutual TLS with `tls_cert` and `tls_key`. `timeout` (seconds) per RPC.
@@ -72,12 +73,18 @@ class AuditSource:
         view="training" asks the server for the fields grounding and the losses read (the audit
         without its reason, the status, the crop's keys and tokens): about a sixth of the bytes
         of view="full", for training loops; get() then returns records with the other fields
-        empty. ValueError for another view."""
+        empty. ValueError for another view.
+
+        A restart of the server does not end training: a fetch that finds it unreachable
+        (UNAVAILABLE, DEADLINE_EXCEEDED) retries with backoff (0.1 s doubling to 2 s) for up to
+        `retry_timeout` seconds (default 120; 0: no retry), writing one line to stderr when the
+        outage begins and one when it ends; visa.Unavailable once that time has passed. The
+        check at open is not retried, so a wrong address still fails at once."""
         return cls(_core.AuditSource.from_server(
             str(address), token=token or "", token_file=str(token_file or ""),
             timeout_s=float(timeout), tls_ca=str(tls_ca or ""), tls_cert=str(tls_cert or ""),
             tls_key=str(tls_key or ""), tls_server_name=tls_server_name or "", check=bool(check),
-            view=str(view)))
+            view=str(view), retry_timeout_s=float(retry_timeout)))
 
     @classmethod
     def from_records(cls, records: Iterable[Union[dict, str]]) -> "AuditSource":
