@@ -1,9 +1,14 @@
 #include "app/connection_flags.h"
 
+#include <cstdlib>
+
 namespace visa::app {
 
 void ConnectionFlags::Register(cli::FlagSet* flags) {
-  flags->String("server", &server, "audit server host:port");
+  const char* env = std::getenv("VISA_SERVER");
+  env_server_ = env == nullptr ? "" : env;
+  if (!env_server_.empty()) server = env_server_;
+  flags->String("server", &server, "audit server host:port (default: $VISA_SERVER if set)");
   flags->String("token-file", &token_file,
                 "file holding the bearer token (first line not blank or #; default: $VISA_TOKEN)");
   flags->String("tls-ca", &tls_ca, "PEM CA of the server's certificate (turns TLS on)");
@@ -34,6 +39,10 @@ StatusOr<std::unique_ptr<client::AuditClient>> ConnectionFlags::Connect() const 
   o.tls_server_name = tls_server_name;
   o.timeout = std::chrono::milliseconds(static_cast<int64_t>(timeout_s * 1000));
   return client::AuditClient::Connect(o);
+}
+
+std::string ConnectionFlags::ServerOrigin() const {
+  return (!env_server_.empty() && server == env_server_ ? "$VISA_SERVER " : "--server ") + server;
 }
 
 }  // namespace visa::app

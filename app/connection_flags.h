@@ -1,5 +1,6 @@
 // The connection flags every client subcommand shares (--server, --token-file, --tls-*,
-// --timeout-s) and the AuditClient they describe.
+// --timeout-s) and the AuditClient they describe. --server defaults to $VISA_SERVER when it is
+// set and not empty, else 127.0.0.1:50051; the token to $VISA_TOKEN.
 //
 //   ConnectionFlags conn;
 //   conn.Register(&flags);
@@ -24,8 +25,14 @@ struct ConnectionFlags {
   std::string tls_ca, tls_cert, tls_key, tls_server_name;
   double timeout_s = 30;
 
+  // Reads $VISA_SERVER (the default of --server) and registers the flags.
   void Register(cli::FlagSet* flags);
   StatusOr<std::unique_ptr<client::AuditClient>> Connect() const;
+  // Where the address came from, for messages: "--server HOST:PORT" or "$VISA_SERVER HOST:PORT".
+  std::string ServerOrigin() const;
+
+ private:
+  std::string env_server_;  // $VISA_SERVER at Register, "" when unset
 };
 
 }  // namespace visa::app

@@ -122,7 +122,7 @@ int RunStats(const cli::Args& args) {
     auto c = conn.Connect();
     if (!c.ok()) return Fail("visa stats", c.status());
     StatusOr<v1::GetStatsResponse> p = (*c)->GetStats();
-    if (!p.ok()) return Fail("visa stats", p.status().WithContext("--server " + conn.server));
+    if (!p.ok()) return Fail("visa stats", p.status().WithContext(conn.ServerOrigin()));
     report.stats = proto_convert::StatsFromProto(*p);
     with_cost = false;
   }

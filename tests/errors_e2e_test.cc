@@ -4,7 +4,8 @@
 // submission, typos in commands, flags and classes, `visa help CMD`, `visa get`/`visa stats`
 // without --bank or --server, a crop manifest given to `visa import`, `visa export` into a
 // missing directory, a VLM URL without /v1 (and no bank left behind), and a manifest with a
-// bad line or a torn last line, which `visa audit` and `visa submit` read by the same rule.
+// bad line or a torn last line, which `visa audit` and `visa submit` read by the same rule;
+// $VISA_SERVER as the default server.
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
@@ -97,6 +98,37 @@ TEST_F(ErrorsTest, GetAndStatsWithoutBankOrServerUseTheDefaultServer) {
   RunResult both = RunProcess({VISA_BIN, "stats", "--bank", dir_, "--server", "127.0.0.1:1"});
   EXPECT_EQ(both.exit_code, 2);
   EXPECT_TRUE(Has(both.err, "not both")) << both.err;
+}
+
+// $VISA_SERVER is the default of --server in every command that takes one; --server wins over
+// it, and a failure names where the address came from.
+TEST_F(ErrorsTest, VisaServerIsTheDefaultServerOfEveryClientCommand) {
+  ServerProcess s = ServerProcess::Start(dir_);
+  ASSERT_GT(s.port(), 0);
+  ASSERT_EQ(setenv("VISA_SERVER", s.address().c_str(), 1), 0);
+  ASSERT_EQ(setenv("VISA_TOKEN", TokenOf(TestRole::kReader).c_str(), 1), 0);
+  for (std::vector<std::string> argv : {std::vector<std::string>{VISA_BIN, "stats", "--json"},
+                                        std::vector<std::string>{VISA_BIN, "get", "nokey"},
+                                        std::vector<std::string>{VISA_BIN, "progress", "--once"}}) {
+    RunResult r = RunProcess(argv);
+    // `get` of a key without an audit exits 1 saying so: it reached the server.
+    EXPECT_TRUE(r.exit_code == 0 || Has(r.err, "no audit")) << argv[1] << ": " << r.err;
+    EXPECT_FALSE(Has(r.err, "nothing answers")) << argv[1] << ": " << r.err;
+  }
+  RunResult help = RunProcess({VISA_BIN, "stats", "--help"});
+  EXPECT_TRUE(Has(help.out, "(default " + s.address() + ")")) << help.out;
+  const int port = ClosedPort();
+  ASSERT_GT(port, 0);
+  const std::string closed = "127.0.0.1:" + std::to_string(port);
+  RunResult flag_wins = RunProcess({VISA_BIN, "stats", "--server", closed});
+  EXPECT_EQ(flag_wins.exit_code, 1);
+  EXPECT_TRUE(Has(flag_wins.err, "--server " + closed)) << flag_wins.err;
+  ASSERT_EQ(setenv("VISA_SERVER", closed.c_str(), 1), 0);
+  RunResult from_env = RunProcess({VISA_BIN, "stats"});
+  EXPECT_EQ(from_env.exit_code, 1);
+  EXPECT_TRUE(Has(from_env.err, "$VISA_SERVER " + closed)) << from_env.err;
+  unsetenv("VISA_SERVER");
+  unsetenv("VISA_TOKEN");
 }
 
 TEST_F(ErrorsTest, AnUnknownTokenNamesItsFileAndTheServersTokensFile) {

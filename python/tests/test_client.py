@@ -128,6 +128,26 @@ def test_token_sources_pages_progress_and_errors(served, monkeypatch, tmp_path):
         Client("localhost")
 
 
+def test_the_address_defaults_to_visa_server(served, monkeypatch):
+    """$VISA_SERVER is the address when none is given, as for the `visa` commands; an address
+    given wins; with neither, the error says what to pass."""
+    monkeypatch.setenv("VISA_SERVER", served["address"])
+    monkeypatch.setenv("VISA_TOKEN", READER)
+    with Client() as c:
+        assert c.address == served["address"]
+        assert c.get_audit(served["keys"][0]).crop.audit_key == served["keys"][0]
+    with Client("127.0.0.1:1") as c:
+        assert c.address == "127.0.0.1:1"
+    source = visa.AuditSource.from_server()
+    assert source.origin == served["address"]
+    assert source.fetch(served["keys"]) == []
+    monkeypatch.delenv("VISA_SERVER")
+    with pytest.raises(visa.InvalidArgument, match=r"host:port .* or set \$VISA_SERVER"):
+        Client()
+    with pytest.raises(ValueError, match=r"or set \$VISA_SERVER"):
+        visa.AuditSource.from_server()
+
+
 def test_client_and_audit_source_raise_the_same_errors(served, monkeypatch):
     addr = served["address"]
     monkeypatch.delenv("VISA_TOKEN", raising=False)

@@ -20,7 +20,8 @@ its views ("X#v2" for instance "X", re-audited from its next view): match return
 the keys asked for with instance_key(record.crop.audit_key), or let get_audits do it (what the
 C++ trainer's fetcher does).
 
-The token (`token`, else the first non-comment line of `token_file`, else $VISA_TOKEN) goes in
+The address is `address`, else $VISA_SERVER. The token (`token`, else the first non-comment line
+of `token_file`, else $VISA_TOKEN) goes in
 every call as "authorization: Bearer <token>". TLS when `tls_ca` is given (mutual TLS with
 `tls_cert` and `tls_key`). Messages of up to 16 MiB are received (the server's limit). Every
 call has a deadline (`timeout` seconds). Errors are visa.Error subclasses (visa.errors):
@@ -108,11 +109,12 @@ class Client:
     """One channel to a server; `stub(service)` gives the generated stub of any visa.v1 service.
     Safe to use from several threads (one gRPC channel); not across a fork."""
 
-    def __init__(self, address: str, timeout: float = 30.0, credentials=None,
+    def __init__(self, address: Optional[str] = None, timeout: float = 30.0, credentials=None,
                  token: Optional[str] = None, *, token_file: Optional[str] = None,
                  tls_ca: Optional[str] = None, tls_cert: Optional[str] = None,
                  tls_key: Optional[str] = None, tls_server_name: Optional[str] = None,
                  max_message_bytes: int = MAX_MESSAGE_BYTES) -> None:
+        address = errors.server_address(address)
         if "://" in address:
             raise errors.InvalidArgument(
                 f"address: give host:port (e.g. 127.0.0.1:50051), not a URL: '{address}'")

@@ -13,11 +13,12 @@ the whole message: where (the server's address), the gRPC code's name, the serve
 what to do next.
 """
 
+import os
 import re
 from typing import Optional
 
 __all__ = ["Error", "FailedPrecondition", "InvalidArgument", "NotFound", "PermissionDenied",
-           "Unauthenticated", "Unavailable", "from_status"]
+           "Unauthenticated", "Unavailable", "from_status", "server_address"]
 
 
 class Error(Exception):
@@ -109,3 +110,15 @@ def from_status(code: str, message: str, address: Optional[str] = None) -> Error
     said, step = _split_next_step(code, body)
     cls = _BY_CODE.get(code, Error)
     return cls(message, code=code, server_message=said, next_step=step, address=address)
+
+
+def server_address(address: Optional[str]) -> str:
+    """The audit server's host:port: `address` when given, else $VISA_SERVER (what the `visa`
+    commands take as the default of --server). InvalidArgument when neither is there."""
+    if address:
+        return str(address)
+    env = os.environ.get("VISA_SERVER", "").strip()
+    if env:
+        return env
+    raise InvalidArgument("address: give the audit server's host:port (e.g. 127.0.0.1:50051) "
+                          "or set $VISA_SERVER")

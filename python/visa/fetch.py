@@ -24,7 +24,7 @@ import json
 import os
 from typing import Iterable, List, Optional, Union
 
-from visa import _core
+from visa import _core, errors
 
 
 def _must_exist(path, what):
@@ -55,15 +55,16 @@ class AuditSource:
         return cls(_core.AuditSource.from_bank(str(directory)))
 
     @classmethod
-    def from_server(cls, address: str, token: Optional[str] = None,
+    def from_server(cls, address: Optional[str] = None, token: Optional[str] = None,
                     token_file: Optional[Union[str, os.PathLike]] = None, timeout: float = 30.0,
                     tls_ca: Optional[str] = None, tls_cert: Optional[str] = None,
                     tls_key: Optional[str] = None, tls_server_name: Optional[str] = None,
                     check: bool = True, view: str = "full",
                     retry_timeout: float = 120.0) -> "AuditSource":
-        """A running audit server at host:port, read with a reader token: `token`, else the
-        first non-comment line of `token_file`, else $VISA_TOKEN. TLS when `tls_ca` (PEM file)
-        is given, mutual TLS with `tls_cert` and `tls_key`. `timeout` (seconds) per RPC.
+        """A running audit server at host:port (`address`, else $VISA_SERVER), read with a
+        reader token: `token`, else the first non-comment line of `token_file`, else
+        $VISA_TOKEN. TLS when `tls_ca` (PEM file) is given, mutual TLS with `tls_cert` and
+        `tls_key`. `timeout` (seconds) per RPC.
 
         With check=True (default) the health and the token are checked here, so that a bad token
         (visa.Unauthenticated) or an unreachable server (visa.Unavailable) fails at once rather
@@ -81,7 +82,7 @@ class AuditSource:
         outage begins and one when it ends; visa.Unavailable once that time has passed. The
         check at open is not retried, so a wrong address still fails at once."""
         return cls(_core.AuditSource.from_server(
-            str(address), token=token or "", token_file=str(token_file or ""),
+            errors.server_address(address), token=token or "", token_file=str(token_file or ""),
             timeout_s=float(timeout), tls_ca=str(tls_ca or ""), tls_cert=str(tls_cert or ""),
             tls_key=str(tls_key or ""), tls_server_name=tls_server_name or "", check=bool(check),
             view=str(view), retry_timeout_s=float(retry_timeout)))
