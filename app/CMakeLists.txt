@@ -3,6 +3,7 @@
 # benchmark mains aside); nothing includes app/.
 visa_library(NAME visa_app ALIAS app SOURCES
   connection_flags.cc
+  message_json.cc
   reaudit_flags.cc
   audit_command.cc
   serve_command.cc

@@ -1,6 +1,7 @@
 #include "app/audit_command.h"
 
 #include <iostream>
+#include <nlohmann/json.hpp>
 
 #include "app/reaudit_flags.h"
 #include "cli/flags.h"
@@ -124,6 +125,8 @@ int RunAudit(const cli::Args& args) {
   flags.Bool("retry-failed", &retry_failed,
              "queue the bank's failed crops again before this run (e.g. after restoring a "
              "missing crop file)");
+  bool json = false;
+  flags.Bool("json", &json, "print the summary's figures as JSON for scripts instead of text");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   storage::ReauditPolicy reaudit;
   reaudit.enabled = flags.Given("reaudit-below");
@@ -249,10 +252,24 @@ int RunAudit(const cli::Args& args) {
   storage::StateCounts now = *before;
   if (StatusOr<storage::StateCounts> end = p.bank()->CountsByState(); end.ok()) now = *end;
   const int64_t remaining = now.pending + now.leased;
-  std::cout << "audit: shard " << index << "/" << count << ": " << ours << " crops; done "
-            << now.done << ", failed " << now.failed << ", pending " << remaining
-            << " (this run committed " << wc.committed << ")\n";
-  if (!interrupted && max_crops > 0 && wc.committed >= max_crops && remaining > 0) {
+  const bool budget_reached =
+      !interrupted && max_crops > 0 && wc.committed >= max_crops && remaining > 0;
+  if (json) {
+    const nlohmann::json j = {{"shard", std::to_string(index) + "/" + std::to_string(count)},
+                              {"crops", ours},
+                              {"done", now.done},
+                              {"failed", now.failed},
+                              {"pending", remaining},
+                              {"committed", wc.committed},
+                              {"budget_reached", budget_reached},
+                              {"interrupted", interrupted}};
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << "audit: shard " << index << "/" << count << ": " << ours << " crops; done "
+              << now.done << ", failed " << now.failed << ", pending " << remaining
+              << " (this run committed " << wc.committed << ")\n";
+  }
+  if (!json && budget_reached) {
     std::cout << "audit: budget reached: this run committed " << wc.committed
               << " crops (--max-crops " << max_crops << "); " << remaining
               << " remain: rerun the same command to continue\n";

@@ -279,6 +279,10 @@ int RunCheck(const cli::Args& args) {
   bool quick = false;
   flags.String("bank", &bank_dir, "bank directory", /*required=*/true);
   flags.Bool("quick", &quick, "quick_check instead (skips matching indexes to the tables)");
+  bool json = false;
+  flags.Bool("json", &json,
+             "also print the result as JSON on stdout for scripts (bank, shards, sound, "
+             "problems, bank_id)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   storage::BankOptions bo;
   bo.read_only = true;
@@ -306,6 +310,14 @@ int RunCheck(const cli::Args& args) {
       }
       progress.Set(i + 1);
     }
+  }
+  if (json) {
+    const nlohmann::json j = {{"bank", bank_dir},
+                              {"shards", n},
+                              {"sound", problems.empty()},
+                              {"problems", problems},
+                              {"bank_id", (*bank)->bank_id()}};
+    std::cout << j.dump(2) << "\n";
   }
   if (!problems.empty()) {
     for (const std::string& p : problems) std::cerr << "visa check: " << p << "\n";

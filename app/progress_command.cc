@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "app/connection_flags.h"
+#include "app/message_json.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
 
@@ -51,6 +52,9 @@ int RunProgress(const cli::Args& args) {
   flags.Bool("once", &once, "print the figures once and exit");
   flags.Bool("follow", &follow, "keep watching after the queue is empty");
   flags.Int("interval-ms", &interval_ms, "between updates (>= 100)");
+  bool json = false;
+  flags.Bool("json", &json,
+             "print the last figures as JSON for scripts (WatchProgress's fields) instead of text");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (interval_ms < 100) {
     std::cerr << "visa progress: --interval-ms: at least 100\n";
@@ -67,7 +71,7 @@ int RunProgress(const cli::Args& args) {
       std::cerr << "visa progress: " << p.status().ToString() << "\n";
       return 1;
     }
-    std::cout << FormatProgress(*p) << "\n";
+    std::cout << (json ? MessageToJson(*p).dump(2) : FormatProgress(*p)) << "\n";
     return 0;
   }
   cli::InstallInterruptHandlers();
@@ -88,7 +92,7 @@ int RunProgress(const cli::Args& args) {
     std::cerr << "visa progress: " << s.ToString() << "\n";
     return 1;
   }
-  std::cout << FormatProgress(last) << "\n";
+  std::cout << (json ? MessageToJson(last).dump(2) : FormatProgress(last)) << "\n";
   return cli::InterruptRequested() ? cli::kExitInterrupted : 0;
 }
 

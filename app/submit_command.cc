@@ -2,6 +2,7 @@
 
 #include <filesystem>
 #include <iostream>
+#include <nlohmann/json.hpp>
 
 #include "app/connection_flags.h"
 #include "cli/interrupt.h"
@@ -22,6 +23,17 @@ struct Totals {
   int64_t sent = 0, accepted = 0, known = 0, rejected = 0, bad_lines = 0;
   int64_t refused = 0;  // images refused here, before sending (missing, not a file, too large)
 };
+
+// The figures of the summary line, and the error that ended the run ("" when none).
+nlohmann::json TotalsJson(const Totals& t, const Status& failure) {
+  return {{"sent", t.sent},
+          {"accepted", t.accepted},
+          {"already_known", t.known},
+          {"rejected", t.rejected},
+          {"refused", t.refused},
+          {"bad_lines", t.bad_lines},
+          {"error", failure.ok() ? "" : failure.ToString()}};
+}
 
 // Adds a stream's summary; prints each rejection as manifest:line.
 void AddSummary(const v1::SubmitCropsResponse& s, const std::vector<int64_t>& lines,
@@ -57,6 +69,8 @@ int RunSubmit(const cli::Args& args) {
   flags.Int("chunk", &chunk, "crops per SubmitCrops stream (each ends with a summary)");
   flags.Int("max-image-bytes", &max_image_bytes,
             "larger images are refused here, unread (the server's limits.max_image_bytes)");
+  bool json = false;
+  flags.Bool("json", &json, "print the summary's figures as JSON on stdout for scripts");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (chunk < 1) {
     std::cerr << "visa submit: --chunk: must be >= 1\n";
@@ -153,6 +167,7 @@ int RunSubmit(const cli::Args& args) {
   }
   if (failure.ok()) failure = finish_stream();
   bar.Finish();
+  if (json) std::cout << TotalsJson(t, failure).dump(2) << "\n";
   std::cerr << "submit: " << t.sent << " crops sent: " << t.accepted << " accepted, " << t.known
             << " already known, " << t.rejected << " rejected; " << t.refused
             << " refused before sending (image missing, not a regular file or too large); "

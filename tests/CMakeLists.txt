@@ -152,6 +152,12 @@ visa_test(NAME errors_e2e_test SOURCES errors_e2e_test.cc
 target_compile_definitions(errors_e2e_test PRIVATE VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 add_dependencies(errors_e2e_test visa visa_vlm_sim_bin)
 
+# --json on version, progress, submit, audit and check, through the real binary.
+visa_test(NAME json_output_e2e_test SOURCES json_output_e2e_test.cc
+          LIBS visa_service_harness LABELS e2e server TIMEOUT 180)
+target_compile_definitions(json_output_e2e_test PRIVATE VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
+add_dependencies(json_output_e2e_test visa visa_vlm_sim_bin)
+
 visa_test(NAME audit_e2e_test SOURCES audit_e2e_test.cc
   LIBS visa::testing visa::sim visa::extract visa::storage LABELS e2e server TIMEOUT 300)
 target_compile_definitions(audit_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
