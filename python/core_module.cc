@@ -308,8 +308,8 @@ PYBIND11_MODULE(_core, m) {
            [](const PyAuditSource& s) {
              trainer::FetcherStats st = s.stats();
              py::dict d;
-             d["hits"] = st.hits;
-             d["misses"] = st.misses;
+             d["cache_hits"] = st.hits;
+             d["cache_misses"] = st.misses;
              d["source_calls"] = st.source_calls;
              d["prefetched_keys"] = st.prefetched_keys;
              d["evictions"] = st.evictions;

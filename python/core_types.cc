@@ -175,6 +175,21 @@ void BindTypes(py::module_& m) {
       .def_readwrite("seed", &VisaOptions::seed)
       .def("copy", [](const VisaOptions& o) { return VisaOptions(o); })
       .def("__repr__", &OptionsRepr)
+      .def(
+          "__getattr__",
+          [](const VisaOptions& o, const std::string& name) -> py::object {
+            const nlohmann::json j = trainer::VisaOptionsToJson(o);
+            if (!j.contains(name)) {
+              std::string names;
+              for (auto it = j.begin(); it != j.end(); ++it) {
+                names += (names.empty() ? "" : ", ") + it.key();
+              }
+              throw py::attribute_error("visa.Options has no field '" + name +
+                                        "'; its fields: " + names);
+            }
+            return py::module_::import("json").attr("loads")(j[name].dump());
+          },
+          py::arg("name"), "A field's value, by the name visa.options(...) takes (read only).")
       .def(py::pickle([](const VisaOptions& o) { return trainer::VisaOptionsToJson(o).dump(); },
                       [](const std::string& text) {
                         return Unwrap(trainer::VisaOptionsFromJson(nlohmann::json::parse(text)));

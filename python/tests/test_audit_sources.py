@@ -43,7 +43,7 @@ def test_export_and_bank_give_the_same_losses(tmp_path):
     # One batch read of the bank for both frames' keys; the second call is all cache hits.
     assert from_bank.stats()["source_calls"] == 1
     visa.torch.VisaLoss(from_bank)(logits, frames, labels)
-    assert from_bank.stats()["source_calls"] == 1 and from_bank.stats()["hits"] > 0
+    assert from_bank.stats()["source_calls"] == 1 and from_bank.stats()["cache_hits"] > 0
     assert from_bank.get("car0")["audit"]["visual_reliability"] == pytest.approx(0.9)
     # Background prefetch of another frame's keys lands in the cache.
     other = visa.AuditSource.from_bank(bank_dir)
@@ -169,3 +169,47 @@ def test_zero_losses_warn_with_their_reason():
         healthy(logits, frames, labels)
     reasons = {r for b in healthy.last_reports[0]["boxes"] for r in b["not_used"].values()}
     assert "no_audit" in reasons and "q_below_tau_q" in reasons, reasons
+
+
+def test_exact_zeros_of_no_boxes_and_zero_lambdas_warn():
+    frames, labels, records = synth.make_scene(n_frames=1)
+    audits = visa.AuditSource.from_records(records)
+    logits = torch.randn(1, 18, *synth.GRID.dims, dtype=torch.float64)
+    empty = visa.Frame(scene_token="s", sample_token="no-boxes", frame_index=0, boxes=[])
+    with pytest.warns(visa.VisaZeroLossWarning, match=r"no box in the 1 frame\(s\) given "
+                                                      r"\(boxes=\[\]\)"):
+        total, _ = visa.torch.VisaLoss(audits)(logits, [empty], labels)
+    assert total.item() == 0
+    off = visa.options(lambda_tax=0, lambda_attr=0, lambda_graph=0)
+    with pytest.warns(visa.VisaZeroLossWarning, match=r"lambda_tax, lambda_attr and lambda_graph "
+                                                      r"are all 0.*the paper's: lambda_tax="):
+        visa.torch.VisaLoss(audits, options=off)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", visa.VisaZeroLossWarning)
+        visa.torch.VisaLoss(audits, options=visa.options(lambda_tax=0))  # one still counts
+
+
+def test_the_wrong_kind_of_frames_names_what_to_pass():
+    frames, labels, records = synth.make_scene(n_frames=1)
+    loss = visa.torch.VisaLoss(visa.AuditSource.from_records(records))
+    logits = torch.randn(1, 18, *synth.GRID.dims, dtype=torch.float64)
+    with pytest.raises(ValueError, match=r"frames: got one visa.Frame; pass a list of visa.Frame"
+                                         r".*\[frame\] for a single frame"):
+        loss(logits, frames[0], labels)
+    with pytest.raises(ValueError, match=r"frames\[0\]: got a sample token \('sample-0'\), not a "
+                                         r"visa.Frame; pass a list of visa.Frame"):
+        loss(logits, ["sample-0"], labels)
+    with pytest.raises(ValueError, match=r"frames: got a string"):
+        loss(logits, "sample-0", labels)
+    with pytest.raises(ValueError, match=r"frames: got a dict of 1 entries"):
+        loss(logits, {"t": frames[0]}, labels)
+
+
+def test_options_fields_are_attributes():
+    o = visa.options(lambda_tax=0.05, use_graph=False)
+    assert o.lambda_tax == 0.05 and o.use_graph is False
+    assert visa.options().lambda_attr == json.loads(o.to_json())["lambda_attr"]
+    assert repr(o) == "Options(lambda_tax=0.05, use_graph=False)"
+    with pytest.raises(AttributeError, match=r"visa.Options has no field 'lambda_tx'; its "
+                                             r"fields: .*lambda_tax"):
+        o.lambda_tx

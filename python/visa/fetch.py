@@ -111,7 +111,8 @@ class AuditSource:
         return None if line is None else json.loads(line)
 
     def stats(self) -> dict:
-        """The cache's counters: hits, misses, source_calls, prefetched_keys, evictions."""
+        """The cache's counters: cache_hits and cache_misses (keys a fetch found in the cache or
+        not), source_calls (loads from the source), prefetched_keys, evictions."""
         return self._impl.stats()
 
     def dataset_prior(self, options):

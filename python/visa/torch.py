@@ -227,6 +227,13 @@ class VisaLoss(_torch.nn.Module):
         self.seed = None if seed is None else int(seed)
         self.last_seed = None  # the seed of the last call's sample
         self._scratch = _Scratch()
+        lambdas = ("lambda_tax", "lambda_attr", "lambda_graph")
+        if all(fields.get(k) == 0 for k in lambdas):
+            paper = json.loads(_core.Options().to_json())
+            warnings.warn("lambda_tax, lambda_attr and lambda_graph are all 0: the VISA loss is 0 "
+                          "whatever the logits; set one above 0 (the paper's: " +
+                          ", ".join(f"{k}={paper[k]}" for k in lambdas) + ")",
+                          VisaZeroLossWarning, stacklevel=2)
 
     def extra_repr(self) -> str:
         """What print(model) shows: the grid, the layout, the reduction, the seed, the options
@@ -274,7 +281,7 @@ class VisaLoss(_torch.nn.Module):
                              f"the {self.grid.name} grid{hint}")
         num_classes = logits.shape[-1] if self.channels_last else logits.shape[-4]
         n_frames = int(np.prod(logits.shape[:-4]))
-        frames = list(frames)
+        frames = _frame_list(frames)
         if len(frames) != n_frames:
             raise ValueError(f"frames: {len(frames)} given for {n_frames} frames of logits")
         label_list = _split_labels(labels, n_frames, self.grid)
@@ -302,6 +309,11 @@ class VisaLoss(_torch.nn.Module):
         self.last_reports = batch.reports
         for message in self._monitor.observe(batch.usage):
             warnings.warn(message, VisaZeroLossWarning, stacklevel=2)
+        if batch.usage.boxes == 0:
+            warnings.warn(f"no box in the {len(frames)} frame(s) given (boxes=[]): the VISA "
+                          "losses are 0; give each Frame its annotated boxes (visa.Box) or build "
+                          "the frames with visa.frames_from_nuscenes", VisaZeroLossWarning,
+                          stacklevel=2)
         return total, {"tax": rest[0], "attr": rest[1], "graph": rest[2]}
 
     def prefetch(self, frames: Sequence["_core.Frame"]) -> None:
@@ -320,6 +332,26 @@ class VisaLoss(_torch.nn.Module):
 
     def _prior(self, opts):
         return self.audits.dataset_prior(self.options) if self._dataset_prior else None
+
+
+def _frame_list(frames) -> list:
+    """`frames` as a list of visa.Frame, or a ValueError saying what was given and what to pass."""
+    how = ("pass a list of visa.Frame, one per frame of logits (from visa.frames_from_nuscenes: "
+           "[frames[token] for token in batch_tokens])")
+    if isinstance(frames, _core.Frame):
+        raise ValueError(f"frames: got one visa.Frame; {how}, e.g. [frame] for a single frame")
+    if isinstance(frames, (str, bytes)):
+        raise ValueError(f"frames: got a string ({frames[:40]!r}); {how}")
+    if isinstance(frames, dict):
+        raise ValueError(f"frames: got a dict of {len(frames)} entries (frames_from_nuscenes' "
+                         f"token -> Frame?); {how}")
+    frames = list(frames)
+    for i, fr in enumerate(frames):
+        if isinstance(fr, str):
+            raise ValueError(f"frames[{i}]: got a sample token ({fr!r}), not a visa.Frame; {how}")
+        if not isinstance(fr, _core.Frame):
+            raise ValueError(f"frames[{i}]: got {type(fr).__name__}, not a visa.Frame; {how}")
+    return frames
 
 
 def _changed_options(options) -> Dict[str, object]:
