@@ -321,7 +321,9 @@ PYBIND11_MODULE(_core, m) {
             return trainer::BuildDatasetConfusionPrior(Unwrap(s.AllRecords()), o);
           },
           py::arg("options"))
-      .def_property_readonly("origin", &PyAuditSource::origin);
+      .def_property_readonly("origin", &PyAuditSource::origin)
+      .def_property_readonly("kind", &PyAuditSource::kind)
+      .def_property_readonly("size", &PyAuditSource::size);
 
   m.def(
       "touched_voxels",

@@ -42,6 +42,7 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromJsonl(const std::str
   if (!src.ok()) return src.status();
   std::unique_ptr<PyAuditSource> s(new PyAuditSource());
   s->origin_ = path;
+  s->kind_ = "export";
   s->jsonl_ = src->get();
   s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src));
   return s;
@@ -52,6 +53,7 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromBank(const std::stri
   if (!src.ok()) return src.status();
   std::unique_ptr<PyAuditSource> s(new PyAuditSource());
   s->origin_ = dir;
+  s->kind_ = "bank";
   s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src));
   return s;
 }
@@ -101,6 +103,7 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerO
   }
   std::unique_ptr<PyAuditSource> s(new PyAuditSource());
   s->origin_ = options.address;
+  s->kind_ = "server (" + options.view + " view)";
   s->error_context_ = where;
   s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src));
   return s;
@@ -109,6 +112,7 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerO
 std::unique_ptr<PyAuditSource> PyAuditSource::FromRecords(std::vector<AuditRecord> records) {
   std::unique_ptr<PyAuditSource> s(new PyAuditSource());
   s->origin_ = "<records>";
+  s->kind_ = "records";
   s->fetcher_ =
       std::make_unique<trainer::AuditFetcher>(std::make_unique<MemoryAuditSource>(records));
   s->records_ = std::move(records);
@@ -128,6 +132,12 @@ Status PyAuditSource::Fetch(const std::vector<std::string>& keys,
     }
   }
   return Status::Ok();
+}
+
+int64_t PyAuditSource::size() const {
+  if (records_) return static_cast<int64_t>(records_->size());
+  if (jsonl_ != nullptr) return static_cast<int64_t>(jsonl_->size());
+  return -1;
 }
 
 StatusOr<std::vector<AuditRecord>> PyAuditSource::AllRecords() {

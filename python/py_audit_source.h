@@ -62,10 +62,15 @@ class PyAuditSource {
   // FAILED_PRECONDITION for a bank or a server (read an export instead).
   StatusOr<std::vector<AuditRecord>> AllRecords();
   const std::string& origin() const { return origin_; }
+  // "export", "bank", "server (full view)", "server (training view)" or "records".
+  const std::string& kind() const { return kind_; }
+  // The records it holds when known without reading them (an export, records), else -1.
+  int64_t size() const;
 
  private:
   PyAuditSource() = default;
   std::string origin_;
+  std::string kind_;
   std::string error_context_;  // prefixed to the source's errors ("audit server host:port")
   trainer::JsonlAuditSource* jsonl_ = nullptr;       // owned by fetcher_, when from JSONL
   std::optional<std::vector<AuditRecord>> records_;  // when from records

@@ -32,6 +32,8 @@ def test_export_and_bank_give_the_same_losses(tmp_path):
 
     from_file = visa.AuditSource.from_jsonl(export)
     from_bank = visa.AuditSource.from_bank(bank_dir)
+    assert repr(from_file) == f"<visa.AuditSource export '{export}', {len(records)} records>"
+    assert repr(from_bank) == f"<visa.AuditSource bank '{bank_dir}'>"
     assert from_file.get("bus0")["audit"]["nuScenes_class"] == "truck"
     assert from_file.get("no-such-key") is None
 

@@ -74,8 +74,13 @@ def test_the_training_view_keeps_what_losses_read(served):
         assert got["status"] == want["status"]
         assert got["crop"]["audit_key"] == k
         assert got["crop"]["sample_token"] == want["crop"]["sample_token"]
-        assert want["raw_response"] and not got["raw_response"], "the raw answer is left out"
-        assert got["model"] == "" and want["model"]
+        assert set(got) == {"crop", "audit", "status"}, "only the training view's fields"
+        assert set(got["crop"]) == {"audit_key", "instance_token", "scene_token", "sample_token",
+                                    "frame_index", "box_index", "annotation_class"}
+        assert "reason" not in got["audit"] and "reason" in want["audit"]
+        assert want["raw_response"] and want["model"]
+    assert repr(slim) == f"<visa.AuditSource server (training view) '{served['address']}'>"
+    assert slim.kind == "server (training view)"
     with pytest.raises(ValueError, match="view"):
         visa.AuditSource.from_server(served["address"], token=READER, view="everything")
     with Client(served["address"], token=READER) as c:

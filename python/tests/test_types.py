@@ -62,7 +62,8 @@ def test_reprs_say_what_they_hold():
                                options={"use_graph": False}, channels_last=True, seed=5)
     text = repr(torch.nn.Sequential(loss))
     assert ("VisaLoss(grid='occ3d', channels_last=True, reduction='mean', seed=5, "
-            "options={'use_graph': False}, audits='<records>')") in text
+            "options={'use_graph': False}, audits=<visa.AuditSource records '<records>', "
+            "0 records>)") in text
     assert "options=paper defaults" in repr(visa.torch.VisaLoss(visa.AuditSource.from_records([])))
 
 

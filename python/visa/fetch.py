@@ -27,6 +27,19 @@ from typing import Iterable, List, Optional, Union
 from visa import _core, errors
 
 
+# What the training view holds (proto_convert/audit_view.h): these crop fields, the canonical
+# audit without its reason, and the status.
+_TRAINING_CROP_FIELDS = ("audit_key", "instance_token", "scene_token", "sample_token",
+                         "frame_index", "box_index", "annotation_class")
+
+
+def _training_fields(record: dict) -> dict:
+    crop = record.get("crop", {})
+    audit = {k: v for k, v in record.get("audit", {}).items() if k != "reason"}
+    return {"crop": {k: crop[k] for k in _TRAINING_CROP_FIELDS if k in crop}, "audit": audit,
+            "status": record.get("status")}
+
+
 def _must_exist(path, what):
     if not os.path.exists(str(path)):
         raise FileNotFoundError(errno.ENOENT, f"no such {what}", str(path))
@@ -73,8 +86,8 @@ class AuditSource:
 
         view="training" asks the server for the fields grounding and the losses read (the audit
         without its reason, the status, the crop's keys and tokens): about a sixth of the bytes
-        of view="full", for training loops; get() then returns records with the other fields
-        empty. ValueError for another view.
+        of view="full", for training loops; get() then returns those fields only. ValueError
+        for another view.
 
         A restart of the server does not end training: a fetch that finds it unreachable
         (UNAVAILABLE, DEADLINE_EXCEEDED) retries with backoff (0.1 s doubling to 2 s) for up to
@@ -106,9 +119,14 @@ class AuditSource:
         self._impl.wait_for_prefetches()
 
     def get(self, key: str) -> Optional[dict]:
-        """The record under `key` as a dict, or None."""
+        """The record under `key` as a dict, or None. From a server in the training view, only
+        the fields that view holds: crop (its keys, tokens, indices and annotation class),
+        audit (without its reason) and status."""
         line = self._impl.get(key)
-        return None if line is None else json.loads(line)
+        if line is None:
+            return None
+        record = json.loads(line)
+        return _training_fields(record) if self.kind == "server (training view)" else record
 
     def stats(self) -> dict:
         """The cache's counters: cache_hits and cache_misses (keys a fetch found in the cache or
@@ -128,5 +146,14 @@ class AuditSource:
     def origin(self) -> str:
         return self._impl.origin
 
+    @property
+    def kind(self) -> str:
+        """"export", "bank", "server (full view)", "server (training view)" or "records"."""
+        return self._impl.kind
+
     def __repr__(self) -> str:
-        return f"<visa.AuditSource {self.origin!r}>"
+        """The kind, the origin and, when known without reading (an export, records), the
+        number of records: <visa.AuditSource export 'audits.jsonl', 120 records>."""
+        size = self._impl.size
+        held = f", {size} records" if size >= 0 else ""
+        return f"<visa.AuditSource {self.kind} {self.origin!r}{held}>"

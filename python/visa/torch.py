@@ -237,13 +237,13 @@ class VisaLoss(_torch.nn.Module):
 
     def extra_repr(self) -> str:
         """What print(model) shows: the grid, the layout, the reduction, the seed, the options
-        that differ from the paper's, and the audits' origin."""
+        that differ from the paper's, and the audit source (its kind and origin)."""
         changed = _changed_options(self.options)
         parts = [f"grid={self.grid.name!r}", f"channels_last={self.channels_last}",
                  f"reduction={self.reduction!r}",
                  f"seed={self.seed}" if self.seed is not None else "seed=fresh per call",
                  f"options={changed}" if changed else "options=paper defaults",
-                 f"audits={getattr(self.audits, 'origin', self.audits)!r}"]
+                 f"audits={self.audits!r}"]
         return ", ".join(parts)
 
     def touched_voxels(self, frame: "_core.Frame", labels, num_classes: int = 18,
