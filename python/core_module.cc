@@ -14,6 +14,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <limits>
 #include <memory>
@@ -73,9 +74,22 @@ py::dict FramesFromNuscenes(const std::string& dataroot, const std::string& vers
                                          "/, samples/, sweeps/)");
   }
   if (!fs::is_directory(fs::path(dataroot) / version, ec)) {
-    RaiseAs(PyExc_FileNotFoundError, "dataroot '" + dataroot + "' has no " + version +
-                                         "/ table directory (pass version='v1.0-mini' or the "
-                                         "name of the directory that holds sample.json)");
+    // The table directories that are there (those holding sample.json), as the fix to offer.
+    std::vector<std::string> present;
+    for (const fs::directory_entry& e : fs::directory_iterator(dataroot, ec)) {
+      if (fs::is_regular_file(e.path() / "sample.json", ec)) {
+        present.push_back(e.path().filename().string());
+      }
+    }
+    std::sort(present.begin(), present.end());
+    std::string fix = "pass version= the name of the directory that holds sample.json";
+    if (present.size() == 1) fix = "pass version='" + present[0] + "', the tables found there";
+    if (present.size() > 1) {
+      fix = "pass version= one of the table directories found there:";
+      for (const std::string& p : present) fix += " '" + p + "'";
+    }
+    RaiseAs(PyExc_FileNotFoundError,
+            "dataroot '" + dataroot + "' has no " + version + "/ table directory (" + fix + ")");
   }
   nuscenes::LoadOptions lo(dataroot, version);
   if (split) {

@@ -201,8 +201,13 @@ def test_box_class_is_required_and_checked():
 def test_bad_arguments_raise_what_fits(dataroot, tmp_path):
     with pytest.raises(FileNotFoundError, match="no such directory"):
         visa.frames_from_nuscenes(str(tmp_path / "nowhere"))
-    with pytest.raises(FileNotFoundError, match="v1.0-mini"):
+    with pytest.raises(FileNotFoundError, match=rf"has no v1.0-mini/ table directory \(pass "
+                                                rf"version='{VERSION}', the tables found there"):
         visa.frames_from_nuscenes(dataroot, version="v1.0-mini")
+    (tmp_path / "empty-root").mkdir()
+    with pytest.raises(FileNotFoundError, match=r"pass version= the name of the directory that "
+                                                r"holds sample.json"):
+        visa.frames_from_nuscenes(str(tmp_path / "empty-root"))
     with pytest.raises(ValueError, match="grid 'occ'"):
         visa.frames_from_nuscenes(dataroot, VERSION, grid="occ")
     with pytest.raises(ValueError, match="split 'training'"):
