@@ -9,6 +9,7 @@ exception that fits."""
 
 import json
 import os
+import re
 import subprocess
 
 import numpy as np
@@ -171,6 +172,18 @@ def test_frames_equal_the_devkit_construction(dataroot, grid, grid_frame):
     assert list(val) == scene_order(nusc, names[2:])
     every = visa.frames_from_nuscenes(dataroot, VERSION, split=None, grid=grid)
     assert list(every) == scene_order(nusc, names)
+    # A validation sample looked up in the training frames (the validation loop of a recipe
+    # that built split="train"): the split that holds it and what to pass, not a bare KeyError.
+    token = next(iter(val))
+    with pytest.raises(KeyError, match=rf"sample token '{token}' is not among the \d+ frames of "
+                                       rf"split 'train' of {VERSION}: it is a sample of split "
+                                       r"'val'; build the frames with split=None") as e:
+        frames[token]
+    assert isinstance(e.value, visa.NotFound)
+    assert every[token].sample_token == token
+    with pytest.raises(KeyError, match=r"'no-such-sample' is not among .* \(nor in another split"):
+        frames["no-such-sample"]
+    assert frames.get("no-such-sample") is None  # get() still answers None
 
 
 def test_frames_and_boxes_print_readably(dataroot):
@@ -214,3 +227,17 @@ def test_bad_arguments_raise_what_fits(dataroot, tmp_path):
         visa.frames_from_nuscenes(dataroot, VERSION, split="training")
     with pytest.raises(ValueError, match="split 'test'"):
         visa.frames_from_nuscenes(dataroot, VERSION, split="test")  # a v1.0-test split
+
+
+def test_the_gaussianworld_recipes_frames_serve_its_validation_loop(dataroot):
+    """docs/pytorch.md's GaussianWorld step 4 builds the frames once, and its validation loop
+    looks up validation samples in them: the call as written there covers both splits."""
+    doc = open(os.path.join(os.environ["VISA_SOURCE_DIR"], "docs", "pytorch.md")).read()
+    calls = re.findall(r"`(visa_frames = visa\.frames_from_nuscenes\(cfg\.data_path[^`]*)`", doc)
+    assert len(calls) == 1, calls
+    scope = {"visa": visa, "cfg": type("Cfg", (), {"data_path": dataroot})}
+    exec(calls[0], scope)
+    visa_frames = scope["visa_frames"]
+    for split in ("train", "val"):
+        for token in visa.frames_from_nuscenes(dataroot, VERSION, split=split):
+            assert visa_frames[token].sample_token == token, (split, token)

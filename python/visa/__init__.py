@@ -58,6 +58,36 @@ __all__ = ["AuditSource", "Box", "Error", "FailedPrecondition", "Frame", "Grid",
            "grid", "options"]
 
 
+_SPLITS = ("train", "val", "test", "mini_train", "mini_val")
+
+
+class _Frames(dict):
+    """frames_from_nuscenes' dict: a sample token it lacks raises visa.NotFound (a KeyError)
+    saying which split holds the sample and what to pass, not a bare KeyError."""
+
+    def __init__(self, frames, dataroot, version, split, grid_name):
+        super().__init__(frames)
+        self._how = (str(dataroot), version, split, grid_name)
+
+    def __missing__(self, token):
+        dataroot, version, split, grid_name = self._how
+        where = None
+        for other in (s for s in _SPLITS if split is not None and s != split):
+            try:  # an error path: reading the other splits' tables once is acceptable here
+                if token in _frames_from_nuscenes(dataroot, version, other, grid_name):
+                    where = other
+                    break
+            except (ValueError, FileNotFoundError):
+                continue  # a split this version does not have
+        built = f"the {len(self)} frames of split {split!r} of {version}"
+        if where is not None:
+            raise NotFound(f"sample token {token!r} is not among {built}: it is a sample of split "
+                           f"{where!r}; build the frames with split=None (every scene, for the "
+                           f"training and the validation loop) or split={where!r}")
+        raise NotFound(f"sample token {token!r} is not among {built} at {dataroot} (nor in another "
+                       "split): is it a sample token of this dataroot and version?")
+
+
 def frames_from_nuscenes(dataroot: str, version: str = "v1.0-trainval",
                          split: _Optional[str] = "train", grid: str = "occ3d") -> _Dict[str, "Frame"]:
     """The training frames of a nuScenes split, read by the C++ reader (no devkit needed).
@@ -70,13 +100,16 @@ def frames_from_nuscenes(dataroot: str, version: str = "v1.0-trainval",
     with their instance tokens; `box_index` is the annotation's position in `sample['anns']`.
 
     `split`: "train", "val" (v1.0-mini: its mini splits), "test", "mini_train", "mini_val", or
-    None for every scene; the split's scenes missing from the tables are skipped. Raises
+    None for every scene (what a loop that also validates needs); the split's scenes missing
+    from the tables are skipped. A sample token the dict lacks raises visa.NotFound (a KeyError)
+    naming the split that holds it and what to pass. Raises
     FileNotFoundError for a missing dataroot or table, ValueError for a bad split or grid.
     Reading v1.0-trainval's tables takes seconds; do it once at start-up.
     """
     if _core_error is not None:
         __getattr__("Frame")
-    return _frames_from_nuscenes(str(dataroot), version, split, grid)
+    return _Frames(_frames_from_nuscenes(str(dataroot), version, split, grid), dataroot, version,
+                   split, grid)
 
 
 def options(**fields: _Any) -> "_Options":
