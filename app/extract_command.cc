@@ -19,36 +19,69 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// The flag of each stored setting, for messages that name the one that differs.
+std::string FlagOfSetting(const std::string& key) {
+  if (key == "scenes") return "--split/--scenes";
+  std::string flag = "--" + key;
+  std::replace(flag.begin(), flag.end(), '_', '-');
+  return flag;
+}
+
 // The settings a resumed run must share with the first one. "views" may grow: a rerun with a
 // larger --views adds the further views of every track (the first ones are the same crops);
-// a smaller one is refused (it cannot take back crops already in the manifest).
-Status CheckSettings(const std::string& out, const nlohmann::json& settings) {
+// a smaller one is refused (it cannot take back crops already in the manifest). Settings of a
+// directory whose manifest holds no crop (a run that failed before its first crop) bind
+// nothing. *write says whether this run's settings are to be stored (WriteSettings), once the
+// manifest holds a crop.
+Status CheckSettings(const std::string& out, const nlohmann::json& settings, bool* write) {
   const std::string path = out + "/extract.json";
   const auto views_of = [](const nlohmann::json& j) {
     return j.contains("views") && j["views"].is_number_integer() ? j["views"].get<int64_t>() : 1;
   };
-  std::ifstream in(path);
-  if (in) {
-    nlohmann::json old = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
-    if (old.is_discarded() || !old.is_object()) return Status::DataLoss(path + " is not JSON");
-    nlohmann::json old_rest = old, rest = settings;
-    old_rest.erase("views");
-    rest.erase("views");
-    if (old_rest != rest) {
-      return Status::FailedPrecondition(out + " holds crops made with other settings (" +
-                                        old.dump() + "); use a new --out");
-    }
-    const int64_t had = views_of(old), want = views_of(settings);
-    if (want < had) {
-      return Status::FailedPrecondition(out + " holds up to " + std::to_string(had) +
-                                        " views per track; --views " + std::to_string(want) +
-                                        " cannot remove them: rerun with --views " +
-                                        std::to_string(had) + " or more, or use a new --out");
-    }
-    if (want == had) return Status::Ok();
-  }
+  *write = true;
   std::error_code ec;
-  fs::create_directories(out, ec);
+  const std::string manifest = out + "/manifest.jsonl";
+  std::ifstream in(path);
+  if (!in || !fs::is_regular_file(manifest, ec) || fs::file_size(manifest, ec) == 0) {
+    return Status::Ok();
+  }
+  nlohmann::json old = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (old.is_discarded() || !old.is_object()) return Status::DataLoss(path + " is not JSON");
+  nlohmann::json old_rest = old, rest = settings;
+  old_rest.erase("views");
+  rest.erase("views");
+  std::string differ;
+  for (const nlohmann::json* side : {&old_rest, &rest}) {
+    for (auto it = side->begin(); it != side->end(); ++it) {
+      const std::string& k = it.key();
+      if (side == &rest && old_rest.contains(k)) continue;  // named in the first pass
+      if (old_rest.value(k, nlohmann::json()) == rest.value(k, nlohmann::json())) continue;
+      differ += (differ.empty() ? "" : "; ") + FlagOfSetting(k) + " " +
+                (old_rest.contains(k) ? old_rest[k].dump() : "unset") + " there, " +
+                (rest.contains(k) ? rest[k].dump() : "unset") + " here";
+    }
+  }
+  if (!differ.empty()) {
+    return Status::FailedPrecondition(out + " holds crops made with other settings (" + differ +
+                                      "); rerun with its settings to resume, or use a new --out");
+  }
+  const int64_t had = views_of(old), want = views_of(settings);
+  if (want < had) {
+    return Status::FailedPrecondition(out + " holds up to " + std::to_string(had) +
+                                      " views per track; --views " + std::to_string(want) +
+                                      " cannot remove them: rerun with --views " +
+                                      std::to_string(had) + " or more, or use a new --out");
+  }
+  *write = want > had;
+  return Status::Ok();
+}
+
+// Stores the settings once the manifest holds a crop (the first run's, or a larger --views).
+Status WriteSettings(const std::string& out, const nlohmann::json& settings) {
+  std::error_code ec;
+  const std::string manifest = out + "/manifest.jsonl";
+  if (!fs::is_regular_file(manifest, ec) || fs::file_size(manifest, ec) == 0) return Status::Ok();
+  const std::string path = out + "/extract.json";
   const std::string tmp = path + ".tmp";
   {
     std::ofstream o(tmp);
@@ -136,7 +169,8 @@ int RunExtract(const cli::Args& args) {
   if (max_crop_pixels > 0) settings["max_crop_pixels"] = max_crop_pixels;
   if (views > 1) settings["views"] = views;
   if (*rule != nuscenes::PriorityRule::kNone) settings["priority"] = priority;
-  if (Status s = CheckSettings(out, settings); !s.ok()) return fail(s.message());
+  bool write_settings = false;
+  if (Status s = CheckSettings(out, settings, &write_settings); !s.ok()) return fail(s.message());
 
   cli::InstallInterruptHandlers();
   std::cerr << "extract: reading " << version << " tables (" << scenes->size() << " scenes)\n";
@@ -169,6 +203,10 @@ int RunExtract(const cli::Args& args) {
   cli::Progress progress("extract", static_cast<int64_t>(plan.size()));
   StatusOr<extract::ExtractStats> st = extract::ExtractCrops(**ds, plan, eo, &progress);
   progress.Finish();
+  // Also after a failure: crops written before it bind a rerun to these settings.
+  if (write_settings) {
+    if (Status s = WriteSettings(out, settings); !s.ok()) return fail(s.message());
+  }
   if (!st.ok()) return fail(st.status().message() + " (rerun to resume)");
   for (const std::string& w : st->warnings) std::cerr << "extract: warning: " << w << "\n";
   std::cout << "extract: " << st->written << " crops written, " << st->skipped << " already there, "

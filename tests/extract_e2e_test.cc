@@ -69,6 +69,37 @@ TEST(ExtractE2e, ExtractsTheTrainSplitAndResumes) {
   EXPECT_NE(other.err.find("other settings"), std::string::npos) << other.err;
 }
 
+// A run that fails before its first crop leaves no settings that refuse the corrected command
+// (nor does such a folder from before); a real mismatch names only the setting that differs.
+TEST(ExtractE2e, AFailedFirstRunBindsNoSettingsAndAMismatchNamesTheSetting) {
+  const std::string root = Generate(3, 2);
+  const std::string out = MakeTempDir("e2e-out-fail");
+  auto failed = RunProcess({VISA_BIN, "extract", "--dataroot", root, "--version", "v1.0-mini",
+                            "--split", "mini_train", "--out", out});
+  ASSERT_NE(failed.exit_code, 0);
+  EXPECT_FALSE(std::filesystem::exists(out + "/extract.json"));
+  auto fixed = RunProcess(
+      {VISA_BIN, "extract", "--dataroot", root, "--split", "train", "--out", out, "--seed", "4"});
+  ASSERT_EQ(fixed.exit_code, 0) << fixed.err;
+  EXPECT_TRUE(std::filesystem::exists(out + "/extract.json"));
+  auto other = RunProcess({VISA_BIN, "extract", "--dataroot", root, "--split", "train", "--out",
+                           out, "--seed", "4", "--select", "largest"});
+  EXPECT_EQ(other.exit_code, 1);
+  EXPECT_NE(other.err.find("other settings (--select \"best\" there, \"largest\" here)"),
+            std::string::npos)
+      << other.err;
+  EXPECT_EQ(other.err.find("occlusion"), std::string::npos) << "only what differs: " << other.err;
+  // Settings left by a failed run of an older build, with no crop: they bind nothing.
+  const std::string stale = MakeTempDir("e2e-out-stale");
+  std::ofstream(stale + "/extract.json") << R"({"version": "v1.0-mini", "select": "random"})";
+  auto resumed =
+      RunProcess({VISA_BIN, "extract", "--dataroot", root, "--split", "train", "--out", stale});
+  EXPECT_EQ(resumed.exit_code, 0) << resumed.err;
+  std::filesystem::remove_all(root);
+  std::filesystem::remove_all(out);
+  std::filesystem::remove_all(stale);
+}
+
 TEST(ExtractE2e, SurvivesSigkill) {
   const std::string root = Generate(5, 6);
   const std::string out = MakeTempDir("e2e-kill");
