@@ -94,7 +94,8 @@ py::dict FramesFromNuscenes(const std::string& dataroot, const std::string& vers
   nuscenes::LoadOptions lo(dataroot, version);
   if (split) {
     StatusOr<std::vector<std::string>> scenes = nuscenes::SplitScenes(*split, version);
-    if (!scenes.ok()) throw py::value_error("split '" + *split + "': " + scenes.status().message());
+    // The message names the split already ("unknown split 'training' ...").
+    if (!scenes.ok()) throw py::value_error(scenes.status().message());
     lo.scene_names = *std::move(scenes);
     lo.skip_missing_scenes = true;  // a split over a partial dataset: the scenes that are there
   }

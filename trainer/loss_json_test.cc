@@ -142,6 +142,13 @@ TEST(LossJsonTest, IntegersOutsideTheirRangeAreRefusedNotWrapped) {
   EXPECT_NE(huge.status().message().find("min_voxels"), std::string::npos);
   EXPECT_NE(huge.status().message().find("18446744073709551615"), std::string::npos)
       << huge.status().message();
+  // Numbers as written, not printf's "%f" ("-1.000000 is outside [0.000000, ...]").
+  StatusOr<VisaOptions> negative_lambda = VisaOptionsFromJson({{"lambda_tax", -1}});
+  ASSERT_FALSE(negative_lambda.ok());
+  EXPECT_NE(negative_lambda.status().message().find("-1.0 is outside [0.0, "), std::string::npos)
+      << negative_lambda.status().message();
+  EXPECT_EQ(negative_lambda.status().message().find(".000000"), std::string::npos)
+      << negative_lambda.status().message();
   StatusOr<VisaOptions> negative_seed = VisaOptionsFromJson(json::parse(R"({"seed": -1})"));
   ASSERT_FALSE(negative_seed.ok());
   EXPECT_NE(negative_seed.status().message().find("seed"), std::string::npos);

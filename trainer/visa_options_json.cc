@@ -31,9 +31,9 @@ Setter Number(double VisaOptions::*f, double lo, double hi) {
   return [f, lo, hi](const std::string& k, const json& v, VisaOptions* o) {
     if (!v.is_number()) return Bad(k, "expected a number");
     double x = v.get<double>();
-    if (!(x >= lo && x <= hi)) {
-      return Bad(k, std::to_string(x) + " is outside [" + std::to_string(lo) + ", " +
-                        std::to_string(hi) + "]");
+    if (!(x >= lo && x <= hi)) {  // numbers as JSON writes them: -1.0, not -1.000000
+      return Bad(k,
+                 json(x).dump() + " is outside [" + json(lo).dump() + ", " + json(hi).dump() + "]");
     }
     o->*f = x;
     return Status::Ok();
@@ -46,10 +46,7 @@ Setter Int(int VisaOptions::*f, int lo, int hi) {
     std::optional<int64_t> big = Int64OfJson(v);  // an unsigned above INT64_MAX would wrap
     if (!big) return Bad(k, OutsideRangeText(v.dump(), lo, hi));
     int64_t x = *big;
-    if (x < lo || x > hi) {
-      return Bad(k, std::to_string(x) + " is outside [" + std::to_string(lo) + ", " +
-                        std::to_string(hi) + "]");
-    }
+    if (x < lo || x > hi) return Bad(k, OutsideRangeText(std::to_string(x), lo, hi));
     o->*f = static_cast<int>(x);
     return Status::Ok();
   };

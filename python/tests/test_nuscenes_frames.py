@@ -223,8 +223,9 @@ def test_bad_arguments_raise_what_fits(dataroot, tmp_path):
         visa.frames_from_nuscenes(str(tmp_path / "empty-root"))
     with pytest.raises(ValueError, match="grid 'occ'"):
         visa.frames_from_nuscenes(dataroot, VERSION, grid="occ")
-    with pytest.raises(ValueError, match="split 'training'"):
+    with pytest.raises(ValueError, match="^unknown split 'training' \\(train, val,") as e:
         visa.frames_from_nuscenes(dataroot, VERSION, split="training")
+    assert str(e.value).count("'training'") == 1, "the split is named once"
     with pytest.raises(ValueError, match="split 'test'"):
         visa.frames_from_nuscenes(dataroot, VERSION, split="test")  # a v1.0-test split
 
