@@ -205,6 +205,13 @@ int RunGet(const cli::Args& args) {
     if (!c.ok()) return Fail("visa get", c.status());
     r = (*c)->GetAudit(keys[0]);
   }
+  if (r.status().code() == StatusCode::kNotFound) {
+    // A shortened key (as a person copies it) matches nothing: keys are compared whole.
+    return Fail("visa get", Status::NotFound(r.status().message() +
+                                             " (keys are whole: give the full audit key, the "
+                                             "instance token as `visa export` and the gallery "
+                                             "print it)"));
+  }
   if (!r.ok()) return Fail("visa get", r.status());
   std::cout << (json ? AuditRecordToJsonLine(*r) + "\n" : Readable(*r));
   return 0;

@@ -117,6 +117,11 @@ TEST_F(InspectTest, GetPrintsOneAuditAndNamesAMissingKey) {
   auto missing = RunProcess({VISA_BIN, "get", "nosuchkey", "--bank", bank_});
   EXPECT_EQ(missing.exit_code, 1);
   EXPECT_NE(missing.err.find("nosuchkey"), std::string::npos) << missing.err;
+  // A prefix of a real key (as copied from a narrow column) says that keys are whole.
+  auto prefix = RunProcess({VISA_BIN, "get", want.key().substr(0, 6), "--bank", bank_});
+  EXPECT_EQ(prefix.exit_code, 1);
+  EXPECT_NE(prefix.err.find("keys are whole: give the full audit key"), std::string::npos)
+      << prefix.err;
   auto no_bank = RunProcess({VISA_BIN, "get", "k", "--bank", dir_ + "/nobank"});
   EXPECT_EQ(no_bank.exit_code, 1);
   EXPECT_NE(no_bank.err.find("--bank"), std::string::npos) << no_bank.err;
