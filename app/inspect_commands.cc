@@ -126,12 +126,18 @@ int RunStats(const cli::Args& args) {
     report.stats = proto_convert::StatsFromProto(*p);
     with_cost = false;
   }
+  // The generation cost comes from the bank's run log, which GetStats does not carry: said,
+  // not silently left out.
+  const std::string no_cost =
+      "not available from a server (it is read from the bank's run log): run visa stats --bank "
+      "DIR on the server's bank";
   if (json) {
     nlohmann::json j = report::StatsReportToJson(report);
-    if (!with_cost) j.erase("generation_cost");
+    if (!with_cost) j["generation_cost"] = {{"available", false}, {"note", no_cost}};
     std::cout << j.dump(2) << "\n";
   } else {
     std::cout << report::FormatStatsReport(report, with_cost);
+    if (!with_cost) std::cout << "\nGeneration cost: " << no_cost << "\n";
   }
   return 0;
 }

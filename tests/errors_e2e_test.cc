@@ -117,6 +117,12 @@ TEST_F(ErrorsTest, VisaServerIsTheDefaultServerOfEveryClientCommand) {
   }
   RunResult help = RunProcess({VISA_BIN, "stats", "--help"});
   EXPECT_TRUE(Has(help.out, "(default " + s.address() + ")")) << help.out;
+  // From a server the generation cost (the bank's run log) is said to be missing, not dropped.
+  RunResult text = RunProcess({VISA_BIN, "stats"});
+  EXPECT_EQ(text.exit_code, 0) << text.err;
+  EXPECT_TRUE(Has(text.out, "Generation cost: not available from a server")) << text.out;
+  RunResult json = RunProcess({VISA_BIN, "stats", "--json"});
+  EXPECT_TRUE(Has(json.out, "\"available\": false")) << json.out;
   const int port = ClosedPort();
   ASSERT_GT(port, 0);
   const std::string closed = "127.0.0.1:" + std::to_string(port);
