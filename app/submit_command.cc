@@ -120,7 +120,9 @@ int RunSubmit(const cli::Args& args) {
     return Status::Ok();
   };
 
-  Status failure;
+  // An empty stream first: a token the server refuses (or no server) fails here, before any
+  // image is read or sent.
+  Status failure = (*client)->StartSubmit(std::chrono::seconds(60))->Finish().status();
   extract::ManifestEnd end;
   const auto send = [&](CropRecord rec, int64_t line_no) -> Status {
     if (cli::InterruptRequested()) return Status::Cancelled("interrupted");
@@ -159,7 +161,7 @@ int RunSubmit(const cli::Args& args) {
     bar.Add(1);
     return Status::Ok();
   };
-  Status read = extract::ReadManifest(manifest, send, bad_line, &end);
+  Status read = failure.ok() ? extract::ReadManifest(manifest, send, bad_line, &end) : Status::Ok();
   if (failure.ok() && !read.ok() && read.code() != StatusCode::kCancelled) failure = read;
   if (!end.torn.empty()) {
     std::cerr << "visa submit: " << end.torn << "\n";
