@@ -279,6 +279,20 @@ int RunGallery(const cli::Args& args) {
   };
   StatusOr<report::GallerySummary> sum = report::WriteGallery(scan, loader, out_dir, o);
   if (!sum.ok()) return Fail("visa gallery", sum.status());
+  if (sum->kept == 0) {  // an empty page is no result: say why
+    std::string filters;
+    if (!cls.empty()) filters += " --class " + cls;
+    if (!status.empty()) filters += " --status " + status;
+    if (disagree) filters += " --disagree";
+    std::cerr << "visa gallery: "
+              << (sum->records == 0
+                      ? "the bank holds no audit yet (run visa audit or visa serve first)"
+                      : "none of the " + std::to_string(sum->records) +
+                            " audits in the bank matches" + filters +
+                            ": the page is empty; drop or change a filter")
+              << "\n";
+    return 1;
+  }
   if (sum->shown > 0 && sum->missing_images == sum->shown) {
     std::cerr << "visa gallery: none of the " << sum->shown << " crops shown has an image under "
               << "--crops " << crops_dir << " (looked for "

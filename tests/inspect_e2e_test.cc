@@ -211,6 +211,16 @@ TEST_F(InspectTest, GalleryFirstScreenShowsCropsInABrowser) {
   EXPECT_TRUE(agr == std::string::npos || dis < agr);
 }
 
+TEST_F(InspectTest, GalleryWhoseFiltersMatchNothingSaysSo) {
+  auto r = RunProcess({VISA_BIN, "gallery", "--bank", bank_, "--crops", crops_, "--out",
+                       dir_ + "/gallery-none", "--status", "failed", "--class", "trailer"});
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  EXPECT_NE(r.err.find("none of the 120 audits in the bank matches --class trailer --status "
+                       "failed: the page is empty; drop or change a filter"),
+            std::string::npos)
+      << r.err;
+}
+
 TEST_F(InspectTest, GalleryWithoutAnyCropImageFailsNamingWhereItLooked) {
   const std::string empty = dir_ + "/not-the-crops";
   std::filesystem::create_directories(empty);
