@@ -259,14 +259,21 @@ int RunAudit(const cli::Args& args) {
                               {"crops", ours},
                               {"done", now.done},
                               {"failed", now.failed},
-                              {"pending", remaining},
+                              {"pending", now.pending},
+                              {"leased", now.leased},
+                              {"held", now.held},
                               {"committed", wc.committed},
                               {"budget_reached", budget_reached},
                               {"interrupted", interrupted}};
     std::cout << j.dump(2) << "\n";
   } else {
     std::cout << "audit: shard " << index << "/" << count << ": " << ours << " crops; done "
-              << now.done << ", failed " << now.failed << ", pending " << remaining
+              << now.done << ", failed " << now.failed << ", pending " << now.pending
+              << (now.leased > 0 ? ", leased " + std::to_string(now.leased) : "")
+              << (now.held > 0 ? ", held " + std::to_string(now.held) +
+                                     " (further views the re-audit policy has not released; "
+                                     "--reaudit-below sends them)"
+                               : "")
               << " (this run committed " << wc.committed << ")\n";
   }
   if (!json && budget_reached) {

@@ -4,8 +4,11 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "core/record_json.h"
+#include "core/view_key.h"
 #include "tests/service_harness.h"
 #include "tests/tooling/sim_process.h"
 
@@ -78,17 +81,25 @@ TEST_F(JsonOutputTest, SubmitProgressAndCheckPrintTheirFiguresAsJson) {
 TEST_F(JsonOutputTest, AuditPrintsItsSummaryAsJson) {
   SimProcess sim = SimProcess::Start(VISA_SIM_BIN, {});
   ASSERT_TRUE(sim.ok()) << sim.error();
-  WriteCropDataset(dir_ + "/data", 4);
+  std::vector<CropRecord> crops = WriteCropDataset(dir_ + "/data", 4);
+  // A second view of the first instance: held, since no re-audit policy releases it.
+  CropRecord view = crops[0];
+  view.instance_key = crops[0].audit_key;
+  view.audit_key = ViewKey(crops[0].audit_key, 1);
+  view.view_rank = 1;
+  std::ofstream(dir_ + "/data/manifest.jsonl", std::ios::app) << CropRecordToJsonLine(view) << "\n";
   nlohmann::json j =
       JsonOf(RunProcess({VISA_BIN, "audit", "--manifest", dir_ + "/data/manifest.jsonl", "--bank",
                          dir_ + "/bank", "--bank-shards", "1", "--vlm",
                          "http://127.0.0.1:" + std::to_string(sim.port()) + "/v1", "--json"}),
              "audit");
   EXPECT_EQ(j["shard"], "0/1");
-  EXPECT_EQ(j["crops"], 4);
+  EXPECT_EQ(j["crops"], 5);
   EXPECT_EQ(j["done"], 4) << j.dump();
   EXPECT_EQ(j["failed"], 0);
   EXPECT_EQ(j["pending"], 0);
+  EXPECT_EQ(j["leased"], 0);
+  EXPECT_EQ(j["held"], 1) << "every crop is accounted for";
   EXPECT_EQ(j["committed"], 4);
   EXPECT_EQ(j["interrupted"], false);
 }
