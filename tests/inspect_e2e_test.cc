@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -209,6 +210,30 @@ TEST_F(InspectTest, GalleryFirstScreenShowsCropsInABrowser) {
   ASSERT_NE(dis, std::string::npos) << dom.out.substr(0, 2000);
   EXPECT_TRUE(inv == std::string::npos || dis < inv);
   EXPECT_TRUE(agr == std::string::npos || dis < agr);
+}
+
+// The wrong kind of path as --bank says what it is and the command that fits.
+TEST_F(InspectTest, StatsOfAPathThatIsNoBankNamesWhatItIs) {
+  const std::string export_file = dir_ + "/audits.jsonl";
+  auto ex = RunProcess({VISA_BIN, "export", "--bank", bank_, "--out", export_file});
+  ASSERT_EQ(ex.exit_code, 0) << ex.err;
+  std::filesystem::create_directories(dir_ + "/crops-only");
+  std::ofstream(dir_ + "/crops-only/manifest.jsonl")
+      << R"({"audit_key": "k", "image_path": "crops/k.jpg"})"
+      << "\n";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {export_file, "--bank " + export_file +
+                        ": an audit export (JSONL of audit records), not a bank: read it into "
+                        "one with `visa import --in " +
+                        export_file},
+      {dir_ + "/crops-only", "a crop directory (manifest.jsonl: crops, no audits), not a bank"},
+      {dir_ + "/nowhere", "no such directory"}};
+  for (const auto& [path, want] : cases) {
+    auto r = RunProcess({VISA_BIN, "stats", "--bank", path});
+    EXPECT_EQ(r.exit_code, 1) << path;
+    EXPECT_NE(r.err.find(want), std::string::npos) << r.err;
+    EXPECT_EQ(r.err.find("no shard files"), std::string::npos) << r.err;
+  }
 }
 
 TEST_F(InspectTest, GalleryWhoseFiltersMatchNothingSaysSo) {
