@@ -17,6 +17,7 @@
 #include "storage/bank.h"
 #include "storage/bank_jsonl.h"
 #include "storage/bank_merge.h"
+#include "trainer/audit_path.h"
 
 namespace visa::app {
 namespace {
@@ -183,6 +184,27 @@ int RunImport(const cli::Args& args) {
   if (batch < 1 || batch > 1000000) return Usage("import", "--batch: must be in [1, 1000000]");
   if (!storage::BankExists(bank_dir) && shards == 0) {
     return Usage("import", "--bank " + bank_dir + ": no bank there; pass --shards N to create one");
+  }
+  switch (trainer::ClassifyAuditPath(in_path)) {  // a directory or nothing: say which
+    case trainer::AuditPathKind::kMissing:
+      return Fail("import", "--in " + in_path + ": no such file (give the JSONL of `visa export`)");
+    case trainer::AuditPathKind::kBankDirectory:
+      return Fail("import", "--in " + in_path +
+                                " is an audit bank directory, not an export: copy it into a bank "
+                                "with `visa merge --out DIR --shards N " +
+                                in_path + "`, or export it with `visa export --bank " + in_path +
+                                " --out FILE`");
+    case trainer::AuditPathKind::kCropDirectory:
+      return Fail("import", "--in " + in_path +
+                                " is a crop directory (crops, no audits): audit it with `visa "
+                                "audit --manifest " +
+                                in_path + "/manifest.jsonl --bank DIR --bank-shards N`");
+    case trainer::AuditPathKind::kOtherDirectory:
+      return Fail("import", "--in " + in_path +
+                                " is a directory: give the JSONL file that "
+                                "`visa export` wrote");
+    default:
+      break;
   }
   auto lines = CountLines(in_path);
   if (!lines.ok()) return Fail("import", "--in " + in_path + ": " + lines.status().message());

@@ -226,6 +226,35 @@ TEST_F(ErrorsTest, ImportOfACropManifestNamesSubmitAndAuditAndCreatesNoBank) {
   EXPECT_FALSE(fs::exists(bank)) << "no empty bank left behind";
 }
 
+// A directory as --in says what it is and the command that fits, and creates no bank.
+TEST_F(ErrorsTest, ImportOfABankOrCropDirectoryNamesTheCommandThatFits) {
+  WriteCropDataset(dir_ + "/data", 2);
+  ServerProcess s = ServerProcess::Start(dir_);  // makes dir_/bank, a bank of one shard
+  ASSERT_GT(s.port(), 0);
+  s.child().Kill(SIGTERM);
+  s.child().Wait();
+  const std::string other = dir_ + "/other";
+  RunResult bank =
+      RunProcess({VISA_BIN, "import", "--bank", other, "--in", dir_ + "/bank", "--shards", "2"});
+  EXPECT_EQ(bank.exit_code, 1);
+  EXPECT_TRUE(Has(bank.err,
+                  "is an audit bank directory, not an export: copy it into a bank "
+                  "with `visa merge"))
+      << bank.err;
+  RunResult crops =
+      RunProcess({VISA_BIN, "import", "--bank", other, "--in", dir_ + "/data", "--shards", "2"});
+  EXPECT_EQ(crops.exit_code, 1);
+  EXPECT_TRUE(Has(crops.err,
+                  "is a crop directory (crops, no audits): audit it with `visa audit "
+                  "--manifest " +
+                      dir_ + "/data/manifest.jsonl"))
+      << crops.err;
+  RunResult none =
+      RunProcess({VISA_BIN, "import", "--bank", other, "--in", dir_ + "/nothing", "--shards", "2"});
+  EXPECT_TRUE(Has(none.err, "no such file")) << none.err;
+  EXPECT_FALSE(fs::exists(other)) << "no empty bank left behind";
+}
+
 TEST_F(ErrorsTest, ExportIntoAMissingDirectorySaysSo) {
   std::vector<CropRecord> crops = WriteCropDataset(dir_ + "/data", 2);
   const std::string audits = dir_ + "/audits.jsonl", bank = dir_ + "/bank";
