@@ -17,6 +17,7 @@
 #include "storage/bank.h"
 #include "storage/bank_jsonl.h"
 #include "storage/bank_merge.h"
+#include "trainer/audit_path.h"
 
 namespace visa::app {
 namespace {
@@ -188,6 +189,27 @@ int RunImport(const cli::Args& args) {
   if (!storage::BankExists(bank_dir) && shards == 0) {
     return Usage("import", "--bank " + bank_dir + ": no bank there; pass --shards N to create one");
   }
+  switch (trainer::ClassifyAuditPath(in_path)) {  // a directory or nothing: say which
+    case trainer::AuditPathKind::kMissing:
+      return Fail("import", "--in " + in_path + ": no such file (give the JSONL of `visa export`)");
+    case trainer::AuditPathKind::kBankDirectory:
+      return Fail("import", "--in " + in_path +
+                                " is an audit bank directory, not an export: copy it into a bank "
+                                "with `visa merge --out DIR --shards N " +
+                                in_path + "`, or export it with `visa export --bank " + in_path +
+                                " --out FILE`");
+    case trainer::AuditPathKind::kCropDirectory:
+      return Fail("import", "--in " + in_path +
+                                " is a crop directory (crops, no audits): audit it with `visa "
+                                "audit --manifest " +
+                                in_path + "/manifest.jsonl --bank DIR --bank-shards N`");
+    case trainer::AuditPathKind::kOtherDirectory:
+      return Fail("import", "--in " + in_path +
+                                " is a directory: give the JSONL file that "
+                                "`visa export` wrote");
+    default:
+      break;
+  }
   auto lines = CountLines(in_path);
   if (!lines.ok()) return Fail("import", "--in " + in_path + ": " + lines.status().message());
   std::ifstream in(in_path, std::ios::binary);
@@ -291,6 +313,10 @@ int RunCheck(const cli::Args& args) {
   bool quick = false;
   flags.String("bank", &bank_dir, "bank directory", /*required=*/true);
   flags.Bool("quick", &quick, "quick_check instead (skips matching indexes to the tables)");
+  bool json = false;
+  flags.Bool("json", &json,
+             "also print the result as JSON on stdout for scripts (bank, shards, sound, "
+             "problems, bank_id)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   storage::BankOptions bo;
   bo.read_only = true;
@@ -341,6 +367,16 @@ int RunCheck(const cli::Args& args) {
       [&](const storage::UnreadableRecord& u) { return note_record(u.status.message()); });
   if (scan.code() == StatusCode::kCancelled) return Ended("check", scan);
   if (!scan.ok()) problems.push_back("reading the records: " + scan.message());
+  if (json) {
+    const nlohmann::json j = {{"bank", bank_dir},
+                              {"shards", n},
+                              {"sound", problems.empty()},
+                              {"records", records},
+                              {"unsound_records", bad_records},
+                              {"problems", problems},
+                              {"bank_id", (*bank)->bank_id()}};
+    std::cout << j.dump(2) << "\n";
+  }
   if (!problems.empty()) {
     for (const std::string& p : problems) std::cerr << "visa check: " << p << "\n";
     if (bad_records > kMaxRecordProblemsShown) {

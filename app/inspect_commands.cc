@@ -14,15 +14,46 @@
 #include "report/gallery.h"
 #include "report/stats_report.h"
 #include "storage/bank.h"
+#include "trainer/audit_path.h"
 
 namespace visa::app {
 namespace {
+
+// What --bank names when it is no bank, and the command that fits; "" for a bank (or a
+// directory of another kind, which the bank's own error describes).
+std::string NotABank(const std::string& dir) {
+  switch (trainer::ClassifyAuditPath(dir)) {
+    case trainer::AuditPathKind::kMissing:
+      return "no such directory (give the directory `visa audit` or `visa serve` wrote)";
+    case trainer::AuditPathKind::kAuditExport:
+      return "an audit export (JSONL of audit records), not a bank: read it into one with "
+             "`visa import --in " +
+             dir + " --bank DIR --shards N`";
+    case trainer::AuditPathKind::kCropDirectory:
+      return "a crop directory (manifest.jsonl: crops, no audits), not a bank: audit it first "
+             "(`visa audit --manifest " +
+             dir + "/manifest.jsonl --bank DIR --bank-shards N`)";
+    case trainer::AuditPathKind::kCropManifest:
+      return "a crop manifest (crops, no audits), not a bank: audit it first (`visa audit "
+             "--manifest " +
+             dir + " --bank DIR --bank-shards N`)";
+    case trainer::AuditPathKind::kShardFile:
+      return "one shard file of a bank: give its directory";
+    default:
+      return "";
+  }
+}
 
 StatusOr<std::unique_ptr<storage::Bank>> OpenReadOnly(const std::string& dir) {
   storage::BankOptions o;
   o.read_only = true;
   StatusOr<std::unique_ptr<storage::Bank>> bank = storage::Bank::Open(dir, o);
-  if (!bank.ok()) return bank.status().WithContext("--bank " + dir);
+  if (!bank.ok()) {
+    if (const std::string what = NotABank(dir); !what.empty()) {
+      return Status(bank.status().code(), "--bank " + dir + ": " + what);
+    }
+    return bank.status().WithContext("--bank " + dir);
+  }
   return bank;
 }
 
@@ -122,16 +153,22 @@ int RunStats(const cli::Args& args) {
     auto c = conn.Connect();
     if (!c.ok()) return Fail("visa stats", c.status());
     StatusOr<v1::GetStatsResponse> p = (*c)->GetStats();
-    if (!p.ok()) return Fail("visa stats", p.status().WithContext("--server " + conn.server));
+    if (!p.ok()) return Fail("visa stats", p.status().WithContext(conn.ServerOrigin()));
     report.stats = proto_convert::StatsFromProto(*p);
     with_cost = false;
   }
+  // The generation cost comes from the bank's run log, which GetStats does not carry: said,
+  // not silently left out.
+  const std::string no_cost =
+      "not available from a server (it is read from the bank's run log): run visa stats --bank "
+      "DIR on the server's bank";
   if (json) {
     nlohmann::json j = report::StatsReportToJson(report);
-    if (!with_cost) j.erase("generation_cost");
+    if (!with_cost) j["generation_cost"] = {{"available", false}, {"note", no_cost}};
     std::cout << j.dump(2) << "\n";
   } else {
     std::cout << report::FormatStatsReport(report, with_cost);
+    if (!with_cost) std::cout << "\nGeneration cost: " << no_cost << "\n";
   }
   return 0;
 }
@@ -205,6 +242,13 @@ int RunGet(const cli::Args& args) {
     if (!c.ok()) return Fail("visa get", c.status());
     r = (*c)->GetAudit(keys[0]);
   }
+  if (r.status().code() == StatusCode::kNotFound) {
+    // A shortened key (as a person copies it) matches nothing: keys are compared whole.
+    return Fail("visa get", Status::NotFound(r.status().message() +
+                                             " (keys are whole: give the full audit key, the "
+                                             "instance token as `visa export` and the gallery "
+                                             "print it)"));
+  }
   if (!r.ok()) return Fail("visa get", r.status());
   std::cout << (json ? AuditRecordToJsonLine(*r) + "\n" : Readable(*r));
   return 0;
@@ -266,6 +310,20 @@ int RunGallery(const cli::Args& args) {
   };
   StatusOr<report::GallerySummary> sum = report::WriteGallery(scan, loader, out_dir, o);
   if (!sum.ok()) return Fail("visa gallery", sum.status());
+  if (sum->kept == 0) {  // an empty page is no result: say why
+    std::string filters;
+    if (!cls.empty()) filters += " --class " + cls;
+    if (!status.empty()) filters += " --status " + status;
+    if (disagree) filters += " --disagree";
+    std::cerr << "visa gallery: "
+              << (sum->records == 0
+                      ? "the bank holds no audit yet (run visa audit or visa serve first)"
+                      : "none of the " + std::to_string(sum->records) +
+                            " audits in the bank matches" + filters +
+                            ": the page is empty; drop or change a filter")
+              << "\n";
+    return 1;
+  }
   if (sum->shown > 0 && sum->missing_images == sum->shown) {
     std::cerr << "visa gallery: none of the " << sum->shown << " crops shown has an image under "
               << "--crops " << crops_dir << " (looked for "

@@ -14,6 +14,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <limits>
 #include <memory>
@@ -73,14 +74,28 @@ py::dict FramesFromNuscenes(const std::string& dataroot, const std::string& vers
                                          "/, samples/, sweeps/)");
   }
   if (!fs::is_directory(fs::path(dataroot) / version, ec)) {
-    RaiseAs(PyExc_FileNotFoundError, "dataroot '" + dataroot + "' has no " + version +
-                                         "/ table directory (pass version='v1.0-mini' or the "
-                                         "name of the directory that holds sample.json)");
+    // The table directories that are there (those holding sample.json), as the fix to offer.
+    std::vector<std::string> present;
+    for (const fs::directory_entry& e : fs::directory_iterator(dataroot, ec)) {
+      if (fs::is_regular_file(e.path() / "sample.json", ec)) {
+        present.push_back(e.path().filename().string());
+      }
+    }
+    std::sort(present.begin(), present.end());
+    std::string fix = "pass version= the name of the directory that holds sample.json";
+    if (present.size() == 1) fix = "pass version='" + present[0] + "', the tables found there";
+    if (present.size() > 1) {
+      fix = "pass version= one of the table directories found there:";
+      for (const std::string& p : present) fix += " '" + p + "'";
+    }
+    RaiseAs(PyExc_FileNotFoundError,
+            "dataroot '" + dataroot + "' has no " + version + "/ table directory (" + fix + ")");
   }
   nuscenes::LoadOptions lo(dataroot, version);
   if (split) {
     StatusOr<std::vector<std::string>> scenes = nuscenes::SplitScenes(*split, version);
-    if (!scenes.ok()) throw py::value_error("split '" + *split + "': " + scenes.status().message());
+    // The message names the split already ("unknown split 'training' ...").
+    if (!scenes.ok()) throw py::value_error(scenes.status().message());
     lo.scene_names = *std::move(scenes);
     lo.skip_missing_scenes = true;  // a split over a partial dataset: the scenes that are there
   }
@@ -232,7 +247,7 @@ PYBIND11_MODULE(_core, m) {
           [](const std::string& address, const std::string& token, const std::string& token_file,
              double timeout_s, const std::string& tls_ca, const std::string& tls_cert,
              const std::string& tls_key, const std::string& tls_server_name, bool check,
-             const std::string& view) {
+             const std::string& view, double retry_timeout_s) {
             ServerOptions o;
             o.address = address;
             o.token = token;
@@ -244,6 +259,7 @@ PYBIND11_MODULE(_core, m) {
             o.tls_server_name = tls_server_name;
             o.check = check;
             o.view = view;
+            o.retry_timeout_s = retry_timeout_s;
             StatusOr<std::unique_ptr<PyAuditSource>> s = [&] {
               py::gil_scoped_release release;
               return PyAuditSource::FromServer(o);
@@ -253,7 +269,7 @@ PYBIND11_MODULE(_core, m) {
           py::arg("address"), py::arg("token") = "", py::arg("token_file") = "",
           py::arg("timeout_s") = 30.0, py::arg("tls_ca") = "", py::arg("tls_cert") = "",
           py::arg("tls_key") = "", py::arg("tls_server_name") = "", py::arg("check") = true,
-          py::arg("view") = "full")
+          py::arg("view") = "full", py::arg("retry_timeout_s") = 120.0)
       .def_static(
           "from_json_records",
           [](const std::vector<std::string>& lines) {
@@ -307,8 +323,8 @@ PYBIND11_MODULE(_core, m) {
            [](const PyAuditSource& s) {
              trainer::FetcherStats st = s.stats();
              py::dict d;
-             d["hits"] = st.hits;
-             d["misses"] = st.misses;
+             d["cache_hits"] = st.hits;
+             d["cache_misses"] = st.misses;
              d["source_calls"] = st.source_calls;
              d["prefetched_keys"] = st.prefetched_keys;
              d["evictions"] = st.evictions;
@@ -320,7 +336,9 @@ PYBIND11_MODULE(_core, m) {
             return trainer::BuildDatasetConfusionPrior(Unwrap(s.AllRecords()), o);
           },
           py::arg("options"))
-      .def_property_readonly("origin", &PyAuditSource::origin);
+      .def_property_readonly("origin", &PyAuditSource::origin)
+      .def_property_readonly("kind", &PyAuditSource::kind)
+      .def_property_readonly("size", &PyAuditSource::size);
 
   m.def(
       "touched_voxels",

@@ -42,6 +42,7 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromJsonl(const std::str
   if (!src.ok()) return src.status();
   std::unique_ptr<PyAuditSource> s(new PyAuditSource());
   s->origin_ = path;
+  s->kind_ = "export";
   s->jsonl_ = src->get();
   s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src));
   return s;
@@ -52,6 +53,7 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromBank(const std::stri
   if (!src.ok()) return src.status();
   std::unique_ptr<PyAuditSource> s(new PyAuditSource());
   s->origin_ = dir;
+  s->kind_ = "bank";
   s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src));
   return s;
 }
@@ -66,6 +68,10 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerO
     return Status::InvalidArgument("address: expected host:port, got '" + options.address + "'");
   }
   if (!(options.timeout_s > 0)) return Status::InvalidArgument("timeout: must be positive");
+  if (!(options.retry_timeout_s >= 0) || options.retry_timeout_s > 86400 * 7) {
+    return Status::InvalidArgument(
+        "retry_timeout: seconds to wait through a server outage, from 0 (no retry) to 604800");
+  }
   client::ClientOptions o;
   o.server = options.address;
   o.token = options.token;
@@ -86,8 +92,10 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerO
   if (options.view != "full" && options.view != "training") {
     return Status::InvalidArgument("view: '" + options.view + "' is not 'full' or 'training'");
   }
+  trainer::RetryOptions retry;
+  retry.retry_for = std::chrono::milliseconds(static_cast<int64_t>(options.retry_timeout_s * 1000));
   StatusOr<std::unique_ptr<trainer::GrpcAuditSource>> src = trainer::GrpcAuditSource::Connect(
-      o, options.view == "training" ? v1::AUDIT_VIEW_TRAINING : v1::AUDIT_VIEW_FULL);
+      o, options.view == "training" ? v1::AUDIT_VIEW_TRAINING : v1::AUDIT_VIEW_FULL, retry);
   if (!src.ok()) return src.status();  // INVALID_ARGUMENT: address, TLS files
   if (options.check) {
     Status st = (*src)->CheckServing();
@@ -95,6 +103,7 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerO
   }
   std::unique_ptr<PyAuditSource> s(new PyAuditSource());
   s->origin_ = options.address;
+  s->kind_ = "server (" + options.view + " view)";
   s->error_context_ = where;
   s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src));
   return s;
@@ -103,6 +112,7 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerO
 std::unique_ptr<PyAuditSource> PyAuditSource::FromRecords(std::vector<AuditRecord> records) {
   std::unique_ptr<PyAuditSource> s(new PyAuditSource());
   s->origin_ = "<records>";
+  s->kind_ = "records";
   s->fetcher_ =
       std::make_unique<trainer::AuditFetcher>(std::make_unique<MemoryAuditSource>(records));
   s->records_ = std::move(records);
@@ -122,6 +132,12 @@ Status PyAuditSource::Fetch(const std::vector<std::string>& keys,
     }
   }
   return Status::Ok();
+}
+
+int64_t PyAuditSource::size() const {
+  if (records_) return static_cast<int64_t>(records_->size());
+  if (jsonl_ != nullptr) return static_cast<int64_t>(jsonl_->size());
+  return -1;
 }
 
 StatusOr<std::vector<AuditRecord>> PyAuditSource::AllRecords() {

@@ -4,7 +4,8 @@
 // submission, typos in commands, flags and classes, `visa help CMD`, `visa get`/`visa stats`
 // without --bank or --server, a crop manifest given to `visa import`, `visa export` into a
 // missing directory, a VLM URL without /v1 (and no bank left behind), and a manifest with a
-// bad line or a torn last line, which `visa audit` and `visa submit` read by the same rule.
+// bad line or a torn last line, which `visa audit` and `visa submit` read by the same rule;
+// $VISA_SERVER as the default server.
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
@@ -99,6 +100,43 @@ TEST_F(ErrorsTest, GetAndStatsWithoutBankOrServerUseTheDefaultServer) {
   EXPECT_TRUE(Has(both.err, "not both")) << both.err;
 }
 
+// $VISA_SERVER is the default of --server in every command that takes one; --server wins over
+// it, and a failure names where the address came from.
+TEST_F(ErrorsTest, VisaServerIsTheDefaultServerOfEveryClientCommand) {
+  ServerProcess s = ServerProcess::Start(dir_);
+  ASSERT_GT(s.port(), 0);
+  ASSERT_EQ(setenv("VISA_SERVER", s.address().c_str(), 1), 0);
+  ASSERT_EQ(setenv("VISA_TOKEN", TokenOf(TestRole::kReader).c_str(), 1), 0);
+  for (std::vector<std::string> argv : {std::vector<std::string>{VISA_BIN, "stats", "--json"},
+                                        std::vector<std::string>{VISA_BIN, "get", "nokey"},
+                                        std::vector<std::string>{VISA_BIN, "progress", "--once"}}) {
+    RunResult r = RunProcess(argv);
+    // `get` of a key without an audit exits 1 saying so: it reached the server.
+    EXPECT_TRUE(r.exit_code == 0 || Has(r.err, "no audit")) << argv[1] << ": " << r.err;
+    EXPECT_FALSE(Has(r.err, "nothing answers")) << argv[1] << ": " << r.err;
+  }
+  RunResult help = RunProcess({VISA_BIN, "stats", "--help"});
+  EXPECT_TRUE(Has(help.out, "(default " + s.address() + ")")) << help.out;
+  // From a server the generation cost (the bank's run log) is said to be missing, not dropped.
+  RunResult text = RunProcess({VISA_BIN, "stats"});
+  EXPECT_EQ(text.exit_code, 0) << text.err;
+  EXPECT_TRUE(Has(text.out, "Generation cost: not available from a server")) << text.out;
+  RunResult json = RunProcess({VISA_BIN, "stats", "--json"});
+  EXPECT_TRUE(Has(json.out, "\"available\": false")) << json.out;
+  const int port = ClosedPort();
+  ASSERT_GT(port, 0);
+  const std::string closed = "127.0.0.1:" + std::to_string(port);
+  RunResult flag_wins = RunProcess({VISA_BIN, "stats", "--server", closed});
+  EXPECT_EQ(flag_wins.exit_code, 1);
+  EXPECT_TRUE(Has(flag_wins.err, "--server " + closed)) << flag_wins.err;
+  ASSERT_EQ(setenv("VISA_SERVER", closed.c_str(), 1), 0);
+  RunResult from_env = RunProcess({VISA_BIN, "stats"});
+  EXPECT_EQ(from_env.exit_code, 1);
+  EXPECT_TRUE(Has(from_env.err, "$VISA_SERVER " + closed)) << from_env.err;
+  unsetenv("VISA_SERVER");
+  unsetenv("VISA_TOKEN");
+}
+
 TEST_F(ErrorsTest, AnUnknownTokenNamesItsFileAndTheServersTokensFile) {
   ServerProcess s = ServerProcess::Start(dir_);
   ASSERT_GT(s.port(), 0);
@@ -132,11 +170,14 @@ TEST_F(ErrorsTest, ARefusedSubmissionDoesNotSuggestARerun) {
   EXPECT_TRUE(Has(reader.err, "PERMISSION_DENIED")) << reader.err;
   EXPECT_TRUE(Has(reader.err, "needs a writer or admin token")) << reader.err;
   EXPECT_FALSE(Has(reader.err, "rerun")) << reader.err;
+  // The token is checked before the first crop is read or sent.
+  EXPECT_TRUE(Has(reader.err, "submit: 0 crops sent")) << reader.err;
   RunResult stale = RunProcess({VISA_BIN, "submit", "--server", s.address(), "--token-file",
                                 dir_ + "/stale.token", "--manifest", manifest});
   EXPECT_EQ(stale.exit_code, 1);
   EXPECT_TRUE(Has(stale.err, "UNAUTHENTICATED")) << stale.err;
   EXPECT_FALSE(Has(stale.err, "rerun")) << stale.err;
+  EXPECT_TRUE(Has(stale.err, "submit: 0 crops sent")) << stale.err;
   // Nothing listening: a rerun once the server is up does help, and says so.
   RunResult down =
       RunProcess({VISA_BIN, "submit", "--server", "127.0.0.1:" + std::to_string(ClosedPort()),
@@ -183,6 +224,35 @@ TEST_F(ErrorsTest, ImportOfACropManifestNamesSubmitAndAuditAndCreatesNoBank) {
   EXPECT_TRUE(Has(r.err, "visa audit --manifest " + manifest)) << r.err;
   EXPECT_TRUE(Has(r.err, "visa submit --manifest " + manifest)) << r.err;
   EXPECT_FALSE(fs::exists(bank)) << "no empty bank left behind";
+}
+
+// A directory as --in says what it is and the command that fits, and creates no bank.
+TEST_F(ErrorsTest, ImportOfABankOrCropDirectoryNamesTheCommandThatFits) {
+  WriteCropDataset(dir_ + "/data", 2);
+  ServerProcess s = ServerProcess::Start(dir_);  // makes dir_/bank, a bank of one shard
+  ASSERT_GT(s.port(), 0);
+  s.child().Kill(SIGTERM);
+  s.child().Wait();
+  const std::string other = dir_ + "/other";
+  RunResult bank =
+      RunProcess({VISA_BIN, "import", "--bank", other, "--in", dir_ + "/bank", "--shards", "2"});
+  EXPECT_EQ(bank.exit_code, 1);
+  EXPECT_TRUE(Has(bank.err,
+                  "is an audit bank directory, not an export: copy it into a bank "
+                  "with `visa merge"))
+      << bank.err;
+  RunResult crops =
+      RunProcess({VISA_BIN, "import", "--bank", other, "--in", dir_ + "/data", "--shards", "2"});
+  EXPECT_EQ(crops.exit_code, 1);
+  EXPECT_TRUE(Has(crops.err,
+                  "is a crop directory (crops, no audits): audit it with `visa audit "
+                  "--manifest " +
+                      dir_ + "/data/manifest.jsonl"))
+      << crops.err;
+  RunResult none =
+      RunProcess({VISA_BIN, "import", "--bank", other, "--in", dir_ + "/nothing", "--shards", "2"});
+  EXPECT_TRUE(Has(none.err, "no such file")) << none.err;
+  EXPECT_FALSE(fs::exists(other)) << "no empty bank left behind";
 }
 
 TEST_F(ErrorsTest, ExportIntoAMissingDirectorySaysSo) {

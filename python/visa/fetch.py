@@ -24,7 +24,20 @@ import json
 import os
 from typing import Iterable, List, Optional, Union
 
-from visa import _core
+from visa import _core, errors
+
+
+# What the training view holds (proto_convert/audit_view.h): these crop fields, the canonical
+# audit without its reason, and the status.
+_TRAINING_CROP_FIELDS = ("audit_key", "instance_token", "scene_token", "sample_token",
+                         "frame_index", "box_index", "annotation_class")
+
+
+def _training_fields(record: dict) -> dict:
+    crop = record.get("crop", {})
+    audit = {k: v for k, v in record.get("audit", {}).items() if k != "reason"}
+    return {"crop": {k: crop[k] for k in _TRAINING_CROP_FIELDS if k in crop}, "audit": audit,
+            "status": record.get("status")}
 
 
 def _must_exist(path, what):
@@ -55,14 +68,16 @@ class AuditSource:
         return cls(_core.AuditSource.from_bank(str(directory)))
 
     @classmethod
-    def from_server(cls, address: str, token: Optional[str] = None,
+    def from_server(cls, address: Optional[str] = None, token: Optional[str] = None,
                     token_file: Optional[Union[str, os.PathLike]] = None, timeout: float = 30.0,
                     tls_ca: Optional[str] = None, tls_cert: Optional[str] = None,
                     tls_key: Optional[str] = None, tls_server_name: Optional[str] = None,
-                    check: bool = True, view: str = "full") -> "AuditSource":
-        """A running audit server at host:port, read with a reader token: `token`, else the
-        first non-comment line of `token_file`, else $VISA_TOKEN. TLS when `tls_ca` (PEM file)
-        is given, mutual TLS with `tls_cert` and `tls_key`. `timeout` (seconds) per RPC.
+                    check: bool = True, view: str = "full",
+                    retry_timeout: float = 120.0) -> "AuditSource":
+        """A running audit server at host:port (`address`, else $VISA_SERVER), read with a
+        reader token: `token`, else the first non-comment line of `token_file`, else
+        $VISA_TOKEN. TLS when `tls_ca` (PEM file) is given, mutual TLS with `tls_cert` and
+        `tls_key`. `timeout` (seconds) per RPC.
 
         With check=True (default) the health and the token are checked here, so that a bad token
         (visa.Unauthenticated) or an unreachable server (visa.Unavailable) fails at once rather
@@ -71,13 +86,19 @@ class AuditSource:
 
         view="training" asks the server for the fields grounding and the losses read (the audit
         without its reason, the status, the crop's keys and tokens): about a sixth of the bytes
-        of view="full", for training loops; get() then returns records with the other fields
-        empty. ValueError for another view."""
+        of view="full", for training loops; get() then returns those fields only. ValueError
+        for another view.
+
+        A restart of the server does not end training: a fetch that finds it unreachable
+        (UNAVAILABLE, DEADLINE_EXCEEDED) retries with backoff (0.1 s doubling to 2 s) for up to
+        `retry_timeout` seconds (default 120; 0: no retry), writing one line to stderr when the
+        outage begins and one when it ends; visa.Unavailable once that time has passed. The
+        check at open is not retried, so a wrong address still fails at once."""
         return cls(_core.AuditSource.from_server(
-            str(address), token=token or "", token_file=str(token_file or ""),
+            errors.server_address(address), token=token or "", token_file=str(token_file or ""),
             timeout_s=float(timeout), tls_ca=str(tls_ca or ""), tls_cert=str(tls_cert or ""),
             tls_key=str(tls_key or ""), tls_server_name=tls_server_name or "", check=bool(check),
-            view=str(view)))
+            view=str(view), retry_timeout_s=float(retry_timeout)))
 
     @classmethod
     def from_records(cls, records: Iterable[Union[dict, str]]) -> "AuditSource":
@@ -98,12 +119,18 @@ class AuditSource:
         self._impl.wait_for_prefetches()
 
     def get(self, key: str) -> Optional[dict]:
-        """The record under `key` as a dict, or None."""
+        """The record under `key` as a dict, or None. From a server in the training view, only
+        the fields that view holds: crop (its keys, tokens, indices and annotation class),
+        audit (without its reason) and status."""
         line = self._impl.get(key)
-        return None if line is None else json.loads(line)
+        if line is None:
+            return None
+        record = json.loads(line)
+        return _training_fields(record) if self.kind == "server (training view)" else record
 
     def stats(self) -> dict:
-        """The cache's counters: hits, misses, source_calls, prefetched_keys, evictions."""
+        """The cache's counters: cache_hits and cache_misses (keys a fetch found in the cache or
+        not), source_calls (loads from the source), prefetched_keys, evictions."""
         return self._impl.stats()
 
     def dataset_prior(self, options):
@@ -119,5 +146,14 @@ class AuditSource:
     def origin(self) -> str:
         return self._impl.origin
 
+    @property
+    def kind(self) -> str:
+        """"export", "bank", "server (full view)", "server (training view)" or "records"."""
+        return self._impl.kind
+
     def __repr__(self) -> str:
-        return f"<visa.AuditSource {self.origin!r}>"
+        """The kind, the origin and, when known without reading (an export, records), the
+        number of records: <visa.AuditSource export 'audits.jsonl', 120 records>."""
+        size = self._impl.size
+        held = f", {size} records" if size >= 0 else ""
+        return f"<visa.AuditSource {self.kind} {self.origin!r}{held}>"
