@@ -19,5 +19,7 @@ visa_test(NAME nuscenes_test
           reader_test.cc selection_test.cc
   LIBS visa::nuscenes visa::testing visa::sim)
 # reader_test replays the reader fuzzer's regression inputs from the source tree.
-target_compile_definitions(nuscenes_test PRIVATE
-  VISA_READER_CORPUS_DIR="${PROJECT_SOURCE_DIR}/tests/fuzz/corpus/nuscenes_reader")
+if(TARGET nuscenes_test)
+  target_compile_definitions(nuscenes_test PRIVATE
+    VISA_READER_CORPUS_DIR="${PROJECT_SOURCE_DIR}/tests/fuzz/corpus/nuscenes_reader")
+endif()
