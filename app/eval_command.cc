@@ -38,7 +38,7 @@ std::string Cell(double v) {
   return buf;
 }
 
-int Fail(const std::string& what, const Status& s) {
+int EvalFail(const std::string& what, const Status& s) {
   std::cerr << "visa eval: " << what << s.message() << "\n";
   return 1;
 }
@@ -119,7 +119,7 @@ StatusOr<std::unique_ptr<nuscenes::Dataset>> LoadPoses(const EvalArgs& a) {
 int RunForecastEval(const EvalArgs& a, const std::vector<int>& horizons,
                     const std::vector<fs::path>& gts) {
   StatusOr<std::unique_ptr<nuscenes::Dataset>> ds = LoadPoses(a);
-  if (!ds.ok()) return Fail("", ds.status());
+  if (!ds.ok()) return EvalFail("", ds.status());
   const bool occ3d = trainer::ReadsOcc3dLabels(a.spec.protocol);
   std::map<fs::path, int> sample_of = trainer::SamplesOfGroundTruth(**ds, gts, occ3d);
   if (sample_of.empty()) {
@@ -130,7 +130,7 @@ int RunForecastEval(const EvalArgs& a, const std::vector<int>& horizons,
   }
   trainer::ForecastPlan plan = trainer::PlanForecast(**ds, sample_of, horizons);
   if (Status s = trainer::FindForecastPredictions(plan, a.pred, a.allow_missing); !s.ok()) {
-    return Fail("", s);
+    return EvalFail("", s);
   }
   std::cout << "forecast: " << plan.windows.size() << " of " << plan.candidates
             << " start frames scored at every horizon; left out: " << plan.skipped_end
@@ -150,7 +150,7 @@ int RunForecastEval(const EvalArgs& a, const std::vector<int>& horizons,
       plan, a.gt, a.spec, trainer::GridOfProtocol(a.spec.protocol), &progress,
       [] { return cli::InterruptRequested(); }, &interrupted);
   progress.Finish();
-  if (!r.ok()) return Fail("", r.status());
+  if (!r.ok()) return EvalFail("", r.status());
   if (interrupted) std::cout << "interrupted: figures over the start frames done\n";
   PrintHorizons(*r, "forecast", a.method);
   std::optional<trainer::ForecastSummary> summary = trainer::OccWorldSummary(*r);
@@ -162,7 +162,7 @@ int RunForecastEval(const EvalArgs& a, const std::vector<int>& horizons,
     std::cout << "\nOccWorld summary: needs horizons 2, 4 and 6 (1 s, 2 s, 3 s) with frames\n";
   }
   std::string plot;
-  if (Status s = PlotHorizons(*r, a, "forecast", &plot); !s.ok()) return Fail("--plot: ", s);
+  if (Status s = PlotHorizons(*r, a, "forecast", &plot); !s.ok()) return EvalFail("--plot: ", s);
   std::cout << "forecast plot: " << plot << "\n";
   if (!a.json_out.empty()) {
     const trainer::OccupancyMetrics& first = r->front().metrics;
@@ -327,7 +327,7 @@ int RunEval(const cli::Args& args) {
   std::map<fs::path, int> sample_of;
   if (!horizons.empty()) {
     StatusOr<std::unique_ptr<nuscenes::Dataset>> ds = LoadPoses(a);
-    if (!ds.ok()) return Fail("", ds.status());
+    if (!ds.ok()) return EvalFail("", ds.status());
     dataset = std::move(ds).value();
     sample_of = trainer::SamplesOfGroundTruth(*dataset, gts, trainer::ReadsOcc3dLabels(protocol));
     for (FramePair& p : pairs) {
@@ -367,15 +367,15 @@ int RunEval(const cli::Args& args) {
       break;
     }
     StatusOr<const GroundTruth*> g = cache.Get(fs::path(gt) / pair.gt, spec, grid);
-    if (!g.ok()) return Fail("", g.status());
+    if (!g.ok()) return EvalFail("", g.status());
     StatusOr<std::vector<uint8_t>> p = trainer::ReadPrediction(pair.pred, grid, spec);
-    if (!p.ok()) return Fail("", p.status());
+    if (!p.ok()) return EvalFail("", p.status());
     if (Status s = eval.Add((*g)->labels, *p, (*g)->mask); !s.ok()) {
-      return Fail(pair.pred.string() + ": ", s);
+      return EvalFail(pair.pred.string() + ": ", s);
     }
     if (rollout_scorer && pair.sample >= 0) {
       if (Status s = rollout_scorer->Add(pair.sample, *p); !s.ok()) {
-        return Fail("--rollout: " + pair.pred.string() + ": ", s);
+        return EvalFail("--rollout: " + pair.pred.string() + ": ", s);
       }
     }
     progress.Add(1);
@@ -399,7 +399,7 @@ int RunEval(const cli::Args& args) {
   PrintHorizons(rollout, "rollout", method);
   if (!horizons.empty()) {
     std::string plot;
-    if (Status s = PlotHorizons(rollout, a, "rollout", &plot); !s.ok()) return Fail("--plot: ", s);
+    if (Status s = PlotHorizons(rollout, a, "rollout", &plot); !s.ok()) return EvalFail("--plot: ", s);
     std::cout << "rollout plot: " << plot << "\n";
   }
   if (!json_out.empty()) {
