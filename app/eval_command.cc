@@ -399,7 +399,8 @@ int RunEval(const cli::Args& args) {
   PrintHorizons(rollout, "rollout", method);
   if (!horizons.empty()) {
     std::string plot;
-    if (Status s = PlotHorizons(rollout, a, "rollout", &plot); !s.ok()) return EvalFail("--plot: ", s);
+    if (Status s = PlotHorizons(rollout, a, "rollout", &plot); !s.ok())
+      return EvalFail("--plot: ", s);
     std::cout << "rollout plot: " << plot << "\n";
   }
   if (!json_out.empty()) {
