@@ -9,7 +9,12 @@ here=$(cd "$(dirname "$0")" && pwd)
 closure=$(apt-cache depends --recurse --no-recommends --no-suggests --no-conflicts --no-breaks \
   --no-replaces --no-enhances $(bash "$here/../setup.sh" --list runtime) \
   | grep -v '^ ' | sed 's/:.*$//' | sort -u)
-needed=$(for bin in "$@"; do bash "$here/runtime-packages.sh" "$bin"; done | sort -u)
+# A sanitizer build (CI checks the ci preset's binaries) also links the compiler's sanitizer
+# runtime (libclang_rt.* from libclang-rt-14-dev); no image ships such a build, so that package
+# is not the runtime group's to bring.
+sanitizer_runtimes='^(libclang-rt-[0-9]+-dev|libasan[0-9]*|libubsan[0-9]*|libtsan[0-9]*)$'
+needed=$(for bin in "$@"; do bash "$here/runtime-packages.sh" "$bin"; done | sort -u \
+  | grep -Ev "$sanitizer_runtimes" || true)
 missing=$(comm -23 <(echo "$needed") <(echo "$closure"))
 if [ -n "$missing" ]; then
   echo "check-runtime-group: the binaries need packages that \`setup.sh runtime\` does not" \
