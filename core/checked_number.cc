@@ -22,6 +22,11 @@ std::optional<int64_t> Int64OfJson(const nlohmann::json& v) {
   return std::nullopt;
 }
 
+std::optional<int> IntOfJson(const nlohmann::json& v) {
+  std::optional<int64_t> x = Int64OfJson(v);
+  return x ? NarrowInt<int>(*x) : std::nullopt;
+}
+
 std::optional<int64_t> MillisOfSeconds(double seconds, int64_t max_ms) {
   if (!std::isfinite(seconds) || seconds < 0) return std::nullopt;
   if (seconds > static_cast<double>(max_ms) / 1000.0) return std::nullopt;

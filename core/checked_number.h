@@ -45,6 +45,9 @@ std::optional<T> NarrowInt(int64_t v) {
 // accept 12.0 use Int64OfDouble on it.
 std::optional<int64_t> Int64OfJson(const nlohmann::json& v);
 
+// A JSON integer that an int holds; nullopt for anything else (Int64OfJson, then NarrowInt).
+std::optional<int> IntOfJson(const nlohmann::json& v);
+
 // `seconds` (a timeout, a lease) in whole milliseconds, when it is finite, >= 0 and at most
 // `max_ms`; else nullopt. The default bound is what an `int` of milliseconds holds (24.8 days).
 std::optional<int64_t> MillisOfSeconds(double seconds,

@@ -48,6 +48,12 @@ TEST(CheckedNumberTest, Int64OfJsonTakesIntegersOnly) {
   EXPECT_EQ(Int64OfJson(nlohmann::json(nullptr)), std::nullopt);
 }
 
+TEST(CheckedNumberTest, IntOfJsonTakesIntegersAnIntHolds) {
+  EXPECT_EQ(IntOfJson(nlohmann::json(-7)), -7);
+  EXPECT_EQ(IntOfJson(nlohmann::json((int64_t{1} << 32) + 3)), std::nullopt);
+  EXPECT_EQ(IntOfJson(nlohmann::json(3.0)), std::nullopt);
+}
+
 TEST(CheckedNumberTest, MillisOfSecondsIsBounded) {
   EXPECT_EQ(MillisOfSeconds(1.5), 1500);
   EXPECT_EQ(MillisOfSeconds(0), 0);

@@ -420,8 +420,7 @@ class VlmSimulator::Impl {
         WriteAnswer(SimAnswerToJson(a, prompt_spelling), d.fault, o_.faults, answer_seed, &finish);
     e->finish_reason = finish;
     // A request's max_tokens is any JSON integer; one an int cannot hold counts as the default.
-    std::optional<int64_t> asked = Int64OfJson(e->max_tokens);
-    const int max_tokens = asked ? NarrowInt<int>(*asked).value_or(340) : 340;
+    const int max_tokens = IntOfJson(e->max_tokens).value_or(340);
     // Hashed answers: the image tokens of a typical 128x128 crop.
     const int prompt_tokens = 64 + (o_.hash_answers ? 20 : img.cols * img.rows / (28 * 28));
     const int completion_tokens =

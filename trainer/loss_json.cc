@@ -69,8 +69,7 @@ StatusOr<json> ComputeLossJson(const json& in) {
     frame.sample_token = in["sample_token"].get<std::string>();
   }
   if (in.contains("frame_index")) {
-    std::optional<int64_t> v = Int64OfJson(in["frame_index"]);
-    std::optional<int> n = v ? NarrowInt<int>(*v) : std::nullopt;
+    std::optional<int> n = IntOfJson(in["frame_index"]);
     if (!n) return BadInput("frame_index", "expected an integer that fits in 32 bits");
     frame.frame_index = *n;
   }
@@ -93,8 +92,7 @@ StatusOr<json> ComputeLossJson(const json& in) {
     InputBox ib;
     ib.box.box_index = static_cast<int>(b);
     if (jb.contains("box_index")) {
-      std::optional<int64_t> v = Int64OfJson(jb["box_index"]);
-      std::optional<int> n = v ? NarrowInt<int>(*v) : std::nullopt;
+      std::optional<int> n = IntOfJson(jb["box_index"]);
       if (!n) return BadInput(f + ".box_index", "expected an integer that fits in 32 bits");
       ib.box.box_index = *n;
     }
