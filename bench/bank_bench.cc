@@ -78,7 +78,7 @@ int Fail(const visa::Status& s) {
 int main(int argc, char** argv) {
   int64_t records = 200000, shards = 4, batch = 1000;
   std::string dir;
-  visa::cli::FlagSet flags("bank_bench", "Measures the audit bank against the issue's targets.",
+  visa::cli::FlagSet flags("bank_bench", "Measures the audit bank against its performance targets.",
                            "build/bench/bank_bench --records 200000 --shards 4");
   flags.Int("records", &records, "audit records to insert");
   flags.Int("shards", &shards, "shard count");

@@ -1,5 +1,5 @@
 // Canonicalization throughput on one core: how many VLM answers per second core/canonicalize.h
-// turns into audits (extraction + strict parse + every field rule), beside the target.
+// turns into audits (extraction + strict parse + every field rule), beside its target (50,000/s).
 //
 //   ./build/bench/canonicalize_bench [seconds per figure, default 1] [--json FILE]
 //

@@ -237,7 +237,7 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bool flo
              testing::Percentile(lat, 0.5), "ms");
     fig->Add("BatchGetAudits 64 keys, first epoch: CPU per call", cold_cpu_ms, "ms");
   }
-  // The figure of the issue: full records, 64 keys a call, later epochs (every record in the
+  // The headline figure: full records, 64 keys a call, later epochs (every record in the
   // cache).
   Loop batch = ClosedLoop(server, seconds, batch_get(kKeys, v1::AUDIT_VIEW_FULL));
   if (!batch.ok("BatchGetAudits")) return 1;

@@ -1,5 +1,5 @@
-// An in-memory nuScenes v1.0 dataset: the tables of the reference doc ("nuScenes v1.0
-// tables"), cross-linked by index, read with a streaming parser so that the full trainval
+// An in-memory nuScenes v1.0 dataset: the nuScenes v1.0 tables (as the devkit
+// reads them), cross-linked by index, read with a streaming parser so that the full trainval
 // tables fit in a few hundred MB (see reader.h for loading).
 //
 //   std::unique_ptr<Dataset> ds = *LoadDataset({root, "v1.0-mini"});
