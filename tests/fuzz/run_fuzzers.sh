@@ -26,7 +26,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
-build=${1:?usage: tests/fuzz/run_fuzzers.sh BUILD_DIR [TARGET ...]}
+if [ "${1:-}" = --help ] || [ "${1:-}" = -h ]; then
+  sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'  # this header
+  echo "Example: tests/fuzz/run_fuzzers.sh build-ci nuscenes_reader_fuzzer"
+  exit 0
+fi
+build=${1:?usage: tests/fuzz/run_fuzzers.sh BUILD_DIR [TARGET ...] (--help: what it does)}
 shift
 [ -d "$build" ] || { echo "run_fuzzers: no build directory $build" >&2; exit 2; }
 
