@@ -75,7 +75,20 @@ def stacks(report):
 
 
 def is_ours(path, root):
-    p = os.path.realpath(path) if os.path.isabs(path) else path
+    """A frame's file is the project's: under root and not in a build tree. A relative path (a
+    compiler cache's base_dir, or -fdebug-prefix-map, writes them relative to the build folder)
+    is the project's when, without its leading ./ and ../, it names a file under root."""
+    if os.path.isabs(path):
+        p = os.path.realpath(path)
+    else:
+        parts = [c for c in path.split("/") if c]
+        while parts and parts[0] in (".", ".."):
+            parts.pop(0)
+        if not parts:
+            return False
+        p = os.path.join(root, *parts)
+        if not os.path.isfile(p):
+            return False
     if not p.startswith(root + os.sep):
         return False
     rel = os.path.relpath(p, root)

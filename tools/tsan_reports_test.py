@@ -73,6 +73,33 @@ SUMMARY: ThreadSanitizer: lock-order-inversion
         self.assertEqual(tsan_reports.classify(only_report(report), "/SRC")[0], "project")
 
 
+class RelativePathTest(unittest.TestCase):
+    ROOT = os.path.realpath(os.path.join(HERE, ".."))
+
+    def test_a_path_relative_to_the_build_folder_is_the_projects(self):
+        # What a compiler cache with base_dir set writes into debug info: ../tools/x, not /abs/x.
+        self.assertTrue(tsan_reports.is_ours("../tools/tsan_reports.py", self.ROOT))
+        self.assertTrue(tsan_reports.is_ours("./tools/tsan_reports.py", self.ROOT))
+
+    def test_a_relative_path_to_no_project_file_is_a_librarys(self):
+        # A Debian library's own relative source path (./src/sqlite3.c) is not ours.
+        self.assertFalse(tsan_reports.is_ours("./src/sqlite3.c", self.ROOT))
+        self.assertFalse(tsan_reports.is_ours("../..", self.ROOT))
+
+    def test_the_race_fixture_with_relative_paths_is_still_the_projects(self):
+        report = """WARNING: ThreadSanitizer: data race (pid=1)
+  Write of size 4 at 0x7b04 by thread T1:
+    #0 Bump() ../tools/tsan_reports.py:1:1 (probe+0x1)
+
+  Previous write of size 4 at 0x7b04 by thread T2:
+    #0 Bump() ../tools/tsan_reports.py:1:1 (probe+0x1)
+
+SUMMARY: ThreadSanitizer: data race
+==================
+"""
+        self.assertEqual(tsan_reports.classify(only_report(report), self.ROOT)[0], "project")
+
+
 class CommandTest(unittest.TestCase):
     def run_on(self, names):
         with tempfile.TemporaryDirectory() as d:
