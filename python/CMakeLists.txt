@@ -135,6 +135,9 @@ visa_pytest(python_nuscenes_frames test_nuscenes_frames.py e2e)
 # A real `visa serve` (on a bank that `visa audit` filled from the simulator) read through
 # AuditSource.from_server and the Python gRPC client.
 visa_pytest(python_from_server test_from_server.py e2e)
+# Sources opened on a `visa serve` that audits (and on its bank) before the audits exist see
+# them after their miss lifetime or refresh().
+visa_pytest(python_audits_arriving test_audits_arriving.py e2e)
 # visa.client against a real `visa serve` and TLS / size-limit servers of its own, with the
 # extension made unimportable; its instance_key against the C++ one.
 visa_pytest(python_client test_client.py e2e)

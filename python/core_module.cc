@@ -240,14 +240,17 @@ PYBIND11_MODULE(_core, m) {
           "from_jsonl", [](const std::string& p) { return Unwrap(PyAuditSource::FromJsonl(p)); },
           py::arg("path"))
       .def_static(
-          "from_bank", [](const std::string& d) { return Unwrap(PyAuditSource::FromBank(d)); },
-          py::arg("dir"))
+          "from_bank",
+          [](const std::string& d, double miss_lifetime_s) {
+            return Unwrap(PyAuditSource::FromBank(d, miss_lifetime_s));
+          },
+          py::arg("dir"), py::arg("miss_lifetime_s") = kDefaultMissLifetimeS)
       .def_static(
           "from_server",
           [](const std::string& address, const std::string& token, const std::string& token_file,
              double timeout_s, const std::string& tls_ca, const std::string& tls_cert,
              const std::string& tls_key, const std::string& tls_server_name, bool check,
-             const std::string& view, double retry_timeout_s) {
+             const std::string& view, double retry_timeout_s, double miss_lifetime_s) {
             ServerOptions o;
             o.address = address;
             o.token = token;
@@ -260,6 +263,7 @@ PYBIND11_MODULE(_core, m) {
             o.check = check;
             o.view = view;
             o.retry_timeout_s = retry_timeout_s;
+            o.miss_lifetime_s = miss_lifetime_s;
             StatusOr<std::unique_ptr<PyAuditSource>> s = [&] {
               py::gil_scoped_release release;
               return PyAuditSource::FromServer(o);
@@ -269,7 +273,8 @@ PYBIND11_MODULE(_core, m) {
           py::arg("address"), py::arg("token") = "", py::arg("token_file") = "",
           py::arg("timeout_s") = 30.0, py::arg("tls_ca") = "", py::arg("tls_cert") = "",
           py::arg("tls_key") = "", py::arg("tls_server_name") = "", py::arg("check") = true,
-          py::arg("view") = "full", py::arg("retry_timeout_s") = 120.0)
+          py::arg("view") = "full", py::arg("retry_timeout_s") = 120.0,
+          py::arg("miss_lifetime_s") = kDefaultMissLifetimeS)
       .def_static(
           "from_json_records",
           [](const std::vector<std::string>& lines) {
@@ -301,6 +306,8 @@ PYBIND11_MODULE(_core, m) {
           "prefetch_async",
           [](PyAuditSource& s, std::vector<std::string> keys) { s.PrefetchAsync(std::move(keys)); },
           py::arg("keys"))
+      .def("refresh", &PyAuditSource::Refresh, py::arg("records") = false,
+           "Drops the cached misses (with records=True every cached record too).")
       .def("wait_for_prefetches",
            [](PyAuditSource& s) {
              py::gil_scoped_release release;
@@ -328,6 +335,7 @@ PYBIND11_MODULE(_core, m) {
              d["source_calls"] = st.source_calls;
              d["prefetched_keys"] = st.prefetched_keys;
              d["evictions"] = st.evictions;
+             d["expired"] = st.expired;
              return d;
            })
       .def(

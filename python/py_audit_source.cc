@@ -1,6 +1,7 @@
 #include "python/py_audit_source.h"
 
 #include <chrono>
+#include <cmath>
 #include <unordered_map>
 
 #include "client/audit_client.h"
@@ -35,6 +36,30 @@ Status FromServerError(const std::string& where, const Status& s) {
                 where + ": " + std::string(StatusCodeName(s.code())) + ": " + s.message());
 }
 
+// The fetcher of a bank or a server: misses kept for `miss_lifetime_s` seconds.
+StatusOr<trainer::FetcherOptions> ChangingSourceOptions(double miss_lifetime_s) {
+  if (std::isnan(miss_lifetime_s) || miss_lifetime_s < 0) {
+    return Status::InvalidArgument(
+        "miss_lifetime: seconds a key without an audit stays cached, from 0 (ask at every "
+        "fetch) to math.inf (never ask again); got " +
+        std::to_string(miss_lifetime_s));
+  }
+  trainer::FetcherOptions o;
+  // Beyond a century is for ever (and keeps the conversion in range).
+  o.miss_lifetime = miss_lifetime_s > 3.2e9
+                        ? std::chrono::steady_clock::duration::max()
+                        : std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                              std::chrono::duration<double>(miss_lifetime_s));
+  return o;
+}
+
+// The fetcher of a source that never changes: its misses are kept for ever.
+trainer::FetcherOptions FixedSourceOptions() {
+  trainer::FetcherOptions o;
+  o.miss_lifetime = std::chrono::steady_clock::duration::max();
+  return o;
+}
+
 }  // namespace
 
 StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromJsonl(const std::string& path) {
@@ -44,17 +69,20 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromJsonl(const std::str
   s->origin_ = path;
   s->kind_ = "export";
   s->jsonl_ = src->get();
-  s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src));
+  s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src), FixedSourceOptions());
   return s;
 }
 
-StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromBank(const std::string& dir) {
+StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromBank(const std::string& dir,
+                                                                 double miss_lifetime_s) {
+  StatusOr<trainer::FetcherOptions> fo = ChangingSourceOptions(miss_lifetime_s);
+  if (!fo.ok()) return fo.status();
   StatusOr<std::unique_ptr<trainer::BankAuditSource>> src = trainer::BankAuditSource::Open(dir);
   if (!src.ok()) return src.status();
   std::unique_ptr<PyAuditSource> s(new PyAuditSource());
   s->origin_ = dir;
   s->kind_ = "bank";
-  s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src));
+  s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src), *fo);
   return s;
 }
 
@@ -68,6 +96,8 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerO
     return Status::InvalidArgument("address: expected host:port, got '" + options.address + "'");
   }
   if (!(options.timeout_s > 0)) return Status::InvalidArgument("timeout: must be positive");
+  StatusOr<trainer::FetcherOptions> fo = ChangingSourceOptions(options.miss_lifetime_s);
+  if (!fo.ok()) return fo.status();
   if (!(options.retry_timeout_s >= 0) || options.retry_timeout_s > 86400 * 7) {
     return Status::InvalidArgument(
         "retry_timeout: seconds to wait through a server outage, from 0 (no retry) to 604800");
@@ -105,7 +135,7 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerO
   s->origin_ = options.address;
   s->kind_ = "server (" + options.view + " view)";
   s->error_context_ = where;
-  s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src));
+  s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src), *fo);
   return s;
 }
 
@@ -113,8 +143,8 @@ std::unique_ptr<PyAuditSource> PyAuditSource::FromRecords(std::vector<AuditRecor
   std::unique_ptr<PyAuditSource> s(new PyAuditSource());
   s->origin_ = "<records>";
   s->kind_ = "records";
-  s->fetcher_ =
-      std::make_unique<trainer::AuditFetcher>(std::make_unique<MemoryAuditSource>(records));
+  s->fetcher_ = std::make_unique<trainer::AuditFetcher>(
+      std::make_unique<MemoryAuditSource>(records), FixedSourceOptions());
   s->records_ = std::move(records);
   return s;
 }

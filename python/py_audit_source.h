@@ -4,6 +4,12 @@
 // trainer/grpc_audit_source.h) or records given in memory. `visa.AuditSource` in Python is a
 // thin wrapper of this class.
 //
+// A bank or a server may gain audits while it is read (generation running): there a key
+// without an audit (or with an invalid or failed one) is asked for again once
+// `miss_lifetime_s` has passed (default 30 s), and Refresh() asks again at the next Fetch;
+// valid and repaired records are kept (trainer/audit_fetcher.h says when the bank changes
+// them). An export and records never change: their misses are kept for ever.
+//
 //   StatusOr<std::unique_ptr<PyAuditSource>> s = PyAuditSource::FromJsonl("audits.jsonl");
 //   VISA_RETURN_IF_ERROR((*s)->Fetch(keys));   // this batch's keys: one source call at most
 //   AuditLookup lookup = (*s)->Lookup();       // valid until the next Fetch
@@ -27,6 +33,9 @@
 
 namespace visa::python {
 
+// trainer::kDefaultMissLifetime in seconds: how long a bank or server source keeps a miss.
+inline constexpr double kDefaultMissLifetimeS = 30;
+
 // How to reach a running audit server (the fields of client::ClientOptions a trainer sets).
 struct ServerOptions {
   std::string address;     // host:port
@@ -41,12 +50,16 @@ struct ServerOptions {
   // How long a fetch waits through an outage (a server restart): UNAVAILABLE and
   // DEADLINE_EXCEEDED retried with backoff, one line on stderr per outage; 0 = no retry.
   double retry_timeout_s = 120;
+  // Seconds a key without a usable audit stays cached (0: asked at every fetch; infinity: for
+  // ever); negative or NaN is INVALID_ARGUMENT.
+  double miss_lifetime_s = kDefaultMissLifetimeS;
 };
 
 class PyAuditSource {
  public:
   static StatusOr<std::unique_ptr<PyAuditSource>> FromJsonl(const std::string& path);
-  static StatusOr<std::unique_ptr<PyAuditSource>> FromBank(const std::string& dir);
+  static StatusOr<std::unique_ptr<PyAuditSource>> FromBank(
+      const std::string& dir, double miss_lifetime_s = kDefaultMissLifetimeS);
   static StatusOr<std::unique_ptr<PyAuditSource>> FromServer(const ServerOptions& options);
   static std::unique_ptr<PyAuditSource> FromRecords(std::vector<AuditRecord> records);
 
@@ -57,6 +70,9 @@ class PyAuditSource {
   // Loads `keys` into the cache in the background (the next batch's frames).
   void PrefetchAsync(std::vector<std::string> keys) { fetcher_->Prefetch(std::move(keys)); }
   void WaitForPrefetches() { fetcher_->WaitForPrefetches(); }
+  // Drops the cached misses (with `records`, every cached record too): the next Fetch asks the
+  // source again for them (trainer::AuditFetcher::Refresh).
+  void Refresh(bool records) { fetcher_->Refresh(records); }
   trainer::FetcherStats stats() const { return fetcher_->stats(); }
   // Every record, for the dataset confusion prior: the export's or the given records;
   // FAILED_PRECONDITION for a bank or a server (read an export instead).

@@ -4,6 +4,22 @@
 #include <algorithm>
 
 namespace visa::trainer {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// A record the bank will not replace on its own (see the header): kept without a lifetime.
+bool SettledRecord(const AuditRecord* r) {
+  return r != nullptr && (r->status == AuditStatus::kValid || r->status == AuditStatus::kRepaired);
+}
+
+Clock::time_point MissExpiry(Clock::time_point now, Clock::duration lifetime) {
+  if (lifetime <= Clock::duration::zero()) return now;
+  if (lifetime >= Clock::time_point::max() - now) return Clock::time_point::max();
+  return now + lifetime;
+}
+
+}  // namespace
 
 const AuditRecord* FrameAudits::Find(const std::string& key) const {
   auto it = records_.find(key);
@@ -30,15 +46,24 @@ AuditFetcher::~AuditFetcher() {
   worker_.join();
 }
 
-void AuditFetcher::Put(const std::string& key, Value v) {
+Clock::time_point AuditFetcher::Now() const { return options_.now ? options_.now() : Clock::now(); }
+
+bool AuditFetcher::Fresh(std::unordered_map<std::string, Entry>::const_iterator it,
+                         Clock::time_point now) const {
+  return it != cache_.end() &&
+         (it->second.expires == Clock::time_point::max() || now < it->second.expires);
+}
+
+void AuditFetcher::Put(const std::string& key, Value v, Clock::time_point expires) {
   auto it = cache_.find(key);
   if (it != cache_.end()) {
     it->second.value = std::move(v);
+    it->second.expires = expires;
     lru_.splice(lru_.begin(), lru_, it->second.lru);
     return;
   }
   lru_.push_front(key);
-  cache_[key] = Entry{std::move(v), lru_.begin()};
+  cache_[key] = Entry{std::move(v), expires, lru_.begin()};
   while (cache_.size() > std::max<size_t>(options_.cache_capacity, 1)) {
     cache_.erase(lru_.back());
     lru_.pop_back();
@@ -51,11 +76,20 @@ Status AuditFetcher::Load(const std::vector<std::string>& keys) {
     std::vector<std::string> batch(
         keys.begin() + start,
         keys.begin() + std::min(keys.size(), start + std::max<size_t>(options_.max_batch, 1)));
+    uint64_t refreshes_before;
+    {
+      MutexLock l(&mu_);
+      refreshes_before = refreshes_;
+    }
     std::vector<AuditRecord> found;
     Status s = source_->BatchGet(batch, &found);
     MutexLock l(&mu_);
     ++stats_.source_calls;
     if (!s.ok()) return s;
+    // Read before a Refresh: kept for the caller of this load, expired for everyone after.
+    const bool stale = refreshes_ != refreshes_before;
+    const Clock::time_point miss_expiry =
+        stale ? Clock::time_point::min() : MissExpiry(Now(), options_.miss_lifetime);
     std::unordered_map<std::string, Value> got;
     for (AuditRecord& r : found) {
       // By instance: an instance's chosen audit may be one of its views ("X#v2").
@@ -64,7 +98,10 @@ Status AuditFetcher::Load(const std::vector<std::string>& keys) {
     }
     for (const std::string& k : batch) {
       auto it = got.find(k);
-      Put(k, it == got.end() ? nullptr : it->second);
+      Value v = it == got.end() ? nullptr : it->second;
+      const Clock::time_point expires =
+          SettledRecord(v.get()) && !stale ? Clock::time_point::max() : miss_expiry;
+      Put(k, std::move(v), expires);
     }
   }
   return Status::Ok();
@@ -75,10 +112,12 @@ StatusOr<FrameAudits> AuditFetcher::Fetch(const std::vector<std::string>& keys) 
   std::vector<std::string> missing;
   {
     MutexLock l(&mu_);
+    const Clock::time_point now = Now();
     for (const std::string& k : keys) {
       auto it = cache_.find(k);
-      if (it == cache_.end()) {
+      if (!Fresh(it, now)) {
         ++stats_.misses;
+        if (it != cache_.end()) ++stats_.expired;
         missing.push_back(k);
         continue;
       }
@@ -111,6 +150,19 @@ void AuditFetcher::Prefetch(std::vector<std::string> keys) {
   cv_.NotifyAll();
 }
 
+void AuditFetcher::Refresh(bool records) {
+  MutexLock l(&mu_);
+  ++refreshes_;
+  for (auto it = cache_.begin(); it != cache_.end();) {
+    if (records || !SettledRecord(it->second.value.get())) {
+      lru_.erase(it->second.lru);
+      it = cache_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+}
+
 void AuditFetcher::WaitForPrefetches() {
   MutexLock l(&mu_);
   while (!stop_ && (!queue_.empty() || busy_)) cv_.Wait(&mu_);
@@ -131,8 +183,9 @@ void AuditFetcher::Worker() {
       std::vector<std::string> keys = std::move(queue_.front());
       queue_.pop_front();
       busy_ = true;
+      const Clock::time_point now = Now();
       for (const std::string& k : keys) {
-        if (cache_.find(k) == cache_.end()) missing.push_back(k);
+        if (!Fresh(cache_.find(k), now)) missing.push_back(k);
       }
     }
     std::sort(missing.begin(), missing.end());

@@ -4,8 +4,10 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 
 #include "core/record_json.h"
 #include "trainer/bank_audit_source.h"
@@ -156,6 +158,142 @@ TEST(AuditFetcherTest, PrefetchLoadsTheNextFramesInTheBackground) {
   EXPECT_EQ(a->size(), 20u);
   EXPECT_EQ(f.stats().hits, 20);
   EXPECT_EQ(calls, 3);
+}
+
+// A source that gains records while it is read (a bank being generated), counting its calls.
+// Its BatchGet runs `during_get` first, when set.
+class GrowingSource final : public AuditSource {
+ public:
+  void Add(AuditRecord r) {
+    MutexLock l(&mu_);
+    by_key_.insert_or_assign(r.key(), std::move(r));
+  }
+  Status BatchGet(const std::vector<std::string>& keys, std::vector<AuditRecord>* found) override {
+    if (during_get) during_get();
+    MutexLock l(&mu_);
+    ++calls;
+    for (const std::string& k : keys) {
+      auto it = by_key_.find(k);
+      if (it != by_key_.end()) found->push_back(it->second);
+    }
+    return Status::Ok();
+  }
+  std::atomic<int> calls{0};
+  std::function<void()> during_get;
+
+ private:
+  Mutex mu_;
+  std::unordered_map<std::string, AuditRecord> by_key_ VISA_GUARDED_BY(mu_);
+};
+
+// A clock the test moves by hand.
+struct HandClock {
+  std::chrono::steady_clock::time_point t{std::chrono::hours(1)};
+  std::function<std::chrono::steady_clock::time_point()> Fn() {
+    return [this] { return t; };
+  }
+};
+
+AuditRecord WithStatus(AuditRecord r, AuditStatus s) {
+  r.status = s;
+  return r;
+}
+
+TEST(AuditFetcherTest, AMissIsAskedForAgainAfterItsLifetime) {
+  auto owned = std::make_unique<GrowingSource>();
+  GrowingSource* src = owned.get();
+  HandClock clock;
+  AuditFetcher f(std::move(owned), {.miss_lifetime = std::chrono::seconds(30), .now = clock.Fn()});
+  ASSERT_EQ(f.Fetch({"late"})->Find("late"), nullptr);
+  src->Add(Rec("late", ObjectClass::kBus));  // audited after the first fetch
+  clock.t += std::chrono::seconds(29);
+  EXPECT_EQ(f.Fetch({"late"})->Find("late"), nullptr) << "a miss is cached for its lifetime";
+  EXPECT_EQ(src->calls, 1);
+  clock.t += std::chrono::seconds(1);
+  StatusOr<FrameAudits> later = f.Fetch({"late"});
+  ASSERT_TRUE(later.ok());
+  ASSERT_NE(later->Find("late"), nullptr) << "past its lifetime the miss is asked again";
+  EXPECT_EQ(later->Find("late")->audit.cls, ObjectClass::kBus);
+  EXPECT_EQ(src->calls, 2);
+  EXPECT_EQ(f.stats().expired, 1);
+  // A valid record is kept however long it is held.
+  clock.t += std::chrono::hours(24);
+  EXPECT_NE(f.Fetch({"late"})->Find("late"), nullptr);
+  EXPECT_EQ(src->calls, 2);
+}
+
+TEST(AuditFetcherTest, ARecordThatIsNotUsableExpiresLikeAMiss) {
+  auto owned = std::make_unique<GrowingSource>();
+  GrowingSource* src = owned.get();
+  src->Add(WithStatus(Rec("inv", ObjectClass::kCar), AuditStatus::kInvalid));
+  src->Add(WithStatus(Rec("fail", ObjectClass::kCar), AuditStatus::kFailed));
+  src->Add(WithStatus(Rec("rep", ObjectClass::kCar), AuditStatus::kRepaired));
+  HandClock clock;
+  AuditFetcher f(std::move(owned), {.miss_lifetime = std::chrono::seconds(10), .now = clock.Fn()});
+  ASSERT_TRUE(f.Fetch({"inv", "fail", "rep"}).ok());
+  // The instance's next view is audited (the re-audit policy), the failed crop retried.
+  src->Add(Rec("inv", ObjectClass::kBus));
+  src->Add(Rec("fail", ObjectClass::kTruck));
+  src->Add(Rec("rep", ObjectClass::kTrailer));
+  EXPECT_EQ(f.Fetch({"inv"})->Find("inv")->status, AuditStatus::kInvalid);
+  clock.t += std::chrono::seconds(10);
+  StatusOr<FrameAudits> later = f.Fetch({"inv", "fail", "rep"});
+  ASSERT_TRUE(later.ok());
+  EXPECT_EQ(later->Find("inv")->audit.cls, ObjectClass::kBus);
+  EXPECT_EQ(later->Find("fail")->audit.cls, ObjectClass::kTruck);
+  EXPECT_EQ(later->Find("rep")->audit.cls, ObjectClass::kCar) << "a repaired record is kept";
+}
+
+TEST(AuditFetcherTest, RefreshDropsTheMissesAndWithRecordsEverything) {
+  auto owned = std::make_unique<GrowingSource>();
+  GrowingSource* src = owned.get();
+  src->Add(Rec("kept", ObjectClass::kCar));
+  AuditFetcher f(std::move(owned), {.miss_lifetime = std::chrono::steady_clock::duration::max()});
+  ASSERT_TRUE(f.Fetch({"kept", "late"}).ok());
+  src->Add(Rec("late", ObjectClass::kBus));
+  src->Add(Rec("kept", ObjectClass::kTruck));  // an admin's replace, say
+  EXPECT_EQ(f.Fetch({"late"})->Find("late"), nullptr) << "no lifetime: kept until a refresh";
+  f.Refresh();
+  StatusOr<FrameAudits> a = f.Fetch({"kept", "late"});
+  ASSERT_TRUE(a.ok());
+  ASSERT_NE(a->Find("late"), nullptr);
+  EXPECT_EQ(a->Find("kept")->audit.cls, ObjectClass::kCar) << "Refresh() keeps valid records";
+  EXPECT_EQ(src->calls, 2);
+  f.Refresh(/*records=*/true);
+  EXPECT_EQ(f.Fetch({"kept"})->Find("kept")->audit.cls, ObjectClass::kTruck);
+}
+
+TEST(AuditFetcherTest, PrefetchAsksAgainForAnExpiredMiss) {
+  auto owned = std::make_unique<GrowingSource>();
+  GrowingSource* src = owned.get();
+  HandClock clock;
+  AuditFetcher f(std::move(owned), {.miss_lifetime = std::chrono::seconds(5), .now = clock.Fn()});
+  ASSERT_TRUE(f.Fetch({"k"}).ok());
+  src->Add(Rec("k", ObjectClass::kBus));
+  f.Prefetch({"k"});
+  f.WaitForPrefetches();
+  EXPECT_EQ(src->calls, 1) << "a fresh miss is not prefetched again";
+  clock.t += std::chrono::seconds(5);
+  f.Prefetch({"k"});
+  f.WaitForPrefetches();
+  EXPECT_EQ(src->calls, 2);
+  EXPECT_NE(f.Fetch({"k"})->Find("k"), nullptr);
+  EXPECT_EQ(src->calls, 2);
+}
+
+// A load that read before a Refresh answers its own caller, but is not trusted after it.
+TEST(AuditFetcherTest, ALoadUnderWayDuringARefreshIsAskedAgainAfterIt) {
+  auto owned = std::make_unique<GrowingSource>();
+  GrowingSource* src = owned.get();
+  AuditFetcher f(std::move(owned), {.miss_lifetime = std::chrono::steady_clock::duration::max()});
+  src->during_get = [&] {
+    src->during_get = nullptr;
+    f.Refresh();  // lands while the load is in the source
+  };
+  EXPECT_EQ(f.Fetch({"k"})->Find("k"), nullptr);
+  src->Add(Rec("k", ObjectClass::kBus));
+  EXPECT_NE(f.Fetch({"k"})->Find("k"), nullptr);
+  EXPECT_EQ(src->calls, 2);
 }
 
 TEST(BankAuditSourceTest, ReadsABankDirectory) {

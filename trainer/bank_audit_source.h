@@ -1,5 +1,8 @@
 // An AuditSource over an audit bank directory (storage/bank.h), opened read-only: training
-// straight from the bank files, without a server.
+// straight from the bank files, without a server. Another process (`visa audit`, `visa serve`)
+// may write the bank meanwhile: each BatchGet reads what is committed when it starts (commits
+// of other processes are seen within storage::kChangeStampPeriod). It caches nothing; the
+// AuditFetcher in front of it keeps misses for FetcherOptions::miss_lifetime.
 //
 //   StatusOr<std::unique_ptr<BankAuditSource>> s = BankAuditSource::Open("bank/");
 //   AuditFetcher fetcher(std::move(s).value());

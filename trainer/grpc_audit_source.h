@@ -3,7 +3,9 @@
 // behind an AuditFetcher for the LRU cache and prefetch. By default it asks for the training
 // view (proto_convert/audit_view.h): the fields grounding, the losses and the priors read, about a
 // sixth of the bytes; the raw answer, provenance and most crop fields come back empty. Ask for
-// AUDIT_VIEW_FULL where a caller shows records to a person.
+// AUDIT_VIEW_FULL where a caller shows records to a person. Each BatchGet asks the server (it
+// caches nothing), so audits the server commits later are found by later calls; the
+// AuditFetcher in front of it keeps misses for FetcherOptions::miss_lifetime.
 //
 //   client::ClientOptions o;  o.server = "audit-host:50051";  o.token = reader_token;
 //   StatusOr<std::unique_ptr<GrpcAuditSource>> s = GrpcAuditSource::Connect(o);

@@ -4,6 +4,9 @@ Used by test_from_server.py, test_client.py, test_ddp.py and test_pip_install.py
 
     with serving.served_bank(tmp_dir) as s:   # s["address"], s["keys"], s["crops"], s["bank"]
         ...
+
+generating_server is a `visa serve` on an empty bank that audits, against the simulator, the
+crops `submit(s)` sends it (test_audits_arriving.py).
 """
 
 import contextlib
@@ -61,11 +64,7 @@ def served_bank(d, crops=12):
     """A bank of `crops` audits made by `visa audit` against the simulator, served by `visa
     serve` in directory `d` (a pathlib.Path); yields the address, the crops, their keys, the
     bank directory and the token files."""
-    p = subprocess.run([MAKE_BANK, "--painted-manifest", str(d / "crops"), str(crops)],
-                       capture_output=True, text=True, timeout=60)
-    assert p.returncode == 0, p.stderr
-    manifest = p.stdout.strip()
-    records = [json.loads(line) for line in open(manifest)]
+    manifest, records = _painted_manifest(d, crops)
     sim_log = str(d / "sim.stderr")
     sim = start([SIM, "--port", "0", "--port-file", str(d / "sim.port"), "--seed", "3",
                  "--log", str(d / "sim.jsonl")], sim_log)
@@ -79,9 +78,7 @@ def served_bank(d, crops=12):
         assert p.returncode == 0, p.stderr
     finally:
         stop(sim)
-    (d / "reader.tokens").write_text(f"# reader tokens\n{READER}\n")
-    (d / "writer.tokens").write_text(f"{WRITER}\n")
-    (d / "admin.tokens").write_text(f"{ADMIN}\n")
+    _write_tokens(d)
     s = {"dir": d, "crops": records, "keys": [c["audit_key"] for c in records],
          "bank": str(d / "bank"), "reader_tokens": str(d / "reader.tokens")}
     s["server"], port = _serve(d, "127.0.0.1:0")
@@ -92,7 +89,55 @@ def served_bank(d, crops=12):
         stop(s["server"])
 
 
-def _serve(d, listen):
+def _write_tokens(d):
+    (d / "reader.tokens").write_text(f"# reader tokens\n{READER}\n")
+    (d / "writer.tokens").write_text(f"{WRITER}\n")
+    (d / "admin.tokens").write_text(f"{ADMIN}\n")
+
+
+def _painted_manifest(d, crops):
+    """A manifest of `crops` painted crops in d/crops: (its path, its records)."""
+    p = subprocess.run([MAKE_BANK, "--painted-manifest", str(d / "crops"), str(crops)],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    manifest = p.stdout.strip()
+    return manifest, [json.loads(line) for line in open(manifest)]
+
+
+@contextlib.contextmanager
+def generating_server(d, crops=8, latency_ms=20):
+    """`visa serve` in directory `d` on a new empty bank (one shard), auditing against the VLM
+    simulator (answers after `latency_ms`) whatever is submitted; yields the address, the bank
+    directory, and the manifest and keys of `crops` painted crops not yet submitted."""
+    manifest, records = _painted_manifest(d, crops)
+    _write_tokens(d)
+    sim_log = str(d / "sim.stderr")
+    sim = start([SIM, "--port", "0", "--port-file", str(d / "sim.port"), "--seed", "3",
+                 "--latency-ms", str(latency_ms)], sim_log)
+    try:
+        sim_port = wait_port(sim, str(d / "sim.port"), sim_log, "visa_vlm_sim")
+        server, port = _serve(d, "127.0.0.1:0", ["--bank-shards", "1", "--vlm-endpoints",
+                                                 f"http://127.0.0.1:{sim_port}/v1"])
+        try:
+            yield {"dir": d, "address": f"127.0.0.1:{port}", "bank": str(d / "bank"),
+                   "manifest": manifest, "keys": [c["audit_key"] for c in records],
+                   "server": server}
+        finally:
+            stop(server)
+    finally:
+        stop(sim)
+
+
+def submit(s):
+    """`visa submit` of s's manifest to s's server with the writer token; returns at once
+    after the crops are queued (the server audits them afterwards)."""
+    p = subprocess.run([VISA, "submit", "--server", s["address"], "--token-file",
+                        str(s["dir"] / "writer.tokens"), "--manifest", s["manifest"]],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+
+
+def _serve(d, listen, extra=()):
     """`visa serve` of d's bank listening on `listen`: (the process, its port)."""
     serve_log = str(d / "serve.log")
     port_file = d / "serve.port"
@@ -102,7 +147,7 @@ def _serve(d, listen):
                     str(port_file), "--bank-dir", str(d / "bank"),
                     "--auth-reader-tokens-file", str(d / "reader.tokens"),
                     "--auth-writer-tokens-file", str(d / "writer.tokens"),
-                    "--auth-admin-tokens-file", str(d / "admin.tokens")], serve_log)
+                    "--auth-admin-tokens-file", str(d / "admin.tokens"), *extra], serve_log)
     return server, wait_port(server, str(port_file), serve_log, "visa serve")
 
 

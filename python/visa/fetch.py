@@ -9,8 +9,14 @@ memory. Each batch's keys are fetched in one call and cached.
     audits.get("6dd2cbf4...")                   # the record as a dict, or None
 
 This is the C++ trainer's AuditFetcher (LRU cache with negative caching, batched loads,
-background prefetch) over its sources; from a server, the C++ gRPC source of the trainer
-(trainer/grpc_audit_source.h). VisaLoss fetches every batch's keys in one call.
+background prefetch; trainer/audit_fetcher.h) over its sources; from a server, the C++ gRPC
+source of the trainer (trainer/grpc_audit_source.h). VisaLoss fetches every batch's keys in one
+call.
+
+Audits that arrive while a source is read (training while generation runs): a bank or a server
+source keeps a key without an audit, or with an invalid or failed one, for `miss_lifetime`
+seconds (default 30), then asks for it again; refresh() asks again at the next fetch. Valid and
+repaired records are kept until evicted or refresh(records=True) (see refresh()).
 
 Errors from a server are those of visa.client.Client (visa/errors.py): visa.Unauthenticated or
 visa.PermissionDenied for a bad token (both PermissionErrors), visa.Unavailable when it cannot be
@@ -21,6 +27,7 @@ server's address, the gRPC code's name, the server's message and what to do next
 
 import errno
 import json
+import math
 import os
 from typing import Iterable, List, Optional, Union
 
@@ -38,6 +45,14 @@ def _training_fields(record: dict) -> dict:
     audit = {k: v for k, v in record.get("audit", {}).items() if k != "reason"}
     return {"crop": {k: crop[k] for k in _TRAINING_CROP_FIELDS if k in crop}, "audit": audit,
             "status": record.get("status")}
+
+
+DEFAULT_MISS_LIFETIME = 30.0  # seconds; the C++ fetcher's kDefaultMissLifetime
+
+
+def _lifetime(seconds) -> float:
+    """`miss_lifetime` as float seconds; None is for ever."""
+    return math.inf if seconds is None else float(seconds)
 
 
 def _must_exist(path, what):
@@ -61,11 +76,19 @@ class AuditSource:
         return cls(_core.AuditSource.from_jsonl(str(path)))
 
     @classmethod
-    def from_bank(cls, directory: Union[str, os.PathLike]) -> "AuditSource":
+    def from_bank(cls, directory: Union[str, os.PathLike],
+                  miss_lifetime: Optional[float] = DEFAULT_MISS_LIFETIME) -> "AuditSource":
         """A bank directory opened read-only. FileNotFoundError when there is no such
-        directory; ValueError when the path is not a bank (an export file: use from_jsonl)."""
+        directory; ValueError when the path is not a bank (an export file: use from_jsonl).
+
+        Another process (`visa audit`, `visa serve`) may write the bank while it is read: each
+        fetch reads what is committed then. A key found without an audit (or with an invalid or
+        failed one) is asked for again after `miss_lifetime` seconds (default 30; 0: at every
+        fetch; None or math.inf: never); refresh() asks again at once. ValueError for a negative
+        lifetime."""
         _must_exist(directory, "audit bank directory")
-        return cls(_core.AuditSource.from_bank(str(directory)))
+        return cls(_core.AuditSource.from_bank(str(directory),
+                                               miss_lifetime_s=_lifetime(miss_lifetime)))
 
     @classmethod
     def from_server(cls, address: Optional[str] = None, token: Optional[str] = None,
@@ -73,7 +96,8 @@ class AuditSource:
                     tls_ca: Optional[str] = None, tls_cert: Optional[str] = None,
                     tls_key: Optional[str] = None, tls_server_name: Optional[str] = None,
                     check: bool = True, view: str = "full",
-                    retry_timeout: float = 120.0) -> "AuditSource":
+                    retry_timeout: float = 120.0,
+                    miss_lifetime: Optional[float] = DEFAULT_MISS_LIFETIME) -> "AuditSource":
         """A running audit server at host:port (`address`, else $VISA_SERVER), read with a
         reader token: `token`, else the first non-comment line of `token_file`, else
         $VISA_TOKEN. TLS when `tls_ca` (PEM file) is given, mutual TLS with `tls_cert` and
@@ -93,12 +117,18 @@ class AuditSource:
         (UNAVAILABLE, DEADLINE_EXCEEDED) retries with backoff (0.1 s doubling to 2 s) for up to
         `retry_timeout` seconds (default 120; 0: no retry), writing one line to stderr when the
         outage begins and one when it ends; visa.Unavailable once that time has passed. The
-        check at open is not retried, so a wrong address still fails at once."""
+        check at open is not retried, so a wrong address still fails at once.
+
+        The server may be auditing while it is read: a key found without an audit (or with an
+        invalid or failed one) is asked for again after `miss_lifetime` seconds (default 30;
+        0: at every fetch; None or math.inf: never); refresh() asks again at once. ValueError
+        for a negative lifetime."""
         return cls(_core.AuditSource.from_server(
             errors.server_address(address), token=token or "", token_file=str(token_file or ""),
             timeout_s=float(timeout), tls_ca=str(tls_ca or ""), tls_cert=str(tls_cert or ""),
             tls_key=str(tls_key or ""), tls_server_name=tls_server_name or "", check=bool(check),
-            view=str(view), retry_timeout_s=float(retry_timeout)))
+            view=str(view), retry_timeout_s=float(retry_timeout),
+            miss_lifetime_s=_lifetime(miss_lifetime)))
 
     @classmethod
     def from_records(cls, records: Iterable[Union[dict, str]]) -> "AuditSource":
@@ -118,6 +148,20 @@ class AuditSource:
     def wait_for_prefetches(self) -> None:
         self._impl.wait_for_prefetches()
 
+    def refresh(self, records: bool = False) -> None:
+        """Forgets the cached misses, so the next fetch asks the source again for every key it
+        found without an audit or with an invalid or failed one (the bank can still give those
+        another: the re-audit policy audits an instance's next view, retry-failed a failed crop
+        again), whatever their `miss_lifetime`.
+
+        Valid and repaired records stay cached: the bank changes one only when the re-audit
+        policy with a reliability floor audits a further view because it is below the floor
+        (and that view is more reliable), when a higher floor is set, when an admin replaces
+        the crop, or when an import or merge writes the key. records=True forgets every cached
+        record too, for those cases. An export or records in memory never change: there a
+        refresh only costs the next fetch a reload."""
+        self._impl.refresh(bool(records))
+
     def get(self, key: str) -> Optional[dict]:
         """The record under `key` as a dict, or None. From a server in the training view, only
         the fields that view holds: crop (its keys, tokens, indices and annotation class),
@@ -130,7 +174,8 @@ class AuditSource:
 
     def stats(self) -> dict:
         """The cache's counters: cache_hits and cache_misses (keys a fetch found in the cache or
-        not), source_calls (loads from the source), prefetched_keys, evictions."""
+        not), source_calls (loads from the source), prefetched_keys, evictions, and expired
+        (cache misses of keys whose cached miss had passed its miss_lifetime)."""
         return self._impl.stats()
 
     def dataset_prior(self, options):
