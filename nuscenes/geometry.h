@@ -1,4 +1,4 @@
-// nuScenes geometry, exactly as the devkit does it (reference doc, "Geometry conventions"):
+// nuScenes geometry, exactly as the nuScenes devkit does it:
 // poses (ego_pose: ego -> global; calibrated_sensor: sensor -> ego), 3D boxes and their
 // corners in devkit order, projection into a camera, the devkit's tight 2D box (convex hull of
 // the corners in front of the camera, cut by the image rectangle) and the visible-corner count.

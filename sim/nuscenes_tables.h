@@ -33,7 +33,7 @@ struct CameraSpec {
   int width = 1600, height = 900;
 };
 
-// The six cameras with the real calibration of log n015-2018-07-18 (reference doc; extrinsics
+// The six cameras with the real calibration of log n015-2018-07-18 (intrinsics and extrinsics
 // from tests/data/nuscenes_mono3d_sample), in devkit channel order.
 std::vector<CameraSpec> RealCameraRig();
 // LIDAR_TOP of the same log (sensor -> ego).

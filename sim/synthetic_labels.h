@@ -1,6 +1,6 @@
-// Occupancy labels of one synthetic sample in both benchmark formats (reference doc,
-// "Occupancy labels"): Occ3D gts/<scene>/<sample>/labels.npz (ego frame, 0.4 m, uint8
-// semantics / mask_lidar / mask_camera of 200x200x16) and SurroundOcc
+// Occupancy labels of one synthetic sample in both benchmark formats (as
+// trainer/occupancy_labels.h reads them): Occ3D gts/<scene>/<sample>/labels.npz (ego frame, 0.4 m,
+// uint8 semantics / mask_lidar / mask_camera of 200x200x16) and SurroundOcc
 // nuscenes_occ/samples/<LIDAR_TOP basename>.npy (LIDAR_TOP frame, 0.5 m, int64 (N,4) of
 // x, y, z index and label, free voxels left out). Object voxels: centres inside a box get the
 // box's class label (0 for categories that are not audited); a box holding no voxel centre

@@ -257,7 +257,8 @@ target_compile_definitions(visa_service_load PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
 visa_strict(visa_service_load)
 add_dependencies(visa_service_load visa visa_vlm_sim_bin)
-# 60 s by default on demand (the issue's figure); 5 s in ctest, where it asserts no errors.
+# 60 s by default on demand (the load figure of docs/reliability.md, section 8); 5 s in ctest,
+# where it asserts no errors.
 add_test(NAME service_load_e2e_test COMMAND visa_service_load --duration-s 5)
 set_tests_properties(service_load_e2e_test PROPERTIES LABELS e2e TIMEOUT 120)
 

@@ -6,6 +6,10 @@ components its entry in DEPS lists, nothing else; DEPS is a DAG, so no folder-le
 form. No source file outside the tests is over MAX_LINES lines. Beside the order, the invariants of ARCHITECTURE.md: only storage/ includes sqlite3.h,
 core/ does no I/O, gRPC, libcurl and OpenCV only where EXTERNAL allows them.
 
+Every folder holding tracked sources is in DEPS (a new folder is placed in the order, not left
+unchecked). The project's headers end in .h and are included with quotes by their path from
+the root ("core/status.h"); <...> is for external headers only.
+
 Tests (`*_test.cc`) of a component may also include the test tooling (tests/tooling/, sim/, and
 the storage test support); tool and benchmark mains (`*_main.cc`, bench/) may include cli/.
 
@@ -72,6 +76,13 @@ CORE_NO_IO = re.compile(r"^(fstream|filesystem|unistd\.h|fcntl\.h|sys/.*|iostrea
                         r"arpa/.*|dirent\.h)$")
 
 
+# Source files, by name: those the checks read.
+SOURCE_GLOBS = ["*.cc", "*.h", "*.hpp", "*.hh", "*.hxx", "*.inc", "*.ipp", "*.cpp", "*.cxx", "*.c"]
+PROJECT_HEADER = re.compile(r"\.h$")  # the one extension of the project's headers
+# The generated API headers' top folder ("visa/v1/audit.pb.h"); <grpc/...> is gRPC's own.
+GENERATED_ROOT = "visa"
+
+
 # Test support that lives beside its component (it needs the component's internals) and that
 # other components' tests include as test tooling.
 TEST_SUPPORT = {"storage/sample_records", "storage/power_cut_vfs", "storage/sqlite_floor",
@@ -105,20 +116,42 @@ def allowed(comp, path):
     return deps
 
 
+def is_project_include(inc):
+    """Whether an include path names a header of the project (a component's or generated)."""
+    top = inc.split("/")[0]
+    return "/" in inc and ((top in DEPS and top != "testing") or top == GENERATED_ROOT)
+
+
 def check(sources):
     """sources: {path: text}. Returns the violations, one string each."""
     bad = []
     edges = set()
+    unlisted = set()
     for path, text in sorted(sources.items()):
         comp = component_of(path)
         if comp is None:
+            folder = path.split("/")[0] if "/" in path else "."
+            if folder not in unlisted:
+                unlisted.add(folder)
+                bad.append(f"{path}: its folder {folder}/ holds sources but is not in DEPS: place "
+                           "it in the order (tests/layering_test.py DEPS, ARCHITECTURE.md)")
             continue
+        if not PROJECT_HEADER.search(path) and not re.search(r"\.(cc|c)$", path):
+            bad.append(f"{path}: the project's headers end in .h and its sources in .cc; "
+                       "rename it")
         ok = allowed(comp, path)
         for n, line in enumerate(text.split("\n"), 1):
             m = re.match(r'\s*#\s*include\s+([<"])([^>"]+)[>"]', line)
             if not m:
                 continue
             kind, inc = m.groups()
+            if kind == "<" and is_project_include(inc):
+                bad.append(f"{path}:{n}: <{inc}> is a project header: include it as \"{inc}\"")
+                continue
+            if kind == '"' and not PROJECT_HEADER.search(inc):
+                bad.append(f"{path}:{n}: \"{inc}\": the project's headers end in .h (an "
+                           "external header goes in <...>)")
+                continue
             if kind == '"':
                 target = component_of(inc)
                 if os.path.splitext(inc)[0] in TEST_SUPPORT and target != comp:
@@ -166,7 +199,7 @@ def check(sources):
 
 
 def tracked_sources(root):
-    files = subprocess.check_output(["git", "-C", root, "ls-files", "*.cc", "*.h"], text=True)
+    files = subprocess.check_output(["git", "-C", root, "ls-files", *SOURCE_GLOBS], text=True)
     out = {}
     for f in files.split():
         with open(os.path.join(root, f), encoding="utf-8", errors="replace") as fh:
@@ -182,6 +215,12 @@ def self_test(sources):
         "server/planted.cc": '#include <sqlite3.h>\n',  # SQLite outside storage/
         "core/planted_io.cc": '#include <fstream>\n',  # I/O in core
         "nuscenes/planted.cc": '#include "app/main.h"\n',  # nothing includes app/
+        "newfolder/planted.cc": '#include "core/status.h"\n',  # a folder DEPS does not list
+        "server/planted_angle.cc": '#include <core/status.h>\n',  # a project header in <>
+        "trainer/planted_api.cc": '#include <visa/v1/audit.pb.h>\n',  # generated, in <>
+        "storage/planted_hpp.cc": '#include "storage/bank.hpp"\n',  # not a .h
+        "storage/planted_inc.cc": '#include "storage/tables.inc"\n',  # not a .h
+        "storage/planted.hpp": '#pragma once\n',  # a project header not named .h
     }
     failures = []
     for path, text in plants.items():

@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
 """The repository stands on its own: no tracked file (source, CMake, script, doc, data) may
 point at something a reader of the repository does not have: a sibling directory of shared
-material, its environment variable, its design page, or an issue tracker entry by number. Each
-offending line is printed as file:line: text, with what to write instead.
+material, its environment variable, its design page, a reference document it does not hold, a
+document path (a folder, a slash, a name ending .md or .tex) that is not in the repository, or
+an issue tracker entry (by number, or by name). Each offending line is printed as file:line:
+text, with what to write instead. A URL is not a document path: a reader can follow it.
 
 Run from ctest (label unit) with VISA_SOURCE_DIR, or as `tests/repo_lint_test.py [ROOT]`. The
 files are those `git ls-files` lists; without git (an exported tarball) every file under ROOT
@@ -29,7 +31,16 @@ RULES = [
     (re.compile(r"\bissues?\s*#?\d+", re.IGNORECASE),
      "an issue number a reader cannot look up: state the fact"),
     (re.compile(r"\(#\d+\)"), "an issue number a reader cannot look up: state the fact"),
+    (re.compile(r"\breference\s+docs?\b", re.IGNORECASE),
+     "a document outside the repository: state the fact or cite a file in it"),
+    (re.compile(r"\bthe\s+issue\b", re.IGNORECASE),
+     "an issue a reader cannot look up: state the fact"),
 ]
+# A document named by a path with a folder part (docs/pytorch.md, ../README.md). A
+# path inside a longer token is not one: a URL (https://host/a/b.md), a path built in code
+# ("${ROOT}/docs/x.md", dir + "/x.md").
+DOC_PATH = re.compile(r"(?<![\w/.-])((?:\.\.?/)*[\w.-]+(?:/[\w.-]+)*/[\w.-]+\.(?:md|tex))\b")
+MISSING_DOC = "a document that is not in the repository: cite a file in it, or state the fact"
 
 
 def tracked_files(root):
@@ -49,10 +60,24 @@ def tracked_files(root):
     return sorted(files)
 
 
+def missing_documents(line, rel, files):
+    """The document paths of `line` (in file `rel`) that are not among `files`, which are
+    relative to the root; a path counts from the root or from rel's folder."""
+    out = []
+    for m in DOC_PATH.finditer(line):
+        p = m.group(1)
+        if not any(os.path.normpath(os.path.join(base, p)) in files
+                   for base in ("", os.path.dirname(rel))):
+            out.append(p)
+    return out
+
+
 def offences(root):
     """(file, line number, text, why) for every offending line."""
     found = []
-    for rel in tracked_files(root):
+    listed = tracked_files(root)
+    files = set(os.path.normpath(f) for f in listed)
+    for rel in listed:
         path = os.path.join(root, rel)
         try:
             with open(path, "rb") as f:
@@ -63,10 +88,11 @@ def offences(root):
             continue  # binary (JPEG, npz)
         text = data.decode("utf-8", "replace")
         for n, line in enumerate(text.splitlines(), 1):
-            for rule, why in RULES:
-                if rule.search(line):
-                    found.append((rel, n, line.strip(), why))
-                    break
+            why = next((why for rule, why in RULES if rule.search(line)), None)
+            if why is None and missing_documents(line, rel, files):
+                why = MISSING_DOC
+            if why is not None:
+                found.append((rel, n, line.strip(), why))
     return found
 
 
@@ -81,15 +107,28 @@ class RepoLintTest(unittest.TestCase):
         self.assertEqual(found, [], "\n" + report(found))
 
     def test_a_planted_reference_of_each_kind_is_found(self):
-        planted = ["see ../" + "shared/" + "reference/x.md", "getenv(\"VISA_" + "SHARED_DIR\")",
-                   "as design" + ".md says", "fixed in Issue " + "12", "see issue #" + "4",
-                   "(#" + "12)", "from shared/" + "data/x"]
+        planted = ["see ../" + "shared/" + "reference/" + "x.md",
+                   "getenv(\"VISA_" + "SHARED_DIR\")", "as design" + ".md says",
+                   "fixed in Issue " + "12", "see issue #" + "4", "(#" + "12)",
+                   "from shared/" + "data/x", "as the Reference " + "Doc says",
+                   "the wire format (reference/" + "vlm_endpoint.md)",
+                   "a figure of The " + "Issue", "the " + "issue's targets",
+                   "docs/" + "gone.md, section 2", "\\input{paper/" + "main.tex}",
+                   "see ../" + "src/" + "gone.md"]
+        fine = ["issues/17812 in a URL and shared_ptr are fine; see docs/" + "x.md",
+                "and [the guide](" + "x.md), ../" + "README.md, ../src/" + "a.cc",
+                "https://github.com/grpc/grpc/blob/master/doc/" + "health-checking.md",
+                "path(\"${ROOT}/docs/" + "gone.md\") and dir + \"/" + "out.tex\"",
+                "tables.tex and latest.md are file names a command writes"]
         with tempfile.TemporaryDirectory() as root:
             os.makedirs(os.path.join(root, "src"))
+            os.makedirs(os.path.join(root, "docs"))
             with open(os.path.join(root, "src", "a.cc"), "w") as f:
                 f.write("// clean line\n" + "\n".join("// " + p for p in planted) + "\n")
+            with open(os.path.join(root, "docs", "x.md"), "w") as f:
+                f.write("\n".join(fine[1:]) + "\n")  # x.md and ../README.md from docs/
             with open(os.path.join(root, "README.md"), "w") as f:
-                f.write("issues/17812 in a URL and shared_ptr are fine; see docs/x.md\n")
+                f.write(fine[0] + "\n")
             os.makedirs(os.path.join(root, "build"))
             with open(os.path.join(root, "build", "gen.cc"), "w") as f:
                 f.write("// " + planted[0] + "\n")  # build trees are not the repository

@@ -2,7 +2,7 @@
 // while it generates audits against the VLM simulator. Reports errors, latency (p50, p99,
 // max), calls/s and the server's peak resident memory; exits 1 on any error, or when the
 // generation did not run during the window. ctest runs it for 5 s (service_load_e2e_test); run
-// it on demand for the figure:
+// it on demand for the load figure of docs/reliability.md (section 8):
 //
 //   build/tests/visa_service_load [--duration-s 60] [--clients 16] [--keys 64]
 //

@@ -1,4 +1,5 @@
-// Occupancy grid specifications of the two benchmarks (reference doc, "Occupancy labels").
+// Occupancy grid specifications of the two benchmarks (their label files:
+// trainer/occupancy_labels.h).
 //
 //   const GridSpec& g = Occ3dGrid();          // 200x200x16, 0.4 m, ego frame
 //   Eigen::Vector3d c = g.VoxelCenter(i, j, k);  // (idx + 0.5) * size + min

@@ -1,6 +1,6 @@
 // Training frames from the nuScenes tables (nuscenes/): a sample's annotated boxes of the
-// 10 object classes, transformed into the occupancy frame at that sample (reference doc,
-// "Occupancy labels"):
+// 10 object classes, transformed into the occupancy frame at that sample (the frames of the
+// label files, trainer/occupancy_labels.h):
 //   OccupancyFrame::kEgo       the ego frame at the LIDAR_TOP key frame's ego pose (Occ3D)
 //   OccupancyFrame::kLidarTop  the LIDAR_TOP sensor frame (SurroundOcc)
 // Box index = the annotation's position in its sample (the fallback audit key uses it, so it

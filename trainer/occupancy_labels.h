@@ -1,4 +1,4 @@
-// Readers of the two occupancy label formats (reference doc, "Occupancy labels"), into dense
+// Readers of the two occupancy label formats (docs/evaluation.md, "The protocols"), into dense
 // grids of 200 x 200 x 16 values in [x, y, z] C order (GridSpec::Flat):
 //   Occ3D-nuScenes  gts/<scene_name>/<sample_token>/labels.npz: a zip of semantics.npy,
 //                   mask_lidar.npy, mask_camera.npy, each uint8 (200, 200, 16)

@@ -1,6 +1,6 @@
-// An oriented 3D box in the occupancy grid's frame, with the nuScenes conventions of the
-// reference doc: size is (w, l, h) = width across, length along the heading, height; the box
-// frame has x forward (length), y left (width), z up (height); the rotation takes box-frame
+// An oriented 3D box in the occupancy grid's frame, with the nuScenes devkit's conventions
+// (nuscenes/geometry.h): size is (w, l, h) = width across, length along the heading, height; the
+// box frame has x forward (length), y left (width), z up (height); the rotation takes box-frame
 // vectors into the grid frame.
 //
 //   OrientedBox b{center, {w, l, h}, Eigen::Quaterniond(Eigen::AngleAxisd(yaw,

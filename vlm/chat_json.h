@@ -1,4 +1,4 @@
-// The OpenAI-compatible wire format of the VLM client (reference/vlm_endpoint.md): the chat
+// The OpenAI-compatible wire format of the VLM client (vLLM's /v1/chat/completions): the chat
 // request body, the completion answer, both vLLM error shapes and the model list.
 //
 //   std::string body = BuildChatBody(params, jpeg, prompt);

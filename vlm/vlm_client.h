@@ -1,6 +1,6 @@
 // The VLM client: sends crops to one or more OpenAI-compatible chat endpoints (vLLM serving
 // Qwen3-VL) and hands back the answers, keeping every endpoint saturated and surviving what an
-// endpoint does under load (reference/vlm_endpoint.md).
+// endpoint does under load (the faults and what each does: docs/reliability.md, section 5).
 //
 // One request is `POST {base_url}/chat/completions` with the crop as a base64 data URL (JPEG or
 // PNG) and the prompt text, greedy decoding (temperature 0, max_tokens 340, a fixed seed) and, when
