@@ -24,6 +24,8 @@ visa_library(NAME visa_server ALIAS server SOURCES
   manifest_enqueuer.cc
   meta_service.cc
   serve_config.cc
+  stream_slots.cc
+  submit_reactor.cc
   task_pool.cc
   ticker.cc
   version_info.cc

@@ -10,6 +10,7 @@
 #include <cerrno>
 #include <cstring>
 
+#include "core/checked_number.h"
 #include "fileio/regular_file.h"
 #include "server/audit_service.h"
 #include "server/meta_service.h"
@@ -99,6 +100,17 @@ StatusOr<std::unique_ptr<AuditServer>> AuditServer::Start(const ServeConfig& con
   // take the message being read): a SubmitCrops stream refused past limits.max_submit_streams
   // whose client goes on sending cannot park megabytes in the server per stream.
   b.AddChannelArgument(GRPC_ARG_HTTP2_BDP_PROBE, 0);
+  // Keepalive: a connection whose peer vanished (a half-open TCP connection holds its streams,
+  // and their slots, for ever) is dropped once the server's ping goes unanswered; clients'
+  // own keepalive pings are accepted down to keepalive_min_client_interval_s, with or without a
+  // call, instead of being answered with GOAWAY too_many_pings (gRPC's default: 5 minutes).
+  auto millis = [](double s) { return static_cast<int>(MillisOfSeconds(s).value_or(0)); };
+  b.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, millis(config.keepalive_time_s));
+  b.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, millis(config.keepalive_timeout_s));
+  b.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+  b.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS,
+                       millis(config.keepalive_min_client_interval_s));
+  b.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PINGS_WITHOUT_DATA, 0);  // the server's pings: no cap
   b.SetMaxReceiveMessageSize(static_cast<int>(config.limits.max_message_bytes));
   b.SetMaxSendMessageSize(static_cast<int>(config.limits.max_message_bytes));
   b.RegisterService(s->service_.get());

@@ -12,18 +12,13 @@
 #include "server/grpc_handoff.h"
 #include "server/log.h"
 #include "server/stream_reactors.h"
+#include "server/submit_reactor.h"
 
 namespace visa::server {
 namespace {
 
 using grpc::CallbackServerContext;
-using Clock = std::chrono::steady_clock;
 
-constexpr size_t kSubmitBatchCrops = 64;
-// A stream's first batch is queued at this size: an idle server starts auditing while the rest
-// of the batch arrives (64 crops checked one after another took some 10 ms).
-constexpr size_t kFirstSubmitBatchCrops = 4;
-constexpr int kMaxListedRejections = 1000;
 constexpr int kDefaultPageSize = 256;
 
 // Finishes a unary call with the error of `expr`, if any.
@@ -45,192 +40,6 @@ Role RequiredRole(std::string_view method) {
   if (method == "Pause" || method == "Resume" || method == "RetryFailed") return Role::kAdmin;
   return Role::kReader;
 }
-
-// ---- SubmitCrops: reads crops, checks each, enqueues them in batches. Raw: each message is
-// parsed here, so that one that is no visa.v1.SubmitCropsRequest ends the stream with
-// INVALID_ARGUMENT (gRPC's own parse failure looks like the end of the stream).
-class SubmitReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
- public:
-  SubmitReactor(AuditServiceImpl* service, CallbackServerContext* ctx, grpc::ByteBuffer* response)
-      : service_(service), response_(response) {
-    Status s = AuthorizeCall(*ctx, *service->tokens_, Role::kWriter);
-    if (s.ok()) {
-      // Replacing a stored image discards its audit: an admin's call only (per crop).
-      may_replace_ = AuthorizeCall(*ctx, *service->tokens_, Role::kAdmin).ok();
-      counted_ = true;
-      const int64_t open = service->submit_streams_.fetch_add(1) + 1;
-      if (open > service->limits_.max_submit_streams) {
-        s = Status::ResourceExhausted(
-            "SubmitCrops: " + std::to_string(service->limits_.max_submit_streams) +
-            " streams are open already (limits.max_submit_streams); retry when one has finished");
-      }
-    }
-    if (!s.ok()) {
-      FinishWith(s);
-      return;
-    }
-    ReadNext();
-  }
-
-  void OnReadDone(bool ok) override {
-    TakeBackFromGrpc(this);
-    if (!ok) {  // end of the client's stream (or cancelled: then Finish is ignored)
-      FinishWith(Flush());
-      return;
-    }
-    int64_t index = summary_.received();
-    summary_.set_received(index + 1);
-    if (!grpc::SerializationTraits<v1::SubmitCropsRequest>::Deserialize(&message_, &crop_).ok()) {
-      Status flushed = Flush();
-      FinishWith(!flushed.ok()
-                     ? flushed
-                     : Status::InvalidArgument(
-                           "crops[" + std::to_string(index) +
-                           "]: not a visa.v1.SubmitCropsRequest message; the stream ends here (" +
-                           std::to_string(summary_.accepted()) + " crops before it were queued)"));
-      return;
-    }
-    // The image check decodes the image: on the pool, then the rest goes on from there (the
-    // next read starts once this crop is checked, so a stream has one crop in the pool).
-    service_->image_checks_->Run(
-        [this, index] { Checked(index, CheckSubmittedCrop(crop_, service_->limits_)); });
-  }
-
-  void OnDone() override {
-    TakeBackFromGrpc(this);
-    if (counted_) service_->submit_streams_.fetch_sub(1);
-    delete this;
-  }
-
- private:
-  // On an image-check thread: queue the crop (or reject it), then read on. The crops held
-  // (batch_) never exceed limits.max_stream_buffer_bytes: they are queued first when this one
-  // would not fit (a crop alone always fits: the limit >= max_image_bytes).
-  void Checked(int64_t index, StatusOr<CropRecord> rec) {
-    const auto cap = static_cast<size_t>(service_->limits_.max_stream_buffer_bytes);
-    Status flushed;
-    if (!rec.ok()) {
-      Reject(index, crop_.record().audit_key(), rec.status().message());
-    } else if (crop_.replace() && !may_replace_) {
-      Reject(index, crop_.record().audit_key(),
-             "replace: needs the admin role (it discards the audit of the stored image); submit "
-             "it without replace, or with an admin token");
-    } else {
-      // One Enqueue call takes one replace flag: a crop that asks otherwise starts a new batch.
-      if (batch_bytes_ + crop_.image().size() > cap ||
-          (!batch_.empty() && crop_.replace() != batch_replace_)) {
-        flushed = Flush();
-      }
-      batch_replace_ = crop_.replace();
-      batch_bytes_ += crop_.image().size();
-      batch_.push_back(storage::CropToEnqueue{std::move(*rec), std::move(*crop_.mutable_image())});
-      batch_index_.push_back(index);
-    }
-    crop_.Clear();
-    const size_t full = flushes_ == 0 ? kFirstSubmitBatchCrops : kSubmitBatchCrops;
-    if (flushed.ok() && (batch_.size() >= full || batch_bytes_ >= cap)) {
-      flushed = Flush();
-    }
-    if (!flushed.ok()) {
-      FinishWith(flushed);
-      return;
-    }
-    ReadNext();
-  }
-
-  // Every hand-over to gRPC goes through these two (grpc_handoff.h).
-  void ReadNext() {
-    HandOffToGrpc(this);
-    StartRead(&message_);
-  }
-  void FinishWith(const Status& s) {
-    if (s.ok()) {
-      bool own = false;
-      if (!grpc::SerializationTraits<v1::SubmitCropsResponse>::Serialize(summary_, response_, &own)
-               .ok()) {
-        HandOffToGrpc(this);
-        Finish(grpc::Status(grpc::StatusCode::INTERNAL, "SubmitCrops: summary not serialized"));
-        return;
-      }
-    }
-    HandOffToGrpc(this);
-    Finish(ToGrpcStatus(s));
-  }
-
-  void Reject(int64_t index, const std::string& key, const std::string& reason) {
-    summary_.set_rejected(summary_.rejected() + 1);
-    if (summary_.rejections_size() >= kMaxListedRejections) return;
-    v1::Rejection* r = summary_.add_rejections();
-    r->set_index(index);
-    r->set_audit_key(key.substr(0, kMaxAuditKeyLength));
-    r->set_reason(reason);
-  }
-
-  Status Flush() {
-    if (batch_.empty()) return Status::Ok();
-    StatusOr<std::vector<storage::EnqueueResult>> res =
-        service_->bank_->Enqueue(batch_, batch_replace_);
-    if (!res.ok()) return res.status().WithContext("enqueue");
-    int64_t accepted = 0;
-    for (size_t i = 0; i < res->size(); ++i) {
-      const storage::EnqueueResult& r = (*res)[i];
-      switch (r.outcome) {
-        case storage::EnqueueOutcome::kAccepted:
-          ++accepted;
-          break;
-        case storage::EnqueueOutcome::kReplaced:
-          ++accepted;
-          summary_.set_replaced(summary_.replaced() + 1);
-          break;
-        case storage::EnqueueOutcome::kAlreadyKnown:
-          summary_.set_already_known(summary_.already_known() + 1);
-          break;
-        case storage::EnqueueOutcome::kRejected:
-          Reject(batch_index_[i], batch_[i].crop.audit_key,
-                 WithSubmitAdvice(r.status, InStreamTerms(r.status.message(), i, batch_index_[i])));
-          break;
-      }
-    }
-    summary_.set_accepted(summary_.accepted() + accepted);
-    if (accepted > 0 && service_->work_ != nullptr) service_->work_->Wake();
-    batch_.clear();
-    batch_index_.clear();
-    batch_bytes_ = 0;
-    ++flushes_;
-    return Status::Ok();
-  }
-
-  // The bank names a crop by its place in the batch ("crops[2].jpeg: ..."); the caller knows it
-  // by its place in the stream (the rejection's index): say that one.
-  static std::string InStreamTerms(const std::string& reason, size_t in_batch, int64_t in_stream) {
-    const std::string batch_name = "crops[" + std::to_string(in_batch) + "]";
-    if (reason.rfind(batch_name, 0) != 0) return reason;
-    return "crops[" + std::to_string(in_stream) + "]" + reason.substr(batch_name.size());
-  }
-
-  // A key stored with another image (ALREADY_EXISTS): the bank's advice names its own API; say
-  // what a SubmitCrops caller does instead.
-  static std::string WithSubmitAdvice(const Status& status, std::string reason) {
-    if (status.code() != StatusCode::kAlreadyExists) return reason;
-    const size_t advice = reason.rfind(" (");
-    if (advice != std::string::npos) reason.resize(advice);
-    return reason +
-           " (submit it again with replace set, with an admin token, to audit the new image)";
-  }
-
-  AuditServiceImpl* const service_;
-  grpc::ByteBuffer* const response_;
-  bool counted_ = false;        // counted in service_->submit_streams_
-  bool may_replace_ = false;    // the caller is an admin
-  bool batch_replace_ = false;  // the replace flag of every crop in batch_
-  v1::SubmitCropsResponse summary_;
-  grpc::ByteBuffer message_;
-  v1::SubmitCropsRequest crop_;
-  std::vector<storage::CropToEnqueue> batch_;
-  std::vector<int64_t> batch_index_;
-  size_t batch_bytes_ = 0;
-  int64_t flushes_ = 0;  // batches queued so far
-};
 
 // ---- ListAudits: one bank page per streamed message.
 class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsResponse> {
@@ -331,6 +140,11 @@ AuditServiceImpl::AuditServiceImpl(storage::Bank* bank, const TokenTable* tokens
       tokens_(tokens),
       limits_(limits),
       work_(work),
+      submit_slots_({"SubmitCrops", "streams", limits.max_submit_streams,
+                     "limits.max_submit_streams",
+                     std::min(limits.max_submit_streams_per_token, limits.max_submit_streams),
+                     "limits.max_submit_streams_per_token", "finish one of them first",
+                     "retry when one has finished"}),
       cache_(std::make_unique<AuditRecordCache>(bank, cache_bytes)),
       image_checks_(std::make_unique<TaskPool>(static_cast<int>(limits.image_check_threads))) {}
 
@@ -358,7 +172,7 @@ Status AuditServiceImpl::FillProgress(v1::Progress* p) const {
 
 grpc::ServerReadReactor<grpc::ByteBuffer>* AuditServiceImpl::SubmitCrops(
     CallbackServerContext* ctx, grpc::ByteBuffer* summary) {
-  return new SubmitReactor(this, ctx, summary);
+  return NewSubmitReactor(this, ctx, summary);
 }
 
 grpc::ServerUnaryReactor* AuditServiceImpl::GetProgress(CallbackServerContext* ctx,

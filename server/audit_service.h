@@ -1,9 +1,10 @@
 // The visa.v1.AuditService handlers (and, in health_service.h, grpc.health.v1.Health's), on
 // gRPC's callback API: no thread per call; unary calls run their (short) bank read on gRPC's
 // callback threads, the streams are reactors (the generic ones in stream_reactors.h), and the
-// watching streams are driven by one shared Ticker. SubmitCrops
+// watching streams are driven by one shared Ticker. SubmitCrops (server/submit_reactor.h)
 // checks each image (a decode) on a pool of its own (limits.image_check_threads), so costly
-// images never hold the threads the queries run on.
+// images never hold the threads the queries run on; its streams take slots per token
+// (server/stream_slots.h: limits.max_submit_streams, limits.max_submit_streams_per_token).
 //
 //   AuditServiceImpl service(bank, &tokens, config.limits, worker /*WorkControl*, or nullptr*/,
 //                            config.cache_mb << 20 /*BatchGetAudits' cache; 0 = none*/);
@@ -31,6 +32,7 @@
 #include "server/auth.h"
 #include "server/health_service.h"
 #include "server/limits.h"
+#include "server/stream_slots.h"
 #include "server/task_pool.h"
 #include "server/ticker.h"
 #include "server/work_control.h"
@@ -104,7 +106,8 @@ class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_Su
   const Limits limits_;
   WorkControl* const work_;
   std::atomic<bool> draining_{false};
-  std::atomic<int64_t> submit_streams_{0};   // SubmitCrops streams open (limits.max_submit_streams)
+  // SubmitCrops streams open (limits.max_submit_streams, limits.max_submit_streams_per_token).
+  StreamSlots submit_slots_;
   std::unique_ptr<AuditRecordCache> cache_;  // BatchGetAudits' read path
   Ticker ticker_;
   // SubmitCrops' image checks (limits.image_check_threads), off gRPC's threads. Last member:

@@ -78,7 +78,9 @@ Status TokenTable::LoadFile(const std::string& path, Role role) {
   return Status::Ok();
 }
 
-Status TokenTable::Authorize(std::optional<std::string_view> authorization, Role needed) const {
+Status TokenTable::Authorize(std::optional<std::string_view> authorization, Role needed,
+                             int* caller) const {
+  if (caller != nullptr) *caller = kAnonymousCaller;
   if (allow_unauthenticated_) return Status::Ok();
   if (!authorization) {
     return Status::Unauthenticated("missing 'authorization: Bearer <token>' metadata");
@@ -100,6 +102,7 @@ Status TokenTable::Authorize(std::optional<std::string_view> authorization, Role
     return Status::PermissionDenied("this call needs the " + std::string(RoleName(needed)) +
                                     " role; the token has " + std::string(RoleName(have)));
   }
+  if (caller != nullptr) *caller = found;
   return Status::Ok();
 }
 

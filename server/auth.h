@@ -44,8 +44,11 @@ class TokenTable {
   Status LoadFile(const std::string& path, Role role);
 
   // `authorization` is the value of the "authorization" metadata ("Bearer <token>"), or
-  // nullopt when absent.
-  Status Authorize(std::optional<std::string_view> authorization, Role needed) const;
+  // nullopt when absent. On success *caller (when given) names who called, for limits per
+  // token: the token's place in the table, or kAnonymousCaller (allow_unauthenticated).
+  Status Authorize(std::optional<std::string_view> authorization, Role needed,
+                   int* caller = nullptr) const;
+  static constexpr int kAnonymousCaller = -1;
 
   // When set, every caller is admin without a token (a local sandbox only; logged at start).
   void set_allow_unauthenticated(bool v) { allow_unauthenticated_ = v; }

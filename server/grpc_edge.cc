@@ -14,11 +14,12 @@ Status FromGrpcStatus(const grpc::Status& s) {
   return Status(static_cast<StatusCode>(static_cast<int>(s.error_code())), s.error_message());
 }
 
-Status AuthorizeCall(const grpc::ServerContextBase& ctx, const TokenTable& tokens, Role needed) {
+Status AuthorizeCall(const grpc::ServerContextBase& ctx, const TokenTable& tokens, Role needed,
+                     int* caller) {
   const auto& md = ctx.client_metadata();
   auto it = md.find("authorization");
-  if (it == md.end()) return tokens.Authorize(std::nullopt, needed);
-  return tokens.Authorize(std::string_view(it->second.data(), it->second.size()), needed);
+  if (it == md.end()) return tokens.Authorize(std::nullopt, needed, caller);
+  return tokens.Authorize(std::string_view(it->second.data(), it->second.size()), needed, caller);
 }
 
 bool DeadlinePassed(const grpc::ServerContextBase& ctx) {

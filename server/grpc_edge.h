@@ -19,8 +19,10 @@ namespace visa::server {
 grpc::Status ToGrpcStatus(const Status& s);
 Status FromGrpcStatus(const grpc::Status& s);
 
-// The token in the call's "authorization" metadata against `tokens`, for `needed`.
-Status AuthorizeCall(const grpc::ServerContextBase& ctx, const TokenTable& tokens, Role needed);
+// The token in the call's "authorization" metadata against `tokens`, for `needed`; *caller
+// (when given) as TokenTable::Authorize sets it.
+Status AuthorizeCall(const grpc::ServerContextBase& ctx, const TokenTable& tokens, Role needed,
+                     int* caller = nullptr);
 
 // Whether the call's deadline has passed (gRPC cancels such calls; handlers doing long work
 // check this between steps).

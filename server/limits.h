@@ -28,8 +28,14 @@ struct Limits {
   int64_t image_check_threads = 2;  // threads that decode submitted images, apart from gRPC's
   int64_t max_batch_keys = 1024;    // BatchGetAudits
   int64_t max_page_size = 1000;     // ListAudits records per page
-  // SubmitCrops streams open at once; one more is RESOURCE_EXHAUSTED.
+  // SubmitCrops streams open at once; one more is RESOURCE_EXHAUSTED. An admin's streams do not
+  // count here (only in its token's share): when writers hold every slot, an admin gets in.
   int64_t max_submit_streams = 8;
+  // SubmitCrops streams one token may hold open, so that one client cannot take every slot.
+  int64_t max_submit_streams_per_token = 4;
+  // A SubmitCrops stream that sends no message for this long is closed (DEADLINE_EXCEEDED; what
+  // it sent is queued), so that an idle or vanished client gives its slot back.
+  int64_t submit_idle_timeout_s = 60;
   // Bytes of checked crops a SubmitCrops stream holds before it queues them in the bank (at
   // least max_image_bytes, so that any crop fits): the memory an unfinished stream can keep.
   int64_t max_stream_buffer_bytes = 8 << 20;

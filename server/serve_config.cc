@@ -22,6 +22,13 @@ const std::vector<ServeOption>& ServeOptions() {
        "write the bound port to this file once listening (for listen = \"127.0.0.1:0\")"},
       {"server.cache_mb", &ServeConfig::cache_mb,
        "MiB of serialized audits BatchGetAudits keeps in memory (0 = read the bank every call)"},
+      {"server.keepalive_time_s", &ServeConfig::keepalive_time_s,
+       "seconds a connection may be silent before the server pings it (keepalive)"},
+      {"server.keepalive_timeout_s", &ServeConfig::keepalive_timeout_s,
+       "seconds the server waits for the answer to its ping before dropping the connection "
+       "(its streams end, their slots are free)"},
+      {"server.keepalive_min_client_interval_s", &ServeConfig::keepalive_min_client_interval_s,
+       "shortest interval between a client's keepalive pings that the server accepts"},
       {"limits.max_message_bytes", &Limits::max_message_bytes, "largest gRPC message, bytes"},
       {"limits.max_image_bytes", &Limits::max_image_bytes, "largest crop image, bytes"},
       {"limits.max_image_pixels", &Limits::max_image_pixels, "largest crop image, pixels"},
@@ -32,7 +39,12 @@ const std::vector<ServeOption>& ServeOptions() {
       {"limits.max_batch_keys", &Limits::max_batch_keys, "most keys in one BatchGetAudits"},
       {"limits.max_page_size", &Limits::max_page_size, "most records in one ListAudits page"},
       {"limits.max_submit_streams", &Limits::max_submit_streams,
-       "SubmitCrops streams open at once (one more is RESOURCE_EXHAUSTED)"},
+       "SubmitCrops streams open at once (one more is RESOURCE_EXHAUSTED; admins' streams "
+       "are not counted here)"},
+      {"limits.max_submit_streams_per_token", &Limits::max_submit_streams_per_token,
+       "SubmitCrops streams one token may hold open (within max_submit_streams)"},
+      {"limits.submit_idle_timeout_s", &Limits::submit_idle_timeout_s,
+       "seconds a SubmitCrops stream may send nothing before it is closed (DEADLINE_EXCEEDED)"},
       {"limits.max_stream_buffer_bytes", &Limits::max_stream_buffer_bytes,
        "bytes of crops one SubmitCrops stream holds before queuing them (>= max_image_bytes)"},
       {"tls.cert", &ServeConfig::tls_cert, "PEM certificate chain (TLS on with tls.key)"},
@@ -260,6 +272,13 @@ Status ValidateServeConfig(const ServeConfig& c) {
   if (c.limits.max_submit_streams < 1) {
     return Status::InvalidArgument("limits.max_submit_streams: >= 1");
   }
+  if (c.limits.max_submit_streams_per_token < 1) {
+    return Status::InvalidArgument("limits.max_submit_streams_per_token: >= 1");
+  }
+  if (c.limits.submit_idle_timeout_s < 1 || c.limits.submit_idle_timeout_s > 86400) {
+    return Status::InvalidArgument("limits.submit_idle_timeout_s: must be in [1, 86400] s, got " +
+                                   std::to_string(c.limits.submit_idle_timeout_s));
+  }
   if (c.limits.max_stream_buffer_bytes < c.limits.max_image_bytes) {
     return Status::InvalidArgument(
         "limits.max_stream_buffer_bytes: at least limits.max_image_bytes (a crop must fit)");
@@ -288,6 +307,12 @@ Status ValidateServeConfig(const ServeConfig& c) {
     }
   }
   if (c.lease_s < 1) return Status::InvalidArgument("workers.lease_s: at least 1 second");
+  if (c.keepalive_time_s < 1) {
+    return Status::InvalidArgument("server.keepalive_time_s: at least 1 second");
+  }
+  if (c.keepalive_timeout_s < 1) {
+    return Status::InvalidArgument("server.keepalive_timeout_s: at least 1 second");
+  }
   struct Seconds {
     const char* key;
     double value;
@@ -295,7 +320,10 @@ Status ValidateServeConfig(const ServeConfig& c) {
   for (const Seconds& d :
        {Seconds{"vlm.connect_timeout_s", c.connect_timeout_s},
         Seconds{"vlm.request_timeout_s", c.request_timeout_s},
-        Seconds{"workers.lease_s", c.lease_s}, Seconds{"workers.drain_s", c.drain_s}}) {
+        Seconds{"workers.lease_s", c.lease_s}, Seconds{"workers.drain_s", c.drain_s},
+        Seconds{"server.keepalive_time_s", c.keepalive_time_s},
+        Seconds{"server.keepalive_timeout_s", c.keepalive_timeout_s},
+        Seconds{"server.keepalive_min_client_interval_s", c.keepalive_min_client_interval_s}}) {
     if (!MillisOfSeconds(d.value)) {
       return Status::InvalidArgument(std::string(d.key) + ": " + std::to_string(d.value) +
                                      " is not a duration in [0, 2147483.647] seconds");

@@ -33,6 +33,12 @@ struct ServeConfig {
   std::string log_level = "info";
   std::string port_file;   // when set, the bound port is written here once listening
   int64_t cache_mb = 256;  // audit records BatchGetAudits keeps in memory (0 = none)
+  // gRPC keepalive: the server pings a connection idle this long and drops it when the ping is
+  // not answered within the timeout (a vanished client's streams end); clients may ping as
+  // often as every keepalive_min_client_interval_s (more often: GOAWAY too_many_pings).
+  double keepalive_time_s = 60;
+  double keepalive_timeout_s = 20;
+  double keepalive_min_client_interval_s = 5;
   // [limits]
   Limits limits;
   // [tls]

@@ -160,6 +160,46 @@ TEST(ServeConfigTest, EdgeLimitsHaveBoundedDefaultsAndKeys) {
   EXPECT_EQ(c.max_response_bytes, 4096);
 }
 
+// One token must not take every SubmitCrops slot, an idle stream must end, and a vanished
+// client's connection must be dropped: each has a default that holds and a key.
+TEST(ServeConfigTest, StreamSharesIdleTimeoutAndKeepaliveHaveDefaultsAndKeys) {
+  ServeConfig c;
+  EXPECT_LT(c.limits.max_submit_streams_per_token, c.limits.max_submit_streams);
+  EXPECT_GT(c.limits.submit_idle_timeout_s, 0);
+  EXPECT_GT(c.keepalive_time_s, 0);
+  EXPECT_GT(c.keepalive_timeout_s, 0);
+  EXPECT_LT(c.keepalive_min_client_interval_s, c.keepalive_time_s);
+  c.bank_dir = "/b";
+  c.allow_unauthenticated = true;
+  Status s = LoadServeConfigString(
+      "[server]\nkeepalive_time_s = 30\nkeepalive_timeout_s = 5\n"
+      "keepalive_min_client_interval_s = 1\n"
+      "[limits]\nmax_submit_streams_per_token = 2\nsubmit_idle_timeout_s = 10\n",
+      "visa.toml", &c);
+  ASSERT_TRUE(s.ok()) << s.ToString();
+  EXPECT_TRUE(ValidateServeConfig(c).ok()) << ValidateServeConfig(c).ToString();
+  EXPECT_EQ(c.limits.max_submit_streams_per_token, 2);
+  EXPECT_EQ(c.limits.submit_idle_timeout_s, 10);
+  EXPECT_DOUBLE_EQ(c.keepalive_time_s, 30);
+  EXPECT_DOUBLE_EQ(c.keepalive_timeout_s, 5);
+  EXPECT_DOUBLE_EQ(c.keepalive_min_client_interval_s, 1);
+  struct Bad {
+    const char* toml;
+    const char* key;
+  };
+  for (const Bad& bad :
+       {Bad{"[limits]\nmax_submit_streams_per_token = 0\n", "limits.max_submit_streams_per_token"},
+        Bad{"[limits]\nsubmit_idle_timeout_s = 0\n", "limits.submit_idle_timeout_s"},
+        Bad{"[server]\nkeepalive_time_s = 0\n", "server.keepalive_time_s"},
+        Bad{"[server]\nkeepalive_timeout_s = 1e300\n", "server.keepalive_timeout_s"}}) {
+    ServeConfig b = c;
+    ASSERT_TRUE(LoadServeConfigString(bad.toml, "visa.toml", &b).ok()) << bad.toml;
+    Status v = ValidateServeConfig(b);
+    EXPECT_EQ(v.code(), StatusCode::kInvalidArgument) << bad.toml;
+    EXPECT_NE(v.message().find(bad.key), std::string::npos) << v.ToString();
+  }
+}
+
 }  // namespace
 }  // namespace visa::server
 

@@ -145,6 +145,12 @@ target_compile_definitions(service_query_e2e_test PRIVATE
                            VISA_SERVICE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(service_query_e2e_test visa)
 
+# What one client's open streams may cost the others: submit slots per token, idle submit
+# streams closed, a paused stream's crops queued, keepalive pings accepted; watchers per token.
+visa_test(NAME stream_limits_e2e_test SOURCES stream_limits_e2e_test.cc
+          LIBS visa_service_harness LABELS e2e server TIMEOUT 180)
+add_dependencies(stream_limits_e2e_test visa)
+
 # SubmitCrops' replace: the rejection's advice, the admin role, a mixed stream, and a replace
 # racing the lease of the old image (the simulator holds its request).
 visa_test(NAME submit_replace_e2e_test SOURCES submit_replace_e2e_test.cc

@@ -45,10 +45,16 @@ std::string TokenOf(TestRole r) {
   return "";
 }
 
+std::string WriterTokenOf(int i) {
+  return i == 0 ? TokenOf(TestRole::kWriter) : "test-writer-token-" + std::to_string(i) + "-5a7c";
+}
+
 void WriteTokenFiles(const std::string& dir) {
   std::ofstream(dir + "/reader.tokens") << "# reader tokens\n"
                                         << TokenOf(TestRole::kReader) << "\n";
-  std::ofstream(dir + "/writer.tokens") << TokenOf(TestRole::kWriter) << "\n";
+  std::ofstream(dir + "/writer.tokens") << WriterTokenOf(0) << "\n"
+                                        << WriterTokenOf(1) << "\n"
+                                        << WriterTokenOf(2) << "\n";
   std::ofstream(dir + "/admin.tokens") << TokenOf(TestRole::kAdmin) << "\n";
 }
 

@@ -24,6 +24,8 @@ enum class TestRole { kNone, kReader, kWriter, kAdmin };
 const char* TestRoleName(TestRole r);
 // The token of a role ("" for kNone).
 std::string TokenOf(TestRole r);
+// Writer tokens apart from TokenOf(kWriter) (i = 1, 2; 0 is that one), for limits per token.
+std::string WriterTokenOf(int i);
 
 class ServerProcess {
  public:
