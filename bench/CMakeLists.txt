@@ -49,6 +49,11 @@ target_link_libraries(service_bench PRIVATE visa_bench_support visa::server visa
 visa_strict(service_bench)
 add_dependencies(service_bench visa_vlm_sim_bin)
 
+# BatchGetAudits p99 with and without 600 WatchProgress watchers, on a bank of 300,000 rows.
+add_executable(watch_bench watch_bench.cc)
+target_link_libraries(watch_bench PRIVATE visa_bench_support visa::server visa::client visa_service_harness)
+visa_strict(watch_bench)
+
 # VisaLoss forward + backward on GaussianWorld's (2, 18, 200, 200, 16) ce_input.
 if(VISA_PYTHON)
   add_custom_target(python_visa_loss_bench
@@ -81,4 +86,4 @@ visa_strict(print_audit_request)
 #   cmake --build build -j2 --target bench_tools
 add_custom_target(bench_tools DEPENDS visa visa_vlm_sim_bin visa_gen_dataset canonicalize_bench
   bank_bench service_bench vlm_client_bench trainer_bench nuscenes_bench geometry_bench
-  query_bench print_audit_request generation_floor)
+  query_bench print_audit_request generation_floor watch_bench)

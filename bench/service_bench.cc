@@ -28,6 +28,7 @@
 #include <tuple>
 #include <vector>
 
+#include "bench/bench_crops.h"
 #include "bench/cpu_time.h"
 #include "bench/figures_json.h"
 #include "cli/flags.h"
@@ -47,23 +48,6 @@ namespace {
 
 using namespace visa;
 using Clock = std::chrono::steady_clock;
-
-std::vector<CropRecord> Crops(int n, int seed) {
-  std::vector<CropRecord> out;
-  for (int i = 0; i < n; ++i) {
-    CropRecord c;
-    char key[40];
-    std::snprintf(key, sizeof key, "%08x%024x", seed, i);
-    c.audit_key = key;
-    c.instance_token = key;
-    c.scene_token = "scene" + std::to_string(i % 50);
-    c.sample_token = "sample" + std::to_string(i % 900);
-    c.annotation_class = ObjectClassAt(i % kNumObjectClasses);
-    c.camera = "CAM_FRONT";
-    out.push_back(std::move(c));
-  }
-  return out;
-}
 
 constexpr int kClients = 8, kKeys = 64;
 
@@ -172,7 +156,7 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bool flo
   bo.create_shards = 4;
   auto bank = storage::Bank::Open(dir + "/bank-query", bo);
   if (!bank.ok()) return std::fprintf(stderr, "%s\n", bank.status().ToString().c_str()), 1;
-  std::vector<CropRecord> crops = Crops(n_audits, 1);
+  std::vector<CropRecord> crops = bench::BenchCrops(n_audits, 1);
   for (int i = 0; i < n_audits; i += 5000) {
     std::vector<AuditRecord> batch;
     for (int j = i; j < std::min(n_audits, i + 5000); ++j) {
@@ -309,7 +293,7 @@ int BenchGeneration(const std::string& dir, int n_crops, const std::string& sim_
   bo.create_shards = 4;
   auto bank = storage::Bank::Open(dir + "/bank-gen", bo);
   if (!bank.ok()) return std::fprintf(stderr, "%s\n", bank.status().ToString().c_str()), 1;
-  std::vector<CropRecord> crops = Crops(n_crops, 2);
+  std::vector<CropRecord> crops = bench::BenchCrops(n_crops, 2);
   std::vector<storage::CropToEnqueue> q;
   for (int i = 0; i < n_crops; ++i) {
     visa::sim::CropSpec spec;

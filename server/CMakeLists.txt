@@ -23,6 +23,7 @@ visa_library(NAME visa_server ALIAS server SOURCES
   log.cc
   manifest_enqueuer.cc
   meta_service.cc
+  progress_board.cc
   serve_config.cc
   stream_slots.cc
   submit_reactor.cc
@@ -41,6 +42,10 @@ add_dependencies(visa_server visa_git_revision)
 visa_test(NAME server_test SOURCES curl_info_test.cc LIBS visa::server LABELS unit server)
 visa_test(NAME audit_pipeline_test SOURCES audit_pipeline_test.cc manifest_enqueuer_test.cc
   LIBS visa::server visa::testing visa::sim visa::storage_testing LABELS unit server)
+# WatchProgress against a server in this process over loopback gRPC, its bank's SQL observed:
+# one count query per tick for all watchers, none on the ticker's thread.
+visa_test(NAME progress_watch_test SOURCES progress_watch_test.cc
+  LIBS visa::server visa::testing visa::storage_testing LABELS unit server)
 visa_test(NAME service_unit_test
   SOURCES audit_record_cache_test.cc auth_test.cc limits_test.cc log_test.cc
           serve_config_test.cc

@@ -134,6 +134,8 @@ AuditServer::~AuditServer() { Shutdown(std::chrono::milliseconds(0)); }
 
 void AuditServer::SetDraining() { service_->SetDraining(); }
 
+int64_t AuditServer::progress_queries() const { return service_->progress_queries(); }
+
 void AuditServer::Shutdown(std::chrono::milliseconds deadline) {
   if (shut_down_ || server_ == nullptr) return;
   shut_down_ = true;

@@ -46,6 +46,8 @@ class AuditServer {
 
   int port() const { return port_; }
   bool tls() const { return tls_; }
+  // How many progress count queries the WatchProgress streams have cost (benchmarks).
+  int64_t progress_queries() const;
   // Health turns NOT_SERVING; progress says draining. Calls are still served.
   void SetDraining();
   // Stops accepting calls; calls still running after `deadline` are cancelled. Idempotent.

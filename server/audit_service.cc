@@ -145,7 +145,12 @@ AuditServiceImpl::AuditServiceImpl(storage::Bank* bank, const TokenTable* tokens
                      std::min(limits.max_submit_streams_per_token, limits.max_submit_streams),
                      "limits.max_submit_streams_per_token", "finish one of them first",
                      "retry when one has finished"}),
+      watch_slots_({"WatchProgress", "watching streams", 0, "", limits.max_watchers_per_token,
+                    "limits.max_watchers_per_token",
+                    "cancel one of them (one watcher per client is enough), or poll GetProgress",
+                    ""}),
       cache_(std::make_unique<AuditRecordCache>(bank, cache_bytes)),
+      board_(std::make_unique<ProgressBoard>([this](v1::Progress* p) { return FillProgress(p); })),
       image_checks_(std::make_unique<TaskPool>(static_cast<int>(limits.image_check_threads))) {}
 
 AuditServiceImpl::~AuditServiceImpl() = default;
@@ -184,16 +189,26 @@ grpc::ServerUnaryReactor* AuditServiceImpl::GetProgress(CallbackServerContext* c
 
 grpc::ServerWriteReactor<v1::WatchProgressResponse>* AuditServiceImpl::WatchProgress(
     CallbackServerContext* ctx, const v1::WatchProgressRequest* req) {
-  Status s = AuthorizeCall(*ctx, *tokens_, Role::kReader);
+  int caller = TokenTable::kAnonymousCaller;
+  Status s = AuthorizeCall(*ctx, *tokens_, Role::kReader, &caller);
   if (s.ok() && req->interval_ms() != 0 && req->interval_ms() < 100) {
     s = Status::InvalidArgument("interval_ms: at least 100 (or 0 for 1000)");
   }
+  if (s.ok()) s = watch_slots_.Take(caller, /*admin=*/false);
   if (!s.ok()) return new FinishedWriter<v1::WatchProgressResponse>(s);
   auto interval = std::chrono::milliseconds(req->interval_ms() == 0 ? 1000 : req->interval_ms());
+  // The figures come from the board: a tick copies them, it never queries.
+  const uint64_t since = board_->Subscribe(interval);
   return new WatchWriter<v1::WatchProgressResponse>(
-      &ticker_, interval, [this](v1::WatchProgressResponse* p, bool* send) {
-        *send = true;
-        return FillProgress(p->mutable_progress());
+      &ticker_, interval,
+      [this, since](v1::WatchProgressResponse* p, bool* send) {
+        Status figures;
+        *send = board_->Latest(since, &figures, p->mutable_progress());
+        return figures;
+      },
+      [this, caller, interval] {
+        board_->Unsubscribe(interval);
+        watch_slots_.Give(caller, /*admin=*/false);
       });
 }
 

@@ -1,10 +1,13 @@
 // The visa.v1.AuditService handlers (and, in health_service.h, grpc.health.v1.Health's), on
 // gRPC's callback API: no thread per call; unary calls run their (short) bank read on gRPC's
 // callback threads, the streams are reactors (the generic ones in stream_reactors.h), and the
-// watching streams are driven by one shared Ticker. SubmitCrops (server/submit_reactor.h)
-// checks each image (a decode) on a pool of its own (limits.image_check_threads), so costly
-// images never hold the threads the queries run on; its streams take slots per token
-// (server/stream_slots.h: limits.max_submit_streams, limits.max_submit_streams_per_token).
+// watching streams are driven by one shared Ticker; WatchProgress's figures come from one
+// ProgressBoard (server/progress_board.h: one count query per tick for all watchers, on its
+// own thread), and a token holds at most limits.max_watchers_per_token watchers. SubmitCrops
+// (server/submit_reactor.h) checks each image (a decode) on a pool of its own
+// (limits.image_check_threads), so costly images never hold the threads the queries run on; its
+// streams take slots per token (server/stream_slots.h: limits.max_submit_streams,
+// limits.max_submit_streams_per_token).
 //
 //   AuditServiceImpl service(bank, &tokens, config.limits, worker /*WorkControl*, or nullptr*/,
 //                            config.cache_mb << 20 /*BatchGetAudits' cache; 0 = none*/);
@@ -32,6 +35,7 @@
 #include "server/auth.h"
 #include "server/health_service.h"
 #include "server/limits.h"
+#include "server/progress_board.h"
 #include "server/stream_slots.h"
 #include "server/task_pool.h"
 #include "server/ticker.h"
@@ -65,8 +69,10 @@ class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_Su
   // meet no storage fault (health service kBankWritesHealthName).
   bool bank_writes_ok() const;
 
-  // Fills the counts from the bank and the live figures from the workers.
+  // Fills the counts from the bank and the live figures from the workers (one count query).
   Status FillProgress(v1::Progress* p) const;
+  // How many count queries WatchProgress's board has run (one per tick for all watchers).
+  int64_t progress_queries() const { return board_->computations(); }
 
   const TokenTable& tokens() const { return *tokens_; }
   const WorkControl* work() const { return work_; }  // nullptr without workers
@@ -108,7 +114,11 @@ class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_Su
   std::atomic<bool> draining_{false};
   // SubmitCrops streams open (limits.max_submit_streams, limits.max_submit_streams_per_token).
   StreamSlots submit_slots_;
+  // WatchProgress streams open (limits.max_watchers_per_token; admins too, no total).
+  StreamSlots watch_slots_;
   std::unique_ptr<AuditRecordCache> cache_;  // BatchGetAudits' read path
+  // WatchProgress's figures, one query per tick for every watcher (not on ticker_'s thread).
+  std::unique_ptr<ProgressBoard> board_;
   Ticker ticker_;
   // SubmitCrops' image checks (limits.image_check_threads), off gRPC's threads. Last member:
   // destroyed first, it finishes the checks still queued while the rest is alive.

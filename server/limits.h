@@ -36,6 +36,8 @@ struct Limits {
   // A SubmitCrops stream that sends no message for this long is closed (DEADLINE_EXCEEDED; what
   // it sent is queued), so that an idle or vanished client gives its slot back.
   int64_t submit_idle_timeout_s = 60;
+  // WatchProgress streams one token may hold open; one more is RESOURCE_EXHAUSTED.
+  int64_t max_watchers_per_token = 32;
   // Bytes of checked crops a SubmitCrops stream holds before it queues them in the bank (at
   // least max_image_bytes, so that any crop fits): the memory an unfinished stream can keep.
   int64_t max_stream_buffer_bytes = 8 << 20;

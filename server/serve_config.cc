@@ -45,6 +45,8 @@ const std::vector<ServeOption>& ServeOptions() {
        "SubmitCrops streams one token may hold open (within max_submit_streams)"},
       {"limits.submit_idle_timeout_s", &Limits::submit_idle_timeout_s,
        "seconds a SubmitCrops stream may send nothing before it is closed (DEADLINE_EXCEEDED)"},
+      {"limits.max_watchers_per_token", &Limits::max_watchers_per_token,
+       "WatchProgress streams one token may hold open (one more is RESOURCE_EXHAUSTED)"},
       {"limits.max_stream_buffer_bytes", &Limits::max_stream_buffer_bytes,
        "bytes of crops one SubmitCrops stream holds before queuing them (>= max_image_bytes)"},
       {"tls.cert", &ServeConfig::tls_cert, "PEM certificate chain (TLS on with tls.key)"},
@@ -274,6 +276,9 @@ Status ValidateServeConfig(const ServeConfig& c) {
   }
   if (c.limits.max_submit_streams_per_token < 1) {
     return Status::InvalidArgument("limits.max_submit_streams_per_token: >= 1");
+  }
+  if (c.limits.max_watchers_per_token < 1) {
+    return Status::InvalidArgument("limits.max_watchers_per_token: >= 1");
   }
   if (c.limits.submit_idle_timeout_s < 1 || c.limits.submit_idle_timeout_s > 86400) {
     return Status::InvalidArgument("limits.submit_idle_timeout_s: must be in [1, 86400] s, got " +

@@ -166,6 +166,7 @@ TEST(ServeConfigTest, StreamSharesIdleTimeoutAndKeepaliveHaveDefaultsAndKeys) {
   ServeConfig c;
   EXPECT_LT(c.limits.max_submit_streams_per_token, c.limits.max_submit_streams);
   EXPECT_GT(c.limits.submit_idle_timeout_s, 0);
+  EXPECT_GT(c.limits.max_watchers_per_token, 0);
   EXPECT_GT(c.keepalive_time_s, 0);
   EXPECT_GT(c.keepalive_timeout_s, 0);
   EXPECT_LT(c.keepalive_min_client_interval_s, c.keepalive_time_s);
@@ -174,12 +175,14 @@ TEST(ServeConfigTest, StreamSharesIdleTimeoutAndKeepaliveHaveDefaultsAndKeys) {
   Status s = LoadServeConfigString(
       "[server]\nkeepalive_time_s = 30\nkeepalive_timeout_s = 5\n"
       "keepalive_min_client_interval_s = 1\n"
-      "[limits]\nmax_submit_streams_per_token = 2\nsubmit_idle_timeout_s = 10\n",
+      "[limits]\nmax_submit_streams_per_token = 2\nsubmit_idle_timeout_s = 10\n"
+      "max_watchers_per_token = 7\n",
       "visa.toml", &c);
   ASSERT_TRUE(s.ok()) << s.ToString();
   EXPECT_TRUE(ValidateServeConfig(c).ok()) << ValidateServeConfig(c).ToString();
   EXPECT_EQ(c.limits.max_submit_streams_per_token, 2);
   EXPECT_EQ(c.limits.submit_idle_timeout_s, 10);
+  EXPECT_EQ(c.limits.max_watchers_per_token, 7);
   EXPECT_DOUBLE_EQ(c.keepalive_time_s, 30);
   EXPECT_DOUBLE_EQ(c.keepalive_timeout_s, 5);
   EXPECT_DOUBLE_EQ(c.keepalive_min_client_interval_s, 1);
@@ -190,6 +193,7 @@ TEST(ServeConfigTest, StreamSharesIdleTimeoutAndKeepaliveHaveDefaultsAndKeys) {
   for (const Bad& bad :
        {Bad{"[limits]\nmax_submit_streams_per_token = 0\n", "limits.max_submit_streams_per_token"},
         Bad{"[limits]\nsubmit_idle_timeout_s = 0\n", "limits.submit_idle_timeout_s"},
+        Bad{"[limits]\nmax_watchers_per_token = 0\n", "limits.max_watchers_per_token"},
         Bad{"[server]\nkeepalive_time_s = 0\n", "server.keepalive_time_s"},
         Bad{"[server]\nkeepalive_timeout_s = 1e300\n", "server.keepalive_timeout_s"}}) {
     ServeConfig b = c;

@@ -3,11 +3,11 @@
 // sends a message at an interval, driven by the shared Ticker (WatchProgress, Health.Watch).
 //
 //   if (!s.ok()) return new FinishedWriter<v1::WatchProgressResponse>(s);
-//   return new WatchWriter<v1::WatchProgressResponse>(&ticker, interval, [this](v1::Progress* p,
+//   return new WatchWriter<v1::WatchProgressResponse>(&ticker, interval, [this](Msg* m,
 //   bool* send) {
-//     *send = true;
-//     return FillProgress(p);
-//   });
+//     *send = board.Latest(since, &status, m->mutable_progress());   // quick: no query here
+//     return status;
+//   }, [this] { board.Unsubscribe(interval); });
 //
 // Ownership: gRPC holds each stream reactor until its OnDone, which deletes it.
 // Thread safety: a reactor's callbacks and its ticks may run on different threads at once; the
@@ -53,14 +53,20 @@ class FinishedWriter final : public grpc::ServerWriteReactor<Msg> {
 };
 
 // A server stream that sends `fill`'s message every `interval` (the first at once) until the
-// client cancels or its deadline passes. `fill` sets *send = false to skip a tick.
+// client cancels or its deadline passes. `fill` sets *send = false to skip a tick (it is asked
+// again at the next one). `done` (when given) runs once the stream is over, in OnDone.
 template <typename Msg>
 class WatchWriter final : public grpc::ServerWriteReactor<Msg> {
  public:
   using Clock = std::chrono::steady_clock;
   using Fill = std::function<Status(Msg*, bool* send)>;
-  WatchWriter(Ticker* ticker, std::chrono::milliseconds interval, Fill fill)
-      : ticker_(ticker), interval_(interval), fill_(std::move(fill)), next_(Clock::now()) {
+  WatchWriter(Ticker* ticker, std::chrono::milliseconds interval, Fill fill,
+              std::function<void()> done = nullptr)
+      : ticker_(ticker),
+        interval_(interval),
+        fill_(std::move(fill)),
+        done_(std::move(done)),
+        next_(Clock::now()) {
     id_ = ticker_->Add([this](Clock::time_point now) { Tick(now); });
   }
   void OnWriteDone(bool ok) override VISA_EXCLUDES(mu_) {
@@ -77,6 +83,7 @@ class WatchWriter final : public grpc::ServerWriteReactor<Msg> {
   void OnDone() override {
     TakeBackFromGrpc(this);
     ticker_->Remove(id_);
+    if (done_) done_();
     delete this;
   }
 
@@ -84,7 +91,6 @@ class WatchWriter final : public grpc::ServerWriteReactor<Msg> {
   void Tick(Clock::time_point now) VISA_EXCLUDES(mu_) {
     MutexLock lock(&mu_);
     if (finished_ || writing_ || now < next_) return;
-    next_ = now + interval_;
     bool send = true;
     Status s = fill_(&msg_, &send);
     if (!s.ok()) {
@@ -92,6 +98,7 @@ class WatchWriter final : public grpc::ServerWriteReactor<Msg> {
       return;
     }
     if (!send) return;
+    next_ = now + interval_;
     writing_ = true;
     HandOffToGrpc(this);
     this->StartWrite(&msg_);
@@ -106,6 +113,7 @@ class WatchWriter final : public grpc::ServerWriteReactor<Msg> {
   Ticker* const ticker_;
   const std::chrono::milliseconds interval_;
   const Fill fill_;
+  const std::function<void()> done_;
   uint64_t id_ = 0;
   Mutex mu_;
   Msg msg_ VISA_GUARDED_BY(mu_);  // gRPC reads it while writing_

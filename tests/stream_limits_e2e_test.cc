@@ -1,6 +1,6 @@
 // What one client's open streams may cost the others, against a real `visa serve` over loopback
 // gRPC: SubmitCrops slots shared per token (admins apart), idle submit streams closed, a paused
-// stream's crops queued before it ends.
+// stream's crops queued before it ends; WatchProgress watchers capped per token.
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
@@ -170,6 +170,64 @@ TEST_F(StreamLimitsTest, APausedStreamsCropsAreQueuedAndAnIdleStreamIsClosed) {
   EXPECT_EQ(busy.summary->received(), 9);
   EXPECT_EQ(busy.summary->accepted(), 9);
   EXPECT_EQ(reader->GetProgress()->total(), 12);
+}
+
+struct RawWatch {
+  std::unique_ptr<grpc::ClientContext> ctx = std::make_unique<grpc::ClientContext>();
+  std::unique_ptr<grpc::ClientReader<v1::WatchProgressResponse>> reader;
+  v1::WatchProgressResponse msg;
+};
+
+RawWatch OpenRawWatch(v1::AuditService::Stub* stub, const std::string& token) {
+  RawWatch w;
+  w.ctx->AddMetadata("authorization", "Bearer " + token);
+  w.ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  v1::WatchProgressRequest req;
+  req.set_interval_ms(100);
+  w.reader = stub->WatchProgress(w.ctx.get(), req);
+  return w;
+}
+
+// Before: any number of WatchProgress streams per token (each ran its own count query; 600 took
+// BatchGetAudits' worst latency to 7.9 s). Now a token holds at most
+// limits.max_watchers_per_token; one more is RESOURCE_EXHAUSTED naming the limit and the way
+// out, other tokens are not affected, and a cancelled watcher gives its place back.
+TEST_F(StreamLimitsTest, OneTokenHoldsAtMostItsShareOfWatchers) {
+  ServerProcess s = ServerProcess::Start(dir_, {"--limits-max-watchers-per-token", "3"});
+  ASSERT_GT(s.port(), 0);
+  auto channel = grpc::CreateChannel(s.address(), grpc::InsecureChannelCredentials());
+  auto stub = v1::AuditService::NewStub(channel);
+  const std::string reader = TokenOf(TestRole::kReader);
+  std::vector<RawWatch> open;
+  for (int i = 0; i < 3; ++i) {
+    open.push_back(OpenRawWatch(stub.get(), reader));
+    ASSERT_TRUE(open.back().reader->Read(&open.back().msg)) << "watcher " << i;
+  }
+  RawWatch refused = OpenRawWatch(stub.get(), reader);
+  EXPECT_FALSE(refused.reader->Read(&refused.msg));
+  grpc::Status st = refused.reader->Finish();
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << st.error_message();
+  EXPECT_NE(st.error_message().find("limits.max_watchers_per_token"), std::string::npos)
+      << st.error_message();
+  EXPECT_NE(st.error_message().find("GetProgress"), std::string::npos) << st.error_message();
+  // Another token watches; a cancelled watcher's place is free again.
+  RawWatch other = OpenRawWatch(stub.get(), TokenOf(TestRole::kAdmin));
+  EXPECT_TRUE(other.reader->Read(&other.msg));
+  open[0].ctx->TryCancel();
+  (void)open[0].reader->Finish();
+  bool again = false;
+  for (auto until = Clock::now() + std::chrono::seconds(20); !again && Clock::now() < until;) {
+    RawWatch w = OpenRawWatch(stub.get(), reader);
+    again = w.reader->Read(&w.msg);
+    w.ctx->TryCancel();
+    (void)w.reader->Finish();
+    if (!again) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  EXPECT_TRUE(again) << "the cancelled watcher's place did not come back";
+  for (RawWatch* w : {&open[1], &open[2], &other}) {
+    w->ctx->TryCancel();
+    (void)w->reader->Finish();
+  }
 }
 
 }  // namespace
