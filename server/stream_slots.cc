@@ -6,8 +6,8 @@ Status StreamSlots::Take(int caller, bool admin) {
   MutexLock lock(&mu_);
   int64_t& mine = per_caller_[caller];
   if (mine >= o_.per_caller) {
-    return Status::ResourceExhausted(o_.rpc + ": this token holds " + std::to_string(mine) +
-                                     " open " + o_.what + " already, its share (" +
+    return Status::ResourceExhausted(o_.rpc + ": this token already holds its share of open " +
+                                     o_.what + " (" + std::to_string(o_.per_caller) + ", " +
                                      o_.per_caller_key + "); " + o_.share_way_out);
   }
   if (!admin && o_.total > 0 && non_admin_ >= o_.total) {

@@ -1,8 +1,16 @@
 // What one client's open streams may cost the others, against a real `visa serve` over loopback
 // gRPC: SubmitCrops slots shared per token (admins apart), idle submit streams closed, a paused
-// stream's crops queued before it ends; WatchProgress watchers capped per token.
+// stream's crops queued before it ends, a vanished client's connection dropped by keepalive;
+// WatchProgress watchers capped per token.
+#include <arpa/inet.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <atomic>
 
 #include <chrono>
 #include <filesystem>
@@ -59,6 +67,73 @@ int64_t WaitForQueued(client::AuditClient* reader, int64_t total) {
   }
   return seen;
 }
+
+// A TCP relay on loopback to `port` for one connection, which Freeze turns into a peer that has
+// vanished: the connection stays open, nothing more passes either way (as when a client's
+// machine drops off the network).
+class FreezableRelay {
+ public:
+  explicit FreezableRelay(int port) : target_(port) {
+    listener_ = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t len = sizeof a;
+    if (bind(listener_, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 ||
+        listen(listener_, 1) != 0 ||
+        getsockname(listener_, reinterpret_cast<sockaddr*>(&a), &len) != 0) {
+      ADD_FAILURE() << "relay: cannot listen";
+      return;
+    }
+    port_ = ntohs(a.sin_port);
+    thread_ = std::thread([this] { Run(); });
+  }
+  ~FreezableRelay() {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+    for (int fd : {listener_, client_, server_}) {
+      if (fd >= 0) close(fd);
+    }
+  }
+  int port() const { return port_; }
+  void Freeze() { frozen_ = true; }
+
+ private:
+  void Run() {
+    pollfd l{listener_, POLLIN, 0};
+    while (!stop_ && poll(&l, 1, 50) <= 0) {
+    }
+    if (stop_) return;
+    client_ = accept(listener_, nullptr, nullptr);
+    server_ = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    a.sin_port = htons(static_cast<uint16_t>(target_));
+    if (connect(server_, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) return;
+    char buf[65536];
+    while (!stop_) {
+      if (frozen_) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        continue;
+      }
+      pollfd p[2] = {{client_, POLLIN, 0}, {server_, POLLIN, 0}};
+      if (poll(p, 2, 50) <= 0) continue;
+      for (int i = 0; i < 2; ++i) {
+        if ((p[i].revents & (POLLIN | POLLHUP)) == 0) continue;
+        ssize_t n = read(p[i].fd, buf, sizeof buf);
+        if (n <= 0) return;
+        if (write(i == 0 ? server_ : client_, buf, static_cast<size_t>(n)) != n) return;
+      }
+    }
+  }
+
+  const int target_;
+  int port_ = 0;
+  int listener_ = -1, client_ = -1, server_ = -1;
+  std::atomic<bool> stop_{false}, frozen_{false};
+  std::thread thread_;
+};
 
 class StreamLimitsTest : public ::testing::Test {
  protected:
@@ -170,6 +245,39 @@ TEST_F(StreamLimitsTest, APausedStreamsCropsAreQueuedAndAnIdleStreamIsClosed) {
   EXPECT_EQ(busy.summary->received(), 9);
   EXPECT_EQ(busy.summary->accepted(), 9);
   EXPECT_EQ(reader->GetProgress()->total(), 12);
+}
+
+// Before: a client whose connection went half-open (its machine gone, no FIN) held its
+// SubmitCrops streams, and their slots, for ever: the server never pinged it. Now the server's
+// keepalive ping goes unanswered, the connection is dropped, and the slot is free again (the
+// idle timeout is far away here: the keepalive frees it).
+TEST_F(StreamLimitsTest, AVanishedClientsStreamsAreDroppedByKeepalive) {
+  std::vector<CropRecord> crops = WriteCropDataset(dir_, 2);
+  ServerProcess s =
+      ServerProcess::Start(dir_, {"--server-keepalive-time-s", "1", "--server-keepalive-timeout-s",
+                                  "1", "--limits-max-submit-streams-per-token", "1",
+                                  "--limits-submit-idle-timeout-s", "3600"});
+  ASSERT_GT(s.port(), 0);
+  FreezableRelay relay(s.port());
+  auto far = v1::AuditService::NewStub(grpc::CreateChannel(
+      "127.0.0.1:" + std::to_string(relay.port()), grpc::InsecureChannelCredentials()));
+  RawStream held = OpenRawSubmit(far.get(), WriterTokenOf(0));
+  ASSERT_TRUE(held.writer->Write(CropMessage(dir_, crops[0])));
+  auto reader = s.Client(TestRole::kReader);
+  ASSERT_EQ(WaitForQueued(reader.get(), 1), 1);  // the stream is open, through the relay
+  relay.Freeze();
+  auto near = v1::AuditService::NewStub(
+      grpc::CreateChannel(s.address(), grpc::InsecureChannelCredentials()));
+  grpc::Status st;
+  for (auto until = Clock::now() + std::chrono::seconds(30); Clock::now() < until;) {
+    RawStream again = OpenRawSubmit(near.get(), WriterTokenOf(0));
+    again.writer->Write(CropMessage(dir_, crops[1]));
+    st = again.Finish();
+    if (st.ok()) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  EXPECT_TRUE(st.ok()) << "the vanished client still holds its slot: " << st.error_message();
+  held.ctx->TryCancel();
 }
 
 struct RawWatch {
