@@ -48,7 +48,7 @@ visa_test(NAME progress_watch_test SOURCES progress_watch_test.cc
   LIBS visa::server visa::testing visa::storage_testing LABELS unit server)
 visa_test(NAME service_unit_test
   SOURCES audit_record_cache_test.cc auth_test.cc limits_test.cc log_test.cc
-          serve_config_test.cc
+          serve_config_test.cc stream_slots_test.cc
           image_check_test.cc task_pool_test.cc crop_resize_test.cc
   LIBS visa::server visa::testing visa::sim visa::storage_testing OpenCV::imgcodecs
   LABELS unit server)

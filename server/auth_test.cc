@@ -125,5 +125,25 @@ TEST(AuthTest, ConstantTimeEqualsIsEquality) {
   EXPECT_FALSE(ConstantTimeEquals(std::string("a\0", 2), "a"));
 }
 
+// Limits per token (server/stream_slots.h) need to know who called: each token its own caller,
+// every anonymous caller of allow_unauthenticated one.
+TEST(AuthTest, AuthorizeNamesTheCaller) {
+  TokenTable t = Table();
+  int reader = -2, writer = -2;
+  ASSERT_TRUE(t.Authorize(Bearer(kReader), Role::kReader, &reader).ok());
+  ASSERT_TRUE(t.Authorize(Bearer(kWriter), Role::kReader, &writer).ok());
+  EXPECT_GE(reader, 0);
+  EXPECT_GE(writer, 0);
+  EXPECT_NE(reader, writer);
+  int again = -2;
+  ASSERT_TRUE(t.Authorize(Bearer(kWriter), Role::kWriter, &again).ok());
+  EXPECT_EQ(again, writer);
+  TokenTable open;
+  open.set_allow_unauthenticated(true);
+  int anonymous = -2;
+  ASSERT_TRUE(open.Authorize(std::nullopt, Role::kAdmin, &anonymous).ok());
+  EXPECT_EQ(anonymous, TokenTable::kAnonymousCaller);
+}
+
 }  // namespace
 }  // namespace visa::server
