@@ -23,14 +23,20 @@ Status Bad(const std::string& file, const std::string& what) {
                                  " (expected the output of `visa eval --json`)");
 }
 
-// A percentage or null; anything else is an error.
+// A percentage in [0, 100] or null; anything else is an error naming the field.
 StatusOr<double> Percent(const json& obj, const char* key, const std::string& file,
                          const std::string& where) {
+  std::string field = where + "." + key;
+  if (field[0] == '.') field.erase(0, 1);
   auto it = obj.find(key);
-  if (it == obj.end()) return Bad(file, where + "." + key + " is missing");
+  if (it == obj.end()) return Bad(file, field + " is missing");
   if (it->is_null()) return kNan;
-  if (!it->is_number()) return Bad(file, where + "." + key + " is not a number");
-  return it->get<double>();
+  if (!it->is_number()) return Bad(file, field + " is not a number");
+  const double v = it->get<double>();
+  if (!(v >= 0 && v <= 100)) {  // NaN too
+    return Bad(file, field + ": " + it->dump() + " is outside [0, 100] (a percentage)");
+  }
+  return v;
 }
 
 // all + near_20m of one evaluation into RunMetrics over `classes`.
@@ -118,6 +124,13 @@ std::string LatexEscape(const std::string& s) {
       case '\\':
         out += "\\textbackslash{}";
         break;
+      case '|':  // text mode has no '|' glyph of its own
+        out += "\\textbar{}";
+        break;
+      case '\n':  // a blank line would end the table's paragraph
+      case '\r':
+        out += ' ';
+        break;
       default:
         out += c;
     }
@@ -125,8 +138,19 @@ std::string LatexEscape(const std::string& s) {
   return out;
 }
 
+// A Markdown table cell (or a line of prose): '|' would end the cell and a line break the row,
+// so '|' and the backslash that could escape it are escaped, and a line break is a space.
+std::string MarkdownText(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    if (c == '|' || c == '\\') out += '\\';
+    out += c == '\n' || c == '\r' ? ' ' : c;
+  }
+  return out;
+}
+
 std::string CsvField(const std::string& s) {
-  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  if (s.find_first_of(",\"\n\r") == std::string::npos) return s;
   std::string out = "\"";
   for (char c : s) {
     if (c == '"') out += '"';
@@ -419,12 +443,12 @@ std::string FormatReport(const Report& r, ReportFormat f) {
     return out;
   }
   const bool tex = f == ReportFormat::kLatex;
-  auto name = [&](const std::string& m) { return tex ? LatexEscape(m) : m; };
+  auto name = [&](const std::string& m) { return tex ? LatexEscape(m) : MarkdownText(m); };
   std::string out;
   if (!tex) {
     out += "Protocol " + r.protocol + " " + r.spec_text +
-           "; mean ± sample std over runs; Δ = " + "difference of the means from " + r.baseline +
-           ".\n\n";
+           "; mean ± sample std over runs; Δ = " + "difference of the means from " +
+           MarkdownText(r.baseline) + ".\n\n";
   } else {
     out += "% visa report: protocol " + r.protocol + " " + r.spec_text +
            "; mean $\\pm$ sample std "

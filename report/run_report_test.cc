@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
+#include <sstream>
 
 namespace visa::trainer {
 namespace {
@@ -135,6 +137,92 @@ TEST(RunReportTest, RefusesWhatCannotShareATable) {
   bad["all"]["miou"] = "high";
   EXPECT_NE(report::RunFromJson(bad, "d.json").status().message().find("all.miou"),
             std::string::npos);
+}
+
+// Figures no evaluation gives (IoU 1e9 and mIoU -50 were printed as they were).
+TEST(RunReportTest, PercentagesOutsideZeroToHundredAreRefusedNamingTheFileAndField) {
+  auto refusal = [](const std::function<void(json&)>& spoil) {
+    json j = RunJson("A", "1", 20, 1, 2);
+    spoil(j);
+    StatusOr<report::RunFigures> r = report::RunFromJson(j, "runs/a.json");
+    return r.ok() ? std::string("accepted") : r.status().message();
+  };
+  std::string m = refusal([](json& j) { j["all"]["iou"] = 1e9; });
+  EXPECT_NE(m.find("runs/a.json: all.iou: 1000000000.0 is outside [0, 100]"), std::string::npos)
+      << m;
+  m = refusal([](json& j) { j["all"]["miou"] = -50; });
+  EXPECT_NE(m.find("runs/a.json: all.miou: -50 is outside [0, 100]"), std::string::npos) << m;
+  m = refusal([](json& j) { j["all"]["class_iou"]["car"] = 100.5; });
+  EXPECT_NE(m.find("all.class_iou.car: 100.5 is outside"), std::string::npos) << m;
+  m = refusal([](json& j) { j["near_20m"]["object_miou"] = -0.01; });
+  EXPECT_NE(m.find("near_20m.object_miou: -0.01 is outside"), std::string::npos) << m;
+  m = refusal([](json& j) {
+    j["rollout"] = {
+        {{"horizon", 1}, {"all", Metrics(30, 18, 1, 1, 2)}, {"near_20m", Metrics(1, 1, 1, 1, 2)}}};
+    j["rollout"][0]["all"]["rare_miou"] = 250;
+  });
+  EXPECT_NE(m.find("rollout[+1].all.rare_miou: 250 is outside"), std::string::npos) << m;
+  // The bounds themselves are percentages.
+  EXPECT_EQ(refusal([](json& j) {
+              j["all"]["iou"] = 100;
+              j["all"]["miou"] = 0;
+            }),
+            "accepted");
+}
+
+// The number of cells of a Markdown table row: its '|' that no backslash escapes, minus one.
+int MarkdownCells(const std::string& row) {
+  int bars = 0;
+  for (size_t i = 0; i < row.size(); ++i) {
+    if (row[i] == '\\') {
+      ++i;
+    } else if (row[i] == '|') {
+      ++bars;
+    }
+  }
+  return bars - 1;
+}
+
+// A method name holding '|', a backslash or line breaks split its row into more cells or rows.
+TEST(RunReportTest, MethodNamesWithALineBreakOrAPipeKeepEveryTableWhole) {
+  const std::string odd = "Ours | v2\\\n\nlarge";
+  StatusOr<report::Report> r =
+      report::BuildReport({*report::RunFromJson(RunJson(odd, "1", 20, 1, 2), "a.json"),
+                           *report::RunFromJson(RunJson("Base", "1", 19, 1, 2), "b.json")},
+                          "");
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  const std::string md = report::FormatReport(*r, report::ReportFormat::kMarkdown);
+  std::istringstream lines(md);
+  std::string line;
+  int header_cells = -1, rows = 0;
+  while (std::getline(lines, line)) {
+    if (line.empty() || line[0] != '|') {
+      header_cells = -1;  // between tables
+      continue;
+    }
+    if (header_cells < 0) header_cells = MarkdownCells(line);
+    EXPECT_EQ(MarkdownCells(line), header_cells) << line << "\n" << md;
+    ++rows;
+  }
+  EXPECT_EQ(rows, 2 * 4) << md;  // two tables of header, rule and two methods
+  EXPECT_NE(md.find("| Ours \\| v2\\\\  large | 1 |"), std::string::npos) << md;
+
+  const std::string tex = report::FormatReport(*r, report::ReportFormat::kLatex);
+  EXPECT_NE(tex.find("Ours \\textbar{} v2\\textbackslash{}  large & 1 &"), std::string::npos)
+      << tex;
+  std::istringstream tex_lines(tex);
+  bool in_table = false;
+  while (std::getline(tex_lines, line)) {
+    if (line.rfind("\\begin{tabular}", 0) == 0) in_table = true;
+    if (line == "\\end{tabular}") in_table = false;
+    if (in_table) {
+      EXPECT_FALSE(line.empty()) << tex;
+      EXPECT_TRUE(line.rfind("\\begin", 0) == 0 || line == "\\hline" ||
+                  (line.size() > 3 && line.substr(line.size() - 3) == " \\\\"))
+          << line << "\n"
+          << tex;
+    }
+  }
 }
 
 // Integers of a run file that a cast would have wrapped: class 2^32 + 3 became class 3, a

@@ -283,6 +283,8 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
                              "is empty (0 bytes)");
     }
     std::unique_ptr<Connection> conn;
+    // A log the last writer left unfinished is no damage: never left out by a salvage.
+    if (problem.ok() && o.read_only) VISA_RETURN_IF_ERROR(internal::CheckLogReadable(s->path));
     if (problem.ok()) {
       auto c = o.read_only ? OpenReader(s->path, o.busy_timeout_ms)
                            : Connection::Open(s->path, OpenMode::kReadWrite, o.busy_timeout_ms);

@@ -2,6 +2,7 @@
 
 #include <sqlite3.h>
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -57,16 +58,41 @@ std::string ImmutableUri(const std::string& path) {
 // A read-only open of a WAL database needs its -shm file, which SQLite creates when missing. On
 // a read-only mount (or without write permission on the directory) it cannot, and the open
 // fails; on a network or FUSE filesystem the mapped -shm is not shared memory at all. When
-// there is no -wal either, no writer is at work and the file holds everything, so it is opened
-// as immutable (no locks, no -shm): a bank copied to shared storage is read that way.
-bool NeedsImmutable(const std::string& path) {
+// there is no -wal either (or an empty one), no writer is at work and the file holds
+// everything, so it is opened as immutable (no locks, no -shm): a bank copied to shared storage
+// is read that way. A -wal with frames and no -shm, where no -shm can be made, is a log the last
+// writer left unfinished: its commits are not in the file, so neither open reads the bank.
+enum class ReadOnlyOpen { kShared, kImmutable, kUnfinishedLog };
+
+ReadOnlyOpen HowToOpenReadOnly(const std::string& path, std::string* dir_out) {
   const size_t slash = path.rfind('/');
   const std::string dir = slash == std::string::npos ? "." : path.substr(0, slash + 1);
-  if (::access((path + "-wal").c_str(), F_OK) == 0 ||
-      ::access((path + "-shm").c_str(), F_OK) == 0) {
-    return false;
+  *dir_out = slash == std::string::npos ? "." : path.substr(0, slash);
+  if (::access((path + "-shm").c_str(), F_OK) == 0) return ReadOnlyOpen::kShared;
+  struct stat wal {};
+  const bool has_wal = ::stat((path + "-wal").c_str(), &wal) == 0;
+  const bool dir_read_only = ::access(dir.c_str(), W_OK) != 0;
+  if (has_wal && wal.st_size > 0) {
+    return dir_read_only ? ReadOnlyOpen::kUnfinishedLog : ReadOnlyOpen::kShared;
   }
-  return ::access(dir.c_str(), W_OK) != 0 || OnNetworkFilesystem(dir);
+  if (has_wal && !dir_read_only) return ReadOnlyOpen::kShared;
+  return dir_read_only || OnNetworkFilesystem(dir) ? ReadOnlyOpen::kImmutable
+                                                   : ReadOnlyOpen::kShared;
+}
+
+Status UnfinishedLogProblem(const std::string& path, const std::string& dir) {
+  return Status::FailedPrecondition(
+      path + " holds an unfinished write-ahead log (" + path +
+      "-wal, with no -shm beside it: the last writer stopped without closing the bank, and its "
+      "latest commits are in that log), and " +
+      dir +
+      " cannot be written, so the log cannot be read here. The bank is not damaged: finish the "
+      "log by opening the bank writable once where its directory can be written (remount it "
+      "read-write, or copy the directory with its -wal files to a local disk), e.g. `visa "
+      "import --bank " +
+      dir +
+      " --in /dev/null` (imports nothing; closing the bank folds the "
+      "log into the shard files), then read it here again");
 }
 
 bool ObserverSet() {
@@ -81,6 +107,12 @@ void SetSqlObserverForTesting(std::function<void(std::string_view sql)> observer
   ObserverSlot& slot = Observer();
   MutexLock lock(&slot.mu);
   slot.observer = std::move(observer);
+}
+
+Status CheckLogReadable(const std::string& path) {
+  std::string dir;
+  if (HowToOpenReadOnly(path, &dir) != ReadOnlyOpen::kUnfinishedLog) return Status::Ok();
+  return UnfinishedLogProblem(path, dir);
 }
 
 Status SqliteStatus(int rc, std::string_view message) {
@@ -251,9 +283,14 @@ StatusOr<std::unique_ptr<Connection>> Connection::Open(const std::string& path, 
       break;
   }
   std::string name = path;
-  if (mode == OpenMode::kReadOnly && NeedsImmutable(path)) {
-    name = ImmutableUri(path);
-    flags |= SQLITE_OPEN_URI;
+  if (mode == OpenMode::kReadOnly) {
+    std::string dir;
+    const ReadOnlyOpen how = HowToOpenReadOnly(path, &dir);
+    if (how == ReadOnlyOpen::kUnfinishedLog) return UnfinishedLogProblem(path, dir);
+    if (how == ReadOnlyOpen::kImmutable) {
+      name = ImmutableUri(path);
+      flags |= SQLITE_OPEN_URI;
+    }
   }
   sqlite3* db = nullptr;
   int rc = sqlite3_open_v2(name.c_str(), &db, flags, nullptr);

@@ -91,7 +91,9 @@ class Connection {
  public:
   // Opens `path` (kCreate creates it), sets busy_timeout and, for writers, WAL. Read-only
   // connections never write, not even the journal mode; on a directory they cannot write
-  // (a read-only mount) and with no -wal or -shm beside the file, they open it immutable.
+  // (a read-only mount) and with no -shm and no (or an empty) -wal beside the file, they open
+  // it immutable. A read-only open there with a -wal holding frames and no -shm is
+  // FAILED_PRECONDITION (CheckLogReadable).
   static StatusOr<std::unique_ptr<Connection>> Open(const std::string& path, OpenMode mode,
                                                     int busy_timeout_ms);
   ~Connection();
@@ -141,6 +143,12 @@ class WriteTxn {
   Status status_;
   bool open_ = false;
 };
+
+// FAILED_PRECONDITION when a read-only open of `path` cannot read its write-ahead log: a -wal
+// holding frames, no -shm, and a directory that cannot be written (a read-only mount), which
+// is what a writer that stopped without closing the file leaves. The message says the file is
+// not damaged and how to finish the log (a writable open where the directory can be written).
+Status CheckLogReadable(const std::string& path);
 
 // The Status for an SQLite result code.
 Status SqliteStatus(int rc, std::string_view message);

@@ -243,6 +243,64 @@ TEST_F(StorageE2eTest, AReadOnlyBankServesStatsGetExportAndAReadOnlyServer) {
   EXPECT_EQ(Health(*s.Client(TestRole::kReader), "visa.bank.writes"), "NOT_SERVING");
 }
 
+TEST_F(StorageE2eTest, AReadOnlyBankWithAnUnfinishedLogSaysHowToFinishItAndNeverAdvisesSalvage) {
+  // What a writer killed mid-run leaves, mounted read-only: the shard files as of the bank's
+  // creation and a -wal beside each holding every commit since, with no -shm.
+  const std::string src = dir_ + "/src", ro = bank_, work = dir_ + "/work";
+  {
+    storage::BankOptions o;
+    o.create_shards = kShards;
+    ASSERT_TRUE(storage::Bank::Open(work, o).ok());
+  }
+  fs::create_directories(src);
+  for (uint32_t i = 0; i < kShards; ++i) fs::copy_file(ShardFile(work, i), ShardFile(src, i));
+  for (const auto& e : fs::directory_iterator(work)) {  // the manifest, when there is one
+    if (e.path().extension() == ".json")
+      fs::copy_file(e.path(), src + "/" + e.path().filename().string());
+  }
+  {
+    auto b = storage::Bank::Open(work, {});
+    ASSERT_TRUE(b.ok()) << b.status().ToString();
+    std::vector<AuditRecord> recs;
+    for (int i = 0; i < kAudits; ++i) recs.push_back(storage::SampleAudit(3, i));
+    ASSERT_TRUE((*b)->CommitAudits(recs).ok());
+    for (uint32_t i = 0; i < kShards; ++i) {
+      ASSERT_GT(fs::file_size(ShardFile(work, i) + "-wal"), 0u);
+      fs::copy_file(ShardFile(work, i) + "-wal", ShardFile(src, i) + "-wal");
+    }
+  }
+  fs::create_directories(ro);
+  if (!Mount({"--bind", src, ro}, ro) || !Mount({"-o", "remount,bind,ro", ro}, ro)) {
+    GTEST_SKIP() << "a read-only bind mount is not permitted here: " << mount_error_;
+  }
+  for (const std::vector<std::string>& argv :
+       {std::vector<std::string>{VISA_BIN, "check", "--bank", ro},
+        {VISA_BIN, "stats", "--bank", ro},
+        {VISA_BIN, "export", "--bank", ro, "--out", "-"},
+        {VISA_BIN, "merge", "--salvage", "--out", dir_ + "/m", "--shards", "2", ro}}) {
+    RunResult r = RunBounded(argv);
+    EXPECT_EQ(r.exit_code, 1) << argv[1] << ": " << r.err;
+    EXPECT_NE(r.err.find(ShardFile(ro, 0) + " holds an unfinished write-ahead log"),
+              std::string::npos)
+        << argv[1] << ": " << r.err;
+    EXPECT_NE(r.err.find("`visa import --bank " + ro + " --in /dev/null`"), std::string::npos)
+        << argv[1] << ": " << r.err;
+    EXPECT_EQ(r.err.find("salvage"), std::string::npos) << argv[1] << ": " << r.err;
+  }
+  EXPECT_FALSE(fs::exists(dir_ + "/m")) << "nothing salvaged from a bank that is not damaged";
+
+  // The advice, followed where the directory can be written, finishes the log: the read-only
+  // mount then reads every audit.
+  RunResult finish = RunProcess({VISA_BIN, "import", "--bank", src, "--in", "/dev/null"});
+  ASSERT_EQ(finish.exit_code, 0) << finish.err;
+  EXPECT_FALSE(fs::exists(ShardFile(src, 0) + "-wal"));
+  RunResult check = RunProcess({VISA_BIN, "check", "--bank", ro});
+  EXPECT_EQ(check.exit_code, 0) << check.err;
+  RunResult out = RunProcess({VISA_BIN, "export", "--bank", ro, "--out", "-"});
+  ASSERT_EQ(out.exit_code, 0) << out.err;
+  EXPECT_EQ(std::count(out.out.begin(), out.out.end(), '\n'), kAudits);
+}
+
 // The crops of a painted dataset, with their JPEG bytes.
 std::vector<storage::CropToEnqueue> PaintedCrops(const std::string& dir, int n) {
   std::vector<storage::CropToEnqueue> out;

@@ -151,6 +151,12 @@ def test_bad_inputs_raise_naming_the_problem():
     with pytest.raises(ValueError, match=r"labels: got shape \(1, 200, 100, 16\); expected "
                                          r"\(frames\.\.\., X, Y, Z\) = \(1, 200, 200, 16\)"):
         loss_fn(torch.zeros(1, 18, 200, 200, 16), frames, labels[:, :, :100])
+    # An empty batch (torch's own reshape error before).
+    with pytest.raises(ValueError, match=r"got shape \(0, 18, 200, 200, 16\), which holds 0 "
+                                         r"frames; expected .* F >= 1"):
+        loss_fn(torch.zeros(0, 18, 200, 200, 16), [], labels[:0])
+    with pytest.raises(ValueError, match="holds 0 frames"):
+        loss_fn(torch.zeros(2, 0, 18, 200, 200, 16), [], labels[:0])
     with pytest.raises(ValueError, match="lamda_tax: unknown option \\(did you mean 'lambda_tax'"):
         visa.options(lamda_tax=0.1)
     with pytest.raises(ValueError, match="did you mean 'truck'.*the classes are barrier"):

@@ -281,6 +281,10 @@ class VisaLoss(_torch.nn.Module):
                              f"the {self.grid.name} grid{hint}")
         num_classes = logits.shape[-1] if self.channels_last else logits.shape[-4]
         n_frames = int(np.prod(logits.shape[:-4]))
+        if n_frames == 0:
+            raise ValueError(f"logits: got shape {tuple(logits.shape)}, which holds 0 frames; "
+                             f"expected {layout} with F >= 1 (an empty batch has no loss: skip "
+                             "the step, or leave it out of the data loader)")
         frames = _frame_list(frames)
         if len(frames) != n_frames:
             raise ValueError(f"frames: {len(frames)} given for {n_frames} frames of logits")
