@@ -25,7 +25,7 @@ mkdir -p "$parent"
 tmp=$(mktemp -d "$parent/.$name.publishing-XXXXXX")
 old=""
 trap 'rm -rf "$tmp" ${old:+"$old"}' EXIT
-# The shard files alone. A log (-wal) with frames in it means the writer did not close the bank
+# The shard files and the manifest alone. A log (-wal) with frames in it means the writer did not close the bank
 # (killed): its rerun finishes and closes it. An empty one, and the -shm, are what any reader
 # (visa check too) leaves beside a closed bank: not copied, so that readers of the copy open
 # it immutable.
@@ -41,6 +41,8 @@ for f in "$src"/shard-*-of-*.sqlite; do
 done
 [ "${#shards[@]}" -gt 0 ] || { echo "publish-bank: no shard file in $src" >&2; exit 1; }
 cp -p "${shards[@]}" "$tmp"/
+# The bank's manifest (its id and its shards' ids; banks made before manifests have none).
+if [ -e "$src/bank-manifest.json" ]; then cp -p "$src/bank-manifest.json" "$tmp"/; fi
 sync "$tmp"/* "$tmp"
 if [ -e "$dest" ]; then
   old=$(mktemp -d "$parent/.$name.replaced-XXXXXX")

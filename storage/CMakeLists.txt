@@ -12,6 +12,7 @@ visa_library(NAME visa_storage ALIAS storage SOURCES
   bank_writes.cc
   bank_runs.cc
   bank_open.cc
+  bank_manifest.cc
   bank_reads.cc
   bank_stats.cc
   bank_jsonl.cc

@@ -34,11 +34,13 @@
 //
 // Creation is explicit and whole: only Open with create_shards makes a bank, only in a directory
 // that holds no shard file, and it writes every shard (schema, meta, a random bank id shared by
-// all of them) under a staging name before linking them into place, so a bank is never seen
-// half made. Opening never creates, empties or migrates-from-nothing a shard of an existing
-// bank: a shard file that is missing, empty (0 bytes, or no bank data), another bank's (its
-// bank id differs) or not a database is refused with an error naming the file and the way out
-// (restore it from a backup, or `visa merge --salvage` the other shards into a new bank).
+// all of them, a random shard id each) and the bank manifest (storage/bank_manifest.h: the bank
+// id, the shard count, each shard's id) under a staging name before linking them into place, so
+// a bank is never seen half made. Opening never creates, empties or migrates-from-nothing a
+// shard of an existing bank: a shard file that is missing, empty (0 bytes, or no bank data),
+// another bank's (its bank id or shard id is not the manifest's) or not a database is refused
+// with an error naming the file and the way out (restore it from a backup, or `visa merge
+// --salvage` the other shards into a new bank).
 //
 // Errors (visa::Status): INVALID_ARGUMENT for bad input, naming the field ("audits[3].crop.
 // audit_key: empty"); FAILED_PRECONDITION for a shard-count or schema mismatch, a missing,
@@ -237,11 +239,13 @@ struct RunInfo {
 class Bank {
  public:
   // Opens (or, with create_shards, creates) the bank in `dir`. On a writable open, leases that
-  // have expired go back to pending, and a bank made before bank ids gets one (written to every
-  // shard). Errors: NOT_FOUND (no bank and create_shards == 0), FAILED_PRECONDITION (shard count
-  // differs; a shard is missing, empty, another bank's, or recorded for another count or index;
-  // schema newer than this program), DATA_LOSS (not a database, or quick_check failed), and
-  // INVALID_ARGUMENT (bad options).
+  // have expired go back to pending, and a bank made before bank ids or manifests gets them
+  // (its shards must agree on the bank id). Errors: NOT_FOUND (no bank and create_shards == 0),
+  // FAILED_PRECONDITION (shard count differs; a shard is missing, empty, another bank's, or
+  // recorded for another count or index; no manifest and shards that record different bank
+  // ids, salvage or not; a manifest without shards; schema newer than this program; a
+  // read-only open of a shard whose write-ahead log is unfinished), DATA_LOSS (not a database,
+  // quick_check failed, or a manifest that does not parse), and INVALID_ARGUMENT (bad options).
   static StatusOr<std::unique_ptr<Bank>> Open(const std::string& dir, const BankOptions& options);
   ~Bank();
   Bank(const Bank&) = delete;
@@ -249,8 +253,8 @@ class Bank {
 
   uint32_t shard_count() const;
   bool read_only() const;
-  // The random id written to every shard at creation (32 hex digits); "" for a bank made before
-  // bank ids and opened read-only since.
+  // The random id written to every shard and the manifest at creation (32 hex digits); "" for a
+  // bank made before bank ids and opened read-only since.
   const std::string& bank_id() const;
   // With BankOptions::salvage: why each left-out shard was left out (one message per shard,
   // naming its file); empty otherwise.

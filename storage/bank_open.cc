@@ -12,6 +12,7 @@
 #include "core/record_json.h"
 #include "storage/bank.h"
 #include "storage/bank_impl.h"
+#include "storage/bank_manifest.h"
 #include "storage/filesystem_kind.h"
 #include "storage/schema.h"
 #include "storage/shard_files.h"
@@ -44,7 +45,8 @@ Status ShardProblem(StatusCode code, const std::string& dir, uint32_t n, const s
 }
 
 struct ShardMeta {
-  std::string bank_id;  // "" for a bank made before bank ids
+  std::string bank_id;   // "" for a bank made before bank ids
+  std::string shard_id;  // "" for a bank made before manifests
 };
 
 // What the shard file at `path` (shard i of n of the bank in `dir`) is, through connection c:
@@ -94,7 +96,7 @@ StatusOr<ShardMeta> InspectShard(Connection& c, const std::string& dir, uint32_t
                             ", but its name says " + std::to_string(i) + " of " +
                             std::to_string(n) + " (shard files of different banks mixed?)");
   }
-  return ShardMeta{meta["bank_id"]};
+  return ShardMeta{meta["bank_id"], meta["shard_id"]};
 }
 
 Status QuickCheck(Connection& c, const std::string& dir, uint32_t n) {
@@ -117,20 +119,14 @@ Status QuickCheck(Connection& c, const std::string& dir, uint32_t n) {
   return Status::Ok();
 }
 
-Status SyncDir(const std::string& dir) {
-  int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (fd < 0) return Status::Internal("cannot open " + dir + " to sync it");
-  int rc = ::fsync(fd);
-  ::close(fd);
-  if (rc != 0) return Status::Internal("cannot sync " + dir);
-  return Status::Ok();
-}
-
-// Writes every shard of a new bank into a staging directory inside `dir`, then links them into
-// place (link never replaces a file) and removes the staging directory. ALREADY_EXISTS when a
-// shard file appeared meanwhile (another process created the bank first).
+// Writes every shard of a new bank into a staging directory inside `dir`, then its manifest
+// (bank_manifest.h; so a staging directory with a manifest holds whole shards), then links the
+// shards and last the manifest into place (link never replaces a file) and removes the staging
+// directory. ALREADY_EXISTS when a shard file appeared meanwhile (another process created the
+// bank first).
 Status CreateBank(const std::string& dir, uint32_t n, int64_t now_ms, int busy_timeout_ms) {
   const std::string id = NewBankId();
+  internal::BankManifest manifest{id, {}};
   const fs::path staging = fs::path(dir) / (kStagingPrefix + id);
   std::error_code ec;
   fs::create_directories(staging, ec);
@@ -143,14 +139,16 @@ Status CreateBank(const std::string& dir, uint32_t n, int64_t now_ms, int busy_t
     if (!c.ok()) return cleanup(), c.status();
     Status s = internal::MigrateTo(**c);
     if (s.ok()) {
+      manifest.shard_ids.push_back(NewBankId());
       Stmt m = (*c)->Prepare(
           "INSERT INTO meta(name, value) VALUES('format', ?1), ('shard_index', ?2), "
-          "('shard_count', ?3), ('created_ms', ?4), ('bank_id', ?5)");
+          "('shard_count', ?3), ('created_ms', ?4), ('bank_id', ?5), ('shard_id', ?6)");
       m.BindText(1, kFormat);
       m.BindInt(2, i);
       m.BindInt(3, n);
       m.BindInt(4, now_ms);
       m.BindText(5, id);
+      m.BindText(6, manifest.shard_ids.back());
       s = m.Run("write meta");
     }
     // The whole shard in the main file: the log is checkpointed and removed at close.
@@ -158,8 +156,11 @@ Status CreateBank(const std::string& dir, uint32_t n, int64_t now_ms, int busy_t
     if (!s.ok()) return cleanup(), s.WithContext("create " + path);
   }
   // Every connection is closed here, so no -wal or -shm file is left beside the shards.
-  for (uint32_t i = 0; i < n; ++i) {
-    const std::string name = internal::ShardFileName(i, n);
+  if (Status s = internal::WriteManifest(staging.string(), manifest); !s.ok()) {
+    return cleanup(), s;
+  }
+  for (uint32_t i = 0; i <= n; ++i) {
+    const std::string name = i < n ? internal::ShardFileName(i, n) : internal::kManifestName;
     const std::string from = (staging / name).string(), to = (fs::path(dir) / name).string();
     if (::link(from.c_str(), to.c_str()) != 0) {
       const int err = errno;
@@ -169,11 +170,12 @@ Status CreateBank(const std::string& dir, uint32_t n, int64_t now_ms, int busy_t
     }
   }
   cleanup();
-  return SyncDir(dir);
+  return internal::SyncPath(dir, /*directory=*/true);
 }
 
-// A writable open of a bank whose set is incomplete: a creation that died between its links
-// left the missing shards in a staging directory; link them and drop the staging directories.
+// A writable open of a bank whose set is incomplete or that has no manifest: a creation that
+// died between its links left the missing shards and the manifest in a staging directory; link
+// them and drop the staging directories.
 void CompleteInterruptedCreation(const std::string& dir) {
   std::error_code ec;
   std::vector<fs::path> staged;
@@ -182,7 +184,8 @@ void CompleteInterruptedCreation(const std::string& dir) {
   }
   for (const fs::path& st : staged) {
     for (const auto& f : fs::directory_iterator(st, ec)) {
-      if (!internal::ParseShardFileName(f.path().filename().string())) continue;
+      const std::string name = f.path().filename().string();
+      if (!internal::ParseShardFileName(name) && name != internal::kManifestName) continue;
       const std::string to = (fs::path(dir) / f.path().filename()).string();
       (void)::link(f.path().c_str(), to.c_str());  // EEXIST: that one was linked before
     }
@@ -199,6 +202,59 @@ StatusOr<uint32_t> ShardCountOf(const std::string& dir,
   if (salvage) return files.front().count;
   return Status::FailedPrecondition(n.status().message() + ": " +
                                     Recovery(dir, files.front().count));
+}
+
+// The bank id of a bank without a manifest: the one its shards record, when they all agree
+// ("" when none records one). Shards that disagree are refused whatever the options: with no
+// manifest nothing says which of the ids is this bank's, and no count of votes may decide.
+StatusOr<std::string> AgreedBankId(const std::string& dir, const Bank::Impl& impl,
+                                   const std::vector<std::string>& ids) {
+  std::map<std::string, std::vector<uint32_t>> by_id;
+  for (uint32_t i = 0; i < impl.n; ++i) {
+    if (impl.Usable(i) && !ids[i].empty()) by_id[ids[i]].push_back(i);
+  }
+  if (by_id.size() <= 1) return by_id.empty() ? std::string() : by_id.begin()->first;
+  std::string which;
+  for (const auto& [bank_id, shards] : by_id) {
+    for (uint32_t i : shards) {
+      which += (which.empty() ? "" : ", ") + impl.shards[i]->path + ": bank id " + bank_id;
+    }
+  }
+  return Status::FailedPrecondition(
+      "the shards of " + dir + " record different bank ids (" + which +
+      ") and the bank has no manifest (" + internal::ManifestPath(dir) +
+      "; banks made before manifests have none) to say which is this bank's, so none is "
+      "guessed: move the shard files that are not this bank's out of " +
+      dir + ", then save the rest with `visa merge --salvage --out NEW_DIR --shards " +
+      std::to_string(impl.n) + " " + dir + "`, or restore the files from a backup of this bank");
+}
+
+// Records `id` as the bank id of every shard that has none, gives every shard without one a
+// shard id, and returns what the shards then hold: the manifest to write. Writable opens only.
+StatusOr<internal::BankManifest> RecordIdentity(Bank::Impl& impl, const std::string& id) {
+  internal::BankManifest m;
+  for (uint32_t i = 0; i < impl.n; ++i) {
+    ShardHandle& s = *impl.shards[i];
+    MutexLock lock(&s.write_mu);
+    Stmt put = s.writer->Prepare(
+        "INSERT OR IGNORE INTO meta(name, value) VALUES('bank_id', ?1), ('shard_id', ?2)");
+    put.BindText(1, id);
+    put.BindText(2, NewBankId());
+    VISA_RETURN_IF_ERROR(put.Run("record the bank id and shard id"));
+    Stmt get = s.writer->Prepare(
+        "SELECT CAST(value AS TEXT) FROM meta WHERE name IN ('bank_id', 'shard_id') ORDER BY name");
+    StatusOr<std::vector<std::string>> got = get.ColumnTexts("read the bank id and shard id");
+    if (!got.ok()) return got.status();
+    if (got->size() != 2) return Status::Internal(s.path + ": bank id or shard id not recorded");
+    const std::string& bank_id = (*got)[0];  // 'bank_id' sorts before 'shard_id'
+    if (i == 0) m.bank_id = bank_id;
+    if (bank_id != m.bank_id) {
+      return Status::Unavailable(s.path + " records bank id " + bank_id + ", not " + m.bank_id +
+                                 " (another process is giving this bank its id: open it again)");
+    }
+    m.shard_ids.push_back((*got)[1]);
+  }
+  return m;
 }
 
 }  // namespace
@@ -231,6 +287,12 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
     files = std::vector<internal::ShardName>{};
   }
   if (!files.ok()) return files.status();
+  if (files->empty() && fs::exists(internal::ManifestPath(dir))) {
+    return Status::FailedPrecondition(
+        dir + " holds a bank manifest (" + internal::ManifestPath(dir) +
+        ") but no shard file: the bank's shards are gone. Restore them from a backup of this "
+        "bank; to make a new bank there instead, remove the manifest first");
+  }
   if (files->empty()) {
     if (!may_create) return no_bank;
     Status created = CreateBank(dir, o.create_shards, impl->Now(), o.busy_timeout_ms);
@@ -238,7 +300,8 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
     files = internal::ListShardFiles(dir);
     if (!files.ok()) return files.status();
   }
-  if (!o.read_only && !internal::CheckShardSet(dir, *files).ok()) {
+  if (!o.read_only &&
+      (!internal::CheckShardSet(dir, *files).ok() || !fs::exists(internal::ManifestPath(dir)))) {
     CompleteInterruptedCreation(dir);
     files = internal::ListShardFiles(dir);
     if (!files.ok()) return files.status();
@@ -265,7 +328,18 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
       }
     }
   }
-  std::vector<std::string> ids(impl->n);
+  // The bank's identity is its manifest's: read before any shard is judged.
+  StatusOr<internal::BankManifest> manifest = internal::ReadManifest(dir);
+  if (!manifest.ok() && manifest.status().code() != StatusCode::kNotFound) {
+    return manifest.status();
+  }
+  if (manifest.ok() && manifest->shard_ids.size() != impl->n) {
+    return Status::FailedPrecondition(
+        internal::ManifestPath(dir) + " records " + std::to_string(manifest->shard_ids.size()) +
+        " shards, but the shard files of " + dir + " say " + std::to_string(impl->n) +
+        " (shard files of another bank copied in?): " + Recovery(dir, impl->n));
+  }
+  std::vector<std::string> ids(impl->n), shard_ids(impl->n);
   for (uint32_t i = 0; i < impl->n; ++i) {
     auto s = std::make_unique<ShardHandle>();
     s->index = i;
@@ -301,6 +375,7 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
       StatusOr<ShardMeta> meta = InspectShard(*conn, dir, i, impl->n, o.read_only);
       if (meta.ok()) {
         ids[i] = meta->bank_id;
+        shard_ids[i] = meta->shard_id;
       } else {
         problem = meta.status();
       }
@@ -329,44 +404,41 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
     }
     impl->shards.push_back(std::move(s));
   }
-  // One bank id in every shard. The id most shards record is the bank's (on a tie, shard 0's);
-  // a shard with another one belongs to another bank.
-  std::map<std::string, int> votes;
-  for (uint32_t i = 0; i < impl->n; ++i) {
-    if (impl->Usable(i) && !ids[i].empty()) ++votes[ids[i]];
-  }
   std::string id;
-  int best = 0;
-  for (uint32_t i = 0; i < impl->n; ++i) {
-    if (impl->Usable(i) && !ids[i].empty() && votes[ids[i]] > best) {
-      id = ids[i];
-      best = votes[ids[i]];
-    }
+  if (manifest.ok()) {
+    id = manifest->bank_id;
+  } else {
+    StatusOr<std::string> agreed = AgreedBankId(dir, *impl, ids);
+    if (!agreed.ok()) return agreed.status();
+    id = *agreed;
   }
-  for (uint32_t i = 0; i < impl->n; ++i) {
-    if (!impl->Usable(i) || ids[i].empty() || ids[i] == id) continue;
+  for (uint32_t i = 0; i < impl->n && manifest.ok(); ++i) {
+    if (!impl->Usable(i)) continue;
+    std::string why;
+    if (ids[i] != id) {
+      why = "belongs to another bank (bank id " + (ids[i].empty() ? "none" : ids[i]) +
+            "; this bank's manifest " + internal::ManifestPath(dir) + " records " + id + ")";
+    } else if (shard_ids[i] != manifest->shard_ids[i]) {
+      why = "is not the shard this bank was created with (shard id " +
+            (shard_ids[i].empty() ? "none" : shard_ids[i]) + "; the manifest " +
+            internal::ManifestPath(dir) + " records " + manifest->shard_ids[i] + ")";
+    }
+    if (why.empty()) continue;
     Status foreign =
-        ShardProblem(StatusCode::kFailedPrecondition, dir, impl->n, impl->shards[i]->path,
-                     "belongs to another bank (bank id " + ids[i] +
-                         "; this bank's other shards record " + id + ")");
+        ShardProblem(StatusCode::kFailedPrecondition, dir, impl->n, impl->shards[i]->path, why);
     if (!o.salvage) return foreign;
     ShardHandle& s = *impl->shards[i];
     s.unusable = foreign;
     MutexLock lock(&s.read_mu);
     s.idle_readers.clear();
   }
-  if (!o.read_only) {
-    // A bank made before bank ids gets one now (a migration interrupted half-way is finished
-    // with the id the first shards got).
-    if (id.empty()) id = NewBankId();
-    for (uint32_t i = 0; i < impl->n; ++i) {
-      if (!ids[i].empty()) continue;
-      ShardHandle& s = *impl->shards[i];
-      MutexLock lock(&s.write_mu);
-      Stmt m = s.writer->Prepare("INSERT OR IGNORE INTO meta(name, value) VALUES('bank_id', ?1)");
-      m.BindText(1, id);
-      VISA_RETURN_IF_ERROR(m.Run("record the bank id"));
-    }
+  if (!o.read_only && !manifest.ok()) {
+    // A bank made before manifests (or before bank ids) gets them now; every step is
+    // idempotent, so an upgrade interrupted half-way is finished by the next writable open.
+    StatusOr<internal::BankManifest> made = RecordIdentity(*impl, id.empty() ? NewBankId() : id);
+    if (!made.ok()) return made.status();
+    VISA_RETURN_IF_ERROR(internal::WriteManifest(dir, *made));
+    id = made->bank_id;
   }
   impl->bank_id = id;
   impl->StartReaper();

@@ -8,6 +8,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,7 @@
 #include "storage/power_cut_vfs.h"
 #include "storage/sample_records.h"
 #include "storage/shard_files.h"
+#include "storage/test_bank.h"
 #include "tests/tooling/subprocess.h"
 
 // Its own namespace: the sanitizer trees build storage_test as unity sources, where another
@@ -48,9 +50,11 @@ std::string MakeBank(uint64_t seed = 1, const std::string& dir = MakeTempDir("ba
   return dir;
 }
 
-std::string Shard(const std::string& dir, uint32_t i) {
-  return (fs::path(dir) / internal::ShardFileName(i, kShards)).string();
+std::string Shard(const std::string& dir, uint32_t i, uint32_t n = kShards) {
+  return (fs::path(dir) / internal::ShardFileName(i, n)).string();
 }
+
+std::string Manifest(const std::string& dir) { return dir + "/bank-manifest.json"; }
 
 // Every kind of open, writable (with and without a create count) and read-only.
 std::vector<BankOptions> EveryOpen() {
@@ -146,6 +150,112 @@ TEST(BankOpenTest, AnotherBanksShardIsRefused) {
   ExpectEveryOpenRefuses(dir, Shard(dir, 3), "belongs to another bank");
   // The bank's own id is in the other shards' files, unchanged.
   EXPECT_EQ(SqliteText(Shard(dir, 0), "SELECT value FROM meta WHERE name = 'bank_id'").size(), 32u);
+}
+
+// A bank's identity is its manifest's, not a vote of its shards: with one foreign shard of two,
+// a vote tied and blamed the genuine shard, and a salvage kept the foreign audits.
+TEST(BankOpenTest, AsManyForeignShardsAsGenuineOnesStillBlameTheForeignOne) {
+  const std::string dir = MakeTempDir("bank_open_half"), other = MakeTempDir("bank_open_other");
+  for (const auto& [d, seed] : {std::pair{dir, 1}, std::pair{other, 2}}) {
+    BankOptions o;
+    o.create_shards = 2;
+    auto bank = Bank::Open(d, o);
+    ASSERT_TRUE(bank.ok()) << bank.status().ToString();
+    ASSERT_TRUE((*bank)->CommitAudits(Audits(seed, 100)).ok());
+  }
+  const std::string foreign = Shard(dir, 0, 2), genuine = Shard(dir, 1, 2);
+  fs::copy_file(Shard(other, 0, 2), foreign, fs::copy_options::overwrite_existing);
+  BankOptions create, read_only, checked;
+  create.create_shards = 2;
+  read_only.read_only = true;
+  checked.quick_check = true;
+  for (const BankOptions& o : {BankOptions{}, create, read_only, checked}) {
+    auto bank = Bank::Open(dir, o);
+    ASSERT_FALSE(bank.ok()) << "read_only=" << o.read_only;
+    const std::string& m = bank.status().message();
+    EXPECT_NE(m.find(foreign + " belongs to another bank"), std::string::npos) << m;
+    EXPECT_NE(m.find(Manifest(dir)), std::string::npos) << m;
+    EXPECT_EQ(m.find(genuine), std::string::npos) << m;
+  }
+  read_only.salvage = true;
+  auto bank = Bank::Open(dir, read_only);
+  ASSERT_TRUE(bank.ok()) << bank.status().ToString();
+  ASSERT_EQ((*bank)->unusable_shards().size(), 1u);
+  EXPECT_NE((*bank)->unusable_shards()[0].find(foreign), std::string::npos);
+  int in_genuine = 0;
+  for (const AuditRecord& r : Audits(1, 100)) in_genuine += ShardOf(r.key(), 2) == 1;
+  ASSERT_GT(in_genuine, 0);
+  bank->reset();
+
+  std::unique_ptr<Bank> merged = OpenTestBank(MakeTempDir("bank_open_half_saved"), 2);
+  ASSERT_NE(merged, nullptr);
+  MergeOptions mo;
+  mo.salvage = true;
+  auto r = MergeBanks({dir}, *merged, mo);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  ASSERT_EQ(r->sources[0].skipped_shards.size(), 1u);
+  EXPECT_NE(r->sources[0].skipped_shards[0].find(foreign), std::string::npos);
+  EXPECT_EQ(*merged->CountAudits(), in_genuine);
+  for (const AuditRecord& a : Audits(1, 100)) {
+    EXPECT_EQ(merged->GetAudit(a.key()).ok(), ShardOf(a.key(), 2) == 1) << a.key();
+  }
+}
+
+// Banks made before manifests: read as before, given one by their first writable open when
+// their shards agree; when they do not, nothing guesses which is the bank's.
+TEST(BankOpenTest, ABankMadeBeforeManifestsGetsOneAndShardsThatDisagreeAreNotJudgedByVote) {
+  auto age = [](const std::string& dir) {
+    for (uint32_t i = 0; i < kShards; ++i) {
+      SqliteExec(Shard(dir, i), "DELETE FROM meta WHERE name = 'shard_id'");
+    }
+    fs::remove(Manifest(dir));
+  };
+  const std::string dir = MakeBank(1);
+  const std::string id = SqliteText(Shard(dir, 0), "SELECT value FROM meta WHERE name = 'bank_id'");
+  age(dir);
+  BankOptions ro;
+  ro.read_only = true;
+  {
+    auto bank = Bank::Open(dir, ro);
+    ASSERT_TRUE(bank.ok()) << bank.status().ToString();
+    EXPECT_EQ((*bank)->bank_id(), id);
+  }
+  EXPECT_FALSE(fs::exists(Manifest(dir))) << "a read-only open writes nothing";
+  ASSERT_TRUE(Bank::Open(dir, BankOptions{}).ok());
+  ASSERT_TRUE(fs::exists(Manifest(dir)));
+  const std::string manifest = visa::testing::ReadFile(Manifest(dir));
+  EXPECT_NE(manifest.find("\"bank_id\": \"" + id + "\""), std::string::npos) << manifest;
+  for (uint32_t i = 0; i < kShards; ++i) {
+    const std::string shard_id =
+        SqliteText(Shard(dir, i), "SELECT value FROM meta WHERE name = 'shard_id'");
+    EXPECT_EQ(shard_id.size(), 32u);
+    EXPECT_NE(manifest.find(shard_id), std::string::npos) << manifest;
+  }
+
+  // Two old banks mixed: three shards of one and one of the other. A vote would blame the one.
+  const std::string mixed = MakeBank(3), other = MakeBank(4);
+  age(mixed);
+  age(other);
+  fs::copy_file(Shard(other, 2), Shard(mixed, 2), fs::copy_options::overwrite_existing);
+  BankOptions salvage = ro;
+  salvage.salvage = true;
+  for (const BankOptions& o : {BankOptions{}, ro, salvage}) {
+    auto bank = Bank::Open(mixed, o);
+    ASSERT_FALSE(bank.ok()) << "read_only=" << o.read_only << " salvage=" << o.salvage;
+    const std::string& m = bank.status().message();
+    EXPECT_NE(m.find("record different bank ids"), std::string::npos) << m;
+    EXPECT_NE(m.find(Shard(mixed, 2) + ": bank id "), std::string::npos) << m;
+    EXPECT_NE(m.find("no manifest"), std::string::npos) << m;
+    EXPECT_NE(m.find("move the shard files that are not this bank's out of " + mixed),
+              std::string::npos)
+        << m;
+  }
+  EXPECT_FALSE(fs::exists(Manifest(mixed)));
+  // The way out it names: the foreign file moved away, the salvage saves the rest.
+  fs::rename(Shard(mixed, 2), mixed + "/foreign.sqlite");
+  auto saved = Bank::Open(mixed, salvage);
+  ASSERT_TRUE(saved.ok()) << saved.status().ToString();
+  EXPECT_EQ((*saved)->unusable_shards().size(), 1u);
 }
 
 TEST(BankOpenTest, AFileThatIsNotADatabaseIsRefusedAsDataLoss) {
@@ -248,11 +358,27 @@ TEST(BankOpenTest, CreationIsExplicitAndWhole) {
   bank->reset();
   std::vector<std::string> names;
   for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename());
-  EXPECT_EQ(names.size(), kShards) << "no staging directory or log left behind";
+  EXPECT_EQ(names.size(), kShards + 1) << "the shards and the manifest; no staging directory or "
+                                          "log left behind";
+  const std::string manifest = visa::testing::ReadFile(Manifest(dir));
+  const std::string id = SqliteText(Shard(dir, 0), "SELECT value FROM meta WHERE name = 'bank_id'");
+  EXPECT_NE(manifest.find("\"bank_id\": \"" + id + "\""), std::string::npos) << manifest;
+  EXPECT_NE(manifest.find("\"shard_count\": 4"), std::string::npos) << manifest;
+  std::set<std::string> shard_ids;
   for (uint32_t i = 0; i < kShards; ++i) {
-    EXPECT_EQ(SqliteText(Shard(dir, i), "SELECT value FROM meta WHERE name = 'bank_id'"),
-              SqliteText(Shard(dir, 0), "SELECT value FROM meta WHERE name = 'bank_id'"));
+    EXPECT_EQ(SqliteText(Shard(dir, i), "SELECT value FROM meta WHERE name = 'bank_id'"), id);
+    const std::string shard_id =
+        SqliteText(Shard(dir, i), "SELECT value FROM meta WHERE name = 'shard_id'");
+    EXPECT_NE(manifest.find("\"shard_id\": \"" + shard_id + "\""), std::string::npos) << manifest;
+    shard_ids.insert(shard_id);
   }
+  EXPECT_EQ(shard_ids.size(), kShards) << "each shard its own id";
+  // A manifest with its shards gone: not a place to make a new bank silently.
+  for (uint32_t i = 0; i < kShards; ++i) fs::remove(Shard(dir, i));
+  auto gone = Bank::Open(dir, o);
+  ASSERT_FALSE(gone.ok());
+  EXPECT_NE(gone.status().message().find("the bank's shards are gone"), std::string::npos)
+      << gone.status().message();
 }
 
 TEST(BankOpenTest, ACreationInterruptedBetweenItsLinksIsCompletedByTheNextWritableOpen) {
@@ -277,8 +403,9 @@ TEST(BankOpenTest, ACreationInterruptedBetweenItsLinksIsCompletedByTheNextWritab
 TEST(BankOpenTest, ABankMadeBeforeBankIdsGetsOneAtItsFirstWritableOpen) {
   const std::string dir = MakeBank();
   for (uint32_t i = 0; i < kShards; ++i) {
-    SqliteExec(Shard(dir, i), "DELETE FROM meta WHERE name = 'bank_id'");
+    SqliteExec(Shard(dir, i), "DELETE FROM meta WHERE name IN ('bank_id', 'shard_id')");
   }
+  fs::remove(Manifest(dir));  // nor a manifest
   BankOptions ro;
   ro.read_only = true;
   {

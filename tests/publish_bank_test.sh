@@ -17,7 +17,8 @@ fail() { echo "FAIL: $*" >&2; exit 1; }
 VISA_BIN=$visa bash "$publish" "$d/local" "$d/shared/bank" > "$d/out" 2>&1 || fail "$(cat "$d/out")"
 grep -q "checked and published to $d/shared/bank" "$d/out" || fail "no report: $(cat "$d/out")"
 got=$(cd "$d/shared/bank" && ls -A | tr '\n' ' ')
-[ "$got" = "shard-00000-of-00002.sqlite shard-00001-of-00002.sqlite " ] || fail "published: $got"
+[ "$got" = "bank-manifest.json shard-00000-of-00002.sqlite shard-00001-of-00002.sqlite " ] ||
+  fail "published: $got"
 [ -z "$(ls -A "$d/shared" | grep -v '^bank$')" ] || fail "left in shared/: $(ls -A "$d/shared")"
 "$visa" check --bank "$d/shared/bank" > /dev/null 2>&1 || fail "the copy fails visa check"
 id=$("$visa" check --bank "$d/shared/bank" 2>&1 | sed -n 's/.*bank id \([0-9a-f]*\).*/\1/p')

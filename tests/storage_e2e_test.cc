@@ -301,6 +301,50 @@ TEST_F(StorageE2eTest, AReadOnlyBankWithAnUnfinishedLogSaysHowToFinishItAndNever
   EXPECT_EQ(std::count(out.out.begin(), out.out.end(), '\n'), kAudits);
 }
 
+TEST_F(StorageE2eTest, AForeignShardZeroOfATwoShardBankIsBlamedByCheckStatsServeAndSalvage) {
+  // One shard of each bank: a vote of the shards tied, and blamed the genuine shard 1.
+  const std::string other = dir_ + "/other";
+  for (const std::string& d : {bank_, other}) {
+    storage::BankOptions o;
+    o.create_shards = 2;
+    auto b = storage::Bank::Open(d, o);
+    ASSERT_TRUE(b.ok()) << b.status().ToString();
+    std::vector<AuditRecord> recs;
+    for (int i = 0; i < kAudits; ++i) recs.push_back(storage::SampleAudit(d == bank_ ? 3 : 4, i));
+    ASSERT_TRUE((*b)->CommitAudits(recs).ok());
+  }
+  const std::string foreign = bank_ + "/" + storage::internal::ShardFileName(0, 2);
+  const std::string genuine = bank_ + "/" + storage::internal::ShardFileName(1, 2);
+  fs::copy_file(other + "/" + storage::internal::ShardFileName(0, 2), foreign,
+                fs::copy_options::overwrite_existing);
+  for (const std::vector<std::string>& argv :
+       {std::vector<std::string>{VISA_BIN, "check", "--bank", bank_},
+        {VISA_BIN, "stats", "--bank", bank_},
+        {VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank-dir", bank_,
+         "--auth-allow-unauthenticated"}}) {
+    RunResult r = RunBounded(argv);
+    EXPECT_EQ(r.exit_code, 1) << argv[1] << ": " << r.err;
+    EXPECT_NE(r.err.find(foreign + " belongs to another bank"), std::string::npos)
+        << argv[1] << ": " << r.err;
+    EXPECT_EQ(r.err.find(genuine), std::string::npos) << argv[1] << ": " << r.err;
+  }
+  RunResult saved = RunProcess(
+      {VISA_BIN, "merge", "--salvage", "--out", dir_ + "/saved", "--shards", "2", bank_});
+  ASSERT_EQ(saved.exit_code, 0) << saved.err;
+  EXPECT_NE(saved.err.find("left out: " + foreign), std::string::npos) << saved.err;
+  RunResult out = RunProcess({VISA_BIN, "export", "--bank", dir_ + "/saved", "--out", "-"});
+  ASSERT_EQ(out.exit_code, 0) << out.err;
+  int genuine_audits = 0;
+  for (int i = 0; i < kAudits; ++i) {
+    const std::string key = storage::SampleAudit(3, i).key();
+    const bool kept = out.out.find("\"" + key + "\"") != std::string::npos;
+    EXPECT_EQ(kept, ShardOf(key, 2) == 1) << key;
+    genuine_audits += ShardOf(key, 2) == 1;
+  }
+  EXPECT_EQ(std::count(out.out.begin(), out.out.end(), '\n'), genuine_audits)
+      << "none of the other bank's audits";
+}
+
 // The crops of a painted dataset, with their JPEG bytes.
 std::vector<storage::CropToEnqueue> PaintedCrops(const std::string& dir, int n) {
   std::vector<storage::CropToEnqueue> out;
