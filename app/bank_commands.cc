@@ -253,7 +253,8 @@ int RunMerge(const cli::Args& args) {
   bool salvage = false;
   flags.Bool("salvage", &salvage,
              "leave out an input's missing, empty, foreign or corrupt shards (and say which) "
-             "instead of stopping: saves the rest of a bank that lost a shard");
+             "instead of stopping, and read around damaged pages row by row (naming the "
+             "audits lost): saves the rest of a bank that lost a shard or a page");
   flags.Positional("BANK", &inputs, "input bank directories");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (inputs.empty()) return Usage("merge", "no input banks given");
@@ -290,10 +291,17 @@ int RunMerge(const cli::Args& args) {
     for (const std::string& lost : s.left_out_records) {
       std::cerr << "  " << s.dir << ": left out: " << lost << "\n";
     }
+    for (const std::string& lost : s.lost_rows) {
+      std::cerr << "  " << s.dir << ": lost: " << lost << "\n";
+    }
   }
+  int64_t lost = 0;
+  for (const storage::MergeSourceReport& s : r->sources) lost += s.lost_audits;
   auto n = (*out)->CountAudits();
   std::cerr << "visa merge: " << out_dir << " (" << (*out)->shard_count() << " shards) holds "
-            << (n.ok() ? *n : -1) << " audits\n";
+            << (n.ok() ? *n : -1) << " audits";
+  if (lost > 0) std::cerr << "; " << lost << " audits of the inputs could not be read (above)";
+  std::cerr << "\n";
   return 0;
 }
 

@@ -179,6 +179,18 @@ struct UnreadableRecord {
   friend bool operator==(const UnreadableRecord&, const UnreadableRecord&) = default;
 };
 
+// What a salvage read (Bank::SalvageAudits) could not read in one shard: the audited rows on
+// pages SQLite refuses (a damaged page).
+struct LostRows {
+  std::string shard_path;
+  // Audited rows lost, by the shard's indexes (which live on other pages); when those cannot be
+  // read either, the number of row ids refused (an upper bound: some may be no audit at all).
+  int64_t audits = 0;
+  bool exact = true;              // false: `audits` is the upper bound above
+  std::vector<std::string> keys;  // the lost audits' keys, as far as the key index names them
+  std::string why;                // what SQLite said, e.g. "database disk image is malformed"
+};
+
 struct BatchGetResult {
   std::vector<AuditRecord> found;            // in the order of the request (duplicates kept)
   std::vector<std::string> missing;          // keys with no audit, in the order of the request
@@ -357,6 +369,21 @@ class Bank {
       const std::function<Status(const UnreadableRecord&)>& unreadable = nullptr) const;
   // Number of stored audits (every view's).
   StatusOr<int64_t> CountAudits() const;
+
+  // ---- salvage (bank_salvage.cc; `visa merge --salvage`)
+
+  // Every audit (every view's) of every usable shard that can still be read, shard by shard in
+  // row order (not key order), read in ranges of row ids: a range SQLite refuses (DATA_LOSS: a
+  // damaged page) is split until the refused rows are isolated, and the rest of the shard is
+  // read on. A record that does not decode goes to `unreadable`; what a shard lost goes to
+  // `lost` once, after its last record. Stops at the first non-OK status a callback returns,
+  // or at an error that is not damage.
+  Status SalvageAudits(const std::function<Status(const AuditRecord&)>& fn,
+                       const std::function<Status(const UnreadableRecord&)>& unreadable,
+                       const std::function<Status(const LostRows&)>& lost) const;
+  // CountAudits for a bank that may hold damaged pages: a shard whose table cannot be counted
+  // is counted by its index of states, or as 0 when that fails too (a progress total).
+  StatusOr<int64_t> CountAuditsSalvaging() const;
 
   // ---- re-audits
 

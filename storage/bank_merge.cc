@@ -14,6 +14,20 @@ StatusOr<std::unique_ptr<Bank>> OpenInput(const std::string& dir, bool salvage) 
   return b;
 }
 
+// "<shard>: 3 audits on pages SQLite refuses (database disk image is malformed): 'k1', ..."
+std::string LostRowsMessage(const LostRows& l) {
+  constexpr size_t kKeysShown = 20;
+  std::string m = l.shard_path + ": " + (l.exact ? "" : "at most ") + std::to_string(l.audits) +
+                  " audits on pages SQLite refuses (" + l.why + ")";
+  if (!l.exact) m += ", its indexes too damaged to say more";
+  for (size_t i = 0; i < l.keys.size() && i < kKeysShown; ++i) {
+    m += (i ? ", '" : ": '") + l.keys[i] + "'";
+  }
+  if (l.keys.size() > kKeysShown)
+    m += " and " + std::to_string(l.keys.size() - kKeysShown) + " more";
+  return m;
+}
+
 bool SameDir(const std::string& a, const std::string& b) {
   std::error_code ec;
   return std::filesystem::equivalent(a, b, ec);
@@ -32,7 +46,7 @@ StatusOr<int64_t> CountAuditsIn(const std::vector<std::string>& inputs, bool sal
   for (const std::string& dir : inputs) {
     auto b = OpenInput(dir, salvage);
     if (!b.ok()) return b.status();
-    StatusOr<int64_t> c = (*b)->CountAudits();
+    StatusOr<int64_t> c = salvage ? (*b)->CountAuditsSalvaging() : (*b)->CountAudits();
     if (!c.ok()) return c.status();
     n += *c;
   }
@@ -87,20 +101,24 @@ StatusOr<MergeReport> MergeBanks(const std::vector<std::string>& inputs, Bank& o
       src.left_out_records.push_back(u.status.message());
       return Status::Ok();
     };
-    Status s = (*in)->ForEachAudit(
-        every_view,
-        [&](const AuditRecord& r) -> Status {
-          ++src.read;
-          if (Status v = ValidateImportedRecord(r, ""); !v.ok()) {
-            v = Status(v.code(), "audit '" + r.key() + "': " + v.message());
-            if (!o.salvage) return with_hint(v);
-            src.left_out_records.push_back(v.message());
-            return Status::Ok();
-          }
-          batch.push_back(r);
-          return static_cast<int>(batch.size()) >= o.batch_size ? flush() : Status::Ok();
-        },
-        unreadable);
+    auto take = [&](const AuditRecord& r) -> Status {
+      ++src.read;
+      if (Status v = ValidateImportedRecord(r, ""); !v.ok()) {
+        v = Status(v.code(), "audit '" + r.key() + "': " + v.message());
+        if (!o.salvage) return with_hint(v);
+        src.left_out_records.push_back(v.message());
+        return Status::Ok();
+      }
+      batch.push_back(r);
+      return static_cast<int>(batch.size()) >= o.batch_size ? flush() : Status::Ok();
+    };
+    auto lost = [&src](const LostRows& l) {
+      src.lost_audits += l.audits;
+      src.lost_rows.push_back(LostRowsMessage(l));
+      return Status::Ok();
+    };
+    Status s = o.salvage ? (*in)->SalvageAudits(take, unreadable, lost)
+                         : (*in)->ForEachAudit(every_view, take, unreadable);
     if (s.ok() && !batch.empty()) s = flush();
     if (!s.ok()) return s;
     report.sources.push_back(std::move(src));

@@ -43,6 +43,10 @@ struct MergeSourceReport {
   // not decode, or one the output refuses (ValidateAuditRecord: e.g. over the limits of
   // core/record_limits.h, written by an older version).
   std::vector<std::string> left_out_records;
+  // With salvage: audits on pages SQLite refuses (a damaged page), read around row by row:
+  // how many, and one message per damaged shard naming it, the count and the keys it knows.
+  int64_t lost_audits = 0;
+  std::vector<std::string> lost_rows;
 };
 
 struct MergeReport {
@@ -57,7 +61,8 @@ struct MergeOptions {
   // Open the inputs with BankOptions::salvage: a missing, empty, foreign or corrupt shard of
   // an input is left out (and reported) instead of stopping the merge. The way to save the
   // rest of a bank that lost a shard. Records that do not decode or that the output refuses
-  // are left out too (MergeSourceReport::left_out_records).
+  // are left out too (MergeSourceReport::left_out_records). Every shard is read with
+  // Bank::SalvageAudits, so a damaged page loses only the audits on it (lost_audits).
   bool salvage = false;
 };
 

@@ -229,6 +229,7 @@ void Stmt::Reset() {
   sqlite3_clear_bindings(s_);
 }
 
+int Stmt::ColumnCount() const { return sqlite3_column_count(s_); }
 bool Stmt::IsNull(int col) const { return sqlite3_column_type(s_, col) == SQLITE_NULL; }
 int64_t Stmt::Int(int col) const { return sqlite3_column_int64(s_, col); }
 double Stmt::Double(int col) const { return sqlite3_column_double(s_, col); }

@@ -70,6 +70,7 @@ class Stmt {
   Status error(std::string_view what) const;
   void Reset();
 
+  int ColumnCount() const;
   bool IsNull(int col) const;
   int64_t Int(int col) const;
   double Double(int col) const;

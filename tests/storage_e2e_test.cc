@@ -26,6 +26,7 @@
 #include "storage/power_cut_vfs.h"
 #include "storage/sample_records.h"
 #include "storage/shard_files.h"
+#include "storage/spoiled_record.h"
 #include "tests/service_harness.h"
 #include "tests/tooling/sim_process.h"
 #include "vlm/vlm_client.h"
@@ -343,6 +344,33 @@ TEST_F(StorageE2eTest, AForeignShardZeroOfATwoShardBankIsBlamedByCheckStatsServe
   }
   EXPECT_EQ(std::count(out.out.begin(), out.out.end(), '\n'), genuine_audits)
       << "none of the other bank's audits";
+}
+
+TEST_F(StorageE2eTest, SalvageReadsAroundADamagedPageKeepsTheRestAndNamesWhatItLost) {
+  MakeBank(bank_);
+  const std::string shard = ShardFile(bank_, 2);
+  StatusOr<storage::DamagedPage> page = storage::OverwriteItemsPage(shard, 800);
+  ASSERT_TRUE(page.ok()) << page.status().ToString();
+  RunResult check = RunProcess({VISA_BIN, "check", "--bank", bank_});
+  EXPECT_EQ(check.exit_code, 1) << check.err;
+  EXPECT_NE(check.err.find(shard), std::string::npos) << check.err;
+  RunResult stats = RunProcess({VISA_BIN, "stats", "--bank", bank_});
+  EXPECT_EQ(stats.exit_code, 1) << stats.err;
+  EXPECT_NE(stats.err.find("--salvage"), std::string::npos) << stats.err;
+
+  RunResult saved = RunProcess(
+      {VISA_BIN, "merge", "--salvage", "--out", dir_ + "/saved", "--shards", "2", bank_});
+  ASSERT_EQ(saved.exit_code, 0) << saved.err;
+  const std::string lost = std::to_string(page->cells);
+  EXPECT_NE(saved.err.find("lost: " + shard + ": " + lost + " audits on pages SQLite refuses"),
+            std::string::npos)
+      << saved.err;
+  EXPECT_NE(saved.err.find(lost + " audits of the inputs could not be read"), std::string::npos)
+      << saved.err;
+  RunResult out = RunProcess({VISA_BIN, "export", "--bank", dir_ + "/saved", "--out", "-"});
+  ASSERT_EQ(out.exit_code, 0) << out.err;
+  EXPECT_EQ(std::count(out.out.begin(), out.out.end(), '\n'), kAudits - page->cells);
+  EXPECT_LT(page->cells, InShard(2)) << "one page of the shard, not all of it";
 }
 
 // The crops of a painted dataset, with their JPEG bytes.
