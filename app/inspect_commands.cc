@@ -149,6 +149,15 @@ int RunStats(const cli::Args& args) {
     StatusOr<report::StatsReport> r = report::BuildStatsReport(**bank);
     if (!r.ok()) return Fail("visa stats", r.status());
     report = *r;
+    if (const int64_t n = report.cost.unreadable_records; n > 0) {
+      std::cerr << "visa stats: warning: " << n << (n == 1 ? " record does" : " records do")
+                << " not decode and " << (n == 1 ? "is" : "are")
+                << " left out of the generation cost:";
+      for (const std::string& k : report.cost.unreadable_keys) std::cerr << " '" << k << "'";
+      if (n > static_cast<int64_t>(report.cost.unreadable_keys.size())) std::cerr << " ...";
+      std::cerr << " (`visa check --bank " << bank_dir
+                << "` names each; `visa merge --salvage` copies the rest)\n";
+    }
   } else {
     auto c = conn.Connect();
     if (!c.ok()) return Fail("visa stats", c.status());

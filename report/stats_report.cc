@@ -45,16 +45,25 @@ StatusOr<StatsReport> BuildStatsReport(const storage::Bank& bank) {
   int64_t latency_n = 0;
   storage::ListFilter every_view;  // the cost of every VLM answer, re-audits included
   every_view.all_views = true;
-  Status s = bank.ForEachAudit(every_view, [&](const AuditRecord& a) {
-    ++r.cost.audits;
-    r.cost.prompt_tokens += a.prompt_tokens;
-    r.cost.completion_tokens += a.completion_tokens;
-    if (a.latency_ms > 0) {
-      latency_sum += a.latency_ms;
-      ++latency_n;
-    }
-    return Status::Ok();
-  });
+  Status s = bank.ForEachAudit(
+      every_view,
+      [&](const AuditRecord& a) {
+        ++r.cost.audits;
+        r.cost.prompt_tokens += a.prompt_tokens;
+        r.cost.completion_tokens += a.completion_tokens;
+        if (a.latency_ms > 0) {
+          latency_sum += a.latency_ms;
+          ++latency_n;
+        }
+        return Status::Ok();
+      },
+      [&](const storage::UnreadableRecord& u) {
+        if (r.cost.unreadable_keys.size() < kUnreadableKeysKept) {
+          r.cost.unreadable_keys.push_back(u.audit_key);
+        }
+        ++r.cost.unreadable_records;
+        return Status::Ok();
+      });
   VISA_RETURN_IF_ERROR(s);
   r.cost.mean_latency_ms = latency_n > 0 ? latency_sum / latency_n : 0;
   StatusOr<int64_t> bytes = bank.DiskBytes();
@@ -87,6 +96,12 @@ std::string FormatStatsReport(const StatsReport& r, bool with_cost) {
   std::snprintf(b, sizeof b, "  bank size                   %.2f MB (%.0f bytes per audit)\n",
                 c.bank_bytes / 1e6, c.audits > 0 ? double(c.bank_bytes) / c.audits : 0.0);
   o += b;
+  if (c.unreadable_records > 0) {
+    std::snprintf(b, sizeof b,
+                  "  unreadable records          %lld (not in the tokens or latency)\n",
+                  static_cast<long long>(c.unreadable_records));
+    o += b;
+  }
   return o;
 }
 
@@ -174,6 +189,7 @@ json StatsReportToJson(const StatsReport& r) {
         {"completion_tokens", c.completion_tokens},
         {"mean_latency_ms", c.mean_latency_ms},
         {"bank_bytes", c.bank_bytes},
+        {"unreadable_records", c.unreadable_records},
         {"audits", c.audits}}},
   };
 }

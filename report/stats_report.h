@@ -29,14 +29,21 @@ struct GenerationCost {
   double mean_latency_ms = 0;  // over audits with a latency
   int64_t bank_bytes = 0;
   int64_t audits = 0;
+  // Stored records that do not decode (left out of the tokens and latency; `visa check` names
+  // every one), and the first kUnreadableKeysKept of their keys.
+  int64_t unreadable_records = 0;
+  std::vector<std::string> unreadable_keys;
 };
+
+inline constexpr size_t kUnreadableKeysKept = 20;
 
 struct StatsReport {
   BankStats stats;
   GenerationCost cost;
 };
 
-// Reads everything a report needs from an open bank (one pass over the audits for tokens).
+// Reads everything a report needs from an open bank (one pass over the audits for tokens). A
+// record that does not decode is counted in cost.unreadable_records, not an error.
 StatusOr<StatsReport> BuildStatsReport(const storage::Bank& bank);
 GenerationCost CostFromRuns(const std::vector<storage::RunInfo>& runs);
 

@@ -124,6 +124,34 @@ TEST(BankCliTest, ImportRefusesWhatNoReaderTakesAndCheckNamesAnUndecodableRecord
   EXPECT_NE(merged.err.find("holds 9 audits"), std::string::npos) << merged.err;
 }
 
+// `visa stats` read every record for the generation cost and failed whole on one that does not
+// decode: it reports the tables, counts that record and names it.
+TEST(BankCliTest, StatsReportsABankHoldingAnUndecodableRecordAndNamesIt) {
+  std::string root = MakeTempDir("bank_cli_stats_spoiled");
+  MakeBank(root + "/a", 2, 0, 10);
+  const std::string bad = visa::storage::SampleAudit(1, 4).key();
+  ASSERT_TRUE(visa::storage::SpoilStoredAudit(root + "/a", 2, bad).ok());
+  {
+    BankOptions o;
+    o.read_only = true;
+    auto b = Bank::Open(root + "/a", o);
+    ASSERT_TRUE(b.ok()) << b.status().ToString();
+    auto stats = (*b)->Stats();  // what GetStats serves: the columns, no blob
+    ASSERT_TRUE(stats.ok()) << stats.status().ToString();
+    EXPECT_EQ(stats->done, 10);
+  }
+  auto text = RunProcess({VISA_BIN, "stats", "--bank", root + "/a"});
+  EXPECT_EQ(text.exit_code, 0) << text.err;
+  EXPECT_NE(text.out.find("Generation cost"), std::string::npos) << text.out;
+  EXPECT_NE(text.out.find("unreadable records          1"), std::string::npos) << text.out;
+  EXPECT_NE(text.err.find("warning: 1 record does not decode"), std::string::npos) << text.err;
+  EXPECT_NE(text.err.find("'" + bad + "'"), std::string::npos) << text.err;
+  EXPECT_NE(text.err.find("visa check --bank " + root + "/a"), std::string::npos) << text.err;
+  auto json = RunProcess({VISA_BIN, "stats", "--bank", root + "/a", "--json"});
+  EXPECT_EQ(json.exit_code, 0) << json.err;
+  EXPECT_NE(json.out.find("\"unreadable_records\": 1"), std::string::npos) << json.out;
+}
+
 TEST(BankCliTest, MergeReportsWhereRecordsCameFrom) {
   std::string root = MakeTempDir("bank_cli_merge");
   MakeBank(root + "/a", 2, 0, 100);
