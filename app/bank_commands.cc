@@ -311,7 +311,8 @@ constexpr int64_t kMaxRecordProblemsShown = 20;
 int RunCheck(const cli::Args& args) {
   cli::FlagSet flags("visa check",
                      "Checks every shard file of a bank: that it is there, is a shard of this "
-                     "bank (shard index, count and bank id), and passes SQLite's "
+                     "bank (shard index and count, bank id and shard id against the bank's "
+                     "manifest), and passes SQLite's "
                      "integrity_check (every page and index read; about a second per GB); then "
                      "decodes every audit record and checks it against the bank's limits. Never "
                      "writes. Exit 0 when every shard and record is sound, 1 when one is not "
