@@ -55,12 +55,27 @@ class ShardSalvager {
   Status Run(LostRows* lost) {
     const IndexView index = ReadIndexes(c_);
     int64_t end = index.max_id + 1;
+    bool end_known = false;  // the table's rightmost path read: no row id past `end`
     {
-      Stmt s = c_.Prepare("SELECT max(id) FROM items");  // the table's rightmost path
-      if (s.Step() == StepResult::kRow) end = std::max(end, s.Int(0) + 1);
+      Stmt s = c_.Prepare("SELECT max(id) FROM items");
+      const StepResult r = s.Step();
+      if (r == StepResult::kRow) {
+        end = std::max(end, s.Int(0) + 1);
+        end_known = true;
+      } else if (r == StepResult::kError) {
+        Status e = s.error("read the last row id");
+        if (e.code() != StatusCode::kDataLoss) return e;
+        NoteWhy(e);
+      }
     }
-    for (int64_t lo = 1; lo < end; lo += kSalvageChunk) {
-      VISA_RETURN_IF_ERROR(Read(lo, std::min(end, lo + kSalvageChunk)));
+    // Past `end` when it is not known: on while a range still gives rows (a damaged last page
+    // refuses every range after it, so refusals alone do not go on).
+    bool progressed = true;
+    for (int64_t lo = 1; lo < end || (!end_known && progressed); lo += kSalvageChunk) {
+      const size_t before = read_.size();
+      VISA_RETURN_IF_ERROR(
+          Read(lo, end_known ? std::min(end, lo + kSalvageChunk) : lo + kSalvageChunk));
+      progressed = read_.size() != before;
     }
     lost->shard_path = c_.path();
     lost->why = why_;
@@ -113,12 +128,8 @@ class ShardSalvager {
     if (r == StepResult::kDone) return Status::Ok();
     Status e = s.error("salvage rows " + std::to_string(next) + ".." + std::to_string(hi - 1));
     if (e.code() != StatusCode::kDataLoss) return e;
-    s.Reset();           // the halves below borrow this same cached statement
-    if (why_.empty()) {  // SQLite's words alone: "<what>: <message> (<file>) ..."
-      const std::string& m = e.message();
-      const size_t from = m.find(": ") + 2;
-      why_ = m.substr(from, m.find(" (", from) - from);
-    }
+    s.Reset();  // the halves below borrow this same cached statement
+    NoteWhy(e);
     if (hi - next <= 1) {
       if (next < hi) refused_[next] = hi;
       return Status::Ok();
@@ -126,6 +137,14 @@ class ShardSalvager {
     const int64_t mid = next + (hi - next) / 2;
     VISA_RETURN_IF_ERROR(Read(next, mid));
     return Read(mid, hi);
+  }
+
+  // Keeps SQLite's words of the first refusal: "<what>: <message> (<file>) ..." -> <message>.
+  void NoteWhy(const Status& e) {
+    if (!why_.empty()) return;
+    const std::string& m = e.message();
+    const size_t from = m.find(": ") + 2;
+    why_ = m.substr(from, m.find(" (", from) - from);
   }
 
   Connection& c_;
