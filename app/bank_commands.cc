@@ -325,7 +325,7 @@ int RunCheck(const cli::Args& args) {
   bool json = false;
   flags.Bool("json", &json,
              "also print the result as JSON on stdout for scripts (bank, shards, sound, "
-             "problems, bank_id)");
+             "records, unsound_records, lost_records, problems, bank_id)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   storage::BankOptions bo;
   bo.read_only = true;
@@ -362,10 +362,10 @@ int RunCheck(const cli::Args& args) {
     if (++bad_records <= kMaxRecordProblemsShown) problems.push_back(what);
     return Status::Ok();
   };
-  storage::ListFilter every_view;
-  every_view.all_views = true;
-  Status scan = (*bank)->ForEachAudit(
-      every_view,
+  // Read as a salvage reads (row ranges), so that a damaged page costs its own rows only: every
+  // other record is still decoded, and what the page held is counted.
+  int64_t lost = 0;
+  Status scan = (*bank)->SalvageAudits(
       [&](const AuditRecord& r) {
         if (cli::InterruptRequested())
           return Status::Cancelled("interrupted while reading records");
@@ -373,7 +373,12 @@ int RunCheck(const cli::Args& args) {
         Status v = storage::ValidateAuditRecord(r, "");
         return v.ok() ? v : note_record("audit '" + r.key() + "': " + v.message());
       },
-      [&](const storage::UnreadableRecord& u) { return note_record(u.status.message()); });
+      [&](const storage::UnreadableRecord& u) { return note_record(u.status.message()); },
+      [&](const storage::LostRows& l) {
+        lost += l.audits;
+        problems.push_back(storage::LostRowsMessage(l));
+        return Status::Ok();
+      });
   if (scan.code() == StatusCode::kCancelled) return Ended("check", scan);
   if (!scan.ok()) problems.push_back("reading the records: " + scan.message());
   if (json) {
@@ -382,6 +387,7 @@ int RunCheck(const cli::Args& args) {
                               {"sound", problems.empty()},
                               {"records", records},
                               {"unsound_records", bad_records},
+                              {"lost_records", lost},
                               {"problems", problems},
                               {"bank_id", (*bank)->bank_id()}};
     std::cout << j.dump(2) << "\n";
@@ -395,7 +401,8 @@ int RunCheck(const cli::Args& args) {
     std::cerr << "visa check: " << bank_dir << ": " << bad_shards << " of " << n
               << " shards are not sound, " << bad_records << " of " << records + bad_records
               << " records are not";
-    if (bad_records > 0) {
+    if (lost > 0) std::cerr << ", " << lost << " more on pages SQLite refuses";
+    if (bad_records > 0 || lost > 0) {
       std::cerr << " (`visa merge --salvage --out NEW --shards " << n << " " << bank_dir
                 << "` copies the rest)";
     }

@@ -14,7 +14,13 @@ StatusOr<std::unique_ptr<Bank>> OpenInput(const std::string& dir, bool salvage) 
   return b;
 }
 
-// "<shard>: 3 audits on pages SQLite refuses (database disk image is malformed): 'k1', ..."
+bool SameDir(const std::string& a, const std::string& b) {
+  std::error_code ec;
+  return std::filesystem::equivalent(a, b, ec);
+}
+
+}  // namespace
+
 std::string LostRowsMessage(const LostRows& l) {
   constexpr size_t kKeysShown = 20;
   std::string m = l.shard_path + ": " + (l.exact ? "" : "at most ") + std::to_string(l.audits) +
@@ -27,13 +33,6 @@ std::string LostRowsMessage(const LostRows& l) {
     m += " and " + std::to_string(l.keys.size() - kKeysShown) + " more";
   return m;
 }
-
-bool SameDir(const std::string& a, const std::string& b) {
-  std::error_code ec;
-  return std::filesystem::equivalent(a, b, ec);
-}
-
-}  // namespace
 
 int64_t MergeReport::total_read() const {
   int64_t n = 0;

@@ -66,6 +66,10 @@ struct MergeOptions {
   bool salvage = false;
 };
 
+// What a shard lost to a salvage read, in one line: "<shard>: 3 audits on pages SQLite refuses
+// (database disk image is malformed): 'k1', 'k2', 'k3'" (at most 20 keys named).
+std::string LostRowsMessage(const LostRows& l);
+
 // The number of audits in each input (for a progress total); opens them read-only.
 StatusOr<int64_t> CountAuditsIn(const std::vector<std::string>& inputs, bool salvage = false);
 

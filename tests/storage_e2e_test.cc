@@ -354,6 +354,15 @@ TEST_F(StorageE2eTest, SalvageReadsAroundADamagedPageKeepsTheRestAndNamesWhatItL
   RunResult check = RunProcess({VISA_BIN, "check", "--bank", bank_});
   EXPECT_EQ(check.exit_code, 1) << check.err;
   EXPECT_NE(check.err.find(shard), std::string::npos) << check.err;
+  // Every other record is still decoded, and what the page held is counted.
+  const std::string lost = std::to_string(page->cells);
+  EXPECT_NE(check.err.find(shard + ": " + lost + " audits on pages SQLite refuses"),
+            std::string::npos)
+      << check.err;
+  EXPECT_NE(check.err.find("0 of " + std::to_string(kAudits - page->cells) + " records are not, " +
+                           lost + " more on pages SQLite refuses"),
+            std::string::npos)
+      << check.err;
   RunResult stats = RunProcess({VISA_BIN, "stats", "--bank", bank_});
   EXPECT_EQ(stats.exit_code, 1) << stats.err;
   EXPECT_NE(stats.err.find("--salvage"), std::string::npos) << stats.err;
@@ -361,7 +370,6 @@ TEST_F(StorageE2eTest, SalvageReadsAroundADamagedPageKeepsTheRestAndNamesWhatItL
   RunResult saved = RunProcess(
       {VISA_BIN, "merge", "--salvage", "--out", dir_ + "/saved", "--shards", "2", bank_});
   ASSERT_EQ(saved.exit_code, 0) << saved.err;
-  const std::string lost = std::to_string(page->cells);
   EXPECT_NE(saved.err.find("lost: " + shard + ": " + lost + " audits on pages SQLite refuses"),
             std::string::npos)
       << saved.err;
