@@ -253,7 +253,8 @@ int RunMerge(const cli::Args& args) {
   bool salvage = false;
   flags.Bool("salvage", &salvage,
              "leave out an input's missing, empty, foreign or corrupt shards (and say which) "
-             "instead of stopping: saves the rest of a bank that lost a shard");
+             "instead of stopping, and read around damaged pages row by row (naming the "
+             "audits lost): saves the rest of a bank that lost a shard or a page");
   flags.Positional("BANK", &inputs, "input bank directories");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (inputs.empty()) return Usage("merge", "no input banks given");
@@ -290,10 +291,17 @@ int RunMerge(const cli::Args& args) {
     for (const std::string& lost : s.left_out_records) {
       std::cerr << "  " << s.dir << ": left out: " << lost << "\n";
     }
+    for (const std::string& lost : s.lost_rows) {
+      std::cerr << "  " << s.dir << ": lost: " << lost << "\n";
+    }
   }
+  int64_t lost = 0;
+  for (const storage::MergeSourceReport& s : r->sources) lost += s.lost_audits;
   auto n = (*out)->CountAudits();
   std::cerr << "visa merge: " << out_dir << " (" << (*out)->shard_count() << " shards) holds "
-            << (n.ok() ? *n : -1) << " audits\n";
+            << (n.ok() ? *n : -1) << " audits";
+  if (lost > 0) std::cerr << "; " << lost << " audits of the inputs could not be read (above)";
+  std::cerr << "\n";
   return 0;
 }
 
@@ -303,7 +311,8 @@ constexpr int64_t kMaxRecordProblemsShown = 20;
 int RunCheck(const cli::Args& args) {
   cli::FlagSet flags("visa check",
                      "Checks every shard file of a bank: that it is there, is a shard of this "
-                     "bank (shard index, count and bank id), and passes SQLite's "
+                     "bank (shard index and count, bank id and shard id against the bank's "
+                     "manifest), and passes SQLite's "
                      "integrity_check (every page and index read; about a second per GB); then "
                      "decodes every audit record and checks it against the bank's limits. Never "
                      "writes. Exit 0 when every shard and record is sound, 1 when one is not "
@@ -316,7 +325,7 @@ int RunCheck(const cli::Args& args) {
   bool json = false;
   flags.Bool("json", &json,
              "also print the result as JSON on stdout for scripts (bank, shards, sound, "
-             "problems, bank_id)");
+             "records, unsound_records, lost_records, problems, bank_id)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   storage::BankOptions bo;
   bo.read_only = true;
@@ -353,10 +362,10 @@ int RunCheck(const cli::Args& args) {
     if (++bad_records <= kMaxRecordProblemsShown) problems.push_back(what);
     return Status::Ok();
   };
-  storage::ListFilter every_view;
-  every_view.all_views = true;
-  Status scan = (*bank)->ForEachAudit(
-      every_view,
+  // Read as a salvage reads (row ranges), so that a damaged page costs its own rows only: every
+  // other record is still decoded, and what the page held is counted.
+  int64_t lost = 0;
+  Status scan = (*bank)->SalvageAudits(
       [&](const AuditRecord& r) {
         if (cli::InterruptRequested())
           return Status::Cancelled("interrupted while reading records");
@@ -364,7 +373,12 @@ int RunCheck(const cli::Args& args) {
         Status v = storage::ValidateAuditRecord(r, "");
         return v.ok() ? v : note_record("audit '" + r.key() + "': " + v.message());
       },
-      [&](const storage::UnreadableRecord& u) { return note_record(u.status.message()); });
+      [&](const storage::UnreadableRecord& u) { return note_record(u.status.message()); },
+      [&](const storage::LostRows& l) {
+        lost += l.audits;
+        problems.push_back(storage::LostRowsMessage(l));
+        return Status::Ok();
+      });
   if (scan.code() == StatusCode::kCancelled) return Ended("check", scan);
   if (!scan.ok()) problems.push_back("reading the records: " + scan.message());
   if (json) {
@@ -373,6 +387,7 @@ int RunCheck(const cli::Args& args) {
                               {"sound", problems.empty()},
                               {"records", records},
                               {"unsound_records", bad_records},
+                              {"lost_records", lost},
                               {"problems", problems},
                               {"bank_id", (*bank)->bank_id()}};
     std::cout << j.dump(2) << "\n";
@@ -386,7 +401,8 @@ int RunCheck(const cli::Args& args) {
     std::cerr << "visa check: " << bank_dir << ": " << bad_shards << " of " << n
               << " shards are not sound, " << bad_records << " of " << records + bad_records
               << " records are not";
-    if (bad_records > 0) {
+    if (lost > 0) std::cerr << ", " << lost << " more on pages SQLite refuses";
+    if (bad_records > 0 || lost > 0) {
       std::cerr << " (`visa merge --salvage --out NEW --shards " << n << " " << bank_dir
                 << "` copies the rest)";
     }

@@ -26,6 +26,7 @@
 #include "storage/power_cut_vfs.h"
 #include "storage/sample_records.h"
 #include "storage/shard_files.h"
+#include "storage/spoiled_record.h"
 #include "tests/service_harness.h"
 #include "tests/tooling/sim_process.h"
 #include "vlm/vlm_client.h"
@@ -241,6 +242,143 @@ TEST_F(StorageE2eTest, AReadOnlyBankServesStatsGetExportAndAReadOnlyServer) {
   ASSERT_TRUE(got.ok()) << got.status().ToString();
   EXPECT_EQ(got->key(), want.key());
   EXPECT_EQ(Health(*s.Client(TestRole::kReader), "visa.bank.writes"), "NOT_SERVING");
+}
+
+TEST_F(StorageE2eTest, AReadOnlyBankWithAnUnfinishedLogSaysHowToFinishItAndNeverAdvisesSalvage) {
+  // What a writer killed mid-run leaves, mounted read-only: the shard files as of the bank's
+  // creation and a -wal beside each holding every commit since, with no -shm.
+  const std::string src = dir_ + "/src", ro = bank_, work = dir_ + "/work";
+  {
+    storage::BankOptions o;
+    o.create_shards = kShards;
+    ASSERT_TRUE(storage::Bank::Open(work, o).ok());
+  }
+  fs::create_directories(src);
+  for (uint32_t i = 0; i < kShards; ++i) fs::copy_file(ShardFile(work, i), ShardFile(src, i));
+  for (const auto& e : fs::directory_iterator(work)) {  // the manifest, when there is one
+    if (e.path().extension() == ".json")
+      fs::copy_file(e.path(), src + "/" + e.path().filename().string());
+  }
+  {
+    auto b = storage::Bank::Open(work, {});
+    ASSERT_TRUE(b.ok()) << b.status().ToString();
+    std::vector<AuditRecord> recs;
+    for (int i = 0; i < kAudits; ++i) recs.push_back(storage::SampleAudit(3, i));
+    ASSERT_TRUE((*b)->CommitAudits(recs).ok());
+    for (uint32_t i = 0; i < kShards; ++i) {
+      ASSERT_GT(fs::file_size(ShardFile(work, i) + "-wal"), 0u);
+      fs::copy_file(ShardFile(work, i) + "-wal", ShardFile(src, i) + "-wal");
+    }
+  }
+  fs::create_directories(ro);
+  if (!Mount({"--bind", src, ro}, ro) || !Mount({"-o", "remount,bind,ro", ro}, ro)) {
+    GTEST_SKIP() << "a read-only bind mount is not permitted here: " << mount_error_;
+  }
+  for (const std::vector<std::string>& argv :
+       {std::vector<std::string>{VISA_BIN, "check", "--bank", ro},
+        {VISA_BIN, "stats", "--bank", ro},
+        {VISA_BIN, "export", "--bank", ro, "--out", "-"},
+        {VISA_BIN, "merge", "--salvage", "--out", dir_ + "/m", "--shards", "2", ro}}) {
+    RunResult r = RunBounded(argv);
+    EXPECT_EQ(r.exit_code, 1) << argv[1] << ": " << r.err;
+    EXPECT_NE(r.err.find(ShardFile(ro, 0) + " holds an unfinished write-ahead log"),
+              std::string::npos)
+        << argv[1] << ": " << r.err;
+    EXPECT_NE(r.err.find("`visa import --bank " + ro + " --in /dev/null`"), std::string::npos)
+        << argv[1] << ": " << r.err;
+    EXPECT_EQ(r.err.find("salvage"), std::string::npos) << argv[1] << ": " << r.err;
+  }
+  EXPECT_FALSE(fs::exists(dir_ + "/m")) << "nothing salvaged from a bank that is not damaged";
+
+  // The advice, followed where the directory can be written, finishes the log: the read-only
+  // mount then reads every audit.
+  RunResult finish = RunProcess({VISA_BIN, "import", "--bank", src, "--in", "/dev/null"});
+  ASSERT_EQ(finish.exit_code, 0) << finish.err;
+  EXPECT_FALSE(fs::exists(ShardFile(src, 0) + "-wal"));
+  RunResult check = RunProcess({VISA_BIN, "check", "--bank", ro});
+  EXPECT_EQ(check.exit_code, 0) << check.err;
+  RunResult out = RunProcess({VISA_BIN, "export", "--bank", ro, "--out", "-"});
+  ASSERT_EQ(out.exit_code, 0) << out.err;
+  EXPECT_EQ(std::count(out.out.begin(), out.out.end(), '\n'), kAudits);
+}
+
+TEST_F(StorageE2eTest, AForeignShardZeroOfATwoShardBankIsBlamedByCheckStatsServeAndSalvage) {
+  // One shard of each bank: a vote of the shards tied, and blamed the genuine shard 1.
+  const std::string other = dir_ + "/other";
+  for (const std::string& d : {bank_, other}) {
+    storage::BankOptions o;
+    o.create_shards = 2;
+    auto b = storage::Bank::Open(d, o);
+    ASSERT_TRUE(b.ok()) << b.status().ToString();
+    std::vector<AuditRecord> recs;
+    for (int i = 0; i < kAudits; ++i) recs.push_back(storage::SampleAudit(d == bank_ ? 3 : 4, i));
+    ASSERT_TRUE((*b)->CommitAudits(recs).ok());
+  }
+  const std::string foreign = bank_ + "/" + storage::internal::ShardFileName(0, 2);
+  const std::string genuine = bank_ + "/" + storage::internal::ShardFileName(1, 2);
+  fs::copy_file(other + "/" + storage::internal::ShardFileName(0, 2), foreign,
+                fs::copy_options::overwrite_existing);
+  for (const std::vector<std::string>& argv :
+       {std::vector<std::string>{VISA_BIN, "check", "--bank", bank_},
+        {VISA_BIN, "stats", "--bank", bank_},
+        {VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank-dir", bank_,
+         "--auth-allow-unauthenticated"}}) {
+    RunResult r = RunBounded(argv);
+    EXPECT_EQ(r.exit_code, 1) << argv[1] << ": " << r.err;
+    EXPECT_NE(r.err.find(foreign + " belongs to another bank"), std::string::npos)
+        << argv[1] << ": " << r.err;
+    EXPECT_EQ(r.err.find(genuine), std::string::npos) << argv[1] << ": " << r.err;
+  }
+  RunResult saved = RunProcess(
+      {VISA_BIN, "merge", "--salvage", "--out", dir_ + "/saved", "--shards", "2", bank_});
+  ASSERT_EQ(saved.exit_code, 0) << saved.err;
+  EXPECT_NE(saved.err.find("left out: " + foreign), std::string::npos) << saved.err;
+  RunResult out = RunProcess({VISA_BIN, "export", "--bank", dir_ + "/saved", "--out", "-"});
+  ASSERT_EQ(out.exit_code, 0) << out.err;
+  int genuine_audits = 0;
+  for (int i = 0; i < kAudits; ++i) {
+    const std::string key = storage::SampleAudit(3, i).key();
+    const bool kept = out.out.find("\"" + key + "\"") != std::string::npos;
+    EXPECT_EQ(kept, ShardOf(key, 2) == 1) << key;
+    genuine_audits += ShardOf(key, 2) == 1;
+  }
+  EXPECT_EQ(std::count(out.out.begin(), out.out.end(), '\n'), genuine_audits)
+      << "none of the other bank's audits";
+}
+
+TEST_F(StorageE2eTest, SalvageReadsAroundADamagedPageKeepsTheRestAndNamesWhatItLost) {
+  MakeBank(bank_);
+  const std::string shard = ShardFile(bank_, 2);
+  StatusOr<storage::DamagedPage> page = storage::OverwriteItemsPage(shard, 800);
+  ASSERT_TRUE(page.ok()) << page.status().ToString();
+  RunResult check = RunProcess({VISA_BIN, "check", "--bank", bank_});
+  EXPECT_EQ(check.exit_code, 1) << check.err;
+  EXPECT_NE(check.err.find(shard), std::string::npos) << check.err;
+  // Every other record is still decoded, and what the page held is counted.
+  const std::string lost = std::to_string(page->cells);
+  EXPECT_NE(check.err.find(shard + ": " + lost + " audits on pages SQLite refuses"),
+            std::string::npos)
+      << check.err;
+  EXPECT_NE(check.err.find("0 of " + std::to_string(kAudits - page->cells) + " records are not, " +
+                           lost + " more on pages SQLite refuses"),
+            std::string::npos)
+      << check.err;
+  RunResult stats = RunProcess({VISA_BIN, "stats", "--bank", bank_});
+  EXPECT_EQ(stats.exit_code, 1) << stats.err;
+  EXPECT_NE(stats.err.find("--salvage"), std::string::npos) << stats.err;
+
+  RunResult saved = RunProcess(
+      {VISA_BIN, "merge", "--salvage", "--out", dir_ + "/saved", "--shards", "2", bank_});
+  ASSERT_EQ(saved.exit_code, 0) << saved.err;
+  EXPECT_NE(saved.err.find("lost: " + shard + ": " + lost + " audits on pages SQLite refuses"),
+            std::string::npos)
+      << saved.err;
+  EXPECT_NE(saved.err.find(lost + " audits of the inputs could not be read"), std::string::npos)
+      << saved.err;
+  RunResult out = RunProcess({VISA_BIN, "export", "--bank", dir_ + "/saved", "--out", "-"});
+  ASSERT_EQ(out.exit_code, 0) << out.err;
+  EXPECT_EQ(std::count(out.out.begin(), out.out.end(), '\n'), kAudits - page->cells);
+  EXPECT_LT(page->cells, InShard(2)) << "one page of the shard, not all of it";
 }
 
 // The crops of a painted dataset, with their JPEG bytes.
