@@ -8,6 +8,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <fstream>
 #include <thread>
 
 #include "storage/bank.h"
@@ -25,6 +26,20 @@ constexpr uint32_t kShards = 2;
 
 std::string Shard(const std::string& dir, uint32_t i) {
   return (fs::path(dir) / internal::ShardFileName(i, kShards)).string();
+}
+
+// The file of a one-shard bank.
+std::string Shard1(const std::string& dir) {
+  return (fs::path(dir) / internal::ShardFileName(0, 1)).string();
+}
+
+// The checkpoint sequence number in a WAL file's header (bytes 12..15, big-endian): it moves
+// each time a writer starts the log again from its beginning.
+uint32_t WalCheckpointSequence(const std::string& wal) {
+  std::ifstream in(wal, std::ios::binary);
+  unsigned char h[16] = {};
+  in.read(reinterpret_cast<char*>(h), sizeof h);
+  return uint32_t{h[12]} << 24 | uint32_t{h[13]} << 16 | uint32_t{h[14]} << 8 | h[15];
 }
 
 // Rows of `items` in a copy of the shard file alone (no WAL beside it): what is checkpointed.
@@ -70,16 +85,34 @@ TEST(BankCheckpointTest, SmallCommitsKeepTheWalSmall) {
   o.create_shards = 1;
   auto bank = Bank::Open(dir, o);
   ASSERT_TRUE(bank.ok()) << bank.status().ToString();
-  const std::string wal = (fs::path(dir) / internal::ShardFileName(0, 1)).string() + "-wal";
+  const std::string wal = Shard1(dir) + "-wal";
   uintmax_t largest = 0;
-  // Each commit rewrites a handful of pages: 3,000 of them are some 15,000 WAL frames.
-  for (int i = 0; i < 3000; ++i) {
-    ASSERT_TRUE((*bank)->CommitAudits({SampleAudit(6, i)}).ok());
-    if (i % 100 == 99) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(30));  // a reaper period
-      largest = std::max(largest, fs::file_size(wal));
+  // Each commit rewrites a handful of pages: 3,000 of them are some 20,000 WAL frames. After
+  // every 150 (some 1,000 frames, 4 MiB) the test waits for the reaper to have checkpointed
+  // them and for the log to be reused from its start, however slowly a loaded machine
+  // schedules the reaper (a reader preempted inside its read transaction delays a reuse by a
+  // commit or two), so the figure depends on what the bank does, not on the machine's speed.
+  int committed = 0;
+  auto commit = [&] { return (*bank)->CommitAudits({SampleAudit(6, committed++)}).ok(); };
+  while (committed < 3000) {
+    ASSERT_TRUE(commit());
+    if (committed % 150 != 0) continue;
+    largest = std::max(largest, fs::file_size(wal));
+    int64_t rows = 0;
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    while ((rows = RowsInFileAlone(Shard1(dir))) != committed &&
+           std::chrono::steady_clock::now() < deadline) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
+    ASSERT_EQ(rows, committed) << "rows in the shard file alone: the reaper never checkpointed";
+    const uint32_t before = WalCheckpointSequence(wal);
+    while (WalCheckpointSequence(wal) == before && std::chrono::steady_clock::now() < deadline) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      ASSERT_TRUE(commit());
+    }
+    ASSERT_NE(WalCheckpointSequence(wal), before) << "the log was never reused from its start";
   }
+  largest = std::max(largest, fs::file_size(wal));
   // The writer alone would let it grow to 8,192 frames (32 MiB) before checkpointing.
   EXPECT_LT(largest, uintmax_t{16} << 20) << "largest WAL seen, bytes";
 }
