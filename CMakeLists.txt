@@ -22,6 +22,7 @@ endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(VisaHelpers)
+include(VisaLinkCheck)
 
 find_package(Threads REQUIRED)
 find_package(Protobuf REQUIRED)
@@ -57,6 +58,7 @@ add_subdirectory(server)
 add_subdirectory(client)
 add_subdirectory(extract)
 add_subdirectory(trainer)
+add_subdirectory(fetch)
 add_subdirectory(report)
 add_subdirectory(sim)
 add_subdirectory(app)
@@ -67,3 +69,9 @@ add_subdirectory(tests)
 # bench/ always: with VISA_BUILD_BENCH off it defines only trainer_bench, whose --dump gives the
 # frames the python_torch_peer test checks the PyTorch peer on (so CI's trees run that test).
 add_subdirectory(bench)
+
+# The losses, grounding and metrics link no gRPC, protobuf or SQLite, not even through another
+# component: the audit sources that need them are visa::fetch (ARCHITECTURE.md, Layers).
+visa_forbid_links(TARGET visa_trainer
+  FORBID "grpc|protobuf|sqlite|^visa_(storage|client|proto|proto_convert|fetch|server)$"
+  REASON "the maths component links no gRPC or SQLite; audit I/O belongs in visa::fetch")

@@ -22,7 +22,7 @@ visa_library(NAME visa_app ALIAS app SOURCES
   process.cc
   train_demo.cc
   PUBLIC visa::cli visa::core visa::fileio visa::storage visa::server visa::client visa::extract
-         visa::nuscenes visa::trainer visa::report gRPC::grpc++
+         visa::nuscenes visa::trainer visa::fetch visa::report gRPC::grpc++
   PRIVATE OpenCV::imgproc)
 # The trainer demo's Eigen arithmetic: -O2 under the sanitizers too; no fuzz target reaches here.
 set_target_properties(visa_app PROPERTIES VISA_SANITIZED_OPT 2 VISA_FUZZ_COVERAGE OFF)

@@ -14,10 +14,10 @@
 #include "cli/progress_bar.h"
 #include "core/record_json.h"
 #include "core/suggest.h"
+#include "fetch/audit_path.h"
 #include "storage/bank.h"
 #include "storage/bank_jsonl.h"
 #include "storage/bank_merge.h"
-#include "trainer/audit_path.h"
 
 namespace visa::app {
 namespace {
@@ -189,21 +189,21 @@ int RunImport(const cli::Args& args) {
   if (!storage::BankExists(bank_dir) && shards == 0) {
     return Usage("import", "--bank " + bank_dir + ": no bank there; pass --shards N to create one");
   }
-  switch (trainer::ClassifyAuditPath(in_path)) {  // a directory or nothing: say which
-    case trainer::AuditPathKind::kMissing:
+  switch (fetch::ClassifyAuditPath(in_path)) {  // a directory or nothing: say which
+    case fetch::AuditPathKind::kMissing:
       return Fail("import", "--in " + in_path + ": no such file (give the JSONL of `visa export`)");
-    case trainer::AuditPathKind::kBankDirectory:
+    case fetch::AuditPathKind::kBankDirectory:
       return Fail("import", "--in " + in_path +
                                 " is an audit bank directory, not an export: copy it into a bank "
                                 "with `visa merge --out DIR --shards N " +
                                 in_path + "`, or export it with `visa export --bank " + in_path +
                                 " --out FILE`");
-    case trainer::AuditPathKind::kCropDirectory:
+    case fetch::AuditPathKind::kCropDirectory:
       return Fail("import", "--in " + in_path +
                                 " is a crop directory (crops, no audits): audit it with `visa "
                                 "audit --manifest " +
                                 in_path + "/manifest.jsonl --bank DIR --bank-shards N`");
-    case trainer::AuditPathKind::kOtherDirectory:
+    case fetch::AuditPathKind::kOtherDirectory:
       return Fail("import", "--in " + in_path +
                                 " is a directory: give the JSONL file that "
                                 "`visa export` wrote");

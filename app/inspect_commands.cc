@@ -9,12 +9,12 @@
 #include "client/audit_client.h"
 #include "core/record_json.h"
 #include "core/suggest.h"
+#include "fetch/audit_path.h"
 #include "proto_convert/stats_convert.h"
 #include "report/crop_files.h"
 #include "report/gallery.h"
 #include "report/stats_report.h"
 #include "storage/bank.h"
-#include "trainer/audit_path.h"
 
 namespace visa::app {
 namespace {
@@ -22,22 +22,22 @@ namespace {
 // What --bank names when it is no bank, and the command that fits; "" for a bank (or a
 // directory of another kind, which the bank's own error describes).
 std::string NotABank(const std::string& dir) {
-  switch (trainer::ClassifyAuditPath(dir)) {
-    case trainer::AuditPathKind::kMissing:
+  switch (fetch::ClassifyAuditPath(dir)) {
+    case fetch::AuditPathKind::kMissing:
       return "no such directory (give the directory `visa audit` or `visa serve` wrote)";
-    case trainer::AuditPathKind::kAuditExport:
+    case fetch::AuditPathKind::kAuditExport:
       return "an audit export (JSONL of audit records), not a bank: read it into one with "
              "`visa import --in " +
              dir + " --bank DIR --shards N`";
-    case trainer::AuditPathKind::kCropDirectory:
+    case fetch::AuditPathKind::kCropDirectory:
       return "a crop directory (manifest.jsonl: crops, no audits), not a bank: audit it first "
              "(`visa audit --manifest " +
              dir + "/manifest.jsonl --bank DIR --bank-shards N`)";
-    case trainer::AuditPathKind::kCropManifest:
+    case fetch::AuditPathKind::kCropManifest:
       return "a crop manifest (crops, no audits), not a bank: audit it first (`visa audit "
              "--manifest " +
              dir + " --bank DIR --bank-shards N`)";
-    case trainer::AuditPathKind::kShardFile:
+    case fetch::AuditPathKind::kShardFile:
       return "one shard file of a bank: give its directory";
     default:
       return "";

@@ -10,8 +10,8 @@
 
 #include "core/record_json.h"
 #include "core/shard.h"
+#include "fetch/audit_fetcher.h"
 #include "nuscenes/reader.h"
-#include "trainer/audit_fetcher.h"
 #include "trainer/det_random.h"
 #include "trainer/nuscenes_frames.h"
 #include "trainer/occupancy_labels.h"
@@ -178,11 +178,10 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
     audits = dir + "/teacher_audits.jsonl";
     VISA_RETURN_IF_ERROR(WriteTeacherAudits(ds, o, audits, &report.audits));
   }
-  StatusOr<std::unique_ptr<trainer::JsonlAuditSource>> src =
-      trainer::JsonlAuditSource::Open(audits);
+  StatusOr<std::unique_ptr<fetch::JsonlAuditSource>> src = fetch::JsonlAuditSource::Open(audits);
   if (!src.ok()) return src.status();
   if (!o.audits_jsonl.empty()) report.audits = static_cast<int>((*src)->size());
-  trainer::AuditFetcher fetcher(std::move(src).value());
+  fetch::AuditFetcher fetcher(std::move(src).value());
   log << "demo: " << train.size() << " training and " << val.size() << " validation frames, "
       << report.audits << " audits (" << (o.audits_jsonl.empty() ? "synthetic teacher" : audits)
       << ")\n"
@@ -263,7 +262,7 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
           for (const trainer::FrameBox& b : train[step]->frame.boxes) {
             keys.push_back(AuditKeyOf(train[step]->frame, b));
           }
-          StatusOr<trainer::FrameAudits> a = fetcher.Fetch(keys);
+          StatusOr<fetch::FrameAudits> a = fetcher.Fetch(keys);
           if (!a.ok()) return a.status();
           trainer::VisaOptions vo = o.visa;
           vo.seed = trainer::MixSeed(o.visa.seed, epoch);

@@ -254,7 +254,7 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bool flo
   fig->Add("BatchGetAudits: CPU per call (server + client)", cpu_ms_per_call, "ms", 0.5, "<=");
   fig->Add("BatchGetAudits: audits per CPU-second", per_cpu, "audits/s", 50000, ">=");
 
-  // The view the trainer asks for (trainer/grpc_audit_source.h): the same calls, a sixth of
+  // The view the trainer asks for (fetch/grpc_audit_source.h): the same calls, a sixth of
   // the bytes.
   Loop slim = ClosedLoop(server, seconds, batch_get(kKeys, v1::AUDIT_VIEW_TRAINING));
   if (!slim.ok("BatchGetAudits, training view")) return 1;

@@ -23,7 +23,7 @@ endif()
 # The C++ beside the bindings (two-pass gathered frames, audit sources), a library of its own so
 # that its unit test also runs under the sanitizers.
 visa_library(NAME visa_python_glue ALIAS python_glue SOURCES gathered_frame.cc py_audit_source.cc
-  PUBLIC visa::trainer visa::core)
+  PUBLIC visa::fetch visa::trainer visa::core)
 visa_test(NAME python_glue_test SOURCES gathered_frame_test.cc py_audit_source_test.cc
           LIBS visa::python_glue)
 
@@ -50,14 +50,14 @@ set(pkg_dir ${CMAKE_BINARY_DIR}/python/visa)
 # The extension links static project libraries, which must then be position independent
 # (visa_client and visa_proto_convert are so always). The gRPC path is the small visa::client,
 # not the command line (visa::app: OpenCV, the server).
-set_target_properties(visa_core visa_fileio visa_trainer visa_storage visa_nuscenes visa_proto
-                      visa_client visa_proto_convert visa_python_glue
+set_target_properties(visa_core visa_fileio visa_trainer visa_fetch visa_storage visa_nuscenes
+                      visa_proto visa_client visa_proto_convert visa_python_glue
                       PROPERTIES POSITION_INDEPENDENT_CODE ON)
 pybind11_add_module(visa_python_core MODULE core_module.cc core_types.cc)
 set_target_properties(visa_python_core PROPERTIES OUTPUT_NAME _core LIBRARY_OUTPUT_DIRECTORY
                                                                    ${pkg_dir})
 target_link_libraries(visa_python_core PRIVATE visa::python_glue visa::storage visa::nuscenes
-                                               visa::trainer)
+                                               visa::trainer visa::fetch)
 visa_strict(visa_python_core)
 
 # The pure Python sources, copied beside the extension, with the type stubs of the extension

@@ -328,7 +328,7 @@ PYBIND11_MODULE(_core, m) {
           py::arg("key"))
       .def("stats",
            [](const PyAuditSource& s) {
-             trainer::FetcherStats st = s.stats();
+             fetch::FetcherStats st = s.stats();
              py::dict d;
              d["cache_hits"] = st.hits;
              d["cache_misses"] = st.misses;

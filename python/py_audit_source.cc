@@ -5,14 +5,14 @@
 #include <unordered_map>
 
 #include "client/audit_client.h"
-#include "trainer/bank_audit_source.h"
-#include "trainer/grpc_audit_source.h"
+#include "fetch/bank_audit_source.h"
+#include "fetch/grpc_audit_source.h"
 
 namespace visa::python {
 namespace {
 
 // Records held in memory (tests, scripts); the last record of a key wins.
-class MemoryAuditSource final : public trainer::AuditSource {
+class MemoryAuditSource final : public fetch::AuditSource {
  public:
   explicit MemoryAuditSource(const std::vector<AuditRecord>& records) {
     for (const AuditRecord& r : records) by_key_.insert_or_assign(r.key(), r);
@@ -37,14 +37,14 @@ Status FromServerError(const std::string& where, const Status& s) {
 }
 
 // The fetcher of a bank or a server: misses kept for `miss_lifetime_s` seconds.
-StatusOr<trainer::FetcherOptions> ChangingSourceOptions(double miss_lifetime_s) {
+StatusOr<fetch::FetcherOptions> ChangingSourceOptions(double miss_lifetime_s) {
   if (std::isnan(miss_lifetime_s) || miss_lifetime_s < 0) {
     return Status::InvalidArgument(
         "miss_lifetime: seconds a key without an audit stays cached, from 0 (ask at every "
         "fetch) to math.inf (never ask again); got " +
         std::to_string(miss_lifetime_s));
   }
-  trainer::FetcherOptions o;
+  fetch::FetcherOptions o;
   // Beyond a century is for ever (and keeps the conversion in range).
   o.miss_lifetime = miss_lifetime_s > 3.2e9
                         ? std::chrono::steady_clock::duration::max()
@@ -54,8 +54,8 @@ StatusOr<trainer::FetcherOptions> ChangingSourceOptions(double miss_lifetime_s) 
 }
 
 // The fetcher of a source that never changes: its misses are kept for ever.
-trainer::FetcherOptions FixedSourceOptions() {
-  trainer::FetcherOptions o;
+fetch::FetcherOptions FixedSourceOptions() {
+  fetch::FetcherOptions o;
   o.miss_lifetime = std::chrono::steady_clock::duration::max();
   return o;
 }
@@ -63,26 +63,26 @@ trainer::FetcherOptions FixedSourceOptions() {
 }  // namespace
 
 StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromJsonl(const std::string& path) {
-  StatusOr<std::unique_ptr<trainer::JsonlAuditSource>> src = trainer::JsonlAuditSource::Open(path);
+  StatusOr<std::unique_ptr<fetch::JsonlAuditSource>> src = fetch::JsonlAuditSource::Open(path);
   if (!src.ok()) return src.status();
   std::unique_ptr<PyAuditSource> s(new PyAuditSource());
   s->origin_ = path;
   s->kind_ = "export";
   s->jsonl_ = src->get();
-  s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src), FixedSourceOptions());
+  s->fetcher_ = std::make_unique<fetch::AuditFetcher>(*std::move(src), FixedSourceOptions());
   return s;
 }
 
 StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromBank(const std::string& dir,
                                                                  double miss_lifetime_s) {
-  StatusOr<trainer::FetcherOptions> fo = ChangingSourceOptions(miss_lifetime_s);
+  StatusOr<fetch::FetcherOptions> fo = ChangingSourceOptions(miss_lifetime_s);
   if (!fo.ok()) return fo.status();
-  StatusOr<std::unique_ptr<trainer::BankAuditSource>> src = trainer::BankAuditSource::Open(dir);
+  StatusOr<std::unique_ptr<fetch::BankAuditSource>> src = fetch::BankAuditSource::Open(dir);
   if (!src.ok()) return src.status();
   std::unique_ptr<PyAuditSource> s(new PyAuditSource());
   s->origin_ = dir;
   s->kind_ = "bank";
-  s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src), *fo);
+  s->fetcher_ = std::make_unique<fetch::AuditFetcher>(*std::move(src), *fo);
   return s;
 }
 
@@ -96,7 +96,7 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerO
     return Status::InvalidArgument("address: expected host:port, got '" + options.address + "'");
   }
   if (!(options.timeout_s > 0)) return Status::InvalidArgument("timeout: must be positive");
-  StatusOr<trainer::FetcherOptions> fo = ChangingSourceOptions(options.miss_lifetime_s);
+  StatusOr<fetch::FetcherOptions> fo = ChangingSourceOptions(options.miss_lifetime_s);
   if (!fo.ok()) return fo.status();
   if (!(options.retry_timeout_s >= 0) || options.retry_timeout_s > 86400 * 7) {
     return Status::InvalidArgument(
@@ -122,9 +122,9 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerO
   if (options.view != "full" && options.view != "training") {
     return Status::InvalidArgument("view: '" + options.view + "' is not 'full' or 'training'");
   }
-  trainer::RetryOptions retry;
+  fetch::RetryOptions retry;
   retry.retry_for = std::chrono::milliseconds(static_cast<int64_t>(options.retry_timeout_s * 1000));
-  StatusOr<std::unique_ptr<trainer::GrpcAuditSource>> src = trainer::GrpcAuditSource::Connect(
+  StatusOr<std::unique_ptr<fetch::GrpcAuditSource>> src = fetch::GrpcAuditSource::Connect(
       o, options.view == "training" ? v1::AUDIT_VIEW_TRAINING : v1::AUDIT_VIEW_FULL, retry);
   if (!src.ok()) return src.status();  // INVALID_ARGUMENT: address, TLS files
   if (options.check) {
@@ -135,7 +135,7 @@ StatusOr<std::unique_ptr<PyAuditSource>> PyAuditSource::FromServer(const ServerO
   s->origin_ = options.address;
   s->kind_ = "server (" + options.view + " view)";
   s->error_context_ = where;
-  s->fetcher_ = std::make_unique<trainer::AuditFetcher>(*std::move(src), *fo);
+  s->fetcher_ = std::make_unique<fetch::AuditFetcher>(*std::move(src), *fo);
   return s;
 }
 
@@ -143,15 +143,15 @@ std::unique_ptr<PyAuditSource> PyAuditSource::FromRecords(std::vector<AuditRecor
   std::unique_ptr<PyAuditSource> s(new PyAuditSource());
   s->origin_ = "<records>";
   s->kind_ = "records";
-  s->fetcher_ = std::make_unique<trainer::AuditFetcher>(
-      std::make_unique<MemoryAuditSource>(records), FixedSourceOptions());
+  s->fetcher_ = std::make_unique<fetch::AuditFetcher>(std::make_unique<MemoryAuditSource>(records),
+                                                      FixedSourceOptions());
   s->records_ = std::move(records);
   return s;
 }
 
 Status PyAuditSource::Fetch(const std::vector<std::string>& keys,
                             std::vector<std::string>* missing) {
-  StatusOr<trainer::FrameAudits> a = fetcher_->Fetch(keys);
+  StatusOr<fetch::FrameAudits> a = fetcher_->Fetch(keys);
   if (!a.ok()) {
     return error_context_.empty() ? a.status() : FromServerError(error_context_, a.status());
   }

@@ -1,13 +1,13 @@
 // The audits a Python training loop reads: the trainer's AuditFetcher (LRU cache, negative
-// caching, background prefetch; trainer/audit_fetcher.h) over an export (JSONL of
+// caching, background prefetch; fetch/audit_fetcher.h) over an export (JSONL of
 // AuditRecord), a bank directory (read-only), a running audit server (BatchGetAudits through
-// trainer/grpc_audit_source.h) or records given in memory. `visa.AuditSource` in Python is a
+// fetch/grpc_audit_source.h) or records given in memory. `visa.AuditSource` in Python is a
 // thin wrapper of this class.
 //
 // A bank or a server may gain audits while it is read (generation running): there a key
 // without an audit (or with an invalid or failed one) is asked for again once
 // `miss_lifetime_s` has passed (default 30 s), and Refresh() asks again at the next Fetch;
-// valid and repaired records are kept (trainer/audit_fetcher.h says when the bank changes
+// valid and repaired records are kept (fetch/audit_fetcher.h says when the bank changes
 // them). An export and records never change: their misses are kept for ever.
 //
 //   StatusOr<std::unique_ptr<PyAuditSource>> s = PyAuditSource::FromJsonl("audits.jsonl");
@@ -29,7 +29,7 @@
 
 #include "core/records.h"
 #include "core/status.h"
-#include "trainer/audit_fetcher.h"
+#include "fetch/audit_fetcher.h"
 
 namespace visa::python {
 
@@ -71,9 +71,9 @@ class PyAuditSource {
   void PrefetchAsync(std::vector<std::string> keys) { fetcher_->Prefetch(std::move(keys)); }
   void WaitForPrefetches() { fetcher_->WaitForPrefetches(); }
   // Drops the cached misses (with `records`, every cached record too): the next Fetch asks the
-  // source again for them (trainer::AuditFetcher::Refresh).
+  // source again for them (fetch::AuditFetcher::Refresh).
   void Refresh(bool records) { fetcher_->Refresh(records); }
-  trainer::FetcherStats stats() const { return fetcher_->stats(); }
+  fetch::FetcherStats stats() const { return fetcher_->stats(); }
   // Every record, for the dataset confusion prior: the export's or the given records;
   // FAILED_PRECONDITION for a bank or a server (read an export instead).
   StatusOr<std::vector<AuditRecord>> AllRecords();
@@ -88,10 +88,10 @@ class PyAuditSource {
   std::string origin_;
   std::string kind_;
   std::string error_context_;  // prefixed to the source's errors ("audit server host:port")
-  trainer::JsonlAuditSource* jsonl_ = nullptr;       // owned by fetcher_, when from JSONL
+  fetch::JsonlAuditSource* jsonl_ = nullptr;         // owned by fetcher_, when from JSONL
   std::optional<std::vector<AuditRecord>> records_;  // when from records
-  std::unique_ptr<trainer::AuditFetcher> fetcher_;
-  trainer::FrameAudits current_;
+  std::unique_ptr<fetch::AuditFetcher> fetcher_;
+  fetch::FrameAudits current_;
 };
 
 }  // namespace visa::python

@@ -34,6 +34,12 @@ if(VISA_PYTHON3)
   add_test(NAME mutants_check_test
            COMMAND ${VISA_PYTHON3} ${PROJECT_SOURCE_DIR}/tools/mutate.py --check)
   set_tests_properties(mutants_check_test PROPERTIES LABELS unit TIMEOUT 60)
+  # The link closure check of cmake/VisaLinkCheck.cmake (the maths target links no gRPC or
+  # SQLite, checked at every configure) finds planted chains and passes a clean closure.
+  add_test(NAME link_check_test
+           COMMAND ${CMAKE_COMMAND} -S ${PROJECT_SOURCE_DIR}/cmake/link_check_test
+                   -B ${CMAKE_CURRENT_BINARY_DIR}/link_check_test)
+  set_tests_properties(link_check_test PROPERTIES LABELS unit TIMEOUT 60)
   # The layer order and the include invariants of ARCHITECTURE.md (tests/layering_test.py);
   # --self-test: planted back-edges, a cycle and an I/O include in core are each reported.
   add_test(NAME layering_test
@@ -204,7 +210,7 @@ target_compile_definitions(slurm_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
 add_dependencies(slurm_e2e_test visa visa_vlm_sim_bin)
 
 visa_test(NAME trainer_grpc_e2e_test SOURCES trainer_grpc_e2e_test.cc
-  LIBS visa_service_harness visa::trainer visa::trainer visa::storage LABELS e2e)
+  LIBS visa_service_harness visa::fetch visa::trainer visa::storage LABELS e2e)
 add_dependencies(trainer_grpc_e2e_test visa)
 
 visa_test(NAME extract_e2e_test SOURCES extract_e2e_test.cc

@@ -4,7 +4,8 @@
 Each folder is a component. A component may include its own headers and those of the
 components its entry in DEPS lists, nothing else; DEPS is a DAG, so no folder-level cycle can
 form. No source file outside the tests is over MAX_LINES lines. Beside the order, the invariants of ARCHITECTURE.md: only storage/ includes sqlite3.h,
-core/ does no I/O, gRPC, libcurl and OpenCV only where EXTERNAL allows them.
+core/ does no I/O, gRPC, libcurl and OpenCV only where EXTERNAL allows them, and the maths
+(trainer/) includes no storage, client or API header, in its tests neither (MATHS_ONLY).
 
 Every folder holding tracked sources is in DEPS (a new folder is placed in the order, not left
 unchecked). The project's headers end in .h and are included with quotes by their path from
@@ -24,7 +25,7 @@ import sys
 
 # component -> the components it may include (besides itself). The order, bottom up:
 #   core < fileio, imaging, cli < proto < proto_convert < storage, nuscenes, vlm
-#        < server, client, extract, trainer, report, sim < app
+#        < server, client, extract, trainer, report, sim < fetch < app
 DEPS = {
     "core": [],
     "fileio": ["core"],
@@ -38,21 +39,29 @@ DEPS = {
     "server": ["core", "fileio", "imaging", "proto", "proto_convert", "storage", "vlm"],
     "client": ["core", "fileio", "proto", "proto_convert"],
     "extract": ["core", "fileio", "imaging", "nuscenes"],
-    "trainer": ["core", "fileio", "proto", "storage", "nuscenes", "client"],
+    # The losses, grounding and metrics: no storage, client or API (MATHS_ONLY holds it).
+    "trainer": ["core", "fileio", "nuscenes"],
     "report": ["core", "fileio", "imaging", "proto", "storage"],
     "sim": ["core", "fileio", "vlm", "nuscenes"],
+    # The trainer's audit sources (an export, a bank, a server) and the fetcher over them.
+    "fetch": ["core", "storage", "client", "trainer"],
     "app": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-            "vlm", "server", "client", "extract", "trainer", "report"],
+            "vlm", "server", "client", "extract", "trainer", "fetch", "report"],
     "python": ["core", "fileio", "proto", "proto_convert", "storage", "nuscenes", "client",
-               "trainer"],
+               "trainer", "fetch"],
     "testing": ["core", "fileio"],
     # End-to-end tests and benchmarks drive the product from outside: every library, the test
     # tooling, never app/ (they run the `visa` binary instead).
     "tests": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-              "vlm", "server", "client", "extract", "trainer", "report", "sim", "testing", "tests"],
+              "vlm", "server", "client", "extract", "trainer", "fetch", "report", "sim", "testing",
+              "tests"],
     "bench": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-              "vlm", "server", "client", "extract", "trainer", "report", "sim", "testing", "tests"],
+              "vlm", "server", "client", "extract", "trainer", "fetch", "report", "sim", "testing",
+              "tests"],
 }
+# The maths component and what none of its files, tests included, may include: a user of the
+# losses links no SQLite or gRPC (the audit sources are fetch/; CMakeLists.txt checks the link).
+MATHS_ONLY = {"trainer": ["storage", "client", "proto", "proto_convert", "server", "fetch"]}
 MAX_LINES = 600  # a source file outside the tests; above it, a file has several jobs
 TEST_EXTRA = ["testing", "sim"]  # what a component's *_test.cc may include besides DEPS
 MAIN_EXTRA = ["cli"]  # what a tool's *_main.cc may include besides DEPS
@@ -62,8 +71,8 @@ MAIN_EXTRA = ["cli"]  # what a tool's *_main.cc may include besides DEPS
 # nlohmann-json, ...).
 EXTERNAL = [
     (r"sqlite3\.h$", ["storage"]),
-    (r"^(grpcpp|grpc)/", ["proto", "proto_convert", "server", "client", "trainer", "app",
-                          "python", "tests", "bench"]),
+    (r"^(grpcpp|grpc)/", ["proto", "proto_convert", "server", "client", "app", "python", "tests",
+                          "bench"]),
     (r"^curl/", ["vlm", "server"]),
     (r"^opencv2/", ["imaging", "extract", "report", "sim", "server", "app", "testing", "tests",
                     "bench"]),
@@ -154,6 +163,10 @@ def check(sources):
                 continue
             if kind == '"':
                 target = component_of(inc)
+                if target in MATHS_ONLY.get(comp, ()):
+                    bad.append(f"{path}:{n}: {comp}/ is the maths and includes no {target}/ "
+                               f"(\"{inc}\"): audit I/O belongs in fetch/")
+                    continue
                 if os.path.splitext(inc)[0] in TEST_SUPPORT and target != comp:
                     target = "testing"  # storage's test support, for the tests of others
                 if target is None:
@@ -221,6 +234,12 @@ def self_test(sources):
         "storage/planted_hpp.cc": '#include "storage/bank.hpp"\n',  # not a .h
         "storage/planted_inc.cc": '#include "storage/tables.inc"\n',  # not a .h
         "storage/planted.hpp": '#pragma once\n',  # a project header not named .h
+        "trainer/planted_bank.cc": '#include "storage/bank.h"\n',  # I/O in the maths
+        # ... in a test too, even through storage's test support
+        "trainer/planted_test.cc": '#include "storage/sample_records.h"\n',
+        "trainer/planted_client.h": '#include "client/audit_client.h"\n',
+        "trainer/planted_api.h": '#include "visa/v1/audit.pb.h"\n',
+        "trainer/planted_grpc.cc": '#include <grpcpp/grpcpp.h>\n',
     }
     failures = []
     for path, text in plants.items():

@@ -8,11 +8,11 @@
 #include <future>
 #include <map>
 
+#include "fetch/audit_fetcher.h"
+#include "fetch/grpc_audit_source.h"
 #include "storage/bank.h"
 #include "storage/sample_records.h"
 #include "tests/service_harness.h"
-#include "trainer/audit_fetcher.h"
-#include "trainer/grpc_audit_source.h"
 #include "trainer/test_util.h"
 #include "trainer/visa_frame.h"
 
@@ -41,10 +41,10 @@ TEST(TrainerGrpcTest, FetcherReadsTheServersAudits) {
   visa::client::ClientOptions o;
   o.server = server.address();
   o.token = visa::testing::TokenOf(visa::testing::TestRole::kReader);
-  auto source = visa::trainer::GrpcAuditSource::Connect(o);
+  auto source = visa::fetch::GrpcAuditSource::Connect(o);
   ASSERT_TRUE(source.ok()) << source.status().ToString();
   EXPECT_TRUE((*source)->CheckServing().ok()) << (*source)->CheckServing().ToString();
-  visa::trainer::AuditFetcher fetcher(std::move(source).value());
+  visa::fetch::AuditFetcher fetcher(std::move(source).value());
 
   std::vector<std::string> keys = {audits[3].key(), "no-such-instance", audits[17].key()};
   auto frame = fetcher.Fetch(keys);
@@ -59,7 +59,7 @@ TEST(TrainerGrpcTest, FetcherReadsTheServersAudits) {
   EXPECT_TRUE(frame->Find(audits[3].key())->raw_response.empty());
   EXPECT_EQ(frame->Find("no-such-instance"), nullptr);
   // Asked for, the full records.
-  auto full = visa::trainer::GrpcAuditSource::Connect(o, visa::v1::AUDIT_VIEW_FULL);
+  auto full = visa::fetch::GrpcAuditSource::Connect(o, visa::v1::AUDIT_VIEW_FULL);
   ASSERT_TRUE(full.ok());
   std::vector<visa::AuditRecord> got;
   ASSERT_TRUE((*full)->BatchGet({audits[3].key()}, &got).ok());
@@ -67,7 +67,7 @@ TEST(TrainerGrpcTest, FetcherReadsTheServersAudits) {
   EXPECT_EQ(got[0], audits[3]);
 
   o.token = "not-a-token";
-  auto bad = visa::trainer::GrpcAuditSource::Connect(o);
+  auto bad = visa::fetch::GrpcAuditSource::Connect(o);
   ASSERT_TRUE(bad.ok());
   EXPECT_EQ((*bad)->CheckServing().code(), visa::StatusCode::kUnauthenticated);
   std::vector<visa::AuditRecord> found;
@@ -80,7 +80,7 @@ TEST(TrainerGrpcTest, FetcherReadsTheServersAudits) {
   o.server = "127.0.0.1:1";  // nothing listens there
   o.token = visa::testing::TokenOf(visa::testing::TestRole::kReader);
   o.timeout = std::chrono::seconds(3);
-  auto nowhere = visa::trainer::GrpcAuditSource::Connect(o);
+  auto nowhere = visa::fetch::GrpcAuditSource::Connect(o);
   ASSERT_TRUE(nowhere.ok());
   EXPECT_EQ((*nowhere)->CheckServing().code(), visa::StatusCode::kUnavailable);
   std::filesystem::remove_all(dir);
@@ -95,13 +95,13 @@ TEST(TrainerGrpcTest, AnOutageIsLoggedOnceAndItsRetriesEndOnCancel) {
   o.token = visa::testing::TokenOf(visa::testing::TestRole::kReader);
   std::promise<void> logged;
   std::vector<std::string> lines;
-  visa::trainer::RetryOptions retry;
+  visa::fetch::RetryOptions retry;
   retry.retry_for = std::chrono::hours(1);
   retry.log = [&](const std::string& line) {
     lines.push_back(line);
     if (lines.size() == 1) logged.set_value();
   };
-  auto source = visa::trainer::GrpcAuditSource::Connect(o, visa::v1::AUDIT_VIEW_TRAINING, retry);
+  auto source = visa::fetch::GrpcAuditSource::Connect(o, visa::v1::AUDIT_VIEW_TRAINING, retry);
   ASSERT_TRUE(source.ok());
   std::future<visa::Status> fetch = std::async(std::launch::async, [&] {
     std::vector<visa::AuditRecord> found;
@@ -160,7 +160,7 @@ TEST(TrainerGrpcTest, TheTrainingViewGivesTheSameLossesAsFullRecords) {
     visa::client::ClientOptions o;
     o.server = server.address();
     o.token = visa::testing::TokenOf(visa::testing::TestRole::kReader);
-    auto source = tr::GrpcAuditSource::Connect(o, view);
+    auto source = visa::fetch::GrpcAuditSource::Connect(o, view);
     EXPECT_TRUE(source.ok());
     std::vector<visa::AuditRecord> got;
     std::vector<std::string> keys;

@@ -1,6 +1,6 @@
-# visa::trainer: audit fetching (JSONL export, bank directory, a running server over gRPC; LRU
-# cache, prefetch), track-to-voxel grounding, the VISA losses and gradients, training frames from
-# nuScenes, occupancy label readers, metrics and rollouts.
+# visa::trainer: track-to-voxel grounding, the VISA losses and gradients, training frames from
+# nuScenes, occupancy label readers, metrics and rollouts. No SQLite, no gRPC: where the audits
+# come from is visa::fetch, above it (the top-level CMakeLists.txt checks the link closure).
 # libzip for the Occ3D labels.npz reader, through pkg-config: Debian's libzip CMake config
 # requires the zipcmp/zipmerge tools of another package.
 find_package(PkgConfig REQUIRED)
@@ -28,14 +28,8 @@ visa_library(NAME visa_trainer ALIAS trainer SOURCES
   rollout_scorer.cc
   visa_options_json.cc
   loss_json.cc
-  audit_fetcher.cc
-  jsonl_audit_source.cc
-  bank_audit_source.cc
-  audit_path.cc
   nuscenes_frames.cc
-  grpc_audit_source.cc
-  PUBLIC visa::core visa::fileio visa::storage visa::nuscenes visa::client Eigen3::Eigen
-         Threads::Threads
+  PUBLIC visa::core visa::fileio visa::nuscenes Eigen3::Eigen Threads::Threads
   PRIVATE PkgConfig::LIBZIP)
 # Eigen arithmetic: -O2 under the sanitizers too, or the demo test takes ten minutes.
 set_target_properties(visa_trainer PROPERTIES VISA_SANITIZED_OPT 2)
@@ -48,7 +42,5 @@ visa_test(NAME trainer_test
           loss_json_test.cc
           box_usage_test.cc thresholds_test.cc
   LIBS visa::trainer visa::testing)
-visa_test(NAME trainer_fetch_test SOURCES audit_fetcher_test.cc audit_path_test.cc
-  LIBS visa::trainer)
 visa_test(NAME trainer_nuscenes_test SOURCES nuscenes_frames_test.cc rollout_test.cc forecast_test.cc
   LIBS visa::trainer visa::testing visa::sim)

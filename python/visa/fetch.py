@@ -9,8 +9,8 @@ memory. Each batch's keys are fetched in one call and cached.
     audits.get("6dd2cbf4...")                   # the record as a dict, or None
 
 This is the C++ trainer's AuditFetcher (LRU cache with negative caching, batched loads,
-background prefetch; trainer/audit_fetcher.h) over its sources; from a server, the C++ gRPC
-source of the trainer (trainer/grpc_audit_source.h). VisaLoss fetches every batch's keys in one
+background prefetch; fetch/audit_fetcher.h) over its sources; from a server, the C++ gRPC
+source of the trainer (fetch/grpc_audit_source.h). VisaLoss fetches every batch's keys in one
 call.
 
 Audits that arrive while a source is read (training while generation runs): a bank or a server

@@ -1,13 +1,13 @@
 // Where a trainer's audits come from. An AuditSource answers batch lookups by audit key; the
-// AuditFetcher (trainer/audit_fetcher.h) puts an LRU cache and prefetching in front of it.
+// AuditFetcher (fetch/audit_fetcher.h) puts an LRU cache and prefetching in front of it.
 // Implementations:
 //   JsonlAuditSource  a JSONL export (`visa export`; one AuditRecord per line), indexed once
-//   BankAuditSource   a bank directory opened read-only (trainer/bank_audit_source.h)
-//   (the gRPC BatchGetAudits source lives in its own target, the only one with grpcpp)
+//   BankAuditSource   a bank directory opened read-only (fetch/bank_audit_source.h)
+//   GrpcAuditSource   a running audit server's BatchGetAudits (fetch/grpc_audit_source.h)
 //
 // Thread safety: implementations must allow concurrent BatchGet calls.
-#ifndef VISA_TRAINER_AUDIT_SOURCE_H_
-#define VISA_TRAINER_AUDIT_SOURCE_H_
+#ifndef VISA_FETCH_AUDIT_SOURCE_H_
+#define VISA_FETCH_AUDIT_SOURCE_H_
 
 #include <memory>
 #include <string>
@@ -17,7 +17,7 @@
 #include "core/records.h"
 #include "core/status.h"
 
-namespace visa::trainer {
+namespace visa::fetch {
 
 class AuditSource {
  public:
@@ -35,7 +35,7 @@ class AuditSource {
 // memory stays small for a large export). A later line with the same key wins, as in an
 // import. Errors at Open: NOT_FOUND (no file), INVALID_ARGUMENT naming the line that is not
 // an audit record, or saying what the path is instead (a bank directory, a crop manifest:
-// trainer/audit_path.h).
+// fetch/audit_path.h).
 class JsonlAuditSource final : public AuditSource {
  public:
   static StatusOr<std::unique_ptr<JsonlAuditSource>> Open(const std::string& path);
@@ -59,6 +59,6 @@ class JsonlAuditSource final : public AuditSource {
   std::unordered_map<std::string, Span> index_;  // immutable after Open
 };
 
-}  // namespace visa::trainer
+}  // namespace visa::fetch
 
-#endif  // VISA_TRAINER_AUDIT_SOURCE_H_
+#endif  // VISA_FETCH_AUDIT_SOURCE_H_

@@ -17,10 +17,10 @@
 // through it. Errors: the server's, as visa::Status (UNAVAILABLE when it stayed unreachable for
 // retry_for, the message saying so; UNAUTHENTICATED / PERMISSION_DENIED for a bad token, not
 // retried). Thread safety: as AuditClient, safe for concurrent BatchGet calls; Cancel ends
-// the waits of a retry. This is the only trainer file that includes gRPC code (through
+// the waits of a retry. This is the only fetch file that includes gRPC code (through
 // the client library visa::client).
-#ifndef VISA_TRAINER_GRPC_AUDIT_SOURCE_H_
-#define VISA_TRAINER_GRPC_AUDIT_SOURCE_H_
+#ifndef VISA_FETCH_GRPC_AUDIT_SOURCE_H_
+#define VISA_FETCH_GRPC_AUDIT_SOURCE_H_
 
 #include <chrono>
 #include <functional>
@@ -29,9 +29,9 @@
 
 #include "client/audit_client.h"
 #include "core/mutex.h"
-#include "trainer/audit_source.h"
+#include "fetch/audit_source.h"
 
-namespace visa::trainer {
+namespace visa::fetch {
 
 // How long BatchGet waits for an unreachable server, and where its outage lines go.
 struct RetryOptions {
@@ -72,6 +72,6 @@ class GrpcAuditSource final : public AuditSource {
   std::chrono::steady_clock::time_point outage_start_ VISA_GUARDED_BY(mu_);
 };
 
-}  // namespace visa::trainer
+}  // namespace visa::fetch
 
-#endif  // VISA_TRAINER_GRPC_AUDIT_SOURCE_H_
+#endif  // VISA_FETCH_GRPC_AUDIT_SOURCE_H_

@@ -1,4 +1,4 @@
-#include "trainer/audit_path.h"
+#include "fetch/audit_path.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -6,9 +6,9 @@
 #include <filesystem>
 #include <fstream>
 
-#include "trainer/audit_source.h"
+#include "fetch/audit_source.h"
 
-namespace visa::trainer {
+namespace visa::fetch {
 namespace {
 
 namespace fs = std::filesystem;
@@ -76,4 +76,4 @@ TEST_F(AuditPathTest, CheckForABankNamesTheOtherKinds) {
 }
 
 }  // namespace
-}  // namespace visa::trainer
+}  // namespace visa::fetch

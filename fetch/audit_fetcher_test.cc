@@ -1,4 +1,4 @@
-#include "trainer/audit_fetcher.h"
+#include "fetch/audit_fetcher.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -10,9 +10,9 @@
 #include <functional>
 
 #include "core/record_json.h"
-#include "trainer/bank_audit_source.h"
+#include "fetch/bank_audit_source.h"
 
-namespace visa::trainer {
+namespace visa::fetch {
 namespace {
 
 AuditRecord Rec(const std::string& key, ObjectClass cls) {
@@ -317,4 +317,4 @@ TEST(BankAuditSourceTest, ReadsABankDirectory) {
 }
 
 }  // namespace
-}  // namespace visa::trainer
+}  // namespace visa::fetch

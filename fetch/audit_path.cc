@@ -1,4 +1,4 @@
-#include "trainer/audit_path.h"
+#include "fetch/audit_path.h"
 
 #include <filesystem>
 #include <fstream>
@@ -6,7 +6,7 @@
 
 #include "storage/shard_files.h"
 
-namespace visa::trainer {
+namespace visa::fetch {
 namespace fs = std::filesystem;
 
 AuditPathKind ClassifyAuditPath(const std::string& path) {
@@ -92,4 +92,4 @@ Status CheckAuditPath(const std::string& path, AuditPathKind want) {
   return Status::Ok();
 }
 
-}  // namespace visa::trainer
+}  // namespace visa::fetch

@@ -5,10 +5,10 @@
 
 #include "core/record_json.h"
 #include "core/view_key.h"
-#include "trainer/audit_path.h"
-#include "trainer/audit_source.h"
+#include "fetch/audit_path.h"
+#include "fetch/audit_source.h"
 
-namespace visa::trainer {
+namespace visa::fetch {
 
 StatusOr<std::unique_ptr<JsonlAuditSource>> JsonlAuditSource::Open(const std::string& path) {
   VISA_RETURN_IF_ERROR(CheckAuditPath(path, AuditPathKind::kAuditExport));
@@ -93,4 +93,4 @@ Status JsonlAuditSource::ReadAll(std::vector<AuditRecord>* out) {
   return Status::Ok();
 }
 
-}  // namespace visa::trainer
+}  // namespace visa::fetch

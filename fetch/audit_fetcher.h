@@ -15,13 +15,13 @@
 //   AuditFetcher fetcher(std::move(source), {.cache_capacity = 200000});
 //   fetcher.Prefetch(keys_of_frame(t + 1));          // returns at once
 //   StatusOr<FrameAudits> a = fetcher.Fetch(keys_of_frame(t));
-//   ComputeVisaFrame(frame, grid, labels, logits, a->Lookup(), options);
+//   trainer::ComputeVisaFrame(frame, grid, labels, logits, a->Lookup(), options);
 //
 // Thread safety: Fetch and Prefetch may be called from any threads. One background thread
 // runs the prefetches, in order; the destructor drops queued prefetches and joins it. Records
 // are shared between the cache and the FrameAudits handed out (immutable once cached).
-#ifndef VISA_TRAINER_AUDIT_FETCHER_H_
-#define VISA_TRAINER_AUDIT_FETCHER_H_
+#ifndef VISA_FETCH_AUDIT_FETCHER_H_
+#define VISA_FETCH_AUDIT_FETCHER_H_
 
 #include <chrono>
 #include <cstdint>
@@ -35,17 +35,17 @@
 #include <vector>
 
 #include "core/mutex.h"
+#include "fetch/audit_source.h"
 #include "trainer/audit_match.h"
-#include "trainer/audit_source.h"
 
-namespace visa::trainer {
+namespace visa::fetch {
 
 // The audits of one frame's keys (those that have one).
 class FrameAudits {
  public:
   const AuditRecord* Find(const std::string& key) const;
   // A lookup for ComputeVisaFrame; valid while this object lives.
-  AuditLookup Lookup() const;
+  trainer::AuditLookup Lookup() const;
   size_t size() const { return records_.size(); }
 
  private:
@@ -129,6 +129,6 @@ class AuditFetcher {
   std::thread worker_;
 };
 
-}  // namespace visa::trainer
+}  // namespace visa::fetch
 
-#endif  // VISA_TRAINER_AUDIT_FETCHER_H_
+#endif  // VISA_FETCH_AUDIT_FETCHER_H_

@@ -1,9 +1,9 @@
-#include "trainer/audit_fetcher.h"
+#include "fetch/audit_fetcher.h"
 #include "core/view_key.h"
 
 #include <algorithm>
 
-namespace visa::trainer {
+namespace visa::fetch {
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -26,7 +26,7 @@ const AuditRecord* FrameAudits::Find(const std::string& key) const {
   return it == records_.end() ? nullptr : it->second.get();
 }
 
-AuditLookup FrameAudits::Lookup() const {
+trainer::AuditLookup FrameAudits::Lookup() const {
   return [this](const std::string& key) { return Find(key); };
 }
 
@@ -198,4 +198,4 @@ void AuditFetcher::Worker() {
   }
 }
 
-}  // namespace visa::trainer
+}  // namespace visa::fetch

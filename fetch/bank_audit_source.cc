@@ -1,8 +1,8 @@
-#include "trainer/bank_audit_source.h"
+#include "fetch/bank_audit_source.h"
 
-#include "trainer/audit_path.h"
+#include "fetch/audit_path.h"
 
-namespace visa::trainer {
+namespace visa::fetch {
 
 StatusOr<std::unique_ptr<BankAuditSource>> BankAuditSource::Open(const std::string& dir) {
   VISA_RETURN_IF_ERROR(CheckAuditPath(dir, AuditPathKind::kBankDirectory));
@@ -21,4 +21,4 @@ Status BankAuditSource::BatchGet(const std::vector<std::string>& keys,
   return Status::Ok();
 }
 
-}  // namespace visa::trainer
+}  // namespace visa::fetch

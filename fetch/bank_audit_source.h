@@ -9,18 +9,18 @@
 //
 // Errors at Open: NOT_FOUND when nothing is there; INVALID_ARGUMENT saying what the path is
 // when it is not a bank directory (an export, a crop manifest, one shard file:
-// trainer/audit_path.h); else the bank's. Thread safety:
+// fetch/audit_path.h); else the bank's. Thread safety:
 // as storage::Bank, safe for concurrent BatchGet calls.
-#ifndef VISA_TRAINER_BANK_AUDIT_SOURCE_H_
-#define VISA_TRAINER_BANK_AUDIT_SOURCE_H_
+#ifndef VISA_FETCH_BANK_AUDIT_SOURCE_H_
+#define VISA_FETCH_BANK_AUDIT_SOURCE_H_
 
 #include <memory>
 #include <string>
 
+#include "fetch/audit_source.h"
 #include "storage/bank.h"
-#include "trainer/audit_source.h"
 
-namespace visa::trainer {
+namespace visa::fetch {
 
 class BankAuditSource final : public AuditSource {
  public:
@@ -32,6 +32,6 @@ class BankAuditSource final : public AuditSource {
   std::unique_ptr<storage::Bank> bank_;
 };
 
-}  // namespace visa::trainer
+}  // namespace visa::fetch
 
-#endif  // VISA_TRAINER_BANK_AUDIT_SOURCE_H_
+#endif  // VISA_FETCH_BANK_AUDIT_SOURCE_H_

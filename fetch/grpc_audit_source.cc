@@ -1,9 +1,9 @@
-#include "trainer/grpc_audit_source.h"
+#include "fetch/grpc_audit_source.h"
 
 #include <algorithm>
 #include <cstdio>
 
-namespace visa::trainer {
+namespace visa::fetch {
 namespace {
 
 bool RetryableOutage(StatusCode c) {
@@ -103,4 +103,4 @@ Status GrpcAuditSource::CheckServing() {
   return client_->BatchGetRaw({}, &none, view_);
 }
 
-}  // namespace visa::trainer
+}  // namespace visa::fetch
