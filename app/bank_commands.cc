@@ -9,6 +9,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "cli/errors.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
@@ -22,14 +23,9 @@
 namespace visa::app {
 namespace {
 
-int Fail(const char* cmd, const std::string& what) {
-  std::cerr << "visa " << cmd << ": " << what << "\n";
-  return 1;
-}
-
 int Usage(const char* cmd, const std::string& what) {
-  std::cerr << "visa " << cmd << ": " << what << " (see 'visa " << cmd << " --help')\n";
-  return 2;
+  return cli::Fail(std::string("visa ") + cmd, what + " (see 'visa " + cmd + " --help')",
+                   cli::kExitUsage);
 }
 
 // Parses the filter flags shared by export; returns "" or the usage error.
@@ -49,11 +45,8 @@ std::string ParseFilter(const std::string& status, const std::string& cls, stora
 // The exit status of a command that ended with `s`: cli::kExitInterrupted after Ctrl-C, 1 on
 // an error.
 int Ended(const char* cmd, const Status& s) {
-  if (s.code() == StatusCode::kCancelled) {
-    std::cerr << "visa " << cmd << ": " << s.message() << "\n";
-    return cli::kExitInterrupted;
-  }
-  return Fail(cmd, s.message());
+  return cli::Fail(std::string("visa ") + cmd, s,
+                   s.code() == StatusCode::kCancelled ? cli::kExitInterrupted : cli::kExitFailure);
 }
 
 StatusOr<int64_t> CountLines(const std::string& path) {
@@ -117,13 +110,14 @@ int RunExport(const cli::Args& args) {
   storage::BankOptions bo;
   bo.read_only = true;
   auto bank = storage::Bank::Open(bank_dir, bo);
-  if (!bank.ok()) return Fail("export", "--bank " + bank_dir + ": " + bank.status().message());
+  if (!bank.ok())
+    return cli::Fail("visa export", "--bank " + bank_dir + ": " + bank.status().message());
   const bool filtered =
       !scene.empty() || !sample.empty() || o.filter.status || o.filter.audited_class;
   int64_t total = 0;
   if (!filtered) {
     auto n = (*bank)->CountAudits();
-    if (!n.ok()) return Fail("export", n.status().ToString());
+    if (!n.ok()) return cli::Fail("visa export", n.status().ToString());
     total = *n;
   }
   cli::InstallInterruptHandlers();
@@ -135,12 +129,12 @@ int RunExport(const cli::Args& args) {
     const std::filesystem::path dir = std::filesystem::path(out_path).parent_path();
     std::error_code ec;
     if (!dir.empty() && !std::filesystem::is_directory(dir, ec)) {
-      return Fail("export", "--out " + out_path + ": the directory " + dir.string() +
-                                " does not exist (create it first, e.g. mkdir -p " + dir.string() +
-                                ")");
+      return cli::Fail("visa export", "--out " + out_path + ": the directory " + dir.string() +
+                                          " does not exist (create it first, e.g. mkdir -p " +
+                                          dir.string() + ")");
     }
     file.open(tmp, std::ios::binary | std::ios::trunc);
-    if (!file) return Fail("export", "--out " + out_path + ": cannot create " + tmp);
+    if (!file) return cli::Fail("visa export", "--out " + out_path + ": cannot create " + tmp);
   }
   std::ostream& out = to_stdout ? std::cout : file;
   StatusOr<int64_t> n = Status::Internal("not run");
@@ -155,12 +149,12 @@ int RunExport(const cli::Args& args) {
     if (n.status().code() == StatusCode::kCancelled) {
       return Ended("export", Status::Cancelled("interrupted; no file written"));
     }
-    return Fail("export", n.status().ToString());
+    return cli::Fail("visa export", n.status().ToString());
   }
   if (!to_stdout) {
     std::error_code ec;
     std::filesystem::rename(tmp, out_path, ec);
-    if (ec) return Fail("export", "--out " + out_path + ": " + ec.message());
+    if (ec) return cli::Fail("visa export", "--out " + out_path + ": " + ec.message());
   }
   std::cerr << "visa export: " << *n << " audits written to " << (to_stdout ? "stdout" : out_path)
             << "\n";
@@ -191,34 +185,40 @@ int RunImport(const cli::Args& args) {
   }
   switch (fetch::ClassifyAuditPath(in_path)) {  // a directory or nothing: say which
     case fetch::AuditPathKind::kMissing:
-      return Fail("import", "--in " + in_path + ": no such file (give the JSONL of `visa export`)");
+      return cli::Fail("visa import",
+                       "--in " + in_path + ": no such file (give the JSONL of `visa export`)");
     case fetch::AuditPathKind::kBankDirectory:
-      return Fail("import", "--in " + in_path +
-                                " is an audit bank directory, not an export: copy it into a bank "
-                                "with `visa merge --out DIR --shards N " +
-                                in_path + "`, or export it with `visa export --bank " + in_path +
-                                " --out FILE`");
+      return cli::Fail("visa import",
+                       "--in " + in_path +
+                           " is an audit bank directory, not an export: copy it into a bank "
+                           "with `visa merge --out DIR --shards N " +
+                           in_path + "`, or export it with `visa export --bank " + in_path +
+                           " --out FILE`");
     case fetch::AuditPathKind::kCropDirectory:
-      return Fail("import", "--in " + in_path +
-                                " is a crop directory (crops, no audits): audit it with `visa "
-                                "audit --manifest " +
-                                in_path + "/manifest.jsonl --bank DIR --bank-shards N`");
+      return cli::Fail("visa import",
+                       "--in " + in_path +
+                           " is a crop directory (crops, no audits): audit it with `visa "
+                           "audit --manifest " +
+                           in_path + "/manifest.jsonl --bank DIR --bank-shards N`");
     case fetch::AuditPathKind::kOtherDirectory:
-      return Fail("import", "--in " + in_path +
-                                " is a directory: give the JSONL file that "
-                                "`visa export` wrote");
+      return cli::Fail("visa import", "--in " + in_path +
+                                          " is a directory: give the JSONL file that "
+                                          "`visa export` wrote");
     default:
       break;
   }
   auto lines = CountLines(in_path);
-  if (!lines.ok()) return Fail("import", "--in " + in_path + ": " + lines.status().message());
+  if (!lines.ok())
+    return cli::Fail("visa import", "--in " + in_path + ": " + lines.status().message());
   std::ifstream in(in_path, std::ios::binary);
-  if (!in) return Fail("import", "--in " + in_path + ": cannot open");
-  if (std::string why = NotAnExport(in_path, in); !why.empty()) return Fail("import", why);
+  if (!in) return cli::Fail("visa import", "--in " + in_path + ": cannot open");
+  if (std::string why = NotAnExport(in_path, in); !why.empty())
+    return cli::Fail("visa import", why);
   storage::BankOptions bo;
   bo.create_shards = static_cast<uint32_t>(shards);
   auto bank = storage::Bank::Open(bank_dir, bo);
-  if (!bank.ok()) return Fail("import", "--bank " + bank_dir + ": " + bank.status().message());
+  if (!bank.ok())
+    return cli::Fail("visa import", "--bank " + bank_dir + ": " + bank.status().message());
   cli::InstallInterruptHandlers();
   storage::ImportOptions o;
   o.source = in_path;
@@ -263,11 +263,11 @@ int RunMerge(const cli::Args& args) {
     return Usage("merge", "--shards: required to create the output bank " + out_dir);
   }
   auto total = storage::CountAuditsIn(inputs, salvage);
-  if (!total.ok()) return Fail("merge", total.status().message());
+  if (!total.ok()) return cli::Fail("visa merge", total.status().message());
   storage::BankOptions bo;
   bo.create_shards = static_cast<uint32_t>(shards);
   auto out = storage::Bank::Open(out_dir, bo);
-  if (!out.ok()) return Fail("merge", "--out " + out_dir + ": " + out.status().message());
+  if (!out.ok()) return cli::Fail("visa merge", "--out " + out_dir + ": " + out.status().message());
   cli::InstallInterruptHandlers();
   storage::MergeOptions o;
   o.batch_size = static_cast<int>(batch);
@@ -322,7 +322,8 @@ int RunCheck(const cli::Args& args) {
   bo.read_only = true;
   bo.salvage = true;  // open what can be opened, to check every shard and name every bad one
   auto bank = storage::Bank::Open(bank_dir, bo);
-  if (!bank.ok()) return Fail("check", "--bank " + bank_dir + ": " + bank.status().message());
+  if (!bank.ok())
+    return cli::Fail("visa check", "--bank " + bank_dir + ": " + bank.status().message());
   cli::InstallInterruptHandlers();
   const uint32_t n = (*bank)->shard_count();
   std::vector<std::string> problems = (*bank)->unusable_shards();

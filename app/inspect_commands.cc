@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "app/connection_flags.h"
+#include "cli/errors.h"
 #include "cli/flags.h"
 #include "client/audit_client.h"
 #include "core/record_json.h"
@@ -57,10 +58,7 @@ StatusOr<std::unique_ptr<storage::Bank>> OpenReadOnly(const std::string& dir) {
   return bank;
 }
 
-int Fail(const std::string& cmd, const Status& s) {
-  std::cerr << cmd << ": " << s.message() << "\n";
-  return 1;
-}
+using cli::Fail;  // "visa stats: <message>", exit status 1
 
 std::string Opt(const std::optional<double>& v) {
   if (!v) return "unknown";

@@ -3,6 +3,7 @@
 #include <sstream>
 
 #include "app/trainer_commands.h"
+#include "cli/errors.h"
 #include "cli/flags.h"
 #include "fileio/regular_file.h"
 #include "trainer/loss_json.h"
@@ -30,25 +31,16 @@ int RunLoss(const cli::Args& args) {
     text = in.str();
   } else {
     StatusOr<std::string> file = fileio::ReadFileToString(input);
-    if (!file.ok()) {
-      std::cerr << "visa loss: --input " << input << ": cannot open\n";
-      return 1;
-    }
+    if (!file.ok()) return cli::Fail("visa loss", "--input " + input + ": cannot open");
     text = std::move(file).value();
   }
   nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
-  if (j.is_discarded()) {
-    std::cerr << "visa loss: --input " << input << ": not valid JSON\n";
-    return 1;
-  }
+  if (j.is_discarded()) return cli::Fail("visa loss", "--input " + input + ": not valid JSON");
   StatusOr<nlohmann::json> out = trainer::ComputeLossJson(j);
-  if (!out.ok()) {
-    std::cerr << "visa loss: " << input << ": " << out.status().message() << "\n";
-    return 1;
-  }
+  if (!out.ok()) return cli::Fail("visa loss", out.status().WithContext(input));
   // A loss of 0 that used no box is said on stderr too, where a user running it will see it.
   for (const auto& w : (*out)["warnings"]) {
-    std::cerr << "visa loss: warning: " << w.get<std::string>() << "\n";
+    cli::Warn("visa loss", w.get<std::string>());
   }
   std::string dump = out->dump(pretty ? 2 : -1) + "\n";
   if (output.empty()) {
@@ -57,10 +49,7 @@ int RunLoss(const cli::Args& args) {
   }
   std::ofstream f(output, std::ios::binary | std::ios::trunc);
   f << dump;
-  if (!f) {
-    std::cerr << "visa loss: --output " << output << ": cannot write\n";
-    return 1;
-  }
+  if (!f) return cli::Fail("visa loss", "--output " + output + ": cannot write");
   return 0;
 }
 

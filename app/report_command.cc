@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include "app/trainer_commands.h"
+#include "cli/errors.h"
 #include "cli/flags.h"
 #include "report/run_report.h"
 
@@ -32,39 +33,30 @@ int RunReport(const cli::Args& args) {
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   std::optional<report::ReportFormat> format = report::ReportFormatFromName(format_name);
   if (!format) {
-    std::cerr << "visa report: --format: expected md, latex or csv, got '" << format_name << "'\n";
-    return 2;
+    return cli::Fail("visa report",
+                     "--format: expected md, latex or csv, got '" + format_name + "'",
+                     cli::kExitUsage);
   }
   if (files.empty()) {
-    std::cerr << "visa report: no run files given; pass the --json outputs of `visa eval`, e.g. "
-                 "visa report runs/*.json\n";
-    return 2;
+    return cli::Fail("visa report",
+                     "no run files given; pass the --json outputs of `visa eval`, e.g. visa "
+                     "report runs/*.json",
+                     cli::kExitUsage);
   }
   std::vector<report::RunFigures> runs;
   for (const std::string& f : files) {
     std::ifstream in(f);
-    if (!in) {
-      std::cerr << "visa report: " << f << ": cannot open (does it exist?)\n";
-      return 1;
-    }
+    if (!in) return cli::Fail("visa report", f + ": cannot open (does it exist?)");
     nlohmann::json j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
     if (j.is_discarded()) {
-      std::cerr << "visa report: " << f << ": not JSON (expected the output of `visa eval "
-                << "--json`)\n";
-      return 1;
+      return cli::Fail("visa report", f + ": not JSON (expected the output of `visa eval --json`)");
     }
     StatusOr<report::RunFigures> r = report::RunFromJson(j, f);
-    if (!r.ok()) {
-      std::cerr << "visa report: " << r.status().message() << "\n";
-      return 1;
-    }
+    if (!r.ok()) return cli::Fail("visa report", r.status());
     runs.push_back(std::move(r).value());
   }
   StatusOr<report::Report> rep = report::BuildReport(runs, baseline);
-  if (!rep.ok()) {
-    std::cerr << "visa report: " << rep.status().message() << "\n";
-    return 1;
-  }
+  if (!rep.ok()) return cli::Fail("visa report", rep.status());
   const std::string text = report::FormatReport(*rep, *format);
   if (out.empty()) {
     std::cout << text;
@@ -73,8 +65,7 @@ int RunReport(const cli::Args& args) {
   std::ofstream o(out, std::ios::trunc);
   o << text;
   if (!o) {
-    std::cerr << "visa report: --out " << out << ": cannot write (does its directory exist?)\n";
-    return 1;
+    return cli::Fail("visa report", "--out " + out + ": cannot write (does its directory exist?)");
   }
   std::cerr << "visa report: " << rep->rows.size() << " methods, " << runs.size() << " runs -> "
             << out << "\n";

@@ -6,6 +6,7 @@
 #include <map>
 
 #include "app/reaudit_flags.h"
+#include "cli/errors.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "core/prompt.h"
@@ -113,10 +114,10 @@ vlm::VlmClientOptions VlmOptionsOf(const server::ServeConfig& c) {
   return o;
 }
 
-int Fail(const Status& s) {
+// A failure before serving: in the log, then on stderr as every command says one.
+int FailLogged(const Status& s) {
   server::Log(server::LogLevel::kError, "serve.failed", {{"error", s.ToString()}});
-  std::cerr << "visa serve: " << s.message() << "\n";
-  return 1;
+  return cli::Fail("visa serve", s);
 }
 
 }  // namespace
@@ -160,7 +161,7 @@ int RunServe(const cli::Args& args) {
   server::SetLogLevel(*level);
 
   server::TokenTable tokens;
-  if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return Fail(s);
+  if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return FailLogged(s);
   if (tokens.allow_unauthenticated()) {
     server::Log(server::LogLevel::kWarn, "serve.unauthenticated",
                 {{"note", "every caller is admin"}});
@@ -203,11 +204,12 @@ int RunServe(const cli::Args& args) {
       server::AuditPipeline::Open(std::move(po), &step);
   if (!pipeline.ok() && step == server::AuditPipeline::Step::kBank &&
       pipeline.status().code() == StatusCode::kNotFound) {
-    return Fail(Status::NotFound("bank.dir " + cfg.bank_dir +
-                                 ": no audit bank there; give bank.shards (--bank-shards N) to "
-                                 "create one"));
+    return FailLogged(
+        Status::NotFound("bank.dir " + cfg.bank_dir +
+                         ": no audit bank there; give bank.shards (--bank-shards N) to "
+                         "create one"));
   }
-  if (!pipeline.ok()) return Fail(pipeline.status());
+  if (!pipeline.ok()) return FailLogged(pipeline.status());
   server::AuditPipeline& p = **pipeline;
   storage::Bank* bank = p.bank();
   StatusOr<storage::StateCounts> counts = bank->CountsByState();
@@ -232,7 +234,7 @@ int RunServe(const cli::Args& args) {
   cli::InstallInterruptHandlers();
   StatusOr<std::unique_ptr<server::AuditServer>> server =
       server::AuditServer::Start(cfg, bank, &tokens, work);
-  if (!server.ok()) return Fail(server.status());
+  if (!server.ok()) return FailLogged(server.status());
   server::Log(server::LogLevel::kInfo, "serve.listening",
               {{"listen", cfg.listen},
                {"port", std::to_string((*server)->port())},

@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "app/train_demo.h"
+#include "cli/errors.h"
 #include "cli/flags.h"
 #include "trainer/eval_json.h"
 
@@ -34,16 +35,12 @@ int main(int argc, char** argv) {
   std::vector<std::string> args(argv + 1, argv + argc);
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (epochs < 1 || epochs > 1000) {
-    std::cerr << "visa_train_demo: --epochs: expected 1..1000\n";
-    return 2;
+    return visa::cli::Fail("visa_train_demo", "--epochs: expected 1..1000", visa::cli::kExitUsage);
   }
   o.epochs = static_cast<int>(epochs);
   o.seed = static_cast<uint64_t>(seed);
   visa::StatusOr<visa::app::DemoReport> r = visa::app::RunTrainDemo(o, std::cout);
-  if (!r.ok()) {
-    std::cerr << "visa_train_demo: " << r.status().message() << "\n";
-    return 1;
-  }
+  if (!r.ok()) return visa::cli::Fail("visa_train_demo", r.status());
   if (!json_dir.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(json_dir, ec);
@@ -53,9 +50,8 @@ int main(int argc, char** argv) {
       std::ofstream f(std::filesystem::path(json_dir) / file, std::ios::trunc);
       f << visa::trainer::MetricsToJson(row->metrics, row->name, run).dump(2) << "\n";
       if (!f) {
-        std::cerr << "visa_train_demo: --json-dir " << json_dir << ": cannot write " << file
-                  << "\n";
-        return 1;
+        return visa::cli::Fail("visa_train_demo",
+                               "--json-dir " + json_dir + ": cannot write " + file);
       }
     }
   }
