@@ -6,30 +6,23 @@
 #include <nlohmann/json.hpp>
 
 #include "app/trainer_commands.h"
+#include "cli/errors.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
 #include "nuscenes/reader.h"
 #include "report/line_plot.h"
+#include "trainer/eval_driver.h"
 #include "trainer/eval_inputs.h"
 #include "trainer/eval_json.h"
 #include "trainer/forecast.h"
 #include "trainer/occupancy_metrics.h"
-#include "trainer/rollout_scorer.h"
 
 namespace visa::app {
 namespace {
 
 namespace fs = std::filesystem;
-using trainer::GroundTruth;
-using trainer::GroundTruthCache;
 using trainer::HorizonMetrics;
-
-struct FramePair {
-  fs::path gt;      // under --gt
-  fs::path pred;    // under --pred
-  int sample = -1;  // in the dataset, with --rollout
-};
 
 std::string Cell(double v) {
   char buf[32];
@@ -38,10 +31,7 @@ std::string Cell(double v) {
   return buf;
 }
 
-int EvalFail(const std::string& what, const Status& s) {
-  std::cerr << "visa eval: " << what << s.message() << "\n";
-  return 1;
-}
+constexpr char kEvalCommand[] = "visa eval";
 
 // What every mode shares: the flags' values once checked.
 struct EvalArgs {
@@ -61,9 +51,9 @@ void PrintHorizons(const std::vector<HorizonMetrics>& hs, const std::string& mod
     if (mode == "forecast") std::cout << ", " << r.skipped_no_prediction << " without forecasts";
     std::cout << "\n";
     if (r.metrics.frames == 0) {
-      std::cerr << "visa eval: warning: " << mode << " +" << r.horizon
-                << ": 0 frames evaluated (every frame is within " << r.horizon
-                << " key frames of its scene's end, or t+" << r.horizon << " has no labels)\n";
+      const std::string k = std::to_string(r.horizon);
+      cli::Warn(kEvalCommand, mode + " +" + k + ": 0 frames evaluated (every frame is within " + k +
+                                  " key frames of its scene's end, or t+" + k + " has no labels)");
       continue;
     }
     std::cout << trainer::FormatMetricsTable(r.metrics, method);
@@ -99,61 +89,20 @@ Status PlotHorizons(const std::vector<HorizonMetrics>& hs, const EvalArgs& a,
 int WriteJson(const nlohmann::json& j, const std::string& path) {
   std::ofstream f(path, std::ios::trunc);
   f << j.dump(2) << "\n";
-  if (!f) {
-    std::cerr << "visa eval: --json " << path << ": cannot write (does its directory exist?)\n";
-    return 1;
-  }
+  if (!f)
+    return cli::Fail(kEvalCommand, "--json " + path + ": cannot write (does its directory exist?)");
   return 0;
 }
 
-StatusOr<std::unique_ptr<nuscenes::Dataset>> LoadPoses(const EvalArgs& a) {
-  StatusOr<std::unique_ptr<nuscenes::Dataset>> ds = nuscenes::LoadDataset({a.dataroot, a.version});
-  if (!ds.ok()) {
-    return Status(ds.status().code(),
-                  "--dataroot " + a.dataroot + ": " + std::string(ds.status().message()));
-  }
-  return ds;
-}
-
-// --forecast: the model's own forecasts under PRED/<k>/, scored with no warp.
-int RunForecastEval(const EvalArgs& a, const std::vector<int>& horizons,
-                    const std::vector<fs::path>& gts) {
-  StatusOr<std::unique_ptr<nuscenes::Dataset>> ds = LoadPoses(a);
-  if (!ds.ok()) return EvalFail("", ds.status());
-  const bool occ3d = trainer::ReadsOcc3dLabels(a.spec.protocol);
-  std::map<fs::path, int> sample_of = trainer::SamplesOfGroundTruth(**ds, gts, occ3d);
-  if (sample_of.empty()) {
-    std::cerr << "visa eval: --forecast: no ground-truth frame under --gt names a sample of "
-              << a.dataroot << " " << a.version << " (first: " << gts.front().string()
-              << "); is it the dataroot and version the labels were made from?\n";
-    return 1;
-  }
-  trainer::ForecastPlan plan = trainer::PlanForecast(**ds, sample_of, horizons);
-  if (Status s = trainer::FindForecastPredictions(plan, a.pred, a.allow_missing); !s.ok()) {
-    return EvalFail("", s);
-  }
+void PrintForecastPlan(const trainer::ForecastPlan& plan) {
   std::cout << "forecast: " << plan.windows.size() << " of " << plan.candidates
             << " start frames scored at every horizon; left out: " << plan.skipped_end
-            << " whose window runs past the scene's end (+" << horizons.back() << "), "
+            << " whose window runs past the scene's end (+" << plan.horizons.back() << "), "
             << plan.skipped_no_label << " with a frame t+k without labels, "
             << plan.skipped_no_prediction << " with a forecast missing\n";
-  if (plan.windows.empty()) {
-    std::cerr << "visa eval: --forecast: evaluated 0 start frames: no frame under --gt has "
-                 "labelled frames (and forecasts) at every horizon up to +"
-              << horizons.back() << " within its scene; nothing was evaluated\n";
-    return 1;
-  }
-  cli::InstallInterruptHandlers();
-  cli::Progress progress("forecast", static_cast<int64_t>(plan.windows.size()));
-  bool interrupted = false;
-  StatusOr<std::vector<HorizonMetrics>> r = trainer::EvaluateForecast(
-      plan, a.gt, a.spec, trainer::GridOfProtocol(a.spec.protocol), &progress,
-      [] { return cli::InterruptRequested(); }, &interrupted);
-  progress.Finish();
-  if (!r.ok()) return EvalFail("", r.status());
-  if (interrupted) std::cout << "interrupted: figures over the start frames done\n";
-  PrintHorizons(*r, "forecast", a.method);
-  std::optional<trainer::ForecastSummary> summary = trainer::OccWorldSummary(*r);
+}
+
+void PrintForecastSummary(const std::optional<trainer::ForecastSummary>& summary) {
   if (summary) {
     std::cout << "\nOccWorld summary (mean of 1 s, 2 s, 3 s): IoU " << Cell(summary->iou)
               << "   mIoU " << Cell(summary->miou) << "   object mIoU "
@@ -161,21 +110,94 @@ int RunForecastEval(const EvalArgs& a, const std::vector<int>& horizons,
   } else {
     std::cout << "\nOccWorld summary: needs horizons 2, 4 and 6 (1 s, 2 s, 3 s) with frames\n";
   }
+}
+
+// --forecast: the model's own forecasts under PRED/<k>/, scored with no warp.
+int RunForecastEval(const EvalArgs& a, const std::vector<int>& horizons,
+                    const std::vector<fs::path>& gts) {
+  const trainer::EvalDataset data{a.dataroot, a.version};
+  StatusOr<std::unique_ptr<nuscenes::Dataset>> ds = trainer::LoadEvalDataset(data);
+  if (!ds.ok()) return cli::Fail(kEvalCommand, ds.status());
+  StatusOr<trainer::ForecastPlan> plan = trainer::PlanForecastEval(
+      **ds, data, gts, a.spec.protocol, horizons, a.pred, a.allow_missing);
+  if (!plan.ok()) return cli::Fail(kEvalCommand, plan.status());
+  PrintForecastPlan(*plan);
+  if (Status s = trainer::CheckForecastWindows(*plan); !s.ok()) return cli::Fail(kEvalCommand, s);
+  cli::InstallInterruptHandlers();
+  cli::Progress progress("forecast", static_cast<int64_t>(plan->windows.size()));
+  bool interrupted = false;
+  StatusOr<std::vector<HorizonMetrics>> r = trainer::EvaluateForecast(
+      *plan, a.gt, a.spec, trainer::GridOfProtocol(a.spec.protocol), &progress,
+      [] { return cli::InterruptRequested(); }, &interrupted);
+  progress.Finish();
+  if (!r.ok()) return cli::Fail(kEvalCommand, r.status());
+  if (interrupted) std::cout << "interrupted: figures over the start frames done\n";
+  PrintHorizons(*r, "forecast", a.method);
+  std::optional<trainer::ForecastSummary> summary = trainer::OccWorldSummary(*r);
+  PrintForecastSummary(summary);
   std::string plot;
-  if (Status s = PlotHorizons(*r, a, "forecast", &plot); !s.ok()) return EvalFail("--plot: ", s);
+  if (Status s = PlotHorizons(*r, a, "forecast", &plot); !s.ok()) {
+    return cli::Fail(kEvalCommand, s.WithContext("--plot"));
+  }
   std::cout << "forecast plot: " << plot << "\n";
   if (!a.json_out.empty()) {
-    const trainer::OccupancyMetrics& first = r->front().metrics;
-    nlohmann::json j = trainer::MetricsToJson(first, a.method, a.run);
-    j["frames"] = first.frames;
-    j["all"] = nullptr;
-    j["near_20m"] = nullptr;
-    j["forecast"] = nlohmann::json::array();
-    for (const HorizonMetrics& h : *r) j["forecast"].push_back(trainer::HorizonToJson(h));
-    if (summary) j["forecast_summary"] = trainer::ForecastSummaryToJson(*summary);
+    nlohmann::json j = trainer::ForecastEvalToJson(*r, summary, a.method, a.run);
     if (int rc = WriteJson(j, a.json_out); rc != 0) return rc;
   }
   return interrupted ? cli::kExitInterrupted : 0;
+}
+
+// The per-frame evaluation, with the rollout's horizons when there are any.
+int RunFrameEval(const EvalArgs& a, const std::vector<int>& horizons, std::vector<fs::path> gts) {
+  StatusOr<trainer::EvalFrames> frames =
+      trainer::PairWithPredictions(std::move(gts), a.gt, a.pred, a.allow_missing);
+  if (!frames.ok()) return cli::Fail(kEvalCommand, frames.status());
+  trainer::RolloutInputs rollout_in;
+  std::unique_ptr<nuscenes::Dataset> dataset;
+  if (!horizons.empty()) {
+    const trainer::EvalDataset data{a.dataroot, a.version};
+    StatusOr<std::unique_ptr<nuscenes::Dataset>> ds = trainer::LoadEvalDataset(data);
+    if (!ds.ok()) return cli::Fail(kEvalCommand, ds.status());
+    dataset = std::move(ds).value();
+    StatusOr<std::string> warning =
+        trainer::MatchSamples(*dataset, data, a.spec.protocol, &*frames, &rollout_in.sample_of);
+    if (!warning.ok()) return cli::Fail(kEvalCommand, warning.status());
+    if (!warning->empty()) cli::Warn(kEvalCommand, *warning);
+    rollout_in.dataset = dataset.get();
+    rollout_in.horizons = horizons;
+  }
+  cli::InstallInterruptHandlers();
+  cli::Progress progress("eval", static_cast<int64_t>(frames->pairs.size()));
+  StatusOr<trainer::FrameEvalResult> r = trainer::EvaluateFrames(
+      *frames, {a.gt, a.spec}, rollout_in, &progress, [] { return cli::InterruptRequested(); });
+  if (!r.ok()) return cli::Fail(kEvalCommand, r.status());
+  progress.Finish();
+  const trainer::OccupancyMetrics& m = r->metrics;
+  if (r->interrupted) {
+    std::cout << "interrupted: metrics over the first " << m.frames << " of "
+              << frames->pairs.size() << " frames\n";
+  }
+  if (m.frames == 0) {  // metrics of nothing would print as zeros
+    return cli::Fail(kEvalCommand,
+                     "evaluated 0 frames: interrupted before the first; nothing to report");
+  }
+  if (!frames->missing.empty()) {
+    std::cout << "skipped " << frames->missing.size() << " frames without prediction\n";
+  }
+  std::cout << trainer::FormatMetricsTable(m, a.method);
+  PrintHorizons(r->rollout, "rollout", a.method);
+  if (!horizons.empty()) {
+    std::string plot;
+    if (Status s = PlotHorizons(r->rollout, a, "rollout", &plot); !s.ok()) {
+      return cli::Fail(kEvalCommand, s.WithContext("--plot"));
+    }
+    std::cout << "rollout plot: " << plot << "\n";
+  }
+  if (!a.json_out.empty()) {
+    nlohmann::json j = trainer::FrameEvalToJson(m, r->rollout, !horizons.empty(), a.method, a.run);
+    if (int rc = WriteJson(j, a.json_out); rc != 0) return rc;
+  }
+  return r->interrupted ? cli::kExitInterrupted : 0;
 }
 
 constexpr char kHelp[] =
@@ -260,14 +282,13 @@ int RunEval(const cli::Args& args) {
 
   StatusOr<trainer::EvalSpec> spec_or =
       trainer::SpecFromFlags(protocol_name, classes_text, mask_name, absent_name);
-  if (!spec_or.ok()) return (std::cerr << "visa eval: " << spec_or.status().message() << "\n", 2);
+  if (!spec_or.ok()) return cli::Fail(kEvalCommand, spec_or.status(), cli::kExitUsage);
   EvalArgs a{pred, gt, method, run, json_out, plot_out, dataroot, version, *spec_or, allow_missing};
-  const trainer::EvalSpec& spec = a.spec;
-  const trainer::Protocol protocol = spec.protocol;
   if (!rollout_text.empty() && !forecast_text.empty()) {
-    std::cerr << "visa eval: --rollout and --forecast are two modes (a warped frame-t prediction, "
-                 "or the model's own forecasts under PRED/<k>/): give one\n";
-    return 2;
+    return cli::Fail(kEvalCommand,
+                     "--rollout and --forecast are two modes (a warped frame-t prediction, or "
+                     "the model's own forecasts under PRED/<k>/): give one",
+                     cli::kExitUsage);
   }
   std::vector<int> horizons;
   const bool forecast = !forecast_text.empty();
@@ -275,143 +296,21 @@ int RunEval(const cli::Args& args) {
   if (!rollout_text.empty() || forecast) {
     StatusOr<std::vector<int>> h =
         trainer::ParseHorizons(forecast ? forecast_text : rollout_text, mode_flag);
-    if (!h.ok()) return (std::cerr << "visa eval: " << h.status().message() << "\n", 2);
+    if (!h.ok()) return cli::Fail(kEvalCommand, h.status(), cli::kExitUsage);
     horizons = std::move(h).value();
     if (dataroot.empty()) {
-      std::cerr << "visa eval: " << mode_flag
-                << " needs --dataroot (the nuScenes tables give the scenes and ego poses), e.g. "
-                << mode_flag << " 1,2,3 --dataroot /data/nuscenes\n";
-      return 2;
+      return cli::Fail(kEvalCommand,
+                       mode_flag +
+                           " needs --dataroot (the nuScenes tables give the scenes and ego "
+                           "poses), e.g. " +
+                           mode_flag + " 1,2,3 --dataroot /data/nuscenes",
+                       cli::kExitUsage);
     }
   }
-  for (const auto& [flag, dir] : {std::pair{"--pred", pred}, std::pair{"--gt", gt}}) {
-    if (!fs::is_directory(dir)) {
-      std::cerr << "visa eval: " << flag << " " << dir << ": not a directory\n";
-      return 1;
-    }
-  }
-  const trainer::GridSpec& grid = trainer::GridOfProtocol(protocol);
-  std::vector<fs::path> gts = trainer::ListGroundTruth(gt, protocol);
-  if (gts.empty()) {
-    std::cerr << "visa eval: --gt " << gt << ": no "
-              << (trainer::ReadsOcc3dLabels(protocol) ? "labels.npz" : ".npy")
-              << " files found (protocol " << trainer::ProtocolName(protocol) << " reads "
-              << trainer::GroundTruthLayout(protocol) << ")\n";
-    return 1;
-  }
-  if (forecast) return RunForecastEval(a, horizons, gts);
-  std::vector<FramePair> pairs;
-  std::vector<fs::path> missing;
-  for (const fs::path& rel : gts) {
-    if (auto p = trainer::FindPrediction(pred, rel)) {
-      pairs.push_back({rel, *p});
-    } else {
-      missing.push_back(rel);
-    }
-  }
-  if (!missing.empty() && !allow_missing) {
-    std::cerr << "visa eval: " << missing.size() << " of " << gts.size()
-              << " ground-truth frames have no prediction under --pred, first: "
-              << missing.front().string() << " (use --allow-missing to skip them)\n";
-    return 1;
-  }
-  if (pairs.empty()) {
-    std::cerr << "visa eval: evaluated 0 frames: none of the " << gts.size()
-              << " ground-truth frames under --gt " << gt << " has a prediction under --pred "
-              << pred << " (a prediction sits at the same relative path, e.g. "
-              << gts.front().string() << "); nothing was evaluated\n";
-    return 1;
-  }
-
-  std::unique_ptr<nuscenes::Dataset> dataset;
-  std::map<fs::path, int> sample_of;
-  if (!horizons.empty()) {
-    StatusOr<std::unique_ptr<nuscenes::Dataset>> ds = LoadPoses(a);
-    if (!ds.ok()) return EvalFail("", ds.status());
-    dataset = std::move(ds).value();
-    sample_of = trainer::SamplesOfGroundTruth(*dataset, gts, trainer::ReadsOcc3dLabels(protocol));
-    for (FramePair& p : pairs) {
-      if (auto it = sample_of.find(p.gt); it != sample_of.end()) p.sample = it->second;
-    }
-    const size_t unknown =
-        std::count_if(pairs.begin(), pairs.end(), [](const FramePair& p) { return p.sample < 0; });
-    if (unknown == pairs.size()) {
-      std::cerr << "visa eval: --rollout: no ground-truth frame under --gt names a sample of "
-                << dataroot << " " << version << " (first: " << pairs.front().gt.string()
-                << "); is it the dataroot and version the labels were made from?\n";
-      return 1;
-    }
-    if (unknown > 0) {
-      std::cerr << "visa eval: warning: " << unknown << " of " << pairs.size()
-                << " frames name no sample of " << version << "; left out of the rollout\n";
-    }
-    // In time order within each scene, so that the cache below serves the future frames.
-    auto when = [&](const FramePair& p) {
-      return p.sample < 0 ? std::pair{-1, -1}
-                          : std::pair{dataset->sample(p.sample).scene,
-                                      dataset->sample(p.sample).frame_index};
-    };
-    std::stable_sort(pairs.begin(), pairs.end(),
-                     [&](const FramePair& a, const FramePair& b) { return when(a) < when(b); });
-  }
-  cli::InstallInterruptHandlers();
-  trainer::OccupancyEvaluator eval(spec, grid);
-  std::optional<trainer::RolloutScorer> rollout_scorer;
-  if (!horizons.empty()) rollout_scorer.emplace(*dataset, sample_of, horizons, spec, grid, gt);
-  GroundTruthCache cache(1);
-  cli::Progress progress("eval", static_cast<int64_t>(pairs.size()));
-  bool interrupted = false;
-  for (const FramePair& pair : pairs) {
-    if (cli::InterruptRequested()) {
-      interrupted = true;
-      break;
-    }
-    StatusOr<const GroundTruth*> g = cache.Get(fs::path(gt) / pair.gt, spec, grid);
-    if (!g.ok()) return EvalFail("", g.status());
-    StatusOr<std::vector<uint8_t>> p = trainer::ReadPrediction(pair.pred, grid, spec);
-    if (!p.ok()) return EvalFail("", p.status());
-    if (Status s = eval.Add((*g)->labels, *p, (*g)->mask); !s.ok()) {
-      return EvalFail(pair.pred.string() + ": ", s);
-    }
-    if (rollout_scorer && pair.sample >= 0) {
-      if (Status s = rollout_scorer->Add(pair.sample, *p); !s.ok()) {
-        return EvalFail("--rollout: " + pair.pred.string() + ": ", s);
-      }
-    }
-    progress.Add(1);
-  }
-  progress.Finish();
-  trainer::OccupancyMetrics m = eval.Result();
-  if (interrupted) {
-    std::cout << "interrupted: metrics over the first " << m.frames << " of " << pairs.size()
-              << " frames\n";
-  }
-  if (m.frames == 0) {  // metrics of nothing would print as zeros
-    std::cerr << "visa eval: evaluated 0 frames: interrupted before the first; nothing to "
-                 "report\n";
-    return 1;
-  }
-  if (!missing.empty()) std::cout << "skipped " << missing.size() << " frames without prediction\n";
-  std::cout << trainer::FormatMetricsTable(m, method);
-
-  std::vector<HorizonMetrics> rollout;
-  if (rollout_scorer) rollout = rollout_scorer->Result();
-  PrintHorizons(rollout, "rollout", method);
-  if (!horizons.empty()) {
-    std::string plot;
-    if (Status s = PlotHorizons(rollout, a, "rollout", &plot); !s.ok())
-      return EvalFail("--plot: ", s);
-    std::cout << "rollout plot: " << plot << "\n";
-  }
-  if (!json_out.empty()) {
-    nlohmann::json j = trainer::MetricsToJson(m, method, run);
-    if (!horizons.empty()) {
-      j["rollout"] = nlohmann::json::array();
-      for (const HorizonMetrics& h : rollout) j["rollout"].push_back(trainer::HorizonToJson(h));
-    }
-    if (int rc = WriteJson(j, json_out); rc != 0) return rc;
-  }
-  return interrupted ? cli::kExitInterrupted : 0;
+  StatusOr<std::vector<fs::path>> gts = trainer::FindGroundTruth(pred, gt, a.spec.protocol);
+  if (!gts.ok()) return cli::Fail(kEvalCommand, gts.status());
+  if (forecast) return RunForecastEval(a, horizons, *gts);
+  return RunFrameEval(a, horizons, std::move(gts).value());
 }
 
 }  // namespace visa::app

@@ -24,6 +24,7 @@ visa_library(NAME visa_trainer ALIAS trainer SOURCES
   rollout.cc
   eval_json.cc
   eval_inputs.cc
+  eval_driver.cc
   forecast.cc
   rollout_scorer.cc
   visa_options_json.cc
@@ -38,7 +39,7 @@ visa_test(NAME trainer_test
   SOURCES grid_test.cc oriented_box_test.cc visa_losses_test.cc grounding_test.cc
           audit_match_test.cc priors_test.cc visa_frame_test.cc fast_exp_test.cc
           occupancy_labels_test.cc occupancy_metrics_test.cc occupancy_protocols_test.cc
-          eval_inputs_test.cc
+          eval_inputs_test.cc eval_driver_test.cc
           loss_json_test.cc
           box_usage_test.cc thresholds_test.cc
   LIBS visa::trainer visa::testing)

@@ -66,4 +66,29 @@ nlohmann::json ForecastSummaryToJson(const ForecastSummary& s) {
           {"rare_miou", NullIfNan(s.rare_miou)}};
 }
 
+nlohmann::json FrameEvalToJson(const OccupancyMetrics& m,
+                               const std::vector<HorizonMetrics>& rollout, bool with_rollout,
+                               const std::string& method, const std::string& run) {
+  nlohmann::json j = MetricsToJson(m, method, run);
+  if (with_rollout) {
+    j["rollout"] = nlohmann::json::array();
+    for (const HorizonMetrics& h : rollout) j["rollout"].push_back(HorizonToJson(h));
+  }
+  return j;
+}
+
+nlohmann::json ForecastEvalToJson(const std::vector<HorizonMetrics>& horizons,
+                                  const std::optional<ForecastSummary>& summary,
+                                  const std::string& method, const std::string& run) {
+  const OccupancyMetrics& first = horizons.front().metrics;
+  nlohmann::json j = MetricsToJson(first, method, run);
+  j["frames"] = first.frames;
+  j["all"] = nullptr;
+  j["near_20m"] = nullptr;
+  j["forecast"] = nlohmann::json::array();
+  for (const HorizonMetrics& h : horizons) j["forecast"].push_back(HorizonToJson(h));
+  if (summary) j["forecast_summary"] = ForecastSummaryToJson(*summary);
+  return j;
+}
+
 }  // namespace visa::trainer

@@ -40,6 +40,15 @@ nlohmann::json MetricsToJson(const OccupancyMetrics& m, const std::string& metho
 // One HORIZON entry.
 nlohmann::json HorizonToJson(const HorizonMetrics& h);
 nlohmann::json ForecastSummaryToJson(const ForecastSummary& s);
+// A per-frame run's file: the head, and "rollout" when `with_rollout`.
+nlohmann::json FrameEvalToJson(const OccupancyMetrics& m,
+                               const std::vector<HorizonMetrics>& rollout, bool with_rollout,
+                               const std::string& method, const std::string& run);
+// A forecast run's file: the head of the first horizon with "frames" its start frames and null
+// "all" and "near_20m", "forecast", and "forecast_summary" when there is one.
+nlohmann::json ForecastEvalToJson(const std::vector<HorizonMetrics>& horizons,
+                                  const std::optional<ForecastSummary>& summary,
+                                  const std::string& method, const std::string& run);
 
 }  // namespace visa::trainer
 

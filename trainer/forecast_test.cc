@@ -9,6 +9,7 @@
 #include "nuscenes/reader.h"
 #include "sim/npy_writer.h"
 #include "sim/nuscenes_tables.h"
+#include "trainer/eval_driver.h"
 #include "trainer/eval_inputs.h"
 #include "trainer/rollout_scorer.h"
 
@@ -164,6 +165,76 @@ TEST(ForecastTest, TheRolloutCountsItsSkipsPerHorizonAndKeepsEmptyHorizons) {
   EXPECT_NEAR(hs[0].metrics.all.class_iou[4], 100.0, 1e-12);
   EXPECT_EQ(hs[1].metrics.frames, 0);  // no scene has 7 frames: still a horizon, all skipped
   EXPECT_EQ(hs[1].skipped_end, 7);
+}
+
+// visa eval's driver (trainer/eval_driver.h) on the same tables: the rollout's pairs matched
+// with their samples and put in time order, and the files of another dataset refused.
+TEST(EvalDriverSamplesTest, PairsAreMatchedWithTheirSamplesAndPutInTimeOrder) {
+  TwoScenes w;
+  const std::string unknown = "0123456789abcdef0123456789abcdef";
+  EvalFrames f;
+  // Listed out of time order, with one frame of a sample the tables do not have.
+  for (fs::path rel :
+       {w.Rel("scene-0002", w.b[1]), w.Rel("scene-0001", w.a[1]), w.Rel("scene-0001", unknown),
+        w.Rel("scene-0002", w.b[0]), w.Rel("scene-0001", w.a[0])}) {
+    f.gts.push_back(rel);
+    f.pairs.push_back({rel, "pred" / rel});
+  }
+  std::map<fs::path, int> sample_of;
+  const EvalDataset data{w.root.string(), "v1.0-mini"};
+  StatusOr<std::string> warning = MatchSamples(*w.ds, data, Protocol::kOcc3d, &f, &sample_of);
+  ASSERT_TRUE(warning.ok()) << warning.status().ToString();
+  EXPECT_EQ(*warning, "1 of 5 frames name no sample of v1.0-mini; left out of the rollout");
+  EXPECT_EQ(sample_of.size(), 4u);
+  std::vector<fs::path> order;
+  for (const FramePair& p : f.pairs) order.push_back(p.gt);
+  EXPECT_EQ(order, (std::vector<fs::path>{w.Rel("scene-0001", unknown), w.Rel("scene-0001", w.a[0]),
+                                          w.Rel("scene-0001", w.a[1]), w.Rel("scene-0002", w.b[0]),
+                                          w.Rel("scene-0002", w.b[1])}));
+  EXPECT_EQ(f.pairs[0].sample, -1);
+  for (size_t i = 1; i < f.pairs.size(); ++i) {
+    EXPECT_EQ(f.pairs[i].sample, sample_of.at(f.pairs[i].gt));
+    EXPECT_EQ(w.ds->sample(f.pairs[i].sample).token.Hex(), f.pairs[i].gt.parent_path().filename());
+  }
+}
+
+TEST(EvalDriverSamplesTest, LabelsOfAnotherDatasetAndWindowsPastTheScenesAreRefused) {
+  TwoScenes w;
+  const EvalDataset data{w.root.string(), "v1.0-mini"};
+  const fs::path rel = w.Rel("scene-0001", "0123456789abcdef0123456789abcdef");
+  EvalFrames f;
+  f.gts = {rel};
+  f.pairs = {{rel, "pred" / rel}};
+  std::map<fs::path, int> sample_of;
+  StatusOr<std::string> r = MatchSamples(*w.ds, data, Protocol::kOcc3d, &f, &sample_of);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().message(), "--rollout: no ground-truth frame under --gt names a sample of " +
+                                      w.root.string() + " v1.0-mini (first: " + rel.string() +
+                                      "); is it the dataroot and version the labels were made "
+                                      "from?");
+  StatusOr<ForecastPlan> none =
+      PlanForecastEval(*w.ds, data, f.gts, Protocol::kOcc3d, {1}, w.root / "pred", false);
+  ASSERT_FALSE(none.ok());
+  EXPECT_EQ(none.status().message().rfind("--forecast: no ground-truth frame under --gt names a "
+                                          "sample of ",
+                                          0),
+            0u);
+  // Scenes of five and two key frames: no start frame has a frame 5 key frames later.
+  std::vector<fs::path> gts;
+  for (const auto& [rel_of_sample, s] : w.sample_of) gts.push_back(rel_of_sample);
+  StatusOr<ForecastPlan> plan =
+      PlanForecastEval(*w.ds, data, gts, Protocol::kOcc3d, {5}, w.root / "pred", false);
+  ASSERT_TRUE(plan.ok()) << plan.status().ToString();
+  EXPECT_TRUE(plan->windows.empty());
+  EXPECT_EQ(CheckForecastWindows(*plan).message(),
+            "--forecast: evaluated 0 start frames: no frame under --gt has labelled frames (and "
+            "forecasts) at every horizon up to +5 within its scene; nothing was evaluated");
+  StatusOr<std::unique_ptr<nuscenes::Dataset>> nowhere =
+      LoadEvalDataset({(w.root / "nowhere").string(), "v1.0-mini"});
+  ASSERT_FALSE(nowhere.ok());
+  EXPECT_EQ(
+      nowhere.status().message().rfind("--dataroot " + (w.root / "nowhere").string() + ": ", 0),
+      0u);
 }
 
 }  // namespace
