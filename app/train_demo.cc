@@ -8,10 +8,12 @@
 #include <iostream>
 #include <map>
 
+#include "cli/errors.h"
 #include "core/record_json.h"
 #include "core/shard.h"
 #include "fetch/audit_fetcher.h"
 #include "nuscenes/reader.h"
+#include "trainer/demo_head.h"
 #include "trainer/det_random.h"
 #include "trainer/nuscenes_frames.h"
 #include "trainer/occupancy_labels.h"
@@ -73,63 +75,163 @@ Status WriteTeacherAudits(const nuscenes::Dataset& ds, const DemoOptions& o,
   return Status::Ok();
 }
 
-// Label embeddings: confusable classes share most of their direction.
-std::vector<float> Embeddings(int d, uint64_t seed) {
-  trainer::DetRandom rng(trainer::MixSeed(seed, 0xe11b));
-  std::vector<float> own(kC * d), group(5 * d);
-  for (float& x : own) x = static_cast<float>(rng.Normal());
-  for (float& x : group) x = static_cast<float>(rng.Normal());
-  auto group_of = [](int label) {
-    switch (label) {
-      case 3:
-      case 5:
-      case 9:
-      case 10:
-        return 0;  // bus, construction vehicle, trailer, truck
-      case 2:
-      case 6:
-        return 1;  // bicycle, motorcycle
-      case 1:
-      case 8:
-        return 2;  // barrier, traffic cone
-      case 4:
-        return 3;  // car
-      default:
-        return -1;
-    }
-  };
-  std::vector<float> e(kC * d);
-  for (int l = 0; l < kC; ++l) {
-    int g = group_of(l);
-    for (int k = 0; k < d; ++k) {
-      e[l * d + k] = g < 0 ? own[l * d + k] : 0.45f * own[l * d + k] + 0.9f * group[g * d + k];
-    }
-  }
-  return e;
-}
-
-// The feature of voxel v in frame t: embedding + uniform noise of standard deviation sigma.
-void Feature(const std::vector<float>& emb, int label, int d, double sigma, uint64_t seed,
-             float* out) {
-  trainer::DetRandom rng(seed);
-  const double a = sigma * std::sqrt(3.0);
-  for (int k = 0; k < d; ++k) {
-    out[k] = emb[label * d + k] + static_cast<float>(a * (2 * rng.Uniform() - 1));
-  }
-}
-
-struct Head {
-  int d;
-  std::vector<double> w, b;  // kC x d, kC
-  explicit Head(int dim) : d(dim), w(kC * dim, 0.0), b(kC, 0.0) {}
-  void Logits(const float* f, double* z) const {
-    for (int c = 0; c < kC; ++c) {
-      double s = b[c];
-      for (int k = 0; k < d; ++k) s += w[c * d + k] * f[k];
-      z[c] = s;
-    }
-  }
+// What the two runs share: the frames with labels, their split, the audits.
+struct DemoData {
+  DemoData(const DemoOptions& options, const trainer::GridSpec& g) : o(options), grid(g) {}
+  const DemoOptions& o;
+  const trainer::GridSpec& grid;
+  std::vector<DemoFrame> frames;
+  std::vector<const DemoFrame*> train, val;
+  std::vector<trainer::Occ3dLabels> labels;  // of every frame, read once
+  std::unique_ptr<fetch::AuditFetcher> fetcher;
+  std::vector<float> dense_logits;  // the VISA run's logits, grid.VoxelCount() x kC
+  size_t IndexOf(const DemoFrame* f) const { return static_cast<size_t>(f - frames.data()); }
 };
+
+// Every sample with an Occ3D labels.npz under `gts`, by scene.
+Status CollectDemoFrames(const nuscenes::Dataset& ds, const std::string& gts, DemoData* data) {
+  for (size_t sc = 0; sc < ds.scenes().size(); ++sc) {
+    const nuscenes::Scene& scene = ds.scene(static_cast<int>(sc));
+    for (int s : scene.samples) {
+      std::string path = gts + "/" + scene.name + "/" + ds.sample(s).token.Hex() + "/labels.npz";
+      if (!fs::exists(path)) continue;
+      StatusOr<trainer::Frame> f = trainer::FrameFromSample(ds, s, data->grid.frame);
+      if (!f.ok()) return f.status();
+      data->frames.push_back({std::move(f).value(), path, static_cast<int>(sc)});
+    }
+  }
+  if (data->frames.size() < 2) {
+    return Status::InvalidArgument(gts + ": fewer than 2 samples have Occ3D labels.npz");
+  }
+  return Status::Ok();
+}
+
+// Holds out the last scenes (or the last samples when there is one scene).
+Status SplitDemoFrames(int scenes, double val_fraction, DemoData* data) {
+  const std::vector<DemoFrame>& frames = data->frames;
+  if (scenes >= 2) {
+    int n_val = std::max(1, static_cast<int>(std::lround(val_fraction * scenes)));
+    for (const DemoFrame& f : frames) {
+      (f.scene >= scenes - n_val ? data->val : data->train).push_back(&f);
+    }
+  } else {
+    size_t n_val = std::max<size_t>(1, static_cast<size_t>(val_fraction * frames.size()));
+    for (size_t i = 0; i < frames.size(); ++i) {
+      (i + n_val >= frames.size() ? data->val : data->train).push_back(&frames[i]);
+    }
+  }
+  if (data->train.empty()) {
+    return Status::InvalidArgument("no training frames left after the split");
+  }
+  return Status::Ok();
+}
+
+// The audits: the export given, or the synthetic teacher's written first; behind a fetcher.
+Status OpenDemoAudits(const nuscenes::Dataset& ds, DemoData* data, DemoReport* report,
+                      std::ostream& log) {
+  const DemoOptions& o = data->o;
+  std::string audits = o.audits_jsonl;
+  if (audits.empty()) {
+    std::string dir = o.work_dir.empty() ? o.dataroot : o.work_dir;
+    audits = dir + "/teacher_audits.jsonl";
+    VISA_RETURN_IF_ERROR(WriteTeacherAudits(ds, o, audits, &report->audits));
+  }
+  StatusOr<std::unique_ptr<fetch::JsonlAuditSource>> src = fetch::JsonlAuditSource::Open(audits);
+  if (!src.ok()) return src.status();
+  if (!o.audits_jsonl.empty()) report->audits = static_cast<int>((*src)->size());
+  data->fetcher = std::make_unique<fetch::AuditFetcher>(std::move(src).value());
+  log << "demo: " << data->train.size() << " training and " << data->val.size()
+      << " validation frames, " << report->audits << " audits ("
+      << (o.audits_jsonl.empty() ? "synthetic teacher" : audits) << ")\n"
+      << "demo: the head's input is simulated (label embedding + noise, no camera backbone)\n";
+  return Status::Ok();
+}
+
+std::vector<std::string> DemoAuditKeys(const DemoFrame& f) {
+  std::vector<std::string> keys;
+  for (const trainer::FrameBox& b : f.frame.boxes) keys.push_back(AuditKeyOf(f.frame, b));
+  return keys;
+}
+
+// The VISA losses of one step over the head's logits, their gradient added into step->grad.
+StatusOr<double> AddVisaGradient(DemoData* data, const DemoFrame& f, int epoch,
+                                 const trainer::DemoHead& head, trainer::DemoStep* step,
+                                 trainer::BoxUsage* usage) {
+  const trainer::GridSpec& grid = data->grid;
+  for (size_t i = 0; i < step->voxels.size(); ++i) {
+    for (int c = 0; c < kC; ++c) {
+      data->dense_logits[step->voxels[i] * kC + c] = static_cast<float>(step->logits[i * kC + c]);
+    }
+  }
+  StatusOr<fetch::FrameAudits> a = data->fetcher->Fetch(DemoAuditKeys(f));
+  if (!a.ok()) return a.status();
+  trainer::VisaOptions vo = data->o.visa;
+  vo.seed = trainer::MixSeed(data->o.visa.seed, epoch);
+  StatusOr<trainer::FrameResult> r = trainer::ComputeVisaFrame(
+      f.frame, grid, data->labels[data->IndexOf(&f)].semantics,
+      trainer::LogitsView::ChannelsLast(data->dense_logits.data(), grid.VoxelCount(), kC),
+      a->Lookup(), vo);
+  if (!r.ok()) return r.status();
+  usage->Merge(r->usage);
+  for (size_t k = 0; k < r->grad.voxels.size(); ++k) {
+    int32_t i = head.RowOf(r->grad.voxels[k]);
+    if (i < 0) continue;  // not in the sampled set (only with label_filter none)
+    for (int c = 0; c < kC; ++c) step->grad[i * kC + c] += r->grad.Row(k)[c];
+  }
+  return r->losses.total;
+}
+
+// One epoch over the training frames; its mean losses appended to `run`.
+Status TrainDemoEpoch(DemoData* data, bool with_visa, int epoch, trainer::DemoHead* head,
+                      trainer::BoxUsage* usage, DemoRun* run) {
+  const std::vector<const DemoFrame*>& train = data->train;
+  double occ_sum = 0, visa_sum = 0;
+  for (size_t step = 0; step < train.size(); ++step) {
+    const size_t fi = data->IndexOf(train[step]);
+    if (step + 1 < train.size()) data->fetcher->Prefetch(DemoAuditKeys(*train[step + 1]));
+    trainer::DemoStep st =
+        head->Forward(fi, data->labels[fi].semantics, data->o.free_voxels_per_frame, epoch);
+    occ_sum += st.occ_loss;
+    if (with_visa) {
+      StatusOr<double> v = AddVisaGradient(data, *train[step], epoch, *head, &st, usage);
+      if (!v.ok()) return v.status();
+      visa_sum += *v;
+    }
+    head->Apply(st, data->o.learning_rate);
+  }
+  run->occ_loss.push_back(occ_sum / train.size());
+  run->visa_loss.push_back(visa_sum / train.size());
+  return Status::Ok();
+}
+
+// Trains a fresh head, then evaluates it on the held-out frames as OccWorld's code does on
+// these Occ3D-grid labels: every voxel, classes 0..16.
+Status TrainDemoRun(DemoData* data, bool with_visa, DemoRun* run, std::ostream& log) {
+  const DemoOptions& o = data->o;
+  trainer::DemoHead head(data->grid.VoxelCount(), {o.feature_dim, o.feature_noise, o.seed});
+  // One "call" per epoch: its boxes no loss used, or mostly outside the grid, are said.
+  trainer::UsageMonitor monitor(data->grid, /*every_calls=*/1);
+  for (int epoch = 0; epoch < o.epochs; ++epoch) {
+    trainer::BoxUsage usage;
+    VISA_RETURN_IF_ERROR(TrainDemoEpoch(data, with_visa, epoch, &head, &usage, run));
+    if (with_visa) {
+      for (const std::string& w : monitor.Observe(usage)) {
+        cli::Warn("visa_train_demo", "epoch " + std::to_string(epoch + 1) + ": " + w);
+      }
+    }
+    log << "  " << run->name << " epoch " << epoch + 1 << ": L_occ " << run->occ_loss.back();
+    if (with_visa) log << "   L_VISA " << run->visa_loss.back();
+    log << "\n";
+  }
+  trainer::OccupancyEvaluator eval(trainer::Protocol::kOccWorld, data->grid);
+  for (const DemoFrame* df : data->val.empty() ? data->train : data->val) {
+    const size_t fi = data->IndexOf(df);
+    const std::vector<uint8_t>& y = data->labels[fi].semantics;
+    VISA_RETURN_IF_ERROR(eval.Add(y, head.Predict(fi, y)));
+  }
+  run->metrics = eval.Result();
+  return Status::Ok();
+}
 
 }  // namespace
 
@@ -138,194 +240,26 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
   StatusOr<std::unique_ptr<nuscenes::Dataset>> dsr = nuscenes::LoadDataset({o.dataroot, o.version});
   if (!dsr.ok()) return dsr.status();
   const nuscenes::Dataset& ds = **dsr;
-  const std::string gts = o.gts.empty() ? o.dataroot + "/gts" : o.gts;
-  const trainer::GridSpec& grid = trainer::Occ3dGrid();
-
-  std::vector<DemoFrame> frames;
-  for (size_t sc = 0; sc < ds.scenes().size(); ++sc) {
-    const nuscenes::Scene& scene = ds.scene(static_cast<int>(sc));
-    for (int s : scene.samples) {
-      std::string path = gts + "/" + scene.name + "/" + ds.sample(s).token.Hex() + "/labels.npz";
-      if (!fs::exists(path)) continue;
-      StatusOr<trainer::Frame> f = trainer::FrameFromSample(ds, s, grid.frame);
-      if (!f.ok()) return f.status();
-      frames.push_back({std::move(f).value(), path, static_cast<int>(sc)});
-    }
-  }
-  if (frames.size() < 2) {
-    return Status::InvalidArgument(gts + ": fewer than 2 samples have Occ3D labels.npz");
-  }
-  // Hold out the last scenes (or the last samples when there is one scene).
-  const int scenes = static_cast<int>(ds.scenes().size());
-  std::vector<const DemoFrame*> train, val;
-  if (scenes >= 2) {
-    int n_val = std::max(1, static_cast<int>(std::lround(o.val_fraction * scenes)));
-    for (const DemoFrame& f : frames) (f.scene >= scenes - n_val ? val : train).push_back(&f);
-  } else {
-    size_t n_val = std::max<size_t>(1, static_cast<size_t>(o.val_fraction * frames.size()));
-    for (size_t i = 0; i < frames.size(); ++i) {
-      (i + n_val >= frames.size() ? val : train).push_back(&frames[i]);
-    }
-  }
-  if (train.empty()) return Status::InvalidArgument("no training frames left after the split");
-
+  DemoData data(o, trainer::Occ3dGrid());
+  VISA_RETURN_IF_ERROR(CollectDemoFrames(ds, o.gts.empty() ? o.dataroot + "/gts" : o.gts, &data));
+  VISA_RETURN_IF_ERROR(
+      SplitDemoFrames(static_cast<int>(ds.scenes().size()), o.val_fraction, &data));
   DemoReport report;
-  report.train_frames = static_cast<int>(train.size());
-  report.val_frames = static_cast<int>(val.size());
-  std::string audits = o.audits_jsonl;
-  if (audits.empty()) {
-    std::string dir = o.work_dir.empty() ? o.dataroot : o.work_dir;
-    audits = dir + "/teacher_audits.jsonl";
-    VISA_RETURN_IF_ERROR(WriteTeacherAudits(ds, o, audits, &report.audits));
-  }
-  StatusOr<std::unique_ptr<fetch::JsonlAuditSource>> src = fetch::JsonlAuditSource::Open(audits);
-  if (!src.ok()) return src.status();
-  if (!o.audits_jsonl.empty()) report.audits = static_cast<int>((*src)->size());
-  fetch::AuditFetcher fetcher(std::move(src).value());
-  log << "demo: " << train.size() << " training and " << val.size() << " validation frames, "
-      << report.audits << " audits (" << (o.audits_jsonl.empty() ? "synthetic teacher" : audits)
-      << ")\n"
-      << "demo: the head's input is simulated (label embedding + noise, no camera backbone)\n";
-
-  // Labels of every frame, read once.
-  std::vector<trainer::Occ3dLabels> labels(frames.size());
-  for (size_t i = 0; i < frames.size(); ++i) {
-    StatusOr<trainer::Occ3dLabels> l = trainer::ReadOcc3dLabels(frames[i].labels_path);
+  report.train_frames = static_cast<int>(data.train.size());
+  report.val_frames = static_cast<int>(data.val.size());
+  VISA_RETURN_IF_ERROR(OpenDemoAudits(ds, &data, &report, log));
+  data.labels.resize(data.frames.size());
+  for (size_t i = 0; i < data.frames.size(); ++i) {
+    StatusOr<trainer::Occ3dLabels> l = trainer::ReadOcc3dLabels(data.frames[i].labels_path);
     if (!l.ok()) return l.status();
-    labels[i] = std::move(l).value();
+    data.labels[i] = std::move(l).value();
   }
-  auto index_of = [&](const DemoFrame* f) { return static_cast<size_t>(f - frames.data()); };
-  const int d = o.feature_dim;
-  const std::vector<float> emb = Embeddings(d, o.seed);
-  auto voxel_seed = [&](size_t frame, int64_t v) {
-    return trainer::MixSeed(o.seed, frame * 1000003ULL + static_cast<uint64_t>(v));
-  };
-
-  std::vector<float> dense_logits(static_cast<size_t>(grid.VoxelCount()) * kC, 0.0f);
-  std::vector<int32_t> slot(grid.VoxelCount(), -1);
-
-  auto train_run = [&](bool with_visa, DemoRun* run) -> Status {
-    Head head(d);
-    // One "call" per epoch: its boxes no loss used, or mostly outside the grid, are said.
-    trainer::UsageMonitor monitor(grid, /*every_calls=*/1);
-    for (int epoch = 0; epoch < o.epochs; ++epoch) {
-      double occ_sum = 0, visa_sum = 0;
-      trainer::BoxUsage usage;
-      for (size_t step = 0; step < train.size(); ++step) {
-        const size_t fi = index_of(train[step]);
-        const std::vector<uint8_t>& y = labels[fi].semantics;
-        if (step + 1 < train.size()) {  // prefetch the next frame's audits
-          std::vector<std::string> keys;
-          for (const trainer::FrameBox& b : train[step + 1]->frame.boxes) {
-            keys.push_back(AuditKeyOf(train[step + 1]->frame, b));
-          }
-          fetcher.Prefetch(std::move(keys));
-        }
-        // The voxels of the occupancy loss: every non-free voxel and a sample of free ones.
-        std::vector<int64_t> vox;
-        for (int64_t v = 0; v < grid.VoxelCount(); ++v) {
-          if (y[v] != kOccupancyFree) vox.push_back(v);
-        }
-        trainer::DetRandom pick(trainer::MixSeed(o.seed, fi * 131 + epoch));
-        for (int k = 0; k < o.free_voxels_per_frame; ++k) {
-          int64_t v = static_cast<int64_t>(pick.Below(grid.VoxelCount()));
-          if (y[v] == kOccupancyFree && slot[v] < 0) {
-            slot[v] = 0;
-            vox.push_back(v);
-          }
-        }
-        const size_t n = vox.size();
-        std::vector<float> feat(n * d);
-        std::vector<double> z(n * kC), dz(n * kC);
-        double occ = 0;
-        for (size_t i = 0; i < n; ++i) {
-          slot[vox[i]] = static_cast<int32_t>(i);
-          Feature(emb, y[vox[i]], d, o.feature_noise, voxel_seed(fi, vox[i]), &feat[i * d]);
-          head.Logits(&feat[i * d], &z[i * kC]);
-          double m = *std::max_element(&z[i * kC], &z[i * kC] + kC), sum = 0;
-          for (int c = 0; c < kC; ++c) sum += std::exp(z[i * kC + c] - m);
-          occ += (m + std::log(sum)) - z[i * kC + y[vox[i]]];
-          for (int c = 0; c < kC; ++c) {
-            double p = std::exp(z[i * kC + c] - m) / sum;
-            dz[i * kC + c] = (p - (c == y[vox[i]] ? 1.0 : 0.0)) / static_cast<double>(n);
-          }
-        }
-        occ /= static_cast<double>(n);
-        occ_sum += occ;
-        if (with_visa) {
-          for (size_t i = 0; i < n; ++i) {
-            for (int c = 0; c < kC; ++c) {
-              dense_logits[vox[i] * kC + c] = static_cast<float>(z[i * kC + c]);
-            }
-          }
-          std::vector<std::string> keys;
-          for (const trainer::FrameBox& b : train[step]->frame.boxes) {
-            keys.push_back(AuditKeyOf(train[step]->frame, b));
-          }
-          StatusOr<fetch::FrameAudits> a = fetcher.Fetch(keys);
-          if (!a.ok()) return a.status();
-          trainer::VisaOptions vo = o.visa;
-          vo.seed = trainer::MixSeed(o.visa.seed, epoch);
-          StatusOr<trainer::FrameResult> r = trainer::ComputeVisaFrame(
-              train[step]->frame, grid, y,
-              trainer::LogitsView::ChannelsLast(dense_logits.data(), grid.VoxelCount(), kC),
-              a->Lookup(), vo);
-          if (!r.ok()) return r.status();
-          visa_sum += r->losses.total;
-          usage.Merge(r->usage);
-          for (size_t k = 0; k < r->grad.voxels.size(); ++k) {
-            int32_t i = slot[r->grad.voxels[k]];
-            if (i < 0) continue;  // not in the sampled set (only with label_filter none)
-            for (int c = 0; c < kC; ++c) dz[i * kC + c] += r->grad.Row(k)[c];
-          }
-        }
-        // SGD on the linear head.
-        for (size_t i = 0; i < n; ++i) {
-          for (int c = 0; c < kC; ++c) {
-            const double g = o.learning_rate * dz[i * kC + c];
-            if (g == 0) continue;
-            head.b[c] -= g;
-            for (int k = 0; k < d; ++k) head.w[c * d + k] -= g * feat[i * d + k];
-          }
-        }
-        for (int64_t v : vox) slot[v] = -1;
-      }
-      if (with_visa) {
-        for (const std::string& w : monitor.Observe(usage)) {
-          std::cerr << "visa_train_demo: warning: epoch " << epoch + 1 << ": " << w << "\n";
-        }
-      }
-      run->occ_loss.push_back(occ_sum / train.size());
-      run->visa_loss.push_back(visa_sum / train.size());
-      log << "  " << run->name << " epoch " << epoch + 1 << ": L_occ " << run->occ_loss.back();
-      if (with_visa) log << "   L_VISA " << run->visa_loss.back();
-      log << "\n";
-    }
-    // Evaluate on the held-out frames as OccWorld's code does on these Occ3D-grid labels:
-    // every voxel, classes 0..16.
-    trainer::OccupancyEvaluator eval(trainer::Protocol::kOccWorld, grid);
-    const std::vector<const DemoFrame*>& eval_frames = val.empty() ? train : val;
-    std::vector<uint8_t> pred(grid.VoxelCount());
-    std::vector<float> f(d);
-    double zz[kC];
-    for (const DemoFrame* df : eval_frames) {
-      const size_t fi = index_of(df);
-      const std::vector<uint8_t>& y = labels[fi].semantics;
-      for (int64_t v = 0; v < grid.VoxelCount(); ++v) {
-        Feature(emb, y[v], d, o.feature_noise, voxel_seed(fi, v), f.data());
-        head.Logits(f.data(), zz);
-        pred[v] = static_cast<uint8_t>(std::max_element(zz, zz + kC) - zz);
-      }
-      VISA_RETURN_IF_ERROR(eval.Add(y, pred));
-    }
-    run->metrics = eval.Result();
-    return Status::Ok();
-  };
+  data.dense_logits.assign(static_cast<size_t>(data.grid.VoxelCount()) * kC, 0.0f);
 
   report.baseline.name = "head";
   report.visa.name = "head + VISA";
-  VISA_RETURN_IF_ERROR(train_run(false, &report.baseline));
-  VISA_RETURN_IF_ERROR(train_run(true, &report.visa));
+  VISA_RETURN_IF_ERROR(TrainDemoRun(&data, false, &report.baseline, log));
+  VISA_RETURN_IF_ERROR(TrainDemoRun(&data, true, &report.visa, log));
   log << "\n"
       << FormatMetricsTable(report.baseline.metrics, report.baseline.name) << "\n"
       << FormatMetricsTable(report.visa.metrics, report.visa.name);

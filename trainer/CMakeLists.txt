@@ -25,6 +25,7 @@ visa_library(NAME visa_trainer ALIAS trainer SOURCES
   eval_json.cc
   eval_inputs.cc
   eval_driver.cc
+  demo_head.cc
   forecast.cc
   rollout_scorer.cc
   visa_options_json.cc
