@@ -63,6 +63,21 @@ DEPS = {
 # losses links no SQLite or gRPC (the audit sources are fetch/; CMakeLists.txt checks the link).
 MATHS_ONLY = {"trainer": ["storage", "client", "proto", "proto_convert", "server", "fetch"]}
 MAX_LINES = 600  # a source file outside the tests; above it, a file has several jobs
+# A function of the command line (app/, not its tests) parses flags, calls a library and
+# prints: above this many lines it holds work that belongs in a library.
+MAX_COMMAND_LINES = 80
+# The commands still over it, each at most as long as it is now (it may shrink, not grow; one
+# that drops to the limit must leave this table).
+LONG_COMMANDS = {
+    "app/audit_command.cc:RunAudit": 204,
+    "app/bank_commands.cc:RunCheck": 99,
+    "app/compare_command.cc:RunCompare": 88,
+    "app/demo_command.cc:RunDemo": 180,
+    "app/extract_command.cc:RunExtract": 123,
+    "app/inspect_commands.cc:RunGallery": 85,
+    "app/serve_command.cc:RunServe": 148,
+    "app/submit_command.cc:RunSubmit": 142,
+}
 TEST_EXTRA = ["testing", "sim"]  # what a component's *_test.cc may include besides DEPS
 MAIN_EXTRA = ["cli"]  # what a tool's *_main.cc may include besides DEPS
 
@@ -208,6 +223,59 @@ def check(sources):
     for node in sorted(graph):
         if node not in state:
             visit(node, [node])
+    return bad + check_command_lengths(sources)
+
+
+FUNCTION_START = re.compile(r"[A-Za-z_][\w:<>,*& ]*?\b([A-Za-z_]\w*)\s*\(")
+NOT_A_FUNCTION = re.compile(r"(namespace|struct|class|enum|union|using|typedef|template|return|"
+                            r"static_assert|#|//)\b")
+
+
+def function_lengths(text):
+    """(name, first line, lines) of each function defined at column 0 of a .cc file: from its
+    signature to its closing brace at column 0 (the project's clang-format layout)."""
+    lines = text.split("\n")
+    out = []
+    i = 0
+    while i < len(lines):
+        m = FUNCTION_START.match(lines[i])
+        if m and not NOT_A_FUNCTION.match(lines[i]) and "=" not in lines[i].split("(")[0]:
+            j = i
+            while j < len(lines) and not re.search(r"[{;]\s*(//.*)?$", lines[j]):
+                j += 1
+            if j < len(lines) and re.search(r"\{\s*(//.*)?$", lines[j]):
+                k = j + 1
+                while k < len(lines) and not lines[k].startswith("}"):
+                    k += 1
+                out.append((m.group(1), i + 1, k - i + 1))
+                i = k + 1
+                continue
+        i += 1
+    return out
+
+
+def check_command_lengths(sources):
+    """Functions of app/ over MAX_COMMAND_LINES (beyond LONG_COMMANDS' caps), and stale caps."""
+    bad = []
+    seen = set()
+    for path, text in sorted(sources.items()):
+        if not path.startswith("app/") or not path.endswith(".cc") or is_test(path):
+            continue
+        for name, line, n in function_lengths(text):
+            key = f"{path}:{name}"
+            cap = LONG_COMMANDS.get(key)
+            if cap is not None:
+                seen.add(key)
+            if n > max(MAX_COMMAND_LINES, cap or 0):
+                bad.append(f"{path}:{line}: {name} is {n} lines, over the "
+                           f"{cap or MAX_COMMAND_LINES} a command function may have: move its "
+                           "work into a library and keep the flags, the call and the printing")
+            elif cap is not None and n <= MAX_COMMAND_LINES:
+                bad.append(f"{path}:{line}: {name} is {n} lines now: remove it from "
+                           "LONG_COMMANDS (tests/layering_test.py)")
+    for key in sorted(set(LONG_COMMANDS) - seen):
+        if key.split(":")[0] in sources:
+            bad.append(f"{key}: in LONG_COMMANDS but not found: remove it from the table")
     return bad
 
 
@@ -246,6 +314,21 @@ def self_test(sources):
         found = [v for v in check(dict(sources, **{path: text})) if v.startswith(path)]
         if not found:
             failures.append(f"self-test: the planted {path} ({text.strip()}) was not reported")
+    body = "".join(f"  Step({i});\n" for i in range(MAX_COMMAND_LINES))
+    long_fn = "int RunPlanted(const cli::Args& args) {\n" + body + "}\n"
+    # A command function over the limit, and one of LONG_COMMANDS grown past its cap.
+    for path, text in {"app/planted_command.cc": long_fn}.items():
+        if not any(v.startswith(path) for v in check(dict(sources, **{path: text}))):
+            failures.append(f"self-test: the {MAX_COMMAND_LINES + 2}-line {path} was not reported")
+    if "app/serve_command.cc" in sources:
+        grown = sources["app/serve_command.cc"].replace(
+            "int RunServe(const cli::Args& args) {\n",
+            "int RunServe(const cli::Args& args) {\n" + "  Step();\n" * 200, 1)
+        if not any("RunServe" in v for v in check(dict(sources, **{"app/serve_command.cc": grown}))):
+            failures.append("self-test: RunServe grown past its LONG_COMMANDS cap was not reported")
+    short = {"app/planted_short.cc": "int RunShort() {\n  return 0;\n}\n"}
+    if any(v.startswith("app/planted_short.cc") for v in check(dict(sources, **short))):
+        failures.append("self-test: a 3-line command function was reported")
     cyc = check({"trainer/a.cc": '#include "report/x.h"\n', "report/b.cc": '#include "trainer/y.h"\n'})
     if not any("cycle" in v for v in cyc):
         failures.append("self-test: a trainer <-> report cycle was not reported")
