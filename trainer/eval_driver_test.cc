@@ -14,26 +14,27 @@ namespace {
 namespace fs = std::filesystem;
 
 // A ground-truth tree in Occ3D's layout holding the real label of tests/data twice (two sample
-// tokens of one scene), and an empty predictions root.
+// tokens of one scene), and an empty predictions root; removed with the object.
 struct EvalTree {
+  explicit EvalTree(const std::string& name) {
+    root =
+        fs::temp_directory_path() / ("visa_eval_driver_" + name + "_" + std::to_string(getpid()));
+    fs::remove_all(root);
+    gt = root / "gts";
+    pred = root / "pred";
+    for (const char* token : {"tok_a", "tok_b"}) {
+      fs::create_directories(gt / "scene-0001" / token);
+      fs::copy_file(visa::testing::TestDataPath("occ3d_sample/labels.npz"),
+                    gt / "scene-0001" / token / "labels.npz");
+    }
+    fs::create_directories(pred);
+  }
+  ~EvalTree() { fs::remove_all(root); }
+  EvalTree(const EvalTree&) = delete;
+  EvalTree& operator=(const EvalTree&) = delete;
+
   fs::path root, gt, pred;
 };
-
-EvalTree MakeEvalTree(const std::string& name) {
-  EvalTree t;
-  t.root =
-      fs::temp_directory_path() / ("visa_eval_driver_" + name + "_" + std::to_string(getpid()));
-  fs::remove_all(t.root);
-  t.gt = t.root / "gts";
-  t.pred = t.root / "pred";
-  for (const char* token : {"tok_a", "tok_b"}) {
-    fs::create_directories(t.gt / "scene-0001" / token);
-    fs::copy_file(visa::testing::TestDataPath("occ3d_sample/labels.npz"),
-                  t.gt / "scene-0001" / token / "labels.npz");
-  }
-  fs::create_directories(t.pred);
-  return t;
-}
 
 // The ground truth copied as the prediction of `token`: a perfect prediction.
 void PredictPerfectly(const EvalTree& t, const std::string& token) {
@@ -43,7 +44,7 @@ void PredictPerfectly(const EvalTree& t, const std::string& token) {
 }
 
 TEST(EvalDriverTest, GroundTruthIsFoundInTheProtocolsLayoutAndBadRootsAreNamed) {
-  const EvalTree t = MakeEvalTree("find");
+  const EvalTree t("find");
   StatusOr<std::vector<fs::path>> gts = FindGroundTruth(t.pred, t.gt, Protocol::kOcc3d);
   ASSERT_TRUE(gts.ok()) << gts.status().ToString();
   EXPECT_EQ(*gts,
@@ -68,7 +69,7 @@ TEST(EvalDriverTest, GroundTruthIsFoundInTheProtocolsLayoutAndBadRootsAreNamed) 
 }
 
 TEST(EvalDriverTest, FramesArePairedByRelativePathAndAMissingOneIsAnErrorUnlessAllowed) {
-  const EvalTree t = MakeEvalTree("pair");
+  const EvalTree t("pair");
   StatusOr<std::vector<fs::path>> gts = FindGroundTruth(t.pred, t.gt, Protocol::kOcc3d);
   ASSERT_TRUE(gts.ok());
   // No prediction at all: nothing would be evaluated, even with --allow-missing.
@@ -97,7 +98,7 @@ TEST(EvalDriverTest, FramesArePairedByRelativePathAndAMissingOneIsAnErrorUnlessA
 }
 
 TEST(EvalDriverTest, PairedFramesAreScoredAndAStopBeforeTheFirstScoresNone) {
-  const EvalTree t = MakeEvalTree("score");
+  const EvalTree t("score");
   PredictPerfectly(t, "tok_a");
   PredictPerfectly(t, "tok_b");
   StatusOr<std::vector<fs::path>> gts = FindGroundTruth(t.pred, t.gt, Protocol::kOcc3d);
