@@ -4,7 +4,8 @@
 Each folder is a component. A component may include its own headers and those of the
 components its entry in DEPS lists, nothing else; DEPS is a DAG, so no folder-level cycle can
 form. No source file outside the tests is over MAX_LINES lines. Beside the order, the invariants of ARCHITECTURE.md: only storage/ includes sqlite3.h,
-core/ does no I/O, gRPC, libcurl and OpenCV only where EXTERNAL allows them.
+core/ does no I/O, gRPC, libcurl and OpenCV only where EXTERNAL allows them, and the maths
+(trainer/) includes no storage, client or API header, in its tests neither (MATHS_ONLY).
 
 Every folder holding tracked sources is in DEPS (a new folder is placed in the order, not left
 unchecked). The project's headers end in .h and are included with quotes by their path from
@@ -24,7 +25,7 @@ import sys
 
 # component -> the components it may include (besides itself). The order, bottom up:
 #   core < fileio, imaging, cli < proto < proto_convert < storage, nuscenes, vlm
-#        < server, client, extract, trainer, report, sim < app
+#        < server, client, extract, trainer, report, sim < fetch < app
 DEPS = {
     "core": [],
     "fileio": ["core"],
@@ -38,22 +39,45 @@ DEPS = {
     "server": ["core", "fileio", "imaging", "proto", "proto_convert", "storage", "vlm"],
     "client": ["core", "fileio", "proto", "proto_convert"],
     "extract": ["core", "fileio", "imaging", "nuscenes"],
-    "trainer": ["core", "fileio", "proto", "storage", "nuscenes", "client"],
+    # The losses, grounding and metrics: no storage, client or API (MATHS_ONLY holds it).
+    "trainer": ["core", "fileio", "nuscenes"],
     "report": ["core", "fileio", "imaging", "proto", "storage"],
     "sim": ["core", "fileio", "vlm", "nuscenes"],
+    # The trainer's audit sources (an export, a bank, a server) and the fetcher over them.
+    "fetch": ["core", "storage", "client", "trainer"],
     "app": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-            "vlm", "server", "client", "extract", "trainer", "report"],
+            "vlm", "server", "client", "extract", "trainer", "fetch", "report"],
     "python": ["core", "fileio", "proto", "proto_convert", "storage", "nuscenes", "client",
-               "trainer"],
+               "trainer", "fetch"],
     "testing": ["core", "fileio"],
     # End-to-end tests and benchmarks drive the product from outside: every library, the test
     # tooling, never app/ (they run the `visa` binary instead).
     "tests": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-              "vlm", "server", "client", "extract", "trainer", "report", "sim", "testing", "tests"],
+              "vlm", "server", "client", "extract", "trainer", "fetch", "report", "sim", "testing",
+              "tests"],
     "bench": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-              "vlm", "server", "client", "extract", "trainer", "report", "sim", "testing", "tests"],
+              "vlm", "server", "client", "extract", "trainer", "fetch", "report", "sim", "testing",
+              "tests"],
 }
+# The maths component and what none of its files, tests included, may include: a user of the
+# losses links no SQLite or gRPC (the audit sources are fetch/; CMakeLists.txt checks the link).
+MATHS_ONLY = {"trainer": ["storage", "client", "proto", "proto_convert", "server", "fetch"]}
 MAX_LINES = 600  # a source file outside the tests; above it, a file has several jobs
+# A function of the command line (app/, not its tests) parses flags, calls a library and
+# prints: above this many lines it holds work that belongs in a library.
+MAX_COMMAND_LINES = 80
+# The commands still over it, each at most as long as it is now (it may shrink, not grow; one
+# that drops to the limit must leave this table).
+LONG_COMMANDS = {
+    "app/audit_command.cc:RunAudit": 204,
+    "app/bank_commands.cc:RunCheck": 99,
+    "app/compare_command.cc:RunCompare": 88,
+    "app/demo_command.cc:RunDemo": 180,
+    "app/extract_command.cc:RunExtract": 123,
+    "app/inspect_commands.cc:RunGallery": 85,
+    "app/serve_command.cc:RunServe": 148,
+    "app/submit_command.cc:RunSubmit": 142,
+}
 TEST_EXTRA = ["testing", "sim"]  # what a component's *_test.cc may include besides DEPS
 MAIN_EXTRA = ["cli"]  # what a tool's *_main.cc may include besides DEPS
 
@@ -62,8 +86,8 @@ MAIN_EXTRA = ["cli"]  # what a tool's *_main.cc may include besides DEPS
 # nlohmann-json, ...).
 EXTERNAL = [
     (r"sqlite3\.h$", ["storage"]),
-    (r"^(grpcpp|grpc)/", ["proto", "proto_convert", "server", "client", "trainer", "app",
-                          "python", "tests", "bench"]),
+    (r"^(grpcpp|grpc)/", ["proto", "proto_convert", "server", "client", "app", "python", "tests",
+                          "bench"]),
     (r"^curl/", ["vlm", "server"]),
     (r"^opencv2/", ["imaging", "extract", "report", "sim", "server", "app", "testing", "tests",
                     "bench"]),
@@ -154,6 +178,10 @@ def check(sources):
                 continue
             if kind == '"':
                 target = component_of(inc)
+                if target in MATHS_ONLY.get(comp, ()):
+                    bad.append(f"{path}:{n}: {comp}/ is the maths and includes no {target}/ "
+                               f"(\"{inc}\"): audit I/O belongs in fetch/")
+                    continue
                 if os.path.splitext(inc)[0] in TEST_SUPPORT and target != comp:
                     target = "testing"  # storage's test support, for the tests of others
                 if target is None:
@@ -195,6 +223,59 @@ def check(sources):
     for node in sorted(graph):
         if node not in state:
             visit(node, [node])
+    return bad + check_command_lengths(sources)
+
+
+FUNCTION_START = re.compile(r"[A-Za-z_][\w:<>,*& ]*?\b([A-Za-z_]\w*)\s*\(")
+NOT_A_FUNCTION = re.compile(r"(namespace|struct|class|enum|union|using|typedef|template|return|"
+                            r"static_assert|#|//)\b")
+
+
+def function_lengths(text):
+    """(name, first line, lines) of each function defined at column 0 of a .cc file: from its
+    signature to its closing brace at column 0 (the project's clang-format layout)."""
+    lines = text.split("\n")
+    out = []
+    i = 0
+    while i < len(lines):
+        m = FUNCTION_START.match(lines[i])
+        if m and not NOT_A_FUNCTION.match(lines[i]) and "=" not in lines[i].split("(")[0]:
+            j = i
+            while j < len(lines) and not re.search(r"[{;]\s*(//.*)?$", lines[j]):
+                j += 1
+            if j < len(lines) and re.search(r"\{\s*(//.*)?$", lines[j]):
+                k = j + 1
+                while k < len(lines) and not lines[k].startswith("}"):
+                    k += 1
+                out.append((m.group(1), i + 1, k - i + 1))
+                i = k + 1
+                continue
+        i += 1
+    return out
+
+
+def check_command_lengths(sources):
+    """Functions of app/ over MAX_COMMAND_LINES (beyond LONG_COMMANDS' caps), and stale caps."""
+    bad = []
+    seen = set()
+    for path, text in sorted(sources.items()):
+        if not path.startswith("app/") or not path.endswith(".cc") or is_test(path):
+            continue
+        for name, line, n in function_lengths(text):
+            key = f"{path}:{name}"
+            cap = LONG_COMMANDS.get(key)
+            if cap is not None:
+                seen.add(key)
+            if n > max(MAX_COMMAND_LINES, cap or 0):
+                bad.append(f"{path}:{line}: {name} is {n} lines, over the "
+                           f"{cap or MAX_COMMAND_LINES} a command function may have: move its "
+                           "work into a library and keep the flags, the call and the printing")
+            elif cap is not None and n <= MAX_COMMAND_LINES:
+                bad.append(f"{path}:{line}: {name} is {n} lines now: remove it from "
+                           "LONG_COMMANDS (tests/layering_test.py)")
+    for key in sorted(set(LONG_COMMANDS) - seen):
+        if key.split(":")[0] in sources:
+            bad.append(f"{key}: in LONG_COMMANDS but not found: remove it from the table")
     return bad
 
 
@@ -221,12 +302,33 @@ def self_test(sources):
         "storage/planted_hpp.cc": '#include "storage/bank.hpp"\n',  # not a .h
         "storage/planted_inc.cc": '#include "storage/tables.inc"\n',  # not a .h
         "storage/planted.hpp": '#pragma once\n',  # a project header not named .h
+        "trainer/planted_bank.cc": '#include "storage/bank.h"\n',  # I/O in the maths
+        # ... in a test too, even through storage's test support
+        "trainer/planted_test.cc": '#include "storage/sample_records.h"\n',
+        "trainer/planted_client.h": '#include "client/audit_client.h"\n',
+        "trainer/planted_api.h": '#include "visa/v1/audit.pb.h"\n',
+        "trainer/planted_grpc.cc": '#include <grpcpp/grpcpp.h>\n',
     }
     failures = []
     for path, text in plants.items():
         found = [v for v in check(dict(sources, **{path: text})) if v.startswith(path)]
         if not found:
             failures.append(f"self-test: the planted {path} ({text.strip()}) was not reported")
+    body = "".join(f"  Step({i});\n" for i in range(MAX_COMMAND_LINES))
+    long_fn = "int RunPlanted(const cli::Args& args) {\n" + body + "}\n"
+    # A command function over the limit, and one of LONG_COMMANDS grown past its cap.
+    for path, text in {"app/planted_command.cc": long_fn}.items():
+        if not any(v.startswith(path) for v in check(dict(sources, **{path: text}))):
+            failures.append(f"self-test: the {MAX_COMMAND_LINES + 2}-line {path} was not reported")
+    if "app/serve_command.cc" in sources:
+        grown = sources["app/serve_command.cc"].replace(
+            "int RunServe(const cli::Args& args) {\n",
+            "int RunServe(const cli::Args& args) {\n" + "  Step();\n" * 200, 1)
+        if not any("RunServe" in v for v in check(dict(sources, **{"app/serve_command.cc": grown}))):
+            failures.append("self-test: RunServe grown past its LONG_COMMANDS cap was not reported")
+    short = {"app/planted_short.cc": "int RunShort() {\n  return 0;\n}\n"}
+    if any(v.startswith("app/planted_short.cc") for v in check(dict(sources, **short))):
+        failures.append("self-test: a 3-line command function was reported")
     cyc = check({"trainer/a.cc": '#include "report/x.h"\n', "report/b.cc": '#include "trainer/y.h"\n'})
     if not any("cycle" in v for v in cyc):
         failures.append("self-test: a trainer <-> report cycle was not reported")
