@@ -17,6 +17,7 @@
 #include "core/suggest.h"
 #include "fetch/audit_path.h"
 #include "storage/bank.h"
+#include "storage/bank_check.h"
 #include "storage/bank_jsonl.h"
 #include "storage/bank_merge.h"
 
@@ -334,54 +335,21 @@ int RunCheck(const cli::Args& args) {
   if (!bank.ok())
     return cli::Fail("visa check", "--bank " + bank_dir + ": " + bank.status().message());
   cli::InstallInterruptHandlers();
-  const uint32_t n = (*bank)->shard_count();
-  std::vector<std::string> problems = (*bank)->unusable_shards();
-  const std::vector<std::string> unusable = problems;
-  {
-    cli::Progress progress("check", n);
-    for (uint32_t i = 0; i < n; ++i) {
-      if (cli::InterruptRequested()) {
-        return Ended("check", Status::Cancelled("interrupted after " + std::to_string(i) + " of " +
-                                                std::to_string(n) + " shards"));
-      }
-      const std::string path = (*bank)->ShardPath(i);
-      bool left_out = false;
-      for (const std::string& u : unusable)
-        left_out = left_out || u.find(path) != std::string::npos;
-      if (!left_out) {
-        Status s = (*bank)->CheckShardIntegrity(i, quick);
-        if (!s.ok()) problems.push_back(s.message());
-      }
-      progress.Set(i + 1);
-    }
-  }
-  const size_t bad_shards = problems.size();
-  // Every record: a page may be sound while a record on it is not (written by an older version
-  // past the limits that the readers enforce).
-  int64_t records = 0, bad_records = 0;
-  auto note_record = [&](const std::string& what) {
-    if (++bad_records <= kMaxRecordProblemsShown) problems.push_back(what);
-    return Status::Ok();
-  };
-  // Read as a salvage reads (row ranges), so that a damaged page costs its own rows only: every
-  // other record is still decoded, and what the page held is counted.
-  int64_t lost = 0;
-  Status scan = (*bank)->SalvageAudits(
-      [&](const AuditRecord& r) {
-        if (cli::InterruptRequested())
-          return Status::Cancelled("interrupted while reading records");
-        ++records;
-        Status v = storage::ValidateAuditRecord(r, "");
-        return v.ok() ? v : note_record("audit '" + r.key() + "': " + v.message());
-      },
-      [&](const storage::UnreadableRecord& u) { return note_record(u.status.message()); },
-      [&](const storage::LostRows& l) {
-        lost += l.audits;
-        problems.push_back(storage::LostRowsMessage(l));
-        return Status::Ok();
-      });
-  if (scan.code() == StatusCode::kCancelled) return Ended("check", scan);
-  if (!scan.ok()) problems.push_back("reading the records: " + scan.message());
+  storage::BankCheckOptions co;
+  co.quick = quick;
+  co.max_record_problems = kMaxRecordProblemsShown;
+  co.stop = [] { return cli::InterruptRequested(); };
+  StatusOr<storage::BankCheckReport> checked = [&] {
+    cli::Progress progress("check", (*bank)->shard_count());
+    co.progress = &progress;
+    return storage::CheckBank(**bank, co);
+  }();
+  if (!checked.ok()) return Ended("check", checked.status());
+  const uint32_t n = checked->shards;
+  const std::vector<std::string>& problems = checked->problems;
+  const size_t bad_shards = checked->bad_shards;
+  const int64_t records = checked->records, bad_records = checked->bad_records;
+  const int64_t lost = checked->lost;
   if (json) {
     const nlohmann::json j = {{"bank", bank_dir},
                               {"shards", n},

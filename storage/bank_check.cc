@@ -1,0 +1,53 @@
+#include "storage/bank_check.h"
+
+#include "storage/bank_merge.h"
+
+namespace visa::storage {
+
+StatusOr<BankCheckReport> CheckBank(const Bank& bank, const BankCheckOptions& options) {
+  auto stopped = [&] { return options.stop && options.stop(); };
+  BankCheckReport report;
+  report.shards = bank.shard_count();
+  report.problems = bank.unusable_shards();
+  const std::vector<std::string> unusable = report.problems;
+  if (options.progress) options.progress->SetTotal(report.shards);
+  for (uint32_t i = 0; i < report.shards; ++i) {
+    if (stopped()) {
+      return Status::Cancelled("interrupted after " + std::to_string(i) + " of " +
+                               std::to_string(report.shards) + " shards");
+    }
+    const std::string path = bank.ShardPath(i);
+    bool left_out = false;
+    for (const std::string& u : unusable) left_out = left_out || u.find(path) != std::string::npos;
+    if (!left_out) {
+      Status s = bank.CheckShardIntegrity(i, options.quick);
+      if (!s.ok()) report.problems.push_back(s.message());
+    }
+    if (options.progress) options.progress->Set(i + 1);
+  }
+  report.bad_shards = report.problems.size();
+  // A page may be sound while a record on it is not (written by an older version past the
+  // limits that the readers enforce): every record is decoded and validated.
+  auto note_record = [&](const std::string& what) {
+    if (++report.bad_records <= options.max_record_problems) report.problems.push_back(what);
+    return Status::Ok();
+  };
+  Status scan = bank.SalvageAudits(
+      [&](const AuditRecord& r) {
+        if (stopped()) return Status::Cancelled("interrupted while reading records");
+        ++report.records;
+        Status v = ValidateAuditRecord(r, "");
+        return v.ok() ? v : note_record("audit '" + r.key() + "': " + v.message());
+      },
+      [&](const UnreadableRecord& u) { return note_record(u.status.message()); },
+      [&](const LostRows& l) {
+        report.lost += l.audits;
+        report.problems.push_back(LostRowsMessage(l));
+        return Status::Ok();
+      });
+  if (scan.code() == StatusCode::kCancelled) return scan;
+  if (!scan.ok()) report.problems.push_back("reading the records: " + scan.message());
+  return report;
+}
+
+}  // namespace visa::storage

@@ -1,0 +1,109 @@
+// CheckBank on real shard files: a sound bank is sound with every record counted; a record
+// that does not decode and a damaged page are each found and named while every other record is
+// still read; a stop request ends it as cancelled.
+#include "storage/bank_check.h"
+
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "storage/sample_records.h"
+#include "storage/shard_files.h"
+#include "storage/spoiled_record.h"
+#include "storage/test_bank.h"
+#include "tests/tooling/subprocess.h"
+
+namespace visa::storage::check_test {
+namespace {
+
+constexpr uint32_t kCheckShards = 2;
+constexpr int kCheckAudits = 120;
+
+std::string MakeCheckedBank() {
+  const std::string dir = visa::testing::MakeTempDir("bank_check");
+  std::unique_ptr<Bank> bank = OpenTestBank(dir, kCheckShards);
+  std::vector<AuditRecord> recs;
+  for (int i = 0; i < kCheckAudits; ++i) recs.push_back(SampleAudit(7, i));
+  if (bank != nullptr) {
+    EXPECT_TRUE(bank->CommitAudits(recs).ok());
+  }
+  return dir;
+}
+
+std::unique_ptr<Bank> OpenToCheck(const std::string& dir) {
+  BankOptions o;
+  o.read_only = true;
+  o.salvage = true;
+  return OpenTestBank(dir, o);
+}
+
+class CountingSink : public ProgressSink {
+ public:
+  void SetTotal(int64_t t) override { total = t; }
+  void Set(int64_t d) override { done = d; }
+  void Add(int64_t n) override { done += n; }
+  int64_t total = -1, done = 0;
+};
+
+TEST(BankCheckTest, ASoundBankIsSoundWithEveryRecordReadAndEveryShardCounted) {
+  const std::string dir = MakeCheckedBank();
+  std::unique_ptr<Bank> bank = OpenToCheck(dir);
+  ASSERT_NE(bank, nullptr);
+  CountingSink sink;
+  BankCheckOptions o;
+  o.progress = &sink;
+  StatusOr<BankCheckReport> r = CheckBank(*bank, o);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_TRUE(r->sound());
+  EXPECT_EQ(r->shards, kCheckShards);
+  EXPECT_EQ(r->records, kCheckAudits);
+  EXPECT_EQ(r->bad_records, 0);
+  EXPECT_EQ(sink.total, kCheckShards);
+  EXPECT_EQ(sink.done, kCheckShards);
+}
+
+TEST(BankCheckTest, AnUndecodableRecordIsNamedAndEveryOtherRecordStillRead) {
+  const std::string dir = MakeCheckedBank();
+  const std::string key = SampleAudit(7, 3).key();
+  ASSERT_TRUE(SpoilStoredAudit(dir, kCheckShards, key).ok());
+  std::unique_ptr<Bank> bank = OpenToCheck(dir);
+  ASSERT_NE(bank, nullptr);
+  StatusOr<BankCheckReport> r = CheckBank(*bank, {});
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_FALSE(r->sound());
+  EXPECT_EQ(r->bad_shards, 0u);
+  EXPECT_EQ(r->bad_records, 1);
+  EXPECT_EQ(r->records, kCheckAudits - 1);
+  ASSERT_EQ(r->problems.size(), 1u);
+  EXPECT_NE(r->problems[0].find(key), std::string::npos) << r->problems[0];
+}
+
+TEST(BankCheckTest, ADamagedPageIsCountedAsLostAndTheRestIsRead) {
+  const std::string dir = MakeCheckedBank();
+  StatusOr<DamagedPage> page =
+      OverwriteItemsPage(dir + "/" + internal::ShardFileName(0, kCheckShards), 800);
+  ASSERT_TRUE(page.ok()) << page.status().ToString();
+  std::unique_ptr<Bank> bank = OpenToCheck(dir);
+  ASSERT_NE(bank, nullptr);
+  StatusOr<BankCheckReport> r = CheckBank(*bank, {});
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_FALSE(r->sound());
+  EXPECT_GE(r->bad_shards, 1u) << "the integrity check names the damaged shard";
+  EXPECT_EQ(r->lost, page->cells);
+  EXPECT_EQ(r->records, kCheckAudits - page->cells);
+}
+
+TEST(BankCheckTest, AStopRequestEndsItAsCancelled) {
+  const std::string dir = MakeCheckedBank();
+  std::unique_ptr<Bank> bank = OpenToCheck(dir);
+  ASSERT_NE(bank, nullptr);
+  BankCheckOptions o;
+  o.stop = [] { return true; };
+  StatusOr<BankCheckReport> r = CheckBank(*bank, o);
+  EXPECT_EQ(r.status().code(), StatusCode::kCancelled);
+}
+
+}  // namespace
+}  // namespace visa::storage::check_test
