@@ -19,7 +19,7 @@ import subprocess
 import sys
 
 # component -> the components it may include (besides itself). The order, bottom up:
-#   core < fileio, imaging, cli < proto < proto_convert < storage, nuscenes, vlm
+#   core < fileio, imaging, cli < proto < proto_convert < storage, nuscenes, vlm < tracks
 #        < server, client, extract, trainer, report, sim < app
 DEPS = {
     "core": [],
@@ -31,23 +31,26 @@ DEPS = {
     "storage": ["core", "fileio"],
     "nuscenes": ["core", "fileio"],
     "vlm": ["core", "fileio"],
+    "tracks": ["core", "fileio", "nuscenes"],
     "server": ["core", "fileio", "imaging", "proto", "proto_convert", "storage", "vlm"],
     "client": ["core", "fileio", "proto", "proto_convert"],
-    "extract": ["core", "fileio", "imaging", "nuscenes"],
-    "trainer": ["core", "fileio", "proto", "storage", "nuscenes", "client"],
+    "extract": ["core", "fileio", "imaging", "nuscenes", "tracks"],
+    "trainer": ["core", "fileio", "proto", "storage", "nuscenes", "tracks", "client"],
     "report": ["core", "fileio", "imaging", "proto", "storage"],
-    "sim": ["core", "fileio", "vlm", "nuscenes"],
+    "sim": ["core", "fileio", "vlm", "nuscenes", "tracks"],
     "app": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-            "vlm", "server", "client", "extract", "trainer", "report"],
-    "python": ["core", "fileio", "proto", "proto_convert", "storage", "nuscenes", "client",
-               "trainer"],
+            "tracks", "vlm", "server", "client", "extract", "trainer", "report"],
+    "python": ["core", "fileio", "proto", "proto_convert", "storage", "nuscenes", "tracks",
+               "client", "trainer"],
     "testing": ["core", "fileio"],
     # End-to-end tests and benchmarks drive the product from outside: every library, the test
     # tooling, never app/ (they run the `visa` binary instead).
     "tests": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-              "vlm", "server", "client", "extract", "trainer", "report", "sim", "testing", "tests"],
+              "tracks", "vlm", "server", "client", "extract", "trainer", "report", "sim",
+              "testing", "tests"],
     "bench": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-              "vlm", "server", "client", "extract", "trainer", "report", "sim", "testing", "tests"],
+              "tracks", "vlm", "server", "client", "extract", "trainer", "report", "sim",
+              "testing", "tests"],
 }
 MAX_LINES = 600  # a source file outside the tests; above it, a file has several jobs
 TEST_EXTRA = ["testing", "sim"]  # what a component's *_test.cc may include besides DEPS
