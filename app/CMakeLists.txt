@@ -13,6 +13,7 @@ visa_library(NAME visa_app ALIAS app SOURCES
   compare_command.cc
   bank_commands.cc
   extract_command.cc
+  track_command.cc
   canonicalize_command.cc
   version_command.cc
   loss_command.cc
@@ -22,7 +23,7 @@ visa_library(NAME visa_app ALIAS app SOURCES
   process.cc
   train_demo.cc
   PUBLIC visa::cli visa::core visa::fileio visa::storage visa::server visa::client visa::extract
-         visa::nuscenes visa::trainer visa::report gRPC::grpc++
+         visa::nuscenes visa::tracks visa::trainer visa::report gRPC::grpc++
   PRIVATE OpenCV::imgproc)
 # The trainer demo's Eigen arithmetic: -O2 under the sanitizers too; no fuzz target reaches here.
 set_target_properties(visa_app PROPERTIES VISA_SANITIZED_OPT 2 VISA_FUZZ_COVERAGE OFF)

@@ -14,6 +14,7 @@
 #include "app/progress_command.h"
 #include "app/serve_command.h"
 #include "app/submit_command.h"
+#include "app/track_command.h"
 #include "app/trainer_commands.h"
 #include "app/version_command.h"
 #include "cli/command.h"
@@ -48,6 +49,8 @@ const Command kCommands[] = {
     {"progress", "show the audit server's progress as a live bar", visa::app::RunProgress},
     {"extract", "nuScenes split -> one JPEG crop per object + crop manifest (JSONL)",
      visa::app::RunExtract},
+    {"track", "a detector's nuScenes detections -> tracks (CenterPoint's tracker)",
+     visa::app::RunTrack},
 };
 
 void PrintHelp(std::ostream& o) {

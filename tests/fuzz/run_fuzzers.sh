@@ -42,9 +42,11 @@ declare -A fuzz_runs=(
   [canonicalize_fuzzer]=100000
   [nuscenes_reader_fuzzer]=12000
   [npy_fuzzer]=16000
+  [submission_fuzzer]=16000
   [service_request_fuzzer]=12000
 )
-all_targets=(canonicalize_fuzzer nuscenes_reader_fuzzer npy_fuzzer service_request_fuzzer)
+all_targets=(canonicalize_fuzzer nuscenes_reader_fuzzer npy_fuzzer submission_fuzzer
+  service_request_fuzzer)
 targets=("$@")
 [ ${#targets[@]} -gt 0 ] || targets=("${all_targets[@]}")
 
