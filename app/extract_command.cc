@@ -13,6 +13,7 @@
 #include "extract/crop_extractor.h"
 #include "nuscenes/reader.h"
 #include "nuscenes/splits.h"
+#include "tracks/tracked_dataset.h"
 
 namespace visa::app {
 namespace {
@@ -103,7 +104,7 @@ int64_t Objects(const std::vector<nuscenes::PlannedCrop>& plan) {
 
 int RunExtract(const cli::Args& args) {
   std::string dataroot, version = "v1.0-trainval", split = "train", scenes_file, out,
-                        select = "best", priority = "none";
+                        select = "best", priority = "none", tracks_file;
   int64_t threads = 2, quality = 90, seed = 0, max_crop_pixels = 0, views = 1;
   double occlusion = 0.3;
   cli::FlagSet flags(
@@ -120,6 +121,11 @@ int RunExtract(const cli::Args& args) {
   flags.String("split", &split, "train, val, test, mini_train or mini_val (devkit lists)");
   flags.String("scenes", &scenes_file, "file of scene names, one per line (instead of --split)");
   flags.String("out", &out, "output directory (crops/ and manifest.jsonl)", true);
+  flags.String("tracks", &tracks_file,
+               "a tracking submission (visa track's output, or any tracker's results.json) whose "
+               "tracks take the place of the annotations: one crop per track by the same view "
+               "rule, keyed track-<scene token>-<tracking id>, the class the tracker's "
+               "(docs/tracks.md)");
   flags.String("select", &select, "view selection: best (the paper), random or largest");
   flags.Int("seed", &seed, "seed of --select random");
   flags.Int("views", &views,
@@ -169,6 +175,7 @@ int RunExtract(const cli::Args& args) {
   if (max_crop_pixels > 0) settings["max_crop_pixels"] = max_crop_pixels;
   if (views > 1) settings["views"] = views;
   if (*rule != nuscenes::PriorityRule::kNone) settings["priority"] = priority;
+  if (!tracks_file.empty()) settings["tracks"] = tracks_file;
   bool write_settings = false;
   if (Status s = CheckSettings(out, settings, &write_settings); !s.ok()) return fail(s.message());
 
@@ -184,15 +191,22 @@ int RunExtract(const cli::Args& args) {
               << scenes->size() << " scenes of split " << split << " are not in the tables\n";
   }
   if ((*ds)->scenes().empty()) return fail("no scene of split " + split + " is in the tables");
-  std::cerr << "extract: " << (*ds)->samples().size() << " samples, " << (*ds)->annotations().size()
-            << " boxes; selecting views\n";
+  std::unique_ptr<nuscenes::Dataset> tracked;  // the tracks in place of the annotations
+  if (!tracks_file.empty()) {
+    auto t = tracks::ReadTrackedDataset(tracks_file, **ds);
+    if (!t.ok()) return fail("--tracks: " + t.status().message());
+    tracked = std::move(*t);
+  }
+  const nuscenes::Dataset& source = tracked ? *tracked : **ds;
+  std::cerr << "extract: " << source.samples().size() << " samples, " << source.annotations().size()
+            << (tracked ? " tracked" : "") << " boxes; selecting views\n";
   nuscenes::SelectOptions so;
   so.mode = *mode;
   so.seed = static_cast<uint64_t>(seed);
   so.view.occlusion_threshold = occlusion;
   so.views = static_cast<int>(views);
   so.priority = *rule;
-  std::vector<nuscenes::PlannedCrop> plan = nuscenes::PlanCrops(**ds, so);
+  std::vector<nuscenes::PlannedCrop> plan = nuscenes::PlanCrops(source, so);
 
   extract::ExtractOptions eo;
   eo.out = out;
@@ -201,7 +215,7 @@ int RunExtract(const cli::Args& args) {
   eo.max_crop_pixels = max_crop_pixels;
   eo.interrupted = [] { return cli::InterruptRequested(); };
   cli::Progress progress("extract", static_cast<int64_t>(plan.size()));
-  StatusOr<extract::ExtractStats> st = extract::ExtractCrops(**ds, plan, eo, &progress);
+  StatusOr<extract::ExtractStats> st = extract::ExtractCrops(source, plan, eo, &progress);
   progress.Finish();
   // Also after a failure: crops written before it bind a rerun to these settings.
   if (write_settings) {

@@ -1,5 +1,7 @@
 #include "nuscenes/dataset.h"
 
+#include <algorithm>
+#include <cassert>
 #include <utility>
 
 namespace visa::nuscenes {
@@ -67,6 +69,59 @@ const Category& Dataset::CategoryOf(int annotation) const {
   const Annotation& a = annotations_[annotation];
   if (a.instance < 0) return kNone;
   return categories_[instances_[a.instance].category];
+}
+
+std::string Dataset::InstanceKey(int instance) const {
+  const Instance& i = instances_[instance];
+  return i.key.empty() ? i.token.Hex() : i.key;
+}
+
+std::unique_ptr<Dataset> Dataset::WithBoxes(std::vector<Category> categories,
+                                            std::vector<Instance> instances,
+                                            std::vector<Annotation> annotations) const {
+  auto d = std::make_unique<Dataset>();
+  d->dataroot_ = dataroot_;
+  d->version_ = version_;
+  d->scenes_ = scenes_;
+  d->samples_ = samples_;
+  d->sample_data_ = sample_data_;
+  d->calibrated_ = calibrated_;
+  d->sensors_ = sensors_;
+  d->ego_poses_ = ego_poses_;
+  d->scene_index_ = scene_index_;
+  d->sample_index_ = sample_index_;
+  d->categories_ = std::move(categories);
+  d->instances_ = std::move(instances);
+  d->annotations_ = std::move(annotations);
+  for (Sample& s : d->samples_) s.annotations.clear();
+  for (Instance& i : d->instances_) {
+    assert(i.category >= 0 && i.category < static_cast<int>(d->categories_.size()));
+    i.annotations.clear();
+  }
+  for (size_t a = 0; a < d->annotations_.size(); ++a) {
+    Annotation& ann = d->annotations_[a];
+    assert(ann.sample >= 0 && ann.sample < static_cast<int>(d->samples_.size()));
+    std::vector<int>& in_sample = d->samples_[ann.sample].annotations;
+    ann.box_index = static_cast<int>(in_sample.size());
+    in_sample.push_back(static_cast<int>(a));
+    if (ann.instance >= 0) d->instances_[ann.instance].annotations.push_back(static_cast<int>(a));
+    if (!ann.token.empty()) d->annotation_index_[ann.token] = static_cast<int>(a);
+  }
+  for (size_t i = 0; i < d->instances_.size(); ++i) {
+    Instance& inst = d->instances_[i];
+    std::stable_sort(inst.annotations.begin(), inst.annotations.end(), [&](int x, int y) {
+      return d->samples_[d->annotations_[x].sample].timestamp <
+             d->samples_[d->annotations_[y].sample].timestamp;
+    });
+    inst.nbr_annotations = static_cast<int>(inst.annotations.size());
+    for (size_t k = 0; k < inst.annotations.size(); ++k) {
+      Annotation& ann = d->annotations_[inst.annotations[k]];
+      ann.prev = k > 0 ? inst.annotations[k - 1] : -1;
+      ann.next = k + 1 < inst.annotations.size() ? inst.annotations[k + 1] : -1;
+    }
+    if (!inst.token.empty()) d->instance_index_[inst.token] = static_cast<int>(i);
+  }
+  return d;
 }
 
 Box3D Dataset::AnnotationBox(int annotation) const {

@@ -20,6 +20,7 @@
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -107,6 +108,10 @@ struct Sample {
 
 struct Instance {
   Token token;
+  // The instance's audit key when it is not its token's hex: a tracked object's
+  // ("track-<scene token>-<tracking id>", tracks/tracked_dataset.h), which cannot collide with
+  // an annotation's key (32 hex digits, or scene/frame/box).
+  std::string key;
   int category = -1;
   int nbr_annotations = 0;
   std::vector<int> annotations;  // the track, in time order
@@ -160,6 +165,18 @@ class Dataset {
 
   // The category (and object class) of an annotation.
   const Category& CategoryOf(int annotation) const;
+  // The audit key (and crop record instance_token) of an instance: its key, else its token.
+  std::string InstanceKey(int instance) const;
+
+  // This dataset (scenes, samples, sensors, poses) with other boxes in place of its
+  // annotations: a tracker's boxes go through view selection, extraction and grounding as
+  // annotations do. Each annotation names its sample and instance (indices into this dataset's
+  // samples and `instances`), in the order its sample lists them; box_index, prev/next, each
+  // sample's and instance's lists and the token indices are rebuilt here. Instances without a
+  // valid category, or annotations out of range, are the caller's bug (checked by assert).
+  std::unique_ptr<Dataset> WithBoxes(std::vector<Category> categories,
+                                     std::vector<Instance> instances,
+                                     std::vector<Annotation> annotations) const;
   // The annotation as a global box.
   Box3D AnnotationBox(int annotation) const;
   // The annotation's box in the ego frame at the time of `sample_data` (its ego pose), and in

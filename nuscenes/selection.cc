@@ -173,7 +173,7 @@ std::vector<PlannedCrop> PlanCrops(const Dataset& ds, const SelectOptions& o) {
         if (!IsCandidate(ds, v, o.view)) continue;
         const Annotation& a = ds.annotation(v.annotation);
         if (a.instance >= 0) {
-          consider(by_instance[a.instance], v, ds.instance(a.instance).token.Hex());
+          consider(by_instance[a.instance], v, ds.InstanceKey(a.instance));
         } else {
           const Sample& smp = ds.sample(a.sample);
           consider(by_box.try_emplace(v.annotation, o.mode, 1).first->second, v,
@@ -192,7 +192,7 @@ std::vector<PlannedCrop> PlanCrops(const Dataset& ds, const SelectOptions& o) {
     PlannedCrop p;
     p.sample_data = v.sample_data;
     CropRecord& r = p.record;
-    r.instance_token = a.instance >= 0 ? ds.instance(a.instance).token.Hex() : "";
+    r.instance_token = a.instance >= 0 ? ds.InstanceKey(a.instance) : "";
     r.annotation_token = a.token.Hex();
     r.scene_token = scene.token.Hex();
     r.scene_name = scene.name;

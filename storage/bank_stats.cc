@@ -157,7 +157,9 @@ std::string FormatStats(const BankStats& s) {
   for (int v = 0; v < 3; ++v) {
     o += Row(std::string(VisibilityName(static_cast<Visibility>(v))), s.by_visibility[v]);
   }
-  o += "\nBy annotation class (paper Table 7; * = rare)\n";
+  // A tracked object's crop (tracks/tracked_dataset.h) carries the tracker's class.
+  o += "\nBy annotation class (paper Table 7; * = rare; for tracked objects, keys track-*, the "
+       "tracker's class)\n";
   o += kHeader;
   for (int c = 0; c < kNumObjectClasses; ++c) {
     ObjectClass cls = ObjectClassAt(c);

@@ -8,10 +8,12 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
+#include "extract/manifest.h"
 #include "nuscenes/reader.h"
 #include "nuscenes/splits.h"
 #include "tests/tooling/subprocess.h"
 #include "tracks/submission.h"
+#include "tracks/tracked_dataset.h"
 
 namespace {
 
@@ -149,6 +151,58 @@ TEST(TrackE2e, TracksGroundTruthDetectionsIntoAboutOneTrackPerInstance) {
                 .exit_code,
             0);
   EXPECT_EQ(ReadFile(again), ReadFile(out));
+}
+
+TEST(TrackE2e, ExtractsOneCropPerTrackWithNamespacedKeys) {
+  Generated g = Generate();
+  const std::string dir = MakeTempDir("e2e-track-extract");
+  const std::string det = dir + "/results.json", tracks = dir + "/tracks.json";
+  ASSERT_TRUE(trk::WriteSubmission(GroundTruthDetections(*g.val), *g.val, det).ok());
+  ASSERT_EQ(RunProcess({VISA_BIN, "track", "--dataroot", g.root, "--split", "val", "--detections",
+                        det, "--out", tracks})
+                .exit_code,
+            0);
+  const std::string out = dir + "/crops", gt_out = dir + "/gt";
+  auto r = RunProcess({VISA_BIN, "extract", "--dataroot", g.root, "--split", "val", "--tracks",
+                       tracks, "--views", "2", "--out", out});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("tracked boxes"), std::string::npos) << r.err;
+  auto m = visa::extract::ReadManifest(out + "/manifest.jsonl");
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  ASSERT_GT(m->size(), 20u);
+  std::set<std::string> objects;
+  bool second_views = false;
+  for (const auto& c : *m) {
+    EXPECT_TRUE(trk::IsTrackKey(c.audit_key)) << c.audit_key;
+    EXPECT_TRUE(trk::IsTrackKey(c.instance_token)) << c.instance_token;
+    EXPECT_EQ(c.category_name.rfind("tracker.", 0), 0u) << c.category_name;
+    ASSERT_TRUE(c.annotation_class.has_value());
+    EXPECT_EQ(c.category_name,
+              "tracker." + std::string(visa::ObjectClassName(*c.annotation_class)));
+    if (c.view_rank == 0) objects.insert(c.audit_key);
+    second_views |= c.view_rank == 1;
+    EXPECT_TRUE(std::filesystem::exists(out + "/" + c.image_path));
+  }
+  EXPECT_TRUE(second_views);
+  // The same selection over the annotations: as many objects (perfect tracks), no key shared.
+  ASSERT_EQ(RunProcess({VISA_BIN, "extract", "--dataroot", g.root, "--split", "val", "--views", "2",
+                        "--out", gt_out})
+                .exit_code,
+            0);
+  auto gt = visa::extract::ReadManifest(gt_out + "/manifest.jsonl");
+  ASSERT_TRUE(gt.ok());
+  std::set<std::string> gt_objects;
+  for (const auto& c : *gt) {
+    EXPECT_FALSE(objects.count(c.audit_key));
+    if (c.view_rank == 0) gt_objects.insert(c.audit_key);
+  }
+  EXPECT_NEAR(static_cast<double>(objects.size()), static_cast<double>(gt_objects.size()),
+              0.05 * gt_objects.size());
+  // A directory of tracked crops does not take annotation crops (and says why).
+  auto mixed = RunProcess(
+      {VISA_BIN, "extract", "--dataroot", g.root, "--split", "val", "--views", "2", "--out", out});
+  EXPECT_EQ(mixed.exit_code, 1);
+  EXPECT_NE(mixed.err.find("--tracks"), std::string::npos) << mixed.err;
 }
 
 TEST(TrackE2e, RefusesBadInputNamingLineAndField) {

@@ -7,7 +7,8 @@ visa_library(NAME visa_tracks ALIAS tracks SOURCES
   submission.cc
   submission_reader.cc
   tracker.cc
+  tracked_dataset.cc
   PUBLIC visa::nuscenes visa::core)
 
-visa_test(NAME tracks_test SOURCES submission_test.cc tracker_test.cc
+visa_test(NAME tracks_test SOURCES submission_test.cc tracker_test.cc tracked_dataset_test.cc
   LIBS visa::tracks visa::testing visa::sim)

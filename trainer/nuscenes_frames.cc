@@ -24,7 +24,7 @@ StatusOr<Frame> FrameFromSample(const nuscenes::Dataset& ds, int sample, Occupan
     nuscenes::Box3D b =
         frame == OccupancyFrame::kEgo ? ds.BoxInEgo(a, s.lidar) : ds.BoxInSensor(a, s.lidar);
     FrameBox fb;
-    fb.instance_token = ann.instance >= 0 ? ds.instance(ann.instance).token.Hex() : "";
+    fb.instance_token = ann.instance >= 0 ? ds.InstanceKey(ann.instance) : "";
     fb.box_index = static_cast<int>(pos);
     fb.cls = *cls;
     fb.box = OrientedBox{b.center, b.size, b.orientation};
