@@ -50,14 +50,14 @@ set(pkg_dir ${CMAKE_BINARY_DIR}/python/visa)
 # The extension links static project libraries, which must then be position independent
 # (visa_client and visa_proto_convert are so always). The gRPC path is the small visa::client,
 # not the command line (visa::app: OpenCV, the server).
-set_target_properties(visa_core visa_fileio visa_trainer visa_storage visa_nuscenes visa_proto
-                      visa_client visa_proto_convert visa_python_glue
+set_target_properties(visa_core visa_fileio visa_trainer visa_storage visa_nuscenes visa_tracks
+                      visa_proto visa_client visa_proto_convert visa_python_glue
                       PROPERTIES POSITION_INDEPENDENT_CODE ON)
 pybind11_add_module(visa_python_core MODULE core_module.cc core_types.cc)
 set_target_properties(visa_python_core PROPERTIES OUTPUT_NAME _core LIBRARY_OUTPUT_DIRECTORY
                                                                    ${pkg_dir})
 target_link_libraries(visa_python_core PRIVATE visa::python_glue visa::storage visa::nuscenes
-                                               visa::trainer)
+                                               visa::tracks visa::trainer)
 visa_strict(visa_python_core)
 
 # The pure Python sources, copied beside the extension, with the type stubs of the extension
@@ -132,6 +132,8 @@ visa_pytest(python_matches_visa_loss test_matches_visa_loss.py e2e)
 visa_pytest(python_torch_peer test_torch_peer.py unit)
 # frames_from_nuscenes on a generated dataset against the devkit's construction in numpy.
 visa_pytest(python_nuscenes_frames test_nuscenes_frames.py e2e)
+# frames_from_nuscenes(tracks=...): a tracking file's boxes in place of the annotations.
+visa_pytest(python_tracked_frames test_tracked_frames.py e2e)
 # A real `visa serve` (on a bank that `visa audit` filled from the simulator) read through
 # AuditSource.from_server and the Python gRPC client.
 visa_pytest(python_from_server test_from_server.py e2e)

@@ -29,6 +29,7 @@
 #include "python/gathered_frame.h"
 #include "python/numpy_arrays.h"
 #include "python/py_audit_source.h"
+#include "tracks/tracked_dataset.h"
 #include "trainer/box_usage.h"
 #include "trainer/grid.h"
 #include "trainer/grounding.h"
@@ -64,7 +65,8 @@ std::span<const uint8_t> Labels(const py::array_t<uint8_t, py::array::c_style>& 
 // The frames of a nuScenes split (see visa.frames_from_nuscenes), as a dict sample token ->
 // Frame in scene order. The GIL is released while the tables load.
 py::dict FramesFromNuscenes(const std::string& dataroot, const std::string& version,
-                            const std::optional<std::string>& split, const std::string& grid) {
+                            const std::optional<std::string>& split, const std::string& grid,
+                            const std::optional<std::string>& tracks) {
   const GridSpec& g = GridByName(grid);
   namespace fs = std::filesystem;
   std::error_code ec;
@@ -106,13 +108,25 @@ py::dict FramesFromNuscenes(const std::string& dataroot, const std::string& vers
   if (!ds.ok() && ds.status().code() == StatusCode::kNotFound) {
     RaiseAs(PyExc_FileNotFoundError, ds.status().message());
   }
-  const std::unique_ptr<nuscenes::Dataset> owned = Unwrap(std::move(ds));
-  const nuscenes::Dataset& d = *owned;
-  if (split && d.scenes().empty()) {
+  const std::unique_ptr<nuscenes::Dataset> tables = Unwrap(std::move(ds));
+  if (split && tables->scenes().empty()) {
     throw py::value_error("split '" + *split + "': none of its " +
                           std::to_string(lo.scene_names->size()) + " scenes is in " + dataroot +
                           "/" + version + " (split=None takes every scene)");
   }
+  // tracks=: a tracking file's boxes in place of the annotations (tracks/tracked_dataset.h).
+  std::unique_ptr<nuscenes::Dataset> tracked;
+  if (tracks) {
+    StatusOr<std::unique_ptr<nuscenes::Dataset>> t = [&] {
+      py::gil_scoped_release release;
+      return tracks::ReadTrackedDataset(*tracks, *tables);
+    }();
+    if (!t.ok() && t.status().code() == StatusCode::kNotFound) {
+      RaiseAs(PyExc_FileNotFoundError, "tracks: " + t.status().message());
+    }
+    tracked = Unwrap(std::move(t));
+  }
+  const nuscenes::Dataset& d = tracked ? *tracked : *tables;
   py::dict out;
   for (const nuscenes::Scene& scene : d.scenes()) {
     for (int s : scene.samples) {
@@ -207,6 +221,7 @@ PYBIND11_MODULE(_core, m) {
       "core/view_key.h); any other key as it is.");
   m.def("frames_from_nuscenes", &FramesFromNuscenes, py::arg("dataroot"),
         py::arg("version") = "v1.0-trainval", py::arg("split") = "train", py::arg("grid") = "occ3d",
+        py::arg("tracks") = py::none(),
         "The training frames of a nuScenes split (see visa.frames_from_nuscenes).");
   m.def("grid", &GridByName, py::return_value_policy::reference, py::arg("name"),
         "The grid spec by name: 'occ3d' (OccWorld) or 'surroundocc' (GaussianWorld).");

@@ -51,4 +51,5 @@ visa_test(NAME trainer_test
 visa_test(NAME trainer_fetch_test SOURCES audit_fetcher_test.cc audit_path_test.cc
   LIBS visa::trainer)
 visa_test(NAME trainer_nuscenes_test SOURCES nuscenes_frames_test.cc rollout_test.cc forecast_test.cc
-  LIBS visa::trainer visa::testing visa::sim)
+          tracked_frames_test.cc
+  LIBS visa::trainer visa::tracks visa::testing visa::sim)

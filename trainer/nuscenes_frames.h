@@ -8,6 +8,9 @@
 //
 //   Frame f = FrameFromSample(*dataset, sample_index, Occ3dGrid().frame);
 //
+// Tracked boxes in place of the annotations: the dataset of tracks/tracked_dataset.h
+// (ReadTrackedDataset), whose instances carry the tracks' keys (Dataset::InstanceKey).
+//
 // Thread safety: pure function over an immutable dataset.
 #ifndef VISA_TRAINER_NUSCENES_FRAMES_H_
 #define VISA_TRAINER_NUSCENES_FRAMES_H_

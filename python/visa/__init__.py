@@ -89,7 +89,8 @@ class _Frames(dict):
 
 
 def frames_from_nuscenes(dataroot: str, version: str = "v1.0-trainval",
-                         split: _Optional[str] = "train", grid: str = "occ3d") -> _Dict[str, "Frame"]:
+                         split: _Optional[str] = "train", grid: str = "occ3d",
+                         tracks: _Optional[str] = None) -> _Dict[str, "Frame"]:
     """The training frames of a nuScenes split, read by the C++ reader (no devkit needed).
 
     Returns a dict sample token -> visa.Frame, in scene order: the split's scenes as they come in
@@ -105,11 +106,18 @@ def frames_from_nuscenes(dataroot: str, version: str = "v1.0-trainval",
     naming the split that holds it and what to pass. Raises
     FileNotFoundError for a missing dataroot or table, ValueError for a bad split or grid.
     Reading v1.0-trainval's tables takes seconds; do it once at start-up.
+
+    `tracks`: a nuScenes tracking submission (`visa track`'s output, or any tracker's) whose
+    boxes take the place of the annotations: each frame holds the tracked boxes of its sample,
+    with the tracker's class and the track's key `track-<scene token>-<tracking id>` as the
+    instance token, the key `visa extract --tracks` gives their crops (docs/tracks.md). A file
+    that does not validate raises visa.InvalidArgument naming its line, record and field.
     """
     if _core_error is not None:
         __getattr__("Frame")
-    return _Frames(_frames_from_nuscenes(str(dataroot), version, split, grid), dataroot, version,
-                   split, grid)
+    return _Frames(_frames_from_nuscenes(str(dataroot), version, split, grid,
+                                         None if tracks is None else str(tracks)),
+                   dataroot, version, split, grid)
 
 
 def options(**fields: _Any) -> "_Options":
