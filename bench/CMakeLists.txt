@@ -81,4 +81,4 @@ visa_strict(print_audit_request)
 #   cmake --build build -j2 --target bench_tools
 add_custom_target(bench_tools DEPENDS visa visa_vlm_sim_bin visa_gen_dataset canonicalize_bench
   bank_bench service_bench vlm_client_bench trainer_bench nuscenes_bench geometry_bench
-  query_bench print_audit_request generation_floor)
+  query_bench print_audit_request generation_floor visa_noisy_detections)

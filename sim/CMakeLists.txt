@@ -18,7 +18,8 @@ visa_library(NAME visa_sim ALIAS sim SOURCES
   synthetic_paint.cc
   synthetic_labels.cc
   synthetic_dataset.cc
-  PUBLIC visa::core visa::vlm visa::nuscenes ${OpenCV_LIBS}
+  noisy_detections.cc
+  PUBLIC visa::core visa::vlm visa::nuscenes visa::tracks ${OpenCV_LIBS}
   PRIVATE PkgConfig::CPP_HTTPLIB PkgConfig::LIBZIP Threads::Threads)
 # cpp-httplib's header, compiled before Eigen's in one unity source, breaks Eigen's templates
 # (the ci and tsan presets build unity): the server file compiles on its own.
@@ -29,9 +30,10 @@ set_target_properties(visa_sim PROPERTIES VISA_SANITIZED_OPT 2 VISA_FUZZ_COVERAG
 visa_tool(NAME visa_vlm_sim_bin OUTPUT_NAME visa_vlm_sim SOURCES vlm_sim_main.cc
           LIBS visa::sim visa::cli)
 visa_tool(NAME visa_gen_dataset SOURCES gen_dataset_main.cc LIBS visa::sim visa::cli)
+visa_tool(NAME visa_noisy_detections SOURCES noisy_detections_main.cc LIBS visa::sim visa::cli)
 
 visa_test(NAME sim_test
   SOURCES vlm_sim_judge_test.cc vlm_sim_faults_test.cc appearance_test.cc
   LIBS visa::sim)
-visa_test(NAME synthetic_test SOURCES synthetic_dataset_test.cc
+visa_test(NAME synthetic_test SOURCES synthetic_dataset_test.cc noisy_detections_test.cc
   LIBS visa::sim visa::testing PkgConfig::LIBZIP ${OpenCV_LIBS})
