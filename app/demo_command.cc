@@ -89,7 +89,8 @@ int RunDemo(const cli::Args& args) {
   std::string out = "visa-demo", tools = DefaultToolsDir();
   int64_t scenes = 6, samples = 8, objects = 12, seed = 7;
   flags.String("out", &out, "where everything goes");
-  flags.String("tools", &tools, "directory of visa_gen_dataset and visa_vlm_sim");
+  flags.String("tools", &tools,
+               "directory of visa_gen_dataset, visa_vlm_sim and visa_noisy_detections");
   flags.Int("scenes", &scenes, "scenes to generate");
   flags.Int("samples-per-scene", &samples, "key frames per scene");
   flags.Int("objects-per-scene", &objects, "objects per scene");
@@ -100,10 +101,11 @@ int RunDemo(const cli::Args& args) {
     return 2;
   }
   const std::string self = SelfPath();
-  const std::string gen = tools + "/visa_gen_dataset", sim = tools + "/visa_vlm_sim";
+  const std::string gen = tools + "/visa_gen_dataset", sim = tools + "/visa_vlm_sim",
+                    noisy = tools + "/visa_noisy_detections";
   // visa_train_demo is a tool of this binary's own, installed beside it (build/bin/).
   const std::string train_demo = (fs::path(self).parent_path() / "visa_train_demo").string();
-  for (const std::string& tool : {gen, sim, train_demo}) {
+  for (const std::string& tool : {gen, sim, noisy, train_demo}) {
     if (access(tool.c_str(), X_OK) != 0) {
       std::cerr << "visa demo: --tools: cannot run " << tool
                 << " (build the project first: cmake --build --preset default)\n";
@@ -123,7 +125,7 @@ int RunDemo(const cli::Args& args) {
     std::cerr << "visa demo: " << s.message() << "\n";
     return 1;
   };
-  const int kSteps = 8;
+  const int kSteps = 9;
   Steps steps(kSteps);
 
   steps.Begin(1, "generating a synthetic nuScenes dataset in " + dataroot.string());
@@ -145,17 +147,24 @@ int RunDemo(const cli::Args& args) {
   }
 
   steps.Begin(3, "starting the VLM simulator (OpenAI-compatible, loopback)");
-  fs::remove(run / "sim.port", ec);
-  StatusOr<Process> simulator =
-      Process::Spawn({sim, "--port", "0", "--port-file", (run / "sim.port").string(), "--seed",
-                      std::to_string(seed), "--log", (logs / "sim_requests.jsonl").string(),
-                      "--prose-rate", "0.1", "--fenced-rate", "0.3"},
-                     (logs / "simulator.log").string());
+  // The simulator as a process named `name`, and its endpoint (step 9 starts a second one).
+  auto start_simulator = [&](const std::string& name, std::string* endpoint) -> StatusOr<Process> {
+    const fs::path port_file = run / (name + ".port");
+    fs::remove(port_file, ec);
+    StatusOr<Process> p =
+        Process::Spawn({sim, "--port", "0", "--port-file", port_file.string(), "--seed",
+                        std::to_string(seed), "--log", (logs / (name + "_requests.jsonl")).string(),
+                        "--prose-rate", "0.1", "--fenced-rate", "0.3"},
+                       (logs / (name == "sim" ? "simulator.log" : name + ".log")).string());
+    if (!p.ok()) return p.status();
+    StatusOr<int> port = WaitForPortFile(port_file.string(), std::chrono::seconds(30), &*p);
+    if (!port.ok()) return port.status();
+    *endpoint = "http://127.0.0.1:" + std::to_string(*port) + "/v1";
+    return p;
+  };
+  std::string endpoint;
+  StatusOr<Process> simulator = start_simulator("sim", &endpoint);
   if (!simulator.ok()) return fail(simulator.status());
-  StatusOr<int> sim_port =
-      WaitForPortFile((run / "sim.port").string(), std::chrono::seconds(30), &*simulator);
-  if (!sim_port.ok()) return fail(sim_port.status());
-  const std::string endpoint = "http://127.0.0.1:" + std::to_string(*sim_port) + "/v1";
   std::cout << "  " << endpoint << "\n";
 
   steps.Begin(4, "starting the audit server (gRPC on loopback, bearer tokens)");
@@ -247,6 +256,40 @@ int RunDemo(const cli::Args& args) {
     return fail(s);
   }
 
+  steps.Begin(9, "without annotations: a noisy detector, visa track, extract --tracks, audit, "
+                 "one training epoch on the tracked boxes");
+  const fs::path tracked = root / "tracked";
+  fs::create_directories(tracked, ec);
+  const std::string detections = (tracked / "results.json").string(),
+                    tracks_file = (tracked / "tracks.json").string(),
+                    tracked_manifest = (tracked / "crops" / "manifest.jsonl").string(),
+                    tracked_export = (tracked / "audits.jsonl").string();
+  for (const std::vector<std::string>& cmd : std::vector<std::vector<std::string>>{
+           {noisy, "--dataroot", dataroot.string(), "--split", "train", "--out", detections,
+            "--center-sigma", "0.25", "--size-sigma", "0.05", "--yaw-sigma", "0.05",
+            "--velocity-sigma", "0.3", "--miss-rate", "0.1", "--false-positives", "0.5",
+            "--confusion-rate", "0.05", "--seed", std::to_string(seed)},
+           {self, "track", "--dataroot", dataroot.string(), "--split", "train", "--detections",
+            detections, "--out", tracks_file},
+           {self, "extract", "--dataroot", dataroot.string(), "--split", "train", "--tracks",
+            tracks_file, "--out", (tracked / "crops").string()}}) {
+    if (Status s = RunToCompletion(cmd); !s.ok()) return fail(s);
+  }
+  std::string tracked_endpoint;
+  StatusOr<Process> tracked_sim = start_simulator("sim_tracked", &tracked_endpoint);
+  if (!tracked_sim.ok()) return fail(tracked_sim.status());
+  Status audited = RunToCompletion({self, "audit", "--manifest", tracked_manifest, "--vlm",
+                                    tracked_endpoint, "--bank", (tracked / "bank").string(),
+                                    "--bank-shards", "1"});
+  tracked_sim->Terminate(std::chrono::seconds(5));
+  if (!audited.ok()) return fail(audited);
+  for (const std::vector<std::string>& cmd : std::vector<std::vector<std::string>>{
+           {self, "export", "--bank", (tracked / "bank").string(), "--out", tracked_export},
+           {train_demo, "--dataroot", dataroot.string(), "--audits", tracked_export, "--tracks",
+            tracks_file, "--epochs", "1", "--seed", std::to_string(seed)}}) {
+    if (Status s = RunToCompletion(cmd); !s.ok()) return fail(s);
+  }
+
   char total[64];
   std::snprintf(total, sizeof total, "%.1f s", steps.Finish());
   std::cout << "\nDone in " << total << ". Where everything is:\n"
@@ -257,6 +300,7 @@ int RunDemo(const cli::Args& args) {
             << "  export    " << export_path << "\n"
             << "  eval      " << eval_dir.string() << "   (visa report " << eval_dir.string()
             << "/*.json)\n"
+            << "  tracked   " << tracked.string() << "   (detections, tracks, crops, bank)\n"
             << "  logs      " << logs.string() << " (server, simulator, request log)\n";
   return 0;
 }

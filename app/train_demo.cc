@@ -11,6 +11,7 @@
 #include "core/record_json.h"
 #include "core/shard.h"
 #include "nuscenes/reader.h"
+#include "tracks/tracked_dataset.h"
 #include "trainer/audit_fetcher.h"
 #include "trainer/det_random.h"
 #include "trainer/nuscenes_frames.h"
@@ -137,6 +138,11 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
   const auto t0 = std::chrono::steady_clock::now();
   StatusOr<std::unique_ptr<nuscenes::Dataset>> dsr = nuscenes::LoadDataset({o.dataroot, o.version});
   if (!dsr.ok()) return dsr.status();
+  // Without annotations: the frames hold a tracker's boxes (tracks/tracked_dataset.h).
+  if (!o.tracks.empty()) {
+    dsr = tracks::ReadTrackedDataset(o.tracks, **dsr);
+    if (!dsr.ok()) return dsr.status().WithContext("--tracks");
+  }
   const nuscenes::Dataset& ds = **dsr;
   const std::string gts = o.gts.empty() ? o.dataroot + "/gts" : o.gts;
   const trainer::GridSpec& grid = trainer::Occ3dGrid();

@@ -34,6 +34,7 @@ struct DemoOptions {
   std::string version = "v1.0-trainval";
   std::string gts;             // Occ3D gts/ directory; default <dataroot>/gts
   std::string audits_jsonl;    // "" = synthetic teacher audits
+  std::string tracks;          // a tracking file whose boxes replace the annotations ("" = none)
   std::string work_dir;        // where the synthetic audits are written
   double val_fraction = 0.25;  // last scenes held out for evaluation
   int epochs = 4;

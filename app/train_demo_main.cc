@@ -23,6 +23,9 @@ int main(int argc, char** argv) {
   flags.String("version", &o.version, "table version folder");
   flags.String("gts", &o.gts, "Occ3D gts/ directory (default <dataroot>/gts)");
   flags.String("audits", &o.audits_jsonl, "audit export (JSONL); default: synthetic teacher");
+  flags.String("tracks", &o.tracks,
+               "a tracking submission whose boxes take the place of the annotations (audits of "
+               "`visa extract --tracks` crops; docs/tracks.md)");
   flags.String("work", &o.work_dir, "where the synthetic audits are written (default dataroot)");
   flags.Int("epochs", &epochs, "training epochs");
   flags.Double("noise", &o.feature_noise, "feature noise (standard deviation)");

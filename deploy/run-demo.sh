@@ -7,11 +7,11 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash deploy/setup.sh
 cmake --preset default > /dev/null
-# The binaries the demo runs: visa itself, the dataset generator, the VLM simulator and the
-# trainer demo (app/demo_command.cc names them). Building every test would take most
-# of the time on a small machine; deploy/run-tests.sh builds those.
+# The binaries the demo runs: visa itself, the dataset generator, the VLM simulator, the noisy
+# detector and the trainer demo (app/demo_command.cc names them). Building every test would take
+# most of the time on a small machine; deploy/run-tests.sh builds those.
 SECONDS=0
 cmake --build --preset default -j "$(nproc)" \
-  --target visa visa_gen_dataset visa_vlm_sim_bin visa_train_demo
+  --target visa visa_gen_dataset visa_vlm_sim_bin visa_noisy_detections visa_train_demo
 echo "run-demo: built in ${SECONDS} s"
 exec ./build/bin/visa demo "$@"

@@ -223,7 +223,8 @@ add_dependencies(track_e2e_test visa visa_gen_dataset)
 visa_test(NAME demo_e2e_test SOURCES demo_e2e_test.cc
   LIBS visa::testing visa::core ${OpenCV_LIBS} LABELS e2e TIMEOUT 1500)
 target_compile_definitions(demo_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>")
-add_dependencies(demo_e2e_test visa visa_vlm_sim_bin visa_gen_dataset visa_train_demo)
+add_dependencies(demo_e2e_test visa visa_vlm_sim_bin visa_gen_dataset visa_noisy_detections
+  visa_train_demo)
 
 # Security with real processes: TLS / mutual TLS (openssl-made certificates), limits, input
 # paths, secrets in logs, the default bind.

@@ -23,13 +23,13 @@ TEST(DemoTest, WholeChainRunsAndItsFiguresAgreeWithTheExport) {
                        "--objects-per-scene", "10"});
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
   EXPECT_NE(r.out.find(". Where everything is"), std::string::npos);
-  // Each of the 8 steps says how long it took, and the run its total.
+  // Each of the 9 steps says how long it took, and the run its total.
   size_t took = 0;
   for (size_t at = r.out.find("  took "); at != std::string::npos;
        at = r.out.find("  took ", at + 1)) {
     ++took;
   }
-  EXPECT_EQ(took, 8u) << r.out;
+  EXPECT_EQ(took, 9u) << r.out;
   EXPECT_NE(r.out.find("Done in "), std::string::npos) << r.out;
   // Finished bars and figures show the overall rate, never an idle queue's "0.0/s ETA ?".
   for (const char* idle : {" 0.0/s", "=0.0/s", "ETA ?"}) {
@@ -90,6 +90,22 @@ TEST(DemoTest, WholeChainRunsAndItsFiguresAgreeWithTheExport) {
   EXPECT_NE(r.out.find("protocol occworld"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("| head + VISA | 1 |"), std::string::npos) << r.out;
   EXPECT_TRUE(std::filesystem::exists(dir + "/eval/head_visa.json"));
+
+  // The tracked path: every crop keyed by its track and audited once, and the training epoch
+  // on the tracked boxes used some of those audits.
+  size_t tracked = 0;
+  std::ifstream tm(dir + "/tracked/crops/manifest.jsonl");
+  for (std::string line; std::getline(tm, line);) {
+    if (line.empty()) continue;
+    ++tracked;
+    EXPECT_NE(line.find("\"audit_key\":\"track-"), std::string::npos) << line;
+  }
+  EXPECT_GT(tracked, 10u);
+  size_t tracked_audits = 0;
+  std::ifstream te(dir + "/tracked/audits.jsonl");
+  for (std::string line; std::getline(te, line);) tracked_audits += !line.empty();
+  EXPECT_EQ(tracked_audits, tracked);
+  EXPECT_NE(r.out.find("without annotations"), std::string::npos) << r.out;
   std::filesystem::remove_all(dir);
 }
 

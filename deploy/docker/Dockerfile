@@ -1,4 +1,5 @@
-# The `visa` image: visa, visa_vlm_sim, visa_gen_dataset, visa_train_demo and visa-publish-bank
+# The `visa` image: visa, visa_vlm_sim, visa_gen_dataset, visa_noisy_detections, visa_train_demo
+# and visa-publish-bank
 # on Debian 12, as the non-root user 10001. The build stage installs only what compiling needs
 # (`deploy/setup.sh build`), the final stage only what running needs (`deploy/setup.sh runtime`).
 #
@@ -21,10 +22,10 @@ RUN export VISA_GIT_REVISION CCACHE_DIR=/ccache CCACHE_BASEDIR=/work \
  && if [ ! -w /ccache ]; then export CCACHE_DISABLE=1; fi \
  && cmake --preset default -DVISA_BUILD_TESTS=OFF -DVISA_BUILD_BENCH=OFF \
  && cmake --build --preset default \
-      --target visa visa_vlm_sim_bin visa_gen_dataset visa_train_demo \
+      --target visa visa_vlm_sim_bin visa_gen_dataset visa_noisy_detections visa_train_demo \
  && cmake --install build --prefix /opt/visa --component tools \
  && strip /opt/visa/bin/visa /opt/visa/bin/visa_vlm_sim /opt/visa/bin/visa_gen_dataset \
-      /opt/visa/bin/visa_train_demo
+      /opt/visa/bin/visa_noisy_detections /opt/visa/bin/visa_train_demo
 
 FROM ${BASE}
 COPY deploy/setup.sh /tmp/setup.sh

@@ -74,12 +74,12 @@ fi
 
 step "image: podman build $tag${prebuilt:+ (final stage over $prebuilt)}"
 started=$(date +%s)
-binaries=(visa visa_vlm_sim visa_gen_dataset visa_train_demo visa-publish-bank)
+binaries=(visa visa_vlm_sim visa_gen_dataset visa_noisy_detections visa_train_demo visa-publish-bank)
 if [ -n "$prebuilt" ]; then
   # The Dockerfile's final stage alone, the binaries from a context of their own.
   ctx=$work/context
   mkdir -p "$ctx/bin" "$ctx/deploy"
-  for bin in visa visa_vlm_sim visa_gen_dataset visa_train_demo; do
+  for bin in visa visa_vlm_sim visa_gen_dataset visa_noisy_detections visa_train_demo; do
     [ -x "$prebuilt/$bin" ] || { echo "test-image: no $prebuilt/$bin (build it)" >&2; exit 2; }
     strip -o "$ctx/bin/$bin" "$prebuilt/$bin"
   done
