@@ -256,8 +256,9 @@ int RunDemo(const cli::Args& args) {
     return fail(s);
   }
 
-  steps.Begin(9, "without annotations: a noisy detector, visa track, extract --tracks, audit, "
-                 "one training epoch on the tracked boxes");
+  steps.Begin(9,
+              "without annotations: a noisy detector, visa track, extract --tracks, audit, "
+              "one training epoch on the tracked boxes");
   const fs::path tracked = root / "tracked";
   fs::create_directories(tracked, ec);
   const std::string detections = (tracked / "results.json").string(),
@@ -265,10 +266,29 @@ int RunDemo(const cli::Args& args) {
                     tracked_manifest = (tracked / "crops" / "manifest.jsonl").string(),
                     tracked_export = (tracked / "audits.jsonl").string();
   for (const std::vector<std::string>& cmd : std::vector<std::vector<std::string>>{
-           {noisy, "--dataroot", dataroot.string(), "--split", "train", "--out", detections,
-            "--center-sigma", "0.25", "--size-sigma", "0.05", "--yaw-sigma", "0.05",
-            "--velocity-sigma", "0.3", "--miss-rate", "0.1", "--false-positives", "0.5",
-            "--confusion-rate", "0.05", "--seed", std::to_string(seed)},
+           {noisy,
+            "--dataroot",
+            dataroot.string(),
+            "--split",
+            "train",
+            "--out",
+            detections,
+            "--center-sigma",
+            "0.25",
+            "--size-sigma",
+            "0.05",
+            "--yaw-sigma",
+            "0.05",
+            "--velocity-sigma",
+            "0.3",
+            "--miss-rate",
+            "0.1",
+            "--false-positives",
+            "0.5",
+            "--confusion-rate",
+            "0.05",
+            "--seed",
+            std::to_string(seed)},
            {self, "track", "--dataroot", dataroot.string(), "--split", "train", "--detections",
             detections, "--out", tracks_file},
            {self, "extract", "--dataroot", dataroot.string(), "--split", "train", "--tracks",
@@ -278,9 +298,9 @@ int RunDemo(const cli::Args& args) {
   std::string tracked_endpoint;
   StatusOr<Process> tracked_sim = start_simulator("sim_tracked", &tracked_endpoint);
   if (!tracked_sim.ok()) return fail(tracked_sim.status());
-  Status audited = RunToCompletion({self, "audit", "--manifest", tracked_manifest, "--vlm",
-                                    tracked_endpoint, "--bank", (tracked / "bank").string(),
-                                    "--bank-shards", "1"});
+  Status audited =
+      RunToCompletion({self, "audit", "--manifest", tracked_manifest, "--vlm", tracked_endpoint,
+                       "--bank", (tracked / "bank").string(), "--bank-shards", "1"});
   tracked_sim->Terminate(std::chrono::seconds(5));
   if (!audited.ok()) return fail(audited);
   for (const std::vector<std::string>& cmd : std::vector<std::vector<std::string>>{

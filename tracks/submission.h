@@ -14,9 +14,9 @@
 // Boxes are global (metres, m/s). Detection names are the ten of the detection benchmark
 // (the project's ten object classes); a tracking file's `results` holds only the seven classes
 // of the tracking benchmark (bicycle, bus, car, motorcycle, pedestrian, trailer, truck): the
-// devkit's TrackingBox refuses any other. Boxes of the three others (barrier, traffic_cone,
-// construction_vehicle) go under `visa_extra_results`, a key the devkit does not read
-// (docs/tracks.md).
+// devkit's TrackingBox refuses any other (its configuration's tracking_names). Boxes of the three
+// others (barrier, traffic_cone, construction_vehicle) go under `visa_extra_results`, a key the
+// devkit does not read (docs/tracks.md).
 //
 //   StatusOr<Submission> s = ReadSubmission(path, SubmissionKind::kTracking, dataset);
 //   Status w = WriteSubmission(*s, dataset, out_path);
