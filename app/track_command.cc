@@ -101,8 +101,10 @@ int RunTrack(const cli::Args& args) {
   if (!ds.ok()) return fail(ds.status().message());
   std::cerr << "track: " << (*ds)->scenes().size() << " scenes, " << (*ds)->samples().size()
             << " samples; reading " << detections << "\n";
+  cli::Progress reading("read (MiB)", 0);
   StatusOr<tracks::Submission> det =
-      tracks::ReadSubmission(detections, tracks::SubmissionKind::kDetection, **ds);
+      tracks::ReadSubmission(detections, tracks::SubmissionKind::kDetection, **ds, &reading);
+  reading.Finish();
   if (!det.ok()) return fail("--detections: " + det.status().message());
 
   tracks::TrackStats stats;

@@ -42,6 +42,7 @@
 #include <string_view>
 #include <vector>
 
+#include "core/progress_sink.h"
 #include "core/status.h"
 #include "core/taxonomy.h"
 #include "nuscenes/dataset.h"
@@ -102,9 +103,10 @@ struct Submission {
 };
 
 // Reads and validates a submission file against the dataset's sample table; stops at the
-// first error.
+// first error. `progress` (optional) counts MiB read.
 StatusOr<Submission> ReadSubmission(const std::string& path, SubmissionKind kind,
-                                    const nuscenes::Dataset& dataset);
+                                    const nuscenes::Dataset& dataset,
+                                    ProgressSink* progress = nullptr);
 
 // Writes `s` in the canonical form: the keys in the order above, one box a line, numbers in
 // their shortest round-trip form, so that reading a written file and writing it again gives

@@ -529,14 +529,19 @@ StatusOr<Submission> Handler::Finish() {
 }  // namespace
 
 StatusOr<Submission> ReadSubmission(const std::string& path, SubmissionKind kind,
-                                    const nuscenes::Dataset& dataset) {
+                                    const nuscenes::Dataset& dataset, ProgressSink* progress) {
   LineCountingBuf buf;
-  if (Status s = buf.Open(path, kMaxTokenBytes); !s.ok()) return s;
+  if (Status s = buf.Open(path, kMaxTokenBytes, progress); !s.ok()) return s;
   std::istream in(&buf);
   Handler handler(path, kind, dataset, &buf);
   const bool ok = nlohmann::json::sax_parse(in, &handler, nlohmann::json::input_format_t::json,
                                             /*strict=*/true);
   if (buf.read_failed()) return Status::Unavailable("cannot read " + path);
+  if (ok && buf.gap_exceeded()) {  // the object ended, then over 1 MiB without a token
+    return Status::InvalidArgument(path + ": more than " + std::to_string(kMaxTokenBytes) +
+                                   " bytes after the submission's object; a submission is one "
+                                   "JSON object");
+  }
   StatusOr<Submission> out = handler.Finish();
   if (!ok && out.ok()) return Status::InvalidArgument(path + ": not valid JSON");
   return out;

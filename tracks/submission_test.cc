@@ -235,6 +235,8 @@ TEST(Submission, RefusesBadFilesNamingTheRecordFieldAndLine) {
        "longer than 1048576 bytes"},
       {"boxes not array", "{" + kMeta + ", \"results\": {\"" + t0 + "\": {}}}",
        "must be an array of boxes"},
+      {"trailing data", "{" + kMeta + ", \"results\": {}}" + std::string(2 << 20, ' ') + "x",
+       "bytes after the submission's object"},
   };
   for (const Bad& c : cases) {
     SCOPED_TRACE(c.name);
@@ -279,6 +281,30 @@ TEST(Submission, RefusesBadTrackingFiles) {
     ASSERT_FALSE(s.ok());
     EXPECT_NE(s.status().message().find(c.expected), std::string::npos) << s.status().message();
   }
+}
+
+struct CountingSink : ProgressSink {
+  int64_t total = -1, done = -1;
+  void SetTotal(int64_t t) override { total = t; }
+  void Set(int64_t d) override { done = d; }
+  void Add(int64_t n) override { done += n; }
+};
+
+TEST(Submission, ReportsTheMiBRead) {
+  World w = MakeWorld();
+  std::string text = "{" + kMeta + ", \"results\": {\"" + w.samples[0] + "\": [";
+  for (int i = 0; i < 400; ++i) text += (i ? "," : "") + DetBox(w.samples[0]);
+  text += "]}";
+  for (const char* key : {"a", "b", "c"}) {  // keys the format does not have: > 2 MiB
+    text += std::string(", \"") + key + "\": \"" + std::string(900 << 10, ' ') + "\"";
+  }
+  text += "}";
+  CountingSink sink;
+  StatusOr<Submission> s =
+      ReadSubmission(Write(w, "big.json", text), SubmissionKind::kDetection, *w.ds, &sink);
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_EQ(sink.total, static_cast<int64_t>(text.size() >> 20));
+  EXPECT_EQ(sink.done, sink.total);
 }
 
 TEST(Submission, RefusesAMissingFileAndAFifo) {
