@@ -105,7 +105,12 @@ TEST(DemoTest, WholeChainRunsAndItsFiguresAgreeWithTheExport) {
   std::ifstream te(dir + "/tracked/audits.jsonl");
   for (std::string line; std::getline(te, line);) tracked_audits += !line.empty();
   EXPECT_EQ(tracked_audits, tracked);
-  EXPECT_NE(r.out.find("without annotations"), std::string::npos) << r.out;
+  // ... and the VISA losses ran on the tracked boxes with those audits (L_VISA > 0).
+  const size_t step9 = r.out.find("without annotations");
+  ASSERT_NE(step9, std::string::npos) << r.out;
+  const size_t l_visa = r.out.find("L_VISA ", step9);
+  ASSERT_NE(l_visa, std::string::npos) << r.out.substr(step9);
+  EXPECT_GT(std::stod(r.out.substr(l_visa + 7, 16)), 0.0) << r.out.substr(l_visa, 40);
   std::filesystem::remove_all(dir);
 }
 
