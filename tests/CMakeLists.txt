@@ -215,10 +215,11 @@ target_compile_definitions(extract_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa
 add_dependencies(extract_e2e_test visa visa_gen_dataset)
 
 visa_test(NAME track_e2e_test SOURCES track_e2e_test.cc
-  LIBS visa::testing visa::tracks visa::extract nlohmann_json::nlohmann_json LABELS e2e TIMEOUT 300)
-target_compile_definitions(track_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
-  GEN_BIN="$<TARGET_FILE:visa_gen_dataset>")
-add_dependencies(track_e2e_test visa visa_gen_dataset)
+  LIBS visa::testing visa_service_harness visa::tracks visa::extract nlohmann_json::nlohmann_json
+  LABELS e2e TIMEOUT 300)
+target_compile_definitions(track_e2e_test PRIVATE GEN_BIN="$<TARGET_FILE:visa_gen_dataset>"
+  VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")
+add_dependencies(track_e2e_test visa visa_gen_dataset visa_vlm_sim_bin)
 
 visa_test(NAME demo_e2e_test SOURCES demo_e2e_test.cc
   LIBS visa::testing visa::core ${OpenCV_LIBS} LABELS e2e TIMEOUT 1500)

@@ -11,6 +11,8 @@
 #include "extract/manifest.h"
 #include "nuscenes/reader.h"
 #include "nuscenes/splits.h"
+#include "tests/service_harness.h"
+#include "tests/tooling/sim_process.h"
 #include "tests/tooling/subprocess.h"
 #include "tracks/submission.h"
 #include "tracks/tracked_dataset.h"
@@ -75,6 +77,17 @@ trk::Submission GroundTruthDetections(const nus::Dataset& ds) {
     s.samples.push_back(std::move(sb));
   }
   return s;
+}
+
+// Writes the perfect detections of the val split to <dir>/results.json and tracks them with
+// `visa track` into <dir>/tracks.json; returns that path ("" after a failure, reported).
+std::string TrackGroundTruth(const Generated& g, const std::string& dir) {
+  const std::string det = dir + "/results.json", tracks = dir + "/tracks.json";
+  EXPECT_TRUE(trk::WriteSubmission(GroundTruthDetections(*g.val), *g.val, det).ok());
+  auto r = RunProcess({VISA_BIN, "track", "--dataroot", g.root, "--split", "val", "--detections",
+                       det, "--out", tracks});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  return r.exit_code == 0 ? tracks : "";
 }
 
 TEST(TrackE2e, TracksGroundTruthDetectionsIntoAboutOneTrackPerInstance) {
@@ -156,12 +169,8 @@ TEST(TrackE2e, TracksGroundTruthDetectionsIntoAboutOneTrackPerInstance) {
 TEST(TrackE2e, ExtractsOneCropPerTrackWithNamespacedKeys) {
   Generated g = Generate();
   const std::string dir = MakeTempDir("e2e-track-extract");
-  const std::string det = dir + "/results.json", tracks = dir + "/tracks.json";
-  ASSERT_TRUE(trk::WriteSubmission(GroundTruthDetections(*g.val), *g.val, det).ok());
-  ASSERT_EQ(RunProcess({VISA_BIN, "track", "--dataroot", g.root, "--split", "val", "--detections",
-                        det, "--out", tracks})
-                .exit_code,
-            0);
+  const std::string tracks = TrackGroundTruth(g, dir);
+  ASSERT_FALSE(tracks.empty());
   const std::string out = dir + "/crops", gt_out = dir + "/gt";
   auto r = RunProcess({VISA_BIN, "extract", "--dataroot", g.root, "--split", "val", "--tracks",
                        tracks, "--views", "2", "--out", out});
@@ -203,6 +212,38 @@ TEST(TrackE2e, ExtractsOneCropPerTrackWithNamespacedKeys) {
       {VISA_BIN, "extract", "--dataroot", g.root, "--split", "val", "--views", "2", "--out", out});
   EXPECT_EQ(mixed.exit_code, 1);
   EXPECT_NE(mixed.err.find("--tracks"), std::string::npos) << mixed.err;
+}
+
+// Tracked crops through the audit, the bank and gRPC: `visa audit` against the simulator, then
+// a real `visa serve` on that bank answers BatchGetAudits for every track key.
+TEST(TrackE2e, TrackedAuditsAreServedOverGrpcUnderTheirTrackKeys) {
+  Generated g = Generate();
+  const std::string dir = MakeTempDir("e2e-track-grpc");
+  const std::string tracks = TrackGroundTruth(g, dir);
+  ASSERT_FALSE(tracks.empty());
+  ASSERT_EQ(RunProcess({VISA_BIN, "extract", "--dataroot", g.root, "--split", "val", "--tracks",
+                        tracks, "--out", dir + "/crops"})
+                .exit_code,
+            0);
+  auto m = visa::extract::ReadManifest(dir + "/crops/manifest.jsonl");
+  ASSERT_TRUE(m.ok() && !m->empty());
+  auto sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {}, 3);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  auto audit = RunProcess({VISA_BIN, "audit", "--manifest", dir + "/crops/manifest.jsonl", "--vlm",
+                           sim.base_url(), "--bank", dir + "/bank", "--bank-shards", "1"});
+  ASSERT_EQ(audit.exit_code, 0) << audit.err;
+  visa::testing::ServerProcess server = visa::testing::ServerProcess::Start(dir);
+  auto client = server.Client(visa::testing::TestRole::kReader);
+  std::vector<std::string> keys;
+  for (const auto& c : *m) keys.push_back(c.audit_key);
+  auto batch = client->BatchGetAudits(keys);
+  ASSERT_TRUE(batch.ok()) << batch.status().ToString();
+  EXPECT_TRUE(batch->missing.empty()) << batch->missing.size() << " missing";
+  ASSERT_EQ(batch->found.size(), keys.size());
+  for (const visa::AuditRecord& r : batch->found) {
+    EXPECT_TRUE(trk::IsTrackKey(r.key())) << r.key();
+    EXPECT_EQ(r.crop.category_name.rfind("tracker.", 0), 0u) << r.crop.category_name;
+  }
 }
 
 TEST(TrackE2e, RefusesBadInputNamingLineAndField) {
