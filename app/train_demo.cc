@@ -13,6 +13,7 @@
 #include "core/shard.h"
 #include "fetch/audit_fetcher.h"
 #include "nuscenes/reader.h"
+#include "tracks/tracked_dataset.h"
 #include "trainer/demo_head.h"
 #include "trainer/det_random.h"
 #include "trainer/nuscenes_frames.h"
@@ -239,6 +240,11 @@ StatusOr<DemoReport> RunTrainDemo(const DemoOptions& o, std::ostream& log) {
   const auto t0 = std::chrono::steady_clock::now();
   StatusOr<std::unique_ptr<nuscenes::Dataset>> dsr = nuscenes::LoadDataset({o.dataroot, o.version});
   if (!dsr.ok()) return dsr.status();
+  // Without annotations: the frames hold a tracker's boxes (tracks/tracked_dataset.h).
+  if (!o.tracks.empty()) {
+    dsr = tracks::ReadTrackedDataset(o.tracks, **dsr);
+    if (!dsr.ok()) return dsr.status().WithContext("--tracks");
+  }
   const nuscenes::Dataset& ds = **dsr;
   DemoData data(o, trainer::Occ3dGrid());
   VISA_RETURN_IF_ERROR(CollectDemoFrames(ds, o.gts.empty() ? o.dataroot + "/gts" : o.gts, &data));

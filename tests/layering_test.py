@@ -24,7 +24,7 @@ import subprocess
 import sys
 
 # component -> the components it may include (besides itself). The order, bottom up:
-#   core < fileio, imaging, cli < proto < proto_convert < storage, nuscenes, vlm
+#   core < fileio, imaging, cli < proto < proto_convert < storage, nuscenes, vlm < tracks
 #        < server, client, extract, trainer, report, sim < fetch < app
 DEPS = {
     "core": [],
@@ -36,27 +36,28 @@ DEPS = {
     "storage": ["core", "fileio"],
     "nuscenes": ["core", "fileio"],
     "vlm": ["core", "fileio"],
+    "tracks": ["core", "fileio", "nuscenes"],
     "server": ["core", "fileio", "imaging", "proto", "proto_convert", "storage", "vlm"],
     "client": ["core", "fileio", "proto", "proto_convert"],
-    "extract": ["core", "fileio", "imaging", "nuscenes"],
+    "extract": ["core", "fileio", "imaging", "nuscenes", "tracks"],
     # The losses, grounding and metrics: no storage, client or API (MATHS_ONLY holds it).
-    "trainer": ["core", "fileio", "nuscenes"],
+    "trainer": ["core", "fileio", "nuscenes", "tracks"],
     "report": ["core", "fileio", "imaging", "proto", "storage"],
-    "sim": ["core", "fileio", "vlm", "nuscenes"],
+    "sim": ["core", "fileio", "vlm", "nuscenes", "tracks"],
     # The trainer's audit sources (an export, a bank, a server) and the fetcher over them.
     "fetch": ["core", "storage", "client", "trainer"],
     "app": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-            "vlm", "server", "client", "extract", "trainer", "fetch", "report"],
-    "python": ["core", "fileio", "proto", "proto_convert", "storage", "nuscenes", "client",
-               "trainer", "fetch"],
+            "tracks", "vlm", "server", "client", "extract", "trainer", "fetch", "report"],
+    "python": ["core", "fileio", "proto", "proto_convert", "storage", "nuscenes", "tracks",
+               "client", "trainer", "fetch"],
     "testing": ["core", "fileio"],
     # End-to-end tests and benchmarks drive the product from outside: every library, the test
     # tooling, never app/ (they run the `visa` binary instead).
     "tests": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-              "vlm", "server", "client", "extract", "trainer", "fetch", "report", "sim", "testing",
+              "tracks", "vlm", "server", "client", "extract", "trainer", "fetch", "report", "sim", "testing",
               "tests"],
     "bench": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-              "vlm", "server", "client", "extract", "trainer", "fetch", "report", "sim", "testing",
+              "tracks", "vlm", "server", "client", "extract", "trainer", "fetch", "report", "sim", "testing",
               "tests"],
 }
 # The maths component and what none of its files, tests included, may include: a user of the

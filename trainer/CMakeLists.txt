@@ -45,4 +45,5 @@ visa_test(NAME trainer_test
           box_usage_test.cc thresholds_test.cc
   LIBS visa::trainer visa::testing)
 visa_test(NAME trainer_nuscenes_test SOURCES nuscenes_frames_test.cc rollout_test.cc forecast_test.cc
-  LIBS visa::trainer visa::testing visa::sim)
+          tracked_frames_test.cc
+  LIBS visa::trainer visa::tracks visa::testing visa::sim)
