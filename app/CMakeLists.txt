@@ -4,7 +4,7 @@
 visa_library(NAME visa_app ALIAS app SOURCES
   connection_flags.cc
   message_json.cc
-  reaudit_flags.cc
+  config_flags.cc
   audit_command.cc
   serve_command.cc
   submit_command.cc
@@ -31,6 +31,6 @@ visa_tool(NAME visa SOURCES main.cc LIBS visa::app)
 visa_tool(NAME visa_train_demo SOURCES train_demo_main.cc LIBS visa::app)
 
 visa_test(NAME demo_process_test SOURCES process_test.cc LIBS visa::app)
-visa_test(NAME app_flags_test SOURCES reaudit_flags_test.cc LIBS visa::app)
+visa_test(NAME app_flags_test SOURCES config_flags_test.cc LIBS visa::app)
 visa_test(NAME trainer_demo_test SOURCES train_demo_test.cc
   LIBS visa::app visa::testing visa::sim LABELS unit slow TIMEOUT 300)

@@ -3,7 +3,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
-#include "app/reaudit_flags.h"
+#include "app/config_flags.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
@@ -88,37 +88,22 @@ int RunAudit(const cli::Args& args) {
       "visa audit",
       "Audits the crops of a manifest in one process (no server): enqueue, send to the VLM "
       "endpoint(s), canonicalize, commit into the bank; exits when every crop of the shard is "
-      "done or failed. Ctrl-C stops safely; rerun to resume.",
-      "visa audit --manifest crops/manifest.jsonl --vlm http://127.0.0.1:8000/v1 "
-      "--model Qwen/Qwen3-VL-8B-Instruct --bank banks/3 --bank-shards 1 --shard 3/16");
-  std::string manifest, vlm_urls, model = "Qwen/Qwen3-VL-8B-Instruct", bank_dir, shard = "0/1";
-  std::string api_key_env, api_key_file;
-  int64_t max_crops = 0, inflight = 64, bank_shards = 0, max_attempts = 5, lease_s = 300,
-          max_crop_pixels = 0;
-  double timeout_s = 120;
-  bool structured = false, full_sync = false, retry_failed = false;
+      "done or failed. Ctrl-C stops safely; rerun to resume. The bank, VLM, workers and "
+      "re-audit options are `visa serve`'s, with the same names and TOML keys (in brackets): "
+      "--config reads a `visa serve` file (its serving options are left unread) and the flags "
+      "given override it.",
+      "visa audit --manifest crops/manifest.jsonl --vlm-endpoints http://127.0.0.1:8000/v1 "
+      "--vlm-model Qwen/Qwen3-VL-8B-Instruct --bank banks/3 --bank-shards 1 --shard 3/16");
+  std::string manifest, shard = "0/1", config_path;
+  int64_t max_crops = 0;
+  bool retry_failed = false;
   flags.String("manifest", &manifest, "crop manifest (JSONL; image paths relative to it)", true);
-  flags.String("vlm", &vlm_urls, "endpoint base URL(s), comma-separated", true);
-  flags.String("model", &model, "the served model");
-  flags.String("bank", &bank_dir, "bank directory (created only with --bank-shards)", true);
   flags.String("shard", &shard, "take only the crops whose key falls in shard i of N");
-  flags.Int("inflight", &inflight, "requests in flight per endpoint");
-  flags.Int("bank-shards", &bank_shards,
-            "create the bank with this many shard files when --bank holds none (an existing "
-            "bank must have as many; rerunning the same command resumes)");
-  flags.String("api-key-env", &api_key_env, "environment variable holding the API key");
-  flags.String("api-key-file", &api_key_file, "file holding the API key");
-  flags.Int("max-attempts", &max_attempts, "HTTP attempts per request");
-  flags.Double("timeout-s", &timeout_s, "total timeout of one attempt");
-  flags.Int("lease-s", &lease_s, "a crop leased by a process that died returns after this");
-  flags.Bool("structured-output", &structured, "send the answer's JSON schema (response_format)");
-  flags.Bool("sync-full", &full_sync, "synchronous=FULL: commits survive power loss");
-  flags.Int("max-crop-pixels", &max_crop_pixels,
-            "resize a crop with more pixels than this (same aspect ratio) before sending it; the "
-            "bank keeps the original (0 = off)");
-  double reaudit_below = 0;
-  int64_t reaudit_max_views = kMaxViews;
-  DeclareReauditFlags(&flags, &reaudit_below, &reaudit_max_views, /*with_config_keys=*/false);
+  flags.String("config", &config_path,
+               "TOML configuration file of `visa serve` (docs/service.md): its bank.*, vlm.*, "
+               "workers.* and reaudit.* keys");
+  ConfigFlags options;
+  options.Register(&flags, ConfigFlags::kAuditKeys);
   flags.Int("max-crops", &max_crops,
             "a budget: stop once this run has committed this many audits (0 = all); the rest "
             "stay queued and a rerun continues");
@@ -128,24 +113,38 @@ int RunAudit(const cli::Args& args) {
   bool json = false;
   flags.Bool("json", &json, "print the summary's figures as JSON for scripts instead of text");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  const auto usage_error = [](const std::string& message) {
+    std::cerr << "visa audit: " << message << "\n";
+    return 2;
+  };
+  server::ServeConfig cfg;
+  if (!config_path.empty()) {
+    if (Status s = server::LoadServeConfigFile(config_path, &cfg); !s.ok()) {
+      return usage_error("--config: " + s.message());
+    }
+  }
+  if (Status s = options.Apply(flags, &cfg); !s.ok()) return usage_error(s.message());
+  if (cfg.bank_dir.empty()) {
+    return usage_error("--bank is required (or bank.dir in --config)");
+  }
+  if (cfg.endpoints.empty()) {
+    return usage_error("--vlm-endpoints: no endpoint given (or vlm.endpoints in --config)");
+  }
+  if (cfg.reaudit_max_views != 0 && cfg.reaudit_below < 0) {
+    return usage_error(
+        "--reaudit-max-views: needs --reaudit-below (the re-audit policy is off without it)");
+  }
+  if (Status s = server::ValidateWorkConfig(cfg); !s.ok()) {
+    return usage_error(WithFlagName(s.message()));
+  }
+  if (!(cfg.request_timeout_s > 0)) {
+    return usage_error("vlm.request_timeout_s (--vlm-request-timeout-s): must be > 0 seconds");
+  }
+  const server::ReauditSettings reaudit_settings = server::ReauditSettingsOf(cfg);
   storage::ReauditPolicy reaudit;
-  reaudit.enabled = flags.Given("reaudit-below");
-  reaudit.below_reliability = reaudit_below;
-  reaudit.max_views = NarrowInt<int>(reaudit_max_views).value_or(0);  // 0: refused below
-  if (flags.Given("reaudit-max-views") && !reaudit.enabled) {
-    std::cerr << "visa audit: --reaudit-max-views: needs --reaudit-below (the re-audit policy "
-                 "is off without it)\n";
-    return 2;
-  }
-  if (Status s = storage::ValidateReauditPolicy(reaudit, "--reaudit-below", "--reaudit-max-views");
-      !s.ok()) {
-    std::cerr << "visa audit: " << s.message() << "\n";
-    return 2;
-  }
-  if (max_crop_pixels < 0) {
-    std::cerr << "visa audit: --max-crop-pixels must be >= 0 (0 = off)\n";
-    return 2;
-  }
+  reaudit.enabled = reaudit_settings.enabled;
+  reaudit.below_reliability = reaudit_settings.below_reliability;
+  reaudit.max_views = reaudit_settings.max_views;
   if (max_crops < 0) {
     std::cerr << "visa audit: --max-crops must be >= 0 (0 = no budget)\n";
     return 2;
@@ -156,40 +155,16 @@ int RunAudit(const cli::Args& args) {
     std::cerr << "visa audit: " << s.message() << "\n";
     return 2;
   }
-  if (inflight < 1 || inflight > 4096) {
-    std::cerr << "visa audit: --inflight: expected 1..4096\n";
-    return 2;
-  }
-  if (bank_shards < 0 || bank_shards > 1024) {
-    std::cerr << "visa audit: --bank-shards: expected 1..1024\n";
-    return 2;
-  }
-  // Bounded so that none wraps into an int or overflows in milliseconds.
-  if (max_attempts < 1 || max_attempts > 1000) {
-    std::cerr << "visa audit: --max-attempts: expected 1..1000\n";
-    return 2;
-  }
-  if (!(timeout_s > 0) || !MillisOfSeconds(timeout_s)) {
-    std::cerr << "visa audit: --timeout-s: expected seconds in (0, 2147483]\n";
-    return 2;
-  }
-  if (lease_s < 1 || lease_s > 2147483) {
-    std::cerr << "visa audit: --lease-s: expected seconds in [1, 2147483]\n";
-    return 2;
-  }
-  std::vector<std::string> urls = cli::SplitList(vlm_urls);
-  if (urls.empty()) {
-    std::cerr << "visa audit: --vlm: no endpoint given\n";
-    return 2;
-  }
   cli::InstallInterruptHandlers();
 
   server::PipelineOptions po;
-  po.bank_dir = bank_dir;
+  po.bank_dir = cfg.bank_dir;
   po.bank_name = "--bank";
-  po.bank.durability = full_sync ? storage::Durability::kFull : storage::Durability::kNormal;
+  po.bank.durability =
+      cfg.synchronous_full ? storage::Durability::kFull : storage::Durability::kNormal;
+  po.bank.quick_check = !cfg.skip_quick_check;
   // Only --bank-shards creates a bank; an existing one keeps its shard count (a rerun resumes).
-  po.bank.create_shards = static_cast<uint32_t>(bank_shards);
+  po.bank.create_shards = static_cast<uint32_t>(cfg.shards);
   int64_t ours = 0;
   po.fill = [&](storage::Bank* bank) -> Status {
     if (retry_failed) {
@@ -202,30 +177,26 @@ int RunAudit(const cli::Args& args) {
     ours = *n;
     return Status::Ok();
   };
-  vlm::VlmClientOptions vo;
-  for (const std::string& u : urls) vo.endpoints.push_back({u, static_cast<int>(inflight)});
-  vo.model = model;
-  vo.api_key_env = api_key_env;
-  vo.api_key_file = api_key_file;
-  vo.max_attempts = static_cast<int>(max_attempts);
-  vo.request_timeout_ms = static_cast<int>(*MillisOfSeconds(timeout_s));
-  if (structured) vo.json_schema = AuditPrompt::Get().JsonSchema().dump();
+  vlm::VlmClientOptions vo = VlmOptionsOf(cfg);
   vo.log = [](std::string_view line) { std::cerr << "visa audit: " << line << "\n"; };
   po.vlm = std::move(vo);
-  po.vlm_name = "--vlm";
+  po.vlm_name = "--vlm-endpoints";
   // The manifest is read first: its errors show without a VLM.
   po.vlm_check = server::VlmCheck::kAfterFill;
-  po.worker.lease = std::chrono::seconds(lease_s);
+  po.worker.lease = std::chrono::milliseconds(*MillisOfSeconds(cfg.lease_s));
+  po.worker.lease_batch = static_cast<int>(cfg.lease_batch);
   po.worker.prompt = AuditPrompt::Get().text;
   po.worker.prompt_version = AuditPrompt::Get().version;
-  po.worker.max_crop_pixels = max_crop_pixels;
+  po.worker.max_crop_pixels = cfg.max_crop_pixels;
   po.reaudit = reaudit;
   po.worker.max_commits = max_crops;
   // The queue holds the crops' records, not their bytes: each file is read again when its crop
   // is sent, and a file that is gone or changed since it was queued fails that crop.
   po.worker.read_image = server::QueuedCropReader(manifest);
-  po.run.model = model;
-  po.run.endpoint = vlm_urls;
+  po.run.model = cfg.model;
+  for (const std::string& e : cfg.endpoints) {
+    po.run.endpoint += (po.run.endpoint.empty() ? "" : ",") + e;
+  }
   po.run.prompt_version = AuditPrompt::Get().version;
   po.run_record_required = true;
 
@@ -234,7 +205,7 @@ int RunAudit(const cli::Args& args) {
       server::AuditPipeline::Open(std::move(po), &step);
   if (!pipeline.ok() && step == server::AuditPipeline::Step::kBank &&
       pipeline.status().code() == StatusCode::kNotFound) {
-    std::cerr << "visa audit: --bank " << bank_dir
+    std::cerr << "visa audit: --bank " << cfg.bank_dir
               << ": no audit bank there; pass --bank-shards N to create one\n";
     return 2;
   }
@@ -246,7 +217,7 @@ int RunAudit(const cli::Args& args) {
   if (Status s = p.Start(); !s.ok()) return AuditFailed(s);
   cli::Progress progress("audit", before->total(), before->done + before->failed);
   const bool interrupted = p.Wait(cli::InterruptRequested, /*until_idle=*/true, &progress);
-  p.Finish(std::chrono::seconds(30), std::chrono::seconds(5));
+  p.Finish(std::chrono::milliseconds(*MillisOfSeconds(cfg.drain_s)), std::chrono::seconds(5));
   progress.Finish();
   const server::WorkerCounts wc = p.counts();
   storage::StateCounts now = *before;

@@ -84,7 +84,9 @@ std::string NotAnExport(const std::string& path, std::istream& in) {
     return "--in " + path +
            " is a crop manifest (crops to audit), not an export of audits: audit it with `visa "
            "audit --manifest " +
-           path + " --bank DIR --vlm URL`, or queue it on a server with `visa submit --manifest " +
+           path +
+           " --bank DIR --bank-shards N --vlm-endpoints URL`, or queue it on a server with `visa "
+           "submit --manifest " +
            path + "`";
   }
   return "";  // not a crop either: the import names the bad line
@@ -169,25 +171,27 @@ int RunExport(const cli::Args& args) {
 
 int RunImport(const cli::Args& args) {
   cli::FlagSet flags("visa import",
-                     "Adds the audits of a JSONL export to a bank (created with --shards if "
-                     "absent). A key already in the bank keeps the better audit: valid over "
+                     "Adds the audits of a JSONL export to a bank (created with --bank-shards "
+                     "if absent). A key already in the bank keeps the better audit: valid over "
                      "invalid, then the newer. Rerunning is safe.",
-                     "visa import --bank bank/ --in audits.jsonl --shards 16");
+                     "visa import --bank bank/ --in audits.jsonl --bank-shards 16");
   std::string bank_dir, in_path;
   int64_t shards = 0, batch = 2000;
   flags.String("bank", &bank_dir, "bank directory", /*required=*/true);
   flags.String("in", &in_path, "JSONL file of audit records", /*required=*/true);
-  flags.Int("shards", &shards, "shard count when creating the bank (must match when it exists)");
+  flags.Int("bank-shards", &shards,
+            "shard count when creating the bank (must match when it exists)");
   flags.Int("batch", &batch, "records per transaction");
   bool replace_images = false;
   flags.Bool("replace-images", &replace_images,
              "take a record whose key the bank holds with another image (its crop and audit "
              "replace the stored ones when they win); without it such a record is refused");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
-  if (shards < 0 || shards > 4096) return Usage("import", "--shards: must be in [1, 4096]");
+  if (shards < 0 || shards > 4096) return Usage("import", "--bank-shards: must be in [1, 4096]");
   if (batch < 1 || batch > 1000000) return Usage("import", "--batch: must be in [1, 1000000]");
   if (!storage::BankExists(bank_dir) && shards == 0) {
-    return Usage("import", "--bank " + bank_dir + ": no bank there; pass --shards N to create one");
+    return Usage("import",
+                 "--bank " + bank_dir + ": no bank there; pass --bank-shards N to create one");
   }
   switch (trainer::ClassifyAuditPath(in_path)) {  // a directory or nothing: say which
     case trainer::AuditPathKind::kMissing:
@@ -195,7 +199,7 @@ int RunImport(const cli::Args& args) {
     case trainer::AuditPathKind::kBankDirectory:
       return Fail("import", "--in " + in_path +
                                 " is an audit bank directory, not an export: copy it into a bank "
-                                "with `visa merge --out DIR --shards N " +
+                                "with `visa merge --out DIR --bank-shards N " +
                                 in_path + "`, or export it with `visa export --bank " + in_path +
                                 " --out FILE`");
     case trainer::AuditPathKind::kCropDirectory:
@@ -239,16 +243,17 @@ int RunImport(const cli::Args& args) {
 }
 
 int RunMerge(const cli::Args& args) {
-  cli::FlagSet flags("visa merge",
-                     "Merges audit banks (any shard counts) into one bank of --shards shards. A "
-                     "key present twice keeps valid over invalid, then the newer. Rerunning is "
-                     "safe.",
-                     "visa merge --out merged/ --shards 16 run-0/ run-1/");
+  cli::FlagSet flags(
+      "visa merge",
+      "Merges audit banks (any shard counts) into one bank of --bank-shards shards. A "
+      "key present twice keeps valid over invalid, then the newer. Rerunning is "
+      "safe.",
+      "visa merge --out merged/ --bank-shards 16 run-0/ run-1/");
   std::string out_dir;
   int64_t shards = 0, batch = 2000;
   std::vector<std::string> inputs;
   flags.String("out", &out_dir, "output bank directory (created when absent)", /*required=*/true);
-  flags.Int("shards", &shards, "shard count of the output (required to create it)");
+  flags.Int("bank-shards", &shards, "shard count of the output (required to create it)");
   flags.Int("batch", &batch, "records per transaction");
   bool salvage = false;
   flags.Bool("salvage", &salvage,
@@ -257,10 +262,10 @@ int RunMerge(const cli::Args& args) {
   flags.Positional("BANK", &inputs, "input bank directories");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (inputs.empty()) return Usage("merge", "no input banks given");
-  if (shards < 0 || shards > 4096) return Usage("merge", "--shards: must be in [1, 4096]");
+  if (shards < 0 || shards > 4096) return Usage("merge", "--bank-shards: must be in [1, 4096]");
   if (batch < 1 || batch > 1000000) return Usage("merge", "--batch: must be in [1, 1000000]");
   if (!storage::BankExists(out_dir) && shards == 0) {
-    return Usage("merge", "--shards: required to create the output bank " + out_dir);
+    return Usage("merge", "--bank-shards: required to create the output bank " + out_dir);
   }
   auto total = storage::CountAuditsIn(inputs, salvage);
   if (!total.ok()) return Fail("merge", total.status().message());
@@ -387,7 +392,7 @@ int RunCheck(const cli::Args& args) {
               << " shards are not sound, " << bad_records << " of " << records + bad_records
               << " records are not";
     if (bad_records > 0) {
-      std::cerr << " (`visa merge --salvage --out NEW --shards " << n << " " << bank_dir
+      std::cerr << " (`visa merge --salvage --out NEW --bank-shards " << n << " " << bank_dir
                 << "` copies the rest)";
     }
     std::cerr << "\n";

@@ -1,9 +1,9 @@
 // The bank's `visa` subcommands: export, import, merge and check (registered in app/main.cc).
 //
 //   visa export --bank bank/ --out audits.jsonl
-//   visa import --bank bank/ --in audits.jsonl --shards 16
-//   visa merge --out merged/ --shards 16 run-0/ run-1/ run-2/
-//   visa merge --salvage --out saved/ --shards 16 damaged/   (leaves out its bad shards)
+//   visa import --bank bank/ --in audits.jsonl --bank-shards 16
+//   visa merge --out merged/ --bank-shards 16 run-0/ run-1/ run-2/
+//   visa merge --salvage --out saved/ --bank-shards 16 damaged/   (leaves out its bad shards)
 //   visa check --bank bank/                                  (integrity_check of every shard)
 //
 // Each shows a progress bar (plain lines when stderr is not a terminal), stops at a safe point

@@ -175,7 +175,7 @@ int RunDemo(const cli::Args& args) {
                                              "127.0.0.1:0",
                                              "--server-port-file",
                                              (run / "server.port").string(),
-                                             "--bank-dir",
+                                             "--bank",
                                              bank.string(),
                                              "--bank-shards",
                                              "1",

@@ -28,7 +28,7 @@ std::string NotABank(const std::string& dir) {
     case trainer::AuditPathKind::kAuditExport:
       return "an audit export (JSONL of audit records), not a bank: read it into one with "
              "`visa import --in " +
-             dir + " --bank DIR --shards N`";
+             dir + " --bank DIR --bank-shards N`";
     case trainer::AuditPathKind::kCropDirectory:
       return "a crop directory (manifest.jsonl: crops, no audits), not a bank: audit it first "
              "(`visa audit --manifest " +

@@ -15,11 +15,11 @@ int RunLoss(const cli::Args& args) {
                      "d(total)/d(logit)\nfor every row of logits used, from a JSON frame (the "
                      "gathered logits of each box, the\naudits and the options; format in "
                      "docs/loss_input.md). Prints JSON.",
-                     "visa loss --input frame.json --pretty");
+                     "visa loss --in frame.json --pretty");
   std::string input, output;
   bool pretty = false;
-  flags.String("input", &input, "the frame as JSON ('-' for stdin)", /*required=*/true);
-  flags.String("output", &output, "write the JSON here instead of stdout");
+  flags.String("in", &input, "the frame as JSON ('-' for stdin)", /*required=*/true);
+  flags.String("out", &output, "write the JSON here instead of stdout");
   flags.Bool("pretty", &pretty, "indent the JSON");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
 
@@ -31,14 +31,14 @@ int RunLoss(const cli::Args& args) {
   } else {
     StatusOr<std::string> file = fileio::ReadFileToString(input);
     if (!file.ok()) {
-      std::cerr << "visa loss: --input " << input << ": cannot open\n";
+      std::cerr << "visa loss: --in " << input << ": cannot open\n";
       return 1;
     }
     text = std::move(file).value();
   }
   nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
   if (j.is_discarded()) {
-    std::cerr << "visa loss: --input " << input << ": not valid JSON\n";
+    std::cerr << "visa loss: --in " << input << ": not valid JSON\n";
     return 1;
   }
   StatusOr<nlohmann::json> out = trainer::ComputeLossJson(j);
@@ -58,7 +58,7 @@ int RunLoss(const cli::Args& args) {
   std::ofstream f(output, std::ios::binary | std::ios::trunc);
   f << dump;
   if (!f) {
-    std::cerr << "visa loss: --output " << output << ": cannot write\n";
+    std::cerr << "visa loss: --out " << output << ": cannot write\n";
     return 1;
   }
   return 0;

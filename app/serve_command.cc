@@ -3,9 +3,8 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
-#include <map>
 
-#include "app/reaudit_flags.h"
+#include "app/config_flags.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "core/prompt.h"
@@ -17,63 +16,6 @@
 
 namespace visa::app {
 namespace {
-
-// Registers every option as a flag writing into *flag_cfg (vectors into *lists); the re-audit
-// options as `visa audit` declares them, in their place.
-void RegisterOptionFlags(cli::FlagSet* flags, server::ServeConfig* flag_cfg,
-                         std::map<std::string, std::string>* lists) {
-  bool reaudit_declared = false;
-  for (const server::ServeOption& o : server::ServeOptions()) {
-    if (IsReauditOption(o.key)) {
-      if (!reaudit_declared) {
-        DeclareReauditFlags(flags, &flag_cfg->reaudit_below, &flag_cfg->reaudit_max_views,
-                            /*with_config_keys=*/true);
-      }
-      reaudit_declared = true;
-      continue;
-    }
-    std::string name = server::FlagNameOf(o.key);
-    std::string help = std::string(o.help) + " [" + o.key + "]";
-    std::visit(
-        [&](auto m) {
-          using M = decltype(m);
-          if constexpr (std::is_same_v<M, std::string server::ServeConfig::*>) {
-            flags->String(name, &(flag_cfg->*m), help);
-          } else if constexpr (std::is_same_v<M, int64_t server::ServeConfig::*>) {
-            flags->Int(name, &(flag_cfg->*m), help);
-          } else if constexpr (std::is_same_v<M, int64_t server::Limits::*>) {
-            flags->Int(name, &(flag_cfg->limits.*m), help);
-          } else if constexpr (std::is_same_v<M, double server::ServeConfig::*>) {
-            flags->Double(name, &(flag_cfg->*m), help);
-          } else if constexpr (std::is_same_v<M, bool server::ServeConfig::*>) {
-            flags->Bool(name, &(flag_cfg->*m), help);
-          } else {
-            flags->String(name, &(*lists)[o.key], help + " (comma-separated)");
-          }
-        },
-        o.member);
-  }
-}
-
-// Copies the options given as flags from flag_cfg into *cfg.
-void ApplyGivenFlags(const cli::FlagSet& flags, const server::ServeConfig& flag_cfg,
-                     const std::map<std::string, std::string>& lists, server::ServeConfig* cfg) {
-  for (const server::ServeOption& o : server::ServeOptions()) {
-    if (!flags.Given(server::FlagNameOf(o.key))) continue;
-    std::visit(
-        [&](auto m) {
-          using M = decltype(m);
-          if constexpr (std::is_same_v<M, int64_t server::Limits::*>) {
-            cfg->limits.*m = flag_cfg.limits.*m;
-          } else if constexpr (std::is_same_v<M, std::vector<std::string> server::ServeConfig::*>) {
-            cfg->*m = cli::SplitList(lists.at(o.key));
-          } else {
-            cfg->*m = flag_cfg.*m;
-          }
-        },
-        o.member);
-  }
-}
 
 Status LoadTokens(const server::ServeConfig& c, server::TokenTable* t) {
   t->set_allow_unauthenticated(c.allow_unauthenticated);
@@ -92,21 +34,11 @@ Status LoadTokens(const server::ServeConfig& c, server::TokenTable* t) {
   return Status::Ok();
 }
 
-vlm::VlmClientOptions VlmOptionsOf(const server::ServeConfig& c) {
-  vlm::VlmClientOptions o;
-  for (const std::string& url : c.endpoints) {
-    o.endpoints.push_back({url, static_cast<int>(c.max_in_flight)});
-  }
-  o.model = c.model;
-  o.api_key_env = c.api_key_env;
-  o.api_key_file = c.api_key_file;
-  if (c.structured_output) o.json_schema = AuditPrompt::Get().JsonSchema().dump();
-  o.connect_timeout_ms = static_cast<int>(c.connect_timeout_s * 1000);
-  o.request_timeout_ms = static_cast<int>(c.request_timeout_s * 1000);
-  o.max_attempts = static_cast<int>(c.max_attempts);
-  // An endpoint down at start must not keep the queries down: it is probed until it answers.
+// The server's VLM client: an endpoint down at start must not keep the queries down (it is
+// probed until it answers), and its events go to the log.
+vlm::VlmClientOptions ServeVlmOptionsOf(const server::ServeConfig& c) {
+  vlm::VlmClientOptions o = VlmOptionsOf(c);
   o.open_unreachable_at_start = true;
-  o.max_response_bytes = c.max_response_bytes;
   o.log = [](std::string_view line) {
     server::Log(server::LogLevel::kWarn, "vlm.event", {{"message", std::string(line)}});
   };
@@ -127,12 +59,11 @@ int RunServe(const cli::Args& args) {
       "Runs the audit server: queues submitted crops in the bank, audits them with the VLM "
       "endpoints, and serves the audits over gRPC. Every option can be set in a TOML file "
       "(--config; the key is shown in brackets) and overridden by its flag. SIGTERM drains.",
-      "visa serve --config visa.toml --bank-dir bank/ --vlm-endpoints http://127.0.0.1:8000/v1");
+      "visa serve --config visa.toml --bank bank/ --vlm-endpoints http://127.0.0.1:8000/v1");
   std::string config_path;
   flags.String("config", &config_path, "TOML configuration file (docs/service.md)");
-  server::ServeConfig flag_cfg;
-  std::map<std::string, std::string> lists;
-  RegisterOptionFlags(&flags, &flag_cfg, &lists);
+  ConfigFlags options;
+  options.Register(&flags, ConfigFlags::kAllKeys);
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
 
   server::ServeConfig cfg;
@@ -143,9 +74,8 @@ int RunServe(const cli::Args& args) {
       return 2;
     }
   }
-  ApplyGivenFlags(flags, flag_cfg, lists, &cfg);
-  if (flags.Given("reaudit-below") && cfg.reaudit_below < 0) {
-    std::cerr << "visa serve: --reaudit-below: must be a reliability in [0, 1]\n";
+  if (Status s = options.Apply(flags, &cfg); !s.ok()) {
+    std::cerr << "visa serve: " << s.message() << "\n";
     return 2;
   }
   if (Status s = server::ValidateServeConfig(cfg); !s.ok()) {
@@ -179,7 +109,7 @@ int RunServe(const cli::Args& args) {
   // The VLM endpoints are checked first (GET /models): a wrong URL leaves no bank behind.
   // Without endpoints the server queues and serves, but audits nothing (a read-only replica,
   // or a queue filled before the GPUs are up).
-  if (!cfg.endpoints.empty()) po.vlm = VlmOptionsOf(cfg);
+  if (!cfg.endpoints.empty()) po.vlm = ServeVlmOptionsOf(cfg);
   po.vlm_name = "vlm.endpoints";
   po.vlm_check = server::VlmCheck::kBeforeBank;
   po.worker.lease = std::chrono::milliseconds(static_cast<int64_t>(cfg.lease_s * 1000));

@@ -67,7 +67,7 @@ int RunSubmit(const cli::Args& args) {
   flags.String("manifest", &manifest, "JSONL of crop records (image_path relative to it)",
                /*required=*/true);
   flags.Int("chunk", &chunk, "crops per SubmitCrops stream (each ends with a summary)");
-  flags.Int("max-image-bytes", &max_image_bytes,
+  flags.Int("limits-max-image-bytes", &max_image_bytes,
             "larger images are refused here, unread (the server's limits.max_image_bytes)");
   bool json = false;
   flags.Bool("json", &json, "print the summary's figures as JSON on stdout for scripts");
@@ -80,7 +80,7 @@ int RunSubmit(const cli::Args& args) {
   const int64_t max_bytes_here = std::min<int64_t>(
       max_image_bytes, client::ClientOptions().max_message_bytes - kRecordAllowance);
   if (max_image_bytes < 1) {
-    std::cerr << "visa submit: --max-image-bytes: must be >= 1\n";
+    std::cerr << "visa submit: --limits-max-image-bytes: must be >= 1\n";
     return 2;
   }
 
@@ -135,7 +135,7 @@ int RunSubmit(const cli::Args& args) {
                 << ": image_path: " << bytes.status().message()
                 << (bytes.status().code() == StatusCode::kInvalidArgument &&
                             bytes.status().message().find("over the limit") != std::string::npos
-                        ? " (--max-image-bytes; the server's limits.max_image_bytes)"
+                        ? " (--limits-max-image-bytes; the server's limits.max_image_bytes)"
                         : "")
                 << "\n";
       ++t.refused;

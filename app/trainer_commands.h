@@ -1,5 +1,5 @@
 // The trainer's `visa` subcommands (registered in app/main.cc):
-//   visa loss --input FRAME.json    one frame's VISA losses and gradient as JSON
+//   visa loss --in FRAME.json       one frame's VISA losses and gradient as JSON
 //   visa eval --pred DIR --gt DIR --protocol NAME   occupancy metrics (per frame, --rollout,
 //                                                   --forecast)
 //   visa report RUN.json...          runs of `visa eval --json` -> mean +- std tables

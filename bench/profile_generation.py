@@ -146,8 +146,9 @@ def main():
         perf = ["perf", "record", "-q", "-F", "499", "--call-graph", "dwarf,16384", "-o", data]
         t0 = time.perf_counter()
         if a.path == "audit":
-            cmd = perf + ["--", visa, "audit", "--manifest", manifest, "--vlm", url, "--bank",
-                          os.path.join(work, "bank"), "--inflight", str(a.inflight),
+            cmd = perf + ["--", visa, "audit", "--manifest", manifest, "--vlm-endpoints", url,
+                          "--bank", os.path.join(work, "bank"),
+                          "--vlm-max-in-flight", str(a.inflight),
                           "--bank-shards", "4"]
             subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         else:
@@ -158,7 +159,7 @@ def main():
                     f.write(f"profile-{role}-{os.getpid():016d}\n")
             serve_port = os.path.join(work, "serve.port")
             serve = subprocess.Popen(
-                [visa, "serve", "--bank-dir", os.path.join(work, "bank"), "--bank-shards", "4",
+                [visa, "serve", "--bank", os.path.join(work, "bank"), "--bank-shards", "4",
                  "--auth-reader-tokens-file", tokens["reader"], "--auth-writer-tokens-file",
                  tokens["writer"], "--vlm-endpoints", url, "--vlm-max-in-flight",
                  str(a.inflight), "--server-listen", "127.0.0.1:0", "--server-port-file",

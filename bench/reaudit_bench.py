@@ -126,8 +126,8 @@ def main():
             sim = Sim(sim_bin, work, f"sim{k}", args.seed)
             bank = f"{work}/bank{k}"
             try:
-                run([visa, "audit", "--manifest", f"{work}/crops/manifest.jsonl", "--vlm",
-                     sim.url, "--bank", bank, "--bank-shards", "1", "--inflight", "16",
+                run([visa, "audit", "--manifest", f"{work}/crops/manifest.jsonl",
+                     "--vlm-endpoints", sim.url, "--bank", bank, "--bank-shards", "1", "--vlm-max-in-flight", "16",
                      "--reaudit-below", str(args.below), "--reaudit-max-views", str(k)])
                 calls = sim.calls()
             finally:

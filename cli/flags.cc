@@ -9,6 +9,7 @@
 #include <optional>
 #include <sstream>
 
+#include "cli/flag_renames.h"
 #include "core/suggest.h"
 
 namespace visa::cli {
@@ -52,6 +53,33 @@ FlagSet::Flag* FlagSet::Find(const std::string& name) {
     if (f.name == name) return &f;
   }
   return nullptr;
+}
+
+FlagSet::Flag* FlagSet::FindRenamed(const std::string& name, Status* error) {
+  std::string guess;
+  for (const FlagRename& r : FlagRenames()) {
+    if (name != r.old_name) continue;
+    Flag* renamed = Find(r.new_name);
+    if (renamed == nullptr) continue;
+    if (command_ == r.command) {
+      warnings_.push_back("--" + name + " is now --" + r.new_name +
+                          ": the old name still works, but give --" + r.new_name);
+      return renamed;
+    }
+    guess = r.new_name;  // another command's old name for this one's setting
+  }
+  if (guess.empty()) {
+    std::vector<std::string> names;
+    for (const Flag& k : flags_) names.push_back(k.name);
+    guess = Closest(name, names);
+  }
+  *error = Status::InvalidArgument("unknown flag --" + name +
+                                   (guess.empty() ? "" : " (did you mean --" + guess + "?)"));
+  return nullptr;
+}
+
+void FlagSet::DefaultText(const std::string& name, const std::string& text) {
+  if (Flag* f = Find(name)) f->default_text = text;
 }
 
 bool FlagSet::Given(const std::string& name) const {
@@ -102,6 +130,7 @@ Status FlagSet::Set(Flag& f, const std::string& value) {
 }
 
 Status FlagSet::Parse(const std::vector<std::string>& args) {
+  warnings_.clear();
   for (size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
     if (a == "--help" || a == "-h") {
@@ -123,11 +152,9 @@ Status FlagSet::Parse(const std::vector<std::string>& args) {
     }
     Flag* f = Find(name);
     if (f == nullptr) {
-      std::vector<std::string> names;
-      for (const Flag& k : flags_) names.push_back(k.name);
-      std::string guess = Closest(name, names);
-      return Status::InvalidArgument("unknown flag --" + name +
-                                     (guess.empty() ? "" : " (did you mean --" + guess + "?)"));
+      Status unknown;
+      f = FindRenamed(name, &unknown);
+      if (f == nullptr) return unknown;
     }
     if (!value) {
       if (f->kind == Kind::kBool) {
@@ -148,6 +175,7 @@ Status FlagSet::Parse(const std::vector<std::string>& args) {
 
 int FlagSet::ParseOrExit(const std::vector<std::string>& args) {
   Status s = Parse(args);
+  for (const std::string& w : warnings_) std::cerr << command_ << ": " << w << "\n";
   if (!s.ok()) {
     std::cerr << command_ << ": " << s.message() << "\n(see '" << command_ << " --help')\n";
     return 2;
@@ -184,6 +212,12 @@ std::string FlagSet::Usage() const {
     o << ": " << positional_help_ << "\n";
   }
   o << "  --help                       this text\n";
+  std::string renamed;
+  for (const FlagRename& r : FlagRenames()) {
+    if (command_ == r.command)
+      renamed += "  --" + std::string(r.old_name) + " -> --" + r.new_name + "\n";
+  }
+  if (!renamed.empty()) o << "\nOld names (still accepted, with a warning):\n" << renamed;
   if (!example_.empty()) o << "\nExample:\n  " << example_ << "\n";
   return o.str();
 }

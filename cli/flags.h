@@ -8,7 +8,10 @@
 //   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;   // --help -> 0, error -> 2
 //
 // Accepts `--name value` and `--name=value`; bools as `--name` or `--name=true|false`.
-// Errors name the flag ("--threads: expected an integer, got 'x'"). Not thread safe.
+// Errors name the flag ("--threads: expected an integer, got 'x'"). A flag's old name
+// (cli/flag_renames.h, by the command name) sets the flag and leaves a warning naming the new
+// one; an unknown flag that is another command's old name suggests its new name. Not thread
+// safe.
 #ifndef VISA_CLI_FLAGS_H_
 #define VISA_CLI_FLAGS_H_
 
@@ -39,11 +42,19 @@ class FlagSet {
   void Positionals(const std::vector<std::string>& names, std::vector<std::string>* out,
                    const std::string& help);
 
+  // The "(default ...)" the help shows for a flag already declared, in place of its value at
+  // the declaration (a sentinel such as -1 reads better as "off").
+  void DefaultText(const std::string& name, const std::string& text);
+
   // Parses; OK with help_requested() true when --help or -h was given.
   Status Parse(const std::vector<std::string>& args);
   bool help_requested() const { return help_; }
-  // Parses; on --help prints Usage() to stdout and returns 0; on error prints the error and a
-  // hint to stderr and returns 2; otherwise returns -1 (go on).
+  // The old flag names the last Parse met, one line each ("--inflight is now
+  // --vlm-max-in-flight: ...").
+  const std::vector<std::string>& warnings() const { return warnings_; }
+  // Parses; prints the warnings to stderr ("<command>: <warning>"); on --help prints Usage()
+  // to stdout and returns 0; on error prints the error and a hint to stderr and returns 2;
+  // otherwise returns -1 (go on).
   int ParseOrExit(const std::vector<std::string>& args);
 
   std::string Usage() const;
@@ -62,6 +73,9 @@ class FlagSet {
     bool given = false;
   };
   Flag* Find(const std::string& name);
+  // The flag an unknown name stands for: its new name when it is this command's old one (a
+  // warning is recorded); nullptr with *error set otherwise.
+  Flag* FindRenamed(const std::string& name, Status* error);
   Status Set(Flag& f, const std::string& value);
 
   std::string command_, summary_, example_;
@@ -70,6 +84,7 @@ class FlagSet {
   std::vector<std::string> positional_names_;
   std::string positional_help_;
   bool help_ = false;
+  std::vector<std::string> warnings_;
 };
 
 // The items of a comma-separated flag value ("a, b,,c" -> {"a", "b", "c"}): each trimmed of

@@ -70,6 +70,45 @@ TEST(FlagsTest, HelpNamesEachOfAFixedListOfPositionals) {
   EXPECT_NE(u.find("\n  KEY: the audit key\n"), std::string::npos) << u;
 }
 
+// An old name sets the new flag (Given says so) and leaves one warning naming the new name;
+// errors name the new flag; the help lists the old names.
+TEST(FlagsTest, AnOldNameSetsTheNewFlagWithAWarning) {
+  int64_t in_flight = 64;
+  std::string bank;
+  FlagSet f("visa audit", "Audits.", "");
+  f.Int("vlm-max-in-flight", &in_flight, "in flight");
+  f.String("bank", &bank, "bank");
+  ASSERT_TRUE(f.Parse({"--inflight", "8", "--bank", "b/"}).ok());
+  EXPECT_EQ(in_flight, 8);
+  EXPECT_TRUE(f.Given("vlm-max-in-flight"));
+  ASSERT_EQ(f.warnings().size(), 1u);
+  EXPECT_EQ(f.warnings()[0],
+            "--inflight is now --vlm-max-in-flight: the old name still works, but give "
+            "--vlm-max-in-flight");
+  EXPECT_EQ(f.Parse({"--inflight=many"}).message(),
+            "--vlm-max-in-flight: expected an integer, got 'many'");
+  ASSERT_TRUE(f.Parse({"--vlm-max-in-flight", "4"}).ok());
+  EXPECT_TRUE(f.warnings().empty());
+  EXPECT_NE(f.Usage().find("  --inflight -> --vlm-max-in-flight\n"), std::string::npos)
+      << f.Usage();
+  // Another command's old name is not taken, but suggested as this command's name.
+  FlagSet g("visa stats", "Stats.", "");
+  g.String("bank", &bank, "bank");
+  EXPECT_EQ(g.Parse({"--bank-dir", "b/"}).message(),
+            "unknown flag --bank-dir (did you mean --bank?)");
+  EXPECT_TRUE(g.warnings().empty());
+  EXPECT_EQ(g.Usage().find("Old names"), std::string::npos);
+}
+
+TEST(FlagsTest, DefaultTextReplacesTheDeclaredValue) {
+  double below = -1;
+  FlagSet f("visa x", "x", "");
+  f.Double("reaudit-below", &below, "policy");
+  EXPECT_NE(f.Usage().find("(default -1)"), std::string::npos);
+  f.DefaultText("reaudit-below", "off");
+  EXPECT_NE(f.Usage().find("policy (default off)"), std::string::npos) << f.Usage();
+}
+
 TEST(FlagsTest, SplitListTrimsAndDropsEmptyItems) {
   EXPECT_EQ(SplitList("http://a:8000/v1, http://b:8000/v1"),
             (std::vector<std::string>{"http://a:8000/v1", "http://b:8000/v1"}));

@@ -100,8 +100,8 @@ head -n "$warmup" "$manifest" > "$sub_warm"
 sed -n "$((warmup + 1)),$((warmup + crops))p" "$manifest" > "$sub_run"
 
 audit() {  # manifest bank log
-  "$visa" audit --manifest "$1" --vlm "$vlm" --model "$model" --bank "$2" --bank-shards 1 \
-    --inflight "$inflight" --max-crop-pixels "$max_pixels" > "$3" 2>&1 ||
+  "$visa" audit --manifest "$1" --vlm-endpoints "$vlm" --vlm-model "$model" --bank "$2" --bank-shards 1 \
+    --vlm-max-in-flight "$inflight" --vlm-max-crop-pixels "$max_pixels" > "$3" 2>&1 ||
     fail "visa audit exited $?; see $3"
 }
 if [ "$warmup" -gt 0 ]; then

@@ -178,7 +178,7 @@ Status NoCommonKeys(const TeacherComparison& c) {
   } else {
     why +=
         ": they audited different crops; compare banks made from the same manifest (e.g. "
-        "two `visa audit` runs with different --model over one manifest)";
+        "two `visa audit` runs with different --vlm-model over one manifest)";
   }
   return Status::FailedPrecondition(why);
 }

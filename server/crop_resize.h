@@ -1,5 +1,5 @@
-// A crop image over a pixel budget, resized before it is sent to the VLM (`--max-crop-pixels`
-// of `visa audit`, `vlm.max_crop_pixels` of `visa serve`; off by default, as in the paper):
+// A crop image over a pixel budget, resized before it is sent to the VLM (`--vlm-max-crop-pixels`
+// of `visa audit` and `visa serve`, key vlm.max_crop_pixels; off by default, as in the paper):
 // decoded, resized to core/pixel_budget.h's size (same aspect ratio) with area interpolation,
 // and encoded again in its own format (JPEG quality 90, or PNG). A crop within the budget, or a
 // budget of 0, comes back as it is without being decoded (its header gives the size). What is

@@ -86,19 +86,27 @@ const std::vector<ServeOption>& ServeOptions() {
        "re-audit policy on: an instance whose audits are invalid, failed or below this "
        "reliability ([0, 1]) is audited again from its next view (off when not given)"},
       {"reaudit.max_views", &ServeConfig::reaudit_max_views,
-       "views per instance the re-audit policy may audit, view 0 included ([1, 8]; default all)"},
+       "views per instance the re-audit policy may audit, view 0 included ([1, 8])"},
   };
   return kOptions;
 }
 
 std::string FlagNameOf(const char* key) {
-  // The one flag shorter than its key: `visa audit` names the policy the same way.
+  // The two flags shorter than their key: the bank is --bank in every command, and the policy
+  // is named as `visa audit` always named it.
+  if (std::string_view(key) == "bank.dir") return "bank";
   if (std::string_view(key) == "reaudit.below_reliability") return "reaudit-below";
   std::string s = key;
   for (char& c : s) {
     if (c == '.' || c == '_') c = '-';
   }
   return s;
+}
+
+std::string ShortNumber(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
 }
 
 namespace {
@@ -207,9 +215,6 @@ Status ValidateServeConfig(const ServeConfig& c) {
     return Status::InvalidArgument("tls.client_ca: needs tls.cert and tls.key");
   }
   if (c.bank_dir.empty()) return Status::InvalidArgument("bank.dir: required");
-  if (c.shards < 0 || c.shards > 4096) {
-    return Status::InvalidArgument("bank.shards: must be 0..4096");
-  }
   if (c.read_only && !c.endpoints.empty()) {
     return Status::InvalidArgument(
         "bank.read_only: a read-only server audits nothing; drop "
@@ -244,10 +249,31 @@ Status ValidateServeConfig(const ServeConfig& c) {
     return Status::InvalidArgument("server.cache_mb: must be in [0, 1048576]");
   }
   if (c.limits.max_page_size < 1) return Status::InvalidArgument("limits.max_page_size: >= 1");
+  if (c.limits.max_submit_streams < 1) {
+    return Status::InvalidArgument("limits.max_submit_streams: >= 1");
+  }
+  if (c.limits.max_stream_buffer_bytes < c.limits.max_image_bytes) {
+    return Status::InvalidArgument(
+        "limits.max_stream_buffer_bytes: at least limits.max_image_bytes (a crop must fit)");
+  }
+  for (const auto& [key, value] : {std::pair{"limits.max_page_size", c.limits.max_page_size},
+                                   std::pair{"limits.max_batch_keys", c.limits.max_batch_keys}}) {
+    if (value > (1 << 20)) {
+      return Status::InvalidArgument(std::string(key) + ": " +
+                                     OutsideRangeText(std::to_string(value), 1, 1 << 20));
+    }
+  }
+  return ValidateWorkConfig(c);
+}
+
+Status ValidateWorkConfig(const ServeConfig& c) {
+  if (c.shards < 0 || c.shards > 4096) {
+    return Status::InvalidArgument("bank.shards: must be 0..4096");
+  }
   if (c.reaudit_below >= 0 && !(c.reaudit_below <= 1)) {
     return Status::InvalidArgument(
         "reaudit.below_reliability: must be a reliability in [0, 1], got " +
-        std::to_string(c.reaudit_below));
+        ShortNumber(c.reaudit_below));
   }
   if (c.reaudit_max_views != 0 && (c.reaudit_max_views < 1 || c.reaudit_max_views > 8)) {
     return Status::InvalidArgument("reaudit.max_views: must be in [1, 8], got " +
@@ -257,12 +283,8 @@ Status ValidateServeConfig(const ServeConfig& c) {
     return Status::InvalidArgument(
         "reaudit.max_views: needs reaudit.below_reliability (the policy is off without it)");
   }
-  if (c.limits.max_submit_streams < 1) {
-    return Status::InvalidArgument("limits.max_submit_streams: >= 1");
-  }
-  if (c.limits.max_stream_buffer_bytes < c.limits.max_image_bytes) {
-    return Status::InvalidArgument(
-        "limits.max_stream_buffer_bytes: at least limits.max_image_bytes (a crop must fit)");
+  if (c.max_crop_pixels < 0) {
+    return Status::InvalidArgument("vlm.max_crop_pixels: must be >= 0 (0 = off)");
   }
   if (c.max_response_bytes < 1024 ||
       c.max_response_bytes > static_cast<int64_t>(kMaxRawResponseBytes)) {
@@ -279,9 +301,7 @@ Status ValidateServeConfig(const ServeConfig& c) {
   };
   for (const Count& n : {Count{"vlm.max_in_flight", c.max_in_flight, 1, 4096},
                          Count{"vlm.max_attempts", c.max_attempts, 1, 1000},
-                         Count{"workers.lease_batch", c.lease_batch, 1, 1 << 20},
-                         Count{"limits.max_page_size", c.limits.max_page_size, 1, 1 << 20},
-                         Count{"limits.max_batch_keys", c.limits.max_batch_keys, 1, 1 << 20}}) {
+                         Count{"workers.lease_batch", c.lease_batch, 1, 1 << 20}}) {
     if (n.value < n.lo || n.value > n.hi) {
       return Status::InvalidArgument(std::string(n.key) + ": " +
                                      OutsideRangeText(std::to_string(n.value), n.lo, n.hi));
@@ -297,7 +317,7 @@ Status ValidateServeConfig(const ServeConfig& c) {
         Seconds{"vlm.request_timeout_s", c.request_timeout_s},
         Seconds{"workers.lease_s", c.lease_s}, Seconds{"workers.drain_s", c.drain_s}}) {
     if (!MillisOfSeconds(d.value)) {
-      return Status::InvalidArgument(std::string(d.key) + ": " + std::to_string(d.value) +
+      return Status::InvalidArgument(std::string(d.key) + ": " + ShortNumber(d.value) +
                                      " is not a duration in [0, 2147483.647] seconds");
     }
   }

@@ -96,7 +96,8 @@ struct ServeOption {
 
 const std::vector<ServeOption>& ServeOptions();
 
-// "tls.client_ca" -> "tls-client-ca"; "reaudit.below_reliability" -> "reaudit-below".
+// "tls.client_ca" -> "tls-client-ca"; "bank.dir" -> "bank"; "reaudit.below_reliability" ->
+// "reaudit-below". Every command that takes one of these settings names it so.
 std::string FlagNameOf(const char* key);
 
 // Reads a TOML file into *config (keys absent from the file keep their current values).
@@ -104,8 +105,15 @@ Status LoadServeConfigFile(const std::string& path, ServeConfig* config);
 Status LoadServeConfigString(std::string_view toml, const std::string& source_name,
                              ServeConfig* config);
 
-// Checks cross-option rules (tls_cert without tls_key, no bank, no endpoint, ...).
+// Checks cross-option rules (tls_cert without tls_key, no bank, no endpoint, ...), then
+// ValidateWorkConfig's.
 Status ValidateServeConfig(const ServeConfig& c);
+// The checks of the options `visa audit` shares with `visa serve` (bank.shards, vlm.*,
+// workers.*, reaudit.*): ranges a count or duration must hold.
+Status ValidateWorkConfig(const ServeConfig& c);
+
+// A number as people write it ("0.5", "1e+300", "30"), not printf's "%f".
+std::string ShortNumber(double v);
 
 }  // namespace visa::server
 

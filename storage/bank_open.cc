@@ -34,7 +34,7 @@ std::string NewBankId() {
 // The way out, for an error about one shard file of the bank in `dir`.
 std::string Recovery(const std::string& dir, uint32_t n) {
   return "restore that file from a backup of this bank, or save the other shards' audits with "
-         "`visa merge --salvage --out NEW_DIR --shards " +
+         "`visa merge --salvage --out NEW_DIR --bank-shards " +
          std::to_string(n) + " " + dir + "`";
 }
 

@@ -70,7 +70,8 @@ void ExpectEveryOpenRefuses(const std::string& dir, const std::string& file,
     EXPECT_NE(m.find(file), std::string::npos) << m;
     EXPECT_NE(m.find(what), std::string::npos) << m;
     EXPECT_NE(m.find("restore that file from a backup"), std::string::npos) << m;
-    EXPECT_NE(m.find("visa merge --salvage --out NEW_DIR --shards 4 " + dir), std::string::npos)
+    EXPECT_NE(m.find("visa merge --salvage --out NEW_DIR --bank-shards 4 " + dir),
+              std::string::npos)
         << m;
   }
 }

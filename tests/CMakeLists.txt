@@ -268,3 +268,11 @@ target_compile_definitions(extract_audit_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>"
                            GEN_BIN="$<TARGET_FILE:visa_gen_dataset>")
 add_dependencies(extract_audit_e2e_test visa visa_vlm_sim_bin visa_gen_dataset)
+
+# One name per setting: every old flag name, "did you mean", audit's and serve's shared options,
+# and the flags of every `visa` command in README.md and docs/.
+visa_test(NAME flag_names_e2e_test SOURCES flag_names_e2e_test.cc LIBS visa::testing visa::cli
+          LABELS e2e)
+target_compile_definitions(flag_names_e2e_test PRIVATE VISA_BIN="$<TARGET_FILE:visa>"
+                           VISA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(flag_names_e2e_test visa)

@@ -36,9 +36,9 @@ class AuditTest : public ::testing::Test {
 
   visa::testing::RunResult Audit(const visa::testing::SimProcess& sim, const std::string& bank,
                                  const std::string& shard = "0/1") {
-    return RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(),
-                       "--model", "Qwen/Qwen3-VL-8B-Instruct", "--bank", bank, "--shard", shard,
-                       "--inflight", "8", "--bank-shards", "1"});
+    return RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm-endpoints",
+                       sim.base_url(), "--vlm-model", "Qwen/Qwen3-VL-8B-Instruct", "--bank", bank,
+                       "--shard", shard, "--vlm-max-in-flight", "8", "--bank-shards", "1"});
   }
 
   // audit_key -> canonical audit JSON, from `visa export`.
@@ -92,9 +92,9 @@ TEST_F(AuditTest, MaxCropPixelsSendsCropsOverTheBudgetResizedAndStoresThemAsThey
   // The image hashes the simulator received in one run with this budget.
   auto sent_with = [&](int64_t budget, const std::string& bank) {
     const size_t before = sim.Log().size();
-    auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(),
-                         "--bank", bank, "--inflight", "8", "--bank-shards", "1",
-                         "--max-crop-pixels", std::to_string(budget)});
+    auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm-endpoints",
+                         sim.base_url(), "--bank", bank, "--vlm-max-in-flight", "8",
+                         "--bank-shards", "1", "--vlm-max-crop-pixels", std::to_string(budget)});
     EXPECT_EQ(r.exit_code, 0) << r.err;
     std::set<std::string> sent;
     std::vector<nlohmann::json> log = sim.Log();
@@ -109,17 +109,19 @@ TEST_F(AuditTest, MaxCropPixelsSendsCropsOverTheBudgetResizedAndStoresThemAsThey
   EXPECT_EQ(resized.size(), stored.size());
   for (const std::string& h : resized) EXPECT_EQ(stored.count(h), 0u) << h << " sent unresized";
   EXPECT_EQ(Export(dir_ + "/bank-over").size(), crops->size());
-  auto bad = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(),
-                         "--bank", dir_ + "/bank-over", "--max-crop-pixels", "-5"});
+  auto bad =
+      RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm-endpoints", sim.base_url(),
+                  "--bank", dir_ + "/bank-over", "--vlm-max-crop-pixels", "-5"});
   EXPECT_EQ(bad.exit_code, 2);
-  EXPECT_NE(bad.err.find("--max-crop-pixels"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("--vlm-max-crop-pixels"), std::string::npos) << bad.err;
 }
 
 TEST_F(AuditTest, ShardRunsMergedEqualOneRun) {
   auto sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {}, 5);
   ASSERT_TRUE(sim.ok()) << sim.error();
   ASSERT_EQ(Audit(sim, dir_ + "/single").exit_code, 0);
-  std::vector<std::string> merge = {VISA_BIN, "merge", "--out", dir_ + "/merged", "--shards", "2"};
+  std::vector<std::string> merge = {VISA_BIN,         "merge",         "--out",
+                                    dir_ + "/merged", "--bank-shards", "2"};
   size_t total = 0;
   for (int i = 0; i < 3; ++i) {
     std::string bank = dir_ + "/shard" + std::to_string(i);
@@ -169,8 +171,8 @@ TEST_F(AuditTest, InterruptedRunResumesAndAuditsEachCropOnce) {
   ASSERT_TRUE(sim.ok()) << sim.error();
   std::string bank = dir_ + "/bank";
   visa::testing::Child c = visa::testing::Child::Start(
-      {VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(), "--bank", bank,
-       "--inflight", "4", "--bank-shards", "1"},
+      {VISA_BIN, "audit", "--manifest", manifest_, "--vlm-endpoints", sim.base_url(), "--bank",
+       bank, "--vlm-max-in-flight", "4", "--bank-shards", "1"},
       dir_ + "/audit.log");
   // Interrupt once some crops are done, well before all are.
   for (int i = 0; i < 200 && sim.Log().size() < 12; ++i) {
@@ -181,8 +183,9 @@ TEST_F(AuditTest, InterruptedRunResumesAndAuditsEachCropOnce) {
   size_t first = Export(bank).size();
   EXPECT_GT(first, 0u);
   EXPECT_LT(first, static_cast<size_t>(kCrops));
-  auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(),
-                       "--bank", bank, "--inflight", "8", "--bank-shards", "1"});
+  auto r =
+      RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm-endpoints", sim.base_url(),
+                  "--bank", bank, "--vlm-max-in-flight", "8", "--bank-shards", "1"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(Export(bank).size(), static_cast<size_t>(kCrops));
   // Each image was answered once: a drained run commits what came back, and nothing done is
@@ -235,8 +238,8 @@ TEST_F(AuditTest, CropFilesAreReadWhenSentAndAMissingOrChangedOneFailsOnlyItsCro
   ASSERT_TRUE(sim.ok()) << sim.error();
   const std::string bank = dir_ + "/bank";
   visa::testing::Child c = visa::testing::Child::Start(
-      {VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(), "--bank", bank,
-       "--inflight", "2", "--bank-shards", "1"},
+      {VISA_BIN, "audit", "--manifest", manifest_, "--vlm-endpoints", sim.base_url(), "--bank",
+       bank, "--vlm-max-in-flight", "2", "--bank-shards", "1"},
       dir_ + "/audit.log");
   // Once the run sends (every crop is queued by then), the last two crops' files go: one is
   // deleted, the other overwritten with another crop's (valid) image.
@@ -276,8 +279,9 @@ TEST_F(AuditTest, CropFilesAreReadWhenSentAndAMissingOrChangedOneFailsOnlyItsCro
   fs::remove(changed_path);
   fs::rename(dir_ + "/gone.jpg", gone_path);
   fs::rename(dir_ + "/changed.jpg", changed_path);
-  auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(),
-                       "--bank", bank, "--inflight", "8", "--retry-failed"});
+  auto r =
+      RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm-endpoints", sim.base_url(),
+                  "--bank", bank, "--vlm-max-in-flight", "8", "--retry-failed"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.err.find("2 failed crops queued again"), std::string::npos) << r.err;
   audits = Export(bank);
@@ -303,9 +307,9 @@ TEST_F(AuditTest, MaxCropsStopsAtTheBudgetAndARerunContinues) {
   ASSERT_TRUE(sim.ok()) << sim.error();
   const std::string bank = dir_ + "/bank";
   const auto audit = [&](const std::string& budget) {
-    return RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(),
-                       "--bank", bank, "--inflight", "8", "--bank-shards", "1", "--max-crops",
-                       budget});
+    return RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm-endpoints",
+                       sim.base_url(), "--bank", bank, "--vlm-max-in-flight", "8", "--bank-shards",
+                       "1", "--max-crops", budget});
   };
   auto first = audit("35");
   ASSERT_EQ(first.exit_code, 0) << first.err;
@@ -338,12 +342,81 @@ TEST_F(AuditTest, MaxCropsStopsAtTheBudgetAndARerunContinues) {
   EXPECT_NE(bad.err.find("--max-crops"), std::string::npos) << bad.err;
 }
 
+// `visa audit --config` reads `visa serve`'s file (its serving keys unread) and the flags given
+// override it.
+TEST_F(AuditTest, ConfigIsServesFileAndFlagsOverrideIt) {
+  auto sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {}, 5);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  const std::string toml = dir_ + "/visa.toml";
+  std::ofstream(toml)
+      << "[server]\nlisten = \"127.0.0.1:0\"\n[auth]\nallow_unauthenticated = true\n"
+      << "[bank]\ndir = \"" << dir_ << "/file-bank\"\nshards = 2\n"
+      << "[vlm]\nendpoints = [\"" << sim.base_url() << "\"]\nmax_in_flight = 4\n"
+      << "[workers]\nlease_s = 60\n";
+  auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--config", toml});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir_ + "/file-bank/shard-00001-of-00002.sqlite"));
+  const auto audits = Export(dir_ + "/file-bank");
+  EXPECT_EQ(audits.size(), static_cast<size_t>(kCrops));
+  auto flags = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--config", toml, "--bank",
+                           dir_ + "/flag-bank", "--bank-shards", "1"});
+  ASSERT_EQ(flags.exit_code, 0) << flags.err;
+  EXPECT_TRUE(fs::exists(dir_ + "/flag-bank/shard-00000-of-00001.sqlite"));
+  EXPECT_EQ(Export(dir_ + "/flag-bank"), audits);
+  std::ofstream(dir_ + "/bad.toml") << "[vlm]\nmax_in_fligth = 4\n";
+  auto bad =
+      RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--config", dir_ + "/bad.toml"});
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.err.find("bad.toml:2: vlm.max_in_fligth: unknown option"), std::string::npos)
+      << bad.err;
+}
+
+// A command line of the old names runs the same audit, with one warning per old name.
+TEST_F(AuditTest, TheOldFlagNamesStillRunTheSameAudit) {
+  auto sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {}, 5);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  auto r = RunProcess({VISA_BIN,
+                       "audit",
+                       "--manifest",
+                       manifest_,
+                       "--vlm",
+                       sim.base_url(),
+                       "--model",
+                       "Qwen/Qwen3-VL-8B-Instruct",
+                       "--bank",
+                       dir_ + "/old",
+                       "--bank-shards",
+                       "1",
+                       "--inflight",
+                       "8",
+                       "--timeout-s",
+                       "30",
+                       "--max-attempts",
+                       "3",
+                       "--lease-s",
+                       "60",
+                       "--sync-full",
+                       "--max-crop-pixels",
+                       "0"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* warning :
+       {"--vlm is now --vlm-endpoints", "--model is now --vlm-model",
+        "--inflight is now --vlm-max-in-flight", "--timeout-s is now --vlm-request-timeout-s",
+        "--max-attempts is now --vlm-max-attempts", "--lease-s is now --workers-lease-s",
+        "--sync-full is now --bank-synchronous-full",
+        "--max-crop-pixels is now --vlm-max-crop-pixels"}) {
+    EXPECT_NE(r.err.find(warning), std::string::npos) << warning << " in\n" << r.err;
+  }
+  ASSERT_EQ(Audit(sim, dir_ + "/new").exit_code, 0);
+  EXPECT_EQ(Export(dir_ + "/old"), Export(dir_ + "/new"));
+}
+
 TEST_F(AuditTest, BadFlagsAreNamed) {
-  auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", "http://127.0.0.1:1/v1",
-                       "--bank", dir_ + "/b", "--shard", "3/3"});
+  auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm-endpoints",
+                       "http://127.0.0.1:1/v1", "--bank", dir_ + "/b", "--shard", "3/3"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("--shard"), std::string::npos) << r.err;
-  auto m = RunProcess({VISA_BIN, "audit", "--manifest", dir_ + "/none.jsonl", "--vlm",
+  auto m = RunProcess({VISA_BIN, "audit", "--manifest", dir_ + "/none.jsonl", "--vlm-endpoints",
                        "http://127.0.0.1:1/v1", "--bank", dir_ + "/b", "--bank-shards", "1"});
   EXPECT_EQ(m.exit_code, 1);
   EXPECT_NE(m.err.find("--manifest"), std::string::npos) << m.err;
@@ -362,8 +435,8 @@ TEST_F(AuditTest, ThreeEndpointsOneKilledMidRunLosesNothing) {
   std::string bank = dir_ + "/bank";
   std::string vlm = sims[0].base_url() + "," + sims[1].base_url() + "," + sims[2].base_url();
   visa::testing::Child c = visa::testing::Child::Start(
-      {VISA_BIN, "audit", "--manifest", manifest_, "--vlm", vlm, "--bank", bank, "--inflight", "2",
-       "--timeout-s", "5", "--bank-shards", "1"},
+      {VISA_BIN, "audit", "--manifest", manifest_, "--vlm-endpoints", vlm, "--bank", bank,
+       "--vlm-max-in-flight", "2", "--vlm-request-timeout-s", "5", "--bank-shards", "1"},
       dir_ + "/audit.log");
   for (int i = 0; i < 200 && sims[1].Log().size() < 5; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));

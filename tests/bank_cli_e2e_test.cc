@@ -47,7 +47,7 @@ TEST(BankCliTest, ExportImportExportIsByteIdentical) {
   EXPECT_NE(e1.err.find("500 audits written"), std::string::npos) << e1.err;
   EXPECT_NE(e1.err.find("export: 500/500"), std::string::npos) << e1.err;  // progress line
   auto i1 = RunProcess({VISA_BIN, "import", "--bank", root + "/b", "--in", root + "/one.jsonl",
-                        "--shards", "2", "--batch", "64"});
+                        "--bank-shards", "2", "--batch", "64"});
   ASSERT_EQ(i1.exit_code, 0) << i1.err;
   EXPECT_NE(i1.err.find("500 records: 500 new"), std::string::npos) << i1.err;
   auto e2 = RunProcess({VISA_BIN, "export", "--bank", root + "/b", "--out", "-"});
@@ -118,7 +118,7 @@ TEST(BankCliTest, ImportRefusesWhatNoReaderTakesAndCheckNamesAnUndecodableRecord
       << check.err;
   EXPECT_NE(check.err.find("visa merge --salvage"), std::string::npos) << check.err;
   auto merged = RunProcess(
-      {VISA_BIN, "merge", "--salvage", "--out", root + "/m", "--shards", "1", root + "/a"});
+      {VISA_BIN, "merge", "--salvage", "--out", root + "/m", "--bank-shards", "1", root + "/a"});
   EXPECT_EQ(merged.exit_code, 0) << merged.err;
   EXPECT_NE(merged.err.find("left out: audit '" + bad + "'"), std::string::npos) << merged.err;
   EXPECT_NE(merged.err.find("holds 9 audits"), std::string::npos) << merged.err;
@@ -129,7 +129,7 @@ TEST(BankCliTest, MergeReportsWhereRecordsCameFrom) {
   MakeBank(root + "/a", 2, 0, 100);
   MakeBank(root + "/b", 3, 50, 100);
   auto m = RunProcess(
-      {VISA_BIN, "merge", "--out", root + "/m", "--shards", "5", root + "/a", root + "/b"});
+      {VISA_BIN, "merge", "--out", root + "/m", "--bank-shards", "5", root + "/a", root + "/b"});
   ASSERT_EQ(m.exit_code, 0) << m.err;
   EXPECT_NE(m.err.find(root + "/a (2 shards): 100 read, 100 new"), std::string::npos) << m.err;
   EXPECT_NE(m.err.find(root + "/b (3 shards): 100 read, 50 new"), std::string::npos) << m.err;
@@ -148,9 +148,10 @@ TEST(BankCliTest, InterruptedImportKeepsItsBatchesAndResumes) {
     }
     std::fclose(f);
   }
-  auto child = visa::testing::Child::Start({VISA_BIN, "import", "--bank", root + "/b", "--in",
-                                            root + "/big.jsonl", "--shards", "2", "--batch", "200"},
-                                           root + "/import.log");
+  auto child =
+      visa::testing::Child::Start({VISA_BIN, "import", "--bank", root + "/b", "--in",
+                                   root + "/big.jsonl", "--bank-shards", "2", "--batch", "200"},
+                                  root + "/import.log");
   // Interrupt once the first batches are in (the bank exists and holds audits).
   BankOptions ro;
   ro.read_only = true;
@@ -210,9 +211,9 @@ TEST(BankCliTest, BadInputIsNamedAndExitsNonZero) {
   auto create_without_shards =
       RunProcess({VISA_BIN, "import", "--bank", root + "/new", "--in", root + "/bad.jsonl"});
   EXPECT_EQ(create_without_shards.exit_code, 2);
-  EXPECT_NE(create_without_shards.err.find("pass --shards N"), std::string::npos);
+  EXPECT_NE(create_without_shards.err.find("pass --bank-shards N"), std::string::npos);
   auto mismatch =
-      RunProcess({VISA_BIN, "merge", "--out", root + "/a", "--shards", "3", root + "/a"});
+      RunProcess({VISA_BIN, "merge", "--out", root + "/a", "--bank-shards", "3", root + "/a"});
   EXPECT_EQ(mismatch.exit_code, 1);
   EXPECT_NE(mismatch.err.find("has 2 shards, not 3"), std::string::npos) << mismatch.err;
   auto self = RunProcess({VISA_BIN, "merge", "--out", root + "/a", root + "/a"});

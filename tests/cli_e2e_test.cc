@@ -46,13 +46,13 @@ TEST(CliTest, SubcommandHelpAndErrors) {
 TEST(CliTest, FlagValuesThatWouldWrapOrOverflowAreRefusedNamingTheFlag) {
   const std::string dir = visa::testing::MakeTempDir("visa_flag_range");
   const std::vector<std::string> base = {
-      VISA_BIN, "audit",       "--manifest", dir + "/none.jsonl",
-      "--bank", dir + "/bank", "--vlm",      "http://127.0.0.1:1"};
+      VISA_BIN, "audit",       "--manifest",      dir + "/none.jsonl",
+      "--bank", dir + "/bank", "--vlm-endpoints", "http://127.0.0.1:1"};
   const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
-      {{"--timeout-s", "1e300"}, "--timeout-s"},
-      {{"--timeout-s", "nan"}, "--timeout-s"},
-      {{"--max-attempts", "4294967297"}, "--max-attempts"},
-      {{"--lease-s", "9223372036854775807"}, "--lease-s"},
+      {{"--vlm-request-timeout-s", "1e300"}, "--vlm-request-timeout-s"},
+      {{"--vlm-request-timeout-s", "nan"}, "--vlm-request-timeout-s"},
+      {{"--vlm-max-attempts", "4294967297"}, "--vlm-max-attempts"},
+      {{"--workers-lease-s", "9223372036854775807"}, "--workers-lease-s"},
       {{"--reaudit-below", "0.5", "--reaudit-max-views", "4294967297"}, "--reaudit-max-views"},
   };
   for (const auto& [extra, flag] : cases) {
@@ -64,9 +64,9 @@ TEST(CliTest, FlagValuesThatWouldWrapOrOverflowAreRefusedNamingTheFlag) {
   }
   EXPECT_FALSE(std::filesystem::exists(dir + "/bank"));
   const std::vector<std::vector<std::string>> batch_cases = {
-      {VISA_BIN, "import", "--bank", dir + "/b", "--in", dir + "/x.jsonl", "--shards", "1",
+      {VISA_BIN, "import", "--bank", dir + "/b", "--in", dir + "/x.jsonl", "--bank-shards", "1",
        "--batch", "4294967297"},
-      {VISA_BIN, "merge", "--out", dir + "/m", "--shards", "1", "--batch", "4294967297",
+      {VISA_BIN, "merge", "--out", dir + "/m", "--bank-shards", "1", "--batch", "4294967297",
        dir + "/b"}};
   for (const auto& argv : batch_cases) {
     auto r = RunProcess(argv);
@@ -83,7 +83,8 @@ TEST(CliTest, ManifestFlagGivenADirectory) {
     if (std::string(cmd) == "submit") {
       argv.insert(argv.end(), {"--server", "127.0.0.1:1", "--token-file", dir + "/none.token"});
     } else {
-      argv.insert(argv.end(), {"--vlm", "http://127.0.0.1:1/v1", "--bank", dir + "/bank"});
+      argv.insert(argv.end(),
+                  {"--vlm-endpoints", "http://127.0.0.1:1/v1", "--bank", dir + "/bank"});
     }
     auto r = RunProcess(argv);
     EXPECT_EQ(r.exit_code, 1) << cmd << ": " << r.err;

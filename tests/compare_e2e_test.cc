@@ -40,9 +40,9 @@ class CompareE2eTest : public ::testing::Test {
 
   void Audit(const visa::testing::SimProcess& sim, const std::string& model,
              const std::string& bank, const std::string& shard, const std::string& bank_shards) {
-    auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm", sim.base_url(),
-                         "--model", model, "--bank", bank, "--shard", shard, "--inflight", "8",
-                         "--bank-shards", bank_shards});
+    auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm-endpoints",
+                         sim.base_url(), "--vlm-model", model, "--bank", bank, "--shard", shard,
+                         "--vlm-max-in-flight", "8", "--bank-shards", bank_shards});
     ASSERT_EQ(r.exit_code, 0) << r.err;
   }
 
@@ -299,12 +299,13 @@ TEST_F(CompareE2eTest, ViewsCountApartPerAuditKeyAndOnceByInstance) {
   const std::string bank_a = dir_ + "/views-a", bank_b = dir_ + "/views-b";
   // A audits both views of every instance (no reliability reaches 1) and chooses the more
   // reliable; B audits view 0 only (its views 1 stay held).
-  auto ra = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm", sim_a.base_url(),
-                        "--model", "teacher-a", "--bank", bank_a, "--bank-shards", "2",
-                        "--reaudit-below", "1", "--reaudit-max-views", "2"});
+  auto ra = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm-endpoints",
+                        sim_a.base_url(), "--vlm-model", "teacher-a", "--bank", bank_a,
+                        "--bank-shards", "2", "--reaudit-below", "1", "--reaudit-max-views", "2"});
   ASSERT_EQ(ra.exit_code, 0) << ra.err;
-  auto rb = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm", sim_b.base_url(),
-                        "--model", "teacher-b", "--bank", bank_b, "--bank-shards", "3"});
+  auto rb =
+      RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm-endpoints", sim_b.base_url(),
+                  "--vlm-model", "teacher-b", "--bank", bank_b, "--bank-shards", "3"});
   ASSERT_EQ(rb.exit_code, 0) << rb.err;
 
   const auto a_keys = Export(bank_a, /*all_views=*/true), b_keys = Export(bank_b, true);

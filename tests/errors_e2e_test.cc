@@ -218,7 +218,8 @@ TEST_F(ErrorsTest, HelpCmdPrintsThatCommandsHelp) {
 TEST_F(ErrorsTest, ImportOfACropManifestNamesSubmitAndAuditAndCreatesNoBank) {
   WriteCropDataset(dir_ + "/data", 3);
   const std::string manifest = dir_ + "/data/manifest.jsonl", bank = dir_ + "/bank";
-  RunResult r = RunProcess({VISA_BIN, "import", "--bank", bank, "--in", manifest, "--shards", "2"});
+  RunResult r =
+      RunProcess({VISA_BIN, "import", "--bank", bank, "--in", manifest, "--bank-shards", "2"});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_TRUE(Has(r.err, "is a crop manifest")) << r.err;
   EXPECT_TRUE(Has(r.err, "visa audit --manifest " + manifest)) << r.err;
@@ -234,23 +235,23 @@ TEST_F(ErrorsTest, ImportOfABankOrCropDirectoryNamesTheCommandThatFits) {
   s.child().Kill(SIGTERM);
   s.child().Wait();
   const std::string other = dir_ + "/other";
-  RunResult bank =
-      RunProcess({VISA_BIN, "import", "--bank", other, "--in", dir_ + "/bank", "--shards", "2"});
+  RunResult bank = RunProcess(
+      {VISA_BIN, "import", "--bank", other, "--in", dir_ + "/bank", "--bank-shards", "2"});
   EXPECT_EQ(bank.exit_code, 1);
   EXPECT_TRUE(Has(bank.err,
                   "is an audit bank directory, not an export: copy it into a bank "
                   "with `visa merge"))
       << bank.err;
-  RunResult crops =
-      RunProcess({VISA_BIN, "import", "--bank", other, "--in", dir_ + "/data", "--shards", "2"});
+  RunResult crops = RunProcess(
+      {VISA_BIN, "import", "--bank", other, "--in", dir_ + "/data", "--bank-shards", "2"});
   EXPECT_EQ(crops.exit_code, 1);
   EXPECT_TRUE(Has(crops.err,
                   "is a crop directory (crops, no audits): audit it with `visa audit "
                   "--manifest " +
                       dir_ + "/data/manifest.jsonl"))
       << crops.err;
-  RunResult none =
-      RunProcess({VISA_BIN, "import", "--bank", other, "--in", dir_ + "/nothing", "--shards", "2"});
+  RunResult none = RunProcess(
+      {VISA_BIN, "import", "--bank", other, "--in", dir_ + "/nothing", "--bank-shards", "2"});
   EXPECT_TRUE(Has(none.err, "no such file")) << none.err;
   EXPECT_FALSE(fs::exists(other)) << "no empty bank left behind";
 }
@@ -263,7 +264,8 @@ TEST_F(ErrorsTest, ExportIntoAMissingDirectorySaysSo) {
     for (int i = 0; i < 2; ++i)
       f << AuditRecordToJsonLine(storage::SampleAudit(crops[i], i)) << "\n";
   }
-  RunResult in = RunProcess({VISA_BIN, "import", "--bank", bank, "--in", audits, "--shards", "2"});
+  RunResult in =
+      RunProcess({VISA_BIN, "import", "--bank", bank, "--in", audits, "--bank-shards", "2"});
   ASSERT_EQ(in.exit_code, 0) << in.err;
   const std::string missing = dir_ + "/no/such/dir";
   RunResult r = RunProcess({VISA_BIN, "export", "--bank", bank, "--out", missing + "/a.jsonl"});
@@ -277,9 +279,9 @@ TEST_F(ErrorsTest, AVlmUrlWithoutV1AsksAboutV1AndLeavesNoBank) {
   WriteCropDataset(dir_ + "/data", 2);
   const std::string bank = dir_ + "/bank";
   const std::string no_v1 = "http://127.0.0.1:" + std::to_string(sim.port());
-  RunResult r =
-      RunProcess({VISA_BIN, "audit", "--manifest", dir_ + "/data/manifest.jsonl", "--bank", bank,
-                  "--bank-shards", "1", "--vlm", no_v1, "--model", "Qwen/Qwen3-VL-8B-Instruct"});
+  RunResult r = RunProcess({VISA_BIN, "audit", "--manifest", dir_ + "/data/manifest.jsonl",
+                            "--bank", bank, "--bank-shards", "1", "--vlm-endpoints", no_v1,
+                            "--vlm-model", "Qwen/Qwen3-VL-8B-Instruct"});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_TRUE(Has(r.err, "answered HTTP 404 (does the URL end in /v1?")) << r.err;
   EXPECT_FALSE(Has(r.err, "rerun")) << r.err;
@@ -287,7 +289,7 @@ TEST_F(ErrorsTest, AVlmUrlWithoutV1AsksAboutV1AndLeavesNoBank) {
   // visa serve checks the same way before it opens its bank.
   WriteTokenFiles(dir_);
   RunResult serve =
-      RunProcess({VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank-dir", bank,
+      RunProcess({VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank", bank,
                   "--vlm-endpoints", no_v1, "--auth-reader-tokens-file", dir_ + "/reader.tokens"});
   EXPECT_NE(serve.exit_code, 0);
   EXPECT_TRUE(Has(serve.err, "does the URL end in /v1?")) << serve.err;
@@ -327,7 +329,7 @@ TEST_F(ErrorsTest, AuditAndSubmitReadABadManifestByTheSameRule) {
   const std::string bank = dir_ + "/audit-bank";
   RunResult audit =
       RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--bank", bank, "--bank-shards", "1",
-                  "--vlm", sim.base_url(), "--model", "Qwen/Qwen3-VL-8B-Instruct"});
+                  "--vlm-endpoints", sim.base_url(), "--vlm-model", "Qwen/Qwen3-VL-8B-Instruct"});
   ServerProcess s = ServerProcess::Start(dir_);
   ASSERT_GT(s.port(), 0);
   std::ofstream(dir_ + "/writer.token") << TokenOf(TestRole::kWriter) << "\n";
@@ -358,8 +360,9 @@ TEST_F(ErrorsTest, AuditAndSubmitReadABadManifestByTheSameRule) {
     for (const CropRecord& c : crops) m << CropRecordToJsonLine(c) << "\n";
     m << torn;
   }
-  audit = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--bank", bank, "--bank-shards",
-                      "1", "--vlm", sim.base_url(), "--model", "Qwen/Qwen3-VL-8B-Instruct"});
+  audit =
+      RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--bank", bank, "--bank-shards", "1",
+                  "--vlm-endpoints", sim.base_url(), "--vlm-model", "Qwen/Qwen3-VL-8B-Instruct"});
   submit = RunProcess({VISA_BIN, "submit", "--server", s.address(), "--token-file",
                        dir_ + "/writer.token", "--manifest", manifest});
   for (const RunResult* r : {&audit, &submit}) {

@@ -86,8 +86,8 @@ TEST(ExtractAuditE2e, AnInterruptedAuditHasAuditedTheRareClassesFirst) {
   ASSERT_TRUE(sim.ok()) << sim.error();
   const std::string bank = dir + "/bank";
   const std::vector<std::string> audit = {
-      VISA_BIN, "audit", "--manifest", manifest, "--vlm",         sim.base_url(),
-      "--bank", bank,    "--inflight", "1",      "--bank-shards", "1"};
+      VISA_BIN, "audit", "--manifest",          manifest, "--vlm-endpoints", sim.base_url(),
+      "--bank", bank,    "--vlm-max-in-flight", "1",      "--bank-shards",   "1"};
   Child c = Child::Start(audit, dir + "/audit.log");
   const size_t stop_at = rare / 2;
   for (int i = 0; i < 400 && sim.Log().size() < stop_at; ++i) {
@@ -170,10 +170,22 @@ TEST(ExtractAuditE2e, ExtractedViewsAreReauditedInRankOrder) {
   auto sim = SimProcess::Start(VISA_SIM_BIN, {}, 3);
   ASSERT_TRUE(sim.ok()) << sim.error();
   const std::string bank_dir = dir + "/bank";
-  const std::vector<std::string> audit = {
-      VISA_BIN,          "audit",  "--manifest",          manifest, "--vlm",      sim.base_url(),
-      "--bank",          bank_dir, "--bank-shards",       "2",      "--inflight", "4",
-      "--reaudit-below", "0.4",    "--reaudit-max-views", "3"};
+  const std::vector<std::string> audit = {VISA_BIN,
+                                          "audit",
+                                          "--manifest",
+                                          manifest,
+                                          "--vlm-endpoints",
+                                          sim.base_url(),
+                                          "--bank",
+                                          bank_dir,
+                                          "--bank-shards",
+                                          "2",
+                                          "--vlm-max-in-flight",
+                                          "4",
+                                          "--reaudit-below",
+                                          "0.4",
+                                          "--reaudit-max-views",
+                                          "3"};
   auto r = RunProcess(audit);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   visa::storage::BankOptions ro;

@@ -90,7 +90,7 @@ TEST_F(JsonOutputTest, AuditPrintsItsSummaryAsJson) {
   std::ofstream(dir_ + "/data/manifest.jsonl", std::ios::app) << CropRecordToJsonLine(view) << "\n";
   nlohmann::json j =
       JsonOf(RunProcess({VISA_BIN, "audit", "--manifest", dir_ + "/data/manifest.jsonl", "--bank",
-                         dir_ + "/bank", "--bank-shards", "1", "--vlm",
+                         dir_ + "/bank", "--bank-shards", "1", "--vlm-endpoints",
                          "http://127.0.0.1:" + std::to_string(sim.port()) + "/v1", "--json"}),
              "audit");
   EXPECT_EQ(j["shard"], "0/1");

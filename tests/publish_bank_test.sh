@@ -11,7 +11,7 @@ d=$(mktemp -d /tmp/publish_bank_test.XXXXXX)
 trap 'rm -rf "$d"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 : > "$d/empty.jsonl"
-"$visa" import --bank "$d/local" --in "$d/empty.jsonl" --shards 2 > /dev/null 2>&1
+"$visa" import --bank "$d/local" --in "$d/empty.jsonl" --bank-shards 2 > /dev/null 2>&1
 "$visa" check --bank "$d/local" > /dev/null 2>&1  # a reader leaves an empty -wal and a -shm
 
 VISA_BIN=$visa bash "$publish" "$d/local" "$d/shared/bank" > "$d/out" 2>&1 || fail "$(cat "$d/out")"

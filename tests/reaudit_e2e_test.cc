@@ -135,9 +135,9 @@ std::unique_ptr<storage::Bank> OpenReadOnly(const std::string& dir) {
 }
 
 RunResult Audit(const SimProcess& sim, const std::string& manifest, const std::string& bank) {
-  return RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm", sim.base_url(), "--bank",
-                     bank, "--bank-shards", "2", "--inflight", "4", "--reaudit-below", "0.4",
-                     "--reaudit-max-views", std::to_string(kViews)});
+  return RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm-endpoints", sim.base_url(),
+                     "--bank", bank, "--bank-shards", "2", "--vlm-max-in-flight", "4",
+                     "--reaudit-below", "0.4", "--reaudit-max-views", std::to_string(kViews)});
 }
 
 TEST(ReauditTest, AuditReauditsUnusableInstancesFromTheNextViewAndRecordsTheChosenOne) {
@@ -210,12 +210,13 @@ TEST(ReauditTest, AuditReauditsUnusableInstancesFromTheNextViewAndRecordsTheChos
   EXPECT_EQ(marked, 1);
   // Bad policy values are refused, naming the flag.
   RunResult bad =
-      RunProcess({VISA_BIN, "audit", "--manifest", dir + "/crops/manifest.jsonl", "--vlm",
+      RunProcess({VISA_BIN, "audit", "--manifest", dir + "/crops/manifest.jsonl", "--vlm-endpoints",
                   sim.base_url(), "--bank", dir + "/bank", "--reaudit-below", "1.5"});
   EXPECT_EQ(bad.exit_code, 2);
   EXPECT_NE(bad.err.find("--reaudit-below"), std::string::npos) << bad.err;
-  bad = RunProcess({VISA_BIN, "audit", "--manifest", dir + "/crops/manifest.jsonl", "--vlm",
-                    sim.base_url(), "--bank", dir + "/bank", "--reaudit-max-views", "2"});
+  bad =
+      RunProcess({VISA_BIN, "audit", "--manifest", dir + "/crops/manifest.jsonl", "--vlm-endpoints",
+                  sim.base_url(), "--bank", dir + "/bank", "--reaudit-max-views", "2"});
   EXPECT_EQ(bad.exit_code, 2);
   EXPECT_NE(bad.err.find("needs --reaudit-below"), std::string::npos) << bad.err;
   if (!HasFailure()) fs::remove_all(dir);
@@ -229,8 +230,8 @@ TEST(ReauditTest, APolicyGivenOnAResumeEndsAsOneRunWithIt) {
   const std::string manifest = dir + "/crops/manifest.jsonl";
   SimProcess sim = SimProcess::Start(VISA_SIM_BIN, {}, 3);
   ASSERT_TRUE(sim.ok()) << sim.error();
-  RunResult off = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm", sim.base_url(),
-                              "--bank", dir + "/bank", "--bank-shards", "2"});
+  RunResult off = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm-endpoints",
+                              sim.base_url(), "--bank", dir + "/bank", "--bank-shards", "2"});
   ASSERT_EQ(off.exit_code, 0) << off.err;
   EXPECT_EQ(sim.Log().size(), static_cast<size_t>(kInstances)) << "a held view was sent";
   {
@@ -272,9 +273,10 @@ ThresholdRun AuditAtThreshold(const SimProcess& sim, const std::string& manifest
   char r[32];
   std::snprintf(r, sizeof r, "%.17g", below);  // the exact double on the command line
   ThresholdRun out;
-  RunResult run = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm", sim.base_url(),
-                              "--bank", bank_dir, "--bank-shards", "1", "--inflight", "2",
-                              "--reaudit-below", r, "--reaudit-max-views", "2"});
+  RunResult run =
+      RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm-endpoints", sim.base_url(),
+                  "--bank", bank_dir, "--bank-shards", "1", "--vlm-max-in-flight", "2",
+                  "--reaudit-below", r, "--reaudit-max-views", "2"});
   EXPECT_EQ(run.exit_code, 0) << run.err;
   auto bank = OpenReadOnly(bank_dir);
   if (bank == nullptr) {

@@ -440,7 +440,8 @@ TEST_F(SecurityTest, ManifestImagePathsThatLeaveTheManifestDirectoryAreRefused) 
 
   // visa audit reads the same manifests: it refuses the line and names it.
   r = RunProcess({VISA_BIN, "audit", "--manifest", dir + "/data/manifest.jsonl", "--bank",
-                  dir + "/audit-bank", "--vlm", "http://127.0.0.1:9/v1", "--bank-shards", "1"});
+                  dir + "/audit-bank", "--vlm-endpoints", "http://127.0.0.1:9/v1", "--bank-shards",
+                  "1"});
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.err.find("manifest.jsonl:1"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("leaves its root"), std::string::npos) << r.err;
@@ -556,10 +557,10 @@ std::vector<std::string> ListeningAddresses(const std::string& table,
 TEST_F(SecurityTest, ServeWithoutAListenFlagListensOnLoopbackOnly) {
   const std::string dir = MakeTempDir("security_bind");
   WriteTokenFiles(dir);
-  Child c = Child::Start(
-      {VISA_BIN, "serve", "--server-port-file", dir + "/port", "--bank-dir", dir + "/bank",
-       "--bank-shards", "1", "--auth-reader-tokens-file", dir + "/reader.tokens"},
-      dir + "/serve.log");
+  Child c =
+      Child::Start({VISA_BIN, "serve", "--server-port-file", dir + "/port", "--bank", dir + "/bank",
+                    "--bank-shards", "1", "--auth-reader-tokens-file", dir + "/reader.tokens"},
+                   dir + "/serve.log");
   int port = 0;
   for (int i = 0; i < 500 && port == 0 && c.running(); ++i) {
     std::string p = ReadFile(dir + "/port");

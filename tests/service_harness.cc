@@ -65,7 +65,7 @@ ServerProcess ServerProcess::Start(const std::string& dir, const std::vector<std
                                    "127.0.0.1:0",
                                    "--server-port-file",
                                    port_file,
-                                   "--bank-dir",
+                                   "--bank",
                                    dir + "/bank",
                                    "--auth-reader-tokens-file",
                                    dir + "/reader.tokens",

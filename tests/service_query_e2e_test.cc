@@ -668,7 +668,7 @@ TEST_F(ServiceQueryTest, SubmitRejectsBadCropsByReasonAndKeepsTheGoodOnes) {
 }
 
 TEST_F(ServiceQueryTest, ASecondServerOnTheSameBankRefusesToStart) {
-  RunResult r = RunProcess({VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank-dir",
+  RunResult r = RunProcess({VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank",
                             *dir_ + "/bank", "--auth-allow-unauthenticated"});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("another `visa serve` is working this bank"), std::string::npos) << r.err;
@@ -683,7 +683,7 @@ TEST_F(ServiceQueryTest, ASecondServerOnAPortInUseRefusesToStart) {
   const std::string address = server_->address();
   // coreutils' timeout ends a second server that runs (exit 124) instead of hanging the test.
   RunResult second = RunProcess({"/usr/bin/timeout", "20", VISA_BIN, "serve", "--server-listen",
-                                 address, "--bank-dir", dir + "/bank", "--bank-shards", "1",
+                                 address, "--bank", dir + "/bank", "--bank-shards", "1",
                                  "--auth-reader-tokens-file", dir + "/reader.tokens"});
   const std::string& log = second.err;
   ASSERT_NE(second.exit_code, 124) << "a second server ran on " << address << ":\n" << log;
@@ -707,18 +707,18 @@ TEST_F(ServiceQueryTest, ServeNamesTheBadOption) {
     const char* message;
   };
   const Case cases[] = {
-      {{"--bank-dir", *dir_ + "/other"}, 2, "auth: no token file given"},
+      {{"--bank", *dir_ + "/other"}, 2, "auth: no token file given"},
       {{"--auth-allow-unauthenticated"}, 2, "bank.dir: required"},
-      {{"--auth-allow-unauthenticated", "--bank-dir", *dir_ + "/o", "--tls-cert", "/x.pem"},
+      {{"--auth-allow-unauthenticated", "--bank", *dir_ + "/o", "--tls-cert", "/x.pem"},
        2,
        "tls.cert and tls.key"},
-      {{"--auth-allow-unauthenticated", "--bank-dir", *dir_ + "/o", "--server-log-level", "loud"},
+      {{"--auth-allow-unauthenticated", "--bank", *dir_ + "/o", "--server-log-level", "loud"},
        2,
        "server.log_level"},
-      {{"--bank-dir", *dir_ + "/o", "--auth-reader-tokens-file", *dir_ + "/absent"},
+      {{"--bank", *dir_ + "/o", "--auth-reader-tokens-file", *dir_ + "/absent"},
        1,
        "auth.reader_tokens_file"},
-      {{"--auth-allow-unauthenticated", "--bank-dir", *dir_ + "/bank", "--bank-shards", "5"},
+      {{"--auth-allow-unauthenticated", "--bank", *dir_ + "/bank", "--bank-shards", "5"},
        1,
        "bank.dir"},
       {{"--config", *dir_ + "/absent.toml"}, 2, "--config: config file: cannot read"},

@@ -114,8 +114,8 @@ TEST(SlurmTest, ArrayOfShardsThenMergeEqualsOneRun) {
   ASSERT_TRUE(sim.ok()) << sim.error();
   // Every array task's simulator has seed 0 (VISA_SIM_SEED), as this one: a fault-free
   // simulator's answer then depends on the image alone.
-  auto single = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm", sim.base_url(),
-                            "--bank", dir + "/single", "--bank-shards", "1"});
+  auto single = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--vlm-endpoints",
+                            sim.base_url(), "--bank", dir + "/single", "--bank-shards", "1"});
   ASSERT_EQ(single.exit_code, 0) << single.err;
   auto merged = Export(out + "/bank");
   auto one = Export(dir + "/single");

@@ -128,15 +128,15 @@ TEST_F(StorageE2eTest, AnEmptiedShardIsRefusedByEveryCommandAndSalvageSavesTheRe
   fs::resize_file(shard, 0);  // truncate -s 0
   const std::string key = storage::SampleAudit(3, 0).key();
   const std::vector<std::vector<std::string>> commands = {
-      {VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank-dir", bank_,
+      {VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank", bank_,
        "--auth-allow-unauthenticated"},
-      {VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank-dir", bank_, "--bank-shards",
-       "4", "--auth-allow-unauthenticated"},
+      {VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank", bank_, "--bank-shards", "4",
+       "--auth-allow-unauthenticated"},
       {VISA_BIN, "stats", "--bank", bank_},
       {VISA_BIN, "get", key, "--bank", bank_},
       {VISA_BIN, "export", "--bank", bank_, "--out", "-"},
       {VISA_BIN, "import", "--bank", bank_, "--in", dir_ + "/all.jsonl"},
-      {VISA_BIN, "merge", "--out", dir_ + "/m", "--shards", "2", bank_},
+      {VISA_BIN, "merge", "--out", dir_ + "/m", "--bank-shards", "2", bank_},
       {VISA_BIN, "check", "--bank", bank_},
   };
   for (const auto& argv : commands) {
@@ -149,7 +149,7 @@ TEST_F(StorageE2eTest, AnEmptiedShardIsRefusedByEveryCommandAndSalvageSavesTheRe
   EXPECT_EQ(fs::file_size(shard), 0u) << "no command wrote to the emptied shard";
 
   RunResult saved = RunProcess(
-      {VISA_BIN, "merge", "--salvage", "--out", dir_ + "/saved", "--shards", "2", bank_});
+      {VISA_BIN, "merge", "--salvage", "--out", dir_ + "/saved", "--bank-shards", "2", bank_});
   ASSERT_EQ(saved.exit_code, 0) << saved.err;
   EXPECT_NE(saved.err.find("left out: " + shard), std::string::npos) << saved.err;
   RunResult out = RunProcess({VISA_BIN, "export", "--bank", dir_ + "/saved", "--out", "-"});
@@ -174,7 +174,7 @@ TEST_F(StorageE2eTest, CheckFindsACorruptPageAndServeRefusesTheBankAtOpen) {
   EXPECT_NE(check.err.find(shard), std::string::npos) << check.err;
   EXPECT_NE(check.err.find("1 of 4 shards are not sound"), std::string::npos) << check.err;
 
-  RunResult serve = RunBounded({VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank-dir",
+  RunResult serve = RunBounded({VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank",
                                 bank_, "--auth-allow-unauthenticated"});
   EXPECT_EQ(serve.exit_code, 1) << serve.err;
   EXPECT_NE(serve.err.find(shard + " fails quick_check"), std::string::npos) << serve.err;
@@ -191,14 +191,14 @@ TEST_F(StorageE2eTest, DeletingTheOldLockFileDoesNotLetASecondServerTakeTheBank)
   ServerProcess first = ServerProcess::Start(dir_, {"--bank-shards", "2"});
   ASSERT_GT(first.port(), 0);
   fs::remove(bank_ + "/serve.lock");  // what let a second server in, when the lock lived there
-  RunResult second = RunBounded({VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank-dir",
+  RunResult second = RunBounded({VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank",
                                  bank_, "--auth-allow-unauthenticated"});
   EXPECT_EQ(second.exit_code, 1) << second.err;
   EXPECT_NE(second.err.find("another `visa serve` is working this bank"), std::string::npos)
       << second.err;
   // Through another path to the same directory too (the lock is on the directory's inode).
   fs::create_directory_symlink(bank_, dir_ + "/alias");
-  RunResult alias = RunBounded({VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank-dir",
+  RunResult alias = RunBounded({VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank",
                                 dir_ + "/alias", "--auth-allow-unauthenticated"});
   EXPECT_EQ(alias.exit_code, 1) << alias.err;
   EXPECT_EQ(Health(*first.Client(TestRole::kReader)), "SERVING");
@@ -231,8 +231,8 @@ TEST_F(StorageE2eTest, AReadOnlyBankServesStatsGetExportAndAReadOnlyServer) {
 
   // A writing server is refused with the reason; a read-only one serves.
   WriteTokenFiles(dir_);
-  RunResult writer = RunBounded({VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank-dir",
-                                 ro, "--auth-allow-unauthenticated"});
+  RunResult writer = RunBounded({VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank", ro,
+                                 "--auth-allow-unauthenticated"});
   EXPECT_EQ(writer.exit_code, 1) << writer.err;
   EXPECT_NE(writer.err.find("--bank-read-only"), std::string::npos) << writer.err;
   ServerProcess s = ServerProcess::Start(dir_, {"--bank-read-only"});

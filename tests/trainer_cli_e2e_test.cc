@@ -49,7 +49,7 @@ TEST(TrainerCliTest, LossPrintsLossesAndGradient) {
   json in = {{"boxes", {{{"instance_token", "bus-1"}, {"class", "bus"}, {"logits", rows}}}},
              {"audits", {audit}}};
   std::ofstream(dir + "/frame.json") << in.dump();
-  auto r = RunProcess({VISA_BIN, "loss", "--input", dir + "/frame.json"});
+  auto r = RunProcess({VISA_BIN, "loss", "--in", dir + "/frame.json"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   json out = json::parse(r.out);
   EXPECT_GT(out["losses"]["tax"].get<double>(), 0);
@@ -57,18 +57,18 @@ TEST(TrainerCliTest, LossPrintsLossesAndGradient) {
   EXPECT_EQ(out["gradient"][0]["grad"].size(), 5u);
   EXPECT_EQ(out["gradient"][0]["grad"][0].size(), 18u);
   // stdin, and a clear error for a broken frame.
-  auto s = RunProcess({VISA_BIN, "loss", "--input", "-"}, in.dump());
+  auto s = RunProcess({VISA_BIN, "loss", "--in", "-"}, in.dump());
   EXPECT_EQ(s.exit_code, 0) << s.err;
   EXPECT_EQ(json::parse(s.out)["losses"], out["losses"]);
   in["boxes"][0]["class"] = "ufo";
   std::ofstream(dir + "/bad.json") << in.dump();
-  auto bad = RunProcess({VISA_BIN, "loss", "--input", dir + "/bad.json"});
+  auto bad = RunProcess({VISA_BIN, "loss", "--in", dir + "/bad.json"});
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_NE(bad.err.find("boxes[0].class"), std::string::npos) << bad.err;
-  auto missing = RunProcess({VISA_BIN, "loss", "--input", dir + "/absent.json"});
+  auto missing = RunProcess({VISA_BIN, "loss", "--in", dir + "/absent.json"});
   EXPECT_EQ(missing.exit_code, 1);
-  EXPECT_NE(missing.err.find("--input"), std::string::npos);
-  EXPECT_EQ(RunProcess({VISA_BIN, "loss"}).exit_code, 2);  // --input is required
+  EXPECT_NE(missing.err.find("--in "), std::string::npos);
+  EXPECT_EQ(RunProcess({VISA_BIN, "loss"}).exit_code, 2);  // --in is required
 }
 
 TEST(TrainerCliTest, EvalOnTheRealOcc3dLabelAndAnAlteredPrediction) {
@@ -137,7 +137,7 @@ TEST(TrainerCliTest, LossInputDocExampleGivesTheLossesItShows) {
   ASSERT_TRUE(std::regex_search(doc, m, shown)) << "no losses line in the Output section";
   std::string dir = MakeTempDir("visa_loss_doc");
   std::ofstream(dir + "/frame.json") << input;
-  auto r = RunProcess({VISA_BIN, "loss", "--input", dir + "/frame.json"});
+  auto r = RunProcess({VISA_BIN, "loss", "--in", dir + "/frame.json"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(r.err, "") << "no warning for the doc's example";
   json out = json::parse(r.out);

@@ -131,7 +131,7 @@ chown 10001:10001 "$work/out/reader.tokens"
 port=$(( 20000 + RANDOM % 20000 ))
 server=$(podman run -d "${rt[@]}" "${ul[@]}" -p "127.0.0.1:$port:50051" -v "$work/out:/out" \
   "$tag" serve \
-  --server-listen 0.0.0.0:50051 --bank-dir "/out/${bank#"$work/out/"}" --bank-read-only \
+  --server-listen 0.0.0.0:50051 --bank "/out/${bank#"$work/out/"}" --bank-read-only \
   --auth-reader-tokens-file /out/reader.tokens)
 health=""
 for _ in $(seq 1 60); do

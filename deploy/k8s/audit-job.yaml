@@ -8,7 +8,7 @@
 # as backoffLimitPerIndex requires), up to 3 times per index; it starts from the index's
 # published bank if there is one, else from scratch.
 # Every pod talks to every vLLM replica (vllm.yaml); 16 processes share each replica, so
-# --inflight 16 per endpoint is vLLM's --max-num-seqs (256) / 16 (docs/distributed.md).
+# --vlm-max-in-flight 16 per endpoint is vLLM's --max-num-seqs (256) / 16 (docs/distributed.md).
 apiVersion: batch/v1
 kind: Job
 metadata:
@@ -39,9 +39,9 @@ spec:
               for k in 0 1 2 3; do  # the replicas of vllm.yaml
                 vlm="$vlm${vlm:+,}http://vllm-qwen3-vl-$k.vllm-qwen3-vl:8000/v1"
               done
-              visa audit --manifest /data/crops/manifest.jsonl --vlm "$vlm" \
-                --model Qwen/Qwen3-VL-8B-Instruct \
-                --bank "$bank" --shard "$i/16" --bank-shards 1 --inflight 16
+              visa audit --manifest /data/crops/manifest.jsonl --vlm-endpoints "$vlm" \
+                --vlm-model Qwen/Qwen3-VL-8B-Instruct \
+                --bank "$bank" --shard "$i/16" --bank-shards 1 --vlm-max-in-flight 16
               exec visa-publish-bank "$bank" "$shared"
           resources:
             requests: {cpu: "1", memory: 1Gi, ephemeral-storage: 2Gi}

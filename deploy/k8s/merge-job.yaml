@@ -22,7 +22,7 @@ spec:
             - |
               set -eu
               rm -rf /scratch/bank
-              visa merge --out /scratch/bank --shards 16 /data/banks/shard-*
+              visa merge --out /scratch/bank --bank-shards 16 /data/banks/shard-*
               exec visa-publish-bank /scratch/bank /data/bank
           resources:
             requests: {cpu: "1", memory: 2Gi, ephemeral-storage: 2Gi}

@@ -60,8 +60,9 @@ if [ ! -d "$local_bank" ] && [ -d "$shared_bank" ]; then
   mkdir -p "$(dirname "$local_bank")"
   cp -rp "$shared_bank" "$local_bank"  # requeued on another node: continue the published copy
 fi
-"$VISA_BIN" audit --manifest "$VISA_MANIFEST" --vlm "http://127.0.0.1:$port/v1" --model "$model" \
-  --bank "$local_bank" --shard "$i/$n" --bank-shards 1 --inflight "${VISA_INFLIGHT:-256}"
+"$VISA_BIN" audit --manifest "$VISA_MANIFEST" --vlm-endpoints "http://127.0.0.1:$port/v1" \
+  --vlm-model "$model" \
+  --bank "$local_bank" --shard "$i/$n" --bank-shards 1 --vlm-max-in-flight "${VISA_INFLIGHT:-256}"
 kill "$endpoint_pid" 2>/dev/null || true
 VISA_BIN=$VISA_BIN "${VISA_PUBLISH:-visa-publish-bank}" "$local_bank" "$shared_bank"
 rm -rf "$local_bank"

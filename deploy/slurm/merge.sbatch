@@ -8,6 +8,6 @@
 set -euo pipefail
 local_bank=${VISA_LOCAL_DIR:-${TMPDIR:-/tmp}}/visa-merge-$SLURM_JOB_ID
 rm -rf "$local_bank"
-"$VISA_BIN" merge --out "$local_bank" --shards "${VISA_BANK_SHARDS:-16}" "$VISA_OUT"/shards/*
+"$VISA_BIN" merge --out "$local_bank" --bank-shards "${VISA_BANK_SHARDS:-16}" "$VISA_OUT"/shards/*
 VISA_BIN=$VISA_BIN "${VISA_PUBLISH:-visa-publish-bank}" "$local_bank" "$VISA_OUT/bank"
 rm -rf "$local_bank"

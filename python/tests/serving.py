@@ -71,10 +71,10 @@ def served_bank(d, crops=12):
                  "--log", str(d / "sim.jsonl")], sim_log)
     try:
         sim_port = wait_port(sim, str(d / "sim.port"), sim_log, "visa_vlm_sim")
-        p = subprocess.run([VISA, "audit", "--manifest", manifest, "--vlm",
-                            f"http://127.0.0.1:{sim_port}/v1", "--model",
+        p = subprocess.run([VISA, "audit", "--manifest", manifest, "--vlm-endpoints",
+                            f"http://127.0.0.1:{sim_port}/v1", "--vlm-model",
                             "Qwen/Qwen3-VL-8B-Instruct", "--bank", str(d / "bank"),
-                            "--inflight", "8", "--bank-shards", "1"],
+                            "--vlm-max-in-flight", "8", "--bank-shards", "1"],
                            capture_output=True, text=True, timeout=120)
         assert p.returncode == 0, p.stderr
     finally:
@@ -99,7 +99,7 @@ def _serve(d, listen):
     if port_file.exists():
         port_file.unlink()
     server = start([VISA, "serve", "--server-listen", listen, "--server-port-file",
-                    str(port_file), "--bank-dir", str(d / "bank"),
+                    str(port_file), "--bank", str(d / "bank"),
                     "--auth-reader-tokens-file", str(d / "reader.tokens"),
                     "--auth-writer-tokens-file", str(d / "writer.tokens"),
                     "--auth-admin-tokens-file", str(d / "admin.tokens")], serve_log)

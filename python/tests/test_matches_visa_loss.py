@@ -29,7 +29,7 @@ OPTIONS = [
 def run_visa_loss(tmp_path, frame_json):
     path = tmp_path / "frame.json"
     path.write_text(json.dumps(frame_json))
-    p = subprocess.run([VISA, "loss", "--input", str(path)], capture_output=True, text=True,
+    p = subprocess.run([VISA, "loss", "--in", str(path)], capture_output=True, text=True,
                        timeout=120)
     assert p.returncode == 0, p.stderr
     return json.loads(p.stdout)
