@@ -5,6 +5,7 @@ visa_library(NAME visa_app ALIAS app SOURCES
   connection_flags.cc
   message_json.cc
   config_flags.cc
+  path_kinds.cc
   audit_command.cc
   serve_command.cc
   submit_command.cc

@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include "app/config_flags.h"
+#include "app/path_kinds.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
@@ -148,6 +149,13 @@ int RunAudit(const cli::Args& args) {
   if (max_crops < 0) {
     std::cerr << "visa audit: --max-crops must be >= 0 (0 = no budget)\n";
     return 2;
+  }
+  for (const std::string& why : {WrongKindOfPath("--manifest", manifest, PathUse::kCropManifest),
+                                 WrongKindOfPath("--bank", cfg.bank_dir, PathUse::kBankToWrite)}) {
+    if (!why.empty()) {
+      std::cerr << "visa audit: " << why << "\n";
+      return 1;
+    }
   }
   if (!cli::ResolveManifestFlag("visa audit", &manifest)) return 1;
   uint32_t index = 0, count = 1;

@@ -9,6 +9,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "app/path_kinds.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
@@ -17,7 +18,6 @@
 #include "storage/bank.h"
 #include "storage/bank_jsonl.h"
 #include "storage/bank_merge.h"
-#include "trainer/audit_path.h"
 
 namespace visa::app {
 namespace {
@@ -67,31 +67,6 @@ StatusOr<int64_t> CountLines(const std::string& path) {
   return n;
 }
 
-// Why `path` is not an export of audit records, judged by its first non-blank line (before any
-// bank is created), or "". `in` is rewound.
-std::string NotAnExport(const std::string& path, std::istream& in) {
-  std::string line;
-  while (std::getline(in, line) && line.find_first_not_of(" \t\r") == std::string::npos) {
-  }
-  in.clear();
-  in.seekg(0);
-  if (line.empty() || AuditRecordFromJsonLine(line).ok()) return "";
-  // A manifest line is a crop record itself (image_path at the top); an audit record nests
-  // its crop under "crop".
-  const nlohmann::json j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
-  if (j.is_object() && j.contains("image_path") && !j.contains("crop") &&
-      CropRecordFromJsonLine(line).ok()) {
-    return "--in " + path +
-           " is a crop manifest (crops to audit), not an export of audits: audit it with `visa "
-           "audit --manifest " +
-           path +
-           " --bank DIR --bank-shards N --vlm-endpoints URL`, or queue it on a server with `visa "
-           "submit --manifest " +
-           path + "`";
-  }
-  return "";  // not a crop either: the import names the bad line
-}
-
 }  // namespace
 
 int RunExport(const cli::Args& args) {
@@ -116,6 +91,11 @@ int RunExport(const cli::Args& args) {
   o.filter.sample_token = sample;
   if (std::string e = ParseFilter(status, cls, &o.filter); !e.empty()) return Usage("export", e);
 
+  for (const std::string& why :
+       {WrongKindOfPath("--bank", bank_dir, PathUse::kBank),
+        out_path == "-" ? "" : WrongKindOfPath("--out", out_path, PathUse::kFileToWrite)}) {
+    if (!why.empty()) return Fail("export", why);
+  }
   storage::BankOptions bo;
   bo.read_only = true;
   auto bank = storage::Bank::Open(bank_dir, bo);
@@ -193,32 +173,14 @@ int RunImport(const cli::Args& args) {
     return Usage("import",
                  "--bank " + bank_dir + ": no bank there; pass --bank-shards N to create one");
   }
-  switch (trainer::ClassifyAuditPath(in_path)) {  // a directory or nothing: say which
-    case trainer::AuditPathKind::kMissing:
-      return Fail("import", "--in " + in_path + ": no such file (give the JSONL of `visa export`)");
-    case trainer::AuditPathKind::kBankDirectory:
-      return Fail("import", "--in " + in_path +
-                                " is an audit bank directory, not an export: copy it into a bank "
-                                "with `visa merge --out DIR --bank-shards N " +
-                                in_path + "`, or export it with `visa export --bank " + in_path +
-                                " --out FILE`");
-    case trainer::AuditPathKind::kCropDirectory:
-      return Fail("import", "--in " + in_path +
-                                " is a crop directory (crops, no audits): audit it with `visa "
-                                "audit --manifest " +
-                                in_path + "/manifest.jsonl --bank DIR --bank-shards N`");
-    case trainer::AuditPathKind::kOtherDirectory:
-      return Fail("import", "--in " + in_path +
-                                " is a directory: give the JSONL file that "
-                                "`visa export` wrote");
-    default:
-      break;
+  for (const std::string& why : {WrongKindOfPath("--in", in_path, PathUse::kAuditExport),
+                                 WrongKindOfPath("--bank", bank_dir, PathUse::kBankToWrite)}) {
+    if (!why.empty()) return Fail("import", why);
   }
   auto lines = CountLines(in_path);
   if (!lines.ok()) return Fail("import", "--in " + in_path + ": " + lines.status().message());
   std::ifstream in(in_path, std::ios::binary);
   if (!in) return Fail("import", "--in " + in_path + ": cannot open");
-  if (std::string why = NotAnExport(in_path, in); !why.empty()) return Fail("import", why);
   storage::BankOptions bo;
   bo.create_shards = static_cast<uint32_t>(shards);
   auto bank = storage::Bank::Open(bank_dir, bo);
@@ -266,6 +228,14 @@ int RunMerge(const cli::Args& args) {
   if (batch < 1 || batch > 1000000) return Usage("merge", "--batch: must be in [1, 1000000]");
   if (!storage::BankExists(out_dir) && shards == 0) {
     return Usage("merge", "--bank-shards: required to create the output bank " + out_dir);
+  }
+  for (const std::string& in : inputs) {
+    if (std::string why = WrongKindOfPath("input bank", in, PathUse::kBank); !why.empty()) {
+      return Fail("merge", why);
+    }
+  }
+  if (std::string why = WrongKindOfPath("--out", out_dir, PathUse::kBankToWrite); !why.empty()) {
+    return Fail("merge", why);
   }
   auto total = storage::CountAuditsIn(inputs, salvage);
   if (!total.ok()) return Fail("merge", total.status().message());
@@ -323,6 +293,9 @@ int RunCheck(const cli::Args& args) {
              "also print the result as JSON on stdout for scripts (bank, shards, sound, "
              "problems, bank_id)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  if (std::string why = WrongKindOfPath("--bank", bank_dir, PathUse::kBank); !why.empty()) {
+    return Fail("check", why);
+  }
   storage::BankOptions bo;
   bo.read_only = true;
   bo.salvage = true;  // open what can be opened, to check every shard and name every bad one

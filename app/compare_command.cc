@@ -4,6 +4,7 @@
 #include <iostream>
 #include <memory>
 
+#include "app/path_kinds.h"
 #include "cli/flags.h"
 #include "report/compare.h"
 #include "report/compare_gallery.h"
@@ -25,7 +26,12 @@ StatusOr<std::unique_ptr<storage::Bank>> OpenBankToCompare(const std::string& di
   storage::BankOptions o;
   o.read_only = true;
   StatusOr<std::unique_ptr<storage::Bank>> bank = storage::Bank::Open(dir, o);
-  if (!bank.ok()) return bank.status().WithContext(std::string(which) + " " + dir);
+  if (!bank.ok()) {
+    if (std::string why = WrongKindOfPath(which, dir, PathUse::kBank); !why.empty()) {
+      return Status(bank.status().code(), why);
+    }
+    return bank.status().WithContext(std::string(which) + " " + dir);
+  }
   return bank;
 }
 
@@ -76,6 +82,13 @@ int RunCompare(const cli::Args& args) {
     std::cerr << kCompareCmd << ": --crops: no directory " << crops_dir
               << " (give the directory of the crop manifest `visa extract` wrote)\n";
     return 2;
+  }
+  if (!gallery_dir.empty()) {
+    if (std::string why = WrongKindOfPath("--gallery", gallery_dir, PathUse::kPageToWrite);
+        !why.empty()) {
+      std::cerr << kCompareCmd << ": " << why << "\n";
+      return 2;
+    }
   }
   auto a = OpenBankToCompare(banks[0], "bank A");
   if (!a.ok()) return CompareFailed(a.status());

@@ -6,6 +6,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "app/path_kinds.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
@@ -154,6 +155,9 @@ int RunExtract(const cli::Args& args) {
   if (!(occlusion >= 0 && occlusion <= 1))
     return fail("--occlusion-threshold must be in [0, 1]", 2);
   if (!fs::is_directory(dataroot)) return fail("--dataroot: no directory " + dataroot, 2);
+  if (std::string why = WrongKindOfPath("--out", out, PathUse::kCropsToWrite); !why.empty()) {
+    return fail(why, 2);
+  }
   StatusOr<std::vector<std::string>> scenes = scenes_file.empty()
                                                   ? nuscenes::SplitScenes(split, version)
                                                   : nuscenes::ReadSceneList(scenes_file);

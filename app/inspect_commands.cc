@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "app/connection_flags.h"
+#include "app/path_kinds.h"
 #include "cli/flags.h"
 #include "client/audit_client.h"
 #include "core/record_json.h"
@@ -14,43 +15,17 @@
 #include "report/gallery.h"
 #include "report/stats_report.h"
 #include "storage/bank.h"
-#include "trainer/audit_path.h"
 
 namespace visa::app {
 namespace {
-
-// What --bank names when it is no bank, and the command that fits; "" for a bank (or a
-// directory of another kind, which the bank's own error describes).
-std::string NotABank(const std::string& dir) {
-  switch (trainer::ClassifyAuditPath(dir)) {
-    case trainer::AuditPathKind::kMissing:
-      return "no such directory (give the directory `visa audit` or `visa serve` wrote)";
-    case trainer::AuditPathKind::kAuditExport:
-      return "an audit export (JSONL of audit records), not a bank: read it into one with "
-             "`visa import --in " +
-             dir + " --bank DIR --bank-shards N`";
-    case trainer::AuditPathKind::kCropDirectory:
-      return "a crop directory (manifest.jsonl: crops, no audits), not a bank: audit it first "
-             "(`visa audit --manifest " +
-             dir + "/manifest.jsonl --bank DIR --bank-shards N`)";
-    case trainer::AuditPathKind::kCropManifest:
-      return "a crop manifest (crops, no audits), not a bank: audit it first (`visa audit "
-             "--manifest " +
-             dir + " --bank DIR --bank-shards N`)";
-    case trainer::AuditPathKind::kShardFile:
-      return "one shard file of a bank: give its directory";
-    default:
-      return "";
-  }
-}
 
 StatusOr<std::unique_ptr<storage::Bank>> OpenReadOnly(const std::string& dir) {
   storage::BankOptions o;
   o.read_only = true;
   StatusOr<std::unique_ptr<storage::Bank>> bank = storage::Bank::Open(dir, o);
   if (!bank.ok()) {
-    if (const std::string what = NotABank(dir); !what.empty()) {
-      return Status(bank.status().code(), "--bank " + dir + ": " + what);
+    if (const std::string why = WrongKindOfPath("--bank", dir, PathUse::kBank); !why.empty()) {
+      return Status(bank.status().code(), why);
     }
     return bank.status().WithContext("--bank " + dir);
   }
@@ -297,6 +272,10 @@ int RunGallery(const cli::Args& args) {
   }
   if (!std::filesystem::is_directory(crops_dir)) {
     std::cerr << "visa gallery: --crops: no directory " << crops_dir << "\n";
+    return 2;
+  }
+  if (std::string why = WrongKindOfPath("--out", out_dir, PathUse::kPageToWrite); !why.empty()) {
+    std::cerr << "visa gallery: " << why << "\n";
     return 2;
   }
   auto bank = OpenReadOnly(bank_dir);

@@ -5,6 +5,7 @@
 #include <iostream>
 
 #include "app/config_flags.h"
+#include "app/path_kinds.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "core/prompt.h"
@@ -89,6 +90,12 @@ int RunServe(const cli::Args& args) {
   }
   server::SetLogLevel(*level);
 
+  if (std::string why = WrongKindOfPath("--bank", cfg.bank_dir,
+                                        cfg.read_only ? PathUse::kBank : PathUse::kBankToWrite);
+      !why.empty()) {
+    std::cerr << "visa serve: " << why << "\n";
+    return 2;
+  }
   server::TokenTable tokens;
   if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return Fail(s);
   if (tokens.allow_unauthenticated()) {

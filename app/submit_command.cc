@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "app/connection_flags.h"
+#include "app/path_kinds.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
 #include "core/record_json.h"
@@ -84,6 +85,11 @@ int RunSubmit(const cli::Args& args) {
     return 2;
   }
 
+  if (std::string why = WrongKindOfPath("--manifest", manifest, PathUse::kCropManifest);
+      !why.empty()) {
+    std::cerr << "visa submit: " << why << "\n";
+    return 1;
+  }
   if (!cli::ResolveManifestFlag("visa submit", &manifest)) return 1;
   // A first pass counts the lines for the bar, without parsing them (a parse of every line took
   // longer than sending the first crops), and finds a missing manifest before connecting.

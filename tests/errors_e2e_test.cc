@@ -11,6 +11,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -221,7 +222,7 @@ TEST_F(ErrorsTest, ImportOfACropManifestNamesSubmitAndAuditAndCreatesNoBank) {
   RunResult r =
       RunProcess({VISA_BIN, "import", "--bank", bank, "--in", manifest, "--bank-shards", "2"});
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_TRUE(Has(r.err, "is a crop manifest")) << r.err;
+  EXPECT_TRUE(Has(r.err, "a crop manifest (crops, no audits), not an export")) << r.err;
   EXPECT_TRUE(Has(r.err, "visa audit --manifest " + manifest)) << r.err;
   EXPECT_TRUE(Has(r.err, "visa submit --manifest " + manifest)) << r.err;
   EXPECT_FALSE(fs::exists(bank)) << "no empty bank left behind";
@@ -239,21 +240,122 @@ TEST_F(ErrorsTest, ImportOfABankOrCropDirectoryNamesTheCommandThatFits) {
       {VISA_BIN, "import", "--bank", other, "--in", dir_ + "/bank", "--bank-shards", "2"});
   EXPECT_EQ(bank.exit_code, 1);
   EXPECT_TRUE(Has(bank.err,
-                  "is an audit bank directory, not an export: copy it into a bank "
-                  "with `visa merge"))
+                  ": an audit bank directory (shard-*.sqlite files), not an export: copy it "
+                  "into a bank with `visa merge"))
       << bank.err;
   RunResult crops = RunProcess(
       {VISA_BIN, "import", "--bank", other, "--in", dir_ + "/data", "--bank-shards", "2"});
   EXPECT_EQ(crops.exit_code, 1);
   EXPECT_TRUE(Has(crops.err,
-                  "is a crop directory (crops, no audits): audit it with `visa audit "
-                  "--manifest " +
+                  ": a crop directory (manifest.jsonl: crops, no audits), not an export: audit "
+                  "it with `visa audit --manifest " +
                       dir_ + "/data/manifest.jsonl"))
       << crops.err;
   RunResult none = RunProcess(
       {VISA_BIN, "import", "--bank", other, "--in", dir_ + "/nothing", "--bank-shards", "2"});
   EXPECT_TRUE(Has(none.err, "no such file")) << none.err;
   EXPECT_FALSE(fs::exists(other)) << "no empty bank left behind";
+}
+
+// Every flag that takes a path, given the wrong kind (an export, a crop directory or manifest,
+// a bank, nothing), says what it is in one line, names the command that fits, exits at once,
+// and writes nothing: `visa submit --manifest audits.jsonl` printed one error per line.
+TEST_F(ErrorsTest, EveryPathFlagNamesTheWrongKindOfPathAndTheCommandThatFits) {
+  std::vector<CropRecord> crops = WriteCropDataset(dir_ + "/data", 3);
+  const std::string data = dir_ + "/data", manifest = data + "/manifest.jsonl";
+  const std::string audits = dir_ + "/audits.jsonl", bank = dir_ + "/bank";
+  {
+    std::ofstream f(audits);
+    for (int i = 0; i < 3; ++i)
+      f << AuditRecordToJsonLine(storage::SampleAudit(crops[i], i)) << "\n";
+  }
+  ASSERT_EQ(RunProcess({VISA_BIN, "import", "--bank", bank, "--in", audits, "--bank-shards", "1"})
+                .exit_code,
+            0);
+  const std::string export_text = ReadFile(audits), manifest_text = ReadFile(manifest);
+  const std::string nowhere = dir_ + "/nowhere", srv = "127.0.0.1:1";
+  struct Case {
+    std::vector<std::string> argv;
+    std::string want;  // in the one error line
+  };
+  const std::vector<Case> cases = {
+      {{"submit", "--server", srv, "--manifest", audits},
+       "--manifest " + audits +
+           ": an audit export (JSONL of audit records), not a crop "
+           "manifest: read it into a bank with `visa import --in " +
+           audits},
+      {{"submit", "--server", srv, "--manifest", bank},
+       "--manifest " + bank +
+           ": an audit bank directory (shard-*.sqlite files), not a crop "
+           "manifest: its crops are audited: look at them with `visa stats --bank " +
+           bank},
+      {{"submit", "--server", srv, "--manifest", nowhere},
+       "--manifest " + nowhere + ": no such file (give the crop manifest `visa extract` wrote)"},
+      {{"audit", "--manifest", audits, "--bank", dir_ + "/b2", "--bank-shards", "1",
+        "--vlm-endpoints", "http://127.0.0.1:1/v1"},
+       "--manifest " + audits + ": an audit export"},
+      {{"audit", "--manifest", manifest, "--bank", data, "--bank-shards", "1", "--vlm-endpoints",
+        "http://127.0.0.1:1/v1"},
+       "--bank " + data +
+           ": a crop directory (manifest.jsonl: crops, no audits), not a bank "
+           "directory: it would be written into"},
+      {{"import", "--bank", dir_ + "/b3", "--in", manifest, "--bank-shards", "1"},
+       "--in " + manifest +
+           ": a crop manifest (crops, no audits), not an export: audit it with "
+           "`visa audit --manifest " +
+           manifest},
+      {{"import", "--bank", dir_ + "/b3", "--in", bank, "--bank-shards", "1"},
+       "--in " + bank +
+           ": an audit bank directory (shard-*.sqlite files), not an export: copy "
+           "it into a bank with `visa merge --out DIR --bank-shards N " +
+           bank},
+      {{"import", "--bank", data, "--in", audits, "--bank-shards", "1"},
+       "--bank " + data + ": a crop directory"},
+      {{"export", "--bank", bank, "--out", manifest},
+       "--out " + manifest +
+           ": a crop manifest (crops, no audits), not a file to write: it "
+           "would be written over"},
+      {{"export", "--bank", audits, "--out", dir_ + "/x.jsonl"},
+       "--bank " + audits + ": an audit export (JSONL of audit records), not a bank"},
+      {{"export", "--bank", bank, "--out", data}, "--out " + data + ": a crop directory"},
+      {{"check", "--bank", manifest}, "--bank " + manifest + ": a crop manifest"},
+      {{"merge", "--out", dir_ + "/m", "--bank-shards", "1", audits},
+       "input bank " + audits +
+           ": an audit export (JSONL of audit records), not a bank: read "
+           "it into a bank with `visa import --in " +
+           audits},
+      {{"merge", "--out", data, "--bank-shards", "1", bank},
+       "--out " + data + ": a crop directory"},
+      {{"gallery", "--bank", bank, "--crops", data, "--out", bank},
+       "--out " + bank +
+           ": an audit bank directory (shard-*.sqlite files), not a directory for "
+           "the page: it would be written into"},
+      {{"gallery", "--bank", bank, "--crops", data, "--out", audits}, "--out " + audits},
+      {{"compare", bank, audits}, "bank B " + audits + ": an audit export"},
+      {{"compare", bank, bank, "--gallery", data}, "--gallery " + data + ": a crop directory"},
+      {{"extract", "--dataroot", dir_, "--version", "v1.0-mini", "--split", "mini_train", "--out",
+        bank},
+       "--out " + bank +
+           ": an audit bank directory (shard-*.sqlite files), not a directory for "
+           "crops"},
+      {{"stats", "--bank", nowhere}, "--bank " + nowhere + ": no such directory"},
+  };
+  for (const Case& c : cases) {
+    std::vector<std::string> argv = {VISA_BIN};
+    argv.insert(argv.end(), c.argv.begin(), c.argv.end());
+    RunResult r = RunProcess(argv);
+    const std::string what = c.argv[0] + " " + c.argv[c.argv.size() - 1];
+    EXPECT_NE(r.exit_code, 0) << what;
+    EXPECT_TRUE(Has(r.err, c.want)) << what << ":\n" << r.err;
+    EXPECT_LE(std::count(r.err.begin(), r.err.end(), '\n'), 2) << what << ":\n" << r.err;
+  }
+  EXPECT_EQ(ReadFile(audits), export_text);
+  EXPECT_EQ(ReadFile(manifest), manifest_text);
+  for (const char* made : {"/b2", "/b3", "/m", "/x.jsonl"}) {
+    EXPECT_FALSE(fs::exists(dir_ + made)) << made;
+  }
+  EXPECT_FALSE(fs::exists(data + "/shard-00000-of-00001.sqlite"));
+  EXPECT_FALSE(fs::exists(bank + "/index.html"));
 }
 
 TEST_F(ErrorsTest, ExportIntoAMissingDirectorySaysSo) {

@@ -224,7 +224,7 @@ TEST_F(InspectTest, StatsOfAPathThatIsNoBankNamesWhatItIs) {
   const std::vector<std::pair<std::string, std::string>> cases = {
       {export_file, "--bank " + export_file +
                         ": an audit export (JSONL of audit records), not a bank: read it into "
-                        "one with `visa import --in " +
+                        "a bank with `visa import --in " +
                         export_file},
       {dir_ + "/crops-only", "a crop directory (manifest.jsonl: crops, no audits), not a bank"},
       {dir_ + "/nowhere", "no such directory"}};
