@@ -1,6 +1,9 @@
 #include "app/serve_command.h"
 
+#include <grpc/support/log.h>
+
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 
@@ -13,6 +16,7 @@
 #include "server/audit_server.h"
 #include "server/log.h"
 #include "server/serve_config.h"
+#include "storage/bank.h"
 #include "vlm/vlm_client.h"
 
 namespace visa::app {
@@ -46,11 +50,46 @@ vlm::VlmClientOptions ServeVlmOptionsOf(const server::ServeConfig& c) {
   return o;
 }
 
+// A start that fails says so once, as text (not also as a log line).
 int Fail(const Status& s) {
-  server::Log(server::LogLevel::kError, "serve.failed", {{"error", s.ToString()}});
   std::cerr << "visa serve: " << s.message() << "\n";
   return 1;
 }
+
+// gRPC's own log lines ("E1225 ... chttp2_server.cc:1045] UNKNOWN:No address added ...") go
+// into the server's log, as warnings (its errors) or debug lines, not raw onto stderr.
+void LogGrpcLine(gpr_log_func_args* args) {
+  server::Log(
+      args->severity == GPR_LOG_SEVERITY_ERROR ? server::LogLevel::kWarn : server::LogLevel::kDebug,
+      "grpc.log",
+      {{"source", std::string(args->file) + ":" + std::to_string(args->line)},
+       {"message", args->message}});
+}
+
+// What a start that created a bank and then failed leaves: nothing. A bank directory that was
+// not there is removed whole; one that was there empty is emptied again.
+struct NewBankGuard {
+  std::string dir;
+  bool existed_as_bank = false, dir_existed = false, dir_was_empty = false;
+
+  explicit NewBankGuard(std::string d) : dir(std::move(d)) {
+    std::error_code ec;
+    existed_as_bank = storage::BankExists(dir);
+    dir_existed = std::filesystem::exists(dir, ec);
+    dir_was_empty = dir_existed && std::filesystem::is_empty(dir, ec);
+  }
+  void Undo() const {
+    if (existed_as_bank) return;
+    std::error_code ec;
+    if (!dir_existed) {
+      std::filesystem::remove_all(dir, ec);
+    } else if (dir_was_empty) {
+      for (const auto& e : std::filesystem::directory_iterator(dir, ec)) {
+        std::filesystem::remove_all(e.path(), ec);
+      }
+    }
+  }
+};
 
 }  // namespace
 
@@ -89,6 +128,7 @@ int RunServe(const cli::Args& args) {
     return 2;
   }
   server::SetLogLevel(*level);
+  gpr_set_log_function(LogGrpcLine);
 
   if (std::string why = WrongKindOfPath("--bank", cfg.bank_dir,
                                         cfg.read_only ? PathUse::kBank : PathUse::kBankToWrite);
@@ -135,6 +175,9 @@ int RunServe(const cli::Args& args) {
   po.run.prompt_version = AuditPrompt::Get().version;
   po.run_record_required = false;
 
+  // A busy port is refused before the bank is opened (or created).
+  if (Status listen = server::CheckListenAddress(cfg.listen); !listen.ok()) return Fail(listen);
+  const NewBankGuard new_bank(cfg.bank_dir);
   server::AuditPipeline::Step step;
   StatusOr<std::unique_ptr<server::AuditPipeline>> pipeline =
       server::AuditPipeline::Open(std::move(po), &step);
@@ -169,7 +212,11 @@ int RunServe(const cli::Args& args) {
   cli::InstallInterruptHandlers();
   StatusOr<std::unique_ptr<server::AuditServer>> server =
       server::AuditServer::Start(cfg, bank, &tokens, work);
-  if (!server.ok()) return Fail(server.status());
+  if (!server.ok()) {  // the port was taken since the check: leave no new bank behind
+    pipeline->reset();
+    new_bank.Undo();
+    return Fail(server.status());
+  }
   server::Log(server::LogLevel::kInfo, "serve.listening",
               {{"listen", cfg.listen},
                {"port", std::to_string((*server)->port())},
@@ -184,7 +231,7 @@ int RunServe(const cli::Args& args) {
                  {"max_in_flight", std::to_string(cfg.max_in_flight)},
                  {"prompt_version", AuditPrompt::Get().version},
                  {"paused", cfg.start_paused ? "true" : "false"},
-                 {"reaudit_below", reaudit.enabled ? std::to_string(reaudit.below_reliability)
+                 {"reaudit_below", reaudit.enabled ? server::ShortNumber(reaudit.below_reliability)
                                                    : std::string("off")}});
   }
   if (!cfg.port_file.empty()) {
@@ -195,7 +242,7 @@ int RunServe(const cli::Args& args) {
 
   p.Wait(cli::InterruptRequested, /*until_idle=*/false, /*progress=*/nullptr);
   server::Log(server::LogLevel::kInfo, "serve.draining",
-              {{"drain_s", std::to_string(cfg.drain_s)}});
+              {{"drain_s", server::ShortNumber(cfg.drain_s)}});
   (*server)->SetDraining();
   // In-flight requests the drain leaves are cancelled when the pipeline goes, after the server.
   p.Finish(std::chrono::milliseconds(static_cast<int64_t>(cfg.drain_s * 1000)),

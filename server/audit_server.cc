@@ -59,6 +59,17 @@ std::string BindError(const std::string& listen) {
 
 }  // namespace
 
+Status CheckListenAddress(const std::string& listen) {
+  std::string why = BindError(listen);
+  if (why.empty()) return Status::Ok();
+  if (why == std::strerror(EADDRINUSE)) {
+    why +=
+        " (another process, perhaps another `visa serve`, listens there: stop it or choose "
+        "another server.listen)";
+  }
+  return Status::Unavailable("server.listen: cannot listen on " + listen + ": " + why);
+}
+
 StatusOr<std::unique_ptr<AuditServer>> AuditServer::Start(const ServeConfig& config,
                                                           storage::Bank* bank,
                                                           const TokenTable* tokens,
@@ -106,14 +117,8 @@ StatusOr<std::unique_ptr<AuditServer>> AuditServer::Start(const ServeConfig& con
   b.RegisterService(s->meta_.get());
   s->server_ = b.BuildAndStart();
   if (s->server_ == nullptr || s->port_ == 0) {
-    std::string why = BindError(config.listen);
-    if (why == std::strerror(EADDRINUSE)) {
-      why +=
-          " (another process, perhaps another `visa serve`, listens there: stop it or choose "
-          "another server.listen)";
-    }
-    return Status::Unavailable("server.listen: cannot listen on " + config.listen +
-                               (why.empty() ? "" : ": " + why));
+    Status why = CheckListenAddress(config.listen);
+    return why.ok() ? Status::Unavailable("server.listen: cannot listen on " + config.listen) : why;
   }
   return s;
 }

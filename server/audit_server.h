@@ -35,6 +35,11 @@ class AuditServiceImpl;
 class HealthServiceImpl;
 class MetaServiceImpl;
 
+// OK when `listen` can be bound now (a probe socket, bound and closed again); else what Start
+// returns when it cannot listen: UNAVAILABLE naming the address and the system's reason. Lets a
+// caller refuse a busy port before it opens or creates anything.
+Status CheckListenAddress(const std::string& listen);
+
 class AuditServer {
  public:
   static StatusOr<std::unique_ptr<AuditServer>> Start(const ServeConfig& config,

@@ -358,6 +358,44 @@ TEST_F(ErrorsTest, EveryPathFlagNamesTheWrongKindOfPathAndTheCommandThatFits) {
   EXPECT_FALSE(fs::exists(bank + "/index.html"));
 }
 
+// `visa serve` on a port another process listens on: one line says so (no log line beside it,
+// no raw gRPC line), and the bank it would have created is not there.
+TEST_F(ErrorsTest, AServeThatCannotListenSaysSoOnceAndCreatesNoBank) {
+  int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t len = sizeof a;
+  ASSERT_EQ(bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+  ASSERT_EQ(listen(fd, 1), 0);
+  ASSERT_EQ(getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len), 0);
+  const std::string listen = "127.0.0.1:" + std::to_string(ntohs(a.sin_port));
+  const std::string bank = dir_ + "/new-bank";
+  RunResult r = RunProcess({VISA_BIN, "serve", "--server-listen", listen, "--bank", bank,
+                            "--bank-shards", "1", "--auth-allow-unauthenticated"});
+  close(fd);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_TRUE(Has(
+      r.err, "visa serve: server.listen: cannot listen on " + listen + ": Address already in use"))
+      << r.err;
+  EXPECT_FALSE(Has(r.err, "chttp2")) << r.err;
+  EXPECT_FALSE(Has(r.err, "serve.failed")) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 2)
+      << r.err;  // + the unauthenticated note
+  EXPECT_FALSE(fs::exists(bank)) << "no empty bank left behind";
+}
+
+// The log's numbers are written as a person writes them: drain_s=30, not 30.000000.
+TEST_F(ErrorsTest, TheServerLogWritesNumbersAsWritten) {
+  ServerProcess s = ServerProcess::Start(dir_, {"--reaudit-below", "0.25"});
+  ASSERT_GT(s.port(), 0);
+  s.child().Kill(SIGTERM);
+  s.child().Wait();
+  const std::string log = s.log();
+  EXPECT_TRUE(Has(log, "event=serve.draining drain_s=30\n")) << log;
+  EXPECT_FALSE(Has(log, ".000000")) << log;
+}
+
 TEST_F(ErrorsTest, ExportIntoAMissingDirectorySaysSo) {
   std::vector<CropRecord> crops = WriteCropDataset(dir_ + "/data", 2);
   const std::string audits = dir_ + "/audits.jsonl", bank = dir_ + "/bank";
