@@ -212,6 +212,36 @@ std::vector<std::vector<Stat>> HorizonStats(const std::vector<const RunFigures*>
   return out;
 }
 
+// The evaluation spec in words, for the tables' caption and the errors: "classes car, bus;
+// mask camera; absent skip; ignore_gt_noise false" (classes first, named; the rest by key).
+std::string SpecWords(const nlohmann::json& spec) {
+  auto value = [](const std::string& key, const nlohmann::json& v) -> std::string {
+    if (v.is_string()) return v.get<std::string>();
+    if (v.is_array()) {
+      std::string out;
+      for (const nlohmann::json& e : v) {
+        std::string item = e.dump();
+        if (key == "classes" && e.is_number_integer() && e.get<int64_t>() >= 0 &&
+            e.get<int64_t>() < 18) {
+          item = std::string(OccupancyClassName(static_cast<int>(e.get<int64_t>())));
+        } else if (e.is_string()) {
+          item = e.get<std::string>();
+        }
+        out += (out.empty() ? "" : ", ") + item;
+      }
+      return out;
+    }
+    return v.dump();
+  };
+  std::string out;
+  if (spec.contains("classes")) out = "classes " + value("classes", spec["classes"]);
+  for (const auto& [key, v] : spec.items()) {
+    if (key == "classes") continue;
+    out += (out.empty() ? "" : "; ") + key + " " + value(key, v);
+  }
+  return out;
+}
+
 }  // namespace
 
 StatusOr<RunFigures> RunFromJson(const json& j, const std::string& file) {
@@ -305,6 +335,7 @@ StatusOr<Report> BuildReport(const std::vector<RunFigures>& runs, const std::str
   rep.protocol = runs.front().protocol;
   rep.classes = runs.front().classes;
   rep.spec_text = runs.front().spec.dump();
+  rep.spec_words = SpecWords(runs.front().spec);
   std::set<std::pair<std::string, std::string>> seen;
   std::vector<std::string> order;
   std::map<std::string, std::vector<const RunFigures*>> by_method;
@@ -319,8 +350,8 @@ StatusOr<Report> BuildReport(const std::vector<RunFigures>& runs, const std::str
     }
     if (r.protocol != rep.protocol || r.spec.dump() != rep.spec_text) {
       return Status::InvalidArgument(
-          r.file + ": evaluated under protocol " + r.protocol + " " + r.spec.dump() + ", but " +
-          runs.front().file + " under " + rep.protocol + " " + rep.spec_text +
+          r.file + ": evaluated under protocol " + r.protocol + " (" + SpecWords(r.spec) +
+          "), but " + runs.front().file + " under " + rep.protocol + " (" + rep.spec_words + ")" +
           "; runs in one table must share the protocol, classes, mask and absent rule");
     }
     if (!r.run.empty() && !seen.insert({r.method, r.run}).second) {
@@ -422,11 +453,11 @@ std::string FormatReport(const Report& r, ReportFormat f) {
   auto name = [&](const std::string& m) { return tex ? LatexEscape(m) : m; };
   std::string out;
   if (!tex) {
-    out += "Protocol " + r.protocol + " " + r.spec_text +
+    out += "Protocol " + r.protocol + " (" + r.spec_words + ")" +
            "; mean ± sample std over runs; Δ = " + "difference of the means from " + r.baseline +
            ".\n\n";
   } else {
-    out += "% visa report: protocol " + r.protocol + " " + r.spec_text +
+    out += "% visa report: protocol " + r.protocol + " (" + LatexEscape(r.spec_words) + ")" +
            "; mean $\\pm$ sample std "
            "over runs; differences from " +
            LatexEscape(r.baseline) + "\n";

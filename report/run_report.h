@@ -78,7 +78,8 @@ struct MethodRow {
 };
 
 struct Report {
-  std::string protocol, spec_text, baseline;
+  std::string protocol, spec_text, baseline;  // spec_text: the spec as JSON, to compare runs
+  std::string spec_words;  // the spec as the captions say it: "classes car, bus; mask camera"
   std::vector<std::string> classes;
   std::vector<int> horizons;           // those every run has
   std::vector<int> forecast_horizons;  // those every run has

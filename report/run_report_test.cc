@@ -83,6 +83,30 @@ TEST(RunReportTest, MeanSampleStdAndDeltaAgainstTheBaseline) {
   EXPECT_NE(csv.find("per_class,OccWorld,bus,0,,,\n"), std::string::npos);
 }
 
+// The caption names the evaluation spec in words, not as the JSON the runs carry.
+TEST(RunReportTest, TheCaptionSaysTheSpecInWords) {
+  StatusOr<report::Report> r = report::BuildReport(ThreeAndThree(), "");
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  const std::string md = report::FormatReport(*r, report::ReportFormat::kMarkdown);
+  const std::string caption = md.substr(0, md.find('\n'));
+  EXPECT_EQ(caption.rfind("Protocol occ3d (classes bus, car; absent skip; ignore_gt_noise false; "
+                          "mask camera); mean",
+                          0),
+            0u)
+      << caption;
+  EXPECT_EQ(caption.find_first_of("{\"["), std::string::npos) << caption;
+  std::vector<report::RunFigures> runs = ThreeAndThree();
+  nlohmann::json other = RunJson("X", "1", 20, 1, 2);
+  other["spec"]["mask"] = "none";
+  runs.push_back(*report::RunFromJson(other, "x.json"));
+  const std::string why = report::BuildReport(runs, "").status().message();
+  EXPECT_NE(why.find("x.json: evaluated under protocol occ3d (classes bus, car; absent skip; "
+                     "ignore_gt_noise false; mask none), but b0.json under occ3d (classes bus, "
+                     "car; absent skip; ignore_gt_noise false; mask camera)"),
+            std::string::npos)
+      << why;
+}
+
 TEST(RunReportTest, LatexEscapesNamesAndUsesPlainTabular) {
   std::vector<report::RunFigures> runs = {
       *report::RunFromJson(RunJson("Ours_v2 & 50%", "1", 20, 1, 2), "a.json")};
