@@ -289,6 +289,15 @@ int RunGallery(const cli::Args& args) {
   };
   StatusOr<report::GallerySummary> sum = report::WriteGallery(scan, loader, out_dir, o);
   if (!sum.ok()) return Fail("visa gallery", sum.status());
+  // A re-audited bank holds more audits than instances; the page shows each instance's chosen
+  // one, and the counts say which they count.
+  const StatusOr<int64_t> counted = b.CountAudits();
+  const int64_t every_view = counted.ok() ? *counted : sum->records;
+  const bool views = every_view > sum->records;
+  const std::string unit = views ? "instances" : "audits";
+  const std::string of_views = views ? ", each by its chosen audit, of " +
+                                           std::to_string(every_view) + " audits over every view"
+                                     : "";
   if (sum->kept == 0) {  // an empty page is no result: say why
     std::string filters;
     if (!cls.empty()) filters += " --class " + cls;
@@ -297,9 +306,9 @@ int RunGallery(const cli::Args& args) {
     std::cerr << "visa gallery: "
               << (sum->records == 0
                       ? "the bank holds no audit yet (run visa audit or visa serve first)"
-                      : "none of the " + std::to_string(sum->records) +
-                            " audits in the bank matches" + filters +
-                            ": the page is empty; drop or change a filter")
+                      : "none of the " + std::to_string(sum->records) + " " + unit +
+                            " in the bank" + (views ? " (" + of_views.substr(2) + ")" : "") +
+                            " matches" + filters + ": the page is empty; drop or change a filter")
               << "\n";
     return 1;
   }
@@ -311,8 +320,8 @@ int RunGallery(const cli::Args& args) {
               << " first): give the directory of the crop manifest that `visa extract` wrote\n";
     return 1;
   }
-  std::cout << "gallery: " << sum->shown << " of " << sum->kept << " matching audits ("
-            << sum->records << " in the bank) in " << sum->sheets << " sections";
+  std::cout << "gallery: " << sum->shown << " of " << sum->kept << " matching " << unit << " ("
+            << sum->records << " in the bank" << of_views << ") in " << sum->sheets << " sections";
   if (sum->missing_images > 0)
     std::cout << ", " << sum->missing_images << " crops without an image";
   std::cout << "\nopen " << (std::filesystem::path(out_dir) / "index.html").string() << "\n";

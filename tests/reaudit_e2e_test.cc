@@ -185,6 +185,31 @@ TEST(ReauditTest, AuditReauditsUnusableInstancesFromTheNextViewAndRecordsTheChos
   RunResult text = RunProcess({VISA_BIN, "stats", "--bank", dir + "/bank"});
   EXPECT_NE(text.out.find("instances re-audited"), std::string::npos) << text.out;
 
+  // `visa gallery` shows one crop per instance (its chosen audit) and counts them as such, not
+  // as the bank's audits of every view.
+  const int64_t every_view = *bank->CountAudits();
+  ASSERT_GT(every_view, kInstances);
+  RunResult gal = RunProcess({VISA_BIN, "gallery", "--bank", dir + "/bank", "--crops",
+                              dir + "/crops", "--out", dir + "/gallery"});
+  ASSERT_EQ(gal.exit_code, 0) << gal.err;
+  EXPECT_NE(
+      gal.out.find("of " + std::to_string(kInstances) + " matching instances (" +
+                   std::to_string(kInstances) + " in the bank, each by its chosen audit, of " +
+                   std::to_string(every_view) + " audits over every view)"),
+      std::string::npos)
+      << gal.out;
+  RunResult none =
+      RunProcess({VISA_BIN, "gallery", "--bank", dir + "/bank", "--crops", dir + "/crops", "--out",
+                  dir + "/gallery-none", "--status", "failed"});
+  EXPECT_EQ(none.exit_code, 1);
+  EXPECT_NE(none.err.find("none of the " + std::to_string(kInstances) +
+                          " instances in the bank (each by its chosen audit, of " +
+                          std::to_string(every_view) +
+                          " audits over every view) matches --status "
+                          "failed"),
+            std::string::npos)
+      << none.err;
+
   // A rerun sends nothing.
   const size_t sent = sim.Log().size();
   r = Audit(sim, dir + "/crops/manifest.jsonl", dir + "/bank");
