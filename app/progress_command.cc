@@ -40,6 +40,24 @@ std::string FormatProgress(const v1::Progress& p) {
   return o.str();
 }
 
+namespace {
+
+// Why a watch ended early and what it left: "the server stopped (drained) with 4 crops pending,
+// 2 held; restart it to continue (UNAVAILABLE: ...)".
+std::string StoppedText(const v1::Progress& last, const Status& s) {
+  if (s.code() != StatusCode::kUnavailable && s.code() != StatusCode::kCancelled) {
+    return s.ToString();
+  }
+  std::string left = std::to_string(last.pending()) + " crops pending";
+  if (last.leased() > 0) left += ", " + std::to_string(last.leased()) + " leased";
+  if (last.held() > 0) left += ", " + std::to_string(last.held()) + " held";
+  if (last.pending() + last.leased() + last.held() == 0) left = "every crop finished";
+  return std::string("the server stopped") + (last.draining() ? " (drained)" : "") + " with " +
+         left + "; restart it to continue (" + s.ToString() + ")";
+}
+
+}  // namespace
+
 int RunProgress(const cli::Args& args) {
   cli::FlagSet flags("visa progress",
                      "Shows the audit server's queue as a live bar (done + failed of all crops, "
@@ -88,8 +106,13 @@ int RunProgress(const cli::Args& args) {
         return follow || p.total() == 0 || p.pending() + p.leased() > 0;
       });
   if (bar) bar->Finish();
-  if (!s.ok()) {
+  if (!s.ok() && !bar) {
     std::cerr << "visa progress: " << s.ToString() << "\n";
+    return 1;
+  }
+  if (!s.ok()) {  // the figures it had, then why they stopped
+    std::cout << (json ? MessageToJson(last).dump(2) : FormatProgress(last)) << "\n";
+    std::cerr << "visa progress: " << StoppedText(last, s) << "\n";
     return 1;
   }
   std::cout << (json ? MessageToJson(last).dump(2) : FormatProgress(last)) << "\n";

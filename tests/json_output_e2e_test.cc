@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <thread>
 
 #include "core/record_json.h"
 #include "core/view_key.h"
@@ -31,6 +32,36 @@ class JsonOutputTest : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir_); }
   std::string dir_;
 };
+
+// `visa progress` watching a server that drains (SIGTERM) ends with the last figures, pending,
+// leased and held crops included, and says the server went away, not only an error.
+TEST_F(JsonOutputTest, ProgressOfADrainedServerPrintsItsLastFigures) {
+  WriteCropDataset(dir_ + "/data", 4);
+  ServerProcess s = ServerProcess::Start(dir_);
+  ASSERT_GT(s.port(), 0);
+  const std::vector<std::string> writer = {"--server", s.address(), "--token-file",
+                                           dir_ + "/writer.tokens"};
+  std::vector<std::string> submit = {VISA_BIN, "submit", "--manifest",
+                                     dir_ + "/data/manifest.jsonl"};
+  submit.insert(submit.end(), writer.begin(), writer.end());
+  ASSERT_EQ(RunProcess(submit).exit_code, 0);
+  std::vector<std::string> watch = {VISA_BIN, "progress", "--interval-ms", "100"};
+  watch.insert(watch.end(), writer.begin(), writer.end());
+  const std::string log = dir_ + "/progress.log";
+  Child progress = Child::Start(watch, log);
+  for (int i = 0; i < 100 && ReadFile(log).find("audit:") == std::string::npos; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  s.child().Kill(SIGTERM);
+  s.child().Wait();
+  EXPECT_EQ(progress.Wait(), 1);
+  const std::string out = ReadFile(log);
+  EXPECT_NE(out.find("pending=4 leased=0 done=0 failed=0 total=4"), std::string::npos) << out;
+  EXPECT_NE(out.find("visa progress: the server stopped"), std::string::npos) << out;
+  EXPECT_NE(out.find(" with 4 crops pending; restart it to continue (UNAVAILABLE"),
+            std::string::npos)
+      << out;
+}
 
 TEST_F(JsonOutputTest, VersionPrintsItsFieldsAsJson) {
   nlohmann::json j = JsonOf(RunProcess({VISA_BIN, "version", "--json"}), "version");
