@@ -13,6 +13,7 @@
 #include "core/view_key.h"
 #include "extract/manifest.h"
 #include "server/audit_pipeline.h"
+#include "server/log.h"
 #include "server/manifest_enqueuer.h"
 #include "storage/bank.h"
 #include "vlm/vlm_client.h"
@@ -164,6 +165,10 @@ int RunAudit(const cli::Args& args) {
     return 2;
   }
   cli::InstallInterruptHandlers();
+  // The worker's lines as text among the command's own, and only what needs a person: a crop
+  // that failed, a blocked endpoint (retries and the drain are in the summary).
+  server::SetLogLevel(server::LogLevel::kWarn);
+  server::SetLogTextPrefix("visa audit");
 
   server::PipelineOptions po;
   po.bank_dir = cfg.bank_dir;

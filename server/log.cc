@@ -11,7 +11,8 @@ namespace visa::server {
 namespace {
 
 std::atomic<int> g_level{static_cast<int>(LogLevel::kInfo)};
-Mutex g_mu;  // one line at a time on stderr
+Mutex g_mu;                 // one line at a time on stderr
+std::string g_text_prefix;  // "" = logfmt; written before the logging threads start
 
 bool NeedsQuotes(std::string_view v) {
   if (v.empty()) return true;
@@ -84,8 +85,30 @@ std::string FormatLogLine(LogLevel level, std::string_view event, const LogField
   return line;
 }
 
+void SetLogTextPrefix(std::string prefix) { g_text_prefix = std::move(prefix); }
+
+std::string FormatLogText(std::string_view prefix, std::string_view event,
+                          const LogFields& fields) {
+  const size_t dot = event.find('.');
+  std::string line(prefix);
+  line.append(": ");
+  line.append(dot == std::string_view::npos ? event : event.substr(dot + 1));
+  for (const auto& [k, v] : fields) {
+    line.append(": ");
+    line.append(v);
+  }
+  return line;
+}
+
 void Log(LogLevel level, std::string_view event, const LogFields& fields) {
   if (!LogEnabled(level)) return;
+  if (!g_text_prefix.empty()) {
+    const std::string text = FormatLogText(g_text_prefix, event, fields) + "\n";
+    MutexLock lock(&g_mu);
+    std::fwrite(text.data(), 1, text.size(), stderr);
+    std::fflush(stderr);
+    return;
+  }
   auto now = std::chrono::system_clock::now();
   std::time_t t = std::chrono::system_clock::to_time_t(now);
   int ms = static_cast<int>(

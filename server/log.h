@@ -29,6 +29,13 @@ bool LogEnabled(LogLevel l);
 using LogFields = std::vector<std::pair<std::string_view, std::string>>;
 void Log(LogLevel level, std::string_view event, const LogFields& fields = {});
 
+// A command that is no server (`visa audit`) writes its lines as text for people, not logfmt:
+// "<prefix>: <event after its first '.'>: <the values, ': '-separated>", e.g.
+// "visa audit: failed: 0a1b...: gave up after 3 leases: HTTP 503 ...". "" (the default) is
+// logfmt. Set it before the threads that log start.
+void SetLogTextPrefix(std::string prefix);
+std::string FormatLogText(std::string_view prefix, std::string_view event, const LogFields& fields);
+
 // The line Log would write (without the timestamp), for tests.
 std::string FormatLogLine(LogLevel level, std::string_view event, const LogFields& fields);
 

@@ -13,6 +13,13 @@ TEST(LogTest, FieldsAreLogfmtAndQuotedWhenNeeded) {
             "level=info event=x empty=\"\" nl=\"a\\nb\"");
 }
 
+TEST(LogTest, TextLinesForACommandSayTheEventAndItsValues) {
+  EXPECT_EQ(FormatLogText("visa audit", "worker.failed",
+                          {{"key", "0a1b"}, {"reason", "gave up after 3 leases"}}),
+            "visa audit: failed: 0a1b: gave up after 3 leases");
+  EXPECT_EQ(FormatLogText("visa audit", "blocked", {}), "visa audit: blocked");
+}
+
 TEST(LogTest, LevelFilters) {
   SetLogLevel(LogLevel::kWarn);
   EXPECT_FALSE(LogEnabled(LogLevel::kInfo));

@@ -411,6 +411,30 @@ TEST_F(AuditTest, TheOldFlagNamesStillRunTheSameAudit) {
   EXPECT_EQ(Export(dir_ + "/old"), Export(dir_ + "/new"));
 }
 
+// The worker's lines in `visa audit` are text among the command's own, not logfmt: each failed
+// crop is one line, and retries and the drain are left to the summary.
+TEST_F(AuditTest, TheWorkersLinesAreTextAndOnlyWhatNeedsAPerson) {
+  auto sim = visa::testing::SimProcess::Start(VISA_SIM_BIN, {"--rate-503", "0.6"}, 5);
+  ASSERT_TRUE(sim.ok()) << sim.error();
+  auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm-endpoints",
+                       sim.base_url(), "--bank", dir_ + "/bank", "--bank-shards", "1",
+                       "--vlm-max-attempts", "1", "--vlm-max-in-flight", "8"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* logfmt : {"ts=", "level=", "event="}) {
+    EXPECT_EQ(r.err.find(logfmt), std::string::npos) << r.err;
+  }
+  const size_t at = r.out.find(", failed ");
+  ASSERT_NE(at, std::string::npos) << r.out;
+  const int failed = std::stoi(r.out.substr(at + 9));
+  EXPECT_GT(failed, 0) << r.out;
+  int failed_lines = 0;
+  for (size_t p = r.err.find("visa audit: failed: "); p != std::string::npos;
+       p = r.err.find("visa audit: failed: ", p + 1)) {
+    ++failed_lines;
+  }
+  EXPECT_EQ(failed_lines, failed) << r.err;
+}
+
 TEST_F(AuditTest, BadFlagsAreNamed) {
   auto r = RunProcess({VISA_BIN, "audit", "--manifest", manifest_, "--vlm-endpoints",
                        "http://127.0.0.1:1/v1", "--bank", dir_ + "/b", "--shard", "3/3"});
