@@ -78,10 +78,12 @@ int RunCompare(const cli::Args& args) {
     std::cerr << kCompareCmd << ": --crops is for the gallery's images: give --gallery DIR too\n";
     return 2;
   }
-  if (!crops_dir.empty() && !std::filesystem::is_directory(crops_dir)) {
-    std::cerr << kCompareCmd << ": --crops: no directory " << crops_dir
-              << " (give the directory of the crop manifest `visa extract` wrote)\n";
-    return 2;
+  if (!crops_dir.empty()) {
+    if (std::string why = WrongKindOfPath("--crops", crops_dir, PathUse::kCropDirectory);
+        !why.empty()) {
+      std::cerr << kCompareCmd << ": " << why << "\n";
+      return 2;
+    }
   }
   if (!gallery_dir.empty()) {
     if (std::string why = WrongKindOfPath("--gallery", gallery_dir, PathUse::kPageToWrite);

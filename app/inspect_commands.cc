@@ -270,13 +270,12 @@ int RunGallery(const cli::Args& args) {
     std::cerr << "visa gallery: --max: must be >= 0\n";
     return 2;
   }
-  if (!std::filesystem::is_directory(crops_dir)) {
-    std::cerr << "visa gallery: --crops: no directory " << crops_dir << "\n";
-    return 2;
-  }
-  if (std::string why = WrongKindOfPath("--out", out_dir, PathUse::kPageToWrite); !why.empty()) {
-    std::cerr << "visa gallery: " << why << "\n";
-    return 2;
+  for (const std::string& why : {WrongKindOfPath("--crops", crops_dir, PathUse::kCropDirectory),
+                                 WrongKindOfPath("--out", out_dir, PathUse::kPageToWrite)}) {
+    if (!why.empty()) {
+      std::cerr << "visa gallery: " << why << "\n";
+      return 2;
+    }
   }
   auto bank = OpenReadOnly(bank_dir);
   if (!bank.ok()) return Fail("visa gallery", bank.status());

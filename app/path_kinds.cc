@@ -39,6 +39,8 @@ const char* Wanted(PathUse use) {
       return "an export";
     case PathUse::kCropManifest:
       return "a crop manifest";
+    case PathUse::kCropDirectory:
+      return "a crop directory";
     case PathUse::kFileToWrite:
       return "a file to write";
     case PathUse::kCropsToWrite:
@@ -63,11 +65,18 @@ std::string CommandThatFits(AuditPathKind kind, const std::string& p, PathUse us
                "`, or export it with `visa export --bank " + p + " --out FILE`";
       }
       if (Writes(use)) return "it would be written into: give another path";
+      if (use == PathUse::kCropDirectory) {
+        return "a bank keeps no crop images: give the directory `visa extract` wrote (its "
+               "manifest.jsonl and crops/)";
+      }
       return "its crops are audited: look at them with `visa stats --bank " + p +
              "`, or serve them with `visa serve --bank " + p + "`";
     case AuditPathKind::kCropDirectory:
     case AuditPathKind::kCropManifest: {
       const bool dir = kind == AuditPathKind::kCropDirectory;
+      if (use == PathUse::kCropDirectory) {
+        return "give its directory, " + std::filesystem::path(p).parent_path().string();
+      }
       if (Writes(use)) {
         return dir ? "it would be written into: give another path"
                    : "it would be written over: give another path";
@@ -114,6 +123,8 @@ bool Suits(AuditPathKind kind, const std::string& path, PathUse use) {
              kind == AuditPathKind::kCropDirectory || kind == AuditPathKind::kOtherDirectory ||
              empty;
     }
+    case PathUse::kCropDirectory:  // images without a manifest are a directory too
+      return kind == AuditPathKind::kCropDirectory || kind == AuditPathKind::kOtherDirectory;
     case PathUse::kFileToWrite:
       return kind == AuditPathKind::kMissing || kind == AuditPathKind::kAuditExport ||
              kind == AuditPathKind::kOtherFile;
@@ -133,6 +144,8 @@ std::string WrongKindOfPath(const std::string& flag, const std::string& path, Pa
         return head + "no such directory (give the directory `visa audit` or `visa serve` wrote)";
       case PathUse::kAuditExport:
         return head + "no such file (give the JSONL of `visa export`)";
+      case PathUse::kCropDirectory:
+        return head + "no such directory (give the directory `visa extract` wrote)";
       default:
         return head + "no such file (give the crop manifest `visa extract` wrote)";
     }

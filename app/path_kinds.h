@@ -15,13 +15,14 @@
 namespace visa::app {
 
 enum class PathUse {
-  kBank,          // a bank to read (stats, get, gallery, export, check, merge's inputs, compare)
-  kBankToWrite,   // a bank, or where to create one (audit, serve, import, merge --out)
-  kAuditExport,   // a JSONL export to read (import --in)
-  kCropManifest,  // a crop manifest to read (audit and submit --manifest)
-  kFileToWrite,   // a file to write (export --out)
-  kCropsToWrite,  // a crop directory to write or resume (extract --out)
-  kPageToWrite,   // a directory for a page (gallery --out, compare --gallery)
+  kBank,           // a bank to read (stats, get, gallery, export, check, merge's inputs, compare)
+  kBankToWrite,    // a bank, or where to create one (audit, serve, import, merge --out)
+  kAuditExport,    // a JSONL export to read (import --in)
+  kCropManifest,   // a crop manifest to read (audit and submit --manifest)
+  kCropDirectory,  // the directory of a crop manifest, for its images (gallery/compare --crops)
+  kFileToWrite,    // a file to write (export --out)
+  kCropsToWrite,   // a crop directory to write or resume (extract --out)
+  kPageToWrite,    // a directory for a page (gallery --out, compare --gallery)
 };
 
 // "" when `path` suits `use` (or is a kind the reader's own error describes: a file that is not

@@ -339,6 +339,17 @@ TEST_F(ErrorsTest, EveryPathFlagNamesTheWrongKindOfPathAndTheCommandThatFits) {
            ": an audit bank directory (shard-*.sqlite files), not a directory for "
            "crops"},
       {{"stats", "--bank", nowhere}, "--bank " + nowhere + ": no such directory"},
+      {{"gallery", "--bank", bank, "--crops", manifest, "--out", dir_ + "/g"},
+       "--crops " + manifest +
+           ": a crop manifest (crops, no audits), not a crop directory: give "
+           "its directory, " +
+           data},
+      {{"gallery", "--bank", bank, "--crops", bank, "--out", dir_ + "/g"},
+       "--crops " + bank +
+           ": an audit bank directory (shard-*.sqlite files), not a crop "
+           "directory: a bank keeps no crop images"},
+      {{"compare", bank, bank, "--gallery", dir_ + "/g", "--crops", nowhere},
+       "--crops " + nowhere + ": no such directory (give the directory `visa extract` wrote)"},
   };
   for (const Case& c : cases) {
     std::vector<std::string> argv = {VISA_BIN};
@@ -351,7 +362,7 @@ TEST_F(ErrorsTest, EveryPathFlagNamesTheWrongKindOfPathAndTheCommandThatFits) {
   }
   EXPECT_EQ(ReadFile(audits), export_text);
   EXPECT_EQ(ReadFile(manifest), manifest_text);
-  for (const char* made : {"/b2", "/b3", "/m", "/x.jsonl"}) {
+  for (const char* made : {"/b2", "/b3", "/m", "/x.jsonl", "/g"}) {
     EXPECT_FALSE(fs::exists(dir_ + made)) << made;
   }
   EXPECT_FALSE(fs::exists(data + "/shard-00000-of-00001.sqlite"));
