@@ -32,7 +32,7 @@ void ConfigFlags::Register(cli::FlagSet* flags, Keys keys) {
           } else if constexpr (std::is_same_v<M, bool server::ServeConfig::*>) {
             flags->Bool(name, &(values_.*m), help);
           } else {
-            flags->String(name, &lists_[o.key], help + " (comma-separated)");
+            flags->String(name, &lists_[o.key], help);  // the help says comma-separated
           }
         },
         o.member);
