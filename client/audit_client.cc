@@ -129,6 +129,14 @@ StatusOr<std::unique_ptr<AuditClient>> AuditClient::Connect(const ClientOptions&
   if (options.server.find(':') == std::string::npos) {
     return Status::InvalidArgument("--server: expected host:port, got '" + options.server + "'");
   }
+  // "127.0.0.1:" or "host:http": said here, not as nothing answering at "127.0.0.1:".
+  const std::string port = options.server.substr(options.server.rfind(':') + 1);
+  if (port.empty() || port.size() > 5 ||
+      port.find_first_not_of("0123456789") != std::string::npos || std::stoi(port) < 1 ||
+      std::stoi(port) > 65535) {
+    return Status::InvalidArgument("--server: expected host:port with a port in [1, 65535], got '" +
+                                   options.server + "'");
+  }
   std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials();
   if (!options.tls_ca_file.empty()) {
     grpc::SslCredentialsOptions ssl;

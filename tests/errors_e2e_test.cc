@@ -74,6 +74,13 @@ TEST_F(ErrorsTest, AUrlAsServerSaysToGiveHostPort) {
   EXPECT_NE(r.exit_code, 0);
   EXPECT_TRUE(Has(r.err, "give host:port (e.g. 127.0.0.1:50051), not a URL")) << r.err;
   EXPECT_FALSE(Has(r.err, "C-ares")) << r.err;
+  for (const char* no_port : {"127.0.0.1:", "127.0.0.1:http", "127.0.0.1:70000"}) {
+    RunResult p = RunProcess({VISA_BIN, "stats", "--server", no_port});
+    EXPECT_NE(p.exit_code, 0);
+    EXPECT_TRUE(Has(
+        p.err, "expected host:port with a port in [1, 65535], got '" + std::string(no_port) + "'"))
+        << p.err;
+  }
   // A name that does not resolve (.invalid never does): said in words, C-ares' text after.
   RunResult dns = RunProcess(
       {VISA_BIN, "stats", "--server", "no-such-host.invalid:50051", "--timeout-s", "10"});
