@@ -60,6 +60,10 @@ std::string BindError(const std::string& listen) {
 }  // namespace
 
 Status CheckListenAddress(const std::string& listen) {
+  // gRPC's other address schemes ("unix:/run/visa.sock") are gRPC's to bind.
+  if (listen.rfind("unix:", 0) == 0 || listen.rfind("unix-abstract:", 0) == 0) {
+    return Status::Ok();
+  }
   std::string why = BindError(listen);
   if (why.empty()) return Status::Ok();
   if (why == std::strerror(EADDRINUSE)) {

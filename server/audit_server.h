@@ -37,7 +37,7 @@ class MetaServiceImpl;
 
 // OK when `listen` can be bound now (a probe socket, bound and closed again); else what Start
 // returns when it cannot listen: UNAVAILABLE naming the address and the system's reason. Lets a
-// caller refuse a busy port before it opens or creates anything.
+// caller refuse a busy port before it opens or creates anything. A unix: address is not probed.
 Status CheckListenAddress(const std::string& listen);
 
 class AuditServer {
