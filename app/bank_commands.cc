@@ -9,6 +9,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "app/path_kinds.h"
 #include "cli/errors.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
@@ -61,29 +62,6 @@ StatusOr<int64_t> CountLines(const std::string& path) {
   return n;
 }
 
-// Why `path` is not an export of audit records, judged by its first non-blank line (before any
-// bank is created), or "". `in` is rewound.
-std::string NotAnExport(const std::string& path, std::istream& in) {
-  std::string line;
-  while (std::getline(in, line) && line.find_first_not_of(" \t\r") == std::string::npos) {
-  }
-  in.clear();
-  in.seekg(0);
-  if (line.empty() || AuditRecordFromJsonLine(line).ok()) return "";
-  // A manifest line is a crop record itself (image_path at the top); an audit record nests
-  // its crop under "crop".
-  const nlohmann::json j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
-  if (j.is_object() && j.contains("image_path") && !j.contains("crop") &&
-      CropRecordFromJsonLine(line).ok()) {
-    return "--in " + path +
-           " is a crop manifest (crops to audit), not an export of audits: audit it with `visa "
-           "audit --manifest " +
-           path + " --bank DIR --vlm URL`, or queue it on a server with `visa submit --manifest " +
-           path + "`";
-  }
-  return "";  // not a crop either: the import names the bad line
-}
-
 }  // namespace
 
 int RunExport(const cli::Args& args) {
@@ -108,6 +86,11 @@ int RunExport(const cli::Args& args) {
   o.filter.sample_token = sample;
   if (std::string e = ParseFilter(status, cls, &o.filter); !e.empty()) return Usage("export", e);
 
+  for (const std::string& why :
+       {WrongKindOfPath("--bank", bank_dir, PathUse::kBank),
+        out_path == "-" ? "" : WrongKindOfPath("--out", out_path, PathUse::kFileToWrite)}) {
+    if (!why.empty()) return cli::Fail("visa export", why);
+  }
   storage::BankOptions bo;
   bo.read_only = true;
   auto bank = storage::Bank::Open(bank_dir, bo);
@@ -164,57 +147,37 @@ int RunExport(const cli::Args& args) {
 
 int RunImport(const cli::Args& args) {
   cli::FlagSet flags("visa import",
-                     "Adds the audits of a JSONL export to a bank (created with --shards if "
-                     "absent). A key already in the bank keeps the better audit: valid over "
+                     "Adds the audits of a JSONL export to a bank (created with --bank-shards "
+                     "if absent). A key already in the bank keeps the better audit: valid over "
                      "invalid, then the newer. Rerunning is safe.",
-                     "visa import --bank bank/ --in audits.jsonl --shards 16");
+                     "visa import --bank bank/ --in audits.jsonl --bank-shards 16");
   std::string bank_dir, in_path;
   int64_t shards = 0, batch = 2000;
   flags.String("bank", &bank_dir, "bank directory", /*required=*/true);
   flags.String("in", &in_path, "JSONL file of audit records", /*required=*/true);
-  flags.Int("shards", &shards, "shard count when creating the bank (must match when it exists)");
+  flags.Int("bank-shards", &shards,
+            "shard count when creating the bank (must match when it exists)");
   flags.Int("batch", &batch, "records per transaction");
   bool replace_images = false;
   flags.Bool("replace-images", &replace_images,
              "take a record whose key the bank holds with another image (its crop and audit "
              "replace the stored ones when they win); without it such a record is refused");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
-  if (shards < 0 || shards > 4096) return Usage("import", "--shards: must be in [1, 4096]");
+  if (shards < 0 || shards > 4096) return Usage("import", "--bank-shards: must be in [1, 4096]");
   if (batch < 1 || batch > 1000000) return Usage("import", "--batch: must be in [1, 1000000]");
   if (!storage::BankExists(bank_dir) && shards == 0) {
-    return Usage("import", "--bank " + bank_dir + ": no bank there; pass --shards N to create one");
+    return Usage("import",
+                 "--bank " + bank_dir + ": no bank there; pass --bank-shards N to create one");
   }
-  switch (fetch::ClassifyAuditPath(in_path)) {  // a directory or nothing: say which
-    case fetch::AuditPathKind::kMissing:
-      return cli::Fail("visa import",
-                       "--in " + in_path + ": no such file (give the JSONL of `visa export`)");
-    case fetch::AuditPathKind::kBankDirectory:
-      return cli::Fail("visa import",
-                       "--in " + in_path +
-                           " is an audit bank directory, not an export: copy it into a bank "
-                           "with `visa merge --out DIR --shards N " +
-                           in_path + "`, or export it with `visa export --bank " + in_path +
-                           " --out FILE`");
-    case fetch::AuditPathKind::kCropDirectory:
-      return cli::Fail("visa import",
-                       "--in " + in_path +
-                           " is a crop directory (crops, no audits): audit it with `visa "
-                           "audit --manifest " +
-                           in_path + "/manifest.jsonl --bank DIR --bank-shards N`");
-    case fetch::AuditPathKind::kOtherDirectory:
-      return cli::Fail("visa import", "--in " + in_path +
-                                          " is a directory: give the JSONL file that "
-                                          "`visa export` wrote");
-    default:
-      break;
+  for (const std::string& why : {WrongKindOfPath("--in", in_path, PathUse::kAuditExport),
+                                 WrongKindOfPath("--bank", bank_dir, PathUse::kBankToWrite)}) {
+    if (!why.empty()) return cli::Fail("visa import", why);
   }
   auto lines = CountLines(in_path);
   if (!lines.ok())
     return cli::Fail("visa import", "--in " + in_path + ": " + lines.status().message());
   std::ifstream in(in_path, std::ios::binary);
   if (!in) return cli::Fail("visa import", "--in " + in_path + ": cannot open");
-  if (std::string why = NotAnExport(in_path, in); !why.empty())
-    return cli::Fail("visa import", why);
   storage::BankOptions bo;
   bo.create_shards = static_cast<uint32_t>(shards);
   auto bank = storage::Bank::Open(bank_dir, bo);
@@ -240,16 +203,17 @@ int RunImport(const cli::Args& args) {
 }
 
 int RunMerge(const cli::Args& args) {
-  cli::FlagSet flags("visa merge",
-                     "Merges audit banks (any shard counts) into one bank of --shards shards. A "
-                     "key present twice keeps valid over invalid, then the newer. Rerunning is "
-                     "safe.",
-                     "visa merge --out merged/ --shards 16 run-0/ run-1/");
+  cli::FlagSet flags(
+      "visa merge",
+      "Merges audit banks (any shard counts) into one bank of --bank-shards shards. A "
+      "key present twice keeps valid over invalid, then the newer. Rerunning is "
+      "safe.",
+      "visa merge --out merged/ --bank-shards 16 run-0/ run-1/");
   std::string out_dir;
   int64_t shards = 0, batch = 2000;
   std::vector<std::string> inputs;
   flags.String("out", &out_dir, "output bank directory (created when absent)", /*required=*/true);
-  flags.Int("shards", &shards, "shard count of the output (required to create it)");
+  flags.Int("bank-shards", &shards, "shard count of the output (required to create it)");
   flags.Int("batch", &batch, "records per transaction");
   bool salvage = false;
   flags.Bool("salvage", &salvage,
@@ -259,10 +223,18 @@ int RunMerge(const cli::Args& args) {
   flags.Positional("BANK", &inputs, "input bank directories");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (inputs.empty()) return Usage("merge", "no input banks given");
-  if (shards < 0 || shards > 4096) return Usage("merge", "--shards: must be in [1, 4096]");
+  if (shards < 0 || shards > 4096) return Usage("merge", "--bank-shards: must be in [1, 4096]");
   if (batch < 1 || batch > 1000000) return Usage("merge", "--batch: must be in [1, 1000000]");
   if (!storage::BankExists(out_dir) && shards == 0) {
-    return Usage("merge", "--shards: required to create the output bank " + out_dir);
+    return Usage("merge", "--bank-shards: required to create the output bank " + out_dir);
+  }
+  for (const std::string& in : inputs) {
+    if (std::string why = WrongKindOfPath("input bank", in, PathUse::kBank); !why.empty()) {
+      return cli::Fail("visa merge", why);
+    }
+  }
+  if (std::string why = WrongKindOfPath("--out", out_dir, PathUse::kBankToWrite); !why.empty()) {
+    return cli::Fail("visa merge", why);
   }
   auto total = storage::CountAuditsIn(inputs, salvage);
   if (!total.ok()) return cli::Fail("visa merge", total.status().message());
@@ -328,6 +300,9 @@ int RunCheck(const cli::Args& args) {
              "also print the result as JSON on stdout for scripts (bank, shards, sound, "
              "records, unsound_records, lost_records, problems, bank_id)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  if (std::string why = WrongKindOfPath("--bank", bank_dir, PathUse::kBank); !why.empty()) {
+    return cli::Fail("visa check", why);
+  }
   storage::BankOptions bo;
   bo.read_only = true;
   bo.salvage = true;  // open what can be opened, to check every shard and name every bad one
@@ -372,7 +347,7 @@ int RunCheck(const cli::Args& args) {
               << " records are not";
     if (lost > 0) std::cerr << ", " << lost << " more on pages SQLite refuses";
     if (bad_records > 0 || lost > 0) {
-      std::cerr << " (`visa merge --salvage --out NEW --shards " << n << " " << bank_dir
+      std::cerr << " (`visa merge --salvage --out NEW --bank-shards " << n << " " << bank_dir
                 << "` copies the rest)";
     }
     std::cerr << "\n";

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "app/connection_flags.h"
+#include "app/path_kinds.h"
 #include "cli/errors.h"
 #include "cli/flags.h"
 #include "client/audit_client.h"
@@ -20,38 +21,13 @@
 namespace visa::app {
 namespace {
 
-// What --bank names when it is no bank, and the command that fits; "" for a bank (or a
-// directory of another kind, which the bank's own error describes).
-std::string NotABank(const std::string& dir) {
-  switch (fetch::ClassifyAuditPath(dir)) {
-    case fetch::AuditPathKind::kMissing:
-      return "no such directory (give the directory `visa audit` or `visa serve` wrote)";
-    case fetch::AuditPathKind::kAuditExport:
-      return "an audit export (JSONL of audit records), not a bank: read it into one with "
-             "`visa import --in " +
-             dir + " --bank DIR --shards N`";
-    case fetch::AuditPathKind::kCropDirectory:
-      return "a crop directory (manifest.jsonl: crops, no audits), not a bank: audit it first "
-             "(`visa audit --manifest " +
-             dir + "/manifest.jsonl --bank DIR --bank-shards N`)";
-    case fetch::AuditPathKind::kCropManifest:
-      return "a crop manifest (crops, no audits), not a bank: audit it first (`visa audit "
-             "--manifest " +
-             dir + " --bank DIR --bank-shards N`)";
-    case fetch::AuditPathKind::kShardFile:
-      return "one shard file of a bank: give its directory";
-    default:
-      return "";
-  }
-}
-
 StatusOr<std::unique_ptr<storage::Bank>> OpenReadOnly(const std::string& dir) {
   storage::BankOptions o;
   o.read_only = true;
   StatusOr<std::unique_ptr<storage::Bank>> bank = storage::Bank::Open(dir, o);
   if (!bank.ok()) {
-    if (const std::string what = NotABank(dir); !what.empty()) {
-      return Status(bank.status().code(), "--bank " + dir + ": " + what);
+    if (const std::string why = WrongKindOfPath("--bank", dir, PathUse::kBank); !why.empty()) {
+      return Status(bank.status().code(), why);
     }
     return bank.status().WithContext("--bank " + dir);
   }
@@ -302,9 +278,12 @@ int RunGallery(const cli::Args& args) {
     std::cerr << "visa gallery: --max: must be >= 0\n";
     return 2;
   }
-  if (!std::filesystem::is_directory(crops_dir)) {
-    std::cerr << "visa gallery: --crops: no directory " << crops_dir << "\n";
-    return 2;
+  for (const std::string& why : {WrongKindOfPath("--crops", crops_dir, PathUse::kCropDirectory),
+                                 WrongKindOfPath("--out", out_dir, PathUse::kPageToWrite)}) {
+    if (!why.empty()) {
+      std::cerr << "visa gallery: " << why << "\n";
+      return 2;
+    }
   }
   auto bank = OpenReadOnly(bank_dir);
   if (!bank.ok()) return Fail("visa gallery", bank.status());
@@ -317,6 +296,15 @@ int RunGallery(const cli::Args& args) {
   };
   StatusOr<report::GallerySummary> sum = report::WriteGallery(scan, loader, out_dir, o);
   if (!sum.ok()) return Fail("visa gallery", sum.status());
+  // A re-audited bank holds more audits than instances; the page shows each instance's chosen
+  // one, and the counts say which they count.
+  const StatusOr<int64_t> counted = b.CountAudits();
+  const int64_t every_view = counted.ok() ? *counted : sum->records;
+  const bool views = every_view > sum->records;
+  const std::string unit = views ? "instances" : "audits";
+  const std::string of_views = views ? ", each by its chosen audit, of " +
+                                           std::to_string(every_view) + " audits over every view"
+                                     : "";
   if (sum->kept == 0) {  // an empty page is no result: say why
     std::string filters;
     if (!cls.empty()) filters += " --class " + cls;
@@ -325,9 +313,9 @@ int RunGallery(const cli::Args& args) {
     std::cerr << "visa gallery: "
               << (sum->records == 0
                       ? "the bank holds no audit yet (run visa audit or visa serve first)"
-                      : "none of the " + std::to_string(sum->records) +
-                            " audits in the bank matches" + filters +
-                            ": the page is empty; drop or change a filter")
+                      : "none of the " + std::to_string(sum->records) + " " + unit +
+                            " in the bank" + (views ? " (" + of_views.substr(2) + ")" : "") +
+                            " matches" + filters + ": the page is empty; drop or change a filter")
               << "\n";
     return 1;
   }
@@ -339,8 +327,8 @@ int RunGallery(const cli::Args& args) {
               << " first): give the directory of the crop manifest that `visa extract` wrote\n";
     return 1;
   }
-  std::cout << "gallery: " << sum->shown << " of " << sum->kept << " matching audits ("
-            << sum->records << " in the bank) in " << sum->sheets << " sections";
+  std::cout << "gallery: " << sum->shown << " of " << sum->kept << " matching " << unit << " ("
+            << sum->records << " in the bank" << of_views << ") in " << sum->sheets << " sections";
   if (sum->missing_images > 0)
     std::cout << ", " << sum->missing_images << " crops without an image";
   std::cout << "\nopen " << (std::filesystem::path(out_dir) / "index.html").string() << "\n";

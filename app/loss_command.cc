@@ -16,11 +16,11 @@ int RunLoss(const cli::Args& args) {
                      "d(total)/d(logit)\nfor every row of logits used, from a JSON frame (the "
                      "gathered logits of each box, the\naudits and the options; format in "
                      "docs/loss_input.md). Prints JSON.",
-                     "visa loss --input frame.json --pretty");
+                     "visa loss --in frame.json --pretty");
   std::string input, output;
   bool pretty = false;
-  flags.String("input", &input, "the frame as JSON ('-' for stdin)", /*required=*/true);
-  flags.String("output", &output, "write the JSON here instead of stdout");
+  flags.String("in", &input, "the frame as JSON ('-' for stdin)", /*required=*/true);
+  flags.String("out", &output, "write the JSON here instead of stdout");
   flags.Bool("pretty", &pretty, "indent the JSON");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
 
@@ -31,11 +31,11 @@ int RunLoss(const cli::Args& args) {
     text = in.str();
   } else {
     StatusOr<std::string> file = fileio::ReadFileToString(input);
-    if (!file.ok()) return cli::Fail("visa loss", "--input " + input + ": cannot open");
+    if (!file.ok()) return cli::Fail("visa loss", "--in " + input + ": cannot open");
     text = std::move(file).value();
   }
   nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
-  if (j.is_discarded()) return cli::Fail("visa loss", "--input " + input + ": not valid JSON");
+  if (j.is_discarded()) return cli::Fail("visa loss", "--in " + input + ": not valid JSON");
   StatusOr<nlohmann::json> out = trainer::ComputeLossJson(j);
   if (!out.ok()) return cli::Fail("visa loss", out.status().WithContext(input));
   // A loss of 0 that used no box is said on stderr too, where a user running it will see it.
@@ -49,7 +49,7 @@ int RunLoss(const cli::Args& args) {
   }
   std::ofstream f(output, std::ios::binary | std::ios::trunc);
   f << dump;
-  if (!f) return cli::Fail("visa loss", "--output " + output + ": cannot write");
+  if (!f) return cli::Fail("visa loss", "--out " + output + ": cannot write");
   return 0;
 }
 

@@ -1,11 +1,14 @@
 #include "app/serve_command.h"
 
+#include <grpc/support/log.h>
+
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <map>
 
-#include "app/reaudit_flags.h"
+#include "app/config_flags.h"
+#include "app/path_kinds.h"
 #include "cli/errors.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
@@ -14,67 +17,11 @@
 #include "server/audit_server.h"
 #include "server/log.h"
 #include "server/serve_config.h"
+#include "storage/bank.h"
 #include "vlm/vlm_client.h"
 
 namespace visa::app {
 namespace {
-
-// Registers every option as a flag writing into *flag_cfg (vectors into *lists); the re-audit
-// options as `visa audit` declares them, in their place.
-void RegisterOptionFlags(cli::FlagSet* flags, server::ServeConfig* flag_cfg,
-                         std::map<std::string, std::string>* lists) {
-  bool reaudit_declared = false;
-  for (const server::ServeOption& o : server::ServeOptions()) {
-    if (IsReauditOption(o.key)) {
-      if (!reaudit_declared) {
-        DeclareReauditFlags(flags, &flag_cfg->reaudit_below, &flag_cfg->reaudit_max_views,
-                            /*with_config_keys=*/true);
-      }
-      reaudit_declared = true;
-      continue;
-    }
-    std::string name = server::FlagNameOf(o.key);
-    std::string help = std::string(o.help) + " [" + o.key + "]";
-    std::visit(
-        [&](auto m) {
-          using M = decltype(m);
-          if constexpr (std::is_same_v<M, std::string server::ServeConfig::*>) {
-            flags->String(name, &(flag_cfg->*m), help);
-          } else if constexpr (std::is_same_v<M, int64_t server::ServeConfig::*>) {
-            flags->Int(name, &(flag_cfg->*m), help);
-          } else if constexpr (std::is_same_v<M, int64_t server::Limits::*>) {
-            flags->Int(name, &(flag_cfg->limits.*m), help);
-          } else if constexpr (std::is_same_v<M, double server::ServeConfig::*>) {
-            flags->Double(name, &(flag_cfg->*m), help);
-          } else if constexpr (std::is_same_v<M, bool server::ServeConfig::*>) {
-            flags->Bool(name, &(flag_cfg->*m), help);
-          } else {
-            flags->String(name, &(*lists)[o.key], help + " (comma-separated)");
-          }
-        },
-        o.member);
-  }
-}
-
-// Copies the options given as flags from flag_cfg into *cfg.
-void ApplyGivenFlags(const cli::FlagSet& flags, const server::ServeConfig& flag_cfg,
-                     const std::map<std::string, std::string>& lists, server::ServeConfig* cfg) {
-  for (const server::ServeOption& o : server::ServeOptions()) {
-    if (!flags.Given(server::FlagNameOf(o.key))) continue;
-    std::visit(
-        [&](auto m) {
-          using M = decltype(m);
-          if constexpr (std::is_same_v<M, int64_t server::Limits::*>) {
-            cfg->limits.*m = flag_cfg.limits.*m;
-          } else if constexpr (std::is_same_v<M, std::vector<std::string> server::ServeConfig::*>) {
-            cfg->*m = cli::SplitList(lists.at(o.key));
-          } else {
-            cfg->*m = flag_cfg.*m;
-          }
-        },
-        o.member);
-  }
-}
 
 Status LoadTokens(const server::ServeConfig& c, server::TokenTable* t) {
   t->set_allow_unauthenticated(c.allow_unauthenticated);
@@ -93,32 +40,56 @@ Status LoadTokens(const server::ServeConfig& c, server::TokenTable* t) {
   return Status::Ok();
 }
 
-vlm::VlmClientOptions VlmOptionsOf(const server::ServeConfig& c) {
-  vlm::VlmClientOptions o;
-  for (const std::string& url : c.endpoints) {
-    o.endpoints.push_back({url, static_cast<int>(c.max_in_flight)});
-  }
-  o.model = c.model;
-  o.api_key_env = c.api_key_env;
-  o.api_key_file = c.api_key_file;
-  if (c.structured_output) o.json_schema = AuditPrompt::Get().JsonSchema().dump();
-  o.connect_timeout_ms = static_cast<int>(c.connect_timeout_s * 1000);
-  o.request_timeout_ms = static_cast<int>(c.request_timeout_s * 1000);
-  o.max_attempts = static_cast<int>(c.max_attempts);
-  // An endpoint down at start must not keep the queries down: it is probed until it answers.
+// The server's VLM client: an endpoint down at start must not keep the queries down (it is
+// probed until it answers), and its events go to the log.
+vlm::VlmClientOptions ServeVlmOptionsOf(const server::ServeConfig& c) {
+  vlm::VlmClientOptions o = VlmOptionsOf(c);
   o.open_unreachable_at_start = true;
-  o.max_response_bytes = c.max_response_bytes;
   o.log = [](std::string_view line) {
     server::Log(server::LogLevel::kWarn, "vlm.event", {{"message", std::string(line)}});
   };
   return o;
 }
 
-// A failure before serving: in the log, then on stderr as every command says one.
-int FailLogged(const Status& s) {
-  server::Log(server::LogLevel::kError, "serve.failed", {{"error", s.ToString()}});
+// A start that fails says so once, as text (not also as a log line).
+int FailServe(const Status& s) {
   return cli::Fail("visa serve", s);
 }
+
+// gRPC's own log lines ("E1225 ... chttp2_server.cc:1045] UNKNOWN:No address added ...") go
+// into the server's log, as warnings (its errors) or debug lines, not raw onto stderr.
+void LogGrpcLine(gpr_log_func_args* args) {
+  server::Log(
+      args->severity == GPR_LOG_SEVERITY_ERROR ? server::LogLevel::kWarn : server::LogLevel::kDebug,
+      "grpc.log",
+      {{"source", std::string(args->file) + ":" + std::to_string(args->line)},
+       {"message", args->message}});
+}
+
+// What a start that created a bank and then failed leaves: nothing. A bank directory that was
+// not there is removed whole; one that was there empty is emptied again.
+struct NewBankGuard {
+  std::string dir;
+  bool existed_as_bank = false, dir_existed = false, dir_was_empty = false;
+
+  explicit NewBankGuard(std::string d) : dir(std::move(d)) {
+    std::error_code ec;
+    existed_as_bank = storage::BankExists(dir);
+    dir_existed = std::filesystem::exists(dir, ec);
+    dir_was_empty = dir_existed && std::filesystem::is_empty(dir, ec);
+  }
+  void Undo() const {
+    if (existed_as_bank) return;
+    std::error_code ec;
+    if (!dir_existed) {
+      std::filesystem::remove_all(dir, ec);
+    } else if (dir_was_empty) {
+      for (const auto& e : std::filesystem::directory_iterator(dir, ec)) {
+        std::filesystem::remove_all(e.path(), ec);
+      }
+    }
+  }
+};
 
 }  // namespace
 
@@ -128,12 +99,11 @@ int RunServe(const cli::Args& args) {
       "Runs the audit server: queues submitted crops in the bank, audits them with the VLM "
       "endpoints, and serves the audits over gRPC. Every option can be set in a TOML file "
       "(--config; the key is shown in brackets) and overridden by its flag. SIGTERM drains.",
-      "visa serve --config visa.toml --bank-dir bank/ --vlm-endpoints http://127.0.0.1:8000/v1");
+      "visa serve --config visa.toml --bank bank/ --vlm-endpoints http://127.0.0.1:8000/v1");
   std::string config_path;
   flags.String("config", &config_path, "TOML configuration file (docs/service.md)");
-  server::ServeConfig flag_cfg;
-  std::map<std::string, std::string> lists;
-  RegisterOptionFlags(&flags, &flag_cfg, &lists);
+  ConfigFlags options;
+  options.Register(&flags, ConfigFlags::kAllKeys);
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
 
   server::ServeConfig cfg;
@@ -144,9 +114,8 @@ int RunServe(const cli::Args& args) {
       return 2;
     }
   }
-  ApplyGivenFlags(flags, flag_cfg, lists, &cfg);
-  if (flags.Given("reaudit-below") && cfg.reaudit_below < 0) {
-    std::cerr << "visa serve: --reaudit-below: must be a reliability in [0, 1]\n";
+  if (Status s = options.Apply(flags, &cfg); !s.ok()) {
+    std::cerr << "visa serve: " << s.message() << "\n";
     return 2;
   }
   if (Status s = server::ValidateServeConfig(cfg); !s.ok()) {
@@ -159,9 +128,16 @@ int RunServe(const cli::Args& args) {
     return 2;
   }
   server::SetLogLevel(*level);
+  gpr_set_log_function(LogGrpcLine);
 
+  if (std::string why = WrongKindOfPath("--bank", cfg.bank_dir,
+                                        cfg.read_only ? PathUse::kBank : PathUse::kBankToWrite);
+      !why.empty()) {
+    std::cerr << "visa serve: " << why << "\n";
+    return 2;
+  }
   server::TokenTable tokens;
-  if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return FailLogged(s);
+  if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return FailServe(s);
   if (tokens.allow_unauthenticated()) {
     server::Log(server::LogLevel::kWarn, "serve.unauthenticated",
                 {{"note", "every caller is admin"}});
@@ -180,7 +156,7 @@ int RunServe(const cli::Args& args) {
   // The VLM endpoints are checked first (GET /models): a wrong URL leaves no bank behind.
   // Without endpoints the server queues and serves, but audits nothing (a read-only replica,
   // or a queue filled before the GPUs are up).
-  if (!cfg.endpoints.empty()) po.vlm = VlmOptionsOf(cfg);
+  if (!cfg.endpoints.empty()) po.vlm = ServeVlmOptionsOf(cfg);
   po.vlm_name = "vlm.endpoints";
   po.vlm_check = server::VlmCheck::kBeforeBank;
   po.worker.lease = std::chrono::milliseconds(static_cast<int64_t>(cfg.lease_s * 1000));
@@ -199,17 +175,20 @@ int RunServe(const cli::Args& args) {
   po.run.prompt_version = AuditPrompt::Get().version;
   po.run_record_required = false;
 
+  // A busy port is refused before the bank is opened (or created).
+  if (Status listen = server::CheckListenAddress(cfg.listen); !listen.ok()) return FailServe(listen);
+  const NewBankGuard new_bank(cfg.bank_dir);
   server::AuditPipeline::Step step;
   StatusOr<std::unique_ptr<server::AuditPipeline>> pipeline =
       server::AuditPipeline::Open(std::move(po), &step);
   if (!pipeline.ok() && step == server::AuditPipeline::Step::kBank &&
       pipeline.status().code() == StatusCode::kNotFound) {
-    return FailLogged(
+    return FailServe(
         Status::NotFound("bank.dir " + cfg.bank_dir +
                          ": no audit bank there; give bank.shards (--bank-shards N) to "
                          "create one"));
   }
-  if (!pipeline.ok()) return FailLogged(pipeline.status());
+  if (!pipeline.ok()) return FailServe(pipeline.status());
   server::AuditPipeline& p = **pipeline;
   storage::Bank* bank = p.bank();
   StatusOr<storage::StateCounts> counts = bank->CountsByState();
@@ -234,7 +213,11 @@ int RunServe(const cli::Args& args) {
   cli::InstallInterruptHandlers();
   StatusOr<std::unique_ptr<server::AuditServer>> server =
       server::AuditServer::Start(cfg, bank, &tokens, work);
-  if (!server.ok()) return FailLogged(server.status());
+  if (!server.ok()) {  // the port was taken since the check: leave no new bank behind
+    pipeline->reset();
+    new_bank.Undo();
+    return FailServe(server.status());
+  }
   server::Log(server::LogLevel::kInfo, "serve.listening",
               {{"listen", cfg.listen},
                {"port", std::to_string((*server)->port())},
@@ -249,7 +232,7 @@ int RunServe(const cli::Args& args) {
                  {"max_in_flight", std::to_string(cfg.max_in_flight)},
                  {"prompt_version", AuditPrompt::Get().version},
                  {"paused", cfg.start_paused ? "true" : "false"},
-                 {"reaudit_below", reaudit.enabled ? std::to_string(reaudit.below_reliability)
+                 {"reaudit_below", reaudit.enabled ? server::ShortNumber(reaudit.below_reliability)
                                                    : std::string("off")}});
   }
   if (!cfg.port_file.empty()) {
@@ -260,7 +243,7 @@ int RunServe(const cli::Args& args) {
 
   p.Wait(cli::InterruptRequested, /*until_idle=*/false, /*progress=*/nullptr);
   server::Log(server::LogLevel::kInfo, "serve.draining",
-              {{"drain_s", std::to_string(cfg.drain_s)}});
+              {{"drain_s", server::ShortNumber(cfg.drain_s)}});
   (*server)->SetDraining();
   // In-flight requests the drain leaves are cancelled when the pipeline goes, after the server.
   p.Finish(std::chrono::milliseconds(static_cast<int64_t>(cfg.drain_s * 1000)),

@@ -60,6 +60,21 @@ std::string BindError(const std::string& listen) {
 
 }  // namespace
 
+Status CheckListenAddress(const std::string& listen) {
+  // gRPC's other address schemes ("unix:/run/visa.sock") are gRPC's to bind.
+  if (listen.rfind("unix:", 0) == 0 || listen.rfind("unix-abstract:", 0) == 0) {
+    return Status::Ok();
+  }
+  std::string why = BindError(listen);
+  if (why.empty()) return Status::Ok();
+  if (why == std::strerror(EADDRINUSE)) {
+    why +=
+        " (another process, perhaps another `visa serve`, listens there: stop it or choose "
+        "another server.listen)";
+  }
+  return Status::Unavailable("server.listen: cannot listen on " + listen + ": " + why);
+}
+
 StatusOr<std::unique_ptr<AuditServer>> AuditServer::Start(const ServeConfig& config,
                                                           storage::Bank* bank,
                                                           const TokenTable* tokens,
@@ -118,14 +133,8 @@ StatusOr<std::unique_ptr<AuditServer>> AuditServer::Start(const ServeConfig& con
   b.RegisterService(s->meta_.get());
   s->server_ = b.BuildAndStart();
   if (s->server_ == nullptr || s->port_ == 0) {
-    std::string why = BindError(config.listen);
-    if (why == std::strerror(EADDRINUSE)) {
-      why +=
-          " (another process, perhaps another `visa serve`, listens there: stop it or choose "
-          "another server.listen)";
-    }
-    return Status::Unavailable("server.listen: cannot listen on " + config.listen +
-                               (why.empty() ? "" : ": " + why));
+    Status why = CheckListenAddress(config.listen);
+    return why.ok() ? Status::Unavailable("server.listen: cannot listen on " + config.listen) : why;
   }
   return s;
 }

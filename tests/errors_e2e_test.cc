@@ -11,6 +11,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -73,6 +74,13 @@ TEST_F(ErrorsTest, AUrlAsServerSaysToGiveHostPort) {
   EXPECT_NE(r.exit_code, 0);
   EXPECT_TRUE(Has(r.err, "give host:port (e.g. 127.0.0.1:50051), not a URL")) << r.err;
   EXPECT_FALSE(Has(r.err, "C-ares")) << r.err;
+  for (const char* no_port : {"127.0.0.1:", "127.0.0.1:http", "127.0.0.1:70000"}) {
+    RunResult p = RunProcess({VISA_BIN, "stats", "--server", no_port});
+    EXPECT_NE(p.exit_code, 0);
+    EXPECT_TRUE(Has(
+        p.err, "expected host:port with a port in [1, 65535], got '" + std::string(no_port) + "'"))
+        << p.err;
+  }
   // A name that does not resolve (.invalid never does): said in words, C-ares' text after.
   RunResult dns = RunProcess(
       {VISA_BIN, "stats", "--server", "no-such-host.invalid:50051", "--timeout-s", "10"});
@@ -218,9 +226,10 @@ TEST_F(ErrorsTest, HelpCmdPrintsThatCommandsHelp) {
 TEST_F(ErrorsTest, ImportOfACropManifestNamesSubmitAndAuditAndCreatesNoBank) {
   WriteCropDataset(dir_ + "/data", 3);
   const std::string manifest = dir_ + "/data/manifest.jsonl", bank = dir_ + "/bank";
-  RunResult r = RunProcess({VISA_BIN, "import", "--bank", bank, "--in", manifest, "--shards", "2"});
+  RunResult r =
+      RunProcess({VISA_BIN, "import", "--bank", bank, "--in", manifest, "--bank-shards", "2"});
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_TRUE(Has(r.err, "is a crop manifest")) << r.err;
+  EXPECT_TRUE(Has(r.err, "a crop manifest (crops, no audits), not an export")) << r.err;
   EXPECT_TRUE(Has(r.err, "visa audit --manifest " + manifest)) << r.err;
   EXPECT_TRUE(Has(r.err, "visa submit --manifest " + manifest)) << r.err;
   EXPECT_FALSE(fs::exists(bank)) << "no empty bank left behind";
@@ -234,25 +243,175 @@ TEST_F(ErrorsTest, ImportOfABankOrCropDirectoryNamesTheCommandThatFits) {
   s.child().Kill(SIGTERM);
   s.child().Wait();
   const std::string other = dir_ + "/other";
-  RunResult bank =
-      RunProcess({VISA_BIN, "import", "--bank", other, "--in", dir_ + "/bank", "--shards", "2"});
+  RunResult bank = RunProcess(
+      {VISA_BIN, "import", "--bank", other, "--in", dir_ + "/bank", "--bank-shards", "2"});
   EXPECT_EQ(bank.exit_code, 1);
   EXPECT_TRUE(Has(bank.err,
-                  "is an audit bank directory, not an export: copy it into a bank "
-                  "with `visa merge"))
+                  ": an audit bank directory (shard-*.sqlite files), not an export: copy it "
+                  "into a bank with `visa merge"))
       << bank.err;
-  RunResult crops =
-      RunProcess({VISA_BIN, "import", "--bank", other, "--in", dir_ + "/data", "--shards", "2"});
+  RunResult crops = RunProcess(
+      {VISA_BIN, "import", "--bank", other, "--in", dir_ + "/data", "--bank-shards", "2"});
   EXPECT_EQ(crops.exit_code, 1);
   EXPECT_TRUE(Has(crops.err,
-                  "is a crop directory (crops, no audits): audit it with `visa audit "
-                  "--manifest " +
+                  ": a crop directory (manifest.jsonl: crops, no audits), not an export: audit "
+                  "it with `visa audit --manifest " +
                       dir_ + "/data/manifest.jsonl"))
       << crops.err;
-  RunResult none =
-      RunProcess({VISA_BIN, "import", "--bank", other, "--in", dir_ + "/nothing", "--shards", "2"});
+  RunResult none = RunProcess(
+      {VISA_BIN, "import", "--bank", other, "--in", dir_ + "/nothing", "--bank-shards", "2"});
   EXPECT_TRUE(Has(none.err, "no such file")) << none.err;
   EXPECT_FALSE(fs::exists(other)) << "no empty bank left behind";
+}
+
+// Every flag that takes a path, given the wrong kind (an export, a crop directory or manifest,
+// a bank, nothing), says what it is in one line, names the command that fits, exits at once,
+// and writes nothing: `visa submit --manifest audits.jsonl` printed one error per line.
+TEST_F(ErrorsTest, EveryPathFlagNamesTheWrongKindOfPathAndTheCommandThatFits) {
+  std::vector<CropRecord> crops = WriteCropDataset(dir_ + "/data", 3);
+  const std::string data = dir_ + "/data", manifest = data + "/manifest.jsonl";
+  const std::string audits = dir_ + "/audits.jsonl", bank = dir_ + "/bank";
+  {
+    std::ofstream f(audits);
+    for (int i = 0; i < 3; ++i)
+      f << AuditRecordToJsonLine(storage::SampleAudit(crops[i], i)) << "\n";
+  }
+  ASSERT_EQ(RunProcess({VISA_BIN, "import", "--bank", bank, "--in", audits, "--bank-shards", "1"})
+                .exit_code,
+            0);
+  const std::string export_text = ReadFile(audits), manifest_text = ReadFile(manifest);
+  const std::string nowhere = dir_ + "/nowhere", srv = "127.0.0.1:1";
+  struct Case {
+    std::vector<std::string> argv;
+    std::string want;  // in the one error line
+  };
+  const std::vector<Case> cases = {
+      {{"submit", "--server", srv, "--manifest", audits},
+       "--manifest " + audits +
+           ": an audit export (JSONL of audit records), not a crop "
+           "manifest: read it into a bank with `visa import --in " +
+           audits},
+      {{"submit", "--server", srv, "--manifest", bank},
+       "--manifest " + bank +
+           ": an audit bank directory (shard-*.sqlite files), not a crop "
+           "manifest: its crops are audited: look at them with `visa stats --bank " +
+           bank},
+      {{"submit", "--server", srv, "--manifest", nowhere},
+       "--manifest " + nowhere + ": no such file (give the crop manifest `visa extract` wrote)"},
+      {{"audit", "--manifest", audits, "--bank", dir_ + "/b2", "--bank-shards", "1",
+        "--vlm-endpoints", "http://127.0.0.1:1/v1"},
+       "--manifest " + audits + ": an audit export"},
+      {{"audit", "--manifest", manifest, "--bank", data, "--bank-shards", "1", "--vlm-endpoints",
+        "http://127.0.0.1:1/v1"},
+       "--bank " + data +
+           ": a crop directory (manifest.jsonl: crops, no audits), not a bank "
+           "directory: it would be written into"},
+      {{"import", "--bank", dir_ + "/b3", "--in", manifest, "--bank-shards", "1"},
+       "--in " + manifest +
+           ": a crop manifest (crops, no audits), not an export: audit it with "
+           "`visa audit --manifest " +
+           manifest},
+      {{"import", "--bank", dir_ + "/b3", "--in", bank, "--bank-shards", "1"},
+       "--in " + bank +
+           ": an audit bank directory (shard-*.sqlite files), not an export: copy "
+           "it into a bank with `visa merge --out DIR --bank-shards N " +
+           bank},
+      {{"import", "--bank", data, "--in", audits, "--bank-shards", "1"},
+       "--bank " + data + ": a crop directory"},
+      {{"export", "--bank", bank, "--out", manifest},
+       "--out " + manifest +
+           ": a crop manifest (crops, no audits), not a file to write: it "
+           "would be written over"},
+      {{"export", "--bank", audits, "--out", dir_ + "/x.jsonl"},
+       "--bank " + audits + ": an audit export (JSONL of audit records), not a bank"},
+      {{"export", "--bank", bank, "--out", data}, "--out " + data + ": a crop directory"},
+      {{"check", "--bank", manifest}, "--bank " + manifest + ": a crop manifest"},
+      {{"merge", "--out", dir_ + "/m", "--bank-shards", "1", audits},
+       "input bank " + audits +
+           ": an audit export (JSONL of audit records), not a bank: read "
+           "it into a bank with `visa import --in " +
+           audits},
+      {{"merge", "--out", data, "--bank-shards", "1", bank},
+       "--out " + data + ": a crop directory"},
+      {{"gallery", "--bank", bank, "--crops", data, "--out", bank},
+       "--out " + bank +
+           ": an audit bank directory (shard-*.sqlite files), not a directory for "
+           "the page: it would be written into"},
+      {{"gallery", "--bank", bank, "--crops", data, "--out", audits}, "--out " + audits},
+      {{"compare", bank, audits}, "bank B " + audits + ": an audit export"},
+      {{"compare", bank, bank, "--gallery", data}, "--gallery " + data + ": a crop directory"},
+      {{"extract", "--dataroot", dir_, "--version", "v1.0-mini", "--split", "mini_train", "--out",
+        bank},
+       "--out " + bank +
+           ": an audit bank directory (shard-*.sqlite files), not a directory for "
+           "crops"},
+      {{"stats", "--bank", nowhere}, "--bank " + nowhere + ": no such directory"},
+      {{"gallery", "--bank", bank, "--crops", manifest, "--out", dir_ + "/g"},
+       "--crops " + manifest +
+           ": a crop manifest (crops, no audits), not a crop directory: give "
+           "its directory, " +
+           data},
+      {{"gallery", "--bank", bank, "--crops", bank, "--out", dir_ + "/g"},
+       "--crops " + bank +
+           ": an audit bank directory (shard-*.sqlite files), not a crop "
+           "directory: a bank keeps no crop images"},
+      {{"compare", bank, bank, "--gallery", dir_ + "/g", "--crops", nowhere},
+       "--crops " + nowhere + ": no such directory (give the directory `visa extract` wrote)"},
+  };
+  for (const Case& c : cases) {
+    std::vector<std::string> argv = {VISA_BIN};
+    argv.insert(argv.end(), c.argv.begin(), c.argv.end());
+    RunResult r = RunProcess(argv);
+    const std::string what = c.argv[0] + " " + c.argv[c.argv.size() - 1];
+    EXPECT_NE(r.exit_code, 0) << what;
+    EXPECT_TRUE(Has(r.err, c.want)) << what << ":\n" << r.err;
+    EXPECT_LE(std::count(r.err.begin(), r.err.end(), '\n'), 2) << what << ":\n" << r.err;
+  }
+  EXPECT_EQ(ReadFile(audits), export_text);
+  EXPECT_EQ(ReadFile(manifest), manifest_text);
+  for (const char* made : {"/b2", "/b3", "/m", "/x.jsonl", "/g"}) {
+    EXPECT_FALSE(fs::exists(dir_ + made)) << made;
+  }
+  EXPECT_FALSE(fs::exists(data + "/shard-00000-of-00001.sqlite"));
+  EXPECT_FALSE(fs::exists(bank + "/index.html"));
+}
+
+// `visa serve` on a port another process listens on: one line says so (no log line beside it,
+// no raw gRPC line), and the bank it would have created is not there.
+TEST_F(ErrorsTest, AServeThatCannotListenSaysSoOnceAndCreatesNoBank) {
+  int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t len = sizeof a;
+  ASSERT_EQ(bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+  ASSERT_EQ(listen(fd, 1), 0);
+  ASSERT_EQ(getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len), 0);
+  const std::string listen = "127.0.0.1:" + std::to_string(ntohs(a.sin_port));
+  const std::string bank = dir_ + "/new-bank";
+  RunResult r = RunProcess({VISA_BIN, "serve", "--server-listen", listen, "--bank", bank,
+                            "--bank-shards", "1", "--auth-allow-unauthenticated"});
+  close(fd);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_TRUE(Has(
+      r.err, "visa serve: server.listen: cannot listen on " + listen + ": Address already in use"))
+      << r.err;
+  EXPECT_FALSE(Has(r.err, "chttp2")) << r.err;
+  EXPECT_FALSE(Has(r.err, "serve.failed")) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 2)
+      << r.err;  // + the unauthenticated note
+  EXPECT_FALSE(fs::exists(bank)) << "no empty bank left behind";
+}
+
+// The log's numbers are written as a person writes them: drain_s=30, not 30.000000.
+TEST_F(ErrorsTest, TheServerLogWritesNumbersAsWritten) {
+  ServerProcess s = ServerProcess::Start(dir_, {"--reaudit-below", "0.25"});
+  ASSERT_GT(s.port(), 0);
+  s.child().Kill(SIGTERM);
+  s.child().Wait();
+  const std::string log = s.log();
+  EXPECT_TRUE(Has(log, "event=serve.draining drain_s=30\n")) << log;
+  EXPECT_FALSE(Has(log, ".000000")) << log;
 }
 
 TEST_F(ErrorsTest, ExportIntoAMissingDirectorySaysSo) {
@@ -263,7 +422,8 @@ TEST_F(ErrorsTest, ExportIntoAMissingDirectorySaysSo) {
     for (int i = 0; i < 2; ++i)
       f << AuditRecordToJsonLine(storage::SampleAudit(crops[i], i)) << "\n";
   }
-  RunResult in = RunProcess({VISA_BIN, "import", "--bank", bank, "--in", audits, "--shards", "2"});
+  RunResult in =
+      RunProcess({VISA_BIN, "import", "--bank", bank, "--in", audits, "--bank-shards", "2"});
   ASSERT_EQ(in.exit_code, 0) << in.err;
   const std::string missing = dir_ + "/no/such/dir";
   RunResult r = RunProcess({VISA_BIN, "export", "--bank", bank, "--out", missing + "/a.jsonl"});
@@ -277,9 +437,9 @@ TEST_F(ErrorsTest, AVlmUrlWithoutV1AsksAboutV1AndLeavesNoBank) {
   WriteCropDataset(dir_ + "/data", 2);
   const std::string bank = dir_ + "/bank";
   const std::string no_v1 = "http://127.0.0.1:" + std::to_string(sim.port());
-  RunResult r =
-      RunProcess({VISA_BIN, "audit", "--manifest", dir_ + "/data/manifest.jsonl", "--bank", bank,
-                  "--bank-shards", "1", "--vlm", no_v1, "--model", "Qwen/Qwen3-VL-8B-Instruct"});
+  RunResult r = RunProcess({VISA_BIN, "audit", "--manifest", dir_ + "/data/manifest.jsonl",
+                            "--bank", bank, "--bank-shards", "1", "--vlm-endpoints", no_v1,
+                            "--vlm-model", "Qwen/Qwen3-VL-8B-Instruct"});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_TRUE(Has(r.err, "answered HTTP 404 (does the URL end in /v1?")) << r.err;
   EXPECT_FALSE(Has(r.err, "rerun")) << r.err;
@@ -287,7 +447,7 @@ TEST_F(ErrorsTest, AVlmUrlWithoutV1AsksAboutV1AndLeavesNoBank) {
   // visa serve checks the same way before it opens its bank.
   WriteTokenFiles(dir_);
   RunResult serve =
-      RunProcess({VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank-dir", bank,
+      RunProcess({VISA_BIN, "serve", "--server-listen", "127.0.0.1:0", "--bank", bank,
                   "--vlm-endpoints", no_v1, "--auth-reader-tokens-file", dir_ + "/reader.tokens"});
   EXPECT_NE(serve.exit_code, 0);
   EXPECT_TRUE(Has(serve.err, "does the URL end in /v1?")) << serve.err;
@@ -327,7 +487,7 @@ TEST_F(ErrorsTest, AuditAndSubmitReadABadManifestByTheSameRule) {
   const std::string bank = dir_ + "/audit-bank";
   RunResult audit =
       RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--bank", bank, "--bank-shards", "1",
-                  "--vlm", sim.base_url(), "--model", "Qwen/Qwen3-VL-8B-Instruct"});
+                  "--vlm-endpoints", sim.base_url(), "--vlm-model", "Qwen/Qwen3-VL-8B-Instruct"});
   ServerProcess s = ServerProcess::Start(dir_);
   ASSERT_GT(s.port(), 0);
   std::ofstream(dir_ + "/writer.token") << TokenOf(TestRole::kWriter) << "\n";
@@ -358,8 +518,9 @@ TEST_F(ErrorsTest, AuditAndSubmitReadABadManifestByTheSameRule) {
     for (const CropRecord& c : crops) m << CropRecordToJsonLine(c) << "\n";
     m << torn;
   }
-  audit = RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--bank", bank, "--bank-shards",
-                      "1", "--vlm", sim.base_url(), "--model", "Qwen/Qwen3-VL-8B-Instruct"});
+  audit =
+      RunProcess({VISA_BIN, "audit", "--manifest", manifest, "--bank", bank, "--bank-shards", "1",
+                  "--vlm-endpoints", sim.base_url(), "--vlm-model", "Qwen/Qwen3-VL-8B-Instruct"});
   submit = RunProcess({VISA_BIN, "submit", "--server", s.address(), "--token-file",
                        dir_ + "/writer.token", "--manifest", manifest});
   for (const RunResult* r : {&audit, &submit}) {
