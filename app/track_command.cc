@@ -2,7 +2,9 @@
 
 #include <filesystem>
 #include <iostream>
+#include <sstream>
 
+#include "cli/errors.h"
 #include "cli/flags.h"
 #include "cli/progress_bar.h"
 #include "core/suggest.h"
@@ -34,6 +36,55 @@ Status ParseGates(const std::string& value, std::array<double, kNumObjectClasses
     (*gates)[Index(*c)] = m;
   }
   return Status::Ok();
+}
+
+// The tracker's options from the flags, each checked.
+StatusOr<tracks::TrackerOptions> CheckedTrackerOptions(double min_score, int64_t max_age,
+                                                       const std::string& gates) {
+  tracks::TrackerOptions options;
+  if (Status s = ParseGates(gates, &options.gate_m); !s.ok()) return s.WithContext("--gates");
+  if (!(min_score >= 0 && min_score <= 1))
+    return Status::InvalidArgument("--min-score must be in [0, 1]");
+  if (max_age < 1 || max_age > 1000) return Status::InvalidArgument("--max-age must be in 1..1000");
+  options.min_score = min_score;
+  options.max_age = static_cast<int>(max_age);
+  return options;
+}
+
+// The tables to read: the scenes of --split or of the --scenes file, or every scene.
+StatusOr<nuscenes::LoadOptions> SceneSelection(const std::string& dataroot,
+                                               const std::string& version,
+                                               const std::string& split,
+                                               const std::string& scenes_file) {
+  if (!split.empty() && !scenes_file.empty())
+    return Status::InvalidArgument("give --split or --scenes, not both");
+  nuscenes::LoadOptions lo(dataroot, version);
+  if (split.empty() && scenes_file.empty()) return lo;
+  StatusOr<std::vector<std::string>> scenes =
+      scenes_file.empty() ? nuscenes::SplitScenes(split, version)
+                          : nuscenes::ReadSceneList(scenes_file);
+  if (!scenes.ok()) return scenes.status().WithContext(scenes_file.empty() ? "--split" : "--scenes");
+  lo.scene_names = *scenes;
+  lo.skip_missing_scenes = scenes_file.empty();
+  return lo;
+}
+
+void PrintTrackSummary(const tracks::TrackStats& stats, const std::string& detections,
+                       const std::string& out, double min_score) {
+  if (stats.missing_samples > 0) {
+    cli::Warn("visa track", std::to_string(stats.missing_samples) + " of the " +
+                                std::to_string(stats.samples) +
+                                " samples of the tracked scenes have no entry in " + detections +
+                                "; tracked as frames without detections");
+  }
+  if (stats.tracked_boxes == 0) {
+    std::ostringstream m;
+    m << "no box was tracked (every detection under --min-score " << min_score << "?)";
+    cli::Warn("visa track", m.str());
+  }
+  std::cout << "track: " << stats.detections << " detections in " << stats.scenes << " scenes -> "
+            << stats.tracks << " tracks, " << stats.tracked_boxes << " tracked boxes in "
+            << stats.samples << " samples; " << out << "\n";
 }
 
 }  // namespace
@@ -69,63 +120,32 @@ int RunTrack(const cli::Args& args) {
                "truck=4, bus=5.5, trailer=3, pedestrian=1, motorcycle=13, bicycle=3, "
                "construction_vehicle=4, barrier=1, traffic_cone=1)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
-  auto fail = [](const std::string& m, int rc = 1) {
-    std::cerr << "visa track: " << m << "\n";
-    return rc;
-  };
-  tracks::TrackerOptions options;
-  options.min_score = min_score;
-  options.max_age = static_cast<int>(std::min<int64_t>(max_age, 1 << 20));
-  if (Status s = ParseGates(gates, &options.gate_m); !s.ok())
-    return fail("--gates: " + s.message(), 2);
-  if (!(min_score >= 0 && min_score <= 1)) return fail("--min-score must be in [0, 1]", 2);
-  if (max_age < 1 || max_age > 1000) return fail("--max-age must be in 1..1000", 2);
+  StatusOr<tracks::TrackerOptions> options = CheckedTrackerOptions(min_score, max_age, gates);
+  if (!options.ok()) return cli::Fail("visa track", options.status(), cli::kExitUsage);
   if (!std::filesystem::is_directory(dataroot))
-    return fail("--dataroot: no directory " + dataroot, 2);
-  if (!split.empty() && !scenes_file.empty()) return fail("give --split or --scenes, not both", 2);
-
-  nuscenes::LoadOptions lo(dataroot, version);
-  if (!split.empty() || !scenes_file.empty()) {
-    StatusOr<std::vector<std::string>> scenes = scenes_file.empty()
-                                                    ? nuscenes::SplitScenes(split, version)
-                                                    : nuscenes::ReadSceneList(scenes_file);
-    if (!scenes.ok()) {
-      return fail((scenes_file.empty() ? "--split: " : "--scenes: ") + scenes.status().message(),
-                  2);
-    }
-    lo.scene_names = *scenes;
-    lo.skip_missing_scenes = scenes_file.empty();
-  }
+    return cli::Fail("visa track", "--dataroot: no directory " + dataroot, cli::kExitUsage);
+  StatusOr<nuscenes::LoadOptions> lo = SceneSelection(dataroot, version, split, scenes_file);
+  if (!lo.ok()) return cli::Fail("visa track", lo.status(), cli::kExitUsage);
   std::cerr << "track: reading " << version << " tables\n";
-  auto ds = nuscenes::LoadDataset(lo);
-  if (!ds.ok()) return fail(ds.status().message());
+  auto ds = nuscenes::LoadDataset(*lo);
+  if (!ds.ok()) return cli::Fail("visa track", ds.status());
   std::cerr << "track: " << (*ds)->scenes().size() << " scenes, " << (*ds)->samples().size()
             << " samples; reading " << detections << "\n";
   cli::Progress reading("read (MiB)", 0);
   StatusOr<tracks::Submission> det =
       tracks::ReadSubmission(detections, tracks::SubmissionKind::kDetection, **ds, &reading);
   reading.Finish();
-  if (!det.ok()) return fail("--detections: " + det.status().message());
+  if (!det.ok()) return cli::Fail("visa track", "--detections: " + det.status().message());
 
   tracks::TrackStats stats;
   cli::Progress progress("track", 0);
   StatusOr<tracks::Submission> tracked =
-      tracks::TrackDetections(*det, **ds, options, &progress, &stats);
+      tracks::TrackDetections(*det, **ds, *options, &progress, &stats);
   progress.Finish();
-  if (!tracked.ok()) return fail(tracked.status().message());
-  if (Status s = tracks::WriteSubmission(*tracked, **ds, out); !s.ok()) return fail(s.message());
-  if (stats.missing_samples > 0) {
-    std::cerr << "track: warning: " << stats.missing_samples << " of the " << stats.samples
-              << " samples of the tracked scenes have no entry in " << detections
-              << "; tracked as frames without detections\n";
-  }
-  if (stats.tracked_boxes == 0) {
-    std::cerr << "track: warning: no box was tracked (every detection under --min-score "
-              << min_score << "?)\n";
-  }
-  std::cout << "track: " << stats.detections << " detections in " << stats.scenes << " scenes -> "
-            << stats.tracks << " tracks, " << stats.tracked_boxes << " tracked boxes in "
-            << stats.samples << " samples; " << out << "\n";
+  if (!tracked.ok()) return cli::Fail("visa track", tracked.status());
+  if (Status s = tracks::WriteSubmission(*tracked, **ds, out); !s.ok())
+    return cli::Fail("visa track", s);
+  PrintTrackSummary(stats, detections, out, min_score);
   return stats.tracked_boxes == 0 ? 1 : 0;
 }
 
