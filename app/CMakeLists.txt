@@ -21,7 +21,7 @@ visa_library(NAME visa_app ALIAS app SOURCES
   demo_command.cc
   process.cc
   train_demo.cc
-  PUBLIC visa::cli visa::core visa::fileio visa::storage visa::server visa::client visa::extract
+  PUBLIC visa::cli visa::core visa::fileio visa::storage visa::audit visa::server visa::client visa::extract
          visa::nuscenes visa::trainer visa::report gRPC::grpc++
   PRIVATE OpenCV::imgproc)
 # The trainer demo's Eigen arithmetic: -O2 under the sanitizers too; no fuzz target reaches here.

@@ -4,6 +4,8 @@
 #include <nlohmann/json.hpp>
 
 #include "app/reaudit_flags.h"
+#include "audit/audit_pipeline.h"
+#include "audit/manifest_enqueuer.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
@@ -11,8 +13,6 @@
 #include "core/prompt.h"
 #include "core/view_key.h"
 #include "extract/manifest.h"
-#include "server/audit_pipeline.h"
-#include "server/manifest_enqueuer.h"
 #include "storage/bank.h"
 #include "vlm/vlm_client.h"
 
@@ -31,10 +31,10 @@ StatusOr<int64_t> EnqueueManifest(const std::string& manifest, uint32_t index, u
                                   storage::Bank* bank) {
   const auto warn = [](std::string_view line) { std::cerr << "visa audit: " << line << "\n"; };
   cli::Progress progress("enqueue", 0);
-  server::EnqueueOptions eo;
+  audit::EnqueueOptions eo;
   eo.shard_index = index;
   eo.shard_count = count;
-  server::ManifestEnqueuer queue(bank, manifest, eo, &progress, warn);
+  audit::ManifestEnqueuer queue(bank, manifest, eo, &progress, warn);
   int64_t bad_lines = 0;
   extract::ManifestEnd end;
   Status read = extract::ReadManifest(
@@ -184,7 +184,7 @@ int RunAudit(const cli::Args& args) {
   }
   cli::InstallInterruptHandlers();
 
-  server::PipelineOptions po;
+  audit::PipelineOptions po;
   po.bank_dir = bank_dir;
   po.bank_name = "--bank";
   po.bank.durability = full_sync ? storage::Durability::kFull : storage::Durability::kNormal;
@@ -214,7 +214,7 @@ int RunAudit(const cli::Args& args) {
   po.vlm = std::move(vo);
   po.vlm_name = "--vlm";
   // The manifest is read first: its errors show without a VLM.
-  po.vlm_check = server::VlmCheck::kAfterFill;
+  po.vlm_check = audit::VlmCheck::kAfterFill;
   po.worker.lease = std::chrono::seconds(lease_s);
   po.worker.prompt = AuditPrompt::Get().text;
   po.worker.prompt_version = AuditPrompt::Get().version;
@@ -223,23 +223,23 @@ int RunAudit(const cli::Args& args) {
   po.worker.max_commits = max_crops;
   // The queue holds the crops' records, not their bytes: each file is read again when its crop
   // is sent, and a file that is gone or changed since it was queued fails that crop.
-  po.worker.read_image = server::QueuedCropReader(manifest);
+  po.worker.read_image = audit::QueuedCropReader(manifest);
   po.run.model = model;
   po.run.endpoint = vlm_urls;
   po.run.prompt_version = AuditPrompt::Get().version;
   po.run_record_required = true;
 
-  server::AuditPipeline::Step step;
-  StatusOr<std::unique_ptr<server::AuditPipeline>> pipeline =
-      server::AuditPipeline::Open(std::move(po), &step);
-  if (!pipeline.ok() && step == server::AuditPipeline::Step::kBank &&
+  audit::AuditPipeline::Step step;
+  StatusOr<std::unique_ptr<audit::AuditPipeline>> pipeline =
+      audit::AuditPipeline::Open(std::move(po), &step);
+  if (!pipeline.ok() && step == audit::AuditPipeline::Step::kBank &&
       pipeline.status().code() == StatusCode::kNotFound) {
     std::cerr << "visa audit: --bank " << bank_dir
               << ": no audit bank there; pass --bank-shards N to create one\n";
     return 2;
   }
   if (!pipeline.ok()) return AuditFailed(pipeline.status());
-  server::AuditPipeline& p = **pipeline;
+  audit::AuditPipeline& p = **pipeline;
 
   StatusOr<storage::StateCounts> before = p.bank()->CountsByState();
   if (!before.ok()) return AuditFailed(before.status());
@@ -248,7 +248,7 @@ int RunAudit(const cli::Args& args) {
   const bool interrupted = p.Wait(cli::InterruptRequested, /*until_idle=*/true, &progress);
   p.Finish(std::chrono::seconds(30), std::chrono::seconds(5));
   progress.Finish();
-  const server::WorkerCounts wc = p.counts();
+  const audit::WorkerCounts wc = p.counts();
   storage::StateCounts now = *before;
   if (StatusOr<storage::StateCounts> end = p.bank()->CountsByState(); end.ok()) now = *end;
   const int64_t remaining = now.pending + now.leased;

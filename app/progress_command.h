@@ -4,7 +4,7 @@
 #include <string>
 
 #include "cli/command.h"
-#include "visa/v1/audit_service.pb.h"
+#include "client/audit_client.h"  // v1::Progress, as the client returns it
 
 namespace visa::app {
 

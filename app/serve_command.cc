@@ -6,12 +6,12 @@
 #include <map>
 
 #include "app/reaudit_flags.h"
+#include "audit/audit_pipeline.h"
+#include "audit/log.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "core/prompt.h"
-#include "server/audit_pipeline.h"
 #include "server/audit_server.h"
-#include "server/log.h"
 #include "server/serve_config.h"
 #include "vlm/vlm_client.h"
 
@@ -41,7 +41,7 @@ void RegisterOptionFlags(cli::FlagSet* flags, server::ServeConfig* flag_cfg,
             flags->String(name, &(flag_cfg->*m), help);
           } else if constexpr (std::is_same_v<M, int64_t server::ServeConfig::*>) {
             flags->Int(name, &(flag_cfg->*m), help);
-          } else if constexpr (std::is_same_v<M, int64_t server::Limits::*>) {
+          } else if constexpr (std::is_same_v<M, int64_t audit::Limits::*>) {
             flags->Int(name, &(flag_cfg->limits.*m), help);
           } else if constexpr (std::is_same_v<M, double server::ServeConfig::*>) {
             flags->Double(name, &(flag_cfg->*m), help);
@@ -63,7 +63,7 @@ void ApplyGivenFlags(const cli::FlagSet& flags, const server::ServeConfig& flag_
     std::visit(
         [&](auto m) {
           using M = decltype(m);
-          if constexpr (std::is_same_v<M, int64_t server::Limits::*>) {
+          if constexpr (std::is_same_v<M, int64_t audit::Limits::*>) {
             cfg->limits.*m = flag_cfg.limits.*m;
           } else if constexpr (std::is_same_v<M, std::vector<std::string> server::ServeConfig::*>) {
             cfg->*m = cli::SplitList(lists.at(o.key));
@@ -108,13 +108,13 @@ vlm::VlmClientOptions VlmOptionsOf(const server::ServeConfig& c) {
   o.open_unreachable_at_start = true;
   o.max_response_bytes = c.max_response_bytes;
   o.log = [](std::string_view line) {
-    server::Log(server::LogLevel::kWarn, "vlm.event", {{"message", std::string(line)}});
+    audit::Log(audit::LogLevel::kWarn, "vlm.event", {{"message", std::string(line)}});
   };
   return o;
 }
 
 int Fail(const Status& s) {
-  server::Log(server::LogLevel::kError, "serve.failed", {{"error", s.ToString()}});
+  audit::Log(audit::LogLevel::kError, "serve.failed", {{"error", s.ToString()}});
   std::cerr << "visa serve: " << s.message() << "\n";
   return 1;
 }
@@ -152,21 +152,21 @@ int RunServe(const cli::Args& args) {
     std::cerr << "visa serve: " << s.message() << "\n";
     return 2;
   }
-  std::optional<server::LogLevel> level = server::LogLevelFromName(cfg.log_level);
+  std::optional<audit::LogLevel> level = audit::LogLevelFromName(cfg.log_level);
   if (!level) {
     std::cerr << "visa serve: server.log_level: expected debug, info, warn or error\n";
     return 2;
   }
-  server::SetLogLevel(*level);
+  audit::SetLogLevel(*level);
 
   server::TokenTable tokens;
   if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return Fail(s);
   if (tokens.allow_unauthenticated()) {
-    server::Log(server::LogLevel::kWarn, "serve.unauthenticated",
-                {{"note", "every caller is admin"}});
+    audit::Log(audit::LogLevel::kWarn, "serve.unauthenticated",
+               {{"note", "every caller is admin"}});
   }
 
-  server::PipelineOptions po;
+  audit::PipelineOptions po;
   po.bank_dir = cfg.bank_dir;
   po.bank_name = "bank.dir";
   po.bank.read_only = cfg.read_only;
@@ -181,7 +181,7 @@ int RunServe(const cli::Args& args) {
   // or a queue filled before the GPUs are up).
   if (!cfg.endpoints.empty()) po.vlm = VlmOptionsOf(cfg);
   po.vlm_name = "vlm.endpoints";
-  po.vlm_check = server::VlmCheck::kBeforeBank;
+  po.vlm_check = audit::VlmCheck::kBeforeBank;
   po.worker.lease = std::chrono::milliseconds(static_cast<int64_t>(cfg.lease_s * 1000));
   po.worker.lease_batch = static_cast<int>(cfg.lease_batch);
   po.worker.prompt = AuditPrompt::Get().text;
@@ -198,34 +198,34 @@ int RunServe(const cli::Args& args) {
   po.run.prompt_version = AuditPrompt::Get().version;
   po.run_record_required = false;
 
-  server::AuditPipeline::Step step;
-  StatusOr<std::unique_ptr<server::AuditPipeline>> pipeline =
-      server::AuditPipeline::Open(std::move(po), &step);
-  if (!pipeline.ok() && step == server::AuditPipeline::Step::kBank &&
+  audit::AuditPipeline::Step step;
+  StatusOr<std::unique_ptr<audit::AuditPipeline>> pipeline =
+      audit::AuditPipeline::Open(std::move(po), &step);
+  if (!pipeline.ok() && step == audit::AuditPipeline::Step::kBank &&
       pipeline.status().code() == StatusCode::kNotFound) {
     return Fail(Status::NotFound("bank.dir " + cfg.bank_dir +
                                  ": no audit bank there; give bank.shards (--bank-shards N) to "
                                  "create one"));
   }
   if (!pipeline.ok()) return Fail(pipeline.status());
-  server::AuditPipeline& p = **pipeline;
+  audit::AuditPipeline& p = **pipeline;
   storage::Bank* bank = p.bank();
   StatusOr<storage::StateCounts> counts = bank->CountsByState();
   if (counts.ok()) {
-    server::Log(server::LogLevel::kInfo, "bank.open",
-                {{"dir", cfg.bank_dir},
-                 {"shards", std::to_string(bank->shard_count())},
-                 {"bank_id", bank->bank_id()},
-                 {"read_only", cfg.read_only ? "true" : "false"},
-                 {"quick_check", cfg.skip_quick_check ? "skipped" : "ok"},
-                 {"open_ms", std::to_string(p.open_ms())},
-                 {"pending", std::to_string(counts->pending)},
-                 {"done", std::to_string(counts->done)},
-                 {"failed", std::to_string(counts->failed)},
-                 {"held", std::to_string(counts->held)},
-                 {"orphan_leases_released", std::to_string(p.orphan_leases_released())}});
+    audit::Log(audit::LogLevel::kInfo, "bank.open",
+               {{"dir", cfg.bank_dir},
+                {"shards", std::to_string(bank->shard_count())},
+                {"bank_id", bank->bank_id()},
+                {"read_only", cfg.read_only ? "true" : "false"},
+                {"quick_check", cfg.skip_quick_check ? "skipped" : "ok"},
+                {"open_ms", std::to_string(p.open_ms())},
+                {"pending", std::to_string(counts->pending)},
+                {"done", std::to_string(counts->done)},
+                {"failed", std::to_string(counts->failed)},
+                {"held", std::to_string(counts->held)},
+                {"orphan_leases_released", std::to_string(p.orphan_leases_released())}});
   }
-  server::WorkControl* work = p.work();
+  audit::WorkControl* work = p.work();
 
   // Listen before the workers lease anything: a server that cannot bind its address (a port in
   // use) stops here without having sent a crop.
@@ -233,22 +233,22 @@ int RunServe(const cli::Args& args) {
   StatusOr<std::unique_ptr<server::AuditServer>> server =
       server::AuditServer::Start(cfg, bank, &tokens, work);
   if (!server.ok()) return Fail(server.status());
-  server::Log(server::LogLevel::kInfo, "serve.listening",
-              {{"listen", cfg.listen},
-               {"port", std::to_string((*server)->port())},
-               {"tls", (*server)->tls() ? "on" : "off"},
-               {"mtls", cfg.tls_client_ca.empty() ? "off" : "on"},
-               {"reflection", cfg.reflection ? "on" : "off"},
-               {"workers", work ? "on" : "off"}});
+  audit::Log(audit::LogLevel::kInfo, "serve.listening",
+             {{"listen", cfg.listen},
+              {"port", std::to_string((*server)->port())},
+              {"tls", (*server)->tls() ? "on" : "off"},
+              {"mtls", cfg.tls_client_ca.empty() ? "off" : "on"},
+              {"reflection", cfg.reflection ? "on" : "off"},
+              {"workers", work ? "on" : "off"}});
   if (work) {
     (void)p.Start();  // an unrecorded run still audits (run_record_required is false)
-    server::Log(server::LogLevel::kInfo, "worker.started",
-                {{"endpoints", std::to_string(cfg.endpoints.size())},
-                 {"max_in_flight", std::to_string(cfg.max_in_flight)},
-                 {"prompt_version", AuditPrompt::Get().version},
-                 {"paused", cfg.start_paused ? "true" : "false"},
-                 {"reaudit_below", reaudit.enabled ? std::to_string(reaudit.below_reliability)
-                                                   : std::string("off")}});
+    audit::Log(audit::LogLevel::kInfo, "worker.started",
+               {{"endpoints", std::to_string(cfg.endpoints.size())},
+                {"max_in_flight", std::to_string(cfg.max_in_flight)},
+                {"prompt_version", AuditPrompt::Get().version},
+                {"paused", cfg.start_paused ? "true" : "false"},
+                {"reaudit_below", reaudit.enabled ? std::to_string(reaudit.below_reliability)
+                                                  : std::string("off")}});
   }
   if (!cfg.port_file.empty()) {
     std::string tmp = cfg.port_file + ".tmp";
@@ -257,15 +257,14 @@ int RunServe(const cli::Args& args) {
   }
 
   p.Wait(cli::InterruptRequested, /*until_idle=*/false, /*progress=*/nullptr);
-  server::Log(server::LogLevel::kInfo, "serve.draining",
-              {{"drain_s", std::to_string(cfg.drain_s)}});
+  audit::Log(audit::LogLevel::kInfo, "serve.draining", {{"drain_s", std::to_string(cfg.drain_s)}});
   (*server)->SetDraining();
   // In-flight requests the drain leaves are cancelled when the pipeline goes, after the server.
   p.Finish(std::chrono::milliseconds(static_cast<int64_t>(cfg.drain_s * 1000)),
            /*vlm_grace=*/std::chrono::milliseconds(0));
   (*server)->Shutdown(std::chrono::seconds(2));
   pipeline->reset();
-  server::Log(server::LogLevel::kInfo, "serve.stopped");
+  audit::Log(audit::LogLevel::kInfo, "serve.stopped");
   return 0;
 }
 

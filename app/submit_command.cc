@@ -5,13 +5,13 @@
 #include <nlohmann/json.hpp>
 
 #include "app/connection_flags.h"
+#include "audit/limits.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
 #include "core/record_json.h"
 #include "core/relative_path.h"
 #include "extract/manifest.h"
 #include "fileio/regular_file.h"
-#include "server/limits.h"
 
 namespace visa::app {
 namespace {
@@ -63,7 +63,7 @@ int RunSubmit(const cli::Args& args) {
   conn.Register(&flags);
   std::string manifest;
   int64_t chunk = 1000;
-  int64_t max_image_bytes = server::Limits().max_image_bytes;
+  int64_t max_image_bytes = audit::Limits().max_image_bytes;
   flags.String("manifest", &manifest, "JSONL of crop records (image_path relative to it)",
                /*required=*/true);
   flags.Int("chunk", &chunk, "crops per SubmitCrops stream (each ends with a summary)");

@@ -33,7 +33,7 @@ visa_strict(vlm_client_bench)
 # The least CPU of audit generation with the libraries alone (image check, libcurl, SQLite),
 # the floor bench/run prints beside the generation rows.
 add_executable(generation_floor generation_floor.cc)
-target_link_libraries(generation_floor PRIVATE visa_bench_support visa::server visa::vlm
+target_link_libraries(generation_floor PRIVATE visa_bench_support visa::audit visa::vlm
                       visa::vlm_floor visa::extract visa::storage_testing visa::storage_floor)
 visa_strict(generation_floor)
 

@@ -3,7 +3,7 @@
 // progress), so that bench/run prints it beside the generation rows and a target below it shows
 // as out of reach rather than as code to tune:
 //   1. intake: each crop file of the manifest read (fileio::ReadRegularFile) and checked as
-//      `visa audit` and `visa serve` check it (server::ValidateCropImage: the header walk and
+//      `visa audit` and `visa serve` check it (audit::ValidateCropImage: the header walk and
 //      libjpeg's full entropy decode, which is what catches corrupt data), and hashed twice
 //      (FNV-1a: when queued, and when sent to see the file is unchanged);
 //   2. HTTP: the same request bodies (vlm::BuildChatBody: base64 and JSON, the fields the
@@ -28,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "audit/limits.h"
 #include "bench/cpu_time.h"
 #include "bench/figures_json.h"
 #include "cli/flags.h"
@@ -35,7 +36,6 @@
 #include "core/shard.h"
 #include "extract/manifest.h"
 #include "fileio/regular_file.h"
-#include "server/limits.h"
 #include "storage/sample_records.h"
 #include "storage/sqlite_floor.h"
 #include "vlm/chat_json.h"
@@ -82,7 +82,7 @@ int main(int argc, char** argv) {
   params.seed = req.value("seed", 0);
   const std::string prompt = req.value("prompt", "");
   const std::string dir = std::filesystem::path(manifest).parent_path().string();
-  const visa::server::Limits limits;
+  const visa::audit::Limits limits;
 
   // 1. intake
   std::vector<std::string> jpegs;
@@ -95,7 +95,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "generation_floor: %s\n", bytes.status().ToString().c_str());
       return 1;
     }
-    if (visa::Status s = visa::server::ValidateCropImage(*bytes, limits, "image"); !s.ok()) {
+    if (visa::Status s = visa::audit::ValidateCropImage(*bytes, limits, "image"); !s.ok()) {
       std::fprintf(stderr, "generation_floor: %s: %s\n", c.audit_key.c_str(), s.ToString().c_str());
       return 1;
     }

@@ -28,6 +28,8 @@
 #include <tuple>
 #include <vector>
 
+#include "audit/audit_worker.h"
+#include "audit/log.h"
 #include "bench/bench_crops.h"
 #include "bench/cpu_time.h"
 #include "bench/figures_json.h"
@@ -35,8 +37,6 @@
 #include "client/audit_client.h"
 #include "core/prompt.h"
 #include "server/audit_server.h"
-#include "server/audit_worker.h"
-#include "server/log.h"
 #include "sim/painted_crop.h"
 #include "storage/bank.h"
 #include "storage/sample_records.h"
@@ -309,10 +309,10 @@ int BenchGeneration(const std::string& dir, int n_crops, const std::string& sim_
   vo.endpoints = {{sim.base_url(), 48}};
   auto client = vlm::VlmClient::Create(vo);
   if (!client.ok()) return std::fprintf(stderr, "%s\n", client.status().ToString().c_str()), 1;
-  server::WorkerOptions wo;
+  audit::WorkerOptions wo;
   wo.prompt = AuditPrompt::Get().text;
   wo.prompt_version = AuditPrompt::Get().version;
-  server::AuditWorker worker(bank->get(), client->get(), wo);
+  audit::AuditWorker worker(bank->get(), client->get(), wo);
   auto t0 = Clock::now();
   worker.Start();
   int64_t done = 0;
@@ -355,7 +355,7 @@ int main(int argc, char** argv) {
   if (int rc = flags.ParseOrExit(std::vector<std::string>(argv + 1, argv + argc)); rc >= 0) {
     return rc;
   }
-  server::SetLogLevel(server::LogLevel::kWarn);
+  audit::SetLogLevel(audit::LogLevel::kWarn);
   std::string dir = testing::MakeTempDir("service_bench");
   double load[1] = {0};
   getloadavg(load, 1);

@@ -30,12 +30,12 @@
 #include <thread>
 #include <vector>
 
+#include "audit/log.h"
 #include "bench/bench_crops.h"
 #include "bench/figures_json.h"
 #include "cli/flags.h"
 #include "client/audit_client.h"
 #include "server/audit_server.h"
-#include "server/log.h"
 #include "storage/bank.h"
 #include "storage/sample_records.h"
 #include "tests/service_harness.h"
@@ -166,7 +166,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "watch_bench: --rows >= 64, --watchers >= 1, --interval-ms >= 100\n");
     return 2;
   }
-  server::SetLogLevel(server::LogLevel::kWarn);
+  audit::SetLogLevel(audit::LogLevel::kWarn);
   const std::string dir = testing::MakeTempDir("watch_bench");
   double load[1] = {0};
   getloadavg(load, 1);

@@ -63,7 +63,7 @@ std::string BindError(const std::string& listen) {
 StatusOr<std::unique_ptr<AuditServer>> AuditServer::Start(const ServeConfig& config,
                                                           storage::Bank* bank,
                                                           const TokenTable* tokens,
-                                                          WorkControl* work) {
+                                                          audit::WorkControl* work) {
   std::shared_ptr<grpc::ServerCredentials> creds = grpc::InsecureServerCredentials();
   bool tls = false;
   if (!config.tls_cert.empty()) {

@@ -19,10 +19,10 @@
 #include <memory>
 #include <string>
 
+#include "audit/work_control.h"
 #include "core/status.h"
 #include "server/auth.h"
 #include "server/serve_config.h"
-#include "server/work_control.h"
 #include "storage/bank.h"
 
 namespace grpc {
@@ -39,7 +39,7 @@ class AuditServer {
  public:
   static StatusOr<std::unique_ptr<AuditServer>> Start(const ServeConfig& config,
                                                       storage::Bank* bank, const TokenTable* tokens,
-                                                      WorkControl* work);
+                                                      audit::WorkControl* work);
   ~AuditServer();  // Shutdown(0) if not done
   AuditServer(const AuditServer&) = delete;
   AuditServer& operator=(const AuditServer&) = delete;

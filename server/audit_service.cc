@@ -3,14 +3,15 @@
 #include <algorithm>
 #include <map>
 
+#include "audit/log.h"
 #include "core/mutex.h"
 #include "proto_convert/audit_view.h"
+#include "proto_convert/progress_convert.h"
 #include "proto_convert/proto_convert.h"
 #include "proto_convert/stats_convert.h"
 #include "server/crop_intake.h"
 #include "server/grpc_edge.h"
 #include "server/grpc_handoff.h"
-#include "server/log.h"
 #include "server/stream_reactors.h"
 #include "server/submit_reactor.h"
 
@@ -134,8 +135,9 @@ class ListReactor final : public grpc::ServerWriteReactor<v1::ListAuditsResponse
   bool finished_ VISA_GUARDED_BY(mu_) = false;
 };
 
-AuditServiceImpl::AuditServiceImpl(storage::Bank* bank, const TokenTable* tokens, Limits limits,
-                                   WorkControl* work, int64_t cache_bytes)
+AuditServiceImpl::AuditServiceImpl(storage::Bank* bank, const TokenTable* tokens,
+                                   audit::Limits limits, audit::WorkControl* work,
+                                   int64_t cache_bytes)
     : bank_(bank),
       tokens_(tokens),
       limits_(limits),
@@ -151,7 +153,8 @@ AuditServiceImpl::AuditServiceImpl(storage::Bank* bank, const TokenTable* tokens
                     ""}),
       cache_(std::make_unique<AuditRecordCache>(bank, cache_bytes)),
       board_(std::make_unique<ProgressBoard>([this](v1::Progress* p) { return FillProgress(p); })),
-      image_checks_(std::make_unique<TaskPool>(static_cast<int>(limits.image_check_threads))) {}
+      image_checks_(
+          std::make_unique<audit::TaskPool>(static_cast<int>(limits.image_check_threads))) {}
 
 AuditServiceImpl::~AuditServiceImpl() = default;
 
@@ -170,7 +173,7 @@ Status AuditServiceImpl::FillProgress(v1::Progress* p) const {
   p->set_total(c->total() - c->held);
   p->set_held(c->held);
   p->set_eta_s(-1);
-  if (work_ != nullptr) work_->FillProgress(c->pending + c->leased, p);
+  if (work_ != nullptr) proto_convert::ToProto(work_->Progress(c->pending + c->leased), p);
   p->set_draining(p->draining() || draining_);
   return Status::Ok();
 }
@@ -336,7 +339,7 @@ grpc::ServerUnaryReactor* AuditServiceImpl::Pause(CallbackServerContext* ctx,
     return FinishUnary(ctx, Status::FailedPrecondition("Pause: this server runs no workers"));
   }
   work_->SetPaused(true);
-  Log(LogLevel::kInfo, "admin.pause");
+  audit::Log(audit::LogLevel::kInfo, "admin.pause");
   resp->set_paused(work_->paused());
   return FinishUnary(ctx, Status::Ok());
 }
@@ -349,7 +352,7 @@ grpc::ServerUnaryReactor* AuditServiceImpl::Resume(CallbackServerContext* ctx,
     return FinishUnary(ctx, Status::FailedPrecondition("Resume: this server runs no workers"));
   }
   work_->SetPaused(false);
-  Log(LogLevel::kInfo, "admin.resume");
+  audit::Log(audit::LogLevel::kInfo, "admin.resume");
   resp->set_paused(work_->paused());
   return FinishUnary(ctx, Status::Ok());
 }
@@ -361,7 +364,7 @@ grpc::ServerUnaryReactor* AuditServiceImpl::RetryFailed(CallbackServerContext* c
   StatusOr<int64_t> n = bank_->RetryFailed();
   if (!n.ok()) return FinishUnary(ctx, n.status());
   resp->set_requeued(*n);
-  Log(LogLevel::kInfo, "admin.retry_failed", {{"requeued", std::to_string(*n)}});
+  audit::Log(audit::LogLevel::kInfo, "admin.retry_failed", {{"requeued", std::to_string(*n)}});
   if (*n > 0 && work_ != nullptr) work_->Wake();
   return FinishUnary(ctx, Status::Ok());
 }

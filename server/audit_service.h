@@ -9,7 +9,8 @@
 // streams take slots per token (server/stream_slots.h: limits.max_submit_streams,
 // limits.max_submit_streams_per_token).
 //
-//   AuditServiceImpl service(bank, &tokens, config.limits, worker /*WorkControl*, or nullptr*/,
+//   AuditServiceImpl service(bank, &tokens, config.limits, worker /*audit::WorkControl*, or
+//   nullptr*/,
 //                            config.cache_mb << 20 /*BatchGetAudits' cache; 0 = none*/);
 //   HealthServiceImpl health(&service);
 //   builder.RegisterService(&service); builder.RegisterService(&health);
@@ -31,15 +32,15 @@
 
 #include <grpcpp/support/byte_buffer.h>
 
+#include "audit/limits.h"
+#include "audit/task_pool.h"
+#include "audit/work_control.h"
 #include "server/audit_record_cache.h"
 #include "server/auth.h"
 #include "server/health_service.h"
-#include "server/limits.h"
 #include "server/progress_board.h"
 #include "server/stream_slots.h"
-#include "server/task_pool.h"
 #include "server/ticker.h"
-#include "server/work_control.h"
 #include "storage/bank.h"
 #include "visa/v1/audit_service.grpc.pb.h"
 
@@ -58,8 +59,8 @@ class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_Su
  public:
   // cache_bytes: the most record bytes BatchGetAudits keeps in memory (0 = none; see
   // server/audit_record_cache.h).
-  AuditServiceImpl(storage::Bank* bank, const TokenTable* tokens, Limits limits, WorkControl* work,
-                   int64_t cache_bytes = 0);
+  AuditServiceImpl(storage::Bank* bank, const TokenTable* tokens, audit::Limits limits,
+                   audit::WorkControl* work, int64_t cache_bytes = 0);
   ~AuditServiceImpl() override;
 
   // Once set, health reports NOT_SERVING and progress reports draining.
@@ -75,7 +76,7 @@ class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_Su
   int64_t progress_queries() const { return board_->computations(); }
 
   const TokenTable& tokens() const { return *tokens_; }
-  const WorkControl* work() const { return work_; }  // nullptr without workers
+  const audit::WorkControl* work() const { return work_; }  // nullptr without workers
   Ticker& ticker() { return ticker_; }
 
   grpc::ServerReadReactor<grpc::ByteBuffer>* SubmitCrops(grpc::CallbackServerContext* ctx,
@@ -109,8 +110,8 @@ class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_Su
   friend class ListReactor;
   storage::Bank* const bank_;
   const TokenTable* const tokens_;
-  const Limits limits_;
-  WorkControl* const work_;
+  const audit::Limits limits_;
+  audit::WorkControl* const work_;
   std::atomic<bool> draining_{false};
   // SubmitCrops streams open (limits.max_submit_streams, limits.max_submit_streams_per_token).
   StreamSlots submit_slots_;
@@ -122,7 +123,7 @@ class AuditServiceImpl final : public v1::AuditService::WithRawCallbackMethod_Su
   Ticker ticker_;
   // SubmitCrops' image checks (limits.image_check_threads), off gRPC's threads. Last member:
   // destroyed first, it finishes the checks still queued while the rest is alive.
-  std::unique_ptr<TaskPool> image_checks_;
+  std::unique_ptr<audit::TaskPool> image_checks_;
 };
 
 }  // namespace visa::server

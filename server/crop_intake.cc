@@ -6,7 +6,8 @@
 
 namespace visa::server {
 
-StatusOr<CropRecord> CheckSubmittedCrop(const v1::SubmitCropsRequest& crop, const Limits& limits) {
+StatusOr<CropRecord> CheckSubmittedCrop(const v1::SubmitCropsRequest& crop,
+                                        const audit::Limits& limits) {
   if (!crop.has_record()) return Status::InvalidArgument("record: missing");
   const v1::CropRecord& r = crop.record();
   VISA_RETURN_IF_ERROR(ValidateAuditKey(r.audit_key(), "record.audit_key"));
@@ -30,7 +31,7 @@ StatusOr<CropRecord> CheckSubmittedCrop(const v1::SubmitCropsRequest& crop, cons
   StatusOr<CropRecord> rec = proto_convert::FromProto(crop.record());
   if (!rec.ok()) return rec.status().WithContext("record");
   int w = 0, h = 0;
-  VISA_RETURN_IF_ERROR(ValidateCropImage(crop.image(), limits, "image", &w, &h));
+  VISA_RETURN_IF_ERROR(audit::ValidateCropImage(crop.image(), limits, "image", &w, &h));
   std::string hash = Hex64(Fnv1a64(crop.image()));
   if (rec->image_hash.empty()) {
     rec->image_hash = hash;

@@ -1,5 +1,5 @@
 // The checks a crop streamed to SubmitCrops passes before it is queued: a valid audit key,
-// string fields within their limits (server/limits.h), an image that decodes as JPEG or PNG
+// string fields within their limits (audit/limits.h), an image that decodes as JPEG or PNG
 // within the limits, and a record that agrees with the image (its hash and, when given, its
 // size).
 //
@@ -12,14 +12,15 @@
 #ifndef VISA_SERVER_CROP_INTAKE_H_
 #define VISA_SERVER_CROP_INTAKE_H_
 
+#include "audit/limits.h"
 #include "core/records.h"
 #include "core/status.h"
-#include "server/limits.h"
 #include "visa/v1/audit_service.pb.h"
 
 namespace visa::server {
 
-StatusOr<CropRecord> CheckSubmittedCrop(const v1::SubmitCropsRequest& crop, const Limits& limits);
+StatusOr<CropRecord> CheckSubmittedCrop(const v1::SubmitCropsRequest& crop,
+                                        const audit::Limits& limits);
 
 }  // namespace visa::server
 

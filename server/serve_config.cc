@@ -29,25 +29,27 @@ const std::vector<ServeOption>& ServeOptions() {
        "(its streams end, their slots are free)"},
       {"server.keepalive_min_client_interval_s", &ServeConfig::keepalive_min_client_interval_s,
        "shortest interval between a client's keepalive pings that the server accepts"},
-      {"limits.max_message_bytes", &Limits::max_message_bytes, "largest gRPC message, bytes"},
-      {"limits.max_image_bytes", &Limits::max_image_bytes, "largest crop image, bytes"},
-      {"limits.max_image_pixels", &Limits::max_image_pixels, "largest crop image, pixels"},
-      {"limits.max_jpeg_scans", &Limits::max_jpeg_scans,
+      {"limits.max_message_bytes", &audit::Limits::max_message_bytes,
+       "largest gRPC message, bytes"},
+      {"limits.max_image_bytes", &audit::Limits::max_image_bytes, "largest crop image, bytes"},
+      {"limits.max_image_pixels", &audit::Limits::max_image_pixels, "largest crop image, pixels"},
+      {"limits.max_jpeg_scans", &audit::Limits::max_jpeg_scans,
        "most scans in one JPEG crop (a progressive JPEG has about 10)"},
-      {"limits.image_check_threads", &Limits::image_check_threads,
+      {"limits.image_check_threads", &audit::Limits::image_check_threads,
        "threads that decode submitted images, apart from the query path's"},
-      {"limits.max_batch_keys", &Limits::max_batch_keys, "most keys in one BatchGetAudits"},
-      {"limits.max_page_size", &Limits::max_page_size, "most records in one ListAudits page"},
-      {"limits.max_submit_streams", &Limits::max_submit_streams,
+      {"limits.max_batch_keys", &audit::Limits::max_batch_keys, "most keys in one BatchGetAudits"},
+      {"limits.max_page_size", &audit::Limits::max_page_size,
+       "most records in one ListAudits page"},
+      {"limits.max_submit_streams", &audit::Limits::max_submit_streams,
        "SubmitCrops streams open at once (one more is RESOURCE_EXHAUSTED; admins' streams "
        "are not counted here)"},
-      {"limits.max_submit_streams_per_token", &Limits::max_submit_streams_per_token,
+      {"limits.max_submit_streams_per_token", &audit::Limits::max_submit_streams_per_token,
        "SubmitCrops streams one token may hold open (within max_submit_streams)"},
-      {"limits.submit_idle_timeout_s", &Limits::submit_idle_timeout_s,
+      {"limits.submit_idle_timeout_s", &audit::Limits::submit_idle_timeout_s,
        "seconds a SubmitCrops stream may send nothing before it is closed (DEADLINE_EXCEEDED)"},
-      {"limits.max_watchers_per_token", &Limits::max_watchers_per_token,
+      {"limits.max_watchers_per_token", &audit::Limits::max_watchers_per_token,
        "WatchProgress streams one token may hold open (one more is RESOURCE_EXHAUSTED)"},
-      {"limits.max_stream_buffer_bytes", &Limits::max_stream_buffer_bytes,
+      {"limits.max_stream_buffer_bytes", &audit::Limits::max_stream_buffer_bytes,
        "bytes of crops one SubmitCrops stream holds before queuing them (>= max_image_bytes)"},
       {"tls.cert", &ServeConfig::tls_cert, "PEM certificate chain (TLS on with tls.key)"},
       {"tls.key", &ServeConfig::tls_key, "PEM private key"},
@@ -136,11 +138,11 @@ Status SetFromNode(const ServeOption& opt, const toml::node& n, const std::strin
           if (!n.is_string() || !v) return bad("a string");
           c->*member = *v;
         } else if constexpr (std::is_same_v<M, int64_t ServeConfig::*> ||
-                             std::is_same_v<M, int64_t Limits::*>) {
+                             std::is_same_v<M, int64_t audit::Limits::*>) {
           if (!n.is_integer()) return bad("an integer");
           int64_t v = *n.value<int64_t>();
           if (v < 0) return bad("a non-negative integer");
-          if constexpr (std::is_same_v<M, int64_t Limits::*>) {
+          if constexpr (std::is_same_v<M, int64_t audit::Limits::*>) {
             c->limits.*member = v;
           } else {
             c->*member = v;

@@ -21,8 +21,8 @@
 #include <variant>
 #include <vector>
 
+#include "audit/limits.h"
 #include "core/status.h"
-#include "server/limits.h"
 
 namespace visa::server {
 
@@ -40,7 +40,7 @@ struct ServeConfig {
   double keepalive_timeout_s = 20;
   double keepalive_min_client_interval_s = 5;
   // [limits]
-  Limits limits;
+  audit::Limits limits;
   // [tls]
   std::string tls_cert;       // PEM certificate chain; with tls_key turns TLS on
   std::string tls_key;        // PEM private key
@@ -90,9 +90,9 @@ struct ReauditSettings {
 };
 ReauditSettings ReauditSettingsOf(const ServeConfig& c);
 
-using ServeMember =
-    std::variant<std::string ServeConfig::*, int64_t ServeConfig::*, double ServeConfig::*,
-                 bool ServeConfig::*, std::vector<std::string> ServeConfig::*, int64_t Limits::*>;
+using ServeMember = std::variant<std::string ServeConfig::*, int64_t ServeConfig::*,
+                                 double ServeConfig::*, bool ServeConfig::*,
+                                 std::vector<std::string> ServeConfig::*, int64_t audit::Limits::*>;
 
 struct ServeOption {
   const char* key;  // "section.name"; the flag is the key with '.' and '_' as '-'

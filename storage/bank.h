@@ -303,7 +303,7 @@ class Bank {
   StatusOr<int64_t> ExpireLeases(const std::function<bool(std::string_view key)>& keep);
   // Every lease back to pending, expired or not; returns how many. Only for a process that
   // knows no other worker holds leases on this bank (`visa serve` at start, holding the bank's
-  // lock, server/bank_lock.h): the leases it finds belong to a process that died.
+  // lock, audit/bank_lock.h): the leases it finds belong to a process that died.
   StatusOr<int64_t> ReleaseAllLeases();
   StatusOr<StateCounts> CountsByState() const;
   // Queue details of one key; NOT_FOUND when the bank does not know it.

@@ -133,7 +133,7 @@ visa_strict(visa_service_harness)
 # file, a full disk) under real processes; mounts a tmpfs and a read-only bind mount where
 # permitted (skipped otherwise).
 visa_test(NAME storage_e2e_test SOURCES storage_e2e_test.cc
-  LIBS visa_service_harness visa::testing visa::server visa::storage visa::storage_testing
+  LIBS visa_service_harness visa::testing visa::audit visa::storage visa::storage_testing
   LABELS e2e server TIMEOUT 300)
 target_compile_definitions(storage_e2e_test PRIVATE
                            VISA_SIM_BIN="$<TARGET_FILE:visa_vlm_sim_bin>")

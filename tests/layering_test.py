@@ -4,7 +4,8 @@
 Each folder is a component. A component may include its own headers and those of the
 components its entry in DEPS lists, nothing else; DEPS is a DAG, so no folder-level cycle can
 form. No source file outside the tests is over MAX_LINES lines. Beside the order, the invariants of ARCHITECTURE.md: only storage/ includes sqlite3.h,
-core/ does no I/O, gRPC, libcurl and OpenCV only where EXTERNAL allows them.
+core/ does no I/O, gRPC, libcurl and OpenCV only where EXTERNAL allows them, and only
+the wire's components (API_USERS) include the generated visa/v1 API headers.
 
 Every folder holding tracked sources is in DEPS (a new folder is placed in the order, not left
 unchecked). The project's headers end in .h and are included with quotes by their path from
@@ -23,7 +24,7 @@ import subprocess
 import sys
 
 # component -> the components it may include (besides itself). The order, bottom up:
-#   core < fileio, imaging, cli < proto < proto_convert < storage, nuscenes, vlm
+#   core < fileio, imaging, cli < proto < proto_convert < storage, nuscenes, vlm < audit
 #        < server, client, extract, trainer, report, sim < app
 DEPS = {
     "core": [],
@@ -35,23 +36,28 @@ DEPS = {
     "storage": ["core", "fileio"],
     "nuscenes": ["core", "fileio"],
     "vlm": ["core", "fileio"],
-    "server": ["core", "fileio", "imaging", "proto", "proto_convert", "storage", "vlm"],
+    # The audit engine: no gRPC, no API messages (its progress is core/work_progress.h).
+    "audit": ["core", "fileio", "imaging", "storage", "vlm"],
+    # The gRPC front end over the engine.
+    "server": ["core", "fileio", "proto", "proto_convert", "storage", "audit"],
     "client": ["core", "fileio", "proto", "proto_convert"],
     "extract": ["core", "fileio", "imaging", "nuscenes"],
     "trainer": ["core", "fileio", "proto", "storage", "nuscenes", "client"],
     "report": ["core", "fileio", "imaging", "proto", "storage"],
     "sim": ["core", "fileio", "vlm", "nuscenes"],
     "app": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-            "vlm", "server", "client", "extract", "trainer", "report"],
+            "vlm", "audit", "server", "client", "extract", "trainer", "report"],
     "python": ["core", "fileio", "proto", "proto_convert", "storage", "nuscenes", "client",
                "trainer"],
     "testing": ["core", "fileio"],
     # End-to-end tests and benchmarks drive the product from outside: every library, the test
     # tooling, never app/ (they run the `visa` binary instead).
     "tests": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-              "vlm", "server", "client", "extract", "trainer", "report", "sim", "testing", "tests"],
+              "vlm", "audit", "server", "client", "extract", "trainer", "report", "sim", "testing",
+              "tests"],
     "bench": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-              "vlm", "server", "client", "extract", "trainer", "report", "sim", "testing", "tests"],
+              "vlm", "audit", "server", "client", "extract", "trainer", "report", "sim", "testing",
+              "tests"],
 }
 MAX_LINES = 600  # a source file outside the tests; above it, a file has several jobs
 TEST_EXTRA = ["testing", "sim"]  # what a component's *_test.cc may include besides DEPS
@@ -65,12 +71,17 @@ EXTERNAL = [
     (r"^(grpcpp|grpc)/", ["proto", "proto_convert", "server", "client", "trainer", "app",
                           "python", "tests", "bench"]),
     (r"^curl/", ["vlm", "server"]),
-    (r"^opencv2/", ["imaging", "extract", "report", "sim", "server", "app", "testing", "tests",
-                    "bench"]),
-    (r"^(jpeglib|png)\.h$", ["server"]),
+    (r"^opencv2/", ["imaging", "extract", "report", "sim", "audit", "server", "app", "testing",
+                    "tests", "bench"]),
+    (r"^(jpeglib|png)\.h$", ["audit"]),
     (r"^httplib\.h$", ["sim"]),
     (r"^pybind11/", ["python"]),
 ]
+# The API messages (generated "visa/v1/..." headers) are the wire's: only the conversions, the
+# gRPC server and client (and the tests and benchmarks that drive the wire) include them; the
+# others use core types, or the client's API that returns them.
+API_USERS = ["proto", "proto_convert", "server", "client", "tests", "bench"]
+API_HEADER = re.compile(r"^visa/v1/")
 # core/ does no I/O: no files, sockets, processes or terminals (callers pass bytes in).
 CORE_NO_IO = re.compile(r"^(fstream|filesystem|unistd\.h|fcntl\.h|sys/.*|iostream|netinet/.*|"
                         r"arpa/.*|dirent\.h)$")
@@ -152,6 +163,11 @@ def check(sources):
                 bad.append(f"{path}:{n}: \"{inc}\": the project's headers end in .h (an "
                            "external header goes in <...>)")
                 continue
+            if kind == '"' and API_HEADER.match(inc) and comp not in API_USERS:
+                bad.append(f"{path}:{n}: \"{inc}\" is an API message header: only "
+                           f"{', '.join(API_USERS)} include visa/v1 headers, not {comp}/ (use "
+                           "core types, or the client's header that returns the message)")
+                continue
             if kind == '"':
                 target = component_of(inc)
                 if os.path.splitext(inc)[0] in TEST_SUPPORT and target != comp:
@@ -221,6 +237,9 @@ def self_test(sources):
         "storage/planted_hpp.cc": '#include "storage/bank.hpp"\n',  # not a .h
         "storage/planted_inc.cc": '#include "storage/tables.inc"\n',  # not a .h
         "storage/planted.hpp": '#pragma once\n',  # a project header not named .h
+        # An API message outside the wire's components (trainer/ may include proto/ otherwise).
+        "trainer/planted_v1.cc": '#include "visa/v1/audit_service.pb.h"\n',
+        "audit/planted_v1.h": '#include "visa/v1/audit_service.pb.h"\n',  # the engine
     }
     failures = []
     for path, text in plants.items():

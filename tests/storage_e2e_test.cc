@@ -19,9 +19,9 @@
 #include <thread>
 #include <vector>
 
+#include "audit/audit_worker.h"
 #include "core/prompt.h"
 #include "core/shard.h"
-#include "server/audit_worker.h"
 #include "storage/bank.h"
 #include "storage/power_cut_vfs.h"
 #include "storage/sample_records.h"
@@ -253,8 +253,8 @@ std::vector<storage::CropToEnqueue> PaintedCrops(const std::string& dir, int n) 
 }
 
 // A worker's options with the audit prompt and a lease of a minute.
-server::WorkerOptions PromptedWorker() {
-  server::WorkerOptions wo;
+audit::WorkerOptions PromptedWorker() {
+  audit::WorkerOptions wo;
   wo.lease = std::chrono::seconds(60);
   wo.prompt = AuditPrompt::Get().text;
   wo.prompt_version = AuditPrompt::Get().version;
@@ -286,10 +286,10 @@ TEST_F(StorageE2eTest, AFullDiskUnderTheWorkerHoldsTheAnswersAndResumesByItself)
   vo.request_timeout_ms = 10000;
   auto client = vlm::VlmClient::Create(vo);
   ASSERT_TRUE(client.ok()) << client.status().ToString();
-  server::WorkerOptions wo = PromptedWorker();
+  audit::WorkerOptions wo = PromptedWorker();
   wo.storage_retry = std::chrono::milliseconds(50);
   wo.storage_retry_max = std::chrono::milliseconds(200);
-  server::AuditWorker worker(bank->get(), client->get(), wo);
+  audit::AuditWorker worker(bank->get(), client->get(), wo);
   worker.Start();
   ASSERT_TRUE(WaitFor([&] { return sim.Log().size() >= 4; }, std::chrono::seconds(20)));
 
@@ -303,10 +303,9 @@ TEST_F(StorageE2eTest, AFullDiskUnderTheWorkerHoldsTheAnswersAndResumesByItself)
   const size_t sent_while_full = sim.Log().size();
   std::this_thread::sleep_for(std::chrono::milliseconds(800 * TestTimeScale()));
   EXPECT_EQ(sim.Log().size(), sent_while_full) << "leasing went on with the disk full";
-  v1::Progress p;
-  worker.FillProgress(1, &p);
-  EXPECT_FALSE(p.storage_error().empty());
-  EXPECT_GT(p.answers_held(), 0);
+  const WorkProgress p = worker.Progress(1);
+  EXPECT_FALSE(p.storage_error.empty());
+  EXPECT_GT(p.answers_held, 0);
   auto mid = (*bank)->CountsByState();
   ASSERT_TRUE(mid.ok());
   EXPECT_EQ(mid->failed, 0) << "a full disk is not the crops' fault";
@@ -352,9 +351,9 @@ TEST_F(StorageE2eTest, ARunningWorkerReleasesExpiredLeasesItDoesNotHold) {
   vo.endpoints.push_back({sim.base_url(), 4});
   auto client = vlm::VlmClient::Create(vo);
   ASSERT_TRUE(client.ok()) << client.status().ToString();
-  server::WorkerOptions wo = PromptedWorker();
+  audit::WorkerOptions wo = PromptedWorker();
   wo.expire_every = std::chrono::milliseconds(100);
-  server::AuditWorker worker(bank->get(), client->get(), wo);
+  audit::AuditWorker worker(bank->get(), client->get(), wo);
   worker.Start();
   EXPECT_TRUE(WaitFor(
       [&] {
@@ -400,9 +399,9 @@ LeaseOutcome RunWithRetryableFaults(const std::string& dir, const std::string& b
   auto client = vlm::VlmClient::Create(vo);
   EXPECT_TRUE(client.ok()) << client.status().ToString();
   if (!client.ok()) return out;
-  server::WorkerOptions wo = PromptedWorker();
+  audit::WorkerOptions wo = PromptedWorker();
   EXPECT_EQ(wo.max_leases, 3);
-  server::AuditWorker worker(bank->get(), client->get(), wo);
+  audit::AuditWorker worker(bank->get(), client->get(), wo);
   worker.Start();
   EXPECT_TRUE(WaitFor(
       [&] {

@@ -43,7 +43,7 @@ from visa import errors
 __all__ = ["Client", "instance_key", "to_dict"]
 
 BATCH_GET_MAX_KEYS = 1024  # the server's limit per BatchGetAudits call
-MAX_MESSAGE_BYTES = 16 << 20  # the server's send and receive limit (server/limits.h)
+MAX_MESSAGE_BYTES = 16 << 20  # the server's send and receive limit (audit/limits.h)
 MAX_VIEWS = 8  # view ranks 0..7 (core/view_key.h)
 
 

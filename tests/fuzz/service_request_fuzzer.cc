@@ -101,7 +101,7 @@ Service& TheService() {
         !s->tokens.Add(kTokens[3], visa::server::Role::kAdmin).ok()) {
       std::abort();
     }
-    visa::server::Limits limits;
+    visa::audit::Limits limits;
     limits.max_message_bytes = 1 << 20;
     limits.max_image_bytes = 256 << 10;
     limits.max_image_pixels = 1024 * 1024;

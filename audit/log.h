@@ -1,4 +1,5 @@
-// Structured log lines for the server: one line per event on stderr, logfmt style,
+// Structured log lines of `visa serve` and `visa audit`: one line per event on stderr, logfmt
+// style,
 //   ts=2026-12-14T18:30:00.123Z level=info event=serve.listening addr=127.0.0.1:50051
 // Values with spaces, quotes or '=' are quoted. Secrets (tokens, API keys) are never passed here.
 //
@@ -6,8 +7,8 @@
 //   Log(LogLevel::kInfo, "worker.commit", {{"key", key}, {"status", "valid"}});
 //
 // Thread safety: safe from any thread; lines never interleave.
-#ifndef VISA_SERVER_LOG_H_
-#define VISA_SERVER_LOG_H_
+#ifndef VISA_AUDIT_LOG_H_
+#define VISA_AUDIT_LOG_H_
 
 #include <optional>
 #include <string>
@@ -15,7 +16,7 @@
 #include <utility>
 #include <vector>
 
-namespace visa::server {
+namespace visa::audit {
 
 enum class LogLevel { kDebug = 0, kInfo = 1, kWarn = 2, kError = 3 };
 
@@ -32,6 +33,6 @@ void Log(LogLevel level, std::string_view event, const LogFields& fields = {});
 // The line Log would write (without the timestamp), for tests.
 std::string FormatLogLine(LogLevel level, std::string_view event, const LogFields& fields);
 
-}  // namespace visa::server
+}  // namespace visa::audit
 
-#endif  // VISA_SERVER_LOG_H_
+#endif  // VISA_AUDIT_LOG_H_

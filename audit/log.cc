@@ -1,4 +1,4 @@
-#include "server/log.h"
+#include "audit/log.h"
 
 #include <atomic>
 #include <chrono>
@@ -7,7 +7,7 @@
 
 #include "core/mutex.h"
 
-namespace visa::server {
+namespace visa::audit {
 namespace {
 
 std::atomic<int> g_level{static_cast<int>(LogLevel::kInfo)};
@@ -101,4 +101,4 @@ void Log(LogLevel level, std::string_view event, const LogFields& fields) {
   std::fflush(stderr);
 }
 
-}  // namespace visa::server
+}  // namespace visa::audit

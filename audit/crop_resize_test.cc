@@ -1,4 +1,4 @@
-#include "server/crop_resize.h"
+#include "audit/crop_resize.h"
 
 #include <gtest/gtest.h>
 
@@ -6,7 +6,7 @@
 
 #include "core/image_header.h"
 
-namespace visa::server {
+namespace visa::audit {
 namespace {
 
 std::string Encode(int w, int h, const char* ext) {
@@ -56,4 +56,4 @@ TEST(CropResize, AnUnreadableImageIsAnErrorAndStaysAsItWas) {
 }
 
 }  // namespace
-}  // namespace visa::server
+}  // namespace visa::audit

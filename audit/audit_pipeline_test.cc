@@ -2,7 +2,7 @@
 // loopback: a run records the crops it added to the queue as "enqueued" (a rerun that adds
 // nothing records 0), a stop request ends the wait, a fill or VLM check that fails removes the
 // bank this Open created and keeps one that existed.
-#include "server/audit_pipeline.h"
+#include "audit/audit_pipeline.h"
 
 #include <gtest/gtest.h>
 
@@ -11,14 +11,14 @@
 #include <sstream>
 #include <thread>
 
+#include "audit/manifest_enqueuer.h"
 #include "core/prompt.h"
 #include "core/record_json.h"
-#include "server/manifest_enqueuer.h"
 #include "sim/painted_manifest.h"
 #include "sim/vlm_sim_server.h"
 #include "tests/tooling/subprocess.h"
 
-namespace visa::server {
+namespace visa::audit {
 namespace {
 
 namespace fs = std::filesystem;
@@ -184,4 +184,4 @@ TEST_F(AuditPipelineTest, AMissingBankIsNotFoundFromTheBankStep) {
 }
 
 }  // namespace
-}  // namespace visa::server
+}  // namespace visa::audit

@@ -1,4 +1,4 @@
-#include "server/manifest_enqueuer.h"
+#include "audit/manifest_enqueuer.h"
 
 #include <algorithm>
 #include <atomic>
@@ -9,7 +9,7 @@
 #include "core/shard.h"
 #include "fileio/regular_file.h"
 
-namespace visa::server {
+namespace visa::audit {
 
 StatusOr<std::string> ReadQueuedCropFile(const std::string& dir, const CropRecord& crop,
                                          int64_t max_bytes) {
@@ -144,4 +144,4 @@ StatusOr<int64_t> ManifestEnqueuer::Finish() {
   return ours_;
 }
 
-}  // namespace visa::server
+}  // namespace visa::audit

@@ -1,4 +1,4 @@
-#include "server/task_pool.h"
+#include "audit/task_pool.h"
 
 #include <gtest/gtest.h>
 
@@ -6,7 +6,7 @@
 #include <chrono>
 #include <set>
 
-namespace visa::server {
+namespace visa::audit {
 namespace {
 
 TEST(TaskPoolTest, RunsEveryTaskOnAtMostItsThreads) {
@@ -52,4 +52,4 @@ TEST(TaskPoolTest, ATaskMayQueueAnother) {
 }
 
 }  // namespace
-}  // namespace visa::server
+}  // namespace visa::audit

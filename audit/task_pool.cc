@@ -1,8 +1,8 @@
-#include "server/task_pool.h"
+#include "audit/task_pool.h"
 
 #include <algorithm>
 
-namespace visa::server {
+namespace visa::audit {
 
 TaskPool::TaskPool(int threads) {
   for (int i = 0; i < std::max(1, threads); ++i) threads_.emplace_back([this] { Loop(); });
@@ -39,4 +39,4 @@ void TaskPool::Loop() {
   }
 }
 
-}  // namespace visa::server
+}  // namespace visa::audit

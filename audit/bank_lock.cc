@@ -1,4 +1,4 @@
-#include "server/bank_lock.h"
+#include "audit/bank_lock.h"
 
 #include <fcntl.h>
 #include <sys/file.h>
@@ -8,7 +8,7 @@
 #include <cstring>
 #include <filesystem>
 
-namespace visa::server {
+namespace visa::audit {
 
 StatusOr<std::unique_ptr<BankLock>> BankLock::Acquire(const std::string& dir, bool create_dir) {
   if (create_dir) {
@@ -35,4 +35,4 @@ StatusOr<std::unique_ptr<BankLock>> BankLock::Acquire(const std::string& dir, bo
 
 BankLock::~BankLock() { ::close(fd_); }
 
-}  // namespace visa::server
+}  // namespace visa::audit

@@ -1,10 +1,10 @@
-#include "server/audit_pipeline.h"
+#include "audit/audit_pipeline.h"
 
 #include <algorithm>
 #include <filesystem>
 #include <thread>
 
-namespace visa::server {
+namespace visa::audit {
 
 StatusOr<std::unique_ptr<AuditPipeline>> AuditPipeline::Open(PipelineOptions options,
                                                              Step* failed_step) {
@@ -156,4 +156,4 @@ int64_t AuditPipeline::enqueued() const {
   return c.ok() ? std::max<int64_t>(0, c->total() - crops_at_open_) : 0;
 }
 
-}  // namespace visa::server
+}  // namespace visa::audit

@@ -11,18 +11,18 @@
 // image does not decode (the intake has checked it, so this means a damaged bank row); the
 // image is left as it was then.
 // Thread safety: pure function.
-#ifndef VISA_SERVER_CROP_RESIZE_H_
-#define VISA_SERVER_CROP_RESIZE_H_
+#ifndef VISA_AUDIT_CROP_RESIZE_H_
+#define VISA_AUDIT_CROP_RESIZE_H_
 
 #include <cstdint>
 #include <string>
 
 #include "core/status.h"
 
-namespace visa::server {
+namespace visa::audit {
 
 Status ResizeToPixelBudget(int64_t max_pixels, std::string* image);
 
-}  // namespace visa::server
+}  // namespace visa::audit
 
-#endif  // VISA_SERVER_CROP_RESIZE_H_
+#endif  // VISA_AUDIT_CROP_RESIZE_H_

@@ -10,8 +10,8 @@
 // each stream in it (it reads the next crop once the check of the last is done), so it is
 // bounded by the number of streams. The destructor runs every queued task, then joins.
 // Thread safety: Run may be called from any thread, including from a task.
-#ifndef VISA_SERVER_TASK_POOL_H_
-#define VISA_SERVER_TASK_POOL_H_
+#ifndef VISA_AUDIT_TASK_POOL_H_
+#define VISA_AUDIT_TASK_POOL_H_
 
 #include <deque>
 #include <functional>
@@ -20,7 +20,7 @@
 
 #include "core/mutex.h"
 
-namespace visa::server {
+namespace visa::audit {
 
 class TaskPool {
  public:
@@ -42,6 +42,6 @@ class TaskPool {
   std::vector<std::thread> threads_;
 };
 
-}  // namespace visa::server
+}  // namespace visa::audit
 
-#endif  // VISA_SERVER_TASK_POOL_H_
+#endif  // VISA_AUDIT_TASK_POOL_H_

@@ -1,4 +1,4 @@
-#include "server/image_check.h"
+#include "audit/image_check.h"
 
 // clang-format off
 #include <csetjmp>
@@ -10,7 +10,7 @@
 
 #include <string>
 
-namespace visa::server {
+namespace visa::audit {
 namespace {
 
 std::string Size(int64_t w, int64_t h) { return std::to_string(w) + "x" + std::to_string(h); }
@@ -159,4 +159,4 @@ Status CheckPngDecodes(std::string_view bytes, int64_t width, int64_t height) {
   return Status::Ok();
 }
 
-}  // namespace visa::server
+}  // namespace visa::audit

@@ -1,4 +1,4 @@
-#include "server/limits.h"
+#include "audit/limits.h"
 
 #include <gtest/gtest.h>
 
@@ -6,7 +6,7 @@
 #include <utility>
 #include <vector>
 
-namespace visa::server {
+namespace visa::audit {
 namespace {
 
 std::string Encode(const char* ext, int w, int h) {
@@ -114,4 +114,4 @@ TEST(Limits, FieldLengthNamesTheFieldAndTheLimit) {
 }
 
 }  // namespace
-}  // namespace visa::server
+}  // namespace visa::audit

@@ -8,8 +8,8 @@
 // Thread safety: pure functions (the image check has its own decoder). The image check costs
 // CPU (up to ~0.3 s for a 4096x4096 JPEG at the scan limit, ~0.5 s for a 16-bit PNG of that
 // size, on an idle core): the server runs it on threads of its own (limits.image_check_threads).
-#ifndef VISA_SERVER_LIMITS_H_
-#define VISA_SERVER_LIMITS_H_
+#ifndef VISA_AUDIT_LIMITS_H_
+#define VISA_AUDIT_LIMITS_H_
 
 #include <cstdint>
 #include <string>
@@ -18,7 +18,7 @@
 #include "core/record_limits.h"
 #include "core/status.h"
 
-namespace visa::server {
+namespace visa::audit {
 
 struct Limits {
   int64_t max_message_bytes = 16 << 20;  // gRPC send and receive, per message
@@ -50,11 +50,11 @@ inline constexpr int64_t kMaxImageSide = 65535;  // JPEG's own maximum; bounds a
 
 // Non-empty, at most limits.max_image_bytes, a JPEG or PNG by signature whose header size is
 // at most limits.max_image_pixels (and kMaxImageSide a side), checked before any decoding,
-// and which then decodes completely and cleanly (server/image_check.h: no libjpeg warning, at
+// and which then decodes completely and cleanly (audit/image_check.h: no libjpeg warning, at
 // most limits.max_jpeg_scans scans). On success *width and *height (when given) are its size.
 Status ValidateCropImage(std::string_view bytes, const Limits& limits, std::string_view field,
                          int* width = nullptr, int* height = nullptr);
 
-}  // namespace visa::server
+}  // namespace visa::audit
 
-#endif  // VISA_SERVER_LIMITS_H_
+#endif  // VISA_AUDIT_LIMITS_H_

@@ -15,15 +15,15 @@
 // not created) or cannot be opened.
 //
 // Thread safety: an immutable handle.
-#ifndef VISA_SERVER_BANK_LOCK_H_
-#define VISA_SERVER_BANK_LOCK_H_
+#ifndef VISA_AUDIT_BANK_LOCK_H_
+#define VISA_AUDIT_BANK_LOCK_H_
 
 #include <memory>
 #include <string>
 
 #include "core/status.h"
 
-namespace visa::server {
+namespace visa::audit {
 
 class BankLock {
  public:
@@ -38,6 +38,6 @@ class BankLock {
   int fd_;
 };
 
-}  // namespace visa::server
+}  // namespace visa::audit
 
-#endif  // VISA_SERVER_BANK_LOCK_H_
+#endif  // VISA_AUDIT_BANK_LOCK_H_

@@ -1,4 +1,4 @@
-#include "server/crop_resize.h"
+#include "audit/crop_resize.h"
 
 #include <vector>
 
@@ -9,7 +9,7 @@
 #include "core/pixel_budget.h"
 #include "imaging/image_codec.h"
 
-namespace visa::server {
+namespace visa::audit {
 
 Status ResizeToPixelBudget(int64_t max_pixels, std::string* image) {
   if (max_pixels <= 0) return Status::Ok();
@@ -33,4 +33,4 @@ Status ResizeToPixelBudget(int64_t max_pixels, std::string* image) {
   return Status::Ok();
 }
 
-}  // namespace visa::server
+}  // namespace visa::audit

@@ -3,10 +3,10 @@
 #include <algorithm>
 #include <set>
 
-#include "server/audit_worker.h"
-#include "server/log.h"
+#include "audit/audit_worker.h"
+#include "audit/log.h"
 
-namespace visa::server {
+namespace visa::audit {
 
 using WorkerClock = std::chrono::steady_clock;
 
@@ -169,4 +169,4 @@ void AuditWorker::SweepExpiredLeases() {
   }
 }
 
-}  // namespace visa::server
+}  // namespace visa::audit

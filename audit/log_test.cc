@@ -1,8 +1,8 @@
-#include "server/log.h"
+#include "audit/log.h"
 
 #include <gtest/gtest.h>
 
-namespace visa::server {
+namespace visa::audit {
 namespace {
 
 TEST(LogTest, FieldsAreLogfmtAndQuotedWhenNeeded) {
@@ -23,4 +23,4 @@ TEST(LogTest, LevelFilters) {
 }
 
 }  // namespace
-}  // namespace visa::server
+}  // namespace visa::audit

@@ -1,9 +1,9 @@
-#include "server/limits.h"
+#include "audit/limits.h"
 
+#include "audit/image_check.h"
 #include "core/image_header.h"
-#include "server/image_check.h"
 
-namespace visa::server {
+namespace visa::audit {
 namespace {
 
 Status Bad(std::string_view field, const std::string& what) {
@@ -40,4 +40,4 @@ Status ValidateCropImage(std::string_view bytes, const Limits& limits, std::stri
   return Status::Ok();
 }
 
-}  // namespace visa::server
+}  // namespace visa::audit

@@ -1,7 +1,7 @@
 // The wiring `visa serve` and `visa audit` share, in one place: lock the bank directory
-// (server/bank_lock.h), open the bank, release the leases a dead process left, fill the queue
+// (audit/bank_lock.h), open the bank, release the leases a dead process left, fill the queue
 // (audit: from its manifest), create the VLM client, begin the run, run the worker
-// (server/audit_worker.h), drain it and end the run with its counts. The commands keep their
+// (audit/audit_worker.h), drain it and end the run with its counts. The commands keep their
 // flags, their progress display and their interrupt handling: progress goes to a
 // core/progress_sink.h, a stop request is a callback the pipeline polls.
 //
@@ -27,8 +27,8 @@
 // and none to create. Ownership: owns the lock, the bank, the VLM client and the worker;
 // destroying the pipeline drains what Finish did not (Drain(0)). Thread safety: one thread
 // drives it; bank() and work() may be handed to the gRPC server for the pipeline's life.
-#ifndef VISA_SERVER_AUDIT_PIPELINE_H_
-#define VISA_SERVER_AUDIT_PIPELINE_H_
+#ifndef VISA_AUDIT_AUDIT_PIPELINE_H_
+#define VISA_AUDIT_AUDIT_PIPELINE_H_
 
 #include <chrono>
 #include <cstdint>
@@ -37,15 +37,15 @@
 #include <optional>
 #include <string>
 
+#include "audit/audit_worker.h"
+#include "audit/bank_lock.h"
+#include "audit/work_control.h"
 #include "core/progress_sink.h"
 #include "core/status.h"
-#include "server/audit_worker.h"
-#include "server/bank_lock.h"
-#include "server/work_control.h"
 #include "storage/bank.h"
 #include "vlm/vlm_client.h"
 
-namespace visa::server {
+namespace visa::audit {
 
 enum class VlmCheck { kBeforeBank, kAfterFill };
 
@@ -119,6 +119,6 @@ class AuditPipeline {
   bool finished_ = false;
 };
 
-}  // namespace visa::server
+}  // namespace visa::audit
 
-#endif  // VISA_SERVER_AUDIT_PIPELINE_H_
+#endif  // VISA_AUDIT_AUDIT_PIPELINE_H_

@@ -2,7 +2,7 @@
 // user sees. The same manifest with damaged images gives the same warnings, in manifest order,
 // and the same queue with one thread or four; a file that cannot be read stops the intake at
 // its line with nothing of its batch queued.
-#include "server/manifest_enqueuer.h"
+#include "audit/manifest_enqueuer.h"
 
 #include <gtest/gtest.h>
 
@@ -15,7 +15,7 @@
 #include "storage/test_bank.h"
 #include "tests/tooling/subprocess.h"
 
-namespace visa::server::enqueuer_test {
+namespace visa::audit::enqueuer_test {
 namespace {
 
 namespace fs = std::filesystem;
@@ -106,4 +106,4 @@ TEST(ManifestEnqueuerTest, AnUnreadableFileStopsAtItsLineWithNothingOfItsBatchQu
 }
 
 }  // namespace
-}  // namespace visa::server::enqueuer_test
+}  // namespace visa::audit::enqueuer_test

@@ -41,8 +41,8 @@
 // Thread safety: every public method is safe from any thread. Ownership: borrows the bank and
 // the VLM client, which must outlive the worker; Drain (or the destructor) must run before
 // the VLM client is destroyed.
-#ifndef VISA_SERVER_AUDIT_WORKER_H_
-#define VISA_SERVER_AUDIT_WORKER_H_
+#ifndef VISA_AUDIT_AUDIT_WORKER_H_
+#define VISA_AUDIT_AUDIT_WORKER_H_
 
 #include <atomic>
 #include <chrono>
@@ -53,13 +53,13 @@
 #include <thread>
 #include <vector>
 
+#include "audit/work_control.h"
 #include "core/canonicalize.h"
 #include "core/mutex.h"
-#include "server/work_control.h"
 #include "storage/bank.h"
 #include "vlm/vlm_client.h"
 
-namespace visa::server {
+namespace visa::audit {
 
 struct WorkerOptions {
   std::chrono::milliseconds lease{300000};  // how long a leased crop stays ours
@@ -68,7 +68,7 @@ struct WorkerOptions {
   std::string prompt;  // the prompt text (core/prompt.h)
   std::string prompt_version;
   CanonicalizeOptions canonicalize;
-  // Crops with more pixels than this are resized before they are sent (server/crop_resize.h);
+  // Crops with more pixels than this are resized before they are sent (audit/crop_resize.h);
   // 0 = sent as stored.
   int64_t max_crop_pixels = 0;
   // The bytes of a file-backed crop (leased with none: storage::CropToEnqueue::store_image
@@ -110,7 +110,7 @@ class AuditWorker final : public WorkControl {
   void SetPaused(bool paused) override;
   bool paused() const override { return paused_; }
   void Wake() override VISA_EXCLUDES(mu_);
-  void FillProgress(int64_t remaining, v1::Progress* p) const override VISA_EXCLUDES(mu_);
+  WorkProgress Progress(int64_t remaining) const override VISA_EXCLUDES(mu_);
   std::string Blocked() const override;
 
   std::string storage_error() const override VISA_EXCLUDES(mu_);
@@ -199,6 +199,6 @@ class AuditWorker final : public WorkControl {
   std::atomic<bool> joined_{false};
 };
 
-}  // namespace visa::server
+}  // namespace visa::audit
 
-#endif  // VISA_SERVER_AUDIT_WORKER_H_
+#endif  // VISA_AUDIT_AUDIT_WORKER_H_

@@ -1,7 +1,7 @@
 // `visa audit`'s way into the queue: the crops of a manifest (read by the caller, record by
 // record) whose key falls in shard i of N are queued in the bank in batches, each image read
 // from the manifest's directory (a regular file of at most limits.max_image_bytes,
-// fileio/regular_file.h) and checked as `visa serve` checks a submitted one (server/limits.h)
+// fileio/regular_file.h) and checked as `visa serve` checks a submitted one (audit/limits.h)
 // before it can reach the VLM. The crops are file-backed (storage::CropToEnqueue::store_image
 // false): the bank keeps their records and hashes, not their bytes; the worker reads each file
 // again when it sends the crop (ReadQueuedCropFile, through WorkerOptions::read_image).
@@ -22,8 +22,8 @@
 //
 // Ownership: borrows the bank and the progress sink (may be null). Thread safety: one thread
 // calls Add and Finish (the check threads are internal, joined before each batch is queued).
-#ifndef VISA_SERVER_MANIFEST_ENQUEUER_H_
-#define VISA_SERVER_MANIFEST_ENQUEUER_H_
+#ifndef VISA_AUDIT_MANIFEST_ENQUEUER_H_
+#define VISA_AUDIT_MANIFEST_ENQUEUER_H_
 
 #include <cstdint>
 #include <functional>
@@ -31,13 +31,13 @@
 #include <string_view>
 #include <vector>
 
+#include "audit/limits.h"
 #include "core/progress_sink.h"
 #include "core/records.h"
 #include "core/status.h"
-#include "server/limits.h"
 #include "storage/bank.h"
 
-namespace visa::server {
+namespace visa::audit {
 
 // The bytes of a file-backed crop, read again from `dir`/crop.image_path when it is sent:
 // a regular file of at most max_bytes whose hash is still the crop's image_hash (the bytes
@@ -87,6 +87,6 @@ class ManifestEnqueuer {
   int64_t ours_ = 0, rejected_ = 0;
 };
 
-}  // namespace visa::server
+}  // namespace visa::audit
 
-#endif  // VISA_SERVER_MANIFEST_ENQUEUER_H_
+#endif  // VISA_AUDIT_MANIFEST_ENQUEUER_H_

@@ -1,16 +1,16 @@
 // The intake's image check against hostile images (tests/tooling/hostile_images.h): each is
 // refused, cheaply, naming what is wrong; real JPEGs and PNGs at the limits pass.
-#include "server/image_check.h"
+#include "audit/image_check.h"
 
 #include <gtest/gtest.h>
 
 #include <chrono>
 
-#include "server/limits.h"
+#include "audit/limits.h"
 #include "sim/painted_crop.h"
 #include "tests/tooling/hostile_images.h"
 
-namespace visa::server {
+namespace visa::audit {
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -117,4 +117,4 @@ TEST(ImageCheckTest, SidesOverJpegsMaximumAreRefusedForPngToo) {
 }
 
 }  // namespace
-}  // namespace visa::server
+}  // namespace visa::audit

@@ -1,11 +1,12 @@
-#include "server/audit_worker.h"
+#include "audit/audit_worker.h"
 
 #include <algorithm>
+#include <utility>
 
-#include "server/crop_resize.h"
-#include "server/log.h"
+#include "audit/crop_resize.h"
+#include "audit/log.h"
 
-namespace visa::server {
+namespace visa::audit {
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -415,7 +416,8 @@ void AuditWorker::NoteRate(int64_t committed) {
   }
 }
 
-void AuditWorker::FillProgress(int64_t remaining, v1::Progress* p) const {
+WorkProgress AuditWorker::Progress(int64_t remaining) const {
+  WorkProgress p;
   double rate = 0;
   {
     MutexLock lock(&mu_);
@@ -427,29 +429,31 @@ void AuditWorker::FillProgress(int64_t remaining, v1::Progress* p) const {
       }
     }
   }
-  p->set_rate_per_s(rate);
-  p->set_eta_s(remaining == 0 ? 0 : rate > 0 ? static_cast<double>(remaining) / rate : -1);
-  p->set_paused(paused_);
-  p->set_draining(draining_);
+  p.rate_per_s = rate;
+  p.eta_s = remaining == 0 ? 0 : rate > 0 ? static_cast<double>(remaining) / rate : -1;
+  p.paused = paused_;
+  p.draining = draining_;
   {
     MutexLock lock(&mu_);
-    p->set_storage_error(storage_error_);
-    p->set_answers_held(counts_.held);
+    p.storage_error = storage_error_;
+    p.answers_held = counts_.held;
   }
   vlm::ClientStats st = vlm_->Stats();
   for (const vlm::EndpointStats& e : st.endpoints) {
-    v1::EndpointFigures* f = p->add_endpoints();
-    f->set_base_url(e.base_url);
-    f->set_in_flight(e.in_flight);
-    f->set_max_in_flight(e.max_in_flight);
-    f->set_requests(e.succeeded + e.failed_attempts);
-    f->set_successes(e.succeeded);
-    f->set_failures(e.failed_attempts);
-    f->set_retries(e.retried);
-    f->set_mean_latency_ms(e.mean_latency_ms);
-    f->set_healthy(e.breaker == vlm::BreakerState::kClosed);
-    if (e.breaker != vlm::BreakerState::kClosed) f->set_last_error(e.last_error);
+    EndpointProgress f;
+    f.base_url = e.base_url;
+    f.in_flight = e.in_flight;
+    f.max_in_flight = e.max_in_flight;
+    f.requests = e.succeeded + e.failed_attempts;
+    f.successes = e.succeeded;
+    f.failures = e.failed_attempts;
+    f.retries = e.retried;
+    f.mean_latency_ms = e.mean_latency_ms;
+    f.healthy = e.breaker == vlm::BreakerState::kClosed;
+    if (!f.healthy) f.last_error = e.last_error;
+    p.endpoints.push_back(std::move(f));
   }
+  return p;
 }
 
 std::string AuditWorker::Blocked() const {
@@ -458,4 +462,4 @@ std::string AuditWorker::Blocked() const {
          "served, audits wait";
 }
 
-}  // namespace visa::server
+}  // namespace visa::audit

@@ -19,19 +19,19 @@
 //
 // Errors: INVALID_ARGUMENT with what is wrong, without a field name (the caller adds it).
 // Thread safety: pure functions (each call has its own decoder).
-#ifndef VISA_SERVER_IMAGE_CHECK_H_
-#define VISA_SERVER_IMAGE_CHECK_H_
+#ifndef VISA_AUDIT_IMAGE_CHECK_H_
+#define VISA_AUDIT_IMAGE_CHECK_H_
 
 #include <cstdint>
 #include <string_view>
 
 #include "core/status.h"
 
-namespace visa::server {
+namespace visa::audit {
 
 Status CheckJpegDecodes(std::string_view bytes, int64_t max_scans, int64_t width, int64_t height);
 Status CheckPngDecodes(std::string_view bytes, int64_t width, int64_t height);
 
-}  // namespace visa::server
+}  // namespace visa::audit
 
-#endif  // VISA_SERVER_IMAGE_CHECK_H_
+#endif  // VISA_AUDIT_IMAGE_CHECK_H_
