@@ -25,7 +25,7 @@ void ConfigFlags::Register(cli::FlagSet* flags, Keys keys) {
             flags->String(name, &(values_.*m), help);
           } else if constexpr (std::is_same_v<M, int64_t server::ServeConfig::*>) {
             flags->Int(name, &(values_.*m), help);
-          } else if constexpr (std::is_same_v<M, int64_t server::Limits::*>) {
+          } else if constexpr (std::is_same_v<M, int64_t audit::Limits::*>) {
             flags->Int(name, &(values_.limits.*m), help);
           } else if constexpr (std::is_same_v<M, double server::ServeConfig::*>) {
             flags->Double(name, &(values_.*m), help);
@@ -49,7 +49,7 @@ Status ConfigFlags::Apply(const cli::FlagSet& flags, server::ServeConfig* cfg) c
     std::visit(
         [&](auto m) {
           using M = decltype(m);
-          if constexpr (std::is_same_v<M, int64_t server::Limits::*>) {
+          if constexpr (std::is_same_v<M, int64_t audit::Limits::*>) {
             cfg->limits.*m = values_.limits.*m;
           } else if constexpr (std::is_same_v<M, std::vector<std::string> server::ServeConfig::*>) {
             cfg->*m = cli::SplitList(lists_.at(o->key));

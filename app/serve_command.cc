@@ -9,13 +9,13 @@
 
 #include "app/config_flags.h"
 #include "app/path_kinds.h"
+#include "audit/audit_pipeline.h"
+#include "audit/log.h"
 #include "cli/errors.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "core/prompt.h"
-#include "server/audit_pipeline.h"
 #include "server/audit_server.h"
-#include "server/log.h"
 #include "server/serve_config.h"
 #include "storage/bank.h"
 #include "vlm/vlm_client.h"
@@ -46,21 +46,19 @@ vlm::VlmClientOptions ServeVlmOptionsOf(const server::ServeConfig& c) {
   vlm::VlmClientOptions o = VlmOptionsOf(c);
   o.open_unreachable_at_start = true;
   o.log = [](std::string_view line) {
-    server::Log(server::LogLevel::kWarn, "vlm.event", {{"message", std::string(line)}});
+    audit::Log(audit::LogLevel::kWarn, "vlm.event", {{"message", std::string(line)}});
   };
   return o;
 }
 
 // A start that fails says so once, as text (not also as a log line).
-int FailServe(const Status& s) {
-  return cli::Fail("visa serve", s);
-}
+int FailServe(const Status& s) { return cli::Fail("visa serve", s); }
 
 // gRPC's own log lines ("E1225 ... chttp2_server.cc:1045] UNKNOWN:No address added ...") go
 // into the server's log, as warnings (its errors) or debug lines, not raw onto stderr.
 void LogGrpcLine(gpr_log_func_args* args) {
-  server::Log(
-      args->severity == GPR_LOG_SEVERITY_ERROR ? server::LogLevel::kWarn : server::LogLevel::kDebug,
+  audit::Log(
+      args->severity == GPR_LOG_SEVERITY_ERROR ? audit::LogLevel::kWarn : audit::LogLevel::kDebug,
       "grpc.log",
       {{"source", std::string(args->file) + ":" + std::to_string(args->line)},
        {"message", args->message}});
@@ -122,12 +120,12 @@ int RunServe(const cli::Args& args) {
     std::cerr << "visa serve: " << s.message() << "\n";
     return 2;
   }
-  std::optional<server::LogLevel> level = server::LogLevelFromName(cfg.log_level);
+  std::optional<audit::LogLevel> level = audit::LogLevelFromName(cfg.log_level);
   if (!level) {
     std::cerr << "visa serve: server.log_level: expected debug, info, warn or error\n";
     return 2;
   }
-  server::SetLogLevel(*level);
+  audit::SetLogLevel(*level);
   gpr_set_log_function(LogGrpcLine);
 
   if (std::string why = WrongKindOfPath("--bank", cfg.bank_dir,
@@ -139,11 +137,11 @@ int RunServe(const cli::Args& args) {
   server::TokenTable tokens;
   if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return FailServe(s);
   if (tokens.allow_unauthenticated()) {
-    server::Log(server::LogLevel::kWarn, "serve.unauthenticated",
-                {{"note", "every caller is admin"}});
+    audit::Log(audit::LogLevel::kWarn, "serve.unauthenticated",
+               {{"note", "every caller is admin"}});
   }
 
-  server::PipelineOptions po;
+  audit::PipelineOptions po;
   po.bank_dir = cfg.bank_dir;
   po.bank_name = "bank.dir";
   po.bank.read_only = cfg.read_only;
@@ -158,7 +156,7 @@ int RunServe(const cli::Args& args) {
   // or a queue filled before the GPUs are up).
   if (!cfg.endpoints.empty()) po.vlm = ServeVlmOptionsOf(cfg);
   po.vlm_name = "vlm.endpoints";
-  po.vlm_check = server::VlmCheck::kBeforeBank;
+  po.vlm_check = audit::VlmCheck::kBeforeBank;
   po.worker.lease = std::chrono::milliseconds(static_cast<int64_t>(cfg.lease_s * 1000));
   po.worker.lease_batch = static_cast<int>(cfg.lease_batch);
   po.worker.prompt = AuditPrompt::Get().text;
@@ -176,12 +174,13 @@ int RunServe(const cli::Args& args) {
   po.run_record_required = false;
 
   // A busy port is refused before the bank is opened (or created).
-  if (Status listen = server::CheckListenAddress(cfg.listen); !listen.ok()) return FailServe(listen);
+  if (Status listen = server::CheckListenAddress(cfg.listen); !listen.ok())
+    return FailServe(listen);
   const NewBankGuard new_bank(cfg.bank_dir);
-  server::AuditPipeline::Step step;
-  StatusOr<std::unique_ptr<server::AuditPipeline>> pipeline =
-      server::AuditPipeline::Open(std::move(po), &step);
-  if (!pipeline.ok() && step == server::AuditPipeline::Step::kBank &&
+  audit::AuditPipeline::Step step;
+  StatusOr<std::unique_ptr<audit::AuditPipeline>> pipeline =
+      audit::AuditPipeline::Open(std::move(po), &step);
+  if (!pipeline.ok() && step == audit::AuditPipeline::Step::kBank &&
       pipeline.status().code() == StatusCode::kNotFound) {
     return FailServe(
         Status::NotFound("bank.dir " + cfg.bank_dir +
@@ -189,24 +188,24 @@ int RunServe(const cli::Args& args) {
                          "create one"));
   }
   if (!pipeline.ok()) return FailServe(pipeline.status());
-  server::AuditPipeline& p = **pipeline;
+  audit::AuditPipeline& p = **pipeline;
   storage::Bank* bank = p.bank();
   StatusOr<storage::StateCounts> counts = bank->CountsByState();
   if (counts.ok()) {
-    server::Log(server::LogLevel::kInfo, "bank.open",
-                {{"dir", cfg.bank_dir},
-                 {"shards", std::to_string(bank->shard_count())},
-                 {"bank_id", bank->bank_id()},
-                 {"read_only", cfg.read_only ? "true" : "false"},
-                 {"quick_check", cfg.skip_quick_check ? "skipped" : "ok"},
-                 {"open_ms", std::to_string(p.open_ms())},
-                 {"pending", std::to_string(counts->pending)},
-                 {"done", std::to_string(counts->done)},
-                 {"failed", std::to_string(counts->failed)},
-                 {"held", std::to_string(counts->held)},
-                 {"orphan_leases_released", std::to_string(p.orphan_leases_released())}});
+    audit::Log(audit::LogLevel::kInfo, "bank.open",
+               {{"dir", cfg.bank_dir},
+                {"shards", std::to_string(bank->shard_count())},
+                {"bank_id", bank->bank_id()},
+                {"read_only", cfg.read_only ? "true" : "false"},
+                {"quick_check", cfg.skip_quick_check ? "skipped" : "ok"},
+                {"open_ms", std::to_string(p.open_ms())},
+                {"pending", std::to_string(counts->pending)},
+                {"done", std::to_string(counts->done)},
+                {"failed", std::to_string(counts->failed)},
+                {"held", std::to_string(counts->held)},
+                {"orphan_leases_released", std::to_string(p.orphan_leases_released())}});
   }
-  server::WorkControl* work = p.work();
+  audit::WorkControl* work = p.work();
 
   // Listen before the workers lease anything: a server that cannot bind its address (a port in
   // use) stops here without having sent a crop.
@@ -218,22 +217,22 @@ int RunServe(const cli::Args& args) {
     new_bank.Undo();
     return FailServe(server.status());
   }
-  server::Log(server::LogLevel::kInfo, "serve.listening",
-              {{"listen", cfg.listen},
-               {"port", std::to_string((*server)->port())},
-               {"tls", (*server)->tls() ? "on" : "off"},
-               {"mtls", cfg.tls_client_ca.empty() ? "off" : "on"},
-               {"reflection", cfg.reflection ? "on" : "off"},
-               {"workers", work ? "on" : "off"}});
+  audit::Log(audit::LogLevel::kInfo, "serve.listening",
+             {{"listen", cfg.listen},
+              {"port", std::to_string((*server)->port())},
+              {"tls", (*server)->tls() ? "on" : "off"},
+              {"mtls", cfg.tls_client_ca.empty() ? "off" : "on"},
+              {"reflection", cfg.reflection ? "on" : "off"},
+              {"workers", work ? "on" : "off"}});
   if (work) {
     (void)p.Start();  // an unrecorded run still audits (run_record_required is false)
-    server::Log(server::LogLevel::kInfo, "worker.started",
-                {{"endpoints", std::to_string(cfg.endpoints.size())},
-                 {"max_in_flight", std::to_string(cfg.max_in_flight)},
-                 {"prompt_version", AuditPrompt::Get().version},
-                 {"paused", cfg.start_paused ? "true" : "false"},
-                 {"reaudit_below", reaudit.enabled ? server::ShortNumber(reaudit.below_reliability)
-                                                   : std::string("off")}});
+    audit::Log(audit::LogLevel::kInfo, "worker.started",
+               {{"endpoints", std::to_string(cfg.endpoints.size())},
+                {"max_in_flight", std::to_string(cfg.max_in_flight)},
+                {"prompt_version", AuditPrompt::Get().version},
+                {"paused", cfg.start_paused ? "true" : "false"},
+                {"reaudit_below", reaudit.enabled ? server::ShortNumber(reaudit.below_reliability)
+                                                  : std::string("off")}});
   }
   if (!cfg.port_file.empty()) {
     std::string tmp = cfg.port_file + ".tmp";
@@ -242,15 +241,15 @@ int RunServe(const cli::Args& args) {
   }
 
   p.Wait(cli::InterruptRequested, /*until_idle=*/false, /*progress=*/nullptr);
-  server::Log(server::LogLevel::kInfo, "serve.draining",
-              {{"drain_s", server::ShortNumber(cfg.drain_s)}});
+  audit::Log(audit::LogLevel::kInfo, "serve.draining",
+             {{"drain_s", server::ShortNumber(cfg.drain_s)}});
   (*server)->SetDraining();
   // In-flight requests the drain leaves are cancelled when the pipeline goes, after the server.
   p.Finish(std::chrono::milliseconds(static_cast<int64_t>(cfg.drain_s * 1000)),
            /*vlm_grace=*/std::chrono::milliseconds(0));
   (*server)->Shutdown(std::chrono::seconds(2));
   pipeline->reset();
-  server::Log(server::LogLevel::kInfo, "serve.stopped");
+  audit::Log(audit::LogLevel::kInfo, "serve.stopped");
   return 0;
 }
 

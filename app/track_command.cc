@@ -53,17 +53,17 @@ StatusOr<tracks::TrackerOptions> CheckedTrackerOptions(double min_score, int64_t
 
 // The tables to read: the scenes of --split or of the --scenes file, or every scene.
 StatusOr<nuscenes::LoadOptions> SceneSelection(const std::string& dataroot,
-                                               const std::string& version,
-                                               const std::string& split,
+                                               const std::string& version, const std::string& split,
                                                const std::string& scenes_file) {
   if (!split.empty() && !scenes_file.empty())
     return Status::InvalidArgument("give --split or --scenes, not both");
   nuscenes::LoadOptions lo(dataroot, version);
   if (split.empty() && scenes_file.empty()) return lo;
-  StatusOr<std::vector<std::string>> scenes =
-      scenes_file.empty() ? nuscenes::SplitScenes(split, version)
-                          : nuscenes::ReadSceneList(scenes_file);
-  if (!scenes.ok()) return scenes.status().WithContext(scenes_file.empty() ? "--split" : "--scenes");
+  StatusOr<std::vector<std::string>> scenes = scenes_file.empty()
+                                                  ? nuscenes::SplitScenes(split, version)
+                                                  : nuscenes::ReadSceneList(scenes_file);
+  if (!scenes.ok())
+    return scenes.status().WithContext(scenes_file.empty() ? "--split" : "--scenes");
   lo.scene_names = *scenes;
   lo.skip_missing_scenes = scenes_file.empty();
   return lo;

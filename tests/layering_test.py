@@ -5,7 +5,8 @@ Each folder is a component. A component may include its own headers and those of
 components its entry in DEPS lists, nothing else; DEPS is a DAG, so no folder-level cycle can
 form. No source file outside the tests is over MAX_LINES lines. Beside the order, the invariants of ARCHITECTURE.md: only storage/ includes sqlite3.h,
 core/ does no I/O, gRPC, libcurl and OpenCV only where EXTERNAL allows them, and the maths
-(trainer/) includes no storage, client or API header, in its tests neither (MATHS_ONLY).
+(trainer/) includes no storage, client or API header, in its tests neither (MATHS_ONLY). Only the wire's components (API_USERS) include the generated visa/v1 API
+headers.
 
 Every folder holding tracked sources is in DEPS (a new folder is placed in the order, not left
 unchecked). The project's headers end in .h and are included with quotes by their path from
@@ -24,7 +25,7 @@ import subprocess
 import sys
 
 # component -> the components it may include (besides itself). The order, bottom up:
-#   core < fileio, imaging, cli < proto < proto_convert < storage, nuscenes, vlm < tracks
+#   core < fileio, imaging, cli < proto < proto_convert < storage, nuscenes, vlm < tracks, audit
 #        < server, client, extract, trainer, report, sim < fetch < app
 DEPS = {
     "core": [],
@@ -37,7 +38,10 @@ DEPS = {
     "nuscenes": ["core", "fileio"],
     "vlm": ["core", "fileio"],
     "tracks": ["core", "fileio", "nuscenes"],
-    "server": ["core", "fileio", "imaging", "proto", "proto_convert", "storage", "vlm"],
+    # The audit engine: no gRPC, no API messages (its progress is core/work_progress.h).
+    "audit": ["core", "fileio", "imaging", "storage", "vlm"],
+    # The gRPC front end over the engine.
+    "server": ["core", "fileio", "proto", "proto_convert", "storage", "audit"],
     "client": ["core", "fileio", "proto", "proto_convert"],
     "extract": ["core", "fileio", "imaging", "nuscenes", "tracks"],
     # The losses, grounding and metrics: no storage, client or API (MATHS_ONLY holds it).
@@ -47,17 +51,17 @@ DEPS = {
     # The trainer's audit sources (an export, a bank, a server) and the fetcher over them.
     "fetch": ["core", "storage", "client", "trainer"],
     "app": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-            "tracks", "vlm", "server", "client", "extract", "trainer", "fetch", "report"],
+            "tracks", "vlm", "audit", "server", "client", "extract", "trainer", "fetch", "report"],
     "python": ["core", "fileio", "proto", "proto_convert", "storage", "nuscenes", "tracks",
                "client", "trainer", "fetch"],
     "testing": ["core", "fileio"],
     # End-to-end tests and benchmarks drive the product from outside: every library, the test
     # tooling, never app/ (they run the `visa` binary instead).
     "tests": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-              "tracks", "vlm", "server", "client", "extract", "trainer", "fetch", "report", "sim", "testing",
+              "tracks", "vlm", "audit", "server", "client", "extract", "trainer", "fetch", "report", "sim", "testing",
               "tests"],
     "bench": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-              "tracks", "vlm", "server", "client", "extract", "trainer", "fetch", "report", "sim", "testing",
+              "tracks", "vlm", "audit", "server", "client", "extract", "trainer", "fetch", "report", "sim", "testing",
               "tests"],
 }
 # The maths component and what none of its files, tests included, may include: a user of the
@@ -89,12 +93,17 @@ EXTERNAL = [
     (r"^(grpcpp|grpc)/", ["proto", "proto_convert", "server", "client", "app", "python", "tests",
                           "bench"]),
     (r"^curl/", ["vlm", "server"]),
-    (r"^opencv2/", ["imaging", "extract", "report", "sim", "server", "app", "testing", "tests",
-                    "bench"]),
-    (r"^(jpeglib|png)\.h$", ["server"]),
+    (r"^opencv2/", ["imaging", "extract", "report", "sim", "audit", "server", "app", "testing",
+                    "tests", "bench"]),
+    (r"^(jpeglib|png)\.h$", ["audit"]),
     (r"^httplib\.h$", ["sim"]),
     (r"^pybind11/", ["python"]),
 ]
+# The API messages (generated "visa/v1/..." headers) are the wire's: only the conversions, the
+# gRPC server and client (and the tests and benchmarks that drive the wire) include them; the
+# others use core types, or the client's API that returns them.
+API_USERS = ["proto", "proto_convert", "server", "client", "tests", "bench"]
+API_HEADER = re.compile(r"^visa/v1/")
 # core/ does no I/O: no files, sockets, processes or terminals (callers pass bytes in).
 CORE_NO_IO = re.compile(r"^(fstream|filesystem|unistd\.h|fcntl\.h|sys/.*|iostream|netinet/.*|"
                         r"arpa/.*|dirent\.h)$")
@@ -175,6 +184,11 @@ def check(sources):
             if kind == '"' and not PROJECT_HEADER.search(inc):
                 bad.append(f"{path}:{n}: \"{inc}\": the project's headers end in .h (an "
                            "external header goes in <...>)")
+                continue
+            if kind == '"' and API_HEADER.match(inc) and comp not in API_USERS:
+                bad.append(f"{path}:{n}: \"{inc}\" is an API message header: only "
+                           f"{', '.join(API_USERS)} include visa/v1 headers, not {comp}/ (use "
+                           "core types, or the client's header that returns the message)")
                 continue
             if kind == '"':
                 target = component_of(inc)
@@ -308,6 +322,9 @@ def self_test(sources):
         "trainer/planted_client.h": '#include "client/audit_client.h"\n',
         "trainer/planted_api.h": '#include "visa/v1/audit.pb.h"\n',
         "trainer/planted_grpc.cc": '#include <grpcpp/grpcpp.h>\n',
+        # An API message outside the wire's components (trainer/ may include proto/ otherwise).
+        "trainer/planted_v1.cc": '#include "visa/v1/audit_service.pb.h"\n',
+        "audit/planted_v1.h": '#include "visa/v1/audit_service.pb.h"\n',  # the engine
     }
     failures = []
     for path, text in plants.items():
