@@ -209,7 +209,7 @@ class _Big(pb_grpc.AuditServiceServicer):
 
 
 def test_receive_limit_is_the_servers_and_calls_carry_the_deadline():
-    limits = open(os.path.join(os.environ["VISA_SOURCE_DIR"], "server", "limits.h")).read()
+    limits = open(os.path.join(os.environ["VISA_SOURCE_DIR"], "audit", "limits.h")).read()
     assert re.search(r"max_message_bytes = 16 << 20;", limits)
     assert MAX_MESSAGE_BYTES == 16 << 20
     with _python_server(_Big(6 << 20)) as port:
