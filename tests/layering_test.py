@@ -80,7 +80,6 @@ LONG_COMMANDS = {
     "app/extract_command.cc:RunExtract": 123,
     "app/inspect_commands.cc:RunGallery": 85,
     "app/serve_command.cc:RunServe": 148,
-    "app/submit_command.cc:RunSubmit": 142,
 }
 TEST_EXTRA = ["testing", "sim"]  # what a component's *_test.cc may include besides DEPS
 MAIN_EXTRA = ["cli"]  # what a tool's *_main.cc may include besides DEPS
