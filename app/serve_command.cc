@@ -89,58 +89,26 @@ struct NewBankGuard {
   }
 };
 
-}  // namespace
-
-int RunServe(const cli::Args& args) {
-  cli::FlagSet flags(
-      "visa serve",
-      "Runs the audit server: queues submitted crops in the bank, audits them with the VLM "
-      "endpoints, and serves the audits over gRPC. Every option can be set in a TOML file "
-      "(--config; the key is shown in brackets) and overridden by its flag. SIGTERM drains.",
-      "visa serve --config visa.toml --bank bank/ --vlm-endpoints http://127.0.0.1:8000/v1");
-  std::string config_path;
-  flags.String("config", &config_path, "TOML configuration file (docs/service.md)");
-  ConfigFlags options;
-  options.Register(&flags, ConfigFlags::kAllKeys);
-  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
-
-  server::ServeConfig cfg;
+// The configuration: the file of --config (if any), then the flags over it; checked, with
+// its log level set.
+Status ConfigOf(const std::string& config_path, const cli::FlagSet& flags,
+                const ConfigFlags& options, server::ServeConfig* cfg) {
   if (!config_path.empty()) {
-    Status s = server::LoadServeConfigFile(config_path, &cfg);
-    if (!s.ok()) {
-      std::cerr << "visa serve: --config: " << s.message() << "\n";
-      return 2;
-    }
+    Status s = server::LoadServeConfigFile(config_path, cfg);
+    if (!s.ok()) return Status(s.code(), "--config: " + s.message());
   }
-  if (Status s = options.Apply(flags, &cfg); !s.ok()) {
-    std::cerr << "visa serve: " << s.message() << "\n";
-    return 2;
-  }
-  if (Status s = server::ValidateServeConfig(cfg); !s.ok()) {
-    std::cerr << "visa serve: " << s.message() << "\n";
-    return 2;
-  }
-  std::optional<audit::LogLevel> level = audit::LogLevelFromName(cfg.log_level);
+  VISA_RETURN_IF_ERROR(options.Apply(flags, cfg));
+  VISA_RETURN_IF_ERROR(server::ValidateServeConfig(*cfg));
+  std::optional<audit::LogLevel> level = audit::LogLevelFromName(cfg->log_level);
   if (!level) {
-    std::cerr << "visa serve: server.log_level: expected debug, info, warn or error\n";
-    return 2;
+    return Status::InvalidArgument("server.log_level: expected debug, info, warn or error");
   }
   audit::SetLogLevel(*level);
-  gpr_set_log_function(LogGrpcLine);
+  return Status::Ok();
+}
 
-  if (std::string why = WrongKindOfPath("--bank", cfg.bank_dir,
-                                        cfg.read_only ? PathUse::kBank : PathUse::kBankToWrite);
-      !why.empty()) {
-    std::cerr << "visa serve: " << why << "\n";
-    return 2;
-  }
-  server::TokenTable tokens;
-  if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return FailServe(s);
-  if (tokens.allow_unauthenticated()) {
-    audit::Log(audit::LogLevel::kWarn, "serve.unauthenticated",
-               {{"note", "every caller is admin"}});
-  }
-
+// The audit pipeline the configuration asks for.
+audit::PipelineOptions ServePipelineOptionsOf(const server::ServeConfig& cfg) {
   audit::PipelineOptions po;
   po.bank_dir = cfg.bank_dir;
   po.bank_name = "bank.dir";
@@ -172,23 +140,11 @@ int RunServe(const cli::Args& args) {
     po.run.endpoint += (po.run.endpoint.empty() ? "" : ",") + e;
   po.run.prompt_version = AuditPrompt::Get().version;
   po.run_record_required = false;
+  return po;
+}
 
-  // A busy port is refused before the bank is opened (or created).
-  if (Status listen = server::CheckListenAddress(cfg.listen); !listen.ok())
-    return FailServe(listen);
-  const NewBankGuard new_bank(cfg.bank_dir);
-  audit::AuditPipeline::Step step;
-  StatusOr<std::unique_ptr<audit::AuditPipeline>> pipeline =
-      audit::AuditPipeline::Open(std::move(po), &step);
-  if (!pipeline.ok() && step == audit::AuditPipeline::Step::kBank &&
-      pipeline.status().code() == StatusCode::kNotFound) {
-    return FailServe(
-        Status::NotFound("bank.dir " + cfg.bank_dir +
-                         ": no audit bank there; give bank.shards (--bank-shards N) to "
-                         "create one"));
-  }
-  if (!pipeline.ok()) return FailServe(pipeline.status());
-  audit::AuditPipeline& p = **pipeline;
+// The bank.open log line: what was opened, and its crops by state.
+void LogBankOpen(const server::ServeConfig& cfg, audit::AuditPipeline& p) {
   storage::Bank* bank = p.bank();
   StatusOr<storage::StateCounts> counts = bank->CountsByState();
   if (counts.ok()) {
@@ -205,6 +161,97 @@ int RunServe(const cli::Args& args) {
                 {"held", std::to_string(counts->held)},
                 {"orphan_leases_released", std::to_string(p.orphan_leases_released())}});
   }
+}
+
+// Writes the bound port to `port_file` (if given) atomically, for scripts that wait on it.
+void WritePortFile(const std::string& port_file, int port) {
+  if (port_file.empty()) return;
+  std::string tmp = port_file + ".tmp";
+  std::ofstream(tmp) << port << "\n";
+  std::rename(tmp.c_str(), port_file.c_str());
+}
+
+// Opens the bank and the VLM endpoints of `cfg`; a bank that is not there names the flag that
+// creates one.
+StatusOr<std::unique_ptr<audit::AuditPipeline>> OpenServePipeline(const server::ServeConfig& cfg) {
+  audit::AuditPipeline::Step step;
+  StatusOr<std::unique_ptr<audit::AuditPipeline>> pipeline =
+      audit::AuditPipeline::Open(ServePipelineOptionsOf(cfg), &step);
+  if (!pipeline.ok() && step == audit::AuditPipeline::Step::kBank &&
+      pipeline.status().code() == StatusCode::kNotFound) {
+    return Status::NotFound("bank.dir " + cfg.bank_dir +
+                            ": no audit bank there; give bank.shards (--bank-shards N) to "
+                            "create one");
+  }
+  return pipeline;
+}
+
+// The serve.listening log line.
+void LogListening(const server::ServeConfig& cfg, const server::AuditServer& server, bool workers) {
+  audit::Log(audit::LogLevel::kInfo, "serve.listening",
+             {{"listen", cfg.listen},
+              {"port", std::to_string(server.port())},
+              {"tls", server.tls() ? "on" : "off"},
+              {"mtls", cfg.tls_client_ca.empty() ? "off" : "on"},
+              {"reflection", cfg.reflection ? "on" : "off"},
+              {"workers", workers ? "on" : "off"}});
+}
+
+// Starts the pipeline's workers and logs worker.started.
+void StartWorkers(const server::ServeConfig& cfg, audit::AuditPipeline& p) {
+  const server::ReauditSettings reaudit = server::ReauditSettingsOf(cfg);
+  (void)p.Start();  // an unrecorded run still audits (run_record_required is false)
+  audit::Log(audit::LogLevel::kInfo, "worker.started",
+             {{"endpoints", std::to_string(cfg.endpoints.size())},
+              {"max_in_flight", std::to_string(cfg.max_in_flight)},
+              {"prompt_version", AuditPrompt::Get().version},
+              {"paused", cfg.start_paused ? "true" : "false"},
+              {"reaudit_below", reaudit.enabled ? server::ShortNumber(reaudit.below_reliability)
+                                                : std::string("off")}});
+}
+
+}  // namespace
+
+int RunServe(const cli::Args& args) {
+  cli::FlagSet flags(
+      "visa serve",
+      "Runs the audit server: queues submitted crops in the bank, audits them with the VLM "
+      "endpoints, and serves the audits over gRPC. Every option can be set in a TOML file "
+      "(--config; the key is shown in brackets) and overridden by its flag. SIGTERM drains.",
+      "visa serve --config visa.toml --bank bank/ --vlm-endpoints http://127.0.0.1:8000/v1");
+  std::string config_path;
+  flags.String("config", &config_path, "TOML configuration file (docs/service.md)");
+  ConfigFlags options;
+  options.Register(&flags, ConfigFlags::kAllKeys);
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+
+  server::ServeConfig cfg;
+  if (Status s = ConfigOf(config_path, flags, options, &cfg); !s.ok()) {
+    return cli::Fail("visa serve", s, cli::kExitUsage);
+  }
+  gpr_set_log_function(LogGrpcLine);
+
+  if (std::string why = WrongKindOfPath("--bank", cfg.bank_dir,
+                                        cfg.read_only ? PathUse::kBank : PathUse::kBankToWrite);
+      !why.empty()) {
+    return cli::Fail("visa serve", why, cli::kExitUsage);
+  }
+  server::TokenTable tokens;
+  if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return FailServe(s);
+  if (tokens.allow_unauthenticated()) {
+    audit::Log(audit::LogLevel::kWarn, "serve.unauthenticated",
+               {{"note", "every caller is admin"}});
+  }
+
+  // A busy port is refused before the bank is opened (or created).
+  if (Status listen = server::CheckListenAddress(cfg.listen); !listen.ok())
+    return FailServe(listen);
+  const NewBankGuard new_bank(cfg.bank_dir);
+  StatusOr<std::unique_ptr<audit::AuditPipeline>> pipeline = OpenServePipeline(cfg);
+  if (!pipeline.ok()) return FailServe(pipeline.status());
+  audit::AuditPipeline& p = **pipeline;
+  storage::Bank* bank = p.bank();
+  LogBankOpen(cfg, p);
   audit::WorkControl* work = p.work();
 
   // Listen before the workers lease anything: a server that cannot bind its address (a port in
@@ -217,28 +264,9 @@ int RunServe(const cli::Args& args) {
     new_bank.Undo();
     return FailServe(server.status());
   }
-  audit::Log(audit::LogLevel::kInfo, "serve.listening",
-             {{"listen", cfg.listen},
-              {"port", std::to_string((*server)->port())},
-              {"tls", (*server)->tls() ? "on" : "off"},
-              {"mtls", cfg.tls_client_ca.empty() ? "off" : "on"},
-              {"reflection", cfg.reflection ? "on" : "off"},
-              {"workers", work ? "on" : "off"}});
-  if (work) {
-    (void)p.Start();  // an unrecorded run still audits (run_record_required is false)
-    audit::Log(audit::LogLevel::kInfo, "worker.started",
-               {{"endpoints", std::to_string(cfg.endpoints.size())},
-                {"max_in_flight", std::to_string(cfg.max_in_flight)},
-                {"prompt_version", AuditPrompt::Get().version},
-                {"paused", cfg.start_paused ? "true" : "false"},
-                {"reaudit_below", reaudit.enabled ? server::ShortNumber(reaudit.below_reliability)
-                                                  : std::string("off")}});
-  }
-  if (!cfg.port_file.empty()) {
-    std::string tmp = cfg.port_file + ".tmp";
-    std::ofstream(tmp) << (*server)->port() << "\n";
-    std::rename(tmp.c_str(), cfg.port_file.c_str());
-  }
+  LogListening(cfg, **server, work != nullptr);
+  if (work) StartWorkers(cfg, p);
+  WritePortFile(cfg.port_file, (*server)->port());
 
   p.Wait(cli::InterruptRequested, /*until_idle=*/false, /*progress=*/nullptr);
   audit::Log(audit::LogLevel::kInfo, "serve.draining",

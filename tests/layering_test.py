@@ -79,7 +79,6 @@ LONG_COMMANDS = {
     "app/demo_command.cc:RunDemo": 180,
     "app/extract_command.cc:RunExtract": 123,
     "app/inspect_commands.cc:RunGallery": 85,
-    "app/serve_command.cc:RunServe": 148,
 }
 TEST_EXTRA = ["testing", "sim"]  # what a component's *_test.cc may include besides DEPS
 MAIN_EXTRA = ["cli"]  # what a tool's *_main.cc may include besides DEPS
