@@ -95,6 +95,31 @@ std::string Readable(const AuditRecord& r) {
   return o.str();
 }
 
+// The --class, --status and --max filters into `o`; what is wrong with one ("" when none).
+std::string GalleryFiltersOf(const std::string& cls, const std::string& status, int64_t max_crops,
+                             report::GalleryOptions* o) {
+  o->max_crops = static_cast<int>(std::min<int64_t>(max_crops, 100000));
+  if (!cls.empty()) {
+    o->cls = ObjectClassFromName(cls);
+    if (!o->cls) return "--class: " + UnknownClassMessage(cls);
+  }
+  if (!status.empty()) {
+    o->status = AuditStatusFromName(status);
+    if (!o->status) return "--status: expected valid, repaired, invalid or failed";
+  }
+  if (max_crops < 0) return "--max: must be >= 0";
+  return "";
+}
+
+// The error of a page whose `shown` crops all lack their image under `crops_dir`.
+std::string NoImagesMessage(int64_t shown, const std::string& crops_dir,
+                            const std::string& first_missing) {
+  return "none of the " + std::to_string(shown) + " crops shown has an image under --crops " +
+         crops_dir + " (looked for " +
+         (first_missing.empty() ? std::string("their image_path") : first_missing) +
+         " first): give the directory of the crop manifest that `visa extract` wrote";
+}
+
 }  // namespace
 
 int RunStats(const cli::Args& args) {
@@ -259,31 +284,12 @@ int RunGallery(const cli::Args& args) {
   report::GalleryOptions o;
   o.get_command = "--bank " + bank_dir;
   o.disagree_only = disagree;
-  o.max_crops = static_cast<int>(std::min<int64_t>(max_crops, 100000));
-  if (!cls.empty()) {
-    o.cls = ObjectClassFromName(cls);
-    if (!o.cls) {
-      std::cerr << "visa gallery: --class: " << UnknownClassMessage(cls) << "\n";
-      return 2;
-    }
-  }
-  if (!status.empty()) {
-    o.status = AuditStatusFromName(status);
-    if (!o.status) {
-      std::cerr << "visa gallery: --status: expected valid, repaired, invalid or failed\n";
-      return 2;
-    }
-  }
-  if (max_crops < 0) {
-    std::cerr << "visa gallery: --max: must be >= 0\n";
-    return 2;
+  if (std::string why = GalleryFiltersOf(cls, status, max_crops, &o); !why.empty()) {
+    return Fail("visa gallery", why, cli::kExitUsage);
   }
   for (const std::string& why : {WrongKindOfPath("--crops", crops_dir, PathUse::kCropDirectory),
                                  WrongKindOfPath("--out", out_dir, PathUse::kPageToWrite)}) {
-    if (!why.empty()) {
-      std::cerr << "visa gallery: " << why << "\n";
-      return 2;
-    }
+    if (!why.empty()) return Fail("visa gallery", why, cli::kExitUsage);
   }
   auto bank = OpenReadOnly(bank_dir);
   if (!bank.ok()) return Fail("visa gallery", bank.status());
@@ -310,22 +316,15 @@ int RunGallery(const cli::Args& args) {
     if (!cls.empty()) filters += " --class " + cls;
     if (!status.empty()) filters += " --status " + status;
     if (disagree) filters += " --disagree";
-    std::cerr << "visa gallery: "
-              << (sum->records == 0
-                      ? "the bank holds no audit yet (run visa audit or visa serve first)"
-                      : "none of the " + std::to_string(sum->records) + " " + unit +
-                            " in the bank" + (views ? " (" + of_views.substr(2) + ")" : "") +
-                            " matches" + filters + ": the page is empty; drop or change a filter")
-              << "\n";
-    return 1;
+    return Fail("visa gallery",
+                sum->records == 0
+                    ? "the bank holds no audit yet (run visa audit or visa serve first)"
+                    : "none of the " + std::to_string(sum->records) + " " + unit + " in the bank" +
+                          (views ? " (" + of_views.substr(2) + ")" : "") + " matches" + filters +
+                          ": the page is empty; drop or change a filter");
   }
   if (sum->shown > 0 && sum->missing_images == sum->shown) {
-    std::cerr << "visa gallery: none of the " << sum->shown << " crops shown has an image under "
-              << "--crops " << crops_dir << " (looked for "
-              << (files.first_missing().empty() ? std::string("their image_path")
-                                                : files.first_missing())
-              << " first): give the directory of the crop manifest that `visa extract` wrote\n";
-    return 1;
+    return Fail("visa gallery", NoImagesMessage(sum->shown, crops_dir, files.first_missing()));
   }
   std::cout << "gallery: " << sum->shown << " of " << sum->kept << " matching " << unit << " ("
             << sum->records << " in the bank" << of_views << ") in " << sum->sheets << " sections";

@@ -78,7 +78,6 @@ LONG_COMMANDS = {
     "app/compare_command.cc:RunCompare": 88,
     "app/demo_command.cc:RunDemo": 180,
     "app/extract_command.cc:RunExtract": 123,
-    "app/inspect_commands.cc:RunGallery": 85,
 }
 TEST_EXTRA = ["testing", "sim"]  # what a component's *_test.cc may include besides DEPS
 MAIN_EXTRA = ["cli"]  # what a tool's *_main.cc may include besides DEPS
