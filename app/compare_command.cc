@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "app/path_kinds.h"
+#include "cli/errors.h"
 #include "cli/flags.h"
 #include "report/compare.h"
 #include "report/compare_gallery.h"
@@ -16,10 +17,7 @@ namespace {
 
 constexpr char kCompareCmd[] = "visa compare";
 
-int CompareFailed(const Status& s) {
-  std::cerr << kCompareCmd << ": " << s.message() << "\n";
-  return 1;
-}
+int CompareFailed(const Status& s) { return cli::Fail(kCompareCmd, s); }
 
 StatusOr<std::unique_ptr<storage::Bank>> OpenBankToCompare(const std::string& dir,
                                                            const char* which) {
@@ -33,6 +31,59 @@ StatusOr<std::unique_ptr<storage::Bank>> OpenBankToCompare(const std::string& di
     return bank.status().WithContext(std::string(which) + " " + dir);
   }
   return bank;
+}
+
+// What is wrong with the positionals and flags ("" when nothing).
+std::string CompareFlagsProblem(const std::vector<std::string>& banks, int64_t max_listed,
+                                const std::string& crops_dir, const std::string& gallery_dir) {
+  if (banks.size() != 2) {
+    return "expected two bank directories (A B), got " + std::to_string(banks.size()) +
+           "; e.g. visa compare bank-a/ bank-b/";
+  }
+  if (max_listed < 0 || max_listed > 10000) {
+    return "--max: must be in [0, 10000], got " + std::to_string(max_listed);
+  }
+  if (!crops_dir.empty() && gallery_dir.empty()) {
+    return "--crops is for the gallery's images: give --gallery DIR too";
+  }
+  if (!crops_dir.empty()) {
+    if (std::string why = WrongKindOfPath("--crops", crops_dir, PathUse::kCropDirectory);
+        !why.empty()) {
+      return why;
+    }
+  }
+  if (!gallery_dir.empty()) return WrongKindOfPath("--gallery", gallery_dir, PathUse::kPageToWrite);
+  return "";
+}
+
+// Writes the page of the disagreements to `gallery_dir`, with the images under `crops_dir`
+// (if given), and says on stderr where it is and which images it lacks.
+Status WriteDisagreementGallery(const report::TeacherComparison& c, const std::string& gallery_dir,
+                                const std::string& crops_dir) {
+  std::unique_ptr<report::CropFiles> files;
+  report::CropLoader loader;
+  if (!crops_dir.empty()) {
+    files = std::make_unique<report::CropFiles>(crops_dir);
+    loader = files->Loader();
+  }
+  StatusOr<report::CompareGallerySummary> g =
+      report::WriteCompareGallery(c, files ? &loader : nullptr, gallery_dir, {});
+  if (!g.ok()) return g.status().WithContext("--gallery " + gallery_dir);
+  std::cerr << kCompareCmd << ": gallery of " << g->shown << " disagreements: open "
+            << (std::filesystem::path(gallery_dir) / "index.html").string() << "\n";
+  if (!files) {
+    std::cerr << kCompareCmd
+              << ": no crop images (a bank drops them once a crop is audited): pass "
+                 "--crops DIR, the directory of the crop manifest, to show them\n";
+  } else if (g->missing_images > 0) {
+    std::cerr << kCompareCmd << ": " << g->missing_images << " of " << g->shown
+              << " crops have no image under --crops " << crops_dir;
+    if (!files->first_missing().empty()) {
+      std::cerr << " (first looked for: " << files->first_missing() << ")";
+    }
+    std::cerr << "\n";
+  }
+  return Status::Ok();
 }
 
 }  // namespace
@@ -65,32 +116,9 @@ int RunCompare(const cli::Args& args) {
              "compare each instance's chosen audit (what trainers read), matched on the instance "
              "key, instead of every view's audit key by key (views <instance>#v<k> apart)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
-  if (banks.size() != 2) {
-    std::cerr << kCompareCmd << ": expected two bank directories (A B), got " << banks.size()
-              << "; e.g. visa compare bank-a/ bank-b/\n";
-    return 2;
-  }
-  if (max_listed < 0 || max_listed > 10000) {
-    std::cerr << kCompareCmd << ": --max: must be in [0, 10000], got " << max_listed << "\n";
-    return 2;
-  }
-  if (!crops_dir.empty() && gallery_dir.empty()) {
-    std::cerr << kCompareCmd << ": --crops is for the gallery's images: give --gallery DIR too\n";
-    return 2;
-  }
-  if (!crops_dir.empty()) {
-    if (std::string why = WrongKindOfPath("--crops", crops_dir, PathUse::kCropDirectory);
-        !why.empty()) {
-      std::cerr << kCompareCmd << ": " << why << "\n";
-      return 2;
-    }
-  }
-  if (!gallery_dir.empty()) {
-    if (std::string why = WrongKindOfPath("--gallery", gallery_dir, PathUse::kPageToWrite);
-        !why.empty()) {
-      std::cerr << kCompareCmd << ": " << why << "\n";
-      return 2;
-    }
+  if (std::string why = CompareFlagsProblem(banks, max_listed, crops_dir, gallery_dir);
+      !why.empty()) {
+    return cli::Fail(kCompareCmd, why, cli::kExitUsage);
   }
   auto a = OpenBankToCompare(banks[0], "bank A");
   if (!a.ok()) return CompareFailed(a.status());
@@ -103,29 +131,8 @@ int RunCompare(const cli::Args& args) {
   if (!c.ok()) return CompareFailed(c.status());
 
   if (!gallery_dir.empty()) {
-    std::unique_ptr<report::CropFiles> files;
-    report::CropLoader loader;
-    if (!crops_dir.empty()) {
-      files = std::make_unique<report::CropFiles>(crops_dir);
-      loader = files->Loader();
-    }
-    StatusOr<report::CompareGallerySummary> g =
-        report::WriteCompareGallery(*c, files ? &loader : nullptr, gallery_dir, {});
-    if (!g.ok()) return CompareFailed(g.status().WithContext("--gallery " + gallery_dir));
-    std::cerr << kCompareCmd << ": gallery of " << g->shown << " disagreements: open "
-              << (std::filesystem::path(gallery_dir) / "index.html").string() << "\n";
-    if (!files) {
-      std::cerr << kCompareCmd
-                << ": no crop images (a bank drops them once a crop is audited): pass "
-                   "--crops DIR, the directory of the crop manifest, to show them\n";
-    } else if (g->missing_images > 0) {
-      std::cerr << kCompareCmd << ": " << g->missing_images << " of " << g->shown
-                << " crops have no image under --crops " << crops_dir;
-      if (!files->first_missing().empty()) {
-        std::cerr << " (first looked for: " << files->first_missing() << ")";
-      }
-      std::cerr << "\n";
-    }
+    Status g = WriteDisagreementGallery(*c, gallery_dir, crops_dir);
+    if (!g.ok()) return CompareFailed(g);
   }
   if (json) {
     std::cout << report::ComparisonToJson(*c).dump(2) << "\n";

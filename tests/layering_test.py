@@ -75,7 +75,6 @@ MAX_COMMAND_LINES = 80
 # that drops to the limit must leave this table).
 LONG_COMMANDS = {
     "app/audit_command.cc:RunAudit": 204,
-    "app/compare_command.cc:RunCompare": 88,
     "app/demo_command.cc:RunDemo": 180,
     "app/extract_command.cc:RunExtract": 123,
 }
