@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "app/path_kinds.h"
+#include "cli/errors.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
@@ -101,141 +102,193 @@ int64_t Objects(const std::vector<nuscenes::PlannedCrop>& plan) {
                        [](const nuscenes::PlannedCrop& p) { return p.record.view_rank == 0; });
 }
 
-}  // namespace
+constexpr char kExtractCmd[] = "visa extract";
 
-int RunExtract(const cli::Args& args) {
+// The flags of visa extract.
+struct ExtractFlags {
   std::string dataroot, version = "v1.0-trainval", split = "train", scenes_file, out,
                         select = "best", priority = "none", tracks_file;
   int64_t threads = 2, quality = 90, seed = 0, max_crop_pixels = 0, views = 1;
   double occlusion = 0.3;
-  cli::FlagSet flags(
-      "visa extract",
-      "Projects every annotated box of a nuScenes split into the six cameras, picks one crop per "
-      "object over its track (paper, Appendix: best view, 10% / 8 px padding, 24 px minimum), "
-      "and writes the crops as JPEG files with a manifest (JSONL of crop records). With --views "
-      "K, each track also gets its next-best views (for re-audits), ranked the same way, each "
-      "from another sample or camera. Resumable: crops already written are skipped; a rerun "
-      "with a larger --views adds the further views.",
-      "visa extract --dataroot /data/nuscenes --version v1.0-trainval --split train --out crops/");
-  flags.String("dataroot", &dataroot, "nuScenes dataroot (holds <version>/ and samples/)", true);
-  flags.String("version", &version, "table version: v1.0-trainval, v1.0-mini, ...");
-  flags.String("split", &split, "train, val, test, mini_train or mini_val (devkit lists)");
-  flags.String("scenes", &scenes_file, "file of scene names, one per line (instead of --split)");
-  flags.String("out", &out, "output directory (crops/ and manifest.jsonl)", true);
-  flags.String("tracks", &tracks_file,
-               "a tracking submission (visa track's output, or any tracker's results.json) whose "
-               "tracks take the place of the annotations: one crop per track by the same view "
-               "rule, keyed track-<scene token>-<tracking id>, the class the tracker's "
-               "(docs/tracks.md)");
-  flags.String("select", &select, "view selection: best (the paper), random or largest");
-  flags.Int("seed", &seed, "seed of --select random");
-  flags.Int("views", &views,
-            "views per track, 1..8: the best (the paper) and up to K-1 next-best ones, each with "
-            "its view_rank and instance_key in the manifest (a box without an instance token "
-            "has one)");
-  flags.String("priority", &priority,
-               "queue priority in the manifest: none, or rare-first (bicycle, bus, "
-               "construction_vehicle, motorcycle, traffic_cone and trailer get priority 1, so "
-               "an interrupted or budgeted audit has covered them first)");
-  flags.Double("occlusion-threshold", &occlusion, "occluded below this visible ratio");
-  flags.Int("threads", &threads, "worker threads (each decodes whole images)");
-  flags.Int("jpeg-quality", &quality, "JPEG quality of the crops (1..100)");
-  flags.Int("max-crop-pixels", &max_crop_pixels,
-            "resize a crop with more pixels than this, keeping its aspect ratio (0 = off, as in "
-            "the paper)");
-  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
-  auto fail = [](const std::string& m, int rc = 1) {
-    std::cerr << "visa extract: " << m << "\n";
-    return rc;
-  };
-  StatusOr<nuscenes::SelectMode> mode = nuscenes::SelectModeFromName(select);
-  if (!mode.ok()) return fail("--select: " + mode.status().message(), 2);
-  StatusOr<nuscenes::PriorityRule> rule = nuscenes::PriorityRuleFromName(priority);
-  if (!rule.ok()) return fail("--priority: " + rule.status().message(), 2);
-  if (views < 1 || views > kMaxViews) {
-    return fail("--views must be in 1.." + std::to_string(kMaxViews), 2);
+};
+
+// Checks the flags and sets the view selection of `so` from them; what is wrong with one ("" when
+// nothing).
+std::string CheckExtractFlags(const ExtractFlags& f, nuscenes::SelectOptions* so) {
+  StatusOr<nuscenes::SelectMode> mode = nuscenes::SelectModeFromName(f.select);
+  if (!mode.ok()) return "--select: " + mode.status().message();
+  StatusOr<nuscenes::PriorityRule> rule = nuscenes::PriorityRuleFromName(f.priority);
+  if (!rule.ok()) return "--priority: " + rule.status().message();
+  if (f.views < 1 || f.views > kMaxViews)
+    return "--views must be in 1.." + std::to_string(kMaxViews);
+  if (f.threads < 1 || f.threads > 256) return "--threads must be in 1..256";
+  if (f.quality < 1 || f.quality > 100) return "--jpeg-quality must be in 1..100";
+  if (f.max_crop_pixels < 0) return "--max-crop-pixels must be >= 0 (0 = off)";
+  if (!(f.occlusion >= 0 && f.occlusion <= 1)) return "--occlusion-threshold must be in [0, 1]";
+  if (!fs::is_directory(f.dataroot)) return "--dataroot: no directory " + f.dataroot;
+  if (std::string why = WrongKindOfPath("--out", f.out, PathUse::kCropsToWrite); !why.empty()) {
+    return why;
   }
-  if (threads < 1 || threads > 256) return fail("--threads must be in 1..256", 2);
-  if (quality < 1 || quality > 100) return fail("--jpeg-quality must be in 1..100", 2);
-  if (max_crop_pixels < 0) return fail("--max-crop-pixels must be >= 0 (0 = off)", 2);
-  if (!(occlusion >= 0 && occlusion <= 1))
-    return fail("--occlusion-threshold must be in [0, 1]", 2);
-  if (!fs::is_directory(dataroot)) return fail("--dataroot: no directory " + dataroot, 2);
-  if (std::string why = WrongKindOfPath("--out", out, PathUse::kCropsToWrite); !why.empty()) {
-    return fail(why, 2);
-  }
-  StatusOr<std::vector<std::string>> scenes = scenes_file.empty()
-                                                  ? nuscenes::SplitScenes(split, version)
-                                                  : nuscenes::ReadSceneList(scenes_file);
-  if (!scenes.ok()) {
-    return fail((scenes_file.empty() ? "--split: " : "--scenes: ") + scenes.status().message(), 2);
-  }
-  nlohmann::json settings = {{"version", version},
-                             {"scenes", scenes_file.empty() ? split : "file:" + scenes_file},
-                             {"select", select},
-                             {"seed", seed},
-                             {"occlusion_threshold", occlusion}};
+  so->mode = *mode;
+  so->seed = static_cast<uint64_t>(f.seed);
+  so->view.occlusion_threshold = f.occlusion;
+  so->views = static_cast<int>(f.views);
+  so->priority = *rule;
+  return "";
+}
+
+// The settings a resumed run must share (CheckSettings).
+nlohmann::json SettingsOf(const ExtractFlags& f, const nuscenes::SelectOptions& so) {
+  nlohmann::json settings = {{"version", f.version},
+                             {"scenes", f.scenes_file.empty() ? f.split : "file:" + f.scenes_file},
+                             {"select", f.select},
+                             {"seed", f.seed},
+                             {"occlusion_threshold", f.occlusion}};
   // Only when set, so that a directory extracted before the option existed still resumes.
-  if (max_crop_pixels > 0) settings["max_crop_pixels"] = max_crop_pixels;
-  if (views > 1) settings["views"] = views;
-  if (*rule != nuscenes::PriorityRule::kNone) settings["priority"] = priority;
-  if (!tracks_file.empty()) settings["tracks"] = tracks_file;
-  bool write_settings = false;
-  if (Status s = CheckSettings(out, settings, &write_settings); !s.ok()) return fail(s.message());
+  if (f.max_crop_pixels > 0) settings["max_crop_pixels"] = f.max_crop_pixels;
+  if (f.views > 1) settings["views"] = f.views;
+  if (so.priority != nuscenes::PriorityRule::kNone) settings["priority"] = f.priority;
+  if (!f.tracks_file.empty()) settings["tracks"] = f.tracks_file;
+  return settings;
+}
 
-  cli::InstallInterruptHandlers();
-  std::cerr << "extract: reading " << version << " tables (" << scenes->size() << " scenes)\n";
-  nuscenes::LoadOptions lo(dataroot, version);
-  lo.scene_names = *scenes;
-  lo.skip_missing_scenes = scenes_file.empty();  // a split over a partial dataset: what is there
+// The boxes the crops are cut from: the annotations of the tables, or the tracks of --tracks in
+// their place.
+struct ExtractSource {
+  std::unique_ptr<nuscenes::Dataset> tables;
+  std::unique_ptr<nuscenes::Dataset> tracked;  // null without --tracks
+  const nuscenes::Dataset& dataset() const { return tracked ? *tracked : *tables; }
+};
+
+// Reads the tables of `scenes` (and the tracks of --tracks), saying on stderr what it read.
+StatusOr<ExtractSource> LoadExtractSource(const ExtractFlags& f,
+                                          const std::vector<std::string>& scenes) {
+  std::cerr << "extract: reading " << f.version << " tables (" << scenes.size() << " scenes)\n";
+  nuscenes::LoadOptions lo(f.dataroot, f.version);
+  lo.scene_names = scenes;
+  lo.skip_missing_scenes = f.scenes_file.empty();  // a split over a partial dataset: what is there
   auto ds = nuscenes::LoadDataset(lo);
-  if (!ds.ok()) return fail((scenes_file.empty() ? "" : "--scenes: ") + ds.status().message());
-  if ((*ds)->scenes().size() < scenes->size()) {
-    std::cerr << "extract: " << scenes->size() - (*ds)->scenes().size() << " of the "
-              << scenes->size() << " scenes of split " << split << " are not in the tables\n";
+  if (!ds.ok()) return f.scenes_file.empty() ? ds.status() : ds.status().WithContext("--scenes");
+  ExtractSource source;
+  source.tables = std::move(*ds);
+  const size_t found = source.tables->scenes().size();
+  if (found < scenes.size()) {
+    std::cerr << "extract: " << scenes.size() - found << " of the " << scenes.size()
+              << " scenes of split " << f.split << " are not in the tables\n";
   }
-  if ((*ds)->scenes().empty()) return fail("no scene of split " + split + " is in the tables");
-  std::unique_ptr<nuscenes::Dataset> tracked;  // the tracks in place of the annotations
-  if (!tracks_file.empty()) {
-    auto t = tracks::ReadTrackedDataset(tracks_file, **ds);
-    if (!t.ok()) return fail("--tracks: " + t.status().message());
-    tracked = std::move(*t);
+  if (found == 0) return Status::NotFound("no scene of split " + f.split + " is in the tables");
+  if (!f.tracks_file.empty()) {
+    auto t = tracks::ReadTrackedDataset(f.tracks_file, *source.tables);
+    if (!t.ok()) return t.status().WithContext("--tracks");
+    source.tracked = std::move(*t);
   }
-  const nuscenes::Dataset& source = tracked ? *tracked : **ds;
-  std::cerr << "extract: " << source.samples().size() << " samples, " << source.annotations().size()
-            << (tracked ? " tracked" : "") << " boxes; selecting views\n";
-  nuscenes::SelectOptions so;
-  so.mode = *mode;
-  so.seed = static_cast<uint64_t>(seed);
-  so.view.occlusion_threshold = occlusion;
-  so.views = static_cast<int>(views);
-  so.priority = *rule;
-  std::vector<nuscenes::PlannedCrop> plan = nuscenes::PlanCrops(source, so);
+  const nuscenes::Dataset& d = source.dataset();
+  std::cerr << "extract: " << d.samples().size() << " samples, " << d.annotations().size()
+            << (source.tracked ? " tracked" : "") << " boxes; selecting views\n";
+  return source;
+}
 
+// How the crops are written; a run stops at an interrupt.
+extract::ExtractOptions ExtractOptionsOf(const ExtractFlags& f) {
   extract::ExtractOptions eo;
-  eo.out = out;
-  eo.threads = static_cast<int>(threads);
-  eo.jpeg_quality = static_cast<int>(quality);
-  eo.max_crop_pixels = max_crop_pixels;
+  eo.out = f.out;
+  eo.threads = static_cast<int>(f.threads);
+  eo.jpeg_quality = static_cast<int>(f.quality);
+  eo.max_crop_pixels = f.max_crop_pixels;
   eo.interrupted = [] { return cli::InterruptRequested(); };
-  cli::Progress progress("extract", static_cast<int64_t>(plan.size()));
-  StatusOr<extract::ExtractStats> st = extract::ExtractCrops(source, plan, eo, &progress);
-  progress.Finish();
-  // Also after a failure: crops written before it bind a rerun to these settings.
-  if (write_settings) {
-    if (Status s = WriteSettings(out, settings); !s.ok()) return fail(s.message());
-  }
-  if (!st.ok()) return fail(st.status().message() + " (rerun to resume)");
-  for (const std::string& w : st->warnings) std::cerr << "extract: warning: " << w << "\n";
-  std::cout << "extract: " << st->written << " crops written, " << st->skipped << " already there, "
-            << st->planned << (views > 1 ? " crops of " + std::to_string(Objects(plan)) : "")
+  return eo;
+}
+
+// The summary line on stdout.
+void PrintExtractSummary(const extract::ExtractStats& st, int64_t views,
+                         const std::vector<nuscenes::PlannedCrop>& plan, const std::string& out) {
+  std::cout << "extract: " << st.written << " crops written, " << st.skipped << " already there, "
+            << st.planned << (views > 1 ? " crops of " + std::to_string(Objects(plan)) : "")
             << " objects";
-  if (st->skipped_views > 0) {
-    std::cout << "; " << st->skipped_views << " views skipped (" << st->skipped_view_crops
+  if (st.skipped_views > 0) {
+    std::cout << "; " << st.skipped_views << " views skipped (" << st.skipped_view_crops
               << " crops; their source image is missing or bad, see the warnings; rerun once "
                  "fixed)";
   }
   std::cout << "; manifest " << out << "/manifest.jsonl\n";
+}
+
+}  // namespace
+
+int RunExtract(const cli::Args& args) {
+  ExtractFlags f;
+  cli::FlagSet flags(
+      kExtractCmd,
+      "Projects every annotated box of a nuScenes f.split into the six cameras, picks one crop per "
+      "object over its track (paper, Appendix: best view, 10% / 8 px padding, 24 px minimum), "
+      "and writes the crops as JPEG files with a manifest (JSONL of crop records). With --views "
+      "K, each track also gets its next-best f.views (for re-audits), ranked the same way, each "
+      "from another sample or camera. Resumable: crops already written are skipped; a rerun "
+      "with a larger --views adds the further f.views.",
+      "visa extract --dataroot /data/nuscenes --version v1.0-trainval --split train --out crops/");
+  flags.String("dataroot", &f.dataroot, "nuScenes f.dataroot (holds <f.version>/ and samples/)",
+               true);
+  flags.String("version", &f.version, "table f.version: v1.0-trainval, v1.0-mini, ...");
+  flags.String("split", &f.split, "train, val, test, mini_train or mini_val (devkit lists)");
+  flags.String("scenes", &f.scenes_file, "file of scene names, one per line (instead of --split)");
+  flags.String("out", &f.out, "output directory (crops/ and manifest.jsonl)", true);
+  flags.String("tracks", &f.tracks_file,
+               "a tracking submission (visa track's output, or any tracker's results.json) whose "
+               "tracks take the place of the annotations: one crop per track by the same view "
+               "rule, keyed track-<scene token>-<tracking id>, the class the tracker's "
+               "(docs/tracks.md)");
+  flags.String("select", &f.select, "view selection: best (the paper), random or largest");
+  flags.Int("seed", &f.seed, "seed of --select random");
+  flags.Int("views", &f.views,
+            "views per track, 1..8: the best (the paper) and up to K-1 next-best ones, each with "
+            "its view_rank and instance_key in the manifest (a box without an instance token "
+            "has one)");
+  flags.String("priority", &f.priority,
+               "queue f.priority in the manifest: none, or rare-first (bicycle, bus, "
+               "construction_vehicle, motorcycle, traffic_cone and trailer get f.priority 1, so "
+               "an interrupted or budgeted audit has covered them first)");
+  flags.Double("occlusion-threshold", &f.occlusion, "occluded below this visible ratio");
+  flags.Int("threads", &f.threads, "worker f.threads (each decodes whole images)");
+  flags.Int("jpeg-quality", &f.quality, "JPEG f.quality of the crops (1..100)");
+  flags.Int("max-crop-pixels", &f.max_crop_pixels,
+            "resize a crop with more pixels than this, keeping its aspect ratio (0 = off, as in "
+            "the paper)");
+  if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
+  nuscenes::SelectOptions so;
+  if (std::string why = CheckExtractFlags(f, &so); !why.empty()) {
+    return cli::Fail(kExtractCmd, why, cli::kExitUsage);
+  }
+  StatusOr<std::vector<std::string>> scenes = f.scenes_file.empty()
+                                                  ? nuscenes::SplitScenes(f.split, f.version)
+                                                  : nuscenes::ReadSceneList(f.scenes_file);
+  if (!scenes.ok()) {
+    return cli::Fail(
+        kExtractCmd,
+        (f.scenes_file.empty() ? "--split: " : "--scenes: ") + scenes.status().message(),
+        cli::kExitUsage);
+  }
+  const nlohmann::json settings = SettingsOf(f, so);
+  bool write_settings = false;
+  if (Status s = CheckSettings(f.out, settings, &write_settings); !s.ok())
+    return cli::Fail(kExtractCmd, s);
+
+  cli::InstallInterruptHandlers();
+  StatusOr<ExtractSource> source = LoadExtractSource(f, *scenes);
+  if (!source.ok()) return cli::Fail(kExtractCmd, source.status());
+  std::vector<nuscenes::PlannedCrop> plan = nuscenes::PlanCrops(source->dataset(), so);
+
+  const extract::ExtractOptions eo = ExtractOptionsOf(f);
+  cli::Progress progress("extract", static_cast<int64_t>(plan.size()));
+  StatusOr<extract::ExtractStats> st =
+      extract::ExtractCrops(source->dataset(), plan, eo, &progress);
+  progress.Finish();
+  // Also after a failure: crops written before it bind a rerun to these settings.
+  if (write_settings) {
+    if (Status s = WriteSettings(f.out, settings); !s.ok()) return cli::Fail(kExtractCmd, s);
+  }
+  if (!st.ok()) return cli::Fail(kExtractCmd, st.status().message() + " (rerun to resume)");
+  for (const std::string& w : st->warnings) std::cerr << "extract: warning: " << w << "\n";
+  PrintExtractSummary(*st, f.views, plan, f.out);
   if (st->interrupted) {
     std::cerr << "extract: interrupted; rerun the same command to resume\n";
     return cli::kExitInterrupted;

@@ -76,7 +76,6 @@ MAX_COMMAND_LINES = 80
 LONG_COMMANDS = {
     "app/audit_command.cc:RunAudit": 204,
     "app/demo_command.cc:RunDemo": 180,
-    "app/extract_command.cc:RunExtract": 123,
 }
 TEST_EXTRA = ["testing", "sim"]  # what a component's *_test.cc may include besides DEPS
 MAIN_EXTRA = ["cli"]  # what a tool's *_main.cc may include besides DEPS
