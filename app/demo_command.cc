@@ -8,8 +8,10 @@
 #include <fstream>
 #include <iostream>
 #include <random>
+#include <sstream>
 
 #include "app/process.h"
+#include "cli/errors.h"
 #include "cli/flags.h"
 #include "core/record_json.h"
 
@@ -17,6 +19,8 @@ namespace visa::app {
 namespace {
 
 namespace fs = std::filesystem;
+
+constexpr char kDemoCmd[] = "visa demo";
 
 std::string SelfPath() {
   std::error_code ec;
@@ -78,11 +82,233 @@ class Steps {
   bool open_ = false;
 };
 
+// Where a demo run reads its tools and writes everything, and the seed of its data.
+struct DemoRun {
+  std::string self, gen, sim, noisy, train_demo;
+  fs::path root, dataroot, crops, bank, logs, run, gallery, eval_dir, tracked;
+  std::string export_path;
+  int64_t seed = 7;
+
+  DemoRun(const std::string& tools, int64_t seed_)
+      : self(SelfPath()),
+        gen(tools + "/visa_gen_dataset"),
+        sim(tools + "/visa_vlm_sim"),
+        noisy(tools + "/visa_noisy_detections"),
+        // visa_train_demo is a tool of this binary's own, installed beside it (build/bin/).
+        train_demo((fs::path(self).parent_path() / "visa_train_demo").string()),
+        seed(seed_) {}
+  // Places everything under `out` and creates its directories.
+  Status Place(const std::string& out) {
+    root = fs::absolute(out);
+    dataroot = root / "dataroot";
+    crops = root / "crops";
+    bank = root / "bank";
+    logs = root / "logs";
+    run = root / "run";
+    gallery = root / "gallery";
+    eval_dir = root / "eval";
+    tracked = root / "tracked";
+    export_path = (root / "audits.jsonl").string();
+    std::error_code ec;
+    for (const fs::path& d : {root, logs, run}) fs::create_directories(d, ec);
+    if (!ec) return Status::Ok();
+    std::ostringstream quoted;
+    quoted << root;  // as a path prints
+    return Status::Unavailable("--out: cannot create " + quoted.str() + ": " + ec.message());
+  }
+};
+
+// The first tool of `r` that cannot be run ("" when all can).
+std::string MissingTool(const DemoRun& r) {
+  for (const std::string& tool : {r.gen, r.sim, r.noisy, r.train_demo}) {
+    if (access(tool.c_str(), X_OK) != 0) return tool;
+  }
+  return "";
+}
+
+// Runs each command to completion, in order; stops at the first that fails.
+Status RunEach(const std::vector<std::vector<std::string>>& cmds) {
+  for (const std::vector<std::string>& cmd : cmds) VISA_RETURN_IF_ERROR(RunToCompletion(cmd));
+  return Status::Ok();
+}
+
+// Step 1: the synthetic dataset, unless a previous run made it.
+Status GenerateDataset(const DemoRun& r, int64_t scenes, int64_t samples, int64_t objects) {
+  if (fs::exists(r.dataroot / "v1.0-trainval" / "sample_annotation.json")) {
+    std::cout << "  already there (delete it to regenerate)\n";
+    return Status::Ok();
+  }
+  return RunToCompletion({r.gen, "--out", r.dataroot.string(), "--scenes", std::to_string(scenes),
+                          "--samples-per-scene", std::to_string(samples), "--objects-per-scene",
+                          std::to_string(objects), "--seed", std::to_string(r.seed)});
+}
+
+// Step 2: one crop per object.
+Status ExtractDemoCrops(const DemoRun& r) {
+  return RunToCompletion({r.self, "extract", "--dataroot", r.dataroot.string(), "--version",
+                          "v1.0-trainval", "--split", "train", "--out", r.crops.string()});
+}
+
+// Step 5: the crops submitted to the server at `address`, and a wait for every audit.
+Status SubmitAndWait(const DemoRun& r, const std::string& address) {
+  const std::string token_file = (r.run / "writer.token").string();
+  return RunEach({{r.self, "submit", "--server", address, "--token-file", token_file, "--manifest",
+                   (r.crops / "manifest.jsonl").string()},
+                  {r.self, "progress", "--server", address, "--token-file", token_file}});
+}
+
+// Step 7: the gallery of the bank.
+Status WriteDemoGallery(const DemoRun& r) {
+  return RunToCompletion({r.self, "gallery", "--bank", r.bank.string(), "--crops", r.crops.string(),
+                          "--out", r.gallery.string()});
+}
+
+// The simulator as a process named `name`, and its endpoint (step 9 starts a second one).
+StatusOr<Process> StartSimulator(const DemoRun& r, const std::string& name, std::string* endpoint) {
+  std::error_code ec;
+  const fs::path port_file = r.run / (name + ".port");
+  fs::remove(port_file, ec);
+  StatusOr<Process> p = Process::Spawn(
+      {r.sim, "--port", "0", "--port-file", port_file.string(), "--seed", std::to_string(r.seed),
+       "--log", (r.logs / (name + "_requests.jsonl")).string(), "--prose-rate", "0.1",
+       "--fenced-rate", "0.3"},
+      (r.logs / (name == "sim" ? "simulator.log" : name + ".log")).string());
+  if (!p.ok()) return p.status();
+  StatusOr<int> port = WaitForPortFile(port_file.string(), std::chrono::seconds(30), &*p);
+  if (!port.ok()) return port.status();
+  *endpoint = "http://127.0.0.1:" + std::to_string(*port) + "/v1";
+  return p;
+}
+
+// Step 4: the token files and the audit server auditing with `endpoint`; sets its address.
+StatusOr<Process> StartServer(const DemoRun& r, const std::string& endpoint, std::string* address) {
+  std::error_code ec;
+  const std::string writer_token = RandomToken(), reader_token = RandomToken();
+  for (const auto& [name, text] :
+       std::vector<std::pair<std::string, std::string>>{{"writer.tokens", writer_token + "\n"},
+                                                        {"reader.tokens", reader_token + "\n"},
+                                                        {"admin.tokens", RandomToken() + "\n"},
+                                                        {"writer.token", writer_token + "\n"}}) {
+    VISA_RETURN_IF_ERROR(WriteFile(r.run / name, text));
+    fs::permissions(r.run / name, fs::perms::owner_read | fs::perms::owner_write, ec);
+  }
+  fs::remove(r.run / "server.port", ec);
+  StatusOr<Process> server = Process::Spawn({r.self,
+                                             "serve",
+                                             "--server-listen",
+                                             "127.0.0.1:0",
+                                             "--server-port-file",
+                                             (r.run / "server.port").string(),
+                                             "--bank",
+                                             r.bank.string(),
+                                             "--bank-shards",
+                                             "1",
+                                             "--vlm-endpoints",
+                                             endpoint,
+                                             "--vlm-model",
+                                             "Qwen/Qwen3-VL-8B-Instruct",
+                                             "--auth-reader-tokens-file",
+                                             (r.run / "reader.tokens").string(),
+                                             "--auth-writer-tokens-file",
+                                             (r.run / "writer.tokens").string(),
+                                             "--auth-admin-tokens-file",
+                                             (r.run / "admin.tokens").string()},
+                                            (r.logs / "server.log").string());
+  if (!server.ok()) return server.status();
+  StatusOr<int> server_port =
+      WaitForPortFile((r.run / "server.port").string(), std::chrono::seconds(30), &*server);
+  if (!server_port.ok()) {
+    return server_port.status().WithContext("see " + (r.logs / "server.log").string());
+  }
+  *address = "127.0.0.1:" + std::to_string(*server_port);
+  return server;
+}
+
+// Step 8: the export, the head trained with and without the audits, and the two rows.
+Status TrainWithAndWithoutVisa(const DemoRun& r) {
+  VISA_RETURN_IF_ERROR(
+      RunEach({{r.self, "export", "--bank", r.bank.string(), "--out", r.export_path},
+               {r.train_demo, "--dataroot", r.dataroot.string(), "--audits", r.export_path,
+                "--seed", std::to_string(r.seed), "--json-dir", r.eval_dir.string()}}));
+  std::cout << "\nThe two rows as `visa report` prints a paper's table (one seed each here, so "
+               "no deviation, and the difference is not a measured improvement):\n";
+  return RunToCompletion({r.self, "report", (r.eval_dir / "head.json").string(),
+                          (r.eval_dir / "head_visa.json").string(), "--baseline", "head"});
+}
+
+// Step 9, without annotations: noisy detections, their tracks, the crops of the tracks, their
+// audit by a simulator of its own, and one training epoch on the tracked boxes.
+Status RunTrackedPath(const DemoRun& r) {
+  std::error_code ec;
+  fs::create_directories(r.tracked, ec);
+  const std::string detections = (r.tracked / "results.json").string(),
+                    tracks_file = (r.tracked / "tracks.json").string(),
+                    tracked_manifest = (r.tracked / "crops" / "manifest.jsonl").string(),
+                    tracked_export = (r.tracked / "audits.jsonl").string();
+  VISA_RETURN_IF_ERROR(
+      RunEach({{r.noisy,
+                "--dataroot",
+                r.dataroot.string(),
+                "--split",
+                "train",
+                "--out",
+                detections,
+                "--center-sigma",
+                "0.25",
+                "--size-sigma",
+                "0.05",
+                "--yaw-sigma",
+                "0.05",
+                "--velocity-sigma",
+                "0.3",
+                "--miss-rate",
+                "0.1",
+                "--false-positives",
+                "0.5",
+                "--confusion-rate",
+                "0.05",
+                "--seed",
+                std::to_string(r.seed)},
+               {r.self, "track", "--dataroot", r.dataroot.string(), "--split", "train",
+                "--detections", detections, "--out", tracks_file},
+               {r.self, "extract", "--dataroot", r.dataroot.string(), "--split", "train",
+                "--tracks", tracks_file, "--out", (r.tracked / "crops").string()}}));
+  std::string tracked_endpoint;
+  StatusOr<Process> tracked_sim = StartSimulator(r, "sim_tracked", &tracked_endpoint);
+  if (!tracked_sim.ok()) return tracked_sim.status();
+  Status audited =
+      RunToCompletion({r.self, "audit", "--manifest", tracked_manifest, "--vlm", tracked_endpoint,
+                       "--bank", (r.tracked / "bank").string(), "--bank-shards", "1"});
+  tracked_sim->Terminate(std::chrono::seconds(5));
+  VISA_RETURN_IF_ERROR(audited);
+  return RunEach(
+      {{r.self, "export", "--bank", (r.tracked / "bank").string(), "--out", tracked_export},
+       {r.train_demo, "--dataroot", r.dataroot.string(), "--audits", tracked_export, "--tracks",
+        tracks_file, "--epochs", "1", "--seed", std::to_string(r.seed)}});
+}
+
+// The closing lines: the run's time and where everything is.
+void PrintWhereEverythingIs(const DemoRun& r, double seconds) {
+  char total[64];
+  std::snprintf(total, sizeof total, "%.1f s", seconds);
+  std::cout << "\nDone in " << total << ". Where everything is:\n"
+            << "  dataset   " << r.dataroot.string() << "\n"
+            << "  crops     " << (r.crops / "manifest.jsonl").string() << "\n"
+            << "  bank      " << r.bank.string() << "   (visa stats --bank " << r.bank.string()
+            << ")\n"
+            << "  gallery   " << (r.gallery / "index.html").string() << "\n"
+            << "  export    " << r.export_path << "\n"
+            << "  eval      " << r.eval_dir.string() << "   (visa report " << r.eval_dir.string()
+            << "/*.json)\n"
+            << "  tracked   " << r.tracked.string() << "   (detections, tracks, crops, bank)\n"
+            << "  logs      " << r.logs.string() << " (server, simulator, request log)\n";
+}
+
 }  // namespace
 
 int RunDemo(const cli::Args& args) {
   cli::FlagSet flags(
-      "visa demo",
+      kDemoCmd,
       "Runs the whole job end to end on generated data: dataset, crops, VLM simulator, audit "
       "server, submit, progress, the paper's tables, the gallery. Reruns resume.",
       "visa demo --out visa-demo --scenes 6");
@@ -97,231 +323,59 @@ int RunDemo(const cli::Args& args) {
   flags.Int("seed", &seed, "seed of the dataset and the simulator");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (scenes < 1 || scenes > 200) {
-    std::cerr << "visa demo: --scenes: expected 1..200\n";
-    return 2;
+    return cli::Fail(kDemoCmd, "--scenes: expected 1..200", cli::kExitUsage);
   }
-  const std::string self = SelfPath();
-  const std::string gen = tools + "/visa_gen_dataset", sim = tools + "/visa_vlm_sim",
-                    noisy = tools + "/visa_noisy_detections";
-  // visa_train_demo is a tool of this binary's own, installed beside it (build/bin/).
-  const std::string train_demo = (fs::path(self).parent_path() / "visa_train_demo").string();
-  for (const std::string& tool : {gen, sim, noisy, train_demo}) {
-    if (access(tool.c_str(), X_OK) != 0) {
-      std::cerr << "visa demo: --tools: cannot run " << tool
-                << " (build the project first: cmake --build --preset default)\n";
-      return 2;
-    }
+  DemoRun r(tools, seed);
+  if (std::string tool = MissingTool(r); !tool.empty()) {
+    return cli::Fail(kDemoCmd,
+                     "--tools: cannot run " + tool +
+                         " (build the project first: cmake --build --preset default)",
+                     cli::kExitUsage);
   }
-  const fs::path root = fs::absolute(out);
-  const fs::path dataroot = root / "dataroot", crops = root / "crops", bank = root / "bank",
-                 logs = root / "logs", run = root / "run", gallery = root / "gallery";
-  std::error_code ec;
-  for (const fs::path& d : {root, logs, run}) fs::create_directories(d, ec);
-  if (ec) {
-    std::cerr << "visa demo: --out: cannot create " << root << ": " << ec.message() << "\n";
-    return 1;
-  }
-  auto fail = [](const Status& s) {
-    std::cerr << "visa demo: " << s.message() << "\n";
-    return 1;
-  };
-  const int kSteps = 9;
-  Steps steps(kSteps);
+  if (Status s = r.Place(out); !s.ok()) return cli::Fail(kDemoCmd, s);
+  const auto fail = [](const Status& s) { return cli::Fail(kDemoCmd, s); };
+  Steps steps(9);
 
-  steps.Begin(1, "generating a synthetic nuScenes dataset in " + dataroot.string());
-  if (fs::exists(dataroot / "v1.0-trainval" / "sample_annotation.json")) {
-    std::cout << "  already there (delete it to regenerate)\n";
-  } else {
-    Status s =
-        RunToCompletion({gen, "--out", dataroot.string(), "--scenes", std::to_string(scenes),
-                         "--samples-per-scene", std::to_string(samples), "--objects-per-scene",
-                         std::to_string(objects), "--seed", std::to_string(seed)});
-    if (!s.ok()) return fail(s);
-  }
+  steps.Begin(1, "generating a synthetic nuScenes dataset in " + r.dataroot.string());
+  if (Status s = GenerateDataset(r, scenes, samples, objects); !s.ok()) return fail(s);
 
-  steps.Begin(2, "extracting one crop per object into " + crops.string());
-  if (Status s = RunToCompletion({self, "extract", "--dataroot", dataroot.string(), "--version",
-                                  "v1.0-trainval", "--split", "train", "--out", crops.string()});
-      !s.ok()) {
-    return fail(s);
-  }
+  steps.Begin(2, "extracting one crop per object into " + r.crops.string());
+  if (Status s = ExtractDemoCrops(r); !s.ok()) return fail(s);
 
   steps.Begin(3, "starting the VLM simulator (OpenAI-compatible, loopback)");
-  // The simulator as a process named `name`, and its endpoint (step 9 starts a second one).
-  auto start_simulator = [&](const std::string& name, std::string* endpoint) -> StatusOr<Process> {
-    const fs::path port_file = run / (name + ".port");
-    fs::remove(port_file, ec);
-    StatusOr<Process> p =
-        Process::Spawn({sim, "--port", "0", "--port-file", port_file.string(), "--seed",
-                        std::to_string(seed), "--log", (logs / (name + "_requests.jsonl")).string(),
-                        "--prose-rate", "0.1", "--fenced-rate", "0.3"},
-                       (logs / (name == "sim" ? "simulator.log" : name + ".log")).string());
-    if (!p.ok()) return p.status();
-    StatusOr<int> port = WaitForPortFile(port_file.string(), std::chrono::seconds(30), &*p);
-    if (!port.ok()) return port.status();
-    *endpoint = "http://127.0.0.1:" + std::to_string(*port) + "/v1";
-    return p;
-  };
   std::string endpoint;
-  StatusOr<Process> simulator = start_simulator("sim", &endpoint);
+  StatusOr<Process> simulator = StartSimulator(r, "sim", &endpoint);
   if (!simulator.ok()) return fail(simulator.status());
   std::cout << "  " << endpoint << "\n";
 
   steps.Begin(4, "starting the audit server (gRPC on loopback, bearer tokens)");
-  const std::string writer_token = RandomToken(), reader_token = RandomToken();
-  for (const auto& [name, text] :
-       std::vector<std::pair<std::string, std::string>>{{"writer.tokens", writer_token + "\n"},
-                                                        {"reader.tokens", reader_token + "\n"},
-                                                        {"admin.tokens", RandomToken() + "\n"},
-                                                        {"writer.token", writer_token + "\n"}}) {
-    if (Status s = WriteFile(run / name, text); !s.ok()) return fail(s);
-    fs::permissions(run / name, fs::perms::owner_read | fs::perms::owner_write, ec);
-  }
-  fs::remove(run / "server.port", ec);
-  StatusOr<Process> server = Process::Spawn({self,
-                                             "serve",
-                                             "--server-listen",
-                                             "127.0.0.1:0",
-                                             "--server-port-file",
-                                             (run / "server.port").string(),
-                                             "--bank",
-                                             bank.string(),
-                                             "--bank-shards",
-                                             "1",
-                                             "--vlm-endpoints",
-                                             endpoint,
-                                             "--vlm-model",
-                                             "Qwen/Qwen3-VL-8B-Instruct",
-                                             "--auth-reader-tokens-file",
-                                             (run / "reader.tokens").string(),
-                                             "--auth-writer-tokens-file",
-                                             (run / "writer.tokens").string(),
-                                             "--auth-admin-tokens-file",
-                                             (run / "admin.tokens").string()},
-                                            (logs / "server.log").string());
+  std::string address;
+  StatusOr<Process> server = StartServer(r, endpoint, &address);
   if (!server.ok()) return fail(server.status());
-  StatusOr<int> server_port =
-      WaitForPortFile((run / "server.port").string(), std::chrono::seconds(30), &*server);
-  if (!server_port.ok()) {
-    return fail(server_port.status().WithContext("see " + (logs / "server.log").string()));
-  }
-  const std::string address = "127.0.0.1:" + std::to_string(*server_port);
   std::cout << "  " << address << "\n";
 
   steps.Begin(5, "submitting the crops and waiting for every audit");
-  const std::string token_file = (run / "writer.token").string();
-  if (Status s = RunToCompletion({self, "submit", "--server", address, "--token-file", token_file,
-                                  "--manifest", (crops / "manifest.jsonl").string()});
-      !s.ok()) {
-    return fail(s);
-  }
-  if (Status s =
-          RunToCompletion({self, "progress", "--server", address, "--token-file", token_file});
-      !s.ok()) {
-    return fail(s);
-  }
+  if (Status s = SubmitAndWait(r, address); !s.ok()) return fail(s);
   server->Terminate(std::chrono::seconds(30));
   simulator->Terminate(std::chrono::seconds(5));
 
   steps.Begin(6, "the paper's diagnostic tables, from the bank");
-  if (Status s = RunToCompletion({self, "stats", "--bank", bank.string()}); !s.ok()) {
+  if (Status s = RunToCompletion({r.self, "stats", "--bank", r.bank.string()}); !s.ok()) {
     return fail(s);
   }
 
   steps.Begin(7, "writing the gallery");
-  if (Status s = RunToCompletion({self, "gallery", "--bank", bank.string(), "--crops",
-                                  crops.string(), "--out", gallery.string()});
-      !s.ok()) {
-    return fail(s);
-  }
+  if (Status s = WriteDemoGallery(r); !s.ok()) return fail(s);
 
   steps.Begin(8, "training a tiny occupancy head with and without VISA on these audits");
-  const std::string export_path = (root / "audits.jsonl").string();
-  if (Status s = RunToCompletion({self, "export", "--bank", bank.string(), "--out", export_path});
-      !s.ok()) {
-    return fail(s);
-  }
-  const fs::path eval_dir = root / "eval";
-  if (Status s =
-          RunToCompletion({train_demo, "--dataroot", dataroot.string(), "--audits", export_path,
-                           "--seed", std::to_string(seed), "--json-dir", eval_dir.string()});
-      !s.ok()) {
-    return fail(s);
-  }
-  std::cout << "\nThe two rows as `visa report` prints a paper's table (one seed each here, so "
-               "no deviation, and the difference is not a measured improvement):\n";
-  if (Status s = RunToCompletion({self, "report", (eval_dir / "head.json").string(),
-                                  (eval_dir / "head_visa.json").string(), "--baseline", "head"});
-      !s.ok()) {
-    return fail(s);
-  }
+  if (Status s = TrainWithAndWithoutVisa(r); !s.ok()) return fail(s);
 
   steps.Begin(9,
               "without annotations: a noisy detector, visa track, extract --tracks, audit, "
               "one training epoch on the tracked boxes");
-  const fs::path tracked = root / "tracked";
-  fs::create_directories(tracked, ec);
-  const std::string detections = (tracked / "results.json").string(),
-                    tracks_file = (tracked / "tracks.json").string(),
-                    tracked_manifest = (tracked / "crops" / "manifest.jsonl").string(),
-                    tracked_export = (tracked / "audits.jsonl").string();
-  for (const std::vector<std::string>& cmd : std::vector<std::vector<std::string>>{
-           {noisy,
-            "--dataroot",
-            dataroot.string(),
-            "--split",
-            "train",
-            "--out",
-            detections,
-            "--center-sigma",
-            "0.25",
-            "--size-sigma",
-            "0.05",
-            "--yaw-sigma",
-            "0.05",
-            "--velocity-sigma",
-            "0.3",
-            "--miss-rate",
-            "0.1",
-            "--false-positives",
-            "0.5",
-            "--confusion-rate",
-            "0.05",
-            "--seed",
-            std::to_string(seed)},
-           {self, "track", "--dataroot", dataroot.string(), "--split", "train", "--detections",
-            detections, "--out", tracks_file},
-           {self, "extract", "--dataroot", dataroot.string(), "--split", "train", "--tracks",
-            tracks_file, "--out", (tracked / "crops").string()}}) {
-    if (Status s = RunToCompletion(cmd); !s.ok()) return fail(s);
-  }
-  std::string tracked_endpoint;
-  StatusOr<Process> tracked_sim = start_simulator("sim_tracked", &tracked_endpoint);
-  if (!tracked_sim.ok()) return fail(tracked_sim.status());
-  Status audited =
-      RunToCompletion({self, "audit", "--manifest", tracked_manifest, "--vlm", tracked_endpoint,
-                       "--bank", (tracked / "bank").string(), "--bank-shards", "1"});
-  tracked_sim->Terminate(std::chrono::seconds(5));
-  if (!audited.ok()) return fail(audited);
-  for (const std::vector<std::string>& cmd : std::vector<std::vector<std::string>>{
-           {self, "export", "--bank", (tracked / "bank").string(), "--out", tracked_export},
-           {train_demo, "--dataroot", dataroot.string(), "--audits", tracked_export, "--tracks",
-            tracks_file, "--epochs", "1", "--seed", std::to_string(seed)}}) {
-    if (Status s = RunToCompletion(cmd); !s.ok()) return fail(s);
-  }
+  if (Status s = RunTrackedPath(r); !s.ok()) return fail(s);
 
-  char total[64];
-  std::snprintf(total, sizeof total, "%.1f s", steps.Finish());
-  std::cout << "\nDone in " << total << ". Where everything is:\n"
-            << "  dataset   " << dataroot.string() << "\n"
-            << "  crops     " << (crops / "manifest.jsonl").string() << "\n"
-            << "  bank      " << bank.string() << "   (visa stats --bank " << bank.string() << ")\n"
-            << "  gallery   " << (gallery / "index.html").string() << "\n"
-            << "  export    " << export_path << "\n"
-            << "  eval      " << eval_dir.string() << "   (visa report " << eval_dir.string()
-            << "/*.json)\n"
-            << "  tracked   " << tracked.string() << "   (detections, tracks, crops, bank)\n"
-            << "  logs      " << logs.string() << " (server, simulator, request log)\n";
+  PrintWhereEverythingIs(r, steps.Finish());
   return 0;
 }
 

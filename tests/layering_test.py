@@ -75,7 +75,6 @@ MAX_COMMAND_LINES = 80
 # that drops to the limit must leave this table).
 LONG_COMMANDS = {
     "app/audit_command.cc:RunAudit": 204,
-    "app/demo_command.cc:RunDemo": 180,
 }
 TEST_EXTRA = ["testing", "sim"]  # what a component's *_test.cc may include besides DEPS
 MAIN_EXTRA = ["cli"]  # what a tool's *_main.cc may include besides DEPS
