@@ -83,13 +83,13 @@ class Steps {
 };
 
 // Where a demo run reads its tools and writes everything, and the seed of its data.
-struct DemoRun {
+struct DemoLayout {
   std::string self, gen, sim, noisy, train_demo;
   fs::path root, dataroot, crops, bank, logs, run, gallery, eval_dir, tracked;
   std::string export_path;
   int64_t seed = 7;
 
-  DemoRun(const std::string& tools, int64_t seed_)
+  DemoLayout(const std::string& tools, int64_t seed_)
       : self(SelfPath()),
         gen(tools + "/visa_gen_dataset"),
         sim(tools + "/visa_vlm_sim"),
@@ -119,7 +119,7 @@ struct DemoRun {
 };
 
 // The first tool of `r` that cannot be run ("" when all can).
-std::string MissingTool(const DemoRun& r) {
+std::string MissingTool(const DemoLayout& r) {
   for (const std::string& tool : {r.gen, r.sim, r.noisy, r.train_demo}) {
     if (access(tool.c_str(), X_OK) != 0) return tool;
   }
@@ -133,7 +133,7 @@ Status RunEach(const std::vector<std::vector<std::string>>& cmds) {
 }
 
 // Step 1: the synthetic dataset, unless a previous run made it.
-Status GenerateDataset(const DemoRun& r, int64_t scenes, int64_t samples, int64_t objects) {
+Status GenerateDataset(const DemoLayout& r, int64_t scenes, int64_t samples, int64_t objects) {
   if (fs::exists(r.dataroot / "v1.0-trainval" / "sample_annotation.json")) {
     std::cout << "  already there (delete it to regenerate)\n";
     return Status::Ok();
@@ -144,13 +144,13 @@ Status GenerateDataset(const DemoRun& r, int64_t scenes, int64_t samples, int64_
 }
 
 // Step 2: one crop per object.
-Status ExtractDemoCrops(const DemoRun& r) {
+Status ExtractDemoCrops(const DemoLayout& r) {
   return RunToCompletion({r.self, "extract", "--dataroot", r.dataroot.string(), "--version",
                           "v1.0-trainval", "--split", "train", "--out", r.crops.string()});
 }
 
 // Step 5: the crops submitted to the server at `address`, and a wait for every audit.
-Status SubmitAndWait(const DemoRun& r, const std::string& address) {
+Status SubmitAndWait(const DemoLayout& r, const std::string& address) {
   const std::string token_file = (r.run / "writer.token").string();
   return RunEach({{r.self, "submit", "--server", address, "--token-file", token_file, "--manifest",
                    (r.crops / "manifest.jsonl").string()},
@@ -158,13 +158,14 @@ Status SubmitAndWait(const DemoRun& r, const std::string& address) {
 }
 
 // Step 7: the gallery of the bank.
-Status WriteDemoGallery(const DemoRun& r) {
+Status WriteDemoGallery(const DemoLayout& r) {
   return RunToCompletion({r.self, "gallery", "--bank", r.bank.string(), "--crops", r.crops.string(),
                           "--out", r.gallery.string()});
 }
 
 // The simulator as a process named `name`, and its endpoint (step 9 starts a second one).
-StatusOr<Process> StartSimulator(const DemoRun& r, const std::string& name, std::string* endpoint) {
+StatusOr<Process> StartSimulator(const DemoLayout& r, const std::string& name,
+                                 std::string* endpoint) {
   std::error_code ec;
   const fs::path port_file = r.run / (name + ".port");
   fs::remove(port_file, ec);
@@ -181,7 +182,8 @@ StatusOr<Process> StartSimulator(const DemoRun& r, const std::string& name, std:
 }
 
 // Step 4: the token files and the audit server auditing with `endpoint`; sets its address.
-StatusOr<Process> StartServer(const DemoRun& r, const std::string& endpoint, std::string* address) {
+StatusOr<Process> StartServer(const DemoLayout& r, const std::string& endpoint,
+                              std::string* address) {
   std::error_code ec;
   const std::string writer_token = RandomToken(), reader_token = RandomToken();
   for (const auto& [name, text] :
@@ -225,7 +227,7 @@ StatusOr<Process> StartServer(const DemoRun& r, const std::string& endpoint, std
 }
 
 // Step 8: the export, the head trained with and without the audits, and the two rows.
-Status TrainWithAndWithoutVisa(const DemoRun& r) {
+Status TrainWithAndWithoutVisa(const DemoLayout& r) {
   VISA_RETURN_IF_ERROR(
       RunEach({{r.self, "export", "--bank", r.bank.string(), "--out", r.export_path},
                {r.train_demo, "--dataroot", r.dataroot.string(), "--audits", r.export_path,
@@ -238,7 +240,7 @@ Status TrainWithAndWithoutVisa(const DemoRun& r) {
 
 // Step 9, without annotations: noisy detections, their tracks, the crops of the tracks, their
 // audit by a simulator of its own, and one training epoch on the tracked boxes.
-Status RunTrackedPath(const DemoRun& r) {
+Status RunTrackedPath(const DemoLayout& r) {
   std::error_code ec;
   fs::create_directories(r.tracked, ec);
   const std::string detections = (r.tracked / "results.json").string(),
@@ -288,7 +290,7 @@ Status RunTrackedPath(const DemoRun& r) {
 }
 
 // The closing lines: the run's time and where everything is.
-void PrintWhereEverythingIs(const DemoRun& r, double seconds) {
+void PrintWhereEverythingIs(const DemoLayout& r, double seconds) {
   char total[64];
   std::snprintf(total, sizeof total, "%.1f s", seconds);
   std::cout << "\nDone in " << total << ". Where everything is:\n"
@@ -325,7 +327,7 @@ int RunDemo(const cli::Args& args) {
   if (scenes < 1 || scenes > 200) {
     return cli::Fail(kDemoCmd, "--scenes: expected 1..200", cli::kExitUsage);
   }
-  DemoRun r(tools, seed);
+  DemoLayout r(tools, seed);
   if (std::string tool = MissingTool(r); !tool.empty()) {
     return cli::Fail(kDemoCmd,
                      "--tools: cannot run " + tool +
