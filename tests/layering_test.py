@@ -75,12 +75,6 @@ MAX_COMMAND_LINES = 80
 # that drops to the limit must leave this table).
 LONG_COMMANDS = {
     "app/audit_command.cc:RunAudit": 204,
-    "app/compare_command.cc:RunCompare": 88,
-    "app/demo_command.cc:RunDemo": 180,
-    "app/extract_command.cc:RunExtract": 123,
-    "app/inspect_commands.cc:RunGallery": 85,
-    "app/serve_command.cc:RunServe": 148,
-    "app/submit_command.cc:RunSubmit": 142,
 }
 TEST_EXTRA = ["testing", "sim"]  # what a component's *_test.cc may include besides DEPS
 MAIN_EXTRA = ["cli"]  # what a tool's *_main.cc may include besides DEPS
