@@ -74,7 +74,7 @@ MAX_COMMAND_LINES = 80
 # The commands still over it, each at most as long as it is now (it may shrink, not grow; one
 # that drops to the limit must leave this table).
 LONG_COMMANDS = {
-    "app/audit_command.cc:RunAudit": 204,
+    "app/audit_command.cc:RunAudit": 186,
 }
 TEST_EXTRA = ["testing", "sim"]  # what a component's *_test.cc may include besides DEPS
 MAIN_EXTRA = ["cli"]  # what a tool's *_main.cc may include besides DEPS
