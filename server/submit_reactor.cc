@@ -12,6 +12,7 @@
 // when the flush is done.
 #include "server/submit_reactor.h"
 
+#include <atomic>
 #include <chrono>
 
 #include "core/mutex.h"
@@ -77,7 +78,7 @@ class SubmitReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
     TakeBackFromGrpc(this);
     // After Remove returns no tick runs or will run.
     if (tick_id_ != 0) service_->ticker_.Remove(tick_id_);
-    if (counted_) service_->submit_slots_.Give(caller_, may_replace_);
+    GiveSlotBack();
     delete this;
   }
 
@@ -202,6 +203,9 @@ class SubmitReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
       if (finished_) return;
       finished_ = true;
     }
+    // The slot is free before the client hears the end, so that a client opening its next
+    // stream at once (its share may be one) is not refused by a slot this one still holds.
+    GiveSlotBack();
     if (s.ok()) {
       bool own = false;
       if (!grpc::SerializationTraits<v1::SubmitCropsResponse>::Serialize(summary_, response_, &own)
@@ -213,6 +217,10 @@ class SubmitReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
     }
     HandOffToGrpc(this);
     Finish(ToGrpcStatus(s));
+  }
+
+  void GiveSlotBack() {
+    if (counted_.exchange(false)) service_->submit_slots_.Give(caller_, may_replace_);
   }
 
   void Reject(int64_t index, const std::string& key, const std::string& reason) {
@@ -280,7 +288,8 @@ class SubmitReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
   grpc::ByteBuffer* const response_;
   const std::chrono::seconds idle_timeout_;
   int caller_ = TokenTable::kAnonymousCaller;
-  bool counted_ = false;      // holds a slot of service_->submit_slots_
+  // Holds a slot of service_->submit_slots_, given back by the first of FinishWith and OnDone.
+  std::atomic<bool> counted_{false};
   bool may_replace_ = false;  // the caller is an admin
   uint64_t tick_id_ = 0;      // registered with service_->ticker_ (0: never)
 
