@@ -276,6 +276,9 @@ int RunServe(const cli::Args& args) {
   p.Finish(std::chrono::milliseconds(static_cast<int64_t>(cfg.drain_s * 1000)),
            /*vlm_grace=*/std::chrono::milliseconds(0));
   (*server)->Shutdown(std::chrono::seconds(2));
+  // The service's threads (image checks, the progress board) wake the workers and read the
+  // bank: they end with the server, before the pipeline that owns both goes.
+  server->reset();
   pipeline->reset();
   audit::Log(audit::LogLevel::kInfo, "serve.stopped");
   return 0;

@@ -68,6 +68,7 @@ class WatchWriter final : public grpc::ServerWriteReactor<Msg> {
         done_(std::move(done)),
         next_(Clock::now()) {
     id_ = ticker_->Add([this](Clock::time_point now) { Tick(now); });
+    HandOffToGrpc(this);  // returned to gRPC, whose threads call OnCancel and OnDone
   }
   void OnWriteDone(bool ok) override VISA_EXCLUDES(mu_) {
     TakeBackFromGrpc(this);
