@@ -17,6 +17,8 @@ the storage test support); tool and benchmark mains (`*_main.cc`, bench/) may in
 
     layering_test.py              check the tree (VISA_SOURCE_DIR or this file's repository)
     layering_test.py --self-test  also check that planted violations are caught
+    layering_test.py --picture    print ARCHITECTURE.md's layer picture, drawn from DEPS
+    layering_test.py --write-picture  redraw it in ARCHITECTURE.md
 Exit 0 when clean; otherwise each violation on a line of its own, and exit 1.
 """
 import os
@@ -24,9 +26,8 @@ import re
 import subprocess
 import sys
 
-# component -> the components it may include (besides itself). The order, bottom up:
-#   core < fileio, imaging, cli < proto < proto_convert < storage, nuscenes, vlm < tracks, audit
-#        < server, client, extract, trainer, report, sim < fetch < app
+# component -> the components it may include (besides itself). ARCHITECTURE.md's layer picture
+# is drawn from this table (`layering_test.py --picture`), and the test fails when they differ.
 DEPS = {
     "core": [],
     "fileio": ["core"],
@@ -346,13 +347,109 @@ def self_test(sources):
     return failures
 
 
+# The components that are not the product's: the test tooling, the end-to-end tests, the
+# benchmarks. The picture lists what they include, outside the layers.
+NOT_PRODUCT = ["testing", "tests", "bench"]
+PICTURE_WIDTH = 98
+PICTURE_BEGIN = "<!-- layers: begin (tests/layering_test.py --picture draws it from DEPS) -->"
+PICTURE_END = "<!-- layers: end -->"
+
+
+def levels(deps):
+    """component -> its level: 0 with no dependency, else one above its highest dependency."""
+    out = {}
+
+    def level(c, path=()):
+        if c not in out:
+            if c in path:
+                raise ValueError("DEPS has a cycle: " + " -> ".join(path + (c,)))
+            out[c] = 1 + max((level(d, path + (c,)) for d in deps[c] if d != c), default=-1)
+        return out[c]
+
+    for c in deps:
+        level(c)
+    return out
+
+
+def wrap(words, first, indent):
+    """Words after `first`, wrapped at PICTURE_WIDTH, continuation lines indented."""
+    lines, line = [], first
+    for w in words:
+        if len(line) + 1 + len(w) > PICTURE_WIDTH and line.strip() != first.strip():
+            lines.append(line.rstrip())
+            line = " " * indent
+        line += w + " "
+    lines.append(line.rstrip())
+    return lines
+
+
+def layer_picture(deps=None):
+    """ARCHITECTURE.md's layer picture, from DEPS: the product's components by level (a
+    component includes only components of lower levels), then what each may include."""
+    deps = DEPS if deps is None else deps
+    lv = levels(deps)
+    product = [c for c in deps if c not in NOT_PRODUCT]
+    top = max(lv[c] for c in product)
+    rule = "    " + "-" * (PICTURE_WIDTH - 4)
+    out = []
+    for n in range(top, -1, -1):
+        row = [c for c in product if lv[c] == n]
+        out += wrap(row, f" {n:<2} ", 4)
+        if n:
+            out.append(rule)
+    out.append("")
+    out.append(" What each may include besides itself (its *_test.cc files also testing and sim):")
+    name_w = max(len(c) for c in deps) + 2
+    for c in sorted(deps, key=lambda c: (c in NOT_PRODUCT, -lv[c], list(deps).index(c))):
+        out += wrap([d for d in deps[c] if d != c] or ["(nothing)"], f" {c:<{name_w}}", name_w + 1)
+    return "\n".join(out) + "\n"
+
+
+def check_picture(doc, deps=None):
+    """Violations of ARCHITECTURE.md's picture: missing, or not what layer_picture() draws."""
+    m = re.search(re.escape(PICTURE_BEGIN) + r"\n```\n(.*?)```\n" + re.escape(PICTURE_END), doc,
+                  re.S)
+    if not m:
+        return [f"ARCHITECTURE.md: no layer picture between {PICTURE_BEGIN} and {PICTURE_END}"]
+    if m.group(1) != layer_picture(deps):
+        return ["ARCHITECTURE.md: the layer picture is not what DEPS draws: run "
+                "tests/layering_test.py --write-picture (or paste what --picture prints)"]
+    return []
+
+
+def write_picture(path):
+    with open(path, encoding="utf-8") as fh:
+        doc = fh.read()
+    block = f"{PICTURE_BEGIN}\n```\n{layer_picture()}```\n{PICTURE_END}"
+    new, n = re.subn(re.escape(PICTURE_BEGIN) + r".*?" + re.escape(PICTURE_END),
+                     lambda _: block, doc, flags=re.S)
+    if n != 1:
+        raise SystemExit(f"{path}: no {PICTURE_BEGIN} ... {PICTURE_END} block to replace")
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(new)
+
+
 def main():
     root = os.environ.get("VISA_SOURCE_DIR") or os.path.dirname(os.path.dirname(
         os.path.abspath(__file__)))
+    doc_path = os.path.join(root, "ARCHITECTURE.md")
+    if "--picture" in sys.argv:
+        sys.stdout.write(layer_picture())
+        return 0
+    if "--write-picture" in sys.argv:
+        write_picture(doc_path)
+        return 0
     sources = tracked_sources(root)
     bad = check(sources)
+    with open(doc_path, encoding="utf-8") as fh:
+        doc = fh.read()
+    bad += check_picture(doc)
     if "--self-test" in sys.argv:
         bad += self_test(sources)
+        moved = dict(DEPS, report=DEPS["report"] + ["client"])  # a new edge: report over client
+        if not check_picture(doc, moved):
+            bad.append("self-test: a DEPS edge missing from ARCHITECTURE.md's picture was not "
+                       "reported")
     for b in bad:
         print(b)
     if bad:
