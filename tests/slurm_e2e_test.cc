@@ -3,8 +3,14 @@
 // the simulator stands in for vLLM, and a merge job that depends on it. Each task writes its
 // bank on node-local storage (VISA_LOCAL_DIR), checks it and publishes it to the shared output
 // (deploy/publish-bank.sh); the merge reads those copies and publishes its own bank the same
-// way. The merged bank must equal the bank one `visa audit` run makes.
+// way. The merged bank must equal the bank one `visa audit` run makes. A port the first task's
+// endpoint would take is held by another listener meanwhile, as another array's endpoint on a
+// shared node would hold it: the task must pick another.
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -21,6 +27,27 @@ namespace {
 
 namespace fs = std::filesystem;
 using visa::testing::RunProcess;
+
+// A listener on 127.0.0.1:port that never answers, closed when destroyed; fd < 0 when the port
+// was already taken (then something else holds it, which serves the test as well).
+struct HeldPort {
+  int fd = -1;
+  explicit HeldPort(int port) {
+    fd = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<uint16_t>(port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    if (fd >= 0 &&
+        (bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 || listen(fd, 4) != 0)) {
+      close(fd);
+      fd = -1;
+    }
+  }
+  ~HeldPort() {
+    if (fd >= 0) close(fd);
+  }
+};
 
 std::map<std::string, std::string> Export(const std::string& bank) {
   std::string out = bank + ".jsonl";
@@ -57,10 +84,13 @@ TEST(SlurmTest, ArrayOfShardsThenMergeEqualsOneRun) {
   std::string conf = "SLURM_CONF=" + cluster + "/slurm.conf";
   const std::string local = dir + "/node-local", out = dir + "/out";
 
-  auto submit = RunProcess({"/usr/bin/env", conf, std::string("VISA_BIN=") + VISA_BIN,
-                            std::string("VISA_SIM_BIN=") + VISA_SIM_BIN, "VISA_BANK_SHARDS=2",
-                            "VISA_LOCAL_DIR=" + local, "/bin/bash", script + "submit.sh",
-                            "--manifest", manifest, "--out", out, "--tasks", "4", "--simulate"});
+  // Task 0's first candidate (deploy/slurm/audit-array.sbatch: VISA_PORT_BASE, 18000 unset).
+  HeldPort held(18000);
+  auto submit =
+      RunProcess({"/usr/bin/env", "-u", "VISA_PORT_BASE", conf, std::string("VISA_BIN=") + VISA_BIN,
+                  std::string("VISA_SIM_BIN=") + VISA_SIM_BIN, "VISA_BANK_SHARDS=2",
+                  "VISA_LOCAL_DIR=" + local, "/bin/bash", script + "submit.sh", "--manifest",
+                  manifest, "--out", out, "--tasks", "4", "--simulate"});
   ASSERT_EQ(submit.exit_code, 0) << submit.out << submit.err;
   std::string merge_id = submit.out.substr(submit.out.find("merge ") + 6);
   merge_id = merge_id.substr(0, merge_id.find('\n'));

@@ -18,6 +18,9 @@
 #   VISA_INFLIGHT  requests in flight per endpoint (default 256, vLLM's --max-num-seqs: the
 #                  task is its endpoint's only client)
 #   VISA_SIMULATE  1 = start the VLM simulator ($VISA_SIM_BIN) instead of vLLM (tests, dry runs)
+#   VISA_PORT_BASE the endpoint's first candidate port (default 18000): task i of n tries
+#                  base + i, base + i + n, ... and takes the first nothing listens on, so tasks
+#                  of other arrays (or users) on the same node do not share an endpoint
 #SBATCH --job-name=visa-audit
 #SBATCH --output=%x-%A_%a.out
 #SBATCH --requeue
@@ -26,7 +29,18 @@ set -euo pipefail
 i=${SLURM_ARRAY_TASK_ID:?run as a Slurm array task}
 n=${SLURM_ARRAY_TASK_COUNT:?run as a Slurm array task}
 model=${VISA_MODEL:-Qwen/Qwen3-VL-8B-Instruct}
-port=$(( 18000 + i % 20000 ))  # tasks sharing a node need distinct ports
+# The endpoint's port: tasks sharing a node need distinct ones. This array's tasks try disjoint
+# candidates (i mod n); one that something already listens on (another array's endpoint, another
+# user's service) is skipped, and below 32768 no candidate is in Linux's ephemeral range.
+port_is_taken() { (exec 3<>"/dev/tcp/127.0.0.1/$1") 2>/dev/null; }
+port=$(( ${VISA_PORT_BASE:-18000} + i ))
+while port_is_taken "$port"; do
+  port=$(( port + n ))
+  if [ "$port" -gt 65535 ]; then
+    echo "audit-array: no free port from ${VISA_PORT_BASE:-18000} + $i in steps of $n" >&2
+    exit 1
+  fi
+done
 mkdir -p "$VISA_OUT/shards" "$VISA_OUT/logs"
 
 if [ "${VISA_SIMULATE:-0}" = 1 ]; then
@@ -44,11 +58,12 @@ endpoint_pid=$!
 trap 'kill "$endpoint_pid" 2>/dev/null || true; wait "$endpoint_pid" 2>/dev/null || true' EXIT
 
 for _ in $(seq 1 1800); do  # vLLM loads the weights first: up to 30 minutes
-  if curl -sf "http://127.0.0.1:$port/health" > /dev/null; then break; fi
+  # Alive first: an answer on the port from anything but this task's endpoint is not taken.
   if ! kill -0 "$endpoint_pid" 2>/dev/null; then
     echo "audit-array: the endpoint exited; see $VISA_OUT/logs/endpoint-$i.log" >&2
     exit 1
   fi
+  if curl -sf "http://127.0.0.1:$port/health" > /dev/null; then break; fi
   sleep 1
 done
 curl -sf "http://127.0.0.1:$port/health" > /dev/null
