@@ -25,11 +25,6 @@
 namespace visa::app {
 namespace {
 
-int Usage(const char* cmd, const std::string& what) {
-  return cli::Fail(std::string("visa ") + cmd, what + " (see 'visa " + cmd + " --help')",
-                   cli::kExitUsage);
-}
-
 // Parses the filter flags shared by export; returns "" or the usage error.
 std::string ParseFilter(const std::string& status, const std::string& cls, storage::ListFilter* f) {
   if (!status.empty()) {
@@ -42,13 +37,6 @@ std::string ParseFilter(const std::string& status, const std::string& cls, stora
     if (!f->audited_class) return "--class: " + UnknownClassMessage(cls);
   }
   return "";
-}
-
-// The exit status of a command that ended with `s`: cli::kExitInterrupted after Ctrl-C, 1 on
-// an error.
-int Ended(const char* cmd, const Status& s) {
-  return cli::Fail(std::string("visa ") + cmd, s,
-                   s.code() == StatusCode::kCancelled ? cli::kExitInterrupted : cli::kExitFailure);
 }
 
 StatusOr<int64_t> CountLines(const std::string& path) {
@@ -84,7 +72,8 @@ int RunExport(const cli::Args& args) {
   o.filter.all_views = all_views;
   o.filter.scene_token = scene;
   o.filter.sample_token = sample;
-  if (std::string e = ParseFilter(status, cls, &o.filter); !e.empty()) return Usage("export", e);
+  if (std::string e = ParseFilter(status, cls, &o.filter); !e.empty())
+    return cli::FailUsage("visa export", e);
 
   for (const std::string& why :
        {WrongKindOfPath("--bank", bank_dir, PathUse::kBank),
@@ -130,9 +119,8 @@ int RunExport(const cli::Args& args) {
   if (!to_stdout) file.close();
   if (!n.ok()) {
     if (!to_stdout) std::filesystem::remove(tmp);
-    if (n.status().code() == StatusCode::kCancelled) {
-      return Ended("export", Status::Cancelled("interrupted; no file written"));
-    }
+    if (n.status().code() == StatusCode::kCancelled)
+      return cli::Fail("visa export", "interrupted; no file written", cli::kExitInterrupted);
     return cli::Fail("visa export", n.status().ToString());
   }
   if (!to_stdout) {
@@ -140,8 +128,8 @@ int RunExport(const cli::Args& args) {
     std::filesystem::rename(tmp, out_path, ec);
     if (ec) return cli::Fail("visa export", "--out " + out_path + ": " + ec.message());
   }
-  std::cerr << "visa export: " << *n << " audits written to " << (to_stdout ? "stdout" : out_path)
-            << "\n";
+  cli::Note("visa export",
+            std::to_string(*n) + " audits written to " + (to_stdout ? "stdout" : out_path));
   return 0;
 }
 
@@ -163,11 +151,13 @@ int RunImport(const cli::Args& args) {
              "take a record whose key the bank holds with another image (its crop and audit "
              "replace the stored ones when they win); without it such a record is refused");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
-  if (shards < 0 || shards > 4096) return Usage("import", "--bank-shards: must be in [1, 4096]");
-  if (batch < 1 || batch > 1000000) return Usage("import", "--batch: must be in [1, 1000000]");
+  if (shards < 0 || shards > 4096)
+    return cli::FailUsage("visa import", "--bank-shards: must be in [1, 4096]");
+  if (batch < 1 || batch > 1000000)
+    return cli::FailUsage("visa import", "--batch: must be in [1, 1000000]");
   if (!storage::BankExists(bank_dir) && shards == 0) {
-    return Usage("import",
-                 "--bank " + bank_dir + ": no bank there; pass --bank-shards N to create one");
+    return cli::FailUsage("visa import", "--bank " + bank_dir +
+                                             ": no bank there; pass --bank-shards N to create one");
   }
   for (const std::string& why : {WrongKindOfPath("--in", in_path, PathUse::kAuditExport),
                                  WrongKindOfPath("--bank", bank_dir, PathUse::kBankToWrite)}) {
@@ -195,10 +185,11 @@ int RunImport(const cli::Args& args) {
     o.progress = [&progress](int64_t done) { progress.Set(done); };
     r = storage::ImportJsonl(**bank, in, o);
   }
-  if (!r.ok()) return Ended("import", r.status());
-  std::cerr << "visa import: " << r->lines << " records: " << r->put.inserted << " new, "
-            << r->put.replaced << " replaced an older or invalid audit, " << r->put.kept_existing
-            << " kept the bank's better audit\n";
+  if (!r.ok()) return cli::FailRun("visa import", r.status());
+  cli::Note("visa import",
+            std::to_string(r->lines) + " records: " + std::to_string(r->put.inserted) + " new, " +
+                std::to_string(r->put.replaced) + " replaced an older or invalid audit, " +
+                std::to_string(r->put.kept_existing) + " kept the bank's better audit");
   return 0;
 }
 
@@ -222,11 +213,14 @@ int RunMerge(const cli::Args& args) {
              "audits lost): saves the rest of a bank that lost a shard or a page");
   flags.Positional("BANK", &inputs, "input bank directories");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
-  if (inputs.empty()) return Usage("merge", "no input banks given");
-  if (shards < 0 || shards > 4096) return Usage("merge", "--bank-shards: must be in [1, 4096]");
-  if (batch < 1 || batch > 1000000) return Usage("merge", "--batch: must be in [1, 1000000]");
+  if (inputs.empty()) return cli::FailUsage("visa merge", "no input banks given");
+  if (shards < 0 || shards > 4096)
+    return cli::FailUsage("visa merge", "--bank-shards: must be in [1, 4096]");
+  if (batch < 1 || batch > 1000000)
+    return cli::FailUsage("visa merge", "--batch: must be in [1, 1000000]");
   if (!storage::BankExists(out_dir) && shards == 0) {
-    return Usage("merge", "--bank-shards: required to create the output bank " + out_dir);
+    return cli::FailUsage("visa merge",
+                          "--bank-shards: required to create the output bank " + out_dir);
   }
   for (const std::string& in : inputs) {
     if (std::string why = WrongKindOfPath("input bank", in, PathUse::kBank); !why.empty()) {
@@ -253,7 +247,7 @@ int RunMerge(const cli::Args& args) {
     o.progress = [&progress](int64_t done) { progress.Set(done); };
     r = storage::MergeBanks(inputs, **out, o);
   }
-  if (!r.ok()) return Ended("merge", r.status());
+  if (!r.ok()) return cli::FailRun("visa merge", r.status());
   for (const storage::MergeSourceReport& s : r->sources) {
     std::cerr << "  " << s.dir << " (" << s.shards << " shards): " << s.read << " read, "
               << s.inserted << " new, " << s.replaced << " won a conflict, " << s.kept_existing
@@ -271,10 +265,11 @@ int RunMerge(const cli::Args& args) {
   int64_t lost = 0;
   for (const storage::MergeSourceReport& s : r->sources) lost += s.lost_audits;
   auto n = (*out)->CountAudits();
-  std::cerr << "visa merge: " << out_dir << " (" << (*out)->shard_count() << " shards) holds "
-            << (n.ok() ? *n : -1) << " audits";
-  if (lost > 0) std::cerr << "; " << lost << " audits of the inputs could not be read (above)";
-  std::cerr << "\n";
+  std::string holds = out_dir + " (" + std::to_string((*out)->shard_count()) + " shards) holds " +
+                      std::to_string(n.ok() ? *n : -1) + " audits";
+  if (lost > 0)
+    holds += "; " + std::to_string(lost) + " audits of the inputs could not be read (above)";
+  cli::Note("visa merge", holds);
   return 0;
 }
 
@@ -319,7 +314,7 @@ int RunCheck(const cli::Args& args) {
     co.progress = &progress;
     return storage::CheckBank(**bank, co);
   }();
-  if (!checked.ok()) return Ended("check", checked.status());
+  if (!checked.ok()) return cli::FailRun("visa check", checked.status());
   const uint32_t n = checked->shards;
   const std::vector<std::string>& problems = checked->problems;
   const size_t bad_shards = checked->bad_shards;
@@ -337,25 +332,26 @@ int RunCheck(const cli::Args& args) {
     std::cout << j.dump(2) << "\n";
   }
   if (!problems.empty()) {
-    for (const std::string& p : problems) std::cerr << "visa check: " << p << "\n";
+    for (const std::string& p : problems) cli::Error("visa check", p);
     if (bad_records > kMaxRecordProblemsShown) {
-      std::cerr << "visa check: ... and " << bad_records - kMaxRecordProblemsShown
-                << " more records\n";
+      cli::Error("visa check", "... and " + std::to_string(bad_records - kMaxRecordProblemsShown) +
+                                   " more records");
     }
-    std::cerr << "visa check: " << bank_dir << ": " << bad_shards << " of " << n
-              << " shards are not sound, " << bad_records << " of " << records + bad_records
-              << " records are not";
-    if (lost > 0) std::cerr << ", " << lost << " more on pages SQLite refuses";
+    std::string unsound = bank_dir + ": " + std::to_string(bad_shards) + " of " +
+                          std::to_string(n) + " shards are not sound, " +
+                          std::to_string(bad_records) + " of " +
+                          std::to_string(records + bad_records) + " records are not";
+    if (lost > 0) unsound += ", " + std::to_string(lost) + " more on pages SQLite refuses";
     if (bad_records > 0 || lost > 0) {
-      std::cerr << " (`visa merge --salvage --out NEW --bank-shards " << n << " " << bank_dir
-                << "` copies the rest)";
+      unsound += " (`visa merge --salvage --out NEW --bank-shards " + std::to_string(n) + " " +
+                 bank_dir + "` copies the rest)";
     }
-    std::cerr << "\n";
-    return 1;
+    return cli::Fail("visa check", unsound);
   }
-  std::cerr << "visa check: " << bank_dir << ": all " << n << " shards sound, all " << records
-            << " records read back (bank id "
-            << ((*bank)->bank_id().empty() ? "not recorded yet" : (*bank)->bank_id()) << ")\n";
+  cli::Note("visa check",
+            bank_dir + ": all " + std::to_string(n) + " shards sound, all " +
+                std::to_string(records) + " records read back (bank id " +
+                ((*bank)->bank_id().empty() ? "not recorded yet" : (*bank)->bank_id()) + ")");
   return 0;
 }
 

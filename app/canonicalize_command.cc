@@ -3,8 +3,10 @@
 #include <iostream>
 #include <iterator>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
 
+#include "cli/errors.h"
 #include "cli/flags.h"
 #include "core/answer_vocabulary.h"
 #include "core/canonicalize.h"
@@ -99,10 +101,12 @@ int RunCanonicalize(const cli::Args& args) {
   flags.Bool("compact", &compact, "one line of JSON instead of indented (single answer)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (!(default_conf >= 0 && default_conf <= 1)) {
-    std::cerr << "visa canonicalize: --default-confusion-confidence: expected a number in "
-                 "[0, 1], got "
-              << default_conf << "\n";
-    return 2;
+    std::ostringstream got;
+    got << default_conf;
+    return cli::Fail(
+        "visa canonicalize",
+        "--default-confusion-confidence: expected a number in [0, 1], got " + got.str(),
+        cli::kExitUsage);
   }
   CanonicalizeOptions options;
   options.default_confusion_confidence = default_conf;
@@ -126,8 +130,8 @@ int RunCanonicalize(const cli::Args& args) {
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
     Input in;
     if (Status s = ParseLine(line, finish_reason, &in); !s.ok()) {
-      std::cerr << "visa canonicalize: stdin line " << line_no << ": " << s.message()
-                << " (skipped)\n";
+      cli::Error("visa canonicalize",
+                 "stdin line " + std::to_string(line_no) + ": " + s.message() + " (skipped)");
       ++bad;
       continue;
     }
@@ -138,11 +142,12 @@ int RunCanonicalize(const cli::Args& args) {
     AddResult(c, &out);
     std::cout << Dump(out, -1) << "\n";
   }
-  std::cerr << "visa canonicalize: " << (counts[0] + counts[1] + counts[2])
-            << " answers: " << counts[0] << " valid, " << counts[1] << " repaired, " << counts[2]
-            << " invalid";
-  if (bad > 0) std::cerr << "; " << bad << " unreadable lines skipped";
-  std::cerr << "\n";
+  std::string summary = std::to_string(counts[0] + counts[1] + counts[2]) +
+                        " answers: " + std::to_string(counts[0]) + " valid, " +
+                        std::to_string(counts[1]) + " repaired, " + std::to_string(counts[2]) +
+                        " invalid";
+  if (bad > 0) summary += "; " + std::to_string(bad) + " unreadable lines skipped";
+  cli::Note("visa canonicalize", summary);
   return bad > 0 ? 1 : 0;
 }
 

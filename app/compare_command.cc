@@ -17,8 +17,6 @@ namespace {
 
 constexpr char kCompareCmd[] = "visa compare";
 
-int CompareFailed(const Status& s) { return cli::Fail(kCompareCmd, s); }
-
 StatusOr<std::unique_ptr<storage::Bank>> OpenBankToCompare(const std::string& dir,
                                                            const char* which) {
   storage::BankOptions o;
@@ -69,19 +67,19 @@ Status WriteDisagreementGallery(const report::TeacherComparison& c, const std::s
   StatusOr<report::CompareGallerySummary> g =
       report::WriteCompareGallery(c, files ? &loader : nullptr, gallery_dir, {});
   if (!g.ok()) return g.status().WithContext("--gallery " + gallery_dir);
-  std::cerr << kCompareCmd << ": gallery of " << g->shown << " disagreements: open "
-            << (std::filesystem::path(gallery_dir) / "index.html").string() << "\n";
+  cli::Note(kCompareCmd, "gallery of " + std::to_string(g->shown) + " disagreements: open " +
+                             (std::filesystem::path(gallery_dir) / "index.html").string());
   if (!files) {
-    std::cerr << kCompareCmd
-              << ": no crop images (a bank drops them once a crop is audited): pass "
-                 "--crops DIR, the directory of the crop manifest, to show them\n";
+    cli::Warn(kCompareCmd,
+              "no crop images (a bank drops them once a crop is audited): pass --crops DIR, the "
+              "directory of the crop manifest, to show them");
   } else if (g->missing_images > 0) {
-    std::cerr << kCompareCmd << ": " << g->missing_images << " of " << g->shown
-              << " crops have no image under --crops " << crops_dir;
+    std::string missing = std::to_string(g->missing_images) + " of " + std::to_string(g->shown) +
+                          " crops have no image under --crops " + crops_dir;
     if (!files->first_missing().empty()) {
-      std::cerr << " (first looked for: " << files->first_missing() << ")";
+      missing += " (first looked for: " + files->first_missing() + ")";
     }
-    std::cerr << "\n";
+    cli::Warn(kCompareCmd, missing);
   }
   return Status::Ok();
 }
@@ -121,18 +119,18 @@ int RunCompare(const cli::Args& args) {
     return cli::Fail(kCompareCmd, why, cli::kExitUsage);
   }
   auto a = OpenBankToCompare(banks[0], "bank A");
-  if (!a.ok()) return CompareFailed(a.status());
+  if (!a.ok()) return cli::Fail(kCompareCmd, a.status());
   auto b = OpenBankToCompare(banks[1], "bank B");
-  if (!b.ok()) return CompareFailed(b.status());
+  if (!b.ok()) return cli::Fail(kCompareCmd, b.status());
   report::CompareOptions o;
   o.max_listed = static_cast<int>(max_listed);
   o.by_instance = by_instance;
   StatusOr<report::TeacherComparison> c = report::CompareBanks(**a, **b, o);
-  if (!c.ok()) return CompareFailed(c.status());
+  if (!c.ok()) return cli::Fail(kCompareCmd, c.status());
 
   if (!gallery_dir.empty()) {
     Status g = WriteDisagreementGallery(*c, gallery_dir, crops_dir);
-    if (!g.ok()) return CompareFailed(g);
+    if (!g.ok()) return cli::Fail(kCompareCmd, g);
   }
   if (json) {
     std::cout << report::ComparisonToJson(*c).dump(2) << "\n";

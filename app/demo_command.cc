@@ -335,47 +335,47 @@ int RunDemo(const cli::Args& args) {
                      cli::kExitUsage);
   }
   if (Status s = r.Place(out); !s.ok()) return cli::Fail(kDemoCmd, s);
-  const auto fail = [](const Status& s) { return cli::Fail(kDemoCmd, s); };
   Steps steps(9);
 
   steps.Begin(1, "generating a synthetic nuScenes dataset in " + r.dataroot.string());
-  if (Status s = GenerateDataset(r, scenes, samples, objects); !s.ok()) return fail(s);
+  if (Status s = GenerateDataset(r, scenes, samples, objects); !s.ok())
+    return cli::Fail(kDemoCmd, s);
 
   steps.Begin(2, "extracting one crop per object into " + r.crops.string());
-  if (Status s = ExtractDemoCrops(r); !s.ok()) return fail(s);
+  if (Status s = ExtractDemoCrops(r); !s.ok()) return cli::Fail(kDemoCmd, s);
 
   steps.Begin(3, "starting the VLM simulator (OpenAI-compatible, loopback)");
   std::string endpoint;
   StatusOr<Process> simulator = StartSimulator(r, "sim", &endpoint);
-  if (!simulator.ok()) return fail(simulator.status());
+  if (!simulator.ok()) return cli::Fail(kDemoCmd, simulator.status());
   std::cout << "  " << endpoint << "\n";
 
   steps.Begin(4, "starting the audit server (gRPC on loopback, bearer tokens)");
   std::string address;
   StatusOr<Process> server = StartServer(r, endpoint, &address);
-  if (!server.ok()) return fail(server.status());
+  if (!server.ok()) return cli::Fail(kDemoCmd, server.status());
   std::cout << "  " << address << "\n";
 
   steps.Begin(5, "submitting the crops and waiting for every audit");
-  if (Status s = SubmitAndWait(r, address); !s.ok()) return fail(s);
+  if (Status s = SubmitAndWait(r, address); !s.ok()) return cli::Fail(kDemoCmd, s);
   server->Terminate(std::chrono::seconds(30));
   simulator->Terminate(std::chrono::seconds(5));
 
   steps.Begin(6, "the paper's diagnostic tables, from the bank");
   if (Status s = RunToCompletion({r.self, "stats", "--bank", r.bank.string()}); !s.ok()) {
-    return fail(s);
+    return cli::Fail(kDemoCmd, s);
   }
 
   steps.Begin(7, "writing the gallery");
-  if (Status s = WriteDemoGallery(r); !s.ok()) return fail(s);
+  if (Status s = WriteDemoGallery(r); !s.ok()) return cli::Fail(kDemoCmd, s);
 
   steps.Begin(8, "training a tiny occupancy head with and without VISA on these audits");
-  if (Status s = TrainWithAndWithoutVisa(r); !s.ok()) return fail(s);
+  if (Status s = TrainWithAndWithoutVisa(r); !s.ok()) return cli::Fail(kDemoCmd, s);
 
   steps.Begin(9,
               "without annotations: a noisy detector, visa track, extract --tracks, audit, "
               "one training epoch on the tracked boxes");
-  if (Status s = RunTrackedPath(r); !s.ok()) return fail(s);
+  if (Status s = RunTrackedPath(r); !s.ok()) return cli::Fail(kDemoCmd, s);
 
   PrintWhereEverythingIs(r, steps.Finish());
   return 0;

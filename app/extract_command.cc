@@ -173,8 +173,9 @@ StatusOr<ExtractSource> LoadExtractSource(const ExtractFlags& f,
   source.tables = std::move(*ds);
   const size_t found = source.tables->scenes().size();
   if (found < scenes.size()) {
-    std::cerr << "extract: " << scenes.size() - found << " of the " << scenes.size()
-              << " scenes of split " << f.split << " are not in the tables\n";
+    cli::Warn(kExtractCmd, std::to_string(scenes.size() - found) + " of the " +
+                               std::to_string(scenes.size()) + " scenes of split " + f.split +
+                               " are not in the tables");
   }
   if (found == 0) return Status::NotFound("no scene of split " + f.split + " is in the tables");
   if (!f.tracks_file.empty()) {
@@ -287,12 +288,9 @@ int RunExtract(const cli::Args& args) {
     if (Status s = WriteSettings(f.out, settings); !s.ok()) return cli::Fail(kExtractCmd, s);
   }
   if (!st.ok()) return cli::Fail(kExtractCmd, st.status().message() + " (rerun to resume)");
-  for (const std::string& w : st->warnings) std::cerr << "extract: warning: " << w << "\n";
+  for (const std::string& w : st->warnings) cli::Warn(kExtractCmd, w);
   PrintExtractSummary(*st, f.views, plan, f.out);
-  if (st->interrupted) {
-    std::cerr << "extract: interrupted; rerun the same command to resume\n";
-    return cli::kExitInterrupted;
-  }
+  if (st->interrupted) return cli::Interrupted(kExtractCmd);
   return 0;
 }
 

@@ -34,8 +34,6 @@ StatusOr<std::unique_ptr<storage::Bank>> OpenReadOnly(const std::string& dir) {
   return bank;
 }
 
-using cli::Fail;  // "visa stats: <message>", exit status 1
-
 std::string Opt(const std::optional<double>& v) {
   if (!v) return "unknown";
   std::ostringstream o;
@@ -137,31 +135,30 @@ int RunStats(const cli::Args& args) {
   flags.Bool("json", &json, "print JSON for scripts instead of aligned text");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (!bank_dir.empty() && flags.Given("server")) {
-    std::cerr << "visa stats: give --bank DIR or --server ADDR, not both\n";
-    return 2;
+    return cli::Fail("visa stats", "give --bank DIR or --server ADDR, not both", cli::kExitUsage);
   }
   report::StatsReport report;
   bool with_cost = true;
   if (!bank_dir.empty()) {
     auto bank = OpenReadOnly(bank_dir);
-    if (!bank.ok()) return Fail("visa stats", bank.status());
+    if (!bank.ok()) return cli::Fail("visa stats", bank.status());
     StatusOr<report::StatsReport> r = report::BuildStatsReport(**bank);
-    if (!r.ok()) return Fail("visa stats", r.status());
+    if (!r.ok()) return cli::Fail("visa stats", r.status());
     report = *r;
     if (const int64_t n = report.cost.unreadable_records; n > 0) {
-      std::cerr << "visa stats: warning: " << n << (n == 1 ? " record does" : " records do")
-                << " not decode and " << (n == 1 ? "is" : "are")
-                << " left out of the generation cost:";
-      for (const std::string& k : report.cost.unreadable_keys) std::cerr << " '" << k << "'";
-      if (n > static_cast<int64_t>(report.cost.unreadable_keys.size())) std::cerr << " ...";
-      std::cerr << " (`visa check --bank " << bank_dir
-                << "` names each; `visa merge --salvage` copies the rest)\n";
+      std::string w = std::to_string(n) + (n == 1 ? " record does" : " records do") +
+                      " not decode and " + (n == 1 ? "is" : "are") +
+                      " left out of the generation cost:";
+      for (const std::string& k : report.cost.unreadable_keys) w += " '" + k + "'";
+      if (n > static_cast<int64_t>(report.cost.unreadable_keys.size())) w += " ...";
+      cli::Warn("visa stats", w + " (`visa check --bank " + bank_dir +
+                                  "` names each; `visa merge --salvage` copies the rest)");
     }
   } else {
     auto c = conn.Connect();
-    if (!c.ok()) return Fail("visa stats", c.status());
+    if (!c.ok()) return cli::Fail("visa stats", c.status());
     StatusOr<v1::GetStatsResponse> p = (*c)->GetStats();
-    if (!p.ok()) return Fail("visa stats", p.status().WithContext(conn.ServerOrigin()));
+    if (!p.ok()) return cli::Fail("visa stats", p.status().WithContext(conn.ServerOrigin()));
     report.stats = proto_convert::StatsFromProto(*p);
     with_cost = false;
   }
@@ -188,14 +185,14 @@ static int PrintViews(const std::string& bank_dir, app::ConnectionFlags& conn,
   size_t chosen = 0;
   if (!bank_dir.empty()) {
     auto bank = OpenReadOnly(bank_dir);
-    if (!bank.ok()) return Fail("visa get", bank.status());
+    if (!bank.ok()) return cli::Fail("visa get", bank.status());
     views = (*bank)->AuditsOfInstance(key, &chosen);
   } else {
     auto c = conn.Connect();
-    if (!c.ok()) return Fail("visa get", c.status());
+    if (!c.ok()) return cli::Fail("visa get", c.status());
     views = (*c)->GetAuditViews(key, &chosen);
   }
-  if (!views.ok()) return Fail("visa get", views.status());
+  if (!views.ok()) return cli::Fail("visa get", views.status());
   for (size_t i = 0; i < views->size(); ++i) {
     const AuditRecord& v = (*views)[i];
     if (json) {
@@ -232,32 +229,31 @@ int RunGet(const cli::Args& args) {
   flags.Positional("KEY", &keys, "the audit key (the nuScenes instance token)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (keys.size() != 1) {
-    std::cerr << "visa get: expected exactly one KEY, got " << keys.size() << "\n";
-    return 2;
+    return cli::Fail("visa get", "expected exactly one KEY, got " + std::to_string(keys.size()),
+                     cli::kExitUsage);
   }
   if (!bank_dir.empty() && flags.Given("server")) {
-    std::cerr << "visa get: give --bank DIR or --server ADDR, not both\n";
-    return 2;
+    return cli::Fail("visa get", "give --bank DIR or --server ADDR, not both", cli::kExitUsage);
   }
   if (views) return PrintViews(bank_dir, conn, keys[0], json);
   StatusOr<AuditRecord> r = Status::Internal("unset");
   if (!bank_dir.empty()) {
     auto bank = OpenReadOnly(bank_dir);
-    if (!bank.ok()) return Fail("visa get", bank.status());
+    if (!bank.ok()) return cli::Fail("visa get", bank.status());
     r = (*bank)->GetAudit(keys[0]);
   } else {
     auto c = conn.Connect();
-    if (!c.ok()) return Fail("visa get", c.status());
+    if (!c.ok()) return cli::Fail("visa get", c.status());
     r = (*c)->GetAudit(keys[0]);
   }
   if (r.status().code() == StatusCode::kNotFound) {
     // A shortened key (as a person copies it) matches nothing: keys are compared whole.
-    return Fail("visa get", Status::NotFound(r.status().message() +
-                                             " (keys are whole: give the full audit key, the "
-                                             "instance token as `visa export` and the gallery "
-                                             "print it)"));
+    return cli::Fail("visa get", Status::NotFound(r.status().message() +
+                                                  " (keys are whole: give the full audit key, the "
+                                                  "instance token as `visa export` and the gallery "
+                                                  "print it)"));
   }
-  if (!r.ok()) return Fail("visa get", r.status());
+  if (!r.ok()) return cli::Fail("visa get", r.status());
   std::cout << (json ? AuditRecordToJsonLine(*r) + "\n" : Readable(*r));
   return 0;
 }
@@ -285,14 +281,14 @@ int RunGallery(const cli::Args& args) {
   o.get_command = "--bank " + bank_dir;
   o.disagree_only = disagree;
   if (std::string why = GalleryFiltersOf(cls, status, max_crops, &o); !why.empty()) {
-    return Fail("visa gallery", why, cli::kExitUsage);
+    return cli::Fail("visa gallery", why, cli::kExitUsage);
   }
   for (const std::string& why : {WrongKindOfPath("--crops", crops_dir, PathUse::kCropDirectory),
                                  WrongKindOfPath("--out", out_dir, PathUse::kPageToWrite)}) {
-    if (!why.empty()) return Fail("visa gallery", why, cli::kExitUsage);
+    if (!why.empty()) return cli::Fail("visa gallery", why, cli::kExitUsage);
   }
   auto bank = OpenReadOnly(bank_dir);
-  if (!bank.ok()) return Fail("visa gallery", bank.status());
+  if (!bank.ok()) return cli::Fail("visa gallery", bank.status());
   report::CropFiles files(crops_dir);
   report::CropLoader loader = files.Loader();
   // The bank a page at a time (each instance's chosen audit), never all of it in memory.
@@ -301,7 +297,7 @@ int RunGallery(const cli::Args& args) {
     return b.ForEachAudit({}, fn);
   };
   StatusOr<report::GallerySummary> sum = report::WriteGallery(scan, loader, out_dir, o);
-  if (!sum.ok()) return Fail("visa gallery", sum.status());
+  if (!sum.ok()) return cli::Fail("visa gallery", sum.status());
   // A re-audited bank holds more audits than instances; the page shows each instance's chosen
   // one, and the counts say which they count.
   const StatusOr<int64_t> counted = b.CountAudits();
@@ -316,15 +312,16 @@ int RunGallery(const cli::Args& args) {
     if (!cls.empty()) filters += " --class " + cls;
     if (!status.empty()) filters += " --status " + status;
     if (disagree) filters += " --disagree";
-    return Fail("visa gallery",
-                sum->records == 0
-                    ? "the bank holds no audit yet (run visa audit or visa serve first)"
-                    : "none of the " + std::to_string(sum->records) + " " + unit + " in the bank" +
-                          (views ? " (" + of_views.substr(2) + ")" : "") + " matches" + filters +
-                          ": the page is empty; drop or change a filter");
+    return cli::Fail("visa gallery",
+                     sum->records == 0
+                         ? "the bank holds no audit yet (run visa audit or visa serve first)"
+                         : "none of the " + std::to_string(sum->records) + " " + unit +
+                               " in the bank" + (views ? " (" + of_views.substr(2) + ")" : "") +
+                               " matches" + filters +
+                               ": the page is empty; drop or change a filter");
   }
   if (sum->shown > 0 && sum->missing_images == sum->shown) {
-    return Fail("visa gallery", NoImagesMessage(sum->shown, crops_dir, files.first_missing()));
+    return cli::Fail("visa gallery", NoImagesMessage(sum->shown, crops_dir, files.first_missing()));
   }
   std::cout << "gallery: " << sum->shown << " of " << sum->kept << " matching " << unit << " ("
             << sum->records << " in the bank" << of_views << ") in " << sum->sheets << " sections";

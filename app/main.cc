@@ -18,6 +18,7 @@
 #include "app/trainer_commands.h"
 #include "app/version_command.h"
 #include "cli/command.h"
+#include "cli/errors.h"
 #include "core/suggest.h"
 
 namespace {
@@ -89,7 +90,6 @@ int main(int argc, char** argv) {
     if (cmd == c.name) return c.run(args);
     names.emplace_back(c.name);
   }
-  std::cerr << "visa: unknown command '" << cmd << "'" << visa::DidYouMean(cmd, names)
-            << " (see 'visa --help')\n";
-  return 2;
+  return visa::cli::FailUsage("visa",
+                              "unknown command '" + cmd + "'" + visa::DidYouMean(cmd, names));
 }

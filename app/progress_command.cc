@@ -6,6 +6,7 @@
 
 #include "app/connection_flags.h"
 #include "app/message_json.h"
+#include "cli/errors.h"
 #include "cli/interrupt.h"
 #include "cli/progress_bar.h"
 
@@ -75,20 +76,13 @@ int RunProgress(const cli::Args& args) {
              "print the last figures as JSON for scripts (WatchProgress's fields) instead of text");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (interval_ms < 100) {
-    std::cerr << "visa progress: --interval-ms: at least 100\n";
-    return 2;
+    return cli::Fail("visa progress", "--interval-ms: at least 100", cli::kExitUsage);
   }
   StatusOr<std::unique_ptr<client::AuditClient>> client = conn.Connect();
-  if (!client.ok()) {
-    std::cerr << "visa progress: " << client.status().message() << "\n";
-    return 2;
-  }
+  if (!client.ok()) return cli::Fail("visa progress", client.status(), cli::kExitUsage);
   if (once) {
     StatusOr<v1::Progress> p = (*client)->GetProgress();
-    if (!p.ok()) {
-      std::cerr << "visa progress: " << p.status().ToString() << "\n";
-      return 1;
-    }
+    if (!p.ok()) return cli::Fail("visa progress", p.status().ToString());
     std::cout << (json ? MessageToJson(*p).dump(2) : FormatProgress(*p)) << "\n";
     return 0;
   }
@@ -106,14 +100,10 @@ int RunProgress(const cli::Args& args) {
         return follow || p.total() == 0 || p.pending() + p.leased() > 0;
       });
   if (bar) bar->Finish();
-  if (!s.ok() && !bar) {
-    std::cerr << "visa progress: " << s.ToString() << "\n";
-    return 1;
-  }
+  if (!s.ok() && !bar) return cli::Fail("visa progress", s.ToString());
   if (!s.ok()) {  // the figures it had, then why they stopped
     std::cout << (json ? MessageToJson(last).dump(2) : FormatProgress(last)) << "\n";
-    std::cerr << "visa progress: " << StoppedText(last, s) << "\n";
-    return 1;
+    return cli::Fail("visa progress", StoppedText(last, s));
   }
   std::cout << (json ? MessageToJson(last).dump(2) : FormatProgress(last)) << "\n";
   return cli::InterruptRequested() ? cli::kExitInterrupted : 0;

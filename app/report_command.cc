@@ -67,8 +67,8 @@ int RunReport(const cli::Args& args) {
   if (!o) {
     return cli::Fail("visa report", "--out " + out + ": cannot write (does its directory exist?)");
   }
-  std::cerr << "visa report: " << rep->rows.size() << " methods, " << runs.size() << " runs -> "
-            << out << "\n";
+  cli::Note("visa report", std::to_string(rep->rows.size()) + " methods, " +
+                               std::to_string(runs.size()) + " runs -> " + out);
   return 0;
 }
 

@@ -51,9 +51,6 @@ vlm::VlmClientOptions ServeVlmOptionsOf(const server::ServeConfig& c) {
   return o;
 }
 
-// A start that fails says so once, as text (not also as a log line).
-int FailServe(const Status& s) { return cli::Fail("visa serve", s); }
-
 // gRPC's own log lines ("E1225 ... chttp2_server.cc:1045] UNKNOWN:No address added ...") go
 // into the server's log, as warnings (its errors) or debug lines, not raw onto stderr.
 void LogGrpcLine(gpr_log_func_args* args) {
@@ -237,7 +234,7 @@ int RunServe(const cli::Args& args) {
     return cli::Fail("visa serve", why, cli::kExitUsage);
   }
   server::TokenTable tokens;
-  if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return FailServe(s);
+  if (Status s = LoadTokens(cfg, &tokens); !s.ok()) return cli::Fail("visa serve", s);
   if (tokens.allow_unauthenticated()) {
     audit::Log(audit::LogLevel::kWarn, "serve.unauthenticated",
                {{"note", "every caller is admin"}});
@@ -245,10 +242,10 @@ int RunServe(const cli::Args& args) {
 
   // A busy port is refused before the bank is opened (or created).
   if (Status listen = server::CheckListenAddress(cfg.listen); !listen.ok())
-    return FailServe(listen);
+    return cli::Fail("visa serve", listen);
   const NewBankGuard new_bank(cfg.bank_dir);
   StatusOr<std::unique_ptr<audit::AuditPipeline>> pipeline = OpenServePipeline(cfg);
-  if (!pipeline.ok()) return FailServe(pipeline.status());
+  if (!pipeline.ok()) return cli::Fail("visa serve", pipeline.status());
   audit::AuditPipeline& p = **pipeline;
   storage::Bank* bank = p.bank();
   LogBankOpen(cfg, p);
@@ -262,7 +259,7 @@ int RunServe(const cli::Args& args) {
   if (!server.ok()) {  // the port was taken since the check: leave no new bank behind
     pipeline->reset();
     new_bank.Undo();
-    return FailServe(server.status());
+    return cli::Fail("visa serve", server.status());
   }
   LogListening(cfg, **server, work != nullptr);
   if (work) StartWorkers(cfg, p);

@@ -47,8 +47,8 @@ void AddSummary(const v1::SubmitCropsResponse& s, const std::vector<int64_t>& li
     int64_t line = r.index() >= 0 && r.index() < static_cast<int64_t>(lines.size())
                        ? lines[static_cast<size_t>(r.index())]
                        : -1;
-    std::cerr << manifest << ":" << line << ": rejected " << r.audit_key() << ": " << r.reason()
-              << "\n";
+    cli::Error("visa submit", manifest + ":" + std::to_string(line) + ": rejected " +
+                                  r.audit_key() + ": " + r.reason());
   }
 }
 
@@ -108,7 +108,7 @@ Status SubmitManifest(client::AuditClient& client, const std::string& manifest, 
     StatusOr<std::string> bytes =
         fileio::ReadRegularFile((base / rec.image_path).string(), max_bytes_here);
     if (!bytes.ok()) {
-      std::cerr << RefusedLine(manifest, line_no, rec, bytes.status()) << "\n";
+      cli::Error("visa submit", RefusedLine(manifest, line_no, rec, bytes.status()));
       ++t.refused;
       bar.Add(1);
       return Status::Ok();
@@ -127,7 +127,7 @@ Status SubmitManifest(client::AuditClient& client, const std::string& manifest, 
   };
   // Each bad line is reported and skipped (the command then fails); see extract/manifest.h.
   const auto bad_line = [&](const Status& bad) {
-    cli::Fail("visa submit", bad);
+    cli::Error("visa submit", bad.message());
     ++t.bad_lines;
     bar.Add(1);
     return Status::Ok();
@@ -194,17 +194,16 @@ int RunSubmit(const cli::Args& args) {
   Totals t;
   Status failure = SubmitManifest(**client, manifest, chunk, max_bytes_here, *total, &t);
   if (json) std::cout << TotalsJson(t, failure).dump(2) << "\n";
-  std::cerr << "submit: " << t.sent << " crops sent: " << t.accepted << " accepted, " << t.known
-            << " already known, " << t.rejected << " rejected; " << t.refused
-            << " refused before sending (image missing, not a regular file or too large); "
-            << t.bad_lines << " bad manifest lines\n";
+  cli::Note("visa submit",
+            std::to_string(t.sent) + " crops sent: " + std::to_string(t.accepted) + " accepted, " +
+                std::to_string(t.known) + " already known, " + std::to_string(t.rejected) +
+                " rejected; " + std::to_string(t.refused) +
+                " refused before sending (image missing, not a regular file or too large); " +
+                std::to_string(t.bad_lines) + " bad manifest lines");
   if (!failure.ok()) {
     return cli::Fail("visa submit", failure.ToString() + SubmitFailureHint(failure.code()));
   }
-  if (cli::InterruptRequested()) {
-    std::cerr << "visa submit: interrupted; rerun the same command to resume\n";
-    return cli::kExitInterrupted;
-  }
+  if (cli::InterruptRequested()) return cli::Interrupted("visa submit");
   return t.rejected == 0 && t.bad_lines == 0 && t.refused == 0 ? 0 : 1;
 }
 

@@ -179,13 +179,13 @@ TEST_F(ErrorsTest, ARefusedSubmissionDoesNotSuggestARerun) {
   EXPECT_TRUE(Has(reader.err, "needs a writer or admin token")) << reader.err;
   EXPECT_FALSE(Has(reader.err, "rerun")) << reader.err;
   // The token is checked before the first crop is read or sent.
-  EXPECT_TRUE(Has(reader.err, "submit: 0 crops sent")) << reader.err;
+  EXPECT_TRUE(Has(reader.err, "visa submit: 0 crops sent")) << reader.err;
   RunResult stale = RunProcess({VISA_BIN, "submit", "--server", s.address(), "--token-file",
                                 dir_ + "/stale.token", "--manifest", manifest});
   EXPECT_EQ(stale.exit_code, 1);
   EXPECT_TRUE(Has(stale.err, "UNAUTHENTICATED")) << stale.err;
   EXPECT_FALSE(Has(stale.err, "rerun")) << stale.err;
-  EXPECT_TRUE(Has(stale.err, "submit: 0 crops sent")) << stale.err;
+  EXPECT_TRUE(Has(stale.err, "visa submit: 0 crops sent")) << stale.err;
   // Nothing listening: a rerun once the server is up does help, and says so.
   RunResult down =
       RunProcess({VISA_BIN, "submit", "--server", "127.0.0.1:" + std::to_string(ClosedPort()),

@@ -172,9 +172,11 @@ TEST(ExtractE2e, AMissingOrLyingSourceImageSkipsItsViewWithAWarning) {
   const std::string out = MakeTempDir("e2e-bad-views");
   auto r = run(out);
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_NE(r.err.find("warning: skipped the view " + missing), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("visa extract: warning: skipped the view " + missing), std::string::npos)
+      << r.err;
   EXPECT_NE(r.err.find("no such file"), std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("warning: skipped the view " + lying), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("visa extract: warning: skipped the view " + lying), std::string::npos)
+      << r.err;
   EXPECT_NE(r.err.find("30000x30000 by its header, its sample_data says 1600x900"),
             std::string::npos)
       << r.err;

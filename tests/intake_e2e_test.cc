@@ -323,7 +323,9 @@ TEST(IntakeE2eTest, SubmitRefusesFilesItMustNotReadCountsThemAndSendsTheRest) {
   EXPECT_NE(r.err.find("2 crops sent: 2 accepted"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("4 refused before sending"), std::string::npos) << r.err;
   const std::string m = dir + "/manifest.jsonl";
-  EXPECT_NE(r.err.find(m + ":2: refused " + crops[1].audit_key), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("visa submit: " + m + ":2: refused " + crops[1].audit_key),
+            std::string::npos)
+      << r.err;
   EXPECT_NE(r.err.find("over the limit of 8388608"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find(m + ":3: refused"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("a character device"), std::string::npos) << r.err;
