@@ -76,6 +76,15 @@ MAX_COMMAND_LINES = 80
 LONG_COMMANDS = {
     "app/audit_command.cc:RunAudit": 186,
 }
+# A command's error, warning and report lines on stderr have one shape, printed by cli/errors.h
+# (cli::Fail, cli::Error, cli::Warn, cli::Note): no statement of app/ writes a "visa <cmd>: "
+# literal (or a command-name constant and ": ") to stderr by hand.
+HAND_WRITTEN_LINE = re.compile(r'"visa( [a-z][\w-]*)?: |<<\s*k\w*(Cmd|Command)\s*<<\s*": ')
+TO_STDERR = re.compile(r"\bstd::(cerr|clog)\b|\bstderr\b")
+# Files still being converted to cli/errors.h; each must leave once it has no such line.
+HAND_WRITTEN_ALLOWED = {
+    "app/audit_command.cc",  # being converted to cli/errors.h
+}
 TEST_EXTRA = ["testing", "sim"]  # what a component's *_test.cc may include besides DEPS
 MAIN_EXTRA = ["cli"]  # what a tool's *_main.cc may include besides DEPS
 
@@ -231,7 +240,7 @@ def check(sources):
     for node in sorted(graph):
         if node not in state:
             visit(node, [node])
-    return bad + check_command_lengths(sources)
+    return bad + check_command_lengths(sources) + check_error_lines(sources)
 
 
 FUNCTION_START = re.compile(r"[A-Za-z_][\w:<>,*& ]*?\b([A-Za-z_]\w*)\s*\(")
@@ -287,6 +296,36 @@ def check_command_lengths(sources):
     return bad
 
 
+def hand_written_lines(text):
+    """Line numbers of the statements of `text` that write a command's line to stderr by hand:
+    from a mention of stderr to the statement's end (the literal may be on a later line)."""
+    found = []
+    for m in TO_STDERR.finditer(text):
+        end = text.find(";", m.end())
+        if HAND_WRITTEN_LINE.search(text[m.end():end if end >= 0 else len(text)]):
+            found.append(text.count("\n", 0, m.start()) + 1)
+    return sorted(set(found))
+
+
+def check_error_lines(sources):
+    """Statements of app/ that print an error, warning or report line without cli/errors.h."""
+    bad = []
+    for path, text in sorted(sources.items()):
+        if not path.startswith("app/") or not path.endswith(".cc") or is_test(path):
+            continue
+        lines = hand_written_lines(text)
+        if path in HAND_WRITTEN_ALLOWED:
+            if not lines:
+                bad.append(f"{path}: writes no command line by hand any more: remove it from "
+                           "HAND_WRITTEN_ALLOWED (tests/layering_test.py)")
+            continue
+        for n in lines:
+            bad.append(f"{path}:{n}: a command's line written to stderr by hand: print it with "
+                       "cli/errors.h (cli::Fail or cli::Error for an error, cli::Warn for a "
+                       "warning, cli::Note for the command's report)")
+    return bad
+
+
 def tracked_sources(root):
     files = subprocess.check_output(["git", "-C", root, "ls-files", *SOURCE_GLOBS], text=True)
     out = {}
@@ -337,6 +376,27 @@ def self_test(sources):
             "int RunServe(const cli::Args& args) {\n" + "  Step();\n" * 200, 1)
         if not any("RunServe" in v for v in check(dict(sources, **{"app/serve_command.cc": grown}))):
             failures.append("self-test: RunServe grown past its LONG_COMMANDS cap was not reported")
+    # Lines of a command written to stderr by hand, on one line or over several; a detail line
+    # and stdout are not.
+    for path, text in {
+            "app/planted_cerr.cc": 'int RunP() {\n  std::cerr << "visa planted: bad\\n";\n}\n',
+            "app/planted_wrapped.cc": ('void P(int n) {\n  std::cerr\n      << "visa planted: "'
+                                       ' << n << " lost\\n";\n}\n'),
+            "app/planted_constant.cc": 'void P() { std::cerr << kPlantedCmd << ": bad\\n"; }\n',
+            "app/planted_stdio.cc": 'void P() { std::fprintf(stderr, "visa: bad\\n"); }\n',
+    }.items():
+        if not any(v.startswith(path + ":") for v in check(dict(sources, **{path: text}))):
+            failures.append(f"self-test: the hand-written error line of {path} was not reported")
+    fine = {"app/planted_fine.cc": ('void P() {\n  std::cerr << "  " << dir << ": lost\\n";\n'
+                                    '  std::cout << "visa planted: done\\n";\n}\n')}
+    if any(v.startswith("app/planted_fine.cc") for v in check(dict(sources, **fine))):
+        failures.append("self-test: a detail line on stderr or a line on stdout was reported")
+    for allowed_path in HAND_WRITTEN_ALLOWED:
+        if allowed_path in sources and hand_written_lines(sources[allowed_path]):
+            emptied = dict(sources, **{allowed_path: "int RunEmpty() { return 0; }\n"})
+            if not any(v.startswith(allowed_path) for v in check(emptied)):
+                failures.append(f"self-test: {allowed_path} left in HAND_WRITTEN_ALLOWED with "
+                                "no hand-written line was not reported")
     short = {"app/planted_short.cc": "int RunShort() {\n  return 0;\n}\n"}
     if any(v.startswith("app/planted_short.cc") for v in check(dict(sources, **short))):
         failures.append("self-test: a 3-line command function was reported")
