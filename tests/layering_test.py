@@ -394,7 +394,8 @@ def self_test(sources):
     for allowed_path in HAND_WRITTEN_ALLOWED:
         if allowed_path in sources and hand_written_lines(sources[allowed_path]):
             emptied = dict(sources, **{allowed_path: "int RunEmpty() { return 0; }\n"})
-            if not any(v.startswith(allowed_path) for v in check(emptied)):
+            if not any(v.startswith(allowed_path) and "HAND_WRITTEN_ALLOWED" in v
+                       for v in check(emptied)):
                 failures.append(f"self-test: {allowed_path} left in HAND_WRITTEN_ALLOWED with "
                                 "no hand-written line was not reported")
     short = {"app/planted_short.cc": "int RunShort() {\n  return 0;\n}\n"}
