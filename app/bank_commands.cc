@@ -50,6 +50,33 @@ StatusOr<int64_t> CountLines(const std::string& path) {
   return n;
 }
 
+// Merge's report on stderr: each input's figures and what it left out, then the output's.
+void PrintMergeReport(const storage::MergeReport& report, const std::string& out_dir,
+                      storage::Bank& out) {
+  for (const storage::MergeSourceReport& s : report.sources) {
+    std::cerr << "  " << s.dir << " (" << s.shards << " shards): " << s.read << " read, "
+              << s.inserted << " new, " << s.replaced << " won a conflict, " << s.kept_existing
+              << " lost a conflict, " << s.runs << " runs\n";
+    for (const std::string& skipped : s.skipped_shards) {
+      std::cerr << "  " << s.dir << ": left out: " << skipped << "\n";
+    }
+    for (const std::string& lost : s.left_out_records) {
+      std::cerr << "  " << s.dir << ": left out: " << lost << "\n";
+    }
+    for (const std::string& lost : s.lost_rows) {
+      std::cerr << "  " << s.dir << ": lost: " << lost << "\n";
+    }
+  }
+  int64_t lost = 0;
+  for (const storage::MergeSourceReport& s : report.sources) lost += s.lost_audits;
+  auto n = out.CountAudits();
+  std::string holds = out_dir + " (" + std::to_string(out.shard_count()) + " shards) holds " +
+                      std::to_string(n.ok() ? *n : -1) + " audits";
+  if (lost > 0)
+    holds += "; " + std::to_string(lost) + " audits of the inputs could not be read (above)";
+  cli::Note("visa merge", holds);
+}
+
 }  // namespace
 
 int RunExport(const cli::Args& args) {
@@ -248,28 +275,7 @@ int RunMerge(const cli::Args& args) {
     r = storage::MergeBanks(inputs, **out, o);
   }
   if (!r.ok()) return cli::FailRun("visa merge", r.status());
-  for (const storage::MergeSourceReport& s : r->sources) {
-    std::cerr << "  " << s.dir << " (" << s.shards << " shards): " << s.read << " read, "
-              << s.inserted << " new, " << s.replaced << " won a conflict, " << s.kept_existing
-              << " lost a conflict, " << s.runs << " runs\n";
-    for (const std::string& skipped : s.skipped_shards) {
-      std::cerr << "  " << s.dir << ": left out: " << skipped << "\n";
-    }
-    for (const std::string& lost : s.left_out_records) {
-      std::cerr << "  " << s.dir << ": left out: " << lost << "\n";
-    }
-    for (const std::string& lost : s.lost_rows) {
-      std::cerr << "  " << s.dir << ": lost: " << lost << "\n";
-    }
-  }
-  int64_t lost = 0;
-  for (const storage::MergeSourceReport& s : r->sources) lost += s.lost_audits;
-  auto n = (*out)->CountAudits();
-  std::string holds = out_dir + " (" + std::to_string((*out)->shard_count()) + " shards) holds " +
-                      std::to_string(n.ok() ? *n : -1) + " audits";
-  if (lost > 0)
-    holds += "; " + std::to_string(lost) + " audits of the inputs could not be read (above)";
-  cli::Note("visa merge", holds);
+  PrintMergeReport(*r, out_dir, **out);
   return 0;
 }
 
