@@ -42,9 +42,7 @@ StatusOr<int64_t> EnqueueManifest(const std::string& manifest, uint32_t index, u
   Status read = extract::ReadManifest(
       manifest,
       [&](CropRecord crop, int64_t line) -> Status {
-        VISA_RETURN_IF_ERROR(queue.Add(std::move(crop), line));
-        if (cli::InterruptRequested()) return Status::Cancelled("interrupted while enqueueing");
-        return Status::Ok();
+        return queue.Add(std::move(crop), line);  // CANCELLED once interrupted
       },
       [&](const Status& bad) {
         ++bad_lines;
@@ -229,7 +227,7 @@ int RunAudit(const cli::Args& args) {
   if (!before.ok()) return AuditFailed(before.status());
   if (Status s = p.Start(); !s.ok()) return AuditFailed(s);
   cli::Progress progress("audit", before->total(), before->done + before->failed);
-  const bool interrupted = p.Wait(cli::InterruptRequested, /*until_idle=*/true, &progress);
+  const bool interrupted = p.Wait(&progress, /*until_idle=*/true);
   p.Finish(std::chrono::milliseconds(*MillisOfSeconds(cfg.drain_s)), std::chrono::seconds(5));
   progress.Finish();
   const audit::WorkerCounts wc = p.counts();

@@ -105,7 +105,6 @@ int RunExport(const cli::Args& args) {
     total = *n;
   }
   cli::InstallInterruptHandlers();
-  o.should_stop = [] { return cli::InterruptRequested(); };
   const bool to_stdout = out_path == "-";
   const std::string tmp = out_path + ".tmp-" + std::to_string(getpid());
   std::ofstream file;
@@ -124,7 +123,7 @@ int RunExport(const cli::Args& args) {
   StatusOr<int64_t> n = Status::Internal("not run");
   {
     cli::Progress progress("export", total);
-    o.progress = [&progress](int64_t done) { progress.Set(done); };
+    o.job = &progress;
     n = storage::ExportJsonl(**bank, out, o);
   }
   if (!to_stdout) file.close();
@@ -188,11 +187,10 @@ int RunImport(const cli::Args& args) {
   o.source = in_path;
   o.batch_size = static_cast<int>(batch);
   o.replace_images = replace_images;
-  o.should_stop = [] { return cli::InterruptRequested(); };
   StatusOr<storage::ImportReport> r = Status::Internal("not run");
   {
     cli::Progress progress("import", *lines);
-    o.progress = [&progress](int64_t done) { progress.Set(done); };
+    o.job = &progress;
     r = storage::ImportJsonl(**bank, in, o);
   }
   if (!r.ok()) return Ended("import", r.status());
@@ -246,11 +244,10 @@ int RunMerge(const cli::Args& args) {
   storage::MergeOptions o;
   o.batch_size = static_cast<int>(batch);
   o.salvage = salvage;
-  o.should_stop = [] { return cli::InterruptRequested(); };
   StatusOr<storage::MergeReport> r = Status::Internal("not run");
   {
     cli::Progress progress("merge", *total);
-    o.progress = [&progress](int64_t done) { progress.Set(done); };
+    o.job = &progress;
     r = storage::MergeBanks(inputs, **out, o);
   }
   if (!r.ok()) return Ended("merge", r.status());
@@ -313,10 +310,9 @@ int RunCheck(const cli::Args& args) {
   storage::BankCheckOptions co;
   co.quick = quick;
   co.max_record_problems = kMaxRecordProblemsShown;
-  co.stop = [] { return cli::InterruptRequested(); };
   StatusOr<storage::BankCheckReport> checked = [&] {
     cli::Progress progress("check", (*bank)->shard_count());
-    co.progress = &progress;
+    co.job = &progress;
     return storage::CheckBank(**bank, co);
   }();
   if (!checked.ok()) return Ended("check", checked.status());

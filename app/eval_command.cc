@@ -125,23 +125,22 @@ int RunForecastEval(const EvalArgs& a, const std::vector<int>& horizons,
   if (Status s = trainer::CheckForecastWindows(*plan); !s.ok()) return cli::Fail(kEvalCommand, s);
   cli::InstallInterruptHandlers();
   cli::Progress progress("forecast", static_cast<int64_t>(plan->windows.size()));
-  bool interrupted = false;
-  StatusOr<std::vector<HorizonMetrics>> r = trainer::EvaluateForecast(
-      *plan, a.gt, a.spec, trainer::GridOfProtocol(a.spec.protocol), &progress,
-      [] { return cli::InterruptRequested(); }, &interrupted);
+  StatusOr<trainer::ForecastResult> r = trainer::EvaluateForecast(
+      *plan, a.gt, a.spec, trainer::GridOfProtocol(a.spec.protocol), &progress);
   progress.Finish();
   if (!r.ok()) return cli::Fail(kEvalCommand, r.status());
+  const bool interrupted = r->interrupted;
   if (interrupted) std::cout << "interrupted: figures over the start frames done\n";
-  PrintHorizons(*r, "forecast", a.method);
-  std::optional<trainer::ForecastSummary> summary = trainer::OccWorldSummary(*r);
+  PrintHorizons(r->horizons, "forecast", a.method);
+  std::optional<trainer::ForecastSummary> summary = trainer::OccWorldSummary(r->horizons);
   PrintForecastSummary(summary);
   std::string plot;
-  if (Status s = PlotHorizons(*r, a, "forecast", &plot); !s.ok()) {
+  if (Status s = PlotHorizons(r->horizons, a, "forecast", &plot); !s.ok()) {
     return cli::Fail(kEvalCommand, s.WithContext("--plot"));
   }
   std::cout << "forecast plot: " << plot << "\n";
   if (!a.json_out.empty()) {
-    nlohmann::json j = trainer::ForecastEvalToJson(*r, summary, a.method, a.run);
+    nlohmann::json j = trainer::ForecastEvalToJson(r->horizons, summary, a.method, a.run);
     if (int rc = WriteJson(j, a.json_out); rc != 0) return rc;
   }
   return interrupted ? cli::kExitInterrupted : 0;
@@ -168,8 +167,8 @@ int RunFrameEval(const EvalArgs& a, const std::vector<int>& horizons, std::vecto
   }
   cli::InstallInterruptHandlers();
   cli::Progress progress("eval", static_cast<int64_t>(frames->pairs.size()));
-  StatusOr<trainer::FrameEvalResult> r = trainer::EvaluateFrames(
-      *frames, {a.gt, a.spec}, rollout_in, &progress, [] { return cli::InterruptRequested(); });
+  StatusOr<trainer::FrameEvalResult> r =
+      trainer::EvaluateFrames(*frames, {a.gt, a.spec}, rollout_in, &progress);
   if (!r.ok()) return cli::Fail(kEvalCommand, r.status());
   progress.Finish();
   const trainer::OccupancyMetrics& m = r->metrics;

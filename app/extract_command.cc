@@ -188,14 +188,13 @@ StatusOr<ExtractSource> LoadExtractSource(const ExtractFlags& f,
   return source;
 }
 
-// How the crops are written; a run stops at an interrupt.
+// How the crops are written (an interrupt stops the run through the bar given to ExtractCrops).
 extract::ExtractOptions ExtractOptionsOf(const ExtractFlags& f) {
   extract::ExtractOptions eo;
   eo.out = f.out;
   eo.threads = static_cast<int>(f.threads);
   eo.jpeg_quality = static_cast<int>(f.quality);
   eo.max_crop_pixels = f.max_crop_pixels;
-  eo.interrupted = [] { return cli::InterruptRequested(); };
   return eo;
 }
 

@@ -14,6 +14,7 @@
 #include "cli/errors.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
+#include "cli/progress_bar.h"
 #include "core/prompt.h"
 #include "server/audit_server.h"
 #include "server/serve_config.h"
@@ -268,7 +269,8 @@ int RunServe(const cli::Args& args) {
   if (work) StartWorkers(cfg, p);
   WritePortFile(cfg.port_file, (*server)->port());
 
-  p.Wait(cli::InterruptRequested, /*until_idle=*/false, /*progress=*/nullptr);
+  cli::Progress interrupt(cli::Progress::kQuiet);  // the stop request alone, no display
+  p.Wait(&interrupt, /*until_idle=*/false);
   audit::Log(audit::LogLevel::kInfo, "serve.draining",
              {{"drain_s", server::ShortNumber(cfg.drain_s)}});
   (*server)->SetDraining();

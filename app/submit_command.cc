@@ -102,7 +102,7 @@ Status SubmitManifest(client::AuditClient& client, const std::string& manifest, 
   Status failure = client.StartSubmit(std::chrono::seconds(60))->Finish().status();
   extract::ManifestEnd end;
   const auto send = [&](CropRecord rec, int64_t line_no) -> Status {
-    if (cli::InterruptRequested()) return Status::Cancelled("interrupted");
+    if (bar.StopRequested()) return Status::Cancelled("interrupted");
     // Only a regular file of at most max_bytes_here is read: one bad file costs its own line,
     // never the stream's (a message over the limit fails the whole stream).
     StatusOr<std::string> bytes =

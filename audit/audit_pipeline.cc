@@ -100,8 +100,7 @@ Status AuditPipeline::Start() {
   return id.status();
 }
 
-bool AuditPipeline::Wait(const std::function<bool()>& stop, bool until_idle,
-                         ProgressSink* progress) {
+bool AuditPipeline::Wait(JobControl* job, bool until_idle) {
   // The bank is asked every 200 ms, and as soon as the worker has finished as many crops as
   // were waiting at Start: a run then ends within a tick of its last commit, not 200 ms.
   constexpr auto kTick = std::chrono::milliseconds(20);
@@ -109,26 +108,26 @@ bool AuditPipeline::Wait(const std::function<bool()>& stop, bool until_idle,
   auto asked = std::chrono::steady_clock::now();
   while (true) {
     std::this_thread::sleep_for(kTick);
-    const bool stopping = stop();
+    const bool stopping = StopRequested(job);
     if (until_idle && worker_ && worker_->budget_spent()) {
-      if (progress) {
+      if (job) {
         if (StatusOr<storage::StateCounts> c = bank_->CountsByState(); c.ok()) {
-          progress->SetTotal(c->total());
-          progress->Set(c->done + c->failed);
+          job->SetTotal(c->total());
+          job->Set(c->done + c->failed);
         }
       }
       return false;
     }
-    if (until_idle || progress) {
+    if (until_idle) {
       const WorkerCounts wc = counts();
       const auto now = std::chrono::steady_clock::now();
       const bool caught_up = until_idle && wc.committed + wc.failed >= waiting_at_start_;
       if (stopping || caught_up || now - asked >= kAskEvery) {
         asked = now;
         if (StatusOr<storage::StateCounts> c = bank_->CountsByState(); c.ok()) {
-          if (progress) {
-            progress->SetTotal(c->total() - c->held);  // held views wait for no one
-            progress->Set(c->done + c->failed);
+          if (job) {
+            job->SetTotal(c->total() - c->held);  // held views wait for no one
+            job->Set(c->done + c->failed);
           }
           if (until_idle && c->pending + c->leased == 0) return false;
         }

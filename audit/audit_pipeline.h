@@ -2,13 +2,13 @@
 // (audit/bank_lock.h), open the bank, release the leases a dead process left, fill the queue
 // (audit: from its manifest), create the VLM client, begin the run, run the worker
 // (audit/audit_worker.h), drain it and end the run with its counts. The commands keep their
-// flags, their progress display and their interrupt handling: progress goes to a
-// core/progress_sink.h, a stop request is a callback the pipeline polls.
+// flags, their progress display and their interrupt handling: both reach the pipeline as one
+// core/job_control.h (the bar of cli/progress_bar.h), whose stop request the pipeline polls.
 //
 //   PipelineOptions o;  // bank dir and options, the VLM client's, the worker's, the run's
 //   StatusOr<std::unique_ptr<AuditPipeline>> p = AuditPipeline::Open(std::move(o), &step);
 //   (*p)->Start();                                   // begin the run, start the worker
-//   (*p)->Wait(stop_requested, /*until_idle=*/true, &bar);
+//   (*p)->Wait(&bar, /*until_idle=*/true);  // bar: a cli::Progress
 //   (*p)->Finish(std::chrono::seconds(30), std::chrono::seconds(5));  // drain, end the run
 //
 // Order of Open: with VlmCheck::kBeforeBank (serve) the VLM endpoints are checked first, so a
@@ -40,7 +40,7 @@
 #include "audit/audit_worker.h"
 #include "audit/bank_lock.h"
 #include "audit/work_control.h"
-#include "core/progress_sink.h"
+#include "core/job_control.h"
 #include "core/status.h"
 #include "storage/bank.h"
 #include "vlm/vlm_client.h"
@@ -88,12 +88,14 @@ class AuditPipeline {
   // Returns BeginRun's status (see run_record_required).
   Status Start();
 
-  // Returns once `stop()` is true (polled every 20 ms; returns true) or, with until_idle, once
-  // no crop is pending or leased (returns false: asked of the bank every 200 ms, and at once
-  // when the worker has finished as many crops as were waiting at Start) or the worker's
-  // budget (WorkerOptions::max_commits) is spent (returns false). Reports the bank's
-  // done + failed crops to `progress` (when given) at each ask, with the total as it grows.
-  bool Wait(const std::function<bool()>& stop, bool until_idle, ProgressSink* progress);
+  // Returns once `job` asks to stop (polled every 20 ms; returns true) or, with until_idle,
+  // once no crop is pending or leased (returns false: asked of the bank every 200 ms, and at
+  // once when the worker has finished as many crops as were waiting at Start) or the worker's
+  // budget (WorkerOptions::max_commits) is spent (returns false). With until_idle it reports
+  // the bank's done + failed crops to `job` at each ask, with the total as it grows; without
+  // (a server waiting for its signal) it reports nothing and asks the bank nothing. `job`
+  // (not owned) nullptr: nothing stops the wait (without until_idle it never returns).
+  bool Wait(JobControl* job, bool until_idle);
 
   // Drains the worker within `drain`, shuts the VLM client down within `vlm_grace` (0: later,
   // at destruction, cancelling what is left), and ends the run with its counts. Once.

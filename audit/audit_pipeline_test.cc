@@ -16,6 +16,7 @@
 #include "core/record_json.h"
 #include "sim/painted_manifest.h"
 #include "sim/vlm_sim_server.h"
+#include "tests/tooling/counting_job.h"
 #include "tests/tooling/subprocess.h"
 
 namespace visa::audit {
@@ -85,7 +86,7 @@ class AuditPipelineTest : public ::testing::Test {
     EXPECT_TRUE(p.ok()) << p.status().ToString();
     if (!p.ok()) return {};
     EXPECT_TRUE((*p)->Start().ok());
-    EXPECT_FALSE((*p)->Wait([] { return false; }, /*until_idle=*/true, nullptr));
+    EXPECT_FALSE((*p)->Wait(nullptr, /*until_idle=*/true));
     (*p)->Finish(std::chrono::seconds(10), std::chrono::seconds(1));
     StatusOr<std::vector<storage::RunInfo>> runs = (*p)->bank()->Runs();
     EXPECT_TRUE(runs.ok());
@@ -106,7 +107,7 @@ TEST_F(AuditPipelineTest, FileBackedCropsFailClearlyWhereNoReaderCanSendThem) {
   StatusOr<std::unique_ptr<AuditPipeline>> p = AuditPipeline::Open(std::move(o));
   ASSERT_TRUE(p.ok()) << p.status().ToString();
   ASSERT_TRUE((*p)->Start().ok());
-  EXPECT_FALSE((*p)->Wait([] { return false; }, /*until_idle=*/true, nullptr));
+  EXPECT_FALSE((*p)->Wait(nullptr, /*until_idle=*/true));
   (*p)->Finish(std::chrono::seconds(10), std::chrono::seconds(1));
   EXPECT_EQ((*p)->counts().submitted, 0);
   EXPECT_EQ((*p)->bank()->CountsByState()->failed, kCrops);
@@ -139,8 +140,8 @@ TEST_F(AuditPipelineTest, AStopRequestEndsTheWaitAndTheDrainReleasesTheRest) {
   StatusOr<std::unique_ptr<AuditPipeline>> p = AuditPipeline::Open(std::move(o));
   ASSERT_TRUE(p.ok()) << p.status().ToString();
   ASSERT_TRUE((*p)->Start().ok());
-  int polls = 0;
-  EXPECT_TRUE((*p)->Wait([&] { return ++polls == 3; }, /*until_idle=*/true, nullptr));
+  visa::testing::CountingJob stop_at_third_poll(/*stop_at_poll=*/3);
+  EXPECT_TRUE((*p)->Wait(&stop_at_third_poll, /*until_idle=*/true));
   (*p)->Finish(std::chrono::seconds(1), std::chrono::seconds(1));
   StatusOr<storage::StateCounts> c = (*p)->bank()->CountsByState();
   ASSERT_TRUE(c.ok());

@@ -44,21 +44,22 @@ std::function<StatusOr<std::string>(const CropRecord&)> QueuedCropReader(
 }
 
 ManifestEnqueuer::ManifestEnqueuer(storage::Bank* bank, std::string manifest_path,
-                                   EnqueueOptions options, ProgressSink* progress,
+                                   EnqueueOptions options, JobControl* job,
                                    std::function<void(std::string_view)> warn)
     : bank_(bank),
       manifest_(std::move(manifest_path)),
       dir_(std::filesystem::path(manifest_).parent_path().string()),
       options_(std::move(options)),
-      progress_(progress),
+      job_(job),
       warn_(std::move(warn)) {}
 
 Status ManifestEnqueuer::Add(CropRecord crop, int64_t line) {
-  if (ShardOfAuditKey(crop.audit_key, options_.shard_count) != options_.shard_index)
-    return Status::Ok();
-  ++ours_;
-  pending_.push_back({std::move(crop), line});
-  if (pending_.size() >= options_.batch) return Flush();
+  if (ShardOfAuditKey(crop.audit_key, options_.shard_count) == options_.shard_index) {
+    ++ours_;
+    pending_.push_back({std::move(crop), line});
+    if (pending_.size() >= options_.batch) VISA_RETURN_IF_ERROR(Flush());
+  }
+  if (StopRequested(job_)) return Status::Cancelled("interrupted while enqueueing");
   return Status::Ok();
 }
 
@@ -131,7 +132,7 @@ Status ManifestEnqueuer::Flush() {
       }
     }
   }
-  if (progress_) progress_->Add(queued);
+  if (job_) job_->Add(queued);
   return Status::Ok();
 }
 

@@ -20,7 +20,12 @@
 // manifest:line (the first such line of its batch; nothing of that batch is queued); bank
 // errors pass through.
 //
-// Ownership: borrows the bank and the progress sink (may be null). Thread safety: one thread
+// The job (core/job_control.h; nullptr: none) is told the crops queued after each batch, and
+// its stop request is polled after every record Add takes (ours or not): a stop makes Add
+// return CANCELLED "interrupted while enqueueing" (the batches queued so far stay; the record
+// just added waits in the next batch, which Finish would queue).
+//
+// Ownership: borrows the bank and the job (may be null) for its lifetime. Thread safety: one thread
 // calls Add and Finish (the check threads are internal, joined before each batch is queued).
 #ifndef VISA_AUDIT_MANIFEST_ENQUEUER_H_
 #define VISA_AUDIT_MANIFEST_ENQUEUER_H_
@@ -32,7 +37,7 @@
 #include <vector>
 
 #include "audit/limits.h"
-#include "core/progress_sink.h"
+#include "core/job_control.h"
 #include "core/records.h"
 #include "core/status.h"
 #include "storage/bank.h"
@@ -61,11 +66,12 @@ struct EnqueueOptions {
 class ManifestEnqueuer {
  public:
   ManifestEnqueuer(storage::Bank* bank, std::string manifest_path, EnqueueOptions options,
-                   ProgressSink* progress, std::function<void(std::string_view)> warn);
+                   JobControl* job, std::function<void(std::string_view)> warn);
   ManifestEnqueuer(const ManifestEnqueuer&) = delete;
   ManifestEnqueuer& operator=(const ManifestEnqueuer&) = delete;
 
-  // One record of the manifest, `line` its line number (for messages).
+  // One record of the manifest, `line` its line number (for messages). CANCELLED once the
+  // job asks to stop.
   Status Add(CropRecord crop, int64_t line);
   // Queues what is left; returns how many crops of the manifest fall in the shard.
   StatusOr<int64_t> Finish();
@@ -81,7 +87,7 @@ class ManifestEnqueuer {
   const std::string manifest_;
   const std::string dir_;  // the manifest's directory: image paths are relative to it
   const EnqueueOptions options_;
-  ProgressSink* const progress_;
+  JobControl* const job_;
   const std::function<void(std::string_view)> warn_;
   std::vector<Pending> pending_;  // read and checked at the next Flush
   int64_t ours_ = 0, rejected_ = 0;

@@ -1,7 +1,8 @@
 // ManifestEnqueuer on a real bank and real JPEG files: the check threads change nothing a
 // user sees. The same manifest with damaged images gives the same warnings, in manifest order,
 // and the same queue with one thread or four; a file that cannot be read stops the intake at
-// its line with nothing of its batch queued.
+// its line with nothing of its batch queued; a stop request ends the intake after the record
+// it came at, with the batches before it queued.
 #include "audit/manifest_enqueuer.h"
 
 #include <gtest/gtest.h>
@@ -13,6 +14,7 @@
 #include "core/record_json.h"
 #include "sim/painted_manifest.h"
 #include "storage/test_bank.h"
+#include "tests/tooling/counting_job.h"
 #include "tests/tooling/subprocess.h"
 
 namespace visa::audit::enqueuer_test {
@@ -28,13 +30,14 @@ struct Outcome {
   storage::StateCounts counts;
 };
 
-Outcome Enqueue(const std::string& manifest, const std::string& bank_dir, int threads) {
+Outcome Enqueue(const std::string& manifest, const std::string& bank_dir, int threads,
+                JobControl* job = nullptr) {
   std::unique_ptr<storage::Bank> bank = storage::OpenTestBank(bank_dir, /*create_shards=*/2);
   Outcome out;
   EnqueueOptions eo;
   eo.batch = 40;  // several batches, the last one short
   eo.check_threads = threads;
-  ManifestEnqueuer q(bank.get(), manifest, eo, nullptr,
+  ManifestEnqueuer q(bank.get(), manifest, eo, job,
                      [&out](std::string_view w) { out.warnings.emplace_back(w); });
   std::istringstream lines(testing::ReadFile(manifest));
   int64_t n = 0;
@@ -102,6 +105,19 @@ TEST(ManifestEnqueuerTest, AnUnreadableFileStopsAtItsLineWithNothingOfItsBatchQu
   EXPECT_EQ(out.finish.code(), StatusCode::kNotFound) << out.finish.ToString();
   EXPECT_NE(out.finish.message().find(manifest + ":51"), std::string::npos) << out.finish.message();
   EXPECT_EQ(out.counts.total(), 40) << "the first batch only";
+  fs::remove_all(dir);
+}
+
+TEST(ManifestEnqueuerTest, AStopRequestEndsTheIntakeAfterItsRecordWithTheBatchesBeforeQueued) {
+  const std::string dir = testing::MakeTempDir("enqueuer_stop");
+  const std::string manifest = sim::WritePaintedManifest(dir + "/crops", kCrops);
+  testing::CountingJob stop_at_45(/*stop_at_poll=*/45);  // one poll per record
+  const Outcome out = Enqueue(manifest, dir + "/bank", 2, &stop_at_45);
+  EXPECT_EQ(out.finish.code(), StatusCode::kCancelled) << out.finish.ToString();
+  EXPECT_EQ(out.finish.message(), "interrupted while enqueueing");
+  EXPECT_EQ(stop_at_45.polls(), 45);
+  EXPECT_EQ(out.counts.total(), 40) << "the first batch only";
+  EXPECT_EQ(stop_at_45.done(), 40);  // the job was told what was queued
   fs::remove_all(dir);
 }
 

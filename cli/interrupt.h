@@ -5,7 +5,9 @@
 //   InstallInterruptHandlers();
 //   while (!InterruptRequested()) { ...one committed batch... }
 //
-// Thread safety: InterruptRequested may be called from any thread.
+// Libraries never see this flag: a command hands them a cli::Progress (cli/progress_bar.h),
+// the core/job_control.h whose StopRequested is InterruptRequested.
+// Thread safety: InterruptRequested may be called from any thread (and the signal handler).
 #ifndef VISA_CLI_INTERRUPT_H_
 #define VISA_CLI_INTERRUPT_H_
 

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <cstdio>
 
+#include "cli/interrupt.h"
+
 namespace visa::cli {
 namespace {
 
@@ -55,6 +57,15 @@ Progress::Progress(std::string label, int64_t total, int64_t start)
       began_(std::chrono::steady_clock::now()),
       last_draw_(began_) {}
 
+Progress::Progress(Quiet)
+    : total_(0),
+      done_(0),
+      start_(0),
+      tty_(false),
+      quiet_(true),
+      began_(std::chrono::steady_clock::now()),
+      last_draw_(began_) {}
+
 Progress::~Progress() { Finish(); }
 
 void Progress::Add(int64_t n) {
@@ -68,6 +79,8 @@ void Progress::Set(int64_t done) {
 }
 
 void Progress::SetTotal(int64_t total) { total_ = total; }
+
+bool Progress::StopRequested() const { return InterruptRequested(); }
 
 std::string Progress::Format(const std::string& label, int64_t done, int64_t total, double rate,
                              bool tty) {
@@ -95,6 +108,7 @@ std::string Progress::FormatFinished(const std::string& label, int64_t done, int
 }
 
 void Progress::MaybeDraw(bool force) {
+  if (quiet_) return;
   MutexLock lock(&mu_);
   if (finished_) return;
   auto now = std::chrono::steady_clock::now();
@@ -112,6 +126,7 @@ void Progress::MaybeDraw(bool force) {
 }
 
 void Progress::Finish() {
+  if (quiet_) return;
   MutexLock lock(&mu_);
   if (finished_) return;
   finished_ = true;

@@ -1,11 +1,18 @@
-// A progress display for long commands: a bar with count, rate and ETA on a terminal, plain
-// periodic lines ("export: 1200/5000 (24.0%) 310.2/s ETA 12s") when stderr is not a terminal.
+// The command line's JobControl (core/job_control.h): a progress display for long commands
+// (a bar with count, rate and ETA on a terminal, plain periodic lines ("export: 1200/5000
+// (24.0%) 310.2/s ETA 12s") when stderr is not a terminal) whose stop request is the
+// SIGINT/SIGTERM flag of cli/interrupt.h (InterruptRequested). The command installs the
+// handlers (InstallInterruptHandlers) and hands the bar to the library:
 //
-//   Progress p("export", total);          // total 0 = unknown
-//   for (...) { ...; p.Add(1); }
-//   p.Finish();                           // final line: totals, time taken, overall rate
+//   cli::InstallInterruptHandlers();
+//   cli::Progress progress("export", total);  // total 0 = unknown
+//   o.job = &progress;                        // storage::ExportOptions
+//   StatusOr<int64_t> n = storage::ExportJsonl(bank, out, o);
+//   progress.Finish();                        // final line: totals, time taken, overall rate
 //
-// Writes to stderr only. Thread safe: Add may be called from several threads.
+// Progress(kQuiet) draws nothing: only the stop request (a server waiting for its signal).
+// Writes to stderr only. Thread safe: Add, Set and StopRequested may be called from several
+// threads. The command owns it; a library borrows it for the call.
 #ifndef VISA_CLI_PROGRESS_BAR_H_
 #define VISA_CLI_PROGRESS_BAR_H_
 
@@ -14,16 +21,20 @@
 #include <cstdint>
 #include <string>
 
+#include "core/job_control.h"
 #include "core/mutex.h"
-#include "core/progress_sink.h"
 
 namespace visa::cli {
 
-class Progress : public ProgressSink {
+class Progress : public JobControl {
  public:
   // `start` is what was already done before this run (resume): it counts toward the bar but
   // not toward the rate.
   Progress(std::string label, int64_t total, int64_t start = 0);
+  struct Quiet {};
+  static constexpr Quiet kQuiet{};
+  // No display at all (nothing is printed, Finish included): the stop request alone.
+  explicit Progress(Quiet);
   ~Progress();
   Progress(const Progress&) = delete;
   Progress& operator=(const Progress&) = delete;
@@ -31,6 +42,8 @@ class Progress : public ProgressSink {
   void Add(int64_t n) override;
   void Set(int64_t done) override;
   void SetTotal(int64_t total) override;
+  // cli::InterruptRequested(): a first SIGINT or SIGTERM since InstallInterruptHandlers.
+  bool StopRequested() const override;
   void Finish() VISA_EXCLUDES(mu_);
 
   // For tests: the line that would be printed for these figures.
@@ -49,6 +62,7 @@ class Progress : public ProgressSink {
   std::atomic<int64_t> done_;
   const int64_t start_;
   const bool tty_;
+  const bool quiet_ = false;
   const std::chrono::steady_clock::time_point began_;
   Mutex mu_;
   std::chrono::steady_clock::time_point last_draw_ VISA_GUARDED_BY(mu_);

@@ -77,7 +77,7 @@ std::string CropPath(const std::string& audit_key) {
 
 StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
                                     const std::vector<nuscenes::PlannedCrop>& plan,
-                                    const ExtractOptions& o, ProgressSink* progress) {
+                                    const ExtractOptions& o, JobControl* job) {
   if (o.threads < 1) return Status::InvalidArgument("--threads must be at least 1");
   if (o.jpeg_quality < 1 || o.jpeg_quality > 100) {
     return Status::InvalidArgument("--jpeg-quality must be in 1..100");
@@ -114,8 +114,8 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
       groups[p.sample_data].push_back(&p);
     }
   }
-  if (progress) progress->SetTotal(stats.planned);
-  if (progress) progress->Set(stats.skipped);
+  if (job) job->SetTotal(stats.planned);
+  if (job) job->Set(stats.skipped);
   std::vector<std::pair<int, std::vector<const nuscenes::PlannedCrop*>>> work(groups.begin(),
                                                                               groups.end());
   FILE* mf = std::fopen(manifest.c_str(), "ab");
@@ -139,7 +139,7 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
     std::vector<uchar> jpeg;
     cv::Mat resized;
     for (size_t i; !stop && (i = next++) < work.size();) {
-      if (o.interrupted()) {
+      if (StopRequested(job)) {
         interrupted = true;
         stop = true;
         break;
@@ -156,7 +156,7 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
         shared.skipped_view_crops += n;
         shared.warnings.push_back("skipped the view " + sd.filename + " (" + std::to_string(n) +
                                   " crops): " + source.status().message());
-        if (progress) progress->Add(n);
+        if (job) job->Add(n);
         continue;
       }
       const cv::Mat& img = *source;
@@ -200,7 +200,7 @@ StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
           err = Status::Internal("cannot append to " + manifest);
         } else {
           written += static_cast<int64_t>(n);
-          if (progress) progress->Add(static_cast<int64_t>(n));
+          if (job) job->Add(static_cast<int64_t>(n));
         }
       }
       if (!err.ok()) {

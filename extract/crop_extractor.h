@@ -12,6 +12,10 @@
 //   ExtractOptions o{.out = dir};
 //   StatusOr<ExtractStats> s = ExtractCrops(dataset, plan, o, &progress);
 //
+// `job` (core/job_control.h; nullptr: none, not owned) is told the plan's size and the crops
+// done (skipped ones included), from the worker threads; its stop request is polled between
+// source images, and a stop ends the run there with `interrupted` set (the manifest stays
+// consistent, a rerun resumes).
 // A source image that is missing, not a regular file, over 64 MiB, whose header says another
 // size than its sample_data (checked before decoding), or that does not decode is not an
 // error: its view is skipped (its crops are not written) with a warning in the stats, and the
@@ -23,11 +27,10 @@
 #define VISA_EXTRACT_CROP_EXTRACTOR_H_
 
 #include <cstdint>
-#include <functional>
 #include <string>
 #include <vector>
 
-#include "core/progress_sink.h"
+#include "core/job_control.h"
 #include "core/status.h"
 #include "extract/manifest.h"  // ReadManifest: the one manifest reader
 #include "nuscenes/dataset.h"
@@ -42,8 +45,6 @@ struct ExtractOptions {
   // A crop with more pixels than this is resized (same aspect ratio, core/pixel_budget.h)
   // before it is encoded; crop_width / crop_height are then the resized size. 0 = off.
   int64_t max_crop_pixels = 0;
-  // Polled between images; true stops the run at that point (the manifest stays consistent).
-  std::function<bool()> interrupted = [] { return false; };
 };
 
 struct ExtractStats {
@@ -54,7 +55,7 @@ struct ExtractStats {
   int64_t skipped_views = 0;          // source images skipped (missing or bad), with their crops
   int64_t skipped_view_crops = 0;     // planned crops of those views, not written
   std::vector<std::string> warnings;  // one per skipped view: the file and why
-  bool interrupted = false;
+  bool interrupted = false;           // the job asked to stop before the last image
 };
 
 // The crop file name of an audit key, relative to the output directory.
@@ -62,7 +63,7 @@ std::string CropPath(const std::string& audit_key);
 
 StatusOr<ExtractStats> ExtractCrops(const nuscenes::Dataset& ds,
                                     const std::vector<nuscenes::PlannedCrop>& plan,
-                                    const ExtractOptions& o, ProgressSink* progress);
+                                    const ExtractOptions& o, JobControl* job);
 
 }  // namespace visa::extract
 

@@ -10,6 +10,7 @@
 #include "core/shard.h"
 #include "nuscenes/reader.h"
 #include "sim/synthetic_dataset.h"
+#include "tests/tooling/counting_job.h"
 #include "tests/tooling/subprocess.h"
 
 namespace visa::extract {
@@ -135,9 +136,8 @@ TEST_F(CropExtractorTest, MaxCropPixelsResizesOnlyTheCropsOverTheBudget) {
 
 TEST_F(CropExtractorTest, ResumesAfterACrashAndAnInterrupt) {
   ExtractOptions o = Options("resume", 1);
-  int polls = 0;
-  o.interrupted = [&] { return ++polls > 2; };  // stop after two images
-  auto st = ExtractCrops(*ds_, plan_, o, nullptr);
+  visa::testing::CountingJob stop_after_two_images(/*stop_at_poll=*/3);
+  auto st = ExtractCrops(*ds_, plan_, o, &stop_after_two_images);
   ASSERT_TRUE(st.ok());
   EXPECT_TRUE(st->interrupted);
   EXPECT_EQ(st->images, 2);
@@ -147,7 +147,6 @@ TEST_F(CropExtractorTest, ResumesAfterACrashAndAnInterrupt) {
   const std::string manifest = o.out + "/manifest.jsonl";
   std::string text = visa::testing::ReadFile(manifest);
   std::ofstream(manifest, std::ios::app) << text.substr(0, text.find('\n') / 2);
-  o.interrupted = [] { return false; };
   st = ExtractCrops(*ds_, plan_, o, nullptr);
   ASSERT_TRUE(st.ok()) << st.status().ToString();
   EXPECT_EQ(st->skipped, first);

@@ -5,14 +5,13 @@
 namespace visa::storage {
 
 StatusOr<BankCheckReport> CheckBank(const Bank& bank, const BankCheckOptions& options) {
-  auto stopped = [&] { return options.stop && options.stop(); };
   BankCheckReport report;
   report.shards = bank.shard_count();
   report.problems = bank.unusable_shards();
   const std::vector<std::string> unusable = report.problems;
-  if (options.progress) options.progress->SetTotal(report.shards);
+  if (options.job) options.job->SetTotal(report.shards);
   for (uint32_t i = 0; i < report.shards; ++i) {
-    if (stopped()) {
+    if (StopRequested(options.job)) {
       return Status::Cancelled("interrupted after " + std::to_string(i) + " of " +
                                std::to_string(report.shards) + " shards");
     }
@@ -23,7 +22,7 @@ StatusOr<BankCheckReport> CheckBank(const Bank& bank, const BankCheckOptions& op
       Status s = bank.CheckShardIntegrity(i, options.quick);
       if (!s.ok()) report.problems.push_back(s.message());
     }
-    if (options.progress) options.progress->Set(i + 1);
+    if (options.job) options.job->Set(i + 1);
   }
   report.bad_shards = report.problems.size();
   // A page may be sound while a record on it is not (written by an older version past the
@@ -34,7 +33,9 @@ StatusOr<BankCheckReport> CheckBank(const Bank& bank, const BankCheckOptions& op
   };
   Status scan = bank.SalvageAudits(
       [&](const AuditRecord& r) {
-        if (stopped()) return Status::Cancelled("interrupted while reading records");
+        if (StopRequested(options.job)) {
+          return Status::Cancelled("interrupted while reading records");
+        }
         ++report.records;
         Status v = ValidateAuditRecord(r, "");
         return v.ok() ? v : note_record("audit '" + r.key() + "': " + v.message());

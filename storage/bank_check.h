@@ -4,17 +4,16 @@
 // so a damaged page costs only its own rows: every other record is still decoded, and what the
 // page held is counted. Never writes.
 //
-// Thread safety: as the Bank's reads (any thread). Errors: kCancelled when `stop` asked to
-// stop; otherwise problems are findings in the report, not errors.
+// Thread safety: as the Bank's reads (any thread). Errors: kCancelled when the options' job
+// asked to stop; otherwise problems are findings in the report, not errors.
 #ifndef VISA_STORAGE_BANK_CHECK_H_
 #define VISA_STORAGE_BANK_CHECK_H_
 
 #include <cstdint>
-#include <functional>
 #include <string>
 #include <vector>
 
-#include "core/progress_sink.h"
+#include "core/job_control.h"
 #include "core/status.h"
 #include "storage/bank.h"
 
@@ -23,8 +22,9 @@ namespace visa::storage {
 struct BankCheckOptions {
   bool quick = false;                // quick_check: skips matching indexes to their tables
   int64_t max_record_problems = 20;  // records named one by one; the rest are counted
-  ProgressSink* progress = nullptr;  // shards checked (not owned; may be null)
-  std::function<bool()> stop;        // polled between shards and records; may be empty
+  // Told the shards checked; its stop request is polled between shards and between records.
+  // Not owned; nullptr: nobody watches, nothing stops.
+  JobControl* job = nullptr;
 };
 
 struct BankCheckReport {

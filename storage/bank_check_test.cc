@@ -13,6 +13,7 @@
 #include "storage/shard_files.h"
 #include "storage/spoiled_record.h"
 #include "storage/test_bank.h"
+#include "tests/tooling/counting_job.h"
 #include "tests/tooling/subprocess.h"
 
 namespace visa::storage::check_test {
@@ -39,29 +40,21 @@ std::unique_ptr<Bank> OpenToCheck(const std::string& dir) {
   return OpenTestBank(dir, o);
 }
 
-class CountingSink : public ProgressSink {
- public:
-  void SetTotal(int64_t t) override { total = t; }
-  void Set(int64_t d) override { done = d; }
-  void Add(int64_t n) override { done += n; }
-  int64_t total = -1, done = 0;
-};
-
 TEST(BankCheckTest, ASoundBankIsSoundWithEveryRecordReadAndEveryShardCounted) {
   const std::string dir = MakeCheckedBank();
   std::unique_ptr<Bank> bank = OpenToCheck(dir);
   ASSERT_NE(bank, nullptr);
-  CountingSink sink;
+  visa::testing::CountingJob job;
   BankCheckOptions o;
-  o.progress = &sink;
+  o.job = &job;
   StatusOr<BankCheckReport> r = CheckBank(*bank, o);
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_TRUE(r->sound());
   EXPECT_EQ(r->shards, kCheckShards);
   EXPECT_EQ(r->records, kCheckAudits);
   EXPECT_EQ(r->bad_records, 0);
-  EXPECT_EQ(sink.total, kCheckShards);
-  EXPECT_EQ(sink.done, kCheckShards);
+  EXPECT_EQ(job.total(), kCheckShards);
+  EXPECT_EQ(job.done(), kCheckShards);
 }
 
 TEST(BankCheckTest, AnUndecodableRecordIsNamedAndEveryOtherRecordStillRead) {
@@ -99,8 +92,9 @@ TEST(BankCheckTest, AStopRequestEndsItAsCancelled) {
   const std::string dir = MakeCheckedBank();
   std::unique_ptr<Bank> bank = OpenToCheck(dir);
   ASSERT_NE(bank, nullptr);
+  visa::testing::CountingJob job(/*stop_at_poll=*/1);
   BankCheckOptions o;
-  o.stop = [] { return true; };
+  o.job = &job;
   StatusOr<BankCheckReport> r = CheckBank(*bank, o);
   EXPECT_EQ(r.status().code(), StatusCode::kCancelled);
 }

@@ -7,16 +7,16 @@ namespace visa::storage {
 StatusOr<int64_t> ExportJsonl(const Bank& bank, std::ostream& out, const ExportOptions& o) {
   int64_t n = 0;
   Status s = bank.ForEachAudit(o.filter, [&](const AuditRecord& r) -> Status {
-    if (o.should_stop && o.should_stop()) return Status::Cancelled("export interrupted");
+    if (StopRequested(o.job)) return Status::Cancelled("export interrupted");
     out << AuditRecordToJsonLine(r) << '\n';
     if (!out) return Status::Internal("cannot write the export (disk full?)");
-    if (++n % 500 == 0 && o.progress) o.progress(n);
+    if (++n % 500 == 0 && o.job) o.job->Set(n);
     return Status::Ok();
   });
   if (!s.ok()) return s;
   out.flush();
   if (!out) return Status::Internal("cannot write the export (disk full?)");
-  if (o.progress) o.progress(n);
+  if (o.job) o.job->Set(n);
   return n;
 }
 
@@ -34,7 +34,7 @@ StatusOr<ImportReport> ImportJsonl(Bank& bank, std::istream& in, const ImportOpt
     report.put.replaced += put->replaced;
     report.put.kept_existing += put->kept_existing;
     batch.clear();
-    if (o.progress) o.progress(report.lines);
+    if (o.job) o.job->Set(report.lines);
     return Status::Ok();
   };
   std::string line;
@@ -55,7 +55,7 @@ StatusOr<ImportReport> ImportJsonl(Bank& bank, std::istream& in, const ImportOpt
     batch.push_back(std::move(r).value());
     if (static_cast<int>(batch.size()) >= o.batch_size) {
       VISA_RETURN_IF_ERROR(flush());
-      if (o.should_stop && o.should_stop()) {
+      if (StopRequested(o.job)) {
         return Status::Cancelled("import interrupted after line " + std::to_string(line_no) +
                                  " (rerun to continue; imported lines are kept)");
       }

@@ -16,27 +16,29 @@
 // INVALID_ARGUMENT
 // "<source>:<line>: <field>: why";
 // the batches before it stay committed (rerunning after the fix is safe). Stream failures are
-// INTERNAL naming the source. A stop request (should_stop) ends at a batch boundary with
-// CANCELLED; what was committed stays.
+// INTERNAL naming the source. Progress and stop requests go through the options' `job`
+// (core/job_control.h; nullptr: none): export reports the records written every 500 records
+// and at its end, and stops between records (CANCELLED "export interrupted"); import reports
+// the lines read after every committed batch and stops at a batch boundary (CANCELLED naming
+// the line); what was committed stays.
 //
 // Thread safety: as the Bank; one call uses the streams it is given from one thread.
 #ifndef VISA_STORAGE_BANK_JSONL_H_
 #define VISA_STORAGE_BANK_JSONL_H_
 
 #include <cstdint>
-#include <functional>
 #include <istream>
 #include <ostream>
 #include <string>
 
+#include "core/job_control.h"
 #include "storage/bank.h"
 
 namespace visa::storage {
 
 struct ExportOptions {
   ListFilter filter;
-  std::function<void(int64_t records_done)> progress;  // called every few hundred records
-  std::function<bool()> should_stop;                   // checked between records
+  JobControl* job = nullptr;  // records written (Set); a stop between records. Not owned.
 };
 
 // Writes the audits matching options.filter; returns how many.
@@ -45,8 +47,8 @@ StatusOr<int64_t> ExportJsonl(const Bank& bank, std::ostream& out, const ExportO
 struct ImportOptions {
   std::string source = "input";  // named in errors
   int batch_size = 2000;
-  std::function<void(int64_t lines_done)> progress;  // after every committed batch
-  std::function<bool()> should_stop;                 // checked between batches
+  JobControl* job = nullptr;  // lines read, after every committed batch (Set); a stop between
+                              // batches. Not owned.
   // A key whose stored crop has another image hash than the record's: false refuses the
   // record (ALREADY_EXISTS naming the key; the batch is not written), true takes the record's
   // crop and audit (by the usual conflict rule).

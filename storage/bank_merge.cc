@@ -83,8 +83,8 @@ StatusOr<MergeReport> MergeBanks(const std::vector<std::string>& inputs, Bank& o
       src.kept_existing += put->kept_existing;
       done += static_cast<int64_t>(batch.size());
       batch.clear();
-      if (o.progress) o.progress(done);
-      if (o.should_stop && o.should_stop()) {
+      if (o.job) o.job->Set(done);
+      if (StopRequested(o.job)) {
         return Status::Cancelled("merge interrupted (rerun to continue; merged audits are kept)");
       }
       return Status::Ok();

@@ -14,18 +14,19 @@
 // Errors: an input that is not a bank, or (without salvage) has a damaged shard (NOT_FOUND /
 // FAILED_PRECONDITION, naming it) or a record that does not decode (DATA_LOSS) or that the
 // output refuses (INVALID_ARGUMENT), each naming the key and --salvage; an input that is the
-// output (INVALID_ARGUMENT), or any write error of the output. A stop request ends at a batch
-// boundary with CANCELLED; what was committed stays.
+// output (INVALID_ARGUMENT), or any write error of the output. The options' `job`
+// (core/job_control.h) is told the audits merged after every committed batch, and a stop
+// request ends the merge at that batch boundary with CANCELLED; what was committed stays.
 //
 // Thread safety: as the output Bank.
 #ifndef VISA_STORAGE_BANK_MERGE_H_
 #define VISA_STORAGE_BANK_MERGE_H_
 
 #include <cstdint>
-#include <functional>
 #include <string>
 #include <vector>
 
+#include "core/job_control.h"
 #include "storage/bank.h"
 
 namespace visa::storage {
@@ -56,8 +57,8 @@ struct MergeReport {
 
 struct MergeOptions {
   int batch_size = 2000;
-  std::function<void(int64_t audits_done)> progress;  // after every committed batch
-  std::function<bool()> should_stop;                  // checked between batches
+  JobControl* job = nullptr;  // audits merged, after every committed batch (Set); a stop
+                              // between batches. Not owned; nullptr: none.
   // Open the inputs with BankOptions::salvage: a missing, empty, foreign or corrupt shard of
   // an input is left out (and reported) instead of stopping the merge. The way to save the
   // rest of a bank that lost a shard. Records that do not decode or that the output refuses

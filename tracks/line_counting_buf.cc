@@ -14,7 +14,7 @@ LineCountingBuf::~LineCountingBuf() {
   if (fd_ >= 0) ::close(fd_);
 }
 
-Status LineCountingBuf::Open(const std::string& path, size_t max_gap, ProgressSink* progress) {
+Status LineCountingBuf::Open(const std::string& path, size_t max_gap, JobControl* job) {
   // O_NONBLOCK so that opening a FIFO does not wait for a writer; it is refused below.
   fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
   if (fd_ < 0) return Status::NotFound("cannot open " + path + ": " + std::strerror(errno));
@@ -27,8 +27,8 @@ Status LineCountingBuf::Open(const std::string& path, size_t max_gap, ProgressSi
   setg(buffer_.data(), buffer_.data(), buffer_.data());
   counted_ = buffer_.data();
   max_gap_ = max_gap;
-  progress_ = progress;
-  if (progress_) progress_->SetTotal(std::max<int64_t>(1, st.st_size >> 20));
+  job_ = job;
+  if (job_) job_->SetTotal(std::max<int64_t>(1, st.st_size >> 20));
   return Status::Ok();
 }
 
@@ -61,7 +61,7 @@ LineCountingBuf::int_type LineCountingBuf::underflow() {
   } while (n < 0 && errno == EINTR);
   if (n < 0) read_failed_ = true;
   const size_t got = n > 0 ? static_cast<size_t>(n) : 0;
-  if (progress_) progress_->Set((base_ + static_cast<int64_t>(got)) >> 20);
+  if (job_) job_->Set((base_ + static_cast<int64_t>(got)) >> 20);
   setg(buffer_.data(), buffer_.data(), buffer_.data() + got);
   counted_ = buffer_.data();
   if (got == 0) return traits_type::eof();

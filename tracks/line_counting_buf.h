@@ -17,7 +17,7 @@
 #include <string>
 #include <vector>
 
-#include "core/progress_sink.h"
+#include "core/job_control.h"
 #include "core/status.h"
 
 namespace visa::tracks {
@@ -30,8 +30,9 @@ class LineCountingBuf : public std::streambuf {
   LineCountingBuf& operator=(const LineCountingBuf&) = delete;
 
   // NOT_FOUND when it cannot be opened; INVALID_ARGUMENT when it is not a regular file.
-  // `progress` (optional) is told the file's size in MiB, then the MiB read so far.
-  Status Open(const std::string& path, size_t max_gap, ProgressSink* progress = nullptr);
+  // `job` (optional; not owned, must outlive the reads) is told the file's size in MiB, then
+  // the MiB read so far.
+  Status Open(const std::string& path, size_t max_gap, JobControl* job = nullptr);
   // 1-based line of the next byte to be read.
   int64_t Line();
   // The bytes handed out so far.
@@ -53,7 +54,7 @@ class LineCountingBuf : public std::streambuf {
   int64_t base_ = 0;  // offset of eback()
   int64_t mark_ = 0;
   size_t max_gap_ = 0;
-  ProgressSink* progress_ = nullptr;
+  JobControl* job_ = nullptr;
   bool gap_exceeded_ = false;
   bool read_failed_ = false;
 };

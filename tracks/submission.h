@@ -42,7 +42,7 @@
 #include <string_view>
 #include <vector>
 
-#include "core/progress_sink.h"
+#include "core/job_control.h"
 #include "core/status.h"
 #include "core/taxonomy.h"
 #include "nuscenes/dataset.h"
@@ -103,10 +103,10 @@ struct Submission {
 };
 
 // Reads and validates a submission file against the dataset's sample table; stops at the
-// first error. `progress` (optional) counts MiB read.
+// first error. `job` (optional, core/job_control.h) is told the MiB read; the read does not
+// poll its stop request.
 StatusOr<Submission> ReadSubmission(const std::string& path, SubmissionKind kind,
-                                    const nuscenes::Dataset& dataset,
-                                    ProgressSink* progress = nullptr);
+                                    const nuscenes::Dataset& dataset, JobControl* job = nullptr);
 
 // Writes `s` in the canonical form: the keys in the order above, one box a line, numbers in
 // their shortest round-trip form, so that reading a written file and writing it again gives

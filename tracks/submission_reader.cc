@@ -529,9 +529,9 @@ StatusOr<Submission> Handler::Finish() {
 }  // namespace
 
 StatusOr<Submission> ReadSubmission(const std::string& path, SubmissionKind kind,
-                                    const nuscenes::Dataset& dataset, ProgressSink* progress) {
+                                    const nuscenes::Dataset& dataset, JobControl* job) {
   LineCountingBuf buf;
-  if (Status s = buf.Open(path, kMaxTokenBytes, progress); !s.ok()) return s;
+  if (Status s = buf.Open(path, kMaxTokenBytes, job); !s.ok()) return s;
   std::istream in(&buf);
   Handler handler(path, kind, dataset, &buf);
   const bool ok = nlohmann::json::sax_parse(in, &handler, nlohmann::json::input_format_t::json,

@@ -8,6 +8,7 @@
 #include "nuscenes/reader.h"
 #include "nuscenes/test_scenes.h"
 #include "sim/nuscenes_tables.h"
+#include "tests/tooling/counting_job.h"
 #include "tests/tooling/subprocess.h"
 
 namespace visa::tracks {
@@ -283,13 +284,6 @@ TEST(Submission, RefusesBadTrackingFiles) {
   }
 }
 
-struct CountingSink : ProgressSink {
-  int64_t total = -1, done = -1;
-  void SetTotal(int64_t t) override { total = t; }
-  void Set(int64_t d) override { done = d; }
-  void Add(int64_t n) override { done += n; }
-};
-
 TEST(Submission, ReportsTheMiBRead) {
   World w = MakeWorld();
   std::string text = "{" + kMeta + ", \"results\": {\"" + w.samples[0] + "\": [";
@@ -299,12 +293,12 @@ TEST(Submission, ReportsTheMiBRead) {
     text += std::string(", \"") + key + "\": \"" + std::string(900 << 10, ' ') + "\"";
   }
   text += "}";
-  CountingSink sink;
+  visa::testing::CountingJob job;
   StatusOr<Submission> s =
-      ReadSubmission(Write(w, "big.json", text), SubmissionKind::kDetection, *w.ds, &sink);
+      ReadSubmission(Write(w, "big.json", text), SubmissionKind::kDetection, *w.ds, &job);
   ASSERT_TRUE(s.ok()) << s.status().ToString();
-  EXPECT_EQ(sink.total, static_cast<int64_t>(text.size() >> 20));
-  EXPECT_EQ(sink.done, sink.total);
+  EXPECT_EQ(job.total(), static_cast<int64_t>(text.size() >> 20));
+  EXPECT_EQ(job.done(), job.total());
 }
 
 TEST(Submission, RefusesAMissingFileAndAFifo) {

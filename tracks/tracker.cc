@@ -53,7 +53,7 @@ std::array<double, kNumObjectClasses> DefaultGates() {
 }
 
 StatusOr<Submission> TrackDetections(const Submission& detections, const nuscenes::Dataset& ds,
-                                     const TrackerOptions& options, ProgressSink* progress,
+                                     const TrackerOptions& options, JobControl* job,
                                      TrackStats* stats) {
   if (Status s = CheckOptions(options); !s.ok()) return s;
   if (detections.kind != SubmissionKind::kDetection) {
@@ -78,7 +78,7 @@ StatusOr<Submission> TrackDetections(const Submission& detections, const nuscene
     return Status::InvalidArgument(
         "the detections file has no sample of the loaded scenes; nothing to track");
   }
-  if (progress) progress->SetTotal(total);
+  if (job) job->SetTotal(total);
 
   Submission out;
   out.kind = SubmissionKind::kTracking;
@@ -156,7 +156,7 @@ StatusOr<Submission> TrackDetections(const Submission& detections, const nuscene
       st.tracked_boxes += static_cast<int64_t>(written.boxes.size());
       out.samples.push_back(std::move(written));
       ++st.samples;
-      if (progress) progress->Add(1);
+      if (job) job->Add(1);
     }
   }
   st.tracks = static_cast<int64_t>(out.track_ids.size());

@@ -15,6 +15,8 @@
 //   TrackerOptions o;                         // CenterPoint's defaults
 //   StatusOr<Submission> t = TrackDetections(*detections, dataset, o, &progress, &stats);
 //
+// `job` (core/job_control.h; nullptr: none) is told the samples done; the tracker does not
+// poll its stop request.
 // The result is a tracking submission holding every sample of each scene the detections
 // touch (an empty list where nothing is tracked: the devkit's evaluation wants every sample of
 // the split), with the detections' meta; ids are "1", "2", ... over the whole file.
@@ -26,7 +28,7 @@
 #include <array>
 #include <cstdint>
 
-#include "core/progress_sink.h"
+#include "core/job_control.h"
 #include "core/status.h"
 #include "core/taxonomy.h"
 #include "nuscenes/dataset.h"
@@ -56,7 +58,7 @@ struct TrackStats {
 };
 
 StatusOr<Submission> TrackDetections(const Submission& detections, const nuscenes::Dataset& dataset,
-                                     const TrackerOptions& options, ProgressSink* progress,
+                                     const TrackerOptions& options, JobControl* job,
                                      TrackStats* stats);
 
 }  // namespace visa::tracks

@@ -93,8 +93,7 @@ StatusOr<std::string> MatchSamples(const nuscenes::Dataset& ds, const EvalDatase
 }
 
 StatusOr<FrameEvalResult> EvaluateFrames(const EvalFrames& frames, const EvalRoots& roots,
-                                         const RolloutInputs& rollout, ProgressSink* progress,
-                                         const std::function<bool()>& stop) {
+                                         const RolloutInputs& rollout, JobControl* job) {
   const EvalSpec& spec = roots.spec;
   const GridSpec& grid = GridOfProtocol(spec.protocol);
   OccupancyEvaluator eval(spec, grid);
@@ -106,7 +105,7 @@ StatusOr<FrameEvalResult> EvaluateFrames(const EvalFrames& frames, const EvalRoo
   GroundTruthCache cache(1);
   FrameEvalResult r;
   for (const FramePair& pair : frames.pairs) {
-    if (stop && stop()) {
+    if (StopRequested(job)) {
       r.interrupted = true;
       break;
     }
@@ -122,7 +121,7 @@ StatusOr<FrameEvalResult> EvaluateFrames(const EvalFrames& frames, const EvalRoo
         return s.WithContext("--rollout: " + pair.pred.string());
       }
     }
-    if (progress != nullptr) progress->Add(1);
+    if (job != nullptr) job->Add(1);
   }
   r.metrics = eval.Result();
   if (scorer) r.rollout = scorer->Result();

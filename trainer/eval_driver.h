@@ -5,23 +5,22 @@
 //
 //   StatusOr<std::vector<fs::path>> gts = FindGroundTruth(pred_root, gt_root, spec.protocol);
 //   StatusOr<EvalFrames> f = PairWithPredictions(*gts, gt_root, pred_root, allow_missing);
-//   StatusOr<FrameEvalResult> r = EvaluateFrames(*f, {gt_root, spec}, nullptr, {}, progress, stop);
+//   StatusOr<FrameEvalResult> r = EvaluateFrames(*f, {gt_root, spec}, {}, &progress);
 //
 // Errors: INVALID_ARGUMENT or NOT_FOUND whose message names the flag (--pred, --gt,
 // --dataroot, --rollout, --forecast), the file and what to do, as `visa eval` prints it after
 // "visa eval: "; the readers' errors, naming the file. Thread safety: pure functions over the
-// file system; the progress sink and the stop callback are called on the caller's thread.
+// file system; the job (core/job_control.h) is called on the caller's thread.
 #ifndef VISA_TRAINER_EVAL_DRIVER_H_
 #define VISA_TRAINER_EVAL_DRIVER_H_
 
 #include <filesystem>
-#include <functional>
 #include <map>
 #include <memory>
 #include <string>
 #include <vector>
 
-#include "core/progress_sink.h"
+#include "core/job_control.h"
 #include "core/status.h"
 #include "nuscenes/dataset.h"
 #include "trainer/forecast.h"
@@ -89,15 +88,15 @@ struct RolloutInputs {
 struct FrameEvalResult {
   OccupancyMetrics metrics;             // over the frames done
   std::vector<HorizonMetrics> rollout;  // per horizon, with a rollout
-  bool interrupted = false;             // `stop` said stop before the last frame
+  bool interrupted = false;             // the job asked to stop before the last frame
 };
 
-// Scores every pair in order (the rollout's horizons too). `stop` is polled before each frame;
-// `progress` gets one unit per frame. Errors: the readers', the evaluator's naming the
-// prediction, the rollout's prefixed "--rollout: <prediction>: ".
+// Scores every pair in order (the rollout's horizons too). `job` (nullptr: none, not owned)
+// gets one unit per frame, and its stop request is polled before each frame. Errors: the
+// readers', the evaluator's naming the prediction, the rollout's prefixed
+// "--rollout: <prediction>: ".
 StatusOr<FrameEvalResult> EvaluateFrames(const EvalFrames& frames, const EvalRoots& roots,
-                                         const RolloutInputs& rollout, ProgressSink* progress,
-                                         const std::function<bool()>& stop);
+                                         const RolloutInputs& rollout, JobControl* job);
 
 // A forecast's plan over the ground truth's samples of `ds`, with the forecasts found under
 // `pred_root` (forecast.h). Errors: no ground-truth file names a sample of the dataset; a

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 
+#include "tests/tooling/counting_job.h"
 #include "tests/tooling/test_data.h"
 #include "trainer/eval_inputs.h"
 
@@ -106,7 +107,7 @@ TEST(EvalDriverTest, PairedFramesAreScoredAndAStopBeforeTheFirstScoresNone) {
   StatusOr<EvalFrames> frames = PairWithPredictions(*gts, t.gt, t.pred, false);
   ASSERT_TRUE(frames.ok());
   const EvalRoots roots{t.gt, SpecFor(Protocol::kOcc3d)};
-  StatusOr<FrameEvalResult> r = EvaluateFrames(*frames, roots, {}, nullptr, nullptr);
+  StatusOr<FrameEvalResult> r = EvaluateFrames(*frames, roots, {}, nullptr);
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_FALSE(r->interrupted);
   EXPECT_EQ(r->metrics.frames, 2);
@@ -114,15 +115,15 @@ TEST(EvalDriverTest, PairedFramesAreScoredAndAStopBeforeTheFirstScoresNone) {
   EXPECT_DOUBLE_EQ(r->metrics.all.miou, 100.0);
   EXPECT_TRUE(r->rollout.empty());
 
-  StatusOr<FrameEvalResult> stopped =
-      EvaluateFrames(*frames, roots, {}, nullptr, [] { return true; });
+  visa::testing::CountingJob stop_at_once(/*stop_at_poll=*/1);
+  StatusOr<FrameEvalResult> stopped = EvaluateFrames(*frames, roots, {}, &stop_at_once);
   ASSERT_TRUE(stopped.ok());
   EXPECT_TRUE(stopped->interrupted);
   EXPECT_EQ(stopped->metrics.frames, 0);
 
   // A prediction that cannot be read fails the run, naming the file.
   fs::resize_file(t.pred / "scene-0001/tok_b/labels.npz", 10);
-  StatusOr<FrameEvalResult> broken = EvaluateFrames(*frames, roots, {}, nullptr, nullptr);
+  StatusOr<FrameEvalResult> broken = EvaluateFrames(*frames, roots, {}, nullptr);
   ASSERT_FALSE(broken.ok());
   EXPECT_NE(broken.status().message().find("tok_b/labels.npz"), std::string::npos)
       << broken.status().message();

@@ -80,17 +80,17 @@ Status FindForecastPredictions(ForecastPlan& plan, const fs::path& pred_root, bo
   return Status::Ok();
 }
 
-StatusOr<std::vector<HorizonMetrics>> EvaluateForecast(
-    const ForecastPlan& plan, const fs::path& gt_root, const EvalSpec& spec, const GridSpec& grid,
-    ProgressSink* progress, const std::function<bool()>& stop, bool* interrupted) {
+StatusOr<ForecastResult> EvaluateForecast(const ForecastPlan& plan, const fs::path& gt_root,
+                                          const EvalSpec& spec, const GridSpec& grid,
+                                          JobControl* job) {
   std::vector<OccupancyEvaluator> evals;
   for (size_t h = 0; h < plan.horizons.size(); ++h) evals.emplace_back(spec, grid);
   GroundTruthCache cache(plan.horizons.size() + 1);
-  if (progress) progress->SetTotal(static_cast<int64_t>(plan.windows.size()));
-  if (interrupted) *interrupted = false;
+  if (job) job->SetTotal(static_cast<int64_t>(plan.windows.size()));
+  ForecastResult out;
   for (const ForecastWindow& w : plan.windows) {
-    if (stop && stop()) {
-      if (interrupted) *interrupted = true;
+    if (StopRequested(job)) {
+      out.interrupted = true;
       break;
     }
     for (size_t h = 0; h < plan.horizons.size(); ++h) {
@@ -102,9 +102,8 @@ StatusOr<std::vector<HorizonMetrics>> EvaluateForecast(
         return Status::InvalidArgument(w.forecasts[h].string() + ": " + s.message());
       }
     }
-    if (progress) progress->Add(1);
+    if (job) job->Add(1);
   }
-  std::vector<HorizonMetrics> out;
   for (size_t h = 0; h < plan.horizons.size(); ++h) {
     HorizonMetrics r;
     r.horizon = plan.horizons[h];
@@ -112,7 +111,7 @@ StatusOr<std::vector<HorizonMetrics>> EvaluateForecast(
     r.skipped_end = plan.skipped_end;
     r.skipped_no_label = plan.skipped_no_label;
     r.skipped_no_prediction = plan.skipped_no_prediction;
-    out.push_back(std::move(r));
+    out.horizons.push_back(std::move(r));
   }
   return out;
 }

@@ -11,22 +11,22 @@
 //
 //   StatusOr<ForecastPlan> plan = PlanForecast(ds, sample_of, {1, 2, 3, 4, 5, 6});
 //   FindForecastPredictions(*plan, pred_root, /*allow_missing=*/false);
-//   StatusOr<std::vector<HorizonMetrics>> r = EvaluateForecast(*plan, gt_root, spec, grid, ...);
-//   std::optional<ForecastSummary> s = OccWorldSummary(*r);   // mean of 1 s, 2 s and 3 s
+//   StatusOr<ForecastResult> r = EvaluateForecast(*plan, gt_root, spec, grid, &progress);
+//   std::optional<ForecastSummary> s = OccWorldSummary(r->horizons);  // mean of 1, 2 and 3 s
 //
 // Errors: INVALID_ARGUMENT naming the first missing prediction; the readers' errors. Thread
-// safety: pure functions (EvaluateForecast reads files).
+// safety: pure functions (EvaluateForecast reads files and calls its job on the caller's
+// thread).
 #ifndef VISA_TRAINER_FORECAST_H_
 #define VISA_TRAINER_FORECAST_H_
 
 #include <cstdint>
 #include <filesystem>
-#include <functional>
 #include <map>
 #include <optional>
 #include <vector>
 
-#include "core/progress_sink.h"
+#include "core/job_control.h"
 #include "core/status.h"
 #include "nuscenes/dataset.h"
 #include "trainer/grid.h"
@@ -67,14 +67,18 @@ ForecastPlan PlanForecast(const nuscenes::Dataset& ds,
 Status FindForecastPredictions(ForecastPlan& plan, const std::filesystem::path& pred_root,
                                bool allow_missing);
 
-// Scores each window's forecasts against the labels of t+k. `stop` is polled between windows;
-// when it says stop, `*interrupted` is set and the figures cover the windows done.
-StatusOr<std::vector<HorizonMetrics>> EvaluateForecast(const ForecastPlan& plan,
-                                                       const std::filesystem::path& gt_root,
-                                                       const EvalSpec& spec, const GridSpec& grid,
-                                                       ProgressSink* progress,
-                                                       const std::function<bool()>& stop,
-                                                       bool* interrupted);
+struct ForecastResult {
+  std::vector<HorizonMetrics> horizons;  // per horizon of the plan, over the windows done
+  bool interrupted = false;              // the job asked to stop before the last window
+};
+
+// Scores each window's forecasts against the labels of t+k. `job` (core/job_control.h;
+// nullptr: none, not owned) is told the windows and gets one unit per window; its stop
+// request is polled between windows, and a stop ends the scoring there (`interrupted`).
+StatusOr<ForecastResult> EvaluateForecast(const ForecastPlan& plan,
+                                          const std::filesystem::path& gt_root,
+                                          const EvalSpec& spec, const GridSpec& grid,
+                                          JobControl* job);
 
 // OccWorld's summary row (eval_metric_stp3.py: `(val_iou[1] + val_iou[3] + val_iou[5]) / 3`
 // over its six 0.5 s steps): the mean over the horizons 2, 4 and 6 (1 s, 2 s, 3 s). nullopt

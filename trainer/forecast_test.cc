@@ -9,6 +9,7 @@
 #include "nuscenes/reader.h"
 #include "sim/npy_writer.h"
 #include "sim/nuscenes_tables.h"
+#include "tests/tooling/counting_job.h"
 #include "trainer/eval_driver.h"
 #include "trainer/eval_inputs.h"
 #include "trainer/rollout_scorer.h"
@@ -110,18 +111,29 @@ TEST(ForecastTest, PredictionsUnderTheHorizonDirectoryAndTheirScores) {
 
   ASSERT_TRUE(FindForecastPredictions(plan, pred, false).ok());
   EvalSpec spec = SpecFor(Protocol::kOcc3d);
-  bool interrupted = true;
-  auto r = EvaluateForecast(plan, gt, spec, Occ3dGrid(), nullptr, nullptr, &interrupted);
+  visa::testing::CountingJob job;
+  auto r = EvaluateForecast(plan, gt, spec, Occ3dGrid(), &job);
   ASSERT_TRUE(r.ok()) << r.status().ToString();
-  EXPECT_FALSE(interrupted);
-  ASSERT_EQ(r->size(), 2u);
-  EXPECT_EQ((*r)[0].metrics.frames, 3);
-  EXPECT_EQ((*r)[1].metrics.frames, 3);
-  EXPECT_EQ((*r)[1].skipped_end, 4);
-  EXPECT_NEAR((*r)[0].metrics.all.class_iou[4], 100.0, 1e-12);
-  EXPECT_NEAR((*r)[1].metrics.all.class_iou[4], 100.0 * 2 / 3, 1e-12);
-  EXPECT_NEAR((*r)[1].metrics.all.iou, 100.0 * 2 / 3, 1e-12);
-  EXPECT_FALSE(OccWorldSummary(*r).has_value());  // needs 2, 4 and 6
+  EXPECT_FALSE(r->interrupted);
+  EXPECT_EQ(job.total(), 3);  // one unit per window, every window done
+  EXPECT_EQ(job.done(), 3);
+  ASSERT_EQ(r->horizons.size(), 2u);
+  EXPECT_EQ(r->horizons[0].metrics.frames, 3);
+  EXPECT_EQ(r->horizons[1].metrics.frames, 3);
+  EXPECT_EQ(r->horizons[1].skipped_end, 4);
+  EXPECT_NEAR(r->horizons[0].metrics.all.class_iou[4], 100.0, 1e-12);
+  EXPECT_NEAR(r->horizons[1].metrics.all.class_iou[4], 100.0 * 2 / 3, 1e-12);
+  EXPECT_NEAR(r->horizons[1].metrics.all.iou, 100.0 * 2 / 3, 1e-12);
+  EXPECT_FALSE(OccWorldSummary(r->horizons).has_value());  // needs 2, 4 and 6
+
+  // A stop request before the first window: nothing scored, and said so.
+  visa::testing::CountingJob stop_at_once(/*stop_at_poll=*/1);
+  auto stopped = EvaluateForecast(plan, gt, spec, Occ3dGrid(), &stop_at_once);
+  ASSERT_TRUE(stopped.ok()) << stopped.status().ToString();
+  EXPECT_TRUE(stopped->interrupted);
+  ASSERT_EQ(stopped->horizons.size(), 2u);
+  EXPECT_EQ(stopped->horizons[0].metrics.frames, 0);
+  EXPECT_EQ(stop_at_once.done(), 0);
 }
 
 TEST(ForecastTest, OccWorldSummaryIsTheMeanOfOneTwoAndThreeSeconds) {
