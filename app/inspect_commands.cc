@@ -11,11 +11,11 @@
 #include "client/audit_client.h"
 #include "core/record_json.h"
 #include "core/suggest.h"
-#include "fetch/audit_path.h"
 #include "proto_convert/stats_convert.h"
 #include "report/crop_files.h"
 #include "report/gallery.h"
 #include "report/stats_report.h"
+#include "storage/audit_path.h"
 #include "storage/bank.h"
 
 namespace visa::app {

@@ -3,12 +3,12 @@
 #include <filesystem>
 #include <system_error>
 
-#include "fetch/audit_path.h"
+#include "storage/audit_path.h"
 
 namespace visa::app {
 namespace {
 
-using fetch::AuditPathKind;
+using storage::AuditPathKind;
 
 const char* WhatItIs(AuditPathKind kind) {
   switch (kind) {
@@ -135,7 +135,7 @@ bool Suits(AuditPathKind kind, const std::string& path, PathUse use) {
 }  // namespace
 
 std::string WrongKindOfPath(const std::string& flag, const std::string& path, PathUse use) {
-  const AuditPathKind kind = fetch::ClassifyAuditPath(path);
+  const AuditPathKind kind = storage::ClassifyAuditPath(path);
   if (Suits(kind, path, use)) return "";
   const std::string head = flag + " " + path + ": ";
   if (kind == AuditPathKind::kMissing) {

@@ -1,6 +1,6 @@
 // What a path flag names when it is the wrong kind of path, and the command that fits: an
 // export, a crop directory or manifest, a bank, a shard file or nothing, told apart by
-// fetch/audit_path.h (the same test the Python side runs), for every flag that takes a path.
+// storage/audit_path.h (the same test the Python side runs), for every flag that takes a path.
 //
 //   if (std::string why = WrongKindOfPath("--manifest", manifest, PathUse::kCropManifest);
 //       !why.empty()) { std::cerr << "visa submit: " << why << "\n"; return 1; }

@@ -6,8 +6,7 @@ visa_library(NAME visa_fetch ALIAS fetch SOURCES
   audit_fetcher.cc
   jsonl_audit_source.cc
   bank_audit_source.cc
-  audit_path.cc
   grpc_audit_source.cc
   PUBLIC visa::core visa::trainer visa::storage visa::client Threads::Threads)
 
-visa_test(NAME fetch_test SOURCES audit_fetcher_test.cc audit_path_test.cc LIBS visa::fetch)
+visa_test(NAME fetch_test SOURCES audit_fetcher_test.cc jsonl_audit_source_test.cc LIBS visa::fetch)

@@ -35,7 +35,7 @@ class AuditSource {
 // memory stays small for a large export). A later line with the same key wins, as in an
 // import. Errors at Open: NOT_FOUND (no file), INVALID_ARGUMENT naming the line that is not
 // an audit record, or saying what the path is instead (a bank directory, a crop manifest:
-// fetch/audit_path.h).
+// storage/audit_path.h).
 class JsonlAuditSource final : public AuditSource {
  public:
   static StatusOr<std::unique_ptr<JsonlAuditSource>> Open(const std::string& path);

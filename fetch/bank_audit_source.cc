@@ -1,11 +1,11 @@
 #include "fetch/bank_audit_source.h"
 
-#include "fetch/audit_path.h"
+#include "storage/audit_path.h"
 
 namespace visa::fetch {
 
 StatusOr<std::unique_ptr<BankAuditSource>> BankAuditSource::Open(const std::string& dir) {
-  VISA_RETURN_IF_ERROR(CheckAuditPath(dir, AuditPathKind::kBankDirectory));
+  VISA_RETURN_IF_ERROR(storage::CheckAuditPath(dir, storage::AuditPathKind::kBankDirectory));
   storage::BankOptions o;
   o.read_only = true;
   StatusOr<std::unique_ptr<storage::Bank>> bank = storage::Bank::Open(dir, o);

@@ -9,7 +9,7 @@
 //
 // Errors at Open: NOT_FOUND when nothing is there; INVALID_ARGUMENT saying what the path is
 // when it is not a bank directory (an export, a crop manifest, one shard file:
-// fetch/audit_path.h); else the bank's. Thread safety:
+// storage/audit_path.h); else the bank's. Thread safety:
 // as storage::Bank, safe for concurrent BatchGet calls.
 #ifndef VISA_FETCH_BANK_AUDIT_SOURCE_H_
 #define VISA_FETCH_BANK_AUDIT_SOURCE_H_

@@ -5,13 +5,13 @@
 
 #include "core/record_json.h"
 #include "core/view_key.h"
-#include "fetch/audit_path.h"
 #include "fetch/audit_source.h"
+#include "storage/audit_path.h"
 
 namespace visa::fetch {
 
 StatusOr<std::unique_ptr<JsonlAuditSource>> JsonlAuditSource::Open(const std::string& path) {
-  VISA_RETURN_IF_ERROR(CheckAuditPath(path, AuditPathKind::kAuditExport));
+  VISA_RETURN_IF_ERROR(storage::CheckAuditPath(path, storage::AuditPathKind::kAuditExport));
   int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) return Status::NotFound(path + ": cannot open the audit export");
   std::unique_ptr<JsonlAuditSource> src(new JsonlAuditSource(path, fd));

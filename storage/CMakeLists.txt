@@ -21,6 +21,7 @@ visa_library(NAME visa_storage ALIAS storage SOURCES
   bank_merge.cc
   bank_views.cc
   reaudit.cc
+  audit_path.cc
   PUBLIC visa::core
   PRIVATE SQLite::SQLite3 Threads::Threads)
 
@@ -38,7 +39,7 @@ visa_test(NAME storage_test
           shard_files_test.cc schema_test.cc bank_jsonl_test.cc packed_test.cc sql_text_test.cc
           row_codec_test.cc bank_views_test.cc
           bank_power_cut_test.cc sqlite_floor_test.cc bank_open_test.cc bank_checkpoint_test.cc
-          filesystem_kind_test.cc bank_salvage_test.cc bank_check_test.cc
+          filesystem_kind_test.cc bank_salvage_test.cc bank_check_test.cc audit_path_test.cc
   LIBS visa::storage visa::storage_testing visa::storage_floor visa::testing SQLite::SQLite3
   LABELS unit threads)
 # sql_text_test scans the sources (only the first variable of visa_test's ENVIRONMENT reaches

@@ -1,4 +1,4 @@
-#include "fetch/audit_path.h"
+#include "storage/audit_path.h"
 
 #include <filesystem>
 #include <fstream>
@@ -6,7 +6,7 @@
 
 #include "storage/shard_files.h"
 
-namespace visa::fetch {
+namespace visa::storage {
 namespace fs = std::filesystem;
 
 AuditPathKind ClassifyAuditPath(const std::string& path) {
@@ -14,8 +14,7 @@ AuditPathKind ClassifyAuditPath(const std::string& path) {
   fs::file_status st = fs::status(path, ec);
   if (ec || !fs::exists(st)) return AuditPathKind::kMissing;
   if (fs::is_directory(st)) {
-    StatusOr<std::vector<storage::internal::ShardName>> shards =
-        storage::internal::ListShardFiles(path);
+    StatusOr<std::vector<internal::ShardName>> shards = internal::ListShardFiles(path);
     if (shards.ok() && !shards->empty()) return AuditPathKind::kBankDirectory;
     if (fs::is_regular_file(fs::path(path) / "manifest.jsonl", ec)) {
       return AuditPathKind::kCropDirectory;
@@ -92,4 +91,4 @@ Status CheckAuditPath(const std::string& path, AuditPathKind want) {
   return Status::Ok();
 }
 
-}  // namespace visa::fetch
+}  // namespace visa::storage

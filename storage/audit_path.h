@@ -7,14 +7,14 @@
 //
 // Errors: NOT_FOUND when nothing is at the path; INVALID_ARGUMENT naming what the path is and
 // what to use. Thread safety: reads the file system only.
-#ifndef VISA_FETCH_AUDIT_PATH_H_
-#define VISA_FETCH_AUDIT_PATH_H_
+#ifndef VISA_STORAGE_AUDIT_PATH_H_
+#define VISA_STORAGE_AUDIT_PATH_H_
 
 #include <string>
 
 #include "core/status.h"
 
-namespace visa::fetch {
+namespace visa::storage {
 
 enum class AuditPathKind {
   kMissing,
@@ -32,6 +32,6 @@ AuditPathKind ClassifyAuditPath(const std::string& path);
 // OK when `path` is of kind `want` (kAuditExport or kBankDirectory); else the error above.
 Status CheckAuditPath(const std::string& path, AuditPathKind want);
 
-}  // namespace visa::fetch
+}  // namespace visa::storage
 
-#endif  // VISA_FETCH_AUDIT_PATH_H_
+#endif  // VISA_STORAGE_AUDIT_PATH_H_

@@ -1,4 +1,4 @@
-#include "fetch/audit_path.h"
+#include "storage/audit_path.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -6,9 +6,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "fetch/audit_source.h"
-
-namespace visa::fetch {
+namespace visa::storage {
 namespace {
 
 namespace fs = std::filesystem;
@@ -45,23 +43,6 @@ TEST_F(AuditPathTest, ClassifiesEveryKind) {
   EXPECT_EQ(ClassifyAuditPath(P("notes.txt")), AuditPathKind::kOtherFile);
 }
 
-TEST_F(AuditPathTest, TheExportReaderRefusesABankAndSaysWhatToOpen) {
-  StatusOr<std::unique_ptr<JsonlAuditSource>> s = JsonlAuditSource::Open(P("bank"));
-  ASSERT_FALSE(s.ok());
-  EXPECT_EQ(s.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_NE(s.status().message().find("is an audit bank directory"), std::string::npos);
-  EXPECT_NE(s.status().message().find("from_bank"), std::string::npos);
-  s = JsonlAuditSource::Open(P("crops/manifest.jsonl"));
-  ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.status().message().find("crop manifest"), std::string::npos);
-  EXPECT_EQ(JsonlAuditSource::Open(P("nothing")).status().code(), StatusCode::kNotFound);
-  EXPECT_TRUE(JsonlAuditSource::Open(P("audits.jsonl")).ok());
-  // A file of another kind reaches the reader, which names its bad line.
-  StatusOr<std::unique_ptr<JsonlAuditSource>> t = JsonlAuditSource::Open(P("notes.txt"));
-  ASSERT_FALSE(t.ok());
-  EXPECT_NE(t.status().message().find("notes.txt:1"), std::string::npos) << t.status().message();
-}
-
 TEST_F(AuditPathTest, CheckForABankNamesTheOtherKinds) {
   EXPECT_TRUE(CheckAuditPath(P("bank"), AuditPathKind::kBankDirectory).ok());
   Status s = CheckAuditPath(P("audits.jsonl"), AuditPathKind::kBankDirectory);
@@ -76,4 +57,4 @@ TEST_F(AuditPathTest, CheckForABankNamesTheOtherKinds) {
 }
 
 }  // namespace
-}  // namespace visa::fetch
+}  // namespace visa::storage
