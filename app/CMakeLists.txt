@@ -23,7 +23,7 @@ visa_library(NAME visa_app ALIAS app SOURCES
   demo_command.cc
   process.cc
   train_demo.cc
-  PUBLIC visa::cli visa::core visa::fileio visa::storage visa::audit visa::server visa::client visa::extract
+  PUBLIC visa::cli visa::core visa::fileio visa::storage visa::audit visa::config visa::server visa::client visa::extract
          visa::nuscenes visa::tracks visa::trainer visa::fetch visa::report gRPC::grpc++
   PRIVATE OpenCV::imgproc)
 # The trainer demo's Eigen arithmetic: -O2 under the sanitizers too; no fuzz target reaches here.
@@ -33,6 +33,6 @@ visa_tool(NAME visa SOURCES main.cc LIBS visa::app)
 visa_tool(NAME visa_train_demo SOURCES train_demo_main.cc LIBS visa::app)
 
 visa_test(NAME demo_process_test SOURCES process_test.cc LIBS visa::app)
-visa_test(NAME app_flags_test SOURCES config_flags_test.cc LIBS visa::app)
+visa_test(NAME app_flags_test SOURCES config_flags_test.cc audit_command_test.cc LIBS visa::app)
 visa_test(NAME trainer_demo_test SOURCES train_demo_test.cc
   LIBS visa::app visa::testing visa::sim LABELS unit slow TIMEOUT 300)

@@ -1,6 +1,9 @@
 #include "app/config_flags.h"
 
+#include <cctype>
+
 #include "core/prompt.h"
+#include "core/view_key.h"
 
 namespace visa::app {
 
@@ -13,70 +16,70 @@ bool ConfigFlags::AuditTakes(std::string_view key) {
 }
 
 void ConfigFlags::Register(cli::FlagSet* flags, Keys keys) {
-  for (const server::ServeOption& o : server::ServeOptions()) {
+  for (const config::ServeOption& o : config::ServeOptions()) {
     if (keys == kAuditKeys && !AuditTakes(o.key)) continue;
     registered_.push_back(&o);
-    const std::string name = server::FlagNameOf(o.key);
+    const std::string name = config::FlagNameOf(o.key);
     const std::string help = std::string(o.help) + " [" + o.key + "]";
     std::visit(
         [&](auto m) {
-          using M = decltype(m);
-          if constexpr (std::is_same_v<M, std::string server::ServeConfig::*>) {
-            flags->String(name, &(values_.*m), help);
-          } else if constexpr (std::is_same_v<M, int64_t server::ServeConfig::*>) {
-            flags->Int(name, &(values_.*m), help);
-          } else if constexpr (std::is_same_v<M, int64_t audit::Limits::*>) {
-            flags->Int(name, &(values_.limits.*m), help);
-          } else if constexpr (std::is_same_v<M, double server::ServeConfig::*>) {
-            flags->Double(name, &(values_.*m), help);
-          } else if constexpr (std::is_same_v<M, bool server::ServeConfig::*>) {
-            flags->Bool(name, &(values_.*m), help);
+          auto* field = &config::OptionField(values_, m);
+          using T = std::remove_pointer_t<decltype(field)>;
+          if constexpr (std::is_same_v<T, std::string>) {
+            flags->String(name, field, help);
+          } else if constexpr (std::is_same_v<T, int64_t>) {
+            flags->Int(name, field, help);
+          } else if constexpr (std::is_same_v<T, double>) {
+            flags->Double(name, field, help);
+          } else if constexpr (std::is_same_v<T, bool>) {
+            flags->Bool(name, field, help);
           } else {
             flags->String(name, &lists_[o.key], help);  // the help says comma-separated
           }
         },
         o.member);
   }
-  // The re-audit options' "not given" values read as what they mean.
-  flags->DefaultText(server::FlagNameOf("reaudit.below_reliability"), "off");
-  flags->DefaultText(server::FlagNameOf("reaudit.max_views"), "8, every view");
+  // The re-audit options' defaults read as what they mean.
+  flags->DefaultText(config::FlagNameOf("reaudit.below_reliability"), "off");
+  flags->DefaultText(config::FlagNameOf("reaudit.max_views"),
+                     std::to_string(kMaxViews) + ", every view");
 }
 
-Status ConfigFlags::Apply(const cli::FlagSet& flags, server::ServeConfig* cfg) const {
-  for (const server::ServeOption* o : registered_) {
-    const std::string name = server::FlagNameOf(o->key);
-    if (!flags.Given(name)) continue;
-    std::visit(
-        [&](auto m) {
-          using M = decltype(m);
-          if constexpr (std::is_same_v<M, int64_t audit::Limits::*>) {
-            cfg->limits.*m = values_.limits.*m;
-          } else if constexpr (std::is_same_v<M, std::vector<std::string> server::ServeConfig::*>) {
-            cfg->*m = cli::SplitList(lists_.at(o->key));
-          } else {
-            cfg->*m = values_.*m;
-          }
-        },
-        o->member);
-    if (std::string_view(o->key) == "reaudit.below_reliability" && cfg->reaudit_below < 0) {
-      return Status::InvalidArgument("--" + name + ": must be a reliability in [0, 1], got " +
-                                     server::ShortNumber(cfg->reaudit_below));
+void ConfigFlags::Apply(const cli::FlagSet& flags, config::ServeConfig* cfg) const {
+  config::ServeConfig given = values_;
+  for (const config::ServeOption* o : registered_) {
+    if (!flags.Given(config::FlagNameOf(o->key))) continue;
+    if (auto list = std::get_if<std::vector<std::string> config::ServeConfig::*>(&o->member)) {
+      given.*(*list) = cli::SplitList(lists_.at(o->key));
     }
+    config::CopyOption(*o, given, cfg);
   }
-  return Status::Ok();
 }
 
 std::string WithFlagName(const std::string& message) {
-  for (const server::ServeOption& o : server::ServeOptions()) {
+  // Each key the message names, as a whole word, gets its flag after it.
+  const auto word = [](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '.';
+  };
+  std::string out = message;
+  for (const config::ServeOption& o : config::ServeOptions()) {
     const std::string key = o.key;
-    if (message.rfind(key + ":", 0) == 0) {
-      return key + " (--" + server::FlagNameOf(o.key) + ")" + message.substr(key.size());
+    const std::string named = key + " (--" + config::FlagNameOf(o.key) + ")";
+    for (size_t at = out.find(key); at != std::string::npos; at = out.find(key, at)) {
+      const size_t end = at + key.size();
+      if ((at > 0 && word(out[at - 1])) || (end < out.size() && word(out[end])) ||
+          out.compare(end, 3, " (-") == 0) {
+        at = end;
+        continue;
+      }
+      out.replace(at, key.size(), named);
+      at += named.size();
     }
   }
-  return message;
+  return out;
 }
 
-vlm::VlmClientOptions VlmOptionsOf(const server::ServeConfig& c) {
+vlm::VlmClientOptions VlmOptionsOf(const config::ServeConfig& c) {
   vlm::VlmClientOptions o;
   for (const std::string& url : c.endpoints) {
     o.endpoints.push_back({url, static_cast<int>(c.max_in_flight)});

@@ -14,16 +14,17 @@
 #include "cli/errors.h"
 #include "cli/flags.h"
 #include "cli/interrupt.h"
+#include "config/serve_config.h"
+#include "core/checked_number.h"
 #include "core/prompt.h"
 #include "server/audit_server.h"
-#include "server/serve_config.h"
 #include "storage/bank.h"
 #include "vlm/vlm_client.h"
 
 namespace visa::app {
 namespace {
 
-Status LoadTokens(const server::ServeConfig& c, server::TokenTable* t) {
+Status LoadTokens(const config::ServeConfig& c, server::TokenTable* t) {
   t->set_allow_unauthenticated(c.allow_unauthenticated);
   if (!c.reader_tokens_file.empty()) {
     VISA_RETURN_IF_ERROR(t->LoadFile(c.reader_tokens_file, server::Role::kReader)
@@ -42,7 +43,7 @@ Status LoadTokens(const server::ServeConfig& c, server::TokenTable* t) {
 
 // The server's VLM client: an endpoint down at start must not keep the queries down (it is
 // probed until it answers), and its events go to the log.
-vlm::VlmClientOptions ServeVlmOptionsOf(const server::ServeConfig& c) {
+vlm::VlmClientOptions ServeVlmOptionsOf(const config::ServeConfig& c) {
   vlm::VlmClientOptions o = VlmOptionsOf(c);
   o.open_unreachable_at_start = true;
   o.log = [](std::string_view line) {
@@ -92,13 +93,13 @@ struct NewBankGuard {
 // The configuration: the file of --config (if any), then the flags over it; checked, with
 // its log level set.
 Status ConfigOf(const std::string& config_path, const cli::FlagSet& flags,
-                const ConfigFlags& options, server::ServeConfig* cfg) {
+                const ConfigFlags& options, config::ServeConfig* cfg) {
   if (!config_path.empty()) {
-    Status s = server::LoadServeConfigFile(config_path, cfg);
+    Status s = config::LoadServeConfigFile(config_path, cfg);
     if (!s.ok()) return Status(s.code(), "--config: " + s.message());
   }
-  VISA_RETURN_IF_ERROR(options.Apply(flags, cfg));
-  VISA_RETURN_IF_ERROR(server::ValidateServeConfig(*cfg));
+  options.Apply(flags, cfg);
+  VISA_RETURN_IF_ERROR(config::ValidateServeConfig(*cfg));
   std::optional<audit::LogLevel> level = audit::LogLevelFromName(cfg->log_level);
   if (!level) {
     return Status::InvalidArgument("server.log_level: expected debug, info, warn or error");
@@ -108,7 +109,7 @@ Status ConfigOf(const std::string& config_path, const cli::FlagSet& flags,
 }
 
 // The audit pipeline the configuration asks for.
-audit::PipelineOptions ServePipelineOptionsOf(const server::ServeConfig& cfg) {
+audit::PipelineOptions ServePipelineOptionsOf(const config::ServeConfig& cfg) {
   audit::PipelineOptions po;
   po.bank_dir = cfg.bank_dir;
   po.bank_name = "bank.dir";
@@ -131,8 +132,7 @@ audit::PipelineOptions ServePipelineOptionsOf(const server::ServeConfig& cfg) {
   po.worker.prompt_version = AuditPrompt::Get().version;
   po.worker.start_paused = cfg.start_paused;
   po.worker.max_crop_pixels = cfg.max_crop_pixels;
-  const server::ReauditSettings reaudit = server::ReauditSettingsOf(cfg);
-  po.reaudit = {reaudit.enabled, reaudit.below_reliability, reaudit.max_views};
+  po.reaudit = cfg.reaudit;
   // The run is recorded in the bank so `visa stats` can report the generation cost; a bank
   // that refuses the record (a full disk) is still served.
   po.run.model = cfg.model;
@@ -144,7 +144,7 @@ audit::PipelineOptions ServePipelineOptionsOf(const server::ServeConfig& cfg) {
 }
 
 // The bank.open log line: what was opened, and its crops by state.
-void LogBankOpen(const server::ServeConfig& cfg, audit::AuditPipeline& p) {
+void LogBankOpen(const config::ServeConfig& cfg, audit::AuditPipeline& p) {
   storage::Bank* bank = p.bank();
   StatusOr<storage::StateCounts> counts = bank->CountsByState();
   if (counts.ok()) {
@@ -173,7 +173,7 @@ void WritePortFile(const std::string& port_file, int port) {
 
 // Opens the bank and the VLM endpoints of `cfg`; a bank that is not there names the flag that
 // creates one.
-StatusOr<std::unique_ptr<audit::AuditPipeline>> OpenServePipeline(const server::ServeConfig& cfg) {
+StatusOr<std::unique_ptr<audit::AuditPipeline>> OpenServePipeline(const config::ServeConfig& cfg) {
   audit::AuditPipeline::Step step;
   StatusOr<std::unique_ptr<audit::AuditPipeline>> pipeline =
       audit::AuditPipeline::Open(ServePipelineOptionsOf(cfg), &step);
@@ -187,7 +187,7 @@ StatusOr<std::unique_ptr<audit::AuditPipeline>> OpenServePipeline(const server::
 }
 
 // The serve.listening log line.
-void LogListening(const server::ServeConfig& cfg, const server::AuditServer& server, bool workers) {
+void LogListening(const config::ServeConfig& cfg, const server::AuditServer& server, bool workers) {
   audit::Log(audit::LogLevel::kInfo, "serve.listening",
              {{"listen", cfg.listen},
               {"port", std::to_string(server.port())},
@@ -198,16 +198,16 @@ void LogListening(const server::ServeConfig& cfg, const server::AuditServer& ser
 }
 
 // Starts the pipeline's workers and logs worker.started.
-void StartWorkers(const server::ServeConfig& cfg, audit::AuditPipeline& p) {
-  const server::ReauditSettings reaudit = server::ReauditSettingsOf(cfg);
+void StartWorkers(const config::ServeConfig& cfg, audit::AuditPipeline& p) {
+  const storage::ReauditPolicy& reaudit = cfg.reaudit;
   (void)p.Start();  // an unrecorded run still audits (run_record_required is false)
   audit::Log(audit::LogLevel::kInfo, "worker.started",
              {{"endpoints", std::to_string(cfg.endpoints.size())},
               {"max_in_flight", std::to_string(cfg.max_in_flight)},
               {"prompt_version", AuditPrompt::Get().version},
               {"paused", cfg.start_paused ? "true" : "false"},
-              {"reaudit_below", reaudit.enabled ? server::ShortNumber(reaudit.below_reliability)
-                                                : std::string("off")}});
+              {"reaudit_below",
+               reaudit.enabled ? ShortNumber(reaudit.below_reliability) : std::string("off")}});
 }
 
 }  // namespace
@@ -225,7 +225,7 @@ int RunServe(const cli::Args& args) {
   options.Register(&flags, ConfigFlags::kAllKeys);
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
 
-  server::ServeConfig cfg;
+  config::ServeConfig cfg;
   if (Status s = ConfigOf(config_path, flags, options, &cfg); !s.ok()) {
     return cli::Fail("visa serve", s, cli::kExitUsage);
   }
@@ -269,8 +269,7 @@ int RunServe(const cli::Args& args) {
   WritePortFile(cfg.port_file, (*server)->port());
 
   p.Wait(cli::InterruptRequested, /*until_idle=*/false, /*progress=*/nullptr);
-  audit::Log(audit::LogLevel::kInfo, "serve.draining",
-             {{"drain_s", server::ShortNumber(cfg.drain_s)}});
+  audit::Log(audit::LogLevel::kInfo, "serve.draining", {{"drain_s", ShortNumber(cfg.drain_s)}});
   (*server)->SetDraining();
   // In-flight requests the drain leaves are cancelled when the pipeline goes, after the server.
   p.Finish(std::chrono::milliseconds(static_cast<int64_t>(cfg.drain_s * 1000)),

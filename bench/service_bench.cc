@@ -168,7 +168,7 @@ int BenchBatchGet(const std::string& dir, int n_audits, double seconds, bool flo
   }
   server::TokenTable tokens;
   (void)tokens.Add(testing::TokenOf(testing::TestRole::kReader), server::Role::kReader);
-  server::ServeConfig cfg;
+  config::ServeConfig cfg;
   cfg.listen = "127.0.0.1:0";
   auto srv = server::AuditServer::Start(cfg, bank->get(), &tokens, nullptr);
   if (!srv.ok()) return std::fprintf(stderr, "%s\n", srv.status().ToString().c_str()), 1;

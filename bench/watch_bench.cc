@@ -209,7 +209,7 @@ int main(int argc, char** argv) {
 
   server::TokenTable tokens;
   (void)tokens.Add(testing::TokenOf(testing::TestRole::kReader), server::Role::kReader);
-  server::ServeConfig cfg;
+  config::ServeConfig cfg;
   cfg.listen = "127.0.0.1:0";
   cfg.cache_mb = cache_mb;
   cfg.limits.max_watchers_per_token = watchers + 1;  // one token opens them all here

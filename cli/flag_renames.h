@@ -1,5 +1,5 @@
 // The flags that were renamed so that one setting has one name in every `visa` command: the
-// name of its key in `visa serve`'s TOML file (server/serve_config.h; "vlm.max_in_flight" is
+// name of its key in `visa serve`'s TOML file (config/serve_config.h; "vlm.max_in_flight" is
 // --vlm-max-in-flight), except the bank directory, which is --bank everywhere. An old name
 // still works in the command that had it, with a warning on stderr naming the new one; in any
 // other command "did you mean" suggests the new name (`visa stats --bank-dir` -> --bank).

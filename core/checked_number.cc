@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 
 namespace visa {
 
@@ -35,6 +36,12 @@ std::optional<int64_t> MillisOfSeconds(double seconds, int64_t max_ms) {
 
 std::string OutsideRangeText(const std::string& value, int64_t lo, int64_t hi) {
   return value + " is outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+}
+
+std::string ShortNumber(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
 }
 
 }  // namespace visa

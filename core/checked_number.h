@@ -56,6 +56,10 @@ std::optional<int64_t> MillisOfSeconds(double seconds,
 // "X is outside [lo, hi]", for the errors of the callers above.
 std::string OutsideRangeText(const std::string& value, int64_t lo, int64_t hi);
 
+// A number as people write it ("0.5", "1e+300", "30"), not printf's "%f": for the messages
+// that quote a value a config or a flag gave.
+std::string ShortNumber(double v);
+
 }  // namespace visa
 
 #endif  // VISA_CORE_CHECKED_NUMBER_H_

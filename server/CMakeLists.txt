@@ -1,6 +1,5 @@
 # visa::server: the gRPC front end of the audit service over the engine (visa::audit): handlers
-# and stream reactors, intake, auth, health, progress board, serve config.
-find_package(tomlplusplus CONFIG REQUIRED)
+# and stream reactors, intake, auth, health, progress board; its options are visa::config's.
 visa_library(NAME visa_server ALIAS server SOURCES
   audit_record_cache.cc
   audit_server.cc
@@ -12,14 +11,13 @@ visa_library(NAME visa_server ALIAS server SOURCES
   health_service.cc
   meta_service.cc
   progress_board.cc
-  serve_config.cc
   stream_slots.cc
   submit_reactor.cc
   ticker.cc
   version_info.cc
   PUBLIC visa::core visa::fileio visa::storage visa::proto visa::proto_convert visa::audit
-         gRPC::grpc++
-  PRIVATE gRPC::grpc++_reflection CURL::libcurl OpenCV::imgproc tomlplusplus::tomlplusplus)
+         visa::config gRPC::grpc++
+  PRIVATE gRPC::grpc++_reflection CURL::libcurl OpenCV::imgproc)
 # version_info.cc: the project version and the commit, for `visa version` and MetaService/GetVersion.
 target_compile_definitions(visa_server PRIVATE VISA_VERSION="${PROJECT_VERSION}")
 target_include_directories(visa_server PRIVATE ${VISA_GEN_DIR})
@@ -31,6 +29,6 @@ visa_test(NAME server_test SOURCES curl_info_test.cc LIBS visa::server LABELS un
 visa_test(NAME progress_watch_test SOURCES progress_watch_test.cc
   LIBS visa::server visa::testing visa::storage_testing LABELS unit server)
 visa_test(NAME service_unit_test
-  SOURCES audit_record_cache_test.cc auth_test.cc serve_config_test.cc stream_slots_test.cc
+  SOURCES audit_record_cache_test.cc auth_test.cc stream_slots_test.cc
   LIBS visa::server visa::testing visa::storage_testing
   LABELS unit server)

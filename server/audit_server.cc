@@ -75,7 +75,7 @@ Status CheckListenAddress(const std::string& listen) {
   return Status::Unavailable("server.listen: cannot listen on " + listen + ": " + why);
 }
 
-StatusOr<std::unique_ptr<AuditServer>> AuditServer::Start(const ServeConfig& config,
+StatusOr<std::unique_ptr<AuditServer>> AuditServer::Start(const config::ServeConfig& config,
                                                           storage::Bank* bank,
                                                           const TokenTable* tokens,
                                                           audit::WorkControl* work) {

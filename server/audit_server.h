@@ -20,9 +20,9 @@
 #include <string>
 
 #include "audit/work_control.h"
+#include "config/serve_config.h"
 #include "core/status.h"
 #include "server/auth.h"
-#include "server/serve_config.h"
 #include "storage/bank.h"
 
 namespace grpc {
@@ -42,7 +42,7 @@ Status CheckListenAddress(const std::string& listen);
 
 class AuditServer {
  public:
-  static StatusOr<std::unique_ptr<AuditServer>> Start(const ServeConfig& config,
+  static StatusOr<std::unique_ptr<AuditServer>> Start(const config::ServeConfig& config,
                                                       storage::Bank* bank, const TokenTable* tokens,
                                                       audit::WorkControl* work);
   ~AuditServer();  // Shutdown(0) if not done

@@ -85,7 +85,7 @@ class ProgressWatchTest : public ::testing::Test {
     bank_ = storage::OpenTestBank(dir_ + "/bank", 1);
     ASSERT_NE(bank_, nullptr);
     tokens_.set_allow_unauthenticated(true);
-    ServeConfig cfg;
+    config::ServeConfig cfg;
     cfg.listen = "127.0.0.1:0";
     auto s = AuditServer::Start(cfg, bank_.get(), &tokens_, nullptr);
     ASSERT_TRUE(s.ok()) << s.status().ToString();

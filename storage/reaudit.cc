@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "core/checked_number.h"
 #include "core/view_key.h"
 #include "storage/bank.h"
 
@@ -9,15 +10,20 @@ namespace visa::storage {
 
 Status ValidateReauditPolicy(const ReauditPolicy& p, const std::string& below_name,
                              const std::string& views_name) {
-  if (!p.enabled) return Status::Ok();
+  if (!p.enabled) {
+    if (p.max_views == kMaxViews) return Status::Ok();
+    return Status::InvalidArgument(views_name + ": needs " + below_name +
+                                   "; the re-audit policy is off without it");
+  }
   if (!(p.below_reliability >= 0 && p.below_reliability <= 1)) {
-    return Status::InvalidArgument(below_name +
-                                   ": must be a reliability in [0, 1] (audits below "
-                                   "it are re-audited from the next view)");
+    return Status::InvalidArgument(below_name + ": must be a reliability in [0, 1], got " +
+                                   ShortNumber(p.below_reliability) +
+                                   " (audits below it are re-audited from the next view)");
   }
   if (p.max_views < 1 || p.max_views > kMaxViews) {
     return Status::InvalidArgument(views_name + ": must be in [1, " + std::to_string(kMaxViews) +
-                                   "] (views per instance that may be audited, view 0 included)");
+                                   "], got " + std::to_string(p.max_views) +
+                                   " (views per instance that may be audited, view 0 included)");
   }
   return Status::Ok();
 }

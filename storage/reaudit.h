@@ -26,19 +26,24 @@
 
 #include "core/records.h"
 #include "core/status.h"
+#include "core/view_key.h"
 
 namespace visa::storage {
 
+// The one shape of the policy: `visa serve`'s and `visa audit`'s configuration hold it
+// (config/serve_config.h: giving reaudit.below_reliability turns it on).
 struct ReauditPolicy {
   bool enabled = false;
-  double below_reliability = 0;  // in [0, 1]: a valid audit below it is not usable
-  int max_views = 8;             // views 0 .. max_views - 1 may be audited; in [1, kMaxViews]
+  double below_reliability = 0;   // in [0, 1]: a valid audit below it is not usable
+  int64_t max_views = kMaxViews;  // views 0 .. max_views - 1 may be audited; in [1, kMaxViews]
 
   friend bool operator==(const ReauditPolicy&, const ReauditPolicy&) = default;
 };
 
-// INVALID_ARGUMENT naming `below_name` / `views_name` (the caller's flag or TOML key) for a
-// reliability outside [0, 1] (or not a number) or a view count outside [1, 8].
+// The one check of a policy. INVALID_ARGUMENT naming `below_name` / `views_name` (the caller's
+// TOML key or flag) and the value for a reliability outside [0, 1] (or not a number) or a view
+// count outside [1, kMaxViews]; and for a view count other than every view on a policy that
+// is off ("needs" the reliability: the count alone would change nothing).
 Status ValidateReauditPolicy(const ReauditPolicy& p, const std::string& below_name,
                              const std::string& views_name);
 

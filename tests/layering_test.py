@@ -26,7 +26,7 @@ import sys
 
 # component -> the components it may include (besides itself). The order, bottom up:
 #   core < fileio, imaging, cli < proto < proto_convert < storage, nuscenes, vlm < tracks, audit
-#        < server, client, extract, trainer, report, sim < fetch < app
+#        < config < server, client, extract, trainer, report, sim < fetch < app
 DEPS = {
     "core": [],
     "fileio": ["core"],
@@ -40,8 +40,11 @@ DEPS = {
     "tracks": ["core", "fileio", "nuscenes"],
     # The audit engine: no gRPC, no API messages (its progress is core/work_progress.h).
     "audit": ["core", "fileio", "imaging", "storage", "vlm"],
+    # The service's configuration file (visa.toml): its options, reader and checks; no gRPC,
+    # so `visa audit` reads it without the server.
+    "config": ["core", "fileio", "storage", "audit"],
     # The gRPC front end over the engine.
-    "server": ["core", "fileio", "proto", "proto_convert", "storage", "audit"],
+    "server": ["core", "fileio", "proto", "proto_convert", "storage", "audit", "config"],
     "client": ["core", "fileio", "proto", "proto_convert"],
     "extract": ["core", "fileio", "imaging", "nuscenes", "tracks"],
     # The losses, grounding and metrics: no storage, client or API (MATHS_ONLY holds it).
@@ -51,17 +54,20 @@ DEPS = {
     # The trainer's audit sources (an export, a bank, a server) and the fetcher over them.
     "fetch": ["core", "storage", "client", "trainer"],
     "app": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-            "tracks", "vlm", "audit", "server", "client", "extract", "trainer", "fetch", "report"],
+            "tracks", "vlm", "audit", "config", "server", "client", "extract", "trainer", "fetch",
+            "report"],
     "python": ["core", "fileio", "proto", "proto_convert", "storage", "nuscenes", "tracks",
                "client", "trainer", "fetch"],
     "testing": ["core", "fileio"],
     # End-to-end tests and benchmarks drive the product from outside: every library, the test
     # tooling, never app/ (they run the `visa` binary instead).
     "tests": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-              "tracks", "vlm", "audit", "server", "client", "extract", "trainer", "fetch", "report", "sim", "testing",
+              "tracks", "vlm", "audit", "config", "server", "client", "extract", "trainer", "fetch",
+              "report", "sim", "testing",
               "tests"],
     "bench": ["core", "fileio", "imaging", "cli", "proto", "proto_convert", "storage", "nuscenes",
-              "tracks", "vlm", "audit", "server", "client", "extract", "trainer", "fetch", "report", "sim", "testing",
+              "tracks", "vlm", "audit", "config", "server", "client", "extract", "trainer", "fetch",
+              "report", "sim", "testing",
               "tests"],
 }
 # The maths component and what none of its files, tests included, may include: a user of the
@@ -73,9 +79,7 @@ MAX_LINES = 600  # a source file outside the tests; above it, a file has several
 MAX_COMMAND_LINES = 80
 # The commands still over it, each at most as long as it is now (it may shrink, not grow; one
 # that drops to the limit must leave this table).
-LONG_COMMANDS = {
-    "app/audit_command.cc:RunAudit": 186,
-}
+LONG_COMMANDS = {}
 TEST_EXTRA = ["testing", "sim"]  # what a component's *_test.cc may include besides DEPS
 MAIN_EXTRA = ["cli"]  # what a tool's *_main.cc may include besides DEPS
 

@@ -243,7 +243,9 @@ TEST(ReauditTest, AuditReauditsUnusableInstancesFromTheNextViewAndRecordsTheChos
       RunProcess({VISA_BIN, "audit", "--manifest", dir + "/crops/manifest.jsonl", "--vlm-endpoints",
                   sim.base_url(), "--bank", dir + "/bank", "--reaudit-max-views", "2"});
   EXPECT_EQ(bad.exit_code, 2);
-  EXPECT_NE(bad.err.find("needs --reaudit-below"), std::string::npos) << bad.err;
+  // The one check of the policy names the key and, for this command, the flag to give.
+  EXPECT_NE(bad.err.find("needs reaudit.below_reliability (--reaudit-below)"), std::string::npos)
+      << bad.err;
   if (!HasFailure()) fs::remove_all(dir);
 }
 

@@ -1,4 +1,4 @@
-#include "server/serve_config.h"
+#include "config/serve_config.h"
 
 #include <toml++/toml.h>
 
@@ -9,11 +9,15 @@
 #include "core/checked_number.h"
 #include "core/record_limits.h"
 #include "core/suggest.h"
+#include "core/view_key.h"
 #include "fileio/regular_file.h"
 
-namespace visa::server {
+namespace visa::config {
 
 const std::vector<ServeOption>& ServeOptions() {
+  static const std::string kMaxViewsHelp =
+      "views per instance the re-audit policy may audit, view 0 included ([1, " +
+      std::to_string(kMaxViews) + "])";
   static const std::vector<ServeOption> kOptions = {
       {"server.listen", &ServeConfig::listen, "address:port to listen on (loopback by default)"},
       {"server.reflection", &ServeConfig::reflection, "serve gRPC server reflection"},
@@ -98,13 +102,23 @@ const std::vector<ServeOption>& ServeOptions() {
        "seconds SIGTERM waits for in-flight work before releasing it"},
       {"workers.lease_batch", &ServeConfig::lease_batch, "most crops leased at once"},
       {"workers.start_paused", &ServeConfig::start_paused, "start with the workers paused"},
-      {"reaudit.below_reliability", &ServeConfig::reaudit_below,
+      {"reaudit.below_reliability", &storage::ReauditPolicy::below_reliability,
        "re-audit policy on: an instance whose audits are invalid, failed or below this "
        "reliability ([0, 1]) is audited again from its next view (off when not given)"},
-      {"reaudit.max_views", &ServeConfig::reaudit_max_views,
-       "views per instance the re-audit policy may audit, view 0 included ([1, 8])"},
+      {"reaudit.max_views", &storage::ReauditPolicy::max_views, kMaxViewsHelp.c_str()},
   };
   return kOptions;
+}
+
+void CopyOption(const ServeOption& o, const ServeConfig& from, ServeConfig* to) {
+  std::visit(
+      [&](auto member) {
+        OptionField(*to, member) = OptionField(from, member);
+        if constexpr (std::is_same_v<decltype(member), double storage::ReauditPolicy::*>) {
+          to->reaudit.enabled = true;  // the policy is on once its reliability is given
+        }
+      },
+      o.member);
 }
 
 std::string FlagNameOf(const char* key) {
@@ -119,12 +133,6 @@ std::string FlagNameOf(const char* key) {
   return s;
 }
 
-std::string ShortNumber(double v) {
-  std::ostringstream o;
-  o << v;
-  return o.str();
-}
-
 namespace {
 
 std::string Where(const std::string& source, const toml::node& n, const std::string& key) {
@@ -133,36 +141,33 @@ std::string Where(const std::string& source, const toml::node& n, const std::str
   return o.str();
 }
 
-Status SetFromNode(const ServeOption& opt, const toml::node& n, const std::string& where,
-                   ServeConfig* c) {
+// Parses `n` as option `opt`'s kind into *value (a scratch config; CopyOption applies it).
+Status ParseNode(const ServeOption& opt, const toml::node& n, const std::string& where,
+                 ServeConfig* value) {
   auto bad = [&](const char* want) {
     return Status::InvalidArgument(where + ": expected " + std::string(want));
   };
   return std::visit(
       [&](auto member) -> Status {
-        using M = decltype(member);
-        if constexpr (std::is_same_v<M, std::string ServeConfig::*>) {
+        auto& field = OptionField(*value, member);
+        using T = std::decay_t<decltype(field)>;
+        if constexpr (std::is_same_v<T, std::string>) {
           auto v = n.value<std::string>();
           if (!n.is_string() || !v) return bad("a string");
-          c->*member = *v;
-        } else if constexpr (std::is_same_v<M, int64_t ServeConfig::*> ||
-                             std::is_same_v<M, int64_t audit::Limits::*>) {
+          field = *v;
+        } else if constexpr (std::is_same_v<T, int64_t>) {
           if (!n.is_integer()) return bad("an integer");
           int64_t v = *n.value<int64_t>();
           if (v < 0) return bad("a non-negative integer");
-          if constexpr (std::is_same_v<M, int64_t audit::Limits::*>) {
-            c->limits.*member = v;
-          } else {
-            c->*member = v;
-          }
-        } else if constexpr (std::is_same_v<M, double ServeConfig::*>) {
+          field = v;
+        } else if constexpr (std::is_same_v<T, double>) {
           if (!n.is_number()) return bad("a number");
           double v = *n.value<double>();
           if (!(v >= 0)) return bad("a non-negative number");
-          c->*member = v;
-        } else if constexpr (std::is_same_v<M, bool ServeConfig::*>) {
+          field = v;
+        } else if constexpr (std::is_same_v<T, bool>) {
           if (!n.is_boolean()) return bad("true or false");
-          c->*member = *n.value<bool>();
+          field = *n.value<bool>();
         } else {
           const toml::array* arr = n.as_array();
           if (arr == nullptr) return bad("an array of strings");
@@ -171,7 +176,7 @@ Status SetFromNode(const ServeOption& opt, const toml::node& n, const std::strin
             if (!e.is_string()) return bad("an array of strings");
             out.push_back(*e.value<std::string>());
           }
-          c->*member = std::move(out);
+          field = std::move(out);
         }
         return Status::Ok();
       },
@@ -209,7 +214,10 @@ Status LoadServeConfigString(std::string_view text, const std::string& source,
             " (see docs/service.md)");
       }
       for (const ServeOption& o : ServeOptions()) {
-        if (key == o.key) VISA_RETURN_IF_ERROR(SetFromNode(o, n, Where(source, n, key), &c));
+        if (key != o.key) continue;
+        ServeConfig value;
+        VISA_RETURN_IF_ERROR(ParseNode(o, n, Where(source, n, key), &value));
+        CopyOption(o, value, &c);
       }
     }
   }
@@ -296,19 +304,8 @@ Status ValidateWorkConfig(const ServeConfig& c) {
   if (c.shards < 0 || c.shards > 4096) {
     return Status::InvalidArgument("bank.shards: must be 0..4096");
   }
-  if (c.reaudit_below >= 0 && !(c.reaudit_below <= 1)) {
-    return Status::InvalidArgument(
-        "reaudit.below_reliability: must be a reliability in [0, 1], got " +
-        ShortNumber(c.reaudit_below));
-  }
-  if (c.reaudit_max_views != 0 && (c.reaudit_max_views < 1 || c.reaudit_max_views > 8)) {
-    return Status::InvalidArgument("reaudit.max_views: must be in [1, 8], got " +
-                                   std::to_string(c.reaudit_max_views));
-  }
-  if (c.reaudit_max_views != 0 && c.reaudit_below < 0) {
-    return Status::InvalidArgument(
-        "reaudit.max_views: needs reaudit.below_reliability (the policy is off without it)");
-  }
+  VISA_RETURN_IF_ERROR(
+      storage::ValidateReauditPolicy(c.reaudit, "reaudit.below_reliability", "reaudit.max_views"));
   if (c.max_crop_pixels < 0) {
     return Status::InvalidArgument("vlm.max_crop_pixels: must be >= 0 (0 = off)");
   }
@@ -359,12 +356,4 @@ Status ValidateWorkConfig(const ServeConfig& c) {
   return Status::Ok();
 }
 
-ReauditSettings ReauditSettingsOf(const ServeConfig& c) {
-  ReauditSettings r;
-  r.enabled = c.reaudit_below >= 0;
-  r.below_reliability = r.enabled ? c.reaudit_below : 0;
-  r.max_views = c.reaudit_max_views > 0 ? static_cast<int>(c.reaudit_max_views) : 8;
-  return r;
-}
-
-}  // namespace visa::server
+}  // namespace visa::config

@@ -1,10 +1,10 @@
-#include "server/serve_config.h"
+#include "config/serve_config.h"
 
 #include <gtest/gtest.h>
 
 #include <set>
 
-namespace visa::server {
+namespace visa::config {
 namespace {
 
 TEST(ServeConfigTest, DefaultsListenOnLoopback) {
@@ -205,37 +205,36 @@ TEST(ServeConfigTest, StreamSharesIdleTimeoutAndKeepaliveHaveDefaultsAndKeys) {
 }
 
 }  // namespace
-}  // namespace visa::server
+}  // namespace visa::config
 
-namespace visa::server {
+namespace visa::config {
 namespace {
 
 TEST(ServeConfigTest, ReauditPolicyIsOffByDefaultAndBadValuesAreNamed) {
   ServeConfig c;
   c.bank_dir = "/b";
   c.allow_unauthenticated = true;
-  EXPECT_FALSE(ReauditSettingsOf(c).enabled);
+  EXPECT_FALSE(c.reaudit.enabled);
+  EXPECT_EQ(c.reaudit.max_views, kMaxViews);
   ASSERT_TRUE(
       LoadServeConfigString("[reaudit]\nbelow_reliability = 0.4\nmax_views = 3\n", "visa.toml", &c)
           .ok());
   EXPECT_TRUE(ValidateServeConfig(c).ok());
-  ReauditSettings r = ReauditSettingsOf(c);
-  EXPECT_TRUE(r.enabled);
-  EXPECT_DOUBLE_EQ(r.below_reliability, 0.4);
-  EXPECT_EQ(r.max_views, 3);
+  // The file gives the policy itself: storage's type, on once the reliability is given.
+  EXPECT_EQ(c.reaudit, (storage::ReauditPolicy{true, 0.4, 3}));
   EXPECT_EQ(FlagNameOf("reaudit.below_reliability"), "reaudit-below");
   EXPECT_EQ(FlagNameOf("reaudit.max_views"), "reaudit-max-views");
 
   ServeConfig bad = c;
-  bad.reaudit_below = 1.5;
+  bad.reaudit.below_reliability = 1.5;
   EXPECT_NE(ValidateServeConfig(bad).message().find("reaudit.below_reliability"),
             std::string::npos);
   bad = c;
-  bad.reaudit_max_views = 9;
+  bad.reaudit.max_views = 9;
   EXPECT_NE(ValidateServeConfig(bad).message().find("reaudit.max_views: must be in [1, 8]"),
             std::string::npos);
   bad = c;
-  bad.reaudit_below = -1;  // not given
+  bad.reaudit.enabled = false;  // below_reliability not given
   EXPECT_NE(ValidateServeConfig(bad).message().find("needs reaudit.below_reliability"),
             std::string::npos);
   ServeConfig f;
@@ -243,7 +242,17 @@ TEST(ServeConfigTest, ReauditPolicyIsOffByDefaultAndBadValuesAreNamed) {
   EXPECT_NE(s.message().find("reaudit.below_reliability: expected a non-negative number"),
             std::string::npos)
       << s.ToString();
+  // max_views alone in the file: the policy stays off, and the check says what it needs.
+  ServeConfig v = ServeConfig();
+  v.bank_dir = "/b";
+  v.allow_unauthenticated = true;
+  ASSERT_TRUE(LoadServeConfigString("[reaudit]\nmax_views = 2\n", "visa.toml", &v).ok());
+  EXPECT_FALSE(v.reaudit.enabled);
+  EXPECT_NE(
+      ValidateServeConfig(v).message().find("reaudit.max_views: needs reaudit.below_reliability"),
+      std::string::npos)
+      << ValidateServeConfig(v).ToString();
 }
 
 }  // namespace
-}  // namespace visa::server
+}  // namespace visa::config

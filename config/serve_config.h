@@ -1,5 +1,8 @@
-// The configuration of `visa serve`: every option has a TOML key ("tls.cert") and a flag
-// ("--tls-cert"); a flag given on the command line overrides the file.
+// The configuration file of the audit service (visa.toml): every option of `visa serve` has a
+// TOML key ("tls.cert") and a flag ("--tls-cert"); a flag given on the command line overrides
+// the file. `visa audit` reads the same file and takes its bank.*, vlm.*, workers.* and
+// reaudit.* options (ValidateWorkConfig); it links no gRPC, so the file's table, reader and
+// checks live here, below the server.
 //
 //   # visa.toml
 //   [server]
@@ -13,8 +16,8 @@
 // The table of options (ServeOptions()) is the one definition the loader, the flags and
 // docs/service.md follow. Errors: INVALID_ARGUMENT naming the file, line and key for a bad
 // value or an unknown key; NOT_FOUND for a missing file. Thread safety: plain values.
-#ifndef VISA_SERVER_SERVE_CONFIG_H_
-#define VISA_SERVER_SERVE_CONFIG_H_
+#ifndef VISA_CONFIG_SERVE_CONFIG_H_
+#define VISA_CONFIG_SERVE_CONFIG_H_
 
 #include <cstdint>
 #include <string>
@@ -23,8 +26,9 @@
 
 #include "audit/limits.h"
 #include "core/status.h"
+#include "storage/reaudit.h"
 
-namespace visa::server {
+namespace visa::config {
 
 struct ServeConfig {
   // [server]
@@ -77,22 +81,16 @@ struct ServeConfig {
   double drain_s = 30;        // SIGTERM: in-flight work is finished or released within this
   int64_t lease_batch = 256;  // at most this many crops leased at once
   bool start_paused = false;
-  // [reaudit] (off unless below_reliability is given; storage/reaudit.h)
-  double reaudit_below = -1;      // reaudit.below_reliability in [0, 1]; < 0 = not given (off)
-  int64_t reaudit_max_views = 0;  // reaudit.max_views in [1, 8]; 0 = every view (8)
+  // [reaudit]: the policy itself (storage/reaudit.h), off unless reaudit.below_reliability is
+  // given (giving it turns the policy on); checked by storage::ValidateReauditPolicy.
+  storage::ReauditPolicy reaudit;
 };
 
-// The re-audit policy the config asks for (off when reaudit.below_reliability is not given).
-struct ReauditSettings {
-  bool enabled = false;
-  double below_reliability = 0;
-  int max_views = 8;
-};
-ReauditSettings ReauditSettingsOf(const ServeConfig& c);
-
-using ServeMember = std::variant<std::string ServeConfig::*, int64_t ServeConfig::*,
-                                 double ServeConfig::*, bool ServeConfig::*,
-                                 std::vector<std::string> ServeConfig::*, int64_t audit::Limits::*>;
+using ServeMember =
+    std::variant<std::string ServeConfig::*, int64_t ServeConfig::*, double ServeConfig::*,
+                 bool ServeConfig::*, std::vector<std::string> ServeConfig::*,
+                 int64_t audit::Limits::*, double storage::ReauditPolicy::*,
+                 int64_t storage::ReauditPolicy::*>;
 
 struct ServeOption {
   const char* key;  // "section.name"; the flag is the key with '.' and '_' as '-'
@@ -101,6 +99,29 @@ struct ServeOption {
 };
 
 const std::vector<ServeOption>& ServeOptions();
+
+// The field an option's member names in `c`: the config's own, its limits' or its re-audit
+// policy's.
+template <class T>
+T& OptionField(ServeConfig& c, T ServeConfig::*m) {
+  return c.*m;
+}
+template <class T>
+T& OptionField(ServeConfig& c, T audit::Limits::*m) {
+  return c.limits.*m;
+}
+template <class T>
+T& OptionField(ServeConfig& c, T storage::ReauditPolicy::*m) {
+  return c.reaudit.*m;
+}
+template <class M>
+const auto& OptionField(const ServeConfig& c, M m) {
+  return OptionField(const_cast<ServeConfig&>(c), m);
+}
+
+// Copies option `o`'s value from `from` into *to (what the file and the flags both do; giving
+// reaudit.below_reliability also turns the policy on).
+void CopyOption(const ServeOption& o, const ServeConfig& from, ServeConfig* to);
 
 // "tls.client_ca" -> "tls-client-ca"; "bank.dir" -> "bank"; "reaudit.below_reliability" ->
 // "reaudit-below". Every command that takes one of these settings names it so.
@@ -115,12 +136,10 @@ Status LoadServeConfigString(std::string_view toml, const std::string& source_na
 // ValidateWorkConfig's.
 Status ValidateServeConfig(const ServeConfig& c);
 // The checks of the options `visa audit` shares with `visa serve` (bank.shards, vlm.*,
-// workers.*, reaudit.*): ranges a count or duration must hold.
+// workers.*, reaudit.* through storage::ValidateReauditPolicy): ranges a count or duration
+// must hold.
 Status ValidateWorkConfig(const ServeConfig& c);
 
-// A number as people write it ("0.5", "1e+300", "30"), not printf's "%f".
-std::string ShortNumber(double v);
+}  // namespace visa::config
 
-}  // namespace visa::server
-
-#endif  // VISA_SERVER_SERVE_CONFIG_H_
+#endif  // VISA_CONFIG_SERVE_CONFIG_H_
