@@ -78,3 +78,8 @@ add_subdirectory(bench)
 visa_forbid_links(TARGET visa_trainer
   FORBID "grpc|protobuf|sqlite|^visa_(storage|client|proto|proto_convert|fetch|server)$"
   REASON "the maths component links no gRPC or SQLite; audit I/O belongs in visa::fetch")
+# `visa audit` (the batch path) links the engine, not the gRPC front end: no server, no gRPC
+# (ARCHITECTURE.md, Invariants).
+visa_forbid_links(TARGET visa_app_audit
+  FORBID "grpc|^visa_(server|client|proto|proto_convert|fetch)$"
+  REASON "the audit command links the engine (visa::audit) and visa::config, not the server")

@@ -30,12 +30,30 @@ add_library(maths_clean STATIC ${src})
 target_link_libraries(maths_clean PUBLIC core)
 add_library(fetch STATIC ${src})
 target_link_libraries(fetch PUBLIC maths_clean storage visa::client)
+# The audit command's library: the engine and the config are fine; the server (reached through
+# a PRIVATE dependency of a helper) is not, nor gRPC under it.
+add_library(visa_server STATIC ${src})
+target_link_libraries(visa_server PUBLIC core gRPC::grpc++)
+add_library(visa::server ALIAS visa_server)
+add_library(engine STATIC ${src})
+target_link_libraries(engine PUBLIC storage)
+add_library(app_audit_clean STATIC ${src})
+target_link_libraries(app_audit_clean PUBLIC engine core)
+add_library(serve_helper STATIC ${src})
+target_link_libraries(serve_helper PRIVATE visa::server)
+add_library(app_audit_server STATIC ${src})
+target_link_libraries(app_audit_server PUBLIC engine serve_helper)
+add_library(app_audit_grpc STATIC ${src})
+target_link_libraries(app_audit_grpc PRIVATE engine gRPC::grpc++)
 
 set(failures)
 foreach(case "maths_private;sqlite;maths_private -> storage -> SQLite::SQLite3"
              "maths_alias;protobuf;maths_alias -> visa::client -> client -> gRPC::grpc++ -> protobuf::libprotobuf"
              "maths_clean;sqlite|grpc|protobuf|^storage$|^client$;"
-             "fetch;sqlite;fetch -> storage -> SQLite::SQLite3")
+             "fetch;sqlite;fetch -> storage -> SQLite::SQLite3"
+             "app_audit_clean;grpc|^visa_(server|client|proto|proto_convert|fetch)$;"
+             "app_audit_server;grpc|^visa_(server|client|proto|proto_convert|fetch)$;app_audit_server -> serve_helper -> visa::server -> visa_server"
+             "app_audit_grpc;grpc|^visa_(server|client|proto|proto_convert|fetch)$;app_audit_grpc -> gRPC::grpc++")
   list(GET case 0 target)
   list(GET case 1 forbid)
   list(GET case 2 want)
