@@ -9,3 +9,6 @@ visa_library(NAME visa_config ALIAS config SOURCES
   PRIVATE tomlplusplus::tomlplusplus)
 
 visa_test(NAME config_test SOURCES serve_config_test.cc LIBS visa::config LABELS unit)
+if(TARGET config_test)  # the test reads docs/service.md's example file
+  target_compile_definitions(config_test PRIVATE VISA_CONFIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()

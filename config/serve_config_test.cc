@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
+#include <map>
+#include <regex>
 #include <set>
 
 namespace visa::config {
@@ -252,6 +255,49 @@ TEST(ServeConfigTest, ReauditPolicyIsOffByDefaultAndBadValuesAreNamed) {
       ValidateServeConfig(v).message().find("reaudit.max_views: needs reaudit.below_reliability"),
       std::string::npos)
       << ValidateServeConfig(v).ToString();
+}
+
+}  // namespace
+}  // namespace visa::config
+
+namespace visa::config {
+namespace {
+
+// docs/service.md's example file is the table's: it loads (every key it sets is an option, of
+// the right type), and every option of ServeOptions() is in it, under its section (set, or
+// commented out as the re-audit ones are).
+TEST(ServeConfigDocTest, TheDocumentedFileShowsEveryOptionAndLoads) {
+  std::ifstream in(std::string(VISA_CONFIG_SOURCE_DIR) + "/docs/service.md");
+  ASSERT_TRUE(in.good()) << "docs/service.md";
+  std::string line, block;
+  bool in_config = false, in_block = false;
+  std::map<std::string, std::set<std::string>> shown;  // section -> names
+  std::string section;
+  while (std::getline(in, line)) {
+    if (line.rfind("## ", 0) == 0) in_config = line == "## Configuration";
+    if (!in_config) continue;
+    if (line.rfind("```", 0) == 0) {
+      if (in_block) break;
+      in_block = line == "```toml";
+      continue;
+    }
+    if (!in_block) continue;
+    block += line + "\n";
+    std::smatch m;
+    if (std::regex_search(line, m, std::regex(R"(^\[([a-z_]+)\])"))) section = m[1];
+    if (std::regex_search(line, m, std::regex(R"(^#?\s*([a-z_]+)\s*=)")))
+      shown[section].insert(m[1]);
+  }
+  ASSERT_FALSE(block.empty()) << "no ```toml block under ## Configuration in docs/service.md";
+  ServeConfig c;
+  Status s = LoadServeConfigString(block, "docs/service.md's example file", &c);
+  EXPECT_TRUE(s.ok()) << s.ToString();
+  for (const ServeOption& o : ServeOptions()) {
+    const std::string key = o.key;
+    const size_t dot = key.find('.');
+    EXPECT_EQ(shown[key.substr(0, dot)].count(key.substr(dot + 1)), 1u)
+        << key << " is not in docs/service.md's example file";
+  }
 }
 
 }  // namespace
