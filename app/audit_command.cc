@@ -184,10 +184,6 @@ StatusOr<config::ServeConfig> AuditConfigOf(const AuditFlags& f, const cli::Flag
   if (Status s = config::ValidateWorkConfig(cfg); !s.ok()) {
     return Status::InvalidArgument(WithFlagName(s.message()));
   }
-  if (!(cfg.request_timeout_s > 0)) {
-    return Status::InvalidArgument(
-        "vlm.request_timeout_s (--vlm-request-timeout-s): must be > 0 seconds");
-  }
   if (f.max_crops < 0) {
     return Status::InvalidArgument("--max-crops must be >= 0 (0 = no budget)");
   }

@@ -5,6 +5,7 @@
 #include <limits>
 #include <set>
 #include <sstream>
+#include <utility>
 
 #include "core/checked_number.h"
 #include "core/record_limits.h"
@@ -328,6 +329,16 @@ Status ValidateWorkConfig(const ServeConfig& c) {
     if (n.value < n.lo || n.value > n.hi) {
       return Status::InvalidArgument(std::string(n.key) + ": " +
                                      OutsideRangeText(std::to_string(n.value), n.lo, n.hi));
+    }
+  }
+  // The VLM client refuses a timeout under 1 ms (and 0 is not "none"): `visa serve` and
+  // `visa audit` both say so here, naming the key, before the client is made.
+  for (const auto& [key, v] :
+       {std::pair<const char*, double>{"vlm.connect_timeout_s", c.connect_timeout_s},
+        {"vlm.request_timeout_s", c.request_timeout_s}}) {
+    if (!(v > 0)) return Status::InvalidArgument(std::string(key) + ": must be > 0 seconds");
+    if (v < 0.001) {
+      return Status::InvalidArgument(std::string(key) + ": must be at least 0.001 seconds");
     }
   }
   if (c.lease_s < 1) return Status::InvalidArgument("workers.lease_s: at least 1 second");

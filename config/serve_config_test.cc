@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
 #include <map>
 #include <regex>
@@ -255,6 +256,30 @@ TEST(ServeConfigTest, ReauditPolicyIsOffByDefaultAndBadValuesAreNamed) {
       ValidateServeConfig(v).message().find("reaudit.max_views: needs reaudit.below_reliability"),
       std::string::npos)
       << ValidateServeConfig(v).ToString();
+}
+
+// A VLM timeout of 0 (or under the client's 1 ms) is refused by the shared check, naming the
+// key, for `visa serve` as for `visa audit` (it used to pass here and fail later in the VLM
+// client without the key).
+TEST(ServeConfigTest, VlmTimeoutsUnderOneMillisecondAreRefusedNamingTheKey) {
+  ServeConfig ok;
+  ok.bank_dir = "/b";
+  ok.endpoints = {"http://127.0.0.1:8000/v1"};
+  ok.allow_unauthenticated = true;
+  ASSERT_TRUE(ValidateServeConfig(ok).ok()) << ValidateServeConfig(ok).ToString();
+  for (double bad : {0.0, -1.0, 0.0004, std::nan("")}) {
+    ServeConfig c = ok;
+    c.request_timeout_s = bad;
+    EXPECT_EQ(ValidateWorkConfig(c).message().rfind("vlm.request_timeout_s: must be ", 0), 0u)
+        << bad << ": " << ValidateWorkConfig(c).ToString();
+    c = ok;
+    c.connect_timeout_s = bad;
+    EXPECT_EQ(ValidateServeConfig(c).message().rfind("vlm.connect_timeout_s: must be ", 0), 0u)
+        << bad << ": " << ValidateServeConfig(c).ToString();
+  }
+  ServeConfig c = ok;
+  c.request_timeout_s = 0.001;
+  EXPECT_TRUE(ValidateServeConfig(c).ok()) << ValidateServeConfig(c).ToString();
 }
 
 }  // namespace
