@@ -16,7 +16,6 @@
 #include "cli/progress_bar.h"
 #include "core/record_json.h"
 #include "core/suggest.h"
-#include "storage/audit_path.h"
 #include "storage/bank.h"
 #include "storage/bank_check.h"
 #include "storage/bank_jsonl.h"

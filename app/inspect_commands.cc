@@ -15,7 +15,6 @@
 #include "report/crop_files.h"
 #include "report/gallery.h"
 #include "report/stats_report.h"
-#include "storage/audit_path.h"
 #include "storage/bank.h"
 
 namespace visa::app {
