@@ -275,8 +275,62 @@ int RunMerge(const cli::Args& args) {
   return 0;
 }
 
+namespace {
+
 // Records named one by one by `visa check`; the rest are counted.
 constexpr int64_t kMaxRecordProblemsShown = 20;
+
+// `visa check`'s report: JSON on stdout when asked, the problems and the verdict on stderr.
+// Returns the exit status (1 when the bank is not sound).
+int PrintCheckReport(const std::string& bank_dir, const std::string& bank_id,
+                     const storage::BankCheckReport& r, bool json) {
+  const uint32_t n = r.shards;
+  const std::vector<std::string>& problems = r.problems;
+  const size_t bad_shards = r.bad_shards;
+  const int64_t records = r.records, bad_records = r.bad_records;
+  const int64_t lost = r.lost;
+  if (json) {
+    const nlohmann::json j = {{"bank", bank_dir},
+                              {"shards", n},
+                              {"sound", problems.empty()},
+                              {"records", records},
+                              {"unsound_records", bad_records},
+                              {"lost_records", lost},
+                              {"problems", problems},
+                              {"bank_id", bank_id},
+                              {"manifest", r.manifest}};
+    std::cout << j.dump(2) << "\n";
+  }
+  if (!r.manifest) {
+    cli::Warn("visa check", "no " + r.manifest_path +
+                                " (a bank made before manifests); the next writable open writes "
+                                "it, e.g. `visa import --bank " +
+                                bank_dir + " --in /dev/null`");
+  }
+  if (!problems.empty()) {
+    for (const std::string& p : problems) cli::Error("visa check", p);
+    if (bad_records > kMaxRecordProblemsShown) {
+      cli::Error("visa check", "... and " + std::to_string(bad_records - kMaxRecordProblemsShown) +
+                                   " more records");
+    }
+    std::string unsound = bank_dir + ": " + std::to_string(bad_shards) + " of " +
+                          std::to_string(n) + " shards are not sound, " +
+                          std::to_string(bad_records) + " of " +
+                          std::to_string(records + bad_records) + " records are not";
+    if (lost > 0) unsound += ", " + std::to_string(lost) + " more on pages SQLite refuses";
+    if (bad_records > 0 || lost > 0) {
+      unsound += " (`visa merge --salvage --out NEW --bank-shards " + std::to_string(n) + " " +
+                 bank_dir + "` copies the rest)";
+    }
+    return cli::Fail("visa check", unsound);
+  }
+  cli::Note("visa check", bank_dir + ": all " + std::to_string(n) + " shards sound, all " +
+                              std::to_string(records) + " records read back (bank id " +
+                              (bank_id.empty() ? "not recorded yet" : bank_id) + ")");
+  return 0;
+}
+
+}  // namespace
 
 int RunCheck(const cli::Args& args) {
   cli::FlagSet flags("visa check",
@@ -295,7 +349,7 @@ int RunCheck(const cli::Args& args) {
   bool json = false;
   flags.Bool("json", &json,
              "also print the result as JSON on stdout for scripts (bank, shards, sound, "
-             "records, unsound_records, lost_records, problems, bank_id)");
+             "records, unsound_records, lost_records, problems, bank_id, manifest)");
   if (int rc = flags.ParseOrExit(args); rc >= 0) return rc;
   if (std::string why = WrongKindOfPath("--bank", bank_dir, PathUse::kBank); !why.empty()) {
     return cli::Fail("visa check", why);
@@ -316,44 +370,7 @@ int RunCheck(const cli::Args& args) {
     return storage::CheckBank(**bank, co);
   }();
   if (!checked.ok()) return cli::FailRun("visa check", checked.status());
-  const uint32_t n = checked->shards;
-  const std::vector<std::string>& problems = checked->problems;
-  const size_t bad_shards = checked->bad_shards;
-  const int64_t records = checked->records, bad_records = checked->bad_records;
-  const int64_t lost = checked->lost;
-  if (json) {
-    const nlohmann::json j = {{"bank", bank_dir},
-                              {"shards", n},
-                              {"sound", problems.empty()},
-                              {"records", records},
-                              {"unsound_records", bad_records},
-                              {"lost_records", lost},
-                              {"problems", problems},
-                              {"bank_id", (*bank)->bank_id()}};
-    std::cout << j.dump(2) << "\n";
-  }
-  if (!problems.empty()) {
-    for (const std::string& p : problems) cli::Error("visa check", p);
-    if (bad_records > kMaxRecordProblemsShown) {
-      cli::Error("visa check", "... and " + std::to_string(bad_records - kMaxRecordProblemsShown) +
-                                   " more records");
-    }
-    std::string unsound = bank_dir + ": " + std::to_string(bad_shards) + " of " +
-                          std::to_string(n) + " shards are not sound, " +
-                          std::to_string(bad_records) + " of " +
-                          std::to_string(records + bad_records) + " records are not";
-    if (lost > 0) unsound += ", " + std::to_string(lost) + " more on pages SQLite refuses";
-    if (bad_records > 0 || lost > 0) {
-      unsound += " (`visa merge --salvage --out NEW --bank-shards " + std::to_string(n) + " " +
-                 bank_dir + "` copies the rest)";
-    }
-    return cli::Fail("visa check", unsound);
-  }
-  cli::Note("visa check",
-            bank_dir + ": all " + std::to_string(n) + " shards sound, all " +
-                std::to_string(records) + " records read back (bank id " +
-                ((*bank)->bank_id().empty() ? "not recorded yet" : (*bank)->bank_id()) + ")");
-  return 0;
+  return PrintCheckReport(bank_dir, (*bank)->bank_id(), *checked, json);
 }
 
 }  // namespace visa::app

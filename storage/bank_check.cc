@@ -1,5 +1,6 @@
 #include "storage/bank_check.h"
 
+#include "storage/bank_manifest.h"
 #include "storage/bank_merge.h"
 
 namespace visa::storage {
@@ -23,6 +24,13 @@ StatusOr<BankCheckReport> CheckBank(const Bank& bank, const BankCheckOptions& op
       if (!s.ok()) report.problems.push_back(s.message());
     }
     if (options.job) options.job->Set(i + 1);
+  }
+  // A manifest the open could read is sound; one it could not read already refused the open.
+  StatusOr<internal::BankManifest> manifest = internal::ReadManifest(bank.dir());
+  report.manifest = manifest.ok();
+  report.manifest_path = internal::ManifestPath(bank.dir());
+  if (!manifest.ok() && manifest.status().code() != StatusCode::kNotFound) {
+    report.problems.push_back(manifest.status().message());
   }
   report.bad_shards = report.problems.size();
   // A page may be sound while a record on it is not (written by an older version past the

@@ -36,6 +36,10 @@ struct BankCheckReport {
   // Shards first, then up to max_record_problems records, then each damaged range; each
   // names the shard or the key.
   std::vector<std::string> problems;
+  // Whether bank-manifest.json is there. A bank made before manifests has none (not a problem:
+  // its shards were judged by agreeing with each other) until a writable open writes it.
+  bool manifest = true;
+  std::string manifest_path;  // <bank>/bank-manifest.json
   bool sound() const { return problems.empty(); }
 };
 

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <memory>
 #include <string>
 #include <vector>
@@ -55,6 +56,28 @@ TEST(BankCheckTest, ASoundBankIsSoundWithEveryRecordReadAndEveryShardCounted) {
   EXPECT_EQ(r->bad_records, 0);
   EXPECT_EQ(job.total(), kCheckShards);
   EXPECT_EQ(job.done(), kCheckShards);
+}
+
+// A bank made before manifests (here: its manifest removed) is sound, and the report says it
+// has none; a bank made now has one.
+TEST(BankCheckTest, TheReportSaysWhetherTheBankManifestIsThere) {
+  const std::string dir = MakeCheckedBank();
+  {
+    std::unique_ptr<Bank> bank = OpenToCheck(dir);
+    ASSERT_NE(bank, nullptr);
+    StatusOr<BankCheckReport> r = CheckBank(*bank, {});
+    ASSERT_TRUE(r.ok()) << r.status().ToString();
+    EXPECT_TRUE(r->manifest);
+    EXPECT_EQ(r->manifest_path, dir + "/bank-manifest.json");
+  }
+  ASSERT_EQ(std::remove((dir + "/bank-manifest.json").c_str()), 0);
+  std::unique_ptr<Bank> bank = OpenToCheck(dir);
+  ASSERT_NE(bank, nullptr);
+  StatusOr<BankCheckReport> r = CheckBank(*bank, {});
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_FALSE(r->manifest);
+  EXPECT_TRUE(r->sound());
+  EXPECT_EQ(r->records, kCheckAudits);
 }
 
 TEST(BankCheckTest, AnUndecodableRecordIsNamedAndEveryOtherRecordStillRead) {

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <csignal>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <thread>
 
 #include "core/record_json.h"
@@ -106,6 +107,23 @@ TEST(BankCliTest, ImportRefusesWhatNoReaderTakesAndCheckNamesAnUndecodableRecord
   EXPECT_EQ(sound.exit_code, 0) << sound.err;
   EXPECT_NE(sound.err.find("all 2 shards sound, all 10 records read back"), std::string::npos)
       << sound.err;
+  EXPECT_EQ(sound.err.find("bank-manifest.json"), std::string::npos) << sound.err;
+  // Without its manifest (a bank made before manifests) the bank is sound, with a warning
+  // naming the command that writes it; that command does, and the warning is gone.
+  std::filesystem::copy(root + "/a", root + "/old");
+  ASSERT_TRUE(std::filesystem::remove(root + "/old/bank-manifest.json"));
+  auto old = RunProcess({VISA_BIN, "check", "--bank", root + "/old", "--json"});
+  EXPECT_EQ(old.exit_code, 0) << old.err;
+  EXPECT_NE(old.err.find("visa check: warning: no " + root + "/old/bank-manifest.json"),
+            std::string::npos)
+      << old.err;
+  EXPECT_EQ(nlohmann::json::parse(old.out).value("manifest", true), false) << old.out;
+  auto upgrade = RunProcess({VISA_BIN, "import", "--bank", root + "/old", "--in", "/dev/null"});
+  EXPECT_EQ(upgrade.exit_code, 0) << upgrade.err;
+  auto upgraded = RunProcess({VISA_BIN, "check", "--bank", root + "/old", "--json"});
+  EXPECT_EQ(upgraded.exit_code, 0) << upgraded.err;
+  EXPECT_EQ(upgraded.err.find("warning"), std::string::npos) << upgraded.err;
+  EXPECT_EQ(nlohmann::json::parse(upgraded.out).value("manifest", false), true) << upgraded.out;
 
   const std::string bad = visa::storage::SampleAudit(1, 3).key();
   visa::Status spoiled = visa::storage::SpoilStoredAudit(root + "/a", 2, bad);
