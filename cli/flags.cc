@@ -9,6 +9,7 @@
 #include <optional>
 #include <sstream>
 
+#include "cli/errors.h"
 #include "cli/flag_renames.h"
 #include "core/suggest.h"
 
@@ -175,11 +176,8 @@ Status FlagSet::Parse(const std::vector<std::string>& args) {
 
 int FlagSet::ParseOrExit(const std::vector<std::string>& args) {
   Status s = Parse(args);
-  for (const std::string& w : warnings_) std::cerr << command_ << ": " << w << "\n";
-  if (!s.ok()) {
-    std::cerr << command_ << ": " << s.message() << "\n(see '" << command_ << " --help')\n";
-    return 2;
-  }
+  for (const std::string& w : warnings_) Warn(command_, w);
+  if (!s.ok()) return FailUsage(command_, s.message());
   if (help_) {
     std::cout << Usage();
     return 0;
@@ -227,13 +225,12 @@ bool ResolveManifestFlag(const std::string& command, std::string* manifest) {
   if (!std::filesystem::is_directory(*manifest, ec)) return true;
   const std::string inside = (std::filesystem::path(*manifest) / "manifest.jsonl").string();
   if (!std::filesystem::is_regular_file(inside, ec)) {
-    std::cerr << command << ": --manifest " << *manifest
-              << " is a directory without a manifest.jsonl: give the crop manifest (JSONL) that "
-                 "`visa extract` wrote\n";
+    Fail(command, "--manifest " + *manifest +
+                      " is a directory without a manifest.jsonl: give the crop manifest (JSONL) "
+                      "that `visa extract` wrote");
     return false;
   }
-  std::cerr << command << ": --manifest " << *manifest << " is a directory: using " << inside
-            << "\n";
+  Note(command, "--manifest " + *manifest + " is a directory: using " + inside);
   *manifest = inside;
   return true;
 }

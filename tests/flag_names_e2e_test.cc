@@ -64,9 +64,9 @@ TEST(FlagNamesTest, EveryOldNameWorksAsTheNewOneAndWarnsNamingIt) {
         RunProcess({VISA_BIN, WordOf(r.command), "--" + std::string(r.old_name) + probe});
     auto new_run =
         RunProcess({VISA_BIN, WordOf(r.command), "--" + std::string(r.new_name) + probe});
-    const std::string warning = std::string(r.command) + ": --" + r.old_name + " is now --" +
-                                r.new_name + ": the old name still works, but give --" +
-                                r.new_name + "\n";
+    const std::string warning = std::string(r.command) + ": warning: --" + r.old_name +
+                                " is now --" + r.new_name +
+                                ": the old name still works, but give --" + r.new_name + "\n";
     EXPECT_EQ(old_run.exit_code, new_run.exit_code) << old_run.err;
     EXPECT_EQ(old_run.out, new_run.out);
     EXPECT_EQ(old_run.err, warning + new_run.err);
