@@ -59,6 +59,9 @@ void PrintMergeReport(const storage::MergeReport& report, const std::string& out
     for (const std::string& skipped : s.skipped_shards) {
       std::cerr << "  " << s.dir << ": left out: " << skipped << "\n";
     }
+    for (const std::string& unverified : s.unverified_shards) {
+      std::cerr << "  " << s.dir << ": read unchecked: " << unverified << "\n";
+    }
     for (const std::string& lost : s.left_out_records) {
       std::cerr << "  " << s.dir << ": left out: " << lost << "\n";
     }

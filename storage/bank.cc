@@ -243,6 +243,13 @@ std::vector<std::string> Bank::unusable_shards() const {
   }
   return out;
 }
+std::vector<std::string> Bank::unverified_shards() const {
+  std::vector<std::string> out;
+  for (const auto& s : impl_->shards) {
+    if (!s->unverified.ok()) out.push_back(s->unverified.message());
+  }
+  return out;
+}
 uint64_t Bank::ChangeStamp(uint32_t shard) const { return impl_->shards[shard]->generation.load(); }
 const std::string& Bank::dir() const { return impl_->dir; }
 std::string Bank::ShardPath(uint32_t i) const {

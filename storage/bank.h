@@ -114,7 +114,9 @@ struct BankOptions {
   bool quick_check = false;
   // Read-only opens only: leave out the shards that are missing, empty, foreign or corrupt
   // instead of refusing the bank (Bank::unusable_shards lists them). Reads over the whole bank
-  // skip them; a key of such a shard is FAILED_PRECONDITION. For `visa merge --salvage`.
+  // skip them; a key of such a shard is FAILED_PRECONDITION. A shard whose identity alone is
+  // unreadable (its meta table on a damaged page) is read, by its file name, and listed by
+  // Bank::unverified_shards. For `visa merge --salvage` and `visa check`.
   bool salvage = false;
 };
 
@@ -271,6 +273,9 @@ class Bank {
   // With BankOptions::salvage: why each left-out shard was left out (one message per shard,
   // naming its file); empty otherwise.
   std::vector<std::string> unusable_shards() const;
+  // With BankOptions::salvage: the shards read although their identity (bank id, shard id)
+  // could not be read, one message each naming the file; empty otherwise.
+  std::vector<std::string> unverified_shards() const;
   // A number that moves after every commit to shard `shard` (< shard_count()): at once for
   // writes through this Bank, within kChangeStampPeriod for other connections' and processes'.
   // A read that starts after observing a stamp sees every commit that stamp reflects, so a

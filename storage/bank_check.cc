@@ -10,6 +10,16 @@ StatusOr<BankCheckReport> CheckBank(const Bank& bank, const BankCheckOptions& op
   report.shards = bank.shard_count();
   report.problems = bank.unusable_shards();
   const std::vector<std::string> unusable = report.problems;
+  const std::vector<std::string> unverified = bank.unverified_shards();
+  // The message of `messages` naming the shard file `path`, or nullptr.
+  const auto naming = [](const std::vector<std::string>& messages,
+                         const std::string& path) -> const std::string* {
+    for (const std::string& m : messages) {
+      if (m.find(path) != std::string::npos) return &m;
+    }
+    return nullptr;
+  };
+  report.bad_shards = unusable.size();
   if (options.job) options.job->SetTotal(report.shards);
   for (uint32_t i = 0; i < report.shards; ++i) {
     if (StopRequested(options.job)) {
@@ -17,11 +27,13 @@ StatusOr<BankCheckReport> CheckBank(const Bank& bank, const BankCheckOptions& op
                                std::to_string(report.shards) + " shards");
     }
     const std::string path = bank.ShardPath(i);
-    bool left_out = false;
-    for (const std::string& u : unusable) left_out = left_out || u.find(path) != std::string::npos;
-    if (!left_out) {
+    if (naming(unusable, path) == nullptr) {
+      // A shard read without its identity is not sound, whatever its pages say besides.
+      const std::string* identity = naming(unverified, path);
+      if (identity != nullptr) report.problems.push_back(*identity);
       Status s = bank.CheckShardIntegrity(i, options.quick);
       if (!s.ok()) report.problems.push_back(s.message());
+      if (identity != nullptr || !s.ok()) ++report.bad_shards;
     }
     if (options.job) options.job->Set(i + 1);
   }
@@ -32,7 +44,6 @@ StatusOr<BankCheckReport> CheckBank(const Bank& bank, const BankCheckOptions& op
   if (!manifest.ok() && manifest.status().code() != StatusCode::kNotFound) {
     report.problems.push_back(manifest.status().message());
   }
-  report.bad_shards = report.problems.size();
   // A page may be sound while a record on it is not (written by an older version past the
   // limits that the readers enforce): every record is decoded and validated.
   auto note_record = [&](const std::string& what) {

@@ -29,7 +29,8 @@ struct BankCheckOptions {
 
 struct BankCheckReport {
   uint32_t shards = 0;
-  size_t bad_shards = 0;    // shards missing, foreign or failing the integrity check
+  size_t bad_shards = 0;    // shards missing, foreign, of unreadable identity or failing the
+                            // integrity check
   int64_t records = 0;      // records that decode and hold the limits
   int64_t bad_records = 0;  // records that do not (undecodable or past a limit)
   int64_t lost = 0;         // audits on pages SQLite refuses to read

@@ -73,6 +73,9 @@ struct ShardHandle {
   std::string path;
   // Not OK: the shard was left out by a salvage open (why); it has no connections.
   Status unusable;
+  // Not OK: a salvage open could not read the shard's identity (its meta table is on a damaged
+  // page) and reads it anyway, by its file name alone (why).
+  Status unverified;
   Mutex write_mu;
   // Null when read-only.
   std::unique_ptr<internal::Connection> writer VISA_GUARDED_BY(write_mu);

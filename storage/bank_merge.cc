@@ -70,6 +70,7 @@ StatusOr<MergeReport> MergeBanks(const std::vector<std::string>& inputs, Bank& o
     src.dir = dir;
     src.shards = (*in)->shard_count();
     src.skipped_shards = (*in)->unusable_shards();
+    src.unverified_shards = (*in)->unverified_shards();
     StatusOr<std::vector<RunInfo>> runs = (*in)->Runs();
     if (!runs.ok()) return runs.status();
     VISA_RETURN_IF_ERROR(out.PutRuns(*runs));

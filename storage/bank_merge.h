@@ -40,6 +40,9 @@ struct MergeSourceReport {
   int64_t kept_existing = 0;  // lost to an audit already in the output
   int64_t runs = 0;
   std::vector<std::string> skipped_shards;  // with salvage: why each left-out shard was
+  // With salvage: the shards read by their file names alone (identity unreadable), one message
+  // each.
+  std::vector<std::string> unverified_shards;
   // With salvage: the records left out, one message each naming the key: a record that does
   // not decode, or one the output refuses (ValidateAuditRecord: e.g. over the limits of
   // core/record_limits.h, written by an older version).

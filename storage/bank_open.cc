@@ -51,8 +51,10 @@ struct ShardMeta {
 
 // What the shard file at `path` (shard i of n of the bank in `dir`) is, through connection c:
 // its meta, or why it is not a shard of this bank. Never writes.
+// *meta_unreadable: the failure is the meta table's rows alone (a damaged page of it), the
+// schema and the rest of the file readable so far.
 StatusOr<ShardMeta> InspectShard(Connection& c, const std::string& dir, uint32_t i, uint32_t n,
-                                 bool read_only) {
+                                 bool read_only, bool* meta_unreadable) {
   const std::string& path = c.path();
   StatusOr<int> v = internal::SchemaVersionOf(c);
   if (!v.ok()) {
@@ -85,7 +87,11 @@ StatusOr<ShardMeta> InspectShard(Connection& c, const std::string& dir, uint32_t
   }
   StepResult r;
   while ((r = s->Step()) == StepResult::kRow) meta[s->Text(0)] = s->Text(1);
-  if (r == StepResult::kError) return s->error("read meta");
+  if (r == StepResult::kError) {
+    Status e = s->error("read meta");
+    *meta_unreadable = e.code() == StatusCode::kDataLoss;
+    return e;
+  }
   if (meta["format"] != kFormat) {
     return ShardProblem(StatusCode::kFailedPrecondition, dir, n, path,
                         "is not an audit bank shard (format '" + meta["format"] + "')");
@@ -372,10 +378,17 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
       }
     }
     if (problem.ok()) {
-      StatusOr<ShardMeta> meta = InspectShard(*conn, dir, i, impl->n, o.read_only);
+      bool meta_unreadable = false;
+      StatusOr<ShardMeta> meta =
+          InspectShard(*conn, dir, i, impl->n, o.read_only, &meta_unreadable);
       if (meta.ok()) {
         ids[i] = meta->bank_id;
         shard_ids[i] = meta->shard_id;
+      } else if (o.salvage && meta_unreadable) {
+        // Its audits may be intact: read them, by the file's name, and say so.
+        s->unverified =
+            Status::DataLoss(s->path + " has an unreadable identity (" + meta.status().message() +
+                             "): read by its file name alone, its bank id and shard id unchecked");
       } else {
         problem = meta.status();
       }
@@ -413,7 +426,7 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
     id = *agreed;
   }
   for (uint32_t i = 0; i < impl->n && manifest.ok(); ++i) {
-    if (!impl->Usable(i)) continue;
+    if (!impl->Usable(i) || !impl->shards[i]->unverified.ok()) continue;
     std::string why;
     if (ids[i] != id) {
       why = "belongs to another bank (bank id " + (ids[i].empty() ? "none" : ids[i]) +

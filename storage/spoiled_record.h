@@ -1,7 +1,8 @@
 // Damage to a bank's files, for tests. SpoilStoredAudit: the packed audit of a key overwritten
 // with bytes that do not decode, as a damaged row or a record an older version wrote past the
 // bank's limits would read. OverwriteItemsPage: bytes of one leaf page of the items table
-// overwritten on disk, as a torn or misdirected write leaves them. The bank must be closed by
+// overwritten on disk, as a torn or misdirected write leaves them; OverwriteMetaPage: the same
+// of the meta table's page. The bank must be closed by
 // every writer meanwhile (a reader may stay open).
 //
 //   ASSERT_TRUE(SpoilStoredAudit(dir, /*shard_count=*/2, key).ok());
@@ -29,6 +30,10 @@ struct DamagedPage {
 // page of the items table in the shard file at `path` with 0x5a. The file must hold everything
 // (closed, no -wal). FAILED_PRECONDITION when it has fewer than 3 such pages.
 StatusOr<DamagedPage> OverwriteItemsPage(const std::string& path, int bytes);
+// Overwrites the first `bytes` bytes of the one page of the meta table (the shard's bank id,
+// shard id, index and count) with 0x5a: the rest of the file stays readable.
+// FAILED_PRECONDITION when meta spans more than one page.
+StatusOr<DamagedPage> OverwriteMetaPage(const std::string& path, int bytes);
 
 }  // namespace visa::storage
 
