@@ -34,8 +34,5 @@ add_library(visa::proto ALIAS visa_proto)
 # service uses) are not reported as ours.
 target_include_directories(visa_proto SYSTEM PUBLIC ${gen_dir})
 target_link_libraries(visa_proto PUBLIC protobuf::libprotobuf gRPC::grpc++ PRIVATE visa_build_flags)
-# protoc gives every .pb.cc the same file-static names (schemas, file_default_instances), so the
-# generated files cannot share a unity source (the ci and tsan presets build unity).
-set_target_properties(visa_proto PROPERTIES UNITY_BUILD OFF)
 
 visa_test(NAME proto_test SOURCES proto_test.cc LIBS visa::proto)

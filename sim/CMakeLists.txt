@@ -21,9 +21,6 @@ visa_library(NAME visa_sim ALIAS sim SOURCES
   noisy_detections.cc
   PUBLIC visa::core visa::vlm visa::nuscenes visa::tracks ${OpenCV_LIBS}
   PRIVATE PkgConfig::CPP_HTTPLIB PkgConfig::LIBZIP Threads::Threads)
-# cpp-httplib's header, compiled before Eigen's in one unity source, breaks Eigen's templates
-# (the ci and tsan presets build unity): the server file compiles on its own.
-set_source_files_properties(vlm_sim_server.cc PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 # Painting and labelling are per-pixel Eigen loops: -O2 under the sanitizers too.
 set_target_properties(visa_sim PROPERTIES VISA_SANITIZED_OPT 2 VISA_FUZZ_COVERAGE OFF)
 
