@@ -17,7 +17,7 @@
 #include "tests/tooling/counting_job.h"
 #include "tests/tooling/subprocess.h"
 
-namespace visa::audit::enqueuer_test {
+namespace visa::audit {
 namespace {
 
 namespace fs = std::filesystem;
@@ -122,4 +122,4 @@ TEST(ManifestEnqueuerTest, AStopRequestEndsTheIntakeAfterItsRecordWithTheBatches
 }
 
 }  // namespace
-}  // namespace visa::audit::enqueuer_test
+}  // namespace visa::audit

@@ -16,7 +16,7 @@
 #include "storage/shard_files.h"
 #include "tests/tooling/subprocess.h"
 
-namespace visa::storage::checkpoint_test {
+namespace visa::storage {
 namespace {
 
 namespace fs = std::filesystem;
@@ -118,4 +118,4 @@ TEST(BankCheckpointTest, SmallCommitsKeepTheWalSmall) {
 }
 
 }  // namespace
-}  // namespace visa::storage::checkpoint_test
+}  // namespace visa::storage

@@ -21,9 +21,7 @@
 #include "storage/test_bank.h"
 #include "tests/tooling/subprocess.h"
 
-// Its own namespace: the sanitizer trees build storage_test as unity sources, where another
-// test file has helpers of the same names.
-namespace visa::storage::open_test {
+namespace visa::storage {
 namespace {
 
 namespace fs = std::filesystem;
@@ -510,4 +508,4 @@ TEST(BankOpenTest, ClosingCheckpointsEveryShardIntoItsFile) {
 }
 
 }  // namespace
-}  // namespace visa::storage::open_test
+}  // namespace visa::storage

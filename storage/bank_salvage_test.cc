@@ -18,7 +18,7 @@
 #include "storage/test_bank.h"
 #include "tests/tooling/subprocess.h"
 
-namespace visa::storage::salvage_test {
+namespace visa::storage {
 namespace {
 
 constexpr uint32_t kShards = 4;
@@ -76,4 +76,4 @@ TEST(BankSalvageTest, ADamagedPageLosesOnlyItsRowsCountedAndNamedAndTheRestIsKep
 }
 
 }  // namespace
-}  // namespace visa::storage::salvage_test
+}  // namespace visa::storage

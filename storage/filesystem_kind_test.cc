@@ -16,7 +16,7 @@
 #include "storage/shard_files.h"
 #include "tests/tooling/subprocess.h"
 
-namespace visa::storage::fs_test {
+namespace visa::storage {
 namespace {
 
 namespace fs = std::filesystem;
@@ -200,4 +200,4 @@ TEST(FilesystemKindTest, BankRefusesAWritableOpenOnNfsAndReadsFromIt) {
 }
 
 }  // namespace
-}  // namespace visa::storage::fs_test
+}  // namespace visa::storage
