@@ -16,17 +16,17 @@
 #include "tests/tooling/counting_job.h"
 #include "tests/tooling/subprocess.h"
 
-namespace visa::storage::check_test {
+namespace visa::storage {
 namespace {
 
-constexpr uint32_t kCheckShards = 2;
-constexpr int kCheckAudits = 120;
+constexpr uint32_t kShards = 2;
+constexpr int kAudits = 120;
 
 std::string MakeCheckedBank() {
   const std::string dir = visa::testing::MakeTempDir("bank_check");
-  std::unique_ptr<Bank> bank = OpenTestBank(dir, kCheckShards);
+  std::unique_ptr<Bank> bank = OpenTestBank(dir, kShards);
   std::vector<AuditRecord> recs;
-  for (int i = 0; i < kCheckAudits; ++i) recs.push_back(SampleAudit(7, i));
+  for (int i = 0; i < kAudits; ++i) recs.push_back(SampleAudit(7, i));
   if (bank != nullptr) {
     EXPECT_TRUE(bank->CommitAudits(recs).ok());
   }
@@ -50,17 +50,17 @@ TEST(BankCheckTest, ASoundBankIsSoundWithEveryRecordReadAndEveryShardCounted) {
   StatusOr<BankCheckReport> r = CheckBank(*bank, o);
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_TRUE(r->sound());
-  EXPECT_EQ(r->shards, kCheckShards);
-  EXPECT_EQ(r->records, kCheckAudits);
+  EXPECT_EQ(r->shards, kShards);
+  EXPECT_EQ(r->records, kAudits);
   EXPECT_EQ(r->bad_records, 0);
-  EXPECT_EQ(job.total(), kCheckShards);
-  EXPECT_EQ(job.done(), kCheckShards);
+  EXPECT_EQ(job.total(), kShards);
+  EXPECT_EQ(job.done(), kShards);
 }
 
 TEST(BankCheckTest, AnUndecodableRecordIsNamedAndEveryOtherRecordStillRead) {
   const std::string dir = MakeCheckedBank();
   const std::string key = SampleAudit(7, 3).key();
-  ASSERT_TRUE(SpoilStoredAudit(dir, kCheckShards, key).ok());
+  ASSERT_TRUE(SpoilStoredAudit(dir, kShards, key).ok());
   std::unique_ptr<Bank> bank = OpenToCheck(dir);
   ASSERT_NE(bank, nullptr);
   StatusOr<BankCheckReport> r = CheckBank(*bank, {});
@@ -68,7 +68,7 @@ TEST(BankCheckTest, AnUndecodableRecordIsNamedAndEveryOtherRecordStillRead) {
   EXPECT_FALSE(r->sound());
   EXPECT_EQ(r->bad_shards, 0u);
   EXPECT_EQ(r->bad_records, 1);
-  EXPECT_EQ(r->records, kCheckAudits - 1);
+  EXPECT_EQ(r->records, kAudits - 1);
   ASSERT_EQ(r->problems.size(), 1u);
   EXPECT_NE(r->problems[0].find(key), std::string::npos) << r->problems[0];
 }
@@ -76,7 +76,7 @@ TEST(BankCheckTest, AnUndecodableRecordIsNamedAndEveryOtherRecordStillRead) {
 TEST(BankCheckTest, ADamagedPageIsCountedAsLostAndTheRestIsRead) {
   const std::string dir = MakeCheckedBank();
   StatusOr<DamagedPage> page =
-      OverwriteItemsPage(dir + "/" + internal::ShardFileName(0, kCheckShards), 800);
+      OverwriteItemsPage(dir + "/" + internal::ShardFileName(0, kShards), 800);
   ASSERT_TRUE(page.ok()) << page.status().ToString();
   std::unique_ptr<Bank> bank = OpenToCheck(dir);
   ASSERT_NE(bank, nullptr);
@@ -85,7 +85,7 @@ TEST(BankCheckTest, ADamagedPageIsCountedAsLostAndTheRestIsRead) {
   EXPECT_FALSE(r->sound());
   EXPECT_GE(r->bad_shards, 1u) << "the integrity check names the damaged shard";
   EXPECT_EQ(r->lost, page->cells);
-  EXPECT_EQ(r->records, kCheckAudits - page->cells);
+  EXPECT_EQ(r->records, kAudits - page->cells);
 }
 
 TEST(BankCheckTest, AStopRequestEndsItAsCancelled) {
@@ -100,4 +100,4 @@ TEST(BankCheckTest, AStopRequestEndsItAsCancelled) {
 }
 
 }  // namespace
-}  // namespace visa::storage::check_test
+}  // namespace visa::storage

@@ -40,7 +40,7 @@ void ShiftGroundTruth(const fs::path& labels, const fs::path& pred, std::vector<
   }
 }
 
-json ReadRunJson(const std::string& path) { return json::parse(ReadFile(path)); }
+json ReadJson(const std::string& path) { return json::parse(ReadFile(path)); }
 
 TEST(EvalForecastE2eTest, ShiftedGroundTruthScoresFullAndACorruptedHorizonScoresZero) {
   const std::string dir = GenerateDemo();
@@ -54,7 +54,7 @@ TEST(EvalForecastE2eTest, ShiftedGroundTruthScoresFullAndACorruptedHorizonScores
   };
   auto r = eval("occworld", dir + "/ow.json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  json j = ReadRunJson(dir + "/ow.json");
+  json j = ReadJson(dir + "/ow.json");
   ASSERT_EQ(j["forecast"].size(), 6u);
   for (const json& h : j["forecast"]) {
     // Start frames 0 and 1 reach t+6 in the scene of 8; frames 2..7 are left out of every
@@ -85,7 +85,7 @@ TEST(EvalForecastE2eTest, ShiftedGroundTruthScoresFullAndACorruptedHorizonScores
   }
   r = eval("occ3d", dir + "/o3.json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  j = ReadRunJson(dir + "/o3.json");
+  j = ReadJson(dir + "/o3.json");
   EXPECT_DOUBLE_EQ(j["forecast"][1]["all"]["iou"].get<double>(), 0.0);
   EXPECT_DOUBLE_EQ(j["forecast"][1]["all"]["miou"].get<double>(), 0.0);
   EXPECT_DOUBLE_EQ(j["forecast"][0]["all"]["miou"].get<double>(), 100.0);
@@ -122,14 +122,14 @@ TEST(EvalForecastE2eTest, SurroundOccLabelProtocolsAndTheEmptyLabelConventions) 
   for (const char* p : {"gaussianformer", "gaussianworld"}) {
     auto r = eval(labels.string(), p);
     ASSERT_EQ(r.exit_code, 0) << p << ": " << r.err;
-    json j = ReadRunJson(dir + "/m.json");
+    json j = ReadJson(dir + "/m.json");
     EXPECT_NEAR(j["all"]["iou"].get<double>(), 100.0, 1e-9) << p;
     EXPECT_EQ(j["protocol"], p);
   }
   // SurroundOcc's own evaluation reads the sparse rows with absent voxels 0 = empty.
   auto so = eval(labels.string(), "surroundocc");
   ASSERT_EQ(so.exit_code, 0) << so.err;
-  EXPECT_NEAR(ReadRunJson(dir + "/m.json")["all"]["iou"].get<double>(), 100.0, 1e-9);
+  EXPECT_NEAR(ReadJson(dir + "/m.json")["all"]["iou"].get<double>(), 100.0, 1e-9);
   // A dense 17-empty prediction under surroundocc names the renamed protocol; a dense 0-empty
   // one under gaussianformer names surroundocc.
   std::vector<uint8_t> free(640000, 17), zero(640000, 0);
@@ -152,7 +152,7 @@ TEST(EvalForecastE2eTest, SurroundOccLabelProtocolsAndTheEmptyLabelConventions) 
   EXPECT_NE(zero_empty.err.find("--protocol surroundocc"), std::string::npos) << zero_empty.err;
   auto ok = eval(dir + "/p0", "surroundocc");  // all empty: 0-empty is what it reads
   EXPECT_EQ(ok.exit_code, 0) << ok.err;
-  EXPECT_DOUBLE_EQ(ReadRunJson(dir + "/m.json")["all"]["iou"].get<double>(), 0.0);
+  EXPECT_DOUBLE_EQ(ReadJson(dir + "/m.json")["all"]["iou"].get<double>(), 0.0);
   fs::remove_all(dir);
 }
 

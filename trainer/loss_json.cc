@@ -22,7 +22,7 @@ namespace {
 
 using nlohmann::json;
 
-Status BadInput(const std::string& field, const std::string& why) {
+Status Bad(const std::string& field, const std::string& why) {
   return Status::InvalidArgument(field + ": " + why);
 }
 
@@ -54,23 +54,23 @@ json NotUsed(const LossReasons& why) {
 }  // namespace
 
 StatusOr<json> ComputeLossJson(const json& in) {
-  if (!in.is_object()) return BadInput("input", "expected a JSON object");
+  if (!in.is_object()) return Bad("input", "expected a JSON object");
   StatusOr<VisaOptions> opt = VisaOptionsFromJson(in.contains("options") ? in["options"] : json());
   if (!opt.ok()) return opt.status();
   const VisaOptions& o = *opt;
 
   Frame frame;
   if (in.contains("scene_token")) {
-    if (!in["scene_token"].is_string()) return BadInput("scene_token", "expected a string");
+    if (!in["scene_token"].is_string()) return Bad("scene_token", "expected a string");
     frame.scene_token = in["scene_token"].get<std::string>();
   }
   if (in.contains("sample_token")) {
-    if (!in["sample_token"].is_string()) return BadInput("sample_token", "expected a string");
+    if (!in["sample_token"].is_string()) return Bad("sample_token", "expected a string");
     frame.sample_token = in["sample_token"].get<std::string>();
   }
   if (in.contains("frame_index")) {
     std::optional<int> n = IntOfJson(in["frame_index"]);
-    if (!n) return BadInput("frame_index", "expected an integer that fits in 32 bits");
+    if (!n) return Bad("frame_index", "expected an integer that fits in 32 bits");
     frame.frame_index = *n;
   }
 
@@ -78,61 +78,60 @@ StatusOr<json> ComputeLossJson(const json& in) {
   if (in.contains("num_classes")) {
     if (!in["num_classes"].is_number_integer() || in["num_classes"].get<int64_t>() < 2 ||
         in["num_classes"].get<int64_t>() > 4096) {
-      return BadInput("num_classes", "expected an integer in [2, 4096]");
+      return Bad("num_classes", "expected an integer in [2, 4096]");
     }
     nc = in["num_classes"].get<int>();
   }
 
-  if (!in.contains("boxes") || !in["boxes"].is_array()) return BadInput("boxes", "expected a list");
+  if (!in.contains("boxes") || !in["boxes"].is_array()) return Bad("boxes", "expected a list");
   std::vector<InputBox> boxes;
   for (size_t b = 0; b < in["boxes"].size(); ++b) {
     const json& jb = in["boxes"][b];
     const std::string f = "boxes[" + std::to_string(b) + "]";
-    if (!jb.is_object()) return BadInput(f, "expected an object");
+    if (!jb.is_object()) return Bad(f, "expected an object");
     InputBox ib;
     ib.box.box_index = static_cast<int>(b);
     if (jb.contains("box_index")) {
       std::optional<int> n = IntOfJson(jb["box_index"]);
-      if (!n) return BadInput(f + ".box_index", "expected an integer that fits in 32 bits");
+      if (!n) return Bad(f + ".box_index", "expected an integer that fits in 32 bits");
       ib.box.box_index = *n;
     }
     if (jb.contains("instance_token")) {
-      if (!jb["instance_token"].is_string())
-        return BadInput(f + ".instance_token", "expected a string");
+      if (!jb["instance_token"].is_string()) return Bad(f + ".instance_token", "expected a string");
       ib.box.instance_token = jb["instance_token"].get<std::string>();
     }
     if (!jb.contains("class") || !jb["class"].is_string()) {
-      return BadInput(f + ".class", "expected one of the 10 object class names");
+      return Bad(f + ".class", "expected one of the 10 object class names");
     }
     std::optional<ObjectClass> cls = ObjectClassFromName(jb["class"].get<std::string>());
-    if (!cls) return BadInput(f + ".class", UnknownClassMessage(jb["class"].get<std::string>()));
+    if (!cls) return Bad(f + ".class", UnknownClassMessage(jb["class"].get<std::string>()));
     ib.box.cls = *cls;
     if (!jb.contains("logits") || !jb["logits"].is_array()) {
-      return BadInput(f + ".logits", "expected a list of rows of logits");
+      return Bad(f + ".logits", "expected a list of rows of logits");
     }
     const json& rows = jb["logits"];
     for (size_t r = 0; r < rows.size(); ++r) {
       const std::string fr = f + ".logits[" + std::to_string(r) + "]";
-      if (!rows[r].is_array()) return BadInput(fr, "expected a list of numbers");
+      if (!rows[r].is_array()) return Bad(fr, "expected a list of numbers");
       if (nc == 0) nc = static_cast<int>(rows[r].size());
       if (static_cast<int>(rows[r].size()) != nc) {
-        return BadInput(fr, "expected " + std::to_string(nc) + " numbers, got " +
-                                std::to_string(rows[r].size()));
+        return Bad(fr, "expected " + std::to_string(nc) + " numbers, got " +
+                           std::to_string(rows[r].size()));
       }
       for (const json& v : rows[r]) {
         double x = 0;
-        if (!Finite(v, &x)) return BadInput(fr, "every logit must be a finite number");
+        if (!Finite(v, &x)) return Bad(fr, "every logit must be a finite number");
         ib.logits.push_back(x);
       }
     }
     ib.rows = static_cast<int>(rows.size());
     if (jb.contains("voxels")) {
       if (!jb["voxels"].is_array() || jb["voxels"].size() != rows.size()) {
-        return BadInput(f + ".voxels", "expected one id per row of logits");
+        return Bad(f + ".voxels", "expected one id per row of logits");
       }
       for (const json& v : jb["voxels"]) {
         if (!v.is_number_integer() && !v.is_string()) {
-          return BadInput(f + ".voxels", "ids must be integers or strings");
+          return Bad(f + ".voxels", "ids must be integers or strings");
         }
         ib.voxel_ids.push_back(v);
       }
@@ -144,7 +143,7 @@ StatusOr<json> ComputeLossJson(const json& in) {
   std::map<std::string, AuditRecord> bank;
   std::vector<AuditRecord> all_audits;
   if (in.contains("audits")) {
-    if (!in["audits"].is_array()) return BadInput("audits", "expected a list of audit records");
+    if (!in["audits"].is_array()) return Bad("audits", "expected a list of audit records");
     for (size_t a = 0; a < in["audits"].size(); ++a) {
       StatusOr<AuditRecord> r = AuditRecordFromJson(in["audits"][a]);
       if (!r.ok()) return r.status().WithContext("audits[" + std::to_string(a) + "]");
