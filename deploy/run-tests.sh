@@ -6,8 +6,7 @@
 # UndefinedBehaviorSanitizer and libFuzzer's coverage (the ci preset), the fuzz targets (each
 # corpus input, then a fixed number of inputs from a fixed seed), the deploy recipes, the server tests under ThreadSanitizer (the tsan preset),
 # then the whole suite under ASan + UBSan, the Python tests included. It ends with ctest's
-# summary line. Both sanitizer trees build as unity sources (CMAKE_UNITY_BUILD in their
-# presets): half the compile time on CI's two cores.
+# summary line.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 start=$(date +%s)
