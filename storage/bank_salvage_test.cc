@@ -19,7 +19,7 @@
 #include "storage/test_bank.h"
 #include "tests/tooling/subprocess.h"
 
-namespace visa::storage::salvage_test {
+namespace visa::storage {
 namespace {
 
 constexpr uint32_t kShards = 4;
@@ -119,4 +119,4 @@ TEST(BankSalvageTest, AShardWithAnUnreadableIdentityIsReadByItsNameAndSaidSo) {
 }
 
 }  // namespace
-}  // namespace visa::storage::salvage_test
+}  // namespace visa::storage
