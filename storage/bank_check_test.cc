@@ -77,7 +77,7 @@ TEST(BankCheckTest, TheReportSaysWhetherTheBankManifestIsThere) {
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_FALSE(r->manifest);
   EXPECT_TRUE(r->sound());
-  EXPECT_EQ(r->records, kCheckAudits);
+  EXPECT_EQ(r->records, kAudits);
 }
 
 TEST(BankCheckTest, AnUndecodableRecordIsNamedAndEveryOtherRecordStillRead) {
