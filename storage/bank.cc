@@ -236,6 +236,7 @@ Bank::~Bank() = default;
 uint32_t Bank::shard_count() const { return impl_->n; }
 bool Bank::read_only() const { return impl_->opts.read_only; }
 const std::string& Bank::bank_id() const { return impl_->bank_id; }
+bool Bank::has_manifest() const { return impl_->has_manifest; }
 std::vector<std::string> Bank::unusable_shards() const {
   std::vector<std::string> out;
   for (const auto& s : impl_->shards) {

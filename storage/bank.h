@@ -270,6 +270,9 @@ class Bank {
   // The random id written to every shard and the manifest at creation (32 hex digits); "" for a
   // bank made before bank ids and opened read-only since.
   const std::string& bank_id() const;
+  // Whether the bank has its manifest (bank-manifest.json): false only for a bank made before
+  // manifests and opened read-only since (a writable open writes it).
+  bool has_manifest() const;
   // With BankOptions::salvage: why each left-out shard was left out (one message per shard,
   // naming its file); empty otherwise.
   std::vector<std::string> unusable_shards() const;

@@ -37,13 +37,9 @@ StatusOr<BankCheckReport> CheckBank(const Bank& bank, const BankCheckOptions& op
     }
     if (options.job) options.job->Set(i + 1);
   }
-  // A manifest the open could read is sound; one it could not read already refused the open.
-  StatusOr<internal::BankManifest> manifest = internal::ReadManifest(bank.dir());
-  report.manifest = manifest.ok();
+  // A manifest that does not parse already refused the open.
+  report.manifest = bank.has_manifest();
   report.manifest_path = internal::ManifestPath(bank.dir());
-  if (!manifest.ok() && manifest.status().code() != StatusCode::kNotFound) {
-    report.problems.push_back(manifest.status().message());
-  }
   // A page may be sound while a record on it is not (written by an older version past the
   // limits that the readers enforce): every record is decoded and validated.
   auto note_record = [&](const std::string& what) {

@@ -24,14 +24,7 @@ constexpr uint32_t kShards = 2;
 constexpr int kAudits = 120;
 
 std::string MakeCheckedBank() {
-  const std::string dir = visa::testing::MakeTempDir("bank_check");
-  std::unique_ptr<Bank> bank = OpenTestBank(dir, kShards);
-  std::vector<AuditRecord> recs;
-  for (int i = 0; i < kAudits; ++i) recs.push_back(SampleAudit(7, i));
-  if (bank != nullptr) {
-    EXPECT_TRUE(bank->CommitAudits(recs).ok());
-  }
-  return dir;
+  return MakeSampleBank(visa::testing::MakeTempDir("bank_check"), kShards, 7, kAudits);
 }
 
 std::unique_ptr<Bank> OpenToCheck(const std::string& dir) {

@@ -143,6 +143,7 @@ class Bank::Impl {
   BankOptions opts;
   uint32_t n = 0;
   std::string bank_id;
+  bool has_manifest = false;  // bank-manifest.json is there (read by the open, or written by it)
   std::vector<std::unique_ptr<ShardHandle>> shards;
   std::atomic<uint32_t> lease_turn{0};
   mutable Mutex policy_mu;

@@ -454,6 +454,7 @@ StatusOr<std::unique_ptr<Bank>> Bank::Open(const std::string& dir, const BankOpt
     id = made->bank_id;
   }
   impl->bank_id = id;
+  impl->has_manifest = manifest.ok() || !o.read_only;  // read above, or written just now
   impl->StartReaper();
   std::unique_ptr<Bank> bank(new Bank(std::move(impl)));
   if (!o.read_only) {

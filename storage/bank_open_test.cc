@@ -38,14 +38,7 @@ std::vector<AuditRecord> Audits(uint64_t seed, int n) {
 
 // A closed bank of kShards shards holding kAudits audits.
 std::string MakeBank(uint64_t seed = 1, const std::string& dir = MakeTempDir("bank_open")) {
-  BankOptions o;
-  o.create_shards = kShards;
-  auto bank = Bank::Open(dir, o);
-  EXPECT_TRUE(bank.ok()) << bank.status().ToString();
-  if (bank.ok()) {
-    EXPECT_TRUE((*bank)->CommitAudits(Audits(seed, kAudits)).ok());
-  }
-  return dir;
+  return MakeSampleBank(dir, kShards, seed, kAudits);
 }
 
 std::string Shard(const std::string& dir, uint32_t i, uint32_t n = kShards) {

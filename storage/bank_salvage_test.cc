@@ -27,14 +27,7 @@ constexpr int kAudits = 160;
 
 // A closed bank of kShards shards holding kAudits audits.
 std::string MakeBank() {
-  const std::string dir = visa::testing::MakeTempDir("bank_salvage");
-  std::unique_ptr<Bank> bank = OpenTestBank(dir, kShards);
-  std::vector<AuditRecord> recs;
-  for (int i = 0; i < kAudits; ++i) recs.push_back(SampleAudit(5, i));
-  if (bank != nullptr) {
-    EXPECT_TRUE(bank->CommitAudits(recs).ok());
-  }
-  return dir;
+  return MakeSampleBank(visa::testing::MakeTempDir("bank_salvage"), kShards, 5, kAudits);
 }
 
 TEST(BankSalvageTest, ADamagedPageLosesOnlyItsRowsCountedAndNamedAndTheRestIsKept) {

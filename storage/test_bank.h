@@ -1,6 +1,7 @@
 // Opening a bank in a test: Bank::Open with a non-fatal gtest failure (naming the directory and
 // the error) instead of a status, so that a test reads `auto bank = OpenTestBank(dir, 3);
-// ASSERT_NE(bank, nullptr);`; and ExpectSameCell for the figures of two stats.
+// ASSERT_NE(bank, nullptr);`; MakeSampleBank for a closed bank of sample audits; and
+// ExpectSameCell for the figures of two stats.
 //
 //   std::unique_ptr<Bank> bank = OpenTestBank(MakeTempDir("bank"), /*create_shards=*/3);
 //   BankOptions o;  o.read_only = true;
@@ -17,8 +18,11 @@
 #include <memory>
 #include <string>
 
+#include <vector>
+
 #include "core/bank_stats.h"
 #include "storage/bank.h"
+#include "storage/sample_records.h"
 
 namespace visa::storage {
 
@@ -34,6 +38,19 @@ inline std::unique_ptr<Bank> OpenTestBank(const std::string& dir, uint32_t creat
   BankOptions o;
   o.create_shards = create_shards;
   return OpenTestBank(dir, o);
+}
+
+// Creates a bank of `shards` shards at `dir` holding SampleAudit(seed, 0 .. audits - 1) and
+// closes it, so that no writer is left (its files may be damaged or copied). Returns `dir`.
+inline std::string MakeSampleBank(const std::string& dir, uint32_t shards, uint64_t seed,
+                                  int audits) {
+  std::unique_ptr<Bank> bank = OpenTestBank(dir, shards);
+  std::vector<AuditRecord> recs;
+  for (int i = 0; i < audits; ++i) recs.push_back(SampleAudit(seed, i));
+  if (bank != nullptr) {
+    EXPECT_TRUE(bank->CommitAudits(recs).ok());
+  }
+  return dir;
 }
 
 // Expects two BankStats cells equal: counts exactly, sums of doubles within 1e-9 (they may
