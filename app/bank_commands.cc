@@ -287,19 +287,14 @@ constexpr int64_t kMaxRecordProblemsShown = 20;
 // Returns the exit status (1 when the bank is not sound).
 int PrintCheckReport(const std::string& bank_dir, const std::string& bank_id,
                      const storage::BankCheckReport& r, bool json) {
-  const uint32_t n = r.shards;
-  const std::vector<std::string>& problems = r.problems;
-  const size_t bad_shards = r.bad_shards;
-  const int64_t records = r.records, bad_records = r.bad_records;
-  const int64_t lost = r.lost;
   if (json) {
     const nlohmann::json j = {{"bank", bank_dir},
-                              {"shards", n},
-                              {"sound", problems.empty()},
-                              {"records", records},
-                              {"unsound_records", bad_records},
-                              {"lost_records", lost},
-                              {"problems", problems},
+                              {"shards", r.shards},
+                              {"sound", r.sound()},
+                              {"records", r.records},
+                              {"unsound_records", r.bad_records},
+                              {"lost_records", r.lost},
+                              {"problems", r.problems},
                               {"bank_id", bank_id},
                               {"manifest", r.manifest}};
     std::cout << j.dump(2) << "\n";
@@ -310,25 +305,26 @@ int PrintCheckReport(const std::string& bank_dir, const std::string& bank_id,
                                 "it, e.g. `visa import --bank " +
                                 bank_dir + " --in /dev/null`");
   }
-  if (!problems.empty()) {
-    for (const std::string& p : problems) cli::Error("visa check", p);
-    if (bad_records > kMaxRecordProblemsShown) {
-      cli::Error("visa check", "... and " + std::to_string(bad_records - kMaxRecordProblemsShown) +
-                                   " more records");
+  if (!r.sound()) {
+    for (const std::string& p : r.problems) cli::Error("visa check", p);
+    if (r.bad_records > kMaxRecordProblemsShown) {
+      cli::Error(
+          "visa check",
+          "... and " + std::to_string(r.bad_records - kMaxRecordProblemsShown) + " more records");
     }
-    std::string unsound = bank_dir + ": " + std::to_string(bad_shards) + " of " +
-                          std::to_string(n) + " shards are not sound, " +
-                          std::to_string(bad_records) + " of " +
-                          std::to_string(records + bad_records) + " records are not";
-    if (lost > 0) unsound += ", " + std::to_string(lost) + " more on pages SQLite refuses";
-    if (bad_records > 0 || lost > 0) {
-      unsound += " (`visa merge --salvage --out NEW --bank-shards " + std::to_string(n) + " " +
-                 bank_dir + "` copies the rest)";
+    std::string unsound = bank_dir + ": " + std::to_string(r.bad_shards) + " of " +
+                          std::to_string(r.shards) + " shards are not sound, " +
+                          std::to_string(r.bad_records) + " of " +
+                          std::to_string(r.records + r.bad_records) + " records are not";
+    if (r.lost > 0) unsound += ", " + std::to_string(r.lost) + " more on pages SQLite refuses";
+    if (r.bad_records > 0 || r.lost > 0) {
+      unsound += " (`visa merge --salvage --out NEW --bank-shards " + std::to_string(r.shards) +
+                 " " + bank_dir + "` copies the rest)";
     }
     return cli::Fail("visa check", unsound);
   }
-  cli::Note("visa check", bank_dir + ": all " + std::to_string(n) + " shards sound, all " +
-                              std::to_string(records) + " records read back (bank id " +
+  cli::Note("visa check", bank_dir + ": all " + std::to_string(r.shards) + " shards sound, all " +
+                              std::to_string(r.records) + " records read back (bank id " +
                               (bank_id.empty() ? "not recorded yet" : bank_id) + ")");
   return 0;
 }
