@@ -331,16 +331,6 @@ Status ValidateWorkConfig(const ServeConfig& c) {
                                      OutsideRangeText(std::to_string(n.value), n.lo, n.hi));
     }
   }
-  // The VLM client refuses a timeout under 1 ms (and 0 is not "none"): `visa serve` and
-  // `visa audit` both say so here, naming the key, before the client is made.
-  for (const auto& [key, v] :
-       {std::pair<const char*, double>{"vlm.connect_timeout_s", c.connect_timeout_s},
-        {"vlm.request_timeout_s", c.request_timeout_s}}) {
-    if (!(v > 0)) return Status::InvalidArgument(std::string(key) + ": must be > 0 seconds");
-    if (v < 0.001) {
-      return Status::InvalidArgument(std::string(key) + ": must be at least 0.001 seconds");
-    }
-  }
   if (c.lease_s < 1) return Status::InvalidArgument("workers.lease_s: at least 1 second");
   if (c.keepalive_time_s < 1) {
     return Status::InvalidArgument("server.keepalive_time_s: at least 1 second");
@@ -351,14 +341,23 @@ Status ValidateWorkConfig(const ServeConfig& c) {
   struct Seconds {
     const char* key;
     double value;
+    // The VLM client refuses a timeout under 1 ms (0 is not "none"): `visa serve` and
+    // `visa audit` both say so here, naming the key, before the client is made.
+    bool vlm_timeout = false;
   };
   for (const Seconds& d :
-       {Seconds{"vlm.connect_timeout_s", c.connect_timeout_s},
-        Seconds{"vlm.request_timeout_s", c.request_timeout_s},
+       {Seconds{"vlm.connect_timeout_s", c.connect_timeout_s, true},
+        Seconds{"vlm.request_timeout_s", c.request_timeout_s, true},
         Seconds{"workers.lease_s", c.lease_s}, Seconds{"workers.drain_s", c.drain_s},
         Seconds{"server.keepalive_time_s", c.keepalive_time_s},
         Seconds{"server.keepalive_timeout_s", c.keepalive_timeout_s},
         Seconds{"server.keepalive_min_client_interval_s", c.keepalive_min_client_interval_s}}) {
+    if (d.vlm_timeout && !(d.value > 0)) {
+      return Status::InvalidArgument(std::string(d.key) + ": must be > 0 seconds");
+    }
+    if (d.vlm_timeout && d.value < 0.001) {
+      return Status::InvalidArgument(std::string(d.key) + ": must be at least 0.001 seconds");
+    }
     if (!MillisOfSeconds(d.value)) {
       return Status::InvalidArgument(std::string(d.key) + ": " + ShortNumber(d.value) +
                                      " is not a duration in [0, 2147483.647] seconds");
